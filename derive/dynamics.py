@@ -1,0 +1,106 @@
+"""CasADi Functions of a robot's dynamics, built from the SymPy derivation.
+
+For a robot named ``<name>`` (units: rad or m, rad/s or m/s, N m or N):
+
+- ``<name>_mass(q)`` → D (n x n), ``<name>_coriolis(q, dq)`` → the matrix C (n x n),
+  ``<name>_gravity(q)`` → G, ``<name>_friction(dq)`` → F,
+- ``<name>_idyn(q, dq, ddq)`` → τ = D ddq + C dq + G + F,
+- ``<name>_fdyn(q, dq, tau)`` → ddq = D⁻¹(τ − C dq − G − F) (a linear solve with D, no explicit inverse),
+
+with the robot file's parameters substituted, and the same six with the parameter vector ``p`` as a
+last input, named with a ``_p`` suffix (layout: :mod:`armgen.derive.lagrange`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .lagrange import Parameters, SymbolicDynamics, derive
+from .robot import Robot
+from .to_casadi import SympyToCasadi
+
+KINDS = ("mass", "coriolis", "gravity", "friction", "idyn", "fdyn")
+
+
+@dataclass
+class DynamicsExpressions:
+    """SX expressions of D, C, G, F in the SX symbols q, dq, p."""
+
+    q: ca.SX
+    dq: ca.SX
+    p: ca.SX
+    D: ca.SX
+    C: ca.SX
+    G: ca.SX
+    F: ca.SX
+
+
+def to_sx(sym: SymbolicDynamics) -> DynamicsExpressions:
+    """Translate a symbolic derivation into SX over fresh symbols ``q``, ``dq``, ``p``."""
+    n = sym.robot.n
+    q, dq = ca.SX.sym("q", n), ca.SX.sym("dq", n)
+    p = ca.SX.sym("p", len(sym.params.symbols))
+    mapping = {s: q[i] for i, s in enumerate(sym.q)}
+    mapping.update({s: dq[i] for i, s in enumerate(sym.dq)})
+    mapping.update({s: p[i] for i, s in enumerate(sym.params.symbols)})
+    tr = SympyToCasadi(mapping)
+    return DynamicsExpressions(q, dq, p, tr.matrix(sym.D), tr.matrix(sym.C), tr.matrix(sym.G), tr.matrix(sym.F))
+
+
+@dataclass
+class RobotFunctions:
+    """The twelve CasADi Functions of a robot and its parameter layout."""
+
+    robot: Robot
+    params: Parameters
+    functions: dict[str, ca.Function]  # keyed by the Function's name
+
+    def __getitem__(self, kind: str) -> ca.Function:
+        """``rf["mass"]`` → ``<name>_mass``; ``rf["mass_p"]`` → ``<name>_mass_p``."""
+        return self.functions[f"{self.robot.name}_{kind}"]
+
+    @property
+    def p_value(self) -> np.ndarray:
+        """The robot file's values of ``p``."""
+        return np.array(self.params.values, dtype=float)
+
+
+def _p_functions(name: str, ex: DynamicsExpressions) -> list[ca.Function]:
+    q, dq, p = ex.q, ex.dq, ex.p
+    n = q.numel()
+    ddq, tau = ca.SX.sym("ddq", n), ca.SX.sym("tau", n)
+    h = ca.mtimes(ex.C, dq) + ex.G + ex.F
+    idyn = ca.mtimes(ex.D, ddq) + h
+    fs = [
+        ca.Function(f"{name}_mass_p", [q, p], [ex.D], ["q", "p"], ["D"]),
+        ca.Function(f"{name}_coriolis_p", [q, dq, p], [ex.C], ["q", "dq", "p"], ["C"]),
+        ca.Function(f"{name}_gravity_p", [q, p], [ex.G], ["q", "p"], ["G"]),
+        ca.Function(f"{name}_friction_p", [dq, p], [ex.F], ["dq", "p"], ["F"]),
+        ca.Function(f"{name}_idyn_p", [q, dq, ddq, p], [idyn], ["q", "dq", "ddq", "p"], ["tau"]),
+    ]
+    # forward dynamics: a linear solve with D (MX, CasADi's QR: code-generable, no explicit inverse)
+    qm, dqm, taum, pm = ca.MX.sym("q", n), ca.MX.sym("dq", n), ca.MX.sym("tau", n), ca.MX.sym("p", p.numel())
+    D_h = ca.Function("Dh", [q, dq, p], [ex.D, h])
+    Dm, hm = D_h(qm, dqm, pm)
+    fs.append(ca.Function(f"{name}_fdyn_p", [qm, dqm, taum, pm], [ca.solve(Dm, taum - hm, "qr")],
+                          ["q", "dq", "tau", "p"], ["ddq"]))
+    return fs
+
+
+def build_functions(robot: Robot, sym: SymbolicDynamics | None = None) -> RobotFunctions:
+    """Derive (unless ``sym`` is given) and build the robot's twelve CasADi Functions."""
+    sym = sym if sym is not None else derive(robot)
+    ex = to_sx(sym)
+    pval = ca.DM(sym.params.values) if sym.params.values else ca.DM(0, 1)
+    functions = {}
+    for fp in _p_functions(robot.name, ex):
+        functions[fp.name()] = fp
+        base = fp.name()[:-2]
+        sym_type = ca.SX if fp.is_a("SXFunction") else ca.MX
+        ins = [sym_type.sym(nm, fp.size1_in(k)) for k, nm in enumerate(fp.name_in()[:-1])]
+        functions[base] = ca.Function(base, ins, [fp(*ins, pval)], fp.name_in()[:-1], fp.name_out())
+    order = [f"{robot.name}_{k}" for k in KINDS] + [f"{robot.name}_{k}_p" for k in KINDS]
+    return RobotFunctions(robot, sym.params, {k: functions[k] for k in order})

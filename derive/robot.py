@@ -1,0 +1,247 @@
+"""Robot files: TOML schema, loading and validation.
+
+A robot file describes a serial chain by Denavit–Hartenberg parameters::
+
+    name = "two_link_paper"
+    convention = "standard"          # or "modified" (Craig: row i holds a_{i-1}, alpha_{i-1}, d_i, theta_i)
+    gravity = [0.0, -9.81, 0.0]      # base frame, m/s^2
+
+    [[links]]                        # one table per joint, base to tip
+    joint = "revolute"               # or "prismatic"
+    dh = { a = 1.0, alpha = 0.0, d = 0.0, theta = 0.0 }   # m, rad; theta/d: offsets of the joint variable
+    mass = 1.0                       # kg
+    com = [0.0, 0.0, 0.0]            # centre of mass in the link frame, m
+    inertia = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]   # ixx, iyy, izz, ixy, ixz, iyz about the COM (tensor entries), kg m^2
+    friction = { viscous = 10.0, coulomb = 80.0, smoothing = 0.01 }   # N m s/rad, N m, rad/s (optional)
+    motor_inertia = 0.0              # reflected motor inertia, kg m^2 (optional, added to D's diagonal)
+
+Friction is F = viscous·dq + coulomb·tanh(dq/smoothing) (SPEC §4). Link indices in messages count from 1.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, replace
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+
+CONVENTIONS = ("standard", "modified")
+JOINTS = ("revolute", "prismatic")
+TOP_FIELDS = {"name", "convention", "gravity", "links", "description"}
+LINK_FIELDS = {"joint", "dh", "mass", "com", "inertia", "friction", "motor_inertia", "note"}
+LINK_REQUIRED = ("joint", "dh", "mass", "com", "inertia")
+DH_FIELDS = ("a", "alpha", "d", "theta")
+FRICTION_FIELDS = ("viscous", "coulomb", "smoothing")
+DEFAULT_SMOOTHING = 0.01  # rad/s
+
+
+@dataclass(frozen=True)
+class Link:
+    """One link of a serial chain (units: m, rad, kg, kg m^2, N m s/rad, N m, rad/s)."""
+
+    joint: str
+    a: float
+    alpha: float
+    d: float
+    theta: float
+    mass: float
+    com: tuple[float, float, float]
+    inertia: tuple[float, float, float, float, float, float]  # ixx, iyy, izz, ixy, ixz, iyz
+    viscous: float = 0.0
+    coulomb: float = 0.0
+    smoothing: float = DEFAULT_SMOOTHING
+    motor_inertia: float = 0.0
+
+    def inertia_tensor(self) -> np.ndarray:
+        """The 3x3 inertia tensor about the COM in the link frame (kg m^2)."""
+        ixx, iyy, izz, ixy, ixz, iyz = self.inertia
+        return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]], dtype=float)
+
+
+@dataclass(frozen=True)
+class Robot:
+    """A validated robot: name, DH convention, gravity (base frame, m/s^2) and links base to tip."""
+
+    name: str
+    convention: str
+    gravity: tuple[float, float, float]
+    links: tuple[Link, ...]
+    source: str = "<memory>"
+    warnings: tuple[str, ...] = field(default=(), compare=False)
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return len(self.links)
+
+    def without_friction(self) -> "Robot":
+        """The same robot with viscous and Coulomb friction set to zero."""
+        links = tuple(replace(l, viscous=0.0, coulomb=0.0) for l in self.links)
+        return replace(self, links=links, name=self.name)
+
+
+def shipped_robot_path(name: str) -> Path:
+    """Path of a robot file shipped with armgen (``robots/<name>.toml``)."""
+    return Path(str(resources.files("armgen.robots") / f"{name}.toml"))
+
+
+def resolve_robot(ref: str | Path, base: Path | None = None) -> Path:
+    """Find a robot file: a path (absolute, or relative to ``base``/cwd) or a shipped robot's name."""
+    p = Path(ref)
+    candidates = []
+    if base is not None and not p.is_absolute():
+        candidates.append(base / p)
+        if p.suffix != ".toml":
+            candidates.append(base / f"{ref}.toml")
+    candidates.append(p)
+    if p.suffix != ".toml" and "/" not in str(ref):
+        candidates.append(shipped_robot_path(str(ref)))
+    for c in candidates:
+        if c.is_file():
+            return c
+    raise InputError(f"robot file not found (looked for {', '.join(str(c) for c in candidates)})",
+                     file=str(ref))
+
+
+def load_robot(ref: str | Path, *, strict: bool = False, base: Path | None = None) -> Robot:
+    """Load and validate a robot file (a path or a shipped robot's name).
+
+    Raises :class:`InputError` naming the file, the link (1-based) and the field. Doubts that
+    published models raise (triangle inequality, massless link with rotational inertia) are
+    warnings in ``Robot.warnings``; with ``strict=True`` they are errors.
+    """
+    path = resolve_robot(ref, base)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"not valid TOML: {exc}", file=str(path)) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read: {exc}", file=str(path)) from None
+    return robot_from_dict(data, source=str(path), strict=strict)
+
+
+def _number(value, *, file, where, name, low=-math.inf, low_inclusive=True) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InputError(f"must be a number (got {value!r})", file=file, where=where, field=name)
+    v = float(value)
+    if not math.isfinite(v):
+        raise InputError(f"must be finite (got {value!r})", file=file, where=where, field=name)
+    if (v < low) if low_inclusive else (v <= low):
+        rel = "≥" if low_inclusive else ">"
+        raise InputError(f"must be {rel} {low:g} (got {v:g})", file=file, where=where, field=name)
+    return v
+
+
+def _vector(value, length, *, file, where, name) -> tuple[float, ...]:
+    if not isinstance(value, list) or len(value) != length:
+        got = f"{len(value)} entries" if isinstance(value, list) else repr(value)
+        raise InputError(f"must be a list of {length} numbers (got {got})", file=file, where=where,
+                         field=name)
+    return tuple(_number(v, file=file, where=where, name=f"{name}[{i}]") for i, v in enumerate(value))
+
+
+def _table(value, allowed, *, file, where, name, required=()) -> dict:
+    if not isinstance(value, dict):
+        raise InputError(f"must be a table with fields {', '.join(allowed)} (got {value!r})",
+                         file=file, where=where, field=name)
+    unknown = sorted(set(value) - set(allowed))
+    if unknown:
+        raise InputError(f"unknown field(s) {', '.join(unknown)}; allowed: {', '.join(allowed)}",
+                         file=file, where=where, field=f"{name}.{unknown[0]}" if name else unknown[0])
+    for r in required:
+        if r not in value:
+            raise InputError("missing (required)", file=file, where=where,
+                             field=f"{name}.{r}" if name else r)
+    return value
+
+
+def _link_from_dict(raw, i: int, *, file: str) -> Link:
+    where = f"link {i}"
+    raw = _table(raw, sorted(LINK_FIELDS), file=file, where=where, name="", required=LINK_REQUIRED)
+    joint = raw["joint"]
+    if joint not in JOINTS:
+        raise InputError(f"must be one of {', '.join(JOINTS)} (got {joint!r})", file=file, where=where,
+                         field="joint")
+    dh = _table(raw["dh"], DH_FIELDS, file=file, where=where, name="dh", required=DH_FIELDS)
+    a, alpha, d, theta = (_number(dh[k], file=file, where=where, name=f"dh.{k}") for k in DH_FIELDS)
+    mass = _number(raw["mass"], file=file, where=where, name="mass", low=0.0)
+    com = _vector(raw["com"], 3, file=file, where=where, name="com")
+    inertia = _vector(raw["inertia"], 6, file=file, where=where, name="inertia")
+    fr = _table(raw.get("friction", {}), FRICTION_FIELDS, file=file, where=where, name="friction")
+    viscous = _number(fr.get("viscous", 0.0), file=file, where=where, name="friction.viscous", low=0.0)
+    coulomb = _number(fr.get("coulomb", 0.0), file=file, where=where, name="friction.coulomb", low=0.0)
+    smoothing = _number(fr.get("smoothing", DEFAULT_SMOOTHING), file=file, where=where,
+                        name="friction.smoothing", low=0.0, low_inclusive=False)
+    motor = _number(raw.get("motor_inertia", 0.0), file=file, where=where, name="motor_inertia", low=0.0)
+    link = Link(joint, a, alpha, d, theta, mass, com, inertia, viscous, coulomb, smoothing, motor)
+    eig = np.linalg.eigvalsh(link.inertia_tensor())
+    scale = max(1.0, float(np.max(np.abs(eig))))
+    if eig[0] < -1e-12 * scale:
+        raise InputError(
+            f"inertia tensor [ixx, iyy, izz, ixy, ixz, iyz] = {list(inertia)} is not positive semidefinite "
+            f"(smallest eigenvalue {eig[0]:.3g} kg m^2)", file=file, where=where, field="inertia")
+    return link
+
+
+def _doubts(link: Link, i: int) -> list[str]:
+    """Physically doubtful but published-model-compatible facts about a link (warnings)."""
+    out = []
+    eig = np.linalg.eigvalsh(link.inertia_tensor())
+    tol = 1e-9 * max(1.0, float(eig[-1]))
+    if eig[0] + eig[1] < eig[2] - tol:
+        out.append(f"link {i}: field 'inertia': principal moments {', '.join(f'{e:.4g}' for e in eig)} "
+                   "violate the triangle inequality (no rigid body has them)")
+    if link.mass == 0.0 and eig[-1] > 0.0:
+        out.append(f"link {i}: field 'mass': massless link with rotational inertia")
+    return out
+
+
+def robot_from_dict(data: dict, *, source: str = "<memory>", strict: bool = False) -> Robot:
+    """Validate a parsed robot file (see the module docstring for the schema)."""
+    file = source
+    data = _table(data, sorted(TOP_FIELDS), file=file, where=None, name="")
+    for r in ("name", "convention", "links"):
+        if r not in data:
+            raise InputError("missing (required)", file=file, field=r)
+    name = data["name"]
+    if not isinstance(name, str) or not name.isidentifier():
+        raise InputError(f"must be an identifier (letters, digits, _; got {name!r})", file=file, field="name")
+    conv = data["convention"]
+    if conv not in CONVENTIONS:
+        raise InputError(f"must be one of {', '.join(CONVENTIONS)} (got {conv!r})", file=file,
+                         field="convention")
+    gravity = _vector(data.get("gravity", [0.0, -9.81, 0.0]), 3, file=file, where=None, name="gravity")
+    links_raw = data["links"]
+    if not isinstance(links_raw, list) or not links_raw:
+        raise InputError("must hold at least one [[links]] table", file=file, field="links")
+    links = tuple(_link_from_dict(raw, i + 1, file=file) for i, raw in enumerate(links_raw))
+    warnings = [w for i, l in enumerate(links) for w in _doubts(l, i + 1)]
+    if strict and warnings:
+        raise InputError(f"{warnings[0]} (an error under --strict)", file=file)
+    robot = Robot(name, conv, gravity, links, source=file, warnings=tuple(warnings))
+    _check_nonsingular(robot)
+    return robot
+
+
+def _check_nonsingular(robot: Robot, samples: int = 8) -> None:
+    """Reject a chain whose mass matrix is singular at random configurations, naming the link."""
+    from .kinematics import numeric_mass_matrix  # local: kinematics imports this module's types
+
+    rng = np.random.default_rng(0)
+    for _ in range(samples):
+        q = rng.uniform(-np.pi, np.pi, robot.n)
+        D = numeric_mass_matrix(robot, q)
+        eig = np.linalg.eigvalsh(0.5 * (D + D.T))
+        scale = max(1.0, float(np.max(np.abs(eig))))
+        if eig[0] <= 1e-12 * scale:
+            # the joint least connected to any inertia is the one to blame
+            j = int(np.argmin(np.diag(D)))
+            raise InputError(
+                f"the chain's mass matrix is singular (smallest eigenvalue {eig[0]:.3g}); joint {j + 1} moves "
+                "no mass or inertia: give the links beyond it mass, inertia or motor_inertia",
+                file=robot.source, where=f"link {j + 1}", field="mass")

@@ -1,0 +1,52 @@
+"""``armgen check FILE [--strict]``: validate a robot (or study) file and print what it holds."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+from armgen.derive.errors import InputError
+from armgen.derive.robot import load_robot
+
+
+def add_parser(sub):
+    """Register ``check``."""
+    p = sub.add_parser("check", help="validate a robot or study file and print what it found",
+                       description="Validate a robot or study TOML file: print its joints, masses and "
+                                   "warnings, or one clear error naming the file, link and field.")
+    p.add_argument("file", help="robot or study TOML file (or the name of a shipped robot/study)")
+    p.add_argument("--strict", action="store_true",
+                   help="treat doubts about physical plausibility (warnings) as errors")
+    return p
+
+
+def _is_study(path: str) -> bool:
+    p = Path(path)
+    if not p.is_file():
+        return False
+    try:
+        return "plant" in tomllib.loads(p.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, OSError, UnicodeDecodeError):
+        return False
+
+
+def describe_robot(robot) -> str:
+    """A human-readable summary of a robot: joints, masses, friction, warnings."""
+    lines = [f"robot {robot.name} ({robot.source}): {robot.n} joints, {robot.convention} DH, "
+             f"gravity {list(robot.gravity)} m/s^2"]
+    for i, l in enumerate(robot.links, 1):
+        fr = f", friction {l.viscous:g} dq + {l.coulomb:g} tanh(dq/{l.smoothing:g})" if l.viscous or l.coulomb else ""
+        lines.append(f"  link {i}: {l.joint}, a={l.a:g} m, alpha={l.alpha:g} rad, d={l.d:g} m, "
+                     f"theta={l.theta:g} rad, mass={l.mass:g} kg{fr}")
+    lines += [f"  warning: {w}" for w in robot.warnings]
+    return "\n".join(lines)
+
+
+def run(args) -> int:
+    """Validate and describe the file; exit 0 when it is valid."""
+    if _is_study(args.file):
+        from armgen.derive.study import describe_study, load_study  # study support lives in derive/study.py
+        print(describe_study(load_study(args.file, strict=args.strict)))
+        return 0
+    print(describe_robot(load_robot(args.file, strict=args.strict)))
+    return 0

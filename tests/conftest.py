@@ -1,0 +1,18 @@
+"""Shared fixtures: robots and their CasADi functions are derived once per test session."""
+
+import numpy as np
+import pytest
+
+from armgen.derive.dynamics import build_functions
+from armgen.derive.robot import load_robot
+
+
+@pytest.fixture(scope="session")
+def paper_functions():
+    """CasADi functions of the paper's actual arm (`two_link_paper`)."""
+    return build_functions(load_robot("two_link_paper"))
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(12345)
