@@ -15,6 +15,8 @@ from armgen.derive.errors import ArmgenError, InputError
 # subcommand name -> module (relative to armgen.runtime) holding add_parser() and run()
 COMMANDS = {
     "check": "cmd_check",
+    "simulate": "cmd_simulate",
+    "table1": "cmd_table1",
 }
 
 
@@ -46,6 +48,8 @@ def main(argv: list[str] | None = None) -> int:
     except ArmgenError as exc:
         print(f"armgen: failed: {exc}", file=sys.stderr)
         return 1
+    except BrokenPipeError:
+        return 0
     except KeyboardInterrupt:
         print("armgen: interrupted", file=sys.stderr)
         return 1

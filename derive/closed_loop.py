@@ -1,0 +1,128 @@
+"""Closed-loop ODE of a scheme: plant + controller + adaptation law, with explicit time (SPEC §4–5).
+
+State ``x = [Θ̂; q; dq]`` (Θ̂ first: with it last the sparse LU fills in, SPEC §7); the ``ctc``
+schemes (nominal, uncompensated) have no Θ̂. Plant: D ddq + C dq + G + F(dq) + d(t) = τ, i.e.
+ddq = fdyn(q, dq, τ − d(t)).
+
+Functions (all MX; ``p`` layout in ``ClosedLoop.layout``):
+
+- ``<study>_<scheme>_rhs(t, x, p)`` → dx/dt,
+- ``<study>_<scheme>_jac(t, x, p)`` → the Newton matrix ∂(dx/dt)/∂x of the ``newton`` formulation
+  (ρ and ‖s‖ held constant: the right-hand side is exact, only the Jacobian drops the dense
+  Θ̂ ↔ (q, dq) coupling), or the exact Jacobian for ``formulation="exact"``,
+- ``<study>_<scheme>_out(t, x, p)`` → (tau, q_d, dq_d, u): torque (N m), desired trajectory, compensation.
+
+``p`` = [plant link parameters (``plant.<name>``), controller parameters (see
+:mod:`armgen.derive.controllers`), ``disturbance_scale``].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+from .controllers import (ControllerSymbols, controller_expressions, controller_layout, controller_of,
+                          controller_values)
+from .dynamics import RobotFunctions, build_functions
+from .layout import Layout
+from .robot import Robot
+from .study import SinusoidSum, Study
+
+FORMULATIONS = ("newton", "exact")
+
+
+@lru_cache(maxsize=32)
+def robot_functions(robot: Robot) -> RobotFunctions:
+    """The robot's CasADi functions, derived once per robot per process."""
+    return build_functions(robot)
+
+
+def sinusoid_expressions(ss: SinusoidSum, t):
+    """Value and first two time derivatives of a sinusoid sum at symbolic time ``t``."""
+    vals, d1, d2 = [], [], []
+    for j, terms in enumerate(ss.joints):
+        v, a, b = ca.MX(ss.offsets[j]), ca.MX(0), ca.MX(0)
+        for s in terms:
+            arg = s.omega * t + s.phase
+            f, df = (ca.sin(arg), ca.cos(arg)) if s.kind == "sin" else (ca.cos(arg), -ca.sin(arg))
+            v, a, b = v + s.amplitude * f, a + s.amplitude * s.omega * df, b - s.amplitude * s.omega**2 * f
+        vals.append(v), d1.append(a), d2.append(b)
+    return ca.vertcat(*vals), ca.vertcat(*d1), ca.vertcat(*d2)
+
+
+def plant_robot(study: Study, scheme: str) -> Robot:
+    """The plant of a scheme: the nominal model without friction for ``nominal``, else the actual robot."""
+    return study.model.without_friction() if scheme == "nominal" else study.plant
+
+
+@dataclass
+class ClosedLoop:
+    """A scheme's closed loop: Functions, parameter layout and values, initial state."""
+
+    name: str
+    scheme: str
+    controller: str
+    rhs: ca.Function
+    jac: ca.Function
+    out: ca.Function
+    layout: Layout
+    p_value: np.ndarray
+    x0: np.ndarray
+    n: int
+    n_theta: int
+    formulation: str
+
+    @property
+    def p_names(self) -> list[str]:
+        """Name of every entry of ``p``."""
+        return self.layout.names()
+
+    def functions(self) -> list[ca.Function]:
+        """The Functions to generate: rhs, jac, out."""
+        return [self.rhs, self.jac, self.out]
+
+
+def build_closed_loop(study: Study, scheme: str, formulation: str = "newton") -> ClosedLoop:
+    """Assemble the closed loop of ``scheme`` (one of the study's schemes) as MX Functions."""
+    if formulation not in FORMULATIONS:
+        raise ValueError(f"formulation must be one of {FORMULATIONS}")
+    n = study.n
+    controller = controller_of(scheme)
+    plant = robot_functions(plant_robot(study, scheme))
+    model = robot_functions(study.model)
+    clay = controller_layout(study, model)
+    layout = Layout()
+    for nm in plant.params.names:
+        layout.add(f"plant.{nm}", 1)
+    for b, k in clay.blocks:
+        layout.add(b, k)
+    layout.add("disturbance_scale", 1)
+
+    M = 0 if controller == "ctc" else study.fuzzy.rules
+    t, x, p = ca.MX.sym("t"), ca.MX.sym("x", M + 2 * n), ca.MX.sym("p", layout.size)
+    theta, q, dq = x[:M], x[M:M + n], x[M + n:]
+    n_plant = len(plant.params.names)
+    pp = p[:n_plant] if n_plant else ca.MX(0, 1)
+    pc = p[n_plant:n_plant + clay.size]
+    q_d, dq_d, ddq_d = sinusoid_expressions(study.trajectory, t)
+    d, _, _ = sinusoid_expressions(study.disturbance, t)
+    sy = ControllerSymbols(q, dq, q_d, dq_d, ddq_d, theta, pc)
+    ex = controller_expressions(study, model, controller, sy, clay, newton=(formulation == "newton"))
+    ddq = plant["fdyn_p"](q, dq, ex["tau"] - p[layout.slice("disturbance_scale")] * d, pp)
+    ode = ca.vertcat(ex["dtheta"], dq, ddq)
+    name = f"{study.name}_{scheme}"
+    rhs = ca.Function(f"{name}_rhs", [t, x, p], [ode], ["t", "x", "p"], ["ode"])
+    jac = ca.Function(f"{name}_jac", [t, x, p], [ca.jacobian(ode, x)], ["t", "x", "p"], ["jac_ode_x"])
+    out = ca.Function(f"{name}_out", [t, x, p], [ex["tau"], q_d, dq_d, ex["u"]], ["t", "x", "p"],
+                      ["tau", "q_d", "dq_d", "u"])
+
+    vals = {f"plant.{nm}": v for nm, v in zip(plant.params.names, plant.params.values)}
+    cvals = controller_values(study, model, clay)
+    for b, _ in clay.blocks:
+        vals[b] = cvals[clay.slice(b)]
+    vals["disturbance_scale"] = 0.0 if scheme == "nominal" else 1.0
+    x0 = np.concatenate([study.theta0 if M else np.zeros(0), study.q0, study.dq0])
+    return ClosedLoop(name, scheme, controller, rhs, jac, out, layout, layout.pack(vals), x0, n, M, formulation)

@@ -1,0 +1,76 @@
+"""The Riccati-like equation (21) of the nonlinear H∞ term and the term itself.
+
+    Aᵀ P + P A + Q + P B (ε⁻¹ I − R⁻¹) Bᵀ P = 0
+
+With S = R⁻¹ − ε⁻¹ I this is Aᵀ P + P A − P B S Bᵀ P + Q = 0. We take the stabilizing solution:
+the one spanned by the stable invariant subspace of the Hamiltonian [[A, −B S Bᵀ], [−Q, −Aᵀ]]
+(SPEC §5). S ≻ 0: a standard CARE with R̃ = S⁻¹ (scipy); S = 0 (R = εI): a Lyapunov equation;
+otherwise an H∞-type equation solved through the ordered real Schur form of the Hamiltonian.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as sla
+
+from .errors import InputError
+
+
+def _describe(eps, R, Q) -> str:
+    return (f"epsilon = {eps:g}, R = diag({', '.join(f'{r:g}' for r in np.diag(R))}), "
+            f"Q = diag({', '.join(f'{x:g}' for x in np.diag(Q))})")
+
+
+def riccati_residual(A, B, Q, R, eps, P) -> float:
+    """Relative residual ‖AᵀP + PA + Q + PB(ε⁻¹I − R⁻¹)BᵀP‖ / (‖Q‖ + ‖AᵀP‖ + ‖PBSBᵀP‖)."""
+    S = np.linalg.inv(R) - np.eye(R.shape[0]) / eps
+    quad = P @ B @ S @ B.T @ P
+    res = A.T @ P + P @ A + Q - quad
+    return float(np.linalg.norm(res) / (np.linalg.norm(Q) + 2 * np.linalg.norm(A.T @ P) + np.linalg.norm(quad)))
+
+
+def solve_riccati(A, B, Q, R, eps, *, tol: float = 1e-8) -> np.ndarray:
+    """The symmetric positive definite stabilizing solution P of eq. 21.
+
+    Raises :class:`InputError` naming ε, R and Q when the Hamiltonian has eigenvalues on the imaginary
+    axis, the stabilizing solution is not positive definite, or the residual exceeds ``tol``.
+    """
+    A, B, Q, R = (np.asarray(M, dtype=float) for M in (A, B, Q, R))
+    n2, m = B.shape
+    S = np.linalg.inv(R) - np.eye(m) / eps
+    what = _describe(eps, R, Q)
+    s_eig = np.linalg.eigvalsh(0.5 * (S + S.T))
+    try:
+        if np.max(np.abs(s_eig)) <= 1e-14 * max(1.0, np.max(np.abs(np.linalg.inv(R)))):
+            P = sla.solve_continuous_lyapunov(A.T, -Q)  # AᵀP + PA = −Q
+        elif s_eig[0] > 0:
+            P = sla.solve_continuous_are(A, B, Q, np.linalg.inv(S))
+        else:
+            P = _hamiltonian_solution(A, B @ S @ B.T, Q, what)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise InputError(f"eq. 21 has no stabilizing solution for {what} ({exc})", field="design") from None
+    P = 0.5 * (P + P.T)
+    eig = np.linalg.eigvalsh(P)
+    if not np.all(np.isfinite(P)) or eig[0] <= 0:
+        raise InputError(f"the stabilizing solution of eq. 21 is not positive definite for {what} "
+                         f"(smallest eigenvalue {eig[0]:.3g}); choose a larger epsilon or a smaller R", field="design")
+    res = riccati_residual(A, B, Q, R, eps, P)
+    if res > tol:
+        raise InputError(f"eq. 21 solved with relative residual {res:.2g} > {tol:g} for {what}", field="design")
+    return P
+
+
+def _hamiltonian_solution(A, W, Q, what) -> np.ndarray:
+    """P from the stable invariant subspace of H = [[A, −W], [−Q, −Aᵀ]] (ordered real Schur form)."""
+    n = A.shape[0]
+    H = np.block([[A, -W], [-Q, -A.T]])
+    ev = np.linalg.eigvals(H)
+    if np.min(np.abs(ev.real)) <= 1e-9 * max(1.0, np.max(np.abs(ev))):
+        raise InputError(f"the Hamiltonian of eq. 21 has eigenvalues on the imaginary axis for {what}: "
+                         "no stabilizing solution; choose a larger epsilon or a smaller R", field="design")
+    T, U, sdim = sla.schur(H, output="real", sort="lhp")
+    if sdim != n:
+        raise InputError(f"eq. 21: the Hamiltonian has {sdim} stable eigenvalues, expected {n}, for {what}",
+                         field="design")
+    U11, U21 = U[:n, :n], U[n:, :n]
+    return np.linalg.solve(U11.T, U21.T).T  # P = U21 U11⁻¹

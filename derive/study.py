@@ -1,0 +1,365 @@
+"""Study files: TOML schema, loading and validation.
+
+A study names the plant (actual robot) and the controller's model, the desired trajectory, the
+disturbance d(t), gains, design constants, fuzzy rule base, initial state, horizon and integrator
+tolerances. Units: s, rad, rad/s, N m. See ``studies/paper.toml`` for a commented example.
+
+Sinusoid sums (trajectory and disturbance): per joint, ``offset + Σ amplitude·f(omega·t + phase)``
+with ``f`` = sin or cos (``kind``).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, replace
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+from .robot import Robot, load_robot
+
+SCHEMES = ("nominal", "uncompensated", "fuzzy", "fbc", "ffc")
+ADAPTIVE = ("fuzzy", "fbc", "ffc")
+TOP = {"name", "description", "plant", "model", "schemes", "trajectory", "disturbance", "gains", "design",
+       "fuzzy", "initial", "simulation"}
+DEFAULT_MAX_RULES = 1000
+
+
+@dataclass(frozen=True)
+class Sinusoid:
+    """amplitude·f(omega·t + phase), f = sin or cos; omega in rad/s."""
+
+    amplitude: float
+    omega: float
+    phase: float = 0.0
+    kind: str = "sin"
+
+
+@dataclass(frozen=True)
+class SinusoidSum:
+    """Per joint: offset + Σ terms; ``joints[j]`` is the tuple of terms of joint j."""
+
+    offsets: tuple[float, ...]
+    joints: tuple[tuple[Sinusoid, ...], ...]
+
+    def values(self, t) -> np.ndarray:
+        """Value, first and second time derivative at time(s) t: array (3, n, len(t))."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        out = np.zeros((3, len(self.joints), t.size))
+        for j, terms in enumerate(self.joints):
+            out[0, j] += self.offsets[j]
+            for s in terms:
+                arg = s.omega * t + s.phase
+                f, df = (np.sin(arg), np.cos(arg)) if s.kind == "sin" else (np.cos(arg), -np.sin(arg))
+                out[0, j] += s.amplitude * f
+                out[1, j] += s.amplitude * s.omega * df
+                out[2, j] -= s.amplitude * s.omega**2 * f
+        return out
+
+
+@dataclass(frozen=True)
+class FuzzySpec:
+    """Fuzzy rule base: inputs (names like q1, dq1), Gaussian label centres and width σ."""
+
+    inputs: tuple[str, ...]
+    centres: tuple[float, ...]
+    sigma: float
+    max_rules: int = DEFAULT_MAX_RULES
+
+    @property
+    def rules(self) -> int:
+        """Number of rules of the full grid: labels ** inputs."""
+        return len(self.centres) ** len(self.inputs)
+
+
+@dataclass(frozen=True)
+class Study:
+    """A validated study. Matrices are numpy arrays; ``Q`` is 2n x 2n, ``R`` n x n (diagonal)."""
+
+    name: str
+    plant: Robot
+    model: Robot
+    schemes: tuple[str, ...]
+    trajectory: SinusoidSum
+    period: float
+    disturbance: SinusoidSum
+    Kp: np.ndarray
+    Kv: np.ndarray
+    Q: np.ndarray
+    R: np.ndarray
+    epsilon: float
+    epsilon_tanh: float
+    lam: float
+    L: np.ndarray            # per-rule adaptation gains, length = fuzzy.rules
+    theta0: np.ndarray       # Θ̂(0), length = fuzzy.rules
+    fuzzy: FuzzySpec
+    q0: np.ndarray
+    dq0: np.ndarray
+    horizon: float
+    dt: float
+    window: tuple[float, float]
+    rtol: float
+    atol: float
+    source: str = "<memory>"
+    description: str = ""
+    warnings: tuple[str, ...] = field(default=(), compare=False)
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return self.plant.n
+
+    def with_design(self, **changes) -> "Study":
+        """A copy with some fields replaced (re-validated where it matters: P of eq. 21)."""
+        s = replace(self, **changes)
+        from .hinf import solve_riccati
+        solve_riccati(s.A, s.B, s.Q, s.R, s.epsilon)
+        return s
+
+    @property
+    def A(self) -> np.ndarray:
+        """A = [[0, I], [−Kp, −Kv]] of the error dynamics (SPEC §5)."""
+        n = self.n
+        return np.block([[np.zeros((n, n)), np.eye(n)], [-np.diag(self.Kp), -np.diag(self.Kv)]])
+
+    @property
+    def B(self) -> np.ndarray:
+        """B = [0; I]."""
+        n = self.n
+        return np.vstack([np.zeros((n, n)), np.eye(n)])
+
+
+def shipped_study_path(name: str) -> Path:
+    """Path of a study file shipped with armgen (``studies/<name>.toml``)."""
+    return Path(str(resources.files("armgen.studies") / f"{name}.toml"))
+
+
+def _err(msg, file, field_, where=None):
+    return InputError(msg, file=file, where=where, field=field_)
+
+
+def _num(v, file, name, low=-math.inf, strict_low=False, high=math.inf):
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise _err(f"must be a number (got {v!r})", file, name)
+    v = float(v)
+    if not math.isfinite(v):
+        raise _err(f"must be finite (got {v!r})", file, name)
+    if v < low or (strict_low and v == low) or v > high:
+        lo = f"> {low:g}" if strict_low else f"≥ {low:g}"
+        rng = lo if high == math.inf else f"in [{low:g}, {high:g}]"
+        raise _err(f"must be {rng} (got {v:g})", file, name)
+    return v
+
+
+def _table(d, name, allowed, file, required=()):
+    if not isinstance(d, dict):
+        raise _err(f"must be a table (got {d!r})", file, name)
+    unknown = sorted(set(d) - set(allowed))
+    if unknown:
+        raise _err(f"unknown field; allowed: {', '.join(sorted(allowed))}", file,
+                   f"{name}.{unknown[0]}" if name else unknown[0])
+    for r in required:
+        if r not in d:
+            raise _err("missing (required)", file, f"{name}.{r}" if name else r)
+    return d
+
+
+def _vec(v, n, file, name, low=-math.inf, strict_low=False, scalar_ok=True):
+    """A scalar (broadcast, if allowed) or a list of n numbers."""
+    if scalar_ok and isinstance(v, (int, float)) and not isinstance(v, bool):
+        return np.full(n, _num(v, file, name, low, strict_low))
+    if not isinstance(v, list) or len(v) != n:
+        got = f"{len(v)} entries" if isinstance(v, list) else repr(v)
+        what = f"a number or a list of {n} numbers" if scalar_ok else f"a list of {n} numbers"
+        raise _err(f"must be {what} (got {got})", file, name)
+    return np.array([_num(x, file, f"{name}[{i}]", low, strict_low) for i, x in enumerate(v)])
+
+
+def _sinusoids(d, n, file, name) -> SinusoidSum:
+    d = _table(d, name, {"offset", "joints"}, file, required=("joints",))
+    joints = d["joints"]
+    if not isinstance(joints, list) or len(joints) != n:
+        raise _err(f"must be a list of {n} lists of terms, one per joint", file, f"{name}.joints")
+    out = []
+    for j, terms in enumerate(joints):
+        if not isinstance(terms, list):
+            raise _err("must be a list of terms {amplitude, omega, phase, kind}", file, f"{name}.joints[{j}]")
+        ts = []
+        for k, t in enumerate(terms):
+            tn = f"{name}.joints[{j}][{k}]"
+            t = _table(t, tn, {"amplitude", "omega", "phase", "kind"}, file, required=("amplitude", "omega"))
+            kind = t.get("kind", "sin")
+            if kind not in ("sin", "cos"):
+                raise _err(f"must be sin or cos (got {kind!r})", file, f"{tn}.kind")
+            ts.append(Sinusoid(_num(t["amplitude"], file, f"{tn}.amplitude"),
+                               _num(t["omega"], file, f"{tn}.omega", 0.0),
+                               _num(t.get("phase", 0.0), file, f"{tn}.phase"), kind))
+        out.append(tuple(ts))
+    offsets = _vec(d.get("offset", 0.0), n, file, f"{name}.offset")
+    return SinusoidSum(tuple(float(o) for o in offsets), tuple(out))
+
+
+def resolve_study(ref: str | Path) -> Path:
+    """Find a study file: a path, or the name of a shipped study."""
+    p = Path(ref)
+    if p.is_file():
+        return p
+    if p.suffix != ".toml" and "/" not in str(ref):
+        s = shipped_study_path(str(ref))
+        if s.is_file():
+            return s
+    raise InputError("study file not found (give a path or the name of a shipped study, e.g. 'paper')",
+                     file=str(ref))
+
+
+def load_study(ref: str | Path = "paper", *, strict: bool = False) -> Study:
+    """Load and validate a study file (a path or a shipped study's name; default: the paper's study).
+
+    Robot files are resolved relative to the study file, then as shipped robot names.
+    Raises :class:`InputError` naming the file and the field.
+    """
+    path = resolve_study(ref)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"not valid TOML: {exc}", file=str(path)) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read: {exc}", file=str(path)) from None
+    return study_from_dict(data, source=str(path), strict=strict, base=path.parent)
+
+
+def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = False,
+                    base: Path | None = None) -> Study:
+    """Validate a parsed study file (see ``studies/paper.toml`` for the schema)."""
+    f = source
+    _table(data, "", TOP, f, required=("name", "plant", "model", "trajectory", "gains"))
+    name = data["name"]
+    if not isinstance(name, str) or not name.isidentifier():
+        raise _err(f"must be an identifier (letters, digits, _; got {name!r})", f, "name")
+    for key in ("plant", "model"):
+        if not isinstance(data[key], str):
+            raise _err("must be a robot file path or a shipped robot's name", f, key)
+    plant = load_robot(data["plant"], strict=strict, base=base)
+    model = load_robot(data["model"], strict=strict, base=base)
+    n = plant.n
+    if model.n != n:
+        raise _err(f"has {model.n} joints but the plant has {n}", f, "model")
+    schemes = data.get("schemes", list(SCHEMES))
+    if not isinstance(schemes, list) or not schemes:
+        raise _err(f"must be a non-empty list of schemes from {', '.join(SCHEMES)}", f, "schemes")
+    for s in schemes:
+        if s not in SCHEMES:
+            raise _err(f"unknown scheme {s!r}; allowed: {', '.join(SCHEMES)}", f, "schemes")
+
+    tr = _table(data["trajectory"], "trajectory", {"period", "offset", "joints"}, f, required=("period", "joints"))
+    period = _num(tr["period"], f, "trajectory.period", 0.0, strict_low=True)
+    trajectory = _sinusoids({k: v for k, v in tr.items() if k != "period"}, n, f, "trajectory")
+    dist = data.get("disturbance", {"joints": [[] for _ in range(n)]})
+    disturbance = _sinusoids(dist, n, f, "disturbance")
+
+    g = _table(data["gains"], "gains", {"Kp", "Kv"}, f, required=("Kp", "Kv"))
+    Kp = _vec(g["Kp"], n, f, "gains.Kp", 0.0, strict_low=True)
+    Kv = _vec(g["Kv"], n, f, "gains.Kv", 0.0, strict_low=True)
+
+    d = _table(data.get("design", {}), "design", {"Q", "R", "epsilon", "epsilon_tanh", "lambda", "L", "theta0"}, f)
+    Q = np.diag(_vec(d.get("Q", 1000.0), 2 * n, f, "design.Q", 0.0, strict_low=True))
+    R = np.diag(_vec(d.get("R", 0.05), n, f, "design.R", 0.0, strict_low=True))
+    epsilon = _num(d.get("epsilon", 20.0), f, "design.epsilon", 0.0, strict_low=True)
+    epsilon_tanh = _num(d.get("epsilon_tanh", epsilon), f, "design.epsilon_tanh", 0.0, strict_low=True)
+    lam = _num(d.get("lambda", 1.0), f, "design.lambda", 0.0)
+
+    fz = _table(data.get("fuzzy", {}), "fuzzy", {"inputs", "centres", "sigma", "max_rules"}, f)
+    default_inputs = [v for j in range(1, n + 1) for v in (f"q{j}", f"dq{j}")]
+    inputs = fz.get("inputs", default_inputs)
+    allowed_inputs = set(default_inputs)
+    if not isinstance(inputs, list) or not inputs:
+        raise _err(f"must be a non-empty list of names from {', '.join(default_inputs)}", f, "fuzzy.inputs")
+    for x in inputs:
+        if x not in allowed_inputs:
+            raise _err(f"unknown input {x!r}; allowed: {', '.join(default_inputs)}", f, "fuzzy.inputs")
+    if len(set(inputs)) != len(inputs):
+        raise _err("lists an input twice", f, "fuzzy.inputs")
+    centres = fz.get("centres", [-1.0, -0.5, 0.0, 0.5, 1.0])
+    if not isinstance(centres, list) or not centres:
+        raise _err("must be a non-empty list of numbers", f, "fuzzy.centres")
+    centres = tuple(_num(c, f, f"fuzzy.centres[{i}]") for i, c in enumerate(centres))
+    sigma = _num(fz.get("sigma", 0.2124), f, "fuzzy.sigma", 0.0, strict_low=True)
+    max_rules = fz.get("max_rules", DEFAULT_MAX_RULES)
+    if isinstance(max_rules, bool) or not isinstance(max_rules, int) or max_rules < 1:
+        raise _err(f"must be a positive integer (got {max_rules!r})", f, "fuzzy.max_rules")
+    fuzzy = FuzzySpec(tuple(inputs), centres, sigma, max_rules)
+    M = fuzzy.rules
+    if any(s in ADAPTIVE for s in schemes) and M > max_rules:
+        raise _err(f"the full grid of {len(centres)} labels over {len(inputs)} inputs has {M} rules, above "
+                   f"fuzzy.max_rules = {max_rules}: use fewer fuzzy.inputs (e.g. only the dq's) or fewer "
+                   "fuzzy.centres, or raise fuzzy.max_rules", f, "fuzzy.inputs")
+    L = _vec(d.get("L", 1e6), M, f, "design.L", 0.0)
+    theta0 = _vec(d.get("theta0", 0.0), M, f, "design.theta0")
+
+    ini = _table(data.get("initial", {}), "initial", {"q0", "dq0"}, f)
+    q0 = _vec(ini.get("q0", 0.0), n, f, "initial.q0")
+    dq0 = _vec(ini.get("dq0", 0.0), n, f, "initial.dq0")
+
+    sim = _table(data.get("simulation", {}), "simulation", {"horizon", "periods", "dt", "window", "rtol", "atol"}, f)
+    if "horizon" in sim and "periods" in sim:
+        raise _err("give either simulation.horizon (s) or simulation.periods, not both", f, "simulation.horizon")
+    if "periods" in sim:
+        horizon = _num(sim["periods"], f, "simulation.periods", 1.0) * period
+    else:
+        horizon = _num(sim.get("horizon", 20 * period), f, "simulation.horizon", 0.0, strict_low=True)
+    dt = _num(sim.get("dt", 0.01), f, "simulation.dt", 0.0, strict_low=True)
+    window = sim.get("window", [horizon - period, horizon])
+    rtol = _num(sim.get("rtol", 1e-8), f, "simulation.rtol", 0.0, strict_low=True, high=0.1)
+    atol = _num(sim.get("atol", 1e-8), f, "simulation.atol", 0.0, strict_low=True, high=0.1)
+    study = Study(name, plant, model, tuple(schemes), trajectory, period, disturbance, Kp, Kv, Q, R, epsilon,
+                  epsilon_tanh, lam, L, theta0, fuzzy, q0, dq0, horizon, dt, (0.0, 0.0), rtol, atol,
+                  source=f, description=str(data.get("description", "")),
+                  warnings=plant.warnings + model.warnings)
+    return check_timing(study, window)
+
+
+def check_timing(study: Study, window=None) -> Study:
+    """Validate horizon, output step and evaluation window against the trajectory period, and P of eq. 21."""
+    f = study.source
+    horizon, period, dt = study.horizon, study.period, study.dt
+    if horizon < period - 1e-12:
+        raise _err(f"horizon {horizon:g} s is shorter than one period of the trajectory ({period:g} s)", f,
+                   "simulation.horizon")
+    if dt > period / 10:
+        raise _err(f"must be at most a tenth of the period ({period / 10:g} s; got {dt:g})", f, "simulation.dt")
+    window = study.window if window is None else window
+    if not isinstance(window, (list, tuple)) or len(window) != 2:
+        raise _err("must be [t0, t1] in seconds", f, "simulation.window")
+    t0, t1 = (_num(w, f, "simulation.window") for w in window)
+    if not (0.0 <= t0 < t1 <= horizon + 1e-9):
+        raise _err(f"[{t0:g}, {t1:g}] must satisfy 0 ≤ t0 < t1 ≤ horizon = {horizon:g} s", f, "simulation.window")
+    if t1 - t0 < 2 * dt:
+        raise _err(f"must span at least two output steps ({2 * dt:g} s)", f, "simulation.window")
+    study = replace(study, window=(t0, min(t1, horizon)))
+    if any(s in ("fbc", "ffc", "fuzzy") for s in study.schemes):
+        from .hinf import solve_riccati  # raises InputError naming ε, R and Q
+        try:
+            solve_riccati(study.A, study.B, study.Q, study.R, study.epsilon)
+        except InputError as exc:
+            raise InputError(exc.reason, file=f, field="design") from None
+    return study
+
+
+def describe_study(study: Study) -> str:
+    """A human-readable summary of a study."""
+    lines = [
+        f"study {study.name} ({study.source}): plant {study.plant.name}, model {study.model.name}, "
+        f"{study.n} joints",
+        f"  schemes: {', '.join(study.schemes)}",
+        f"  horizon {study.horizon:g} s ({study.horizon / study.period:g} periods of {study.period:g} s), "
+        f"output step {study.dt:g} s, window [{study.window[0]:g}, {study.window[1]:g}] s",
+        f"  Kp {list(study.Kp)}, Kv {list(study.Kv)}; Q diag {list(np.diag(study.Q))}, R diag "
+        f"{list(np.diag(study.R))}, epsilon {study.epsilon:g} (tanh {study.epsilon_tanh:g}), lambda {study.lam:g}",
+        f"  fuzzy: inputs {', '.join(study.fuzzy.inputs)}, {len(study.fuzzy.centres)} labels, sigma "
+        f"{study.fuzzy.sigma:g}, {study.fuzzy.rules} rules",
+    ]
+    lines += [f"  warning: {w}" for w in study.warnings]
+    return "\n".join(lines)

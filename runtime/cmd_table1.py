@@ -1,0 +1,53 @@
+"""``armgen table1``: run every scheme of a study and print Table 1 beside the paper's."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from armgen.derive.study import load_study
+
+from .cmd_simulate import add_common, check_horizon
+from .results import write_json
+from .study_run import format_ep_periods, format_table1, log, run_scheme, settings_of
+
+
+def add_parser(sub):
+    """Register ``table1``."""
+    p = sub.add_parser("table1", help="run every scheme and print Table 1 beside the paper's",
+                       description="Run every scheme of the study (nominal, uncompensated, fuzzy, fbc, ffc), print "
+                                   "E_p (rad^2) and E_v ((rad/s)^2) per joint over the evaluation window beside the "
+                                   "paper's Table 1, E_p reduction ratios against uncompensated, torque peak/RMS/"
+                                   "total variation (N m), and E_p per period; write every scheme's CSV and figure.")
+    add_common(p, out_default="armgen-out")
+    p.add_argument("--json", metavar="PATH", help="also write the results as JSON (settings and per-scheme metrics)")
+    return p
+
+
+def run(args) -> int:
+    """Run all schemes; exit 1 if any failed (the others' results are still written)."""
+    study = load_study(args.study, strict=args.strict)
+    check_horizon(study, args.horizon)
+    out = Path(args.out)
+    results = {}
+    for i, scheme in enumerate(study.schemes, 1):
+        if not args.quiet:
+            log(f"[{i}/{len(study.schemes)}] {scheme}")
+        results[scheme] = run_scheme(study, scheme, horizon=args.horizon, compiled=not args.interpreted,
+                                     progress=not args.quiet, out_dir=out, quiet=args.quiet)
+    horizon = study.horizon if args.horizon is None else args.horizon
+    window = study.window if args.horizon is None else (max(0.0, horizon - study.period), horizon)
+    print(format_table1(results))
+    print()
+    print(format_ep_periods(results, study.period))
+    summary = {"settings": settings_of(study, horizon, window),
+               "schemes": {s: (r.metrics.as_dict() if r.metrics else {"error": r.error, "t_fail": r.t_fail})
+                           for s, r in results.items()}}
+    if args.json:
+        write_json(Path(args.json), summary)
+    write_json(out / "table1.json", summary)
+    print(f"\nwrote {len(results)} CSV files and figures into {out}/" + (f", JSON to {args.json}" if args.json else ""))
+    failed = [s for s, r in results.items() if r.error]
+    if failed:
+        log(f"armgen: failed: {', '.join(failed)} (partial results written)")
+        return 1
+    return 0

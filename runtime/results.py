@@ -1,0 +1,60 @@
+"""Result files: trajectories as CSV, metrics as JSON, each written atomically (temp file + rename)."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from .simulate import Trajectory
+
+
+@contextlib.contextmanager
+def atomic_path(path: Path):
+    """Yield a temporary path beside ``path``; rename it onto ``path`` when the block succeeds."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def write_text(path: Path, text: str) -> Path:
+    """Write a text file atomically."""
+    with atomic_path(path) as tmp:
+        Path(tmp).write_text(text, encoding="utf-8")
+    return Path(path)
+
+
+def write_json(path: Path, obj) -> Path:
+    """Write JSON atomically (sorted keys, indented)."""
+    return write_text(path, json.dumps(obj, indent=2, sort_keys=True) + "\n")
+
+
+def trajectory_csv(tr: Trajectory) -> str:
+    """CSV text: t (s), then per joint q_d, q (rad), dq_d, dq (rad/s), e (rad), tau, u, then ‖Θ̂‖."""
+    n = tr.q.shape[1]
+    cols, names = [tr.t], ["t"]
+    for j in range(n):
+        k = j + 1
+        cols += [tr.q_d[:, j], tr.q[:, j], tr.dq_d[:, j], tr.dq[:, j], tr.q_d[:, j] - tr.q[:, j], tr.tau[:, j], tr.u[:, j]]
+        names += [f"q_d{k}", f"q{k}", f"dq_d{k}", f"dq{k}", f"e{k}", f"tau{k}", f"u{k}"]
+    cols.append(tr.theta_norm)
+    names.append("theta_norm")
+    data = np.column_stack(cols)
+    lines = [",".join(names)] + [",".join(f"{v:.10g}" for v in row) for row in data]
+    return "\n".join(lines) + "\n"
+
+
+def write_trajectory_csv(tr: Trajectory, path: Path) -> Path:
+    """Write a trajectory's CSV atomically."""
+    return write_text(path, trajectory_csv(tr))

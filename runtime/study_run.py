@@ -1,0 +1,148 @@
+"""Running a study's schemes: closed loops (compiled or interpreted), metrics, files, Table 1.
+
+What a run writes into its output folder, each file atomically as soon as its scheme finishes:
+``<scheme>.csv`` (trajectory), ``<scheme>.png`` (figure), and for Table 1 the JSON summary.
+A scheme whose integration fails keeps its partial CSV and figure; the others still run.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from armgen.derive.closed_loop import ClosedLoop, build_closed_loop
+from armgen.derive.errors import IntegrationError
+from armgen.derive.study import Study
+
+from .figures import plot_trajectory
+from .metrics import Metrics, compute_metrics, ep_per_period
+from .results import write_trajectory_csv
+from .simulate import Trajectory, simulate
+
+# The paper's Table 1: (E_p joint 1, E_v joint 1, E_p joint 2, E_v joint 2)
+PAPER_TABLE1 = {
+    "ffc": (0.00099324, 0.00034113, 0.0029166, 0.0008082),
+    "fbc": (0.0029552, 0.0015551, 0.025762, 0.007903),
+    "uncompensated": (0.024389, 0.009591, 0.30657, 0.11172),
+}
+
+
+@dataclass
+class SchemeResult:
+    """One scheme's run: trajectory (possibly partial), metrics (None when it failed), error."""
+
+    scheme: str
+    trajectory: Trajectory
+    metrics: Metrics | None
+    ep_periods: np.ndarray
+    error: str | None = None
+    t_fail: float | None = None
+
+
+def loop_functions(study: Study, scheme: str, *, compiled: bool = True, quiet: bool = False
+                   ) -> tuple[ClosedLoop, ca.Function, ca.Function]:
+    """The closed loop of ``scheme`` with the right-hand side and output Functions to integrate:
+    compiled from generated C (cached build) when ``compiled``, else the in-memory MX Functions."""
+    cl = build_closed_loop(study, scheme)
+    if not compiled:
+        return cl, cl.rhs, cl.out
+    from .compiled import load_closed_loop  # generated C, built once per content hash
+    fns = load_closed_loop(cl, quiet=quiet)
+    return cl, fns[cl.rhs.name()], fns[cl.out.name()]
+
+
+def run_scheme(study: Study, scheme: str, *, horizon: float | None = None, compiled: bool = True,
+               progress: bool = False, out_dir: Path | None = None, p: np.ndarray | None = None,
+               quiet: bool = False) -> SchemeResult:
+    """Simulate one scheme over the study's horizon (or ``horizon`` s), compute metrics over the
+    window (the last period of the horizon when ``horizon`` is given), and write its CSV and figure."""
+    cl, rhs, out = loop_functions(study, scheme, compiled=compiled, quiet=quiet)
+    T = study.horizon if horizon is None else float(horizon)
+    window = study.window if horizon is None else (max(0.0, T - study.period), T)
+    try:
+        tr = simulate(cl, T, study.dt, rhs=rhs, out=out, p=p, rtol=study.rtol, atol=study.atol,
+                      progress=progress)
+        res = SchemeResult(scheme, tr, compute_metrics(tr, window, study.dt), ep_per_period(tr, study.period))
+    except IntegrationError as exc:
+        tr = exc.partial
+        res = SchemeResult(scheme, tr, None, ep_per_period(tr, study.period), str(exc), exc.t_fail)
+    if out_dir is not None:
+        out_dir = Path(out_dir)
+        write_trajectory_csv(res.trajectory, out_dir / f"{scheme}.csv")
+        title = None if res.error is None else f"{scheme}: FAILED at t = {res.t_fail:.3f} s"
+        plot_trajectory(res.trajectory, out_dir / f"{scheme}.png", title)
+    return res
+
+
+def settings_of(study: Study, horizon: float, window: tuple[float, float]) -> dict:
+    """Every value a run used, for the JSON summary."""
+    return {
+        "study": study.name, "plant": study.plant.name, "model": study.model.name,
+        "q0": list(map(float, study.q0)), "dq0": list(map(float, study.dq0)),
+        "horizon": horizon, "dt": study.dt, "window": list(window), "period": study.period,
+        "Kp": list(map(float, study.Kp)), "Kv": list(map(float, study.Kv)),
+        "Q": list(map(float, np.diag(study.Q))), "R": list(map(float, np.diag(study.R))),
+        "epsilon": study.epsilon, "epsilon_tanh": study.epsilon_tanh, "lambda": study.lam,
+        "L": float(study.L[0]) if np.all(study.L == study.L[0]) else list(map(float, study.L)),
+        "theta0": float(study.theta0[0]) if np.all(study.theta0 == study.theta0[0]) else list(map(float, study.theta0)),
+        "fuzzy": {"inputs": list(study.fuzzy.inputs), "centres": list(study.fuzzy.centres),
+                  "sigma": study.fuzzy.sigma, "rules": study.fuzzy.rules},
+        "smoothing": [l.smoothing for l in study.plant.links],
+        "rtol": study.rtol, "atol": study.atol,
+    }
+
+
+def format_table1(results: dict[str, SchemeResult]) -> str:
+    """Table 1 of this run beside the paper's, with E_p reduction ratios against uncompensated and
+    the torque metrics (peak over the run, RMS and total variation over the window)."""
+    lines = []
+    n = next(iter(results.values())).trajectory.q.shape[1]
+    head = "scheme         " + "".join(f"  Ep{j + 1}(rad^2)   Ev{j + 1}(rad/s)^2" for j in range(n))
+    lines += ["Table 1 (this run)", head]
+    unc = results.get("uncompensated")
+    for s, r in results.items():
+        if r.metrics is None:
+            lines.append(f"{s:<15} FAILED at t = {r.t_fail:.3f} s")
+            continue
+        lines.append(f"{s:<15}" + "".join(f"  {r.metrics.Ep[j]:12.5g}  {r.metrics.Ev[j]:12.5g}   " for j in range(n)))
+    if n == 2:
+        lines += ["", "Table 1 (paper)", head]
+        for s, v in PAPER_TABLE1.items():
+            lines.append(f"{s:<15}  {v[0]:12.5g}  {v[1]:12.5g}     {v[2]:12.5g}  {v[3]:12.5g}")
+    if unc is not None and unc.metrics is not None:
+        lines += ["", "E_p reduction against uncompensated (this run | paper)"]
+        for s, r in results.items():
+            if s == "uncompensated" or r.metrics is None:
+                continue
+            ratios = [unc.metrics.Ep[j] / max(r.metrics.Ep[j], 1e-300) for j in range(n)]
+            paper = ""
+            if n == 2 and s in PAPER_TABLE1:
+                pu, ps = PAPER_TABLE1["uncompensated"], PAPER_TABLE1[s]
+                paper = f"   | paper {pu[0] / ps[0]:.3g}x, {pu[2] / ps[2]:.3g}x"
+            lines.append(f"{s:<15}" + ", ".join(f"joint {j + 1}: {x:.4g}x" for j, x in enumerate(ratios)) + paper)
+    lines += ["", "Torque (N m): peak |tau| over the run; RMS and total variation over the window"]
+    for s, r in results.items():
+        if r.metrics is None:
+            continue
+        m = r.metrics
+        lines.append(f"{s:<15}" + "  ".join(f"joint {j + 1}: peak {m.peak_tau[j]:8.4g} rms {m.rms_tau[j]:8.4g} "
+                                            f"tv {m.tv_tau[j]:9.4g}" for j in range(n)))
+    return "\n".join(lines)
+
+
+def format_ep_periods(results: dict[str, SchemeResult], period: float) -> str:
+    """E_p per period for every scheme, so that convergence is visible."""
+    lines = ["E_p per period (rad^2), joints separated by '/'"]
+    for s, r in results.items():
+        cells = " ".join("/".join(f"{v:.2g}" for v in row) for row in r.ep_periods)
+        lines.append(f"{s:<15}{cells}")
+    return "\n".join(lines)
+
+
+def log(msg: str) -> None:
+    """Progress line on stderr."""
+    print(msg, file=sys.stderr, flush=True)
