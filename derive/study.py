@@ -348,6 +348,10 @@ def check_timing(study: Study, window=None) -> Study:
     return study
 
 
+def _fmt(v) -> str:
+    return "[" + ", ".join(f"{float(x):g}" for x in v) + "]"
+
+
 def describe_study(study: Study) -> str:
     """A human-readable summary of a study."""
     lines = [
@@ -356,8 +360,9 @@ def describe_study(study: Study) -> str:
         f"  schemes: {', '.join(study.schemes)}",
         f"  horizon {study.horizon:g} s ({study.horizon / study.period:g} periods of {study.period:g} s), "
         f"output step {study.dt:g} s, window [{study.window[0]:g}, {study.window[1]:g}] s",
-        f"  Kp {list(study.Kp)}, Kv {list(study.Kv)}; Q diag {list(np.diag(study.Q))}, R diag "
-        f"{list(np.diag(study.R))}, epsilon {study.epsilon:g} (tanh {study.epsilon_tanh:g}), lambda {study.lam:g}",
+        f"  Kp {_fmt(study.Kp)}, Kv {_fmt(study.Kv)}; Q diag {_fmt(np.diag(study.Q))}, R diag "
+        f"{_fmt(np.diag(study.R))}, epsilon {study.epsilon:g} (tanh {study.epsilon_tanh:g}), lambda {study.lam:g}, "
+        f"L {_fmt(np.unique(study.L))}",
         f"  fuzzy: inputs {', '.join(study.fuzzy.inputs)}, {len(study.fuzzy.centres)} labels, sigma "
         f"{study.fuzzy.sigma:g}, {study.fuzzy.rules} rules",
     ]

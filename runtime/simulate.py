@@ -48,6 +48,30 @@ def _integrator(ode_fn: ca.Function, nx: int, npar: int, m: int, dt: float, rtol
     return ca.integrator("closed_loop", "cvodes", dae, 0.0, list(np.arange(1, m + 1) * dt), opts)
 
 
+def describe_cvodes_error(exc: Exception, max_steps: int) -> str:
+    """A readable reason for a CVODES failure (CasADi's message names a C++ source line)."""
+    text = str(exc)
+    for code, why in (("CV_TOO_MUCH_WORK", f"more than {max_steps} internal steps between two output samples "
+                                           "(stiff or nearly discontinuous dynamics, e.g. a tiny friction smoothing)"),
+                      ("CV_ERR_FAILURE", "repeated error-test failures (the solution varies too fast)"),
+                      ("CV_CONV_FAILURE", "repeated Newton convergence failures"),
+                      ("non-finite", "the state became NaN or infinite")):
+        if code in text:
+            return f"{code}: {why}"
+    return text.strip().splitlines()[-1] if text.strip() else "CVODES failed"
+
+
+def _advance(cache, rhs, x, p, k, m, dt, rtol, atol, max_steps) -> np.ndarray:
+    """Integrate m output steps from sample k; returns the m new states (rows)."""
+    if m not in cache:
+        cache[m] = _integrator(rhs, x.size, p.size, m, dt, rtol, atol, max_steps)
+    res = cache[m](x0=x, p=np.concatenate([p, [k * dt]]))
+    xf = np.asarray(res["xf"]).T
+    if not np.all(np.isfinite(xf)):
+        raise RuntimeError("non-finite state")
+    return xf
+
+
 def simulate(cl: ClosedLoop, horizon: float, dt: float, *, rhs: ca.Function | None = None,
              p: np.ndarray | None = None, x0: np.ndarray | None = None, rtol: float = 1e-8,
              atol: float = 1e-8, max_steps: int = 100000, progress: bool = False,
@@ -70,22 +94,22 @@ def simulate(cl: ClosedLoop, horizon: float, dt: float, *, rhs: ca.Function | No
     start = time.perf_counter()
     k = 0
     error = None
-    steps = 0
     while k < N:
         m = min(CHUNK, N - k)
-        if m not in cache:
-            cache[m] = _integrator(rhs, nx, p.size, m, dt, rtol, atol, max_steps)
-        integ = cache[m]
         try:
-            res = integ(x0=X[k], p=np.concatenate([p, [k * dt]]))
-            xf = np.asarray(res["xf"]).T
-            if not np.all(np.isfinite(xf)):
-                raise RuntimeError("non-finite state")
-        except RuntimeError as exc:
-            error = str(exc).strip().splitlines()[-1] if str(exc).strip() else "CVODES failed"
-            break
-        X[k + 1:k + m + 1] = xf
-        steps += int(integ.stats().get("nsteps", 0)) if hasattr(integ, "stats") else 0
+            X[k + 1:k + m + 1] = _advance(cache, rhs, X[k], p, k, m, dt, rtol, atol, max_steps)
+        except RuntimeError:
+            # redo the failed chunk one output step at a time: keep every sample CVODES reached
+            for _ in range(m):
+                try:
+                    X[k + 1] = _advance(cache, rhs, X[k], p, k, 1, dt, rtol, atol, max_steps)[0]
+                except RuntimeError as exc:
+                    error = describe_cvodes_error(exc, max_steps)
+                    break
+                k += 1
+            if error is not None:
+                break
+            continue
         k += m
         if progress:
             print(f"\r  {cl.scheme}: t = {k * dt:7.2f} / {N * dt:.2f} s", end="", file=sys.stderr, flush=True)
@@ -93,7 +117,6 @@ def simulate(cl: ClosedLoop, horizon: float, dt: float, *, rhs: ca.Function | No
         print(file=sys.stderr)
     wall = time.perf_counter() - start
     traj = _trajectory(cl, out, X[:k + 1], np.arange(k + 1) * dt, p, wall)
-    traj.stats = {"steps": steps}
     if error is not None:
         traj.complete, traj.error = False, error
         raise IntegrationError(f"CVODES failed in scheme {cl.scheme}: {error}", t_fail=k * dt, partial=traj)

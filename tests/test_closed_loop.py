@@ -1,0 +1,90 @@
+"""The closed loop against the laws of SPEC §5 written out here in NumPy, on eq. 31 by hand."""
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+from armgen.derive.closed_loop import build_closed_loop
+from armgen.derive.fuzzy import basis_direct
+from armgen.derive.study import load_study
+from armgen.runtime.simulate import simulate
+
+G = 9.81
+
+
+def eq31(q, dq, m1, r1, m2, r2):
+    c2, s2 = np.cos(q[1]), np.sin(q[1])
+    D = np.array([[(m1 + m2) * r1**2 + m2 * r2**2 + 2 * m2 * r1 * r2 * c2, m2 * r2**2 + m2 * r1 * r2 * c2],
+                  [m2 * r2**2 + m2 * r1 * r2 * c2, m2 * r2**2]])
+    C12 = m2 * r1 * r2 * s2
+    Cdq = np.array([-C12 * dq[1] * dq[0] - C12 * (dq[0] + dq[1]) * dq[1], C12 * dq[0] ** 2])
+    Gv = G * np.array([(m1 + m2) * r1 * np.cos(q[0]) + m2 * r2 * np.cos(q[0] + q[1]), m2 * r2 * np.cos(q[0] + q[1])])
+    return D, Cdq + Gv
+
+
+def desired(t):
+    q_d = np.array([0.5 * np.cos(t) + 0.2 * np.sin(3 * t), -0.2 * np.sin(2 * t) - 0.5 * np.cos(t)])
+    dq_d = np.array([-0.5 * np.sin(t) + 0.6 * np.cos(3 * t), -0.4 * np.cos(2 * t) + 0.5 * np.sin(t)])
+    ddq_d = np.array([-0.5 * np.cos(t) - 1.8 * np.sin(3 * t), 0.8 * np.sin(2 * t) + 0.5 * np.cos(t)])
+    return q_d, dq_d, ddq_d
+
+
+def reference_rhs(scheme, t, theta, q, dq):
+    """dx/dt of SPEC §5 for the paper's study (design constants of studies/paper.toml)."""
+    Kp, Kv, Q, R, eps, lam, L = 100.0, 50.0, 1000.0 * np.eye(4), 0.05 * np.eye(2), 20.0, 1.0, 1e6
+    A = np.block([[np.zeros((2, 2)), np.eye(2)], [-Kp * np.eye(2), -Kv * np.eye(2)]])
+    B = np.vstack([np.zeros((2, 2)), np.eye(2)])
+    P = sla.solve_continuous_are(A, B, Q, np.linalg.inv(np.linalg.inv(R) - np.eye(2) / eps))
+    q_d, dq_d, ddq_d = desired(t)
+    e, de = q_d - q, dq_d - dq
+    s = B.T @ P @ np.concatenate([e, de])
+    u, dtheta = np.zeros(2), np.zeros(0)
+    if scheme in ("fuzzy", "fbc", "ffc"):
+        z = np.array([q_d[0], dq_d[0], q_d[1], dq_d[1]]) if scheme == "ffc" else np.array([q[0], dq[0], q[1], dq[1]])
+        xi = basis_direct(z, (-1, -0.5, 0, 0.5, 1), 0.2124)
+        rho = theta @ xi
+        u = rho * np.tanh(rho * s / eps)          # the proof's sign (SPEC §5 erratum)
+        if scheme != "fuzzy":
+            u = u + np.linalg.inv(R) @ s
+        dtheta = -lam * theta + L * xi * np.linalg.norm(s)
+    Dh, Hh = eq31(q, dq, 0.5, 1.0, 0.8, 0.8)
+    tau = Dh @ (ddq_d + Kv * de + Kp * e + u) + Hh
+    if scheme == "nominal":
+        D, H, F, d = Dh, Hh, np.zeros(2), np.zeros(2)
+    else:
+        D, H = eq31(q, dq, 1.0, 1.0, 1.5, 0.8)
+        F, d = 10 * dq + 80 * np.tanh(dq / 0.01), np.array([10 * np.sin(t), 10 * np.cos(t)])
+    ddq = np.linalg.solve(D, tau - H - F - d)
+    return np.concatenate([dtheta, dq, ddq]), tau
+
+
+@pytest.fixture(scope="module")
+def study():
+    return load_study("paper")
+
+
+@pytest.mark.parametrize("scheme", ["nominal", "uncompensated", "fuzzy", "fbc", "ffc"])
+def test_rhs_and_torque_equal_the_laws_written_by_hand(study, scheme, rng):
+    cl = build_closed_loop(study, scheme)
+    for _ in range(20):
+        t = rng.uniform(0, 20)
+        theta = rng.uniform(-0.5, 2.0, cl.n_theta)
+        q, dq = rng.uniform(-1, 1, 2), rng.uniform(-1, 1, 2)
+        x = np.concatenate([theta, q, dq])
+        ref, tau_ref = reference_rhs(scheme, t, theta, q, dq)
+        got = np.asarray(cl.rhs(t, x, cl.p_value)).ravel()
+        assert np.max(np.abs(got - ref)) <= 1e-9 * max(1.0, np.max(np.abs(ref)))
+        tau = np.asarray(cl.out(t, x, cl.p_value)[0]).ravel()
+        assert np.max(np.abs(tau - tau_ref)) <= 1e-9 * max(1.0, np.max(np.abs(tau_ref)))
+
+
+def test_newton_formulation_keeps_the_trajectory(study):
+    fast = build_closed_loop(study, "fbc", "newton")
+    exact = build_closed_loop(study, "fbc", "exact")
+    a = simulate(fast, 3.0, 0.01, rtol=1e-9, atol=1e-9)
+    b = simulate(exact, 3.0, 0.01, rtol=1e-9, atol=1e-9)
+    assert np.max(np.abs(a.q - b.q)) <= 1e-6
+    # the Newton matrix really differs: the exact one couples theta into ddq
+    J_fast = fast.jac(1.0, fast.x0 + 0.1, fast.p_value)
+    J_exact = exact.jac(1.0, exact.x0 + 0.1, exact.p_value)
+    assert J_exact.nnz() > J_fast.nnz() + 1000

@@ -1,0 +1,39 @@
+"""The 625-rule basis: Kronecker form equals the direct formula (8); log-sum-exp keeps it finite."""
+
+import casadi as ca
+import numpy as np
+
+from armgen.derive.fuzzy import basis, basis_direct
+
+C = (-1.0, -0.5, 0.0, 0.5, 1.0)
+SIGMA = 0.2124
+
+
+def kron_basis(z):
+    zs = ca.MX.sym("z", len(z))
+    return np.asarray(ca.Function("xi", [zs], [basis(zs, C, SIGMA)])(z)).ravel()
+
+
+def test_kronecker_basis_equals_formula_8(rng):
+    for _ in range(50):
+        z = rng.uniform(-1.5, 1.5, 4)
+        xi = kron_basis(z)
+        ref = basis_direct(z, C, SIGMA)
+        assert xi.shape == (625,)
+        assert np.max(np.abs(xi - ref)) <= 1e-12 * max(1.0, ref.max())
+
+
+def test_first_input_varies_slowest():
+    # z1 at the NB centre, the rest at PB: all weight on rule (0, 4, 4, 4) = 0*125 + 4*25 + 4*5 + 4
+    xi = kron_basis(np.array([-1.0, 1.0, 1.0, 1.0]))
+    assert int(np.argmax(xi)) == 124
+
+
+def test_far_inputs_stay_finite_where_formula_8_gives_nan():
+    z = np.array([40.0, -60.0, 0.1, 35.0])
+    with np.errstate(invalid="ignore"):
+        assert np.isnan(basis_direct(z, C, SIGMA)).all()
+    xi = kron_basis(z)
+    assert np.all(np.isfinite(xi)) and abs(xi.sum() - 1.0) <= 1e-12
+    # far out, every input's weight sits on its nearest label
+    assert int(np.argmax(xi)) == 4 * 125 + 0 * 25 + 2 * 5 + 4
