@@ -47,7 +47,14 @@ def to_sx(sym: SymbolicDynamics) -> DynamicsExpressions:
     mapping.update({s: dq[i] for i, s in enumerate(sym.dq)})
     mapping.update({s: p[i] for i, s in enumerate(sym.params.symbols)})
     tr = SympyToCasadi(mapping)
-    return DynamicsExpressions(q, dq, p, tr.matrix(sym.D), tr.matrix(sym.C), tr.matrix(sym.G), tr.matrix(sym.F))
+    definitions = getattr(sym, "definitions", ())
+    if definitions:  # the compact form: intermediate symbols first, in dependency order
+        for s, e in definitions:
+            tr.memo[s] = tr(e)
+        D, C, G = sym.compact()
+    else:
+        D, C, G = sym.D, sym.C, sym.G
+    return DynamicsExpressions(q, dq, p, tr.matrix(D), tr.matrix(C), tr.matrix(G), tr.matrix(sym.F))
 
 
 @dataclass

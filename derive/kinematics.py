@@ -75,12 +75,16 @@ class ChainKinematics:
 
 def chain_kinematics(robot: Robot, q: Sequence[Any], sin: Callable, cos: Callable,
                      lengths: Sequence[tuple[Any, Any]] | None = None,
-                     coms: Sequence[Sequence[Any]] | None = None) -> ChainKinematics:
-    """Forward kinematics of ``robot`` at joint positions ``q`` (rad or m).
+                     coms: Sequence[Sequence[Any]] | None = None,
+                     intern: Callable[[Any], Any] | None = None) -> ChainKinematics:
+    """Forward kinematics of ``robot`` at joint positions ``q`` (rad or m); lengths in m.
 
     ``lengths[i] = (a_i, d_i)`` and ``coms[i]`` may replace the file's values with symbols; α and the
-    θ offsets stay numeric (they fix the chain's structure).
+    θ offsets stay numeric (they fix the chain's structure). ``intern``, when given, is applied to every
+    entry of each frame's rotation and origin and to each COM as soon as it is computed (the symbolic
+    derivation uses it to name intermediate expressions and keep them small).
     """
+    keep = intern if intern is not None else (lambda x: x)
     R = [[1, 0, 0], [0, 1, 0], [0, 0, 1]]
     o = [0, 0, 0]
     out = ChainKinematics([], [], [], [])
@@ -102,13 +106,13 @@ def chain_kinematics(robot: Robot, q: Sequence[Any], sin: Callable, cos: Callabl
             o = [o[k] + sum(R[k][m] * pi[m] for m in range(3)) for k in range(3)]
             R = matmul(R, Ri)
         else:
-            o = [o[k] + sum(R[k][m] * pi[m] for m in range(3)) for k in range(3)]
-            R = matmul(R, Ri)
+            o = [keep(o[k] + sum(R[k][m] * pi[m] for m in range(3))) for k in range(3)]
+            R = [[keep(x) for x in row] for row in matmul(R, Ri)]
             out.axes.append([R[0][2], R[1][2], R[2][2]])
             out.origins.append(list(o))
         c = coms[i] if coms is not None else link.com
         out.R.append(R)
-        out.com.append([o[k] + sum(R[k][m] * c[m] for m in range(3)) for k in range(3)])
+        out.com.append([keep(o[k] + sum(R[k][m] * c[m] for m in range(3))) for k in range(3)])
     return out
 
 
