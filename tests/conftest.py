@@ -16,3 +16,17 @@ def paper_functions():
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+_FUNCTIONS = {}
+
+
+@pytest.fixture(scope="session")
+def functions_of():
+    """``functions_of(name_or_robot)``: CasADi functions of a shipped robot (by name) or a Robot, cached."""
+    def get(ref):
+        key = ref if isinstance(ref, str) else ref.name
+        if key not in _FUNCTIONS:
+            _FUNCTIONS[key] = build_functions(load_robot(ref) if isinstance(ref, str) else ref)
+        return _FUNCTIONS[key]
+    return get

@@ -20,8 +20,7 @@ def rel(a, b):
     return float(np.max(np.abs(a - b)) / max(np.max(np.abs(b)), 1e-9))
 
 
-def compare(robot, rng, states=25, qscale=np.pi):
-    f = build_functions(robot)
+def compare(robot, rng, f, states=25, qscale=np.pi):
     ref = Reference(robot)
     n = robot.n
     for _ in range(states):
@@ -38,8 +37,8 @@ def compare(robot, rng, states=25, qscale=np.pi):
 
 
 @pytest.mark.parametrize("name", ["two_link_paper", "two_link_paper_nominal", "three_link_planar", "puma560"])
-def test_shipped_robots_match_pinocchio(name, rng):
-    compare(load_robot(name), rng)
+def test_shipped_robots_match_pinocchio(name, rng, functions_of):
+    compare(load_robot(name), rng, functions_of(name))
 
 
 CHAINS = [(1, 3, "standard"), (2, 3, "modified"), (3, 4, "standard"), (4, 4, "modified"),
@@ -47,10 +46,10 @@ CHAINS = [(1, 3, "standard"), (2, 3, "modified"), (3, 4, "standard"), (4, 4, "mo
 
 
 @pytest.mark.parametrize("seed,n,convention", CHAINS)
-def test_random_chains_match_pinocchio(seed, n, convention, rng):
+def test_random_chains_match_pinocchio(seed, n, convention, rng, functions_of):
     robot = random_chain(seed, n, convention)
     assert robot.n == n and robot.convention == convention
-    compare(robot, rng, states=15)
+    compare(robot, rng, functions_of(robot), states=15)
 
 
 def test_random_chains_cover_both_joint_types():
@@ -78,13 +77,13 @@ def test_expanded_sympy_matrices_match_pinocchio(rng):
         assert rel(np.ravel(G(q)), ref.G(q)) <= TOL
 
 
-def test_parameter_vector_moves_the_model_like_pinocchio(rng):
+def test_parameter_vector_moves_the_model_like_pinocchio(rng, functions_of):
     """Changing p (here: link 2's mass and link 3's ixx of the PUMA) matches a Pinocchio model of the
     changed robot: the p variants are not stuck at the file's values."""
     from dataclasses import replace
 
     robot = load_robot("puma560")
-    f = build_functions(robot)
+    f = functions_of("puma560")
     p = f.p_value.copy()
     p[f.params.index("link2.mass")] = 20.0
     p[f.params.index("link3.inertia.ixx")] = 0.1
