@@ -188,16 +188,16 @@ def _link_from_dict(raw, i: int, *, file: str) -> Link:
     return link
 
 
-def _doubts(link: Link, i: int) -> list[str]:
-    """Physically doubtful but published-model-compatible facts about a link (warnings)."""
+def _doubts(link: Link, i: int) -> list[tuple[str, str, str]]:
+    """Physically doubtful but published-model-compatible facts about a link: (where, field, message)."""
     out = []
     eig = np.linalg.eigvalsh(link.inertia_tensor())
     tol = 1e-9 * max(1.0, float(eig[-1]))
     if eig[0] + eig[1] < eig[2] - tol:
-        out.append(f"link {i}: field 'inertia': principal moments {', '.join(f'{e:.4g}' for e in eig)} "
-                   "violate the triangle inequality (no rigid body has them)")
+        out.append((f"link {i}", "inertia", f"principal moments {', '.join(f'{e:.4g}' for e in eig)} "
+                    "violate the triangle inequality (no rigid body has them)"))
     if link.mass == 0.0 and eig[-1] > 0.0:
-        out.append(f"link {i}: field 'mass': massless link with rotational inertia")
+        out.append((f"link {i}", "mass", "massless link with rotational inertia"))
     return out
 
 
@@ -220,10 +220,12 @@ def robot_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
     if not isinstance(links_raw, list) or not links_raw:
         raise InputError("must hold at least one [[links]] table", file=file, field="links")
     links = tuple(_link_from_dict(raw, i + 1, file=file) for i, raw in enumerate(links_raw))
-    warnings = [w for i, l in enumerate(links) for w in _doubts(l, i + 1)]
-    if strict and warnings:
-        raise InputError(f"{warnings[0]} (an error under --strict)", file=file)
-    robot = Robot(name, conv, gravity, links, source=file, warnings=tuple(warnings))
+    doubts = [w for i, l in enumerate(links) for w in _doubts(l, i + 1)]
+    if strict and doubts:
+        where, fld, msg = doubts[0]
+        raise InputError(f"{msg} (a warning, an error under strict checking)", file=file, where=where, field=fld)
+    warnings = tuple(f"{where}: field '{fld}': {msg}" for where, fld, msg in doubts)
+    robot = Robot(name, conv, gravity, links, source=file, warnings=warnings)
     _check_nonsingular(robot)
     return robot
 
@@ -239,9 +241,17 @@ def _check_nonsingular(robot: Robot, samples: int = 8) -> None:
         eig = np.linalg.eigvalsh(0.5 * (D + D.T))
         scale = max(1.0, float(np.max(np.abs(eig))))
         if eig[0] <= 1e-12 * scale:
-            # the joint least connected to any inertia is the one to blame
-            j = int(np.argmin(np.diag(D)))
+            diag = np.diag(D)
+            if np.min(diag) <= 1e-12 * scale:
+                j = int(np.argmin(diag))
+                raise InputError(
+                    f"the chain's mass matrix is singular (smallest eigenvalue {eig[0]:.3g}); joint {j + 1} moves "
+                    "no mass or inertia: give the links from it on mass, inertia or motor_inertia",
+                    file=robot.source, where=f"link {j + 1}", field="mass")
+            # every joint moves something, but some combination of joint motions moves nothing
+            v = np.linalg.eigh(0.5 * (D + D.T))[1][:, 0]
+            joints = [k + 1 for k in np.flatnonzero(np.abs(v) > 1e-6)]
             raise InputError(
-                f"the chain's mass matrix is singular (smallest eigenvalue {eig[0]:.3g}); joint {j + 1} moves "
-                "no mass or inertia: give the links beyond it mass, inertia or motor_inertia",
-                file=robot.source, where=f"link {j + 1}", field="mass")
+                f"the chain's mass matrix is singular (smallest eigenvalue {eig[0]:.3g}); joints "
+                f"{', '.join(map(str, joints))} move the chain the same way (redundant axes)",
+                file=robot.source, where=f"link {joints[-1]}", field="dh")
