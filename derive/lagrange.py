@@ -232,14 +232,15 @@ def derive(robot: Robot) -> SymbolicDynamics:
     dq = [sp.Symbol(f"dq{i + 1}", real=True) for i in range(n)]
     params, fields = robot_parameters(robot)
     tape = _Tape()
-    qd = [_Dual(q[i], {i: sp.Integer(1)}) for i in range(n)]
-    kin = chain_kinematics(robot, qd, _dsin, _dcos,
-                           lengths=[(f["a"], f["d"]) for f in fields],
-                           coms=[(f["com.x"], f["com.y"], f["com.z"]) for f in fields],
+    # D does not depend on q1: moving joint 1 turns (revolute) or shifts (prismatic) the whole chain about
+    # or along a fixed axis, which leaves the kinetic energy unchanged. Setting q1 = 0 in the kinematics of
+    # D says so structurally (SymPy cannot find the cancellation itself) and makes ∂D/∂q1 = 0 exactly.
+    qd = [_Dual(sp.Integer(0))] + [_Dual(q[i], {i: sp.Integer(1)}) for i in range(1, n)]
+    lengths = [(f["a"], f["d"]) for f in fields]
+    coms = [(f["com.x"], f["com.y"], f["com.z"]) for f in fields]
+    kin = chain_kinematics(robot, qd, _dsin, _dcos, lengths=lengths, coms=coms,
                            intern=lambda x: _named(tape, x))
     terms = [[[] for _ in range(n)] for _ in range(n)]  # terms[a][b], a <= b, of D_ab
-    G_terms = [[] for _ in range(n)]
-    g = [sp.Float(x) if x != 0 else 0 for x in robot.gravity]
     for i in range(n):
         f = fields[i]
         Jv, Jw = link_jacobians(robot, kin, i)
@@ -249,7 +250,6 @@ def derive(robot: Robot) -> SymbolicDynamics:
             for a in range(cols):
                 for b in range(a, cols):
                     terms[a][b].append(f["mass"] * _dsum(Jv[r][a] * Jv[r][b] for r in range(3)))
-                G_terms[a].append(-f["mass"] * sp.Add(*[_value(Jv[r][a]) * g[r] for r in range(3)]))
         I = [[f["inertia.ixx"], f["inertia.ixy"], f["inertia.ixz"]],
              [f["inertia.ixy"], f["inertia.iyy"], f["inertia.iyz"]],
              [f["inertia.ixz"], f["inertia.iyz"], f["inertia.izz"]]]
@@ -263,6 +263,16 @@ def derive(robot: Robot) -> SymbolicDynamics:
             for a in range(cols):
                 for b in range(a, cols):
                     terms[a][b].append(_dsum(Jl[r][a] * IJ[r][b] for r in range(3)))
+    # G = ∂V/∂q = −Σ m_i Jv_iᵀ g needs the true q1 (gravity is fixed in the base frame): plain kinematics
+    kin_g = chain_kinematics(robot, q, sp.sin, sp.cos, lengths=lengths, coms=coms, intern=tape.name)
+    g = [sp.Float(x) if x != 0 else 0 for x in robot.gravity]
+    G_terms = [[] for _ in range(n)]
+    for i in range(n):
+        m = fields[i]["mass"]
+        if m != 0:
+            Jv, _ = link_jacobians(robot, kin_g, i)
+            for a in range(i + 1):
+                G_terms[a].append(-m * sp.Add(*[Jv[r][a] * g[r] for r in range(3)]))
     D = sp.zeros(n, n)
     dD = [[None] * n for _ in range(n)]
     for a in range(n):
