@@ -7,6 +7,7 @@ already computed: :class:`IntegrationError` carries the partial trajectory and t
 
 from __future__ import annotations
 
+import re
 import sys
 import time
 from dataclasses import dataclass, field
@@ -44,20 +45,23 @@ def _integrator(ode_fn: ca.Function, nx: int, npar: int, m: int, dt: float, rtol
     x, p, t, t0 = ca.MX.sym("x", nx), ca.MX.sym("p", npar), ca.MX.sym("t"), ca.MX.sym("t0")
     dae = {"x": x, "p": ca.vertcat(p, t0), "t": t, "ode": ode_fn(t + t0, x, p)}
     opts = {"abstol": atol, "reltol": rtol, "max_num_steps": max_steps, "linear_solver": "csparse",
-            "newton_scheme": "direct", "disable_internal_warnings": True, "print_stats": False}
+            "newton_scheme": "direct", "disable_internal_warnings": True, "print_stats": False,
+            "show_eval_warnings": False, "regularity_check": False}
     return ca.integrator("closed_loop", "cvodes", dae, 0.0, list(np.arange(1, m + 1) * dt), opts)
 
 
 def describe_cvodes_error(exc: Exception, max_steps: int) -> str:
     """A readable reason for a CVODES failure (CasADi's message names a C++ source line)."""
     text = str(exc)
+    found = re.search(r"CV_[A-Z_]+", text)
     for code, why in (("CV_TOO_MUCH_WORK", f"more than {max_steps} internal steps between two output samples "
                                            "(stiff or nearly discontinuous dynamics, e.g. a tiny friction smoothing)"),
                       ("CV_ERR_FAILURE", "repeated error-test failures (the solution varies too fast)"),
                       ("CV_CONV_FAILURE", "repeated Newton convergence failures"),
+                      ("RHSFUNC", "the right-hand side returned NaN or inf"),
                       ("non-finite", "the state became NaN or infinite")):
         if code in text:
-            return f"{code}: {why}"
+            return f"{found.group(0) if found else code}: {why}"
     return text.strip().splitlines()[-1] if text.strip() else "CVODES failed"
 
 
