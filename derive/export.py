@@ -1,0 +1,294 @@
+"""Embedded export: a self-contained C99 folder with one controller of a study (``armgen export``).
+
+The exported library computes, once per sample of period h (the ``--sample-time``, compiled in):
+
+    τ_k   = D̂(q) (ddq_d + Kv de + Kp e + u) + Ĉ(q, dq) dq + Ĝ(q)        (controllers.py, SPEC §5)
+    u     = R⁻¹ s + ρ tanh(ρ s / ε),  ρ = Θ̂_kᵀ ξ(z),  s = Bᵀ P x          (fbc, ffc; fuzzy: no R⁻¹ s; ctc: u = 0)
+    Θ̂_{k+1} = e^{−λh} Θ̂_k + φ(λ, h) · L ξ(z_k) ‖s_k‖₂,  φ = (1 − e^{−λh})/λ  (φ = h for λ = 0)
+
+The last line is the exact zero-order-hold discretisation of the adaptation law
+dΘ̂/dt = −λΘ̂ + L ξ ‖s‖ with its forcing L ξ ‖s‖ held over the sample (ξ and s from the sample's
+inputs). φ is computed at generation time as −expm1(−λh)/λ (no cancellation for small λh).
+
+Design of the generated code (speed and size, SPEC §7): the model dynamics, s, ‖s‖ and the
+per-input normalised memberships (log-sum-exp shifted, as :mod:`armgen.derive.fuzzy`) are emitted
+from SX expressions by :mod:`armgen.derive.cemit` (a few hundred scalar lines). The 625-rule part
+is a hand-structured kernel from ``templates/export_source.c.j2``: the Kronecker basis is split as
+ξ = ξ_outer ⊗ ξ_inner (first half of the inputs, second half), so ρ = Σ_a ξ_outer[a] Σ_b Θ̂[a,b] ξ_inner[b]
+and the update are two short loop nests over the rule table, with no 625-line unrolling and no
+M-sized work array.
+
+Every file is rendered from a Jinja2 template in ``templates/`` (``export_*.j2``); the export is
+deterministic (byte-identical for the same inputs) and written atomically (temporary folder in
+the same parent, then rename).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import tempfile
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import casadi as ca
+import jinja2
+import numpy as np
+
+from .cemit import PRECISIONS, Emitted, c_literal, count_flops, emit_function
+from .closed_loop import robot_functions
+from .controllers import CONTROLLERS, controller_layout, controller_values, fuzzy_input_index
+from .errors import InputError
+from .study import SinusoidSum, Study
+
+DEFAULT_SAMPLE_TIME = 1e-3
+README_MARKER = "<!-- armgen export: generated folder, safe to overwrite with armgen export -->"
+#: the example integrates the plant with RK4 at sub-steps no longer than this (s): the smoothed
+#: Coulomb friction (80 tanh(dq/0.01)) makes the plant stiff (D⁻¹ ∂F/∂dq reaches about 5.5e4 1/s for the paper's arm; RK4 is stable for |λ h| < 2.78).
+PLANT_MAX_STEP = 1e-5
+
+
+def adaptation_coefficients(lam: float, h: float) -> tuple[float, float]:
+    """(e^{−λh}, φ) of the zero-order-hold discretisation; φ = (1 − e^{−λh})/λ, or h when λ = 0."""
+    decay = math.exp(-lam * h)
+    phi = h if lam == 0.0 else -math.expm1(-lam * h) / lam
+    return decay, phi
+
+
+def sx_memberships(z_i, centres, sigma):
+    """Normalised memberships of one SX input (the formula of :func:`armgen.derive.fuzzy.input_memberships`:
+    Gaussian labels, largest exponent subtracted before exp, divided by the sum)."""
+    c = ca.DM(list(centres))
+    a = -((z_i - c) ** 2) / (2.0 * sigma**2)
+    w = ca.exp(a - ca.mmax(a))
+    return w / ca.sum1(w)
+
+
+@dataclass
+class ExportParts:
+    """SX Functions of one controller (numbers baked in) and the constants of the fuzzy kernel."""
+
+    study: Study
+    controller: str
+    pre: ca.Function | None          # (q, dq, q_d, dq_d, ddq_d) -> (snorm, mu): ‖s‖ and memberships
+    post: ca.Function                # (q, dq, q_d, dq_d, ddq_d[, rho]) -> tau
+    plant: ca.Function               # (q, dq, tau) -> ddq, the plant's forward dynamics (friction, no d(t))
+    n: int
+    n_inputs: int = 0
+    n_labels: int = 0
+    n_outer: int = 1
+    n_inner: int = 1
+    L: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    theta0: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    lam: float = 0.0
+
+    @property
+    def n_theta(self) -> int:
+        """Number of rules (length of Θ̂); 0 for ctc."""
+        return self.n_outer * self.n_inner if self.pre is not None else 0
+
+
+def build_parts(study: Study, controller: str) -> ExportParts:
+    """SX expressions of the controller's non-fuzzy parts with the study's numbers substituted."""
+    if controller not in CONTROLLERS:
+        raise InputError(f"unknown controller {controller!r}; allowed: {', '.join(CONTROLLERS)}", field="--controller")
+    n = study.n
+    model = robot_functions(study.model)
+    lay = controller_layout(study, model)
+    pc = controller_values(study, model, lay)  # solves eq. 21 for P (raises InputError naming ε, R, Q)
+    get = lambda b: np.asarray(pc[lay.slice(b)], dtype=float)  # noqa: E731
+    pm = ca.DM(model.p_value) if model.params.names else ca.DM(0, 1)
+    q, dq, q_d, dq_d, ddq_d = (ca.SX.sym(nm, n) for nm in ("q", "dq", "q_d", "dq_d", "ddq_d"))
+    e, de = q_d - q, dq_d - dq
+    D = model["mass_p"](q, pm)
+    H = ca.mtimes(model["coriolis_p"](q, dq, pm), dq) + model["gravity_p"](q, pm)
+    v = ddq_d + ca.DM(get("Kv")) * de + ca.DM(get("Kp")) * e
+    names = ["q", "dq", "q_d", "dq_d", "ddq_d"]
+    args = [q, dq, q_d, dq_d, ddq_d]
+    plant = _plant_function(study)
+    if controller == "ctc":
+        tau = ca.densify(ca.mtimes(D, v) + H)
+        post = ca.Function("post", args, [tau], names, ["tau"])
+        return ExportParts(study, controller, None, post, plant, n)
+    P = get("P").reshape(2 * n, 2 * n)
+    s = ca.mtimes(ca.DM(P[n:, :]), ca.vertcat(e, de))
+    src = {"q": q_d, "dq": dq_d} if controller == "ffc" else {"q": q, "dq": dq}
+    zs = [src[k][j] for k, j in fuzzy_input_index(study)]
+    fz = study.fuzzy
+    mu = ca.vertcat(*[sx_memberships(z, fz.centres, fz.sigma) for z in zs])
+    pre = ca.Function("pre", args, [ca.densify(ca.norm_2(s)), ca.densify(mu)], names, ["snorm", "mu"])
+    rho = ca.SX.sym("rho")
+    u = rho * ca.tanh(rho * s / float(get("epsilon_tanh")[0]))
+    if controller in ("fbc", "ffc"):
+        u = u + ca.DM(get("Rinv")) * s
+    tau = ca.densify(ca.mtimes(D, v + u) + H)
+    post = ca.Function("post", args + [rho], [tau], names + ["rho"], ["tau"])
+    d, K = len(zs), len(fz.centres)
+    d_outer = d // 2
+    return ExportParts(study, controller, pre, post, plant, n, d, K, K**d_outer, K ** (d - d_outer),
+                       get("L"), np.asarray(study.theta0, dtype=float), float(get("lambda")[0]))
+
+
+def _plant_function(study: Study) -> ca.Function:
+    """ddq = D⁻¹(τ − C dq − G − F(dq)) of the study's plant as SX.
+
+    Built from ``robot_functions(study.plant)``: its ``fdyn`` is an MX linear solve (CasADi's QR
+    linsol) that does not expand to SX, so the same solve is written on the SX mass, Coriolis,
+    gravity and friction functions (symbolic QR of the small D); tests check it against ``fdyn``.
+    """
+    rf = robot_functions(study.plant)
+    n = study.n
+    p = ca.DM(rf.p_value) if rf.params.names else ca.DM(0, 1)
+    q, dq, tau = ca.SX.sym("q", n), ca.SX.sym("dq", n), ca.SX.sym("tau", n)
+    h = ca.mtimes(rf["coriolis_p"](q, dq, p), dq) + rf["gravity_p"](q, p) + rf["friction_p"](dq, p)
+    ddq = ca.solve(rf["mass_p"](q, p), tau - h)
+    return ca.Function("plant_fdyn", [q, dq, tau], [ca.densify(ddq)], ["q", "dq", "tau"], ["ddq"])
+
+
+def _env() -> jinja2.Environment:
+    return jinja2.Environment(loader=jinja2.FunctionLoader(_load_template), undefined=jinja2.StrictUndefined,
+                              keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True,
+                              autoescape=False)
+
+
+def _load_template(name: str) -> str:
+    return (resources.files("armgen.templates") / name).read_text(encoding="utf-8")
+
+
+def _sinusoid_terms(ss: SinusoidSum, precision: str) -> list[dict]:
+    """Per joint: offset and terms as C literals (for the example's trajectory and disturbance)."""
+    lit = lambda x: c_literal(x, precision)  # noqa: E731
+    out = []
+    for j, terms in enumerate(ss.joints):
+        out.append({"offset": lit(ss.offsets[j]),
+                    "terms": [{"a": lit(t.amplitude), "w": lit(t.omega), "phase": lit(t.phase),
+                               "aw": lit(t.amplitude * t.omega), "aww": lit(t.amplitude * t.omega**2),
+                               "kind": t.kind} for t in terms]})
+    return out
+
+
+@dataclass
+class ExportResult:
+    """What an export wrote: the folder, its files, the library's size and operation counts."""
+
+    out: Path
+    prefix: str
+    files: list[str]
+    library_bytes: int
+    flops: dict[str, int]
+
+
+def render_export(study: Study, controller: str, precision: str = "double",
+                  sample_time: float = DEFAULT_SAMPLE_TIME, example_seconds: float | None = None
+                  ) -> tuple[dict[str, str], dict]:
+    """The exported folder as {file name: text}, and facts about it (prefix, flop counts)."""
+    if precision not in PRECISIONS:
+        raise InputError(f"must be one of {', '.join(PRECISIONS)} (got {precision!r})", field="--precision")
+    if not (isinstance(sample_time, (int, float)) and math.isfinite(sample_time) and sample_time > 0):
+        raise InputError(f"--sample-time must be > 0 and finite (got {sample_time!r})", field="--sample-time")
+    if sample_time > study.period / 10:
+        raise InputError(f"--sample-time must be at most a tenth of the trajectory period "
+                         f"({study.period / 10:g} s; got {sample_time:g})", field="--sample-time")
+    parts = build_parts(study, controller)
+    prefix = f"{study.name}_{controller}"
+    P = prefix.upper()
+    real = f"{prefix}_real"
+    lit = lambda x: c_literal(x, precision)  # noqa: E731
+    post = emit_function(parts.post, f"{prefix}_post", precision, real)
+    pre = emit_function(parts.pre, f"{prefix}_pre", precision, real) if parts.pre is not None else None
+    plant = emit_function(parts.plant, "plant_fdyn", "double", "double")  # the example's plant: always double
+    decay, phi = adaptation_coefficients(parts.lam, sample_time)
+    adaptive = parts.pre is not None
+    L_uniform = bool(adaptive and np.all(parts.L == parts.L[0]))
+    th0_uniform = bool(adaptive and np.all(parts.theta0 == parts.theta0[0]))
+    n_sub = max(1, math.ceil(sample_time / PLANT_MAX_STEP - 1e-9))
+    ctx = dict(
+        prefix=prefix, P=P, real=real, precision=precision, study=study, controller=controller,
+        n=parts.n, adaptive=adaptive, n_theta=parts.n_theta, n_inputs=parts.n_inputs, n_labels=parts.n_labels,
+        n_outer=parts.n_outer, n_inner=parts.n_inner, d_outer=parts.n_inputs // 2,
+        fuzzy_inputs=list(study.fuzzy.inputs), fuzzy_source="desired" if controller == "ffc" else "measured",
+        sample_time=lit(sample_time), sample_time_repr=repr(float(sample_time)),
+        decay=lit(decay), phi=lit(phi), lam=repr(parts.lam),
+        L_uniform=L_uniform, L_value=lit(parts.L[0]) if adaptive else None,
+        L_table=[lit(x) for x in parts.L] if adaptive and not L_uniform else [],
+        th0_uniform=th0_uniform, th0_value=lit(parts.theta0[0]) if adaptive else None,
+        th0_table=[lit(x) for x in parts.theta0] if adaptive and not th0_uniform else [],
+        pre_code=pre.code if pre else "", post_code=post.code, plant_code=plant.code,
+        one=lit(1.0), zero=lit(0.0), fn=lambda nm: nm + ("f" if precision == "float" else ""),
+        trajectory_d=_sinusoid_terms(study.trajectory, "double"),
+        disturbance_d=_sinusoid_terms(study.disturbance, "double"),
+        q0_d=[c_literal(x, "double") for x in study.q0], dq0_d=[c_literal(x, "double") for x in study.dq0],
+        example_seconds=c_literal(example_seconds if example_seconds is not None else 2 * study.period, "double"),
+        n_sub=n_sub, period=c_literal(study.period, "double"), marker=README_MARKER, flt=precision == "float",
+        design=dict(epsilon=repr(study.epsilon), epsilon_tanh=repr(study.epsilon_tanh),
+                    Kp=[repr(float(x)) for x in study.Kp], Kv=[repr(float(x)) for x in study.Kv],
+                    R=[repr(float(x)) for x in np.diag(study.R)], L=repr(float(parts.L[0])) if adaptive else "",
+                    sigma=repr(study.fuzzy.sigma), centres=[repr(float(c)) for c in study.fuzzy.centres]),
+    )
+    env = _env()
+    files = {
+        f"{prefix}.h": env.get_template("export_header.h.j2").render(**ctx),
+        f"{prefix}.c": env.get_template("export_source.c.j2").render(**ctx),
+        "main.c": env.get_template("export_main.c.j2").render(**ctx),
+        "Makefile": env.get_template("export_Makefile.j2").render(**ctx),
+        "CMakeLists.txt": env.get_template("export_CMakeLists.txt.j2").render(**ctx),
+        "README.md": "",  # rendered last: it states the library size
+    }
+    kernel_flops = 0
+    if adaptive:
+        M = parts.n_theta
+        # Kronecker products of the groups, ρ (M mult-add + n_outer mult), update (3 or 4 per rule)
+        kron = sum(parts.n_labels ** k for k in range(2, parts.n_inputs // 2 + 1)) + \
+            sum(parts.n_labels ** k for k in range(2, parts.n_inputs - parts.n_inputs // 2 + 1))
+        kernel_flops = kron + 2 * M + parts.n_outer + (3 if L_uniform else 4) * M + parts.n_outer
+    flops = {"post": post.flops, "pre": pre.flops if pre else 0, "kernel": kernel_flops}
+    flops["total"] = flops["post"] + flops["pre"] + flops["kernel"]
+    lib_bytes = len(files[f"{prefix}.h"].encode()) + len(files[f"{prefix}.c"].encode())
+    ctx.update(library_bytes=lib_bytes, flops=flops)
+    files["README.md"] = env.get_template("export_README.md.j2").render(**ctx)
+    return files, {"prefix": prefix, "flops": flops, "library_bytes": lib_bytes, "n_sub": n_sub,
+                   "decay": decay, "phi": phi}
+
+
+def write_atomically(files: dict[str, str], out: Path) -> None:
+    """Write ``files`` into the folder ``out``: into a temporary folder next to it, then rename.
+
+    An existing ``out`` is replaced only when it is empty or a previous export (its README carries
+    the export marker); anything else is refused, naming ``--out``.
+    """
+    out = Path(out)
+    if out.exists():
+        if not out.is_dir():
+            raise InputError(f"--out {out} exists and is not a folder", field="--out")
+        readme = out / "README.md"
+        if any(out.iterdir()) and not (readme.is_file() and README_MARKER in readme.read_text(errors="replace")):
+            raise InputError(f"--out {out} exists and is not an armgen export folder: remove it or choose "
+                             "another --out", field="--out")
+    parent = out.resolve().parent
+    parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=parent))
+    try:
+        for name in sorted(files):
+            (tmp / name).write_text(files[name], encoding="utf-8", newline="\n")
+            os.chmod(tmp / name, 0o644)
+        os.chmod(tmp, 0o755)
+        if out.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=parent))
+            os.rename(out, old / "x")
+            os.rename(tmp, out)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.rename(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def export_controller(study: Study, controller: str, out: str | Path, precision: str = "double",
+                      sample_time: float = DEFAULT_SAMPLE_TIME, example_seconds: float | None = None) -> ExportResult:
+    """Render and atomically write the export folder of ``controller`` for ``study`` into ``out``."""
+    files, info = render_export(study, controller, precision, sample_time, example_seconds)
+    write_atomically(files, Path(out))
+    return ExportResult(Path(out), info["prefix"], sorted(files), info["library_bytes"], info["flops"])
