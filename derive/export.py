@@ -93,7 +93,7 @@ class ExportParts:
 def build_parts(study: Study, controller: str) -> ExportParts:
     """SX expressions of the controller's non-fuzzy parts with the study's numbers substituted."""
     if controller not in CONTROLLERS:
-        raise InputError(f"unknown controller {controller!r}; allowed: {', '.join(CONTROLLERS)}", field="--controller")
+        raise InputError(f"--controller must be one of {', '.join(CONTROLLERS)} (got {controller!r})")
     n = study.n
     model = robot_functions(study.model)
     lay = controller_layout(study, model)
@@ -185,12 +185,12 @@ def render_export(study: Study, controller: str, precision: str = "double",
                   ) -> tuple[dict[str, str], dict]:
     """The exported folder as {file name: text}, and facts about it (prefix, flop counts)."""
     if precision not in PRECISIONS:
-        raise InputError(f"must be one of {', '.join(PRECISIONS)} (got {precision!r})", field="--precision")
+        raise InputError(f"--precision must be one of {', '.join(PRECISIONS)} (got {precision!r})")
     if not (isinstance(sample_time, (int, float)) and math.isfinite(sample_time) and sample_time > 0):
-        raise InputError(f"--sample-time must be > 0 and finite (got {sample_time!r})", field="--sample-time")
+        raise InputError(f"--sample-time must be > 0 and finite (got {sample_time!r})")
     if sample_time > study.period / 10:
         raise InputError(f"--sample-time must be at most a tenth of the trajectory period "
-                         f"({study.period / 10:g} s; got {sample_time:g})", field="--sample-time")
+                         f"({study.period / 10:g} s; got {sample_time:g})")
     parts = build_parts(study, controller)
     prefix = f"{study.name}_{controller}"
     P = prefix.upper()
@@ -261,11 +261,11 @@ def write_atomically(files: dict[str, str], out: Path) -> None:
     out = Path(out)
     if out.exists():
         if not out.is_dir():
-            raise InputError(f"--out {out} exists and is not a folder", field="--out")
+            raise InputError(f"--out {out} exists and is not a folder")
         readme = out / "README.md"
         if any(out.iterdir()) and not (readme.is_file() and README_MARKER in readme.read_text(errors="replace")):
             raise InputError(f"--out {out} exists and is not an armgen export folder: remove it or choose "
-                             "another --out", field="--out")
+                             "another --out")
     parent = out.resolve().parent
     parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=parent))
