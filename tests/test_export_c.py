@@ -12,8 +12,8 @@ from armgen.derive.study import load_study
 
 from export_support import export, feed, reference, rel_err, run, tool
 
-# measured float-vs-double error of τ on the random states below: about 2e-6 relative to max|τ|
-FLOAT_TAU_BOUND = 1e-4
+# measured float-vs-double error of τ on random states: about 1.7e-7 of max|τ| (the reported bound is 1e-5)
+FLOAT_TAU_BOUND = 1e-5
 
 
 @pytest.fixture(scope="module")

@@ -15,7 +15,7 @@ from armgen.runtime.cli import main as cli
 from export_support import M4, export, feed, m4_compile, random_states, reference, rel_err, run, tool
 
 DATA = Path(__file__).parent / "data"
-FLOAT_TAU_BOUND = 1e-4  # as in test_export_c.py
+FLOAT_TAU_BOUND = 1e-5  # as in test_export_c.py
 
 
 @pytest.fixture(scope="module")
