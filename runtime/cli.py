@@ -15,6 +15,7 @@ from armgen.derive.errors import ArmgenError, InputError
 # subcommand name -> module (relative to armgen.runtime) holding add_parser() and run()
 COMMANDS = {
     "check": "cmd_check",
+    "generate": "cmd_generate",
 }
 
 

@@ -1,0 +1,401 @@
+"""Code generation: CasADi Functions → a folder of C, build files, a Python loader and a manifest.
+
+A generated folder named ``<name>`` holds:
+
+- ``<name>.c``, ``<name>.h`` — emitted by ONE ``casadi.CodeGenerator`` for every function of the folder, so
+  the C compiles into one shared library ``lib<name>.so`` with no clashing symbols (CasADi prefixes its
+  internal helpers with ``<name>_``; the exported symbols are the function names, which must be unique);
+- ``<name>_loader.py``, ``Makefile``, ``CMakeLists.txt``, ``README.md`` — rendered from the Jinja2 templates
+  of :mod:`armgen.templates` (``*.j2``, read through ``importlib.resources`` so an installed wheel works);
+- ``manifest.json`` — sha256 of every input file and every generated file, the armgen/CasADi/SymPy/Jinja2
+  versions, the code generator's options, the functions' signatures and the ``p`` layouts.
+
+Generation is deterministic (same inputs and versions → byte-identical files: no timestamps, no absolute
+paths, sorted keys) and atomic: the files are written into a temporary sibling folder which is then
+renamed into place (an existing folder is renamed aside first and deleted last), so a failure midway
+leaves the previous folder untouched. :func:`verify_generated` detects corrupt or hand-edited folders.
+
+Units follow the functions being generated (armgen: rad, rad/s, rad/s², N m, s); code generation does
+not change them.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+import secrets
+import shutil
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import casadi as ca
+
+from . import __version__ as ARMGEN_VERSION
+from .errors import ArmgenError, InputError
+
+MANIFEST = "manifest.json"
+MANIFEST_FORMAT = 1
+#: Options given to ``casadi.CodeGenerator`` (recorded in the manifest).
+CODEGEN_OPTIONS: dict = {"with_header": True, "casadi_real": "double", "casadi_int": "long long int"}
+_C_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+def versions() -> dict[str, str]:
+    """Versions of the packages whose output ends up in generated files."""
+    import jinja2
+    import sympy
+    return {"armgen": ARMGEN_VERSION, "casadi": ca.__version__, "jinja2": jinja2.__version__,
+            "sympy": sympy.__version__}
+
+
+def sha256_bytes(data: bytes) -> str:
+    """Hex sha256 of ``data``."""
+    return hashlib.sha256(data).hexdigest()
+
+
+def sha256_file(path: str | os.PathLike) -> str:
+    """Hex sha256 of a file's bytes."""
+    return sha256_bytes(Path(path).read_bytes())
+
+
+# ---------------------------------------------------------------------------------------------- templates
+def _template_env():
+    import jinja2
+
+    root = resources.files("armgen.templates")
+
+    def load(name: str):
+        res = root / name
+        if not res.is_file():
+            return None
+        return res.read_text(encoding="utf-8"), None, lambda: True
+
+    env = jinja2.Environment(loader=jinja2.FunctionLoader(load), undefined=jinja2.StrictUndefined,
+                             keep_trailing_newline=True, autoescape=False)
+    env.filters["pyrepr"] = _pyrepr
+    return env
+
+
+def _pyrepr(value) -> str:
+    """A deterministic Python literal (floats: shortest round-trip repr)."""
+    if isinstance(value, float):
+        return repr(float(value))
+    return repr(value)
+
+
+def render_template(template: str, /, **context) -> str:
+    """Render the Jinja2 template ``armgen.templates/<template>`` with ``context`` (undefined names are errors)."""
+    import jinja2
+    try:
+        return _template_env().get_template(template).render(**context)
+    except jinja2.TemplateNotFound:
+        raise ArmgenError(f"template {template!r} not found in armgen.templates (broken installation?)") from None
+
+
+# ---------------------------------------------------------------------------------------------- signatures
+def _shape_label(name: str, rows: int, cols: int) -> str:
+    return f"{name}[{rows}x{cols}]"
+
+
+def function_signature(f: ca.Function) -> dict:
+    """Name, inputs and outputs (name, rows, cols, nonzeros) of a CasADi Function, as plain data."""
+    def io(names, size, nnz):
+        return [{"name": n, "rows": size(k)[0], "cols": size(k)[1], "nnz": nnz(k),
+                 "label": _shape_label(n, *size(k))} for k, n in enumerate(names)]
+    return {"name": f.name(),
+            "inputs": io(f.name_in(), f.size_in, f.nnz_in),
+            "outputs": io(f.name_out(), f.size_out, f.nnz_out)}
+
+
+def with_jacobian(f: ca.Function) -> list[ca.Function]:
+    """``[f, f.jacobian()]``: CasADi names the Jacobian ``jac_<name>``; ``casadi.external`` finds it in the
+    same library, so integrators (CVODES) get exact Jacobians of the compiled function."""
+    try:
+        return [f, f.jacobian()]
+    except RuntimeError as exc:
+        raise ArmgenError(f"cannot form the Jacobian of {f.name()}: {_first_line(exc)}") from None
+
+
+def _first_line(exc: BaseException) -> str:
+    lines = [l.strip() for l in str(exc).splitlines() if l.strip()]
+    return lines[-1] if lines else type(exc).__name__
+
+
+# ---------------------------------------------------------------------------------------------- writing
+def _write_bytes(path: Path, data: bytes) -> None:
+    """Write one generated file (a seam for tests that interrupt generation)."""
+    with open(path, "wb") as fh:
+        fh.write(data)
+
+
+@dataclass
+class GeneratedFolder:
+    """A generated folder: its path, name, files (relative name → sha256) and manifest."""
+
+    path: Path
+    name: str
+    files: dict[str, str]
+    manifest: dict = field(repr=False)
+
+    @property
+    def c_sources(self) -> list[Path]:
+        """The C files to compile into the folder's shared library."""
+        return [self.path / f for f in self.manifest["library"]["sources"]]
+
+
+def _check_functions(functions: Sequence[ca.Function], name: str) -> None:
+    if not _C_NAME.match(name):
+        raise InputError(f"generated folder name {name!r} is not a C identifier (letters, digits, _)")
+    if not functions:
+        raise InputError(f"nothing to generate for {name!r}: no functions")
+    seen = set()
+    for f in functions:
+        if not isinstance(f, ca.Function):
+            raise InputError(f"not a casadi.Function: {f!r}")
+        n = f.name()
+        if not _C_NAME.match(n):
+            raise InputError(f"function name {n!r} is not a C identifier")
+        if n in seen:
+            raise InputError(f"two functions named {n!r} in one generated folder: names must be unique")
+        seen.add(n)
+
+
+def _normalise_layouts(p_layouts: Mapping | None) -> dict:
+    out = {}
+    for key, lay in sorted((p_layouts or {}).items()):
+        names = [str(n) for n in lay.get("names", [])]
+        values = [float(v) for v in lay.get("values", [])]
+        if values and len(values) != len(names):
+            raise InputError(f"p layout {key!r}: {len(names)} names but {len(values)} values")
+        out[str(key)] = {"names": names, "values": values}
+    return out
+
+
+def _dump_json(obj) -> str:
+    return json.dumps(obj, indent=2, sort_keys=True, ensure_ascii=False, allow_nan=False)
+
+
+def _manifest_self_hash(manifest: dict) -> str:
+    body = {k: v for k, v in manifest.items() if k != "manifest_sha256"}
+    return sha256_bytes(_dump_json(body).encode("utf-8"))
+
+
+def write_folder(folder: str | os.PathLike, functions: Sequence[ca.Function], *, name: str,
+                 inputs: Mapping[str, str | os.PathLike | bytes] | None = None,
+                 p_layouts: Mapping[str, Mapping] | None = None, description: str = "",
+                 command: str = "", options: Mapping | None = None) -> GeneratedFolder:
+    """Write a generated folder in place (non-atomic; :func:`generate` wraps it atomically).
+
+    ``folder`` must exist and be empty. See :func:`generate` for the arguments.
+    """
+    folder = Path(folder)
+    _check_functions(functions, name)
+    layouts = _normalise_layouts(p_layouts)
+    cg_opts = dict(CODEGEN_OPTIONS)
+    cg = ca.CodeGenerator(f"{name}.c", cg_opts)
+    try:
+        for f in functions:
+            cg.add(f)
+        cg.generate(str(folder) + os.sep)
+    except RuntimeError as exc:
+        raise ArmgenError(f"CasADi cannot generate C for {name}: {_first_line(exc)}") from None
+    c_file, h_file = folder / f"{name}.c", folder / f"{name}.h"
+    c_bytes, header = c_file.read_bytes(), h_file.read_bytes()
+    files: dict[str, bytes] = {c_file.name: c_bytes, h_file.name: header}
+
+    module = f"{name}_loader"
+    sigs = [function_signature(f) for f in functions]
+    context = dict(name=name, module=module, armgen_version=ARMGEN_VERSION, functions=sigs,
+                   p_layouts=list(layouts.items()), sources=[c_file.name], headers=[h_file.name],
+                   description=description or f"CasADi functions {', '.join(s['name'] for s in sigs)}.",
+                   command=command or "(see armgen generate --help)", versions=versions())
+    rendered = {
+        f"{module}.py": render_template("loader.py.j2", **context),
+        "Makefile": render_template("Makefile.j2", **context),
+        "CMakeLists.txt": render_template("CMakeLists.txt.j2", **context),
+        "README.md": render_template("README.md.j2", **context),
+    }
+    for rel, text in rendered.items():
+        data = text.encode("utf-8")
+        _write_bytes(folder / rel, data)
+        files[rel] = data
+
+    input_hashes = {}
+    for label, src in sorted((inputs or {}).items()):
+        if isinstance(src, (bytes, bytearray)):
+            input_hashes[label] = sha256_bytes(bytes(src))
+        else:
+            try:
+                input_hashes[label] = sha256_file(src)
+            except OSError as exc:
+                raise InputError(f"cannot read input file: {exc.strerror}", file=str(src)) from None
+    manifest = {
+        "format": MANIFEST_FORMAT,
+        "name": name,
+        "generator": "armgen.derive.codegen",
+        "versions": versions(),
+        "options": {"codegen": cg_opts, **dict(options or {})},
+        "inputs": input_hashes,
+        "functions": [{"name": s["name"], "inputs": [i["label"] for i in s["inputs"]],
+                       "outputs": [o["label"] for o in s["outputs"]]} for s in sigs],
+        "p_layouts": layouts,
+        "library": {"name": f"lib{name}", "sources": [c_file.name], "headers": [h_file.name],
+                    "loader": f"{module}.py"},
+        "files": {rel: sha256_bytes(data) for rel, data in sorted(files.items())},
+    }
+    manifest["manifest_sha256"] = _manifest_self_hash(manifest)
+    text = render_template("manifest.json.j2", manifest_json=_dump_json(manifest))
+    _write_bytes(folder / MANIFEST, text.encode("utf-8"))
+    return GeneratedFolder(folder, name, dict(manifest["files"]), manifest)
+
+
+def _is_generated(folder: Path) -> bool:
+    return (folder / MANIFEST).is_file()
+
+
+def generate(out: str | os.PathLike, functions: Sequence[ca.Function], *, name: str,
+             inputs: Mapping[str, str | os.PathLike | bytes] | None = None,
+             p_layouts: Mapping[str, Mapping] | None = None, description: str = "",
+             command: str = "", options: Mapping | None = None) -> GeneratedFolder:
+    """Generate the folder ``out`` atomically and return it.
+
+    Arguments:
+        out: the folder to (re)create. If it exists it must be an armgen-generated folder (it holds a
+            ``manifest.json``) or empty; anything else is refused with :class:`InputError` so that no
+            user files are deleted. Compiled products in an old folder (``lib*.so``) are dropped.
+        functions: the CasADi Functions, all into one ``casadi.CodeGenerator`` (names must be unique C
+            identifiers). Add ``f.jacobian()`` (see :func:`with_jacobian`) for functions an integrator needs.
+        name: the folder's C name: ``<name>.c``, ``<name>.h``, ``lib<name>.so``, ``<name>_loader.py``.
+        inputs: label → path (or bytes) of every input file (robot and study files); the manifest records
+            their sha256 under the label (use relative labels: no absolute paths in generated files).
+        p_layouts: key → ``{"names": [...], "values": [...]}``: the layout of each parameter vector ``p``.
+        description, command: text for the README (what this is, the command that regenerates it).
+        options: further generation options recorded in the manifest (plain JSON data).
+
+    Raises :class:`InputError` for bad arguments, :class:`ArmgenError` when CasADi or the file system fail;
+    on any failure the previous ``out`` is left as it was and the temporary folder is removed.
+    """
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise InputError("exists and is not a folder; refusing to replace it", file=str(out))
+    if out.is_dir() and not _is_generated(out) and any(out.iterdir()):
+        raise InputError(f"not an armgen-generated folder (no {MANIFEST}) and not empty; refusing to replace "
+                         "it: choose another --out", file=str(out))
+    parent = out.parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"cannot create the output folder's parent: {exc.strerror}", file=str(parent)) from None
+    token = secrets.token_hex(4)
+    tmp = parent / f".{out.name}.tmp-{token}"
+    tmp.mkdir()
+    try:
+        result = write_folder(tmp, functions, name=name, inputs=inputs, p_layouts=p_layouts,
+                              description=description, command=command, options=options)
+        _replace_folder(tmp, out, token)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    result.path = out
+    return result
+
+
+def _replace_folder(new: Path, out: Path, token: str) -> None:
+    """Move ``new`` to ``out``: rename the old ``out`` aside, rename ``new`` in, delete the old one."""
+    if out.exists():
+        old = out.parent / f".{out.name}.old-{token}"
+        os.rename(out, old)
+        try:
+            os.rename(new, out)
+        except BaseException:
+            os.rename(old, out)
+            raise
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.rename(new, out)
+
+
+# ---------------------------------------------------------------------------------------------- verifying
+def read_manifest(folder: str | os.PathLike) -> dict:
+    """The manifest of a generated folder (:class:`InputError` when it is missing or malformed)."""
+    folder = Path(folder)
+    path = folder / MANIFEST
+    if not folder.is_dir():
+        raise InputError("generated folder not found", file=str(folder))
+    try:
+        manifest = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(f"no {MANIFEST}: not an armgen-generated folder (regenerate it with armgen generate)",
+                         file=str(folder)) from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(f"corrupt manifest ({exc}); regenerate the folder", file=str(path)) from None
+    if not isinstance(manifest, dict) or not isinstance(manifest.get("files"), dict):
+        raise InputError("corrupt manifest (no 'files' table); regenerate the folder", file=str(path))
+    return manifest
+
+
+def verify_generated(folder: str | os.PathLike) -> dict:
+    """Check every file of a generated folder against its manifest; return the manifest.
+
+    Raises :class:`InputError` naming the first file that is missing, corrupt or hand-edited (its sha256
+    differs from the manifest's), or the manifest itself when it was edited. Files not in the manifest
+    (build products such as ``lib<name>.so`` or ``build/``) are ignored.
+    """
+    folder = Path(folder)
+    manifest = read_manifest(folder)
+    if manifest.get("manifest_sha256") != _manifest_self_hash(manifest):
+        raise InputError(f"{MANIFEST} was edited or is corrupt (its own checksum does not match); "
+                         "regenerate the folder", file=str(folder / MANIFEST))
+    for rel, expected in sorted(manifest["files"].items()):
+        path = folder / rel
+        if not path.is_file():
+            raise InputError(f"generated file {rel!r} is missing; regenerate the folder", file=str(path))
+        actual = sha256_file(path)
+        if actual != expected:
+            raise InputError(f"generated file {rel!r} was edited or is corrupt (sha256 {actual[:12]}… differs "
+                             f"from the manifest's {expected[:12]}…); regenerate the folder instead of "
+                             "editing it", file=str(path))
+    return manifest
+
+
+def compare_folders(a: str | os.PathLike, b: str | os.PathLike) -> list[str]:
+    """Differences between two generated folders (file lists and bytes), as readable lines; [] if equal.
+
+    Only files named in either manifest (plus the manifests) are compared; build products are ignored.
+    """
+    a, b = Path(a), Path(b)
+    names = set()
+    for f in (a, b):
+        try:
+            names |= set(read_manifest(f)["files"]) | {MANIFEST}
+        except InputError as exc:
+            return [str(exc)]
+    diffs = []
+    for rel in sorted(names):
+        pa, pb = a / rel, b / rel
+        if not pa.is_file() or not pb.is_file():
+            diffs.append(f"{rel}: only in {pb if pb.is_file() else pa}")
+            continue
+        da, db = pa.read_bytes(), pb.read_bytes()
+        if da != db:
+            diffs.append(f"{rel}: differs ({_first_diff(da, db)})")
+    return diffs
+
+
+def _first_diff(da: bytes, db: bytes) -> str:
+    la, lb = da.decode("utf-8", "replace").splitlines(), db.decode("utf-8", "replace").splitlines()
+    for i, (x, y) in enumerate(zip(la, lb), 1):
+        if x != y:
+            return f"line {i}: {x.strip()[:80]!r} vs {y.strip()[:80]!r}"
+    return f"{len(la)} vs {len(lb)} lines"
+
+
+def c_size(folder: str | os.PathLike) -> int:
+    """Total bytes of the C sources and headers of a generated folder."""
+    m = read_manifest(folder)
+    lib = m.get("library", {})
+    return sum((Path(folder) / f).stat().st_size for f in lib.get("sources", []) + lib.get("headers", []))
