@@ -16,6 +16,8 @@ from armgen.derive.errors import ArmgenError, InputError
 COMMANDS = {
     "check": "cmd_check",
     "generate": "cmd_generate",
+    "simulate": "cmd_simulate",
+    "table1": "cmd_table1",
 }
 
 
@@ -47,6 +49,8 @@ def main(argv: list[str] | None = None) -> int:
     except ArmgenError as exc:
         print(f"armgen: failed: {exc}", file=sys.stderr)
         return 1
+    except BrokenPipeError:
+        return 0
     except KeyboardInterrupt:
         print("armgen: interrupted", file=sys.stderr)
         return 1
