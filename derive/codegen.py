@@ -40,7 +40,7 @@ from .errors import ArmgenError, InputError
 MANIFEST = "manifest.json"
 MANIFEST_FORMAT = 1
 #: Options given to ``casadi.CodeGenerator`` (recorded in the manifest).
-CODEGEN_OPTIONS: dict = {"with_header": True, "casadi_real": "double", "casadi_int": "long long int"}
+CODEGEN_OPTIONS: dict = {"with_header": True, "verbose": False, "casadi_real": "double", "casadi_int": "long long int"}
 _C_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 
@@ -168,15 +168,43 @@ def _normalise_layouts(p_layouts: Mapping | None) -> dict:
     out = {}
     for key, lay in sorted((p_layouts or {}).items()):
         names = [str(n) for n in lay.get("names", [])]
-        values = [float(v) for v in lay.get("values", [])]
+        # 15 significant digits: values computed numerically (P of eq. 21) may differ in the last bit
+        # between machines; the manifest must not
+        values = [float(f"{float(v):.15g}") for v in lay.get("values", [])]
         if values and len(values) != len(names):
             raise InputError(f"p layout {key!r}: {len(names)} names but {len(values)} values")
         out[str(key)] = {"names": names, "values": values}
     return out
 
 
-def _dump_json(obj) -> str:
-    return json.dumps(obj, indent=2, sort_keys=True, ensure_ascii=False, allow_nan=False)
+def _dump_json(obj, indent: int = 0, width: int = 100) -> str:
+    """Deterministic JSON: sorted keys, 2-space indent, lists of scalars packed into lines of ``width``."""
+    pad, inner = " " * indent, " " * (indent + 2)
+    if isinstance(obj, dict):
+        if not obj:
+            return "{}"
+        items = [f"{inner}{json.dumps(str(k), ensure_ascii=False)}: {_dump_json(v, indent + 2, width)}"
+                 for k, v in sorted(obj.items(), key=lambda kv: str(kv[0]))]
+        return "{\n" + ",\n".join(items) + f"\n{pad}}}"
+    if isinstance(obj, (list, tuple)):
+        if not obj:
+            return "[]"
+        if all(not isinstance(v, (dict, list, tuple)) for v in obj):
+            parts = [json.dumps(v, ensure_ascii=False, allow_nan=False) for v in obj]
+            one = "[" + ", ".join(parts) + "]"
+            if len(one) + indent <= width:
+                return one
+            lines, cur = [], ""
+            for part in parts:
+                if cur and len(inner) + len(cur) + len(part) + 2 > width:
+                    lines.append(cur + ",")
+                    cur = part
+                else:
+                    cur = f"{cur}, {part}" if cur else part
+            lines.append(cur)
+            return "[\n" + "\n".join(inner + l for l in lines) + f"\n{pad}]"
+        return "[\n" + ",\n".join(inner + _dump_json(v, indent + 2, width) for v in obj) + f"\n{pad}]"
+    return json.dumps(obj, ensure_ascii=False, allow_nan=False)
 
 
 def _manifest_self_hash(manifest: dict) -> str:
@@ -187,7 +215,8 @@ def _manifest_self_hash(manifest: dict) -> str:
 def write_folder(folder: str | os.PathLike, functions: Sequence[ca.Function], *, name: str,
                  inputs: Mapping[str, str | os.PathLike | bytes] | None = None,
                  p_layouts: Mapping[str, Mapping] | None = None, description: str = "",
-                 command: str = "", options: Mapping | None = None) -> GeneratedFolder:
+                 command: str = "", options: Mapping | None = None,
+                 metadata: Mapping | None = None) -> GeneratedFolder:
     """Write a generated folder in place (non-atomic; :func:`generate` wraps it atomically).
 
     ``folder`` must exist and be empty. See :func:`generate` for the arguments.
@@ -208,8 +237,9 @@ def write_folder(folder: str | os.PathLike, functions: Sequence[ca.Function], *,
     files: dict[str, bytes] = {c_file.name: c_bytes, h_file.name: header}
 
     module = f"{name}_loader"
+    meta = json.loads(_dump_json(dict(metadata or {})))  # plain JSON data, keys sorted
     sigs = [function_signature(f) for f in functions]
-    context = dict(name=name, module=module, armgen_version=ARMGEN_VERSION, functions=sigs,
+    context = dict(name=name, module=module, metadata=meta, armgen_version=ARMGEN_VERSION, functions=sigs,
                    p_layouts=list(layouts.items()), sources=[c_file.name], headers=[h_file.name],
                    description=description or f"CasADi functions {', '.join(s['name'] for s in sigs)}.",
                    command=command or "(see armgen generate --help)", versions=versions())
@@ -243,6 +273,7 @@ def write_folder(folder: str | os.PathLike, functions: Sequence[ca.Function], *,
         "functions": [{"name": s["name"], "inputs": [i["label"] for i in s["inputs"]],
                        "outputs": [o["label"] for o in s["outputs"]]} for s in sigs],
         "p_layouts": layouts,
+        "metadata": meta,
         "library": {"name": f"lib{name}", "sources": [c_file.name], "headers": [h_file.name],
                     "loader": f"{module}.py"},
         "files": {rel: sha256_bytes(data) for rel, data in sorted(files.items())},
@@ -260,7 +291,8 @@ def _is_generated(folder: Path) -> bool:
 def generate(out: str | os.PathLike, functions: Sequence[ca.Function], *, name: str,
              inputs: Mapping[str, str | os.PathLike | bytes] | None = None,
              p_layouts: Mapping[str, Mapping] | None = None, description: str = "",
-             command: str = "", options: Mapping | None = None) -> GeneratedFolder:
+             command: str = "", options: Mapping | None = None,
+             metadata: Mapping | None = None) -> GeneratedFolder:
     """Generate the folder ``out`` atomically and return it.
 
     Arguments:
@@ -275,6 +307,8 @@ def generate(out: str | os.PathLike, functions: Sequence[ca.Function], *, name: 
         p_layouts: key → ``{"names": [...], "values": [...]}``: the layout of each parameter vector ``p``.
         description, command: text for the README (what this is, the command that regenerates it).
         options: further generation options recorded in the manifest (plain JSON data).
+        metadata: further plain JSON data for users of the folder (manifest ``metadata`` and the loader's
+            ``METADATA``), e.g. the closed loops' state layout and initial state.
 
     Raises :class:`InputError` for bad arguments, :class:`ArmgenError` when CasADi or the file system fail;
     on any failure the previous ``out`` is left as it was and the temporary folder is removed.
@@ -295,7 +329,7 @@ def generate(out: str | os.PathLike, functions: Sequence[ca.Function], *, name: 
     tmp.mkdir()
     try:
         result = write_folder(tmp, functions, name=name, inputs=inputs, p_layouts=p_layouts,
-                              description=description, command=command, options=options)
+                              description=description, command=command, options=options, metadata=metadata)
         _replace_folder(tmp, out, token)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -399,3 +433,94 @@ def c_size(folder: str | os.PathLike) -> int:
     m = read_manifest(folder)
     lib = m.get("library", {})
     return sum((Path(folder) / f).stat().st_size for f in lib.get("sources", []) + lib.get("headers", []))
+
+
+# ---------------------------------------------------------------------------------------------- study sets
+@dataclass
+class FunctionSet:
+    """What one generated folder holds: functions, ``p`` layouts, metadata, input files."""
+
+    name: str
+    functions: list[ca.Function]
+    p_layouts: dict[str, dict]
+    metadata: dict
+    inputs: dict[str, Path]
+    description: str
+
+
+def robot_function_set(robot_functions) -> FunctionSet:
+    """The twelve dynamics functions of a robot (:class:`armgen.derive.dynamics.RobotFunctions`)."""
+    rob = robot_functions.robot
+    src = Path(rob.source)
+    return FunctionSet(
+        rob.name, list(robot_functions.functions.values()),
+        {rob.name: {"names": robot_functions.params.names, "values": robot_functions.params.values}},
+        {"robots": {rob.name: {"joints": rob.n, "convention": rob.convention}}},
+        {f"robot:{src.name}": src} if src.is_file() else {},
+        f"Dynamics of the robot `{rob.name}` ({rob.n} joints, {rob.convention} DH): D(q), C(q, dq), G(q), "
+        "F(dq), inverse dynamics tau = D ddq + C dq + G + F and forward dynamics ddq = D^-1 (tau - C dq - G - F); "
+        "the `_p` variants take the parameter vector p as last input. Units: rad, rad/s, rad/s^2, N m "
+        "(m, m/s, N for prismatic joints).")
+
+
+def study_function_set(study, schemes: Sequence[str] | None = None) -> FunctionSet:
+    """Everything generated for a study (:class:`armgen.derive.study.Study`), in one library:
+
+    - the plant's and the model's twelve dynamics functions (``<robot>_mass`` … ``<robot>_fdyn_p``);
+    - per scheme, the closed loop (state ``x = [Θ̂; q; dq]``, time t in s):
+      ``<study>_<scheme>_rhs(t, x, p)`` → dx/dt, its ``jacobian()`` ``jac_<study>_<scheme>_rhs`` (which
+      ``casadi.external`` hands to CVODES; with the Newton formulation it drops the dense Θ̂ ↔ (q, dq)
+      coupling, SPEC §7), ``<study>_<scheme>_jac(t, x, p)`` → the Newton matrix ∂(dx/dt)/∂x and
+      ``<study>_<scheme>_out(t, x, p)`` → (tau, q_d, dq_d, u);
+    - per controller, ``<study>_<controller>_ctrl(q, dq, q_d, dq_d, ddq_d, theta, pc)`` → (tau, dtheta).
+
+    Everything stays MX (the 625-rule fuzzy basis is a few matrix operations, not SX-expanded).
+    """
+    from .closed_loop import build_closed_loop, robot_functions
+    from .controllers import controller_function, controller_layout, controller_of, controller_values
+
+    schemes = list(study.schemes if schemes is None else schemes)
+    plant, model = robot_functions(study.plant), robot_functions(study.model)
+    functions: list[ca.Function] = []
+    layouts: dict[str, dict] = {}
+    meta: dict = {"study": study.name, "schemes": schemes, "closed_loops": {}, "controllers": {},
+                  "robots": {"plant": study.plant.name, "model": study.model.name}}
+    for rf in (plant, model):
+        functions += list(rf.functions.values())
+        layouts[rf.robot.name] = {"names": rf.params.names, "values": rf.params.values}
+    for scheme in schemes:
+        cl = build_closed_loop(study, scheme)
+        rhs_and_jac = with_jacobian(cl.rhs)
+        functions += [*rhs_and_jac, cl.jac, cl.out]
+        layouts[cl.name] = {"names": cl.p_names, "values": [float(v) for v in cl.p_value]}
+        meta["closed_loops"][cl.name] = {
+            "scheme": scheme, "controller": cl.controller, "formulation": cl.formulation,
+            "joints": cl.n, "rules": cl.n_theta, "state": ["theta"] * bool(cl.n_theta) + ["q", "dq"],
+            "x0": [float(v) for v in cl.x0], "p_layout": cl.name,
+            "functions": {"rhs": cl.rhs.name(), "rhs_jacobian": rhs_and_jac[1].name(), "jac": cl.jac.name(),
+                          "out": cl.out.name()}}
+    clay = controller_layout(study, model)
+    cvals = [float(v) for v in controller_values(study, model, clay)]
+    for controller in dict.fromkeys(controller_of(s) for s in schemes):
+        f = controller_function(study, model, controller)
+        functions.append(f)
+        meta["controllers"][f.name()] = {"controller": controller, "p_layout": f"{study.name}_ctrl"}
+    layouts[f"{study.name}_ctrl"] = {"names": clay.names(), "values": cvals}
+    inputs = {}
+    for label, src in ((f"study:{Path(study.source).name}", study.source),
+                       (f"plant:{Path(study.plant.source).name}", study.plant.source),
+                       (f"model:{Path(study.model.source).name}", study.model.source)):
+        if Path(src).is_file():
+            inputs[label] = Path(src)
+    desc = (f"Study `{study.name}`: plant `{study.plant.name}`, model `{study.model.name}`, schemes "
+            f"{', '.join(schemes)}. Closed loops `{study.name}_<scheme>_rhs(t, x, p)` (x = [theta; q; dq], "
+            "t in s) with their Jacobians for CVODES, Newton matrices `_jac`, outputs `_out` (tau in N m, "
+            "q_d, dq_d, u) and the controllers `_ctrl`; the robots' dynamics functions.")
+    return FunctionSet(study.name, functions, layouts, meta, inputs, desc)
+
+
+def generate_set(out: str | os.PathLike, fs: FunctionSet, *, command: str = "",
+                 options: Mapping | None = None) -> GeneratedFolder:
+    """:func:`generate` for a :class:`FunctionSet`."""
+    return generate(out, fs.functions, name=fs.name, inputs=fs.inputs, p_layouts=fs.p_layouts,
+                    description=fs.description, command=command, options=options, metadata=fs.metadata)

@@ -16,3 +16,10 @@ def paper_functions():
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+@pytest.fixture(scope="session")
+def paper_generated(tmp_path_factory):
+    """The paper's study generated once per session into a temporary folder (derive/codegen.py)."""
+    from armgen.runtime.cmd_generate import study_folder
+    return study_folder("paper", tmp_path_factory.mktemp("generated") / "paper")

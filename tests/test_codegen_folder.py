@@ -184,7 +184,8 @@ def test_makefile_builds_and_loader_loads_equal_functions(paper_functions, tmp_p
     r = subprocess.run(["make", "-C", str(g.path)], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     mod = _load_module(g.path / f"{NAME}_loader.py")
-    assert mod.P_LAYOUTS[NAME]["names"] == tuple(paper_functions.params.names)
+    assert mod.P_LAYOUTS[NAME]["names"] == paper_functions.params.names
+    assert mod.METADATA == {}  # gen() passes none
     fns = mod.load()
     assert set(fns) == set(paper_functions.functions)
     q, dq, tau = rng.uniform(-1, 1, 2), rng.uniform(-1, 1, 2), rng.uniform(-9, 9, 2)

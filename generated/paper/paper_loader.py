@@ -1,0 +1,143 @@
+"""Loader of the CasADi functions that armgen 0.1.0 generated into this folder (paper).
+
+Generated file: do not edit (``manifest.json`` holds its sha256; ``armgen`` refuses edited folders).
+Build the shared library first, in this folder::
+
+    make                       # or: cmake -S . -B build && cmake --build build
+
+then, from Python::
+
+    import importlib.util, pathlib
+    spec = importlib.util.spec_from_file_location("paper_loader", "path/to/this/folder/paper_loader.py")
+    mod = importlib.util.module_from_spec(spec); spec.loader.exec_module(mod)
+    functions = mod.load()     # dict: name -> casadi.Function (casadi.external)
+
+Functions in the library (inputs -> outputs, shapes rows x cols; units as documented by armgen:
+rad, rad/s, rad/s^2, N m, s):
+
+- ``two_link_paper_mass(q[2x1]) -> D[2x2]``
+- ``two_link_paper_coriolis(q[2x1], dq[2x1]) -> C[2x2]``
+- ``two_link_paper_gravity(q[2x1]) -> G[2x1]``
+- ``two_link_paper_friction(dq[2x1]) -> F[2x1]``
+- ``two_link_paper_idyn(q[2x1], dq[2x1], ddq[2x1]) -> tau[2x1]``
+- ``two_link_paper_fdyn(q[2x1], dq[2x1], tau[2x1]) -> ddq[2x1]``
+- ``two_link_paper_mass_p(q[2x1], p[10x1]) -> D[2x2]``
+- ``two_link_paper_coriolis_p(q[2x1], dq[2x1], p[10x1]) -> C[2x2]``
+- ``two_link_paper_gravity_p(q[2x1], p[10x1]) -> G[2x1]``
+- ``two_link_paper_friction_p(dq[2x1], p[10x1]) -> F[2x1]``
+- ``two_link_paper_idyn_p(q[2x1], dq[2x1], ddq[2x1], p[10x1]) -> tau[2x1]``
+- ``two_link_paper_fdyn_p(q[2x1], dq[2x1], tau[2x1], p[10x1]) -> ddq[2x1]``
+- ``two_link_paper_nominal_mass(q[2x1]) -> D[2x2]``
+- ``two_link_paper_nominal_coriolis(q[2x1], dq[2x1]) -> C[2x2]``
+- ``two_link_paper_nominal_gravity(q[2x1]) -> G[2x1]``
+- ``two_link_paper_nominal_friction(dq[2x1]) -> F[2x1]``
+- ``two_link_paper_nominal_idyn(q[2x1], dq[2x1], ddq[2x1]) -> tau[2x1]``
+- ``two_link_paper_nominal_fdyn(q[2x1], dq[2x1], tau[2x1]) -> ddq[2x1]``
+- ``two_link_paper_nominal_mass_p(q[2x1], p[4x1]) -> D[2x2]``
+- ``two_link_paper_nominal_coriolis_p(q[2x1], dq[2x1], p[4x1]) -> C[2x2]``
+- ``two_link_paper_nominal_gravity_p(q[2x1], p[4x1]) -> G[2x1]``
+- ``two_link_paper_nominal_friction_p(dq[2x1], p[4x1]) -> F[2x1]``
+- ``two_link_paper_nominal_idyn_p(q[2x1], dq[2x1], ddq[2x1], p[4x1]) -> tau[2x1]``
+- ``two_link_paper_nominal_fdyn_p(q[2x1], dq[2x1], tau[2x1], p[4x1]) -> ddq[2x1]``
+- ``paper_nominal_rhs(t[1x1], x[4x1], p[658x1]) -> ode[4x1]``
+- ``jac_paper_nominal_rhs(t[1x1], x[4x1], p[658x1], out_ode[4x1]) -> jac_ode_t[4x1], jac_ode_x[4x4], jac_ode_p[4x658]``
+- ``paper_nominal_jac(t[1x1], x[4x1], p[658x1]) -> jac_ode_x[4x4]``
+- ``paper_nominal_out(t[1x1], x[4x1], p[658x1]) -> tau[2x1], q_d[2x1], dq_d[2x1], u[2x1]``
+- ``paper_uncompensated_rhs(t[1x1], x[4x1], p[664x1]) -> ode[4x1]``
+- ``jac_paper_uncompensated_rhs(t[1x1], x[4x1], p[664x1], out_ode[4x1]) -> jac_ode_t[4x1], jac_ode_x[4x4], jac_ode_p[4x664]``
+- ``paper_uncompensated_jac(t[1x1], x[4x1], p[664x1]) -> jac_ode_x[4x4]``
+- ``paper_uncompensated_out(t[1x1], x[4x1], p[664x1]) -> tau[2x1], q_d[2x1], dq_d[2x1], u[2x1]``
+- ``paper_fuzzy_rhs(t[1x1], x[629x1], p[664x1]) -> ode[629x1]``
+- ``jac_paper_fuzzy_rhs(t[1x1], x[629x1], p[664x1], out_ode[629x1]) -> jac_ode_t[629x1], jac_ode_x[629x629], jac_ode_p[629x664]``
+- ``paper_fuzzy_jac(t[1x1], x[629x1], p[664x1]) -> jac_ode_x[629x629]``
+- ``paper_fuzzy_out(t[1x1], x[629x1], p[664x1]) -> tau[2x1], q_d[2x1], dq_d[2x1], u[2x1]``
+- ``paper_fbc_rhs(t[1x1], x[629x1], p[664x1]) -> ode[629x1]``
+- ``jac_paper_fbc_rhs(t[1x1], x[629x1], p[664x1], out_ode[629x1]) -> jac_ode_t[629x1], jac_ode_x[629x629], jac_ode_p[629x664]``
+- ``paper_fbc_jac(t[1x1], x[629x1], p[664x1]) -> jac_ode_x[629x629]``
+- ``paper_fbc_out(t[1x1], x[629x1], p[664x1]) -> tau[2x1], q_d[2x1], dq_d[2x1], u[2x1]``
+- ``paper_ffc_rhs(t[1x1], x[629x1], p[664x1]) -> ode[629x1]``
+- ``jac_paper_ffc_rhs(t[1x1], x[629x1], p[664x1], out_ode[629x1]) -> jac_ode_t[629x1], jac_ode_x[629x629], jac_ode_p[629x664]``
+- ``paper_ffc_jac(t[1x1], x[629x1], p[664x1]) -> jac_ode_x[629x629]``
+- ``paper_ffc_out(t[1x1], x[629x1], p[664x1]) -> tau[2x1], q_d[2x1], dq_d[2x1], u[2x1]``
+- ``paper_ctc_ctrl(q[2x1], dq[2x1], q_d[2x1], dq_d[2x1], ddq_d[2x1], theta[0x1], pc[653x1]) -> tau[2x1], dtheta[0x1]``
+- ``paper_fuzzy_ctrl(q[2x1], dq[2x1], q_d[2x1], dq_d[2x1], ddq_d[2x1], theta[625x1], pc[653x1]) -> tau[2x1], dtheta[625x1]``
+- ``paper_fbc_ctrl(q[2x1], dq[2x1], q_d[2x1], dq_d[2x1], ddq_d[2x1], theta[625x1], pc[653x1]) -> tau[2x1], dtheta[625x1]``
+- ``paper_ffc_ctrl(q[2x1], dq[2x1], q_d[2x1], dq_d[2x1], ddq_d[2x1], theta[625x1], pc[653x1]) -> tau[2x1], dtheta[625x1]``
+"""
+
+import json
+from pathlib import Path
+import sys
+
+import casadi
+
+NAME = 'paper'
+FUNCTIONS = (
+    'two_link_paper_mass',
+    'two_link_paper_coriolis',
+    'two_link_paper_gravity',
+    'two_link_paper_friction',
+    'two_link_paper_idyn',
+    'two_link_paper_fdyn',
+    'two_link_paper_mass_p',
+    'two_link_paper_coriolis_p',
+    'two_link_paper_gravity_p',
+    'two_link_paper_friction_p',
+    'two_link_paper_idyn_p',
+    'two_link_paper_fdyn_p',
+    'two_link_paper_nominal_mass',
+    'two_link_paper_nominal_coriolis',
+    'two_link_paper_nominal_gravity',
+    'two_link_paper_nominal_friction',
+    'two_link_paper_nominal_idyn',
+    'two_link_paper_nominal_fdyn',
+    'two_link_paper_nominal_mass_p',
+    'two_link_paper_nominal_coriolis_p',
+    'two_link_paper_nominal_gravity_p',
+    'two_link_paper_nominal_friction_p',
+    'two_link_paper_nominal_idyn_p',
+    'two_link_paper_nominal_fdyn_p',
+    'paper_nominal_rhs',
+    'jac_paper_nominal_rhs',
+    'paper_nominal_jac',
+    'paper_nominal_out',
+    'paper_uncompensated_rhs',
+    'jac_paper_uncompensated_rhs',
+    'paper_uncompensated_jac',
+    'paper_uncompensated_out',
+    'paper_fuzzy_rhs',
+    'jac_paper_fuzzy_rhs',
+    'paper_fuzzy_jac',
+    'paper_fuzzy_out',
+    'paper_fbc_rhs',
+    'jac_paper_fbc_rhs',
+    'paper_fbc_jac',
+    'paper_fbc_out',
+    'paper_ffc_rhs',
+    'jac_paper_ffc_rhs',
+    'paper_ffc_jac',
+    'paper_ffc_out',
+    'paper_ctc_ctrl',
+    'paper_fuzzy_ctrl',
+    'paper_fbc_ctrl',
+    'paper_ffc_ctrl',
+)
+_HERE = Path(__file__).resolve().parent
+_MANIFEST = json.loads((_HERE / "manifest.json").read_text(encoding="utf-8"))
+# layout of each parameter vector ``p``: {"names": [...], "values": [...]} (values to 15 significant digits)
+P_LAYOUTS = _MANIFEST["p_layouts"]
+# further data from the generator (closed loops: state layout, initial state x0, p layout)
+METADATA = _MANIFEST["metadata"]
+
+def library_path() -> Path:
+    """Path of the shared library that ``make`` builds next to this file."""
+    suffix = ".dylib" if sys.platform == "darwin" else (".dll" if sys.platform == "win32" else ".so")
+    return _HERE / f"lib{NAME}{suffix}"
+
+
+def load(library=None) -> dict:
+    """Load every function of the library with ``casadi.external``: a dict name -> casadi.Function."""
+    path = Path(library) if library is not None else library_path()
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} is not built: run 'make' in {path.parent}")
+    return {name: casadi.external(name, str(path)) for name in FUNCTIONS}
