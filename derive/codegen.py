@@ -147,9 +147,15 @@ class GeneratedFolder:
         return [self.path / f for f in self.manifest["library"]["sources"]]
 
 
+def _valid_name(name: str) -> bool:
+    """A C identifier CasADi accepts: a letter first, then letters, digits and single underscores."""
+    return bool(_C_NAME.match(name)) and bool(ca.Function.check_name(name))
+
+
 def _check_functions(functions: Sequence[ca.Function], name: str) -> None:
-    if not _C_NAME.match(name):
-        raise InputError(f"generated folder name {name!r} is not a C identifier (letters, digits, _)")
+    if not _valid_name(name):
+        raise InputError(f"generated folder name {name!r} is not a valid name (a letter, then letters, digits "
+                         "and single underscores)")
     if not functions:
         raise InputError(f"nothing to generate for {name!r}: no functions")
     seen = set()
@@ -157,8 +163,9 @@ def _check_functions(functions: Sequence[ca.Function], name: str) -> None:
         if not isinstance(f, ca.Function):
             raise InputError(f"not a casadi.Function: {f!r}")
         n = f.name()
-        if not _C_NAME.match(n):
-            raise InputError(f"function name {n!r} is not a C identifier")
+        if not _valid_name(n):
+            raise InputError(f"function name {n!r} is not a valid C name (a letter, then letters, digits and "
+                             "single underscores)")
         if n in seen:
             raise InputError(f"two functions named {n!r} in one generated folder: names must be unique")
         seen.add(n)

@@ -165,8 +165,9 @@ def test_build_products_do_not_fail_verification(paper_functions, tmp_path):
 
 def test_bad_names_are_input_errors(paper_functions, tmp_path):
     fs = list(paper_functions.functions.values())
-    with pytest.raises(InputError, match="not a C identifier"):
-        codegen.generate(tmp_path / "x", fs, name="two-link")
+    for bad in ("two-link", "two__link", "_x", "1x"):
+        with pytest.raises(InputError, match="not a valid name"):
+            codegen.generate(tmp_path / "x", fs, name=bad)
     with pytest.raises(InputError, match="unique"):
         codegen.generate(tmp_path / "x", fs + fs[:1], name="dup")
     assert not (tmp_path / "x").exists()
