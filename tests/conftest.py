@@ -30,3 +30,10 @@ def functions_of():
             _FUNCTIONS[key] = build_functions(load_robot(ref) if isinstance(ref, str) else ref)
         return _FUNCTIONS[key]
     return get
+
+
+@pytest.fixture(scope="session")
+def paper_generated(tmp_path_factory):
+    """The paper's study generated once per session into a temporary folder (derive/codegen.py)."""
+    from armgen.runtime.cmd_generate import study_folder
+    return study_folder("paper", tmp_path_factory.mktemp("generated") / "paper")
