@@ -208,6 +208,8 @@ def render_export(study: Study, controller: str, precision: str = "double",
         prefix=prefix, P=P, real=real, precision=precision, study=study, controller=controller,
         n=parts.n, adaptive=adaptive, n_theta=parts.n_theta, n_inputs=parts.n_inputs, n_labels=parts.n_labels,
         n_outer=parts.n_outer, n_inner=parts.n_inner, d_outer=parts.n_inputs // 2,
+        # rule-table loops run to a multiple of the SSE width (2 doubles, 4 floats), then a tail loop
+        n_vec=parts.n_inner - parts.n_inner % (4 if precision == "float" else 2),
         fuzzy_inputs=list(study.fuzzy.inputs), fuzzy_source="desired" if controller == "ffc" else "measured",
         sample_time=lit(sample_time), sample_time_repr=repr(float(sample_time)),
         decay=lit(decay), phi=lit(phi), lam=repr(parts.lam),
@@ -239,10 +241,12 @@ def render_export(study: Study, controller: str, precision: str = "double",
     kernel_flops = 0
     if adaptive:
         M = parts.n_theta
-        # Kronecker products of the groups, ρ (M mult-add + n_outer mult), update (3 or 4 per rule)
+        # Kronecker products of the groups; ρ: first row n_inner mult, other rows 2 per rule, the final
+        # dot 2 n_inner − 1; g (2 or 1), g·outer[a] (n_outer) and 3 (L uniform) or 4 per rule of the update
         kron = sum(parts.n_labels ** k for k in range(2, parts.n_inputs // 2 + 1)) + \
             sum(parts.n_labels ** k for k in range(2, parts.n_inputs - parts.n_inputs // 2 + 1))
-        kernel_flops = kron + 2 * M + parts.n_outer + (3 if L_uniform else 4) * M + parts.n_outer
+        rho = parts.n_inner + 2 * (M - parts.n_inner) + 2 * parts.n_inner - 1
+        kernel_flops = kron + rho + (2 if L_uniform else 1) + parts.n_outer + (3 if L_uniform else 4) * M
     flops = {"post": post.flops, "pre": pre.flops if pre else 0, "kernel": kernel_flops}
     flops["total"] = flops["post"] + flops["pre"] + flops["kernel"]
     lib_bytes = len(files[f"{prefix}.h"].encode()) + len(files[f"{prefix}.c"].encode())
