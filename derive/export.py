@@ -76,6 +76,8 @@ class ExportParts:
     post: ca.Function                # (q, dq, q_d, dq_d, ddq_d[, rho]) -> tau
     plant: ca.Function               # (q, dq, tau) -> ddq, the plant's forward dynamics (friction, no d(t))
     n: int
+    snorm: ca.Function | None = None  # (q, dq, q_d, dq_d, ddq_d) -> snorm only (for the ladder memberships)
+    z_names: list[str] = field(default_factory=list)  # fuzzy inputs as C array entries, e.g. "q_d[0]"
     n_inputs: int = 0
     n_labels: int = 0
     n_outer: int = 1
@@ -119,6 +121,9 @@ def build_parts(study: Study, controller: str) -> ExportParts:
     fz = study.fuzzy
     mu = ca.vertcat(*[sx_memberships(z, fz.centres, fz.sigma) for z in zs])
     pre = ca.Function("pre", args, [ca.densify(ca.norm_2(s)), ca.densify(mu)], names, ["snorm", "mu"])
+    snorm = ca.Function("pre", args, [ca.densify(ca.norm_2(s))], names, ["snorm"])
+    z_names = [f"{'q' if k == 'q' else 'dq'}{'_d' if controller == 'ffc' else ''}[{j}]"
+               for k, j in fuzzy_input_index(study)]
     rho = ca.SX.sym("rho")
     u = rho * ca.tanh(rho * s / float(get("epsilon_tanh")[0]))
     if controller in ("fbc", "ffc"):
@@ -127,8 +132,8 @@ def build_parts(study: Study, controller: str) -> ExportParts:
     post = ca.Function("post", args + [rho], [tau], names + ["rho"], ["tau"])
     d, K = len(zs), len(fz.centres)
     d_outer = d // 2
-    return ExportParts(study, controller, pre, post, plant, n, d, K, K**d_outer, K ** (d - d_outer),
-                       get("L"), np.asarray(study.theta0, dtype=float), float(get("lambda")[0]))
+    return ExportParts(study, controller, pre, post, plant, n, snorm, z_names, d, K, K**d_outer,
+                       K ** (d - d_outer), get("L"), np.asarray(study.theta0, dtype=float), float(get("lambda")[0]))
 
 
 def _plant_function(study: Study) -> ca.Function:
@@ -169,6 +174,42 @@ def _sinusoid_terms(ss: SinusoidSum, precision: str) -> list[dict]:
     return out
 
 
+def ladder_constants(parts: ExportParts, precision: str) -> dict | None:
+    """Constants of the exported memberships of one input when the labels are equally spaced (else None).
+
+    With centres c_k = c_0 + kΔ, the nearest centre c_m of z has the largest exponent, so (log-sum-exp
+    shift by it) w_m = 1, and neighbouring weights have the ratio
+        w_{m+j} / w_{m+j−1} = exp(Δ(z − (c_{m+j−1} + c_{m+j})/2)/σ²) = up · G^{j−1},
+        up = exp(A d − B), d = z − c_m, A = Δ/σ², B = Δ²/(2σ²), G = exp(−Δ²/σ²),
+    and the same downwards with dn = exp(−A d − B). Every factor is ≤ 1 (c_m is the nearest centre),
+    so the products only underflow (to 0, as the log-sum-exp form), never overflow: 2 exp per input
+    instead of one per label, and no max search. mu = w / Σ w as before.
+    """
+    if parts.pre is None:
+        return None
+    c = np.asarray(parts.study.fuzzy.centres, dtype=float)
+    K = len(c)
+    if K < 2:
+        return None
+    delta = (c[-1] - c[0]) / (K - 1)
+    if not (delta > 0 and np.all(np.abs(c - (c[0] + delta * np.arange(K))) <= 1e-12 * delta)):
+        return None
+    s2 = float(parts.study.fuzzy.sigma) ** 2
+    tiny = 1.2e-38 if precision == "float" else 0.0  # a float literal below FLT_MIN is written as 0
+
+    def lit(x: float) -> str:
+        return c_literal(0.0 if abs(x) < tiny else x, precision)
+
+    try:
+        return dict(c0=lit(c[0]), inv_delta=lit(1.0 / delta), A=lit(delta / s2), B=lit(delta**2 / (2 * s2)),
+                    mid_hi=lit(K - 1.5), half=lit(0.5), centres=[lit(x) for x in c],
+                    gpow=[lit(math.exp(-j * delta**2 / s2)) for j in range(K - 1)],
+                    # u, d, two exp arguments and calls, 3 per further label, 1/sum, K scalings
+                    flops=9 + 3 * (K - 1) + 1 + K)
+    except ValueError:  # a constant outside the float range: keep the general form
+        return None
+
+
 @dataclass
 class ExportResult:
     """What an export wrote: the folder, its files, the library's size and operation counts."""
@@ -197,7 +238,9 @@ def render_export(study: Study, controller: str, precision: str = "double",
     real = f"{prefix}_real"
     lit = lambda x: c_literal(x, precision)  # noqa: E731
     post = emit_function(parts.post, f"{prefix}_post", precision, real)
-    pre = emit_function(parts.pre, f"{prefix}_pre", precision, real) if parts.pre is not None else None
+    ladder = ladder_constants(parts, precision)
+    pre_fn = parts.snorm if ladder else parts.pre
+    pre = emit_function(pre_fn, f"{prefix}_pre", precision, real) if parts.pre is not None else None
     plant = emit_function(parts.plant, "plant_fdyn", "double", "double")  # the example's plant: always double
     decay, phi = adaptation_coefficients(parts.lam, sample_time)
     adaptive = parts.pre is not None
@@ -218,6 +261,7 @@ def render_export(study: Study, controller: str, precision: str = "double",
         th0_uniform=th0_uniform, th0_value=lit(parts.theta0[0]) if adaptive else None,
         th0_table=[lit(x) for x in parts.theta0] if adaptive and not th0_uniform else [],
         pre_code=pre.code if pre else "", post_code=post.code, plant_code=plant.code,
+        ladder=ladder, z_names=parts.z_names,
         one=lit(1.0), zero=lit(0.0), fn=lambda nm: nm + ("f" if precision == "float" else ""),
         trajectory_d=_sinusoid_terms(study.trajectory, "double"),
         disturbance_d=_sinusoid_terms(study.disturbance, "double"),
@@ -247,7 +291,8 @@ def render_export(study: Study, controller: str, precision: str = "double",
             sum(parts.n_labels ** k for k in range(2, parts.n_inputs - parts.n_inputs // 2 + 1))
         rho = parts.n_inner + 2 * (M - parts.n_inner) + 2 * parts.n_inner - 1
         kernel_flops = kron + rho + (2 if L_uniform else 1) + parts.n_outer + (3 if L_uniform else 4) * M
-    flops = {"post": post.flops, "pre": pre.flops if pre else 0, "kernel": kernel_flops}
+    pre_flops = (pre.flops if pre else 0) + (ladder["flops"] * parts.n_inputs if ladder else 0)
+    flops = {"post": post.flops, "pre": pre_flops, "kernel": kernel_flops}
     flops["total"] = flops["post"] + flops["pre"] + flops["kernel"]
     lib_bytes = len(files[f"{prefix}.h"].encode()) + len(files[f"{prefix}.c"].encode())
     ctx.update(library_bytes=lib_bytes, flops=flops)

@@ -126,3 +126,19 @@ def test_gcc_strict_all_controllers_both_precisions(paper, exports, tmp_path):
     for key, (ex, _) in exports.items():
         run([tool("gcc"), "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wshadow", "-c", ex.source,
              "-o", tmp_path / f"{key}.o"])
+
+
+def test_unequally_spaced_centres_use_the_general_memberships(paper, tmp_path):
+    """The exported ladder memberships need equally spaced centres; others keep the SX log-sum-exp form."""
+    import dataclasses
+    study = dataclasses.replace(paper, fuzzy=dataclasses.replace(paper.fuzzy, centres=(-1.0, -0.4, 0.0, 0.5, 1.0)))
+    ex = export(study, "ffc", tmp_path / "uneven")
+    assert f"{ex.prefix}_memberships(" not in ex.source.read_text()
+    even = export(paper, "ffc", tmp_path / "even")
+    assert f"{even.prefix}_memberships(" in even.source.read_text()
+    rows = random_states_with_outliers(study, 200, seed=17)
+    got = feed(ex.build_harness(tmp_path / "h"), rows)
+    tau, th1, scale = reference(study, "ffc", rows)
+    assert np.all(got[:, 0] == 0)
+    assert rel_err(got[:, 1:3], tau) < 1e-12
+    assert rel_err(got[:, 3:], th1, scale) < 1e-12
