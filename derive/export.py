@@ -12,11 +12,15 @@ inputs). φ is computed at generation time as −expm1(−λh)/λ (no cancellati
 
 Design of the generated code (speed and size, SPEC §7): the model dynamics, s, ‖s‖ and the
 per-input normalised memberships (log-sum-exp shifted, as :mod:`armgen.derive.fuzzy`) are emitted
-from SX expressions by :mod:`armgen.derive.cemit` (a few hundred scalar lines). The 625-rule part
+from SX expressions by :mod:`armgen.derive.cemit` (a few hundred scalar lines); for equally spaced
+labels the memberships are instead the "ladder" of :func:`ladder_constants` (2 exp per input). The 625-rule part
 is a hand-structured kernel from ``templates/export_source.c.j2``: the Kronecker basis is split as
 ξ = ξ_outer ⊗ ξ_inner (first half of the inputs, second half), so ρ = Σ_a ξ_outer[a] Σ_b Θ̂[a,b] ξ_inner[b]
 and the update are two short loop nests over the rule table, with no 625-line unrolling and no
-M-sized work array.
+M-sized work array: ρ reads Θ̂_k, the update writes Θ̂_{k+1} in place only after every output check has
+passed (state unchanged on an error return). A single fused pass would need an M-sized scratch copy to keep
+that guarantee (more memory traffic than the second pass it saves). Loops over a row run to a multiple of the
+SIMD width plus a tail loop, which gcc -O2 (very-cheap vectoriser cost model) vectorises.
 
 Every file is rendered from a Jinja2 template in ``templates/`` (``export_*.j2``); the export is
 deterministic (byte-identical for the same inputs) and written atomically (temporary folder in
