@@ -257,6 +257,8 @@ def render_export(study: Study, controller: str, precision: str = "double",
         n_outer=parts.n_outer, n_inner=parts.n_inner, d_outer=parts.n_inputs // 2,
         # rule-table loops run to a multiple of the SSE width (2 doubles, 4 floats), then a tail loop
         n_vec=parts.n_inner - parts.n_inner % (4 if precision == "float" else 2),
+        # rows of the rule table taken together by the kernels (a divisor of n_outer, at most 5)
+        row_group=max(r for r in (5, 4, 3, 2, 1) if parts.n_outer % r == 0),
         fuzzy_inputs=list(study.fuzzy.inputs), fuzzy_source="desired" if controller == "ffc" else "measured",
         sample_time=lit(sample_time), sample_time_repr=repr(float(sample_time)),
         decay=lit(decay), phi=lit(phi), lam=repr(parts.lam),
