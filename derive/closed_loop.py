@@ -102,8 +102,9 @@ def build_closed_loop(study: Study, scheme: str, formulation: str = "newton") ->
     layout.add("disturbance_scale", 1)
 
     M = 0 if controller == "ctc" else study.fuzzy.rules
-    t, x, p = ca.MX.sym("t"), ca.MX.sym("x", M + 2 * n), ca.MX.sym("p", layout.size)
-    theta, q, dq = x[:M], x[M:M + n], x[M + n:]
+    t, p = ca.MX.sym("t"), ca.MX.sym("p", layout.size)
+    theta, q, dq = ca.MX.sym("theta", M), ca.MX.sym("q", n), ca.MX.sym("dq", n)
+    x = ca.vertcat(theta, q, dq)
     n_plant = len(plant.params.names)
     pp = p[:n_plant] if n_plant else ca.MX(0, 1)
     pc = p[n_plant:n_plant + clay.size]
@@ -115,7 +116,15 @@ def build_closed_loop(study: Study, scheme: str, formulation: str = "newton") ->
     ode = ca.vertcat(ex["dtheta"], dq, ddq)
     name = f"{study.name}_{scheme}"
     rhs = ca.Function(f"{name}_rhs", [t, x, p], [ode], ["t", "x", "p"], ["ode"])
-    jac = ca.Function(f"{name}_jac", [t, x, p], [ca.jacobian(ode, x)], ["t", "x", "p"], ["jac_ode_x"])
+    if formulation == "newton":
+        # ρ and ‖s‖ held constant: ∂(dΘ̂/dt)/∂Θ̂ = −λI and ∂(dq, ddq)/∂Θ̂ = 0 exactly; only the
+        # 2n columns of (q, dq) need AD, which keeps the generated Jacobian small.
+        lam = pc[clay.slice("lambda")] if M else ca.MX(0)
+        left = ca.vertcat(-lam * ca.MX.eye(M), ca.MX(2 * n, M))
+        J = ca.horzcat(left, ca.jacobian(ode, ca.vertcat(q, dq)))
+    else:
+        J = ca.jacobian(ode, x)
+    jac = ca.Function(f"{name}_jac", [t, x, p], [J], ["t", "x", "p"], ["jac_ode_x"])
     out = ca.Function(f"{name}_out", [t, x, p], [ex["tau"], q_d, dq_d, ex["u"]], ["t", "x", "p"],
                       ["tau", "q_d", "dq_d", "u"])
 

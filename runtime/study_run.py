@@ -51,8 +51,8 @@ def loop_functions(study: Study, scheme: str, *, compiled: bool = True, quiet: b
     if not compiled:
         return cl, cl.rhs, cl.out
     from .compiled import load_closed_loop  # generated C, built once per content hash
-    fns = load_closed_loop(cl, quiet=quiet)
-    return cl, fns[cl.rhs.name()], fns[cl.out.name()]
+    fns = load_closed_loop(cl, verbose=not quiet)
+    return cl, fns["rhs"], fns["out"]
 
 
 def run_scheme(study: Study, scheme: str, *, horizon: float | None = None, compiled: bool = True,
