@@ -17,6 +17,7 @@ COMMANDS = {
     "check": "cmd_check",
     "simulate": "cmd_simulate",
     "table1": "cmd_table1",
+    "sweep": "cmd_sweep",
 }
 
 

@@ -1,0 +1,73 @@
+"""``armgen sweep SWEEP.toml [--scheduler ADDRESS] [--out DIR] [--workers N]``: a parameter sweep on Dask.
+
+See :mod:`armgen.runtime.sweep` for the sweep file schema and the output folder.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from armgen.derive.errors import ArmgenError, InputError
+
+
+def add_parser(sub):
+    """Register ``sweep``."""
+    p = sub.add_parser(
+        "sweep", help="run a design or Monte Carlo sweep on Dask; table, trade-off figure, best study file",
+        description="Run a sweep (grid and/or Latin-hypercube samples over design constants and plant "
+                    "uncertainty) of a study's schemes on Dask distributed. Results are appended to OUT/parts/ "
+                    "as each batch finishes, so an interrupted sweep resumes where it stopped. Writes "
+                    "results.parquet/.csv, points.csv, tradeoff.png and best_study.toml (the best point meeting "
+                    "the constraints) into OUT and prints the best point.")
+    p.add_argument("sweep", help="sweep TOML file, or the name of a shipped sweep (paper_design, paper_montecarlo)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="address of a running Dask scheduler (e.g. tcp://127.0.0.1:8786); default: an embedded "
+                        "LocalCluster")
+    p.add_argument("--workers", type=int, metavar="N",
+                   help="worker processes of the embedded LocalCluster (default: one per core; 1 thread each)")
+    p.add_argument("--out", default="armgen-sweep", metavar="DIR", help="output folder (default: armgen-sweep)")
+    p.add_argument("--timeout", type=float, default=10.0, metavar="SECONDS",
+                   help="how long to wait for --scheduler (default 10 s)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
+    return p
+
+
+def run(args) -> int:
+    """Run the sweep, then report; exit 1 when batches were lost (rerun to retry them)."""
+    from . import sweep as sw_mod
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"must be a positive integer (got {args.workers})", field="--workers")
+    if args.workers is not None and args.scheduler:
+        raise InputError("--workers applies to the embedded cluster only; omit it with --scheduler",
+                         field="--workers")
+    sw = sw_mod.load_sweep(args.sweep)
+    out = Path(args.out)
+    res = sw_mod.run_sweep(sw, out, scheduler=args.scheduler, workers=args.workers, progress=not args.quiet,
+                           timeout=args.timeout)
+    rows = sw_mod.rows_by_id(sw, res.table)
+    evals = sw_mod.evaluate(sw, rows)
+    sw_mod.write_tables(sw, rows, evals, out)
+    sw_mod.plot_tradeoff(sw, rows, evals, out / "tradeoff.png")
+    print(f"{res.total} runs: {res.skipped} already done, {res.computed} computed now"
+          + (f", {res.lost} batches lost" if res.lost else ""))
+    print(sw_mod.summary(sw, rows, evals))
+    best = sw_mod.best_point(evals)
+    if best is None:
+        print("no point meets the constraints; see points.csv for what each violates")
+        near = [e for e in evals if e["complete"] and e["violations"] and not e["violations"].startswith("not ok")]
+        if near:
+            e = min(near, key=lambda e: (e["violations"].count(";"), e["objective"]))
+            print("closest (fewest violations):")
+            print(sw_mod.format_point(sw, rows, evals, e["point"]))
+            print(f"  violates: {e['violations']}")
+    else:
+        print("best point meeting the constraints:")
+        print(sw_mod.format_point(sw, rows, evals, best["point"]))
+        try:
+            path = sw_mod.write_best_study(sw, best, out / "best_study.toml")
+            print(f"wrote {path} (armgen table1 --study {path})")
+        except (InputError, ArmgenError) as exc:
+            print(f"armgen: warning: could not write the best study: {exc}", file=sys.stderr)
+    print(f"wrote {out}/results.parquet, results.csv, points.csv, tradeoff.png")
+    return 1 if res.lost else 0

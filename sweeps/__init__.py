@@ -1,0 +1,1 @@
+"""Sweep definitions shipped with armgen (``armgen sweep paper_design``)."""
