@@ -760,7 +760,7 @@ def _client(scheduler: str | None, workers: int | None, timeout: float):
             raise InputError(f"cannot reach the Dask scheduler at {scheduler!r} within {timeout:g} s ({exc})",
                              field="--scheduler") from None
     nw = workers or os.cpu_count() or 1
-    cluster = LocalCluster(n_workers=nw, threads_per_worker=1, processes=True, dashboard_address=None,
+    cluster = LocalCluster(n_workers=nw, threads_per_worker=1, processes=True, dashboard_address=":0",
                            silence_logs=logging.ERROR)
     return Client(cluster), cluster
 
