@@ -19,6 +19,7 @@ COMMANDS = {
     "simulate": "cmd_simulate",
     "table1": "cmd_table1",
     "export": "cmd_export",
+    "sweep": "cmd_sweep",
 }
 
 
