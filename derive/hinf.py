@@ -37,25 +37,44 @@ def solve_riccati(A, B, Q, R, eps, *, tol: float = 1e-8) -> np.ndarray:
     """
     A, B, Q, R = (np.asarray(M, dtype=float) for M in (A, B, Q, R))
     n2, m = B.shape
-    S = np.linalg.inv(R) - np.eye(m) / eps
+    eps = float(eps)
     what = _describe(eps, R, Q)
-    s_eig = np.linalg.eigvalsh(0.5 * (S + S.T))
+    for label, M in (("A", A), ("B", B), ("Q", Q), ("R", R), ("epsilon", np.array(eps))):
+        if not np.all(np.isfinite(M)):
+            raise InputError(f"eq. 21: {label} has entries that are not finite (NaN or inf) for {what}",
+                             field="design")
+    if eps <= 0:
+        raise InputError(f"eq. 21 needs epsilon > 0 ({what})", field="design")
+    with np.errstate(all="ignore"):  # overflow is detected below, not reported as a warning
+        return _solve(A, B, Q, R, eps, m, what, tol)
+
+
+def _solve(A, B, Q, R, eps, m, what, tol) -> np.ndarray:
     try:
+        S = np.linalg.inv(R) - np.eye(m) / eps
+        if not np.all(np.isfinite(S)):
+            raise InputError(f"eq. 21: R⁻¹ − ε⁻¹ I overflows for {what}", field="design")
+        s_eig = np.linalg.eigvalsh(0.5 * (S + S.T))
         if np.max(np.abs(s_eig)) <= 1e-14 * max(1.0, np.max(np.abs(np.linalg.inv(R)))):
             P = sla.solve_continuous_lyapunov(A.T, -Q)  # AᵀP + PA = −Q
         elif s_eig[0] > 0:
             P = sla.solve_continuous_are(A, B, Q, np.linalg.inv(S))
         else:
             P = _hamiltonian_solution(A, B @ S @ B.T, Q, what)
+    except InputError:
+        raise
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise InputError(f"eq. 21 has no stabilizing solution for {what} ({exc})", field="design") from None
     P = 0.5 * (P + P.T)
+    if not np.all(np.isfinite(P)):
+        raise InputError(f"the solution of eq. 21 is not finite for {what}: the numbers are out of range",
+                         field="design")
     eig = np.linalg.eigvalsh(P)
-    if not np.all(np.isfinite(P)) or eig[0] <= 0:
+    if eig[0] <= 0:
         raise InputError(f"the stabilizing solution of eq. 21 is not positive definite for {what} "
                          f"(smallest eigenvalue {eig[0]:.3g}); choose a larger epsilon or a smaller R", field="design")
     res = riccati_residual(A, B, Q, R, eps, P)
-    if res > tol:
+    if not res <= tol:  # NaN fails too
         raise InputError(f"eq. 21 solved with relative residual {res:.2g} > {tol:g} for {what}", field="design")
     return P
 

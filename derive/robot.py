@@ -21,6 +21,7 @@ Friction is F = viscous·dq + coulomb·tanh(dq/smoothing) (SPEC §4). Link indic
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field, replace
 from importlib import resources
@@ -38,6 +39,12 @@ LINK_REQUIRED = ("joint", "dh", "mass", "com", "inertia")
 DH_FIELDS = ("a", "alpha", "d", "theta")
 FRICTION_FIELDS = ("viscous", "coulomb", "smoothing")
 DEFAULT_SMOOTHING = 0.01  # rad/s
+# Robot and study names prefix CasADi Function and C symbol names (``<name>_mass``): CasADi wants a letter
+# first, then letters, digits and single underscores (no "__", and none at the end, where "_mass" follows).
+NAME_RE = re.compile(r"[A-Za-z][A-Za-z0-9]*(_[A-Za-z0-9]+)*")
+NAME_RULE = "letters, digits and single underscores, starting with a letter, not ending with _"
+# No number of a robot file is this large in SI units; beyond it the mass-matrix check would overflow.
+MAX_MAGNITUDE = 1e12
 
 
 @dataclass(frozen=True)
@@ -102,10 +109,23 @@ def resolve_robot(ref: str | Path, base: Path | None = None) -> Path:
     if p.suffix != ".toml" and "/" not in str(ref):
         candidates.append(shipped_robot_path(str(ref)))
     for c in candidates:
-        if c.is_file():
+        if is_file(c):
             return c
     raise InputError(f"robot file not found (looked for {', '.join(str(c) for c in candidates)})",
                      file=str(ref))
+
+
+def is_file(path: Path) -> bool:
+    """``path.is_file()``, False (not an exception) for a name too long or holding a NUL byte."""
+    try:
+        return path.is_file()
+    except (OSError, ValueError):
+        return False
+
+
+def valid_name(name) -> bool:
+    """Whether ``name`` can prefix CasADi Function and C symbol names (see ``NAME_RE``)."""
+    return isinstance(name, str) and NAME_RE.fullmatch(name) is not None
 
 
 def load_robot(ref: str | Path, *, strict: bool = False, base: Path | None = None) -> Robot:
@@ -120,6 +140,8 @@ def load_robot(ref: str | Path, *, strict: bool = False, base: Path | None = Non
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"not valid TOML: {exc}", file=str(path)) from None
+    except RecursionError:
+        raise InputError("not valid TOML: arrays or tables nested too deeply", file=str(path)) from None
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"cannot read: {exc}", file=str(path)) from None
     return robot_from_dict(data, source=str(path), strict=strict)
@@ -128,9 +150,15 @@ def load_robot(ref: str | Path, *, strict: bool = False, base: Path | None = Non
 def _number(value, *, file, where, name, low=-math.inf, low_inclusive=True) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise InputError(f"must be a number (got {value!r})", file=file, where=where, field=name)
-    v = float(value)
+    try:
+        v = float(value)
+    except OverflowError:  # an int beyond the float range
+        v = math.inf if value > 0 else -math.inf
     if not math.isfinite(v):
-        raise InputError(f"must be finite (got {value!r})", file=file, where=where, field=name)
+        raise InputError(f"must be finite (got {v!r})", file=file, where=where, field=name)
+    if abs(v) > MAX_MAGNITUDE:
+        raise InputError(f"must be at most {MAX_MAGNITUDE:g} in magnitude (got {v:g})", file=file, where=where,
+                         field=name)
     if (v < low) if low_inclusive else (v <= low):
         rel = "≥" if low_inclusive else ">"
         raise InputError(f"must be {rel} {low:g} (got {v:g})", file=file, where=where, field=name)
@@ -148,8 +176,8 @@ def _vector(value, length, *, file, where, name) -> tuple[float, ...]:
 def _table(value, allowed, *, file, where, name, required=()) -> dict:
     if not isinstance(value, dict):
         raise InputError(f"must be a table with fields {', '.join(allowed)} (got {value!r})",
-                         file=file, where=where, field=name)
-    unknown = sorted(set(value) - set(allowed))
+                         file=file, where=where, field=name or None)
+    unknown = sorted((str(k) for k in value if k not in allowed))
     if unknown:
         raise InputError(f"unknown field(s) {', '.join(unknown)}; allowed: {', '.join(allowed)}",
                          file=file, where=where, field=f"{name}.{unknown[0]}" if name else unknown[0])
@@ -209,8 +237,8 @@ def robot_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
         if r not in data:
             raise InputError("missing (required)", file=file, field=r)
     name = data["name"]
-    if not isinstance(name, str) or not name.isidentifier():
-        raise InputError(f"must be an identifier (letters, digits, _; got {name!r})", file=file, field="name")
+    if not valid_name(name):
+        raise InputError(f"must be a name of {NAME_RULE} (got {name!r})", file=file, field="name")
     conv = data["convention"]
     if conv not in CONVENTIONS:
         raise InputError(f"must be one of {', '.join(CONVENTIONS)} (got {conv!r})", file=file,

@@ -19,13 +19,15 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
-from .robot import Robot, load_robot
+from .robot import MAX_MAGNITUDE, NAME_RULE, Robot, is_file, load_robot, valid_name
 
 SCHEMES = ("nominal", "uncompensated", "fuzzy", "fbc", "ffc")
 ADAPTIVE = ("fuzzy", "fbc", "ffc")
 TOP = {"name", "description", "plant", "model", "schemes", "trajectory", "disturbance", "gains", "design",
        "fuzzy", "initial", "simulation"}
 DEFAULT_MAX_RULES = 1000
+MAX_RULES_LIMIT = 1_000_000   # fuzzy.max_rules may not exceed this (Θ̂ and L hold one number per rule)
+MAX_VALUES = 200_000_000      # output samples × closed-loop states kept in memory (1.6 GB of float64)
 
 
 @dataclass(frozen=True)
@@ -144,12 +146,17 @@ def _err(msg, file, field_, where=None):
 def _num(v, file, name, low=-math.inf, strict_low=False, high=math.inf):
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise _err(f"must be a number (got {v!r})", file, name)
-    v = float(v)
+    try:
+        v = float(v)
+    except OverflowError:  # an int beyond the float range
+        v = math.inf if v > 0 else -math.inf
     if not math.isfinite(v):
         raise _err(f"must be finite (got {v!r})", file, name)
+    if abs(v) > MAX_MAGNITUDE:
+        raise _err(f"must be at most {MAX_MAGNITUDE:g} in magnitude (got {v:g})", file, name)
     if v < low or (strict_low and v == low) or v > high:
         lo = f"> {low:g}" if strict_low else f"≥ {low:g}"
-        rng = lo if high == math.inf else f"in [{low:g}, {high:g}]"
+        rng = lo if high == math.inf else f"in {'(' if strict_low else '['}{low:g}, {high:g}]"
         raise _err(f"must be {rng} (got {v:g})", file, name)
     return v
 
@@ -157,7 +164,7 @@ def _num(v, file, name, low=-math.inf, strict_low=False, high=math.inf):
 def _table(d, name, allowed, file, required=()):
     if not isinstance(d, dict):
         raise _err(f"must be a table (got {d!r})", file, name)
-    unknown = sorted(set(d) - set(allowed))
+    unknown = sorted(str(k) for k in d if k not in allowed)
     if unknown:
         raise _err(f"unknown field; allowed: {', '.join(sorted(allowed))}", file,
                    f"{name}.{unknown[0]}" if name else unknown[0])
@@ -205,11 +212,11 @@ def _sinusoids(d, n, file, name) -> SinusoidSum:
 def resolve_study(ref: str | Path) -> Path:
     """Find a study file: a path, or the name of a shipped study."""
     p = Path(ref)
-    if p.is_file():
+    if is_file(p):
         return p
     if p.suffix != ".toml" and "/" not in str(ref):
         s = shipped_study_path(str(ref))
-        if s.is_file():
+        if is_file(s):
             return s
     raise InputError("study file not found (give a path or the name of a shipped study, e.g. 'paper')",
                      file=str(ref))
@@ -226,6 +233,8 @@ def load_study(ref: str | Path = "paper", *, strict: bool = False) -> Study:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"not valid TOML: {exc}", file=str(path)) from None
+    except RecursionError:
+        raise InputError("not valid TOML: arrays or tables nested too deeply", file=str(path)) from None
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"cannot read: {exc}", file=str(path)) from None
     return study_from_dict(data, source=str(path), strict=strict, base=path.parent)
@@ -237,8 +246,8 @@ def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
     f = source
     _table(data, "", TOP, f, required=("name", "plant", "model", "trajectory", "gains"))
     name = data["name"]
-    if not isinstance(name, str) or not name.isidentifier():
-        raise _err(f"must be an identifier (letters, digits, _; got {name!r})", f, "name")
+    if not valid_name(name):
+        raise _err(f"must be a name of {NAME_RULE} (got {name!r})", f, "name")
     for key in ("plant", "model"):
         if not isinstance(data[key], str):
             raise _err("must be a robot file path or a shipped robot's name", f, key)
@@ -253,6 +262,8 @@ def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
     for s in schemes:
         if s not in SCHEMES:
             raise _err(f"unknown scheme {s!r}; allowed: {', '.join(SCHEMES)}", f, "schemes")
+    if len(set(schemes)) != len(schemes):
+        raise _err("lists a scheme twice", f, "schemes")
 
     tr = _table(data["trajectory"], "trajectory", {"period", "offset", "joints"}, f, required=("period", "joints"))
     period = _num(tr["period"], f, "trajectory.period", 0.0, strict_low=True)
@@ -278,7 +289,7 @@ def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
     if not isinstance(inputs, list) or not inputs:
         raise _err(f"must be a non-empty list of names from {', '.join(default_inputs)}", f, "fuzzy.inputs")
     for x in inputs:
-        if x not in allowed_inputs:
+        if not isinstance(x, str) or x not in allowed_inputs:
             raise _err(f"unknown input {x!r}; allowed: {', '.join(default_inputs)}", f, "fuzzy.inputs")
     if len(set(inputs)) != len(inputs):
         raise _err("lists an input twice", f, "fuzzy.inputs")
@@ -288,11 +299,12 @@ def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
     centres = tuple(_num(c, f, f"fuzzy.centres[{i}]") for i, c in enumerate(centres))
     sigma = _num(fz.get("sigma", 0.2124), f, "fuzzy.sigma", 0.0, strict_low=True)
     max_rules = fz.get("max_rules", DEFAULT_MAX_RULES)
-    if isinstance(max_rules, bool) or not isinstance(max_rules, int) or max_rules < 1:
-        raise _err(f"must be a positive integer (got {max_rules!r})", f, "fuzzy.max_rules")
+    if isinstance(max_rules, bool) or not isinstance(max_rules, int) or not 1 <= max_rules <= MAX_RULES_LIMIT:
+        raise _err(f"must be an integer in [1, {MAX_RULES_LIMIT}] (got {max_rules!r})", f, "fuzzy.max_rules")
     fuzzy = FuzzySpec(tuple(inputs), centres, sigma, max_rules)
     M = fuzzy.rules
-    if any(s in ADAPTIVE for s in schemes) and M > max_rules:
+    # checked for every study, adaptive schemes or not: design.L and design.theta0 hold one number per rule
+    if M > max_rules:
         raise _err(f"the full grid of {len(centres)} labels over {len(inputs)} inputs has {M} rules, above "
                    f"fuzzy.max_rules = {max_rules}: use fewer fuzzy.inputs (e.g. only the dq's) or fewer "
                    "fuzzy.centres, or raise fuzzy.max_rules", f, "fuzzy.inputs")
@@ -308,6 +320,8 @@ def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
         raise _err("give either simulation.horizon (s) or simulation.periods, not both", f, "simulation.horizon")
     if "periods" in sim:
         horizon = _num(sim["periods"], f, "simulation.periods", 1.0) * period
+        if horizon > MAX_MAGNITUDE:
+            raise _err(f"gives a horizon of {horizon:g} s, beyond {MAX_MAGNITUDE:g} s", f, "simulation.periods")
     else:
         horizon = _num(sim.get("horizon", 20 * period), f, "simulation.horizon", 0.0, strict_low=True)
     dt = _num(sim.get("dt", 0.01), f, "simulation.dt", 0.0, strict_low=True)
@@ -325,11 +339,16 @@ def check_timing(study: Study, window=None) -> Study:
     """Validate horizon, output step and evaluation window against the trajectory period, and P of eq. 21."""
     f = study.source
     horizon, period, dt = study.horizon, study.period, study.dt
+    if not math.isfinite(horizon) or horizon > MAX_MAGNITUDE:
+        raise _err(f"must be at most {MAX_MAGNITUDE:g} s (got {horizon:g})", f, "simulation.horizon")
     if horizon < period - 1e-12:
         raise _err(f"horizon {horizon:g} s is shorter than one period of the trajectory ({period:g} s)", f,
                    "simulation.horizon")
     if dt > period / 10:
         raise _err(f"must be at most a tenth of the period ({period / 10:g} s; got {dt:g})", f, "simulation.dt")
+    too_many = memory_problem(study, horizon)
+    if too_many:
+        raise _err(f"{too_many}: choose a larger dt or a shorter horizon", f, "simulation.dt")
     window = study.window if window is None else window
     if not isinstance(window, (list, tuple)) or len(window) != 2:
         raise _err("must be [t0, t1] in seconds", f, "simulation.window")
@@ -346,6 +365,16 @@ def check_timing(study: Study, window=None) -> Study:
         except InputError as exc:
             raise InputError(exc.reason, file=f, field="design") from None
     return study
+
+
+def memory_problem(study: Study, horizon: float) -> str | None:
+    """Why ``horizon`` s at the study's output step would keep too many numbers in memory (None: fine)."""
+    states = 2 * study.n + (study.fuzzy.rules if any(s in ADAPTIVE for s in study.schemes) else 0)
+    samples = horizon / study.dt + 1
+    if samples * states <= MAX_VALUES:
+        return None
+    return (f"{samples:.3g} output samples of {states} states over {horizon:g} s at dt = {study.dt:g} s are "
+            f"{samples * states:.3g} numbers, above {MAX_VALUES:g}")
 
 
 def _fmt(v) -> str:

@@ -22,12 +22,10 @@ def add_parser(sub):
 
 def _is_study(path: str) -> bool:
     p = Path(path)
-    if not p.is_file():
-        return False
     try:
-        return "plant" in tomllib.loads(p.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, OSError, UnicodeDecodeError):
-        return False
+        return p.is_file() and "plant" in tomllib.loads(p.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, OSError, UnicodeDecodeError, ValueError, RecursionError):
+        return False  # load_robot then reports the problem
 
 
 def describe_robot(robot) -> str:

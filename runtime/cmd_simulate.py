@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from armgen.derive.errors import InputError
-from armgen.derive.study import SCHEMES, load_study
+from armgen.derive.study import SCHEMES, load_study, memory_problem
 
 from .study_run import format_ep_periods, format_table1, log, run_scheme
 
@@ -26,10 +26,12 @@ def add_common(p, *, out_default: str):
 
 
 def check_horizon(study, horizon):
-    """Reject a horizon shorter than one period (SPEC §6 needs a full period window)."""
-    if horizon is not None and not horizon >= study.period:
-        raise InputError(f"must be at least one period of the trajectory ({study.period:g} s; got {horizon:g})",
-                         field="--horizon")
+    """Reject a horizon shorter than one period (SPEC §6 needs a full period window), NaN or infinite."""
+    if horizon is not None and not study.period <= horizon < float("inf"):
+        raise InputError(f"must be a finite number of seconds, at least one period of the trajectory "
+                         f"({study.period:g} s; got {horizon:g})", field="--horizon")
+    if horizon is not None and memory_problem(study, horizon):
+        raise InputError(f"{memory_problem(study, horizon)}: choose a shorter horizon", field="--horizon")
 
 
 def add_parser(sub):
