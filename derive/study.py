@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
-from .robot import MAX_MAGNITUDE, NAME_RULE, Robot, is_file, load_robot, valid_name
+from .robot import MAX_MAGNITUDE, NAME_RULE, Robot, is_file, load_robot, resolve_robot, valid_name
 
 SCHEMES = ("nominal", "uncompensated", "fuzzy", "fbc", "ffc")
 ADAPTIVE = ("fuzzy", "fbc", "ffc")
@@ -248,11 +248,16 @@ def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
     name = data["name"]
     if not valid_name(name):
         raise _err(f"must be a name of {NAME_RULE} (got {name!r})", f, "name")
+    robots = {}
     for key in ("plant", "model"):
-        if not isinstance(data[key], str):
-            raise _err("must be a robot file path or a shipped robot's name", f, key)
-    plant = load_robot(data["plant"], strict=strict, base=base)
-    model = load_robot(data["model"], strict=strict, base=base)
+        if not isinstance(data[key], str) or not data[key]:
+            raise _err(f"must be a robot file path or a shipped robot's name (got {data[key]!r})", f, key)
+        try:  # a robot that is not there is the study's error; a bad robot file is the robot file's
+            path = resolve_robot(data[key], base)
+        except InputError as exc:
+            raise _err(f"{data[key]!r}: {exc.reason}", f, key) from None
+        robots[key] = load_robot(path, strict=strict)
+    plant, model = robots["plant"], robots["model"]
     n = plant.n
     if model.n != n:
         raise _err(f"has {model.n} joints but the plant has {n}", f, "model")
