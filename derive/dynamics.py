@@ -90,11 +90,9 @@ def _p_functions(name: str, ex: DynamicsExpressions) -> list[ca.Function]:
         ca.Function(f"{name}_friction_p", [dq, p], [ex.F], ["dq", "p"], ["F"]),
         ca.Function(f"{name}_idyn_p", [q, dq, ddq, p], [idyn], ["q", "dq", "ddq", "p"], ["tau"]),
     ]
-    # forward dynamics: a linear solve with D (MX, CasADi's QR: code-generable, no explicit inverse)
-    qm, dqm, taum, pm = ca.MX.sym("q", n), ca.MX.sym("dq", n), ca.MX.sym("tau", n), ca.MX.sym("p", p.numel())
-    D_h = ca.Function("Dh", [q, dq, p], [ex.D, h])
-    Dm, hm = D_h(qm, dqm, pm)
-    fs.append(ca.Function(f"{name}_fdyn_p", [qm, dqm, taum, pm], [ca.solve(Dm, taum - hm, "qr")],
+    # forward dynamics: a linear solve with D (SX: CasADi's symbolic QR factorisation of D, expanded;
+    # no explicit inverse; code-generable and usable inside SX and MX graphs)
+    fs.append(ca.Function(f"{name}_fdyn_p", [q, dq, tau, p], [ca.solve(ex.D, tau - h)],
                           ["q", "dq", "tau", "p"], ["ddq"]))
     return fs
 
@@ -108,8 +106,7 @@ def build_functions(robot: Robot, sym: SymbolicDynamics | None = None) -> RobotF
     for fp in _p_functions(robot.name, ex):
         functions[fp.name()] = fp
         base = fp.name()[:-2]
-        sym_type = ca.SX if fp.is_a("SXFunction") else ca.MX
-        ins = [sym_type.sym(nm, fp.size1_in(k)) for k, nm in enumerate(fp.name_in()[:-1])]
+        ins = [ca.SX.sym(nm, fp.size1_in(k)) for k, nm in enumerate(fp.name_in()[:-1])]
         functions[base] = ca.Function(base, ins, [fp(*ins, pval)], fp.name_in()[:-1], fp.name_out())
     order = [f"{robot.name}_{k}" for k in KINDS] + [f"{robot.name}_{k}_p" for k in KINDS]
     return RobotFunctions(robot, sym.params, {k: functions[k] for k in order})

@@ -7,8 +7,8 @@ normalised with its largest exponent subtracted first (log-sum-exp), so inputs f
 centres never give 0/0.
 
 The CasADi version works on SX and MX; with MX it stays a handful of matrix operations (no
-625-line scalar expansion). The shift by the largest exponent is wrapped in ``stop_diff``: ξ does
-not depend on it, so its derivative is exactly zero and leaving it out is exact.
+625-line scalar expansion). ξ does not depend on the shift by the largest exponent, so its (one-sided)
+derivative cancels exactly; it is a chain of ``fmax`` so that SX and MX differentiate it alike.
 """
 
 from __future__ import annotations
@@ -23,7 +23,9 @@ def input_memberships(z_i, centres, sigma):
     """Normalised memberships of one scalar input over its labels (a column of len(centres))."""
     c = ca.DM(list(centres))
     a = -((z_i - c) ** 2) / (2.0 * sigma**2)
-    shift = ca.stop_diff(ca.mmax(a), 1)
+    shift = a[0]
+    for k in range(1, a.numel()):
+        shift = ca.fmax(shift, a[k])
     w = ca.exp(a - shift)
     return w / ca.sum1(w)
 

@@ -1,0 +1,78 @@
+"""Benchmark: the ffc closed loop's 40 s simulation, three formulations in one run (issue: code generation).
+
+(a) naive: the closed loop as CasADi SX in memory, exact Newton matrix, state [Θ̂, q, dq];
+(b) armgen's formulation interpreted: MX, Newton matrix without the Θ̂ ↔ (q, dq) coupling (SPEC §7);
+(c) armgen's formulation compiled: generated C, built once (cached), loaded with casadi.external.
+
+All at the study's tolerances and output grid; the trajectories are compared against (a).
+Usage: python benchmarks/bench_simulate.py [--horizon 40] [--scheme ffc]   (writes benchmarks/results/simulate.json)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from armgen.derive.closed_loop import build_closed_loop
+from armgen.derive.study import load_study
+from armgen.runtime.compiled import load_closed_loop
+from armgen.runtime.simulate import simulate
+
+
+def naive_sx(cl):
+    """The exact closed loop expanded to SX (every 625-rule operation a scalar node)."""
+    return cl.rhs.expand()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--horizon", type=float, default=40.0, help="simulated time, s (default 40)")
+    ap.add_argument("--scheme", default="ffc")
+    ap.add_argument("--repeats", type=int, default=3, help="repeats of the fast runs (median reported)")
+    args = ap.parse_args()
+    study = load_study("paper")
+    exact = build_closed_loop(study, args.scheme, "exact")
+    newton = build_closed_loop(study, args.scheme, "newton")
+    t0 = time.perf_counter()
+    compiled = load_closed_loop(newton, verbose=True)
+    build_s = time.perf_counter() - t0
+    runs = {}
+
+    def run(label, cl, rhs, out, repeats):
+        walls, tr = [], None
+        for _ in range(repeats):
+            tr = simulate(cl, args.horizon, study.dt, rhs=rhs, out=out, rtol=study.rtol, atol=study.atol)
+            walls.append(tr.wall_time)
+        runs[label] = {"wall_s": float(np.median(walls)), "walls": walls, "q_end": tr.q[-1].tolist(), "_q": tr.q}
+        print(f"  {label:<28} {np.median(walls):8.3f} s", flush=True)
+
+    print(f"{args.scheme} closed loop, {args.horizon:g} s, rtol {study.rtol:g}, atol {study.atol:g}")
+    run("(a) naive SX, exact Newton", exact, naive_sx(exact), exact.out, 1)
+    run("(b) armgen MX interpreted", newton, newton.rhs, newton.out, args.repeats)
+    run("(c) armgen compiled", newton, compiled["rhs"], compiled["out"], args.repeats)
+    ref = runs["(a) naive SX, exact Newton"]
+    print(f"\n{'formulation':<30}{'wall (s)':>10}{'x real time':>13}{'speed-up vs (a)':>17}{'max |dq| vs (a)':>17}")
+    for label, r in runs.items():
+        dq = float(np.max(np.abs(r.pop("_q") - ref["_q"]))) if label != next(iter(runs)) else 0.0
+        r["speedup_vs_naive"] = ref["wall_s"] / r["wall_s"]
+        r["max_abs_q_diff_vs_naive"] = dq
+        print(f"{label:<30}{r['wall_s']:10.3f}{args.horizon / r['wall_s']:13.1f}{r['speedup_vs_naive']:17.1f}{dq:17.2e}")
+    ref.pop("_q", None)
+    out = {"scheme": args.scheme, "horizon_s": args.horizon, "rtol": study.rtol, "atol": study.atol,
+           "compile_and_load_s": build_s, "machine": platform.machine(), "cpus": os.cpu_count(),
+           "casadi": ca.__version__, "runs": runs}
+    path = Path(__file__).parent / "results" / "simulate.json"
+    path.parent.mkdir(exist_ok=True)
+    path.write_text(json.dumps(out, indent=2, sort_keys=True) + "\n")
+    print(f"\nwrote {path}")
+
+
+if __name__ == "__main__":
+    main()
