@@ -60,7 +60,7 @@ Output folder (``--out``): ``parts/part-*.parquet`` (one per finished batch, wri
 a rerun skips every run id found there), ``sweep.json`` (the resolved sweep, seed included),
 ``results.parquet`` and ``results.csv`` (one row per run: axis values, status, error and t_fail
 (s) of failed runs, E_p (rad²), E_v ((rad/s)²), peak/RMS/total variation of τ (N m) per joint, wall
-time (s)), ``points.csv`` (per point: feasible, violated constraints, objective), ``tradeoff.png``
+time and CPU time (s) of the simulation), ``points.csv`` (per point: feasible, violated constraints, objective), ``tradeoff.png``
 (worst-joint E_p against worst-joint peak |τ|, Pareto front marked) and ``best_study.toml`` (the best
 feasible point as a study file for ``armgen table1 --study``).
 
@@ -627,7 +627,7 @@ def run_one(study: Study, settings: dict, run: Run) -> dict:
         row[k] = v
     nan = [math.nan] * n
     metrics = {"Ep": nan, "Ev": nan, "peak_tau": nan, "rms_tau": nan, "tv_tau": nan}
-    t1 = time.perf_counter()
+    t1, c1 = time.perf_counter(), time.process_time()
     try:
         p = point_parameters(study, cl, values)
         max_steps = int(values.get("max_steps", settings["max_steps"]))
@@ -644,6 +644,7 @@ def run_one(study: Study, settings: dict, run: Run) -> dict:
     except Exception as exc:  # noqa: BLE001 - a point's failure must not stop the sweep
         row.update(status="error", error=f"{type(exc).__name__}: {exc}")
     row["wall_time"] = time.perf_counter() - t1
+    row["cpu_time"] = time.process_time() - c1
     row["finished_at"] = time.time()
     for key, vals in metrics.items():
         for j in range(n):
@@ -669,7 +670,7 @@ def row_schema(sw: Sweep):
               ("t_fail", pa.float64())]
     fields += [(c, pa.float64()) for c in sw.columns]
     fields += [(f"{m}{j + 1}", pa.float64()) for m in ("Ep", "Ev", "peak_tau", "rms_tau", "tv_tau") for j in range(n)]
-    fields += [("wall_time", pa.float64()), ("build_time", pa.float64()), ("steps", pa.int64()),
+    fields += [("wall_time", pa.float64()), ("cpu_time", pa.float64()), ("build_time", pa.float64()), ("steps", pa.int64()),
                ("worker", pa.string()), ("loop_built", pa.bool_()), ("finished_at", pa.float64())]
     return pa.schema(fields)
 
@@ -962,8 +963,10 @@ def plot_tradeoff(sw: Sweep, rows: dict[str, dict], evals: list[dict], path: Pat
         y = np.array([np.max(_vec(r, "Ep", n)) for _, r in pts])
         f = np.array([feas[i] for i, _ in pts])
         col = f"C{k}"
-        ax.scatter(x[f], y[f], color=col, s=22, label=f"{s} (feasible)")
-        ax.scatter(x[~f], y[~f], facecolors="none", edgecolors=col, s=22, label=f"{s} (infeasible)")
+        if f.any():
+            ax.scatter(x[f], y[f], color=col, s=22, label=f"{s} (feasible)")
+        if (~f).any():
+            ax.scatter(x[~f], y[~f], facecolors="none", edgecolors=col, s=22, label=f"{s} (infeasible)")
         pm = pareto_mask(x, y)
         order = np.argsort(x[pm])
         ax.plot(x[pm][order], y[pm][order], color=col, lw=1.2, drawstyle="steps-post", label=f"{s} Pareto front")
