@@ -602,9 +602,8 @@ def loop_functions(study: Study, fingerprint: str, scheme: str) -> tuple:
     key = (fingerprint, scheme)
     if key in _LOOPS:
         return (*_LOOPS[key], False)
-    from armgen.derive.closed_loop import build_closed_loop
-    cl = build_closed_loop(study, scheme)
-    rhs, out = cl.rhs, cl.out
+    from .study_run import loop_functions as compiled_loop  # generated C, cached build (runtime/compiled.py)
+    cl, rhs, out = compiled_loop(study, scheme, compiled=True, quiet=True)
     _LOOPS[key] = (cl, rhs, out)
     return cl, rhs, out, True
 
