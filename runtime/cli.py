@@ -18,6 +18,7 @@ COMMANDS = {
     "generate": "cmd_generate",
     "simulate": "cmd_simulate",
     "table1": "cmd_table1",
+    "export": "cmd_export",
 }
 
 
