@@ -124,7 +124,7 @@ int two_link_paper_fdyn_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casad
 #define two_link_paper_fdyn_SZ_ARG 10
 #define two_link_paper_fdyn_SZ_RES 4
 #define two_link_paper_fdyn_SZ_IW 0
-#define two_link_paper_fdyn_SZ_W 55
+#define two_link_paper_fdyn_SZ_W 49
 int two_link_paper_mass_p(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int two_link_paper_mass_p_checkout(void);
 void two_link_paper_mass_p_release(int mem);
@@ -232,7 +232,7 @@ int two_link_paper_fdyn_p_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, cas
 #define two_link_paper_fdyn_p_SZ_ARG 7
 #define two_link_paper_fdyn_p_SZ_RES 3
 #define two_link_paper_fdyn_p_SZ_IW 0
-#define two_link_paper_fdyn_p_SZ_W 37
+#define two_link_paper_fdyn_p_SZ_W 31
 int two_link_paper_nominal_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int two_link_paper_nominal_mass_checkout(void);
 void two_link_paper_nominal_mass_release(int mem);
@@ -340,7 +340,7 @@ int two_link_paper_nominal_fdyn_work_bytes(casadi_int *sz_arg, casadi_int* sz_re
 #define two_link_paper_nominal_fdyn_SZ_ARG 10
 #define two_link_paper_nominal_fdyn_SZ_RES 4
 #define two_link_paper_nominal_fdyn_SZ_IW 0
-#define two_link_paper_nominal_fdyn_SZ_W 53
+#define two_link_paper_nominal_fdyn_SZ_W 47
 int two_link_paper_nominal_mass_p(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int two_link_paper_nominal_mass_p_checkout(void);
 void two_link_paper_nominal_mass_p_release(int mem);
@@ -448,7 +448,7 @@ int two_link_paper_nominal_fdyn_p_work_bytes(casadi_int *sz_arg, casadi_int* sz_
 #define two_link_paper_nominal_fdyn_p_SZ_ARG 7
 #define two_link_paper_nominal_fdyn_p_SZ_RES 3
 #define two_link_paper_nominal_fdyn_p_SZ_IW 0
-#define two_link_paper_nominal_fdyn_p_SZ_W 41
+#define two_link_paper_nominal_fdyn_p_SZ_W 35
 int paper_nominal_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_nominal_rhs_checkout(void);
 void paper_nominal_rhs_release(int mem);
@@ -466,7 +466,7 @@ int paper_nominal_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_
 #define paper_nominal_rhs_SZ_ARG 10
 #define paper_nominal_rhs_SZ_RES 4
 #define paper_nominal_rhs_SZ_IW 0
-#define paper_nominal_rhs_SZ_W 61
+#define paper_nominal_rhs_SZ_W 55
 int jac_paper_nominal_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int jac_paper_nominal_rhs_checkout(void);
 void jac_paper_nominal_rhs_release(int mem);
@@ -484,7 +484,7 @@ int jac_paper_nominal_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, cas
 #define jac_paper_nominal_rhs_SZ_ARG 17
 #define jac_paper_nominal_rhs_SZ_RES 10
 #define jac_paper_nominal_rhs_SZ_IW 664
-#define jac_paper_nominal_rhs_SZ_W 1741
+#define jac_paper_nominal_rhs_SZ_W 1681
 int paper_nominal_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_nominal_jac_checkout(void);
 void paper_nominal_jac_release(int mem);
@@ -502,7 +502,7 @@ int paper_nominal_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_
 #define paper_nominal_jac_SZ_ARG 20
 #define paper_nominal_jac_SZ_RES 6
 #define paper_nominal_jac_SZ_IW 5
-#define paper_nominal_jac_SZ_W 367
+#define paper_nominal_jac_SZ_W 318
 int paper_nominal_out(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_nominal_out_checkout(void);
 void paper_nominal_out_release(int mem);
@@ -520,7 +520,7 @@ int paper_nominal_out_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_
 #define paper_nominal_out_SZ_ARG 7
 #define paper_nominal_out_SZ_RES 5
 #define paper_nominal_out_SZ_IW 0
-#define paper_nominal_out_SZ_W 46
+#define paper_nominal_out_SZ_W 35
 int paper_uncompensated_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_uncompensated_rhs_checkout(void);
 void paper_uncompensated_rhs_release(int mem);
@@ -538,7 +538,7 @@ int paper_uncompensated_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, c
 #define paper_uncompensated_rhs_SZ_ARG 10
 #define paper_uncompensated_rhs_SZ_RES 4
 #define paper_uncompensated_rhs_SZ_IW 0
-#define paper_uncompensated_rhs_SZ_W 67
+#define paper_uncompensated_rhs_SZ_W 61
 int jac_paper_uncompensated_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int jac_paper_uncompensated_rhs_checkout(void);
 void jac_paper_uncompensated_rhs_release(int mem);
@@ -556,7 +556,7 @@ int jac_paper_uncompensated_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_re
 #define jac_paper_uncompensated_rhs_SZ_ARG 17
 #define jac_paper_uncompensated_rhs_SZ_RES 10
 #define jac_paper_uncompensated_rhs_SZ_IW 670
-#define jac_paper_uncompensated_rhs_SZ_W 1831
+#define jac_paper_uncompensated_rhs_SZ_W 1778
 int paper_uncompensated_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_uncompensated_jac_checkout(void);
 void paper_uncompensated_jac_release(int mem);
@@ -574,7 +574,7 @@ int paper_uncompensated_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, c
 #define paper_uncompensated_jac_SZ_ARG 20
 #define paper_uncompensated_jac_SZ_RES 6
 #define paper_uncompensated_jac_SZ_IW 5
-#define paper_uncompensated_jac_SZ_W 485
+#define paper_uncompensated_jac_SZ_W 440
 int paper_uncompensated_out(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_uncompensated_out_checkout(void);
 void paper_uncompensated_out_release(int mem);
@@ -592,7 +592,7 @@ int paper_uncompensated_out_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, c
 #define paper_uncompensated_out_SZ_ARG 7
 #define paper_uncompensated_out_SZ_RES 5
 #define paper_uncompensated_out_SZ_IW 0
-#define paper_uncompensated_out_SZ_W 46
+#define paper_uncompensated_out_SZ_W 35
 int paper_fuzzy_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_fuzzy_rhs_checkout(void);
 void paper_fuzzy_rhs_release(int mem);
@@ -826,7 +826,7 @@ int paper_ctc_ctrl_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int
 #define paper_ctc_ctrl_SZ_ARG 11
 #define paper_ctc_ctrl_SZ_RES 3
 #define paper_ctc_ctrl_SZ_IW 0
-#define paper_ctc_ctrl_SZ_W 42
+#define paper_ctc_ctrl_SZ_W 31
 int paper_fuzzy_ctrl(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_fuzzy_ctrl_checkout(void);
 void paper_fuzzy_ctrl_release(int mem);
@@ -844,7 +844,7 @@ int paper_fuzzy_ctrl_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define paper_fuzzy_ctrl_SZ_ARG 11
 #define paper_fuzzy_ctrl_SZ_RES 4
 #define paper_fuzzy_ctrl_SZ_IW 0
-#define paper_fuzzy_ctrl_SZ_W 2112
+#define paper_fuzzy_ctrl_SZ_W 2101
 int paper_fbc_ctrl(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_fbc_ctrl_checkout(void);
 void paper_fbc_ctrl_release(int mem);
@@ -862,7 +862,7 @@ int paper_fbc_ctrl_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int
 #define paper_fbc_ctrl_SZ_ARG 11
 #define paper_fbc_ctrl_SZ_RES 4
 #define paper_fbc_ctrl_SZ_IW 0
-#define paper_fbc_ctrl_SZ_W 2112
+#define paper_fbc_ctrl_SZ_W 2101
 int paper_ffc_ctrl(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_ffc_ctrl_checkout(void);
 void paper_ffc_ctrl_release(int mem);
@@ -880,7 +880,7 @@ int paper_ffc_ctrl_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int
 #define paper_ffc_ctrl_SZ_ARG 11
 #define paper_ffc_ctrl_SZ_RES 4
 #define paper_ffc_ctrl_SZ_IW 0
-#define paper_ffc_ctrl_SZ_W 2116
+#define paper_ffc_ctrl_SZ_W 2105
 void paper_casadi_version(int* major, int* minor, int* patch);
 int paper_casadi_int_size(void);
 int paper_casadi_real_size(void);
