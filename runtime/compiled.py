@@ -27,6 +27,7 @@ import os
 import secrets
 import shlex
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -130,7 +131,7 @@ def build_library(sources: Sequence[Path], target: Path, *, cc: str | None = Non
             *[str(s) for s in sources], "-o", str(tmp), "-lm"]
     limit = _timeout(timeout)
     try:
-        r = subprocess.run(argv, capture_output=True, text=True, timeout=limit, cwd=target.parent)
+        returncode, stdout, stderr = _run_compiler(argv, limit, target.parent)
     except subprocess.TimeoutExpired:
         tmp.unlink(missing_ok=True)
         raise BuildError(f"C compiler {cmd[0]!r} did not finish within {limit:g} s building {target.name} "
@@ -138,13 +139,37 @@ def build_library(sources: Sequence[Path], target: Path, *, cc: str | None = Non
     except OSError as exc:
         tmp.unlink(missing_ok=True)
         raise BuildError(f"C compiler {cmd[0]!r} cannot be run: {exc.strerror or exc}") from None
-    if r.returncode != 0 or not tmp.is_file():
+    except BaseException:
         tmp.unlink(missing_ok=True)
-        lines = [l for l in (r.stderr or r.stdout).splitlines() if l.strip()][:8]
+        raise
+    if returncode != 0 or not tmp.is_file():
+        tmp.unlink(missing_ok=True)
+        lines = [l for l in (stderr or stdout).splitlines() if l.strip()][:8]
         detail = "\n  ".join(lines) if lines else "(no output)"
-        raise BuildError(f"C compiler {cmd[0]!r} failed (exit {r.returncode}) building {target.name}:\n  {detail}")
+        raise BuildError(f"C compiler {cmd[0]!r} failed (exit {returncode}) building {target.name}:\n  {detail}")
     os.replace(tmp, target)
     return target
+
+
+def _run_compiler(argv: list[str], limit: float, cwd: Path) -> tuple[int, str, str]:
+    """Run the compiler in its own process group; on timeout or interrupt kill the whole group (the
+    driver and its cc1/as/ld children), so no orphaned compiler keeps running."""
+    group = hasattr(os, "killpg")
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=cwd,
+                            start_new_session=group)
+    try:
+        out, err = proc.communicate(timeout=limit)
+    except BaseException:
+        try:
+            if group:
+                os.killpg(proc.pid, signal.SIGKILL)
+            else:  # pragma: no cover - Windows
+                proc.kill()
+        except ProcessLookupError:
+            pass
+        proc.communicate()
+        raise
+    return proc.returncode, out, err
 
 
 def _key(c_files: Sequence[Path], cmd: list[str], flags: list[str]) -> str:
@@ -203,7 +228,11 @@ def load_compiled(functions: Sequence[ca.Function], tag: str, *, jacobians: Iter
     tmp = root / f".{tag}.tmp-{os.getpid()}-{secrets.token_hex(3)}"
     tmp.mkdir()
     try:
-        gen = codegen.write_folder(tmp, fns, name=tag, options={"cache": True})
+        try:
+            gen = codegen.write_folder(tmp, fns, name=tag, options={"cache": True})
+        except BaseException:
+            status.end(" failed")
+            raise
         key = _key([tmp / f"{tag}.c", tmp / f"{tag}.h"], cmd, fl)
         entry = root / f"{tag}-{key}"
         if not entry.is_dir():

@@ -156,3 +156,28 @@ def test_load_folder_builds_in_cache_and_refuses_edited_folders(paper_functions,
     h.write_text(h.read_text() + "\n/* tweak */\n")
     with pytest.raises(InputError, match=rf"{NAME}\.h"):
         compiled.load_folder(out, verbose=False)
+
+
+def test_compiler_timeout_kills_it_and_loads_nothing(paper_functions, tmp_path, monkeypatch):
+    # a "compiler" that forks a child holding the output pipes, then hangs: the whole group must go
+    fake = tmp_path / "slowcc"
+    fake.write_text("#!/bin/sh\nif [ \"$1\" = --version ]; then echo slowcc 1.0; exit 0; fi\n"
+                    f"sleep 300 &\necho $! > {tmp_path / 'child.pid'}\nwait\n")
+    fake.chmod(fake.stat().st_mode | stat.S_IEXEC)
+    monkeypatch.setenv("ARMGEN_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("CC", str(fake))
+    with pytest.raises(BuildError, match="did not finish within 1 s"):
+        compiled.load_compiled([paper_functions.functions[f"{NAME}_mass"]], "mass_only", timeout=1,
+                               verbose=False)
+    child = int((tmp_path / "child.pid").read_text())
+    assert not _running(child)  # the compiler's child was killed with it
+
+
+def _running(pid: int) -> bool:
+    """True if ``pid`` is alive and not a zombie (a killed orphan stays a zombie until init reaps it)."""
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+    assert list((tmp_path / "cache").rglob("*.so")) == []
