@@ -125,3 +125,17 @@ def test_closed_loops_stay_mx_and_small(loops, tmp_path):
     size = codegen.c_size(g.path)
     # SPEC §7: ~14 KB as MX, ~800 KB with the 625-rule Kronecker product SX-expanded
     assert size < 80_000, size
+
+
+def test_load_closed_loop_compiles_through_the_cache(loops, tmp_path, monkeypatch, capfd):
+    monkeypatch.setenv("ARMGEN_CACHE", str(tmp_path / "cache"))
+    monkeypatch.delenv("CC", raising=False)
+    cl = loops["uncompensated"]
+    c = compiled.load_closed_loop(cl)
+    assert "building" in capfd.readouterr().err
+    assert set(c) == {"rhs", "jac", "out"} and all(f.is_a("External") for f in c.values())
+    a = simulate(cl, 1.0, 0.01)
+    b = simulate(cl, 1.0, 0.01, rhs=c["rhs"], out=c["out"])
+    assert np.max(np.abs(a.q - b.q)) <= 1e-6
+    compiled.load_closed_loop(cl)
+    assert "(cached)" in capfd.readouterr().err
