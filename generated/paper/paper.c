@@ -30,8 +30,6 @@ extern "C" {
 
 /* Add prefix to internal symbols */
 #define casadi_c0 CASADI_PREFIX(c0)
-#define casadi_c1 CASADI_PREFIX(c1)
-#define casadi_c2 CASADI_PREFIX(c2)
 #define casadi_clear CASADI_PREFIX(clear)
 #define casadi_copy CASADI_PREFIX(copy)
 #define casadi_densify CASADI_PREFIX(densify)
@@ -101,56 +99,17 @@ extern "C" {
 #define casadi_f65 CASADI_PREFIX(f65)
 #define casadi_f66 CASADI_PREFIX(f66)
 #define casadi_f67 CASADI_PREFIX(f67)
-#define casadi_f68 CASADI_PREFIX(f68)
-#define casadi_f69 CASADI_PREFIX(f69)
 #define casadi_f7 CASADI_PREFIX(f7)
-#define casadi_f70 CASADI_PREFIX(f70)
-#define casadi_f71 CASADI_PREFIX(f71)
-#define casadi_f72 CASADI_PREFIX(f72)
-#define casadi_f73 CASADI_PREFIX(f73)
-#define casadi_f74 CASADI_PREFIX(f74)
-#define casadi_f75 CASADI_PREFIX(f75)
-#define casadi_f76 CASADI_PREFIX(f76)
-#define casadi_f77 CASADI_PREFIX(f77)
-#define casadi_f78 CASADI_PREFIX(f78)
-#define casadi_f79 CASADI_PREFIX(f79)
 #define casadi_f8 CASADI_PREFIX(f8)
-#define casadi_f80 CASADI_PREFIX(f80)
-#define casadi_f81 CASADI_PREFIX(f81)
-#define casadi_f82 CASADI_PREFIX(f82)
-#define casadi_f83 CASADI_PREFIX(f83)
-#define casadi_f84 CASADI_PREFIX(f84)
-#define casadi_f85 CASADI_PREFIX(f85)
-#define casadi_f86 CASADI_PREFIX(f86)
-#define casadi_f87 CASADI_PREFIX(f87)
-#define casadi_f88 CASADI_PREFIX(f88)
-#define casadi_f89 CASADI_PREFIX(f89)
 #define casadi_f9 CASADI_PREFIX(f9)
-#define casadi_f90 CASADI_PREFIX(f90)
-#define casadi_f91 CASADI_PREFIX(f91)
-#define casadi_f92 CASADI_PREFIX(f92)
-#define casadi_f93 CASADI_PREFIX(f93)
-#define casadi_f94 CASADI_PREFIX(f94)
-#define casadi_f95 CASADI_PREFIX(f95)
-#define casadi_f96 CASADI_PREFIX(f96)
-#define casadi_f97 CASADI_PREFIX(f97)
 #define casadi_fill CASADI_PREFIX(fill)
 #define casadi_fmax CASADI_PREFIX(fmax)
-#define casadi_house CASADI_PREFIX(house)
-#define casadi_if_else CASADI_PREFIX(if_else)
 #define casadi_kron_dense CASADI_PREFIX(kron_dense)
-#define casadi_mmax CASADI_PREFIX(mmax)
 #define casadi_mtimes CASADI_PREFIX(mtimes)
 #define casadi_mtimes_dense CASADI_PREFIX(mtimes_dense)
 #define casadi_mtimes_dense_sparse CASADI_PREFIX(mtimes_dense_sparse)
 #define casadi_norm_2 CASADI_PREFIX(norm_2)
 #define casadi_project CASADI_PREFIX(project)
-#define casadi_qr CASADI_PREFIX(qr)
-#define casadi_qr_colcomb CASADI_PREFIX(qr_colcomb)
-#define casadi_qr_mv CASADI_PREFIX(qr_mv)
-#define casadi_qr_singular CASADI_PREFIX(qr_singular)
-#define casadi_qr_solve CASADI_PREFIX(qr_solve)
-#define casadi_qr_trs CASADI_PREFIX(qr_trs)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s10 CASADI_PREFIX(s10)
@@ -177,6 +136,7 @@ extern "C" {
 #define casadi_s119 CASADI_PREFIX(s119)
 #define casadi_s12 CASADI_PREFIX(s12)
 #define casadi_s120 CASADI_PREFIX(s120)
+#define casadi_s121 CASADI_PREFIX(s121)
 #define casadi_s13 CASADI_PREFIX(s13)
 #define casadi_s14 CASADI_PREFIX(s14)
 #define casadi_s15 CASADI_PREFIX(s15)
@@ -272,11 +232,9 @@ extern "C" {
 #define casadi_s97 CASADI_PREFIX(s97)
 #define casadi_s98 CASADI_PREFIX(s98)
 #define casadi_s99 CASADI_PREFIX(s99)
-#define casadi_scal CASADI_PREFIX(scal)
 #define casadi_sparsify CASADI_PREFIX(sparsify)
 #define casadi_sq CASADI_PREFIX(sq)
 #define casadi_trans CASADI_PREFIX(trans)
-#define casadi_vfmax CASADI_PREFIX(vfmax)
 #define casadi_zeros CASADI_PREFIX(zeros)
 
 /* Symbol visibility in DLLs */
@@ -307,189 +265,11 @@ void casadi_copy(const casadi_real* x, casadi_int n, casadi_real* y) {
   }
 }
 
-casadi_real casadi_if_else(casadi_real c, casadi_real x, casadi_real y) { return c!=0 ? x : y;}
-
-void casadi_scal(casadi_int n, casadi_real alpha, casadi_real* x) {
-  casadi_int i;
-  if (!x) return;
-  for (i=0; i<n; ++i) *x++ *= alpha;
-}
-
-casadi_real casadi_dot(casadi_int n, const casadi_real* x, const casadi_real* y) {
-  casadi_int i;
-  casadi_real r = 0;
-  for (i=0; i<n; ++i) r += *x++ * *y++;
-  return r;
-}
-
 void casadi_clear(casadi_real* x, casadi_int n) {
   casadi_int i;
   if (x) {
     for (i=0; i<n; ++i) *x++ = 0;
   }
-}
-
-casadi_real casadi_house(casadi_real* v, casadi_real* beta, casadi_int nv) {
-  casadi_int i;
-  casadi_real v0, sigma, s, sigma_is_zero, v0_nonpos;
-  v0 = v[0];
-  sigma=0;
-  for (i=1; i<nv; ++i) sigma += v[i]*v[i];
-  s = sqrt(v0*v0 + sigma);
-  sigma_is_zero = sigma==0;
-  v0_nonpos = v0<=0;
-  v[0] = casadi_if_else(sigma_is_zero, 1,
-                 casadi_if_else(v0_nonpos, v0-s, -sigma/(v0+s)));
-  *beta = casadi_if_else(sigma_is_zero, 2*v0_nonpos, -1/(s*v[0]));
-  return s;
-}
-void casadi_qr(const casadi_int* sp_a, const casadi_real* nz_a, casadi_real* x,
-               const casadi_int* sp_v, casadi_real* nz_v, const casadi_int* sp_r, casadi_real* nz_r, casadi_real* beta,
-               const casadi_int* prinv, const casadi_int* pc) {
-   casadi_int ncol, nrow, r, c, k, k1;
-   casadi_real alpha;
-   const casadi_int *a_colind, *a_row, *v_colind, *v_row, *r_colind, *r_row;
-   ncol = sp_a[1];
-   a_colind=sp_a+2; a_row=sp_a+2+ncol+1;
-   nrow = sp_v[0];
-   v_colind=sp_v+2; v_row=sp_v+2+ncol+1;
-   r_colind=sp_r+2; r_row=sp_r+2+ncol+1;
-   for (r=0; r<nrow; ++r) x[r] = 0;
-   for (c=0; c<ncol; ++c) {
-     for (k=a_colind[pc[c]]; k<a_colind[pc[c]+1]; ++k) x[prinv[a_row[k]]] = nz_a[k];
-     for (k=r_colind[c]; k<r_colind[c+1] && (r=r_row[k])<c; ++k) {
-       alpha = 0;
-       for (k1=v_colind[r]; k1<v_colind[r+1]; ++k1) alpha += nz_v[k1]*x[v_row[k1]];
-       alpha *= beta[r];
-       for (k1=v_colind[r]; k1<v_colind[r+1]; ++k1) x[v_row[k1]] -= alpha*nz_v[k1];
-       *nz_r++ = x[r];
-       x[r] = 0;
-     }
-     for (k=v_colind[c]; k<v_colind[c+1]; ++k) {
-       nz_v[k] = x[v_row[k]];
-       x[v_row[k]] = 0;
-     }
-     *nz_r++ = casadi_house(nz_v + v_colind[c], beta + c, v_colind[c+1] - v_colind[c]);
-   }
- }
-void casadi_qr_mv(const casadi_int* sp_v, const casadi_real* v, const casadi_real* beta, casadi_real* x,
-                  casadi_int tr) {
-  casadi_int ncol, c, c1, k;
-  casadi_real alpha;
-  const casadi_int *colind, *row;
-  ncol=sp_v[1];
-  colind=sp_v+2; row=sp_v+2+ncol+1;
-  for (c1=0; c1<ncol; ++c1) {
-    c = tr ? c1 : ncol-1-c1;
-    alpha=0;
-    for (k=colind[c]; k<colind[c+1]; ++k) alpha += v[k]*x[row[k]];
-    alpha *= beta[c];
-    for (k=colind[c]; k<colind[c+1]; ++k) x[row[k]] -= alpha*v[k];
-  }
-}
-void casadi_qr_trs(const casadi_int* sp_r, const casadi_real* nz_r, casadi_real* x, casadi_int tr) {
-  casadi_int ncol, r, c, k;
-  const casadi_int *colind, *row;
-  ncol=sp_r[1];
-  colind=sp_r+2; row=sp_r+2+ncol+1;
-  if (tr) {
-    for (c=0; c<ncol; ++c) {
-      for (k=colind[c]; k<colind[c+1]; ++k) {
-        r = row[k];
-        if (r==c) {
-          x[c] /= nz_r[k];
-        } else {
-          x[c] -= nz_r[k]*x[r];
-        }
-      }
-    }
-  } else {
-    for (c=ncol-1; c>=0; --c) {
-      for (k=colind[c+1]-1; k>=colind[c]; --k) {
-        r=row[k];
-        if (r==c) {
-          x[r] /= nz_r[k];
-        } else {
-          x[r] -= nz_r[k]*x[c];
-        }
-      }
-    }
-  }
-}
-void casadi_qr_solve(casadi_real* x, casadi_int nrhs, casadi_int tr,
-                     const casadi_int* sp_v, const casadi_real* v, const casadi_int* sp_r, const casadi_real* r,
-                     const casadi_real* beta, const casadi_int* prinv, const casadi_int* pc, casadi_real* w) {
-  casadi_int k, c, nrow_ext, ncol;
-  nrow_ext = sp_v[0]; ncol = sp_v[1];
-  for (k=0; k<nrhs; ++k) {
-    if (tr) {
-      for (c=0; c<ncol; ++c) w[c] = x[pc[c]];
-      casadi_qr_trs(sp_r, r, w, 1);
-      casadi_qr_mv(sp_v, v, beta, w, 0);
-      for (c=0; c<ncol; ++c) x[c] = w[prinv[c]];
-    } else {
-      for (c=0; c<nrow_ext; ++c) w[c] = 0;
-      for (c=0; c<ncol; ++c) w[prinv[c]] = x[c];
-      casadi_qr_mv(sp_v, v, beta, w, 1);
-      casadi_qr_trs(sp_r, r, w, 0);
-      for (c=0; c<ncol; ++c) x[pc[c]] = w[c];
-    }
-    x += ncol;
-  }
-}
-casadi_int casadi_qr_singular(casadi_real* rmin, casadi_int* irmin, const casadi_real* nz_r,
-                             const casadi_int* sp_r, const casadi_int* pc, casadi_real eps) {
-  casadi_real rd, rd_min;
-  casadi_int ncol, c, nullity;
-  const casadi_int* r_colind;
-  nullity = 0;
-  rd_min = 0;
-  ncol = sp_r[1];
-  r_colind = sp_r + 2;
-  for (c=0; c<ncol; ++c) {
-    rd = fabs(nz_r[r_colind[c+1]-1]);
-    if (rd<eps) nullity++;
-    if (c==0 || rd < rd_min) {
-      rd_min = rd;
-      if (rmin) *rmin = rd;
-      if (irmin) *irmin = pc[c];
-    }
-  }
-  return nullity;
-}
-void casadi_qr_colcomb(casadi_real* v, const casadi_real* nz_r, const casadi_int* sp_r,
-                       const casadi_int* pc, casadi_real eps, casadi_int ind) {
-  casadi_int ncol, r, c, k;
-  const casadi_int *r_colind, *r_row;
-  ncol = sp_r[1];
-  r_colind = sp_r + 2;
-  r_row = r_colind + ncol + 1;
-  for (c=0; c<ncol; ++c) {
-    if (fabs(nz_r[r_colind[c+1]-1])<eps && 0==ind--) {
-      ind = c;
-      break;
-    }
-  }
-  casadi_clear(v, ncol);
-  v[pc[ind]] = 1.;
-  for (k=r_colind[ind]; k<r_colind[ind+1]-1; ++k) {
-    v[pc[r_row[k]]] = -nz_r[k];
-  }
-  for (c=ind-1; c>=0; --c) {
-    for (k=r_colind[c+1]-1; k>=r_colind[c]; --k) {
-      r=r_row[k];
-      if (r==c) {
-        if (fabs(nz_r[k])<eps) {
-          v[pc[r]] = 0;
-        } else {
-          v[pc[r]] /= nz_r[k];
-        }
-      } else {
-        v[pc[r]] -= nz_r[k]*v[pc[c]];
-      }
-    }
-  }
-  casadi_scal(ncol, 1./sqrt(casadi_dot(ncol, v, v)), v);
 }
 
 void casadi_mtimes_dense(const casadi_real* x, casadi_int nrow_x, casadi_int ncol_x,
@@ -547,6 +327,13 @@ void casadi_densify(const casadi_real* x, const casadi_int* sp_x, casadi_real* y
   }
 }
 
+casadi_real casadi_dot(casadi_int n, const casadi_real* x, const casadi_real* y) {
+  casadi_int i;
+  casadi_real r = 0;
+  for (i=0; i<n; ++i) r += *x++ * *y++;
+  return r;
+}
+
 void casadi_trans(const casadi_real* x, const casadi_int* sp_x, casadi_real* y,
     const casadi_int* sp_y, casadi_int* tmp) {
   casadi_int ncol_x, nnz_x, ncol_y, k;
@@ -602,6 +389,10 @@ void casadi_mtimes_dense_sparse(const casadi_real* x, casadi_int nrow_x,
   }
 }
 
+casadi_real casadi_norm_2(casadi_int n, const casadi_real* x) {
+  return sqrt(casadi_dot(n, x, x));
+}
+
 casadi_real casadi_fmax(casadi_real x, casadi_real y) {
 /* Pre-c99 compatibility */
 #if __STDC_VERSION__ < 199901L
@@ -609,26 +400,6 @@ casadi_real casadi_fmax(casadi_real x, casadi_real y) {
 #else
   return fmax(x, y);
 #endif
-}
-
-casadi_real casadi_vfmax(const casadi_real* x, casadi_int n, casadi_real r) {
-  casadi_int i;
-  for (i=0; i<n; ++i) r = casadi_fmax(r, x[i]);
-  return r;
-}
-
-#ifndef casadi_inf
-  #define casadi_inf INFINITY
-#endif
-
-casadi_real casadi_mmax(const casadi_real* x, casadi_int n, casadi_int is_dense) {
-  casadi_real r = is_dense ? -casadi_inf : 0;
-  if (!x) return r;
-  return casadi_vfmax(x, n, r);
-}
-
-casadi_real casadi_norm_2(casadi_int n, const casadi_real* x) {
-  return sqrt(casadi_dot(n, x, x));
 }
 
 void casadi_kron_dense(const casadi_real* a, casadi_int mA, casadi_int nA,
@@ -717,22 +488,16 @@ CASADI_SYMBOL_EXPORT int paper_casadi_real_size(void) { return (int) sizeof(casa
 
 static const casadi_int casadi_s0[3] = {2, 1, 1};
 static const casadi_int casadi_s1[3] = {2, 2, 1};
-static const casadi_int casadi_s2[2] = {0, 1};
-static const casadi_int casadi_s3[9] = 
-  {2, 2, 0, 2, 4, 0, 1, 0,
-  1};
-static const casadi_int casadi_s4[8] = {2, 2, 0, 2, 3, 0, 1, 1};
-static const casadi_int casadi_s5[8] = {2, 2, 0, 1, 3, 0, 0, 1};
-static const casadi_int casadi_s6[3] = {10, 1, 1};
-static const casadi_int casadi_s7[3] = {4, 1, 1};
-static const casadi_int casadi_s8[3] = {1, 1, 1};
-static const casadi_int casadi_s9[3] = {658, 1, 1};
-static const casadi_int casadi_s10[7] = {2, 2, 0, 1, 2, 0, 1};
-static const casadi_int casadi_s11[18] = 
+static const casadi_int casadi_s2[3] = {10, 1, 1};
+static const casadi_int casadi_s3[3] = {4, 1, 1};
+static const casadi_int casadi_s4[3] = {1, 1, 1};
+static const casadi_int casadi_s5[3] = {658, 1, 1};
+static const casadi_int casadi_s6[7] = {2, 2, 0, 1, 2, 0, 1};
+static const casadi_int casadi_s7[18] = 
   {0, 1, 2, 3, 4, 5, 6, 7,
   8, 9, 10, 11, 12, 13, 14, 15,
   16, 662};
-static const casadi_int casadi_s12[704] = 
+static const casadi_int casadi_s8[704] = 
   {4, 663, 0, 2, 4, 6, 9, 12,
   14, 16, 18, 20, 22, 24, 26, 28,
   30, 32, 34, 36, 36, 36, 36, 36,
@@ -821,20 +586,20 @@ static const casadi_int casadi_s12[704] =
   2, 3, 2, 3, 2, 3, 2, 3,
   2, 3, 2, 3, 2, 3, 2, 3,
   2, 3, 2, 3, 2, 3, 2, 3};
-static const casadi_int casadi_s13[45] = 
+static const casadi_int casadi_s9[45] = 
   {663, 4, 0, 1, 2, 20, 38, 3,
   4, 0, 1, 2, 3, 4, 5, 6,
   7, 8, 9, 10, 11, 12, 13, 14,
   15, 16, 662, 0, 1, 2, 3, 4,
   5, 6, 7, 8, 9, 10, 11, 12,
   13, 14, 15, 16, 662};
-static const casadi_int casadi_s14[4] = {4, 1, 0, 0};
-static const casadi_int casadi_s15[6] = {4, 1, 0, 2, 2, 3};
-static const casadi_int casadi_s16[17] = 
+static const casadi_int casadi_s10[4] = {4, 1, 0, 0};
+static const casadi_int casadi_s11[6] = {4, 1, 0, 2, 2, 3};
+static const casadi_int casadi_s12[17] = 
   {4, 4, 0, 2, 4, 7, 10, 2,
   3, 2, 3, 0, 2, 3, 1, 2,
   3};
-static const casadi_int casadi_s17[687] = 
+static const casadi_int casadi_s13[687] = 
   {4, 658, 0, 2, 4, 6, 8, 10,
   12, 14, 16, 18, 20, 22, 24, 24,
   24, 24, 24, 24, 24, 24, 24, 24,
@@ -921,24 +686,24 @@ static const casadi_int casadi_s17[687] =
   3, 2, 3, 2, 3, 2, 3, 2,
   3, 2, 3, 2, 3, 2, 3, 2,
   3, 2, 3, 2, 3, 2, 3};
-static const casadi_int casadi_s18[9] = 
+static const casadi_int casadi_s14[9] = 
   {2, 4, 0, 1, 2, 2, 2, 0,
   1};
-static const casadi_int casadi_s19[9] = 
+static const casadi_int casadi_s15[9] = 
   {2, 4, 0, 0, 0, 1, 2, 0,
   1};
-static const casadi_int casadi_s20[5] = {2, 1, 0, 1, 0};
-static const casadi_int casadi_s21[5] = {2, 1, 0, 1, 1};
-static const casadi_int casadi_s22[17] = 
+static const casadi_int casadi_s16[5] = {2, 1, 0, 1, 0};
+static const casadi_int casadi_s17[5] = {2, 1, 0, 1, 1};
+static const casadi_int casadi_s18[17] = 
   {4, 4, 0, 1, 2, 6, 10, 2,
   3, 0, 1, 2, 3, 0, 1, 2,
   3};
-static const casadi_int casadi_s23[3] = {664, 1, 1};
-static const casadi_int casadi_s24[24] = 
+static const casadi_int casadi_s19[3] = {664, 1, 1};
+static const casadi_int casadi_s20[24] = 
   {0, 1, 2, 3, 4, 5, 6, 7,
   8, 9, 10, 11, 12, 13, 14, 15,
   16, 17, 18, 19, 20, 21, 22, 668};
-static const casadi_int casadi_s25[722] = 
+static const casadi_int casadi_s21[722] = 
   {4, 669, 0, 2, 4, 6, 9, 12,
   14, 16, 18, 20, 22, 24, 26, 28,
   30, 32, 34, 36, 38, 40, 42, 44,
@@ -1030,7 +795,7 @@ static const casadi_int casadi_s25[722] =
   2, 3, 2, 3, 2, 3, 2, 3,
   2, 3, 2, 3, 2, 3, 2, 3,
   2, 3};
-static const casadi_int casadi_s26[57] = 
+static const casadi_int casadi_s22[57] = 
   {669, 4, 0, 1, 2, 26, 50, 3,
   4, 0, 1, 2, 3, 4, 5, 6,
   7, 8, 9, 10, 11, 12, 13, 14,
@@ -1039,7 +804,7 @@ static const casadi_int casadi_s26[57] =
   7, 8, 9, 10, 11, 12, 13, 14,
   15, 16, 17, 18, 19, 20, 21, 22,
   668};
-static const casadi_int casadi_s27[705] = 
+static const casadi_int casadi_s23[705] = 
   {4, 664, 0, 2, 4, 6, 8, 10,
   12, 14, 16, 18, 20, 22, 24, 26,
   28, 30, 32, 34, 36, 36, 36, 36,
@@ -1129,39 +894,42 @@ static const casadi_int casadi_s27[705] =
   3, 2, 3, 2, 3, 2, 3, 2,
   3, 2, 3, 2, 3, 2, 3, 2,
   3};
-static const casadi_int casadi_s28[3] = {629, 1, 1};
-static const casadi_int casadi_s29[40] = 
+static const casadi_int casadi_s24[3] = {629, 1, 1};
+static const casadi_int casadi_s25[40] = 
   {2, 33, 0, 0, 2, 4, 4, 4,
   4, 4, 4, 4, 4, 4, 4, 4,
   4, 4, 4, 4, 4, 4, 4, 4,
   4, 4, 4, 4, 4, 4, 4, 4,
   4, 4, 4, 4, 0, 1, 0, 1};
-static const casadi_int casadi_s30[38] = 
+static const casadi_int casadi_s26[38] = 
   {2, 33, 0, 0, 1, 2, 2, 2,
   2, 2, 2, 2, 2, 2, 2, 2,
   2, 2, 2, 2, 2, 2, 2, 2,
   2, 2, 2, 2, 2, 2, 2, 2,
   2, 2, 2, 2, 0, 1};
-static const casadi_int casadi_s31[44] = 
+static const casadi_int casadi_s27[9] = 
+  {2, 2, 0, 2, 4, 0, 1, 0,
+  1};
+static const casadi_int casadi_s28[44] = 
   {2, 33, 0, 0, 2, 4, 6, 8,
   8, 8, 8, 8, 8, 8, 8, 8,
   8, 8, 8, 8, 8, 8, 8, 8,
   8, 8, 8, 8, 8, 8, 8, 8,
   8, 8, 8, 8, 0, 1, 0, 1,
   0, 1, 0, 1};
-static const casadi_int casadi_s32[40] = 
+static const casadi_int casadi_s29[40] = 
   {2, 33, 0, 0, 0, 0, 2, 4,
   4, 4, 4, 4, 4, 4, 4, 4,
   4, 4, 4, 4, 4, 4, 4, 4,
   4, 4, 4, 4, 4, 4, 4, 4,
   4, 4, 4, 4, 0, 1, 0, 1};
-static const casadi_int casadi_s33[38] = 
+static const casadi_int casadi_s30[38] = 
   {2, 33, 0, 0, 0, 0, 1, 2,
   2, 2, 2, 2, 2, 2, 2, 2,
   2, 2, 2, 2, 2, 2, 2, 2,
   2, 2, 2, 2, 2, 2, 2, 2,
   2, 2, 2, 2, 0, 1};
-static const casadi_int casadi_s34[82] = 
+static const casadi_int casadi_s31[82] = 
   {2, 33, 0, 2, 4, 6, 8, 10,
   10, 10, 10, 10, 10, 10, 10, 10,
   10, 10, 12, 14, 16, 18, 20, 22,
@@ -1173,48 +941,48 @@ static const casadi_int casadi_s34[82] =
   0, 1, 0, 1, 0, 1, 0, 1,
   0, 1, 0, 1, 0, 1, 0, 1,
   0, 1};
-static const casadi_int casadi_s35[5] = {4, 1, 0, 1, 0};
-static const casadi_int casadi_s36[11] = 
+static const casadi_int casadi_s32[5] = {4, 1, 0, 1, 0};
+static const casadi_int casadi_s33[11] = 
   {2, 6, 0, 1, 2, 2, 2, 2,
   2, 0, 1};
-static const casadi_int casadi_s37[13] = 
+static const casadi_int casadi_s34[13] = 
   {4, 6, 0, 0, 0, 1, 2, 3,
   4, 0, 1, 2, 3};
-static const casadi_int casadi_s38[13] = 
+static const casadi_int casadi_s35[13] = 
   {2, 8, 0, 1, 2, 2, 2, 2,
   2, 2, 2, 0, 1};
-static const casadi_int casadi_s39[13] = 
+static const casadi_int casadi_s36[13] = 
   {2, 8, 0, 0, 0, 1, 2, 2,
   2, 2, 2, 0, 1};
-static const casadi_int casadi_s40[15] = 
+static const casadi_int casadi_s37[15] = 
   {4, 8, 0, 0, 0, 0, 0, 1,
   2, 3, 4, 0, 1, 2, 3};
-static const casadi_int casadi_s41[5] = {4, 1, 0, 1, 1};
-static const casadi_int casadi_s42[5] = {4, 1, 0, 1, 2};
-static const casadi_int casadi_s43[5] = {4, 1, 0, 1, 3};
-static const casadi_int casadi_s44[8] = {4, 4, 0, 1, 1, 1, 1, 2};
-static const casadi_int casadi_s45[8] = {4, 4, 0, 0, 0, 1, 1, 0};
-static const casadi_int casadi_s46[6] = {2, 1, 0, 2, 0, 1};
-static const casadi_int casadi_s47[8] = {4, 1, 0, 4, 0, 1, 2, 3};
-static const casadi_int casadi_s48[8] = {2, 4, 0, 1, 1, 1, 1, 0};
-static const casadi_int casadi_s49[8] = {4, 4, 0, 0, 1, 1, 1, 2};
-static const casadi_int casadi_s50[8] = {4, 4, 0, 0, 0, 1, 1, 1};
-static const casadi_int casadi_s51[8] = {2, 4, 0, 0, 1, 1, 1, 0};
-static const casadi_int casadi_s52[8] = {4, 4, 0, 0, 0, 1, 1, 2};
-static const casadi_int casadi_s53[8] = {2, 4, 0, 0, 0, 1, 1, 0};
-static const casadi_int casadi_s54[8] = {4, 4, 0, 0, 0, 0, 1, 2};
-static const casadi_int casadi_s55[8] = {4, 4, 0, 0, 0, 1, 1, 3};
-static const casadi_int casadi_s56[8] = {2, 4, 0, 0, 0, 0, 1, 0};
-static const casadi_int casadi_s57[8] = {4, 4, 0, 1, 1, 1, 1, 3};
-static const casadi_int casadi_s58[8] = {4, 4, 0, 0, 0, 0, 1, 0};
-static const casadi_int casadi_s59[8] = {2, 4, 0, 1, 1, 1, 1, 1};
-static const casadi_int casadi_s60[8] = {4, 4, 0, 0, 1, 1, 1, 3};
-static const casadi_int casadi_s61[8] = {4, 4, 0, 0, 0, 0, 1, 1};
-static const casadi_int casadi_s62[8] = {2, 4, 0, 0, 1, 1, 1, 1};
-static const casadi_int casadi_s63[8] = {2, 4, 0, 0, 0, 1, 1, 1};
-static const casadi_int casadi_s64[8] = {4, 4, 0, 0, 0, 0, 1, 3};
-static const casadi_int casadi_s65[8] = {2, 4, 0, 0, 0, 0, 1, 1};
-static const casadi_int casadi_s66[56] = 
+static const casadi_int casadi_s38[5] = {4, 1, 0, 1, 1};
+static const casadi_int casadi_s39[5] = {4, 1, 0, 1, 2};
+static const casadi_int casadi_s40[5] = {4, 1, 0, 1, 3};
+static const casadi_int casadi_s41[8] = {4, 4, 0, 1, 1, 1, 1, 2};
+static const casadi_int casadi_s42[8] = {4, 4, 0, 0, 0, 1, 1, 0};
+static const casadi_int casadi_s43[6] = {2, 1, 0, 2, 0, 1};
+static const casadi_int casadi_s44[8] = {4, 1, 0, 4, 0, 1, 2, 3};
+static const casadi_int casadi_s45[8] = {2, 4, 0, 1, 1, 1, 1, 0};
+static const casadi_int casadi_s46[8] = {4, 4, 0, 0, 1, 1, 1, 2};
+static const casadi_int casadi_s47[8] = {4, 4, 0, 0, 0, 1, 1, 1};
+static const casadi_int casadi_s48[8] = {2, 4, 0, 0, 1, 1, 1, 0};
+static const casadi_int casadi_s49[8] = {4, 4, 0, 0, 0, 1, 1, 2};
+static const casadi_int casadi_s50[8] = {2, 4, 0, 0, 0, 1, 1, 0};
+static const casadi_int casadi_s51[8] = {4, 4, 0, 0, 0, 0, 1, 2};
+static const casadi_int casadi_s52[8] = {4, 4, 0, 0, 0, 1, 1, 3};
+static const casadi_int casadi_s53[8] = {2, 4, 0, 0, 0, 0, 1, 0};
+static const casadi_int casadi_s54[8] = {4, 4, 0, 1, 1, 1, 1, 3};
+static const casadi_int casadi_s55[8] = {4, 4, 0, 0, 0, 0, 1, 0};
+static const casadi_int casadi_s56[8] = {2, 4, 0, 1, 1, 1, 1, 1};
+static const casadi_int casadi_s57[8] = {4, 4, 0, 0, 1, 1, 1, 3};
+static const casadi_int casadi_s58[8] = {4, 4, 0, 0, 0, 0, 1, 1};
+static const casadi_int casadi_s59[8] = {2, 4, 0, 0, 1, 1, 1, 1};
+static const casadi_int casadi_s60[8] = {2, 4, 0, 0, 0, 1, 1, 1};
+static const casadi_int casadi_s61[8] = {4, 4, 0, 0, 0, 0, 1, 3};
+static const casadi_int casadi_s62[8] = {2, 4, 0, 0, 0, 0, 1, 1};
+static const casadi_int casadi_s63[56] = 
   {2, 33, 0, 0, 0, 0, 0, 0,
   2, 4, 6, 8, 10, 12, 14, 16,
   18, 20, 20, 20, 20, 20, 20, 20,
@@ -1222,20 +990,20 @@ static const casadi_int casadi_s66[56] =
   20, 20, 20, 20, 0, 1, 0, 1,
   0, 1, 0, 1, 0, 1, 0, 1,
   0, 1, 0, 1, 0, 1, 0, 1};
-static const casadi_int casadi_s67[46] = 
+static const casadi_int casadi_s64[46] = 
   {10, 33, 0, 0, 0, 0, 0, 0,
   1, 2, 3, 4, 5, 6, 7, 8,
   9, 10, 10, 10, 10, 10, 10, 10,
   10, 10, 10, 10, 10, 10, 10, 10,
   10, 10, 10, 10, 0, 1, 2, 3,
   4, 5, 6, 7, 8, 9};
-static const casadi_int casadi_s68[33] = 
+static const casadi_int casadi_s65[33] = 
   {2, 10, 0, 2, 4, 6, 8, 10,
   12, 14, 16, 18, 20, 0, 1, 0,
   1, 0, 1, 0, 1, 0, 1, 0,
   1, 0, 1, 0, 1, 0, 1, 0,
   1};
-static const casadi_int casadi_s69[627] = 
+static const casadi_int casadi_s66[627] = 
   {0, 7, 14, 21, 28, 35, 42, 49,
   56, 63, 70, 77, 84, 91, 98, 105,
   112, 119, 126, 133, 140, 147, 154, 161,
@@ -1315,8 +1083,8 @@ static const casadi_int casadi_s69[627] =
   4256, 4263, 4270, 4277, 4284, 4291, 4298, 4305,
   4312, 4319, 4326, 4333, 4340, 4347, 4354, 4361,
   4368, 4377, 4410};
-static const casadi_int casadi_s70[5] = {0};
-static const casadi_int casadi_s71[627] = 
+static const casadi_int casadi_s67[5] = {0};
+static const casadi_int casadi_s68[627] = 
   {1, 8, 15, 22, 29, 36, 43, 50,
   57, 64, 71, 78, 85, 92, 99, 106,
   113, 120, 127, 134, 141, 148, 155, 162,
@@ -1396,7 +1164,7 @@ static const casadi_int casadi_s71[627] =
   4257, 4264, 4271, 4278, 4285, 4292, 4299, 4306,
   4313, 4320, 4327, 4334, 4341, 4348, 4355, 4362,
   4369, 4378, 4411};
-static const casadi_int casadi_s72[627] = 
+static const casadi_int casadi_s69[627] = 
   {2, 9, 16, 23, 30, 37, 44, 51,
   58, 65, 72, 79, 86, 93, 100, 107,
   114, 121, 128, 135, 142, 149, 156, 163,
@@ -1476,7 +1244,7 @@ static const casadi_int casadi_s72[627] =
   4258, 4265, 4272, 4279, 4286, 4293, 4300, 4307,
   4314, 4321, 4328, 4335, 4342, 4349, 4356, 4363,
   4370, 4379, 4412};
-static const casadi_int casadi_s73[628] = 
+static const casadi_int casadi_s70[628] = 
   {3, 10, 17, 24, 31, 38, 45, 52,
   59, 66, 73, 80, 87, 94, 101, 108,
   115, 122, 129, 136, 143, 150, 157, 164,
@@ -1556,7 +1324,7 @@ static const casadi_int casadi_s73[628] =
   4259, 4266, 4273, 4280, 4287, 4294, 4301, 4308,
   4315, 4322, 4329, 4336, 4343, 4350, 4357, 4364,
   4371, 4375, 4380, 4413};
-static const casadi_int casadi_s74[628] = 
+static const casadi_int casadi_s71[628] = 
   {4, 11, 18, 25, 32, 39, 46, 53,
   60, 67, 74, 81, 88, 95, 102, 109,
   116, 123, 130, 137, 144, 151, 158, 165,
@@ -1636,7 +1404,7 @@ static const casadi_int casadi_s74[628] =
   4260, 4267, 4274, 4281, 4288, 4295, 4302, 4309,
   4316, 4323, 4330, 4337, 4344, 4351, 4358, 4365,
   4372, 4376, 4381, 4414};
-static const casadi_int casadi_s75[627] = 
+static const casadi_int casadi_s72[627] = 
   {5, 12, 19, 26, 33, 40, 47, 54,
   61, 68, 75, 82, 89, 96, 103, 110,
   117, 124, 131, 138, 145, 152, 159, 166,
@@ -1716,7 +1484,7 @@ static const casadi_int casadi_s75[627] =
   4261, 4268, 4275, 4282, 4289, 4296, 4303, 4310,
   4317, 4324, 4331, 4338, 4345, 4352, 4359, 4366,
   4373, 4382, 4415};
-static const casadi_int casadi_s76[627] = 
+static const casadi_int casadi_s73[627] = 
   {6, 13, 20, 27, 34, 41, 48, 55,
   62, 69, 76, 83, 90, 97, 104, 111,
   118, 125, 132, 139, 146, 153, 160, 167,
@@ -1796,7 +1564,7 @@ static const casadi_int casadi_s76[627] =
   4262, 4269, 4276, 4283, 4290, 4297, 4304, 4311,
   4318, 4325, 4332, 4339, 4346, 4353, 4360, 4367,
   4374, 4383, 4416};
-static const casadi_int casadi_s77[5740] = 
+static const casadi_int casadi_s74[5740] = 
   {629, 1294, 0, 2, 3, 4, 5, 6,
   7, 8, 9, 10, 11, 12, 13, 14,
   15, 16, 17, 18, 19, 20, 21, 22,
@@ -2515,7 +2283,7 @@ static const casadi_int casadi_s77[5740] =
   607, 608, 609, 610, 611, 612, 613, 614,
   615, 616, 617, 618, 619, 620, 621, 622,
   623, 624, 627, 628};
-static const casadi_int casadi_s78[5075] = 
+static const casadi_int casadi_s75[5075] = 
   {1294, 629, 0, 7, 14, 21, 28, 35,
   42, 49, 56, 63, 70, 77, 84, 91,
   98, 105, 112, 119, 126, 133, 140, 147,
@@ -3151,9 +2919,9 @@ static const casadi_int casadi_s78[5075] =
   639, 640, 641, 642, 643, 644, 645, 646,
   647, 658, 659, 660, 661, 662, 663, 664,
   665, 666, 1293};
-static const casadi_int casadi_s79[4] = {629, 1, 0, 0};
-static const casadi_int casadi_s80[6] = {629, 1, 0, 2, 627, 628};
-static const casadi_int casadi_s81[3767] = 
+static const casadi_int casadi_s76[4] = {629, 1, 0, 0};
+static const casadi_int casadi_s77[6] = {629, 1, 0, 2, 627, 628};
+static const casadi_int casadi_s78[3767] = 
   {629, 629, 0, 1, 2, 3, 4, 5,
   6, 7, 8, 9, 10, 11, 12, 13,
   14, 15, 16, 17, 18, 19, 20, 21,
@@ -3625,7 +3393,7 @@ static const casadi_int casadi_s81[3767] =
   605, 606, 607, 608, 609, 610, 611, 612,
   613, 614, 615, 616, 617, 618, 619, 620,
   621, 622, 623, 624, 626, 627, 628};
-static const casadi_int casadi_s82[1973] = 
+static const casadi_int casadi_s79[1973] = 
   {629, 664, 0, 2, 4, 6, 8, 10,
   12, 14, 16, 18, 20, 22, 24, 26,
   28, 30, 32, 34, 36, 36, 36, 36,
@@ -3873,912 +3641,1547 @@ static const casadi_int casadi_s82[1973] =
   606, 607, 608, 609, 610, 611, 612, 613,
   614, 615, 616, 617, 618, 619, 620, 621,
   622, 623, 624, 627, 628};
-static const casadi_int casadi_s83[625] = 
-  {37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37, 37, 37, 37, 37, 37, 37, 37,
-  37};
+static const casadi_int casadi_s80[625] = 
+  {0};
+static const casadi_int casadi_s81[1253] = 
+  {625, 625, 0, 1, 2, 3, 4, 5,
+  6, 7, 8, 9, 10, 11, 12, 13,
+  14, 15, 16, 17, 18, 19, 20, 21,
+  22, 23, 24, 25, 26, 27, 28, 29,
+  30, 31, 32, 33, 34, 35, 36, 37,
+  38, 39, 40, 41, 42, 43, 44, 45,
+  46, 47, 48, 49, 50, 51, 52, 53,
+  54, 55, 56, 57, 58, 59, 60, 61,
+  62, 63, 64, 65, 66, 67, 68, 69,
+  70, 71, 72, 73, 74, 75, 76, 77,
+  78, 79, 80, 81, 82, 83, 84, 85,
+  86, 87, 88, 89, 90, 91, 92, 93,
+  94, 95, 96, 97, 98, 99, 100, 101,
+  102, 103, 104, 105, 106, 107, 108, 109,
+  110, 111, 112, 113, 114, 115, 116, 117,
+  118, 119, 120, 121, 122, 123, 124, 125,
+  126, 127, 128, 129, 130, 131, 132, 133,
+  134, 135, 136, 137, 138, 139, 140, 141,
+  142, 143, 144, 145, 146, 147, 148, 149,
+  150, 151, 152, 153, 154, 155, 156, 157,
+  158, 159, 160, 161, 162, 163, 164, 165,
+  166, 167, 168, 169, 170, 171, 172, 173,
+  174, 175, 176, 177, 178, 179, 180, 181,
+  182, 183, 184, 185, 186, 187, 188, 189,
+  190, 191, 192, 193, 194, 195, 196, 197,
+  198, 199, 200, 201, 202, 203, 204, 205,
+  206, 207, 208, 209, 210, 211, 212, 213,
+  214, 215, 216, 217, 218, 219, 220, 221,
+  222, 223, 224, 225, 226, 227, 228, 229,
+  230, 231, 232, 233, 234, 235, 236, 237,
+  238, 239, 240, 241, 242, 243, 244, 245,
+  246, 247, 248, 249, 250, 251, 252, 253,
+  254, 255, 256, 257, 258, 259, 260, 261,
+  262, 263, 264, 265, 266, 267, 268, 269,
+  270, 271, 272, 273, 274, 275, 276, 277,
+  278, 279, 280, 281, 282, 283, 284, 285,
+  286, 287, 288, 289, 290, 291, 292, 293,
+  294, 295, 296, 297, 298, 299, 300, 301,
+  302, 303, 304, 305, 306, 307, 308, 309,
+  310, 311, 312, 313, 314, 315, 316, 317,
+  318, 319, 320, 321, 322, 323, 324, 325,
+  326, 327, 328, 329, 330, 331, 332, 333,
+  334, 335, 336, 337, 338, 339, 340, 341,
+  342, 343, 344, 345, 346, 347, 348, 349,
+  350, 351, 352, 353, 354, 355, 356, 357,
+  358, 359, 360, 361, 362, 363, 364, 365,
+  366, 367, 368, 369, 370, 371, 372, 373,
+  374, 375, 376, 377, 378, 379, 380, 381,
+  382, 383, 384, 385, 386, 387, 388, 389,
+  390, 391, 392, 393, 394, 395, 396, 397,
+  398, 399, 400, 401, 402, 403, 404, 405,
+  406, 407, 408, 409, 410, 411, 412, 413,
+  414, 415, 416, 417, 418, 419, 420, 421,
+  422, 423, 424, 425, 426, 427, 428, 429,
+  430, 431, 432, 433, 434, 435, 436, 437,
+  438, 439, 440, 441, 442, 443, 444, 445,
+  446, 447, 448, 449, 450, 451, 452, 453,
+  454, 455, 456, 457, 458, 459, 460, 461,
+  462, 463, 464, 465, 466, 467, 468, 469,
+  470, 471, 472, 473, 474, 475, 476, 477,
+  478, 479, 480, 481, 482, 483, 484, 485,
+  486, 487, 488, 489, 490, 491, 492, 493,
+  494, 495, 496, 497, 498, 499, 500, 501,
+  502, 503, 504, 505, 506, 507, 508, 509,
+  510, 511, 512, 513, 514, 515, 516, 517,
+  518, 519, 520, 521, 522, 523, 524, 525,
+  526, 527, 528, 529, 530, 531, 532, 533,
+  534, 535, 536, 537, 538, 539, 540, 541,
+  542, 543, 544, 545, 546, 547, 548, 549,
+  550, 551, 552, 553, 554, 555, 556, 557,
+  558, 559, 560, 561, 562, 563, 564, 565,
+  566, 567, 568, 569, 570, 571, 572, 573,
+  574, 575, 576, 577, 578, 579, 580, 581,
+  582, 583, 584, 585, 586, 587, 588, 589,
+  590, 591, 592, 593, 594, 595, 596, 597,
+  598, 599, 600, 601, 602, 603, 604, 605,
+  606, 607, 608, 609, 610, 611, 612, 613,
+  614, 615, 616, 617, 618, 619, 620, 621,
+  622, 623, 624, 625, 0, 1, 2, 3,
+  4, 5, 6, 7, 8, 9, 10, 11,
+  12, 13, 14, 15, 16, 17, 18, 19,
+  20, 21, 22, 23, 24, 25, 26, 27,
+  28, 29, 30, 31, 32, 33, 34, 35,
+  36, 37, 38, 39, 40, 41, 42, 43,
+  44, 45, 46, 47, 48, 49, 50, 51,
+  52, 53, 54, 55, 56, 57, 58, 59,
+  60, 61, 62, 63, 64, 65, 66, 67,
+  68, 69, 70, 71, 72, 73, 74, 75,
+  76, 77, 78, 79, 80, 81, 82, 83,
+  84, 85, 86, 87, 88, 89, 90, 91,
+  92, 93, 94, 95, 96, 97, 98, 99,
+  100, 101, 102, 103, 104, 105, 106, 107,
+  108, 109, 110, 111, 112, 113, 114, 115,
+  116, 117, 118, 119, 120, 121, 122, 123,
+  124, 125, 126, 127, 128, 129, 130, 131,
+  132, 133, 134, 135, 136, 137, 138, 139,
+  140, 141, 142, 143, 144, 145, 146, 147,
+  148, 149, 150, 151, 152, 153, 154, 155,
+  156, 157, 158, 159, 160, 161, 162, 163,
+  164, 165, 166, 167, 168, 169, 170, 171,
+  172, 173, 174, 175, 176, 177, 178, 179,
+  180, 181, 182, 183, 184, 185, 186, 187,
+  188, 189, 190, 191, 192, 193, 194, 195,
+  196, 197, 198, 199, 200, 201, 202, 203,
+  204, 205, 206, 207, 208, 209, 210, 211,
+  212, 213, 214, 215, 216, 217, 218, 219,
+  220, 221, 222, 223, 224, 225, 226, 227,
+  228, 229, 230, 231, 232, 233, 234, 235,
+  236, 237, 238, 239, 240, 241, 242, 243,
+  244, 245, 246, 247, 248, 249, 250, 251,
+  252, 253, 254, 255, 256, 257, 258, 259,
+  260, 261, 262, 263, 264, 265, 266, 267,
+  268, 269, 270, 271, 272, 273, 274, 275,
+  276, 277, 278, 279, 280, 281, 282, 283,
+  284, 285, 286, 287, 288, 289, 290, 291,
+  292, 293, 294, 295, 296, 297, 298, 299,
+  300, 301, 302, 303, 304, 305, 306, 307,
+  308, 309, 310, 311, 312, 313, 314, 315,
+  316, 317, 318, 319, 320, 321, 322, 323,
+  324, 325, 326, 327, 328, 329, 330, 331,
+  332, 333, 334, 335, 336, 337, 338, 339,
+  340, 341, 342, 343, 344, 345, 346, 347,
+  348, 349, 350, 351, 352, 353, 354, 355,
+  356, 357, 358, 359, 360, 361, 362, 363,
+  364, 365, 366, 367, 368, 369, 370, 371,
+  372, 373, 374, 375, 376, 377, 378, 379,
+  380, 381, 382, 383, 384, 385, 386, 387,
+  388, 389, 390, 391, 392, 393, 394, 395,
+  396, 397, 398, 399, 400, 401, 402, 403,
+  404, 405, 406, 407, 408, 409, 410, 411,
+  412, 413, 414, 415, 416, 417, 418, 419,
+  420, 421, 422, 423, 424, 425, 426, 427,
+  428, 429, 430, 431, 432, 433, 434, 435,
+  436, 437, 438, 439, 440, 441, 442, 443,
+  444, 445, 446, 447, 448, 449, 450, 451,
+  452, 453, 454, 455, 456, 457, 458, 459,
+  460, 461, 462, 463, 464, 465, 466, 467,
+  468, 469, 470, 471, 472, 473, 474, 475,
+  476, 477, 478, 479, 480, 481, 482, 483,
+  484, 485, 486, 487, 488, 489, 490, 491,
+  492, 493, 494, 495, 496, 497, 498, 499,
+  500, 501, 502, 503, 504, 505, 506, 507,
+  508, 509, 510, 511, 512, 513, 514, 515,
+  516, 517, 518, 519, 520, 521, 522, 523,
+  524, 525, 526, 527, 528, 529, 530, 531,
+  532, 533, 534, 535, 536, 537, 538, 539,
+  540, 541, 542, 543, 544, 545, 546, 547,
+  548, 549, 550, 551, 552, 553, 554, 555,
+  556, 557, 558, 559, 560, 561, 562, 563,
+  564, 565, 566, 567, 568, 569, 570, 571,
+  572, 573, 574, 575, 576, 577, 578, 579,
+  580, 581, 582, 583, 584, 585, 586, 587,
+  588, 589, 590, 591, 592, 593, 594, 595,
+  596, 597, 598, 599, 600, 601, 602, 603,
+  604, 605, 606, 607, 608, 609, 610, 611,
+  612, 613, 614, 615, 616, 617, 618, 619,
+  620, 621, 622, 623, 624};
+static const casadi_int casadi_s82[1253] = 
+  {629, 625, 0, 1, 2, 3, 4, 5,
+  6, 7, 8, 9, 10, 11, 12, 13,
+  14, 15, 16, 17, 18, 19, 20, 21,
+  22, 23, 24, 25, 26, 27, 28, 29,
+  30, 31, 32, 33, 34, 35, 36, 37,
+  38, 39, 40, 41, 42, 43, 44, 45,
+  46, 47, 48, 49, 50, 51, 52, 53,
+  54, 55, 56, 57, 58, 59, 60, 61,
+  62, 63, 64, 65, 66, 67, 68, 69,
+  70, 71, 72, 73, 74, 75, 76, 77,
+  78, 79, 80, 81, 82, 83, 84, 85,
+  86, 87, 88, 89, 90, 91, 92, 93,
+  94, 95, 96, 97, 98, 99, 100, 101,
+  102, 103, 104, 105, 106, 107, 108, 109,
+  110, 111, 112, 113, 114, 115, 116, 117,
+  118, 119, 120, 121, 122, 123, 124, 125,
+  126, 127, 128, 129, 130, 131, 132, 133,
+  134, 135, 136, 137, 138, 139, 140, 141,
+  142, 143, 144, 145, 146, 147, 148, 149,
+  150, 151, 152, 153, 154, 155, 156, 157,
+  158, 159, 160, 161, 162, 163, 164, 165,
+  166, 167, 168, 169, 170, 171, 172, 173,
+  174, 175, 176, 177, 178, 179, 180, 181,
+  182, 183, 184, 185, 186, 187, 188, 189,
+  190, 191, 192, 193, 194, 195, 196, 197,
+  198, 199, 200, 201, 202, 203, 204, 205,
+  206, 207, 208, 209, 210, 211, 212, 213,
+  214, 215, 216, 217, 218, 219, 220, 221,
+  222, 223, 224, 225, 226, 227, 228, 229,
+  230, 231, 232, 233, 234, 235, 236, 237,
+  238, 239, 240, 241, 242, 243, 244, 245,
+  246, 247, 248, 249, 250, 251, 252, 253,
+  254, 255, 256, 257, 258, 259, 260, 261,
+  262, 263, 264, 265, 266, 267, 268, 269,
+  270, 271, 272, 273, 274, 275, 276, 277,
+  278, 279, 280, 281, 282, 283, 284, 285,
+  286, 287, 288, 289, 290, 291, 292, 293,
+  294, 295, 296, 297, 298, 299, 300, 301,
+  302, 303, 304, 305, 306, 307, 308, 309,
+  310, 311, 312, 313, 314, 315, 316, 317,
+  318, 319, 320, 321, 322, 323, 324, 325,
+  326, 327, 328, 329, 330, 331, 332, 333,
+  334, 335, 336, 337, 338, 339, 340, 341,
+  342, 343, 344, 345, 346, 347, 348, 349,
+  350, 351, 352, 353, 354, 355, 356, 357,
+  358, 359, 360, 361, 362, 363, 364, 365,
+  366, 367, 368, 369, 370, 371, 372, 373,
+  374, 375, 376, 377, 378, 379, 380, 381,
+  382, 383, 384, 385, 386, 387, 388, 389,
+  390, 391, 392, 393, 394, 395, 396, 397,
+  398, 399, 400, 401, 402, 403, 404, 405,
+  406, 407, 408, 409, 410, 411, 412, 413,
+  414, 415, 416, 417, 418, 419, 420, 421,
+  422, 423, 424, 425, 426, 427, 428, 429,
+  430, 431, 432, 433, 434, 435, 436, 437,
+  438, 439, 440, 441, 442, 443, 444, 445,
+  446, 447, 448, 449, 450, 451, 452, 453,
+  454, 455, 456, 457, 458, 459, 460, 461,
+  462, 463, 464, 465, 466, 467, 468, 469,
+  470, 471, 472, 473, 474, 475, 476, 477,
+  478, 479, 480, 481, 482, 483, 484, 485,
+  486, 487, 488, 489, 490, 491, 492, 493,
+  494, 495, 496, 497, 498, 499, 500, 501,
+  502, 503, 504, 505, 506, 507, 508, 509,
+  510, 511, 512, 513, 514, 515, 516, 517,
+  518, 519, 520, 521, 522, 523, 524, 525,
+  526, 527, 528, 529, 530, 531, 532, 533,
+  534, 535, 536, 537, 538, 539, 540, 541,
+  542, 543, 544, 545, 546, 547, 548, 549,
+  550, 551, 552, 553, 554, 555, 556, 557,
+  558, 559, 560, 561, 562, 563, 564, 565,
+  566, 567, 568, 569, 570, 571, 572, 573,
+  574, 575, 576, 577, 578, 579, 580, 581,
+  582, 583, 584, 585, 586, 587, 588, 589,
+  590, 591, 592, 593, 594, 595, 596, 597,
+  598, 599, 600, 601, 602, 603, 604, 605,
+  606, 607, 608, 609, 610, 611, 612, 613,
+  614, 615, 616, 617, 618, 619, 620, 621,
+  622, 623, 624, 625, 0, 1, 2, 3,
+  4, 5, 6, 7, 8, 9, 10, 11,
+  12, 13, 14, 15, 16, 17, 18, 19,
+  20, 21, 22, 23, 24, 25, 26, 27,
+  28, 29, 30, 31, 32, 33, 34, 35,
+  36, 37, 38, 39, 40, 41, 42, 43,
+  44, 45, 46, 47, 48, 49, 50, 51,
+  52, 53, 54, 55, 56, 57, 58, 59,
+  60, 61, 62, 63, 64, 65, 66, 67,
+  68, 69, 70, 71, 72, 73, 74, 75,
+  76, 77, 78, 79, 80, 81, 82, 83,
+  84, 85, 86, 87, 88, 89, 90, 91,
+  92, 93, 94, 95, 96, 97, 98, 99,
+  100, 101, 102, 103, 104, 105, 106, 107,
+  108, 109, 110, 111, 112, 113, 114, 115,
+  116, 117, 118, 119, 120, 121, 122, 123,
+  124, 125, 126, 127, 128, 129, 130, 131,
+  132, 133, 134, 135, 136, 137, 138, 139,
+  140, 141, 142, 143, 144, 145, 146, 147,
+  148, 149, 150, 151, 152, 153, 154, 155,
+  156, 157, 158, 159, 160, 161, 162, 163,
+  164, 165, 166, 167, 168, 169, 170, 171,
+  172, 173, 174, 175, 176, 177, 178, 179,
+  180, 181, 182, 183, 184, 185, 186, 187,
+  188, 189, 190, 191, 192, 193, 194, 195,
+  196, 197, 198, 199, 200, 201, 202, 203,
+  204, 205, 206, 207, 208, 209, 210, 211,
+  212, 213, 214, 215, 216, 217, 218, 219,
+  220, 221, 222, 223, 224, 225, 226, 227,
+  228, 229, 230, 231, 232, 233, 234, 235,
+  236, 237, 238, 239, 240, 241, 242, 243,
+  244, 245, 246, 247, 248, 249, 250, 251,
+  252, 253, 254, 255, 256, 257, 258, 259,
+  260, 261, 262, 263, 264, 265, 266, 267,
+  268, 269, 270, 271, 272, 273, 274, 275,
+  276, 277, 278, 279, 280, 281, 282, 283,
+  284, 285, 286, 287, 288, 289, 290, 291,
+  292, 293, 294, 295, 296, 297, 298, 299,
+  300, 301, 302, 303, 304, 305, 306, 307,
+  308, 309, 310, 311, 312, 313, 314, 315,
+  316, 317, 318, 319, 320, 321, 322, 323,
+  324, 325, 326, 327, 328, 329, 330, 331,
+  332, 333, 334, 335, 336, 337, 338, 339,
+  340, 341, 342, 343, 344, 345, 346, 347,
+  348, 349, 350, 351, 352, 353, 354, 355,
+  356, 357, 358, 359, 360, 361, 362, 363,
+  364, 365, 366, 367, 368, 369, 370, 371,
+  372, 373, 374, 375, 376, 377, 378, 379,
+  380, 381, 382, 383, 384, 385, 386, 387,
+  388, 389, 390, 391, 392, 393, 394, 395,
+  396, 397, 398, 399, 400, 401, 402, 403,
+  404, 405, 406, 407, 408, 409, 410, 411,
+  412, 413, 414, 415, 416, 417, 418, 419,
+  420, 421, 422, 423, 424, 425, 426, 427,
+  428, 429, 430, 431, 432, 433, 434, 435,
+  436, 437, 438, 439, 440, 441, 442, 443,
+  444, 445, 446, 447, 448, 449, 450, 451,
+  452, 453, 454, 455, 456, 457, 458, 459,
+  460, 461, 462, 463, 464, 465, 466, 467,
+  468, 469, 470, 471, 472, 473, 474, 475,
+  476, 477, 478, 479, 480, 481, 482, 483,
+  484, 485, 486, 487, 488, 489, 490, 491,
+  492, 493, 494, 495, 496, 497, 498, 499,
+  500, 501, 502, 503, 504, 505, 506, 507,
+  508, 509, 510, 511, 512, 513, 514, 515,
+  516, 517, 518, 519, 520, 521, 522, 523,
+  524, 525, 526, 527, 528, 529, 530, 531,
+  532, 533, 534, 535, 536, 537, 538, 539,
+  540, 541, 542, 543, 544, 545, 546, 547,
+  548, 549, 550, 551, 552, 553, 554, 555,
+  556, 557, 558, 559, 560, 561, 562, 563,
+  564, 565, 566, 567, 568, 569, 570, 571,
+  572, 573, 574, 575, 576, 577, 578, 579,
+  580, 581, 582, 583, 584, 585, 586, 587,
+  588, 589, 590, 591, 592, 593, 594, 595,
+  596, 597, 598, 599, 600, 601, 602, 603,
+  604, 605, 606, 607, 608, 609, 610, 611,
+  612, 613, 614, 615, 616, 617, 618, 619,
+  620, 621, 622, 623, 624};
+static const casadi_int casadi_s83[1257] = 
+  {625, 629, 0, 1, 2, 3, 4, 5,
+  6, 7, 8, 9, 10, 11, 12, 13,
+  14, 15, 16, 17, 18, 19, 20, 21,
+  22, 23, 24, 25, 26, 27, 28, 29,
+  30, 31, 32, 33, 34, 35, 36, 37,
+  38, 39, 40, 41, 42, 43, 44, 45,
+  46, 47, 48, 49, 50, 51, 52, 53,
+  54, 55, 56, 57, 58, 59, 60, 61,
+  62, 63, 64, 65, 66, 67, 68, 69,
+  70, 71, 72, 73, 74, 75, 76, 77,
+  78, 79, 80, 81, 82, 83, 84, 85,
+  86, 87, 88, 89, 90, 91, 92, 93,
+  94, 95, 96, 97, 98, 99, 100, 101,
+  102, 103, 104, 105, 106, 107, 108, 109,
+  110, 111, 112, 113, 114, 115, 116, 117,
+  118, 119, 120, 121, 122, 123, 124, 125,
+  126, 127, 128, 129, 130, 131, 132, 133,
+  134, 135, 136, 137, 138, 139, 140, 141,
+  142, 143, 144, 145, 146, 147, 148, 149,
+  150, 151, 152, 153, 154, 155, 156, 157,
+  158, 159, 160, 161, 162, 163, 164, 165,
+  166, 167, 168, 169, 170, 171, 172, 173,
+  174, 175, 176, 177, 178, 179, 180, 181,
+  182, 183, 184, 185, 186, 187, 188, 189,
+  190, 191, 192, 193, 194, 195, 196, 197,
+  198, 199, 200, 201, 202, 203, 204, 205,
+  206, 207, 208, 209, 210, 211, 212, 213,
+  214, 215, 216, 217, 218, 219, 220, 221,
+  222, 223, 224, 225, 226, 227, 228, 229,
+  230, 231, 232, 233, 234, 235, 236, 237,
+  238, 239, 240, 241, 242, 243, 244, 245,
+  246, 247, 248, 249, 250, 251, 252, 253,
+  254, 255, 256, 257, 258, 259, 260, 261,
+  262, 263, 264, 265, 266, 267, 268, 269,
+  270, 271, 272, 273, 274, 275, 276, 277,
+  278, 279, 280, 281, 282, 283, 284, 285,
+  286, 287, 288, 289, 290, 291, 292, 293,
+  294, 295, 296, 297, 298, 299, 300, 301,
+  302, 303, 304, 305, 306, 307, 308, 309,
+  310, 311, 312, 313, 314, 315, 316, 317,
+  318, 319, 320, 321, 322, 323, 324, 325,
+  326, 327, 328, 329, 330, 331, 332, 333,
+  334, 335, 336, 337, 338, 339, 340, 341,
+  342, 343, 344, 345, 346, 347, 348, 349,
+  350, 351, 352, 353, 354, 355, 356, 357,
+  358, 359, 360, 361, 362, 363, 364, 365,
+  366, 367, 368, 369, 370, 371, 372, 373,
+  374, 375, 376, 377, 378, 379, 380, 381,
+  382, 383, 384, 385, 386, 387, 388, 389,
+  390, 391, 392, 393, 394, 395, 396, 397,
+  398, 399, 400, 401, 402, 403, 404, 405,
+  406, 407, 408, 409, 410, 411, 412, 413,
+  414, 415, 416, 417, 418, 419, 420, 421,
+  422, 423, 424, 425, 426, 427, 428, 429,
+  430, 431, 432, 433, 434, 435, 436, 437,
+  438, 439, 440, 441, 442, 443, 444, 445,
+  446, 447, 448, 449, 450, 451, 452, 453,
+  454, 455, 456, 457, 458, 459, 460, 461,
+  462, 463, 464, 465, 466, 467, 468, 469,
+  470, 471, 472, 473, 474, 475, 476, 477,
+  478, 479, 480, 481, 482, 483, 484, 485,
+  486, 487, 488, 489, 490, 491, 492, 493,
+  494, 495, 496, 497, 498, 499, 500, 501,
+  502, 503, 504, 505, 506, 507, 508, 509,
+  510, 511, 512, 513, 514, 515, 516, 517,
+  518, 519, 520, 521, 522, 523, 524, 525,
+  526, 527, 528, 529, 530, 531, 532, 533,
+  534, 535, 536, 537, 538, 539, 540, 541,
+  542, 543, 544, 545, 546, 547, 548, 549,
+  550, 551, 552, 553, 554, 555, 556, 557,
+  558, 559, 560, 561, 562, 563, 564, 565,
+  566, 567, 568, 569, 570, 571, 572, 573,
+  574, 575, 576, 577, 578, 579, 580, 581,
+  582, 583, 584, 585, 586, 587, 588, 589,
+  590, 591, 592, 593, 594, 595, 596, 597,
+  598, 599, 600, 601, 602, 603, 604, 605,
+  606, 607, 608, 609, 610, 611, 612, 613,
+  614, 615, 616, 617, 618, 619, 620, 621,
+  622, 623, 624, 625, 625, 625, 625, 625,
+  0, 1, 2, 3, 4, 5, 6, 7,
+  8, 9, 10, 11, 12, 13, 14, 15,
+  16, 17, 18, 19, 20, 21, 22, 23,
+  24, 25, 26, 27, 28, 29, 30, 31,
+  32, 33, 34, 35, 36, 37, 38, 39,
+  40, 41, 42, 43, 44, 45, 46, 47,
+  48, 49, 50, 51, 52, 53, 54, 55,
+  56, 57, 58, 59, 60, 61, 62, 63,
+  64, 65, 66, 67, 68, 69, 70, 71,
+  72, 73, 74, 75, 76, 77, 78, 79,
+  80, 81, 82, 83, 84, 85, 86, 87,
+  88, 89, 90, 91, 92, 93, 94, 95,
+  96, 97, 98, 99, 100, 101, 102, 103,
+  104, 105, 106, 107, 108, 109, 110, 111,
+  112, 113, 114, 115, 116, 117, 118, 119,
+  120, 121, 122, 123, 124, 125, 126, 127,
+  128, 129, 130, 131, 132, 133, 134, 135,
+  136, 137, 138, 139, 140, 141, 142, 143,
+  144, 145, 146, 147, 148, 149, 150, 151,
+  152, 153, 154, 155, 156, 157, 158, 159,
+  160, 161, 162, 163, 164, 165, 166, 167,
+  168, 169, 170, 171, 172, 173, 174, 175,
+  176, 177, 178, 179, 180, 181, 182, 183,
+  184, 185, 186, 187, 188, 189, 190, 191,
+  192, 193, 194, 195, 196, 197, 198, 199,
+  200, 201, 202, 203, 204, 205, 206, 207,
+  208, 209, 210, 211, 212, 213, 214, 215,
+  216, 217, 218, 219, 220, 221, 222, 223,
+  224, 225, 226, 227, 228, 229, 230, 231,
+  232, 233, 234, 235, 236, 237, 238, 239,
+  240, 241, 242, 243, 244, 245, 246, 247,
+  248, 249, 250, 251, 252, 253, 254, 255,
+  256, 257, 258, 259, 260, 261, 262, 263,
+  264, 265, 266, 267, 268, 269, 270, 271,
+  272, 273, 274, 275, 276, 277, 278, 279,
+  280, 281, 282, 283, 284, 285, 286, 287,
+  288, 289, 290, 291, 292, 293, 294, 295,
+  296, 297, 298, 299, 300, 301, 302, 303,
+  304, 305, 306, 307, 308, 309, 310, 311,
+  312, 313, 314, 315, 316, 317, 318, 319,
+  320, 321, 322, 323, 324, 325, 326, 327,
+  328, 329, 330, 331, 332, 333, 334, 335,
+  336, 337, 338, 339, 340, 341, 342, 343,
+  344, 345, 346, 347, 348, 349, 350, 351,
+  352, 353, 354, 355, 356, 357, 358, 359,
+  360, 361, 362, 363, 364, 365, 366, 367,
+  368, 369, 370, 371, 372, 373, 374, 375,
+  376, 377, 378, 379, 380, 381, 382, 383,
+  384, 385, 386, 387, 388, 389, 390, 391,
+  392, 393, 394, 395, 396, 397, 398, 399,
+  400, 401, 402, 403, 404, 405, 406, 407,
+  408, 409, 410, 411, 412, 413, 414, 415,
+  416, 417, 418, 419, 420, 421, 422, 423,
+  424, 425, 426, 427, 428, 429, 430, 431,
+  432, 433, 434, 435, 436, 437, 438, 439,
+  440, 441, 442, 443, 444, 445, 446, 447,
+  448, 449, 450, 451, 452, 453, 454, 455,
+  456, 457, 458, 459, 460, 461, 462, 463,
+  464, 465, 466, 467, 468, 469, 470, 471,
+  472, 473, 474, 475, 476, 477, 478, 479,
+  480, 481, 482, 483, 484, 485, 486, 487,
+  488, 489, 490, 491, 492, 493, 494, 495,
+  496, 497, 498, 499, 500, 501, 502, 503,
+  504, 505, 506, 507, 508, 509, 510, 511,
+  512, 513, 514, 515, 516, 517, 518, 519,
+  520, 521, 522, 523, 524, 525, 526, 527,
+  528, 529, 530, 531, 532, 533, 534, 535,
+  536, 537, 538, 539, 540, 541, 542, 543,
+  544, 545, 546, 547, 548, 549, 550, 551,
+  552, 553, 554, 555, 556, 557, 558, 559,
+  560, 561, 562, 563, 564, 565, 566, 567,
+  568, 569, 570, 571, 572, 573, 574, 575,
+  576, 577, 578, 579, 580, 581, 582, 583,
+  584, 585, 586, 587, 588, 589, 590, 591,
+  592, 593, 594, 595, 596, 597, 598, 599,
+  600, 601, 602, 603, 604, 605, 606, 607,
+  608, 609, 610, 611, 612, 613, 614, 615,
+  616, 617, 618, 619, 620, 621, 622, 623,
+  624};
 static const casadi_int casadi_s84[627] = 
-  {1, 6, 11, 16, 21, 26, 31, 36,
-  41, 46, 51, 56, 61, 66, 71, 76,
-  81, 86, 91, 96, 101, 106, 111, 116,
-  121, 126, 131, 136, 141, 146, 151, 156,
-  161, 166, 171, 176, 181, 186, 191, 196,
-  201, 206, 211, 216, 221, 226, 231, 236,
-  241, 246, 251, 256, 261, 266, 271, 276,
-  281, 286, 291, 296, 301, 306, 311, 316,
-  321, 326, 331, 336, 341, 346, 351, 356,
-  361, 366, 371, 376, 381, 386, 391, 396,
-  401, 406, 411, 416, 421, 426, 431, 436,
-  441, 446, 451, 456, 461, 466, 471, 476,
-  481, 486, 491, 496, 501, 506, 511, 516,
-  521, 526, 531, 536, 541, 546, 551, 556,
-  561, 566, 571, 576, 581, 586, 591, 596,
-  601, 606, 611, 616, 621, 626, 631, 636,
-  641, 646, 651, 656, 661, 666, 671, 676,
-  681, 686, 691, 696, 701, 706, 711, 716,
-  721, 726, 731, 736, 741, 746, 751, 756,
-  761, 766, 771, 776, 781, 786, 791, 796,
-  801, 806, 811, 816, 821, 826, 831, 836,
-  841, 846, 851, 856, 861, 866, 871, 876,
-  881, 886, 891, 896, 901, 906, 911, 916,
-  921, 926, 931, 936, 941, 946, 951, 956,
-  961, 966, 971, 976, 981, 986, 991, 996,
-  1001, 1006, 1011, 1016, 1021, 1026, 1031, 1036,
-  1041, 1046, 1051, 1056, 1061, 1066, 1071, 1076,
-  1081, 1086, 1091, 1096, 1101, 1106, 1111, 1116,
-  1121, 1126, 1131, 1136, 1141, 1146, 1151, 1156,
-  1161, 1166, 1171, 1176, 1181, 1186, 1191, 1196,
-  1201, 1206, 1211, 1216, 1221, 1226, 1231, 1236,
-  1241, 1246, 1251, 1256, 1261, 1266, 1271, 1276,
-  1281, 1286, 1291, 1296, 1301, 1306, 1311, 1316,
-  1321, 1326, 1331, 1336, 1341, 1346, 1351, 1356,
-  1361, 1366, 1371, 1376, 1381, 1386, 1391, 1396,
-  1401, 1406, 1411, 1416, 1421, 1426, 1431, 1436,
-  1441, 1446, 1451, 1456, 1461, 1466, 1471, 1476,
-  1481, 1486, 1491, 1496, 1501, 1506, 1511, 1516,
-  1521, 1526, 1531, 1536, 1541, 1546, 1551, 1556,
-  1561, 1566, 1571, 1576, 1581, 1586, 1591, 1596,
-  1601, 1606, 1611, 1616, 1621, 1626, 1631, 1636,
-  1641, 1646, 1651, 1656, 1661, 1666, 1671, 1676,
-  1681, 1686, 1691, 1696, 1701, 1706, 1711, 1716,
-  1721, 1726, 1731, 1736, 1741, 1746, 1751, 1756,
-  1761, 1766, 1771, 1776, 1781, 1786, 1791, 1796,
-  1801, 1806, 1811, 1816, 1821, 1826, 1831, 1836,
-  1841, 1846, 1851, 1856, 1861, 1866, 1871, 1876,
-  1881, 1886, 1891, 1896, 1901, 1906, 1911, 1916,
-  1921, 1926, 1931, 1936, 1941, 1946, 1951, 1956,
-  1961, 1966, 1971, 1976, 1981, 1986, 1991, 1996,
-  2001, 2006, 2011, 2016, 2021, 2026, 2031, 2036,
-  2041, 2046, 2051, 2056, 2061, 2066, 2071, 2076,
-  2081, 2086, 2091, 2096, 2101, 2106, 2111, 2116,
-  2121, 2126, 2131, 2136, 2141, 2146, 2151, 2156,
-  2161, 2166, 2171, 2176, 2181, 2186, 2191, 2196,
-  2201, 2206, 2211, 2216, 2221, 2226, 2231, 2236,
-  2241, 2246, 2251, 2256, 2261, 2266, 2271, 2276,
-  2281, 2286, 2291, 2296, 2301, 2306, 2311, 2316,
-  2321, 2326, 2331, 2336, 2341, 2346, 2351, 2356,
-  2361, 2366, 2371, 2376, 2381, 2386, 2391, 2396,
-  2401, 2406, 2411, 2416, 2421, 2426, 2431, 2436,
-  2441, 2446, 2451, 2456, 2461, 2466, 2471, 2476,
-  2481, 2486, 2491, 2496, 2501, 2506, 2511, 2516,
-  2521, 2526, 2531, 2536, 2541, 2546, 2551, 2556,
-  2561, 2566, 2571, 2576, 2581, 2586, 2591, 2596,
-  2601, 2606, 2611, 2616, 2621, 2626, 2631, 2636,
-  2641, 2646, 2651, 2656, 2661, 2666, 2671, 2676,
-  2681, 2686, 2691, 2696, 2701, 2706, 2711, 2716,
-  2721, 2726, 2731, 2736, 2741, 2746, 2751, 2756,
-  2761, 2766, 2771, 2776, 2781, 2786, 2791, 2796,
-  2801, 2806, 2811, 2816, 2821, 2826, 2831, 2836,
-  2841, 2846, 2851, 2856, 2861, 2866, 2871, 2876,
-  2881, 2886, 2891, 2896, 2901, 2906, 2911, 2916,
-  2921, 2926, 2931, 2936, 2941, 2946, 2951, 2956,
-  2961, 2966, 2971, 2976, 2981, 2986, 2991, 2996,
-  3001, 3006, 3011, 3016, 3021, 3026, 3031, 3036,
-  3041, 3046, 3051, 3056, 3061, 3066, 3071, 3076,
-  3081, 3086, 3091, 3096, 3101, 3106, 3111, 3116,
-  3121, 3127, 3131};
+  {0, 4, 8, 12, 16, 20, 24, 28,
+  32, 36, 40, 44, 48, 52, 56, 60,
+  64, 68, 72, 76, 80, 84, 88, 92,
+  96, 100, 104, 108, 112, 116, 120, 124,
+  128, 132, 136, 140, 144, 148, 152, 156,
+  160, 164, 168, 172, 176, 180, 184, 188,
+  192, 196, 200, 204, 208, 212, 216, 220,
+  224, 228, 232, 236, 240, 244, 248, 252,
+  256, 260, 264, 268, 272, 276, 280, 284,
+  288, 292, 296, 300, 304, 308, 312, 316,
+  320, 324, 328, 332, 336, 340, 344, 348,
+  352, 356, 360, 364, 368, 372, 376, 380,
+  384, 388, 392, 396, 400, 404, 408, 412,
+  416, 420, 424, 428, 432, 436, 440, 444,
+  448, 452, 456, 460, 464, 468, 472, 476,
+  480, 484, 488, 492, 496, 500, 504, 508,
+  512, 516, 520, 524, 528, 532, 536, 540,
+  544, 548, 552, 556, 560, 564, 568, 572,
+  576, 580, 584, 588, 592, 596, 600, 604,
+  608, 612, 616, 620, 624, 628, 632, 636,
+  640, 644, 648, 652, 656, 660, 664, 668,
+  672, 676, 680, 684, 688, 692, 696, 700,
+  704, 708, 712, 716, 720, 724, 728, 732,
+  736, 740, 744, 748, 752, 756, 760, 764,
+  768, 772, 776, 780, 784, 788, 792, 796,
+  800, 804, 808, 812, 816, 820, 824, 828,
+  832, 836, 840, 844, 848, 852, 856, 860,
+  864, 868, 872, 876, 880, 884, 888, 892,
+  896, 900, 904, 908, 912, 916, 920, 924,
+  928, 932, 936, 940, 944, 948, 952, 956,
+  960, 964, 968, 972, 976, 980, 984, 988,
+  992, 996, 1000, 1004, 1008, 1012, 1016, 1020,
+  1024, 1028, 1032, 1036, 1040, 1044, 1048, 1052,
+  1056, 1060, 1064, 1068, 1072, 1076, 1080, 1084,
+  1088, 1092, 1096, 1100, 1104, 1108, 1112, 1116,
+  1120, 1124, 1128, 1132, 1136, 1140, 1144, 1148,
+  1152, 1156, 1160, 1164, 1168, 1172, 1176, 1180,
+  1184, 1188, 1192, 1196, 1200, 1204, 1208, 1212,
+  1216, 1220, 1224, 1228, 1232, 1236, 1240, 1244,
+  1248, 1252, 1256, 1260, 1264, 1268, 1272, 1276,
+  1280, 1284, 1288, 1292, 1296, 1300, 1304, 1308,
+  1312, 1316, 1320, 1324, 1328, 1332, 1336, 1340,
+  1344, 1348, 1352, 1356, 1360, 1364, 1368, 1372,
+  1376, 1380, 1384, 1388, 1392, 1396, 1400, 1404,
+  1408, 1412, 1416, 1420, 1424, 1428, 1432, 1436,
+  1440, 1444, 1448, 1452, 1456, 1460, 1464, 1468,
+  1472, 1476, 1480, 1484, 1488, 1492, 1496, 1500,
+  1504, 1508, 1512, 1516, 1520, 1524, 1528, 1532,
+  1536, 1540, 1544, 1548, 1552, 1556, 1560, 1564,
+  1568, 1572, 1576, 1580, 1584, 1588, 1592, 1596,
+  1600, 1604, 1608, 1612, 1616, 1620, 1624, 1628,
+  1632, 1636, 1640, 1644, 1648, 1652, 1656, 1660,
+  1664, 1668, 1672, 1676, 1680, 1684, 1688, 1692,
+  1696, 1700, 1704, 1708, 1712, 1716, 1720, 1724,
+  1728, 1732, 1736, 1740, 1744, 1748, 1752, 1756,
+  1760, 1764, 1768, 1772, 1776, 1780, 1784, 1788,
+  1792, 1796, 1800, 1804, 1808, 1812, 1816, 1820,
+  1824, 1828, 1832, 1836, 1840, 1844, 1848, 1852,
+  1856, 1860, 1864, 1868, 1872, 1876, 1880, 1884,
+  1888, 1892, 1896, 1900, 1904, 1908, 1912, 1916,
+  1920, 1924, 1928, 1932, 1936, 1940, 1944, 1948,
+  1952, 1956, 1960, 1964, 1968, 1972, 1976, 1980,
+  1984, 1988, 1992, 1996, 2000, 2004, 2008, 2012,
+  2016, 2020, 2024, 2028, 2032, 2036, 2040, 2044,
+  2048, 2052, 2056, 2060, 2064, 2068, 2072, 2076,
+  2080, 2084, 2088, 2092, 2096, 2100, 2104, 2108,
+  2112, 2116, 2120, 2124, 2128, 2132, 2136, 2140,
+  2144, 2148, 2152, 2156, 2160, 2164, 2168, 2172,
+  2176, 2180, 2184, 2188, 2192, 2196, 2200, 2204,
+  2208, 2212, 2216, 2220, 2224, 2228, 2232, 2236,
+  2240, 2244, 2248, 2252, 2256, 2260, 2264, 2268,
+  2272, 2276, 2280, 2284, 2288, 2292, 2296, 2300,
+  2304, 2308, 2312, 2316, 2320, 2324, 2328, 2332,
+  2336, 2340, 2344, 2348, 2352, 2356, 2360, 2364,
+  2368, 2372, 2376, 2380, 2384, 2388, 2392, 2396,
+  2400, 2404, 2408, 2412, 2416, 2420, 2424, 2428,
+  2432, 2436, 2440, 2444, 2448, 2452, 2456, 2460,
+  2464, 2468, 2472, 2476, 2480, 2484, 2488, 2492,
+  2496, 2502, 2506};
 static const casadi_int casadi_s85[627] = 
-  {2, 7, 12, 17, 22, 27, 32, 37,
-  42, 47, 52, 57, 62, 67, 72, 77,
-  82, 87, 92, 97, 102, 107, 112, 117,
-  122, 127, 132, 137, 142, 147, 152, 157,
-  162, 167, 172, 177, 182, 187, 192, 197,
-  202, 207, 212, 217, 222, 227, 232, 237,
-  242, 247, 252, 257, 262, 267, 272, 277,
-  282, 287, 292, 297, 302, 307, 312, 317,
-  322, 327, 332, 337, 342, 347, 352, 357,
-  362, 367, 372, 377, 382, 387, 392, 397,
-  402, 407, 412, 417, 422, 427, 432, 437,
-  442, 447, 452, 457, 462, 467, 472, 477,
-  482, 487, 492, 497, 502, 507, 512, 517,
-  522, 527, 532, 537, 542, 547, 552, 557,
-  562, 567, 572, 577, 582, 587, 592, 597,
-  602, 607, 612, 617, 622, 627, 632, 637,
-  642, 647, 652, 657, 662, 667, 672, 677,
-  682, 687, 692, 697, 702, 707, 712, 717,
-  722, 727, 732, 737, 742, 747, 752, 757,
-  762, 767, 772, 777, 782, 787, 792, 797,
-  802, 807, 812, 817, 822, 827, 832, 837,
-  842, 847, 852, 857, 862, 867, 872, 877,
-  882, 887, 892, 897, 902, 907, 912, 917,
-  922, 927, 932, 937, 942, 947, 952, 957,
-  962, 967, 972, 977, 982, 987, 992, 997,
-  1002, 1007, 1012, 1017, 1022, 1027, 1032, 1037,
-  1042, 1047, 1052, 1057, 1062, 1067, 1072, 1077,
-  1082, 1087, 1092, 1097, 1102, 1107, 1112, 1117,
-  1122, 1127, 1132, 1137, 1142, 1147, 1152, 1157,
-  1162, 1167, 1172, 1177, 1182, 1187, 1192, 1197,
-  1202, 1207, 1212, 1217, 1222, 1227, 1232, 1237,
-  1242, 1247, 1252, 1257, 1262, 1267, 1272, 1277,
-  1282, 1287, 1292, 1297, 1302, 1307, 1312, 1317,
-  1322, 1327, 1332, 1337, 1342, 1347, 1352, 1357,
-  1362, 1367, 1372, 1377, 1382, 1387, 1392, 1397,
-  1402, 1407, 1412, 1417, 1422, 1427, 1432, 1437,
-  1442, 1447, 1452, 1457, 1462, 1467, 1472, 1477,
-  1482, 1487, 1492, 1497, 1502, 1507, 1512, 1517,
-  1522, 1527, 1532, 1537, 1542, 1547, 1552, 1557,
-  1562, 1567, 1572, 1577, 1582, 1587, 1592, 1597,
-  1602, 1607, 1612, 1617, 1622, 1627, 1632, 1637,
-  1642, 1647, 1652, 1657, 1662, 1667, 1672, 1677,
-  1682, 1687, 1692, 1697, 1702, 1707, 1712, 1717,
-  1722, 1727, 1732, 1737, 1742, 1747, 1752, 1757,
-  1762, 1767, 1772, 1777, 1782, 1787, 1792, 1797,
-  1802, 1807, 1812, 1817, 1822, 1827, 1832, 1837,
-  1842, 1847, 1852, 1857, 1862, 1867, 1872, 1877,
-  1882, 1887, 1892, 1897, 1902, 1907, 1912, 1917,
-  1922, 1927, 1932, 1937, 1942, 1947, 1952, 1957,
-  1962, 1967, 1972, 1977, 1982, 1987, 1992, 1997,
-  2002, 2007, 2012, 2017, 2022, 2027, 2032, 2037,
-  2042, 2047, 2052, 2057, 2062, 2067, 2072, 2077,
-  2082, 2087, 2092, 2097, 2102, 2107, 2112, 2117,
-  2122, 2127, 2132, 2137, 2142, 2147, 2152, 2157,
-  2162, 2167, 2172, 2177, 2182, 2187, 2192, 2197,
-  2202, 2207, 2212, 2217, 2222, 2227, 2232, 2237,
-  2242, 2247, 2252, 2257, 2262, 2267, 2272, 2277,
-  2282, 2287, 2292, 2297, 2302, 2307, 2312, 2317,
-  2322, 2327, 2332, 2337, 2342, 2347, 2352, 2357,
-  2362, 2367, 2372, 2377, 2382, 2387, 2392, 2397,
-  2402, 2407, 2412, 2417, 2422, 2427, 2432, 2437,
-  2442, 2447, 2452, 2457, 2462, 2467, 2472, 2477,
-  2482, 2487, 2492, 2497, 2502, 2507, 2512, 2517,
-  2522, 2527, 2532, 2537, 2542, 2547, 2552, 2557,
-  2562, 2567, 2572, 2577, 2582, 2587, 2592, 2597,
-  2602, 2607, 2612, 2617, 2622, 2627, 2632, 2637,
-  2642, 2647, 2652, 2657, 2662, 2667, 2672, 2677,
-  2682, 2687, 2692, 2697, 2702, 2707, 2712, 2717,
-  2722, 2727, 2732, 2737, 2742, 2747, 2752, 2757,
-  2762, 2767, 2772, 2777, 2782, 2787, 2792, 2797,
-  2802, 2807, 2812, 2817, 2822, 2827, 2832, 2837,
-  2842, 2847, 2852, 2857, 2862, 2867, 2872, 2877,
-  2882, 2887, 2892, 2897, 2902, 2907, 2912, 2917,
-  2922, 2927, 2932, 2937, 2942, 2947, 2952, 2957,
-  2962, 2967, 2972, 2977, 2982, 2987, 2992, 2997,
-  3002, 3007, 3012, 3017, 3022, 3027, 3032, 3037,
-  3042, 3047, 3052, 3057, 3062, 3067, 3072, 3077,
-  3082, 3087, 3092, 3097, 3102, 3107, 3112, 3117,
-  3122, 3128, 3132};
+  {1, 5, 9, 13, 17, 21, 25, 29,
+  33, 37, 41, 45, 49, 53, 57, 61,
+  65, 69, 73, 77, 81, 85, 89, 93,
+  97, 101, 105, 109, 113, 117, 121, 125,
+  129, 133, 137, 141, 145, 149, 153, 157,
+  161, 165, 169, 173, 177, 181, 185, 189,
+  193, 197, 201, 205, 209, 213, 217, 221,
+  225, 229, 233, 237, 241, 245, 249, 253,
+  257, 261, 265, 269, 273, 277, 281, 285,
+  289, 293, 297, 301, 305, 309, 313, 317,
+  321, 325, 329, 333, 337, 341, 345, 349,
+  353, 357, 361, 365, 369, 373, 377, 381,
+  385, 389, 393, 397, 401, 405, 409, 413,
+  417, 421, 425, 429, 433, 437, 441, 445,
+  449, 453, 457, 461, 465, 469, 473, 477,
+  481, 485, 489, 493, 497, 501, 505, 509,
+  513, 517, 521, 525, 529, 533, 537, 541,
+  545, 549, 553, 557, 561, 565, 569, 573,
+  577, 581, 585, 589, 593, 597, 601, 605,
+  609, 613, 617, 621, 625, 629, 633, 637,
+  641, 645, 649, 653, 657, 661, 665, 669,
+  673, 677, 681, 685, 689, 693, 697, 701,
+  705, 709, 713, 717, 721, 725, 729, 733,
+  737, 741, 745, 749, 753, 757, 761, 765,
+  769, 773, 777, 781, 785, 789, 793, 797,
+  801, 805, 809, 813, 817, 821, 825, 829,
+  833, 837, 841, 845, 849, 853, 857, 861,
+  865, 869, 873, 877, 881, 885, 889, 893,
+  897, 901, 905, 909, 913, 917, 921, 925,
+  929, 933, 937, 941, 945, 949, 953, 957,
+  961, 965, 969, 973, 977, 981, 985, 989,
+  993, 997, 1001, 1005, 1009, 1013, 1017, 1021,
+  1025, 1029, 1033, 1037, 1041, 1045, 1049, 1053,
+  1057, 1061, 1065, 1069, 1073, 1077, 1081, 1085,
+  1089, 1093, 1097, 1101, 1105, 1109, 1113, 1117,
+  1121, 1125, 1129, 1133, 1137, 1141, 1145, 1149,
+  1153, 1157, 1161, 1165, 1169, 1173, 1177, 1181,
+  1185, 1189, 1193, 1197, 1201, 1205, 1209, 1213,
+  1217, 1221, 1225, 1229, 1233, 1237, 1241, 1245,
+  1249, 1253, 1257, 1261, 1265, 1269, 1273, 1277,
+  1281, 1285, 1289, 1293, 1297, 1301, 1305, 1309,
+  1313, 1317, 1321, 1325, 1329, 1333, 1337, 1341,
+  1345, 1349, 1353, 1357, 1361, 1365, 1369, 1373,
+  1377, 1381, 1385, 1389, 1393, 1397, 1401, 1405,
+  1409, 1413, 1417, 1421, 1425, 1429, 1433, 1437,
+  1441, 1445, 1449, 1453, 1457, 1461, 1465, 1469,
+  1473, 1477, 1481, 1485, 1489, 1493, 1497, 1501,
+  1505, 1509, 1513, 1517, 1521, 1525, 1529, 1533,
+  1537, 1541, 1545, 1549, 1553, 1557, 1561, 1565,
+  1569, 1573, 1577, 1581, 1585, 1589, 1593, 1597,
+  1601, 1605, 1609, 1613, 1617, 1621, 1625, 1629,
+  1633, 1637, 1641, 1645, 1649, 1653, 1657, 1661,
+  1665, 1669, 1673, 1677, 1681, 1685, 1689, 1693,
+  1697, 1701, 1705, 1709, 1713, 1717, 1721, 1725,
+  1729, 1733, 1737, 1741, 1745, 1749, 1753, 1757,
+  1761, 1765, 1769, 1773, 1777, 1781, 1785, 1789,
+  1793, 1797, 1801, 1805, 1809, 1813, 1817, 1821,
+  1825, 1829, 1833, 1837, 1841, 1845, 1849, 1853,
+  1857, 1861, 1865, 1869, 1873, 1877, 1881, 1885,
+  1889, 1893, 1897, 1901, 1905, 1909, 1913, 1917,
+  1921, 1925, 1929, 1933, 1937, 1941, 1945, 1949,
+  1953, 1957, 1961, 1965, 1969, 1973, 1977, 1981,
+  1985, 1989, 1993, 1997, 2001, 2005, 2009, 2013,
+  2017, 2021, 2025, 2029, 2033, 2037, 2041, 2045,
+  2049, 2053, 2057, 2061, 2065, 2069, 2073, 2077,
+  2081, 2085, 2089, 2093, 2097, 2101, 2105, 2109,
+  2113, 2117, 2121, 2125, 2129, 2133, 2137, 2141,
+  2145, 2149, 2153, 2157, 2161, 2165, 2169, 2173,
+  2177, 2181, 2185, 2189, 2193, 2197, 2201, 2205,
+  2209, 2213, 2217, 2221, 2225, 2229, 2233, 2237,
+  2241, 2245, 2249, 2253, 2257, 2261, 2265, 2269,
+  2273, 2277, 2281, 2285, 2289, 2293, 2297, 2301,
+  2305, 2309, 2313, 2317, 2321, 2325, 2329, 2333,
+  2337, 2341, 2345, 2349, 2353, 2357, 2361, 2365,
+  2369, 2373, 2377, 2381, 2385, 2389, 2393, 2397,
+  2401, 2405, 2409, 2413, 2417, 2421, 2425, 2429,
+  2433, 2437, 2441, 2445, 2449, 2453, 2457, 2461,
+  2465, 2469, 2473, 2477, 2481, 2485, 2489, 2493,
+  2497, 2503, 2507};
 static const casadi_int casadi_s86[628] = 
-  {3, 8, 13, 18, 23, 28, 33, 38,
-  43, 48, 53, 58, 63, 68, 73, 78,
-  83, 88, 93, 98, 103, 108, 113, 118,
-  123, 128, 133, 138, 143, 148, 153, 158,
-  163, 168, 173, 178, 183, 188, 193, 198,
-  203, 208, 213, 218, 223, 228, 233, 238,
-  243, 248, 253, 258, 263, 268, 273, 278,
-  283, 288, 293, 298, 303, 308, 313, 318,
-  323, 328, 333, 338, 343, 348, 353, 358,
-  363, 368, 373, 378, 383, 388, 393, 398,
-  403, 408, 413, 418, 423, 428, 433, 438,
-  443, 448, 453, 458, 463, 468, 473, 478,
-  483, 488, 493, 498, 503, 508, 513, 518,
-  523, 528, 533, 538, 543, 548, 553, 558,
-  563, 568, 573, 578, 583, 588, 593, 598,
-  603, 608, 613, 618, 623, 628, 633, 638,
-  643, 648, 653, 658, 663, 668, 673, 678,
-  683, 688, 693, 698, 703, 708, 713, 718,
-  723, 728, 733, 738, 743, 748, 753, 758,
-  763, 768, 773, 778, 783, 788, 793, 798,
-  803, 808, 813, 818, 823, 828, 833, 838,
-  843, 848, 853, 858, 863, 868, 873, 878,
-  883, 888, 893, 898, 903, 908, 913, 918,
-  923, 928, 933, 938, 943, 948, 953, 958,
-  963, 968, 973, 978, 983, 988, 993, 998,
-  1003, 1008, 1013, 1018, 1023, 1028, 1033, 1038,
-  1043, 1048, 1053, 1058, 1063, 1068, 1073, 1078,
-  1083, 1088, 1093, 1098, 1103, 1108, 1113, 1118,
-  1123, 1128, 1133, 1138, 1143, 1148, 1153, 1158,
-  1163, 1168, 1173, 1178, 1183, 1188, 1193, 1198,
-  1203, 1208, 1213, 1218, 1223, 1228, 1233, 1238,
-  1243, 1248, 1253, 1258, 1263, 1268, 1273, 1278,
-  1283, 1288, 1293, 1298, 1303, 1308, 1313, 1318,
-  1323, 1328, 1333, 1338, 1343, 1348, 1353, 1358,
-  1363, 1368, 1373, 1378, 1383, 1388, 1393, 1398,
-  1403, 1408, 1413, 1418, 1423, 1428, 1433, 1438,
-  1443, 1448, 1453, 1458, 1463, 1468, 1473, 1478,
-  1483, 1488, 1493, 1498, 1503, 1508, 1513, 1518,
-  1523, 1528, 1533, 1538, 1543, 1548, 1553, 1558,
-  1563, 1568, 1573, 1578, 1583, 1588, 1593, 1598,
-  1603, 1608, 1613, 1618, 1623, 1628, 1633, 1638,
-  1643, 1648, 1653, 1658, 1663, 1668, 1673, 1678,
-  1683, 1688, 1693, 1698, 1703, 1708, 1713, 1718,
-  1723, 1728, 1733, 1738, 1743, 1748, 1753, 1758,
-  1763, 1768, 1773, 1778, 1783, 1788, 1793, 1798,
-  1803, 1808, 1813, 1818, 1823, 1828, 1833, 1838,
-  1843, 1848, 1853, 1858, 1863, 1868, 1873, 1878,
-  1883, 1888, 1893, 1898, 1903, 1908, 1913, 1918,
-  1923, 1928, 1933, 1938, 1943, 1948, 1953, 1958,
-  1963, 1968, 1973, 1978, 1983, 1988, 1993, 1998,
-  2003, 2008, 2013, 2018, 2023, 2028, 2033, 2038,
-  2043, 2048, 2053, 2058, 2063, 2068, 2073, 2078,
-  2083, 2088, 2093, 2098, 2103, 2108, 2113, 2118,
-  2123, 2128, 2133, 2138, 2143, 2148, 2153, 2158,
-  2163, 2168, 2173, 2178, 2183, 2188, 2193, 2198,
-  2203, 2208, 2213, 2218, 2223, 2228, 2233, 2238,
-  2243, 2248, 2253, 2258, 2263, 2268, 2273, 2278,
-  2283, 2288, 2293, 2298, 2303, 2308, 2313, 2318,
-  2323, 2328, 2333, 2338, 2343, 2348, 2353, 2358,
-  2363, 2368, 2373, 2378, 2383, 2388, 2393, 2398,
-  2403, 2408, 2413, 2418, 2423, 2428, 2433, 2438,
-  2443, 2448, 2453, 2458, 2463, 2468, 2473, 2478,
-  2483, 2488, 2493, 2498, 2503, 2508, 2513, 2518,
-  2523, 2528, 2533, 2538, 2543, 2548, 2553, 2558,
-  2563, 2568, 2573, 2578, 2583, 2588, 2593, 2598,
-  2603, 2608, 2613, 2618, 2623, 2628, 2633, 2638,
-  2643, 2648, 2653, 2658, 2663, 2668, 2673, 2678,
-  2683, 2688, 2693, 2698, 2703, 2708, 2713, 2718,
-  2723, 2728, 2733, 2738, 2743, 2748, 2753, 2758,
-  2763, 2768, 2773, 2778, 2783, 2788, 2793, 2798,
-  2803, 2808, 2813, 2818, 2823, 2828, 2833, 2838,
-  2843, 2848, 2853, 2858, 2863, 2868, 2873, 2878,
-  2883, 2888, 2893, 2898, 2903, 2908, 2913, 2918,
-  2923, 2928, 2933, 2938, 2943, 2948, 2953, 2958,
-  2963, 2968, 2973, 2978, 2983, 2988, 2993, 2998,
-  3003, 3008, 3013, 3018, 3023, 3028, 3033, 3038,
-  3043, 3048, 3053, 3058, 3063, 3068, 3073, 3078,
-  3083, 3088, 3093, 3098, 3103, 3108, 3113, 3118,
-  3123, 3125, 3129, 3133};
+  {2, 6, 10, 14, 18, 22, 26, 30,
+  34, 38, 42, 46, 50, 54, 58, 62,
+  66, 70, 74, 78, 82, 86, 90, 94,
+  98, 102, 106, 110, 114, 118, 122, 126,
+  130, 134, 138, 142, 146, 150, 154, 158,
+  162, 166, 170, 174, 178, 182, 186, 190,
+  194, 198, 202, 206, 210, 214, 218, 222,
+  226, 230, 234, 238, 242, 246, 250, 254,
+  258, 262, 266, 270, 274, 278, 282, 286,
+  290, 294, 298, 302, 306, 310, 314, 318,
+  322, 326, 330, 334, 338, 342, 346, 350,
+  354, 358, 362, 366, 370, 374, 378, 382,
+  386, 390, 394, 398, 402, 406, 410, 414,
+  418, 422, 426, 430, 434, 438, 442, 446,
+  450, 454, 458, 462, 466, 470, 474, 478,
+  482, 486, 490, 494, 498, 502, 506, 510,
+  514, 518, 522, 526, 530, 534, 538, 542,
+  546, 550, 554, 558, 562, 566, 570, 574,
+  578, 582, 586, 590, 594, 598, 602, 606,
+  610, 614, 618, 622, 626, 630, 634, 638,
+  642, 646, 650, 654, 658, 662, 666, 670,
+  674, 678, 682, 686, 690, 694, 698, 702,
+  706, 710, 714, 718, 722, 726, 730, 734,
+  738, 742, 746, 750, 754, 758, 762, 766,
+  770, 774, 778, 782, 786, 790, 794, 798,
+  802, 806, 810, 814, 818, 822, 826, 830,
+  834, 838, 842, 846, 850, 854, 858, 862,
+  866, 870, 874, 878, 882, 886, 890, 894,
+  898, 902, 906, 910, 914, 918, 922, 926,
+  930, 934, 938, 942, 946, 950, 954, 958,
+  962, 966, 970, 974, 978, 982, 986, 990,
+  994, 998, 1002, 1006, 1010, 1014, 1018, 1022,
+  1026, 1030, 1034, 1038, 1042, 1046, 1050, 1054,
+  1058, 1062, 1066, 1070, 1074, 1078, 1082, 1086,
+  1090, 1094, 1098, 1102, 1106, 1110, 1114, 1118,
+  1122, 1126, 1130, 1134, 1138, 1142, 1146, 1150,
+  1154, 1158, 1162, 1166, 1170, 1174, 1178, 1182,
+  1186, 1190, 1194, 1198, 1202, 1206, 1210, 1214,
+  1218, 1222, 1226, 1230, 1234, 1238, 1242, 1246,
+  1250, 1254, 1258, 1262, 1266, 1270, 1274, 1278,
+  1282, 1286, 1290, 1294, 1298, 1302, 1306, 1310,
+  1314, 1318, 1322, 1326, 1330, 1334, 1338, 1342,
+  1346, 1350, 1354, 1358, 1362, 1366, 1370, 1374,
+  1378, 1382, 1386, 1390, 1394, 1398, 1402, 1406,
+  1410, 1414, 1418, 1422, 1426, 1430, 1434, 1438,
+  1442, 1446, 1450, 1454, 1458, 1462, 1466, 1470,
+  1474, 1478, 1482, 1486, 1490, 1494, 1498, 1502,
+  1506, 1510, 1514, 1518, 1522, 1526, 1530, 1534,
+  1538, 1542, 1546, 1550, 1554, 1558, 1562, 1566,
+  1570, 1574, 1578, 1582, 1586, 1590, 1594, 1598,
+  1602, 1606, 1610, 1614, 1618, 1622, 1626, 1630,
+  1634, 1638, 1642, 1646, 1650, 1654, 1658, 1662,
+  1666, 1670, 1674, 1678, 1682, 1686, 1690, 1694,
+  1698, 1702, 1706, 1710, 1714, 1718, 1722, 1726,
+  1730, 1734, 1738, 1742, 1746, 1750, 1754, 1758,
+  1762, 1766, 1770, 1774, 1778, 1782, 1786, 1790,
+  1794, 1798, 1802, 1806, 1810, 1814, 1818, 1822,
+  1826, 1830, 1834, 1838, 1842, 1846, 1850, 1854,
+  1858, 1862, 1866, 1870, 1874, 1878, 1882, 1886,
+  1890, 1894, 1898, 1902, 1906, 1910, 1914, 1918,
+  1922, 1926, 1930, 1934, 1938, 1942, 1946, 1950,
+  1954, 1958, 1962, 1966, 1970, 1974, 1978, 1982,
+  1986, 1990, 1994, 1998, 2002, 2006, 2010, 2014,
+  2018, 2022, 2026, 2030, 2034, 2038, 2042, 2046,
+  2050, 2054, 2058, 2062, 2066, 2070, 2074, 2078,
+  2082, 2086, 2090, 2094, 2098, 2102, 2106, 2110,
+  2114, 2118, 2122, 2126, 2130, 2134, 2138, 2142,
+  2146, 2150, 2154, 2158, 2162, 2166, 2170, 2174,
+  2178, 2182, 2186, 2190, 2194, 2198, 2202, 2206,
+  2210, 2214, 2218, 2222, 2226, 2230, 2234, 2238,
+  2242, 2246, 2250, 2254, 2258, 2262, 2266, 2270,
+  2274, 2278, 2282, 2286, 2290, 2294, 2298, 2302,
+  2306, 2310, 2314, 2318, 2322, 2326, 2330, 2334,
+  2338, 2342, 2346, 2350, 2354, 2358, 2362, 2366,
+  2370, 2374, 2378, 2382, 2386, 2390, 2394, 2398,
+  2402, 2406, 2410, 2414, 2418, 2422, 2426, 2430,
+  2434, 2438, 2442, 2446, 2450, 2454, 2458, 2462,
+  2466, 2470, 2474, 2478, 2482, 2486, 2490, 2494,
+  2498, 2500, 2504, 2508};
 static const casadi_int casadi_s87[628] = 
-  {4, 9, 14, 19, 24, 29, 34, 39,
-  44, 49, 54, 59, 64, 69, 74, 79,
-  84, 89, 94, 99, 104, 109, 114, 119,
-  124, 129, 134, 139, 144, 149, 154, 159,
-  164, 169, 174, 179, 184, 189, 194, 199,
-  204, 209, 214, 219, 224, 229, 234, 239,
-  244, 249, 254, 259, 264, 269, 274, 279,
-  284, 289, 294, 299, 304, 309, 314, 319,
-  324, 329, 334, 339, 344, 349, 354, 359,
-  364, 369, 374, 379, 384, 389, 394, 399,
-  404, 409, 414, 419, 424, 429, 434, 439,
-  444, 449, 454, 459, 464, 469, 474, 479,
-  484, 489, 494, 499, 504, 509, 514, 519,
-  524, 529, 534, 539, 544, 549, 554, 559,
-  564, 569, 574, 579, 584, 589, 594, 599,
-  604, 609, 614, 619, 624, 629, 634, 639,
-  644, 649, 654, 659, 664, 669, 674, 679,
-  684, 689, 694, 699, 704, 709, 714, 719,
-  724, 729, 734, 739, 744, 749, 754, 759,
-  764, 769, 774, 779, 784, 789, 794, 799,
-  804, 809, 814, 819, 824, 829, 834, 839,
-  844, 849, 854, 859, 864, 869, 874, 879,
-  884, 889, 894, 899, 904, 909, 914, 919,
-  924, 929, 934, 939, 944, 949, 954, 959,
-  964, 969, 974, 979, 984, 989, 994, 999,
-  1004, 1009, 1014, 1019, 1024, 1029, 1034, 1039,
-  1044, 1049, 1054, 1059, 1064, 1069, 1074, 1079,
-  1084, 1089, 1094, 1099, 1104, 1109, 1114, 1119,
-  1124, 1129, 1134, 1139, 1144, 1149, 1154, 1159,
-  1164, 1169, 1174, 1179, 1184, 1189, 1194, 1199,
-  1204, 1209, 1214, 1219, 1224, 1229, 1234, 1239,
-  1244, 1249, 1254, 1259, 1264, 1269, 1274, 1279,
-  1284, 1289, 1294, 1299, 1304, 1309, 1314, 1319,
-  1324, 1329, 1334, 1339, 1344, 1349, 1354, 1359,
-  1364, 1369, 1374, 1379, 1384, 1389, 1394, 1399,
-  1404, 1409, 1414, 1419, 1424, 1429, 1434, 1439,
-  1444, 1449, 1454, 1459, 1464, 1469, 1474, 1479,
-  1484, 1489, 1494, 1499, 1504, 1509, 1514, 1519,
-  1524, 1529, 1534, 1539, 1544, 1549, 1554, 1559,
-  1564, 1569, 1574, 1579, 1584, 1589, 1594, 1599,
-  1604, 1609, 1614, 1619, 1624, 1629, 1634, 1639,
-  1644, 1649, 1654, 1659, 1664, 1669, 1674, 1679,
-  1684, 1689, 1694, 1699, 1704, 1709, 1714, 1719,
-  1724, 1729, 1734, 1739, 1744, 1749, 1754, 1759,
-  1764, 1769, 1774, 1779, 1784, 1789, 1794, 1799,
-  1804, 1809, 1814, 1819, 1824, 1829, 1834, 1839,
-  1844, 1849, 1854, 1859, 1864, 1869, 1874, 1879,
-  1884, 1889, 1894, 1899, 1904, 1909, 1914, 1919,
-  1924, 1929, 1934, 1939, 1944, 1949, 1954, 1959,
-  1964, 1969, 1974, 1979, 1984, 1989, 1994, 1999,
-  2004, 2009, 2014, 2019, 2024, 2029, 2034, 2039,
-  2044, 2049, 2054, 2059, 2064, 2069, 2074, 2079,
-  2084, 2089, 2094, 2099, 2104, 2109, 2114, 2119,
-  2124, 2129, 2134, 2139, 2144, 2149, 2154, 2159,
-  2164, 2169, 2174, 2179, 2184, 2189, 2194, 2199,
-  2204, 2209, 2214, 2219, 2224, 2229, 2234, 2239,
-  2244, 2249, 2254, 2259, 2264, 2269, 2274, 2279,
-  2284, 2289, 2294, 2299, 2304, 2309, 2314, 2319,
-  2324, 2329, 2334, 2339, 2344, 2349, 2354, 2359,
-  2364, 2369, 2374, 2379, 2384, 2389, 2394, 2399,
-  2404, 2409, 2414, 2419, 2424, 2429, 2434, 2439,
-  2444, 2449, 2454, 2459, 2464, 2469, 2474, 2479,
-  2484, 2489, 2494, 2499, 2504, 2509, 2514, 2519,
-  2524, 2529, 2534, 2539, 2544, 2549, 2554, 2559,
-  2564, 2569, 2574, 2579, 2584, 2589, 2594, 2599,
-  2604, 2609, 2614, 2619, 2624, 2629, 2634, 2639,
-  2644, 2649, 2654, 2659, 2664, 2669, 2674, 2679,
-  2684, 2689, 2694, 2699, 2704, 2709, 2714, 2719,
-  2724, 2729, 2734, 2739, 2744, 2749, 2754, 2759,
-  2764, 2769, 2774, 2779, 2784, 2789, 2794, 2799,
-  2804, 2809, 2814, 2819, 2824, 2829, 2834, 2839,
-  2844, 2849, 2854, 2859, 2864, 2869, 2874, 2879,
-  2884, 2889, 2894, 2899, 2904, 2909, 2914, 2919,
-  2924, 2929, 2934, 2939, 2944, 2949, 2954, 2959,
-  2964, 2969, 2974, 2979, 2984, 2989, 2994, 2999,
-  3004, 3009, 3014, 3019, 3024, 3029, 3034, 3039,
-  3044, 3049, 3054, 3059, 3064, 3069, 3074, 3079,
-  3084, 3089, 3094, 3099, 3104, 3109, 3114, 3119,
-  3124, 3126, 3130, 3134};
-static const casadi_int casadi_s88[3767] = 
-  {629, 629, 0, 5, 10, 15, 20, 25,
-  30, 35, 40, 45, 50, 55, 60, 65,
-  70, 75, 80, 85, 90, 95, 100, 105,
-  110, 115, 120, 125, 130, 135, 140, 145,
-  150, 155, 160, 165, 170, 175, 180, 185,
-  190, 195, 200, 205, 210, 215, 220, 225,
-  230, 235, 240, 245, 250, 255, 260, 265,
-  270, 275, 280, 285, 290, 295, 300, 305,
-  310, 315, 320, 325, 330, 335, 340, 345,
-  350, 355, 360, 365, 370, 375, 380, 385,
-  390, 395, 400, 405, 410, 415, 420, 425,
-  430, 435, 440, 445, 450, 455, 460, 465,
-  470, 475, 480, 485, 490, 495, 500, 505,
-  510, 515, 520, 525, 530, 535, 540, 545,
-  550, 555, 560, 565, 570, 575, 580, 585,
-  590, 595, 600, 605, 610, 615, 620, 625,
-  630, 635, 640, 645, 650, 655, 660, 665,
-  670, 675, 680, 685, 690, 695, 700, 705,
-  710, 715, 720, 725, 730, 735, 740, 745,
-  750, 755, 760, 765, 770, 775, 780, 785,
-  790, 795, 800, 805, 810, 815, 820, 825,
-  830, 835, 840, 845, 850, 855, 860, 865,
-  870, 875, 880, 885, 890, 895, 900, 905,
-  910, 915, 920, 925, 930, 935, 940, 945,
-  950, 955, 960, 965, 970, 975, 980, 985,
-  990, 995, 1000, 1005, 1010, 1015, 1020, 1025,
-  1030, 1035, 1040, 1045, 1050, 1055, 1060, 1065,
-  1070, 1075, 1080, 1085, 1090, 1095, 1100, 1105,
-  1110, 1115, 1120, 1125, 1130, 1135, 1140, 1145,
-  1150, 1155, 1160, 1165, 1170, 1175, 1180, 1185,
-  1190, 1195, 1200, 1205, 1210, 1215, 1220, 1225,
-  1230, 1235, 1240, 1245, 1250, 1255, 1260, 1265,
-  1270, 1275, 1280, 1285, 1290, 1295, 1300, 1305,
-  1310, 1315, 1320, 1325, 1330, 1335, 1340, 1345,
-  1350, 1355, 1360, 1365, 1370, 1375, 1380, 1385,
-  1390, 1395, 1400, 1405, 1410, 1415, 1420, 1425,
-  1430, 1435, 1440, 1445, 1450, 1455, 1460, 1465,
-  1470, 1475, 1480, 1485, 1490, 1495, 1500, 1505,
-  1510, 1515, 1520, 1525, 1530, 1535, 1540, 1545,
-  1550, 1555, 1560, 1565, 1570, 1575, 1580, 1585,
-  1590, 1595, 1600, 1605, 1610, 1615, 1620, 1625,
-  1630, 1635, 1640, 1645, 1650, 1655, 1660, 1665,
-  1670, 1675, 1680, 1685, 1690, 1695, 1700, 1705,
-  1710, 1715, 1720, 1725, 1730, 1735, 1740, 1745,
-  1750, 1755, 1760, 1765, 1770, 1775, 1780, 1785,
-  1790, 1795, 1800, 1805, 1810, 1815, 1820, 1825,
-  1830, 1835, 1840, 1845, 1850, 1855, 1860, 1865,
-  1870, 1875, 1880, 1885, 1890, 1895, 1900, 1905,
-  1910, 1915, 1920, 1925, 1930, 1935, 1940, 1945,
-  1950, 1955, 1960, 1965, 1970, 1975, 1980, 1985,
-  1990, 1995, 2000, 2005, 2010, 2015, 2020, 2025,
-  2030, 2035, 2040, 2045, 2050, 2055, 2060, 2065,
-  2070, 2075, 2080, 2085, 2090, 2095, 2100, 2105,
-  2110, 2115, 2120, 2125, 2130, 2135, 2140, 2145,
-  2150, 2155, 2160, 2165, 2170, 2175, 2180, 2185,
-  2190, 2195, 2200, 2205, 2210, 2215, 2220, 2225,
-  2230, 2235, 2240, 2245, 2250, 2255, 2260, 2265,
-  2270, 2275, 2280, 2285, 2290, 2295, 2300, 2305,
-  2310, 2315, 2320, 2325, 2330, 2335, 2340, 2345,
-  2350, 2355, 2360, 2365, 2370, 2375, 2380, 2385,
-  2390, 2395, 2400, 2405, 2410, 2415, 2420, 2425,
-  2430, 2435, 2440, 2445, 2450, 2455, 2460, 2465,
-  2470, 2475, 2480, 2485, 2490, 2495, 2500, 2505,
-  2510, 2515, 2520, 2525, 2530, 2535, 2540, 2545,
-  2550, 2555, 2560, 2565, 2570, 2575, 2580, 2585,
-  2590, 2595, 2600, 2605, 2610, 2615, 2620, 2625,
-  2630, 2635, 2640, 2645, 2650, 2655, 2660, 2665,
-  2670, 2675, 2680, 2685, 2690, 2695, 2700, 2705,
-  2710, 2715, 2720, 2725, 2730, 2735, 2740, 2745,
-  2750, 2755, 2760, 2765, 2770, 2775, 2780, 2785,
-  2790, 2795, 2800, 2805, 2810, 2815, 2820, 2825,
-  2830, 2835, 2840, 2845, 2850, 2855, 2860, 2865,
-  2870, 2875, 2880, 2885, 2890, 2895, 2900, 2905,
-  2910, 2915, 2920, 2925, 2930, 2935, 2940, 2945,
-  2950, 2955, 2960, 2965, 2970, 2975, 2980, 2985,
-  2990, 2995, 3000, 3005, 3010, 3015, 3020, 3025,
-  3030, 3035, 3040, 3045, 3050, 3055, 3060, 3065,
-  3070, 3075, 3080, 3085, 3090, 3095, 3100, 3105,
-  3110, 3115, 3120, 3125, 3126, 3127, 3131, 3135,
-  0, 625, 626, 627, 628, 1, 625, 626,
-  627, 628, 2, 625, 626, 627, 628, 3,
-  625, 626, 627, 628, 4, 625, 626, 627,
-  628, 5, 625, 626, 627, 628, 6, 625,
-  626, 627, 628, 7, 625, 626, 627, 628,
-  8, 625, 626, 627, 628, 9, 625, 626,
-  627, 628, 10, 625, 626, 627, 628, 11,
-  625, 626, 627, 628, 12, 625, 626, 627,
-  628, 13, 625, 626, 627, 628, 14, 625,
-  626, 627, 628, 15, 625, 626, 627, 628,
-  16, 625, 626, 627, 628, 17, 625, 626,
-  627, 628, 18, 625, 626, 627, 628, 19,
-  625, 626, 627, 628, 20, 625, 626, 627,
-  628, 21, 625, 626, 627, 628, 22, 625,
-  626, 627, 628, 23, 625, 626, 627, 628,
-  24, 625, 626, 627, 628, 25, 625, 626,
-  627, 628, 26, 625, 626, 627, 628, 27,
-  625, 626, 627, 628, 28, 625, 626, 627,
-  628, 29, 625, 626, 627, 628, 30, 625,
-  626, 627, 628, 31, 625, 626, 627, 628,
-  32, 625, 626, 627, 628, 33, 625, 626,
-  627, 628, 34, 625, 626, 627, 628, 35,
-  625, 626, 627, 628, 36, 625, 626, 627,
-  628, 37, 625, 626, 627, 628, 38, 625,
-  626, 627, 628, 39, 625, 626, 627, 628,
-  40, 625, 626, 627, 628, 41, 625, 626,
-  627, 628, 42, 625, 626, 627, 628, 43,
-  625, 626, 627, 628, 44, 625, 626, 627,
-  628, 45, 625, 626, 627, 628, 46, 625,
-  626, 627, 628, 47, 625, 626, 627, 628,
-  48, 625, 626, 627, 628, 49, 625, 626,
-  627, 628, 50, 625, 626, 627, 628, 51,
-  625, 626, 627, 628, 52, 625, 626, 627,
-  628, 53, 625, 626, 627, 628, 54, 625,
-  626, 627, 628, 55, 625, 626, 627, 628,
-  56, 625, 626, 627, 628, 57, 625, 626,
-  627, 628, 58, 625, 626, 627, 628, 59,
-  625, 626, 627, 628, 60, 625, 626, 627,
-  628, 61, 625, 626, 627, 628, 62, 625,
-  626, 627, 628, 63, 625, 626, 627, 628,
-  64, 625, 626, 627, 628, 65, 625, 626,
-  627, 628, 66, 625, 626, 627, 628, 67,
-  625, 626, 627, 628, 68, 625, 626, 627,
-  628, 69, 625, 626, 627, 628, 70, 625,
-  626, 627, 628, 71, 625, 626, 627, 628,
-  72, 625, 626, 627, 628, 73, 625, 626,
-  627, 628, 74, 625, 626, 627, 628, 75,
-  625, 626, 627, 628, 76, 625, 626, 627,
-  628, 77, 625, 626, 627, 628, 78, 625,
-  626, 627, 628, 79, 625, 626, 627, 628,
-  80, 625, 626, 627, 628, 81, 625, 626,
-  627, 628, 82, 625, 626, 627, 628, 83,
-  625, 626, 627, 628, 84, 625, 626, 627,
-  628, 85, 625, 626, 627, 628, 86, 625,
-  626, 627, 628, 87, 625, 626, 627, 628,
-  88, 625, 626, 627, 628, 89, 625, 626,
-  627, 628, 90, 625, 626, 627, 628, 91,
-  625, 626, 627, 628, 92, 625, 626, 627,
-  628, 93, 625, 626, 627, 628, 94, 625,
-  626, 627, 628, 95, 625, 626, 627, 628,
-  96, 625, 626, 627, 628, 97, 625, 626,
-  627, 628, 98, 625, 626, 627, 628, 99,
-  625, 626, 627, 628, 100, 625, 626, 627,
-  628, 101, 625, 626, 627, 628, 102, 625,
-  626, 627, 628, 103, 625, 626, 627, 628,
-  104, 625, 626, 627, 628, 105, 625, 626,
-  627, 628, 106, 625, 626, 627, 628, 107,
-  625, 626, 627, 628, 108, 625, 626, 627,
-  628, 109, 625, 626, 627, 628, 110, 625,
-  626, 627, 628, 111, 625, 626, 627, 628,
-  112, 625, 626, 627, 628, 113, 625, 626,
-  627, 628, 114, 625, 626, 627, 628, 115,
-  625, 626, 627, 628, 116, 625, 626, 627,
-  628, 117, 625, 626, 627, 628, 118, 625,
-  626, 627, 628, 119, 625, 626, 627, 628,
-  120, 625, 626, 627, 628, 121, 625, 626,
-  627, 628, 122, 625, 626, 627, 628, 123,
-  625, 626, 627, 628, 124, 625, 626, 627,
-  628, 125, 625, 626, 627, 628, 126, 625,
-  626, 627, 628, 127, 625, 626, 627, 628,
-  128, 625, 626, 627, 628, 129, 625, 626,
-  627, 628, 130, 625, 626, 627, 628, 131,
-  625, 626, 627, 628, 132, 625, 626, 627,
-  628, 133, 625, 626, 627, 628, 134, 625,
-  626, 627, 628, 135, 625, 626, 627, 628,
-  136, 625, 626, 627, 628, 137, 625, 626,
-  627, 628, 138, 625, 626, 627, 628, 139,
-  625, 626, 627, 628, 140, 625, 626, 627,
-  628, 141, 625, 626, 627, 628, 142, 625,
-  626, 627, 628, 143, 625, 626, 627, 628,
-  144, 625, 626, 627, 628, 145, 625, 626,
-  627, 628, 146, 625, 626, 627, 628, 147,
-  625, 626, 627, 628, 148, 625, 626, 627,
-  628, 149, 625, 626, 627, 628, 150, 625,
-  626, 627, 628, 151, 625, 626, 627, 628,
-  152, 625, 626, 627, 628, 153, 625, 626,
-  627, 628, 154, 625, 626, 627, 628, 155,
-  625, 626, 627, 628, 156, 625, 626, 627,
-  628, 157, 625, 626, 627, 628, 158, 625,
-  626, 627, 628, 159, 625, 626, 627, 628,
-  160, 625, 626, 627, 628, 161, 625, 626,
-  627, 628, 162, 625, 626, 627, 628, 163,
-  625, 626, 627, 628, 164, 625, 626, 627,
-  628, 165, 625, 626, 627, 628, 166, 625,
-  626, 627, 628, 167, 625, 626, 627, 628,
-  168, 625, 626, 627, 628, 169, 625, 626,
-  627, 628, 170, 625, 626, 627, 628, 171,
-  625, 626, 627, 628, 172, 625, 626, 627,
-  628, 173, 625, 626, 627, 628, 174, 625,
-  626, 627, 628, 175, 625, 626, 627, 628,
-  176, 625, 626, 627, 628, 177, 625, 626,
-  627, 628, 178, 625, 626, 627, 628, 179,
-  625, 626, 627, 628, 180, 625, 626, 627,
-  628, 181, 625, 626, 627, 628, 182, 625,
-  626, 627, 628, 183, 625, 626, 627, 628,
-  184, 625, 626, 627, 628, 185, 625, 626,
-  627, 628, 186, 625, 626, 627, 628, 187,
-  625, 626, 627, 628, 188, 625, 626, 627,
-  628, 189, 625, 626, 627, 628, 190, 625,
-  626, 627, 628, 191, 625, 626, 627, 628,
-  192, 625, 626, 627, 628, 193, 625, 626,
-  627, 628, 194, 625, 626, 627, 628, 195,
-  625, 626, 627, 628, 196, 625, 626, 627,
-  628, 197, 625, 626, 627, 628, 198, 625,
-  626, 627, 628, 199, 625, 626, 627, 628,
-  200, 625, 626, 627, 628, 201, 625, 626,
-  627, 628, 202, 625, 626, 627, 628, 203,
-  625, 626, 627, 628, 204, 625, 626, 627,
-  628, 205, 625, 626, 627, 628, 206, 625,
-  626, 627, 628, 207, 625, 626, 627, 628,
-  208, 625, 626, 627, 628, 209, 625, 626,
-  627, 628, 210, 625, 626, 627, 628, 211,
-  625, 626, 627, 628, 212, 625, 626, 627,
-  628, 213, 625, 626, 627, 628, 214, 625,
-  626, 627, 628, 215, 625, 626, 627, 628,
-  216, 625, 626, 627, 628, 217, 625, 626,
-  627, 628, 218, 625, 626, 627, 628, 219,
-  625, 626, 627, 628, 220, 625, 626, 627,
-  628, 221, 625, 626, 627, 628, 222, 625,
-  626, 627, 628, 223, 625, 626, 627, 628,
-  224, 625, 626, 627, 628, 225, 625, 626,
-  627, 628, 226, 625, 626, 627, 628, 227,
-  625, 626, 627, 628, 228, 625, 626, 627,
-  628, 229, 625, 626, 627, 628, 230, 625,
-  626, 627, 628, 231, 625, 626, 627, 628,
-  232, 625, 626, 627, 628, 233, 625, 626,
-  627, 628, 234, 625, 626, 627, 628, 235,
-  625, 626, 627, 628, 236, 625, 626, 627,
-  628, 237, 625, 626, 627, 628, 238, 625,
-  626, 627, 628, 239, 625, 626, 627, 628,
-  240, 625, 626, 627, 628, 241, 625, 626,
-  627, 628, 242, 625, 626, 627, 628, 243,
-  625, 626, 627, 628, 244, 625, 626, 627,
-  628, 245, 625, 626, 627, 628, 246, 625,
-  626, 627, 628, 247, 625, 626, 627, 628,
-  248, 625, 626, 627, 628, 249, 625, 626,
-  627, 628, 250, 625, 626, 627, 628, 251,
-  625, 626, 627, 628, 252, 625, 626, 627,
-  628, 253, 625, 626, 627, 628, 254, 625,
-  626, 627, 628, 255, 625, 626, 627, 628,
-  256, 625, 626, 627, 628, 257, 625, 626,
-  627, 628, 258, 625, 626, 627, 628, 259,
-  625, 626, 627, 628, 260, 625, 626, 627,
-  628, 261, 625, 626, 627, 628, 262, 625,
-  626, 627, 628, 263, 625, 626, 627, 628,
-  264, 625, 626, 627, 628, 265, 625, 626,
-  627, 628, 266, 625, 626, 627, 628, 267,
-  625, 626, 627, 628, 268, 625, 626, 627,
-  628, 269, 625, 626, 627, 628, 270, 625,
-  626, 627, 628, 271, 625, 626, 627, 628,
-  272, 625, 626, 627, 628, 273, 625, 626,
-  627, 628, 274, 625, 626, 627, 628, 275,
-  625, 626, 627, 628, 276, 625, 626, 627,
-  628, 277, 625, 626, 627, 628, 278, 625,
-  626, 627, 628, 279, 625, 626, 627, 628,
-  280, 625, 626, 627, 628, 281, 625, 626,
-  627, 628, 282, 625, 626, 627, 628, 283,
-  625, 626, 627, 628, 284, 625, 626, 627,
-  628, 285, 625, 626, 627, 628, 286, 625,
-  626, 627, 628, 287, 625, 626, 627, 628,
-  288, 625, 626, 627, 628, 289, 625, 626,
-  627, 628, 290, 625, 626, 627, 628, 291,
-  625, 626, 627, 628, 292, 625, 626, 627,
-  628, 293, 625, 626, 627, 628, 294, 625,
-  626, 627, 628, 295, 625, 626, 627, 628,
-  296, 625, 626, 627, 628, 297, 625, 626,
-  627, 628, 298, 625, 626, 627, 628, 299,
-  625, 626, 627, 628, 300, 625, 626, 627,
-  628, 301, 625, 626, 627, 628, 302, 625,
-  626, 627, 628, 303, 625, 626, 627, 628,
-  304, 625, 626, 627, 628, 305, 625, 626,
-  627, 628, 306, 625, 626, 627, 628, 307,
-  625, 626, 627, 628, 308, 625, 626, 627,
-  628, 309, 625, 626, 627, 628, 310, 625,
-  626, 627, 628, 311, 625, 626, 627, 628,
-  312, 625, 626, 627, 628, 313, 625, 626,
-  627, 628, 314, 625, 626, 627, 628, 315,
-  625, 626, 627, 628, 316, 625, 626, 627,
-  628, 317, 625, 626, 627, 628, 318, 625,
-  626, 627, 628, 319, 625, 626, 627, 628,
-  320, 625, 626, 627, 628, 321, 625, 626,
-  627, 628, 322, 625, 626, 627, 628, 323,
-  625, 626, 627, 628, 324, 625, 626, 627,
-  628, 325, 625, 626, 627, 628, 326, 625,
-  626, 627, 628, 327, 625, 626, 627, 628,
-  328, 625, 626, 627, 628, 329, 625, 626,
-  627, 628, 330, 625, 626, 627, 628, 331,
-  625, 626, 627, 628, 332, 625, 626, 627,
-  628, 333, 625, 626, 627, 628, 334, 625,
-  626, 627, 628, 335, 625, 626, 627, 628,
-  336, 625, 626, 627, 628, 337, 625, 626,
-  627, 628, 338, 625, 626, 627, 628, 339,
-  625, 626, 627, 628, 340, 625, 626, 627,
-  628, 341, 625, 626, 627, 628, 342, 625,
-  626, 627, 628, 343, 625, 626, 627, 628,
-  344, 625, 626, 627, 628, 345, 625, 626,
-  627, 628, 346, 625, 626, 627, 628, 347,
-  625, 626, 627, 628, 348, 625, 626, 627,
-  628, 349, 625, 626, 627, 628, 350, 625,
-  626, 627, 628, 351, 625, 626, 627, 628,
-  352, 625, 626, 627, 628, 353, 625, 626,
-  627, 628, 354, 625, 626, 627, 628, 355,
-  625, 626, 627, 628, 356, 625, 626, 627,
-  628, 357, 625, 626, 627, 628, 358, 625,
-  626, 627, 628, 359, 625, 626, 627, 628,
-  360, 625, 626, 627, 628, 361, 625, 626,
-  627, 628, 362, 625, 626, 627, 628, 363,
-  625, 626, 627, 628, 364, 625, 626, 627,
-  628, 365, 625, 626, 627, 628, 366, 625,
-  626, 627, 628, 367, 625, 626, 627, 628,
-  368, 625, 626, 627, 628, 369, 625, 626,
-  627, 628, 370, 625, 626, 627, 628, 371,
-  625, 626, 627, 628, 372, 625, 626, 627,
-  628, 373, 625, 626, 627, 628, 374, 625,
-  626, 627, 628, 375, 625, 626, 627, 628,
-  376, 625, 626, 627, 628, 377, 625, 626,
-  627, 628, 378, 625, 626, 627, 628, 379,
-  625, 626, 627, 628, 380, 625, 626, 627,
-  628, 381, 625, 626, 627, 628, 382, 625,
-  626, 627, 628, 383, 625, 626, 627, 628,
-  384, 625, 626, 627, 628, 385, 625, 626,
-  627, 628, 386, 625, 626, 627, 628, 387,
-  625, 626, 627, 628, 388, 625, 626, 627,
-  628, 389, 625, 626, 627, 628, 390, 625,
-  626, 627, 628, 391, 625, 626, 627, 628,
-  392, 625, 626, 627, 628, 393, 625, 626,
-  627, 628, 394, 625, 626, 627, 628, 395,
-  625, 626, 627, 628, 396, 625, 626, 627,
-  628, 397, 625, 626, 627, 628, 398, 625,
-  626, 627, 628, 399, 625, 626, 627, 628,
-  400, 625, 626, 627, 628, 401, 625, 626,
-  627, 628, 402, 625, 626, 627, 628, 403,
-  625, 626, 627, 628, 404, 625, 626, 627,
-  628, 405, 625, 626, 627, 628, 406, 625,
-  626, 627, 628, 407, 625, 626, 627, 628,
-  408, 625, 626, 627, 628, 409, 625, 626,
-  627, 628, 410, 625, 626, 627, 628, 411,
-  625, 626, 627, 628, 412, 625, 626, 627,
-  628, 413, 625, 626, 627, 628, 414, 625,
-  626, 627, 628, 415, 625, 626, 627, 628,
-  416, 625, 626, 627, 628, 417, 625, 626,
-  627, 628, 418, 625, 626, 627, 628, 419,
-  625, 626, 627, 628, 420, 625, 626, 627,
-  628, 421, 625, 626, 627, 628, 422, 625,
-  626, 627, 628, 423, 625, 626, 627, 628,
-  424, 625, 626, 627, 628, 425, 625, 626,
-  627, 628, 426, 625, 626, 627, 628, 427,
-  625, 626, 627, 628, 428, 625, 626, 627,
-  628, 429, 625, 626, 627, 628, 430, 625,
-  626, 627, 628, 431, 625, 626, 627, 628,
-  432, 625, 626, 627, 628, 433, 625, 626,
-  627, 628, 434, 625, 626, 627, 628, 435,
-  625, 626, 627, 628, 436, 625, 626, 627,
-  628, 437, 625, 626, 627, 628, 438, 625,
-  626, 627, 628, 439, 625, 626, 627, 628,
-  440, 625, 626, 627, 628, 441, 625, 626,
-  627, 628, 442, 625, 626, 627, 628, 443,
-  625, 626, 627, 628, 444, 625, 626, 627,
-  628, 445, 625, 626, 627, 628, 446, 625,
-  626, 627, 628, 447, 625, 626, 627, 628,
-  448, 625, 626, 627, 628, 449, 625, 626,
-  627, 628, 450, 625, 626, 627, 628, 451,
-  625, 626, 627, 628, 452, 625, 626, 627,
-  628, 453, 625, 626, 627, 628, 454, 625,
-  626, 627, 628, 455, 625, 626, 627, 628,
-  456, 625, 626, 627, 628, 457, 625, 626,
-  627, 628, 458, 625, 626, 627, 628, 459,
-  625, 626, 627, 628, 460, 625, 626, 627,
-  628, 461, 625, 626, 627, 628, 462, 625,
-  626, 627, 628, 463, 625, 626, 627, 628,
-  464, 625, 626, 627, 628, 465, 625, 626,
-  627, 628, 466, 625, 626, 627, 628, 467,
-  625, 626, 627, 628, 468, 625, 626, 627,
-  628, 469, 625, 626, 627, 628, 470, 625,
-  626, 627, 628, 471, 625, 626, 627, 628,
-  472, 625, 626, 627, 628, 473, 625, 626,
-  627, 628, 474, 625, 626, 627, 628, 475,
-  625, 626, 627, 628, 476, 625, 626, 627,
-  628, 477, 625, 626, 627, 628, 478, 625,
-  626, 627, 628, 479, 625, 626, 627, 628,
-  480, 625, 626, 627, 628, 481, 625, 626,
-  627, 628, 482, 625, 626, 627, 628, 483,
-  625, 626, 627, 628, 484, 625, 626, 627,
-  628, 485, 625, 626, 627, 628, 486, 625,
-  626, 627, 628, 487, 625, 626, 627, 628,
-  488, 625, 626, 627, 628, 489, 625, 626,
-  627, 628, 490, 625, 626, 627, 628, 491,
-  625, 626, 627, 628, 492, 625, 626, 627,
-  628, 493, 625, 626, 627, 628, 494, 625,
-  626, 627, 628, 495, 625, 626, 627, 628,
-  496, 625, 626, 627, 628, 497, 625, 626,
-  627, 628, 498, 625, 626, 627, 628, 499,
-  625, 626, 627, 628, 500, 625, 626, 627,
-  628, 501, 625, 626, 627, 628, 502, 625,
-  626, 627, 628, 503, 625, 626, 627, 628,
-  504, 625, 626, 627, 628, 505, 625, 626,
-  627, 628, 506, 625, 626, 627, 628, 507,
-  625, 626, 627, 628, 508, 625, 626, 627,
-  628, 509, 625, 626, 627, 628, 510, 625,
-  626, 627, 628, 511, 625, 626, 627, 628,
-  512, 625, 626, 627, 628, 513, 625, 626,
-  627, 628, 514, 625, 626, 627, 628, 515,
-  625, 626, 627, 628, 516, 625, 626, 627,
-  628, 517, 625, 626, 627, 628, 518, 625,
-  626, 627, 628, 519, 625, 626, 627, 628,
-  520, 625, 626, 627, 628, 521, 625, 626,
-  627, 628, 522, 625, 626, 627, 628, 523,
-  625, 626, 627, 628, 524, 625, 626, 627,
-  628, 525, 625, 626, 627, 628, 526, 625,
-  626, 627, 628, 527, 625, 626, 627, 628,
-  528, 625, 626, 627, 628, 529, 625, 626,
-  627, 628, 530, 625, 626, 627, 628, 531,
-  625, 626, 627, 628, 532, 625, 626, 627,
-  628, 533, 625, 626, 627, 628, 534, 625,
-  626, 627, 628, 535, 625, 626, 627, 628,
-  536, 625, 626, 627, 628, 537, 625, 626,
-  627, 628, 538, 625, 626, 627, 628, 539,
-  625, 626, 627, 628, 540, 625, 626, 627,
-  628, 541, 625, 626, 627, 628, 542, 625,
-  626, 627, 628, 543, 625, 626, 627, 628,
-  544, 625, 626, 627, 628, 545, 625, 626,
-  627, 628, 546, 625, 626, 627, 628, 547,
-  625, 626, 627, 628, 548, 625, 626, 627,
-  628, 549, 625, 626, 627, 628, 550, 625,
-  626, 627, 628, 551, 625, 626, 627, 628,
-  552, 625, 626, 627, 628, 553, 625, 626,
-  627, 628, 554, 625, 626, 627, 628, 555,
-  625, 626, 627, 628, 556, 625, 626, 627,
-  628, 557, 625, 626, 627, 628, 558, 625,
-  626, 627, 628, 559, 625, 626, 627, 628,
-  560, 625, 626, 627, 628, 561, 625, 626,
-  627, 628, 562, 625, 626, 627, 628, 563,
-  625, 626, 627, 628, 564, 625, 626, 627,
-  628, 565, 625, 626, 627, 628, 566, 625,
-  626, 627, 628, 567, 625, 626, 627, 628,
-  568, 625, 626, 627, 628, 569, 625, 626,
-  627, 628, 570, 625, 626, 627, 628, 571,
-  625, 626, 627, 628, 572, 625, 626, 627,
-  628, 573, 625, 626, 627, 628, 574, 625,
-  626, 627, 628, 575, 625, 626, 627, 628,
-  576, 625, 626, 627, 628, 577, 625, 626,
-  627, 628, 578, 625, 626, 627, 628, 579,
-  625, 626, 627, 628, 580, 625, 626, 627,
-  628, 581, 625, 626, 627, 628, 582, 625,
-  626, 627, 628, 583, 625, 626, 627, 628,
-  584, 625, 626, 627, 628, 585, 625, 626,
-  627, 628, 586, 625, 626, 627, 628, 587,
-  625, 626, 627, 628, 588, 625, 626, 627,
-  628, 589, 625, 626, 627, 628, 590, 625,
-  626, 627, 628, 591, 625, 626, 627, 628,
-  592, 625, 626, 627, 628, 593, 625, 626,
-  627, 628, 594, 625, 626, 627, 628, 595,
-  625, 626, 627, 628, 596, 625, 626, 627,
-  628, 597, 625, 626, 627, 628, 598, 625,
-  626, 627, 628, 599, 625, 626, 627, 628,
-  600, 625, 626, 627, 628, 601, 625, 626,
-  627, 628, 602, 625, 626, 627, 628, 603,
-  625, 626, 627, 628, 604, 625, 626, 627,
-  628, 605, 625, 626, 627, 628, 606, 625,
-  626, 627, 628, 607, 625, 626, 627, 628,
-  608, 625, 626, 627, 628, 609, 625, 626,
-  627, 628, 610, 625, 626, 627, 628, 611,
-  625, 626, 627, 628, 612, 625, 626, 627,
-  628, 613, 625, 626, 627, 628, 614, 625,
-  626, 627, 628, 615, 625, 626, 627, 628,
-  616, 625, 626, 627, 628, 617, 625, 626,
-  627, 628, 618, 625, 626, 627, 628, 619,
-  625, 626, 627, 628, 620, 625, 626, 627,
-  628, 621, 625, 626, 627, 628, 622, 625,
-  626, 627, 628, 623, 625, 626, 627, 628,
-  624, 625, 626, 627, 628, 627, 628, 625,
-  626, 627, 628, 625, 626, 627, 628};
-static const casadi_int casadi_s89[42] = 
+  {3, 7, 11, 15, 19, 23, 27, 31,
+  35, 39, 43, 47, 51, 55, 59, 63,
+  67, 71, 75, 79, 83, 87, 91, 95,
+  99, 103, 107, 111, 115, 119, 123, 127,
+  131, 135, 139, 143, 147, 151, 155, 159,
+  163, 167, 171, 175, 179, 183, 187, 191,
+  195, 199, 203, 207, 211, 215, 219, 223,
+  227, 231, 235, 239, 243, 247, 251, 255,
+  259, 263, 267, 271, 275, 279, 283, 287,
+  291, 295, 299, 303, 307, 311, 315, 319,
+  323, 327, 331, 335, 339, 343, 347, 351,
+  355, 359, 363, 367, 371, 375, 379, 383,
+  387, 391, 395, 399, 403, 407, 411, 415,
+  419, 423, 427, 431, 435, 439, 443, 447,
+  451, 455, 459, 463, 467, 471, 475, 479,
+  483, 487, 491, 495, 499, 503, 507, 511,
+  515, 519, 523, 527, 531, 535, 539, 543,
+  547, 551, 555, 559, 563, 567, 571, 575,
+  579, 583, 587, 591, 595, 599, 603, 607,
+  611, 615, 619, 623, 627, 631, 635, 639,
+  643, 647, 651, 655, 659, 663, 667, 671,
+  675, 679, 683, 687, 691, 695, 699, 703,
+  707, 711, 715, 719, 723, 727, 731, 735,
+  739, 743, 747, 751, 755, 759, 763, 767,
+  771, 775, 779, 783, 787, 791, 795, 799,
+  803, 807, 811, 815, 819, 823, 827, 831,
+  835, 839, 843, 847, 851, 855, 859, 863,
+  867, 871, 875, 879, 883, 887, 891, 895,
+  899, 903, 907, 911, 915, 919, 923, 927,
+  931, 935, 939, 943, 947, 951, 955, 959,
+  963, 967, 971, 975, 979, 983, 987, 991,
+  995, 999, 1003, 1007, 1011, 1015, 1019, 1023,
+  1027, 1031, 1035, 1039, 1043, 1047, 1051, 1055,
+  1059, 1063, 1067, 1071, 1075, 1079, 1083, 1087,
+  1091, 1095, 1099, 1103, 1107, 1111, 1115, 1119,
+  1123, 1127, 1131, 1135, 1139, 1143, 1147, 1151,
+  1155, 1159, 1163, 1167, 1171, 1175, 1179, 1183,
+  1187, 1191, 1195, 1199, 1203, 1207, 1211, 1215,
+  1219, 1223, 1227, 1231, 1235, 1239, 1243, 1247,
+  1251, 1255, 1259, 1263, 1267, 1271, 1275, 1279,
+  1283, 1287, 1291, 1295, 1299, 1303, 1307, 1311,
+  1315, 1319, 1323, 1327, 1331, 1335, 1339, 1343,
+  1347, 1351, 1355, 1359, 1363, 1367, 1371, 1375,
+  1379, 1383, 1387, 1391, 1395, 1399, 1403, 1407,
+  1411, 1415, 1419, 1423, 1427, 1431, 1435, 1439,
+  1443, 1447, 1451, 1455, 1459, 1463, 1467, 1471,
+  1475, 1479, 1483, 1487, 1491, 1495, 1499, 1503,
+  1507, 1511, 1515, 1519, 1523, 1527, 1531, 1535,
+  1539, 1543, 1547, 1551, 1555, 1559, 1563, 1567,
+  1571, 1575, 1579, 1583, 1587, 1591, 1595, 1599,
+  1603, 1607, 1611, 1615, 1619, 1623, 1627, 1631,
+  1635, 1639, 1643, 1647, 1651, 1655, 1659, 1663,
+  1667, 1671, 1675, 1679, 1683, 1687, 1691, 1695,
+  1699, 1703, 1707, 1711, 1715, 1719, 1723, 1727,
+  1731, 1735, 1739, 1743, 1747, 1751, 1755, 1759,
+  1763, 1767, 1771, 1775, 1779, 1783, 1787, 1791,
+  1795, 1799, 1803, 1807, 1811, 1815, 1819, 1823,
+  1827, 1831, 1835, 1839, 1843, 1847, 1851, 1855,
+  1859, 1863, 1867, 1871, 1875, 1879, 1883, 1887,
+  1891, 1895, 1899, 1903, 1907, 1911, 1915, 1919,
+  1923, 1927, 1931, 1935, 1939, 1943, 1947, 1951,
+  1955, 1959, 1963, 1967, 1971, 1975, 1979, 1983,
+  1987, 1991, 1995, 1999, 2003, 2007, 2011, 2015,
+  2019, 2023, 2027, 2031, 2035, 2039, 2043, 2047,
+  2051, 2055, 2059, 2063, 2067, 2071, 2075, 2079,
+  2083, 2087, 2091, 2095, 2099, 2103, 2107, 2111,
+  2115, 2119, 2123, 2127, 2131, 2135, 2139, 2143,
+  2147, 2151, 2155, 2159, 2163, 2167, 2171, 2175,
+  2179, 2183, 2187, 2191, 2195, 2199, 2203, 2207,
+  2211, 2215, 2219, 2223, 2227, 2231, 2235, 2239,
+  2243, 2247, 2251, 2255, 2259, 2263, 2267, 2271,
+  2275, 2279, 2283, 2287, 2291, 2295, 2299, 2303,
+  2307, 2311, 2315, 2319, 2323, 2327, 2331, 2335,
+  2339, 2343, 2347, 2351, 2355, 2359, 2363, 2367,
+  2371, 2375, 2379, 2383, 2387, 2391, 2395, 2399,
+  2403, 2407, 2411, 2415, 2419, 2423, 2427, 2431,
+  2435, 2439, 2443, 2447, 2451, 2455, 2459, 2463,
+  2467, 2471, 2475, 2479, 2483, 2487, 2491, 2495,
+  2499, 2501, 2505, 2509};
+static const casadi_int casadi_s88[2517] = 
+  {629, 4, 0, 627, 1254, 1882, 2510, 0,
+  1, 2, 3, 4, 5, 6, 7, 8,
+  9, 10, 11, 12, 13, 14, 15, 16,
+  17, 18, 19, 20, 21, 22, 23, 24,
+  25, 26, 27, 28, 29, 30, 31, 32,
+  33, 34, 35, 36, 37, 38, 39, 40,
+  41, 42, 43, 44, 45, 46, 47, 48,
+  49, 50, 51, 52, 53, 54, 55, 56,
+  57, 58, 59, 60, 61, 62, 63, 64,
+  65, 66, 67, 68, 69, 70, 71, 72,
+  73, 74, 75, 76, 77, 78, 79, 80,
+  81, 82, 83, 84, 85, 86, 87, 88,
+  89, 90, 91, 92, 93, 94, 95, 96,
+  97, 98, 99, 100, 101, 102, 103, 104,
+  105, 106, 107, 108, 109, 110, 111, 112,
+  113, 114, 115, 116, 117, 118, 119, 120,
+  121, 122, 123, 124, 125, 126, 127, 128,
+  129, 130, 131, 132, 133, 134, 135, 136,
+  137, 138, 139, 140, 141, 142, 143, 144,
+  145, 146, 147, 148, 149, 150, 151, 152,
+  153, 154, 155, 156, 157, 158, 159, 160,
+  161, 162, 163, 164, 165, 166, 167, 168,
+  169, 170, 171, 172, 173, 174, 175, 176,
+  177, 178, 179, 180, 181, 182, 183, 184,
+  185, 186, 187, 188, 189, 190, 191, 192,
+  193, 194, 195, 196, 197, 198, 199, 200,
+  201, 202, 203, 204, 205, 206, 207, 208,
+  209, 210, 211, 212, 213, 214, 215, 216,
+  217, 218, 219, 220, 221, 222, 223, 224,
+  225, 226, 227, 228, 229, 230, 231, 232,
+  233, 234, 235, 236, 237, 238, 239, 240,
+  241, 242, 243, 244, 245, 246, 247, 248,
+  249, 250, 251, 252, 253, 254, 255, 256,
+  257, 258, 259, 260, 261, 262, 263, 264,
+  265, 266, 267, 268, 269, 270, 271, 272,
+  273, 274, 275, 276, 277, 278, 279, 280,
+  281, 282, 283, 284, 285, 286, 287, 288,
+  289, 290, 291, 292, 293, 294, 295, 296,
+  297, 298, 299, 300, 301, 302, 303, 304,
+  305, 306, 307, 308, 309, 310, 311, 312,
+  313, 314, 315, 316, 317, 318, 319, 320,
+  321, 322, 323, 324, 325, 326, 327, 328,
+  329, 330, 331, 332, 333, 334, 335, 336,
+  337, 338, 339, 340, 341, 342, 343, 344,
+  345, 346, 347, 348, 349, 350, 351, 352,
+  353, 354, 355, 356, 357, 358, 359, 360,
+  361, 362, 363, 364, 365, 366, 367, 368,
+  369, 370, 371, 372, 373, 374, 375, 376,
+  377, 378, 379, 380, 381, 382, 383, 384,
+  385, 386, 387, 388, 389, 390, 391, 392,
+  393, 394, 395, 396, 397, 398, 399, 400,
+  401, 402, 403, 404, 405, 406, 407, 408,
+  409, 410, 411, 412, 413, 414, 415, 416,
+  417, 418, 419, 420, 421, 422, 423, 424,
+  425, 426, 427, 428, 429, 430, 431, 432,
+  433, 434, 435, 436, 437, 438, 439, 440,
+  441, 442, 443, 444, 445, 446, 447, 448,
+  449, 450, 451, 452, 453, 454, 455, 456,
+  457, 458, 459, 460, 461, 462, 463, 464,
+  465, 466, 467, 468, 469, 470, 471, 472,
+  473, 474, 475, 476, 477, 478, 479, 480,
+  481, 482, 483, 484, 485, 486, 487, 488,
+  489, 490, 491, 492, 493, 494, 495, 496,
+  497, 498, 499, 500, 501, 502, 503, 504,
+  505, 506, 507, 508, 509, 510, 511, 512,
+  513, 514, 515, 516, 517, 518, 519, 520,
+  521, 522, 523, 524, 525, 526, 527, 528,
+  529, 530, 531, 532, 533, 534, 535, 536,
+  537, 538, 539, 540, 541, 542, 543, 544,
+  545, 546, 547, 548, 549, 550, 551, 552,
+  553, 554, 555, 556, 557, 558, 559, 560,
+  561, 562, 563, 564, 565, 566, 567, 568,
+  569, 570, 571, 572, 573, 574, 575, 576,
+  577, 578, 579, 580, 581, 582, 583, 584,
+  585, 586, 587, 588, 589, 590, 591, 592,
+  593, 594, 595, 596, 597, 598, 599, 600,
+  601, 602, 603, 604, 605, 606, 607, 608,
+  609, 610, 611, 612, 613, 614, 615, 616,
+  617, 618, 619, 620, 621, 622, 623, 624,
+  627, 628, 0, 1, 2, 3, 4, 5,
+  6, 7, 8, 9, 10, 11, 12, 13,
+  14, 15, 16, 17, 18, 19, 20, 21,
+  22, 23, 24, 25, 26, 27, 28, 29,
+  30, 31, 32, 33, 34, 35, 36, 37,
+  38, 39, 40, 41, 42, 43, 44, 45,
+  46, 47, 48, 49, 50, 51, 52, 53,
+  54, 55, 56, 57, 58, 59, 60, 61,
+  62, 63, 64, 65, 66, 67, 68, 69,
+  70, 71, 72, 73, 74, 75, 76, 77,
+  78, 79, 80, 81, 82, 83, 84, 85,
+  86, 87, 88, 89, 90, 91, 92, 93,
+  94, 95, 96, 97, 98, 99, 100, 101,
+  102, 103, 104, 105, 106, 107, 108, 109,
+  110, 111, 112, 113, 114, 115, 116, 117,
+  118, 119, 120, 121, 122, 123, 124, 125,
+  126, 127, 128, 129, 130, 131, 132, 133,
+  134, 135, 136, 137, 138, 139, 140, 141,
+  142, 143, 144, 145, 146, 147, 148, 149,
+  150, 151, 152, 153, 154, 155, 156, 157,
+  158, 159, 160, 161, 162, 163, 164, 165,
+  166, 167, 168, 169, 170, 171, 172, 173,
+  174, 175, 176, 177, 178, 179, 180, 181,
+  182, 183, 184, 185, 186, 187, 188, 189,
+  190, 191, 192, 193, 194, 195, 196, 197,
+  198, 199, 200, 201, 202, 203, 204, 205,
+  206, 207, 208, 209, 210, 211, 212, 213,
+  214, 215, 216, 217, 218, 219, 220, 221,
+  222, 223, 224, 225, 226, 227, 228, 229,
+  230, 231, 232, 233, 234, 235, 236, 237,
+  238, 239, 240, 241, 242, 243, 244, 245,
+  246, 247, 248, 249, 250, 251, 252, 253,
+  254, 255, 256, 257, 258, 259, 260, 261,
+  262, 263, 264, 265, 266, 267, 268, 269,
+  270, 271, 272, 273, 274, 275, 276, 277,
+  278, 279, 280, 281, 282, 283, 284, 285,
+  286, 287, 288, 289, 290, 291, 292, 293,
+  294, 295, 296, 297, 298, 299, 300, 301,
+  302, 303, 304, 305, 306, 307, 308, 309,
+  310, 311, 312, 313, 314, 315, 316, 317,
+  318, 319, 320, 321, 322, 323, 324, 325,
+  326, 327, 328, 329, 330, 331, 332, 333,
+  334, 335, 336, 337, 338, 339, 340, 341,
+  342, 343, 344, 345, 346, 347, 348, 349,
+  350, 351, 352, 353, 354, 355, 356, 357,
+  358, 359, 360, 361, 362, 363, 364, 365,
+  366, 367, 368, 369, 370, 371, 372, 373,
+  374, 375, 376, 377, 378, 379, 380, 381,
+  382, 383, 384, 385, 386, 387, 388, 389,
+  390, 391, 392, 393, 394, 395, 396, 397,
+  398, 399, 400, 401, 402, 403, 404, 405,
+  406, 407, 408, 409, 410, 411, 412, 413,
+  414, 415, 416, 417, 418, 419, 420, 421,
+  422, 423, 424, 425, 426, 427, 428, 429,
+  430, 431, 432, 433, 434, 435, 436, 437,
+  438, 439, 440, 441, 442, 443, 444, 445,
+  446, 447, 448, 449, 450, 451, 452, 453,
+  454, 455, 456, 457, 458, 459, 460, 461,
+  462, 463, 464, 465, 466, 467, 468, 469,
+  470, 471, 472, 473, 474, 475, 476, 477,
+  478, 479, 480, 481, 482, 483, 484, 485,
+  486, 487, 488, 489, 490, 491, 492, 493,
+  494, 495, 496, 497, 498, 499, 500, 501,
+  502, 503, 504, 505, 506, 507, 508, 509,
+  510, 511, 512, 513, 514, 515, 516, 517,
+  518, 519, 520, 521, 522, 523, 524, 525,
+  526, 527, 528, 529, 530, 531, 532, 533,
+  534, 535, 536, 537, 538, 539, 540, 541,
+  542, 543, 544, 545, 546, 547, 548, 549,
+  550, 551, 552, 553, 554, 555, 556, 557,
+  558, 559, 560, 561, 562, 563, 564, 565,
+  566, 567, 568, 569, 570, 571, 572, 573,
+  574, 575, 576, 577, 578, 579, 580, 581,
+  582, 583, 584, 585, 586, 587, 588, 589,
+  590, 591, 592, 593, 594, 595, 596, 597,
+  598, 599, 600, 601, 602, 603, 604, 605,
+  606, 607, 608, 609, 610, 611, 612, 613,
+  614, 615, 616, 617, 618, 619, 620, 621,
+  622, 623, 624, 627, 628, 0, 1, 2,
+  3, 4, 5, 6, 7, 8, 9, 10,
+  11, 12, 13, 14, 15, 16, 17, 18,
+  19, 20, 21, 22, 23, 24, 25, 26,
+  27, 28, 29, 30, 31, 32, 33, 34,
+  35, 36, 37, 38, 39, 40, 41, 42,
+  43, 44, 45, 46, 47, 48, 49, 50,
+  51, 52, 53, 54, 55, 56, 57, 58,
+  59, 60, 61, 62, 63, 64, 65, 66,
+  67, 68, 69, 70, 71, 72, 73, 74,
+  75, 76, 77, 78, 79, 80, 81, 82,
+  83, 84, 85, 86, 87, 88, 89, 90,
+  91, 92, 93, 94, 95, 96, 97, 98,
+  99, 100, 101, 102, 103, 104, 105, 106,
+  107, 108, 109, 110, 111, 112, 113, 114,
+  115, 116, 117, 118, 119, 120, 121, 122,
+  123, 124, 125, 126, 127, 128, 129, 130,
+  131, 132, 133, 134, 135, 136, 137, 138,
+  139, 140, 141, 142, 143, 144, 145, 146,
+  147, 148, 149, 150, 151, 152, 153, 154,
+  155, 156, 157, 158, 159, 160, 161, 162,
+  163, 164, 165, 166, 167, 168, 169, 170,
+  171, 172, 173, 174, 175, 176, 177, 178,
+  179, 180, 181, 182, 183, 184, 185, 186,
+  187, 188, 189, 190, 191, 192, 193, 194,
+  195, 196, 197, 198, 199, 200, 201, 202,
+  203, 204, 205, 206, 207, 208, 209, 210,
+  211, 212, 213, 214, 215, 216, 217, 218,
+  219, 220, 221, 222, 223, 224, 225, 226,
+  227, 228, 229, 230, 231, 232, 233, 234,
+  235, 236, 237, 238, 239, 240, 241, 242,
+  243, 244, 245, 246, 247, 248, 249, 250,
+  251, 252, 253, 254, 255, 256, 257, 258,
+  259, 260, 261, 262, 263, 264, 265, 266,
+  267, 268, 269, 270, 271, 272, 273, 274,
+  275, 276, 277, 278, 279, 280, 281, 282,
+  283, 284, 285, 286, 287, 288, 289, 290,
+  291, 292, 293, 294, 295, 296, 297, 298,
+  299, 300, 301, 302, 303, 304, 305, 306,
+  307, 308, 309, 310, 311, 312, 313, 314,
+  315, 316, 317, 318, 319, 320, 321, 322,
+  323, 324, 325, 326, 327, 328, 329, 330,
+  331, 332, 333, 334, 335, 336, 337, 338,
+  339, 340, 341, 342, 343, 344, 345, 346,
+  347, 348, 349, 350, 351, 352, 353, 354,
+  355, 356, 357, 358, 359, 360, 361, 362,
+  363, 364, 365, 366, 367, 368, 369, 370,
+  371, 372, 373, 374, 375, 376, 377, 378,
+  379, 380, 381, 382, 383, 384, 385, 386,
+  387, 388, 389, 390, 391, 392, 393, 394,
+  395, 396, 397, 398, 399, 400, 401, 402,
+  403, 404, 405, 406, 407, 408, 409, 410,
+  411, 412, 413, 414, 415, 416, 417, 418,
+  419, 420, 421, 422, 423, 424, 425, 426,
+  427, 428, 429, 430, 431, 432, 433, 434,
+  435, 436, 437, 438, 439, 440, 441, 442,
+  443, 444, 445, 446, 447, 448, 449, 450,
+  451, 452, 453, 454, 455, 456, 457, 458,
+  459, 460, 461, 462, 463, 464, 465, 466,
+  467, 468, 469, 470, 471, 472, 473, 474,
+  475, 476, 477, 478, 479, 480, 481, 482,
+  483, 484, 485, 486, 487, 488, 489, 490,
+  491, 492, 493, 494, 495, 496, 497, 498,
+  499, 500, 501, 502, 503, 504, 505, 506,
+  507, 508, 509, 510, 511, 512, 513, 514,
+  515, 516, 517, 518, 519, 520, 521, 522,
+  523, 524, 525, 526, 527, 528, 529, 530,
+  531, 532, 533, 534, 535, 536, 537, 538,
+  539, 540, 541, 542, 543, 544, 545, 546,
+  547, 548, 549, 550, 551, 552, 553, 554,
+  555, 556, 557, 558, 559, 560, 561, 562,
+  563, 564, 565, 566, 567, 568, 569, 570,
+  571, 572, 573, 574, 575, 576, 577, 578,
+  579, 580, 581, 582, 583, 584, 585, 586,
+  587, 588, 589, 590, 591, 592, 593, 594,
+  595, 596, 597, 598, 599, 600, 601, 602,
+  603, 604, 605, 606, 607, 608, 609, 610,
+  611, 612, 613, 614, 615, 616, 617, 618,
+  619, 620, 621, 622, 623, 624, 625, 627,
+  628, 0, 1, 2, 3, 4, 5, 6,
+  7, 8, 9, 10, 11, 12, 13, 14,
+  15, 16, 17, 18, 19, 20, 21, 22,
+  23, 24, 25, 26, 27, 28, 29, 30,
+  31, 32, 33, 34, 35, 36, 37, 38,
+  39, 40, 41, 42, 43, 44, 45, 46,
+  47, 48, 49, 50, 51, 52, 53, 54,
+  55, 56, 57, 58, 59, 60, 61, 62,
+  63, 64, 65, 66, 67, 68, 69, 70,
+  71, 72, 73, 74, 75, 76, 77, 78,
+  79, 80, 81, 82, 83, 84, 85, 86,
+  87, 88, 89, 90, 91, 92, 93, 94,
+  95, 96, 97, 98, 99, 100, 101, 102,
+  103, 104, 105, 106, 107, 108, 109, 110,
+  111, 112, 113, 114, 115, 116, 117, 118,
+  119, 120, 121, 122, 123, 124, 125, 126,
+  127, 128, 129, 130, 131, 132, 133, 134,
+  135, 136, 137, 138, 139, 140, 141, 142,
+  143, 144, 145, 146, 147, 148, 149, 150,
+  151, 152, 153, 154, 155, 156, 157, 158,
+  159, 160, 161, 162, 163, 164, 165, 166,
+  167, 168, 169, 170, 171, 172, 173, 174,
+  175, 176, 177, 178, 179, 180, 181, 182,
+  183, 184, 185, 186, 187, 188, 189, 190,
+  191, 192, 193, 194, 195, 196, 197, 198,
+  199, 200, 201, 202, 203, 204, 205, 206,
+  207, 208, 209, 210, 211, 212, 213, 214,
+  215, 216, 217, 218, 219, 220, 221, 222,
+  223, 224, 225, 226, 227, 228, 229, 230,
+  231, 232, 233, 234, 235, 236, 237, 238,
+  239, 240, 241, 242, 243, 244, 245, 246,
+  247, 248, 249, 250, 251, 252, 253, 254,
+  255, 256, 257, 258, 259, 260, 261, 262,
+  263, 264, 265, 266, 267, 268, 269, 270,
+  271, 272, 273, 274, 275, 276, 277, 278,
+  279, 280, 281, 282, 283, 284, 285, 286,
+  287, 288, 289, 290, 291, 292, 293, 294,
+  295, 296, 297, 298, 299, 300, 301, 302,
+  303, 304, 305, 306, 307, 308, 309, 310,
+  311, 312, 313, 314, 315, 316, 317, 318,
+  319, 320, 321, 322, 323, 324, 325, 326,
+  327, 328, 329, 330, 331, 332, 333, 334,
+  335, 336, 337, 338, 339, 340, 341, 342,
+  343, 344, 345, 346, 347, 348, 349, 350,
+  351, 352, 353, 354, 355, 356, 357, 358,
+  359, 360, 361, 362, 363, 364, 365, 366,
+  367, 368, 369, 370, 371, 372, 373, 374,
+  375, 376, 377, 378, 379, 380, 381, 382,
+  383, 384, 385, 386, 387, 388, 389, 390,
+  391, 392, 393, 394, 395, 396, 397, 398,
+  399, 400, 401, 402, 403, 404, 405, 406,
+  407, 408, 409, 410, 411, 412, 413, 414,
+  415, 416, 417, 418, 419, 420, 421, 422,
+  423, 424, 425, 426, 427, 428, 429, 430,
+  431, 432, 433, 434, 435, 436, 437, 438,
+  439, 440, 441, 442, 443, 444, 445, 446,
+  447, 448, 449, 450, 451, 452, 453, 454,
+  455, 456, 457, 458, 459, 460, 461, 462,
+  463, 464, 465, 466, 467, 468, 469, 470,
+  471, 472, 473, 474, 475, 476, 477, 478,
+  479, 480, 481, 482, 483, 484, 485, 486,
+  487, 488, 489, 490, 491, 492, 493, 494,
+  495, 496, 497, 498, 499, 500, 501, 502,
+  503, 504, 505, 506, 507, 508, 509, 510,
+  511, 512, 513, 514, 515, 516, 517, 518,
+  519, 520, 521, 522, 523, 524, 525, 526,
+  527, 528, 529, 530, 531, 532, 533, 534,
+  535, 536, 537, 538, 539, 540, 541, 542,
+  543, 544, 545, 546, 547, 548, 549, 550,
+  551, 552, 553, 554, 555, 556, 557, 558,
+  559, 560, 561, 562, 563, 564, 565, 566,
+  567, 568, 569, 570, 571, 572, 573, 574,
+  575, 576, 577, 578, 579, 580, 581, 582,
+  583, 584, 585, 586, 587, 588, 589, 590,
+  591, 592, 593, 594, 595, 596, 597, 598,
+  599, 600, 601, 602, 603, 604, 605, 606,
+  607, 608, 609, 610, 611, 612, 613, 614,
+  615, 616, 617, 618, 619, 620, 621, 622,
+  623, 624, 626, 627, 628};
+static const casadi_int casadi_s89[3142] = 
+  {4, 629, 0, 4, 8, 12, 16, 20,
+  24, 28, 32, 36, 40, 44, 48, 52,
+  56, 60, 64, 68, 72, 76, 80, 84,
+  88, 92, 96, 100, 104, 108, 112, 116,
+  120, 124, 128, 132, 136, 140, 144, 148,
+  152, 156, 160, 164, 168, 172, 176, 180,
+  184, 188, 192, 196, 200, 204, 208, 212,
+  216, 220, 224, 228, 232, 236, 240, 244,
+  248, 252, 256, 260, 264, 268, 272, 276,
+  280, 284, 288, 292, 296, 300, 304, 308,
+  312, 316, 320, 324, 328, 332, 336, 340,
+  344, 348, 352, 356, 360, 364, 368, 372,
+  376, 380, 384, 388, 392, 396, 400, 404,
+  408, 412, 416, 420, 424, 428, 432, 436,
+  440, 444, 448, 452, 456, 460, 464, 468,
+  472, 476, 480, 484, 488, 492, 496, 500,
+  504, 508, 512, 516, 520, 524, 528, 532,
+  536, 540, 544, 548, 552, 556, 560, 564,
+  568, 572, 576, 580, 584, 588, 592, 596,
+  600, 604, 608, 612, 616, 620, 624, 628,
+  632, 636, 640, 644, 648, 652, 656, 660,
+  664, 668, 672, 676, 680, 684, 688, 692,
+  696, 700, 704, 708, 712, 716, 720, 724,
+  728, 732, 736, 740, 744, 748, 752, 756,
+  760, 764, 768, 772, 776, 780, 784, 788,
+  792, 796, 800, 804, 808, 812, 816, 820,
+  824, 828, 832, 836, 840, 844, 848, 852,
+  856, 860, 864, 868, 872, 876, 880, 884,
+  888, 892, 896, 900, 904, 908, 912, 916,
+  920, 924, 928, 932, 936, 940, 944, 948,
+  952, 956, 960, 964, 968, 972, 976, 980,
+  984, 988, 992, 996, 1000, 1004, 1008, 1012,
+  1016, 1020, 1024, 1028, 1032, 1036, 1040, 1044,
+  1048, 1052, 1056, 1060, 1064, 1068, 1072, 1076,
+  1080, 1084, 1088, 1092, 1096, 1100, 1104, 1108,
+  1112, 1116, 1120, 1124, 1128, 1132, 1136, 1140,
+  1144, 1148, 1152, 1156, 1160, 1164, 1168, 1172,
+  1176, 1180, 1184, 1188, 1192, 1196, 1200, 1204,
+  1208, 1212, 1216, 1220, 1224, 1228, 1232, 1236,
+  1240, 1244, 1248, 1252, 1256, 1260, 1264, 1268,
+  1272, 1276, 1280, 1284, 1288, 1292, 1296, 1300,
+  1304, 1308, 1312, 1316, 1320, 1324, 1328, 1332,
+  1336, 1340, 1344, 1348, 1352, 1356, 1360, 1364,
+  1368, 1372, 1376, 1380, 1384, 1388, 1392, 1396,
+  1400, 1404, 1408, 1412, 1416, 1420, 1424, 1428,
+  1432, 1436, 1440, 1444, 1448, 1452, 1456, 1460,
+  1464, 1468, 1472, 1476, 1480, 1484, 1488, 1492,
+  1496, 1500, 1504, 1508, 1512, 1516, 1520, 1524,
+  1528, 1532, 1536, 1540, 1544, 1548, 1552, 1556,
+  1560, 1564, 1568, 1572, 1576, 1580, 1584, 1588,
+  1592, 1596, 1600, 1604, 1608, 1612, 1616, 1620,
+  1624, 1628, 1632, 1636, 1640, 1644, 1648, 1652,
+  1656, 1660, 1664, 1668, 1672, 1676, 1680, 1684,
+  1688, 1692, 1696, 1700, 1704, 1708, 1712, 1716,
+  1720, 1724, 1728, 1732, 1736, 1740, 1744, 1748,
+  1752, 1756, 1760, 1764, 1768, 1772, 1776, 1780,
+  1784, 1788, 1792, 1796, 1800, 1804, 1808, 1812,
+  1816, 1820, 1824, 1828, 1832, 1836, 1840, 1844,
+  1848, 1852, 1856, 1860, 1864, 1868, 1872, 1876,
+  1880, 1884, 1888, 1892, 1896, 1900, 1904, 1908,
+  1912, 1916, 1920, 1924, 1928, 1932, 1936, 1940,
+  1944, 1948, 1952, 1956, 1960, 1964, 1968, 1972,
+  1976, 1980, 1984, 1988, 1992, 1996, 2000, 2004,
+  2008, 2012, 2016, 2020, 2024, 2028, 2032, 2036,
+  2040, 2044, 2048, 2052, 2056, 2060, 2064, 2068,
+  2072, 2076, 2080, 2084, 2088, 2092, 2096, 2100,
+  2104, 2108, 2112, 2116, 2120, 2124, 2128, 2132,
+  2136, 2140, 2144, 2148, 2152, 2156, 2160, 2164,
+  2168, 2172, 2176, 2180, 2184, 2188, 2192, 2196,
+  2200, 2204, 2208, 2212, 2216, 2220, 2224, 2228,
+  2232, 2236, 2240, 2244, 2248, 2252, 2256, 2260,
+  2264, 2268, 2272, 2276, 2280, 2284, 2288, 2292,
+  2296, 2300, 2304, 2308, 2312, 2316, 2320, 2324,
+  2328, 2332, 2336, 2340, 2344, 2348, 2352, 2356,
+  2360, 2364, 2368, 2372, 2376, 2380, 2384, 2388,
+  2392, 2396, 2400, 2404, 2408, 2412, 2416, 2420,
+  2424, 2428, 2432, 2436, 2440, 2444, 2448, 2452,
+  2456, 2460, 2464, 2468, 2472, 2476, 2480, 2484,
+  2488, 2492, 2496, 2500, 2501, 2502, 2506, 2510,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 0, 1, 2, 3,
+  0, 1, 2, 3, 2, 3, 0, 1,
+  2, 3, 0, 1, 2, 3};
+static const casadi_int casadi_s90[42] = 
   {2, 35, 0, 0, 2, 4, 4, 4,
   4, 4, 4, 4, 4, 4, 4, 4,
   4, 4, 4, 4, 4, 4, 4, 4,
   4, 4, 4, 4, 4, 4, 4, 4,
   4, 4, 4, 4, 4, 4, 0, 1,
   0, 1};
-static const casadi_int casadi_s90[40] = 
+static const casadi_int casadi_s91[40] = 
   {2, 35, 0, 0, 1, 2, 2, 2,
   2, 2, 2, 2, 2, 2, 2, 2,
   2, 2, 2, 2, 2, 2, 2, 2,
   2, 2, 2, 2, 2, 2, 2, 2,
   2, 2, 2, 2, 2, 2, 0, 1};
-static const casadi_int casadi_s91[46] = 
+static const casadi_int casadi_s92[46] = 
   {2, 35, 0, 0, 2, 4, 6, 8,
   8, 8, 8, 8, 8, 8, 8, 8,
   8, 8, 8, 8, 8, 8, 8, 8,
   8, 8, 8, 8, 8, 8, 8, 8,
   8, 8, 8, 8, 8, 8, 0, 1,
   0, 1, 0, 1, 0, 1};
-static const casadi_int casadi_s92[42] = 
+static const casadi_int casadi_s93[42] = 
   {2, 35, 0, 0, 0, 0, 2, 4,
   4, 4, 4, 4, 4, 4, 4, 4,
   4, 4, 4, 4, 4, 4, 4, 4,
   4, 4, 4, 4, 4, 4, 4, 4,
   4, 4, 4, 4, 4, 4, 0, 1,
   0, 1};
-static const casadi_int casadi_s93[40] = 
+static const casadi_int casadi_s94[40] = 
   {2, 35, 0, 0, 0, 0, 1, 2,
   2, 2, 2, 2, 2, 2, 2, 2,
   2, 2, 2, 2, 2, 2, 2, 2,
   2, 2, 2, 2, 2, 2, 2, 2,
   2, 2, 2, 2, 2, 2, 0, 1};
-static const casadi_int casadi_s94[88] = 
+static const casadi_int casadi_s95[88] = 
   {2, 35, 0, 2, 4, 6, 8, 10,
   10, 10, 10, 10, 10, 10, 10, 10,
   10, 10, 12, 14, 16, 18, 20, 22,
@@ -4790,7 +5193,7 @@ static const casadi_int casadi_s94[88] =
   0, 1, 0, 1, 0, 1, 0, 1,
   0, 1, 0, 1, 0, 1, 0, 1,
   0, 1, 0, 1, 0, 1, 0, 1};
-static const casadi_int casadi_s95[58] = 
+static const casadi_int casadi_s96[58] = 
   {2, 35, 0, 0, 0, 0, 0, 0,
   2, 4, 6, 8, 10, 12, 14, 16,
   18, 20, 20, 20, 20, 20, 20, 20,
@@ -4799,14 +5202,14 @@ static const casadi_int casadi_s95[58] =
   0, 1, 0, 1, 0, 1, 0, 1,
   0, 1, 0, 1, 0, 1, 0, 1,
   0, 1};
-static const casadi_int casadi_s96[48] = 
+static const casadi_int casadi_s97[48] = 
   {10, 35, 0, 0, 0, 0, 0, 0,
   1, 2, 3, 4, 5, 6, 7, 8,
   9, 10, 10, 10, 10, 10, 10, 10,
   10, 10, 10, 10, 10, 10, 10, 10,
   10, 10, 10, 10, 10, 10, 0, 1,
   2, 3, 4, 5, 6, 7, 8, 9};
-static const casadi_int casadi_s97[627] = 
+static const casadi_int casadi_s98[627] = 
   {0, 7, 14, 21, 28, 35, 42, 49,
   56, 63, 70, 77, 84, 91, 98, 105,
   112, 119, 126, 133, 140, 147, 154, 161,
@@ -4886,7 +5289,7 @@ static const casadi_int casadi_s97[627] =
   4256, 4263, 4270, 4277, 4284, 4291, 4298, 4305,
   4312, 4319, 4326, 4333, 4340, 4347, 4354, 4361,
   4368, 4377, 4412};
-static const casadi_int casadi_s98[627] = 
+static const casadi_int casadi_s99[627] = 
   {1, 8, 15, 22, 29, 36, 43, 50,
   57, 64, 71, 78, 85, 92, 99, 106,
   113, 120, 127, 134, 141, 148, 155, 162,
@@ -4966,7 +5369,7 @@ static const casadi_int casadi_s98[627] =
   4257, 4264, 4271, 4278, 4285, 4292, 4299, 4306,
   4313, 4320, 4327, 4334, 4341, 4348, 4355, 4362,
   4369, 4378, 4413};
-static const casadi_int casadi_s99[627] = 
+static const casadi_int casadi_s100[627] = 
   {2, 9, 16, 23, 30, 37, 44, 51,
   58, 65, 72, 79, 86, 93, 100, 107,
   114, 121, 128, 135, 142, 149, 156, 163,
@@ -5046,7 +5449,7 @@ static const casadi_int casadi_s99[627] =
   4258, 4265, 4272, 4279, 4286, 4293, 4300, 4307,
   4314, 4321, 4328, 4335, 4342, 4349, 4356, 4363,
   4370, 4379, 4414};
-static const casadi_int casadi_s100[628] = 
+static const casadi_int casadi_s101[628] = 
   {3, 10, 17, 24, 31, 38, 45, 52,
   59, 66, 73, 80, 87, 94, 101, 108,
   115, 122, 129, 136, 143, 150, 157, 164,
@@ -5126,7 +5529,7 @@ static const casadi_int casadi_s100[628] =
   4259, 4266, 4273, 4280, 4287, 4294, 4301, 4308,
   4315, 4322, 4329, 4336, 4343, 4350, 4357, 4364,
   4371, 4375, 4380, 4415};
-static const casadi_int casadi_s101[628] = 
+static const casadi_int casadi_s102[628] = 
   {4, 11, 18, 25, 32, 39, 46, 53,
   60, 67, 74, 81, 88, 95, 102, 109,
   116, 123, 130, 137, 144, 151, 158, 165,
@@ -5206,7 +5609,7 @@ static const casadi_int casadi_s101[628] =
   4260, 4267, 4274, 4281, 4288, 4295, 4302, 4309,
   4316, 4323, 4330, 4337, 4344, 4351, 4358, 4365,
   4372, 4376, 4381, 4416};
-static const casadi_int casadi_s102[627] = 
+static const casadi_int casadi_s103[627] = 
   {5, 12, 19, 26, 33, 40, 47, 54,
   61, 68, 75, 82, 89, 96, 103, 110,
   117, 124, 131, 138, 145, 152, 159, 166,
@@ -5286,7 +5689,7 @@ static const casadi_int casadi_s102[627] =
   4261, 4268, 4275, 4282, 4289, 4296, 4303, 4310,
   4317, 4324, 4331, 4338, 4345, 4352, 4359, 4366,
   4373, 4382, 4417};
-static const casadi_int casadi_s103[627] = 
+static const casadi_int casadi_s104[627] = 
   {6, 13, 20, 27, 34, 41, 48, 55,
   62, 69, 76, 83, 90, 97, 104, 111,
   118, 125, 132, 139, 146, 153, 160, 167,
@@ -5366,7 +5769,7 @@ static const casadi_int casadi_s103[627] =
   4262, 4269, 4276, 4283, 4290, 4297, 4304, 4311,
   4318, 4325, 4332, 4339, 4346, 4353, 4360, 4367,
   4374, 4383, 4418};
-static const casadi_int casadi_s104[5744] = 
+static const casadi_int casadi_s105[5744] = 
   {629, 1294, 0, 2, 3, 4, 5, 6,
   7, 8, 9, 10, 11, 12, 13, 14,
   15, 16, 17, 18, 19, 20, 21, 22,
@@ -6085,7 +6488,7 @@ static const casadi_int casadi_s104[5744] =
   603, 604, 605, 606, 607, 608, 609, 610,
   611, 612, 613, 614, 615, 616, 617, 618,
   619, 620, 621, 622, 623, 624, 627, 628};
-static const casadi_int casadi_s105[5079] = 
+static const casadi_int casadi_s106[5079] = 
   {1294, 629, 0, 7, 14, 21, 28, 35,
   42, 49, 56, 63, 70, 77, 84, 91,
   98, 105, 112, 119, 126, 133, 140, 147,
@@ -6721,7 +7124,7 @@ static const casadi_int casadi_s105[5079] =
   637, 638, 639, 640, 641, 642, 643, 644,
   645, 646, 647, 648, 649, 658, 659, 660,
   661, 662, 663, 664, 665, 666, 1293};
-static const casadi_int casadi_s106[1977] = 
+static const casadi_int casadi_s107[1977] = 
   {629, 664, 0, 2, 4, 6, 8, 10,
   12, 14, 16, 18, 20, 22, 24, 26,
   28, 30, 32, 34, 36, 38, 40, 40,
@@ -6970,7 +7373,7 @@ static const casadi_int casadi_s106[1977] =
   610, 611, 612, 613, 614, 615, 616, 617,
   618, 619, 620, 621, 622, 623, 624, 627,
   628};
-static const casadi_int casadi_s107[627] = 
+static const casadi_int casadi_s108[627] = 
   {0, 4, 8, 12, 16, 20, 24, 28,
   32, 36, 40, 44, 48, 52, 56, 60,
   64, 68, 72, 76, 80, 84, 88, 92,
@@ -7050,7 +7453,7 @@ static const casadi_int casadi_s107[627] =
   2432, 2436, 2440, 2444, 2448, 2452, 2456, 2460,
   2464, 2468, 2472, 2476, 2480, 2484, 2488, 2492,
   2496, 2502, 2537};
-static const casadi_int casadi_s108[627] = 
+static const casadi_int casadi_s109[627] = 
   {1, 5, 9, 13, 17, 21, 25, 29,
   33, 37, 41, 45, 49, 53, 57, 61,
   65, 69, 73, 77, 81, 85, 89, 93,
@@ -7130,7 +7533,7 @@ static const casadi_int casadi_s108[627] =
   2433, 2437, 2441, 2445, 2449, 2453, 2457, 2461,
   2465, 2469, 2473, 2477, 2481, 2485, 2489, 2493,
   2497, 2503, 2538};
-static const casadi_int casadi_s109[627] = 
+static const casadi_int casadi_s110[627] = 
   {2, 6, 10, 14, 18, 22, 26, 30,
   34, 38, 42, 46, 50, 54, 58, 62,
   66, 70, 74, 78, 82, 86, 90, 94,
@@ -7210,7 +7613,7 @@ static const casadi_int casadi_s109[627] =
   2434, 2438, 2442, 2446, 2450, 2454, 2458, 2462,
   2466, 2470, 2474, 2478, 2482, 2486, 2490, 2494,
   2498, 2504, 2539};
-static const casadi_int casadi_s110[628] = 
+static const casadi_int casadi_s111[628] = 
   {3, 7, 11, 15, 19, 23, 27, 31,
   35, 39, 43, 47, 51, 55, 59, 63,
   67, 71, 75, 79, 83, 87, 91, 95,
@@ -7290,8 +7693,8 @@ static const casadi_int casadi_s110[628] =
   2435, 2439, 2443, 2447, 2451, 2455, 2459, 2463,
   2467, 2471, 2475, 2479, 2483, 2487, 2491, 2495,
   2499, 2500, 2505, 2540};
-static const casadi_int casadi_s111[3] = {2501, 2506, 2541};
-static const casadi_int casadi_s112[3869] = 
+static const casadi_int casadi_s112[3] = {2501, 2506, 2541};
+static const casadi_int casadi_s113[3869] = 
   {629, 1294, 0, 627, 628, 629, 630, 631,
   632, 633, 634, 635, 636, 637, 638, 639,
   640, 641, 642, 643, 644, 645, 646, 647,
@@ -7776,7 +8179,7 @@ static const casadi_int casadi_s112[3869] =
   606, 607, 608, 609, 610, 611, 612, 613,
   614, 615, 616, 617, 618, 619, 620, 621,
   622, 623, 624, 627, 628};
-static const casadi_int casadi_s113[3204] = 
+static const casadi_int casadi_s114[3204] = 
   {1294, 629, 0, 4, 8, 12, 16, 20,
   24, 28, 32, 36, 40, 44, 48, 52,
   56, 60, 64, 68, 72, 76, 80, 84,
@@ -8178,7 +8581,7 @@ static const casadi_int casadi_s113[3204] =
   640, 641, 642, 643, 644, 645, 646, 647,
   648, 649, 658, 659, 660, 661, 662, 663,
   664, 665, 666, 1293};
-static const casadi_int casadi_s114[631] = 
+static const casadi_int casadi_s115[631] = 
   {629, 1, 0, 627, 0, 1, 2, 3,
   4, 5, 6, 7, 8, 9, 10, 11,
   12, 13, 14, 15, 16, 17, 18, 19,
@@ -8258,7 +8661,7 @@ static const casadi_int casadi_s114[631] =
   604, 605, 606, 607, 608, 609, 610, 611,
   612, 613, 614, 615, 616, 617, 618, 619,
   620, 621, 622, 623, 624, 627, 628};
-static const casadi_int casadi_s115[1267] = 
+static const casadi_int casadi_s116[1267] = 
   {629, 629, 0, 1, 2, 3, 4, 5,
   6, 7, 8, 9, 10, 11, 12, 13,
   14, 15, 16, 17, 18, 19, 20, 21,
@@ -8418,255 +8821,97 @@ static const casadi_int casadi_s115[1267] =
   616, 617, 618, 619, 620, 621, 622, 623,
   624, 627, 628, 627, 628, 625, 627, 628,
   626, 627, 628};
-static const casadi_int casadi_s116[627] = 
-  {0, 1, 2, 3, 4, 5, 6, 7,
-  8, 9, 10, 11, 12, 13, 14, 15,
-  16, 17, 18, 19, 20, 21, 22, 23,
-  24, 25, 26, 27, 28, 29, 30, 31,
-  32, 33, 34, 35, 36, 37, 38, 39,
-  40, 41, 42, 43, 44, 45, 46, 47,
-  48, 49, 50, 51, 52, 53, 54, 55,
-  56, 57, 58, 59, 60, 61, 62, 63,
-  64, 65, 66, 67, 68, 69, 70, 71,
-  72, 73, 74, 75, 76, 77, 78, 79,
-  80, 81, 82, 83, 84, 85, 86, 87,
-  88, 89, 90, 91, 92, 93, 94, 95,
-  96, 97, 98, 99, 100, 101, 102, 103,
-  104, 105, 106, 107, 108, 109, 110, 111,
-  112, 113, 114, 115, 116, 117, 118, 119,
-  120, 121, 122, 123, 124, 125, 126, 127,
-  128, 129, 130, 131, 132, 133, 134, 135,
-  136, 137, 138, 139, 140, 141, 142, 143,
-  144, 145, 146, 147, 148, 149, 150, 151,
-  152, 153, 154, 155, 156, 157, 158, 159,
-  160, 161, 162, 163, 164, 165, 166, 167,
-  168, 169, 170, 171, 172, 173, 174, 175,
-  176, 177, 178, 179, 180, 181, 182, 183,
-  184, 185, 186, 187, 188, 189, 190, 191,
-  192, 193, 194, 195, 196, 197, 198, 199,
-  200, 201, 202, 203, 204, 205, 206, 207,
-  208, 209, 210, 211, 212, 213, 214, 215,
-  216, 217, 218, 219, 220, 221, 222, 223,
-  224, 225, 226, 227, 228, 229, 230, 231,
-  232, 233, 234, 235, 236, 237, 238, 239,
-  240, 241, 242, 243, 244, 245, 246, 247,
-  248, 249, 250, 251, 252, 253, 254, 255,
-  256, 257, 258, 259, 260, 261, 262, 263,
-  264, 265, 266, 267, 268, 269, 270, 271,
-  272, 273, 274, 275, 276, 277, 278, 279,
-  280, 281, 282, 283, 284, 285, 286, 287,
-  288, 289, 290, 291, 292, 293, 294, 295,
-  296, 297, 298, 299, 300, 301, 302, 303,
-  304, 305, 306, 307, 308, 309, 310, 311,
-  312, 313, 314, 315, 316, 317, 318, 319,
-  320, 321, 322, 323, 324, 325, 326, 327,
-  328, 329, 330, 331, 332, 333, 334, 335,
-  336, 337, 338, 339, 340, 341, 342, 343,
-  344, 345, 346, 347, 348, 349, 350, 351,
-  352, 353, 354, 355, 356, 357, 358, 359,
-  360, 361, 362, 363, 364, 365, 366, 367,
-  368, 369, 370, 371, 372, 373, 374, 375,
-  376, 377, 378, 379, 380, 381, 382, 383,
-  384, 385, 386, 387, 388, 389, 390, 391,
-  392, 393, 394, 395, 396, 397, 398, 399,
-  400, 401, 402, 403, 404, 405, 406, 407,
-  408, 409, 410, 411, 412, 413, 414, 415,
-  416, 417, 418, 419, 420, 421, 422, 423,
-  424, 425, 426, 427, 428, 429, 430, 431,
-  432, 433, 434, 435, 436, 437, 438, 439,
-  440, 441, 442, 443, 444, 445, 446, 447,
-  448, 449, 450, 451, 452, 453, 454, 455,
-  456, 457, 458, 459, 460, 461, 462, 463,
-  464, 465, 466, 467, 468, 469, 470, 471,
-  472, 473, 474, 475, 476, 477, 478, 479,
-  480, 481, 482, 483, 484, 485, 486, 487,
-  488, 489, 490, 491, 492, 493, 494, 495,
-  496, 497, 498, 499, 500, 501, 502, 503,
-  504, 505, 506, 507, 508, 509, 510, 511,
-  512, 513, 514, 515, 516, 517, 518, 519,
-  520, 521, 522, 523, 524, 525, 526, 527,
-  528, 529, 530, 531, 532, 533, 534, 535,
-  536, 537, 538, 539, 540, 541, 542, 543,
-  544, 545, 546, 547, 548, 549, 550, 551,
-  552, 553, 554, 555, 556, 557, 558, 559,
-  560, 561, 562, 563, 564, 565, 566, 567,
-  568, 569, 570, 571, 572, 573, 574, 575,
-  576, 577, 578, 579, 580, 581, 582, 583,
-  584, 585, 586, 587, 588, 589, 590, 591,
-  592, 593, 594, 595, 596, 597, 598, 599,
-  600, 601, 602, 603, 604, 605, 606, 607,
-  608, 609, 610, 611, 612, 613, 614, 615,
-  616, 617, 618, 619, 620, 621, 622, 623,
-  624, 627, 631};
-static const casadi_int casadi_s117[1267] = 
-  {629, 629, 0, 1, 2, 3, 4, 5,
-  6, 7, 8, 9, 10, 11, 12, 13,
-  14, 15, 16, 17, 18, 19, 20, 21,
-  22, 23, 24, 25, 26, 27, 28, 29,
-  30, 31, 32, 33, 34, 35, 36, 37,
-  38, 39, 40, 41, 42, 43, 44, 45,
-  46, 47, 48, 49, 50, 51, 52, 53,
-  54, 55, 56, 57, 58, 59, 60, 61,
-  62, 63, 64, 65, 66, 67, 68, 69,
-  70, 71, 72, 73, 74, 75, 76, 77,
-  78, 79, 80, 81, 82, 83, 84, 85,
-  86, 87, 88, 89, 90, 91, 92, 93,
-  94, 95, 96, 97, 98, 99, 100, 101,
-  102, 103, 104, 105, 106, 107, 108, 109,
-  110, 111, 112, 113, 114, 115, 116, 117,
-  118, 119, 120, 121, 122, 123, 124, 125,
-  126, 127, 128, 129, 130, 131, 132, 133,
-  134, 135, 136, 137, 138, 139, 140, 141,
-  142, 143, 144, 145, 146, 147, 148, 149,
-  150, 151, 152, 153, 154, 155, 156, 157,
-  158, 159, 160, 161, 162, 163, 164, 165,
-  166, 167, 168, 169, 170, 171, 172, 173,
-  174, 175, 176, 177, 178, 179, 180, 181,
-  182, 183, 184, 185, 186, 187, 188, 189,
-  190, 191, 192, 193, 194, 195, 196, 197,
-  198, 199, 200, 201, 202, 203, 204, 205,
-  206, 207, 208, 209, 210, 211, 212, 213,
-  214, 215, 216, 217, 218, 219, 220, 221,
-  222, 223, 224, 225, 226, 227, 228, 229,
-  230, 231, 232, 233, 234, 235, 236, 237,
-  238, 239, 240, 241, 242, 243, 244, 245,
-  246, 247, 248, 249, 250, 251, 252, 253,
-  254, 255, 256, 257, 258, 259, 260, 261,
-  262, 263, 264, 265, 266, 267, 268, 269,
-  270, 271, 272, 273, 274, 275, 276, 277,
-  278, 279, 280, 281, 282, 283, 284, 285,
-  286, 287, 288, 289, 290, 291, 292, 293,
-  294, 295, 296, 297, 298, 299, 300, 301,
-  302, 303, 304, 305, 306, 307, 308, 309,
-  310, 311, 312, 313, 314, 315, 316, 317,
-  318, 319, 320, 321, 322, 323, 324, 325,
-  326, 327, 328, 329, 330, 331, 332, 333,
-  334, 335, 336, 337, 338, 339, 340, 341,
-  342, 343, 344, 345, 346, 347, 348, 349,
-  350, 351, 352, 353, 354, 355, 356, 357,
-  358, 359, 360, 361, 362, 363, 364, 365,
-  366, 367, 368, 369, 370, 371, 372, 373,
-  374, 375, 376, 377, 378, 379, 380, 381,
-  382, 383, 384, 385, 386, 387, 388, 389,
-  390, 391, 392, 393, 394, 395, 396, 397,
-  398, 399, 400, 401, 402, 403, 404, 405,
-  406, 407, 408, 409, 410, 411, 412, 413,
-  414, 415, 416, 417, 418, 419, 420, 421,
-  422, 423, 424, 425, 426, 427, 428, 429,
-  430, 431, 432, 433, 434, 435, 436, 437,
-  438, 439, 440, 441, 442, 443, 444, 445,
-  446, 447, 448, 449, 450, 451, 452, 453,
-  454, 455, 456, 457, 458, 459, 460, 461,
-  462, 463, 464, 465, 466, 467, 468, 469,
-  470, 471, 472, 473, 474, 475, 476, 477,
-  478, 479, 480, 481, 482, 483, 484, 485,
-  486, 487, 488, 489, 490, 491, 492, 493,
-  494, 495, 496, 497, 498, 499, 500, 501,
-  502, 503, 504, 505, 506, 507, 508, 509,
-  510, 511, 512, 513, 514, 515, 516, 517,
-  518, 519, 520, 521, 522, 523, 524, 525,
-  526, 527, 528, 529, 530, 531, 532, 533,
-  534, 535, 536, 537, 538, 539, 540, 541,
-  542, 543, 544, 545, 546, 547, 548, 549,
-  550, 551, 552, 553, 554, 555, 556, 557,
-  558, 559, 560, 561, 562, 563, 564, 565,
-  566, 567, 568, 569, 570, 571, 572, 573,
-  574, 575, 576, 577, 578, 579, 580, 581,
-  582, 583, 584, 585, 586, 587, 588, 589,
-  590, 591, 592, 593, 594, 595, 596, 597,
-  598, 599, 600, 601, 602, 603, 604, 605,
-  606, 607, 608, 609, 610, 611, 612, 613,
-  614, 615, 616, 617, 618, 619, 620, 621,
-  622, 623, 624, 625, 626, 627, 631, 635,
-  0, 1, 2, 3, 4, 5, 6, 7,
-  8, 9, 10, 11, 12, 13, 14, 15,
-  16, 17, 18, 19, 20, 21, 22, 23,
-  24, 25, 26, 27, 28, 29, 30, 31,
-  32, 33, 34, 35, 36, 37, 38, 39,
-  40, 41, 42, 43, 44, 45, 46, 47,
-  48, 49, 50, 51, 52, 53, 54, 55,
-  56, 57, 58, 59, 60, 61, 62, 63,
-  64, 65, 66, 67, 68, 69, 70, 71,
-  72, 73, 74, 75, 76, 77, 78, 79,
-  80, 81, 82, 83, 84, 85, 86, 87,
-  88, 89, 90, 91, 92, 93, 94, 95,
-  96, 97, 98, 99, 100, 101, 102, 103,
-  104, 105, 106, 107, 108, 109, 110, 111,
-  112, 113, 114, 115, 116, 117, 118, 119,
-  120, 121, 122, 123, 124, 125, 126, 127,
-  128, 129, 130, 131, 132, 133, 134, 135,
-  136, 137, 138, 139, 140, 141, 142, 143,
-  144, 145, 146, 147, 148, 149, 150, 151,
-  152, 153, 154, 155, 156, 157, 158, 159,
-  160, 161, 162, 163, 164, 165, 166, 167,
-  168, 169, 170, 171, 172, 173, 174, 175,
-  176, 177, 178, 179, 180, 181, 182, 183,
-  184, 185, 186, 187, 188, 189, 190, 191,
-  192, 193, 194, 195, 196, 197, 198, 199,
-  200, 201, 202, 203, 204, 205, 206, 207,
-  208, 209, 210, 211, 212, 213, 214, 215,
-  216, 217, 218, 219, 220, 221, 222, 223,
-  224, 225, 226, 227, 228, 229, 230, 231,
-  232, 233, 234, 235, 236, 237, 238, 239,
-  240, 241, 242, 243, 244, 245, 246, 247,
-  248, 249, 250, 251, 252, 253, 254, 255,
-  256, 257, 258, 259, 260, 261, 262, 263,
-  264, 265, 266, 267, 268, 269, 270, 271,
-  272, 273, 274, 275, 276, 277, 278, 279,
-  280, 281, 282, 283, 284, 285, 286, 287,
-  288, 289, 290, 291, 292, 293, 294, 295,
-  296, 297, 298, 299, 300, 301, 302, 303,
-  304, 305, 306, 307, 308, 309, 310, 311,
-  312, 313, 314, 315, 316, 317, 318, 319,
-  320, 321, 322, 323, 324, 325, 326, 327,
-  328, 329, 330, 331, 332, 333, 334, 335,
-  336, 337, 338, 339, 340, 341, 342, 343,
-  344, 345, 346, 347, 348, 349, 350, 351,
-  352, 353, 354, 355, 356, 357, 358, 359,
-  360, 361, 362, 363, 364, 365, 366, 367,
-  368, 369, 370, 371, 372, 373, 374, 375,
-  376, 377, 378, 379, 380, 381, 382, 383,
-  384, 385, 386, 387, 388, 389, 390, 391,
-  392, 393, 394, 395, 396, 397, 398, 399,
-  400, 401, 402, 403, 404, 405, 406, 407,
-  408, 409, 410, 411, 412, 413, 414, 415,
-  416, 417, 418, 419, 420, 421, 422, 423,
-  424, 425, 426, 427, 428, 429, 430, 431,
-  432, 433, 434, 435, 436, 437, 438, 439,
-  440, 441, 442, 443, 444, 445, 446, 447,
-  448, 449, 450, 451, 452, 453, 454, 455,
-  456, 457, 458, 459, 460, 461, 462, 463,
-  464, 465, 466, 467, 468, 469, 470, 471,
-  472, 473, 474, 475, 476, 477, 478, 479,
-  480, 481, 482, 483, 484, 485, 486, 487,
-  488, 489, 490, 491, 492, 493, 494, 495,
-  496, 497, 498, 499, 500, 501, 502, 503,
-  504, 505, 506, 507, 508, 509, 510, 511,
-  512, 513, 514, 515, 516, 517, 518, 519,
-  520, 521, 522, 523, 524, 525, 526, 527,
-  528, 529, 530, 531, 532, 533, 534, 535,
-  536, 537, 538, 539, 540, 541, 542, 543,
-  544, 545, 546, 547, 548, 549, 550, 551,
-  552, 553, 554, 555, 556, 557, 558, 559,
-  560, 561, 562, 563, 564, 565, 566, 567,
-  568, 569, 570, 571, 572, 573, 574, 575,
-  576, 577, 578, 579, 580, 581, 582, 583,
-  584, 585, 586, 587, 588, 589, 590, 591,
-  592, 593, 594, 595, 596, 597, 598, 599,
-  600, 601, 602, 603, 604, 605, 606, 607,
-  608, 609, 610, 611, 612, 613, 614, 615,
-  616, 617, 618, 619, 620, 621, 622, 623,
-  624, 627, 628, 625, 626, 627, 628, 625,
-  626, 627, 628};
-static const casadi_int casadi_s118[3] = {0, 1, 1};
-static const casadi_int casadi_s119[3] = {653, 1, 1};
-static const casadi_int casadi_s120[3] = {625, 1, 1};
+static const casadi_int casadi_s117[17] = 
+  {629, 4, 0, 2, 4, 7, 10, 627,
+  628, 627, 628, 625, 627, 628, 626, 627,
+  628};
+static const casadi_int casadi_s118[642] = 
+  {4, 629, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 0, 0, 0, 0,
+  0, 0, 0, 0, 1, 2, 6, 10,
+  2, 3, 0, 1, 2, 3, 0, 1,
+  2, 3};
+static const casadi_int casadi_s119[3] = {0, 1, 1};
+static const casadi_int casadi_s120[3] = {653, 1, 1};
+static const casadi_int casadi_s121[3] = {625, 1, 1};
 
-static const casadi_real casadi_c0[10] = 
-  {1., 1., 10., 80., 1.0000000000000000e-02, 8.0000000000000004e-01, 1.5000000000000000e+00, 10.,
-  80., 1.0000000000000000e-02};
-static const casadi_real casadi_c1[4] = {1., 5.0000000000000000e-01, 8.0000000000000004e-01, 8.0000000000000004e-01};
-static const casadi_real casadi_c2[5] = {-1., -5.0000000000000000e-01, 0., 5.0000000000000000e-01, 1.};
+static const casadi_real casadi_c0[5] = {-1., -5.0000000000000000e-01, 0., 5.0000000000000000e-01, 1.};
 
 static const casadi_real casadi_zeros[664] = 
   {0.};
@@ -9272,161 +9517,118 @@ CASADI_SYMBOL_EXPORT int two_link_paper_idyn_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* Dh:(i0[2],i1[2],i2[10])->(o0[2x2],o1[2]) */
-static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18;
-  a00=arg[2]? arg[2][1] : 0;
-  a01=arg[2]? arg[2][0] : 0;
-  a02=casadi_sq(a01);
-  a02=(a00*a02);
-  a03=arg[2]? arg[2][6] : 0;
-  a04=arg[2]? arg[2][5] : 0;
-  a05=arg[0]? arg[0][1] : 0;
-  a06=cos(a05);
-  a07=(a04*a06);
-  a08=(a01+a07);
-  a09=casadi_sq(a08);
-  a05=sin(a05);
-  a10=(a04*a05);
-  a11=casadi_sq(a10);
-  a09=(a09+a11);
-  a09=(a03*a09);
-  a02=(a02+a09);
-  if (res[0]!=0) res[0][0]=a02;
-  a02=(a08*a07);
-  a02=(a11+a02);
-  a02=(a03*a02);
-  if (res[0]!=0) res[0][1]=a02;
-  if (res[0]!=0) res[0][2]=a02;
-  a02=casadi_sq(a07);
-  a11=(a11+a02);
-  a11=(a03*a11);
-  if (res[0]!=0) res[0][3]=a11;
-  a11=5.0000000000000000e-01;
-  a02=(-a10);
-  a02=(2.*a02);
-  a09=(a02*a08);
-  a12=(2.*a07);
-  a12=(a12*a10);
-  a09=(a09+a12);
-  a09=(a03*a09);
-  a13=(a11*a09);
-  a14=arg[1]? arg[1][1] : 0;
-  a15=(a13*a14);
-  a16=arg[1]? arg[1][0] : 0;
-  a15=(a15*a16);
-  a08=(a10*a08);
-  a10=(a10*a07);
-  a08=(a08+a10);
-  a08=(a12-a08);
-  a08=(a03*a08);
-  a08=(a08*a14);
-  a13=(a13*a16);
-  a08=(a08+a13);
-  a08=(a08*a14);
-  a15=(a15+a08);
-  a08=9.8100000000000005e+00;
-  a13=arg[0]? arg[0][0] : 0;
-  a10=cos(a13);
-  a17=(a01*a10);
-  a18=(a08*a17);
-  a18=(a18*a00);
-  a00=(a04*a10);
-  a00=(a00*a06);
-  a17=(a17+a00);
-  a13=sin(a13);
-  a04=(a04*a13);
-  a04=(a04*a05);
-  a17=(a17-a04);
-  a04=(a08*a17);
-  a04=(a04*a03);
-  a18=(a18+a04);
-  a15=(a15+a18);
-  a18=arg[2]? arg[2][2] : 0;
-  a18=(a16*a18);
-  a04=arg[2]? arg[2][3] : 0;
-  a05=arg[2]? arg[2][4] : 0;
-  a05=(a16/a05);
-  a05=tanh(a05);
-  a04=(a04*a05);
-  a18=(a18+a04);
-  a15=(a15+a18);
-  if (res[1]!=0) res[1][0]=a15;
-  a15=-5.0000000000000000e-01;
-  a15=(a15*a09);
-  a15=(a15*a16);
-  a15=(a15*a16);
-  a02=(a02*a07);
-  a02=(a02+a12);
-  a02=(a03*a02);
-  a11=(a11*a02);
-  a11=(a11*a14);
-  a11=(a11*a14);
-  a15=(a15+a11);
-  a11=-9.8100000000000005e+00;
-  a11=(a11*a17);
-  a08=(a08*a01);
-  a08=(a08*a10);
-  a11=(a11+a08);
-  a03=(a03*a11);
-  a15=(a15-a03);
-  a03=arg[2]? arg[2][7] : 0;
-  a03=(a14*a03);
-  a11=arg[2]? arg[2][8] : 0;
-  a08=arg[2]? arg[2][9] : 0;
-  a14=(a14/a08);
-  a14=tanh(a14);
-  a11=(a11*a14);
-  a03=(a03+a11);
-  a15=(a15+a03);
-  if (res[1]!=0) res[1][1]=a15;
-  return 0;
-}
-
-/* two_link_paper_fdyn_p:(q[2],dq[2],tau[2],p[10])->(ddq[2]) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real *qr_beta, *qr_r, *qr_v, *qr_w, **res1=res+1, *rr, *w0=w+19, *w1=w+21, *w2=w+23, *w4=w+25, *w5=w+29;
-  const casadi_real **arg1=arg+4, *cs, *ss, *wr3;
-  casadi_copy(arg[2], 2, w0);
-  casadi_copy(arg[0], 2, w1);
-  casadi_copy(arg[1], 2, w2);
-  wr3 = arg[3] ? arg[3] : casadi_zeros;
-  arg1[0]=w1;
-  arg1[1]=w2;
-  arg1[2]=wr3;
-  res1[0]=w4;
-  res1[1]=w5;
-  if (casadi_f7(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w0, cs=w5; i<2; ++i) (*rr++) -= (*cs++);
-  rr = w0;
-  ss = w4;
-  qr_v = w;
-  qr_r = w+3;
-  qr_beta = w+6;
-  qr_w = w+8;
-  casadi_qr(casadi_s3, ss, qr_w, casadi_s4, qr_v, casadi_s5, qr_r, qr_beta, casadi_s2, casadi_s2);
-  casadi_qr_solve(rr, 1, 0, casadi_s4, qr_v, casadi_s5, qr_r, qr_beta, casadi_s2, casadi_s2, qr_w);
-  casadi_copy(w0, 2, res[0]);
-  return 0;
-}
-
 /* two_link_paper_fdyn:(q[2],dq[2],tau[2])->(ddq[2]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+41, *w1=w+43, *w2=w+45, *w4=w+47;
-  const casadi_real **arg1=arg+3, *wr3;
-  casadi_copy(arg[0], 2, w0);
-  casadi_copy(arg[1], 2, w1);
-  casadi_copy(arg[2], 2, w2);
-  wr3 = casadi_c0;
-  arg1[0]=w0;
-  arg1[1]=w1;
-  arg1[2]=w2;
-  arg1[3]=wr3;
-  res1[0]=w4;
-  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w4, 2, res[0]);
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22;
+  a00=1.5000000000000000e+00;
+  a01=8.0000000000000004e-01;
+  a02=arg[0]? arg[0][1] : 0;
+  a03=sin(a02);
+  a04=(a01*a03);
+  a05=casadi_sq(a04);
+  a02=cos(a02);
+  a06=(a01*a02);
+  a07=casadi_sq(a06);
+  a07=(a05+a07);
+  a07=(a00*a07);
+  a08=1.;
+  a09=(a08+a06);
+  a10=casadi_sq(a09);
+  a10=(a10+a05);
+  a10=(a00*a10);
+  a08=(a08+a10);
+  a10=(a08*a07);
+  a11=(a09*a06);
+  a05=(a05+a11);
+  a05=(a00*a05);
+  a11=casadi_sq(a05);
+  a10=(a10-a11);
+  a07=(a07/a10);
+  a11=arg[2]? arg[2][0] : 0;
+  a12=7.5000000000000000e-01;
+  a13=(-a04);
+  a13=(2.*a13);
+  a14=(a13*a09);
+  a15=1.6000000000000001e+00;
+  a15=(a15*a02);
+  a15=(a15*a04);
+  a14=(a14+a15);
+  a16=(a12*a14);
+  a17=arg[1]? arg[1][1] : 0;
+  a18=(a16*a17);
+  a19=arg[1]? arg[1][0] : 0;
+  a18=(a18*a19);
+  a09=(a04*a09);
+  a04=(a04*a06);
+  a09=(a09+a04);
+  a09=(a15-a09);
+  a09=(a00*a09);
+  a09=(a09*a17);
+  a16=(a16*a19);
+  a09=(a09+a16);
+  a09=(a09*a17);
+  a18=(a18+a09);
+  a09=9.8100000000000005e+00;
+  a16=arg[0]? arg[0][0] : 0;
+  a04=cos(a16);
+  a20=(a09*a04);
+  a21=1.4715000000000000e+01;
+  a22=(a01*a04);
+  a22=(a22*a02);
+  a22=(a04+a22);
+  a16=sin(a16);
+  a01=(a01*a16);
+  a01=(a01*a03);
+  a22=(a22-a01);
+  a21=(a21*a22);
+  a20=(a20+a21);
+  a18=(a18+a20);
+  a20=10.;
+  a21=(a20*a19);
+  a01=80.;
+  a03=1.0000000000000000e-02;
+  a16=(a19/a03);
+  a16=tanh(a16);
+  a16=(a01*a16);
+  a21=(a21+a16);
+  a18=(a18+a21);
+  a11=(a11-a18);
+  a07=(a07*a11);
+  a18=(a05/a10);
+  a21=arg[2]? arg[2][1] : 0;
+  a16=-7.5000000000000000e-01;
+  a16=(a16*a14);
+  a16=(a16*a19);
+  a16=(a16*a19);
+  a13=(a13*a06);
+  a13=(a13+a15);
+  a12=(a12*a13);
+  a12=(a12*a17);
+  a12=(a12*a17);
+  a16=(a16+a12);
+  a12=-9.8100000000000005e+00;
+  a12=(a12*a22);
+  a09=(a09*a04);
+  a12=(a12+a09);
+  a00=(a00*a12);
+  a16=(a16-a00);
+  a20=(a20*a17);
+  a17=(a17/a03);
+  a17=tanh(a17);
+  a01=(a01*a17);
+  a20=(a20+a01);
+  a16=(a16+a20);
+  a21=(a21-a16);
+  a18=(a18*a21);
+  a07=(a07-a18);
+  if (res[0]!=0) res[0][0]=a07;
+  a08=(a08/a10);
+  a08=(a08*a21);
+  a05=(a05/a10);
+  a05=(a05*a11);
+  a08=(a08-a05);
+  if (res[0]!=0) res[0][1]=a08;
   return 0;
 }
 
@@ -9490,23 +9692,23 @@ CASADI_SYMBOL_EXPORT const casadi_int* two_link_paper_fdyn_sparsity_out(casadi_i
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_fdyn_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 10;
-  if (sz_res) *sz_res = 4;
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 49;
+  if (sz_w) *sz_w = 0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_fdyn_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 10*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 49*sizeof(casadi_real);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
 /* two_link_paper_mass_p:(q[2],p[10])->(D[2x2]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6;
   a0=arg[1]? arg[1][1] : 0;
   a1=arg[1]? arg[1][0] : 0;
@@ -9539,7 +9741,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_mass_p(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_mass_p_checkout(void) {
@@ -9583,7 +9785,7 @@ CASADI_SYMBOL_EXPORT const char* two_link_paper_mass_p_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* two_link_paper_mass_p_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s6;
+    case 1: return casadi_s2;
     default: return 0;
   }
 }
@@ -9612,7 +9814,7 @@ CASADI_SYMBOL_EXPORT int two_link_paper_mass_p_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* two_link_paper_coriolis_p:(q[2],dq[2],p[10])->(C[2x2]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
   a00=5.0000000000000000e-01;
   a01=arg[2]? arg[2][6] : 0;
@@ -9659,7 +9861,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_coriolis_p(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_coriolis_p_checkout(void) {
@@ -9705,7 +9907,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* two_link_paper_coriolis_p_sparsity_in(cas
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s0;
-    case 2: return casadi_s6;
+    case 2: return casadi_s2;
     default: return 0;
   }
 }
@@ -9734,7 +9936,7 @@ CASADI_SYMBOL_EXPORT int two_link_paper_coriolis_p_work_bytes(casadi_int *sz_arg
 }
 
 /* two_link_paper_gravity_p:(q[2],p[10])->(G[2]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
   a0=9.8100000000000005e+00;
   a1=arg[1]? arg[1][0] : 0;
@@ -9772,7 +9974,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_gravity_p(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_gravity_p_checkout(void) {
@@ -9816,7 +10018,7 @@ CASADI_SYMBOL_EXPORT const char* two_link_paper_gravity_p_name_out(casadi_int i)
 CASADI_SYMBOL_EXPORT const casadi_int* two_link_paper_gravity_p_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s6;
+    case 1: return casadi_s2;
     default: return 0;
   }
 }
@@ -9845,7 +10047,7 @@ CASADI_SYMBOL_EXPORT int two_link_paper_gravity_p_work_bytes(casadi_int *sz_arg,
 }
 
 /* two_link_paper_friction_p:(dq[2],p[10])->(F[2]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3;
   a0=arg[0]? arg[0][0] : 0;
   a1=arg[1]? arg[1][2] : 0;
@@ -9871,7 +10073,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_friction_p(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_friction_p_checkout(void) {
@@ -9915,7 +10117,7 @@ CASADI_SYMBOL_EXPORT const char* two_link_paper_friction_p_name_out(casadi_int i
 CASADI_SYMBOL_EXPORT const casadi_int* two_link_paper_friction_p_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s6;
+    case 1: return casadi_s2;
     default: return 0;
   }
 }
@@ -9944,7 +10146,7 @@ CASADI_SYMBOL_EXPORT int two_link_paper_friction_p_work_bytes(casadi_int *sz_arg
 }
 
 /* two_link_paper_idyn_p:(q[2],dq[2],ddq[2],p[10])->(tau[2]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   a00=arg[3]? arg[3][1] : 0;
@@ -10062,7 +10264,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_idyn_p(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_idyn_p_checkout(void) {
@@ -10110,7 +10312,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* two_link_paper_idyn_p_sparsity_in(casadi_
     case 0: return casadi_s0;
     case 1: return casadi_s0;
     case 2: return casadi_s0;
-    case 3: return casadi_s6;
+    case 3: return casadi_s2;
     default: return 0;
   }
 }
@@ -10138,8 +10340,133 @@ CASADI_SYMBOL_EXPORT int two_link_paper_idyn_p_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
+/* two_link_paper_fdyn_p:(q[2],dq[2],tau[2],p[10])->(ddq[2]) */
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  a00=arg[3]? arg[3][6] : 0;
+  a01=arg[3]? arg[3][5] : 0;
+  a02=arg[0]? arg[0][1] : 0;
+  a03=sin(a02);
+  a04=(a01*a03);
+  a05=casadi_sq(a04);
+  a02=cos(a02);
+  a06=(a01*a02);
+  a07=casadi_sq(a06);
+  a07=(a05+a07);
+  a07=(a00*a07);
+  a08=arg[3]? arg[3][1] : 0;
+  a09=arg[3]? arg[3][0] : 0;
+  a10=casadi_sq(a09);
+  a10=(a08*a10);
+  a11=(a09+a06);
+  a12=casadi_sq(a11);
+  a12=(a12+a05);
+  a12=(a00*a12);
+  a10=(a10+a12);
+  a12=(a10*a07);
+  a13=(a11*a06);
+  a05=(a05+a13);
+  a05=(a00*a05);
+  a13=casadi_sq(a05);
+  a12=(a12-a13);
+  a07=(a07/a12);
+  a13=arg[2]? arg[2][0] : 0;
+  a14=5.0000000000000000e-01;
+  a15=(-a04);
+  a15=(2.*a15);
+  a16=(a15*a11);
+  a17=(2.*a06);
+  a17=(a17*a04);
+  a16=(a16+a17);
+  a16=(a00*a16);
+  a18=(a14*a16);
+  a19=arg[1]? arg[1][1] : 0;
+  a20=(a18*a19);
+  a21=arg[1]? arg[1][0] : 0;
+  a20=(a20*a21);
+  a11=(a04*a11);
+  a04=(a04*a06);
+  a11=(a11+a04);
+  a11=(a17-a11);
+  a11=(a00*a11);
+  a11=(a11*a19);
+  a18=(a18*a21);
+  a11=(a11+a18);
+  a11=(a11*a19);
+  a20=(a20+a11);
+  a11=9.8100000000000005e+00;
+  a18=arg[0]? arg[0][0] : 0;
+  a04=cos(a18);
+  a22=(a09*a04);
+  a23=(a11*a22);
+  a23=(a23*a08);
+  a08=(a01*a04);
+  a08=(a08*a02);
+  a22=(a22+a08);
+  a18=sin(a18);
+  a01=(a01*a18);
+  a01=(a01*a03);
+  a22=(a22-a01);
+  a01=(a11*a22);
+  a01=(a01*a00);
+  a23=(a23+a01);
+  a20=(a20+a23);
+  a23=arg[3]? arg[3][2] : 0;
+  a23=(a21*a23);
+  a01=arg[3]? arg[3][3] : 0;
+  a03=arg[3]? arg[3][4] : 0;
+  a03=(a21/a03);
+  a03=tanh(a03);
+  a01=(a01*a03);
+  a23=(a23+a01);
+  a20=(a20+a23);
+  a13=(a13-a20);
+  a07=(a07*a13);
+  a20=(a05/a12);
+  a23=arg[2]? arg[2][1] : 0;
+  a01=-5.0000000000000000e-01;
+  a01=(a01*a16);
+  a01=(a01*a21);
+  a01=(a01*a21);
+  a15=(a15*a06);
+  a15=(a15+a17);
+  a15=(a00*a15);
+  a14=(a14*a15);
+  a14=(a14*a19);
+  a14=(a14*a19);
+  a01=(a01+a14);
+  a14=-9.8100000000000005e+00;
+  a14=(a14*a22);
+  a11=(a11*a09);
+  a11=(a11*a04);
+  a14=(a14+a11);
+  a00=(a00*a14);
+  a01=(a01-a00);
+  a00=arg[3]? arg[3][7] : 0;
+  a00=(a19*a00);
+  a14=arg[3]? arg[3][8] : 0;
+  a11=arg[3]? arg[3][9] : 0;
+  a19=(a19/a11);
+  a19=tanh(a19);
+  a14=(a14*a19);
+  a00=(a00+a14);
+  a01=(a01+a00);
+  a23=(a23-a01);
+  a20=(a20*a23);
+  a07=(a07-a20);
+  if (res[0]!=0) res[0][0]=a07;
+  a10=(a10/a12);
+  a10=(a10*a23);
+  a05=(a05/a12);
+  a05=(a05*a13);
+  a10=(a10-a05);
+  if (res[0]!=0) res[0][1]=a10;
+  return 0;
+}
+
 CASADI_SYMBOL_EXPORT int two_link_paper_fdyn_p(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_fdyn_p_checkout(void) {
@@ -10187,7 +10514,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* two_link_paper_fdyn_p_sparsity_in(casadi_
     case 0: return casadi_s0;
     case 1: return casadi_s0;
     case 2: return casadi_s0;
-    case 3: return casadi_s6;
+    case 3: return casadi_s2;
     default: return 0;
   }
 }
@@ -10200,23 +10527,23 @@ CASADI_SYMBOL_EXPORT const casadi_int* two_link_paper_fdyn_p_sparsity_out(casadi
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_fdyn_p_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 7;
-  if (sz_res) *sz_res = 3;
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 31;
+  if (sz_w) *sz_w = 0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_fdyn_p_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 31*sizeof(casadi_real);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
 /* two_link_paper_nominal_mass:(q[2])->(D[2x2]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5;
   a0=5.0000000000000000e-01;
   a1=8.0000000000000004e-01;
@@ -10246,7 +10573,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_nominal_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_nominal_mass_checkout(void) {
@@ -10317,7 +10644,7 @@ CASADI_SYMBOL_EXPORT int two_link_paper_nominal_mass_work_bytes(casadi_int *sz_a
 }
 
 /* two_link_paper_nominal_coriolis:(q[2],dq[2])->(C[2x2]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
   a00=4.0000000000000002e-01;
   a01=8.0000000000000004e-01;
@@ -10362,7 +10689,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_nominal_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_nominal_coriolis_checkout(void) {
@@ -10435,7 +10762,7 @@ CASADI_SYMBOL_EXPORT int two_link_paper_nominal_coriolis_work_bytes(casadi_int *
 }
 
 /* two_link_paper_nominal_gravity:(q[2])->(G[2]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
   a0=4.9050000000000002e+00;
   a1=arg[0]? arg[0][0] : 0;
@@ -10468,7 +10795,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_nominal_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_nominal_gravity_checkout(void) {
@@ -10539,7 +10866,7 @@ CASADI_SYMBOL_EXPORT int two_link_paper_nominal_gravity_work_bytes(casadi_int *s
 }
 
 /* two_link_paper_nominal_friction:(dq[2])->(F[2]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0;
   a0=0.;
   if (res[0]!=0) res[0][0]=a0;
@@ -10548,7 +10875,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_nominal_friction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_nominal_friction_checkout(void) {
@@ -10619,7 +10946,7 @@ CASADI_SYMBOL_EXPORT int two_link_paper_nominal_friction_work_bytes(casadi_int *
 }
 
 /* two_link_paper_nominal_idyn:(q[2],dq[2],ddq[2])->(tau[2]) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20;
   a00=5.0000000000000000e-01;
@@ -10713,7 +11040,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_nominal_idyn(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_nominal_idyn_checkout(void) {
@@ -10787,148 +11114,109 @@ CASADI_SYMBOL_EXPORT int two_link_paper_nominal_idyn_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* Dh:(i0[2],i1[2],i2[4])->(o0[2x2],o1[2]) */
-static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18;
-  a00=arg[2]? arg[2][1] : 0;
-  a01=arg[2]? arg[2][0] : 0;
-  a02=casadi_sq(a01);
-  a02=(a00*a02);
-  a03=arg[2]? arg[2][3] : 0;
-  a04=arg[2]? arg[2][2] : 0;
-  a05=arg[0]? arg[0][1] : 0;
-  a06=cos(a05);
-  a07=(a04*a06);
-  a08=(a01+a07);
-  a09=casadi_sq(a08);
-  a05=sin(a05);
-  a10=(a04*a05);
-  a11=casadi_sq(a10);
-  a09=(a09+a11);
-  a09=(a03*a09);
-  a02=(a02+a09);
-  if (res[0]!=0) res[0][0]=a02;
-  a02=(a08*a07);
-  a02=(a11+a02);
-  a02=(a03*a02);
-  if (res[0]!=0) res[0][1]=a02;
-  if (res[0]!=0) res[0][2]=a02;
-  a02=casadi_sq(a07);
-  a11=(a11+a02);
-  a11=(a03*a11);
-  if (res[0]!=0) res[0][3]=a11;
-  a11=5.0000000000000000e-01;
-  a02=(-a10);
-  a02=(2.*a02);
-  a09=(a02*a08);
-  a12=(2.*a07);
-  a12=(a12*a10);
-  a09=(a09+a12);
-  a09=(a03*a09);
-  a13=(a11*a09);
-  a14=arg[1]? arg[1][1] : 0;
-  a15=(a13*a14);
-  a16=arg[1]? arg[1][0] : 0;
-  a15=(a15*a16);
-  a08=(a10*a08);
-  a10=(a10*a07);
-  a08=(a08+a10);
-  a08=(a12-a08);
-  a08=(a03*a08);
-  a08=(a08*a14);
-  a13=(a13*a16);
-  a08=(a08+a13);
-  a08=(a08*a14);
-  a15=(a15+a08);
-  a08=9.8100000000000005e+00;
-  a13=arg[0]? arg[0][0] : 0;
-  a10=cos(a13);
-  a17=(a01*a10);
-  a18=(a08*a17);
-  a18=(a18*a00);
-  a00=(a04*a10);
-  a00=(a00*a06);
-  a17=(a17+a00);
-  a13=sin(a13);
-  a04=(a04*a13);
-  a04=(a04*a05);
-  a17=(a17-a04);
-  a04=(a08*a17);
-  a04=(a04*a03);
-  a18=(a18+a04);
-  a15=(a15+a18);
-  if (res[1]!=0) res[1][0]=a15;
-  a15=-5.0000000000000000e-01;
-  a15=(a15*a09);
-  a15=(a15*a16);
-  a15=(a15*a16);
-  a02=(a02*a07);
-  a02=(a02+a12);
-  a02=(a03*a02);
-  a11=(a11*a02);
-  a11=(a11*a14);
-  a11=(a11*a14);
-  a15=(a15+a11);
-  a11=-9.8100000000000005e+00;
-  a11=(a11*a17);
-  a08=(a08*a01);
-  a08=(a08*a10);
-  a11=(a11+a08);
-  a03=(a03*a11);
-  a15=(a15-a03);
-  if (res[1]!=0) res[1][1]=a15;
-  return 0;
-}
-
-/* two_link_paper_nominal_fdyn_p:(q[2],dq[2],tau[2],p[4])->(ddq[2]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real *qr_beta, *qr_r, *qr_v, *qr_w, **res1=res+1, *rr, *w0=w+19, *w1=w+21, *w2=w+23, *w3=w+25, *w4=w+29, *w5=w+33;
-  const casadi_real **arg1=arg+4, *cs, *ss;
-  casadi_copy(arg[2], 2, w0);
-  casadi_copy(arg[0], 2, w1);
-  casadi_copy(arg[1], 2, w2);
-  casadi_copy(arg[3], 4, w3);
-  arg1[0]=w1;
-  arg1[1]=w2;
-  arg1[2]=w3;
-  res1[0]=w4;
-  res1[1]=w5;
-  if (casadi_f20(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w0, cs=w5; i<2; ++i) (*rr++) -= (*cs++);
-  rr = w0;
-  ss = w4;
-  qr_v = w;
-  qr_r = w+3;
-  qr_beta = w+6;
-  qr_w = w+8;
-  casadi_qr(casadi_s3, ss, qr_w, casadi_s4, qr_v, casadi_s5, qr_r, qr_beta, casadi_s2, casadi_s2);
-  casadi_qr_solve(rr, 1, 0, casadi_s4, qr_v, casadi_s5, qr_r, qr_beta, casadi_s2, casadi_s2, qr_w);
-  casadi_copy(w0, 2, res[0]);
-  return 0;
-}
-
 /* two_link_paper_nominal_fdyn:(q[2],dq[2],tau[2])->(ddq[2]) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+35, *w1=w+37, *w2=w+39, *w3=w+41, *w4=w+45;
-  const casadi_real **arg1=arg+3;
-  casadi_copy(arg[0], 2, w0);
-  casadi_copy(arg[1], 2, w1);
-  casadi_copy(arg[2], 2, w2);
-  casadi_copy(casadi_c1, 4, w3);
-  arg1[0]=w0;
-  arg1[1]=w1;
-  arg1[2]=w2;
-  arg1[3]=w3;
-  res1[0]=w4;
-  if (casadi_f19(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w4, 2, res[0]);
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20;
+  a00=8.0000000000000004e-01;
+  a01=arg[0]? arg[0][1] : 0;
+  a02=sin(a01);
+  a03=(a00*a02);
+  a04=casadi_sq(a03);
+  a01=cos(a01);
+  a05=(a00*a01);
+  a06=casadi_sq(a05);
+  a06=(a04+a06);
+  a06=(a00*a06);
+  a07=5.0000000000000000e-01;
+  a08=1.;
+  a08=(a08+a05);
+  a09=casadi_sq(a08);
+  a09=(a09+a04);
+  a09=(a00*a09);
+  a07=(a07+a09);
+  a09=(a07*a06);
+  a10=(a08*a05);
+  a04=(a04+a10);
+  a04=(a00*a04);
+  a10=casadi_sq(a04);
+  a09=(a09-a10);
+  a06=(a06/a09);
+  a10=arg[2]? arg[2][0] : 0;
+  a11=4.0000000000000002e-01;
+  a12=(-a03);
+  a12=(2.*a12);
+  a13=(a12*a08);
+  a14=1.6000000000000001e+00;
+  a14=(a14*a01);
+  a14=(a14*a03);
+  a13=(a13+a14);
+  a15=(a11*a13);
+  a16=arg[1]? arg[1][1] : 0;
+  a17=(a15*a16);
+  a18=arg[1]? arg[1][0] : 0;
+  a17=(a17*a18);
+  a08=(a03*a08);
+  a03=(a03*a05);
+  a08=(a08+a03);
+  a08=(a14-a08);
+  a08=(a00*a08);
+  a08=(a08*a16);
+  a15=(a15*a18);
+  a08=(a08+a15);
+  a08=(a08*a16);
+  a17=(a17+a08);
+  a08=4.9050000000000002e+00;
+  a15=arg[0]? arg[0][0] : 0;
+  a03=cos(a15);
+  a08=(a08*a03);
+  a19=7.8480000000000008e+00;
+  a20=(a00*a03);
+  a20=(a20*a01);
+  a20=(a03+a20);
+  a15=sin(a15);
+  a15=(a00*a15);
+  a15=(a15*a02);
+  a20=(a20-a15);
+  a19=(a19*a20);
+  a08=(a08+a19);
+  a17=(a17+a08);
+  a10=(a10-a17);
+  a06=(a06*a10);
+  a17=(a04/a09);
+  a08=arg[2]? arg[2][1] : 0;
+  a19=-4.0000000000000002e-01;
+  a19=(a19*a13);
+  a19=(a19*a18);
+  a19=(a19*a18);
+  a12=(a12*a05);
+  a12=(a12+a14);
+  a11=(a11*a12);
+  a11=(a11*a16);
+  a11=(a11*a16);
+  a19=(a19+a11);
+  a11=-9.8100000000000005e+00;
+  a11=(a11*a20);
+  a20=9.8100000000000005e+00;
+  a20=(a20*a03);
+  a11=(a11+a20);
+  a00=(a00*a11);
+  a19=(a19-a00);
+  a08=(a08-a19);
+  a17=(a17*a08);
+  a06=(a06-a17);
+  if (res[0]!=0) res[0][0]=a06;
+  a07=(a07/a09);
+  a07=(a07*a08);
+  a04=(a04/a09);
+  a04=(a04*a10);
+  a07=(a07-a04);
+  if (res[0]!=0) res[0][1]=a07;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_nominal_fdyn(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_nominal_fdyn_checkout(void) {
@@ -10987,23 +11275,23 @@ CASADI_SYMBOL_EXPORT const casadi_int* two_link_paper_nominal_fdyn_sparsity_out(
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_nominal_fdyn_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 10;
-  if (sz_res) *sz_res = 4;
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 47;
+  if (sz_w) *sz_w = 0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_nominal_fdyn_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 10*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 47*sizeof(casadi_real);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
 /* two_link_paper_nominal_mass_p:(q[2],p[4])->(D[2x2]) */
-static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6;
   a0=arg[1]? arg[1][1] : 0;
   a1=arg[1]? arg[1][0] : 0;
@@ -11036,7 +11324,7 @@ static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_nominal_mass_p(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f21(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_nominal_mass_p_checkout(void) {
@@ -11080,7 +11368,7 @@ CASADI_SYMBOL_EXPORT const char* two_link_paper_nominal_mass_p_name_out(casadi_i
 CASADI_SYMBOL_EXPORT const casadi_int* two_link_paper_nominal_mass_p_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s7;
+    case 1: return casadi_s3;
     default: return 0;
   }
 }
@@ -11109,7 +11397,7 @@ CASADI_SYMBOL_EXPORT int two_link_paper_nominal_mass_p_work_bytes(casadi_int *sz
 }
 
 /* two_link_paper_nominal_coriolis_p:(q[2],dq[2],p[4])->(C[2x2]) */
-static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
   a00=5.0000000000000000e-01;
   a01=arg[2]? arg[2][3] : 0;
@@ -11156,7 +11444,7 @@ static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_nominal_coriolis_p(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f22(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_nominal_coriolis_p_checkout(void) {
@@ -11202,7 +11490,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* two_link_paper_nominal_coriolis_p_sparsit
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s0;
-    case 2: return casadi_s7;
+    case 2: return casadi_s3;
     default: return 0;
   }
 }
@@ -11231,7 +11519,7 @@ CASADI_SYMBOL_EXPORT int two_link_paper_nominal_coriolis_p_work_bytes(casadi_int
 }
 
 /* two_link_paper_nominal_gravity_p:(q[2],p[4])->(G[2]) */
-static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
   a0=9.8100000000000005e+00;
   a1=arg[1]? arg[1][0] : 0;
@@ -11269,7 +11557,7 @@ static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_nominal_gravity_p(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f23(arg, res, iw, w, mem);
+  return casadi_f20(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_nominal_gravity_p_checkout(void) {
@@ -11313,7 +11601,7 @@ CASADI_SYMBOL_EXPORT const char* two_link_paper_nominal_gravity_p_name_out(casad
 CASADI_SYMBOL_EXPORT const casadi_int* two_link_paper_nominal_gravity_p_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s7;
+    case 1: return casadi_s3;
     default: return 0;
   }
 }
@@ -11342,7 +11630,7 @@ CASADI_SYMBOL_EXPORT int two_link_paper_nominal_gravity_p_work_bytes(casadi_int 
 }
 
 /* two_link_paper_nominal_friction_p:(dq[2],p[4])->(F[2]) */
-static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f21(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0;
   a0=0.;
   if (res[0]!=0) res[0][0]=a0;
@@ -11351,7 +11639,7 @@ static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_nominal_friction_p(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f24(arg, res, iw, w, mem);
+  return casadi_f21(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_nominal_friction_p_checkout(void) {
@@ -11395,7 +11683,7 @@ CASADI_SYMBOL_EXPORT const char* two_link_paper_nominal_friction_p_name_out(casa
 CASADI_SYMBOL_EXPORT const casadi_int* two_link_paper_nominal_friction_p_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s7;
+    case 1: return casadi_s3;
     default: return 0;
   }
 }
@@ -11424,7 +11712,7 @@ CASADI_SYMBOL_EXPORT int two_link_paper_nominal_friction_p_work_bytes(casadi_int
 }
 
 /* two_link_paper_nominal_idyn_p:(q[2],dq[2],ddq[2],p[4])->(tau[2]) */
-static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f22(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   a00=arg[3]? arg[3][1] : 0;
@@ -11524,7 +11812,7 @@ static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_nominal_idyn_p(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f25(arg, res, iw, w, mem);
+  return casadi_f22(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_nominal_idyn_p_checkout(void) {
@@ -11572,7 +11860,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* two_link_paper_nominal_idyn_p_sparsity_in
     case 0: return casadi_s0;
     case 1: return casadi_s0;
     case 2: return casadi_s0;
-    case 3: return casadi_s7;
+    case 3: return casadi_s3;
     default: return 0;
   }
 }
@@ -11600,8 +11888,115 @@ CASADI_SYMBOL_EXPORT int two_link_paper_nominal_idyn_p_work_bytes(casadi_int *sz
   return 0;
 }
 
+/* two_link_paper_nominal_fdyn_p:(q[2],dq[2],tau[2],p[4])->(ddq[2]) */
+static int casadi_f23(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  a00=arg[3]? arg[3][3] : 0;
+  a01=arg[3]? arg[3][2] : 0;
+  a02=arg[0]? arg[0][1] : 0;
+  a03=sin(a02);
+  a04=(a01*a03);
+  a05=casadi_sq(a04);
+  a02=cos(a02);
+  a06=(a01*a02);
+  a07=casadi_sq(a06);
+  a07=(a05+a07);
+  a07=(a00*a07);
+  a08=arg[3]? arg[3][1] : 0;
+  a09=arg[3]? arg[3][0] : 0;
+  a10=casadi_sq(a09);
+  a10=(a08*a10);
+  a11=(a09+a06);
+  a12=casadi_sq(a11);
+  a12=(a12+a05);
+  a12=(a00*a12);
+  a10=(a10+a12);
+  a12=(a10*a07);
+  a13=(a11*a06);
+  a05=(a05+a13);
+  a05=(a00*a05);
+  a13=casadi_sq(a05);
+  a12=(a12-a13);
+  a07=(a07/a12);
+  a13=arg[2]? arg[2][0] : 0;
+  a14=5.0000000000000000e-01;
+  a15=(-a04);
+  a15=(2.*a15);
+  a16=(a15*a11);
+  a17=(2.*a06);
+  a17=(a17*a04);
+  a16=(a16+a17);
+  a16=(a00*a16);
+  a18=(a14*a16);
+  a19=arg[1]? arg[1][1] : 0;
+  a20=(a18*a19);
+  a21=arg[1]? arg[1][0] : 0;
+  a20=(a20*a21);
+  a11=(a04*a11);
+  a04=(a04*a06);
+  a11=(a11+a04);
+  a11=(a17-a11);
+  a11=(a00*a11);
+  a11=(a11*a19);
+  a18=(a18*a21);
+  a11=(a11+a18);
+  a11=(a11*a19);
+  a20=(a20+a11);
+  a11=9.8100000000000005e+00;
+  a18=arg[0]? arg[0][0] : 0;
+  a04=cos(a18);
+  a22=(a09*a04);
+  a23=(a11*a22);
+  a23=(a23*a08);
+  a08=(a01*a04);
+  a08=(a08*a02);
+  a22=(a22+a08);
+  a18=sin(a18);
+  a01=(a01*a18);
+  a01=(a01*a03);
+  a22=(a22-a01);
+  a01=(a11*a22);
+  a01=(a01*a00);
+  a23=(a23+a01);
+  a20=(a20+a23);
+  a13=(a13-a20);
+  a07=(a07*a13);
+  a20=(a05/a12);
+  a23=arg[2]? arg[2][1] : 0;
+  a01=-5.0000000000000000e-01;
+  a01=(a01*a16);
+  a01=(a01*a21);
+  a01=(a01*a21);
+  a15=(a15*a06);
+  a15=(a15+a17);
+  a15=(a00*a15);
+  a14=(a14*a15);
+  a14=(a14*a19);
+  a14=(a14*a19);
+  a01=(a01+a14);
+  a14=-9.8100000000000005e+00;
+  a14=(a14*a22);
+  a11=(a11*a09);
+  a11=(a11*a04);
+  a14=(a14+a11);
+  a00=(a00*a14);
+  a01=(a01-a00);
+  a23=(a23-a01);
+  a20=(a20*a23);
+  a07=(a07-a20);
+  if (res[0]!=0) res[0][0]=a07;
+  a10=(a10/a12);
+  a10=(a10*a23);
+  a05=(a05/a12);
+  a05=(a05*a13);
+  a10=(a10-a05);
+  if (res[0]!=0) res[0][1]=a10;
+  return 0;
+}
+
 CASADI_SYMBOL_EXPORT int two_link_paper_nominal_fdyn_p(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f23(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_nominal_fdyn_p_checkout(void) {
@@ -11649,7 +12044,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* two_link_paper_nominal_fdyn_p_sparsity_in
     case 0: return casadi_s0;
     case 1: return casadi_s0;
     case 2: return casadi_s0;
-    case 3: return casadi_s7;
+    case 3: return casadi_s3;
     default: return 0;
   }
 }
@@ -11662,146 +12057,145 @@ CASADI_SYMBOL_EXPORT const casadi_int* two_link_paper_nominal_fdyn_p_sparsity_ou
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_nominal_fdyn_p_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 7;
-  if (sz_res) *sz_res = 3;
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 35;
+  if (sz_w) *sz_w = 0;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int two_link_paper_nominal_fdyn_p_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 35*sizeof(casadi_real);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
 /* paper_nominal_rhs:(t,x[4],p[658])->(ode[4]) */
-static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f24(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
-  casadi_real **res1=res+1, *rr, *w00=w+35, *w01=w+39, *w02=w+41, *w03=w+43, w05, w06, w07, w08, *w09=w+45, w10;
-  casadi_real w11, w12, w13, w14, w15, *w16=w+49, *w17=w+51, *w18=w+53;
-  const casadi_real **arg1=arg+3, *cr, *cs, *wr00, *wr04, *wr17;
-  casadi_copy(arg[1], 4, w00);
-  for (rr=w01, cs=w00+2; cs!=w00+4; cs+=1) *rr++ = *cs;
-  casadi_copy(w01, 2, res[0]);
-  for (rr=w02, cs=w00+0; cs!=w00+2; cs+=1) *rr++ = *cs;
-  casadi_clear(w03, 2);
-  wr04 = arg[2] ? arg[2] : casadi_zeros;
-  w05 = wr04[4];
-  w06 = wr04[5];
-  w07 = wr04[6];
-  w08 = wr04[7];
-  rr=w00;
+  casadi_real **res1=res+1, *rr, *w00=w+24, *w01=w+26, *w02=w+28, w04, w05, w06, w07, *w08=w+30, *w09=w+34, w10;
+  casadi_real w11, w12, w13, w14, w15, *w16=w+38, *w17=w+40, *w18=w+42;
+  const casadi_real **arg1=arg+3, *cr, *cs, *wr03, *wr08, *wr17;
+  casadi_copy(arg[1] ? arg[1]+2 : 0, 2, w00);
+  casadi_copy(w00, 2, res[0]);
+  casadi_copy(arg[1], 2, w01);
+  casadi_clear(w02, 2);
+  wr03 = arg[2] ? arg[2] : casadi_zeros;
+  w04 = wr03[4];
+  w05 = wr03[5];
+  w06 = wr03[6];
+  w07 = wr03[7];
+  rr=w08;
+  *rr++ = w04;
   *rr++ = w05;
   *rr++ = w06;
   *rr++ = w07;
-  *rr++ = w08;
-  arg1[0]=w02;
-  arg1[1]=w00;
+  arg1[0]=w01;
+  arg1[1]=w08;
   res1[0]=w09;
-  if (casadi_f21(arg1, res1, iw, w, 0)) return 1;
-  w05 = 5.0000000000000000e-01;
-  w06 = arg[0] ? arg[0][0] : 0;
-  w07 = cos( w06 );
-  w05 *= w07;
-  w08 = 1.8000000000000000e+00;
+  if (casadi_f18(arg1, res1, iw, w, 0)) return 1;
+  w04 = 5.0000000000000000e-01;
+  w05 = arg[0] ? arg[0][0] : 0;
+  w06 = cos( w05 );
+  w04 *= w06;
+  w07 = 1.8000000000000000e+00;
   w10 = 3.;
-  w10 *= w06;
+  w10 *= w05;
   w11 = sin( w10 );
-  w08 *= w11;
-  w05 += w08;
-  w05 = (- w05 );
-  w08 = -8.0000000000000004e-01;
-  w12 = (2.* w06 );
+  w07 *= w11;
+  w04 += w07;
+  w04 = (- w04 );
+  w07 = -8.0000000000000004e-01;
+  w12 = (2.* w05 );
   w13 = sin( w12 );
-  w08 *= w13;
+  w07 *= w13;
   w14 = -5.0000000000000000e-01;
-  w15 = cos( w06 );
+  w15 = cos( w05 );
   w14 *= w15;
-  w08 += w14;
-  w08 = (- w08 );
+  w07 += w14;
+  w07 = (- w07 );
   rr=w16;
-  *rr++ = w05;
-  *rr++ = w08;
-  wr17 = wr04+10;
-  w05 = 6.0000000000000009e-01;
+  *rr++ = w04;
+  *rr++ = w07;
+  wr17 = wr03+10;
+  w04 = 6.0000000000000009e-01;
   w10 = cos( w10 );
-  w05 *= w10;
+  w04 *= w10;
   w10 = 5.0000000000000000e-01;
-  w08 = sin( w06 );
-  w10 *= w08;
-  w05 -= w10;
+  w07 = sin( w05 );
+  w10 *= w07;
+  w04 -= w10;
   w10 = -4.0000000000000002e-01;
   w12 = cos( w12 );
   w10 *= w12;
   w12 = -5.0000000000000000e-01;
-  w08 = sin( w06 );
-  w12 *= w08;
+  w07 = sin( w05 );
+  w12 *= w07;
   w10 -= w12;
   rr=w18;
-  *rr++ = w05;
+  *rr++ = w04;
   *rr++ = w10;
+  for (i=0, rr=w18, cs=w00; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w17, cr=wr17, cs=w18; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w16, cs=w17; i<2; ++i) (*rr++) += (*cs++);
+  wr17 = wr03+8;
+  w04 = 5.0000000000000000e-01;
+  w04 *= w06;
+  w06 = 2.0000000000000001e-01;
+  w06 *= w11;
+  w04 += w06;
+  w06 = -2.0000000000000001e-01;
+  w06 *= w13;
+  w13 = -5.0000000000000000e-01;
+  w13 *= w15;
+  w06 += w13;
+  rr=w18;
+  *rr++ = w04;
+  *rr++ = w06;
   for (i=0, rr=w18, cs=w01; i<2; ++i) (*rr++) -= (*cs++);
   for (i=0, rr=w17, cr=wr17, cs=w18; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
   for (i=0, rr=w16, cs=w17; i<2; ++i) (*rr++) += (*cs++);
-  wr17 = wr04+8;
-  w05 = 5.0000000000000000e-01;
-  w05 *= w07;
-  w07 = 2.0000000000000001e-01;
-  w07 *= w11;
-  w05 += w07;
-  w07 = -2.0000000000000001e-01;
-  w07 *= w13;
-  w13 = -5.0000000000000000e-01;
-  w13 *= w15;
-  w07 += w13;
-  rr=w18;
-  *rr++ = w05;
-  *rr++ = w07;
-  for (i=0, rr=w18, cs=w02; i<2; ++i) (*rr++) -= (*cs++);
-  for (i=0, rr=w17, cr=wr17, cs=w18; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w16, cs=w17; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w09, 2, 2, w16, 1, w03, 0);
+  casadi_mtimes_dense(w09, 2, 2, w16, 1, w02, 0);
   casadi_clear(w16, 2);
-  arg1[0]=w02;
-  arg1[1]=w01;
-  arg1[2]=w00;
-  res1[0]=w09;
-  if (casadi_f22(arg1, res1, iw, w, 0)) return 1;
-  casadi_mtimes_dense(w09, 2, 2, w01, 1, w16, 0);
-  arg1[0]=w02;
+  arg1[0]=w01;
   arg1[1]=w00;
-  res1[0]=w17;
-  if (casadi_f23(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w16, cs=w17; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w03, cs=w16; i<2; ++i) (*rr++) += (*cs++);
-  w05 = wr04[657];
-  w07 = 10.;
-  w13 = sin( w06 );
-  w07 *= w13;
-  w13 = 10.;
-  w06 = cos( w06 );
-  w13 *= w06;
-  rr=w16;
-  *rr++ = w07;
-  *rr++ = w13;
-  for (i=0, rr=w16, cs=w16; i<2; ++i) (*rr++)  = (w05*(*cs++));
-  for (i=0, rr=w03, cs=w16; i<2; ++i) (*rr++) -= (*cs++);
-  wr00 = wr04+0;
-  arg1[0]=w02;
-  arg1[1]=w01;
-  arg1[2]=w03;
-  arg1[3]=wr00;
-  res1[0]=w16;
+  arg1[2]=w08;
+  res1[0]=w09;
   if (casadi_f19(arg1, res1, iw, w, 0)) return 1;
+  casadi_mtimes_dense(w09, 2, 2, w00, 1, w16, 0);
+  arg1[0]=w01;
+  arg1[1]=w08;
+  res1[0]=w17;
+  if (casadi_f20(arg1, res1, iw, w, 0)) return 1;
+  for (i=0, rr=w16, cs=w17; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w02, cs=w16; i<2; ++i) (*rr++) += (*cs++);
+  w04 = wr03[657];
+  w06 = 10.;
+  w13 = sin( w05 );
+  w06 *= w13;
+  w13 = 10.;
+  w05 = cos( w05 );
+  w13 *= w05;
+  rr=w16;
+  *rr++ = w06;
+  *rr++ = w13;
+  for (i=0, rr=w16, cs=w16; i<2; ++i) (*rr++)  = (w04*(*cs++));
+  for (i=0, rr=w02, cs=w16; i<2; ++i) (*rr++) -= (*cs++);
+  wr08 = wr03+0;
+  arg1[0]=w01;
+  arg1[1]=w00;
+  arg1[2]=w02;
+  arg1[3]=wr08;
+  res1[0]=w16;
+  if (casadi_f23(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w16, 2, res[0]+2);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_nominal_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f26(arg, res, iw, w, mem);
+  return casadi_f24(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_nominal_rhs_checkout(void) {
@@ -11845,488 +12239,508 @@ CASADI_SYMBOL_EXPORT const char* paper_nominal_rhs_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* paper_nominal_rhs_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
-    case 1: return casadi_s7;
-    case 2: return casadi_s9;
+    case 0: return casadi_s4;
+    case 1: return casadi_s3;
+    case 2: return casadi_s5;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* paper_nominal_rhs_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s3;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int paper_nominal_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 10;
-  if (sz_res) *sz_res = 4;
+  if (sz_arg) *sz_arg = 7;
+  if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 55;
+  if (sz_w) *sz_w = 44;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_nominal_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 10*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 55*sizeof(casadi_real);
+  if (sz_w) *sz_w = 44*sizeof(casadi_real);
   return 0;
 }
 
-/* adj2_Dh:(i0[2],i1[2],i2[4],out_o0[2x2,0nz],out_o1[2x1,0nz],adj_o0[2x4],adj_o1[2x2])->(adj_i0[2x2],adj_i1[2x2],adj_i2[4x2]) */
-static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* adj2_two_link_paper_nominal_fdyn_p:(q[2],dq[2],tau[2],p[4],out_ddq[2x1,0nz],adj_ddq[2x2])->(adj_q[2x2],adj_dq[2x2],adj_tau[2x2],adj_p[4x2]) */
+static int casadi_f26(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
   casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
+  casadi_real a72, a73, a74, a75, a76, a77, a78, a79, a80, a81, a82, a83;
+  casadi_real a84, a85, a86, a87, a88, a89, a90;
   a00=arg[0]? arg[0][0] : 0;
   a01=cos(a00);
-  a02=arg[2]? arg[2][2] : 0;
+  a02=arg[3]? arg[3][2] : 0;
   a03=arg[0]? arg[0][1] : 0;
   a04=sin(a03);
-  a05=9.8100000000000005e+00;
-  a06=arg[2]? arg[2][3] : 0;
-  a07=arg[6]? arg[6][0] : 0;
-  a08=(a06*a07);
-  a08=(a05*a08);
-  a09=-9.8100000000000005e+00;
-  a10=arg[6]? arg[6][1] : 0;
-  a11=(a06*a10);
-  a12=(a09*a11);
-  a08=(a08-a12);
-  a12=(a04*a08);
-  a13=(a02*a12);
-  a13=(a01*a13);
-  a14=sin(a00);
-  a15=cos(a03);
-  a16=(a15*a08);
-  a17=(a02*a16);
-  a18=arg[2]? arg[2][0] : 0;
-  a19=(a05*a18);
-  a20=(a19*a11);
-  a17=(a17-a20);
-  a20=arg[2]? arg[2][1] : 0;
-  a21=(a20*a07);
-  a21=(a05*a21);
-  a21=(a08+a21);
-  a22=(a18*a21);
-  a17=(a17+a22);
-  a17=(a14*a17);
-  a13=(a13+a17);
-  a13=(-a13);
-  if (res[0]!=0) res[0][0]=a13;
-  a13=cos(a03);
-  a17=(a02*a15);
-  a22=(2.*a17);
-  a23=5.0000000000000000e-01;
-  a24=arg[1]? arg[1][1] : 0;
-  a25=(a24*a10);
+  a05=-9.8100000000000005e+00;
+  a06=arg[3]? arg[3][3] : 0;
+  a07=arg[3]? arg[3][1] : 0;
+  a08=arg[3]? arg[3][0] : 0;
+  a09=casadi_sq(a08);
+  a10=(a07*a09);
+  a11=cos(a03);
+  a12=(a02*a11);
+  a13=(a08+a12);
+  a14=casadi_sq(a13);
+  a15=(a02*a04);
+  a16=casadi_sq(a15);
+  a14=(a14+a16);
+  a17=(a06*a14);
+  a10=(a10+a17);
+  a17=casadi_sq(a12);
+  a17=(a16+a17);
+  a18=(a06*a17);
+  a19=(a10*a18);
+  a20=(a13*a12);
+  a16=(a16+a20);
+  a20=(a06*a16);
+  a21=casadi_sq(a20);
+  a19=(a19-a21);
+  a21=(a10/a19);
+  a22=arg[5]? arg[5][1] : 0;
+  a23=(a21*a22);
+  a24=(a20/a19);
+  a25=arg[5]? arg[5][0] : 0;
   a26=(a24*a25);
-  a26=(a23*a26);
-  a27=(a06*a26);
-  a28=(a24*a07);
-  a29=(a24*a28);
-  a30=(a06*a29);
-  a31=(a27+a30);
-  a32=-5.0000000000000000e-01;
-  a33=arg[1]? arg[1][0] : 0;
-  a34=(a33*a10);
-  a35=(a33*a34);
-  a35=(a32*a35);
-  a36=(a33*a28);
-  a37=(a33*a07);
-  a38=(a24*a37);
+  a23=(a23-a26);
+  a26=(a06*a23);
+  a27=(a05*a26);
+  a28=9.8100000000000005e+00;
+  a29=(a18/a19);
+  a30=(a29*a25);
+  a31=(a20/a19);
+  a32=(a31*a22);
+  a30=(a30-a32);
+  a32=(a06*a30);
+  a32=(a28*a32);
+  a27=(a27-a32);
+  a32=(a04*a27);
+  a33=(a02*a32);
+  a33=(a01*a33);
+  a34=sin(a00);
+  a35=(a28*a08);
+  a36=(a35*a26);
+  a37=(a11*a27);
+  a38=(a02*a37);
   a36=(a36+a38);
-  a36=(a23*a36);
-  a35=(a35+a36);
-  a36=(a06*a35);
-  a31=(a31+a36);
-  a38=(a22*a31);
-  a39=(a17*a30);
-  a40=(a18+a17);
-  a41=(a40*a30);
-  a39=(a39+a41);
-  a38=(a38-a39);
-  a39=(a17*a27);
-  a41=(a40*a36);
-  a39=(a39+a41);
-  a39=(2.*a39);
-  a38=(a38-a39);
-  a39=(a02*a04);
-  a41=(2.*a39);
-  a42=arg[5]? arg[5][3] : 0;
-  a43=(a06*a42);
-  a44=arg[5]? arg[5][2] : 0;
-  a45=arg[5]? arg[5][1] : 0;
-  a44=(a44+a45);
-  a45=(a06*a44);
-  a46=(a43+a45);
-  a47=arg[5]? arg[5][0] : 0;
-  a48=(a06*a47);
-  a46=(a46+a48);
-  a46=(a41*a46);
-  a38=(a38+a46);
-  a46=(a02*a38);
-  a49=sin(a00);
-  a50=(a02*a49);
-  a51=(a50*a08);
-  a46=(a46-a51);
-  a46=(a13*a46);
+  a38=(a07*a30);
+  a38=(a28*a38);
+  a38=(a27-a38);
+  a39=(a08*a38);
+  a36=(a36+a39);
+  a36=(a34*a36);
+  a33=(a33+a36);
+  a33=(-a33);
+  if (res[0]!=0) res[0][0]=a33;
+  a33=cos(a03);
+  a36=arg[1]? arg[1][1] : 0;
+  a39=(a36*a30);
+  a40=(a36*a39);
+  a41=(a06*a40);
+  a42=(a12*a41);
+  a43=(a13*a41);
+  a42=(a42+a43);
+  a43=(2.*a12);
+  a44=5.0000000000000000e-01;
+  a45=(a36*a23);
+  a46=(a36*a45);
+  a46=(a44*a46);
+  a47=(a06*a46);
+  a48=(a47+a41);
+  a49=-5.0000000000000000e-01;
+  a50=arg[1]? arg[1][0] : 0;
+  a51=(a50*a23);
+  a52=(a50*a51);
+  a52=(a49*a52);
+  a53=(a50*a39);
+  a54=(a50*a30);
+  a55=(a36*a54);
+  a53=(a53+a55);
+  a53=(a44*a53);
+  a52=(a52+a53);
+  a53=(a06*a52);
+  a48=(a48+a53);
+  a55=(a43*a48);
+  a42=(a42-a55);
+  a55=(a12*a47);
+  a56=(a13*a53);
+  a55=(a55+a56);
+  a55=(-a55);
+  a55=(2.*a55);
+  a42=(a42-a55);
+  a55=(2.*a15);
+  a56=arg[2]? arg[2][1] : 0;
+  a57=(-a15);
+  a57=(2.*a57);
+  a58=(a57*a13);
+  a59=(a43*a15);
+  a58=(a58+a59);
+  a60=(a06*a58);
+  a61=(a49*a60);
+  a62=(a61*a50);
+  a63=(a62*a50);
+  a64=(a57*a12);
+  a64=(a64+a59);
+  a65=(a06*a64);
+  a65=(a44*a65);
+  a66=(a65*a36);
+  a67=(a66*a36);
+  a63=(a63+a67);
+  a67=cos(a00);
+  a68=(a08*a67);
+  a69=(a02*a67);
+  a70=(a69*a11);
+  a70=(a68+a70);
+  a00=sin(a00);
+  a71=(a02*a00);
+  a72=(a71*a04);
+  a70=(a70-a72);
+  a72=(a05*a70);
+  a73=(a35*a67);
+  a72=(a72+a73);
+  a73=(a06*a72);
+  a63=(a63-a73);
+  a56=(a56-a63);
+  a63=(a56*a22);
+  a73=(a63/a19);
+  a74=(a31/a19);
+  a75=arg[2]? arg[2][0] : 0;
+  a60=(a44*a60);
+  a76=(a60*a36);
+  a77=(a76*a50);
+  a78=(a15*a13);
+  a79=(a15*a12);
+  a78=(a78+a79);
+  a59=(a59-a78);
+  a78=(a06*a59);
+  a79=(a78*a36);
+  a80=(a60*a50);
+  a79=(a79+a80);
+  a80=(a79*a36);
+  a77=(a77+a80);
+  a68=(a28*a68);
+  a80=(a68*a07);
+  a70=(a28*a70);
+  a81=(a70*a06);
+  a80=(a80+a81);
+  a77=(a77+a80);
+  a75=(a75-a77);
+  a22=(a75*a22);
+  a77=(a74*a22);
+  a80=(a21/a19);
+  a63=(a80*a63);
+  a77=(a77-a63);
+  a63=(a24/a19);
+  a81=(a56*a25);
+  a82=(a63*a81);
+  a77=(a77+a82);
+  a82=(a29/a19);
+  a25=(a75*a25);
+  a83=(a82*a25);
+  a77=(a77-a83);
+  a83=(a18*a77);
+  a73=(a73+a83);
+  a83=(a06*a73);
+  a22=(a22/a19);
+  a81=(a81/a19);
+  a22=(a22+a81);
+  a20=(2.*a20);
+  a81=(a20*a77);
+  a22=(a22+a81);
+  a81=(a06*a22);
+  a84=(a83-a81);
+  a25=(a25/a19);
+  a77=(a10*a77);
+  a25=(a25+a77);
+  a77=(a06*a25);
+  a84=(a84+a77);
+  a84=(a55*a84);
+  a42=(a42+a84);
+  a84=(a02*a42);
+  a85=(a71*a27);
+  a84=(a84-a85);
+  a84=(a33*a84);
   a03=sin(a03);
-  a00=cos(a00);
-  a51=(a02*a00);
-  a08=(a51*a08);
-  a52=(-a39);
-  a52=(2.*a52);
-  a27=(a52*a27);
-  a53=(a39*a30);
-  a27=(a27-a53);
-  a31=(a39*a31);
-  a31=(2.*a31);
-  a27=(a27+a31);
-  a31=(2.*a17);
-  a43=(a31*a43);
-  a27=(a27+a43);
-  a43=(a40*a45);
-  a27=(a27+a43);
-  a36=(a52*a36);
-  a30=(a39*a30);
-  a36=(a36-a30);
-  a45=(a17*a45);
-  a36=(a36+a45);
-  a45=(2.*a40);
-  a48=(a45*a48);
-  a36=(a36+a48);
-  a27=(a27+a36);
-  a48=(a02*a27);
-  a08=(a08+a48);
-  a08=(a03*a08);
-  a46=(a46-a08);
-  if (res[0]!=0) res[0][1]=a46;
-  a46=arg[6]? arg[6][2] : 0;
-  a08=(a06*a46);
-  a08=(a05*a08);
-  a48=arg[6]? arg[6][3] : 0;
-  a30=(a06*a48);
-  a43=(a09*a30);
-  a08=(a08-a43);
-  a43=(a04*a08);
-  a53=(a02*a43);
-  a01=(a01*a53);
-  a53=(a15*a08);
-  a54=(a02*a53);
-  a55=(a19*a30);
-  a54=(a54-a55);
-  a55=(a20*a46);
-  a55=(a05*a55);
-  a55=(a08+a55);
-  a56=(a18*a55);
-  a54=(a54+a56);
-  a14=(a14*a54);
-  a01=(a01+a14);
+  a27=(a69*a27);
+  a85=(a15*a41);
+  a47=(a57*a47);
+  a85=(a85-a47);
+  a48=(a15*a48);
+  a48=(-a48);
+  a48=(2.*a48);
+  a85=(a85+a48);
+  a48=(a13*a81);
+  a85=(a85-a48);
+  a41=(a15*a41);
+  a53=(a57*a53);
+  a41=(a41-a53);
+  a81=(a12*a81);
+  a41=(a41-a81);
+  a81=(2.*a13);
+  a83=(a81*a83);
+  a41=(a41+a83);
+  a85=(a85+a41);
+  a83=(2.*a12);
+  a77=(a83*a77);
+  a85=(a85+a77);
+  a77=(a02*a85);
+  a27=(a27+a77);
+  a27=(a03*a27);
+  a84=(a84-a27);
+  if (res[0]!=0) res[0][1]=a84;
+  a84=arg[5]? arg[5][3] : 0;
+  a21=(a21*a84);
+  a27=arg[5]? arg[5][2] : 0;
+  a24=(a24*a27);
+  a21=(a21-a24);
+  a24=(a06*a21);
+  a05=(a05*a24);
+  a29=(a29*a27);
+  a31=(a31*a84);
+  a29=(a29-a31);
+  a31=(a06*a29);
+  a31=(a28*a31);
+  a05=(a05-a31);
+  a31=(a04*a05);
+  a77=(a02*a31);
+  a01=(a01*a77);
+  a35=(a35*a24);
+  a77=(a11*a05);
+  a53=(a02*a77);
+  a35=(a35+a53);
+  a53=(a07*a29);
+  a53=(a28*a53);
+  a53=(a05-a53);
+  a48=(a08*a53);
+  a35=(a35+a48);
+  a34=(a34*a35);
+  a01=(a01+a34);
   a01=(-a01);
   if (res[0]!=0) res[0][2]=a01;
-  a01=(a24*a48);
-  a14=(a24*a01);
-  a14=(a23*a14);
-  a54=(a06*a14);
-  a56=(a24*a46);
-  a57=(a24*a56);
-  a58=(a06*a57);
-  a59=(a54+a58);
-  a60=(a33*a48);
-  a61=(a33*a60);
-  a61=(a32*a61);
-  a62=(a33*a56);
-  a63=(a33*a46);
-  a64=(a24*a63);
-  a62=(a62+a64);
-  a62=(a23*a62);
-  a61=(a61+a62);
-  a62=(a06*a61);
-  a59=(a59+a62);
-  a64=(a22*a59);
-  a65=(a17*a58);
-  a66=(a40*a58);
-  a65=(a65+a66);
-  a64=(a64-a65);
-  a65=(a17*a54);
-  a66=(a40*a62);
-  a65=(a65+a66);
-  a65=(2.*a65);
-  a64=(a64-a65);
-  a65=arg[5]? arg[5][7] : 0;
-  a66=(a06*a65);
-  a67=arg[5]? arg[5][6] : 0;
-  a68=arg[5]? arg[5][5] : 0;
-  a67=(a67+a68);
-  a68=(a06*a67);
-  a69=(a66+a68);
-  a70=arg[5]? arg[5][4] : 0;
-  a71=(a06*a70);
-  a69=(a69+a71);
-  a41=(a41*a69);
-  a64=(a64+a41);
-  a41=(a02*a64);
-  a69=(a50*a08);
-  a41=(a41-a69);
-  a13=(a13*a41);
-  a08=(a51*a08);
-  a54=(a52*a54);
-  a41=(a39*a58);
-  a54=(a54-a41);
-  a59=(a39*a59);
-  a59=(2.*a59);
-  a54=(a54+a59);
-  a31=(a31*a66);
-  a54=(a54+a31);
-  a31=(a40*a68);
-  a54=(a54+a31);
-  a62=(a52*a62);
-  a58=(a39*a58);
-  a62=(a62-a58);
-  a68=(a17*a68);
-  a62=(a62+a68);
-  a45=(a45*a71);
-  a62=(a62+a45);
-  a54=(a54+a62);
-  a02=(a02*a54);
-  a08=(a08+a02);
-  a03=(a03*a08);
-  a13=(a13-a03);
-  if (res[0]!=0) res[0][3]=a13;
-  a13=(a52*a40);
-  a22=(a22*a39);
-  a13=(a13+a22);
-  a03=(a06*a13);
-  a32=(a32*a03);
-  a08=(a32*a33);
-  a02=(a08*a10);
-  a34=(a32*a34);
-  a02=(a02+a34);
-  a03=(a23*a03);
-  a34=(a03*a28);
-  a02=(a02+a34);
-  a34=(a03*a24);
-  a45=(a34*a07);
-  a02=(a02+a45);
-  if (res[1]!=0) res[1][0]=a02;
-  a52=(a52*a17);
-  a52=(a52+a22);
-  a02=(a06*a52);
-  a23=(a23*a02);
-  a02=(a23*a24);
-  a45=(a02*a10);
-  a25=(a23*a25);
-  a45=(a45+a25);
-  a25=(a39*a40);
-  a71=(a39*a17);
-  a25=(a25+a71);
-  a22=(a22-a25);
-  a06=(a06*a22);
-  a24=(a06*a24);
-  a33=(a03*a33);
-  a24=(a24+a33);
-  a33=(a24*a07);
-  a45=(a45+a33);
-  a28=(a06*a28);
-  a45=(a45+a28);
-  a37=(a03*a37);
-  a45=(a45+a37);
-  if (res[1]!=0) res[1][1]=a45;
-  a08=(a08*a48);
-  a32=(a32*a60);
-  a08=(a08+a32);
-  a32=(a03*a56);
-  a08=(a08+a32);
-  a34=(a34*a46);
-  a08=(a08+a34);
-  if (res[1]!=0) res[1][2]=a08;
-  a02=(a02*a48);
-  a23=(a23*a01);
-  a02=(a02+a23);
-  a24=(a24*a46);
-  a02=(a02+a24);
-  a06=(a06*a56);
-  a02=(a02+a06);
-  a03=(a03*a63);
-  a02=(a02+a03);
-  if (res[1]!=0) res[1][3]=a02;
-  a21=(a00*a21);
-  a11=(a00*a11);
-  a11=(a05*a11);
-  a21=(a21-a11);
-  a21=(a21+a36);
-  a36=(2.*a18);
-  a11=(a20*a47);
-  a11=(a36*a11);
-  a21=(a21+a11);
-  if (res[2]!=0) res[2][0]=a21;
-  a21=(a18*a00);
-  a11=(a05*a21);
-  a02=(a11*a07);
-  a18=casadi_sq(a18);
-  a03=(a18*a47);
-  a02=(a02+a03);
-  if (res[2]!=0) res[2][1]=a02;
-  a16=(a00*a16);
-  a12=(a49*a12);
-  a16=(a16-a12);
-  a38=(a04*a38);
-  a16=(a16+a38);
-  a27=(a15*a27);
-  a16=(a16+a27);
-  if (res[2]!=0) res[2][2]=a16;
-  a26=(a52*a26);
-  a51=(a51*a15);
-  a21=(a21+a51);
-  a50=(a50*a04);
-  a21=(a21-a50);
-  a09=(a09*a21);
-  a19=(a19*a00);
-  a09=(a09+a19);
-  a10=(a09*a10);
-  a26=(a26-a10);
-  a21=(a05*a21);
-  a07=(a21*a07);
-  a26=(a26+a07);
-  a29=(a22*a29);
-  a26=(a26+a29);
-  a35=(a13*a35);
-  a26=(a26+a35);
-  a39=casadi_sq(a39);
-  a35=casadi_sq(a17);
-  a35=(a39+a35);
-  a42=(a35*a42);
-  a26=(a26+a42);
-  a17=(a40*a17);
-  a17=(a39+a17);
-  a44=(a17*a44);
-  a26=(a26+a44);
-  a40=casadi_sq(a40);
-  a40=(a40+a39);
-  a47=(a40*a47);
-  a26=(a26+a47);
-  if (res[2]!=0) res[2][3]=a26;
-  a55=(a00*a55);
-  a30=(a00*a30);
-  a05=(a05*a30);
-  a55=(a55-a05);
-  a55=(a55+a62);
-  a20=(a20*a70);
-  a36=(a36*a20);
-  a55=(a55+a36);
-  if (res[2]!=0) res[2][4]=a55;
-  a11=(a11*a46);
-  a18=(a18*a70);
-  a11=(a11+a18);
-  if (res[2]!=0) res[2][5]=a11;
-  a00=(a00*a53);
-  a49=(a49*a43);
-  a00=(a00-a49);
-  a04=(a04*a64);
-  a00=(a00+a04);
-  a15=(a15*a54);
-  a00=(a00+a15);
-  if (res[2]!=0) res[2][6]=a00;
-  a52=(a52*a14);
-  a09=(a09*a48);
-  a52=(a52-a09);
-  a21=(a21*a46);
-  a52=(a52+a21);
-  a22=(a22*a57);
-  a52=(a52+a22);
-  a13=(a13*a61);
-  a52=(a52+a13);
-  a35=(a35*a65);
-  a52=(a52+a35);
-  a17=(a17*a67);
-  a52=(a52+a17);
-  a40=(a40*a70);
-  a52=(a52+a40);
-  if (res[2]!=0) res[2][7]=a52;
-  return 0;
-}
-
-/* adj2_two_link_paper_nominal_fdyn_p:(q[2],dq[2],tau[2],p[4],out_ddq[2x1,0nz],adj_ddq[2x2])->(adj_q[2x2],adj_dq[2x2],adj_tau[2x2],adj_p[4x2]) */
-static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real *qr_beta, *qr_r, *qr_v, *qr_w, **res1=res+4, *rr, *w00=w+72, *w01=w+74, *w02=w+76, *w05=w+80, *w06=w+84, *w07=w+86;
-  casadi_real *w08=w+88, *w09=w+92, *w10=w+96, *w11=w+98, *w12=w+100, *w13=w+108, *w14=w+112;
-  const casadi_real **arg1=arg+6, *cs, *ss;
-  casadi_copy(arg[0], 2, w00);
-  casadi_copy(arg[1], 2, w01);
-  casadi_copy(arg[3], 4, w02);
-  casadi_clear(w05, 4);
-  casadi_copy(arg[5], 2, w06);
-  casadi_copy(arg[5] ? arg[5]+2 : 0, 2, w07);
-  rr=w08;
-  for (i=0, cs=w06; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w07; i<2; ++i) *rr++ = *cs++;
-  arg1[0]=w00;
-  arg1[1]=w01;
-  arg1[2]=w02;
-  res1[0]=w09;
-  res1[1]=w06;
-  if (casadi_f20(arg1, res1, iw, w, 0)) return 1;
-  rr = w08;
-  ss = w09;
-  qr_v = w;
-  qr_r = w+3;
-  qr_beta = w+6;
-  qr_w = w+8;
-  casadi_qr(casadi_s3, ss, qr_w, casadi_s4, qr_v, casadi_s5, qr_r, qr_beta, casadi_s2, casadi_s2);
-  casadi_qr_solve(rr, 2, 1, casadi_s4, qr_v, casadi_s5, qr_r, qr_beta, casadi_s2, casadi_s2, qr_w);
-  casadi_copy(w08, 2, w07);
-  casadi_copy(w08+2, 2, w10);
-  casadi_copy(arg[2], 2, w11);
-  for (i=0, rr=w11, cs=w06; i<2; ++i) (*rr++) -= (*cs++);
-  rr = w11;
-  ss = w09;
-  qr_v = w;
-  qr_r = w+3;
-  qr_beta = w+6;
-  qr_w = w+8;
-  casadi_qr(casadi_s3, ss, qr_w, casadi_s4, qr_v, casadi_s5, qr_r, qr_beta, casadi_s2, casadi_s2);
-  casadi_qr_solve(rr, 1, 0, casadi_s4, qr_v, casadi_s5, qr_r, qr_beta, casadi_s2, casadi_s2, qr_w);
-  casadi_copy(w11, 2, w06);
-  casadi_mtimes_dense(w07, 2, 1, w06, 2, w05, 0);
-  for (i=0, rr=w05, cs=w05; i<4; ++i) *rr++ = (- *cs++ );
-  casadi_clear(w09, 4);
-  casadi_mtimes_dense(w10, 2, 1, w11, 2, w09, 0);
-  for (i=0, rr=w09, cs=w09; i<4; ++i) *rr++ = (- *cs++ );
-  rr=w12;
-  for (i=0, cs=w05; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w09; i<4; ++i) *rr++ = *cs++;
-  for (i=0, rr=w07, cs=w07; i<2; ++i) *rr++ = (- *cs++ );
-  for (i=0, rr=w10, cs=w10; i<2; ++i) *rr++ = (- *cs++ );
-  rr=w05;
-  for (i=0, cs=w07; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w10; i<2; ++i) *rr++ = *cs++;
-  arg1[0]=w00;
-  arg1[1]=w01;
-  arg1[2]=w02;
-  arg1[3]=0;
-  arg1[4]=0;
-  arg1[5]=w12;
-  arg1[6]=w05;
-  res1[0]=w09;
-  res1[1]=w13;
-  res1[2]=w14;
-  if (casadi_f29(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w09, 4, res[0]);
-  casadi_copy(w13, 4, res[1]);
-  casadi_copy(w08, 4, res[2]);
-  casadi_copy(w14, 8, res[3]);
+  a01=(a36*a29);
+  a34=(a36*a01);
+  a35=(a06*a34);
+  a48=(a12*a35);
+  a47=(a13*a35);
+  a48=(a48+a47);
+  a47=(a36*a21);
+  a86=(a36*a47);
+  a86=(a44*a86);
+  a87=(a06*a86);
+  a88=(a87+a35);
+  a89=(a50*a21);
+  a90=(a50*a89);
+  a49=(a49*a90);
+  a90=(a50*a01);
+  a50=(a50*a29);
+  a36=(a36*a50);
+  a90=(a90+a36);
+  a44=(a44*a90);
+  a49=(a49+a44);
+  a44=(a06*a49);
+  a88=(a88+a44);
+  a43=(a43*a88);
+  a48=(a48-a43);
+  a43=(a12*a87);
+  a90=(a13*a44);
+  a43=(a43+a90);
+  a43=(-a43);
+  a43=(2.*a43);
+  a48=(a48-a43);
+  a43=(a56*a84);
+  a90=(a43/a19);
+  a84=(a75*a84);
+  a74=(a74*a84);
+  a80=(a80*a43);
+  a74=(a74-a80);
+  a56=(a56*a27);
+  a63=(a63*a56);
+  a74=(a74+a63);
+  a75=(a75*a27);
+  a82=(a82*a75);
+  a74=(a74-a82);
+  a18=(a18*a74);
+  a90=(a90+a18);
+  a18=(a06*a90);
+  a84=(a84/a19);
+  a56=(a56/a19);
+  a84=(a84+a56);
+  a20=(a20*a74);
+  a84=(a84+a20);
+  a20=(a06*a84);
+  a56=(a18-a20);
+  a75=(a75/a19);
+  a10=(a10*a74);
+  a75=(a75+a10);
+  a06=(a06*a75);
+  a56=(a56+a06);
+  a55=(a55*a56);
+  a48=(a48+a55);
+  a55=(a02*a48);
+  a71=(a71*a05);
+  a55=(a55-a71);
+  a33=(a33*a55);
+  a69=(a69*a05);
+  a05=(a15*a35);
+  a87=(a57*a87);
+  a05=(a05-a87);
+  a88=(a15*a88);
+  a88=(-a88);
+  a88=(2.*a88);
+  a05=(a05+a88);
+  a13=(a13*a20);
+  a05=(a05-a13);
+  a15=(a15*a35);
+  a57=(a57*a44);
+  a15=(a15-a57);
+  a12=(a12*a20);
+  a15=(a15-a12);
+  a81=(a81*a18);
+  a15=(a15+a81);
+  a05=(a05+a15);
+  a83=(a83*a06);
+  a05=(a05+a83);
+  a02=(a02*a05);
+  a69=(a69+a02);
+  a03=(a03*a69);
+  a33=(a33-a03);
+  if (res[0]!=0) res[0][3]=a33;
+  a33=(a62*a23);
+  a51=(a61*a51);
+  a33=(a33+a51);
+  a51=(a60*a39);
+  a33=(a33+a51);
+  a51=(a76*a30);
+  a33=(a33+a51);
+  a33=(-a33);
+  if (res[1]!=0) res[1][0]=a33;
+  a33=(a66*a23);
+  a45=(a65*a45);
+  a33=(a33+a45);
+  a45=(a79*a30);
+  a33=(a33+a45);
+  a39=(a78*a39);
+  a33=(a33+a39);
+  a54=(a60*a54);
+  a33=(a33+a54);
+  a33=(-a33);
+  if (res[1]!=0) res[1][1]=a33;
+  a62=(a62*a21);
+  a61=(a61*a89);
+  a62=(a62+a61);
+  a61=(a60*a01);
+  a62=(a62+a61);
+  a76=(a76*a29);
+  a62=(a62+a76);
+  a62=(-a62);
+  if (res[1]!=0) res[1][2]=a62;
+  a66=(a66*a21);
+  a65=(a65*a47);
+  a66=(a66+a65);
+  a79=(a79*a29);
+  a66=(a66+a79);
+  a78=(a78*a01);
+  a66=(a66+a78);
+  a60=(a60*a50);
+  a66=(a66+a60);
+  a66=(-a66);
+  if (res[1]!=0) res[1][3]=a66;
+  if (res[2]!=0) res[2][0]=a30;
+  if (res[2]!=0) res[2][1]=a23;
+  if (res[2]!=0) res[2][2]=a29;
+  if (res[2]!=0) res[2][3]=a21;
+  a26=(a67*a26);
+  a26=(a28*a26);
+  a38=(a67*a38);
+  a26=(a26+a38);
+  a26=(a26+a41);
+  a08=(2.*a08);
+  a41=(a07*a73);
+  a41=(a08*a41);
+  a26=(a26+a41);
+  if (res[3]!=0) res[3][0]=a26;
+  a26=(a09*a73);
+  a41=(a68*a30);
+  a26=(a26-a41);
+  if (res[3]!=0) res[3][1]=a26;
+  a37=(a67*a37);
+  a32=(a00*a32);
+  a37=(a37-a32);
+  a85=(a11*a85);
+  a37=(a37+a85);
+  a42=(a04*a42);
+  a37=(a37+a42);
+  if (res[3]!=0) res[3][2]=a37;
+  a23=(a72*a23);
+  a46=(a64*a46);
+  a23=(a23-a46);
+  a30=(a70*a30);
+  a23=(a23-a30);
+  a40=(a59*a40);
+  a23=(a23-a40);
+  a52=(a58*a52);
+  a23=(a23-a52);
+  a22=(a16*a22);
+  a23=(a23-a22);
+  a73=(a14*a73);
+  a23=(a23+a73);
+  a25=(a17*a25);
+  a23=(a23+a25);
+  if (res[3]!=0) res[3][3]=a23;
+  a24=(a67*a24);
+  a28=(a28*a24);
+  a53=(a67*a53);
+  a28=(a28+a53);
+  a28=(a28+a15);
+  a07=(a07*a90);
+  a08=(a08*a07);
+  a28=(a28+a08);
+  if (res[3]!=0) res[3][4]=a28;
+  a09=(a09*a90);
+  a68=(a68*a29);
+  a09=(a09-a68);
+  if (res[3]!=0) res[3][5]=a09;
+  a67=(a67*a77);
+  a00=(a00*a31);
+  a67=(a67-a00);
+  a11=(a11*a05);
+  a67=(a67+a11);
+  a04=(a04*a48);
+  a67=(a67+a04);
+  if (res[3]!=0) res[3][6]=a67;
+  a72=(a72*a21);
+  a64=(a64*a86);
+  a72=(a72-a64);
+  a70=(a70*a29);
+  a72=(a72-a70);
+  a59=(a59*a34);
+  a72=(a72-a59);
+  a58=(a58*a49);
+  a72=(a72-a58);
+  a16=(a16*a84);
+  a72=(a72-a16);
+  a14=(a14*a90);
+  a72=(a72+a14);
+  a17=(a17*a75);
+  a72=(a72+a17);
+  if (res[3]!=0) res[3][7]=a72;
   return 0;
 }
 
 /* adj2_two_link_paper_nominal_gravity_p:(q[2],p[4],out_G[2x1,0nz],adj_G[2x2])->(adj_q[2x2],adj_p[4x2]) */
-static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28;
@@ -12453,7 +12867,7 @@ static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 /* adj2_two_link_paper_nominal_coriolis_p:(q[2],dq[2],p[4],out_C[2x2,0nz],adj_C[2x4])->(adj_q[2x2],adj_dq[2x2],adj_p[4x2]) */
-static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f28(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -12632,7 +13046,7 @@ static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 /* adj2_two_link_paper_nominal_mass_p:(q[2],p[4],out_D[2x2,0nz],adj_D[2x4])->(adj_q[2x2],adj_p[4x2]) */
-static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f29(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24;
@@ -12747,142 +13161,138 @@ static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 /* jac_paper_nominal_rhs:(t,x[4],p[658],out_ode[4x1,0nz])->(jac_ode_t[4x1,2nz],jac_ode_x[4x4,10nz],jac_ode_p[4x658,26nz]) */
-static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f25(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
-  casadi_real **res1=res+3, *rr, *w00=w+120, *w01=w+158, *w02=w+162, *w03=w+164, w04, w05, w06, *w07=w+166, w08, *w09=w+824;
-  casadi_real w10, w11, w12, w13, *w14=w+826, w15, w16, w17, w18, w19, w20, w21;
-  casadi_real w22, w23, w24, *w25=w+830, *w26=w+832, w27, w28, w29, w30, *w31=w+834, *w32=w+836, *w33=w+838;
-  casadi_real *w34=w+840, *w35=w+842, *w36=w+846, *w37=w+848, w39, *w40=w+852, *w41=w+856, *w42=w+860, *w43=w+864, *w44=w+868, *w45=w+876, *w46=w+878;
-  casadi_real w47, w48, w49, w50, *w51=w+880, w52, w53, w54, w55, w56, w57, *w58=w+882;
-  casadi_real *w59=w+884, *w60=w+886, *w61=w+894, *w62=w+896, *w63=w+898, *w64=w+906, *w65=w+914, *w66=w+922, *w67=w+926, *w68=w+1589, *w69=w+1607, *w70=w+1645;
-  casadi_real *w71=w+1655;
+  casadi_real **res1=res+3, *rr, *w00=w+91, *w01=w+129, *w02=w+131, w03, w04, w05, *w06=w+133, w07, *w08=w+791, w09;
+  casadi_real w10, w11, w12, *w13=w+793, *w14=w+797, w15, w16, w17, w18, w19, w20, w21;
+  casadi_real w22, w23, w24, *w25=w+801, *w26=w+803, w27, w28, w29, w30, *w31=w+805, *w32=w+807, *w33=w+809;
+  casadi_real *w34=w+811, *w35=w+813, *w36=w+817, *w37=w+819, w39, *w40=w+823, *w41=w+827, *w42=w+831, *w43=w+835, *w44=w+839, *w45=w+847, *w46=w+849;
+  casadi_real w47, w48, w49, w50, *w51=w+851, w52, w53, w54, w55, w56, w57, *w58=w+853;
+  casadi_real *w59=w+855, *w60=w+857, *w61=w+865, *w62=w+867, *w63=w+869, *w64=w+877, *w65=w+885, *w66=w+893, *w67=w+895, *w68=w+1558, *w69=w+1576, *w70=w+1614;
+  casadi_real *w71=w+1624;
   const casadi_int *cii;
-  const casadi_real **arg1=arg+4, *cr, *cs, *wr07, *wr26, *wr32, *wr37;
+  const casadi_real **arg1=arg+4, *cr, *cs, *wr06, *wr26, *wr32, *wr37;
   casadi_clear(w00, 38);
-  casadi_clear(w01, 4);
-  casadi_fill(w02, 2, 1.);
-  casadi_copy(w02, 2, w03);
-  for (rr=w01+2, cs=w03; rr!=w01+4; rr+=1) *rr += *cs++;
-  for (rr=w03, cs=w01+2; cs!=w01+4; cs+=1) *rr++ = *cs;
-  for (rr=w00+0, cs=w03; rr!=w00+2; rr+=1) *rr = *cs++;
-  w04 = arg[0] ? arg[0][0] : 0;
-  w05 = cos( w04 );
-  w06 = 10.;
-  wr07 = arg[2] ? arg[2] : casadi_zeros;
-  w08 = wr07[657];
-  casadi_copy(arg[1], 4, w01);
-  for (rr=w03, cs=w01+0; cs!=w01+2; cs+=1) *rr++ = *cs;
-  for (rr=w02, cs=w01+2; cs!=w01+4; cs+=1) *rr++ = *cs;
-  casadi_clear(w09, 2);
-  w10 = wr07[4];
-  w11 = wr07[5];
-  w12 = wr07[6];
-  w13 = wr07[7];
-  rr=w01;
+  casadi_fill(w01, 2, 1.);
+  casadi_copy(w01, 2, w02);
+  for (rr=w00+0, cs=w02; rr!=w00+2; rr+=1) *rr = *cs++;
+  w03 = arg[0] ? arg[0][0] : 0;
+  w04 = cos( w03 );
+  w05 = 10.;
+  wr06 = arg[2] ? arg[2] : casadi_zeros;
+  w07 = wr06[657];
+  casadi_copy(arg[1], 2, w02);
+  casadi_copy(arg[1] ? arg[1]+2 : 0, 2, w01);
+  casadi_clear(w08, 2);
+  w09 = wr06[4];
+  w10 = wr06[5];
+  w11 = wr06[6];
+  w12 = wr06[7];
+  rr=w13;
+  *rr++ = w09;
   *rr++ = w10;
   *rr++ = w11;
   *rr++ = w12;
-  *rr++ = w13;
-  arg1[0]=w03;
-  arg1[1]=w01;
+  arg1[0]=w02;
+  arg1[1]=w13;
   res1[0]=w14;
-  if (casadi_f21(arg1, res1, iw, w, 0)) return 1;
-  w10 = 5.0000000000000000e-01;
-  w11 = cos( w04 );
-  w12  = (w10*w11);
-  w13 = 1.8000000000000000e+00;
+  if (casadi_f18(arg1, res1, iw, w, 0)) return 1;
+  w09 = 5.0000000000000000e-01;
+  w10 = cos( w03 );
+  w11  = (w09*w10);
+  w12 = 1.8000000000000000e+00;
   w15 = 3.;
-  w16  = (w15*w04);
+  w16  = (w15*w03);
   w17 = sin( w16 );
-  w18  = (w13*w17);
-  w12 += w18;
-  w12 = (- w12 );
+  w18  = (w12*w17);
+  w11 += w18;
+  w11 = (- w11 );
   w18 = -8.0000000000000004e-01;
-  w19 = (2.* w04 );
+  w19 = (2.* w03 );
   w20 = sin( w19 );
   w21  = (w18*w20);
   w22 = -5.0000000000000000e-01;
-  w23 = cos( w04 );
+  w23 = cos( w03 );
   w24  = (w22*w23);
   w21 += w24;
   w21 = (- w21 );
   rr=w25;
-  *rr++ = w12;
+  *rr++ = w11;
   *rr++ = w21;
-  wr26 = wr07+10;
-  w12 = 6.0000000000000009e-01;
+  wr26 = wr06+10;
+  w11 = 6.0000000000000009e-01;
   w21 = cos( w16 );
-  w21  = (w12*w21);
+  w21  = (w11*w21);
   w24 = 5.0000000000000000e-01;
-  w27 = sin( w04 );
+  w27 = sin( w03 );
   w27  = (w24*w27);
   w21 -= w27;
   w27 = -4.0000000000000002e-01;
   w28 = cos( w19 );
   w28  = (w27*w28);
   w29 = -5.0000000000000000e-01;
-  w30 = sin( w04 );
+  w30 = sin( w03 );
   w30  = (w29*w30);
   w28 -= w30;
   rr=w31;
   *rr++ = w21;
   *rr++ = w28;
-  for (i=0, rr=w31, cs=w02; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w31, cs=w01; i<2; ++i) (*rr++) -= (*cs++);
   for (i=0, rr=w32, cr=wr26, cs=w31; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
   for (i=0, rr=w25, cs=w32; i<2; ++i) (*rr++) += (*cs++);
-  wr32 = wr07+8;
+  wr32 = wr06+8;
   w21 = 5.0000000000000000e-01;
-  w11  = (w21*w11);
+  w10  = (w21*w10);
   w28 = 2.0000000000000001e-01;
   w17  = (w28*w17);
-  w11 += w17;
+  w10 += w17;
   w17 = -2.0000000000000001e-01;
   w20  = (w17*w20);
   w30 = -5.0000000000000000e-01;
   w23  = (w30*w23);
   w20 += w23;
   rr=w33;
-  *rr++ = w11;
+  *rr++ = w10;
   *rr++ = w20;
-  for (i=0, rr=w33, cs=w03; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w33, cs=w02; i<2; ++i) (*rr++) -= (*cs++);
   for (i=0, rr=w34, cr=wr32, cs=w33; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
   for (i=0, rr=w25, cs=w34; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w14, 2, 2, w25, 1, w09, 0);
+  casadi_mtimes_dense(w14, 2, 2, w25, 1, w08, 0);
   casadi_clear(w34, 2);
-  arg1[0]=w03;
-  arg1[1]=w02;
-  arg1[2]=w01;
-  res1[0]=w35;
-  if (casadi_f22(arg1, res1, iw, w, 0)) return 1;
-  casadi_mtimes_dense(w35, 2, 2, w02, 1, w34, 0);
-  arg1[0]=w03;
+  arg1[0]=w02;
   arg1[1]=w01;
+  arg1[2]=w13;
+  res1[0]=w35;
+  if (casadi_f19(arg1, res1, iw, w, 0)) return 1;
+  casadi_mtimes_dense(w35, 2, 2, w01, 1, w34, 0);
+  arg1[0]=w02;
+  arg1[1]=w13;
   res1[0]=w36;
-  if (casadi_f23(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f20(arg1, res1, iw, w, 0)) return 1;
   for (i=0, rr=w34, cs=w36; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w09, cs=w34; i<2; ++i) (*rr++) += (*cs++);
-  w11 = sin( w04 );
-  w11  = (w06*w11);
+  for (i=0, rr=w08, cs=w34; i<2; ++i) (*rr++) += (*cs++);
+  w10 = sin( w03 );
+  w10  = (w05*w10);
   w20 = 10.;
-  w23 = cos( w04 );
+  w23 = cos( w03 );
   w23  = (w20*w23);
   rr=w34;
-  *rr++ = w11;
+  *rr++ = w10;
   *rr++ = w23;
-  for (i=0, rr=w36, cs=w34; i<2; ++i) (*rr++)  = (w08*(*cs++));
-  for (i=0, rr=w09, cs=w36; i<2; ++i) (*rr++) -= (*cs++);
-  wr37 = wr07+0;
-  w11 = 1.;
-  w23 = w11;
-  w11 = 1.;
-  w39 = w11;
+  for (i=0, rr=w36, cs=w34; i<2; ++i) (*rr++)  = (w07*(*cs++));
+  for (i=0, rr=w08, cs=w36; i<2; ++i) (*rr++) -= (*cs++);
+  wr37 = wr06+0;
+  w10 = 1.;
+  w23 = w10;
+  w10 = 1.;
+  w39 = w10;
   rr=w36;
   *rr++ = w23;
   *rr++ = w39;
-  casadi_densify(w36, casadi_s10, w40, 0);
-  arg1[0]=w03;
-  arg1[1]=w02;
-  arg1[2]=w09;
+  casadi_densify(w36, casadi_s6, w40, 0);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  arg1[2]=w08;
   arg1[3]=wr37;
   arg1[4]=0;
   arg1[5]=w40;
@@ -12890,34 +13300,34 @@ static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw
   res1[1]=w42;
   res1[2]=w43;
   res1[3]=w44;
-  if (casadi_f28(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w43, 2, w09);
+  if (casadi_f26(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w43, 2, w08);
   casadi_copy(w43+2, 2, w36);
-  for (i=0, rr=w45, cs=w09; i<2; ++i) (*rr++)  = (w08*(*cs++));
+  for (i=0, rr=w45, cs=w08; i<2; ++i) (*rr++)  = (w07*(*cs++));
   for (i=0, rr=w45, cs=w45; i<2; ++i) *rr++ = (- *cs++ );
   w23 = w45[0];
   w39 = w45[1];
-  w23  = (w06*w23);
   w23  = (w05*w23);
-  w11 = sin( w04 );
+  w23  = (w04*w23);
+  w10 = sin( w03 );
   w39  = (w20*w39);
-  w39  = (w11*w39);
+  w39  = (w10*w39);
   w23 -= w39;
-  w39 = cos( w04 );
+  w39 = cos( w03 );
   casadi_clear(w45, 2);
   for (i=0, rr=w37, cs=w14; i<2; ++i) for (j=0; j<2; ++j) rr[i+j*2] = *cs++;
-  casadi_mtimes_dense(w37, 2, 2, w09, 1, w45, 0);
+  casadi_mtimes_dense(w37, 2, 2, w08, 1, w45, 0);
   for (i=0, rr=w46, cr=wr26, cs=w45; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
   w47 = w46[0];
   w48 = w46[1];
   w49  = (w29*w48);
   w49  = (w39*w49);
   w23 -= w49;
-  w49 = cos( w04 );
+  w49 = cos( w03 );
   w50  = (w24*w47);
   w50  = (w49*w50);
   w23 -= w50;
-  w50 = sin( w04 );
+  w50 = sin( w03 );
   for (i=0, rr=w51, cr=wr32, cs=w45; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
   w52 = w51[0];
   w53 = w51[1];
@@ -12941,150 +13351,148 @@ static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw
   w23 += w53;
   w53 = cos( w16 );
   w48  = (w28*w52);
-  w56  = (w13*w55);
+  w56  = (w12*w55);
   w48 -= w56;
   w48  = (w53*w48);
   w16 = sin( w16 );
-  w47  = (w12*w47);
+  w47  = (w11*w47);
   w47  = (w16*w47);
   w48 -= w47;
   w48  = (w15*w48);
   w23 += w48;
-  w04 = sin( w04 );
+  w03 = sin( w03 );
   w52  = (w21*w52);
-  w55  = (w10*w55);
+  w55  = (w09*w55);
   w52 -= w55;
-  w52  = (w04*w52);
+  w52  = (w03*w52);
   w23 -= w52;
-  casadi_clear(w37, 4);
   casadi_copy(w41, 2, w58);
   casadi_copy(w41+2, 2, w59);
-  arg1[0]=w03;
-  arg1[1]=w01;
+  arg1[0]=w02;
+  arg1[1]=w13;
   arg1[2]=0;
   arg1[3]=w43;
   res1[0]=w41;
   res1[1]=w60;
-  if (casadi_f30(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f27(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w41, 2, w61);
   casadi_copy(w41+2, 2, w62);
   for (i=0, rr=w58, cs=w61; i<2; ++i) (*rr++) += (*cs++);
   casadi_clear(w41, 4);
-  casadi_copy(w02, 2, w61);
-  casadi_mtimes_dense(w09, 2, 1, w61, 2, w41, 0);
+  casadi_copy(w01, 2, w61);
+  casadi_mtimes_dense(w08, 2, 1, w61, 2, w41, 0);
   casadi_clear(w43, 4);
-  casadi_copy(w02, 2, w61);
+  casadi_copy(w01, 2, w61);
   casadi_mtimes_dense(w36, 2, 1, w61, 2, w43, 0);
   rr=w63;
   for (i=0, cs=w41; i<4; ++i) *rr++ = *cs++;
   for (i=0, cs=w43; i<4; ++i) *rr++ = *cs++;
-  arg1[0]=w03;
-  arg1[1]=w02;
-  arg1[2]=w01;
+  arg1[0]=w02;
+  arg1[1]=w01;
+  arg1[2]=w13;
   arg1[3]=0;
   arg1[4]=w63;
   res1[0]=w41;
   res1[1]=w43;
   res1[2]=w64;
-  if (casadi_f31(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w41, 2, w02);
+  if (casadi_f28(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w41, 2, w01);
   casadi_copy(w41+2, 2, w61);
-  for (i=0, rr=w58, cs=w02; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w58, cs=w01; i<2; ++i) (*rr++) += (*cs++);
   for (i=0, rr=w58, cs=w51; i<2; ++i) (*rr++) -= (*cs++);
   casadi_clear(w41, 4);
   casadi_copy(w25, 2, w51);
-  casadi_mtimes_dense(w09, 2, 1, w51, 2, w41, 0);
-  casadi_clear(w40, 4);
-  casadi_mtimes_dense(w36, 2, 1, w25, 2, w40, 0);
+  casadi_mtimes_dense(w08, 2, 1, w51, 2, w41, 0);
+  casadi_clear(w37, 4);
+  casadi_mtimes_dense(w36, 2, 1, w25, 2, w37, 0);
   rr=w63;
   for (i=0, cs=w41; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w40; i<4; ++i) *rr++ = *cs++;
-  arg1[0]=w03;
-  arg1[1]=w01;
+  for (i=0, cs=w37; i<4; ++i) *rr++ = *cs++;
+  arg1[0]=w02;
+  arg1[1]=w13;
   arg1[2]=0;
   arg1[3]=w63;
   res1[0]=w41;
   res1[1]=w65;
-  if (casadi_f32(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w41, 2, w03);
+  if (casadi_f29(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w41, 2, w02);
   casadi_copy(w41+2, 2, w25);
-  for (i=0, rr=w58, cs=w03; i<2; ++i) (*rr++) += (*cs++);
-  for (rr=w37+0, cs=w58; rr!=w37+2; rr+=1) *rr += *cs++;
-  casadi_copy(w42, 2, w58);
-  casadi_copy(w42+2, 2, w03);
-  casadi_clear(w51, 2);
+  for (i=0, rr=w58, cs=w02; i<2; ++i) (*rr++) += (*cs++);
+  casadi_copy(w42, 2, w02);
+  casadi_copy(w42+2, 2, w51);
+  casadi_clear(w01, 2);
   for (i=0, rr=w42, cs=w35; i<2; ++i) for (j=0; j<2; ++j) rr[i+j*2] = *cs++;
-  casadi_mtimes_dense(w42, 2, 2, w09, 1, w51, 0);
-  for (i=0, rr=w58, cs=w51; i<2; ++i) (*rr++) += (*cs++);
-  casadi_copy(w43, 2, w51);
-  casadi_copy(w43+2, 2, w02);
-  for (i=0, rr=w58, cs=w51; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w58, cs=w46; i<2; ++i) (*rr++) -= (*cs++);
-  for (rr=w37+2, cs=w58; rr!=w37+4; rr+=1) *rr += *cs++;
-  casadi_clear(w07, 658);
+  casadi_mtimes_dense(w42, 2, 2, w08, 1, w01, 0);
+  for (i=0, rr=w02, cs=w01; i<2; ++i) (*rr++) += (*cs++);
+  casadi_copy(w43, 2, w01);
+  casadi_copy(w43+2, 2, w66);
+  for (i=0, rr=w02, cs=w01; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w02, cs=w46; i<2; ++i) (*rr++) -= (*cs++);
+  casadi_clear(w06, 658);
   casadi_copy(w44, 4, w43);
   casadi_copy(w44+4, 4, w42);
-  for (rr=w07+0, cs=w43; rr!=w07+4; rr+=1) *rr += *cs++;
-  for (i=0, rr=w09, cs=w09; i<2; ++i) *rr++ = (- *cs++ );
-  w52 = casadi_dot(2, w34, w09);
-  for (rr=w07+657, cs=(&w52); rr!=w07+658; rr+=1) *rr += *cs++;
-  for (i=0, rr=w09, cr=w33, cs=w45; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (rr=w07+8, cs=w09; rr!=w07+10; rr+=1) *rr += *cs++;
+  for (rr=w06+0, cs=w43; rr!=w06+4; rr+=1) *rr += *cs++;
+  for (i=0, rr=w08, cs=w08; i<2; ++i) *rr++ = (- *cs++ );
+  w52 = casadi_dot(2, w34, w08);
+  for (rr=w06+657, cs=(&w52); rr!=w06+658; rr+=1) *rr += *cs++;
+  for (i=0, rr=w08, cr=w33, cs=w45; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (rr=w06+8, cs=w08; rr!=w06+10; rr+=1) *rr += *cs++;
   for (i=0, rr=w45, cr=w31, cs=w45; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (rr=w07+10, cs=w45; rr!=w07+12; rr+=1) *rr += *cs++;
+  for (rr=w06+10, cs=w45; rr!=w06+12; rr+=1) *rr += *cs++;
   casadi_copy(w60, 4, w43);
   casadi_copy(w60+4, 4, w41);
-  casadi_copy(w64, 4, w01);
-  casadi_copy(w64+4, 4, w40);
-  for (i=0, rr=w43, cs=w01; i<4; ++i) (*rr++) += (*cs++);
-  casadi_copy(w65, 4, w01);
-  casadi_copy(w65+4, 4, w66);
-  for (i=0, rr=w43, cs=w01; i<4; ++i) (*rr++) += (*cs++);
+  casadi_copy(w64, 4, w13);
+  casadi_copy(w64+4, 4, w37);
+  for (i=0, rr=w43, cs=w13; i<4; ++i) (*rr++) += (*cs++);
+  casadi_copy(w65, 4, w13);
+  casadi_copy(w65+4, 4, w40);
+  for (i=0, rr=w43, cs=w13; i<4; ++i) (*rr++) += (*cs++);
   w52 = w43[0];
   w55 = w43[1];
   w48 = w43[2];
   w47 = w43[3];
-  for (rr=w07+7, cs=(&w47); rr!=w07+8; rr+=1) *rr += *cs++;
-  for (rr=w07+6, cs=(&w48); rr!=w07+7; rr+=1) *rr += *cs++;
-  for (rr=w07+5, cs=(&w55); rr!=w07+6; rr+=1) *rr += *cs++;
-  for (rr=w07+4, cs=(&w52); rr!=w07+5; rr+=1) *rr += *cs++;
+  for (rr=w06+7, cs=(&w47); rr!=w06+8; rr+=1) *rr += *cs++;
+  for (rr=w06+6, cs=(&w48); rr!=w06+7; rr+=1) *rr += *cs++;
+  for (rr=w06+5, cs=(&w55); rr!=w06+6; rr+=1) *rr += *cs++;
+  for (rr=w06+4, cs=(&w52); rr!=w06+5; rr+=1) *rr += *cs++;
   rr=w67;
   *rr++ = w23;
-  for (i=0, cs=w37; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w07; i<658; ++i) *rr++ = *cs++;
-  for (cii=casadi_s11, rr=w68, cs=w67; cii!=casadi_s11+18; ++cii) *rr++ = cs[*cii];
+  for (i=0, cs=w58; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w02; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w06; i<658; ++i) *rr++ = *cs++;
+  for (cii=casadi_s7, rr=w68, cs=w67; cii!=casadi_s7+18; ++cii) *rr++ = cs[*cii];
   for (rr=w00+2, cs=w68; rr!=w00+20; rr+=1) *rr = *cs++;
-  for (i=0, rr=w45, cs=w36; i<2; ++i) (*rr++)  = (w08*(*cs++));
-  for (i=0, rr=w45, cs=w45; i<2; ++i) *rr++ = (- *cs++ );
-  w08 = w45[0];
-  w23 = w45[1];
-  w06 *= w08;
-  w05 *= w06;
+  for (i=0, rr=w58, cs=w36; i<2; ++i) (*rr++)  = (w07*(*cs++));
+  for (i=0, rr=w58, cs=w58; i<2; ++i) *rr++ = (- *cs++ );
+  w07 = w58[0];
+  w23 = w58[1];
+  w05 *= w07;
+  w04 *= w05;
   w20 *= w23;
-  w11 *= w20;
-  w05 -= w11;
-  casadi_clear(w45, 2);
-  for (i=0, rr=w37, cs=w14; i<2; ++i) for (j=0; j<2; ++j) rr[i+j*2] = *cs++;
-  casadi_mtimes_dense(w37, 2, 2, w36, 1, w45, 0);
-  for (i=0, rr=w26, cr=wr26, cs=w45; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  w11 = w26[0];
+  w10 *= w20;
+  w04 -= w10;
+  casadi_clear(w58, 2);
+  for (i=0, rr=w43, cs=w14; i<2; ++i) for (j=0; j<2; ++j) rr[i+j*2] = *cs++;
+  casadi_mtimes_dense(w43, 2, 2, w36, 1, w58, 0);
+  for (i=0, rr=w26, cr=wr26, cs=w58; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  w10 = w26[0];
   w20 = w26[1];
   w29 *= w20;
   w39 *= w29;
-  w05 -= w39;
-  w24 *= w11;
+  w04 -= w39;
+  w24 *= w10;
   w49 *= w24;
-  w05 -= w49;
-  for (i=0, rr=w32, cr=wr32, cs=w45; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  w04 -= w49;
+  for (i=0, rr=w32, cr=wr32, cs=w58; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
   w49 = w32[0];
   w24 = w32[1];
   w30 *= w24;
-  w39 = w45[0];
-  w29 = w45[1];
+  w39 = w58[0];
+  w29 = w58[1];
   w22 *= w29;
   w30 -= w22;
   w50 *= w30;
-  w05 -= w50;
+  w04 -= w50;
   w17 *= w24;
   w18 *= w29;
   w17 -= w18;
@@ -13093,71 +13501,69 @@ static int casadi_f27(const casadi_real** arg, casadi_real** res, casadi_int* iw
   w19 *= w27;
   w54 -= w19;
   w54 = (2.* w54 );
-  w05 += w54;
+  w04 += w54;
   w28 *= w49;
-  w13 *= w39;
-  w28 -= w13;
+  w12 *= w39;
+  w28 -= w12;
   w53 *= w28;
-  w12 *= w11;
-  w16 *= w12;
+  w11 *= w10;
+  w16 *= w11;
   w53 -= w16;
   w15 *= w53;
-  w05 += w15;
+  w04 += w15;
   w21 *= w49;
-  w10 *= w39;
-  w21 -= w10;
-  w04 *= w21;
-  w05 -= w04;
-  casadi_clear(w37, 4);
+  w09 *= w39;
+  w21 -= w09;
+  w03 *= w21;
+  w04 -= w03;
   for (i=0, rr=w59, cs=w62; i<2; ++i) (*rr++) += (*cs++);
   for (i=0, rr=w59, cs=w61; i<2; ++i) (*rr++) += (*cs++);
   for (i=0, rr=w59, cs=w32; i<2; ++i) (*rr++) -= (*cs++);
   for (i=0, rr=w59, cs=w25; i<2; ++i) (*rr++) += (*cs++);
-  for (rr=w37+0, cs=w59; rr!=w37+2; rr+=1) *rr += *cs++;
-  casadi_clear(w59, 2);
-  for (i=0, rr=w14, cs=w35; i<2; ++i) for (j=0; j<2; ++j) rr[i+j*2] = *cs++;
-  casadi_mtimes_dense(w14, 2, 2, w36, 1, w59, 0);
-  for (i=0, rr=w03, cs=w59; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w03, cs=w02; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w03, cs=w26; i<2; ++i) (*rr++) -= (*cs++);
-  for (rr=w37+2, cs=w03; rr!=w37+4; rr+=1) *rr += *cs++;
-  casadi_clear(w07, 658);
-  for (rr=w07+0, cs=w42; rr!=w07+4; rr+=1) *rr += *cs++;
+  casadi_clear(w25, 2);
+  for (i=0, rr=w43, cs=w35; i<2; ++i) for (j=0; j<2; ++j) rr[i+j*2] = *cs++;
+  casadi_mtimes_dense(w43, 2, 2, w36, 1, w25, 0);
+  for (i=0, rr=w51, cs=w25; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w51, cs=w66; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w51, cs=w26; i<2; ++i) (*rr++) -= (*cs++);
+  casadi_clear(w06, 658);
+  for (rr=w06+0, cs=w42; rr!=w06+4; rr+=1) *rr += *cs++;
   for (i=0, rr=w36, cs=w36; i<2; ++i) *rr++ = (- *cs++ );
-  w04 = casadi_dot(2, w34, w36);
-  for (rr=w07+657, cs=(&w04); rr!=w07+658; rr+=1) *rr += *cs++;
-  for (i=0, rr=w33, cs=w45; i<2; ++i) (*rr++) *= (*cs++);
-  for (rr=w07+8, cs=w33; rr!=w07+10; rr+=1) *rr += *cs++;
-  for (i=0, rr=w31, cs=w45; i<2; ++i) (*rr++) *= (*cs++);
-  for (rr=w07+10, cs=w31; rr!=w07+12; rr+=1) *rr += *cs++;
+  w03 = casadi_dot(2, w34, w36);
+  for (rr=w06+657, cs=(&w03); rr!=w06+658; rr+=1) *rr += *cs++;
+  for (i=0, rr=w33, cs=w58; i<2; ++i) (*rr++) *= (*cs++);
+  for (rr=w06+8, cs=w33; rr!=w06+10; rr+=1) *rr += *cs++;
+  for (i=0, rr=w31, cs=w58; i<2; ++i) (*rr++) *= (*cs++);
+  for (rr=w06+10, cs=w31; rr!=w06+12; rr+=1) *rr += *cs++;
+  for (i=0, rr=w41, cs=w37; i<4; ++i) (*rr++) += (*cs++);
   for (i=0, rr=w41, cs=w40; i<4; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w41, cs=w66; i<4; ++i) (*rr++) += (*cs++);
-  w04 = w41[0];
+  w03 = w41[0];
   w21 = w41[1];
-  w10 = w41[2];
+  w09 = w41[2];
   w39 = w41[3];
-  for (rr=w07+7, cs=(&w39); rr!=w07+8; rr+=1) *rr += *cs++;
-  for (rr=w07+6, cs=(&w10); rr!=w07+7; rr+=1) *rr += *cs++;
-  for (rr=w07+5, cs=(&w21); rr!=w07+6; rr+=1) *rr += *cs++;
-  for (rr=w07+4, cs=(&w04); rr!=w07+5; rr+=1) *rr += *cs++;
+  for (rr=w06+7, cs=(&w39); rr!=w06+8; rr+=1) *rr += *cs++;
+  for (rr=w06+6, cs=(&w09); rr!=w06+7; rr+=1) *rr += *cs++;
+  for (rr=w06+5, cs=(&w21); rr!=w06+6; rr+=1) *rr += *cs++;
+  for (rr=w06+4, cs=(&w03); rr!=w06+5; rr+=1) *rr += *cs++;
   rr=w67;
-  *rr++ = w05;
-  for (i=0, cs=w37; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w07; i<658; ++i) *rr++ = *cs++;
-  for (cii=casadi_s11, rr=w68, cs=w67; cii!=casadi_s11+18; ++cii) *rr++ = cs[*cii];
+  *rr++ = w04;
+  for (i=0, cs=w59; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w51; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w06; i<658; ++i) *rr++ = *cs++;
+  for (cii=casadi_s7, rr=w68, cs=w67; cii!=casadi_s7+18; ++cii) *rr++ = cs[*cii];
   for (rr=w00+20, cs=w68; rr!=w00+38; rr+=1) *rr = *cs++;
-  casadi_trans(w00,casadi_s13, w69, casadi_s12, iw);
-  casadi_copy(w69, 2, w31);
+  casadi_trans(w00,casadi_s9, w69, casadi_s8, iw);
+  casadi_copy(w69, 2, w59);
   casadi_copy(w69+2, 10, w70);
   casadi_copy(w69+12, 26, w71);
-  casadi_copy(w31, 2, res[0]);
+  casadi_copy(w59, 2, res[0]);
   casadi_copy(w70, 10, res[1]);
   casadi_copy(w71, 26, res[2]);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int jac_paper_nominal_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f27(arg, res, iw, w, mem);
+  return casadi_f25(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int jac_paper_nominal_rhs_checkout(void) {
@@ -13204,41 +13610,41 @@ CASADI_SYMBOL_EXPORT const char* jac_paper_nominal_rhs_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* jac_paper_nominal_rhs_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
-    case 1: return casadi_s7;
-    case 2: return casadi_s9;
-    case 3: return casadi_s14;
+    case 0: return casadi_s4;
+    case 1: return casadi_s3;
+    case 2: return casadi_s5;
+    case 3: return casadi_s10;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* jac_paper_nominal_rhs_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
-    case 1: return casadi_s16;
-    case 2: return casadi_s17;
+    case 0: return casadi_s11;
+    case 1: return casadi_s12;
+    case 2: return casadi_s13;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int jac_paper_nominal_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 17;
-  if (sz_res) *sz_res = 10;
+  if (sz_arg) *sz_arg = 10;
+  if (sz_res) *sz_res = 7;
   if (sz_iw) *sz_iw = 664;
-  if (sz_w) *sz_w = 1681;
+  if (sz_w) *sz_w = 1650;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int jac_paper_nominal_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 17*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 10*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 10*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 7*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 664*sizeof(casadi_int);
-  if (sz_w) *sz_w = 1681*sizeof(casadi_real);
+  if (sz_w) *sz_w = 1650*sizeof(casadi_real);
   return 0;
 }
 
 /* fwd2_two_link_paper_nominal_mass_p:(q[2],p[4],out_D[2x2,0nz],fwd_q[2x2],fwd_p[4x2])->(fwd_D[2x4]) */
-static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f31(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22;
   a00=arg[1]? arg[1][0] : 0;
@@ -13351,7 +13757,7 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 /* fwd4_two_link_paper_nominal_coriolis_p:(q[2],dq[2],p[4],out_C[2x2,0nz],fwd_q[2x4],fwd_dq[2x4],fwd_p[4x4])->(fwd_C[2x8]) */
-static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32;
@@ -13668,7 +14074,7 @@ static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 /* fwd2_two_link_paper_nominal_gravity_p:(q[2],p[4],out_G[2x1,0nz],fwd_q[2x2],fwd_p[4x2])->(fwd_G[2x2]) */
-static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24;
@@ -13800,1012 +14206,1068 @@ static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw
   return 0;
 }
 
-/* fwd4_Dh:(i0[2],i1[2],i2[4],out_o0[2x2,0nz],out_o1[2x1,0nz],fwd_i0[2x4],fwd_i1[2x4],fwd_i2[4x4])->(fwd_o0[2x8],fwd_o1[2x4]) */
-static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* fwd4_two_link_paper_nominal_fdyn_p:(q[2],dq[2],tau[2],p[4],out_ddq[2x1,0nz],fwd_q[2x4],fwd_dq[2x4],fwd_tau[2x4],fwd_p[4x4])->(fwd_ddq[2x4]) */
+static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
   casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
-  casadi_real a72, a73;
+  casadi_real a72, a73, a74, a75, a76, a77, a78, a79, a80, a81, a82, a83;
+  casadi_real a84;
   a00=arg[2]? arg[2][0] : 0;
-  a01=casadi_sq(a00);
-  a02=arg[7]? arg[7][1] : 0;
-  a03=(a01*a02);
-  a04=arg[2]? arg[2][1] : 0;
-  a05=(2.*a00);
-  a06=arg[7]? arg[7][0] : 0;
-  a07=(a05*a06);
-  a07=(a04*a07);
-  a03=(a03+a07);
-  a07=arg[2]? arg[2][2] : 0;
-  a08=arg[0]? arg[0][1] : 0;
-  a09=cos(a08);
-  a10=(a07*a09);
-  a11=(a00+a10);
-  a12=casadi_sq(a11);
-  a13=sin(a08);
-  a14=(a07*a13);
-  a15=casadi_sq(a14);
-  a12=(a12+a15);
-  a16=arg[7]? arg[7][3] : 0;
-  a17=(a12*a16);
-  a18=arg[2]? arg[2][3] : 0;
-  a19=(2.*a11);
-  a20=arg[7]? arg[7][2] : 0;
-  a21=(a09*a20);
-  a22=sin(a08);
-  a23=arg[5]? arg[5][1] : 0;
-  a24=(a22*a23);
-  a25=(a07*a24);
-  a21=(a21-a25);
-  a25=(a06+a21);
-  a26=(a19*a25);
-  a27=(2.*a14);
-  a28=(a13*a20);
-  a08=cos(a08);
-  a23=(a08*a23);
-  a29=(a07*a23);
-  a28=(a28+a29);
-  a29=(a27*a28);
-  a26=(a26+a29);
-  a26=(a18*a26);
-  a17=(a17+a26);
-  a03=(a03+a17);
-  if (res[0]!=0) res[0][0]=a03;
-  a03=(a11*a10);
-  a03=(a15+a03);
-  a17=(a03*a16);
-  a26=(a10*a25);
-  a30=(a11*a21);
-  a26=(a26+a30);
-  a26=(a29+a26);
-  a26=(a18*a26);
-  a17=(a17+a26);
-  if (res[0]!=0) res[0][1]=a17;
-  if (res[0]!=0) res[0][2]=a17;
-  a17=casadi_sq(a10);
-  a15=(a15+a17);
-  a17=(a15*a16);
-  a26=(2.*a10);
-  a30=(a26*a21);
-  a29=(a29+a30);
-  a29=(a18*a29);
-  a17=(a17+a29);
-  if (res[0]!=0) res[0][3]=a17;
-  a17=arg[7]? arg[7][5] : 0;
-  a29=(a01*a17);
-  a30=arg[7]? arg[7][4] : 0;
-  a31=(a05*a30);
-  a31=(a04*a31);
-  a29=(a29+a31);
-  a31=arg[7]? arg[7][7] : 0;
-  a32=(a12*a31);
-  a33=arg[7]? arg[7][6] : 0;
-  a34=(a09*a33);
-  a35=arg[5]? arg[5][3] : 0;
-  a36=(a22*a35);
-  a37=(a07*a36);
-  a34=(a34-a37);
-  a37=(a30+a34);
-  a38=(a19*a37);
-  a39=(a13*a33);
-  a35=(a08*a35);
-  a40=(a07*a35);
-  a39=(a39+a40);
-  a40=(a27*a39);
-  a38=(a38+a40);
-  a38=(a18*a38);
-  a32=(a32+a38);
-  a29=(a29+a32);
-  if (res[0]!=0) res[0][4]=a29;
-  a29=(a03*a31);
-  a32=(a10*a37);
-  a38=(a11*a34);
-  a32=(a32+a38);
-  a32=(a40+a32);
-  a32=(a18*a32);
-  a29=(a29+a32);
-  if (res[0]!=0) res[0][5]=a29;
-  if (res[0]!=0) res[0][6]=a29;
-  a29=(a15*a31);
-  a32=(a26*a34);
-  a40=(a40+a32);
-  a40=(a18*a40);
-  a29=(a29+a40);
-  if (res[0]!=0) res[0][7]=a29;
-  a29=arg[7]? arg[7][9] : 0;
-  a40=(a01*a29);
-  a32=arg[7]? arg[7][8] : 0;
-  a38=(a05*a32);
-  a38=(a04*a38);
-  a40=(a40+a38);
-  a38=arg[7]? arg[7][11] : 0;
-  a41=(a12*a38);
-  a42=arg[7]? arg[7][10] : 0;
-  a43=(a09*a42);
-  a44=arg[5]? arg[5][5] : 0;
-  a45=(a22*a44);
-  a46=(a07*a45);
-  a43=(a43-a46);
-  a46=(a32+a43);
-  a47=(a19*a46);
-  a48=(a13*a42);
-  a44=(a08*a44);
-  a49=(a07*a44);
-  a48=(a48+a49);
-  a49=(a27*a48);
-  a47=(a47+a49);
-  a47=(a18*a47);
-  a41=(a41+a47);
-  a40=(a40+a41);
-  if (res[0]!=0) res[0][8]=a40;
-  a40=(a03*a38);
-  a41=(a10*a46);
-  a47=(a11*a43);
-  a41=(a41+a47);
-  a41=(a49+a41);
-  a41=(a18*a41);
-  a40=(a40+a41);
-  if (res[0]!=0) res[0][9]=a40;
-  if (res[0]!=0) res[0][10]=a40;
-  a40=(a15*a38);
-  a41=(a26*a43);
-  a49=(a49+a41);
-  a49=(a18*a49);
-  a40=(a40+a49);
-  if (res[0]!=0) res[0][11]=a40;
-  a40=arg[7]? arg[7][13] : 0;
-  a01=(a01*a40);
-  a49=arg[7]? arg[7][12] : 0;
-  a05=(a05*a49);
-  a05=(a04*a05);
-  a01=(a01+a05);
-  a05=arg[7]? arg[7][15] : 0;
-  a12=(a12*a05);
-  a41=arg[7]? arg[7][14] : 0;
-  a47=(a09*a41);
-  a50=arg[5]? arg[5][7] : 0;
-  a22=(a22*a50);
-  a51=(a07*a22);
-  a47=(a47-a51);
-  a51=(a49+a47);
-  a19=(a19*a51);
-  a52=(a13*a41);
-  a08=(a08*a50);
-  a50=(a07*a08);
-  a52=(a52+a50);
-  a27=(a27*a52);
-  a19=(a19+a27);
-  a19=(a18*a19);
-  a12=(a12+a19);
-  a01=(a01+a12);
-  if (res[0]!=0) res[0][12]=a01;
-  a03=(a03*a05);
-  a01=(a10*a51);
-  a12=(a11*a47);
-  a01=(a01+a12);
-  a01=(a27+a01);
-  a01=(a18*a01);
-  a03=(a03+a01);
-  if (res[0]!=0) res[0][13]=a03;
-  if (res[0]!=0) res[0][14]=a03;
-  a15=(a15*a05);
-  a26=(a26*a47);
-  a27=(a27+a26);
-  a27=(a18*a27);
-  a15=(a15+a27);
-  if (res[0]!=0) res[0][15]=a15;
-  a15=arg[1]? arg[1][0] : 0;
-  a27=arg[1]? arg[1][1] : 0;
-  a26=5.0000000000000000e-01;
-  a03=(-a14);
-  a03=(2.*a03);
-  a01=(a03*a11);
-  a12=(2.*a10);
-  a19=(a12*a14);
-  a01=(a01+a19);
-  a50=(a01*a16);
-  a53=(-a28);
-  a53=(2.*a53);
-  a54=(a11*a53);
-  a55=(a03*a25);
-  a54=(a54+a55);
-  a55=(2.*a21);
-  a55=(a14*a55);
-  a56=(a12*a28);
-  a55=(a55+a56);
-  a54=(a54+a55);
-  a54=(a18*a54);
-  a50=(a50+a54);
-  a54=(a26*a50);
-  a56=(a27*a54);
-  a57=(a18*a01);
-  a58=(a26*a57);
-  a59=arg[6]? arg[6][1] : 0;
-  a60=(a58*a59);
-  a56=(a56+a60);
-  a56=(a15*a56);
-  a60=(a58*a27);
-  a61=arg[6]? arg[6][0] : 0;
-  a62=(a60*a61);
-  a56=(a56+a62);
-  a62=(a14*a11);
-  a63=(a14*a10);
-  a62=(a62+a63);
-  a62=(a19-a62);
-  a63=(a62*a16);
-  a64=(a11*a28);
-  a25=(a14*a25);
-  a64=(a64+a25);
-  a28=(a10*a28);
-  a25=(a14*a21);
-  a28=(a28+a25);
-  a64=(a64+a28);
-  a64=(a55-a64);
-  a64=(a18*a64);
-  a63=(a63+a64);
-  a63=(a27*a63);
-  a64=(a18*a62);
-  a28=(a64*a59);
-  a63=(a63+a28);
-  a54=(a15*a54);
-  a28=(a58*a61);
-  a54=(a54+a28);
-  a63=(a63+a54);
-  a63=(a27*a63);
-  a54=(a64*a27);
-  a28=(a58*a15);
-  a54=(a54+a28);
-  a28=(a54*a59);
-  a63=(a63+a28);
-  a56=(a56+a63);
-  a63=9.8100000000000005e+00;
-  a28=arg[0]? arg[0][0] : 0;
-  a25=cos(a28);
-  a65=(a25*a06);
-  a66=sin(a28);
-  a67=arg[5]? arg[5][0] : 0;
-  a68=(a66*a67);
-  a69=(a00*a68);
-  a65=(a65-a69);
-  a69=(a63*a65);
-  a69=(a04*a69);
-  a70=(a00*a25);
-  a71=(a63*a70);
-  a02=(a71*a02);
-  a69=(a69+a02);
-  a02=(a25*a20);
-  a72=(a07*a68);
-  a02=(a02-a72);
-  a02=(a09*a02);
-  a72=(a07*a25);
-  a24=(a72*a24);
-  a02=(a02-a24);
-  a65=(a65+a02);
-  a02=sin(a28);
-  a20=(a02*a20);
-  a28=cos(a28);
-  a67=(a28*a67);
-  a67=(a07*a67);
-  a20=(a20+a67);
-  a20=(a13*a20);
-  a67=(a07*a02);
-  a23=(a67*a23);
-  a20=(a20+a23);
-  a65=(a65-a20);
-  a20=(a63*a65);
-  a20=(a18*a20);
-  a23=(a72*a09);
-  a70=(a70+a23);
-  a23=(a67*a13);
-  a70=(a70-a23);
-  a23=(a63*a70);
-  a24=(a23*a16);
+  a01=5.0000000000000000e-01;
+  a02=arg[3]? arg[3][3] : 0;
+  a03=arg[3]? arg[3][2] : 0;
+  a04=arg[0]? arg[0][1] : 0;
+  a05=sin(a04);
+  a06=(a03*a05);
+  a07=(-a06);
+  a07=(2.*a07);
+  a08=arg[3]? arg[3][0] : 0;
+  a09=cos(a04);
+  a10=(a03*a09);
+  a11=(a08+a10);
+  a12=(a07*a11);
+  a13=(2.*a10);
+  a14=(a13*a06);
+  a12=(a12+a14);
+  a15=(a02*a12);
+  a16=(a01*a15);
+  a17=arg[1]? arg[1][1] : 0;
+  a18=(a16*a17);
+  a19=arg[1]? arg[1][0] : 0;
+  a20=(a18*a19);
+  a21=(a06*a11);
+  a22=(a06*a10);
+  a21=(a21+a22);
+  a21=(a14-a21);
+  a22=(a02*a21);
+  a23=(a22*a17);
+  a24=(a16*a19);
+  a23=(a23+a24);
+  a24=(a23*a17);
   a20=(a20+a24);
-  a69=(a69+a20);
-  a56=(a56+a69);
-  if (res[1]!=0) res[1][0]=a56;
-  a56=-5.0000000000000000e-01;
-  a50=(a56*a50);
-  a50=(a15*a50);
-  a57=(a56*a57);
-  a69=(a57*a61);
-  a50=(a50+a69);
-  a50=(a15*a50);
-  a69=(a57*a15);
-  a61=(a69*a61);
-  a50=(a50+a61);
-  a61=(a03*a10);
-  a61=(a61+a19);
-  a19=(a61*a16);
-  a53=(a10*a53);
-  a21=(a03*a21);
-  a53=(a53+a21);
-  a53=(a53+a55);
-  a53=(a18*a53);
-  a19=(a19+a53);
-  a19=(a26*a19);
-  a19=(a27*a19);
-  a53=(a18*a61);
-  a53=(a26*a53);
-  a55=(a53*a59);
-  a19=(a19+a55);
-  a19=(a27*a19);
-  a55=(a53*a27);
-  a59=(a55*a59);
-  a19=(a19+a59);
-  a50=(a50+a19);
-  a19=-9.8100000000000005e+00;
-  a70=(a19*a70);
-  a59=(a63*a00);
-  a21=(a59*a25);
-  a70=(a70+a21);
-  a16=(a70*a16);
-  a65=(a19*a65);
-  a06=(a63*a06);
-  a06=(a25*a06);
-  a68=(a59*a68);
-  a06=(a06-a68);
-  a65=(a65+a06);
-  a65=(a18*a65);
-  a16=(a16+a65);
-  a50=(a50-a16);
-  if (res[1]!=0) res[1][1]=a50;
-  a50=(a01*a31);
-  a16=(-a39);
-  a16=(2.*a16);
-  a65=(a11*a16);
-  a06=(a03*a37);
-  a65=(a65+a06);
-  a06=(2.*a34);
-  a06=(a14*a06);
-  a68=(a12*a39);
-  a06=(a06+a68);
-  a65=(a65+a06);
-  a65=(a18*a65);
-  a50=(a50+a65);
-  a65=(a26*a50);
-  a68=(a27*a65);
-  a21=arg[6]? arg[6][3] : 0;
-  a20=(a58*a21);
-  a68=(a68+a20);
-  a68=(a15*a68);
-  a20=arg[6]? arg[6][2] : 0;
-  a24=(a60*a20);
-  a68=(a68+a24);
-  a24=(a62*a31);
-  a73=(a11*a39);
-  a37=(a14*a37);
-  a73=(a73+a37);
+  a24=9.8100000000000005e+00;
+  a25=arg[0]? arg[0][0] : 0;
+  a26=cos(a25);
+  a27=(a08*a26);
+  a28=(a24*a27);
+  a29=arg[3]? arg[3][1] : 0;
+  a30=(a28*a29);
+  a31=(a03*a26);
+  a32=(a31*a09);
+  a27=(a27+a32);
+  a32=sin(a25);
+  a33=(a03*a32);
+  a34=(a33*a05);
+  a27=(a27-a34);
+  a34=(a24*a27);
+  a35=(a34*a02);
+  a30=(a30+a35);
+  a20=(a20+a30);
+  a00=(a00-a20);
+  a20=casadi_sq(a06);
+  a30=casadi_sq(a10);
+  a30=(a20+a30);
+  a35=arg[8]? arg[8][3] : 0;
+  a36=(a30*a35);
+  a37=(2.*a06);
+  a38=arg[8]? arg[8][2] : 0;
+  a39=(a05*a38);
+  a40=cos(a04);
+  a41=arg[5]? arg[5][1] : 0;
+  a42=(a40*a41);
+  a43=(a03*a42);
+  a39=(a39+a43);
+  a43=(a37*a39);
+  a44=(2.*a10);
+  a45=(a09*a38);
+  a04=sin(a04);
+  a41=(a04*a41);
+  a46=(a03*a41);
+  a45=(a45-a46);
+  a46=(a44*a45);
+  a46=(a43+a46);
+  a46=(a02*a46);
+  a36=(a36+a46);
+  a46=casadi_sq(a08);
+  a47=(a29*a46);
+  a48=casadi_sq(a11);
+  a48=(a48+a20);
+  a49=(a02*a48);
+  a47=(a47+a49);
+  a49=(a02*a30);
+  a50=(a47*a49);
+  a51=(a11*a10);
+  a20=(a20+a51);
+  a51=(a02*a20);
+  a52=casadi_sq(a51);
+  a50=(a50-a52);
+  a52=(a36/a50);
+  a53=(a49/a50);
+  a54=(a53/a50);
+  a55=arg[8]? arg[8][1] : 0;
+  a56=(a46*a55);
+  a57=(2.*a08);
+  a58=arg[8]? arg[8][0] : 0;
+  a59=(a57*a58);
+  a59=(a29*a59);
+  a56=(a56+a59);
+  a59=(a48*a35);
+  a60=(2.*a11);
+  a61=(a58+a45);
+  a62=(a60*a61);
+  a62=(a62+a43);
+  a62=(a02*a62);
+  a59=(a59+a62);
+  a56=(a56+a59);
+  a59=(a49*a56);
+  a36=(a47*a36);
+  a59=(a59+a36);
+  a36=(2.*a51);
+  a62=(a20*a35);
+  a63=(a10*a61);
+  a64=(a11*a45);
+  a63=(a63+a64);
+  a43=(a43+a63);
+  a43=(a02*a43);
+  a62=(a62+a43);
+  a43=(a36*a62);
+  a59=(a59-a43);
+  a43=(a54*a59);
+  a52=(a52-a43);
+  a52=(a00*a52);
+  a43=arg[7]? arg[7][0] : 0;
+  a63=(a12*a35);
+  a64=(-a39);
+  a64=(2.*a64);
+  a65=(a11*a64);
+  a66=(a07*a61);
+  a65=(a65+a66);
+  a66=(2.*a45);
+  a66=(a06*a66);
+  a67=(a13*a39);
+  a66=(a66+a67);
+  a65=(a65+a66);
+  a65=(a02*a65);
+  a63=(a63+a65);
+  a65=(a01*a63);
+  a67=(a17*a65);
+  a68=arg[6]? arg[6][1] : 0;
+  a69=(a16*a68);
+  a67=(a67+a69);
+  a67=(a19*a67);
+  a69=arg[6]? arg[6][0] : 0;
+  a70=(a18*a69);
+  a67=(a67+a70);
+  a70=(a21*a35);
+  a71=(a11*a39);
+  a61=(a06*a61);
+  a71=(a71+a61);
   a39=(a10*a39);
-  a37=(a14*a34);
-  a39=(a39+a37);
-  a73=(a73+a39);
-  a73=(a06-a73);
-  a73=(a18*a73);
-  a24=(a24+a73);
-  a24=(a27*a24);
-  a73=(a64*a21);
-  a24=(a24+a73);
-  a65=(a15*a65);
-  a73=(a58*a20);
-  a65=(a65+a73);
-  a24=(a24+a65);
-  a24=(a27*a24);
-  a65=(a54*a21);
-  a24=(a24+a65);
-  a68=(a68+a24);
-  a24=(a25*a30);
-  a65=arg[5]? arg[5][2] : 0;
-  a73=(a66*a65);
-  a39=(a00*a73);
-  a24=(a24-a39);
-  a39=(a63*a24);
-  a39=(a04*a39);
-  a17=(a71*a17);
-  a39=(a39+a17);
-  a17=(a25*a33);
-  a37=(a07*a73);
-  a17=(a17-a37);
-  a17=(a09*a17);
-  a36=(a72*a36);
-  a17=(a17-a36);
-  a24=(a24+a17);
-  a33=(a02*a33);
-  a65=(a28*a65);
-  a65=(a07*a65);
-  a33=(a33+a65);
-  a33=(a13*a33);
+  a61=(a06*a45);
+  a39=(a39+a61);
+  a71=(a71+a39);
+  a71=(a66-a71);
+  a71=(a02*a71);
+  a70=(a70+a71);
+  a70=(a17*a70);
+  a71=(a22*a68);
+  a70=(a70+a71);
+  a65=(a19*a65);
+  a71=(a16*a69);
+  a65=(a65+a71);
+  a70=(a70+a65);
+  a70=(a17*a70);
+  a65=(a23*a68);
+  a70=(a70+a65);
+  a67=(a67+a70);
+  a70=(a26*a58);
+  a65=sin(a25);
+  a71=arg[5]? arg[5][0] : 0;
+  a39=(a65*a71);
+  a61=(a08*a39);
+  a70=(a70-a61);
+  a61=(a24*a70);
+  a61=(a29*a61);
+  a55=(a28*a55);
+  a61=(a61+a55);
+  a55=(a26*a38);
+  a72=(a03*a39);
+  a55=(a55-a72);
+  a55=(a09*a55);
+  a41=(a31*a41);
+  a55=(a55-a41);
+  a70=(a70+a55);
+  a38=(a32*a38);
+  a25=cos(a25);
+  a71=(a25*a71);
+  a71=(a03*a71);
+  a38=(a38+a71);
+  a38=(a05*a38);
+  a42=(a33*a42);
+  a38=(a38+a42);
+  a70=(a70-a38);
+  a38=(a24*a70);
+  a38=(a02*a38);
+  a42=(a34*a35);
+  a38=(a38+a42);
+  a61=(a61+a38);
+  a67=(a67+a61);
+  a43=(a43-a67);
+  a67=(a53*a43);
+  a52=(a52+a67);
+  a67=arg[2]? arg[2][1] : 0;
+  a61=-5.0000000000000000e-01;
+  a15=(a61*a15);
+  a38=(a15*a19);
+  a42=(a38*a19);
+  a71=(a07*a10);
+  a71=(a71+a14);
+  a14=(a02*a71);
+  a14=(a01*a14);
+  a55=(a14*a17);
+  a41=(a55*a17);
+  a42=(a42+a41);
+  a41=-9.8100000000000005e+00;
+  a27=(a41*a27);
+  a72=(a24*a08);
+  a73=(a72*a26);
+  a27=(a27+a73);
+  a73=(a02*a27);
+  a42=(a42-a73);
+  a67=(a67-a42);
+  a42=(a62/a50);
+  a73=(a51/a50);
+  a74=(a73/a50);
+  a75=(a74*a59);
+  a42=(a42-a75);
+  a42=(a67*a42);
+  a75=arg[7]? arg[7][1] : 0;
+  a63=(a61*a63);
+  a63=(a19*a63);
+  a76=(a15*a69);
+  a63=(a63+a76);
+  a63=(a19*a63);
+  a69=(a38*a69);
+  a63=(a63+a69);
+  a69=(a71*a35);
+  a64=(a10*a64);
+  a45=(a07*a45);
+  a64=(a64+a45);
+  a64=(a64+a66);
+  a64=(a02*a64);
+  a69=(a69+a64);
+  a69=(a01*a69);
+  a69=(a17*a69);
+  a64=(a14*a68);
+  a69=(a69+a64);
+  a69=(a17*a69);
+  a68=(a55*a68);
+  a69=(a69+a68);
+  a63=(a63+a69);
+  a35=(a27*a35);
+  a70=(a41*a70);
+  a58=(a24*a58);
+  a58=(a26*a58);
+  a39=(a72*a39);
+  a58=(a58-a39);
+  a70=(a70+a58);
+  a70=(a02*a70);
+  a35=(a35+a70);
+  a63=(a63-a35);
+  a75=(a75-a63);
+  a63=(a73*a75);
+  a42=(a42+a63);
+  a52=(a52-a42);
+  if (res[0]!=0) res[0][0]=a52;
+  a56=(a56/a50);
+  a52=(a47/a50);
+  a42=(a52/a50);
+  a63=(a42*a59);
+  a56=(a56-a63);
+  a56=(a67*a56);
+  a75=(a52*a75);
+  a56=(a56+a75);
+  a62=(a62/a50);
+  a51=(a51/a50);
+  a75=(a51/a50);
+  a59=(a75*a59);
+  a62=(a62-a59);
+  a62=(a00*a62);
+  a43=(a51*a43);
+  a62=(a62+a43);
+  a56=(a56-a62);
+  if (res[0]!=0) res[0][1]=a56;
+  a56=arg[8]? arg[8][7] : 0;
+  a62=(a30*a56);
+  a43=arg[8]? arg[8][6] : 0;
+  a59=(a05*a43);
+  a63=arg[5]? arg[5][3] : 0;
+  a35=(a40*a63);
+  a70=(a03*a35);
+  a59=(a59+a70);
+  a70=(a37*a59);
+  a58=(a09*a43);
+  a63=(a04*a63);
+  a39=(a03*a63);
+  a58=(a58-a39);
+  a39=(a44*a58);
+  a39=(a70+a39);
+  a39=(a02*a39);
+  a62=(a62+a39);
+  a39=(a62/a50);
+  a69=arg[8]? arg[8][5] : 0;
+  a68=(a46*a69);
+  a64=arg[8]? arg[8][4] : 0;
+  a66=(a57*a64);
+  a66=(a29*a66);
+  a68=(a68+a66);
+  a66=(a48*a56);
+  a45=(a64+a58);
+  a76=(a60*a45);
+  a76=(a76+a70);
+  a76=(a02*a76);
+  a66=(a66+a76);
+  a68=(a68+a66);
+  a66=(a49*a68);
+  a62=(a47*a62);
+  a66=(a66+a62);
+  a62=(a20*a56);
+  a76=(a10*a45);
+  a77=(a11*a58);
+  a76=(a76+a77);
+  a70=(a70+a76);
+  a70=(a02*a70);
+  a62=(a62+a70);
+  a70=(a36*a62);
+  a66=(a66-a70);
+  a70=(a54*a66);
+  a39=(a39-a70);
+  a39=(a00*a39);
+  a70=arg[7]? arg[7][2] : 0;
+  a76=(a12*a56);
+  a77=(-a59);
+  a77=(2.*a77);
+  a78=(a11*a77);
+  a79=(a07*a45);
+  a78=(a78+a79);
+  a79=(2.*a58);
+  a79=(a06*a79);
+  a80=(a13*a59);
+  a79=(a79+a80);
+  a78=(a78+a79);
+  a78=(a02*a78);
+  a76=(a76+a78);
+  a78=(a01*a76);
+  a80=(a17*a78);
+  a81=arg[6]? arg[6][3] : 0;
+  a82=(a16*a81);
+  a80=(a80+a82);
+  a80=(a19*a80);
+  a82=arg[6]? arg[6][2] : 0;
+  a83=(a18*a82);
+  a80=(a80+a83);
+  a83=(a21*a56);
+  a84=(a11*a59);
+  a45=(a06*a45);
+  a84=(a84+a45);
+  a59=(a10*a59);
+  a45=(a06*a58);
+  a59=(a59+a45);
+  a84=(a84+a59);
+  a84=(a79-a84);
+  a84=(a02*a84);
+  a83=(a83+a84);
+  a83=(a17*a83);
+  a84=(a22*a81);
+  a83=(a83+a84);
+  a78=(a19*a78);
+  a84=(a16*a82);
+  a78=(a78+a84);
+  a83=(a83+a78);
+  a83=(a17*a83);
+  a78=(a23*a81);
+  a83=(a83+a78);
+  a80=(a80+a83);
+  a83=(a26*a64);
+  a78=arg[5]? arg[5][2] : 0;
+  a84=(a65*a78);
+  a59=(a08*a84);
+  a83=(a83-a59);
+  a59=(a24*a83);
+  a59=(a29*a59);
+  a69=(a28*a69);
+  a59=(a59+a69);
+  a69=(a26*a43);
+  a45=(a03*a84);
+  a69=(a69-a45);
+  a69=(a09*a69);
+  a63=(a31*a63);
+  a69=(a69-a63);
+  a83=(a83+a69);
+  a43=(a32*a43);
+  a78=(a25*a78);
+  a78=(a03*a78);
+  a43=(a43+a78);
+  a43=(a05*a43);
+  a35=(a33*a35);
+  a43=(a43+a35);
+  a83=(a83-a43);
+  a43=(a24*a83);
+  a43=(a02*a43);
+  a35=(a34*a56);
+  a43=(a43+a35);
+  a59=(a59+a43);
+  a80=(a80+a59);
+  a70=(a70-a80);
+  a80=(a53*a70);
+  a39=(a39+a80);
+  a80=(a62/a50);
+  a59=(a74*a66);
+  a80=(a80-a59);
+  a80=(a67*a80);
+  a59=arg[7]? arg[7][3] : 0;
+  a76=(a61*a76);
+  a76=(a19*a76);
+  a43=(a15*a82);
+  a76=(a76+a43);
+  a76=(a19*a76);
+  a82=(a38*a82);
+  a76=(a76+a82);
+  a82=(a71*a56);
+  a77=(a10*a77);
+  a58=(a07*a58);
+  a77=(a77+a58);
+  a77=(a77+a79);
+  a77=(a02*a77);
+  a82=(a82+a77);
+  a82=(a01*a82);
+  a82=(a17*a82);
+  a77=(a14*a81);
+  a82=(a82+a77);
+  a82=(a17*a82);
+  a81=(a55*a81);
+  a82=(a82+a81);
+  a76=(a76+a82);
+  a56=(a27*a56);
+  a83=(a41*a83);
+  a64=(a24*a64);
+  a64=(a26*a64);
+  a84=(a72*a84);
+  a64=(a64-a84);
+  a83=(a83+a64);
+  a83=(a02*a83);
+  a56=(a56+a83);
+  a76=(a76-a56);
+  a59=(a59-a76);
+  a76=(a73*a59);
+  a80=(a80+a76);
+  a39=(a39-a80);
+  if (res[0]!=0) res[0][2]=a39;
+  a68=(a68/a50);
+  a39=(a42*a66);
+  a68=(a68-a39);
+  a68=(a67*a68);
+  a59=(a52*a59);
+  a68=(a68+a59);
+  a62=(a62/a50);
+  a66=(a75*a66);
+  a62=(a62-a66);
+  a62=(a00*a62);
+  a70=(a51*a70);
+  a62=(a62+a70);
+  a68=(a68-a62);
+  if (res[0]!=0) res[0][3]=a68;
+  a68=arg[8]? arg[8][11] : 0;
+  a62=(a30*a68);
+  a70=arg[8]? arg[8][10] : 0;
+  a66=(a05*a70);
+  a59=arg[5]? arg[5][5] : 0;
+  a39=(a40*a59);
+  a80=(a03*a39);
+  a66=(a66+a80);
+  a80=(a37*a66);
+  a76=(a09*a70);
+  a59=(a04*a59);
+  a56=(a03*a59);
+  a76=(a76-a56);
+  a56=(a44*a76);
+  a56=(a80+a56);
+  a56=(a02*a56);
+  a62=(a62+a56);
+  a56=(a62/a50);
+  a83=arg[8]? arg[8][9] : 0;
+  a64=(a46*a83);
+  a84=arg[8]? arg[8][8] : 0;
+  a82=(a57*a84);
+  a82=(a29*a82);
+  a64=(a64+a82);
+  a82=(a48*a68);
+  a81=(a84+a76);
+  a77=(a60*a81);
+  a77=(a77+a80);
+  a77=(a02*a77);
+  a82=(a82+a77);
+  a64=(a64+a82);
+  a82=(a49*a64);
+  a62=(a47*a62);
+  a82=(a82+a62);
+  a62=(a20*a68);
+  a77=(a10*a81);
+  a79=(a11*a76);
+  a77=(a77+a79);
+  a80=(a80+a77);
+  a80=(a02*a80);
+  a62=(a62+a80);
+  a80=(a36*a62);
+  a82=(a82-a80);
+  a80=(a54*a82);
+  a56=(a56-a80);
+  a56=(a00*a56);
+  a80=arg[7]? arg[7][4] : 0;
+  a77=(a12*a68);
+  a79=(-a66);
+  a79=(2.*a79);
+  a58=(a11*a79);
+  a43=(a07*a81);
+  a58=(a58+a43);
+  a43=(2.*a76);
+  a43=(a06*a43);
+  a35=(a13*a66);
+  a43=(a43+a35);
+  a58=(a58+a43);
+  a58=(a02*a58);
+  a77=(a77+a58);
+  a58=(a01*a77);
+  a35=(a17*a58);
+  a78=arg[6]? arg[6][5] : 0;
+  a69=(a16*a78);
+  a35=(a35+a69);
+  a35=(a19*a35);
+  a69=arg[6]? arg[6][4] : 0;
+  a63=(a18*a69);
+  a35=(a35+a63);
+  a63=(a21*a68);
+  a45=(a11*a66);
+  a81=(a06*a81);
+  a45=(a45+a81);
+  a66=(a10*a66);
+  a81=(a06*a76);
+  a66=(a66+a81);
+  a45=(a45+a66);
+  a45=(a43-a45);
+  a45=(a02*a45);
+  a63=(a63+a45);
+  a63=(a17*a63);
+  a45=(a22*a78);
+  a63=(a63+a45);
+  a58=(a19*a58);
+  a45=(a16*a69);
+  a58=(a58+a45);
+  a63=(a63+a58);
+  a63=(a17*a63);
+  a58=(a23*a78);
+  a63=(a63+a58);
+  a35=(a35+a63);
+  a63=(a26*a84);
+  a58=arg[5]? arg[5][4] : 0;
+  a45=(a65*a58);
+  a66=(a08*a45);
+  a63=(a63-a66);
+  a66=(a24*a63);
+  a66=(a29*a66);
+  a83=(a28*a83);
+  a66=(a66+a83);
+  a83=(a26*a70);
+  a81=(a03*a45);
+  a83=(a83-a81);
+  a83=(a09*a83);
+  a59=(a31*a59);
+  a83=(a83-a59);
+  a63=(a63+a83);
+  a70=(a32*a70);
+  a58=(a25*a58);
+  a58=(a03*a58);
+  a70=(a70+a58);
+  a70=(a05*a70);
+  a39=(a33*a39);
+  a70=(a70+a39);
+  a63=(a63-a70);
+  a70=(a24*a63);
+  a70=(a02*a70);
+  a39=(a34*a68);
+  a70=(a70+a39);
+  a66=(a66+a70);
+  a35=(a35+a66);
+  a80=(a80-a35);
+  a35=(a53*a80);
+  a56=(a56+a35);
+  a35=(a62/a50);
+  a66=(a74*a82);
+  a35=(a35-a66);
   a35=(a67*a35);
-  a33=(a33+a35);
-  a24=(a24-a33);
-  a33=(a63*a24);
-  a33=(a18*a33);
-  a35=(a23*a31);
-  a33=(a33+a35);
-  a39=(a39+a33);
-  a68=(a68+a39);
-  if (res[1]!=0) res[1][2]=a68;
-  a50=(a56*a50);
-  a50=(a15*a50);
-  a68=(a57*a20);
-  a50=(a50+a68);
-  a50=(a15*a50);
-  a20=(a69*a20);
-  a50=(a50+a20);
-  a20=(a61*a31);
-  a16=(a10*a16);
-  a34=(a03*a34);
-  a16=(a16+a34);
-  a16=(a16+a06);
-  a16=(a18*a16);
-  a20=(a20+a16);
-  a20=(a26*a20);
-  a20=(a27*a20);
-  a16=(a53*a21);
-  a20=(a20+a16);
-  a20=(a27*a20);
-  a21=(a55*a21);
-  a20=(a20+a21);
-  a50=(a50+a20);
-  a31=(a70*a31);
-  a24=(a19*a24);
-  a30=(a63*a30);
-  a30=(a25*a30);
-  a73=(a59*a73);
-  a30=(a30-a73);
-  a24=(a24+a30);
-  a24=(a18*a24);
-  a31=(a31+a24);
-  a50=(a50-a31);
-  if (res[1]!=0) res[1][3]=a50;
-  a50=(a01*a38);
-  a31=(-a48);
-  a31=(2.*a31);
-  a24=(a11*a31);
-  a30=(a03*a46);
-  a24=(a24+a30);
-  a30=(2.*a43);
-  a30=(a14*a30);
-  a73=(a12*a48);
-  a30=(a30+a73);
-  a24=(a24+a30);
-  a24=(a18*a24);
-  a50=(a50+a24);
-  a24=(a26*a50);
-  a73=(a27*a24);
-  a20=arg[6]? arg[6][5] : 0;
-  a21=(a58*a20);
-  a73=(a73+a21);
-  a73=(a15*a73);
-  a21=arg[6]? arg[6][4] : 0;
-  a16=(a60*a21);
-  a73=(a73+a16);
-  a16=(a62*a38);
-  a06=(a11*a48);
-  a46=(a14*a46);
-  a06=(a06+a46);
-  a48=(a10*a48);
-  a46=(a14*a43);
-  a48=(a48+a46);
-  a06=(a06+a48);
-  a06=(a30-a06);
-  a06=(a18*a06);
-  a16=(a16+a06);
-  a16=(a27*a16);
-  a06=(a64*a20);
-  a16=(a16+a06);
-  a24=(a15*a24);
-  a06=(a58*a21);
-  a24=(a24+a06);
-  a16=(a16+a24);
-  a16=(a27*a16);
-  a24=(a54*a20);
-  a16=(a16+a24);
-  a73=(a73+a16);
-  a16=(a25*a32);
-  a24=arg[5]? arg[5][4] : 0;
-  a06=(a66*a24);
-  a48=(a00*a06);
-  a16=(a16-a48);
-  a48=(a63*a16);
-  a48=(a04*a48);
-  a29=(a71*a29);
-  a48=(a48+a29);
-  a29=(a25*a42);
-  a46=(a07*a06);
-  a29=(a29-a46);
-  a29=(a09*a29);
+  a66=arg[7]? arg[7][5] : 0;
+  a77=(a61*a77);
+  a77=(a19*a77);
+  a70=(a15*a69);
+  a77=(a77+a70);
+  a77=(a19*a77);
+  a69=(a38*a69);
+  a77=(a77+a69);
+  a69=(a71*a68);
+  a79=(a10*a79);
+  a76=(a07*a76);
+  a79=(a79+a76);
+  a79=(a79+a43);
+  a79=(a02*a79);
+  a69=(a69+a79);
+  a69=(a01*a69);
+  a69=(a17*a69);
+  a79=(a14*a78);
+  a69=(a69+a79);
+  a69=(a17*a69);
+  a78=(a55*a78);
+  a69=(a69+a78);
+  a77=(a77+a69);
+  a68=(a27*a68);
+  a63=(a41*a63);
+  a84=(a24*a84);
+  a84=(a26*a84);
   a45=(a72*a45);
-  a29=(a29-a45);
-  a16=(a16+a29);
-  a42=(a02*a42);
-  a24=(a28*a24);
-  a24=(a07*a24);
-  a42=(a42+a24);
-  a42=(a13*a42);
-  a44=(a67*a44);
-  a42=(a42+a44);
-  a16=(a16-a42);
-  a42=(a63*a16);
-  a42=(a18*a42);
-  a44=(a23*a38);
-  a42=(a42+a44);
-  a48=(a48+a42);
-  a73=(a73+a48);
-  if (res[1]!=0) res[1][4]=a73;
-  a50=(a56*a50);
-  a50=(a15*a50);
-  a73=(a57*a21);
-  a50=(a50+a73);
-  a50=(a15*a50);
-  a21=(a69*a21);
-  a50=(a50+a21);
-  a21=(a61*a38);
-  a31=(a10*a31);
-  a43=(a03*a43);
-  a31=(a31+a43);
-  a31=(a31+a30);
-  a31=(a18*a31);
-  a21=(a21+a31);
-  a21=(a26*a21);
-  a21=(a27*a21);
-  a31=(a53*a20);
-  a21=(a21+a31);
-  a21=(a27*a21);
-  a20=(a55*a20);
-  a21=(a21+a20);
-  a50=(a50+a21);
-  a38=(a70*a38);
-  a16=(a19*a16);
-  a32=(a63*a32);
-  a32=(a25*a32);
-  a06=(a59*a06);
-  a32=(a32-a06);
-  a16=(a16+a32);
-  a16=(a18*a16);
-  a38=(a38+a16);
-  a50=(a50-a38);
-  if (res[1]!=0) res[1][5]=a50;
-  a01=(a01*a05);
-  a50=(-a52);
-  a50=(2.*a50);
-  a38=(a11*a50);
-  a16=(a03*a51);
-  a38=(a38+a16);
-  a16=(2.*a47);
-  a16=(a14*a16);
-  a12=(a12*a52);
-  a16=(a16+a12);
-  a38=(a38+a16);
-  a38=(a18*a38);
-  a01=(a01+a38);
-  a38=(a26*a01);
-  a12=(a27*a38);
-  a32=arg[6]? arg[6][7] : 0;
-  a06=(a58*a32);
-  a12=(a12+a06);
-  a12=(a15*a12);
-  a06=arg[6]? arg[6][6] : 0;
-  a60=(a60*a06);
-  a12=(a12+a60);
-  a62=(a62*a05);
-  a11=(a11*a52);
-  a51=(a14*a51);
-  a11=(a11+a51);
-  a52=(a10*a52);
-  a14=(a14*a47);
-  a52=(a52+a14);
-  a11=(a11+a52);
-  a11=(a16-a11);
-  a11=(a18*a11);
-  a62=(a62+a11);
-  a62=(a27*a62);
-  a64=(a64*a32);
-  a62=(a62+a64);
-  a38=(a15*a38);
-  a58=(a58*a06);
-  a38=(a38+a58);
-  a62=(a62+a38);
-  a62=(a27*a62);
-  a54=(a54*a32);
-  a62=(a62+a54);
-  a12=(a12+a62);
-  a62=(a25*a49);
-  a54=arg[5]? arg[5][6] : 0;
-  a66=(a66*a54);
-  a00=(a00*a66);
-  a62=(a62-a00);
-  a00=(a63*a62);
-  a04=(a04*a00);
-  a71=(a71*a40);
-  a04=(a04+a71);
-  a71=(a25*a41);
-  a40=(a07*a66);
-  a71=(a71-a40);
-  a09=(a09*a71);
-  a72=(a72*a22);
-  a09=(a09-a72);
-  a62=(a62+a09);
+  a84=(a84-a45);
+  a63=(a63+a84);
+  a63=(a02*a63);
+  a68=(a68+a63);
+  a77=(a77-a68);
+  a66=(a66-a77);
+  a77=(a73*a66);
+  a35=(a35+a77);
+  a56=(a56-a35);
+  if (res[0]!=0) res[0][4]=a56;
+  a64=(a64/a50);
+  a56=(a42*a82);
+  a64=(a64-a56);
+  a64=(a67*a64);
+  a66=(a52*a66);
+  a64=(a64+a66);
+  a62=(a62/a50);
+  a82=(a75*a82);
+  a62=(a62-a82);
+  a62=(a00*a62);
+  a80=(a51*a80);
+  a62=(a62+a80);
+  a64=(a64-a62);
+  if (res[0]!=0) res[0][5]=a64;
+  a64=arg[8]? arg[8][15] : 0;
+  a30=(a30*a64);
+  a62=arg[8]? arg[8][14] : 0;
+  a80=(a05*a62);
+  a82=arg[5]? arg[5][7] : 0;
+  a40=(a40*a82);
+  a66=(a03*a40);
+  a80=(a80+a66);
+  a37=(a37*a80);
+  a66=(a09*a62);
+  a04=(a04*a82);
+  a82=(a03*a04);
+  a66=(a66-a82);
+  a44=(a44*a66);
+  a44=(a37+a44);
+  a44=(a02*a44);
+  a30=(a30+a44);
+  a44=(a30/a50);
+  a82=arg[8]? arg[8][13] : 0;
+  a46=(a46*a82);
+  a56=arg[8]? arg[8][12] : 0;
+  a57=(a57*a56);
+  a57=(a29*a57);
+  a46=(a46+a57);
+  a48=(a48*a64);
+  a57=(a56+a66);
+  a60=(a60*a57);
+  a60=(a60+a37);
+  a60=(a02*a60);
+  a48=(a48+a60);
+  a46=(a46+a48);
+  a49=(a49*a46);
+  a47=(a47*a30);
+  a49=(a49+a47);
+  a20=(a20*a64);
+  a47=(a10*a57);
+  a30=(a11*a66);
+  a47=(a47+a30);
+  a37=(a37+a47);
+  a37=(a02*a37);
+  a20=(a20+a37);
+  a36=(a36*a20);
+  a49=(a49-a36);
+  a54=(a54*a49);
+  a44=(a44-a54);
+  a44=(a00*a44);
+  a54=arg[7]? arg[7][6] : 0;
+  a12=(a12*a64);
+  a36=(-a80);
+  a36=(2.*a36);
+  a37=(a11*a36);
+  a47=(a07*a57);
+  a37=(a37+a47);
+  a47=(2.*a66);
+  a47=(a06*a47);
+  a13=(a13*a80);
+  a47=(a47+a13);
+  a37=(a37+a47);
+  a37=(a02*a37);
+  a12=(a12+a37);
+  a37=(a01*a12);
+  a13=(a17*a37);
+  a30=arg[6]? arg[6][7] : 0;
+  a48=(a16*a30);
+  a13=(a13+a48);
+  a13=(a19*a13);
+  a48=arg[6]? arg[6][6] : 0;
+  a18=(a18*a48);
+  a13=(a13+a18);
+  a21=(a21*a64);
+  a11=(a11*a80);
+  a57=(a06*a57);
+  a11=(a11+a57);
+  a80=(a10*a80);
+  a06=(a06*a66);
+  a80=(a80+a06);
+  a11=(a11+a80);
+  a11=(a47-a11);
+  a11=(a02*a11);
+  a21=(a21+a11);
+  a21=(a17*a21);
+  a22=(a22*a30);
+  a21=(a21+a22);
+  a37=(a19*a37);
+  a16=(a16*a48);
+  a37=(a37+a16);
+  a21=(a21+a37);
+  a21=(a17*a21);
+  a23=(a23*a30);
+  a21=(a21+a23);
+  a13=(a13+a21);
+  a21=(a26*a56);
+  a23=arg[5]? arg[5][6] : 0;
+  a65=(a65*a23);
+  a08=(a08*a65);
+  a21=(a21-a08);
+  a08=(a24*a21);
+  a29=(a29*a08);
+  a28=(a28*a82);
+  a29=(a29+a28);
+  a28=(a26*a62);
+  a82=(a03*a65);
+  a28=(a28-a82);
+  a09=(a09*a28);
+  a31=(a31*a04);
+  a09=(a09-a31);
+  a21=(a21+a09);
+  a32=(a32*a62);
+  a25=(a25*a23);
+  a03=(a03*a25);
+  a32=(a32+a03);
+  a05=(a05*a32);
+  a33=(a33*a40);
+  a05=(a05+a33);
+  a21=(a21-a05);
+  a05=(a24*a21);
+  a05=(a02*a05);
+  a34=(a34*a64);
+  a05=(a05+a34);
+  a29=(a29+a05);
+  a13=(a13+a29);
+  a54=(a54-a13);
+  a53=(a53*a54);
+  a44=(a44+a53);
+  a53=(a20/a50);
+  a74=(a74*a49);
+  a53=(a53-a74);
+  a53=(a67*a53);
+  a74=arg[7]? arg[7][7] : 0;
+  a61=(a61*a12);
+  a61=(a19*a61);
+  a15=(a15*a48);
+  a61=(a61+a15);
+  a19=(a19*a61);
+  a38=(a38*a48);
+  a19=(a19+a38);
+  a71=(a71*a64);
+  a10=(a10*a36);
+  a07=(a07*a66);
+  a10=(a10+a07);
+  a10=(a10+a47);
+  a10=(a02*a10);
+  a71=(a71+a10);
+  a01=(a01*a71);
+  a01=(a17*a01);
+  a14=(a14*a30);
+  a01=(a01+a14);
+  a17=(a17*a01);
+  a55=(a55*a30);
+  a17=(a17+a55);
+  a19=(a19+a17);
+  a27=(a27*a64);
+  a41=(a41*a21);
+  a24=(a24*a56);
+  a26=(a26*a24);
+  a72=(a72*a65);
+  a26=(a26-a72);
+  a41=(a41+a26);
   a02=(a02*a41);
-  a28=(a28*a54);
-  a07=(a07*a28);
-  a02=(a02+a07);
-  a13=(a13*a02);
-  a67=(a67*a08);
-  a13=(a13+a67);
-  a62=(a62-a13);
-  a13=(a63*a62);
-  a13=(a18*a13);
-  a23=(a23*a05);
-  a13=(a13+a23);
-  a04=(a04+a13);
-  a12=(a12+a04);
-  if (res[1]!=0) res[1][6]=a12;
-  a56=(a56*a01);
-  a56=(a15*a56);
-  a57=(a57*a06);
-  a56=(a56+a57);
-  a15=(a15*a56);
-  a69=(a69*a06);
-  a15=(a15+a69);
-  a61=(a61*a05);
-  a10=(a10*a50);
-  a03=(a03*a47);
-  a10=(a10+a03);
-  a10=(a10+a16);
-  a10=(a18*a10);
-  a61=(a61+a10);
-  a26=(a26*a61);
-  a26=(a27*a26);
-  a53=(a53*a32);
-  a26=(a26+a53);
-  a27=(a27*a26);
-  a55=(a55*a32);
-  a27=(a27+a55);
-  a15=(a15+a27);
-  a70=(a70*a05);
-  a19=(a19*a62);
-  a63=(a63*a49);
-  a25=(a25*a63);
-  a59=(a59*a66);
-  a25=(a25-a59);
-  a19=(a19+a25);
-  a18=(a18*a19);
-  a70=(a70+a18);
-  a15=(a15-a70);
-  if (res[1]!=0) res[1][7]=a15;
-  return 0;
-}
-
-/* fwd4_two_link_paper_nominal_fdyn_p:(q[2],dq[2],tau[2],p[4],out_ddq[2x1,0nz],fwd_q[2x4],fwd_dq[2x4],fwd_tau[2x4],fwd_p[4x4])->(fwd_ddq[2x4]) */
-static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real *qr_beta, *qr_r, *qr_v, *qr_w, **res1=res+1, *rr, *w00=w+74, *w01=w+76, *w02=w+78, *w03=w+80, *w06=w+84, *w07=w+86;
-  casadi_real *w08=w+88, *w09=w+90, *w10=w+92, *w11=w+100, *w12=w+108, *w13=w+112, *w14=w+116, *w15=w+120, *w16=w+124, *w17=w+140, *w18=w+156, *w19=w+164;
-  casadi_real *w20=w+166, *w21=w+170;
-  const casadi_real **arg1=arg+9, *cs, *ss;
-  casadi_copy(arg[7], 2, w00);
-  casadi_copy(arg[0], 2, w01);
-  casadi_copy(arg[1], 2, w02);
-  casadi_copy(arg[3], 4, w03);
-  casadi_copy(arg[5], 2, w06);
-  casadi_copy(arg[5] ? arg[5]+2 : 0, 2, w07);
-  casadi_copy(arg[5] ? arg[5]+4 : 0, 2, w08);
-  casadi_copy(arg[5] ? arg[5]+6 : 0, 2, w09);
-  rr=w10;
-  for (i=0, cs=w06; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w07; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w08; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w09; i<2; ++i) *rr++ = *cs++;
-  casadi_copy(arg[6], 2, w06);
-  casadi_copy(arg[6] ? arg[6]+2 : 0, 2, w07);
-  casadi_copy(arg[6] ? arg[6]+4 : 0, 2, w08);
-  casadi_copy(arg[6] ? arg[6]+6 : 0, 2, w09);
-  rr=w11;
-  for (i=0, cs=w06; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w07; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w08; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w09; i<2; ++i) *rr++ = *cs++;
-  casadi_copy(arg[8], 4, w12);
-  casadi_copy(arg[8] ? arg[8]+4 : 0, 4, w13);
-  casadi_copy(arg[8] ? arg[8]+8 : 0, 4, w14);
-  casadi_copy(arg[8] ? arg[8]+12 : 0, 4, w15);
-  rr=w16;
-  for (i=0, cs=w12; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w13; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w14; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w15; i<4; ++i) *rr++ = *cs++;
-  arg1[0]=w01;
-  arg1[1]=w02;
-  arg1[2]=w03;
-  arg1[3]=0;
-  arg1[4]=0;
-  arg1[5]=w10;
-  arg1[6]=w11;
-  arg1[7]=w16;
-  res1[0]=w17;
-  res1[1]=w18;
-  if (casadi_f38(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w18, 2, w06);
-  casadi_copy(w18+2, 2, w07);
-  casadi_copy(w18+4, 2, w08);
-  casadi_copy(w18+6, 2, w09);
-  for (i=0, rr=w00, cs=w06; i<2; ++i) (*rr++) -= (*cs++);
-  casadi_clear(w06, 2);
-  casadi_copy(w17, 4, w12);
-  casadi_copy(w17+4, 4, w13);
-  casadi_copy(w17+8, 4, w14);
-  casadi_copy(w17+12, 4, w15);
-  casadi_copy(arg[2], 2, w19);
-  arg1[0]=w01;
-  arg1[1]=w02;
-  arg1[2]=w03;
-  res1[0]=w20;
-  res1[1]=w21;
-  if (casadi_f20(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w19, cs=w21; i<2; ++i) (*rr++) -= (*cs++);
-  rr = w19;
-  ss = w20;
-  qr_v = w;
-  qr_r = w+3;
-  qr_beta = w+6;
-  qr_w = w+8;
-  casadi_qr(casadi_s3, ss, qr_w, casadi_s4, qr_v, casadi_s5, qr_r, qr_beta, casadi_s2, casadi_s2);
-  casadi_qr_solve(rr, 1, 0, casadi_s4, qr_v, casadi_s5, qr_r, qr_beta, casadi_s2, casadi_s2, qr_w);
-  casadi_mtimes_dense(w12, 2, 2, w19, 1, w06, 0);
-  for (i=0, rr=w00, cs=w06; i<2; ++i) (*rr++) -= (*cs++);
-  casadi_copy(arg[7] ? arg[7]+2 : 0, 2, w06);
-  for (i=0, rr=w06, cs=w07; i<2; ++i) (*rr++) -= (*cs++);
-  casadi_clear(w07, 2);
-  casadi_mtimes_dense(w13, 2, 2, w19, 1, w07, 0);
-  for (i=0, rr=w06, cs=w07; i<2; ++i) (*rr++) -= (*cs++);
-  casadi_copy(arg[7] ? arg[7]+4 : 0, 2, w07);
-  for (i=0, rr=w07, cs=w08; i<2; ++i) (*rr++) -= (*cs++);
-  casadi_clear(w08, 2);
-  casadi_mtimes_dense(w14, 2, 2, w19, 1, w08, 0);
-  for (i=0, rr=w07, cs=w08; i<2; ++i) (*rr++) -= (*cs++);
-  casadi_copy(arg[7] ? arg[7]+6 : 0, 2, w08);
-  for (i=0, rr=w08, cs=w09; i<2; ++i) (*rr++) -= (*cs++);
-  casadi_clear(w09, 2);
-  casadi_mtimes_dense(w15, 2, 2, w19, 1, w09, 0);
-  for (i=0, rr=w08, cs=w09; i<2; ++i) (*rr++) -= (*cs++);
-  rr=w18;
-  for (i=0, cs=w00; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w06; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w07; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w08; i<2; ++i) *rr++ = *cs++;
-  rr = w18;
-  ss = w20;
-  qr_v = w;
-  qr_r = w+3;
-  qr_beta = w+6;
-  qr_w = w+8;
-  casadi_qr(casadi_s3, ss, qr_w, casadi_s4, qr_v, casadi_s5, qr_r, qr_beta, casadi_s2, casadi_s2);
-  casadi_qr_solve(rr, 4, 0, casadi_s4, qr_v, casadi_s5, qr_r, qr_beta, casadi_s2, casadi_s2, qr_w);
-  casadi_copy(w18, 8, res[0]);
+  a27=(a27+a02);
+  a19=(a19-a27);
+  a74=(a74-a19);
+  a73=(a73*a74);
+  a53=(a53+a73);
+  a44=(a44-a53);
+  if (res[0]!=0) res[0][6]=a44;
+  a46=(a46/a50);
+  a42=(a42*a49);
+  a46=(a46-a42);
+  a67=(a67*a46);
+  a52=(a52*a74);
+  a67=(a67+a52);
+  a20=(a20/a50);
+  a75=(a75*a49);
+  a20=(a20-a75);
+  a00=(a00*a20);
+  a51=(a51*a54);
+  a00=(a00+a51);
+  a67=(a67-a00);
+  if (res[0]!=0) res[0][7]=a67;
   return 0;
 }
 
 /* paper_nominal_jac:(t,x[4],p[658])->(jac_ode_x[4x4,10nz]) */
-static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f30(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
-  casadi_real **res1=res+1, *rr, *w00=w+172, *w01=w+182, *w02=w+186, *w03=w+188, *w04=w+190, w06, w07, w08, w09, *w10=w+192;
-  casadi_real w11, w12, w13, w14, w15, w16, *w17=w+196, *w18=w+198, *w19=w+200, *w20=w+202, *w21=w+204, *w22=w+208;
-  casadi_real *w27=w+210, *w30=w+218, *w32=w+226, *w33=w+228, *w34=w+232, *w35=w+240, *w36=w+248, *w37=w+252, *w38=w+268, *w39=w+284, *w40=w+288, *w41=w+292;
-  casadi_real *w42=w+296, *w43=w+300, *w44=w+302, *w45=w+305, *w46=w+308;
-  const casadi_real **arg1=arg+3, *cr, *cs, *wr05, *wr18, *wr19, *wr23;
+  casadi_real **res1=res+1, *rr, *w00=w+85, *w01=w+95, *w02=w+97, *w03=w+99, w05, w06, w07, w08, *w09=w+101, *w10=w+105;
+  casadi_real w11, w12, w13, w14, w15, w16, *w17=w+109, *w18=w+111, *w19=w+113, *w20=w+115, *w21=w+117, *w22=w+121;
+  casadi_real *w27=w+123, *w30=w+131, *w32=w+139, *w33=w+141, *w34=w+145, *w35=w+153, *w36=w+161, *w37=w+165, *w38=w+181, *w39=w+197, *w40=w+201, *w41=w+205;
+  casadi_real *w42=w+209, *w43=w+213, *w44=w+215, *w45=w+218, *w46=w+221;
+  const casadi_real **arg1=arg+3, *cr, *cs, *wr04, *wr18, *wr19, *wr23;
   casadi_clear(w00, 10);
-  casadi_copy(arg[1], 4, w01);
-  for (rr=w02, cs=w01+0; cs!=w01+2; cs+=1) *rr++ = *cs;
-  for (rr=w03, cs=w01+2; cs!=w01+4; cs+=1) *rr++ = *cs;
-  casadi_clear(w04, 2);
-  wr05 = arg[2] ? arg[2] : casadi_zeros;
-  w06 = wr05[4];
-  w07 = wr05[5];
-  w08 = wr05[6];
-  w09 = wr05[7];
-  rr=w01;
+  casadi_copy(arg[1], 2, w01);
+  casadi_copy(arg[1] ? arg[1]+2 : 0, 2, w02);
+  casadi_clear(w03, 2);
+  wr04 = arg[2] ? arg[2] : casadi_zeros;
+  w05 = wr04[4];
+  w06 = wr04[5];
+  w07 = wr04[6];
+  w08 = wr04[7];
+  rr=w09;
+  *rr++ = w05;
   *rr++ = w06;
   *rr++ = w07;
   *rr++ = w08;
-  *rr++ = w09;
-  arg1[0]=w02;
-  arg1[1]=w01;
+  arg1[0]=w01;
+  arg1[1]=w09;
   res1[0]=w10;
-  if (casadi_f21(arg1, res1, iw, w, 0)) return 1;
-  w06 = 5.0000000000000000e-01;
-  w07 = arg[0] ? arg[0][0] : 0;
-  w08 = cos( w07 );
-  w06 *= w08;
-  w09 = 1.8000000000000000e+00;
+  if (casadi_f18(arg1, res1, iw, w, 0)) return 1;
+  w05 = 5.0000000000000000e-01;
+  w06 = arg[0] ? arg[0][0] : 0;
+  w07 = cos( w06 );
+  w05 *= w07;
+  w08 = 1.8000000000000000e+00;
   w11 = 3.;
-  w11 *= w07;
+  w11 *= w06;
   w12 = sin( w11 );
-  w09 *= w12;
-  w06 += w09;
-  w06 = (- w06 );
-  w09 = -8.0000000000000004e-01;
-  w13 = (2.* w07 );
+  w08 *= w12;
+  w05 += w08;
+  w05 = (- w05 );
+  w08 = -8.0000000000000004e-01;
+  w13 = (2.* w06 );
   w14 = sin( w13 );
-  w09 *= w14;
+  w08 *= w14;
   w15 = -5.0000000000000000e-01;
-  w16 = cos( w07 );
+  w16 = cos( w06 );
   w15 *= w16;
-  w09 += w15;
-  w09 = (- w09 );
+  w08 += w15;
+  w08 = (- w08 );
   rr=w17;
-  *rr++ = w06;
-  *rr++ = w09;
-  wr18 = wr05+10;
-  w06 = 6.0000000000000009e-01;
+  *rr++ = w05;
+  *rr++ = w08;
+  wr18 = wr04+10;
+  w05 = 6.0000000000000009e-01;
   w11 = cos( w11 );
-  w06 *= w11;
+  w05 *= w11;
   w11 = 5.0000000000000000e-01;
-  w09 = sin( w07 );
-  w11 *= w09;
-  w06 -= w11;
+  w08 = sin( w06 );
+  w11 *= w08;
+  w05 -= w11;
   w11 = -4.0000000000000002e-01;
   w13 = cos( w13 );
   w11 *= w13;
   w13 = -5.0000000000000000e-01;
-  w09 = sin( w07 );
-  w13 *= w09;
+  w08 = sin( w06 );
+  w13 *= w08;
   w11 -= w13;
   rr=w19;
-  *rr++ = w06;
+  *rr++ = w05;
   *rr++ = w11;
-  for (i=0, rr=w19, cs=w03; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w19, cs=w02; i<2; ++i) (*rr++) -= (*cs++);
   for (i=0, rr=w19, cr=wr18, cs=w19; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
   for (i=0, rr=w17, cs=w19; i<2; ++i) (*rr++) += (*cs++);
-  wr19 = wr05+8;
-  w06 = 5.0000000000000000e-01;
-  w06 *= w08;
-  w08 = 2.0000000000000001e-01;
-  w08 *= w12;
-  w06 += w08;
-  w08 = -2.0000000000000001e-01;
-  w08 *= w14;
+  wr19 = wr04+8;
+  w05 = 5.0000000000000000e-01;
+  w05 *= w07;
+  w07 = 2.0000000000000001e-01;
+  w07 *= w12;
+  w05 += w07;
+  w07 = -2.0000000000000001e-01;
+  w07 *= w14;
   w14 = -5.0000000000000000e-01;
   w14 *= w16;
-  w08 += w14;
+  w07 += w14;
   rr=w20;
-  *rr++ = w06;
-  *rr++ = w08;
-  for (i=0, rr=w20, cs=w02; i<2; ++i) (*rr++) -= (*cs++);
+  *rr++ = w05;
+  *rr++ = w07;
+  for (i=0, rr=w20, cs=w01; i<2; ++i) (*rr++) -= (*cs++);
   for (i=0, rr=w20, cr=wr19, cs=w20; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
   for (i=0, rr=w17, cs=w20; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w10, 2, 2, w17, 1, w04, 0);
+  casadi_mtimes_dense(w10, 2, 2, w17, 1, w03, 0);
   casadi_clear(w20, 2);
-  arg1[0]=w02;
-  arg1[1]=w03;
-  arg1[2]=w01;
+  arg1[0]=w01;
+  arg1[1]=w02;
+  arg1[2]=w09;
   res1[0]=w21;
-  if (casadi_f22(arg1, res1, iw, w, 0)) return 1;
-  casadi_mtimes_dense(w21, 2, 2, w03, 1, w20, 0);
-  arg1[0]=w02;
-  arg1[1]=w01;
+  if (casadi_f19(arg1, res1, iw, w, 0)) return 1;
+  casadi_mtimes_dense(w21, 2, 2, w02, 1, w20, 0);
+  arg1[0]=w01;
+  arg1[1]=w09;
   res1[0]=w22;
-  if (casadi_f23(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f20(arg1, res1, iw, w, 0)) return 1;
   for (i=0, rr=w20, cs=w22; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w04, cs=w20; i<2; ++i) (*rr++) += (*cs++);
-  w06 = wr05[657];
-  w08 = 10.;
-  w14 = sin( w07 );
-  w08 *= w14;
+  for (i=0, rr=w03, cs=w20; i<2; ++i) (*rr++) += (*cs++);
+  w05 = wr04[657];
+  w07 = 10.;
+  w14 = sin( w06 );
+  w07 *= w14;
   w14 = 10.;
-  w07 = cos( w07 );
-  w14 *= w07;
+  w06 = cos( w06 );
+  w14 *= w06;
   rr=w20;
-  *rr++ = w08;
+  *rr++ = w07;
   *rr++ = w14;
-  for (i=0, rr=w20, cs=w20; i<2; ++i) (*rr++)  = (w06*(*cs++));
-  for (i=0, rr=w04, cs=w20; i<2; ++i) (*rr++) -= (*cs++);
-  wr23 = wr05+0;
-  w06 = 1.;
-  w08 = 1.;
+  for (i=0, rr=w20, cs=w20; i<2; ++i) (*rr++)  = (w05*(*cs++));
+  for (i=0, rr=w03, cs=w20; i<2; ++i) (*rr++) -= (*cs++);
+  wr23 = wr04+0;
+  w05 = 1.;
+  w07 = w05;
+  w05 = 1.;
+  w14 = w05;
+  rr=w20;
+  *rr++ = w07;
+  *rr++ = w14;
+  casadi_densify(w20, casadi_s14, w27, 0);
+  w05 = 1.;
+  w06 = w05;
+  w05 = 1.;
+  w16 = w05;
   rr=w20;
   *rr++ = w06;
-  *rr++ = w08;
-  casadi_densify(w20, casadi_s18, w27, 0);
-  w14 = 1.;
-  w07 = 1.;
-  rr=w20;
-  *rr++ = w14;
-  *rr++ = w07;
-  casadi_densify(w20, casadi_s19, w30, 0);
+  *rr++ = w16;
+  casadi_densify(w20, casadi_s15, w30, 0);
   casadi_clear(w20, 2);
-  casadi_sparsify(wr19, (&w16), casadi_s20, 0);
-  w16 = (- w16 );
-  casadi_mtimes_dense_sparse(w10, 2, (&w16), casadi_s20, w20);
+  casadi_sparsify(wr19, (&w05), casadi_s16, 0);
+  w05 *= w07;
+  w05 = (- w05 );
+  casadi_mtimes_dense_sparse(w10, 2, (&w05), casadi_s16, w20);
   casadi_clear(w22, 2);
   rr=w32;
-  *rr++ = w06;
-  *rr++ = w08;
-  casadi_densify(w32, casadi_s10, w33, 0);
+  *rr++ = w07;
+  *rr++ = w14;
+  casadi_densify(w32, casadi_s6, w33, 0);
   casadi_clear(w34, 8);
-  arg1[0]=w02;
-  arg1[1]=w01;
+  arg1[0]=w01;
+  arg1[1]=w09;
   arg1[2]=0;
   arg1[3]=w33;
   arg1[4]=w34;
   res1[0]=w35;
-  if (casadi_f34(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f31(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w35, 4, w33);
   casadi_copy(w35+4, 4, w36);
   casadi_mtimes_dense(w33, 2, 2, w17, 1, w22, 0);
   for (i=0, rr=w20, cs=w22; i<2; ++i) (*rr++) += (*cs++);
   casadi_clear(w22, 2);
   rr=w32;
-  *rr++ = w06;
-  *rr++ = w08;
-  casadi_densify(w32, casadi_s18, w35, 0);
-  rr=w32;
-  *rr++ = w14;
   *rr++ = w07;
-  casadi_densify(w32, casadi_s19, w34, 0);
+  *rr++ = w14;
+  casadi_densify(w32, casadi_s14, w35, 0);
+  rr=w32;
+  *rr++ = w06;
+  *rr++ = w16;
+  casadi_densify(w32, casadi_s15, w34, 0);
   casadi_clear(w37, 16);
-  arg1[0]=w02;
-  arg1[1]=w03;
-  arg1[2]=w01;
+  arg1[0]=w01;
+  arg1[1]=w02;
+  arg1[2]=w09;
   arg1[3]=0;
   arg1[4]=w35;
   arg1[5]=w34;
   arg1[6]=w37;
   res1[0]=w38;
-  if (casadi_f35(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f32(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w38, 4, w33);
   casadi_copy(w38+4, 4, w39);
   casadi_copy(w38+8, 4, w40);
   casadi_copy(w38+12, 4, w41);
-  casadi_mtimes_dense(w33, 2, 2, w03, 1, w22, 0);
+  casadi_mtimes_dense(w33, 2, 2, w02, 1, w22, 0);
   rr=w32;
-  *rr++ = w06;
-  *rr++ = w08;
-  casadi_densify(w32, casadi_s10, w33, 0);
+  *rr++ = w07;
+  *rr++ = w14;
+  casadi_densify(w32, casadi_s6, w33, 0);
   casadi_clear(w35, 8);
-  arg1[0]=w02;
-  arg1[1]=w01;
+  arg1[0]=w01;
+  arg1[1]=w09;
   arg1[2]=0;
   arg1[3]=w33;
   arg1[4]=w35;
   res1[0]=w42;
-  if (casadi_f36(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f33(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w42, 2, w32);
   casadi_copy(w42+2, 2, w43);
   for (i=0, rr=w22, cs=w32; i<2; ++i) (*rr++) += (*cs++);
   for (i=0, rr=w20, cs=w22; i<2; ++i) (*rr++) += (*cs++);
   casadi_clear(w22, 2);
-  casadi_sparsify(wr19, (&w06), casadi_s21, 0);
-  w06 = (- w06 );
-  casadi_mtimes_dense_sparse(w10, 2, (&w06), casadi_s21, w22);
+  casadi_sparsify(wr19, (&w07), casadi_s17, 0);
+  w07 *= w14;
+  w07 = (- w07 );
+  casadi_mtimes_dense_sparse(w10, 2, (&w07), casadi_s17, w22);
   casadi_clear(w19, 2);
   casadi_mtimes_dense(w36, 2, 2, w17, 1, w19, 0);
   for (i=0, rr=w22, cs=w19; i<2; ++i) (*rr++) += (*cs++);
   casadi_clear(w19, 2);
-  casadi_mtimes_dense(w39, 2, 2, w03, 1, w19, 0);
+  casadi_mtimes_dense(w39, 2, 2, w02, 1, w19, 0);
   for (i=0, rr=w19, cs=w43; i<2; ++i) (*rr++) += (*cs++);
   for (i=0, rr=w22, cs=w19; i<2; ++i) (*rr++) += (*cs++);
   casadi_clear(w19, 2);
-  casadi_sparsify(wr18, (&w06), casadi_s20, 0);
-  w06 = (- w06 );
-  casadi_mtimes_dense_sparse(w10, 2, (&w06), casadi_s20, w19);
+  casadi_sparsify(wr18, (&w07), casadi_s16, 0);
+  w07 *= w06;
+  w07 = (- w07 );
+  casadi_mtimes_dense_sparse(w10, 2, (&w07), casadi_s16, w19);
   casadi_clear(w43, 2);
-  casadi_mtimes_dense_sparse(w21, 2, (&w14), casadi_s20, w43);
+  casadi_mtimes_dense_sparse(w21, 2, (&w06), casadi_s16, w43);
   casadi_clear(w17, 2);
-  casadi_mtimes_dense(w40, 2, 2, w03, 1, w17, 0);
+  casadi_mtimes_dense(w40, 2, 2, w02, 1, w17, 0);
   for (i=0, rr=w43, cs=w17; i<2; ++i) (*rr++) += (*cs++);
   for (i=0, rr=w19, cs=w43; i<2; ++i) (*rr++) += (*cs++);
   casadi_clear(w43, 2);
-  casadi_sparsify(wr18, (&w06), casadi_s21, 0);
-  w06 = (- w06 );
-  casadi_mtimes_dense_sparse(w10, 2, (&w06), casadi_s21, w43);
+  casadi_sparsify(wr18, (&w07), casadi_s17, 0);
+  w07 *= w16;
+  w07 = (- w07 );
+  casadi_mtimes_dense_sparse(w10, 2, (&w07), casadi_s17, w43);
   casadi_clear(w18, 2);
-  casadi_mtimes_dense_sparse(w21, 2, (&w07), casadi_s21, w18);
+  casadi_mtimes_dense_sparse(w21, 2, (&w16), casadi_s17, w18);
   casadi_clear(w17, 2);
-  casadi_mtimes_dense(w41, 2, 2, w03, 1, w17, 0);
+  casadi_mtimes_dense(w41, 2, 2, w02, 1, w17, 0);
   for (i=0, rr=w18, cs=w17; i<2; ++i) (*rr++) += (*cs++);
   for (i=0, rr=w43, cs=w18; i<2; ++i) (*rr++) += (*cs++);
   rr=w35;
@@ -14814,9 +15276,9 @@ static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw
   for (i=0, cs=w19; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w43; i<2; ++i) *rr++ = *cs++;
   casadi_clear(w38, 16);
-  arg1[0]=w02;
-  arg1[1]=w03;
-  arg1[2]=w04;
+  arg1[0]=w01;
+  arg1[1]=w02;
+  arg1[2]=w03;
   arg1[3]=wr23;
   arg1[4]=0;
   arg1[5]=w27;
@@ -14824,30 +15286,30 @@ static int casadi_f33(const casadi_real** arg, casadi_real** res, casadi_int* iw
   arg1[7]=w35;
   arg1[8]=w38;
   res1[0]=w34;
-  if (casadi_f37(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w34, 2, w02);
-  casadi_copy(w34+2, 2, w03);
-  casadi_copy(w34+4, 2, w04);
+  if (casadi_f34(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w34, 2, w01);
+  casadi_copy(w34+2, 2, w02);
+  casadi_copy(w34+4, 2, w03);
   casadi_copy(w34+6, 2, w20);
-  for (rr=w00+2, cs=w02; rr!=w00+10; rr+=4) *rr = *cs++;
-  for (rr=w00+3, cs=w03; rr!=w00+11; rr+=4) *rr = *cs++;
+  for (rr=w00+2, cs=w01; rr!=w00+10; rr+=4) *rr = *cs++;
+  for (rr=w00+3, cs=w02; rr!=w00+11; rr+=4) *rr = *cs++;
   rr=w44;
-  *rr++ = w14;
-  for (i=0, cs=w04; i<2; ++i) *rr++ = *cs++;
+  *rr++ = w06;
+  for (i=0, cs=w03; i<2; ++i) *rr++ = *cs++;
   for (rr=w45, cs=w44+0; cs!=w44+3; cs+=1) *rr++ = *cs;
   for (rr=w00+0, cs=w45; rr!=w00+12; rr+=4) *rr = *cs++;
   rr=w45;
-  *rr++ = w07;
+  *rr++ = w16;
   for (i=0, cs=w20; i<2; ++i) *rr++ = *cs++;
   for (rr=w44, cs=w45+0; cs!=w45+3; cs+=1) *rr++ = *cs;
   for (rr=w00+1, cs=w44; rr!=w00+13; rr+=4) *rr = *cs++;
-  casadi_trans(w00,casadi_s22, w46, casadi_s16, iw);
+  casadi_trans(w00,casadi_s18, w46, casadi_s12, iw);
   casadi_copy(w46, 10, res[0]);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_nominal_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f33(arg, res, iw, w, mem);
+  return casadi_f30(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_nominal_jac_checkout(void) {
@@ -14891,147 +15353,146 @@ CASADI_SYMBOL_EXPORT const char* paper_nominal_jac_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* paper_nominal_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
-    case 1: return casadi_s7;
-    case 2: return casadi_s9;
+    case 0: return casadi_s4;
+    case 1: return casadi_s3;
+    case 2: return casadi_s5;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* paper_nominal_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s16;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int paper_nominal_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 20;
-  if (sz_res) *sz_res = 6;
+  if (sz_arg) *sz_arg = 12;
+  if (sz_res) *sz_res = 5;
   if (sz_iw) *sz_iw = 5;
-  if (sz_w) *sz_w = 318;
+  if (sz_w) *sz_w = 231;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_nominal_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 20*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 12*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 5*sizeof(casadi_int);
-  if (sz_w) *sz_w = 318*sizeof(casadi_real);
+  if (sz_w) *sz_w = 231*sizeof(casadi_real);
   return 0;
 }
 
 /* paper_nominal_out:(t,x[4],p[658])->(tau[2],q_d[2],dq_d[2],u[2]) */
-static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
-  casadi_real **res1=res+4, *rr, *w00=w+11, *w01=w+13, *w02=w+17, w04, w05, w06, w07, *w08=w+19, *w09=w+23, w10;
-  casadi_real w11, w12, w13, w14, w15, *w16=w+27, *w17=w+29, *w18=w+31, *w19=w+33;
-  const casadi_real **arg1=arg+3, *cr, *cs, *wr03, *wr17;
+  casadi_real **res1=res+4, *rr, *w00=w+11, *w01=w+13, w03, w04, w05, w06, *w07=w+15, *w08=w+19, w09, w10;
+  casadi_real w11, w12, w13, w14, *w15=w+23, *w16=w+25, *w17=w+27, *w18=w+29;
+  const casadi_real **arg1=arg+3, *cr, *cs, *wr02, *wr16;
   casadi_clear(w00, 2);
-  casadi_copy(arg[1], 4, w01);
-  for (rr=w02, cs=w01+0; cs!=w01+2; cs+=1) *rr++ = *cs;
-  wr03 = arg[2] ? arg[2] : casadi_zeros;
-  w04 = wr03[4];
-  w05 = wr03[5];
-  w06 = wr03[6];
-  w07 = wr03[7];
-  rr=w08;
+  casadi_copy(arg[1], 2, w01);
+  wr02 = arg[2] ? arg[2] : casadi_zeros;
+  w03 = wr02[4];
+  w04 = wr02[5];
+  w05 = wr02[6];
+  w06 = wr02[7];
+  rr=w07;
+  *rr++ = w03;
   *rr++ = w04;
   *rr++ = w05;
   *rr++ = w06;
-  *rr++ = w07;
-  arg1[0]=w02;
-  arg1[1]=w08;
-  res1[0]=w09;
-  if (casadi_f21(arg1, res1, iw, w, 0)) return 1;
-  w04 = 5.0000000000000000e-01;
-  w05 = arg[0] ? arg[0][0] : 0;
-  w06 = cos( w05 );
-  w04 *= w06;
-  w07 = 1.8000000000000000e+00;
-  w10 = 3.;
-  w10 *= w05;
-  w11 = sin( w10 );
-  w07 *= w11;
-  w04 += w07;
-  w04 = (- w04 );
-  w07 = -8.0000000000000004e-01;
-  w12 = (2.* w05 );
-  w13 = sin( w12 );
-  w07 *= w13;
-  w14 = -5.0000000000000000e-01;
-  w15 = cos( w05 );
-  w14 *= w15;
-  w07 += w14;
-  w07 = (- w07 );
-  rr=w16;
-  *rr++ = w04;
-  *rr++ = w07;
-  wr17 = wr03+10;
-  w04 = 6.0000000000000009e-01;
-  w10 = cos( w10 );
-  w04 *= w10;
-  w10 = 5.0000000000000000e-01;
-  w07 = sin( w05 );
-  w10 *= w07;
-  w04 -= w10;
-  w10 = -4.0000000000000002e-01;
-  w12 = cos( w12 );
-  w10 *= w12;
-  w12 = -5.0000000000000000e-01;
-  w05 = sin( w05 );
-  w12 *= w05;
-  w10 -= w12;
-  rr=w18;
-  *rr++ = w04;
-  *rr++ = w10;
-  for (rr=w19, cs=w01+2; cs!=w01+4; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w18, cs=w19; i<2; ++i) (*rr++) -= (*cs++);
-  for (i=0, rr=w17, cr=wr17, cs=w18; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w16, cs=w17; i<2; ++i) (*rr++) += (*cs++);
-  wr17 = wr03+8;
-  w12 = 5.0000000000000000e-01;
-  w12 *= w06;
-  w06 = 2.0000000000000001e-01;
-  w06 *= w11;
-  w12 += w06;
-  w06 = -2.0000000000000001e-01;
-  w06 *= w13;
+  arg1[0]=w01;
+  arg1[1]=w07;
+  res1[0]=w08;
+  if (casadi_f18(arg1, res1, iw, w, 0)) return 1;
+  w03 = 5.0000000000000000e-01;
+  w04 = arg[0] ? arg[0][0] : 0;
+  w05 = cos( w04 );
+  w03 *= w05;
+  w06 = 1.8000000000000000e+00;
+  w09 = 3.;
+  w09 *= w04;
+  w10 = sin( w09 );
+  w06 *= w10;
+  w03 += w06;
+  w03 = (- w03 );
+  w06 = -8.0000000000000004e-01;
+  w11 = (2.* w04 );
+  w12 = sin( w11 );
+  w06 *= w12;
   w13 = -5.0000000000000000e-01;
-  w13 *= w15;
+  w14 = cos( w04 );
+  w13 *= w14;
   w06 += w13;
-  rr=w18;
-  *rr++ = w12;
+  w06 = (- w06 );
+  rr=w15;
+  *rr++ = w03;
   *rr++ = w06;
-  for (i=0, rr=w18, cs=w02; i<2; ++i) (*rr++) -= (*cs++);
-  for (i=0, rr=w17, cr=wr17, cs=w18; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w16, cs=w17; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w09, 2, 2, w16, 1, w00, 0);
-  casadi_clear(w16, 2);
-  arg1[0]=w02;
-  arg1[1]=w19;
-  arg1[2]=w08;
-  res1[0]=w09;
-  if (casadi_f22(arg1, res1, iw, w, 0)) return 1;
-  casadi_mtimes_dense(w09, 2, 2, w19, 1, w16, 0);
-  arg1[0]=w02;
-  arg1[1]=w08;
-  res1[0]=w19;
-  if (casadi_f23(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w16, cs=w19; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w00, cs=w16; i<2; ++i) (*rr++) += (*cs++);
+  wr16 = wr02+10;
+  w03 = 6.0000000000000009e-01;
+  w09 = cos( w09 );
+  w03 *= w09;
+  w09 = 5.0000000000000000e-01;
+  w06 = sin( w04 );
+  w09 *= w06;
+  w03 -= w09;
+  w09 = -4.0000000000000002e-01;
+  w11 = cos( w11 );
+  w09 *= w11;
+  w11 = -5.0000000000000000e-01;
+  w04 = sin( w04 );
+  w11 *= w04;
+  w09 -= w11;
+  rr=w17;
+  *rr++ = w03;
+  *rr++ = w09;
+  casadi_copy(arg[1] ? arg[1]+2 : 0, 2, w18);
+  for (i=0, rr=w17, cs=w18; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w16, cr=wr16, cs=w17; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w15, cs=w16; i<2; ++i) (*rr++) += (*cs++);
+  wr16 = wr02+8;
+  w11 = 5.0000000000000000e-01;
+  w11 *= w05;
+  w05 = 2.0000000000000001e-01;
+  w05 *= w10;
+  w11 += w05;
+  w05 = -2.0000000000000001e-01;
+  w05 *= w12;
+  w12 = -5.0000000000000000e-01;
+  w12 *= w14;
+  w05 += w12;
+  rr=w17;
+  *rr++ = w11;
+  *rr++ = w05;
+  for (i=0, rr=w17, cs=w01; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w16, cr=wr16, cs=w17; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w15, cs=w16; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w08, 2, 2, w15, 1, w00, 0);
+  casadi_clear(w15, 2);
+  arg1[0]=w01;
+  arg1[1]=w18;
+  arg1[2]=w07;
+  res1[0]=w08;
+  if (casadi_f19(arg1, res1, iw, w, 0)) return 1;
+  casadi_mtimes_dense(w08, 2, 2, w18, 1, w15, 0);
+  arg1[0]=w01;
+  arg1[1]=w07;
+  res1[0]=w18;
+  if (casadi_f20(arg1, res1, iw, w, 0)) return 1;
+  for (i=0, rr=w15, cs=w18; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w00, cs=w15; i<2; ++i) (*rr++) += (*cs++);
   casadi_copy(w00, 2, res[0]);
-  if (res[1]) res[1][0] = w12;
-  if (res[1]) res[1][1] = w06;
-  if (res[2]) res[2][0] = w04;
-  if (res[2]) res[2][1] = w10;
+  if (res[1]) res[1][0] = w11;
+  if (res[1]) res[1][1] = w05;
+  if (res[2]) res[2][0] = w03;
+  if (res[2]) res[2][1] = w09;
   casadi_clear(w00, 2);
   casadi_copy(w00, 2, res[3]);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_nominal_out(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f39(arg, res, iw, w, mem);
+  return casadi_f35(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_nominal_out_checkout(void) {
@@ -15078,9 +15539,9 @@ CASADI_SYMBOL_EXPORT const char* paper_nominal_out_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* paper_nominal_out_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
-    case 1: return casadi_s7;
-    case 2: return casadi_s9;
+    case 0: return casadi_s4;
+    case 1: return casadi_s3;
+    case 2: return casadi_s5;
     default: return 0;
   }
 }
@@ -15099,7 +15560,7 @@ CASADI_SYMBOL_EXPORT int paper_nominal_out_work(casadi_int *sz_arg, casadi_int* 
   if (sz_arg) *sz_arg = 7;
   if (sz_res) *sz_res = 5;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 35;
+  if (sz_w) *sz_w = 31;
   return 0;
 }
 
@@ -15107,135 +15568,134 @@ CASADI_SYMBOL_EXPORT int paper_nominal_out_work_bytes(casadi_int *sz_arg, casadi
   if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 5*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 35*sizeof(casadi_real);
+  if (sz_w) *sz_w = 31*sizeof(casadi_real);
   return 0;
 }
 
 /* paper_uncompensated_rhs:(t,x[4],p[664])->(ode[4]) */
-static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
-  casadi_real **res1=res+1, *rr, *w00=w+41, *w01=w+45, *w02=w+47, *w03=w+49, w05, w06, w07, w08, *w09=w+51, w10;
-  casadi_real w11, w12, w13, w14, w15, *w16=w+55, *w17=w+57, *w18=w+59;
-  const casadi_real **arg1=arg+3, *cr, *cs, *wr04, *wr17, *wr19;
-  casadi_copy(arg[1], 4, w00);
-  for (rr=w01, cs=w00+2; cs!=w00+4; cs+=1) *rr++ = *cs;
-  casadi_copy(w01, 2, res[0]);
-  for (rr=w02, cs=w00+0; cs!=w00+2; cs+=1) *rr++ = *cs;
-  casadi_clear(w03, 2);
-  wr04 = arg[2] ? arg[2] : casadi_zeros;
-  w05 = wr04[10];
-  w06 = wr04[11];
-  w07 = wr04[12];
-  w08 = wr04[13];
-  rr=w00;
+  casadi_real **res1=res+1, *rr, *w00=w+24, *w01=w+26, *w02=w+28, w04, w05, w06, w07, *w08=w+30, *w09=w+34, w10;
+  casadi_real w11, w12, w13, w14, w15, *w16=w+38, *w17=w+40, *w18=w+42;
+  const casadi_real **arg1=arg+3, *cr, *cs, *wr03, *wr17, *wr19;
+  casadi_copy(arg[1] ? arg[1]+2 : 0, 2, w00);
+  casadi_copy(w00, 2, res[0]);
+  casadi_copy(arg[1], 2, w01);
+  casadi_clear(w02, 2);
+  wr03 = arg[2] ? arg[2] : casadi_zeros;
+  w04 = wr03[10];
+  w05 = wr03[11];
+  w06 = wr03[12];
+  w07 = wr03[13];
+  rr=w08;
+  *rr++ = w04;
   *rr++ = w05;
   *rr++ = w06;
   *rr++ = w07;
-  *rr++ = w08;
-  arg1[0]=w02;
-  arg1[1]=w00;
+  arg1[0]=w01;
+  arg1[1]=w08;
   res1[0]=w09;
-  if (casadi_f21(arg1, res1, iw, w, 0)) return 1;
-  w05 = 5.0000000000000000e-01;
-  w06 = arg[0] ? arg[0][0] : 0;
-  w07 = cos( w06 );
-  w05 *= w07;
-  w08 = 1.8000000000000000e+00;
+  if (casadi_f18(arg1, res1, iw, w, 0)) return 1;
+  w04 = 5.0000000000000000e-01;
+  w05 = arg[0] ? arg[0][0] : 0;
+  w06 = cos( w05 );
+  w04 *= w06;
+  w07 = 1.8000000000000000e+00;
   w10 = 3.;
-  w10 *= w06;
+  w10 *= w05;
   w11 = sin( w10 );
-  w08 *= w11;
-  w05 += w08;
-  w05 = (- w05 );
-  w08 = -8.0000000000000004e-01;
-  w12 = (2.* w06 );
+  w07 *= w11;
+  w04 += w07;
+  w04 = (- w04 );
+  w07 = -8.0000000000000004e-01;
+  w12 = (2.* w05 );
   w13 = sin( w12 );
-  w08 *= w13;
+  w07 *= w13;
   w14 = -5.0000000000000000e-01;
-  w15 = cos( w06 );
+  w15 = cos( w05 );
   w14 *= w15;
-  w08 += w14;
-  w08 = (- w08 );
+  w07 += w14;
+  w07 = (- w07 );
   rr=w16;
-  *rr++ = w05;
-  *rr++ = w08;
-  wr17 = wr04+16;
-  w05 = 6.0000000000000009e-01;
+  *rr++ = w04;
+  *rr++ = w07;
+  wr17 = wr03+16;
+  w04 = 6.0000000000000009e-01;
   w10 = cos( w10 );
-  w05 *= w10;
+  w04 *= w10;
   w10 = 5.0000000000000000e-01;
-  w08 = sin( w06 );
-  w10 *= w08;
-  w05 -= w10;
+  w07 = sin( w05 );
+  w10 *= w07;
+  w04 -= w10;
   w10 = -4.0000000000000002e-01;
   w12 = cos( w12 );
   w10 *= w12;
   w12 = -5.0000000000000000e-01;
-  w08 = sin( w06 );
-  w12 *= w08;
+  w07 = sin( w05 );
+  w12 *= w07;
   w10 -= w12;
   rr=w18;
-  *rr++ = w05;
+  *rr++ = w04;
   *rr++ = w10;
+  for (i=0, rr=w18, cs=w00; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w17, cr=wr17, cs=w18; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w16, cs=w17; i<2; ++i) (*rr++) += (*cs++);
+  wr17 = wr03+14;
+  w04 = 5.0000000000000000e-01;
+  w04 *= w06;
+  w06 = 2.0000000000000001e-01;
+  w06 *= w11;
+  w04 += w06;
+  w06 = -2.0000000000000001e-01;
+  w06 *= w13;
+  w13 = -5.0000000000000000e-01;
+  w13 *= w15;
+  w06 += w13;
+  rr=w18;
+  *rr++ = w04;
+  *rr++ = w06;
   for (i=0, rr=w18, cs=w01; i<2; ++i) (*rr++) -= (*cs++);
   for (i=0, rr=w17, cr=wr17, cs=w18; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
   for (i=0, rr=w16, cs=w17; i<2; ++i) (*rr++) += (*cs++);
-  wr17 = wr04+14;
-  w05 = 5.0000000000000000e-01;
-  w05 *= w07;
-  w07 = 2.0000000000000001e-01;
-  w07 *= w11;
-  w05 += w07;
-  w07 = -2.0000000000000001e-01;
-  w07 *= w13;
-  w13 = -5.0000000000000000e-01;
-  w13 *= w15;
-  w07 += w13;
-  rr=w18;
-  *rr++ = w05;
-  *rr++ = w07;
-  for (i=0, rr=w18, cs=w02; i<2; ++i) (*rr++) -= (*cs++);
-  for (i=0, rr=w17, cr=wr17, cs=w18; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w16, cs=w17; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w09, 2, 2, w16, 1, w03, 0);
+  casadi_mtimes_dense(w09, 2, 2, w16, 1, w02, 0);
   casadi_clear(w16, 2);
-  arg1[0]=w02;
-  arg1[1]=w01;
-  arg1[2]=w00;
-  res1[0]=w09;
-  if (casadi_f22(arg1, res1, iw, w, 0)) return 1;
-  casadi_mtimes_dense(w09, 2, 2, w01, 1, w16, 0);
-  arg1[0]=w02;
+  arg1[0]=w01;
   arg1[1]=w00;
+  arg1[2]=w08;
+  res1[0]=w09;
+  if (casadi_f19(arg1, res1, iw, w, 0)) return 1;
+  casadi_mtimes_dense(w09, 2, 2, w00, 1, w16, 0);
+  arg1[0]=w01;
+  arg1[1]=w08;
   res1[0]=w17;
-  if (casadi_f23(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f20(arg1, res1, iw, w, 0)) return 1;
   for (i=0, rr=w16, cs=w17; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w03, cs=w16; i<2; ++i) (*rr++) += (*cs++);
-  w05 = wr04[663];
-  w07 = 10.;
-  w13 = sin( w06 );
-  w07 *= w13;
+  for (i=0, rr=w02, cs=w16; i<2; ++i) (*rr++) += (*cs++);
+  w04 = wr03[663];
+  w06 = 10.;
+  w13 = sin( w05 );
+  w06 *= w13;
   w13 = 10.;
-  w06 = cos( w06 );
-  w13 *= w06;
+  w05 = cos( w05 );
+  w13 *= w05;
   rr=w16;
-  *rr++ = w07;
+  *rr++ = w06;
   *rr++ = w13;
-  for (i=0, rr=w16, cs=w16; i<2; ++i) (*rr++)  = (w05*(*cs++));
-  for (i=0, rr=w03, cs=w16; i<2; ++i) (*rr++) -= (*cs++);
-  wr19 = wr04+0;
-  arg1[0]=w02;
-  arg1[1]=w01;
-  arg1[2]=w03;
+  for (i=0, rr=w16, cs=w16; i<2; ++i) (*rr++)  = (w04*(*cs++));
+  for (i=0, rr=w02, cs=w16; i<2; ++i) (*rr++) -= (*cs++);
+  wr19 = wr03+0;
+  arg1[0]=w01;
+  arg1[1]=w00;
+  arg1[2]=w02;
   arg1[3]=wr19;
   res1[0]=w16;
-  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f11(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w16, 2, res[0]+2);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_uncompensated_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f40(arg, res, iw, w, mem);
+  return casadi_f36(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_uncompensated_rhs_checkout(void) {
@@ -15279,693 +15739,721 @@ CASADI_SYMBOL_EXPORT const char* paper_uncompensated_rhs_name_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT const casadi_int* paper_uncompensated_rhs_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
-    case 1: return casadi_s7;
-    case 2: return casadi_s23;
+    case 0: return casadi_s4;
+    case 1: return casadi_s3;
+    case 2: return casadi_s19;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* paper_uncompensated_rhs_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s3;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int paper_uncompensated_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 10;
-  if (sz_res) *sz_res = 4;
+  if (sz_arg) *sz_arg = 7;
+  if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 61;
+  if (sz_w) *sz_w = 44;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_uncompensated_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 10*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 61*sizeof(casadi_real);
-  return 0;
-}
-
-/* adj2_Dh:(i0[2],i1[2],i2[10],out_o0[2x2,0nz],out_o1[2x1,0nz],adj_o0[2x4],adj_o1[2x2])->(adj_i0[2x2],adj_i1[2x2],adj_i2[10x2]) */
-static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
-  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
-  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
-  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
-  casadi_real a72, a73, a74, a75, a76, a77, a78;
-  a00=arg[0]? arg[0][0] : 0;
-  a01=cos(a00);
-  a02=arg[2]? arg[2][5] : 0;
-  a03=arg[0]? arg[0][1] : 0;
-  a04=sin(a03);
-  a05=9.8100000000000005e+00;
-  a06=arg[2]? arg[2][6] : 0;
-  a07=arg[6]? arg[6][0] : 0;
-  a08=(a06*a07);
-  a08=(a05*a08);
-  a09=-9.8100000000000005e+00;
-  a10=arg[6]? arg[6][1] : 0;
-  a11=(a06*a10);
-  a12=(a09*a11);
-  a08=(a08-a12);
-  a12=(a04*a08);
-  a13=(a02*a12);
-  a13=(a01*a13);
-  a14=sin(a00);
-  a15=cos(a03);
-  a16=(a15*a08);
-  a17=(a02*a16);
-  a18=arg[2]? arg[2][0] : 0;
-  a19=(a05*a18);
-  a20=(a19*a11);
-  a17=(a17-a20);
-  a20=arg[2]? arg[2][1] : 0;
-  a21=(a20*a07);
-  a21=(a05*a21);
-  a21=(a08+a21);
-  a22=(a18*a21);
-  a17=(a17+a22);
-  a17=(a14*a17);
-  a13=(a13+a17);
-  a13=(-a13);
-  if (res[0]!=0) res[0][0]=a13;
-  a13=cos(a03);
-  a17=(a02*a15);
-  a22=(2.*a17);
-  a23=5.0000000000000000e-01;
-  a24=arg[1]? arg[1][1] : 0;
-  a25=(a24*a10);
-  a26=(a24*a25);
-  a26=(a23*a26);
-  a27=(a06*a26);
-  a28=(a24*a07);
-  a29=(a24*a28);
-  a30=(a06*a29);
-  a31=(a27+a30);
-  a32=-5.0000000000000000e-01;
-  a33=arg[1]? arg[1][0] : 0;
-  a34=(a33*a10);
-  a35=(a33*a34);
-  a35=(a32*a35);
-  a36=(a33*a28);
-  a37=(a33*a07);
-  a38=(a24*a37);
-  a36=(a36+a38);
-  a36=(a23*a36);
-  a35=(a35+a36);
-  a36=(a06*a35);
-  a31=(a31+a36);
-  a38=(a22*a31);
-  a39=(a17*a30);
-  a40=(a18+a17);
-  a41=(a40*a30);
-  a39=(a39+a41);
-  a38=(a38-a39);
-  a39=(a17*a27);
-  a41=(a40*a36);
-  a39=(a39+a41);
-  a39=(2.*a39);
-  a38=(a38-a39);
-  a39=(a02*a04);
-  a41=(2.*a39);
-  a42=arg[5]? arg[5][3] : 0;
-  a43=(a06*a42);
-  a44=arg[5]? arg[5][2] : 0;
-  a45=arg[5]? arg[5][1] : 0;
-  a44=(a44+a45);
-  a45=(a06*a44);
-  a46=(a43+a45);
-  a47=arg[5]? arg[5][0] : 0;
-  a48=(a06*a47);
-  a46=(a46+a48);
-  a46=(a41*a46);
-  a38=(a38+a46);
-  a46=(a02*a38);
-  a49=sin(a00);
-  a50=(a02*a49);
-  a51=(a50*a08);
-  a46=(a46-a51);
-  a46=(a13*a46);
-  a03=sin(a03);
-  a00=cos(a00);
-  a51=(a02*a00);
-  a08=(a51*a08);
-  a52=(-a39);
-  a52=(2.*a52);
-  a27=(a52*a27);
-  a53=(a39*a30);
-  a27=(a27-a53);
-  a31=(a39*a31);
-  a31=(2.*a31);
-  a27=(a27+a31);
-  a31=(2.*a17);
-  a43=(a31*a43);
-  a27=(a27+a43);
-  a43=(a40*a45);
-  a27=(a27+a43);
-  a36=(a52*a36);
-  a30=(a39*a30);
-  a36=(a36-a30);
-  a45=(a17*a45);
-  a36=(a36+a45);
-  a45=(2.*a40);
-  a48=(a45*a48);
-  a36=(a36+a48);
-  a27=(a27+a36);
-  a48=(a02*a27);
-  a08=(a08+a48);
-  a08=(a03*a08);
-  a46=(a46-a08);
-  if (res[0]!=0) res[0][1]=a46;
-  a46=arg[6]? arg[6][2] : 0;
-  a08=(a06*a46);
-  a08=(a05*a08);
-  a48=arg[6]? arg[6][3] : 0;
-  a30=(a06*a48);
-  a43=(a09*a30);
-  a08=(a08-a43);
-  a43=(a04*a08);
-  a53=(a02*a43);
-  a01=(a01*a53);
-  a53=(a15*a08);
-  a54=(a02*a53);
-  a55=(a19*a30);
-  a54=(a54-a55);
-  a55=(a20*a46);
-  a55=(a05*a55);
-  a55=(a08+a55);
-  a56=(a18*a55);
-  a54=(a54+a56);
-  a14=(a14*a54);
-  a01=(a01+a14);
-  a01=(-a01);
-  if (res[0]!=0) res[0][2]=a01;
-  a01=(a24*a48);
-  a14=(a24*a01);
-  a14=(a23*a14);
-  a54=(a06*a14);
-  a56=(a24*a46);
-  a57=(a24*a56);
-  a58=(a06*a57);
-  a59=(a54+a58);
-  a60=(a33*a48);
-  a61=(a33*a60);
-  a61=(a32*a61);
-  a62=(a33*a56);
-  a63=(a33*a46);
-  a64=(a24*a63);
-  a62=(a62+a64);
-  a62=(a23*a62);
-  a61=(a61+a62);
-  a62=(a06*a61);
-  a59=(a59+a62);
-  a64=(a22*a59);
-  a65=(a17*a58);
-  a66=(a40*a58);
-  a65=(a65+a66);
-  a64=(a64-a65);
-  a65=(a17*a54);
-  a66=(a40*a62);
-  a65=(a65+a66);
-  a65=(2.*a65);
-  a64=(a64-a65);
-  a65=arg[5]? arg[5][7] : 0;
-  a66=(a06*a65);
-  a67=arg[5]? arg[5][6] : 0;
-  a68=arg[5]? arg[5][5] : 0;
-  a67=(a67+a68);
-  a68=(a06*a67);
-  a69=(a66+a68);
-  a70=arg[5]? arg[5][4] : 0;
-  a71=(a06*a70);
-  a69=(a69+a71);
-  a41=(a41*a69);
-  a64=(a64+a41);
-  a41=(a02*a64);
-  a69=(a50*a08);
-  a41=(a41-a69);
-  a13=(a13*a41);
-  a08=(a51*a08);
-  a54=(a52*a54);
-  a41=(a39*a58);
-  a54=(a54-a41);
-  a59=(a39*a59);
-  a59=(2.*a59);
-  a54=(a54+a59);
-  a31=(a31*a66);
-  a54=(a54+a31);
-  a31=(a40*a68);
-  a54=(a54+a31);
-  a62=(a52*a62);
-  a58=(a39*a58);
-  a62=(a62-a58);
-  a68=(a17*a68);
-  a62=(a62+a68);
-  a45=(a45*a71);
-  a62=(a62+a45);
-  a54=(a54+a62);
-  a02=(a02*a54);
-  a08=(a08+a02);
-  a03=(a03*a08);
-  a13=(a13-a03);
-  if (res[0]!=0) res[0][3]=a13;
-  a13=(a52*a40);
-  a22=(a22*a39);
-  a13=(a13+a22);
-  a03=(a06*a13);
-  a32=(a32*a03);
-  a08=(a32*a33);
-  a02=(a08*a10);
-  a34=(a32*a34);
-  a02=(a02+a34);
-  a34=1.;
-  a45=arg[2]? arg[2][4] : 0;
-  a71=(a33/a45);
-  a68=tanh(a71);
-  a58=casadi_sq(a68);
-  a58=(a34-a58);
-  a31=arg[2]? arg[2][3] : 0;
-  a66=(a31*a07);
-  a66=(a58*a66);
-  a59=(a66/a45);
-  a02=(a02+a59);
-  a59=arg[2]? arg[2][2] : 0;
-  a41=(a59*a07);
-  a02=(a02+a41);
-  a03=(a23*a03);
-  a41=(a03*a28);
-  a02=(a02+a41);
-  a41=(a03*a24);
-  a69=(a41*a07);
-  a02=(a02+a69);
-  if (res[1]!=0) res[1][0]=a02;
-  a02=arg[2]? arg[2][9] : 0;
-  a69=(a24/a02);
-  a72=tanh(a69);
-  a73=casadi_sq(a72);
-  a34=(a34-a73);
-  a73=arg[2]? arg[2][8] : 0;
-  a74=(a73*a10);
-  a74=(a34*a74);
-  a75=(a74/a02);
-  a76=arg[2]? arg[2][7] : 0;
-  a77=(a76*a10);
-  a75=(a75+a77);
-  a52=(a52*a17);
-  a52=(a52+a22);
-  a77=(a06*a52);
-  a23=(a23*a77);
-  a77=(a23*a24);
-  a78=(a77*a10);
-  a75=(a75+a78);
-  a25=(a23*a25);
-  a75=(a75+a25);
-  a25=(a39*a40);
-  a78=(a39*a17);
-  a25=(a25+a78);
-  a22=(a22-a25);
-  a06=(a06*a22);
-  a25=(a06*a24);
-  a78=(a03*a33);
-  a25=(a25+a78);
-  a78=(a25*a07);
-  a75=(a75+a78);
-  a28=(a06*a28);
-  a75=(a75+a28);
-  a37=(a03*a37);
-  a75=(a75+a37);
-  if (res[1]!=0) res[1][1]=a75;
-  a08=(a08*a48);
-  a32=(a32*a60);
-  a08=(a08+a32);
-  a31=(a31*a46);
-  a58=(a58*a31);
-  a31=(a58/a45);
-  a08=(a08+a31);
-  a59=(a59*a46);
-  a08=(a08+a59);
-  a59=(a03*a56);
-  a08=(a08+a59);
-  a41=(a41*a46);
-  a08=(a08+a41);
-  if (res[1]!=0) res[1][2]=a08;
-  a73=(a73*a48);
-  a34=(a34*a73);
-  a73=(a34/a02);
-  a76=(a76*a48);
-  a73=(a73+a76);
-  a77=(a77*a48);
-  a73=(a73+a77);
-  a23=(a23*a01);
-  a73=(a73+a23);
-  a25=(a25*a46);
-  a73=(a73+a25);
-  a06=(a06*a56);
-  a73=(a73+a06);
-  a03=(a03*a63);
-  a73=(a73+a03);
-  if (res[1]!=0) res[1][3]=a73;
-  a21=(a00*a21);
-  a11=(a00*a11);
-  a11=(a05*a11);
-  a21=(a21-a11);
-  a21=(a21+a36);
-  a36=(2.*a18);
-  a11=(a20*a47);
-  a11=(a36*a11);
-  a21=(a21+a11);
-  if (res[2]!=0) res[2][0]=a21;
-  a21=(a18*a00);
-  a11=(a05*a21);
-  a73=(a11*a07);
-  a18=casadi_sq(a18);
-  a03=(a18*a47);
-  a73=(a73+a03);
-  if (res[2]!=0) res[2][1]=a73;
-  a73=(a33*a07);
-  if (res[2]!=0) res[2][2]=a73;
-  a73=(a68*a07);
-  if (res[2]!=0) res[2][3]=a73;
-  a71=(a71/a45);
-  a66=(a71*a66);
-  a66=(-a66);
-  if (res[2]!=0) res[2][4]=a66;
-  a16=(a00*a16);
-  a12=(a49*a12);
-  a16=(a16-a12);
-  a38=(a04*a38);
-  a16=(a16+a38);
-  a27=(a15*a27);
-  a16=(a16+a27);
-  if (res[2]!=0) res[2][5]=a16;
-  a26=(a52*a26);
-  a51=(a51*a15);
-  a21=(a21+a51);
-  a50=(a50*a04);
-  a21=(a21-a50);
-  a09=(a09*a21);
-  a19=(a19*a00);
-  a09=(a09+a19);
-  a19=(a09*a10);
-  a26=(a26-a19);
-  a21=(a05*a21);
-  a07=(a21*a07);
-  a26=(a26+a07);
-  a29=(a22*a29);
-  a26=(a26+a29);
-  a35=(a13*a35);
-  a26=(a26+a35);
-  a39=casadi_sq(a39);
-  a35=casadi_sq(a17);
-  a35=(a39+a35);
-  a42=(a35*a42);
-  a26=(a26+a42);
-  a17=(a40*a17);
-  a17=(a39+a17);
-  a44=(a17*a44);
-  a26=(a26+a44);
-  a40=casadi_sq(a40);
-  a40=(a40+a39);
-  a47=(a40*a47);
-  a26=(a26+a47);
-  if (res[2]!=0) res[2][6]=a26;
-  a26=(a24*a10);
-  if (res[2]!=0) res[2][7]=a26;
-  a10=(a72*a10);
-  if (res[2]!=0) res[2][8]=a10;
-  a69=(a69/a02);
-  a74=(a69*a74);
-  a74=(-a74);
-  if (res[2]!=0) res[2][9]=a74;
-  a55=(a00*a55);
-  a30=(a00*a30);
-  a05=(a05*a30);
-  a55=(a55-a05);
-  a55=(a55+a62);
-  a20=(a20*a70);
-  a36=(a36*a20);
-  a55=(a55+a36);
-  if (res[2]!=0) res[2][10]=a55;
-  a11=(a11*a46);
-  a18=(a18*a70);
-  a11=(a11+a18);
-  if (res[2]!=0) res[2][11]=a11;
-  a33=(a33*a46);
-  if (res[2]!=0) res[2][12]=a33;
-  a68=(a68*a46);
-  if (res[2]!=0) res[2][13]=a68;
-  a71=(a71*a58);
-  a71=(-a71);
-  if (res[2]!=0) res[2][14]=a71;
-  a00=(a00*a53);
-  a49=(a49*a43);
-  a00=(a00-a49);
-  a04=(a04*a64);
-  a00=(a00+a04);
-  a15=(a15*a54);
-  a00=(a00+a15);
-  if (res[2]!=0) res[2][15]=a00;
-  a52=(a52*a14);
-  a09=(a09*a48);
-  a52=(a52-a09);
-  a21=(a21*a46);
-  a52=(a52+a21);
-  a22=(a22*a57);
-  a52=(a52+a22);
-  a13=(a13*a61);
-  a52=(a52+a13);
-  a35=(a35*a65);
-  a52=(a52+a35);
-  a17=(a17*a67);
-  a52=(a52+a17);
-  a40=(a40*a70);
-  a52=(a52+a40);
-  if (res[2]!=0) res[2][16]=a52;
-  a24=(a24*a48);
-  if (res[2]!=0) res[2][17]=a24;
-  a72=(a72*a48);
-  if (res[2]!=0) res[2][18]=a72;
-  a69=(a69*a34);
-  a69=(-a69);
-  if (res[2]!=0) res[2][19]=a69;
+  if (sz_w) *sz_w = 44*sizeof(casadi_real);
   return 0;
 }
 
 /* adj2_two_link_paper_fdyn_p:(q[2],dq[2],tau[2],p[10],out_ddq[2x1,0nz],adj_ddq[2x2])->(adj_q[2x2],adj_dq[2x2],adj_tau[2x2],adj_p[10x2]) */
-static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real *qr_beta, *qr_r, *qr_v, *qr_w, **res1=res+4, *rr, *w00=w+79, *w01=w+81, *w05=w+83, *w06=w+87, *w07=w+89, *w08=w+91;
-  casadi_real *w09=w+95, *w10=w+99, *w11=w+101, *w12=w+103, *w13=w+111, *w14=w+115;
-  const casadi_real **arg1=arg+6, *cs, *ss, *wr02;
-  casadi_copy(arg[0], 2, w00);
-  casadi_copy(arg[1], 2, w01);
-  wr02 = arg[3] ? arg[3] : casadi_zeros;
-  casadi_clear(w05, 4);
-  casadi_copy(arg[5], 2, w06);
-  casadi_copy(arg[5] ? arg[5]+2 : 0, 2, w07);
-  rr=w08;
-  for (i=0, cs=w06; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w07; i<2; ++i) *rr++ = *cs++;
-  arg1[0]=w00;
-  arg1[1]=w01;
-  arg1[2]=wr02;
-  res1[0]=w09;
-  res1[1]=w06;
-  if (casadi_f7(arg1, res1, iw, w, 0)) return 1;
-  rr = w08;
-  ss = w09;
-  qr_v = w;
-  qr_r = w+3;
-  qr_beta = w+6;
-  qr_w = w+8;
-  casadi_qr(casadi_s3, ss, qr_w, casadi_s4, qr_v, casadi_s5, qr_r, qr_beta, casadi_s2, casadi_s2);
-  casadi_qr_solve(rr, 2, 1, casadi_s4, qr_v, casadi_s5, qr_r, qr_beta, casadi_s2, casadi_s2, qr_w);
-  casadi_copy(w08, 2, w07);
-  casadi_copy(w08+2, 2, w10);
-  casadi_copy(arg[2], 2, w11);
-  for (i=0, rr=w11, cs=w06; i<2; ++i) (*rr++) -= (*cs++);
-  rr = w11;
-  ss = w09;
-  qr_v = w;
-  qr_r = w+3;
-  qr_beta = w+6;
-  qr_w = w+8;
-  casadi_qr(casadi_s3, ss, qr_w, casadi_s4, qr_v, casadi_s5, qr_r, qr_beta, casadi_s2, casadi_s2);
-  casadi_qr_solve(rr, 1, 0, casadi_s4, qr_v, casadi_s5, qr_r, qr_beta, casadi_s2, casadi_s2, qr_w);
-  casadi_copy(w11, 2, w06);
-  casadi_mtimes_dense(w07, 2, 1, w06, 2, w05, 0);
-  for (i=0, rr=w05, cs=w05; i<4; ++i) *rr++ = (- *cs++ );
-  casadi_clear(w09, 4);
-  casadi_mtimes_dense(w10, 2, 1, w11, 2, w09, 0);
-  for (i=0, rr=w09, cs=w09; i<4; ++i) *rr++ = (- *cs++ );
-  rr=w12;
-  for (i=0, cs=w05; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w09; i<4; ++i) *rr++ = *cs++;
-  for (i=0, rr=w07, cs=w07; i<2; ++i) *rr++ = (- *cs++ );
-  for (i=0, rr=w10, cs=w10; i<2; ++i) *rr++ = (- *cs++ );
-  rr=w05;
-  for (i=0, cs=w07; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w10; i<2; ++i) *rr++ = *cs++;
-  arg1[0]=w00;
-  arg1[1]=w01;
-  arg1[2]=wr02;
-  arg1[3]=0;
-  arg1[4]=0;
-  arg1[5]=w12;
-  arg1[6]=w05;
-  res1[0]=w09;
-  res1[1]=w13;
-  res1[2]=w14;
-  if (casadi_f43(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w09, 4, res[0]);
-  casadi_copy(w13, 4, res[1]);
-  casadi_copy(w08, 4, res[2]);
-  casadi_copy(w14, 20, res[3]);
+static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
+  casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
+  casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
+  casadi_real a036, a037, a038, a039, a040, a041, a042, a043, a044, a045, a046, a047;
+  casadi_real a048, a049, a050, a051, a052, a053, a054, a055, a056, a057, a058, a059;
+  casadi_real a060, a061, a062, a063, a064, a065, a066, a067, a068, a069, a070, a071;
+  casadi_real a072, a073, a074, a075, a076, a077, a078, a079, a080, a081, a082, a083;
+  casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
+  casadi_real a096, a097, a098, a099, a100, a101, a102;
+  a000=arg[0]? arg[0][0] : 0;
+  a001=cos(a000);
+  a002=arg[3]? arg[3][5] : 0;
+  a003=arg[0]? arg[0][1] : 0;
+  a004=sin(a003);
+  a005=-9.8100000000000005e+00;
+  a006=arg[3]? arg[3][6] : 0;
+  a007=arg[3]? arg[3][1] : 0;
+  a008=arg[3]? arg[3][0] : 0;
+  a009=casadi_sq(a008);
+  a010=(a007*a009);
+  a011=cos(a003);
+  a012=(a002*a011);
+  a013=(a008+a012);
+  a014=casadi_sq(a013);
+  a015=(a002*a004);
+  a016=casadi_sq(a015);
+  a014=(a014+a016);
+  a017=(a006*a014);
+  a010=(a010+a017);
+  a017=casadi_sq(a012);
+  a017=(a016+a017);
+  a018=(a006*a017);
+  a019=(a010*a018);
+  a020=(a013*a012);
+  a016=(a016+a020);
+  a020=(a006*a016);
+  a021=casadi_sq(a020);
+  a019=(a019-a021);
+  a021=(a010/a019);
+  a022=arg[5]? arg[5][1] : 0;
+  a023=(a021*a022);
+  a024=(a020/a019);
+  a025=arg[5]? arg[5][0] : 0;
+  a026=(a024*a025);
+  a023=(a023-a026);
+  a026=(a006*a023);
+  a027=(a005*a026);
+  a028=9.8100000000000005e+00;
+  a029=(a018/a019);
+  a030=(a029*a025);
+  a031=(a020/a019);
+  a032=(a031*a022);
+  a030=(a030-a032);
+  a032=(a006*a030);
+  a032=(a028*a032);
+  a027=(a027-a032);
+  a032=(a004*a027);
+  a033=(a002*a032);
+  a033=(a001*a033);
+  a034=sin(a000);
+  a035=(a028*a008);
+  a036=(a035*a026);
+  a037=(a011*a027);
+  a038=(a002*a037);
+  a036=(a036+a038);
+  a038=(a007*a030);
+  a038=(a028*a038);
+  a038=(a027-a038);
+  a039=(a008*a038);
+  a036=(a036+a039);
+  a036=(a034*a036);
+  a033=(a033+a036);
+  a033=(-a033);
+  if (res[0]!=0) res[0][0]=a033;
+  a033=cos(a003);
+  a036=arg[1]? arg[1][1] : 0;
+  a039=(a036*a030);
+  a040=(a036*a039);
+  a041=(a006*a040);
+  a042=(a012*a041);
+  a043=(a013*a041);
+  a042=(a042+a043);
+  a043=(2.*a012);
+  a044=5.0000000000000000e-01;
+  a045=(a036*a023);
+  a046=(a036*a045);
+  a046=(a044*a046);
+  a047=(a006*a046);
+  a048=(a047+a041);
+  a049=-5.0000000000000000e-01;
+  a050=arg[1]? arg[1][0] : 0;
+  a051=(a050*a023);
+  a052=(a050*a051);
+  a052=(a049*a052);
+  a053=(a050*a039);
+  a054=(a050*a030);
+  a055=(a036*a054);
+  a053=(a053+a055);
+  a053=(a044*a053);
+  a052=(a052+a053);
+  a053=(a006*a052);
+  a048=(a048+a053);
+  a055=(a043*a048);
+  a042=(a042-a055);
+  a055=(a012*a047);
+  a056=(a013*a053);
+  a055=(a055+a056);
+  a055=(-a055);
+  a055=(2.*a055);
+  a042=(a042-a055);
+  a055=(2.*a015);
+  a056=arg[2]? arg[2][1] : 0;
+  a057=(-a015);
+  a057=(2.*a057);
+  a058=(a057*a013);
+  a059=(a043*a015);
+  a058=(a058+a059);
+  a060=(a006*a058);
+  a061=(a049*a060);
+  a062=(a061*a050);
+  a063=(a062*a050);
+  a064=(a057*a012);
+  a064=(a064+a059);
+  a065=(a006*a064);
+  a065=(a044*a065);
+  a066=(a065*a036);
+  a067=(a066*a036);
+  a063=(a063+a067);
+  a067=cos(a000);
+  a068=(a008*a067);
+  a069=(a002*a067);
+  a070=(a069*a011);
+  a070=(a068+a070);
+  a000=sin(a000);
+  a071=(a002*a000);
+  a072=(a071*a004);
+  a070=(a070-a072);
+  a072=(a005*a070);
+  a073=(a035*a067);
+  a072=(a072+a073);
+  a073=(a006*a072);
+  a063=(a063-a073);
+  a073=arg[3]? arg[3][7] : 0;
+  a074=(a036*a073);
+  a075=arg[3]? arg[3][8] : 0;
+  a076=arg[3]? arg[3][9] : 0;
+  a077=(a036/a076);
+  a078=tanh(a077);
+  a079=(a075*a078);
+  a074=(a074+a079);
+  a063=(a063+a074);
+  a056=(a056-a063);
+  a063=(a056*a022);
+  a074=(a063/a019);
+  a079=(a031/a019);
+  a080=arg[2]? arg[2][0] : 0;
+  a060=(a044*a060);
+  a081=(a060*a036);
+  a082=(a081*a050);
+  a083=(a015*a013);
+  a084=(a015*a012);
+  a083=(a083+a084);
+  a059=(a059-a083);
+  a083=(a006*a059);
+  a084=(a083*a036);
+  a085=(a060*a050);
+  a084=(a084+a085);
+  a085=(a084*a036);
+  a082=(a082+a085);
+  a068=(a028*a068);
+  a085=(a068*a007);
+  a070=(a028*a070);
+  a086=(a070*a006);
+  a085=(a085+a086);
+  a082=(a082+a085);
+  a085=arg[3]? arg[3][2] : 0;
+  a086=(a050*a085);
+  a087=arg[3]? arg[3][3] : 0;
+  a088=arg[3]? arg[3][4] : 0;
+  a089=(a050/a088);
+  a090=tanh(a089);
+  a091=(a087*a090);
+  a086=(a086+a091);
+  a082=(a082+a086);
+  a080=(a080-a082);
+  a022=(a080*a022);
+  a082=(a079*a022);
+  a086=(a021/a019);
+  a063=(a086*a063);
+  a082=(a082-a063);
+  a063=(a024/a019);
+  a091=(a056*a025);
+  a092=(a063*a091);
+  a082=(a082+a092);
+  a092=(a029/a019);
+  a025=(a080*a025);
+  a093=(a092*a025);
+  a082=(a082-a093);
+  a093=(a018*a082);
+  a074=(a074+a093);
+  a093=(a006*a074);
+  a022=(a022/a019);
+  a091=(a091/a019);
+  a022=(a022+a091);
+  a020=(2.*a020);
+  a091=(a020*a082);
+  a022=(a022+a091);
+  a091=(a006*a022);
+  a094=(a093-a091);
+  a025=(a025/a019);
+  a082=(a010*a082);
+  a025=(a025+a082);
+  a082=(a006*a025);
+  a094=(a094+a082);
+  a094=(a055*a094);
+  a042=(a042+a094);
+  a094=(a002*a042);
+  a095=(a071*a027);
+  a094=(a094-a095);
+  a094=(a033*a094);
+  a003=sin(a003);
+  a027=(a069*a027);
+  a095=(a015*a041);
+  a047=(a057*a047);
+  a095=(a095-a047);
+  a048=(a015*a048);
+  a048=(-a048);
+  a048=(2.*a048);
+  a095=(a095+a048);
+  a048=(a013*a091);
+  a095=(a095-a048);
+  a041=(a015*a041);
+  a053=(a057*a053);
+  a041=(a041-a053);
+  a091=(a012*a091);
+  a041=(a041-a091);
+  a091=(2.*a013);
+  a093=(a091*a093);
+  a041=(a041+a093);
+  a095=(a095+a041);
+  a093=(2.*a012);
+  a082=(a093*a082);
+  a095=(a095+a082);
+  a082=(a002*a095);
+  a027=(a027+a082);
+  a027=(a003*a027);
+  a094=(a094-a027);
+  if (res[0]!=0) res[0][1]=a094;
+  a094=arg[5]? arg[5][3] : 0;
+  a021=(a021*a094);
+  a027=arg[5]? arg[5][2] : 0;
+  a024=(a024*a027);
+  a021=(a021-a024);
+  a024=(a006*a021);
+  a005=(a005*a024);
+  a029=(a029*a027);
+  a031=(a031*a094);
+  a029=(a029-a031);
+  a031=(a006*a029);
+  a031=(a028*a031);
+  a005=(a005-a031);
+  a031=(a004*a005);
+  a082=(a002*a031);
+  a001=(a001*a082);
+  a035=(a035*a024);
+  a082=(a011*a005);
+  a053=(a002*a082);
+  a035=(a035+a053);
+  a053=(a007*a029);
+  a053=(a028*a053);
+  a053=(a005-a053);
+  a048=(a008*a053);
+  a035=(a035+a048);
+  a034=(a034*a035);
+  a001=(a001+a034);
+  a001=(-a001);
+  if (res[0]!=0) res[0][2]=a001;
+  a001=(a036*a029);
+  a034=(a036*a001);
+  a035=(a006*a034);
+  a048=(a012*a035);
+  a047=(a013*a035);
+  a048=(a048+a047);
+  a047=(a036*a021);
+  a096=(a036*a047);
+  a096=(a044*a096);
+  a097=(a006*a096);
+  a098=(a097+a035);
+  a099=(a050*a021);
+  a100=(a050*a099);
+  a049=(a049*a100);
+  a100=(a050*a001);
+  a101=(a050*a029);
+  a102=(a036*a101);
+  a100=(a100+a102);
+  a044=(a044*a100);
+  a049=(a049+a044);
+  a044=(a006*a049);
+  a098=(a098+a044);
+  a043=(a043*a098);
+  a048=(a048-a043);
+  a043=(a012*a097);
+  a100=(a013*a044);
+  a043=(a043+a100);
+  a043=(-a043);
+  a043=(2.*a043);
+  a048=(a048-a043);
+  a043=(a056*a094);
+  a100=(a043/a019);
+  a094=(a080*a094);
+  a079=(a079*a094);
+  a086=(a086*a043);
+  a079=(a079-a086);
+  a056=(a056*a027);
+  a063=(a063*a056);
+  a079=(a079+a063);
+  a080=(a080*a027);
+  a092=(a092*a080);
+  a079=(a079-a092);
+  a018=(a018*a079);
+  a100=(a100+a018);
+  a018=(a006*a100);
+  a094=(a094/a019);
+  a056=(a056/a019);
+  a094=(a094+a056);
+  a020=(a020*a079);
+  a094=(a094+a020);
+  a020=(a006*a094);
+  a056=(a018-a020);
+  a080=(a080/a019);
+  a010=(a010*a079);
+  a080=(a080+a010);
+  a006=(a006*a080);
+  a056=(a056+a006);
+  a055=(a055*a056);
+  a048=(a048+a055);
+  a055=(a002*a048);
+  a071=(a071*a005);
+  a055=(a055-a071);
+  a033=(a033*a055);
+  a069=(a069*a005);
+  a005=(a015*a035);
+  a097=(a057*a097);
+  a005=(a005-a097);
+  a098=(a015*a098);
+  a098=(-a098);
+  a098=(2.*a098);
+  a005=(a005+a098);
+  a013=(a013*a020);
+  a005=(a005-a013);
+  a015=(a015*a035);
+  a057=(a057*a044);
+  a015=(a015-a057);
+  a012=(a012*a020);
+  a015=(a015-a012);
+  a091=(a091*a018);
+  a015=(a015+a091);
+  a005=(a005+a015);
+  a093=(a093*a006);
+  a005=(a005+a093);
+  a002=(a002*a005);
+  a069=(a069+a002);
+  a003=(a003*a069);
+  a033=(a033-a003);
+  if (res[0]!=0) res[0][3]=a033;
+  a033=(a062*a023);
+  a051=(a061*a051);
+  a033=(a033+a051);
+  a051=1.;
+  a003=casadi_sq(a090);
+  a003=(a051-a003);
+  a069=(a087*a030);
+  a069=(a003*a069);
+  a002=(a069/a088);
+  a033=(a033+a002);
+  a002=(a085*a030);
+  a033=(a033+a002);
+  a002=(a060*a039);
+  a033=(a033+a002);
+  a002=(a081*a030);
+  a033=(a033+a002);
+  a033=(-a033);
+  if (res[1]!=0) res[1][0]=a033;
+  a033=casadi_sq(a078);
+  a051=(a051-a033);
+  a033=(a075*a023);
+  a033=(a051*a033);
+  a002=(a033/a076);
+  a093=(a073*a023);
+  a002=(a002+a093);
+  a093=(a066*a023);
+  a002=(a002+a093);
+  a045=(a065*a045);
+  a002=(a002+a045);
+  a045=(a084*a030);
+  a002=(a002+a045);
+  a039=(a083*a039);
+  a002=(a002+a039);
+  a054=(a060*a054);
+  a002=(a002+a054);
+  a002=(-a002);
+  if (res[1]!=0) res[1][1]=a002;
+  a062=(a062*a021);
+  a061=(a061*a099);
+  a062=(a062+a061);
+  a087=(a087*a029);
+  a003=(a003*a087);
+  a087=(a003/a088);
+  a062=(a062+a087);
+  a085=(a085*a029);
+  a062=(a062+a085);
+  a085=(a060*a001);
+  a062=(a062+a085);
+  a081=(a081*a029);
+  a062=(a062+a081);
+  a062=(-a062);
+  if (res[1]!=0) res[1][2]=a062;
+  a075=(a075*a021);
+  a051=(a051*a075);
+  a075=(a051/a076);
+  a073=(a073*a021);
+  a075=(a075+a073);
+  a066=(a066*a021);
+  a075=(a075+a066);
+  a065=(a065*a047);
+  a075=(a075+a065);
+  a084=(a084*a029);
+  a075=(a075+a084);
+  a083=(a083*a001);
+  a075=(a075+a083);
+  a060=(a060*a101);
+  a075=(a075+a060);
+  a075=(-a075);
+  if (res[1]!=0) res[1][3]=a075;
+  if (res[2]!=0) res[2][0]=a030;
+  if (res[2]!=0) res[2][1]=a023;
+  if (res[2]!=0) res[2][2]=a029;
+  if (res[2]!=0) res[2][3]=a021;
+  a026=(a067*a026);
+  a026=(a028*a026);
+  a038=(a067*a038);
+  a026=(a026+a038);
+  a026=(a026+a041);
+  a008=(2.*a008);
+  a041=(a007*a074);
+  a041=(a008*a041);
+  a026=(a026+a041);
+  if (res[3]!=0) res[3][0]=a026;
+  a026=(a009*a074);
+  a041=(a068*a030);
+  a026=(a026-a041);
+  if (res[3]!=0) res[3][1]=a026;
+  a026=(a050*a030);
+  a026=(-a026);
+  if (res[3]!=0) res[3][2]=a026;
+  a026=(a090*a030);
+  a026=(-a026);
+  if (res[3]!=0) res[3][3]=a026;
+  a089=(a089/a088);
+  a069=(a089*a069);
+  if (res[3]!=0) res[3][4]=a069;
+  a037=(a067*a037);
+  a032=(a000*a032);
+  a037=(a037-a032);
+  a095=(a011*a095);
+  a037=(a037+a095);
+  a042=(a004*a042);
+  a037=(a037+a042);
+  if (res[3]!=0) res[3][5]=a037;
+  a037=(a072*a023);
+  a046=(a064*a046);
+  a037=(a037-a046);
+  a030=(a070*a030);
+  a037=(a037-a030);
+  a040=(a059*a040);
+  a037=(a037-a040);
+  a052=(a058*a052);
+  a037=(a037-a052);
+  a022=(a016*a022);
+  a037=(a037-a022);
+  a074=(a014*a074);
+  a037=(a037+a074);
+  a025=(a017*a025);
+  a037=(a037+a025);
+  if (res[3]!=0) res[3][6]=a037;
+  a037=(a036*a023);
+  a037=(-a037);
+  if (res[3]!=0) res[3][7]=a037;
+  a023=(a078*a023);
+  a023=(-a023);
+  if (res[3]!=0) res[3][8]=a023;
+  a077=(a077/a076);
+  a033=(a077*a033);
+  if (res[3]!=0) res[3][9]=a033;
+  a024=(a067*a024);
+  a028=(a028*a024);
+  a053=(a067*a053);
+  a028=(a028+a053);
+  a028=(a028+a015);
+  a007=(a007*a100);
+  a008=(a008*a007);
+  a028=(a028+a008);
+  if (res[3]!=0) res[3][10]=a028;
+  a009=(a009*a100);
+  a068=(a068*a029);
+  a009=(a009-a068);
+  if (res[3]!=0) res[3][11]=a009;
+  a050=(a050*a029);
+  a050=(-a050);
+  if (res[3]!=0) res[3][12]=a050;
+  a090=(a090*a029);
+  a090=(-a090);
+  if (res[3]!=0) res[3][13]=a090;
+  a089=(a089*a003);
+  if (res[3]!=0) res[3][14]=a089;
+  a067=(a067*a082);
+  a000=(a000*a031);
+  a067=(a067-a000);
+  a011=(a011*a005);
+  a067=(a067+a011);
+  a004=(a004*a048);
+  a067=(a067+a004);
+  if (res[3]!=0) res[3][15]=a067;
+  a072=(a072*a021);
+  a064=(a064*a096);
+  a072=(a072-a064);
+  a070=(a070*a029);
+  a072=(a072-a070);
+  a059=(a059*a034);
+  a072=(a072-a059);
+  a058=(a058*a049);
+  a072=(a072-a058);
+  a016=(a016*a094);
+  a072=(a072-a016);
+  a014=(a014*a100);
+  a072=(a072+a014);
+  a017=(a017*a080);
+  a072=(a072+a017);
+  if (res[3]!=0) res[3][16]=a072;
+  a036=(a036*a021);
+  a036=(-a036);
+  if (res[3]!=0) res[3][17]=a036;
+  a078=(a078*a021);
+  a078=(-a078);
+  if (res[3]!=0) res[3][18]=a078;
+  a077=(a077*a051);
+  if (res[3]!=0) res[3][19]=a077;
   return 0;
 }
 
 /* jac_paper_uncompensated_rhs:(t,x[4],p[664],out_ode[4x1,0nz])->(jac_ode_t[4x1,2nz],jac_ode_x[4x4,10nz],jac_ode_p[4x664,38nz]) */
-static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
-  casadi_real **res1=res+3, *rr, *w00=w+145, *w01=w+195, *w02=w+199, *w03=w+201, w04, w05, w06, *w07=w+203, w08, *w09=w+867;
-  casadi_real w10, w11, w12, w13, *w14=w+869, w15, w16, w17, w18, w19, w20, w21;
-  casadi_real w22, w23, w24, *w25=w+873, *w26=w+875, w27, w28, w29, w30, *w31=w+877, *w32=w+879, *w33=w+881;
-  casadi_real *w34=w+883, *w35=w+885, *w36=w+889, *w37=w+891, w39, *w40=w+901, *w41=w+905, *w42=w+909, *w43=w+913, *w44=w+917, *w45=w+937, *w46=w+939;
-  casadi_real w47, w48, w49, w50, *w51=w+941, w52, w53, w54, w55, w56, w57, *w58=w+943;
-  casadi_real *w59=w+945, *w60=w+947, *w61=w+955, *w62=w+957, *w63=w+959, *w64=w+967, *w65=w+975, *w66=w+979, *w67=w+987, *w68=w+997, *w69=w+1666, *w70=w+1690;
-  casadi_real *w71=w+1740;
+  casadi_real **res1=res+3, *rr, *w00=w+103, *w01=w+153, *w02=w+155, w03, w04, w05, *w06=w+157, w07, *w08=w+821, w09;
+  casadi_real w10, w11, w12, *w13=w+823, *w14=w+827, w15, w16, w17, w18, w19, w20, w21;
+  casadi_real w22, w23, w24, *w25=w+831, *w26=w+833, w27, w28, w29, w30, *w31=w+835, *w32=w+837, *w33=w+839;
+  casadi_real *w34=w+841, *w35=w+843, *w36=w+847, *w37=w+849, w39, *w40=w+859, *w41=w+863, *w42=w+867, *w43=w+871, *w44=w+875, *w45=w+895, *w46=w+897;
+  casadi_real w47, w48, w49, w50, *w51=w+899, w52, w53, w54, w55, w56, w57, *w58=w+901;
+  casadi_real *w59=w+903, *w60=w+905, *w61=w+913, *w62=w+915, *w63=w+917, *w64=w+925, *w65=w+933, *w66=w+941, *w67=w+943, *w68=w+953, *w69=w+1622, *w70=w+1646;
+  casadi_real *w71=w+1696;
   const casadi_int *cii;
-  const casadi_real **arg1=arg+4, *cr, *cs, *wr07, *wr26, *wr32, *wr37;
+  const casadi_real **arg1=arg+4, *cr, *cs, *wr06, *wr26, *wr32, *wr37;
   casadi_clear(w00, 50);
-  casadi_clear(w01, 4);
-  casadi_fill(w02, 2, 1.);
-  casadi_copy(w02, 2, w03);
-  for (rr=w01+2, cs=w03; rr!=w01+4; rr+=1) *rr += *cs++;
-  for (rr=w03, cs=w01+2; cs!=w01+4; cs+=1) *rr++ = *cs;
-  for (rr=w00+0, cs=w03; rr!=w00+2; rr+=1) *rr = *cs++;
-  w04 = arg[0] ? arg[0][0] : 0;
-  w05 = cos( w04 );
-  w06 = 10.;
-  wr07 = arg[2] ? arg[2] : casadi_zeros;
-  w08 = wr07[663];
-  casadi_copy(arg[1], 4, w01);
-  for (rr=w03, cs=w01+0; cs!=w01+2; cs+=1) *rr++ = *cs;
-  for (rr=w02, cs=w01+2; cs!=w01+4; cs+=1) *rr++ = *cs;
-  casadi_clear(w09, 2);
-  w10 = wr07[10];
-  w11 = wr07[11];
-  w12 = wr07[12];
-  w13 = wr07[13];
-  rr=w01;
+  casadi_fill(w01, 2, 1.);
+  casadi_copy(w01, 2, w02);
+  for (rr=w00+0, cs=w02; rr!=w00+2; rr+=1) *rr = *cs++;
+  w03 = arg[0] ? arg[0][0] : 0;
+  w04 = cos( w03 );
+  w05 = 10.;
+  wr06 = arg[2] ? arg[2] : casadi_zeros;
+  w07 = wr06[663];
+  casadi_copy(arg[1], 2, w02);
+  casadi_copy(arg[1] ? arg[1]+2 : 0, 2, w01);
+  casadi_clear(w08, 2);
+  w09 = wr06[10];
+  w10 = wr06[11];
+  w11 = wr06[12];
+  w12 = wr06[13];
+  rr=w13;
+  *rr++ = w09;
   *rr++ = w10;
   *rr++ = w11;
   *rr++ = w12;
-  *rr++ = w13;
-  arg1[0]=w03;
-  arg1[1]=w01;
+  arg1[0]=w02;
+  arg1[1]=w13;
   res1[0]=w14;
-  if (casadi_f21(arg1, res1, iw, w, 0)) return 1;
-  w10 = 5.0000000000000000e-01;
-  w11 = cos( w04 );
-  w12  = (w10*w11);
-  w13 = 1.8000000000000000e+00;
+  if (casadi_f18(arg1, res1, iw, w, 0)) return 1;
+  w09 = 5.0000000000000000e-01;
+  w10 = cos( w03 );
+  w11  = (w09*w10);
+  w12 = 1.8000000000000000e+00;
   w15 = 3.;
-  w16  = (w15*w04);
+  w16  = (w15*w03);
   w17 = sin( w16 );
-  w18  = (w13*w17);
-  w12 += w18;
-  w12 = (- w12 );
+  w18  = (w12*w17);
+  w11 += w18;
+  w11 = (- w11 );
   w18 = -8.0000000000000004e-01;
-  w19 = (2.* w04 );
+  w19 = (2.* w03 );
   w20 = sin( w19 );
   w21  = (w18*w20);
   w22 = -5.0000000000000000e-01;
-  w23 = cos( w04 );
+  w23 = cos( w03 );
   w24  = (w22*w23);
   w21 += w24;
   w21 = (- w21 );
   rr=w25;
-  *rr++ = w12;
+  *rr++ = w11;
   *rr++ = w21;
-  wr26 = wr07+16;
-  w12 = 6.0000000000000009e-01;
+  wr26 = wr06+16;
+  w11 = 6.0000000000000009e-01;
   w21 = cos( w16 );
-  w21  = (w12*w21);
+  w21  = (w11*w21);
   w24 = 5.0000000000000000e-01;
-  w27 = sin( w04 );
+  w27 = sin( w03 );
   w27  = (w24*w27);
   w21 -= w27;
   w27 = -4.0000000000000002e-01;
   w28 = cos( w19 );
   w28  = (w27*w28);
   w29 = -5.0000000000000000e-01;
-  w30 = sin( w04 );
+  w30 = sin( w03 );
   w30  = (w29*w30);
   w28 -= w30;
   rr=w31;
   *rr++ = w21;
   *rr++ = w28;
-  for (i=0, rr=w31, cs=w02; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w31, cs=w01; i<2; ++i) (*rr++) -= (*cs++);
   for (i=0, rr=w32, cr=wr26, cs=w31; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
   for (i=0, rr=w25, cs=w32; i<2; ++i) (*rr++) += (*cs++);
-  wr32 = wr07+14;
+  wr32 = wr06+14;
   w21 = 5.0000000000000000e-01;
-  w11  = (w21*w11);
+  w10  = (w21*w10);
   w28 = 2.0000000000000001e-01;
   w17  = (w28*w17);
-  w11 += w17;
+  w10 += w17;
   w17 = -2.0000000000000001e-01;
   w20  = (w17*w20);
   w30 = -5.0000000000000000e-01;
   w23  = (w30*w23);
   w20 += w23;
   rr=w33;
-  *rr++ = w11;
+  *rr++ = w10;
   *rr++ = w20;
-  for (i=0, rr=w33, cs=w03; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w33, cs=w02; i<2; ++i) (*rr++) -= (*cs++);
   for (i=0, rr=w34, cr=wr32, cs=w33; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
   for (i=0, rr=w25, cs=w34; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w14, 2, 2, w25, 1, w09, 0);
+  casadi_mtimes_dense(w14, 2, 2, w25, 1, w08, 0);
   casadi_clear(w34, 2);
-  arg1[0]=w03;
-  arg1[1]=w02;
-  arg1[2]=w01;
-  res1[0]=w35;
-  if (casadi_f22(arg1, res1, iw, w, 0)) return 1;
-  casadi_mtimes_dense(w35, 2, 2, w02, 1, w34, 0);
-  arg1[0]=w03;
+  arg1[0]=w02;
   arg1[1]=w01;
+  arg1[2]=w13;
+  res1[0]=w35;
+  if (casadi_f19(arg1, res1, iw, w, 0)) return 1;
+  casadi_mtimes_dense(w35, 2, 2, w01, 1, w34, 0);
+  arg1[0]=w02;
+  arg1[1]=w13;
   res1[0]=w36;
-  if (casadi_f23(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f20(arg1, res1, iw, w, 0)) return 1;
   for (i=0, rr=w34, cs=w36; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w09, cs=w34; i<2; ++i) (*rr++) += (*cs++);
-  w11 = sin( w04 );
-  w11  = (w06*w11);
+  for (i=0, rr=w08, cs=w34; i<2; ++i) (*rr++) += (*cs++);
+  w10 = sin( w03 );
+  w10  = (w05*w10);
   w20 = 10.;
-  w23 = cos( w04 );
+  w23 = cos( w03 );
   w23  = (w20*w23);
   rr=w34;
-  *rr++ = w11;
+  *rr++ = w10;
   *rr++ = w23;
-  for (i=0, rr=w36, cs=w34; i<2; ++i) (*rr++)  = (w08*(*cs++));
-  for (i=0, rr=w09, cs=w36; i<2; ++i) (*rr++) -= (*cs++);
-  wr37 = wr07+0;
-  w11 = 1.;
-  w23 = w11;
-  w11 = 1.;
-  w39 = w11;
+  for (i=0, rr=w36, cs=w34; i<2; ++i) (*rr++)  = (w07*(*cs++));
+  for (i=0, rr=w08, cs=w36; i<2; ++i) (*rr++) -= (*cs++);
+  wr37 = wr06+0;
+  w10 = 1.;
+  w23 = w10;
+  w10 = 1.;
+  w39 = w10;
   rr=w36;
   *rr++ = w23;
   *rr++ = w39;
-  casadi_densify(w36, casadi_s10, w40, 0);
-  arg1[0]=w03;
-  arg1[1]=w02;
-  arg1[2]=w09;
+  casadi_densify(w36, casadi_s6, w40, 0);
+  arg1[0]=w02;
+  arg1[1]=w01;
+  arg1[2]=w08;
   arg1[3]=wr37;
   arg1[4]=0;
   arg1[5]=w40;
@@ -15973,34 +16461,34 @@ static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw
   res1[1]=w42;
   res1[2]=w43;
   res1[3]=w44;
-  if (casadi_f42(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w43, 2, w09);
+  if (casadi_f38(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w43, 2, w08);
   casadi_copy(w43+2, 2, w36);
-  for (i=0, rr=w45, cs=w09; i<2; ++i) (*rr++)  = (w08*(*cs++));
+  for (i=0, rr=w45, cs=w08; i<2; ++i) (*rr++)  = (w07*(*cs++));
   for (i=0, rr=w45, cs=w45; i<2; ++i) *rr++ = (- *cs++ );
   w23 = w45[0];
   w39 = w45[1];
-  w23  = (w06*w23);
   w23  = (w05*w23);
-  w11 = sin( w04 );
+  w23  = (w04*w23);
+  w10 = sin( w03 );
   w39  = (w20*w39);
-  w39  = (w11*w39);
+  w39  = (w10*w39);
   w23 -= w39;
-  w39 = cos( w04 );
+  w39 = cos( w03 );
   casadi_clear(w45, 2);
   for (i=0, rr=w40, cs=w14; i<2; ++i) for (j=0; j<2; ++j) rr[i+j*2] = *cs++;
-  casadi_mtimes_dense(w40, 2, 2, w09, 1, w45, 0);
+  casadi_mtimes_dense(w40, 2, 2, w08, 1, w45, 0);
   for (i=0, rr=w46, cr=wr26, cs=w45; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
   w47 = w46[0];
   w48 = w46[1];
   w49  = (w29*w48);
   w49  = (w39*w49);
   w23 -= w49;
-  w49 = cos( w04 );
+  w49 = cos( w03 );
   w50  = (w24*w47);
   w50  = (w49*w50);
   w23 -= w50;
-  w50 = sin( w04 );
+  w50 = sin( w03 );
   for (i=0, rr=w51, cr=wr32, cs=w45; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
   w52 = w51[0];
   w53 = w51[1];
@@ -16024,150 +16512,148 @@ static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw
   w23 += w53;
   w53 = cos( w16 );
   w48  = (w28*w52);
-  w56  = (w13*w55);
+  w56  = (w12*w55);
   w48 -= w56;
   w48  = (w53*w48);
   w16 = sin( w16 );
-  w47  = (w12*w47);
+  w47  = (w11*w47);
   w47  = (w16*w47);
   w48 -= w47;
   w48  = (w15*w48);
   w23 += w48;
-  w04 = sin( w04 );
+  w03 = sin( w03 );
   w52  = (w21*w52);
-  w55  = (w10*w55);
+  w55  = (w09*w55);
   w52 -= w55;
-  w52  = (w04*w52);
+  w52  = (w03*w52);
   w23 -= w52;
-  casadi_clear(w40, 4);
   casadi_copy(w41, 2, w58);
   casadi_copy(w41+2, 2, w59);
-  arg1[0]=w03;
-  arg1[1]=w01;
+  arg1[0]=w02;
+  arg1[1]=w13;
   arg1[2]=0;
   arg1[3]=w43;
   res1[0]=w41;
   res1[1]=w60;
-  if (casadi_f30(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f27(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w41, 2, w61);
   casadi_copy(w41+2, 2, w62);
   for (i=0, rr=w58, cs=w61; i<2; ++i) (*rr++) += (*cs++);
   casadi_clear(w41, 4);
-  casadi_copy(w02, 2, w61);
-  casadi_mtimes_dense(w09, 2, 1, w61, 2, w41, 0);
+  casadi_copy(w01, 2, w61);
+  casadi_mtimes_dense(w08, 2, 1, w61, 2, w41, 0);
   casadi_clear(w43, 4);
-  casadi_copy(w02, 2, w61);
+  casadi_copy(w01, 2, w61);
   casadi_mtimes_dense(w36, 2, 1, w61, 2, w43, 0);
   rr=w63;
   for (i=0, cs=w41; i<4; ++i) *rr++ = *cs++;
   for (i=0, cs=w43; i<4; ++i) *rr++ = *cs++;
-  arg1[0]=w03;
-  arg1[1]=w02;
-  arg1[2]=w01;
+  arg1[0]=w02;
+  arg1[1]=w01;
+  arg1[2]=w13;
   arg1[3]=0;
   arg1[4]=w63;
   res1[0]=w41;
   res1[1]=w43;
   res1[2]=w64;
-  if (casadi_f31(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w41, 2, w02);
+  if (casadi_f28(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w41, 2, w01);
   casadi_copy(w41+2, 2, w61);
-  for (i=0, rr=w58, cs=w02; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w58, cs=w01; i<2; ++i) (*rr++) += (*cs++);
   for (i=0, rr=w58, cs=w51; i<2; ++i) (*rr++) -= (*cs++);
   casadi_clear(w41, 4);
   casadi_copy(w25, 2, w51);
-  casadi_mtimes_dense(w09, 2, 1, w51, 2, w41, 0);
-  casadi_clear(w65, 4);
-  casadi_mtimes_dense(w36, 2, 1, w25, 2, w65, 0);
+  casadi_mtimes_dense(w08, 2, 1, w51, 2, w41, 0);
+  casadi_clear(w40, 4);
+  casadi_mtimes_dense(w36, 2, 1, w25, 2, w40, 0);
   rr=w63;
   for (i=0, cs=w41; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w65; i<4; ++i) *rr++ = *cs++;
-  arg1[0]=w03;
-  arg1[1]=w01;
+  for (i=0, cs=w40; i<4; ++i) *rr++ = *cs++;
+  arg1[0]=w02;
+  arg1[1]=w13;
   arg1[2]=0;
   arg1[3]=w63;
   res1[0]=w41;
-  res1[1]=w66;
-  if (casadi_f32(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w41, 2, w03);
+  res1[1]=w65;
+  if (casadi_f29(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w41, 2, w02);
   casadi_copy(w41+2, 2, w25);
-  for (i=0, rr=w58, cs=w03; i<2; ++i) (*rr++) += (*cs++);
-  for (rr=w40+0, cs=w58; rr!=w40+2; rr+=1) *rr += *cs++;
-  casadi_copy(w42, 2, w58);
-  casadi_copy(w42+2, 2, w03);
-  casadi_clear(w51, 2);
+  for (i=0, rr=w58, cs=w02; i<2; ++i) (*rr++) += (*cs++);
+  casadi_copy(w42, 2, w02);
+  casadi_copy(w42+2, 2, w51);
+  casadi_clear(w01, 2);
   for (i=0, rr=w42, cs=w35; i<2; ++i) for (j=0; j<2; ++j) rr[i+j*2] = *cs++;
-  casadi_mtimes_dense(w42, 2, 2, w09, 1, w51, 0);
-  for (i=0, rr=w58, cs=w51; i<2; ++i) (*rr++) += (*cs++);
-  casadi_copy(w43, 2, w51);
-  casadi_copy(w43+2, 2, w02);
-  for (i=0, rr=w58, cs=w51; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w58, cs=w46; i<2; ++i) (*rr++) -= (*cs++);
-  for (rr=w40+2, cs=w58; rr!=w40+4; rr+=1) *rr += *cs++;
-  casadi_clear(w07, 664);
+  casadi_mtimes_dense(w42, 2, 2, w08, 1, w01, 0);
+  for (i=0, rr=w02, cs=w01; i<2; ++i) (*rr++) += (*cs++);
+  casadi_copy(w43, 2, w01);
+  casadi_copy(w43+2, 2, w66);
+  for (i=0, rr=w02, cs=w01; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w02, cs=w46; i<2; ++i) (*rr++) -= (*cs++);
+  casadi_clear(w06, 664);
   casadi_copy(w44, 10, w37);
   casadi_copy(w44+10, 10, w67);
-  for (rr=w07+0, cs=w37; rr!=w07+10; rr+=1) *rr += *cs++;
-  for (i=0, rr=w09, cs=w09; i<2; ++i) *rr++ = (- *cs++ );
-  w52 = casadi_dot(2, w34, w09);
-  for (rr=w07+663, cs=(&w52); rr!=w07+664; rr+=1) *rr += *cs++;
-  for (i=0, rr=w09, cr=w33, cs=w45; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (rr=w07+14, cs=w09; rr!=w07+16; rr+=1) *rr += *cs++;
+  for (rr=w06+0, cs=w37; rr!=w06+10; rr+=1) *rr += *cs++;
+  for (i=0, rr=w08, cs=w08; i<2; ++i) *rr++ = (- *cs++ );
+  w52 = casadi_dot(2, w34, w08);
+  for (rr=w06+663, cs=(&w52); rr!=w06+664; rr+=1) *rr += *cs++;
+  for (i=0, rr=w08, cr=w33, cs=w45; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (rr=w06+14, cs=w08; rr!=w06+16; rr+=1) *rr += *cs++;
   for (i=0, rr=w45, cr=w31, cs=w45; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (rr=w07+16, cs=w45; rr!=w07+18; rr+=1) *rr += *cs++;
+  for (rr=w06+16, cs=w45; rr!=w06+18; rr+=1) *rr += *cs++;
   casadi_copy(w60, 4, w43);
   casadi_copy(w60+4, 4, w42);
   casadi_copy(w64, 4, w41);
-  casadi_copy(w64+4, 4, w01);
+  casadi_copy(w64+4, 4, w13);
   for (i=0, rr=w43, cs=w41; i<4; ++i) (*rr++) += (*cs++);
-  casadi_copy(w66, 4, w41);
-  casadi_copy(w66+4, 4, w65);
+  casadi_copy(w65, 4, w41);
+  casadi_copy(w65+4, 4, w40);
   for (i=0, rr=w43, cs=w41; i<4; ++i) (*rr++) += (*cs++);
   w52 = w43[0];
   w55 = w43[1];
   w48 = w43[2];
   w47 = w43[3];
-  for (rr=w07+13, cs=(&w47); rr!=w07+14; rr+=1) *rr += *cs++;
-  for (rr=w07+12, cs=(&w48); rr!=w07+13; rr+=1) *rr += *cs++;
-  for (rr=w07+11, cs=(&w55); rr!=w07+12; rr+=1) *rr += *cs++;
-  for (rr=w07+10, cs=(&w52); rr!=w07+11; rr+=1) *rr += *cs++;
+  for (rr=w06+13, cs=(&w47); rr!=w06+14; rr+=1) *rr += *cs++;
+  for (rr=w06+12, cs=(&w48); rr!=w06+13; rr+=1) *rr += *cs++;
+  for (rr=w06+11, cs=(&w55); rr!=w06+12; rr+=1) *rr += *cs++;
+  for (rr=w06+10, cs=(&w52); rr!=w06+11; rr+=1) *rr += *cs++;
   rr=w68;
   *rr++ = w23;
-  for (i=0, cs=w40; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w07; i<664; ++i) *rr++ = *cs++;
-  for (cii=casadi_s24, rr=w69, cs=w68; cii!=casadi_s24+24; ++cii) *rr++ = cs[*cii];
+  for (i=0, cs=w58; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w02; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w06; i<664; ++i) *rr++ = *cs++;
+  for (cii=casadi_s20, rr=w69, cs=w68; cii!=casadi_s20+24; ++cii) *rr++ = cs[*cii];
   for (rr=w00+2, cs=w69; rr!=w00+26; rr+=1) *rr = *cs++;
-  for (i=0, rr=w45, cs=w36; i<2; ++i) (*rr++)  = (w08*(*cs++));
-  for (i=0, rr=w45, cs=w45; i<2; ++i) *rr++ = (- *cs++ );
-  w08 = w45[0];
-  w23 = w45[1];
-  w06 *= w08;
-  w05 *= w06;
+  for (i=0, rr=w58, cs=w36; i<2; ++i) (*rr++)  = (w07*(*cs++));
+  for (i=0, rr=w58, cs=w58; i<2; ++i) *rr++ = (- *cs++ );
+  w07 = w58[0];
+  w23 = w58[1];
+  w05 *= w07;
+  w04 *= w05;
   w20 *= w23;
-  w11 *= w20;
-  w05 -= w11;
-  casadi_clear(w45, 2);
-  for (i=0, rr=w40, cs=w14; i<2; ++i) for (j=0; j<2; ++j) rr[i+j*2] = *cs++;
-  casadi_mtimes_dense(w40, 2, 2, w36, 1, w45, 0);
-  for (i=0, rr=w26, cr=wr26, cs=w45; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  w11 = w26[0];
+  w10 *= w20;
+  w04 -= w10;
+  casadi_clear(w58, 2);
+  for (i=0, rr=w43, cs=w14; i<2; ++i) for (j=0; j<2; ++j) rr[i+j*2] = *cs++;
+  casadi_mtimes_dense(w43, 2, 2, w36, 1, w58, 0);
+  for (i=0, rr=w26, cr=wr26, cs=w58; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  w10 = w26[0];
   w20 = w26[1];
   w29 *= w20;
   w39 *= w29;
-  w05 -= w39;
-  w24 *= w11;
+  w04 -= w39;
+  w24 *= w10;
   w49 *= w24;
-  w05 -= w49;
-  for (i=0, rr=w32, cr=wr32, cs=w45; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  w04 -= w49;
+  for (i=0, rr=w32, cr=wr32, cs=w58; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
   w49 = w32[0];
   w24 = w32[1];
   w30 *= w24;
-  w39 = w45[0];
-  w29 = w45[1];
+  w39 = w58[0];
+  w29 = w58[1];
   w22 *= w29;
   w30 -= w22;
   w50 *= w30;
-  w05 -= w50;
+  w04 -= w50;
   w17 *= w24;
   w18 *= w29;
   w17 -= w18;
@@ -16176,71 +16662,69 @@ static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw
   w19 *= w27;
   w54 -= w19;
   w54 = (2.* w54 );
-  w05 += w54;
+  w04 += w54;
   w28 *= w49;
-  w13 *= w39;
-  w28 -= w13;
+  w12 *= w39;
+  w28 -= w12;
   w53 *= w28;
-  w12 *= w11;
-  w16 *= w12;
+  w11 *= w10;
+  w16 *= w11;
   w53 -= w16;
   w15 *= w53;
-  w05 += w15;
+  w04 += w15;
   w21 *= w49;
-  w10 *= w39;
-  w21 -= w10;
-  w04 *= w21;
-  w05 -= w04;
-  casadi_clear(w40, 4);
+  w09 *= w39;
+  w21 -= w09;
+  w03 *= w21;
+  w04 -= w03;
   for (i=0, rr=w59, cs=w62; i<2; ++i) (*rr++) += (*cs++);
   for (i=0, rr=w59, cs=w61; i<2; ++i) (*rr++) += (*cs++);
   for (i=0, rr=w59, cs=w32; i<2; ++i) (*rr++) -= (*cs++);
   for (i=0, rr=w59, cs=w25; i<2; ++i) (*rr++) += (*cs++);
-  for (rr=w40+0, cs=w59; rr!=w40+2; rr+=1) *rr += *cs++;
-  casadi_clear(w59, 2);
-  for (i=0, rr=w14, cs=w35; i<2; ++i) for (j=0; j<2; ++j) rr[i+j*2] = *cs++;
-  casadi_mtimes_dense(w14, 2, 2, w36, 1, w59, 0);
-  for (i=0, rr=w03, cs=w59; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w03, cs=w02; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w03, cs=w26; i<2; ++i) (*rr++) -= (*cs++);
-  for (rr=w40+2, cs=w03; rr!=w40+4; rr+=1) *rr += *cs++;
-  casadi_clear(w07, 664);
-  for (rr=w07+0, cs=w67; rr!=w07+10; rr+=1) *rr += *cs++;
+  casadi_clear(w25, 2);
+  for (i=0, rr=w43, cs=w35; i<2; ++i) for (j=0; j<2; ++j) rr[i+j*2] = *cs++;
+  casadi_mtimes_dense(w43, 2, 2, w36, 1, w25, 0);
+  for (i=0, rr=w51, cs=w25; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w51, cs=w66; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w51, cs=w26; i<2; ++i) (*rr++) -= (*cs++);
+  casadi_clear(w06, 664);
+  for (rr=w06+0, cs=w67; rr!=w06+10; rr+=1) *rr += *cs++;
   for (i=0, rr=w36, cs=w36; i<2; ++i) *rr++ = (- *cs++ );
-  w04 = casadi_dot(2, w34, w36);
-  for (rr=w07+663, cs=(&w04); rr!=w07+664; rr+=1) *rr += *cs++;
-  for (i=0, rr=w33, cs=w45; i<2; ++i) (*rr++) *= (*cs++);
-  for (rr=w07+14, cs=w33; rr!=w07+16; rr+=1) *rr += *cs++;
-  for (i=0, rr=w31, cs=w45; i<2; ++i) (*rr++) *= (*cs++);
-  for (rr=w07+16, cs=w31; rr!=w07+18; rr+=1) *rr += *cs++;
-  for (i=0, rr=w42, cs=w01; i<4; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w42, cs=w65; i<4; ++i) (*rr++) += (*cs++);
-  w04 = w42[0];
+  w03 = casadi_dot(2, w34, w36);
+  for (rr=w06+663, cs=(&w03); rr!=w06+664; rr+=1) *rr += *cs++;
+  for (i=0, rr=w33, cs=w58; i<2; ++i) (*rr++) *= (*cs++);
+  for (rr=w06+14, cs=w33; rr!=w06+16; rr+=1) *rr += *cs++;
+  for (i=0, rr=w31, cs=w58; i<2; ++i) (*rr++) *= (*cs++);
+  for (rr=w06+16, cs=w31; rr!=w06+18; rr+=1) *rr += *cs++;
+  for (i=0, rr=w42, cs=w13; i<4; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w42, cs=w40; i<4; ++i) (*rr++) += (*cs++);
+  w03 = w42[0];
   w21 = w42[1];
-  w10 = w42[2];
+  w09 = w42[2];
   w39 = w42[3];
-  for (rr=w07+13, cs=(&w39); rr!=w07+14; rr+=1) *rr += *cs++;
-  for (rr=w07+12, cs=(&w10); rr!=w07+13; rr+=1) *rr += *cs++;
-  for (rr=w07+11, cs=(&w21); rr!=w07+12; rr+=1) *rr += *cs++;
-  for (rr=w07+10, cs=(&w04); rr!=w07+11; rr+=1) *rr += *cs++;
+  for (rr=w06+13, cs=(&w39); rr!=w06+14; rr+=1) *rr += *cs++;
+  for (rr=w06+12, cs=(&w09); rr!=w06+13; rr+=1) *rr += *cs++;
+  for (rr=w06+11, cs=(&w21); rr!=w06+12; rr+=1) *rr += *cs++;
+  for (rr=w06+10, cs=(&w03); rr!=w06+11; rr+=1) *rr += *cs++;
   rr=w68;
-  *rr++ = w05;
-  for (i=0, cs=w40; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w07; i<664; ++i) *rr++ = *cs++;
-  for (cii=casadi_s24, rr=w69, cs=w68; cii!=casadi_s24+24; ++cii) *rr++ = cs[*cii];
+  *rr++ = w04;
+  for (i=0, cs=w59; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w51; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w06; i<664; ++i) *rr++ = *cs++;
+  for (cii=casadi_s20, rr=w69, cs=w68; cii!=casadi_s20+24; ++cii) *rr++ = cs[*cii];
   for (rr=w00+26, cs=w69; rr!=w00+50; rr+=1) *rr = *cs++;
-  casadi_trans(w00,casadi_s26, w70, casadi_s25, iw);
-  casadi_copy(w70, 2, w31);
+  casadi_trans(w00,casadi_s22, w70, casadi_s21, iw);
+  casadi_copy(w70, 2, w59);
   casadi_copy(w70+2, 10, w67);
   casadi_copy(w70+12, 38, w71);
-  casadi_copy(w31, 2, res[0]);
+  casadi_copy(w59, 2, res[0]);
   casadi_copy(w67, 10, res[1]);
   casadi_copy(w71, 38, res[2]);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int jac_paper_uncompensated_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f41(arg, res, iw, w, mem);
+  return casadi_f37(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int jac_paper_uncompensated_rhs_checkout(void) {
@@ -16287,41 +16771,41 @@ CASADI_SYMBOL_EXPORT const char* jac_paper_uncompensated_rhs_name_out(casadi_int
 
 CASADI_SYMBOL_EXPORT const casadi_int* jac_paper_uncompensated_rhs_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
-    case 1: return casadi_s7;
-    case 2: return casadi_s23;
-    case 3: return casadi_s14;
+    case 0: return casadi_s4;
+    case 1: return casadi_s3;
+    case 2: return casadi_s19;
+    case 3: return casadi_s10;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* jac_paper_uncompensated_rhs_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s15;
-    case 1: return casadi_s16;
-    case 2: return casadi_s27;
+    case 0: return casadi_s11;
+    case 1: return casadi_s12;
+    case 2: return casadi_s23;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int jac_paper_uncompensated_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 17;
-  if (sz_res) *sz_res = 10;
+  if (sz_arg) *sz_arg = 10;
+  if (sz_res) *sz_res = 7;
   if (sz_iw) *sz_iw = 670;
-  if (sz_w) *sz_w = 1778;
+  if (sz_w) *sz_w = 1734;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int jac_paper_uncompensated_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 17*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 10*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 10*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 7*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 670*sizeof(casadi_int);
-  if (sz_w) *sz_w = 1778*sizeof(casadi_real);
+  if (sz_w) *sz_w = 1734*sizeof(casadi_real);
   return 0;
 }
 
-/* fwd4_Dh:(i0[2],i1[2],i2[10],out_o0[2x2,0nz],out_o1[2x1,0nz],fwd_i0[2x4],fwd_i1[2x4],fwd_i2[10x4])->(fwd_o0[2x8],fwd_o1[2x4]) */
-static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* fwd4_two_link_paper_fdyn_p:(q[2],dq[2],tau[2],p[10],out_ddq[2x1,0nz],fwd_q[2x4],fwd_dq[2x4],fwd_tau[2x4],fwd_p[10x4])->(fwd_ddq[2x4]) */
+static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -16329,1141 +16813,1205 @@ static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
   casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
   casadi_real a72, a73, a74, a75, a76, a77, a78, a79, a80, a81, a82, a83;
-  casadi_real a84, a85;
+  casadi_real a84, a85, a86, a87, a88, a89, a90, a91, a92, a93, a94, a95;
+  casadi_real a96;
   a00=arg[2]? arg[2][0] : 0;
-  a01=casadi_sq(a00);
-  a02=arg[7]? arg[7][1] : 0;
-  a03=(a01*a02);
-  a04=arg[2]? arg[2][1] : 0;
-  a05=(2.*a00);
-  a06=arg[7]? arg[7][0] : 0;
-  a07=(a05*a06);
-  a07=(a04*a07);
-  a03=(a03+a07);
-  a07=arg[2]? arg[2][5] : 0;
-  a08=arg[0]? arg[0][1] : 0;
-  a09=cos(a08);
-  a10=(a07*a09);
-  a11=(a00+a10);
-  a12=casadi_sq(a11);
-  a13=sin(a08);
-  a14=(a07*a13);
-  a15=casadi_sq(a14);
-  a12=(a12+a15);
-  a16=arg[7]? arg[7][6] : 0;
-  a17=(a12*a16);
-  a18=arg[2]? arg[2][6] : 0;
-  a19=(2.*a11);
-  a20=arg[7]? arg[7][5] : 0;
-  a21=(a09*a20);
-  a22=sin(a08);
-  a23=arg[5]? arg[5][1] : 0;
-  a24=(a22*a23);
-  a25=(a07*a24);
-  a21=(a21-a25);
-  a25=(a06+a21);
-  a26=(a19*a25);
-  a27=(2.*a14);
-  a28=(a13*a20);
-  a08=cos(a08);
-  a23=(a08*a23);
-  a29=(a07*a23);
-  a28=(a28+a29);
-  a29=(a27*a28);
-  a26=(a26+a29);
-  a26=(a18*a26);
-  a17=(a17+a26);
-  a03=(a03+a17);
-  if (res[0]!=0) res[0][0]=a03;
-  a03=(a11*a10);
-  a03=(a15+a03);
-  a17=(a03*a16);
-  a26=(a10*a25);
-  a30=(a11*a21);
-  a26=(a26+a30);
-  a26=(a29+a26);
-  a26=(a18*a26);
-  a17=(a17+a26);
-  if (res[0]!=0) res[0][1]=a17;
-  if (res[0]!=0) res[0][2]=a17;
-  a17=casadi_sq(a10);
-  a15=(a15+a17);
-  a17=(a15*a16);
-  a26=(2.*a10);
-  a30=(a26*a21);
-  a29=(a29+a30);
-  a29=(a18*a29);
-  a17=(a17+a29);
-  if (res[0]!=0) res[0][3]=a17;
-  a17=arg[7]? arg[7][11] : 0;
-  a29=(a01*a17);
-  a30=arg[7]? arg[7][10] : 0;
-  a31=(a05*a30);
-  a31=(a04*a31);
-  a29=(a29+a31);
-  a31=arg[7]? arg[7][16] : 0;
-  a32=(a12*a31);
-  a33=arg[7]? arg[7][15] : 0;
-  a34=(a09*a33);
-  a35=arg[5]? arg[5][3] : 0;
-  a36=(a22*a35);
-  a37=(a07*a36);
-  a34=(a34-a37);
-  a37=(a30+a34);
-  a38=(a19*a37);
-  a39=(a13*a33);
-  a35=(a08*a35);
-  a40=(a07*a35);
-  a39=(a39+a40);
-  a40=(a27*a39);
-  a38=(a38+a40);
-  a38=(a18*a38);
-  a32=(a32+a38);
-  a29=(a29+a32);
-  if (res[0]!=0) res[0][4]=a29;
-  a29=(a03*a31);
-  a32=(a10*a37);
-  a38=(a11*a34);
-  a32=(a32+a38);
-  a32=(a40+a32);
-  a32=(a18*a32);
-  a29=(a29+a32);
-  if (res[0]!=0) res[0][5]=a29;
-  if (res[0]!=0) res[0][6]=a29;
-  a29=(a15*a31);
-  a32=(a26*a34);
-  a40=(a40+a32);
-  a40=(a18*a40);
-  a29=(a29+a40);
-  if (res[0]!=0) res[0][7]=a29;
-  a29=arg[7]? arg[7][21] : 0;
-  a40=(a01*a29);
-  a32=arg[7]? arg[7][20] : 0;
-  a38=(a05*a32);
-  a38=(a04*a38);
-  a40=(a40+a38);
-  a38=arg[7]? arg[7][26] : 0;
-  a41=(a12*a38);
-  a42=arg[7]? arg[7][25] : 0;
-  a43=(a09*a42);
-  a44=arg[5]? arg[5][5] : 0;
-  a45=(a22*a44);
-  a46=(a07*a45);
-  a43=(a43-a46);
-  a46=(a32+a43);
-  a47=(a19*a46);
-  a48=(a13*a42);
-  a44=(a08*a44);
-  a49=(a07*a44);
-  a48=(a48+a49);
-  a49=(a27*a48);
-  a47=(a47+a49);
-  a47=(a18*a47);
-  a41=(a41+a47);
-  a40=(a40+a41);
-  if (res[0]!=0) res[0][8]=a40;
-  a40=(a03*a38);
-  a41=(a10*a46);
-  a47=(a11*a43);
-  a41=(a41+a47);
-  a41=(a49+a41);
-  a41=(a18*a41);
-  a40=(a40+a41);
-  if (res[0]!=0) res[0][9]=a40;
-  if (res[0]!=0) res[0][10]=a40;
-  a40=(a15*a38);
-  a41=(a26*a43);
-  a49=(a49+a41);
-  a49=(a18*a49);
-  a40=(a40+a49);
-  if (res[0]!=0) res[0][11]=a40;
-  a40=arg[7]? arg[7][31] : 0;
-  a01=(a01*a40);
-  a49=arg[7]? arg[7][30] : 0;
-  a05=(a05*a49);
-  a05=(a04*a05);
-  a01=(a01+a05);
-  a05=arg[7]? arg[7][36] : 0;
-  a12=(a12*a05);
-  a41=arg[7]? arg[7][35] : 0;
-  a47=(a09*a41);
-  a50=arg[5]? arg[5][7] : 0;
-  a22=(a22*a50);
-  a51=(a07*a22);
-  a47=(a47-a51);
-  a51=(a49+a47);
-  a19=(a19*a51);
-  a52=(a13*a41);
-  a08=(a08*a50);
-  a50=(a07*a08);
-  a52=(a52+a50);
-  a27=(a27*a52);
-  a19=(a19+a27);
-  a19=(a18*a19);
-  a12=(a12+a19);
-  a01=(a01+a12);
-  if (res[0]!=0) res[0][12]=a01;
-  a03=(a03*a05);
-  a01=(a10*a51);
-  a12=(a11*a47);
-  a01=(a01+a12);
-  a01=(a27+a01);
-  a01=(a18*a01);
-  a03=(a03+a01);
-  if (res[0]!=0) res[0][13]=a03;
-  if (res[0]!=0) res[0][14]=a03;
-  a15=(a15*a05);
-  a26=(a26*a47);
-  a27=(a27+a26);
-  a27=(a18*a27);
-  a15=(a15+a27);
-  if (res[0]!=0) res[0][15]=a15;
-  a15=arg[1]? arg[1][0] : 0;
-  a27=arg[1]? arg[1][1] : 0;
-  a26=5.0000000000000000e-01;
-  a03=(-a14);
-  a03=(2.*a03);
-  a01=(a03*a11);
-  a12=(2.*a10);
-  a19=(a12*a14);
-  a01=(a01+a19);
-  a50=(a01*a16);
-  a53=(-a28);
-  a53=(2.*a53);
-  a54=(a11*a53);
-  a55=(a03*a25);
-  a54=(a54+a55);
-  a55=(2.*a21);
-  a55=(a14*a55);
-  a56=(a12*a28);
-  a55=(a55+a56);
-  a54=(a54+a55);
-  a54=(a18*a54);
-  a50=(a50+a54);
-  a54=(a26*a50);
-  a56=(a27*a54);
-  a57=(a18*a01);
-  a58=(a26*a57);
-  a59=arg[6]? arg[6][1] : 0;
-  a60=(a58*a59);
-  a56=(a56+a60);
-  a56=(a15*a56);
-  a60=(a58*a27);
-  a61=arg[6]? arg[6][0] : 0;
-  a62=(a60*a61);
-  a56=(a56+a62);
-  a62=(a14*a11);
-  a63=(a14*a10);
-  a62=(a62+a63);
-  a62=(a19-a62);
-  a63=(a62*a16);
-  a64=(a11*a28);
-  a25=(a14*a25);
-  a64=(a64+a25);
-  a28=(a10*a28);
-  a25=(a14*a21);
-  a28=(a28+a25);
-  a64=(a64+a28);
-  a64=(a55-a64);
-  a64=(a18*a64);
-  a63=(a63+a64);
-  a63=(a27*a63);
-  a64=(a18*a62);
-  a28=(a64*a59);
-  a63=(a63+a28);
-  a54=(a15*a54);
-  a28=(a58*a61);
-  a54=(a54+a28);
-  a63=(a63+a54);
-  a63=(a27*a63);
-  a54=(a64*a27);
-  a28=(a58*a15);
-  a54=(a54+a28);
-  a28=(a54*a59);
-  a63=(a63+a28);
-  a56=(a56+a63);
-  a63=9.8100000000000005e+00;
-  a28=arg[0]? arg[0][0] : 0;
-  a25=cos(a28);
-  a65=(a25*a06);
-  a66=sin(a28);
-  a67=arg[5]? arg[5][0] : 0;
-  a68=(a66*a67);
-  a69=(a00*a68);
-  a65=(a65-a69);
-  a69=(a63*a65);
-  a69=(a04*a69);
-  a70=(a00*a25);
-  a71=(a63*a70);
-  a02=(a71*a02);
-  a69=(a69+a02);
-  a02=(a25*a20);
-  a72=(a07*a68);
-  a02=(a02-a72);
-  a02=(a09*a02);
-  a72=(a07*a25);
-  a24=(a72*a24);
-  a02=(a02-a24);
-  a65=(a65+a02);
-  a02=sin(a28);
-  a20=(a02*a20);
-  a28=cos(a28);
-  a67=(a28*a67);
-  a67=(a07*a67);
-  a20=(a20+a67);
-  a20=(a13*a20);
-  a67=(a07*a02);
-  a23=(a67*a23);
-  a20=(a20+a23);
-  a65=(a65-a20);
-  a20=(a63*a65);
-  a20=(a18*a20);
-  a23=(a72*a09);
-  a70=(a70+a23);
-  a23=(a67*a13);
-  a70=(a70-a23);
-  a23=(a63*a70);
-  a24=(a23*a16);
+  a01=5.0000000000000000e-01;
+  a02=arg[3]? arg[3][6] : 0;
+  a03=arg[3]? arg[3][5] : 0;
+  a04=arg[0]? arg[0][1] : 0;
+  a05=sin(a04);
+  a06=(a03*a05);
+  a07=(-a06);
+  a07=(2.*a07);
+  a08=arg[3]? arg[3][0] : 0;
+  a09=cos(a04);
+  a10=(a03*a09);
+  a11=(a08+a10);
+  a12=(a07*a11);
+  a13=(2.*a10);
+  a14=(a13*a06);
+  a12=(a12+a14);
+  a15=(a02*a12);
+  a16=(a01*a15);
+  a17=arg[1]? arg[1][1] : 0;
+  a18=(a16*a17);
+  a19=arg[1]? arg[1][0] : 0;
+  a20=(a18*a19);
+  a21=(a06*a11);
+  a22=(a06*a10);
+  a21=(a21+a22);
+  a21=(a14-a21);
+  a22=(a02*a21);
+  a23=(a22*a17);
+  a24=(a16*a19);
+  a23=(a23+a24);
+  a24=(a23*a17);
   a20=(a20+a24);
-  a69=(a69+a20);
-  a56=(a56+a69);
-  a69=arg[2]? arg[2][2] : 0;
-  a20=(a69*a61);
-  a24=arg[7]? arg[7][2] : 0;
-  a24=(a15*a24);
-  a20=(a20+a24);
-  a24=arg[2]? arg[2][4] : 0;
-  a73=(a15/a24);
-  a74=tanh(a73);
-  a75=arg[7]? arg[7][3] : 0;
-  a75=(a74*a75);
-  a76=arg[2]? arg[2][3] : 0;
-  a77=1.;
-  a78=casadi_sq(a74);
-  a78=(a77-a78);
-  a79=(a61/a24);
-  a73=(a73/a24);
-  a80=arg[7]? arg[7][4] : 0;
-  a80=(a73*a80);
-  a79=(a79-a80);
-  a79=(a78*a79);
-  a79=(a76*a79);
-  a75=(a75+a79);
-  a20=(a20+a75);
-  a56=(a56+a20);
-  if (res[1]!=0) res[1][0]=a56;
-  a56=-5.0000000000000000e-01;
-  a50=(a56*a50);
-  a50=(a15*a50);
-  a57=(a56*a57);
-  a20=(a57*a61);
-  a50=(a50+a20);
-  a50=(a15*a50);
-  a20=(a57*a15);
-  a61=(a20*a61);
-  a50=(a50+a61);
-  a61=(a03*a10);
-  a61=(a61+a19);
-  a19=(a61*a16);
-  a53=(a10*a53);
-  a21=(a03*a21);
-  a53=(a53+a21);
-  a53=(a53+a55);
-  a53=(a18*a53);
-  a19=(a19+a53);
-  a19=(a26*a19);
-  a19=(a27*a19);
-  a53=(a18*a61);
-  a53=(a26*a53);
-  a55=(a53*a59);
-  a19=(a19+a55);
-  a19=(a27*a19);
-  a55=(a53*a27);
-  a21=(a55*a59);
-  a19=(a19+a21);
-  a50=(a50+a19);
-  a19=-9.8100000000000005e+00;
+  a24=9.8100000000000005e+00;
+  a25=arg[0]? arg[0][0] : 0;
+  a26=cos(a25);
+  a27=(a08*a26);
+  a28=(a24*a27);
+  a29=arg[3]? arg[3][1] : 0;
+  a30=(a28*a29);
+  a31=(a03*a26);
+  a32=(a31*a09);
+  a27=(a27+a32);
+  a32=sin(a25);
+  a33=(a03*a32);
+  a34=(a33*a05);
+  a27=(a27-a34);
+  a34=(a24*a27);
+  a35=(a34*a02);
+  a30=(a30+a35);
+  a20=(a20+a30);
+  a30=arg[3]? arg[3][2] : 0;
+  a35=(a19*a30);
+  a36=arg[3]? arg[3][3] : 0;
+  a37=arg[3]? arg[3][4] : 0;
+  a38=(a19/a37);
+  a39=tanh(a38);
+  a40=(a36*a39);
+  a35=(a35+a40);
+  a20=(a20+a35);
+  a00=(a00-a20);
+  a20=casadi_sq(a06);
+  a35=casadi_sq(a10);
+  a35=(a20+a35);
+  a40=arg[8]? arg[8][6] : 0;
+  a41=(a35*a40);
+  a42=(2.*a06);
+  a43=arg[8]? arg[8][5] : 0;
+  a44=(a05*a43);
+  a45=cos(a04);
+  a46=arg[5]? arg[5][1] : 0;
+  a47=(a45*a46);
+  a48=(a03*a47);
+  a44=(a44+a48);
+  a48=(a42*a44);
+  a49=(2.*a10);
+  a50=(a09*a43);
+  a04=sin(a04);
+  a46=(a04*a46);
+  a51=(a03*a46);
+  a50=(a50-a51);
+  a51=(a49*a50);
+  a51=(a48+a51);
+  a51=(a02*a51);
+  a41=(a41+a51);
+  a51=casadi_sq(a08);
+  a52=(a29*a51);
+  a53=casadi_sq(a11);
+  a53=(a53+a20);
+  a54=(a02*a53);
+  a52=(a52+a54);
+  a54=(a02*a35);
+  a55=(a52*a54);
+  a56=(a11*a10);
+  a20=(a20+a56);
+  a56=(a02*a20);
+  a57=casadi_sq(a56);
+  a55=(a55-a57);
+  a57=(a41/a55);
+  a58=(a54/a55);
+  a59=(a58/a55);
+  a60=arg[8]? arg[8][1] : 0;
+  a61=(a51*a60);
+  a62=(2.*a08);
+  a63=arg[8]? arg[8][0] : 0;
+  a64=(a62*a63);
+  a64=(a29*a64);
+  a61=(a61+a64);
+  a64=(a53*a40);
+  a65=(2.*a11);
+  a66=(a63+a50);
+  a67=(a65*a66);
+  a67=(a67+a48);
+  a67=(a02*a67);
+  a64=(a64+a67);
+  a61=(a61+a64);
+  a64=(a54*a61);
+  a41=(a52*a41);
+  a64=(a64+a41);
+  a41=(2.*a56);
+  a67=(a20*a40);
+  a68=(a10*a66);
+  a69=(a11*a50);
+  a68=(a68+a69);
+  a48=(a48+a68);
+  a48=(a02*a48);
+  a67=(a67+a48);
+  a48=(a41*a67);
+  a64=(a64-a48);
+  a48=(a59*a64);
+  a57=(a57-a48);
+  a57=(a00*a57);
+  a48=arg[7]? arg[7][0] : 0;
+  a68=(a12*a40);
+  a69=(-a44);
+  a69=(2.*a69);
+  a70=(a11*a69);
+  a71=(a07*a66);
+  a70=(a70+a71);
+  a71=(2.*a50);
+  a71=(a06*a71);
+  a72=(a13*a44);
+  a71=(a71+a72);
+  a70=(a70+a71);
+  a70=(a02*a70);
+  a68=(a68+a70);
+  a70=(a01*a68);
+  a72=(a17*a70);
+  a73=arg[6]? arg[6][1] : 0;
+  a74=(a16*a73);
+  a72=(a72+a74);
+  a72=(a19*a72);
+  a74=arg[6]? arg[6][0] : 0;
+  a75=(a18*a74);
+  a72=(a72+a75);
+  a75=(a21*a40);
+  a76=(a11*a44);
+  a66=(a06*a66);
+  a76=(a76+a66);
+  a44=(a10*a44);
+  a66=(a06*a50);
+  a44=(a44+a66);
+  a76=(a76+a44);
+  a76=(a71-a76);
+  a76=(a02*a76);
+  a75=(a75+a76);
+  a75=(a17*a75);
+  a76=(a22*a73);
+  a75=(a75+a76);
   a70=(a19*a70);
-  a21=(a63*a00);
-  a75=(a21*a25);
-  a70=(a70+a75);
-  a16=(a70*a16);
-  a65=(a19*a65);
-  a06=(a63*a06);
-  a06=(a25*a06);
-  a68=(a21*a68);
-  a06=(a06-a68);
-  a65=(a65+a06);
-  a65=(a18*a65);
-  a16=(a16+a65);
-  a50=(a50-a16);
-  a16=arg[2]? arg[2][7] : 0;
-  a65=(a16*a59);
-  a06=arg[7]? arg[7][7] : 0;
-  a06=(a27*a06);
-  a65=(a65+a06);
-  a06=arg[2]? arg[2][9] : 0;
-  a68=(a27/a06);
-  a75=tanh(a68);
-  a79=arg[7]? arg[7][8] : 0;
-  a79=(a75*a79);
-  a80=arg[2]? arg[2][8] : 0;
-  a81=casadi_sq(a75);
-  a77=(a77-a81);
-  a59=(a59/a06);
-  a68=(a68/a06);
-  a81=arg[7]? arg[7][9] : 0;
-  a81=(a68*a81);
-  a59=(a59-a81);
-  a59=(a77*a59);
-  a59=(a80*a59);
-  a79=(a79+a59);
-  a65=(a65+a79);
-  a50=(a50+a65);
-  if (res[1]!=0) res[1][1]=a50;
-  a50=(a01*a31);
-  a65=(-a39);
-  a65=(2.*a65);
-  a79=(a11*a65);
-  a59=(a03*a37);
-  a79=(a79+a59);
-  a59=(2.*a34);
-  a59=(a14*a59);
-  a81=(a12*a39);
-  a59=(a59+a81);
-  a79=(a79+a59);
-  a79=(a18*a79);
-  a50=(a50+a79);
-  a79=(a26*a50);
-  a81=(a27*a79);
-  a82=arg[6]? arg[6][3] : 0;
-  a83=(a58*a82);
-  a81=(a81+a83);
-  a81=(a15*a81);
-  a83=arg[6]? arg[6][2] : 0;
-  a84=(a60*a83);
-  a81=(a81+a84);
-  a84=(a62*a31);
-  a85=(a11*a39);
-  a37=(a14*a37);
-  a85=(a85+a37);
-  a39=(a10*a39);
-  a37=(a14*a34);
-  a39=(a39+a37);
-  a85=(a85+a39);
-  a85=(a59-a85);
-  a85=(a18*a85);
-  a84=(a84+a85);
-  a84=(a27*a84);
-  a85=(a64*a82);
-  a84=(a84+a85);
-  a79=(a15*a79);
-  a85=(a58*a83);
-  a79=(a79+a85);
-  a84=(a84+a79);
-  a84=(a27*a84);
-  a79=(a54*a82);
-  a84=(a84+a79);
-  a81=(a81+a84);
-  a84=(a25*a30);
-  a79=arg[5]? arg[5][2] : 0;
-  a85=(a66*a79);
-  a39=(a00*a85);
-  a84=(a84-a39);
-  a39=(a63*a84);
-  a39=(a04*a39);
-  a17=(a71*a17);
-  a39=(a39+a17);
-  a17=(a25*a33);
-  a37=(a07*a85);
-  a17=(a17-a37);
-  a17=(a09*a17);
-  a36=(a72*a36);
-  a17=(a17-a36);
-  a84=(a84+a17);
-  a33=(a02*a33);
-  a79=(a28*a79);
-  a79=(a07*a79);
-  a33=(a33+a79);
-  a33=(a13*a33);
-  a35=(a67*a35);
-  a33=(a33+a35);
-  a84=(a84-a33);
-  a33=(a63*a84);
-  a33=(a18*a33);
-  a35=(a23*a31);
-  a33=(a33+a35);
-  a39=(a39+a33);
-  a81=(a81+a39);
-  a39=(a69*a83);
-  a33=arg[7]? arg[7][12] : 0;
-  a33=(a15*a33);
-  a39=(a39+a33);
-  a33=arg[7]? arg[7][13] : 0;
-  a33=(a74*a33);
-  a35=(a83/a24);
-  a79=arg[7]? arg[7][14] : 0;
-  a79=(a73*a79);
-  a35=(a35-a79);
-  a35=(a78*a35);
-  a35=(a76*a35);
-  a33=(a33+a35);
-  a39=(a39+a33);
-  a81=(a81+a39);
-  if (res[1]!=0) res[1][2]=a81;
-  a50=(a56*a50);
-  a50=(a15*a50);
-  a81=(a57*a83);
-  a50=(a50+a81);
-  a50=(a15*a50);
-  a83=(a20*a83);
-  a50=(a50+a83);
-  a83=(a61*a31);
-  a65=(a10*a65);
-  a34=(a03*a34);
-  a65=(a65+a34);
-  a65=(a65+a59);
-  a65=(a18*a65);
-  a83=(a83+a65);
-  a83=(a26*a83);
-  a83=(a27*a83);
-  a65=(a53*a82);
-  a83=(a83+a65);
-  a83=(a27*a83);
-  a65=(a55*a82);
-  a83=(a83+a65);
-  a50=(a50+a83);
-  a31=(a70*a31);
-  a84=(a19*a84);
-  a30=(a63*a30);
-  a30=(a25*a30);
-  a85=(a21*a85);
-  a30=(a30-a85);
-  a84=(a84+a30);
-  a84=(a18*a84);
-  a31=(a31+a84);
-  a50=(a50-a31);
-  a31=(a16*a82);
-  a84=arg[7]? arg[7][17] : 0;
-  a84=(a27*a84);
-  a31=(a31+a84);
-  a84=arg[7]? arg[7][18] : 0;
-  a84=(a75*a84);
-  a82=(a82/a06);
-  a30=arg[7]? arg[7][19] : 0;
-  a30=(a68*a30);
-  a82=(a82-a30);
-  a82=(a77*a82);
-  a82=(a80*a82);
-  a84=(a84+a82);
-  a31=(a31+a84);
-  a50=(a50+a31);
-  if (res[1]!=0) res[1][3]=a50;
-  a50=(a01*a38);
-  a31=(-a48);
-  a31=(2.*a31);
-  a84=(a11*a31);
-  a82=(a03*a46);
-  a84=(a84+a82);
-  a82=(2.*a43);
-  a82=(a14*a82);
-  a30=(a12*a48);
-  a82=(a82+a30);
-  a84=(a84+a82);
-  a84=(a18*a84);
-  a50=(a50+a84);
-  a84=(a26*a50);
-  a30=(a27*a84);
-  a85=arg[6]? arg[6][5] : 0;
-  a83=(a58*a85);
-  a30=(a30+a83);
-  a30=(a15*a30);
-  a83=arg[6]? arg[6][4] : 0;
-  a65=(a60*a83);
-  a30=(a30+a65);
-  a65=(a62*a38);
-  a59=(a11*a48);
-  a46=(a14*a46);
-  a59=(a59+a46);
-  a48=(a10*a48);
-  a46=(a14*a43);
-  a48=(a48+a46);
-  a59=(a59+a48);
-  a59=(a82-a59);
-  a59=(a18*a59);
-  a65=(a65+a59);
-  a65=(a27*a65);
-  a59=(a64*a85);
-  a65=(a65+a59);
-  a84=(a15*a84);
-  a59=(a58*a83);
-  a84=(a84+a59);
-  a65=(a65+a84);
-  a65=(a27*a65);
-  a84=(a54*a85);
-  a65=(a65+a84);
-  a30=(a30+a65);
-  a65=(a25*a32);
-  a84=arg[5]? arg[5][4] : 0;
-  a59=(a66*a84);
-  a48=(a00*a59);
-  a65=(a65-a48);
-  a48=(a63*a65);
-  a48=(a04*a48);
-  a29=(a71*a29);
-  a48=(a48+a29);
-  a29=(a25*a42);
-  a46=(a07*a59);
-  a29=(a29-a46);
-  a29=(a09*a29);
-  a45=(a72*a45);
-  a29=(a29-a45);
-  a65=(a65+a29);
+  a76=(a16*a74);
+  a70=(a70+a76);
+  a75=(a75+a70);
+  a75=(a17*a75);
+  a70=(a23*a73);
+  a75=(a75+a70);
+  a72=(a72+a75);
+  a75=(a26*a63);
+  a70=sin(a25);
+  a76=arg[5]? arg[5][0] : 0;
+  a44=(a70*a76);
+  a66=(a08*a44);
+  a75=(a75-a66);
+  a66=(a24*a75);
+  a66=(a29*a66);
+  a60=(a28*a60);
+  a66=(a66+a60);
+  a60=(a26*a43);
+  a77=(a03*a44);
+  a60=(a60-a77);
+  a60=(a09*a60);
+  a46=(a31*a46);
+  a60=(a60-a46);
+  a75=(a75+a60);
+  a43=(a32*a43);
+  a25=cos(a25);
+  a76=(a25*a76);
+  a76=(a03*a76);
+  a43=(a43+a76);
+  a43=(a05*a43);
+  a47=(a33*a47);
+  a43=(a43+a47);
+  a75=(a75-a43);
+  a43=(a24*a75);
+  a43=(a02*a43);
+  a47=(a34*a40);
+  a43=(a43+a47);
+  a66=(a66+a43);
+  a72=(a72+a66);
+  a66=(a30*a74);
+  a43=arg[8]? arg[8][2] : 0;
+  a43=(a19*a43);
+  a66=(a66+a43);
+  a43=arg[8]? arg[8][3] : 0;
+  a43=(a39*a43);
+  a47=1.;
+  a76=casadi_sq(a39);
+  a76=(a47-a76);
+  a60=(a74/a37);
+  a38=(a38/a37);
+  a46=arg[8]? arg[8][4] : 0;
+  a46=(a38*a46);
+  a60=(a60-a46);
+  a60=(a76*a60);
+  a60=(a36*a60);
+  a43=(a43+a60);
+  a66=(a66+a43);
+  a72=(a72+a66);
+  a48=(a48-a72);
+  a72=(a58*a48);
+  a57=(a57+a72);
+  a72=arg[2]? arg[2][1] : 0;
+  a66=-5.0000000000000000e-01;
+  a15=(a66*a15);
+  a43=(a15*a19);
+  a60=(a43*a19);
+  a46=(a07*a10);
+  a46=(a46+a14);
+  a14=(a02*a46);
+  a14=(a01*a14);
+  a77=(a14*a17);
+  a78=(a77*a17);
+  a60=(a60+a78);
+  a78=-9.8100000000000005e+00;
+  a27=(a78*a27);
+  a79=(a24*a08);
+  a80=(a79*a26);
+  a27=(a27+a80);
+  a80=(a02*a27);
+  a60=(a60-a80);
+  a80=arg[3]? arg[3][7] : 0;
+  a81=(a17*a80);
+  a82=arg[3]? arg[3][8] : 0;
+  a83=arg[3]? arg[3][9] : 0;
+  a84=(a17/a83);
+  a85=tanh(a84);
+  a86=(a82*a85);
+  a81=(a81+a86);
+  a60=(a60+a81);
+  a72=(a72-a60);
+  a60=(a67/a55);
+  a81=(a56/a55);
+  a86=(a81/a55);
+  a87=(a86*a64);
+  a60=(a60-a87);
+  a60=(a72*a60);
+  a87=arg[7]? arg[7][1] : 0;
+  a68=(a66*a68);
+  a68=(a19*a68);
+  a88=(a15*a74);
+  a68=(a68+a88);
+  a68=(a19*a68);
+  a74=(a43*a74);
+  a68=(a68+a74);
+  a74=(a46*a40);
+  a69=(a10*a69);
+  a50=(a07*a50);
+  a69=(a69+a50);
+  a69=(a69+a71);
+  a69=(a02*a69);
+  a74=(a74+a69);
+  a74=(a01*a74);
+  a74=(a17*a74);
+  a69=(a14*a73);
+  a74=(a74+a69);
+  a74=(a17*a74);
+  a69=(a77*a73);
+  a74=(a74+a69);
+  a68=(a68+a74);
+  a40=(a27*a40);
+  a75=(a78*a75);
+  a63=(a24*a63);
+  a63=(a26*a63);
+  a44=(a79*a44);
+  a63=(a63-a44);
+  a75=(a75+a63);
+  a75=(a02*a75);
+  a40=(a40+a75);
+  a68=(a68-a40);
+  a40=(a80*a73);
+  a75=arg[8]? arg[8][7] : 0;
+  a75=(a17*a75);
+  a40=(a40+a75);
+  a75=arg[8]? arg[8][8] : 0;
+  a75=(a85*a75);
+  a63=casadi_sq(a85);
+  a47=(a47-a63);
+  a73=(a73/a83);
+  a84=(a84/a83);
+  a63=arg[8]? arg[8][9] : 0;
+  a63=(a84*a63);
+  a73=(a73-a63);
+  a73=(a47*a73);
+  a73=(a82*a73);
+  a75=(a75+a73);
+  a40=(a40+a75);
+  a68=(a68+a40);
+  a87=(a87-a68);
+  a68=(a81*a87);
+  a60=(a60+a68);
+  a57=(a57-a60);
+  if (res[0]!=0) res[0][0]=a57;
+  a61=(a61/a55);
+  a57=(a52/a55);
+  a60=(a57/a55);
+  a68=(a60*a64);
+  a61=(a61-a68);
+  a61=(a72*a61);
+  a87=(a57*a87);
+  a61=(a61+a87);
+  a67=(a67/a55);
+  a56=(a56/a55);
+  a87=(a56/a55);
+  a64=(a87*a64);
+  a67=(a67-a64);
+  a67=(a00*a67);
+  a48=(a56*a48);
+  a67=(a67+a48);
+  a61=(a61-a67);
+  if (res[0]!=0) res[0][1]=a61;
+  a61=arg[8]? arg[8][16] : 0;
+  a67=(a35*a61);
+  a48=arg[8]? arg[8][15] : 0;
+  a64=(a05*a48);
+  a68=arg[5]? arg[5][3] : 0;
+  a40=(a45*a68);
+  a75=(a03*a40);
+  a64=(a64+a75);
+  a75=(a42*a64);
+  a73=(a09*a48);
+  a68=(a04*a68);
+  a63=(a03*a68);
+  a73=(a73-a63);
+  a63=(a49*a73);
+  a63=(a75+a63);
+  a63=(a02*a63);
+  a67=(a67+a63);
+  a63=(a67/a55);
+  a44=arg[8]? arg[8][11] : 0;
+  a74=(a51*a44);
+  a69=arg[8]? arg[8][10] : 0;
+  a71=(a62*a69);
+  a71=(a29*a71);
+  a74=(a74+a71);
+  a71=(a53*a61);
+  a50=(a69+a73);
+  a88=(a65*a50);
+  a88=(a88+a75);
+  a88=(a02*a88);
+  a71=(a71+a88);
+  a74=(a74+a71);
+  a71=(a54*a74);
+  a67=(a52*a67);
+  a71=(a71+a67);
+  a67=(a20*a61);
+  a88=(a10*a50);
+  a89=(a11*a73);
+  a88=(a88+a89);
+  a75=(a75+a88);
+  a75=(a02*a75);
+  a67=(a67+a75);
+  a75=(a41*a67);
+  a71=(a71-a75);
+  a75=(a59*a71);
+  a63=(a63-a75);
+  a63=(a00*a63);
+  a75=arg[7]? arg[7][2] : 0;
+  a88=(a12*a61);
+  a89=(-a64);
+  a89=(2.*a89);
+  a90=(a11*a89);
+  a91=(a07*a50);
+  a90=(a90+a91);
+  a91=(2.*a73);
+  a91=(a06*a91);
+  a92=(a13*a64);
+  a91=(a91+a92);
+  a90=(a90+a91);
+  a90=(a02*a90);
+  a88=(a88+a90);
+  a90=(a01*a88);
+  a92=(a17*a90);
+  a93=arg[6]? arg[6][3] : 0;
+  a94=(a16*a93);
+  a92=(a92+a94);
+  a92=(a19*a92);
+  a94=arg[6]? arg[6][2] : 0;
+  a95=(a18*a94);
+  a92=(a92+a95);
+  a95=(a21*a61);
+  a96=(a11*a64);
+  a50=(a06*a50);
+  a96=(a96+a50);
+  a64=(a10*a64);
+  a50=(a06*a73);
+  a64=(a64+a50);
+  a96=(a96+a64);
+  a96=(a91-a96);
+  a96=(a02*a96);
+  a95=(a95+a96);
+  a95=(a17*a95);
+  a96=(a22*a93);
+  a95=(a95+a96);
+  a90=(a19*a90);
+  a96=(a16*a94);
+  a90=(a90+a96);
+  a95=(a95+a90);
+  a95=(a17*a95);
+  a90=(a23*a93);
+  a95=(a95+a90);
+  a92=(a92+a95);
+  a95=(a26*a69);
+  a90=arg[5]? arg[5][2] : 0;
+  a96=(a70*a90);
+  a64=(a08*a96);
+  a95=(a95-a64);
+  a64=(a24*a95);
+  a64=(a29*a64);
+  a44=(a28*a44);
+  a64=(a64+a44);
+  a44=(a26*a48);
+  a50=(a03*a96);
+  a44=(a44-a50);
+  a44=(a09*a44);
+  a68=(a31*a68);
+  a44=(a44-a68);
+  a95=(a95+a44);
+  a48=(a32*a48);
+  a90=(a25*a90);
+  a90=(a03*a90);
+  a48=(a48+a90);
+  a48=(a05*a48);
+  a40=(a33*a40);
+  a48=(a48+a40);
+  a95=(a95-a48);
+  a48=(a24*a95);
+  a48=(a02*a48);
+  a40=(a34*a61);
+  a48=(a48+a40);
+  a64=(a64+a48);
+  a92=(a92+a64);
+  a64=(a30*a94);
+  a48=arg[8]? arg[8][12] : 0;
+  a48=(a19*a48);
+  a64=(a64+a48);
+  a48=arg[8]? arg[8][13] : 0;
+  a48=(a39*a48);
+  a40=(a94/a37);
+  a90=arg[8]? arg[8][14] : 0;
+  a90=(a38*a90);
+  a40=(a40-a90);
+  a40=(a76*a40);
+  a40=(a36*a40);
+  a48=(a48+a40);
+  a64=(a64+a48);
+  a92=(a92+a64);
+  a75=(a75-a92);
+  a92=(a58*a75);
+  a63=(a63+a92);
+  a92=(a67/a55);
+  a64=(a86*a71);
+  a92=(a92-a64);
+  a92=(a72*a92);
+  a64=arg[7]? arg[7][3] : 0;
+  a88=(a66*a88);
+  a88=(a19*a88);
+  a48=(a15*a94);
+  a88=(a88+a48);
+  a88=(a19*a88);
+  a94=(a43*a94);
+  a88=(a88+a94);
+  a94=(a46*a61);
+  a89=(a10*a89);
+  a73=(a07*a73);
+  a89=(a89+a73);
+  a89=(a89+a91);
+  a89=(a02*a89);
+  a94=(a94+a89);
+  a94=(a01*a94);
+  a94=(a17*a94);
+  a89=(a14*a93);
+  a94=(a94+a89);
+  a94=(a17*a94);
+  a89=(a77*a93);
+  a94=(a94+a89);
+  a88=(a88+a94);
+  a61=(a27*a61);
+  a95=(a78*a95);
+  a69=(a24*a69);
+  a69=(a26*a69);
+  a96=(a79*a96);
+  a69=(a69-a96);
+  a95=(a95+a69);
+  a95=(a02*a95);
+  a61=(a61+a95);
+  a88=(a88-a61);
+  a61=(a80*a93);
+  a95=arg[8]? arg[8][17] : 0;
+  a95=(a17*a95);
+  a61=(a61+a95);
+  a95=arg[8]? arg[8][18] : 0;
+  a95=(a85*a95);
+  a93=(a93/a83);
+  a69=arg[8]? arg[8][19] : 0;
+  a69=(a84*a69);
+  a93=(a93-a69);
+  a93=(a47*a93);
+  a93=(a82*a93);
+  a95=(a95+a93);
+  a61=(a61+a95);
+  a88=(a88+a61);
+  a64=(a64-a88);
+  a88=(a81*a64);
+  a92=(a92+a88);
+  a63=(a63-a92);
+  if (res[0]!=0) res[0][2]=a63;
+  a74=(a74/a55);
+  a63=(a60*a71);
+  a74=(a74-a63);
+  a74=(a72*a74);
+  a64=(a57*a64);
+  a74=(a74+a64);
+  a67=(a67/a55);
+  a71=(a87*a71);
+  a67=(a67-a71);
+  a67=(a00*a67);
+  a75=(a56*a75);
+  a67=(a67+a75);
+  a74=(a74-a67);
+  if (res[0]!=0) res[0][3]=a74;
+  a74=arg[8]? arg[8][26] : 0;
+  a67=(a35*a74);
+  a75=arg[8]? arg[8][25] : 0;
+  a71=(a05*a75);
+  a64=arg[5]? arg[5][5] : 0;
+  a63=(a45*a64);
+  a92=(a03*a63);
+  a71=(a71+a92);
+  a92=(a42*a71);
+  a88=(a09*a75);
+  a64=(a04*a64);
+  a61=(a03*a64);
+  a88=(a88-a61);
+  a61=(a49*a88);
+  a61=(a92+a61);
+  a61=(a02*a61);
+  a67=(a67+a61);
+  a61=(a67/a55);
+  a95=arg[8]? arg[8][21] : 0;
+  a93=(a51*a95);
+  a69=arg[8]? arg[8][20] : 0;
+  a96=(a62*a69);
+  a96=(a29*a96);
+  a93=(a93+a96);
+  a96=(a53*a74);
+  a94=(a69+a88);
+  a89=(a65*a94);
+  a89=(a89+a92);
+  a89=(a02*a89);
+  a96=(a96+a89);
+  a93=(a93+a96);
+  a96=(a54*a93);
+  a67=(a52*a67);
+  a96=(a96+a67);
+  a67=(a20*a74);
+  a89=(a10*a94);
+  a91=(a11*a88);
+  a89=(a89+a91);
+  a92=(a92+a89);
+  a92=(a02*a92);
+  a67=(a67+a92);
+  a92=(a41*a67);
+  a96=(a96-a92);
+  a92=(a59*a96);
+  a61=(a61-a92);
+  a61=(a00*a61);
+  a92=arg[7]? arg[7][4] : 0;
+  a89=(a12*a74);
+  a91=(-a71);
+  a91=(2.*a91);
+  a73=(a11*a91);
+  a48=(a07*a94);
+  a73=(a73+a48);
+  a48=(2.*a88);
+  a48=(a06*a48);
+  a40=(a13*a71);
+  a48=(a48+a40);
+  a73=(a73+a48);
+  a73=(a02*a73);
+  a89=(a89+a73);
+  a73=(a01*a89);
+  a40=(a17*a73);
+  a90=arg[6]? arg[6][5] : 0;
+  a44=(a16*a90);
+  a40=(a40+a44);
+  a40=(a19*a40);
+  a44=arg[6]? arg[6][4] : 0;
+  a68=(a18*a44);
+  a40=(a40+a68);
+  a68=(a21*a74);
+  a50=(a11*a71);
+  a94=(a06*a94);
+  a50=(a50+a94);
+  a71=(a10*a71);
+  a94=(a06*a88);
+  a71=(a71+a94);
+  a50=(a50+a71);
+  a50=(a48-a50);
+  a50=(a02*a50);
+  a68=(a68+a50);
+  a68=(a17*a68);
+  a50=(a22*a90);
+  a68=(a68+a50);
+  a73=(a19*a73);
+  a50=(a16*a44);
+  a73=(a73+a50);
+  a68=(a68+a73);
+  a68=(a17*a68);
+  a73=(a23*a90);
+  a68=(a68+a73);
+  a40=(a40+a68);
+  a68=(a26*a69);
+  a73=arg[5]? arg[5][4] : 0;
+  a50=(a70*a73);
+  a71=(a08*a50);
+  a68=(a68-a71);
+  a71=(a24*a68);
+  a71=(a29*a71);
+  a95=(a28*a95);
+  a71=(a71+a95);
+  a95=(a26*a75);
+  a94=(a03*a50);
+  a95=(a95-a94);
+  a95=(a09*a95);
+  a64=(a31*a64);
+  a95=(a95-a64);
+  a68=(a68+a95);
+  a75=(a32*a75);
+  a73=(a25*a73);
+  a73=(a03*a73);
+  a75=(a75+a73);
+  a75=(a05*a75);
+  a63=(a33*a63);
+  a75=(a75+a63);
+  a68=(a68-a75);
+  a75=(a24*a68);
+  a75=(a02*a75);
+  a63=(a34*a74);
+  a75=(a75+a63);
+  a71=(a71+a75);
+  a40=(a40+a71);
+  a71=(a30*a44);
+  a75=arg[8]? arg[8][22] : 0;
+  a75=(a19*a75);
+  a71=(a71+a75);
+  a75=arg[8]? arg[8][23] : 0;
+  a75=(a39*a75);
+  a63=(a44/a37);
+  a73=arg[8]? arg[8][24] : 0;
+  a73=(a38*a73);
+  a63=(a63-a73);
+  a63=(a76*a63);
+  a63=(a36*a63);
+  a75=(a75+a63);
+  a71=(a71+a75);
+  a40=(a40+a71);
+  a92=(a92-a40);
+  a40=(a58*a92);
+  a61=(a61+a40);
+  a40=(a67/a55);
+  a71=(a86*a96);
+  a40=(a40-a71);
+  a40=(a72*a40);
+  a71=arg[7]? arg[7][5] : 0;
+  a89=(a66*a89);
+  a89=(a19*a89);
+  a75=(a15*a44);
+  a89=(a89+a75);
+  a89=(a19*a89);
+  a44=(a43*a44);
+  a89=(a89+a44);
+  a44=(a46*a74);
+  a91=(a10*a91);
+  a88=(a07*a88);
+  a91=(a91+a88);
+  a91=(a91+a48);
+  a91=(a02*a91);
+  a44=(a44+a91);
+  a44=(a01*a44);
+  a44=(a17*a44);
+  a91=(a14*a90);
+  a44=(a44+a91);
+  a44=(a17*a44);
+  a91=(a77*a90);
+  a44=(a44+a91);
+  a89=(a89+a44);
+  a74=(a27*a74);
+  a68=(a78*a68);
+  a69=(a24*a69);
+  a69=(a26*a69);
+  a50=(a79*a50);
+  a69=(a69-a50);
+  a68=(a68+a69);
+  a68=(a02*a68);
+  a74=(a74+a68);
+  a89=(a89-a74);
+  a74=(a80*a90);
+  a68=arg[8]? arg[8][27] : 0;
+  a68=(a17*a68);
+  a74=(a74+a68);
+  a68=arg[8]? arg[8][28] : 0;
+  a68=(a85*a68);
+  a90=(a90/a83);
+  a69=arg[8]? arg[8][29] : 0;
+  a69=(a84*a69);
+  a90=(a90-a69);
+  a90=(a47*a90);
+  a90=(a82*a90);
+  a68=(a68+a90);
+  a74=(a74+a68);
+  a89=(a89+a74);
+  a71=(a71-a89);
+  a89=(a81*a71);
+  a40=(a40+a89);
+  a61=(a61-a40);
+  if (res[0]!=0) res[0][4]=a61;
+  a93=(a93/a55);
+  a61=(a60*a96);
+  a93=(a93-a61);
+  a93=(a72*a93);
+  a71=(a57*a71);
+  a93=(a93+a71);
+  a67=(a67/a55);
+  a96=(a87*a96);
+  a67=(a67-a96);
+  a67=(a00*a67);
+  a92=(a56*a92);
+  a67=(a67+a92);
+  a93=(a93-a67);
+  if (res[0]!=0) res[0][5]=a93;
+  a93=arg[8]? arg[8][36] : 0;
+  a35=(a35*a93);
+  a67=arg[8]? arg[8][35] : 0;
+  a92=(a05*a67);
+  a96=arg[5]? arg[5][7] : 0;
+  a45=(a45*a96);
+  a71=(a03*a45);
+  a92=(a92+a71);
+  a42=(a42*a92);
+  a71=(a09*a67);
+  a04=(a04*a96);
+  a96=(a03*a04);
+  a71=(a71-a96);
+  a49=(a49*a71);
+  a49=(a42+a49);
+  a49=(a02*a49);
+  a35=(a35+a49);
+  a49=(a35/a55);
+  a96=arg[8]? arg[8][31] : 0;
+  a51=(a51*a96);
+  a61=arg[8]? arg[8][30] : 0;
+  a62=(a62*a61);
+  a62=(a29*a62);
+  a51=(a51+a62);
+  a53=(a53*a93);
+  a62=(a61+a71);
+  a65=(a65*a62);
+  a65=(a65+a42);
+  a65=(a02*a65);
+  a53=(a53+a65);
+  a51=(a51+a53);
+  a54=(a54*a51);
+  a52=(a52*a35);
+  a54=(a54+a52);
+  a20=(a20*a93);
+  a52=(a10*a62);
+  a35=(a11*a71);
+  a52=(a52+a35);
+  a42=(a42+a52);
   a42=(a02*a42);
-  a84=(a28*a84);
-  a84=(a07*a84);
-  a42=(a42+a84);
-  a42=(a13*a42);
-  a44=(a67*a44);
-  a42=(a42+a44);
-  a65=(a65-a42);
-  a42=(a63*a65);
-  a42=(a18*a42);
-  a44=(a23*a38);
-  a42=(a42+a44);
-  a48=(a48+a42);
-  a30=(a30+a48);
-  a48=(a69*a83);
-  a42=arg[7]? arg[7][22] : 0;
-  a42=(a15*a42);
-  a48=(a48+a42);
-  a42=arg[7]? arg[7][23] : 0;
-  a42=(a74*a42);
-  a44=(a83/a24);
-  a84=arg[7]? arg[7][24] : 0;
-  a84=(a73*a84);
-  a44=(a44-a84);
-  a44=(a78*a44);
-  a44=(a76*a44);
-  a42=(a42+a44);
-  a48=(a48+a42);
-  a30=(a30+a48);
-  if (res[1]!=0) res[1][4]=a30;
-  a50=(a56*a50);
-  a50=(a15*a50);
-  a30=(a57*a83);
-  a50=(a50+a30);
-  a50=(a15*a50);
-  a83=(a20*a83);
-  a50=(a50+a83);
-  a83=(a61*a38);
-  a31=(a10*a31);
-  a43=(a03*a43);
-  a31=(a31+a43);
-  a31=(a31+a82);
-  a31=(a18*a31);
-  a83=(a83+a31);
-  a83=(a26*a83);
-  a83=(a27*a83);
-  a31=(a53*a85);
-  a83=(a83+a31);
-  a83=(a27*a83);
-  a31=(a55*a85);
-  a83=(a83+a31);
-  a50=(a50+a83);
-  a38=(a70*a38);
-  a65=(a19*a65);
-  a32=(a63*a32);
-  a32=(a25*a32);
-  a59=(a21*a59);
-  a32=(a32-a59);
-  a65=(a65+a32);
-  a65=(a18*a65);
-  a38=(a38+a65);
-  a50=(a50-a38);
-  a38=(a16*a85);
-  a65=arg[7]? arg[7][27] : 0;
-  a65=(a27*a65);
-  a38=(a38+a65);
-  a65=arg[7]? arg[7][28] : 0;
-  a65=(a75*a65);
-  a85=(a85/a06);
-  a32=arg[7]? arg[7][29] : 0;
-  a32=(a68*a32);
-  a85=(a85-a32);
-  a85=(a77*a85);
-  a85=(a80*a85);
-  a65=(a65+a85);
-  a38=(a38+a65);
-  a50=(a50+a38);
-  if (res[1]!=0) res[1][5]=a50;
-  a01=(a01*a05);
-  a50=(-a52);
-  a50=(2.*a50);
-  a38=(a11*a50);
-  a65=(a03*a51);
-  a38=(a38+a65);
-  a65=(2.*a47);
-  a65=(a14*a65);
-  a12=(a12*a52);
-  a65=(a65+a12);
-  a38=(a38+a65);
-  a38=(a18*a38);
-  a01=(a01+a38);
-  a38=(a26*a01);
-  a12=(a27*a38);
-  a85=arg[6]? arg[6][7] : 0;
-  a32=(a58*a85);
-  a12=(a12+a32);
-  a12=(a15*a12);
-  a32=arg[6]? arg[6][6] : 0;
-  a60=(a60*a32);
-  a12=(a12+a60);
-  a62=(a62*a05);
-  a11=(a11*a52);
-  a51=(a14*a51);
-  a11=(a11+a51);
-  a52=(a10*a52);
-  a14=(a14*a47);
-  a52=(a52+a14);
-  a11=(a11+a52);
-  a11=(a65-a11);
-  a11=(a18*a11);
-  a62=(a62+a11);
-  a62=(a27*a62);
-  a64=(a64*a85);
-  a62=(a62+a64);
-  a38=(a15*a38);
-  a58=(a58*a32);
-  a38=(a38+a58);
-  a62=(a62+a38);
-  a62=(a27*a62);
-  a54=(a54*a85);
-  a62=(a62+a54);
-  a12=(a12+a62);
-  a62=(a25*a49);
-  a54=arg[5]? arg[5][6] : 0;
-  a66=(a66*a54);
-  a00=(a00*a66);
-  a62=(a62-a00);
-  a00=(a63*a62);
-  a04=(a04*a00);
-  a71=(a71*a40);
-  a04=(a04+a71);
-  a71=(a25*a41);
-  a40=(a07*a66);
-  a71=(a71-a40);
-  a09=(a09*a71);
-  a72=(a72*a22);
-  a09=(a09-a72);
-  a62=(a62+a09);
-  a02=(a02*a41);
-  a28=(a28*a54);
-  a07=(a07*a28);
-  a02=(a02+a07);
-  a13=(a13*a02);
-  a67=(a67*a08);
-  a13=(a13+a67);
-  a62=(a62-a13);
-  a13=(a63*a62);
-  a13=(a18*a13);
-  a23=(a23*a05);
-  a13=(a13+a23);
-  a04=(a04+a13);
-  a12=(a12+a04);
-  a69=(a69*a32);
-  a04=arg[7]? arg[7][32] : 0;
-  a04=(a15*a04);
-  a69=(a69+a04);
-  a04=arg[7]? arg[7][33] : 0;
-  a74=(a74*a04);
-  a24=(a32/a24);
-  a04=arg[7]? arg[7][34] : 0;
-  a73=(a73*a04);
-  a24=(a24-a73);
-  a78=(a78*a24);
-  a76=(a76*a78);
-  a74=(a74+a76);
-  a69=(a69+a74);
-  a12=(a12+a69);
-  if (res[1]!=0) res[1][6]=a12;
-  a56=(a56*a01);
-  a56=(a15*a56);
-  a57=(a57*a32);
-  a56=(a56+a57);
-  a15=(a15*a56);
-  a20=(a20*a32);
-  a15=(a15+a20);
-  a61=(a61*a05);
-  a10=(a10*a50);
-  a03=(a03*a47);
-  a10=(a10+a03);
-  a10=(a10+a65);
-  a10=(a18*a10);
-  a61=(a61+a10);
-  a26=(a26*a61);
-  a26=(a27*a26);
-  a53=(a53*a85);
-  a26=(a26+a53);
-  a26=(a27*a26);
-  a55=(a55*a85);
-  a26=(a26+a55);
-  a15=(a15+a26);
-  a70=(a70*a05);
-  a19=(a19*a62);
-  a63=(a63*a49);
-  a25=(a25*a63);
-  a21=(a21*a66);
-  a25=(a25-a21);
-  a19=(a19+a25);
-  a18=(a18*a19);
-  a70=(a70+a18);
-  a15=(a15-a70);
-  a16=(a16*a85);
-  a70=arg[7]? arg[7][37] : 0;
-  a27=(a27*a70);
-  a16=(a16+a27);
-  a27=arg[7]? arg[7][38] : 0;
-  a75=(a75*a27);
-  a85=(a85/a06);
-  a06=arg[7]? arg[7][39] : 0;
-  a68=(a68*a06);
-  a85=(a85-a68);
-  a77=(a77*a85);
-  a80=(a80*a77);
-  a75=(a75+a80);
-  a16=(a16+a75);
-  a15=(a15+a16);
-  if (res[1]!=0) res[1][7]=a15;
-  return 0;
-}
-
-/* fwd4_two_link_paper_fdyn_p:(q[2],dq[2],tau[2],p[10],out_ddq[2x1,0nz],fwd_q[2x4],fwd_dq[2x4],fwd_tau[2x4],fwd_p[10x4])->(fwd_ddq[2x4]) */
-static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real *qr_beta, *qr_r, *qr_v, *qr_w, **res1=res+1, *rr, *w00=w+86, *w01=w+88, *w02=w+90, *w06=w+92, *w07=w+94, *w08=w+96;
-  casadi_real *w09=w+98, *w10=w+100, *w11=w+108, *w16=w+116, *w17=w+156, *w18=w+172, *w19=w+180, *w20=w+184, *w21=w+188, *w22=w+192, *w23=w+196, *w24=w+198;
-  casadi_real *w25=w+202;
-  const casadi_real **arg1=arg+9, *cs, *ss, *wr03, *wr12, *wr13, *wr14, *wr15;
-  casadi_copy(arg[7], 2, w00);
-  casadi_copy(arg[0], 2, w01);
-  casadi_copy(arg[1], 2, w02);
-  wr03 = arg[3] ? arg[3] : casadi_zeros;
-  casadi_copy(arg[5], 2, w06);
-  casadi_copy(arg[5] ? arg[5]+2 : 0, 2, w07);
-  casadi_copy(arg[5] ? arg[5]+4 : 0, 2, w08);
-  casadi_copy(arg[5] ? arg[5]+6 : 0, 2, w09);
-  rr=w10;
-  for (i=0, cs=w06; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w07; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w08; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w09; i<2; ++i) *rr++ = *cs++;
-  casadi_copy(arg[6], 2, w06);
-  casadi_copy(arg[6] ? arg[6]+2 : 0, 2, w07);
-  casadi_copy(arg[6] ? arg[6]+4 : 0, 2, w08);
-  casadi_copy(arg[6] ? arg[6]+6 : 0, 2, w09);
-  rr=w11;
-  for (i=0, cs=w06; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w07; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w08; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w09; i<2; ++i) *rr++ = *cs++;
-  wr12 = arg[8] ? arg[8] : casadi_zeros;
-  wr13 = arg[8] ? arg[8]+10 : casadi_zeros;
-  wr14 = arg[8] ? arg[8]+20 : casadi_zeros;
-  wr15 = arg[8] ? arg[8]+30 : casadi_zeros;
-  rr=w16;
-  for (i=0, cs=wr12; i<10; ++i) *rr++ = *cs++;
-  for (i=0, cs=wr13; i<10; ++i) *rr++ = *cs++;
-  for (i=0, cs=wr14; i<10; ++i) *rr++ = *cs++;
-  for (i=0, cs=wr15; i<10; ++i) *rr++ = *cs++;
-  arg1[0]=w01;
-  arg1[1]=w02;
-  arg1[2]=wr03;
-  arg1[3]=0;
-  arg1[4]=0;
-  arg1[5]=w10;
-  arg1[6]=w11;
-  arg1[7]=w16;
-  res1[0]=w17;
-  res1[1]=w18;
-  if (casadi_f46(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w18, 2, w06);
-  casadi_copy(w18+2, 2, w07);
-  casadi_copy(w18+4, 2, w08);
-  casadi_copy(w18+6, 2, w09);
-  for (i=0, rr=w00, cs=w06; i<2; ++i) (*rr++) -= (*cs++);
-  casadi_clear(w06, 2);
-  casadi_copy(w17, 4, w19);
-  casadi_copy(w17+4, 4, w20);
-  casadi_copy(w17+8, 4, w21);
-  casadi_copy(w17+12, 4, w22);
-  casadi_copy(arg[2], 2, w23);
-  arg1[0]=w01;
-  arg1[1]=w02;
-  arg1[2]=wr03;
-  res1[0]=w24;
-  res1[1]=w25;
-  if (casadi_f7(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w23, cs=w25; i<2; ++i) (*rr++) -= (*cs++);
-  rr = w23;
-  ss = w24;
-  qr_v = w;
-  qr_r = w+3;
-  qr_beta = w+6;
-  qr_w = w+8;
-  casadi_qr(casadi_s3, ss, qr_w, casadi_s4, qr_v, casadi_s5, qr_r, qr_beta, casadi_s2, casadi_s2);
-  casadi_qr_solve(rr, 1, 0, casadi_s4, qr_v, casadi_s5, qr_r, qr_beta, casadi_s2, casadi_s2, qr_w);
-  casadi_mtimes_dense(w19, 2, 2, w23, 1, w06, 0);
-  for (i=0, rr=w00, cs=w06; i<2; ++i) (*rr++) -= (*cs++);
-  casadi_copy(arg[7] ? arg[7]+2 : 0, 2, w06);
-  for (i=0, rr=w06, cs=w07; i<2; ++i) (*rr++) -= (*cs++);
-  casadi_clear(w07, 2);
-  casadi_mtimes_dense(w20, 2, 2, w23, 1, w07, 0);
-  for (i=0, rr=w06, cs=w07; i<2; ++i) (*rr++) -= (*cs++);
-  casadi_copy(arg[7] ? arg[7]+4 : 0, 2, w07);
-  for (i=0, rr=w07, cs=w08; i<2; ++i) (*rr++) -= (*cs++);
-  casadi_clear(w08, 2);
-  casadi_mtimes_dense(w21, 2, 2, w23, 1, w08, 0);
-  for (i=0, rr=w07, cs=w08; i<2; ++i) (*rr++) -= (*cs++);
-  casadi_copy(arg[7] ? arg[7]+6 : 0, 2, w08);
-  for (i=0, rr=w08, cs=w09; i<2; ++i) (*rr++) -= (*cs++);
-  casadi_clear(w09, 2);
-  casadi_mtimes_dense(w22, 2, 2, w23, 1, w09, 0);
-  for (i=0, rr=w08, cs=w09; i<2; ++i) (*rr++) -= (*cs++);
-  rr=w18;
-  for (i=0, cs=w00; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w06; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w07; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w08; i<2; ++i) *rr++ = *cs++;
-  rr = w18;
-  ss = w24;
-  qr_v = w;
-  qr_r = w+3;
-  qr_beta = w+6;
-  qr_w = w+8;
-  casadi_qr(casadi_s3, ss, qr_w, casadi_s4, qr_v, casadi_s5, qr_r, qr_beta, casadi_s2, casadi_s2);
-  casadi_qr_solve(rr, 4, 0, casadi_s4, qr_v, casadi_s5, qr_r, qr_beta, casadi_s2, casadi_s2, qr_w);
-  casadi_copy(w18, 8, res[0]);
+  a20=(a20+a42);
+  a41=(a41*a20);
+  a54=(a54-a41);
+  a59=(a59*a54);
+  a49=(a49-a59);
+  a49=(a00*a49);
+  a59=arg[7]? arg[7][6] : 0;
+  a12=(a12*a93);
+  a41=(-a92);
+  a41=(2.*a41);
+  a42=(a11*a41);
+  a52=(a07*a62);
+  a42=(a42+a52);
+  a52=(2.*a71);
+  a52=(a06*a52);
+  a13=(a13*a92);
+  a52=(a52+a13);
+  a42=(a42+a52);
+  a42=(a02*a42);
+  a12=(a12+a42);
+  a42=(a01*a12);
+  a13=(a17*a42);
+  a35=arg[6]? arg[6][7] : 0;
+  a53=(a16*a35);
+  a13=(a13+a53);
+  a13=(a19*a13);
+  a53=arg[6]? arg[6][6] : 0;
+  a18=(a18*a53);
+  a13=(a13+a18);
+  a21=(a21*a93);
+  a11=(a11*a92);
+  a62=(a06*a62);
+  a11=(a11+a62);
+  a92=(a10*a92);
+  a06=(a06*a71);
+  a92=(a92+a06);
+  a11=(a11+a92);
+  a11=(a52-a11);
+  a11=(a02*a11);
+  a21=(a21+a11);
+  a21=(a17*a21);
+  a22=(a22*a35);
+  a21=(a21+a22);
+  a42=(a19*a42);
+  a16=(a16*a53);
+  a42=(a42+a16);
+  a21=(a21+a42);
+  a21=(a17*a21);
+  a23=(a23*a35);
+  a21=(a21+a23);
+  a13=(a13+a21);
+  a21=(a26*a61);
+  a23=arg[5]? arg[5][6] : 0;
+  a70=(a70*a23);
+  a08=(a08*a70);
+  a21=(a21-a08);
+  a08=(a24*a21);
+  a29=(a29*a08);
+  a28=(a28*a96);
+  a29=(a29+a28);
+  a28=(a26*a67);
+  a96=(a03*a70);
+  a28=(a28-a96);
+  a09=(a09*a28);
+  a31=(a31*a04);
+  a09=(a09-a31);
+  a21=(a21+a09);
+  a32=(a32*a67);
+  a25=(a25*a23);
+  a03=(a03*a25);
+  a32=(a32+a03);
+  a05=(a05*a32);
+  a33=(a33*a45);
+  a05=(a05+a33);
+  a21=(a21-a05);
+  a05=(a24*a21);
+  a05=(a02*a05);
+  a34=(a34*a93);
+  a05=(a05+a34);
+  a29=(a29+a05);
+  a13=(a13+a29);
+  a30=(a30*a53);
+  a29=arg[8]? arg[8][32] : 0;
+  a29=(a19*a29);
+  a30=(a30+a29);
+  a29=arg[8]? arg[8][33] : 0;
+  a39=(a39*a29);
+  a37=(a53/a37);
+  a29=arg[8]? arg[8][34] : 0;
+  a38=(a38*a29);
+  a37=(a37-a38);
+  a76=(a76*a37);
+  a36=(a36*a76);
+  a39=(a39+a36);
+  a30=(a30+a39);
+  a13=(a13+a30);
+  a59=(a59-a13);
+  a58=(a58*a59);
+  a49=(a49+a58);
+  a58=(a20/a55);
+  a86=(a86*a54);
+  a58=(a58-a86);
+  a58=(a72*a58);
+  a86=arg[7]? arg[7][7] : 0;
+  a66=(a66*a12);
+  a66=(a19*a66);
+  a15=(a15*a53);
+  a66=(a66+a15);
+  a19=(a19*a66);
+  a43=(a43*a53);
+  a19=(a19+a43);
+  a46=(a46*a93);
+  a10=(a10*a41);
+  a07=(a07*a71);
+  a10=(a10+a07);
+  a10=(a10+a52);
+  a10=(a02*a10);
+  a46=(a46+a10);
+  a01=(a01*a46);
+  a01=(a17*a01);
+  a14=(a14*a35);
+  a01=(a01+a14);
+  a01=(a17*a01);
+  a77=(a77*a35);
+  a01=(a01+a77);
+  a19=(a19+a01);
+  a27=(a27*a93);
+  a78=(a78*a21);
+  a24=(a24*a61);
+  a26=(a26*a24);
+  a79=(a79*a70);
+  a26=(a26-a79);
+  a78=(a78+a26);
+  a02=(a02*a78);
+  a27=(a27+a02);
+  a19=(a19-a27);
+  a80=(a80*a35);
+  a27=arg[8]? arg[8][37] : 0;
+  a17=(a17*a27);
+  a80=(a80+a17);
+  a17=arg[8]? arg[8][38] : 0;
+  a85=(a85*a17);
+  a35=(a35/a83);
+  a83=arg[8]? arg[8][39] : 0;
+  a84=(a84*a83);
+  a35=(a35-a84);
+  a47=(a47*a35);
+  a82=(a82*a47);
+  a85=(a85+a82);
+  a80=(a80+a85);
+  a19=(a19+a80);
+  a86=(a86-a19);
+  a81=(a81*a86);
+  a58=(a58+a81);
+  a49=(a49-a58);
+  if (res[0]!=0) res[0][6]=a49;
+  a51=(a51/a55);
+  a60=(a60*a54);
+  a51=(a51-a60);
+  a72=(a72*a51);
+  a57=(a57*a86);
+  a72=(a72+a57);
+  a20=(a20/a55);
+  a87=(a87*a54);
+  a20=(a20-a87);
+  a00=(a00*a20);
+  a56=(a56*a59);
+  a00=(a00+a56);
+  a72=(a72-a00);
+  if (res[0]!=0) res[0][7]=a72;
   return 0;
 }
 
 /* paper_uncompensated_jac:(t,x[4],p[664])->(jac_ode_x[4x4,10nz]) */
-static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
-  casadi_real **res1=res+1, *rr, *w00=w+254, *w01=w+264, *w02=w+268, *w03=w+270, *w04=w+272, w06, w07, w08, w09, *w10=w+274;
-  casadi_real w11, w12, w13, w14, w15, w16, *w17=w+278, *w18=w+280, *w19=w+282, *w20=w+284, *w21=w+286, *w22=w+290;
-  casadi_real *w23=w+292, *w27=w+302, *w30=w+310, *w32=w+318, *w33=w+320, *w34=w+324, *w35=w+332, *w36=w+340, *w37=w+344, *w38=w+360, *w39=w+376, *w40=w+380;
-  casadi_real *w41=w+384, *w42=w+388, *w43=w+392, *w44=w+394, *w45=w+434, *w46=w+437;
-  const casadi_real **arg1=arg+3, *cr, *cs, *wr05, *wr18, *wr19, *wr23;
+  casadi_real **res1=res+1, *rr, *w00=w+97, *w01=w+107, *w02=w+109, *w03=w+111, w05, w06, w07, w08, *w09=w+113, *w10=w+117;
+  casadi_real w11, w12, w13, w14, w15, w16, *w17=w+121, *w18=w+123, *w19=w+125, *w20=w+127, *w21=w+129, *w22=w+133;
+  casadi_real *w23=w+135, *w27=w+145, *w30=w+153, *w32=w+161, *w33=w+163, *w34=w+167, *w35=w+175, *w36=w+183, *w37=w+187, *w38=w+203, *w39=w+219, *w40=w+223;
+  casadi_real *w41=w+227, *w42=w+231, *w43=w+235, *w44=w+237, *w45=w+277, *w46=w+280;
+  const casadi_real **arg1=arg+3, *cr, *cs, *wr04, *wr18, *wr19, *wr23;
   casadi_clear(w00, 10);
-  casadi_copy(arg[1], 4, w01);
-  for (rr=w02, cs=w01+0; cs!=w01+2; cs+=1) *rr++ = *cs;
-  for (rr=w03, cs=w01+2; cs!=w01+4; cs+=1) *rr++ = *cs;
-  casadi_clear(w04, 2);
-  wr05 = arg[2] ? arg[2] : casadi_zeros;
-  w06 = wr05[10];
-  w07 = wr05[11];
-  w08 = wr05[12];
-  w09 = wr05[13];
-  rr=w01;
+  casadi_copy(arg[1], 2, w01);
+  casadi_copy(arg[1] ? arg[1]+2 : 0, 2, w02);
+  casadi_clear(w03, 2);
+  wr04 = arg[2] ? arg[2] : casadi_zeros;
+  w05 = wr04[10];
+  w06 = wr04[11];
+  w07 = wr04[12];
+  w08 = wr04[13];
+  rr=w09;
+  *rr++ = w05;
   *rr++ = w06;
   *rr++ = w07;
   *rr++ = w08;
-  *rr++ = w09;
-  arg1[0]=w02;
-  arg1[1]=w01;
+  arg1[0]=w01;
+  arg1[1]=w09;
   res1[0]=w10;
-  if (casadi_f21(arg1, res1, iw, w, 0)) return 1;
-  w06 = 5.0000000000000000e-01;
-  w07 = arg[0] ? arg[0][0] : 0;
-  w08 = cos( w07 );
-  w06 *= w08;
-  w09 = 1.8000000000000000e+00;
+  if (casadi_f18(arg1, res1, iw, w, 0)) return 1;
+  w05 = 5.0000000000000000e-01;
+  w06 = arg[0] ? arg[0][0] : 0;
+  w07 = cos( w06 );
+  w05 *= w07;
+  w08 = 1.8000000000000000e+00;
   w11 = 3.;
-  w11 *= w07;
+  w11 *= w06;
   w12 = sin( w11 );
-  w09 *= w12;
-  w06 += w09;
-  w06 = (- w06 );
-  w09 = -8.0000000000000004e-01;
-  w13 = (2.* w07 );
+  w08 *= w12;
+  w05 += w08;
+  w05 = (- w05 );
+  w08 = -8.0000000000000004e-01;
+  w13 = (2.* w06 );
   w14 = sin( w13 );
-  w09 *= w14;
+  w08 *= w14;
   w15 = -5.0000000000000000e-01;
-  w16 = cos( w07 );
+  w16 = cos( w06 );
   w15 *= w16;
-  w09 += w15;
-  w09 = (- w09 );
+  w08 += w15;
+  w08 = (- w08 );
   rr=w17;
-  *rr++ = w06;
-  *rr++ = w09;
-  wr18 = wr05+16;
-  w06 = 6.0000000000000009e-01;
+  *rr++ = w05;
+  *rr++ = w08;
+  wr18 = wr04+16;
+  w05 = 6.0000000000000009e-01;
   w11 = cos( w11 );
-  w06 *= w11;
+  w05 *= w11;
   w11 = 5.0000000000000000e-01;
-  w09 = sin( w07 );
-  w11 *= w09;
-  w06 -= w11;
+  w08 = sin( w06 );
+  w11 *= w08;
+  w05 -= w11;
   w11 = -4.0000000000000002e-01;
   w13 = cos( w13 );
   w11 *= w13;
   w13 = -5.0000000000000000e-01;
-  w09 = sin( w07 );
-  w13 *= w09;
+  w08 = sin( w06 );
+  w13 *= w08;
   w11 -= w13;
   rr=w19;
-  *rr++ = w06;
+  *rr++ = w05;
   *rr++ = w11;
-  for (i=0, rr=w19, cs=w03; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w19, cs=w02; i<2; ++i) (*rr++) -= (*cs++);
   for (i=0, rr=w19, cr=wr18, cs=w19; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
   for (i=0, rr=w17, cs=w19; i<2; ++i) (*rr++) += (*cs++);
-  wr19 = wr05+14;
-  w06 = 5.0000000000000000e-01;
-  w06 *= w08;
-  w08 = 2.0000000000000001e-01;
-  w08 *= w12;
-  w06 += w08;
-  w08 = -2.0000000000000001e-01;
-  w08 *= w14;
+  wr19 = wr04+14;
+  w05 = 5.0000000000000000e-01;
+  w05 *= w07;
+  w07 = 2.0000000000000001e-01;
+  w07 *= w12;
+  w05 += w07;
+  w07 = -2.0000000000000001e-01;
+  w07 *= w14;
   w14 = -5.0000000000000000e-01;
   w14 *= w16;
-  w08 += w14;
+  w07 += w14;
   rr=w20;
-  *rr++ = w06;
-  *rr++ = w08;
-  for (i=0, rr=w20, cs=w02; i<2; ++i) (*rr++) -= (*cs++);
+  *rr++ = w05;
+  *rr++ = w07;
+  for (i=0, rr=w20, cs=w01; i<2; ++i) (*rr++) -= (*cs++);
   for (i=0, rr=w20, cr=wr19, cs=w20; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
   for (i=0, rr=w17, cs=w20; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w10, 2, 2, w17, 1, w04, 0);
+  casadi_mtimes_dense(w10, 2, 2, w17, 1, w03, 0);
   casadi_clear(w20, 2);
-  arg1[0]=w02;
-  arg1[1]=w03;
-  arg1[2]=w01;
+  arg1[0]=w01;
+  arg1[1]=w02;
+  arg1[2]=w09;
   res1[0]=w21;
-  if (casadi_f22(arg1, res1, iw, w, 0)) return 1;
-  casadi_mtimes_dense(w21, 2, 2, w03, 1, w20, 0);
-  arg1[0]=w02;
-  arg1[1]=w01;
+  if (casadi_f19(arg1, res1, iw, w, 0)) return 1;
+  casadi_mtimes_dense(w21, 2, 2, w02, 1, w20, 0);
+  arg1[0]=w01;
+  arg1[1]=w09;
   res1[0]=w22;
-  if (casadi_f23(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f20(arg1, res1, iw, w, 0)) return 1;
   for (i=0, rr=w20, cs=w22; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w04, cs=w20; i<2; ++i) (*rr++) += (*cs++);
-  w06 = wr05[663];
-  w08 = 10.;
-  w14 = sin( w07 );
-  w08 *= w14;
+  for (i=0, rr=w03, cs=w20; i<2; ++i) (*rr++) += (*cs++);
+  w05 = wr04[663];
+  w07 = 10.;
+  w14 = sin( w06 );
+  w07 *= w14;
   w14 = 10.;
-  w07 = cos( w07 );
-  w14 *= w07;
+  w06 = cos( w06 );
+  w14 *= w06;
   rr=w20;
-  *rr++ = w08;
+  *rr++ = w07;
   *rr++ = w14;
-  for (i=0, rr=w20, cs=w20; i<2; ++i) (*rr++)  = (w06*(*cs++));
-  for (i=0, rr=w04, cs=w20; i<2; ++i) (*rr++) -= (*cs++);
-  wr23 = wr05+0;
-  w06 = 1.;
-  w08 = 1.;
+  for (i=0, rr=w20, cs=w20; i<2; ++i) (*rr++)  = (w05*(*cs++));
+  for (i=0, rr=w03, cs=w20; i<2; ++i) (*rr++) -= (*cs++);
+  wr23 = wr04+0;
+  w05 = 1.;
+  w07 = w05;
+  w05 = 1.;
+  w14 = w05;
+  rr=w20;
+  *rr++ = w07;
+  *rr++ = w14;
+  casadi_densify(w20, casadi_s14, w27, 0);
+  w05 = 1.;
+  w06 = w05;
+  w05 = 1.;
+  w16 = w05;
   rr=w20;
   *rr++ = w06;
-  *rr++ = w08;
-  casadi_densify(w20, casadi_s18, w27, 0);
-  w14 = 1.;
-  w07 = 1.;
-  rr=w20;
-  *rr++ = w14;
-  *rr++ = w07;
-  casadi_densify(w20, casadi_s19, w30, 0);
+  *rr++ = w16;
+  casadi_densify(w20, casadi_s15, w30, 0);
   casadi_clear(w20, 2);
-  casadi_sparsify(wr19, (&w16), casadi_s20, 0);
-  w16 = (- w16 );
-  casadi_mtimes_dense_sparse(w10, 2, (&w16), casadi_s20, w20);
+  casadi_sparsify(wr19, (&w05), casadi_s16, 0);
+  w05 *= w07;
+  w05 = (- w05 );
+  casadi_mtimes_dense_sparse(w10, 2, (&w05), casadi_s16, w20);
   casadi_clear(w22, 2);
   rr=w32;
-  *rr++ = w06;
-  *rr++ = w08;
-  casadi_densify(w32, casadi_s10, w33, 0);
+  *rr++ = w07;
+  *rr++ = w14;
+  casadi_densify(w32, casadi_s6, w33, 0);
   casadi_clear(w34, 8);
-  arg1[0]=w02;
-  arg1[1]=w01;
+  arg1[0]=w01;
+  arg1[1]=w09;
   arg1[2]=0;
   arg1[3]=w33;
   arg1[4]=w34;
   res1[0]=w35;
-  if (casadi_f34(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f31(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w35, 4, w33);
   casadi_copy(w35+4, 4, w36);
   casadi_mtimes_dense(w33, 2, 2, w17, 1, w22, 0);
   for (i=0, rr=w20, cs=w22; i<2; ++i) (*rr++) += (*cs++);
   casadi_clear(w22, 2);
   rr=w32;
-  *rr++ = w06;
-  *rr++ = w08;
-  casadi_densify(w32, casadi_s18, w35, 0);
-  rr=w32;
-  *rr++ = w14;
   *rr++ = w07;
-  casadi_densify(w32, casadi_s19, w34, 0);
+  *rr++ = w14;
+  casadi_densify(w32, casadi_s14, w35, 0);
+  rr=w32;
+  *rr++ = w06;
+  *rr++ = w16;
+  casadi_densify(w32, casadi_s15, w34, 0);
   casadi_clear(w37, 16);
-  arg1[0]=w02;
-  arg1[1]=w03;
-  arg1[2]=w01;
+  arg1[0]=w01;
+  arg1[1]=w02;
+  arg1[2]=w09;
   arg1[3]=0;
   arg1[4]=w35;
   arg1[5]=w34;
   arg1[6]=w37;
   res1[0]=w38;
-  if (casadi_f35(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f32(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w38, 4, w33);
   casadi_copy(w38+4, 4, w39);
   casadi_copy(w38+8, 4, w40);
   casadi_copy(w38+12, 4, w41);
-  casadi_mtimes_dense(w33, 2, 2, w03, 1, w22, 0);
+  casadi_mtimes_dense(w33, 2, 2, w02, 1, w22, 0);
   rr=w32;
-  *rr++ = w06;
-  *rr++ = w08;
-  casadi_densify(w32, casadi_s10, w33, 0);
+  *rr++ = w07;
+  *rr++ = w14;
+  casadi_densify(w32, casadi_s6, w33, 0);
   casadi_clear(w35, 8);
-  arg1[0]=w02;
-  arg1[1]=w01;
+  arg1[0]=w01;
+  arg1[1]=w09;
   arg1[2]=0;
   arg1[3]=w33;
   arg1[4]=w35;
   res1[0]=w42;
-  if (casadi_f36(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f33(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w42, 2, w32);
   casadi_copy(w42+2, 2, w43);
   for (i=0, rr=w22, cs=w32; i<2; ++i) (*rr++) += (*cs++);
   for (i=0, rr=w20, cs=w22; i<2; ++i) (*rr++) += (*cs++);
   casadi_clear(w22, 2);
-  casadi_sparsify(wr19, (&w06), casadi_s21, 0);
-  w06 = (- w06 );
-  casadi_mtimes_dense_sparse(w10, 2, (&w06), casadi_s21, w22);
+  casadi_sparsify(wr19, (&w07), casadi_s17, 0);
+  w07 *= w14;
+  w07 = (- w07 );
+  casadi_mtimes_dense_sparse(w10, 2, (&w07), casadi_s17, w22);
   casadi_clear(w19, 2);
   casadi_mtimes_dense(w36, 2, 2, w17, 1, w19, 0);
   for (i=0, rr=w22, cs=w19; i<2; ++i) (*rr++) += (*cs++);
   casadi_clear(w19, 2);
-  casadi_mtimes_dense(w39, 2, 2, w03, 1, w19, 0);
+  casadi_mtimes_dense(w39, 2, 2, w02, 1, w19, 0);
   for (i=0, rr=w19, cs=w43; i<2; ++i) (*rr++) += (*cs++);
   for (i=0, rr=w22, cs=w19; i<2; ++i) (*rr++) += (*cs++);
   casadi_clear(w19, 2);
-  casadi_sparsify(wr18, (&w06), casadi_s20, 0);
-  w06 = (- w06 );
-  casadi_mtimes_dense_sparse(w10, 2, (&w06), casadi_s20, w19);
+  casadi_sparsify(wr18, (&w07), casadi_s16, 0);
+  w07 *= w06;
+  w07 = (- w07 );
+  casadi_mtimes_dense_sparse(w10, 2, (&w07), casadi_s16, w19);
   casadi_clear(w43, 2);
-  casadi_mtimes_dense_sparse(w21, 2, (&w14), casadi_s20, w43);
+  casadi_mtimes_dense_sparse(w21, 2, (&w06), casadi_s16, w43);
   casadi_clear(w17, 2);
-  casadi_mtimes_dense(w40, 2, 2, w03, 1, w17, 0);
+  casadi_mtimes_dense(w40, 2, 2, w02, 1, w17, 0);
   for (i=0, rr=w43, cs=w17; i<2; ++i) (*rr++) += (*cs++);
   for (i=0, rr=w19, cs=w43; i<2; ++i) (*rr++) += (*cs++);
   casadi_clear(w43, 2);
-  casadi_sparsify(wr18, (&w06), casadi_s21, 0);
-  w06 = (- w06 );
-  casadi_mtimes_dense_sparse(w10, 2, (&w06), casadi_s21, w43);
+  casadi_sparsify(wr18, (&w07), casadi_s17, 0);
+  w07 *= w16;
+  w07 = (- w07 );
+  casadi_mtimes_dense_sparse(w10, 2, (&w07), casadi_s17, w43);
   casadi_clear(w18, 2);
-  casadi_mtimes_dense_sparse(w21, 2, (&w07), casadi_s21, w18);
+  casadi_mtimes_dense_sparse(w21, 2, (&w16), casadi_s17, w18);
   casadi_clear(w17, 2);
-  casadi_mtimes_dense(w41, 2, 2, w03, 1, w17, 0);
+  casadi_mtimes_dense(w41, 2, 2, w02, 1, w17, 0);
   for (i=0, rr=w18, cs=w17; i<2; ++i) (*rr++) += (*cs++);
   for (i=0, rr=w43, cs=w18; i<2; ++i) (*rr++) += (*cs++);
   rr=w35;
@@ -17472,9 +18020,9 @@ static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw
   for (i=0, cs=w19; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w43; i<2; ++i) *rr++ = *cs++;
   casadi_clear(w44, 40);
-  arg1[0]=w02;
-  arg1[1]=w03;
-  arg1[2]=w04;
+  arg1[0]=w01;
+  arg1[1]=w02;
+  arg1[2]=w03;
   arg1[3]=wr23;
   arg1[4]=0;
   arg1[5]=w27;
@@ -17482,30 +18030,30 @@ static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw
   arg1[7]=w35;
   arg1[8]=w44;
   res1[0]=w34;
-  if (casadi_f45(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w34, 2, w02);
-  casadi_copy(w34+2, 2, w03);
-  casadi_copy(w34+4, 2, w04);
+  if (casadi_f40(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w34, 2, w01);
+  casadi_copy(w34+2, 2, w02);
+  casadi_copy(w34+4, 2, w03);
   casadi_copy(w34+6, 2, w20);
-  for (rr=w00+2, cs=w02; rr!=w00+10; rr+=4) *rr = *cs++;
-  for (rr=w00+3, cs=w03; rr!=w00+11; rr+=4) *rr = *cs++;
+  for (rr=w00+2, cs=w01; rr!=w00+10; rr+=4) *rr = *cs++;
+  for (rr=w00+3, cs=w02; rr!=w00+11; rr+=4) *rr = *cs++;
   rr=w45;
-  *rr++ = w14;
-  for (i=0, cs=w04; i<2; ++i) *rr++ = *cs++;
+  *rr++ = w06;
+  for (i=0, cs=w03; i<2; ++i) *rr++ = *cs++;
   for (rr=w46, cs=w45+0; cs!=w45+3; cs+=1) *rr++ = *cs;
   for (rr=w00+0, cs=w46; rr!=w00+12; rr+=4) *rr = *cs++;
   rr=w46;
-  *rr++ = w07;
+  *rr++ = w16;
   for (i=0, cs=w20; i<2; ++i) *rr++ = *cs++;
   for (rr=w45, cs=w46+0; cs!=w46+3; cs+=1) *rr++ = *cs;
   for (rr=w00+1, cs=w45; rr!=w00+13; rr+=4) *rr = *cs++;
-  casadi_trans(w00,casadi_s22, w23, casadi_s16, iw);
+  casadi_trans(w00,casadi_s18, w23, casadi_s12, iw);
   casadi_copy(w23, 10, res[0]);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_uncompensated_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f44(arg, res, iw, w, mem);
+  return casadi_f39(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_uncompensated_jac_checkout(void) {
@@ -17549,147 +18097,146 @@ CASADI_SYMBOL_EXPORT const char* paper_uncompensated_jac_name_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT const casadi_int* paper_uncompensated_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
-    case 1: return casadi_s7;
-    case 2: return casadi_s23;
+    case 0: return casadi_s4;
+    case 1: return casadi_s3;
+    case 2: return casadi_s19;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* paper_uncompensated_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s16;
+    case 0: return casadi_s12;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int paper_uncompensated_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 20;
-  if (sz_res) *sz_res = 6;
+  if (sz_arg) *sz_arg = 12;
+  if (sz_res) *sz_res = 5;
   if (sz_iw) *sz_iw = 5;
-  if (sz_w) *sz_w = 440;
+  if (sz_w) *sz_w = 283;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_uncompensated_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 20*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 12*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 5*sizeof(casadi_int);
-  if (sz_w) *sz_w = 440*sizeof(casadi_real);
+  if (sz_w) *sz_w = 283*sizeof(casadi_real);
   return 0;
 }
 
 /* paper_uncompensated_out:(t,x[4],p[664])->(tau[2],q_d[2],dq_d[2],u[2]) */
-static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
-  casadi_real **res1=res+4, *rr, *w00=w+11, *w01=w+13, *w02=w+17, w04, w05, w06, w07, *w08=w+19, *w09=w+23, w10;
-  casadi_real w11, w12, w13, w14, w15, *w16=w+27, *w17=w+29, *w18=w+31, *w19=w+33;
-  const casadi_real **arg1=arg+3, *cr, *cs, *wr03, *wr17;
+  casadi_real **res1=res+4, *rr, *w00=w+11, *w01=w+13, w03, w04, w05, w06, *w07=w+15, *w08=w+19, w09, w10;
+  casadi_real w11, w12, w13, w14, *w15=w+23, *w16=w+25, *w17=w+27, *w18=w+29;
+  const casadi_real **arg1=arg+3, *cr, *cs, *wr02, *wr16;
   casadi_clear(w00, 2);
-  casadi_copy(arg[1], 4, w01);
-  for (rr=w02, cs=w01+0; cs!=w01+2; cs+=1) *rr++ = *cs;
-  wr03 = arg[2] ? arg[2] : casadi_zeros;
-  w04 = wr03[10];
-  w05 = wr03[11];
-  w06 = wr03[12];
-  w07 = wr03[13];
-  rr=w08;
+  casadi_copy(arg[1], 2, w01);
+  wr02 = arg[2] ? arg[2] : casadi_zeros;
+  w03 = wr02[10];
+  w04 = wr02[11];
+  w05 = wr02[12];
+  w06 = wr02[13];
+  rr=w07;
+  *rr++ = w03;
   *rr++ = w04;
   *rr++ = w05;
   *rr++ = w06;
-  *rr++ = w07;
-  arg1[0]=w02;
-  arg1[1]=w08;
-  res1[0]=w09;
-  if (casadi_f21(arg1, res1, iw, w, 0)) return 1;
-  w04 = 5.0000000000000000e-01;
-  w05 = arg[0] ? arg[0][0] : 0;
-  w06 = cos( w05 );
-  w04 *= w06;
-  w07 = 1.8000000000000000e+00;
-  w10 = 3.;
-  w10 *= w05;
-  w11 = sin( w10 );
-  w07 *= w11;
-  w04 += w07;
-  w04 = (- w04 );
-  w07 = -8.0000000000000004e-01;
-  w12 = (2.* w05 );
-  w13 = sin( w12 );
-  w07 *= w13;
-  w14 = -5.0000000000000000e-01;
-  w15 = cos( w05 );
-  w14 *= w15;
-  w07 += w14;
-  w07 = (- w07 );
-  rr=w16;
-  *rr++ = w04;
-  *rr++ = w07;
-  wr17 = wr03+16;
-  w04 = 6.0000000000000009e-01;
-  w10 = cos( w10 );
-  w04 *= w10;
-  w10 = 5.0000000000000000e-01;
-  w07 = sin( w05 );
-  w10 *= w07;
-  w04 -= w10;
-  w10 = -4.0000000000000002e-01;
-  w12 = cos( w12 );
-  w10 *= w12;
-  w12 = -5.0000000000000000e-01;
-  w05 = sin( w05 );
-  w12 *= w05;
-  w10 -= w12;
-  rr=w18;
-  *rr++ = w04;
-  *rr++ = w10;
-  for (rr=w19, cs=w01+2; cs!=w01+4; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w18, cs=w19; i<2; ++i) (*rr++) -= (*cs++);
-  for (i=0, rr=w17, cr=wr17, cs=w18; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w16, cs=w17; i<2; ++i) (*rr++) += (*cs++);
-  wr17 = wr03+14;
-  w12 = 5.0000000000000000e-01;
-  w12 *= w06;
-  w06 = 2.0000000000000001e-01;
-  w06 *= w11;
-  w12 += w06;
-  w06 = -2.0000000000000001e-01;
-  w06 *= w13;
+  arg1[0]=w01;
+  arg1[1]=w07;
+  res1[0]=w08;
+  if (casadi_f18(arg1, res1, iw, w, 0)) return 1;
+  w03 = 5.0000000000000000e-01;
+  w04 = arg[0] ? arg[0][0] : 0;
+  w05 = cos( w04 );
+  w03 *= w05;
+  w06 = 1.8000000000000000e+00;
+  w09 = 3.;
+  w09 *= w04;
+  w10 = sin( w09 );
+  w06 *= w10;
+  w03 += w06;
+  w03 = (- w03 );
+  w06 = -8.0000000000000004e-01;
+  w11 = (2.* w04 );
+  w12 = sin( w11 );
+  w06 *= w12;
   w13 = -5.0000000000000000e-01;
-  w13 *= w15;
+  w14 = cos( w04 );
+  w13 *= w14;
   w06 += w13;
-  rr=w18;
-  *rr++ = w12;
+  w06 = (- w06 );
+  rr=w15;
+  *rr++ = w03;
   *rr++ = w06;
-  for (i=0, rr=w18, cs=w02; i<2; ++i) (*rr++) -= (*cs++);
-  for (i=0, rr=w17, cr=wr17, cs=w18; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w16, cs=w17; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w09, 2, 2, w16, 1, w00, 0);
-  casadi_clear(w16, 2);
-  arg1[0]=w02;
-  arg1[1]=w19;
-  arg1[2]=w08;
-  res1[0]=w09;
-  if (casadi_f22(arg1, res1, iw, w, 0)) return 1;
-  casadi_mtimes_dense(w09, 2, 2, w19, 1, w16, 0);
-  arg1[0]=w02;
-  arg1[1]=w08;
-  res1[0]=w19;
-  if (casadi_f23(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w16, cs=w19; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w00, cs=w16; i<2; ++i) (*rr++) += (*cs++);
+  wr16 = wr02+16;
+  w03 = 6.0000000000000009e-01;
+  w09 = cos( w09 );
+  w03 *= w09;
+  w09 = 5.0000000000000000e-01;
+  w06 = sin( w04 );
+  w09 *= w06;
+  w03 -= w09;
+  w09 = -4.0000000000000002e-01;
+  w11 = cos( w11 );
+  w09 *= w11;
+  w11 = -5.0000000000000000e-01;
+  w04 = sin( w04 );
+  w11 *= w04;
+  w09 -= w11;
+  rr=w17;
+  *rr++ = w03;
+  *rr++ = w09;
+  casadi_copy(arg[1] ? arg[1]+2 : 0, 2, w18);
+  for (i=0, rr=w17, cs=w18; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w16, cr=wr16, cs=w17; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w15, cs=w16; i<2; ++i) (*rr++) += (*cs++);
+  wr16 = wr02+14;
+  w11 = 5.0000000000000000e-01;
+  w11 *= w05;
+  w05 = 2.0000000000000001e-01;
+  w05 *= w10;
+  w11 += w05;
+  w05 = -2.0000000000000001e-01;
+  w05 *= w12;
+  w12 = -5.0000000000000000e-01;
+  w12 *= w14;
+  w05 += w12;
+  rr=w17;
+  *rr++ = w11;
+  *rr++ = w05;
+  for (i=0, rr=w17, cs=w01; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w16, cr=wr16, cs=w17; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w15, cs=w16; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w08, 2, 2, w15, 1, w00, 0);
+  casadi_clear(w15, 2);
+  arg1[0]=w01;
+  arg1[1]=w18;
+  arg1[2]=w07;
+  res1[0]=w08;
+  if (casadi_f19(arg1, res1, iw, w, 0)) return 1;
+  casadi_mtimes_dense(w08, 2, 2, w18, 1, w15, 0);
+  arg1[0]=w01;
+  arg1[1]=w07;
+  res1[0]=w18;
+  if (casadi_f20(arg1, res1, iw, w, 0)) return 1;
+  for (i=0, rr=w15, cs=w18; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w00, cs=w15; i<2; ++i) (*rr++) += (*cs++);
   casadi_copy(w00, 2, res[0]);
-  if (res[1]) res[1][0] = w12;
-  if (res[1]) res[1][1] = w06;
-  if (res[2]) res[2][0] = w04;
-  if (res[2]) res[2][1] = w10;
+  if (res[1]) res[1][0] = w11;
+  if (res[1]) res[1][1] = w05;
+  if (res[2]) res[2][0] = w03;
+  if (res[2]) res[2][1] = w09;
   casadi_clear(w00, 2);
   casadi_copy(w00, 2, res[3]);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_uncompensated_out(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f47(arg, res, iw, w, mem);
+  return casadi_f41(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_uncompensated_out_checkout(void) {
@@ -17736,9 +18283,9 @@ CASADI_SYMBOL_EXPORT const char* paper_uncompensated_out_name_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT const casadi_int* paper_uncompensated_out_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
-    case 1: return casadi_s7;
-    case 2: return casadi_s23;
+    case 0: return casadi_s4;
+    case 1: return casadi_s3;
+    case 2: return casadi_s19;
     default: return 0;
   }
 }
@@ -17757,7 +18304,7 @@ CASADI_SYMBOL_EXPORT int paper_uncompensated_out_work(casadi_int *sz_arg, casadi
   if (sz_arg) *sz_arg = 7;
   if (sz_res) *sz_res = 5;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 35;
+  if (sz_w) *sz_w = 31;
   return 0;
 }
 
@@ -17765,88 +18312,16 @@ CASADI_SYMBOL_EXPORT int paper_uncompensated_out_work_bytes(casadi_int *sz_arg, 
   if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 5*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 35*sizeof(casadi_real);
+  if (sz_w) *sz_w = 31*sizeof(casadi_real);
   return 0;
 }
 
-/* FS:(#x[629])->(z) */
-static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real *rr, w1, *w2=w+0;
-  const casadi_real *cs, *wr0;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  w1 = wr0[625];
-  casadi_copy(casadi_c2, 5, w2);
-  for (i=0, rr=w2, cs=w2; i<5; ++i) (*rr++)  = (w1-(*cs++));
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w1 = 9.0227520000000005e-02;
-  for (i=0, rr=w2; i<5; ++i) (*rr++) /= w1;
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = (- *cs++ );
-  w1 = casadi_mmax(w2, 5, 1);
-  if (res[0]) res[0][0] = w1;
-  return 0;
-}
-
-/* FS:(#x[629])->(z) */
-static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real *rr, w1, *w2=w+0;
-  const casadi_real *cs, *wr0;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  w1 = wr0[627];
-  casadi_copy(casadi_c2, 5, w2);
-  for (i=0, rr=w2, cs=w2; i<5; ++i) (*rr++)  = (w1-(*cs++));
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w1 = 9.0227520000000005e-02;
-  for (i=0, rr=w2; i<5; ++i) (*rr++) /= w1;
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = (- *cs++ );
-  w1 = casadi_mmax(w2, 5, 1);
-  if (res[0]) res[0][0] = w1;
-  return 0;
-}
-
-/* FS:(#x[629])->(z) */
-static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real *rr, w1, *w2=w+0;
-  const casadi_real *cs, *wr0;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  w1 = wr0[626];
-  casadi_copy(casadi_c2, 5, w2);
-  for (i=0, rr=w2, cs=w2; i<5; ++i) (*rr++)  = (w1-(*cs++));
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w1 = 9.0227520000000005e-02;
-  for (i=0, rr=w2; i<5; ++i) (*rr++) /= w1;
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = (- *cs++ );
-  w1 = casadi_mmax(w2, 5, 1);
-  if (res[0]) res[0][0] = w1;
-  return 0;
-}
-
-/* FS:(#x[629])->(z) */
-static int casadi_f52(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real *rr, w1, *w2=w+0;
-  const casadi_real *cs, *wr0;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  w1 = wr0[628];
-  casadi_copy(casadi_c2, 5, w2);
-  for (i=0, rr=w2, cs=w2; i<5; ++i) (*rr++)  = (w1-(*cs++));
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w1 = 9.0227520000000005e-02;
-  for (i=0, rr=w2; i<5; ++i) (*rr++) /= w1;
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = (- *cs++ );
-  w1 = casadi_mmax(w2, 5, 1);
-  if (res[0]) res[0][0] = w1;
-  return 0;
-}
-
-/* FS:(#x[1294])->(z) */
-static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* FS:(#x[669])->(z) */
+static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
   casadi_real *rr, *w00=w+2, *w03=w+4, *w04=w+20, w05, w06, w07, w08, w09, w10, w11, *w12=w+28;
-  casadi_real *w14=w+30, *w16=w+32;
-  const casadi_real *cs, *ct, *wr01, *wr02, *wr13, *wr14, *wr15;
+  casadi_real *w13=w+30, *w14=w+32, *w15=w+34;
+  const casadi_real *cs, *ct, *wr01, *wr02;
   casadi_clear(w00, 2);
   wr01 = arg[0] ? arg[0] : casadi_zeros;
   wr02 = wr01+20;
@@ -17873,9 +18348,8 @@ static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw
   rr=w12;
   *rr++ = w05;
   *rr++ = w07;
-  wr13 = arg[0] ? arg[0]+665 : casadi_zeros;
-  wr14 = wr13+625;
-  for (i=0, rr=w12, cs=wr14; i<2; ++i) (*rr++) -= (*cs++);
+  casadi_copy(arg[0] ? arg[0]+665 : 0, 2, w13);
+  for (i=0, rr=w12, cs=w13; i<2; ++i) (*rr++) -= (*cs++);
   w05 = 6.0000000000000009e-01;
   w08 = cos( w08 );
   w05 *= w08;
@@ -17890,219 +18364,267 @@ static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw
   w06 = sin( w06 );
   w09 *= w06;
   w08 -= w09;
-  rr=w14;
+  rr=w13;
   *rr++ = w05;
   *rr++ = w08;
-  wr15 = wr13+627;
-  for (i=0, rr=w14, cs=wr15; i<2; ++i) (*rr++) -= (*cs++);
-  rr=w16;
+  casadi_copy(arg[0] ? arg[0]+667 : 0, 2, w14);
+  for (i=0, rr=w13, cs=w14; i<2; ++i) (*rr++) -= (*cs++);
+  rr=w15;
   for (i=0, cs=w12; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w14; i<2; ++i) *rr++ = *cs++;
-  casadi_mtimes_dense(w04, 2, 4, w16, 1, w00, 0);
+  for (i=0, cs=w13; i<2; ++i) *rr++ = *cs++;
+  casadi_mtimes_dense(w04, 2, 4, w15, 1, w00, 0);
   w05 = casadi_norm_2(2, w00);
   if (res[0]) res[0][0] = w05;
   return 0;
 }
 
 /* FS:(#x[629])->(z) */
-static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
-  casadi_real **res1=res+1, *rr, w2, *w3=w+635, *w4=w+640, *w5=w+645, *w6=w+650, *w7=w+675, *w8=w+800;
-  const casadi_real **arg1=arg+1, *cs, *wr0, *wr1;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = wr0+0;
-  w2 = wr0[625];
-  casadi_copy(casadi_c2, 5, w3);
-  for (i=0, rr=w3, cs=w3; i<5; ++i) (*rr++)  = (w2-(*cs++));
-  for (i=0, rr=w3, cs=w3; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w2 = 9.0227520000000005e-02;
-  for (i=0, rr=w3; i<5; ++i) (*rr++) /= w2;
-  for (i=0, rr=w3, cs=w3; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=wr0;
-  res1[0]=(&w2);
-  if (casadi_f49(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w3; i<5; ++i) (*rr++) -= w2;
-  for (i=0, rr=w3, cs=w3; i<5; ++i) *rr++ = exp( *cs++ );
-  w2 = 0.;
-  casadi_fill(w4, 5, 1.);
-  casadi_mtimes_dense(w4, 1, 5, w3, 1, (&w2), 0);
-  for (i=0, rr=w3; i<5; ++i) (*rr++) /= w2;
-  w2 = wr0[627];
-  casadi_copy(casadi_c2, 5, w4);
-  for (i=0, rr=w4, cs=w4; i<5; ++i) (*rr++)  = (w2-(*cs++));
-  for (i=0, rr=w4, cs=w4; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w2 = 9.0227520000000005e-02;
-  for (i=0, rr=w4; i<5; ++i) (*rr++) /= w2;
-  for (i=0, rr=w4, cs=w4; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=wr0;
-  res1[0]=(&w2);
-  if (casadi_f50(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w4; i<5; ++i) (*rr++) -= w2;
-  for (i=0, rr=w4, cs=w4; i<5; ++i) *rr++ = exp( *cs++ );
-  w2 = 0.;
-  casadi_fill(w5, 5, 1.);
-  casadi_mtimes_dense(w5, 1, 5, w4, 1, (&w2), 0);
-  for (i=0, rr=w4; i<5; ++i) (*rr++) /= w2;
-  casadi_kron_dense(w3, 5, 1, w4, 5, 1, w6);
-  w2 = wr0[626];
-  casadi_copy(casadi_c2, 5, w3);
-  for (i=0, rr=w3, cs=w3; i<5; ++i) (*rr++)  = (w2-(*cs++));
-  for (i=0, rr=w3, cs=w3; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w2 = 9.0227520000000005e-02;
-  for (i=0, rr=w3; i<5; ++i) (*rr++) /= w2;
-  for (i=0, rr=w3, cs=w3; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=wr0;
-  res1[0]=(&w2);
-  if (casadi_f51(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w3; i<5; ++i) (*rr++) -= w2;
-  for (i=0, rr=w3, cs=w3; i<5; ++i) *rr++ = exp( *cs++ );
-  w2 = 0.;
-  casadi_fill(w4, 5, 1.);
-  casadi_mtimes_dense(w4, 1, 5, w3, 1, (&w2), 0);
-  for (i=0, rr=w3; i<5; ++i) (*rr++) /= w2;
-  casadi_kron_dense(w6, 25, 1, w3, 5, 1, w7);
-  w2 = wr0[628];
-  casadi_copy(casadi_c2, 5, w3);
-  for (i=0, rr=w3, cs=w3; i<5; ++i) (*rr++)  = (w2-(*cs++));
-  for (i=0, rr=w3, cs=w3; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w2 = 9.0227520000000005e-02;
-  for (i=0, rr=w3; i<5; ++i) (*rr++) /= w2;
-  for (i=0, rr=w3, cs=w3; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=wr0;
-  res1[0]=(&w2);
-  if (casadi_f52(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w3; i<5; ++i) (*rr++) -= w2;
-  for (i=0, rr=w3, cs=w3; i<5; ++i) *rr++ = exp( *cs++ );
-  w2 = 0.;
-  casadi_fill(w4, 5, 1.);
-  casadi_mtimes_dense(w4, 1, 5, w3, 1, (&w2), 0);
-  for (i=0, rr=w3; i<5; ++i) (*rr++) /= w2;
-  casadi_kron_dense(w7, 125, 1, w3, 5, 1, w8);
-  w2 = casadi_dot(625, wr1, w8);
-  if (res[0]) res[0][0] = w2;
+  casadi_real *rr, *w01=w+1, w02, *w03=w+3, w04, *w05=w+8, *w06=w+13, *w07=w+15, *w08=w+20, *w09=w+45, *w10=w+170;
+  const casadi_real *cs, *wr00;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[0] ? arg[0]+625 : 0, 2, w01);
+  for (rr=(&w02), cs=w01+0; cs!=w01+1; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w03);
+  for (i=0, rr=w03, cs=w03; i<5; ++i) (*rr++)  = (w02-(*cs++));
+  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w02 = 9.0227520000000005e-02;
+  for (i=0, rr=w03; i<5; ++i) (*rr++) /= w02;
+  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w02), cs=w03+0; cs!=w03+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w03+1; cs!=w03+2; cs+=1) *rr++ = *cs;
+  w02  = casadi_fmax(w02,w04);
+  for (rr=(&w04), cs=w03+2; cs!=w03+3; cs+=1) *rr++ = *cs;
+  w02  = casadi_fmax(w02,w04);
+  for (rr=(&w04), cs=w03+3; cs!=w03+4; cs+=1) *rr++ = *cs;
+  w02  = casadi_fmax(w02,w04);
+  for (rr=(&w04), cs=w03+4; cs!=w03+5; cs+=1) *rr++ = *cs;
+  w02  = casadi_fmax(w02,w04);
+  for (i=0, rr=w03; i<5; ++i) (*rr++) -= w02;
+  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = exp( *cs++ );
+  w02 = 0.;
+  casadi_fill(w05, 5, 1.);
+  casadi_mtimes_dense(w05, 1, 5, w03, 1, (&w02), 0);
+  for (i=0, rr=w03; i<5; ++i) (*rr++) /= w02;
+  casadi_copy(arg[0] ? arg[0]+627 : 0, 2, w06);
+  for (rr=(&w02), cs=w06+0; cs!=w06+1; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w05);
+  for (i=0, rr=w05, cs=w05; i<5; ++i) (*rr++)  = (w02-(*cs++));
+  for (i=0, rr=w05, cs=w05; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w02 = 9.0227520000000005e-02;
+  for (i=0, rr=w05; i<5; ++i) (*rr++) /= w02;
+  for (i=0, rr=w05, cs=w05; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w02), cs=w05+0; cs!=w05+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w05+1; cs!=w05+2; cs+=1) *rr++ = *cs;
+  w02  = casadi_fmax(w02,w04);
+  for (rr=(&w04), cs=w05+2; cs!=w05+3; cs+=1) *rr++ = *cs;
+  w02  = casadi_fmax(w02,w04);
+  for (rr=(&w04), cs=w05+3; cs!=w05+4; cs+=1) *rr++ = *cs;
+  w02  = casadi_fmax(w02,w04);
+  for (rr=(&w04), cs=w05+4; cs!=w05+5; cs+=1) *rr++ = *cs;
+  w02  = casadi_fmax(w02,w04);
+  for (i=0, rr=w05; i<5; ++i) (*rr++) -= w02;
+  for (i=0, rr=w05, cs=w05; i<5; ++i) *rr++ = exp( *cs++ );
+  w02 = 0.;
+  casadi_fill(w07, 5, 1.);
+  casadi_mtimes_dense(w07, 1, 5, w05, 1, (&w02), 0);
+  for (i=0, rr=w05; i<5; ++i) (*rr++) /= w02;
+  casadi_kron_dense(w03, 5, 1, w05, 5, 1, w08);
+  for (rr=(&w02), cs=w01+1; cs!=w01+2; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w03);
+  for (i=0, rr=w03, cs=w03; i<5; ++i) (*rr++)  = (w02-(*cs++));
+  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w02 = 9.0227520000000005e-02;
+  for (i=0, rr=w03; i<5; ++i) (*rr++) /= w02;
+  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w02), cs=w03+0; cs!=w03+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w03+1; cs!=w03+2; cs+=1) *rr++ = *cs;
+  w02  = casadi_fmax(w02,w04);
+  for (rr=(&w04), cs=w03+2; cs!=w03+3; cs+=1) *rr++ = *cs;
+  w02  = casadi_fmax(w02,w04);
+  for (rr=(&w04), cs=w03+3; cs!=w03+4; cs+=1) *rr++ = *cs;
+  w02  = casadi_fmax(w02,w04);
+  for (rr=(&w04), cs=w03+4; cs!=w03+5; cs+=1) *rr++ = *cs;
+  w02  = casadi_fmax(w02,w04);
+  for (i=0, rr=w03; i<5; ++i) (*rr++) -= w02;
+  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = exp( *cs++ );
+  w02 = 0.;
+  casadi_fill(w05, 5, 1.);
+  casadi_mtimes_dense(w05, 1, 5, w03, 1, (&w02), 0);
+  for (i=0, rr=w03; i<5; ++i) (*rr++) /= w02;
+  casadi_kron_dense(w08, 25, 1, w03, 5, 1, w09);
+  for (rr=(&w02), cs=w06+1; cs!=w06+2; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w03);
+  for (i=0, rr=w03, cs=w03; i<5; ++i) (*rr++)  = (w02-(*cs++));
+  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w02 = 9.0227520000000005e-02;
+  for (i=0, rr=w03; i<5; ++i) (*rr++) /= w02;
+  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w02), cs=w03+0; cs!=w03+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w03+1; cs!=w03+2; cs+=1) *rr++ = *cs;
+  w02  = casadi_fmax(w02,w04);
+  for (rr=(&w04), cs=w03+2; cs!=w03+3; cs+=1) *rr++ = *cs;
+  w02  = casadi_fmax(w02,w04);
+  for (rr=(&w04), cs=w03+3; cs!=w03+4; cs+=1) *rr++ = *cs;
+  w02  = casadi_fmax(w02,w04);
+  for (rr=(&w04), cs=w03+4; cs!=w03+5; cs+=1) *rr++ = *cs;
+  w02  = casadi_fmax(w02,w04);
+  for (i=0, rr=w03; i<5; ++i) (*rr++) -= w02;
+  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = exp( *cs++ );
+  w02 = 0.;
+  casadi_fill(w05, 5, 1.);
+  casadi_mtimes_dense(w05, 1, 5, w03, 1, (&w02), 0);
+  for (i=0, rr=w03; i<5; ++i) (*rr++) /= w02;
+  casadi_kron_dense(w09, 125, 1, w03, 5, 1, w10);
+  w02 = casadi_dot(625, wr00, w10);
+  if (res[0]) res[0][0] = w02;
   return 0;
 }
 
 /* paper_fuzzy_rhs:(t,x[629],p[664])->(ode[629]) */
-static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
-  casadi_real **res1=res+1, *rr, *w01=w+2680, w03, *w04=w+3305, *w05=w+3310, *w06=w+3315, *w07=w+3320, *w08=w+3345, *w09=w+3470, *w10=w+4095, w11;
-  casadi_real *w14=w+5389, w15, w16, w17, *w18=w+5391, *w19=w+5395, w20, w21, w22, w23, w24, *w25=w+5399;
-  casadi_real *w26=w+5401, *w27=w+5403, *w28=w+5405, *w30=w+5407, *w31=w+5423, *w32=w+5431;
-  const casadi_real **arg1=arg+3, *cr, *cs, *ct, *wr00, *wr01, *wr02, *wr09, *wr12, *wr13, *wr26, *wr29;
-  const casadi_real *wr33;
+  casadi_real **res1=res+1, *rr, *w01=w+1422, *w02=w+2047, w03, *w04=w+2049, w05, *w06=w+2054, *w07=w+2059, *w08=w+2061, *w09=w+2066, *w10=w+2091;
+  casadi_real *w11=w+2216, *w12=w+2841, *w13=w+3510, *w14=w+4135, w15, w16, w17, *w18=w+4137, *w19=w+4141, w20, w21, w22;
+  casadi_real w23, w24, *w25=w+4145, *w26=w+4147, *w27=w+4149, *w28=w+4151, *w29=w+4153, *w31=w+4782, *w32=w+4798, *w33=w+4806;
+  const casadi_real **arg1=arg+3, *cr, *cs, *ct, *wr00, *wr01, *wr11, *wr26, *wr30, *wr34;
   wr00 = arg[2] ? arg[2] : casadi_zeros;
   wr01 = wr00+38;
-  wr02 = arg[1] ? arg[1] : casadi_zeros;
-  w03 = wr02[625];
-  casadi_copy(casadi_c2, 5, w04);
+  casadi_copy(arg[1] ? arg[1]+625 : 0, 2, w02);
+  for (rr=(&w03), cs=w02+0; cs!=w02+1; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w04);
   for (i=0, rr=w04, cs=w04; i<5; ++i) (*rr++)  = (w03-(*cs++));
   for (i=0, rr=w04, cs=w04; i<5; ++i) *rr++ = casadi_sq( *cs++ );
   w03 = 9.0227520000000005e-02;
   for (i=0, rr=w04; i<5; ++i) (*rr++) /= w03;
   for (i=0, rr=w04, cs=w04; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=wr02;
-  res1[0]=(&w03);
-  if (casadi_f49(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w03), cs=w04+0; cs!=w04+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w05), cs=w04+1; cs!=w04+2; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w05);
+  for (rr=(&w05), cs=w04+2; cs!=w04+3; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w05);
+  for (rr=(&w05), cs=w04+3; cs!=w04+4; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w05);
+  for (rr=(&w05), cs=w04+4; cs!=w04+5; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w05);
   for (i=0, rr=w04; i<5; ++i) (*rr++) -= w03;
   for (i=0, rr=w04, cs=w04; i<5; ++i) *rr++ = exp( *cs++ );
-  w03 = 0.;
-  casadi_fill(w05, 5, 1.);
-  casadi_mtimes_dense(w05, 1, 5, w04, 1, (&w03), 0);
-  for (i=0, rr=w04; i<5; ++i) (*rr++) /= w03;
-  w03 = wr02[627];
-  casadi_copy(casadi_c2, 5, w05);
-  for (i=0, rr=w05, cs=w05; i<5; ++i) (*rr++)  = (w03-(*cs++));
-  for (i=0, rr=w05, cs=w05; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w03 = 9.0227520000000005e-02;
-  for (i=0, rr=w05; i<5; ++i) (*rr++) /= w03;
-  for (i=0, rr=w05, cs=w05; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=wr02;
-  res1[0]=(&w03);
-  if (casadi_f50(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w05; i<5; ++i) (*rr++) -= w03;
-  for (i=0, rr=w05, cs=w05; i<5; ++i) *rr++ = exp( *cs++ );
   w03 = 0.;
   casadi_fill(w06, 5, 1.);
-  casadi_mtimes_dense(w06, 1, 5, w05, 1, (&w03), 0);
-  for (i=0, rr=w05; i<5; ++i) (*rr++) /= w03;
-  casadi_kron_dense(w04, 5, 1, w05, 5, 1, w07);
-  w03 = wr02[626];
-  casadi_copy(casadi_c2, 5, w04);
+  casadi_mtimes_dense(w06, 1, 5, w04, 1, (&w03), 0);
+  for (i=0, rr=w04; i<5; ++i) (*rr++) /= w03;
+  casadi_copy(arg[1] ? arg[1]+627 : 0, 2, w07);
+  for (rr=(&w03), cs=w07+0; cs!=w07+1; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w06);
+  for (i=0, rr=w06, cs=w06; i<5; ++i) (*rr++)  = (w03-(*cs++));
+  for (i=0, rr=w06, cs=w06; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w03 = 9.0227520000000005e-02;
+  for (i=0, rr=w06; i<5; ++i) (*rr++) /= w03;
+  for (i=0, rr=w06, cs=w06; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w03), cs=w06+0; cs!=w06+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w05), cs=w06+1; cs!=w06+2; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w05);
+  for (rr=(&w05), cs=w06+2; cs!=w06+3; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w05);
+  for (rr=(&w05), cs=w06+3; cs!=w06+4; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w05);
+  for (rr=(&w05), cs=w06+4; cs!=w06+5; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w05);
+  for (i=0, rr=w06; i<5; ++i) (*rr++) -= w03;
+  for (i=0, rr=w06, cs=w06; i<5; ++i) *rr++ = exp( *cs++ );
+  w03 = 0.;
+  casadi_fill(w08, 5, 1.);
+  casadi_mtimes_dense(w08, 1, 5, w06, 1, (&w03), 0);
+  for (i=0, rr=w06; i<5; ++i) (*rr++) /= w03;
+  casadi_kron_dense(w04, 5, 1, w06, 5, 1, w09);
+  for (rr=(&w03), cs=w02+1; cs!=w02+2; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w04);
   for (i=0, rr=w04, cs=w04; i<5; ++i) (*rr++)  = (w03-(*cs++));
   for (i=0, rr=w04, cs=w04; i<5; ++i) *rr++ = casadi_sq( *cs++ );
   w03 = 9.0227520000000005e-02;
   for (i=0, rr=w04; i<5; ++i) (*rr++) /= w03;
   for (i=0, rr=w04, cs=w04; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=wr02;
-  res1[0]=(&w03);
-  if (casadi_f51(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w03), cs=w04+0; cs!=w04+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w05), cs=w04+1; cs!=w04+2; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w05);
+  for (rr=(&w05), cs=w04+2; cs!=w04+3; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w05);
+  for (rr=(&w05), cs=w04+3; cs!=w04+4; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w05);
+  for (rr=(&w05), cs=w04+4; cs!=w04+5; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w05);
   for (i=0, rr=w04; i<5; ++i) (*rr++) -= w03;
   for (i=0, rr=w04, cs=w04; i<5; ++i) *rr++ = exp( *cs++ );
   w03 = 0.;
-  casadi_fill(w05, 5, 1.);
-  casadi_mtimes_dense(w05, 1, 5, w04, 1, (&w03), 0);
+  casadi_fill(w06, 5, 1.);
+  casadi_mtimes_dense(w06, 1, 5, w04, 1, (&w03), 0);
   for (i=0, rr=w04; i<5; ++i) (*rr++) /= w03;
-  casadi_kron_dense(w07, 25, 1, w04, 5, 1, w08);
-  w03 = wr02[628];
-  casadi_copy(casadi_c2, 5, w04);
+  casadi_kron_dense(w09, 25, 1, w04, 5, 1, w10);
+  for (rr=(&w03), cs=w07+1; cs!=w07+2; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w04);
   for (i=0, rr=w04, cs=w04; i<5; ++i) (*rr++)  = (w03-(*cs++));
   for (i=0, rr=w04, cs=w04; i<5; ++i) *rr++ = casadi_sq( *cs++ );
   w03 = 9.0227520000000005e-02;
   for (i=0, rr=w04; i<5; ++i) (*rr++) /= w03;
   for (i=0, rr=w04, cs=w04; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=wr02;
-  res1[0]=(&w03);
-  if (casadi_f52(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w03), cs=w04+0; cs!=w04+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w05), cs=w04+1; cs!=w04+2; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w05);
+  for (rr=(&w05), cs=w04+2; cs!=w04+3; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w05);
+  for (rr=(&w05), cs=w04+3; cs!=w04+4; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w05);
+  for (rr=(&w05), cs=w04+4; cs!=w04+5; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w05);
   for (i=0, rr=w04; i<5; ++i) (*rr++) -= w03;
   for (i=0, rr=w04, cs=w04; i<5; ++i) *rr++ = exp( *cs++ );
   w03 = 0.;
-  casadi_fill(w05, 5, 1.);
-  casadi_mtimes_dense(w05, 1, 5, w04, 1, (&w03), 0);
+  casadi_fill(w06, 5, 1.);
+  casadi_mtimes_dense(w06, 1, 5, w04, 1, (&w03), 0);
   for (i=0, rr=w04; i<5; ++i) (*rr++) /= w03;
-  casadi_kron_dense(w08, 125, 1, w04, 5, 1, w09);
-  for (i=0, rr=w01, cr=wr01, cs=w09; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  casadi_kron_dense(w10, 125, 1, w04, 5, 1, w11);
+  for (i=0, rr=w01, cr=wr01, cs=w11; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
   w03 = arg[0] ? arg[0][0] : 0;
-  rr=w10;
+  rr=w12;
   for (i=0, cs=wr00; i<664; ++i) *rr++ = *cs++;
   *rr++ = w03;
-  for (i=0, cs=wr02; i<629; ++i) *rr++ = *cs++;
-  arg1[0]=w10;
-  res1[0]=(&w11);
-  if (casadi_f53(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w01; i<625; ++i) (*rr++) *= w11;
-  w11 = wr00[37];
-  wr09 = wr02+0;
-  for (i=0, rr=w09, cs=wr09; i<625; ++i) (*rr++)  = (w11*(*cs++));
-  for (i=0, rr=w01, cs=w09; i<625; ++i) (*rr++) -= (*cs++);
+  for (i=0, cs=w02; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w07; i<2; ++i) *rr++ = *cs++;
+  arg1[0]=w12;
+  res1[0]=(&w05);
+  if (casadi_f43(arg1, res1, iw, w, 0)) return 1;
+  for (i=0, rr=w01; i<625; ++i) (*rr++) *= w05;
+  w05 = wr00[37];
+  wr11 = arg[1] ? arg[1] : casadi_zeros;
+  for (i=0, rr=w13, cs=wr11; i<625; ++i) (*rr++)  = (w05*(*cs++));
+  for (i=0, rr=w01, cs=w13; i<625; ++i) (*rr++) -= (*cs++);
   casadi_copy(w01, 625, res[0]);
-  wr12 = wr02+627;
-  if (res[0]) casadi_copy(wr12, 2, res[0]+625);
-  wr13 = wr02+625;
+  if (res[0]) casadi_copy(w07, 2, res[0]+625);
   casadi_clear(w14, 2);
-  w11 = wr00[10];
+  w05 = wr00[10];
   w15 = wr00[11];
   w16 = wr00[12];
   w17 = wr00[13];
   rr=w18;
-  *rr++ = w11;
+  *rr++ = w05;
   *rr++ = w15;
   *rr++ = w16;
   *rr++ = w17;
-  arg1[0]=wr13;
+  arg1[0]=w02;
   arg1[1]=w18;
   res1[0]=w19;
-  if (casadi_f21(arg1, res1, iw, w, 0)) return 1;
-  w11 = 5.0000000000000000e-01;
+  if (casadi_f18(arg1, res1, iw, w, 0)) return 1;
+  w05 = 5.0000000000000000e-01;
   w15 = cos( w03 );
-  w11 *= w15;
+  w05 *= w15;
   w16 = 1.8000000000000000e+00;
   w17 = 3.;
   w17 *= w03;
   w20 = sin( w17 );
   w16 *= w20;
-  w11 += w16;
-  w11 = (- w11 );
+  w05 += w16;
+  w05 = (- w05 );
   w16 = -8.0000000000000004e-01;
   w21 = (2.* w03 );
   w22 = sin( w21 );
@@ -18113,16 +18635,16 @@ static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw
   w16 += w23;
   w16 = (- w16 );
   rr=w25;
-  *rr++ = w11;
+  *rr++ = w05;
   *rr++ = w16;
   wr26 = wr00+16;
-  w11 = 6.0000000000000009e-01;
+  w05 = 6.0000000000000009e-01;
   w17 = cos( w17 );
-  w11 *= w17;
+  w05 *= w17;
   w17 = 5.0000000000000000e-01;
   w16 = sin( w03 );
   w17 *= w16;
-  w11 -= w17;
+  w05 -= w17;
   w17 = -4.0000000000000002e-01;
   w21 = cos( w21 );
   w17 *= w21;
@@ -18131,60 +18653,64 @@ static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw
   w21 *= w16;
   w17 -= w21;
   rr=w27;
-  *rr++ = w11;
+  *rr++ = w05;
   *rr++ = w17;
-  for (i=0, rr=w27, cs=wr12; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w27, cs=w07; i<2; ++i) (*rr++) -= (*cs++);
   for (i=0, rr=w26, cr=wr26, cs=w27; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
   for (i=0, rr=w25, cs=w26; i<2; ++i) (*rr++) += (*cs++);
   wr26 = wr00+14;
-  w11 = 5.0000000000000000e-01;
-  w11 *= w15;
+  w05 = 5.0000000000000000e-01;
+  w05 *= w15;
   w15 = 2.0000000000000001e-01;
   w15 *= w20;
-  w11 += w15;
+  w05 += w15;
   w15 = -2.0000000000000001e-01;
   w15 *= w22;
   w22 = -5.0000000000000000e-01;
   w22 *= w24;
   w15 += w22;
   rr=w28;
-  *rr++ = w11;
+  *rr++ = w05;
   *rr++ = w15;
-  for (i=0, rr=w28, cs=wr13; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w28, cs=w02; i<2; ++i) (*rr++) -= (*cs++);
   for (i=0, rr=w26, cr=wr26, cs=w28; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
   for (i=0, rr=w25, cs=w26; i<2; ++i) (*rr++) += (*cs++);
-  arg1[0]=wr02;
-  res1[0]=(&w11);
-  if (casadi_f54(arg1, res1, iw, w, 0)) return 1;
+  rr=w29;
+  for (i=0, cs=wr11; i<625; ++i) *rr++ = *cs++;
+  for (i=0, cs=w02; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w07; i<2; ++i) *rr++ = *cs++;
+  arg1[0]=w29;
+  res1[0]=(&w05);
+  if (casadi_f44(arg1, res1, iw, w, 0)) return 1;
   casadi_clear(w26, 2);
-  wr29 = wr00+20;
-  for (i=0, rr=w30, cs=wr29; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
-  for (rr=w31, cs=w30+0; cs!=w30+16; cs+=4) for (ct=cs+2; ct!=cs+4; ct+=1) *rr++ = *ct;
-  rr=w32;
+  wr30 = wr00+20;
+  for (i=0, rr=w31, cs=wr30; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
+  for (rr=w32, cs=w31+0; cs!=w31+16; cs+=4) for (ct=cs+2; ct!=cs+4; ct+=1) *rr++ = *ct;
+  rr=w33;
   for (i=0, cs=w28; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w27; i<2; ++i) *rr++ = *cs++;
-  casadi_mtimes_dense(w31, 2, 4, w32, 1, w26, 0);
-  for (i=0, rr=w26, cs=w26; i<2; ++i) (*rr++)  = (w11*(*cs++));
+  casadi_mtimes_dense(w32, 2, 4, w33, 1, w26, 0);
+  for (i=0, rr=w26, cs=w26; i<2; ++i) (*rr++)  = (w05*(*cs++));
   w15 = wr00[36];
   for (i=0, rr=w26; i<2; ++i) (*rr++) /= w15;
   for (i=0, rr=w26, cs=w26; i<2; ++i) *rr++ = tanh( *cs++ );
-  for (i=0, rr=w26, cs=w26; i<2; ++i) (*rr++)  = (w11*(*cs++));
+  for (i=0, rr=w26, cs=w26; i<2; ++i) (*rr++)  = (w05*(*cs++));
   for (i=0, rr=w25, cs=w26; i<2; ++i) (*rr++) += (*cs++);
   casadi_mtimes_dense(w19, 2, 2, w25, 1, w14, 0);
   casadi_clear(w25, 2);
-  arg1[0]=wr13;
-  arg1[1]=wr12;
+  arg1[0]=w02;
+  arg1[1]=w07;
   arg1[2]=w18;
   res1[0]=w19;
-  if (casadi_f22(arg1, res1, iw, w, 0)) return 1;
-  casadi_mtimes_dense(w19, 2, 2, wr12, 1, w25, 0);
-  arg1[0]=wr13;
+  if (casadi_f19(arg1, res1, iw, w, 0)) return 1;
+  casadi_mtimes_dense(w19, 2, 2, w07, 1, w25, 0);
+  arg1[0]=w02;
   arg1[1]=w18;
   res1[0]=w26;
-  if (casadi_f23(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f20(arg1, res1, iw, w, 0)) return 1;
   for (i=0, rr=w25, cs=w26; i<2; ++i) (*rr++) += (*cs++);
   for (i=0, rr=w14, cs=w25; i<2; ++i) (*rr++) += (*cs++);
-  w11 = wr00[663];
+  w05 = wr00[663];
   w15 = 10.;
   w22 = sin( w03 );
   w15 *= w22;
@@ -18194,21 +18720,21 @@ static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw
   rr=w25;
   *rr++ = w15;
   *rr++ = w22;
-  for (i=0, rr=w25, cs=w25; i<2; ++i) (*rr++)  = (w11*(*cs++));
+  for (i=0, rr=w25, cs=w25; i<2; ++i) (*rr++)  = (w05*(*cs++));
   for (i=0, rr=w14, cs=w25; i<2; ++i) (*rr++) -= (*cs++);
-  wr33 = wr00+0;
-  arg1[0]=wr13;
-  arg1[1]=wr12;
+  wr34 = wr00+0;
+  arg1[0]=w02;
+  arg1[1]=w07;
   arg1[2]=w14;
-  arg1[3]=wr33;
+  arg1[3]=wr34;
   res1[0]=w25;
-  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f11(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w25, 2, res[0]+627);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_fuzzy_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f48(arg, res, iw, w, mem);
+  return casadi_f42(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_fuzzy_rhs_checkout(void) {
@@ -18252,136 +18778,541 @@ CASADI_SYMBOL_EXPORT const char* paper_fuzzy_rhs_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* paper_fuzzy_rhs_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
-    case 1: return casadi_s28;
-    case 2: return casadi_s23;
+    case 0: return casadi_s4;
+    case 1: return casadi_s24;
+    case 2: return casadi_s19;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* paper_fuzzy_rhs_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s28;
+    case 0: return casadi_s24;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int paper_fuzzy_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 10;
-  if (sz_res) *sz_res = 4;
+  if (sz_arg) *sz_arg = 7;
+  if (sz_res) *sz_res = 3;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 5435;
+  if (sz_w) *sz_w = 4810;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_fuzzy_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 10*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 5435*sizeof(casadi_real);
+  if (sz_w) *sz_w = 4810*sizeof(casadi_real);
   return 0;
 }
 
 /* jac_two_link_paper_fdyn_p:(q[2],dq[2],tau[2],p[10],out_ddq[2x1,0nz])->(jac_ddq_q[2x2],jac_ddq_dq[2x2],jac_ddq_tau[2x2],jac_ddq_p[2x10]) */
-static int casadi_f56(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i, j;
-  casadi_real *qr_beta, *qr_r, *qr_v, *qr_w, **res1=res+4, *rr, *w00=w+79, *w01=w+111, *w02=w+113, *w03=w+115, *w06=w+125, w07;
-  casadi_real w08, *w09=w+129, *w10=w+131, *w11=w+135, *w12=w+139, *w13=w+141, *w14=w+143, *w15=w+145, *w16=w+153, *w17=w+173, *w18=w+183, *w19=w+199;
-  const casadi_real **arg1=arg+5, *cs, *ss, *wr03;
-  casadi_clear(w00, 32);
-  casadi_copy(arg[0], 2, w01);
-  casadi_copy(arg[1], 2, w02);
-  wr03 = arg[3] ? arg[3] : casadi_zeros;
-  casadi_clear(w06, 4);
-  w07 = 1.;
-  w08 = 1.;
-  rr=w09;
-  *rr++ = w07;
-  *rr++ = w08;
-  casadi_densify(w09, casadi_s10, w10, 0);
-  arg1[0]=w01;
-  arg1[1]=w02;
-  arg1[2]=wr03;
-  res1[0]=w11;
-  res1[1]=w09;
-  if (casadi_f7(arg1, res1, iw, w, 0)) return 1;
-  rr = w10;
-  ss = w11;
-  qr_v = w;
-  qr_r = w+3;
-  qr_beta = w+6;
-  qr_w = w+8;
-  casadi_qr(casadi_s3, ss, qr_w, casadi_s4, qr_v, casadi_s5, qr_r, qr_beta, casadi_s2, casadi_s2);
-  casadi_qr_solve(rr, 2, 1, casadi_s4, qr_v, casadi_s5, qr_r, qr_beta, casadi_s2, casadi_s2, qr_w);
-  casadi_copy(w10, 2, w12);
-  casadi_copy(w10+2, 2, w13);
-  casadi_copy(arg[2], 2, w14);
-  for (i=0, rr=w14, cs=w09; i<2; ++i) (*rr++) -= (*cs++);
-  rr = w14;
-  ss = w11;
-  qr_v = w;
-  qr_r = w+3;
-  qr_beta = w+6;
-  qr_w = w+8;
-  casadi_qr(casadi_s3, ss, qr_w, casadi_s4, qr_v, casadi_s5, qr_r, qr_beta, casadi_s2, casadi_s2);
-  casadi_qr_solve(rr, 1, 0, casadi_s4, qr_v, casadi_s5, qr_r, qr_beta, casadi_s2, casadi_s2, qr_w);
-  casadi_copy(w14, 2, w09);
-  casadi_mtimes_dense(w12, 2, 1, w09, 2, w06, 0);
-  for (i=0, rr=w06, cs=w06; i<4; ++i) *rr++ = (- *cs++ );
-  casadi_clear(w11, 4);
-  casadi_mtimes_dense(w13, 2, 1, w14, 2, w11, 0);
-  for (i=0, rr=w11, cs=w11; i<4; ++i) *rr++ = (- *cs++ );
-  rr=w15;
-  for (i=0, cs=w06; i<4; ++i) *rr++ = *cs++;
-  for (i=0, cs=w11; i<4; ++i) *rr++ = *cs++;
-  for (i=0, rr=w14, cs=w12; i<2; ++i) *rr++ = (- *cs++ );
-  for (i=0, rr=w09, cs=w13; i<2; ++i) *rr++ = (- *cs++ );
-  rr=w06;
-  for (i=0, cs=w14; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w09; i<2; ++i) *rr++ = *cs++;
-  arg1[0]=w01;
-  arg1[1]=w02;
-  arg1[2]=wr03;
-  arg1[3]=0;
-  arg1[4]=0;
-  arg1[5]=w15;
-  arg1[6]=w06;
-  res1[0]=w11;
-  res1[1]=w10;
-  res1[2]=w16;
-  if (casadi_f43(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w11, 2, w01);
-  casadi_copy(w11+2, 2, w02);
-  casadi_copy(w10, 2, w14);
-  casadi_copy(w10+2, 2, w09);
-  casadi_copy(w16, 10, w03);
-  casadi_copy(w16+10, 10, w17);
-  rr=w18;
-  for (i=0, cs=w01; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w14; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w12; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w03; i<10; ++i) *rr++ = *cs++;
-  for (rr=w00+0, cs=w18; rr!=w00+16; rr+=1) *rr = *cs++;
-  rr=w18;
-  for (i=0, cs=w02; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w09; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w13; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w17; i<10; ++i) *rr++ = *cs++;
-  for (rr=w00+16, cs=w18; rr!=w00+32; rr+=1) *rr = *cs++;
-  for (i=0, rr=w19, cs=w00; i<2; ++i) for (j=0; j<16; ++j) rr[i+j*2] = *cs++;
-  casadi_copy(w19, 4, w10);
-  casadi_copy(w19+4, 4, w11);
-  casadi_copy(w19+8, 4, w06);
-  casadi_copy(w19+12, 20, w16);
-  casadi_copy(w10, 4, res[0]);
-  casadi_copy(w11, 4, res[1]);
-  casadi_copy(w06, 4, res[2]);
-  casadi_copy(w16, 20, res[3]);
+static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
+  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
+  casadi_real a72, a73, a74, a75, a76, a77, a78, a79, a80, a81, a82, a83;
+  casadi_real a84, a85, a86, a87, a88, a89, a90, a91, a92, a93, a94, a95;
+  casadi_real a96;
+  a00=arg[0]? arg[0][0] : 0;
+  a01=cos(a00);
+  a02=arg[3]? arg[3][5] : 0;
+  a03=arg[0]? arg[0][1] : 0;
+  a04=sin(a03);
+  a05=-9.8100000000000005e+00;
+  a06=arg[3]? arg[3][6] : 0;
+  a07=(a02*a04);
+  a08=casadi_sq(a07);
+  a09=arg[3]? arg[3][0] : 0;
+  a10=cos(a03);
+  a11=(a02*a10);
+  a12=(a09+a11);
+  a13=(a12*a11);
+  a13=(a08+a13);
+  a14=(a06*a13);
+  a15=arg[3]? arg[3][1] : 0;
+  a16=casadi_sq(a09);
+  a17=(a15*a16);
+  a18=casadi_sq(a12);
+  a18=(a18+a08);
+  a19=(a06*a18);
+  a17=(a17+a19);
+  a19=casadi_sq(a11);
+  a08=(a08+a19);
+  a19=(a06*a08);
+  a20=(a17*a19);
+  a21=casadi_sq(a14);
+  a20=(a20-a21);
+  a21=(a14/a20);
+  a22=(a06*a21);
+  a23=(a05*a22);
+  a24=9.8100000000000005e+00;
+  a25=(a19/a20);
+  a26=(a06*a25);
+  a26=(a24*a26);
+  a23=(a23+a26);
+  a26=(a04*a23);
+  a27=(a02*a26);
+  a27=(a01*a27);
+  a28=sin(a00);
+  a29=(a24*a09);
+  a30=(a29*a22);
+  a31=(a10*a23);
+  a32=(a02*a31);
+  a30=(a30+a32);
+  a32=(a15*a25);
+  a32=(a24*a32);
+  a32=(a23+a32);
+  a33=(a09*a32);
+  a30=(a30+a33);
+  a30=(a28*a30);
+  a27=(a27+a30);
+  if (res[0]!=0) res[0][0]=a27;
+  a27=(a17/a20);
+  a30=(a06*a27);
+  a33=(a05*a30);
+  a34=(a14/a20);
+  a35=(a06*a34);
+  a35=(a24*a35);
+  a33=(a33+a35);
+  a35=(a04*a33);
+  a36=(a02*a35);
+  a01=(a01*a36);
+  a36=(a29*a30);
+  a37=(a10*a33);
+  a38=(a02*a37);
+  a36=(a36+a38);
+  a38=(a15*a34);
+  a38=(a24*a38);
+  a38=(a33+a38);
+  a39=(a09*a38);
+  a36=(a36+a39);
+  a28=(a28*a36);
+  a01=(a01+a28);
+  a01=(-a01);
+  if (res[0]!=0) res[0][1]=a01;
+  a01=cos(a03);
+  a28=sin(a00);
+  a36=(a02*a28);
+  a39=(a36*a23);
+  a40=arg[1]? arg[1][1] : 0;
+  a41=(a40*a25);
+  a42=(a40*a41);
+  a43=(a06*a42);
+  a44=(a11*a43);
+  a45=(a12*a43);
+  a44=(a44+a45);
+  a45=(2.*a11);
+  a46=5.0000000000000000e-01;
+  a47=(a40*a21);
+  a48=(a40*a47);
+  a48=(a46*a48);
+  a49=(a06*a48);
+  a50=(a49-a43);
+  a51=-5.0000000000000000e-01;
+  a52=arg[1]? arg[1][0] : 0;
+  a53=(a52*a21);
+  a54=(a52*a53);
+  a54=(a51*a54);
+  a55=(a52*a41);
+  a56=(a52*a25);
+  a57=(a40*a56);
+  a55=(a55+a57);
+  a55=(a46*a55);
+  a54=(a54-a55);
+  a55=(a06*a54);
+  a50=(a50+a55);
+  a57=(a45*a50);
+  a44=(a44+a57);
+  a57=(a11*a49);
+  a58=(a12*a55);
+  a57=(a57+a58);
+  a57=(2.*a57);
+  a44=(a44-a57);
+  a57=(2.*a07);
+  a58=(a21/a20);
+  a59=arg[2]? arg[2][1] : 0;
+  a60=(-a07);
+  a60=(2.*a60);
+  a61=(a60*a12);
+  a62=(a45*a07);
+  a61=(a61+a62);
+  a63=(a06*a61);
+  a64=(a51*a63);
+  a65=(a64*a52);
+  a66=(a65*a52);
+  a67=(a60*a11);
+  a67=(a67+a62);
+  a68=(a06*a67);
+  a68=(a46*a68);
+  a69=(a68*a40);
+  a70=(a69*a40);
+  a66=(a66+a70);
+  a00=cos(a00);
+  a70=(a09*a00);
+  a71=(a02*a00);
+  a72=(a71*a10);
+  a72=(a70+a72);
+  a73=(a36*a04);
+  a72=(a72-a73);
+  a05=(a05*a72);
+  a29=(a29*a00);
+  a05=(a05+a29);
+  a29=(a06*a05);
+  a66=(a66-a29);
+  a29=arg[3]? arg[3][7] : 0;
+  a73=(a40*a29);
+  a74=arg[3]? arg[3][8] : 0;
+  a75=arg[3]? arg[3][9] : 0;
+  a76=(a40/a75);
+  a77=tanh(a76);
+  a78=(a74*a77);
+  a73=(a73+a78);
+  a66=(a66+a73);
+  a59=(a59-a66);
+  a58=(a58*a59);
+  a66=(a25/a20);
+  a73=arg[2]? arg[2][0] : 0;
+  a63=(a46*a63);
+  a78=(a63*a40);
+  a79=(a78*a52);
+  a80=(a07*a12);
+  a81=(a07*a11);
+  a80=(a80+a81);
+  a62=(a62-a80);
+  a80=(a06*a62);
+  a81=(a80*a40);
+  a82=(a63*a52);
+  a81=(a81+a82);
+  a82=(a81*a40);
+  a79=(a79+a82);
+  a70=(a24*a70);
+  a82=(a70*a15);
+  a72=(a24*a72);
+  a83=(a72*a06);
+  a82=(a82+a83);
+  a79=(a79+a82);
+  a82=arg[3]? arg[3][2] : 0;
+  a83=(a52*a82);
+  a84=arg[3]? arg[3][3] : 0;
+  a85=arg[3]? arg[3][4] : 0;
+  a86=(a52/a85);
+  a87=tanh(a86);
+  a88=(a84*a87);
+  a83=(a83+a88);
+  a79=(a79+a83);
+  a73=(a73-a79);
+  a66=(a66*a73);
+  a58=(a58-a66);
+  a66=(a19*a58);
+  a79=(a06*a66);
+  a83=(a59/a20);
+  a14=(2.*a14);
+  a88=(a14*a58);
+  a83=(a83+a88);
+  a88=(a06*a83);
+  a89=(a79-a88);
+  a90=(a73/a20);
+  a58=(a17*a58);
+  a90=(a90+a58);
+  a58=(a06*a90);
+  a89=(a89+a58);
+  a89=(a57*a89);
+  a44=(a44+a89);
+  a89=(a02*a44);
+  a39=(a39+a89);
+  a39=(a01*a39);
+  a03=sin(a03);
+  a49=(a60*a49);
+  a89=(a07*a43);
+  a49=(a49+a89);
+  a50=(a07*a50);
+  a50=(2.*a50);
+  a49=(a49+a50);
+  a50=(a12*a88);
+  a49=(a49-a50);
+  a43=(a07*a43);
+  a55=(a60*a55);
+  a43=(a43+a55);
+  a88=(a11*a88);
+  a43=(a43-a88);
+  a88=(2.*a12);
+  a79=(a88*a79);
+  a43=(a43+a79);
+  a49=(a49+a43);
+  a79=(2.*a11);
+  a58=(a79*a58);
+  a49=(a49+a58);
+  a58=(a02*a49);
+  a23=(a71*a23);
+  a58=(a58-a23);
+  a58=(a03*a58);
+  a39=(a39-a58);
+  if (res[0]!=0) res[0][2]=a39;
+  a39=(a40*a34);
+  a58=(a40*a39);
+  a23=(a06*a58);
+  a55=(a40*a27);
+  a50=(a40*a55);
+  a50=(a46*a50);
+  a89=(a06*a50);
+  a91=(a23-a89);
+  a92=(a52*a39);
+  a93=(a52*a34);
+  a94=(a40*a93);
+  a92=(a92+a94);
+  a46=(a46*a92);
+  a92=(a52*a27);
+  a94=(a52*a92);
+  a51=(a51*a94);
+  a46=(a46-a51);
+  a51=(a06*a46);
+  a91=(a91+a51);
+  a45=(a45*a91);
+  a94=(a11*a23);
+  a95=(a12*a23);
+  a94=(a94+a95);
+  a45=(a45-a94);
+  a94=(a12*a51);
+  a95=(a11*a89);
+  a94=(a94-a95);
+  a94=(2.*a94);
+  a45=(a45-a94);
+  a94=(a59/a20);
+  a95=(a34/a20);
+  a95=(a95*a73);
+  a96=(a27/a20);
+  a96=(a96*a59);
+  a95=(a95-a96);
+  a19=(a19*a95);
+  a94=(a94+a19);
+  a19=(a06*a94);
+  a73=(a73/a20);
+  a14=(a14*a95);
+  a73=(a73+a14);
+  a14=(a06*a73);
+  a20=(a19-a14);
+  a17=(a17*a95);
+  a06=(a06*a17);
+  a20=(a20+a06);
+  a57=(a57*a20);
+  a45=(a45+a57);
+  a57=(a02*a45);
+  a36=(a36*a33);
+  a57=(a57-a36);
+  a01=(a01*a57);
+  a71=(a71*a33);
+  a91=(a07*a91);
+  a91=(2.*a91);
+  a89=(a60*a89);
+  a33=(a07*a23);
+  a89=(a89+a33);
+  a91=(a91-a89);
+  a12=(a12*a14);
+  a91=(a91-a12);
+  a60=(a60*a51);
+  a07=(a07*a23);
+  a60=(a60-a07);
+  a11=(a11*a14);
+  a60=(a60-a11);
+  a88=(a88*a19);
+  a60=(a60+a88);
+  a91=(a91+a60);
+  a79=(a79*a06);
+  a91=(a91+a79);
+  a02=(a02*a91);
+  a71=(a71+a02);
+  a03=(a03*a71);
+  a01=(a01-a03);
+  if (res[0]!=0) res[0][3]=a01;
+  a01=(a65*a21);
+  a53=(a64*a53);
+  a01=(a01+a53);
+  a53=1.;
+  a03=casadi_sq(a87);
+  a03=(a53-a03);
+  a71=(a84*a25);
+  a71=(a03*a71);
+  a02=(a71/a85);
+  a01=(a01-a02);
+  a02=(a82*a25);
+  a01=(a01-a02);
+  a02=(a63*a41);
+  a01=(a01-a02);
+  a02=(a78*a25);
+  a01=(a01-a02);
+  if (res[1]!=0) res[1][0]=a01;
+  a84=(a84*a34);
+  a03=(a03*a84);
+  a84=(a03/a85);
+  a65=(a65*a27);
+  a64=(a64*a92);
+  a65=(a65+a64);
+  a84=(a84-a65);
+  a82=(a82*a34);
+  a84=(a84+a82);
+  a82=(a63*a39);
+  a84=(a84+a82);
+  a78=(a78*a34);
+  a84=(a84+a78);
+  if (res[1]!=0) res[1][1]=a84;
+  a84=casadi_sq(a77);
+  a53=(a53-a84);
+  a84=(a74*a21);
+  a84=(a53*a84);
+  a78=(a84/a75);
+  a82=(a29*a21);
+  a78=(a78+a82);
+  a82=(a69*a21);
+  a78=(a78+a82);
+  a47=(a68*a47);
+  a78=(a78+a47);
+  a47=(a81*a25);
+  a78=(a78-a47);
+  a41=(a80*a41);
+  a78=(a78-a41);
+  a56=(a63*a56);
+  a78=(a78-a56);
+  if (res[1]!=0) res[1][2]=a78;
+  a81=(a81*a34);
+  a74=(a74*a27);
+  a53=(a53*a74);
+  a74=(a53/a75);
+  a29=(a29*a27);
+  a74=(a74+a29);
+  a69=(a69*a27);
+  a74=(a74+a69);
+  a68=(a68*a55);
+  a74=(a74+a68);
+  a81=(a81-a74);
+  a80=(a80*a39);
+  a81=(a81+a80);
+  a63=(a63*a93);
+  a81=(a81+a63);
+  if (res[1]!=0) res[1][3]=a81;
+  if (res[2]!=0) res[2][0]=a25;
+  a81=(-a34);
+  if (res[2]!=0) res[2][1]=a81;
+  a81=(-a21);
+  if (res[2]!=0) res[2][2]=a81;
+  if (res[2]!=0) res[2][3]=a27;
+  a22=(a00*a22);
+  a22=(a24*a22);
+  a32=(a00*a32);
+  a22=(a22+a32);
+  a43=(a43-a22);
+  a09=(2.*a09);
+  a22=(a15*a66);
+  a22=(a09*a22);
+  a43=(a43+a22);
+  if (res[3]!=0) res[3][0]=a43;
+  a30=(a00*a30);
+  a24=(a24*a30);
+  a38=(a00*a38);
+  a24=(a24+a38);
+  a24=(a24+a60);
+  a15=(a15*a94);
+  a09=(a09*a15);
+  a24=(a24+a09);
+  if (res[3]!=0) res[3][1]=a24;
+  a24=(a16*a66);
+  a09=(a70*a25);
+  a24=(a24-a09);
+  if (res[3]!=0) res[3][2]=a24;
+  a70=(a70*a34);
+  a16=(a16*a94);
+  a70=(a70+a16);
+  if (res[3]!=0) res[3][3]=a70;
+  a70=(a52*a25);
+  a70=(-a70);
+  if (res[3]!=0) res[3][4]=a70;
+  a52=(a52*a34);
+  if (res[3]!=0) res[3][5]=a52;
+  a52=(a87*a25);
+  a52=(-a52);
+  if (res[3]!=0) res[3][6]=a52;
+  a87=(a87*a34);
+  if (res[3]!=0) res[3][7]=a87;
+  a86=(a86/a85);
+  a71=(a86*a71);
+  if (res[3]!=0) res[3][8]=a71;
+  a86=(a86*a03);
+  a86=(-a86);
+  if (res[3]!=0) res[3][9]=a86;
+  a26=(a28*a26);
+  a31=(a00*a31);
+  a26=(a26-a31);
+  a49=(a10*a49);
+  a26=(a26+a49);
+  a44=(a04*a44);
+  a26=(a26+a44);
+  if (res[3]!=0) res[3][10]=a26;
+  a00=(a00*a37);
+  a28=(a28*a35);
+  a00=(a00-a28);
+  a10=(a10*a91);
+  a00=(a00+a10);
+  a04=(a04*a45);
+  a00=(a00+a04);
+  if (res[3]!=0) res[3][11]=a00;
+  a48=(a67*a48);
+  a00=(a05*a21);
+  a48=(a48-a00);
+  a25=(a72*a25);
+  a48=(a48-a25);
+  a42=(a62*a42);
+  a48=(a48-a42);
+  a54=(a61*a54);
+  a48=(a48+a54);
+  a83=(a13*a83);
+  a48=(a48-a83);
+  a66=(a18*a66);
+  a48=(a48+a66);
+  a90=(a08*a90);
+  a48=(a48+a90);
+  if (res[3]!=0) res[3][12]=a48;
+  a05=(a05*a27);
+  a67=(a67*a50);
+  a05=(a05-a67);
+  a72=(a72*a34);
+  a05=(a05+a72);
+  a62=(a62*a58);
+  a05=(a05+a62);
+  a61=(a61*a46);
+  a05=(a05+a61);
+  a13=(a13*a73);
+  a05=(a05-a13);
+  a18=(a18*a94);
+  a05=(a05+a18);
+  a08=(a08*a17);
+  a05=(a05+a08);
+  if (res[3]!=0) res[3][13]=a05;
+  a05=(a40*a21);
+  if (res[3]!=0) res[3][14]=a05;
+  a40=(a40*a27);
+  a40=(-a40);
+  if (res[3]!=0) res[3][15]=a40;
+  a21=(a77*a21);
+  if (res[3]!=0) res[3][16]=a21;
+  a77=(a77*a27);
+  a77=(-a77);
+  if (res[3]!=0) res[3][17]=a77;
+  a76=(a76/a75);
+  a84=(a76*a84);
+  a84=(-a84);
+  if (res[3]!=0) res[3][18]=a84;
+  a76=(a76*a53);
+  if (res[3]!=0) res[3][19]=a76;
   return 0;
 }
 
 /* fwd6_two_link_paper_nominal_mass_p:(q[2],p[4],out_D[2x2,0nz],fwd_q[2x6],fwd_p[4x6])->(fwd_D[2x12]) */
-static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24;
@@ -18659,7 +19590,7 @@ static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 /* fwd8_two_link_paper_nominal_coriolis_p:(q[2],dq[2],p[4],out_C[2x2,0nz],fwd_q[2x8],fwd_dq[2x8],fwd_p[4x8])->(fwd_C[2x16]) */
-static int casadi_f58(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32;
@@ -19252,7 +20183,7 @@ static int casadi_f58(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 /* fwd6_two_link_paper_nominal_gravity_p:(q[2],p[4],out_G[2x1,0nz],fwd_q[2x6],fwd_p[4x6])->(fwd_G[2x6]) */
-static int casadi_f59(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28;
@@ -19577,298 +20508,296 @@ static int casadi_f59(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 /* jac_paper_fuzzy_rhs:(t,x[629],p[664],out_ode[629x1,0nz])->(jac_ode_t[629x1,2nz],jac_ode_x[629x629,3135nz],jac_ode_p[629x664,1306nz]) */
-static int casadi_f55(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
-  casadi_real **res1=res+3, *rr, *w000=w+2680, w002, *w003=w+7123, w004, *w005=w+7759, *w006=w+8384, *w008=w+9009, *w010=w+9013, *w011=w+9015, *w012=w+9017;
-  casadi_real w013, w014, w015, *w016=w+9019, *w017=w+9023, w018, w019, w020, w021, w022, w023, w024;
-  casadi_real w025, w026, w027, w028, *w029=w+9027, *w030=w+9029, w031, w032, w033, w034, *w035=w+9031, *w036=w+9033;
-  casadi_real *w037=w+9035, *w038=w+9037, *w039=w+9039, *w040=w+9055, *w041=w+9071, *w042=w+9079, *w043=w+9083, *w044=w+9085, *w045=w+9087, *w046=w+9091, w047, w048;
-  casadi_real w049, w050, *w051=w+9093, *w053=w+9103, *w054=w+9107, *w055=w+9111, *w056=w+9115, w057, w058, *w089=w+9135, w090, w091;
-  casadi_real w092, w093, *w099=w+9143, *w100=w+9151, *w101=w+9197, w102, w103, w104, w105, *w106=w+9243, *w107=w+9245, *w108=w+9247;
-  casadi_real *w109=w+9259, *w110=w+9283, *w111=w+9307, *w112=w+9311, *w113=w+9315, *w114=w+9319, *w115=w+9351, *w116=w+9383, *w117=w+9387, *w118=w+9391, *w119=w+9395, *w120=w+9399;
-  casadi_real *w121=w+9403, *w122=w+9407, *w123=w+9411, *w124=w+9423, *w125=w+9425, *w126=w+9427, *w127=w+9429, *w128=w+9431, *w129=w+9433, *w130=w+9435, *w131=w+9437, *w132=w+9439;
-  casadi_real *w133=w+9441, *w134=w+9443, *w135=w+9445, *w136=w+9491, *w137=w+9557, *w138=w+9577, *w139=w+10203, *w140=w+10829, *w141=w+10895, *w142=w+10897, *w143=w+10899, *w144=w+10901;
-  casadi_real *w145=w+10903, *w146=w+10905, *w147=w+10907, *w148=w+10909, *w149=w+10911, *w150=w+10913, *w151=w+11540, *w152=w+12167, *w153=w+13461, *w154=w+13466, *w155=w+13471, *w156=w+13476;
-  casadi_real *w157=w+13481, *w158=w+13486, *w159=w+13491, *w160=w+13516, *w161=w+13521, *w162=w+13526, *w163=w+13531, *w164=w+13656, *w165=w+13661, *w166=w+13666, *w167=w+13671, *w168=w+13676;
-  casadi_real *w169=w+13681, *w170=w+13686, *w171=w+13711, *w172=w+14339, *w173=w+14967, *w174=w+19410, *w175=w+22545;
+  casadi_real **res1=res+3, *rr, *w000=w+1422, w002, *w003=w+5865, w004, *w005=w+6501, *w007=w+7126, *w008=w+7130, *w009=w+7132, *w010=w+7134, w011;
+  casadi_real w012, w013, *w014=w+7136, *w015=w+7140, w016, w017, w018, w019, w020, w021, w022, w023;
+  casadi_real w024, w025, w026, *w027=w+7144, *w028=w+7146, w029, w030, w031, w032, *w033=w+7148, *w034=w+7150, *w035=w+7152;
+  casadi_real *w036=w+7154, *w037=w+7156, *w038=w+7781, *w039=w+8410, *w040=w+8426, *w041=w+8442, *w042=w+8450, *w043=w+8454, *w044=w+8456, *w045=w+8458, *w046=w+8462, w047;
+  casadi_real w048, w049, w050, *w051=w+8464, *w053=w+8474, *w054=w+8478, *w055=w+8482, *w056=w+8486, w057, *w088=w+8506, w089, w090;
+  casadi_real *w096=w+8514, *w097=w+8522, *w098=w+8568, w099, w100, w101, *w102=w+8614, *w103=w+8616, *w104=w+8618, *w105=w+8630, *w106=w+8654, *w107=w+8678;
+  casadi_real *w108=w+8682, *w109=w+8686, *w110=w+8690, *w111=w+8722, *w112=w+8754, *w113=w+8758, *w114=w+8762, *w115=w+8766, *w116=w+8770, *w117=w+8774, *w118=w+8778, *w119=w+8782;
+  casadi_real *w120=w+8794, *w121=w+8796, *w122=w+8798, *w123=w+8800, *w124=w+8802, *w125=w+8804, *w126=w+8806, *w127=w+8808, *w128=w+8810, *w129=w+8812, *w130=w+8814, *w131=w+8816;
+  casadi_real *w132=w+8818, *w133=w+8820, *w134=w+8866, *w135=w+8932, *w136=w+8952, *w137=w+9578, *w138=w+10204, *w139=w+10270, *w140=w+10272, *w141=w+10274, *w142=w+10276, *w143=w+10278;
+  casadi_real *w144=w+10280, *w145=w+10282, *w146=w+10284, *w147=w+10286, *w148=w+10288, *w149=w+10915, *w150=w+11542, *w151=w+12211, *w152=w+12216, *w153=w+12221, *w154=w+12226, *w155=w+12231;
+  casadi_real *w156=w+12236, *w157=w+12241, *w158=w+12266, *w159=w+12271, *w160=w+12276, *w161=w+12281, *w162=w+12406, *w163=w+12411, w164, *w165=w+12416, *w166=w+12421, *w167=w+12426;
+  casadi_real w168, w169, w170, w171, w172, *w173=w+13051, *w174=w+13056, *w175=w+13081, *w176=w+13709, *w177=w+14337, *w178=w+18780, *w179=w+21915;
   const casadi_int *cii;
-  const casadi_real **arg1=arg+4, *cr, *cs, *ct, *wr001, *wr006, *wr009, *wr010, *wr011, *wr030, *wr036, *wr039;
-  const casadi_real *wr051;
+  const casadi_real **arg1=arg+4, *cr, *cs, *ct, *wr001, *wr005, *wr028, *wr034, *wr037, *wr039, *wr051;
   casadi_clear(w000, 4443);
   wr001 = arg[2] ? arg[2] : casadi_zeros;
   w002 = wr001[37];
   casadi_fill(w003, 636, 1.);
   w004 = w003[0];
   casadi_copy(w003+1, 625, w005);
-  for (rr=w006, cs=w005+0; cs!=w005+625; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w006, cs=w006; i<625; ++i) (*rr++)  = (w002*(*cs++));
-  for (i=0, rr=w006, cs=w006; i<625; ++i) *rr++ = (- *cs++ );
-  casadi_clear(w008, 4);
-  wr009 = arg[1] ? arg[1] : casadi_zeros;
-  wr010 = wr009+625;
-  wr011 = wr009+627;
-  casadi_clear(w012, 2);
+  for (i=0, rr=w005, cs=w005; i<625; ++i) (*rr++)  = (w002*(*cs++));
+  for (i=0, rr=w005, cs=w005; i<625; ++i) *rr++ = (- *cs++ );
+  casadi_clear(w007, 4);
+  casadi_copy(arg[1] ? arg[1]+625 : 0, 2, w008);
+  casadi_copy(arg[1] ? arg[1]+627 : 0, 2, w009);
+  casadi_clear(w010, 2);
   w002 = wr001[10];
-  w013 = wr001[11];
-  w014 = wr001[12];
-  w015 = wr001[13];
-  rr=w016;
+  w011 = wr001[11];
+  w012 = wr001[12];
+  w013 = wr001[13];
+  rr=w014;
   *rr++ = w002;
+  *rr++ = w011;
+  *rr++ = w012;
   *rr++ = w013;
-  *rr++ = w014;
-  *rr++ = w015;
-  arg1[0]=wr010;
-  arg1[1]=w016;
-  res1[0]=w017;
-  if (casadi_f21(arg1, res1, iw, w, 0)) return 1;
+  arg1[0]=w008;
+  arg1[1]=w014;
+  res1[0]=w015;
+  if (casadi_f18(arg1, res1, iw, w, 0)) return 1;
   w002 = 5.0000000000000000e-01;
-  w013 = arg[0] ? arg[0][0] : 0;
-  w014 = cos( w013 );
-  w015  = (w002*w014);
-  w018 = 1.8000000000000000e+00;
-  w019 = 3.;
-  w020  = (w019*w013);
-  w021 = sin( w020 );
-  w022  = (w018*w021);
-  w015 += w022;
-  w015 = (- w015 );
-  w022 = -8.0000000000000004e-01;
-  w023 = (2.* w013 );
-  w024 = sin( w023 );
-  w025  = (w022*w024);
-  w026 = -5.0000000000000000e-01;
-  w027 = cos( w013 );
-  w028  = (w026*w027);
-  w025 += w028;
-  w025 = (- w025 );
-  rr=w029;
-  *rr++ = w015;
-  *rr++ = w025;
-  wr030 = wr001+16;
-  w015 = 6.0000000000000009e-01;
-  w025 = cos( w020 );
-  w025  = (w015*w025);
-  w028 = 5.0000000000000000e-01;
-  w031 = sin( w013 );
-  w031  = (w028*w031);
-  w025 -= w031;
-  w031 = -4.0000000000000002e-01;
-  w032 = cos( w023 );
+  w011 = arg[0] ? arg[0][0] : 0;
+  w012 = cos( w011 );
+  w013  = (w002*w012);
+  w016 = 1.8000000000000000e+00;
+  w017 = 3.;
+  w018  = (w017*w011);
+  w019 = sin( w018 );
+  w020  = (w016*w019);
+  w013 += w020;
+  w013 = (- w013 );
+  w020 = -8.0000000000000004e-01;
+  w021 = (2.* w011 );
+  w022 = sin( w021 );
+  w023  = (w020*w022);
+  w024 = -5.0000000000000000e-01;
+  w025 = cos( w011 );
+  w026  = (w024*w025);
+  w023 += w026;
+  w023 = (- w023 );
+  rr=w027;
+  *rr++ = w013;
+  *rr++ = w023;
+  wr028 = wr001+16;
+  w013 = 6.0000000000000009e-01;
+  w023 = cos( w018 );
+  w023  = (w013*w023);
+  w026 = 5.0000000000000000e-01;
+  w029 = sin( w011 );
+  w029  = (w026*w029);
+  w023 -= w029;
+  w029 = -4.0000000000000002e-01;
+  w030 = cos( w021 );
+  w030  = (w029*w030);
+  w031 = -5.0000000000000000e-01;
+  w032 = sin( w011 );
   w032  = (w031*w032);
-  w033 = -5.0000000000000000e-01;
-  w034 = sin( w013 );
-  w034  = (w033*w034);
-  w032 -= w034;
+  w030 -= w032;
+  rr=w033;
+  *rr++ = w023;
+  *rr++ = w030;
+  for (i=0, rr=w033, cs=w009; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w034, cr=wr028, cs=w033; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w027, cs=w034; i<2; ++i) (*rr++) += (*cs++);
+  wr034 = wr001+14;
+  w023 = 5.0000000000000000e-01;
+  w012  = (w023*w012);
+  w030 = 2.0000000000000001e-01;
+  w019  = (w030*w019);
+  w012 += w019;
+  w019 = -2.0000000000000001e-01;
+  w022  = (w019*w022);
+  w032 = -5.0000000000000000e-01;
+  w025  = (w032*w025);
+  w022 += w025;
   rr=w035;
-  *rr++ = w025;
-  *rr++ = w032;
-  for (i=0, rr=w035, cs=wr011; i<2; ++i) (*rr++) -= (*cs++);
-  for (i=0, rr=w036, cr=wr030, cs=w035; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w029, cs=w036; i<2; ++i) (*rr++) += (*cs++);
-  wr036 = wr001+14;
-  w025 = 5.0000000000000000e-01;
-  w014  = (w025*w014);
-  w032 = 2.0000000000000001e-01;
-  w021  = (w032*w021);
-  w014 += w021;
-  w021 = -2.0000000000000001e-01;
-  w024  = (w021*w024);
-  w034 = -5.0000000000000000e-01;
-  w027  = (w034*w027);
-  w024 += w027;
-  rr=w037;
-  *rr++ = w014;
-  *rr++ = w024;
-  for (i=0, rr=w037, cs=wr010; i<2; ++i) (*rr++) -= (*cs++);
-  for (i=0, rr=w038, cr=wr036, cs=w037; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w029, cs=w038; i<2; ++i) (*rr++) += (*cs++);
-  arg1[0]=wr009;
-  res1[0]=(&w014);
-  if (casadi_f54(arg1, res1, iw, w, 0)) return 1;
-  casadi_clear(w038, 2);
+  *rr++ = w012;
+  *rr++ = w022;
+  for (i=0, rr=w035, cs=w008; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w036, cr=wr034, cs=w035; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w027, cs=w036; i<2; ++i) (*rr++) += (*cs++);
+  wr037 = arg[1] ? arg[1] : casadi_zeros;
+  rr=w038;
+  for (i=0, cs=wr037; i<625; ++i) *rr++ = *cs++;
+  for (i=0, cs=w008; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w009; i<2; ++i) *rr++ = *cs++;
+  arg1[0]=w038;
+  res1[0]=(&w012);
+  if (casadi_f44(arg1, res1, iw, w, 0)) return 1;
+  casadi_clear(w036, 2);
   wr039 = wr001+20;
   for (i=0, rr=w040, cs=wr039; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
   for (rr=w041, cs=w040+0; cs!=w040+16; cs+=4) for (ct=cs+2; ct!=cs+4; ct+=1) *rr++ = *ct;
   rr=w042;
-  for (i=0, cs=w037; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w035; i<2; ++i) *rr++ = *cs++;
-  casadi_mtimes_dense(w041, 2, 4, w042, 1, w038, 0);
-  for (i=0, rr=w038, cs=w038; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  w024 = wr001[36];
-  for (i=0, rr=w038; i<2; ++i) (*rr++) /= w024;
-  for (i=0, rr=w043, cs=w038; i<2; ++i) *rr++ = tanh( *cs++ );
-  for (i=0, rr=w044, cs=w043; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w029, cs=w044; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w017, 2, 2, w029, 1, w012, 0);
+  for (i=0, cs=w033; i<2; ++i) *rr++ = *cs++;
+  casadi_mtimes_dense(w041, 2, 4, w042, 1, w036, 0);
+  for (i=0, rr=w036, cs=w036; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  w022 = wr001[36];
+  for (i=0, rr=w036; i<2; ++i) (*rr++) /= w022;
+  for (i=0, rr=w043, cs=w036; i<2; ++i) *rr++ = tanh( *cs++ );
+  for (i=0, rr=w044, cs=w043; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w027, cs=w044; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w015, 2, 2, w027, 1, w010, 0);
   casadi_clear(w044, 2);
-  arg1[0]=wr010;
-  arg1[1]=wr011;
-  arg1[2]=w016;
+  arg1[0]=w008;
+  arg1[1]=w009;
+  arg1[2]=w014;
   res1[0]=w045;
-  if (casadi_f22(arg1, res1, iw, w, 0)) return 1;
-  casadi_mtimes_dense(w045, 2, 2, wr011, 1, w044, 0);
-  arg1[0]=wr010;
-  arg1[1]=w016;
+  if (casadi_f19(arg1, res1, iw, w, 0)) return 1;
+  casadi_mtimes_dense(w045, 2, 2, w009, 1, w044, 0);
+  arg1[0]=w008;
+  arg1[1]=w014;
   res1[0]=w046;
-  if (casadi_f23(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f20(arg1, res1, iw, w, 0)) return 1;
   for (i=0, rr=w044, cs=w046; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w012, cs=w044; i<2; ++i) (*rr++) += (*cs++);
-  w027 = wr001[663];
+  for (i=0, rr=w010, cs=w044; i<2; ++i) (*rr++) += (*cs++);
+  w025 = wr001[663];
   w047 = 10.;
-  w048 = sin( w013 );
+  w048 = sin( w011 );
   w048  = (w047*w048);
   w049 = 10.;
-  w050 = cos( w013 );
+  w050 = cos( w011 );
   w050  = (w049*w050);
   rr=w044;
   *rr++ = w048;
   *rr++ = w050;
-  for (i=0, rr=w046, cs=w044; i<2; ++i) (*rr++)  = (w027*(*cs++));
-  for (i=0, rr=w012, cs=w046; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w046, cs=w044; i<2; ++i) (*rr++)  = (w025*(*cs++));
+  for (i=0, rr=w010, cs=w046; i<2; ++i) (*rr++) -= (*cs++);
   wr051 = wr001+0;
-  arg1[0]=wr010;
-  arg1[1]=wr011;
-  arg1[2]=w012;
+  arg1[0]=w008;
+  arg1[1]=w009;
+  arg1[2]=w010;
   arg1[3]=wr051;
   arg1[4]=0;
   res1[0]=w053;
   res1[1]=w054;
   res1[2]=w055;
   res1[3]=w056;
-  if (casadi_f56(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f46(arg1, res1, iw, w, 0)) return 1;
   w048 = 1.;
   w050 = w048;
-  for (rr=(&w048), cs=(&w050)+0; cs!=(&w050)+1; cs+=1) *rr++ = *cs;
-  w057 = 1.;
-  w058 = w057;
-  for (rr=(&w057), cs=(&w058)+0; cs!=(&w058)+1; cs+=1) *rr++ = *cs;
-  rr=w012;
-  *rr++ = w048;
+  w048 = 1.;
+  w057 = w048;
+  rr=w010;
+  *rr++ = w050;
   *rr++ = w057;
-  casadi_mtimes(w053, casadi_s3, w012, casadi_s30, w008, casadi_s29, w, 0);
-  casadi_project(w008, casadi_s29, w089, casadi_s31, w);
-  casadi_clear(w008, 4);
-  w090 = 1.;
-  w091 = w090;
-  for (rr=(&w090), cs=(&w091)+0; cs!=(&w091)+1; cs+=1) *rr++ = *cs;
-  w092 = 1.;
-  w093 = w092;
-  for (rr=(&w092), cs=(&w093)+0; cs!=(&w093)+1; cs+=1) *rr++ = *cs;
-  rr=w012;
+  casadi_mtimes(w053, casadi_s27, w010, casadi_s26, w007, casadi_s25, w, 0);
+  casadi_project(w007, casadi_s25, w088, casadi_s28, w);
+  casadi_clear(w007, 4);
+  w048 = 1.;
+  w089 = w048;
+  w048 = 1.;
+  w090 = w048;
+  rr=w010;
+  *rr++ = w089;
   *rr++ = w090;
-  *rr++ = w092;
-  casadi_mtimes(w054, casadi_s3, w012, casadi_s33, w008, casadi_s32, w, 0);
-  casadi_project(w008, casadi_s32, w099, casadi_s31, w);
-  for (i=0, rr=w089, cs=w099; i<8; ++i) (*rr++) += (*cs++);
-  casadi_project(w089, casadi_s31, w100, casadi_s34, w);
-  casadi_clear(w101, 46);
-  casadi_clear(w012, 2);
-  w102 = cos( w020 );
-  w019 *= w004;
-  w102 *= w019;
-  w018 *= w102;
-  w103 = sin( w013 );
-  w103 *= w004;
-  w002 *= w103;
-  w018 -= w002;
-  w018 = (- w018 );
-  w002 = cos( w023 );
-  w104 = (2.* w004 );
-  w002 *= w104;
-  w022 *= w002;
-  w105 = sin( w013 );
-  w105 *= w004;
-  w026 *= w105;
-  w022 -= w026;
-  w022 = (- w022 );
+  casadi_mtimes(w054, casadi_s27, w010, casadi_s30, w007, casadi_s29, w, 0);
+  casadi_project(w007, casadi_s29, w096, casadi_s28, w);
+  for (i=0, rr=w088, cs=w096; i<8; ++i) (*rr++) += (*cs++);
+  casadi_project(w088, casadi_s28, w097, casadi_s31, w);
+  casadi_clear(w098, 46);
+  casadi_clear(w010, 2);
+  w048 = cos( w018 );
+  w017 *= w004;
+  w048 *= w017;
+  w016 *= w048;
+  w099 = sin( w011 );
+  w099 *= w004;
+  w002 *= w099;
+  w016 -= w002;
+  w016 = (- w016 );
+  w002 = cos( w021 );
+  w100 = (2.* w004 );
+  w002 *= w100;
+  w020 *= w002;
+  w101 = sin( w011 );
+  w101 *= w004;
+  w024 *= w101;
+  w020 -= w024;
+  w020 = (- w020 );
   rr=w046;
-  *rr++ = w018;
-  *rr++ = w022;
-  w018 = cos( w013 );
-  w018 *= w004;
-  w028 *= w018;
-  w020 = sin( w020 );
-  w020 *= w019;
-  w015 *= w020;
-  w028 += w015;
-  w028 = (- w028 );
-  w015 = cos( w013 );
-  w015 *= w004;
-  w033 *= w015;
-  w023 = sin( w023 );
-  w023 *= w104;
-  w031 *= w023;
-  w033 += w031;
-  w033 = (- w033 );
-  rr=w106;
-  *rr++ = w028;
-  *rr++ = w033;
-  for (i=0, rr=w106, cr=wr030, cs=w106; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w046, cs=w106; i<2; ++i) (*rr++) += (*cs++);
-  w032 *= w102;
-  w025 *= w103;
-  w032 -= w025;
-  w021 *= w002;
-  w034 *= w105;
-  w021 -= w034;
-  rr=w106;
-  *rr++ = w032;
-  *rr++ = w021;
-  for (i=0, rr=w106, cr=wr036, cs=w106; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w046, cs=w106; i<2; ++i) (*rr++) += (*cs++);
-  casadi_fill(w106, 2, 1.);
+  *rr++ = w016;
+  *rr++ = w020;
+  w016 = cos( w011 );
+  w016 *= w004;
+  w026 *= w016;
+  w018 = sin( w018 );
+  w018 *= w017;
+  w013 *= w018;
+  w026 += w013;
+  w026 = (- w026 );
+  w013 = cos( w011 );
+  w013 *= w004;
+  w031 *= w013;
+  w021 = sin( w021 );
+  w021 *= w100;
+  w029 *= w021;
+  w031 += w029;
+  w031 = (- w031 );
+  rr=w102;
+  *rr++ = w026;
+  *rr++ = w031;
+  for (i=0, rr=w102, cr=wr028, cs=w102; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w046, cs=w102; i<2; ++i) (*rr++) += (*cs++);
+  w030 *= w048;
+  w023 *= w099;
+  w030 -= w023;
+  w019 *= w002;
+  w032 *= w101;
+  w019 -= w032;
+  rr=w102;
+  *rr++ = w030;
+  *rr++ = w019;
+  for (i=0, rr=w102, cr=wr034, cs=w102; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w046, cs=w102; i<2; ++i) (*rr++) += (*cs++);
+  casadi_fill(w102, 2, 1.);
   for (i=0, rr=w043, cs=w043; i<2; ++i) *rr++ = casadi_sq( *cs++ );
-  for (i=0, rr=w106, cs=w043; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w102, cs=w043; i<2; ++i) (*rr++) -= (*cs++);
   casadi_clear(w043, 2);
-  rr=w008;
-  *rr++ = w032;
-  *rr++ = w021;
-  *rr++ = w028;
-  *rr++ = w033;
-  casadi_mtimes_dense(w041, 2, 4, w008, 1, w043, 0);
-  for (i=0, rr=w043, cs=w043; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w043; i<2; ++i) (*rr++) /= w024;
-  for (i=0, rr=w043, cr=w106, cs=w043; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w043, cs=w043; i<2; ++i) (*rr++)  = (w014*(*cs++));
+  rr=w007;
+  *rr++ = w030;
+  *rr++ = w019;
+  *rr++ = w026;
+  *rr++ = w031;
+  casadi_mtimes_dense(w041, 2, 4, w007, 1, w043, 0);
+  for (i=0, rr=w043, cs=w043; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w043; i<2; ++i) (*rr++) /= w022;
+  for (i=0, rr=w043, cr=w102, cs=w043; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w043, cs=w043; i<2; ++i) (*rr++)  = (w012*(*cs++));
   for (i=0, rr=w046, cs=w043; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w017, 2, 2, w046, 1, w012, 0);
-  w032 = cos( w013 );
-  w032 *= w004;
-  w047 *= w032;
-  w032 = sin( w013 );
-  w032 *= w004;
-  w049 *= w032;
+  casadi_mtimes_dense(w015, 2, 2, w046, 1, w010, 0);
+  w030 = cos( w011 );
+  w030 *= w004;
+  w047 *= w030;
+  w030 = sin( w011 );
+  w030 *= w004;
+  w049 *= w030;
   w049 = (- w049 );
   rr=w046;
   *rr++ = w047;
   *rr++ = w049;
-  for (i=0, rr=w046, cs=w046; i<2; ++i) (*rr++)  = (w027*(*cs++));
-  for (i=0, rr=w012, cs=w046; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w046, cs=w046; i<2; ++i) (*rr++)  = (w025*(*cs++));
+  for (i=0, rr=w010, cs=w046; i<2; ++i) (*rr++) -= (*cs++);
   casadi_clear(w046, 2);
-  casadi_sparsify(wr036, (&w027), casadi_s20, 0);
-  w027 *= w048;
-  w027 = (- w027 );
-  casadi_densify((&w027), casadi_s20, w043, 0);
-  casadi_clear(w107, 2);
-  w027 = (- w048 );
+  casadi_sparsify(wr034, (&w025), casadi_s16, 0);
+  w025 *= w050;
+  w025 = (- w025 );
+  casadi_densify((&w025), casadi_s16, w043, 0);
+  casadi_clear(w103, 2);
+  w025 = (- w050 );
   rr=(&w047);
-  *rr++ = w027;
-  casadi_mtimes_dense_sparse(w041, 2, (&w047), casadi_s35, w107);
-  for (i=0, rr=w107, cs=w107; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w107; i<2; ++i) (*rr++) /= w024;
-  for (i=0, rr=w107, cr=w106, cs=w107; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w107, cs=w107; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w043, cs=w107; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w017, 2, 2, w043, 1, w046, 0);
+  *rr++ = w025;
+  casadi_mtimes_dense_sparse(w041, 2, (&w047), casadi_s32, w103);
+  for (i=0, rr=w103, cs=w103; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w103; i<2; ++i) (*rr++) /= w022;
+  for (i=0, rr=w103, cr=w102, cs=w103; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w103, cs=w103; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w043, cs=w103; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w015, 2, 2, w043, 1, w046, 0);
   casadi_clear(w043, 2);
-  rr=w107;
-  *rr++ = w048;
+  rr=w103;
+  *rr++ = w050;
   *rr++ = w057;
-  casadi_densify(w107, casadi_s36, w108, 0);
+  casadi_densify(w103, casadi_s33, w104, 0);
   w047 = 1.;
-  w027 = w047;
-  for (rr=(&w047), cs=(&w027)+0; cs!=(&w027)+1; cs+=1) *rr++ = *cs;
-  rr=(&w027);
+  w025 = w047;
+  for (rr=(&w047), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  rr=(&w025);
   *rr++ = w047;
   w047 = 1.;
   w049 = w047;
@@ -19876,667 +20805,843 @@ static int casadi_f55(const casadi_real** arg, casadi_real** res, casadi_int* iw
   rr=(&w049);
   *rr++ = w047;
   w047 = 1.;
-  w032 = w047;
-  for (rr=(&w047), cs=(&w032)+0; cs!=(&w032)+1; cs+=1) *rr++ = *cs;
-  rr=(&w032);
+  w030 = w047;
+  for (rr=(&w047), cs=(&w030)+0; cs!=(&w030)+1; cs+=1) *rr++ = *cs;
+  rr=(&w030);
   *rr++ = w047;
   w047 = 1.;
   w004 = w047;
   for (rr=(&w047), cs=(&w004)+0; cs!=(&w004)+1; cs+=1) *rr++ = *cs;
   rr=(&w004);
   *rr++ = w047;
-  rr=w008;
-  *rr++ = w027;
+  rr=w007;
+  *rr++ = w025;
   *rr++ = w049;
-  *rr++ = w032;
+  *rr++ = w030;
   *rr++ = w004;
-  casadi_densify(w008, casadi_s37, w109, 0);
-  arg1[0]=wr010;
-  arg1[1]=w016;
+  casadi_densify(w007, casadi_s34, w105, 0);
+  arg1[0]=w008;
+  arg1[1]=w014;
   arg1[2]=0;
-  arg1[3]=w108;
-  arg1[4]=w109;
-  res1[0]=w110;
-  if (casadi_f57(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w110, 4, w008);
-  casadi_copy(w110+4, 4, w054);
-  casadi_copy(w110+8, 4, w053);
-  casadi_copy(w110+12, 4, w111);
-  casadi_copy(w110+16, 4, w112);
-  casadi_copy(w110+20, 4, w113);
-  casadi_mtimes_dense(w008, 2, 2, w029, 1, w043, 0);
+  arg1[3]=w104;
+  arg1[4]=w105;
+  res1[0]=w106;
+  if (casadi_f47(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w106, 4, w007);
+  casadi_copy(w106+4, 4, w054);
+  casadi_copy(w106+8, 4, w053);
+  casadi_copy(w106+12, 4, w107);
+  casadi_copy(w106+16, 4, w108);
+  casadi_copy(w106+20, 4, w109);
+  casadi_mtimes_dense(w007, 2, 2, w027, 1, w043, 0);
   for (i=0, rr=w046, cs=w043; i<2; ++i) (*rr++) += (*cs++);
   casadi_clear(w043, 2);
-  rr=w107;
-  *rr++ = w048;
+  rr=w103;
+  *rr++ = w050;
   *rr++ = w057;
-  casadi_densify(w107, casadi_s38, w040, 0);
-  rr=w107;
+  casadi_densify(w103, casadi_s35, w040, 0);
+  rr=w103;
+  *rr++ = w089;
   *rr++ = w090;
-  *rr++ = w092;
-  casadi_densify(w107, casadi_s39, w039, 0);
-  rr=w008;
-  *rr++ = w027;
+  casadi_densify(w103, casadi_s36, w039, 0);
+  rr=w007;
+  *rr++ = w025;
   *rr++ = w049;
-  *rr++ = w032;
+  *rr++ = w030;
   *rr++ = w004;
-  casadi_densify(w008, casadi_s40, w114, 0);
-  arg1[0]=wr010;
-  arg1[1]=wr011;
-  arg1[2]=w016;
+  casadi_densify(w007, casadi_s37, w110, 0);
+  arg1[0]=w008;
+  arg1[1]=w009;
+  arg1[2]=w014;
   arg1[3]=0;
   arg1[4]=w040;
   arg1[5]=w039;
-  arg1[6]=w114;
-  res1[0]=w115;
-  if (casadi_f58(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w115, 4, w008);
-  casadi_copy(w115+4, 4, w116);
-  casadi_copy(w115+8, 4, w117);
-  casadi_copy(w115+12, 4, w118);
-  casadi_copy(w115+16, 4, w119);
-  casadi_copy(w115+20, 4, w120);
-  casadi_copy(w115+24, 4, w121);
-  casadi_copy(w115+28, 4, w122);
-  casadi_mtimes_dense(w008, 2, 2, wr011, 1, w043, 0);
-  rr=w107;
-  *rr++ = w048;
+  arg1[6]=w110;
+  res1[0]=w111;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w111, 4, w007);
+  casadi_copy(w111+4, 4, w112);
+  casadi_copy(w111+8, 4, w113);
+  casadi_copy(w111+12, 4, w114);
+  casadi_copy(w111+16, 4, w115);
+  casadi_copy(w111+20, 4, w116);
+  casadi_copy(w111+24, 4, w117);
+  casadi_copy(w111+28, 4, w118);
+  casadi_mtimes_dense(w007, 2, 2, w009, 1, w043, 0);
+  rr=w103;
+  *rr++ = w050;
   *rr++ = w057;
-  casadi_densify(w107, casadi_s36, w108, 0);
-  rr=w008;
-  *rr++ = w027;
+  casadi_densify(w103, casadi_s33, w104, 0);
+  rr=w007;
+  *rr++ = w025;
   *rr++ = w049;
-  *rr++ = w032;
+  *rr++ = w030;
   *rr++ = w004;
-  casadi_densify(w008, casadi_s37, w110, 0);
-  arg1[0]=wr010;
-  arg1[1]=w016;
+  casadi_densify(w007, casadi_s34, w106, 0);
+  arg1[0]=w008;
+  arg1[1]=w014;
   arg1[2]=0;
-  arg1[3]=w108;
-  arg1[4]=w110;
-  res1[0]=w123;
-  if (casadi_f59(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w123, 2, w010);
-  casadi_copy(w123+2, 2, w107);
-  casadi_copy(w123+4, 2, w124);
-  casadi_copy(w123+6, 2, w125);
-  casadi_copy(w123+8, 2, w126);
-  casadi_copy(w123+10, 2, w127);
-  for (i=0, rr=w043, cs=w010; i<2; ++i) (*rr++) += (*cs++);
+  arg1[3]=w104;
+  arg1[4]=w106;
+  res1[0]=w119;
+  if (casadi_f49(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w119, 2, w103);
+  casadi_copy(w119+2, 2, w120);
+  casadi_copy(w119+4, 2, w121);
+  casadi_copy(w119+6, 2, w122);
+  casadi_copy(w119+8, 2, w123);
+  casadi_copy(w119+10, 2, w124);
+  for (i=0, rr=w043, cs=w103; i<2; ++i) (*rr++) += (*cs++);
   for (i=0, rr=w046, cs=w043; i<2; ++i) (*rr++) += (*cs++);
   casadi_clear(w043, 2);
-  casadi_sparsify(wr036, (&w027), casadi_s21, 0);
-  w027 *= w057;
-  w027 = (- w027 );
-  casadi_densify((&w027), casadi_s21, w036, 0);
-  casadi_clear(w010, 2);
-  w057 = (- w057 );
-  rr=(&w027);
-  *rr++ = w057;
-  casadi_mtimes_dense_sparse(w041, 2, (&w027), casadi_s41, w010);
-  for (i=0, rr=w010, cs=w010; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w010; i<2; ++i) (*rr++) /= w024;
-  for (i=0, rr=w010, cr=w106, cs=w010; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w010, cs=w010; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w036, cs=w010; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w017, 2, 2, w036, 1, w043, 0);
-  casadi_clear(w036, 2);
-  casadi_mtimes_dense(w054, 2, 2, w029, 1, w036, 0);
-  for (i=0, rr=w043, cs=w036; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w036, 2);
-  casadi_mtimes_dense(w116, 2, 2, wr011, 1, w036, 0);
-  for (i=0, rr=w036, cs=w107; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w043, cs=w036; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w036, 2);
-  casadi_sparsify(wr030, (&w027), casadi_s20, 0);
-  w027 *= w090;
-  w027 = (- w027 );
-  casadi_densify((&w027), casadi_s20, w107, 0);
-  casadi_clear(w010, 2);
-  w027 = (- w090 );
-  rr=(&w057);
-  *rr++ = w027;
-  casadi_mtimes_dense_sparse(w041, 2, (&w057), casadi_s42, w010);
-  for (i=0, rr=w010, cs=w010; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w010; i<2; ++i) (*rr++) /= w024;
-  for (i=0, rr=w010, cr=w106, cs=w010; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w010, cs=w010; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w107, cs=w010; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w017, 2, 2, w107, 1, w036, 0);
-  casadi_clear(w107, 2);
-  casadi_mtimes_dense_sparse(w045, 2, (&w090), casadi_s20, w107);
-  casadi_clear(w010, 2);
-  casadi_mtimes_dense(w117, 2, 2, wr011, 1, w010, 0);
-  for (i=0, rr=w107, cs=w010; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w036, cs=w107; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w107, 2);
-  casadi_sparsify(wr030, (&w057), casadi_s21, 0);
-  w057 *= w092;
-  w057 = (- w057 );
-  casadi_densify((&w057), casadi_s21, w030, 0);
-  casadi_clear(w010, 2);
-  w057 = (- w092 );
-  rr=(&w027);
-  *rr++ = w057;
-  casadi_mtimes_dense_sparse(w041, 2, (&w027), casadi_s43, w010);
-  for (i=0, rr=w010, cs=w010; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w010; i<2; ++i) (*rr++) /= w024;
-  for (i=0, rr=w010, cr=w106, cs=w010; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w010, cs=w010; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w030, cs=w010; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w017, 2, 2, w030, 1, w107, 0);
-  casadi_clear(w030, 2);
-  casadi_mtimes_dense_sparse(w045, 2, (&w092), casadi_s21, w030);
-  casadi_clear(w010, 2);
-  casadi_mtimes_dense(w118, 2, 2, wr011, 1, w010, 0);
-  for (i=0, rr=w030, cs=w010; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w107, cs=w030; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w030, 2);
-  casadi_mtimes_dense(w053, 2, 2, w029, 1, w030, 0);
-  casadi_clear(w010, 2);
-  casadi_mtimes_dense(w119, 2, 2, wr011, 1, w010, 0);
-  for (i=0, rr=w010, cs=w124; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w030, cs=w010; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w010, 2);
-  casadi_mtimes_dense(w111, 2, 2, w029, 1, w010, 0);
+  casadi_sparsify(wr034, (&w025), casadi_s17, 0);
+  w025 *= w057;
+  w025 = (- w025 );
+  casadi_densify((&w025), casadi_s17, w034, 0);
+  casadi_clear(w103, 2);
+  w025 = (- w057 );
+  rr=(&w049);
+  *rr++ = w025;
+  casadi_mtimes_dense_sparse(w041, 2, (&w049), casadi_s38, w103);
+  for (i=0, rr=w103, cs=w103; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w103; i<2; ++i) (*rr++) /= w022;
+  for (i=0, rr=w103, cr=w102, cs=w103; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w103, cs=w103; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w034, cs=w103; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w015, 2, 2, w034, 1, w043, 0);
+  casadi_clear(w034, 2);
+  casadi_mtimes_dense(w054, 2, 2, w027, 1, w034, 0);
+  for (i=0, rr=w043, cs=w034; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w034, 2);
+  casadi_mtimes_dense(w112, 2, 2, w009, 1, w034, 0);
+  for (i=0, rr=w034, cs=w120; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w043, cs=w034; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w034, 2);
+  casadi_sparsify(wr028, (&w049), casadi_s16, 0);
+  w049 *= w089;
+  w049 = (- w049 );
+  casadi_densify((&w049), casadi_s16, w120, 0);
+  casadi_clear(w103, 2);
+  w049 = (- w089 );
+  rr=(&w025);
+  *rr++ = w049;
+  casadi_mtimes_dense_sparse(w041, 2, (&w025), casadi_s39, w103);
+  for (i=0, rr=w103, cs=w103; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w103; i<2; ++i) (*rr++) /= w022;
+  for (i=0, rr=w103, cr=w102, cs=w103; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w103, cs=w103; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w120, cs=w103; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w015, 2, 2, w120, 1, w034, 0);
+  casadi_clear(w120, 2);
+  casadi_mtimes_dense_sparse(w045, 2, (&w089), casadi_s16, w120);
+  casadi_clear(w103, 2);
+  casadi_mtimes_dense(w113, 2, 2, w009, 1, w103, 0);
+  for (i=0, rr=w120, cs=w103; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w034, cs=w120; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w120, 2);
+  casadi_sparsify(wr028, (&w025), casadi_s17, 0);
+  w025 *= w090;
+  w025 = (- w025 );
+  casadi_densify((&w025), casadi_s17, w028, 0);
+  casadi_clear(w103, 2);
+  w025 = (- w090 );
+  rr=(&w049);
+  *rr++ = w025;
+  casadi_mtimes_dense_sparse(w041, 2, (&w049), casadi_s40, w103);
+  for (i=0, rr=w103, cs=w103; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w103; i<2; ++i) (*rr++) /= w022;
+  for (i=0, rr=w103, cr=w102, cs=w103; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w103, cs=w103; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w028, cs=w103; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w015, 2, 2, w028, 1, w120, 0);
+  casadi_clear(w028, 2);
+  casadi_mtimes_dense_sparse(w045, 2, (&w090), casadi_s17, w028);
+  casadi_clear(w103, 2);
+  casadi_mtimes_dense(w114, 2, 2, w009, 1, w103, 0);
+  for (i=0, rr=w028, cs=w103; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w120, cs=w028; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w028, 2);
+  casadi_mtimes_dense(w053, 2, 2, w027, 1, w028, 0);
+  casadi_clear(w103, 2);
+  casadi_mtimes_dense(w115, 2, 2, w009, 1, w103, 0);
+  for (i=0, rr=w103, cs=w121; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w028, cs=w103; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w103, 2);
+  casadi_mtimes_dense(w107, 2, 2, w027, 1, w103, 0);
+  casadi_clear(w121, 2);
+  casadi_mtimes_dense(w116, 2, 2, w009, 1, w121, 0);
+  for (i=0, rr=w121, cs=w122; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w103, cs=w121; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w121, 2);
+  casadi_mtimes_dense(w108, 2, 2, w027, 1, w121, 0);
+  casadi_clear(w122, 2);
+  casadi_mtimes_dense(w117, 2, 2, w009, 1, w122, 0);
+  for (i=0, rr=w122, cs=w123; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w121, cs=w122; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w122, 2);
+  casadi_mtimes_dense(w109, 2, 2, w027, 1, w122, 0);
+  casadi_clear(w027, 2);
+  casadi_mtimes_dense(w118, 2, 2, w009, 1, w027, 0);
+  for (i=0, rr=w027, cs=w124; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w122, cs=w027; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w027, 2);
+  casadi_sparsify(w035, (&w049), casadi_s16, 0);
+  w025 = 1.;
+  w030 = w025;
+  for (rr=(&w025), cs=(&w030)+0; cs!=(&w030)+1; cs+=1) *rr++ = *cs;
+  w049 *= w025;
+  casadi_mtimes_dense_sparse(w015, 2, (&w049), casadi_s16, w027);
   casadi_clear(w124, 2);
-  casadi_mtimes_dense(w120, 2, 2, wr011, 1, w124, 0);
-  for (i=0, rr=w124, cs=w125; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w010, cs=w124; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w124, 2);
-  casadi_mtimes_dense(w112, 2, 2, w029, 1, w124, 0);
-  casadi_clear(w125, 2);
-  casadi_mtimes_dense(w121, 2, 2, wr011, 1, w125, 0);
-  for (i=0, rr=w125, cs=w126; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w124, cs=w125; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w125, 2);
-  casadi_mtimes_dense(w113, 2, 2, w029, 1, w125, 0);
-  casadi_clear(w029, 2);
-  casadi_mtimes_dense(w122, 2, 2, wr011, 1, w029, 0);
-  for (i=0, rr=w029, cs=w127; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w125, cs=w029; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w029, 2);
-  casadi_sparsify(w037, (&w027), casadi_s20, 0);
-  w057 = 1.;
-  w049 = w057;
-  for (rr=(&w057), cs=(&w049)+0; cs!=(&w049)+1; cs+=1) *rr++ = *cs;
-  w027 *= w057;
-  casadi_mtimes_dense_sparse(w017, 2, (&w027), casadi_s20, w029);
-  casadi_clear(w127, 2);
-  casadi_sparsify(w037, (&w027), casadi_s21, 0);
-  w057 = 1.;
-  w049 = w057;
-  for (rr=(&w057), cs=(&w049)+0; cs!=(&w049)+1; cs+=1) *rr++ = *cs;
-  w027 *= w057;
-  casadi_mtimes_dense_sparse(w017, 2, (&w027), casadi_s21, w127);
-  casadi_clear(w037, 2);
-  casadi_sparsify(w035, (&w027), casadi_s20, 0);
-  w057 = 1.;
-  w049 = w057;
-  for (rr=(&w057), cs=(&w049)+0; cs!=(&w049)+1; cs+=1) *rr++ = *cs;
-  w027 *= w057;
-  casadi_mtimes_dense_sparse(w017, 2, (&w027), casadi_s20, w037);
-  casadi_clear(w011, 2);
-  casadi_sparsify(w035, (&w027), casadi_s21, 0);
-  w057 = 1.;
-  w049 = w057;
-  for (rr=(&w057), cs=(&w049)+0; cs!=(&w049)+1; cs+=1) *rr++ = *cs;
-  w027 *= w057;
-  casadi_mtimes_dense_sparse(w017, 2, (&w027), casadi_s21, w011);
+  casadi_sparsify(w035, (&w049), casadi_s17, 0);
+  w025 = 1.;
+  w030 = w025;
+  for (rr=(&w025), cs=(&w030)+0; cs!=(&w030)+1; cs+=1) *rr++ = *cs;
+  w049 *= w025;
+  casadi_mtimes_dense_sparse(w015, 2, (&w049), casadi_s17, w124);
   casadi_clear(w035, 2);
+  casadi_sparsify(w033, (&w049), casadi_s16, 0);
+  w025 = 1.;
+  w030 = w025;
+  for (rr=(&w025), cs=(&w030)+0; cs!=(&w030)+1; cs+=1) *rr++ = *cs;
+  w049 *= w025;
+  casadi_mtimes_dense_sparse(w015, 2, (&w049), casadi_s16, w035);
+  casadi_clear(w123, 2);
+  casadi_sparsify(w033, (&w049), casadi_s17, 0);
+  w025 = 1.;
+  w030 = w025;
+  for (rr=(&w025), cs=(&w030)+0; cs!=(&w030)+1; cs+=1) *rr++ = *cs;
+  w049 *= w025;
+  casadi_mtimes_dense_sparse(w015, 2, (&w049), casadi_s17, w123);
+  casadi_clear(w033, 2);
+  casadi_clear(w125, 2);
+  w049 = 1.;
+  w025 = w049;
+  for (rr=(&w049), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  casadi_trans((&w049),casadi_s42, (&w025), casadi_s41, iw);
+  for (rr=(&w049), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  casadi_mtimes((&w049), casadi_s45, w042, casadi_s44, w125, casadi_s43, w, 0);
+  for (i=0, rr=w125, cs=w125; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w125; i<2; ++i) (*rr++) /= w022;
+  for (i=0, rr=w125, cr=w102, cs=w125; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w125, cs=w125; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  casadi_mtimes_dense(w015, 2, 2, w125, 1, w033, 0);
+  casadi_clear(w125, 2);
   casadi_clear(w126, 2);
-  w027 = 1.;
-  w057 = w027;
-  for (rr=(&w027), cs=(&w057)+0; cs!=(&w057)+1; cs+=1) *rr++ = *cs;
-  casadi_trans((&w027),casadi_s45, (&w057), casadi_s44, iw);
-  for (rr=(&w027), cs=(&w057)+0; cs!=(&w057)+1; cs+=1) *rr++ = *cs;
-  casadi_mtimes((&w027), casadi_s48, w042, casadi_s47, w126, casadi_s46, w, 0);
-  for (i=0, rr=w126, cs=w126; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w126; i<2; ++i) (*rr++) /= w024;
-  for (i=0, rr=w126, cr=w106, cs=w126; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w126, cs=w126; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  casadi_mtimes_dense(w017, 2, 2, w126, 1, w035, 0);
+  w049 = 1.;
+  w025 = w049;
+  for (rr=(&w049), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  casadi_trans((&w049),casadi_s47, (&w025), casadi_s46, iw);
+  for (rr=(&w049), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  casadi_mtimes((&w049), casadi_s48, w042, casadi_s44, w126, casadi_s43, w, 0);
+  for (i=0, rr=w126, cs=w126; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w126; i<2; ++i) (*rr++) /= w022;
+  for (i=0, rr=w126, cr=w102, cs=w126; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w126, cs=w126; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  casadi_mtimes_dense(w015, 2, 2, w126, 1, w125, 0);
   casadi_clear(w126, 2);
+  casadi_clear(w127, 2);
+  w049 = 1.;
+  w025 = w049;
+  for (rr=(&w049), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  casadi_trans((&w049),casadi_s49, (&w025), casadi_s49, iw);
+  for (rr=(&w049), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  casadi_mtimes((&w049), casadi_s50, w042, casadi_s44, w127, casadi_s43, w, 0);
+  for (i=0, rr=w127, cs=w127; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w127; i<2; ++i) (*rr++) /= w022;
+  for (i=0, rr=w127, cr=w102, cs=w127; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w127, cs=w127; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  casadi_mtimes_dense(w015, 2, 2, w127, 1, w126, 0);
+  casadi_clear(w127, 2);
   casadi_clear(w128, 2);
-  w027 = 1.;
-  w057 = w027;
-  for (rr=(&w027), cs=(&w057)+0; cs!=(&w057)+1; cs+=1) *rr++ = *cs;
-  casadi_trans((&w027),casadi_s50, (&w057), casadi_s49, iw);
-  for (rr=(&w027), cs=(&w057)+0; cs!=(&w057)+1; cs+=1) *rr++ = *cs;
-  casadi_mtimes((&w027), casadi_s51, w042, casadi_s47, w128, casadi_s46, w, 0);
-  for (i=0, rr=w128, cs=w128; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w128; i<2; ++i) (*rr++) /= w024;
-  for (i=0, rr=w128, cr=w106, cs=w128; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w128, cs=w128; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  casadi_mtimes_dense(w017, 2, 2, w128, 1, w126, 0);
+  w049 = 1.;
+  w025 = w049;
+  for (rr=(&w049), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  casadi_trans((&w049),casadi_s52, (&w025), casadi_s51, iw);
+  for (rr=(&w049), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  casadi_mtimes((&w049), casadi_s53, w042, casadi_s44, w128, casadi_s43, w, 0);
+  for (i=0, rr=w128, cs=w128; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w128; i<2; ++i) (*rr++) /= w022;
+  for (i=0, rr=w128, cr=w102, cs=w128; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w128, cs=w128; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  casadi_mtimes_dense(w015, 2, 2, w128, 1, w127, 0);
   casadi_clear(w128, 2);
   casadi_clear(w129, 2);
-  w027 = 1.;
-  w057 = w027;
-  for (rr=(&w027), cs=(&w057)+0; cs!=(&w057)+1; cs+=1) *rr++ = *cs;
-  casadi_trans((&w027),casadi_s52, (&w057), casadi_s52, iw);
-  for (rr=(&w027), cs=(&w057)+0; cs!=(&w057)+1; cs+=1) *rr++ = *cs;
-  casadi_mtimes((&w027), casadi_s53, w042, casadi_s47, w129, casadi_s46, w, 0);
-  for (i=0, rr=w129, cs=w129; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w129; i<2; ++i) (*rr++) /= w024;
-  for (i=0, rr=w129, cr=w106, cs=w129; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w129, cs=w129; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  casadi_mtimes_dense(w017, 2, 2, w129, 1, w128, 0);
+  w049 = 1.;
+  w025 = w049;
+  for (rr=(&w049), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  casadi_trans((&w049),casadi_s55, (&w025), casadi_s54, iw);
+  for (rr=(&w049), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  casadi_mtimes((&w049), casadi_s56, w042, casadi_s44, w129, casadi_s43, w, 0);
+  for (i=0, rr=w129, cs=w129; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w129; i<2; ++i) (*rr++) /= w022;
+  for (i=0, rr=w129, cr=w102, cs=w129; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w129, cs=w129; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  casadi_mtimes_dense(w015, 2, 2, w129, 1, w128, 0);
   casadi_clear(w129, 2);
   casadi_clear(w130, 2);
-  w027 = 1.;
-  w057 = w027;
-  for (rr=(&w027), cs=(&w057)+0; cs!=(&w057)+1; cs+=1) *rr++ = *cs;
-  casadi_trans((&w027),casadi_s55, (&w057), casadi_s54, iw);
-  for (rr=(&w027), cs=(&w057)+0; cs!=(&w057)+1; cs+=1) *rr++ = *cs;
-  casadi_mtimes((&w027), casadi_s56, w042, casadi_s47, w130, casadi_s46, w, 0);
-  for (i=0, rr=w130, cs=w130; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w130; i<2; ++i) (*rr++) /= w024;
-  for (i=0, rr=w130, cr=w106, cs=w130; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w130, cs=w130; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  casadi_mtimes_dense(w017, 2, 2, w130, 1, w129, 0);
+  w049 = 1.;
+  w025 = w049;
+  for (rr=(&w049), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  casadi_trans((&w049),casadi_s58, (&w025), casadi_s57, iw);
+  for (rr=(&w049), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  casadi_mtimes((&w049), casadi_s59, w042, casadi_s44, w130, casadi_s43, w, 0);
+  for (i=0, rr=w130, cs=w130; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w130; i<2; ++i) (*rr++) /= w022;
+  for (i=0, rr=w130, cr=w102, cs=w130; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w130, cs=w130; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  casadi_mtimes_dense(w015, 2, 2, w130, 1, w129, 0);
   casadi_clear(w130, 2);
   casadi_clear(w131, 2);
-  w027 = 1.;
-  w057 = w027;
-  for (rr=(&w027), cs=(&w057)+0; cs!=(&w057)+1; cs+=1) *rr++ = *cs;
-  casadi_trans((&w027),casadi_s58, (&w057), casadi_s57, iw);
-  for (rr=(&w027), cs=(&w057)+0; cs!=(&w057)+1; cs+=1) *rr++ = *cs;
-  casadi_mtimes((&w027), casadi_s59, w042, casadi_s47, w131, casadi_s46, w, 0);
-  for (i=0, rr=w131, cs=w131; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w131; i<2; ++i) (*rr++) /= w024;
-  for (i=0, rr=w131, cr=w106, cs=w131; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w131, cs=w131; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  casadi_mtimes_dense(w017, 2, 2, w131, 1, w130, 0);
+  w049 = 1.;
+  w025 = w049;
+  for (rr=(&w049), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  casadi_trans((&w049),casadi_s51, (&w025), casadi_s52, iw);
+  for (rr=(&w049), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  casadi_mtimes((&w049), casadi_s60, w042, casadi_s44, w131, casadi_s43, w, 0);
+  for (i=0, rr=w131, cs=w131; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w131; i<2; ++i) (*rr++) /= w022;
+  for (i=0, rr=w131, cr=w102, cs=w131; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w131, cs=w131; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  casadi_mtimes_dense(w015, 2, 2, w131, 1, w130, 0);
   casadi_clear(w131, 2);
   casadi_clear(w132, 2);
-  w027 = 1.;
-  w057 = w027;
-  for (rr=(&w027), cs=(&w057)+0; cs!=(&w057)+1; cs+=1) *rr++ = *cs;
-  casadi_trans((&w027),casadi_s61, (&w057), casadi_s60, iw);
-  for (rr=(&w027), cs=(&w057)+0; cs!=(&w057)+1; cs+=1) *rr++ = *cs;
-  casadi_mtimes((&w027), casadi_s62, w042, casadi_s47, w132, casadi_s46, w, 0);
-  for (i=0, rr=w132, cs=w132; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w132; i<2; ++i) (*rr++) /= w024;
-  for (i=0, rr=w132, cr=w106, cs=w132; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w132, cs=w132; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  casadi_mtimes_dense(w017, 2, 2, w132, 1, w131, 0);
+  w049 = 1.;
+  w025 = w049;
+  for (rr=(&w049), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  casadi_trans((&w049),casadi_s61, (&w025), casadi_s61, iw);
+  for (rr=(&w049), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  casadi_mtimes((&w049), casadi_s62, w042, casadi_s44, w132, casadi_s43, w, 0);
+  for (i=0, rr=w132, cs=w132; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w132; i<2; ++i) (*rr++) /= w022;
+  for (i=0, rr=w132, cr=w102, cs=w132; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w132, cs=w132; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  casadi_mtimes_dense(w015, 2, 2, w132, 1, w131, 0);
   casadi_clear(w132, 2);
-  casadi_clear(w133, 2);
-  w027 = 1.;
-  w057 = w027;
-  for (rr=(&w027), cs=(&w057)+0; cs!=(&w057)+1; cs+=1) *rr++ = *cs;
-  casadi_trans((&w027),casadi_s54, (&w057), casadi_s55, iw);
-  for (rr=(&w027), cs=(&w057)+0; cs!=(&w057)+1; cs+=1) *rr++ = *cs;
-  casadi_mtimes((&w027), casadi_s63, w042, casadi_s47, w133, casadi_s46, w, 0);
-  for (i=0, rr=w133, cs=w133; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w133; i<2; ++i) (*rr++) /= w024;
-  for (i=0, rr=w133, cr=w106, cs=w133; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w133, cs=w133; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  casadi_mtimes_dense(w017, 2, 2, w133, 1, w132, 0);
-  casadi_clear(w133, 2);
-  casadi_clear(w134, 2);
-  w027 = 1.;
-  w057 = w027;
-  for (rr=(&w027), cs=(&w057)+0; cs!=(&w057)+1; cs+=1) *rr++ = *cs;
-  casadi_trans((&w027),casadi_s64, (&w057), casadi_s64, iw);
-  for (rr=(&w027), cs=(&w057)+0; cs!=(&w057)+1; cs+=1) *rr++ = *cs;
-  casadi_mtimes((&w027), casadi_s65, w042, casadi_s47, w134, casadi_s46, w, 0);
-  for (i=0, rr=w134, cs=w134; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w134; i<2; ++i) (*rr++) /= w024;
-  for (i=0, rr=w134, cr=w106, cs=w134; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w134, cs=w134; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  casadi_mtimes_dense(w017, 2, 2, w134, 1, w133, 0);
-  casadi_clear(w134, 2);
-  for (i=0, rr=w038; i<2; ++i) (*rr++) /= w024;
-  w024 = 1.;
-  w027 = w024;
-  for (rr=(&w024), cs=(&w027)+0; cs!=(&w027)+1; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w038; i<2; ++i) (*rr++) *= w024;
-  for (i=0, rr=w106, cs=w038; i<2; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w106, cs=w106; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w106, cs=w106; i<2; ++i) *rr++ = (- *cs++ );
-  casadi_mtimes_dense(w017, 2, 2, w106, 1, w134, 0);
-  w014 = 1.;
-  w024 = w014;
-  for (rr=(&w014), cs=(&w024)+0; cs!=(&w024)+1; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w044; i<2; ++i) (*rr++) *= w014;
+  for (i=0, rr=w036; i<2; ++i) (*rr++) /= w022;
+  w022 = 1.;
+  w049 = w022;
+  for (rr=(&w022), cs=(&w049)+0; cs!=(&w049)+1; cs+=1) *rr++ = *cs;
+  for (i=0, rr=w036; i<2; ++i) (*rr++) *= w022;
+  for (i=0, rr=w102, cs=w036; i<2; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w102, cs=w102; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w102, cs=w102; i<2; ++i) *rr++ = (- *cs++ );
+  casadi_mtimes_dense(w015, 2, 2, w102, 1, w132, 0);
+  w012 = 1.;
+  w022 = w012;
+  for (rr=(&w012), cs=(&w022)+0; cs!=(&w022)+1; cs+=1) *rr++ = *cs;
+  for (i=0, rr=w044; i<2; ++i) (*rr++) *= w012;
   for (i=0, rr=w044, cs=w044; i<2; ++i) *rr++ = (- *cs++ );
-  rr=w135;
-  for (i=0, cs=w012; i<2; ++i) *rr++ = *cs++;
+  rr=w133;
+  for (i=0, cs=w010; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w046; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w043; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w036; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w107; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w030; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w010; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w034; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w120; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w028; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w103; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w121; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w122; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w027; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w124; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w125; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w029; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w127; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w037; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w011; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w035; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w123; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w033; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w125; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w126; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w127; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w128; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w129; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w130; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w131; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w132; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w133; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w134; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w044; i<2; ++i) *rr++ = *cs++;
-  casadi_mtimes_dense(w055, 2, 2, w135, 23, w101, 0);
-  for (i=0, rr=w100, cs=w101; i<46; ++i) (*rr++) += (*cs++);
-  casadi_densify(w100, casadi_s34, w136, 0);
-  casadi_clear(w137, 20);
-  casadi_fill(w012, 2, 1.);
-  casadi_copy(w012, 2, w046);
-  for (rr=(&w014), cs=w046+0; cs!=w046+1; cs+=1) *rr++ = *cs;
-  casadi_fill(w138, 626, 1.);
-  casadi_copy(w138, 626, w139);
-  for (rr=(&w024), cs=w139+0; cs!=w139+1; cs+=1) *rr++ = *cs;
-  w027 = 1.;
-  w057 = w027;
-  for (rr=(&w027), cs=(&w057)+0; cs!=(&w057)+1; cs+=1) *rr++ = *cs;
-  w057 = 1.;
-  w049 = w057;
-  for (rr=(&w057), cs=(&w049)+0; cs!=(&w049)+1; cs+=1) *rr++ = *cs;
+  casadi_mtimes_dense(w055, 2, 2, w133, 23, w098, 0);
+  for (i=0, rr=w097, cs=w098; i<46; ++i) (*rr++) += (*cs++);
+  casadi_densify(w097, casadi_s31, w134, 0);
+  casadi_clear(w135, 20);
+  casadi_fill(w010, 2, 1.);
+  casadi_copy(w010, 2, w046);
+  for (rr=(&w012), cs=w046+0; cs!=w046+1; cs+=1) *rr++ = *cs;
+  casadi_fill(w136, 626, 1.);
+  casadi_copy(w136, 626, w137);
+  for (rr=(&w022), cs=w137+0; cs!=w137+1; cs+=1) *rr++ = *cs;
   w049 = 1.;
-  w032 = w049;
-  for (rr=(&w049), cs=(&w032)+0; cs!=(&w032)+1; cs+=1) *rr++ = *cs;
-  w032 = 1.;
-  w004 = w032;
-  for (rr=(&w032), cs=(&w004)+0; cs!=(&w004)+1; cs+=1) *rr++ = *cs;
+  w025 = w049;
+  for (rr=(&w049), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  w025 = 1.;
+  w030 = w025;
+  for (rr=(&w025), cs=(&w030)+0; cs!=(&w030)+1; cs+=1) *rr++ = *cs;
+  w030 = 1.;
+  w004 = w030;
+  for (rr=(&w030), cs=(&w004)+0; cs!=(&w004)+1; cs+=1) *rr++ = *cs;
   w004 = 1.;
-  w048 = w004;
-  for (rr=(&w004), cs=(&w048)+0; cs!=(&w048)+1; cs+=1) *rr++ = *cs;
-  w048 = 1.;
-  w047 = w048;
-  for (rr=(&w048), cs=(&w047)+0; cs!=(&w047)+1; cs+=1) *rr++ = *cs;
+  w047 = w004;
+  for (rr=(&w004), cs=(&w047)+0; cs!=(&w047)+1; cs+=1) *rr++ = *cs;
   w047 = 1.;
-  w021 = w047;
-  for (rr=(&w047), cs=(&w021)+0; cs!=(&w021)+1; cs+=1) *rr++ = *cs;
-  w021 = 1.;
-  w028 = w021;
-  for (rr=(&w021), cs=(&w028)+0; cs!=(&w028)+1; cs+=1) *rr++ = *cs;
+  w019 = w047;
+  for (rr=(&w047), cs=(&w019)+0; cs!=(&w019)+1; cs+=1) *rr++ = *cs;
+  w019 = 1.;
+  w026 = w019;
+  for (rr=(&w019), cs=(&w026)+0; cs!=(&w026)+1; cs+=1) *rr++ = *cs;
+  w026 = 1.;
+  w031 = w026;
+  for (rr=(&w026), cs=(&w031)+0; cs!=(&w031)+1; cs+=1) *rr++ = *cs;
+  w031 = 1.;
+  w032 = w031;
+  for (rr=(&w031), cs=(&w032)+0; cs!=(&w032)+1; cs+=1) *rr++ = *cs;
   rr=w051;
-  *rr++ = w014;
-  *rr++ = w024;
-  *rr++ = w027;
-  *rr++ = w057;
+  *rr++ = w012;
+  *rr++ = w022;
   *rr++ = w049;
-  *rr++ = w032;
+  *rr++ = w025;
+  *rr++ = w030;
   *rr++ = w004;
-  *rr++ = w048;
   *rr++ = w047;
-  *rr++ = w021;
-  casadi_mtimes(w056, casadi_s68, w051, casadi_s67, w137, casadi_s66, w, 0);
-  casadi_densify(w137, casadi_s66, w140, 0);
-  for (i=0, rr=w136, cs=w140; i<66; ++i) (*rr++) += (*cs++);
-  casadi_copy(w136, 2, w012);
-  casadi_copy(w136+2, 2, w043);
-  casadi_copy(w136+4, 2, w036);
-  casadi_copy(w136+6, 2, w107);
-  casadi_copy(w136+8, 2, w030);
-  casadi_copy(w136+10, 2, w010);
-  casadi_copy(w136+12, 2, w124);
-  casadi_copy(w136+14, 2, w125);
-  casadi_copy(w136+16, 2, w029);
-  casadi_copy(w136+18, 2, w127);
-  casadi_copy(w136+20, 2, w037);
-  casadi_copy(w136+22, 2, w011);
-  casadi_copy(w136+24, 2, w035);
-  casadi_copy(w136+26, 2, w126);
-  casadi_copy(w136+28, 2, w128);
-  casadi_copy(w136+30, 2, w129);
-  casadi_copy(w136+32, 2, w130);
-  casadi_copy(w136+34, 2, w131);
-  casadi_copy(w136+36, 2, w132);
-  casadi_copy(w136+38, 2, w133);
-  casadi_copy(w136+40, 2, w134);
-  casadi_copy(w136+42, 2, w044);
-  casadi_copy(w136+44, 2, w106);
-  casadi_copy(w136+46, 2, w038);
-  casadi_copy(w136+48, 2, w141);
-  casadi_copy(w136+50, 2, w142);
-  casadi_copy(w136+52, 2, w143);
-  casadi_copy(w136+54, 2, w144);
-  casadi_copy(w136+56, 2, w145);
-  casadi_copy(w136+58, 2, w146);
-  casadi_copy(w136+60, 2, w147);
-  casadi_copy(w136+62, 2, w148);
-  casadi_copy(w136+64, 2, w149);
+  *rr++ = w019;
+  *rr++ = w026;
+  *rr++ = w031;
+  casadi_mtimes(w056, casadi_s65, w051, casadi_s64, w135, casadi_s63, w, 0);
+  casadi_densify(w135, casadi_s63, w138, 0);
+  for (i=0, rr=w134, cs=w138; i<66; ++i) (*rr++) += (*cs++);
+  casadi_copy(w134, 2, w010);
+  casadi_copy(w134+2, 2, w043);
+  casadi_copy(w134+4, 2, w034);
+  casadi_copy(w134+6, 2, w120);
+  casadi_copy(w134+8, 2, w028);
+  casadi_copy(w134+10, 2, w103);
+  casadi_copy(w134+12, 2, w121);
+  casadi_copy(w134+14, 2, w122);
+  casadi_copy(w134+16, 2, w027);
+  casadi_copy(w134+18, 2, w124);
+  casadi_copy(w134+20, 2, w035);
+  casadi_copy(w134+22, 2, w123);
+  casadi_copy(w134+24, 2, w033);
+  casadi_copy(w134+26, 2, w125);
+  casadi_copy(w134+28, 2, w126);
+  casadi_copy(w134+30, 2, w127);
+  casadi_copy(w134+32, 2, w128);
+  casadi_copy(w134+34, 2, w129);
+  casadi_copy(w134+36, 2, w130);
+  casadi_copy(w134+38, 2, w131);
+  casadi_copy(w134+40, 2, w132);
+  casadi_copy(w134+42, 2, w044);
+  casadi_copy(w134+44, 2, w102);
+  casadi_copy(w134+46, 2, w036);
+  casadi_copy(w134+48, 2, w139);
+  casadi_copy(w134+50, 2, w140);
+  casadi_copy(w134+52, 2, w141);
+  casadi_copy(w134+54, 2, w142);
+  casadi_copy(w134+56, 2, w143);
+  casadi_copy(w134+58, 2, w144);
+  casadi_copy(w134+60, 2, w145);
+  casadi_copy(w134+62, 2, w146);
+  casadi_copy(w134+64, 2, w147);
+  rr=w148;
+  for (i=0, cs=w005; i<625; ++i) *rr++ = *cs++;
+  for (i=0, cs=w010; i<2; ++i) *rr++ = *cs++;
+  for (rr=w149, cs=w148+0; cs!=w148+627; cs+=1) *rr++ = *cs;
+  for (cii=casadi_s66, rr=w000, cs=w149; cii!=casadi_s66+627; ++cii, ++cs) rr[*cii] = *cs;
   rr=w150;
-  for (i=0, cs=w006; i<625; ++i) *rr++ = *cs++;
-  for (i=0, cs=w012; i<2; ++i) *rr++ = *cs++;
-  for (rr=w151, cs=w150+0; cs!=w150+627; cs+=1) *rr++ = *cs;
-  for (cii=casadi_s69, rr=w000, cs=w151; cii!=casadi_s69+627; ++cii, ++cs) rr[*cii] = *cs;
-  rr=w152;
   for (i=0, cs=wr001; i<664; ++i) *rr++ = *cs++;
-  *rr++ = w013;
-  for (i=0, cs=wr009; i<629; ++i) *rr++ = *cs++;
-  arg1[0]=w152;
-  res1[0]=(&w013);
-  if (casadi_f53(arg1, res1, iw, w, 0)) return 1;
-  wr006 = wr001+38;
-  w014 = wr009[625];
-  casadi_copy(casadi_c2, 5, w153);
-  for (i=0, rr=w153, cs=w153; i<5; ++i) (*rr++)  = (w014-(*cs++));
-  for (i=0, rr=w154, cs=w153; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w014 = 9.0227520000000005e-02;
-  for (i=0, rr=w154; i<5; ++i) (*rr++) /= w014;
-  for (i=0, rr=w154, cs=w154; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=wr009;
-  res1[0]=(&w014);
-  if (casadi_f49(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w154; i<5; ++i) (*rr++) -= w014;
-  for (i=0, rr=w154, cs=w154; i<5; ++i) *rr++ = exp( *cs++ );
-  w014 = 0.;
-  casadi_fill(w155, 5, 1.);
-  casadi_mtimes_dense(w155, 1, 5, w154, 1, (&w014), 0);
-  for (i=0, rr=w156, cr=w154; i<5; ++i) (*rr++)  = ((*cr++)/w014);
-  for (i=0, rr=w157, cr=w156; i<5; ++i) (*rr++)  = ((*cr++)/w014);
-  w024 = 0.;
-  w027 = 1.1083093051875968e+01;
-  for (i=0, rr=w153, cs=w153; i<5; ++i) *rr++ = (2.* *cs++ );
-  for (cii=casadi_s70, rr=w158, cs=(&w050); cii!=casadi_s70+5; ++cii) *rr++ = cs[*cii];
-  for (i=0, rr=w153, cs=w158; i<5; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w153, cs=w153; i<5; ++i) (*rr++)  = (w027*(*cs++));
-  for (i=0, rr=w154, cs=w153; i<5; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w153, cs=w154; i<5; ++i) *rr++ = (- *cs++ );
-  casadi_mtimes_dense(w155, 1, 5, w153, 1, (&w024), 0);
-  for (i=0, rr=w157; i<5; ++i) (*rr++) *= w024;
-  for (i=0, rr=w157, cs=w157; i<5; ++i) *rr++ = (- *cs++ );
-  for (i=0, rr=w154; i<5; ++i) (*rr++) /= w014;
-  for (i=0, rr=w157, cs=w154; i<5; ++i) (*rr++) -= (*cs++);
-  w014 = wr009[627];
-  casadi_copy(casadi_c2, 5, w154);
-  for (i=0, rr=w154, cs=w154; i<5; ++i) (*rr++)  = (w014-(*cs++));
-  for (i=0, rr=w155, cs=w154; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w014 = 9.0227520000000005e-02;
-  for (i=0, rr=w155; i<5; ++i) (*rr++) /= w014;
-  for (i=0, rr=w155, cs=w155; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=wr009;
-  res1[0]=(&w014);
-  if (casadi_f50(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w155; i<5; ++i) (*rr++) -= w014;
-  for (i=0, rr=w155, cs=w155; i<5; ++i) *rr++ = exp( *cs++ );
-  w014 = 0.;
+  *rr++ = w011;
+  for (i=0, cs=w008; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w009; i<2; ++i) *rr++ = *cs++;
+  arg1[0]=w150;
+  res1[0]=(&w011);
+  if (casadi_f43(arg1, res1, iw, w, 0)) return 1;
+  wr005 = wr001+38;
+  for (rr=(&w012), cs=w008+0; cs!=w008+1; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w151);
+  for (i=0, rr=w151, cs=w151; i<5; ++i) (*rr++)  = (w012-(*cs++));
+  for (i=0, rr=w152, cs=w151; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w012 = 9.0227520000000005e-02;
+  for (i=0, rr=w152; i<5; ++i) (*rr++) /= w012;
+  for (i=0, rr=w152, cs=w152; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w012), cs=w152+0; cs!=w152+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w022), cs=w152+1; cs!=w152+2; cs+=1) *rr++ = *cs;
+  w049  = casadi_fmax(w012,w022);
+  for (rr=(&w025), cs=w152+2; cs!=w152+3; cs+=1) *rr++ = *cs;
+  w030  = casadi_fmax(w049,w025);
+  for (rr=(&w004), cs=w152+3; cs!=w152+4; cs+=1) *rr++ = *cs;
+  w047  = casadi_fmax(w030,w004);
+  for (rr=(&w019), cs=w152+4; cs!=w152+5; cs+=1) *rr++ = *cs;
+  w026  = casadi_fmax(w047,w019);
+  for (i=0, rr=w152; i<5; ++i) (*rr++) -= w026;
+  for (i=0, rr=w152, cs=w152; i<5; ++i) *rr++ = exp( *cs++ );
+  w026  = (w019<=w047);
+  w047  = (w047<=w019);
+  w019  = (w026+w047);
+  w026 /= w019;
+  w031  = (w004<=w030);
+  w030  = (w030<=w004);
+  w004  = (w031+w030);
+  w031 /= w004;
+  w032  = (w025<=w049);
+  w049  = (w049<=w025);
+  w025  = (w032+w049);
+  w032 /= w025;
+  w101  = (w022<=w012);
+  w012  = (w012<=w022);
+  w022  = (w101+w012);
+  w101 /= w022;
+  w002 = 1.1083093051875968e+01;
+  for (i=0, rr=w151, cs=w151; i<5; ++i) *rr++ = (2.* *cs++ );
+  for (cii=casadi_s67, rr=w153, cs=(&w050); cii!=casadi_s67+5; ++cii) *rr++ = cs[*cii];
+  for (i=0, rr=w151, cs=w153; i<5; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w151, cs=w151; i<5; ++i) (*rr++)  = (w002*(*cs++));
+  for (i=0, rr=w153, cs=w151; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w002), cs=w153+0; cs!=w153+1; cs+=1) *rr++ = *cs;
+  w101 *= w002;
+  w012 /= w022;
+  for (rr=(&w022), cs=w153+1; cs!=w153+2; cs+=1) *rr++ = *cs;
+  w012 *= w022;
+  w101 += w012;
+  w032 *= w101;
+  w049 /= w025;
+  for (rr=(&w025), cs=w153+2; cs!=w153+3; cs+=1) *rr++ = *cs;
+  w049 *= w025;
+  w032 += w049;
+  w031 *= w032;
+  w030 /= w004;
+  for (rr=(&w004), cs=w153+3; cs!=w153+4; cs+=1) *rr++ = *cs;
+  w030 *= w004;
+  w031 += w030;
+  w026 *= w031;
+  w047 /= w019;
+  for (rr=(&w019), cs=w153+4; cs!=w153+5; cs+=1) *rr++ = *cs;
+  w047 *= w019;
+  w026 += w047;
+  w026 = (- w026 );
+  for (i=0, rr=w151, cs=w151; i<5; ++i) (*rr++)  = (w026-(*cs++));
+  for (i=0, rr=w151, cr=w152, cs=w151; i<5; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  w026 = 0.;
   casadi_fill(w153, 5, 1.);
-  casadi_mtimes_dense(w153, 1, 5, w155, 1, (&w014), 0);
-  for (i=0, rr=w158, cr=w155; i<5; ++i) (*rr++)  = ((*cr++)/w014);
-  casadi_kron_dense(w157, 5, 1, w158, 5, 1, w159);
-  w024 = wr009[626];
-  casadi_copy(casadi_c2, 5, w157);
-  for (i=0, rr=w157, cs=w157; i<5; ++i) (*rr++)  = (w024-(*cs++));
-  for (i=0, rr=w160, cs=w157; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w024 = 9.0227520000000005e-02;
-  for (i=0, rr=w160; i<5; ++i) (*rr++) /= w024;
-  for (i=0, rr=w160, cs=w160; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=wr009;
-  res1[0]=(&w024);
-  if (casadi_f51(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w160; i<5; ++i) (*rr++) -= w024;
-  for (i=0, rr=w160, cs=w160; i<5; ++i) *rr++ = exp( *cs++ );
-  w024 = 0.;
-  casadi_fill(w161, 5, 1.);
-  casadi_mtimes_dense(w161, 1, 5, w160, 1, (&w024), 0);
-  for (i=0, rr=w162, cr=w160; i<5; ++i) (*rr++)  = ((*cr++)/w024);
-  casadi_kron_dense(w159, 25, 1, w162, 5, 1, w163);
-  w027 = wr009[628];
-  casadi_copy(casadi_c2, 5, w164);
-  for (i=0, rr=w164, cs=w164; i<5; ++i) (*rr++)  = (w027-(*cs++));
-  for (i=0, rr=w165, cs=w164; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w027 = 9.0227520000000005e-02;
-  for (i=0, rr=w165; i<5; ++i) (*rr++) /= w027;
-  for (i=0, rr=w165, cs=w165; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=wr009;
-  res1[0]=(&w027);
-  if (casadi_f52(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w165; i<5; ++i) (*rr++) -= w027;
-  for (i=0, rr=w165, cs=w165; i<5; ++i) *rr++ = exp( *cs++ );
-  w027 = 0.;
-  casadi_fill(w166, 5, 1.);
-  casadi_mtimes_dense(w166, 1, 5, w165, 1, (&w027), 0);
-  for (i=0, rr=w167, cr=w165; i<5; ++i) (*rr++)  = ((*cr++)/w027);
-  casadi_kron_dense(w163, 125, 1, w167, 5, 1, w005);
-  for (i=0, rr=w005, cr=wr006, cs=w005; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w005, cs=w005; i<625; ++i) (*rr++)  = (w013*(*cs++));
-  rr=w151;
-  for (i=0, cs=w005; i<625; ++i) *rr++ = *cs++;
-  for (i=0, cs=w043; i<2; ++i) *rr++ = *cs++;
-  for (rr=w150, cs=w151+0; cs!=w151+627; cs+=1) *rr++ = *cs;
-  for (cii=casadi_s71, rr=w000, cs=w150; cii!=casadi_s71+627; ++cii, ++cs) rr[*cii] = *cs;
-  casadi_kron_dense(w156, 5, 1, w158, 5, 1, w159);
-  for (i=0, rr=w168, cr=w162; i<5; ++i) (*rr++)  = ((*cr++)/w024);
-  w050 = 0.;
-  w057 = 1.1083093051875968e+01;
-  for (i=0, rr=w157, cs=w157; i<5; ++i) *rr++ = (2.* *cs++ );
-  for (cii=casadi_s70, rr=w169, cs=(&w058); cii!=casadi_s70+5; ++cii) *rr++ = cs[*cii];
-  for (i=0, rr=w157, cs=w169; i<5; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w157, cs=w157; i<5; ++i) (*rr++)  = (w057*(*cs++));
-  for (i=0, rr=w160, cs=w157; i<5; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w157, cs=w160; i<5; ++i) *rr++ = (- *cs++ );
-  casadi_mtimes_dense(w161, 1, 5, w157, 1, (&w050), 0);
-  for (i=0, rr=w168; i<5; ++i) (*rr++) *= w050;
-  for (i=0, rr=w168, cs=w168; i<5; ++i) *rr++ = (- *cs++ );
-  for (i=0, rr=w160; i<5; ++i) (*rr++) /= w024;
-  for (i=0, rr=w168, cs=w160; i<5; ++i) (*rr++) -= (*cs++);
-  casadi_kron_dense(w159, 25, 1, w168, 5, 1, w163);
-  casadi_kron_dense(w163, 125, 1, w167, 5, 1, w005);
-  for (i=0, rr=w005, cr=wr006, cs=w005; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w005, cs=w005; i<625; ++i) (*rr++)  = (w013*(*cs++));
-  rr=w150;
-  for (i=0, cs=w005; i<625; ++i) *rr++ = *cs++;
-  for (i=0, cs=w036; i<2; ++i) *rr++ = *cs++;
-  for (rr=w151, cs=w150+0; cs!=w150+627; cs+=1) *rr++ = *cs;
-  for (cii=casadi_s72, rr=w000, cs=w151; cii!=casadi_s72+627; ++cii, ++cs) rr[*cii] = *cs;
-  for (i=0, rr=w158; i<5; ++i) (*rr++) /= w014;
-  w024 = 0.;
-  w050 = 1.1083093051875968e+01;
-  for (i=0, rr=w154, cs=w154; i<5; ++i) *rr++ = (2.* *cs++ );
-  for (cii=casadi_s70, rr=w168, cs=(&w091); cii!=casadi_s70+5; ++cii) *rr++ = cs[*cii];
-  for (i=0, rr=w154, cs=w168; i<5; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w154, cs=w154; i<5; ++i) (*rr++)  = (w050*(*cs++));
-  for (i=0, rr=w155, cs=w154; i<5; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w154, cs=w155; i<5; ++i) *rr++ = (- *cs++ );
-  casadi_mtimes_dense(w153, 1, 5, w154, 1, (&w024), 0);
-  for (i=0, rr=w158; i<5; ++i) (*rr++) *= w024;
+  casadi_mtimes_dense(w153, 1, 5, w152, 1, (&w026), 0);
+  for (i=0, rr=w154, cr=w151; i<5; ++i) (*rr++)  = ((*cr++)/w026);
+  for (i=0, rr=w152; i<5; ++i) (*rr++) /= w026;
+  for (i=0, rr=w155, cr=w152; i<5; ++i) (*rr++)  = ((*cr++)/w026);
+  w026 = 0.;
+  casadi_mtimes_dense(w153, 1, 5, w151, 1, (&w026), 0);
+  for (i=0, rr=w155; i<5; ++i) (*rr++) *= w026;
+  for (i=0, rr=w154, cs=w155; i<5; ++i) (*rr++) -= (*cs++);
+  for (rr=(&w026), cs=w009+0; cs!=w009+1; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w155);
+  for (i=0, rr=w155, cs=w155; i<5; ++i) (*rr++)  = (w026-(*cs++));
+  for (i=0, rr=w153, cs=w155; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w026 = 9.0227520000000005e-02;
+  for (i=0, rr=w153; i<5; ++i) (*rr++) /= w026;
+  for (i=0, rr=w153, cs=w153; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w026), cs=w153+0; cs!=w153+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w047), cs=w153+1; cs!=w153+2; cs+=1) *rr++ = *cs;
+  w019  = casadi_fmax(w026,w047);
+  for (rr=(&w031), cs=w153+2; cs!=w153+3; cs+=1) *rr++ = *cs;
+  w030  = casadi_fmax(w019,w031);
+  for (rr=(&w004), cs=w153+3; cs!=w153+4; cs+=1) *rr++ = *cs;
+  w032  = casadi_fmax(w030,w004);
+  for (rr=(&w049), cs=w153+4; cs!=w153+5; cs+=1) *rr++ = *cs;
+  w025  = casadi_fmax(w032,w049);
+  for (i=0, rr=w153; i<5; ++i) (*rr++) -= w025;
+  for (i=0, rr=w153, cs=w153; i<5; ++i) *rr++ = exp( *cs++ );
+  w025 = 0.;
+  casadi_fill(w151, 5, 1.);
+  casadi_mtimes_dense(w151, 1, 5, w153, 1, (&w025), 0);
+  for (i=0, rr=w156, cr=w153; i<5; ++i) (*rr++)  = ((*cr++)/w025);
+  casadi_kron_dense(w154, 5, 1, w156, 5, 1, w157);
+  for (rr=(&w101), cs=w008+1; cs!=w008+2; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w154);
+  for (i=0, rr=w154, cs=w154; i<5; ++i) (*rr++)  = (w101-(*cs++));
+  for (i=0, rr=w158, cs=w154; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w101 = 9.0227520000000005e-02;
+  for (i=0, rr=w158; i<5; ++i) (*rr++) /= w101;
   for (i=0, rr=w158, cs=w158; i<5; ++i) *rr++ = (- *cs++ );
-  for (i=0, rr=w155; i<5; ++i) (*rr++) /= w014;
-  for (i=0, rr=w158, cs=w155; i<5; ++i) (*rr++) -= (*cs++);
-  casadi_kron_dense(w156, 5, 1, w158, 5, 1, w170);
-  casadi_kron_dense(w170, 25, 1, w162, 5, 1, w163);
-  casadi_kron_dense(w163, 125, 1, w167, 5, 1, w005);
-  for (i=0, rr=w005, cr=wr006, cs=w005; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w005, cs=w005; i<625; ++i) (*rr++)  = (w013*(*cs++));
-  rr=w171;
+  for (rr=(&w101), cs=w158+0; cs!=w158+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w012), cs=w158+1; cs!=w158+2; cs+=1) *rr++ = *cs;
+  w022  = casadi_fmax(w101,w012);
+  for (rr=(&w002), cs=w158+2; cs!=w158+3; cs+=1) *rr++ = *cs;
+  w050  = casadi_fmax(w022,w002);
+  for (rr=(&w023), cs=w158+3; cs!=w158+4; cs+=1) *rr++ = *cs;
+  w099  = casadi_fmax(w050,w023);
+  for (rr=(&w048), cs=w158+4; cs!=w158+5; cs+=1) *rr++ = *cs;
+  w029  = casadi_fmax(w099,w048);
+  for (i=0, rr=w158; i<5; ++i) (*rr++) -= w029;
+  for (i=0, rr=w158, cs=w158; i<5; ++i) *rr++ = exp( *cs++ );
+  w029 = 0.;
+  casadi_fill(w159, 5, 1.);
+  casadi_mtimes_dense(w159, 1, 5, w158, 1, (&w029), 0);
+  for (i=0, rr=w160, cr=w158; i<5; ++i) (*rr++)  = ((*cr++)/w029);
+  casadi_kron_dense(w157, 25, 1, w160, 5, 1, w161);
+  for (rr=(&w021), cs=w009+1; cs!=w009+2; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w162);
+  for (i=0, rr=w162, cs=w162; i<5; ++i) (*rr++)  = (w021-(*cs++));
+  for (i=0, rr=w163, cs=w162; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w021 = 9.0227520000000005e-02;
+  for (i=0, rr=w163; i<5; ++i) (*rr++) /= w021;
+  for (i=0, rr=w163, cs=w163; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w021), cs=w163+0; cs!=w163+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w100), cs=w163+1; cs!=w163+2; cs+=1) *rr++ = *cs;
+  w013  = casadi_fmax(w021,w100);
+  for (rr=(&w018), cs=w163+2; cs!=w163+3; cs+=1) *rr++ = *cs;
+  w017  = casadi_fmax(w013,w018);
+  for (rr=(&w016), cs=w163+3; cs!=w163+4; cs+=1) *rr++ = *cs;
+  w020  = casadi_fmax(w017,w016);
+  for (rr=(&w024), cs=w163+4; cs!=w163+5; cs+=1) *rr++ = *cs;
+  w164  = casadi_fmax(w020,w024);
+  for (i=0, rr=w163; i<5; ++i) (*rr++) -= w164;
+  for (i=0, rr=w163, cs=w163; i<5; ++i) *rr++ = exp( *cs++ );
+  w164 = 0.;
+  casadi_fill(w165, 5, 1.);
+  casadi_mtimes_dense(w165, 1, 5, w163, 1, (&w164), 0);
+  for (i=0, rr=w166, cr=w163; i<5; ++i) (*rr++)  = ((*cr++)/w164);
+  casadi_kron_dense(w161, 125, 1, w166, 5, 1, w167);
+  for (i=0, rr=w167, cr=wr005, cs=w167; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w167, cs=w167; i<625; ++i) (*rr++)  = (w011*(*cs++));
+  rr=w149;
+  for (i=0, cs=w167; i<625; ++i) *rr++ = *cs++;
+  for (i=0, cs=w043; i<2; ++i) *rr++ = *cs++;
+  for (rr=w148, cs=w149+0; cs!=w149+627; cs+=1) *rr++ = *cs;
+  for (cii=casadi_s68, rr=w000, cs=w148; cii!=casadi_s68+627; ++cii, ++cs) rr[*cii] = *cs;
+  casadi_kron_dense(w152, 5, 1, w156, 5, 1, w157);
+  w168  = (w048<=w099);
+  w099  = (w099<=w048);
+  w048  = (w168+w099);
+  w168 /= w048;
+  w169  = (w023<=w050);
+  w050  = (w050<=w023);
+  w023  = (w169+w050);
+  w169 /= w023;
+  w170  = (w002<=w022);
+  w022  = (w022<=w002);
+  w002  = (w170+w022);
+  w170 /= w002;
+  w171  = (w012<=w101);
+  w101  = (w101<=w012);
+  w012  = (w171+w101);
+  w171 /= w012;
+  w172 = 1.1083093051875968e+01;
+  for (i=0, rr=w154, cs=w154; i<5; ++i) *rr++ = (2.* *cs++ );
+  for (cii=casadi_s67, rr=w173, cs=(&w057); cii!=casadi_s67+5; ++cii) *rr++ = cs[*cii];
+  for (i=0, rr=w154, cs=w173; i<5; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w154, cs=w154; i<5; ++i) (*rr++)  = (w172*(*cs++));
+  for (i=0, rr=w173, cs=w154; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w172), cs=w173+0; cs!=w173+1; cs+=1) *rr++ = *cs;
+  w171 *= w172;
+  w101 /= w012;
+  for (rr=(&w012), cs=w173+1; cs!=w173+2; cs+=1) *rr++ = *cs;
+  w101 *= w012;
+  w171 += w101;
+  w170 *= w171;
+  w022 /= w002;
+  for (rr=(&w002), cs=w173+2; cs!=w173+3; cs+=1) *rr++ = *cs;
+  w022 *= w002;
+  w170 += w022;
+  w169 *= w170;
+  w050 /= w023;
+  for (rr=(&w023), cs=w173+3; cs!=w173+4; cs+=1) *rr++ = *cs;
+  w050 *= w023;
+  w169 += w050;
+  w168 *= w169;
+  w099 /= w048;
+  for (rr=(&w048), cs=w173+4; cs!=w173+5; cs+=1) *rr++ = *cs;
+  w099 *= w048;
+  w168 += w099;
+  w168 = (- w168 );
+  for (i=0, rr=w154, cs=w154; i<5; ++i) (*rr++)  = (w168-(*cs++));
+  for (i=0, rr=w158, cs=w154; i<5; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w154, cr=w158; i<5; ++i) (*rr++)  = ((*cr++)/w029);
+  for (i=0, rr=w173, cr=w160; i<5; ++i) (*rr++)  = ((*cr++)/w029);
+  w029 = 0.;
+  casadi_mtimes_dense(w159, 1, 5, w158, 1, (&w029), 0);
+  for (i=0, rr=w173; i<5; ++i) (*rr++) *= w029;
+  for (i=0, rr=w154, cs=w173; i<5; ++i) (*rr++) -= (*cs++);
+  casadi_kron_dense(w157, 25, 1, w154, 5, 1, w161);
+  casadi_kron_dense(w161, 125, 1, w166, 5, 1, w167);
+  for (i=0, rr=w167, cr=wr005, cs=w167; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w167, cs=w167; i<625; ++i) (*rr++)  = (w011*(*cs++));
+  rr=w148;
+  for (i=0, cs=w167; i<625; ++i) *rr++ = *cs++;
+  for (i=0, cs=w034; i<2; ++i) *rr++ = *cs++;
+  for (rr=w149, cs=w148+0; cs!=w148+627; cs+=1) *rr++ = *cs;
+  for (cii=casadi_s69, rr=w000, cs=w149; cii!=casadi_s69+627; ++cii, ++cs) rr[*cii] = *cs;
+  w029  = (w049<=w032);
+  w032  = (w032<=w049);
+  w049  = (w029+w032);
+  w029 /= w049;
+  w168  = (w004<=w030);
+  w030  = (w030<=w004);
+  w004  = (w168+w030);
+  w168 /= w004;
+  w099  = (w031<=w019);
+  w019  = (w019<=w031);
+  w031  = (w099+w019);
+  w099 /= w031;
+  w048  = (w047<=w026);
+  w026  = (w026<=w047);
+  w047  = (w048+w026);
+  w048 /= w047;
+  w169 = 1.1083093051875968e+01;
+  for (i=0, rr=w155, cs=w155; i<5; ++i) *rr++ = (2.* *cs++ );
+  for (cii=casadi_s67, rr=w154, cs=(&w089); cii!=casadi_s67+5; ++cii) *rr++ = cs[*cii];
+  for (i=0, rr=w155, cs=w154; i<5; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w155, cs=w155; i<5; ++i) (*rr++)  = (w169*(*cs++));
+  for (i=0, rr=w154, cs=w155; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w169), cs=w154+0; cs!=w154+1; cs+=1) *rr++ = *cs;
+  w048 *= w169;
+  w026 /= w047;
+  for (rr=(&w047), cs=w154+1; cs!=w154+2; cs+=1) *rr++ = *cs;
+  w026 *= w047;
+  w048 += w026;
+  w099 *= w048;
+  w019 /= w031;
+  for (rr=(&w031), cs=w154+2; cs!=w154+3; cs+=1) *rr++ = *cs;
+  w019 *= w031;
+  w099 += w019;
+  w168 *= w099;
+  w030 /= w004;
+  for (rr=(&w004), cs=w154+3; cs!=w154+4; cs+=1) *rr++ = *cs;
+  w030 *= w004;
+  w168 += w030;
+  w029 *= w168;
+  w032 /= w049;
+  for (rr=(&w049), cs=w154+4; cs!=w154+5; cs+=1) *rr++ = *cs;
+  w032 *= w049;
+  w029 += w032;
+  w029 = (- w029 );
+  for (i=0, rr=w155, cs=w155; i<5; ++i) (*rr++)  = (w029-(*cs++));
+  for (i=0, rr=w153, cs=w155; i<5; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w155, cr=w153; i<5; ++i) (*rr++)  = ((*cr++)/w025);
+  for (i=0, rr=w156; i<5; ++i) (*rr++) /= w025;
+  w025 = 0.;
+  casadi_mtimes_dense(w151, 1, 5, w153, 1, (&w025), 0);
+  for (i=0, rr=w156; i<5; ++i) (*rr++) *= w025;
+  for (i=0, rr=w155, cs=w156; i<5; ++i) (*rr++) -= (*cs++);
+  casadi_kron_dense(w152, 5, 1, w155, 5, 1, w174);
+  casadi_kron_dense(w174, 25, 1, w160, 5, 1, w161);
+  casadi_kron_dense(w161, 125, 1, w166, 5, 1, w167);
+  for (i=0, rr=w167, cr=wr005, cs=w167; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w167, cs=w167; i<625; ++i) (*rr++)  = (w011*(*cs++));
+  rr=w175;
+  for (i=0, cs=w167; i<625; ++i) *rr++ = *cs++;
+  *rr++ = w089;
+  for (i=0, cs=w120; i<2; ++i) *rr++ = *cs++;
+  for (rr=w176, cs=w175+0; cs!=w175+628; cs+=1) *rr++ = *cs;
+  for (cii=casadi_s70, rr=w000, cs=w176; cii!=casadi_s70+628; ++cii, ++cs) rr[*cii] = *cs;
+  casadi_kron_dense(w157, 25, 1, w160, 5, 1, w161);
+  w089  = (w024<=w020);
+  w020  = (w020<=w024);
+  w024  = (w089+w020);
+  w089 /= w024;
+  w025  = (w016<=w017);
+  w017  = (w017<=w016);
+  w016  = (w025+w017);
+  w025 /= w016;
+  w029  = (w018<=w013);
+  w013  = (w013<=w018);
+  w018  = (w029+w013);
+  w029 /= w018;
+  w032  = (w100<=w021);
+  w021  = (w021<=w100);
+  w100  = (w032+w021);
+  w032 /= w100;
+  w049 = 1.1083093051875968e+01;
+  for (i=0, rr=w162, cs=w162; i<5; ++i) *rr++ = (2.* *cs++ );
+  for (cii=casadi_s67, rr=w160, cs=(&w090); cii!=casadi_s67+5; ++cii) *rr++ = cs[*cii];
+  for (i=0, rr=w162, cs=w160; i<5; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w162, cs=w162; i<5; ++i) (*rr++)  = (w049*(*cs++));
+  for (i=0, rr=w160, cs=w162; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w049), cs=w160+0; cs!=w160+1; cs+=1) *rr++ = *cs;
+  w032 *= w049;
+  w021 /= w100;
+  for (rr=(&w100), cs=w160+1; cs!=w160+2; cs+=1) *rr++ = *cs;
+  w021 *= w100;
+  w032 += w021;
+  w029 *= w032;
+  w013 /= w018;
+  for (rr=(&w018), cs=w160+2; cs!=w160+3; cs+=1) *rr++ = *cs;
+  w013 *= w018;
+  w029 += w013;
+  w025 *= w029;
+  w017 /= w016;
+  for (rr=(&w016), cs=w160+3; cs!=w160+4; cs+=1) *rr++ = *cs;
+  w017 *= w016;
+  w025 += w017;
+  w089 *= w025;
+  w020 /= w024;
+  for (rr=(&w024), cs=w160+4; cs!=w160+5; cs+=1) *rr++ = *cs;
+  w020 *= w024;
+  w089 += w020;
+  w089 = (- w089 );
+  for (i=0, rr=w162, cs=w162; i<5; ++i) (*rr++)  = (w089-(*cs++));
+  for (i=0, rr=w163, cs=w162; i<5; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w162, cr=w163; i<5; ++i) (*rr++)  = ((*cr++)/w164);
+  for (i=0, rr=w160, cr=w166; i<5; ++i) (*rr++)  = ((*cr++)/w164);
+  w164 = 0.;
+  casadi_mtimes_dense(w165, 1, 5, w163, 1, (&w164), 0);
+  for (i=0, rr=w160; i<5; ++i) (*rr++) *= w164;
+  for (i=0, rr=w162, cs=w160; i<5; ++i) (*rr++) -= (*cs++);
+  casadi_kron_dense(w161, 125, 1, w162, 5, 1, w167);
+  for (i=0, rr=w005, cr=wr005, cs=w167; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w005, cs=w005; i<625; ++i) (*rr++)  = (w011*(*cs++));
+  rr=w176;
   for (i=0, cs=w005; i<625; ++i) *rr++ = *cs++;
   *rr++ = w090;
-  for (i=0, cs=w107; i<2; ++i) *rr++ = *cs++;
-  for (rr=w172, cs=w171+0; cs!=w171+628; cs+=1) *rr++ = *cs;
-  for (cii=casadi_s73, rr=w000, cs=w172; cii!=casadi_s73+628; ++cii, ++cs) rr[*cii] = *cs;
-  casadi_kron_dense(w159, 25, 1, w162, 5, 1, w163);
-  for (i=0, rr=w162, cr=w167; i<5; ++i) (*rr++)  = ((*cr++)/w027);
-  w090 = 0.;
-  w014 = 1.1083093051875968e+01;
-  for (i=0, rr=w164, cs=w164; i<5; ++i) *rr++ = (2.* *cs++ );
-  for (cii=casadi_s70, rr=w156, cs=(&w093); cii!=casadi_s70+5; ++cii) *rr++ = cs[*cii];
-  for (i=0, rr=w164, cs=w156; i<5; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w164, cs=w164; i<5; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w165, cs=w164; i<5; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w164, cs=w165; i<5; ++i) *rr++ = (- *cs++ );
-  casadi_mtimes_dense(w166, 1, 5, w164, 1, (&w090), 0);
-  for (i=0, rr=w162; i<5; ++i) (*rr++) *= w090;
-  for (i=0, rr=w162, cs=w162; i<5; ++i) *rr++ = (- *cs++ );
-  for (i=0, rr=w165; i<5; ++i) (*rr++) /= w027;
-  for (i=0, rr=w162, cs=w165; i<5; ++i) (*rr++) -= (*cs++);
-  casadi_kron_dense(w163, 125, 1, w162, 5, 1, w005);
-  for (i=0, rr=w006, cr=wr006, cs=w005; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w006, cs=w006; i<625; ++i) (*rr++)  = (w013*(*cs++));
-  rr=w172;
-  for (i=0, cs=w006; i<625; ++i) *rr++ = *cs++;
-  *rr++ = w092;
-  for (i=0, cs=w030; i<2; ++i) *rr++ = *cs++;
-  for (rr=w171, cs=w172+0; cs!=w172+628; cs+=1) *rr++ = *cs;
-  for (cii=casadi_s74, rr=w000, cs=w171; cii!=casadi_s74+628; ++cii, ++cs) rr[*cii] = *cs;
-  wr006 = wr009+0;
-  for (rr=(&w092), cs=w046+1; cs!=w046+2; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w006, cr=wr006; i<625; ++i) (*rr++)  = ((*cr++)*w092);
-  for (i=0, rr=w006, cs=w006; i<625; ++i) *rr++ = (- *cs++ );
-  rr=w151;
-  for (i=0, cs=w006; i<625; ++i) *rr++ = *cs++;
-  for (i=0, cs=w010; i<2; ++i) *rr++ = *cs++;
-  for (rr=w150, cs=w151+0; cs!=w151+627; cs+=1) *rr++ = *cs;
-  for (cii=casadi_s75, rr=w000, cs=w150; cii!=casadi_s75+627; ++cii, ++cs) rr[*cii] = *cs;
-  casadi_kron_dense(w163, 125, 1, w167, 5, 1, w006);
-  for (rr=w005, cs=w139+1; cs!=w139+626; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w006, cs=w005; i<625; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w006, cs=w006; i<625; ++i) (*rr++)  = (w013*(*cs++));
-  rr=w150;
-  for (i=0, cs=w006; i<625; ++i) *rr++ = *cs++;
-  for (i=0, cs=w124; i<2; ++i) *rr++ = *cs++;
-  for (rr=w151, cs=w150+0; cs!=w150+627; cs+=1) *rr++ = *cs;
-  for (cii=casadi_s76, rr=w000, cs=w151; cii!=casadi_s76+627; ++cii, ++cs) rr[*cii] = *cs;
-  for (rr=w000+4384, cs=w125; rr!=w000+4450; rr+=33) *rr = *cs++;
-  for (rr=w000+4385, cs=w029; rr!=w000+4451; rr+=33) *rr = *cs++;
-  for (rr=w000+4386, cs=w127; rr!=w000+4452; rr+=33) *rr = *cs++;
-  for (rr=w000+4387, cs=w037; rr!=w000+4453; rr+=33) *rr = *cs++;
-  for (rr=w000+4388, cs=w011; rr!=w000+4454; rr+=33) *rr = *cs++;
-  for (rr=w000+4389, cs=w035; rr!=w000+4455; rr+=33) *rr = *cs++;
-  for (rr=w000+4390, cs=w126; rr!=w000+4456; rr+=33) *rr = *cs++;
-  for (rr=w000+4391, cs=w128; rr!=w000+4457; rr+=33) *rr = *cs++;
-  for (rr=w000+4392, cs=w129; rr!=w000+4458; rr+=33) *rr = *cs++;
-  for (rr=w000+4393, cs=w130; rr!=w000+4459; rr+=33) *rr = *cs++;
-  for (rr=w000+4394, cs=w131; rr!=w000+4460; rr+=33) *rr = *cs++;
-  for (rr=w000+4395, cs=w132; rr!=w000+4461; rr+=33) *rr = *cs++;
-  for (rr=w000+4396, cs=w133; rr!=w000+4462; rr+=33) *rr = *cs++;
-  for (rr=w000+4397, cs=w134; rr!=w000+4463; rr+=33) *rr = *cs++;
+  for (i=0, cs=w028; i<2; ++i) *rr++ = *cs++;
+  for (rr=w175, cs=w176+0; cs!=w176+628; cs+=1) *rr++ = *cs;
+  for (cii=casadi_s71, rr=w000, cs=w175; cii!=casadi_s71+628; ++cii, ++cs) rr[*cii] = *cs;
+  for (rr=(&w090), cs=w046+1; cs!=w046+2; cs+=1) *rr++ = *cs;
+  for (i=0, rr=w037, cr=wr037; i<625; ++i) (*rr++)  = ((*cr++)*w090);
+  for (i=0, rr=w037, cs=w037; i<625; ++i) *rr++ = (- *cs++ );
+  rr=w149;
+  for (i=0, cs=w037; i<625; ++i) *rr++ = *cs++;
+  for (i=0, cs=w103; i<2; ++i) *rr++ = *cs++;
+  for (rr=w148, cs=w149+0; cs!=w149+627; cs+=1) *rr++ = *cs;
+  for (cii=casadi_s72, rr=w000, cs=w148; cii!=casadi_s72+627; ++cii, ++cs) rr[*cii] = *cs;
+  casadi_kron_dense(w161, 125, 1, w166, 5, 1, w037);
+  for (rr=w005, cs=w137+1; cs!=w137+626; cs+=1) *rr++ = *cs;
+  for (i=0, rr=w037, cs=w005; i<625; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w037, cs=w037; i<625; ++i) (*rr++)  = (w011*(*cs++));
+  rr=w148;
+  for (i=0, cs=w037; i<625; ++i) *rr++ = *cs++;
+  for (i=0, cs=w121; i<2; ++i) *rr++ = *cs++;
+  for (rr=w149, cs=w148+0; cs!=w148+627; cs+=1) *rr++ = *cs;
+  for (cii=casadi_s73, rr=w000, cs=w149; cii!=casadi_s73+627; ++cii, ++cs) rr[*cii] = *cs;
+  for (rr=w000+4384, cs=w122; rr!=w000+4450; rr+=33) *rr = *cs++;
+  for (rr=w000+4385, cs=w027; rr!=w000+4451; rr+=33) *rr = *cs++;
+  for (rr=w000+4386, cs=w124; rr!=w000+4452; rr+=33) *rr = *cs++;
+  for (rr=w000+4387, cs=w035; rr!=w000+4453; rr+=33) *rr = *cs++;
+  for (rr=w000+4388, cs=w123; rr!=w000+4454; rr+=33) *rr = *cs++;
+  for (rr=w000+4389, cs=w033; rr!=w000+4455; rr+=33) *rr = *cs++;
+  for (rr=w000+4390, cs=w125; rr!=w000+4456; rr+=33) *rr = *cs++;
+  for (rr=w000+4391, cs=w126; rr!=w000+4457; rr+=33) *rr = *cs++;
+  for (rr=w000+4392, cs=w127; rr!=w000+4458; rr+=33) *rr = *cs++;
+  for (rr=w000+4393, cs=w128; rr!=w000+4459; rr+=33) *rr = *cs++;
+  for (rr=w000+4394, cs=w129; rr!=w000+4460; rr+=33) *rr = *cs++;
+  for (rr=w000+4395, cs=w130; rr!=w000+4461; rr+=33) *rr = *cs++;
+  for (rr=w000+4396, cs=w131; rr!=w000+4462; rr+=33) *rr = *cs++;
+  for (rr=w000+4397, cs=w132; rr!=w000+4463; rr+=33) *rr = *cs++;
   for (rr=w000+4398, cs=w044; rr!=w000+4464; rr+=33) *rr = *cs++;
-  for (rr=w000+4399, cs=w106; rr!=w000+4465; rr+=33) *rr = *cs++;
-  for (rr=w000+4400, cs=w038; rr!=w000+4466; rr+=33) *rr = *cs++;
-  for (rr=w000+4401, cs=w141; rr!=w000+4467; rr+=33) *rr = *cs++;
-  for (rr=w000+4402, cs=w142; rr!=w000+4468; rr+=33) *rr = *cs++;
-  for (rr=w000+4403, cs=w143; rr!=w000+4469; rr+=33) *rr = *cs++;
-  for (rr=w000+4404, cs=w144; rr!=w000+4470; rr+=33) *rr = *cs++;
-  for (rr=w000+4405, cs=w145; rr!=w000+4471; rr+=33) *rr = *cs++;
-  for (rr=w000+4406, cs=w146; rr!=w000+4472; rr+=33) *rr = *cs++;
-  for (rr=w000+4407, cs=w147; rr!=w000+4473; rr+=33) *rr = *cs++;
-  for (rr=w000+4408, cs=w148; rr!=w000+4474; rr+=33) *rr = *cs++;
-  for (rr=w000+4409, cs=w149; rr!=w000+4475; rr+=33) *rr = *cs++;
-  casadi_trans(w000,casadi_s78, w173, casadi_s77, iw);
-  casadi_copy(w173, 2, w149);
-  casadi_copy(w173+2, 3135, w174);
-  casadi_copy(w173+3137, 1306, w175);
-  casadi_copy(w149, 2, res[0]);
-  casadi_copy(w174, 3135, res[1]);
-  casadi_copy(w175, 1306, res[2]);
+  for (rr=w000+4399, cs=w102; rr!=w000+4465; rr+=33) *rr = *cs++;
+  for (rr=w000+4400, cs=w036; rr!=w000+4466; rr+=33) *rr = *cs++;
+  for (rr=w000+4401, cs=w139; rr!=w000+4467; rr+=33) *rr = *cs++;
+  for (rr=w000+4402, cs=w140; rr!=w000+4468; rr+=33) *rr = *cs++;
+  for (rr=w000+4403, cs=w141; rr!=w000+4469; rr+=33) *rr = *cs++;
+  for (rr=w000+4404, cs=w142; rr!=w000+4470; rr+=33) *rr = *cs++;
+  for (rr=w000+4405, cs=w143; rr!=w000+4471; rr+=33) *rr = *cs++;
+  for (rr=w000+4406, cs=w144; rr!=w000+4472; rr+=33) *rr = *cs++;
+  for (rr=w000+4407, cs=w145; rr!=w000+4473; rr+=33) *rr = *cs++;
+  for (rr=w000+4408, cs=w146; rr!=w000+4474; rr+=33) *rr = *cs++;
+  for (rr=w000+4409, cs=w147; rr!=w000+4475; rr+=33) *rr = *cs++;
+  casadi_trans(w000,casadi_s75, w177, casadi_s74, iw);
+  casadi_copy(w177, 2, w147);
+  casadi_copy(w177+2, 3135, w178);
+  casadi_copy(w177+3137, 1306, w179);
+  casadi_copy(w147, 2, res[0]);
+  casadi_copy(w178, 3135, res[1]);
+  casadi_copy(w179, 1306, res[2]);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int jac_paper_fuzzy_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f55(arg, res, iw, w, mem);
+  return casadi_f45(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int jac_paper_fuzzy_rhs_checkout(void) {
@@ -20583,19 +21688,19 @@ CASADI_SYMBOL_EXPORT const char* jac_paper_fuzzy_rhs_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* jac_paper_fuzzy_rhs_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
-    case 1: return casadi_s28;
-    case 2: return casadi_s23;
-    case 3: return casadi_s79;
+    case 0: return casadi_s4;
+    case 1: return casadi_s24;
+    case 2: return casadi_s19;
+    case 3: return casadi_s76;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* jac_paper_fuzzy_rhs_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s80;
-    case 1: return casadi_s81;
-    case 2: return casadi_s82;
+    case 0: return casadi_s77;
+    case 1: return casadi_s78;
+    case 2: return casadi_s79;
     default: return 0;
   }
 }
@@ -20604,7 +21709,7 @@ CASADI_SYMBOL_EXPORT int jac_paper_fuzzy_rhs_work(casadi_int *sz_arg, casadi_int
   if (sz_arg) *sz_arg = 37;
   if (sz_res) *sz_res = 36;
   if (sz_iw) *sz_iw = 1295;
-  if (sz_w) *sz_w = 23851;
+  if (sz_w) *sz_w = 23221;
   return 0;
 }
 
@@ -20612,489 +21717,692 @@ CASADI_SYMBOL_EXPORT int jac_paper_fuzzy_rhs_work_bytes(casadi_int *sz_arg, casa
   if (sz_arg) *sz_arg = 37*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 36*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 1295*sizeof(casadi_int);
-  if (sz_w) *sz_w = 23851*sizeof(casadi_real);
+  if (sz_w) *sz_w = 23221*sizeof(casadi_real);
   return 0;
 }
 
 /* paper_fuzzy_jac:(t,x[629],p[664])->(jac_ode_x[629x629,3135nz]) */
-static int casadi_f60(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
-  casadi_real **res1=res+1, *rr, *w00=w+2680, *w02=w+5815, w03, *w05=w+6440, w06, w07, *w08=w+7734, *w09=w+7739, *w10=w+7744, *w11=w+7749;
-  casadi_real *w12=w+7754, w13, w14, *w15=w+7759, *w16=w+7764, *w17=w+7789, *w18=w+7794, *w19=w+7799, *w20=w+7804, *w21=w+7929, *w22=w+7934, *w23=w+7939;
-  casadi_real *w24=w+7944, *w25=w+7949, *w27=w+8574, *w28=w+8576, *w29=w+8578, w30, w31, w32, w33, *w34=w+8580, *w35=w+8584, w36;
-  casadi_real w37, w38, w39, w40, *w41=w+8588, *w42=w+8590, *w43=w+8592, *w44=w+8594, *w45=w+8596, *w46=w+8598, *w47=w+8600, *w48=w+8616;
-  casadi_real *w49=w+8632, *w50=w+8640, *w55=w+8644, *w57=w+8652, *w58=w+8660, *w60=w+8662, *w61=w+8666, *w62=w+8674, *w63=w+8682, *w64=w+8686, *w65=w+8690, *w66=w+8694;
-  casadi_real *w67=w+8698, *w68=w+8702, *w69=w+8704, *w70=w+8744, *w71=w+9371, *w72=w+9998, *w73=w+10003, *w74=w+10028, *w75=w+10656, *w76=w+11284;
+  casadi_real **res1=res+1, *rr, w001, *w002=w+1422, *w003=w+2047, *w005=w+2672, *w006=w+5182, *w007=w+5184, *w008=w+5186, w009, w010, *w011=w+5855;
+  casadi_real *w012=w+5860, w013, w014, w015, w016, w017, w018, w019, w020, w021, w022, w023;
+  casadi_real w024, w025, w026, *w027=w+5865, *w028=w+5870, *w029=w+5875, *w030=w+5880, *w031=w+5885, *w032=w+5910, w033, w034, w035;
+  casadi_real w036, *w037=w+5915, *w038=w+5920, *w039=w+5925, w040, *w041=w+6050, *w042=w+6055, w043, w044, w045, w046, w047;
+  casadi_real w048, w049, w050, *w051=w+6060, *w052=w+6065, *w053=w+6070, w054, w055, w056, w057, *w058=w+6072, *w059=w+6076;
+  casadi_real w060, w061, w062, w063, w064, *w065=w+6080, *w066=w+6082, *w067=w+6084, *w068=w+6086, *w069=w+6088, *w070=w+6090, *w072=w+6092;
+  casadi_real *w073=w+6721, *w074=w+6737, *w075=w+6753, *w076=w+6761, *w081=w+6765, *w083=w+6773, *w084=w+6781, *w086=w+6783, *w087=w+6787, *w088=w+6795, *w089=w+6803, *w090=w+6807;
+  casadi_real *w091=w+6811, *w092=w+6815, *w093=w+6819, *w094=w+6823, *w095=w+6825, *w096=w+6865, *w097=w+7492, *w098=w+8119, *w099=w+8124, *w100=w+8149, *w101=w+8777, *w102=w+9405;
   const casadi_int *cii;
-  const casadi_real **arg1=arg+3, *cr, *cs, *ct, *wr01, *wr02, *wr04, *wr27, *wr28, *wr42, *wr44, *wr47;
-  const casadi_real *wr51;
-  casadi_clear(w00, 3135);
-  wr01 = arg[2] ? arg[2] : casadi_zeros;
-  for (cii=casadi_s83, rr=w02, cs=wr01; cii!=casadi_s83+625; ++cii) *rr++ = cs[*cii];
-  for (i=0, rr=w02, cs=w02; i<625; ++i) *rr++ = (- *cs++ );
-  for (rr=w00+0, cs=w02; rr!=w00+3125; rr+=5) *rr = *cs++;
-  w03 = arg[0] ? arg[0][0] : 0;
-  wr04 = arg[1] ? arg[1] : casadi_zeros;
-  rr=w05;
-  for (i=0, cs=wr01; i<664; ++i) *rr++ = *cs++;
-  *rr++ = w03;
-  for (i=0, cs=wr04; i<629; ++i) *rr++ = *cs++;
-  arg1[0]=w05;
-  res1[0]=(&w06);
-  if (casadi_f53(arg1, res1, iw, w, 0)) return 1;
-  wr02 = wr01+38;
-  w07 = wr04[625];
-  casadi_copy(casadi_c2, 5, w08);
-  for (i=0, rr=w08, cs=w08; i<5; ++i) (*rr++)  = (w07-(*cs++));
-  for (i=0, rr=w09, cs=w08; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w07 = 9.0227520000000005e-02;
-  for (i=0, rr=w09; i<5; ++i) (*rr++) /= w07;
-  for (i=0, rr=w09, cs=w09; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=wr04;
-  res1[0]=(&w07);
-  if (casadi_f49(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w09; i<5; ++i) (*rr++) -= w07;
-  for (i=0, rr=w09, cs=w09; i<5; ++i) *rr++ = exp( *cs++ );
-  w07 = 0.;
-  casadi_fill(w10, 5, 1.);
-  casadi_mtimes_dense(w10, 1, 5, w09, 1, (&w07), 0);
-  for (i=0, rr=w11, cr=w09; i<5; ++i) (*rr++)  = ((*cr++)/w07);
-  for (i=0, rr=w12, cr=w11; i<5; ++i) (*rr++)  = ((*cr++)/w07);
-  w13 = 0.;
-  w14 = 1.1083093051875968e+01;
-  for (i=0, rr=w08, cs=w08; i<5; ++i) *rr++ = (2.* *cs++ );
-  for (i=0, rr=w08, cs=w08; i<5; ++i) (*rr++)  = (w14*(*cs++));
-  for (i=0, rr=w09, cs=w08; i<5; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w08, cs=w09; i<5; ++i) *rr++ = (- *cs++ );
-  casadi_mtimes_dense(w10, 1, 5, w08, 1, (&w13), 0);
-  for (i=0, rr=w12; i<5; ++i) (*rr++) *= w13;
-  for (i=0, rr=w12, cs=w12; i<5; ++i) *rr++ = (- *cs++ );
-  for (i=0, rr=w09; i<5; ++i) (*rr++) /= w07;
-  for (i=0, rr=w12, cs=w09; i<5; ++i) (*rr++) -= (*cs++);
-  w07 = wr04[627];
-  casadi_copy(casadi_c2, 5, w09);
-  for (i=0, rr=w09, cs=w09; i<5; ++i) (*rr++)  = (w07-(*cs++));
-  for (i=0, rr=w10, cs=w09; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w07 = 9.0227520000000005e-02;
-  for (i=0, rr=w10; i<5; ++i) (*rr++) /= w07;
-  for (i=0, rr=w10, cs=w10; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=wr04;
-  res1[0]=(&w07);
-  if (casadi_f50(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w10; i<5; ++i) (*rr++) -= w07;
-  for (i=0, rr=w10, cs=w10; i<5; ++i) *rr++ = exp( *cs++ );
-  w07 = 0.;
-  casadi_fill(w08, 5, 1.);
-  casadi_mtimes_dense(w08, 1, 5, w10, 1, (&w07), 0);
-  for (i=0, rr=w15, cr=w10; i<5; ++i) (*rr++)  = ((*cr++)/w07);
-  casadi_kron_dense(w12, 5, 1, w15, 5, 1, w16);
-  w13 = wr04[626];
-  casadi_copy(casadi_c2, 5, w12);
-  for (i=0, rr=w12, cs=w12; i<5; ++i) (*rr++)  = (w13-(*cs++));
-  for (i=0, rr=w17, cs=w12; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w13 = 9.0227520000000005e-02;
-  for (i=0, rr=w17; i<5; ++i) (*rr++) /= w13;
-  for (i=0, rr=w17, cs=w17; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=wr04;
-  res1[0]=(&w13);
-  if (casadi_f51(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w17; i<5; ++i) (*rr++) -= w13;
-  for (i=0, rr=w17, cs=w17; i<5; ++i) *rr++ = exp( *cs++ );
-  w13 = 0.;
-  casadi_fill(w18, 5, 1.);
-  casadi_mtimes_dense(w18, 1, 5, w17, 1, (&w13), 0);
-  for (i=0, rr=w19, cr=w17; i<5; ++i) (*rr++)  = ((*cr++)/w13);
-  casadi_kron_dense(w16, 25, 1, w19, 5, 1, w20);
-  w14 = wr04[628];
-  casadi_copy(casadi_c2, 5, w21);
-  for (i=0, rr=w21, cs=w21; i<5; ++i) (*rr++)  = (w14-(*cs++));
-  for (i=0, rr=w22, cs=w21; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w14 = 9.0227520000000005e-02;
-  for (i=0, rr=w22; i<5; ++i) (*rr++) /= w14;
-  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=wr04;
-  res1[0]=(&w14);
-  if (casadi_f52(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w22; i<5; ++i) (*rr++) -= w14;
-  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = exp( *cs++ );
-  w14 = 0.;
-  casadi_fill(w23, 5, 1.);
-  casadi_mtimes_dense(w23, 1, 5, w22, 1, (&w14), 0);
-  for (i=0, rr=w24, cr=w22; i<5; ++i) (*rr++)  = ((*cr++)/w14);
-  casadi_kron_dense(w20, 125, 1, w24, 5, 1, w25);
-  for (i=0, rr=w25, cr=wr02, cs=w25; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w25, cs=w25; i<625; ++i) (*rr++)  = (w06*(*cs++));
-  wr27 = wr04+625;
-  wr28 = wr04+627;
-  casadi_clear(w29, 2);
-  w30 = wr01[10];
-  w31 = wr01[11];
-  w32 = wr01[12];
-  w33 = wr01[13];
-  rr=w34;
-  *rr++ = w30;
-  *rr++ = w31;
-  *rr++ = w32;
-  *rr++ = w33;
-  arg1[0]=wr27;
-  arg1[1]=w34;
-  res1[0]=w35;
-  if (casadi_f21(arg1, res1, iw, w, 0)) return 1;
-  w30 = 5.0000000000000000e-01;
-  w31 = cos( w03 );
-  w30 *= w31;
-  w32 = 1.8000000000000000e+00;
-  w33 = 3.;
-  w33 *= w03;
-  w36 = sin( w33 );
-  w32 *= w36;
-  w30 += w32;
-  w30 = (- w30 );
-  w32 = -8.0000000000000004e-01;
-  w37 = (2.* w03 );
-  w38 = sin( w37 );
-  w32 *= w38;
-  w39 = -5.0000000000000000e-01;
-  w40 = cos( w03 );
-  w39 *= w40;
-  w32 += w39;
-  w32 = (- w32 );
-  rr=w41;
-  *rr++ = w30;
-  *rr++ = w32;
-  wr42 = wr01+16;
-  w30 = 6.0000000000000009e-01;
-  w33 = cos( w33 );
-  w30 *= w33;
-  w33 = 5.0000000000000000e-01;
-  w32 = sin( w03 );
-  w33 *= w32;
-  w30 -= w33;
-  w33 = -4.0000000000000002e-01;
-  w37 = cos( w37 );
-  w33 *= w37;
-  w37 = -5.0000000000000000e-01;
-  w32 = sin( w03 );
-  w37 *= w32;
-  w33 -= w37;
-  rr=w43;
-  *rr++ = w30;
-  *rr++ = w33;
-  for (i=0, rr=w43, cs=wr28; i<2; ++i) (*rr++) -= (*cs++);
-  for (i=0, rr=w44, cr=wr42, cs=w43; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w41, cs=w44; i<2; ++i) (*rr++) += (*cs++);
-  wr44 = wr01+14;
-  w30 = 5.0000000000000000e-01;
-  w30 *= w31;
-  w31 = 2.0000000000000001e-01;
-  w31 *= w36;
-  w30 += w31;
-  w31 = -2.0000000000000001e-01;
-  w31 *= w38;
-  w38 = -5.0000000000000000e-01;
-  w38 *= w40;
-  w31 += w38;
-  rr=w45;
-  *rr++ = w30;
-  *rr++ = w31;
-  for (i=0, rr=w45, cs=wr27; i<2; ++i) (*rr++) -= (*cs++);
-  for (i=0, rr=w46, cr=wr44, cs=w45; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w41, cs=w46; i<2; ++i) (*rr++) += (*cs++);
-  arg1[0]=wr04;
-  res1[0]=(&w30);
-  if (casadi_f54(arg1, res1, iw, w, 0)) return 1;
-  casadi_clear(w46, 2);
-  wr47 = wr01+20;
-  for (i=0, rr=w48, cs=wr47; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
-  for (rr=w49, cs=w48+0; cs!=w48+16; cs+=4) for (ct=cs+2; ct!=cs+4; ct+=1) *rr++ = *ct;
-  rr=w50;
-  for (i=0, cs=w45; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w43; i<2; ++i) *rr++ = *cs++;
-  casadi_mtimes_dense(w49, 2, 4, w50, 1, w46, 0);
-  for (i=0, rr=w46, cs=w46; i<2; ++i) (*rr++)  = (w30*(*cs++));
-  w31 = wr01[36];
-  for (i=0, rr=w46; i<2; ++i) (*rr++) /= w31;
-  for (i=0, rr=w46, cs=w46; i<2; ++i) *rr++ = tanh( *cs++ );
-  for (i=0, rr=w45, cs=w46; i<2; ++i) (*rr++)  = (w30*(*cs++));
-  for (i=0, rr=w41, cs=w45; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w35, 2, 2, w41, 1, w29, 0);
-  casadi_clear(w45, 2);
-  arg1[0]=wr27;
-  arg1[1]=wr28;
-  arg1[2]=w34;
-  res1[0]=w50;
-  if (casadi_f22(arg1, res1, iw, w, 0)) return 1;
-  casadi_mtimes_dense(w50, 2, 2, wr28, 1, w45, 0);
-  arg1[0]=wr27;
-  arg1[1]=w34;
-  res1[0]=w43;
-  if (casadi_f23(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w45, cs=w43; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w29, cs=w45; i<2; ++i) (*rr++) += (*cs++);
-  w38 = wr01[663];
-  w40 = 10.;
-  w36 = sin( w03 );
-  w40 *= w36;
-  w36 = 10.;
-  w03 = cos( w03 );
-  w36 *= w03;
-  rr=w45;
-  *rr++ = w40;
-  *rr++ = w36;
-  for (i=0, rr=w45, cs=w45; i<2; ++i) (*rr++)  = (w38*(*cs++));
-  for (i=0, rr=w29, cs=w45; i<2; ++i) (*rr++) -= (*cs++);
-  wr51 = wr01+0;
-  w38 = 1.;
-  w40 = 1.;
-  rr=w45;
-  *rr++ = w38;
-  *rr++ = w40;
-  casadi_densify(w45, casadi_s18, w55, 0);
-  w36 = 1.;
-  w03 = 1.;
-  rr=w45;
-  *rr++ = w36;
-  *rr++ = w03;
-  casadi_densify(w45, casadi_s19, w57, 0);
-  casadi_clear(w45, 2);
-  casadi_sparsify(wr44, (&w33), casadi_s20, 0);
-  w33 = (- w33 );
-  casadi_densify((&w33), casadi_s20, w43, 0);
-  casadi_fill(w58, 2, 1.);
-  for (i=0, rr=w46, cs=w46; i<2; ++i) *rr++ = casadi_sq( *cs++ );
-  for (i=0, rr=w58, cs=w46; i<2; ++i) (*rr++) -= (*cs++);
-  casadi_clear(w46, 2);
-  w33 = -1.;
-  rr=(&w37);
-  *rr++ = w33;
-  casadi_mtimes_dense_sparse(w49, 2, (&w37), casadi_s35, w46);
-  for (i=0, rr=w46, cs=w46; i<2; ++i) (*rr++)  = (w30*(*cs++));
-  for (i=0, rr=w46; i<2; ++i) (*rr++) /= w31;
-  for (i=0, rr=w46, cr=w58, cs=w46; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w46, cs=w46; i<2; ++i) (*rr++)  = (w30*(*cs++));
-  for (i=0, rr=w43, cs=w46; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w35, 2, 2, w43, 1, w45, 0);
-  casadi_clear(w43, 2);
-  rr=w46;
-  *rr++ = w38;
-  *rr++ = w40;
-  casadi_densify(w46, casadi_s10, w60, 0);
-  casadi_clear(w61, 8);
-  arg1[0]=wr27;
-  arg1[1]=w34;
+  const casadi_real **arg1=arg+3, *cr, *cs, *ct, *wr000, *wr003, *wr066, *wr068, *wr071, *wr073, *wr077;
+  wr000 = arg[2] ? arg[2] : casadi_zeros;
+  w001 = wr000[37];
+  w001 = (- w001 );
+  for (cii=casadi_s80, rr=w002, cs=(&w001); cii!=casadi_s80+625; ++cii) *rr++ = cs[*cii];
+  casadi_trans(w002,casadi_s81, w003, casadi_s81, iw);
+  rr=w002;
+  for (i=0, cs=w003; i<625; ++i) *rr++ = *cs++;
+  casadi_trans(w002,casadi_s83, w003, casadi_s82, iw);
+  casadi_copy(w003, 625, res[0]);
+  casadi_clear(w005, 2510);
+  w001 = arg[0] ? arg[0][0] : 0;
+  casadi_copy(arg[1] ? arg[1]+625 : 0, 2, w006);
+  casadi_copy(arg[1] ? arg[1]+627 : 0, 2, w007);
+  rr=w008;
+  for (i=0, cs=wr000; i<664; ++i) *rr++ = *cs++;
+  *rr++ = w001;
+  for (i=0, cs=w006; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w007; i<2; ++i) *rr++ = *cs++;
+  arg1[0]=w008;
+  res1[0]=(&w009);
+  if (casadi_f43(arg1, res1, iw, w, 0)) return 1;
+  wr003 = wr000+38;
+  for (rr=(&w010), cs=w006+0; cs!=w006+1; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w011);
+  for (i=0, rr=w011, cs=w011; i<5; ++i) (*rr++)  = (w010-(*cs++));
+  for (i=0, rr=w012, cs=w011; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w010 = 9.0227520000000005e-02;
+  for (i=0, rr=w012; i<5; ++i) (*rr++) /= w010;
+  for (i=0, rr=w012, cs=w012; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w010), cs=w012+0; cs!=w012+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w013), cs=w012+1; cs!=w012+2; cs+=1) *rr++ = *cs;
+  w014  = casadi_fmax(w010,w013);
+  for (rr=(&w015), cs=w012+2; cs!=w012+3; cs+=1) *rr++ = *cs;
+  w016  = casadi_fmax(w014,w015);
+  for (rr=(&w017), cs=w012+3; cs!=w012+4; cs+=1) *rr++ = *cs;
+  w018  = casadi_fmax(w016,w017);
+  for (rr=(&w019), cs=w012+4; cs!=w012+5; cs+=1) *rr++ = *cs;
+  w020  = casadi_fmax(w018,w019);
+  for (i=0, rr=w012; i<5; ++i) (*rr++) -= w020;
+  for (i=0, rr=w012, cs=w012; i<5; ++i) *rr++ = exp( *cs++ );
+  w020  = (w019<=w018);
+  w018  = (w018<=w019);
+  w019  = (w020+w018);
+  w020 /= w019;
+  w021  = (w017<=w016);
+  w016  = (w016<=w017);
+  w017  = (w021+w016);
+  w021 /= w017;
+  w022  = (w015<=w014);
+  w014  = (w014<=w015);
+  w015  = (w022+w014);
+  w022 /= w015;
+  w023  = (w013<=w010);
+  w010  = (w010<=w013);
+  w013  = (w023+w010);
+  w023 /= w013;
+  w024 = 1.1083093051875968e+01;
+  for (i=0, rr=w011, cs=w011; i<5; ++i) *rr++ = (2.* *cs++ );
+  w025 = 1.;
+  w026 = w025;
+  for (cii=casadi_s67, rr=w027, cs=(&w026); cii!=casadi_s67+5; ++cii) *rr++ = cs[*cii];
+  for (i=0, rr=w011, cs=w027; i<5; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w011, cs=w011; i<5; ++i) (*rr++)  = (w024*(*cs++));
+  for (i=0, rr=w027, cs=w011; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w024), cs=w027+0; cs!=w027+1; cs+=1) *rr++ = *cs;
+  w023 *= w024;
+  w010 /= w013;
+  for (rr=(&w013), cs=w027+1; cs!=w027+2; cs+=1) *rr++ = *cs;
+  w010 *= w013;
+  w023 += w010;
+  w022 *= w023;
+  w014 /= w015;
+  for (rr=(&w015), cs=w027+2; cs!=w027+3; cs+=1) *rr++ = *cs;
+  w014 *= w015;
+  w022 += w014;
+  w021 *= w022;
+  w016 /= w017;
+  for (rr=(&w017), cs=w027+3; cs!=w027+4; cs+=1) *rr++ = *cs;
+  w016 *= w017;
+  w021 += w016;
+  w020 *= w021;
+  w018 /= w019;
+  for (rr=(&w019), cs=w027+4; cs!=w027+5; cs+=1) *rr++ = *cs;
+  w018 *= w019;
+  w020 += w018;
+  w020 = (- w020 );
+  for (i=0, rr=w011, cs=w011; i<5; ++i) (*rr++)  = (w020-(*cs++));
+  for (i=0, rr=w011, cr=w012, cs=w011; i<5; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  w020 = 0.;
+  casadi_fill(w027, 5, 1.);
+  casadi_mtimes_dense(w027, 1, 5, w012, 1, (&w020), 0);
+  for (i=0, rr=w028, cr=w011; i<5; ++i) (*rr++)  = ((*cr++)/w020);
+  for (i=0, rr=w012; i<5; ++i) (*rr++) /= w020;
+  for (i=0, rr=w029, cr=w012; i<5; ++i) (*rr++)  = ((*cr++)/w020);
+  w020 = 0.;
+  casadi_mtimes_dense(w027, 1, 5, w011, 1, (&w020), 0);
+  for (i=0, rr=w029; i<5; ++i) (*rr++) *= w020;
+  for (i=0, rr=w028, cs=w029; i<5; ++i) (*rr++) -= (*cs++);
+  for (rr=(&w020), cs=w007+0; cs!=w007+1; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w029);
+  for (i=0, rr=w029, cs=w029; i<5; ++i) (*rr++)  = (w020-(*cs++));
+  for (i=0, rr=w027, cs=w029; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w020 = 9.0227520000000005e-02;
+  for (i=0, rr=w027; i<5; ++i) (*rr++) /= w020;
+  for (i=0, rr=w027, cs=w027; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w020), cs=w027+0; cs!=w027+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w018), cs=w027+1; cs!=w027+2; cs+=1) *rr++ = *cs;
+  w019  = casadi_fmax(w020,w018);
+  for (rr=(&w021), cs=w027+2; cs!=w027+3; cs+=1) *rr++ = *cs;
+  w016  = casadi_fmax(w019,w021);
+  for (rr=(&w017), cs=w027+3; cs!=w027+4; cs+=1) *rr++ = *cs;
+  w022  = casadi_fmax(w016,w017);
+  for (rr=(&w014), cs=w027+4; cs!=w027+5; cs+=1) *rr++ = *cs;
+  w015  = casadi_fmax(w022,w014);
+  for (i=0, rr=w027; i<5; ++i) (*rr++) -= w015;
+  for (i=0, rr=w027, cs=w027; i<5; ++i) *rr++ = exp( *cs++ );
+  w015 = 0.;
+  casadi_fill(w011, 5, 1.);
+  casadi_mtimes_dense(w011, 1, 5, w027, 1, (&w015), 0);
+  for (i=0, rr=w030, cr=w027; i<5; ++i) (*rr++)  = ((*cr++)/w015);
+  casadi_kron_dense(w028, 5, 1, w030, 5, 1, w031);
+  for (rr=(&w023), cs=w006+1; cs!=w006+2; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w028);
+  for (i=0, rr=w028, cs=w028; i<5; ++i) (*rr++)  = (w023-(*cs++));
+  for (i=0, rr=w032, cs=w028; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w023 = 9.0227520000000005e-02;
+  for (i=0, rr=w032; i<5; ++i) (*rr++) /= w023;
+  for (i=0, rr=w032, cs=w032; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w023), cs=w032+0; cs!=w032+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w010), cs=w032+1; cs!=w032+2; cs+=1) *rr++ = *cs;
+  w013  = casadi_fmax(w023,w010);
+  for (rr=(&w024), cs=w032+2; cs!=w032+3; cs+=1) *rr++ = *cs;
+  w025  = casadi_fmax(w013,w024);
+  for (rr=(&w033), cs=w032+3; cs!=w032+4; cs+=1) *rr++ = *cs;
+  w034  = casadi_fmax(w025,w033);
+  for (rr=(&w035), cs=w032+4; cs!=w032+5; cs+=1) *rr++ = *cs;
+  w036  = casadi_fmax(w034,w035);
+  for (i=0, rr=w032; i<5; ++i) (*rr++) -= w036;
+  for (i=0, rr=w032, cs=w032; i<5; ++i) *rr++ = exp( *cs++ );
+  w036 = 0.;
+  casadi_fill(w037, 5, 1.);
+  casadi_mtimes_dense(w037, 1, 5, w032, 1, (&w036), 0);
+  for (i=0, rr=w038, cr=w032; i<5; ++i) (*rr++)  = ((*cr++)/w036);
+  casadi_kron_dense(w031, 25, 1, w038, 5, 1, w039);
+  for (rr=(&w040), cs=w007+1; cs!=w007+2; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w041);
+  for (i=0, rr=w041, cs=w041; i<5; ++i) (*rr++)  = (w040-(*cs++));
+  for (i=0, rr=w042, cs=w041; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w040 = 9.0227520000000005e-02;
+  for (i=0, rr=w042; i<5; ++i) (*rr++) /= w040;
+  for (i=0, rr=w042, cs=w042; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w040), cs=w042+0; cs!=w042+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w043), cs=w042+1; cs!=w042+2; cs+=1) *rr++ = *cs;
+  w044  = casadi_fmax(w040,w043);
+  for (rr=(&w045), cs=w042+2; cs!=w042+3; cs+=1) *rr++ = *cs;
+  w046  = casadi_fmax(w044,w045);
+  for (rr=(&w047), cs=w042+3; cs!=w042+4; cs+=1) *rr++ = *cs;
+  w048  = casadi_fmax(w046,w047);
+  for (rr=(&w049), cs=w042+4; cs!=w042+5; cs+=1) *rr++ = *cs;
+  w050  = casadi_fmax(w048,w049);
+  for (i=0, rr=w042; i<5; ++i) (*rr++) -= w050;
+  for (i=0, rr=w042, cs=w042; i<5; ++i) *rr++ = exp( *cs++ );
+  w050 = 0.;
+  casadi_fill(w051, 5, 1.);
+  casadi_mtimes_dense(w051, 1, 5, w042, 1, (&w050), 0);
+  for (i=0, rr=w052, cr=w042; i<5; ++i) (*rr++)  = ((*cr++)/w050);
+  casadi_kron_dense(w039, 125, 1, w052, 5, 1, w002);
+  for (i=0, rr=w002, cr=wr003, cs=w002; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w002, cs=w002; i<625; ++i) (*rr++)  = (w009*(*cs++));
+  casadi_clear(w053, 2);
+  w054 = wr000[10];
+  w055 = wr000[11];
+  w056 = wr000[12];
+  w057 = wr000[13];
+  rr=w058;
+  *rr++ = w054;
+  *rr++ = w055;
+  *rr++ = w056;
+  *rr++ = w057;
+  arg1[0]=w006;
+  arg1[1]=w058;
+  res1[0]=w059;
+  if (casadi_f18(arg1, res1, iw, w, 0)) return 1;
+  w054 = 5.0000000000000000e-01;
+  w055 = cos( w001 );
+  w054 *= w055;
+  w056 = 1.8000000000000000e+00;
+  w057 = 3.;
+  w057 *= w001;
+  w060 = sin( w057 );
+  w056 *= w060;
+  w054 += w056;
+  w054 = (- w054 );
+  w056 = -8.0000000000000004e-01;
+  w061 = (2.* w001 );
+  w062 = sin( w061 );
+  w056 *= w062;
+  w063 = -5.0000000000000000e-01;
+  w064 = cos( w001 );
+  w063 *= w064;
+  w056 += w063;
+  w056 = (- w056 );
+  rr=w065;
+  *rr++ = w054;
+  *rr++ = w056;
+  wr066 = wr000+16;
+  w054 = 6.0000000000000009e-01;
+  w057 = cos( w057 );
+  w054 *= w057;
+  w057 = 5.0000000000000000e-01;
+  w056 = sin( w001 );
+  w057 *= w056;
+  w054 -= w057;
+  w057 = -4.0000000000000002e-01;
+  w061 = cos( w061 );
+  w057 *= w061;
+  w061 = -5.0000000000000000e-01;
+  w056 = sin( w001 );
+  w061 *= w056;
+  w057 -= w061;
+  rr=w067;
+  *rr++ = w054;
+  *rr++ = w057;
+  for (i=0, rr=w067, cs=w007; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w068, cr=wr066, cs=w067; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w065, cs=w068; i<2; ++i) (*rr++) += (*cs++);
+  wr068 = wr000+14;
+  w054 = 5.0000000000000000e-01;
+  w054 *= w055;
+  w055 = 2.0000000000000001e-01;
+  w055 *= w060;
+  w054 += w055;
+  w055 = -2.0000000000000001e-01;
+  w055 *= w062;
+  w062 = -5.0000000000000000e-01;
+  w062 *= w064;
+  w055 += w062;
+  rr=w069;
+  *rr++ = w054;
+  *rr++ = w055;
+  for (i=0, rr=w069, cs=w006; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w070, cr=wr068, cs=w069; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w065, cs=w070; i<2; ++i) (*rr++) += (*cs++);
+  wr071 = arg[1] ? arg[1] : casadi_zeros;
+  rr=w072;
+  for (i=0, cs=wr071; i<625; ++i) *rr++ = *cs++;
+  for (i=0, cs=w006; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w007; i<2; ++i) *rr++ = *cs++;
+  arg1[0]=w072;
+  res1[0]=(&w054);
+  if (casadi_f44(arg1, res1, iw, w, 0)) return 1;
+  casadi_clear(w070, 2);
+  wr073 = wr000+20;
+  for (i=0, rr=w074, cs=wr073; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
+  for (rr=w075, cs=w074+0; cs!=w074+16; cs+=4) for (ct=cs+2; ct!=cs+4; ct+=1) *rr++ = *ct;
+  rr=w076;
+  for (i=0, cs=w069; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w067; i<2; ++i) *rr++ = *cs++;
+  casadi_mtimes_dense(w075, 2, 4, w076, 1, w070, 0);
+  for (i=0, rr=w070, cs=w070; i<2; ++i) (*rr++)  = (w054*(*cs++));
+  w055 = wr000[36];
+  for (i=0, rr=w070; i<2; ++i) (*rr++) /= w055;
+  for (i=0, rr=w070, cs=w070; i<2; ++i) *rr++ = tanh( *cs++ );
+  for (i=0, rr=w069, cs=w070; i<2; ++i) (*rr++)  = (w054*(*cs++));
+  for (i=0, rr=w065, cs=w069; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w059, 2, 2, w065, 1, w053, 0);
+  casadi_clear(w069, 2);
+  arg1[0]=w006;
+  arg1[1]=w007;
+  arg1[2]=w058;
+  res1[0]=w076;
+  if (casadi_f19(arg1, res1, iw, w, 0)) return 1;
+  casadi_mtimes_dense(w076, 2, 2, w007, 1, w069, 0);
+  arg1[0]=w006;
+  arg1[1]=w058;
+  res1[0]=w067;
+  if (casadi_f20(arg1, res1, iw, w, 0)) return 1;
+  for (i=0, rr=w069, cs=w067; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w053, cs=w069; i<2; ++i) (*rr++) += (*cs++);
+  w062 = wr000[663];
+  w064 = 10.;
+  w060 = sin( w001 );
+  w064 *= w060;
+  w060 = 10.;
+  w001 = cos( w001 );
+  w060 *= w001;
+  rr=w069;
+  *rr++ = w064;
+  *rr++ = w060;
+  for (i=0, rr=w069, cs=w069; i<2; ++i) (*rr++)  = (w062*(*cs++));
+  for (i=0, rr=w053, cs=w069; i<2; ++i) (*rr++) -= (*cs++);
+  wr077 = wr000+0;
+  w062 = 1.;
+  w064 = w062;
+  rr=w069;
+  *rr++ = w026;
+  *rr++ = w064;
+  casadi_densify(w069, casadi_s14, w081, 0);
+  w062 = 1.;
+  w060 = w062;
+  w062 = 1.;
+  w001 = w062;
+  rr=w069;
+  *rr++ = w060;
+  *rr++ = w001;
+  casadi_densify(w069, casadi_s15, w083, 0);
+  casadi_clear(w069, 2);
+  casadi_sparsify(wr068, (&w062), casadi_s16, 0);
+  w062 *= w026;
+  w062 = (- w062 );
+  casadi_densify((&w062), casadi_s16, w067, 0);
+  casadi_fill(w084, 2, 1.);
+  for (i=0, rr=w070, cs=w070; i<2; ++i) *rr++ = casadi_sq( *cs++ );
+  for (i=0, rr=w084, cs=w070; i<2; ++i) (*rr++) -= (*cs++);
+  casadi_clear(w070, 2);
+  w062 = (- w026 );
+  rr=(&w057);
+  *rr++ = w062;
+  casadi_mtimes_dense_sparse(w075, 2, (&w057), casadi_s32, w070);
+  for (i=0, rr=w070, cs=w070; i<2; ++i) (*rr++)  = (w054*(*cs++));
+  for (i=0, rr=w070; i<2; ++i) (*rr++) /= w055;
+  for (i=0, rr=w070, cr=w084, cs=w070; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w070, cs=w070; i<2; ++i) (*rr++)  = (w054*(*cs++));
+  for (i=0, rr=w067, cs=w070; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w059, 2, 2, w067, 1, w069, 0);
+  casadi_clear(w067, 2);
+  rr=w070;
+  *rr++ = w026;
+  *rr++ = w064;
+  casadi_densify(w070, casadi_s6, w086, 0);
+  casadi_clear(w087, 8);
+  arg1[0]=w006;
+  arg1[1]=w058;
   arg1[2]=0;
-  arg1[3]=w60;
-  arg1[4]=w61;
-  res1[0]=w62;
-  if (casadi_f34(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w62, 4, w60);
-  casadi_copy(w62+4, 4, w63);
-  casadi_mtimes_dense(w60, 2, 2, w41, 1, w43, 0);
-  for (i=0, rr=w45, cs=w43; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w43, 2);
-  rr=w46;
-  *rr++ = w38;
-  *rr++ = w40;
-  casadi_densify(w46, casadi_s18, w62, 0);
-  rr=w46;
-  *rr++ = w36;
-  *rr++ = w03;
-  casadi_densify(w46, casadi_s19, w61, 0);
-  casadi_clear(w48, 16);
-  arg1[0]=wr27;
-  arg1[1]=wr28;
-  arg1[2]=w34;
+  arg1[3]=w086;
+  arg1[4]=w087;
+  res1[0]=w088;
+  if (casadi_f31(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w088, 4, w086);
+  casadi_copy(w088+4, 4, w089);
+  casadi_mtimes_dense(w086, 2, 2, w065, 1, w067, 0);
+  for (i=0, rr=w069, cs=w067; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w067, 2);
+  rr=w070;
+  *rr++ = w026;
+  *rr++ = w064;
+  casadi_densify(w070, casadi_s14, w088, 0);
+  rr=w070;
+  *rr++ = w060;
+  *rr++ = w001;
+  casadi_densify(w070, casadi_s15, w087, 0);
+  casadi_clear(w074, 16);
+  arg1[0]=w006;
+  arg1[1]=w007;
+  arg1[2]=w058;
   arg1[3]=0;
-  arg1[4]=w62;
-  arg1[5]=w61;
-  arg1[6]=w48;
-  res1[0]=w47;
-  if (casadi_f35(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w47, 4, w60);
-  casadi_copy(w47+4, 4, w64);
-  casadi_copy(w47+8, 4, w65);
-  casadi_copy(w47+12, 4, w66);
-  casadi_mtimes_dense(w60, 2, 2, wr28, 1, w43, 0);
-  rr=w46;
-  *rr++ = w38;
-  *rr++ = w40;
-  casadi_densify(w46, casadi_s10, w60, 0);
-  casadi_clear(w62, 8);
-  arg1[0]=wr27;
-  arg1[1]=w34;
+  arg1[4]=w088;
+  arg1[5]=w087;
+  arg1[6]=w074;
+  res1[0]=w073;
+  if (casadi_f32(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w073, 4, w086);
+  casadi_copy(w073+4, 4, w090);
+  casadi_copy(w073+8, 4, w091);
+  casadi_copy(w073+12, 4, w092);
+  casadi_mtimes_dense(w086, 2, 2, w007, 1, w067, 0);
+  rr=w070;
+  *rr++ = w026;
+  *rr++ = w064;
+  casadi_densify(w070, casadi_s6, w086, 0);
+  casadi_clear(w088, 8);
+  arg1[0]=w006;
+  arg1[1]=w058;
   arg1[2]=0;
-  arg1[3]=w60;
-  arg1[4]=w62;
-  res1[0]=w67;
-  if (casadi_f36(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w67, 2, w46);
-  casadi_copy(w67+2, 2, w68);
-  for (i=0, rr=w43, cs=w46; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w45, cs=w43; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w43, 2);
-  casadi_sparsify(wr44, (&w38), casadi_s21, 0);
-  w38 = (- w38 );
-  casadi_densify((&w38), casadi_s21, w44, 0);
-  casadi_clear(w46, 2);
-  w38 = -1.;
-  rr=(&w40);
-  *rr++ = w38;
-  casadi_mtimes_dense_sparse(w49, 2, (&w40), casadi_s41, w46);
-  for (i=0, rr=w46, cs=w46; i<2; ++i) (*rr++)  = (w30*(*cs++));
-  for (i=0, rr=w46; i<2; ++i) (*rr++) /= w31;
-  for (i=0, rr=w46, cr=w58, cs=w46; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w46, cs=w46; i<2; ++i) (*rr++)  = (w30*(*cs++));
-  for (i=0, rr=w44, cs=w46; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w35, 2, 2, w44, 1, w43, 0);
-  casadi_clear(w44, 2);
-  casadi_mtimes_dense(w63, 2, 2, w41, 1, w44, 0);
-  for (i=0, rr=w43, cs=w44; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w44, 2);
-  casadi_mtimes_dense(w64, 2, 2, wr28, 1, w44, 0);
-  for (i=0, rr=w44, cs=w68; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w43, cs=w44; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w44, 2);
-  casadi_sparsify(wr42, (&w40), casadi_s20, 0);
-  w40 = (- w40 );
-  casadi_densify((&w40), casadi_s20, w68, 0);
-  casadi_clear(w41, 2);
-  w40 = -1.;
-  rr=(&w38);
-  *rr++ = w40;
-  casadi_mtimes_dense_sparse(w49, 2, (&w38), casadi_s42, w41);
-  for (i=0, rr=w41, cs=w41; i<2; ++i) (*rr++)  = (w30*(*cs++));
-  for (i=0, rr=w41; i<2; ++i) (*rr++) /= w31;
-  for (i=0, rr=w41, cr=w58, cs=w41; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w41, cs=w41; i<2; ++i) (*rr++)  = (w30*(*cs++));
-  for (i=0, rr=w68, cs=w41; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w35, 2, 2, w68, 1, w44, 0);
-  casadi_clear(w68, 2);
-  casadi_mtimes_dense_sparse(w50, 2, (&w36), casadi_s20, w68);
-  casadi_clear(w41, 2);
-  casadi_mtimes_dense(w65, 2, 2, wr28, 1, w41, 0);
-  for (i=0, rr=w68, cs=w41; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w44, cs=w68; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w68, 2);
-  casadi_sparsify(wr42, (&w38), casadi_s21, 0);
-  w38 = (- w38 );
-  casadi_densify((&w38), casadi_s21, w42, 0);
-  casadi_clear(w41, 2);
-  w38 = -1.;
-  rr=(&w40);
-  *rr++ = w38;
-  casadi_mtimes_dense_sparse(w49, 2, (&w40), casadi_s43, w41);
-  for (i=0, rr=w41, cs=w41; i<2; ++i) (*rr++)  = (w30*(*cs++));
-  for (i=0, rr=w41; i<2; ++i) (*rr++) /= w31;
-  for (i=0, rr=w58, cs=w41; i<2; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w58, cs=w58; i<2; ++i) (*rr++)  = (w30*(*cs++));
-  for (i=0, rr=w42, cs=w58; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w35, 2, 2, w42, 1, w68, 0);
-  casadi_clear(w42, 2);
-  casadi_mtimes_dense_sparse(w50, 2, (&w03), casadi_s21, w42);
-  casadi_clear(w58, 2);
-  casadi_mtimes_dense(w66, 2, 2, wr28, 1, w58, 0);
-  for (i=0, rr=w42, cs=w58; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w68, cs=w42; i<2; ++i) (*rr++) += (*cs++);
-  rr=w49;
-  for (i=0, cs=w45; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w43; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w44; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w68; i<2; ++i) *rr++ = *cs++;
-  casadi_clear(w69, 40);
-  arg1[0]=wr27;
-  arg1[1]=wr28;
-  arg1[2]=w29;
-  arg1[3]=wr51;
+  arg1[3]=w086;
+  arg1[4]=w088;
+  res1[0]=w093;
+  if (casadi_f33(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w093, 2, w070);
+  casadi_copy(w093+2, 2, w094);
+  for (i=0, rr=w067, cs=w070; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w069, cs=w067; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w067, 2);
+  casadi_sparsify(wr068, (&w026), casadi_s17, 0);
+  w026 *= w064;
+  w026 = (- w026 );
+  casadi_densify((&w026), casadi_s17, w068, 0);
+  casadi_clear(w070, 2);
+  w026 = (- w064 );
+  rr=(&w057);
+  *rr++ = w026;
+  casadi_mtimes_dense_sparse(w075, 2, (&w057), casadi_s38, w070);
+  for (i=0, rr=w070, cs=w070; i<2; ++i) (*rr++)  = (w054*(*cs++));
+  for (i=0, rr=w070; i<2; ++i) (*rr++) /= w055;
+  for (i=0, rr=w070, cr=w084, cs=w070; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w070, cs=w070; i<2; ++i) (*rr++)  = (w054*(*cs++));
+  for (i=0, rr=w068, cs=w070; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w059, 2, 2, w068, 1, w067, 0);
+  casadi_clear(w068, 2);
+  casadi_mtimes_dense(w089, 2, 2, w065, 1, w068, 0);
+  for (i=0, rr=w067, cs=w068; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w068, 2);
+  casadi_mtimes_dense(w090, 2, 2, w007, 1, w068, 0);
+  for (i=0, rr=w068, cs=w094; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w067, cs=w068; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w068, 2);
+  casadi_sparsify(wr066, (&w057), casadi_s16, 0);
+  w057 *= w060;
+  w057 = (- w057 );
+  casadi_densify((&w057), casadi_s16, w094, 0);
+  casadi_clear(w065, 2);
+  w057 = (- w060 );
+  rr=(&w026);
+  *rr++ = w057;
+  casadi_mtimes_dense_sparse(w075, 2, (&w026), casadi_s39, w065);
+  for (i=0, rr=w065, cs=w065; i<2; ++i) (*rr++)  = (w054*(*cs++));
+  for (i=0, rr=w065; i<2; ++i) (*rr++) /= w055;
+  for (i=0, rr=w065, cr=w084, cs=w065; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w065, cs=w065; i<2; ++i) (*rr++)  = (w054*(*cs++));
+  for (i=0, rr=w094, cs=w065; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w059, 2, 2, w094, 1, w068, 0);
+  casadi_clear(w094, 2);
+  casadi_mtimes_dense_sparse(w076, 2, (&w060), casadi_s16, w094);
+  casadi_clear(w065, 2);
+  casadi_mtimes_dense(w091, 2, 2, w007, 1, w065, 0);
+  for (i=0, rr=w094, cs=w065; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w068, cs=w094; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w094, 2);
+  casadi_sparsify(wr066, (&w026), casadi_s17, 0);
+  w026 *= w001;
+  w026 = (- w026 );
+  casadi_densify((&w026), casadi_s17, w066, 0);
+  casadi_clear(w065, 2);
+  w026 = (- w001 );
+  rr=(&w057);
+  *rr++ = w026;
+  casadi_mtimes_dense_sparse(w075, 2, (&w057), casadi_s40, w065);
+  for (i=0, rr=w065, cs=w065; i<2; ++i) (*rr++)  = (w054*(*cs++));
+  for (i=0, rr=w065; i<2; ++i) (*rr++) /= w055;
+  for (i=0, rr=w084, cs=w065; i<2; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w084, cs=w084; i<2; ++i) (*rr++)  = (w054*(*cs++));
+  for (i=0, rr=w066, cs=w084; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w059, 2, 2, w066, 1, w094, 0);
+  casadi_clear(w066, 2);
+  casadi_mtimes_dense_sparse(w076, 2, (&w001), casadi_s17, w066);
+  casadi_clear(w084, 2);
+  casadi_mtimes_dense(w092, 2, 2, w007, 1, w084, 0);
+  for (i=0, rr=w066, cs=w084; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w094, cs=w066; i<2; ++i) (*rr++) += (*cs++);
+  rr=w075;
+  for (i=0, cs=w069; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w067; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w068; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w094; i<2; ++i) *rr++ = *cs++;
+  casadi_clear(w095, 40);
+  arg1[0]=w006;
+  arg1[1]=w007;
+  arg1[2]=w053;
+  arg1[3]=wr077;
   arg1[4]=0;
-  arg1[5]=w55;
-  arg1[6]=w57;
-  arg1[7]=w49;
-  arg1[8]=w69;
-  res1[0]=w62;
-  if (casadi_f45(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w62, 2, w27);
-  casadi_copy(w62+2, 2, w28);
-  casadi_copy(w62+4, 2, w29);
-  casadi_copy(w62+6, 2, w45);
-  rr=w70;
-  for (i=0, cs=w25; i<625; ++i) *rr++ = *cs++;
-  for (i=0, cs=w27; i<2; ++i) *rr++ = *cs++;
-  for (rr=w71, cs=w70+0; cs!=w70+627; cs+=1) *rr++ = *cs;
-  for (cii=casadi_s84, rr=w00, cs=w71; cii!=casadi_s84+627; ++cii, ++cs) rr[*cii] = *cs;
-  casadi_kron_dense(w11, 5, 1, w15, 5, 1, w16);
-  for (i=0, rr=w72, cr=w19; i<5; ++i) (*rr++)  = ((*cr++)/w13);
-  w30 = 0.;
-  w31 = 1.1083093051875968e+01;
-  for (i=0, rr=w12, cs=w12; i<5; ++i) *rr++ = (2.* *cs++ );
-  for (i=0, rr=w12, cs=w12; i<5; ++i) (*rr++)  = (w31*(*cs++));
-  for (i=0, rr=w17, cs=w12; i<5; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w12, cs=w17; i<5; ++i) *rr++ = (- *cs++ );
-  casadi_mtimes_dense(w18, 1, 5, w12, 1, (&w30), 0);
-  for (i=0, rr=w72; i<5; ++i) (*rr++) *= w30;
-  for (i=0, rr=w72, cs=w72; i<5; ++i) *rr++ = (- *cs++ );
-  for (i=0, rr=w17; i<5; ++i) (*rr++) /= w13;
-  for (i=0, rr=w72, cs=w17; i<5; ++i) (*rr++) -= (*cs++);
-  casadi_kron_dense(w16, 25, 1, w72, 5, 1, w20);
-  casadi_kron_dense(w20, 125, 1, w24, 5, 1, w25);
-  for (i=0, rr=w25, cr=wr02, cs=w25; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w25, cs=w25; i<625; ++i) (*rr++)  = (w06*(*cs++));
-  rr=w71;
-  for (i=0, cs=w25; i<625; ++i) *rr++ = *cs++;
-  for (i=0, cs=w28; i<2; ++i) *rr++ = *cs++;
-  for (rr=w70, cs=w71+0; cs!=w71+627; cs+=1) *rr++ = *cs;
-  for (cii=casadi_s85, rr=w00, cs=w70; cii!=casadi_s85+627; ++cii, ++cs) rr[*cii] = *cs;
-  for (i=0, rr=w15; i<5; ++i) (*rr++) /= w07;
-  w13 = 0.;
-  w30 = 1.1083093051875968e+01;
-  for (i=0, rr=w09, cs=w09; i<5; ++i) *rr++ = (2.* *cs++ );
-  for (i=0, rr=w09, cs=w09; i<5; ++i) (*rr++)  = (w30*(*cs++));
-  for (i=0, rr=w10, cs=w09; i<5; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w09, cs=w10; i<5; ++i) *rr++ = (- *cs++ );
-  casadi_mtimes_dense(w08, 1, 5, w09, 1, (&w13), 0);
-  for (i=0, rr=w15; i<5; ++i) (*rr++) *= w13;
-  for (i=0, rr=w15, cs=w15; i<5; ++i) *rr++ = (- *cs++ );
-  for (i=0, rr=w10; i<5; ++i) (*rr++) /= w07;
-  for (i=0, rr=w15, cs=w10; i<5; ++i) (*rr++) -= (*cs++);
-  casadi_kron_dense(w11, 5, 1, w15, 5, 1, w73);
-  casadi_kron_dense(w73, 25, 1, w19, 5, 1, w20);
-  casadi_kron_dense(w20, 125, 1, w24, 5, 1, w25);
-  for (i=0, rr=w25, cr=wr02, cs=w25; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w25, cs=w25; i<625; ++i) (*rr++)  = (w06*(*cs++));
-  rr=w74;
-  for (i=0, cs=w25; i<625; ++i) *rr++ = *cs++;
-  *rr++ = w36;
-  for (i=0, cs=w29; i<2; ++i) *rr++ = *cs++;
-  for (rr=w75, cs=w74+0; cs!=w74+628; cs+=1) *rr++ = *cs;
-  for (cii=casadi_s86, rr=w00, cs=w75; cii!=casadi_s86+628; ++cii, ++cs) rr[*cii] = *cs;
-  casadi_kron_dense(w16, 25, 1, w19, 5, 1, w20);
-  for (i=0, rr=w24; i<5; ++i) (*rr++) /= w14;
-  w36 = 0.;
-  w07 = 1.1083093051875968e+01;
-  for (i=0, rr=w21, cs=w21; i<5; ++i) *rr++ = (2.* *cs++ );
-  for (i=0, rr=w21, cs=w21; i<5; ++i) (*rr++)  = (w07*(*cs++));
-  for (i=0, rr=w22, cs=w21; i<5; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w21, cs=w22; i<5; ++i) *rr++ = (- *cs++ );
-  casadi_mtimes_dense(w23, 1, 5, w21, 1, (&w36), 0);
-  for (i=0, rr=w24; i<5; ++i) (*rr++) *= w36;
-  for (i=0, rr=w24, cs=w24; i<5; ++i) *rr++ = (- *cs++ );
-  for (i=0, rr=w22; i<5; ++i) (*rr++) /= w14;
-  for (i=0, rr=w24, cs=w22; i<5; ++i) (*rr++) -= (*cs++);
-  casadi_kron_dense(w20, 125, 1, w24, 5, 1, w25);
-  for (i=0, rr=w02, cr=wr02, cs=w25; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w02, cs=w02; i<625; ++i) (*rr++)  = (w06*(*cs++));
-  rr=w75;
-  for (i=0, cs=w02; i<625; ++i) *rr++ = *cs++;
-  *rr++ = w03;
-  for (i=0, cs=w45; i<2; ++i) *rr++ = *cs++;
-  for (rr=w74, cs=w75+0; cs!=w75+628; cs+=1) *rr++ = *cs;
-  for (cii=casadi_s87, rr=w00, cs=w74; cii!=casadi_s87+628; ++cii, ++cs) rr[*cii] = *cs;
-  casadi_trans(w00,casadi_s88, w76, casadi_s81, iw);
-  casadi_copy(w76, 3135, res[0]);
+  arg1[5]=w081;
+  arg1[6]=w083;
+  arg1[7]=w075;
+  arg1[8]=w095;
+  res1[0]=w088;
+  if (casadi_f40(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w088, 2, w006);
+  casadi_copy(w088+2, 2, w007);
+  casadi_copy(w088+4, 2, w053);
+  casadi_copy(w088+6, 2, w069);
+  rr=w096;
+  for (i=0, cs=w002; i<625; ++i) *rr++ = *cs++;
+  for (i=0, cs=w006; i<2; ++i) *rr++ = *cs++;
+  for (rr=w097, cs=w096+0; cs!=w096+627; cs+=1) *rr++ = *cs;
+  for (cii=casadi_s84, rr=w005, cs=w097; cii!=casadi_s84+627; ++cii, ++cs) rr[*cii] = *cs;
+  casadi_kron_dense(w012, 5, 1, w030, 5, 1, w031);
+  w054  = (w035<=w034);
+  w034  = (w034<=w035);
+  w035  = (w054+w034);
+  w054 /= w035;
+  w055  = (w033<=w025);
+  w025  = (w025<=w033);
+  w033  = (w055+w025);
+  w055 /= w033;
+  w057  = (w024<=w013);
+  w013  = (w013<=w024);
+  w024  = (w057+w013);
+  w057 /= w024;
+  w026  = (w010<=w023);
+  w023  = (w023<=w010);
+  w010  = (w026+w023);
+  w026 /= w010;
+  w062 = 1.1083093051875968e+01;
+  for (i=0, rr=w028, cs=w028; i<5; ++i) *rr++ = (2.* *cs++ );
+  for (cii=casadi_s67, rr=w098, cs=(&w064); cii!=casadi_s67+5; ++cii) *rr++ = cs[*cii];
+  for (i=0, rr=w028, cs=w098; i<5; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w028, cs=w028; i<5; ++i) (*rr++)  = (w062*(*cs++));
+  for (i=0, rr=w098, cs=w028; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w062), cs=w098+0; cs!=w098+1; cs+=1) *rr++ = *cs;
+  w026 *= w062;
+  w023 /= w010;
+  for (rr=(&w010), cs=w098+1; cs!=w098+2; cs+=1) *rr++ = *cs;
+  w023 *= w010;
+  w026 += w023;
+  w057 *= w026;
+  w013 /= w024;
+  for (rr=(&w024), cs=w098+2; cs!=w098+3; cs+=1) *rr++ = *cs;
+  w013 *= w024;
+  w057 += w013;
+  w055 *= w057;
+  w025 /= w033;
+  for (rr=(&w033), cs=w098+3; cs!=w098+4; cs+=1) *rr++ = *cs;
+  w025 *= w033;
+  w055 += w025;
+  w054 *= w055;
+  w034 /= w035;
+  for (rr=(&w035), cs=w098+4; cs!=w098+5; cs+=1) *rr++ = *cs;
+  w034 *= w035;
+  w054 += w034;
+  w054 = (- w054 );
+  for (i=0, rr=w028, cs=w028; i<5; ++i) (*rr++)  = (w054-(*cs++));
+  for (i=0, rr=w032, cs=w028; i<5; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w028, cr=w032; i<5; ++i) (*rr++)  = ((*cr++)/w036);
+  for (i=0, rr=w098, cr=w038; i<5; ++i) (*rr++)  = ((*cr++)/w036);
+  w036 = 0.;
+  casadi_mtimes_dense(w037, 1, 5, w032, 1, (&w036), 0);
+  for (i=0, rr=w098; i<5; ++i) (*rr++) *= w036;
+  for (i=0, rr=w028, cs=w098; i<5; ++i) (*rr++) -= (*cs++);
+  casadi_kron_dense(w031, 25, 1, w028, 5, 1, w039);
+  casadi_kron_dense(w039, 125, 1, w052, 5, 1, w002);
+  for (i=0, rr=w002, cr=wr003, cs=w002; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w002, cs=w002; i<625; ++i) (*rr++)  = (w009*(*cs++));
+  rr=w097;
+  for (i=0, cs=w002; i<625; ++i) *rr++ = *cs++;
+  for (i=0, cs=w007; i<2; ++i) *rr++ = *cs++;
+  for (rr=w096, cs=w097+0; cs!=w097+627; cs+=1) *rr++ = *cs;
+  for (cii=casadi_s85, rr=w005, cs=w096; cii!=casadi_s85+627; ++cii, ++cs) rr[*cii] = *cs;
+  w036  = (w014<=w022);
+  w022  = (w022<=w014);
+  w014  = (w036+w022);
+  w036 /= w014;
+  w054  = (w017<=w016);
+  w016  = (w016<=w017);
+  w017  = (w054+w016);
+  w054 /= w017;
+  w034  = (w021<=w019);
+  w019  = (w019<=w021);
+  w021  = (w034+w019);
+  w034 /= w021;
+  w035  = (w018<=w020);
+  w020  = (w020<=w018);
+  w018  = (w035+w020);
+  w035 /= w018;
+  w055 = 1.1083093051875968e+01;
+  for (i=0, rr=w029, cs=w029; i<5; ++i) *rr++ = (2.* *cs++ );
+  for (cii=casadi_s67, rr=w028, cs=(&w060); cii!=casadi_s67+5; ++cii) *rr++ = cs[*cii];
+  for (i=0, rr=w029, cs=w028; i<5; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w029, cs=w029; i<5; ++i) (*rr++)  = (w055*(*cs++));
+  for (i=0, rr=w028, cs=w029; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w055), cs=w028+0; cs!=w028+1; cs+=1) *rr++ = *cs;
+  w035 *= w055;
+  w020 /= w018;
+  for (rr=(&w018), cs=w028+1; cs!=w028+2; cs+=1) *rr++ = *cs;
+  w020 *= w018;
+  w035 += w020;
+  w034 *= w035;
+  w019 /= w021;
+  for (rr=(&w021), cs=w028+2; cs!=w028+3; cs+=1) *rr++ = *cs;
+  w019 *= w021;
+  w034 += w019;
+  w054 *= w034;
+  w016 /= w017;
+  for (rr=(&w017), cs=w028+3; cs!=w028+4; cs+=1) *rr++ = *cs;
+  w016 *= w017;
+  w054 += w016;
+  w036 *= w054;
+  w022 /= w014;
+  for (rr=(&w014), cs=w028+4; cs!=w028+5; cs+=1) *rr++ = *cs;
+  w022 *= w014;
+  w036 += w022;
+  w036 = (- w036 );
+  for (i=0, rr=w029, cs=w029; i<5; ++i) (*rr++)  = (w036-(*cs++));
+  for (i=0, rr=w027, cs=w029; i<5; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w029, cr=w027; i<5; ++i) (*rr++)  = ((*cr++)/w015);
+  for (i=0, rr=w030; i<5; ++i) (*rr++) /= w015;
+  w015 = 0.;
+  casadi_mtimes_dense(w011, 1, 5, w027, 1, (&w015), 0);
+  for (i=0, rr=w030; i<5; ++i) (*rr++) *= w015;
+  for (i=0, rr=w029, cs=w030; i<5; ++i) (*rr++) -= (*cs++);
+  casadi_kron_dense(w012, 5, 1, w029, 5, 1, w099);
+  casadi_kron_dense(w099, 25, 1, w038, 5, 1, w039);
+  casadi_kron_dense(w039, 125, 1, w052, 5, 1, w002);
+  for (i=0, rr=w002, cr=wr003, cs=w002; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w002, cs=w002; i<625; ++i) (*rr++)  = (w009*(*cs++));
+  rr=w100;
+  for (i=0, cs=w002; i<625; ++i) *rr++ = *cs++;
+  *rr++ = w060;
+  for (i=0, cs=w053; i<2; ++i) *rr++ = *cs++;
+  for (rr=w101, cs=w100+0; cs!=w100+628; cs+=1) *rr++ = *cs;
+  for (cii=casadi_s86, rr=w005, cs=w101; cii!=casadi_s86+628; ++cii, ++cs) rr[*cii] = *cs;
+  casadi_kron_dense(w031, 25, 1, w038, 5, 1, w039);
+  w060  = (w049<=w048);
+  w048  = (w048<=w049);
+  w049  = (w060+w048);
+  w060 /= w049;
+  w015  = (w047<=w046);
+  w046  = (w046<=w047);
+  w047  = (w015+w046);
+  w015 /= w047;
+  w036  = (w045<=w044);
+  w044  = (w044<=w045);
+  w045  = (w036+w044);
+  w036 /= w045;
+  w022  = (w043<=w040);
+  w040  = (w040<=w043);
+  w043  = (w022+w040);
+  w022 /= w043;
+  w014 = 1.1083093051875968e+01;
+  for (i=0, rr=w041, cs=w041; i<5; ++i) *rr++ = (2.* *cs++ );
+  for (cii=casadi_s67, rr=w038, cs=(&w001); cii!=casadi_s67+5; ++cii) *rr++ = cs[*cii];
+  for (i=0, rr=w041, cs=w038; i<5; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w041, cs=w041; i<5; ++i) (*rr++)  = (w014*(*cs++));
+  for (i=0, rr=w038, cs=w041; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w014), cs=w038+0; cs!=w038+1; cs+=1) *rr++ = *cs;
+  w022 *= w014;
+  w040 /= w043;
+  for (rr=(&w043), cs=w038+1; cs!=w038+2; cs+=1) *rr++ = *cs;
+  w040 *= w043;
+  w022 += w040;
+  w036 *= w022;
+  w044 /= w045;
+  for (rr=(&w045), cs=w038+2; cs!=w038+3; cs+=1) *rr++ = *cs;
+  w044 *= w045;
+  w036 += w044;
+  w015 *= w036;
+  w046 /= w047;
+  for (rr=(&w047), cs=w038+3; cs!=w038+4; cs+=1) *rr++ = *cs;
+  w046 *= w047;
+  w015 += w046;
+  w060 *= w015;
+  w048 /= w049;
+  for (rr=(&w049), cs=w038+4; cs!=w038+5; cs+=1) *rr++ = *cs;
+  w048 *= w049;
+  w060 += w048;
+  w060 = (- w060 );
+  for (i=0, rr=w041, cs=w041; i<5; ++i) (*rr++)  = (w060-(*cs++));
+  for (i=0, rr=w042, cs=w041; i<5; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w041, cr=w042; i<5; ++i) (*rr++)  = ((*cr++)/w050);
+  for (i=0, rr=w052; i<5; ++i) (*rr++) /= w050;
+  w050 = 0.;
+  casadi_mtimes_dense(w051, 1, 5, w042, 1, (&w050), 0);
+  for (i=0, rr=w052; i<5; ++i) (*rr++) *= w050;
+  for (i=0, rr=w041, cs=w052; i<5; ++i) (*rr++) -= (*cs++);
+  casadi_kron_dense(w039, 125, 1, w041, 5, 1, w002);
+  for (i=0, rr=w003, cr=wr003, cs=w002; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w003, cs=w003; i<625; ++i) (*rr++)  = (w009*(*cs++));
+  rr=w101;
+  for (i=0, cs=w003; i<625; ++i) *rr++ = *cs++;
+  *rr++ = w001;
+  for (i=0, cs=w069; i<2; ++i) *rr++ = *cs++;
+  for (rr=w100, cs=w101+0; cs!=w101+628; cs+=1) *rr++ = *cs;
+  for (cii=casadi_s87, rr=w005, cs=w100; cii!=casadi_s87+628; ++cii, ++cs) rr[*cii] = *cs;
+  casadi_trans(w005,casadi_s89, w102, casadi_s88, iw);
+  if (res[0]) casadi_copy(w102, 2510, res[0]+625);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_fuzzy_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f60(arg, res, iw, w, mem);
+  return casadi_f50(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_fuzzy_jac_checkout(void) {
@@ -21138,163 +22446,168 @@ CASADI_SYMBOL_EXPORT const char* paper_fuzzy_jac_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* paper_fuzzy_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
-    case 1: return casadi_s28;
-    case 2: return casadi_s23;
+    case 0: return casadi_s4;
+    case 1: return casadi_s24;
+    case 2: return casadi_s19;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* paper_fuzzy_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s81;
+    case 0: return casadi_s78;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int paper_fuzzy_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 20;
-  if (sz_res) *sz_res = 6;
-  if (sz_iw) *sz_iw = 630;
-  if (sz_w) *sz_w = 14419;
+  if (sz_arg) *sz_arg = 12;
+  if (sz_res) *sz_res = 5;
+  if (sz_iw) *sz_iw = 626;
+  if (sz_w) *sz_w = 11915;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_fuzzy_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 20*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 630*sizeof(casadi_int);
-  if (sz_w) *sz_w = 14419*sizeof(casadi_real);
+  if (sz_arg) *sz_arg = 12*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 626*sizeof(casadi_int);
+  if (sz_w) *sz_w = 11915*sizeof(casadi_real);
   return 0;
 }
 
 /* paper_fuzzy_out:(t,x[629],p[664])->(tau[2],q_d[2],dq_d[2],u[2]) */
-static int casadi_f61(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
-  casadi_real **res1=res+4, *rr, *w00=w+2680, w04, w05, w06, w07, *w08=w+2682, *w09=w+2686, w10, w11, w12;
-  casadi_real w13, w14, w15, *w16=w+2690, *w17=w+2692, *w18=w+2694, *w19=w+2696, *w20=w+2698, *w22=w+2700, *w23=w+2716, *w24=w+2724;
-  const casadi_real **arg1=arg+3, *cr, *cs, *ct, *wr01, *wr02, *wr03, *wr17, *wr19, *wr21;
+  casadi_real **res1=res+4, *rr, *w00=w+1422, *w01=w+1424, w03, w04, w05, w06, *w07=w+1426, *w08=w+1430, w09, w10;
+  casadi_real w11, w12, w13, w14, *w15=w+1434, *w16=w+1436, *w17=w+1438, *w18=w+1440, *w19=w+1442, *w21=w+1444, *w23=w+2073, *w24=w+2089;
+  casadi_real *w25=w+2097;
+  const casadi_real **arg1=arg+3, *cr, *cs, *ct, *wr02, *wr16, *wr20, *wr22;
   casadi_clear(w00, 2);
-  wr01 = arg[1] ? arg[1] : casadi_zeros;
-  wr02 = wr01+625;
-  wr03 = arg[2] ? arg[2] : casadi_zeros;
-  w04 = wr03[10];
-  w05 = wr03[11];
-  w06 = wr03[12];
-  w07 = wr03[13];
-  rr=w08;
+  casadi_copy(arg[1] ? arg[1]+625 : 0, 2, w01);
+  wr02 = arg[2] ? arg[2] : casadi_zeros;
+  w03 = wr02[10];
+  w04 = wr02[11];
+  w05 = wr02[12];
+  w06 = wr02[13];
+  rr=w07;
+  *rr++ = w03;
   *rr++ = w04;
   *rr++ = w05;
   *rr++ = w06;
-  *rr++ = w07;
-  arg1[0]=wr02;
-  arg1[1]=w08;
-  res1[0]=w09;
-  if (casadi_f21(arg1, res1, iw, w, 0)) return 1;
-  w04 = 5.0000000000000000e-01;
-  w05 = arg[0] ? arg[0][0] : 0;
-  w06 = cos( w05 );
-  w04 *= w06;
-  w07 = 1.8000000000000000e+00;
-  w10 = 3.;
-  w10 *= w05;
-  w11 = sin( w10 );
-  w07 *= w11;
-  w04 += w07;
-  w04 = (- w04 );
-  w07 = -8.0000000000000004e-01;
-  w12 = (2.* w05 );
-  w13 = sin( w12 );
-  w07 *= w13;
-  w14 = -5.0000000000000000e-01;
-  w15 = cos( w05 );
-  w14 *= w15;
-  w07 += w14;
-  w07 = (- w07 );
-  rr=w16;
-  *rr++ = w04;
-  *rr++ = w07;
-  wr17 = wr03+16;
-  w04 = 6.0000000000000009e-01;
-  w10 = cos( w10 );
-  w04 *= w10;
-  w10 = 5.0000000000000000e-01;
-  w07 = sin( w05 );
-  w10 *= w07;
-  w04 -= w10;
-  w10 = -4.0000000000000002e-01;
-  w12 = cos( w12 );
-  w10 *= w12;
-  w12 = -5.0000000000000000e-01;
-  w05 = sin( w05 );
-  w12 *= w05;
-  w10 -= w12;
-  rr=w18;
-  *rr++ = w04;
-  *rr++ = w10;
-  wr19 = wr01+627;
-  for (i=0, rr=w18, cs=wr19; i<2; ++i) (*rr++) -= (*cs++);
-  for (i=0, rr=w17, cr=wr17, cs=w18; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w16, cs=w17; i<2; ++i) (*rr++) += (*cs++);
-  wr17 = wr03+14;
-  w12 = 5.0000000000000000e-01;
-  w12 *= w06;
-  w06 = 2.0000000000000001e-01;
-  w06 *= w11;
-  w12 += w06;
-  w06 = -2.0000000000000001e-01;
-  w06 *= w13;
+  arg1[0]=w01;
+  arg1[1]=w07;
+  res1[0]=w08;
+  if (casadi_f18(arg1, res1, iw, w, 0)) return 1;
+  w03 = 5.0000000000000000e-01;
+  w04 = arg[0] ? arg[0][0] : 0;
+  w05 = cos( w04 );
+  w03 *= w05;
+  w06 = 1.8000000000000000e+00;
+  w09 = 3.;
+  w09 *= w04;
+  w10 = sin( w09 );
+  w06 *= w10;
+  w03 += w06;
+  w03 = (- w03 );
+  w06 = -8.0000000000000004e-01;
+  w11 = (2.* w04 );
+  w12 = sin( w11 );
+  w06 *= w12;
   w13 = -5.0000000000000000e-01;
-  w13 *= w15;
+  w14 = cos( w04 );
+  w13 *= w14;
   w06 += w13;
-  rr=w20;
-  *rr++ = w12;
+  w06 = (- w06 );
+  rr=w15;
+  *rr++ = w03;
   *rr++ = w06;
-  for (i=0, rr=w20, cs=wr02; i<2; ++i) (*rr++) -= (*cs++);
-  for (i=0, rr=w17, cr=wr17, cs=w20; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w16, cs=w17; i<2; ++i) (*rr++) += (*cs++);
-  arg1[0]=wr01;
-  res1[0]=(&w13);
-  if (casadi_f54(arg1, res1, iw, w, 0)) return 1;
-  casadi_clear(w17, 2);
-  wr21 = wr03+20;
-  for (i=0, rr=w22, cs=wr21; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
-  for (rr=w23, cs=w22+0; cs!=w22+16; cs+=4) for (ct=cs+2; ct!=cs+4; ct+=1) *rr++ = *ct;
-  rr=w24;
-  for (i=0, cs=w20; i<2; ++i) *rr++ = *cs++;
+  wr16 = wr02+16;
+  w03 = 6.0000000000000009e-01;
+  w09 = cos( w09 );
+  w03 *= w09;
+  w09 = 5.0000000000000000e-01;
+  w06 = sin( w04 );
+  w09 *= w06;
+  w03 -= w09;
+  w09 = -4.0000000000000002e-01;
+  w11 = cos( w11 );
+  w09 *= w11;
+  w11 = -5.0000000000000000e-01;
+  w04 = sin( w04 );
+  w11 *= w04;
+  w09 -= w11;
+  rr=w17;
+  *rr++ = w03;
+  *rr++ = w09;
+  casadi_copy(arg[1] ? arg[1]+627 : 0, 2, w18);
+  for (i=0, rr=w17, cs=w18; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w16, cr=wr16, cs=w17; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w15, cs=w16; i<2; ++i) (*rr++) += (*cs++);
+  wr16 = wr02+14;
+  w11 = 5.0000000000000000e-01;
+  w11 *= w05;
+  w05 = 2.0000000000000001e-01;
+  w05 *= w10;
+  w11 += w05;
+  w05 = -2.0000000000000001e-01;
+  w05 *= w12;
+  w12 = -5.0000000000000000e-01;
+  w12 *= w14;
+  w05 += w12;
+  rr=w19;
+  *rr++ = w11;
+  *rr++ = w05;
+  for (i=0, rr=w19, cs=w01; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w16, cr=wr16, cs=w19; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w15, cs=w16; i<2; ++i) (*rr++) += (*cs++);
+  wr20 = arg[1] ? arg[1] : casadi_zeros;
+  rr=w21;
+  for (i=0, cs=wr20; i<625; ++i) *rr++ = *cs++;
+  for (i=0, cs=w01; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w18; i<2; ++i) *rr++ = *cs++;
-  casadi_mtimes_dense(w23, 2, 4, w24, 1, w17, 0);
-  for (i=0, rr=w17, cs=w17; i<2; ++i) (*rr++)  = (w13*(*cs++));
-  w15 = wr03[36];
-  for (i=0, rr=w17; i<2; ++i) (*rr++) /= w15;
-  for (i=0, rr=w17, cs=w17; i<2; ++i) *rr++ = tanh( *cs++ );
-  for (i=0, rr=w17, cs=w17; i<2; ++i) (*rr++)  = (w13*(*cs++));
-  for (i=0, rr=w16, cs=w17; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w09, 2, 2, w16, 1, w00, 0);
+  arg1[0]=w21;
+  res1[0]=(&w12);
+  if (casadi_f44(arg1, res1, iw, w, 0)) return 1;
   casadi_clear(w16, 2);
-  arg1[0]=wr02;
-  arg1[1]=wr19;
-  arg1[2]=w08;
-  res1[0]=w09;
-  if (casadi_f22(arg1, res1, iw, w, 0)) return 1;
-  casadi_mtimes_dense(w09, 2, 2, wr19, 1, w16, 0);
-  arg1[0]=wr02;
-  arg1[1]=w08;
-  res1[0]=w19;
-  if (casadi_f23(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w16, cs=w19; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w00, cs=w16; i<2; ++i) (*rr++) += (*cs++);
+  wr22 = wr02+20;
+  for (i=0, rr=w23, cs=wr22; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
+  for (rr=w24, cs=w23+0; cs!=w23+16; cs+=4) for (ct=cs+2; ct!=cs+4; ct+=1) *rr++ = *ct;
+  rr=w25;
+  for (i=0, cs=w19; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w17; i<2; ++i) *rr++ = *cs++;
+  casadi_mtimes_dense(w24, 2, 4, w25, 1, w16, 0);
+  for (i=0, rr=w16, cs=w16; i<2; ++i) (*rr++)  = (w12*(*cs++));
+  w14 = wr02[36];
+  for (i=0, rr=w16; i<2; ++i) (*rr++) /= w14;
+  for (i=0, rr=w16, cs=w16; i<2; ++i) *rr++ = tanh( *cs++ );
+  for (i=0, rr=w16, cs=w16; i<2; ++i) (*rr++)  = (w12*(*cs++));
+  for (i=0, rr=w15, cs=w16; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w08, 2, 2, w15, 1, w00, 0);
+  casadi_clear(w15, 2);
+  arg1[0]=w01;
+  arg1[1]=w18;
+  arg1[2]=w07;
+  res1[0]=w08;
+  if (casadi_f19(arg1, res1, iw, w, 0)) return 1;
+  casadi_mtimes_dense(w08, 2, 2, w18, 1, w15, 0);
+  arg1[0]=w01;
+  arg1[1]=w07;
+  res1[0]=w18;
+  if (casadi_f20(arg1, res1, iw, w, 0)) return 1;
+  for (i=0, rr=w15, cs=w18; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w00, cs=w15; i<2; ++i) (*rr++) += (*cs++);
   casadi_copy(w00, 2, res[0]);
-  if (res[1]) res[1][0] = w12;
-  if (res[1]) res[1][1] = w06;
-  if (res[2]) res[2][0] = w04;
-  if (res[2]) res[2][1] = w10;
-  casadi_copy(w17, 2, res[3]);
+  if (res[1]) res[1][0] = w11;
+  if (res[1]) res[1][1] = w05;
+  if (res[2]) res[2][0] = w03;
+  if (res[2]) res[2][1] = w09;
+  casadi_copy(w16, 2, res[3]);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_fuzzy_out(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f61(arg, res, iw, w, mem);
+  return casadi_f51(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_fuzzy_out_checkout(void) {
@@ -21341,9 +22654,9 @@ CASADI_SYMBOL_EXPORT const char* paper_fuzzy_out_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* paper_fuzzy_out_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
-    case 1: return casadi_s28;
-    case 2: return casadi_s23;
+    case 0: return casadi_s4;
+    case 1: return casadi_s24;
+    case 2: return casadi_s19;
     default: return 0;
   }
 }
@@ -21360,98 +22673,26 @@ CASADI_SYMBOL_EXPORT const casadi_int* paper_fuzzy_out_sparsity_out(casadi_int i
 
 CASADI_SYMBOL_EXPORT int paper_fuzzy_out_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 7;
-  if (sz_res) *sz_res = 7;
+  if (sz_res) *sz_res = 6;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 2728;
+  if (sz_w) *sz_w = 2101;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_fuzzy_out_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 7*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 2728*sizeof(casadi_real);
+  if (sz_w) *sz_w = 2101*sizeof(casadi_real);
   return 0;
 }
 
-/* FS:(#x[629])->(z) */
-static int casadi_f63(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real *rr, w1, *w2=w+0;
-  const casadi_real *cs, *wr0;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  w1 = wr0[625];
-  casadi_copy(casadi_c2, 5, w2);
-  for (i=0, rr=w2, cs=w2; i<5; ++i) (*rr++)  = (w1-(*cs++));
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w1 = 9.0227520000000005e-02;
-  for (i=0, rr=w2; i<5; ++i) (*rr++) /= w1;
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = (- *cs++ );
-  w1 = casadi_mmax(w2, 5, 1);
-  if (res[0]) res[0][0] = w1;
-  return 0;
-}
-
-/* FS:(#x[629])->(z) */
-static int casadi_f64(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real *rr, w1, *w2=w+0;
-  const casadi_real *cs, *wr0;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  w1 = wr0[627];
-  casadi_copy(casadi_c2, 5, w2);
-  for (i=0, rr=w2, cs=w2; i<5; ++i) (*rr++)  = (w1-(*cs++));
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w1 = 9.0227520000000005e-02;
-  for (i=0, rr=w2; i<5; ++i) (*rr++) /= w1;
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = (- *cs++ );
-  w1 = casadi_mmax(w2, 5, 1);
-  if (res[0]) res[0][0] = w1;
-  return 0;
-}
-
-/* FS:(#x[629])->(z) */
-static int casadi_f65(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real *rr, w1, *w2=w+0;
-  const casadi_real *cs, *wr0;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  w1 = wr0[626];
-  casadi_copy(casadi_c2, 5, w2);
-  for (i=0, rr=w2, cs=w2; i<5; ++i) (*rr++)  = (w1-(*cs++));
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w1 = 9.0227520000000005e-02;
-  for (i=0, rr=w2; i<5; ++i) (*rr++) /= w1;
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = (- *cs++ );
-  w1 = casadi_mmax(w2, 5, 1);
-  if (res[0]) res[0][0] = w1;
-  return 0;
-}
-
-/* FS:(#x[629])->(z) */
-static int casadi_f66(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real *rr, w1, *w2=w+0;
-  const casadi_real *cs, *wr0;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  w1 = wr0[628];
-  casadi_copy(casadi_c2, 5, w2);
-  for (i=0, rr=w2, cs=w2; i<5; ++i) (*rr++)  = (w1-(*cs++));
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w1 = 9.0227520000000005e-02;
-  for (i=0, rr=w2; i<5; ++i) (*rr++) /= w1;
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = (- *cs++ );
-  w1 = casadi_mmax(w2, 5, 1);
-  if (res[0]) res[0][0] = w1;
-  return 0;
-}
-
-/* FS:(#x[1294])->(z) */
-static int casadi_f67(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* FS:(#x[669])->(z) */
+static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
   casadi_real *rr, *w00=w+2, *w03=w+4, *w04=w+20, w05, w06, w07, w08, w09, w10, w11, *w12=w+28;
-  casadi_real *w14=w+30, *w16=w+32;
-  const casadi_real *cs, *ct, *wr01, *wr02, *wr13, *wr14, *wr15;
+  casadi_real *w13=w+30, *w14=w+32, *w15=w+34;
+  const casadi_real *cs, *ct, *wr01, *wr02;
   casadi_clear(w00, 2);
   wr01 = arg[0] ? arg[0] : casadi_zeros;
   wr02 = wr01+20;
@@ -21478,9 +22719,8 @@ static int casadi_f67(const casadi_real** arg, casadi_real** res, casadi_int* iw
   rr=w12;
   *rr++ = w05;
   *rr++ = w07;
-  wr13 = arg[0] ? arg[0]+665 : casadi_zeros;
-  wr14 = wr13+625;
-  for (i=0, rr=w12, cs=wr14; i<2; ++i) (*rr++) -= (*cs++);
+  casadi_copy(arg[0] ? arg[0]+665 : 0, 2, w13);
+  for (i=0, rr=w12, cs=w13; i<2; ++i) (*rr++) -= (*cs++);
   w05 = 6.0000000000000009e-01;
   w08 = cos( w08 );
   w05 *= w08;
@@ -21495,219 +22735,267 @@ static int casadi_f67(const casadi_real** arg, casadi_real** res, casadi_int* iw
   w06 = sin( w06 );
   w09 *= w06;
   w08 -= w09;
-  rr=w14;
+  rr=w13;
   *rr++ = w05;
   *rr++ = w08;
-  wr15 = wr13+627;
-  for (i=0, rr=w14, cs=wr15; i<2; ++i) (*rr++) -= (*cs++);
-  rr=w16;
+  casadi_copy(arg[0] ? arg[0]+667 : 0, 2, w14);
+  for (i=0, rr=w13, cs=w14; i<2; ++i) (*rr++) -= (*cs++);
+  rr=w15;
   for (i=0, cs=w12; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w14; i<2; ++i) *rr++ = *cs++;
-  casadi_mtimes_dense(w04, 2, 4, w16, 1, w00, 0);
+  for (i=0, cs=w13; i<2; ++i) *rr++ = *cs++;
+  casadi_mtimes_dense(w04, 2, 4, w15, 1, w00, 0);
   w05 = casadi_norm_2(2, w00);
   if (res[0]) res[0][0] = w05;
   return 0;
 }
 
 /* FS:(#x[629])->(z) */
-static int casadi_f68(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
-  casadi_real **res1=res+1, *rr, w2, *w3=w+635, *w4=w+640, *w5=w+645, *w6=w+650, *w7=w+675, *w8=w+800;
-  const casadi_real **arg1=arg+1, *cs, *wr0, *wr1;
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  wr1 = wr0+0;
-  w2 = wr0[625];
-  casadi_copy(casadi_c2, 5, w3);
-  for (i=0, rr=w3, cs=w3; i<5; ++i) (*rr++)  = (w2-(*cs++));
-  for (i=0, rr=w3, cs=w3; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w2 = 9.0227520000000005e-02;
-  for (i=0, rr=w3; i<5; ++i) (*rr++) /= w2;
-  for (i=0, rr=w3, cs=w3; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=wr0;
-  res1[0]=(&w2);
-  if (casadi_f63(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w3; i<5; ++i) (*rr++) -= w2;
-  for (i=0, rr=w3, cs=w3; i<5; ++i) *rr++ = exp( *cs++ );
-  w2 = 0.;
-  casadi_fill(w4, 5, 1.);
-  casadi_mtimes_dense(w4, 1, 5, w3, 1, (&w2), 0);
-  for (i=0, rr=w3; i<5; ++i) (*rr++) /= w2;
-  w2 = wr0[627];
-  casadi_copy(casadi_c2, 5, w4);
-  for (i=0, rr=w4, cs=w4; i<5; ++i) (*rr++)  = (w2-(*cs++));
-  for (i=0, rr=w4, cs=w4; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w2 = 9.0227520000000005e-02;
-  for (i=0, rr=w4; i<5; ++i) (*rr++) /= w2;
-  for (i=0, rr=w4, cs=w4; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=wr0;
-  res1[0]=(&w2);
-  if (casadi_f64(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w4; i<5; ++i) (*rr++) -= w2;
-  for (i=0, rr=w4, cs=w4; i<5; ++i) *rr++ = exp( *cs++ );
-  w2 = 0.;
-  casadi_fill(w5, 5, 1.);
-  casadi_mtimes_dense(w5, 1, 5, w4, 1, (&w2), 0);
-  for (i=0, rr=w4; i<5; ++i) (*rr++) /= w2;
-  casadi_kron_dense(w3, 5, 1, w4, 5, 1, w6);
-  w2 = wr0[626];
-  casadi_copy(casadi_c2, 5, w3);
-  for (i=0, rr=w3, cs=w3; i<5; ++i) (*rr++)  = (w2-(*cs++));
-  for (i=0, rr=w3, cs=w3; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w2 = 9.0227520000000005e-02;
-  for (i=0, rr=w3; i<5; ++i) (*rr++) /= w2;
-  for (i=0, rr=w3, cs=w3; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=wr0;
-  res1[0]=(&w2);
-  if (casadi_f65(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w3; i<5; ++i) (*rr++) -= w2;
-  for (i=0, rr=w3, cs=w3; i<5; ++i) *rr++ = exp( *cs++ );
-  w2 = 0.;
-  casadi_fill(w4, 5, 1.);
-  casadi_mtimes_dense(w4, 1, 5, w3, 1, (&w2), 0);
-  for (i=0, rr=w3; i<5; ++i) (*rr++) /= w2;
-  casadi_kron_dense(w6, 25, 1, w3, 5, 1, w7);
-  w2 = wr0[628];
-  casadi_copy(casadi_c2, 5, w3);
-  for (i=0, rr=w3, cs=w3; i<5; ++i) (*rr++)  = (w2-(*cs++));
-  for (i=0, rr=w3, cs=w3; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w2 = 9.0227520000000005e-02;
-  for (i=0, rr=w3; i<5; ++i) (*rr++) /= w2;
-  for (i=0, rr=w3, cs=w3; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=wr0;
-  res1[0]=(&w2);
-  if (casadi_f66(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w3; i<5; ++i) (*rr++) -= w2;
-  for (i=0, rr=w3, cs=w3; i<5; ++i) *rr++ = exp( *cs++ );
-  w2 = 0.;
-  casadi_fill(w4, 5, 1.);
-  casadi_mtimes_dense(w4, 1, 5, w3, 1, (&w2), 0);
-  for (i=0, rr=w3; i<5; ++i) (*rr++) /= w2;
-  casadi_kron_dense(w7, 125, 1, w3, 5, 1, w8);
-  w2 = casadi_dot(625, wr1, w8);
-  if (res[0]) res[0][0] = w2;
+  casadi_real *rr, *w01=w+1, w02, *w03=w+3, w04, *w05=w+8, *w06=w+13, *w07=w+15, *w08=w+20, *w09=w+45, *w10=w+170;
+  const casadi_real *cs, *wr00;
+  wr00 = arg[0] ? arg[0] : casadi_zeros;
+  casadi_copy(arg[0] ? arg[0]+625 : 0, 2, w01);
+  for (rr=(&w02), cs=w01+0; cs!=w01+1; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w03);
+  for (i=0, rr=w03, cs=w03; i<5; ++i) (*rr++)  = (w02-(*cs++));
+  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w02 = 9.0227520000000005e-02;
+  for (i=0, rr=w03; i<5; ++i) (*rr++) /= w02;
+  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w02), cs=w03+0; cs!=w03+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w03+1; cs!=w03+2; cs+=1) *rr++ = *cs;
+  w02  = casadi_fmax(w02,w04);
+  for (rr=(&w04), cs=w03+2; cs!=w03+3; cs+=1) *rr++ = *cs;
+  w02  = casadi_fmax(w02,w04);
+  for (rr=(&w04), cs=w03+3; cs!=w03+4; cs+=1) *rr++ = *cs;
+  w02  = casadi_fmax(w02,w04);
+  for (rr=(&w04), cs=w03+4; cs!=w03+5; cs+=1) *rr++ = *cs;
+  w02  = casadi_fmax(w02,w04);
+  for (i=0, rr=w03; i<5; ++i) (*rr++) -= w02;
+  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = exp( *cs++ );
+  w02 = 0.;
+  casadi_fill(w05, 5, 1.);
+  casadi_mtimes_dense(w05, 1, 5, w03, 1, (&w02), 0);
+  for (i=0, rr=w03; i<5; ++i) (*rr++) /= w02;
+  casadi_copy(arg[0] ? arg[0]+627 : 0, 2, w06);
+  for (rr=(&w02), cs=w06+0; cs!=w06+1; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w05);
+  for (i=0, rr=w05, cs=w05; i<5; ++i) (*rr++)  = (w02-(*cs++));
+  for (i=0, rr=w05, cs=w05; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w02 = 9.0227520000000005e-02;
+  for (i=0, rr=w05; i<5; ++i) (*rr++) /= w02;
+  for (i=0, rr=w05, cs=w05; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w02), cs=w05+0; cs!=w05+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w05+1; cs!=w05+2; cs+=1) *rr++ = *cs;
+  w02  = casadi_fmax(w02,w04);
+  for (rr=(&w04), cs=w05+2; cs!=w05+3; cs+=1) *rr++ = *cs;
+  w02  = casadi_fmax(w02,w04);
+  for (rr=(&w04), cs=w05+3; cs!=w05+4; cs+=1) *rr++ = *cs;
+  w02  = casadi_fmax(w02,w04);
+  for (rr=(&w04), cs=w05+4; cs!=w05+5; cs+=1) *rr++ = *cs;
+  w02  = casadi_fmax(w02,w04);
+  for (i=0, rr=w05; i<5; ++i) (*rr++) -= w02;
+  for (i=0, rr=w05, cs=w05; i<5; ++i) *rr++ = exp( *cs++ );
+  w02 = 0.;
+  casadi_fill(w07, 5, 1.);
+  casadi_mtimes_dense(w07, 1, 5, w05, 1, (&w02), 0);
+  for (i=0, rr=w05; i<5; ++i) (*rr++) /= w02;
+  casadi_kron_dense(w03, 5, 1, w05, 5, 1, w08);
+  for (rr=(&w02), cs=w01+1; cs!=w01+2; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w03);
+  for (i=0, rr=w03, cs=w03; i<5; ++i) (*rr++)  = (w02-(*cs++));
+  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w02 = 9.0227520000000005e-02;
+  for (i=0, rr=w03; i<5; ++i) (*rr++) /= w02;
+  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w02), cs=w03+0; cs!=w03+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w03+1; cs!=w03+2; cs+=1) *rr++ = *cs;
+  w02  = casadi_fmax(w02,w04);
+  for (rr=(&w04), cs=w03+2; cs!=w03+3; cs+=1) *rr++ = *cs;
+  w02  = casadi_fmax(w02,w04);
+  for (rr=(&w04), cs=w03+3; cs!=w03+4; cs+=1) *rr++ = *cs;
+  w02  = casadi_fmax(w02,w04);
+  for (rr=(&w04), cs=w03+4; cs!=w03+5; cs+=1) *rr++ = *cs;
+  w02  = casadi_fmax(w02,w04);
+  for (i=0, rr=w03; i<5; ++i) (*rr++) -= w02;
+  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = exp( *cs++ );
+  w02 = 0.;
+  casadi_fill(w05, 5, 1.);
+  casadi_mtimes_dense(w05, 1, 5, w03, 1, (&w02), 0);
+  for (i=0, rr=w03; i<5; ++i) (*rr++) /= w02;
+  casadi_kron_dense(w08, 25, 1, w03, 5, 1, w09);
+  for (rr=(&w02), cs=w06+1; cs!=w06+2; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w03);
+  for (i=0, rr=w03, cs=w03; i<5; ++i) (*rr++)  = (w02-(*cs++));
+  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w02 = 9.0227520000000005e-02;
+  for (i=0, rr=w03; i<5; ++i) (*rr++) /= w02;
+  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w02), cs=w03+0; cs!=w03+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w03+1; cs!=w03+2; cs+=1) *rr++ = *cs;
+  w02  = casadi_fmax(w02,w04);
+  for (rr=(&w04), cs=w03+2; cs!=w03+3; cs+=1) *rr++ = *cs;
+  w02  = casadi_fmax(w02,w04);
+  for (rr=(&w04), cs=w03+3; cs!=w03+4; cs+=1) *rr++ = *cs;
+  w02  = casadi_fmax(w02,w04);
+  for (rr=(&w04), cs=w03+4; cs!=w03+5; cs+=1) *rr++ = *cs;
+  w02  = casadi_fmax(w02,w04);
+  for (i=0, rr=w03; i<5; ++i) (*rr++) -= w02;
+  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = exp( *cs++ );
+  w02 = 0.;
+  casadi_fill(w05, 5, 1.);
+  casadi_mtimes_dense(w05, 1, 5, w03, 1, (&w02), 0);
+  for (i=0, rr=w03; i<5; ++i) (*rr++) /= w02;
+  casadi_kron_dense(w09, 125, 1, w03, 5, 1, w10);
+  w02 = casadi_dot(625, wr00, w10);
+  if (res[0]) res[0][0] = w02;
   return 0;
 }
 
 /* paper_fbc_rhs:(t,x[629],p[664])->(ode[629]) */
-static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f52(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
-  casadi_real **res1=res+1, *rr, *w01=w+2680, w03, *w04=w+3305, *w05=w+3310, *w06=w+3315, *w07=w+3320, *w08=w+3345, *w09=w+3470, *w10=w+4095, w11;
-  casadi_real *w14=w+5389, w15, w16, w17, *w18=w+5391, *w19=w+5395, w20, w21, w22, w23, w24, *w25=w+5399;
-  casadi_real *w26=w+5401, *w27=w+5403, *w28=w+5405, *w30=w+5407, *w31=w+5423, *w32=w+5431;
-  const casadi_real **arg1=arg+3, *cr, *cs, *ct, *wr00, *wr01, *wr02, *wr09, *wr12, *wr13, *wr26, *wr27;
-  const casadi_real *wr29, *wr33;
+  casadi_real **res1=res+1, *rr, *w01=w+1422, *w02=w+2047, w03, *w04=w+2049, w05, *w06=w+2054, *w07=w+2059, *w08=w+2061, *w09=w+2066, *w10=w+2091;
+  casadi_real *w11=w+2216, *w12=w+2841, *w13=w+3510, *w14=w+4135, w15, w16, w17, *w18=w+4137, *w19=w+4141, w20, w21, w22;
+  casadi_real w23, w24, *w25=w+4145, *w26=w+4147, *w27=w+4149, *w28=w+4151, *w29=w+4153, *w31=w+4782, *w32=w+4798, *w33=w+4806;
+  const casadi_real **arg1=arg+3, *cr, *cs, *ct, *wr00, *wr01, *wr11, *wr26, *wr27, *wr30, *wr34;
   wr00 = arg[2] ? arg[2] : casadi_zeros;
   wr01 = wr00+38;
-  wr02 = arg[1] ? arg[1] : casadi_zeros;
-  w03 = wr02[625];
-  casadi_copy(casadi_c2, 5, w04);
+  casadi_copy(arg[1] ? arg[1]+625 : 0, 2, w02);
+  for (rr=(&w03), cs=w02+0; cs!=w02+1; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w04);
   for (i=0, rr=w04, cs=w04; i<5; ++i) (*rr++)  = (w03-(*cs++));
   for (i=0, rr=w04, cs=w04; i<5; ++i) *rr++ = casadi_sq( *cs++ );
   w03 = 9.0227520000000005e-02;
   for (i=0, rr=w04; i<5; ++i) (*rr++) /= w03;
   for (i=0, rr=w04, cs=w04; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=wr02;
-  res1[0]=(&w03);
-  if (casadi_f63(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w03), cs=w04+0; cs!=w04+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w05), cs=w04+1; cs!=w04+2; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w05);
+  for (rr=(&w05), cs=w04+2; cs!=w04+3; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w05);
+  for (rr=(&w05), cs=w04+3; cs!=w04+4; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w05);
+  for (rr=(&w05), cs=w04+4; cs!=w04+5; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w05);
   for (i=0, rr=w04; i<5; ++i) (*rr++) -= w03;
   for (i=0, rr=w04, cs=w04; i<5; ++i) *rr++ = exp( *cs++ );
-  w03 = 0.;
-  casadi_fill(w05, 5, 1.);
-  casadi_mtimes_dense(w05, 1, 5, w04, 1, (&w03), 0);
-  for (i=0, rr=w04; i<5; ++i) (*rr++) /= w03;
-  w03 = wr02[627];
-  casadi_copy(casadi_c2, 5, w05);
-  for (i=0, rr=w05, cs=w05; i<5; ++i) (*rr++)  = (w03-(*cs++));
-  for (i=0, rr=w05, cs=w05; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w03 = 9.0227520000000005e-02;
-  for (i=0, rr=w05; i<5; ++i) (*rr++) /= w03;
-  for (i=0, rr=w05, cs=w05; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=wr02;
-  res1[0]=(&w03);
-  if (casadi_f64(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w05; i<5; ++i) (*rr++) -= w03;
-  for (i=0, rr=w05, cs=w05; i<5; ++i) *rr++ = exp( *cs++ );
   w03 = 0.;
   casadi_fill(w06, 5, 1.);
-  casadi_mtimes_dense(w06, 1, 5, w05, 1, (&w03), 0);
-  for (i=0, rr=w05; i<5; ++i) (*rr++) /= w03;
-  casadi_kron_dense(w04, 5, 1, w05, 5, 1, w07);
-  w03 = wr02[626];
-  casadi_copy(casadi_c2, 5, w04);
+  casadi_mtimes_dense(w06, 1, 5, w04, 1, (&w03), 0);
+  for (i=0, rr=w04; i<5; ++i) (*rr++) /= w03;
+  casadi_copy(arg[1] ? arg[1]+627 : 0, 2, w07);
+  for (rr=(&w03), cs=w07+0; cs!=w07+1; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w06);
+  for (i=0, rr=w06, cs=w06; i<5; ++i) (*rr++)  = (w03-(*cs++));
+  for (i=0, rr=w06, cs=w06; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w03 = 9.0227520000000005e-02;
+  for (i=0, rr=w06; i<5; ++i) (*rr++) /= w03;
+  for (i=0, rr=w06, cs=w06; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w03), cs=w06+0; cs!=w06+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w05), cs=w06+1; cs!=w06+2; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w05);
+  for (rr=(&w05), cs=w06+2; cs!=w06+3; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w05);
+  for (rr=(&w05), cs=w06+3; cs!=w06+4; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w05);
+  for (rr=(&w05), cs=w06+4; cs!=w06+5; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w05);
+  for (i=0, rr=w06; i<5; ++i) (*rr++) -= w03;
+  for (i=0, rr=w06, cs=w06; i<5; ++i) *rr++ = exp( *cs++ );
+  w03 = 0.;
+  casadi_fill(w08, 5, 1.);
+  casadi_mtimes_dense(w08, 1, 5, w06, 1, (&w03), 0);
+  for (i=0, rr=w06; i<5; ++i) (*rr++) /= w03;
+  casadi_kron_dense(w04, 5, 1, w06, 5, 1, w09);
+  for (rr=(&w03), cs=w02+1; cs!=w02+2; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w04);
   for (i=0, rr=w04, cs=w04; i<5; ++i) (*rr++)  = (w03-(*cs++));
   for (i=0, rr=w04, cs=w04; i<5; ++i) *rr++ = casadi_sq( *cs++ );
   w03 = 9.0227520000000005e-02;
   for (i=0, rr=w04; i<5; ++i) (*rr++) /= w03;
   for (i=0, rr=w04, cs=w04; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=wr02;
-  res1[0]=(&w03);
-  if (casadi_f65(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w03), cs=w04+0; cs!=w04+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w05), cs=w04+1; cs!=w04+2; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w05);
+  for (rr=(&w05), cs=w04+2; cs!=w04+3; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w05);
+  for (rr=(&w05), cs=w04+3; cs!=w04+4; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w05);
+  for (rr=(&w05), cs=w04+4; cs!=w04+5; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w05);
   for (i=0, rr=w04; i<5; ++i) (*rr++) -= w03;
   for (i=0, rr=w04, cs=w04; i<5; ++i) *rr++ = exp( *cs++ );
   w03 = 0.;
-  casadi_fill(w05, 5, 1.);
-  casadi_mtimes_dense(w05, 1, 5, w04, 1, (&w03), 0);
+  casadi_fill(w06, 5, 1.);
+  casadi_mtimes_dense(w06, 1, 5, w04, 1, (&w03), 0);
   for (i=0, rr=w04; i<5; ++i) (*rr++) /= w03;
-  casadi_kron_dense(w07, 25, 1, w04, 5, 1, w08);
-  w03 = wr02[628];
-  casadi_copy(casadi_c2, 5, w04);
+  casadi_kron_dense(w09, 25, 1, w04, 5, 1, w10);
+  for (rr=(&w03), cs=w07+1; cs!=w07+2; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w04);
   for (i=0, rr=w04, cs=w04; i<5; ++i) (*rr++)  = (w03-(*cs++));
   for (i=0, rr=w04, cs=w04; i<5; ++i) *rr++ = casadi_sq( *cs++ );
   w03 = 9.0227520000000005e-02;
   for (i=0, rr=w04; i<5; ++i) (*rr++) /= w03;
   for (i=0, rr=w04, cs=w04; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=wr02;
-  res1[0]=(&w03);
-  if (casadi_f66(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w03), cs=w04+0; cs!=w04+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w05), cs=w04+1; cs!=w04+2; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w05);
+  for (rr=(&w05), cs=w04+2; cs!=w04+3; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w05);
+  for (rr=(&w05), cs=w04+3; cs!=w04+4; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w05);
+  for (rr=(&w05), cs=w04+4; cs!=w04+5; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w05);
   for (i=0, rr=w04; i<5; ++i) (*rr++) -= w03;
   for (i=0, rr=w04, cs=w04; i<5; ++i) *rr++ = exp( *cs++ );
   w03 = 0.;
-  casadi_fill(w05, 5, 1.);
-  casadi_mtimes_dense(w05, 1, 5, w04, 1, (&w03), 0);
+  casadi_fill(w06, 5, 1.);
+  casadi_mtimes_dense(w06, 1, 5, w04, 1, (&w03), 0);
   for (i=0, rr=w04; i<5; ++i) (*rr++) /= w03;
-  casadi_kron_dense(w08, 125, 1, w04, 5, 1, w09);
-  for (i=0, rr=w01, cr=wr01, cs=w09; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  casadi_kron_dense(w10, 125, 1, w04, 5, 1, w11);
+  for (i=0, rr=w01, cr=wr01, cs=w11; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
   w03 = arg[0] ? arg[0][0] : 0;
-  rr=w10;
+  rr=w12;
   for (i=0, cs=wr00; i<664; ++i) *rr++ = *cs++;
   *rr++ = w03;
-  for (i=0, cs=wr02; i<629; ++i) *rr++ = *cs++;
-  arg1[0]=w10;
-  res1[0]=(&w11);
-  if (casadi_f67(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w01; i<625; ++i) (*rr++) *= w11;
-  w11 = wr00[37];
-  wr09 = wr02+0;
-  for (i=0, rr=w09, cs=wr09; i<625; ++i) (*rr++)  = (w11*(*cs++));
-  for (i=0, rr=w01, cs=w09; i<625; ++i) (*rr++) -= (*cs++);
+  for (i=0, cs=w02; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w07; i<2; ++i) *rr++ = *cs++;
+  arg1[0]=w12;
+  res1[0]=(&w05);
+  if (casadi_f53(arg1, res1, iw, w, 0)) return 1;
+  for (i=0, rr=w01; i<625; ++i) (*rr++) *= w05;
+  w05 = wr00[37];
+  wr11 = arg[1] ? arg[1] : casadi_zeros;
+  for (i=0, rr=w13, cs=wr11; i<625; ++i) (*rr++)  = (w05*(*cs++));
+  for (i=0, rr=w01, cs=w13; i<625; ++i) (*rr++) -= (*cs++);
   casadi_copy(w01, 625, res[0]);
-  wr12 = wr02+627;
-  if (res[0]) casadi_copy(wr12, 2, res[0]+625);
-  wr13 = wr02+625;
+  if (res[0]) casadi_copy(w07, 2, res[0]+625);
   casadi_clear(w14, 2);
-  w11 = wr00[10];
+  w05 = wr00[10];
   w15 = wr00[11];
   w16 = wr00[12];
   w17 = wr00[13];
   rr=w18;
-  *rr++ = w11;
+  *rr++ = w05;
   *rr++ = w15;
   *rr++ = w16;
   *rr++ = w17;
-  arg1[0]=wr13;
+  arg1[0]=w02;
   arg1[1]=w18;
   res1[0]=w19;
-  if (casadi_f21(arg1, res1, iw, w, 0)) return 1;
-  w11 = 5.0000000000000000e-01;
+  if (casadi_f18(arg1, res1, iw, w, 0)) return 1;
+  w05 = 5.0000000000000000e-01;
   w15 = cos( w03 );
-  w11 *= w15;
+  w05 *= w15;
   w16 = 1.8000000000000000e+00;
   w17 = 3.;
   w17 *= w03;
   w20 = sin( w17 );
   w16 *= w20;
-  w11 += w16;
-  w11 = (- w11 );
+  w05 += w16;
+  w05 = (- w05 );
   w16 = -8.0000000000000004e-01;
   w21 = (2.* w03 );
   w22 = sin( w21 );
@@ -21718,16 +23006,16 @@ static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw
   w16 += w23;
   w16 = (- w16 );
   rr=w25;
-  *rr++ = w11;
+  *rr++ = w05;
   *rr++ = w16;
   wr26 = wr00+16;
-  w11 = 6.0000000000000009e-01;
+  w05 = 6.0000000000000009e-01;
   w17 = cos( w17 );
-  w11 *= w17;
+  w05 *= w17;
   w17 = 5.0000000000000000e-01;
   w16 = sin( w03 );
   w17 *= w16;
-  w11 -= w17;
+  w05 -= w17;
   w17 = -4.0000000000000002e-01;
   w21 = cos( w21 );
   w17 *= w21;
@@ -21736,63 +23024,67 @@ static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw
   w21 *= w16;
   w17 -= w21;
   rr=w27;
-  *rr++ = w11;
+  *rr++ = w05;
   *rr++ = w17;
-  for (i=0, rr=w27, cs=wr12; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w27, cs=w07; i<2; ++i) (*rr++) -= (*cs++);
   for (i=0, rr=w26, cr=wr26, cs=w27; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
   for (i=0, rr=w25, cs=w26; i<2; ++i) (*rr++) += (*cs++);
   wr26 = wr00+14;
-  w11 = 5.0000000000000000e-01;
-  w11 *= w15;
+  w05 = 5.0000000000000000e-01;
+  w05 *= w15;
   w15 = 2.0000000000000001e-01;
   w15 *= w20;
-  w11 += w15;
+  w05 += w15;
   w15 = -2.0000000000000001e-01;
   w15 *= w22;
   w22 = -5.0000000000000000e-01;
   w22 *= w24;
   w15 += w22;
   rr=w28;
-  *rr++ = w11;
+  *rr++ = w05;
   *rr++ = w15;
-  for (i=0, rr=w28, cs=wr13; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w28, cs=w02; i<2; ++i) (*rr++) -= (*cs++);
   for (i=0, rr=w26, cr=wr26, cs=w28; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
   for (i=0, rr=w25, cs=w26; i<2; ++i) (*rr++) += (*cs++);
-  arg1[0]=wr02;
-  res1[0]=(&w11);
-  if (casadi_f68(arg1, res1, iw, w, 0)) return 1;
+  rr=w29;
+  for (i=0, cs=wr11; i<625; ++i) *rr++ = *cs++;
+  for (i=0, cs=w02; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w07; i<2; ++i) *rr++ = *cs++;
+  arg1[0]=w29;
+  res1[0]=(&w05);
+  if (casadi_f54(arg1, res1, iw, w, 0)) return 1;
   casadi_clear(w26, 2);
-  wr29 = wr00+20;
-  for (i=0, rr=w30, cs=wr29; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
-  for (rr=w31, cs=w30+0; cs!=w30+16; cs+=4) for (ct=cs+2; ct!=cs+4; ct+=1) *rr++ = *ct;
-  rr=w32;
+  wr30 = wr00+20;
+  for (i=0, rr=w31, cs=wr30; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
+  for (rr=w32, cs=w31+0; cs!=w31+16; cs+=4) for (ct=cs+2; ct!=cs+4; ct+=1) *rr++ = *ct;
+  rr=w33;
   for (i=0, cs=w28; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w27; i<2; ++i) *rr++ = *cs++;
-  casadi_mtimes_dense(w31, 2, 4, w32, 1, w26, 0);
-  for (i=0, rr=w28, cs=w26; i<2; ++i) (*rr++)  = (w11*(*cs++));
+  casadi_mtimes_dense(w32, 2, 4, w33, 1, w26, 0);
+  for (i=0, rr=w28, cs=w26; i<2; ++i) (*rr++)  = (w05*(*cs++));
   w15 = wr00[36];
   for (i=0, rr=w28; i<2; ++i) (*rr++) /= w15;
   for (i=0, rr=w28, cs=w28; i<2; ++i) *rr++ = tanh( *cs++ );
-  for (i=0, rr=w28, cs=w28; i<2; ++i) (*rr++)  = (w11*(*cs++));
+  for (i=0, rr=w28, cs=w28; i<2; ++i) (*rr++)  = (w05*(*cs++));
   wr27 = wr00+18;
   for (i=0, rr=w27, cr=wr27, cs=w26; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
   for (i=0, rr=w28, cs=w27; i<2; ++i) (*rr++) += (*cs++);
   for (i=0, rr=w25, cs=w28; i<2; ++i) (*rr++) += (*cs++);
   casadi_mtimes_dense(w19, 2, 2, w25, 1, w14, 0);
   casadi_clear(w25, 2);
-  arg1[0]=wr13;
-  arg1[1]=wr12;
+  arg1[0]=w02;
+  arg1[1]=w07;
   arg1[2]=w18;
   res1[0]=w19;
-  if (casadi_f22(arg1, res1, iw, w, 0)) return 1;
-  casadi_mtimes_dense(w19, 2, 2, wr12, 1, w25, 0);
-  arg1[0]=wr13;
+  if (casadi_f19(arg1, res1, iw, w, 0)) return 1;
+  casadi_mtimes_dense(w19, 2, 2, w07, 1, w25, 0);
+  arg1[0]=w02;
   arg1[1]=w18;
   res1[0]=w28;
-  if (casadi_f23(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f20(arg1, res1, iw, w, 0)) return 1;
   for (i=0, rr=w25, cs=w28; i<2; ++i) (*rr++) += (*cs++);
   for (i=0, rr=w14, cs=w25; i<2; ++i) (*rr++) += (*cs++);
-  w11 = wr00[663];
+  w05 = wr00[663];
   w15 = 10.;
   w22 = sin( w03 );
   w15 *= w22;
@@ -21802,21 +23094,21 @@ static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw
   rr=w25;
   *rr++ = w15;
   *rr++ = w22;
-  for (i=0, rr=w25, cs=w25; i<2; ++i) (*rr++)  = (w11*(*cs++));
+  for (i=0, rr=w25, cs=w25; i<2; ++i) (*rr++)  = (w05*(*cs++));
   for (i=0, rr=w14, cs=w25; i<2; ++i) (*rr++) -= (*cs++);
-  wr33 = wr00+0;
-  arg1[0]=wr13;
-  arg1[1]=wr12;
+  wr34 = wr00+0;
+  arg1[0]=w02;
+  arg1[1]=w07;
   arg1[2]=w14;
-  arg1[3]=wr33;
+  arg1[3]=wr34;
   res1[0]=w25;
-  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f11(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w25, 2, res[0]+627);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_fbc_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f62(arg, res, iw, w, mem);
+  return casadi_f52(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_fbc_rhs_checkout(void) {
@@ -21860,336 +23152,335 @@ CASADI_SYMBOL_EXPORT const char* paper_fbc_rhs_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* paper_fbc_rhs_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
-    case 1: return casadi_s28;
-    case 2: return casadi_s23;
+    case 0: return casadi_s4;
+    case 1: return casadi_s24;
+    case 2: return casadi_s19;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* paper_fbc_rhs_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s28;
+    case 0: return casadi_s24;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int paper_fbc_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 10;
-  if (sz_res) *sz_res = 4;
+  if (sz_arg) *sz_arg = 7;
+  if (sz_res) *sz_res = 3;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 5435;
+  if (sz_w) *sz_w = 4810;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_fbc_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 10*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 5435*sizeof(casadi_real);
+  if (sz_w) *sz_w = 4810*sizeof(casadi_real);
   return 0;
 }
 
 /* jac_paper_fbc_rhs:(t,x[629],p[664],out_ode[629x1,0nz])->(jac_ode_t[629x1,2nz],jac_ode_x[629x629,3135nz],jac_ode_p[629x664,1310nz]) */
-static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f55(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
-  casadi_real **res1=res+3, *rr, *w000=w+2680, w002, *w003=w+7127, w004, *w005=w+7761, *w006=w+8386, *w008=w+9011, *w010=w+9015, *w011=w+9017, *w012=w+9019;
-  casadi_real w013, w014, w015, *w016=w+9021, *w017=w+9025, w018, w019, w020, w021, w022, w023, w024;
-  casadi_real w025, w026, w027, w028, *w029=w+9029, *w030=w+9031, w031, w032, w033, w034, *w035=w+9033, *w036=w+9035;
-  casadi_real *w037=w+9037, *w038=w+9039, *w039=w+9041, *w040=w+9057, *w041=w+9073, *w042=w+9081, *w043=w+9085, *w044=w+9087, *w045=w+9089, *w046=w+9091, *w047=w+9093, *w048=w+9095;
-  casadi_real w049, w050, w051, w052, *w053=w+9099, *w055=w+9109, *w056=w+9113, *w057=w+9117, *w058=w+9121, w059, w060, *w093=w+9141;
-  casadi_real w094, w095, w096, w097, *w103=w+9149, *w104=w+9157, *w105=w+9207, w106, w107, w108, w109, *w110=w+9257;
-  casadi_real *w111=w+9259, *w112=w+9261, *w113=w+9263, *w114=w+9275, *w115=w+9299, *w116=w+9323, *w117=w+9327, *w118=w+9331, *w119=w+9335, *w120=w+9367, *w121=w+9399, *w122=w+9403;
-  casadi_real *w123=w+9407, *w124=w+9411, *w125=w+9415, *w126=w+9419, *w127=w+9423, *w128=w+9427, *w129=w+9439, *w130=w+9441, *w131=w+9443, *w132=w+9445, *w133=w+9447, *w134=w+9449;
-  casadi_real *w135=w+9451, *w136=w+9453, *w137=w+9455, *w138=w+9457, *w139=w+9459, *w140=w+9461, *w141=w+9463, *w142=w+9513, *w143=w+9583, *w144=w+9603, *w145=w+10229, *w146=w+10855;
-  casadi_real *w147=w+10925, *w148=w+10927, *w149=w+10929, *w150=w+10931, *w151=w+10933, *w152=w+10935, *w153=w+10937, *w154=w+10939, *w155=w+11566, *w156=w+12193, *w157=w+13487, *w158=w+13492;
-  casadi_real *w159=w+13497, *w160=w+13502, *w161=w+13507, *w162=w+13512, *w163=w+13517, *w164=w+13542, *w165=w+13547, *w166=w+13552, *w167=w+13557, *w168=w+13682, *w169=w+13687, *w170=w+13692;
-  casadi_real *w171=w+13697, *w172=w+13702, *w173=w+13707, *w174=w+13712, *w175=w+13737, *w176=w+14365, *w177=w+14993, *w178=w+19440, *w179=w+22575;
+  casadi_real **res1=res+3, *rr, *w000=w+1422, w002, *w003=w+5869, w004, *w005=w+6503, *w007=w+7128, *w008=w+7132, *w009=w+7134, *w010=w+7136, w011;
+  casadi_real w012, w013, *w014=w+7138, *w015=w+7142, w016, w017, w018, w019, w020, w021, w022, w023;
+  casadi_real w024, w025, w026, *w027=w+7146, *w028=w+7148, w029, w030, w031, w032, *w033=w+7150, *w034=w+7152, *w035=w+7154;
+  casadi_real *w036=w+7156, *w037=w+7158, *w038=w+7783, *w039=w+8412, *w040=w+8428, *w041=w+8444, *w042=w+8452, *w043=w+8456, *w044=w+8458, *w045=w+8460, *w046=w+8462, *w047=w+8464;
+  casadi_real *w048=w+8466, w049, w050, w051, w052, *w053=w+8470, *w055=w+8480, *w056=w+8484, *w057=w+8488, *w058=w+8492, w059, *w092=w+8512;
+  casadi_real w093, w094, *w100=w+8520, *w101=w+8528, *w102=w+8578, w103, w104, w105, *w106=w+8628, *w107=w+8630, *w108=w+8632, *w109=w+8634;
+  casadi_real *w110=w+8646, *w111=w+8670, *w112=w+8694, *w113=w+8698, *w114=w+8702, *w115=w+8706, *w116=w+8738, *w117=w+8770, *w118=w+8774, *w119=w+8778, *w120=w+8782, *w121=w+8786;
+  casadi_real *w122=w+8790, *w123=w+8794, *w124=w+8798, *w125=w+8810, *w126=w+8812, *w127=w+8814, *w128=w+8816, *w129=w+8818, *w130=w+8820, *w131=w+8822, *w132=w+8824, *w133=w+8826;
+  casadi_real *w134=w+8828, *w135=w+8830, *w136=w+8832, *w137=w+8834, *w138=w+8836, *w139=w+8838, *w140=w+8888, *w141=w+8958, *w142=w+8978, *w143=w+9604, *w144=w+10230, *w145=w+10300;
+  casadi_real *w146=w+10302, *w147=w+10304, *w148=w+10306, *w149=w+10308, *w150=w+10310, *w151=w+10312, *w152=w+10314, *w153=w+10941, *w154=w+11568, *w155=w+12237, *w156=w+12242, *w157=w+12247;
+  casadi_real *w158=w+12252, *w159=w+12257, *w160=w+12262, *w161=w+12267, *w162=w+12292, *w163=w+12297, *w164=w+12302, *w165=w+12307, *w166=w+12432, *w167=w+12437, w168, *w169=w+12442;
+  casadi_real *w170=w+12447, *w171=w+12452, w172, w173, w174, w175, w176, *w177=w+13077, *w178=w+13082, *w179=w+13107, *w180=w+13735, *w181=w+14363;
+  casadi_real *w182=w+18810, *w183=w+21945;
   const casadi_int *cii;
-  const casadi_real **arg1=arg+4, *cr, *cs, *ct, *wr001, *wr006, *wr009, *wr010, *wr011, *wr030, *wr036, *wr039;
-  const casadi_real *wr046, *wr053;
+  const casadi_real **arg1=arg+4, *cr, *cs, *ct, *wr001, *wr005, *wr028, *wr034, *wr037, *wr039, *wr046, *wr053;
   casadi_clear(w000, 4447);
   wr001 = arg[2] ? arg[2] : casadi_zeros;
   w002 = wr001[37];
   casadi_fill(w003, 634, 1.);
   w004 = w003[0];
   casadi_copy(w003+1, 625, w005);
-  for (rr=w006, cs=w005+0; cs!=w005+625; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w006, cs=w006; i<625; ++i) (*rr++)  = (w002*(*cs++));
-  for (i=0, rr=w006, cs=w006; i<625; ++i) *rr++ = (- *cs++ );
-  casadi_clear(w008, 4);
-  wr009 = arg[1] ? arg[1] : casadi_zeros;
-  wr010 = wr009+625;
-  wr011 = wr009+627;
-  casadi_clear(w012, 2);
+  for (i=0, rr=w005, cs=w005; i<625; ++i) (*rr++)  = (w002*(*cs++));
+  for (i=0, rr=w005, cs=w005; i<625; ++i) *rr++ = (- *cs++ );
+  casadi_clear(w007, 4);
+  casadi_copy(arg[1] ? arg[1]+625 : 0, 2, w008);
+  casadi_copy(arg[1] ? arg[1]+627 : 0, 2, w009);
+  casadi_clear(w010, 2);
   w002 = wr001[10];
-  w013 = wr001[11];
-  w014 = wr001[12];
-  w015 = wr001[13];
-  rr=w016;
+  w011 = wr001[11];
+  w012 = wr001[12];
+  w013 = wr001[13];
+  rr=w014;
   *rr++ = w002;
+  *rr++ = w011;
+  *rr++ = w012;
   *rr++ = w013;
-  *rr++ = w014;
-  *rr++ = w015;
-  arg1[0]=wr010;
-  arg1[1]=w016;
-  res1[0]=w017;
-  if (casadi_f21(arg1, res1, iw, w, 0)) return 1;
+  arg1[0]=w008;
+  arg1[1]=w014;
+  res1[0]=w015;
+  if (casadi_f18(arg1, res1, iw, w, 0)) return 1;
   w002 = 5.0000000000000000e-01;
-  w013 = arg[0] ? arg[0][0] : 0;
-  w014 = cos( w013 );
-  w015  = (w002*w014);
-  w018 = 1.8000000000000000e+00;
-  w019 = 3.;
-  w020  = (w019*w013);
-  w021 = sin( w020 );
-  w022  = (w018*w021);
-  w015 += w022;
-  w015 = (- w015 );
-  w022 = -8.0000000000000004e-01;
-  w023 = (2.* w013 );
-  w024 = sin( w023 );
-  w025  = (w022*w024);
-  w026 = -5.0000000000000000e-01;
-  w027 = cos( w013 );
-  w028  = (w026*w027);
-  w025 += w028;
-  w025 = (- w025 );
-  rr=w029;
-  *rr++ = w015;
-  *rr++ = w025;
-  wr030 = wr001+16;
-  w015 = 6.0000000000000009e-01;
-  w025 = cos( w020 );
-  w025  = (w015*w025);
-  w028 = 5.0000000000000000e-01;
-  w031 = sin( w013 );
-  w031  = (w028*w031);
-  w025 -= w031;
-  w031 = -4.0000000000000002e-01;
-  w032 = cos( w023 );
+  w011 = arg[0] ? arg[0][0] : 0;
+  w012 = cos( w011 );
+  w013  = (w002*w012);
+  w016 = 1.8000000000000000e+00;
+  w017 = 3.;
+  w018  = (w017*w011);
+  w019 = sin( w018 );
+  w020  = (w016*w019);
+  w013 += w020;
+  w013 = (- w013 );
+  w020 = -8.0000000000000004e-01;
+  w021 = (2.* w011 );
+  w022 = sin( w021 );
+  w023  = (w020*w022);
+  w024 = -5.0000000000000000e-01;
+  w025 = cos( w011 );
+  w026  = (w024*w025);
+  w023 += w026;
+  w023 = (- w023 );
+  rr=w027;
+  *rr++ = w013;
+  *rr++ = w023;
+  wr028 = wr001+16;
+  w013 = 6.0000000000000009e-01;
+  w023 = cos( w018 );
+  w023  = (w013*w023);
+  w026 = 5.0000000000000000e-01;
+  w029 = sin( w011 );
+  w029  = (w026*w029);
+  w023 -= w029;
+  w029 = -4.0000000000000002e-01;
+  w030 = cos( w021 );
+  w030  = (w029*w030);
+  w031 = -5.0000000000000000e-01;
+  w032 = sin( w011 );
   w032  = (w031*w032);
-  w033 = -5.0000000000000000e-01;
-  w034 = sin( w013 );
-  w034  = (w033*w034);
-  w032 -= w034;
+  w030 -= w032;
+  rr=w033;
+  *rr++ = w023;
+  *rr++ = w030;
+  for (i=0, rr=w033, cs=w009; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w034, cr=wr028, cs=w033; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w027, cs=w034; i<2; ++i) (*rr++) += (*cs++);
+  wr034 = wr001+14;
+  w023 = 5.0000000000000000e-01;
+  w012  = (w023*w012);
+  w030 = 2.0000000000000001e-01;
+  w019  = (w030*w019);
+  w012 += w019;
+  w019 = -2.0000000000000001e-01;
+  w022  = (w019*w022);
+  w032 = -5.0000000000000000e-01;
+  w025  = (w032*w025);
+  w022 += w025;
   rr=w035;
-  *rr++ = w025;
-  *rr++ = w032;
-  for (i=0, rr=w035, cs=wr011; i<2; ++i) (*rr++) -= (*cs++);
-  for (i=0, rr=w036, cr=wr030, cs=w035; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w029, cs=w036; i<2; ++i) (*rr++) += (*cs++);
-  wr036 = wr001+14;
-  w025 = 5.0000000000000000e-01;
-  w014  = (w025*w014);
-  w032 = 2.0000000000000001e-01;
-  w021  = (w032*w021);
-  w014 += w021;
-  w021 = -2.0000000000000001e-01;
-  w024  = (w021*w024);
-  w034 = -5.0000000000000000e-01;
-  w027  = (w034*w027);
-  w024 += w027;
-  rr=w037;
-  *rr++ = w014;
-  *rr++ = w024;
-  for (i=0, rr=w037, cs=wr010; i<2; ++i) (*rr++) -= (*cs++);
-  for (i=0, rr=w038, cr=wr036, cs=w037; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w029, cs=w038; i<2; ++i) (*rr++) += (*cs++);
-  arg1[0]=wr009;
-  res1[0]=(&w014);
-  if (casadi_f68(arg1, res1, iw, w, 0)) return 1;
-  casadi_clear(w038, 2);
+  *rr++ = w012;
+  *rr++ = w022;
+  for (i=0, rr=w035, cs=w008; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w036, cr=wr034, cs=w035; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w027, cs=w036; i<2; ++i) (*rr++) += (*cs++);
+  wr037 = arg[1] ? arg[1] : casadi_zeros;
+  rr=w038;
+  for (i=0, cs=wr037; i<625; ++i) *rr++ = *cs++;
+  for (i=0, cs=w008; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w009; i<2; ++i) *rr++ = *cs++;
+  arg1[0]=w038;
+  res1[0]=(&w012);
+  if (casadi_f54(arg1, res1, iw, w, 0)) return 1;
+  casadi_clear(w036, 2);
   wr039 = wr001+20;
   for (i=0, rr=w040, cs=wr039; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
   for (rr=w041, cs=w040+0; cs!=w040+16; cs+=4) for (ct=cs+2; ct!=cs+4; ct+=1) *rr++ = *ct;
   rr=w042;
-  for (i=0, cs=w037; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w035; i<2; ++i) *rr++ = *cs++;
-  casadi_mtimes_dense(w041, 2, 4, w042, 1, w038, 0);
-  for (i=0, rr=w043, cs=w038; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  w024 = wr001[36];
-  for (i=0, rr=w043; i<2; ++i) (*rr++) /= w024;
+  for (i=0, cs=w033; i<2; ++i) *rr++ = *cs++;
+  casadi_mtimes_dense(w041, 2, 4, w042, 1, w036, 0);
+  for (i=0, rr=w043, cs=w036; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  w022 = wr001[36];
+  for (i=0, rr=w043; i<2; ++i) (*rr++) /= w022;
   for (i=0, rr=w044, cs=w043; i<2; ++i) *rr++ = tanh( *cs++ );
-  for (i=0, rr=w045, cs=w044; i<2; ++i) (*rr++)  = (w014*(*cs++));
+  for (i=0, rr=w045, cs=w044; i<2; ++i) (*rr++)  = (w012*(*cs++));
   wr046 = wr001+18;
-  for (i=0, rr=w047, cr=wr046, cs=w038; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w047, cr=wr046, cs=w036; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
   for (i=0, rr=w045, cs=w047; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w029, cs=w045; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w017, 2, 2, w029, 1, w012, 0);
+  for (i=0, rr=w027, cs=w045; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w015, 2, 2, w027, 1, w010, 0);
   casadi_clear(w045, 2);
-  arg1[0]=wr010;
-  arg1[1]=wr011;
-  arg1[2]=w016;
+  arg1[0]=w008;
+  arg1[1]=w009;
+  arg1[2]=w014;
   res1[0]=w048;
-  if (casadi_f22(arg1, res1, iw, w, 0)) return 1;
-  casadi_mtimes_dense(w048, 2, 2, wr011, 1, w045, 0);
-  arg1[0]=wr010;
-  arg1[1]=w016;
+  if (casadi_f19(arg1, res1, iw, w, 0)) return 1;
+  casadi_mtimes_dense(w048, 2, 2, w009, 1, w045, 0);
+  arg1[0]=w008;
+  arg1[1]=w014;
   res1[0]=w047;
-  if (casadi_f23(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f20(arg1, res1, iw, w, 0)) return 1;
   for (i=0, rr=w045, cs=w047; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w012, cs=w045; i<2; ++i) (*rr++) += (*cs++);
-  w027 = wr001[663];
+  for (i=0, rr=w010, cs=w045; i<2; ++i) (*rr++) += (*cs++);
+  w025 = wr001[663];
   w049 = 10.;
-  w050 = sin( w013 );
+  w050 = sin( w011 );
   w050  = (w049*w050);
   w051 = 10.;
-  w052 = cos( w013 );
+  w052 = cos( w011 );
   w052  = (w051*w052);
   rr=w045;
   *rr++ = w050;
   *rr++ = w052;
-  for (i=0, rr=w047, cs=w045; i<2; ++i) (*rr++)  = (w027*(*cs++));
-  for (i=0, rr=w012, cs=w047; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w047, cs=w045; i<2; ++i) (*rr++)  = (w025*(*cs++));
+  for (i=0, rr=w010, cs=w047; i<2; ++i) (*rr++) -= (*cs++);
   wr053 = wr001+0;
-  arg1[0]=wr010;
-  arg1[1]=wr011;
-  arg1[2]=w012;
+  arg1[0]=w008;
+  arg1[1]=w009;
+  arg1[2]=w010;
   arg1[3]=wr053;
   arg1[4]=0;
   res1[0]=w055;
   res1[1]=w056;
   res1[2]=w057;
   res1[3]=w058;
-  if (casadi_f56(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f46(arg1, res1, iw, w, 0)) return 1;
   w050 = 1.;
   w052 = w050;
-  for (rr=(&w050), cs=(&w052)+0; cs!=(&w052)+1; cs+=1) *rr++ = *cs;
-  w059 = 1.;
-  w060 = w059;
-  for (rr=(&w059), cs=(&w060)+0; cs!=(&w060)+1; cs+=1) *rr++ = *cs;
-  rr=w012;
-  *rr++ = w050;
+  w050 = 1.;
+  w059 = w050;
+  rr=w010;
+  *rr++ = w052;
   *rr++ = w059;
-  casadi_mtimes(w055, casadi_s3, w012, casadi_s90, w008, casadi_s89, w, 0);
-  casadi_project(w008, casadi_s89, w093, casadi_s91, w);
-  casadi_clear(w008, 4);
-  w094 = 1.;
-  w095 = w094;
-  for (rr=(&w094), cs=(&w095)+0; cs!=(&w095)+1; cs+=1) *rr++ = *cs;
-  w096 = 1.;
-  w097 = w096;
-  for (rr=(&w096), cs=(&w097)+0; cs!=(&w097)+1; cs+=1) *rr++ = *cs;
-  rr=w012;
+  casadi_mtimes(w055, casadi_s27, w010, casadi_s91, w007, casadi_s90, w, 0);
+  casadi_project(w007, casadi_s90, w092, casadi_s92, w);
+  casadi_clear(w007, 4);
+  w050 = 1.;
+  w093 = w050;
+  w050 = 1.;
+  w094 = w050;
+  rr=w010;
+  *rr++ = w093;
   *rr++ = w094;
-  *rr++ = w096;
-  casadi_mtimes(w056, casadi_s3, w012, casadi_s93, w008, casadi_s92, w, 0);
-  casadi_project(w008, casadi_s92, w103, casadi_s91, w);
-  for (i=0, rr=w093, cs=w103; i<8; ++i) (*rr++) += (*cs++);
-  casadi_project(w093, casadi_s91, w104, casadi_s94, w);
-  casadi_clear(w105, 50);
-  casadi_clear(w012, 2);
-  w106 = cos( w020 );
-  w019 *= w004;
-  w106 *= w019;
-  w018 *= w106;
-  w107 = sin( w013 );
-  w107 *= w004;
-  w002 *= w107;
-  w018 -= w002;
-  w018 = (- w018 );
-  w002 = cos( w023 );
-  w108 = (2.* w004 );
-  w002 *= w108;
-  w022 *= w002;
-  w109 = sin( w013 );
-  w109 *= w004;
-  w026 *= w109;
-  w022 -= w026;
-  w022 = (- w022 );
+  casadi_mtimes(w056, casadi_s27, w010, casadi_s94, w007, casadi_s93, w, 0);
+  casadi_project(w007, casadi_s93, w100, casadi_s92, w);
+  for (i=0, rr=w092, cs=w100; i<8; ++i) (*rr++) += (*cs++);
+  casadi_project(w092, casadi_s92, w101, casadi_s95, w);
+  casadi_clear(w102, 50);
+  casadi_clear(w010, 2);
+  w050 = cos( w018 );
+  w017 *= w004;
+  w050 *= w017;
+  w016 *= w050;
+  w103 = sin( w011 );
+  w103 *= w004;
+  w002 *= w103;
+  w016 -= w002;
+  w016 = (- w016 );
+  w002 = cos( w021 );
+  w104 = (2.* w004 );
+  w002 *= w104;
+  w020 *= w002;
+  w105 = sin( w011 );
+  w105 *= w004;
+  w024 *= w105;
+  w020 -= w024;
+  w020 = (- w020 );
   rr=w047;
-  *rr++ = w018;
-  *rr++ = w022;
-  w018 = cos( w013 );
-  w018 *= w004;
-  w028 *= w018;
-  w020 = sin( w020 );
-  w020 *= w019;
-  w015 *= w020;
-  w028 += w015;
-  w028 = (- w028 );
-  w015 = cos( w013 );
-  w015 *= w004;
-  w033 *= w015;
-  w023 = sin( w023 );
-  w023 *= w108;
-  w031 *= w023;
-  w033 += w031;
-  w033 = (- w033 );
-  rr=w110;
-  *rr++ = w028;
-  *rr++ = w033;
-  for (i=0, rr=w110, cr=wr030, cs=w110; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w047, cs=w110; i<2; ++i) (*rr++) += (*cs++);
-  w032 *= w106;
-  w025 *= w107;
-  w032 -= w025;
-  w021 *= w002;
-  w034 *= w109;
-  w021 -= w034;
-  rr=w110;
-  *rr++ = w032;
-  *rr++ = w021;
-  for (i=0, rr=w110, cr=wr036, cs=w110; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w047, cs=w110; i<2; ++i) (*rr++) += (*cs++);
-  casadi_fill(w110, 2, 1.);
+  *rr++ = w016;
+  *rr++ = w020;
+  w016 = cos( w011 );
+  w016 *= w004;
+  w026 *= w016;
+  w018 = sin( w018 );
+  w018 *= w017;
+  w013 *= w018;
+  w026 += w013;
+  w026 = (- w026 );
+  w013 = cos( w011 );
+  w013 *= w004;
+  w031 *= w013;
+  w021 = sin( w021 );
+  w021 *= w104;
+  w029 *= w021;
+  w031 += w029;
+  w031 = (- w031 );
+  rr=w106;
+  *rr++ = w026;
+  *rr++ = w031;
+  for (i=0, rr=w106, cr=wr028, cs=w106; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w047, cs=w106; i<2; ++i) (*rr++) += (*cs++);
+  w030 *= w050;
+  w023 *= w103;
+  w030 -= w023;
+  w019 *= w002;
+  w032 *= w105;
+  w019 -= w032;
+  rr=w106;
+  *rr++ = w030;
+  *rr++ = w019;
+  for (i=0, rr=w106, cr=wr034, cs=w106; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w047, cs=w106; i<2; ++i) (*rr++) += (*cs++);
+  casadi_fill(w106, 2, 1.);
   for (i=0, rr=w044, cs=w044; i<2; ++i) *rr++ = casadi_sq( *cs++ );
-  for (i=0, rr=w110, cs=w044; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w106, cs=w044; i<2; ++i) (*rr++) -= (*cs++);
   casadi_clear(w044, 2);
-  rr=w008;
-  *rr++ = w032;
-  *rr++ = w021;
-  *rr++ = w028;
-  *rr++ = w033;
-  casadi_mtimes_dense(w041, 2, 4, w008, 1, w044, 0);
-  for (i=0, rr=w111, cs=w044; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w111; i<2; ++i) (*rr++) /= w024;
-  for (i=0, rr=w111, cr=w110, cs=w111; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w111, cs=w111; i<2; ++i) (*rr++)  = (w014*(*cs++));
+  rr=w007;
+  *rr++ = w030;
+  *rr++ = w019;
+  *rr++ = w026;
+  *rr++ = w031;
+  casadi_mtimes_dense(w041, 2, 4, w007, 1, w044, 0);
+  for (i=0, rr=w107, cs=w044; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w107; i<2; ++i) (*rr++) /= w022;
+  for (i=0, rr=w107, cr=w106, cs=w107; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w107, cs=w107; i<2; ++i) (*rr++)  = (w012*(*cs++));
   for (i=0, rr=w044, cr=wr046, cs=w044; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w111, cs=w044; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w047, cs=w111; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w017, 2, 2, w047, 1, w012, 0);
-  w032 = cos( w013 );
-  w032 *= w004;
-  w049 *= w032;
-  w032 = sin( w013 );
-  w032 *= w004;
-  w051 *= w032;
+  for (i=0, rr=w107, cs=w044; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w047, cs=w107; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w015, 2, 2, w047, 1, w010, 0);
+  w030 = cos( w011 );
+  w030 *= w004;
+  w049 *= w030;
+  w030 = sin( w011 );
+  w030 *= w004;
+  w051 *= w030;
   w051 = (- w051 );
   rr=w047;
   *rr++ = w049;
   *rr++ = w051;
-  for (i=0, rr=w047, cs=w047; i<2; ++i) (*rr++)  = (w027*(*cs++));
-  for (i=0, rr=w012, cs=w047; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w047, cs=w047; i<2; ++i) (*rr++)  = (w025*(*cs++));
+  for (i=0, rr=w010, cs=w047; i<2; ++i) (*rr++) -= (*cs++);
   casadi_clear(w047, 2);
-  casadi_sparsify(wr036, (&w027), casadi_s20, 0);
-  w027 *= w050;
-  w027 = (- w027 );
-  casadi_densify((&w027), casadi_s20, w111, 0);
+  casadi_sparsify(wr034, (&w025), casadi_s16, 0);
+  w025 *= w052;
+  w025 = (- w025 );
+  casadi_densify((&w025), casadi_s16, w107, 0);
   casadi_clear(w044, 2);
-  w027 = (- w050 );
+  w025 = (- w052 );
   rr=(&w049);
-  *rr++ = w027;
-  casadi_mtimes_dense_sparse(w041, 2, (&w049), casadi_s35, w044);
-  for (i=0, rr=w112, cs=w044; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w112; i<2; ++i) (*rr++) /= w024;
-  for (i=0, rr=w112, cr=w110, cs=w112; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w112, cs=w112; i<2; ++i) (*rr++)  = (w014*(*cs++));
+  *rr++ = w025;
+  casadi_mtimes_dense_sparse(w041, 2, (&w049), casadi_s32, w044);
+  for (i=0, rr=w108, cs=w044; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w108; i<2; ++i) (*rr++) /= w022;
+  for (i=0, rr=w108, cr=w106, cs=w108; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w108, cs=w108; i<2; ++i) (*rr++)  = (w012*(*cs++));
   for (i=0, rr=w044, cr=wr046, cs=w044; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w112, cs=w044; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w111, cs=w112; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w017, 2, 2, w111, 1, w047, 0);
-  casadi_clear(w111, 2);
-  rr=w112;
-  *rr++ = w050;
+  for (i=0, rr=w108, cs=w044; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w107, cs=w108; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w015, 2, 2, w107, 1, w047, 0);
+  casadi_clear(w107, 2);
+  rr=w108;
+  *rr++ = w052;
   *rr++ = w059;
-  casadi_densify(w112, casadi_s36, w113, 0);
+  casadi_densify(w108, casadi_s33, w109, 0);
   w049 = 1.;
-  w027 = w049;
-  for (rr=(&w049), cs=(&w027)+0; cs!=(&w027)+1; cs+=1) *rr++ = *cs;
-  rr=(&w027);
+  w025 = w049;
+  for (rr=(&w049), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  rr=(&w025);
   *rr++ = w049;
   w049 = 1.;
   w051 = w049;
@@ -22197,709 +23488,885 @@ static int casadi_f69(const casadi_real** arg, casadi_real** res, casadi_int* iw
   rr=(&w051);
   *rr++ = w049;
   w049 = 1.;
-  w032 = w049;
-  for (rr=(&w049), cs=(&w032)+0; cs!=(&w032)+1; cs+=1) *rr++ = *cs;
-  rr=(&w032);
+  w030 = w049;
+  for (rr=(&w049), cs=(&w030)+0; cs!=(&w030)+1; cs+=1) *rr++ = *cs;
+  rr=(&w030);
   *rr++ = w049;
   w049 = 1.;
   w004 = w049;
   for (rr=(&w049), cs=(&w004)+0; cs!=(&w004)+1; cs+=1) *rr++ = *cs;
   rr=(&w004);
   *rr++ = w049;
-  rr=w008;
-  *rr++ = w027;
+  rr=w007;
+  *rr++ = w025;
   *rr++ = w051;
-  *rr++ = w032;
+  *rr++ = w030;
   *rr++ = w004;
-  casadi_densify(w008, casadi_s37, w114, 0);
-  arg1[0]=wr010;
-  arg1[1]=w016;
+  casadi_densify(w007, casadi_s34, w110, 0);
+  arg1[0]=w008;
+  arg1[1]=w014;
   arg1[2]=0;
-  arg1[3]=w113;
-  arg1[4]=w114;
-  res1[0]=w115;
-  if (casadi_f57(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w115, 4, w008);
-  casadi_copy(w115+4, 4, w056);
-  casadi_copy(w115+8, 4, w055);
-  casadi_copy(w115+12, 4, w116);
-  casadi_copy(w115+16, 4, w117);
-  casadi_copy(w115+20, 4, w118);
-  casadi_mtimes_dense(w008, 2, 2, w029, 1, w111, 0);
-  for (i=0, rr=w047, cs=w111; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w111, 2);
-  rr=w112;
-  *rr++ = w050;
+  arg1[3]=w109;
+  arg1[4]=w110;
+  res1[0]=w111;
+  if (casadi_f47(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w111, 4, w007);
+  casadi_copy(w111+4, 4, w056);
+  casadi_copy(w111+8, 4, w055);
+  casadi_copy(w111+12, 4, w112);
+  casadi_copy(w111+16, 4, w113);
+  casadi_copy(w111+20, 4, w114);
+  casadi_mtimes_dense(w007, 2, 2, w027, 1, w107, 0);
+  for (i=0, rr=w047, cs=w107; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w107, 2);
+  rr=w108;
+  *rr++ = w052;
   *rr++ = w059;
-  casadi_densify(w112, casadi_s38, w040, 0);
-  rr=w112;
+  casadi_densify(w108, casadi_s35, w040, 0);
+  rr=w108;
+  *rr++ = w093;
   *rr++ = w094;
-  *rr++ = w096;
-  casadi_densify(w112, casadi_s39, w039, 0);
-  rr=w008;
-  *rr++ = w027;
+  casadi_densify(w108, casadi_s36, w039, 0);
+  rr=w007;
+  *rr++ = w025;
   *rr++ = w051;
-  *rr++ = w032;
+  *rr++ = w030;
   *rr++ = w004;
-  casadi_densify(w008, casadi_s40, w119, 0);
-  arg1[0]=wr010;
-  arg1[1]=wr011;
-  arg1[2]=w016;
+  casadi_densify(w007, casadi_s37, w115, 0);
+  arg1[0]=w008;
+  arg1[1]=w009;
+  arg1[2]=w014;
   arg1[3]=0;
   arg1[4]=w040;
   arg1[5]=w039;
-  arg1[6]=w119;
-  res1[0]=w120;
-  if (casadi_f58(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w120, 4, w008);
-  casadi_copy(w120+4, 4, w121);
-  casadi_copy(w120+8, 4, w122);
-  casadi_copy(w120+12, 4, w123);
-  casadi_copy(w120+16, 4, w124);
-  casadi_copy(w120+20, 4, w125);
-  casadi_copy(w120+24, 4, w126);
-  casadi_copy(w120+28, 4, w127);
-  casadi_mtimes_dense(w008, 2, 2, wr011, 1, w111, 0);
-  rr=w112;
-  *rr++ = w050;
+  arg1[6]=w115;
+  res1[0]=w116;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w116, 4, w007);
+  casadi_copy(w116+4, 4, w117);
+  casadi_copy(w116+8, 4, w118);
+  casadi_copy(w116+12, 4, w119);
+  casadi_copy(w116+16, 4, w120);
+  casadi_copy(w116+20, 4, w121);
+  casadi_copy(w116+24, 4, w122);
+  casadi_copy(w116+28, 4, w123);
+  casadi_mtimes_dense(w007, 2, 2, w009, 1, w107, 0);
+  rr=w108;
+  *rr++ = w052;
   *rr++ = w059;
-  casadi_densify(w112, casadi_s36, w113, 0);
-  rr=w008;
-  *rr++ = w027;
+  casadi_densify(w108, casadi_s33, w109, 0);
+  rr=w007;
+  *rr++ = w025;
   *rr++ = w051;
-  *rr++ = w032;
+  *rr++ = w030;
   *rr++ = w004;
-  casadi_densify(w008, casadi_s37, w115, 0);
-  arg1[0]=wr010;
-  arg1[1]=w016;
+  casadi_densify(w007, casadi_s34, w111, 0);
+  arg1[0]=w008;
+  arg1[1]=w014;
   arg1[2]=0;
-  arg1[3]=w113;
-  arg1[4]=w115;
-  res1[0]=w128;
-  if (casadi_f59(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w128, 2, w010);
-  casadi_copy(w128+2, 2, w112);
-  casadi_copy(w128+4, 2, w044);
-  casadi_copy(w128+6, 2, w129);
-  casadi_copy(w128+8, 2, w130);
-  casadi_copy(w128+10, 2, w131);
-  for (i=0, rr=w111, cs=w010; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w047, cs=w111; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w111, 2);
-  casadi_sparsify(wr036, (&w027), casadi_s21, 0);
-  w027 *= w059;
-  w027 = (- w027 );
-  casadi_densify((&w027), casadi_s21, w036, 0);
-  casadi_clear(w010, 2);
-  w059 = (- w059 );
-  rr=(&w027);
-  *rr++ = w059;
-  casadi_mtimes_dense_sparse(w041, 2, (&w027), casadi_s41, w010);
-  for (i=0, rr=w132, cs=w010; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w132; i<2; ++i) (*rr++) /= w024;
-  for (i=0, rr=w132, cr=w110, cs=w132; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w132, cs=w132; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w010, cr=wr046, cs=w010; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w132, cs=w010; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w036, cs=w132; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w017, 2, 2, w036, 1, w111, 0);
-  casadi_clear(w036, 2);
-  casadi_mtimes_dense(w056, 2, 2, w029, 1, w036, 0);
-  for (i=0, rr=w111, cs=w036; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w036, 2);
-  casadi_mtimes_dense(w121, 2, 2, wr011, 1, w036, 0);
-  for (i=0, rr=w036, cs=w112; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w111, cs=w036; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w036, 2);
-  casadi_sparsify(wr030, (&w027), casadi_s20, 0);
-  w027 *= w094;
-  w027 = (- w027 );
-  casadi_densify((&w027), casadi_s20, w112, 0);
-  casadi_clear(w132, 2);
-  w027 = (- w094 );
-  rr=(&w059);
-  *rr++ = w027;
-  casadi_mtimes_dense_sparse(w041, 2, (&w059), casadi_s42, w132);
-  for (i=0, rr=w010, cs=w132; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w010; i<2; ++i) (*rr++) /= w024;
-  for (i=0, rr=w010, cr=w110, cs=w010; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w010, cs=w010; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w132, cr=wr046, cs=w132; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w010, cs=w132; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w112, cs=w010; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w017, 2, 2, w112, 1, w036, 0);
-  casadi_clear(w112, 2);
-  casadi_mtimes_dense_sparse(w048, 2, (&w094), casadi_s20, w112);
-  casadi_clear(w010, 2);
-  casadi_mtimes_dense(w122, 2, 2, wr011, 1, w010, 0);
-  for (i=0, rr=w112, cs=w010; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w036, cs=w112; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w112, 2);
-  casadi_sparsify(wr030, (&w059), casadi_s21, 0);
-  w059 *= w096;
-  w059 = (- w059 );
-  casadi_densify((&w059), casadi_s21, w030, 0);
-  casadi_clear(w010, 2);
-  w059 = (- w096 );
-  rr=(&w027);
-  *rr++ = w059;
-  casadi_mtimes_dense_sparse(w041, 2, (&w027), casadi_s43, w010);
-  for (i=0, rr=w132, cs=w010; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w132; i<2; ++i) (*rr++) /= w024;
-  for (i=0, rr=w132, cr=w110, cs=w132; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w132, cs=w132; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w010, cr=wr046, cs=w010; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w132, cs=w010; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w030, cs=w132; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w017, 2, 2, w030, 1, w112, 0);
-  casadi_clear(w030, 2);
-  casadi_mtimes_dense_sparse(w048, 2, (&w096), casadi_s21, w030);
-  casadi_clear(w132, 2);
-  casadi_mtimes_dense(w123, 2, 2, wr011, 1, w132, 0);
-  for (i=0, rr=w030, cs=w132; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w112, cs=w030; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w030, 2);
-  casadi_mtimes_dense(w055, 2, 2, w029, 1, w030, 0);
-  casadi_clear(w132, 2);
-  casadi_mtimes_dense(w124, 2, 2, wr011, 1, w132, 0);
-  for (i=0, rr=w132, cs=w044; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w030, cs=w132; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w132, 2);
-  casadi_mtimes_dense(w116, 2, 2, w029, 1, w132, 0);
-  casadi_clear(w044, 2);
-  casadi_mtimes_dense(w125, 2, 2, wr011, 1, w044, 0);
-  for (i=0, rr=w044, cs=w129; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w132, cs=w044; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w044, 2);
-  casadi_mtimes_dense(w117, 2, 2, w029, 1, w044, 0);
+  arg1[3]=w109;
+  arg1[4]=w111;
+  res1[0]=w124;
+  if (casadi_f49(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w124, 2, w108);
+  casadi_copy(w124+2, 2, w044);
+  casadi_copy(w124+4, 2, w125);
+  casadi_copy(w124+6, 2, w126);
+  casadi_copy(w124+8, 2, w127);
+  casadi_copy(w124+10, 2, w128);
+  for (i=0, rr=w107, cs=w108; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w047, cs=w107; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w107, 2);
+  casadi_sparsify(wr034, (&w025), casadi_s17, 0);
+  w025 *= w059;
+  w025 = (- w025 );
+  casadi_densify((&w025), casadi_s17, w034, 0);
+  casadi_clear(w108, 2);
+  w025 = (- w059 );
+  rr=(&w051);
+  *rr++ = w025;
+  casadi_mtimes_dense_sparse(w041, 2, (&w051), casadi_s38, w108);
+  for (i=0, rr=w129, cs=w108; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w129; i<2; ++i) (*rr++) /= w022;
+  for (i=0, rr=w129, cr=w106, cs=w129; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w129, cs=w129; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w108, cr=wr046, cs=w108; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w129, cs=w108; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w034, cs=w129; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w015, 2, 2, w034, 1, w107, 0);
+  casadi_clear(w034, 2);
+  casadi_mtimes_dense(w056, 2, 2, w027, 1, w034, 0);
+  for (i=0, rr=w107, cs=w034; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w034, 2);
+  casadi_mtimes_dense(w117, 2, 2, w009, 1, w034, 0);
+  for (i=0, rr=w034, cs=w044; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w107, cs=w034; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w034, 2);
+  casadi_sparsify(wr028, (&w051), casadi_s16, 0);
+  w051 *= w093;
+  w051 = (- w051 );
+  casadi_densify((&w051), casadi_s16, w044, 0);
   casadi_clear(w129, 2);
-  casadi_mtimes_dense(w126, 2, 2, wr011, 1, w129, 0);
-  for (i=0, rr=w129, cs=w130; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w044, cs=w129; i<2; ++i) (*rr++) += (*cs++);
+  w051 = (- w093 );
+  rr=(&w025);
+  *rr++ = w051;
+  casadi_mtimes_dense_sparse(w041, 2, (&w025), casadi_s39, w129);
+  for (i=0, rr=w108, cs=w129; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w108; i<2; ++i) (*rr++) /= w022;
+  for (i=0, rr=w108, cr=w106, cs=w108; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w108, cs=w108; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w129, cr=wr046, cs=w129; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w108, cs=w129; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w044, cs=w108; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w015, 2, 2, w044, 1, w034, 0);
+  casadi_clear(w044, 2);
+  casadi_mtimes_dense_sparse(w048, 2, (&w093), casadi_s16, w044);
+  casadi_clear(w108, 2);
+  casadi_mtimes_dense(w118, 2, 2, w009, 1, w108, 0);
+  for (i=0, rr=w044, cs=w108; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w034, cs=w044; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w044, 2);
+  casadi_sparsify(wr028, (&w025), casadi_s17, 0);
+  w025 *= w094;
+  w025 = (- w025 );
+  casadi_densify((&w025), casadi_s17, w028, 0);
+  casadi_clear(w108, 2);
+  w025 = (- w094 );
+  rr=(&w051);
+  *rr++ = w025;
+  casadi_mtimes_dense_sparse(w041, 2, (&w051), casadi_s40, w108);
+  for (i=0, rr=w129, cs=w108; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w129; i<2; ++i) (*rr++) /= w022;
+  for (i=0, rr=w129, cr=w106, cs=w129; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w129, cs=w129; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w108, cr=wr046, cs=w108; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w129, cs=w108; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w028, cs=w129; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w015, 2, 2, w028, 1, w044, 0);
+  casadi_clear(w028, 2);
+  casadi_mtimes_dense_sparse(w048, 2, (&w094), casadi_s17, w028);
   casadi_clear(w129, 2);
-  casadi_mtimes_dense(w118, 2, 2, w029, 1, w129, 0);
-  casadi_clear(w029, 2);
-  casadi_mtimes_dense(w127, 2, 2, wr011, 1, w029, 0);
-  for (i=0, rr=w029, cs=w131; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w129, cs=w029; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w029, 2);
-  casadi_sparsify(w037, (&w027), casadi_s20, 0);
-  w059 = 1.;
-  w051 = w059;
-  for (rr=(&w059), cs=(&w051)+0; cs!=(&w051)+1; cs+=1) *rr++ = *cs;
-  w027 *= w059;
-  casadi_mtimes_dense_sparse(w017, 2, (&w027), casadi_s20, w029);
-  casadi_clear(w131, 2);
-  casadi_sparsify(w037, (&w027), casadi_s21, 0);
-  w059 = 1.;
-  w051 = w059;
-  for (rr=(&w059), cs=(&w051)+0; cs!=(&w051)+1; cs+=1) *rr++ = *cs;
-  w027 *= w059;
-  casadi_mtimes_dense_sparse(w017, 2, (&w027), casadi_s21, w131);
-  casadi_clear(w037, 2);
-  casadi_sparsify(w035, (&w027), casadi_s20, 0);
-  w059 = 1.;
-  w051 = w059;
-  for (rr=(&w059), cs=(&w051)+0; cs!=(&w051)+1; cs+=1) *rr++ = *cs;
-  w027 *= w059;
-  casadi_mtimes_dense_sparse(w017, 2, (&w027), casadi_s20, w037);
-  casadi_clear(w011, 2);
-  casadi_sparsify(w035, (&w027), casadi_s21, 0);
-  w059 = 1.;
-  w051 = w059;
-  for (rr=(&w059), cs=(&w051)+0; cs!=(&w051)+1; cs+=1) *rr++ = *cs;
-  w027 *= w059;
-  casadi_mtimes_dense_sparse(w017, 2, (&w027), casadi_s21, w011);
+  casadi_mtimes_dense(w119, 2, 2, w009, 1, w129, 0);
+  for (i=0, rr=w028, cs=w129; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w044, cs=w028; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w028, 2);
+  casadi_mtimes_dense(w055, 2, 2, w027, 1, w028, 0);
+  casadi_clear(w129, 2);
+  casadi_mtimes_dense(w120, 2, 2, w009, 1, w129, 0);
+  for (i=0, rr=w129, cs=w125; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w028, cs=w129; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w129, 2);
+  casadi_mtimes_dense(w112, 2, 2, w027, 1, w129, 0);
+  casadi_clear(w125, 2);
+  casadi_mtimes_dense(w121, 2, 2, w009, 1, w125, 0);
+  for (i=0, rr=w125, cs=w126; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w129, cs=w125; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w125, 2);
+  casadi_mtimes_dense(w113, 2, 2, w027, 1, w125, 0);
+  casadi_clear(w126, 2);
+  casadi_mtimes_dense(w122, 2, 2, w009, 1, w126, 0);
+  for (i=0, rr=w126, cs=w127; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w125, cs=w126; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w126, 2);
+  casadi_mtimes_dense(w114, 2, 2, w027, 1, w126, 0);
+  casadi_clear(w027, 2);
+  casadi_mtimes_dense(w123, 2, 2, w009, 1, w027, 0);
+  for (i=0, rr=w027, cs=w128; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w126, cs=w027; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w027, 2);
+  casadi_sparsify(w035, (&w051), casadi_s16, 0);
+  w025 = 1.;
+  w030 = w025;
+  for (rr=(&w025), cs=(&w030)+0; cs!=(&w030)+1; cs+=1) *rr++ = *cs;
+  w051 *= w025;
+  casadi_mtimes_dense_sparse(w015, 2, (&w051), casadi_s16, w027);
+  casadi_clear(w128, 2);
+  casadi_sparsify(w035, (&w051), casadi_s17, 0);
+  w025 = 1.;
+  w030 = w025;
+  for (rr=(&w025), cs=(&w030)+0; cs!=(&w030)+1; cs+=1) *rr++ = *cs;
+  w051 *= w025;
+  casadi_mtimes_dense_sparse(w015, 2, (&w051), casadi_s17, w128);
   casadi_clear(w035, 2);
-  casadi_sparsify(w038, (&w027), casadi_s20, 0);
-  w059 = 1.;
-  w051 = w059;
-  for (rr=(&w059), cs=(&w051)+0; cs!=(&w051)+1; cs+=1) *rr++ = *cs;
-  w027 *= w059;
-  casadi_mtimes_dense_sparse(w017, 2, (&w027), casadi_s20, w035);
+  casadi_sparsify(w033, (&w051), casadi_s16, 0);
+  w025 = 1.;
+  w030 = w025;
+  for (rr=(&w025), cs=(&w030)+0; cs!=(&w030)+1; cs+=1) *rr++ = *cs;
+  w051 *= w025;
+  casadi_mtimes_dense_sparse(w015, 2, (&w051), casadi_s16, w035);
+  casadi_clear(w127, 2);
+  casadi_sparsify(w033, (&w051), casadi_s17, 0);
+  w025 = 1.;
+  w030 = w025;
+  for (rr=(&w025), cs=(&w030)+0; cs!=(&w030)+1; cs+=1) *rr++ = *cs;
+  w051 *= w025;
+  casadi_mtimes_dense_sparse(w015, 2, (&w051), casadi_s17, w127);
+  casadi_clear(w033, 2);
+  casadi_sparsify(w036, (&w051), casadi_s16, 0);
+  w025 = 1.;
+  w030 = w025;
+  for (rr=(&w025), cs=(&w030)+0; cs!=(&w030)+1; cs+=1) *rr++ = *cs;
+  w051 *= w025;
+  casadi_mtimes_dense_sparse(w015, 2, (&w051), casadi_s16, w033);
+  casadi_clear(w108, 2);
+  casadi_sparsify(w036, (&w051), casadi_s17, 0);
+  w025 = 1.;
+  w030 = w025;
+  for (rr=(&w025), cs=(&w030)+0; cs!=(&w030)+1; cs+=1) *rr++ = *cs;
+  w051 *= w025;
+  casadi_mtimes_dense_sparse(w015, 2, (&w051), casadi_s17, w108);
+  casadi_clear(w036, 2);
   casadi_clear(w130, 2);
-  casadi_sparsify(w038, (&w027), casadi_s21, 0);
-  w059 = 1.;
-  w051 = w059;
-  for (rr=(&w059), cs=(&w051)+0; cs!=(&w051)+1; cs+=1) *rr++ = *cs;
-  w027 *= w059;
-  casadi_mtimes_dense_sparse(w017, 2, (&w027), casadi_s21, w130);
-  casadi_clear(w038, 2);
-  casadi_clear(w010, 2);
-  w027 = 1.;
-  w059 = w027;
-  for (rr=(&w027), cs=(&w059)+0; cs!=(&w059)+1; cs+=1) *rr++ = *cs;
-  casadi_trans((&w027),casadi_s45, (&w059), casadi_s44, iw);
-  for (rr=(&w027), cs=(&w059)+0; cs!=(&w059)+1; cs+=1) *rr++ = *cs;
-  casadi_mtimes((&w027), casadi_s48, w042, casadi_s47, w010, casadi_s46, w, 0);
-  for (i=0, rr=w133, cs=w010; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w133; i<2; ++i) (*rr++) /= w024;
-  for (i=0, rr=w133, cr=w110, cs=w133; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w133, cs=w133; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w010, cr=wr046, cs=w010; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w133, cs=w010; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w017, 2, 2, w133, 1, w038, 0);
+  w051 = 1.;
+  w025 = w051;
+  for (rr=(&w051), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  casadi_trans((&w051),casadi_s42, (&w025), casadi_s41, iw);
+  for (rr=(&w051), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  casadi_mtimes((&w051), casadi_s45, w042, casadi_s44, w130, casadi_s43, w, 0);
+  for (i=0, rr=w131, cs=w130; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w131; i<2; ++i) (*rr++) /= w022;
+  for (i=0, rr=w131, cr=w106, cs=w131; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w131, cs=w131; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w130, cr=wr046, cs=w130; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w131, cs=w130; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w015, 2, 2, w131, 1, w036, 0);
+  casadi_clear(w131, 2);
+  casadi_clear(w130, 2);
+  w051 = 1.;
+  w025 = w051;
+  for (rr=(&w051), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  casadi_trans((&w051),casadi_s47, (&w025), casadi_s46, iw);
+  for (rr=(&w051), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  casadi_mtimes((&w051), casadi_s48, w042, casadi_s44, w130, casadi_s43, w, 0);
+  for (i=0, rr=w132, cs=w130; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w132; i<2; ++i) (*rr++) /= w022;
+  for (i=0, rr=w132, cr=w106, cs=w132; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w132, cs=w132; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w130, cr=wr046, cs=w130; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w132, cs=w130; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w015, 2, 2, w132, 1, w131, 0);
+  casadi_clear(w132, 2);
+  casadi_clear(w130, 2);
+  w051 = 1.;
+  w025 = w051;
+  for (rr=(&w051), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  casadi_trans((&w051),casadi_s49, (&w025), casadi_s49, iw);
+  for (rr=(&w051), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  casadi_mtimes((&w051), casadi_s50, w042, casadi_s44, w130, casadi_s43, w, 0);
+  for (i=0, rr=w133, cs=w130; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w133; i<2; ++i) (*rr++) /= w022;
+  for (i=0, rr=w133, cr=w106, cs=w133; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w133, cs=w133; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w130, cr=wr046, cs=w130; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w133, cs=w130; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w015, 2, 2, w133, 1, w132, 0);
   casadi_clear(w133, 2);
-  casadi_clear(w010, 2);
-  w027 = 1.;
-  w059 = w027;
-  for (rr=(&w027), cs=(&w059)+0; cs!=(&w059)+1; cs+=1) *rr++ = *cs;
-  casadi_trans((&w027),casadi_s50, (&w059), casadi_s49, iw);
-  for (rr=(&w027), cs=(&w059)+0; cs!=(&w059)+1; cs+=1) *rr++ = *cs;
-  casadi_mtimes((&w027), casadi_s51, w042, casadi_s47, w010, casadi_s46, w, 0);
-  for (i=0, rr=w134, cs=w010; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w134; i<2; ++i) (*rr++) /= w024;
-  for (i=0, rr=w134, cr=w110, cs=w134; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w134, cs=w134; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w010, cr=wr046, cs=w010; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w134, cs=w010; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w017, 2, 2, w134, 1, w133, 0);
+  casadi_clear(w130, 2);
+  w051 = 1.;
+  w025 = w051;
+  for (rr=(&w051), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  casadi_trans((&w051),casadi_s52, (&w025), casadi_s51, iw);
+  for (rr=(&w051), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  casadi_mtimes((&w051), casadi_s53, w042, casadi_s44, w130, casadi_s43, w, 0);
+  for (i=0, rr=w134, cs=w130; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w134; i<2; ++i) (*rr++) /= w022;
+  for (i=0, rr=w134, cr=w106, cs=w134; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w134, cs=w134; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w130, cr=wr046, cs=w130; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w134, cs=w130; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w015, 2, 2, w134, 1, w133, 0);
   casadi_clear(w134, 2);
-  casadi_clear(w010, 2);
-  w027 = 1.;
-  w059 = w027;
-  for (rr=(&w027), cs=(&w059)+0; cs!=(&w059)+1; cs+=1) *rr++ = *cs;
-  casadi_trans((&w027),casadi_s52, (&w059), casadi_s52, iw);
-  for (rr=(&w027), cs=(&w059)+0; cs!=(&w059)+1; cs+=1) *rr++ = *cs;
-  casadi_mtimes((&w027), casadi_s53, w042, casadi_s47, w010, casadi_s46, w, 0);
-  for (i=0, rr=w135, cs=w010; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w135; i<2; ++i) (*rr++) /= w024;
-  for (i=0, rr=w135, cr=w110, cs=w135; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w135, cs=w135; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w010, cr=wr046, cs=w010; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w135, cs=w010; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w017, 2, 2, w135, 1, w134, 0);
+  casadi_clear(w130, 2);
+  w051 = 1.;
+  w025 = w051;
+  for (rr=(&w051), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  casadi_trans((&w051),casadi_s55, (&w025), casadi_s54, iw);
+  for (rr=(&w051), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  casadi_mtimes((&w051), casadi_s56, w042, casadi_s44, w130, casadi_s43, w, 0);
+  for (i=0, rr=w135, cs=w130; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w135; i<2; ++i) (*rr++) /= w022;
+  for (i=0, rr=w135, cr=w106, cs=w135; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w135, cs=w135; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w130, cr=wr046, cs=w130; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w135, cs=w130; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w015, 2, 2, w135, 1, w134, 0);
   casadi_clear(w135, 2);
-  casadi_clear(w010, 2);
-  w027 = 1.;
-  w059 = w027;
-  for (rr=(&w027), cs=(&w059)+0; cs!=(&w059)+1; cs+=1) *rr++ = *cs;
-  casadi_trans((&w027),casadi_s55, (&w059), casadi_s54, iw);
-  for (rr=(&w027), cs=(&w059)+0; cs!=(&w059)+1; cs+=1) *rr++ = *cs;
-  casadi_mtimes((&w027), casadi_s56, w042, casadi_s47, w010, casadi_s46, w, 0);
-  for (i=0, rr=w136, cs=w010; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w136; i<2; ++i) (*rr++) /= w024;
-  for (i=0, rr=w136, cr=w110, cs=w136; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w136, cs=w136; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w010, cr=wr046, cs=w010; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w136, cs=w010; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w017, 2, 2, w136, 1, w135, 0);
+  casadi_clear(w130, 2);
+  w051 = 1.;
+  w025 = w051;
+  for (rr=(&w051), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  casadi_trans((&w051),casadi_s58, (&w025), casadi_s57, iw);
+  for (rr=(&w051), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  casadi_mtimes((&w051), casadi_s59, w042, casadi_s44, w130, casadi_s43, w, 0);
+  for (i=0, rr=w136, cs=w130; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w136; i<2; ++i) (*rr++) /= w022;
+  for (i=0, rr=w136, cr=w106, cs=w136; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w136, cs=w136; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w130, cr=wr046, cs=w130; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w136, cs=w130; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w015, 2, 2, w136, 1, w135, 0);
   casadi_clear(w136, 2);
-  casadi_clear(w010, 2);
-  w027 = 1.;
-  w059 = w027;
-  for (rr=(&w027), cs=(&w059)+0; cs!=(&w059)+1; cs+=1) *rr++ = *cs;
-  casadi_trans((&w027),casadi_s58, (&w059), casadi_s57, iw);
-  for (rr=(&w027), cs=(&w059)+0; cs!=(&w059)+1; cs+=1) *rr++ = *cs;
-  casadi_mtimes((&w027), casadi_s59, w042, casadi_s47, w010, casadi_s46, w, 0);
-  for (i=0, rr=w137, cs=w010; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w137; i<2; ++i) (*rr++) /= w024;
-  for (i=0, rr=w137, cr=w110, cs=w137; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w137, cs=w137; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w010, cr=wr046, cs=w010; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w137, cs=w010; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w017, 2, 2, w137, 1, w136, 0);
+  casadi_clear(w130, 2);
+  w051 = 1.;
+  w025 = w051;
+  for (rr=(&w051), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  casadi_trans((&w051),casadi_s51, (&w025), casadi_s52, iw);
+  for (rr=(&w051), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  casadi_mtimes((&w051), casadi_s60, w042, casadi_s44, w130, casadi_s43, w, 0);
+  for (i=0, rr=w137, cs=w130; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w137; i<2; ++i) (*rr++) /= w022;
+  for (i=0, rr=w137, cr=w106, cs=w137; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w137, cs=w137; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w130, cr=wr046, cs=w130; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w137, cs=w130; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w015, 2, 2, w137, 1, w136, 0);
   casadi_clear(w137, 2);
-  casadi_clear(w010, 2);
-  w027 = 1.;
-  w059 = w027;
-  for (rr=(&w027), cs=(&w059)+0; cs!=(&w059)+1; cs+=1) *rr++ = *cs;
-  casadi_trans((&w027),casadi_s61, (&w059), casadi_s60, iw);
-  for (rr=(&w027), cs=(&w059)+0; cs!=(&w059)+1; cs+=1) *rr++ = *cs;
-  casadi_mtimes((&w027), casadi_s62, w042, casadi_s47, w010, casadi_s46, w, 0);
-  for (i=0, rr=w138, cs=w010; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w138; i<2; ++i) (*rr++) /= w024;
-  for (i=0, rr=w138, cr=w110, cs=w138; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w138, cs=w138; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w010, cr=wr046, cs=w010; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w138, cs=w010; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w017, 2, 2, w138, 1, w137, 0);
+  casadi_clear(w130, 2);
+  w051 = 1.;
+  w025 = w051;
+  for (rr=(&w051), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  casadi_trans((&w051),casadi_s61, (&w025), casadi_s61, iw);
+  for (rr=(&w051), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  casadi_mtimes((&w051), casadi_s62, w042, casadi_s44, w130, casadi_s43, w, 0);
+  for (i=0, rr=w138, cs=w130; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w138; i<2; ++i) (*rr++) /= w022;
+  for (i=0, rr=w138, cr=w106, cs=w138; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w138, cs=w138; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w046, cr=wr046, cs=w130; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w138, cs=w046; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w015, 2, 2, w138, 1, w137, 0);
   casadi_clear(w138, 2);
-  casadi_clear(w010, 2);
-  w027 = 1.;
-  w059 = w027;
-  for (rr=(&w027), cs=(&w059)+0; cs!=(&w059)+1; cs+=1) *rr++ = *cs;
-  casadi_trans((&w027),casadi_s54, (&w059), casadi_s55, iw);
-  for (rr=(&w027), cs=(&w059)+0; cs!=(&w059)+1; cs+=1) *rr++ = *cs;
-  casadi_mtimes((&w027), casadi_s63, w042, casadi_s47, w010, casadi_s46, w, 0);
-  for (i=0, rr=w139, cs=w010; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w139; i<2; ++i) (*rr++) /= w024;
-  for (i=0, rr=w139, cr=w110, cs=w139; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w139, cs=w139; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w010, cr=wr046, cs=w010; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w139, cs=w010; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w017, 2, 2, w139, 1, w138, 0);
-  casadi_clear(w139, 2);
-  casadi_clear(w010, 2);
-  w027 = 1.;
-  w059 = w027;
-  for (rr=(&w027), cs=(&w059)+0; cs!=(&w059)+1; cs+=1) *rr++ = *cs;
-  casadi_trans((&w027),casadi_s64, (&w059), casadi_s64, iw);
-  for (rr=(&w027), cs=(&w059)+0; cs!=(&w059)+1; cs+=1) *rr++ = *cs;
-  casadi_mtimes((&w027), casadi_s65, w042, casadi_s47, w010, casadi_s46, w, 0);
-  for (i=0, rr=w140, cs=w010; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w140; i<2; ++i) (*rr++) /= w024;
-  for (i=0, rr=w140, cr=w110, cs=w140; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w140, cs=w140; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w046, cr=wr046, cs=w010; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w140, cs=w046; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w017, 2, 2, w140, 1, w139, 0);
-  casadi_clear(w140, 2);
-  for (i=0, rr=w043; i<2; ++i) (*rr++) /= w024;
-  w024 = 1.;
-  w027 = w024;
-  for (rr=(&w024), cs=(&w027)+0; cs!=(&w027)+1; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w043; i<2; ++i) (*rr++) *= w024;
-  for (i=0, rr=w110, cs=w043; i<2; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w110, cs=w110; i<2; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w110, cs=w110; i<2; ++i) *rr++ = (- *cs++ );
-  casadi_mtimes_dense(w017, 2, 2, w110, 1, w140, 0);
-  w014 = 1.;
-  w024 = w014;
-  for (rr=(&w014), cs=(&w024)+0; cs!=(&w024)+1; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w045; i<2; ++i) (*rr++) *= w014;
+  for (i=0, rr=w043; i<2; ++i) (*rr++) /= w022;
+  w022 = 1.;
+  w051 = w022;
+  for (rr=(&w022), cs=(&w051)+0; cs!=(&w051)+1; cs+=1) *rr++ = *cs;
+  for (i=0, rr=w043; i<2; ++i) (*rr++) *= w022;
+  for (i=0, rr=w106, cs=w043; i<2; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w106, cs=w106; i<2; ++i) (*rr++)  = (w012*(*cs++));
+  for (i=0, rr=w106, cs=w106; i<2; ++i) *rr++ = (- *cs++ );
+  casadi_mtimes_dense(w015, 2, 2, w106, 1, w138, 0);
+  w012 = 1.;
+  w022 = w012;
+  for (rr=(&w012), cs=(&w022)+0; cs!=(&w022)+1; cs+=1) *rr++ = *cs;
+  for (i=0, rr=w045; i<2; ++i) (*rr++) *= w012;
   for (i=0, rr=w045, cs=w045; i<2; ++i) *rr++ = (- *cs++ );
-  rr=w141;
-  for (i=0, cs=w012; i<2; ++i) *rr++ = *cs++;
+  rr=w139;
+  for (i=0, cs=w010; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w047; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w111; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w036; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w112; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w030; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w132; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w107; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w034; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w044; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w028; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w129; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w029; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w131; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w037; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w011; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w125; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w126; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w027; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w128; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w035; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w130; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w038; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w127; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w033; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w108; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w036; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w131; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w132; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w133; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w134; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w135; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w136; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w137; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w138; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w139; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w140; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w045; i<2; ++i) *rr++ = *cs++;
-  casadi_mtimes_dense(w057, 2, 2, w141, 25, w105, 0);
-  for (i=0, rr=w104, cs=w105; i<50; ++i) (*rr++) += (*cs++);
-  casadi_densify(w104, casadi_s94, w142, 0);
-  casadi_clear(w143, 20);
-  casadi_fill(w012, 2, 1.);
-  casadi_copy(w012, 2, w047);
-  for (rr=(&w014), cs=w047+0; cs!=w047+1; cs+=1) *rr++ = *cs;
-  casadi_fill(w144, 626, 1.);
-  casadi_copy(w144, 626, w145);
-  for (rr=(&w024), cs=w145+0; cs!=w145+1; cs+=1) *rr++ = *cs;
-  w027 = 1.;
-  w059 = w027;
-  for (rr=(&w027), cs=(&w059)+0; cs!=(&w059)+1; cs+=1) *rr++ = *cs;
-  w059 = 1.;
-  w051 = w059;
-  for (rr=(&w059), cs=(&w051)+0; cs!=(&w051)+1; cs+=1) *rr++ = *cs;
+  casadi_mtimes_dense(w057, 2, 2, w139, 25, w102, 0);
+  for (i=0, rr=w101, cs=w102; i<50; ++i) (*rr++) += (*cs++);
+  casadi_densify(w101, casadi_s95, w140, 0);
+  casadi_clear(w141, 20);
+  casadi_fill(w010, 2, 1.);
+  casadi_copy(w010, 2, w047);
+  for (rr=(&w012), cs=w047+0; cs!=w047+1; cs+=1) *rr++ = *cs;
+  casadi_fill(w142, 626, 1.);
+  casadi_copy(w142, 626, w143);
+  for (rr=(&w022), cs=w143+0; cs!=w143+1; cs+=1) *rr++ = *cs;
   w051 = 1.;
-  w032 = w051;
-  for (rr=(&w051), cs=(&w032)+0; cs!=(&w032)+1; cs+=1) *rr++ = *cs;
-  w032 = 1.;
-  w004 = w032;
-  for (rr=(&w032), cs=(&w004)+0; cs!=(&w004)+1; cs+=1) *rr++ = *cs;
+  w025 = w051;
+  for (rr=(&w051), cs=(&w025)+0; cs!=(&w025)+1; cs+=1) *rr++ = *cs;
+  w025 = 1.;
+  w030 = w025;
+  for (rr=(&w025), cs=(&w030)+0; cs!=(&w030)+1; cs+=1) *rr++ = *cs;
+  w030 = 1.;
+  w004 = w030;
+  for (rr=(&w030), cs=(&w004)+0; cs!=(&w004)+1; cs+=1) *rr++ = *cs;
   w004 = 1.;
-  w050 = w004;
-  for (rr=(&w004), cs=(&w050)+0; cs!=(&w050)+1; cs+=1) *rr++ = *cs;
-  w050 = 1.;
-  w049 = w050;
-  for (rr=(&w050), cs=(&w049)+0; cs!=(&w049)+1; cs+=1) *rr++ = *cs;
+  w049 = w004;
+  for (rr=(&w004), cs=(&w049)+0; cs!=(&w049)+1; cs+=1) *rr++ = *cs;
   w049 = 1.;
-  w021 = w049;
-  for (rr=(&w049), cs=(&w021)+0; cs!=(&w021)+1; cs+=1) *rr++ = *cs;
-  w021 = 1.;
-  w028 = w021;
-  for (rr=(&w021), cs=(&w028)+0; cs!=(&w028)+1; cs+=1) *rr++ = *cs;
+  w019 = w049;
+  for (rr=(&w049), cs=(&w019)+0; cs!=(&w019)+1; cs+=1) *rr++ = *cs;
+  w019 = 1.;
+  w026 = w019;
+  for (rr=(&w019), cs=(&w026)+0; cs!=(&w026)+1; cs+=1) *rr++ = *cs;
+  w026 = 1.;
+  w031 = w026;
+  for (rr=(&w026), cs=(&w031)+0; cs!=(&w031)+1; cs+=1) *rr++ = *cs;
+  w031 = 1.;
+  w032 = w031;
+  for (rr=(&w031), cs=(&w032)+0; cs!=(&w032)+1; cs+=1) *rr++ = *cs;
   rr=w053;
-  *rr++ = w014;
-  *rr++ = w024;
-  *rr++ = w027;
-  *rr++ = w059;
+  *rr++ = w012;
+  *rr++ = w022;
   *rr++ = w051;
-  *rr++ = w032;
+  *rr++ = w025;
+  *rr++ = w030;
   *rr++ = w004;
-  *rr++ = w050;
   *rr++ = w049;
-  *rr++ = w021;
-  casadi_mtimes(w058, casadi_s68, w053, casadi_s96, w143, casadi_s95, w, 0);
-  casadi_densify(w143, casadi_s95, w146, 0);
-  for (i=0, rr=w142, cs=w146; i<70; ++i) (*rr++) += (*cs++);
-  casadi_copy(w142, 2, w012);
-  casadi_copy(w142+2, 2, w111);
-  casadi_copy(w142+4, 2, w036);
-  casadi_copy(w142+6, 2, w112);
-  casadi_copy(w142+8, 2, w030);
-  casadi_copy(w142+10, 2, w132);
-  casadi_copy(w142+12, 2, w044);
-  casadi_copy(w142+14, 2, w129);
-  casadi_copy(w142+16, 2, w029);
-  casadi_copy(w142+18, 2, w131);
-  casadi_copy(w142+20, 2, w037);
-  casadi_copy(w142+22, 2, w011);
-  casadi_copy(w142+24, 2, w035);
-  casadi_copy(w142+26, 2, w130);
-  casadi_copy(w142+28, 2, w038);
-  casadi_copy(w142+30, 2, w133);
-  casadi_copy(w142+32, 2, w134);
-  casadi_copy(w142+34, 2, w135);
-  casadi_copy(w142+36, 2, w136);
-  casadi_copy(w142+38, 2, w137);
-  casadi_copy(w142+40, 2, w138);
-  casadi_copy(w142+42, 2, w139);
-  casadi_copy(w142+44, 2, w140);
-  casadi_copy(w142+46, 2, w045);
-  casadi_copy(w142+48, 2, w110);
-  casadi_copy(w142+50, 2, w043);
-  casadi_copy(w142+52, 2, w046);
-  casadi_copy(w142+54, 2, w010);
-  casadi_copy(w142+56, 2, w147);
-  casadi_copy(w142+58, 2, w148);
-  casadi_copy(w142+60, 2, w149);
-  casadi_copy(w142+62, 2, w150);
-  casadi_copy(w142+64, 2, w151);
-  casadi_copy(w142+66, 2, w152);
-  casadi_copy(w142+68, 2, w153);
+  *rr++ = w019;
+  *rr++ = w026;
+  *rr++ = w031;
+  casadi_mtimes(w058, casadi_s65, w053, casadi_s97, w141, casadi_s96, w, 0);
+  casadi_densify(w141, casadi_s96, w144, 0);
+  for (i=0, rr=w140, cs=w144; i<70; ++i) (*rr++) += (*cs++);
+  casadi_copy(w140, 2, w010);
+  casadi_copy(w140+2, 2, w107);
+  casadi_copy(w140+4, 2, w034);
+  casadi_copy(w140+6, 2, w044);
+  casadi_copy(w140+8, 2, w028);
+  casadi_copy(w140+10, 2, w129);
+  casadi_copy(w140+12, 2, w125);
+  casadi_copy(w140+14, 2, w126);
+  casadi_copy(w140+16, 2, w027);
+  casadi_copy(w140+18, 2, w128);
+  casadi_copy(w140+20, 2, w035);
+  casadi_copy(w140+22, 2, w127);
+  casadi_copy(w140+24, 2, w033);
+  casadi_copy(w140+26, 2, w108);
+  casadi_copy(w140+28, 2, w036);
+  casadi_copy(w140+30, 2, w131);
+  casadi_copy(w140+32, 2, w132);
+  casadi_copy(w140+34, 2, w133);
+  casadi_copy(w140+36, 2, w134);
+  casadi_copy(w140+38, 2, w135);
+  casadi_copy(w140+40, 2, w136);
+  casadi_copy(w140+42, 2, w137);
+  casadi_copy(w140+44, 2, w138);
+  casadi_copy(w140+46, 2, w045);
+  casadi_copy(w140+48, 2, w106);
+  casadi_copy(w140+50, 2, w043);
+  casadi_copy(w140+52, 2, w046);
+  casadi_copy(w140+54, 2, w130);
+  casadi_copy(w140+56, 2, w145);
+  casadi_copy(w140+58, 2, w146);
+  casadi_copy(w140+60, 2, w147);
+  casadi_copy(w140+62, 2, w148);
+  casadi_copy(w140+64, 2, w149);
+  casadi_copy(w140+66, 2, w150);
+  casadi_copy(w140+68, 2, w151);
+  rr=w152;
+  for (i=0, cs=w005; i<625; ++i) *rr++ = *cs++;
+  for (i=0, cs=w010; i<2; ++i) *rr++ = *cs++;
+  for (rr=w153, cs=w152+0; cs!=w152+627; cs+=1) *rr++ = *cs;
+  for (cii=casadi_s98, rr=w000, cs=w153; cii!=casadi_s98+627; ++cii, ++cs) rr[*cii] = *cs;
   rr=w154;
-  for (i=0, cs=w006; i<625; ++i) *rr++ = *cs++;
-  for (i=0, cs=w012; i<2; ++i) *rr++ = *cs++;
-  for (rr=w155, cs=w154+0; cs!=w154+627; cs+=1) *rr++ = *cs;
-  for (cii=casadi_s97, rr=w000, cs=w155; cii!=casadi_s97+627; ++cii, ++cs) rr[*cii] = *cs;
-  rr=w156;
   for (i=0, cs=wr001; i<664; ++i) *rr++ = *cs++;
-  *rr++ = w013;
-  for (i=0, cs=wr009; i<629; ++i) *rr++ = *cs++;
-  arg1[0]=w156;
-  res1[0]=(&w013);
-  if (casadi_f67(arg1, res1, iw, w, 0)) return 1;
-  wr006 = wr001+38;
-  w014 = wr009[625];
-  casadi_copy(casadi_c2, 5, w157);
-  for (i=0, rr=w157, cs=w157; i<5; ++i) (*rr++)  = (w014-(*cs++));
-  for (i=0, rr=w158, cs=w157; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w014 = 9.0227520000000005e-02;
-  for (i=0, rr=w158; i<5; ++i) (*rr++) /= w014;
-  for (i=0, rr=w158, cs=w158; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=wr009;
-  res1[0]=(&w014);
-  if (casadi_f63(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w158; i<5; ++i) (*rr++) -= w014;
-  for (i=0, rr=w158, cs=w158; i<5; ++i) *rr++ = exp( *cs++ );
-  w014 = 0.;
-  casadi_fill(w159, 5, 1.);
-  casadi_mtimes_dense(w159, 1, 5, w158, 1, (&w014), 0);
-  for (i=0, rr=w160, cr=w158; i<5; ++i) (*rr++)  = ((*cr++)/w014);
-  for (i=0, rr=w161, cr=w160; i<5; ++i) (*rr++)  = ((*cr++)/w014);
-  w024 = 0.;
-  w027 = 1.1083093051875968e+01;
-  for (i=0, rr=w157, cs=w157; i<5; ++i) *rr++ = (2.* *cs++ );
-  for (cii=casadi_s70, rr=w162, cs=(&w052); cii!=casadi_s70+5; ++cii) *rr++ = cs[*cii];
-  for (i=0, rr=w157, cs=w162; i<5; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w157, cs=w157; i<5; ++i) (*rr++)  = (w027*(*cs++));
-  for (i=0, rr=w158, cs=w157; i<5; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w157, cs=w158; i<5; ++i) *rr++ = (- *cs++ );
-  casadi_mtimes_dense(w159, 1, 5, w157, 1, (&w024), 0);
-  for (i=0, rr=w161; i<5; ++i) (*rr++) *= w024;
-  for (i=0, rr=w161, cs=w161; i<5; ++i) *rr++ = (- *cs++ );
-  for (i=0, rr=w158; i<5; ++i) (*rr++) /= w014;
-  for (i=0, rr=w161, cs=w158; i<5; ++i) (*rr++) -= (*cs++);
-  w014 = wr009[627];
-  casadi_copy(casadi_c2, 5, w158);
-  for (i=0, rr=w158, cs=w158; i<5; ++i) (*rr++)  = (w014-(*cs++));
-  for (i=0, rr=w159, cs=w158; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w014 = 9.0227520000000005e-02;
-  for (i=0, rr=w159; i<5; ++i) (*rr++) /= w014;
-  for (i=0, rr=w159, cs=w159; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=wr009;
-  res1[0]=(&w014);
-  if (casadi_f64(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w159; i<5; ++i) (*rr++) -= w014;
-  for (i=0, rr=w159, cs=w159; i<5; ++i) *rr++ = exp( *cs++ );
-  w014 = 0.;
+  *rr++ = w011;
+  for (i=0, cs=w008; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w009; i<2; ++i) *rr++ = *cs++;
+  arg1[0]=w154;
+  res1[0]=(&w011);
+  if (casadi_f53(arg1, res1, iw, w, 0)) return 1;
+  wr005 = wr001+38;
+  for (rr=(&w012), cs=w008+0; cs!=w008+1; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w155);
+  for (i=0, rr=w155, cs=w155; i<5; ++i) (*rr++)  = (w012-(*cs++));
+  for (i=0, rr=w156, cs=w155; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w012 = 9.0227520000000005e-02;
+  for (i=0, rr=w156; i<5; ++i) (*rr++) /= w012;
+  for (i=0, rr=w156, cs=w156; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w012), cs=w156+0; cs!=w156+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w022), cs=w156+1; cs!=w156+2; cs+=1) *rr++ = *cs;
+  w051  = casadi_fmax(w012,w022);
+  for (rr=(&w025), cs=w156+2; cs!=w156+3; cs+=1) *rr++ = *cs;
+  w030  = casadi_fmax(w051,w025);
+  for (rr=(&w004), cs=w156+3; cs!=w156+4; cs+=1) *rr++ = *cs;
+  w049  = casadi_fmax(w030,w004);
+  for (rr=(&w019), cs=w156+4; cs!=w156+5; cs+=1) *rr++ = *cs;
+  w026  = casadi_fmax(w049,w019);
+  for (i=0, rr=w156; i<5; ++i) (*rr++) -= w026;
+  for (i=0, rr=w156, cs=w156; i<5; ++i) *rr++ = exp( *cs++ );
+  w026  = (w019<=w049);
+  w049  = (w049<=w019);
+  w019  = (w026+w049);
+  w026 /= w019;
+  w031  = (w004<=w030);
+  w030  = (w030<=w004);
+  w004  = (w031+w030);
+  w031 /= w004;
+  w032  = (w025<=w051);
+  w051  = (w051<=w025);
+  w025  = (w032+w051);
+  w032 /= w025;
+  w105  = (w022<=w012);
+  w012  = (w012<=w022);
+  w022  = (w105+w012);
+  w105 /= w022;
+  w002 = 1.1083093051875968e+01;
+  for (i=0, rr=w155, cs=w155; i<5; ++i) *rr++ = (2.* *cs++ );
+  for (cii=casadi_s67, rr=w157, cs=(&w052); cii!=casadi_s67+5; ++cii) *rr++ = cs[*cii];
+  for (i=0, rr=w155, cs=w157; i<5; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w155, cs=w155; i<5; ++i) (*rr++)  = (w002*(*cs++));
+  for (i=0, rr=w157, cs=w155; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w002), cs=w157+0; cs!=w157+1; cs+=1) *rr++ = *cs;
+  w105 *= w002;
+  w012 /= w022;
+  for (rr=(&w022), cs=w157+1; cs!=w157+2; cs+=1) *rr++ = *cs;
+  w012 *= w022;
+  w105 += w012;
+  w032 *= w105;
+  w051 /= w025;
+  for (rr=(&w025), cs=w157+2; cs!=w157+3; cs+=1) *rr++ = *cs;
+  w051 *= w025;
+  w032 += w051;
+  w031 *= w032;
+  w030 /= w004;
+  for (rr=(&w004), cs=w157+3; cs!=w157+4; cs+=1) *rr++ = *cs;
+  w030 *= w004;
+  w031 += w030;
+  w026 *= w031;
+  w049 /= w019;
+  for (rr=(&w019), cs=w157+4; cs!=w157+5; cs+=1) *rr++ = *cs;
+  w049 *= w019;
+  w026 += w049;
+  w026 = (- w026 );
+  for (i=0, rr=w155, cs=w155; i<5; ++i) (*rr++)  = (w026-(*cs++));
+  for (i=0, rr=w155, cr=w156, cs=w155; i<5; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  w026 = 0.;
   casadi_fill(w157, 5, 1.);
-  casadi_mtimes_dense(w157, 1, 5, w159, 1, (&w014), 0);
-  for (i=0, rr=w162, cr=w159; i<5; ++i) (*rr++)  = ((*cr++)/w014);
-  casadi_kron_dense(w161, 5, 1, w162, 5, 1, w163);
-  w024 = wr009[626];
-  casadi_copy(casadi_c2, 5, w161);
-  for (i=0, rr=w161, cs=w161; i<5; ++i) (*rr++)  = (w024-(*cs++));
-  for (i=0, rr=w164, cs=w161; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w024 = 9.0227520000000005e-02;
-  for (i=0, rr=w164; i<5; ++i) (*rr++) /= w024;
-  for (i=0, rr=w164, cs=w164; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=wr009;
-  res1[0]=(&w024);
-  if (casadi_f65(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w164; i<5; ++i) (*rr++) -= w024;
-  for (i=0, rr=w164, cs=w164; i<5; ++i) *rr++ = exp( *cs++ );
-  w024 = 0.;
-  casadi_fill(w165, 5, 1.);
-  casadi_mtimes_dense(w165, 1, 5, w164, 1, (&w024), 0);
-  for (i=0, rr=w166, cr=w164; i<5; ++i) (*rr++)  = ((*cr++)/w024);
-  casadi_kron_dense(w163, 25, 1, w166, 5, 1, w167);
-  w027 = wr009[628];
-  casadi_copy(casadi_c2, 5, w168);
-  for (i=0, rr=w168, cs=w168; i<5; ++i) (*rr++)  = (w027-(*cs++));
-  for (i=0, rr=w169, cs=w168; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w027 = 9.0227520000000005e-02;
-  for (i=0, rr=w169; i<5; ++i) (*rr++) /= w027;
-  for (i=0, rr=w169, cs=w169; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=wr009;
-  res1[0]=(&w027);
-  if (casadi_f66(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w169; i<5; ++i) (*rr++) -= w027;
-  for (i=0, rr=w169, cs=w169; i<5; ++i) *rr++ = exp( *cs++ );
-  w027 = 0.;
-  casadi_fill(w170, 5, 1.);
-  casadi_mtimes_dense(w170, 1, 5, w169, 1, (&w027), 0);
-  for (i=0, rr=w171, cr=w169; i<5; ++i) (*rr++)  = ((*cr++)/w027);
-  casadi_kron_dense(w167, 125, 1, w171, 5, 1, w005);
-  for (i=0, rr=w005, cr=wr006, cs=w005; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w005, cs=w005; i<625; ++i) (*rr++)  = (w013*(*cs++));
-  rr=w155;
-  for (i=0, cs=w005; i<625; ++i) *rr++ = *cs++;
-  for (i=0, cs=w111; i<2; ++i) *rr++ = *cs++;
-  for (rr=w154, cs=w155+0; cs!=w155+627; cs+=1) *rr++ = *cs;
-  for (cii=casadi_s98, rr=w000, cs=w154; cii!=casadi_s98+627; ++cii, ++cs) rr[*cii] = *cs;
-  casadi_kron_dense(w160, 5, 1, w162, 5, 1, w163);
-  for (i=0, rr=w172, cr=w166; i<5; ++i) (*rr++)  = ((*cr++)/w024);
-  w052 = 0.;
-  w059 = 1.1083093051875968e+01;
-  for (i=0, rr=w161, cs=w161; i<5; ++i) *rr++ = (2.* *cs++ );
-  for (cii=casadi_s70, rr=w173, cs=(&w060); cii!=casadi_s70+5; ++cii) *rr++ = cs[*cii];
-  for (i=0, rr=w161, cs=w173; i<5; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w161, cs=w161; i<5; ++i) (*rr++)  = (w059*(*cs++));
-  for (i=0, rr=w164, cs=w161; i<5; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w161, cs=w164; i<5; ++i) *rr++ = (- *cs++ );
-  casadi_mtimes_dense(w165, 1, 5, w161, 1, (&w052), 0);
-  for (i=0, rr=w172; i<5; ++i) (*rr++) *= w052;
-  for (i=0, rr=w172, cs=w172; i<5; ++i) *rr++ = (- *cs++ );
-  for (i=0, rr=w164; i<5; ++i) (*rr++) /= w024;
-  for (i=0, rr=w172, cs=w164; i<5; ++i) (*rr++) -= (*cs++);
-  casadi_kron_dense(w163, 25, 1, w172, 5, 1, w167);
-  casadi_kron_dense(w167, 125, 1, w171, 5, 1, w005);
-  for (i=0, rr=w005, cr=wr006, cs=w005; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w005, cs=w005; i<625; ++i) (*rr++)  = (w013*(*cs++));
-  rr=w154;
-  for (i=0, cs=w005; i<625; ++i) *rr++ = *cs++;
-  for (i=0, cs=w036; i<2; ++i) *rr++ = *cs++;
-  for (rr=w155, cs=w154+0; cs!=w154+627; cs+=1) *rr++ = *cs;
-  for (cii=casadi_s99, rr=w000, cs=w155; cii!=casadi_s99+627; ++cii, ++cs) rr[*cii] = *cs;
-  for (i=0, rr=w162; i<5; ++i) (*rr++) /= w014;
-  w024 = 0.;
-  w052 = 1.1083093051875968e+01;
-  for (i=0, rr=w158, cs=w158; i<5; ++i) *rr++ = (2.* *cs++ );
-  for (cii=casadi_s70, rr=w172, cs=(&w095); cii!=casadi_s70+5; ++cii) *rr++ = cs[*cii];
-  for (i=0, rr=w158, cs=w172; i<5; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w158, cs=w158; i<5; ++i) (*rr++)  = (w052*(*cs++));
-  for (i=0, rr=w159, cs=w158; i<5; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w158, cs=w159; i<5; ++i) *rr++ = (- *cs++ );
-  casadi_mtimes_dense(w157, 1, 5, w158, 1, (&w024), 0);
-  for (i=0, rr=w162; i<5; ++i) (*rr++) *= w024;
+  casadi_mtimes_dense(w157, 1, 5, w156, 1, (&w026), 0);
+  for (i=0, rr=w158, cr=w155; i<5; ++i) (*rr++)  = ((*cr++)/w026);
+  for (i=0, rr=w156; i<5; ++i) (*rr++) /= w026;
+  for (i=0, rr=w159, cr=w156; i<5; ++i) (*rr++)  = ((*cr++)/w026);
+  w026 = 0.;
+  casadi_mtimes_dense(w157, 1, 5, w155, 1, (&w026), 0);
+  for (i=0, rr=w159; i<5; ++i) (*rr++) *= w026;
+  for (i=0, rr=w158, cs=w159; i<5; ++i) (*rr++) -= (*cs++);
+  for (rr=(&w026), cs=w009+0; cs!=w009+1; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w159);
+  for (i=0, rr=w159, cs=w159; i<5; ++i) (*rr++)  = (w026-(*cs++));
+  for (i=0, rr=w157, cs=w159; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w026 = 9.0227520000000005e-02;
+  for (i=0, rr=w157; i<5; ++i) (*rr++) /= w026;
+  for (i=0, rr=w157, cs=w157; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w026), cs=w157+0; cs!=w157+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w049), cs=w157+1; cs!=w157+2; cs+=1) *rr++ = *cs;
+  w019  = casadi_fmax(w026,w049);
+  for (rr=(&w031), cs=w157+2; cs!=w157+3; cs+=1) *rr++ = *cs;
+  w030  = casadi_fmax(w019,w031);
+  for (rr=(&w004), cs=w157+3; cs!=w157+4; cs+=1) *rr++ = *cs;
+  w032  = casadi_fmax(w030,w004);
+  for (rr=(&w051), cs=w157+4; cs!=w157+5; cs+=1) *rr++ = *cs;
+  w025  = casadi_fmax(w032,w051);
+  for (i=0, rr=w157; i<5; ++i) (*rr++) -= w025;
+  for (i=0, rr=w157, cs=w157; i<5; ++i) *rr++ = exp( *cs++ );
+  w025 = 0.;
+  casadi_fill(w155, 5, 1.);
+  casadi_mtimes_dense(w155, 1, 5, w157, 1, (&w025), 0);
+  for (i=0, rr=w160, cr=w157; i<5; ++i) (*rr++)  = ((*cr++)/w025);
+  casadi_kron_dense(w158, 5, 1, w160, 5, 1, w161);
+  for (rr=(&w105), cs=w008+1; cs!=w008+2; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w158);
+  for (i=0, rr=w158, cs=w158; i<5; ++i) (*rr++)  = (w105-(*cs++));
+  for (i=0, rr=w162, cs=w158; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w105 = 9.0227520000000005e-02;
+  for (i=0, rr=w162; i<5; ++i) (*rr++) /= w105;
   for (i=0, rr=w162, cs=w162; i<5; ++i) *rr++ = (- *cs++ );
-  for (i=0, rr=w159; i<5; ++i) (*rr++) /= w014;
-  for (i=0, rr=w162, cs=w159; i<5; ++i) (*rr++) -= (*cs++);
-  casadi_kron_dense(w160, 5, 1, w162, 5, 1, w174);
-  casadi_kron_dense(w174, 25, 1, w166, 5, 1, w167);
-  casadi_kron_dense(w167, 125, 1, w171, 5, 1, w005);
-  for (i=0, rr=w005, cr=wr006, cs=w005; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w005, cs=w005; i<625; ++i) (*rr++)  = (w013*(*cs++));
-  rr=w175;
+  for (rr=(&w105), cs=w162+0; cs!=w162+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w012), cs=w162+1; cs!=w162+2; cs+=1) *rr++ = *cs;
+  w022  = casadi_fmax(w105,w012);
+  for (rr=(&w002), cs=w162+2; cs!=w162+3; cs+=1) *rr++ = *cs;
+  w052  = casadi_fmax(w022,w002);
+  for (rr=(&w023), cs=w162+3; cs!=w162+4; cs+=1) *rr++ = *cs;
+  w103  = casadi_fmax(w052,w023);
+  for (rr=(&w050), cs=w162+4; cs!=w162+5; cs+=1) *rr++ = *cs;
+  w029  = casadi_fmax(w103,w050);
+  for (i=0, rr=w162; i<5; ++i) (*rr++) -= w029;
+  for (i=0, rr=w162, cs=w162; i<5; ++i) *rr++ = exp( *cs++ );
+  w029 = 0.;
+  casadi_fill(w163, 5, 1.);
+  casadi_mtimes_dense(w163, 1, 5, w162, 1, (&w029), 0);
+  for (i=0, rr=w164, cr=w162; i<5; ++i) (*rr++)  = ((*cr++)/w029);
+  casadi_kron_dense(w161, 25, 1, w164, 5, 1, w165);
+  for (rr=(&w021), cs=w009+1; cs!=w009+2; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w166);
+  for (i=0, rr=w166, cs=w166; i<5; ++i) (*rr++)  = (w021-(*cs++));
+  for (i=0, rr=w167, cs=w166; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w021 = 9.0227520000000005e-02;
+  for (i=0, rr=w167; i<5; ++i) (*rr++) /= w021;
+  for (i=0, rr=w167, cs=w167; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w021), cs=w167+0; cs!=w167+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w104), cs=w167+1; cs!=w167+2; cs+=1) *rr++ = *cs;
+  w013  = casadi_fmax(w021,w104);
+  for (rr=(&w018), cs=w167+2; cs!=w167+3; cs+=1) *rr++ = *cs;
+  w017  = casadi_fmax(w013,w018);
+  for (rr=(&w016), cs=w167+3; cs!=w167+4; cs+=1) *rr++ = *cs;
+  w020  = casadi_fmax(w017,w016);
+  for (rr=(&w024), cs=w167+4; cs!=w167+5; cs+=1) *rr++ = *cs;
+  w168  = casadi_fmax(w020,w024);
+  for (i=0, rr=w167; i<5; ++i) (*rr++) -= w168;
+  for (i=0, rr=w167, cs=w167; i<5; ++i) *rr++ = exp( *cs++ );
+  w168 = 0.;
+  casadi_fill(w169, 5, 1.);
+  casadi_mtimes_dense(w169, 1, 5, w167, 1, (&w168), 0);
+  for (i=0, rr=w170, cr=w167; i<5; ++i) (*rr++)  = ((*cr++)/w168);
+  casadi_kron_dense(w165, 125, 1, w170, 5, 1, w171);
+  for (i=0, rr=w171, cr=wr005, cs=w171; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w171, cs=w171; i<625; ++i) (*rr++)  = (w011*(*cs++));
+  rr=w153;
+  for (i=0, cs=w171; i<625; ++i) *rr++ = *cs++;
+  for (i=0, cs=w107; i<2; ++i) *rr++ = *cs++;
+  for (rr=w152, cs=w153+0; cs!=w153+627; cs+=1) *rr++ = *cs;
+  for (cii=casadi_s99, rr=w000, cs=w152; cii!=casadi_s99+627; ++cii, ++cs) rr[*cii] = *cs;
+  casadi_kron_dense(w156, 5, 1, w160, 5, 1, w161);
+  w172  = (w050<=w103);
+  w103  = (w103<=w050);
+  w050  = (w172+w103);
+  w172 /= w050;
+  w173  = (w023<=w052);
+  w052  = (w052<=w023);
+  w023  = (w173+w052);
+  w173 /= w023;
+  w174  = (w002<=w022);
+  w022  = (w022<=w002);
+  w002  = (w174+w022);
+  w174 /= w002;
+  w175  = (w012<=w105);
+  w105  = (w105<=w012);
+  w012  = (w175+w105);
+  w175 /= w012;
+  w176 = 1.1083093051875968e+01;
+  for (i=0, rr=w158, cs=w158; i<5; ++i) *rr++ = (2.* *cs++ );
+  for (cii=casadi_s67, rr=w177, cs=(&w059); cii!=casadi_s67+5; ++cii) *rr++ = cs[*cii];
+  for (i=0, rr=w158, cs=w177; i<5; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w158, cs=w158; i<5; ++i) (*rr++)  = (w176*(*cs++));
+  for (i=0, rr=w177, cs=w158; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w176), cs=w177+0; cs!=w177+1; cs+=1) *rr++ = *cs;
+  w175 *= w176;
+  w105 /= w012;
+  for (rr=(&w012), cs=w177+1; cs!=w177+2; cs+=1) *rr++ = *cs;
+  w105 *= w012;
+  w175 += w105;
+  w174 *= w175;
+  w022 /= w002;
+  for (rr=(&w002), cs=w177+2; cs!=w177+3; cs+=1) *rr++ = *cs;
+  w022 *= w002;
+  w174 += w022;
+  w173 *= w174;
+  w052 /= w023;
+  for (rr=(&w023), cs=w177+3; cs!=w177+4; cs+=1) *rr++ = *cs;
+  w052 *= w023;
+  w173 += w052;
+  w172 *= w173;
+  w103 /= w050;
+  for (rr=(&w050), cs=w177+4; cs!=w177+5; cs+=1) *rr++ = *cs;
+  w103 *= w050;
+  w172 += w103;
+  w172 = (- w172 );
+  for (i=0, rr=w158, cs=w158; i<5; ++i) (*rr++)  = (w172-(*cs++));
+  for (i=0, rr=w162, cs=w158; i<5; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w158, cr=w162; i<5; ++i) (*rr++)  = ((*cr++)/w029);
+  for (i=0, rr=w177, cr=w164; i<5; ++i) (*rr++)  = ((*cr++)/w029);
+  w029 = 0.;
+  casadi_mtimes_dense(w163, 1, 5, w162, 1, (&w029), 0);
+  for (i=0, rr=w177; i<5; ++i) (*rr++) *= w029;
+  for (i=0, rr=w158, cs=w177; i<5; ++i) (*rr++) -= (*cs++);
+  casadi_kron_dense(w161, 25, 1, w158, 5, 1, w165);
+  casadi_kron_dense(w165, 125, 1, w170, 5, 1, w171);
+  for (i=0, rr=w171, cr=wr005, cs=w171; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w171, cs=w171; i<625; ++i) (*rr++)  = (w011*(*cs++));
+  rr=w152;
+  for (i=0, cs=w171; i<625; ++i) *rr++ = *cs++;
+  for (i=0, cs=w034; i<2; ++i) *rr++ = *cs++;
+  for (rr=w153, cs=w152+0; cs!=w152+627; cs+=1) *rr++ = *cs;
+  for (cii=casadi_s100, rr=w000, cs=w153; cii!=casadi_s100+627; ++cii, ++cs) rr[*cii] = *cs;
+  w029  = (w051<=w032);
+  w032  = (w032<=w051);
+  w051  = (w029+w032);
+  w029 /= w051;
+  w172  = (w004<=w030);
+  w030  = (w030<=w004);
+  w004  = (w172+w030);
+  w172 /= w004;
+  w103  = (w031<=w019);
+  w019  = (w019<=w031);
+  w031  = (w103+w019);
+  w103 /= w031;
+  w050  = (w049<=w026);
+  w026  = (w026<=w049);
+  w049  = (w050+w026);
+  w050 /= w049;
+  w173 = 1.1083093051875968e+01;
+  for (i=0, rr=w159, cs=w159; i<5; ++i) *rr++ = (2.* *cs++ );
+  for (cii=casadi_s67, rr=w158, cs=(&w093); cii!=casadi_s67+5; ++cii) *rr++ = cs[*cii];
+  for (i=0, rr=w159, cs=w158; i<5; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w159, cs=w159; i<5; ++i) (*rr++)  = (w173*(*cs++));
+  for (i=0, rr=w158, cs=w159; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w173), cs=w158+0; cs!=w158+1; cs+=1) *rr++ = *cs;
+  w050 *= w173;
+  w026 /= w049;
+  for (rr=(&w049), cs=w158+1; cs!=w158+2; cs+=1) *rr++ = *cs;
+  w026 *= w049;
+  w050 += w026;
+  w103 *= w050;
+  w019 /= w031;
+  for (rr=(&w031), cs=w158+2; cs!=w158+3; cs+=1) *rr++ = *cs;
+  w019 *= w031;
+  w103 += w019;
+  w172 *= w103;
+  w030 /= w004;
+  for (rr=(&w004), cs=w158+3; cs!=w158+4; cs+=1) *rr++ = *cs;
+  w030 *= w004;
+  w172 += w030;
+  w029 *= w172;
+  w032 /= w051;
+  for (rr=(&w051), cs=w158+4; cs!=w158+5; cs+=1) *rr++ = *cs;
+  w032 *= w051;
+  w029 += w032;
+  w029 = (- w029 );
+  for (i=0, rr=w159, cs=w159; i<5; ++i) (*rr++)  = (w029-(*cs++));
+  for (i=0, rr=w157, cs=w159; i<5; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w159, cr=w157; i<5; ++i) (*rr++)  = ((*cr++)/w025);
+  for (i=0, rr=w160; i<5; ++i) (*rr++) /= w025;
+  w025 = 0.;
+  casadi_mtimes_dense(w155, 1, 5, w157, 1, (&w025), 0);
+  for (i=0, rr=w160; i<5; ++i) (*rr++) *= w025;
+  for (i=0, rr=w159, cs=w160; i<5; ++i) (*rr++) -= (*cs++);
+  casadi_kron_dense(w156, 5, 1, w159, 5, 1, w178);
+  casadi_kron_dense(w178, 25, 1, w164, 5, 1, w165);
+  casadi_kron_dense(w165, 125, 1, w170, 5, 1, w171);
+  for (i=0, rr=w171, cr=wr005, cs=w171; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w171, cs=w171; i<625; ++i) (*rr++)  = (w011*(*cs++));
+  rr=w179;
+  for (i=0, cs=w171; i<625; ++i) *rr++ = *cs++;
+  *rr++ = w093;
+  for (i=0, cs=w044; i<2; ++i) *rr++ = *cs++;
+  for (rr=w180, cs=w179+0; cs!=w179+628; cs+=1) *rr++ = *cs;
+  for (cii=casadi_s101, rr=w000, cs=w180; cii!=casadi_s101+628; ++cii, ++cs) rr[*cii] = *cs;
+  casadi_kron_dense(w161, 25, 1, w164, 5, 1, w165);
+  w093  = (w024<=w020);
+  w020  = (w020<=w024);
+  w024  = (w093+w020);
+  w093 /= w024;
+  w025  = (w016<=w017);
+  w017  = (w017<=w016);
+  w016  = (w025+w017);
+  w025 /= w016;
+  w029  = (w018<=w013);
+  w013  = (w013<=w018);
+  w018  = (w029+w013);
+  w029 /= w018;
+  w032  = (w104<=w021);
+  w021  = (w021<=w104);
+  w104  = (w032+w021);
+  w032 /= w104;
+  w051 = 1.1083093051875968e+01;
+  for (i=0, rr=w166, cs=w166; i<5; ++i) *rr++ = (2.* *cs++ );
+  for (cii=casadi_s67, rr=w164, cs=(&w094); cii!=casadi_s67+5; ++cii) *rr++ = cs[*cii];
+  for (i=0, rr=w166, cs=w164; i<5; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w166, cs=w166; i<5; ++i) (*rr++)  = (w051*(*cs++));
+  for (i=0, rr=w164, cs=w166; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w051), cs=w164+0; cs!=w164+1; cs+=1) *rr++ = *cs;
+  w032 *= w051;
+  w021 /= w104;
+  for (rr=(&w104), cs=w164+1; cs!=w164+2; cs+=1) *rr++ = *cs;
+  w021 *= w104;
+  w032 += w021;
+  w029 *= w032;
+  w013 /= w018;
+  for (rr=(&w018), cs=w164+2; cs!=w164+3; cs+=1) *rr++ = *cs;
+  w013 *= w018;
+  w029 += w013;
+  w025 *= w029;
+  w017 /= w016;
+  for (rr=(&w016), cs=w164+3; cs!=w164+4; cs+=1) *rr++ = *cs;
+  w017 *= w016;
+  w025 += w017;
+  w093 *= w025;
+  w020 /= w024;
+  for (rr=(&w024), cs=w164+4; cs!=w164+5; cs+=1) *rr++ = *cs;
+  w020 *= w024;
+  w093 += w020;
+  w093 = (- w093 );
+  for (i=0, rr=w166, cs=w166; i<5; ++i) (*rr++)  = (w093-(*cs++));
+  for (i=0, rr=w167, cs=w166; i<5; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w166, cr=w167; i<5; ++i) (*rr++)  = ((*cr++)/w168);
+  for (i=0, rr=w164, cr=w170; i<5; ++i) (*rr++)  = ((*cr++)/w168);
+  w168 = 0.;
+  casadi_mtimes_dense(w169, 1, 5, w167, 1, (&w168), 0);
+  for (i=0, rr=w164; i<5; ++i) (*rr++) *= w168;
+  for (i=0, rr=w166, cs=w164; i<5; ++i) (*rr++) -= (*cs++);
+  casadi_kron_dense(w165, 125, 1, w166, 5, 1, w171);
+  for (i=0, rr=w005, cr=wr005, cs=w171; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w005, cs=w005; i<625; ++i) (*rr++)  = (w011*(*cs++));
+  rr=w180;
   for (i=0, cs=w005; i<625; ++i) *rr++ = *cs++;
   *rr++ = w094;
-  for (i=0, cs=w112; i<2; ++i) *rr++ = *cs++;
-  for (rr=w176, cs=w175+0; cs!=w175+628; cs+=1) *rr++ = *cs;
-  for (cii=casadi_s100, rr=w000, cs=w176; cii!=casadi_s100+628; ++cii, ++cs) rr[*cii] = *cs;
-  casadi_kron_dense(w163, 25, 1, w166, 5, 1, w167);
-  for (i=0, rr=w166, cr=w171; i<5; ++i) (*rr++)  = ((*cr++)/w027);
-  w094 = 0.;
-  w014 = 1.1083093051875968e+01;
-  for (i=0, rr=w168, cs=w168; i<5; ++i) *rr++ = (2.* *cs++ );
-  for (cii=casadi_s70, rr=w160, cs=(&w097); cii!=casadi_s70+5; ++cii) *rr++ = cs[*cii];
-  for (i=0, rr=w168, cs=w160; i<5; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w168, cs=w168; i<5; ++i) (*rr++)  = (w014*(*cs++));
-  for (i=0, rr=w169, cs=w168; i<5; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w168, cs=w169; i<5; ++i) *rr++ = (- *cs++ );
-  casadi_mtimes_dense(w170, 1, 5, w168, 1, (&w094), 0);
-  for (i=0, rr=w166; i<5; ++i) (*rr++) *= w094;
-  for (i=0, rr=w166, cs=w166; i<5; ++i) *rr++ = (- *cs++ );
-  for (i=0, rr=w169; i<5; ++i) (*rr++) /= w027;
-  for (i=0, rr=w166, cs=w169; i<5; ++i) (*rr++) -= (*cs++);
-  casadi_kron_dense(w167, 125, 1, w166, 5, 1, w005);
-  for (i=0, rr=w006, cr=wr006, cs=w005; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w006, cs=w006; i<625; ++i) (*rr++)  = (w013*(*cs++));
-  rr=w176;
-  for (i=0, cs=w006; i<625; ++i) *rr++ = *cs++;
-  *rr++ = w096;
-  for (i=0, cs=w030; i<2; ++i) *rr++ = *cs++;
-  for (rr=w175, cs=w176+0; cs!=w176+628; cs+=1) *rr++ = *cs;
-  for (cii=casadi_s101, rr=w000, cs=w175; cii!=casadi_s101+628; ++cii, ++cs) rr[*cii] = *cs;
-  wr006 = wr009+0;
-  for (rr=(&w096), cs=w047+1; cs!=w047+2; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w006, cr=wr006; i<625; ++i) (*rr++)  = ((*cr++)*w096);
-  for (i=0, rr=w006, cs=w006; i<625; ++i) *rr++ = (- *cs++ );
-  rr=w155;
-  for (i=0, cs=w006; i<625; ++i) *rr++ = *cs++;
-  for (i=0, cs=w132; i<2; ++i) *rr++ = *cs++;
-  for (rr=w154, cs=w155+0; cs!=w155+627; cs+=1) *rr++ = *cs;
-  for (cii=casadi_s102, rr=w000, cs=w154; cii!=casadi_s102+627; ++cii, ++cs) rr[*cii] = *cs;
-  casadi_kron_dense(w167, 125, 1, w171, 5, 1, w006);
-  for (rr=w005, cs=w145+1; cs!=w145+626; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w006, cs=w005; i<625; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w006, cs=w006; i<625; ++i) (*rr++)  = (w013*(*cs++));
-  rr=w154;
-  for (i=0, cs=w006; i<625; ++i) *rr++ = *cs++;
-  for (i=0, cs=w044; i<2; ++i) *rr++ = *cs++;
-  for (rr=w155, cs=w154+0; cs!=w154+627; cs+=1) *rr++ = *cs;
-  for (cii=casadi_s103, rr=w000, cs=w155; cii!=casadi_s103+627; ++cii, ++cs) rr[*cii] = *cs;
-  for (rr=w000+4384, cs=w129; rr!=w000+4454; rr+=35) *rr = *cs++;
-  for (rr=w000+4385, cs=w029; rr!=w000+4455; rr+=35) *rr = *cs++;
-  for (rr=w000+4386, cs=w131; rr!=w000+4456; rr+=35) *rr = *cs++;
-  for (rr=w000+4387, cs=w037; rr!=w000+4457; rr+=35) *rr = *cs++;
-  for (rr=w000+4388, cs=w011; rr!=w000+4458; rr+=35) *rr = *cs++;
-  for (rr=w000+4389, cs=w035; rr!=w000+4459; rr+=35) *rr = *cs++;
-  for (rr=w000+4390, cs=w130; rr!=w000+4460; rr+=35) *rr = *cs++;
-  for (rr=w000+4391, cs=w038; rr!=w000+4461; rr+=35) *rr = *cs++;
-  for (rr=w000+4392, cs=w133; rr!=w000+4462; rr+=35) *rr = *cs++;
-  for (rr=w000+4393, cs=w134; rr!=w000+4463; rr+=35) *rr = *cs++;
-  for (rr=w000+4394, cs=w135; rr!=w000+4464; rr+=35) *rr = *cs++;
-  for (rr=w000+4395, cs=w136; rr!=w000+4465; rr+=35) *rr = *cs++;
-  for (rr=w000+4396, cs=w137; rr!=w000+4466; rr+=35) *rr = *cs++;
-  for (rr=w000+4397, cs=w138; rr!=w000+4467; rr+=35) *rr = *cs++;
-  for (rr=w000+4398, cs=w139; rr!=w000+4468; rr+=35) *rr = *cs++;
-  for (rr=w000+4399, cs=w140; rr!=w000+4469; rr+=35) *rr = *cs++;
+  for (i=0, cs=w028; i<2; ++i) *rr++ = *cs++;
+  for (rr=w179, cs=w180+0; cs!=w180+628; cs+=1) *rr++ = *cs;
+  for (cii=casadi_s102, rr=w000, cs=w179; cii!=casadi_s102+628; ++cii, ++cs) rr[*cii] = *cs;
+  for (rr=(&w094), cs=w047+1; cs!=w047+2; cs+=1) *rr++ = *cs;
+  for (i=0, rr=w037, cr=wr037; i<625; ++i) (*rr++)  = ((*cr++)*w094);
+  for (i=0, rr=w037, cs=w037; i<625; ++i) *rr++ = (- *cs++ );
+  rr=w153;
+  for (i=0, cs=w037; i<625; ++i) *rr++ = *cs++;
+  for (i=0, cs=w129; i<2; ++i) *rr++ = *cs++;
+  for (rr=w152, cs=w153+0; cs!=w153+627; cs+=1) *rr++ = *cs;
+  for (cii=casadi_s103, rr=w000, cs=w152; cii!=casadi_s103+627; ++cii, ++cs) rr[*cii] = *cs;
+  casadi_kron_dense(w165, 125, 1, w170, 5, 1, w037);
+  for (rr=w005, cs=w143+1; cs!=w143+626; cs+=1) *rr++ = *cs;
+  for (i=0, rr=w037, cs=w005; i<625; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w037, cs=w037; i<625; ++i) (*rr++)  = (w011*(*cs++));
+  rr=w152;
+  for (i=0, cs=w037; i<625; ++i) *rr++ = *cs++;
+  for (i=0, cs=w125; i<2; ++i) *rr++ = *cs++;
+  for (rr=w153, cs=w152+0; cs!=w152+627; cs+=1) *rr++ = *cs;
+  for (cii=casadi_s104, rr=w000, cs=w153; cii!=casadi_s104+627; ++cii, ++cs) rr[*cii] = *cs;
+  for (rr=w000+4384, cs=w126; rr!=w000+4454; rr+=35) *rr = *cs++;
+  for (rr=w000+4385, cs=w027; rr!=w000+4455; rr+=35) *rr = *cs++;
+  for (rr=w000+4386, cs=w128; rr!=w000+4456; rr+=35) *rr = *cs++;
+  for (rr=w000+4387, cs=w035; rr!=w000+4457; rr+=35) *rr = *cs++;
+  for (rr=w000+4388, cs=w127; rr!=w000+4458; rr+=35) *rr = *cs++;
+  for (rr=w000+4389, cs=w033; rr!=w000+4459; rr+=35) *rr = *cs++;
+  for (rr=w000+4390, cs=w108; rr!=w000+4460; rr+=35) *rr = *cs++;
+  for (rr=w000+4391, cs=w036; rr!=w000+4461; rr+=35) *rr = *cs++;
+  for (rr=w000+4392, cs=w131; rr!=w000+4462; rr+=35) *rr = *cs++;
+  for (rr=w000+4393, cs=w132; rr!=w000+4463; rr+=35) *rr = *cs++;
+  for (rr=w000+4394, cs=w133; rr!=w000+4464; rr+=35) *rr = *cs++;
+  for (rr=w000+4395, cs=w134; rr!=w000+4465; rr+=35) *rr = *cs++;
+  for (rr=w000+4396, cs=w135; rr!=w000+4466; rr+=35) *rr = *cs++;
+  for (rr=w000+4397, cs=w136; rr!=w000+4467; rr+=35) *rr = *cs++;
+  for (rr=w000+4398, cs=w137; rr!=w000+4468; rr+=35) *rr = *cs++;
+  for (rr=w000+4399, cs=w138; rr!=w000+4469; rr+=35) *rr = *cs++;
   for (rr=w000+4400, cs=w045; rr!=w000+4470; rr+=35) *rr = *cs++;
-  for (rr=w000+4401, cs=w110; rr!=w000+4471; rr+=35) *rr = *cs++;
+  for (rr=w000+4401, cs=w106; rr!=w000+4471; rr+=35) *rr = *cs++;
   for (rr=w000+4402, cs=w043; rr!=w000+4472; rr+=35) *rr = *cs++;
   for (rr=w000+4403, cs=w046; rr!=w000+4473; rr+=35) *rr = *cs++;
-  for (rr=w000+4404, cs=w010; rr!=w000+4474; rr+=35) *rr = *cs++;
-  for (rr=w000+4405, cs=w147; rr!=w000+4475; rr+=35) *rr = *cs++;
-  for (rr=w000+4406, cs=w148; rr!=w000+4476; rr+=35) *rr = *cs++;
-  for (rr=w000+4407, cs=w149; rr!=w000+4477; rr+=35) *rr = *cs++;
-  for (rr=w000+4408, cs=w150; rr!=w000+4478; rr+=35) *rr = *cs++;
-  for (rr=w000+4409, cs=w151; rr!=w000+4479; rr+=35) *rr = *cs++;
-  for (rr=w000+4410, cs=w152; rr!=w000+4480; rr+=35) *rr = *cs++;
-  for (rr=w000+4411, cs=w153; rr!=w000+4481; rr+=35) *rr = *cs++;
-  casadi_trans(w000,casadi_s105, w177, casadi_s104, iw);
-  casadi_copy(w177, 2, w153);
-  casadi_copy(w177+2, 3135, w178);
-  casadi_copy(w177+3137, 1310, w179);
-  casadi_copy(w153, 2, res[0]);
-  casadi_copy(w178, 3135, res[1]);
-  casadi_copy(w179, 1310, res[2]);
+  for (rr=w000+4404, cs=w130; rr!=w000+4474; rr+=35) *rr = *cs++;
+  for (rr=w000+4405, cs=w145; rr!=w000+4475; rr+=35) *rr = *cs++;
+  for (rr=w000+4406, cs=w146; rr!=w000+4476; rr+=35) *rr = *cs++;
+  for (rr=w000+4407, cs=w147; rr!=w000+4477; rr+=35) *rr = *cs++;
+  for (rr=w000+4408, cs=w148; rr!=w000+4478; rr+=35) *rr = *cs++;
+  for (rr=w000+4409, cs=w149; rr!=w000+4479; rr+=35) *rr = *cs++;
+  for (rr=w000+4410, cs=w150; rr!=w000+4480; rr+=35) *rr = *cs++;
+  for (rr=w000+4411, cs=w151; rr!=w000+4481; rr+=35) *rr = *cs++;
+  casadi_trans(w000,casadi_s106, w181, casadi_s105, iw);
+  casadi_copy(w181, 2, w151);
+  casadi_copy(w181+2, 3135, w182);
+  casadi_copy(w181+3137, 1310, w183);
+  casadi_copy(w151, 2, res[0]);
+  casadi_copy(w182, 3135, res[1]);
+  casadi_copy(w183, 1310, res[2]);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int jac_paper_fbc_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f69(arg, res, iw, w, mem);
+  return casadi_f55(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int jac_paper_fbc_rhs_checkout(void) {
@@ -22946,19 +24413,19 @@ CASADI_SYMBOL_EXPORT const char* jac_paper_fbc_rhs_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* jac_paper_fbc_rhs_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
-    case 1: return casadi_s28;
-    case 2: return casadi_s23;
-    case 3: return casadi_s79;
+    case 0: return casadi_s4;
+    case 1: return casadi_s24;
+    case 2: return casadi_s19;
+    case 3: return casadi_s76;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* jac_paper_fbc_rhs_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s80;
-    case 1: return casadi_s81;
-    case 2: return casadi_s106;
+    case 0: return casadi_s77;
+    case 1: return casadi_s78;
+    case 2: return casadi_s107;
     default: return 0;
   }
 }
@@ -22967,7 +24434,7 @@ CASADI_SYMBOL_EXPORT int jac_paper_fbc_rhs_work(casadi_int *sz_arg, casadi_int* 
   if (sz_arg) *sz_arg = 39;
   if (sz_res) *sz_res = 38;
   if (sz_iw) *sz_iw = 1295;
-  if (sz_w) *sz_w = 23885;
+  if (sz_w) *sz_w = 23255;
   return 0;
 }
 
@@ -22975,500 +24442,704 @@ CASADI_SYMBOL_EXPORT int jac_paper_fbc_rhs_work_bytes(casadi_int *sz_arg, casadi
   if (sz_arg) *sz_arg = 39*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 38*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 1295*sizeof(casadi_int);
-  if (sz_w) *sz_w = 23885*sizeof(casadi_real);
+  if (sz_w) *sz_w = 23255*sizeof(casadi_real);
   return 0;
 }
 
 /* paper_fbc_jac:(t,x[629],p[664])->(jac_ode_x[629x629,3135nz]) */
-static int casadi_f70(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f56(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
-  casadi_real **res1=res+1, *rr, *w00=w+2680, *w02=w+5815, w03, *w05=w+6440, w06, w07, *w08=w+7734, *w09=w+7739, *w10=w+7744, *w11=w+7749;
-  casadi_real *w12=w+7754, w13, w14, *w15=w+7759, *w16=w+7764, *w17=w+7789, *w18=w+7794, *w19=w+7799, *w20=w+7804, *w21=w+7929, *w22=w+7934, *w23=w+7939;
-  casadi_real *w24=w+7944, *w25=w+7949, *w27=w+8574, *w28=w+8576, *w29=w+8578, w30, w31, w32, w33, *w34=w+8580, *w35=w+8584, w36;
-  casadi_real w37, w38, w39, w40, *w41=w+8588, *w42=w+8590, *w43=w+8592, *w44=w+8594, *w45=w+8596, *w46=w+8598, *w47=w+8600, *w48=w+8616;
-  casadi_real *w49=w+8632, *w50=w+8640, *w51=w+8644, *w56=w+8646, *w58=w+8654, *w59=w+8662, *w61=w+8664, *w62=w+8666, *w63=w+8670, *w64=w+8678, *w65=w+8686, *w66=w+8690;
-  casadi_real *w67=w+8694, *w68=w+8698, *w69=w+8702, *w70=w+8706, *w71=w+8708, *w72=w+8748, *w73=w+9375, *w74=w+10002, *w75=w+10007, *w76=w+10032, *w77=w+10660, *w78=w+11288;
+  casadi_real **res1=res+1, *rr, w001, *w002=w+1422, *w003=w+2047, *w005=w+2672, *w006=w+5182, *w007=w+5184, *w008=w+5186, w009, w010, *w011=w+5855;
+  casadi_real *w012=w+5860, w013, w014, w015, w016, w017, w018, w019, w020, w021, w022, w023;
+  casadi_real w024, w025, w026, *w027=w+5865, *w028=w+5870, *w029=w+5875, *w030=w+5880, *w031=w+5885, *w032=w+5910, w033, w034, w035;
+  casadi_real w036, *w037=w+5915, *w038=w+5920, *w039=w+5925, w040, *w041=w+6050, *w042=w+6055, w043, w044, w045, w046, w047;
+  casadi_real w048, w049, w050, *w051=w+6060, *w052=w+6065, *w053=w+6070, w054, w055, w056, w057, *w058=w+6072, *w059=w+6076;
+  casadi_real w060, w061, w062, w063, w064, *w065=w+6080, *w066=w+6082, *w067=w+6084, *w068=w+6086, *w069=w+6088, *w070=w+6090, *w072=w+6092;
+  casadi_real *w073=w+6721, *w074=w+6737, *w075=w+6753, *w076=w+6761, *w077=w+6765, *w082=w+6767, *w084=w+6775, *w085=w+6783, *w087=w+6785, *w088=w+6787, *w089=w+6791, *w090=w+6799;
+  casadi_real *w091=w+6807, *w092=w+6811, *w093=w+6815, *w094=w+6819, *w095=w+6823, *w096=w+6827, *w097=w+6829, *w098=w+6869, *w099=w+7496, *w100=w+8123, *w101=w+8128, *w102=w+8153;
+  casadi_real *w103=w+8781, *w104=w+9409;
   const casadi_int *cii;
-  const casadi_real **arg1=arg+3, *cr, *cs, *ct, *wr01, *wr02, *wr04, *wr27, *wr28, *wr42, *wr44, *wr47;
-  const casadi_real *wr51, *wr52;
-  casadi_clear(w00, 3135);
-  wr01 = arg[2] ? arg[2] : casadi_zeros;
-  for (cii=casadi_s83, rr=w02, cs=wr01; cii!=casadi_s83+625; ++cii) *rr++ = cs[*cii];
-  for (i=0, rr=w02, cs=w02; i<625; ++i) *rr++ = (- *cs++ );
-  for (rr=w00+0, cs=w02; rr!=w00+3125; rr+=5) *rr = *cs++;
-  w03 = arg[0] ? arg[0][0] : 0;
-  wr04 = arg[1] ? arg[1] : casadi_zeros;
-  rr=w05;
-  for (i=0, cs=wr01; i<664; ++i) *rr++ = *cs++;
-  *rr++ = w03;
-  for (i=0, cs=wr04; i<629; ++i) *rr++ = *cs++;
-  arg1[0]=w05;
-  res1[0]=(&w06);
-  if (casadi_f67(arg1, res1, iw, w, 0)) return 1;
-  wr02 = wr01+38;
-  w07 = wr04[625];
-  casadi_copy(casadi_c2, 5, w08);
-  for (i=0, rr=w08, cs=w08; i<5; ++i) (*rr++)  = (w07-(*cs++));
-  for (i=0, rr=w09, cs=w08; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w07 = 9.0227520000000005e-02;
-  for (i=0, rr=w09; i<5; ++i) (*rr++) /= w07;
-  for (i=0, rr=w09, cs=w09; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=wr04;
-  res1[0]=(&w07);
-  if (casadi_f63(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w09; i<5; ++i) (*rr++) -= w07;
-  for (i=0, rr=w09, cs=w09; i<5; ++i) *rr++ = exp( *cs++ );
-  w07 = 0.;
-  casadi_fill(w10, 5, 1.);
-  casadi_mtimes_dense(w10, 1, 5, w09, 1, (&w07), 0);
-  for (i=0, rr=w11, cr=w09; i<5; ++i) (*rr++)  = ((*cr++)/w07);
-  for (i=0, rr=w12, cr=w11; i<5; ++i) (*rr++)  = ((*cr++)/w07);
-  w13 = 0.;
-  w14 = 1.1083093051875968e+01;
-  for (i=0, rr=w08, cs=w08; i<5; ++i) *rr++ = (2.* *cs++ );
-  for (i=0, rr=w08, cs=w08; i<5; ++i) (*rr++)  = (w14*(*cs++));
-  for (i=0, rr=w09, cs=w08; i<5; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w08, cs=w09; i<5; ++i) *rr++ = (- *cs++ );
-  casadi_mtimes_dense(w10, 1, 5, w08, 1, (&w13), 0);
-  for (i=0, rr=w12; i<5; ++i) (*rr++) *= w13;
-  for (i=0, rr=w12, cs=w12; i<5; ++i) *rr++ = (- *cs++ );
-  for (i=0, rr=w09; i<5; ++i) (*rr++) /= w07;
-  for (i=0, rr=w12, cs=w09; i<5; ++i) (*rr++) -= (*cs++);
-  w07 = wr04[627];
-  casadi_copy(casadi_c2, 5, w09);
-  for (i=0, rr=w09, cs=w09; i<5; ++i) (*rr++)  = (w07-(*cs++));
-  for (i=0, rr=w10, cs=w09; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w07 = 9.0227520000000005e-02;
-  for (i=0, rr=w10; i<5; ++i) (*rr++) /= w07;
-  for (i=0, rr=w10, cs=w10; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=wr04;
-  res1[0]=(&w07);
-  if (casadi_f64(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w10; i<5; ++i) (*rr++) -= w07;
-  for (i=0, rr=w10, cs=w10; i<5; ++i) *rr++ = exp( *cs++ );
-  w07 = 0.;
-  casadi_fill(w08, 5, 1.);
-  casadi_mtimes_dense(w08, 1, 5, w10, 1, (&w07), 0);
-  for (i=0, rr=w15, cr=w10; i<5; ++i) (*rr++)  = ((*cr++)/w07);
-  casadi_kron_dense(w12, 5, 1, w15, 5, 1, w16);
-  w13 = wr04[626];
-  casadi_copy(casadi_c2, 5, w12);
-  for (i=0, rr=w12, cs=w12; i<5; ++i) (*rr++)  = (w13-(*cs++));
-  for (i=0, rr=w17, cs=w12; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w13 = 9.0227520000000005e-02;
-  for (i=0, rr=w17; i<5; ++i) (*rr++) /= w13;
-  for (i=0, rr=w17, cs=w17; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=wr04;
-  res1[0]=(&w13);
-  if (casadi_f65(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w17; i<5; ++i) (*rr++) -= w13;
-  for (i=0, rr=w17, cs=w17; i<5; ++i) *rr++ = exp( *cs++ );
-  w13 = 0.;
-  casadi_fill(w18, 5, 1.);
-  casadi_mtimes_dense(w18, 1, 5, w17, 1, (&w13), 0);
-  for (i=0, rr=w19, cr=w17; i<5; ++i) (*rr++)  = ((*cr++)/w13);
-  casadi_kron_dense(w16, 25, 1, w19, 5, 1, w20);
-  w14 = wr04[628];
-  casadi_copy(casadi_c2, 5, w21);
-  for (i=0, rr=w21, cs=w21; i<5; ++i) (*rr++)  = (w14-(*cs++));
-  for (i=0, rr=w22, cs=w21; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w14 = 9.0227520000000005e-02;
-  for (i=0, rr=w22; i<5; ++i) (*rr++) /= w14;
-  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=wr04;
-  res1[0]=(&w14);
-  if (casadi_f66(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w22; i<5; ++i) (*rr++) -= w14;
-  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = exp( *cs++ );
-  w14 = 0.;
-  casadi_fill(w23, 5, 1.);
-  casadi_mtimes_dense(w23, 1, 5, w22, 1, (&w14), 0);
-  for (i=0, rr=w24, cr=w22; i<5; ++i) (*rr++)  = ((*cr++)/w14);
-  casadi_kron_dense(w20, 125, 1, w24, 5, 1, w25);
-  for (i=0, rr=w25, cr=wr02, cs=w25; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w25, cs=w25; i<625; ++i) (*rr++)  = (w06*(*cs++));
-  wr27 = wr04+625;
-  wr28 = wr04+627;
-  casadi_clear(w29, 2);
-  w30 = wr01[10];
-  w31 = wr01[11];
-  w32 = wr01[12];
-  w33 = wr01[13];
-  rr=w34;
-  *rr++ = w30;
-  *rr++ = w31;
-  *rr++ = w32;
-  *rr++ = w33;
-  arg1[0]=wr27;
-  arg1[1]=w34;
-  res1[0]=w35;
-  if (casadi_f21(arg1, res1, iw, w, 0)) return 1;
-  w30 = 5.0000000000000000e-01;
-  w31 = cos( w03 );
-  w30 *= w31;
-  w32 = 1.8000000000000000e+00;
-  w33 = 3.;
-  w33 *= w03;
-  w36 = sin( w33 );
-  w32 *= w36;
-  w30 += w32;
-  w30 = (- w30 );
-  w32 = -8.0000000000000004e-01;
-  w37 = (2.* w03 );
-  w38 = sin( w37 );
-  w32 *= w38;
-  w39 = -5.0000000000000000e-01;
-  w40 = cos( w03 );
-  w39 *= w40;
-  w32 += w39;
-  w32 = (- w32 );
-  rr=w41;
-  *rr++ = w30;
-  *rr++ = w32;
-  wr42 = wr01+16;
-  w30 = 6.0000000000000009e-01;
-  w33 = cos( w33 );
-  w30 *= w33;
-  w33 = 5.0000000000000000e-01;
-  w32 = sin( w03 );
-  w33 *= w32;
-  w30 -= w33;
-  w33 = -4.0000000000000002e-01;
-  w37 = cos( w37 );
-  w33 *= w37;
-  w37 = -5.0000000000000000e-01;
-  w32 = sin( w03 );
-  w37 *= w32;
-  w33 -= w37;
-  rr=w43;
-  *rr++ = w30;
-  *rr++ = w33;
-  for (i=0, rr=w43, cs=wr28; i<2; ++i) (*rr++) -= (*cs++);
-  for (i=0, rr=w44, cr=wr42, cs=w43; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w41, cs=w44; i<2; ++i) (*rr++) += (*cs++);
-  wr44 = wr01+14;
-  w30 = 5.0000000000000000e-01;
-  w30 *= w31;
-  w31 = 2.0000000000000001e-01;
-  w31 *= w36;
-  w30 += w31;
-  w31 = -2.0000000000000001e-01;
-  w31 *= w38;
-  w38 = -5.0000000000000000e-01;
-  w38 *= w40;
-  w31 += w38;
-  rr=w45;
-  *rr++ = w30;
-  *rr++ = w31;
-  for (i=0, rr=w45, cs=wr27; i<2; ++i) (*rr++) -= (*cs++);
-  for (i=0, rr=w46, cr=wr44, cs=w45; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w41, cs=w46; i<2; ++i) (*rr++) += (*cs++);
-  arg1[0]=wr04;
-  res1[0]=(&w30);
-  if (casadi_f68(arg1, res1, iw, w, 0)) return 1;
-  casadi_clear(w46, 2);
-  wr47 = wr01+20;
-  for (i=0, rr=w48, cs=wr47; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
-  for (rr=w49, cs=w48+0; cs!=w48+16; cs+=4) for (ct=cs+2; ct!=cs+4; ct+=1) *rr++ = *ct;
-  rr=w50;
-  for (i=0, cs=w45; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w43; i<2; ++i) *rr++ = *cs++;
-  casadi_mtimes_dense(w49, 2, 4, w50, 1, w46, 0);
-  for (i=0, rr=w45, cs=w46; i<2; ++i) (*rr++)  = (w30*(*cs++));
-  w31 = wr01[36];
-  for (i=0, rr=w45; i<2; ++i) (*rr++) /= w31;
-  for (i=0, rr=w45, cs=w45; i<2; ++i) *rr++ = tanh( *cs++ );
-  for (i=0, rr=w43, cs=w45; i<2; ++i) (*rr++)  = (w30*(*cs++));
-  wr51 = wr01+18;
-  for (i=0, rr=w46, cr=wr51, cs=w46; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w43, cs=w46; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w41, cs=w43; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w35, 2, 2, w41, 1, w29, 0);
-  casadi_clear(w43, 2);
-  arg1[0]=wr27;
-  arg1[1]=wr28;
-  arg1[2]=w34;
-  res1[0]=w50;
-  if (casadi_f22(arg1, res1, iw, w, 0)) return 1;
-  casadi_mtimes_dense(w50, 2, 2, wr28, 1, w43, 0);
-  arg1[0]=wr27;
-  arg1[1]=w34;
-  res1[0]=w46;
-  if (casadi_f23(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w43, cs=w46; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w29, cs=w43; i<2; ++i) (*rr++) += (*cs++);
-  w38 = wr01[663];
-  w40 = 10.;
-  w36 = sin( w03 );
-  w40 *= w36;
-  w36 = 10.;
-  w03 = cos( w03 );
-  w36 *= w03;
-  rr=w43;
-  *rr++ = w40;
-  *rr++ = w36;
-  for (i=0, rr=w43, cs=w43; i<2; ++i) (*rr++)  = (w38*(*cs++));
-  for (i=0, rr=w29, cs=w43; i<2; ++i) (*rr++) -= (*cs++);
-  wr52 = wr01+0;
-  w38 = 1.;
-  w40 = 1.;
-  rr=w43;
-  *rr++ = w38;
-  *rr++ = w40;
-  casadi_densify(w43, casadi_s18, w56, 0);
-  w36 = 1.;
-  w03 = 1.;
-  rr=w43;
-  *rr++ = w36;
-  *rr++ = w03;
-  casadi_densify(w43, casadi_s19, w58, 0);
-  casadi_clear(w43, 2);
-  casadi_sparsify(wr44, (&w33), casadi_s20, 0);
-  w33 = (- w33 );
-  casadi_densify((&w33), casadi_s20, w46, 0);
-  casadi_fill(w59, 2, 1.);
-  for (i=0, rr=w45, cs=w45; i<2; ++i) *rr++ = casadi_sq( *cs++ );
-  for (i=0, rr=w59, cs=w45; i<2; ++i) (*rr++) -= (*cs++);
-  casadi_clear(w45, 2);
-  w33 = -1.;
-  rr=(&w37);
-  *rr++ = w33;
-  casadi_mtimes_dense_sparse(w49, 2, (&w37), casadi_s35, w45);
-  for (i=0, rr=w61, cs=w45; i<2; ++i) (*rr++)  = (w30*(*cs++));
-  for (i=0, rr=w61; i<2; ++i) (*rr++) /= w31;
-  for (i=0, rr=w61, cr=w59, cs=w61; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w61, cs=w61; i<2; ++i) (*rr++)  = (w30*(*cs++));
-  for (i=0, rr=w45, cr=wr51, cs=w45; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w61, cs=w45; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w46, cs=w61; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w35, 2, 2, w46, 1, w43, 0);
-  casadi_clear(w46, 2);
-  rr=w61;
-  *rr++ = w38;
-  *rr++ = w40;
-  casadi_densify(w61, casadi_s10, w62, 0);
-  casadi_clear(w63, 8);
-  arg1[0]=wr27;
-  arg1[1]=w34;
+  const casadi_real **arg1=arg+3, *cr, *cs, *ct, *wr000, *wr003, *wr066, *wr068, *wr071, *wr073, *wr077, *wr078;
+  wr000 = arg[2] ? arg[2] : casadi_zeros;
+  w001 = wr000[37];
+  w001 = (- w001 );
+  for (cii=casadi_s80, rr=w002, cs=(&w001); cii!=casadi_s80+625; ++cii) *rr++ = cs[*cii];
+  casadi_trans(w002,casadi_s81, w003, casadi_s81, iw);
+  rr=w002;
+  for (i=0, cs=w003; i<625; ++i) *rr++ = *cs++;
+  casadi_trans(w002,casadi_s83, w003, casadi_s82, iw);
+  casadi_copy(w003, 625, res[0]);
+  casadi_clear(w005, 2510);
+  w001 = arg[0] ? arg[0][0] : 0;
+  casadi_copy(arg[1] ? arg[1]+625 : 0, 2, w006);
+  casadi_copy(arg[1] ? arg[1]+627 : 0, 2, w007);
+  rr=w008;
+  for (i=0, cs=wr000; i<664; ++i) *rr++ = *cs++;
+  *rr++ = w001;
+  for (i=0, cs=w006; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w007; i<2; ++i) *rr++ = *cs++;
+  arg1[0]=w008;
+  res1[0]=(&w009);
+  if (casadi_f53(arg1, res1, iw, w, 0)) return 1;
+  wr003 = wr000+38;
+  for (rr=(&w010), cs=w006+0; cs!=w006+1; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w011);
+  for (i=0, rr=w011, cs=w011; i<5; ++i) (*rr++)  = (w010-(*cs++));
+  for (i=0, rr=w012, cs=w011; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w010 = 9.0227520000000005e-02;
+  for (i=0, rr=w012; i<5; ++i) (*rr++) /= w010;
+  for (i=0, rr=w012, cs=w012; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w010), cs=w012+0; cs!=w012+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w013), cs=w012+1; cs!=w012+2; cs+=1) *rr++ = *cs;
+  w014  = casadi_fmax(w010,w013);
+  for (rr=(&w015), cs=w012+2; cs!=w012+3; cs+=1) *rr++ = *cs;
+  w016  = casadi_fmax(w014,w015);
+  for (rr=(&w017), cs=w012+3; cs!=w012+4; cs+=1) *rr++ = *cs;
+  w018  = casadi_fmax(w016,w017);
+  for (rr=(&w019), cs=w012+4; cs!=w012+5; cs+=1) *rr++ = *cs;
+  w020  = casadi_fmax(w018,w019);
+  for (i=0, rr=w012; i<5; ++i) (*rr++) -= w020;
+  for (i=0, rr=w012, cs=w012; i<5; ++i) *rr++ = exp( *cs++ );
+  w020  = (w019<=w018);
+  w018  = (w018<=w019);
+  w019  = (w020+w018);
+  w020 /= w019;
+  w021  = (w017<=w016);
+  w016  = (w016<=w017);
+  w017  = (w021+w016);
+  w021 /= w017;
+  w022  = (w015<=w014);
+  w014  = (w014<=w015);
+  w015  = (w022+w014);
+  w022 /= w015;
+  w023  = (w013<=w010);
+  w010  = (w010<=w013);
+  w013  = (w023+w010);
+  w023 /= w013;
+  w024 = 1.1083093051875968e+01;
+  for (i=0, rr=w011, cs=w011; i<5; ++i) *rr++ = (2.* *cs++ );
+  w025 = 1.;
+  w026 = w025;
+  for (cii=casadi_s67, rr=w027, cs=(&w026); cii!=casadi_s67+5; ++cii) *rr++ = cs[*cii];
+  for (i=0, rr=w011, cs=w027; i<5; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w011, cs=w011; i<5; ++i) (*rr++)  = (w024*(*cs++));
+  for (i=0, rr=w027, cs=w011; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w024), cs=w027+0; cs!=w027+1; cs+=1) *rr++ = *cs;
+  w023 *= w024;
+  w010 /= w013;
+  for (rr=(&w013), cs=w027+1; cs!=w027+2; cs+=1) *rr++ = *cs;
+  w010 *= w013;
+  w023 += w010;
+  w022 *= w023;
+  w014 /= w015;
+  for (rr=(&w015), cs=w027+2; cs!=w027+3; cs+=1) *rr++ = *cs;
+  w014 *= w015;
+  w022 += w014;
+  w021 *= w022;
+  w016 /= w017;
+  for (rr=(&w017), cs=w027+3; cs!=w027+4; cs+=1) *rr++ = *cs;
+  w016 *= w017;
+  w021 += w016;
+  w020 *= w021;
+  w018 /= w019;
+  for (rr=(&w019), cs=w027+4; cs!=w027+5; cs+=1) *rr++ = *cs;
+  w018 *= w019;
+  w020 += w018;
+  w020 = (- w020 );
+  for (i=0, rr=w011, cs=w011; i<5; ++i) (*rr++)  = (w020-(*cs++));
+  for (i=0, rr=w011, cr=w012, cs=w011; i<5; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  w020 = 0.;
+  casadi_fill(w027, 5, 1.);
+  casadi_mtimes_dense(w027, 1, 5, w012, 1, (&w020), 0);
+  for (i=0, rr=w028, cr=w011; i<5; ++i) (*rr++)  = ((*cr++)/w020);
+  for (i=0, rr=w012; i<5; ++i) (*rr++) /= w020;
+  for (i=0, rr=w029, cr=w012; i<5; ++i) (*rr++)  = ((*cr++)/w020);
+  w020 = 0.;
+  casadi_mtimes_dense(w027, 1, 5, w011, 1, (&w020), 0);
+  for (i=0, rr=w029; i<5; ++i) (*rr++) *= w020;
+  for (i=0, rr=w028, cs=w029; i<5; ++i) (*rr++) -= (*cs++);
+  for (rr=(&w020), cs=w007+0; cs!=w007+1; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w029);
+  for (i=0, rr=w029, cs=w029; i<5; ++i) (*rr++)  = (w020-(*cs++));
+  for (i=0, rr=w027, cs=w029; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w020 = 9.0227520000000005e-02;
+  for (i=0, rr=w027; i<5; ++i) (*rr++) /= w020;
+  for (i=0, rr=w027, cs=w027; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w020), cs=w027+0; cs!=w027+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w018), cs=w027+1; cs!=w027+2; cs+=1) *rr++ = *cs;
+  w019  = casadi_fmax(w020,w018);
+  for (rr=(&w021), cs=w027+2; cs!=w027+3; cs+=1) *rr++ = *cs;
+  w016  = casadi_fmax(w019,w021);
+  for (rr=(&w017), cs=w027+3; cs!=w027+4; cs+=1) *rr++ = *cs;
+  w022  = casadi_fmax(w016,w017);
+  for (rr=(&w014), cs=w027+4; cs!=w027+5; cs+=1) *rr++ = *cs;
+  w015  = casadi_fmax(w022,w014);
+  for (i=0, rr=w027; i<5; ++i) (*rr++) -= w015;
+  for (i=0, rr=w027, cs=w027; i<5; ++i) *rr++ = exp( *cs++ );
+  w015 = 0.;
+  casadi_fill(w011, 5, 1.);
+  casadi_mtimes_dense(w011, 1, 5, w027, 1, (&w015), 0);
+  for (i=0, rr=w030, cr=w027; i<5; ++i) (*rr++)  = ((*cr++)/w015);
+  casadi_kron_dense(w028, 5, 1, w030, 5, 1, w031);
+  for (rr=(&w023), cs=w006+1; cs!=w006+2; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w028);
+  for (i=0, rr=w028, cs=w028; i<5; ++i) (*rr++)  = (w023-(*cs++));
+  for (i=0, rr=w032, cs=w028; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w023 = 9.0227520000000005e-02;
+  for (i=0, rr=w032; i<5; ++i) (*rr++) /= w023;
+  for (i=0, rr=w032, cs=w032; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w023), cs=w032+0; cs!=w032+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w010), cs=w032+1; cs!=w032+2; cs+=1) *rr++ = *cs;
+  w013  = casadi_fmax(w023,w010);
+  for (rr=(&w024), cs=w032+2; cs!=w032+3; cs+=1) *rr++ = *cs;
+  w025  = casadi_fmax(w013,w024);
+  for (rr=(&w033), cs=w032+3; cs!=w032+4; cs+=1) *rr++ = *cs;
+  w034  = casadi_fmax(w025,w033);
+  for (rr=(&w035), cs=w032+4; cs!=w032+5; cs+=1) *rr++ = *cs;
+  w036  = casadi_fmax(w034,w035);
+  for (i=0, rr=w032; i<5; ++i) (*rr++) -= w036;
+  for (i=0, rr=w032, cs=w032; i<5; ++i) *rr++ = exp( *cs++ );
+  w036 = 0.;
+  casadi_fill(w037, 5, 1.);
+  casadi_mtimes_dense(w037, 1, 5, w032, 1, (&w036), 0);
+  for (i=0, rr=w038, cr=w032; i<5; ++i) (*rr++)  = ((*cr++)/w036);
+  casadi_kron_dense(w031, 25, 1, w038, 5, 1, w039);
+  for (rr=(&w040), cs=w007+1; cs!=w007+2; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w041);
+  for (i=0, rr=w041, cs=w041; i<5; ++i) (*rr++)  = (w040-(*cs++));
+  for (i=0, rr=w042, cs=w041; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w040 = 9.0227520000000005e-02;
+  for (i=0, rr=w042; i<5; ++i) (*rr++) /= w040;
+  for (i=0, rr=w042, cs=w042; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w040), cs=w042+0; cs!=w042+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w043), cs=w042+1; cs!=w042+2; cs+=1) *rr++ = *cs;
+  w044  = casadi_fmax(w040,w043);
+  for (rr=(&w045), cs=w042+2; cs!=w042+3; cs+=1) *rr++ = *cs;
+  w046  = casadi_fmax(w044,w045);
+  for (rr=(&w047), cs=w042+3; cs!=w042+4; cs+=1) *rr++ = *cs;
+  w048  = casadi_fmax(w046,w047);
+  for (rr=(&w049), cs=w042+4; cs!=w042+5; cs+=1) *rr++ = *cs;
+  w050  = casadi_fmax(w048,w049);
+  for (i=0, rr=w042; i<5; ++i) (*rr++) -= w050;
+  for (i=0, rr=w042, cs=w042; i<5; ++i) *rr++ = exp( *cs++ );
+  w050 = 0.;
+  casadi_fill(w051, 5, 1.);
+  casadi_mtimes_dense(w051, 1, 5, w042, 1, (&w050), 0);
+  for (i=0, rr=w052, cr=w042; i<5; ++i) (*rr++)  = ((*cr++)/w050);
+  casadi_kron_dense(w039, 125, 1, w052, 5, 1, w002);
+  for (i=0, rr=w002, cr=wr003, cs=w002; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w002, cs=w002; i<625; ++i) (*rr++)  = (w009*(*cs++));
+  casadi_clear(w053, 2);
+  w054 = wr000[10];
+  w055 = wr000[11];
+  w056 = wr000[12];
+  w057 = wr000[13];
+  rr=w058;
+  *rr++ = w054;
+  *rr++ = w055;
+  *rr++ = w056;
+  *rr++ = w057;
+  arg1[0]=w006;
+  arg1[1]=w058;
+  res1[0]=w059;
+  if (casadi_f18(arg1, res1, iw, w, 0)) return 1;
+  w054 = 5.0000000000000000e-01;
+  w055 = cos( w001 );
+  w054 *= w055;
+  w056 = 1.8000000000000000e+00;
+  w057 = 3.;
+  w057 *= w001;
+  w060 = sin( w057 );
+  w056 *= w060;
+  w054 += w056;
+  w054 = (- w054 );
+  w056 = -8.0000000000000004e-01;
+  w061 = (2.* w001 );
+  w062 = sin( w061 );
+  w056 *= w062;
+  w063 = -5.0000000000000000e-01;
+  w064 = cos( w001 );
+  w063 *= w064;
+  w056 += w063;
+  w056 = (- w056 );
+  rr=w065;
+  *rr++ = w054;
+  *rr++ = w056;
+  wr066 = wr000+16;
+  w054 = 6.0000000000000009e-01;
+  w057 = cos( w057 );
+  w054 *= w057;
+  w057 = 5.0000000000000000e-01;
+  w056 = sin( w001 );
+  w057 *= w056;
+  w054 -= w057;
+  w057 = -4.0000000000000002e-01;
+  w061 = cos( w061 );
+  w057 *= w061;
+  w061 = -5.0000000000000000e-01;
+  w056 = sin( w001 );
+  w061 *= w056;
+  w057 -= w061;
+  rr=w067;
+  *rr++ = w054;
+  *rr++ = w057;
+  for (i=0, rr=w067, cs=w007; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w068, cr=wr066, cs=w067; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w065, cs=w068; i<2; ++i) (*rr++) += (*cs++);
+  wr068 = wr000+14;
+  w054 = 5.0000000000000000e-01;
+  w054 *= w055;
+  w055 = 2.0000000000000001e-01;
+  w055 *= w060;
+  w054 += w055;
+  w055 = -2.0000000000000001e-01;
+  w055 *= w062;
+  w062 = -5.0000000000000000e-01;
+  w062 *= w064;
+  w055 += w062;
+  rr=w069;
+  *rr++ = w054;
+  *rr++ = w055;
+  for (i=0, rr=w069, cs=w006; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w070, cr=wr068, cs=w069; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w065, cs=w070; i<2; ++i) (*rr++) += (*cs++);
+  wr071 = arg[1] ? arg[1] : casadi_zeros;
+  rr=w072;
+  for (i=0, cs=wr071; i<625; ++i) *rr++ = *cs++;
+  for (i=0, cs=w006; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w007; i<2; ++i) *rr++ = *cs++;
+  arg1[0]=w072;
+  res1[0]=(&w054);
+  if (casadi_f54(arg1, res1, iw, w, 0)) return 1;
+  casadi_clear(w070, 2);
+  wr073 = wr000+20;
+  for (i=0, rr=w074, cs=wr073; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
+  for (rr=w075, cs=w074+0; cs!=w074+16; cs+=4) for (ct=cs+2; ct!=cs+4; ct+=1) *rr++ = *ct;
+  rr=w076;
+  for (i=0, cs=w069; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w067; i<2; ++i) *rr++ = *cs++;
+  casadi_mtimes_dense(w075, 2, 4, w076, 1, w070, 0);
+  for (i=0, rr=w069, cs=w070; i<2; ++i) (*rr++)  = (w054*(*cs++));
+  w055 = wr000[36];
+  for (i=0, rr=w069; i<2; ++i) (*rr++) /= w055;
+  for (i=0, rr=w069, cs=w069; i<2; ++i) *rr++ = tanh( *cs++ );
+  for (i=0, rr=w067, cs=w069; i<2; ++i) (*rr++)  = (w054*(*cs++));
+  wr077 = wr000+18;
+  for (i=0, rr=w070, cr=wr077, cs=w070; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w067, cs=w070; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w065, cs=w067; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w059, 2, 2, w065, 1, w053, 0);
+  casadi_clear(w067, 2);
+  arg1[0]=w006;
+  arg1[1]=w007;
+  arg1[2]=w058;
+  res1[0]=w076;
+  if (casadi_f19(arg1, res1, iw, w, 0)) return 1;
+  casadi_mtimes_dense(w076, 2, 2, w007, 1, w067, 0);
+  arg1[0]=w006;
+  arg1[1]=w058;
+  res1[0]=w070;
+  if (casadi_f20(arg1, res1, iw, w, 0)) return 1;
+  for (i=0, rr=w067, cs=w070; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w053, cs=w067; i<2; ++i) (*rr++) += (*cs++);
+  w062 = wr000[663];
+  w064 = 10.;
+  w060 = sin( w001 );
+  w064 *= w060;
+  w060 = 10.;
+  w001 = cos( w001 );
+  w060 *= w001;
+  rr=w067;
+  *rr++ = w064;
+  *rr++ = w060;
+  for (i=0, rr=w067, cs=w067; i<2; ++i) (*rr++)  = (w062*(*cs++));
+  for (i=0, rr=w053, cs=w067; i<2; ++i) (*rr++) -= (*cs++);
+  wr078 = wr000+0;
+  w062 = 1.;
+  w064 = w062;
+  rr=w067;
+  *rr++ = w026;
+  *rr++ = w064;
+  casadi_densify(w067, casadi_s14, w082, 0);
+  w062 = 1.;
+  w060 = w062;
+  w062 = 1.;
+  w001 = w062;
+  rr=w067;
+  *rr++ = w060;
+  *rr++ = w001;
+  casadi_densify(w067, casadi_s15, w084, 0);
+  casadi_clear(w067, 2);
+  casadi_sparsify(wr068, (&w062), casadi_s16, 0);
+  w062 *= w026;
+  w062 = (- w062 );
+  casadi_densify((&w062), casadi_s16, w070, 0);
+  casadi_fill(w085, 2, 1.);
+  for (i=0, rr=w069, cs=w069; i<2; ++i) *rr++ = casadi_sq( *cs++ );
+  for (i=0, rr=w085, cs=w069; i<2; ++i) (*rr++) -= (*cs++);
+  casadi_clear(w069, 2);
+  w062 = (- w026 );
+  rr=(&w057);
+  *rr++ = w062;
+  casadi_mtimes_dense_sparse(w075, 2, (&w057), casadi_s32, w069);
+  for (i=0, rr=w087, cs=w069; i<2; ++i) (*rr++)  = (w054*(*cs++));
+  for (i=0, rr=w087; i<2; ++i) (*rr++) /= w055;
+  for (i=0, rr=w087, cr=w085, cs=w087; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w087, cs=w087; i<2; ++i) (*rr++)  = (w054*(*cs++));
+  for (i=0, rr=w069, cr=wr077, cs=w069; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w087, cs=w069; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w070, cs=w087; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w059, 2, 2, w070, 1, w067, 0);
+  casadi_clear(w070, 2);
+  rr=w087;
+  *rr++ = w026;
+  *rr++ = w064;
+  casadi_densify(w087, casadi_s6, w088, 0);
+  casadi_clear(w089, 8);
+  arg1[0]=w006;
+  arg1[1]=w058;
   arg1[2]=0;
-  arg1[3]=w62;
-  arg1[4]=w63;
-  res1[0]=w64;
-  if (casadi_f34(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w64, 4, w62);
-  casadi_copy(w64+4, 4, w65);
-  casadi_mtimes_dense(w62, 2, 2, w41, 1, w46, 0);
-  for (i=0, rr=w43, cs=w46; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w46, 2);
-  rr=w61;
-  *rr++ = w38;
-  *rr++ = w40;
-  casadi_densify(w61, casadi_s18, w64, 0);
-  rr=w61;
-  *rr++ = w36;
-  *rr++ = w03;
-  casadi_densify(w61, casadi_s19, w63, 0);
-  casadi_clear(w48, 16);
-  arg1[0]=wr27;
-  arg1[1]=wr28;
-  arg1[2]=w34;
+  arg1[3]=w088;
+  arg1[4]=w089;
+  res1[0]=w090;
+  if (casadi_f31(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w090, 4, w088);
+  casadi_copy(w090+4, 4, w091);
+  casadi_mtimes_dense(w088, 2, 2, w065, 1, w070, 0);
+  for (i=0, rr=w067, cs=w070; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w070, 2);
+  rr=w087;
+  *rr++ = w026;
+  *rr++ = w064;
+  casadi_densify(w087, casadi_s14, w090, 0);
+  rr=w087;
+  *rr++ = w060;
+  *rr++ = w001;
+  casadi_densify(w087, casadi_s15, w089, 0);
+  casadi_clear(w074, 16);
+  arg1[0]=w006;
+  arg1[1]=w007;
+  arg1[2]=w058;
   arg1[3]=0;
-  arg1[4]=w64;
-  arg1[5]=w63;
-  arg1[6]=w48;
-  res1[0]=w47;
-  if (casadi_f35(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w47, 4, w62);
-  casadi_copy(w47+4, 4, w66);
-  casadi_copy(w47+8, 4, w67);
-  casadi_copy(w47+12, 4, w68);
-  casadi_mtimes_dense(w62, 2, 2, wr28, 1, w46, 0);
-  rr=w61;
-  *rr++ = w38;
-  *rr++ = w40;
-  casadi_densify(w61, casadi_s10, w62, 0);
-  casadi_clear(w64, 8);
-  arg1[0]=wr27;
-  arg1[1]=w34;
+  arg1[4]=w090;
+  arg1[5]=w089;
+  arg1[6]=w074;
+  res1[0]=w073;
+  if (casadi_f32(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w073, 4, w088);
+  casadi_copy(w073+4, 4, w092);
+  casadi_copy(w073+8, 4, w093);
+  casadi_copy(w073+12, 4, w094);
+  casadi_mtimes_dense(w088, 2, 2, w007, 1, w070, 0);
+  rr=w087;
+  *rr++ = w026;
+  *rr++ = w064;
+  casadi_densify(w087, casadi_s6, w088, 0);
+  casadi_clear(w090, 8);
+  arg1[0]=w006;
+  arg1[1]=w058;
   arg1[2]=0;
-  arg1[3]=w62;
-  arg1[4]=w64;
-  res1[0]=w69;
-  if (casadi_f36(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w69, 2, w61);
-  casadi_copy(w69+2, 2, w45);
-  for (i=0, rr=w46, cs=w61; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w43, cs=w46; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w46, 2);
-  casadi_sparsify(wr44, (&w38), casadi_s21, 0);
-  w38 = (- w38 );
-  casadi_densify((&w38), casadi_s21, w44, 0);
-  casadi_clear(w61, 2);
-  w38 = -1.;
-  rr=(&w40);
-  *rr++ = w38;
-  casadi_mtimes_dense_sparse(w49, 2, (&w40), casadi_s41, w61);
-  for (i=0, rr=w70, cs=w61; i<2; ++i) (*rr++)  = (w30*(*cs++));
-  for (i=0, rr=w70; i<2; ++i) (*rr++) /= w31;
-  for (i=0, rr=w70, cr=w59, cs=w70; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w70, cs=w70; i<2; ++i) (*rr++)  = (w30*(*cs++));
-  for (i=0, rr=w61, cr=wr51, cs=w61; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w70, cs=w61; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w44, cs=w70; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w35, 2, 2, w44, 1, w46, 0);
-  casadi_clear(w44, 2);
-  casadi_mtimes_dense(w65, 2, 2, w41, 1, w44, 0);
-  for (i=0, rr=w46, cs=w44; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w44, 2);
-  casadi_mtimes_dense(w66, 2, 2, wr28, 1, w44, 0);
-  for (i=0, rr=w44, cs=w45; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w46, cs=w44; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w44, 2);
-  casadi_sparsify(wr42, (&w40), casadi_s20, 0);
-  w40 = (- w40 );
-  casadi_densify((&w40), casadi_s20, w45, 0);
-  casadi_clear(w41, 2);
-  w40 = -1.;
-  rr=(&w38);
-  *rr++ = w40;
-  casadi_mtimes_dense_sparse(w49, 2, (&w38), casadi_s42, w41);
-  for (i=0, rr=w70, cs=w41; i<2; ++i) (*rr++)  = (w30*(*cs++));
-  for (i=0, rr=w70; i<2; ++i) (*rr++) /= w31;
-  for (i=0, rr=w70, cr=w59, cs=w70; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w70, cs=w70; i<2; ++i) (*rr++)  = (w30*(*cs++));
-  for (i=0, rr=w41, cr=wr51, cs=w41; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w70, cs=w41; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w45, cs=w70; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w35, 2, 2, w45, 1, w44, 0);
-  casadi_clear(w45, 2);
-  casadi_mtimes_dense_sparse(w50, 2, (&w36), casadi_s20, w45);
-  casadi_clear(w70, 2);
-  casadi_mtimes_dense(w67, 2, 2, wr28, 1, w70, 0);
-  for (i=0, rr=w45, cs=w70; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w44, cs=w45; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w45, 2);
-  casadi_sparsify(wr42, (&w38), casadi_s21, 0);
-  w38 = (- w38 );
-  casadi_densify((&w38), casadi_s21, w42, 0);
-  casadi_clear(w70, 2);
-  w38 = -1.;
-  rr=(&w40);
-  *rr++ = w38;
-  casadi_mtimes_dense_sparse(w49, 2, (&w40), casadi_s43, w70);
-  for (i=0, rr=w41, cs=w70; i<2; ++i) (*rr++)  = (w30*(*cs++));
-  for (i=0, rr=w41; i<2; ++i) (*rr++) /= w31;
-  for (i=0, rr=w59, cs=w41; i<2; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w59, cs=w59; i<2; ++i) (*rr++)  = (w30*(*cs++));
-  for (i=0, rr=w51, cr=wr51, cs=w70; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w59, cs=w51; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w42, cs=w59; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w35, 2, 2, w42, 1, w45, 0);
-  casadi_clear(w42, 2);
-  casadi_mtimes_dense_sparse(w50, 2, (&w03), casadi_s21, w42);
-  casadi_clear(w59, 2);
-  casadi_mtimes_dense(w68, 2, 2, wr28, 1, w59, 0);
-  for (i=0, rr=w42, cs=w59; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w45, cs=w42; i<2; ++i) (*rr++) += (*cs++);
-  rr=w49;
-  for (i=0, cs=w43; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w46; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w44; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w45; i<2; ++i) *rr++ = *cs++;
-  casadi_clear(w71, 40);
-  arg1[0]=wr27;
-  arg1[1]=wr28;
-  arg1[2]=w29;
-  arg1[3]=wr52;
+  arg1[3]=w088;
+  arg1[4]=w090;
+  res1[0]=w095;
+  if (casadi_f33(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w095, 2, w087);
+  casadi_copy(w095+2, 2, w069);
+  for (i=0, rr=w070, cs=w087; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w067, cs=w070; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w070, 2);
+  casadi_sparsify(wr068, (&w026), casadi_s17, 0);
+  w026 *= w064;
+  w026 = (- w026 );
+  casadi_densify((&w026), casadi_s17, w068, 0);
+  casadi_clear(w087, 2);
+  w026 = (- w064 );
+  rr=(&w057);
+  *rr++ = w026;
+  casadi_mtimes_dense_sparse(w075, 2, (&w057), casadi_s38, w087);
+  for (i=0, rr=w096, cs=w087; i<2; ++i) (*rr++)  = (w054*(*cs++));
+  for (i=0, rr=w096; i<2; ++i) (*rr++) /= w055;
+  for (i=0, rr=w096, cr=w085, cs=w096; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w096, cs=w096; i<2; ++i) (*rr++)  = (w054*(*cs++));
+  for (i=0, rr=w087, cr=wr077, cs=w087; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w096, cs=w087; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w068, cs=w096; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w059, 2, 2, w068, 1, w070, 0);
+  casadi_clear(w068, 2);
+  casadi_mtimes_dense(w091, 2, 2, w065, 1, w068, 0);
+  for (i=0, rr=w070, cs=w068; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w068, 2);
+  casadi_mtimes_dense(w092, 2, 2, w007, 1, w068, 0);
+  for (i=0, rr=w068, cs=w069; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w070, cs=w068; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w068, 2);
+  casadi_sparsify(wr066, (&w057), casadi_s16, 0);
+  w057 *= w060;
+  w057 = (- w057 );
+  casadi_densify((&w057), casadi_s16, w069, 0);
+  casadi_clear(w065, 2);
+  w057 = (- w060 );
+  rr=(&w026);
+  *rr++ = w057;
+  casadi_mtimes_dense_sparse(w075, 2, (&w026), casadi_s39, w065);
+  for (i=0, rr=w096, cs=w065; i<2; ++i) (*rr++)  = (w054*(*cs++));
+  for (i=0, rr=w096; i<2; ++i) (*rr++) /= w055;
+  for (i=0, rr=w096, cr=w085, cs=w096; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w096, cs=w096; i<2; ++i) (*rr++)  = (w054*(*cs++));
+  for (i=0, rr=w065, cr=wr077, cs=w065; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w096, cs=w065; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w069, cs=w096; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w059, 2, 2, w069, 1, w068, 0);
+  casadi_clear(w069, 2);
+  casadi_mtimes_dense_sparse(w076, 2, (&w060), casadi_s16, w069);
+  casadi_clear(w096, 2);
+  casadi_mtimes_dense(w093, 2, 2, w007, 1, w096, 0);
+  for (i=0, rr=w069, cs=w096; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w068, cs=w069; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w069, 2);
+  casadi_sparsify(wr066, (&w026), casadi_s17, 0);
+  w026 *= w001;
+  w026 = (- w026 );
+  casadi_densify((&w026), casadi_s17, w066, 0);
+  casadi_clear(w096, 2);
+  w026 = (- w001 );
+  rr=(&w057);
+  *rr++ = w026;
+  casadi_mtimes_dense_sparse(w075, 2, (&w057), casadi_s40, w096);
+  for (i=0, rr=w065, cs=w096; i<2; ++i) (*rr++)  = (w054*(*cs++));
+  for (i=0, rr=w065; i<2; ++i) (*rr++) /= w055;
+  for (i=0, rr=w085, cs=w065; i<2; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w085, cs=w085; i<2; ++i) (*rr++)  = (w054*(*cs++));
+  for (i=0, rr=w077, cr=wr077, cs=w096; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w085, cs=w077; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w066, cs=w085; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w059, 2, 2, w066, 1, w069, 0);
+  casadi_clear(w066, 2);
+  casadi_mtimes_dense_sparse(w076, 2, (&w001), casadi_s17, w066);
+  casadi_clear(w085, 2);
+  casadi_mtimes_dense(w094, 2, 2, w007, 1, w085, 0);
+  for (i=0, rr=w066, cs=w085; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w069, cs=w066; i<2; ++i) (*rr++) += (*cs++);
+  rr=w075;
+  for (i=0, cs=w067; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w070; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w068; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w069; i<2; ++i) *rr++ = *cs++;
+  casadi_clear(w097, 40);
+  arg1[0]=w006;
+  arg1[1]=w007;
+  arg1[2]=w053;
+  arg1[3]=wr078;
   arg1[4]=0;
-  arg1[5]=w56;
-  arg1[6]=w58;
-  arg1[7]=w49;
-  arg1[8]=w71;
-  res1[0]=w64;
-  if (casadi_f45(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w64, 2, w27);
-  casadi_copy(w64+2, 2, w28);
-  casadi_copy(w64+4, 2, w29);
-  casadi_copy(w64+6, 2, w43);
-  rr=w72;
-  for (i=0, cs=w25; i<625; ++i) *rr++ = *cs++;
-  for (i=0, cs=w27; i<2; ++i) *rr++ = *cs++;
-  for (rr=w73, cs=w72+0; cs!=w72+627; cs+=1) *rr++ = *cs;
-  for (cii=casadi_s84, rr=w00, cs=w73; cii!=casadi_s84+627; ++cii, ++cs) rr[*cii] = *cs;
-  casadi_kron_dense(w11, 5, 1, w15, 5, 1, w16);
-  for (i=0, rr=w74, cr=w19; i<5; ++i) (*rr++)  = ((*cr++)/w13);
-  w30 = 0.;
-  w31 = 1.1083093051875968e+01;
-  for (i=0, rr=w12, cs=w12; i<5; ++i) *rr++ = (2.* *cs++ );
-  for (i=0, rr=w12, cs=w12; i<5; ++i) (*rr++)  = (w31*(*cs++));
-  for (i=0, rr=w17, cs=w12; i<5; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w12, cs=w17; i<5; ++i) *rr++ = (- *cs++ );
-  casadi_mtimes_dense(w18, 1, 5, w12, 1, (&w30), 0);
-  for (i=0, rr=w74; i<5; ++i) (*rr++) *= w30;
-  for (i=0, rr=w74, cs=w74; i<5; ++i) *rr++ = (- *cs++ );
-  for (i=0, rr=w17; i<5; ++i) (*rr++) /= w13;
-  for (i=0, rr=w74, cs=w17; i<5; ++i) (*rr++) -= (*cs++);
-  casadi_kron_dense(w16, 25, 1, w74, 5, 1, w20);
-  casadi_kron_dense(w20, 125, 1, w24, 5, 1, w25);
-  for (i=0, rr=w25, cr=wr02, cs=w25; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w25, cs=w25; i<625; ++i) (*rr++)  = (w06*(*cs++));
-  rr=w73;
-  for (i=0, cs=w25; i<625; ++i) *rr++ = *cs++;
-  for (i=0, cs=w28; i<2; ++i) *rr++ = *cs++;
-  for (rr=w72, cs=w73+0; cs!=w73+627; cs+=1) *rr++ = *cs;
-  for (cii=casadi_s85, rr=w00, cs=w72; cii!=casadi_s85+627; ++cii, ++cs) rr[*cii] = *cs;
-  for (i=0, rr=w15; i<5; ++i) (*rr++) /= w07;
-  w13 = 0.;
-  w30 = 1.1083093051875968e+01;
-  for (i=0, rr=w09, cs=w09; i<5; ++i) *rr++ = (2.* *cs++ );
-  for (i=0, rr=w09, cs=w09; i<5; ++i) (*rr++)  = (w30*(*cs++));
-  for (i=0, rr=w10, cs=w09; i<5; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w09, cs=w10; i<5; ++i) *rr++ = (- *cs++ );
-  casadi_mtimes_dense(w08, 1, 5, w09, 1, (&w13), 0);
-  for (i=0, rr=w15; i<5; ++i) (*rr++) *= w13;
-  for (i=0, rr=w15, cs=w15; i<5; ++i) *rr++ = (- *cs++ );
-  for (i=0, rr=w10; i<5; ++i) (*rr++) /= w07;
-  for (i=0, rr=w15, cs=w10; i<5; ++i) (*rr++) -= (*cs++);
-  casadi_kron_dense(w11, 5, 1, w15, 5, 1, w75);
-  casadi_kron_dense(w75, 25, 1, w19, 5, 1, w20);
-  casadi_kron_dense(w20, 125, 1, w24, 5, 1, w25);
-  for (i=0, rr=w25, cr=wr02, cs=w25; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w25, cs=w25; i<625; ++i) (*rr++)  = (w06*(*cs++));
-  rr=w76;
-  for (i=0, cs=w25; i<625; ++i) *rr++ = *cs++;
-  *rr++ = w36;
-  for (i=0, cs=w29; i<2; ++i) *rr++ = *cs++;
-  for (rr=w77, cs=w76+0; cs!=w76+628; cs+=1) *rr++ = *cs;
-  for (cii=casadi_s86, rr=w00, cs=w77; cii!=casadi_s86+628; ++cii, ++cs) rr[*cii] = *cs;
-  casadi_kron_dense(w16, 25, 1, w19, 5, 1, w20);
-  for (i=0, rr=w24; i<5; ++i) (*rr++) /= w14;
-  w36 = 0.;
-  w07 = 1.1083093051875968e+01;
-  for (i=0, rr=w21, cs=w21; i<5; ++i) *rr++ = (2.* *cs++ );
-  for (i=0, rr=w21, cs=w21; i<5; ++i) (*rr++)  = (w07*(*cs++));
-  for (i=0, rr=w22, cs=w21; i<5; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w21, cs=w22; i<5; ++i) *rr++ = (- *cs++ );
-  casadi_mtimes_dense(w23, 1, 5, w21, 1, (&w36), 0);
-  for (i=0, rr=w24; i<5; ++i) (*rr++) *= w36;
-  for (i=0, rr=w24, cs=w24; i<5; ++i) *rr++ = (- *cs++ );
-  for (i=0, rr=w22; i<5; ++i) (*rr++) /= w14;
-  for (i=0, rr=w24, cs=w22; i<5; ++i) (*rr++) -= (*cs++);
-  casadi_kron_dense(w20, 125, 1, w24, 5, 1, w25);
-  for (i=0, rr=w02, cr=wr02, cs=w25; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w02, cs=w02; i<625; ++i) (*rr++)  = (w06*(*cs++));
-  rr=w77;
-  for (i=0, cs=w02; i<625; ++i) *rr++ = *cs++;
-  *rr++ = w03;
-  for (i=0, cs=w43; i<2; ++i) *rr++ = *cs++;
-  for (rr=w76, cs=w77+0; cs!=w77+628; cs+=1) *rr++ = *cs;
-  for (cii=casadi_s87, rr=w00, cs=w76; cii!=casadi_s87+628; ++cii, ++cs) rr[*cii] = *cs;
-  casadi_trans(w00,casadi_s88, w78, casadi_s81, iw);
-  casadi_copy(w78, 3135, res[0]);
+  arg1[5]=w082;
+  arg1[6]=w084;
+  arg1[7]=w075;
+  arg1[8]=w097;
+  res1[0]=w090;
+  if (casadi_f40(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w090, 2, w006);
+  casadi_copy(w090+2, 2, w007);
+  casadi_copy(w090+4, 2, w053);
+  casadi_copy(w090+6, 2, w067);
+  rr=w098;
+  for (i=0, cs=w002; i<625; ++i) *rr++ = *cs++;
+  for (i=0, cs=w006; i<2; ++i) *rr++ = *cs++;
+  for (rr=w099, cs=w098+0; cs!=w098+627; cs+=1) *rr++ = *cs;
+  for (cii=casadi_s84, rr=w005, cs=w099; cii!=casadi_s84+627; ++cii, ++cs) rr[*cii] = *cs;
+  casadi_kron_dense(w012, 5, 1, w030, 5, 1, w031);
+  w054  = (w035<=w034);
+  w034  = (w034<=w035);
+  w035  = (w054+w034);
+  w054 /= w035;
+  w055  = (w033<=w025);
+  w025  = (w025<=w033);
+  w033  = (w055+w025);
+  w055 /= w033;
+  w057  = (w024<=w013);
+  w013  = (w013<=w024);
+  w024  = (w057+w013);
+  w057 /= w024;
+  w026  = (w010<=w023);
+  w023  = (w023<=w010);
+  w010  = (w026+w023);
+  w026 /= w010;
+  w062 = 1.1083093051875968e+01;
+  for (i=0, rr=w028, cs=w028; i<5; ++i) *rr++ = (2.* *cs++ );
+  for (cii=casadi_s67, rr=w100, cs=(&w064); cii!=casadi_s67+5; ++cii) *rr++ = cs[*cii];
+  for (i=0, rr=w028, cs=w100; i<5; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w028, cs=w028; i<5; ++i) (*rr++)  = (w062*(*cs++));
+  for (i=0, rr=w100, cs=w028; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w062), cs=w100+0; cs!=w100+1; cs+=1) *rr++ = *cs;
+  w026 *= w062;
+  w023 /= w010;
+  for (rr=(&w010), cs=w100+1; cs!=w100+2; cs+=1) *rr++ = *cs;
+  w023 *= w010;
+  w026 += w023;
+  w057 *= w026;
+  w013 /= w024;
+  for (rr=(&w024), cs=w100+2; cs!=w100+3; cs+=1) *rr++ = *cs;
+  w013 *= w024;
+  w057 += w013;
+  w055 *= w057;
+  w025 /= w033;
+  for (rr=(&w033), cs=w100+3; cs!=w100+4; cs+=1) *rr++ = *cs;
+  w025 *= w033;
+  w055 += w025;
+  w054 *= w055;
+  w034 /= w035;
+  for (rr=(&w035), cs=w100+4; cs!=w100+5; cs+=1) *rr++ = *cs;
+  w034 *= w035;
+  w054 += w034;
+  w054 = (- w054 );
+  for (i=0, rr=w028, cs=w028; i<5; ++i) (*rr++)  = (w054-(*cs++));
+  for (i=0, rr=w032, cs=w028; i<5; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w028, cr=w032; i<5; ++i) (*rr++)  = ((*cr++)/w036);
+  for (i=0, rr=w100, cr=w038; i<5; ++i) (*rr++)  = ((*cr++)/w036);
+  w036 = 0.;
+  casadi_mtimes_dense(w037, 1, 5, w032, 1, (&w036), 0);
+  for (i=0, rr=w100; i<5; ++i) (*rr++) *= w036;
+  for (i=0, rr=w028, cs=w100; i<5; ++i) (*rr++) -= (*cs++);
+  casadi_kron_dense(w031, 25, 1, w028, 5, 1, w039);
+  casadi_kron_dense(w039, 125, 1, w052, 5, 1, w002);
+  for (i=0, rr=w002, cr=wr003, cs=w002; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w002, cs=w002; i<625; ++i) (*rr++)  = (w009*(*cs++));
+  rr=w099;
+  for (i=0, cs=w002; i<625; ++i) *rr++ = *cs++;
+  for (i=0, cs=w007; i<2; ++i) *rr++ = *cs++;
+  for (rr=w098, cs=w099+0; cs!=w099+627; cs+=1) *rr++ = *cs;
+  for (cii=casadi_s85, rr=w005, cs=w098; cii!=casadi_s85+627; ++cii, ++cs) rr[*cii] = *cs;
+  w036  = (w014<=w022);
+  w022  = (w022<=w014);
+  w014  = (w036+w022);
+  w036 /= w014;
+  w054  = (w017<=w016);
+  w016  = (w016<=w017);
+  w017  = (w054+w016);
+  w054 /= w017;
+  w034  = (w021<=w019);
+  w019  = (w019<=w021);
+  w021  = (w034+w019);
+  w034 /= w021;
+  w035  = (w018<=w020);
+  w020  = (w020<=w018);
+  w018  = (w035+w020);
+  w035 /= w018;
+  w055 = 1.1083093051875968e+01;
+  for (i=0, rr=w029, cs=w029; i<5; ++i) *rr++ = (2.* *cs++ );
+  for (cii=casadi_s67, rr=w028, cs=(&w060); cii!=casadi_s67+5; ++cii) *rr++ = cs[*cii];
+  for (i=0, rr=w029, cs=w028; i<5; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w029, cs=w029; i<5; ++i) (*rr++)  = (w055*(*cs++));
+  for (i=0, rr=w028, cs=w029; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w055), cs=w028+0; cs!=w028+1; cs+=1) *rr++ = *cs;
+  w035 *= w055;
+  w020 /= w018;
+  for (rr=(&w018), cs=w028+1; cs!=w028+2; cs+=1) *rr++ = *cs;
+  w020 *= w018;
+  w035 += w020;
+  w034 *= w035;
+  w019 /= w021;
+  for (rr=(&w021), cs=w028+2; cs!=w028+3; cs+=1) *rr++ = *cs;
+  w019 *= w021;
+  w034 += w019;
+  w054 *= w034;
+  w016 /= w017;
+  for (rr=(&w017), cs=w028+3; cs!=w028+4; cs+=1) *rr++ = *cs;
+  w016 *= w017;
+  w054 += w016;
+  w036 *= w054;
+  w022 /= w014;
+  for (rr=(&w014), cs=w028+4; cs!=w028+5; cs+=1) *rr++ = *cs;
+  w022 *= w014;
+  w036 += w022;
+  w036 = (- w036 );
+  for (i=0, rr=w029, cs=w029; i<5; ++i) (*rr++)  = (w036-(*cs++));
+  for (i=0, rr=w027, cs=w029; i<5; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w029, cr=w027; i<5; ++i) (*rr++)  = ((*cr++)/w015);
+  for (i=0, rr=w030; i<5; ++i) (*rr++) /= w015;
+  w015 = 0.;
+  casadi_mtimes_dense(w011, 1, 5, w027, 1, (&w015), 0);
+  for (i=0, rr=w030; i<5; ++i) (*rr++) *= w015;
+  for (i=0, rr=w029, cs=w030; i<5; ++i) (*rr++) -= (*cs++);
+  casadi_kron_dense(w012, 5, 1, w029, 5, 1, w101);
+  casadi_kron_dense(w101, 25, 1, w038, 5, 1, w039);
+  casadi_kron_dense(w039, 125, 1, w052, 5, 1, w002);
+  for (i=0, rr=w002, cr=wr003, cs=w002; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w002, cs=w002; i<625; ++i) (*rr++)  = (w009*(*cs++));
+  rr=w102;
+  for (i=0, cs=w002; i<625; ++i) *rr++ = *cs++;
+  *rr++ = w060;
+  for (i=0, cs=w053; i<2; ++i) *rr++ = *cs++;
+  for (rr=w103, cs=w102+0; cs!=w102+628; cs+=1) *rr++ = *cs;
+  for (cii=casadi_s86, rr=w005, cs=w103; cii!=casadi_s86+628; ++cii, ++cs) rr[*cii] = *cs;
+  casadi_kron_dense(w031, 25, 1, w038, 5, 1, w039);
+  w060  = (w049<=w048);
+  w048  = (w048<=w049);
+  w049  = (w060+w048);
+  w060 /= w049;
+  w015  = (w047<=w046);
+  w046  = (w046<=w047);
+  w047  = (w015+w046);
+  w015 /= w047;
+  w036  = (w045<=w044);
+  w044  = (w044<=w045);
+  w045  = (w036+w044);
+  w036 /= w045;
+  w022  = (w043<=w040);
+  w040  = (w040<=w043);
+  w043  = (w022+w040);
+  w022 /= w043;
+  w014 = 1.1083093051875968e+01;
+  for (i=0, rr=w041, cs=w041; i<5; ++i) *rr++ = (2.* *cs++ );
+  for (cii=casadi_s67, rr=w038, cs=(&w001); cii!=casadi_s67+5; ++cii) *rr++ = cs[*cii];
+  for (i=0, rr=w041, cs=w038; i<5; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w041, cs=w041; i<5; ++i) (*rr++)  = (w014*(*cs++));
+  for (i=0, rr=w038, cs=w041; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w014), cs=w038+0; cs!=w038+1; cs+=1) *rr++ = *cs;
+  w022 *= w014;
+  w040 /= w043;
+  for (rr=(&w043), cs=w038+1; cs!=w038+2; cs+=1) *rr++ = *cs;
+  w040 *= w043;
+  w022 += w040;
+  w036 *= w022;
+  w044 /= w045;
+  for (rr=(&w045), cs=w038+2; cs!=w038+3; cs+=1) *rr++ = *cs;
+  w044 *= w045;
+  w036 += w044;
+  w015 *= w036;
+  w046 /= w047;
+  for (rr=(&w047), cs=w038+3; cs!=w038+4; cs+=1) *rr++ = *cs;
+  w046 *= w047;
+  w015 += w046;
+  w060 *= w015;
+  w048 /= w049;
+  for (rr=(&w049), cs=w038+4; cs!=w038+5; cs+=1) *rr++ = *cs;
+  w048 *= w049;
+  w060 += w048;
+  w060 = (- w060 );
+  for (i=0, rr=w041, cs=w041; i<5; ++i) (*rr++)  = (w060-(*cs++));
+  for (i=0, rr=w042, cs=w041; i<5; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w041, cr=w042; i<5; ++i) (*rr++)  = ((*cr++)/w050);
+  for (i=0, rr=w052; i<5; ++i) (*rr++) /= w050;
+  w050 = 0.;
+  casadi_mtimes_dense(w051, 1, 5, w042, 1, (&w050), 0);
+  for (i=0, rr=w052; i<5; ++i) (*rr++) *= w050;
+  for (i=0, rr=w041, cs=w052; i<5; ++i) (*rr++) -= (*cs++);
+  casadi_kron_dense(w039, 125, 1, w041, 5, 1, w002);
+  for (i=0, rr=w003, cr=wr003, cs=w002; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w003, cs=w003; i<625; ++i) (*rr++)  = (w009*(*cs++));
+  rr=w103;
+  for (i=0, cs=w003; i<625; ++i) *rr++ = *cs++;
+  *rr++ = w001;
+  for (i=0, cs=w067; i<2; ++i) *rr++ = *cs++;
+  for (rr=w102, cs=w103+0; cs!=w103+628; cs+=1) *rr++ = *cs;
+  for (cii=casadi_s87, rr=w005, cs=w102; cii!=casadi_s87+628; ++cii, ++cs) rr[*cii] = *cs;
+  casadi_trans(w005,casadi_s89, w104, casadi_s88, iw);
+  if (res[0]) casadi_copy(w104, 2510, res[0]+625);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_fbc_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f70(arg, res, iw, w, mem);
+  return casadi_f56(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_fbc_jac_checkout(void) {
@@ -23512,166 +25183,171 @@ CASADI_SYMBOL_EXPORT const char* paper_fbc_jac_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* paper_fbc_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
-    case 1: return casadi_s28;
-    case 2: return casadi_s23;
+    case 0: return casadi_s4;
+    case 1: return casadi_s24;
+    case 2: return casadi_s19;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* paper_fbc_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s81;
+    case 0: return casadi_s78;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int paper_fbc_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 20;
-  if (sz_res) *sz_res = 6;
-  if (sz_iw) *sz_iw = 630;
-  if (sz_w) *sz_w = 14423;
+  if (sz_arg) *sz_arg = 12;
+  if (sz_res) *sz_res = 5;
+  if (sz_iw) *sz_iw = 626;
+  if (sz_w) *sz_w = 11919;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_fbc_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 20*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 630*sizeof(casadi_int);
-  if (sz_w) *sz_w = 14423*sizeof(casadi_real);
+  if (sz_arg) *sz_arg = 12*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 626*sizeof(casadi_int);
+  if (sz_w) *sz_w = 11919*sizeof(casadi_real);
   return 0;
 }
 
 /* paper_fbc_out:(t,x[629],p[664])->(tau[2],q_d[2],dq_d[2],u[2]) */
-static int casadi_f71(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
-  casadi_real **res1=res+4, *rr, *w00=w+2680, w04, w05, w06, w07, *w08=w+2682, *w09=w+2686, w10, w11, w12;
-  casadi_real w13, w14, w15, *w16=w+2690, *w17=w+2692, *w18=w+2694, *w19=w+2696, *w20=w+2698, *w22=w+2700, *w23=w+2716, *w24=w+2724;
-  const casadi_real **arg1=arg+3, *cr, *cs, *ct, *wr01, *wr02, *wr03, *wr17, *wr18, *wr19, *wr21;
+  casadi_real **res1=res+4, *rr, *w00=w+1422, *w01=w+1424, w03, w04, w05, w06, *w07=w+1426, *w08=w+1430, w09, w10;
+  casadi_real w11, w12, w13, w14, *w15=w+1434, *w16=w+1436, *w17=w+1438, *w18=w+1440, *w19=w+1442, *w21=w+1444, *w23=w+2073, *w24=w+2089;
+  casadi_real *w25=w+2097;
+  const casadi_real **arg1=arg+3, *cr, *cs, *ct, *wr02, *wr16, *wr17, *wr20, *wr22;
   casadi_clear(w00, 2);
-  wr01 = arg[1] ? arg[1] : casadi_zeros;
-  wr02 = wr01+625;
-  wr03 = arg[2] ? arg[2] : casadi_zeros;
-  w04 = wr03[10];
-  w05 = wr03[11];
-  w06 = wr03[12];
-  w07 = wr03[13];
-  rr=w08;
+  casadi_copy(arg[1] ? arg[1]+625 : 0, 2, w01);
+  wr02 = arg[2] ? arg[2] : casadi_zeros;
+  w03 = wr02[10];
+  w04 = wr02[11];
+  w05 = wr02[12];
+  w06 = wr02[13];
+  rr=w07;
+  *rr++ = w03;
   *rr++ = w04;
   *rr++ = w05;
   *rr++ = w06;
-  *rr++ = w07;
-  arg1[0]=wr02;
-  arg1[1]=w08;
-  res1[0]=w09;
-  if (casadi_f21(arg1, res1, iw, w, 0)) return 1;
-  w04 = 5.0000000000000000e-01;
-  w05 = arg[0] ? arg[0][0] : 0;
-  w06 = cos( w05 );
-  w04 *= w06;
-  w07 = 1.8000000000000000e+00;
-  w10 = 3.;
-  w10 *= w05;
-  w11 = sin( w10 );
-  w07 *= w11;
-  w04 += w07;
-  w04 = (- w04 );
-  w07 = -8.0000000000000004e-01;
-  w12 = (2.* w05 );
-  w13 = sin( w12 );
-  w07 *= w13;
-  w14 = -5.0000000000000000e-01;
-  w15 = cos( w05 );
-  w14 *= w15;
-  w07 += w14;
-  w07 = (- w07 );
-  rr=w16;
-  *rr++ = w04;
-  *rr++ = w07;
-  wr17 = wr03+16;
-  w04 = 6.0000000000000009e-01;
-  w10 = cos( w10 );
-  w04 *= w10;
-  w10 = 5.0000000000000000e-01;
-  w07 = sin( w05 );
-  w10 *= w07;
-  w04 -= w10;
-  w10 = -4.0000000000000002e-01;
-  w12 = cos( w12 );
-  w10 *= w12;
-  w12 = -5.0000000000000000e-01;
-  w05 = sin( w05 );
-  w12 *= w05;
-  w10 -= w12;
-  rr=w18;
-  *rr++ = w04;
-  *rr++ = w10;
-  wr19 = wr01+627;
-  for (i=0, rr=w18, cs=wr19; i<2; ++i) (*rr++) -= (*cs++);
-  for (i=0, rr=w17, cr=wr17, cs=w18; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w16, cs=w17; i<2; ++i) (*rr++) += (*cs++);
-  wr17 = wr03+14;
-  w12 = 5.0000000000000000e-01;
-  w12 *= w06;
-  w06 = 2.0000000000000001e-01;
-  w06 *= w11;
-  w12 += w06;
-  w06 = -2.0000000000000001e-01;
-  w06 *= w13;
+  arg1[0]=w01;
+  arg1[1]=w07;
+  res1[0]=w08;
+  if (casadi_f18(arg1, res1, iw, w, 0)) return 1;
+  w03 = 5.0000000000000000e-01;
+  w04 = arg[0] ? arg[0][0] : 0;
+  w05 = cos( w04 );
+  w03 *= w05;
+  w06 = 1.8000000000000000e+00;
+  w09 = 3.;
+  w09 *= w04;
+  w10 = sin( w09 );
+  w06 *= w10;
+  w03 += w06;
+  w03 = (- w03 );
+  w06 = -8.0000000000000004e-01;
+  w11 = (2.* w04 );
+  w12 = sin( w11 );
+  w06 *= w12;
   w13 = -5.0000000000000000e-01;
-  w13 *= w15;
+  w14 = cos( w04 );
+  w13 *= w14;
   w06 += w13;
-  rr=w20;
-  *rr++ = w12;
+  w06 = (- w06 );
+  rr=w15;
+  *rr++ = w03;
   *rr++ = w06;
-  for (i=0, rr=w20, cs=wr02; i<2; ++i) (*rr++) -= (*cs++);
-  for (i=0, rr=w17, cr=wr17, cs=w20; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w16, cs=w17; i<2; ++i) (*rr++) += (*cs++);
-  arg1[0]=wr01;
-  res1[0]=(&w13);
-  if (casadi_f68(arg1, res1, iw, w, 0)) return 1;
-  casadi_clear(w17, 2);
-  wr21 = wr03+20;
-  for (i=0, rr=w22, cs=wr21; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
-  for (rr=w23, cs=w22+0; cs!=w22+16; cs+=4) for (ct=cs+2; ct!=cs+4; ct+=1) *rr++ = *ct;
-  rr=w24;
-  for (i=0, cs=w20; i<2; ++i) *rr++ = *cs++;
+  wr16 = wr02+16;
+  w03 = 6.0000000000000009e-01;
+  w09 = cos( w09 );
+  w03 *= w09;
+  w09 = 5.0000000000000000e-01;
+  w06 = sin( w04 );
+  w09 *= w06;
+  w03 -= w09;
+  w09 = -4.0000000000000002e-01;
+  w11 = cos( w11 );
+  w09 *= w11;
+  w11 = -5.0000000000000000e-01;
+  w04 = sin( w04 );
+  w11 *= w04;
+  w09 -= w11;
+  rr=w17;
+  *rr++ = w03;
+  *rr++ = w09;
+  casadi_copy(arg[1] ? arg[1]+627 : 0, 2, w18);
+  for (i=0, rr=w17, cs=w18; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w16, cr=wr16, cs=w17; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w15, cs=w16; i<2; ++i) (*rr++) += (*cs++);
+  wr16 = wr02+14;
+  w11 = 5.0000000000000000e-01;
+  w11 *= w05;
+  w05 = 2.0000000000000001e-01;
+  w05 *= w10;
+  w11 += w05;
+  w05 = -2.0000000000000001e-01;
+  w05 *= w12;
+  w12 = -5.0000000000000000e-01;
+  w12 *= w14;
+  w05 += w12;
+  rr=w19;
+  *rr++ = w11;
+  *rr++ = w05;
+  for (i=0, rr=w19, cs=w01; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w16, cr=wr16, cs=w19; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w15, cs=w16; i<2; ++i) (*rr++) += (*cs++);
+  wr20 = arg[1] ? arg[1] : casadi_zeros;
+  rr=w21;
+  for (i=0, cs=wr20; i<625; ++i) *rr++ = *cs++;
+  for (i=0, cs=w01; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w18; i<2; ++i) *rr++ = *cs++;
-  casadi_mtimes_dense(w23, 2, 4, w24, 1, w17, 0);
-  for (i=0, rr=w20, cs=w17; i<2; ++i) (*rr++)  = (w13*(*cs++));
-  w15 = wr03[36];
-  for (i=0, rr=w20; i<2; ++i) (*rr++) /= w15;
-  for (i=0, rr=w20, cs=w20; i<2; ++i) *rr++ = tanh( *cs++ );
-  for (i=0, rr=w20, cs=w20; i<2; ++i) (*rr++)  = (w13*(*cs++));
-  wr18 = wr03+18;
-  for (i=0, rr=w18, cr=wr18, cs=w17; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w20, cs=w18; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w16, cs=w20; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w09, 2, 2, w16, 1, w00, 0);
+  arg1[0]=w21;
+  res1[0]=(&w12);
+  if (casadi_f54(arg1, res1, iw, w, 0)) return 1;
   casadi_clear(w16, 2);
-  arg1[0]=wr02;
-  arg1[1]=wr19;
-  arg1[2]=w08;
-  res1[0]=w09;
-  if (casadi_f22(arg1, res1, iw, w, 0)) return 1;
-  casadi_mtimes_dense(w09, 2, 2, wr19, 1, w16, 0);
-  arg1[0]=wr02;
-  arg1[1]=w08;
-  res1[0]=w19;
-  if (casadi_f23(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w16, cs=w19; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w00, cs=w16; i<2; ++i) (*rr++) += (*cs++);
+  wr22 = wr02+20;
+  for (i=0, rr=w23, cs=wr22; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
+  for (rr=w24, cs=w23+0; cs!=w23+16; cs+=4) for (ct=cs+2; ct!=cs+4; ct+=1) *rr++ = *ct;
+  rr=w25;
+  for (i=0, cs=w19; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w17; i<2; ++i) *rr++ = *cs++;
+  casadi_mtimes_dense(w24, 2, 4, w25, 1, w16, 0);
+  for (i=0, rr=w19, cs=w16; i<2; ++i) (*rr++)  = (w12*(*cs++));
+  w14 = wr02[36];
+  for (i=0, rr=w19; i<2; ++i) (*rr++) /= w14;
+  for (i=0, rr=w19, cs=w19; i<2; ++i) *rr++ = tanh( *cs++ );
+  for (i=0, rr=w19, cs=w19; i<2; ++i) (*rr++)  = (w12*(*cs++));
+  wr17 = wr02+18;
+  for (i=0, rr=w17, cr=wr17, cs=w16; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w19, cs=w17; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w15, cs=w19; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w08, 2, 2, w15, 1, w00, 0);
+  casadi_clear(w15, 2);
+  arg1[0]=w01;
+  arg1[1]=w18;
+  arg1[2]=w07;
+  res1[0]=w08;
+  if (casadi_f19(arg1, res1, iw, w, 0)) return 1;
+  casadi_mtimes_dense(w08, 2, 2, w18, 1, w15, 0);
+  arg1[0]=w01;
+  arg1[1]=w07;
+  res1[0]=w18;
+  if (casadi_f20(arg1, res1, iw, w, 0)) return 1;
+  for (i=0, rr=w15, cs=w18; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w00, cs=w15; i<2; ++i) (*rr++) += (*cs++);
   casadi_copy(w00, 2, res[0]);
-  if (res[1]) res[1][0] = w12;
-  if (res[1]) res[1][1] = w06;
-  if (res[2]) res[2][0] = w04;
-  if (res[2]) res[2][1] = w10;
-  casadi_copy(w20, 2, res[3]);
+  if (res[1]) res[1][0] = w11;
+  if (res[1]) res[1][1] = w05;
+  if (res[2]) res[2][0] = w03;
+  if (res[2]) res[2][1] = w09;
+  casadi_copy(w19, 2, res[3]);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_fbc_out(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f71(arg, res, iw, w, mem);
+  return casadi_f57(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_fbc_out_checkout(void) {
@@ -23718,9 +25394,9 @@ CASADI_SYMBOL_EXPORT const char* paper_fbc_out_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* paper_fbc_out_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
-    case 1: return casadi_s28;
-    case 2: return casadi_s23;
+    case 0: return casadi_s4;
+    case 1: return casadi_s24;
+    case 2: return casadi_s19;
     default: return 0;
   }
 }
@@ -23737,128 +25413,26 @@ CASADI_SYMBOL_EXPORT const casadi_int* paper_fbc_out_sparsity_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT int paper_fbc_out_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 7;
-  if (sz_res) *sz_res = 7;
+  if (sz_res) *sz_res = 6;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 2728;
+  if (sz_w) *sz_w = 2101;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_fbc_out_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 7*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 2728*sizeof(casadi_real);
+  if (sz_w) *sz_w = 2101*sizeof(casadi_real);
   return 0;
 }
 
-/* FS:(#x)->(z) */
-static int casadi_f73(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real *rr, w0, w1, w2, w3, *w4=w+0;
-  const casadi_real *cs;
-  w0 = 5.0000000000000000e-01;
-  w1 = arg[0] ? arg[0][0] : 0;
-  w2 = cos( w1 );
-  w0 *= w2;
-  w2 = 2.0000000000000001e-01;
-  w3 = 3.;
-  w3 *= w1;
-  w3 = sin( w3 );
-  w2 *= w3;
-  w0 += w2;
-  casadi_copy(casadi_c2, 5, w4);
-  for (i=0, rr=w4, cs=w4; i<5; ++i) (*rr++)  = (w0-(*cs++));
-  for (i=0, rr=w4, cs=w4; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w0 = 9.0227520000000005e-02;
-  for (i=0, rr=w4; i<5; ++i) (*rr++) /= w0;
-  for (i=0, rr=w4, cs=w4; i<5; ++i) *rr++ = (- *cs++ );
-  w0 = casadi_mmax(w4, 5, 1);
-  if (res[0]) res[0][0] = w0;
-  return 0;
-}
-
-/* FS:(#x)->(z) */
-static int casadi_f74(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real *rr, w0, w1, w2, *w3=w+0;
-  const casadi_real *cs;
-  w0 = 6.0000000000000009e-01;
-  w1 = 3.;
-  w2 = arg[0] ? arg[0][0] : 0;
-  w1 *= w2;
-  w1 = cos( w1 );
-  w0 *= w1;
-  w1 = 5.0000000000000000e-01;
-  w2 = sin( w2 );
-  w1 *= w2;
-  w0 -= w1;
-  casadi_copy(casadi_c2, 5, w3);
-  for (i=0, rr=w3, cs=w3; i<5; ++i) (*rr++)  = (w0-(*cs++));
-  for (i=0, rr=w3, cs=w3; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w0 = 9.0227520000000005e-02;
-  for (i=0, rr=w3; i<5; ++i) (*rr++) /= w0;
-  for (i=0, rr=w3, cs=w3; i<5; ++i) *rr++ = (- *cs++ );
-  w0 = casadi_mmax(w3, 5, 1);
-  if (res[0]) res[0][0] = w0;
-  return 0;
-}
-
-/* FS:(#x)->(z) */
-static int casadi_f75(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real *rr, w0, w1, w2, *w3=w+0;
-  const casadi_real *cs;
-  w0 = -2.0000000000000001e-01;
-  w1 = arg[0] ? arg[0][0] : 0;
-  w2 = (2.* w1 );
-  w2 = sin( w2 );
-  w0 *= w2;
-  w2 = -5.0000000000000000e-01;
-  w1 = cos( w1 );
-  w2 *= w1;
-  w0 += w2;
-  casadi_copy(casadi_c2, 5, w3);
-  for (i=0, rr=w3, cs=w3; i<5; ++i) (*rr++)  = (w0-(*cs++));
-  for (i=0, rr=w3, cs=w3; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w0 = 9.0227520000000005e-02;
-  for (i=0, rr=w3; i<5; ++i) (*rr++) /= w0;
-  for (i=0, rr=w3, cs=w3; i<5; ++i) *rr++ = (- *cs++ );
-  w0 = casadi_mmax(w3, 5, 1);
-  if (res[0]) res[0][0] = w0;
-  return 0;
-}
-
-/* FS:(#x)->(z) */
-static int casadi_f76(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real *rr, w0, w1, w2, *w3=w+0;
-  const casadi_real *cs;
-  w0 = -4.0000000000000002e-01;
-  w1 = arg[0] ? arg[0][0] : 0;
-  w2 = (2.* w1 );
-  w2 = cos( w2 );
-  w0 *= w2;
-  w2 = -5.0000000000000000e-01;
-  w1 = sin( w1 );
-  w2 *= w1;
-  w0 -= w2;
-  casadi_copy(casadi_c2, 5, w3);
-  for (i=0, rr=w3, cs=w3; i<5; ++i) (*rr++)  = (w0-(*cs++));
-  for (i=0, rr=w3, cs=w3; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w0 = 9.0227520000000005e-02;
-  for (i=0, rr=w3; i<5; ++i) (*rr++) /= w0;
-  for (i=0, rr=w3, cs=w3; i<5; ++i) *rr++ = (- *cs++ );
-  w0 = casadi_mmax(w3, 5, 1);
-  if (res[0]) res[0][0] = w0;
-  return 0;
-}
-
-/* FS:(#x[1294])->(z) */
-static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* FS:(#x[669])->(z) */
+static int casadi_f59(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
   casadi_real *rr, *w00=w+2, *w03=w+4, *w04=w+20, w05, w06, w07, w08, w09, w10, w11, *w12=w+28;
-  casadi_real *w14=w+30, *w16=w+32;
-  const casadi_real *cs, *ct, *wr01, *wr02, *wr13, *wr14, *wr15;
+  casadi_real *w13=w+30, *w14=w+32, *w15=w+34;
+  const casadi_real *cs, *ct, *wr01, *wr02;
   casadi_clear(w00, 2);
   wr01 = arg[0] ? arg[0] : casadi_zeros;
   wr02 = wr01+20;
@@ -23885,9 +25459,8 @@ static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw
   rr=w12;
   *rr++ = w05;
   *rr++ = w07;
-  wr13 = arg[0] ? arg[0]+665 : casadi_zeros;
-  wr14 = wr13+625;
-  for (i=0, rr=w12, cs=wr14; i<2; ++i) (*rr++) -= (*cs++);
+  casadi_copy(arg[0] ? arg[0]+665 : 0, 2, w13);
+  for (i=0, rr=w12, cs=w13; i<2; ++i) (*rr++) -= (*cs++);
   w05 = 6.0000000000000009e-01;
   w08 = cos( w08 );
   w05 *= w08;
@@ -23902,136 +25475,158 @@ static int casadi_f77(const casadi_real** arg, casadi_real** res, casadi_int* iw
   w06 = sin( w06 );
   w09 *= w06;
   w08 -= w09;
-  rr=w14;
+  rr=w13;
   *rr++ = w05;
   *rr++ = w08;
-  wr15 = wr13+627;
-  for (i=0, rr=w14, cs=wr15; i<2; ++i) (*rr++) -= (*cs++);
-  rr=w16;
+  casadi_copy(arg[0] ? arg[0]+667 : 0, 2, w14);
+  for (i=0, rr=w13, cs=w14; i<2; ++i) (*rr++) -= (*cs++);
+  rr=w15;
   for (i=0, cs=w12; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w14; i<2; ++i) *rr++ = *cs++;
-  casadi_mtimes_dense(w04, 2, 4, w16, 1, w00, 0);
+  for (i=0, cs=w13; i<2; ++i) *rr++ = *cs++;
+  casadi_mtimes_dense(w04, 2, 4, w15, 1, w00, 0);
   w05 = casadi_norm_2(2, w00);
   if (res[0]) res[0][0] = w05;
   return 0;
 }
 
-/* FS:(#x[630])->(z) */
-static int casadi_f78(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* FS:(#x[626])->(z) */
+static int casadi_f60(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
-  casadi_real **res1=res+1, *rr, w02, w03, w04, w05, w06, *w07=w+9, *w08=w+14, *w09=w+19, *w10=w+24, *w11=w+49;
-  casadi_real *w12=w+174;
-  const casadi_real **arg1=arg+1, *cs, *wr00, *wr01;
+  casadi_real *rr, w01, w02, w03, w04, w05, *w06=w+1, *w07=w+6, *w08=w+11, *w09=w+16, *w10=w+41, *w11=w+166;
+  const casadi_real *cs, *wr00;
   wr00 = arg[0] ? arg[0] : casadi_zeros;
-  wr01 = wr00+0;
-  w02 = 5.0000000000000000e-01;
-  w03 = arg[0] ? arg[0][629] : 0;
-  w04 = cos( w03 );
-  w02 *= w04;
-  w04 = 2.0000000000000001e-01;
-  w05 = 3.;
-  w05 *= w03;
-  w06 = sin( w05 );
-  w04 *= w06;
-  w02 += w04;
-  casadi_copy(casadi_c2, 5, w07);
-  for (i=0, rr=w07, cs=w07; i<5; ++i) (*rr++)  = (w02-(*cs++));
+  w01 = 5.0000000000000000e-01;
+  w02 = arg[0] ? arg[0][625] : 0;
+  w03 = cos( w02 );
+  w01 *= w03;
+  w03 = 2.0000000000000001e-01;
+  w04 = 3.;
+  w04 *= w02;
+  w05 = sin( w04 );
+  w03 *= w05;
+  w01 += w03;
+  casadi_copy(casadi_c0, 5, w06);
+  for (i=0, rr=w06, cs=w06; i<5; ++i) (*rr++)  = (w01-(*cs++));
+  for (i=0, rr=w06, cs=w06; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w01 = 9.0227520000000005e-02;
+  for (i=0, rr=w06; i<5; ++i) (*rr++) /= w01;
+  for (i=0, rr=w06, cs=w06; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w01), cs=w06+0; cs!=w06+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w03), cs=w06+1; cs!=w06+2; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w03);
+  for (rr=(&w03), cs=w06+2; cs!=w06+3; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w03);
+  for (rr=(&w03), cs=w06+3; cs!=w06+4; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w03);
+  for (rr=(&w03), cs=w06+4; cs!=w06+5; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w03);
+  for (i=0, rr=w06; i<5; ++i) (*rr++) -= w01;
+  for (i=0, rr=w06, cs=w06; i<5; ++i) *rr++ = exp( *cs++ );
+  w01 = 0.;
+  casadi_fill(w07, 5, 1.);
+  casadi_mtimes_dense(w07, 1, 5, w06, 1, (&w01), 0);
+  for (i=0, rr=w06; i<5; ++i) (*rr++) /= w01;
+  w01 = 6.0000000000000009e-01;
+  w04 = cos( w04 );
+  w01 *= w04;
+  w04 = 5.0000000000000000e-01;
+  w03 = sin( w02 );
+  w04 *= w03;
+  w01 -= w04;
+  casadi_copy(casadi_c0, 5, w07);
+  for (i=0, rr=w07, cs=w07; i<5; ++i) (*rr++)  = (w01-(*cs++));
   for (i=0, rr=w07, cs=w07; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w02 = 9.0227520000000005e-02;
-  for (i=0, rr=w07; i<5; ++i) (*rr++) /= w02;
+  w01 = 9.0227520000000005e-02;
+  for (i=0, rr=w07; i<5; ++i) (*rr++) /= w01;
   for (i=0, rr=w07, cs=w07; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=(&w03);
-  res1[0]=(&w02);
-  if (casadi_f73(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w07; i<5; ++i) (*rr++) -= w02;
+  for (rr=(&w01), cs=w07+0; cs!=w07+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w07+1; cs!=w07+2; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w04);
+  for (rr=(&w04), cs=w07+2; cs!=w07+3; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w04);
+  for (rr=(&w04), cs=w07+3; cs!=w07+4; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w04);
+  for (rr=(&w04), cs=w07+4; cs!=w07+5; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w04);
+  for (i=0, rr=w07; i<5; ++i) (*rr++) -= w01;
   for (i=0, rr=w07, cs=w07; i<5; ++i) *rr++ = exp( *cs++ );
-  w02 = 0.;
+  w01 = 0.;
   casadi_fill(w08, 5, 1.);
-  casadi_mtimes_dense(w08, 1, 5, w07, 1, (&w02), 0);
-  for (i=0, rr=w07; i<5; ++i) (*rr++) /= w02;
-  w02 = 6.0000000000000009e-01;
-  w05 = cos( w05 );
-  w02 *= w05;
-  w05 = 5.0000000000000000e-01;
-  w04 = sin( w03 );
-  w05 *= w04;
-  w02 -= w05;
-  casadi_copy(casadi_c2, 5, w08);
-  for (i=0, rr=w08, cs=w08; i<5; ++i) (*rr++)  = (w02-(*cs++));
-  for (i=0, rr=w08, cs=w08; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w02 = 9.0227520000000005e-02;
-  for (i=0, rr=w08; i<5; ++i) (*rr++) /= w02;
-  for (i=0, rr=w08, cs=w08; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=(&w03);
-  res1[0]=(&w02);
-  if (casadi_f74(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w08; i<5; ++i) (*rr++) -= w02;
-  for (i=0, rr=w08, cs=w08; i<5; ++i) *rr++ = exp( *cs++ );
-  w02 = 0.;
-  casadi_fill(w09, 5, 1.);
-  casadi_mtimes_dense(w09, 1, 5, w08, 1, (&w02), 0);
-  for (i=0, rr=w08; i<5; ++i) (*rr++) /= w02;
-  casadi_kron_dense(w07, 5, 1, w08, 5, 1, w10);
-  w02 = -2.0000000000000001e-01;
-  w05 = (2.* w03 );
-  w04 = sin( w05 );
-  w02 *= w04;
+  casadi_mtimes_dense(w08, 1, 5, w07, 1, (&w01), 0);
+  for (i=0, rr=w07; i<5; ++i) (*rr++) /= w01;
+  casadi_kron_dense(w06, 5, 1, w07, 5, 1, w09);
+  w01 = -2.0000000000000001e-01;
+  w04 = (2.* w02 );
+  w03 = sin( w04 );
+  w01 *= w03;
+  w03 = -5.0000000000000000e-01;
+  w05 = cos( w02 );
+  w03 *= w05;
+  w01 += w03;
+  casadi_copy(casadi_c0, 5, w06);
+  for (i=0, rr=w06, cs=w06; i<5; ++i) (*rr++)  = (w01-(*cs++));
+  for (i=0, rr=w06, cs=w06; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w01 = 9.0227520000000005e-02;
+  for (i=0, rr=w06; i<5; ++i) (*rr++) /= w01;
+  for (i=0, rr=w06, cs=w06; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w01), cs=w06+0; cs!=w06+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w03), cs=w06+1; cs!=w06+2; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w03);
+  for (rr=(&w03), cs=w06+2; cs!=w06+3; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w03);
+  for (rr=(&w03), cs=w06+3; cs!=w06+4; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w03);
+  for (rr=(&w03), cs=w06+4; cs!=w06+5; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w03);
+  for (i=0, rr=w06; i<5; ++i) (*rr++) -= w01;
+  for (i=0, rr=w06, cs=w06; i<5; ++i) *rr++ = exp( *cs++ );
+  w01 = 0.;
+  casadi_fill(w07, 5, 1.);
+  casadi_mtimes_dense(w07, 1, 5, w06, 1, (&w01), 0);
+  for (i=0, rr=w06; i<5; ++i) (*rr++) /= w01;
+  casadi_kron_dense(w09, 25, 1, w06, 5, 1, w10);
+  w01 = -4.0000000000000002e-01;
+  w04 = cos( w04 );
+  w01 *= w04;
   w04 = -5.0000000000000000e-01;
-  w06 = cos( w03 );
-  w04 *= w06;
-  w02 += w04;
-  casadi_copy(casadi_c2, 5, w07);
-  for (i=0, rr=w07, cs=w07; i<5; ++i) (*rr++)  = (w02-(*cs++));
-  for (i=0, rr=w07, cs=w07; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w02 = 9.0227520000000005e-02;
-  for (i=0, rr=w07; i<5; ++i) (*rr++) /= w02;
-  for (i=0, rr=w07, cs=w07; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=(&w03);
-  res1[0]=(&w02);
-  if (casadi_f75(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w07; i<5; ++i) (*rr++) -= w02;
-  for (i=0, rr=w07, cs=w07; i<5; ++i) *rr++ = exp( *cs++ );
-  w02 = 0.;
-  casadi_fill(w08, 5, 1.);
-  casadi_mtimes_dense(w08, 1, 5, w07, 1, (&w02), 0);
-  for (i=0, rr=w07; i<5; ++i) (*rr++) /= w02;
-  casadi_kron_dense(w10, 25, 1, w07, 5, 1, w11);
-  w02 = -4.0000000000000002e-01;
-  w05 = cos( w05 );
-  w02 *= w05;
-  w05 = -5.0000000000000000e-01;
-  w04 = sin( w03 );
-  w05 *= w04;
-  w02 -= w05;
-  casadi_copy(casadi_c2, 5, w07);
-  for (i=0, rr=w07, cs=w07; i<5; ++i) (*rr++)  = (w02-(*cs++));
-  for (i=0, rr=w07, cs=w07; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w02 = 9.0227520000000005e-02;
-  for (i=0, rr=w07; i<5; ++i) (*rr++) /= w02;
-  for (i=0, rr=w07, cs=w07; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=(&w03);
-  res1[0]=(&w02);
-  if (casadi_f76(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w07; i<5; ++i) (*rr++) -= w02;
-  for (i=0, rr=w07, cs=w07; i<5; ++i) *rr++ = exp( *cs++ );
-  w02 = 0.;
-  casadi_fill(w08, 5, 1.);
-  casadi_mtimes_dense(w08, 1, 5, w07, 1, (&w02), 0);
-  for (i=0, rr=w07; i<5; ++i) (*rr++) /= w02;
-  casadi_kron_dense(w11, 125, 1, w07, 5, 1, w12);
-  w02 = casadi_dot(625, wr01, w12);
-  if (res[0]) res[0][0] = w02;
+  w02 = sin( w02 );
+  w04 *= w02;
+  w01 -= w04;
+  casadi_copy(casadi_c0, 5, w06);
+  for (i=0, rr=w06, cs=w06; i<5; ++i) (*rr++)  = (w01-(*cs++));
+  for (i=0, rr=w06, cs=w06; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w01 = 9.0227520000000005e-02;
+  for (i=0, rr=w06; i<5; ++i) (*rr++) /= w01;
+  for (i=0, rr=w06, cs=w06; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w01), cs=w06+0; cs!=w06+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w06+1; cs!=w06+2; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w04);
+  for (rr=(&w04), cs=w06+2; cs!=w06+3; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w04);
+  for (rr=(&w04), cs=w06+3; cs!=w06+4; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w04);
+  for (rr=(&w04), cs=w06+4; cs!=w06+5; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w04);
+  for (i=0, rr=w06; i<5; ++i) (*rr++) -= w01;
+  for (i=0, rr=w06, cs=w06; i<5; ++i) *rr++ = exp( *cs++ );
+  w01 = 0.;
+  casadi_fill(w07, 5, 1.);
+  casadi_mtimes_dense(w07, 1, 5, w06, 1, (&w01), 0);
+  for (i=0, rr=w06; i<5; ++i) (*rr++) /= w01;
+  casadi_kron_dense(w10, 125, 1, w06, 5, 1, w11);
+  w01 = casadi_dot(625, wr00, w11);
+  if (res[0]) res[0][0] = w01;
   return 0;
 }
 
 /* paper_ffc_rhs:(t,x[629],p[664])->(ode[629]) */
-static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f58(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
-  casadi_real **res1=res+1, *rr, *w01=w+2058, w02, w03, w04, w05, w06, w07, *w08=w+2683, *w09=w+2688, w10;
-  casadi_real *w11=w+2693, *w12=w+2698, w13, w14, w15, *w16=w+2723, w17, *w18=w+2848, *w20=w+3473, *w23=w+4767, w24, w25;
-  casadi_real *w26=w+4769, *w27=w+4773, *w28=w+4777, *w29=w+4779, *w30=w+4781, *w31=w+4783, *w32=w+4785, *w34=w+5415, *w35=w+5431, *w36=w+5439;
-  const casadi_real **arg1=arg+3, *cr, *cs, *ct, *wr00, *wr01, *wr18, *wr19, *wr21, *wr22, *wr29, *wr30;
-  const casadi_real *wr33, *wr37;
+  casadi_real **res1=res+1, *rr, *w01=w+1421, w02, w03, w04, w05, w06, w07, *w08=w+2046, w09, *w10=w+2051;
+  casadi_real *w11=w+2056, *w12=w+2061, w13, w14, w15, w16, *w17=w+2086, *w18=w+2211, *w19=w+2836, *w20=w+2838, *w21=w+2840, *w22=w+3509;
+  casadi_real *w23=w+4134, w24, w25, *w26=w+4136, *w27=w+4140, *w28=w+4144, *w29=w+4146, *w30=w+4148, *w31=w+4150, *w32=w+4152, *w34=w+4778, *w35=w+4794;
+  casadi_real *w36=w+4802;
+  const casadi_real **arg1=arg+3, *cr, *cs, *ct, *wr00, *wr01, *wr18, *wr29, *wr30, *wr33, *wr37;
   wr00 = arg[2] ? arg[2] : casadi_zeros;
   wr01 = wr00+38;
   w02 = 5.0000000000000000e-01;
@@ -24044,129 +25639,153 @@ static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw
   w07 = sin( w06 );
   w05 *= w07;
   w02 += w05;
-  casadi_copy(casadi_c2, 5, w08);
+  casadi_copy(casadi_c0, 5, w08);
   for (i=0, rr=w08, cs=w08; i<5; ++i) (*rr++)  = (w02-(*cs++));
   for (i=0, rr=w08, cs=w08; i<5; ++i) *rr++ = casadi_sq( *cs++ );
   w05 = 9.0227520000000005e-02;
   for (i=0, rr=w08; i<5; ++i) (*rr++) /= w05;
   for (i=0, rr=w08, cs=w08; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=(&w03);
-  res1[0]=(&w05);
-  if (casadi_f73(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w05), cs=w08+0; cs!=w08+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w09), cs=w08+1; cs!=w08+2; cs+=1) *rr++ = *cs;
+  w05  = casadi_fmax(w05,w09);
+  for (rr=(&w09), cs=w08+2; cs!=w08+3; cs+=1) *rr++ = *cs;
+  w05  = casadi_fmax(w05,w09);
+  for (rr=(&w09), cs=w08+3; cs!=w08+4; cs+=1) *rr++ = *cs;
+  w05  = casadi_fmax(w05,w09);
+  for (rr=(&w09), cs=w08+4; cs!=w08+5; cs+=1) *rr++ = *cs;
+  w05  = casadi_fmax(w05,w09);
   for (i=0, rr=w08; i<5; ++i) (*rr++) -= w05;
   for (i=0, rr=w08, cs=w08; i<5; ++i) *rr++ = exp( *cs++ );
   w05 = 0.;
-  casadi_fill(w09, 5, 1.);
-  casadi_mtimes_dense(w09, 1, 5, w08, 1, (&w05), 0);
+  casadi_fill(w10, 5, 1.);
+  casadi_mtimes_dense(w10, 1, 5, w08, 1, (&w05), 0);
   for (i=0, rr=w08; i<5; ++i) (*rr++) /= w05;
   w05 = 6.0000000000000009e-01;
   w06 = cos( w06 );
   w05 *= w06;
   w06 = 5.0000000000000000e-01;
-  w10 = sin( w03 );
-  w06 *= w10;
+  w09 = sin( w03 );
+  w06 *= w09;
   w05 -= w06;
-  casadi_copy(casadi_c2, 5, w09);
-  for (i=0, rr=w09, cs=w09; i<5; ++i) (*rr++)  = (w05-(*cs++));
-  for (i=0, rr=w09, cs=w09; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  casadi_copy(casadi_c0, 5, w10);
+  for (i=0, rr=w10, cs=w10; i<5; ++i) (*rr++)  = (w05-(*cs++));
+  for (i=0, rr=w10, cs=w10; i<5; ++i) *rr++ = casadi_sq( *cs++ );
   w06 = 9.0227520000000005e-02;
-  for (i=0, rr=w09; i<5; ++i) (*rr++) /= w06;
-  for (i=0, rr=w09, cs=w09; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=(&w03);
-  res1[0]=(&w06);
-  if (casadi_f74(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w09; i<5; ++i) (*rr++) -= w06;
-  for (i=0, rr=w09, cs=w09; i<5; ++i) *rr++ = exp( *cs++ );
+  for (i=0, rr=w10; i<5; ++i) (*rr++) /= w06;
+  for (i=0, rr=w10, cs=w10; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w06), cs=w10+0; cs!=w10+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w09), cs=w10+1; cs!=w10+2; cs+=1) *rr++ = *cs;
+  w06  = casadi_fmax(w06,w09);
+  for (rr=(&w09), cs=w10+2; cs!=w10+3; cs+=1) *rr++ = *cs;
+  w06  = casadi_fmax(w06,w09);
+  for (rr=(&w09), cs=w10+3; cs!=w10+4; cs+=1) *rr++ = *cs;
+  w06  = casadi_fmax(w06,w09);
+  for (rr=(&w09), cs=w10+4; cs!=w10+5; cs+=1) *rr++ = *cs;
+  w06  = casadi_fmax(w06,w09);
+  for (i=0, rr=w10; i<5; ++i) (*rr++) -= w06;
+  for (i=0, rr=w10, cs=w10; i<5; ++i) *rr++ = exp( *cs++ );
   w06 = 0.;
   casadi_fill(w11, 5, 1.);
-  casadi_mtimes_dense(w11, 1, 5, w09, 1, (&w06), 0);
-  for (i=0, rr=w09; i<5; ++i) (*rr++) /= w06;
-  casadi_kron_dense(w08, 5, 1, w09, 5, 1, w12);
+  casadi_mtimes_dense(w11, 1, 5, w10, 1, (&w06), 0);
+  for (i=0, rr=w10; i<5; ++i) (*rr++) /= w06;
+  casadi_kron_dense(w08, 5, 1, w10, 5, 1, w12);
   w06 = -2.0000000000000001e-01;
-  w10 = (2.* w03 );
-  w13 = sin( w10 );
+  w09 = (2.* w03 );
+  w13 = sin( w09 );
   w06 *= w13;
   w14 = -5.0000000000000000e-01;
   w15 = cos( w03 );
   w14 *= w15;
   w06 += w14;
-  casadi_copy(casadi_c2, 5, w08);
+  casadi_copy(casadi_c0, 5, w08);
   for (i=0, rr=w08, cs=w08; i<5; ++i) (*rr++)  = (w06-(*cs++));
   for (i=0, rr=w08, cs=w08; i<5; ++i) *rr++ = casadi_sq( *cs++ );
   w14 = 9.0227520000000005e-02;
   for (i=0, rr=w08; i<5; ++i) (*rr++) /= w14;
   for (i=0, rr=w08, cs=w08; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=(&w03);
-  res1[0]=(&w14);
-  if (casadi_f75(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w14), cs=w08+0; cs!=w08+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w16), cs=w08+1; cs!=w08+2; cs+=1) *rr++ = *cs;
+  w14  = casadi_fmax(w14,w16);
+  for (rr=(&w16), cs=w08+2; cs!=w08+3; cs+=1) *rr++ = *cs;
+  w14  = casadi_fmax(w14,w16);
+  for (rr=(&w16), cs=w08+3; cs!=w08+4; cs+=1) *rr++ = *cs;
+  w14  = casadi_fmax(w14,w16);
+  for (rr=(&w16), cs=w08+4; cs!=w08+5; cs+=1) *rr++ = *cs;
+  w14  = casadi_fmax(w14,w16);
   for (i=0, rr=w08; i<5; ++i) (*rr++) -= w14;
   for (i=0, rr=w08, cs=w08; i<5; ++i) *rr++ = exp( *cs++ );
   w14 = 0.;
-  casadi_fill(w09, 5, 1.);
-  casadi_mtimes_dense(w09, 1, 5, w08, 1, (&w14), 0);
+  casadi_fill(w10, 5, 1.);
+  casadi_mtimes_dense(w10, 1, 5, w08, 1, (&w14), 0);
   for (i=0, rr=w08; i<5; ++i) (*rr++) /= w14;
-  casadi_kron_dense(w12, 25, 1, w08, 5, 1, w16);
+  casadi_kron_dense(w12, 25, 1, w08, 5, 1, w17);
   w14 = -4.0000000000000002e-01;
-  w10 = cos( w10 );
-  w14 *= w10;
-  w10 = -5.0000000000000000e-01;
-  w17 = sin( w03 );
-  w10 *= w17;
-  w14 -= w10;
-  casadi_copy(casadi_c2, 5, w08);
+  w09 = cos( w09 );
+  w14 *= w09;
+  w09 = -5.0000000000000000e-01;
+  w16 = sin( w03 );
+  w09 *= w16;
+  w14 -= w09;
+  casadi_copy(casadi_c0, 5, w08);
   for (i=0, rr=w08, cs=w08; i<5; ++i) (*rr++)  = (w14-(*cs++));
   for (i=0, rr=w08, cs=w08; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w10 = 9.0227520000000005e-02;
-  for (i=0, rr=w08; i<5; ++i) (*rr++) /= w10;
+  w09 = 9.0227520000000005e-02;
+  for (i=0, rr=w08; i<5; ++i) (*rr++) /= w09;
   for (i=0, rr=w08, cs=w08; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=(&w03);
-  res1[0]=(&w10);
-  if (casadi_f76(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w08; i<5; ++i) (*rr++) -= w10;
+  for (rr=(&w09), cs=w08+0; cs!=w08+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w16), cs=w08+1; cs!=w08+2; cs+=1) *rr++ = *cs;
+  w09  = casadi_fmax(w09,w16);
+  for (rr=(&w16), cs=w08+2; cs!=w08+3; cs+=1) *rr++ = *cs;
+  w09  = casadi_fmax(w09,w16);
+  for (rr=(&w16), cs=w08+3; cs!=w08+4; cs+=1) *rr++ = *cs;
+  w09  = casadi_fmax(w09,w16);
+  for (rr=(&w16), cs=w08+4; cs!=w08+5; cs+=1) *rr++ = *cs;
+  w09  = casadi_fmax(w09,w16);
+  for (i=0, rr=w08; i<5; ++i) (*rr++) -= w09;
   for (i=0, rr=w08, cs=w08; i<5; ++i) *rr++ = exp( *cs++ );
-  w10 = 0.;
-  casadi_fill(w09, 5, 1.);
-  casadi_mtimes_dense(w09, 1, 5, w08, 1, (&w10), 0);
-  for (i=0, rr=w08; i<5; ++i) (*rr++) /= w10;
-  casadi_kron_dense(w16, 125, 1, w08, 5, 1, w18);
+  w09 = 0.;
+  casadi_fill(w10, 5, 1.);
+  casadi_mtimes_dense(w10, 1, 5, w08, 1, (&w09), 0);
+  for (i=0, rr=w08; i<5; ++i) (*rr++) /= w09;
+  casadi_kron_dense(w17, 125, 1, w08, 5, 1, w18);
   for (i=0, rr=w01, cr=wr01, cs=w18; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  wr19 = arg[1] ? arg[1] : casadi_zeros;
-  rr=w20;
+  casadi_copy(arg[1] ? arg[1]+625 : 0, 2, w19);
+  casadi_copy(arg[1] ? arg[1]+627 : 0, 2, w20);
+  rr=w21;
   for (i=0, cs=wr00; i<664; ++i) *rr++ = *cs++;
   *rr++ = w03;
-  for (i=0, cs=wr19; i<629; ++i) *rr++ = *cs++;
-  arg1[0]=w20;
-  res1[0]=(&w10);
-  if (casadi_f77(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w01; i<625; ++i) (*rr++) *= w10;
-  w10 = wr00[37];
-  wr18 = wr19+0;
-  for (i=0, rr=w18, cs=wr18; i<625; ++i) (*rr++)  = (w10*(*cs++));
-  for (i=0, rr=w01, cs=w18; i<625; ++i) (*rr++) -= (*cs++);
+  for (i=0, cs=w19; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w20; i<2; ++i) *rr++ = *cs++;
+  arg1[0]=w21;
+  res1[0]=(&w09);
+  if (casadi_f59(arg1, res1, iw, w, 0)) return 1;
+  for (i=0, rr=w01; i<625; ++i) (*rr++) *= w09;
+  w09 = wr00[37];
+  wr18 = arg[1] ? arg[1] : casadi_zeros;
+  for (i=0, rr=w22, cs=wr18; i<625; ++i) (*rr++)  = (w09*(*cs++));
+  for (i=0, rr=w01, cs=w22; i<625; ++i) (*rr++) -= (*cs++);
   casadi_copy(w01, 625, res[0]);
-  wr21 = wr19+627;
-  if (res[0]) casadi_copy(wr21, 2, res[0]+625);
-  wr22 = wr19+625;
+  if (res[0]) casadi_copy(w20, 2, res[0]+625);
   casadi_clear(w23, 2);
-  w10 = wr00[10];
-  w17 = wr00[11];
+  w09 = wr00[10];
+  w16 = wr00[11];
   w24 = wr00[12];
   w25 = wr00[13];
   rr=w26;
-  *rr++ = w10;
-  *rr++ = w17;
+  *rr++ = w09;
+  *rr++ = w16;
   *rr++ = w24;
   *rr++ = w25;
-  arg1[0]=wr22;
+  arg1[0]=w19;
   arg1[1]=w26;
   res1[0]=w27;
-  if (casadi_f21(arg1, res1, iw, w, 0)) return 1;
-  w10 = 5.0000000000000000e-01;
-  w10 *= w04;
+  if (casadi_f18(arg1, res1, iw, w, 0)) return 1;
+  w09 = 5.0000000000000000e-01;
+  w09 *= w04;
   w04 = 1.8000000000000000e+00;
   w04 *= w07;
-  w10 += w04;
-  w10 = (- w10 );
+  w09 += w04;
+  w09 = (- w09 );
   w04 = -8.0000000000000004e-01;
   w04 *= w13;
   w13 = -5.0000000000000000e-01;
@@ -24174,28 +25793,28 @@ static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw
   w04 += w13;
   w04 = (- w04 );
   rr=w28;
-  *rr++ = w10;
+  *rr++ = w09;
   *rr++ = w04;
   wr29 = wr00+16;
   rr=w30;
   *rr++ = w05;
   *rr++ = w14;
-  for (i=0, rr=w30, cs=wr21; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w30, cs=w20; i<2; ++i) (*rr++) -= (*cs++);
   for (i=0, rr=w29, cr=wr29, cs=w30; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
   for (i=0, rr=w28, cs=w29; i<2; ++i) (*rr++) += (*cs++);
   wr29 = wr00+14;
   rr=w31;
   *rr++ = w02;
   *rr++ = w06;
-  for (i=0, rr=w31, cs=wr22; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w31, cs=w19; i<2; ++i) (*rr++) -= (*cs++);
   for (i=0, rr=w29, cr=wr29, cs=w31; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
   for (i=0, rr=w28, cs=w29; i<2; ++i) (*rr++) += (*cs++);
   rr=w32;
-  for (i=0, cs=wr19; i<629; ++i) *rr++ = *cs++;
+  for (i=0, cs=wr18; i<625; ++i) *rr++ = *cs++;
   *rr++ = w03;
   arg1[0]=w32;
   res1[0]=(&w02);
-  if (casadi_f78(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f60(arg1, res1, iw, w, 0)) return 1;
   casadi_clear(w29, 2);
   wr33 = wr00+20;
   for (i=0, rr=w34, cs=wr33; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
@@ -24215,16 +25834,16 @@ static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw
   for (i=0, rr=w28, cs=w31; i<2; ++i) (*rr++) += (*cs++);
   casadi_mtimes_dense(w27, 2, 2, w28, 1, w23, 0);
   casadi_clear(w28, 2);
-  arg1[0]=wr22;
-  arg1[1]=wr21;
+  arg1[0]=w19;
+  arg1[1]=w20;
   arg1[2]=w26;
   res1[0]=w27;
-  if (casadi_f22(arg1, res1, iw, w, 0)) return 1;
-  casadi_mtimes_dense(w27, 2, 2, wr21, 1, w28, 0);
-  arg1[0]=wr22;
+  if (casadi_f19(arg1, res1, iw, w, 0)) return 1;
+  casadi_mtimes_dense(w27, 2, 2, w20, 1, w28, 0);
+  arg1[0]=w19;
   arg1[1]=w26;
   res1[0]=w31;
-  if (casadi_f23(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f20(arg1, res1, iw, w, 0)) return 1;
   for (i=0, rr=w28, cs=w31; i<2; ++i) (*rr++) += (*cs++);
   for (i=0, rr=w23, cs=w28; i<2; ++i) (*rr++) += (*cs++);
   w02 = wr00[663];
@@ -24240,18 +25859,18 @@ static int casadi_f72(const casadi_real** arg, casadi_real** res, casadi_int* iw
   for (i=0, rr=w28, cs=w28; i<2; ++i) (*rr++)  = (w02*(*cs++));
   for (i=0, rr=w23, cs=w28; i<2; ++i) (*rr++) -= (*cs++);
   wr37 = wr00+0;
-  arg1[0]=wr22;
-  arg1[1]=wr21;
+  arg1[0]=w19;
+  arg1[1]=w20;
   arg1[2]=w23;
   arg1[3]=wr37;
   res1[0]=w28;
-  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f11(arg1, res1, iw, w, 0)) return 1;
   if (res[0]) casadi_copy(w28, 2, res[0]+627);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_ffc_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f72(arg, res, iw, w, mem);
+  return casadi_f58(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_ffc_rhs_checkout(void) {
@@ -24295,1026 +25914,1198 @@ CASADI_SYMBOL_EXPORT const char* paper_ffc_rhs_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* paper_ffc_rhs_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
-    case 1: return casadi_s28;
-    case 2: return casadi_s23;
+    case 0: return casadi_s4;
+    case 1: return casadi_s24;
+    case 2: return casadi_s19;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* paper_ffc_rhs_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s28;
+    case 0: return casadi_s24;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int paper_ffc_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 10;
-  if (sz_res) *sz_res = 4;
+  if (sz_arg) *sz_arg = 7;
+  if (sz_res) *sz_res = 3;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 5443;
+  if (sz_w) *sz_w = 4806;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_ffc_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 10*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 5443*sizeof(casadi_real);
+  if (sz_w) *sz_w = 4806*sizeof(casadi_real);
   return 0;
 }
 
 /* jac_paper_ffc_rhs:(t,x[629],p[664],out_ode[629x1,0nz])->(jac_ode_t[629x1,627nz],jac_ode_x[629x629,635nz],jac_ode_p[629x664,1310nz]) */
-static int casadi_f79(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f61(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
-  casadi_real **res1=res+3, *rr, *w000=w+2058, w002, *w004=w+4630, w005, *w006=w+5924, w007, w008, w009, w010, w011;
-  casadi_real w012, w013, w014, *w015=w+6549, *w016=w+6554, *w017=w+6559, *w018=w+6564, *w019=w+6569, w020, w021, w022, *w023=w+6574;
-  casadi_real w024, w025, *w026=w+6583, *w027=w+6588, w028, w029, *w030=w+6613, w031, *w032=w+6638, w033, w034, w035;
-  casadi_real w036, w037, *w038=w+6763, *w039=w+6888, w040, w041, *w042=w+7513, *w044=w+8138, *w045=w+8142, *w046=w+8144, *w047=w+8146, *w048=w+8148;
-  casadi_real *w049=w+8152, *w050=w+8156, *w051=w+8158, *w052=w+8160, *w053=w+8162, *w054=w+8164, *w055=w+8166, *w056=w+8168, *w057=w+8798, *w058=w+8814, *w059=w+8830, *w060=w+8838;
-  casadi_real *w061=w+8842, *w062=w+8844, *w063=w+8846, *w064=w+8848, *w065=w+8850, *w066=w+8852, *w067=w+8856, *w069=w+8866, *w070=w+8870, *w071=w+8874, *w072=w+8878, *w073=w+8898;
-  casadi_real *w074=w+9524, *w107=w+10150, w108, *w114=w+10158, *w115=w+10166, *w116=w+10216, *w117=w+10266, *w118=w+10268, *w119=w+10270, *w120=w+10272, *w121=w+10284, *w122=w+10308;
-  casadi_real *w123=w+10332, *w124=w+10336, *w125=w+10340, *w126=w+10344, *w127=w+10376, *w128=w+10408, *w129=w+10412, *w130=w+10416, *w131=w+10420, *w132=w+10424, *w133=w+10428, *w134=w+10432;
-  casadi_real *w135=w+10436, *w136=w+10448, *w137=w+10450, *w138=w+10452, *w139=w+10454, *w140=w+10456, *w141=w+10458, *w142=w+10460, *w143=w+10462, *w144=w+10464, *w145=w+10466, *w146=w+10468;
-  casadi_real *w147=w+10470, *w148=w+10472, *w149=w+10522, *w150=w+10592, *w151=w+10612, *w152=w+10682, *w153=w+10684, *w154=w+10686, *w155=w+10688, *w156=w+10690, *w157=w+10692, *w158=w+10694;
-  casadi_real *w159=w+11321, *w160=w+11948, *w161=w+12576, *w162=w+13204, *w163=w+13207, *w164=w+13210, *w165=w+15782, *w166=w+16417;
+  casadi_real **res1=res+3, *rr, *w000=w+1421, w002, *w003=w+3993, *w004=w+3995, *w005=w+3997, w006, *w007=w+4666, w008, w009, w010;
+  casadi_real w011, w012, w013, w014, w015, *w016=w+5291, *w017=w+5296, w018, w019, w020, w021, w022;
+  casadi_real w023, w024, w025, w026, w027, w028, w029, w030, *w031=w+5301, w032, w033, *w034=w+5310;
+  casadi_real *w035=w+5315, *w036=w+5320, *w037=w+5325, *w038=w+5330, *w039=w+5355, w040, *w041=w+5380, w042, w043, w044, w045, w046;
+  casadi_real w047, w048, w049, *w050=w+5505, *w051=w+5630, *w052=w+6255, *w054=w+6880, *w055=w+6884, *w056=w+6886, *w057=w+6890, *w058=w+6894, *w059=w+6896;
+  casadi_real *w060=w+6898, *w061=w+6900, *w062=w+6902, *w063=w+6904, *w064=w+6906, *w065=w+7532, *w066=w+7548, *w067=w+7564, *w068=w+7572, *w069=w+7576, *w070=w+7578, *w071=w+7580;
+  casadi_real *w072=w+7582, *w073=w+7584, *w074=w+7586, *w075=w+7590, *w077=w+7600, *w078=w+7604, *w079=w+7608, *w080=w+7612, *w113=w+7632, *w114=w+7640, *w120=w+8265, *w121=w+8273;
+  casadi_real *w122=w+8323, *w123=w+8373, *w124=w+8375, *w125=w+8377, *w126=w+8379, *w127=w+8391, *w128=w+8415, *w129=w+8439, *w130=w+8443, *w131=w+8447, *w132=w+8451, *w133=w+8483;
+  casadi_real *w134=w+8515, *w135=w+8519, *w136=w+8523, *w137=w+8527, *w138=w+8531, *w139=w+8535, *w140=w+8539, *w141=w+8543, *w142=w+8555, *w143=w+8557, *w144=w+8559, *w145=w+8561;
+  casadi_real *w146=w+8563, *w147=w+8565, *w148=w+8567, *w149=w+8569, *w150=w+8571, *w151=w+8573, *w152=w+8575, *w153=w+8577, *w154=w+8579, *w155=w+8629, *w156=w+8699, *w157=w+8719;
+  casadi_real *w158=w+8789, *w159=w+8791, *w160=w+8793, *w161=w+8795, *w162=w+8797, *w163=w+8799, *w164=w+8801, *w165=w+9428, *w166=w+10055, *w167=w+10683, *w168=w+11311, *w169=w+11314;
+  casadi_real *w170=w+11317, *w171=w+13889, *w172=w+14524;
   const casadi_int *cii;
-  const casadi_real **arg1=arg+4, *cr, *cs, *ct, *wr001, *wr003, *wr006, *wr045, *wr046, *wr051, *wr053, *wr057;
-  const casadi_real *wr064, *wr067;
+  const casadi_real **arg1=arg+4, *cr, *cs, *ct, *wr001, *wr007, *wr051, *wr059, *wr061, *wr065, *wr072, *wr075;
   casadi_clear(w000, 2572);
   wr001 = arg[2] ? arg[2] : casadi_zeros;
   w002 = arg[0] ? arg[0][0] : 0;
-  wr003 = arg[1] ? arg[1] : casadi_zeros;
-  rr=w004;
+  casadi_copy(arg[1] ? arg[1]+625 : 0, 2, w003);
+  casadi_copy(arg[1] ? arg[1]+627 : 0, 2, w004);
+  rr=w005;
   for (i=0, cs=wr001; i<664; ++i) *rr++ = *cs++;
   *rr++ = w002;
-  for (i=0, cs=wr003; i<629; ++i) *rr++ = *cs++;
-  arg1[0]=w004;
-  res1[0]=(&w005);
-  if (casadi_f77(arg1, res1, iw, w, 0)) return 1;
-  wr006 = wr001+38;
-  w007 = 5.0000000000000000e-01;
-  w008 = cos( w002 );
-  w009  = (w007*w008);
-  w010 = 2.0000000000000001e-01;
-  w011 = 3.;
-  w012  = (w011*w002);
-  w013 = sin( w012 );
-  w014  = (w010*w013);
-  w009 += w014;
-  casadi_copy(casadi_c2, 5, w015);
-  for (i=0, rr=w015, cs=w015; i<5; ++i) (*rr++)  = (w009-(*cs++));
-  for (i=0, rr=w016, cs=w015; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w014 = 9.0227520000000005e-02;
-  for (i=0, rr=w016; i<5; ++i) (*rr++) /= w014;
-  for (i=0, rr=w016, cs=w016; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=(&w002);
-  res1[0]=(&w014);
-  if (casadi_f73(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w016; i<5; ++i) (*rr++) -= w014;
-  for (i=0, rr=w016, cs=w016; i<5; ++i) *rr++ = exp( *cs++ );
-  w014 = 0.;
-  casadi_fill(w017, 5, 1.);
-  casadi_mtimes_dense(w017, 1, 5, w016, 1, (&w014), 0);
-  for (i=0, rr=w018, cr=w016; i<5; ++i) (*rr++)  = ((*cr++)/w014);
-  for (i=0, rr=w019, cr=w018; i<5; ++i) (*rr++)  = ((*cr++)/w014);
-  w020 = 0.;
-  w021 = 1.1083093051875968e+01;
-  for (i=0, rr=w015, cs=w015; i<5; ++i) *rr++ = (2.* *cs++ );
-  w022 = cos( w012 );
-  casadi_fill(w023, 9, 1.);
-  w024 = w023[0];
-  w011 *= w024;
-  w022 *= w011;
-  w010 *= w022;
-  w025 = sin( w002 );
-  w025 *= w024;
-  w007 *= w025;
-  w010 -= w007;
-  for (cii=casadi_s70, rr=w026, cs=(&w010); cii!=casadi_s70+5; ++cii) *rr++ = cs[*cii];
-  for (i=0, rr=w015, cs=w026; i<5; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w015, cs=w015; i<5; ++i) (*rr++)  = (w021*(*cs++));
-  for (i=0, rr=w016, cs=w015; i<5; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w015, cs=w016; i<5; ++i) *rr++ = (- *cs++ );
-  casadi_mtimes_dense(w017, 1, 5, w015, 1, (&w020), 0);
-  for (i=0, rr=w019; i<5; ++i) (*rr++) *= w020;
-  for (i=0, rr=w019, cs=w019; i<5; ++i) *rr++ = (- *cs++ );
-  for (i=0, rr=w016; i<5; ++i) (*rr++) /= w014;
-  for (i=0, rr=w019, cs=w016; i<5; ++i) (*rr++) -= (*cs++);
-  w014 = 6.0000000000000009e-01;
-  w020 = cos( w012 );
-  w020  = (w014*w020);
-  w021 = 5.0000000000000000e-01;
-  w007 = sin( w002 );
-  w007  = (w021*w007);
-  w020 -= w007;
-  casadi_copy(casadi_c2, 5, w016);
-  for (i=0, rr=w016, cs=w016; i<5; ++i) (*rr++)  = (w020-(*cs++));
-  for (i=0, rr=w017, cs=w016; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w007 = 9.0227520000000005e-02;
-  for (i=0, rr=w017; i<5; ++i) (*rr++) /= w007;
-  for (i=0, rr=w017, cs=w017; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=(&w002);
-  res1[0]=(&w007);
-  if (casadi_f74(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w017; i<5; ++i) (*rr++) -= w007;
-  for (i=0, rr=w017, cs=w017; i<5; ++i) *rr++ = exp( *cs++ );
-  w007 = 0.;
-  casadi_fill(w015, 5, 1.);
-  casadi_mtimes_dense(w015, 1, 5, w017, 1, (&w007), 0);
-  for (i=0, rr=w026, cr=w017; i<5; ++i) (*rr++)  = ((*cr++)/w007);
-  casadi_kron_dense(w019, 5, 1, w026, 5, 1, w027);
-  w028 = 1.1083093051875968e+01;
-  for (i=0, rr=w016, cs=w016; i<5; ++i) *rr++ = (2.* *cs++ );
-  w029 = cos( w002 );
-  w029 *= w024;
-  w021 *= w029;
-  w012 = sin( w012 );
-  w012 *= w011;
-  w014 *= w012;
-  w021 += w014;
-  for (cii=casadi_s70, rr=w019, cs=(&w021); cii!=casadi_s70+5; ++cii) *rr++ = cs[*cii];
-  for (i=0, rr=w016, cs=w019; i<5; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w016, cs=w016; i<5; ++i) (*rr++)  = (w028*(*cs++));
-  for (i=0, rr=w017, cs=w016; i<5; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w016, cr=w017; i<5; ++i) (*rr++)  = ((*cr++)/w007);
-  for (i=0, rr=w019, cr=w026; i<5; ++i) (*rr++)  = ((*cr++)/w007);
-  w007 = 0.;
-  casadi_mtimes_dense(w015, 1, 5, w017, 1, (&w007), 0);
-  for (i=0, rr=w019; i<5; ++i) (*rr++) *= w007;
-  for (i=0, rr=w016, cs=w019; i<5; ++i) (*rr++) -= (*cs++);
-  casadi_kron_dense(w018, 5, 1, w016, 5, 1, w030);
-  for (i=0, rr=w027, cs=w030; i<25; ++i) (*rr++) += (*cs++);
-  w007 = -2.0000000000000001e-01;
-  w028 = (2.* w002 );
-  w014 = sin( w028 );
-  w012  = (w007*w014);
-  w011 = -5.0000000000000000e-01;
-  w029 = cos( w002 );
-  w031  = (w011*w029);
-  w012 += w031;
-  casadi_copy(casadi_c2, 5, w016);
-  for (i=0, rr=w016, cs=w016; i<5; ++i) (*rr++)  = (w012-(*cs++));
-  for (i=0, rr=w019, cs=w016; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w031 = 9.0227520000000005e-02;
-  for (i=0, rr=w019; i<5; ++i) (*rr++) /= w031;
-  for (i=0, rr=w019, cs=w019; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=(&w002);
-  res1[0]=(&w031);
-  if (casadi_f75(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w019; i<5; ++i) (*rr++) -= w031;
-  for (i=0, rr=w019, cs=w019; i<5; ++i) *rr++ = exp( *cs++ );
-  w031 = 0.;
-  casadi_fill(w015, 5, 1.);
-  casadi_mtimes_dense(w015, 1, 5, w019, 1, (&w031), 0);
-  for (i=0, rr=w017, cr=w019; i<5; ++i) (*rr++)  = ((*cr++)/w031);
-  casadi_kron_dense(w027, 25, 1, w017, 5, 1, w032);
-  casadi_kron_dense(w018, 5, 1, w026, 5, 1, w027);
-  for (i=0, rr=w018, cr=w017; i<5; ++i) (*rr++)  = ((*cr++)/w031);
-  w033 = 0.;
-  w034 = 1.1083093051875968e+01;
-  for (i=0, rr=w016, cs=w016; i<5; ++i) *rr++ = (2.* *cs++ );
-  w035 = cos( w028 );
-  w036 = (2.* w024 );
-  w035 *= w036;
-  w007 *= w035;
-  w037 = sin( w002 );
-  w037 *= w024;
-  w011 *= w037;
-  w007 -= w011;
-  for (cii=casadi_s70, rr=w026, cs=(&w007); cii!=casadi_s70+5; ++cii) *rr++ = cs[*cii];
-  for (i=0, rr=w016, cs=w026; i<5; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w016, cs=w016; i<5; ++i) (*rr++)  = (w034*(*cs++));
-  for (i=0, rr=w019, cs=w016; i<5; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w016, cs=w019; i<5; ++i) *rr++ = (- *cs++ );
-  casadi_mtimes_dense(w015, 1, 5, w016, 1, (&w033), 0);
-  for (i=0, rr=w018; i<5; ++i) (*rr++) *= w033;
-  for (i=0, rr=w018, cs=w018; i<5; ++i) *rr++ = (- *cs++ );
-  for (i=0, rr=w019; i<5; ++i) (*rr++) /= w031;
-  for (i=0, rr=w018, cs=w019; i<5; ++i) (*rr++) -= (*cs++);
-  casadi_kron_dense(w027, 25, 1, w018, 5, 1, w038);
-  for (i=0, rr=w032, cs=w038; i<125; ++i) (*rr++) += (*cs++);
-  w031 = -4.0000000000000002e-01;
-  w033 = cos( w028 );
-  w033  = (w031*w033);
-  w034 = -5.0000000000000000e-01;
-  w011 = sin( w002 );
-  w011  = (w034*w011);
-  w033 -= w011;
-  casadi_copy(casadi_c2, 5, w018);
-  for (i=0, rr=w018, cs=w018; i<5; ++i) (*rr++)  = (w033-(*cs++));
-  for (i=0, rr=w019, cs=w018; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w011 = 9.0227520000000005e-02;
-  for (i=0, rr=w019; i<5; ++i) (*rr++) /= w011;
-  for (i=0, rr=w019, cs=w019; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=(&w002);
-  res1[0]=(&w011);
-  if (casadi_f76(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w019; i<5; ++i) (*rr++) -= w011;
-  for (i=0, rr=w019, cs=w019; i<5; ++i) *rr++ = exp( *cs++ );
-  w011 = 0.;
-  casadi_fill(w015, 5, 1.);
-  casadi_mtimes_dense(w015, 1, 5, w019, 1, (&w011), 0);
-  for (i=0, rr=w016, cr=w019; i<5; ++i) (*rr++)  = ((*cr++)/w011);
-  casadi_kron_dense(w032, 125, 1, w016, 5, 1, w039);
-  casadi_kron_dense(w027, 25, 1, w017, 5, 1, w032);
-  w040 = 1.1083093051875968e+01;
-  for (i=0, rr=w018, cs=w018; i<5; ++i) *rr++ = (2.* *cs++ );
-  w041 = cos( w002 );
-  w041 *= w024;
-  w034 *= w041;
-  w028 = sin( w028 );
-  w028 *= w036;
-  w031 *= w028;
-  w034 += w031;
-  for (cii=casadi_s70, rr=w017, cs=(&w034); cii!=casadi_s70+5; ++cii) *rr++ = cs[*cii];
-  for (i=0, rr=w018, cs=w017; i<5; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w018, cs=w018; i<5; ++i) (*rr++)  = (w040*(*cs++));
-  for (i=0, rr=w019, cs=w018; i<5; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w018, cr=w019; i<5; ++i) (*rr++)  = ((*cr++)/w011);
-  for (i=0, rr=w017, cr=w016; i<5; ++i) (*rr++)  = ((*cr++)/w011);
-  w011 = 0.;
-  casadi_mtimes_dense(w015, 1, 5, w019, 1, (&w011), 0);
-  for (i=0, rr=w017; i<5; ++i) (*rr++) *= w011;
-  for (i=0, rr=w018, cs=w017; i<5; ++i) (*rr++) -= (*cs++);
-  casadi_kron_dense(w032, 125, 1, w018, 5, 1, w042);
-  for (i=0, rr=w039, cs=w042; i<625; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w006, cr=wr006, cs=w039; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w006, cs=w006; i<625; ++i) (*rr++)  = (w005*(*cs++));
-  casadi_clear(w044, 4);
-  wr045 = wr003+625;
-  wr046 = wr003+627;
-  casadi_clear(w047, 2);
-  w011 = wr001[10];
-  w040 = wr001[11];
-  w031 = wr001[12];
-  w028 = wr001[13];
-  rr=w048;
-  *rr++ = w011;
-  *rr++ = w040;
-  *rr++ = w031;
-  *rr++ = w028;
-  arg1[0]=wr045;
-  arg1[1]=w048;
-  res1[0]=w049;
-  if (casadi_f21(arg1, res1, iw, w, 0)) return 1;
-  w011 = 5.0000000000000000e-01;
-  w008  = (w011*w008);
-  w040 = 1.8000000000000000e+00;
-  w013  = (w040*w013);
-  w008 += w013;
-  w008 = (- w008 );
-  w013 = -8.0000000000000004e-01;
-  w014  = (w013*w014);
-  w031 = -5.0000000000000000e-01;
-  w029  = (w031*w029);
-  w014 += w029;
-  w014 = (- w014 );
-  rr=w050;
-  *rr++ = w008;
-  *rr++ = w014;
-  wr051 = wr001+16;
-  rr=w052;
-  *rr++ = w020;
-  *rr++ = w033;
-  for (i=0, rr=w052, cs=wr046; i<2; ++i) (*rr++) -= (*cs++);
-  for (i=0, rr=w053, cr=wr051, cs=w052; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w050, cs=w053; i<2; ++i) (*rr++) += (*cs++);
-  wr053 = wr001+14;
-  rr=w054;
-  *rr++ = w009;
-  *rr++ = w012;
-  for (i=0, rr=w054, cs=wr045; i<2; ++i) (*rr++) -= (*cs++);
-  for (i=0, rr=w055, cr=wr053, cs=w054; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w050, cs=w055; i<2; ++i) (*rr++) += (*cs++);
-  rr=w056;
-  for (i=0, cs=wr003; i<629; ++i) *rr++ = *cs++;
-  *rr++ = w002;
-  arg1[0]=w056;
-  res1[0]=(&w009);
-  if (casadi_f78(arg1, res1, iw, w, 0)) return 1;
-  casadi_clear(w055, 2);
-  wr057 = wr001+20;
-  for (i=0, rr=w058, cs=wr057; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
-  for (rr=w059, cs=w058+0; cs!=w058+16; cs+=4) for (ct=cs+2; ct!=cs+4; ct+=1) *rr++ = *ct;
-  rr=w060;
-  for (i=0, cs=w054; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w052; i<2; ++i) *rr++ = *cs++;
-  casadi_mtimes_dense(w059, 2, 4, w060, 1, w055, 0);
-  for (i=0, rr=w061, cs=w055; i<2; ++i) (*rr++)  = (w009*(*cs++));
-  w012 = wr001[36];
-  for (i=0, rr=w061; i<2; ++i) (*rr++) /= w012;
-  for (i=0, rr=w062, cs=w061; i<2; ++i) *rr++ = tanh( *cs++ );
-  for (i=0, rr=w063, cs=w062; i<2; ++i) (*rr++)  = (w009*(*cs++));
-  wr064 = wr001+18;
-  for (i=0, rr=w065, cr=wr064, cs=w055; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w063, cs=w065; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w050, cs=w063; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w049, 2, 2, w050, 1, w047, 0);
-  casadi_clear(w063, 2);
-  arg1[0]=wr045;
-  arg1[1]=wr046;
-  arg1[2]=w048;
-  res1[0]=w066;
-  if (casadi_f22(arg1, res1, iw, w, 0)) return 1;
-  casadi_mtimes_dense(w066, 2, 2, wr046, 1, w063, 0);
-  arg1[0]=wr045;
-  arg1[1]=w048;
-  res1[0]=w065;
-  if (casadi_f23(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w063, cs=w065; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w047, cs=w063; i<2; ++i) (*rr++) += (*cs++);
-  w020 = wr001[663];
-  w033 = 10.;
-  w008 = sin( w002 );
-  w008  = (w033*w008);
-  w014 = 10.;
-  w029 = cos( w002 );
-  w029  = (w014*w029);
-  rr=w063;
-  *rr++ = w008;
-  *rr++ = w029;
-  for (i=0, rr=w065, cs=w063; i<2; ++i) (*rr++)  = (w020*(*cs++));
-  for (i=0, rr=w047, cs=w065; i<2; ++i) (*rr++) -= (*cs++);
-  wr067 = wr001+0;
-  arg1[0]=wr045;
-  arg1[1]=wr046;
-  arg1[2]=w047;
-  arg1[3]=wr067;
-  arg1[4]=0;
-  res1[0]=w069;
-  res1[1]=w070;
-  res1[2]=w071;
-  res1[3]=w072;
-  if (casadi_f56(arg1, res1, iw, w, 0)) return 1;
-  casadi_fill(w073, 626, 1.);
-  casadi_copy(w073, 626, w074);
-  for (rr=(&w008), cs=w074+625; cs!=w074+626; cs+=1) *rr++ = *cs;
-  casadi_fill(w047, 2, 1.);
-  w029 = w047[0];
-  w028 = w047[1];
-  for (rr=(&w036), cs=(&w029)+0; cs!=(&w029)+1; cs+=1) *rr++ = *cs;
-  rr=w047;
-  *rr++ = w008;
-  *rr++ = w036;
-  casadi_mtimes(w069, casadi_s3, w047, casadi_s90, w044, casadi_s89, w, 0);
-  casadi_project(w044, casadi_s89, w107, casadi_s91, w);
-  casadi_clear(w044, 4);
-  casadi_fill(w073, 626, 1.);
-  w029 = w073[0];
-  casadi_copy(w073+1, 625, w039);
-  for (rr=(&w041), cs=(&w029)+0; cs!=(&w029)+1; cs+=1) *rr++ = *cs;
-  w029 = 1.;
-  w108 = w029;
-  for (rr=(&w029), cs=(&w108)+0; cs!=(&w108)+1; cs+=1) *rr++ = *cs;
-  rr=w047;
-  *rr++ = w041;
-  *rr++ = w029;
-  casadi_mtimes(w070, casadi_s3, w047, casadi_s93, w044, casadi_s92, w, 0);
-  casadi_project(w044, casadi_s92, w114, casadi_s91, w);
-  for (i=0, rr=w107, cs=w114; i<8; ++i) (*rr++) += (*cs++);
-  casadi_project(w107, casadi_s91, w115, casadi_s94, w);
-  casadi_clear(w116, 50);
-  casadi_clear(w047, 2);
-  w040 *= w022;
-  w011 *= w025;
-  w040 -= w011;
-  w040 = (- w040 );
-  w013 *= w035;
-  w031 *= w037;
-  w013 -= w031;
-  w013 = (- w013 );
-  rr=w065;
-  *rr++ = w040;
-  *rr++ = w013;
-  w021 = (- w021 );
-  w034 = (- w034 );
-  rr=w117;
-  *rr++ = w021;
-  *rr++ = w034;
-  for (i=0, rr=w117, cr=wr051, cs=w117; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w065, cs=w117; i<2; ++i) (*rr++) += (*cs++);
-  rr=w117;
-  *rr++ = w010;
-  *rr++ = w007;
-  for (i=0, rr=w117, cr=wr053, cs=w117; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w065, cs=w117; i<2; ++i) (*rr++) += (*cs++);
-  casadi_fill(w117, 2, 1.);
-  for (i=0, rr=w062, cs=w062; i<2; ++i) *rr++ = casadi_sq( *cs++ );
-  for (i=0, rr=w117, cs=w062; i<2; ++i) (*rr++) -= (*cs++);
-  casadi_clear(w062, 2);
-  rr=w044;
-  *rr++ = w010;
-  *rr++ = w007;
-  *rr++ = w021;
-  *rr++ = w034;
-  casadi_mtimes_dense(w059, 2, 4, w044, 1, w062, 0);
-  for (i=0, rr=w118, cs=w062; i<2; ++i) (*rr++)  = (w009*(*cs++));
-  for (i=0, rr=w118; i<2; ++i) (*rr++) /= w012;
-  for (i=0, rr=w118, cr=w117, cs=w118; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w118, cs=w118; i<2; ++i) (*rr++)  = (w009*(*cs++));
-  for (i=0, rr=w062, cr=wr064, cs=w062; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w118, cs=w062; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w065, cs=w118; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w049, 2, 2, w065, 1, w047, 0);
-  w010 = cos( w002 );
-  w010 *= w024;
-  w033 *= w010;
-  w002 = sin( w002 );
-  w002 *= w024;
-  w014 *= w002;
-  w014 = (- w014 );
-  rr=w065;
-  *rr++ = w033;
-  *rr++ = w014;
-  for (i=0, rr=w065, cs=w065; i<2; ++i) (*rr++)  = (w020*(*cs++));
-  for (i=0, rr=w047, cs=w065; i<2; ++i) (*rr++) -= (*cs++);
-  casadi_clear(w065, 2);
-  casadi_sparsify(wr053, (&w020), casadi_s20, 0);
-  w020 *= w008;
-  w020 = (- w020 );
-  casadi_densify((&w020), casadi_s20, w118, 0);
-  casadi_clear(w062, 2);
-  w020 = (- w008 );
-  rr=(&w033);
-  *rr++ = w020;
-  casadi_mtimes_dense_sparse(w059, 2, (&w033), casadi_s35, w062);
-  for (i=0, rr=w119, cs=w062; i<2; ++i) (*rr++)  = (w009*(*cs++));
-  for (i=0, rr=w119; i<2; ++i) (*rr++) /= w012;
-  for (i=0, rr=w119, cr=w117, cs=w119; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w119, cs=w119; i<2; ++i) (*rr++)  = (w009*(*cs++));
-  for (i=0, rr=w062, cr=wr064, cs=w062; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w119, cs=w062; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w118, cs=w119; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w049, 2, 2, w118, 1, w065, 0);
-  casadi_clear(w118, 2);
-  rr=w119;
-  *rr++ = w008;
-  *rr++ = w036;
-  casadi_densify(w119, casadi_s36, w120, 0);
-  w033 = 1.;
-  w020 = w033;
-  for (rr=(&w033), cs=(&w020)+0; cs!=(&w020)+1; cs+=1) *rr++ = *cs;
-  rr=(&w020);
-  *rr++ = w033;
-  w033 = 1.;
-  w014 = w033;
-  for (rr=(&w033), cs=(&w014)+0; cs!=(&w014)+1; cs+=1) *rr++ = *cs;
-  rr=(&w014);
-  *rr++ = w033;
-  w033 = 1.;
-  w002 = w033;
-  for (rr=(&w033), cs=(&w002)+0; cs!=(&w002)+1; cs+=1) *rr++ = *cs;
-  rr=(&w002);
-  *rr++ = w033;
-  w033 = 1.;
-  w024 = w033;
-  for (rr=(&w033), cs=(&w024)+0; cs!=(&w024)+1; cs+=1) *rr++ = *cs;
-  rr=(&w024);
-  *rr++ = w033;
-  rr=w044;
-  *rr++ = w020;
-  *rr++ = w014;
-  *rr++ = w002;
-  *rr++ = w024;
-  casadi_densify(w044, casadi_s37, w121, 0);
-  arg1[0]=wr045;
-  arg1[1]=w048;
-  arg1[2]=0;
-  arg1[3]=w120;
-  arg1[4]=w121;
-  res1[0]=w122;
-  if (casadi_f57(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w122, 4, w044);
-  casadi_copy(w122+4, 4, w070);
-  casadi_copy(w122+8, 4, w069);
-  casadi_copy(w122+12, 4, w123);
-  casadi_copy(w122+16, 4, w124);
-  casadi_copy(w122+20, 4, w125);
-  casadi_mtimes_dense(w044, 2, 2, w050, 1, w118, 0);
-  for (i=0, rr=w065, cs=w118; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w118, 2);
-  rr=w119;
-  *rr++ = w008;
-  *rr++ = w036;
-  casadi_densify(w119, casadi_s38, w058, 0);
-  rr=w119;
-  *rr++ = w041;
-  *rr++ = w029;
-  casadi_densify(w119, casadi_s39, w057, 0);
-  rr=w044;
-  *rr++ = w020;
-  *rr++ = w014;
-  *rr++ = w002;
-  *rr++ = w024;
-  casadi_densify(w044, casadi_s40, w126, 0);
-  arg1[0]=wr045;
-  arg1[1]=wr046;
-  arg1[2]=w048;
-  arg1[3]=0;
-  arg1[4]=w058;
-  arg1[5]=w057;
-  arg1[6]=w126;
-  res1[0]=w127;
-  if (casadi_f58(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w127, 4, w044);
-  casadi_copy(w127+4, 4, w128);
-  casadi_copy(w127+8, 4, w129);
-  casadi_copy(w127+12, 4, w130);
-  casadi_copy(w127+16, 4, w131);
-  casadi_copy(w127+20, 4, w132);
-  casadi_copy(w127+24, 4, w133);
-  casadi_copy(w127+28, 4, w134);
-  casadi_mtimes_dense(w044, 2, 2, wr046, 1, w118, 0);
-  rr=w119;
-  *rr++ = w008;
-  *rr++ = w036;
-  casadi_densify(w119, casadi_s36, w120, 0);
-  rr=w044;
-  *rr++ = w020;
-  *rr++ = w014;
-  *rr++ = w002;
-  *rr++ = w024;
-  casadi_densify(w044, casadi_s37, w122, 0);
-  arg1[0]=wr045;
-  arg1[1]=w048;
-  arg1[2]=0;
-  arg1[3]=w120;
-  arg1[4]=w122;
-  res1[0]=w135;
+  for (i=0, cs=w003; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w004; i<2; ++i) *rr++ = *cs++;
+  arg1[0]=w005;
+  res1[0]=(&w006);
   if (casadi_f59(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w135, 2, w045);
-  casadi_copy(w135+2, 2, w119);
-  casadi_copy(w135+4, 2, w062);
-  casadi_copy(w135+6, 2, w136);
-  casadi_copy(w135+8, 2, w137);
-  casadi_copy(w135+10, 2, w138);
-  for (i=0, rr=w118, cs=w045; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w065, cs=w118; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w118, 2);
-  casadi_sparsify(wr053, (&w020), casadi_s21, 0);
-  w020 *= w036;
-  w020 = (- w020 );
-  casadi_densify((&w020), casadi_s21, w053, 0);
-  casadi_clear(w045, 2);
-  w036 = (- w036 );
-  rr=(&w020);
-  *rr++ = w036;
-  casadi_mtimes_dense_sparse(w059, 2, (&w020), casadi_s41, w045);
-  for (i=0, rr=w139, cs=w045; i<2; ++i) (*rr++)  = (w009*(*cs++));
-  for (i=0, rr=w139; i<2; ++i) (*rr++) /= w012;
-  for (i=0, rr=w139, cr=w117, cs=w139; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w139, cs=w139; i<2; ++i) (*rr++)  = (w009*(*cs++));
-  for (i=0, rr=w045, cr=wr064, cs=w045; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w139, cs=w045; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w053, cs=w139; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w049, 2, 2, w053, 1, w118, 0);
-  casadi_clear(w053, 2);
-  casadi_mtimes_dense(w070, 2, 2, w050, 1, w053, 0);
-  for (i=0, rr=w118, cs=w053; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w053, 2);
-  casadi_mtimes_dense(w128, 2, 2, wr046, 1, w053, 0);
-  for (i=0, rr=w053, cs=w119; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w118, cs=w053; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w053, 2);
-  casadi_sparsify(wr051, (&w020), casadi_s20, 0);
-  w020 *= w041;
-  w020 = (- w020 );
-  casadi_densify((&w020), casadi_s20, w119, 0);
-  casadi_clear(w139, 2);
-  w020 = (- w041 );
-  rr=(&w036);
-  *rr++ = w020;
-  casadi_mtimes_dense_sparse(w059, 2, (&w036), casadi_s42, w139);
-  for (i=0, rr=w045, cs=w139; i<2; ++i) (*rr++)  = (w009*(*cs++));
-  for (i=0, rr=w045; i<2; ++i) (*rr++) /= w012;
-  for (i=0, rr=w045, cr=w117, cs=w045; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w045, cs=w045; i<2; ++i) (*rr++)  = (w009*(*cs++));
-  for (i=0, rr=w139, cr=wr064, cs=w139; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w045, cs=w139; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w119, cs=w045; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w049, 2, 2, w119, 1, w053, 0);
-  casadi_clear(w119, 2);
-  casadi_mtimes_dense_sparse(w066, 2, (&w041), casadi_s20, w119);
-  casadi_clear(w045, 2);
-  casadi_mtimes_dense(w129, 2, 2, wr046, 1, w045, 0);
-  for (i=0, rr=w119, cs=w045; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w053, cs=w119; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w119, 2);
-  casadi_sparsify(wr051, (&w036), casadi_s21, 0);
-  w036 *= w029;
-  w036 = (- w036 );
-  casadi_densify((&w036), casadi_s21, w051, 0);
-  casadi_clear(w045, 2);
-  w036 = (- w029 );
-  rr=(&w020);
-  *rr++ = w036;
-  casadi_mtimes_dense_sparse(w059, 2, (&w020), casadi_s43, w045);
-  for (i=0, rr=w139, cs=w045; i<2; ++i) (*rr++)  = (w009*(*cs++));
-  for (i=0, rr=w139; i<2; ++i) (*rr++) /= w012;
-  for (i=0, rr=w139, cr=w117, cs=w139; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w139, cs=w139; i<2; ++i) (*rr++)  = (w009*(*cs++));
-  for (i=0, rr=w045, cr=wr064, cs=w045; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w139, cs=w045; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w051, cs=w139; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w049, 2, 2, w051, 1, w119, 0);
-  casadi_clear(w051, 2);
-  casadi_mtimes_dense_sparse(w066, 2, (&w029), casadi_s21, w051);
-  casadi_clear(w139, 2);
-  casadi_mtimes_dense(w130, 2, 2, wr046, 1, w139, 0);
-  for (i=0, rr=w051, cs=w139; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w119, cs=w051; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w051, 2);
-  casadi_mtimes_dense(w069, 2, 2, w050, 1, w051, 0);
-  casadi_clear(w139, 2);
-  casadi_mtimes_dense(w131, 2, 2, wr046, 1, w139, 0);
-  for (i=0, rr=w139, cs=w062; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w051, cs=w139; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w139, 2);
-  casadi_mtimes_dense(w123, 2, 2, w050, 1, w139, 0);
-  casadi_clear(w062, 2);
-  casadi_mtimes_dense(w132, 2, 2, wr046, 1, w062, 0);
-  for (i=0, rr=w062, cs=w136; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w139, cs=w062; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w062, 2);
-  casadi_mtimes_dense(w124, 2, 2, w050, 1, w062, 0);
-  casadi_clear(w136, 2);
-  casadi_mtimes_dense(w133, 2, 2, wr046, 1, w136, 0);
-  for (i=0, rr=w136, cs=w137; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w062, cs=w136; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w136, 2);
-  casadi_mtimes_dense(w125, 2, 2, w050, 1, w136, 0);
-  casadi_clear(w050, 2);
-  casadi_mtimes_dense(w134, 2, 2, wr046, 1, w050, 0);
-  for (i=0, rr=w050, cs=w138; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w136, cs=w050; i<2; ++i) (*rr++) += (*cs++);
-  casadi_clear(w050, 2);
-  casadi_sparsify(w054, (&w020), casadi_s20, 0);
-  w036 = 1.;
-  w014 = w036;
-  for (rr=(&w036), cs=(&w014)+0; cs!=(&w014)+1; cs+=1) *rr++ = *cs;
-  w020 *= w036;
-  casadi_mtimes_dense_sparse(w049, 2, (&w020), casadi_s20, w050);
-  casadi_clear(w138, 2);
-  casadi_sparsify(w054, (&w020), casadi_s21, 0);
-  w036 = 1.;
-  w014 = w036;
-  for (rr=(&w036), cs=(&w014)+0; cs!=(&w014)+1; cs+=1) *rr++ = *cs;
-  w020 *= w036;
-  casadi_mtimes_dense_sparse(w049, 2, (&w020), casadi_s21, w138);
-  casadi_clear(w054, 2);
-  casadi_sparsify(w052, (&w020), casadi_s20, 0);
-  w036 = 1.;
-  w014 = w036;
-  for (rr=(&w036), cs=(&w014)+0; cs!=(&w014)+1; cs+=1) *rr++ = *cs;
-  w020 *= w036;
-  casadi_mtimes_dense_sparse(w049, 2, (&w020), casadi_s20, w054);
-  casadi_clear(w046, 2);
-  casadi_sparsify(w052, (&w020), casadi_s21, 0);
-  w036 = 1.;
-  w014 = w036;
-  for (rr=(&w036), cs=(&w014)+0; cs!=(&w014)+1; cs+=1) *rr++ = *cs;
-  w020 *= w036;
-  casadi_mtimes_dense_sparse(w049, 2, (&w020), casadi_s21, w046);
-  casadi_clear(w052, 2);
-  casadi_sparsify(w055, (&w020), casadi_s20, 0);
-  w036 = 1.;
-  w014 = w036;
-  for (rr=(&w036), cs=(&w014)+0; cs!=(&w014)+1; cs+=1) *rr++ = *cs;
-  w020 *= w036;
-  casadi_mtimes_dense_sparse(w049, 2, (&w020), casadi_s20, w052);
-  casadi_clear(w137, 2);
-  casadi_sparsify(w055, (&w020), casadi_s21, 0);
-  w036 = 1.;
-  w014 = w036;
-  for (rr=(&w036), cs=(&w014)+0; cs!=(&w014)+1; cs+=1) *rr++ = *cs;
-  w020 *= w036;
-  casadi_mtimes_dense_sparse(w049, 2, (&w020), casadi_s21, w137);
+  wr007 = wr001+38;
+  w008 = 5.0000000000000000e-01;
+  w009 = cos( w002 );
+  w010  = (w008*w009);
+  w011 = 2.0000000000000001e-01;
+  w012 = 3.;
+  w013  = (w012*w002);
+  w014 = sin( w013 );
+  w015  = (w011*w014);
+  w010 += w015;
+  casadi_copy(casadi_c0, 5, w016);
+  for (i=0, rr=w016, cs=w016; i<5; ++i) (*rr++)  = (w010-(*cs++));
+  for (i=0, rr=w017, cs=w016; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w015 = 9.0227520000000005e-02;
+  for (i=0, rr=w017; i<5; ++i) (*rr++) /= w015;
+  for (i=0, rr=w017, cs=w017; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w015), cs=w017+0; cs!=w017+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w018), cs=w017+1; cs!=w017+2; cs+=1) *rr++ = *cs;
+  w019  = casadi_fmax(w015,w018);
+  for (rr=(&w020), cs=w017+2; cs!=w017+3; cs+=1) *rr++ = *cs;
+  w021  = casadi_fmax(w019,w020);
+  for (rr=(&w022), cs=w017+3; cs!=w017+4; cs+=1) *rr++ = *cs;
+  w023  = casadi_fmax(w021,w022);
+  for (rr=(&w024), cs=w017+4; cs!=w017+5; cs+=1) *rr++ = *cs;
+  w025  = casadi_fmax(w023,w024);
+  for (i=0, rr=w017; i<5; ++i) (*rr++) -= w025;
+  for (i=0, rr=w017, cs=w017; i<5; ++i) *rr++ = exp( *cs++ );
+  w025  = (w024<=w023);
+  w023  = (w023<=w024);
+  w024  = (w025+w023);
+  w025 /= w024;
+  w026  = (w022<=w021);
+  w021  = (w021<=w022);
+  w022  = (w026+w021);
+  w026 /= w022;
+  w027  = (w020<=w019);
+  w019  = (w019<=w020);
+  w020  = (w027+w019);
+  w027 /= w020;
+  w028  = (w018<=w015);
+  w015  = (w015<=w018);
+  w018  = (w028+w015);
+  w028 /= w018;
+  w029 = 1.1083093051875968e+01;
+  for (i=0, rr=w016, cs=w016; i<5; ++i) *rr++ = (2.* *cs++ );
+  w030 = cos( w013 );
+  casadi_fill(w031, 9, 1.);
+  w032 = w031[0];
+  w012 *= w032;
+  w030 *= w012;
+  w011 *= w030;
+  w033 = sin( w002 );
+  w033 *= w032;
+  w008 *= w033;
+  w011 -= w008;
+  for (cii=casadi_s67, rr=w034, cs=(&w011); cii!=casadi_s67+5; ++cii) *rr++ = cs[*cii];
+  for (i=0, rr=w016, cs=w034; i<5; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w016, cs=w016; i<5; ++i) (*rr++)  = (w029*(*cs++));
+  for (i=0, rr=w034, cs=w016; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w029), cs=w034+0; cs!=w034+1; cs+=1) *rr++ = *cs;
+  w028 *= w029;
+  w015 /= w018;
+  for (rr=(&w018), cs=w034+1; cs!=w034+2; cs+=1) *rr++ = *cs;
+  w015 *= w018;
+  w028 += w015;
+  w027 *= w028;
+  w019 /= w020;
+  for (rr=(&w020), cs=w034+2; cs!=w034+3; cs+=1) *rr++ = *cs;
+  w019 *= w020;
+  w027 += w019;
+  w026 *= w027;
+  w021 /= w022;
+  for (rr=(&w022), cs=w034+3; cs!=w034+4; cs+=1) *rr++ = *cs;
+  w021 *= w022;
+  w026 += w021;
+  w025 *= w026;
+  w023 /= w024;
+  for (rr=(&w024), cs=w034+4; cs!=w034+5; cs+=1) *rr++ = *cs;
+  w023 *= w024;
+  w025 += w023;
+  w025 = (- w025 );
+  for (i=0, rr=w016, cs=w016; i<5; ++i) (*rr++)  = (w025-(*cs++));
+  for (i=0, rr=w016, cr=w017, cs=w016; i<5; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  w025 = 0.;
+  casadi_fill(w034, 5, 1.);
+  casadi_mtimes_dense(w034, 1, 5, w017, 1, (&w025), 0);
+  for (i=0, rr=w035, cr=w016; i<5; ++i) (*rr++)  = ((*cr++)/w025);
+  for (i=0, rr=w017; i<5; ++i) (*rr++) /= w025;
+  for (i=0, rr=w036, cr=w017; i<5; ++i) (*rr++)  = ((*cr++)/w025);
+  w025 = 0.;
+  casadi_mtimes_dense(w034, 1, 5, w016, 1, (&w025), 0);
+  for (i=0, rr=w036; i<5; ++i) (*rr++) *= w025;
+  for (i=0, rr=w035, cs=w036; i<5; ++i) (*rr++) -= (*cs++);
+  w025 = 6.0000000000000009e-01;
+  w023 = cos( w013 );
+  w023  = (w025*w023);
+  w024 = 5.0000000000000000e-01;
+  w026 = sin( w002 );
+  w026  = (w024*w026);
+  w023 -= w026;
+  casadi_copy(casadi_c0, 5, w036);
+  for (i=0, rr=w036, cs=w036; i<5; ++i) (*rr++)  = (w023-(*cs++));
+  for (i=0, rr=w034, cs=w036; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w026 = 9.0227520000000005e-02;
+  for (i=0, rr=w034; i<5; ++i) (*rr++) /= w026;
+  for (i=0, rr=w034, cs=w034; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w026), cs=w034+0; cs!=w034+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w021), cs=w034+1; cs!=w034+2; cs+=1) *rr++ = *cs;
+  w022  = casadi_fmax(w026,w021);
+  for (rr=(&w027), cs=w034+2; cs!=w034+3; cs+=1) *rr++ = *cs;
+  w019  = casadi_fmax(w022,w027);
+  for (rr=(&w020), cs=w034+3; cs!=w034+4; cs+=1) *rr++ = *cs;
+  w028  = casadi_fmax(w019,w020);
+  for (rr=(&w015), cs=w034+4; cs!=w034+5; cs+=1) *rr++ = *cs;
+  w018  = casadi_fmax(w028,w015);
+  for (i=0, rr=w034; i<5; ++i) (*rr++) -= w018;
+  for (i=0, rr=w034, cs=w034; i<5; ++i) *rr++ = exp( *cs++ );
+  w018 = 0.;
+  casadi_fill(w016, 5, 1.);
+  casadi_mtimes_dense(w016, 1, 5, w034, 1, (&w018), 0);
+  for (i=0, rr=w037, cr=w034; i<5; ++i) (*rr++)  = ((*cr++)/w018);
+  casadi_kron_dense(w035, 5, 1, w037, 5, 1, w038);
+  w029 = 1.1083093051875968e+01;
+  for (i=0, rr=w036, cs=w036; i<5; ++i) *rr++ = (2.* *cs++ );
+  w008 = cos( w002 );
+  w008 *= w032;
+  w024 *= w008;
+  w013 = sin( w013 );
+  w013 *= w012;
+  w025 *= w013;
+  w024 += w025;
+  for (cii=casadi_s67, rr=w035, cs=(&w024); cii!=casadi_s67+5; ++cii) *rr++ = cs[*cii];
+  for (i=0, rr=w036, cs=w035; i<5; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w036, cs=w036; i<5; ++i) (*rr++)  = (w029*(*cs++));
+  w029  = (w015<=w028);
+  w028  = (w028<=w015);
+  w015  = (w029+w028);
+  w029 /= w015;
+  w025  = (w020<=w019);
+  w019  = (w019<=w020);
+  w020  = (w025+w019);
+  w025 /= w020;
+  w013  = (w027<=w022);
+  w022  = (w022<=w027);
+  w027  = (w013+w022);
+  w013 /= w027;
+  w012  = (w021<=w026);
+  w026  = (w026<=w021);
+  w021  = (w012+w026);
+  w012 /= w021;
+  for (rr=(&w008), cs=w036+0; cs!=w036+1; cs+=1) *rr++ = *cs;
+  w012 *= w008;
+  w026 /= w021;
+  for (rr=(&w021), cs=w036+1; cs!=w036+2; cs+=1) *rr++ = *cs;
+  w026 *= w021;
+  w012 += w026;
+  w013 *= w012;
+  w022 /= w027;
+  for (rr=(&w027), cs=w036+2; cs!=w036+3; cs+=1) *rr++ = *cs;
+  w022 *= w027;
+  w013 += w022;
+  w025 *= w013;
+  w019 /= w020;
+  for (rr=(&w020), cs=w036+3; cs!=w036+4; cs+=1) *rr++ = *cs;
+  w019 *= w020;
+  w025 += w019;
+  w029 *= w025;
+  w028 /= w015;
+  for (rr=(&w015), cs=w036+4; cs!=w036+5; cs+=1) *rr++ = *cs;
+  w028 *= w015;
+  w029 += w028;
+  for (i=0, rr=w036; i<5; ++i) (*rr++) -= w029;
+  for (i=0, rr=w034, cs=w036; i<5; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w036, cr=w034; i<5; ++i) (*rr++)  = ((*cr++)/w018);
+  for (i=0, rr=w035, cr=w037; i<5; ++i) (*rr++)  = ((*cr++)/w018);
+  w018 = 0.;
+  casadi_mtimes_dense(w016, 1, 5, w034, 1, (&w018), 0);
+  for (i=0, rr=w035; i<5; ++i) (*rr++) *= w018;
+  for (i=0, rr=w036, cs=w035; i<5; ++i) (*rr++) -= (*cs++);
+  casadi_kron_dense(w017, 5, 1, w036, 5, 1, w039);
+  for (i=0, rr=w038, cs=w039; i<25; ++i) (*rr++) += (*cs++);
+  w018 = -2.0000000000000001e-01;
+  w029 = (2.* w002 );
+  w028 = sin( w029 );
+  w015  = (w018*w028);
+  w025 = -5.0000000000000000e-01;
+  w019 = cos( w002 );
+  w020  = (w025*w019);
+  w015 += w020;
+  casadi_copy(casadi_c0, 5, w036);
+  for (i=0, rr=w036, cs=w036; i<5; ++i) (*rr++)  = (w015-(*cs++));
+  for (i=0, rr=w035, cs=w036; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w020 = 9.0227520000000005e-02;
+  for (i=0, rr=w035; i<5; ++i) (*rr++) /= w020;
+  for (i=0, rr=w035, cs=w035; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w020), cs=w035+0; cs!=w035+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w013), cs=w035+1; cs!=w035+2; cs+=1) *rr++ = *cs;
+  w022  = casadi_fmax(w020,w013);
+  for (rr=(&w027), cs=w035+2; cs!=w035+3; cs+=1) *rr++ = *cs;
+  w012  = casadi_fmax(w022,w027);
+  for (rr=(&w026), cs=w035+3; cs!=w035+4; cs+=1) *rr++ = *cs;
+  w021  = casadi_fmax(w012,w026);
+  for (rr=(&w008), cs=w035+4; cs!=w035+5; cs+=1) *rr++ = *cs;
+  w040  = casadi_fmax(w021,w008);
+  for (i=0, rr=w035; i<5; ++i) (*rr++) -= w040;
+  for (i=0, rr=w035, cs=w035; i<5; ++i) *rr++ = exp( *cs++ );
+  w040 = 0.;
+  casadi_fill(w016, 5, 1.);
+  casadi_mtimes_dense(w016, 1, 5, w035, 1, (&w040), 0);
+  for (i=0, rr=w034, cr=w035; i<5; ++i) (*rr++)  = ((*cr++)/w040);
+  casadi_kron_dense(w038, 25, 1, w034, 5, 1, w041);
+  casadi_kron_dense(w017, 5, 1, w037, 5, 1, w038);
+  w042  = (w008<=w021);
+  w021  = (w021<=w008);
+  w008  = (w042+w021);
+  w042 /= w008;
+  w043  = (w026<=w012);
+  w012  = (w012<=w026);
+  w026  = (w043+w012);
+  w043 /= w026;
+  w044  = (w027<=w022);
+  w022  = (w022<=w027);
+  w027  = (w044+w022);
+  w044 /= w027;
+  w045  = (w013<=w020);
+  w020  = (w020<=w013);
+  w013  = (w045+w020);
+  w045 /= w013;
+  w046 = 1.1083093051875968e+01;
+  for (i=0, rr=w036, cs=w036; i<5; ++i) *rr++ = (2.* *cs++ );
+  w047 = cos( w029 );
+  w048 = (2.* w032 );
+  w047 *= w048;
+  w018 *= w047;
+  w049 = sin( w002 );
+  w049 *= w032;
+  w025 *= w049;
+  w018 -= w025;
+  for (cii=casadi_s67, rr=w017, cs=(&w018); cii!=casadi_s67+5; ++cii) *rr++ = cs[*cii];
+  for (i=0, rr=w036, cs=w017; i<5; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w036, cs=w036; i<5; ++i) (*rr++)  = (w046*(*cs++));
+  for (i=0, rr=w017, cs=w036; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w046), cs=w017+0; cs!=w017+1; cs+=1) *rr++ = *cs;
+  w045 *= w046;
+  w020 /= w013;
+  for (rr=(&w013), cs=w017+1; cs!=w017+2; cs+=1) *rr++ = *cs;
+  w020 *= w013;
+  w045 += w020;
+  w044 *= w045;
+  w022 /= w027;
+  for (rr=(&w027), cs=w017+2; cs!=w017+3; cs+=1) *rr++ = *cs;
+  w022 *= w027;
+  w044 += w022;
+  w043 *= w044;
+  w012 /= w026;
+  for (rr=(&w026), cs=w017+3; cs!=w017+4; cs+=1) *rr++ = *cs;
+  w012 *= w026;
+  w043 += w012;
+  w042 *= w043;
+  w021 /= w008;
+  for (rr=(&w008), cs=w017+4; cs!=w017+5; cs+=1) *rr++ = *cs;
+  w021 *= w008;
+  w042 += w021;
+  w042 = (- w042 );
+  for (i=0, rr=w036, cs=w036; i<5; ++i) (*rr++)  = (w042-(*cs++));
+  for (i=0, rr=w035, cs=w036; i<5; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w036, cr=w035; i<5; ++i) (*rr++)  = ((*cr++)/w040);
+  for (i=0, rr=w017, cr=w034; i<5; ++i) (*rr++)  = ((*cr++)/w040);
+  w040 = 0.;
+  casadi_mtimes_dense(w016, 1, 5, w035, 1, (&w040), 0);
+  for (i=0, rr=w017; i<5; ++i) (*rr++) *= w040;
+  for (i=0, rr=w036, cs=w017; i<5; ++i) (*rr++) -= (*cs++);
+  casadi_kron_dense(w038, 25, 1, w036, 5, 1, w050);
+  for (i=0, rr=w041, cs=w050; i<125; ++i) (*rr++) += (*cs++);
+  w040 = -4.0000000000000002e-01;
+  w042 = cos( w029 );
+  w042  = (w040*w042);
+  w021 = -5.0000000000000000e-01;
+  w008 = sin( w002 );
+  w008  = (w021*w008);
+  w042 -= w008;
+  casadi_copy(casadi_c0, 5, w036);
+  for (i=0, rr=w036, cs=w036; i<5; ++i) (*rr++)  = (w042-(*cs++));
+  for (i=0, rr=w017, cs=w036; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w008 = 9.0227520000000005e-02;
+  for (i=0, rr=w017; i<5; ++i) (*rr++) /= w008;
+  for (i=0, rr=w017, cs=w017; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w008), cs=w017+0; cs!=w017+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w043), cs=w017+1; cs!=w017+2; cs+=1) *rr++ = *cs;
+  w012  = casadi_fmax(w008,w043);
+  for (rr=(&w026), cs=w017+2; cs!=w017+3; cs+=1) *rr++ = *cs;
+  w044  = casadi_fmax(w012,w026);
+  for (rr=(&w022), cs=w017+3; cs!=w017+4; cs+=1) *rr++ = *cs;
+  w027  = casadi_fmax(w044,w022);
+  for (rr=(&w045), cs=w017+4; cs!=w017+5; cs+=1) *rr++ = *cs;
+  w020  = casadi_fmax(w027,w045);
+  for (i=0, rr=w017; i<5; ++i) (*rr++) -= w020;
+  for (i=0, rr=w017, cs=w017; i<5; ++i) *rr++ = exp( *cs++ );
+  w020 = 0.;
+  casadi_fill(w016, 5, 1.);
+  casadi_mtimes_dense(w016, 1, 5, w017, 1, (&w020), 0);
+  for (i=0, rr=w035, cr=w017; i<5; ++i) (*rr++)  = ((*cr++)/w020);
+  casadi_kron_dense(w041, 125, 1, w035, 5, 1, w051);
+  casadi_kron_dense(w038, 25, 1, w034, 5, 1, w041);
+  w013 = 1.1083093051875968e+01;
+  for (i=0, rr=w036, cs=w036; i<5; ++i) *rr++ = (2.* *cs++ );
+  w046 = cos( w002 );
+  w046 *= w032;
+  w021 *= w046;
+  w029 = sin( w029 );
+  w029 *= w048;
+  w040 *= w029;
+  w021 += w040;
+  for (cii=casadi_s67, rr=w034, cs=(&w021); cii!=casadi_s67+5; ++cii) *rr++ = cs[*cii];
+  for (i=0, rr=w036, cs=w034; i<5; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w036, cs=w036; i<5; ++i) (*rr++)  = (w013*(*cs++));
+  w013  = (w045<=w027);
+  w027  = (w027<=w045);
+  w045  = (w013+w027);
+  w013 /= w045;
+  w040  = (w022<=w044);
+  w044  = (w044<=w022);
+  w022  = (w040+w044);
+  w040 /= w022;
+  w029  = (w026<=w012);
+  w012  = (w012<=w026);
+  w026  = (w029+w012);
+  w029 /= w026;
+  w048  = (w043<=w008);
+  w008  = (w008<=w043);
+  w043  = (w048+w008);
+  w048 /= w043;
+  for (rr=(&w046), cs=w036+0; cs!=w036+1; cs+=1) *rr++ = *cs;
+  w048 *= w046;
+  w008 /= w043;
+  for (rr=(&w043), cs=w036+1; cs!=w036+2; cs+=1) *rr++ = *cs;
+  w008 *= w043;
+  w048 += w008;
+  w029 *= w048;
+  w012 /= w026;
+  for (rr=(&w026), cs=w036+2; cs!=w036+3; cs+=1) *rr++ = *cs;
+  w012 *= w026;
+  w029 += w012;
+  w040 *= w029;
+  w044 /= w022;
+  for (rr=(&w022), cs=w036+3; cs!=w036+4; cs+=1) *rr++ = *cs;
+  w044 *= w022;
+  w040 += w044;
+  w013 *= w040;
+  w027 /= w045;
+  for (rr=(&w045), cs=w036+4; cs!=w036+5; cs+=1) *rr++ = *cs;
+  w027 *= w045;
+  w013 += w027;
+  for (i=0, rr=w036; i<5; ++i) (*rr++) -= w013;
+  for (i=0, rr=w017, cs=w036; i<5; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w036, cr=w017; i<5; ++i) (*rr++)  = ((*cr++)/w020);
+  for (i=0, rr=w034, cr=w035; i<5; ++i) (*rr++)  = ((*cr++)/w020);
+  w020 = 0.;
+  casadi_mtimes_dense(w016, 1, 5, w017, 1, (&w020), 0);
+  for (i=0, rr=w034; i<5; ++i) (*rr++) *= w020;
+  for (i=0, rr=w036, cs=w034; i<5; ++i) (*rr++) -= (*cs++);
+  casadi_kron_dense(w041, 125, 1, w036, 5, 1, w052);
+  for (i=0, rr=w051, cs=w052; i<625; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w007, cr=wr007, cs=w051; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w007, cs=w007; i<625; ++i) (*rr++)  = (w006*(*cs++));
+  casadi_clear(w054, 4);
   casadi_clear(w055, 2);
-  casadi_clear(w045, 2);
-  w020 = 1.;
-  w036 = w020;
-  for (rr=(&w020), cs=(&w036)+0; cs!=(&w036)+1; cs+=1) *rr++ = *cs;
-  casadi_trans((&w020),casadi_s45, (&w036), casadi_s44, iw);
-  for (rr=(&w020), cs=(&w036)+0; cs!=(&w036)+1; cs+=1) *rr++ = *cs;
-  casadi_mtimes((&w020), casadi_s48, w060, casadi_s47, w045, casadi_s46, w, 0);
-  for (i=0, rr=w140, cs=w045; i<2; ++i) (*rr++)  = (w009*(*cs++));
-  for (i=0, rr=w140; i<2; ++i) (*rr++) /= w012;
-  for (i=0, rr=w140, cr=w117, cs=w140; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w140, cs=w140; i<2; ++i) (*rr++)  = (w009*(*cs++));
-  for (i=0, rr=w045, cr=wr064, cs=w045; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w140, cs=w045; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w049, 2, 2, w140, 1, w055, 0);
-  casadi_clear(w140, 2);
-  casadi_clear(w045, 2);
-  w020 = 1.;
-  w036 = w020;
-  for (rr=(&w020), cs=(&w036)+0; cs!=(&w036)+1; cs+=1) *rr++ = *cs;
-  casadi_trans((&w020),casadi_s50, (&w036), casadi_s49, iw);
-  for (rr=(&w020), cs=(&w036)+0; cs!=(&w036)+1; cs+=1) *rr++ = *cs;
-  casadi_mtimes((&w020), casadi_s51, w060, casadi_s47, w045, casadi_s46, w, 0);
-  for (i=0, rr=w141, cs=w045; i<2; ++i) (*rr++)  = (w009*(*cs++));
-  for (i=0, rr=w141; i<2; ++i) (*rr++) /= w012;
-  for (i=0, rr=w141, cr=w117, cs=w141; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w141, cs=w141; i<2; ++i) (*rr++)  = (w009*(*cs++));
-  for (i=0, rr=w045, cr=wr064, cs=w045; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w141, cs=w045; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w049, 2, 2, w141, 1, w140, 0);
-  casadi_clear(w141, 2);
-  casadi_clear(w045, 2);
-  w020 = 1.;
-  w036 = w020;
-  for (rr=(&w020), cs=(&w036)+0; cs!=(&w036)+1; cs+=1) *rr++ = *cs;
-  casadi_trans((&w020),casadi_s52, (&w036), casadi_s52, iw);
-  for (rr=(&w020), cs=(&w036)+0; cs!=(&w036)+1; cs+=1) *rr++ = *cs;
-  casadi_mtimes((&w020), casadi_s53, w060, casadi_s47, w045, casadi_s46, w, 0);
-  for (i=0, rr=w142, cs=w045; i<2; ++i) (*rr++)  = (w009*(*cs++));
-  for (i=0, rr=w142; i<2; ++i) (*rr++) /= w012;
-  for (i=0, rr=w142, cr=w117, cs=w142; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w142, cs=w142; i<2; ++i) (*rr++)  = (w009*(*cs++));
-  for (i=0, rr=w045, cr=wr064, cs=w045; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w142, cs=w045; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w049, 2, 2, w142, 1, w141, 0);
-  casadi_clear(w142, 2);
-  casadi_clear(w045, 2);
-  w020 = 1.;
-  w036 = w020;
-  for (rr=(&w020), cs=(&w036)+0; cs!=(&w036)+1; cs+=1) *rr++ = *cs;
-  casadi_trans((&w020),casadi_s55, (&w036), casadi_s54, iw);
-  for (rr=(&w020), cs=(&w036)+0; cs!=(&w036)+1; cs+=1) *rr++ = *cs;
-  casadi_mtimes((&w020), casadi_s56, w060, casadi_s47, w045, casadi_s46, w, 0);
-  for (i=0, rr=w143, cs=w045; i<2; ++i) (*rr++)  = (w009*(*cs++));
-  for (i=0, rr=w143; i<2; ++i) (*rr++) /= w012;
-  for (i=0, rr=w143, cr=w117, cs=w143; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w143, cs=w143; i<2; ++i) (*rr++)  = (w009*(*cs++));
-  for (i=0, rr=w045, cr=wr064, cs=w045; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w143, cs=w045; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w049, 2, 2, w143, 1, w142, 0);
-  casadi_clear(w143, 2);
-  casadi_clear(w045, 2);
-  w020 = 1.;
-  w036 = w020;
-  for (rr=(&w020), cs=(&w036)+0; cs!=(&w036)+1; cs+=1) *rr++ = *cs;
-  casadi_trans((&w020),casadi_s58, (&w036), casadi_s57, iw);
-  for (rr=(&w020), cs=(&w036)+0; cs!=(&w036)+1; cs+=1) *rr++ = *cs;
-  casadi_mtimes((&w020), casadi_s59, w060, casadi_s47, w045, casadi_s46, w, 0);
-  for (i=0, rr=w144, cs=w045; i<2; ++i) (*rr++)  = (w009*(*cs++));
-  for (i=0, rr=w144; i<2; ++i) (*rr++) /= w012;
-  for (i=0, rr=w144, cr=w117, cs=w144; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w144, cs=w144; i<2; ++i) (*rr++)  = (w009*(*cs++));
-  for (i=0, rr=w045, cr=wr064, cs=w045; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w144, cs=w045; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w049, 2, 2, w144, 1, w143, 0);
-  casadi_clear(w144, 2);
-  casadi_clear(w045, 2);
-  w020 = 1.;
-  w036 = w020;
-  for (rr=(&w020), cs=(&w036)+0; cs!=(&w036)+1; cs+=1) *rr++ = *cs;
-  casadi_trans((&w020),casadi_s61, (&w036), casadi_s60, iw);
-  for (rr=(&w020), cs=(&w036)+0; cs!=(&w036)+1; cs+=1) *rr++ = *cs;
-  casadi_mtimes((&w020), casadi_s62, w060, casadi_s47, w045, casadi_s46, w, 0);
-  for (i=0, rr=w145, cs=w045; i<2; ++i) (*rr++)  = (w009*(*cs++));
-  for (i=0, rr=w145; i<2; ++i) (*rr++) /= w012;
-  for (i=0, rr=w145, cr=w117, cs=w145; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w145, cs=w145; i<2; ++i) (*rr++)  = (w009*(*cs++));
-  for (i=0, rr=w045, cr=wr064, cs=w045; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w145, cs=w045; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w049, 2, 2, w145, 1, w144, 0);
-  casadi_clear(w145, 2);
-  casadi_clear(w045, 2);
-  w020 = 1.;
-  w036 = w020;
-  for (rr=(&w020), cs=(&w036)+0; cs!=(&w036)+1; cs+=1) *rr++ = *cs;
-  casadi_trans((&w020),casadi_s54, (&w036), casadi_s55, iw);
-  for (rr=(&w020), cs=(&w036)+0; cs!=(&w036)+1; cs+=1) *rr++ = *cs;
-  casadi_mtimes((&w020), casadi_s63, w060, casadi_s47, w045, casadi_s46, w, 0);
-  for (i=0, rr=w146, cs=w045; i<2; ++i) (*rr++)  = (w009*(*cs++));
-  for (i=0, rr=w146; i<2; ++i) (*rr++) /= w012;
-  for (i=0, rr=w146, cr=w117, cs=w146; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w146, cs=w146; i<2; ++i) (*rr++)  = (w009*(*cs++));
-  for (i=0, rr=w045, cr=wr064, cs=w045; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w146, cs=w045; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w049, 2, 2, w146, 1, w145, 0);
-  casadi_clear(w146, 2);
-  casadi_clear(w045, 2);
-  w020 = 1.;
-  w036 = w020;
-  for (rr=(&w020), cs=(&w036)+0; cs!=(&w036)+1; cs+=1) *rr++ = *cs;
-  casadi_trans((&w020),casadi_s64, (&w036), casadi_s64, iw);
-  for (rr=(&w020), cs=(&w036)+0; cs!=(&w036)+1; cs+=1) *rr++ = *cs;
-  casadi_mtimes((&w020), casadi_s65, w060, casadi_s47, w045, casadi_s46, w, 0);
-  for (i=0, rr=w147, cs=w045; i<2; ++i) (*rr++)  = (w009*(*cs++));
-  for (i=0, rr=w147; i<2; ++i) (*rr++) /= w012;
-  for (i=0, rr=w147, cr=w117, cs=w147; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w147, cs=w147; i<2; ++i) (*rr++)  = (w009*(*cs++));
-  for (i=0, rr=w064, cr=wr064, cs=w045; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w147, cs=w064; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w049, 2, 2, w147, 1, w146, 0);
-  casadi_clear(w147, 2);
-  for (i=0, rr=w061; i<2; ++i) (*rr++) /= w012;
-  w012 = 1.;
-  w020 = w012;
-  for (rr=(&w012), cs=(&w020)+0; cs!=(&w020)+1; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w061; i<2; ++i) (*rr++) *= w012;
-  for (i=0, rr=w117, cs=w061; i<2; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w117, cs=w117; i<2; ++i) (*rr++)  = (w009*(*cs++));
-  for (i=0, rr=w117, cs=w117; i<2; ++i) *rr++ = (- *cs++ );
-  casadi_mtimes_dense(w049, 2, 2, w117, 1, w147, 0);
-  w009 = 1.;
-  w012 = w009;
-  for (rr=(&w009), cs=(&w012)+0; cs!=(&w012)+1; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w063; i<2; ++i) (*rr++) *= w009;
-  for (i=0, rr=w063, cs=w063; i<2; ++i) *rr++ = (- *cs++ );
-  rr=w148;
-  for (i=0, cs=w047; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w065; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w118; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w053; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w119; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w051; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w139; i<2; ++i) *rr++ = *cs++;
+  w020 = wr001[10];
+  w013 = wr001[11];
+  w027 = wr001[12];
+  w045 = wr001[13];
+  rr=w056;
+  *rr++ = w020;
+  *rr++ = w013;
+  *rr++ = w027;
+  *rr++ = w045;
+  arg1[0]=w003;
+  arg1[1]=w056;
+  res1[0]=w057;
+  if (casadi_f18(arg1, res1, iw, w, 0)) return 1;
+  w020 = 5.0000000000000000e-01;
+  w009  = (w020*w009);
+  w013 = 1.8000000000000000e+00;
+  w014  = (w013*w014);
+  w009 += w014;
+  w009 = (- w009 );
+  w014 = -8.0000000000000004e-01;
+  w028  = (w014*w028);
+  w027 = -5.0000000000000000e-01;
+  w019  = (w027*w019);
+  w028 += w019;
+  w028 = (- w028 );
+  rr=w058;
+  *rr++ = w009;
+  *rr++ = w028;
+  wr059 = wr001+16;
+  rr=w060;
+  *rr++ = w023;
+  *rr++ = w042;
+  for (i=0, rr=w060, cs=w004; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w061, cr=wr059, cs=w060; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w058, cs=w061; i<2; ++i) (*rr++) += (*cs++);
+  wr061 = wr001+14;
+  rr=w062;
+  *rr++ = w010;
+  *rr++ = w015;
+  for (i=0, rr=w062, cs=w003; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w063, cr=wr061, cs=w062; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w058, cs=w063; i<2; ++i) (*rr++) += (*cs++);
+  wr051 = arg[1] ? arg[1] : casadi_zeros;
+  rr=w064;
+  for (i=0, cs=wr051; i<625; ++i) *rr++ = *cs++;
+  *rr++ = w002;
+  arg1[0]=w064;
+  res1[0]=(&w010);
+  if (casadi_f60(arg1, res1, iw, w, 0)) return 1;
+  casadi_clear(w063, 2);
+  wr065 = wr001+20;
+  for (i=0, rr=w066, cs=wr065; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
+  for (rr=w067, cs=w066+0; cs!=w066+16; cs+=4) for (ct=cs+2; ct!=cs+4; ct+=1) *rr++ = *ct;
+  rr=w068;
   for (i=0, cs=w062; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w136; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w050; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w138; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w054; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w046; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w052; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w137; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w060; i<2; ++i) *rr++ = *cs++;
+  casadi_mtimes_dense(w067, 2, 4, w068, 1, w063, 0);
+  for (i=0, rr=w069, cs=w063; i<2; ++i) (*rr++)  = (w010*(*cs++));
+  w015 = wr001[36];
+  for (i=0, rr=w069; i<2; ++i) (*rr++) /= w015;
+  for (i=0, rr=w070, cs=w069; i<2; ++i) *rr++ = tanh( *cs++ );
+  for (i=0, rr=w071, cs=w070; i<2; ++i) (*rr++)  = (w010*(*cs++));
+  wr072 = wr001+18;
+  for (i=0, rr=w073, cr=wr072, cs=w063; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w071, cs=w073; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w058, cs=w071; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w057, 2, 2, w058, 1, w055, 0);
+  casadi_clear(w071, 2);
+  arg1[0]=w003;
+  arg1[1]=w004;
+  arg1[2]=w056;
+  res1[0]=w074;
+  if (casadi_f19(arg1, res1, iw, w, 0)) return 1;
+  casadi_mtimes_dense(w074, 2, 2, w004, 1, w071, 0);
+  arg1[0]=w003;
+  arg1[1]=w056;
+  res1[0]=w073;
+  if (casadi_f20(arg1, res1, iw, w, 0)) return 1;
+  for (i=0, rr=w071, cs=w073; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w055, cs=w071; i<2; ++i) (*rr++) += (*cs++);
+  w023 = wr001[663];
+  w042 = 10.;
+  w009 = sin( w002 );
+  w009  = (w042*w009);
+  w028 = 10.;
+  w019 = cos( w002 );
+  w019  = (w028*w019);
+  rr=w071;
+  *rr++ = w009;
+  *rr++ = w019;
+  for (i=0, rr=w073, cs=w071; i<2; ++i) (*rr++)  = (w023*(*cs++));
+  for (i=0, rr=w055, cs=w073; i<2; ++i) (*rr++) -= (*cs++);
+  wr075 = wr001+0;
+  arg1[0]=w003;
+  arg1[1]=w004;
+  arg1[2]=w055;
+  arg1[3]=wr075;
+  arg1[4]=0;
+  res1[0]=w077;
+  res1[1]=w078;
+  res1[2]=w079;
+  res1[3]=w080;
+  if (casadi_f46(arg1, res1, iw, w, 0)) return 1;
+  casadi_fill(w064, 626, 1.);
+  casadi_copy(w064, 625, w052);
+  w009 = w064[625];
+  casadi_fill(w055, 2, 1.);
+  w019 = w055[0];
+  w045 = w055[1];
+  rr=w055;
+  *rr++ = w009;
+  *rr++ = w019;
+  casadi_mtimes(w077, casadi_s27, w055, casadi_s91, w054, casadi_s90, w, 0);
+  casadi_project(w054, casadi_s90, w113, casadi_s92, w);
+  casadi_clear(w054, 4);
+  casadi_fill(w064, 626, 1.);
+  w040 = w064[0];
+  casadi_copy(w064+1, 625, w114);
+  w044 = 1.;
+  w022 = w044;
+  rr=w055;
+  *rr++ = w040;
+  *rr++ = w022;
+  casadi_mtimes(w078, casadi_s27, w055, casadi_s94, w054, casadi_s93, w, 0);
+  casadi_project(w054, casadi_s93, w120, casadi_s92, w);
+  for (i=0, rr=w113, cs=w120; i<8; ++i) (*rr++) += (*cs++);
+  casadi_project(w113, casadi_s92, w121, casadi_s95, w);
+  casadi_clear(w122, 50);
+  casadi_clear(w055, 2);
+  w013 *= w030;
+  w020 *= w033;
+  w013 -= w020;
+  w013 = (- w013 );
+  w014 *= w047;
+  w027 *= w049;
+  w014 -= w027;
+  w014 = (- w014 );
+  rr=w073;
+  *rr++ = w013;
+  *rr++ = w014;
+  w024 = (- w024 );
+  w021 = (- w021 );
+  rr=w123;
+  *rr++ = w024;
+  *rr++ = w021;
+  for (i=0, rr=w123, cr=wr059, cs=w123; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w073, cs=w123; i<2; ++i) (*rr++) += (*cs++);
+  rr=w123;
+  *rr++ = w011;
+  *rr++ = w018;
+  for (i=0, rr=w123, cr=wr061, cs=w123; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w073, cs=w123; i<2; ++i) (*rr++) += (*cs++);
+  casadi_fill(w123, 2, 1.);
+  for (i=0, rr=w070, cs=w070; i<2; ++i) *rr++ = casadi_sq( *cs++ );
+  for (i=0, rr=w123, cs=w070; i<2; ++i) (*rr++) -= (*cs++);
+  casadi_clear(w070, 2);
+  rr=w054;
+  *rr++ = w011;
+  *rr++ = w018;
+  *rr++ = w024;
+  *rr++ = w021;
+  casadi_mtimes_dense(w067, 2, 4, w054, 1, w070, 0);
+  for (i=0, rr=w124, cs=w070; i<2; ++i) (*rr++)  = (w010*(*cs++));
+  for (i=0, rr=w124; i<2; ++i) (*rr++) /= w015;
+  for (i=0, rr=w124, cr=w123, cs=w124; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w124, cs=w124; i<2; ++i) (*rr++)  = (w010*(*cs++));
+  for (i=0, rr=w070, cr=wr072, cs=w070; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w124, cs=w070; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w073, cs=w124; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w057, 2, 2, w073, 1, w055, 0);
+  w011 = cos( w002 );
+  w011 *= w032;
+  w042 *= w011;
+  w002 = sin( w002 );
+  w002 *= w032;
+  w028 *= w002;
+  w028 = (- w028 );
+  rr=w073;
+  *rr++ = w042;
+  *rr++ = w028;
+  for (i=0, rr=w073, cs=w073; i<2; ++i) (*rr++)  = (w023*(*cs++));
+  for (i=0, rr=w055, cs=w073; i<2; ++i) (*rr++) -= (*cs++);
+  casadi_clear(w073, 2);
+  casadi_sparsify(wr061, (&w023), casadi_s16, 0);
+  w023 *= w009;
+  w023 = (- w023 );
+  casadi_densify((&w023), casadi_s16, w124, 0);
+  casadi_clear(w070, 2);
+  w023 = (- w009 );
+  rr=(&w042);
+  *rr++ = w023;
+  casadi_mtimes_dense_sparse(w067, 2, (&w042), casadi_s32, w070);
+  for (i=0, rr=w125, cs=w070; i<2; ++i) (*rr++)  = (w010*(*cs++));
+  for (i=0, rr=w125; i<2; ++i) (*rr++) /= w015;
+  for (i=0, rr=w125, cr=w123, cs=w125; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w125, cs=w125; i<2; ++i) (*rr++)  = (w010*(*cs++));
+  for (i=0, rr=w070, cr=wr072, cs=w070; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w125, cs=w070; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w124, cs=w125; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w057, 2, 2, w124, 1, w073, 0);
+  casadi_clear(w124, 2);
+  rr=w125;
+  *rr++ = w009;
+  *rr++ = w019;
+  casadi_densify(w125, casadi_s33, w126, 0);
+  w042 = 1.;
+  w023 = w042;
+  for (rr=(&w042), cs=(&w023)+0; cs!=(&w023)+1; cs+=1) *rr++ = *cs;
+  rr=(&w023);
+  *rr++ = w042;
+  w042 = 1.;
+  w028 = w042;
+  for (rr=(&w042), cs=(&w028)+0; cs!=(&w028)+1; cs+=1) *rr++ = *cs;
+  rr=(&w028);
+  *rr++ = w042;
+  w042 = 1.;
+  w002 = w042;
+  for (rr=(&w042), cs=(&w002)+0; cs!=(&w002)+1; cs+=1) *rr++ = *cs;
+  rr=(&w002);
+  *rr++ = w042;
+  w042 = 1.;
+  w032 = w042;
+  for (rr=(&w042), cs=(&w032)+0; cs!=(&w032)+1; cs+=1) *rr++ = *cs;
+  rr=(&w032);
+  *rr++ = w042;
+  rr=w054;
+  *rr++ = w023;
+  *rr++ = w028;
+  *rr++ = w002;
+  *rr++ = w032;
+  casadi_densify(w054, casadi_s34, w127, 0);
+  arg1[0]=w003;
+  arg1[1]=w056;
+  arg1[2]=0;
+  arg1[3]=w126;
+  arg1[4]=w127;
+  res1[0]=w128;
+  if (casadi_f47(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w128, 4, w054);
+  casadi_copy(w128+4, 4, w078);
+  casadi_copy(w128+8, 4, w077);
+  casadi_copy(w128+12, 4, w129);
+  casadi_copy(w128+16, 4, w130);
+  casadi_copy(w128+20, 4, w131);
+  casadi_mtimes_dense(w054, 2, 2, w058, 1, w124, 0);
+  for (i=0, rr=w073, cs=w124; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w124, 2);
+  rr=w125;
+  *rr++ = w009;
+  *rr++ = w019;
+  casadi_densify(w125, casadi_s35, w066, 0);
+  rr=w125;
+  *rr++ = w040;
+  *rr++ = w022;
+  casadi_densify(w125, casadi_s36, w065, 0);
+  rr=w054;
+  *rr++ = w023;
+  *rr++ = w028;
+  *rr++ = w002;
+  *rr++ = w032;
+  casadi_densify(w054, casadi_s37, w132, 0);
+  arg1[0]=w003;
+  arg1[1]=w004;
+  arg1[2]=w056;
+  arg1[3]=0;
+  arg1[4]=w066;
+  arg1[5]=w065;
+  arg1[6]=w132;
+  res1[0]=w133;
+  if (casadi_f48(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w133, 4, w054);
+  casadi_copy(w133+4, 4, w134);
+  casadi_copy(w133+8, 4, w135);
+  casadi_copy(w133+12, 4, w136);
+  casadi_copy(w133+16, 4, w137);
+  casadi_copy(w133+20, 4, w138);
+  casadi_copy(w133+24, 4, w139);
+  casadi_copy(w133+28, 4, w140);
+  casadi_mtimes_dense(w054, 2, 2, w004, 1, w124, 0);
+  rr=w125;
+  *rr++ = w009;
+  *rr++ = w019;
+  casadi_densify(w125, casadi_s33, w126, 0);
+  rr=w054;
+  *rr++ = w023;
+  *rr++ = w028;
+  *rr++ = w002;
+  *rr++ = w032;
+  casadi_densify(w054, casadi_s34, w128, 0);
+  arg1[0]=w003;
+  arg1[1]=w056;
+  arg1[2]=0;
+  arg1[3]=w126;
+  arg1[4]=w128;
+  res1[0]=w141;
+  if (casadi_f49(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w141, 2, w003);
+  casadi_copy(w141+2, 2, w125);
+  casadi_copy(w141+4, 2, w070);
+  casadi_copy(w141+6, 2, w142);
+  casadi_copy(w141+8, 2, w143);
+  casadi_copy(w141+10, 2, w144);
+  for (i=0, rr=w124, cs=w003; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w073, cs=w124; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w124, 2);
+  casadi_sparsify(wr061, (&w023), casadi_s17, 0);
+  w023 *= w019;
+  w023 = (- w023 );
+  casadi_densify((&w023), casadi_s17, w061, 0);
+  casadi_clear(w003, 2);
+  w019 = (- w019 );
+  rr=(&w023);
+  *rr++ = w019;
+  casadi_mtimes_dense_sparse(w067, 2, (&w023), casadi_s38, w003);
+  for (i=0, rr=w145, cs=w003; i<2; ++i) (*rr++)  = (w010*(*cs++));
+  for (i=0, rr=w145; i<2; ++i) (*rr++) /= w015;
+  for (i=0, rr=w145, cr=w123, cs=w145; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w145, cs=w145; i<2; ++i) (*rr++)  = (w010*(*cs++));
+  for (i=0, rr=w003, cr=wr072, cs=w003; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w145, cs=w003; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w061, cs=w145; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w057, 2, 2, w061, 1, w124, 0);
+  casadi_clear(w061, 2);
+  casadi_mtimes_dense(w078, 2, 2, w058, 1, w061, 0);
+  for (i=0, rr=w124, cs=w061; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w061, 2);
+  casadi_mtimes_dense(w134, 2, 2, w004, 1, w061, 0);
+  for (i=0, rr=w061, cs=w125; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w124, cs=w061; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w061, 2);
+  casadi_sparsify(wr059, (&w023), casadi_s16, 0);
+  w023 *= w040;
+  w023 = (- w023 );
+  casadi_densify((&w023), casadi_s16, w125, 0);
+  casadi_clear(w145, 2);
+  w023 = (- w040 );
+  rr=(&w019);
+  *rr++ = w023;
+  casadi_mtimes_dense_sparse(w067, 2, (&w019), casadi_s39, w145);
+  for (i=0, rr=w003, cs=w145; i<2; ++i) (*rr++)  = (w010*(*cs++));
+  for (i=0, rr=w003; i<2; ++i) (*rr++) /= w015;
+  for (i=0, rr=w003, cr=w123, cs=w003; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w003, cs=w003; i<2; ++i) (*rr++)  = (w010*(*cs++));
+  for (i=0, rr=w145, cr=wr072, cs=w145; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w003, cs=w145; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w125, cs=w003; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w057, 2, 2, w125, 1, w061, 0);
+  casadi_clear(w125, 2);
+  casadi_mtimes_dense_sparse(w074, 2, (&w040), casadi_s16, w125);
+  casadi_clear(w003, 2);
+  casadi_mtimes_dense(w135, 2, 2, w004, 1, w003, 0);
+  for (i=0, rr=w125, cs=w003; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w061, cs=w125; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w125, 2);
+  casadi_sparsify(wr059, (&w019), casadi_s17, 0);
+  w019 *= w022;
+  w019 = (- w019 );
+  casadi_densify((&w019), casadi_s17, w059, 0);
+  casadi_clear(w003, 2);
+  w019 = (- w022 );
+  rr=(&w023);
+  *rr++ = w019;
+  casadi_mtimes_dense_sparse(w067, 2, (&w023), casadi_s40, w003);
+  for (i=0, rr=w145, cs=w003; i<2; ++i) (*rr++)  = (w010*(*cs++));
+  for (i=0, rr=w145; i<2; ++i) (*rr++) /= w015;
+  for (i=0, rr=w145, cr=w123, cs=w145; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w145, cs=w145; i<2; ++i) (*rr++)  = (w010*(*cs++));
+  for (i=0, rr=w003, cr=wr072, cs=w003; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w145, cs=w003; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w059, cs=w145; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w057, 2, 2, w059, 1, w125, 0);
+  casadi_clear(w059, 2);
+  casadi_mtimes_dense_sparse(w074, 2, (&w022), casadi_s17, w059);
+  casadi_clear(w145, 2);
+  casadi_mtimes_dense(w136, 2, 2, w004, 1, w145, 0);
+  for (i=0, rr=w059, cs=w145; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w125, cs=w059; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w059, 2);
+  casadi_mtimes_dense(w077, 2, 2, w058, 1, w059, 0);
+  casadi_clear(w145, 2);
+  casadi_mtimes_dense(w137, 2, 2, w004, 1, w145, 0);
+  for (i=0, rr=w145, cs=w070; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w059, cs=w145; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w145, 2);
+  casadi_mtimes_dense(w129, 2, 2, w058, 1, w145, 0);
+  casadi_clear(w070, 2);
+  casadi_mtimes_dense(w138, 2, 2, w004, 1, w070, 0);
+  for (i=0, rr=w070, cs=w142; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w145, cs=w070; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w070, 2);
+  casadi_mtimes_dense(w130, 2, 2, w058, 1, w070, 0);
+  casadi_clear(w142, 2);
+  casadi_mtimes_dense(w139, 2, 2, w004, 1, w142, 0);
+  for (i=0, rr=w142, cs=w143; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w070, cs=w142; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w142, 2);
+  casadi_mtimes_dense(w131, 2, 2, w058, 1, w142, 0);
+  casadi_clear(w058, 2);
+  casadi_mtimes_dense(w140, 2, 2, w004, 1, w058, 0);
+  for (i=0, rr=w058, cs=w144; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w142, cs=w058; i<2; ++i) (*rr++) += (*cs++);
+  casadi_clear(w058, 2);
+  casadi_sparsify(w062, (&w023), casadi_s16, 0);
+  w019 = 1.;
+  w028 = w019;
+  for (rr=(&w019), cs=(&w028)+0; cs!=(&w028)+1; cs+=1) *rr++ = *cs;
+  w023 *= w019;
+  casadi_mtimes_dense_sparse(w057, 2, (&w023), casadi_s16, w058);
+  casadi_clear(w144, 2);
+  casadi_sparsify(w062, (&w023), casadi_s17, 0);
+  w019 = 1.;
+  w028 = w019;
+  for (rr=(&w019), cs=(&w028)+0; cs!=(&w028)+1; cs+=1) *rr++ = *cs;
+  w023 *= w019;
+  casadi_mtimes_dense_sparse(w057, 2, (&w023), casadi_s17, w144);
+  casadi_clear(w062, 2);
+  casadi_sparsify(w060, (&w023), casadi_s16, 0);
+  w019 = 1.;
+  w028 = w019;
+  for (rr=(&w019), cs=(&w028)+0; cs!=(&w028)+1; cs+=1) *rr++ = *cs;
+  w023 *= w019;
+  casadi_mtimes_dense_sparse(w057, 2, (&w023), casadi_s16, w062);
+  casadi_clear(w004, 2);
+  casadi_sparsify(w060, (&w023), casadi_s17, 0);
+  w019 = 1.;
+  w028 = w019;
+  for (rr=(&w019), cs=(&w028)+0; cs!=(&w028)+1; cs+=1) *rr++ = *cs;
+  w023 *= w019;
+  casadi_mtimes_dense_sparse(w057, 2, (&w023), casadi_s17, w004);
+  casadi_clear(w060, 2);
+  casadi_sparsify(w063, (&w023), casadi_s16, 0);
+  w019 = 1.;
+  w028 = w019;
+  for (rr=(&w019), cs=(&w028)+0; cs!=(&w028)+1; cs+=1) *rr++ = *cs;
+  w023 *= w019;
+  casadi_mtimes_dense_sparse(w057, 2, (&w023), casadi_s16, w060);
+  casadi_clear(w143, 2);
+  casadi_sparsify(w063, (&w023), casadi_s17, 0);
+  w019 = 1.;
+  w028 = w019;
+  for (rr=(&w019), cs=(&w028)+0; cs!=(&w028)+1; cs+=1) *rr++ = *cs;
+  w023 *= w019;
+  casadi_mtimes_dense_sparse(w057, 2, (&w023), casadi_s17, w143);
+  casadi_clear(w063, 2);
+  casadi_clear(w003, 2);
+  w023 = 1.;
+  w019 = w023;
+  for (rr=(&w023), cs=(&w019)+0; cs!=(&w019)+1; cs+=1) *rr++ = *cs;
+  casadi_trans((&w023),casadi_s42, (&w019), casadi_s41, iw);
+  for (rr=(&w023), cs=(&w019)+0; cs!=(&w019)+1; cs+=1) *rr++ = *cs;
+  casadi_mtimes((&w023), casadi_s45, w068, casadi_s44, w003, casadi_s43, w, 0);
+  for (i=0, rr=w146, cs=w003; i<2; ++i) (*rr++)  = (w010*(*cs++));
+  for (i=0, rr=w146; i<2; ++i) (*rr++) /= w015;
+  for (i=0, rr=w146, cr=w123, cs=w146; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w146, cs=w146; i<2; ++i) (*rr++)  = (w010*(*cs++));
+  for (i=0, rr=w003, cr=wr072, cs=w003; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w146, cs=w003; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w057, 2, 2, w146, 1, w063, 0);
+  casadi_clear(w146, 2);
+  casadi_clear(w003, 2);
+  w023 = 1.;
+  w019 = w023;
+  for (rr=(&w023), cs=(&w019)+0; cs!=(&w019)+1; cs+=1) *rr++ = *cs;
+  casadi_trans((&w023),casadi_s47, (&w019), casadi_s46, iw);
+  for (rr=(&w023), cs=(&w019)+0; cs!=(&w019)+1; cs+=1) *rr++ = *cs;
+  casadi_mtimes((&w023), casadi_s48, w068, casadi_s44, w003, casadi_s43, w, 0);
+  for (i=0, rr=w147, cs=w003; i<2; ++i) (*rr++)  = (w010*(*cs++));
+  for (i=0, rr=w147; i<2; ++i) (*rr++) /= w015;
+  for (i=0, rr=w147, cr=w123, cs=w147; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w147, cs=w147; i<2; ++i) (*rr++)  = (w010*(*cs++));
+  for (i=0, rr=w003, cr=wr072, cs=w003; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w147, cs=w003; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w057, 2, 2, w147, 1, w146, 0);
+  casadi_clear(w147, 2);
+  casadi_clear(w003, 2);
+  w023 = 1.;
+  w019 = w023;
+  for (rr=(&w023), cs=(&w019)+0; cs!=(&w019)+1; cs+=1) *rr++ = *cs;
+  casadi_trans((&w023),casadi_s49, (&w019), casadi_s49, iw);
+  for (rr=(&w023), cs=(&w019)+0; cs!=(&w019)+1; cs+=1) *rr++ = *cs;
+  casadi_mtimes((&w023), casadi_s50, w068, casadi_s44, w003, casadi_s43, w, 0);
+  for (i=0, rr=w148, cs=w003; i<2; ++i) (*rr++)  = (w010*(*cs++));
+  for (i=0, rr=w148; i<2; ++i) (*rr++) /= w015;
+  for (i=0, rr=w148, cr=w123, cs=w148; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w148, cs=w148; i<2; ++i) (*rr++)  = (w010*(*cs++));
+  for (i=0, rr=w003, cr=wr072, cs=w003; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w148, cs=w003; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w057, 2, 2, w148, 1, w147, 0);
+  casadi_clear(w148, 2);
+  casadi_clear(w003, 2);
+  w023 = 1.;
+  w019 = w023;
+  for (rr=(&w023), cs=(&w019)+0; cs!=(&w019)+1; cs+=1) *rr++ = *cs;
+  casadi_trans((&w023),casadi_s52, (&w019), casadi_s51, iw);
+  for (rr=(&w023), cs=(&w019)+0; cs!=(&w019)+1; cs+=1) *rr++ = *cs;
+  casadi_mtimes((&w023), casadi_s53, w068, casadi_s44, w003, casadi_s43, w, 0);
+  for (i=0, rr=w149, cs=w003; i<2; ++i) (*rr++)  = (w010*(*cs++));
+  for (i=0, rr=w149; i<2; ++i) (*rr++) /= w015;
+  for (i=0, rr=w149, cr=w123, cs=w149; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w149, cs=w149; i<2; ++i) (*rr++)  = (w010*(*cs++));
+  for (i=0, rr=w003, cr=wr072, cs=w003; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w149, cs=w003; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w057, 2, 2, w149, 1, w148, 0);
+  casadi_clear(w149, 2);
+  casadi_clear(w003, 2);
+  w023 = 1.;
+  w019 = w023;
+  for (rr=(&w023), cs=(&w019)+0; cs!=(&w019)+1; cs+=1) *rr++ = *cs;
+  casadi_trans((&w023),casadi_s55, (&w019), casadi_s54, iw);
+  for (rr=(&w023), cs=(&w019)+0; cs!=(&w019)+1; cs+=1) *rr++ = *cs;
+  casadi_mtimes((&w023), casadi_s56, w068, casadi_s44, w003, casadi_s43, w, 0);
+  for (i=0, rr=w150, cs=w003; i<2; ++i) (*rr++)  = (w010*(*cs++));
+  for (i=0, rr=w150; i<2; ++i) (*rr++) /= w015;
+  for (i=0, rr=w150, cr=w123, cs=w150; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w150, cs=w150; i<2; ++i) (*rr++)  = (w010*(*cs++));
+  for (i=0, rr=w003, cr=wr072, cs=w003; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w150, cs=w003; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w057, 2, 2, w150, 1, w149, 0);
+  casadi_clear(w150, 2);
+  casadi_clear(w003, 2);
+  w023 = 1.;
+  w019 = w023;
+  for (rr=(&w023), cs=(&w019)+0; cs!=(&w019)+1; cs+=1) *rr++ = *cs;
+  casadi_trans((&w023),casadi_s58, (&w019), casadi_s57, iw);
+  for (rr=(&w023), cs=(&w019)+0; cs!=(&w019)+1; cs+=1) *rr++ = *cs;
+  casadi_mtimes((&w023), casadi_s59, w068, casadi_s44, w003, casadi_s43, w, 0);
+  for (i=0, rr=w151, cs=w003; i<2; ++i) (*rr++)  = (w010*(*cs++));
+  for (i=0, rr=w151; i<2; ++i) (*rr++) /= w015;
+  for (i=0, rr=w151, cr=w123, cs=w151; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w151, cs=w151; i<2; ++i) (*rr++)  = (w010*(*cs++));
+  for (i=0, rr=w003, cr=wr072, cs=w003; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w151, cs=w003; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w057, 2, 2, w151, 1, w150, 0);
+  casadi_clear(w151, 2);
+  casadi_clear(w003, 2);
+  w023 = 1.;
+  w019 = w023;
+  for (rr=(&w023), cs=(&w019)+0; cs!=(&w019)+1; cs+=1) *rr++ = *cs;
+  casadi_trans((&w023),casadi_s51, (&w019), casadi_s52, iw);
+  for (rr=(&w023), cs=(&w019)+0; cs!=(&w019)+1; cs+=1) *rr++ = *cs;
+  casadi_mtimes((&w023), casadi_s60, w068, casadi_s44, w003, casadi_s43, w, 0);
+  for (i=0, rr=w152, cs=w003; i<2; ++i) (*rr++)  = (w010*(*cs++));
+  for (i=0, rr=w152; i<2; ++i) (*rr++) /= w015;
+  for (i=0, rr=w152, cr=w123, cs=w152; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w152, cs=w152; i<2; ++i) (*rr++)  = (w010*(*cs++));
+  for (i=0, rr=w003, cr=wr072, cs=w003; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w152, cs=w003; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w057, 2, 2, w152, 1, w151, 0);
+  casadi_clear(w152, 2);
+  casadi_clear(w003, 2);
+  w023 = 1.;
+  w019 = w023;
+  for (rr=(&w023), cs=(&w019)+0; cs!=(&w019)+1; cs+=1) *rr++ = *cs;
+  casadi_trans((&w023),casadi_s61, (&w019), casadi_s61, iw);
+  for (rr=(&w023), cs=(&w019)+0; cs!=(&w019)+1; cs+=1) *rr++ = *cs;
+  casadi_mtimes((&w023), casadi_s62, w068, casadi_s44, w003, casadi_s43, w, 0);
+  for (i=0, rr=w153, cs=w003; i<2; ++i) (*rr++)  = (w010*(*cs++));
+  for (i=0, rr=w153; i<2; ++i) (*rr++) /= w015;
+  for (i=0, rr=w153, cr=w123, cs=w153; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w153, cs=w153; i<2; ++i) (*rr++)  = (w010*(*cs++));
+  for (i=0, rr=w072, cr=wr072, cs=w003; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w153, cs=w072; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w057, 2, 2, w153, 1, w152, 0);
+  casadi_clear(w153, 2);
+  for (i=0, rr=w069; i<2; ++i) (*rr++) /= w015;
+  w015 = 1.;
+  w023 = w015;
+  for (rr=(&w015), cs=(&w023)+0; cs!=(&w023)+1; cs+=1) *rr++ = *cs;
+  for (i=0, rr=w069; i<2; ++i) (*rr++) *= w015;
+  for (i=0, rr=w123, cs=w069; i<2; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w123, cs=w123; i<2; ++i) (*rr++)  = (w010*(*cs++));
+  for (i=0, rr=w123, cs=w123; i<2; ++i) *rr++ = (- *cs++ );
+  casadi_mtimes_dense(w057, 2, 2, w123, 1, w153, 0);
+  w010 = 1.;
+  w015 = w010;
+  for (rr=(&w010), cs=(&w015)+0; cs!=(&w015)+1; cs+=1) *rr++ = *cs;
+  for (i=0, rr=w071; i<2; ++i) (*rr++) *= w010;
+  for (i=0, rr=w071, cs=w071; i<2; ++i) *rr++ = (- *cs++ );
+  rr=w154;
   for (i=0, cs=w055; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w140; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w141; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w142; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w143; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w144; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w073; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w124; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w061; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w125; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w059; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w145; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w070; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w142; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w058; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w144; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w062; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w004; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w060; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w143; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w063; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w146; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w147; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w063; i<2; ++i) *rr++ = *cs++;
-  casadi_mtimes_dense(w071, 2, 2, w148, 25, w116, 0);
-  for (i=0, rr=w115, cs=w116; i<50; ++i) (*rr++) += (*cs++);
-  casadi_densify(w115, casadi_s94, w149, 0);
-  casadi_clear(w150, 20);
-  w009 = 1.;
-  w012 = w009;
-  for (rr=(&w009), cs=(&w012)+0; cs!=(&w012)+1; cs+=1) *rr++ = *cs;
-  w012 = 1.;
-  w020 = w012;
-  for (rr=(&w012), cs=(&w020)+0; cs!=(&w020)+1; cs+=1) *rr++ = *cs;
-  w020 = 1.;
-  w036 = w020;
-  for (rr=(&w020), cs=(&w036)+0; cs!=(&w036)+1; cs+=1) *rr++ = *cs;
-  w036 = 1.;
-  w014 = w036;
-  for (rr=(&w036), cs=(&w014)+0; cs!=(&w014)+1; cs+=1) *rr++ = *cs;
-  w014 = 1.;
-  w002 = w014;
-  for (rr=(&w014), cs=(&w002)+0; cs!=(&w002)+1; cs+=1) *rr++ = *cs;
-  w002 = 1.;
-  w024 = w002;
-  for (rr=(&w002), cs=(&w024)+0; cs!=(&w024)+1; cs+=1) *rr++ = *cs;
-  w024 = 1.;
-  w008 = w024;
-  for (rr=(&w024), cs=(&w008)+0; cs!=(&w008)+1; cs+=1) *rr++ = *cs;
-  w008 = 1.;
-  w033 = w008;
-  for (rr=(&w008), cs=(&w033)+0; cs!=(&w033)+1; cs+=1) *rr++ = *cs;
-  w033 = 1.;
-  w010 = w033;
-  for (rr=(&w033), cs=(&w010)+0; cs!=(&w010)+1; cs+=1) *rr++ = *cs;
+  for (i=0, cs=w148; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w149; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w150; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w151; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w152; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w153; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w071; i<2; ++i) *rr++ = *cs++;
+  casadi_mtimes_dense(w079, 2, 2, w154, 25, w122, 0);
+  for (i=0, rr=w121, cs=w122; i<50; ++i) (*rr++) += (*cs++);
+  casadi_densify(w121, casadi_s95, w155, 0);
+  casadi_clear(w156, 20);
   w010 = 1.;
-  w007 = w010;
-  for (rr=(&w010), cs=(&w007)+0; cs!=(&w007)+1; cs+=1) *rr++ = *cs;
-  rr=w067;
-  *rr++ = w009;
-  *rr++ = w012;
-  *rr++ = w020;
-  *rr++ = w036;
-  *rr++ = w014;
-  *rr++ = w002;
-  *rr++ = w024;
-  *rr++ = w008;
-  *rr++ = w033;
+  w015 = w010;
+  for (rr=(&w010), cs=(&w015)+0; cs!=(&w015)+1; cs+=1) *rr++ = *cs;
+  w015 = 1.;
+  w023 = w015;
+  for (rr=(&w015), cs=(&w023)+0; cs!=(&w023)+1; cs+=1) *rr++ = *cs;
+  w023 = 1.;
+  w019 = w023;
+  for (rr=(&w023), cs=(&w019)+0; cs!=(&w019)+1; cs+=1) *rr++ = *cs;
+  w019 = 1.;
+  w028 = w019;
+  for (rr=(&w019), cs=(&w028)+0; cs!=(&w028)+1; cs+=1) *rr++ = *cs;
+  w028 = 1.;
+  w002 = w028;
+  for (rr=(&w028), cs=(&w002)+0; cs!=(&w002)+1; cs+=1) *rr++ = *cs;
+  w002 = 1.;
+  w032 = w002;
+  for (rr=(&w002), cs=(&w032)+0; cs!=(&w032)+1; cs+=1) *rr++ = *cs;
+  w032 = 1.;
+  w009 = w032;
+  for (rr=(&w032), cs=(&w009)+0; cs!=(&w009)+1; cs+=1) *rr++ = *cs;
+  w009 = 1.;
+  w042 = w009;
+  for (rr=(&w009), cs=(&w042)+0; cs!=(&w042)+1; cs+=1) *rr++ = *cs;
+  w042 = 1.;
+  w011 = w042;
+  for (rr=(&w042), cs=(&w011)+0; cs!=(&w011)+1; cs+=1) *rr++ = *cs;
+  w011 = 1.;
+  w018 = w011;
+  for (rr=(&w011), cs=(&w018)+0; cs!=(&w018)+1; cs+=1) *rr++ = *cs;
+  rr=w075;
   *rr++ = w010;
-  casadi_mtimes(w072, casadi_s68, w067, casadi_s96, w150, casadi_s95, w, 0);
-  casadi_densify(w150, casadi_s95, w151, 0);
-  for (i=0, rr=w149, cs=w151; i<70; ++i) (*rr++) += (*cs++);
-  casadi_copy(w149, 2, w047);
-  casadi_copy(w149+2, 2, w065);
-  casadi_copy(w149+4, 2, w118);
-  casadi_copy(w149+6, 2, w053);
-  casadi_copy(w149+8, 2, w119);
-  casadi_copy(w149+10, 2, w051);
-  casadi_copy(w149+12, 2, w139);
-  casadi_copy(w149+14, 2, w062);
-  casadi_copy(w149+16, 2, w136);
-  casadi_copy(w149+18, 2, w050);
-  casadi_copy(w149+20, 2, w138);
-  casadi_copy(w149+22, 2, w054);
-  casadi_copy(w149+24, 2, w046);
-  casadi_copy(w149+26, 2, w052);
-  casadi_copy(w149+28, 2, w137);
-  casadi_copy(w149+30, 2, w055);
-  casadi_copy(w149+32, 2, w140);
-  casadi_copy(w149+34, 2, w141);
-  casadi_copy(w149+36, 2, w142);
-  casadi_copy(w149+38, 2, w143);
-  casadi_copy(w149+40, 2, w144);
-  casadi_copy(w149+42, 2, w145);
-  casadi_copy(w149+44, 2, w146);
-  casadi_copy(w149+46, 2, w147);
-  casadi_copy(w149+48, 2, w063);
-  casadi_copy(w149+50, 2, w117);
-  casadi_copy(w149+52, 2, w061);
-  casadi_copy(w149+54, 2, w064);
-  casadi_copy(w149+56, 2, w045);
-  casadi_copy(w149+58, 2, w152);
-  casadi_copy(w149+60, 2, w153);
-  casadi_copy(w149+62, 2, w154);
-  casadi_copy(w149+64, 2, w155);
-  casadi_copy(w149+66, 2, w156);
-  casadi_copy(w149+68, 2, w157);
-  rr=w158;
-  for (i=0, cs=w006; i<625; ++i) *rr++ = *cs++;
-  for (i=0, cs=w047; i<2; ++i) *rr++ = *cs++;
-  for (rr=w159, cs=w158+0; cs!=w158+627; cs+=1) *rr++ = *cs;
-  for (cii=casadi_s107, rr=w000, cs=w159; cii!=casadi_s107+627; ++cii, ++cs) rr[*cii] = *cs;
-  w009 = wr001[37];
-  for (rr=w006, cs=w074+0; cs!=w074+625; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w006, cs=w006; i<625; ++i) (*rr++)  = (w009*(*cs++));
-  for (i=0, rr=w006, cs=w006; i<625; ++i) *rr++ = (- *cs++ );
-  rr=w159;
-  for (i=0, cs=w006; i<625; ++i) *rr++ = *cs++;
-  for (i=0, cs=w065; i<2; ++i) *rr++ = *cs++;
-  for (rr=w158, cs=w159+0; cs!=w159+627; cs+=1) *rr++ = *cs;
-  for (cii=casadi_s108, rr=w000, cs=w158; cii!=casadi_s108+627; ++cii, ++cs) rr[*cii] = *cs;
-  wr006 = wr003+0;
-  for (rr=(&w009), cs=(&w028)+0; cs!=(&w028)+1; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w006, cr=wr006; i<625; ++i) (*rr++)  = ((*cr++)*w009);
-  for (i=0, rr=w006, cs=w006; i<625; ++i) *rr++ = (- *cs++ );
-  rr=w158;
-  for (i=0, cs=w006; i<625; ++i) *rr++ = *cs++;
-  for (i=0, cs=w118; i<2; ++i) *rr++ = *cs++;
-  for (rr=w159, cs=w158+0; cs!=w158+627; cs+=1) *rr++ = *cs;
-  for (cii=casadi_s109, rr=w000, cs=w159; cii!=casadi_s109+627; ++cii, ++cs) rr[*cii] = *cs;
-  casadi_kron_dense(w032, 125, 1, w016, 5, 1, w006);
-  for (rr=w042, cs=w039+0; cs!=w039+625; cs+=1) *rr++ = *cs;
-  for (i=0, rr=w006, cs=w042; i<625; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w006, cs=w006; i<625; ++i) (*rr++)  = (w005*(*cs++));
-  rr=w160;
-  for (i=0, cs=w006; i<625; ++i) *rr++ = *cs++;
-  *rr++ = w041;
-  for (i=0, cs=w053; i<2; ++i) *rr++ = *cs++;
-  for (rr=w161, cs=w160+0; cs!=w160+628; cs+=1) *rr++ = *cs;
-  for (cii=casadi_s110, rr=w000, cs=w161; cii!=casadi_s110+628; ++cii, ++cs) rr[*cii] = *cs;
-  rr=w162;
-  *rr++ = w029;
-  for (i=0, cs=w119; i<2; ++i) *rr++ = *cs++;
-  for (rr=w163, cs=w162+0; cs!=w162+3; cs+=1) *rr++ = *cs;
-  for (cii=casadi_s111, rr=w000, cs=w163; cii!=casadi_s111+3; ++cii, ++cs) rr[*cii] = *cs;
-  for (rr=w000+2507, cs=w051; rr!=w000+2577; rr+=35) *rr = *cs++;
-  for (rr=w000+2508, cs=w139; rr!=w000+2578; rr+=35) *rr = *cs++;
-  for (rr=w000+2509, cs=w062; rr!=w000+2579; rr+=35) *rr = *cs++;
-  for (rr=w000+2510, cs=w136; rr!=w000+2580; rr+=35) *rr = *cs++;
-  for (rr=w000+2511, cs=w050; rr!=w000+2581; rr+=35) *rr = *cs++;
-  for (rr=w000+2512, cs=w138; rr!=w000+2582; rr+=35) *rr = *cs++;
-  for (rr=w000+2513, cs=w054; rr!=w000+2583; rr+=35) *rr = *cs++;
-  for (rr=w000+2514, cs=w046; rr!=w000+2584; rr+=35) *rr = *cs++;
-  for (rr=w000+2515, cs=w052; rr!=w000+2585; rr+=35) *rr = *cs++;
-  for (rr=w000+2516, cs=w137; rr!=w000+2586; rr+=35) *rr = *cs++;
-  for (rr=w000+2517, cs=w055; rr!=w000+2587; rr+=35) *rr = *cs++;
-  for (rr=w000+2518, cs=w140; rr!=w000+2588; rr+=35) *rr = *cs++;
-  for (rr=w000+2519, cs=w141; rr!=w000+2589; rr+=35) *rr = *cs++;
-  for (rr=w000+2520, cs=w142; rr!=w000+2590; rr+=35) *rr = *cs++;
-  for (rr=w000+2521, cs=w143; rr!=w000+2591; rr+=35) *rr = *cs++;
-  for (rr=w000+2522, cs=w144; rr!=w000+2592; rr+=35) *rr = *cs++;
-  for (rr=w000+2523, cs=w145; rr!=w000+2593; rr+=35) *rr = *cs++;
-  for (rr=w000+2524, cs=w146; rr!=w000+2594; rr+=35) *rr = *cs++;
-  for (rr=w000+2525, cs=w147; rr!=w000+2595; rr+=35) *rr = *cs++;
-  for (rr=w000+2526, cs=w063; rr!=w000+2596; rr+=35) *rr = *cs++;
-  for (rr=w000+2527, cs=w117; rr!=w000+2597; rr+=35) *rr = *cs++;
-  for (rr=w000+2528, cs=w061; rr!=w000+2598; rr+=35) *rr = *cs++;
-  for (rr=w000+2529, cs=w064; rr!=w000+2599; rr+=35) *rr = *cs++;
-  for (rr=w000+2530, cs=w045; rr!=w000+2600; rr+=35) *rr = *cs++;
-  for (rr=w000+2531, cs=w152; rr!=w000+2601; rr+=35) *rr = *cs++;
-  for (rr=w000+2532, cs=w153; rr!=w000+2602; rr+=35) *rr = *cs++;
-  for (rr=w000+2533, cs=w154; rr!=w000+2603; rr+=35) *rr = *cs++;
-  for (rr=w000+2534, cs=w155; rr!=w000+2604; rr+=35) *rr = *cs++;
-  for (rr=w000+2535, cs=w156; rr!=w000+2605; rr+=35) *rr = *cs++;
-  for (rr=w000+2536, cs=w157; rr!=w000+2606; rr+=35) *rr = *cs++;
-  casadi_trans(w000,casadi_s113, w164, casadi_s112, iw);
-  casadi_copy(w164, 627, w159);
-  casadi_copy(w164+627, 635, w165);
-  casadi_copy(w164+1262, 1310, w166);
-  casadi_copy(w159, 627, res[0]);
-  casadi_copy(w165, 635, res[1]);
-  casadi_copy(w166, 1310, res[2]);
+  *rr++ = w015;
+  *rr++ = w023;
+  *rr++ = w019;
+  *rr++ = w028;
+  *rr++ = w002;
+  *rr++ = w032;
+  *rr++ = w009;
+  *rr++ = w042;
+  *rr++ = w011;
+  casadi_mtimes(w080, casadi_s65, w075, casadi_s97, w156, casadi_s96, w, 0);
+  casadi_densify(w156, casadi_s96, w157, 0);
+  for (i=0, rr=w155, cs=w157; i<70; ++i) (*rr++) += (*cs++);
+  casadi_copy(w155, 2, w055);
+  casadi_copy(w155+2, 2, w073);
+  casadi_copy(w155+4, 2, w124);
+  casadi_copy(w155+6, 2, w061);
+  casadi_copy(w155+8, 2, w125);
+  casadi_copy(w155+10, 2, w059);
+  casadi_copy(w155+12, 2, w145);
+  casadi_copy(w155+14, 2, w070);
+  casadi_copy(w155+16, 2, w142);
+  casadi_copy(w155+18, 2, w058);
+  casadi_copy(w155+20, 2, w144);
+  casadi_copy(w155+22, 2, w062);
+  casadi_copy(w155+24, 2, w004);
+  casadi_copy(w155+26, 2, w060);
+  casadi_copy(w155+28, 2, w143);
+  casadi_copy(w155+30, 2, w063);
+  casadi_copy(w155+32, 2, w146);
+  casadi_copy(w155+34, 2, w147);
+  casadi_copy(w155+36, 2, w148);
+  casadi_copy(w155+38, 2, w149);
+  casadi_copy(w155+40, 2, w150);
+  casadi_copy(w155+42, 2, w151);
+  casadi_copy(w155+44, 2, w152);
+  casadi_copy(w155+46, 2, w153);
+  casadi_copy(w155+48, 2, w071);
+  casadi_copy(w155+50, 2, w123);
+  casadi_copy(w155+52, 2, w069);
+  casadi_copy(w155+54, 2, w072);
+  casadi_copy(w155+56, 2, w003);
+  casadi_copy(w155+58, 2, w158);
+  casadi_copy(w155+60, 2, w159);
+  casadi_copy(w155+62, 2, w160);
+  casadi_copy(w155+64, 2, w161);
+  casadi_copy(w155+66, 2, w162);
+  casadi_copy(w155+68, 2, w163);
+  rr=w164;
+  for (i=0, cs=w007; i<625; ++i) *rr++ = *cs++;
+  for (i=0, cs=w055; i<2; ++i) *rr++ = *cs++;
+  for (rr=w165, cs=w164+0; cs!=w164+627; cs+=1) *rr++ = *cs;
+  for (cii=casadi_s108, rr=w000, cs=w165; cii!=casadi_s108+627; ++cii, ++cs) rr[*cii] = *cs;
+  w010 = wr001[37];
+  for (i=0, rr=w052, cs=w052; i<625; ++i) (*rr++)  = (w010*(*cs++));
+  for (i=0, rr=w052, cs=w052; i<625; ++i) *rr++ = (- *cs++ );
+  rr=w165;
+  for (i=0, cs=w052; i<625; ++i) *rr++ = *cs++;
+  for (i=0, cs=w073; i<2; ++i) *rr++ = *cs++;
+  for (rr=w164, cs=w165+0; cs!=w165+627; cs+=1) *rr++ = *cs;
+  for (cii=casadi_s109, rr=w000, cs=w164; cii!=casadi_s109+627; ++cii, ++cs) rr[*cii] = *cs;
+  for (rr=(&w010), cs=(&w045)+0; cs!=(&w045)+1; cs+=1) *rr++ = *cs;
+  for (i=0, rr=w051, cr=wr051; i<625; ++i) (*rr++)  = ((*cr++)*w010);
+  for (i=0, rr=w051, cs=w051; i<625; ++i) *rr++ = (- *cs++ );
+  rr=w164;
+  for (i=0, cs=w051; i<625; ++i) *rr++ = *cs++;
+  for (i=0, cs=w124; i<2; ++i) *rr++ = *cs++;
+  for (rr=w165, cs=w164+0; cs!=w164+627; cs+=1) *rr++ = *cs;
+  for (cii=casadi_s110, rr=w000, cs=w165; cii!=casadi_s110+627; ++cii, ++cs) rr[*cii] = *cs;
+  casadi_kron_dense(w041, 125, 1, w035, 5, 1, w051);
+  for (rr=w052, cs=w114+0; cs!=w114+625; cs+=1) *rr++ = *cs;
+  for (i=0, rr=w051, cs=w052; i<625; ++i) (*rr++) *= (*cs++);
+  for (i=0, rr=w051, cs=w051; i<625; ++i) (*rr++)  = (w006*(*cs++));
+  rr=w166;
+  for (i=0, cs=w051; i<625; ++i) *rr++ = *cs++;
+  *rr++ = w040;
+  for (i=0, cs=w061; i<2; ++i) *rr++ = *cs++;
+  for (rr=w167, cs=w166+0; cs!=w166+628; cs+=1) *rr++ = *cs;
+  for (cii=casadi_s111, rr=w000, cs=w167; cii!=casadi_s111+628; ++cii, ++cs) rr[*cii] = *cs;
+  rr=w168;
+  *rr++ = w022;
+  for (i=0, cs=w125; i<2; ++i) *rr++ = *cs++;
+  for (rr=w169, cs=w168+0; cs!=w168+3; cs+=1) *rr++ = *cs;
+  for (cii=casadi_s112, rr=w000, cs=w169; cii!=casadi_s112+3; ++cii, ++cs) rr[*cii] = *cs;
+  for (rr=w000+2507, cs=w059; rr!=w000+2577; rr+=35) *rr = *cs++;
+  for (rr=w000+2508, cs=w145; rr!=w000+2578; rr+=35) *rr = *cs++;
+  for (rr=w000+2509, cs=w070; rr!=w000+2579; rr+=35) *rr = *cs++;
+  for (rr=w000+2510, cs=w142; rr!=w000+2580; rr+=35) *rr = *cs++;
+  for (rr=w000+2511, cs=w058; rr!=w000+2581; rr+=35) *rr = *cs++;
+  for (rr=w000+2512, cs=w144; rr!=w000+2582; rr+=35) *rr = *cs++;
+  for (rr=w000+2513, cs=w062; rr!=w000+2583; rr+=35) *rr = *cs++;
+  for (rr=w000+2514, cs=w004; rr!=w000+2584; rr+=35) *rr = *cs++;
+  for (rr=w000+2515, cs=w060; rr!=w000+2585; rr+=35) *rr = *cs++;
+  for (rr=w000+2516, cs=w143; rr!=w000+2586; rr+=35) *rr = *cs++;
+  for (rr=w000+2517, cs=w063; rr!=w000+2587; rr+=35) *rr = *cs++;
+  for (rr=w000+2518, cs=w146; rr!=w000+2588; rr+=35) *rr = *cs++;
+  for (rr=w000+2519, cs=w147; rr!=w000+2589; rr+=35) *rr = *cs++;
+  for (rr=w000+2520, cs=w148; rr!=w000+2590; rr+=35) *rr = *cs++;
+  for (rr=w000+2521, cs=w149; rr!=w000+2591; rr+=35) *rr = *cs++;
+  for (rr=w000+2522, cs=w150; rr!=w000+2592; rr+=35) *rr = *cs++;
+  for (rr=w000+2523, cs=w151; rr!=w000+2593; rr+=35) *rr = *cs++;
+  for (rr=w000+2524, cs=w152; rr!=w000+2594; rr+=35) *rr = *cs++;
+  for (rr=w000+2525, cs=w153; rr!=w000+2595; rr+=35) *rr = *cs++;
+  for (rr=w000+2526, cs=w071; rr!=w000+2596; rr+=35) *rr = *cs++;
+  for (rr=w000+2527, cs=w123; rr!=w000+2597; rr+=35) *rr = *cs++;
+  for (rr=w000+2528, cs=w069; rr!=w000+2598; rr+=35) *rr = *cs++;
+  for (rr=w000+2529, cs=w072; rr!=w000+2599; rr+=35) *rr = *cs++;
+  for (rr=w000+2530, cs=w003; rr!=w000+2600; rr+=35) *rr = *cs++;
+  for (rr=w000+2531, cs=w158; rr!=w000+2601; rr+=35) *rr = *cs++;
+  for (rr=w000+2532, cs=w159; rr!=w000+2602; rr+=35) *rr = *cs++;
+  for (rr=w000+2533, cs=w160; rr!=w000+2603; rr+=35) *rr = *cs++;
+  for (rr=w000+2534, cs=w161; rr!=w000+2604; rr+=35) *rr = *cs++;
+  for (rr=w000+2535, cs=w162; rr!=w000+2605; rr+=35) *rr = *cs++;
+  for (rr=w000+2536, cs=w163; rr!=w000+2606; rr+=35) *rr = *cs++;
+  casadi_trans(w000,casadi_s114, w170, casadi_s113, iw);
+  casadi_copy(w170, 627, w165);
+  casadi_copy(w170+627, 635, w171);
+  casadi_copy(w170+1262, 1310, w172);
+  casadi_copy(w165, 627, res[0]);
+  casadi_copy(w171, 635, res[1]);
+  casadi_copy(w172, 1310, res[2]);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int jac_paper_ffc_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f79(arg, res, iw, w, mem);
+  return casadi_f61(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int jac_paper_ffc_rhs_checkout(void) {
@@ -25361,19 +27152,19 @@ CASADI_SYMBOL_EXPORT const char* jac_paper_ffc_rhs_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* jac_paper_ffc_rhs_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
-    case 1: return casadi_s28;
-    case 2: return casadi_s23;
-    case 3: return casadi_s79;
+    case 0: return casadi_s4;
+    case 1: return casadi_s24;
+    case 2: return casadi_s19;
+    case 3: return casadi_s76;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* jac_paper_ffc_rhs_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s114;
-    case 1: return casadi_s115;
-    case 2: return casadi_s106;
+    case 0: return casadi_s115;
+    case 1: return casadi_s116;
+    case 2: return casadi_s107;
     default: return 0;
   }
 }
@@ -25382,7 +27173,7 @@ CASADI_SYMBOL_EXPORT int jac_paper_ffc_rhs_work(casadi_int *sz_arg, casadi_int* 
   if (sz_arg) *sz_arg = 39;
   if (sz_res) *sz_res = 38;
   if (sz_iw) *sz_iw = 1295;
-  if (sz_w) *sz_w = 17727;
+  if (sz_w) *sz_w = 15834;
   return 0;
 }
 
@@ -25390,53 +27181,57 @@ CASADI_SYMBOL_EXPORT int jac_paper_ffc_rhs_work_bytes(casadi_int *sz_arg, casadi
   if (sz_arg) *sz_arg = 39*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 38*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 1295*sizeof(casadi_int);
-  if (sz_w) *sz_w = 17727*sizeof(casadi_real);
+  if (sz_w) *sz_w = 15834*sizeof(casadi_real);
   return 0;
 }
 
 /* paper_ffc_jac:(t,x[629],p[664])->(jac_ode_x[629x629,635nz]) */
-static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f62(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
-  casadi_real **res1=res+1, *rr, *w00=w+2058, *w02=w+2693, *w05=w+3318, *w06=w+3320, *w07=w+3322, w08, w09, w10, w11, *w12=w+3324;
-  casadi_real *w13=w+3328, w14, w15, w16, w17, w18, w19, *w20=w+3332, *w21=w+3334, *w22=w+3336, *w23=w+3338, *w24=w+3340;
-  casadi_real *w25=w+3342, *w26=w+3344, *w27=w+3974, *w28=w+3990, *w29=w+4006, *w30=w+4014, *w31=w+4018, *w36=w+4020, *w38=w+4028, *w39=w+4036, *w41=w+4038, *w42=w+4040;
-  casadi_real *w43=w+4044, *w44=w+4052, *w45=w+4060, *w46=w+4064, *w47=w+4068, *w48=w+4072, *w49=w+4076, *w50=w+4080, *w51=w+4082, *w52=w+4122, *w53=w+4749, *w54=w+5376;
-  casadi_real *w55=w+5379, *w56=w+5382;
+  casadi_real **res1=res+1, *rr, w01, *w02=w+1421, *w03=w+2046, *w05=w+2671, *w06=w+2681, *w07=w+2683, *w08=w+2685, w09, w10, w11;
+  casadi_real *w12=w+2687, *w13=w+2691, w14, w15, w16, w17, w18, w19, *w20=w+2695, *w21=w+2697, *w22=w+2699, *w23=w+2701;
+  casadi_real *w24=w+2703, *w25=w+2705, *w26=w+2707, *w27=w+3333, *w28=w+3349, *w29=w+3365, *w30=w+3373, *w31=w+3377, *w32=w+3379, *w35=w+3389, *w38=w+3397, *w39=w+3405;
+  casadi_real *w41=w+3407, *w42=w+3409, *w43=w+3413, *w44=w+3421, *w45=w+3429, *w46=w+3433, *w47=w+3437, *w48=w+3441, *w49=w+3445, *w50=w+3449, *w51=w+3451, *w52=w+3491;
+  casadi_real *w53=w+3494;
   const casadi_int *cii;
-  const casadi_real **arg1=arg+3, *cr, *cs, *ct, *wr01, *wr04, *wr05, *wr06, *wr21, *wr23, *wr27, *wr31;
-  const casadi_real *wr32;
-  casadi_clear(w00, 635);
-  wr01 = arg[2] ? arg[2] : casadi_zeros;
-  for (cii=casadi_s83, rr=w02, cs=wr01; cii!=casadi_s83+625; ++cii) *rr++ = cs[*cii];
-  for (i=0, rr=w02, cs=w02; i<625; ++i) *rr++ = (- *cs++ );
-  wr04 = arg[1] ? arg[1] : casadi_zeros;
-  wr05 = wr04+625;
-  wr06 = wr04+627;
-  casadi_clear(w07, 2);
-  w08 = wr01[10];
-  w09 = wr01[11];
-  w10 = wr01[12];
-  w11 = wr01[13];
+  const casadi_real **arg1=arg+3, *cr, *cs, *ct, *wr00, *wr03, *wr21, *wr23, *wr27, *wr31, *wr32;
+  wr00 = arg[2] ? arg[2] : casadi_zeros;
+  w01 = wr00[37];
+  w01 = (- w01 );
+  for (cii=casadi_s80, rr=w02, cs=(&w01); cii!=casadi_s80+625; ++cii) *rr++ = cs[*cii];
+  casadi_trans(w02,casadi_s81, w03, casadi_s81, iw);
+  rr=w02;
+  for (i=0, cs=w03; i<625; ++i) *rr++ = *cs++;
+  casadi_trans(w02,casadi_s83, w03, casadi_s82, iw);
+  casadi_copy(w03, 625, res[0]);
+  casadi_clear(w05, 10);
+  casadi_copy(arg[1] ? arg[1]+625 : 0, 2, w06);
+  casadi_copy(arg[1] ? arg[1]+627 : 0, 2, w07);
+  casadi_clear(w08, 2);
+  w01 = wr00[10];
+  w09 = wr00[11];
+  w10 = wr00[12];
+  w11 = wr00[13];
   rr=w12;
-  *rr++ = w08;
+  *rr++ = w01;
   *rr++ = w09;
   *rr++ = w10;
   *rr++ = w11;
-  arg1[0]=wr05;
+  arg1[0]=w06;
   arg1[1]=w12;
   res1[0]=w13;
-  if (casadi_f21(arg1, res1, iw, w, 0)) return 1;
-  w08 = 5.0000000000000000e-01;
+  if (casadi_f18(arg1, res1, iw, w, 0)) return 1;
+  w01 = 5.0000000000000000e-01;
   w09 = arg[0] ? arg[0][0] : 0;
   w10 = cos( w09 );
-  w08 *= w10;
+  w01 *= w10;
   w11 = 1.8000000000000000e+00;
   w14 = 3.;
   w14 *= w09;
   w15 = sin( w14 );
   w11 *= w15;
-  w08 += w11;
-  w08 = (- w08 );
+  w01 += w11;
+  w01 = (- w01 );
   w11 = -8.0000000000000004e-01;
   w16 = (2.* w09 );
   w17 = sin( w16 );
@@ -25447,16 +27242,16 @@ static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw
   w11 += w18;
   w11 = (- w11 );
   rr=w20;
-  *rr++ = w08;
+  *rr++ = w01;
   *rr++ = w11;
-  wr21 = wr01+16;
-  w08 = 6.0000000000000009e-01;
+  wr21 = wr00+16;
+  w01 = 6.0000000000000009e-01;
   w14 = cos( w14 );
-  w08 *= w14;
+  w01 *= w14;
   w14 = 5.0000000000000000e-01;
   w11 = sin( w09 );
   w14 *= w11;
-  w08 -= w14;
+  w01 -= w14;
   w14 = -4.0000000000000002e-01;
   w16 = cos( w16 );
   w14 *= w16;
@@ -25465,66 +27260,67 @@ static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw
   w16 *= w11;
   w14 -= w16;
   rr=w22;
-  *rr++ = w08;
+  *rr++ = w01;
   *rr++ = w14;
-  for (i=0, rr=w22, cs=wr06; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w22, cs=w07; i<2; ++i) (*rr++) -= (*cs++);
   for (i=0, rr=w23, cr=wr21, cs=w22; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
   for (i=0, rr=w20, cs=w23; i<2; ++i) (*rr++) += (*cs++);
-  wr23 = wr01+14;
-  w08 = 5.0000000000000000e-01;
-  w08 *= w10;
+  wr23 = wr00+14;
+  w01 = 5.0000000000000000e-01;
+  w01 *= w10;
   w10 = 2.0000000000000001e-01;
   w10 *= w15;
-  w08 += w10;
+  w01 += w10;
   w10 = -2.0000000000000001e-01;
   w10 *= w17;
   w17 = -5.0000000000000000e-01;
   w17 *= w19;
   w10 += w17;
   rr=w24;
-  *rr++ = w08;
+  *rr++ = w01;
   *rr++ = w10;
-  for (i=0, rr=w24, cs=wr05; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w24, cs=w06; i<2; ++i) (*rr++) -= (*cs++);
   for (i=0, rr=w25, cr=wr23, cs=w24; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
   for (i=0, rr=w20, cs=w25; i<2; ++i) (*rr++) += (*cs++);
+  wr03 = arg[1] ? arg[1] : casadi_zeros;
   rr=w26;
-  for (i=0, cs=wr04; i<629; ++i) *rr++ = *cs++;
+  for (i=0, cs=wr03; i<625; ++i) *rr++ = *cs++;
   *rr++ = w09;
   arg1[0]=w26;
-  res1[0]=(&w08);
-  if (casadi_f78(arg1, res1, iw, w, 0)) return 1;
+  res1[0]=(&w01);
+  if (casadi_f60(arg1, res1, iw, w, 0)) return 1;
   casadi_clear(w25, 2);
-  wr27 = wr01+20;
+  wr27 = wr00+20;
   for (i=0, rr=w28, cs=wr27; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
   for (rr=w29, cs=w28+0; cs!=w28+16; cs+=4) for (ct=cs+2; ct!=cs+4; ct+=1) *rr++ = *ct;
   rr=w30;
   for (i=0, cs=w24; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w22; i<2; ++i) *rr++ = *cs++;
   casadi_mtimes_dense(w29, 2, 4, w30, 1, w25, 0);
-  for (i=0, rr=w24, cs=w25; i<2; ++i) (*rr++)  = (w08*(*cs++));
-  w10 = wr01[36];
+  for (i=0, rr=w24, cs=w25; i<2; ++i) (*rr++)  = (w01*(*cs++));
+  w10 = wr00[36];
   for (i=0, rr=w24; i<2; ++i) (*rr++) /= w10;
   for (i=0, rr=w24, cs=w24; i<2; ++i) *rr++ = tanh( *cs++ );
-  for (i=0, rr=w22, cs=w24; i<2; ++i) (*rr++)  = (w08*(*cs++));
-  wr31 = wr01+18;
+  for (i=0, rr=w22, cs=w24; i<2; ++i) (*rr++)  = (w01*(*cs++));
+  wr31 = wr00+18;
   for (i=0, rr=w25, cr=wr31, cs=w25; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
   for (i=0, rr=w22, cs=w25; i<2; ++i) (*rr++) += (*cs++);
   for (i=0, rr=w20, cs=w22; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w13, 2, 2, w20, 1, w07, 0);
+  casadi_mtimes_dense(w13, 2, 2, w20, 1, w08, 0);
   casadi_clear(w22, 2);
-  arg1[0]=wr05;
-  arg1[1]=wr06;
+  arg1[0]=w06;
+  arg1[1]=w07;
   arg1[2]=w12;
   res1[0]=w30;
-  if (casadi_f22(arg1, res1, iw, w, 0)) return 1;
-  casadi_mtimes_dense(w30, 2, 2, wr06, 1, w22, 0);
-  arg1[0]=wr05;
+  if (casadi_f19(arg1, res1, iw, w, 0)) return 1;
+  casadi_mtimes_dense(w30, 2, 2, w07, 1, w22, 0);
+  arg1[0]=w06;
   arg1[1]=w12;
   res1[0]=w25;
-  if (casadi_f23(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f20(arg1, res1, iw, w, 0)) return 1;
   for (i=0, rr=w22, cs=w25; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w07, cs=w22; i<2; ++i) (*rr++) += (*cs++);
-  w17 = wr01[663];
+  for (i=0, rr=w08, cs=w22; i<2; ++i) (*rr++) += (*cs++);
+  w17 = wr00[663];
   w19 = 10.;
   w15 = sin( w09 );
   w19 *= w15;
@@ -25535,110 +27331,116 @@ static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw
   *rr++ = w19;
   *rr++ = w15;
   for (i=0, rr=w22, cs=w22; i<2; ++i) (*rr++)  = (w17*(*cs++));
-  for (i=0, rr=w07, cs=w22; i<2; ++i) (*rr++) -= (*cs++);
-  wr32 = wr01+0;
+  for (i=0, rr=w08, cs=w22; i<2; ++i) (*rr++) -= (*cs++);
+  wr32 = wr00+0;
   w17 = 1.;
-  w19 = 1.;
+  w19 = w17;
+  w17 = 1.;
+  w15 = w17;
   rr=w22;
-  *rr++ = w17;
   *rr++ = w19;
-  casadi_densify(w22, casadi_s18, w36, 0);
-  w15 = 1.;
-  w09 = 1.;
-  rr=w22;
   *rr++ = w15;
+  casadi_densify(w22, casadi_s14, w35, 0);
+  w17 = 1.;
+  w09 = w17;
+  w17 = 1.;
+  w14 = w17;
+  rr=w22;
   *rr++ = w09;
-  casadi_densify(w22, casadi_s19, w38, 0);
+  *rr++ = w14;
+  casadi_densify(w22, casadi_s15, w38, 0);
   casadi_clear(w22, 2);
-  casadi_sparsify(wr23, (&w14), casadi_s20, 0);
-  w14 = (- w14 );
-  casadi_densify((&w14), casadi_s20, w25, 0);
+  casadi_sparsify(wr23, (&w17), casadi_s16, 0);
+  w17 *= w19;
+  w17 = (- w17 );
+  casadi_densify((&w17), casadi_s16, w25, 0);
   casadi_fill(w39, 2, 1.);
   for (i=0, rr=w24, cs=w24; i<2; ++i) *rr++ = casadi_sq( *cs++ );
   for (i=0, rr=w39, cs=w24; i<2; ++i) (*rr++) -= (*cs++);
   casadi_clear(w24, 2);
-  w14 = -1.;
+  w17 = (- w19 );
   rr=(&w16);
-  *rr++ = w14;
-  casadi_mtimes_dense_sparse(w29, 2, (&w16), casadi_s35, w24);
-  for (i=0, rr=w41, cs=w24; i<2; ++i) (*rr++)  = (w08*(*cs++));
+  *rr++ = w17;
+  casadi_mtimes_dense_sparse(w29, 2, (&w16), casadi_s32, w24);
+  for (i=0, rr=w41, cs=w24; i<2; ++i) (*rr++)  = (w01*(*cs++));
   for (i=0, rr=w41; i<2; ++i) (*rr++) /= w10;
   for (i=0, rr=w41, cr=w39, cs=w41; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w41, cs=w41; i<2; ++i) (*rr++)  = (w08*(*cs++));
+  for (i=0, rr=w41, cs=w41; i<2; ++i) (*rr++)  = (w01*(*cs++));
   for (i=0, rr=w24, cr=wr31, cs=w24; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
   for (i=0, rr=w41, cs=w24; i<2; ++i) (*rr++) += (*cs++);
   for (i=0, rr=w25, cs=w41; i<2; ++i) (*rr++) += (*cs++);
   casadi_mtimes_dense(w13, 2, 2, w25, 1, w22, 0);
   casadi_clear(w25, 2);
   rr=w41;
-  *rr++ = w17;
   *rr++ = w19;
-  casadi_densify(w41, casadi_s10, w42, 0);
+  *rr++ = w15;
+  casadi_densify(w41, casadi_s6, w42, 0);
   casadi_clear(w43, 8);
-  arg1[0]=wr05;
+  arg1[0]=w06;
   arg1[1]=w12;
   arg1[2]=0;
   arg1[3]=w42;
   arg1[4]=w43;
   res1[0]=w44;
-  if (casadi_f34(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f31(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w44, 4, w42);
   casadi_copy(w44+4, 4, w45);
   casadi_mtimes_dense(w42, 2, 2, w20, 1, w25, 0);
   for (i=0, rr=w22, cs=w25; i<2; ++i) (*rr++) += (*cs++);
   casadi_clear(w25, 2);
   rr=w41;
-  *rr++ = w17;
   *rr++ = w19;
-  casadi_densify(w41, casadi_s18, w44, 0);
-  rr=w41;
   *rr++ = w15;
+  casadi_densify(w41, casadi_s14, w44, 0);
+  rr=w41;
   *rr++ = w09;
-  casadi_densify(w41, casadi_s19, w43, 0);
+  *rr++ = w14;
+  casadi_densify(w41, casadi_s15, w43, 0);
   casadi_clear(w28, 16);
-  arg1[0]=wr05;
-  arg1[1]=wr06;
+  arg1[0]=w06;
+  arg1[1]=w07;
   arg1[2]=w12;
   arg1[3]=0;
   arg1[4]=w44;
   arg1[5]=w43;
   arg1[6]=w28;
   res1[0]=w27;
-  if (casadi_f35(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f32(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w27, 4, w42);
   casadi_copy(w27+4, 4, w46);
   casadi_copy(w27+8, 4, w47);
   casadi_copy(w27+12, 4, w48);
-  casadi_mtimes_dense(w42, 2, 2, wr06, 1, w25, 0);
+  casadi_mtimes_dense(w42, 2, 2, w07, 1, w25, 0);
   rr=w41;
-  *rr++ = w17;
   *rr++ = w19;
-  casadi_densify(w41, casadi_s10, w42, 0);
+  *rr++ = w15;
+  casadi_densify(w41, casadi_s6, w42, 0);
   casadi_clear(w44, 8);
-  arg1[0]=wr05;
+  arg1[0]=w06;
   arg1[1]=w12;
   arg1[2]=0;
   arg1[3]=w42;
   arg1[4]=w44;
   res1[0]=w49;
-  if (casadi_f36(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f33(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w49, 2, w41);
   casadi_copy(w49+2, 2, w24);
   for (i=0, rr=w25, cs=w41; i<2; ++i) (*rr++) += (*cs++);
   for (i=0, rr=w22, cs=w25; i<2; ++i) (*rr++) += (*cs++);
   casadi_clear(w25, 2);
-  casadi_sparsify(wr23, (&w17), casadi_s21, 0);
-  w17 = (- w17 );
-  casadi_densify((&w17), casadi_s21, w23, 0);
+  casadi_sparsify(wr23, (&w19), casadi_s17, 0);
+  w19 *= w15;
+  w19 = (- w19 );
+  casadi_densify((&w19), casadi_s17, w23, 0);
   casadi_clear(w41, 2);
-  w17 = -1.;
+  w15 = (- w15 );
   rr=(&w19);
-  *rr++ = w17;
-  casadi_mtimes_dense_sparse(w29, 2, (&w19), casadi_s41, w41);
-  for (i=0, rr=w50, cs=w41; i<2; ++i) (*rr++)  = (w08*(*cs++));
+  *rr++ = w15;
+  casadi_mtimes_dense_sparse(w29, 2, (&w19), casadi_s38, w41);
+  for (i=0, rr=w50, cs=w41; i<2; ++i) (*rr++)  = (w01*(*cs++));
   for (i=0, rr=w50; i<2; ++i) (*rr++) /= w10;
   for (i=0, rr=w50, cr=w39, cs=w50; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w50, cs=w50; i<2; ++i) (*rr++)  = (w08*(*cs++));
+  for (i=0, rr=w50, cs=w50; i<2; ++i) (*rr++)  = (w01*(*cs++));
   for (i=0, rr=w41, cr=wr31, cs=w41; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
   for (i=0, rr=w50, cs=w41; i<2; ++i) (*rr++) += (*cs++);
   for (i=0, rr=w23, cs=w50; i<2; ++i) (*rr++) += (*cs++);
@@ -25647,53 +27449,55 @@ static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_mtimes_dense(w45, 2, 2, w20, 1, w23, 0);
   for (i=0, rr=w25, cs=w23; i<2; ++i) (*rr++) += (*cs++);
   casadi_clear(w23, 2);
-  casadi_mtimes_dense(w46, 2, 2, wr06, 1, w23, 0);
+  casadi_mtimes_dense(w46, 2, 2, w07, 1, w23, 0);
   for (i=0, rr=w23, cs=w24; i<2; ++i) (*rr++) += (*cs++);
   for (i=0, rr=w25, cs=w23; i<2; ++i) (*rr++) += (*cs++);
   casadi_clear(w23, 2);
-  casadi_sparsify(wr21, (&w19), casadi_s20, 0);
+  casadi_sparsify(wr21, (&w19), casadi_s16, 0);
+  w19 *= w09;
   w19 = (- w19 );
-  casadi_densify((&w19), casadi_s20, w24, 0);
+  casadi_densify((&w19), casadi_s16, w24, 0);
   casadi_clear(w20, 2);
-  w19 = -1.;
-  rr=(&w17);
+  w19 = (- w09 );
+  rr=(&w15);
   *rr++ = w19;
-  casadi_mtimes_dense_sparse(w29, 2, (&w17), casadi_s42, w20);
-  for (i=0, rr=w50, cs=w20; i<2; ++i) (*rr++)  = (w08*(*cs++));
+  casadi_mtimes_dense_sparse(w29, 2, (&w15), casadi_s39, w20);
+  for (i=0, rr=w50, cs=w20; i<2; ++i) (*rr++)  = (w01*(*cs++));
   for (i=0, rr=w50; i<2; ++i) (*rr++) /= w10;
   for (i=0, rr=w50, cr=w39, cs=w50; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w50, cs=w50; i<2; ++i) (*rr++)  = (w08*(*cs++));
+  for (i=0, rr=w50, cs=w50; i<2; ++i) (*rr++)  = (w01*(*cs++));
   for (i=0, rr=w20, cr=wr31, cs=w20; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
   for (i=0, rr=w50, cs=w20; i<2; ++i) (*rr++) += (*cs++);
   for (i=0, rr=w24, cs=w50; i<2; ++i) (*rr++) += (*cs++);
   casadi_mtimes_dense(w13, 2, 2, w24, 1, w23, 0);
   casadi_clear(w24, 2);
-  casadi_mtimes_dense_sparse(w30, 2, (&w15), casadi_s20, w24);
+  casadi_mtimes_dense_sparse(w30, 2, (&w09), casadi_s16, w24);
   casadi_clear(w50, 2);
-  casadi_mtimes_dense(w47, 2, 2, wr06, 1, w50, 0);
+  casadi_mtimes_dense(w47, 2, 2, w07, 1, w50, 0);
   for (i=0, rr=w24, cs=w50; i<2; ++i) (*rr++) += (*cs++);
   for (i=0, rr=w23, cs=w24; i<2; ++i) (*rr++) += (*cs++);
   casadi_clear(w24, 2);
-  casadi_sparsify(wr21, (&w17), casadi_s21, 0);
-  w17 = (- w17 );
-  casadi_densify((&w17), casadi_s21, w21, 0);
+  casadi_sparsify(wr21, (&w15), casadi_s17, 0);
+  w15 *= w14;
+  w15 = (- w15 );
+  casadi_densify((&w15), casadi_s17, w21, 0);
   casadi_clear(w50, 2);
-  w17 = -1.;
+  w15 = (- w14 );
   rr=(&w19);
-  *rr++ = w17;
-  casadi_mtimes_dense_sparse(w29, 2, (&w19), casadi_s43, w50);
-  for (i=0, rr=w20, cs=w50; i<2; ++i) (*rr++)  = (w08*(*cs++));
+  *rr++ = w15;
+  casadi_mtimes_dense_sparse(w29, 2, (&w19), casadi_s40, w50);
+  for (i=0, rr=w20, cs=w50; i<2; ++i) (*rr++)  = (w01*(*cs++));
   for (i=0, rr=w20; i<2; ++i) (*rr++) /= w10;
   for (i=0, rr=w39, cs=w20; i<2; ++i) (*rr++) *= (*cs++);
-  for (i=0, rr=w39, cs=w39; i<2; ++i) (*rr++)  = (w08*(*cs++));
+  for (i=0, rr=w39, cs=w39; i<2; ++i) (*rr++)  = (w01*(*cs++));
   for (i=0, rr=w31, cr=wr31, cs=w50; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
   for (i=0, rr=w39, cs=w31; i<2; ++i) (*rr++) += (*cs++);
   for (i=0, rr=w21, cs=w39; i<2; ++i) (*rr++) += (*cs++);
   casadi_mtimes_dense(w13, 2, 2, w21, 1, w24, 0);
   casadi_clear(w21, 2);
-  casadi_mtimes_dense_sparse(w30, 2, (&w09), casadi_s21, w21);
+  casadi_mtimes_dense_sparse(w30, 2, (&w14), casadi_s17, w21);
   casadi_clear(w39, 2);
-  casadi_mtimes_dense(w48, 2, 2, wr06, 1, w39, 0);
+  casadi_mtimes_dense(w48, 2, 2, w07, 1, w39, 0);
   for (i=0, rr=w21, cs=w39; i<2; ++i) (*rr++) += (*cs++);
   for (i=0, rr=w24, cs=w21; i<2; ++i) (*rr++) += (*cs++);
   rr=w29;
@@ -25702,44 +27506,40 @@ static int casadi_f80(const casadi_real** arg, casadi_real** res, casadi_int* iw
   for (i=0, cs=w23; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w24; i<2; ++i) *rr++ = *cs++;
   casadi_clear(w51, 40);
-  arg1[0]=wr05;
-  arg1[1]=wr06;
-  arg1[2]=w07;
+  arg1[0]=w06;
+  arg1[1]=w07;
+  arg1[2]=w08;
   arg1[3]=wr32;
   arg1[4]=0;
-  arg1[5]=w36;
+  arg1[5]=w35;
   arg1[6]=w38;
   arg1[7]=w29;
   arg1[8]=w51;
   res1[0]=w44;
-  if (casadi_f45(arg1, res1, iw, w, 0)) return 1;
-  casadi_copy(w44, 2, w05);
-  casadi_copy(w44+2, 2, w06);
-  casadi_copy(w44+4, 2, w07);
+  if (casadi_f40(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(w44, 2, w06);
+  casadi_copy(w44+2, 2, w07);
+  casadi_copy(w44+4, 2, w08);
   casadi_copy(w44+6, 2, w22);
+  for (rr=w05+2, cs=w06; rr!=w05+10; rr+=4) *rr = *cs++;
+  for (rr=w05+3, cs=w07; rr!=w05+11; rr+=4) *rr = *cs++;
   rr=w52;
-  for (i=0, cs=w02; i<625; ++i) *rr++ = *cs++;
-  for (i=0, cs=w05; i<2; ++i) *rr++ = *cs++;
-  for (rr=w53, cs=w52+0; cs!=w52+627; cs+=1) *rr++ = *cs;
-  for (cii=casadi_s116, rr=w00, cs=w53; cii!=casadi_s116+627; ++cii, ++cs) rr[*cii] = *cs;
-  for (rr=w00+628, cs=w06; rr!=w00+636; rr+=4) *rr = *cs++;
-  rr=w54;
-  *rr++ = w15;
-  for (i=0, cs=w07; i<2; ++i) *rr++ = *cs++;
-  for (rr=w55, cs=w54+0; cs!=w54+3; cs+=1) *rr++ = *cs;
-  for (rr=w00+625, cs=w55; rr!=w00+637; rr+=4) *rr = *cs++;
-  rr=w55;
   *rr++ = w09;
+  for (i=0, cs=w08; i<2; ++i) *rr++ = *cs++;
+  for (rr=w53, cs=w52+0; cs!=w52+3; cs+=1) *rr++ = *cs;
+  for (rr=w05+0, cs=w53; rr!=w05+12; rr+=4) *rr = *cs++;
+  rr=w53;
+  *rr++ = w14;
   for (i=0, cs=w22; i<2; ++i) *rr++ = *cs++;
-  for (rr=w54, cs=w55+0; cs!=w55+3; cs+=1) *rr++ = *cs;
-  for (rr=w00+626, cs=w54; rr!=w00+638; rr+=4) *rr = *cs++;
-  casadi_trans(w00,casadi_s117, w56, casadi_s115, iw);
-  casadi_copy(w56, 635, res[0]);
+  for (rr=w52, cs=w53+0; cs!=w53+3; cs+=1) *rr++ = *cs;
+  for (rr=w05+1, cs=w52; rr!=w05+13; rr+=4) *rr = *cs++;
+  casadi_trans(w05,casadi_s118, w32, casadi_s117, iw);
+  if (res[0]) casadi_copy(w32, 10, res[0]+625);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_ffc_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f80(arg, res, iw, w, mem);
+  return casadi_f62(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_ffc_jac_checkout(void) {
@@ -25783,169 +27583,170 @@ CASADI_SYMBOL_EXPORT const char* paper_ffc_jac_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* paper_ffc_jac_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
-    case 1: return casadi_s28;
-    case 2: return casadi_s23;
+    case 0: return casadi_s4;
+    case 1: return casadi_s24;
+    case 2: return casadi_s19;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* paper_ffc_jac_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s115;
+    case 0: return casadi_s116;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int paper_ffc_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 20;
-  if (sz_res) *sz_res = 6;
-  if (sz_iw) *sz_iw = 630;
-  if (sz_w) *sz_w = 6017;
+  if (sz_arg) *sz_arg = 12;
+  if (sz_res) *sz_res = 5;
+  if (sz_iw) *sz_iw = 626;
+  if (sz_w) *sz_w = 3497;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_ffc_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 20*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 630*sizeof(casadi_int);
-  if (sz_w) *sz_w = 6017*sizeof(casadi_real);
+  if (sz_arg) *sz_arg = 12*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 626*sizeof(casadi_int);
+  if (sz_w) *sz_w = 3497*sizeof(casadi_real);
   return 0;
 }
 
 /* paper_ffc_out:(t,x[629],p[664])->(tau[2],q_d[2],dq_d[2],u[2]) */
-static int casadi_f81(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f63(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
-  casadi_real **res1=res+4, *rr, *w00=w+2058, w04, w05, w06, w07, *w08=w+2060, *w09=w+2064, w10, w11, w12;
-  casadi_real w13, w14, w15, *w16=w+2068, *w17=w+2070, *w18=w+2072, *w19=w+2074, *w20=w+2076, *w21=w+2078, *w23=w+2708, *w24=w+2724, *w25=w+2732;
-  const casadi_real **arg1=arg+3, *cr, *cs, *ct, *wr01, *wr02, *wr03, *wr17, *wr18, *wr19, *wr22;
+  casadi_real **res1=res+4, *rr, *w00=w+1421, *w01=w+1423, w03, w04, w05, w06, *w07=w+1425, *w08=w+1429, w09, w10;
+  casadi_real w11, w12, w13, w14, *w15=w+1433, *w16=w+1435, *w17=w+1437, *w18=w+1439, *w19=w+1441, *w21=w+1443, *w23=w+2069, *w24=w+2085;
+  casadi_real *w25=w+2093;
+  const casadi_real **arg1=arg+3, *cr, *cs, *ct, *wr02, *wr16, *wr17, *wr20, *wr22;
   casadi_clear(w00, 2);
-  wr01 = arg[1] ? arg[1] : casadi_zeros;
-  wr02 = wr01+625;
-  wr03 = arg[2] ? arg[2] : casadi_zeros;
-  w04 = wr03[10];
-  w05 = wr03[11];
-  w06 = wr03[12];
-  w07 = wr03[13];
-  rr=w08;
+  casadi_copy(arg[1] ? arg[1]+625 : 0, 2, w01);
+  wr02 = arg[2] ? arg[2] : casadi_zeros;
+  w03 = wr02[10];
+  w04 = wr02[11];
+  w05 = wr02[12];
+  w06 = wr02[13];
+  rr=w07;
+  *rr++ = w03;
   *rr++ = w04;
   *rr++ = w05;
   *rr++ = w06;
-  *rr++ = w07;
-  arg1[0]=wr02;
-  arg1[1]=w08;
-  res1[0]=w09;
-  if (casadi_f21(arg1, res1, iw, w, 0)) return 1;
-  w04 = 5.0000000000000000e-01;
-  w05 = arg[0] ? arg[0][0] : 0;
-  w06 = cos( w05 );
-  w04 *= w06;
-  w07 = 1.8000000000000000e+00;
-  w10 = 3.;
-  w10 *= w05;
-  w11 = sin( w10 );
-  w07 *= w11;
-  w04 += w07;
-  w04 = (- w04 );
-  w07 = -8.0000000000000004e-01;
-  w12 = (2.* w05 );
-  w13 = sin( w12 );
-  w07 *= w13;
-  w14 = -5.0000000000000000e-01;
-  w15 = cos( w05 );
-  w14 *= w15;
-  w07 += w14;
-  w07 = (- w07 );
-  rr=w16;
-  *rr++ = w04;
-  *rr++ = w07;
-  wr17 = wr03+16;
-  w04 = 6.0000000000000009e-01;
-  w10 = cos( w10 );
-  w04 *= w10;
-  w10 = 5.0000000000000000e-01;
-  w07 = sin( w05 );
-  w10 *= w07;
-  w04 -= w10;
-  w10 = -4.0000000000000002e-01;
-  w12 = cos( w12 );
-  w10 *= w12;
-  w12 = -5.0000000000000000e-01;
-  w07 = sin( w05 );
-  w12 *= w07;
-  w10 -= w12;
-  rr=w18;
-  *rr++ = w04;
-  *rr++ = w10;
-  wr19 = wr01+627;
-  for (i=0, rr=w18, cs=wr19; i<2; ++i) (*rr++) -= (*cs++);
-  for (i=0, rr=w17, cr=wr17, cs=w18; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w16, cs=w17; i<2; ++i) (*rr++) += (*cs++);
-  wr17 = wr03+14;
-  w12 = 5.0000000000000000e-01;
-  w12 *= w06;
-  w06 = 2.0000000000000001e-01;
-  w06 *= w11;
-  w12 += w06;
-  w06 = -2.0000000000000001e-01;
-  w06 *= w13;
+  arg1[0]=w01;
+  arg1[1]=w07;
+  res1[0]=w08;
+  if (casadi_f18(arg1, res1, iw, w, 0)) return 1;
+  w03 = 5.0000000000000000e-01;
+  w04 = arg[0] ? arg[0][0] : 0;
+  w05 = cos( w04 );
+  w03 *= w05;
+  w06 = 1.8000000000000000e+00;
+  w09 = 3.;
+  w09 *= w04;
+  w10 = sin( w09 );
+  w06 *= w10;
+  w03 += w06;
+  w03 = (- w03 );
+  w06 = -8.0000000000000004e-01;
+  w11 = (2.* w04 );
+  w12 = sin( w11 );
+  w06 *= w12;
   w13 = -5.0000000000000000e-01;
-  w13 *= w15;
+  w14 = cos( w04 );
+  w13 *= w14;
   w06 += w13;
-  rr=w20;
-  *rr++ = w12;
+  w06 = (- w06 );
+  rr=w15;
+  *rr++ = w03;
   *rr++ = w06;
-  for (i=0, rr=w20, cs=wr02; i<2; ++i) (*rr++) -= (*cs++);
-  for (i=0, rr=w17, cr=wr17, cs=w20; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w16, cs=w17; i<2; ++i) (*rr++) += (*cs++);
-  rr=w21;
-  for (i=0, cs=wr01; i<629; ++i) *rr++ = *cs++;
+  wr16 = wr02+16;
+  w03 = 6.0000000000000009e-01;
+  w09 = cos( w09 );
+  w03 *= w09;
+  w09 = 5.0000000000000000e-01;
+  w06 = sin( w04 );
+  w09 *= w06;
+  w03 -= w09;
+  w09 = -4.0000000000000002e-01;
+  w11 = cos( w11 );
+  w09 *= w11;
+  w11 = -5.0000000000000000e-01;
+  w06 = sin( w04 );
+  w11 *= w06;
+  w09 -= w11;
+  rr=w17;
+  *rr++ = w03;
+  *rr++ = w09;
+  casadi_copy(arg[1] ? arg[1]+627 : 0, 2, w18);
+  for (i=0, rr=w17, cs=w18; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w16, cr=wr16, cs=w17; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w15, cs=w16; i<2; ++i) (*rr++) += (*cs++);
+  wr16 = wr02+14;
+  w11 = 5.0000000000000000e-01;
+  w11 *= w05;
+  w05 = 2.0000000000000001e-01;
+  w05 *= w10;
+  w11 += w05;
+  w05 = -2.0000000000000001e-01;
+  w05 *= w12;
+  w12 = -5.0000000000000000e-01;
+  w12 *= w14;
+  w05 += w12;
+  rr=w19;
+  *rr++ = w11;
   *rr++ = w05;
+  for (i=0, rr=w19, cs=w01; i<2; ++i) (*rr++) -= (*cs++);
+  for (i=0, rr=w16, cr=wr16, cs=w19; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w15, cs=w16; i<2; ++i) (*rr++) += (*cs++);
+  wr20 = arg[1] ? arg[1] : casadi_zeros;
+  rr=w21;
+  for (i=0, cs=wr20; i<625; ++i) *rr++ = *cs++;
+  *rr++ = w04;
   arg1[0]=w21;
-  res1[0]=(&w05);
-  if (casadi_f78(arg1, res1, iw, w, 0)) return 1;
-  casadi_clear(w17, 2);
-  wr22 = wr03+20;
+  res1[0]=(&w04);
+  if (casadi_f60(arg1, res1, iw, w, 0)) return 1;
+  casadi_clear(w16, 2);
+  wr22 = wr02+20;
   for (i=0, rr=w23, cs=wr22; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
   for (rr=w24, cs=w23+0; cs!=w23+16; cs+=4) for (ct=cs+2; ct!=cs+4; ct+=1) *rr++ = *ct;
   rr=w25;
-  for (i=0, cs=w20; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w18; i<2; ++i) *rr++ = *cs++;
-  casadi_mtimes_dense(w24, 2, 4, w25, 1, w17, 0);
-  for (i=0, rr=w20, cs=w17; i<2; ++i) (*rr++)  = (w05*(*cs++));
-  w13 = wr03[36];
-  for (i=0, rr=w20; i<2; ++i) (*rr++) /= w13;
-  for (i=0, rr=w20, cs=w20; i<2; ++i) *rr++ = tanh( *cs++ );
-  for (i=0, rr=w20, cs=w20; i<2; ++i) (*rr++)  = (w05*(*cs++));
-  wr18 = wr03+18;
-  for (i=0, rr=w18, cr=wr18, cs=w17; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w20, cs=w18; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w16, cs=w20; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w09, 2, 2, w16, 1, w00, 0);
-  casadi_clear(w16, 2);
-  arg1[0]=wr02;
-  arg1[1]=wr19;
-  arg1[2]=w08;
-  res1[0]=w09;
-  if (casadi_f22(arg1, res1, iw, w, 0)) return 1;
-  casadi_mtimes_dense(w09, 2, 2, wr19, 1, w16, 0);
-  arg1[0]=wr02;
-  arg1[1]=w08;
-  res1[0]=w19;
-  if (casadi_f23(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w16, cs=w19; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w00, cs=w16; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, cs=w19; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w17; i<2; ++i) *rr++ = *cs++;
+  casadi_mtimes_dense(w24, 2, 4, w25, 1, w16, 0);
+  for (i=0, rr=w19, cs=w16; i<2; ++i) (*rr++)  = (w04*(*cs++));
+  w12 = wr02[36];
+  for (i=0, rr=w19; i<2; ++i) (*rr++) /= w12;
+  for (i=0, rr=w19, cs=w19; i<2; ++i) *rr++ = tanh( *cs++ );
+  for (i=0, rr=w19, cs=w19; i<2; ++i) (*rr++)  = (w04*(*cs++));
+  wr17 = wr02+18;
+  for (i=0, rr=w17, cr=wr17, cs=w16; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w19, cs=w17; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w15, cs=w19; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w08, 2, 2, w15, 1, w00, 0);
+  casadi_clear(w15, 2);
+  arg1[0]=w01;
+  arg1[1]=w18;
+  arg1[2]=w07;
+  res1[0]=w08;
+  if (casadi_f19(arg1, res1, iw, w, 0)) return 1;
+  casadi_mtimes_dense(w08, 2, 2, w18, 1, w15, 0);
+  arg1[0]=w01;
+  arg1[1]=w07;
+  res1[0]=w18;
+  if (casadi_f20(arg1, res1, iw, w, 0)) return 1;
+  for (i=0, rr=w15, cs=w18; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w00, cs=w15; i<2; ++i) (*rr++) += (*cs++);
   casadi_copy(w00, 2, res[0]);
-  if (res[1]) res[1][0] = w12;
-  if (res[1]) res[1][1] = w06;
-  if (res[2]) res[2][0] = w04;
-  if (res[2]) res[2][1] = w10;
-  casadi_copy(w20, 2, res[3]);
+  if (res[1]) res[1][0] = w11;
+  if (res[1]) res[1][1] = w05;
+  if (res[2]) res[2][0] = w03;
+  if (res[2]) res[2][1] = w09;
+  casadi_copy(w19, 2, res[3]);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_ffc_out(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f81(arg, res, iw, w, mem);
+  return casadi_f63(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_ffc_out_checkout(void) {
@@ -25992,9 +27793,9 @@ CASADI_SYMBOL_EXPORT const char* paper_ffc_out_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* paper_ffc_out_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s8;
-    case 1: return casadi_s28;
-    case 2: return casadi_s23;
+    case 0: return casadi_s4;
+    case 1: return casadi_s24;
+    case 2: return casadi_s19;
     default: return 0;
   }
 }
@@ -26011,22 +27812,22 @@ CASADI_SYMBOL_EXPORT const casadi_int* paper_ffc_out_sparsity_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT int paper_ffc_out_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 7;
-  if (sz_res) *sz_res = 7;
+  if (sz_res) *sz_res = 6;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 2736;
+  if (sz_w) *sz_w = 2097;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_ffc_out_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 7*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 2736*sizeof(casadi_real);
+  if (sz_w) *sz_w = 2097*sizeof(casadi_real);
   return 0;
 }
 
 /* paper_ctc_ctrl:(q[2],dq[2],q_d[2],dq_d[2],ddq_d[2],theta[0],pc[653])->(tau[2],dtheta[0]) */
-static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f64(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
   casadi_real **res1=res+2, *rr, *w00=w+11, *w01=w+13, w03, w04, w05, w06, *w07=w+15, *w08=w+19, *w09=w+23, *w10=w+25;
   casadi_real *w11=w+27, *w12=w+29;
@@ -26046,7 +27847,7 @@ static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw
   arg1[0]=w01;
   arg1[1]=w07;
   res1[0]=w08;
-  if (casadi_f21(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f18(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(arg[4], 2, w09);
   wr10 = wr02+6;
   casadi_copy(arg[3], 2, w11);
@@ -26065,12 +27866,12 @@ static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw
   arg1[1]=w12;
   arg1[2]=w07;
   res1[0]=w08;
-  if (casadi_f22(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f19(arg1, res1, iw, w, 0)) return 1;
   casadi_mtimes_dense(w08, 2, 2, w12, 1, w09, 0);
   arg1[0]=w01;
   arg1[1]=w07;
   res1[0]=w12;
-  if (casadi_f23(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f20(arg1, res1, iw, w, 0)) return 1;
   for (i=0, rr=w09, cs=w12; i<2; ++i) (*rr++) += (*cs++);
   for (i=0, rr=w00, cs=w09; i<2; ++i) (*rr++) += (*cs++);
   casadi_copy(w00, 2, res[0]);
@@ -26078,7 +27879,7 @@ static int casadi_f82(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int paper_ctc_ctrl(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f82(arg, res, iw, w, mem);
+  return casadi_f64(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_ctc_ctrl_checkout(void) {
@@ -26132,8 +27933,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* paper_ctc_ctrl_sparsity_in(casadi_int i) 
     case 2: return casadi_s0;
     case 3: return casadi_s0;
     case 4: return casadi_s0;
-    case 5: return casadi_s118;
-    case 6: return casadi_s119;
+    case 5: return casadi_s119;
+    case 6: return casadi_s120;
     default: return 0;
   }
 }
@@ -26141,7 +27942,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* paper_ctc_ctrl_sparsity_in(casadi_int i) 
 CASADI_SYMBOL_EXPORT const casadi_int* paper_ctc_ctrl_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s118;
+    case 1: return casadi_s119;
     default: return 0;
   }
 }
@@ -26162,80 +27963,8 @@ CASADI_SYMBOL_EXPORT int paper_ctc_ctrl_work_bytes(casadi_int *sz_arg, casadi_in
   return 0;
 }
 
-/* FS:(#x[2])->(z) */
-static int casadi_f84(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real *rr, *w0=w+0, w1, *w2=w+2;
-  const casadi_real *cs;
-  casadi_copy(arg[0], 2, w0);
-  for (rr=(&w1), cs=w0+0; cs!=w0+1; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c2, 5, w2);
-  for (i=0, rr=w2, cs=w2; i<5; ++i) (*rr++)  = (w1-(*cs++));
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w1 = 9.0227520000000005e-02;
-  for (i=0, rr=w2; i<5; ++i) (*rr++) /= w1;
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = (- *cs++ );
-  w1 = casadi_mmax(w2, 5, 1);
-  if (res[0]) res[0][0] = w1;
-  return 0;
-}
-
-/* FS:(#x[2])->(z) */
-static int casadi_f85(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real *rr, *w0=w+0, w1, *w2=w+2;
-  const casadi_real *cs;
-  casadi_copy(arg[0], 2, w0);
-  for (rr=(&w1), cs=w0+0; cs!=w0+1; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c2, 5, w2);
-  for (i=0, rr=w2, cs=w2; i<5; ++i) (*rr++)  = (w1-(*cs++));
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w1 = 9.0227520000000005e-02;
-  for (i=0, rr=w2; i<5; ++i) (*rr++) /= w1;
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = (- *cs++ );
-  w1 = casadi_mmax(w2, 5, 1);
-  if (res[0]) res[0][0] = w1;
-  return 0;
-}
-
-/* FS:(#x[2])->(z) */
-static int casadi_f86(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real *rr, *w0=w+0, w1, *w2=w+2;
-  const casadi_real *cs;
-  casadi_copy(arg[0], 2, w0);
-  for (rr=(&w1), cs=w0+1; cs!=w0+2; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c2, 5, w2);
-  for (i=0, rr=w2, cs=w2; i<5; ++i) (*rr++)  = (w1-(*cs++));
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w1 = 9.0227520000000005e-02;
-  for (i=0, rr=w2; i<5; ++i) (*rr++) /= w1;
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = (- *cs++ );
-  w1 = casadi_mmax(w2, 5, 1);
-  if (res[0]) res[0][0] = w1;
-  return 0;
-}
-
-/* FS:(#x[2])->(z) */
-static int casadi_f87(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real *rr, *w0=w+0, w1, *w2=w+2;
-  const casadi_real *cs;
-  casadi_copy(arg[0], 2, w0);
-  for (rr=(&w1), cs=w0+1; cs!=w0+2; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c2, 5, w2);
-  for (i=0, rr=w2, cs=w2; i<5; ++i) (*rr++)  = (w1-(*cs++));
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w1 = 9.0227520000000005e-02;
-  for (i=0, rr=w2; i<5; ++i) (*rr++) /= w1;
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = (- *cs++ );
-  w1 = casadi_mmax(w2, 5, 1);
-  if (res[0]) res[0][0] = w1;
-  return 0;
-}
-
 /* paper_fuzzy_ctrl:(q[2],dq[2],q_d[2],dq_d[2],ddq_d[2],theta[625],pc[653])->(tau[2],dtheta[625]) */
-static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f65(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
   casadi_real **res1=res+2, *rr, *w00=w+11, *w01=w+13, w03, w04, w05, w06, *w07=w+15, *w08=w+19, *w09=w+23, *w10=w+25;
   casadi_real *w11=w+27, *w12=w+29, *w13=w+31, *w14=w+33, *w15=w+658, *w16=w+663, *w17=w+668, *w18=w+673, *w19=w+698, *w20=w+823, *w22=w+1448, *w23=w+1464;
@@ -26256,7 +27985,7 @@ static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw
   arg1[0]=w01;
   arg1[1]=w07;
   res1[0]=w08;
-  if (casadi_f21(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f18(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(arg[4], 2, w09);
   wr10 = wr02+6;
   casadi_copy(arg[3], 2, w11);
@@ -26271,15 +28000,21 @@ static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw
   for (i=0, rr=w09, cs=w10; i<2; ++i) (*rr++) += (*cs++);
   wr14 = arg[5] ? arg[5] : casadi_zeros;
   for (rr=(&w03), cs=w01+0; cs!=w01+1; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c2, 5, w15);
+  casadi_copy(casadi_c0, 5, w15);
   for (i=0, rr=w15, cs=w15; i<5; ++i) (*rr++)  = (w03-(*cs++));
   for (i=0, rr=w15, cs=w15; i<5; ++i) *rr++ = casadi_sq( *cs++ );
   w03 = 9.0227520000000005e-02;
   for (i=0, rr=w15; i<5; ++i) (*rr++) /= w03;
   for (i=0, rr=w15, cs=w15; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=w01;
-  res1[0]=(&w03);
-  if (casadi_f84(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w03), cs=w15+0; cs!=w15+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w15+1; cs!=w15+2; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w15+2; cs!=w15+3; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w15+3; cs!=w15+4; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w15+4; cs!=w15+5; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
   for (i=0, rr=w15; i<5; ++i) (*rr++) -= w03;
   for (i=0, rr=w15, cs=w15; i<5; ++i) *rr++ = exp( *cs++ );
   w03 = 0.;
@@ -26287,15 +28022,21 @@ static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_mtimes_dense(w16, 1, 5, w15, 1, (&w03), 0);
   for (i=0, rr=w15; i<5; ++i) (*rr++) /= w03;
   for (rr=(&w03), cs=w12+0; cs!=w12+1; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c2, 5, w16);
+  casadi_copy(casadi_c0, 5, w16);
   for (i=0, rr=w16, cs=w16; i<5; ++i) (*rr++)  = (w03-(*cs++));
   for (i=0, rr=w16, cs=w16; i<5; ++i) *rr++ = casadi_sq( *cs++ );
   w03 = 9.0227520000000005e-02;
   for (i=0, rr=w16; i<5; ++i) (*rr++) /= w03;
   for (i=0, rr=w16, cs=w16; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=w12;
-  res1[0]=(&w03);
-  if (casadi_f85(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w03), cs=w16+0; cs!=w16+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w16+1; cs!=w16+2; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w16+2; cs!=w16+3; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w16+3; cs!=w16+4; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w16+4; cs!=w16+5; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
   for (i=0, rr=w16; i<5; ++i) (*rr++) -= w03;
   for (i=0, rr=w16, cs=w16; i<5; ++i) *rr++ = exp( *cs++ );
   w03 = 0.;
@@ -26304,15 +28045,21 @@ static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw
   for (i=0, rr=w16; i<5; ++i) (*rr++) /= w03;
   casadi_kron_dense(w15, 5, 1, w16, 5, 1, w18);
   for (rr=(&w03), cs=w01+1; cs!=w01+2; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c2, 5, w15);
+  casadi_copy(casadi_c0, 5, w15);
   for (i=0, rr=w15, cs=w15; i<5; ++i) (*rr++)  = (w03-(*cs++));
   for (i=0, rr=w15, cs=w15; i<5; ++i) *rr++ = casadi_sq( *cs++ );
   w03 = 9.0227520000000005e-02;
   for (i=0, rr=w15; i<5; ++i) (*rr++) /= w03;
   for (i=0, rr=w15, cs=w15; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=w01;
-  res1[0]=(&w03);
-  if (casadi_f86(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w03), cs=w15+0; cs!=w15+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w15+1; cs!=w15+2; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w15+2; cs!=w15+3; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w15+3; cs!=w15+4; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w15+4; cs!=w15+5; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
   for (i=0, rr=w15; i<5; ++i) (*rr++) -= w03;
   for (i=0, rr=w15, cs=w15; i<5; ++i) *rr++ = exp( *cs++ );
   w03 = 0.;
@@ -26321,15 +28068,21 @@ static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw
   for (i=0, rr=w15; i<5; ++i) (*rr++) /= w03;
   casadi_kron_dense(w18, 25, 1, w15, 5, 1, w19);
   for (rr=(&w03), cs=w12+1; cs!=w12+2; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c2, 5, w15);
+  casadi_copy(casadi_c0, 5, w15);
   for (i=0, rr=w15, cs=w15; i<5; ++i) (*rr++)  = (w03-(*cs++));
   for (i=0, rr=w15, cs=w15; i<5; ++i) *rr++ = casadi_sq( *cs++ );
   w03 = 9.0227520000000005e-02;
   for (i=0, rr=w15; i<5; ++i) (*rr++) /= w03;
   for (i=0, rr=w15, cs=w15; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=w12;
-  res1[0]=(&w03);
-  if (casadi_f87(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w03), cs=w15+0; cs!=w15+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w15+1; cs!=w15+2; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w15+2; cs!=w15+3; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w15+3; cs!=w15+4; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w15+4; cs!=w15+5; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
   for (i=0, rr=w15; i<5; ++i) (*rr++) -= w03;
   for (i=0, rr=w15, cs=w15; i<5; ++i) *rr++ = exp( *cs++ );
   w03 = 0.;
@@ -26358,12 +28111,12 @@ static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw
   arg1[1]=w12;
   arg1[2]=w07;
   res1[0]=w08;
-  if (casadi_f22(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f19(arg1, res1, iw, w, 0)) return 1;
   casadi_mtimes_dense(w08, 2, 2, w12, 1, w09, 0);
   arg1[0]=w01;
   arg1[1]=w07;
   res1[0]=w12;
-  if (casadi_f23(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f20(arg1, res1, iw, w, 0)) return 1;
   for (i=0, rr=w09, cs=w12; i<2; ++i) (*rr++) += (*cs++);
   for (i=0, rr=w00, cs=w09; i<2; ++i) (*rr++) += (*cs++);
   casadi_copy(w00, 2, res[0]);
@@ -26379,7 +28132,7 @@ static int casadi_f83(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int paper_fuzzy_ctrl(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f83(arg, res, iw, w, mem);
+  return casadi_f65(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_fuzzy_ctrl_checkout(void) {
@@ -26433,8 +28186,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* paper_fuzzy_ctrl_sparsity_in(casadi_int i
     case 2: return casadi_s0;
     case 3: return casadi_s0;
     case 4: return casadi_s0;
-    case 5: return casadi_s120;
-    case 6: return casadi_s119;
+    case 5: return casadi_s121;
+    case 6: return casadi_s120;
     default: return 0;
   }
 }
@@ -26442,14 +28195,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* paper_fuzzy_ctrl_sparsity_in(casadi_int i
 CASADI_SYMBOL_EXPORT const casadi_int* paper_fuzzy_ctrl_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s120;
+    case 1: return casadi_s121;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int paper_fuzzy_ctrl_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 11;
-  if (sz_res) *sz_res = 4;
+  if (sz_res) *sz_res = 3;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 2101;
   return 0;
@@ -26457,86 +28210,14 @@ CASADI_SYMBOL_EXPORT int paper_fuzzy_ctrl_work(casadi_int *sz_arg, casadi_int* s
 
 CASADI_SYMBOL_EXPORT int paper_fuzzy_ctrl_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 11*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 2101*sizeof(casadi_real);
   return 0;
 }
 
-/* FS:(#x[2])->(z) */
-static int casadi_f89(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real *rr, *w0=w+0, w1, *w2=w+2;
-  const casadi_real *cs;
-  casadi_copy(arg[0], 2, w0);
-  for (rr=(&w1), cs=w0+0; cs!=w0+1; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c2, 5, w2);
-  for (i=0, rr=w2, cs=w2; i<5; ++i) (*rr++)  = (w1-(*cs++));
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w1 = 9.0227520000000005e-02;
-  for (i=0, rr=w2; i<5; ++i) (*rr++) /= w1;
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = (- *cs++ );
-  w1 = casadi_mmax(w2, 5, 1);
-  if (res[0]) res[0][0] = w1;
-  return 0;
-}
-
-/* FS:(#x[2])->(z) */
-static int casadi_f90(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real *rr, *w0=w+0, w1, *w2=w+2;
-  const casadi_real *cs;
-  casadi_copy(arg[0], 2, w0);
-  for (rr=(&w1), cs=w0+0; cs!=w0+1; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c2, 5, w2);
-  for (i=0, rr=w2, cs=w2; i<5; ++i) (*rr++)  = (w1-(*cs++));
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w1 = 9.0227520000000005e-02;
-  for (i=0, rr=w2; i<5; ++i) (*rr++) /= w1;
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = (- *cs++ );
-  w1 = casadi_mmax(w2, 5, 1);
-  if (res[0]) res[0][0] = w1;
-  return 0;
-}
-
-/* FS:(#x[2])->(z) */
-static int casadi_f91(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real *rr, *w0=w+0, w1, *w2=w+2;
-  const casadi_real *cs;
-  casadi_copy(arg[0], 2, w0);
-  for (rr=(&w1), cs=w0+1; cs!=w0+2; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c2, 5, w2);
-  for (i=0, rr=w2, cs=w2; i<5; ++i) (*rr++)  = (w1-(*cs++));
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w1 = 9.0227520000000005e-02;
-  for (i=0, rr=w2; i<5; ++i) (*rr++) /= w1;
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = (- *cs++ );
-  w1 = casadi_mmax(w2, 5, 1);
-  if (res[0]) res[0][0] = w1;
-  return 0;
-}
-
-/* FS:(#x[2])->(z) */
-static int casadi_f92(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real *rr, *w0=w+0, w1, *w2=w+2;
-  const casadi_real *cs;
-  casadi_copy(arg[0], 2, w0);
-  for (rr=(&w1), cs=w0+1; cs!=w0+2; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c2, 5, w2);
-  for (i=0, rr=w2, cs=w2; i<5; ++i) (*rr++)  = (w1-(*cs++));
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w1 = 9.0227520000000005e-02;
-  for (i=0, rr=w2; i<5; ++i) (*rr++) /= w1;
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = (- *cs++ );
-  w1 = casadi_mmax(w2, 5, 1);
-  if (res[0]) res[0][0] = w1;
-  return 0;
-}
-
 /* paper_fbc_ctrl:(q[2],dq[2],q_d[2],dq_d[2],ddq_d[2],theta[625],pc[653])->(tau[2],dtheta[625]) */
-static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f66(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
   casadi_real **res1=res+2, *rr, *w00=w+11, *w01=w+13, w03, w04, w05, w06, *w07=w+15, *w08=w+19, *w09=w+23, *w10=w+25;
   casadi_real *w11=w+27, *w12=w+29, *w13=w+31, *w14=w+33, *w15=w+658, *w16=w+663, *w17=w+668, *w18=w+673, *w19=w+698, *w20=w+823, *w22=w+1448, *w23=w+1464;
@@ -26557,7 +28238,7 @@ static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw
   arg1[0]=w01;
   arg1[1]=w07;
   res1[0]=w08;
-  if (casadi_f21(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f18(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(arg[4], 2, w09);
   wr10 = wr02+6;
   casadi_copy(arg[3], 2, w11);
@@ -26572,15 +28253,21 @@ static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw
   for (i=0, rr=w09, cs=w10; i<2; ++i) (*rr++) += (*cs++);
   wr14 = arg[5] ? arg[5] : casadi_zeros;
   for (rr=(&w03), cs=w01+0; cs!=w01+1; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c2, 5, w15);
+  casadi_copy(casadi_c0, 5, w15);
   for (i=0, rr=w15, cs=w15; i<5; ++i) (*rr++)  = (w03-(*cs++));
   for (i=0, rr=w15, cs=w15; i<5; ++i) *rr++ = casadi_sq( *cs++ );
   w03 = 9.0227520000000005e-02;
   for (i=0, rr=w15; i<5; ++i) (*rr++) /= w03;
   for (i=0, rr=w15, cs=w15; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=w01;
-  res1[0]=(&w03);
-  if (casadi_f89(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w03), cs=w15+0; cs!=w15+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w15+1; cs!=w15+2; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w15+2; cs!=w15+3; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w15+3; cs!=w15+4; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w15+4; cs!=w15+5; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
   for (i=0, rr=w15; i<5; ++i) (*rr++) -= w03;
   for (i=0, rr=w15, cs=w15; i<5; ++i) *rr++ = exp( *cs++ );
   w03 = 0.;
@@ -26588,15 +28275,21 @@ static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_mtimes_dense(w16, 1, 5, w15, 1, (&w03), 0);
   for (i=0, rr=w15; i<5; ++i) (*rr++) /= w03;
   for (rr=(&w03), cs=w12+0; cs!=w12+1; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c2, 5, w16);
+  casadi_copy(casadi_c0, 5, w16);
   for (i=0, rr=w16, cs=w16; i<5; ++i) (*rr++)  = (w03-(*cs++));
   for (i=0, rr=w16, cs=w16; i<5; ++i) *rr++ = casadi_sq( *cs++ );
   w03 = 9.0227520000000005e-02;
   for (i=0, rr=w16; i<5; ++i) (*rr++) /= w03;
   for (i=0, rr=w16, cs=w16; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=w12;
-  res1[0]=(&w03);
-  if (casadi_f90(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w03), cs=w16+0; cs!=w16+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w16+1; cs!=w16+2; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w16+2; cs!=w16+3; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w16+3; cs!=w16+4; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w16+4; cs!=w16+5; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
   for (i=0, rr=w16; i<5; ++i) (*rr++) -= w03;
   for (i=0, rr=w16, cs=w16; i<5; ++i) *rr++ = exp( *cs++ );
   w03 = 0.;
@@ -26605,15 +28298,21 @@ static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw
   for (i=0, rr=w16; i<5; ++i) (*rr++) /= w03;
   casadi_kron_dense(w15, 5, 1, w16, 5, 1, w18);
   for (rr=(&w03), cs=w01+1; cs!=w01+2; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c2, 5, w15);
+  casadi_copy(casadi_c0, 5, w15);
   for (i=0, rr=w15, cs=w15; i<5; ++i) (*rr++)  = (w03-(*cs++));
   for (i=0, rr=w15, cs=w15; i<5; ++i) *rr++ = casadi_sq( *cs++ );
   w03 = 9.0227520000000005e-02;
   for (i=0, rr=w15; i<5; ++i) (*rr++) /= w03;
   for (i=0, rr=w15, cs=w15; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=w01;
-  res1[0]=(&w03);
-  if (casadi_f91(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w03), cs=w15+0; cs!=w15+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w15+1; cs!=w15+2; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w15+2; cs!=w15+3; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w15+3; cs!=w15+4; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w15+4; cs!=w15+5; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
   for (i=0, rr=w15; i<5; ++i) (*rr++) -= w03;
   for (i=0, rr=w15, cs=w15; i<5; ++i) *rr++ = exp( *cs++ );
   w03 = 0.;
@@ -26622,15 +28321,21 @@ static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw
   for (i=0, rr=w15; i<5; ++i) (*rr++) /= w03;
   casadi_kron_dense(w18, 25, 1, w15, 5, 1, w19);
   for (rr=(&w03), cs=w12+1; cs!=w12+2; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c2, 5, w15);
+  casadi_copy(casadi_c0, 5, w15);
   for (i=0, rr=w15, cs=w15; i<5; ++i) (*rr++)  = (w03-(*cs++));
   for (i=0, rr=w15, cs=w15; i<5; ++i) *rr++ = casadi_sq( *cs++ );
   w03 = 9.0227520000000005e-02;
   for (i=0, rr=w15; i<5; ++i) (*rr++) /= w03;
   for (i=0, rr=w15, cs=w15; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=w12;
-  res1[0]=(&w03);
-  if (casadi_f92(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w03), cs=w15+0; cs!=w15+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w15+1; cs!=w15+2; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w15+2; cs!=w15+3; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w15+3; cs!=w15+4; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w15+4; cs!=w15+5; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
   for (i=0, rr=w15; i<5; ++i) (*rr++) -= w03;
   for (i=0, rr=w15, cs=w15; i<5; ++i) *rr++ = exp( *cs++ );
   w03 = 0.;
@@ -26662,12 +28367,12 @@ static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw
   arg1[1]=w12;
   arg1[2]=w07;
   res1[0]=w08;
-  if (casadi_f22(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f19(arg1, res1, iw, w, 0)) return 1;
   casadi_mtimes_dense(w08, 2, 2, w12, 1, w09, 0);
   arg1[0]=w01;
   arg1[1]=w07;
   res1[0]=w12;
-  if (casadi_f23(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f20(arg1, res1, iw, w, 0)) return 1;
   for (i=0, rr=w09, cs=w12; i<2; ++i) (*rr++) += (*cs++);
   for (i=0, rr=w00, cs=w09; i<2; ++i) (*rr++) += (*cs++);
   casadi_copy(w00, 2, res[0]);
@@ -26683,7 +28388,7 @@ static int casadi_f88(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int paper_fbc_ctrl(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f88(arg, res, iw, w, mem);
+  return casadi_f66(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_fbc_ctrl_checkout(void) {
@@ -26737,8 +28442,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* paper_fbc_ctrl_sparsity_in(casadi_int i) 
     case 2: return casadi_s0;
     case 3: return casadi_s0;
     case 4: return casadi_s0;
-    case 5: return casadi_s120;
-    case 6: return casadi_s119;
+    case 5: return casadi_s121;
+    case 6: return casadi_s120;
     default: return 0;
   }
 }
@@ -26746,14 +28451,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* paper_fbc_ctrl_sparsity_in(casadi_int i) 
 CASADI_SYMBOL_EXPORT const casadi_int* paper_fbc_ctrl_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s120;
+    case 1: return casadi_s121;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int paper_fbc_ctrl_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 11;
-  if (sz_res) *sz_res = 4;
+  if (sz_res) *sz_res = 3;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 2101;
   return 0;
@@ -26761,86 +28466,14 @@ CASADI_SYMBOL_EXPORT int paper_fbc_ctrl_work(casadi_int *sz_arg, casadi_int* sz_
 
 CASADI_SYMBOL_EXPORT int paper_fbc_ctrl_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 11*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 2101*sizeof(casadi_real);
   return 0;
 }
 
-/* FS:(#x[2])->(z) */
-static int casadi_f94(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real *rr, *w0=w+0, w1, *w2=w+2;
-  const casadi_real *cs;
-  casadi_copy(arg[0], 2, w0);
-  for (rr=(&w1), cs=w0+0; cs!=w0+1; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c2, 5, w2);
-  for (i=0, rr=w2, cs=w2; i<5; ++i) (*rr++)  = (w1-(*cs++));
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w1 = 9.0227520000000005e-02;
-  for (i=0, rr=w2; i<5; ++i) (*rr++) /= w1;
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = (- *cs++ );
-  w1 = casadi_mmax(w2, 5, 1);
-  if (res[0]) res[0][0] = w1;
-  return 0;
-}
-
-/* FS:(#x[2])->(z) */
-static int casadi_f95(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real *rr, *w0=w+0, w1, *w2=w+2;
-  const casadi_real *cs;
-  casadi_copy(arg[0], 2, w0);
-  for (rr=(&w1), cs=w0+0; cs!=w0+1; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c2, 5, w2);
-  for (i=0, rr=w2, cs=w2; i<5; ++i) (*rr++)  = (w1-(*cs++));
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w1 = 9.0227520000000005e-02;
-  for (i=0, rr=w2; i<5; ++i) (*rr++) /= w1;
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = (- *cs++ );
-  w1 = casadi_mmax(w2, 5, 1);
-  if (res[0]) res[0][0] = w1;
-  return 0;
-}
-
-/* FS:(#x[2])->(z) */
-static int casadi_f96(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real *rr, *w0=w+0, w1, *w2=w+2;
-  const casadi_real *cs;
-  casadi_copy(arg[0], 2, w0);
-  for (rr=(&w1), cs=w0+1; cs!=w0+2; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c2, 5, w2);
-  for (i=0, rr=w2, cs=w2; i<5; ++i) (*rr++)  = (w1-(*cs++));
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w1 = 9.0227520000000005e-02;
-  for (i=0, rr=w2; i<5; ++i) (*rr++) /= w1;
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = (- *cs++ );
-  w1 = casadi_mmax(w2, 5, 1);
-  if (res[0]) res[0][0] = w1;
-  return 0;
-}
-
-/* FS:(#x[2])->(z) */
-static int casadi_f97(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real *rr, *w0=w+0, w1, *w2=w+2;
-  const casadi_real *cs;
-  casadi_copy(arg[0], 2, w0);
-  for (rr=(&w1), cs=w0+1; cs!=w0+2; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c2, 5, w2);
-  for (i=0, rr=w2, cs=w2; i<5; ++i) (*rr++)  = (w1-(*cs++));
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w1 = 9.0227520000000005e-02;
-  for (i=0, rr=w2; i<5; ++i) (*rr++) /= w1;
-  for (i=0, rr=w2, cs=w2; i<5; ++i) *rr++ = (- *cs++ );
-  w1 = casadi_mmax(w2, 5, 1);
-  if (res[0]) res[0][0] = w1;
-  return 0;
-}
-
 /* paper_ffc_ctrl:(q[2],dq[2],q_d[2],dq_d[2],ddq_d[2],theta[625],pc[653])->(tau[2],dtheta[625]) */
-static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f67(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
   casadi_real **res1=res+2, *rr, *w00=w+11, *w01=w+13, w03, w04, w05, w06, *w07=w+15, *w08=w+19, *w09=w+23, *w10=w+25;
   casadi_real *w11=w+27, *w12=w+29, *w13=w+31, *w14=w+33, *w15=w+35, *w16=w+37, *w17=w+662, *w18=w+667, *w19=w+672, *w20=w+677, *w21=w+702, *w22=w+827;
@@ -26861,7 +28494,7 @@ static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw
   arg1[0]=w01;
   arg1[1]=w07;
   res1[0]=w08;
-  if (casadi_f21(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f18(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(arg[4], 2, w09);
   wr10 = wr02+6;
   casadi_copy(arg[3], 2, w11);
@@ -26876,15 +28509,21 @@ static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw
   for (i=0, rr=w09, cs=w10; i<2; ++i) (*rr++) += (*cs++);
   wr16 = arg[5] ? arg[5] : casadi_zeros;
   for (rr=(&w03), cs=w14+0; cs!=w14+1; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c2, 5, w17);
+  casadi_copy(casadi_c0, 5, w17);
   for (i=0, rr=w17, cs=w17; i<5; ++i) (*rr++)  = (w03-(*cs++));
   for (i=0, rr=w17, cs=w17; i<5; ++i) *rr++ = casadi_sq( *cs++ );
   w03 = 9.0227520000000005e-02;
   for (i=0, rr=w17; i<5; ++i) (*rr++) /= w03;
   for (i=0, rr=w17, cs=w17; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=w14;
-  res1[0]=(&w03);
-  if (casadi_f94(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w03), cs=w17+0; cs!=w17+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w17+1; cs!=w17+2; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w17+2; cs!=w17+3; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w17+3; cs!=w17+4; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w17+4; cs!=w17+5; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
   for (i=0, rr=w17; i<5; ++i) (*rr++) -= w03;
   for (i=0, rr=w17, cs=w17; i<5; ++i) *rr++ = exp( *cs++ );
   w03 = 0.;
@@ -26892,15 +28531,21 @@ static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_mtimes_dense(w18, 1, 5, w17, 1, (&w03), 0);
   for (i=0, rr=w17; i<5; ++i) (*rr++) /= w03;
   for (rr=(&w03), cs=w11+0; cs!=w11+1; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c2, 5, w18);
+  casadi_copy(casadi_c0, 5, w18);
   for (i=0, rr=w18, cs=w18; i<5; ++i) (*rr++)  = (w03-(*cs++));
   for (i=0, rr=w18, cs=w18; i<5; ++i) *rr++ = casadi_sq( *cs++ );
   w03 = 9.0227520000000005e-02;
   for (i=0, rr=w18; i<5; ++i) (*rr++) /= w03;
   for (i=0, rr=w18, cs=w18; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=w11;
-  res1[0]=(&w03);
-  if (casadi_f95(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w03), cs=w18+0; cs!=w18+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w18+1; cs!=w18+2; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w18+2; cs!=w18+3; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w18+3; cs!=w18+4; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w18+4; cs!=w18+5; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
   for (i=0, rr=w18; i<5; ++i) (*rr++) -= w03;
   for (i=0, rr=w18, cs=w18; i<5; ++i) *rr++ = exp( *cs++ );
   w03 = 0.;
@@ -26909,15 +28554,21 @@ static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw
   for (i=0, rr=w18; i<5; ++i) (*rr++) /= w03;
   casadi_kron_dense(w17, 5, 1, w18, 5, 1, w20);
   for (rr=(&w03), cs=w14+1; cs!=w14+2; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c2, 5, w17);
+  casadi_copy(casadi_c0, 5, w17);
   for (i=0, rr=w17, cs=w17; i<5; ++i) (*rr++)  = (w03-(*cs++));
   for (i=0, rr=w17, cs=w17; i<5; ++i) *rr++ = casadi_sq( *cs++ );
   w03 = 9.0227520000000005e-02;
   for (i=0, rr=w17; i<5; ++i) (*rr++) /= w03;
   for (i=0, rr=w17, cs=w17; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=w14;
-  res1[0]=(&w03);
-  if (casadi_f96(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w03), cs=w17+0; cs!=w17+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w17+1; cs!=w17+2; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w17+2; cs!=w17+3; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w17+3; cs!=w17+4; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w17+4; cs!=w17+5; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
   for (i=0, rr=w17; i<5; ++i) (*rr++) -= w03;
   for (i=0, rr=w17, cs=w17; i<5; ++i) *rr++ = exp( *cs++ );
   w03 = 0.;
@@ -26926,15 +28577,21 @@ static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw
   for (i=0, rr=w17; i<5; ++i) (*rr++) /= w03;
   casadi_kron_dense(w20, 25, 1, w17, 5, 1, w21);
   for (rr=(&w03), cs=w11+1; cs!=w11+2; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c2, 5, w17);
+  casadi_copy(casadi_c0, 5, w17);
   for (i=0, rr=w17, cs=w17; i<5; ++i) (*rr++)  = (w03-(*cs++));
   for (i=0, rr=w17, cs=w17; i<5; ++i) *rr++ = casadi_sq( *cs++ );
   w03 = 9.0227520000000005e-02;
   for (i=0, rr=w17; i<5; ++i) (*rr++) /= w03;
   for (i=0, rr=w17, cs=w17; i<5; ++i) *rr++ = (- *cs++ );
-  arg1[0]=w11;
-  res1[0]=(&w03);
-  if (casadi_f97(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w03), cs=w17+0; cs!=w17+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w04), cs=w17+1; cs!=w17+2; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w17+2; cs!=w17+3; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w17+3; cs!=w17+4; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
+  for (rr=(&w04), cs=w17+4; cs!=w17+5; cs+=1) *rr++ = *cs;
+  w03  = casadi_fmax(w03,w04);
   for (i=0, rr=w17; i<5; ++i) (*rr++) -= w03;
   for (i=0, rr=w17, cs=w17; i<5; ++i) *rr++ = exp( *cs++ );
   w03 = 0.;
@@ -26966,12 +28623,12 @@ static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw
   arg1[1]=w12;
   arg1[2]=w07;
   res1[0]=w08;
-  if (casadi_f22(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f19(arg1, res1, iw, w, 0)) return 1;
   casadi_mtimes_dense(w08, 2, 2, w12, 1, w09, 0);
   arg1[0]=w01;
   arg1[1]=w07;
   res1[0]=w12;
-  if (casadi_f23(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f20(arg1, res1, iw, w, 0)) return 1;
   for (i=0, rr=w09, cs=w12; i<2; ++i) (*rr++) += (*cs++);
   for (i=0, rr=w00, cs=w09; i<2; ++i) (*rr++) += (*cs++);
   casadi_copy(w00, 2, res[0]);
@@ -26987,7 +28644,7 @@ static int casadi_f93(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int paper_ffc_ctrl(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f93(arg, res, iw, w, mem);
+  return casadi_f67(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_ffc_ctrl_checkout(void) {
@@ -27041,8 +28698,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* paper_ffc_ctrl_sparsity_in(casadi_int i) 
     case 2: return casadi_s0;
     case 3: return casadi_s0;
     case 4: return casadi_s0;
-    case 5: return casadi_s120;
-    case 6: return casadi_s119;
+    case 5: return casadi_s121;
+    case 6: return casadi_s120;
     default: return 0;
   }
 }
@@ -27050,14 +28707,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* paper_ffc_ctrl_sparsity_in(casadi_int i) 
 CASADI_SYMBOL_EXPORT const casadi_int* paper_ffc_ctrl_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s120;
+    case 1: return casadi_s121;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int paper_ffc_ctrl_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 11;
-  if (sz_res) *sz_res = 4;
+  if (sz_res) *sz_res = 3;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 2105;
   return 0;
@@ -27065,7 +28722,7 @@ CASADI_SYMBOL_EXPORT int paper_ffc_ctrl_work(casadi_int *sz_arg, casadi_int* sz_
 
 CASADI_SYMBOL_EXPORT int paper_ffc_ctrl_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 11*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 2105*sizeof(casadi_real);
   return 0;

@@ -121,10 +121,10 @@ const casadi_int* two_link_paper_fdyn_sparsity_in(casadi_int i);
 const casadi_int* two_link_paper_fdyn_sparsity_out(casadi_int i);
 int two_link_paper_fdyn_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int two_link_paper_fdyn_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define two_link_paper_fdyn_SZ_ARG 10
-#define two_link_paper_fdyn_SZ_RES 4
+#define two_link_paper_fdyn_SZ_ARG 3
+#define two_link_paper_fdyn_SZ_RES 1
 #define two_link_paper_fdyn_SZ_IW 0
-#define two_link_paper_fdyn_SZ_W 49
+#define two_link_paper_fdyn_SZ_W 0
 int two_link_paper_mass_p(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int two_link_paper_mass_p_checkout(void);
 void two_link_paper_mass_p_release(int mem);
@@ -229,10 +229,10 @@ const casadi_int* two_link_paper_fdyn_p_sparsity_in(casadi_int i);
 const casadi_int* two_link_paper_fdyn_p_sparsity_out(casadi_int i);
 int two_link_paper_fdyn_p_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int two_link_paper_fdyn_p_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define two_link_paper_fdyn_p_SZ_ARG 7
-#define two_link_paper_fdyn_p_SZ_RES 3
+#define two_link_paper_fdyn_p_SZ_ARG 4
+#define two_link_paper_fdyn_p_SZ_RES 1
 #define two_link_paper_fdyn_p_SZ_IW 0
-#define two_link_paper_fdyn_p_SZ_W 31
+#define two_link_paper_fdyn_p_SZ_W 0
 int two_link_paper_nominal_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int two_link_paper_nominal_mass_checkout(void);
 void two_link_paper_nominal_mass_release(int mem);
@@ -337,10 +337,10 @@ const casadi_int* two_link_paper_nominal_fdyn_sparsity_in(casadi_int i);
 const casadi_int* two_link_paper_nominal_fdyn_sparsity_out(casadi_int i);
 int two_link_paper_nominal_fdyn_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int two_link_paper_nominal_fdyn_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define two_link_paper_nominal_fdyn_SZ_ARG 10
-#define two_link_paper_nominal_fdyn_SZ_RES 4
+#define two_link_paper_nominal_fdyn_SZ_ARG 3
+#define two_link_paper_nominal_fdyn_SZ_RES 1
 #define two_link_paper_nominal_fdyn_SZ_IW 0
-#define two_link_paper_nominal_fdyn_SZ_W 47
+#define two_link_paper_nominal_fdyn_SZ_W 0
 int two_link_paper_nominal_mass_p(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int two_link_paper_nominal_mass_p_checkout(void);
 void two_link_paper_nominal_mass_p_release(int mem);
@@ -445,10 +445,10 @@ const casadi_int* two_link_paper_nominal_fdyn_p_sparsity_in(casadi_int i);
 const casadi_int* two_link_paper_nominal_fdyn_p_sparsity_out(casadi_int i);
 int two_link_paper_nominal_fdyn_p_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int two_link_paper_nominal_fdyn_p_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define two_link_paper_nominal_fdyn_p_SZ_ARG 7
-#define two_link_paper_nominal_fdyn_p_SZ_RES 3
+#define two_link_paper_nominal_fdyn_p_SZ_ARG 4
+#define two_link_paper_nominal_fdyn_p_SZ_RES 1
 #define two_link_paper_nominal_fdyn_p_SZ_IW 0
-#define two_link_paper_nominal_fdyn_p_SZ_W 35
+#define two_link_paper_nominal_fdyn_p_SZ_W 0
 int paper_nominal_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_nominal_rhs_checkout(void);
 void paper_nominal_rhs_release(int mem);
@@ -463,10 +463,10 @@ const casadi_int* paper_nominal_rhs_sparsity_in(casadi_int i);
 const casadi_int* paper_nominal_rhs_sparsity_out(casadi_int i);
 int paper_nominal_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_nominal_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_nominal_rhs_SZ_ARG 10
-#define paper_nominal_rhs_SZ_RES 4
+#define paper_nominal_rhs_SZ_ARG 7
+#define paper_nominal_rhs_SZ_RES 2
 #define paper_nominal_rhs_SZ_IW 0
-#define paper_nominal_rhs_SZ_W 55
+#define paper_nominal_rhs_SZ_W 44
 int jac_paper_nominal_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int jac_paper_nominal_rhs_checkout(void);
 void jac_paper_nominal_rhs_release(int mem);
@@ -481,10 +481,10 @@ const casadi_int* jac_paper_nominal_rhs_sparsity_in(casadi_int i);
 const casadi_int* jac_paper_nominal_rhs_sparsity_out(casadi_int i);
 int jac_paper_nominal_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int jac_paper_nominal_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define jac_paper_nominal_rhs_SZ_ARG 17
-#define jac_paper_nominal_rhs_SZ_RES 10
+#define jac_paper_nominal_rhs_SZ_ARG 10
+#define jac_paper_nominal_rhs_SZ_RES 7
 #define jac_paper_nominal_rhs_SZ_IW 664
-#define jac_paper_nominal_rhs_SZ_W 1681
+#define jac_paper_nominal_rhs_SZ_W 1650
 int paper_nominal_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_nominal_jac_checkout(void);
 void paper_nominal_jac_release(int mem);
@@ -499,10 +499,10 @@ const casadi_int* paper_nominal_jac_sparsity_in(casadi_int i);
 const casadi_int* paper_nominal_jac_sparsity_out(casadi_int i);
 int paper_nominal_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_nominal_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_nominal_jac_SZ_ARG 20
-#define paper_nominal_jac_SZ_RES 6
+#define paper_nominal_jac_SZ_ARG 12
+#define paper_nominal_jac_SZ_RES 5
 #define paper_nominal_jac_SZ_IW 5
-#define paper_nominal_jac_SZ_W 318
+#define paper_nominal_jac_SZ_W 231
 int paper_nominal_out(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_nominal_out_checkout(void);
 void paper_nominal_out_release(int mem);
@@ -520,7 +520,7 @@ int paper_nominal_out_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_
 #define paper_nominal_out_SZ_ARG 7
 #define paper_nominal_out_SZ_RES 5
 #define paper_nominal_out_SZ_IW 0
-#define paper_nominal_out_SZ_W 35
+#define paper_nominal_out_SZ_W 31
 int paper_uncompensated_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_uncompensated_rhs_checkout(void);
 void paper_uncompensated_rhs_release(int mem);
@@ -535,10 +535,10 @@ const casadi_int* paper_uncompensated_rhs_sparsity_in(casadi_int i);
 const casadi_int* paper_uncompensated_rhs_sparsity_out(casadi_int i);
 int paper_uncompensated_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_uncompensated_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_uncompensated_rhs_SZ_ARG 10
-#define paper_uncompensated_rhs_SZ_RES 4
+#define paper_uncompensated_rhs_SZ_ARG 7
+#define paper_uncompensated_rhs_SZ_RES 2
 #define paper_uncompensated_rhs_SZ_IW 0
-#define paper_uncompensated_rhs_SZ_W 61
+#define paper_uncompensated_rhs_SZ_W 44
 int jac_paper_uncompensated_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int jac_paper_uncompensated_rhs_checkout(void);
 void jac_paper_uncompensated_rhs_release(int mem);
@@ -553,10 +553,10 @@ const casadi_int* jac_paper_uncompensated_rhs_sparsity_in(casadi_int i);
 const casadi_int* jac_paper_uncompensated_rhs_sparsity_out(casadi_int i);
 int jac_paper_uncompensated_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int jac_paper_uncompensated_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define jac_paper_uncompensated_rhs_SZ_ARG 17
-#define jac_paper_uncompensated_rhs_SZ_RES 10
+#define jac_paper_uncompensated_rhs_SZ_ARG 10
+#define jac_paper_uncompensated_rhs_SZ_RES 7
 #define jac_paper_uncompensated_rhs_SZ_IW 670
-#define jac_paper_uncompensated_rhs_SZ_W 1778
+#define jac_paper_uncompensated_rhs_SZ_W 1734
 int paper_uncompensated_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_uncompensated_jac_checkout(void);
 void paper_uncompensated_jac_release(int mem);
@@ -571,10 +571,10 @@ const casadi_int* paper_uncompensated_jac_sparsity_in(casadi_int i);
 const casadi_int* paper_uncompensated_jac_sparsity_out(casadi_int i);
 int paper_uncompensated_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_uncompensated_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_uncompensated_jac_SZ_ARG 20
-#define paper_uncompensated_jac_SZ_RES 6
+#define paper_uncompensated_jac_SZ_ARG 12
+#define paper_uncompensated_jac_SZ_RES 5
 #define paper_uncompensated_jac_SZ_IW 5
-#define paper_uncompensated_jac_SZ_W 440
+#define paper_uncompensated_jac_SZ_W 283
 int paper_uncompensated_out(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_uncompensated_out_checkout(void);
 void paper_uncompensated_out_release(int mem);
@@ -592,7 +592,7 @@ int paper_uncompensated_out_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, c
 #define paper_uncompensated_out_SZ_ARG 7
 #define paper_uncompensated_out_SZ_RES 5
 #define paper_uncompensated_out_SZ_IW 0
-#define paper_uncompensated_out_SZ_W 35
+#define paper_uncompensated_out_SZ_W 31
 int paper_fuzzy_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_fuzzy_rhs_checkout(void);
 void paper_fuzzy_rhs_release(int mem);
@@ -607,10 +607,10 @@ const casadi_int* paper_fuzzy_rhs_sparsity_in(casadi_int i);
 const casadi_int* paper_fuzzy_rhs_sparsity_out(casadi_int i);
 int paper_fuzzy_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_fuzzy_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_fuzzy_rhs_SZ_ARG 10
-#define paper_fuzzy_rhs_SZ_RES 4
+#define paper_fuzzy_rhs_SZ_ARG 7
+#define paper_fuzzy_rhs_SZ_RES 3
 #define paper_fuzzy_rhs_SZ_IW 0
-#define paper_fuzzy_rhs_SZ_W 5435
+#define paper_fuzzy_rhs_SZ_W 4810
 int jac_paper_fuzzy_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int jac_paper_fuzzy_rhs_checkout(void);
 void jac_paper_fuzzy_rhs_release(int mem);
@@ -628,7 +628,7 @@ int jac_paper_fuzzy_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casad
 #define jac_paper_fuzzy_rhs_SZ_ARG 37
 #define jac_paper_fuzzy_rhs_SZ_RES 36
 #define jac_paper_fuzzy_rhs_SZ_IW 1295
-#define jac_paper_fuzzy_rhs_SZ_W 23851
+#define jac_paper_fuzzy_rhs_SZ_W 23221
 int paper_fuzzy_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_fuzzy_jac_checkout(void);
 void paper_fuzzy_jac_release(int mem);
@@ -643,10 +643,10 @@ const casadi_int* paper_fuzzy_jac_sparsity_in(casadi_int i);
 const casadi_int* paper_fuzzy_jac_sparsity_out(casadi_int i);
 int paper_fuzzy_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_fuzzy_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_fuzzy_jac_SZ_ARG 20
-#define paper_fuzzy_jac_SZ_RES 6
-#define paper_fuzzy_jac_SZ_IW 630
-#define paper_fuzzy_jac_SZ_W 14419
+#define paper_fuzzy_jac_SZ_ARG 12
+#define paper_fuzzy_jac_SZ_RES 5
+#define paper_fuzzy_jac_SZ_IW 626
+#define paper_fuzzy_jac_SZ_W 11915
 int paper_fuzzy_out(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_fuzzy_out_checkout(void);
 void paper_fuzzy_out_release(int mem);
@@ -662,9 +662,9 @@ const casadi_int* paper_fuzzy_out_sparsity_out(casadi_int i);
 int paper_fuzzy_out_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_fuzzy_out_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define paper_fuzzy_out_SZ_ARG 7
-#define paper_fuzzy_out_SZ_RES 7
+#define paper_fuzzy_out_SZ_RES 6
 #define paper_fuzzy_out_SZ_IW 0
-#define paper_fuzzy_out_SZ_W 2728
+#define paper_fuzzy_out_SZ_W 2101
 int paper_fbc_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_fbc_rhs_checkout(void);
 void paper_fbc_rhs_release(int mem);
@@ -679,10 +679,10 @@ const casadi_int* paper_fbc_rhs_sparsity_in(casadi_int i);
 const casadi_int* paper_fbc_rhs_sparsity_out(casadi_int i);
 int paper_fbc_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_fbc_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_fbc_rhs_SZ_ARG 10
-#define paper_fbc_rhs_SZ_RES 4
+#define paper_fbc_rhs_SZ_ARG 7
+#define paper_fbc_rhs_SZ_RES 3
 #define paper_fbc_rhs_SZ_IW 0
-#define paper_fbc_rhs_SZ_W 5435
+#define paper_fbc_rhs_SZ_W 4810
 int jac_paper_fbc_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int jac_paper_fbc_rhs_checkout(void);
 void jac_paper_fbc_rhs_release(int mem);
@@ -700,7 +700,7 @@ int jac_paper_fbc_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_
 #define jac_paper_fbc_rhs_SZ_ARG 39
 #define jac_paper_fbc_rhs_SZ_RES 38
 #define jac_paper_fbc_rhs_SZ_IW 1295
-#define jac_paper_fbc_rhs_SZ_W 23885
+#define jac_paper_fbc_rhs_SZ_W 23255
 int paper_fbc_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_fbc_jac_checkout(void);
 void paper_fbc_jac_release(int mem);
@@ -715,10 +715,10 @@ const casadi_int* paper_fbc_jac_sparsity_in(casadi_int i);
 const casadi_int* paper_fbc_jac_sparsity_out(casadi_int i);
 int paper_fbc_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_fbc_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_fbc_jac_SZ_ARG 20
-#define paper_fbc_jac_SZ_RES 6
-#define paper_fbc_jac_SZ_IW 630
-#define paper_fbc_jac_SZ_W 14423
+#define paper_fbc_jac_SZ_ARG 12
+#define paper_fbc_jac_SZ_RES 5
+#define paper_fbc_jac_SZ_IW 626
+#define paper_fbc_jac_SZ_W 11919
 int paper_fbc_out(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_fbc_out_checkout(void);
 void paper_fbc_out_release(int mem);
@@ -734,9 +734,9 @@ const casadi_int* paper_fbc_out_sparsity_out(casadi_int i);
 int paper_fbc_out_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_fbc_out_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define paper_fbc_out_SZ_ARG 7
-#define paper_fbc_out_SZ_RES 7
+#define paper_fbc_out_SZ_RES 6
 #define paper_fbc_out_SZ_IW 0
-#define paper_fbc_out_SZ_W 2728
+#define paper_fbc_out_SZ_W 2101
 int paper_ffc_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_ffc_rhs_checkout(void);
 void paper_ffc_rhs_release(int mem);
@@ -751,10 +751,10 @@ const casadi_int* paper_ffc_rhs_sparsity_in(casadi_int i);
 const casadi_int* paper_ffc_rhs_sparsity_out(casadi_int i);
 int paper_ffc_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_ffc_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_ffc_rhs_SZ_ARG 10
-#define paper_ffc_rhs_SZ_RES 4
+#define paper_ffc_rhs_SZ_ARG 7
+#define paper_ffc_rhs_SZ_RES 3
 #define paper_ffc_rhs_SZ_IW 0
-#define paper_ffc_rhs_SZ_W 5443
+#define paper_ffc_rhs_SZ_W 4806
 int jac_paper_ffc_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int jac_paper_ffc_rhs_checkout(void);
 void jac_paper_ffc_rhs_release(int mem);
@@ -772,7 +772,7 @@ int jac_paper_ffc_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_
 #define jac_paper_ffc_rhs_SZ_ARG 39
 #define jac_paper_ffc_rhs_SZ_RES 38
 #define jac_paper_ffc_rhs_SZ_IW 1295
-#define jac_paper_ffc_rhs_SZ_W 17727
+#define jac_paper_ffc_rhs_SZ_W 15834
 int paper_ffc_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_ffc_jac_checkout(void);
 void paper_ffc_jac_release(int mem);
@@ -787,10 +787,10 @@ const casadi_int* paper_ffc_jac_sparsity_in(casadi_int i);
 const casadi_int* paper_ffc_jac_sparsity_out(casadi_int i);
 int paper_ffc_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_ffc_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_ffc_jac_SZ_ARG 20
-#define paper_ffc_jac_SZ_RES 6
-#define paper_ffc_jac_SZ_IW 630
-#define paper_ffc_jac_SZ_W 6017
+#define paper_ffc_jac_SZ_ARG 12
+#define paper_ffc_jac_SZ_RES 5
+#define paper_ffc_jac_SZ_IW 626
+#define paper_ffc_jac_SZ_W 3497
 int paper_ffc_out(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_ffc_out_checkout(void);
 void paper_ffc_out_release(int mem);
@@ -806,9 +806,9 @@ const casadi_int* paper_ffc_out_sparsity_out(casadi_int i);
 int paper_ffc_out_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_ffc_out_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define paper_ffc_out_SZ_ARG 7
-#define paper_ffc_out_SZ_RES 7
+#define paper_ffc_out_SZ_RES 6
 #define paper_ffc_out_SZ_IW 0
-#define paper_ffc_out_SZ_W 2736
+#define paper_ffc_out_SZ_W 2097
 int paper_ctc_ctrl(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_ctc_ctrl_checkout(void);
 void paper_ctc_ctrl_release(int mem);
@@ -842,7 +842,7 @@ const casadi_int* paper_fuzzy_ctrl_sparsity_out(casadi_int i);
 int paper_fuzzy_ctrl_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_fuzzy_ctrl_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define paper_fuzzy_ctrl_SZ_ARG 11
-#define paper_fuzzy_ctrl_SZ_RES 4
+#define paper_fuzzy_ctrl_SZ_RES 3
 #define paper_fuzzy_ctrl_SZ_IW 0
 #define paper_fuzzy_ctrl_SZ_W 2101
 int paper_fbc_ctrl(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -860,7 +860,7 @@ const casadi_int* paper_fbc_ctrl_sparsity_out(casadi_int i);
 int paper_fbc_ctrl_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_fbc_ctrl_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define paper_fbc_ctrl_SZ_ARG 11
-#define paper_fbc_ctrl_SZ_RES 4
+#define paper_fbc_ctrl_SZ_RES 3
 #define paper_fbc_ctrl_SZ_IW 0
 #define paper_fbc_ctrl_SZ_W 2101
 int paper_ffc_ctrl(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -878,7 +878,7 @@ const casadi_int* paper_ffc_ctrl_sparsity_out(casadi_int i);
 int paper_ffc_ctrl_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_ffc_ctrl_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define paper_ffc_ctrl_SZ_ARG 11
-#define paper_ffc_ctrl_SZ_RES 4
+#define paper_ffc_ctrl_SZ_RES 3
 #define paper_ffc_ctrl_SZ_IW 0
 #define paper_ffc_ctrl_SZ_W 2105
 void paper_casadi_version(int* major, int* minor, int* patch);
