@@ -81,8 +81,18 @@ class ClosedLoop:
         return self.layout.names()
 
     def functions(self) -> list[ca.Function]:
-        """The Functions to generate: rhs, jac, out."""
-        return [self.rhs, self.jac, self.out]
+        """The Functions to generate: rhs, its CVODES Jacobian ``jac_<rhs>``, jac, out."""
+        return [self.rhs, self.cvodes_jacobian(), self.jac, self.out]
+
+    def cvodes_jacobian(self) -> ca.Function:
+        """``jac_<rhs>(t, x, p, out_ode)`` → (∂/∂t, ∂/∂x, ∂/∂p), the signature of ``rhs.jacobian()`` that
+        ``casadi.external`` looks up for CVODES. Only the x block is filled, with the Newton matrix
+        ``jac``; the t and p blocks are structurally zero — it serves Newton iterations, not sensitivities."""
+        t, x, p = (ca.MX.sym(nm, self.rhs.sparsity_in(k)) for k, nm in enumerate(("t", "x", "p")))
+        out = ca.MX.sym("out_ode", self.rhs.sparsity_out(0))
+        nx, npar = x.numel(), p.numel()
+        return ca.Function(f"jac_{self.rhs.name()}", [t, x, p, out], [ca.MX(nx, 1), self.jac(t, x, p), ca.MX(nx, npar)],
+                           ["t", "x", "p", "out_ode"], ["jac_ode_t", "jac_ode_x", "jac_ode_p"])
 
 
 def build_closed_loop(study: Study, scheme: str, formulation: str = "newton") -> ClosedLoop:

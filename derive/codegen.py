@@ -497,8 +497,8 @@ def study_function_set(study, schemes: Sequence[str] | None = None) -> FunctionS
         layouts[rf.robot.name] = {"names": rf.params.names, "values": rf.params.values}
     for scheme in schemes:
         cl = build_closed_loop(study, scheme)
-        rhs_and_jac = with_jacobian(cl.rhs)
-        functions += [*rhs_and_jac, cl.jac, cl.out]
+        rhs_and_jac = cl.functions()[:2]
+        functions += cl.functions()
         layouts[cl.name] = {"names": cl.p_names, "values": [float(v) for v in cl.p_value]}
         meta["closed_loops"][cl.name] = {
             "scheme": scheme, "controller": cl.controller, "formulation": cl.formulation,

@@ -301,8 +301,8 @@ def load_closed_loop(cl, **kwargs) -> dict[str, ca.Function]:
     """Compile a closed loop (:class:`armgen.derive.closed_loop.ClosedLoop`) through the cache.
 
     Returns ``{"rhs", "jac", "out"}`` → external Functions with the in-memory signatures ``(t, x, p)``; the
-    library also holds ``jac_<rhs>`` (``rhs.jacobian()``), which ``casadi.external`` hands to CVODES, e.g.
+    library also holds ``jac_<rhs>`` (``ClosedLoop.cvodes_jacobian``), which ``casadi.external`` hands to CVODES, e.g.
     ``simulate(cl, T, dt, rhs=c["rhs"], out=c["out"])``. ``kwargs`` go to :func:`load_compiled`.
     """
-    fns = load_compiled([cl.rhs, cl.jac, cl.out], cl.name, jacobians=[cl.rhs.name()], **kwargs)
+    fns = load_compiled(cl.functions(), cl.name, **kwargs)
     return {"rhs": fns[cl.rhs.name()], "jac": fns[cl.jac.name()], "out": fns[cl.out.name()]}
