@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import math
 import re
-import tomllib
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
@@ -30,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
+from .files import read_toml
 
 CONVENTIONS = ("standard", "modified")
 JOINTS = ("revolute", "prismatic")
@@ -136,14 +136,7 @@ def load_robot(ref: str | Path, *, strict: bool = False, base: Path | None = Non
     warnings in ``Robot.warnings``; with ``strict=True`` they are errors.
     """
     path = resolve_robot(ref, base)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"not valid TOML: {exc}", file=str(path)) from None
-    except RecursionError:
-        raise InputError("not valid TOML: arrays or tables nested too deeply", file=str(path)) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read: {exc}", file=str(path)) from None
+    data = read_toml(path)
     return robot_from_dict(data, source=str(path), strict=strict)
 
 

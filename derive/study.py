@@ -11,7 +11,6 @@ with ``f`` = sin or cos (``kind``).
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
@@ -19,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
+from .files import read_toml
 from .robot import MAX_MAGNITUDE, NAME_RULE, Robot, is_file, load_robot, resolve_robot, valid_name
 
 SCHEMES = ("nominal", "uncompensated", "fuzzy", "fbc", "ffc")
@@ -229,14 +229,7 @@ def load_study(ref: str | Path = "paper", *, strict: bool = False) -> Study:
     Raises :class:`InputError` naming the file and the field.
     """
     path = resolve_study(ref)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"not valid TOML: {exc}", file=str(path)) from None
-    except RecursionError:
-        raise InputError("not valid TOML: arrays or tables nested too deeply", file=str(path)) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read: {exc}", file=str(path)) from None
+    data = read_toml(path)
     return study_from_dict(data, source=str(path), strict=strict, base=path.parent)
 
 
