@@ -124,14 +124,20 @@ class Study:
     @property
     def A(self) -> np.ndarray:
         """A = [[0, I], [−Kp, −Kv]] of the error dynamics (SPEC §5)."""
-        n = self.n
-        return np.block([[np.zeros((n, n)), np.eye(n)], [-np.diag(self.Kp), -np.diag(self.Kv)]])
+        return error_dynamics(self.Kp, self.Kv)[0]
 
     @property
     def B(self) -> np.ndarray:
         """B = [0; I]."""
-        n = self.n
-        return np.vstack([np.zeros((n, n)), np.eye(n)])
+        return error_dynamics(self.Kp, self.Kv)[1]
+
+
+def error_dynamics(Kp, Kv) -> tuple[np.ndarray, np.ndarray]:
+    """A = [[0, I], [−diag(Kp), −diag(Kv)]] and B = [0; I] of the error dynamics (SPEC §5), per-joint gains."""
+    n = len(Kp)
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-np.diag(Kp), -np.diag(Kv)]])
+    B = np.vstack([np.zeros((n, n)), np.eye(n)])
+    return A, B
 
 
 def shipped_study_path(name: str) -> Path:
@@ -139,39 +145,56 @@ def shipped_study_path(name: str) -> Path:
     return Path(str(resources.files("armgen.studies") / f"{name}.toml"))
 
 
-def _err(msg, file, field_, where=None):
+def field_error(msg, file, field_, where=None):
+    """The :class:`InputError` of a bad field ``field_`` of ``file`` (shared by the study and sweep parsers)."""
     return InputError(msg, file=file, where=where, field=field_)
 
 
 def _num(v, file, name, low=-math.inf, strict_low=False, high=math.inf):
     if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise _err(f"must be a number (got {v!r})", file, name)
+        raise field_error(f"must be a number (got {v!r})", file, name)
     try:
         v = float(v)
     except OverflowError:  # an int beyond the float range
         v = math.inf if v > 0 else -math.inf
     if not math.isfinite(v):
-        raise _err(f"must be finite (got {v!r})", file, name)
+        raise field_error(f"must be finite (got {v!r})", file, name)
     if abs(v) > MAX_MAGNITUDE:
-        raise _err(f"must be at most {MAX_MAGNITUDE:g} in magnitude (got {v:g})", file, name)
+        raise field_error(f"must be at most {MAX_MAGNITUDE:g} in magnitude (got {v:g})", file, name)
     if v < low or (strict_low and v == low) or v > high:
         lo = f"> {low:g}" if strict_low else f"≥ {low:g}"
         rng = lo if high == math.inf else f"in {'(' if strict_low else '['}{low:g}, {high:g}]"
-        raise _err(f"must be {rng} (got {v:g})", file, name)
+        raise field_error(f"must be {rng} (got {v:g})", file, name)
     return v
 
 
-def _table(d, name, allowed, file, required=()):
+def table_field(d, name, allowed, file, required=(), *, unknown_msg="unknown field"):
+    """``d`` if it is a table of keys from ``allowed`` holding every key of ``required``, else InputError.
+
+    The first unknown key (sorted) is named as the field; ``unknown_msg`` begins the message and may
+    name it too as ``{key!r}`` (the sweep file's wording)."""
     if not isinstance(d, dict):
-        raise _err(f"must be a table (got {d!r})", file, name)
+        raise field_error(f"must be a table (got {d!r})", file, name)
     unknown = sorted(str(k) for k in d if k not in allowed)
     if unknown:
-        raise _err(f"unknown field; allowed: {', '.join(sorted(allowed))}", file,
-                   f"{name}.{unknown[0]}" if name else unknown[0])
+        raise field_error(f"{unknown_msg.format(key=unknown[0])}; allowed: {', '.join(sorted(allowed))}", file,
+                          f"{name}.{unknown[0]}" if name else unknown[0])
     for r in required:
         if r not in d:
-            raise _err("missing (required)", file, f"{name}.{r}" if name else r)
+            raise field_error("missing (required)", file, f"{name}.{r}" if name else r)
     return d
+
+
+def schemes_field(schemes, file, name="schemes") -> list:
+    """A non-empty list of distinct schemes from :data:`SCHEMES`, else InputError."""
+    if not isinstance(schemes, list) or not schemes:
+        raise field_error(f"must be a non-empty list of schemes from {', '.join(SCHEMES)}", file, name)
+    for s in schemes:
+        if s not in SCHEMES:
+            raise field_error(f"unknown scheme {s!r}; allowed: {', '.join(SCHEMES)}", file, name)
+    if len(set(schemes)) != len(schemes):
+        raise field_error("lists a scheme twice", file, name)
+    return schemes
 
 
 def _vec(v, n, file, name, low=-math.inf, strict_low=False, scalar_ok=True):
@@ -181,26 +204,26 @@ def _vec(v, n, file, name, low=-math.inf, strict_low=False, scalar_ok=True):
     if not isinstance(v, list) or len(v) != n:
         got = f"{len(v)} entries" if isinstance(v, list) else repr(v)
         what = f"a number or a list of {n} numbers" if scalar_ok else f"a list of {n} numbers"
-        raise _err(f"must be {what} (got {got})", file, name)
+        raise field_error(f"must be {what} (got {got})", file, name)
     return np.array([_num(x, file, f"{name}[{i}]", low, strict_low) for i, x in enumerate(v)])
 
 
 def _sinusoids(d, n, file, name) -> SinusoidSum:
-    d = _table(d, name, {"offset", "joints"}, file, required=("joints",))
+    d = table_field(d, name, {"offset", "joints"}, file, required=("joints",))
     joints = d["joints"]
     if not isinstance(joints, list) or len(joints) != n:
-        raise _err(f"must be a list of {n} lists of terms, one per joint", file, f"{name}.joints")
+        raise field_error(f"must be a list of {n} lists of terms, one per joint", file, f"{name}.joints")
     out = []
     for j, terms in enumerate(joints):
         if not isinstance(terms, list):
-            raise _err("must be a list of terms {amplitude, omega, phase, kind}", file, f"{name}.joints[{j}]")
+            raise field_error("must be a list of terms {amplitude, omega, phase, kind}", file, f"{name}.joints[{j}]")
         ts = []
         for k, t in enumerate(terms):
             tn = f"{name}.joints[{j}][{k}]"
-            t = _table(t, tn, {"amplitude", "omega", "phase", "kind"}, file, required=("amplitude", "omega"))
+            t = table_field(t, tn, {"amplitude", "omega", "phase", "kind"}, file, required=("amplitude", "omega"))
             kind = t.get("kind", "sin")
             if kind not in ("sin", "cos"):
-                raise _err(f"must be sin or cos (got {kind!r})", file, f"{tn}.kind")
+                raise field_error(f"must be sin or cos (got {kind!r})", file, f"{tn}.kind")
             ts.append(Sinusoid(_num(t["amplitude"], file, f"{tn}.amplitude"),
                                _num(t["omega"], file, f"{tn}.omega", 0.0),
                                _num(t.get("phase", 0.0), file, f"{tn}.phase"), kind))
@@ -244,89 +267,83 @@ def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
                     base: Path | None = None) -> Study:
     """Validate a parsed study file (see ``studies/paper.toml`` for the schema)."""
     f = source
-    _table(data, "", TOP, f, required=("name", "plant", "model", "trajectory", "gains"))
+    table_field(data, "", TOP, f, required=("name", "plant", "model", "trajectory", "gains"))
     name = data["name"]
     if not valid_name(name):
-        raise _err(f"must be a name of {NAME_RULE} (got {name!r})", f, "name")
+        raise field_error(f"must be a name of {NAME_RULE} (got {name!r})", f, "name")
     robots = {}
     for key in ("plant", "model"):
         if not isinstance(data[key], str) or not data[key]:
-            raise _err(f"must be a robot file path or a shipped robot's name (got {data[key]!r})", f, key)
+            raise field_error(f"must be a robot file path or a shipped robot's name (got {data[key]!r})", f, key)
         try:  # a robot that is not there is the study's error; a bad robot file is the robot file's
             path = resolve_robot(data[key], base)
         except InputError as exc:
-            raise _err(f"{data[key]!r}: {exc.reason}", f, key) from None
+            raise field_error(f"{data[key]!r}: {exc.reason}", f, key) from None
         robots[key] = load_robot(path, strict=strict)
     plant, model = robots["plant"], robots["model"]
     n = plant.n
     if model.n != n:
-        raise _err(f"has {model.n} joints but the plant has {n}", f, "model")
-    schemes = data.get("schemes", list(SCHEMES))
-    if not isinstance(schemes, list) or not schemes:
-        raise _err(f"must be a non-empty list of schemes from {', '.join(SCHEMES)}", f, "schemes")
-    for s in schemes:
-        if s not in SCHEMES:
-            raise _err(f"unknown scheme {s!r}; allowed: {', '.join(SCHEMES)}", f, "schemes")
-    if len(set(schemes)) != len(schemes):
-        raise _err("lists a scheme twice", f, "schemes")
+        raise field_error(f"has {model.n} joints but the plant has {n}", f, "model")
+    schemes = schemes_field(data.get("schemes", list(SCHEMES)), f)
 
-    tr = _table(data["trajectory"], "trajectory", {"period", "offset", "joints"}, f, required=("period", "joints"))
+    tr = table_field(data["trajectory"], "trajectory", {"period", "offset", "joints"}, f, required=("period", "joints"))
     period = _num(tr["period"], f, "trajectory.period", 0.0, strict_low=True)
     trajectory = _sinusoids({k: v for k, v in tr.items() if k != "period"}, n, f, "trajectory")
     dist = data.get("disturbance", {"joints": [[] for _ in range(n)]})
     disturbance = _sinusoids(dist, n, f, "disturbance")
 
-    g = _table(data["gains"], "gains", {"Kp", "Kv"}, f, required=("Kp", "Kv"))
+    g = table_field(data["gains"], "gains", {"Kp", "Kv"}, f, required=("Kp", "Kv"))
     Kp = _vec(g["Kp"], n, f, "gains.Kp", 0.0, strict_low=True)
     Kv = _vec(g["Kv"], n, f, "gains.Kv", 0.0, strict_low=True)
 
-    d = _table(data.get("design", {}), "design", {"Q", "R", "epsilon", "epsilon_tanh", "lambda", "L", "theta0"}, f)
+    d = table_field(data.get("design", {}), "design", {"Q", "R", "epsilon", "epsilon_tanh", "lambda", "L", "theta0"}, f)
     Q = np.diag(_vec(d.get("Q", 1000.0), 2 * n, f, "design.Q", 0.0, strict_low=True))
     R = np.diag(_vec(d.get("R", 0.05), n, f, "design.R", 0.0, strict_low=True))
     epsilon = _num(d.get("epsilon", 20.0), f, "design.epsilon", 0.0, strict_low=True)
     epsilon_tanh = _num(d.get("epsilon_tanh", epsilon), f, "design.epsilon_tanh", 0.0, strict_low=True)
     lam = _num(d.get("lambda", 1.0), f, "design.lambda", 0.0)
 
-    fz = _table(data.get("fuzzy", {}), "fuzzy", {"inputs", "centres", "sigma", "max_rules"}, f)
+    fz = table_field(data.get("fuzzy", {}), "fuzzy", {"inputs", "centres", "sigma", "max_rules"}, f)
     default_inputs = [v for j in range(1, n + 1) for v in (f"q{j}", f"dq{j}")]
     inputs = fz.get("inputs", default_inputs)
     allowed_inputs = set(default_inputs)
     if not isinstance(inputs, list) or not inputs:
-        raise _err(f"must be a non-empty list of names from {', '.join(default_inputs)}", f, "fuzzy.inputs")
+        raise field_error(f"must be a non-empty list of names from {', '.join(default_inputs)}", f, "fuzzy.inputs")
     for x in inputs:
         if not isinstance(x, str) or x not in allowed_inputs:
-            raise _err(f"unknown input {x!r}; allowed: {', '.join(default_inputs)}", f, "fuzzy.inputs")
+            raise field_error(f"unknown input {x!r}; allowed: {', '.join(default_inputs)}", f, "fuzzy.inputs")
     if len(set(inputs)) != len(inputs):
-        raise _err("lists an input twice", f, "fuzzy.inputs")
+        raise field_error("lists an input twice", f, "fuzzy.inputs")
     centres = fz.get("centres", [-1.0, -0.5, 0.0, 0.5, 1.0])
     if not isinstance(centres, list) or not centres:
-        raise _err("must be a non-empty list of numbers", f, "fuzzy.centres")
+        raise field_error("must be a non-empty list of numbers", f, "fuzzy.centres")
     centres = tuple(_num(c, f, f"fuzzy.centres[{i}]") for i, c in enumerate(centres))
     sigma = _num(fz.get("sigma", 0.2124), f, "fuzzy.sigma", 0.0, strict_low=True)
     max_rules = fz.get("max_rules", DEFAULT_MAX_RULES)
     if isinstance(max_rules, bool) or not isinstance(max_rules, int) or not 1 <= max_rules <= MAX_RULES_LIMIT:
-        raise _err(f"must be an integer in [1, {MAX_RULES_LIMIT}] (got {max_rules!r})", f, "fuzzy.max_rules")
+        raise field_error(f"must be an integer in [1, {MAX_RULES_LIMIT}] (got {max_rules!r})", f, "fuzzy.max_rules")
     fuzzy = FuzzySpec(tuple(inputs), centres, sigma, max_rules)
     M = fuzzy.rules
     # checked for every study, adaptive schemes or not: design.L and design.theta0 hold one number per rule
     if M > max_rules:
-        raise _err(f"the full grid of {len(centres)} labels over {len(inputs)} inputs has {M} rules, above "
-                   f"fuzzy.max_rules = {max_rules}: use fewer fuzzy.inputs (e.g. only the dq's) or fewer "
-                   "fuzzy.centres, or raise fuzzy.max_rules", f, "fuzzy.inputs")
+        raise field_error(f"the full grid of {len(centres)} labels over {len(inputs)} inputs has {M} rules, above "
+                          f"fuzzy.max_rules = {max_rules}: use fewer fuzzy.inputs (e.g. only the dq's) or fewer "
+                          "fuzzy.centres, or raise fuzzy.max_rules", f, "fuzzy.inputs")
     L = _vec(d.get("L", 1e6), M, f, "design.L", 0.0)
     theta0 = _vec(d.get("theta0", 0.0), M, f, "design.theta0")
 
-    ini = _table(data.get("initial", {}), "initial", {"q0", "dq0"}, f)
+    ini = table_field(data.get("initial", {}), "initial", {"q0", "dq0"}, f)
     q0 = _vec(ini.get("q0", 0.0), n, f, "initial.q0")
     dq0 = _vec(ini.get("dq0", 0.0), n, f, "initial.dq0")
 
-    sim = _table(data.get("simulation", {}), "simulation", {"horizon", "periods", "dt", "window", "rtol", "atol"}, f)
+    sim = table_field(data.get("simulation", {}), "simulation", {"horizon", "periods", "dt", "window", "rtol", "atol"},
+                      f)
     if "horizon" in sim and "periods" in sim:
-        raise _err("give either simulation.horizon (s) or simulation.periods, not both", f, "simulation.horizon")
+        raise field_error("give either simulation.horizon (s) or simulation.periods, not both", f, "simulation.horizon")
     if "periods" in sim:
         horizon = _num(sim["periods"], f, "simulation.periods", 1.0) * period
         if horizon > MAX_MAGNITUDE:
-            raise _err(f"gives a horizon of {horizon:g} s, beyond {MAX_MAGNITUDE:g} s", f, "simulation.periods")
+            raise field_error(f"gives a horizon of {horizon:g} s, beyond {MAX_MAGNITUDE:g} s", f, "simulation.periods")
     else:
         horizon = _num(sim.get("horizon", 20 * period), f, "simulation.horizon", 0.0, strict_low=True)
     dt = _num(sim.get("dt", 0.01), f, "simulation.dt", 0.0, strict_low=True)
@@ -345,23 +362,24 @@ def check_timing(study: Study, window=None) -> Study:
     f = study.source
     horizon, period, dt = study.horizon, study.period, study.dt
     if not math.isfinite(horizon) or horizon > MAX_MAGNITUDE:
-        raise _err(f"must be at most {MAX_MAGNITUDE:g} s (got {horizon:g})", f, "simulation.horizon")
+        raise field_error(f"must be at most {MAX_MAGNITUDE:g} s (got {horizon:g})", f, "simulation.horizon")
     if horizon < period - 1e-12:
-        raise _err(f"horizon {horizon:g} s is shorter than one period of the trajectory ({period:g} s)", f,
-                   "simulation.horizon")
+        raise field_error(f"horizon {horizon:g} s is shorter than one period of the trajectory ({period:g} s)", f,
+                          "simulation.horizon")
     if dt > period / 10:
-        raise _err(f"must be at most a tenth of the period ({period / 10:g} s; got {dt:g})", f, "simulation.dt")
+        raise field_error(f"must be at most a tenth of the period ({period / 10:g} s; got {dt:g})", f, "simulation.dt")
     too_many = memory_problem(study, horizon)
     if too_many:
-        raise _err(f"{too_many}: choose a larger dt or a shorter horizon", f, "simulation.dt")
+        raise field_error(f"{too_many}: choose a larger dt or a shorter horizon", f, "simulation.dt")
     window = study.window if window is None else window
     if not isinstance(window, (list, tuple)) or len(window) != 2:
-        raise _err("must be [t0, t1] in seconds", f, "simulation.window")
+        raise field_error("must be [t0, t1] in seconds", f, "simulation.window")
     t0, t1 = (_num(w, f, "simulation.window") for w in window)
     if not (0.0 <= t0 < t1 <= horizon + 1e-9):
-        raise _err(f"[{t0:g}, {t1:g}] must satisfy 0 ≤ t0 < t1 ≤ horizon = {horizon:g} s", f, "simulation.window")
+        raise field_error(f"[{t0:g}, {t1:g}] must satisfy 0 ≤ t0 < t1 ≤ horizon = {horizon:g} s", f,
+                          "simulation.window")
     if t1 - t0 < 2 * dt:
-        raise _err(f"must span at least two output steps ({2 * dt:g} s)", f, "simulation.window")
+        raise field_error(f"must span at least two output steps ({2 * dt:g} s)", f, "simulation.window")
     study = replace(study, window=(t0, min(t1, horizon)))
     if any(s in ("fbc", "ffc", "fuzzy") for s in study.schemes):
         from .hinf import solve_riccati  # raises InputError naming ε, R and Q
