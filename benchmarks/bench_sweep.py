@@ -36,6 +36,7 @@ import time
 from pathlib import Path
 
 from armgen.runtime import sweep as S
+from armgen.runtime.sweep_file import load_sweep
 
 HERE = Path(__file__).resolve().parent
 
@@ -81,7 +82,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        sw = S.load_sweep(sweep_file(tmp, a.points, a.horizon, a.scheme))
+        sw = load_sweep(sweep_file(tmp, a.points, a.horizon, a.scheme))
         n = len(sw.runs)
         t_serial, rows = serial(sw)
         sim = sum(r["wall_time"] for r in rows)

@@ -1,6 +1,7 @@
 """``armgen sweep SWEEP.toml [--scheduler ADDRESS] [--out DIR] [--workers N]``: a parameter sweep on Dask.
 
-See :mod:`armgen.runtime.sweep` for the sweep file schema and the output folder.
+See :mod:`armgen.runtime.sweep_file` for the sweep file schema and :mod:`armgen.runtime.sweep` for the
+output folder.
 """
 
 from __future__ import annotations
@@ -35,37 +36,40 @@ def add_parser(sub):
 
 def run(args) -> int:
     """Run the sweep, then report; exit 1 when batches were lost (rerun to retry them)."""
-    from . import sweep as sw_mod
+    from .study_writer import write_best_study
+    from .sweep import rows_by_id, run_sweep
+    from .sweep_file import load_sweep
+    from .sweep_report import best_point, evaluate, format_point, plot_tradeoff, summary, write_tables
     if args.workers is not None and args.workers < 1:
         raise InputError(f"must be a positive integer (got {args.workers})", field="--workers")
     if args.workers is not None and args.scheduler:
         raise InputError("--workers applies to the embedded cluster only; omit it with --scheduler",
                          field="--workers")
-    sw = sw_mod.load_sweep(args.sweep)
+    sw = load_sweep(args.sweep)
     out = Path(args.out)
-    res = sw_mod.run_sweep(sw, out, scheduler=args.scheduler, workers=args.workers, progress=not args.quiet,
-                           timeout=args.timeout)
-    rows = sw_mod.rows_by_id(sw, res.table)
-    evals = sw_mod.evaluate(sw, rows)
-    sw_mod.write_tables(sw, rows, evals, out)
-    sw_mod.plot_tradeoff(sw, rows, evals, out / "tradeoff.png")
+    res = run_sweep(sw, out, scheduler=args.scheduler, workers=args.workers, progress=not args.quiet,
+                    timeout=args.timeout)
+    rows = rows_by_id(sw, res.table)
+    evals = evaluate(sw, rows)
+    write_tables(sw, rows, evals, out)
+    plot_tradeoff(sw, rows, evals, out / "tradeoff.png")
     print(f"{res.total} runs: {res.skipped} already done, {res.computed} computed now"
           + (f", {res.lost} batches lost" if res.lost else ""))
-    print(sw_mod.summary(sw, rows, evals))
-    best = sw_mod.best_point(evals)
+    print(summary(sw, rows, evals))
+    best = best_point(evals)
     if best is None:
         print("no point meets the constraints; see points.csv for what each violates")
         near = [e for e in evals if e["complete"] and e["violations"] and not e["violations"].startswith("not ok")]
         if near:
             e = min(near, key=lambda e: (e["violations"].count(";"), e["objective"]))
             print("closest (fewest violations):")
-            print(sw_mod.format_point(sw, rows, evals, e["point"]))
+            print(format_point(sw, rows, evals, e["point"]))
             print(f"  violates: {e['violations']}")
     else:
         print("best point meeting the constraints:")
-        print(sw_mod.format_point(sw, rows, evals, best["point"]))
+        print(format_point(sw, rows, evals, best["point"]))
         try:
-            path = sw_mod.write_best_study(sw, best, out / "best_study.toml")
+            path = write_best_study(sw, best, out / "best_study.toml")
             print(f"wrote {path} (armgen table1 --study {path})")
         except (InputError, ArmgenError) as exc:
             print(f"armgen: warning: could not write the best study: {exc}", file=sys.stderr)

@@ -17,6 +17,9 @@ import pytest
 from sweep_helpers import write_small
 
 from armgen.runtime import sweep as S
+from armgen.runtime.study_writer import write_best_study
+from armgen.runtime.sweep_file import load_sweep
+from armgen.runtime.sweep_report import best_point, evaluate, plot_tradeoff, write_tables
 
 PERIOD = 2 * math.pi
 
@@ -67,26 +70,26 @@ def _check_failing_sweep(sw, table):
 
 
 def test_local_cluster_two_workers_failures_recorded(tmp_path):
-    sw = S.load_sweep(write_small(tmp_path, "batch = 1\n" + FAILING))
+    sw = load_sweep(write_small(tmp_path, "batch = 1\n" + FAILING))
     assert len(sw.runs) == 8            # 6 fbc + 2 references (max_steps changes the reference too)
     res = S.run_sweep(sw, tmp_path / "out", workers=2, progress=False)
     assert (res.total, res.skipped, res.computed, res.lost) == (8, 0, 8, 0)
     rows = _check_failing_sweep(sw, res.table)
     assert len({r["worker"] for r in rows.values()}) == 2
     assert len(list((tmp_path / "out" / "parts").glob("part-*.parquet"))) == 8
-    evals = S.evaluate(sw, rows)
+    evals = evaluate(sw, rows)
     feasible = [e for e in evals if e["feasible"]]
     assert {(e["epsilon"], e["max_steps"]) for e in feasible} <= {(5.0, 100000.0), (20.0, 100000.0)}
     assert all("not ok" in e["violations"] for e in evals if e["max_steps"] == 20 or e["epsilon"] == 0.01)
     # the report files
-    S.write_tables(sw, rows, evals, tmp_path / "out")
-    S.plot_tradeoff(sw, rows, evals, tmp_path / "out" / "tradeoff.png")
+    write_tables(sw, rows, evals, tmp_path / "out")
+    plot_tradeoff(sw, rows, evals, tmp_path / "out" / "tradeoff.png")
     assert pq.read_table(tmp_path / "out" / "results.parquet").num_rows == 8
     assert (tmp_path / "out" / "tradeoff.png").read_bytes()[:4] == b"\x89PNG"
-    best = S.best_point(evals)
+    best = best_point(evals)
     if feasible:
         from armgen.derive.study import load_study
-        path = S.write_best_study(sw, best, tmp_path / "elsewhere" / "best.toml")
+        path = write_best_study(sw, best, tmp_path / "elsewhere" / "best.toml")
         st = load_study(path)
         assert st.epsilon == best["epsilon"] and st.plant.name == "two_link_paper"
 
@@ -127,7 +130,7 @@ def dask_cluster(tmp_path):
 
 def test_separate_scheduler_and_workers(tmp_path, dask_cluster):
     assert dask_cluster.startswith("tcp://127.0.0.1:")
-    sw = S.load_sweep(write_small(tmp_path, FAILING))
+    sw = load_sweep(write_small(tmp_path, FAILING))
     res = S.run_sweep(sw, tmp_path / "out", scheduler=dask_cluster, progress=False)
     assert (res.computed, res.lost) == (8, 0)
     rows = _check_failing_sweep(sw, res.table)
@@ -144,7 +147,7 @@ grid = [ { name = "epsilon", grid = "log", from = 5, to = 50, count = 6 }, { nam
 
 def test_resume_after_kill_loses_and_recomputes_nothing(tmp_path):
     path = write_small(tmp_path, RESUME)
-    sw = S.load_sweep(path)
+    sw = load_sweep(path)
     total = len(sw.runs)
     assert total == 19
     out = tmp_path / "out"

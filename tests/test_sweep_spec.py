@@ -13,8 +13,10 @@ from sweep_helpers import write_small
 from armgen.derive.closed_loop import build_closed_loop
 from armgen.derive.errors import InputError
 from armgen.derive.study import load_study
-from armgen.runtime import sweep as S
 from armgen.runtime.cli import main
+from armgen.runtime.study_writer import to_toml
+from armgen.runtime.sweep_file import load_sweep
+from armgen.runtime.sweep_params import point_parameters
 
 GOOD = """
 schemes = ["fbc"]
@@ -23,7 +25,7 @@ grid = [ { name = "epsilon", grid = "log", from = 1, to = 100, count = 3 }, { na
 
 
 def test_grid_points_runs_and_reference_dedup(tmp_path):
-    sw = S.load_sweep(write_small(tmp_path, GOOD))
+    sw = load_sweep(write_small(tmp_path, GOOD))
     assert [a.values for a in sw.grid][0] == pytest.approx((1.0, 10.0, 100.0))
     assert len(sw.points) == 6
     # one fbc run per point; the uncompensated reference ignores epsilon and R: a single run
@@ -31,7 +33,7 @@ def test_grid_points_runs_and_reference_dedup(tmp_path):
     assert sum(r.role == "reference" for r in sw.runs) == 1
     assert len({r.run_id for r in sw.runs}) == 7
     # ids are stable: loading the same file again gives the same ids
-    assert [r.run_id for r in S.load_sweep(write_small(tmp_path, GOOD)).runs] == [r.run_id for r in sw.runs]
+    assert [r.run_id for r in load_sweep(write_small(tmp_path, GOOD)).runs] == [r.run_id for r in sw.runs]
 
 
 def test_latin_hypercube_strata_and_seed(tmp_path):
@@ -42,27 +44,27 @@ count = 10
 seed = 7
 axes = [ { name = "plant.mass", spread = 0.2 }, { name = "disturbance", from = 0.5, to = 2.0 } ]
 """
-    sw = S.load_sweep(write_small(tmp_path, body))
+    sw = load_sweep(write_small(tmp_path, body))
     assert sw.columns == ["plant.link1.mass", "plant.link2.mass", "disturbance"]
     assert len(sw.points) == 10
     for c, (lo, hi) in zip(sw.columns, [(0.8, 1.2), (0.8, 1.2), (0.5, 2.0)]):
         x = np.array([p[c] for p in sw.points])
         strata = np.floor((x - lo) / (hi - lo) * 10).astype(int)
         assert sorted(strata) == list(range(10))      # one sample in each tenth of the range
-    again = S.load_sweep(write_small(tmp_path, body))
+    again = load_sweep(write_small(tmp_path, body))
     assert again.points == sw.points
-    other = S.load_sweep(write_small(tmp_path, body.replace("seed = 7", "seed = 8")))
+    other = load_sweep(write_small(tmp_path, body.replace("seed = 7", "seed = 8")))
     assert other.points != sw.points
     # every sample changes the plant, so each needs its own reference run
     assert sum(r.role == "reference" for r in sw.runs) == 10
 
 
 def test_design_point_parameters_equal_a_rebuilt_closed_loop(tmp_path):
-    sw = S.load_sweep(write_small(tmp_path, GOOD))
+    sw = load_sweep(write_small(tmp_path, GOOD))
     study = sw.study
     cl = build_closed_loop(study, "fbc")
     values = {"epsilon": 5.0, "R": 0.2, "L": 1e4, "lambda": 0.3, "Q_scale": 2.0, "Kp": 80.0}
-    p = S.point_parameters(study, cl, values)
+    p = point_parameters(study, cl, values)
     ref = build_closed_loop(study.with_design(epsilon=5.0, epsilon_tanh=5.0, R=np.eye(2) * 0.2, Q=study.Q * 2,
                                               L=np.full(study.fuzzy.rules, 1e4), lam=0.3, Kp=np.full(2, 80.0)),
                             "fbc")
@@ -71,11 +73,11 @@ def test_design_point_parameters_equal_a_rebuilt_closed_loop(tmp_path):
 
 
 def test_plant_point_parameters_equal_a_rebuilt_closed_loop(tmp_path):
-    sw = S.load_sweep(write_small(tmp_path, GOOD))
+    sw = load_sweep(write_small(tmp_path, GOOD))
     study = sw.study
     cl = build_closed_loop(study, "uncompensated")
     values = {"plant.link2.mass": 1.1, "plant.length": 0.9, "plant.link1.friction": 0.5, "disturbance": 2.0}
-    p = S.point_parameters(study, cl, values)
+    p = point_parameters(study, cl, values)
     links = list(study.plant.links)
     links[0] = dataclasses.replace(links[0], a=links[0].a * 0.9, viscous=links[0].viscous * 0.5,
                                    coulomb=links[0].coulomb * 0.5)
@@ -89,10 +91,10 @@ def test_plant_point_parameters_equal_a_rebuilt_closed_loop(tmp_path):
 
 
 def test_rejected_design_raises_input_error(tmp_path):
-    sw = S.load_sweep(write_small(tmp_path, GOOD))
+    sw = load_sweep(write_small(tmp_path, GOOD))
     cl = build_closed_loop(sw.study, "fbc")
     with pytest.raises(InputError, match="epsilon = 0.01"):
-        S.point_parameters(sw.study, cl, {"epsilon": 0.01})
+        point_parameters(sw.study, cl, {"epsilon": 0.01})
 
 
 @pytest.mark.parametrize("body, field, words", [
@@ -114,7 +116,7 @@ def test_rejected_design_raises_input_error(tmp_path):
 def test_bad_sweep_files_name_the_field(tmp_path, capsys, body, field, words):
     path = write_small(tmp_path, body + "\n")
     with pytest.raises(InputError) as exc:
-        S.load_sweep(path)
+        load_sweep(path)
     assert exc.value.field == field
     assert words in str(exc.value)
     assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 2
@@ -137,11 +139,11 @@ def test_unreachable_scheduler_is_an_input_error(tmp_path, capsys):
 
 
 def test_shipped_sweeps_load():
-    design = S.load_sweep("paper_design")
+    design = load_sweep("paper_design")
     assert set(design.schemes) == {"fuzzy", "fbc", "ffc"} and design.reference == "uncompensated"
     assert {"Q_scale", "R", "epsilon", "lambda", "L"} <= set(design.columns)
     assert design.constraints["min_reduction"]["ffc"] == [246.0, 1050.0]
-    mc = S.load_sweep("paper_montecarlo")
+    mc = load_sweep("paper_montecarlo")
     assert mc.random_method == "lhs" and mc.seed == 1 and len(mc.points) == 64
     assert load_study("paper").horizon > design.horizon == 40.0
 
@@ -150,4 +152,4 @@ def test_toml_writer_round_trips():
     import tomllib
     data = {"name": "x", "n": 3, "f": 1e-6, "v": [1.0, 2.5], "t": {"a": [{"b": 1.0, "c": "cos"}], "d": True},
             "links": [{"mass": 1.0, "dh": {"a": 1.0}}, {"mass": 2.0, "dh": {"a": 0.5}}]}
-    assert tomllib.loads(S.to_toml(data, "header\nline 2")) == data
+    assert tomllib.loads(to_toml(data, "header\nline 2")) == data

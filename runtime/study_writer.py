@@ -1,0 +1,119 @@
+"""The best point of a sweep as a study file (with its scaled plant robot file), and the small TOML writer
+it uses."""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from armgen.derive.study import load_study
+
+from .sweep_axes import plant_blocks
+from .sweep_file import Sweep
+from .sweep_params import design_of
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        v = float(v)
+        if not math.isfinite(v):
+            raise ValueError(f"cannot write {v} to TOML")
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v, ensure_ascii=False)
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{_toml_key(k)} = {_toml_value(x)}" for k, x in v.items()) + " }"
+    raise TypeError(f"cannot write {type(v).__name__} to TOML")
+
+
+def _toml_key(k: str) -> str:
+    return k if k.replace("_", "").replace("-", "").isalnum() else json.dumps(k)
+
+
+def to_toml(data: dict, header: str = "") -> str:
+    """A small TOML writer for study and robot files: top-level keys, then one ``[table]`` per dict
+    and ``[[table]]`` per list of dicts (nested values inline)."""
+    lines = [f"# {h}" if h else "#" for h in header.splitlines()] if header else []
+    tables = {k: v for k, v in data.items() if isinstance(v, dict)}
+    arrays = {k: v for k, v in data.items() if isinstance(v, list) and v and all(isinstance(x, dict) for x in v)}
+    for k, v in data.items():
+        if k not in tables and k not in arrays:
+            lines.append(f"{_toml_key(k)} = {_toml_value(v)}")
+    for k, v in tables.items():
+        lines += ["", f"[{_toml_key(k)}]"] + [f"{_toml_key(a)} = {_toml_value(b)}" for a, b in v.items()]
+    for k, v in arrays.items():
+        for item in v:
+            lines += ["", f"[[{_toml_key(k)}]]"] + [f"{_toml_key(a)} = {_toml_value(b)}" for a, b in item.items()]
+    return "\n".join(lines) + "\n"
+
+
+def _scaled_plant(sw: Sweep, values: dict) -> dict | None:
+    """The plant robot file's data with the point's plant axes applied (None when the point leaves it alone)."""
+    keys = [k for k in values if k.startswith("plant.") or k == "smoothing"]
+    if not keys:
+        return None
+    data = tomllib.loads(Path(sw.study.plant.source).read_text(encoding="utf-8"))
+    links = data["links"]
+    for k in keys:
+        if k == "smoothing":
+            for ln in links:
+                ln.setdefault("friction", {})["smoothing"] = float(values[k])
+            continue
+        for b in plant_blocks(k, sw.study.n):
+            _, lk, fld = b.split(".")
+            ln = links[int(lk[4:]) - 1]
+            if fld == "mass":
+                ln["mass"] = float(ln["mass"]) * values[k]
+            elif fld == "a":
+                ln["dh"]["a"] = float(ln["dh"]["a"]) * values[k]
+            else:
+                ln.setdefault("friction", {})[fld] = float(ln.get("friction", {}).get(fld, 0.0)) * values[k]
+    data["name"] = f"{data['name']}_sweep"
+    return data
+
+
+def write_best_study(sw: Sweep, best: dict, path: Path) -> Path:
+    """Write the best point as a study file (robot references as absolute paths) and check that it loads."""
+    from .results import write_text
+    path = Path(path).resolve()
+    src = Path(sw.study.source)
+    data = tomllib.loads(src.read_text(encoding="utf-8"))
+    values = {k: best[k] for k in sw.columns}
+    d = design_of(sw.study, values)
+    data["name"] = f"{sw.study.name}_sweep_best"
+    data["description"] = (f"{sw.study.name} with the best point of sweep {sw.source} "
+                           f"(point {best['point']}, objective {best['objective']:.4g})")
+    data["plant"] = str(Path(sw.study.plant.source).resolve())
+    data["model"] = str(Path(sw.study.model.source).resolve())
+    plant = _scaled_plant(sw, values)
+    if plant is not None:
+        ppath = path.with_name(path.stem + "_plant.toml")
+        write_text(ppath, to_toml(plant, f"plant of {path.name}: {sw.study.plant.source} with the sweep's factors"))
+        data["plant"] = str(ppath)
+    L = d["L"]
+    data.setdefault("gains", {}).update(Kp=[float(x) for x in d["Kp"]], Kv=[float(x) for x in d["Kv"]])
+    design = data.setdefault("design", {})
+    design.update(Q=[float(x) for x in np.diag(d["Q"])], R=[float(x) for x in np.diag(d["R"])],
+                  epsilon=d["epsilon"], epsilon_tanh=d["epsilon_tanh"], **{"lambda": d["lam"]},
+                  L=float(L[0]) if np.all(L == L[0]) else [float(x) for x in L])
+    if "disturbance" in values and "disturbance" in data:
+        for terms in data["disturbance"]["joints"]:
+            for t in terms:
+                t["amplitude"] = float(t["amplitude"]) * values["disturbance"]
+    head = (f"Written by armgen sweep {sw.source}: the best point meeting the constraints.\n"
+            f"Axis values: {json.dumps(values)}\n"
+            f"The sweep ran a horizon of {sw.horizon:g} s (window {sw.window[0]:g}-{sw.window[1]:g} s); "
+            "[simulation] below is the study's own.")
+    write_text(path, to_toml(data, head))
+    load_study(path)   # it must load (InputError otherwise)
+    return path

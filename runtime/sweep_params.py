@@ -1,0 +1,73 @@
+"""The closed loop's parameter vector at a sweep point.
+
+One closed loop serves a whole sweep: every varied quantity is an entry of the closed loop's
+parameter vector ``p`` (:mod:`armgen.derive.closed_loop`). Design constants are applied by solving
+eq. 21 again (:func:`armgen.derive.hinf.solve_riccati`) and writing the ``Kp``, ``Kv``, ``Rinv``, ``P``,
+``epsilon_tanh``, ``lambda`` and ``L`` blocks; plant uncertainty scales the ``plant.link<i>.<field>``
+entries and ``disturbance_scale``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from armgen.derive.study import Study
+
+from .sweep_axes import plant_blocks
+
+
+def design_of(study: Study, values: dict) -> dict:
+    """The design constants at a point: Q (2n x 2n), R (n x n), epsilon, epsilon_tanh, lam, L (per rule),
+    Kp, Kv (per joint); unswept ones are the study's."""
+    n = study.n
+    Q = study.Q.copy()
+    if "Q" in values:
+        Q = np.eye(2 * n) * values["Q"]
+    if "Q_scale" in values:
+        Q = Q * values["Q_scale"]
+    R = np.eye(n) * values["R"] if "R" in values else study.R.copy()
+    eps = values.get("epsilon", study.epsilon)
+    if "epsilon_tanh" in values:
+        eps_t = values["epsilon_tanh"]
+    elif study.epsilon_tanh == study.epsilon:
+        eps_t = eps
+    else:
+        eps_t = study.epsilon_tanh
+    return {"Q": Q, "R": R, "epsilon": float(eps), "epsilon_tanh": float(eps_t),
+            "lam": float(values.get("lambda", study.lam)),
+            "L": np.full(study.fuzzy.rules, values["L"]) if "L" in values else study.L.copy(),
+            "Kp": np.full(n, values["Kp"]) if "Kp" in values else study.Kp.copy(),
+            "Kv": np.full(n, values["Kv"]) if "Kv" in values else study.Kv.copy()}
+
+
+def point_parameters(study: Study, cl, values: dict) -> np.ndarray:
+    """The closed loop's ``p`` at a point: the study's values with the point's axes applied.
+
+    Raises :class:`InputError` when eq. 21 has no admissible solution for the point's design.
+    """
+    from armgen.derive.hinf import solve_riccati
+    lay, p, n = cl.layout, cl.p_value.copy(), study.n
+    blocks = {b for b, _ in lay.blocks}
+    for k, v in values.items():
+        if k.startswith("plant."):
+            for b in plant_blocks(k, n):
+                if b in blocks:
+                    p[lay.slice(b)] *= v
+        elif k == "smoothing":
+            for i in range(1, n + 1):
+                if f"plant.link{i}.smoothing" in blocks:
+                    p[lay.slice(f"plant.link{i}.smoothing")] = v
+        elif k == "disturbance":
+            p[lay.slice("disturbance_scale")] *= v
+    d = design_of(study, values)
+    p[lay.slice("Kp")], p[lay.slice("Kv")] = d["Kp"], d["Kv"]
+    if cl.controller != "ctc":
+        A = np.block([[np.zeros((n, n)), np.eye(n)], [-np.diag(d["Kp"]), -np.diag(d["Kv"])]])
+        B = np.vstack([np.zeros((n, n)), np.eye(n)])
+        P = solve_riccati(A, B, d["Q"], d["R"], d["epsilon"])
+        p[lay.slice("Rinv")] = 1.0 / np.diag(d["R"])
+        p[lay.slice("P")] = P.ravel()
+        p[lay.slice("epsilon_tanh")] = d["epsilon_tanh"]
+        p[lay.slice("lambda")] = d["lam"]
+        p[lay.slice("L")] = d["L"]
+    return p
