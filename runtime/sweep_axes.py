@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from armgen.derive.errors import InputError
+from armgen.derive.study import field_error, table_field
 
 DESIGN_AXES = ("Q", "Q_scale", "R", "epsilon", "epsilon_tanh", "lambda", "L", "Kp", "Kv", "smoothing", "max_steps")
 PLANT_FIELDS = {"mass": ("mass",), "length": ("a",), "a": ("a",), "viscous": ("viscous",),
@@ -26,46 +26,34 @@ class Axis:
     log: bool = False
 
 
-def _err(msg, file, fld):
-    return InputError(msg, file=file, field=fld)
-
-
 def number_field(v, file, fld, *, positive=False, nonneg=False):
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
-        raise _err(f"must be a finite number (got {v!r})", file, fld)
+        raise field_error(f"must be a finite number (got {v!r})", file, fld)
     v = float(v)
     if positive and v <= 0:
-        raise _err(f"must be > 0 (got {v:g})", file, fld)
+        raise field_error(f"must be > 0 (got {v:g})", file, fld)
     if nonneg and v < 0:
-        raise _err(f"must be >= 0 (got {v:g})", file, fld)
+        raise field_error(f"must be >= 0 (got {v:g})", file, fld)
     return v
 
 
 def count_field(v, file, fld):
     if isinstance(v, bool) or not isinstance(v, int):
-        raise _err(f"must be a positive integer (got {v!r})", file, fld)
+        raise field_error(f"must be a positive integer (got {v!r})", file, fld)
     if v < 1:
-        raise _err(f"must be a positive integer (got {v})", file, fld)
+        raise field_error(f"must be a positive integer (got {v})", file, fld)
     return v
 
 
 def _check_table(d, fld, allowed, file, required=()):
-    if not isinstance(d, dict):
-        raise _err(f"must be a table (got {d!r})", file, fld)
-    unknown = sorted(set(d) - set(allowed))
-    if unknown:
-        raise _err(f"unknown key {unknown[0]!r}; allowed: {', '.join(sorted(allowed))}", file,
-                   f"{fld}.{unknown[0]}" if fld else unknown[0])
-    for r in required:
-        if r not in d:
-            raise _err("missing (required)", file, f"{fld}.{r}" if fld else r)
-    return d
+    """:func:`armgen.derive.study.table_field` with the sweep file's wording for an unknown key."""
+    return table_field(d, fld, allowed, file, required, unknown_msg="unknown key {key!r}")
 
 
 def _axis_kind(name: str, n: int, file: str, fld: str) -> str:
     """'design', 'plant' (all links), 'link' (one link) or 'disturbance'; InputError for unknown names."""
     if not isinstance(name, str):
-        raise _err(f"must be a string (got {name!r})", file, fld)
+        raise field_error(f"must be a string (got {name!r})", file, fld)
     if name in DESIGN_AXES:
         return "design"
     if name == "disturbance":
@@ -76,10 +64,10 @@ def _axis_kind(name: str, n: int, file: str, fld: str) -> str:
     if len(parts) == 3 and parts[0] == "plant" and parts[1].startswith("link") and parts[2] in PLANT_FIELDS:
         idx = parts[1][4:]
         if not idx.isdigit() or not 1 <= int(idx) <= n:
-            raise _err(f"unknown axis {name!r}: links are numbered 1..{n}", file, fld)
+            raise field_error(f"unknown axis {name!r}: links are numbered 1..{n}", file, fld)
         return "link"
     allowed = list(DESIGN_AXES) + ["disturbance"] + [f"plant.{f}" for f in PLANT_FIELDS] + ["plant.link<i>.<field>"]
-    raise _err(f"unknown axis {name!r}; allowed: {', '.join(allowed)}", file, fld)
+    raise field_error(f"unknown axis {name!r}; allowed: {', '.join(allowed)}", file, fld)
 
 
 def _check_value(name: str, v: float, file: str, fld: str) -> float:
@@ -88,7 +76,7 @@ def _check_value(name: str, v: float, file: str, fld: str) -> float:
         return number_field(v, file, fld, nonneg=True)
     if name == "max_steps":
         if float(v) != int(v) or v < 1:
-            raise _err(f"max_steps values must be positive integers (got {v!r})", file, fld)
+            raise field_error(f"max_steps values must be positive integers (got {v!r})", file, fld)
         return float(int(v))
     return number_field(v, file, fld, positive=True)
 
@@ -100,33 +88,33 @@ def parse_grid_axis(d, i, n, file) -> Axis:
     _axis_kind(name, n, file, f"{fld}.name")
     if "values" in d:
         if any(k in d for k in ("grid", "from", "to", "count")):
-            raise _err("give either values or grid/from/to/count, not both", file, f"{fld}.values")
+            raise field_error("give either values or grid/from/to/count, not both", file, f"{fld}.values")
         vals = d["values"]
         if not isinstance(vals, list) or not vals:
-            raise _err("empty range: must be a non-empty list of numbers", file, f"{fld}.values")
+            raise field_error("empty range: must be a non-empty list of numbers", file, f"{fld}.values")
         vals = [number_field(v, file, f"{fld}.values[{k}]") for k, v in enumerate(vals)]
     else:
         for r in ("from", "to", "count"):
             if r not in d:
-                raise _err("missing (required unless values is given)", file, f"{fld}.{r}")
+                raise field_error("missing (required unless values is given)", file, f"{fld}.{r}")
         kind = d.get("grid", "linear")
         if kind not in ("linear", "log"):
-            raise _err(f"must be 'linear' or 'log' (got {kind!r})", file, f"{fld}.grid")
+            raise field_error(f"must be 'linear' or 'log' (got {kind!r})", file, f"{fld}.grid")
         lo, hi = number_field(d["from"], file, f"{fld}.from"), number_field(d["to"], file, f"{fld}.to")
         count = count_field(d["count"], file, f"{fld}.count")
         if count > 1 and lo == hi:
-            raise _err(f"empty range: from = to = {lo:g} with count = {count}", file, f"{fld}.to")
+            raise field_error(f"empty range: from = to = {lo:g} with count = {count}", file, f"{fld}.to")
         if count == 1 and lo != hi:
-            raise _err("count = 1 needs from = to (or use values = [x])", file, f"{fld}.count")
+            raise field_error("count = 1 needs from = to (or use values = [x])", file, f"{fld}.count")
         if kind == "log":
             if lo <= 0 or hi <= 0:
-                raise _err(f"a log grid needs from > 0 and to > 0 (got {lo:g}, {hi:g})", file, f"{fld}.from")
+                raise field_error(f"a log grid needs from > 0 and to > 0 (got {lo:g}, {hi:g})", file, f"{fld}.from")
             vals = list(np.geomspace(lo, hi, count))
         else:
             vals = list(np.linspace(lo, hi, count))
     vals = [_check_value(name, float(v), file, f"{fld}.values") for v in vals]
     if len(set(vals)) != len(vals):
-        raise _err("lists a value twice", file, f"{fld}.values")
+        raise field_error("lists a value twice", file, f"{fld}.values")
     return Axis(name, tuple(float(v) for v in vals))
 
 
@@ -136,27 +124,28 @@ def parse_random_axis(d, i, n, file) -> list[Axis]:
     name = d["name"]
     kind = _axis_kind(name, n, file, f"{fld}.name")
     if name == "max_steps":
-        raise _err("max_steps can only be a grid axis", file, f"{fld}.name")
+        raise field_error("max_steps can only be a grid axis", file, f"{fld}.name")
     scale = d.get("scale", "linear")
     if scale not in ("linear", "log"):
-        raise _err(f"must be 'linear' or 'log' (got {scale!r})", file, f"{fld}.scale")
+        raise field_error(f"must be 'linear' or 'log' (got {scale!r})", file, f"{fld}.scale")
     if "spread" in d:
         if "from" in d or "to" in d:
-            raise _err("give either spread or from/to, not both", file, f"{fld}.spread")
+            raise field_error("give either spread or from/to, not both", file, f"{fld}.spread")
         s = number_field(d["spread"], file, f"{fld}.spread", positive=True)
         if s >= 1:
-            raise _err(f"must be < 1 (a factor 1 ± spread must stay positive; got {s:g})", file, f"{fld}.spread")
+            raise field_error(f"must be < 1 (a factor 1 ± spread must stay positive; got {s:g})", file,
+                              f"{fld}.spread")
         if kind == "design":
-            raise _err("spread (a relative factor) applies to plant.* and disturbance axes; give from/to for "
-                       "design constants", file, f"{fld}.spread")
+            raise field_error("spread (a relative factor) applies to plant.* and disturbance axes; give from/to for "
+                              "design constants", file, f"{fld}.spread")
         lo, hi = 1.0 - s, 1.0 + s
     else:
         for r in ("from", "to"):
             if r not in d:
-                raise _err("missing (give spread, or from and to)", file, f"{fld}.{r}")
+                raise field_error("missing (give spread, or from and to)", file, f"{fld}.{r}")
         lo, hi = number_field(d["from"], file, f"{fld}.from"), number_field(d["to"], file, f"{fld}.to")
         if not lo < hi:
-            raise _err(f"empty range: from = {lo:g} must be < to = {hi:g}", file, f"{fld}.to")
+            raise field_error(f"empty range: from = {lo:g} must be < to = {hi:g}", file, f"{fld}.to")
         _check_value(name, lo, file, f"{fld}.from")
         _check_value(name, hi, file, f"{fld}.to")
     names = [f"plant.link{j}.{name.split('.')[1]}" for j in range(1, n + 1)] if kind == "plant" else [name]

@@ -62,9 +62,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from armgen.derive.errors import InputError
-from armgen.derive.study import ADAPTIVE, SCHEMES, Study, load_study
+from armgen.derive.study import ADAPTIVE, SCHEMES, Study, field_error, load_study, schemes_field
 
-from .sweep_axes import (Axis, _check_table, _err, count_field, number_field, parse_grid_axis, parse_random_axis,
+from .sweep_axes import (Axis, _check_table, count_field, number_field, parse_grid_axis, parse_random_axis,
                          plant_blocks, sample_points)
 
 TOP = {"study", "schemes", "reference", "horizon", "max_steps", "batch", "grid", "random", "constraints",
@@ -158,35 +158,30 @@ def load_sweep(path: str | Path) -> Sweep:
     _check_table(data, "", TOP, file, required=("study",))
     ref = data["study"]
     if not isinstance(ref, str):
-        raise _err("must be a study file path or a shipped study's name", file, "study")
+        raise field_error("must be a study file path or a shipped study's name", file, "study")
     local = (path.parent / ref)
     try:
         study = load_study(local if local.is_file() else ref)
     except InputError as exc:
-        raise _err(f"cannot load the study: {exc}", file, "study") from None
+        raise field_error(f"cannot load the study: {exc}", file, "study") from None
     n = study.n
 
-    schemes = data.get("schemes", [s for s in study.schemes if s in ADAPTIVE] or list(study.schemes))
-    if not isinstance(schemes, list) or not schemes:
-        raise _err(f"must be a non-empty list of schemes from {', '.join(SCHEMES)}", file, "schemes")
-    for s in schemes:
-        if s not in SCHEMES:
-            raise _err(f"unknown scheme {s!r}; allowed: {', '.join(SCHEMES)}", file, "schemes")
-    if len(set(schemes)) != len(schemes):
-        raise _err("lists a scheme twice", file, "schemes")
+    default_schemes = [s for s in study.schemes if s in ADAPTIVE] or list(study.schemes)
+    schemes = schemes_field(data.get("schemes", default_schemes), file)
     reference = data.get("reference", "uncompensated")
     if not isinstance(reference, str) or (reference and reference not in SCHEMES):
-        raise _err(f"must be a scheme ({', '.join(SCHEMES)}) or \"\" for none (got {reference!r})", file, "reference")
+        raise field_error(f"must be a scheme ({', '.join(SCHEMES)}) or \"\" for none (got {reference!r})", file,
+                          "reference")
     if reference in schemes:
-        raise _err(f"{reference!r} is already among the schemes", file, "reference")
+        raise field_error(f"{reference!r} is already among the schemes", file, "reference")
 
     horizon = study.horizon
     window = study.window
     if "horizon" in data:
         horizon = number_field(data["horizon"], file, "horizon", positive=True)
         if horizon < study.period - 1e-12:
-            raise _err(f"must be at least one period of the trajectory ({study.period:g} s; got {horizon:g})",
-                       file, "horizon")
+            raise field_error(f"must be at least one period of the trajectory ({study.period:g} s; got {horizon:g})",
+                              file, "horizon")
         window = (max(0.0, horizon - study.period), horizon)
     max_steps = data.get("max_steps", DEFAULT_MAX_STEPS)
     max_steps = count_field(max_steps, file, "max_steps")
@@ -194,7 +189,7 @@ def load_sweep(path: str | Path) -> Sweep:
 
     grid_raw = data.get("grid", [])
     if not isinstance(grid_raw, list):
-        raise _err("must be a list of axes { name, grid, from, to, count } or { name, values }", file, "grid")
+        raise field_error("must be a list of axes { name, grid, from, to, count } or { name, values }", file, "grid")
     grid = tuple(parse_grid_axis(d, i, n, file) for i, d in enumerate(grid_raw))
 
     rnd = data.get("random")
@@ -204,21 +199,22 @@ def load_sweep(path: str | Path) -> Sweep:
         _check_table(rnd, "random", {"method", "count", "seed", "axes"}, file, required=("count", "axes"))
         method = rnd.get("method", "lhs")
         if method not in ("lhs", "uniform"):
-            raise _err(f"must be 'lhs' or 'uniform' (got {method!r})", file, "random.method")
+            raise field_error(f"must be 'lhs' or 'uniform' (got {method!r})", file, "random.method")
         count = count_field(rnd["count"], file, "random.count")
         seed = rnd.get("seed", 0)
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise _err(f"must be a non-negative integer (got {seed!r})", file, "random.seed")
+            raise field_error(f"must be a non-negative integer (got {seed!r})", file, "random.seed")
         if not isinstance(rnd["axes"], list) or not rnd["axes"]:
-            raise _err("must be a non-empty list of axes { name, spread } or { name, from, to }", file, "random.axes")
+            raise field_error("must be a non-empty list of axes { name, spread } or { name, from, to }", file,
+                              "random.axes")
         for i, d in enumerate(rnd["axes"]):
             random_axes += parse_random_axis(d, i, n, file)
     if not grid and not random_axes:
-        raise _err("the sweep has no axes: give grid = [...] and/or [random]", file, "grid")
+        raise field_error("the sweep has no axes: give grid = [...] and/or [random]", file, "grid")
     names = [a.name for a in grid] + [a.name for a in random_axes]
     for nm in names:
         if names.count(nm) > 1:
-            raise _err(f"axis {nm!r} is given twice", file, "grid")
+            raise field_error(f"axis {nm!r} is given twice", file, "grid")
 
     constraints = _constraints(data.get("constraints", {}), schemes, reference, n, file)
     objective = _objective(data.get("objective", {}), schemes, reference, file)
@@ -237,30 +233,31 @@ def _constraints(c, schemes, reference, n, file) -> dict:
         if key in c:
             d = _check_table(c[key], f"constraints.{key}", {"ratio", "max"}, file)
             if not d:
-                raise _err("give ratio (× the reference's) and/or max (N m)", file, f"constraints.{key}")
+                raise field_error("give ratio (× the reference's) and/or max (N m)", file, f"constraints.{key}")
             if "ratio" in d and not reference:
-                raise _err("a ratio needs a reference scheme", file, f"constraints.{key}.ratio")
+                raise field_error("a ratio needs a reference scheme", file, f"constraints.{key}.ratio")
             out[key] = {k: number_field(v, file, f"constraints.{key}.{k}", positive=True) for k, v in d.items()}
     allowed = set(schemes) | ({reference} if reference else set())
     if "order" in c:
         order = c["order"]
         if not isinstance(order, list) or len(order) < 2 or any(s not in allowed for s in order):
-            raise _err(f"must be a list of at least two of {', '.join(sorted(allowed))}", file, "constraints.order")
+            raise field_error(f"must be a list of at least two of {', '.join(sorted(allowed))}", file,
+                              "constraints.order")
         out["order"] = list(order)
     if "min_reduction" in c:
         if not reference:
-            raise _err("needs a reference scheme", file, "constraints.min_reduction")
+            raise field_error("needs a reference scheme", file, "constraints.min_reduction")
         d = _check_table(c["min_reduction"], "constraints.min_reduction", set(schemes), file)
         mr = {}
         for s, v in d.items():
             vals = [v] * n if isinstance(v, (int, float)) and not isinstance(v, bool) else v
             if not isinstance(vals, list) or len(vals) != n:
-                raise _err(f"must be a number or a list of {n} numbers", file, f"constraints.min_reduction.{s}")
+                raise field_error(f"must be a number or a list of {n} numbers", file, f"constraints.min_reduction.{s}")
             mr[s] = [number_field(x, file, f"constraints.min_reduction.{s}", positive=True) for x in vals]
         out["min_reduction"] = mr
     cs = c.get("schemes", list(schemes))
     if not isinstance(cs, list) or any(s not in schemes for s in cs):
-        raise _err(f"must be a list of the swept schemes ({', '.join(schemes)})", file, "constraints.schemes")
+        raise field_error(f"must be a list of the swept schemes ({', '.join(schemes)})", file, "constraints.schemes")
     out["schemes"] = list(cs)
     return out
 
@@ -269,15 +266,16 @@ def _objective(o, schemes, reference, file) -> dict:
     _check_table(o, "objective", {"scheme", "metric", "normalise"}, file)
     s = o.get("scheme", schemes[-1])
     if s not in schemes:
-        raise _err(f"must be one of the swept schemes ({', '.join(schemes)}; got {s!r})", file, "objective.scheme")
+        raise field_error(f"must be one of the swept schemes ({', '.join(schemes)}; got {s!r})", file,
+                          "objective.scheme")
     m = o.get("metric", "Ep")
     if m not in ("Ep", "Ev"):
-        raise _err(f"must be 'Ep' or 'Ev' (got {m!r})", file, "objective.metric")
+        raise field_error(f"must be 'Ep' or 'Ev' (got {m!r})", file, "objective.metric")
     norm = o.get("normalise", bool(reference))
     if not isinstance(norm, bool):
-        raise _err("must be true or false", file, "objective.normalise")
+        raise field_error("must be true or false", file, "objective.normalise")
     if norm and not reference:
-        raise _err("normalise needs a reference scheme", file, "objective.normalise")
+        raise field_error("normalise needs a reference scheme", file, "objective.normalise")
     return {"scheme": s, "metric": m, "normalise": norm}
 
 
@@ -289,7 +287,8 @@ def _validate_plant_axes(sw: Sweep, file: str) -> None:
         for a in sw.grid + sw.random_axes:
             for blk in plant_blocks(a.name, sw.study.n):
                 if blk[len("plant."):] not in names and s != "nominal":
-                    raise _err(f"axis {a.name!r}: the plant of scheme {s} has no parameter {blk!r}", file, "grid")
+                    raise field_error(f"axis {a.name!r}: the plant of scheme {s} has no parameter {blk!r}", file,
+                                      "grid")
 
 
 def _enumerate(sw: Sweep) -> None:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from armgen.derive.study import Study
+from armgen.derive.study import Study, error_dynamics
 
 from .sweep_axes import plant_blocks
 
@@ -62,8 +62,7 @@ def point_parameters(study: Study, cl, values: dict) -> np.ndarray:
     d = design_of(study, values)
     p[lay.slice("Kp")], p[lay.slice("Kv")] = d["Kp"], d["Kv"]
     if cl.controller != "ctc":
-        A = np.block([[np.zeros((n, n)), np.eye(n)], [-np.diag(d["Kp"]), -np.diag(d["Kv"])]])
-        B = np.vstack([np.zeros((n, n)), np.eye(n)])
+        A, B = error_dynamics(d["Kp"], d["Kv"])
         P = solve_riccati(A, B, d["Q"], d["R"], d["epsilon"])
         p[lay.slice("Rinv")] = 1.0 / np.diag(d["R"])
         p[lay.slice("P")] = P.ravel()
