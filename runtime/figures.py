@@ -35,6 +35,11 @@ def plot_trajectory(tr: Trajectory, path: Path, title: str | None = None) -> Pat
         for ax in axes[:, j]:
             ax.grid(alpha=0.3)
     fig.suptitle(title or TITLES.get(tr.scheme, tr.scheme))
+    return save_png(fig, path)
+
+
+def save_png(fig, path: Path) -> Path:
+    """Lay out ``fig``, write it as a 110 dpi PNG atomically and close it."""
     fig.tight_layout()
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, format="png")

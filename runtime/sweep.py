@@ -127,18 +127,24 @@ def row_schema(sw: Sweep):
     return pa.schema(fields)
 
 
-def write_part(out_dir: Path, rows: list[dict], schema) -> Path:
-    """Write one part file atomically (temp file + os.replace): ``parts/part-<hash of the run ids>.parquet``."""
+def write_parquet(path: Path, rows: list[dict], schema):
+    """Write ``rows`` (the schema's columns, missing ones null) as a parquet file atomically (temp file +
+    os.replace); returns the pyarrow Table."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     from .results import atomic_path
-    full = [{f.name: r.get(f.name) for f in schema} for r in rows]
-    table = pa.Table.from_pylist(full, schema=schema)
-    h = hashlib.sha256("".join(sorted(r["run_id"] for r in rows)).encode()).hexdigest()[:16]
-    path = Path(out_dir) / "parts" / f"part-{h}.parquet"
+    table = pa.Table.from_pylist([{f.name: r.get(f.name) for f in schema} for r in rows], schema=schema)
     with atomic_path(path) as tmp:
         pq.write_table(table, tmp)
+    return table
+
+
+def write_part(out_dir: Path, rows: list[dict], schema) -> Path:
+    """Write one part file atomically: ``parts/part-<hash of the run ids>.parquet``."""
+    h = hashlib.sha256("".join(sorted(r["run_id"] for r in rows)).encode()).hexdigest()[:16]
+    path = Path(out_dir) / "parts" / f"part-{h}.parquet"
+    write_parquet(path, rows, schema)
     return path
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .sweep import row_schema
+from .sweep import row_schema, write_parquet
 from .sweep_file import Sweep
 
 
@@ -95,7 +95,7 @@ def plot_tradeoff(sw: Sweep, rows: dict[str, dict], evals: list[dict], path: Pat
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .results import atomic_path
+    from .figures import save_png
     n = sw.study.n
     feas = {e["point"]: e["feasible"] for e in evals}
     best = best_point(evals)
@@ -135,11 +135,7 @@ def plot_tradeoff(sw: Sweep, rows: dict[str, dict], evals: list[dict], path: Pat
     ax.set_title(f"sweep of {sw.study.name}: accuracy vs torque ({len(sw.points)} points, {nfail} failed runs)")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7, loc="best")
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
-    return path
+    return save_png(fig, path)
 
 
 def write_tables(sw: Sweep, rows: dict[str, dict], evals: list[dict], out_dir: Path) -> None:
@@ -147,15 +143,9 @@ def write_tables(sw: Sweep, rows: dict[str, dict], evals: list[dict], out_dir: P
     import csv
     import io
 
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    from .results import atomic_path, write_text
-    schema = row_schema(sw)
+    from .results import write_text
     ordered = [rows[r.run_id] for r in sw.runs if r.run_id in rows]
-    table = pa.Table.from_pylist([{f.name: r.get(f.name) for f in schema} for r in ordered], schema=schema)
-    with atomic_path(out_dir / "results.parquet") as tmp:
-        pq.write_table(table, tmp)
+    table = write_parquet(out_dir / "results.parquet", ordered, row_schema(sw))
     for name, recs in (("results.csv", table.to_pylist()), ("points.csv", evals)):
         buf = io.StringIO()
         if recs:
