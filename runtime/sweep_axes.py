@@ -27,8 +27,13 @@ class Axis:
 
 
 def number_field(v, file, fld, *, positive=False, nonneg=False):
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
-        raise field_error(f"must be a finite number (got {v!r})", file, fld)
+    """A finite number (optionally > 0 or ≥ 0) from a sweep file, else an InputError naming ``fld``."""
+    try:
+        finite = not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(float(v))
+    except OverflowError:  # an integer too large for a float
+        finite = False
+    if not finite:
+        raise field_error(f"must be a finite number (got {str(v)[:40]})", file, fld)
     v = float(v)
     if positive and v <= 0:
         raise field_error(f"must be > 0 (got {v:g})", file, fld)

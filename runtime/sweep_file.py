@@ -57,11 +57,11 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from armgen.derive.errors import InputError
+from armgen.derive.files import read_toml
 from armgen.derive.study import ADAPTIVE, SCHEMES, Study, field_error, load_study, schemes_field
 
 from .sweep_axes import (Axis, _check_table, count_field, number_field, parse_grid_axis, parse_random_axis,
@@ -149,12 +149,7 @@ def load_sweep(path: str | Path) -> Sweep:
             raise InputError("sweep file not found (give a path or a shipped sweep's name, e.g. paper_design)",
                              file=file)
         path, file = shipped, str(shipped)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"not valid TOML: {exc}", file=file) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read: {exc}", file=file) from None
+    data = read_toml(path)
     _check_table(data, "", TOP, file, required=("study",))
     ref = data["study"]
     if not isinstance(ref, str):
