@@ -115,10 +115,11 @@ def simulate(cl: ClosedLoop, horizon: float, dt: float, *, rhs: ca.Function | No
                 break
             continue
         k += m
-        if progress:
+        if progress and sys.stderr.isatty():
             print(f"\r  {cl.scheme}: t = {k * dt:7.2f} / {N * dt:.2f} s", end="", file=sys.stderr, flush=True)
     if progress:
-        print(file=sys.stderr)
+        print(("" if sys.stderr.isatty() else f"  {cl.scheme}: t = {k * dt:.2f} / {N * dt:.2f} s")
+              + f" ({time.perf_counter() - start:.1f} s)", file=sys.stderr)
     wall = time.perf_counter() - start
     traj = _trajectory(cl, out, X[:k + 1], np.arange(k + 1) * dt, p, wall)
     if error is not None:

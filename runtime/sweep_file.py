@@ -30,6 +30,7 @@ Sweep file schema (TOML; see ``sweeps/paper_design.toml`` for a commented exampl
     peak_tau = { ratio = 3.0 }          # peak |tau_j| <= 3 x the reference's, every joint and scheme;
     tv_tau = { ratio = 3.0, max = 5000.0 }   # and/or absolute (N m)
     order = ["ffc", "fbc", "uncompensated"]  # E_p and E_v strictly increasing along the list, every joint
+    order_margin = 0.001                # optional: each at least this fraction below the next (default 0)
     min_reduction = { ffc = [246, 1050] }    # E_p(reference) / E_p(scheme) >= value, per joint
     schemes = ["fbc", "ffc"]            # schemes the torque constraints apply to (default: all swept)
 
@@ -222,7 +223,7 @@ def load_sweep(path: str | Path) -> Sweep:
 
 
 def _constraints(c, schemes, reference, n, file) -> dict:
-    _check_table(c, "constraints", {"peak_tau", "tv_tau", "order", "min_reduction", "schemes"}, file)
+    _check_table(c, "constraints", {"peak_tau", "tv_tau", "order", "order_margin", "min_reduction", "schemes"}, file)
     out: dict = {}
     for key in ("peak_tau", "tv_tau"):
         if key in c:
@@ -239,6 +240,9 @@ def _constraints(c, schemes, reference, n, file) -> dict:
             raise field_error(f"must be a list of at least two of {', '.join(sorted(allowed))}", file,
                               "constraints.order")
         out["order"] = list(order)
+        out["order_margin"] = number_field(c.get("order_margin", 0.0), file, "constraints.order_margin", nonneg=True)
+    elif "order_margin" in c:
+        raise field_error("needs constraints.order", file, "constraints.order_margin")
     if "min_reduction" in c:
         if not reference:
             raise field_error("needs a reference scheme", file, "constraints.min_reduction")

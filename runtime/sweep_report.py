@@ -54,8 +54,10 @@ def evaluate(sw: Sweep, rows: dict[str, dict]) -> list[dict]:
                 for key in ("Ep", "Ev"):
                     for a, b in zip(c["order"], c["order"][1:]):
                         va, vb = _vec(by_scheme_all[a], key, n), _vec(by_scheme_all[b], key, n)
-                        for j in np.nonzero(~(va < vb))[0]:
-                            viol.append(f"order: {key}{j + 1} of {a} ({va[j]:.3g}) not below {b} ({vb[j]:.3g})")
+                        below = va < vb * (1.0 - c.get("order_margin", 0.0))
+                        for j in np.nonzero(~below)[0]:
+                            viol.append(f"order: {key}{j + 1} of {a} ({va[j]:.4g}) not below {b} ({vb[j]:.4g})"
+                                        + (f" by {c['order_margin']:g}" if c.get("order_margin") else ""))
             for s, need in c.get("min_reduction", {}).items():
                 red = _vec(ref_row, "Ep", n) / np.maximum(_vec(by_scheme[s], "Ep", n), 1e-300)
                 for j in range(n):

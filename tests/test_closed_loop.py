@@ -1,12 +1,14 @@
 """The closed loop against the laws of SPEC §5 written out here in NumPy, on eq. 31 by hand."""
 
+import tomllib
+
 import numpy as np
 import pytest
 import scipy.linalg as sla
 
 from armgen.derive.closed_loop import build_closed_loop
 from armgen.derive.fuzzy import basis_direct
-from armgen.derive.study import load_study
+from armgen.derive.study import load_study, shipped_study_path
 from armgen.runtime.simulate import simulate
 
 G = 9.81
@@ -29,9 +31,14 @@ def desired(t):
     return q_d, dq_d, ddq_d
 
 
+DESIGN = tomllib.loads(shipped_study_path("paper").read_text())["design"]  # the file, not the loader
+
+
 def reference_rhs(scheme, t, theta, q, dq):
-    """dx/dt of SPEC §5 for the paper's study (design constants of studies/paper.toml)."""
-    Kp, Kv, Q, R, eps, lam, L = 100.0, 50.0, 1000.0 * np.eye(4), 0.05 * np.eye(2), 20.0, 1.0, 1e6
+    """dx/dt of SPEC §5 for the paper's study (gains of the paper, design constants of studies/paper.toml)."""
+    Kp, Kv = 100.0, 50.0
+    Q, R, eps = DESIGN["Q"] * np.eye(4), DESIGN["R"] * np.eye(2), DESIGN["epsilon"]
+    lam, L = DESIGN["lambda"], DESIGN["L"]
     A = np.block([[np.zeros((2, 2)), np.eye(2)], [-Kp * np.eye(2), -Kv * np.eye(2)]])
     B = np.vstack([np.zeros((2, 2)), np.eye(2)])
     P = sla.solve_continuous_are(A, B, Q, np.linalg.inv(np.linalg.inv(R) - np.eye(2) / eps))

@@ -112,6 +112,11 @@ def test_rejected_design_raises_input_error(tmp_path):
     ('horizon = 1.0\ngrid = [ { name = "R", values = [0.1] } ]', "horizon", "at least one period"),
     ('grid = [ { name = "R", values = [0.1] } ]\n[constraints]\npeak = 3', "constraints.peak", "unknown key"),
     ('schemes = ["fbc"]', "grid", "no axes"),
+    ('grid = [ { name = "R", values = [0.1] } ]\n[constraints]\norder_margin = 0.01', "constraints.order_margin",
+     "needs constraints.order"),
+    ('grid = [ { name = "R", values = [0.1] } ]\n[constraints]\norder = ["fbc", "uncompensated"]\norder_margin = -1',
+     "constraints.order_margin", ">= 0"),
+    ('horizon = 1' + '0' * 400 + '\ngrid = [ { name = "R", values = [0.1] } ]', "horizon", "finite number"),
 ])
 def test_bad_sweep_files_name_the_field(tmp_path, capsys, body, field, words):
     path = write_small(tmp_path, body + "\n")
@@ -141,8 +146,12 @@ def test_unreachable_scheduler_is_an_input_error(tmp_path, capsys):
 def test_shipped_sweeps_load():
     design = load_sweep("paper_design")
     assert set(design.schemes) == {"fuzzy", "fbc", "ffc"} and design.reference == "uncompensated"
-    assert {"Q_scale", "R", "epsilon", "lambda", "L"} <= set(design.columns)
+    assert {"Q", "R", "epsilon", "lambda", "L"} <= set(design.columns)
     assert design.constraints["min_reduction"]["ffc"] == [246.0, 1050.0]
+    assert design.constraints["order_margin"] == 0.001
+    for ax in ("smoothing", "epsilon", "R", "lambda", "L"):
+        sens = load_sweep(f"paper_sensitivity_{ax}")
+        assert sens.columns == [ax] and len(sens.points) >= 2 and sens.horizon == load_study("paper").horizon
     mc = load_sweep("paper_montecarlo")
     assert mc.random_method == "lhs" and mc.seed == 1 and len(mc.points) == 64
     assert load_study("paper").horizon > design.horizon == 40.0

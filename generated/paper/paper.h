@@ -481,10 +481,10 @@ const casadi_int* jac_paper_nominal_rhs_sparsity_in(casadi_int i);
 const casadi_int* jac_paper_nominal_rhs_sparsity_out(casadi_int i);
 int jac_paper_nominal_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int jac_paper_nominal_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define jac_paper_nominal_rhs_SZ_ARG 10
-#define jac_paper_nominal_rhs_SZ_RES 7
-#define jac_paper_nominal_rhs_SZ_IW 664
-#define jac_paper_nominal_rhs_SZ_W 1650
+#define jac_paper_nominal_rhs_SZ_ARG 16
+#define jac_paper_nominal_rhs_SZ_RES 8
+#define jac_paper_nominal_rhs_SZ_IW 5
+#define jac_paper_nominal_rhs_SZ_W 917
 int paper_nominal_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_nominal_jac_checkout(void);
 void paper_nominal_jac_release(int mem);
@@ -553,10 +553,10 @@ const casadi_int* jac_paper_uncompensated_rhs_sparsity_in(casadi_int i);
 const casadi_int* jac_paper_uncompensated_rhs_sparsity_out(casadi_int i);
 int jac_paper_uncompensated_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int jac_paper_uncompensated_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define jac_paper_uncompensated_rhs_SZ_ARG 10
-#define jac_paper_uncompensated_rhs_SZ_RES 7
-#define jac_paper_uncompensated_rhs_SZ_IW 670
-#define jac_paper_uncompensated_rhs_SZ_W 1734
+#define jac_paper_uncompensated_rhs_SZ_ARG 16
+#define jac_paper_uncompensated_rhs_SZ_RES 8
+#define jac_paper_uncompensated_rhs_SZ_IW 5
+#define jac_paper_uncompensated_rhs_SZ_W 971
 int paper_uncompensated_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_uncompensated_jac_checkout(void);
 void paper_uncompensated_jac_release(int mem);
@@ -625,10 +625,10 @@ const casadi_int* jac_paper_fuzzy_rhs_sparsity_in(casadi_int i);
 const casadi_int* jac_paper_fuzzy_rhs_sparsity_out(casadi_int i);
 int jac_paper_fuzzy_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int jac_paper_fuzzy_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define jac_paper_fuzzy_rhs_SZ_ARG 37
-#define jac_paper_fuzzy_rhs_SZ_RES 36
-#define jac_paper_fuzzy_rhs_SZ_IW 1295
-#define jac_paper_fuzzy_rhs_SZ_W 23221
+#define jac_paper_fuzzy_rhs_SZ_ARG 16
+#define jac_paper_fuzzy_rhs_SZ_RES 8
+#define jac_paper_fuzzy_rhs_SZ_IW 626
+#define jac_paper_fuzzy_rhs_SZ_W 16388
 int paper_fuzzy_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_fuzzy_jac_checkout(void);
 void paper_fuzzy_jac_release(int mem);
@@ -697,10 +697,10 @@ const casadi_int* jac_paper_fbc_rhs_sparsity_in(casadi_int i);
 const casadi_int* jac_paper_fbc_rhs_sparsity_out(casadi_int i);
 int jac_paper_fbc_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int jac_paper_fbc_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define jac_paper_fbc_rhs_SZ_ARG 39
-#define jac_paper_fbc_rhs_SZ_RES 38
-#define jac_paper_fbc_rhs_SZ_IW 1295
-#define jac_paper_fbc_rhs_SZ_W 23255
+#define jac_paper_fbc_rhs_SZ_ARG 16
+#define jac_paper_fbc_rhs_SZ_RES 8
+#define jac_paper_fbc_rhs_SZ_IW 626
+#define jac_paper_fbc_rhs_SZ_W 16392
 int paper_fbc_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_fbc_jac_checkout(void);
 void paper_fbc_jac_release(int mem);
@@ -769,10 +769,10 @@ const casadi_int* jac_paper_ffc_rhs_sparsity_in(casadi_int i);
 const casadi_int* jac_paper_ffc_rhs_sparsity_out(casadi_int i);
 int jac_paper_ffc_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int jac_paper_ffc_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define jac_paper_ffc_rhs_SZ_ARG 39
-#define jac_paper_ffc_rhs_SZ_RES 38
-#define jac_paper_ffc_rhs_SZ_IW 1295
-#define jac_paper_ffc_rhs_SZ_W 15834
+#define jac_paper_ffc_rhs_SZ_ARG 16
+#define jac_paper_ffc_rhs_SZ_RES 8
+#define jac_paper_ffc_rhs_SZ_IW 626
+#define jac_paper_ffc_rhs_SZ_W 4806
 int paper_ffc_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_ffc_jac_checkout(void);
 void paper_ffc_jac_release(int mem);
