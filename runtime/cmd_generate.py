@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from armgen.derive import codegen
+from armgen.derive import codegen, function_sets
 from armgen.derive.errors import InputError
 
 
@@ -51,9 +51,9 @@ def robot_folder(robot_ref: str, out: str | Path | None = None, *, strict: bool 
     from armgen.derive.robot import load_robot
 
     robot = load_robot(robot_ref, strict=strict)
-    fs = codegen.robot_function_set(build_functions(robot))
+    fs = function_sets.robot_function_set(build_functions(robot))
     out = Path(out) if out is not None else Path("generated") / robot.name
-    return codegen.generate_set(out, fs, command=f"armgen generate {Path(robot.source).name} --out <this folder>",
+    return function_sets.generate_set(out, fs, command=f"armgen generate {Path(robot.source).name} --out <this folder>",
                                 options={"kind": "robot", "strict": bool(strict)})
 
 
@@ -62,9 +62,9 @@ def study_folder(study_ref: str, out: str | Path | None = None, *, strict: bool 
     from armgen.derive.study import load_study
 
     study = load_study(study_ref, strict=strict)
-    fs = codegen.study_function_set(study)
+    fs = function_sets.study_function_set(study)
     out = Path(out) if out is not None else Path("generated") / study.name
-    return codegen.generate_set(out, fs, command=f"armgen generate --study {Path(study.source).name} --out "
+    return function_sets.generate_set(out, fs, command=f"armgen generate --study {Path(study.source).name} --out "
                                                  "<this folder>",
                                 options={"kind": "study", "strict": bool(strict)})
 
