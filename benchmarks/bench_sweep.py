@@ -3,7 +3,7 @@ loop over the same points, in the same run.
 
     python benchmarks/bench_sweep.py [--points 12] [--horizon 6.283185307179586] [--scheme fbc]
 
-The points are a grid over epsilon of the paper's study (625 rules, interpreted MX closed loop, one
+The points are a grid over epsilon of the paper's study (625 rules, compiled closed loop from the build cache, one
 period by default). Each measurement builds the closed loop once per process (the serial loop in this
 process; every Dask worker in its own), so the build is part of every figure. The Dask figures go
 through the real sweep path (``run_sweep``: task submission, result transfer, one Parquet part file
@@ -107,7 +107,7 @@ def main(argv=None) -> int:
                "efficiency_2_workers": res["dask_2"]["efficiency"], "results": res,
                "machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0], "platform": platform.platform()},
                "goals": {"efficiency_2_workers": ">= 0.80", "per_point_overhead_fraction": "< 0.20"}}
-    print(f"{n} points of {a.scheme}, horizon {a.horizon:.4g} s, paper study (625 rules, interpreted MX)")
+    print(f"{n} points of {a.scheme}, horizon {a.horizon:.4g} s, paper study (625 rules, compiled closed loop)")
     print(f"{'mode':<10}{'wall (s)':>10}{'points/s':>10}{'efficiency':>12}{'startup (s)':>13}{'sim (s)':>9}")
     print(f"{'serial':<10}{t_serial:10.2f}{n / t_serial:10.3f}{'1.00':>12}{'-':>13}{sim:9.2f}{res['serial']['cpu_s']:9.2f}")
     for w in (1, 2):
