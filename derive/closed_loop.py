@@ -25,7 +25,8 @@ import casadi as ca
 import numpy as np
 
 from .controllers import (ControllerSymbols, controller_expressions, controller_layout, controller_of,
-                          controller_values)
+                          controller_values, fuzzy_input_index)
+from .fuzzy import basis_derivatives
 from .dynamics import RobotFunctions, build_functions
 from .layout import Layout
 from .robot import Robot
@@ -56,6 +57,35 @@ def sinusoid_expressions(ss: SinusoidSum, t):
 def plant_robot(study: Study, scheme: str) -> Robot:
     """The plant of a scheme: the nominal model without friction for ``nominal``, else the actual robot."""
     return study.model.without_friction() if scheme == "nominal" else study.plant
+
+
+def _newton_matrix(study, model, controller, sy, clay, plant, pp, p, layout, t, d, ex) -> ca.MX:
+    """∂(dx/dt)/∂x with ρ and ‖s‖ held constant, assembled by blocks (equal to AD of the ``stop_diff``
+    form, tested), so that no 625-rule operation is differentiated by AD:
+
+        [[ −λ I,  L∘(∂ξ/∂z)‖s‖ ],      Θ̂ rows (the ∂ξ/∂z columns only for inputs read from (q, dq))
+         [  0,    ∂(dq, ddq)/∂(q, dq) at fixed ρ ]]
+    """
+    n, M = study.n, sy.theta.numel()
+    q, dq = sy.q, sy.dq
+    z = ca.vertcat(q, dq)
+    if M == 0:  # SX-expanded: the 2n x 2n block of small dynamics, compact C
+        small = ca.Function("zjac", [t, q, dq, p], [ca.jacobian(ca.vertcat(dq, ex["ddq"]), z)]).expand()
+        return small(t, q, dq, p)
+    rho = ca.MX.sym("rho")
+    at_rho = controller_expressions(study, model, controller, sy, clay, rho=rho)
+    ddq = plant["fdyn_p"](q, dq, at_rho["tau"] - p[layout.slice("disturbance_scale")] * d, pp)
+    small = ca.Function("zjac", [t, q, dq, rho, p], [ca.jacobian(ca.vertcat(dq, ddq), z)]).expand()
+    Jzz = small(t, q, dq, ex["rho"], p)
+    cols = [ca.MX(M, 1) for _ in range(2 * n)]
+    if controller != "ffc":  # ξ reads (q, dq); for ffc it reads the desired trajectory only
+        dxi = basis_derivatives(ex["z"], study.fuzzy.centres, study.fuzzy.sigma)
+        gain = sy.pc[clay.slice("L")] * ex["snorm"]
+        for (kind, j), col in zip(fuzzy_input_index(study), dxi):
+            cols[j if kind == "q" else n + j] = gain * col
+    lam = sy.pc[clay.slice("lambda")]
+    top = ca.horzcat(-lam * ca.MX.eye(M), *cols)
+    return ca.vertcat(top, ca.horzcat(ca.MX(2 * n, M), Jzz))
 
 
 @dataclass
@@ -123,15 +153,12 @@ def build_closed_loop(study: Study, scheme: str, formulation: str = "newton") ->
     sy = ControllerSymbols(q, dq, q_d, dq_d, ddq_d, theta, pc)
     ex = controller_expressions(study, model, controller, sy, clay, newton=(formulation == "newton"))
     ddq = plant["fdyn_p"](q, dq, ex["tau"] - p[layout.slice("disturbance_scale")] * d, pp)
+    ex["ddq"] = ddq
     ode = ca.vertcat(ex["dtheta"], dq, ddq)
     name = f"{study.name}_{scheme}"
     rhs = ca.Function(f"{name}_rhs", [t, x, p], [ode], ["t", "x", "p"], ["ode"])
     if formulation == "newton":
-        # ρ and ‖s‖ held constant: ∂(dΘ̂/dt)/∂Θ̂ = −λI and ∂(dq, ddq)/∂Θ̂ = 0 exactly; only the
-        # 2n columns of (q, dq) need AD, which keeps the generated Jacobian small.
-        lam = pc[clay.slice("lambda")] if M else ca.MX(0)
-        left = ca.vertcat(-lam * ca.MX.eye(M), ca.MX(2 * n, M))
-        J = ca.horzcat(left, ca.jacobian(ode, ca.vertcat(q, dq)))
+        J = _newton_matrix(study, model, controller, sy, clay, plant, pp, p, layout, t, d, ex)
     else:
         J = ca.jacobian(ode, x)
     jac = ca.Function(f"{name}_jac", [t, x, p], [J], ["t", "x", "p"], ["jac_ode_x"])

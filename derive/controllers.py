@@ -84,11 +84,12 @@ class ControllerSymbols:
 
 
 def controller_expressions(study: Study, model: RobotFunctions, controller: str, sy: ControllerSymbols,
-                           layout: Layout, newton: bool = False) -> dict[str, ca.MX]:
-    """τ, dΘ̂/dt, u, s and ρ of ``controller`` as MX expressions of the symbols ``sy``.
+                           layout: Layout, newton: bool = False, rho: ca.MX | None = None) -> dict[str, ca.MX]:
+    """τ, dΘ̂/dt, u, s, ρ (and ξ, ‖s‖, the fuzzy inputs z) of ``controller`` as MX expressions of ``sy``.
 
     ``newton=True`` wraps ρ and ‖s‖ in ``stop_diff`` (values unchanged): the Jacobian then drops the
-    dense Θ̂ ↔ (q, dq) coupling that fills in the sparse LU (SPEC §7).
+    dense Θ̂ ↔ (q, dq) coupling that fills in the sparse LU (SPEC §7). A given ``rho`` replaces Θ̂ᵀξ
+    (the torque as a function of ρ; dΘ̂/dt is then not formed).
     """
     if controller not in CONTROLLERS:
         raise ValueError(f"unknown controller {controller!r}")
@@ -110,18 +111,21 @@ def controller_expressions(study: Study, model: RobotFunctions, controller: str,
         x = ca.vertcat(e, de)
         P = ca.reshape(pc[layout.slice("P")], 2 * n, 2 * n).T  # stored row-major
         s = ca.mtimes(P[n:, :], x)  # Bᵀ P x, B = [0; I]
-        src = {"q": sy.q_d, "dq": sy.dq_d} if controller == "ffc" else {"q": sy.q, "dq": sy.dq}
-        z = ca.vertcat(*[src[k][j] for k, j in fuzzy_input_index(study)])
-        xi = basis(z, study.fuzzy.centres, study.fuzzy.sigma)
-        rho = ca.dot(sy.theta, xi)
-        snorm = ca.norm_2(s)
-        if newton:
-            rho, snorm = ca.stop_diff(rho, 1), ca.stop_diff(snorm, 1)
         eps_t, lam = pc[layout.slice("epsilon_tanh")], pc[layout.slice("lambda")]
+        dtheta = None
+        if rho is None:
+            src = {"q": sy.q_d, "dq": sy.dq_d} if controller == "ffc" else {"q": sy.q, "dq": sy.dq}
+            z = ca.vertcat(*[src[k][j] for k, j in fuzzy_input_index(study)])
+            xi = basis(z, study.fuzzy.centres, study.fuzzy.sigma)
+            rho = ca.dot(sy.theta, xi)
+            snorm = ca.norm_2(s)
+            if newton:
+                rho, snorm = ca.stop_diff(rho, 1), ca.stop_diff(snorm, 1)
+            dtheta = -lam * sy.theta + pc[layout.slice("L")] * xi * snorm
+            out.update(z=z, xi=xi, snorm=snorm)
         u = rho * ca.tanh(rho * s / eps_t)
         if controller in ("fbc", "ffc"):
             u = u + pc[layout.slice("Rinv")] * s
-        dtheta = -lam * sy.theta + pc[layout.slice("L")] * xi * snorm
     tau = ca.mtimes(D, sy.ddq_d + Kv * de + Kp * e + u) + H
     out.update(tau=tau, dtheta=dtheta, u=u, s=s, rho=rho)
     return out

@@ -30,6 +30,22 @@ def input_memberships(z_i, centres, sigma):
     return w / ca.sum1(w)
 
 
+def basis_derivatives(z, centres, sigma) -> list:
+    """∂ξ/∂z_i for each input i (columns of len(ξ)): ξ¹ ⊗ … ⊗ ∂ξⁱ/∂z_i ⊗ … , with
+    ∂ξⁱ_k/∂z_i = ξⁱ_k (a'_k − Σ_l ξⁱ_l a'_l), a'_k = −(z_i − c_k)/σ² (exact; no AD through the product)."""
+    c = ca.DM(list(centres))
+    mem = [input_memberships(z[i], centres, sigma) for i in range(z.numel())]
+    cols = []
+    for i in range(z.numel()):
+        da = -(z[i] - c) / sigma**2
+        dxi = mem[i] * (da - ca.dot(mem[i], da))
+        col = dxi if i == 0 else mem[0]
+        for k in range(1, z.numel()):
+            col = ca.kron(col, dxi if k == i else mem[k])
+        cols.append(col)
+    return cols
+
+
 def basis(z, centres, sigma):
     """ξ(z) for a column ``z`` of inputs: the Kronecker product of per-input memberships."""
     xi = input_memberships(z[0], centres, sigma)

@@ -95,3 +95,19 @@ def test_newton_formulation_keeps_the_trajectory(study):
     J_fast = fast.jac(1.0, fast.x0 + 0.1, fast.p_value)
     J_exact = exact.jac(1.0, exact.x0 + 0.1, exact.p_value)
     assert J_exact.nnz() > J_fast.nnz() + 1000
+
+
+@pytest.mark.parametrize("scheme", ["uncompensated", "fuzzy", "fbc", "ffc"])
+def test_block_newton_matrix_equals_ad_of_the_stop_diff_form(study, scheme, rng):
+    """The hand-assembled Newton matrix (−λI, ∂ξ/∂z columns, SX block of the small dynamics) equals
+    CasADi's AD of the right-hand side with ρ and ‖s‖ under stop_diff."""
+    import casadi as ca
+    cl = build_closed_loop(study, scheme)
+    t, x, p = ca.MX.sym("t"), ca.MX.sym("x", cl.x0.size), ca.MX.sym("p", cl.p_value.size)
+    ad = ca.Function("ad", [t, x, p], [ca.jacobian(cl.rhs(t, x, p), x)])
+    for _ in range(5):
+        tt, xx = rng.uniform(0, 10), cl.x0 + rng.uniform(-0.8, 0.8, cl.x0.size)
+        A, B = np.asarray(ad(tt, xx, cl.p_value)), np.asarray(cl.jac(tt, xx, cl.p_value))
+        assert np.max(np.abs(A - B)) <= 1e-12 * max(1.0, np.max(np.abs(A)))
+        if scheme in ("fuzzy", "fbc"):  # ξ reads (q, dq): the Θ̂ rows have dense (q, dq) columns
+            assert np.count_nonzero(B[:cl.n_theta, cl.n_theta:]) > cl.n_theta

@@ -2,6 +2,7 @@
 
 import os
 import stat
+import time
 
 import casadi as ca
 import numpy as np
@@ -170,7 +171,12 @@ def test_compiler_timeout_kills_it_and_loads_nothing(paper_functions, tmp_path, 
         compiled.load_compiled([paper_functions.functions[f"{NAME}_mass"]], "mass_only", timeout=1,
                                verbose=False)
     child = int((tmp_path / "child.pid").read_text())
+    for _ in range(100):  # SIGKILL is delivered asynchronously: give it up to 5 s to land
+        if not _running(child):
+            break
+        time.sleep(0.05)
     assert not _running(child)  # the compiler's child was killed with it
+    assert list((tmp_path / "cache").rglob("*.so")) == []  # nothing half-built
 
 
 def _running(pid: int) -> bool:
@@ -180,4 +186,3 @@ def _running(pid: int) -> bool:
             return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
     except FileNotFoundError:
         return False
-    assert list((tmp_path / "cache").rglob("*.so")) == []

@@ -481,10 +481,10 @@ const casadi_int* jac_paper_nominal_rhs_sparsity_in(casadi_int i);
 const casadi_int* jac_paper_nominal_rhs_sparsity_out(casadi_int i);
 int jac_paper_nominal_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int jac_paper_nominal_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define jac_paper_nominal_rhs_SZ_ARG 16
-#define jac_paper_nominal_rhs_SZ_RES 8
-#define jac_paper_nominal_rhs_SZ_IW 5
-#define jac_paper_nominal_rhs_SZ_W 917
+#define jac_paper_nominal_rhs_SZ_ARG 11
+#define jac_paper_nominal_rhs_SZ_RES 5
+#define jac_paper_nominal_rhs_SZ_IW 0
+#define jac_paper_nominal_rhs_SZ_W 768
 int paper_nominal_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_nominal_jac_checkout(void);
 void paper_nominal_jac_release(int mem);
@@ -499,10 +499,10 @@ const casadi_int* paper_nominal_jac_sparsity_in(casadi_int i);
 const casadi_int* paper_nominal_jac_sparsity_out(casadi_int i);
 int paper_nominal_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_nominal_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_nominal_jac_SZ_ARG 12
-#define paper_nominal_jac_SZ_RES 5
-#define paper_nominal_jac_SZ_IW 5
-#define paper_nominal_jac_SZ_W 231
+#define paper_nominal_jac_SZ_ARG 7
+#define paper_nominal_jac_SZ_RES 2
+#define paper_nominal_jac_SZ_IW 0
+#define paper_nominal_jac_SZ_W 95
 int paper_nominal_out(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_nominal_out_checkout(void);
 void paper_nominal_out_release(int mem);
@@ -553,10 +553,10 @@ const casadi_int* jac_paper_uncompensated_rhs_sparsity_in(casadi_int i);
 const casadi_int* jac_paper_uncompensated_rhs_sparsity_out(casadi_int i);
 int jac_paper_uncompensated_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int jac_paper_uncompensated_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define jac_paper_uncompensated_rhs_SZ_ARG 16
-#define jac_paper_uncompensated_rhs_SZ_RES 8
-#define jac_paper_uncompensated_rhs_SZ_IW 5
-#define jac_paper_uncompensated_rhs_SZ_W 971
+#define jac_paper_uncompensated_rhs_SZ_ARG 11
+#define jac_paper_uncompensated_rhs_SZ_RES 5
+#define jac_paper_uncompensated_rhs_SZ_IW 0
+#define jac_paper_uncompensated_rhs_SZ_W 778
 int paper_uncompensated_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_uncompensated_jac_checkout(void);
 void paper_uncompensated_jac_release(int mem);
@@ -571,10 +571,10 @@ const casadi_int* paper_uncompensated_jac_sparsity_in(casadi_int i);
 const casadi_int* paper_uncompensated_jac_sparsity_out(casadi_int i);
 int paper_uncompensated_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_uncompensated_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_uncompensated_jac_SZ_ARG 12
-#define paper_uncompensated_jac_SZ_RES 5
-#define paper_uncompensated_jac_SZ_IW 5
-#define paper_uncompensated_jac_SZ_W 283
+#define paper_uncompensated_jac_SZ_ARG 7
+#define paper_uncompensated_jac_SZ_RES 2
+#define paper_uncompensated_jac_SZ_IW 0
+#define paper_uncompensated_jac_SZ_W 99
 int paper_uncompensated_out(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_uncompensated_out_checkout(void);
 void paper_uncompensated_out_release(int mem);
@@ -625,10 +625,10 @@ const casadi_int* jac_paper_fuzzy_rhs_sparsity_in(casadi_int i);
 const casadi_int* jac_paper_fuzzy_rhs_sparsity_out(casadi_int i);
 int jac_paper_fuzzy_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int jac_paper_fuzzy_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define jac_paper_fuzzy_rhs_SZ_ARG 16
-#define jac_paper_fuzzy_rhs_SZ_RES 8
-#define jac_paper_fuzzy_rhs_SZ_IW 626
-#define jac_paper_fuzzy_rhs_SZ_W 16388
+#define jac_paper_fuzzy_rhs_SZ_ARG 12
+#define jac_paper_fuzzy_rhs_SZ_RES 6
+#define jac_paper_fuzzy_rhs_SZ_IW 630
+#define jac_paper_fuzzy_rhs_SZ_W 22991
 int paper_fuzzy_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_fuzzy_jac_checkout(void);
 void paper_fuzzy_jac_release(int mem);
@@ -643,10 +643,10 @@ const casadi_int* paper_fuzzy_jac_sparsity_in(casadi_int i);
 const casadi_int* paper_fuzzy_jac_sparsity_out(casadi_int i);
 int paper_fuzzy_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_fuzzy_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_fuzzy_jac_SZ_ARG 12
-#define paper_fuzzy_jac_SZ_RES 5
-#define paper_fuzzy_jac_SZ_IW 626
-#define paper_fuzzy_jac_SZ_W 11915
+#define paper_fuzzy_jac_SZ_ARG 8
+#define paper_fuzzy_jac_SZ_RES 3
+#define paper_fuzzy_jac_SZ_IW 630
+#define paper_fuzzy_jac_SZ_W 19189
 int paper_fuzzy_out(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_fuzzy_out_checkout(void);
 void paper_fuzzy_out_release(int mem);
@@ -697,10 +697,10 @@ const casadi_int* jac_paper_fbc_rhs_sparsity_in(casadi_int i);
 const casadi_int* jac_paper_fbc_rhs_sparsity_out(casadi_int i);
 int jac_paper_fbc_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int jac_paper_fbc_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define jac_paper_fbc_rhs_SZ_ARG 16
-#define jac_paper_fbc_rhs_SZ_RES 8
-#define jac_paper_fbc_rhs_SZ_IW 626
-#define jac_paper_fbc_rhs_SZ_W 16392
+#define jac_paper_fbc_rhs_SZ_ARG 12
+#define jac_paper_fbc_rhs_SZ_RES 6
+#define jac_paper_fbc_rhs_SZ_IW 630
+#define jac_paper_fbc_rhs_SZ_W 22991
 int paper_fbc_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_fbc_jac_checkout(void);
 void paper_fbc_jac_release(int mem);
@@ -715,10 +715,10 @@ const casadi_int* paper_fbc_jac_sparsity_in(casadi_int i);
 const casadi_int* paper_fbc_jac_sparsity_out(casadi_int i);
 int paper_fbc_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_fbc_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_fbc_jac_SZ_ARG 12
-#define paper_fbc_jac_SZ_RES 5
-#define paper_fbc_jac_SZ_IW 626
-#define paper_fbc_jac_SZ_W 11919
+#define paper_fbc_jac_SZ_ARG 8
+#define paper_fbc_jac_SZ_RES 3
+#define paper_fbc_jac_SZ_IW 630
+#define paper_fbc_jac_SZ_W 19189
 int paper_fbc_out(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_fbc_out_checkout(void);
 void paper_fbc_out_release(int mem);
@@ -769,10 +769,10 @@ const casadi_int* jac_paper_ffc_rhs_sparsity_in(casadi_int i);
 const casadi_int* jac_paper_ffc_rhs_sparsity_out(casadi_int i);
 int jac_paper_ffc_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int jac_paper_ffc_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define jac_paper_ffc_rhs_SZ_ARG 16
-#define jac_paper_ffc_rhs_SZ_RES 8
-#define jac_paper_ffc_rhs_SZ_IW 626
-#define jac_paper_ffc_rhs_SZ_W 4806
+#define jac_paper_ffc_rhs_SZ_ARG 12
+#define jac_paper_ffc_rhs_SZ_RES 6
+#define jac_paper_ffc_rhs_SZ_IW 630
+#define jac_paper_ffc_rhs_SZ_W 5892
 int paper_ffc_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_ffc_jac_checkout(void);
 void paper_ffc_jac_release(int mem);
@@ -787,10 +787,10 @@ const casadi_int* paper_ffc_jac_sparsity_in(casadi_int i);
 const casadi_int* paper_ffc_jac_sparsity_out(casadi_int i);
 int paper_ffc_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_ffc_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_ffc_jac_SZ_ARG 12
-#define paper_ffc_jac_SZ_RES 5
-#define paper_ffc_jac_SZ_IW 626
-#define paper_ffc_jac_SZ_W 3497
+#define paper_ffc_jac_SZ_ARG 8
+#define paper_ffc_jac_SZ_RES 3
+#define paper_ffc_jac_SZ_IW 630
+#define paper_ffc_jac_SZ_W 4591
 int paper_ffc_out(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_ffc_out_checkout(void);
 void paper_ffc_out_release(int mem);
