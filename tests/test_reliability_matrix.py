@@ -13,6 +13,7 @@ import pytest
 from armgen.derive.errors import InputError
 from armgen.derive.robot import robot_from_dict, shipped_robot_path
 from armgen.derive.study import shipped_study_path, study_from_dict
+from robot_texts import BAD_ROBOT
 
 DELETE = object()
 
@@ -127,17 +128,6 @@ def test_malformed_robot_field(mutate, where, field, words, tmp_path):
 
 
 T = ("trajectory", "joints")
-BAD_ROBOT = """name = "bad"
-convention = "standard"
-[[links]]
-joint = "revolute"
-dh = { a = 1.0, alpha = 0.0, d = 0.0, theta = 0.0 }
-mass = nan
-com = [0.0, 0.0, 0.0]
-inertia = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-"""
-
-
 def model_file(text):
     """Mutation: write ``text`` to a robot file next to the study and name it as the model."""
     def mutate(d, tmp_path):

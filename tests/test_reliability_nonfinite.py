@@ -21,6 +21,7 @@ from armgen.derive.hinf import solve_riccati
 from armgen.runtime.cli import main
 from armgen.runtime.metrics import compute_metrics
 from armgen.runtime.simulate import Trajectory
+from robot_texts import BAD_ROBOT
 
 FUNCTION_NAMES = list(KINDS) + [f"{k}_p" for k in KINDS]
 
@@ -161,22 +162,10 @@ def test_cli_horizon_not_a_number_is_a_usage_error(capsys):
     assert info.value.code == 2
     assert "--horizon" in capsys.readouterr().err
 
-
-ROBOT_NAN = """name = "bad"
-convention = "standard"
-[[links]]
-joint = "revolute"
-dh = { a = 1.0, alpha = 0.0, d = 0.0, theta = 0.0 }
-mass = nan
-com = [0.0, 0.0, 0.0]
-inertia = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-"""
-
-
 @pytest.mark.parametrize("content,words", [
-    (ROBOT_NAN, ["link 1: field 'mass'", "finite"]),
-    (ROBOT_NAN.replace("mass = nan", "mass = inf"), ["link 1: field 'mass'", "finite"]),
-    (ROBOT_NAN.replace("mass = nan", "mass = 1.0").replace("a = 1.0", "a = -inf"), ["field 'dh.a'", "finite"]),
+    (BAD_ROBOT, ["link 1: field 'mass'", "finite"]),
+    (BAD_ROBOT.replace("mass = nan", "mass = inf"), ["link 1: field 'mass'", "finite"]),
+    (BAD_ROBOT.replace("mass = nan", "mass = 1.0").replace("a = 1.0", "a = -inf"), ["field 'dh.a'", "finite"]),
     ('name = "paper"\nplant = "two_link_paper"\nmodel = "two_link_paper"\n[trajectory]\nperiod = nan\n'
      'joints = [[], []]\n[gains]\nKp = 1.0\nKv = 1.0\n', ["field 'trajectory.period'", "finite"]),
     (b"\xff\xfe\x00\x01", ["cannot read"]),
