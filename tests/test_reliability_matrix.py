@@ -128,6 +128,8 @@ def test_malformed_robot_field(mutate, where, field, words, tmp_path):
 
 
 T = ("trajectory", "joints")
+
+
 def model_file(text):
     """Mutation: write ``text`` to a robot file next to the study and name it as the model."""
     def mutate(d, tmp_path):
