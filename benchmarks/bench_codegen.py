@@ -79,10 +79,10 @@ def sets(with_sx: bool, with_sx_jac: bool):
     study = load_study("paper")
     for scheme in study.schemes:
         cl = build_closed_loop(study, scheme)
-        rj = codegen.with_jacobian(cl.rhs)
+        rj = cl.functions()[:2]  # rhs and the jac_<rhs> CVODES uses (ClosedLoop.cvodes_jacobian)
         out[f"{cl.name}:rhs"] = [cl.rhs]
         out[f"{cl.name}:rhs+jac"] = rj
-        out[f"{cl.name}:all"] = [*rj, cl.jac, cl.out]
+        out[f"{cl.name}:all"] = cl.functions()
         for k in ("rhs", "rhs+jac", "all"):
             LOOPS[f"{cl.name}:{k}"] = cl
         if with_sx and scheme == "ffc":  # the SX-expanded closed loop SPEC §7 warns about
