@@ -37,12 +37,19 @@ from armgen.derive.study import load_study
 
 HERE = Path(__file__).resolve().parent
 
-TIMER_EXPORT = r"""
+# Shared by both timing loops: the clock and the same input sample k for every variant.
+TIMER_COMMON = r"""
 #include <stdio.h>
 #include <stdlib.h>
 #include <time.h>
-#include "paper_ffc.h"
 static double now(void) { struct timespec ts; clock_gettime(CLOCK_MONOTONIC, &ts); return ts.tv_sec + 1e-9 * ts.tv_nsec; }
+#define SAMPLE_INPUTS(k) do { double s = 1e-4 * (double)((k) % 1000); \
+    q[0] = 0.1 + s; q[1] = -0.2 - s; dq[0] = 0.3 - s; dq[1] = 0.1 + s; \
+    q_d[0] = 0.12; q_d[1] = -0.22 + s; dq_d[0] = 0.31; dq_d[1] = 0.05; ddq_d[0] = -0.5; ddq_d[1] = 0.4; } while (0)
+"""
+
+TIMER_EXPORT = TIMER_COMMON + r"""
+#include "paper_ffc.h"
 int main(int argc, char **argv) {
     static paper_ffc_state st; long k, steps = atol(argv[1]); int r, reps = atoi(argv[2]);
     double q[2], dq[2], q_d[2], dq_d[2], ddq_d[2], tau[2], acc = 0;
@@ -50,9 +57,7 @@ int main(int argc, char **argv) {
     for (r = 0; r < reps; ++r) {
         double t0 = now();
         for (k = 0; k < steps; ++k) {
-            double s = 1e-4 * (double)(k % 1000);
-            q[0] = 0.1 + s; q[1] = -0.2 - s; dq[0] = 0.3 - s; dq[1] = 0.1 + s;
-            q_d[0] = 0.12; q_d[1] = -0.22 + s; dq_d[0] = 0.31; dq_d[1] = 0.05; ddq_d[0] = -0.5; ddq_d[1] = 0.4;
+            SAMPLE_INPUTS(k);
             if (paper_ffc_step(&st, 0.001 * (double)k, q, dq, q_d, dq_d, ddq_d, tau)) return 1;
             acc += tau[0];
         }
@@ -63,12 +68,8 @@ int main(int argc, char **argv) {
 }
 """
 
-TIMER_CASADI = r"""
-#include <stdio.h>
-#include <stdlib.h>
-#include <time.h>
+TIMER_CASADI = TIMER_COMMON + r"""
 #include "ctrl.h"
-static double now(void) { struct timespec ts; clock_gettime(CLOCK_MONOTONIC, &ts); return ts.tv_sec + 1e-9 * ts.tv_nsec; }
 static const double pc[] = { PC_VALUES };
 int main(int argc, char **argv) {
     static double theta[NTH], dtheta[NTH];
@@ -83,9 +84,7 @@ int main(int argc, char **argv) {
     for (r = 0; r < reps; ++r) {
         double t0 = now();
         for (k = 0; k < steps; ++k) {
-            double s = 1e-4 * (double)(k % 1000);
-            q[0] = 0.1 + s; q[1] = -0.2 - s; dq[0] = 0.3 - s; dq[1] = 0.1 + s;
-            q_d[0] = 0.12; q_d[1] = -0.22 + s; dq_d[0] = 0.31; dq_d[1] = 0.05; ddq_d[0] = -0.5; ddq_d[1] = 0.4;
+            SAMPLE_INPUTS(k);
             if (ctrl(arg, res, iw, w, 0)) return 1;
             for (i = 0; i < NTH; ++i) theta[i] = DECAY * theta[i] + PHI * (dtheta[i] + LAM * theta[i]);
             acc += tau[0];

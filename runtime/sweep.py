@@ -35,9 +35,6 @@ from armgen.derive.study import Study
 from .sweep_file import Run, Sweep
 from .sweep_params import point_parameters
 
-STATUSES = ("ok", "failed", "rejected", "error")
-
-
 # ----------------------------------------------------------------------------------------------
 # worker side
 

@@ -112,6 +112,15 @@ ROBOT_CASES = [
 ]
 
 
+def assert_names(e, where, field, words):
+    """The message reads '<file>: <where>: field '<field>': <reason>' and the reason holds every word."""
+    assert (e.where, e.field) == (where, field), str(e)
+    prefix = ": ".join(p for p in (e.file, where, f"field '{field}'" if field else None) if p)
+    assert str(e).startswith(prefix + ": "), str(e)
+    for w in words:
+        assert w in e.reason, (w, str(e))
+
+
 @pytest.mark.parametrize("mutate,where,field,words", [c[1:] for c in ROBOT_CASES], ids=[c[0] for c in ROBOT_CASES])
 def test_malformed_robot_field(mutate, where, field, words, tmp_path):
     d = robot_dict()
@@ -120,11 +129,8 @@ def test_malformed_robot_field(mutate, where, field, words, tmp_path):
     with pytest.raises(InputError) as info:
         robot_from_dict(d, source=src)
     e = info.value
-    assert (e.file, e.where, e.field) == (src, where, field), str(e)
-    prefix = ": ".join(p for p in (src, where, f"field '{field}'" if field else None) if p)
-    assert str(e).startswith(prefix + ": "), str(e)
-    for w in words:
-        assert w in e.reason, (w, str(e))
+    assert e.file == src, str(e)
+    assert_names(e, where, field, words)
 
 
 T = ("trajectory", "joints")
@@ -286,12 +292,7 @@ def test_malformed_study_field(mutate, where, field, words, tmp_path):
         assert file_words[0] in e.file and "s.toml" not in e.file, str(e)
     else:
         assert e.file == src, str(e)
-    assert (e.where, e.field) == (where, field), str(e)
-    prefix = ": ".join(p for p in (e.file, where, f"field '{field}'" if field else None) if p)
-    assert str(e).startswith(prefix + ": "), str(e)
-    for w in words:
-        if not w.startswith("FILE:"):
-            assert w in e.reason, (w, str(e))
+    assert_names(e, where, field, [w for w in words if not w.startswith("FILE:")])
 
 
 def test_the_unmutated_files_are_valid(tmp_path):
