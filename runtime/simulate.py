@@ -1,8 +1,10 @@
 """CVODES integration of a closed loop on the output grid t_k = k·dt (SPEC §6).
 
-The horizon is integrated in chunks of output samples, each a call of one CasADi ``cvodes``
-integrator with the chunk's start time as a parameter. A failure in a chunk keeps every sample
-already computed: :class:`IntegrationError` carries the partial trajectory and the time reached.
+The whole horizon is one call of a CasADi ``cvodes`` integrator through ``Function.buffer()``:
+CVODES writes each output sample straight into a NumPy array as it reaches it, so a failure keeps
+every sample already computed (:class:`IntegrationError` carries the partial trajectory and the
+time reached) and no DM is converted. BDF order is capped at 4 (``MAX_ORDER``): on the stiff
+high-gain closed loops BDF5 fails more error tests and takes more steps (benchmarks/bench_simulate.py).
 """
 
 from __future__ import annotations
@@ -17,9 +19,6 @@ import numpy as np
 
 from armgen.derive.closed_loop import ClosedLoop
 from armgen.derive.errors import IntegrationError
-
-CHUNK = 500  # output samples per integrator call (5 s at dt = 0.01 s)
-
 
 @dataclass
 class Trajectory:
@@ -40,17 +39,23 @@ class Trajectory:
     error: str | None = None
 
 
-def _integrator(ode_fn: ca.Function, nx: int, npar: int, m: int, dt: float, rtol: float, atol: float,
-                max_steps: int):
-    x, p, t, t0 = ca.MX.sym("x", nx), ca.MX.sym("p", npar), ca.MX.sym("t"), ca.MX.sym("t0")
-    dae = {"x": x, "p": ca.vertcat(p, t0), "t": t, "ode": ode_fn(t + t0, x, p)}
-    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": max_steps, "linear_solver": "csparse",
-            "newton_scheme": "direct", "disable_internal_warnings": True, "print_stats": False,
-            "show_eval_warnings": False, "regularity_check": False}
-    return ca.integrator("closed_loop", "cvodes", dae, 0.0, list(np.arange(1, m + 1) * dt), opts)
+MAX_ORDER = 4  # BDF order cap (CVODES default 5)
 
 
-def describe_cvodes_error(exc: Exception, max_steps: int) -> str:
+def cvodes_integrator(ode_fn: ca.Function, nx: int, npar: int, N: int, dt: float, rtol: float, atol: float,
+                      max_steps: int, **options) -> ca.Function:
+    """armgen's CVODES integrator of dx/dt = ode_fn(t, x, p) (``nx`` states, ``npar`` parameters) from
+    t = 0, with outputs at t_k = k·dt (s), k = 1..N; ``max_steps`` internal steps between two outputs.
+    ``options`` add to or override the CVODES options."""
+    x, p, t = ca.MX.sym("x", nx), ca.MX.sym("p", npar), ca.MX.sym("t")
+    dae = {"x": x, "p": p, "t": t, "ode": ode_fn(t, x, p)}
+    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": max_steps, "max_order": MAX_ORDER,
+            "linear_solver": "csparse", "newton_scheme": "direct", "disable_internal_warnings": True,
+            "print_stats": False, "show_eval_warnings": False, "regularity_check": False, **options}
+    return ca.integrator("closed_loop", "cvodes", dae, 0.0, list(np.arange(1, N + 1) * dt), opts)
+
+
+def describe_cvodes_error(exc: Exception | str, max_steps: int) -> str:
     """A readable reason for a CVODES failure (CasADi's message names a C++ source line)."""
     text = str(exc)
     found = re.search(r"CV_[A-Z_]+", text)
@@ -65,15 +70,28 @@ def describe_cvodes_error(exc: Exception, max_steps: int) -> str:
     return text.strip().splitlines()[-1] if text.strip() else "CVODES failed"
 
 
-def _advance(cache, rhs, x, p, k, m, dt, rtol, atol, max_steps) -> np.ndarray:
-    """Integrate m output steps from sample k; returns the m new states (rows)."""
-    if m not in cache:
-        cache[m] = _integrator(rhs, x.size, p.size, m, dt, rtol, atol, max_steps)
-    res = cache[m](x0=x, p=np.concatenate([p, [k * dt]]))
-    xf = np.asarray(res["xf"]).T
-    if not np.all(np.isfinite(xf)):
-        raise RuntimeError("non-finite state")
-    return xf
+def integrate_into(integrator: ca.Function, x0: np.ndarray, p: np.ndarray, X: np.ndarray) -> tuple[str | None, dict]:
+    """Run ``integrator`` (from :func:`cvodes_integrator`) from ``x0``: CVODES writes output sample k
+    into row k of ``X`` (N x nx, C order) as it reaches it, so after a failure the rows reached are
+    filled and the rest keep what they held. Returns (CVODES error text or None, CVODES statistics)."""
+    buf, trigger = integrator.buffer()
+    x0, p = np.ascontiguousarray(x0, dtype=float), np.ascontiguousarray(p, dtype=float)
+    buf.set_arg(integrator.index_in("x0"), memoryview(x0))
+    buf.set_arg(integrator.index_in("p"), memoryview(p))
+    buf.set_res(integrator.index_out("xf"), memoryview(X))
+    try:
+        trigger()
+        error = None
+    except RuntimeError as exc:
+        error = str(exc)
+    return error, buf.stats()
+
+
+def cvodes_stats(st: dict) -> dict:
+    """The CVODES counters a user looks at, from the statistics of :func:`integrate_into`."""
+    keys = {"steps": "nsteps", "rhs_evals": "nfevals", "newton_matrix_setups": "nlinsetups",
+            "error_test_failures": "netfails", "newton_failures": "nncfails"}
+    return {k: int(st.get(v, 0)) for k, v in keys.items()}
 
 
 def simulate(cl: ClosedLoop, horizon: float, dt: float, *, rhs: ca.Function | None = None,
@@ -92,36 +110,24 @@ def simulate(cl: ClosedLoop, horizon: float, dt: float, *, rhs: ca.Function | No
     x = np.asarray(cl.x0 if x0 is None else x0, dtype=float)
     N = int(round(horizon / dt))
     nx = x.size
-    X = np.empty((N + 1, nx))
+    X = np.full((N + 1, nx), np.nan)
     X[0] = x
-    cache: dict[int, ca.Function] = {}
     start = time.perf_counter()
-    k = 0
-    error = None
-    while k < N:
-        m = min(CHUNK, N - k)
-        try:
-            X[k + 1:k + m + 1] = _advance(cache, rhs, X[k], p, k, m, dt, rtol, atol, max_steps)
-        except RuntimeError:
-            # redo the failed chunk one output step at a time: keep every sample CVODES reached
-            for _ in range(m):
-                try:
-                    X[k + 1] = _advance(cache, rhs, X[k], p, k, 1, dt, rtol, atol, max_steps)[0]
-                except RuntimeError as exc:
-                    error = describe_cvodes_error(exc, max_steps)
-                    break
-                k += 1
-            if error is not None:
-                break
-            continue
-        k += m
-        if progress and sys.stderr.isatty():
-            print(f"\r  {cl.scheme}: t = {k * dt:7.2f} / {N * dt:.2f} s", end="", file=sys.stderr, flush=True)
-    if progress:
-        print(("" if sys.stderr.isatty() else f"  {cl.scheme}: t = {k * dt:.2f} / {N * dt:.2f} s")
-              + f" ({time.perf_counter() - start:.1f} s)", file=sys.stderr)
+    if progress and sys.stderr.isatty():
+        print(f"\r  {cl.scheme}: integrating {N * dt:.2f} s ...", end="", file=sys.stderr, flush=True)
+    error, st = integrate_into(cvodes_integrator(rhs, nx, p.size, N, dt, rtol, atol, max_steps), x, p, X[1:])
+    finite = np.all(np.isfinite(X), axis=1)
+    k = N if finite.all() else max(int(np.argmin(finite)) - 1, 0)  # the last sample before the first non-finite row
+    if error is None and k < N:
+        error = "non-finite state"
+    if error is not None:
+        error = describe_cvodes_error(error, max_steps)
     wall = time.perf_counter() - start
+    if progress:
+        print(("\r" if sys.stderr.isatty() else "") + f"  {cl.scheme}: t = {k * dt:.2f} / {N * dt:.2f} s"
+              + f" ({wall:.1f} s)", file=sys.stderr)
     traj = _trajectory(cl, out, X[:k + 1], np.arange(k + 1) * dt, p, wall)
+    traj.stats = cvodes_stats(st)
     if error is not None:
         traj.complete, traj.error = False, error
         raise IntegrationError(f"CVODES failed in scheme {cl.scheme}: {error}", t_fail=k * dt, partial=traj)
@@ -131,7 +137,19 @@ def simulate(cl: ClosedLoop, horizon: float, dt: float, *, rhs: ca.Function | No
 def _trajectory(cl: ClosedLoop, out: ca.Function, X: np.ndarray, t: np.ndarray, p: np.ndarray,
                 wall: float) -> Trajectory:
     M, n = cl.n_theta, cl.n
-    fm = out.map(len(t))
-    tau, q_d, dq_d, u = (np.asarray(v).T for v in fm(t[None, :], X.T, np.repeat(p[:, None], len(t), axis=1)))
+    cols = [np.empty((len(t), n)) for _ in range(4)]  # tau, q_d, dq_d, u
+    buf, trigger = out.buffer()
+    tk, xk, row = np.zeros(1), np.zeros(X.shape[1]), [np.zeros(n) for _ in range(4)]
+    p = np.ascontiguousarray(p, dtype=float)
+    for i, a in enumerate((tk, xk, p)):
+        buf.set_arg(i, memoryview(a))
+    for i, r in enumerate(row):
+        buf.set_res(i, memoryview(r))
+    for k in range(len(t)):  # one call per sample: out.map(N) of a compiled Function takes ~0.4 s to build
+        tk[0], xk[:] = t[k], X[k]
+        trigger()
+        for c, r in zip(cols, row):
+            c[k] = r
+    tau, q_d, dq_d, u = cols
     return Trajectory(cl.scheme, t, X[:, M:M + n], X[:, M + n:], q_d, dq_d, tau, u,
                       np.linalg.norm(X[:, :M], axis=1) if M else np.zeros(len(t)), wall)

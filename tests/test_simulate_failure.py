@@ -52,3 +52,11 @@ def test_run_scheme_writes_partial_results(study, tmp_path, monkeypatch):
     rows = (tmp_path / "uncompensated.csv").read_text().strip().splitlines()
     assert len(rows) - 1 == len(res.trajectory.t) and len(rows) > 150
     assert (tmp_path / "uncompensated.png").stat().st_size > 1000
+
+
+def test_simulate_reports_the_cvodes_counters(study):
+    cl = build_closed_loop(study, "uncompensated")
+    loose = simulate(cl, 2.0, 0.01, rtol=1e-6, atol=1e-6).stats
+    tight = simulate(cl, 2.0, 0.01, rtol=1e-10, atol=1e-10).stats
+    assert loose["rhs_evals"] >= loose["steps"] > 0
+    assert tight["steps"] > 2 * loose["steps"]
