@@ -9,7 +9,8 @@ Functions (all MX; ``p`` layout in ``ClosedLoop.layout``):
 - ``<study>_<scheme>_rhs(t, x, p)`` → dx/dt,
 - ``<study>_<scheme>_jac(t, x, p)`` → the Newton matrix ∂(dx/dt)/∂x of the ``newton`` formulation
   (ρ and ‖s‖ held constant: the right-hand side is exact, only the Jacobian drops the dense
-  Θ̂ ↔ (q, dq) coupling), or the exact Jacobian for ``formulation="exact"``,
+  Θ̂ ↔ (q, dq) coupling; assembled by blocks, :func:`stop_diff_rhs` is its AD reference), or the
+  exact Jacobian for ``formulation="exact"``,
 - ``<study>_<scheme>_out(t, x, p)`` → (tau, q_d, dq_d, u): torque (N m), desired trajectory, compensation.
 
 ``p`` = [plant link parameters (``plant.<name>``), controller parameters (see
@@ -125,10 +126,27 @@ class ClosedLoop:
                            ["t", "x", "p", "out_ode"], ["jac_ode_t", "jac_ode_x", "jac_ode_p"])
 
 
-def build_closed_loop(study: Study, scheme: str, formulation: str = "newton") -> ClosedLoop:
-    """Assemble the closed loop of ``scheme`` (one of the study's schemes) as MX Functions."""
-    if formulation not in FORMULATIONS:
-        raise ValueError(f"formulation must be one of {FORMULATIONS}")
+@dataclass
+class _Ode:
+    """Symbols and expressions of one scheme's closed-loop ODE."""
+
+    t: ca.MX
+    x: ca.MX
+    p: ca.MX
+    ode: ca.MX
+    layout: Layout
+    clay: Layout
+    sy: ControllerSymbols
+    ex: dict
+    plant: RobotFunctions
+    model: RobotFunctions
+    pp: ca.MX
+    d: ca.MX
+    controller: str
+    M: int
+
+
+def _closed_loop_ode(study: Study, scheme: str, stop_diff: bool = False) -> _Ode:
     n = study.n
     controller = controller_of(scheme)
     plant = robot_functions(plant_robot(study, scheme))
@@ -151,24 +169,42 @@ def build_closed_loop(study: Study, scheme: str, formulation: str = "newton") ->
     q_d, dq_d, ddq_d = sinusoid_expressions(study.trajectory, t)
     d, _, _ = sinusoid_expressions(study.disturbance, t)
     sy = ControllerSymbols(q, dq, q_d, dq_d, ddq_d, theta, pc)
-    ex = controller_expressions(study, model, controller, sy, clay, newton=(formulation == "newton"))
+    ex = controller_expressions(study, model, controller, sy, clay, newton=stop_diff)
     ddq = plant["fdyn_p"](q, dq, ex["tau"] - p[layout.slice("disturbance_scale")] * d, pp)
-    ex["ddq"] = ddq
-    ode = ca.vertcat(ex["dtheta"], dq, ddq)
+    ex.update(ddq=ddq, q_d=q_d, dq_d=dq_d)
+    return _Ode(t, x, p, ca.vertcat(ex["dtheta"], dq, ddq), layout, clay, sy, ex, plant, model, pp, d, controller, M)
+
+
+def stop_diff_rhs(study: Study, scheme: str) -> ca.Function:
+    """The right-hand side with ρ and ‖s‖ under ``casadi.stop_diff``: same values as the closed loop's
+    ``rhs``; CasADi's AD of it is what the ``newton`` Jacobian assembles by blocks (the reference of the tests)."""
+    o = _closed_loop_ode(study, scheme, stop_diff=True)
+    return ca.Function(f"{study.name}_{scheme}_rhs_stop_diff", [o.t, o.x, o.p], [o.ode], ["t", "x", "p"], ["ode"])
+
+
+def build_closed_loop(study: Study, scheme: str, formulation: str = "newton") -> ClosedLoop:
+    """Assemble the closed loop of ``scheme`` (one of the study's schemes) as MX Functions.
+
+    The right-hand side is the same in both formulations; they differ in the Jacobian only."""
+    if formulation not in FORMULATIONS:
+        raise ValueError(f"formulation must be one of {FORMULATIONS}")
+    o = _closed_loop_ode(study, scheme)
+    t, x, p, ex, layout = o.t, o.x, o.p, o.ex, o.layout
     name = f"{study.name}_{scheme}"
-    rhs = ca.Function(f"{name}_rhs", [t, x, p], [ode], ["t", "x", "p"], ["ode"])
+    rhs = ca.Function(f"{name}_rhs", [t, x, p], [o.ode], ["t", "x", "p"], ["ode"])
     if formulation == "newton":
-        J = _newton_matrix(study, model, controller, sy, clay, plant, pp, p, layout, t, d, ex)
+        J = _newton_matrix(study, o.model, o.controller, o.sy, o.clay, o.plant, o.pp, p, layout, t, o.d, ex)
     else:
-        J = ca.jacobian(ode, x)
+        J = ca.jacobian(o.ode, x)
     jac = ca.Function(f"{name}_jac", [t, x, p], [J], ["t", "x", "p"], ["jac_ode_x"])
-    out = ca.Function(f"{name}_out", [t, x, p], [ex["tau"], q_d, dq_d, ex["u"]], ["t", "x", "p"],
+    out = ca.Function(f"{name}_out", [t, x, p], [ex["tau"], ex["q_d"], ex["dq_d"], ex["u"]], ["t", "x", "p"],
                       ["tau", "q_d", "dq_d", "u"])
 
-    vals = {f"plant.{nm}": v for nm, v in zip(plant.params.names, plant.params.values)}
-    cvals = controller_values(study, model, clay)
-    for b, _ in clay.blocks:
-        vals[b] = cvals[clay.slice(b)]
+    vals = {f"plant.{nm}": v for nm, v in zip(o.plant.params.names, o.plant.params.values)}
+    cvals = controller_values(study, o.model, o.clay)
+    for b, _ in o.clay.blocks:
+        vals[b] = cvals[o.clay.slice(b)]
     vals["disturbance_scale"] = 0.0 if scheme == "nominal" else 1.0
-    x0 = np.concatenate([study.theta0 if M else np.zeros(0), study.q0, study.dq0])
-    return ClosedLoop(name, scheme, controller, rhs, jac, out, layout, layout.pack(vals), x0, n, M, formulation)
+    x0 = np.concatenate([study.theta0 if o.M else np.zeros(0), study.q0, study.dq0])
+    return ClosedLoop(name, scheme, o.controller, rhs, jac, out, layout, layout.pack(vals), x0, study.n, o.M,
+                      formulation)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from armgen.derive.closed_loop import build_closed_loop
+from armgen.derive.closed_loop import build_closed_loop, stop_diff_rhs
 from armgen.derive.fuzzy import basis_direct
 from armgen.derive.study import load_study, shipped_study_path
 from armgen.runtime.simulate import simulate
@@ -103,11 +103,14 @@ def test_block_newton_matrix_equals_ad_of_the_stop_diff_form(study, scheme, rng)
     CasADi's AD of the right-hand side with ρ and ‖s‖ under stop_diff."""
     import casadi as ca
     cl = build_closed_loop(study, scheme)
+    ref = stop_diff_rhs(study, scheme)
     t, x, p = ca.MX.sym("t"), ca.MX.sym("x", cl.x0.size), ca.MX.sym("p", cl.p_value.size)
-    ad = ca.Function("ad", [t, x, p], [ca.jacobian(cl.rhs(t, x, p), x)])
+    ad = ca.Function("ad", [t, x, p], [ca.jacobian(ref(t, x, p), x)])
     for _ in range(5):
         tt, xx = rng.uniform(0, 10), cl.x0 + rng.uniform(-0.8, 0.8, cl.x0.size)
         A, B = np.asarray(ad(tt, xx, cl.p_value)), np.asarray(cl.jac(tt, xx, cl.p_value))
+        f_ref, f = np.asarray(ref(tt, xx, cl.p_value)), np.asarray(cl.rhs(tt, xx, cl.p_value))
+        assert np.max(np.abs(f - f_ref)) <= 1e-14 * max(1.0, np.max(np.abs(f_ref)))  # stop_diff keeps values
         assert np.max(np.abs(A - B)) <= 1e-12 * max(1.0, np.max(np.abs(A)))
         if scheme in ("fuzzy", "fbc"):  # ξ reads (q, dq): the Θ̂ rows have dense (q, dq) columns
             assert np.count_nonzero(B[:cl.n_theta, cl.n_theta:]) > cl.n_theta

@@ -82,12 +82,6 @@ extern "C" {
 #define casadi_f50 CASADI_PREFIX(f50)
 #define casadi_f51 CASADI_PREFIX(f51)
 #define casadi_f52 CASADI_PREFIX(f52)
-#define casadi_f53 CASADI_PREFIX(f53)
-#define casadi_f54 CASADI_PREFIX(f54)
-#define casadi_f55 CASADI_PREFIX(f55)
-#define casadi_f56 CASADI_PREFIX(f56)
-#define casadi_f57 CASADI_PREFIX(f57)
-#define casadi_f58 CASADI_PREFIX(f58)
 #define casadi_f6 CASADI_PREFIX(f6)
 #define casadi_f7 CASADI_PREFIX(f7)
 #define casadi_f8 CASADI_PREFIX(f8)
@@ -186,17 +180,6 @@ void casadi_mtimes_dense(const casadi_real* x, casadi_int nrow_x, casadi_int nco
   }
 }
 
-casadi_real casadi_dot(casadi_int n, const casadi_real* x, const casadi_real* y) {
-  casadi_int i;
-  casadi_real r = 0;
-  for (i=0; i<n; ++i) r += *x++ * *y++;
-  return r;
-}
-
-casadi_real casadi_norm_2(casadi_int n, const casadi_real* x) {
-  return sqrt(casadi_dot(n, x, x));
-}
-
 casadi_real casadi_fmax(casadi_real x, casadi_real y) {
 /* Pre-c99 compatibility */
 #if __STDC_VERSION__ < 199901L
@@ -229,6 +212,17 @@ void casadi_kron_dense(const casadi_real* a, casadi_int mA, casadi_int nA,
         }
       }
     }
+}
+
+casadi_real casadi_dot(casadi_int n, const casadi_real* x, const casadi_real* y) {
+  casadi_int i;
+  casadi_real r = 0;
+  for (i=0; i<n; ++i) r += *x++ * *y++;
+  return r;
+}
+
+casadi_real casadi_norm_2(casadi_int n, const casadi_real* x) {
+  return sqrt(casadi_dot(n, x, x));
 }
 
 void casadi_trans(const casadi_real* x, const casadi_int* sp_x, casadi_real* y,
@@ -8648,179 +8642,13 @@ CASADI_SYMBOL_EXPORT int paper_uncompensated_out_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* FS:(#x[669])->(z) */
-static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i, j;
-  casadi_real *rr, *w00=w+2, *w03=w+4, *w04=w+20, w05, w06, w07, w08, w09, w10, w11, *w12=w+28;
-  casadi_real *w13=w+30, *w14=w+32, *w15=w+34;
-  const casadi_real *cs, *ct, *wr01, *wr02;
-  casadi_clear(w00, 2);
-  wr01 = arg[0] ? arg[0] : casadi_zeros;
-  wr02 = wr01+20;
-  for (i=0, rr=w03, cs=wr02; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
-  for (rr=w04, cs=w03+0; cs!=w03+16; cs+=4) for (ct=cs+2; ct!=cs+4; ct+=1) *rr++ = *ct;
-  w05 = 5.0000000000000000e-01;
-  w06 = arg[0] ? arg[0][664] : 0;
-  w07 = cos( w06 );
-  w05 *= w07;
-  w07 = 2.0000000000000001e-01;
-  w08 = 3.;
-  w08 *= w06;
-  w09 = sin( w08 );
-  w07 *= w09;
-  w05 += w07;
-  w07 = -2.0000000000000001e-01;
-  w09 = (2.* w06 );
-  w10 = sin( w09 );
-  w07 *= w10;
-  w10 = -5.0000000000000000e-01;
-  w11 = cos( w06 );
-  w10 *= w11;
-  w07 += w10;
-  rr=w12;
-  *rr++ = w05;
-  *rr++ = w07;
-  casadi_copy(arg[0] ? arg[0]+665 : 0, 2, w13);
-  for (i=0, rr=w12, cs=w13; i<2; ++i) (*rr++) -= (*cs++);
-  w05 = 6.0000000000000009e-01;
-  w08 = cos( w08 );
-  w05 *= w08;
-  w08 = 5.0000000000000000e-01;
-  w07 = sin( w06 );
-  w08 *= w07;
-  w05 -= w08;
-  w08 = -4.0000000000000002e-01;
-  w09 = cos( w09 );
-  w08 *= w09;
-  w09 = -5.0000000000000000e-01;
-  w06 = sin( w06 );
-  w09 *= w06;
-  w08 -= w09;
-  rr=w13;
-  *rr++ = w05;
-  *rr++ = w08;
-  casadi_copy(arg[0] ? arg[0]+667 : 0, 2, w14);
-  for (i=0, rr=w13, cs=w14; i<2; ++i) (*rr++) -= (*cs++);
-  rr=w15;
-  for (i=0, cs=w12; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w13; i<2; ++i) *rr++ = *cs++;
-  casadi_mtimes_dense(w04, 2, 4, w15, 1, w00, 0);
-  w05 = casadi_norm_2(2, w00);
-  if (res[0]) res[0][0] = w05;
-  return 0;
-}
-
-/* FS:(#x[629])->(z) */
-static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real *rr, *w01=w+1, w02, *w03=w+3, w04, *w05=w+8, *w06=w+13, *w07=w+15, *w08=w+20, *w09=w+45, *w10=w+170;
-  const casadi_real *cs, *wr00;
-  wr00 = arg[0] ? arg[0] : casadi_zeros;
-  casadi_copy(arg[0] ? arg[0]+625 : 0, 2, w01);
-  for (rr=(&w02), cs=w01+0; cs!=w01+1; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c0, 5, w03);
-  for (i=0, rr=w03, cs=w03; i<5; ++i) (*rr++)  = (w02-(*cs++));
-  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w02 = 9.0227520000000005e-02;
-  for (i=0, rr=w03; i<5; ++i) (*rr++) /= w02;
-  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = (- *cs++ );
-  for (rr=(&w02), cs=w03+0; cs!=w03+1; cs+=1) *rr++ = *cs;
-  for (rr=(&w04), cs=w03+1; cs!=w03+2; cs+=1) *rr++ = *cs;
-  w02  = casadi_fmax(w02,w04);
-  for (rr=(&w04), cs=w03+2; cs!=w03+3; cs+=1) *rr++ = *cs;
-  w02  = casadi_fmax(w02,w04);
-  for (rr=(&w04), cs=w03+3; cs!=w03+4; cs+=1) *rr++ = *cs;
-  w02  = casadi_fmax(w02,w04);
-  for (rr=(&w04), cs=w03+4; cs!=w03+5; cs+=1) *rr++ = *cs;
-  w02  = casadi_fmax(w02,w04);
-  for (i=0, rr=w03; i<5; ++i) (*rr++) -= w02;
-  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = exp( *cs++ );
-  w02 = 0.;
-  casadi_fill(w05, 5, 1.);
-  casadi_mtimes_dense(w05, 1, 5, w03, 1, (&w02), 0);
-  for (i=0, rr=w03; i<5; ++i) (*rr++) /= w02;
-  casadi_copy(arg[0] ? arg[0]+627 : 0, 2, w06);
-  for (rr=(&w02), cs=w06+0; cs!=w06+1; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c0, 5, w05);
-  for (i=0, rr=w05, cs=w05; i<5; ++i) (*rr++)  = (w02-(*cs++));
-  for (i=0, rr=w05, cs=w05; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w02 = 9.0227520000000005e-02;
-  for (i=0, rr=w05; i<5; ++i) (*rr++) /= w02;
-  for (i=0, rr=w05, cs=w05; i<5; ++i) *rr++ = (- *cs++ );
-  for (rr=(&w02), cs=w05+0; cs!=w05+1; cs+=1) *rr++ = *cs;
-  for (rr=(&w04), cs=w05+1; cs!=w05+2; cs+=1) *rr++ = *cs;
-  w02  = casadi_fmax(w02,w04);
-  for (rr=(&w04), cs=w05+2; cs!=w05+3; cs+=1) *rr++ = *cs;
-  w02  = casadi_fmax(w02,w04);
-  for (rr=(&w04), cs=w05+3; cs!=w05+4; cs+=1) *rr++ = *cs;
-  w02  = casadi_fmax(w02,w04);
-  for (rr=(&w04), cs=w05+4; cs!=w05+5; cs+=1) *rr++ = *cs;
-  w02  = casadi_fmax(w02,w04);
-  for (i=0, rr=w05; i<5; ++i) (*rr++) -= w02;
-  for (i=0, rr=w05, cs=w05; i<5; ++i) *rr++ = exp( *cs++ );
-  w02 = 0.;
-  casadi_fill(w07, 5, 1.);
-  casadi_mtimes_dense(w07, 1, 5, w05, 1, (&w02), 0);
-  for (i=0, rr=w05; i<5; ++i) (*rr++) /= w02;
-  casadi_kron_dense(w03, 5, 1, w05, 5, 1, w08);
-  for (rr=(&w02), cs=w01+1; cs!=w01+2; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c0, 5, w03);
-  for (i=0, rr=w03, cs=w03; i<5; ++i) (*rr++)  = (w02-(*cs++));
-  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w02 = 9.0227520000000005e-02;
-  for (i=0, rr=w03; i<5; ++i) (*rr++) /= w02;
-  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = (- *cs++ );
-  for (rr=(&w02), cs=w03+0; cs!=w03+1; cs+=1) *rr++ = *cs;
-  for (rr=(&w04), cs=w03+1; cs!=w03+2; cs+=1) *rr++ = *cs;
-  w02  = casadi_fmax(w02,w04);
-  for (rr=(&w04), cs=w03+2; cs!=w03+3; cs+=1) *rr++ = *cs;
-  w02  = casadi_fmax(w02,w04);
-  for (rr=(&w04), cs=w03+3; cs!=w03+4; cs+=1) *rr++ = *cs;
-  w02  = casadi_fmax(w02,w04);
-  for (rr=(&w04), cs=w03+4; cs!=w03+5; cs+=1) *rr++ = *cs;
-  w02  = casadi_fmax(w02,w04);
-  for (i=0, rr=w03; i<5; ++i) (*rr++) -= w02;
-  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = exp( *cs++ );
-  w02 = 0.;
-  casadi_fill(w05, 5, 1.);
-  casadi_mtimes_dense(w05, 1, 5, w03, 1, (&w02), 0);
-  for (i=0, rr=w03; i<5; ++i) (*rr++) /= w02;
-  casadi_kron_dense(w08, 25, 1, w03, 5, 1, w09);
-  for (rr=(&w02), cs=w06+1; cs!=w06+2; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c0, 5, w03);
-  for (i=0, rr=w03, cs=w03; i<5; ++i) (*rr++)  = (w02-(*cs++));
-  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w02 = 9.0227520000000005e-02;
-  for (i=0, rr=w03; i<5; ++i) (*rr++) /= w02;
-  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = (- *cs++ );
-  for (rr=(&w02), cs=w03+0; cs!=w03+1; cs+=1) *rr++ = *cs;
-  for (rr=(&w04), cs=w03+1; cs!=w03+2; cs+=1) *rr++ = *cs;
-  w02  = casadi_fmax(w02,w04);
-  for (rr=(&w04), cs=w03+2; cs!=w03+3; cs+=1) *rr++ = *cs;
-  w02  = casadi_fmax(w02,w04);
-  for (rr=(&w04), cs=w03+3; cs!=w03+4; cs+=1) *rr++ = *cs;
-  w02  = casadi_fmax(w02,w04);
-  for (rr=(&w04), cs=w03+4; cs!=w03+5; cs+=1) *rr++ = *cs;
-  w02  = casadi_fmax(w02,w04);
-  for (i=0, rr=w03; i<5; ++i) (*rr++) -= w02;
-  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = exp( *cs++ );
-  w02 = 0.;
-  casadi_fill(w05, 5, 1.);
-  casadi_mtimes_dense(w05, 1, 5, w03, 1, (&w02), 0);
-  for (i=0, rr=w03; i<5; ++i) (*rr++) /= w02;
-  casadi_kron_dense(w09, 125, 1, w03, 5, 1, w10);
-  w02 = casadi_dot(625, wr00, w10);
-  if (res[0]) res[0][0] = w02;
-  return 0;
-}
-
 /* paper_fuzzy_rhs:(t,x[629],p[664])->(ode[629]) */
 static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
-  casadi_real **res1=res+1, *rr, *w01=w+1422, *w02=w+2047, w03, *w04=w+2049, w05, *w06=w+2054, *w07=w+2059, *w08=w+2061, *w09=w+2066, *w10=w+2091;
-  casadi_real *w11=w+2216, *w12=w+2841, *w13=w+3510, *w14=w+4135, w15, w16, w17, *w18=w+4137, *w19=w+4141, w20, w21, w22;
-  casadi_real w23, w24, *w25=w+4145, *w26=w+4147, *w27=w+4149, *w28=w+4151, *w29=w+4153, *w31=w+4782, *w32=w+4798, *w33=w+4806;
-  const casadi_real **arg1=arg+3, *cr, *cs, *ct, *wr00, *wr01, *wr11, *wr26, *wr30, *wr34;
+  casadi_real **res1=res+1, *rr, *w01=w+24, *w02=w+649, w03, *w04=w+651, w05, *w06=w+656, *w07=w+661, *w08=w+663, *w09=w+668, *w10=w+693;
+  casadi_real *w11=w+818, *w12=w+1443, *w14=w+1445, *w15=w+1461, w16, w17, w18, w19, w20, w21, w22, w23;
+  casadi_real *w24=w+1469, *w25=w+1471, *w26=w+1473, *w28=w+1477, *w29=w+2102, *w30=w+2104, *w31=w+2108, *w32=w+2110;
+  const casadi_real **arg1=arg+3, *cr, *cs, *ct, *wr00, *wr01, *wr13, *wr27, *wr32, *wr33;
   wr00 = arg[2] ? arg[2] : casadi_zeros;
   wr01 = wr00+38;
   casadi_copy(arg[1] ? arg[1]+625 : 0, 2, w02);
@@ -8917,151 +8745,138 @@ static int casadi_f34(const casadi_real** arg, casadi_real** res, casadi_int* iw
   for (i=0, rr=w04; i<5; ++i) (*rr++) /= w03;
   casadi_kron_dense(w10, 125, 1, w04, 5, 1, w11);
   for (i=0, rr=w01, cr=wr01, cs=w11; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  w03 = arg[0] ? arg[0][0] : 0;
-  rr=w12;
-  for (i=0, cs=wr00; i<664; ++i) *rr++ = *cs++;
+  casadi_clear(w12, 2);
+  wr13 = wr00+20;
+  for (i=0, rr=w14, cs=wr13; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
+  for (rr=w15, cs=w14+0; cs!=w14+16; cs+=4) for (ct=cs+2; ct!=cs+4; ct+=1) *rr++ = *ct;
+  w03 = 5.0000000000000000e-01;
+  w05 = arg[0] ? arg[0][0] : 0;
+  w16 = cos( w05 );
+  w03 *= w16;
+  w17 = 2.0000000000000001e-01;
+  w18 = 3.;
+  w18 *= w05;
+  w19 = sin( w18 );
+  w17 *= w19;
+  w03 += w17;
+  w17 = -2.0000000000000001e-01;
+  w20 = (2.* w05 );
+  w21 = sin( w20 );
+  w17 *= w21;
+  w22 = -5.0000000000000000e-01;
+  w23 = cos( w05 );
+  w22 *= w23;
+  w17 += w22;
+  rr=w24;
   *rr++ = w03;
-  for (i=0, cs=w02; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w07; i<2; ++i) *rr++ = *cs++;
-  arg1[0]=w12;
-  res1[0]=(&w05);
-  if (casadi_f35(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w01; i<625; ++i) (*rr++) *= w05;
-  w05 = wr00[37];
-  wr11 = arg[1] ? arg[1] : casadi_zeros;
-  for (i=0, rr=w13, cs=wr11; i<625; ++i) (*rr++)  = (w05*(*cs++));
-  for (i=0, rr=w01, cs=w13; i<625; ++i) (*rr++) -= (*cs++);
+  *rr++ = w17;
+  for (i=0, rr=w24, cs=w02; i<2; ++i) (*rr++) -= (*cs++);
+  w03 = 6.0000000000000009e-01;
+  w18 = cos( w18 );
+  w03 *= w18;
+  w18 = 5.0000000000000000e-01;
+  w17 = sin( w05 );
+  w18 *= w17;
+  w03 -= w18;
+  w18 = -4.0000000000000002e-01;
+  w20 = cos( w20 );
+  w18 *= w20;
+  w20 = -5.0000000000000000e-01;
+  w17 = sin( w05 );
+  w20 *= w17;
+  w18 -= w20;
+  rr=w25;
+  *rr++ = w03;
+  *rr++ = w18;
+  for (i=0, rr=w25, cs=w07; i<2; ++i) (*rr++) -= (*cs++);
+  rr=w26;
+  for (i=0, cs=w24; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w25; i<2; ++i) *rr++ = *cs++;
+  casadi_mtimes_dense(w15, 2, 4, w26, 1, w12, 0);
+  w03 = casadi_norm_2(2, w12);
+  for (i=0, rr=w01; i<625; ++i) (*rr++) *= w03;
+  w03 = wr00[37];
+  wr27 = arg[1] ? arg[1] : casadi_zeros;
+  for (i=0, rr=w28, cs=wr27; i<625; ++i) (*rr++)  = (w03*(*cs++));
+  for (i=0, rr=w01, cs=w28; i<625; ++i) (*rr++) -= (*cs++);
   casadi_copy(w01, 625, res[0]);
   if (res[0]) casadi_copy(w07, 2, res[0]+625);
-  casadi_clear(w14, 2);
-  w05 = wr00[10];
-  w15 = wr00[11];
-  w16 = wr00[12];
+  casadi_clear(w29, 2);
+  w03 = wr00[10];
+  w18 = wr00[11];
+  w20 = wr00[12];
   w17 = wr00[13];
-  rr=w18;
-  *rr++ = w05;
-  *rr++ = w15;
-  *rr++ = w16;
+  rr=w26;
+  *rr++ = w03;
+  *rr++ = w18;
+  *rr++ = w20;
   *rr++ = w17;
   arg1[0]=w02;
-  arg1[1]=w18;
-  res1[0]=w19;
+  arg1[1]=w26;
+  res1[0]=w30;
   if (casadi_f18(arg1, res1, iw, w, 0)) return 1;
-  w05 = 5.0000000000000000e-01;
-  w15 = cos( w03 );
-  w05 *= w15;
+  w03 = 5.0000000000000000e-01;
+  w03 *= w16;
   w16 = 1.8000000000000000e+00;
-  w17 = 3.;
-  w17 *= w03;
-  w20 = sin( w17 );
-  w16 *= w20;
-  w05 += w16;
-  w05 = (- w05 );
+  w16 *= w19;
+  w03 += w16;
+  w03 = (- w03 );
   w16 = -8.0000000000000004e-01;
-  w21 = (2.* w03 );
-  w22 = sin( w21 );
-  w16 *= w22;
-  w23 = -5.0000000000000000e-01;
-  w24 = cos( w03 );
-  w23 *= w24;
-  w16 += w23;
-  w16 = (- w16 );
-  rr=w25;
-  *rr++ = w05;
-  *rr++ = w16;
-  wr26 = wr00+16;
-  w05 = 6.0000000000000009e-01;
-  w17 = cos( w17 );
-  w05 *= w17;
-  w17 = 5.0000000000000000e-01;
-  w16 = sin( w03 );
-  w17 *= w16;
-  w05 -= w17;
-  w17 = -4.0000000000000002e-01;
-  w21 = cos( w21 );
-  w17 *= w21;
+  w16 *= w21;
   w21 = -5.0000000000000000e-01;
-  w16 = sin( w03 );
-  w21 *= w16;
-  w17 -= w21;
-  rr=w27;
-  *rr++ = w05;
-  *rr++ = w17;
-  for (i=0, rr=w27, cs=w07; i<2; ++i) (*rr++) -= (*cs++);
-  for (i=0, rr=w26, cr=wr26, cs=w27; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w25, cs=w26; i<2; ++i) (*rr++) += (*cs++);
-  wr26 = wr00+14;
-  w05 = 5.0000000000000000e-01;
-  w05 *= w15;
-  w15 = 2.0000000000000001e-01;
-  w15 *= w20;
-  w05 += w15;
-  w15 = -2.0000000000000001e-01;
-  w15 *= w22;
-  w22 = -5.0000000000000000e-01;
-  w22 *= w24;
-  w15 += w22;
-  rr=w28;
-  *rr++ = w05;
-  *rr++ = w15;
-  for (i=0, rr=w28, cs=w02; i<2; ++i) (*rr++) -= (*cs++);
-  for (i=0, rr=w26, cr=wr26, cs=w28; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w25, cs=w26; i<2; ++i) (*rr++) += (*cs++);
-  rr=w29;
-  for (i=0, cs=wr11; i<625; ++i) *rr++ = *cs++;
-  for (i=0, cs=w02; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w07; i<2; ++i) *rr++ = *cs++;
-  arg1[0]=w29;
-  res1[0]=(&w05);
-  if (casadi_f36(arg1, res1, iw, w, 0)) return 1;
-  casadi_clear(w26, 2);
-  wr30 = wr00+20;
-  for (i=0, rr=w31, cs=wr30; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
-  for (rr=w32, cs=w31+0; cs!=w31+16; cs+=4) for (ct=cs+2; ct!=cs+4; ct+=1) *rr++ = *ct;
-  rr=w33;
-  for (i=0, cs=w28; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w27; i<2; ++i) *rr++ = *cs++;
-  casadi_mtimes_dense(w32, 2, 4, w33, 1, w26, 0);
-  for (i=0, rr=w26, cs=w26; i<2; ++i) (*rr++)  = (w05*(*cs++));
-  w15 = wr00[36];
-  for (i=0, rr=w26; i<2; ++i) (*rr++) /= w15;
-  for (i=0, rr=w26, cs=w26; i<2; ++i) *rr++ = tanh( *cs++ );
-  for (i=0, rr=w26, cs=w26; i<2; ++i) (*rr++)  = (w05*(*cs++));
-  for (i=0, rr=w25, cs=w26; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w19, 2, 2, w25, 1, w14, 0);
-  casadi_clear(w25, 2);
+  w21 *= w23;
+  w16 += w21;
+  w16 = (- w16 );
+  rr=w31;
+  *rr++ = w03;
+  *rr++ = w16;
+  wr32 = wr00+16;
+  for (i=0, rr=w32, cr=wr32, cs=w25; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w31, cs=w32; i<2; ++i) (*rr++) += (*cs++);
+  wr32 = wr00+14;
+  for (i=0, rr=w32, cr=wr32, cs=w24; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w31, cs=w32; i<2; ++i) (*rr++) += (*cs++);
+  w03 = casadi_dot(625, wr27, w11);
+  for (i=0, rr=w12, cs=w12; i<2; ++i) (*rr++)  = (w03*(*cs++));
+  w16 = wr00[36];
+  for (i=0, rr=w12; i<2; ++i) (*rr++) /= w16;
+  for (i=0, rr=w12, cs=w12; i<2; ++i) *rr++ = tanh( *cs++ );
+  for (i=0, rr=w12, cs=w12; i<2; ++i) (*rr++)  = (w03*(*cs++));
+  for (i=0, rr=w31, cs=w12; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w30, 2, 2, w31, 1, w29, 0);
+  casadi_clear(w31, 2);
   arg1[0]=w02;
   arg1[1]=w07;
-  arg1[2]=w18;
-  res1[0]=w19;
+  arg1[2]=w26;
+  res1[0]=w30;
   if (casadi_f19(arg1, res1, iw, w, 0)) return 1;
-  casadi_mtimes_dense(w19, 2, 2, w07, 1, w25, 0);
+  casadi_mtimes_dense(w30, 2, 2, w07, 1, w31, 0);
   arg1[0]=w02;
-  arg1[1]=w18;
-  res1[0]=w26;
+  arg1[1]=w26;
+  res1[0]=w12;
   if (casadi_f20(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w25, cs=w26; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w14, cs=w25; i<2; ++i) (*rr++) += (*cs++);
-  w05 = wr00[663];
-  w15 = 10.;
-  w22 = sin( w03 );
-  w15 *= w22;
-  w22 = 10.;
-  w03 = cos( w03 );
-  w22 *= w03;
-  rr=w25;
-  *rr++ = w15;
-  *rr++ = w22;
-  for (i=0, rr=w25, cs=w25; i<2; ++i) (*rr++)  = (w05*(*cs++));
-  for (i=0, rr=w14, cs=w25; i<2; ++i) (*rr++) -= (*cs++);
-  wr34 = wr00+0;
+  for (i=0, rr=w31, cs=w12; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w29, cs=w31; i<2; ++i) (*rr++) += (*cs++);
+  w03 = wr00[663];
+  w16 = 10.;
+  w21 = sin( w05 );
+  w16 *= w21;
+  w21 = 10.;
+  w05 = cos( w05 );
+  w21 *= w05;
+  rr=w31;
+  *rr++ = w16;
+  *rr++ = w21;
+  for (i=0, rr=w31, cs=w31; i<2; ++i) (*rr++)  = (w03*(*cs++));
+  for (i=0, rr=w29, cs=w31; i<2; ++i) (*rr++) -= (*cs++);
+  wr33 = wr00+0;
   arg1[0]=w02;
   arg1[1]=w07;
-  arg1[2]=w14;
-  arg1[3]=wr34;
-  res1[0]=w25;
+  arg1[2]=w29;
+  arg1[3]=wr33;
+  res1[0]=w31;
   if (casadi_f11(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w25, 2, res[0]+627);
+  if (res[0]) casadi_copy(w31, 2, res[0]+627);
   return 0;
 }
 
@@ -9126,22 +8941,22 @@ CASADI_SYMBOL_EXPORT const casadi_int* paper_fuzzy_rhs_sparsity_out(casadi_int i
 
 CASADI_SYMBOL_EXPORT int paper_fuzzy_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 7;
-  if (sz_res) *sz_res = 3;
+  if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 4810;
+  if (sz_w) *sz_w = 2112;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_fuzzy_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 4810*sizeof(casadi_real);
+  if (sz_w) *sz_w = 2112*sizeof(casadi_real);
   return 0;
 }
 
 /* zjac:(i0,i1[2],i2[2],i3,i4[664])->(o0[4x4,10nz]) */
-static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -9845,206 +9660,331 @@ static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 /* paper_fuzzy_jac:(t,x[629],p[664])->(jac_ode_x[629x629,3135nz]) */
-static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real **res1=res+1, *rr, w01, *w02=w+1422, *w03=w+2047, *w04=w+2672, *w05=w+2674, *w06=w+2676, w07, *w08=w+3345, w09, *w10=w+3350;
-  casadi_real *w11=w+3355, *w12=w+3360, *w13=w+3365, *w14=w+3390, *w15=w+3515, *w16=w+3520, *w17=w+4145, *w18=w+4770, *w19=w+5395, *w20=w+6020, *w21=w+9145, *w23=w+12270;
-  casadi_real *w24=w+12899, *w25=w+12909, *w26=w+12919, *w27=w+16054;
+static int casadi_f36(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_int i, j;
+  casadi_real **res1=res+1, *rr, w01, *w02=w+94, *w03=w+719, *w04=w+1344, *w06=w+1346, *w07=w+1362, w08, w09, w10, w11;
+  casadi_real w12, w13, *w14=w+1370, *w15=w+1372, *w16=w+1374, *w17=w+1376, *w18=w+1378, *w19=w+1382, *w20=w+1387, *w21=w+1392, *w22=w+1397, *w23=w+1402;
+  casadi_real *w24=w+1427, *w25=w+1552, *w26=w+1557, *w27=w+2182, *w28=w+2807, *w29=w+3432, *w30=w+4057, *w31=w+7182, *w33=w+10307, *w34=w+10317, *w35=w+10327, *w36=w+13462;
   const casadi_int *cii;
-  const casadi_real **arg1=arg+3, *cr, *cs, *wr00, *wr02, *wr03;
+  const casadi_real **arg1=arg+3, *cr, *cs, *ct, *wr00, *wr02, *wr03, *wr05;
   wr00 = arg[2] ? arg[2] : casadi_zeros;
   w01 = wr00[37];
   w01 = (- w01 );
   for (cii=casadi_s12, rr=w02, cs=(&w01); cii!=casadi_s12+625; ++cii) *rr++ = cs[*cii];
   wr03 = wr00+38;
-  w01 = arg[0] ? arg[0][0] : 0;
-  casadi_copy(arg[1] ? arg[1]+625 : 0, 2, w04);
-  casadi_copy(arg[1] ? arg[1]+627 : 0, 2, w05);
-  rr=w06;
-  for (i=0, cs=wr00; i<664; ++i) *rr++ = *cs++;
+  casadi_clear(w04, 2);
+  wr05 = wr00+20;
+  for (i=0, rr=w06, cs=wr05; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
+  for (rr=w07, cs=w06+0; cs!=w06+16; cs+=4) for (ct=cs+2; ct!=cs+4; ct+=1) *rr++ = *ct;
+  w01 = 5.0000000000000000e-01;
+  w08 = arg[0] ? arg[0][0] : 0;
+  w09 = cos( w08 );
+  w01 *= w09;
+  w09 = 2.0000000000000001e-01;
+  w10 = 3.;
+  w10 *= w08;
+  w11 = sin( w10 );
+  w09 *= w11;
+  w01 += w09;
+  w09 = -2.0000000000000001e-01;
+  w11 = (2.* w08 );
+  w12 = sin( w11 );
+  w09 *= w12;
+  w12 = -5.0000000000000000e-01;
+  w13 = cos( w08 );
+  w12 *= w13;
+  w09 += w12;
+  rr=w14;
   *rr++ = w01;
-  for (i=0, cs=w04; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w05; i<2; ++i) *rr++ = *cs++;
-  arg1[0]=w06;
-  res1[0]=(&w07);
-  if (casadi_f35(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w03, cr=wr03; i<625; ++i) (*rr++)  = ((*cr++)*w07);
-  for (rr=(&w07), cs=w04+0; cs!=w04+1; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c0, 5, w08);
-  for (i=0, rr=w08, cs=w08; i<5; ++i) (*rr++)  = (w07-(*cs++));
-  for (i=0, rr=w08, cs=w08; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w07 = 9.0227520000000005e-02;
-  for (i=0, rr=w08; i<5; ++i) (*rr++) /= w07;
-  for (i=0, rr=w08, cs=w08; i<5; ++i) *rr++ = (- *cs++ );
-  for (rr=(&w07), cs=w08+0; cs!=w08+1; cs+=1) *rr++ = *cs;
-  for (rr=(&w09), cs=w08+1; cs!=w08+2; cs+=1) *rr++ = *cs;
-  w07  = casadi_fmax(w07,w09);
-  for (rr=(&w09), cs=w08+2; cs!=w08+3; cs+=1) *rr++ = *cs;
-  w07  = casadi_fmax(w07,w09);
-  for (rr=(&w09), cs=w08+3; cs!=w08+4; cs+=1) *rr++ = *cs;
-  w07  = casadi_fmax(w07,w09);
-  for (rr=(&w09), cs=w08+4; cs!=w08+5; cs+=1) *rr++ = *cs;
-  w07  = casadi_fmax(w07,w09);
-  for (i=0, rr=w08; i<5; ++i) (*rr++) -= w07;
-  for (i=0, rr=w08, cs=w08; i<5; ++i) *rr++ = exp( *cs++ );
-  w07 = 0.;
-  casadi_fill(w10, 5, 1.);
-  casadi_mtimes_dense(w10, 1, 5, w08, 1, (&w07), 0);
-  for (i=0, rr=w08; i<5; ++i) (*rr++) /= w07;
-  for (rr=(&w07), cs=w04+0; cs!=w04+1; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c0, 5, w10);
-  for (i=0, rr=w10, cs=w10; i<5; ++i) (*rr++)  = (w07-(*cs++));
-  w07 = 4.5113760000000003e-02;
-  for (i=0, rr=w10; i<5; ++i) (*rr++) /= w07;
-  for (i=0, rr=w10, cs=w10; i<5; ++i) *rr++ = (- *cs++ );
-  w07 = casadi_dot(5, w08, w10);
-  for (i=0, rr=w10; i<5; ++i) (*rr++) -= w07;
-  for (i=0, rr=w10, cr=w08, cs=w10; i<5; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (rr=(&w07), cs=w05+0; cs!=w05+1; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c0, 5, w11);
-  for (i=0, rr=w11, cs=w11; i<5; ++i) (*rr++)  = (w07-(*cs++));
-  for (i=0, rr=w11, cs=w11; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w07 = 9.0227520000000005e-02;
-  for (i=0, rr=w11; i<5; ++i) (*rr++) /= w07;
-  for (i=0, rr=w11, cs=w11; i<5; ++i) *rr++ = (- *cs++ );
-  for (rr=(&w07), cs=w11+0; cs!=w11+1; cs+=1) *rr++ = *cs;
-  for (rr=(&w09), cs=w11+1; cs!=w11+2; cs+=1) *rr++ = *cs;
-  w07  = casadi_fmax(w07,w09);
-  for (rr=(&w09), cs=w11+2; cs!=w11+3; cs+=1) *rr++ = *cs;
-  w07  = casadi_fmax(w07,w09);
-  for (rr=(&w09), cs=w11+3; cs!=w11+4; cs+=1) *rr++ = *cs;
-  w07  = casadi_fmax(w07,w09);
-  for (rr=(&w09), cs=w11+4; cs!=w11+5; cs+=1) *rr++ = *cs;
-  w07  = casadi_fmax(w07,w09);
-  for (i=0, rr=w11; i<5; ++i) (*rr++) -= w07;
-  for (i=0, rr=w11, cs=w11; i<5; ++i) *rr++ = exp( *cs++ );
-  w07 = 0.;
-  casadi_fill(w12, 5, 1.);
-  casadi_mtimes_dense(w12, 1, 5, w11, 1, (&w07), 0);
-  for (i=0, rr=w11; i<5; ++i) (*rr++) /= w07;
-  casadi_kron_dense(w10, 5, 1, w11, 5, 1, w13);
-  for (rr=(&w07), cs=w04+1; cs!=w04+2; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c0, 5, w10);
-  for (i=0, rr=w10, cs=w10; i<5; ++i) (*rr++)  = (w07-(*cs++));
-  for (i=0, rr=w10, cs=w10; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w07 = 9.0227520000000005e-02;
-  for (i=0, rr=w10; i<5; ++i) (*rr++) /= w07;
-  for (i=0, rr=w10, cs=w10; i<5; ++i) *rr++ = (- *cs++ );
-  for (rr=(&w07), cs=w10+0; cs!=w10+1; cs+=1) *rr++ = *cs;
-  for (rr=(&w09), cs=w10+1; cs!=w10+2; cs+=1) *rr++ = *cs;
-  w07  = casadi_fmax(w07,w09);
-  for (rr=(&w09), cs=w10+2; cs!=w10+3; cs+=1) *rr++ = *cs;
-  w07  = casadi_fmax(w07,w09);
-  for (rr=(&w09), cs=w10+3; cs!=w10+4; cs+=1) *rr++ = *cs;
-  w07  = casadi_fmax(w07,w09);
-  for (rr=(&w09), cs=w10+4; cs!=w10+5; cs+=1) *rr++ = *cs;
-  w07  = casadi_fmax(w07,w09);
-  for (i=0, rr=w10; i<5; ++i) (*rr++) -= w07;
-  for (i=0, rr=w10, cs=w10; i<5; ++i) *rr++ = exp( *cs++ );
-  w07 = 0.;
-  casadi_fill(w12, 5, 1.);
-  casadi_mtimes_dense(w12, 1, 5, w10, 1, (&w07), 0);
-  for (i=0, rr=w10; i<5; ++i) (*rr++) /= w07;
-  casadi_kron_dense(w13, 25, 1, w10, 5, 1, w14);
-  for (rr=(&w07), cs=w05+1; cs!=w05+2; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c0, 5, w12);
-  for (i=0, rr=w12, cs=w12; i<5; ++i) (*rr++)  = (w07-(*cs++));
-  for (i=0, rr=w12, cs=w12; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w07 = 9.0227520000000005e-02;
-  for (i=0, rr=w12; i<5; ++i) (*rr++) /= w07;
-  for (i=0, rr=w12, cs=w12; i<5; ++i) *rr++ = (- *cs++ );
-  for (rr=(&w07), cs=w12+0; cs!=w12+1; cs+=1) *rr++ = *cs;
-  for (rr=(&w09), cs=w12+1; cs!=w12+2; cs+=1) *rr++ = *cs;
-  w07  = casadi_fmax(w07,w09);
-  for (rr=(&w09), cs=w12+2; cs!=w12+3; cs+=1) *rr++ = *cs;
-  w07  = casadi_fmax(w07,w09);
-  for (rr=(&w09), cs=w12+3; cs!=w12+4; cs+=1) *rr++ = *cs;
-  w07  = casadi_fmax(w07,w09);
-  for (rr=(&w09), cs=w12+4; cs!=w12+5; cs+=1) *rr++ = *cs;
-  w07  = casadi_fmax(w07,w09);
-  for (i=0, rr=w12; i<5; ++i) (*rr++) -= w07;
-  for (i=0, rr=w12, cs=w12; i<5; ++i) *rr++ = exp( *cs++ );
-  w07 = 0.;
-  casadi_fill(w15, 5, 1.);
-  casadi_mtimes_dense(w15, 1, 5, w12, 1, (&w07), 0);
-  for (i=0, rr=w12; i<5; ++i) (*rr++) /= w07;
-  casadi_kron_dense(w14, 125, 1, w12, 5, 1, w16);
-  for (i=0, rr=w16, cr=w03, cs=w16; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  casadi_kron_dense(w08, 5, 1, w11, 5, 1, w13);
-  for (rr=(&w07), cs=w04+1; cs!=w04+2; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c0, 5, w15);
-  for (i=0, rr=w15, cs=w15; i<5; ++i) (*rr++)  = (w07-(*cs++));
-  w07 = 4.5113760000000003e-02;
-  for (i=0, rr=w15; i<5; ++i) (*rr++) /= w07;
-  for (i=0, rr=w15, cs=w15; i<5; ++i) *rr++ = (- *cs++ );
-  w07 = casadi_dot(5, w10, w15);
-  for (i=0, rr=w15; i<5; ++i) (*rr++) -= w07;
-  for (i=0, rr=w15, cr=w10, cs=w15; i<5; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  casadi_kron_dense(w13, 25, 1, w15, 5, 1, w14);
-  casadi_kron_dense(w14, 125, 1, w12, 5, 1, w17);
-  for (i=0, rr=w17, cr=w03, cs=w17; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (rr=(&w07), cs=w05+0; cs!=w05+1; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c0, 5, w15);
-  for (i=0, rr=w15, cs=w15; i<5; ++i) (*rr++)  = (w07-(*cs++));
-  w07 = 4.5113760000000003e-02;
-  for (i=0, rr=w15; i<5; ++i) (*rr++) /= w07;
-  for (i=0, rr=w15, cs=w15; i<5; ++i) *rr++ = (- *cs++ );
-  w07 = casadi_dot(5, w11, w15);
-  for (i=0, rr=w15; i<5; ++i) (*rr++) -= w07;
-  for (i=0, rr=w15, cr=w11, cs=w15; i<5; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  casadi_kron_dense(w08, 5, 1, w15, 5, 1, w13);
-  casadi_kron_dense(w13, 25, 1, w10, 5, 1, w14);
-  casadi_kron_dense(w14, 125, 1, w12, 5, 1, w18);
-  for (i=0, rr=w18, cr=w03, cs=w18; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  casadi_kron_dense(w08, 5, 1, w11, 5, 1, w13);
-  casadi_kron_dense(w13, 25, 1, w10, 5, 1, w14);
-  for (rr=(&w07), cs=w05+1; cs!=w05+2; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c0, 5, w10);
-  for (i=0, rr=w10, cs=w10; i<5; ++i) (*rr++)  = (w07-(*cs++));
-  w07 = 4.5113760000000003e-02;
-  for (i=0, rr=w10; i<5; ++i) (*rr++) /= w07;
-  for (i=0, rr=w10, cs=w10; i<5; ++i) *rr++ = (- *cs++ );
-  w07 = casadi_dot(5, w12, w10);
-  for (i=0, rr=w10; i<5; ++i) (*rr++) -= w07;
-  for (i=0, rr=w12, cs=w10; i<5; ++i) (*rr++) *= (*cs++);
-  casadi_kron_dense(w14, 125, 1, w12, 5, 1, w19);
-  for (i=0, rr=w03, cs=w19; i<625; ++i) (*rr++) *= (*cs++);
-  rr=w20;
+  *rr++ = w09;
+  casadi_copy(arg[1] ? arg[1]+625 : 0, 2, w15);
+  for (i=0, rr=w14, cs=w15; i<2; ++i) (*rr++) -= (*cs++);
+  w01 = 6.0000000000000009e-01;
+  w10 = cos( w10 );
+  w01 *= w10;
+  w10 = 5.0000000000000000e-01;
+  w09 = sin( w08 );
+  w10 *= w09;
+  w01 -= w10;
+  w10 = -4.0000000000000002e-01;
+  w11 = cos( w11 );
+  w10 *= w11;
+  w11 = -5.0000000000000000e-01;
+  w09 = sin( w08 );
+  w11 *= w09;
+  w10 -= w11;
+  rr=w16;
+  *rr++ = w01;
+  *rr++ = w10;
+  casadi_copy(arg[1] ? arg[1]+627 : 0, 2, w17);
+  for (i=0, rr=w16, cs=w17; i<2; ++i) (*rr++) -= (*cs++);
+  rr=w18;
+  for (i=0, cs=w14; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w16; i<2; ++i) *rr++ = *cs++;
+  casadi_mtimes_dense(w07, 2, 4, w18, 1, w04, 0);
+  w01 = casadi_norm_2(2, w04);
+  for (i=0, rr=w03, cr=wr03; i<625; ++i) (*rr++)  = ((*cr++)*w01);
+  for (rr=(&w01), cs=w15+0; cs!=w15+1; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w19);
+  for (i=0, rr=w19, cs=w19; i<5; ++i) (*rr++)  = (w01-(*cs++));
+  for (i=0, rr=w19, cs=w19; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w01 = 9.0227520000000005e-02;
+  for (i=0, rr=w19; i<5; ++i) (*rr++) /= w01;
+  for (i=0, rr=w19, cs=w19; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w01), cs=w19+0; cs!=w19+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w10), cs=w19+1; cs!=w19+2; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w19+2; cs!=w19+3; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w19+3; cs!=w19+4; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w19+4; cs!=w19+5; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (i=0, rr=w19; i<5; ++i) (*rr++) -= w01;
+  for (i=0, rr=w19, cs=w19; i<5; ++i) *rr++ = exp( *cs++ );
+  w01 = 0.;
+  casadi_fill(w20, 5, 1.);
+  casadi_mtimes_dense(w20, 1, 5, w19, 1, (&w01), 0);
+  for (i=0, rr=w19; i<5; ++i) (*rr++) /= w01;
+  for (rr=(&w01), cs=w15+0; cs!=w15+1; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w20);
+  for (i=0, rr=w20, cs=w20; i<5; ++i) (*rr++)  = (w01-(*cs++));
+  w01 = 4.5113760000000003e-02;
+  for (i=0, rr=w20; i<5; ++i) (*rr++) /= w01;
+  for (i=0, rr=w20, cs=w20; i<5; ++i) *rr++ = (- *cs++ );
+  w01 = casadi_dot(5, w19, w20);
+  for (i=0, rr=w20; i<5; ++i) (*rr++) -= w01;
+  for (i=0, rr=w20, cr=w19, cs=w20; i<5; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (rr=(&w01), cs=w17+0; cs!=w17+1; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w21);
+  for (i=0, rr=w21, cs=w21; i<5; ++i) (*rr++)  = (w01-(*cs++));
+  for (i=0, rr=w21, cs=w21; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w01 = 9.0227520000000005e-02;
+  for (i=0, rr=w21; i<5; ++i) (*rr++) /= w01;
+  for (i=0, rr=w21, cs=w21; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w01), cs=w21+0; cs!=w21+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w10), cs=w21+1; cs!=w21+2; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w21+2; cs!=w21+3; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w21+3; cs!=w21+4; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w21+4; cs!=w21+5; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (i=0, rr=w21; i<5; ++i) (*rr++) -= w01;
+  for (i=0, rr=w21, cs=w21; i<5; ++i) *rr++ = exp( *cs++ );
+  w01 = 0.;
+  casadi_fill(w22, 5, 1.);
+  casadi_mtimes_dense(w22, 1, 5, w21, 1, (&w01), 0);
+  for (i=0, rr=w21; i<5; ++i) (*rr++) /= w01;
+  casadi_kron_dense(w20, 5, 1, w21, 5, 1, w23);
+  for (rr=(&w01), cs=w15+1; cs!=w15+2; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w20);
+  for (i=0, rr=w20, cs=w20; i<5; ++i) (*rr++)  = (w01-(*cs++));
+  for (i=0, rr=w20, cs=w20; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w01 = 9.0227520000000005e-02;
+  for (i=0, rr=w20; i<5; ++i) (*rr++) /= w01;
+  for (i=0, rr=w20, cs=w20; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w01), cs=w20+0; cs!=w20+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w10), cs=w20+1; cs!=w20+2; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w20+2; cs!=w20+3; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w20+3; cs!=w20+4; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w20+4; cs!=w20+5; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (i=0, rr=w20; i<5; ++i) (*rr++) -= w01;
+  for (i=0, rr=w20, cs=w20; i<5; ++i) *rr++ = exp( *cs++ );
+  w01 = 0.;
+  casadi_fill(w22, 5, 1.);
+  casadi_mtimes_dense(w22, 1, 5, w20, 1, (&w01), 0);
+  for (i=0, rr=w20; i<5; ++i) (*rr++) /= w01;
+  casadi_kron_dense(w23, 25, 1, w20, 5, 1, w24);
+  for (rr=(&w01), cs=w17+1; cs!=w17+2; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w22);
+  for (i=0, rr=w22, cs=w22; i<5; ++i) (*rr++)  = (w01-(*cs++));
+  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w01 = 9.0227520000000005e-02;
+  for (i=0, rr=w22; i<5; ++i) (*rr++) /= w01;
+  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w01), cs=w22+0; cs!=w22+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w10), cs=w22+1; cs!=w22+2; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w22+2; cs!=w22+3; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w22+3; cs!=w22+4; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w22+4; cs!=w22+5; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (i=0, rr=w22; i<5; ++i) (*rr++) -= w01;
+  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = exp( *cs++ );
+  w01 = 0.;
+  casadi_fill(w25, 5, 1.);
+  casadi_mtimes_dense(w25, 1, 5, w22, 1, (&w01), 0);
+  for (i=0, rr=w22; i<5; ++i) (*rr++) /= w01;
+  casadi_kron_dense(w24, 125, 1, w22, 5, 1, w26);
+  for (i=0, rr=w26, cr=w03, cs=w26; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  casadi_kron_dense(w19, 5, 1, w21, 5, 1, w23);
+  for (rr=(&w01), cs=w15+1; cs!=w15+2; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w25);
+  for (i=0, rr=w25, cs=w25; i<5; ++i) (*rr++)  = (w01-(*cs++));
+  w01 = 4.5113760000000003e-02;
+  for (i=0, rr=w25; i<5; ++i) (*rr++) /= w01;
+  for (i=0, rr=w25, cs=w25; i<5; ++i) *rr++ = (- *cs++ );
+  w01 = casadi_dot(5, w20, w25);
+  for (i=0, rr=w25; i<5; ++i) (*rr++) -= w01;
+  for (i=0, rr=w25, cr=w20, cs=w25; i<5; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  casadi_kron_dense(w23, 25, 1, w25, 5, 1, w24);
+  casadi_kron_dense(w24, 125, 1, w22, 5, 1, w27);
+  for (i=0, rr=w27, cr=w03, cs=w27; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (rr=(&w01), cs=w17+0; cs!=w17+1; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w25);
+  for (i=0, rr=w25, cs=w25; i<5; ++i) (*rr++)  = (w01-(*cs++));
+  w01 = 4.5113760000000003e-02;
+  for (i=0, rr=w25; i<5; ++i) (*rr++) /= w01;
+  for (i=0, rr=w25, cs=w25; i<5; ++i) *rr++ = (- *cs++ );
+  w01 = casadi_dot(5, w21, w25);
+  for (i=0, rr=w25; i<5; ++i) (*rr++) -= w01;
+  for (i=0, rr=w25, cr=w21, cs=w25; i<5; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  casadi_kron_dense(w19, 5, 1, w25, 5, 1, w23);
+  casadi_kron_dense(w23, 25, 1, w20, 5, 1, w24);
+  casadi_kron_dense(w24, 125, 1, w22, 5, 1, w28);
+  for (i=0, rr=w28, cr=w03, cs=w28; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  casadi_kron_dense(w19, 5, 1, w21, 5, 1, w23);
+  casadi_kron_dense(w23, 25, 1, w20, 5, 1, w24);
+  for (rr=(&w01), cs=w17+1; cs!=w17+2; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w20);
+  for (i=0, rr=w20, cs=w20; i<5; ++i) (*rr++)  = (w01-(*cs++));
+  w01 = 4.5113760000000003e-02;
+  for (i=0, rr=w20; i<5; ++i) (*rr++) /= w01;
+  for (i=0, rr=w20, cs=w20; i<5; ++i) *rr++ = (- *cs++ );
+  w01 = casadi_dot(5, w22, w20);
+  for (i=0, rr=w20; i<5; ++i) (*rr++) -= w01;
+  for (i=0, rr=w22, cs=w20; i<5; ++i) (*rr++) *= (*cs++);
+  casadi_kron_dense(w24, 125, 1, w22, 5, 1, w29);
+  for (i=0, rr=w03, cs=w29; i<625; ++i) (*rr++) *= (*cs++);
+  rr=w30;
   for (i=0, cs=w02; i<625; ++i) *rr++ = *cs++;
-  for (i=0, cs=w16; i<625; ++i) *rr++ = *cs++;
-  for (i=0, cs=w17; i<625; ++i) *rr++ = *cs++;
-  for (i=0, cs=w18; i<625; ++i) *rr++ = *cs++;
+  for (i=0, cs=w26; i<625; ++i) *rr++ = *cs++;
+  for (i=0, cs=w27; i<625; ++i) *rr++ = *cs++;
+  for (i=0, cs=w28; i<625; ++i) *rr++ = *cs++;
   for (i=0, cs=w03; i<625; ++i) *rr++ = *cs++;
-  casadi_trans(w20,casadi_s14, w21, casadi_s13, iw);
+  casadi_trans(w30,casadi_s14, w31, casadi_s13, iw);
   wr02 = arg[1] ? arg[1] : casadi_zeros;
-  rr=w23;
-  for (i=0, cs=wr02; i<625; ++i) *rr++ = *cs++;
-  for (i=0, cs=w04; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w05; i<2; ++i) *rr++ = *cs++;
-  arg1[0]=w23;
-  res1[0]=(&w07);
-  if (casadi_f36(arg1, res1, iw, w, 0)) return 1;
-  arg1[0]=(&w01);
-  arg1[1]=w04;
-  arg1[2]=w05;
-  arg1[3]=(&w07);
+  for (rr=(&w01), cs=w15+0; cs!=w15+1; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w22);
+  for (i=0, rr=w22, cs=w22; i<5; ++i) (*rr++)  = (w01-(*cs++));
+  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w01 = 9.0227520000000005e-02;
+  for (i=0, rr=w22; i<5; ++i) (*rr++) /= w01;
+  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w01), cs=w22+0; cs!=w22+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w10), cs=w22+1; cs!=w22+2; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w22+2; cs!=w22+3; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w22+3; cs!=w22+4; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w22+4; cs!=w22+5; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (i=0, rr=w22; i<5; ++i) (*rr++) -= w01;
+  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = exp( *cs++ );
+  w01 = 0.;
+  casadi_fill(w20, 5, 1.);
+  casadi_mtimes_dense(w20, 1, 5, w22, 1, (&w01), 0);
+  for (i=0, rr=w22; i<5; ++i) (*rr++) /= w01;
+  for (rr=(&w01), cs=w17+0; cs!=w17+1; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w20);
+  for (i=0, rr=w20, cs=w20; i<5; ++i) (*rr++)  = (w01-(*cs++));
+  for (i=0, rr=w20, cs=w20; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w01 = 9.0227520000000005e-02;
+  for (i=0, rr=w20; i<5; ++i) (*rr++) /= w01;
+  for (i=0, rr=w20, cs=w20; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w01), cs=w20+0; cs!=w20+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w10), cs=w20+1; cs!=w20+2; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w20+2; cs!=w20+3; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w20+3; cs!=w20+4; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w20+4; cs!=w20+5; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (i=0, rr=w20; i<5; ++i) (*rr++) -= w01;
+  for (i=0, rr=w20, cs=w20; i<5; ++i) *rr++ = exp( *cs++ );
+  w01 = 0.;
+  casadi_fill(w19, 5, 1.);
+  casadi_mtimes_dense(w19, 1, 5, w20, 1, (&w01), 0);
+  for (i=0, rr=w20; i<5; ++i) (*rr++) /= w01;
+  casadi_kron_dense(w22, 5, 1, w20, 5, 1, w23);
+  for (rr=(&w01), cs=w15+1; cs!=w15+2; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w22);
+  for (i=0, rr=w22, cs=w22; i<5; ++i) (*rr++)  = (w01-(*cs++));
+  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w01 = 9.0227520000000005e-02;
+  for (i=0, rr=w22; i<5; ++i) (*rr++) /= w01;
+  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w01), cs=w22+0; cs!=w22+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w10), cs=w22+1; cs!=w22+2; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w22+2; cs!=w22+3; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w22+3; cs!=w22+4; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w22+4; cs!=w22+5; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (i=0, rr=w22; i<5; ++i) (*rr++) -= w01;
+  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = exp( *cs++ );
+  w01 = 0.;
+  casadi_fill(w20, 5, 1.);
+  casadi_mtimes_dense(w20, 1, 5, w22, 1, (&w01), 0);
+  for (i=0, rr=w22; i<5; ++i) (*rr++) /= w01;
+  casadi_kron_dense(w23, 25, 1, w22, 5, 1, w24);
+  for (rr=(&w01), cs=w17+1; cs!=w17+2; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w22);
+  for (i=0, rr=w22, cs=w22; i<5; ++i) (*rr++)  = (w01-(*cs++));
+  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w01 = 9.0227520000000005e-02;
+  for (i=0, rr=w22; i<5; ++i) (*rr++) /= w01;
+  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w01), cs=w22+0; cs!=w22+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w10), cs=w22+1; cs!=w22+2; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w22+2; cs!=w22+3; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w22+3; cs!=w22+4; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w22+4; cs!=w22+5; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (i=0, rr=w22; i<5; ++i) (*rr++) -= w01;
+  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = exp( *cs++ );
+  w01 = 0.;
+  casadi_fill(w20, 5, 1.);
+  casadi_mtimes_dense(w20, 1, 5, w22, 1, (&w01), 0);
+  for (i=0, rr=w22; i<5; ++i) (*rr++) /= w01;
+  casadi_kron_dense(w24, 125, 1, w22, 5, 1, w26);
+  w01 = casadi_dot(625, wr02, w26);
+  arg1[0]=(&w08);
+  arg1[1]=w15;
+  arg1[2]=w17;
+  arg1[3]=(&w01);
   arg1[4]=wr00;
-  res1[0]=w24;
-  if (casadi_f39(arg1, res1, iw, w, 0)) return 1;
-  rr=w25;
-  for (i=0, cs=w24; i<10; ++i) *rr++ = *cs++;
-  casadi_trans(w25,casadi_s16, w24, casadi_s15, iw);
-  rr=w26;
-  for (i=0, cs=w21; i<3125; ++i) *rr++ = *cs++;
-  for (i=0, cs=w24; i<10; ++i) *rr++ = *cs++;
-  casadi_trans(w26,casadi_s18, w27, casadi_s17, iw);
-  casadi_copy(w27, 3135, res[0]);
+  res1[0]=w33;
+  if (casadi_f37(arg1, res1, iw, w, 0)) return 1;
+  rr=w34;
+  for (i=0, cs=w33; i<10; ++i) *rr++ = *cs++;
+  casadi_trans(w34,casadi_s16, w33, casadi_s15, iw);
+  rr=w35;
+  for (i=0, cs=w31; i<3125; ++i) *rr++ = *cs++;
+  for (i=0, cs=w33; i<10; ++i) *rr++ = *cs++;
+  casadi_trans(w35,casadi_s18, w36, casadi_s17, iw);
+  casadi_copy(w36, 3135, res[0]);
   return 0;
 }
 
 /* jac_paper_fuzzy_rhs:(t,x[629],p[664],out_ode[629])->(jac_ode_t[629x1,0nz],jac_ode_x[629x629,3135nz],jac_ode_p[629x664,0nz]) */
-static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+3, w0, *w3=w+19856;
+static int casadi_f35(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+3, w0, *w3=w+17284;
   const casadi_real **arg1=arg+4, *wr1, *wr2;
   w0 = arg[0] ? arg[0][0] : 0;
   wr1 = arg[1] ? arg[1] : casadi_zeros;
@@ -10053,13 +9993,13 @@ static int casadi_f37(const casadi_real** arg, casadi_real** res, casadi_int* iw
   arg1[1]=wr1;
   arg1[2]=wr2;
   res1[0]=w3;
-  if (casadi_f38(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f36(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w3, 3135, res[1]);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int jac_paper_fuzzy_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f37(arg, res, iw, w, mem);
+  return casadi_f35(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int jac_paper_fuzzy_rhs_checkout(void) {
@@ -10125,22 +10065,22 @@ CASADI_SYMBOL_EXPORT const casadi_int* jac_paper_fuzzy_rhs_sparsity_out(casadi_i
 
 CASADI_SYMBOL_EXPORT int jac_paper_fuzzy_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 12;
-  if (sz_res) *sz_res = 6;
+  if (sz_res) *sz_res = 5;
   if (sz_iw) *sz_iw = 630;
-  if (sz_w) *sz_w = 22991;
+  if (sz_w) *sz_w = 20419;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int jac_paper_fuzzy_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 12*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 630*sizeof(casadi_int);
-  if (sz_w) *sz_w = 22991*sizeof(casadi_real);
+  if (sz_w) *sz_w = 20419*sizeof(casadi_real);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_fuzzy_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f38(arg, res, iw, w, mem);
+  return casadi_f36(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_fuzzy_jac_checkout(void) {
@@ -10200,27 +10140,27 @@ CASADI_SYMBOL_EXPORT const casadi_int* paper_fuzzy_jac_sparsity_out(casadi_int i
 
 CASADI_SYMBOL_EXPORT int paper_fuzzy_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 8;
-  if (sz_res) *sz_res = 3;
+  if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 630;
-  if (sz_w) *sz_w = 19189;
+  if (sz_w) *sz_w = 16597;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_fuzzy_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 630*sizeof(casadi_int);
-  if (sz_w) *sz_w = 19189*sizeof(casadi_real);
+  if (sz_w) *sz_w = 16597*sizeof(casadi_real);
   return 0;
 }
 
 /* paper_fuzzy_out:(t,x[629],p[664])->(tau[2],q_d[2],dq_d[2],u[2]) */
-static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f38(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
-  casadi_real **res1=res+4, *rr, *w00=w+1422, *w01=w+1424, w03, w04, w05, w06, *w07=w+1426, *w08=w+1430, w09, w10;
-  casadi_real w11, w12, w13, w14, *w15=w+1434, *w16=w+1436, *w17=w+1438, *w18=w+1440, *w19=w+1442, *w21=w+1444, *w23=w+2073, *w24=w+2089;
-  casadi_real *w25=w+2097;
-  const casadi_real **arg1=arg+3, *cr, *cs, *ct, *wr02, *wr16, *wr20, *wr22;
+  casadi_real **res1=res+4, *rr, *w00=w+11, *w01=w+13, w03, w04, w05, w06, *w07=w+15, *w08=w+19, w09, w10;
+  casadi_real w11, w12, w13, w14, *w15=w+23, *w16=w+25, *w17=w+27, *w18=w+29, *w19=w+31, *w21=w+33, *w22=w+38, *w23=w+43;
+  casadi_real *w24=w+48, *w25=w+73, *w26=w+198, *w28=w+823, *w29=w+839, *w30=w+847;
+  const casadi_real **arg1=arg+3, *cr, *cs, *ct, *wr02, *wr16, *wr20, *wr27;
   casadi_clear(w00, 2);
   casadi_copy(arg[1] ? arg[1]+625 : 0, 2, w01);
   wr02 = arg[2] ? arg[2] : casadi_zeros;
@@ -10300,21 +10240,106 @@ static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw
   for (i=0, rr=w16, cr=wr16, cs=w19; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
   for (i=0, rr=w15, cs=w16; i<2; ++i) (*rr++) += (*cs++);
   wr20 = arg[1] ? arg[1] : casadi_zeros;
-  rr=w21;
-  for (i=0, cs=wr20; i<625; ++i) *rr++ = *cs++;
-  for (i=0, cs=w01; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w18; i<2; ++i) *rr++ = *cs++;
-  arg1[0]=w21;
-  res1[0]=(&w12);
-  if (casadi_f36(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w12), cs=w01+0; cs!=w01+1; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w21);
+  for (i=0, rr=w21, cs=w21; i<5; ++i) (*rr++)  = (w12-(*cs++));
+  for (i=0, rr=w21, cs=w21; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w12 = 9.0227520000000005e-02;
+  for (i=0, rr=w21; i<5; ++i) (*rr++) /= w12;
+  for (i=0, rr=w21, cs=w21; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w12), cs=w21+0; cs!=w21+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w14), cs=w21+1; cs!=w21+2; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w21+2; cs!=w21+3; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w21+3; cs!=w21+4; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w21+4; cs!=w21+5; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (i=0, rr=w21; i<5; ++i) (*rr++) -= w12;
+  for (i=0, rr=w21, cs=w21; i<5; ++i) *rr++ = exp( *cs++ );
+  w12 = 0.;
+  casadi_fill(w22, 5, 1.);
+  casadi_mtimes_dense(w22, 1, 5, w21, 1, (&w12), 0);
+  for (i=0, rr=w21; i<5; ++i) (*rr++) /= w12;
+  for (rr=(&w12), cs=w18+0; cs!=w18+1; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w22);
+  for (i=0, rr=w22, cs=w22; i<5; ++i) (*rr++)  = (w12-(*cs++));
+  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w12 = 9.0227520000000005e-02;
+  for (i=0, rr=w22; i<5; ++i) (*rr++) /= w12;
+  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w12), cs=w22+0; cs!=w22+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w14), cs=w22+1; cs!=w22+2; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w22+2; cs!=w22+3; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w22+3; cs!=w22+4; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w22+4; cs!=w22+5; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (i=0, rr=w22; i<5; ++i) (*rr++) -= w12;
+  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = exp( *cs++ );
+  w12 = 0.;
+  casadi_fill(w23, 5, 1.);
+  casadi_mtimes_dense(w23, 1, 5, w22, 1, (&w12), 0);
+  for (i=0, rr=w22; i<5; ++i) (*rr++) /= w12;
+  casadi_kron_dense(w21, 5, 1, w22, 5, 1, w24);
+  for (rr=(&w12), cs=w01+1; cs!=w01+2; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w21);
+  for (i=0, rr=w21, cs=w21; i<5; ++i) (*rr++)  = (w12-(*cs++));
+  for (i=0, rr=w21, cs=w21; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w12 = 9.0227520000000005e-02;
+  for (i=0, rr=w21; i<5; ++i) (*rr++) /= w12;
+  for (i=0, rr=w21, cs=w21; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w12), cs=w21+0; cs!=w21+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w14), cs=w21+1; cs!=w21+2; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w21+2; cs!=w21+3; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w21+3; cs!=w21+4; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w21+4; cs!=w21+5; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (i=0, rr=w21; i<5; ++i) (*rr++) -= w12;
+  for (i=0, rr=w21, cs=w21; i<5; ++i) *rr++ = exp( *cs++ );
+  w12 = 0.;
+  casadi_fill(w22, 5, 1.);
+  casadi_mtimes_dense(w22, 1, 5, w21, 1, (&w12), 0);
+  for (i=0, rr=w21; i<5; ++i) (*rr++) /= w12;
+  casadi_kron_dense(w24, 25, 1, w21, 5, 1, w25);
+  for (rr=(&w12), cs=w18+1; cs!=w18+2; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w21);
+  for (i=0, rr=w21, cs=w21; i<5; ++i) (*rr++)  = (w12-(*cs++));
+  for (i=0, rr=w21, cs=w21; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w12 = 9.0227520000000005e-02;
+  for (i=0, rr=w21; i<5; ++i) (*rr++) /= w12;
+  for (i=0, rr=w21, cs=w21; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w12), cs=w21+0; cs!=w21+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w14), cs=w21+1; cs!=w21+2; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w21+2; cs!=w21+3; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w21+3; cs!=w21+4; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w21+4; cs!=w21+5; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (i=0, rr=w21; i<5; ++i) (*rr++) -= w12;
+  for (i=0, rr=w21, cs=w21; i<5; ++i) *rr++ = exp( *cs++ );
+  w12 = 0.;
+  casadi_fill(w22, 5, 1.);
+  casadi_mtimes_dense(w22, 1, 5, w21, 1, (&w12), 0);
+  for (i=0, rr=w21; i<5; ++i) (*rr++) /= w12;
+  casadi_kron_dense(w25, 125, 1, w21, 5, 1, w26);
+  w12 = casadi_dot(625, wr20, w26);
   casadi_clear(w16, 2);
-  wr22 = wr02+20;
-  for (i=0, rr=w23, cs=wr22; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
-  for (rr=w24, cs=w23+0; cs!=w23+16; cs+=4) for (ct=cs+2; ct!=cs+4; ct+=1) *rr++ = *ct;
-  rr=w25;
+  wr27 = wr02+20;
+  for (i=0, rr=w28, cs=wr27; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
+  for (rr=w29, cs=w28+0; cs!=w28+16; cs+=4) for (ct=cs+2; ct!=cs+4; ct+=1) *rr++ = *ct;
+  rr=w30;
   for (i=0, cs=w19; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w17; i<2; ++i) *rr++ = *cs++;
-  casadi_mtimes_dense(w24, 2, 4, w25, 1, w16, 0);
+  casadi_mtimes_dense(w29, 2, 4, w30, 1, w16, 0);
   for (i=0, rr=w16, cs=w16; i<2; ++i) (*rr++)  = (w12*(*cs++));
   w14 = wr02[36];
   for (i=0, rr=w16; i<2; ++i) (*rr++) /= w14;
@@ -10345,7 +10370,7 @@ static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int paper_fuzzy_out(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f40(arg, res, iw, w, mem);
+  return casadi_f38(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_fuzzy_out_checkout(void) {
@@ -10411,193 +10436,27 @@ CASADI_SYMBOL_EXPORT const casadi_int* paper_fuzzy_out_sparsity_out(casadi_int i
 
 CASADI_SYMBOL_EXPORT int paper_fuzzy_out_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 7;
-  if (sz_res) *sz_res = 6;
+  if (sz_res) *sz_res = 5;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 2101;
+  if (sz_w) *sz_w = 851;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_fuzzy_out_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 2101*sizeof(casadi_real);
-  return 0;
-}
-
-/* FS:(#x[669])->(z) */
-static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i, j;
-  casadi_real *rr, *w00=w+2, *w03=w+4, *w04=w+20, w05, w06, w07, w08, w09, w10, w11, *w12=w+28;
-  casadi_real *w13=w+30, *w14=w+32, *w15=w+34;
-  const casadi_real *cs, *ct, *wr01, *wr02;
-  casadi_clear(w00, 2);
-  wr01 = arg[0] ? arg[0] : casadi_zeros;
-  wr02 = wr01+20;
-  for (i=0, rr=w03, cs=wr02; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
-  for (rr=w04, cs=w03+0; cs!=w03+16; cs+=4) for (ct=cs+2; ct!=cs+4; ct+=1) *rr++ = *ct;
-  w05 = 5.0000000000000000e-01;
-  w06 = arg[0] ? arg[0][664] : 0;
-  w07 = cos( w06 );
-  w05 *= w07;
-  w07 = 2.0000000000000001e-01;
-  w08 = 3.;
-  w08 *= w06;
-  w09 = sin( w08 );
-  w07 *= w09;
-  w05 += w07;
-  w07 = -2.0000000000000001e-01;
-  w09 = (2.* w06 );
-  w10 = sin( w09 );
-  w07 *= w10;
-  w10 = -5.0000000000000000e-01;
-  w11 = cos( w06 );
-  w10 *= w11;
-  w07 += w10;
-  rr=w12;
-  *rr++ = w05;
-  *rr++ = w07;
-  casadi_copy(arg[0] ? arg[0]+665 : 0, 2, w13);
-  for (i=0, rr=w12, cs=w13; i<2; ++i) (*rr++) -= (*cs++);
-  w05 = 6.0000000000000009e-01;
-  w08 = cos( w08 );
-  w05 *= w08;
-  w08 = 5.0000000000000000e-01;
-  w07 = sin( w06 );
-  w08 *= w07;
-  w05 -= w08;
-  w08 = -4.0000000000000002e-01;
-  w09 = cos( w09 );
-  w08 *= w09;
-  w09 = -5.0000000000000000e-01;
-  w06 = sin( w06 );
-  w09 *= w06;
-  w08 -= w09;
-  rr=w13;
-  *rr++ = w05;
-  *rr++ = w08;
-  casadi_copy(arg[0] ? arg[0]+667 : 0, 2, w14);
-  for (i=0, rr=w13, cs=w14; i<2; ++i) (*rr++) -= (*cs++);
-  rr=w15;
-  for (i=0, cs=w12; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w13; i<2; ++i) *rr++ = *cs++;
-  casadi_mtimes_dense(w04, 2, 4, w15, 1, w00, 0);
-  w05 = casadi_norm_2(2, w00);
-  if (res[0]) res[0][0] = w05;
-  return 0;
-}
-
-/* FS:(#x[629])->(z) */
-static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real *rr, *w01=w+1, w02, *w03=w+3, w04, *w05=w+8, *w06=w+13, *w07=w+15, *w08=w+20, *w09=w+45, *w10=w+170;
-  const casadi_real *cs, *wr00;
-  wr00 = arg[0] ? arg[0] : casadi_zeros;
-  casadi_copy(arg[0] ? arg[0]+625 : 0, 2, w01);
-  for (rr=(&w02), cs=w01+0; cs!=w01+1; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c0, 5, w03);
-  for (i=0, rr=w03, cs=w03; i<5; ++i) (*rr++)  = (w02-(*cs++));
-  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w02 = 9.0227520000000005e-02;
-  for (i=0, rr=w03; i<5; ++i) (*rr++) /= w02;
-  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = (- *cs++ );
-  for (rr=(&w02), cs=w03+0; cs!=w03+1; cs+=1) *rr++ = *cs;
-  for (rr=(&w04), cs=w03+1; cs!=w03+2; cs+=1) *rr++ = *cs;
-  w02  = casadi_fmax(w02,w04);
-  for (rr=(&w04), cs=w03+2; cs!=w03+3; cs+=1) *rr++ = *cs;
-  w02  = casadi_fmax(w02,w04);
-  for (rr=(&w04), cs=w03+3; cs!=w03+4; cs+=1) *rr++ = *cs;
-  w02  = casadi_fmax(w02,w04);
-  for (rr=(&w04), cs=w03+4; cs!=w03+5; cs+=1) *rr++ = *cs;
-  w02  = casadi_fmax(w02,w04);
-  for (i=0, rr=w03; i<5; ++i) (*rr++) -= w02;
-  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = exp( *cs++ );
-  w02 = 0.;
-  casadi_fill(w05, 5, 1.);
-  casadi_mtimes_dense(w05, 1, 5, w03, 1, (&w02), 0);
-  for (i=0, rr=w03; i<5; ++i) (*rr++) /= w02;
-  casadi_copy(arg[0] ? arg[0]+627 : 0, 2, w06);
-  for (rr=(&w02), cs=w06+0; cs!=w06+1; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c0, 5, w05);
-  for (i=0, rr=w05, cs=w05; i<5; ++i) (*rr++)  = (w02-(*cs++));
-  for (i=0, rr=w05, cs=w05; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w02 = 9.0227520000000005e-02;
-  for (i=0, rr=w05; i<5; ++i) (*rr++) /= w02;
-  for (i=0, rr=w05, cs=w05; i<5; ++i) *rr++ = (- *cs++ );
-  for (rr=(&w02), cs=w05+0; cs!=w05+1; cs+=1) *rr++ = *cs;
-  for (rr=(&w04), cs=w05+1; cs!=w05+2; cs+=1) *rr++ = *cs;
-  w02  = casadi_fmax(w02,w04);
-  for (rr=(&w04), cs=w05+2; cs!=w05+3; cs+=1) *rr++ = *cs;
-  w02  = casadi_fmax(w02,w04);
-  for (rr=(&w04), cs=w05+3; cs!=w05+4; cs+=1) *rr++ = *cs;
-  w02  = casadi_fmax(w02,w04);
-  for (rr=(&w04), cs=w05+4; cs!=w05+5; cs+=1) *rr++ = *cs;
-  w02  = casadi_fmax(w02,w04);
-  for (i=0, rr=w05; i<5; ++i) (*rr++) -= w02;
-  for (i=0, rr=w05, cs=w05; i<5; ++i) *rr++ = exp( *cs++ );
-  w02 = 0.;
-  casadi_fill(w07, 5, 1.);
-  casadi_mtimes_dense(w07, 1, 5, w05, 1, (&w02), 0);
-  for (i=0, rr=w05; i<5; ++i) (*rr++) /= w02;
-  casadi_kron_dense(w03, 5, 1, w05, 5, 1, w08);
-  for (rr=(&w02), cs=w01+1; cs!=w01+2; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c0, 5, w03);
-  for (i=0, rr=w03, cs=w03; i<5; ++i) (*rr++)  = (w02-(*cs++));
-  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w02 = 9.0227520000000005e-02;
-  for (i=0, rr=w03; i<5; ++i) (*rr++) /= w02;
-  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = (- *cs++ );
-  for (rr=(&w02), cs=w03+0; cs!=w03+1; cs+=1) *rr++ = *cs;
-  for (rr=(&w04), cs=w03+1; cs!=w03+2; cs+=1) *rr++ = *cs;
-  w02  = casadi_fmax(w02,w04);
-  for (rr=(&w04), cs=w03+2; cs!=w03+3; cs+=1) *rr++ = *cs;
-  w02  = casadi_fmax(w02,w04);
-  for (rr=(&w04), cs=w03+3; cs!=w03+4; cs+=1) *rr++ = *cs;
-  w02  = casadi_fmax(w02,w04);
-  for (rr=(&w04), cs=w03+4; cs!=w03+5; cs+=1) *rr++ = *cs;
-  w02  = casadi_fmax(w02,w04);
-  for (i=0, rr=w03; i<5; ++i) (*rr++) -= w02;
-  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = exp( *cs++ );
-  w02 = 0.;
-  casadi_fill(w05, 5, 1.);
-  casadi_mtimes_dense(w05, 1, 5, w03, 1, (&w02), 0);
-  for (i=0, rr=w03; i<5; ++i) (*rr++) /= w02;
-  casadi_kron_dense(w08, 25, 1, w03, 5, 1, w09);
-  for (rr=(&w02), cs=w06+1; cs!=w06+2; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c0, 5, w03);
-  for (i=0, rr=w03, cs=w03; i<5; ++i) (*rr++)  = (w02-(*cs++));
-  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w02 = 9.0227520000000005e-02;
-  for (i=0, rr=w03; i<5; ++i) (*rr++) /= w02;
-  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = (- *cs++ );
-  for (rr=(&w02), cs=w03+0; cs!=w03+1; cs+=1) *rr++ = *cs;
-  for (rr=(&w04), cs=w03+1; cs!=w03+2; cs+=1) *rr++ = *cs;
-  w02  = casadi_fmax(w02,w04);
-  for (rr=(&w04), cs=w03+2; cs!=w03+3; cs+=1) *rr++ = *cs;
-  w02  = casadi_fmax(w02,w04);
-  for (rr=(&w04), cs=w03+3; cs!=w03+4; cs+=1) *rr++ = *cs;
-  w02  = casadi_fmax(w02,w04);
-  for (rr=(&w04), cs=w03+4; cs!=w03+5; cs+=1) *rr++ = *cs;
-  w02  = casadi_fmax(w02,w04);
-  for (i=0, rr=w03; i<5; ++i) (*rr++) -= w02;
-  for (i=0, rr=w03, cs=w03; i<5; ++i) *rr++ = exp( *cs++ );
-  w02 = 0.;
-  casadi_fill(w05, 5, 1.);
-  casadi_mtimes_dense(w05, 1, 5, w03, 1, (&w02), 0);
-  for (i=0, rr=w03; i<5; ++i) (*rr++) /= w02;
-  casadi_kron_dense(w09, 125, 1, w03, 5, 1, w10);
-  w02 = casadi_dot(625, wr00, w10);
-  if (res[0]) res[0][0] = w02;
+  if (sz_w) *sz_w = 851*sizeof(casadi_real);
   return 0;
 }
 
 /* paper_fbc_rhs:(t,x[629],p[664])->(ode[629]) */
-static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f39(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
-  casadi_real **res1=res+1, *rr, *w01=w+1422, *w02=w+2047, w03, *w04=w+2049, w05, *w06=w+2054, *w07=w+2059, *w08=w+2061, *w09=w+2066, *w10=w+2091;
-  casadi_real *w11=w+2216, *w12=w+2841, *w13=w+3510, *w14=w+4135, w15, w16, w17, *w18=w+4137, *w19=w+4141, w20, w21, w22;
-  casadi_real w23, w24, *w25=w+4145, *w26=w+4147, *w27=w+4149, *w28=w+4151, *w29=w+4153, *w31=w+4782, *w32=w+4798, *w33=w+4806;
-  const casadi_real **arg1=arg+3, *cr, *cs, *ct, *wr00, *wr01, *wr11, *wr26, *wr27, *wr30, *wr34;
+  casadi_real **res1=res+1, *rr, *w01=w+24, *w02=w+649, w03, *w04=w+651, w05, *w06=w+656, *w07=w+661, *w08=w+663, *w09=w+668, *w10=w+693;
+  casadi_real *w11=w+818, *w12=w+1443, *w14=w+1445, *w15=w+1461, w16, w17, w18, w19, w20, w21, w22, w23;
+  casadi_real *w24=w+1469, *w25=w+1471, *w26=w+1473, *w28=w+1477, *w29=w+2102, *w30=w+2104, *w31=w+2108, *w32=w+2110;
+  const casadi_real **arg1=arg+3, *cr, *cs, *ct, *wr00, *wr01, *wr13, *wr24, *wr27, *wr32, *wr33;
   wr00 = arg[2] ? arg[2] : casadi_zeros;
   wr01 = wr00+38;
   casadi_copy(arg[1] ? arg[1]+625 : 0, 2, w02);
@@ -10694,159 +10553,146 @@ static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw
   for (i=0, rr=w04; i<5; ++i) (*rr++) /= w03;
   casadi_kron_dense(w10, 125, 1, w04, 5, 1, w11);
   for (i=0, rr=w01, cr=wr01, cs=w11; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  w03 = arg[0] ? arg[0][0] : 0;
-  rr=w12;
-  for (i=0, cs=wr00; i<664; ++i) *rr++ = *cs++;
+  casadi_clear(w12, 2);
+  wr13 = wr00+20;
+  for (i=0, rr=w14, cs=wr13; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
+  for (rr=w15, cs=w14+0; cs!=w14+16; cs+=4) for (ct=cs+2; ct!=cs+4; ct+=1) *rr++ = *ct;
+  w03 = 5.0000000000000000e-01;
+  w05 = arg[0] ? arg[0][0] : 0;
+  w16 = cos( w05 );
+  w03 *= w16;
+  w17 = 2.0000000000000001e-01;
+  w18 = 3.;
+  w18 *= w05;
+  w19 = sin( w18 );
+  w17 *= w19;
+  w03 += w17;
+  w17 = -2.0000000000000001e-01;
+  w20 = (2.* w05 );
+  w21 = sin( w20 );
+  w17 *= w21;
+  w22 = -5.0000000000000000e-01;
+  w23 = cos( w05 );
+  w22 *= w23;
+  w17 += w22;
+  rr=w24;
   *rr++ = w03;
-  for (i=0, cs=w02; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w07; i<2; ++i) *rr++ = *cs++;
-  arg1[0]=w12;
-  res1[0]=(&w05);
-  if (casadi_f42(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w01; i<625; ++i) (*rr++) *= w05;
-  w05 = wr00[37];
-  wr11 = arg[1] ? arg[1] : casadi_zeros;
-  for (i=0, rr=w13, cs=wr11; i<625; ++i) (*rr++)  = (w05*(*cs++));
-  for (i=0, rr=w01, cs=w13; i<625; ++i) (*rr++) -= (*cs++);
+  *rr++ = w17;
+  for (i=0, rr=w24, cs=w02; i<2; ++i) (*rr++) -= (*cs++);
+  w03 = 6.0000000000000009e-01;
+  w18 = cos( w18 );
+  w03 *= w18;
+  w18 = 5.0000000000000000e-01;
+  w17 = sin( w05 );
+  w18 *= w17;
+  w03 -= w18;
+  w18 = -4.0000000000000002e-01;
+  w20 = cos( w20 );
+  w18 *= w20;
+  w20 = -5.0000000000000000e-01;
+  w17 = sin( w05 );
+  w20 *= w17;
+  w18 -= w20;
+  rr=w25;
+  *rr++ = w03;
+  *rr++ = w18;
+  for (i=0, rr=w25, cs=w07; i<2; ++i) (*rr++) -= (*cs++);
+  rr=w26;
+  for (i=0, cs=w24; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w25; i<2; ++i) *rr++ = *cs++;
+  casadi_mtimes_dense(w15, 2, 4, w26, 1, w12, 0);
+  w03 = casadi_norm_2(2, w12);
+  for (i=0, rr=w01; i<625; ++i) (*rr++) *= w03;
+  w03 = wr00[37];
+  wr27 = arg[1] ? arg[1] : casadi_zeros;
+  for (i=0, rr=w28, cs=wr27; i<625; ++i) (*rr++)  = (w03*(*cs++));
+  for (i=0, rr=w01, cs=w28; i<625; ++i) (*rr++) -= (*cs++);
   casadi_copy(w01, 625, res[0]);
   if (res[0]) casadi_copy(w07, 2, res[0]+625);
-  casadi_clear(w14, 2);
-  w05 = wr00[10];
-  w15 = wr00[11];
-  w16 = wr00[12];
+  casadi_clear(w29, 2);
+  w03 = wr00[10];
+  w18 = wr00[11];
+  w20 = wr00[12];
   w17 = wr00[13];
-  rr=w18;
-  *rr++ = w05;
-  *rr++ = w15;
-  *rr++ = w16;
+  rr=w26;
+  *rr++ = w03;
+  *rr++ = w18;
+  *rr++ = w20;
   *rr++ = w17;
   arg1[0]=w02;
-  arg1[1]=w18;
-  res1[0]=w19;
+  arg1[1]=w26;
+  res1[0]=w30;
   if (casadi_f18(arg1, res1, iw, w, 0)) return 1;
-  w05 = 5.0000000000000000e-01;
-  w15 = cos( w03 );
-  w05 *= w15;
+  w03 = 5.0000000000000000e-01;
+  w03 *= w16;
   w16 = 1.8000000000000000e+00;
-  w17 = 3.;
-  w17 *= w03;
-  w20 = sin( w17 );
-  w16 *= w20;
-  w05 += w16;
-  w05 = (- w05 );
+  w16 *= w19;
+  w03 += w16;
+  w03 = (- w03 );
   w16 = -8.0000000000000004e-01;
-  w21 = (2.* w03 );
-  w22 = sin( w21 );
-  w16 *= w22;
-  w23 = -5.0000000000000000e-01;
-  w24 = cos( w03 );
-  w23 *= w24;
-  w16 += w23;
-  w16 = (- w16 );
-  rr=w25;
-  *rr++ = w05;
-  *rr++ = w16;
-  wr26 = wr00+16;
-  w05 = 6.0000000000000009e-01;
-  w17 = cos( w17 );
-  w05 *= w17;
-  w17 = 5.0000000000000000e-01;
-  w16 = sin( w03 );
-  w17 *= w16;
-  w05 -= w17;
-  w17 = -4.0000000000000002e-01;
-  w21 = cos( w21 );
-  w17 *= w21;
+  w16 *= w21;
   w21 = -5.0000000000000000e-01;
-  w16 = sin( w03 );
-  w21 *= w16;
-  w17 -= w21;
-  rr=w27;
-  *rr++ = w05;
-  *rr++ = w17;
-  for (i=0, rr=w27, cs=w07; i<2; ++i) (*rr++) -= (*cs++);
-  for (i=0, rr=w26, cr=wr26, cs=w27; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w25, cs=w26; i<2; ++i) (*rr++) += (*cs++);
-  wr26 = wr00+14;
-  w05 = 5.0000000000000000e-01;
-  w05 *= w15;
-  w15 = 2.0000000000000001e-01;
-  w15 *= w20;
-  w05 += w15;
-  w15 = -2.0000000000000001e-01;
-  w15 *= w22;
-  w22 = -5.0000000000000000e-01;
-  w22 *= w24;
-  w15 += w22;
-  rr=w28;
-  *rr++ = w05;
-  *rr++ = w15;
-  for (i=0, rr=w28, cs=w02; i<2; ++i) (*rr++) -= (*cs++);
-  for (i=0, rr=w26, cr=wr26, cs=w28; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w25, cs=w26; i<2; ++i) (*rr++) += (*cs++);
-  rr=w29;
-  for (i=0, cs=wr11; i<625; ++i) *rr++ = *cs++;
-  for (i=0, cs=w02; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w07; i<2; ++i) *rr++ = *cs++;
-  arg1[0]=w29;
-  res1[0]=(&w05);
-  if (casadi_f43(arg1, res1, iw, w, 0)) return 1;
-  casadi_clear(w26, 2);
-  wr30 = wr00+20;
-  for (i=0, rr=w31, cs=wr30; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
-  for (rr=w32, cs=w31+0; cs!=w31+16; cs+=4) for (ct=cs+2; ct!=cs+4; ct+=1) *rr++ = *ct;
-  rr=w33;
-  for (i=0, cs=w28; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w27; i<2; ++i) *rr++ = *cs++;
-  casadi_mtimes_dense(w32, 2, 4, w33, 1, w26, 0);
-  for (i=0, rr=w28, cs=w26; i<2; ++i) (*rr++)  = (w05*(*cs++));
-  w15 = wr00[36];
-  for (i=0, rr=w28; i<2; ++i) (*rr++) /= w15;
-  for (i=0, rr=w28, cs=w28; i<2; ++i) *rr++ = tanh( *cs++ );
-  for (i=0, rr=w28, cs=w28; i<2; ++i) (*rr++)  = (w05*(*cs++));
-  wr27 = wr00+18;
-  for (i=0, rr=w27, cr=wr27, cs=w26; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w28, cs=w27; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w25, cs=w28; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w19, 2, 2, w25, 1, w14, 0);
-  casadi_clear(w25, 2);
+  w21 *= w23;
+  w16 += w21;
+  w16 = (- w16 );
+  rr=w31;
+  *rr++ = w03;
+  *rr++ = w16;
+  wr32 = wr00+16;
+  for (i=0, rr=w32, cr=wr32, cs=w25; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w31, cs=w32; i<2; ++i) (*rr++) += (*cs++);
+  wr32 = wr00+14;
+  for (i=0, rr=w32, cr=wr32, cs=w24; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w31, cs=w32; i<2; ++i) (*rr++) += (*cs++);
+  w03 = casadi_dot(625, wr27, w11);
+  for (i=0, rr=w32, cs=w12; i<2; ++i) (*rr++)  = (w03*(*cs++));
+  w16 = wr00[36];
+  for (i=0, rr=w32; i<2; ++i) (*rr++) /= w16;
+  for (i=0, rr=w32, cs=w32; i<2; ++i) *rr++ = tanh( *cs++ );
+  for (i=0, rr=w32, cs=w32; i<2; ++i) (*rr++)  = (w03*(*cs++));
+  wr24 = wr00+18;
+  for (i=0, rr=w24, cr=wr24, cs=w12; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w32, cs=w24; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w31, cs=w32; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w30, 2, 2, w31, 1, w29, 0);
+  casadi_clear(w31, 2);
   arg1[0]=w02;
   arg1[1]=w07;
-  arg1[2]=w18;
-  res1[0]=w19;
+  arg1[2]=w26;
+  res1[0]=w30;
   if (casadi_f19(arg1, res1, iw, w, 0)) return 1;
-  casadi_mtimes_dense(w19, 2, 2, w07, 1, w25, 0);
+  casadi_mtimes_dense(w30, 2, 2, w07, 1, w31, 0);
   arg1[0]=w02;
-  arg1[1]=w18;
-  res1[0]=w28;
+  arg1[1]=w26;
+  res1[0]=w32;
   if (casadi_f20(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w25, cs=w28; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w14, cs=w25; i<2; ++i) (*rr++) += (*cs++);
-  w05 = wr00[663];
-  w15 = 10.;
-  w22 = sin( w03 );
-  w15 *= w22;
-  w22 = 10.;
-  w03 = cos( w03 );
-  w22 *= w03;
-  rr=w25;
-  *rr++ = w15;
-  *rr++ = w22;
-  for (i=0, rr=w25, cs=w25; i<2; ++i) (*rr++)  = (w05*(*cs++));
-  for (i=0, rr=w14, cs=w25; i<2; ++i) (*rr++) -= (*cs++);
-  wr34 = wr00+0;
+  for (i=0, rr=w31, cs=w32; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w29, cs=w31; i<2; ++i) (*rr++) += (*cs++);
+  w03 = wr00[663];
+  w16 = 10.;
+  w21 = sin( w05 );
+  w16 *= w21;
+  w21 = 10.;
+  w05 = cos( w05 );
+  w21 *= w05;
+  rr=w31;
+  *rr++ = w16;
+  *rr++ = w21;
+  for (i=0, rr=w31, cs=w31; i<2; ++i) (*rr++)  = (w03*(*cs++));
+  for (i=0, rr=w29, cs=w31; i<2; ++i) (*rr++) -= (*cs++);
+  wr33 = wr00+0;
   arg1[0]=w02;
   arg1[1]=w07;
-  arg1[2]=w14;
-  arg1[3]=wr34;
-  res1[0]=w25;
+  arg1[2]=w29;
+  arg1[3]=wr33;
+  res1[0]=w31;
   if (casadi_f11(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w25, 2, res[0]+627);
+  if (res[0]) casadi_copy(w31, 2, res[0]+627);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_fbc_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f41(arg, res, iw, w, mem);
+  return casadi_f39(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_fbc_rhs_checkout(void) {
@@ -10906,22 +10752,22 @@ CASADI_SYMBOL_EXPORT const casadi_int* paper_fbc_rhs_sparsity_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT int paper_fbc_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 7;
-  if (sz_res) *sz_res = 3;
+  if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 4810;
+  if (sz_w) *sz_w = 2112;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_fbc_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 4810*sizeof(casadi_real);
+  if (sz_w) *sz_w = 2112*sizeof(casadi_real);
   return 0;
 }
 
 /* zjac:(i0,i1[2],i2[2],i3,i4[664])->(o0[4x4,10nz]) */
-static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f42(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -11647,206 +11493,331 @@ static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 /* paper_fbc_jac:(t,x[629],p[664])->(jac_ode_x[629x629,3135nz]) */
-static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real **res1=res+1, *rr, w01, *w02=w+1422, *w03=w+2047, *w04=w+2672, *w05=w+2674, *w06=w+2676, w07, *w08=w+3345, w09, *w10=w+3350;
-  casadi_real *w11=w+3355, *w12=w+3360, *w13=w+3365, *w14=w+3390, *w15=w+3515, *w16=w+3520, *w17=w+4145, *w18=w+4770, *w19=w+5395, *w20=w+6020, *w21=w+9145, *w23=w+12270;
-  casadi_real *w24=w+12899, *w25=w+12909, *w26=w+12919, *w27=w+16054;
+static int casadi_f41(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_int i, j;
+  casadi_real **res1=res+1, *rr, w01, *w02=w+96, *w03=w+721, *w04=w+1346, *w06=w+1348, *w07=w+1364, w08, w09, w10, w11;
+  casadi_real w12, w13, *w14=w+1372, *w15=w+1374, *w16=w+1376, *w17=w+1378, *w18=w+1380, *w19=w+1384, *w20=w+1389, *w21=w+1394, *w22=w+1399, *w23=w+1404;
+  casadi_real *w24=w+1429, *w25=w+1554, *w26=w+1559, *w27=w+2184, *w28=w+2809, *w29=w+3434, *w30=w+4059, *w31=w+7184, *w33=w+10309, *w34=w+10319, *w35=w+10329, *w36=w+13464;
   const casadi_int *cii;
-  const casadi_real **arg1=arg+3, *cr, *cs, *wr00, *wr02, *wr03;
+  const casadi_real **arg1=arg+3, *cr, *cs, *ct, *wr00, *wr02, *wr03, *wr05;
   wr00 = arg[2] ? arg[2] : casadi_zeros;
   w01 = wr00[37];
   w01 = (- w01 );
   for (cii=casadi_s12, rr=w02, cs=(&w01); cii!=casadi_s12+625; ++cii) *rr++ = cs[*cii];
   wr03 = wr00+38;
-  w01 = arg[0] ? arg[0][0] : 0;
-  casadi_copy(arg[1] ? arg[1]+625 : 0, 2, w04);
-  casadi_copy(arg[1] ? arg[1]+627 : 0, 2, w05);
-  rr=w06;
-  for (i=0, cs=wr00; i<664; ++i) *rr++ = *cs++;
+  casadi_clear(w04, 2);
+  wr05 = wr00+20;
+  for (i=0, rr=w06, cs=wr05; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
+  for (rr=w07, cs=w06+0; cs!=w06+16; cs+=4) for (ct=cs+2; ct!=cs+4; ct+=1) *rr++ = *ct;
+  w01 = 5.0000000000000000e-01;
+  w08 = arg[0] ? arg[0][0] : 0;
+  w09 = cos( w08 );
+  w01 *= w09;
+  w09 = 2.0000000000000001e-01;
+  w10 = 3.;
+  w10 *= w08;
+  w11 = sin( w10 );
+  w09 *= w11;
+  w01 += w09;
+  w09 = -2.0000000000000001e-01;
+  w11 = (2.* w08 );
+  w12 = sin( w11 );
+  w09 *= w12;
+  w12 = -5.0000000000000000e-01;
+  w13 = cos( w08 );
+  w12 *= w13;
+  w09 += w12;
+  rr=w14;
   *rr++ = w01;
-  for (i=0, cs=w04; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w05; i<2; ++i) *rr++ = *cs++;
-  arg1[0]=w06;
-  res1[0]=(&w07);
-  if (casadi_f42(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w03, cr=wr03; i<625; ++i) (*rr++)  = ((*cr++)*w07);
-  for (rr=(&w07), cs=w04+0; cs!=w04+1; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c0, 5, w08);
-  for (i=0, rr=w08, cs=w08; i<5; ++i) (*rr++)  = (w07-(*cs++));
-  for (i=0, rr=w08, cs=w08; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w07 = 9.0227520000000005e-02;
-  for (i=0, rr=w08; i<5; ++i) (*rr++) /= w07;
-  for (i=0, rr=w08, cs=w08; i<5; ++i) *rr++ = (- *cs++ );
-  for (rr=(&w07), cs=w08+0; cs!=w08+1; cs+=1) *rr++ = *cs;
-  for (rr=(&w09), cs=w08+1; cs!=w08+2; cs+=1) *rr++ = *cs;
-  w07  = casadi_fmax(w07,w09);
-  for (rr=(&w09), cs=w08+2; cs!=w08+3; cs+=1) *rr++ = *cs;
-  w07  = casadi_fmax(w07,w09);
-  for (rr=(&w09), cs=w08+3; cs!=w08+4; cs+=1) *rr++ = *cs;
-  w07  = casadi_fmax(w07,w09);
-  for (rr=(&w09), cs=w08+4; cs!=w08+5; cs+=1) *rr++ = *cs;
-  w07  = casadi_fmax(w07,w09);
-  for (i=0, rr=w08; i<5; ++i) (*rr++) -= w07;
-  for (i=0, rr=w08, cs=w08; i<5; ++i) *rr++ = exp( *cs++ );
-  w07 = 0.;
-  casadi_fill(w10, 5, 1.);
-  casadi_mtimes_dense(w10, 1, 5, w08, 1, (&w07), 0);
-  for (i=0, rr=w08; i<5; ++i) (*rr++) /= w07;
-  for (rr=(&w07), cs=w04+0; cs!=w04+1; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c0, 5, w10);
-  for (i=0, rr=w10, cs=w10; i<5; ++i) (*rr++)  = (w07-(*cs++));
-  w07 = 4.5113760000000003e-02;
-  for (i=0, rr=w10; i<5; ++i) (*rr++) /= w07;
-  for (i=0, rr=w10, cs=w10; i<5; ++i) *rr++ = (- *cs++ );
-  w07 = casadi_dot(5, w08, w10);
-  for (i=0, rr=w10; i<5; ++i) (*rr++) -= w07;
-  for (i=0, rr=w10, cr=w08, cs=w10; i<5; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (rr=(&w07), cs=w05+0; cs!=w05+1; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c0, 5, w11);
-  for (i=0, rr=w11, cs=w11; i<5; ++i) (*rr++)  = (w07-(*cs++));
-  for (i=0, rr=w11, cs=w11; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w07 = 9.0227520000000005e-02;
-  for (i=0, rr=w11; i<5; ++i) (*rr++) /= w07;
-  for (i=0, rr=w11, cs=w11; i<5; ++i) *rr++ = (- *cs++ );
-  for (rr=(&w07), cs=w11+0; cs!=w11+1; cs+=1) *rr++ = *cs;
-  for (rr=(&w09), cs=w11+1; cs!=w11+2; cs+=1) *rr++ = *cs;
-  w07  = casadi_fmax(w07,w09);
-  for (rr=(&w09), cs=w11+2; cs!=w11+3; cs+=1) *rr++ = *cs;
-  w07  = casadi_fmax(w07,w09);
-  for (rr=(&w09), cs=w11+3; cs!=w11+4; cs+=1) *rr++ = *cs;
-  w07  = casadi_fmax(w07,w09);
-  for (rr=(&w09), cs=w11+4; cs!=w11+5; cs+=1) *rr++ = *cs;
-  w07  = casadi_fmax(w07,w09);
-  for (i=0, rr=w11; i<5; ++i) (*rr++) -= w07;
-  for (i=0, rr=w11, cs=w11; i<5; ++i) *rr++ = exp( *cs++ );
-  w07 = 0.;
-  casadi_fill(w12, 5, 1.);
-  casadi_mtimes_dense(w12, 1, 5, w11, 1, (&w07), 0);
-  for (i=0, rr=w11; i<5; ++i) (*rr++) /= w07;
-  casadi_kron_dense(w10, 5, 1, w11, 5, 1, w13);
-  for (rr=(&w07), cs=w04+1; cs!=w04+2; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c0, 5, w10);
-  for (i=0, rr=w10, cs=w10; i<5; ++i) (*rr++)  = (w07-(*cs++));
-  for (i=0, rr=w10, cs=w10; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w07 = 9.0227520000000005e-02;
-  for (i=0, rr=w10; i<5; ++i) (*rr++) /= w07;
-  for (i=0, rr=w10, cs=w10; i<5; ++i) *rr++ = (- *cs++ );
-  for (rr=(&w07), cs=w10+0; cs!=w10+1; cs+=1) *rr++ = *cs;
-  for (rr=(&w09), cs=w10+1; cs!=w10+2; cs+=1) *rr++ = *cs;
-  w07  = casadi_fmax(w07,w09);
-  for (rr=(&w09), cs=w10+2; cs!=w10+3; cs+=1) *rr++ = *cs;
-  w07  = casadi_fmax(w07,w09);
-  for (rr=(&w09), cs=w10+3; cs!=w10+4; cs+=1) *rr++ = *cs;
-  w07  = casadi_fmax(w07,w09);
-  for (rr=(&w09), cs=w10+4; cs!=w10+5; cs+=1) *rr++ = *cs;
-  w07  = casadi_fmax(w07,w09);
-  for (i=0, rr=w10; i<5; ++i) (*rr++) -= w07;
-  for (i=0, rr=w10, cs=w10; i<5; ++i) *rr++ = exp( *cs++ );
-  w07 = 0.;
-  casadi_fill(w12, 5, 1.);
-  casadi_mtimes_dense(w12, 1, 5, w10, 1, (&w07), 0);
-  for (i=0, rr=w10; i<5; ++i) (*rr++) /= w07;
-  casadi_kron_dense(w13, 25, 1, w10, 5, 1, w14);
-  for (rr=(&w07), cs=w05+1; cs!=w05+2; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c0, 5, w12);
-  for (i=0, rr=w12, cs=w12; i<5; ++i) (*rr++)  = (w07-(*cs++));
-  for (i=0, rr=w12, cs=w12; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w07 = 9.0227520000000005e-02;
-  for (i=0, rr=w12; i<5; ++i) (*rr++) /= w07;
-  for (i=0, rr=w12, cs=w12; i<5; ++i) *rr++ = (- *cs++ );
-  for (rr=(&w07), cs=w12+0; cs!=w12+1; cs+=1) *rr++ = *cs;
-  for (rr=(&w09), cs=w12+1; cs!=w12+2; cs+=1) *rr++ = *cs;
-  w07  = casadi_fmax(w07,w09);
-  for (rr=(&w09), cs=w12+2; cs!=w12+3; cs+=1) *rr++ = *cs;
-  w07  = casadi_fmax(w07,w09);
-  for (rr=(&w09), cs=w12+3; cs!=w12+4; cs+=1) *rr++ = *cs;
-  w07  = casadi_fmax(w07,w09);
-  for (rr=(&w09), cs=w12+4; cs!=w12+5; cs+=1) *rr++ = *cs;
-  w07  = casadi_fmax(w07,w09);
-  for (i=0, rr=w12; i<5; ++i) (*rr++) -= w07;
-  for (i=0, rr=w12, cs=w12; i<5; ++i) *rr++ = exp( *cs++ );
-  w07 = 0.;
-  casadi_fill(w15, 5, 1.);
-  casadi_mtimes_dense(w15, 1, 5, w12, 1, (&w07), 0);
-  for (i=0, rr=w12; i<5; ++i) (*rr++) /= w07;
-  casadi_kron_dense(w14, 125, 1, w12, 5, 1, w16);
-  for (i=0, rr=w16, cr=w03, cs=w16; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  casadi_kron_dense(w08, 5, 1, w11, 5, 1, w13);
-  for (rr=(&w07), cs=w04+1; cs!=w04+2; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c0, 5, w15);
-  for (i=0, rr=w15, cs=w15; i<5; ++i) (*rr++)  = (w07-(*cs++));
-  w07 = 4.5113760000000003e-02;
-  for (i=0, rr=w15; i<5; ++i) (*rr++) /= w07;
-  for (i=0, rr=w15, cs=w15; i<5; ++i) *rr++ = (- *cs++ );
-  w07 = casadi_dot(5, w10, w15);
-  for (i=0, rr=w15; i<5; ++i) (*rr++) -= w07;
-  for (i=0, rr=w15, cr=w10, cs=w15; i<5; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  casadi_kron_dense(w13, 25, 1, w15, 5, 1, w14);
-  casadi_kron_dense(w14, 125, 1, w12, 5, 1, w17);
-  for (i=0, rr=w17, cr=w03, cs=w17; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (rr=(&w07), cs=w05+0; cs!=w05+1; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c0, 5, w15);
-  for (i=0, rr=w15, cs=w15; i<5; ++i) (*rr++)  = (w07-(*cs++));
-  w07 = 4.5113760000000003e-02;
-  for (i=0, rr=w15; i<5; ++i) (*rr++) /= w07;
-  for (i=0, rr=w15, cs=w15; i<5; ++i) *rr++ = (- *cs++ );
-  w07 = casadi_dot(5, w11, w15);
-  for (i=0, rr=w15; i<5; ++i) (*rr++) -= w07;
-  for (i=0, rr=w15, cr=w11, cs=w15; i<5; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  casadi_kron_dense(w08, 5, 1, w15, 5, 1, w13);
-  casadi_kron_dense(w13, 25, 1, w10, 5, 1, w14);
-  casadi_kron_dense(w14, 125, 1, w12, 5, 1, w18);
-  for (i=0, rr=w18, cr=w03, cs=w18; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  casadi_kron_dense(w08, 5, 1, w11, 5, 1, w13);
-  casadi_kron_dense(w13, 25, 1, w10, 5, 1, w14);
-  for (rr=(&w07), cs=w05+1; cs!=w05+2; cs+=1) *rr++ = *cs;
-  casadi_copy(casadi_c0, 5, w10);
-  for (i=0, rr=w10, cs=w10; i<5; ++i) (*rr++)  = (w07-(*cs++));
-  w07 = 4.5113760000000003e-02;
-  for (i=0, rr=w10; i<5; ++i) (*rr++) /= w07;
-  for (i=0, rr=w10, cs=w10; i<5; ++i) *rr++ = (- *cs++ );
-  w07 = casadi_dot(5, w12, w10);
-  for (i=0, rr=w10; i<5; ++i) (*rr++) -= w07;
-  for (i=0, rr=w12, cs=w10; i<5; ++i) (*rr++) *= (*cs++);
-  casadi_kron_dense(w14, 125, 1, w12, 5, 1, w19);
-  for (i=0, rr=w03, cs=w19; i<625; ++i) (*rr++) *= (*cs++);
-  rr=w20;
+  *rr++ = w09;
+  casadi_copy(arg[1] ? arg[1]+625 : 0, 2, w15);
+  for (i=0, rr=w14, cs=w15; i<2; ++i) (*rr++) -= (*cs++);
+  w01 = 6.0000000000000009e-01;
+  w10 = cos( w10 );
+  w01 *= w10;
+  w10 = 5.0000000000000000e-01;
+  w09 = sin( w08 );
+  w10 *= w09;
+  w01 -= w10;
+  w10 = -4.0000000000000002e-01;
+  w11 = cos( w11 );
+  w10 *= w11;
+  w11 = -5.0000000000000000e-01;
+  w09 = sin( w08 );
+  w11 *= w09;
+  w10 -= w11;
+  rr=w16;
+  *rr++ = w01;
+  *rr++ = w10;
+  casadi_copy(arg[1] ? arg[1]+627 : 0, 2, w17);
+  for (i=0, rr=w16, cs=w17; i<2; ++i) (*rr++) -= (*cs++);
+  rr=w18;
+  for (i=0, cs=w14; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w16; i<2; ++i) *rr++ = *cs++;
+  casadi_mtimes_dense(w07, 2, 4, w18, 1, w04, 0);
+  w01 = casadi_norm_2(2, w04);
+  for (i=0, rr=w03, cr=wr03; i<625; ++i) (*rr++)  = ((*cr++)*w01);
+  for (rr=(&w01), cs=w15+0; cs!=w15+1; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w19);
+  for (i=0, rr=w19, cs=w19; i<5; ++i) (*rr++)  = (w01-(*cs++));
+  for (i=0, rr=w19, cs=w19; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w01 = 9.0227520000000005e-02;
+  for (i=0, rr=w19; i<5; ++i) (*rr++) /= w01;
+  for (i=0, rr=w19, cs=w19; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w01), cs=w19+0; cs!=w19+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w10), cs=w19+1; cs!=w19+2; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w19+2; cs!=w19+3; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w19+3; cs!=w19+4; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w19+4; cs!=w19+5; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (i=0, rr=w19; i<5; ++i) (*rr++) -= w01;
+  for (i=0, rr=w19, cs=w19; i<5; ++i) *rr++ = exp( *cs++ );
+  w01 = 0.;
+  casadi_fill(w20, 5, 1.);
+  casadi_mtimes_dense(w20, 1, 5, w19, 1, (&w01), 0);
+  for (i=0, rr=w19; i<5; ++i) (*rr++) /= w01;
+  for (rr=(&w01), cs=w15+0; cs!=w15+1; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w20);
+  for (i=0, rr=w20, cs=w20; i<5; ++i) (*rr++)  = (w01-(*cs++));
+  w01 = 4.5113760000000003e-02;
+  for (i=0, rr=w20; i<5; ++i) (*rr++) /= w01;
+  for (i=0, rr=w20, cs=w20; i<5; ++i) *rr++ = (- *cs++ );
+  w01 = casadi_dot(5, w19, w20);
+  for (i=0, rr=w20; i<5; ++i) (*rr++) -= w01;
+  for (i=0, rr=w20, cr=w19, cs=w20; i<5; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (rr=(&w01), cs=w17+0; cs!=w17+1; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w21);
+  for (i=0, rr=w21, cs=w21; i<5; ++i) (*rr++)  = (w01-(*cs++));
+  for (i=0, rr=w21, cs=w21; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w01 = 9.0227520000000005e-02;
+  for (i=0, rr=w21; i<5; ++i) (*rr++) /= w01;
+  for (i=0, rr=w21, cs=w21; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w01), cs=w21+0; cs!=w21+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w10), cs=w21+1; cs!=w21+2; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w21+2; cs!=w21+3; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w21+3; cs!=w21+4; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w21+4; cs!=w21+5; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (i=0, rr=w21; i<5; ++i) (*rr++) -= w01;
+  for (i=0, rr=w21, cs=w21; i<5; ++i) *rr++ = exp( *cs++ );
+  w01 = 0.;
+  casadi_fill(w22, 5, 1.);
+  casadi_mtimes_dense(w22, 1, 5, w21, 1, (&w01), 0);
+  for (i=0, rr=w21; i<5; ++i) (*rr++) /= w01;
+  casadi_kron_dense(w20, 5, 1, w21, 5, 1, w23);
+  for (rr=(&w01), cs=w15+1; cs!=w15+2; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w20);
+  for (i=0, rr=w20, cs=w20; i<5; ++i) (*rr++)  = (w01-(*cs++));
+  for (i=0, rr=w20, cs=w20; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w01 = 9.0227520000000005e-02;
+  for (i=0, rr=w20; i<5; ++i) (*rr++) /= w01;
+  for (i=0, rr=w20, cs=w20; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w01), cs=w20+0; cs!=w20+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w10), cs=w20+1; cs!=w20+2; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w20+2; cs!=w20+3; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w20+3; cs!=w20+4; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w20+4; cs!=w20+5; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (i=0, rr=w20; i<5; ++i) (*rr++) -= w01;
+  for (i=0, rr=w20, cs=w20; i<5; ++i) *rr++ = exp( *cs++ );
+  w01 = 0.;
+  casadi_fill(w22, 5, 1.);
+  casadi_mtimes_dense(w22, 1, 5, w20, 1, (&w01), 0);
+  for (i=0, rr=w20; i<5; ++i) (*rr++) /= w01;
+  casadi_kron_dense(w23, 25, 1, w20, 5, 1, w24);
+  for (rr=(&w01), cs=w17+1; cs!=w17+2; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w22);
+  for (i=0, rr=w22, cs=w22; i<5; ++i) (*rr++)  = (w01-(*cs++));
+  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w01 = 9.0227520000000005e-02;
+  for (i=0, rr=w22; i<5; ++i) (*rr++) /= w01;
+  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w01), cs=w22+0; cs!=w22+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w10), cs=w22+1; cs!=w22+2; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w22+2; cs!=w22+3; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w22+3; cs!=w22+4; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w22+4; cs!=w22+5; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (i=0, rr=w22; i<5; ++i) (*rr++) -= w01;
+  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = exp( *cs++ );
+  w01 = 0.;
+  casadi_fill(w25, 5, 1.);
+  casadi_mtimes_dense(w25, 1, 5, w22, 1, (&w01), 0);
+  for (i=0, rr=w22; i<5; ++i) (*rr++) /= w01;
+  casadi_kron_dense(w24, 125, 1, w22, 5, 1, w26);
+  for (i=0, rr=w26, cr=w03, cs=w26; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  casadi_kron_dense(w19, 5, 1, w21, 5, 1, w23);
+  for (rr=(&w01), cs=w15+1; cs!=w15+2; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w25);
+  for (i=0, rr=w25, cs=w25; i<5; ++i) (*rr++)  = (w01-(*cs++));
+  w01 = 4.5113760000000003e-02;
+  for (i=0, rr=w25; i<5; ++i) (*rr++) /= w01;
+  for (i=0, rr=w25, cs=w25; i<5; ++i) *rr++ = (- *cs++ );
+  w01 = casadi_dot(5, w20, w25);
+  for (i=0, rr=w25; i<5; ++i) (*rr++) -= w01;
+  for (i=0, rr=w25, cr=w20, cs=w25; i<5; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  casadi_kron_dense(w23, 25, 1, w25, 5, 1, w24);
+  casadi_kron_dense(w24, 125, 1, w22, 5, 1, w27);
+  for (i=0, rr=w27, cr=w03, cs=w27; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (rr=(&w01), cs=w17+0; cs!=w17+1; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w25);
+  for (i=0, rr=w25, cs=w25; i<5; ++i) (*rr++)  = (w01-(*cs++));
+  w01 = 4.5113760000000003e-02;
+  for (i=0, rr=w25; i<5; ++i) (*rr++) /= w01;
+  for (i=0, rr=w25, cs=w25; i<5; ++i) *rr++ = (- *cs++ );
+  w01 = casadi_dot(5, w21, w25);
+  for (i=0, rr=w25; i<5; ++i) (*rr++) -= w01;
+  for (i=0, rr=w25, cr=w21, cs=w25; i<5; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  casadi_kron_dense(w19, 5, 1, w25, 5, 1, w23);
+  casadi_kron_dense(w23, 25, 1, w20, 5, 1, w24);
+  casadi_kron_dense(w24, 125, 1, w22, 5, 1, w28);
+  for (i=0, rr=w28, cr=w03, cs=w28; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  casadi_kron_dense(w19, 5, 1, w21, 5, 1, w23);
+  casadi_kron_dense(w23, 25, 1, w20, 5, 1, w24);
+  for (rr=(&w01), cs=w17+1; cs!=w17+2; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w20);
+  for (i=0, rr=w20, cs=w20; i<5; ++i) (*rr++)  = (w01-(*cs++));
+  w01 = 4.5113760000000003e-02;
+  for (i=0, rr=w20; i<5; ++i) (*rr++) /= w01;
+  for (i=0, rr=w20, cs=w20; i<5; ++i) *rr++ = (- *cs++ );
+  w01 = casadi_dot(5, w22, w20);
+  for (i=0, rr=w20; i<5; ++i) (*rr++) -= w01;
+  for (i=0, rr=w22, cs=w20; i<5; ++i) (*rr++) *= (*cs++);
+  casadi_kron_dense(w24, 125, 1, w22, 5, 1, w29);
+  for (i=0, rr=w03, cs=w29; i<625; ++i) (*rr++) *= (*cs++);
+  rr=w30;
   for (i=0, cs=w02; i<625; ++i) *rr++ = *cs++;
-  for (i=0, cs=w16; i<625; ++i) *rr++ = *cs++;
-  for (i=0, cs=w17; i<625; ++i) *rr++ = *cs++;
-  for (i=0, cs=w18; i<625; ++i) *rr++ = *cs++;
+  for (i=0, cs=w26; i<625; ++i) *rr++ = *cs++;
+  for (i=0, cs=w27; i<625; ++i) *rr++ = *cs++;
+  for (i=0, cs=w28; i<625; ++i) *rr++ = *cs++;
   for (i=0, cs=w03; i<625; ++i) *rr++ = *cs++;
-  casadi_trans(w20,casadi_s14, w21, casadi_s13, iw);
+  casadi_trans(w30,casadi_s14, w31, casadi_s13, iw);
   wr02 = arg[1] ? arg[1] : casadi_zeros;
-  rr=w23;
-  for (i=0, cs=wr02; i<625; ++i) *rr++ = *cs++;
-  for (i=0, cs=w04; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w05; i<2; ++i) *rr++ = *cs++;
-  arg1[0]=w23;
-  res1[0]=(&w07);
-  if (casadi_f43(arg1, res1, iw, w, 0)) return 1;
-  arg1[0]=(&w01);
-  arg1[1]=w04;
-  arg1[2]=w05;
-  arg1[3]=(&w07);
+  for (rr=(&w01), cs=w15+0; cs!=w15+1; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w22);
+  for (i=0, rr=w22, cs=w22; i<5; ++i) (*rr++)  = (w01-(*cs++));
+  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w01 = 9.0227520000000005e-02;
+  for (i=0, rr=w22; i<5; ++i) (*rr++) /= w01;
+  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w01), cs=w22+0; cs!=w22+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w10), cs=w22+1; cs!=w22+2; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w22+2; cs!=w22+3; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w22+3; cs!=w22+4; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w22+4; cs!=w22+5; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (i=0, rr=w22; i<5; ++i) (*rr++) -= w01;
+  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = exp( *cs++ );
+  w01 = 0.;
+  casadi_fill(w20, 5, 1.);
+  casadi_mtimes_dense(w20, 1, 5, w22, 1, (&w01), 0);
+  for (i=0, rr=w22; i<5; ++i) (*rr++) /= w01;
+  for (rr=(&w01), cs=w17+0; cs!=w17+1; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w20);
+  for (i=0, rr=w20, cs=w20; i<5; ++i) (*rr++)  = (w01-(*cs++));
+  for (i=0, rr=w20, cs=w20; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w01 = 9.0227520000000005e-02;
+  for (i=0, rr=w20; i<5; ++i) (*rr++) /= w01;
+  for (i=0, rr=w20, cs=w20; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w01), cs=w20+0; cs!=w20+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w10), cs=w20+1; cs!=w20+2; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w20+2; cs!=w20+3; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w20+3; cs!=w20+4; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w20+4; cs!=w20+5; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (i=0, rr=w20; i<5; ++i) (*rr++) -= w01;
+  for (i=0, rr=w20, cs=w20; i<5; ++i) *rr++ = exp( *cs++ );
+  w01 = 0.;
+  casadi_fill(w19, 5, 1.);
+  casadi_mtimes_dense(w19, 1, 5, w20, 1, (&w01), 0);
+  for (i=0, rr=w20; i<5; ++i) (*rr++) /= w01;
+  casadi_kron_dense(w22, 5, 1, w20, 5, 1, w23);
+  for (rr=(&w01), cs=w15+1; cs!=w15+2; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w22);
+  for (i=0, rr=w22, cs=w22; i<5; ++i) (*rr++)  = (w01-(*cs++));
+  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w01 = 9.0227520000000005e-02;
+  for (i=0, rr=w22; i<5; ++i) (*rr++) /= w01;
+  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w01), cs=w22+0; cs!=w22+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w10), cs=w22+1; cs!=w22+2; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w22+2; cs!=w22+3; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w22+3; cs!=w22+4; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w22+4; cs!=w22+5; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (i=0, rr=w22; i<5; ++i) (*rr++) -= w01;
+  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = exp( *cs++ );
+  w01 = 0.;
+  casadi_fill(w20, 5, 1.);
+  casadi_mtimes_dense(w20, 1, 5, w22, 1, (&w01), 0);
+  for (i=0, rr=w22; i<5; ++i) (*rr++) /= w01;
+  casadi_kron_dense(w23, 25, 1, w22, 5, 1, w24);
+  for (rr=(&w01), cs=w17+1; cs!=w17+2; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w22);
+  for (i=0, rr=w22, cs=w22; i<5; ++i) (*rr++)  = (w01-(*cs++));
+  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w01 = 9.0227520000000005e-02;
+  for (i=0, rr=w22; i<5; ++i) (*rr++) /= w01;
+  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w01), cs=w22+0; cs!=w22+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w10), cs=w22+1; cs!=w22+2; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w22+2; cs!=w22+3; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w22+3; cs!=w22+4; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (rr=(&w10), cs=w22+4; cs!=w22+5; cs+=1) *rr++ = *cs;
+  w01  = casadi_fmax(w01,w10);
+  for (i=0, rr=w22; i<5; ++i) (*rr++) -= w01;
+  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = exp( *cs++ );
+  w01 = 0.;
+  casadi_fill(w20, 5, 1.);
+  casadi_mtimes_dense(w20, 1, 5, w22, 1, (&w01), 0);
+  for (i=0, rr=w22; i<5; ++i) (*rr++) /= w01;
+  casadi_kron_dense(w24, 125, 1, w22, 5, 1, w26);
+  w01 = casadi_dot(625, wr02, w26);
+  arg1[0]=(&w08);
+  arg1[1]=w15;
+  arg1[2]=w17;
+  arg1[3]=(&w01);
   arg1[4]=wr00;
-  res1[0]=w24;
-  if (casadi_f46(arg1, res1, iw, w, 0)) return 1;
-  rr=w25;
-  for (i=0, cs=w24; i<10; ++i) *rr++ = *cs++;
-  casadi_trans(w25,casadi_s16, w24, casadi_s15, iw);
-  rr=w26;
-  for (i=0, cs=w21; i<3125; ++i) *rr++ = *cs++;
-  for (i=0, cs=w24; i<10; ++i) *rr++ = *cs++;
-  casadi_trans(w26,casadi_s18, w27, casadi_s17, iw);
-  casadi_copy(w27, 3135, res[0]);
+  res1[0]=w33;
+  if (casadi_f42(arg1, res1, iw, w, 0)) return 1;
+  rr=w34;
+  for (i=0, cs=w33; i<10; ++i) *rr++ = *cs++;
+  casadi_trans(w34,casadi_s16, w33, casadi_s15, iw);
+  rr=w35;
+  for (i=0, cs=w31; i<3125; ++i) *rr++ = *cs++;
+  for (i=0, cs=w33; i<10; ++i) *rr++ = *cs++;
+  casadi_trans(w35,casadi_s18, w36, casadi_s17, iw);
+  casadi_copy(w36, 3135, res[0]);
   return 0;
 }
 
 /* jac_paper_fbc_rhs:(t,x[629],p[664],out_ode[629])->(jac_ode_t[629x1,0nz],jac_ode_x[629x629,3135nz],jac_ode_p[629x664,0nz]) */
-static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+3, w0, *w3=w+19856;
+static int casadi_f40(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+3, w0, *w3=w+17286;
   const casadi_real **arg1=arg+4, *wr1, *wr2;
   w0 = arg[0] ? arg[0][0] : 0;
   wr1 = arg[1] ? arg[1] : casadi_zeros;
@@ -11855,13 +11826,13 @@ static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw
   arg1[1]=wr1;
   arg1[2]=wr2;
   res1[0]=w3;
-  if (casadi_f45(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f41(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w3, 3135, res[1]);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int jac_paper_fbc_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f44(arg, res, iw, w, mem);
+  return casadi_f40(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int jac_paper_fbc_rhs_checkout(void) {
@@ -11927,22 +11898,22 @@ CASADI_SYMBOL_EXPORT const casadi_int* jac_paper_fbc_rhs_sparsity_out(casadi_int
 
 CASADI_SYMBOL_EXPORT int jac_paper_fbc_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 12;
-  if (sz_res) *sz_res = 6;
+  if (sz_res) *sz_res = 5;
   if (sz_iw) *sz_iw = 630;
-  if (sz_w) *sz_w = 22991;
+  if (sz_w) *sz_w = 20421;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int jac_paper_fbc_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 12*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 630*sizeof(casadi_int);
-  if (sz_w) *sz_w = 22991*sizeof(casadi_real);
+  if (sz_w) *sz_w = 20421*sizeof(casadi_real);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_fbc_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f45(arg, res, iw, w, mem);
+  return casadi_f41(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_fbc_jac_checkout(void) {
@@ -12002,27 +11973,27 @@ CASADI_SYMBOL_EXPORT const casadi_int* paper_fbc_jac_sparsity_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT int paper_fbc_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 8;
-  if (sz_res) *sz_res = 3;
+  if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 630;
-  if (sz_w) *sz_w = 19189;
+  if (sz_w) *sz_w = 16599;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_fbc_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 630*sizeof(casadi_int);
-  if (sz_w) *sz_w = 19189*sizeof(casadi_real);
+  if (sz_w) *sz_w = 16599*sizeof(casadi_real);
   return 0;
 }
 
 /* paper_fbc_out:(t,x[629],p[664])->(tau[2],q_d[2],dq_d[2],u[2]) */
-static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f43(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
-  casadi_real **res1=res+4, *rr, *w00=w+1422, *w01=w+1424, w03, w04, w05, w06, *w07=w+1426, *w08=w+1430, w09, w10;
-  casadi_real w11, w12, w13, w14, *w15=w+1434, *w16=w+1436, *w17=w+1438, *w18=w+1440, *w19=w+1442, *w21=w+1444, *w23=w+2073, *w24=w+2089;
-  casadi_real *w25=w+2097;
-  const casadi_real **arg1=arg+3, *cr, *cs, *ct, *wr02, *wr16, *wr17, *wr20, *wr22;
+  casadi_real **res1=res+4, *rr, *w00=w+11, *w01=w+13, w03, w04, w05, w06, *w07=w+15, *w08=w+19, w09, w10;
+  casadi_real w11, w12, w13, w14, *w15=w+23, *w16=w+25, *w17=w+27, *w18=w+29, *w19=w+31, *w21=w+33, *w22=w+38, *w23=w+43;
+  casadi_real *w24=w+48, *w25=w+73, *w26=w+198, *w28=w+823, *w29=w+839, *w30=w+847;
+  const casadi_real **arg1=arg+3, *cr, *cs, *ct, *wr02, *wr16, *wr17, *wr20, *wr27;
   casadi_clear(w00, 2);
   casadi_copy(arg[1] ? arg[1]+625 : 0, 2, w01);
   wr02 = arg[2] ? arg[2] : casadi_zeros;
@@ -12102,21 +12073,106 @@ static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw
   for (i=0, rr=w16, cr=wr16, cs=w19; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
   for (i=0, rr=w15, cs=w16; i<2; ++i) (*rr++) += (*cs++);
   wr20 = arg[1] ? arg[1] : casadi_zeros;
-  rr=w21;
-  for (i=0, cs=wr20; i<625; ++i) *rr++ = *cs++;
-  for (i=0, cs=w01; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w18; i<2; ++i) *rr++ = *cs++;
-  arg1[0]=w21;
-  res1[0]=(&w12);
-  if (casadi_f43(arg1, res1, iw, w, 0)) return 1;
+  for (rr=(&w12), cs=w01+0; cs!=w01+1; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w21);
+  for (i=0, rr=w21, cs=w21; i<5; ++i) (*rr++)  = (w12-(*cs++));
+  for (i=0, rr=w21, cs=w21; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w12 = 9.0227520000000005e-02;
+  for (i=0, rr=w21; i<5; ++i) (*rr++) /= w12;
+  for (i=0, rr=w21, cs=w21; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w12), cs=w21+0; cs!=w21+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w14), cs=w21+1; cs!=w21+2; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w21+2; cs!=w21+3; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w21+3; cs!=w21+4; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w21+4; cs!=w21+5; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (i=0, rr=w21; i<5; ++i) (*rr++) -= w12;
+  for (i=0, rr=w21, cs=w21; i<5; ++i) *rr++ = exp( *cs++ );
+  w12 = 0.;
+  casadi_fill(w22, 5, 1.);
+  casadi_mtimes_dense(w22, 1, 5, w21, 1, (&w12), 0);
+  for (i=0, rr=w21; i<5; ++i) (*rr++) /= w12;
+  for (rr=(&w12), cs=w18+0; cs!=w18+1; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w22);
+  for (i=0, rr=w22, cs=w22; i<5; ++i) (*rr++)  = (w12-(*cs++));
+  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w12 = 9.0227520000000005e-02;
+  for (i=0, rr=w22; i<5; ++i) (*rr++) /= w12;
+  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w12), cs=w22+0; cs!=w22+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w14), cs=w22+1; cs!=w22+2; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w22+2; cs!=w22+3; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w22+3; cs!=w22+4; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w22+4; cs!=w22+5; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (i=0, rr=w22; i<5; ++i) (*rr++) -= w12;
+  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = exp( *cs++ );
+  w12 = 0.;
+  casadi_fill(w23, 5, 1.);
+  casadi_mtimes_dense(w23, 1, 5, w22, 1, (&w12), 0);
+  for (i=0, rr=w22; i<5; ++i) (*rr++) /= w12;
+  casadi_kron_dense(w21, 5, 1, w22, 5, 1, w24);
+  for (rr=(&w12), cs=w01+1; cs!=w01+2; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w21);
+  for (i=0, rr=w21, cs=w21; i<5; ++i) (*rr++)  = (w12-(*cs++));
+  for (i=0, rr=w21, cs=w21; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w12 = 9.0227520000000005e-02;
+  for (i=0, rr=w21; i<5; ++i) (*rr++) /= w12;
+  for (i=0, rr=w21, cs=w21; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w12), cs=w21+0; cs!=w21+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w14), cs=w21+1; cs!=w21+2; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w21+2; cs!=w21+3; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w21+3; cs!=w21+4; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w21+4; cs!=w21+5; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (i=0, rr=w21; i<5; ++i) (*rr++) -= w12;
+  for (i=0, rr=w21, cs=w21; i<5; ++i) *rr++ = exp( *cs++ );
+  w12 = 0.;
+  casadi_fill(w22, 5, 1.);
+  casadi_mtimes_dense(w22, 1, 5, w21, 1, (&w12), 0);
+  for (i=0, rr=w21; i<5; ++i) (*rr++) /= w12;
+  casadi_kron_dense(w24, 25, 1, w21, 5, 1, w25);
+  for (rr=(&w12), cs=w18+1; cs!=w18+2; cs+=1) *rr++ = *cs;
+  casadi_copy(casadi_c0, 5, w21);
+  for (i=0, rr=w21, cs=w21; i<5; ++i) (*rr++)  = (w12-(*cs++));
+  for (i=0, rr=w21, cs=w21; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w12 = 9.0227520000000005e-02;
+  for (i=0, rr=w21; i<5; ++i) (*rr++) /= w12;
+  for (i=0, rr=w21, cs=w21; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w12), cs=w21+0; cs!=w21+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w14), cs=w21+1; cs!=w21+2; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w21+2; cs!=w21+3; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w21+3; cs!=w21+4; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w21+4; cs!=w21+5; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (i=0, rr=w21; i<5; ++i) (*rr++) -= w12;
+  for (i=0, rr=w21, cs=w21; i<5; ++i) *rr++ = exp( *cs++ );
+  w12 = 0.;
+  casadi_fill(w22, 5, 1.);
+  casadi_mtimes_dense(w22, 1, 5, w21, 1, (&w12), 0);
+  for (i=0, rr=w21; i<5; ++i) (*rr++) /= w12;
+  casadi_kron_dense(w25, 125, 1, w21, 5, 1, w26);
+  w12 = casadi_dot(625, wr20, w26);
   casadi_clear(w16, 2);
-  wr22 = wr02+20;
-  for (i=0, rr=w23, cs=wr22; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
-  for (rr=w24, cs=w23+0; cs!=w23+16; cs+=4) for (ct=cs+2; ct!=cs+4; ct+=1) *rr++ = *ct;
-  rr=w25;
+  wr27 = wr02+20;
+  for (i=0, rr=w28, cs=wr27; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
+  for (rr=w29, cs=w28+0; cs!=w28+16; cs+=4) for (ct=cs+2; ct!=cs+4; ct+=1) *rr++ = *ct;
+  rr=w30;
   for (i=0, cs=w19; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w17; i<2; ++i) *rr++ = *cs++;
-  casadi_mtimes_dense(w24, 2, 4, w25, 1, w16, 0);
+  casadi_mtimes_dense(w29, 2, 4, w30, 1, w16, 0);
   for (i=0, rr=w19, cs=w16; i<2; ++i) (*rr++)  = (w12*(*cs++));
   w14 = wr02[36];
   for (i=0, rr=w19; i<2; ++i) (*rr++) /= w14;
@@ -12150,7 +12206,7 @@ static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int paper_fbc_out(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f47(arg, res, iw, w, mem);
+  return casadi_f43(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_fbc_out_checkout(void) {
@@ -12216,220 +12272,27 @@ CASADI_SYMBOL_EXPORT const casadi_int* paper_fbc_out_sparsity_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT int paper_fbc_out_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 7;
-  if (sz_res) *sz_res = 6;
+  if (sz_res) *sz_res = 5;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 2101;
+  if (sz_w) *sz_w = 851;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_fbc_out_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 2101*sizeof(casadi_real);
-  return 0;
-}
-
-/* FS:(#x[669])->(z) */
-static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i, j;
-  casadi_real *rr, *w00=w+2, *w03=w+4, *w04=w+20, w05, w06, w07, w08, w09, w10, w11, *w12=w+28;
-  casadi_real *w13=w+30, *w14=w+32, *w15=w+34;
-  const casadi_real *cs, *ct, *wr01, *wr02;
-  casadi_clear(w00, 2);
-  wr01 = arg[0] ? arg[0] : casadi_zeros;
-  wr02 = wr01+20;
-  for (i=0, rr=w03, cs=wr02; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
-  for (rr=w04, cs=w03+0; cs!=w03+16; cs+=4) for (ct=cs+2; ct!=cs+4; ct+=1) *rr++ = *ct;
-  w05 = 5.0000000000000000e-01;
-  w06 = arg[0] ? arg[0][664] : 0;
-  w07 = cos( w06 );
-  w05 *= w07;
-  w07 = 2.0000000000000001e-01;
-  w08 = 3.;
-  w08 *= w06;
-  w09 = sin( w08 );
-  w07 *= w09;
-  w05 += w07;
-  w07 = -2.0000000000000001e-01;
-  w09 = (2.* w06 );
-  w10 = sin( w09 );
-  w07 *= w10;
-  w10 = -5.0000000000000000e-01;
-  w11 = cos( w06 );
-  w10 *= w11;
-  w07 += w10;
-  rr=w12;
-  *rr++ = w05;
-  *rr++ = w07;
-  casadi_copy(arg[0] ? arg[0]+665 : 0, 2, w13);
-  for (i=0, rr=w12, cs=w13; i<2; ++i) (*rr++) -= (*cs++);
-  w05 = 6.0000000000000009e-01;
-  w08 = cos( w08 );
-  w05 *= w08;
-  w08 = 5.0000000000000000e-01;
-  w07 = sin( w06 );
-  w08 *= w07;
-  w05 -= w08;
-  w08 = -4.0000000000000002e-01;
-  w09 = cos( w09 );
-  w08 *= w09;
-  w09 = -5.0000000000000000e-01;
-  w06 = sin( w06 );
-  w09 *= w06;
-  w08 -= w09;
-  rr=w13;
-  *rr++ = w05;
-  *rr++ = w08;
-  casadi_copy(arg[0] ? arg[0]+667 : 0, 2, w14);
-  for (i=0, rr=w13, cs=w14; i<2; ++i) (*rr++) -= (*cs++);
-  rr=w15;
-  for (i=0, cs=w12; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w13; i<2; ++i) *rr++ = *cs++;
-  casadi_mtimes_dense(w04, 2, 4, w15, 1, w00, 0);
-  w05 = casadi_norm_2(2, w00);
-  if (res[0]) res[0][0] = w05;
-  return 0;
-}
-
-/* FS:(#x[626])->(z) */
-static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_int i;
-  casadi_real *rr, w01, w02, w03, w04, w05, *w06=w+1, *w07=w+6, *w08=w+11, *w09=w+16, *w10=w+41, *w11=w+166;
-  const casadi_real *cs, *wr00;
-  wr00 = arg[0] ? arg[0] : casadi_zeros;
-  w01 = 5.0000000000000000e-01;
-  w02 = arg[0] ? arg[0][625] : 0;
-  w03 = cos( w02 );
-  w01 *= w03;
-  w03 = 2.0000000000000001e-01;
-  w04 = 3.;
-  w04 *= w02;
-  w05 = sin( w04 );
-  w03 *= w05;
-  w01 += w03;
-  casadi_copy(casadi_c0, 5, w06);
-  for (i=0, rr=w06, cs=w06; i<5; ++i) (*rr++)  = (w01-(*cs++));
-  for (i=0, rr=w06, cs=w06; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w01 = 9.0227520000000005e-02;
-  for (i=0, rr=w06; i<5; ++i) (*rr++) /= w01;
-  for (i=0, rr=w06, cs=w06; i<5; ++i) *rr++ = (- *cs++ );
-  for (rr=(&w01), cs=w06+0; cs!=w06+1; cs+=1) *rr++ = *cs;
-  for (rr=(&w03), cs=w06+1; cs!=w06+2; cs+=1) *rr++ = *cs;
-  w01  = casadi_fmax(w01,w03);
-  for (rr=(&w03), cs=w06+2; cs!=w06+3; cs+=1) *rr++ = *cs;
-  w01  = casadi_fmax(w01,w03);
-  for (rr=(&w03), cs=w06+3; cs!=w06+4; cs+=1) *rr++ = *cs;
-  w01  = casadi_fmax(w01,w03);
-  for (rr=(&w03), cs=w06+4; cs!=w06+5; cs+=1) *rr++ = *cs;
-  w01  = casadi_fmax(w01,w03);
-  for (i=0, rr=w06; i<5; ++i) (*rr++) -= w01;
-  for (i=0, rr=w06, cs=w06; i<5; ++i) *rr++ = exp( *cs++ );
-  w01 = 0.;
-  casadi_fill(w07, 5, 1.);
-  casadi_mtimes_dense(w07, 1, 5, w06, 1, (&w01), 0);
-  for (i=0, rr=w06; i<5; ++i) (*rr++) /= w01;
-  w01 = 6.0000000000000009e-01;
-  w04 = cos( w04 );
-  w01 *= w04;
-  w04 = 5.0000000000000000e-01;
-  w03 = sin( w02 );
-  w04 *= w03;
-  w01 -= w04;
-  casadi_copy(casadi_c0, 5, w07);
-  for (i=0, rr=w07, cs=w07; i<5; ++i) (*rr++)  = (w01-(*cs++));
-  for (i=0, rr=w07, cs=w07; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w01 = 9.0227520000000005e-02;
-  for (i=0, rr=w07; i<5; ++i) (*rr++) /= w01;
-  for (i=0, rr=w07, cs=w07; i<5; ++i) *rr++ = (- *cs++ );
-  for (rr=(&w01), cs=w07+0; cs!=w07+1; cs+=1) *rr++ = *cs;
-  for (rr=(&w04), cs=w07+1; cs!=w07+2; cs+=1) *rr++ = *cs;
-  w01  = casadi_fmax(w01,w04);
-  for (rr=(&w04), cs=w07+2; cs!=w07+3; cs+=1) *rr++ = *cs;
-  w01  = casadi_fmax(w01,w04);
-  for (rr=(&w04), cs=w07+3; cs!=w07+4; cs+=1) *rr++ = *cs;
-  w01  = casadi_fmax(w01,w04);
-  for (rr=(&w04), cs=w07+4; cs!=w07+5; cs+=1) *rr++ = *cs;
-  w01  = casadi_fmax(w01,w04);
-  for (i=0, rr=w07; i<5; ++i) (*rr++) -= w01;
-  for (i=0, rr=w07, cs=w07; i<5; ++i) *rr++ = exp( *cs++ );
-  w01 = 0.;
-  casadi_fill(w08, 5, 1.);
-  casadi_mtimes_dense(w08, 1, 5, w07, 1, (&w01), 0);
-  for (i=0, rr=w07; i<5; ++i) (*rr++) /= w01;
-  casadi_kron_dense(w06, 5, 1, w07, 5, 1, w09);
-  w01 = -2.0000000000000001e-01;
-  w04 = (2.* w02 );
-  w03 = sin( w04 );
-  w01 *= w03;
-  w03 = -5.0000000000000000e-01;
-  w05 = cos( w02 );
-  w03 *= w05;
-  w01 += w03;
-  casadi_copy(casadi_c0, 5, w06);
-  for (i=0, rr=w06, cs=w06; i<5; ++i) (*rr++)  = (w01-(*cs++));
-  for (i=0, rr=w06, cs=w06; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w01 = 9.0227520000000005e-02;
-  for (i=0, rr=w06; i<5; ++i) (*rr++) /= w01;
-  for (i=0, rr=w06, cs=w06; i<5; ++i) *rr++ = (- *cs++ );
-  for (rr=(&w01), cs=w06+0; cs!=w06+1; cs+=1) *rr++ = *cs;
-  for (rr=(&w03), cs=w06+1; cs!=w06+2; cs+=1) *rr++ = *cs;
-  w01  = casadi_fmax(w01,w03);
-  for (rr=(&w03), cs=w06+2; cs!=w06+3; cs+=1) *rr++ = *cs;
-  w01  = casadi_fmax(w01,w03);
-  for (rr=(&w03), cs=w06+3; cs!=w06+4; cs+=1) *rr++ = *cs;
-  w01  = casadi_fmax(w01,w03);
-  for (rr=(&w03), cs=w06+4; cs!=w06+5; cs+=1) *rr++ = *cs;
-  w01  = casadi_fmax(w01,w03);
-  for (i=0, rr=w06; i<5; ++i) (*rr++) -= w01;
-  for (i=0, rr=w06, cs=w06; i<5; ++i) *rr++ = exp( *cs++ );
-  w01 = 0.;
-  casadi_fill(w07, 5, 1.);
-  casadi_mtimes_dense(w07, 1, 5, w06, 1, (&w01), 0);
-  for (i=0, rr=w06; i<5; ++i) (*rr++) /= w01;
-  casadi_kron_dense(w09, 25, 1, w06, 5, 1, w10);
-  w01 = -4.0000000000000002e-01;
-  w04 = cos( w04 );
-  w01 *= w04;
-  w04 = -5.0000000000000000e-01;
-  w02 = sin( w02 );
-  w04 *= w02;
-  w01 -= w04;
-  casadi_copy(casadi_c0, 5, w06);
-  for (i=0, rr=w06, cs=w06; i<5; ++i) (*rr++)  = (w01-(*cs++));
-  for (i=0, rr=w06, cs=w06; i<5; ++i) *rr++ = casadi_sq( *cs++ );
-  w01 = 9.0227520000000005e-02;
-  for (i=0, rr=w06; i<5; ++i) (*rr++) /= w01;
-  for (i=0, rr=w06, cs=w06; i<5; ++i) *rr++ = (- *cs++ );
-  for (rr=(&w01), cs=w06+0; cs!=w06+1; cs+=1) *rr++ = *cs;
-  for (rr=(&w04), cs=w06+1; cs!=w06+2; cs+=1) *rr++ = *cs;
-  w01  = casadi_fmax(w01,w04);
-  for (rr=(&w04), cs=w06+2; cs!=w06+3; cs+=1) *rr++ = *cs;
-  w01  = casadi_fmax(w01,w04);
-  for (rr=(&w04), cs=w06+3; cs!=w06+4; cs+=1) *rr++ = *cs;
-  w01  = casadi_fmax(w01,w04);
-  for (rr=(&w04), cs=w06+4; cs!=w06+5; cs+=1) *rr++ = *cs;
-  w01  = casadi_fmax(w01,w04);
-  for (i=0, rr=w06; i<5; ++i) (*rr++) -= w01;
-  for (i=0, rr=w06, cs=w06; i<5; ++i) *rr++ = exp( *cs++ );
-  w01 = 0.;
-  casadi_fill(w07, 5, 1.);
-  casadi_mtimes_dense(w07, 1, 5, w06, 1, (&w01), 0);
-  for (i=0, rr=w06; i<5; ++i) (*rr++) /= w01;
-  casadi_kron_dense(w10, 125, 1, w06, 5, 1, w11);
-  w01 = casadi_dot(625, wr00, w11);
-  if (res[0]) res[0][0] = w01;
+  if (sz_w) *sz_w = 851*sizeof(casadi_real);
   return 0;
 }
 
 /* paper_ffc_rhs:(t,x[629],p[664])->(ode[629]) */
-static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f44(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
-  casadi_real **res1=res+1, *rr, *w01=w+1421, w02, w03, w04, w05, w06, w07, *w08=w+2046, w09, *w10=w+2051;
-  casadi_real *w11=w+2056, *w12=w+2061, w13, w14, w15, w16, *w17=w+2086, *w18=w+2211, *w19=w+2836, *w20=w+2838, *w21=w+2840, *w22=w+3509;
-  casadi_real *w23=w+4134, w24, w25, *w26=w+4136, *w27=w+4140, *w28=w+4144, *w29=w+4146, *w30=w+4148, *w31=w+4150, *w32=w+4152, *w34=w+4778, *w35=w+4794;
-  casadi_real *w36=w+4802;
-  const casadi_real **arg1=arg+3, *cr, *cs, *ct, *wr00, *wr01, *wr18, *wr29, *wr30, *wr33, *wr37;
+  casadi_real **res1=res+1, *rr, *w01=w+24, w02, w03, w04, w05, w06, w07, *w08=w+649, w09, *w10=w+654;
+  casadi_real *w11=w+659, *w12=w+664, w13, w14, w15, w16, *w17=w+689, *w18=w+814, *w19=w+1439, *w21=w+1441, *w22=w+1457, *w23=w+1465;
+  casadi_real *w24=w+1467, *w25=w+1469, *w26=w+1471, *w27=w+1473, *w29=w+1477, *w30=w+2102, *w31=w+2104, *w32=w+2108, *w33=w+2110;
+  const casadi_real **arg1=arg+3, *cr, *cs, *ct, *wr00, *wr01, *wr20, *wr23, *wr28, *wr33, *wr34;
   wr00 = arg[2] ? arg[2] : casadi_zeros;
   wr01 = wr00+38;
   w02 = 5.0000000000000000e-01;
@@ -12552,128 +12415,116 @@ static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw
   for (i=0, rr=w08; i<5; ++i) (*rr++) /= w09;
   casadi_kron_dense(w17, 125, 1, w08, 5, 1, w18);
   for (i=0, rr=w01, cr=wr01, cs=w18; i<625; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  casadi_copy(arg[1] ? arg[1]+625 : 0, 2, w19);
-  casadi_copy(arg[1] ? arg[1]+627 : 0, 2, w20);
-  rr=w21;
-  for (i=0, cs=wr00; i<664; ++i) *rr++ = *cs++;
-  *rr++ = w03;
-  for (i=0, cs=w19; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w20; i<2; ++i) *rr++ = *cs++;
-  arg1[0]=w21;
-  res1[0]=(&w09);
-  if (casadi_f49(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w01; i<625; ++i) (*rr++) *= w09;
-  w09 = wr00[37];
-  wr18 = arg[1] ? arg[1] : casadi_zeros;
-  for (i=0, rr=w22, cs=wr18; i<625; ++i) (*rr++)  = (w09*(*cs++));
-  for (i=0, rr=w01, cs=w22; i<625; ++i) (*rr++) -= (*cs++);
+  casadi_clear(w19, 2);
+  wr20 = wr00+20;
+  for (i=0, rr=w21, cs=wr20; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
+  for (rr=w22, cs=w21+0; cs!=w21+16; cs+=4) for (ct=cs+2; ct!=cs+4; ct+=1) *rr++ = *ct;
+  rr=w23;
+  *rr++ = w02;
+  *rr++ = w06;
+  casadi_copy(arg[1] ? arg[1]+625 : 0, 2, w24);
+  for (i=0, rr=w23, cs=w24; i<2; ++i) (*rr++) -= (*cs++);
+  rr=w25;
+  *rr++ = w05;
+  *rr++ = w14;
+  casadi_copy(arg[1] ? arg[1]+627 : 0, 2, w26);
+  for (i=0, rr=w25, cs=w26; i<2; ++i) (*rr++) -= (*cs++);
+  rr=w27;
+  for (i=0, cs=w23; i<2; ++i) *rr++ = *cs++;
+  for (i=0, cs=w25; i<2; ++i) *rr++ = *cs++;
+  casadi_mtimes_dense(w22, 2, 4, w27, 1, w19, 0);
+  w05 = casadi_norm_2(2, w19);
+  for (i=0, rr=w01; i<625; ++i) (*rr++) *= w05;
+  w05 = wr00[37];
+  wr28 = arg[1] ? arg[1] : casadi_zeros;
+  for (i=0, rr=w29, cs=wr28; i<625; ++i) (*rr++)  = (w05*(*cs++));
+  for (i=0, rr=w01, cs=w29; i<625; ++i) (*rr++) -= (*cs++);
   casadi_copy(w01, 625, res[0]);
-  if (res[0]) casadi_copy(w20, 2, res[0]+625);
-  casadi_clear(w23, 2);
-  w09 = wr00[10];
-  w16 = wr00[11];
-  w24 = wr00[12];
-  w25 = wr00[13];
-  rr=w26;
-  *rr++ = w09;
-  *rr++ = w16;
-  *rr++ = w24;
-  *rr++ = w25;
-  arg1[0]=w19;
-  arg1[1]=w26;
-  res1[0]=w27;
+  if (res[0]) casadi_copy(w26, 2, res[0]+625);
+  casadi_clear(w30, 2);
+  w05 = wr00[10];
+  w14 = wr00[11];
+  w02 = wr00[12];
+  w06 = wr00[13];
+  rr=w27;
+  *rr++ = w05;
+  *rr++ = w14;
+  *rr++ = w02;
+  *rr++ = w06;
+  arg1[0]=w24;
+  arg1[1]=w27;
+  res1[0]=w31;
   if (casadi_f18(arg1, res1, iw, w, 0)) return 1;
-  w09 = 5.0000000000000000e-01;
-  w09 *= w04;
+  w05 = 5.0000000000000000e-01;
+  w05 *= w04;
   w04 = 1.8000000000000000e+00;
   w04 *= w07;
-  w09 += w04;
-  w09 = (- w09 );
+  w05 += w04;
+  w05 = (- w05 );
   w04 = -8.0000000000000004e-01;
   w04 *= w13;
   w13 = -5.0000000000000000e-01;
   w13 *= w15;
   w04 += w13;
   w04 = (- w04 );
-  rr=w28;
-  *rr++ = w09;
-  *rr++ = w04;
-  wr29 = wr00+16;
-  rr=w30;
-  *rr++ = w05;
-  *rr++ = w14;
-  for (i=0, rr=w30, cs=w20; i<2; ++i) (*rr++) -= (*cs++);
-  for (i=0, rr=w29, cr=wr29, cs=w30; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w28, cs=w29; i<2; ++i) (*rr++) += (*cs++);
-  wr29 = wr00+14;
-  rr=w31;
-  *rr++ = w02;
-  *rr++ = w06;
-  for (i=0, rr=w31, cs=w19; i<2; ++i) (*rr++) -= (*cs++);
-  for (i=0, rr=w29, cr=wr29, cs=w31; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w28, cs=w29; i<2; ++i) (*rr++) += (*cs++);
   rr=w32;
-  for (i=0, cs=wr18; i<625; ++i) *rr++ = *cs++;
-  *rr++ = w03;
-  arg1[0]=w32;
-  res1[0]=(&w02);
-  if (casadi_f50(arg1, res1, iw, w, 0)) return 1;
-  casadi_clear(w29, 2);
-  wr33 = wr00+20;
-  for (i=0, rr=w34, cs=wr33; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
-  for (rr=w35, cs=w34+0; cs!=w34+16; cs+=4) for (ct=cs+2; ct!=cs+4; ct+=1) *rr++ = *ct;
-  rr=w36;
-  for (i=0, cs=w31; i<2; ++i) *rr++ = *cs++;
-  for (i=0, cs=w30; i<2; ++i) *rr++ = *cs++;
-  casadi_mtimes_dense(w35, 2, 4, w36, 1, w29, 0);
-  for (i=0, rr=w31, cs=w29; i<2; ++i) (*rr++)  = (w02*(*cs++));
-  w06 = wr00[36];
-  for (i=0, rr=w31; i<2; ++i) (*rr++) /= w06;
-  for (i=0, rr=w31, cs=w31; i<2; ++i) *rr++ = tanh( *cs++ );
-  for (i=0, rr=w31, cs=w31; i<2; ++i) (*rr++)  = (w02*(*cs++));
-  wr30 = wr00+18;
-  for (i=0, rr=w30, cr=wr30, cs=w29; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
-  for (i=0, rr=w31, cs=w30; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w28, cs=w31; i<2; ++i) (*rr++) += (*cs++);
-  casadi_mtimes_dense(w27, 2, 2, w28, 1, w23, 0);
-  casadi_clear(w28, 2);
-  arg1[0]=w19;
-  arg1[1]=w20;
-  arg1[2]=w26;
-  res1[0]=w27;
-  if (casadi_f19(arg1, res1, iw, w, 0)) return 1;
-  casadi_mtimes_dense(w27, 2, 2, w20, 1, w28, 0);
-  arg1[0]=w19;
-  arg1[1]=w26;
-  res1[0]=w31;
-  if (casadi_f20(arg1, res1, iw, w, 0)) return 1;
-  for (i=0, rr=w28, cs=w31; i<2; ++i) (*rr++) += (*cs++);
-  for (i=0, rr=w23, cs=w28; i<2; ++i) (*rr++) += (*cs++);
-  w02 = wr00[663];
-  w06 = 10.;
-  w05 = sin( w03 );
-  w06 *= w05;
-  w05 = 10.;
-  w03 = cos( w03 );
-  w05 *= w03;
-  rr=w28;
-  *rr++ = w06;
   *rr++ = w05;
-  for (i=0, rr=w28, cs=w28; i<2; ++i) (*rr++)  = (w02*(*cs++));
-  for (i=0, rr=w23, cs=w28; i<2; ++i) (*rr++) -= (*cs++);
-  wr37 = wr00+0;
-  arg1[0]=w19;
-  arg1[1]=w20;
-  arg1[2]=w23;
-  arg1[3]=wr37;
-  res1[0]=w28;
+  *rr++ = w04;
+  wr33 = wr00+16;
+  for (i=0, rr=w33, cr=wr33, cs=w25; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w32, cs=w33; i<2; ++i) (*rr++) += (*cs++);
+  wr33 = wr00+14;
+  for (i=0, rr=w33, cr=wr33, cs=w23; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w32, cs=w33; i<2; ++i) (*rr++) += (*cs++);
+  w05 = casadi_dot(625, wr28, w18);
+  for (i=0, rr=w33, cs=w19; i<2; ++i) (*rr++)  = (w05*(*cs++));
+  w04 = wr00[36];
+  for (i=0, rr=w33; i<2; ++i) (*rr++) /= w04;
+  for (i=0, rr=w33, cs=w33; i<2; ++i) *rr++ = tanh( *cs++ );
+  for (i=0, rr=w33, cs=w33; i<2; ++i) (*rr++)  = (w05*(*cs++));
+  wr23 = wr00+18;
+  for (i=0, rr=w23, cr=wr23, cs=w19; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
+  for (i=0, rr=w33, cs=w23; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w32, cs=w33; i<2; ++i) (*rr++) += (*cs++);
+  casadi_mtimes_dense(w31, 2, 2, w32, 1, w30, 0);
+  casadi_clear(w32, 2);
+  arg1[0]=w24;
+  arg1[1]=w26;
+  arg1[2]=w27;
+  res1[0]=w31;
+  if (casadi_f19(arg1, res1, iw, w, 0)) return 1;
+  casadi_mtimes_dense(w31, 2, 2, w26, 1, w32, 0);
+  arg1[0]=w24;
+  arg1[1]=w27;
+  res1[0]=w33;
+  if (casadi_f20(arg1, res1, iw, w, 0)) return 1;
+  for (i=0, rr=w32, cs=w33; i<2; ++i) (*rr++) += (*cs++);
+  for (i=0, rr=w30, cs=w32; i<2; ++i) (*rr++) += (*cs++);
+  w05 = wr00[663];
+  w04 = 10.;
+  w13 = sin( w03 );
+  w04 *= w13;
+  w13 = 10.;
+  w03 = cos( w03 );
+  w13 *= w03;
+  rr=w32;
+  *rr++ = w04;
+  *rr++ = w13;
+  for (i=0, rr=w32, cs=w32; i<2; ++i) (*rr++)  = (w05*(*cs++));
+  for (i=0, rr=w30, cs=w32; i<2; ++i) (*rr++) -= (*cs++);
+  wr34 = wr00+0;
+  arg1[0]=w24;
+  arg1[1]=w26;
+  arg1[2]=w30;
+  arg1[3]=wr34;
+  res1[0]=w32;
   if (casadi_f11(arg1, res1, iw, w, 0)) return 1;
-  if (res[0]) casadi_copy(w28, 2, res[0]+627);
+  if (res[0]) casadi_copy(w32, 2, res[0]+627);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_ffc_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f48(arg, res, iw, w, mem);
+  return casadi_f44(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_ffc_rhs_checkout(void) {
@@ -12733,22 +12584,22 @@ CASADI_SYMBOL_EXPORT const casadi_int* paper_ffc_rhs_sparsity_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT int paper_ffc_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 7;
-  if (sz_res) *sz_res = 3;
+  if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 4806;
+  if (sz_w) *sz_w = 2112;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_ffc_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 4806*sizeof(casadi_real);
+  if (sz_w) *sz_w = 2112*sizeof(casadi_real);
   return 0;
 }
 
 /* zjac:(i0,i1[2],i2[2],i3,i4[664])->(o0[4x4,10nz]) */
-static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f47(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -13474,10 +13325,10 @@ static int casadi_f53(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 /* paper_ffc_jac:(t,x[629],p[664])->(jac_ode_x[629x629,635nz]) */
-static int casadi_f52(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f46(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
-  casadi_real **res1=res+1, *rr, w01, *w02=w+1421, *w07=w+2046, *w08=w+2671, *w09=w+2673, *w10=w+2675, w11, *w12=w+3301, *w13=w+3311, *w14=w+3321;
-  casadi_real *w15=w+3956;
+  casadi_real **res1=res+1, *rr, w01, *w02=w+96, *w07=w+721, *w08=w+1346, *w09=w+1348, w10, w11, w12, w13, *w14=w+1350;
+  casadi_real *w15=w+1355, *w16=w+1360, *w17=w+1365, *w18=w+1390, *w19=w+1515, *w20=w+2140, *w21=w+2150, *w22=w+2160, *w23=w+2795;
   const casadi_int *cii;
   const casadi_real **arg1=arg+3, *cs, *wr00, *wr07;
   wr00 = arg[2] ? arg[2] : casadi_zeros;
@@ -13491,33 +13342,146 @@ static int casadi_f52(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_copy(arg[1] ? arg[1]+625 : 0, 2, w08);
   casadi_copy(arg[1] ? arg[1]+627 : 0, 2, w09);
   wr07 = arg[1] ? arg[1] : casadi_zeros;
-  rr=w10;
-  for (i=0, cs=wr07; i<625; ++i) *rr++ = *cs++;
-  *rr++ = w01;
-  arg1[0]=w10;
-  res1[0]=(&w11);
-  if (casadi_f50(arg1, res1, iw, w, 0)) return 1;
+  w10 = 5.0000000000000000e-01;
+  w11 = cos( w01 );
+  w10 *= w11;
+  w11 = 2.0000000000000001e-01;
+  w12 = 3.;
+  w12 *= w01;
+  w13 = sin( w12 );
+  w11 *= w13;
+  w10 += w11;
+  casadi_copy(casadi_c0, 5, w14);
+  for (i=0, rr=w14, cs=w14; i<5; ++i) (*rr++)  = (w10-(*cs++));
+  for (i=0, rr=w14, cs=w14; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w10 = 9.0227520000000005e-02;
+  for (i=0, rr=w14; i<5; ++i) (*rr++) /= w10;
+  for (i=0, rr=w14, cs=w14; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w10), cs=w14+0; cs!=w14+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w11), cs=w14+1; cs!=w14+2; cs+=1) *rr++ = *cs;
+  w10  = casadi_fmax(w10,w11);
+  for (rr=(&w11), cs=w14+2; cs!=w14+3; cs+=1) *rr++ = *cs;
+  w10  = casadi_fmax(w10,w11);
+  for (rr=(&w11), cs=w14+3; cs!=w14+4; cs+=1) *rr++ = *cs;
+  w10  = casadi_fmax(w10,w11);
+  for (rr=(&w11), cs=w14+4; cs!=w14+5; cs+=1) *rr++ = *cs;
+  w10  = casadi_fmax(w10,w11);
+  for (i=0, rr=w14; i<5; ++i) (*rr++) -= w10;
+  for (i=0, rr=w14, cs=w14; i<5; ++i) *rr++ = exp( *cs++ );
+  w10 = 0.;
+  casadi_fill(w15, 5, 1.);
+  casadi_mtimes_dense(w15, 1, 5, w14, 1, (&w10), 0);
+  for (i=0, rr=w14; i<5; ++i) (*rr++) /= w10;
+  w10 = 6.0000000000000009e-01;
+  w12 = cos( w12 );
+  w10 *= w12;
+  w12 = 5.0000000000000000e-01;
+  w11 = sin( w01 );
+  w12 *= w11;
+  w10 -= w12;
+  casadi_copy(casadi_c0, 5, w15);
+  for (i=0, rr=w15, cs=w15; i<5; ++i) (*rr++)  = (w10-(*cs++));
+  for (i=0, rr=w15, cs=w15; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w10 = 9.0227520000000005e-02;
+  for (i=0, rr=w15; i<5; ++i) (*rr++) /= w10;
+  for (i=0, rr=w15, cs=w15; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w10), cs=w15+0; cs!=w15+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w12), cs=w15+1; cs!=w15+2; cs+=1) *rr++ = *cs;
+  w10  = casadi_fmax(w10,w12);
+  for (rr=(&w12), cs=w15+2; cs!=w15+3; cs+=1) *rr++ = *cs;
+  w10  = casadi_fmax(w10,w12);
+  for (rr=(&w12), cs=w15+3; cs!=w15+4; cs+=1) *rr++ = *cs;
+  w10  = casadi_fmax(w10,w12);
+  for (rr=(&w12), cs=w15+4; cs!=w15+5; cs+=1) *rr++ = *cs;
+  w10  = casadi_fmax(w10,w12);
+  for (i=0, rr=w15; i<5; ++i) (*rr++) -= w10;
+  for (i=0, rr=w15, cs=w15; i<5; ++i) *rr++ = exp( *cs++ );
+  w10 = 0.;
+  casadi_fill(w16, 5, 1.);
+  casadi_mtimes_dense(w16, 1, 5, w15, 1, (&w10), 0);
+  for (i=0, rr=w15; i<5; ++i) (*rr++) /= w10;
+  casadi_kron_dense(w14, 5, 1, w15, 5, 1, w17);
+  w10 = -2.0000000000000001e-01;
+  w12 = (2.* w01 );
+  w11 = sin( w12 );
+  w10 *= w11;
+  w11 = -5.0000000000000000e-01;
+  w13 = cos( w01 );
+  w11 *= w13;
+  w10 += w11;
+  casadi_copy(casadi_c0, 5, w14);
+  for (i=0, rr=w14, cs=w14; i<5; ++i) (*rr++)  = (w10-(*cs++));
+  for (i=0, rr=w14, cs=w14; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w10 = 9.0227520000000005e-02;
+  for (i=0, rr=w14; i<5; ++i) (*rr++) /= w10;
+  for (i=0, rr=w14, cs=w14; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w10), cs=w14+0; cs!=w14+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w11), cs=w14+1; cs!=w14+2; cs+=1) *rr++ = *cs;
+  w10  = casadi_fmax(w10,w11);
+  for (rr=(&w11), cs=w14+2; cs!=w14+3; cs+=1) *rr++ = *cs;
+  w10  = casadi_fmax(w10,w11);
+  for (rr=(&w11), cs=w14+3; cs!=w14+4; cs+=1) *rr++ = *cs;
+  w10  = casadi_fmax(w10,w11);
+  for (rr=(&w11), cs=w14+4; cs!=w14+5; cs+=1) *rr++ = *cs;
+  w10  = casadi_fmax(w10,w11);
+  for (i=0, rr=w14; i<5; ++i) (*rr++) -= w10;
+  for (i=0, rr=w14, cs=w14; i<5; ++i) *rr++ = exp( *cs++ );
+  w10 = 0.;
+  casadi_fill(w15, 5, 1.);
+  casadi_mtimes_dense(w15, 1, 5, w14, 1, (&w10), 0);
+  for (i=0, rr=w14; i<5; ++i) (*rr++) /= w10;
+  casadi_kron_dense(w17, 25, 1, w14, 5, 1, w18);
+  w10 = -4.0000000000000002e-01;
+  w12 = cos( w12 );
+  w10 *= w12;
+  w12 = -5.0000000000000000e-01;
+  w11 = sin( w01 );
+  w12 *= w11;
+  w10 -= w12;
+  casadi_copy(casadi_c0, 5, w14);
+  for (i=0, rr=w14, cs=w14; i<5; ++i) (*rr++)  = (w10-(*cs++));
+  for (i=0, rr=w14, cs=w14; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w10 = 9.0227520000000005e-02;
+  for (i=0, rr=w14; i<5; ++i) (*rr++) /= w10;
+  for (i=0, rr=w14, cs=w14; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w10), cs=w14+0; cs!=w14+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w12), cs=w14+1; cs!=w14+2; cs+=1) *rr++ = *cs;
+  w10  = casadi_fmax(w10,w12);
+  for (rr=(&w12), cs=w14+2; cs!=w14+3; cs+=1) *rr++ = *cs;
+  w10  = casadi_fmax(w10,w12);
+  for (rr=(&w12), cs=w14+3; cs!=w14+4; cs+=1) *rr++ = *cs;
+  w10  = casadi_fmax(w10,w12);
+  for (rr=(&w12), cs=w14+4; cs!=w14+5; cs+=1) *rr++ = *cs;
+  w10  = casadi_fmax(w10,w12);
+  for (i=0, rr=w14; i<5; ++i) (*rr++) -= w10;
+  for (i=0, rr=w14, cs=w14; i<5; ++i) *rr++ = exp( *cs++ );
+  w10 = 0.;
+  casadi_fill(w15, 5, 1.);
+  casadi_mtimes_dense(w15, 1, 5, w14, 1, (&w10), 0);
+  for (i=0, rr=w14; i<5; ++i) (*rr++) /= w10;
+  casadi_kron_dense(w18, 125, 1, w14, 5, 1, w19);
+  w10 = casadi_dot(625, wr07, w19);
   arg1[0]=(&w01);
   arg1[1]=w08;
   arg1[2]=w09;
-  arg1[3]=(&w11);
+  arg1[3]=(&w10);
   arg1[4]=wr00;
-  res1[0]=w12;
-  if (casadi_f53(arg1, res1, iw, w, 0)) return 1;
-  rr=w13;
-  for (i=0, cs=w12; i<10; ++i) *rr++ = *cs++;
-  casadi_trans(w13,casadi_s16, w12, casadi_s15, iw);
-  rr=w14;
+  res1[0]=w20;
+  if (casadi_f47(arg1, res1, iw, w, 0)) return 1;
+  rr=w21;
+  for (i=0, cs=w20; i<10; ++i) *rr++ = *cs++;
+  casadi_trans(w21,casadi_s16, w20, casadi_s15, iw);
+  rr=w22;
   for (i=0, cs=w02; i<625; ++i) *rr++ = *cs++;
-  for (i=0, cs=w12; i<10; ++i) *rr++ = *cs++;
-  casadi_trans(w14,casadi_s24, w15, casadi_s23, iw);
-  casadi_copy(w15, 635, res[0]);
+  for (i=0, cs=w20; i<10; ++i) *rr++ = *cs++;
+  casadi_trans(w22,casadi_s24, w23, casadi_s23, iw);
+  casadi_copy(w23, 635, res[0]);
   return 0;
 }
 
 /* jac_paper_ffc_rhs:(t,x[629],p[664],out_ode[629])->(jac_ode_t[629x1,0nz],jac_ode_x[629x629,635nz],jac_ode_p[629x664,0nz]) */
-static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+3, w0, *w3=w+5257;
+static int casadi_f45(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real **res1=res+3, w0, *w3=w+4099;
   const casadi_real **arg1=arg+4, *wr1, *wr2;
   w0 = arg[0] ? arg[0][0] : 0;
   wr1 = arg[1] ? arg[1] : casadi_zeros;
@@ -13526,13 +13490,13 @@ static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw
   arg1[1]=wr1;
   arg1[2]=wr2;
   res1[0]=w3;
-  if (casadi_f52(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f46(arg1, res1, iw, w, 0)) return 1;
   casadi_copy(w3, 635, res[1]);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int jac_paper_ffc_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f51(arg, res, iw, w, mem);
+  return casadi_f45(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int jac_paper_ffc_rhs_checkout(void) {
@@ -13598,22 +13562,22 @@ CASADI_SYMBOL_EXPORT const casadi_int* jac_paper_ffc_rhs_sparsity_out(casadi_int
 
 CASADI_SYMBOL_EXPORT int jac_paper_ffc_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 12;
-  if (sz_res) *sz_res = 6;
+  if (sz_res) *sz_res = 5;
   if (sz_iw) *sz_iw = 630;
-  if (sz_w) *sz_w = 5892;
+  if (sz_w) *sz_w = 4734;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int jac_paper_ffc_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 12*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 630*sizeof(casadi_int);
-  if (sz_w) *sz_w = 5892*sizeof(casadi_real);
+  if (sz_w) *sz_w = 4734*sizeof(casadi_real);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_ffc_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f52(arg, res, iw, w, mem);
+  return casadi_f46(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_ffc_jac_checkout(void) {
@@ -13673,27 +13637,27 @@ CASADI_SYMBOL_EXPORT const casadi_int* paper_ffc_jac_sparsity_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT int paper_ffc_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 8;
-  if (sz_res) *sz_res = 3;
+  if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 630;
-  if (sz_w) *sz_w = 4591;
+  if (sz_w) *sz_w = 3430;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_ffc_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 630*sizeof(casadi_int);
-  if (sz_w) *sz_w = 4591*sizeof(casadi_real);
+  if (sz_w) *sz_w = 3430*sizeof(casadi_real);
   return 0;
 }
 
 /* paper_ffc_out:(t,x[629],p[664])->(tau[2],q_d[2],dq_d[2],u[2]) */
-static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f48(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
-  casadi_real **res1=res+4, *rr, *w00=w+1421, *w01=w+1423, w03, w04, w05, w06, *w07=w+1425, *w08=w+1429, w09, w10;
-  casadi_real w11, w12, w13, w14, *w15=w+1433, *w16=w+1435, *w17=w+1437, *w18=w+1439, *w19=w+1441, *w21=w+1443, *w23=w+2069, *w24=w+2085;
-  casadi_real *w25=w+2093;
-  const casadi_real **arg1=arg+3, *cr, *cs, *ct, *wr02, *wr16, *wr17, *wr20, *wr22;
+  casadi_real **res1=res+4, *rr, *w00=w+11, *w01=w+13, w03, w04, w05, w06, *w07=w+15, *w08=w+19, w09, w10;
+  casadi_real w11, w12, w13, w14, *w15=w+23, *w16=w+25, *w17=w+27, *w18=w+29, *w19=w+31, *w21=w+33, *w22=w+38, *w23=w+43;
+  casadi_real *w24=w+48, *w25=w+73, *w26=w+198, *w28=w+823, *w29=w+839, *w30=w+847;
+  const casadi_real **arg1=arg+3, *cr, *cs, *ct, *wr02, *wr16, *wr17, *wr20, *wr27;
   casadi_clear(w00, 2);
   casadi_copy(arg[1] ? arg[1]+625 : 0, 2, w01);
   wr02 = arg[2] ? arg[2] : casadi_zeros;
@@ -13745,8 +13709,8 @@ static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw
   w11 = cos( w11 );
   w09 *= w11;
   w11 = -5.0000000000000000e-01;
-  w06 = sin( w04 );
-  w11 *= w06;
+  w04 = sin( w04 );
+  w11 *= w04;
   w09 -= w11;
   rr=w17;
   *rr++ = w03;
@@ -13773,25 +13737,107 @@ static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw
   for (i=0, rr=w16, cr=wr16, cs=w19; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
   for (i=0, rr=w15, cs=w16; i<2; ++i) (*rr++) += (*cs++);
   wr20 = arg[1] ? arg[1] : casadi_zeros;
-  rr=w21;
-  for (i=0, cs=wr20; i<625; ++i) *rr++ = *cs++;
-  *rr++ = w04;
-  arg1[0]=w21;
-  res1[0]=(&w04);
-  if (casadi_f50(arg1, res1, iw, w, 0)) return 1;
+  casadi_copy(casadi_c0, 5, w21);
+  for (i=0, rr=w21, cs=w21; i<5; ++i) (*rr++)  = (w11-(*cs++));
+  for (i=0, rr=w21, cs=w21; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w12 = 9.0227520000000005e-02;
+  for (i=0, rr=w21; i<5; ++i) (*rr++) /= w12;
+  for (i=0, rr=w21, cs=w21; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w12), cs=w21+0; cs!=w21+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w14), cs=w21+1; cs!=w21+2; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w21+2; cs!=w21+3; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w21+3; cs!=w21+4; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w21+4; cs!=w21+5; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (i=0, rr=w21; i<5; ++i) (*rr++) -= w12;
+  for (i=0, rr=w21, cs=w21; i<5; ++i) *rr++ = exp( *cs++ );
+  w12 = 0.;
+  casadi_fill(w22, 5, 1.);
+  casadi_mtimes_dense(w22, 1, 5, w21, 1, (&w12), 0);
+  for (i=0, rr=w21; i<5; ++i) (*rr++) /= w12;
+  casadi_copy(casadi_c0, 5, w22);
+  for (i=0, rr=w22, cs=w22; i<5; ++i) (*rr++)  = (w03-(*cs++));
+  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w12 = 9.0227520000000005e-02;
+  for (i=0, rr=w22; i<5; ++i) (*rr++) /= w12;
+  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w12), cs=w22+0; cs!=w22+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w14), cs=w22+1; cs!=w22+2; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w22+2; cs!=w22+3; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w22+3; cs!=w22+4; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w22+4; cs!=w22+5; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (i=0, rr=w22; i<5; ++i) (*rr++) -= w12;
+  for (i=0, rr=w22, cs=w22; i<5; ++i) *rr++ = exp( *cs++ );
+  w12 = 0.;
+  casadi_fill(w23, 5, 1.);
+  casadi_mtimes_dense(w23, 1, 5, w22, 1, (&w12), 0);
+  for (i=0, rr=w22; i<5; ++i) (*rr++) /= w12;
+  casadi_kron_dense(w21, 5, 1, w22, 5, 1, w24);
+  casadi_copy(casadi_c0, 5, w21);
+  for (i=0, rr=w21, cs=w21; i<5; ++i) (*rr++)  = (w05-(*cs++));
+  for (i=0, rr=w21, cs=w21; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w12 = 9.0227520000000005e-02;
+  for (i=0, rr=w21; i<5; ++i) (*rr++) /= w12;
+  for (i=0, rr=w21, cs=w21; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w12), cs=w21+0; cs!=w21+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w14), cs=w21+1; cs!=w21+2; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w21+2; cs!=w21+3; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w21+3; cs!=w21+4; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w21+4; cs!=w21+5; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (i=0, rr=w21; i<5; ++i) (*rr++) -= w12;
+  for (i=0, rr=w21, cs=w21; i<5; ++i) *rr++ = exp( *cs++ );
+  w12 = 0.;
+  casadi_fill(w22, 5, 1.);
+  casadi_mtimes_dense(w22, 1, 5, w21, 1, (&w12), 0);
+  for (i=0, rr=w21; i<5; ++i) (*rr++) /= w12;
+  casadi_kron_dense(w24, 25, 1, w21, 5, 1, w25);
+  casadi_copy(casadi_c0, 5, w21);
+  for (i=0, rr=w21, cs=w21; i<5; ++i) (*rr++)  = (w09-(*cs++));
+  for (i=0, rr=w21, cs=w21; i<5; ++i) *rr++ = casadi_sq( *cs++ );
+  w12 = 9.0227520000000005e-02;
+  for (i=0, rr=w21; i<5; ++i) (*rr++) /= w12;
+  for (i=0, rr=w21, cs=w21; i<5; ++i) *rr++ = (- *cs++ );
+  for (rr=(&w12), cs=w21+0; cs!=w21+1; cs+=1) *rr++ = *cs;
+  for (rr=(&w14), cs=w21+1; cs!=w21+2; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w21+2; cs!=w21+3; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w21+3; cs!=w21+4; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (rr=(&w14), cs=w21+4; cs!=w21+5; cs+=1) *rr++ = *cs;
+  w12  = casadi_fmax(w12,w14);
+  for (i=0, rr=w21; i<5; ++i) (*rr++) -= w12;
+  for (i=0, rr=w21, cs=w21; i<5; ++i) *rr++ = exp( *cs++ );
+  w12 = 0.;
+  casadi_fill(w22, 5, 1.);
+  casadi_mtimes_dense(w22, 1, 5, w21, 1, (&w12), 0);
+  for (i=0, rr=w21; i<5; ++i) (*rr++) /= w12;
+  casadi_kron_dense(w25, 125, 1, w21, 5, 1, w26);
+  w12 = casadi_dot(625, wr20, w26);
   casadi_clear(w16, 2);
-  wr22 = wr02+20;
-  for (i=0, rr=w23, cs=wr22; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
-  for (rr=w24, cs=w23+0; cs!=w23+16; cs+=4) for (ct=cs+2; ct!=cs+4; ct+=1) *rr++ = *ct;
-  rr=w25;
+  wr27 = wr02+20;
+  for (i=0, rr=w28, cs=wr27; i<4; ++i) for (j=0; j<4; ++j) rr[i+j*4] = *cs++;
+  for (rr=w29, cs=w28+0; cs!=w28+16; cs+=4) for (ct=cs+2; ct!=cs+4; ct+=1) *rr++ = *ct;
+  rr=w30;
   for (i=0, cs=w19; i<2; ++i) *rr++ = *cs++;
   for (i=0, cs=w17; i<2; ++i) *rr++ = *cs++;
-  casadi_mtimes_dense(w24, 2, 4, w25, 1, w16, 0);
-  for (i=0, rr=w19, cs=w16; i<2; ++i) (*rr++)  = (w04*(*cs++));
-  w12 = wr02[36];
-  for (i=0, rr=w19; i<2; ++i) (*rr++) /= w12;
+  casadi_mtimes_dense(w29, 2, 4, w30, 1, w16, 0);
+  for (i=0, rr=w19, cs=w16; i<2; ++i) (*rr++)  = (w12*(*cs++));
+  w14 = wr02[36];
+  for (i=0, rr=w19; i<2; ++i) (*rr++) /= w14;
   for (i=0, rr=w19, cs=w19; i<2; ++i) *rr++ = tanh( *cs++ );
-  for (i=0, rr=w19, cs=w19; i<2; ++i) (*rr++)  = (w04*(*cs++));
+  for (i=0, rr=w19, cs=w19; i<2; ++i) (*rr++)  = (w12*(*cs++));
   wr17 = wr02+18;
   for (i=0, rr=w17, cr=wr17, cs=w16; i<2; ++i) (*rr++)  = ((*cr++)*(*cs++));
   for (i=0, rr=w19, cs=w17; i<2; ++i) (*rr++) += (*cs++);
@@ -13820,7 +13866,7 @@ static int casadi_f54(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int paper_ffc_out(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f54(arg, res, iw, w, mem);
+  return casadi_f48(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_ffc_out_checkout(void) {
@@ -13886,22 +13932,22 @@ CASADI_SYMBOL_EXPORT const casadi_int* paper_ffc_out_sparsity_out(casadi_int i) 
 
 CASADI_SYMBOL_EXPORT int paper_ffc_out_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 7;
-  if (sz_res) *sz_res = 6;
+  if (sz_res) *sz_res = 5;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 2097;
+  if (sz_w) *sz_w = 851;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int paper_ffc_out_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 2097*sizeof(casadi_real);
+  if (sz_w) *sz_w = 851*sizeof(casadi_real);
   return 0;
 }
 
 /* paper_ctc_ctrl:(q[2],dq[2],q_d[2],dq_d[2],ddq_d[2],theta[0],pc[653])->(tau[2],dtheta[0]) */
-static int casadi_f55(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f49(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
   casadi_real **res1=res+2, *rr, *w00=w+11, *w01=w+13, w03, w04, w05, w06, *w07=w+15, *w08=w+19, *w09=w+23, *w10=w+25;
   casadi_real *w11=w+27, *w12=w+29;
@@ -13953,7 +13999,7 @@ static int casadi_f55(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int paper_ctc_ctrl(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f55(arg, res, iw, w, mem);
+  return casadi_f49(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_ctc_ctrl_checkout(void) {
@@ -14038,7 +14084,7 @@ CASADI_SYMBOL_EXPORT int paper_ctc_ctrl_work_bytes(casadi_int *sz_arg, casadi_in
 }
 
 /* paper_fuzzy_ctrl:(q[2],dq[2],q_d[2],dq_d[2],ddq_d[2],theta[625],pc[653])->(tau[2],dtheta[625]) */
-static int casadi_f56(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f50(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
   casadi_real **res1=res+2, *rr, *w00=w+11, *w01=w+13, w03, w04, w05, w06, *w07=w+15, *w08=w+19, *w09=w+23, *w10=w+25;
   casadi_real *w11=w+27, *w12=w+29, *w13=w+31, *w14=w+33, *w15=w+658, *w16=w+663, *w17=w+668, *w18=w+673, *w19=w+698, *w20=w+823, *w22=w+1448, *w23=w+1464;
@@ -14206,7 +14252,7 @@ static int casadi_f56(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int paper_fuzzy_ctrl(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f56(arg, res, iw, w, mem);
+  return casadi_f50(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_fuzzy_ctrl_checkout(void) {
@@ -14291,7 +14337,7 @@ CASADI_SYMBOL_EXPORT int paper_fuzzy_ctrl_work_bytes(casadi_int *sz_arg, casadi_
 }
 
 /* paper_fbc_ctrl:(q[2],dq[2],q_d[2],dq_d[2],ddq_d[2],theta[625],pc[653])->(tau[2],dtheta[625]) */
-static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f51(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
   casadi_real **res1=res+2, *rr, *w00=w+11, *w01=w+13, w03, w04, w05, w06, *w07=w+15, *w08=w+19, *w09=w+23, *w10=w+25;
   casadi_real *w11=w+27, *w12=w+29, *w13=w+31, *w14=w+33, *w15=w+658, *w16=w+663, *w17=w+668, *w18=w+673, *w19=w+698, *w20=w+823, *w22=w+1448, *w23=w+1464;
@@ -14462,7 +14508,7 @@ static int casadi_f57(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int paper_fbc_ctrl(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f57(arg, res, iw, w, mem);
+  return casadi_f51(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_fbc_ctrl_checkout(void) {
@@ -14547,7 +14593,7 @@ CASADI_SYMBOL_EXPORT int paper_fbc_ctrl_work_bytes(casadi_int *sz_arg, casadi_in
 }
 
 /* paper_ffc_ctrl:(q[2],dq[2],q_d[2],dq_d[2],ddq_d[2],theta[625],pc[653])->(tau[2],dtheta[625]) */
-static int casadi_f58(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f52(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i, j;
   casadi_real **res1=res+2, *rr, *w00=w+11, *w01=w+13, w03, w04, w05, w06, *w07=w+15, *w08=w+19, *w09=w+23, *w10=w+25;
   casadi_real *w11=w+27, *w12=w+29, *w13=w+31, *w14=w+33, *w15=w+35, *w16=w+37, *w17=w+662, *w18=w+667, *w19=w+672, *w20=w+677, *w21=w+702, *w22=w+827;
@@ -14718,7 +14764,7 @@ static int casadi_f58(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int paper_ffc_ctrl(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f58(arg, res, iw, w, mem);
+  return casadi_f52(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_ffc_ctrl_checkout(void) {

@@ -608,9 +608,9 @@ const casadi_int* paper_fuzzy_rhs_sparsity_out(casadi_int i);
 int paper_fuzzy_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_fuzzy_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define paper_fuzzy_rhs_SZ_ARG 7
-#define paper_fuzzy_rhs_SZ_RES 3
+#define paper_fuzzy_rhs_SZ_RES 2
 #define paper_fuzzy_rhs_SZ_IW 0
-#define paper_fuzzy_rhs_SZ_W 4810
+#define paper_fuzzy_rhs_SZ_W 2112
 int jac_paper_fuzzy_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int jac_paper_fuzzy_rhs_checkout(void);
 void jac_paper_fuzzy_rhs_release(int mem);
@@ -626,9 +626,9 @@ const casadi_int* jac_paper_fuzzy_rhs_sparsity_out(casadi_int i);
 int jac_paper_fuzzy_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int jac_paper_fuzzy_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define jac_paper_fuzzy_rhs_SZ_ARG 12
-#define jac_paper_fuzzy_rhs_SZ_RES 6
+#define jac_paper_fuzzy_rhs_SZ_RES 5
 #define jac_paper_fuzzy_rhs_SZ_IW 630
-#define jac_paper_fuzzy_rhs_SZ_W 22991
+#define jac_paper_fuzzy_rhs_SZ_W 20419
 int paper_fuzzy_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_fuzzy_jac_checkout(void);
 void paper_fuzzy_jac_release(int mem);
@@ -644,9 +644,9 @@ const casadi_int* paper_fuzzy_jac_sparsity_out(casadi_int i);
 int paper_fuzzy_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_fuzzy_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define paper_fuzzy_jac_SZ_ARG 8
-#define paper_fuzzy_jac_SZ_RES 3
+#define paper_fuzzy_jac_SZ_RES 2
 #define paper_fuzzy_jac_SZ_IW 630
-#define paper_fuzzy_jac_SZ_W 19189
+#define paper_fuzzy_jac_SZ_W 16597
 int paper_fuzzy_out(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_fuzzy_out_checkout(void);
 void paper_fuzzy_out_release(int mem);
@@ -662,9 +662,9 @@ const casadi_int* paper_fuzzy_out_sparsity_out(casadi_int i);
 int paper_fuzzy_out_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_fuzzy_out_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define paper_fuzzy_out_SZ_ARG 7
-#define paper_fuzzy_out_SZ_RES 6
+#define paper_fuzzy_out_SZ_RES 5
 #define paper_fuzzy_out_SZ_IW 0
-#define paper_fuzzy_out_SZ_W 2101
+#define paper_fuzzy_out_SZ_W 851
 int paper_fbc_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_fbc_rhs_checkout(void);
 void paper_fbc_rhs_release(int mem);
@@ -680,9 +680,9 @@ const casadi_int* paper_fbc_rhs_sparsity_out(casadi_int i);
 int paper_fbc_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_fbc_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define paper_fbc_rhs_SZ_ARG 7
-#define paper_fbc_rhs_SZ_RES 3
+#define paper_fbc_rhs_SZ_RES 2
 #define paper_fbc_rhs_SZ_IW 0
-#define paper_fbc_rhs_SZ_W 4810
+#define paper_fbc_rhs_SZ_W 2112
 int jac_paper_fbc_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int jac_paper_fbc_rhs_checkout(void);
 void jac_paper_fbc_rhs_release(int mem);
@@ -698,9 +698,9 @@ const casadi_int* jac_paper_fbc_rhs_sparsity_out(casadi_int i);
 int jac_paper_fbc_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int jac_paper_fbc_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define jac_paper_fbc_rhs_SZ_ARG 12
-#define jac_paper_fbc_rhs_SZ_RES 6
+#define jac_paper_fbc_rhs_SZ_RES 5
 #define jac_paper_fbc_rhs_SZ_IW 630
-#define jac_paper_fbc_rhs_SZ_W 22991
+#define jac_paper_fbc_rhs_SZ_W 20421
 int paper_fbc_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_fbc_jac_checkout(void);
 void paper_fbc_jac_release(int mem);
@@ -716,9 +716,9 @@ const casadi_int* paper_fbc_jac_sparsity_out(casadi_int i);
 int paper_fbc_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_fbc_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define paper_fbc_jac_SZ_ARG 8
-#define paper_fbc_jac_SZ_RES 3
+#define paper_fbc_jac_SZ_RES 2
 #define paper_fbc_jac_SZ_IW 630
-#define paper_fbc_jac_SZ_W 19189
+#define paper_fbc_jac_SZ_W 16599
 int paper_fbc_out(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_fbc_out_checkout(void);
 void paper_fbc_out_release(int mem);
@@ -734,9 +734,9 @@ const casadi_int* paper_fbc_out_sparsity_out(casadi_int i);
 int paper_fbc_out_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_fbc_out_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define paper_fbc_out_SZ_ARG 7
-#define paper_fbc_out_SZ_RES 6
+#define paper_fbc_out_SZ_RES 5
 #define paper_fbc_out_SZ_IW 0
-#define paper_fbc_out_SZ_W 2101
+#define paper_fbc_out_SZ_W 851
 int paper_ffc_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_ffc_rhs_checkout(void);
 void paper_ffc_rhs_release(int mem);
@@ -752,9 +752,9 @@ const casadi_int* paper_ffc_rhs_sparsity_out(casadi_int i);
 int paper_ffc_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_ffc_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define paper_ffc_rhs_SZ_ARG 7
-#define paper_ffc_rhs_SZ_RES 3
+#define paper_ffc_rhs_SZ_RES 2
 #define paper_ffc_rhs_SZ_IW 0
-#define paper_ffc_rhs_SZ_W 4806
+#define paper_ffc_rhs_SZ_W 2112
 int jac_paper_ffc_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int jac_paper_ffc_rhs_checkout(void);
 void jac_paper_ffc_rhs_release(int mem);
@@ -770,9 +770,9 @@ const casadi_int* jac_paper_ffc_rhs_sparsity_out(casadi_int i);
 int jac_paper_ffc_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int jac_paper_ffc_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define jac_paper_ffc_rhs_SZ_ARG 12
-#define jac_paper_ffc_rhs_SZ_RES 6
+#define jac_paper_ffc_rhs_SZ_RES 5
 #define jac_paper_ffc_rhs_SZ_IW 630
-#define jac_paper_ffc_rhs_SZ_W 5892
+#define jac_paper_ffc_rhs_SZ_W 4734
 int paper_ffc_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_ffc_jac_checkout(void);
 void paper_ffc_jac_release(int mem);
@@ -788,9 +788,9 @@ const casadi_int* paper_ffc_jac_sparsity_out(casadi_int i);
 int paper_ffc_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_ffc_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define paper_ffc_jac_SZ_ARG 8
-#define paper_ffc_jac_SZ_RES 3
+#define paper_ffc_jac_SZ_RES 2
 #define paper_ffc_jac_SZ_IW 630
-#define paper_ffc_jac_SZ_W 4591
+#define paper_ffc_jac_SZ_W 3430
 int paper_ffc_out(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_ffc_out_checkout(void);
 void paper_ffc_out_release(int mem);
@@ -806,9 +806,9 @@ const casadi_int* paper_ffc_out_sparsity_out(casadi_int i);
 int paper_ffc_out_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_ffc_out_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define paper_ffc_out_SZ_ARG 7
-#define paper_ffc_out_SZ_RES 6
+#define paper_ffc_out_SZ_RES 5
 #define paper_ffc_out_SZ_IW 0
-#define paper_ffc_out_SZ_W 2097
+#define paper_ffc_out_SZ_W 851
 int paper_ctc_ctrl(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_ctc_ctrl_checkout(void);
 void paper_ctc_ctrl_release(int mem);
