@@ -22,8 +22,9 @@ def eq31(q, dq):
 
 
 def rel(a, b):
-    a = np.asarray(a, dtype=float).reshape(np.shape(b))
-    return np.max(np.abs(a - np.asarray(b))) / max(1.0, np.max(np.abs(b)))
+    b = np.asarray(b, dtype=float)
+    a = np.asarray(a, dtype=float).reshape(b.shape)
+    return np.max(np.abs(a - b)) / max(1.0, np.max(np.abs(b)))
 
 
 def test_two_link_matches_eq31_at_random_states(paper_functions, rng):
