@@ -10,7 +10,8 @@ Functions (all MX; ``p`` layout in ``ClosedLoop.layout``):
 - ``<study>_<scheme>_jac(t, x, p)`` → the Newton matrix ∂(dx/dt)/∂x of the ``newton`` formulation
   (ρ and ‖s‖ held constant: the right-hand side is exact, only the Jacobian drops the dense
   Θ̂ ↔ (q, dq) coupling; assembled by blocks, :func:`stop_diff_rhs` is its AD reference), or the
-  exact Jacobian for ``formulation="exact"``,
+  exact Jacobian for ``formulation="exact"``. The ``newton`` rhs carries that matrix as its CasADi
+  ``custom_jacobian`` (so an interpreted CVODES run uses it too; derivatives in t and p read zero),
 - ``<study>_<scheme>_out(t, x, p)`` → (tau, q_d, dq_d, u): torque (N m), desired trajectory, compensation.
 
 ``p`` = [plant link parameters (``plant.<name>``), controller parameters (see
@@ -116,14 +117,20 @@ class ClosedLoop:
         return [self.rhs, self.cvodes_jacobian(), self.jac, self.out]
 
     def cvodes_jacobian(self) -> ca.Function:
-        """``jac_<rhs>(t, x, p, out_ode)`` → (∂/∂t, ∂/∂x, ∂/∂p), the signature of ``rhs.jacobian()`` that
-        ``casadi.external`` looks up for CVODES. Only the x block is filled, with the Newton matrix
-        ``jac``; the t and p blocks are structurally zero — it serves Newton iterations, not sensitivities."""
-        t, x, p = (ca.MX.sym(nm, self.rhs.sparsity_in(k)) for k, nm in enumerate(("t", "x", "p")))
-        out = ca.MX.sym("out_ode", self.rhs.sparsity_out(0))
-        nx, npar = x.numel(), p.numel()
-        return ca.Function(f"jac_{self.rhs.name()}", [t, x, p, out], [ca.MX(nx, 1), self.jac(t, x, p), ca.MX(nx, npar)],
-                           ["t", "x", "p", "out_ode"], ["jac_ode_t", "jac_ode_x", "jac_ode_p"])
+        """``jac_<rhs>``: the Newton matrix in the signature CVODES asks for (:func:`cvodes_jacobian`)."""
+        return cvodes_jacobian(self.rhs, self.jac)
+
+
+def cvodes_jacobian(rhs: ca.Function, jac: ca.Function) -> ca.Function:
+    """``jac_<rhs>(t, x, p, out_ode)`` → (∂/∂t, ∂/∂x, ∂/∂p), the signature of ``rhs.jacobian()`` that
+    ``casadi.external`` looks up for CVODES and ``custom_jacobian`` takes. Only the x block is filled,
+    with ``jac(t, x, p)``; the t and p blocks are structurally zero — it serves Newton iterations, not
+    sensitivities."""
+    t, x, p = (ca.MX.sym(nm, rhs.sparsity_in(k)) for k, nm in enumerate(("t", "x", "p")))
+    out = ca.MX.sym("out_ode", rhs.sparsity_out(0))
+    nx, npar = x.numel(), p.numel()
+    return ca.Function(f"jac_{rhs.name()}", [t, x, p, out], [ca.MX(nx, 1), jac(t, x, p), ca.MX(nx, npar)],
+                       ["t", "x", "p", "out_ode"], ["jac_ode_t", "jac_ode_x", "jac_ode_p"])
 
 
 @dataclass
@@ -194,9 +201,12 @@ def build_closed_loop(study: Study, scheme: str, formulation: str = "newton") ->
     rhs = ca.Function(f"{name}_rhs", [t, x, p], [o.ode], ["t", "x", "p"], ["ode"])
     if formulation == "newton":
         J = _newton_matrix(study, o.model, o.controller, o.sy, o.clay, o.plant, o.pp, p, layout, t, o.d, ex)
+        jac = ca.Function(f"{name}_jac", [t, x, p], [J], ["t", "x", "p"], ["jac_ode_x"])
+        # the in-memory rhs hands the Newton matrix to CVODES (and to any full-Jacobian AD of it)
+        rhs = ca.Function(f"{name}_rhs", [t, x, p], [o.ode], ["t", "x", "p"], ["ode"],
+                          {"custom_jacobian": cvodes_jacobian(rhs, jac), "jac_penalty": 0})
     else:
-        J = ca.jacobian(o.ode, x)
-    jac = ca.Function(f"{name}_jac", [t, x, p], [J], ["t", "x", "p"], ["jac_ode_x"])
+        jac = ca.Function(f"{name}_jac", [t, x, p], [ca.jacobian(o.ode, x)], ["t", "x", "p"], ["jac_ode_x"])
     out = ca.Function(f"{name}_out", [t, x, p], [ex["tau"], ex["q_d"], ex["dq_d"], ex["u"]], ["t", "x", "p"],
                       ["tau", "q_d", "dq_d", "u"])
 

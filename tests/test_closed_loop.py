@@ -97,6 +97,19 @@ def test_newton_formulation_keeps_the_trajectory(study):
     assert J_exact.nnz() > J_fast.nnz() + 1000
 
 
+def test_interpreted_newton_rhs_hands_cvodes_the_newton_matrix(study):
+    """The in-memory rhs of the newton formulation carries the block Newton matrix as its Jacobian, so
+    an interpreted CVODES run factorises the sparse matrix, not the exact one with the dense coupling."""
+    cl = build_closed_loop(study, "fbc")
+    x = cl.x0 + 0.1
+    ode = cl.rhs(1.0, x, cl.p_value)
+    J = cl.rhs.jacobian()(1.0, x, cl.p_value, ode)[1]
+    assert J.nnz() == cl.jac.sparsity_out(0).nnz()
+    assert np.max(np.abs(np.asarray(J) - np.asarray(cl.jac(1.0, x, cl.p_value)))) == 0.0
+    exact = build_closed_loop(study, "fbc", "exact")
+    assert exact.rhs.jacobian()(1.0, x, cl.p_value, ode)[1].nnz() > J.nnz() + 1000
+
+
 @pytest.mark.parametrize("scheme", ["uncompensated", "fuzzy", "fbc", "ffc"])
 def test_block_newton_matrix_equals_ad_of_the_stop_diff_form(study, scheme, rng):
     """The hand-assembled Newton matrix (−λI, ∂ξ/∂z columns, SX block of the small dynamics) equals
