@@ -1,14 +1,15 @@
 """Benchmark of ``armgen sweep``: points per second on Dask with 1 and 2 workers against a plain serial
 loop over the same points, in the same run.
 
-    python benchmarks/bench_sweep.py [--points 12] [--horizon 6.283185307179586] [--scheme fbc]
+    python benchmarks/bench_sweep.py [--points 12] [--horizon 6.283185307179586] [--scheme fbc] [--batch 1]
 
 The points are a grid over epsilon of the paper's study (625 rules, compiled closed loop from the build cache, one
-period by default). Each measurement builds the closed loop once per process (the serial loop in this
-process; every Dask worker in its own), so the build is part of every figure. The Dask figures go
+period by default). Each measurement builds the closed loop once per process (the serial loop in its own
+process, every Dask worker in its own), so the build is part of every figure. The Dask figures go
 through the real sweep path (``run_sweep``: task submission, result transfer, one Parquet part file
-per run) on a LocalCluster started beforehand (cluster start-up is reported apart). Prints a table
-and writes ``benchmarks/results/sweep.json``.
+per run) on a LocalCluster started beforehand (cluster start-up is reported apart). The serial loop runs in
+a fresh process too, timed from its start, so that it pays the same imports as a worker's first task
+(SymPy, CasADi, SciPy: ~1 s). Prints a table and writes ``benchmarks/results/sweep.json``.
 
 - points/s = points / wall time of the loop or of ``run_sweep``
 - scaling efficiency (w workers) = (points/s with w workers) / (w × serial points/s); goal ≥ 80 % at 2
@@ -17,6 +18,11 @@ and writes ``benchmarks/results/sweep.json``.
 - dispatch overhead = (wall with 1 worker − Σ per-run simulation wall inside the worker) / points: the
   time a point spends outside its simulation (submission, transfer, part file, worker start-up and
   loop build), insensitive to other load on the machine
+
+- machine efficiency (2 processes) = the same half of the points run by one plain process alone, against
+  two such processes at once (each after its own imports and build): what this machine gives two
+  CPU-bound processes, the ceiling of any 2-worker efficiency here; the sweep's efficiency is also
+  printed relative to it
 
 The machine's load average is recorded: on a shared machine (load above the core count) wall-time
 scaling says more about the neighbours than about the sweep; compare ``cpu_s`` (CPU time of the runs).
@@ -41,20 +47,66 @@ from armgen.runtime.sweep_file import load_sweep
 HERE = Path(__file__).resolve().parent
 
 
-def sweep_file(tmp: Path, points: int, horizon: float, scheme: str) -> Path:
+def sweep_file(tmp: Path, points: int, horizon: float, scheme: str, batch: int = 1) -> Path:
     path = tmp / "bench.toml"
-    path.write_text(f'study = "paper"\nschemes = ["{scheme}"]\nreference = ""\nhorizon = {horizon!r}\n'
+    path.write_text(f'study = "paper"\nschemes = ["{scheme}"]\nreference = ""\nhorizon = {horizon!r}\nbatch = {batch}\n'
                     f'grid = [ {{ name = "epsilon", grid = "log", from = 5, to = 50, count = {points} }} ]\n',
                     encoding="utf-8")
     return path
 
 
-def serial(sw) -> tuple[float, list[dict]]:
-    settings = S.settings_of(sw)
-    S._LOOPS.clear()
+def _serial_child(path: str, queue) -> None:
+    """A plain serial loop in a fresh process, timed from its start like a Dask worker's first task: the
+    heavy imports (SymPy, CasADi, SciPy) and the loop build happen inside the timed region for both."""
     t = time.perf_counter()
+    sw = load_sweep(Path(path))
+    settings = S.settings_of(sw)
     rows = [S.run_one(sw.study, settings, r) for r in sw.runs]
-    return time.perf_counter() - t, rows
+    queue.put((time.perf_counter() - t, rows))
+
+
+def serial(path: Path) -> tuple[float, list[dict]]:
+    """Wall of the serial loop (a spawned process with single-threaded BLAS, as Dask's workers have) and its rows."""
+    import multiprocessing as mp
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    ctx = mp.get_context("spawn")
+    queue = ctx.Queue()
+    pr = ctx.Process(target=_serial_child, args=(str(path), queue))
+    pr.start()
+    wall, rows = queue.get()
+    pr.join()
+    return wall, rows
+
+
+def _half(path: str, part: int, barrier, queue) -> None:
+    """One plain process: import, build the loop, wait for the others, run every other point."""
+    sw = load_sweep(Path(path))
+    settings = S.settings_of(sw)
+    runs = sw.runs[part::2]
+    S.run_one(sw.study, settings, runs[0])  # imports and loop build, then untimed warm-up
+    barrier.wait()
+    t = time.perf_counter()
+    for r in runs:
+        S.run_one(sw.study, settings, r)
+    queue.put(time.perf_counter() - t)
+
+
+def machine(path: Path) -> dict:
+    """Wall of one process running half the points alone, and of two processes running a half each at once
+    (spawned with single-threaded BLAS, as Dask's workers are)."""
+    import multiprocessing as mp
+    ctx = mp.get_context("spawn")
+    out = {}
+    for procs in (1, 2):
+        barrier, queue = ctx.Barrier(procs), ctx.Queue()
+        ps = [ctx.Process(target=_half, args=(str(path), k, barrier, queue)) for k in range(procs)]
+        for pr in ps:
+            pr.start()
+        walls = [queue.get() for _ in ps]
+        for pr in ps:
+            pr.join()
+        out[procs] = max(walls)
+    return {"one_process_s": out[1], "two_processes_s": out[2], "efficiency": out[1] / out[2]}
 
 
 def dask(sw, workers: int, out: Path) -> tuple[float, float, list[dict]]:
@@ -78,13 +130,15 @@ def main(argv=None) -> int:
     ap.add_argument("--points", type=int, default=12)
     ap.add_argument("--horizon", type=float, default=2 * math.pi)
     ap.add_argument("--scheme", default="fbc")
+    ap.add_argument("--batch", type=int, default=1, help="runs per Dask task and part file (the sweep file's batch)")
     ap.add_argument("--out", type=Path, default=HERE / "results" / "sweep.json")
     a = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        sw = load_sweep(sweep_file(tmp, a.points, a.horizon, a.scheme))
+        path = sweep_file(tmp, a.points, a.horizon, a.scheme, a.batch)
+        sw = load_sweep(path)
         n = len(sw.runs)
-        t_serial, rows = serial(sw)
+        t_serial, rows = serial(path)
         sim = sum(r["wall_time"] for r in rows)
         load0 = os.getloadavg()
         res = {"serial": {"wall_s": t_serial, "points_per_s": n / t_serial, "sim_s": sim,
@@ -96,18 +150,20 @@ def main(argv=None) -> int:
                                 "sim_s": sum(r["wall_time"] for r in drows),
                                 "cpu_s": sum(r["cpu_time"] for r in drows),
                                 "workers_used": len({r["worker"] for r in drows})}
+        mach = machine(path)
     per_point = t_serial / n
     overhead = (res["dask_1"]["wall_s"] - t_serial) / n
     dispatch = (res["dask_1"]["wall_s"] - res["dask_1"]["sim_s"]) / n
     load = {"before": load0, "after": os.getloadavg()}
-    summary = {"points": n, "scheme": a.scheme, "horizon_s": a.horizon, "serial_s_per_point": per_point,
+    summary = {"points": n, "scheme": a.scheme, "horizon_s": a.horizon, "batch": a.batch, "serial_s_per_point": per_point,
                "per_point_overhead_s": overhead, "per_point_overhead_fraction": overhead / per_point,
                "dispatch_overhead_s": dispatch, "dispatch_overhead_fraction": dispatch / per_point,
                "load_average": load,
-               "efficiency_2_workers": res["dask_2"]["efficiency"], "results": res,
+               "efficiency_2_workers": res["dask_2"]["efficiency"], "machine_2_process_efficiency": mach,
+               "efficiency_2_workers_of_machine": res["dask_2"]["efficiency"] / mach["efficiency"], "results": res,
                "machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0], "platform": platform.platform()},
                "goals": {"efficiency_2_workers": ">= 0.80", "per_point_overhead_fraction": "< 0.20"}}
-    print(f"{n} points of {a.scheme}, horizon {a.horizon:.4g} s, paper study (625 rules, compiled closed loop)")
+    print(f"{n} points of {a.scheme}, horizon {a.horizon:.4g} s, batch {a.batch}, paper study (625 rules, compiled closed loop)")
     print(f"{'mode':<10}{'wall (s)':>10}{'points/s':>10}{'efficiency':>12}{'startup (s)':>13}{'sim (s)':>9}")
     print(f"{'serial':<10}{t_serial:10.2f}{n / t_serial:10.3f}{'1.00':>12}{'-':>13}{sim:9.2f}{res['serial']['cpu_s']:9.2f}")
     for w in (1, 2):
@@ -122,6 +178,9 @@ def main(argv=None) -> int:
           + ("  -- SHARED MACHINE: wall-time scaling is not meaningful" if max(load['before'][0], load['after'][0])
              > (os.cpu_count() or 1) else ""))
     print(f"scaling efficiency at 2 workers: {100 * res['dask_2']['efficiency']:.0f} % (goal >= 80 %)")
+    print(f"machine: half the points in one plain process {mach['one_process_s']:.2f} s, in each of two at once "
+          f"{mach['two_processes_s']:.2f} s -> {100 * mach['efficiency']:.0f} % two-process efficiency; the sweep reaches "
+          f"{100 * res['dask_2']['efficiency'] / mach['efficiency']:.0f} % of it")
     a.out.parent.mkdir(parents=True, exist_ok=True)
     a.out.write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     print(f"wrote {a.out}")

@@ -18,7 +18,6 @@ from armgen.derive.closed_loop import ClosedLoop, build_closed_loop
 from armgen.derive.errors import IntegrationError
 from armgen.derive.study import Study
 
-from .figures import plot_trajectory
 from .metrics import Metrics, compute_metrics, ep_per_period
 from .results import write_trajectory_csv
 from .simulate import Trajectory, simulate
@@ -74,6 +73,7 @@ def run_scheme(study: Study, scheme: str, *, horizon: float | None = None, compi
         out_dir = Path(out_dir)
         write_trajectory_csv(res.trajectory, out_dir / f"{scheme}.csv")
         title = None if res.error is None else f"{scheme}: FAILED at t = {res.t_fail:.3f} s"
+        from .figures import plot_trajectory  # matplotlib takes ~1 s to import: not for sweep workers, which never plot
         plot_trajectory(res.trajectory, out_dir / f"{scheme}.png", title)
     return res
 
