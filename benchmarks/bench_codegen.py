@@ -25,7 +25,6 @@ right-hand side (CVODES, the study's tolerances).
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import re
@@ -40,8 +39,8 @@ import numpy as np
 from armgen.derive import codegen
 from armgen.derive.errors import BuildError
 from armgen.runtime import compiled
+from _results import RESULTS, write_json
 
-RESULTS = Path(__file__).resolve().parent / "results" / "codegen.json"
 N_CALLS = 2000
 SIM_HORIZON = 10.0  # s
 LOOPS: dict = {}  # set label -> ClosedLoop
@@ -188,7 +187,7 @@ def main(argv=None) -> int:
     ap.add_argument("--no-sx", action="store_true", help="skip the SX-expanded fuzzy part (slow to compile)")
     ap.add_argument("--sx-jac", action="store_true", help="also the SX-expanded fuzzy part's Jacobian (very slow)")
     ap.add_argument("--cc-timeout", type=float, default=600.0, help="compiler time limit per set, s")
-    ap.add_argument("--out", type=Path, default=RESULTS, help=f"JSON results (default {RESULTS})")
+    ap.add_argument("--out", type=Path, default=RESULTS / "codegen.json", help="JSON results (default results/codegen.json)")
     args = ap.parse_args(argv)
     flags = args.flags.split()
     rng = np.random.default_rng(0)
@@ -222,9 +221,7 @@ def main(argv=None) -> int:
               "casadi": ca.__version__, "python": platform.python_version(), "machine": platform.machine(),
               "calls": N_CALLS, "python_call_overhead_us": round(1e6 * python_overhead(), 3),
               "simulate_horizon_s": SIM_HORIZON, "rows": rows}
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2, sort_keys=True) + "\n")
-    print(f"wrote {args.out}")
+    write_json(args.out, result)
     return 0
 
 

@@ -18,12 +18,10 @@ Prints a table and writes ``benchmarks/results/derive.json``. Times are wall-clo
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import sys
 import time
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -32,6 +30,7 @@ import sympy as sp
 from armgen.derive.dynamics import build_functions
 from armgen.derive.lagrange import derive
 from armgen.derive.robot import load_robot, robot_from_dict
+from _results import RESULTS, write_json
 
 G0 = 9.81
 RADIUS = 0.03  # m, link cylinders
@@ -128,7 +127,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--max-links", type=int, default=6)
     ap.add_argument("--no-reference", action="store_true", help="skip sympy.physics.mechanics.LagrangesMethod")
-    ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "derive.json"))
+    ap.add_argument("--out", default=str(RESULTS / "derive.json"))
     args = ap.parse_args(argv)
     rng = np.random.default_rng(0)
     rows = []
@@ -165,9 +164,7 @@ def main(argv=None) -> int:
                     "LagrangesMethod's equations, mass matrix and forcing (cse and counting excluded, in "
                     "cse_count_s); ops: CasADi n_instructions (armgen) vs sympy.count_ops after cse (LM)",
            "rows": rows}
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(out, indent=2) + "\n", encoding="utf-8")
-    print(f"wrote {args.out}")
+    write_json(args.out, out)
     return 0
 
 

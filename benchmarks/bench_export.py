@@ -18,7 +18,6 @@ SX expansion, i.e. the same arithmetic), plus the 3 per rule of the Θ̂ update 
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import statistics
 import subprocess
@@ -27,15 +26,14 @@ import tempfile
 from pathlib import Path
 
 import casadi as ca
-import numpy as np
 
 from armgen.derive.cemit import count_flops
 from armgen.derive.closed_loop import robot_functions
 from armgen.derive.controllers import controller_function, controller_layout, controller_values
 from armgen.derive.export import adaptation_coefficients, export_controller
 from armgen.derive.study import load_study
+from _results import RESULTS, write_json
 
-HERE = Path(__file__).resolve().parent
 
 # Shared by both timing loops: the clock and the same input sample k for every variant.
 TIMER_COMMON = r"""
@@ -113,7 +111,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--steps", type=int, default=20000)
-    ap.add_argument("--out", default=str(HERE / "results" / "export.json"))
+    ap.add_argument("--out", default=str(RESULTS / "export.json"))
     a = ap.parse_args(argv)
     study = load_study("paper")
     model = robot_functions(study.model)
@@ -156,9 +154,7 @@ def main(argv=None):
     out = {"controller": "ffc", "study": "paper", "rules": M, "gcc": sh(["gcc", "--version"]).splitlines()[0],
            "machine": platform.machine(), "python": sys.version.split()[0], "casadi": ca.__version__,
            "steps": a.steps, "repeats": a.repeats, "results": rows}
-    Path(a.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(a.out).write_text(json.dumps(out, indent=2) + "\n")
-    print(f"wrote {a.out}")
+    write_json(a.out, out)
 
 
 if __name__ == "__main__":

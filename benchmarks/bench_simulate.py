@@ -13,11 +13,9 @@ Usage: python benchmarks/bench_simulate.py [--horizon 40] [--scheme ffc]   (writ
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import time
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -26,6 +24,7 @@ from armgen.derive.closed_loop import build_closed_loop
 from armgen.derive.study import load_study
 from armgen.runtime.compiled import load_closed_loop
 from armgen.runtime.simulate import cvodes_integrator, cvodes_stats, integrate_into, simulate
+from _results import RESULTS, write_json
 
 
 def naive_sx(cl):
@@ -101,10 +100,7 @@ def main() -> None:
     out = {"scheme": args.scheme, "horizon_s": args.horizon, "rtol": study.rtol, "atol": study.atol,
            "compile_and_load_s": build_s, "machine": platform.machine(), "cpus": os.cpu_count(),
            "casadi": ca.__version__, "runs": runs}
-    path = Path(__file__).parent / "results" / "simulate.json"
-    path.parent.mkdir(exist_ok=True)
-    path.write_text(json.dumps(out, indent=2, sort_keys=True) + "\n")
-    print(f"\nwrote {path}")
+    write_json(RESULTS / "simulate.json", out)
 
 
 if __name__ == "__main__":

@@ -31,7 +31,6 @@ scaling says more about the neighbours than about the sweep; compare ``cpu_s`` (
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import math
 import os
@@ -43,8 +42,8 @@ from pathlib import Path
 
 from armgen.runtime import sweep as S
 from armgen.runtime.sweep_file import load_sweep
+from _results import RESULTS, write_json
 
-HERE = Path(__file__).resolve().parent
 
 
 def sweep_file(tmp: Path, points: int, horizon: float, scheme: str, batch: int = 1) -> Path:
@@ -131,7 +130,7 @@ def main(argv=None) -> int:
     ap.add_argument("--horizon", type=float, default=2 * math.pi)
     ap.add_argument("--scheme", default="fbc")
     ap.add_argument("--batch", type=int, default=1, help="runs per Dask task and part file (the sweep file's batch)")
-    ap.add_argument("--out", type=Path, default=HERE / "results" / "sweep.json")
+    ap.add_argument("--out", type=Path, default=RESULTS / "sweep.json")
     a = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -181,9 +180,7 @@ def main(argv=None) -> int:
     print(f"machine: half the points in one plain process {mach['one_process_s']:.2f} s, in each of two at once "
           f"{mach['two_processes_s']:.2f} s -> {100 * mach['efficiency']:.0f} % two-process efficiency; the sweep reaches "
           f"{100 * res['dask_2']['efficiency'] / mach['efficiency']:.0f} % of it")
-    a.out.parent.mkdir(parents=True, exist_ok=True)
-    a.out.write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
-    print(f"wrote {a.out}")
+    write_json(a.out, summary)
     return 0
 
 

@@ -14,9 +14,7 @@ Usage: python benchmarks/why_steps.py [--horizon 40]   (writes benchmarks/result
 from __future__ import annotations
 
 import argparse
-import json
 import time
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -26,6 +24,7 @@ from armgen.derive.fuzzy import basis
 from armgen.derive.study import load_study
 from armgen.runtime import simulate as sim
 from armgen.runtime.compiled import load_closed_loop
+from _results import RESULTS, write_json
 
 
 def scaled_rhs(rhs: ca.Function, M: int, nx: int, npar: int, scale: float) -> ca.Function:
@@ -90,10 +89,7 @@ def main() -> None:
           f"\nrules whose membership ever exceeds the cut-off: {active}")
     out = {"horizon_s": args.horizon, "reference": "rtol = atol = 1e-11, BDF order <= 5", "cases": rows,
            "basis_rank": rank, "rules_ever_above": active, "rules": M}
-    path = Path(__file__).parent / "results" / "why_steps.json"
-    path.parent.mkdir(exist_ok=True)
-    path.write_text(json.dumps(out, indent=2, sort_keys=True) + "\n")
-    print(f"\nwrote {path}")
+    write_json(RESULTS / "why_steps.json", out)
 
 
 if __name__ == "__main__":
