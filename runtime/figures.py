@@ -35,12 +35,16 @@ def plot_trajectory(tr: Trajectory, path: Path, title: str | None = None) -> Pat
         for ax in axes[:, j]:
             ax.grid(alpha=0.3)
     fig.suptitle(title or TITLES.get(tr.scheme, tr.scheme))
-    return save_png(fig, path)
+    # fixed margins: tight_layout would draw the 3 x n axes of ~10^4 samples once more only to measure them
+    w = 5.5 * n  # figure width, inches: 0.9 in on the left for tick and axis labels, 0.15 in on the right
+    fig.subplots_adjust(left=0.9 / w, right=1 - 0.15 / w, bottom=0.07, top=0.93, wspace=0.28, hspace=0.12)
+    return save_png(fig, path, tight=False)
 
 
-def save_png(fig, path: Path) -> Path:
-    """Lay out ``fig``, write it as a 110 dpi PNG atomically and close it."""
-    fig.tight_layout()
+def save_png(fig, path: Path, tight: bool = True) -> Path:
+    """Lay out ``fig`` (``tight_layout`` unless ``tight`` is false), write it as a 110 dpi PNG atomically, close it."""
+    if tight:
+        fig.tight_layout()
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
