@@ -4,7 +4,9 @@ The whole horizon is one call of a CasADi ``cvodes`` integrator through ``Functi
 CVODES writes each output sample straight into a NumPy array as it reaches it, so a failure keeps
 every sample already computed (:class:`IntegrationError` carries the partial trajectory and the
 time reached) and no DM is converted. BDF order is capped at 4 (``MAX_ORDER``): on the stiff
-high-gain closed loops BDF5 fails more error tests and takes more steps (benchmarks/bench_simulate.py).
+high-gain closed loops BDF5 fails more error tests and takes more steps (benchmarks/why_steps.py).
+CasADi's regularity check stops CVODES at the first NaN or inf of the right-hand side (without it
+CVODES retried up to ``max_steps`` times per sample: minutes for the 629-state loops).
 """
 
 from __future__ import annotations
@@ -51,7 +53,7 @@ def cvodes_integrator(ode_fn: ca.Function, nx: int, npar: int, N: int, dt: float
     dae = {"x": x, "p": p, "t": t, "ode": ode_fn(t, x, p)}
     opts = {"abstol": atol, "reltol": rtol, "max_num_steps": max_steps, "max_order": MAX_ORDER,
             "linear_solver": "csparse", "newton_scheme": "direct", "disable_internal_warnings": True,
-            "print_stats": False, "show_eval_warnings": False, "regularity_check": False, **options}
+            "print_stats": False, "show_eval_warnings": False, "regularity_check": True, **options}
     return ca.integrator("closed_loop", "cvodes", dae, 0.0, list(np.arange(1, N + 1) * dt), opts)
 
 

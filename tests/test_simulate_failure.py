@@ -1,24 +1,14 @@
 """An integrator failure midway keeps every sample reached, names the time, and writes the files."""
 
-import casadi as ca
 import numpy as np
 import pytest
+from poison import T_POISON, poisoned
 
 from armgen.derive.closed_loop import build_closed_loop
 from armgen.derive.errors import IntegrationError
 from armgen.derive.study import load_study
 from armgen.runtime import study_run
 from armgen.runtime.simulate import simulate
-
-T_POISON = 2.0
-
-
-def poisoned(cl):
-    """The closed loop's rhs, NaN from t = 2 s on (a failure CVODES cannot step over)."""
-    t, x, p = ca.MX.sym("t"), ca.MX.sym("x", cl.x0.size), ca.MX.sym("p", cl.p_value.size)
-    ode = cl.rhs(t, x, p)
-    return ca.Function("poisoned", [t, x, p], [ca.if_else(t < T_POISON, ode, ode * np.nan)])
-
 
 @pytest.fixture(scope="module")
 def study():
@@ -32,6 +22,7 @@ def test_failure_keeps_samples_and_names_the_time(study):
     exc = err.value
     assert abs(exc.t_fail - T_POISON) <= 0.011
     assert f"t = {exc.t_fail:.6g} s" in str(exc)
+    assert "right-hand side returned NaN" in str(exc)  # CVODES stops at once, not after max_steps retries
     part = exc.partial
     assert not part.complete and part.t[-1] == pytest.approx(exc.t_fail)
     # the samples kept are the real trajectory
