@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
+from armgen.derive.errors import InputError
 from armgen.derive.study import load_study
 
 from .cmd_simulate import add_common, check_horizon
 from .results import write_json
-from .study_run import format_ep_periods, format_table1, log, run_scheme, settings_of
+from .study_run import format_ep_periods, format_table1, horizon_window, log, run_schemes, settings_of
 
 
 def add_parser(sub):
@@ -20,6 +22,9 @@ def add_parser(sub):
                                    "total variation (N m), and E_p per period; write every scheme's CSV and figure.")
     add_common(p, out_default="armgen-out")
     p.add_argument("--json", metavar="PATH", help="also write the results as JSON (settings and per-scheme metrics)")
+    p.add_argument("--jobs", type=int, metavar="N",
+                   help="schemes integrated at a time, in threads (default: the number of CPUs, at most the number "
+                        "of schemes); 1 runs them one after the other")
     return p
 
 
@@ -27,15 +32,13 @@ def run(args) -> int:
     """Run all schemes; exit 1 if any failed (the others' results are still written)."""
     study = load_study(args.study, strict=args.strict)
     check_horizon(study, args.horizon)
+    jobs = min(os.cpu_count() or 1, len(study.schemes)) if args.jobs is None else args.jobs
+    if jobs < 1:
+        raise InputError(f"must be at least 1 (got {jobs})", field="--jobs")
     out = Path(args.out)
-    results = {}
-    for i, scheme in enumerate(study.schemes, 1):
-        if not args.quiet:
-            log(f"[{i}/{len(study.schemes)}] {scheme}")
-        results[scheme] = run_scheme(study, scheme, horizon=args.horizon, compiled=not args.interpreted,
-                                     progress=not args.quiet, out_dir=out, quiet=args.quiet)
-    horizon = study.horizon if args.horizon is None else args.horizon
-    window = study.window if args.horizon is None else (max(0.0, horizon - study.period), horizon)
+    results = run_schemes(study, list(study.schemes), horizon=args.horizon, compiled=not args.interpreted,
+                          out_dir=out, quiet=args.quiet, jobs=jobs)
+    horizon, window = horizon_window(study, args.horizon)
     print(format_table1(results))
     print()
     print(format_ep_periods(results, study.period))

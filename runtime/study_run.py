@@ -54,28 +54,81 @@ def loop_functions(study: Study, scheme: str, *, compiled: bool = True, quiet: b
     return cl, fns["rhs"], fns["out"]
 
 
+def horizon_window(study: Study, horizon: float | None) -> tuple[float, tuple[float, float]]:
+    """The horizon (s) and evaluation window (s): the study's, or ``horizon`` with its last period."""
+    T = study.horizon if horizon is None else float(horizon)
+    return T, (study.window if horizon is None else (max(0.0, T - study.period), T))
+
+
+def integrate_scheme(study: Study, scheme: str, loop: tuple, *, horizon: float | None = None,
+                     progress: bool = False, p: np.ndarray | None = None) -> SchemeResult:
+    """Simulate ``loop`` = (closed loop, rhs, out) of ``scheme`` and compute its metrics; writes no file."""
+    cl, rhs, out = loop
+    T, window = horizon_window(study, horizon)
+    try:
+        tr = simulate(cl, T, study.dt, rhs=rhs, out=out, p=p, rtol=study.rtol, atol=study.atol,
+                      progress=progress)
+        return SchemeResult(scheme, tr, compute_metrics(tr, window, study.dt), ep_per_period(tr, study.period))
+    except IntegrationError as exc:
+        tr = exc.partial
+        return SchemeResult(scheme, tr, None, ep_per_period(tr, study.period), str(exc), exc.t_fail)
+
+
+def write_scheme_files(res: SchemeResult, out_dir: Path) -> None:
+    """Write ``<scheme>.csv`` and ``<scheme>.png`` (atomically; a failed run's partial trajectory too)."""
+    out_dir = Path(out_dir)
+    write_trajectory_csv(res.trajectory, out_dir / f"{res.scheme}.csv")
+    title = None if res.error is None else f"{res.scheme}: FAILED at t = {res.t_fail:.3f} s"
+    from .figures import plot_trajectory  # matplotlib takes ~1 s to import: not for sweep workers, which never plot
+    plot_trajectory(res.trajectory, out_dir / f"{res.scheme}.png", title)
+
+
 def run_scheme(study: Study, scheme: str, *, horizon: float | None = None, compiled: bool = True,
                progress: bool = False, out_dir: Path | None = None, p: np.ndarray | None = None,
                quiet: bool = False) -> SchemeResult:
     """Simulate one scheme over the study's horizon (or ``horizon`` s), compute metrics over the
     window (the last period of the horizon when ``horizon`` is given), and write its CSV and figure."""
-    cl, rhs, out = loop_functions(study, scheme, compiled=compiled, quiet=quiet)
-    T = study.horizon if horizon is None else float(horizon)
-    window = study.window if horizon is None else (max(0.0, T - study.period), T)
-    try:
-        tr = simulate(cl, T, study.dt, rhs=rhs, out=out, p=p, rtol=study.rtol, atol=study.atol,
-                      progress=progress)
-        res = SchemeResult(scheme, tr, compute_metrics(tr, window, study.dt), ep_per_period(tr, study.period))
-    except IntegrationError as exc:
-        tr = exc.partial
-        res = SchemeResult(scheme, tr, None, ep_per_period(tr, study.period), str(exc), exc.t_fail)
+    loop = loop_functions(study, scheme, compiled=compiled, quiet=quiet)
+    res = integrate_scheme(study, scheme, loop, horizon=horizon, progress=progress, p=p)
     if out_dir is not None:
-        out_dir = Path(out_dir)
-        write_trajectory_csv(res.trajectory, out_dir / f"{scheme}.csv")
-        title = None if res.error is None else f"{scheme}: FAILED at t = {res.t_fail:.3f} s"
-        from .figures import plot_trajectory  # matplotlib takes ~1 s to import: not for sweep workers, which never plot
-        plot_trajectory(res.trajectory, out_dir / f"{scheme}.png", title)
+        write_scheme_files(res, out_dir)
     return res
+
+
+def run_schemes(study: Study, schemes: list[str], *, horizon: float | None = None, compiled: bool = True,
+                out_dir: Path | None = None, quiet: bool = False, jobs: int = 1) -> dict[str, SchemeResult]:
+    """Run ``schemes`` like :func:`run_scheme`, ``jobs`` integrations at a time.
+
+    The closed loops are built (and compiled) one after the other in this thread; the CVODES runs go to
+    a pool of ``jobs`` threads (CasADi releases the GIL while it integrates, and each run has its own
+    integrator and Functions); each scheme's CSV and figure are written here, in this thread
+    (matplotlib is not thread-safe), as soon as its run ends. Returns the results in ``schemes`` order."""
+    from concurrent.futures import ThreadPoolExecutor, as_completed
+    loops = {}
+    for i, scheme in enumerate(schemes, 1):
+        if not quiet:
+            log(f"[{i}/{len(schemes)}] {scheme}: closed loop")
+        loops[scheme] = loop_functions(study, scheme, compiled=compiled, quiet=quiet)
+    done: dict[str, SchemeResult] = {}
+    with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
+        futs = {pool.submit(integrate_scheme, study, s, loops[s], horizon=horizon): s for s in schemes}
+        errors = []
+        for fut in as_completed(futs):
+            try:
+                res = fut.result()
+            except Exception as exc:  # noqa: BLE001 - the other schemes' runs still finish and are written
+                errors.append(exc)
+                continue
+            done[res.scheme] = res
+            if not quiet:
+                T = res.trajectory.t[-1] if len(res.trajectory.t) else 0.0
+                log(f"  {res.scheme}: t = {T:.2f} / {horizon_window(study, horizon)[0]:.2f} s "
+                    f"({res.trajectory.wall_time:.1f} s)" + (f"  FAILED: {res.error}" if res.error else ""))
+            if out_dir is not None:
+                write_scheme_files(res, out_dir)
+    if errors:
+        raise errors[0]
+    return {s: done[s] for s in schemes}
 
 
 def settings_of(study: Study, horizon: float, window: tuple[float, float]) -> dict:
