@@ -46,3 +46,10 @@ def test_a_failing_scheme_leaves_the_others_written(tmp_path, monkeypatch):
         assert (tmp_path / f"{scheme}.png").stat().st_size > 1000
     rows = (tmp_path / "fbc.csv").read_text().strip().splitlines()
     assert len(rows) - 1 == round(res["schemes"]["fbc"]["t_fail"] / 0.01) + 1  # the partial trajectory, header off
+
+
+def test_jobs_below_one_is_refused_by_name(tmp_path, capsys):
+    assert main(["table1", "--jobs", "0", "--out", str(tmp_path), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("armgen: error: field '--jobs': must be at least 1") and "Traceback" not in err
+    assert not (tmp_path / "table1.json").exists()
