@@ -5,6 +5,8 @@
 (c) armgen's formulation compiled: generated C, built once (cached), loaded with casadi.external;
 (d) the floor: CasADi's CVODES, same options, on a trivial ODE of the same size (dx/dt = −x, 629
     states), forced to the step count of (c) by max_step_size — what no right-hand side or Jacobian can beat.
+    A lower bound, not a like-for-like run: it has almost no error-test failures and fewer Newton matrix
+    set-ups than (c), and its Newton matrix is diagonal.
 
 All at the study's tolerances and output grid; the trajectories are compared against (a).
 Usage: python benchmarks/bench_simulate.py [--horizon 40] [--scheme ffc]   (writes benchmarks/results/simulate.json)
@@ -76,7 +78,7 @@ def main() -> None:
 
     print(f"{args.scheme} closed loop, {args.horizon:g} s, rtol {study.rtol:g}, atol {study.atol:g}")
     run("(a) naive SX, exact Newton", exact, naive_sx(exact), exact.out, 1)
-    run("(b) armgen MX interpreted", newton, newton.rhs, newton.out, args.repeats)
+    run("(b) armgen MX interpreted", newton, newton.cvodes_rhs, newton.out, args.repeats)
     run("(c) armgen compiled", newton, compiled["rhs"], compiled["out"], args.repeats)
     floor = cvodes_floor(newton.x0.size, args.horizon, study.dt, runs["(c) armgen compiled"]["steps"], study.rtol,
                          study.atol, args.repeats)

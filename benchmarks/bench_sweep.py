@@ -19,10 +19,10 @@ a fresh process too, timed from its start, so that it pays the same imports as a
   time a point spends outside its simulation (submission, transfer, part file, worker start-up and
   loop build), insensitive to other load on the machine
 
-- machine efficiency (2 processes) = the same half of the points run by one plain process alone, against
-  two such processes at once (each after its own imports and build): what this machine gives two
-  CPU-bound processes, the ceiling of any 2-worker efficiency here; the sweep's efficiency is also
-  printed relative to it
+- machine efficiency (2 processes) = half the points run by one plain process alone, against two such
+  processes at once, each timed like the serial loop (imports and loop build included): what this
+  machine gives two CPU-bound processes, the ceiling of any 2-worker efficiency here; the sweep's
+  efficiency is also printed relative to it
 
 The machine's load average is recorded: on a shared machine (load above the core count) wall-time
 scaling says more about the neighbours than about the sweep; compare ``cpu_s`` (CPU time of the runs).
@@ -78,14 +78,13 @@ def serial(path: Path) -> tuple[float, list[dict]]:
 
 
 def _half(path: str, part: int, barrier, queue) -> None:
-    """One plain process: import, build the loop, wait for the others, run every other point."""
-    sw = load_sweep(Path(path))
-    settings = S.settings_of(sw)
-    runs = sw.runs[part::2]
-    S.run_one(sw.study, settings, runs[0])  # imports and loop build, then untimed warm-up
+    """One plain process running every other point, timed like the serial loop: from the start,
+    imports and loop build included (the processes start together at the barrier)."""
     barrier.wait()
     t = time.perf_counter()
-    for r in runs:
+    sw = load_sweep(Path(path))
+    settings = S.settings_of(sw)
+    for r in sw.runs[part::2]:
         S.run_one(sw.study, settings, r)
     queue.put(time.perf_counter() - t)
 

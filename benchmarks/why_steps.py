@@ -6,7 +6,8 @@ rank (would a subspace of Θ̂ do?) and how many rules ever matter (could rules 
 
 - BDF order 5 (CVODES' default) against armgen's cap of 4;
 - rtol 1e-6 instead of the study's 1e-8;
-- Θ̂ taken out of the error test: the state holds Θ̂ / 1e10, so its components sit far below atol.
+- Θ̂ taken out of the error test: the state holds Θ̂ / 1e10, so its components sit far below atol (an MX
+  wrapper around the compiled rhs does the scaling, so its wall time is not comparable with the others).
 
 Usage: python benchmarks/why_steps.py [--horizon 40]   (writes benchmarks/results/why_steps.json)
 """

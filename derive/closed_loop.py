@@ -10,12 +10,16 @@ Functions (all MX; ``p`` layout in ``ClosedLoop.layout``):
 - ``<study>_<scheme>_jac(t, x, p)`` → the Newton matrix ∂(dx/dt)/∂x of the ``newton`` formulation
   (ρ and ‖s‖ held constant: the right-hand side is exact, only the Jacobian drops the dense
   Θ̂ ↔ (q, dq) coupling; assembled by blocks, :func:`stop_diff_rhs` is its AD reference), or the
-  exact Jacobian for ``formulation="exact"``. The ``newton`` rhs carries that matrix as its CasADi
-  ``custom_jacobian`` (so an interpreted CVODES run uses it too; derivatives in t and p read zero),
+  exact Jacobian for ``formulation="exact"``,
 - ``<study>_<scheme>_out(t, x, p)`` → (tau, q_d, dq_d, u): torque (N m), desired trajectory, compensation.
 
 ``p`` = [plant link parameters (``plant.<name>``), controller parameters (see
 :mod:`armgen.derive.controllers`), ``disturbance_scale``].
+
+``ClosedLoop.rhs`` is the plain right-hand side (every derivative of it exact). ``ClosedLoop.cvodes_rhs``
+is the one an interpreted CVODES run integrates: the same values, with ``jac`` as its CasADi
+``custom_jacobian`` — so *any* derivative taken through it (Jacobian, jtimes, sensitivities) sees the
+Newton matrix, zero in t and p. Use it for integration only.
 """
 
 from __future__ import annotations
@@ -100,6 +104,7 @@ class ClosedLoop:
     rhs: ca.Function
     jac: ca.Function
     out: ca.Function
+    cvodes_rhs: ca.Function
     layout: Layout
     p_value: np.ndarray
     x0: np.ndarray
@@ -202,11 +207,12 @@ def build_closed_loop(study: Study, scheme: str, formulation: str = "newton") ->
     if formulation == "newton":
         J = _newton_matrix(study, o.model, o.controller, o.sy, o.clay, o.plant, o.pp, p, layout, t, o.d, ex)
         jac = ca.Function(f"{name}_jac", [t, x, p], [J], ["t", "x", "p"], ["jac_ode_x"])
-        # the in-memory rhs hands the Newton matrix to CVODES (and to any full-Jacobian AD of it)
-        rhs = ca.Function(f"{name}_rhs", [t, x, p], [o.ode], ["t", "x", "p"], ["ode"],
-                          {"custom_jacobian": cvodes_jacobian(rhs, jac), "jac_penalty": 0})
+        # for integration only: CVODES (and any other derivative through it) sees the Newton matrix
+        cvodes_rhs = ca.Function(f"{name}_rhs", [t, x, p], [o.ode], ["t", "x", "p"], ["ode"],
+                                 {"custom_jacobian": cvodes_jacobian(rhs, jac), "jac_penalty": 0})
     else:
         jac = ca.Function(f"{name}_jac", [t, x, p], [ca.jacobian(o.ode, x)], ["t", "x", "p"], ["jac_ode_x"])
+        cvodes_rhs = rhs
     out = ca.Function(f"{name}_out", [t, x, p], [ex["tau"], ex["q_d"], ex["dq_d"], ex["u"]], ["t", "x", "p"],
                       ["tau", "q_d", "dq_d", "u"])
 
@@ -216,5 +222,5 @@ def build_closed_loop(study: Study, scheme: str, formulation: str = "newton") ->
         vals[b] = cvals[o.clay.slice(b)]
     vals["disturbance_scale"] = 0.0 if scheme == "nominal" else 1.0
     x0 = np.concatenate([study.theta0 if o.M else np.zeros(0), study.q0, study.dq0])
-    return ClosedLoop(name, scheme, o.controller, rhs, jac, out, layout, layout.pack(vals), x0, study.n, o.M,
+    return ClosedLoop(name, scheme, o.controller, rhs, jac, out, cvodes_rhs, layout, layout.pack(vals), x0, study.n, o.M,
                       formulation)

@@ -12,7 +12,9 @@ CVODES retried up to ``max_steps`` times per sample: minutes for the 629-state l
 from __future__ import annotations
 
 import re
+import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -20,7 +22,7 @@ import casadi as ca
 import numpy as np
 
 from armgen.derive.closed_loop import ClosedLoop
-from armgen.derive.errors import IntegrationError
+from armgen.derive.errors import InputError, IntegrationError
 
 @dataclass
 class Trajectory:
@@ -65,7 +67,7 @@ def describe_cvodes_error(exc: Exception | str, max_steps: int) -> str:
                                            "(stiff or nearly discontinuous dynamics, e.g. a tiny friction smoothing)"),
                       ("CV_ERR_FAILURE", "repeated error-test failures (the solution varies too fast)"),
                       ("CV_CONV_FAILURE", "repeated Newton convergence failures"),
-                      ("RHSFUNC", "the right-hand side returned NaN or inf"),
+                      ("RHSFUNC", "the right-hand side could not be evaluated (NaN or inf in dx/dt)"),
                       ("non-finite", "the state became NaN or infinite")):
         if code in text:
             return f"{found.group(0) if found else code}: {why}"
@@ -75,22 +77,40 @@ def describe_cvodes_error(exc: Exception | str, max_steps: int) -> str:
 def integrate_into(integrator: ca.Function, x0: np.ndarray, p: np.ndarray, X: np.ndarray) -> tuple[str | None, dict]:
     """Run ``integrator`` (from :func:`cvodes_integrator`) from ``x0``: CVODES writes output sample k
     into row k of ``X`` (N x nx, C order) as it reaches it, so after a failure the rows reached are
-    filled and the rest keep what they held. Returns (CVODES error text or None, CVODES statistics)."""
+    filled and the rest keep what they held. Returns (CVODES error text or None, CVODES statistics).
+
+    Ctrl-C raises ``KeyboardInterrupt`` (in the main thread CasADi turns it into a right-hand-side
+    failure, CV_RHSFUNC_FAIL, which would otherwise read as a numerical failure)."""
     buf, trigger = integrator.buffer()
     x0, p = np.ascontiguousarray(x0, dtype=float), np.ascontiguousarray(p, dtype=float)
     buf.set_arg(integrator.index_in("x0"), memoryview(x0))
     buf.set_arg(integrator.index_in("p"), memoryview(p))
     buf.set_res(integrator.index_out("xf"), memoryview(X))
+    interrupted = []
+
+    def on_sigint(signum, frame):
+        interrupted.append(signum)
+        raise KeyboardInterrupt
+
+    # only the main thread may set handlers; None means a handler not set from Python: leave it alone
+    main = threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGINT) is not None
+    previous = signal.signal(signal.SIGINT, on_sigint) if main else None
     try:
         trigger()
         error = None
     except RuntimeError as exc:
         error = str(exc)
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, previous)
+    if interrupted:
+        raise KeyboardInterrupt
     return error, buf.stats()
 
 
 def cvodes_stats(st: dict) -> dict:
-    """The CVODES counters a user looks at, from the statistics of :func:`integrate_into`."""
+    """The CVODES counters a user looks at, from the statistics of :func:`integrate_into` (after some
+    failures CasADi leaves them at zero)."""
     keys = {"steps": "nsteps", "rhs_evals": "nfevals", "newton_matrix_setups": "nlinsetups",
             "error_test_failures": "netfails", "newton_failures": "nncfails"}
     return {k: int(st.get(v, 0)) for k, v in keys.items()}
@@ -102,24 +122,35 @@ def simulate(cl: ClosedLoop, horizon: float, dt: float, *, rhs: ca.Function | No
              out: ca.Function | None = None) -> Trajectory:
     """Integrate ``cl`` from t = 0 to ``horizon`` (s), sampling every ``dt`` (s).
 
-    ``rhs``/``out`` replace the in-memory Functions (e.g. compiled ones with the same signature);
+    ``rhs``/``out`` replace the in-memory Functions (default ``cl.cvodes_rhs`` and ``cl.out``; e.g.
+    compiled ones with the same signature);
     ``p``/``x0`` replace the closed loop's parameter values and initial state. Raises
     :class:`IntegrationError` (with ``partial``, the trajectory so far) when CVODES fails.
     """
-    rhs = rhs if rhs is not None else cl.rhs
+    rhs = rhs if rhs is not None else cl.cvodes_rhs
     out = out if out is not None else cl.out
     p = np.asarray(cl.p_value if p is None else p, dtype=float)
     x = np.asarray(cl.x0 if x0 is None else x0, dtype=float)
-    N = int(round(horizon / dt))
+    if not (np.isfinite(dt) and dt > 0):
+        raise InputError(f"must be a positive number of seconds (got {dt})", field="dt")
+    N = int(round(horizon / dt)) if np.isfinite(horizon) else 0
+    if N < 1:
+        raise InputError(f"must be at least one output step dt = {dt:g} s (got {horizon})", field="horizon")
+    for name, v in (("x0", x), ("p", p)):
+        if not np.all(np.isfinite(v)):
+            raise InputError(f"must be finite (entry {int(np.argmin(np.isfinite(v)))} is {v[~np.isfinite(v)][0]})",
+                             field=name)
     nx = x.size
     X = np.full((N + 1, nx), np.nan)
     X[0] = x
     start = time.perf_counter()
-    if progress and sys.stderr.isatty():
-        print(f"\r  {cl.scheme}: integrating {N * dt:.2f} s ...", end="", file=sys.stderr, flush=True)
+    if progress:  # a line that the final one overwrites on a terminal, a line of its own in a log
+        tty = sys.stderr.isatty()
+        print(("\r" if tty else "") + f"  {cl.scheme}: integrating {N * dt:.2f} s ...", end="" if tty else "\n",
+              file=sys.stderr, flush=True)
     error, st = integrate_into(cvodes_integrator(rhs, nx, p.size, N, dt, rtol, atol, max_steps), x, p, X[1:])
     finite = np.all(np.isfinite(X), axis=1)
-    k = N if finite.all() else max(int(np.argmin(finite)) - 1, 0)  # the last sample before the first non-finite row
+    k = N if finite.all() else int(np.argmin(finite)) - 1  # the last sample before the first non-finite row (x0 is finite)
     if error is None and k < N:
         error = "non-finite state"
     if error is not None:

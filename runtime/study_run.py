@@ -48,7 +48,7 @@ def loop_functions(study: Study, scheme: str, *, compiled: bool = True, quiet: b
     compiled from generated C (cached build) when ``compiled``, else the in-memory MX Functions."""
     cl = build_closed_loop(study, scheme)
     if not compiled:
-        return cl, cl.rhs, cl.out
+        return cl, cl.cvodes_rhs, cl.out
     from .compiled import load_closed_loop  # generated C, built once per content hash
     fns = load_closed_loop(cl, verbose=not quiet)
     return cl, fns["rhs"], fns["out"]
@@ -99,10 +99,12 @@ def run_schemes(study: Study, schemes: list[str], *, horizon: float | None = Non
                 out_dir: Path | None = None, quiet: bool = False, jobs: int = 1) -> dict[str, SchemeResult]:
     """Run ``schemes`` like :func:`run_scheme`, ``jobs`` integrations at a time.
 
-    The closed loops are built (and compiled) one after the other in this thread; the CVODES runs go to
-    a pool of ``jobs`` threads (CasADi releases the GIL while it integrates, and each run has its own
-    integrator and Functions); each scheme's CSV and figure are written here, in this thread
-    (matplotlib is not thread-safe), as soon as its run ends. Returns the results in ``schemes`` order."""
+    The closed loops are built (and compiled) one after the other in this thread; with ``jobs`` > 1 the
+    CVODES runs go to a pool of ``jobs`` threads (CasADi releases the GIL while it integrates; each run
+    has its own integrator and memory, the schemes share only read-only Functions such as the robots'
+    dynamics, which CasADi evaluates thread-safely); each scheme's CSV and figure are written here, in
+    this thread (matplotlib is not thread-safe), as soon as its run ends. Returns the results in
+    ``schemes`` order."""
     from concurrent.futures import ThreadPoolExecutor, as_completed
     loops = {}
     for i, scheme in enumerate(schemes, 1):
@@ -110,22 +112,35 @@ def run_schemes(study: Study, schemes: list[str], *, horizon: float | None = Non
             log(f"[{i}/{len(schemes)}] {scheme}: closed loop")
         loops[scheme] = loop_functions(study, scheme, compiled=compiled, quiet=quiet)
     done: dict[str, SchemeResult] = {}
-    with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
-        futs = {pool.submit(integrate_scheme, study, s, loops[s], horizon=horizon): s for s in schemes}
-        errors = []
+
+    def finished(res: SchemeResult) -> None:
+        done[res.scheme] = res
+        if not quiet:
+            T = res.trajectory.t[-1] if len(res.trajectory.t) else 0.0
+            log(f"  {res.scheme}: t = {T:.2f} / {horizon_window(study, horizon)[0]:.2f} s "
+                f"({res.trajectory.wall_time:.1f} s)" + (f"  FAILED: {res.error}" if res.error else ""))
+        if out_dir is not None:
+            write_scheme_files(res, out_dir)
+
+    if jobs <= 1:  # in this thread: Ctrl-C stops CVODES at once
+        for s in schemes:
+            finished(integrate_scheme(study, s, loops[s], horizon=horizon))
+        return {s: done[s] for s in schemes}
+    pool = ThreadPoolExecutor(max_workers=jobs)
+    errors = []
+    try:
+        futs = [pool.submit(integrate_scheme, study, s, loops[s], horizon=horizon) for s in schemes]
         for fut in as_completed(futs):
             try:
                 res = fut.result()
             except Exception as exc:  # noqa: BLE001 - the other schemes' runs still finish and are written
                 errors.append(exc)
                 continue
-            done[res.scheme] = res
-            if not quiet:
-                T = res.trajectory.t[-1] if len(res.trajectory.t) else 0.0
-                log(f"  {res.scheme}: t = {T:.2f} / {horizon_window(study, horizon)[0]:.2f} s "
-                    f"({res.trajectory.wall_time:.1f} s)" + (f"  FAILED: {res.error}" if res.error else ""))
-            if out_dir is not None:
-                write_scheme_files(res, out_dir)
+            finished(res)
+    except BaseException:  # Ctrl-C: drop the runs not started (a running one finishes in its thread)
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
     if errors:
         raise errors[0]
     return {s: done[s] for s in schemes}

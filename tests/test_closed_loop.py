@@ -98,16 +98,20 @@ def test_newton_formulation_keeps_the_trajectory(study):
 
 
 def test_interpreted_newton_rhs_hands_cvodes_the_newton_matrix(study):
-    """The in-memory rhs of the newton formulation carries the block Newton matrix as its Jacobian, so
-    an interpreted CVODES run factorises the sparse matrix, not the exact one with the dense coupling."""
+    """``cvodes_rhs`` of the newton formulation carries the block Newton matrix as its Jacobian, so an
+    interpreted CVODES run factorises the sparse matrix; ``rhs`` itself keeps its exact derivatives."""
     cl = build_closed_loop(study, "fbc")
     x = cl.x0 + 0.1
     ode = cl.rhs(1.0, x, cl.p_value)
-    J = cl.rhs.jacobian()(1.0, x, cl.p_value, ode)[1]
+    assert np.array_equal(np.asarray(cl.cvodes_rhs(1.0, x, cl.p_value)), np.asarray(ode))
+    J = cl.cvodes_rhs.jacobian()(1.0, x, cl.p_value, ode)[1]
     assert J.nnz() == cl.jac.sparsity_out(0).nnz()
     assert np.max(np.abs(np.asarray(J) - np.asarray(cl.jac(1.0, x, cl.p_value)))) == 0.0
     exact = build_closed_loop(study, "fbc", "exact")
-    assert exact.rhs.jacobian()(1.0, x, cl.p_value, ode)[1].nnz() > J.nnz() + 1000
+    J_exact = np.asarray(exact.jac(1.0, x, cl.p_value))
+    J_rhs = np.asarray(cl.rhs.jacobian()(1.0, x, cl.p_value, ode)[1])
+    assert np.count_nonzero(J_exact) > J.nnz() + 1000
+    assert np.max(np.abs(J_rhs - J_exact)) <= 1e-9 * np.max(np.abs(J_exact))  # rhs: the exact Jacobian
 
 
 @pytest.mark.parametrize("scheme", ["uncompensated", "fuzzy", "fbc", "ffc"])

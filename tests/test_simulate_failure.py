@@ -22,7 +22,7 @@ def test_failure_keeps_samples_and_names_the_time(study):
     exc = err.value
     assert abs(exc.t_fail - T_POISON) <= 0.011
     assert f"t = {exc.t_fail:.6g} s" in str(exc)
-    assert "right-hand side returned NaN" in str(exc)  # CVODES stops at once, not after max_steps retries
+    assert "CV_RHSFUNC_FAIL" in str(exc) and "NaN or inf" in str(exc)  # at once, not after max_steps retries
     part = exc.partial
     assert not part.complete and part.t[-1] == pytest.approx(exc.t_fail)
     # the samples kept are the real trajectory
@@ -51,3 +51,42 @@ def test_simulate_reports_the_cvodes_counters(study):
     tight = simulate(cl, 2.0, 0.01, rtol=1e-10, atol=1e-10).stats
     assert loose["rhs_evals"] >= loose["steps"] > 0
     assert tight["steps"] > 2 * loose["steps"]
+
+
+def test_ctrl_c_during_integration_reads_as_an_interrupt(tmp_path):
+    """SIGINT while CVODES runs: 'interrupted', not a right-hand-side failure (CasADi's signal check
+    makes CVODES fail with CV_RHSFUNC_FAIL)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    proc = subprocess.Popen([sys.executable, "-m", "armgen.runtime.cli", "simulate", "--scheme", "fbc", "--horizon",
+                             "2000", "--interpreted", "--out", str(tmp_path)], stderr=subprocess.PIPE, text=True)
+    # wait until it integrates: the progress line appears once the loop is built
+    deadline = time.monotonic() + 120
+    seen = ""
+    while "integrating" not in seen and time.monotonic() < deadline:
+        seen += proc.stderr.read(1)
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    err = seen + err
+    assert proc.returncode == 1, err
+    assert "armgen: interrupted" in err and "CV_RHSFUNC" not in err and "NaN" not in err
+
+
+@pytest.mark.parametrize("kw, field", [({"horizon": 0.001}, "horizon"), ({"horizon": float("nan")}, "horizon"),
+                                       ({"dt": 0.0}, "dt"), ({"x0": np.array([np.nan, 0, 0, 0])}, "x0"),
+                                       ({"p": "nan"}, "p")])
+def test_simulate_rejects_bad_arguments_by_name(study, kw, field):
+    from armgen.derive.errors import InputError
+    cl = build_closed_loop(study, "uncompensated")
+    args = {"horizon": 1.0, "dt": 0.01}
+    args.update(kw)
+    if kw.get("p") == "nan":
+        args["p"] = cl.p_value.copy()
+        args["p"][3] = np.inf
+    horizon, dt = args.pop("horizon"), args.pop("dt")
+    with pytest.raises(InputError) as err:
+        simulate(cl, horizon, dt, **args)
+    assert f"field '{field}'" in str(err.value)

@@ -54,7 +54,8 @@ def _check_failing_sweep(sw, table):
             assert r["status"] == "ok" and r["error"] is None
             assert all(math.isfinite(r[f"{m}{j}"]) and r[f"{m}{j}"] >= 0
                        for m in ("Ep", "Ev", "peak_tau", "rms_tau", "tv_tau") for j in (1, 2))
-            assert r["wall_time"] > 0 and r["steps"] >= PERIOD / 0.01  # CVODES' count: at least one per sample
+            # CVODES' step count is recorded (this stiff loop takes more steps than output samples)
+            assert r["wall_time"] > 0 and r["steps"] >= PERIOD / 0.01
     ok = [r for r in rows.values() if r["status"] == "ok"]
     assert {(r["scheme"], r.get("epsilon")) for r in ok} == {("fbc", 5.0), ("fbc", 20.0), ("uncompensated", None)}
     # fbc beats computed torque alone on both joints
