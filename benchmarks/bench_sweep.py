@@ -31,7 +31,6 @@ scaling says more about the neighbours than about the sweep; compare ``cpu_s`` (
 from __future__ import annotations
 
 import argparse
-import logging
 import math
 import os
 import platform
@@ -108,10 +107,8 @@ def machine(path: Path) -> dict:
 
 
 def dask(sw, workers: int, out: Path) -> tuple[float, float, list[dict]]:
-    from distributed import LocalCluster
     t = time.perf_counter()
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
-                           silence_logs=logging.ERROR)
+    cluster = S.local_cluster(workers)  # the embedded cluster `armgen sweep` starts
     startup = time.perf_counter() - t
     try:
         t = time.perf_counter()

@@ -219,19 +219,33 @@ class Progress:
 def _client(scheduler: str | None, workers: int | None, timeout: float):
     """(client, cluster): a Client on ``scheduler``, or on an embedded LocalCluster of ``workers``
     single-threaded worker processes (default: one per core)."""
-    import logging
-
-    from distributed import Client, LocalCluster
+    from distributed import Client
     if scheduler:
         try:
             return Client(scheduler, timeout=timeout), None
         except (OSError, TimeoutError, ValueError) as exc:
             raise InputError(f"cannot reach the Dask scheduler at {scheduler!r} within {timeout:g} s ({exc})",
                              field="--scheduler") from None
-    nw = workers or os.cpu_count() or 1
-    cluster = LocalCluster(n_workers=nw, threads_per_worker=1, processes=True, dashboard_address=":0",
-                           silence_logs=logging.ERROR)
+    cluster = local_cluster(workers or os.cpu_count() or 1)
     return Client(cluster), cluster
+
+
+def local_cluster(workers: int):
+    """An embedded Dask LocalCluster of ``workers`` single-threaded worker processes.
+
+    The workers start without the ``MALLOC_TRIM_THRESHOLD_=65536`` that Dask's nanny puts in their
+    environment (with it glibc gives up its dynamic mmap threshold: fbc runs of 40 s took 10 % longer
+    in a plain process) and without Dask's statistical profiler (3 % of a worker's runs, measured).
+    Workers you start yourself keep Dask's settings."""
+    import logging
+
+    import dask
+    from distributed import LocalCluster
+    env = {k: v for k, v in dask.config.get("distributed.nanny.pre-spawn-environ", {}).items()
+           if k != "MALLOC_TRIM_THRESHOLD_"}
+    with dask.config.set({"distributed.nanny.pre-spawn-environ": env, "distributed.worker.profile.enabled": False}):
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
+                            silence_logs=logging.ERROR)
 
 
 @dataclass
