@@ -144,8 +144,8 @@ def simulate(cl: ClosedLoop, horizon: float, dt: float, *, rhs: ca.Function | No
     X = np.full((N + 1, nx), np.nan)
     X[0] = x
     start = time.perf_counter()
+    tty = progress and sys.stderr.isatty()
     if progress:  # a line that the final one overwrites on a terminal, a line of its own in a log
-        tty = sys.stderr.isatty()
         print(("\r" if tty else "") + f"  {cl.scheme}: integrating {N * dt:.2f} s ...", end="" if tty else "\n",
               file=sys.stderr, flush=True)
     error, st = integrate_into(cvodes_integrator(rhs, nx, p.size, N, dt, rtol, atol, max_steps), x, p, X[1:])
@@ -157,7 +157,7 @@ def simulate(cl: ClosedLoop, horizon: float, dt: float, *, rhs: ca.Function | No
         error = describe_cvodes_error(error, max_steps)
     wall = time.perf_counter() - start
     if progress:
-        print(("\r" if sys.stderr.isatty() else "") + f"  {cl.scheme}: t = {k * dt:.2f} / {N * dt:.2f} s"
+        print(("\r" if tty else "") + f"  {cl.scheme}: t = {k * dt:.2f} / {N * dt:.2f} s"
               + f" ({wall:.1f} s)", file=sys.stderr)
     traj = _trajectory(cl, out, X[:k + 1], np.arange(k + 1) * dt, p, wall)
     traj.stats = cvodes_stats(st)
