@@ -53,57 +53,44 @@ def sweep_file(tmp: Path, points: int, horizon: float, scheme: str, batch: int =
     return path
 
 
-def _serial_child(path: str, queue) -> None:
-    """A plain serial loop in a fresh process, timed from its start like a Dask worker's first task: the
-    heavy imports (SymPy, CasADi, SciPy) and the loop build happen inside the timed region for both."""
-    t = time.perf_counter()
-    sw = load_sweep(Path(path))
-    settings = S.settings_of(sw)
-    rows = [S.run_one(sw.study, settings, r) for r in sw.runs]
-    queue.put((time.perf_counter() - t, rows))
-
-
-def serial(path: Path) -> tuple[float, list[dict]]:
-    """Wall of the serial loop (a spawned process with single-threaded BLAS, as Dask's workers have) and its rows."""
-    import multiprocessing as mp
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    ctx = mp.get_context("spawn")
-    queue = ctx.Queue()
-    pr = ctx.Process(target=_serial_child, args=(str(path), queue))
-    pr.start()
-    wall, rows = queue.get()
-    pr.join()
-    return wall, rows
-
-
-def _half(path: str, part: int, barrier, queue) -> None:
-    """One plain process running every other point, timed like the serial loop: from the start,
-    imports and loop build included (the processes start together at the barrier)."""
+def _timed_loop(path: str, start: int, step: int, barrier, queue) -> None:
+    """A plain loop in a fresh process over runs start, start + step, ..., timed from its start like a Dask
+    worker's first task: the heavy imports (SymPy, CasADi, SciPy) and the loop build are inside the timed
+    region for both (processes started together begin at the barrier)."""
     barrier.wait()
     t = time.perf_counter()
     sw = load_sweep(Path(path))
     settings = S.settings_of(sw)
-    for r in sw.runs[part::2]:
-        S.run_one(sw.study, settings, r)
-    queue.put(time.perf_counter() - t)
+    rows = [S.run_one(sw.study, settings, r) for r in sw.runs[start::step]]
+    queue.put((time.perf_counter() - t, rows))
+
+
+def plain_processes(path: Path, slices: list[tuple[int, int]]) -> list[tuple[float, list[dict]]]:
+    """Run one plain process per (start, step) slice of the runs at once, spawned with single-threaded
+    BLAS as Dask's workers are; (wall, rows) of each."""
+    import multiprocessing as mp
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    ctx = mp.get_context("spawn")
+    barrier, queue = ctx.Barrier(len(slices)), ctx.Queue()
+    ps = [ctx.Process(target=_timed_loop, args=(str(path), a, b, barrier, queue)) for a, b in slices]
+    for pr in ps:
+        pr.start()
+    results = [queue.get() for _ in ps]
+    for pr in ps:
+        pr.join()
+    return results
+
+
+def serial(path: Path) -> tuple[float, list[dict]]:
+    """Wall of the serial loop over every run (a fresh process) and its rows."""
+    return plain_processes(path, [(0, 1)])[0]
 
 
 def machine(path: Path) -> dict:
-    """Wall of one process running half the points alone, and of two processes running a half each at once
-    (spawned with single-threaded BLAS, as Dask's workers are)."""
-    import multiprocessing as mp
-    ctx = mp.get_context("spawn")
-    out = {}
-    for procs in (1, 2):
-        barrier, queue = ctx.Barrier(procs), ctx.Queue()
-        ps = [ctx.Process(target=_half, args=(str(path), k, barrier, queue)) for k in range(procs)]
-        for pr in ps:
-            pr.start()
-        walls = [queue.get() for _ in ps]
-        for pr in ps:
-            pr.join()
-        out[procs] = max(walls)
-    return {"one_process_s": out[1], "two_processes_s": out[2], "efficiency": out[1] / out[2]}
+    """Wall of one process running half the points alone, and of two processes running a half each at once."""
+    one = plain_processes(path, [(0, 2)])[0][0]
+    two = max(wall for wall, _ in plain_processes(path, [(0, 2), (1, 2)]))
+    return {"one_process_s": one, "two_processes_s": two, "efficiency": one / two}
 
 
 def dask(sw, workers: int, out: Path) -> tuple[float, float, list[dict]]:
