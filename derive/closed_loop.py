@@ -65,13 +65,15 @@ def plant_robot(study: Study, scheme: str) -> Robot:
     return study.model.without_friction() if scheme == "nominal" else study.plant
 
 
-def _newton_matrix(study, model, controller, sy, clay, plant, pp, p, layout, t, d, ex) -> ca.MX:
+def _newton_matrix(study: Study, o: _Ode) -> ca.MX:
     """∂(dx/dt)/∂x with ρ and ‖s‖ held constant, assembled by blocks (equal to AD of the ``stop_diff``
     form, tested), so that no 625-rule operation is differentiated by AD:
 
         [[ −λ I,  L∘(∂ξ/∂z)‖s‖ ],      Θ̂ rows (the ∂ξ/∂z columns only for inputs read from (q, dq))
          [  0,    ∂(dq, ddq)/∂(q, dq) at fixed ρ ]]
     """
+    model, controller, sy, clay, plant, pp, p, layout, t, d, ex = (
+        o.model, o.controller, o.sy, o.clay, o.plant, o.pp, o.p, o.layout, o.t, o.d, o.ex)
     n, M = study.n, sy.theta.numel()
     q, dq = sy.q, sy.dq
     z = ca.vertcat(q, dq)
@@ -205,7 +207,7 @@ def build_closed_loop(study: Study, scheme: str, formulation: str = "newton") ->
     name = f"{study.name}_{scheme}"
     rhs = ca.Function(f"{name}_rhs", [t, x, p], [o.ode], ["t", "x", "p"], ["ode"])
     if formulation == "newton":
-        J = _newton_matrix(study, o.model, o.controller, o.sy, o.clay, o.plant, o.pp, p, layout, t, o.d, ex)
+        J = _newton_matrix(study, o)
         jac = ca.Function(f"{name}_jac", [t, x, p], [J], ["t", "x", "p"], ["jac_ode_x"])
         # for integration only: CVODES (and any other derivative through it) sees the Newton matrix
         cvodes_rhs = ca.Function(f"{name}_rhs", [t, x, p], [o.ode], ["t", "x", "p"], ["ode"],

@@ -24,6 +24,7 @@ import numpy as np
 from armgen.derive.closed_loop import ClosedLoop
 from armgen.derive.errors import InputError, IntegrationError
 
+
 @dataclass
 class Trajectory:
     """Samples of a closed-loop run. Arrays are (samples, joints); ``theta_norm`` is ‖Θ̂‖₂."""
