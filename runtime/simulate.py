@@ -117,6 +117,11 @@ def cvodes_stats(st: dict) -> dict:
     return {k: int(st.get(v, 0)) for k, v in keys.items()}
 
 
+def reached_line(scheme: str, t: float, horizon: float, wall: float) -> str:
+    """The progress line of a finished run: time reached and horizon (s), wall time (s)."""
+    return f"  {scheme}: t = {t:.2f} / {horizon:.2f} s ({wall:.1f} s)"
+
+
 def simulate(cl: ClosedLoop, horizon: float, dt: float, *, rhs: ca.Function | None = None,
              p: np.ndarray | None = None, x0: np.ndarray | None = None, rtol: float = 1e-8,
              atol: float = 1e-8, max_steps: int = 100000, progress: bool = False,
@@ -158,8 +163,7 @@ def simulate(cl: ClosedLoop, horizon: float, dt: float, *, rhs: ca.Function | No
         error = describe_cvodes_error(error, max_steps)
     wall = time.perf_counter() - start
     if progress:
-        print(("\r" if tty else "") + f"  {cl.scheme}: t = {k * dt:.2f} / {N * dt:.2f} s"
-              + f" ({wall:.1f} s)", file=sys.stderr)
+        print(("\r" if tty else "") + reached_line(cl.scheme, k * dt, N * dt, wall), file=sys.stderr)
     traj = _trajectory(cl, out, X[:k + 1], np.arange(k + 1) * dt, p, wall)
     traj.stats = cvodes_stats(st)
     if error is not None:

@@ -20,7 +20,7 @@ from armgen.derive.study import Study
 
 from .metrics import Metrics, compute_metrics, ep_per_period
 from .results import write_trajectory_csv
-from .simulate import Trajectory, simulate
+from .simulate import Trajectory, reached_line, simulate
 
 # The paper's Table 1: (E_p joint 1, E_v joint 1, E_p joint 2, E_v joint 2)
 PAPER_TABLE1 = {
@@ -116,9 +116,9 @@ def run_schemes(study: Study, schemes: list[str], *, horizon: float | None = Non
     def finished(res: SchemeResult) -> None:
         done[res.scheme] = res
         if not quiet:
-            T = res.trajectory.t[-1] if len(res.trajectory.t) else 0.0
-            log(f"  {res.scheme}: t = {T:.2f} / {horizon_window(study, horizon)[0]:.2f} s "
-                f"({res.trajectory.wall_time:.1f} s)" + (f"  FAILED: {res.error}" if res.error else ""))
+            tr = res.trajectory
+            log(reached_line(res.scheme, tr.t[-1] if len(tr.t) else 0.0, horizon_window(study, horizon)[0],
+                             tr.wall_time) + (f"  FAILED: {res.error}" if res.error else ""))
         if out_dir is not None:
             write_scheme_files(res, out_dir)
 
