@@ -1,0 +1,47 @@
+"""Correctly rounded elementary functions for numbers that reach generated files.
+
+Generated files must be byte-identical on every CPU. IEEE 754 makes + − × ÷ and √ of doubles correctly rounded
+everywhere, but not the transcendental functions: libm, NumPy's SIMD kernels and BLAS/LAPACK choose code paths by
+CPU (FMA, AVX2, AVX-512) and may differ in the last bit. Every constant that armgen computes at generation time
+through a transcendental function (cos and sin of DH angles and roll–pitch–yaw, the exponentials of the exported
+adaptation law and fuzzy memberships) goes through this module instead: mpmath evaluates it with 40 guard digits and
+rounds once to the nearest double, so the result is the correctly rounded value on every machine (a true value
+within 1e-40 of a rounding boundary is the only way to get a different bit, and it does not occur in practice).
+"""
+
+from __future__ import annotations
+
+import mpmath
+from mpmath.libmp import round_nearest, to_float
+
+_PRECISION = 186  # bits: 53 + 133 guard bits (40 decimal digits)
+
+
+def to_double(x: mpmath.mpf) -> float:
+    """The double nearest to the mpmath number ``x`` (ties to even; ``float(x)`` would truncate)."""
+    return to_float(mpmath.mpf(x)._mpf_, rnd=round_nearest)
+
+
+def _rounded(fn, x: float) -> float:
+    with mpmath.workprec(_PRECISION):
+        return to_double(fn(mpmath.mpf(float(x))))
+
+
+def cos(x: float) -> float:
+    """cos(x) of a double x (rad), correctly rounded to a double."""
+    return _rounded(mpmath.cos, x)
+
+
+def sin(x: float) -> float:
+    """sin(x) of a double x (rad), correctly rounded to a double."""
+    return _rounded(mpmath.sin, x)
+
+
+def exp(x: float) -> float:
+    """e^x of a double x, correctly rounded to a double (0.0 on underflow, OverflowError above the double range)."""
+    return _rounded(mpmath.exp, x)
+
+
+def expm1(x: float) -> float:
+    """e^x − 1 of a double x without cancellation for small |x|, correctly rounded to a double."""
+    return _rounded(mpmath.expm1, x)
