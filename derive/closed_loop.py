@@ -48,16 +48,35 @@ def robot_functions(robot: Robot) -> RobotFunctions:
 
 
 def sinusoid_expressions(ss: SinusoidSum, t):
-    """Value and first two time derivatives of a sinusoid sum at symbolic time ``t``."""
+    """Value and first two time derivatives of a sinusoid sum at symbolic time ``t`` (MX or SX)."""
     vals, d1, d2 = [], [], []
+    sym = type(t)
     for j, terms in enumerate(ss.joints):
-        v, a, b = ca.MX(ss.offsets[j]), ca.MX(0), ca.MX(0)
+        v, a, b = sym(ss.offsets[j]), sym(0), sym(0)
         for s in terms:
             arg = s.omega * t + s.phase
             f, df = (ca.sin(arg), ca.cos(arg)) if s.kind == "sin" else (ca.cos(arg), -ca.sin(arg))
             v, a, b = v + s.amplitude * f, a + s.amplitude * s.omega * df, b - s.amplitude * s.omega**2 * f
         vals.append(v), d1.append(a), d2.append(b)
     return ca.vertcat(*vals), ca.vertcat(*d1), ca.vertcat(*d2)
+
+
+def plant_acceleration(robot: Robot) -> ca.Function:
+    """``<robot>_fdyn_sx(q, dq, tau, p)`` → ddq = D⁻¹(τ − C dq − G − F(dq)) as one SX Function (friction
+    included, no disturbance; ``p``: the robot's parameter vector, :mod:`armgen.derive.lagrange`).
+
+    ``robot_functions(robot)["fdyn_p"]`` is an MX linear solve (CasADi's QR linsol) that does not expand
+    to SX; this writes the same solve on the SX mass, Coriolis, gravity and friction functions (symbolic
+    QR of the small D), for code that needs the plant as scalar operations (the export's example plant, the
+    sampled loop's Radau steps); tests check it against ``fdyn``."""
+    rf = robot_functions(robot)
+    n = robot.n
+    q, dq, tau = ca.SX.sym("q", n), ca.SX.sym("dq", n), ca.SX.sym("tau", n)
+    p = ca.SX.sym("p", len(rf.params.names))
+    h = ca.mtimes(rf["coriolis_p"](q, dq, p), dq) + rf["gravity_p"](q, p) + rf["friction_p"](dq, p)
+    ddq = ca.solve(rf["mass_p"](q, p), tau - h)
+    return ca.Function(f"{robot.name}_fdyn_sx", [q, dq, tau, p], [ca.densify(ddq)], ["q", "dq", "tau", "p"],
+                       ["ddq"])
 
 
 def plant_robot(study: Study, scheme: str) -> Robot:
@@ -160,9 +179,10 @@ class _Ode:
     M: int
 
 
-def _closed_loop_ode(study: Study, scheme: str, stop_diff: bool = False) -> _Ode:
-    n = study.n
-    controller = controller_of(scheme)
+def parameter_layout(study: Study, scheme: str) -> tuple[Layout, np.ndarray]:
+    """Layout and study values of a scheme's parameter vector ``p`` = [plant link parameters
+    (``plant.<name>``), controller parameters (:func:`controller_layout`), ``disturbance_scale``] —
+    the ``p`` of the continuous closed loop and of the sampled loop (:mod:`armgen.runtime.sampled`)."""
     plant = robot_functions(plant_robot(study, scheme))
     model = robot_functions(study.model)
     clay = controller_layout(study, model)
@@ -172,6 +192,21 @@ def _closed_loop_ode(study: Study, scheme: str, stop_diff: bool = False) -> _Ode
     for b, k in clay.blocks:
         layout.add(b, k)
     layout.add("disturbance_scale", 1)
+    vals = {f"plant.{nm}": v for nm, v in zip(plant.params.names, plant.params.values)}
+    cvals = controller_values(study, model, clay)
+    for b, _ in clay.blocks:
+        vals[b] = cvals[clay.slice(b)]
+    vals["disturbance_scale"] = 0.0 if scheme == "nominal" else 1.0
+    return layout, layout.pack(vals)
+
+
+def _closed_loop_ode(study: Study, scheme: str, stop_diff: bool = False) -> _Ode:
+    n = study.n
+    controller = controller_of(scheme)
+    plant = robot_functions(plant_robot(study, scheme))
+    model = robot_functions(study.model)
+    clay = controller_layout(study, model)
+    layout, _ = parameter_layout(study, scheme)
 
     M = 0 if controller == "ctc" else study.fuzzy.rules
     t, p = ca.MX.sym("t"), ca.MX.sym("p", layout.size)
@@ -218,11 +253,7 @@ def build_closed_loop(study: Study, scheme: str, formulation: str = "newton") ->
     out = ca.Function(f"{name}_out", [t, x, p], [ex["tau"], ex["q_d"], ex["dq_d"], ex["u"]], ["t", "x", "p"],
                       ["tau", "q_d", "dq_d", "u"])
 
-    vals = {f"plant.{nm}": v for nm, v in zip(o.plant.params.names, o.plant.params.values)}
-    cvals = controller_values(study, o.model, o.clay)
-    for b, _ in o.clay.blocks:
-        vals[b] = cvals[o.clay.slice(b)]
-    vals["disturbance_scale"] = 0.0 if scheme == "nominal" else 1.0
+    _, p_value = parameter_layout(study, scheme)
     x0 = np.concatenate([study.theta0 if o.M else np.zeros(0), study.q0, study.dq0])
-    return ClosedLoop(name, scheme, o.controller, rhs, jac, out, cvodes_rhs, layout, layout.pack(vals), x0, study.n, o.M,
+    return ClosedLoop(name, scheme, o.controller, rhs, jac, out, cvodes_rhs, layout, p_value, x0, study.n, o.M,
                       formulation)

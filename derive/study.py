@@ -24,7 +24,10 @@ from .robot import MAX_MAGNITUDE, NAME_RULE, Robot, is_file, load_robot, resolve
 SCHEMES = ("nominal", "uncompensated", "fuzzy", "fbc", "ffc")
 ADAPTIVE = ("fuzzy", "fbc", "ffc")
 TOP = {"name", "description", "plant", "model", "schemes", "trajectory", "disturbance", "gains", "design",
-       "fuzzy", "initial", "simulation"}
+       "fuzzy", "initial", "simulation", "sampling"}
+PRECISIONS = ("double", "float")             # scalar type of the sampled controller (the exported C's)
+PLANT_INTEGRATORS = ("radau", "cvodes")      # how a sampled run crosses a sample (runtime/plant_step.py)
+DEFAULT_TORQUE_BOUND_RATIO = 3.0
 DEFAULT_MAX_RULES = 1000
 MAX_RULES_LIMIT = 1_000_000   # fuzzy.max_rules may not exceed this (Θ̂ and L hold one number per rule)
 MAX_VALUES = 200_000_000      # output samples × closed-loop states kept in memory (1.6 GB of float64)
@@ -78,6 +81,24 @@ class FuzzySpec:
 
 
 @dataclass(frozen=True)
+class Sampling:
+    """The study's ``[sampling]`` table: how a sampled-data run (and the export's verification) runs.
+
+    ``sample_time`` (s): the controller's sample time H, or None for continuous runs (``armgen export``
+    then uses 0.001 s); ``precision``: the controller's scalar type (``float`` runs the exported float
+    build); ``torque_bound_ratio``: the export's verification fails when peak |τ| or the total variation of
+    τ exceed this multiple of the uncompensated loop's at the same sample time; ``integrator``: how the
+    continuous plant is integrated from sample to sample (``radau``: compiled fixed-step Radau IIA;
+    ``cvodes``: CVODES at the study's tolerances restarted every sample, the reference).
+    """
+
+    sample_time: float | None = None
+    precision: str = "double"
+    torque_bound_ratio: float = DEFAULT_TORQUE_BOUND_RATIO
+    integrator: str = "radau"
+
+
+@dataclass(frozen=True)
 class Study:
     """A validated study. Matrices are numpy arrays; ``Q`` is 2n x 2n, ``R`` n x n (diagonal)."""
 
@@ -106,6 +127,7 @@ class Study:
     rtol: float
     atol: float
     source: str = "<memory>"
+    sampling: Sampling = Sampling()
     description: str = ""
     warnings: tuple[str, ...] = field(default=(), compare=False)
 
@@ -343,11 +365,48 @@ def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
     window = sim.get("window", [horizon - period, horizon])
     rtol = _num(sim.get("rtol", 1e-8), f, "simulation.rtol", 0.0, strict_low=True, high=0.1)
     atol = _num(sim.get("atol", 1e-8), f, "simulation.atol", 0.0, strict_low=True, high=0.1)
+    sampling = _sampling(data.get("sampling", {}), f)
     study = Study(name, plant, model, tuple(schemes), trajectory, period, disturbance, Kp, Kv, Q, R, epsilon,
                   epsilon_tanh, lam, L, theta0, fuzzy, q0, dq0, horizon, dt, (0.0, 0.0), rtol, atol,
                   source=f, description=str(data.get("description", "")),
-                  warnings=plant.warnings + model.warnings)
-    return check_timing(study, window)
+                  warnings=plant.warnings + model.warnings, sampling=sampling)
+    study = check_timing(study, window)
+    if sampling.sample_time is not None:
+        check_sample_time(study, sampling.sample_time, "sampling.sample_time", file=f)
+    return study
+
+
+def _sampling(d, f) -> Sampling:
+    """The ``[sampling]`` table (see :class:`Sampling`); H is checked against the timing later."""
+    d = table_field(d, "sampling", {"sample_time", "precision", "torque_bound_ratio", "integrator"}, f)
+    precision = d.get("precision", "double")
+    if precision not in PRECISIONS:
+        raise field_error(f"must be one of {', '.join(PRECISIONS)} (got {precision!r})", f, "sampling.precision")
+    integrator = d.get("integrator", "radau")
+    if integrator not in PLANT_INTEGRATORS:
+        raise field_error(f"must be one of {', '.join(PLANT_INTEGRATORS)} (got {integrator!r})", f,
+                          "sampling.integrator")
+    h = d.get("sample_time")
+    return Sampling(None if h is None else _num(h, f, "sampling.sample_time", 0.0, strict_low=True), precision,
+                    _num(d.get("torque_bound_ratio", DEFAULT_TORQUE_BOUND_RATIO), f, "sampling.torque_bound_ratio",
+                         0.0, strict_low=True), integrator)
+
+
+def check_sample_time(study: Study, h, field_: str, file: str | None = None) -> float:
+    """The controller sample time H (s) if it is usable with ``study``, else an InputError naming ``field_``:
+    H must be a finite number > 0, at most a tenth of the trajectory period, and divide the output step dt
+    (the CSV keeps dt; every dt/H-th sample is written)."""
+    if isinstance(h, bool) or not isinstance(h, (int, float)) or not math.isfinite(h) or not h > 0:
+        raise field_error(f"must be a finite number of seconds > 0 (got {h!r})", file, field_)
+    h = float(h)
+    if h > study.period / 10:
+        raise field_error(f"must be at most a tenth of the trajectory period ({study.period / 10:g} s; got {h:g})",
+                          file, field_)
+    ratio = study.dt / h
+    if abs(ratio - round(ratio)) > 1e-9 * ratio:
+        raise field_error(f"must divide the output step simulation.dt = {study.dt:g} s (got {h:g}: dt/H = "
+                          f"{ratio:.6g}); the CSV keeps dt and writes every (dt/H)-th sample", file, field_)
+    return h
 
 
 def check_timing(study: Study, window=None) -> Study:
@@ -411,5 +470,9 @@ def describe_study(study: Study) -> str:
         f"  fuzzy: inputs {', '.join(study.fuzzy.inputs)}, {len(study.fuzzy.centres)} labels, sigma "
         f"{study.fuzzy.sigma:g}, {study.fuzzy.rules} rules",
     ]
+    sm = study.sampling
+    lines.append(f"  sampling: {'continuous' if sm.sample_time is None else f'H = {sm.sample_time:g} s'}, "
+                 f"precision {sm.precision}, plant integrator {sm.integrator}, torque bound ratio "
+                 f"{sm.torque_bound_ratio:g}")
     lines += [f"  warning: {w}" for w in study.warnings]
     return "\n".join(lines)
