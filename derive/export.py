@@ -42,7 +42,7 @@ import jinja2
 import numpy as np
 
 from .cemit import PRECISIONS, Emitted, c_literal, count_flops, emit_function
-from .closed_loop import robot_functions
+from .closed_loop import plant_acceleration, robot_functions
 from .controllers import CONTROLLERS, controller_layout, controller_values, fuzzy_input_index
 from .errors import InputError
 from .study import SinusoidSum, Study
@@ -141,18 +141,13 @@ def build_parts(study: Study, controller: str) -> ExportParts:
 
 
 def _plant_function(study: Study) -> ca.Function:
-    """ddq = D⁻¹(τ − C dq − G − F(dq)) of the study's plant as SX.
-
-    Built from ``robot_functions(study.plant)``: its ``fdyn`` is an MX linear solve (CasADi's QR
-    linsol) that does not expand to SX, so the same solve is written on the SX mass, Coriolis,
-    gravity and friction functions (symbolic QR of the small D); tests check it against ``fdyn``.
-    """
+    """ddq = D⁻¹(τ − C dq − G − F(dq)) of the study's plant as SX, its parameters substituted
+    (:func:`armgen.derive.closed_loop.plant_acceleration`)."""
     rf = robot_functions(study.plant)
     n = study.n
     p = ca.DM(rf.p_value) if rf.params.names else ca.DM(0, 1)
     q, dq, tau = ca.SX.sym("q", n), ca.SX.sym("dq", n), ca.SX.sym("tau", n)
-    h = ca.mtimes(rf["coriolis_p"](q, dq, p), dq) + rf["gravity_p"](q, p) + rf["friction_p"](dq, p)
-    ddq = ca.solve(rf["mass_p"](q, p), tau - h)
+    ddq = plant_acceleration(study.plant)(q, dq, tau, p)
     return ca.Function("plant_fdyn", [q, dq, tau], [ca.densify(ddq)], ["q", "dq", "tau"], ["ddq"])
 
 
@@ -225,10 +220,20 @@ class ExportResult:
     flops: dict[str, int]
 
 
+#: what an export's README says when nobody ran its sampled loop (``export_controller``, ``--no-verify``)
+UNVERIFIED = {"status": "unknown", "reason": "the sampled closed loop was not run (armgen export verifies it unless "
+                                             "--no-verify)", "lines": []}
+
+
 def render_export(study: Study, controller: str, precision: str = "double",
-                  sample_time: float = DEFAULT_SAMPLE_TIME, example_seconds: float | None = None
-                  ) -> tuple[dict[str, str], dict]:
-    """The exported folder as {file name: text}, and facts about it (prefix, flop counts)."""
+                  sample_time: float = DEFAULT_SAMPLE_TIME, example_seconds: float | None = None,
+                  verification: dict | None = None) -> tuple[dict[str, str], dict]:
+    """The exported folder as {file name: text}, and facts about it (prefix, flop counts).
+
+    ``verification`` is what the README states about the export's sampled closed loop (made by the runtime,
+    :mod:`armgen.runtime.verify_export`): ``status`` ("true", "false" or "unknown"), ``reason`` (text or None)
+    and ``lines`` (a table, one string per line); default :data:`UNVERIFIED`. :func:`render_readme` renders
+    the README again for another verification from ``info["readme_context"]``."""
     if precision not in PRECISIONS:
         raise InputError(f"--precision must be one of {', '.join(PRECISIONS)} (got {precision!r})")
     if not (isinstance(sample_time, (int, float)) and math.isfinite(sample_time) and sample_time > 0):
@@ -302,9 +307,33 @@ def render_export(study: Study, controller: str, precision: str = "double",
     flops["total"] = flops["post"] + flops["pre"] + flops["kernel"]
     lib_bytes = len(files[f"{prefix}.h"].encode()) + len(files[f"{prefix}.c"].encode())
     ctx.update(library_bytes=lib_bytes, flops=flops)
-    files["README.md"] = env.get_template("export_README.md.j2").render(**ctx)
+    files["README.md"] = render_readme(ctx, verification)
     return files, {"prefix": prefix, "flops": flops, "library_bytes": lib_bytes, "n_sub": n_sub,
-                   "decay": decay, "phi": phi}
+                   "decay": decay, "phi": phi, "readme_context": ctx}
+
+
+def render_readme(readme_context: dict, verification: dict | None = None) -> str:
+    """The export's README.md for ``verification`` (see :func:`render_export`)."""
+    return _env().get_template("export_README.md.j2").render(**readme_context,
+                                                              verification=verification or UNVERIFIED)
+
+
+def render_sampled_adapter(prefix: str, n: int, n_theta: int, precision: str, name: str) -> str:
+    """C source of a CasADi external function ``name`` wrapping the exported ``<prefix>_step`` (the
+    runtime's sampled loop runs the exported C through it; ``templates/sampled_adapter.c.j2``)."""
+    return _env().get_template("sampled_adapter.c.j2").render(
+        prefix=prefix, P=prefix.upper(), real=f"{prefix}_real", n=n, n_theta=n_theta, precision=precision, name=name)
+
+
+def check_out(out: Path) -> None:
+    """InputError naming ``--out`` unless ``out`` is absent, empty or a previous export (README marker)."""
+    if out.exists():
+        if not out.is_dir():
+            raise InputError(f"--out {out} exists and is not a folder")
+        readme = out / "README.md"
+        if any(out.iterdir()) and not (readme.is_file() and README_MARKER in readme.read_text(errors="replace")):
+            raise InputError(f"--out {out} exists and is not an armgen export folder: remove it or choose "
+                             "another --out")
 
 
 def write_atomically(files: dict[str, str], out: Path) -> None:
@@ -314,13 +343,7 @@ def write_atomically(files: dict[str, str], out: Path) -> None:
     the export marker); anything else is refused, naming ``--out``.
     """
     out = Path(out)
-    if out.exists():
-        if not out.is_dir():
-            raise InputError(f"--out {out} exists and is not a folder")
-        readme = out / "README.md"
-        if any(out.iterdir()) and not (readme.is_file() and README_MARKER in readme.read_text(errors="replace")):
-            raise InputError(f"--out {out} exists and is not an armgen export folder: remove it or choose "
-                             "another --out")
+    check_out(out)
     parent = out.resolve().parent
     parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=parent))
