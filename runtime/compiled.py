@@ -216,7 +216,38 @@ def load_compiled(functions: Sequence[ca.Function], tag: str, *, jacobians: Iter
     unknown = jacobians - {f.name() for f in functions}
     if unknown:
         raise InputError(f"jacobians requested for unknown functions: {', '.join(sorted(unknown))}")
-    status = _Status(verbose)
+    holder = {}
+
+    def write(tmp: Path) -> list[Path]:
+        holder["gen"] = codegen.write_folder(tmp, fns, name=tag, options={"cache": True})
+        return [tmp / f"{tag}.c", tmp / f"{tag}.h"]
+
+    lib = _cached_library(tag, write, [f"{tag}.c"], _Status(verbose), "generating", cc=cc, flags=flags,
+                          timeout=timeout)
+    return _external([f["name"] for f in holder["gen"].manifest["functions"]], lib)
+
+
+def load_c_sources(files: dict[str, str], tag: str, names: Sequence[str], *, cc: str | None = None,
+                   flags: Sequence[str] | None = None, timeout: float | None = None,
+                   verbose: bool = True) -> dict[str, ca.Function]:
+    """Build hand-written or exported C (``files``: name → text; every ``.c`` is compiled) into a shared
+    library through the build cache, and load the functions ``names`` with ``casadi.external``: the C must
+    implement CasADi's external-function API for each of them (e.g. ``templates/sampled_adapter.c.j2``).
+    Same cache, key and errors as :func:`load_compiled`."""
+    def write(tmp: Path) -> list[Path]:
+        for name in sorted(files):
+            (tmp / name).write_text(files[name], encoding="utf-8", newline="\n")
+        return [tmp / name for name in sorted(files)]
+
+    lib = _cached_library(tag, write, sorted(f for f in files if f.endswith(".c")), _Status(verbose), "preparing",
+                          cc=cc, flags=flags, timeout=timeout)
+    return _external(names, lib)
+
+
+def _cached_library(tag: str, write, sources: Sequence[str], status: _Status, verb: str, *, cc, flags,
+                    timeout) -> Path:
+    """The cache entry ``<tag>-<key>`` holding the files ``write(folder)`` writes (it returns those to hash)
+    and the library built from ``sources`` (names in the entry); built unless already there."""
     cmd = compiler_command(cc)
     fl = compile_flags(flags)
     root = cache_dir()
@@ -224,16 +255,16 @@ def load_compiled(functions: Sequence[ca.Function], tag: str, *, jacobians: Iter
         root.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise BuildError(f"cannot create the build cache {root}: {exc.strerror} (set ARMGEN_CACHE)") from None
-    status.say(f"armgen: generating {tag}…")
+    status.say(f"armgen: {verb} {tag}…")
     tmp = root / f".{tag}.tmp-{os.getpid()}-{secrets.token_hex(3)}"
     tmp.mkdir()
     try:
         try:
-            gen = codegen.write_folder(tmp, fns, name=tag, options={"cache": True})
+            hashed = write(tmp)
         except BaseException:
             status.end(" failed")
             raise
-        key = _key([tmp / f"{tag}.c", tmp / f"{tag}.h"], cmd, fl)
+        key = _key(hashed, cmd, fl)
         entry = root / f"{tag}-{key}"
         if not entry.is_dir():
             try:
@@ -245,19 +276,18 @@ def load_compiled(functions: Sequence[ca.Function], tag: str, *, jacobians: Iter
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
     lib = entry / f"lib{tag}{LIB_SUFFIX}"
-    names = [f["name"] for f in gen.manifest["functions"]]
     if lib.is_file():
         status.end(" (cached)")
     else:
         status.say(" building…")
         t0 = time.perf_counter()
         try:
-            build_library([entry / f"{tag}.c"], lib, cc=cc, flags=fl, include=[entry], timeout=timeout)
+            build_library([entry / s for s in sources], lib, cc=cc, flags=fl, include=[entry], timeout=timeout)
         except BuildError:
             status.end(" failed")
             raise
         status.end(f" done ({time.perf_counter() - t0:.1f} s)")
-    return _external(names, lib)
+    return lib
 
 
 def load_folder(folder: str | os.PathLike, *, cc: str | None = None, flags: Sequence[str] | None = None,
