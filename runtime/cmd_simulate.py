@@ -5,8 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 
 from armgen.derive.errors import InputError
-from armgen.derive.study import SCHEMES, load_study, memory_problem
+from armgen.derive.study import PLANT_INTEGRATORS, PRECISIONS, SCHEMES, load_study, memory_problem
 
+from .sampled import sampling_choice
 from .study_run import format_ep_periods, format_table1, log, run_scheme
 
 
@@ -23,6 +24,27 @@ def add_common(p, *, out_default: str):
                    help="integrate the in-memory CasADi functions instead of the compiled generated C")
     p.add_argument("--strict", action="store_true", help="treat robot-file warnings as errors")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    add_sampling(p)
+
+
+def add_sampling(p):
+    """The sampled-run options (each overrides the study's [sampling] table; without either, continuous)."""
+    g = p.add_argument_group("sampled-data runs (default: the study's [sampling] table, else continuous)")
+    g.add_argument("--sample-time", type=float, metavar="H",
+                   help="run the exported discrete law every H seconds (zero-order hold) on the continuous plant; "
+                        "H must divide the output step dt and be at most a tenth of the trajectory period")
+    g.add_argument("--continuous", action="store_true", help="continuous-time controller, even if the study samples")
+    g.add_argument("--precision", choices=PRECISIONS,
+                   help="scalar type of the sampled controller; float runs the exported C's float build")
+    g.add_argument("--plant-integrator", choices=PLANT_INTEGRATORS,
+                   help="how the plant crosses a sample: radau (compiled fixed-step Radau IIA, default) or cvodes "
+                        "(CVODES at the study's tolerances restarted every sample, the reference)")
+
+
+def sampling_of(args, study, default_sample_time=None):
+    """The run's :class:`~armgen.runtime.sampled.SamplingChoice` from the options and the study."""
+    return sampling_choice(study, sample_time=args.sample_time, continuous=args.continuous, precision=args.precision,
+                           integrator=args.plant_integrator, default_sample_time=default_sample_time)
 
 
 def check_horizon(study, horizon):
@@ -48,16 +70,17 @@ def add_parser(sub):
 def run(args) -> int:
     """Run the scheme; exit 1 when the integration failed (the partial trajectory is written)."""
     study = load_study(args.study, strict=args.strict)
+    sampling = sampling_of(args, study)
     check_horizon(study, args.horizon)
     if args.scheme not in study.schemes:
         raise InputError(f"scheme {args.scheme!r} is not in the study's schemes ({', '.join(study.schemes)})",
                          field="--scheme")
     out = Path(args.out)
     res = run_scheme(study, args.scheme, horizon=args.horizon, compiled=not args.interpreted,
-                     progress=not args.quiet, out_dir=out, quiet=args.quiet)
+                     progress=not args.quiet, out_dir=out, quiet=args.quiet, sampling=sampling)
     print(format_table1({args.scheme: res}))
     print(format_ep_periods({args.scheme: res}, study.period))
-    print(f"wrote {out / (args.scheme + '.csv')} and {out / (args.scheme + '.png')}")
+    print(f"wrote {out / (res.stem + '.csv')} and {out / (res.stem + '.png')}")
     if res.error:
         log(f"armgen: failed: {res.error}")
         return 1

@@ -8,7 +8,7 @@ from pathlib import Path
 from armgen.derive.errors import InputError
 from armgen.derive.study import load_study
 
-from .cmd_simulate import add_common, check_horizon
+from .cmd_simulate import add_common, check_horizon, sampling_of
 from .results import write_json
 from .study_run import format_ep_periods, format_table1, horizon_window, log, run_schemes, settings_of
 
@@ -31,18 +31,19 @@ def add_parser(sub):
 def run(args) -> int:
     """Run all schemes; exit 1 if any failed (the others' results are still written)."""
     study = load_study(args.study, strict=args.strict)
+    sampling = sampling_of(args, study)
     check_horizon(study, args.horizon)
     jobs = min(os.cpu_count() or 1, len(study.schemes)) if args.jobs is None else args.jobs
     if jobs < 1:
         raise InputError(f"must be at least 1 (got {jobs})", field="--jobs")
     out = Path(args.out)
     results = run_schemes(study, list(study.schemes), horizon=args.horizon, compiled=not args.interpreted,
-                          out_dir=out, quiet=args.quiet, jobs=jobs)
+                          out_dir=out, quiet=args.quiet, jobs=jobs, sampling=sampling)
     horizon, window = horizon_window(study, args.horizon)
     print(format_table1(results))
     print()
     print(format_ep_periods(results, study.period))
-    summary = {"settings": settings_of(study, horizon, window),
+    summary = {"settings": settings_of(study, horizon, window, sampling),
                "schemes": {s: (r.metrics.as_dict() if r.metrics else {"error": r.error, "t_fail": r.t_fail})
                            for s, r in results.items()}}
     if args.json:

@@ -17,8 +17,11 @@ TITLES = {"nominal": "Case 1: computed torque, exact model", "uncompensated": "C
           "ffc": "Case 4: FFC (fuzzy on q_d, dq_d + H-infinity)"}
 
 
-def plot_trajectory(tr: Trajectory, path: Path, title: str | None = None) -> Path:
-    """Write a PNG with one column per joint: q_d and q (rad), e = q_d − q (rad), τ (N m) against t (s)."""
+def plot_trajectory(tr: Trajectory, path: Path, title: str | None = None, samples: Trajectory | None = None) -> Path:
+    """Write a PNG with one column per joint: q_d and q (rad), e = q_d − q (rad), τ (N m) against t (s).
+
+    For a sampled run, ``samples`` (every controller sample) gives the torque panel: τ_k held over each sample,
+    so a torque that flips every sample shows (the output grid would hide it)."""
     n = tr.q.shape[1]
     fig, axes = plt.subplots(3, n, figsize=(5.5 * n, 8), sharex=True, squeeze=False)
     for j in range(n):
@@ -29,8 +32,11 @@ def plot_trajectory(tr: Trajectory, path: Path, title: str | None = None) -> Pat
         ax.legend(loc="upper right", fontsize=8)
         axes[1, j].plot(tr.t, tr.q_d[:, j] - tr.q[:, j], "C3", lw=1.0)
         axes[1, j].set_ylabel(f"error $e_{j + 1}$ (rad)")
-        axes[2, j].plot(tr.t, tr.tau[:, j], "C2", lw=1.0)
-        axes[2, j].set_ylabel(f"torque $\\tau_{j + 1}$ (N m)")
+        if samples is None:
+            axes[2, j].plot(tr.t, tr.tau[:, j], "C2", lw=1.0)
+        else:
+            axes[2, j].step(samples.t, samples.tau[:, j], "C2", lw=0.8, where="post")
+        axes[2, j].set_ylabel(f"torque $\\tau_{j + 1}$ (N m)" + (" per sample" if samples is not None else ""))
         axes[2, j].set_xlabel("time (s)")
         for ax in axes[:, j]:
             ax.grid(alpha=0.3)

@@ -20,6 +20,7 @@ from armgen.derive.study import Study
 
 from .metrics import Metrics, compute_metrics, ep_per_period
 from .results import write_trajectory_csv
+from .sampled import SampledLoop, SamplingChoice, run_sampled, sampled_trajectories
 from .simulate import Trajectory, reached_line, simulate
 
 # The paper's Table 1: (E_p joint 1, E_v joint 1, E_p joint 2, E_v joint 2)
@@ -32,7 +33,8 @@ PAPER_TABLE1 = {
 
 @dataclass
 class SchemeResult:
-    """One scheme's run: trajectory (possibly partial), metrics (None when it failed), error."""
+    """One scheme's run: trajectory on the output grid (possibly partial), metrics (None when it failed),
+    error; for a sampled run also every controller sample (``samples``) and the sample time H (s)."""
 
     scheme: str
     trajectory: Trajectory
@@ -40,12 +42,29 @@ class SchemeResult:
     ep_periods: np.ndarray
     error: str | None = None
     t_fail: float | None = None
+    samples: Trajectory | None = None
+    sample_time: float | None = None
+
+    @property
+    def stem(self) -> str:
+        """File name stem of its CSV and figure: the scheme, or ``<scheme>.partial`` for a sampled run that failed
+        (a good earlier result is never overwritten by a partial one)."""
+        return partial_name(self.scheme) if self.error is not None and self.sample_time is not None else self.scheme
 
 
-def loop_functions(study: Study, scheme: str, *, compiled: bool = True, quiet: bool = False
-                   ) -> tuple[ClosedLoop, ca.Function, ca.Function]:
-    """The closed loop of ``scheme`` with the right-hand side and output Functions to integrate:
-    compiled from generated C (cached build) when ``compiled``, else the in-memory MX Functions."""
+def partial_name(scheme: str) -> str:
+    """The file stem of a failed run's partial results (``ffc.partial``: ``ffc.partial.csv``, ``.png``)."""
+    return f"{scheme}.partial"
+
+
+def loop_functions(study: Study, scheme: str, *, compiled: bool = True, quiet: bool = False,
+                   sampling: SamplingChoice | None = None):
+    """The loop of ``scheme`` to run. Continuous (``sampling`` None or continuous): the closed loop with the
+    right-hand side and output Functions to integrate, compiled from generated C (cached build) when
+    ``compiled``, else the in-memory MX Functions. Sampled: a :class:`armgen.runtime.sampled.SampledLoop`."""
+    if sampling is not None and not sampling.continuous:
+        return SampledLoop(study, scheme, sampling.sample_time, precision=sampling.precision,
+                           integrator=sampling.integrator, exported=sampling.exported, compiled=compiled, quiet=quiet)
     cl = build_closed_loop(study, scheme)
     if not compiled:
         return cl, cl.cvodes_rhs, cl.out
@@ -60,9 +79,11 @@ def horizon_window(study: Study, horizon: float | None) -> tuple[float, tuple[fl
     return T, (study.window if horizon is None else (max(0.0, T - study.period), T))
 
 
-def integrate_scheme(study: Study, scheme: str, loop: tuple, *, horizon: float | None = None,
+def integrate_scheme(study: Study, scheme: str, loop, *, horizon: float | None = None,
                      progress: bool = False, p: np.ndarray | None = None) -> SchemeResult:
-    """Simulate ``loop`` = (closed loop, rhs, out) of ``scheme`` and compute its metrics; writes no file."""
+    """Simulate ``loop`` (from :func:`loop_functions`) of ``scheme`` and compute its metrics; writes no file."""
+    if isinstance(loop, SampledLoop):
+        return integrate_sampled(study, loop, horizon=horizon, progress=progress, p=p)
     cl, rhs, out = loop
     T, window = horizon_window(study, horizon)
     try:
@@ -74,21 +95,37 @@ def integrate_scheme(study: Study, scheme: str, loop: tuple, *, horizon: float |
         return SchemeResult(scheme, tr, None, ep_per_period(tr, study.period), str(exc), exc.t_fail)
 
 
+def integrate_sampled(study: Study, loop: SampledLoop, *, horizon: float | None = None, progress: bool = False,
+                      p: np.ndarray | None = None) -> SchemeResult:
+    """Run a sampled loop and compute its metrics over every controller sample (:mod:`armgen.runtime.sampled`)."""
+    T, window = horizon_window(study, horizon)
+    run = run_sampled(loop, T, p=p, progress=progress)
+    samples, grid = sampled_trajectories(loop, run, p)
+    H = loop.sample_time
+    metrics = None
+    if run.error is None:
+        metrics = compute_metrics(samples, window, H)
+    return SchemeResult(loop.scheme, grid, metrics, ep_per_period(samples, study.period), run.error, run.t_fail,
+                        samples, H)
+
+
 def write_scheme_files(res: SchemeResult, out_dir: Path) -> None:
-    """Write ``<scheme>.csv`` and ``<scheme>.png`` (atomically; a failed run's partial trajectory too)."""
+    """Write ``<stem>.csv`` and ``<stem>.png`` (atomically; a failed run's partial trajectory too; the stem is
+    :attr:`SchemeResult.stem`)."""
     out_dir = Path(out_dir)
-    write_trajectory_csv(res.trajectory, out_dir / f"{res.scheme}.csv")
+    write_trajectory_csv(res.trajectory, out_dir / f"{res.stem}.csv")
     title = None if res.error is None else f"{res.scheme}: FAILED at t = {res.t_fail:.3f} s"
     from .figures import plot_trajectory  # matplotlib takes ~1 s to import: not for sweep workers, which never plot
-    plot_trajectory(res.trajectory, out_dir / f"{res.scheme}.png", title)
+    plot_trajectory(res.trajectory, out_dir / f"{res.stem}.png", title, samples=res.samples)
 
 
 def run_scheme(study: Study, scheme: str, *, horizon: float | None = None, compiled: bool = True,
                progress: bool = False, out_dir: Path | None = None, p: np.ndarray | None = None,
-               quiet: bool = False) -> SchemeResult:
-    """Simulate one scheme over the study's horizon (or ``horizon`` s), compute metrics over the
-    window (the last period of the horizon when ``horizon`` is given), and write its CSV and figure."""
-    loop = loop_functions(study, scheme, compiled=compiled, quiet=quiet)
+               quiet: bool = False, sampling: SamplingChoice | None = None) -> SchemeResult:
+    """Simulate one scheme over the study's horizon (or ``horizon`` s), continuous or sampled (``sampling``,
+    from :func:`armgen.runtime.sampled.sampling_choice`), compute metrics over the window (the last period of
+    the horizon when ``horizon`` is given), and write its CSV and figure."""
+    loop = loop_functions(study, scheme, compiled=compiled, quiet=quiet, sampling=sampling)
     res = integrate_scheme(study, scheme, loop, horizon=horizon, progress=progress, p=p)
     if out_dir is not None:
         write_scheme_files(res, out_dir)
@@ -96,7 +133,8 @@ def run_scheme(study: Study, scheme: str, *, horizon: float | None = None, compi
 
 
 def run_schemes(study: Study, schemes: list[str], *, horizon: float | None = None, compiled: bool = True,
-                out_dir: Path | None = None, quiet: bool = False, jobs: int = 1) -> dict[str, SchemeResult]:
+                out_dir: Path | None = None, quiet: bool = False, jobs: int = 1,
+                sampling: SamplingChoice | None = None) -> dict[str, SchemeResult]:
     """Run ``schemes`` like :func:`run_scheme`, ``jobs`` integrations at a time.
 
     The closed loops are built (and compiled) one after the other in this thread; with ``jobs`` > 1 the
@@ -110,13 +148,13 @@ def run_schemes(study: Study, schemes: list[str], *, horizon: float | None = Non
     for i, scheme in enumerate(schemes, 1):
         if not quiet:
             log(f"[{i}/{len(schemes)}] {scheme}: closed loop")
-        loops[scheme] = loop_functions(study, scheme, compiled=compiled, quiet=quiet)
+        loops[scheme] = loop_functions(study, scheme, compiled=compiled, quiet=quiet, sampling=sampling)
     done: dict[str, SchemeResult] = {}
 
     def finished(res: SchemeResult) -> None:
         done[res.scheme] = res
         if not quiet:
-            tr = res.trajectory
+            tr = res.samples if res.samples is not None else res.trajectory
             log(reached_line(res.scheme, tr.t[-1] if len(tr.t) else 0.0, horizon_window(study, horizon)[0],
                              tr.wall_time) + (f"  FAILED: {res.error}" if res.error else ""))
         if out_dir is not None:
@@ -146,9 +184,11 @@ def run_schemes(study: Study, schemes: list[str], *, horizon: float | None = Non
     return {s: done[s] for s in schemes}
 
 
-def settings_of(study: Study, horizon: float, window: tuple[float, float]) -> dict:
-    """Every value a run used, for the JSON summary."""
-    return {
+def settings_of(study: Study, horizon: float, window: tuple[float, float],
+                sampling: SamplingChoice | None = None) -> dict:
+    """Every value a run used, for the JSON summary (``sample_time`` null and precision double when continuous)."""
+    sampling = sampling or SamplingChoice(None)
+    return {**sampling.as_settings(),
         "study": study.name, "plant": study.plant.name, "model": study.model.name,
         "q0": list(map(float, study.q0)), "dq0": list(map(float, study.dq0)),
         "horizon": horizon, "dt": study.dt, "window": list(window), "period": study.period,
@@ -168,9 +208,13 @@ def format_table1(results: dict[str, SchemeResult]) -> str:
     """Table 1 of this run beside the paper's, with E_p reduction ratios against uncompensated and
     the torque metrics (peak over the run, RMS and total variation over the window)."""
     lines = []
-    n = next(iter(results.values())).trajectory.q.shape[1]
+    first = next(iter(results.values()))
+    n = first.trajectory.q.shape[1]
     head = "scheme         " + "".join(f"  Ep{j + 1}(rad^2)   Ev{j + 1}(rad/s)^2" for j in range(n))
-    lines += ["Table 1 (this run)", head]
+    how = "continuous" if first.sample_time is None else \
+        f"sampled at H = {first.sample_time:g} s, {first.samples.stats.get('law', '')}, plant " \
+        f"{first.samples.stats.get('integrator', '')}; metrics over every controller sample"
+    lines += [f"Table 1 (this run: {how})", head]
     unc = results.get("uncompensated")
     for s, r in results.items():
         if r.metrics is None:

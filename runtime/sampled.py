@@ -1,0 +1,380 @@
+"""Sampled-data runs: the discrete controller at t_k = kH in closed loop with the continuous plant.
+
+At every sample t_k = k·H (k = 0 … N, N = horizon/H):
+
+1. the controller reads the plant's q(t_k), dq(t_k) (the measurement; ideal here),
+2. computes τ_k and advances Θ̂ by the exact zero-order-hold update (:mod:`armgen.runtime.sampled_law`: the
+   CasADi law, or the exported C itself, double or float),
+3. τ_k is held over [t_k, t_{k+1}) while the plant — friction and disturbance as in the continuous run — is
+   integrated to t_{k+1} (:mod:`armgen.runtime.plant_step`: Radau IIA compiled, or CVODES restarted at each
+   torque jump, the reference).
+
+The loop over samples runs inside CasADi: one MX Function per chunk of samples (``mapaccum`` of the body
+above), so no Python runs between the samples of a chunk. With the Radau plant step, a chunk in which a
+Newton iteration did not converge to the study's tolerances, or any value is not finite, or the exported
+step returned an error, is recomputed sample by sample with CVODES; CVODES then decides. A run that fails
+(CVODES fails, a state or torque is not finite, the exported step returns an error) keeps every sample reached
+and names the time (:class:`SampledRun`).
+
+Metrics (:func:`sampled_result`): peak, RMS and total variation of τ over every controller sample τ_k (the
+output grid would hide a torque flipping every sample), E_p and E_v from the true plant state at every t_k in
+the window. The CSV and figure keep the study's output step dt (every dt/H-th sample).
+
+Hooks for a measurement model and a computation delay (issue 13) are marked in :func:`loop_body`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import re
+import sys
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from armgen.derive.closed_loop import parameter_layout, plant_robot, robot_functions, sinusoid_expressions
+from armgen.derive.controllers import controller_layout, controller_of
+from armgen.derive.errors import InputError
+from armgen.derive.study import MAX_VALUES, PLANT_INTEGRATORS, PRECISIONS, Study, check_sample_time
+
+from .plant_step import CvodesStep, compiled_radau_step, substeps
+from .sampled_law import Law, casadi_law, exported_law, law_coefficients
+from .simulate import Trajectory, reached_line
+
+CHUNK = 1000            # samples per CasADi call, a power of 10 (a bad chunk is recomputed sample by sample)
+Y_FIELDS = 3            # per sample after q, dq, tau: ‖Θ̂_k‖, the law's return code, the Radau residual
+
+
+@dataclass(frozen=True)
+class SamplingChoice:
+    """How a run samples: ``sample_time`` (s; None = continuous), the controller's precision, the plant
+    integrator and whether the exported C runs (always for float)."""
+
+    sample_time: float | None
+    precision: str = "double"
+    integrator: str = "radau"
+    exported: bool = False
+
+    @property
+    def continuous(self) -> bool:
+        return self.sample_time is None
+
+    def as_settings(self) -> dict:
+        """The ``settings`` entries of table1.json: sample_time (null when continuous), precision, integrator."""
+        return {"sample_time": self.sample_time, "precision": self.precision,
+                "plant_integrator": None if self.continuous else self.integrator,
+                "controller_code": None if self.continuous else ("exported C" if self.exported else "CasADi")}
+
+
+def sampling_choice(study: Study, *, sample_time: float | None = None, continuous: bool = False,
+                    precision: str | None = None, integrator: str | None = None,
+                    default_sample_time: float | None = None) -> SamplingChoice:
+    """Resolve a run's sampling: each setting from the command line (the arguments), else the study's
+    ``[sampling]``, else continuous (``default_sample_time`` for export, 0.001 s) and double.
+
+    Raises :class:`InputError` naming ``--sample-time`` / ``--precision`` / ``--plant-integrator`` for a bad value
+    (H ≤ 0, NaN, inf, H > period/10, H not dividing the output step) or for ``--sample-time`` together with
+    ``--continuous``."""
+    if continuous and sample_time is not None:
+        raise InputError("give either --sample-time or --continuous, not both", field="--sample-time")
+    if precision is not None and precision not in PRECISIONS:
+        raise InputError(f"must be one of {', '.join(PRECISIONS)} (got {precision!r})", field="--precision")
+    if integrator is not None and integrator not in PLANT_INTEGRATORS:
+        raise InputError(f"must be one of {', '.join(PLANT_INTEGRATORS)} (got {integrator!r})",
+                         field="--plant-integrator")
+    sm = study.sampling
+    prec = precision or sm.precision
+    if continuous:
+        h = None
+    elif sample_time is not None:
+        h = check_sample_time(study, sample_time, "--sample-time")
+    else:
+        h = sm.sample_time if sm.sample_time is not None else default_sample_time
+    if h is None and precision == "float":
+        raise InputError("float precision runs the exported C, which is sampled: give --sample-time", field="--precision")
+    return SamplingChoice(h, prec if h is not None else "double", integrator or sm.integrator, prec == "float")
+
+
+@dataclass
+class SampledRun:
+    """Samples of a sampled run, one row per t_k reached (arrays (samples, joints)); ``complete`` is false
+    when it failed at ``t_fail`` (the last sample kept, s) for ``error``."""
+
+    scheme: str
+    t: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    tau: np.ndarray
+    theta_norm: np.ndarray
+    wall_time: float
+    stats: dict = field(default_factory=dict)
+    complete: bool = True
+    error: str | None = None
+    t_fail: float | None = None
+
+
+class SampledLoop:
+    """One scheme's sampled loop: the law, the plant steps, the parameter vector ``p`` (the continuous
+    closed loop's layout: plant parameters, controller parameters, ``disturbance_scale``), Θ̂(0), q(0), dq(0)."""
+
+    def __init__(self, study: Study, scheme: str, sample_time: float, *, precision: str = "double",
+                 integrator: str = "radau", exported: bool = False, law: Law | None = None, compiled: bool = True,
+                 max_steps: int = 100000, quiet: bool = True):
+        self.study, self.scheme, self.sample_time = study, scheme, float(sample_time)
+        self.controller = controller_of(scheme)
+        self.integrator, self.max_steps, self.quiet, self.compiled = integrator, max_steps, quiet, compiled
+        self.layout, self.p_value = parameter_layout(study, scheme)
+        if law is None:
+            law = exported_law(study, scheme, precision, sample_time, quiet=quiet) if exported or precision == "float" \
+                else casadi_law(study, scheme, compiled=compiled, quiet=quiet)
+        self.law = law
+        self.n, self.n_theta = study.n, law.n_theta
+        theta0 = study.theta0 if self.n_theta else np.zeros(0)
+        self.x0 = np.concatenate([study.q0, study.dq0, theta0])
+        n_plant = len(robot_functions(plant_robot(study, scheme)).params.names)
+        n_ctrl = controller_layout(study, robot_functions(study.model)).size
+        self._pp, self._pc = slice(0, n_plant), slice(n_plant, n_plant + n_ctrl)
+        self._steps: dict[str, object] = {}
+        self._chunks: dict[tuple[str, int], ca.Function] = {}
+
+    @property
+    def name(self) -> str:
+        return f"{self.study.name}_{self.scheme}_sampled"
+
+    def step(self, kind: str):
+        """The plant step ``kind`` (``radau``, ``cvodes``, or ``hold``: the state unchanged), built on first use."""
+        if kind not in self._steps:
+            if kind == "hold":   # no plant: the controller's part of a sample alone
+                self._steps[kind] = lambda q, dq, tau, tk, h, pp, sd, tol: (ca.vertcat(q, dq), ca.MX(0))
+            elif kind == "radau":
+                self._steps[kind] = compiled_radau_step(self.study, self.scheme, substeps(self.sample_time),
+                                                        quiet=self.quiet)
+            else:
+                self._steps[kind] = CvodesStep(self.study, self.scheme, compiled=self.compiled, max_steps=self.max_steps,
+                                               quiet=self.quiet)
+        return self._steps[kind]
+
+    def chunk(self, kind: str, K: int) -> ca.Function:
+        """``chunk(x_k0, k0, p, hk)`` → (x_{k0+K}, Y): K = 10^j samples from k0 with the plant step ``kind``; Y has
+        one column per sample (:func:`loop_body`); ``hk`` = [H, e^{−λH}, φ, rtol, atol].
+
+        Built as nested ``mapaccum`` s of 10 (CasADi's ``mapaccum(1000)`` takes ~1 s to construct; ten of ten of
+        ten, 10 ms), every level kept."""
+        key = (kind, K)
+        if key not in self._chunks:
+            f, size = loop_body(self, self.step(kind)), 1
+            self._chunks[(kind, 1)] = f
+            while size < K:
+                acc = f.mapaccum(f"{self.name}_{kind}_acc{size * 10}", 10, [0], [0])
+                x, k0 = ca.MX.sym("x", f.numel_in(0)), ca.MX.sym("k0")
+                p, hk = ca.MX.sym("p", f.numel_in(2)), ca.MX.sym("hk", f.numel_in(3))
+                X, Y = acc(x, k0 + ca.DM(np.arange(10) * size).T, p, hk)
+                size *= 10
+                f = ca.Function(f"{self.name}_{kind}_chunk{size}", [x, k0, p, hk], [X[:, -1], Y],
+                                ["x", "k0", "p", "hk"], ["x_end", "Y"])
+                self._chunks[(kind, size)] = f
+            if key not in self._chunks:
+                raise ValueError(f"chunk sizes are powers of 10 (got {K})")
+        return self._chunks[key]
+
+    def hk(self, p: np.ndarray) -> np.ndarray:
+        """[H, e^{−λH}, φ, rtol, atol] for the parameter vector ``p`` (λ read from it)."""
+        lam = float(p[self.layout.slice("lambda")][0])
+        return np.array([self.sample_time, *law_coefficients(lam, self.sample_time), self.study.rtol, self.study.atol])
+
+
+def loop_body(loop: SampledLoop, plant_step) -> ca.Function:
+    """``body(x_k, k, p, hk)`` → (x_{k+1}, y_k) of one sample (also the chunk of one sample); x = [q; dq; Θ̂],
+    y_k = [q(t_k); dq(t_k); τ_k; ‖Θ̂_k‖; rc; Radau residual]."""
+    study, n, M = loop.study, loop.n, loop.n_theta
+    x, k = ca.MX.sym("x", 2 * n + M), ca.MX.sym("k")
+    p, hk = ca.MX.sym("p", loop.p_value.size), ca.MX.sym("hk", 5)
+    h = hk[0]
+    t = k * h
+    q, dq, theta = x[:n], x[n:2 * n], x[2 * n:]
+    q_d, dq_d, ddq_d = sinusoid_expressions(study.trajectory, t)
+    # What the controller reads at t_k. A measurement model (encoder quantisation, noise, differenced
+    # velocity; issue 13) replaces these two lines: q_meas, dq_meas from the true q, dq (and k for a seed).
+    q_meas, dq_meas = q, dq
+    tau, theta_next, rc = loop.law(t, q_meas, dq_meas, q_d, dq_d, ddq_d, theta, p[loop._pc], hk[1:3])
+    # The torque held over [t_k, t_{k+1}): τ_k. A one-sample computation delay applies τ_{k-1} here instead
+    # (τ_k then joins the state x, applied from t_{k+1}).
+    tau_applied = tau
+    x_next, residual = plant_step(q, dq, tau_applied, t, h, p[loop._pp], p[-1], hk[3:5])
+    y = ca.vertcat(q, dq, tau, ca.norm_2(theta) if M else ca.MX(0), rc, residual)
+    return ca.Function(f"{loop.name}_body", [x, k, p, hk], [ca.vertcat(x_next, theta_next), y],
+                       ["x", "k", "p", "hk"], ["x_next", "y"])
+
+
+def _first_bad(Y: np.ndarray, n: int, tol_residual: bool) -> int | None:
+    """Index of the first sample (row of Y) that is not finite, has a return code, or (Radau) a residual > 1."""
+    bad = ~np.all(np.isfinite(Y[:, :3 * n + 1]), axis=1) | (Y[:, 3 * n + 1] != 0)
+    if tol_residual:
+        bad |= ~(Y[:, 3 * n + 2] <= 1.0)
+    idx = np.flatnonzero(bad)
+    return int(idx[0]) if idx.size else None
+
+
+def _why(y: np.ndarray, n: int, t: float) -> str:
+    """Why sample row ``y`` at ``t`` ends the run."""
+    rc = y[3 * n + 1]
+    if not np.all(np.isfinite(y[:2 * n])):
+        what = "the plant state is not finite"
+    elif rc == 1:
+        what = "the exported step returned ERR_INPUT (a non-finite input)"
+    elif rc == 2 or not np.all(np.isfinite(y[2 * n:3 * n])):
+        what = "the controller's torque is not finite" + (" (the exported step returned ERR_OUTPUT)" if rc == 2 else "")
+    else:
+        what = "the sample failed"
+    return _diverged(t, f"{what} at t = {t:.6g} s")
+
+
+def _diverged(t: float, detail: str) -> str:
+    """The error of a sampled run that failed after reaching t (s)."""
+    return f"the sampled loop diverged at t = {t:.6g} s: {detail}"
+
+
+def run_sampled(loop: SampledLoop, horizon: float, *, p: np.ndarray | None = None, progress: bool = False,
+                chunk: int = CHUNK) -> SampledRun:
+    """Run ``loop`` from t = 0 to ``horizon`` (s): samples k = 0 … N, N = round(horizon/H) (τ_N is computed,
+    the plant is not advanced past the horizon). ``p`` replaces the study's parameter vector (a sweep point).
+    Never raises for a failing loop: the :class:`SampledRun` keeps the samples reached and names the time."""
+    H, n = loop.sample_time, loop.n
+    N = int(round(horizon / H))
+    if not (np.isfinite(horizon) and N >= 1):
+        raise InputError(f"must be at least one sample time H = {H:g} s (got {horizon})", field="horizon")
+    p = np.asarray(loop.p_value if p is None else p, dtype=float)
+    if not np.all(np.isfinite(p)):
+        raise InputError("must be finite", field="p")
+    hk = loop.hk(p)
+    S = N + 1
+    if S * (9 * n + Y_FIELDS) > MAX_VALUES:   # Y, and the samples' q, dq, q_d, dq_d, ddq_d, tau
+        raise InputError(f"{S:.3g} samples of H = {H:g} s over {horizon:g} s would keep {S * (9 * n + Y_FIELDS):.3g} "
+                         f"numbers in memory, above {MAX_VALUES:g}: choose a shorter horizon or a longer H",
+                         field="horizon")
+    Y = np.full((S, 3 * n + Y_FIELDS), np.nan)
+    x = np.asarray(loop.x0, dtype=float)
+    pd, hkd = ca.DM(p), ca.DM(hk)
+    fast = loop.integrator == "radau"
+    stats = {"samples": 0, "fallback_chunks": 0, "integrator": loop.integrator, "law": loop.law.label}
+    error, t_fail = None, None
+    start = time.perf_counter()
+    tty = progress and sys.stderr.isatty()
+    if progress:
+        print(("\r" if tty else "") + f"  {loop.scheme}: sampling {N * H:.2f} s at H = {H:g} s "
+              f"({loop.law.label}, {loop.integrator}) ...", end="" if tty else "\n", file=sys.stderr, flush=True)
+    k = 0
+    while k < S:
+        K = chunk
+        while K > S - k:   # the largest power of 10 that fits (1000s, then 100s, 10s, 1s)
+            K //= 10
+        bad = 0
+        try:
+            with _casadi_quiet():
+                xe, Yc = loop.chunk(loop.integrator, K)(x, k, pd, hkd)
+            Yc = np.asarray(Yc).T
+            bad = _first_bad(Yc, n, fast)
+        except RuntimeError:   # CVODES failed inside the chunk: find the sample below
+            Yc = None
+        if Yc is not None and bad is None:
+            Y[k:k + K] = Yc
+            x = np.asarray(xe).ravel()
+            k += K
+            continue
+        stats["fallback_chunks"] += 1
+        x, k, error = _one_by_one(loop, x, k, K, pd, hkd, Y)
+        if error is not None:
+            break
+    kept = k   # rows [0, k) are good
+    wall = time.perf_counter() - start
+    t = np.arange(S) * H
+    if error is not None:
+        t_fail = float(t[kept - 1]) if kept else 0.0
+    stats["samples"] = kept
+    if progress:
+        print(("\r" if tty else "") + reached_line(loop.scheme, (kept - 1) * H if kept else 0.0, N * H, wall)
+              + (f"  FAILED: {error}" if error else ""), file=sys.stderr)
+    Y = Y[:kept]
+    return SampledRun(loop.scheme, t[:kept], Y[:, :n], Y[:, n:2 * n], Y[:, 2 * n:3 * n], Y[:, 3 * n], wall, stats,
+                      error is None, error, t_fail)
+
+
+def _one_by_one(loop: SampledLoop, x, k, K, pd, hkd, Y) -> tuple[np.ndarray, int, str | None]:
+    """Recompute samples k … k+K−1 one at a time with CVODES (the reference), writing rows of ``Y``; stop at the
+    first failure. Returns (state, next sample, error or None)."""
+    n, H = loop.n, loop.sample_time
+    one = loop.chunk("cvodes", 1)
+    for j in range(k, k + K):
+        try:
+            with _casadi_quiet():
+                xe, yj = one(x, j, pd, hkd)
+        except RuntimeError as exc:
+            code = re.search(r"CV_[A-Z_]+", str(exc))
+            _, yj = loop.chunk("hold", 1)(x, j, pd, hkd)   # sample j was reached: keep q_j, dq_j and τ_j
+            yj = np.asarray(yj).ravel()
+            if _first_bad(yj[None, :], n, False) is not None:
+                return x, j, _why(yj, n, j * H)
+            Y[j] = yj
+            tau = ", ".join(f"{v:.3g}" for v in yj[2 * n:3 * n])
+            return x, j + 1, _diverged(j * H, f"the plant cannot be integrated over [{j * H:.6g}, {(j + 1) * H:.6g}] s "
+                                              f"under the held torque ({tau}) N m (CVODES: "
+                                              f"{code.group(0) if code else str(exc).strip().splitlines()[-1]})")
+        yj = np.asarray(yj).ravel()
+        if _first_bad(yj[None, :], n, False) is not None:
+            return x, j, _why(yj, n, j * H)
+        Y[j] = yj
+        x = np.asarray(xe).ravel()
+    return x, k + K, None
+
+
+@contextlib.contextmanager
+def _casadi_quiet():
+    """Hold back what CasADi prints during a call: when a Function called inside an MX Function fails, CasADi
+    prints all its inputs (thousands of numbers for Θ̂) before raising; the error itself is reported by the
+    caller. Text printed meanwhile (also by other threads) is passed on when the call succeeds."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        yield   # an exception leaves here: the dump is dropped
+    sys.stdout.write(out.getvalue())
+    sys.stderr.write(err.getvalue())
+
+
+def compensation_function(study: Study) -> ca.Function:
+    """``u(q, dq, q_d, dq_d, ddq_d, tau, pc)`` → the compensation u (rad/s²) that the law's τ holds:
+    u = D̂(q)⁻¹(τ − Ĉ(q, dq) dq − Ĝ(q)) − (ddq_d + Kv de + Kp e) (0 for computed torque alone)."""
+    n = study.n
+    model = robot_functions(study.model)
+    lay = controller_layout(study, model)
+    q, dq, q_d, dq_d, ddq_d, tau = (ca.MX.sym(nm, n) for nm in ("q", "dq", "q_d", "dq_d", "ddq_d", "tau"))
+    pc = ca.MX.sym("pc", lay.size)
+    pm = ca.vertcat(*[pc[lay.slice(f"model.{nm}")] for nm in model.params.names]) if model.params.names \
+        else ca.MX(0, 1)
+    H = ca.mtimes(model["coriolis_p"](q, dq, pm), dq) + model["gravity_p"](q, pm)
+    v = ddq_d + pc[lay.slice("Kv")] * (dq_d - dq) + pc[lay.slice("Kp")] * (q_d - q)
+    u = ca.solve(model["mass_p"](q, pm), tau - H) - v
+    return ca.Function("compensation", [q, dq, q_d, dq_d, ddq_d, tau, pc], [u])
+
+
+def sampled_trajectories(loop: SampledLoop, run: SampledRun, p: np.ndarray | None = None
+                         ) -> tuple[Trajectory, Trajectory]:
+    """(every sample, the output grid) of a run as :class:`Trajectory` s. The grid keeps the study's output step
+    dt (every dt/H-th sample; H divides dt) with the compensation u of :func:`compensation_function`; the
+    per-sample one has u = 0 (not computed) and is what the metrics read."""
+    study = loop.study
+    p = np.asarray(loop.p_value if p is None else p, dtype=float)
+    des = study.trajectory.values(run.t)
+    samples = Trajectory(run.scheme, run.t, run.q, run.dq, des[0].T, des[1].T, run.tau, np.zeros_like(run.tau),
+                         run.theta_norm, run.wall_time, dict(run.stats), run.complete, run.error)
+    every = int(round(study.dt / loop.sample_time))
+    idx = np.arange(0, len(run.t), every)
+    u = np.zeros((idx.size, loop.n))
+    if idx.size and loop.controller != "ctc":
+        comp = compensation_function(study).map(idx.size)
+        u = np.asarray(comp(run.q[idx].T, run.dq[idx].T, des[0][:, idx], des[1][:, idx], des[2][:, idx],
+                            run.tau[idx].T, np.asarray(p[loop._pc])[:, None])).T
+    grid = Trajectory(run.scheme, run.t[idx], run.q[idx], run.dq[idx], des[0][:, idx].T, des[1][:, idx].T,
+                      run.tau[idx], u, run.theta_norm[idx], run.wall_time, dict(run.stats), run.complete, run.error)
+    return samples, grid
