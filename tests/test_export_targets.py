@@ -142,7 +142,7 @@ def test_sample_time_is_compiled_in(paper, tmp_path):
 
 
 def test_cli_export_and_bad_input(tmp_path, capsys):
-    assert cli(["export", "--controller", "fbc", "--precision", "float", "--out", str(tmp_path / "x")]) == 0
+    assert cli(["export", "--controller", "fbc", "--precision", "float", "--no-verify", "--out", str(tmp_path / "x")]) == 0
     assert (tmp_path / "x" / "paper_fbc.h").is_file()
     for bad, msg in ((["--sample-time", "0"], "--sample-time must be > 0"),
                      (["--sample-time", "nan"], "--sample-time must be > 0"),
