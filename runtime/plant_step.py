@@ -105,10 +105,14 @@ def radau_step(study: Study, scheme: str, n_sub: int) -> ca.Function:
                        ["q", "dq", "tau", "t_k", "h", "p_plant", "s_d", "tol"], ["x_next", "residual"])
 
 
-def compiled_radau_step(study: Study, scheme: str, n_sub: int, *, quiet: bool = True) -> ca.Function:
-    """:func:`radau_step` compiled through the build cache (:func:`armgen.runtime.compiled.load_compiled`)."""
-    from .compiled import load_compiled
+def compiled_radau_step(study: Study, scheme: str, n_sub: int, *, compiled: bool = True, quiet: bool = True
+                        ) -> ca.Function:
+    """:func:`radau_step` compiled through the build cache (:func:`armgen.runtime.compiled.load_compiled`), or the
+    SX Function itself when ``compiled`` is false."""
     fn = radau_step(study, scheme, n_sub)
+    if not compiled:
+        return fn
+    from .compiled import load_compiled
     return load_compiled([fn], fn.name(), verbose=not quiet)[fn.name()]
 
 

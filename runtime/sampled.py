@@ -25,8 +25,6 @@ Hooks for a measurement model and a computation delay (issue 13) are marked in :
 
 from __future__ import annotations
 
-import contextlib
-import io
 import re
 import sys
 import time
@@ -41,6 +39,7 @@ from armgen.derive.errors import InputError
 from armgen.derive.study import MAX_VALUES, PLANT_INTEGRATORS, PRECISIONS, Study, check_sample_time
 
 from .plant_step import CvodesStep, compiled_radau_step, substeps
+from .quiet import held_output
 from .sampled_law import Law, casadi_law, exported_law, law_coefficients
 from .simulate import Trajectory, reached_line
 
@@ -151,7 +150,7 @@ class SampledLoop:
                 self._steps[kind] = lambda q, dq, tau, tk, h, pp, sd, tol: (ca.vertcat(q, dq), ca.MX(0))
             elif kind == "radau":
                 self._steps[kind] = compiled_radau_step(self.study, self.scheme, substeps(self.sample_time),
-                                                        quiet=self.quiet)
+                                                        compiled=self.compiled, quiet=self.quiet)
             else:
                 self._steps[kind] = CvodesStep(self.study, self.scheme, compiled=self.compiled, max_steps=self.max_steps,
                                                quiet=self.quiet)
@@ -273,7 +272,7 @@ def run_sampled(loop: SampledLoop, horizon: float, *, p: np.ndarray | None = Non
             K //= 10
         bad = 0
         try:
-            with _casadi_quiet():
+            with held_output():
                 xe, Yc = loop.chunk(loop.integrator, K)(x, k, pd, hkd)
             Yc = np.asarray(Yc).T
             bad = _first_bad(Yc, n, fast)
@@ -309,7 +308,7 @@ def _one_by_one(loop: SampledLoop, x, k, K, pd, hkd, Y) -> tuple[np.ndarray, int
     one = loop.chunk("cvodes", 1)
     for j in range(k, k + K):
         try:
-            with _casadi_quiet():
+            with held_output():
                 xe, yj = one(x, j, pd, hkd)
         except RuntimeError as exc:
             code = re.search(r"CV_[A-Z_]+", str(exc))
@@ -329,17 +328,6 @@ def _one_by_one(loop: SampledLoop, x, k, K, pd, hkd, Y) -> tuple[np.ndarray, int
         x = np.asarray(xe).ravel()
     return x, k + K, None
 
-
-@contextlib.contextmanager
-def _casadi_quiet():
-    """Hold back what CasADi prints during a call: when a Function called inside an MX Function fails, CasADi
-    prints all its inputs (thousands of numbers for Θ̂) before raising; the error itself is reported by the
-    caller. Text printed meanwhile (also by other threads) is passed on when the call succeeds."""
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        yield   # an exception leaves here: the dump is dropped
-    sys.stdout.write(out.getvalue())
-    sys.stderr.write(err.getvalue())
 
 
 def compensation_function(study: Study) -> ca.Function:
