@@ -38,7 +38,7 @@ from .sweep_params import point_parameters
 # ----------------------------------------------------------------------------------------------
 # worker side
 
-_LOOPS: dict[tuple[str, str], tuple] = {}   # (fingerprint, scheme) -> (closed loop, rhs, out): one build per process
+_LOOPS: dict[tuple, object] = {}   # (fingerprint, scheme[, H, max_steps]) -> closed loop (cl, rhs, out) or sampled loop
 
 
 
@@ -57,16 +57,55 @@ def loop_functions(study: Study, fingerprint: str, scheme: str) -> tuple:
     return cl, rhs, out, True
 
 
+def sampled_loop(study: Study, fingerprint: str, scheme: str, sample_time: float, max_steps: int) -> tuple:
+    """The sampled loop (:class:`armgen.runtime.sampled.SampledLoop`, the CasADi law) of ``scheme`` at
+    ``sample_time`` s with the study's plant integrator, built once per worker process; returns ``(loop, built)``."""
+    key = (fingerprint, scheme, float(sample_time), max_steps)
+    if key in _LOOPS:
+        return _LOOPS[key], False
+    from .sampled import SampledLoop
+    _LOOPS[key] = SampledLoop(study, scheme, sample_time, integrator=study.sampling.integrator, max_steps=max_steps,
+                              quiet=True)
+    return _LOOPS[key], True
+
+
+def _sampled_metrics(study: Study, settings: dict, loop, values: dict, p) -> tuple[dict, int]:
+    """A sampled run's metrics (every controller sample over the sweep's window) and its sample count; raises
+    IntegrationError when the loop diverges. With the study's precision float the point runs its own exported
+    C (its design compiled in; built through the cache)."""
+    from .metrics import compute_metrics
+    from .sampled import SampledLoop, run_sampled, sampled_trajectories
+    if study.sampling.precision == "float":
+        from .sampled_law import exported_law
+        from .sweep_params import design_of
+        d = design_of(study, values)
+        point = study.with_design(Q=d["Q"], R=d["R"], epsilon=d["epsilon"], epsilon_tanh=d["epsilon_tanh"],
+                                  lam=d["lam"], L=d["L"], Kp=d["Kp"], Kv=d["Kv"])
+        loop = SampledLoop(study, loop.scheme, loop.sample_time, integrator=loop.integrator, max_steps=loop.max_steps,
+                           law=exported_law(point, loop.scheme, "float", loop.sample_time))
+    res = run_sampled(loop, settings["horizon"], p=p)
+    if res.error is not None:
+        raise IntegrationError(res.error, t_fail=res.t_fail)
+    samples, _ = sampled_trajectories(loop, res, p)
+    return compute_metrics(samples, tuple(settings["window"]), loop.sample_time).as_dict(), int(res.stats["samples"])
+
+
 def _worker_name() -> str:
     return f"{socket.gethostname()}:{os.getpid()}"
 
 
 def run_one(study: Study, settings: dict, run: Run) -> dict:
-    """Simulate one run and return its result row (never raises for a failing run)."""
+    """Simulate one run, continuous or sampled (a ``sample_time`` axis, or the study's ``[sampling]``), and return
+    its result row (never raises for a failing run)."""
     n = study.n
     values = dict(run.values)
+    H = values.get("sample_time", settings.get("sample_time"))
+    max_steps = int(values.get("max_steps", settings["max_steps"]))
     t0 = time.perf_counter()
-    cl, rhs, out, built = loop_functions(study, settings["fingerprint"], run.scheme)
+    if H is None:
+        loop, rhs, out, built = loop_functions(study, settings["fingerprint"], run.scheme)
+    else:
+        loop, built = sampled_loop(study, settings["fingerprint"], run.scheme, H, max_steps)
     t_build = time.perf_counter() - t0
     row = {"run_id": run.run_id, "point": run.point, "scheme": run.scheme, "role": run.role,
            "reference_id": run.reference_id, "status": "ok", "error": None, "t_fail": math.nan,
@@ -77,14 +116,16 @@ def run_one(study: Study, settings: dict, run: Run) -> dict:
     metrics = {"Ep": nan, "Ev": nan, "peak_tau": nan, "rms_tau": nan, "tv_tau": nan}
     t1, c1 = time.perf_counter(), time.process_time()
     try:
-        p = point_parameters(study, cl, values)
-        max_steps = int(values.get("max_steps", settings["max_steps"]))
-        from .metrics import compute_metrics
-        from .simulate import simulate
-        tr = simulate(cl, settings["horizon"], study.dt, rhs=rhs, out=out, p=p, rtol=study.rtol, atol=study.atol,
-                      max_steps=max_steps)
-        metrics = compute_metrics(tr, tuple(settings["window"]), study.dt).as_dict()
-        row["steps"] = int(tr.stats.get("steps", 0))
+        p = point_parameters(study, loop, values)   # a closed loop and a sampled loop share the layout of p
+        if H is not None:
+            metrics, row["steps"] = _sampled_metrics(study, settings, loop, values, p)
+        else:
+            from .metrics import compute_metrics
+            from .simulate import simulate
+            tr = simulate(loop, settings["horizon"], study.dt, rhs=rhs, out=out, p=p, rtol=study.rtol,
+                          atol=study.atol, max_steps=max_steps)
+            metrics = compute_metrics(tr, tuple(settings["window"]), study.dt).as_dict()
+            row["steps"] = int(tr.stats.get("steps", 0))
     except InputError as exc:
         row.update(status="rejected", error=str(exc))
     except IntegrationError as exc:
@@ -262,7 +303,7 @@ class SweepOutcome:
 def settings_of(sw: Sweep) -> dict:
     """What a worker needs beside the study."""
     return {"fingerprint": sw.fingerprint, "horizon": sw.horizon, "window": list(sw.window),
-            "max_steps": sw.max_steps}
+            "max_steps": sw.max_steps, "sample_time": sw.study.sampling.sample_time}
 
 
 def pending_runs(sw: Sweep, out_dir: Path) -> tuple[list[Run], set[str]]:
@@ -322,6 +363,7 @@ def manifest(sw: Sweep) -> dict:
     return {"source": sw.source, "study": sw.study.source, "fingerprint": sw.fingerprint,
             "schemes": list(sw.schemes), "reference": sw.reference, "horizon": sw.horizon,
             "window": list(sw.window), "max_steps": sw.max_steps, "batch": sw.batch,
+            "sample_time": sw.study.sampling.sample_time, "precision": sw.study.sampling.precision,
             "grid": [{"name": a.name, "values": list(a.values)} for a in sw.grid],
             "random": ({"method": sw.random_method, "count": sw.random_count, "seed": sw.seed,
                         "axes": [{"name": a.name, "from": a.low, "to": a.high, "log": a.log} for a in sw.random_axes]}

@@ -10,7 +10,9 @@ import numpy as np
 
 from armgen.derive.study import field_error, table_field
 
-DESIGN_AXES = ("Q", "Q_scale", "R", "epsilon", "epsilon_tanh", "lambda", "L", "Kp", "Kv", "smoothing", "max_steps")
+DESIGN_AXES = ("Q", "Q_scale", "R", "epsilon", "epsilon_tanh", "lambda", "L", "Kp", "Kv", "smoothing", "max_steps",
+               "sample_time")
+GRID_ONLY = ("max_steps", "sample_time")   # axes without a meaningful continuous range
 PLANT_FIELDS = {"mass": ("mass",), "length": ("a",), "a": ("a",), "viscous": ("viscous",),
                 "coulomb": ("coulomb",), "friction": ("viscous", "coulomb")}
 
@@ -128,8 +130,8 @@ def parse_random_axis(d, i, n, file) -> list[Axis]:
     d = _check_table(d, fld, {"name", "spread", "from", "to", "scale"}, file, required=("name",))
     name = d["name"]
     kind = _axis_kind(name, n, file, f"{fld}.name")
-    if name == "max_steps":
-        raise field_error("max_steps can only be a grid axis", file, f"{fld}.name")
+    if name in GRID_ONLY:
+        raise field_error(f"{name} can only be a grid axis", file, f"{fld}.name")
     scale = d.get("scale", "linear")
     if scale not in ("linear", "log"):
         raise field_error(f"must be 'linear' or 'log' (got {scale!r})", file, f"{fld}.scale")

@@ -43,8 +43,9 @@ Axes (``name``). Design constants, absolute values: ``Q`` (Q = value·I), ``Q_sc
 × value), ``R`` (value·I), ``epsilon`` (eq. 21 ε; also the tanh's ε unless ``epsilon_tanh`` is an axis
 or the study sets them apart), ``epsilon_tanh``, ``lambda`` (1/s), ``L`` (value·I), ``Kp``, ``Kv``
 (value on every joint), ``smoothing`` (the plant's Coulomb smoothing, rad/s, every link), ``max_steps``
-(CVODES step limit, integer). Plant uncertainty, factors on the study's plant: ``plant.mass``,
-``plant.length`` (DH ``a``), ``plant.viscous``, ``plant.coulomb``, ``plant.friction`` (viscous and
+(CVODES step limit, integer), ``sample_time`` (s: sampled-data runs at each value, grid only; without it a
+sweep runs sampled when its study's ``[sampling]`` sets a sample time, :mod:`armgen.runtime.sampled`).
+Plant uncertainty, factors on the study's plant: ``plant.mass``, ``plant.length`` (DH ``a``), ``plant.viscous``, ``plant.coulomb``, ``plant.friction`` (viscous and
 coulomb together), or one link's ``plant.link<i>.<field>``; ``disturbance`` (factor on d(t)). A grid
 axis ``plant.<field>`` scales every link by the same factor; a random one samples each link
 independently (columns ``plant.link<i>.<field>``). Random axes take ``spread = s`` (factor in
@@ -63,7 +64,7 @@ from pathlib import Path
 
 from armgen.derive.errors import InputError
 from armgen.derive.files import read_toml
-from armgen.derive.study import ADAPTIVE, SCHEMES, Study, field_error, load_study, schemes_field
+from armgen.derive.study import ADAPTIVE, SCHEMES, Study, check_sample_time, field_error, load_study, schemes_field
 
 from .sweep_axes import (Axis, _check_table, count_field, number_field, parse_grid_axis, parse_random_axis,
                          plant_blocks, sample_points)
@@ -187,6 +188,10 @@ def load_sweep(path: str | Path) -> Sweep:
     if not isinstance(grid_raw, list):
         raise field_error("must be a list of axes { name, grid, from, to, count } or { name, values }", file, "grid")
     grid = tuple(parse_grid_axis(d, i, n, file) for i, d in enumerate(grid_raw))
+    for i, a in enumerate(grid):
+        if a.name == "sample_time":   # sampled runs at each value (s): checked against the study's timing
+            for v in a.values:
+                check_sample_time(study, v, f"grid[{i}].values", file)
 
     rnd = data.get("random")
     random_axes: list[Axis] = []
