@@ -330,20 +330,20 @@ def _one_by_one(loop: SampledLoop, x, k, K, pd, hkd, Y) -> tuple[np.ndarray, int
 
 
 
-def compensation_function(study: Study) -> ca.Function:
-    """``u(q, dq, q_d, dq_d, ddq_d, tau, pc)`` → the compensation u (rad/s²) that the law's τ holds:
-    u = D̂(q)⁻¹(τ − Ĉ(q, dq) dq − Ĝ(q)) − (ddq_d + Kv de + Kp e) (0 for computed torque alone)."""
+def compensation_function(study: Study, pc: np.ndarray) -> ca.Function:
+    """``u(q, dq, q_d, dq_d, ddq_d, tau)`` → the compensation u (rad/s²) that the law's τ holds, for the
+    controller parameters ``pc``: u = D̂(q)⁻¹(τ − Ĉ(q, dq) dq − Ĝ(q)) − (ddq_d + Kv de + Kp e) (SX)."""
     n = study.n
     model = robot_functions(study.model)
     lay = controller_layout(study, model)
-    q, dq, q_d, dq_d, ddq_d, tau = (ca.MX.sym(nm, n) for nm in ("q", "dq", "q_d", "dq_d", "ddq_d", "tau"))
-    pc = ca.MX.sym("pc", lay.size)
-    pm = ca.vertcat(*[pc[lay.slice(f"model.{nm}")] for nm in model.params.names]) if model.params.names \
-        else ca.MX(0, 1)
+    q, dq, q_d, dq_d, ddq_d, tau = (ca.SX.sym(nm, n) for nm in ("q", "dq", "q_d", "dq_d", "ddq_d", "tau"))
+    pc = np.asarray(pc, dtype=float)
+    pm = ca.DM([pc[lay.slice(f"model.{nm}")][0] for nm in model.params.names]) if model.params.names \
+        else ca.DM(0, 1)
     H = ca.mtimes(model["coriolis_p"](q, dq, pm), dq) + model["gravity_p"](q, pm)
-    v = ddq_d + pc[lay.slice("Kv")] * (dq_d - dq) + pc[lay.slice("Kp")] * (q_d - q)
+    v = ddq_d + ca.DM(pc[lay.slice("Kv")]) * (dq_d - dq) + ca.DM(pc[lay.slice("Kp")]) * (q_d - q)
     u = ca.solve(model["mass_p"](q, pm), tau - H) - v
-    return ca.Function("compensation", [q, dq, q_d, dq_d, ddq_d, tau, pc], [u])
+    return ca.Function("compensation", [q, dq, q_d, dq_d, ddq_d, tau], [u])
 
 
 def sampled_trajectories(loop: SampledLoop, run: SampledRun, p: np.ndarray | None = None
@@ -360,9 +360,9 @@ def sampled_trajectories(loop: SampledLoop, run: SampledRun, p: np.ndarray | Non
     idx = np.arange(0, len(run.t), every)
     u = np.zeros((idx.size, loop.n))
     if idx.size and loop.controller != "ctc":
-        comp = compensation_function(study).map(idx.size)
+        comp = compensation_function(study, p[loop._pc]).map(idx.size)
         u = np.asarray(comp(run.q[idx].T, run.dq[idx].T, des[0][:, idx], des[1][:, idx], des[2][:, idx],
-                            run.tau[idx].T, np.asarray(p[loop._pc])[:, None])).T
+                            run.tau[idx].T)).T
     grid = Trajectory(run.scheme, run.t[idx], run.q[idx], run.dq[idx], des[0][:, idx].T, des[1][:, idx].T,
                       run.tau[idx], u, run.theta_norm[idx], run.wall_time, dict(run.stats), run.complete, run.error)
     return samples, grid
