@@ -6,7 +6,6 @@ See :mod:`armgen.derive.export` for the law, its discretisation and the generate
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 from armgen.derive.controllers import CONTROLLERS
@@ -62,14 +61,9 @@ def run(args) -> int:
     """Export and verify; print the folder, the files, the library size and the verification table.
     Exit 1 when the verification failed, 0 otherwise."""
     h = None if args.sample_time is None else _seconds(args.sample_time, "--sample-time")
-    if h is not None and not (math.isfinite(h) and h > 0):
-        raise InputError(f"--sample-time must be > 0 and finite (got {args.sample_time})")
     horizon = None if args.verify_horizon is None else _seconds(args.verify_horizon, "--verify-horizon")
     study = load_study(args.study, strict=args.strict)
-    if h is not None and h > study.period / 10:
-        raise InputError(f"--sample-time must be at most a tenth of the trajectory period "
-                         f"({study.period / 10:g} s; got {h:g})")
-    h, precision = export_sampling(study, h, args.precision)
+    h, precision = export_sampling(study, h, args.precision)   # render_export checks h
     outcome = export_verified(study, args.controller, Path(args.out), precision=precision, sample_time=h,
                               verify=not args.no_verify, horizon=horizon, force=args.force, progress=not args.quiet)
     v = outcome.verification

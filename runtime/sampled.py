@@ -16,7 +16,7 @@ step returned an error, is recomputed sample by sample with CVODES; CVODES then 
 (CVODES fails, a state or torque is not finite, the exported step returns an error) keeps every sample reached
 and names the time (:class:`SampledRun`).
 
-Metrics (:func:`sampled_result`): peak, RMS and total variation of τ over every controller sample τ_k (the
+Metrics (:func:`armgen.runtime.study_run.integrate_sampled`): peak, RMS and total variation of τ over every controller sample τ_k (the
 output grid would hide a torque flipping every sample), E_p and E_v from the true plant state at every t_k in
 the window. The CSV and figure keep the study's output step dt (every dt/H-th sample).
 
@@ -41,7 +41,7 @@ from armgen.derive.study import MAX_VALUES, PLANT_INTEGRATORS, PRECISIONS, Study
 from .plant_step import CvodesStep, compiled_radau_step, substeps
 from .quiet import held_output
 from .sampled_law import Law, casadi_law, exported_law, law_coefficients
-from .simulate import Trajectory, reached_line
+from .simulate import Trajectory, interrupts_noticed, reached_line
 
 CHUNK = 1000            # samples per CasADi call, a power of 10 (a bad chunk is recomputed sample by sample)
 Y_FIELDS = 3            # per sample after q, dq, tau: ‖Θ̂_k‖, the law's return code, the Radau residual
@@ -94,7 +94,8 @@ def sampling_choice(study: Study, *, sample_time: float | None = None, continuou
         h = sm.sample_time if sm.sample_time is not None else default_sample_time
     if h is None and precision == "float":
         raise InputError("float precision runs the exported C, which is sampled: give --sample-time", field="--precision")
-    return SamplingChoice(h, prec if h is not None else "double", integrator or sm.integrator, prec == "float")
+    return SamplingChoice(h, prec if h is not None else "double", integrator or sm.integrator,
+                          h is not None and prec == "float")
 
 
 @dataclass
@@ -265,29 +266,27 @@ def run_sampled(loop: SampledLoop, horizon: float, *, p: np.ndarray | None = Non
     if progress:
         print(("\r" if tty else "") + f"  {loop.scheme}: sampling {N * H:.2f} s at H = {H:g} s "
               f"({loop.law.label}, {loop.integrator}) ...", end="" if tty else "\n", file=sys.stderr, flush=True)
-    k = 0
-    while k < S:
-        K = chunk
-        while K > S - k:   # the largest power of 10 that fits (1000s, then 100s, 10s, 1s)
-            K //= 10
-        bad = 0
-        try:
-            with held_output():
-                xe, Yc = loop.chunk(loop.integrator, K)(x, k, pd, hkd)
-            Yc = np.asarray(Yc).T
-            bad = _first_bad(Yc, n, fast)
-        except RuntimeError:   # CVODES failed inside the chunk: find the sample below
-            Yc = None
-        if Yc is not None and bad is None:
-            Y[k:k + K] = Yc
-            x = np.asarray(xe).ravel()
-            k += K
-            continue
-        stats["fallback_chunks"] += 1
-        x, k, error = _one_by_one(loop, x, k, K, pd, hkd, Y)
-        if error is not None:
-            break
-    kept = k   # rows [0, k) are good
+    k = 0   # samples [0, k) are done
+    with interrupts_noticed():
+        while k < S and error is None:
+            K = chunk
+            while K > S - k:   # the largest power of 10 that fits (1000s, then 100s, 10s, 1s)
+                K //= 10
+            try:
+                with held_output():
+                    xe, Yc = loop.chunk(loop.integrator, K)(x, k, pd, hkd)
+                Yc = np.asarray(Yc).T
+                clean = _first_bad(Yc, n, fast) is None
+            except RuntimeError:   # CVODES failed inside the chunk: found sample by sample below
+                clean = False
+            if clean:
+                Y[k:k + K] = Yc
+                x = np.asarray(xe).ravel()
+                k += K
+            else:
+                stats["fallback_chunks"] += 1
+                x, k, error = _one_by_one(loop, x, k, K, pd, hkd, Y)
+    kept = k
     wall = time.perf_counter() - start
     t = np.arange(S) * H
     if error is not None:
@@ -327,7 +326,6 @@ def _one_by_one(loop: SampledLoop, x, k, K, pd, hkd, Y) -> tuple[np.ndarray, int
         Y[j] = yj
         x = np.asarray(xe).ravel()
     return x, k + K, None
-
 
 
 def compensation_function(study: Study, pc: np.ndarray) -> ca.Function:

@@ -11,6 +11,7 @@ CVODES retried up to ``max_steps`` times per sample: minutes for the 629-state l
 
 from __future__ import annotations
 
+import contextlib
 import re
 import signal
 import sys
@@ -87,26 +88,36 @@ def integrate_into(integrator: ca.Function, x0: np.ndarray, p: np.ndarray, X: np
     buf.set_arg(integrator.index_in("x0"), memoryview(x0))
     buf.set_arg(integrator.index_in("p"), memoryview(p))
     buf.set_res(integrator.index_out("xf"), memoryview(X))
+    with interrupts_noticed():
+        try:
+            trigger()
+            error = None
+        except RuntimeError as exc:
+            error = str(exc)
+    return error, buf.stats()
+
+
+@contextlib.contextmanager
+def interrupts_noticed():
+    """Ctrl-C during the block raises ``KeyboardInterrupt`` when it ends, even when CasADi turned it into a
+    failure of the call (in the main thread CasADi's signal check makes CVODES fail with CV_RHSFUNC_FAIL, which
+    would otherwise read as a numerical failure). Only the main thread may set handlers; None means a handler
+    not set from Python: left alone."""
     interrupted = []
 
     def on_sigint(signum, frame):
         interrupted.append(signum)
         raise KeyboardInterrupt
 
-    # only the main thread may set handlers; None means a handler not set from Python: leave it alone
     main = threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGINT) is not None
     previous = signal.signal(signal.SIGINT, on_sigint) if main else None
     try:
-        trigger()
-        error = None
-    except RuntimeError as exc:
-        error = str(exc)
+        yield
     finally:
         if main:
             signal.signal(signal.SIGINT, previous)
     if interrupted:
         raise KeyboardInterrupt
-    return error, buf.stats()
 
 
 def cvodes_stats(st: dict) -> dict:

@@ -114,3 +114,13 @@ def test_arm_linux_float_example_under_qemu_gives_the_host_torques(tmp_path):
     assert host.shape == armv.shape and host.shape[0] == 6283
     tau_h, tau_a = host[:, 3:5], armv[:, 3:5]
     assert np.max(np.abs(tau_a - tau_h)) <= 1e-5 * np.max(np.abs(tau_h))
+
+
+@pytest.mark.parametrize("value, words", [("3", "at least one period"), ("nan", "finite"), ("inf", "finite"),
+                                          ("x", "must be a number")])
+def test_a_bad_verify_horizon_exits_2_naming_it(tmp_path, capsys, value, words):
+    assert main(["export", "--controller", "ffc", "--study", NOMINAL, "--out", str(tmp_path / "x"), "--verify-horizon",
+                 value, "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "--verify-horizon" in err and words in err, err
+    assert not (tmp_path / "x").exists()
