@@ -11,9 +11,11 @@ A generated folder named ``<name>`` holds:
   versions, the code generator's options, the functions' signatures and the ``p`` layouts.
 
 Generation is deterministic (same inputs and versions → byte-identical files: no timestamps, no absolute
-paths, sorted keys) and atomic: the files are written into a temporary sibling folder which is then
-renamed into place (an existing folder is renamed aside first and deleted last), so a failure midway
-leaves the previous folder untouched. :func:`verify_generated` detects corrupt or hand-edited folders.
+paths, sorted keys). :func:`render_folder` makes the files in memory; :func:`generate` writes them with
+:func:`armgen.derive.outfolder.write_owned`: only armgen's own files, the user's other files in the folder
+left alone, atomically (a journal, the manifest last), so a failure midway leaves the previous files.
+:func:`verify_generated` detects corrupt, hand-edited or half-updated folders; the generated loader
+refuses them too.
 
 Units follow the functions being generated (armgen: rad, rad/s, rad/s², N m, s); code generation does
 not change them.
@@ -21,12 +23,10 @@ not change them.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import re
-import secrets
-import shutil
+import tempfile
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -35,9 +35,10 @@ from typing import Mapping, Sequence
 import casadi as ca
 
 from . import __version__ as ARMGEN_VERSION
+from . import outfolder
 from .errors import ArmgenError, InputError
+from .outfolder import MANIFEST, sha256_bytes, sha256_file
 
-MANIFEST = "manifest.json"
 MANIFEST_FORMAT = 1
 #: Options given to ``casadi.CodeGenerator`` (recorded in the manifest).
 CODEGEN_OPTIONS: dict = {"with_header": True, "verbose": False, "casadi_real": "double", "casadi_int": "long long int"}
@@ -50,16 +51,6 @@ def versions() -> dict[str, str]:
     import sympy
     return {"armgen": ARMGEN_VERSION, "casadi": ca.__version__, "jinja2": jinja2.__version__,
             "sympy": sympy.__version__}
-
-
-def sha256_bytes(data: bytes) -> str:
-    """Hex sha256 of ``data``."""
-    return hashlib.sha256(data).hexdigest()
-
-
-def sha256_file(path: str | os.PathLike) -> str:
-    """Hex sha256 of a file's bytes."""
-    return sha256_bytes(Path(path).read_bytes())
 
 
 # ---------------------------------------------------------------------------------------------- templates
@@ -126,12 +117,6 @@ def _first_line(exc: BaseException) -> str:
 
 
 # ---------------------------------------------------------------------------------------------- writing
-def _write_bytes(path: Path, data: bytes) -> None:
-    """Write one generated file (a seam for tests that interrupt generation)."""
-    with open(path, "wb") as fh:
-        fh.write(data)
-
-
 @dataclass
 class GeneratedFolder:
     """A generated folder: its path, name, files (relative name → sha256) and manifest."""
@@ -140,11 +125,22 @@ class GeneratedFolder:
     name: str
     files: dict[str, str]
     manifest: dict = field(repr=False)
+    overwritten: list[str] = field(default_factory=list)  # the user's files replaced (force)
 
     @property
     def c_sources(self) -> list[Path]:
         """The C files to compile into the folder's shared library."""
         return [self.path / f for f in self.manifest["library"]["sources"]]
+
+
+@dataclass
+class RenderedFolder:
+    """A generated folder in memory: name, files (relative name → bytes), manifest bytes and data."""
+
+    name: str
+    files: dict[str, bytes]
+    manifest_bytes: bytes
+    manifest: dict = field(repr=False)
 
 
 def _valid_name(name: str) -> bool:
@@ -214,52 +210,38 @@ def _dump_json(obj, indent: int = 0, width: int = 100) -> str:
     return json.dumps(obj, ensure_ascii=False, allow_nan=False)
 
 
-def _manifest_self_hash(manifest: dict) -> str:
-    body = {k: v for k, v in manifest.items() if k != "manifest_sha256"}
-    return sha256_bytes(_dump_json(body).encode("utf-8"))
-
-
-def write_folder(folder: str | os.PathLike, functions: Sequence[ca.Function], *, name: str,
-                 inputs: Mapping[str, str | os.PathLike | bytes] | None = None,
-                 p_layouts: Mapping[str, Mapping] | None = None, description: str = "",
-                 command: str = "", options: Mapping | None = None,
-                 metadata: Mapping | None = None) -> GeneratedFolder:
-    """Write a generated folder in place (non-atomic; :func:`generate` wraps it atomically).
-
-    ``folder`` must exist and be empty. See :func:`generate` for the arguments.
-    """
-    folder = Path(folder)
+def render_folder(functions: Sequence[ca.Function], *, name: str,
+                  inputs: Mapping[str, str | os.PathLike | bytes] | None = None,
+                  p_layouts: Mapping[str, Mapping] | None = None, description: str = "",
+                  command: str = "", options: Mapping | None = None,
+                  metadata: Mapping | None = None) -> RenderedFolder:
+    """The files of a generated folder, in memory (nothing is written; see :func:`generate` for the
+    arguments): CasADi's C and header, the rendered loader, build files and README, and the manifest."""
     _check_functions(functions, name)
     layouts = _normalise_layouts(p_layouts)
     cg_opts = dict(CODEGEN_OPTIONS)
     cg = ca.CodeGenerator(f"{name}.c", cg_opts)
-    try:
-        for f in functions:
-            cg.add(f)
-        cg.generate(str(folder) + os.sep)
-    except RuntimeError as exc:
-        raise ArmgenError(f"CasADi cannot generate C for {name}: {_first_line(exc)}") from None
-    c_file, h_file = folder / f"{name}.c", folder / f"{name}.h"
-    c_bytes, header = c_file.read_bytes(), h_file.read_bytes()
-    files: dict[str, bytes] = {c_file.name: c_bytes, h_file.name: header}
+    c_name, h_name = f"{name}.c", f"{name}.h"
+    with tempfile.TemporaryDirectory(prefix="armgen-codegen-") as scratch:  # CasADi writes files only
+        try:
+            for f in functions:
+                cg.add(f)
+            cg.generate(scratch + os.sep)
+        except RuntimeError as exc:
+            raise ArmgenError(f"CasADi cannot generate C for {name}: {_first_line(exc)}") from None
+        files: dict[str, bytes] = {c_name: (Path(scratch) / c_name).read_bytes(),
+                                   h_name: (Path(scratch) / h_name).read_bytes()}
 
     module = f"{name}_loader"
     meta = json.loads(_dump_json(dict(metadata or {})))  # plain JSON data, keys sorted
     sigs = [function_signature(f) for f in functions]
     context = dict(name=name, module=module, metadata=meta, armgen_version=ARMGEN_VERSION, functions=sigs,
-                   p_layouts=list(layouts.items()), sources=[c_file.name], headers=[h_file.name],
+                   p_layouts=list(layouts.items()), sources=[c_name], headers=[h_name],
                    description=description or f"CasADi functions {', '.join(s['name'] for s in sigs)}.",
                    command=command or "(see armgen generate --help)", versions=versions())
-    rendered = {
-        f"{module}.py": render_template("loader.py.j2", **context),
-        "Makefile": render_template("Makefile.j2", **context),
-        "CMakeLists.txt": render_template("CMakeLists.txt.j2", **context),
-        "README.md": render_template("README.md.j2", **context),
-    }
-    for rel, text in rendered.items():
-        data = text.encode("utf-8")
-        _write_bytes(folder / rel, data)
-        files[rel] = data
+    for rel, template in ((f"{module}.py", "loader.py.j2"), ("Makefile", "Makefile.j2"),
+                          ("CMakeLists.txt", "CMakeLists.txt.j2"), ("README.md", "README.md.j2")):
+        files[rel] = render_template(template, **context).encode("utf-8")
 
     input_hashes = {}
     for label, src in sorted((inputs or {}).items()):
@@ -281,31 +263,32 @@ def write_folder(folder: str | os.PathLike, functions: Sequence[ca.Function], *,
                        "outputs": [o["label"] for o in s["outputs"]]} for s in sigs],
         "p_layouts": layouts,
         "metadata": meta,
-        "library": {"name": f"lib{name}", "sources": [c_file.name], "headers": [h_file.name],
+        "library": {"name": f"lib{name}", "sources": [c_name], "headers": [h_name],
                     "loader": f"{module}.py"},
         "files": {rel: sha256_bytes(data) for rel, data in sorted(files.items())},
     }
-    manifest["manifest_sha256"] = _manifest_self_hash(manifest)
-    text = render_template("manifest.json.j2", manifest_json=_dump_json(manifest))
-    _write_bytes(folder / MANIFEST, text.encode("utf-8"))
-    return GeneratedFolder(folder, name, dict(manifest["files"]), manifest)
+    return RenderedFolder(name, files, manifest_bytes(manifest), manifest)
 
 
-def _is_generated(folder: Path) -> bool:
-    return (folder / MANIFEST).is_file()
+def manifest_bytes(manifest: dict) -> bytes:
+    """``manifest`` with its own checksum (``manifest_sha256``), as the deterministic bytes of
+    ``manifest.json``; ``manifest`` gains the checksum."""
+    manifest["manifest_sha256"] = outfolder.manifest_checksum(manifest)
+    return render_template("manifest.json.j2", manifest_json=_dump_json(manifest)).encode("utf-8")
 
 
 def generate(out: str | os.PathLike, functions: Sequence[ca.Function], *, name: str,
              inputs: Mapping[str, str | os.PathLike | bytes] | None = None,
              p_layouts: Mapping[str, Mapping] | None = None, description: str = "",
              command: str = "", options: Mapping | None = None,
-             metadata: Mapping | None = None) -> GeneratedFolder:
-    """Generate the folder ``out`` atomically and return it.
+             metadata: Mapping | None = None, force: bool = False) -> GeneratedFolder:
+    """Generate the folder ``out`` and return it.
 
     Arguments:
-        out: the folder to (re)create. If it exists it must be an armgen-generated folder (it holds a
-            ``manifest.json``) or empty; anything else is refused with :class:`InputError` so that no
-            user files are deleted. Compiled products in an old folder (``lib*.so``) are dropped.
+        out: the folder to write (created if needed; ``.`` works). armgen writes only its own files
+            there and leaves every other file alone (:mod:`armgen.derive.outfolder`): an existing file of
+            the new set that armgen did not write, or that changed since (its sha256 differs from the old
+            manifest's), is the user's and is refused with :class:`InputError` naming it, unless ``force``.
         functions: the CasADi Functions, all into one ``casadi.CodeGenerator`` (names must be unique C
             identifiers). Add ``f.jacobian()`` (see :func:`with_jacobian`) for functions an integrator needs.
         name: the folder's C name: ``<name>.c``, ``<name>.h``, ``lib<name>.so``, ``<name>_loader.py``.
@@ -316,57 +299,34 @@ def generate(out: str | os.PathLike, functions: Sequence[ca.Function], *, name: 
         options: further generation options recorded in the manifest (plain JSON data).
         metadata: further plain JSON data for users of the folder (manifest ``metadata`` and the loader's
             ``METADATA``), e.g. the closed loops' state layout and initial state.
+        force: overwrite the user's files that are in the way (exactly those; nothing is deleted).
 
-    Raises :class:`InputError` for bad arguments, :class:`ArmgenError` when CasADi or the file system fail;
-    on any failure the previous ``out`` is left as it was and the temporary folder is removed.
+    Raises :class:`InputError` for bad arguments or a bad ``out`` (checked before CasADi runs),
+    :class:`ArmgenError` when CasADi fails; on any failure ``out`` keeps its previous files.
     """
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise InputError("exists and is not a folder; refusing to replace it", file=str(out))
-    if out.is_dir() and not _is_generated(out) and any(out.iterdir()):
-        raise InputError(f"not an armgen-generated folder (no {MANIFEST}) and not empty; refusing to replace "
-                         "it: choose another --out", file=str(out))
-    parent = out.parent
-    try:
-        parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"cannot create the output folder's parent: {exc.strerror}", file=str(parent)) from None
-    token = secrets.token_hex(4)
-    tmp = parent / f".{out.name}.tmp-{token}"
-    tmp.mkdir()
-    try:
-        result = write_folder(tmp, functions, name=name, inputs=inputs, p_layouts=p_layouts,
-                              description=description, command=command, options=options, metadata=metadata)
-        _replace_folder(tmp, out, token)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    result.path = out
-    return result
+    outfolder.check_writable(out, folder_file_names(name) if _valid_name(name) else (), force=force)
+    rendered = render_folder(functions, name=name, inputs=inputs, p_layouts=p_layouts, description=description,
+                             command=command, options=options, metadata=metadata)
+    report = outfolder.write_owned(out, rendered.files, rendered.manifest_bytes, force=force)
+    return GeneratedFolder(Path(out), name, dict(rendered.manifest["files"]), rendered.manifest, report.overwritten)
 
 
-def _replace_folder(new: Path, out: Path, token: str) -> None:
-    """Move ``new`` to ``out``: rename the old ``out`` aside, rename ``new`` in, delete the old one."""
-    if out.exists():
-        old = out.parent / f".{out.name}.old-{token}"
-        os.rename(out, old)
-        try:
-            os.rename(new, out)
-        except BaseException:
-            os.rename(old, out)
-            raise
-        shutil.rmtree(old, ignore_errors=True)
-    else:
-        os.rename(new, out)
+def folder_file_names(name: str) -> list[str]:
+    """The files :func:`generate` writes for a folder named ``name`` (the manifest included)."""
+    return [f"{name}.c", f"{name}.h", f"{name}_loader.py", "Makefile", "CMakeLists.txt", "README.md", MANIFEST]
 
 
 # ---------------------------------------------------------------------------------------------- verifying
 def read_manifest(folder: str | os.PathLike) -> dict:
-    """The manifest of a generated folder (:class:`InputError` when it is missing or malformed)."""
+    """The manifest of a generated folder (:class:`InputError` when it is missing or malformed, or while an
+    update of the folder is running or was interrupted)."""
     folder = Path(folder)
     path = folder / MANIFEST
     if not folder.is_dir():
         raise InputError("generated folder not found", file=str(folder))
+    pending = outfolder.pending_update(folder)
+    if pending:
+        raise InputError(pending, file=str(folder))
     try:
         manifest = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
@@ -380,15 +340,16 @@ def read_manifest(folder: str | os.PathLike) -> dict:
 
 
 def verify_generated(folder: str | os.PathLike) -> dict:
-    """Check every file of a generated folder against its manifest; return the manifest.
+    """Check every file of a generated (or exported) folder against its manifest; return the manifest.
 
     Raises :class:`InputError` naming the first file that is missing, corrupt or hand-edited (its sha256
-    differs from the manifest's), or the manifest itself when it was edited. Files not in the manifest
-    (build products such as ``lib<name>.so`` or ``build/``) are ignored.
+    differs from the manifest's), the manifest itself when it was edited, or the journal of an update
+    that is running or was interrupted. Files not in the manifest (the user's, build products such as
+    ``lib<name>.so`` or ``build/``) are ignored.
     """
     folder = Path(folder)
     manifest = read_manifest(folder)
-    if manifest.get("manifest_sha256") != _manifest_self_hash(manifest):
+    if not outfolder.manifest_intact(manifest):
         raise InputError(f"{MANIFEST} was edited or is corrupt (its own checksum does not match); "
                          "regenerate the folder", file=str(folder / MANIFEST))
     for rel, expected in sorted(manifest["files"].items()):

@@ -23,16 +23,14 @@ that guarantee (more memory traffic than the second pass it saves). Loops over a
 SIMD width plus a tail loop, which gcc -O2 (very-cheap vectoriser cost model) vectorises.
 
 Every file is rendered from a Jinja2 template in ``templates/`` (``export_*.j2``); the export is
-deterministic (byte-identical for the same inputs) and written atomically (temporary folder in
-the same parent, then rename).
+deterministic (byte-identical for the same inputs) and written like a generated folder
+(:mod:`armgen.derive.outfolder`): only its own files, atomically, with a ``manifest.json`` (sha256 of every
+file, the options, and ``verification``) written last.
 """
 
 from __future__ import annotations
 
 import math
-import os
-import shutil
-import tempfile
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -41,10 +39,12 @@ import casadi as ca
 import jinja2
 import numpy as np
 
-from .cemit import PRECISIONS, Emitted, c_literal, count_flops, emit_function
+from .cemit import PRECISIONS, c_literal, emit_function
+from .codegen import MANIFEST_FORMAT, manifest_bytes, versions
 from .closed_loop import robot_functions
 from .controllers import CONTROLLERS, controller_layout, controller_values, fuzzy_input_index
 from .errors import InputError
+from .outfolder import MANIFEST, check_writable, sha256_bytes, sha256_file, write_owned
 from .study import SinusoidSum, Study
 
 DEFAULT_SAMPLE_TIME = 1e-3
@@ -223,6 +223,7 @@ class ExportResult:
     files: list[str]
     library_bytes: int
     flops: dict[str, int]
+    overwritten: list[str] = field(default_factory=list)  # the user's files replaced (force)
 
 
 def render_export(study: Study, controller: str, precision: str = "double",
@@ -236,6 +237,11 @@ def render_export(study: Study, controller: str, precision: str = "double",
     if sample_time > study.period / 10:
         raise InputError(f"--sample-time must be at most a tenth of the trajectory period "
                          f"({study.period / 10:g} s; got {sample_time:g})")
+    return _render(study, controller, precision, sample_time, example_seconds)
+
+
+def _render(study: Study, controller: str, precision: str, sample_time: float, example_seconds: float | None
+            ) -> tuple[dict[str, str], dict]:
     parts = build_parts(study, controller)
     prefix = f"{study.name}_{controller}"
     P = prefix.upper()
@@ -307,43 +313,48 @@ def render_export(study: Study, controller: str, precision: str = "double",
                    "decay": decay, "phi": phi}
 
 
-def write_atomically(files: dict[str, str], out: Path) -> None:
-    """Write ``files`` into the folder ``out``: into a temporary folder next to it, then rename.
+#: what the manifest says of an export that nobody checked in closed loop (``verification.status``:
+#: "verified", "failed" or "unknown"; the verification of issue #12 fills it)
+UNVERIFIED = {"status": "unknown", "reason": "not verified: the exported law was not run in closed loop"}
 
-    An existing ``out`` is replaced only when it is empty or a previous export (its README carries
-    the export marker); anything else is refused, naming ``--out``.
-    """
-    out = Path(out)
-    if out.exists():
-        if not out.is_dir():
-            raise InputError(f"--out {out} exists and is not a folder")
-        readme = out / "README.md"
-        if any(out.iterdir()) and not (readme.is_file() and README_MARKER in readme.read_text(errors="replace")):
-            raise InputError(f"--out {out} exists and is not an armgen export folder: remove it or choose "
-                             "another --out")
-    parent = out.resolve().parent
-    parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=parent))
-    try:
-        for name in sorted(files):
-            (tmp / name).write_text(files[name], encoding="utf-8", newline="\n")
-            os.chmod(tmp / name, 0o644)
-        os.chmod(tmp, 0o755)
-        if out.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=parent))
-            os.rename(out, old / "x")
-            os.rename(tmp, out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.rename(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+
+def export_file_names(prefix: str) -> list[str]:
+    """The files an export of ``<study>_<controller>`` = ``prefix`` writes (the manifest included)."""
+    return [f"{prefix}.h", f"{prefix}.c", "main.c", "Makefile", "CMakeLists.txt", "README.md", MANIFEST]
+
+
+def export_manifest(files: dict[str, bytes], study: Study, controller: str, precision: str, sample_time: float,
+                    example_seconds: float | None, verification: dict | None = None) -> bytes:
+    """The bytes of an export's ``manifest.json``: like a generated folder's (sha256 of every file and
+    input, versions, its own checksum), plus the export's options and ``verification`` (``status``
+    "verified", "failed" or "unknown", and a ``reason``; default :data:`UNVERIFIED`)."""
+    inputs = {}
+    for label, src in ((f"study:{Path(study.source).name}", study.source),
+                       (f"plant:{Path(study.plant.source).name}", study.plant.source),
+                       (f"model:{Path(study.model.source).name}", study.model.source)):
+        if Path(src).is_file():
+            inputs[label] = sha256_file(src)
+    manifest = {
+        "format": MANIFEST_FORMAT, "name": f"{study.name}_{controller}", "generator": "armgen.derive.export",
+        "versions": versions(), "inputs": inputs,
+        "options": {"controller": controller, "precision": precision, "sample_time": float(sample_time),
+                    "example_seconds": None if example_seconds is None else float(example_seconds)},
+        "files": {rel: sha256_bytes(data) for rel, data in sorted(files.items())},
+        "verification": dict(verification or UNVERIFIED),
+    }
+    return manifest_bytes(manifest)
 
 
 def export_controller(study: Study, controller: str, out: str | Path, precision: str = "double",
-                      sample_time: float = DEFAULT_SAMPLE_TIME, example_seconds: float | None = None) -> ExportResult:
-    """Render and atomically write the export folder of ``controller`` for ``study`` into ``out``."""
-    files, info = render_export(study, controller, precision, sample_time, example_seconds)
-    write_atomically(files, Path(out))
-    return ExportResult(Path(out), info["prefix"], sorted(files), info["library_bytes"], info["flops"])
+                      sample_time: float = DEFAULT_SAMPLE_TIME, example_seconds: float | None = None, *,
+                      force: bool = False, verification: dict | None = None) -> ExportResult:
+    """Render the export folder of ``controller`` for ``study`` and write it into ``out``: only its own files
+    (:func:`armgen.derive.outfolder.write_owned`; the user's files that are in the way are refused by name
+    unless ``force``), atomically, ``manifest.json`` last. ``out`` is checked before anything is computed."""
+    check_writable(out, export_file_names(f"{study.name}_{controller}"), force=force)
+    texts, info = render_export(study, controller, precision, sample_time, example_seconds)
+    files = {rel: text.encode("utf-8") for rel, text in texts.items()}
+    manifest = export_manifest(files, study, controller, precision, sample_time, example_seconds, verification)
+    report = write_owned(out, files, manifest, force=force)
+    return ExportResult(Path(out), info["prefix"], sorted(files) + [MANIFEST], info["library_bytes"], info["flops"],
+                        report.overwritten)

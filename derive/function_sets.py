@@ -96,7 +96,8 @@ def study_function_set(study, schemes: Sequence[str] | None = None) -> FunctionS
 
 
 def generate_set(out: str | os.PathLike, fs: FunctionSet, *, command: str = "",
-                 options: Mapping | None = None) -> GeneratedFolder:
+                 options: Mapping | None = None, force: bool = False) -> GeneratedFolder:
     """:func:`generate` for a :class:`FunctionSet`."""
     return generate(out, fs.functions, name=fs.name, inputs=fs.inputs, p_layouts=fs.p_layouts,
-                    description=fs.description, command=command, options=options, metadata=fs.metadata)
+                    description=fs.description, command=command, options=options, metadata=fs.metadata,
+                    force=force)

@@ -1,7 +1,9 @@
-"""``armgen check FILE [--strict]``: validate a robot (or study) file and print what it holds."""
+"""``armgen check FILE [--strict]``: validate a robot (or study) file and print what it holds;
+``armgen check FOLDER``: check a generated or exported folder against its manifest."""
 
 from __future__ import annotations
 
+import os
 import tomllib
 from pathlib import Path
 
@@ -11,10 +13,13 @@ from armgen.derive.robot import load_robot
 
 def add_parser(sub):
     """Register ``check``."""
-    p = sub.add_parser("check", help="validate a robot or study file and print what it found",
+    p = sub.add_parser("check", help="validate a robot or study file (or a generated folder) and print what it found",
                        description="Validate a robot or study TOML file: print its joints, masses and "
-                                   "warnings, or one clear error naming the file, link and field.")
-    p.add_argument("file", help="robot or study TOML file (or the name of a shipped robot/study)")
+                                   "warnings, or one clear error naming the file, link and field. Given a folder "
+                                   "written by armgen generate or armgen export, check every file against its "
+                                   "manifest.json (exit 2 naming the first file that differs).")
+    p.add_argument("file", help="robot or study TOML file (or the name of a shipped robot/study), or a generated "
+                                "or exported folder")
     p.add_argument("--strict", action="store_true",
                    help="treat doubts about physical plausibility (warnings) as errors")
     return p
@@ -41,7 +46,13 @@ def describe_robot(robot) -> str:
 
 
 def run(args) -> int:
-    """Validate and describe the file; exit 0 when it is valid."""
+    """Validate and describe the file (or verify the folder); exit 0 when it is valid."""
+    if os.path.isdir(args.file):  # False, not an OSError, for a name too long
+        from armgen.derive.codegen import MANIFEST, verify_generated
+        m = verify_generated(args.file)
+        print(f"{args.file}: {len(m['files'])} files match {MANIFEST} ({m.get('generator', 'armgen')}, "
+              f"{m.get('name', '?')}); other files in the folder are not armgen's and were not checked")
+        return 0
     if _is_study(args.file):
         from armgen.derive.study import describe_study, load_study  # study support lives in derive/study.py
         print(describe_study(load_study(args.file, strict=args.strict)))

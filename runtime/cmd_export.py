@@ -6,11 +6,11 @@ See :mod:`armgen.derive.export` for the law, its discretisation and the generate
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 from armgen.derive.controllers import CONTROLLERS
 from armgen.derive.errors import InputError
-from armgen.derive.export import DEFAULT_SAMPLE_TIME, export_controller
+from armgen.derive.export import DEFAULT_SAMPLE_TIME, export_controller, export_file_names
+from armgen.derive.outfolder import check_writable
 from armgen.derive.study import load_study
 
 
@@ -37,7 +37,11 @@ def add_parser(sub):
     p.add_argument("--sample-time", default=str(DEFAULT_SAMPLE_TIME), metavar="SECONDS",
                    help=f"controller sample time h in s, compiled in (default {DEFAULT_SAMPLE_TIME:g})")
     p.add_argument("--out", required=True, metavar="DIR",
-                   help="folder to write (replaced atomically if it holds a previous export)")
+                   help="folder to write ('.' works): armgen writes only its own files there (atomically, "
+                        "manifest.json last) and leaves yours alone")
+    p.add_argument("--force", action="store_true",
+                   help="overwrite your files that have the names of exported files (or exported files you "
+                        "edited); without it armgen refuses and names them. Nothing is ever deleted")
     p.add_argument("--strict", action="store_true", help="treat robot-file warnings as errors")
     return p
 
@@ -48,8 +52,11 @@ def run(args) -> int:
     if not (math.isfinite(h) and h > 0):
         raise InputError(f"--sample-time must be > 0 and finite (got {args.sample_time})")
     study = load_study(args.study, strict=args.strict)
-    res = export_controller(study, args.controller, Path(args.out), args.precision, h)
+    out = check_writable(args.out, export_file_names(f"{study.name}_{args.controller}"), force=args.force)
+    res = export_controller(study, args.controller, out, args.precision, h, force=args.force)
     print(f"wrote {res.out}/: {', '.join(res.files)}")
+    if res.overwritten:
+        print(f"overwrote your files (--force): {', '.join(res.overwritten)}")
     print(f"library {res.prefix}.c + {res.prefix}.h: {res.library_bytes / 1024:.1f} KB of C, "
           f"{res.flops['total']} floating-point operations per step ({args.precision}, h = {h:g} s)")
     return 0

@@ -229,7 +229,9 @@ def load_compiled(functions: Sequence[ca.Function], tag: str, *, jacobians: Iter
     tmp.mkdir()
     try:
         try:
-            gen = codegen.write_folder(tmp, fns, name=tag, options={"cache": True})
+            gen = codegen.render_folder(fns, name=tag, options={"cache": True})
+            for rel, data in {**gen.files, codegen.MANIFEST: gen.manifest_bytes}.items():
+                (tmp / rel).write_bytes(data)
         except BaseException:
             status.end(" failed")
             raise

@@ -49,8 +49,14 @@ def test_missing_robot_exits_2_with_a_message(tmp_path, capsys):
     assert not (tmp_path / "o").exists()
 
 
-def test_refuses_foreign_folder_exit_2(tmp_path, capsys):
+def test_a_folder_of_the_users_gains_armgen_files_and_keeps_its_own(tmp_path, capsys):
     (tmp_path / "keep.txt").write_text("x")
-    assert main(["generate", NAME, "--out", str(tmp_path)]) == 2
-    assert "refusing to replace" in capsys.readouterr().err
+    (tmp_path / "README.md").write_text("my readme")
+    assert main(["generate", NAME, "--out", str(tmp_path)]) == 2  # README.md is the user's: refused by name
+    err = capsys.readouterr().err
+    assert "README.md" in err and "--force" in err and "Traceback" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["README.md", "keep.txt"]  # nothing written
+    (tmp_path / "README.md").unlink()
+    assert main(["generate", NAME, "--out", str(tmp_path)]) == 0
     assert (tmp_path / "keep.txt").read_text() == "x"
+    codegen.verify_generated(tmp_path)

@@ -70,53 +70,57 @@ def test_different_robot_gives_different_files(paper_functions, nominal_function
     assert codegen.compare_folders(a.path, b.path)  # reported, not silently equal
 
 
-def test_regenerating_replaces_the_folder(paper_functions, nominal_functions, tmp_path):
+def test_regenerating_replaces_armgen_files_only(paper_functions, nominal_functions, tmp_path):
     out = tmp_path / "out"
     gen(out, paper_functions)
-    (out / f"lib{NAME}.so").write_bytes(b"stale build product")
+    (out / f"lib{NAME}.so").write_bytes(b"the user's build product")
     gen(out, nominal_functions)
-    assert "two_link_paper_nominal.c" in {p.name for p in out.iterdir()}
-    assert not (out / f"{NAME}.c").exists() and not (out / f"lib{NAME}.so").exists()
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]  # no .old or .tmp folders left
+    names = {p.name for p in out.iterdir()}
+    assert "two_link_paper_nominal.c" in names
+    assert not (out / f"{NAME}.c").exists()  # armgen's own stale file, unchanged since: removed
+    assert (out / f"lib{NAME}.so").read_bytes() == b"the user's build product"  # not armgen's: left alone
+    assert not [n for n in names if ".armgen-" in n or "pending" in n]  # no temporary, backup or journal left
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
     codegen.verify_generated(out)
 
 
 def test_interrupted_generation_leaves_previous_folder_intact(paper_functions, nominal_functions, tmp_path,
                                                               monkeypatch):
+    from armgen.derive import outfolder
     out = tmp_path / "out"
     gen(out, paper_functions)
     before = snapshot(out)
-    real, calls = codegen._write_bytes, []
+    real, calls = outfolder._write_bytes, []
 
     def failing_write(path, data):
         calls.append(path)
-        if len(calls) == 3:  # after the C files and two rendered files
+        if len(calls) == 4:  # the journal, then three new files under temporary names
             raise OSError(28, "No space left on device (simulated)")
         real(path, data)
 
-    monkeypatch.setattr(codegen, "_write_bytes", failing_write)
+    monkeypatch.setattr(outfolder, "_write_bytes", failing_write)
     with pytest.raises(OSError, match="simulated"):
         gen(out, nominal_functions)
-    assert len(calls) == 3 and calls[0].parent != out  # the crash happened while writing elsewhere
+    assert len(calls) == 4 and calls[0].name == outfolder.JOURNAL and ".armgen-" in calls[3].name
     assert snapshot(out) == before
     codegen.verify_generated(out)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
 
 
-def test_failed_rename_of_new_folder_restores_old(paper_functions, nominal_functions, tmp_path, monkeypatch):
+def test_failed_rename_of_a_new_file_restores_old(paper_functions, nominal_functions, tmp_path, monkeypatch):
+    from armgen.derive import outfolder
     out = tmp_path / "out"
     gen(out, paper_functions)
     before = snapshot(out)
-    import os
-    real_rename, n = os.rename, []
+    real_replace, n = outfolder._replace, []
 
-    def rename(src, dst):
+    def replace(src, dst):
         n.append((src, dst))
-        if len(n) == 2:  # old aside worked; moving the new folder in fails
+        if len(n) == 2:  # the first new file is in; moving the second one in fails
             raise OSError(5, "I/O error (simulated)")
-        real_rename(src, dst)
+        real_replace(src, dst)
 
-    monkeypatch.setattr(codegen.os, "rename", rename)
+    monkeypatch.setattr(outfolder, "_replace", replace)
     with pytest.raises(OSError, match="simulated"):
         gen(out, nominal_functions)
     monkeypatch.undo()
@@ -124,13 +128,17 @@ def test_failed_rename_of_new_folder_restores_old(paper_functions, nominal_funct
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
 
 
-def test_refuses_to_replace_a_folder_it_did_not_generate(paper_functions, tmp_path):
+def test_refuses_to_overwrite_a_file_it_did_not_write(paper_functions, tmp_path):
     out = tmp_path / "mine"
     out.mkdir()
     (out / "notes.txt").write_text("precious")
-    with pytest.raises(InputError, match="not an armgen-generated folder"):
+    (out / "Makefile").write_text("all:\n\techo mine\n")
+    with pytest.raises(InputError, match="Makefile"):
         gen(out, paper_functions)
-    assert (out / "notes.txt").read_text() == "precious"
+    assert sorted(p.name for p in out.iterdir()) == ["Makefile", "notes.txt"]  # nothing written
+    g = gen(out, paper_functions, force=True)
+    assert g.overwritten == ["Makefile"] and (out / "notes.txt").read_text() == "precious"
+    codegen.verify_generated(out)
     gen(tmp_path / "empty_ok", paper_functions)  # an empty or new folder is fine
 
 

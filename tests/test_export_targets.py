@@ -125,7 +125,7 @@ def test_export_is_deterministic_and_atomic(paper, tmp_path):
     export(paper, "ffc", tmp_path / "b")
     export(paper, "ffc", tmp_path / "a")  # overwrite a previous export
     names = sorted(p.name for p in (tmp_path / "a").iterdir())
-    assert names == ["CMakeLists.txt", "Makefile", "README.md", "main.c", "paper_ffc.c", "paper_ffc.h"]
+    assert names == ["CMakeLists.txt", "Makefile", "README.md", "main.c", "manifest.json", "paper_ffc.c", "paper_ffc.h"]
     for n in names:
         assert (tmp_path / "a" / n).read_bytes() == (tmp_path / "b" / n).read_bytes()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "b"]  # no temporary folders left
@@ -152,9 +152,10 @@ def test_cli_export_and_bad_input(tmp_path, capsys):
         assert cli(["export", "--controller", "ffc", "--out", str(tmp_path / "y"), *bad]) == 2
         assert msg in capsys.readouterr().err
     (tmp_path / "z").mkdir()
-    (tmp_path / "z" / "precious.txt").write_text("keep")
+    (tmp_path / "z" / "main.c").write_text("int main(void) { return 0; }  /* precious */")
     assert cli(["export", "--controller", "ffc", "--out", str(tmp_path / "z")]) == 2
-    assert "--out" in capsys.readouterr().err and (tmp_path / "z" / "precious.txt").is_file()
+    err = capsys.readouterr().err
+    assert "--out" in err and "main.c" in err and "precious" in (tmp_path / "z" / "main.c").read_text()
     with pytest.raises(SystemExit) as exc:
         cli(["export", "--controller", "pid", "--out", str(tmp_path / "y")])
     assert exc.value.code == 2
