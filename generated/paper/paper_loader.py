@@ -1,6 +1,8 @@
 """Loader of the CasADi functions that armgen 0.1.0 generated into this folder (paper).
 
-Generated file: do not edit (``manifest.json`` holds its sha256; ``armgen`` refuses edited folders).
+Generated file: do not edit. Importing this module checks every file of the folder against
+``manifest.json`` (sha256) and raises :class:`FolderMismatch` naming the first one that differs, as
+``armgen`` does: an edited or half-updated folder is never loaded.
 Build the shared library first, in this folder::
 
     make                       # or: cmake -S . -B build && cmake --build build
@@ -65,6 +67,7 @@ rad, rad/s, rad/s^2, N m, s):
 - ``paper_ffc_ctrl(q[2x1], dq[2x1], q_d[2x1], dq_d[2x1], ddq_d[2x1], theta[625x1], pc[653x1]) -> tau[2x1], dtheta[625x1]``
 """
 
+import hashlib
 import json
 from pathlib import Path
 import sys
@@ -123,7 +126,49 @@ FUNCTIONS = (
     'paper_ffc_ctrl',
 )
 _HERE = Path(__file__).resolve().parent
-_MANIFEST = json.loads((_HERE / "manifest.json").read_text(encoding="utf-8"))
+
+
+class FolderMismatch(RuntimeError):
+    """A file of this folder does not match manifest.json (edited, corrupt, missing or half-updated)."""
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def verify() -> dict:
+    """Check this folder against its manifest (as ``armgen`` does); return the manifest.
+
+    Raises :class:`FolderMismatch` when an update of the folder is running or was interrupted
+    (``manifest.pending.json``), when the manifest was edited (its ``manifest_sha256``: sha256 of its other
+    fields as JSON with sorted keys and no spaces) or when a file's sha256 differs from the manifest's."""
+    if (_HERE / "manifest.pending.json").exists():
+        raise FolderMismatch(f"{_HERE}: an armgen update of this folder is running or was interrupted "
+                             "(manifest.pending.json); rerun armgen generate to finish it")
+    try:
+        manifest = json.loads((_HERE / "manifest.json").read_text(encoding="utf-8"))
+        body = {k: v for k, v in manifest.items() if k != "manifest_sha256"}
+        canonical = json.dumps(body, sort_keys=True, ensure_ascii=False, separators=(",", ":"))
+        intact = hashlib.sha256(canonical.encode("utf-8")).hexdigest() == manifest["manifest_sha256"]
+        files = dict(manifest["files"])
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
+        raise FolderMismatch(f"{_HERE / 'manifest.json'} is missing or corrupt ({exc}); regenerate the folder") from None
+    if not intact:
+        raise FolderMismatch(f"{_HERE / 'manifest.json'} was edited (its own checksum does not match); "
+                             "regenerate the folder")
+    for rel, expected in sorted(files.items()):
+        path = _HERE / rel
+        try:
+            actual = _sha256(path)
+        except OSError:
+            raise FolderMismatch(f"{path} is missing; regenerate the folder") from None
+        if actual != expected:
+            raise FolderMismatch(f"{path} was edited or is corrupt (its sha256 differs from manifest.json's); "
+                                 "regenerate the folder instead of editing it")
+    return manifest
+
+
+_MANIFEST = verify()
 # layout of each parameter vector ``p``: {"names": [...], "values": [...]} (values to 15 significant digits)
 P_LAYOUTS = _MANIFEST["p_layouts"]
 # further data from the generator (closed loops: state layout, initial state x0, p layout)
@@ -136,7 +181,10 @@ def library_path() -> Path:
 
 
 def load(library=None) -> dict:
-    """Load every function of the library with ``casadi.external``: a dict name -> casadi.Function."""
+    """Load every function of the library with ``casadi.external``: a dict name -> casadi.Function.
+
+    The folder is checked against its manifest first (:func:`verify`)."""
+    verify()
     path = Path(library) if library is not None else library_path()
     if not path.is_file():
         raise FileNotFoundError(f"{path} is not built: run 'make' in {path.parent}")
