@@ -1,13 +1,18 @@
-"""The ``armgen`` command line. Exit codes: 0 success, 2 bad input, 1 failure.
+"""The ``armgen`` command line. Exit codes: 0 success, 2 bad input, 1 failure (Ctrl-C and SIGTERM included).
 
 Each subcommand lives in its own module and registers itself through ``add_parser(subparsers)``
-and a ``run(args) -> int`` function; this file only wires them together and maps errors to exit codes.
+and a ``run(args) -> int`` function; this file only wires them together, maps errors to exit codes,
+shows the ``armgen`` logger's records on stderr and turns signals into one line and exit code 1.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import logging
+import os
+import signal
 import sys
 
 from armgen.derive.errors import ArmgenError, InputError
@@ -39,12 +44,47 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``armgen`` console script; returns the exit code."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
+class _StderrHandler(logging.Handler):
+    """``armgen: warning: …`` on the stderr of the moment (tests swap sys.stderr)."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        try:
+            level = "" if record.levelno < logging.WARNING else f"{record.levelname.lower()}: "
+            print(f"armgen: {level}{record.getMessage()}", file=sys.stderr, flush=True)
+        except Exception:  # noqa: BLE001 - logging must never fail a run
+            self.handleError(record)
+
+
+@contextlib.contextmanager
+def _armgen_logs_on_stderr():
+    """Show the ``armgen`` logger's records (INFO and above) on stderr while the command runs."""
+    log = logging.getLogger("armgen")
+    handler, level = _StderrHandler(), log.level
+    log.addHandler(handler)
+    if log.getEffectiveLevel() > logging.INFO:
+        log.setLevel(logging.INFO)
     try:
-        return int(args._run(args) or 0)
+        yield
+    finally:
+        log.removeHandler(handler)
+        log.setLevel(level)
+
+
+_interrupted = False  # set by main(): the run ended on a signal
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run ``armgen`` with ``argv`` and return the exit code (the console script: :func:`entry`).
+
+    Ctrl-C (anywhere, argument parsing and imports included), SIGTERM and SIGHUP print one line and give
+    exit code 1, after every cleanup has run (temporary files removed, a running compiler killed)."""
+    global _interrupted
+    from . import interrupts
+    _interrupted = False
+    try:
+        with interrupts.converting(), _armgen_logs_on_stderr():
+            args = build_parser().parse_args(argv)
+            return int(args._run(args) or 0)
     except InputError as exc:
         print(f"armgen: error: {exc}", file=sys.stderr)
         return 2
@@ -53,10 +93,35 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     except BrokenPipeError:
         return 0
-    except KeyboardInterrupt:
-        print("armgen: interrupted", file=sys.stderr)
+    except OSError as exc:  # the file system failed under a command (disk full, I/O error): one line, not a traceback
+        print(f"armgen: failed: {exc.strerror or exc}" + (f": {exc.filename}" if exc.filename else ""),
+              file=sys.stderr)
+        return 1
+    except KeyboardInterrupt as exc:
+        _interrupted = True
+        print(f"armgen: {'terminated' if isinstance(exc, interrupts.Terminated) else 'interrupted'}",
+              file=sys.stderr)
         return 1
 
 
+def entry() -> None:
+    """The ``armgen`` console script: :func:`main`, then exit. Ctrl-C is ignored from then on (a late one
+    cannot print a traceback from interpreter shutdown); after an interrupt the process exits at once
+    (``os._exit`` after flushing), without waiting for a thread still finishing a CVODES run."""
+    global _interrupted
+    try:
+        code = main()
+    except KeyboardInterrupt:  # a Ctrl-C that arrived between main's handler and here
+        print("armgen: interrupted", file=sys.stderr)
+        code, _interrupted = 1, True
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if _interrupted:
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(Exception):
+                stream.flush()
+        os._exit(code)
+    sys.exit(code)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    entry()

@@ -24,6 +24,8 @@ import numpy as np
 from armgen.derive.closed_loop import ClosedLoop
 from armgen.derive.errors import InputError, IntegrationError
 
+from .interrupts import TERMINATING
+
 
 @dataclass
 class Trajectory:
@@ -80,32 +82,43 @@ def integrate_into(integrator: ca.Function, x0: np.ndarray, p: np.ndarray, X: np
     into row k of ``X`` (N x nx, C order) as it reaches it, so after a failure the rows reached are
     filled and the rest keep what they held. Returns (CVODES error text or None, CVODES statistics).
 
-    Ctrl-C raises ``KeyboardInterrupt`` (in the main thread CasADi turns it into a right-hand-side
-    failure, CV_RHSFUNC_FAIL, which would otherwise read as a numerical failure)."""
+    Ctrl-C raises ``KeyboardInterrupt``, and SIGTERM or SIGHUP the exception their Python handler raises
+    (the CLI's: :class:`armgen.runtime.interrupts.Terminated`): in the main thread CasADi turns a signal
+    into a right-hand-side failure, CV_RHSFUNC_FAIL, which would otherwise read as a numerical failure."""
     buf, trigger = integrator.buffer()
     x0, p = np.ascontiguousarray(x0, dtype=float), np.ascontiguousarray(p, dtype=float)
     buf.set_arg(integrator.index_in("x0"), memoryview(x0))
     buf.set_arg(integrator.index_in("p"), memoryview(p))
     buf.set_res(integrator.index_out("xf"), memoryview(X))
-    interrupted = []
+    raised: list[BaseException] = []
 
-    def on_sigint(signum, frame):
-        interrupted.append(signum)
-        raise KeyboardInterrupt
+    def recording(handler):
+        def on_signal(signum, frame):
+            try:
+                handler(signum, frame)
+            except BaseException as exc:  # the interrupt: remember it, CasADi swallows it
+                raised.append(exc)
+                raise
+        return on_signal
 
-    # only the main thread may set handlers; None means a handler not set from Python: leave it alone
-    main = threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGINT) is not None
-    previous = signal.signal(signal.SIGINT, on_sigint) if main else None
+    # only the main thread may set handlers; wrap the ones set from Python (SIGINT's raises
+    # KeyboardInterrupt; the default action of SIGTERM and SIGHUP, and handlers not set from Python, stay)
+    previous = {}
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, *TERMINATING):
+            handler = signal.getsignal(sig)
+            if callable(handler):
+                previous[sig] = signal.signal(sig, recording(handler))
     try:
         trigger()
         error = None
     except RuntimeError as exc:
         error = str(exc)
     finally:
-        if main:
-            signal.signal(signal.SIGINT, previous)
-    if interrupted:
-        raise KeyboardInterrupt
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    if raised:
+        raise raised[0]
     return error, buf.stats()
 
 
