@@ -1,28 +1,40 @@
 """Compiled CasADi functions: a content-addressed build cache and ``casadi.external``.
 
 :func:`load_compiled` turns in-memory CasADi Functions into compiled ones: it generates their C (one
-``casadi.CodeGenerator``, :mod:`armgen.derive.codegen`) into the cache, builds a shared library with the
-system C compiler and loads every function with ``casadi.external``. :func:`load_folder` does the same for
-an already generated folder (e.g. the committed ``generated/paper/``), after checking it against its
+``casadi.CodeGenerator``, :mod:`armgen.derive.codegen`, in memory), builds a shared library with the system
+C compiler in the cache and loads every function with ``casadi.external``. :func:`load_folder` does the
+same for an already generated folder (e.g. the committed ``generated/paper/``), after checking it against its
 manifest.
 
-The cache lives in ``$ARMGEN_CACHE``, else ``$XDG_CACHE_HOME/armgen``, else ``~/.cache/armgen``; nothing is
-ever written into the current folder, so this works from a wheel install anywhere. An entry is the folder
-``<tag>-<key>`` where ``key`` is a sha256 of the generated C and header, the compiler (its name and the
-first line of ``--version``) and the flags: same sources + same compiler → the library is reused
-("(cached)"). Libraries are built under a temporary name and renamed into place, so a failed or
-interrupted build is never loaded.
+The cache lives in ``$ARMGEN_CACHE``, else ``$XDG_CACHE_HOME/armgen``, else ``~/.cache/armgen`` (a relative
+path is taken from the current folder and made absolute); nothing is ever written into the current folder,
+so this works from a wheel install anywhere. An entry is the folder ``<tag>-<key>`` where ``key`` is a sha256
+of the generated C and header, the compiler (its name and the first line of ``--version``) and the flags:
+same sources + same compiler → the library is reused ("(cached)").
+
+A cache that cannot lie: each entry holds ``build.json``, the sha256 of the sources it was built from and of
+the library. Before a library is loaded, the entry's sources (for :func:`load_compiled`, its copies of the
+freshly generated C; for :func:`load_folder`, the folder's verified files) and its library must match the
+record; an entry that does not (a truncated, emptied or edited file) is never loaded: it is rebuilt from
+freshly generated sources, and the user is told once, by one warning of the ``armgen`` logger (the CLI
+shows it on stderr). Libraries and records are written under temporary names and renamed into place, so a failed or
+interrupted build is never loaded. A read-only cache that holds a matching build is used as it is; one that
+lacks it is a :class:`BuildError` that suggests ``--interpreted`` or a writable ``ARMGEN_CACHE``.
 
 Compiler: ``$CC`` (may hold a command with arguments, e.g. ``ccache gcc``), else ``cc``, else ``gcc``;
 flags ``$ARMGEN_CFLAGS`` (default ``-O2``) plus ``-fPIC -shared``; time limit ``$ARMGEN_CC_TIMEOUT`` seconds
-(default 900). A missing, failing or timed-out compiler raises :class:`BuildError` naming the compiler and
-quoting the first lines of its error output.
+(default 900, finite, in (0, 86400]). A missing, failing or timed-out compiler raises :class:`BuildError`
+naming the compiler and quoting the first lines of its error output. The compiler runs in its own process
+group, killed on a timeout and on any signal (SIGINT, SIGTERM, SIGHUP) during the build.
 """
 
 from __future__ import annotations
 
 import functools
 import hashlib
+import json
+import logging
+import math
 import os
 import secrets
 import shlex
@@ -38,20 +50,28 @@ import casadi as ca
 
 from armgen.derive import codegen
 from armgen.derive.errors import BuildError, InputError
+from armgen.derive.outfolder import sha256_bytes, sha256_file
+
+from . import interrupts
 
 DEFAULT_FLAGS = ("-O2",)
 DEFAULT_TIMEOUT = 900.0  # s
+MAX_TIMEOUT = 86400.0    # s: ARMGEN_CC_TIMEOUT may not exceed a day
 LIB_SUFFIX = ".dylib" if sys.platform == "darwin" else ".so"
+BUILD_RECORD = "build.json"
+_log = logging.getLogger("armgen")
 
 
 def cache_dir() -> Path:
-    """The build cache folder (created on demand): ``$ARMGEN_CACHE``, ``$XDG_CACHE_HOME/armgen`` or
-    ``~/.cache/armgen``."""
+    """The build cache folder (created on demand), absolute: ``$ARMGEN_CACHE``, ``$XDG_CACHE_HOME/armgen``
+    or ``~/.cache/armgen`` (a relative path is taken from the current folder)."""
     if os.environ.get("ARMGEN_CACHE"):
-        return Path(os.environ["ARMGEN_CACHE"]).expanduser()
-    if os.environ.get("XDG_CACHE_HOME"):
-        return Path(os.environ["XDG_CACHE_HOME"]).expanduser() / "armgen"
-    return Path.home() / ".cache" / "armgen"
+        root = Path(os.environ["ARMGEN_CACHE"]).expanduser()
+    elif os.environ.get("XDG_CACHE_HOME"):
+        root = Path(os.environ["XDG_CACHE_HOME"]).expanduser() / "armgen"
+    else:
+        root = Path.home() / ".cache" / "armgen"
+    return Path(os.path.abspath(root))
 
 
 def compiler_command(cc: str | None = None) -> list[str]:
@@ -91,14 +111,18 @@ def compile_flags(flags: Sequence[str] | None = None) -> list[str]:
     return shlex.split(env) if env is not None else list(DEFAULT_FLAGS)
 
 
-def _timeout(timeout: float | None) -> float:
-    if timeout is not None:
-        return float(timeout)
+def compile_timeout(timeout: float | None = None) -> float:
+    """The compiler's time limit in s: ``timeout`` if given, else ``$ARMGEN_CC_TIMEOUT``, else 900; it must
+    be a finite number in (0, 86400] (:class:`InputError` naming where it came from otherwise)."""
+    origin = "timeout" if timeout is not None else "ARMGEN_CC_TIMEOUT"
+    raw = timeout if timeout is not None else os.environ.get("ARMGEN_CC_TIMEOUT", DEFAULT_TIMEOUT)
     try:
-        return float(os.environ.get("ARMGEN_CC_TIMEOUT", DEFAULT_TIMEOUT))
-    except ValueError:
-        raise InputError(f"ARMGEN_CC_TIMEOUT must be a number of seconds (got "
-                         f"{os.environ['ARMGEN_CC_TIMEOUT']!r})") from None
+        value = float(raw)
+    except (TypeError, ValueError):
+        value = math.nan
+    if not (math.isfinite(value) and 0 < value <= MAX_TIMEOUT):
+        raise InputError(f"{origin} must be a number of seconds in (0, {MAX_TIMEOUT:g}] (got {raw!r})")
+    return value
 
 
 class _Status:
@@ -129,7 +153,7 @@ def build_library(sources: Sequence[Path], target: Path, *, cc: str | None = Non
     tmp = target.with_name(f".{target.name}.tmp-{os.getpid()}-{secrets.token_hex(3)}")
     argv = [*cmd, *compile_flags(flags), "-fPIC", "-shared", *[f"-I{p}" for p in include],
             *[str(s) for s in sources], "-o", str(tmp), "-lm"]
-    limit = _timeout(timeout)
+    limit = compile_timeout(timeout)
     try:
         returncode, stdout, stderr = _run_compiler(argv, limit, target.parent)
     except subprocess.TimeoutExpired:
@@ -152,33 +176,122 @@ def build_library(sources: Sequence[Path], target: Path, *, cc: str | None = Non
 
 
 def _run_compiler(argv: list[str], limit: float, cwd: Path) -> tuple[int, str, str]:
-    """Run the compiler in its own process group; on timeout or interrupt kill the whole group (the
-    driver and its cc1/as/ld children), so no orphaned compiler keeps running."""
+    """Run the compiler in its own process group; on a timeout or a signal (SIGINT, and SIGTERM or SIGHUP,
+    which are made exceptions meanwhile) kill the whole group (the driver and its cc1/as/ld children), so
+    no orphaned compiler keeps running."""
     group = hasattr(os, "killpg")
-    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=cwd,
-                            start_new_session=group)
-    try:
-        out, err = proc.communicate(timeout=limit)
-    except BaseException:
+    with interrupts.converting(redeliver=True):
+        proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=cwd,
+                                start_new_session=group)
         try:
-            if group:
-                os.killpg(proc.pid, signal.SIGKILL)
-            else:  # pragma: no cover - Windows
-                proc.kill()
-        except ProcessLookupError:
-            pass
-        proc.communicate()
-        raise
+            out, err = proc.communicate(timeout=limit)
+        except BaseException:
+            try:
+                if group:
+                    os.killpg(proc.pid, signal.SIGKILL)
+                else:  # pragma: no cover - Windows
+                    proc.kill()
+            except ProcessLookupError:
+                pass
+            proc.communicate()
+            raise
     return proc.returncode, out, err
 
 
-def _key(c_files: Sequence[Path], cmd: list[str], flags: list[str]) -> str:
+def _key(sources: dict[str, bytes], cmd: list[str], flags: list[str]) -> str:
+    """The cache key: sha256 of the sources (name → bytes), the compiler's identity and the flags."""
     h = hashlib.sha256()
-    for f in c_files:
-        h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
+    for name, data in sources.items():
+        h.update(name.encode() + b"\0" + data + b"\0")
     h.update(_compiler_identity(tuple(cmd)).encode() + b"\0")
     h.update(" ".join(flags).encode() + b"\0" + ca.__version__.encode())
     return h.hexdigest()[:20]
+
+
+def _write_atomic(path: Path, data: bytes) -> None:
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}-{secrets.token_hex(3)}")
+    try:
+        tmp.write_bytes(data)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def _entry_problem(entry: Path, lib: Path, sources: dict[str, str], copies: bool) -> str | None:
+    """Why the cache entry cannot be loaded: "" when it was never (completely) built, a reason when it does
+    not match its record (``sources``: name → sha256 it must have been built from; ``copies``: the entry
+    holds copies of them), None when it matches."""
+    record_path = entry / BUILD_RECORD
+    if not record_path.is_file():
+        return ""  # never built, or built by an armgen that kept no record: build it (again)
+    try:
+        record = json.loads(record_path.read_text(encoding="utf-8"))
+        recorded_sources, recorded_lib = dict(record["sources"]), str(record["library_sha256"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return f"its {BUILD_RECORD} is unreadable"
+    if recorded_sources != sources:
+        return f"its {BUILD_RECORD} records other sources"
+    if copies:
+        for name, sha in sources.items():
+            path = entry / name
+            if not path.is_file() or sha256_file(path) != sha:
+                return f"{name} is missing, was edited or is corrupt"
+    if not lib.is_file():
+        return f"{lib.name} is missing"
+    if sha256_file(lib) != recorded_lib:
+        return f"{lib.name} was truncated, emptied or changed (its sha256 differs from {BUILD_RECORD})"
+    return None
+
+
+def _writable(path: Path) -> bool:
+    p = path
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    return p.is_dir() and os.access(p, os.W_OK | os.X_OK)
+
+
+def _cached_build(entry: Path, tag: str, sources: dict[str, str], copies: dict[str, bytes] | None,
+                  compile_sources: list[Path], include: list[Path], status: "_Status", *, cc, flags,
+                  timeout: float) -> Path:
+    """The entry's library, built (or rebuilt) only when the entry does not match its record."""
+    lib = entry / f"lib{tag}{LIB_SUFFIX}"
+    problem = _entry_problem(entry, lib, sources, copies is not None)
+    if problem is None:
+        status.end(" (cached)")
+        return lib
+    if problem:
+        status.end("")
+        _log.warning("build cache entry %s does not match its record (%s): not loaded; rebuilding it from "
+                     "freshly generated sources", entry, problem)
+        status.say(f"armgen: {tag}:")
+    root = entry.parent
+    if not _writable(entry):
+        status.end(" failed")
+        raise BuildError(f"the build cache {root} is read-only and holds no usable build of {tag}"
+                         f"{f' ({problem})' if problem else ''}: run with --interpreted, or set ARMGEN_CACHE to "
+                         "a writable folder")
+    status.say(" building…")
+    t0 = time.perf_counter()
+    try:
+        entry.mkdir(parents=True, exist_ok=True)
+        for name, data in (copies or {}).items():
+            if not (entry / name).is_file() or sha256_file(entry / name) != sources[name]:
+                _write_atomic(entry / name, data)
+        build_library(compile_sources, lib, cc=cc, flags=flags, include=include, timeout=timeout)
+        record = {"sources": sources, "library": lib.name, "library_sha256": sha256_file(lib)}
+        _write_atomic(entry / BUILD_RECORD, (json.dumps(record, indent=1, sort_keys=True) + "\n").encode())
+    except BuildError:
+        status.end(" failed")
+        raise
+    except OSError as exc:
+        status.end(" failed")
+        raise BuildError(f"cannot write the build cache {root}: {exc.strerror or exc} (run with --interpreted, or "
+                         "set ARMGEN_CACHE to a writable folder)") from None
+    except BaseException:  # Ctrl-C, SIGTERM: the compiler is killed; end the status line
+        status.end(" stopped")
+        raise
+    status.end(f" done ({time.perf_counter() - t0:.1f} s)")
+    return lib
 
 
 def _external(names: Iterable[str], lib: Path) -> dict[str, ca.Function]:
@@ -216,50 +329,21 @@ def load_compiled(functions: Sequence[ca.Function], tag: str, *, jacobians: Iter
     unknown = jacobians - {f.name() for f in functions}
     if unknown:
         raise InputError(f"jacobians requested for unknown functions: {', '.join(sorted(unknown))}")
+    limit = compile_timeout(timeout)
     status = _Status(verbose)
     cmd = compiler_command(cc)
     fl = compile_flags(flags)
-    root = cache_dir()
-    try:
-        root.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise BuildError(f"cannot create the build cache {root}: {exc.strerror} (set ARMGEN_CACHE)") from None
     status.say(f"armgen: generating {tag}…")
-    tmp = root / f".{tag}.tmp-{os.getpid()}-{secrets.token_hex(3)}"
-    tmp.mkdir()
     try:
-        try:
-            gen = codegen.render_folder(fns, name=tag, options={"cache": True})
-            for rel, data in {**gen.files, codegen.MANIFEST: gen.manifest_bytes}.items():
-                (tmp / rel).write_bytes(data)
-        except BaseException:
-            status.end(" failed")
-            raise
-        key = _key([tmp / f"{tag}.c", tmp / f"{tag}.h"], cmd, fl)
-        entry = root / f"{tag}-{key}"
-        if not entry.is_dir():
-            try:
-                os.rename(tmp, entry)
-            except OSError:  # another process made it first
-                if not entry.is_dir():
-                    raise
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
-    lib = entry / f"lib{tag}{LIB_SUFFIX}"
-    names = [f["name"] for f in gen.manifest["functions"]]
-    if lib.is_file():
-        status.end(" (cached)")
-    else:
-        status.say(" building…")
-        t0 = time.perf_counter()
-        try:
-            build_library([entry / f"{tag}.c"], lib, cc=cc, flags=fl, include=[entry], timeout=timeout)
-        except BuildError:
-            status.end(" failed")
-            raise
-        status.end(f" done ({time.perf_counter() - t0:.1f} s)")
-    return _external(names, lib)
+        rendered = codegen.render_folder(fns, name=tag, options={"cache": True})
+    except BaseException:
+        status.end(" failed")
+        raise
+    sources = {n: rendered.files[n] for n in (f"{tag}.c", f"{tag}.h")}
+    entry = cache_dir() / f"{tag}-{_key(sources, cmd, fl)}"
+    lib = _cached_build(entry, tag, {n: sha256_bytes(d) for n, d in sources.items()}, sources,
+                        [entry / f"{tag}.c"], [entry], status, cc=cc, flags=fl, timeout=limit)
+    return _external([f["name"] for f in rendered.manifest["functions"]], lib)
 
 
 def load_folder(folder: str | os.PathLike, *, cc: str | None = None, flags: Sequence[str] | None = None,
@@ -271,31 +355,19 @@ def load_folder(folder: str | os.PathLike, *, cc: str | None = None, flags: Sequ
     """
     folder = Path(folder)
     manifest = codegen.verify_generated(folder)
+    limit = compile_timeout(timeout)
     lib_info = manifest["library"]
     name = manifest["name"]
     cmd = compiler_command(cc)
     fl = compile_flags(flags)
-    key = _key([folder / f for f in lib_info["sources"] + lib_info["headers"]], cmd, fl)
-    entry = cache_dir() / f"{name}-{key}"
+    files = lib_info["sources"] + lib_info["headers"]
+    sources = {f: (folder / f).read_bytes() for f in files}
+    entry = cache_dir() / f"{name}-{_key(sources, cmd, fl)}"
     status = _Status(verbose)
     status.say(f"armgen: loading {folder.name}…")
-    lib = entry / f"lib{name}{LIB_SUFFIX}"
-    if lib.is_file():
-        status.end(" (cached)")
-    else:
-        try:
-            entry.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise BuildError(f"cannot create the build cache {entry}: {exc.strerror} (set ARMGEN_CACHE)") from None
-        status.say(" building…")
-        t0 = time.perf_counter()
-        try:
-            build_library([(folder / s).resolve() for s in lib_info["sources"]], lib, cc=cc, flags=fl,
-                          include=[folder.resolve()], timeout=timeout)
-        except BuildError:
-            status.end(" failed")
-            raise
-        status.end(f" done ({time.perf_counter() - t0:.1f} s)")
+    lib = _cached_build(entry, name, {f: sha256_bytes(d) for f, d in sources.items()}, None,
+                        [(folder / s).resolve() for s in lib_info["sources"]], [folder.resolve()], status,
+                        cc=cc, flags=fl, timeout=limit)
     return _external([f["name"] for f in manifest["functions"]], lib)
 
 
