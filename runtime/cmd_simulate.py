@@ -5,9 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 
 from armgen.derive.errors import InputError
+from armgen.derive.outfolder import check_out_folder
 from armgen.derive.study import SCHEMES, load_study, memory_problem
 
-from .study_run import format_ep_periods, format_table1, log, run_scheme
+from .study_run import format_ep_periods, format_table1, log, result_files, run_scheme
 
 
 def add_common(p, *, out_default: str):
@@ -18,11 +19,19 @@ def add_common(p, *, out_default: str):
                    help="simulated time in s (default: the study's, 20 periods = 40 pi s for the paper); "
                         "the evaluation window is then the last period")
     p.add_argument("--out", default=out_default, metavar="DIR",
-                   help=f"folder for CSV and PNG files (default: {out_default})")
+                   help=f"folder for CSV and PNG files (default: {out_default}); a run that fails writes "
+                        "<scheme>.partial.csv/.png there and never replaces a good <scheme>.csv")
     p.add_argument("--interpreted", action="store_true",
                    help="integrate the in-memory CasADi functions instead of the compiled generated C")
     p.add_argument("--strict", action="store_true", help="treat robot-file warnings as errors")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+
+def check_results_folder(out: str | Path, schemes) -> Path:
+    """The results folder, checked before anything is computed (an existing file, a read-only folder, an
+    uncreatable path or a name too long: :class:`InputError` naming --out)."""
+    names = [p.name for s in schemes for failed in (False, True) for p in result_files(s, Path("."), failed)]
+    return check_out_folder(out, names=names + ["table1.json", "table1.partial.json"])
 
 
 def check_horizon(study, horizon):
@@ -52,13 +61,14 @@ def run(args) -> int:
     if args.scheme not in study.schemes:
         raise InputError(f"scheme {args.scheme!r} is not in the study's schemes ({', '.join(study.schemes)})",
                          field="--scheme")
-    out = Path(args.out)
+    out = check_results_folder(args.out, [args.scheme])
     res = run_scheme(study, args.scheme, horizon=args.horizon, compiled=not args.interpreted,
                      progress=not args.quiet, out_dir=out, quiet=args.quiet)
     print(format_table1({args.scheme: res}))
     print(format_ep_periods({args.scheme: res}, study.period))
-    print(f"wrote {out / (args.scheme + '.csv')} and {out / (args.scheme + '.png')}")
+    csv, png = result_files(args.scheme, out, res.error is not None)
+    print(f"wrote {csv} and {png}" + (" (the partial run; a good earlier result keeps its name)" if res.error else ""))
     if res.error:
-        log(f"armgen: failed: {res.error}")
+        log(f"armgen: failed: {res.error}; the partial trajectory is in {csv}")
         return 1
     return 0

@@ -5,18 +5,29 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import stat
+import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from armgen.derive.errors import InputError
 
 from .simulate import Trajectory
 
 
 @contextlib.contextmanager
 def atomic_path(path: Path):
-    """Yield a temporary path beside ``path``; rename it onto ``path`` when the block succeeds."""
+    """Yield a temporary path beside ``path``; rename it onto ``path`` when the block succeeds.
+
+    ``path`` must be a regular file or not exist: a symbolic link, a folder or a special file (a device,
+    a FIFO) in its place is refused with :class:`InputError` (the rename would replace it). The
+    temporary file is removed whatever happens (an exception, Ctrl-C, SIGTERM through the CLI)."""
     path = Path(path)
+    if os.path.lexists(path) and not stat.S_ISREG(os.lstat(path).st_mode):
+        raise InputError(f"{path} exists and is not a regular file (a symbolic link, folder, device or FIFO); "
+                         "armgen does not replace it")
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
@@ -38,9 +49,14 @@ def write_text(path: Path, text: str) -> Path:
     return Path(path)
 
 
-def write_json(path: Path, obj) -> Path:
-    """Write JSON atomically (sorted keys, indented)."""
-    return write_text(path, json.dumps(obj, indent=2, sort_keys=True) + "\n")
+def write_json(path: Path | None, obj) -> Path | None:
+    """Write JSON atomically (sorted keys, indented); ``path`` None or ``-``: to standard output."""
+    text = json.dumps(obj, indent=2, sort_keys=True) + "\n"
+    if path is None or str(path) == "-":
+        sys.stdout.write(text)
+        sys.stdout.flush()
+        return None
+    return write_text(path, text)
 
 
 def trajectory_csv(tr: Trajectory) -> str:

@@ -2,7 +2,8 @@
 
 What a run writes into its output folder, each file atomically as soon as its scheme finishes:
 ``<scheme>.csv`` (trajectory), ``<scheme>.png`` (figure), and for Table 1 the JSON summary.
-A scheme whose integration fails keeps its partial CSV and figure; the others still run.
+A scheme whose integration fails keeps its partial CSV and figure under their own names
+(``<scheme>.partial.csv``, ``.partial.png``: a good earlier result is never replaced); the others still run.
 """
 
 from __future__ import annotations
@@ -74,13 +75,22 @@ def integrate_scheme(study: Study, scheme: str, loop: tuple, *, horizon: float |
         return SchemeResult(scheme, tr, None, ep_per_period(tr, study.period), str(exc), exc.t_fail)
 
 
-def write_scheme_files(res: SchemeResult, out_dir: Path) -> None:
-    """Write ``<scheme>.csv`` and ``<scheme>.png`` (atomically; a failed run's partial trajectory too)."""
-    out_dir = Path(out_dir)
-    write_trajectory_csv(res.trajectory, out_dir / f"{res.scheme}.csv")
+def result_files(scheme: str, out_dir: Path, failed: bool) -> tuple[Path, Path]:
+    """The CSV and figure of a run: ``<scheme>.csv``/``.png``, or for a failed run ``<scheme>.partial.csv``/
+    ``.partial.png``, so that a failure never replaces a good earlier result."""
+    stem = f"{scheme}.partial" if failed else scheme
+    return Path(out_dir) / f"{stem}.csv", Path(out_dir) / f"{stem}.png"
+
+
+def write_scheme_files(res: SchemeResult, out_dir: Path) -> tuple[Path, Path]:
+    """Write the run's CSV and figure atomically (:func:`result_files`: a failed run's partial trajectory
+    goes to ``<scheme>.partial.csv``/``.png``); returns their paths."""
+    csv, png = result_files(res.scheme, out_dir, res.error is not None)
+    write_trajectory_csv(res.trajectory, csv)
     title = None if res.error is None else f"{res.scheme}: FAILED at t = {res.t_fail:.3f} s"
     from .figures import plot_trajectory  # matplotlib takes ~1 s to import: not for sweep workers, which never plot
-    plot_trajectory(res.trajectory, out_dir / f"{res.scheme}.png", title)
+    plot_trajectory(res.trajectory, png, title)
+    return csv, png
 
 
 def run_scheme(study: Study, scheme: str, *, horizon: float | None = None, compiled: bool = True,

@@ -40,9 +40,10 @@ def test_run_scheme_writes_partial_results(study, tmp_path, monkeypatch):
     monkeypatch.setattr(study_run, "loop_functions", fake)
     res = study_run.run_scheme(study, "uncompensated", horizon=7.0, out_dir=tmp_path)
     assert res.metrics is None and abs(res.t_fail - T_POISON) <= 0.011
-    rows = (tmp_path / "uncompensated.csv").read_text().strip().splitlines()
+    rows = (tmp_path / "uncompensated.partial.csv").read_text().strip().splitlines()
     assert len(rows) - 1 == len(res.trajectory.t) and len(rows) > 150
-    assert (tmp_path / "uncompensated.png").stat().st_size > 1000
+    assert (tmp_path / "uncompensated.partial.png").stat().st_size > 1000
+    assert not (tmp_path / "uncompensated.csv").exists()  # the name of a good result
 
 
 def test_simulate_reports_the_cvodes_counters(study):

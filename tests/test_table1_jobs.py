@@ -15,7 +15,8 @@ HORIZON = "7.0"  # s: one period of the trajectory plus a little, enough for eve
 
 def table1(out, *args):
     code = main(["table1", "--horizon", HORIZON, "--out", str(out), "--quiet", "--interpreted", *args])
-    return code, json.loads((out / "table1.json").read_text())
+    summary = out / ("table1.json" if code == 0 else "table1.partial.json")  # a failed run: its own name
+    return code, json.loads(summary.read_text())
 
 
 def test_threads_give_the_numbers_of_one_at_a_time(tmp_path):
@@ -44,8 +45,9 @@ def test_a_failing_scheme_leaves_the_others_written(tmp_path, monkeypatch):
     for scheme in ("nominal", "uncompensated", "fuzzy", "ffc"):
         assert "Ep" in res["schemes"][scheme]
         assert (tmp_path / f"{scheme}.png").stat().st_size > 1000
-    rows = (tmp_path / "fbc.csv").read_text().strip().splitlines()
-    assert len(rows) - 1 == round(res["schemes"]["fbc"]["t_fail"] / 0.01) + 1  # the partial trajectory, header off
+    rows = (tmp_path / "fbc.partial.csv").read_text().strip().splitlines()  # the partial trajectory, header off
+    assert len(rows) - 1 == round(res["schemes"]["fbc"]["t_fail"] / 0.01) + 1
+    assert not (tmp_path / "fbc.csv").exists() and not (tmp_path / "table1.json").exists()
 
 
 def test_jobs_below_one_is_refused_by_name(tmp_path, capsys):
