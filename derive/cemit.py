@@ -36,12 +36,15 @@ _BINARY_FN = {ca.OP_POW: "pow", ca.OP_CONSTPOW: "pow", ca.OP_FMIN: "fmin", ca.OP
 _NON_FLOP = {ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_CONST, ca.OP_ASSIGN}
 _OP_NAMES = {getattr(ca, n): n for n in dir(ca) if n.startswith("OP_")}
 FLT_MAX = 3.4028234663852886e38
+FLT_MIN = 1.1754943508222875e-38       # the smallest normal float
+FLT_TRUE_MIN = 1.401298464324817e-45   # the smallest subnormal float: anything below rounds to 0
 
 
 def c_literal(value: float, precision: str) -> str:
     """A C literal of ``value``: shortest round-trip double repr, with an ``f`` suffix for float.
 
-    Raises ValueError for non-finite values and for values outside the float range in float mode.
+    Raises ValueError for non-finite values and, in float mode, for values outside the float range or
+    non-zero values so small that they round to 0.
     """
     v = float(value)
     if not math.isfinite(v):
@@ -52,6 +55,8 @@ def c_literal(value: float, precision: str) -> str:
     if precision == "float":
         if abs(v) > FLT_MAX:
             raise ValueError(f"constant {v!r} is outside the float range")
+        if 0 < abs(v) < FLT_TRUE_MIN / 2:
+            raise ValueError(f"constant {v!r} rounds to 0 in float")
         return text + "f"
     return text
 

@@ -39,7 +39,7 @@ import casadi as ca
 import jinja2
 import numpy as np
 
-from .cemit import PRECISIONS, c_literal, emit_function
+from .cemit import FLT_MIN, PRECISIONS, c_literal, emit_function
 from .codegen import MANIFEST_FORMAT, manifest_bytes, versions
 from .closed_loop import robot_functions
 from .controllers import CONTROLLERS, controller_layout, controller_values, fuzzy_input_index
@@ -237,7 +237,20 @@ def render_export(study: Study, controller: str, precision: str = "double",
     if sample_time > study.period / 10:
         raise InputError(f"--sample-time must be at most a tenth of the trajectory period "
                          f"({study.period / 10:g} s; got {sample_time:g})")
-    return _render(study, controller, precision, sample_time, example_seconds)
+    if precision == "float" and controller != "ctc":
+        _, phi = adaptation_coefficients(study.lam, sample_time)
+        if phi < FLT_MIN:
+            raise InputError(f"{sample_time:g} s is too short for --precision float: the compiled constant "
+                             f"phi = (1 - exp(-lambda h))/lambda = {phi:g} s would not be a normal float (at least "
+                             f"{FLT_MIN:.4g}; a smaller one rounds towards 0 and turns the adaptation off); use a "
+                             "longer sample time or --precision double", field="--sample-time")
+    try:
+        return _render(study, controller, precision, sample_time, example_seconds)
+    except InputError:
+        raise
+    except ValueError as exc:  # c_literal: a constant the precision cannot represent
+        raise InputError(f"a compiled constant cannot be written in {precision} ({exc}); use --precision double "
+                         "or change the study", field="--precision") from None
 
 
 def _render(study: Study, controller: str, precision: str, sample_time: float, example_seconds: float | None

@@ -61,7 +61,8 @@ def study_function_set(study, schemes: Sequence[str] | None = None) -> FunctionS
     layouts: dict[str, dict] = {}
     meta: dict = {"study": study.name, "schemes": schemes, "closed_loops": {}, "controllers": {},
                   "robots": {"plant": study.plant.name, "model": study.model.name}}
-    for rf in (plant, model):
+    # a study may use one robot as plant and model (study.py refuses two different robots of one name)
+    for rf in (plant,) if study.plant.name == study.model.name else (plant, model):
         functions += list(rf.functions.values())
         layouts[rf.robot.name] = {"names": rf.params.names, "values": rf.params.values}
     for scheme in schemes:

@@ -41,8 +41,13 @@ FRICTION_FIELDS = ("viscous", "coulomb", "smoothing")
 DEFAULT_SMOOTHING = 0.01  # rad/s
 # Robot and study names prefix CasADi Function and C symbol names (``<name>_mass``): CasADi wants a letter
 # first, then letters, digits and single underscores (no "__", and none at the end, where "_mass" follows).
+# At most MAX_NAME characters, so that the longest file name derived from one (a cache entry
+# "<study>_uncompensated-<20 hex>", a temporary ".lib<study>_uncompensated.so.tmp-<pid>-<6 hex>") stays far
+# below the 255 bytes a file name may have.
 NAME_RE = re.compile(r"[A-Za-z][A-Za-z0-9]*(_[A-Za-z0-9]+)*")
-NAME_RULE = "letters, digits and single underscores, starting with a letter, not ending with _"
+MAX_NAME = 64
+NAME_RULE = (f"at most {MAX_NAME} letters, digits and single underscores, starting with a letter, not ending "
+             "with _")
 # No number of a robot file is this large in SI units; beyond it the mass-matrix check would overflow.
 MAX_MAGNITUDE = 1e12
 
@@ -125,7 +130,7 @@ def is_file(path: Path) -> bool:
 
 def valid_name(name) -> bool:
     """Whether ``name`` can prefix CasADi Function and C symbol names (see ``NAME_RE``)."""
-    return isinstance(name, str) and NAME_RE.fullmatch(name) is not None
+    return isinstance(name, str) and len(name) <= MAX_NAME and NAME_RE.fullmatch(name) is not None
 
 
 def load_robot(ref: str | Path, *, strict: bool = False, base: Path | None = None) -> Robot:

@@ -28,6 +28,9 @@ TOP = {"name", "description", "plant", "model", "schemes", "trajectory", "distur
 DEFAULT_MAX_RULES = 1000
 MAX_RULES_LIMIT = 1_000_000   # fuzzy.max_rules may not exceed this (Θ̂ and L hold one number per rule)
 MAX_VALUES = 200_000_000      # output samples × closed-loop states kept in memory (1.6 GB of float64)
+# CVODES tolerances: below 1e-14 (a hundred ulps of 1) its error test cannot pass in double; above 1e-2 the
+# results are not worth the name
+MIN_TOL, MAX_TOL = 1e-14, 1e-2
 
 
 @dataclass(frozen=True)
@@ -274,6 +277,10 @@ def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
             raise field_error(f"{data[key]!r}: {exc.reason}", f, key) from None
         robots[key] = load_robot(path, strict=strict)
     plant, model = robots["plant"], robots["model"]
+    if plant.name == model.name and replace(model, source=plant.source) != plant:
+        raise field_error(f"{data['model']!r} and the plant {data['plant']!r} are different robots with the same "
+                          f"name {plant.name!r} (robot names prefix the generated functions): rename one",
+                          f, "model")
     n = plant.n
     if model.n != n:
         raise field_error(f"has {model.n} joints but the plant has {n}", f, "model")
@@ -341,8 +348,8 @@ def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
         horizon = _num(sim.get("horizon", 20 * period), f, "simulation.horizon", 0.0, strict_low=True)
     dt = _num(sim.get("dt", 0.01), f, "simulation.dt", 0.0, strict_low=True)
     window = sim.get("window", [horizon - period, horizon])
-    rtol = _num(sim.get("rtol", 1e-8), f, "simulation.rtol", 0.0, strict_low=True, high=0.1)
-    atol = _num(sim.get("atol", 1e-8), f, "simulation.atol", 0.0, strict_low=True, high=0.1)
+    rtol = _num(sim.get("rtol", 1e-8), f, "simulation.rtol", MIN_TOL, high=MAX_TOL)
+    atol = _num(sim.get("atol", 1e-8), f, "simulation.atol", MIN_TOL, high=MAX_TOL)
     study = Study(name, plant, model, tuple(schemes), trajectory, period, disturbance, Kp, Kv, Q, R, epsilon,
                   epsilon_tanh, lam, L, theta0, fuzzy, q0, dq0, horizon, dt, (0.0, 0.0), rtol, atol,
                   source=f, description=str(data.get("description", "")),
