@@ -20,16 +20,19 @@ feasible point as a study file for ``armgen table1 --study``).
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import math
 import os
+import signal
 import socket
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from armgen.derive.errors import InputError, IntegrationError
+from armgen.derive.errors import ArmgenError, InputError, IntegrationError
 from armgen.derive.study import Study
 
 from .sweep_file import Run, Sweep
@@ -222,10 +225,18 @@ def _client(scheduler: str | None, workers: int | None, timeout: float):
     from distributed import Client
     if scheduler:
         try:
-            return Client(scheduler, timeout=timeout), None
-        except (OSError, TimeoutError, ValueError) as exc:
+            client = Client(scheduler, timeout=timeout)
+        except (OSError, TimeoutError, ValueError, TypeError, ImportError) as exc:
             raise InputError(f"cannot reach the Dask scheduler at {scheduler!r} within {timeout:g} s ({exc})",
                              field="--scheduler") from None
+        try:
+            client.wait_for_workers(1, timeout=timeout)
+        except (TimeoutError, OSError) as exc:
+            client.close()
+            raise ArmgenError(f"the Dask scheduler at {scheduler} has no workers (waited {timeout:g} s, --timeout): "
+                              f"start some with 'python -m distributed.cli.dask_worker {scheduler}' ({exc or 'timeout'})"
+                              ) from None
+        return client, None
     cluster = local_cluster(workers or os.cpu_count() or 1)
     return Client(cluster), cluster
 
@@ -243,9 +254,25 @@ def local_cluster(workers: int):
     from distributed import LocalCluster
     env = {k: v for k, v in dask.config.get("distributed.nanny.pre-spawn-environ", {}).items()
            if k != "MALLOC_TRIM_THRESHOLD_"}
-    with dask.config.set({"distributed.nanny.pre-spawn-environ": env, "distributed.worker.profile.enabled": False}):
+    with dask.config.set({"distributed.nanny.pre-spawn-environ": env, "distributed.worker.profile.enabled": False}), \
+            _workers_ignore_ctrl_c():
         return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
                             silence_logs=logging.ERROR)
+
+
+@contextlib.contextmanager
+def _workers_ignore_ctrl_c():
+    """Start worker processes with SIGINT ignored (an ignored signal stays ignored across exec, and Python
+    keeps it so): Ctrl-C in a terminal reaches the whole process group, and every worker would print a
+    KeyboardInterrupt traceback; this process alone handles it and closes the cluster."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 @dataclass

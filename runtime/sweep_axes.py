@@ -11,6 +11,9 @@ import numpy as np
 from armgen.derive.study import field_error, table_field
 
 DESIGN_AXES = ("Q", "Q_scale", "R", "epsilon", "epsilon_tanh", "lambda", "L", "Kp", "Kv", "smoothing", "max_steps")
+#: the most points a sweep may have (grid product × random samples); checked before anything is allocated.
+#: 1e5 runs of the paper's one-period points take about 7 hours on two cores.
+MAX_POINTS = 100_000
 PLANT_FIELDS = {"mass": ("mass",), "length": ("a",), "a": ("a",), "viscous": ("viscous",),
                 "coulomb": ("coulomb",), "friction": ("viscous", "coulomb")}
 
@@ -42,11 +45,14 @@ def number_field(v, file, fld, *, positive=False, nonneg=False):
     return v
 
 
-def count_field(v, file, fld):
+def count_field(v, file, fld, *, limit: int | None = None):
+    """A positive integer (at most ``limit``) from a sweep file, else an InputError naming ``fld``."""
     if isinstance(v, bool) or not isinstance(v, int):
         raise field_error(f"must be a positive integer (got {v!r})", file, fld)
     if v < 1:
         raise field_error(f"must be a positive integer (got {v})", file, fld)
+    if limit is not None and v > limit:
+        raise field_error(f"must be at most {limit} (got {v})", file, fld)
     return v
 
 
@@ -97,6 +103,9 @@ def parse_grid_axis(d, i, n, file) -> Axis:
         vals = d["values"]
         if not isinstance(vals, list) or not vals:
             raise field_error("empty range: must be a non-empty list of numbers", file, f"{fld}.values")
+        if len(vals) > MAX_POINTS:
+            raise field_error(f"lists {len(vals)} values, above the limit of {MAX_POINTS} points", file,
+                              f"{fld}.values")
         vals = [number_field(v, file, f"{fld}.values[{k}]") for k, v in enumerate(vals)]
     else:
         for r in ("from", "to", "count"):
@@ -106,7 +115,7 @@ def parse_grid_axis(d, i, n, file) -> Axis:
         if kind not in ("linear", "log"):
             raise field_error(f"must be 'linear' or 'log' (got {kind!r})", file, f"{fld}.grid")
         lo, hi = number_field(d["from"], file, f"{fld}.from"), number_field(d["to"], file, f"{fld}.to")
-        count = count_field(d["count"], file, f"{fld}.count")
+        count = count_field(d["count"], file, f"{fld}.count", limit=MAX_POINTS)
         if count > 1 and lo == hi:
             raise field_error(f"empty range: from = to = {lo:g} with count = {count}", file, f"{fld}.to")
         if count == 1 and lo != hi:

@@ -58,6 +58,7 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -65,8 +66,8 @@ from armgen.derive.errors import InputError
 from armgen.derive.files import read_toml
 from armgen.derive.study import ADAPTIVE, SCHEMES, Study, field_error, load_study, schemes_field
 
-from .sweep_axes import (Axis, _check_table, count_field, number_field, parse_grid_axis, parse_random_axis,
-                         plant_blocks, sample_points)
+from .sweep_axes import (MAX_POINTS, Axis, _check_table, count_field, number_field, parse_grid_axis,
+                         parse_random_axis, plant_blocks, sample_points)
 
 TOP = {"study", "schemes", "reference", "horizon", "max_steps", "batch", "grid", "random", "constraints",
        "objective", "description", "name"}
@@ -196,7 +197,7 @@ def load_sweep(path: str | Path) -> Sweep:
         method = rnd.get("method", "lhs")
         if method not in ("lhs", "uniform"):
             raise field_error(f"must be 'lhs' or 'uniform' (got {method!r})", file, "random.method")
-        count = count_field(rnd["count"], file, "random.count")
+        count = count_field(rnd["count"], file, "random.count", limit=MAX_POINTS)
         seed = rnd.get("seed", 0)
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
             raise field_error(f"must be a non-negative integer (got {seed!r})", file, "random.seed")
@@ -207,6 +208,10 @@ def load_sweep(path: str | Path) -> Sweep:
             random_axes += parse_random_axis(d, i, n, file)
     if not grid and not random_axes:
         raise field_error("the sweep has no axes: give grid = [...] and/or [random]", file, "grid")
+    points = math.prod(len(a.values) for a in grid) * (count if random_axes else 1)
+    if points > MAX_POINTS:
+        raise field_error(f"the sweep has {points:g} points (grid product x random count), above the limit of "
+                          f"{MAX_POINTS}: use fewer values or samples", file, "grid" if grid else "random.count")
     names = [a.name for a in grid] + [a.name for a in random_axes]
     for nm in names:
         if names.count(nm) > 1:
@@ -279,15 +284,32 @@ def _objective(o, schemes, reference, file) -> dict:
 
 
 def _validate_plant_axes(sw: Sweep, file: str) -> None:
-    """Plant axes must name parameters the plant's closed loop has (e.g. no friction axis on a frictionless plant)."""
+    """Every axis must change a parameter of a swept closed loop: a plant axis (``plant.*``, ``smoothing``)
+    needs its parameters in the plant of every swept scheme but nominal (no friction axis on a
+    frictionless plant, no smoothing axis without Coulomb friction); a compensator constant needs an
+    adaptive scheme among the swept ones; ``disturbance`` needs a non-zero disturbance and a scheme that
+    feels it (not nominal)."""
     from armgen.derive.closed_loop import plant_robot, robot_functions
-    for s in set(sw.schemes) | ({sw.reference} if sw.reference else set()):
-        names = set(robot_functions(plant_robot(sw.study, s)).params.names)
-        for a in sw.grid + sw.random_axes:
+    schemes = sorted(set(sw.schemes) | ({sw.reference} if sw.reference else set()))
+    fields = {a.name: f"grid[{i}].name" for i, a in enumerate(sw.grid)}
+    fields.update({a.name: "random.axes" for a in sw.random_axes})
+    params = {s: set(robot_functions(plant_robot(sw.study, s)).params.names) for s in schemes if s != "nominal"}
+    for a in sw.grid + sw.random_axes:
+        fld = fields[a.name]
+        for s, names in params.items():
             for blk in plant_blocks(a.name, sw.study.n):
-                if blk[len("plant."):] not in names and s != "nominal":
-                    raise field_error(f"axis {a.name!r}: the plant of scheme {s} has no parameter {blk!r}", file,
-                                      "grid")
+                if blk[len("plant."):] not in names:
+                    raise field_error(f"axis {a.name!r}: the plant of scheme {s} has no parameter {blk!r}", file, fld)
+            if a.name == "smoothing" and not any(n.endswith(".smoothing") for n in names):
+                raise field_error(f"axis 'smoothing': the plant of scheme {s} ({sw.study.plant.name}) has no Coulomb "
+                                  "friction, so no friction smoothing to vary", file, fld)
+        if not any(affects(s, a.name) for s in schemes):
+            raise field_error(f"axis {a.name!r} changes no swept closed loop: none of {', '.join(schemes)} has "
+                              "the adaptive compensator it belongs to", file, fld)
+        dist = sw.study.disturbance
+        if a.name == "disturbance" and (not params or not (any(dist.joints) or any(dist.offsets))):
+            raise field_error("axis 'disturbance' changes no swept closed loop: the study has no disturbance, or "
+                              "only the nominal scheme (which has none) is swept", file, fld)
 
 
 def _enumerate(sw: Sweep) -> None:
