@@ -1,0 +1,374 @@
+"""Reliability, hostile file systems: armgen writes only its own files, atomically; paths are checked before
+anything is computed; a failed run never replaces a good result; signals leave nothing behind; a generated
+folder that does not match its manifest is refused by every reader (issue #17)."""
+
+import importlib.util
+import json
+import os
+import shutil
+import signal
+import time
+
+import pytest
+from hostile import armgen, hanging_compiler, one_line, running, snapshot
+from poison import poisoned
+from sweep_helpers import SMALL_STUDY
+
+from armgen.derive import codegen, outfolder
+from armgen.derive.errors import InputError
+from armgen.runtime import cmd_simulate, cmd_table1, study_run
+from armgen.runtime.cli import main
+
+ROBOT = "two_link_paper"
+
+
+def err_line(capsys) -> str:
+    return one_line(capsys.readouterr().err)
+
+
+# ---------------------------------------------------------------------------------------------- the user's files
+def test_export_keeps_the_users_files_and_folders(tmp_path, capsys):
+    out = tmp_path / "E"
+    assert main(["export", "--controller", "ctc", "--out", str(out)]) == 0
+    (out / "my_app.c").write_text("int app;\n")
+    (out / "build").mkdir()
+    (out / "build" / "main.o").write_bytes(b"\x7fELF object")
+    assert main(["export", "--controller", "ctc", "--out", str(out)]) == 0
+    assert (out / "my_app.c").read_text() == "int app;\n" and (out / "build" / "main.o").read_bytes() == b"\x7fELF object"
+    m = codegen.verify_generated(out)  # the export's own manifest.json lists its files and only those
+    assert set(m["files"]) == {"paper_ctc.c", "paper_ctc.h", "main.c", "Makefile", "CMakeLists.txt", "README.md"}
+    assert m["generator"] == "armgen.derive.export" and m["verification"]["status"] == "unknown"
+    assert m["options"] == {"controller": "ctc", "precision": "double", "sample_time": 0.001, "example_seconds": None}
+
+
+def test_generate_keeps_a_file_the_user_added(tmp_path):
+    out = tmp_path / "g"
+    assert main(["generate", ROBOT, "--out", str(out)]) == 0
+    (out / "wrapper.py").write_text("# mine\n")
+    assert main(["generate", "two_link_paper_nominal", "--out", str(out)]) == 0
+    assert (out / "wrapper.py").read_text() == "# mine\n"
+    assert codegen.verify_generated(out)["name"] == "two_link_paper_nominal"
+    assert not (out / f"{ROBOT}.c").exists()  # armgen's own file of the old set, unchanged: removed
+
+
+@pytest.mark.parametrize("command", [["generate", ROBOT], ["export", "--controller", "ctc"]])
+def test_a_users_file_in_the_way_is_refused_by_name_unless_force(command, tmp_path, capsys):
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "Makefile").write_text("all:\n\techo the user's\n")
+    (out / "notes.txt").write_text("keep")
+    assert main([*command, "--out", str(out)]) == 2
+    line = err_line(capsys)
+    assert "Makefile" in line and "--force" in line and "Nothing was written" in line
+    assert sorted(p.name for p in out.iterdir()) == ["Makefile", "notes.txt"]
+    assert main([*command, "--out", str(out), "--force"]) == 0
+    assert "overwrote your files (--force): Makefile" in capsys.readouterr().out
+    assert (out / "notes.txt").read_text() == "keep"  # --force overwrites exactly those files, deletes nothing
+    codegen.verify_generated(out)
+
+
+def test_an_edited_generated_file_is_the_users(tmp_path, capsys):
+    out = tmp_path / "g"
+    assert main(["generate", ROBOT, "--out", str(out)]) == 0
+    c = out / f"{ROBOT}.c"
+    c.write_text(c.read_text() + "/* my fix */\n")
+    assert main(["generate", ROBOT, "--out", str(out)]) == 2
+    assert f"{ROBOT}.c" in err_line(capsys) and "my fix" in c.read_text()
+    (out / "manifest.json").write_text((out / "manifest.json").read_text().replace('"format": 1', '"format": 7'))
+    assert main(["generate", ROBOT, "--out", str(out)]) == 2  # an edited manifest protects nothing any more
+    line = err_line(capsys)
+    assert f"{ROBOT}.c" in line and "manifest.json" in line
+
+
+def test_out_dot_follows_the_same_rules(tmp_path, monkeypatch, capsys):
+    work = tmp_path / "work"
+    work.mkdir()
+    (work / "notes.txt").write_text("mine")
+    monkeypatch.chdir(work)
+    assert main(["export", "--controller", "ctc", "--out", "."]) == 0
+    assert main(["export", "--controller", "ctc", "--out", "."]) == 0  # again: its own files are replaced
+    assert main(["generate", ROBOT, "--out", "."]) == 0
+    assert (work / "notes.txt").read_text() == "mine"
+    codegen.verify_generated(work)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["work"]  # nothing beside it (no ..old-*)
+    assert not [p for p in work.iterdir() if p.name.startswith(".")]
+
+
+def test_a_folder_in_the_place_of_a_file_is_refused_even_with_force(tmp_path, capsys):
+    out = tmp_path / "o"
+    (out / "README.md").mkdir(parents=True)
+    assert main(["generate", ROBOT, "--out", str(out), "--force"]) == 2
+    assert "README.md/" in err_line(capsys)
+    assert [p.name for p in out.iterdir()] == ["README.md"]
+
+
+# ---------------------------------------------------------------------------------------------- atomicity
+OLD = {"a.c": b"old a\n", "b.c": b"old b\n", "Makefile": b"old make\n"}
+NEW = {"b.c": b"new b\n", "c.c": b"new c\n", "Makefile": b"new make\n"}
+
+
+def manifest(files):
+    return codegen.manifest_bytes({"format": 1, "name": "t", "files": {k: outfolder.sha256_bytes(v)
+                                                                       for k, v in files.items()}})
+
+
+def old_folder(path):
+    outfolder.write_owned(path, OLD, manifest(OLD))
+    (path / "notes.txt").write_text("the user's")
+    (path / "sub").mkdir()
+    (path / "sub" / "x.o").write_bytes(b"object")
+    return snapshot(path)
+
+
+def count_steps(monkeypatch, fail_at=None, error=OSError):
+    """Count every change write_owned makes to the folder; raise ``error`` at change number ``fail_at``."""
+    calls = []
+    for name in ("_write_bytes", "_link", "_replace", "_unlink"):
+        real = getattr(outfolder, name)
+
+        def step(*args, _real=real, _name=name):
+            calls.append(_name)
+            if len(calls) == fail_at:
+                raise error(5, "simulated failure") if error is OSError else error()
+            return _real(*args)
+        monkeypatch.setattr(outfolder, name, step)
+    return calls
+
+
+def new_set(path):
+    return {**NEW, "manifest.json": manifest(NEW), "notes.txt": b"the user's", "sub": "dir", "sub/x.o": b"object"}
+
+
+def test_interrupted_at_every_change_the_folder_keeps_the_old_set(tmp_path, monkeypatch):
+    template = tmp_path / "template"
+    before = old_folder(template)
+    with monkeypatch.context() as m:
+        calls = count_steps(m)
+        shutil.copytree(template, tmp_path / "count")
+        outfolder.write_owned(tmp_path / "count", NEW, manifest(NEW))
+    assert snapshot(tmp_path / "count") == new_set(tmp_path / "count")
+    commit = [i for i, c in enumerate(calls, 1) if c == "_replace"][-1]  # manifest.json renamed in last
+    for k in range(1, len(calls) + 1):
+        folder = tmp_path / f"k{k}"
+        shutil.copytree(template, folder)
+        with monkeypatch.context() as m:
+            count_steps(m, fail_at=k)
+            with pytest.raises(OSError, match="simulated"):
+                outfolder.write_owned(folder, NEW, manifest(NEW))
+        if k <= commit:  # before the commit: rolled back to the old set, byte for byte
+            assert snapshot(folder) == before, k
+        else:  # after it: the new set is in; the journal tells readers, the next write finishes
+            assert outfolder.pending_update(folder), k
+            outfolder.write_owned(folder, NEW, manifest(NEW))
+            assert snapshot(folder) == new_set(folder), k
+
+
+def test_a_hard_crash_at_every_change_leaves_a_described_mix_that_the_next_write_finishes(tmp_path, monkeypatch):
+    template = tmp_path / "template"
+    old_folder(template)
+    with monkeypatch.context() as m:
+        calls = count_steps(m)
+        shutil.copytree(template, tmp_path / "count")
+        outfolder.write_owned(tmp_path / "count", NEW, manifest(NEW))
+        n = len(calls)
+    for k in range(2, n + 1):  # change 1 is the journal itself: a crash there changes nothing
+        folder = tmp_path / f"k{k}"
+        shutil.copytree(template, folder)
+        with monkeypatch.context() as m:
+            m.setattr(outfolder, "_roll_back", lambda *a: None)  # SIGKILL: no Python cleanup runs
+            count_steps(m, fail_at=k)
+            with pytest.raises(OSError):
+                outfolder.write_owned(folder, NEW, manifest(NEW))
+        journal = json.loads((folder / outfolder.JOURNAL).read_text())
+        for rel, entry in journal["files"].items():  # every file is its old or its new version (or absent/new)
+            p = folder / rel
+            sha = outfolder.sha256_file(p) if p.exists() else None
+            assert sha in (entry["old"], entry["new"]), (k, rel)
+        with pytest.raises(InputError, match="interrupted"):
+            codegen.verify_generated(folder)
+        assert (folder / "notes.txt").read_text() == "the user's"
+        outfolder.write_owned(folder, NEW, manifest(NEW))
+        assert snapshot(folder) == new_set(folder), k
+
+
+def test_the_loader_refuses_an_edited_or_half_updated_folder(tmp_path):
+    out = tmp_path / "g"
+    assert main(["generate", ROBOT, "--out", str(out)]) == 0
+
+    def load():
+        spec = importlib.util.spec_from_file_location("loader_under_test", out / f"{ROBOT}_loader.py")
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        return mod
+
+    assert load().P_LAYOUTS[ROBOT]["names"]  # an intact folder loads
+    c = out / f"{ROBOT}.c"
+    text = c.read_text()
+    c.write_text(text.replace("1.5000000000000000e+00", "1.6000000000000000e+00", 1))
+    with pytest.raises(RuntimeError, match=rf"{ROBOT}\.c was edited"):
+        load()
+    c.write_text(text)
+    (out / outfolder.JOURNAL).write_text("{}")
+    with pytest.raises(RuntimeError, match="interrupted"):
+        load()
+    (out / outfolder.JOURNAL).unlink()
+    m = out / "manifest.json"
+    m.write_text(m.read_text().replace('"values": [', '"values": [9.0, ', 1))
+    with pytest.raises(RuntimeError, match="manifest.json was edited"):
+        load()
+
+
+def test_check_verifies_a_generated_folder(tmp_path, capsys):
+    out = tmp_path / "g"
+    assert main(["generate", ROBOT, "--out", str(out)]) == 0
+    capsys.readouterr()
+    assert main(["check", str(out)]) == 0
+    assert "6 files match manifest.json" in capsys.readouterr().out
+    (out / "Makefile").write_text("edited")
+    assert main(["check", str(out)]) == 2
+    assert "'Makefile' was edited" in err_line(capsys)
+
+
+# ---------------------------------------------------------------------------------------------- paths, before computing
+@pytest.fixture
+def nothing_computed(monkeypatch):
+    """Fail the test if a command gets as far as deriving, exporting or simulating."""
+    def never(*a, **k):
+        raise AssertionError("the command computed before checking its output path")
+    from armgen.derive import export, function_sets
+    monkeypatch.setattr(function_sets, "robot_function_set", never)
+    monkeypatch.setattr(function_sets, "study_function_set", never)
+    monkeypatch.setattr(export, "render_export", never)
+    monkeypatch.setattr(cmd_simulate, "run_scheme", never)
+    monkeypatch.setattr(cmd_table1, "run_schemes", never)
+
+
+def bad_paths(tmp_path):
+    (tmp_path / "a_file").write_text("x")
+    return {"existing-file": (tmp_path / "a_file", "exists and is not a folder"),
+            "under-a-file": (tmp_path / "a_file" / "sub", "a_file exists and is not a folder"),
+            "name-too-long": (tmp_path / ("n" * 300), "above the file system's limit of 255")}
+
+
+COMMANDS = {"generate": ["generate", ROBOT], "generate-study": ["generate", "--study", "paper"],
+            "export": ["export", "--controller", "ffc"], "simulate": ["simulate", "--scheme", "ffc"],
+            "table1": ["table1"], "sweep": ["sweep", "paper_design_coarse"]}
+
+
+@pytest.mark.parametrize("command", sorted(COMMANDS))
+def test_a_bad_out_is_one_line_exit_2_before_anything_is_computed(command, tmp_path, capsys, nothing_computed):
+    for why, (path, words) in bad_paths(tmp_path).items():
+        assert main([*COMMANDS[command], "--out", str(path)]) == 2, why
+        line = err_line(capsys)
+        assert line.startswith("armgen: error: field '--out'") and words in line, (why, line)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]
+
+
+def test_a_read_only_or_uncreatable_out_is_refused_also_for_root(tmp_path):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    try:
+        for out, words in ((ro, "is not writable (read-only folder)"), (ro / "new" / "deeper", "ro is not writable")):
+            r = armgen(["export", "--controller", "ctc", "--out", str(out)], cwd=tmp_path, unprivileged=True)
+            assert r.returncode == 2 and words in one_line(r.stderr), r.stderr
+        assert list(ro.iterdir()) == []
+    finally:
+        ro.chmod(0o755)
+
+
+@pytest.mark.parametrize("kind", ["fifo", "symlink", "folder"])
+def test_json_refuses_special_files_and_links_before_computing(kind, tmp_path, capsys, nothing_computed):
+    target = tmp_path / "target.json"
+    target.write_text("the user's")
+    path = tmp_path / "j"
+    {"fifo": lambda: os.mkfifo(path), "symlink": lambda: path.symlink_to(target), "folder": path.mkdir}[kind]()
+    assert main(["table1", "--out", str(tmp_path / "o"), "--json", str(path)]) == 2
+    line = err_line(capsys)
+    assert "field '--json'" in line and {"fifo": "special file", "symlink": "symbolic link", "folder": "is a folder"}[kind] in line
+    assert target.read_text() == "the user's" and not (tmp_path / "o").exists()
+
+
+def test_json_dash_writes_the_json_to_standard_output(tmp_path, capsys):
+    (tmp_path / "small.toml").write_text(SMALL_STUDY.replace('["uncompensated", "fbc", "ffc"]', '["uncompensated"]'))
+    assert main(["table1", "--study", str(tmp_path / "small.toml"), "--interpreted", "--quiet", "--out",
+                 str(tmp_path / "o"), "--json", "-"]) == 0
+    captured = capsys.readouterr()
+    summary = json.loads(captured.out)  # standard output holds the JSON alone; the tables went to stderr
+    assert summary["settings"]["study"] == "small" and "Ep" in summary["schemes"]["uncompensated"]
+    assert "Table 1 (this run)" in captured.err and not (tmp_path / "-").exists()
+
+
+# ---------------------------------------------------------------------------------------------- results
+def test_a_failed_run_never_replaces_a_good_result(tmp_path, monkeypatch, capsys):
+    study = tmp_path / "small.toml"
+    study.write_text(SMALL_STUDY)
+    out = tmp_path / "o"
+    args = ["simulate", "--study", str(study), "--scheme", "uncompensated", "--interpreted", "--quiet", "--out", str(out)]
+    assert main(args) == 0
+    good = (out / "uncompensated.csv").read_bytes()
+    real = study_run.loop_functions
+    monkeypatch.setattr(study_run, "loop_functions",
+                        lambda s, scheme, **kw: (lambda cl, rhs, o: (cl, poisoned(cl), o))(*real(s, scheme, compiled=False)))
+    assert main(args) == 1
+    captured = capsys.readouterr()
+    assert (out / "uncompensated.csv").read_bytes() == good  # the good result keeps its name and bytes
+    partial = (out / "uncompensated.partial.csv").read_text().splitlines()
+    assert 150 < len(partial) < len(good.splitlines()) and (out / "uncompensated.partial.png").stat().st_size > 1000
+    assert str(out / "uncompensated.partial.csv") in one_line(captured.err)
+
+
+# ---------------------------------------------------------------------------------------------- signals
+@pytest.mark.parametrize("sig, word", [(signal.SIGINT, "interrupted"), (signal.SIGTERM, "terminated")])
+def test_a_signal_while_files_are_renamed_in_is_held_until_the_set_is_complete(sig, word, tmp_path, monkeypatch,
+                                                                                capsys):
+    out = tmp_path / "g"
+    assert main(["generate", ROBOT, "--out", str(out)]) == 0
+    real, calls = outfolder._replace, []
+
+    def replace(src, dst):
+        calls.append(dst)
+        if len(calls) == 2:
+            os.kill(os.getpid(), sig)
+        real(src, dst)
+
+    monkeypatch.setattr(outfolder, "_replace", replace)
+    assert main(["generate", "two_link_paper_nominal", "--out", str(out)]) == 1
+    assert err_line(capsys) == f"armgen: {word}"
+    assert codegen.verify_generated(out)["name"] == "two_link_paper_nominal"  # the whole new set, then the signal
+    assert not [p.name for p in out.iterdir() if p.name.startswith(".")]
+
+
+def test_sigterm_while_a_figure_is_written_leaves_no_temporary_file(tmp_path, monkeypatch, capsys):
+    from matplotlib.figure import Figure
+    study = tmp_path / "small.toml"
+    study.write_text(SMALL_STUDY)
+    monkeypatch.setattr(Figure, "savefig", lambda self, *a, **k: (os.kill(os.getpid(), signal.SIGTERM), time.sleep(5)))
+    assert main(["simulate", "--study", str(study), "--scheme", "uncompensated", "--interpreted", "--quiet",
+                 "--out", str(tmp_path / "o")]) == 1
+    assert err_line(capsys) == "armgen: terminated"
+    assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["uncompensated.csv"]  # no .png.tmp left
+
+
+def test_sigterm_during_a_build_kills_the_compiler_and_leaves_no_temporary_file(tmp_path):
+    cc, pids = hanging_compiler(tmp_path)
+    (tmp_path / "small.toml").write_text(SMALL_STUDY)
+    import subprocess
+    import sys
+    proc = subprocess.Popen([sys.executable, "-c", "import sys; from armgen.runtime.cli import entry; entry()",
+                             "simulate", "--study", "small.toml", "--scheme", "uncompensated", "--out", "o"],
+                            cwd=tmp_path, env={**os.environ, "CC": str(cc), "ARMGEN_CACHE": str(tmp_path / "cache")},
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while not (pids.exists() and len(pids.read_text().split()) == 2) and time.time() < deadline:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1 and one_line(err) == "armgen: terminated", err
+    compiler = [int(p) for p in pids.read_text().split()]
+    for _ in range(100):
+        if not any(running(p) for p in compiler):
+            break
+        time.sleep(0.05)
+    assert not any(running(p) for p in compiler)  # the compiler and its child: the whole group is gone
+    assert not [p for p in tmp_path.rglob("*") if "tmp" in p.name]
