@@ -6,14 +6,25 @@ With S = R⁻¹ − ε⁻¹ I this is Aᵀ P + P A − P B S Bᵀ P + Q = 0. We 
 the one spanned by the stable invariant subspace of the Hamiltonian [[A, −B S Bᵀ], [−Q, −Aᵀ]]
 (SPEC §5). S ≻ 0: a standard CARE with R̃ = S⁻¹ (scipy); S = 0 (R = εI): a Lyapunov equation;
 otherwise an H∞-type equation solved through the ordered real Schur form of the Hamiltonian.
+
+Determinism: LAPACK picks its kernels by CPU, so the solvers above agree between machines only to some ulps, and P
+reaches generated files (manifests, exported C). :func:`solve_riccati` therefore polishes the LAPACK solution by
+Newton's method with the residual of eq. 21 evaluated exactly enough (mpmath, 186 bits, from the exact double
+inputs) and the correction from a double Lyapunov solve: each step gains about 13 digits, and the result, rounded
+once to doubles, is the correctly rounded stabilizing solution — the same bits on every CPU.
 """
 
 from __future__ import annotations
 
+import mpmath
 import numpy as np
 import scipy.linalg as sla
 
 from .errors import InputError
+from .exactmath import to_double
+
+_MP_BITS = 186       # working precision of the Newton polish (53 + 133 guard bits)
+_NEWTON_STEPS = 8    # at most; 3 suffice from a LAPACK solution of a well-conditioned equation
 
 
 def _describe(eps, R, Q) -> str:
@@ -69,6 +80,7 @@ def _solve(A, B, Q, R, eps, m, what, tol) -> np.ndarray:
     if not np.all(np.isfinite(P)):
         raise InputError(f"the solution of eq. 21 is not finite for {what}: the numbers are out of range",
                          field="design")
+    P = polish(A, B, Q, R, eps, P)
     eig = np.linalg.eigvalsh(P)
     if eig[0] <= 0:
         raise InputError(f"the stabilizing solution of eq. 21 is not positive definite for {what} "
@@ -77,6 +89,44 @@ def _solve(A, B, Q, R, eps, m, what, tol) -> np.ndarray:
     if not res <= tol:  # NaN fails too
         raise InputError(f"eq. 21 solved with relative residual {res:.2g} > {tol:g} for {what}", field="design")
     return P
+
+
+def polish(A, B, Q, R, eps, P0) -> np.ndarray:
+    """The correctly rounded solution of eq. 21 nearest to ``P0`` (a stabilizing solution from LAPACK).
+
+    Newton's method on F(P) = AᵀP + PA + Q − P W P, W = B (R⁻¹ − ε⁻¹ I) Bᵀ: F is evaluated in mpmath at
+    186 bits from the exact double inputs, the step Δ from the Lyapunov equation (A − W P)ᵀ Δ + Δ (A − W P) = −F
+    in double (A − W P is stable at the stabilizing solution). P is kept in mpmath between steps and rounded to
+    doubles once at the end, so LAPACK's last-bit differences between CPUs do not reach the result; entries below
+    1e-30 of ‖P‖ (beyond the accuracy reached) are exactly zero. Returns ``P0``
+    unchanged when the steps do not converge (an ill-conditioned equation: the residual check still applies).
+    """
+    m2 = P0.shape[0]
+    with mpmath.workprec(_MP_BITS):
+        mat = lambda M: mpmath.matrix([[mpmath.mpf(float(x)) for x in row] for row in M])  # noqa: E731
+        Am, Bm, Qm = mat(A), mat(B), mat(Q)
+        Sm = mpmath.inverse(mat(R)) - mpmath.eye(R.shape[0]) / mpmath.mpf(float(eps))
+        Wm = Bm * Sm * Bm.T
+        Pm = mat(P0)
+        tiny = mpmath.mpf(2) ** (-_MP_BITS + 40) * max(1.0, float(np.max(np.abs(P0))))
+        for _ in range(_NEWTON_STEPS):
+            F = Am.T * Pm + Pm * Am + Qm - Pm * Wm * Pm
+            F = (F + F.T) / 2
+            Pd = np.array(Pm.tolist(), dtype=float)
+            Wd = np.array(Wm.tolist(), dtype=float)
+            Acl = A - Wd @ Pd
+            delta = sla.solve_continuous_lyapunov(Acl.T, -np.array(F.tolist(), dtype=float))
+            if not np.all(np.isfinite(delta)):
+                return P0
+            delta = 0.5 * (delta + delta.T)
+            Pm = Pm + mat(delta)
+            if float(np.max(np.abs(delta))) <= tiny:
+                # an entry below the accuracy reached is zero (e.g. the couplings of decoupled joints, left at
+                # 1e-67 by the steps: their bits would depend on where the steps started)
+                floor = mpmath.mpf(10) ** -30 * mpmath.mnorm(Pm, 1)
+                return np.array([[0.0 if abs(Pm[i, j]) <= floor else to_double(Pm[i, j]) for j in range(m2)]
+                                 for i in range(m2)])
+    return P0
 
 
 def _hamiltonian_solution(A, W, Q, what) -> np.ndarray:

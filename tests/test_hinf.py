@@ -47,3 +47,54 @@ def test_no_positive_definite_solution_is_rejected_naming_epsilon_R_Q():
         solve_riccati(A, B, 1000.0 * np.eye(4), 1.0 * np.eye(2), 1e-4)
     msg = str(err.value)
     assert "epsilon = 0.0001" in msg and "R = diag(1, 1)" in msg and "Q = diag(1000" in msg
+
+
+# ------------------------------------------------------------------------------------------- determinism
+def _mp_reference(A, B, Q, R, eps, start, digits=80):
+    """Eq. 21 solved in mpmath alone (Newton–Kleinman, each Lyapunov step as a Kronecker linear system), from a
+    6-digit start: an independent reference with no LAPACK in it."""
+    import mpmath
+    with mpmath.workdps(digits):
+        mat = lambda M: mpmath.matrix([[mpmath.mpf(float(x)) for x in row] for row in M])  # noqa: E731
+        Am, Bm, Qm = mat(A), mat(B), mat(Q)
+        W = Bm * (mpmath.inverse(mat(R)) - mpmath.eye(R.shape[0]) / mpmath.mpf(eps)) * Bm.T
+        n = A.shape[0]
+        P = mpmath.matrix([[mpmath.mpf(float(f"{x:.6g}")) for x in row] for row in start])
+        for _ in range(30):
+            F = Am.T * P + P * Am + Qm - P * W * P
+            Acl = Am - W * P
+            # (Acl^T ⊗ I + I ⊗ Acl^T) vec(Δ) = −vec(F), row-major vec
+            K = mpmath.zeros(n * n, n * n)
+            for i in range(n):
+                for j in range(n):
+                    for k in range(n):
+                        K[i * n + j, k * n + j] += Acl[k, i]
+                        K[i * n + j, i * n + k] += Acl[k, j]
+            d = mpmath.lu_solve(K, -mpmath.matrix([F[i, j] for i in range(n) for j in range(n)]))
+            P = P + mpmath.matrix([[d[i * n + j] for j in range(n)] for i in range(n)])
+            if mpmath.norm(d) < mpmath.mpf(10) ** (-digits + 10):
+                break
+        return [[float(mpmath.nstr(P[i, j], 30)) for j in range(n)] for i in range(n)]
+
+
+@pytest.mark.parametrize("eps, r, q", [(80.0, 0.5, 100.0), (20.0, 0.05, 1000.0), (0.5, 1.0, 1000.0)])
+def test_solution_is_correctly_rounded(eps, r, q):
+    """Every entry is the double nearest to the true solution (no LAPACK bits left: the same on every CPU)."""
+    Q, R = q * np.eye(4), r * np.eye(2)
+    P = solve_riccati(A, B, Q, R, eps)
+    ref = np.array(_mp_reference(A, B, Q, R, eps, P))
+    ref[np.abs(ref) < 1e-30 * np.max(np.abs(ref))] = 0.0  # exact zeros (decoupled joints) stay zero
+    assert np.array_equal(P, ref), np.max(np.abs(P - ref))
+
+
+def test_polish_removes_solver_noise():
+    """Whatever the last digits of the start (LAPACK's kernels differ by CPU), the result has the same bits."""
+    from armgen.derive.hinf import polish
+    Q, R, eps = 100.0 * np.eye(4), 0.5 * np.eye(2), 80.0
+    P = solve_riccati(A, B, Q, R, eps)
+    rng = np.random.default_rng(7)
+    for rel in (1e-15, 1e-12, 1e-9):
+        noise = rng.standard_normal(P.shape)
+        start = P * (1 + rel * (noise + noise.T) / 2)
+        assert not np.array_equal(start, P)
+        assert np.array_equal(polish(A, B, Q, R, eps, start), P)
