@@ -169,8 +169,7 @@ def _closed_loop_ode(study: Study, scheme: str, stop_diff: bool = False) -> _Ode
     layout = Layout()
     for nm in plant.params.names:
         layout.add(f"plant.{nm}", 1)
-    for b, k in clay.blocks:
-        layout.add(b, k)
+    layout.extend(clay)
     layout.add("disturbance_scale", 1)
 
     M = 0 if controller == "ctc" else study.fuzzy.rules

@@ -48,7 +48,7 @@ def controller_layout(study: Study, model: RobotFunctions) -> Layout:
     for name in model.params.names:
         lay.add(f"model.{name}", 1)
     for b, k in (("Kp", n), ("Kv", n), ("Rinv", n), ("P", 4 * n * n), ("epsilon_tanh", 1), ("lambda", 1), ("L", M)):
-        lay.add(b, k)
+        lay.add(b, k, computed=b == "P")  # P: eq. 21, solved numerically
     return lay
 
 

@@ -68,7 +68,8 @@ def study_function_set(study, schemes: Sequence[str] | None = None) -> FunctionS
         cl = build_closed_loop(study, scheme)
         rhs_and_jac = cl.functions()[:2]
         functions += cl.functions()
-        layouts[cl.name] = {"names": cl.p_names, "values": [float(v) for v in cl.p_value]}
+        layouts[cl.name] = {"names": cl.p_names, "values": [float(v) for v in cl.p_value],
+                            "computed": cl.layout.computed_names()}
         meta["closed_loops"][cl.name] = {
             "scheme": scheme, "controller": cl.controller, "formulation": cl.formulation,
             "joints": cl.n, "rules": cl.n_theta, "state": ["theta"] * bool(cl.n_theta) + ["q", "dq"],
@@ -81,7 +82,7 @@ def study_function_set(study, schemes: Sequence[str] | None = None) -> FunctionS
         f = controller_function(study, model, controller)
         functions.append(f)
         meta["controllers"][f.name()] = {"controller": controller, "p_layout": f"{study.name}_ctrl"}
-    layouts[f"{study.name}_ctrl"] = {"names": clay.names(), "values": cvals}
+    layouts[f"{study.name}_ctrl"] = {"names": clay.names(), "values": cvals, "computed": clay.computed_names()}
     inputs = {}
     for label, src in ((f"study:{Path(study.source).name}", study.source),
                        (f"plant:{Path(study.plant.source).name}", study.plant.source),

@@ -1,7 +1,9 @@
 """Named layouts of flat parameter vectors (the ``p`` of generated functions).
 
 A layout is an ordered list of blocks, each a name and a length; the entries are named
-``<block>`` (length 1) or ``<block>[i]``. The manifest and the sweep use these names.
+``<block>`` (length 1) or ``<block>[i]``. The manifest and the sweep use these names. A block may be marked
+``computed``: its values come from floating-point linear algebra (P of eq. 21), not from an input file, and
+comparisons of generated folders allow them a relative tolerance (:func:`armgen.derive.codegen.compare_folders`).
 """
 
 from __future__ import annotations
@@ -16,12 +18,20 @@ class Layout:
     """Ordered named blocks of a flat vector."""
 
     blocks: list[tuple[str, int]] = field(default_factory=list)
+    computed: set[str] = field(default_factory=set)
 
-    def add(self, name: str, length: int) -> slice:
-        """Append a block and return its slice."""
+    def add(self, name: str, length: int, *, computed: bool = False) -> slice:
+        """Append a block and return its slice; ``computed`` marks values computed by linear algebra."""
         start = self.size
         self.blocks.append((name, int(length)))
+        if computed:
+            self.computed.add(name)
         return slice(start, start + int(length))
+
+    def extend(self, other: "Layout") -> None:
+        """Append every block of ``other`` (with its ``computed`` mark)."""
+        for b, k in other.blocks:
+            self.add(b, k, computed=b in other.computed)
 
     @property
     def size(self) -> int:
@@ -37,12 +47,17 @@ class Layout:
             start += n
         raise KeyError(name)
 
-    def names(self) -> list[str]:
-        """Name of every entry, in order."""
+    def names(self, blocks=None) -> list[str]:
+        """Name of every entry, in order (of the blocks named in ``blocks`` only, when given)."""
         out = []
         for b, n in self.blocks:
-            out += [b] if n == 1 else [f"{b}[{i}]" for i in range(n)]
+            if blocks is None or b in blocks:
+                out += [b] if n == 1 else [f"{b}[{i}]" for i in range(n)]
         return out
+
+    def computed_names(self) -> list[str]:
+        """Names of the entries of ``computed`` blocks, in order."""
+        return self.names(self.computed)
 
     def pack(self, values: dict[str, np.ndarray | float]) -> np.ndarray:
         """Assemble a vector from one value (array or scalar) per block."""

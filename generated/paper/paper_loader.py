@@ -124,7 +124,8 @@ FUNCTIONS = (
 )
 _HERE = Path(__file__).resolve().parent
 _MANIFEST = json.loads((_HERE / "manifest.json").read_text(encoding="utf-8"))
-# layout of each parameter vector ``p``: {"names": [...], "values": [...]} (values to 15 significant digits)
+# layout of each parameter vector ``p``: {"names": [...], "values": [...], "computed": [...]}; the values are the
+# generator's doubles, "computed" names those solved numerically (P of eq. 21, correctly rounded)
 P_LAYOUTS = _MANIFEST["p_layouts"]
 # further data from the generator (closed loops: state layout, initial state x0, p layout)
 METADATA = _MANIFEST["metadata"]
