@@ -4,7 +4,7 @@ Generated files must be byte-identical on every CPU. IEEE 754 makes + − × ÷ 
 everywhere, but not the transcendental functions: libm, NumPy's SIMD kernels and BLAS/LAPACK choose code paths by
 CPU (FMA, AVX2, AVX-512) and may differ in the last bit. Every constant that armgen computes at generation time
 through a transcendental function (cos and sin of DH angles and roll–pitch–yaw, the exponentials of the exported
-adaptation law and fuzzy memberships) goes through this module instead: mpmath evaluates it with 40 guard digits and
+adaptation law and fuzzy memberships, the values of log-spaced sweep axes) goes through this module instead: mpmath evaluates it with 40 guard digits and
 rounds once to the nearest double, so the result is the correctly rounded value on every machine (a true value
 within 1e-40 of a rounding boundary is the only way to get a different bit, and it does not occur in practice).
 """
@@ -38,10 +38,27 @@ def sin(x: float) -> float:
 
 
 def exp(x: float) -> float:
-    """e^x of a double x, correctly rounded to a double (0.0 on underflow, OverflowError above the double range)."""
+    """e^x of a double x, correctly rounded to a double (0.0 on underflow, inf above the double range)."""
     return _rounded(mpmath.exp, x)
 
 
 def expm1(x: float) -> float:
     """e^x − 1 of a double x without cancellation for small |x|, correctly rounded to a double."""
     return _rounded(mpmath.expm1, x)
+
+
+def log(x: float) -> float:
+    """Natural logarithm of a double x > 0, correctly rounded to a double."""
+    return _rounded(mpmath.log, x)
+
+
+def geometric(low: float, high: float, count: int) -> list[float]:
+    """``count`` values from ``low`` to ``high`` (both > 0, exactly these at the ends) in equal ratios, each
+    correctly rounded: low · (high/low)^(k/(count − 1)). Unlike ``numpy.geomspace`` (SIMD log/exp) the same bits
+    on every CPU."""
+    if count == 1:
+        return [float(low)]
+    with mpmath.workprec(_PRECISION):
+        lo, ratio = mpmath.mpf(float(low)), mpmath.mpf(float(high)) / mpmath.mpf(float(low))
+        inner = [to_double(lo * ratio ** (mpmath.mpf(k) / (count - 1))) for k in range(1, count - 1)]
+    return [float(low), *inner, float(high)]

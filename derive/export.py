@@ -8,7 +8,9 @@ The exported library computes, once per sample of period h (the ``--sample-time`
 
 The last line is the exact zero-order-hold discretisation of the adaptation law
 dΘ̂/dt = −λΘ̂ + L ξ ‖s‖ with its forcing L ξ ‖s‖ held over the sample (ξ and s from the sample's
-inputs). φ is computed at generation time as −expm1(−λh)/λ (no cancellation for small λh).
+inputs). φ is computed at generation time as −expm1(−λh)/λ (no cancellation for small λh); like every
+transcendental constant of the export it is correctly rounded (:mod:`armgen.derive.exactmath`), so the exported C
+is byte-identical on every CPU.
 
 Design of the generated code (speed and size, SPEC §7): the model dynamics, s, ‖s‖ and the
 per-input normalised memberships (log-sum-exp shifted, as :mod:`armgen.derive.fuzzy`) are emitted
@@ -41,6 +43,7 @@ import casadi as ca
 import jinja2
 import numpy as np
 
+from . import exactmath
 from .cemit import PRECISIONS, Emitted, c_literal, count_flops, emit_function
 from .closed_loop import robot_functions
 from .controllers import CONTROLLERS, controller_layout, controller_values, fuzzy_input_index
@@ -56,8 +59,8 @@ PLANT_MAX_STEP = 1e-5
 
 def adaptation_coefficients(lam: float, h: float) -> tuple[float, float]:
     """(e^{−λh}, φ) of the zero-order-hold discretisation; φ = (1 − e^{−λh})/λ, or h when λ = 0."""
-    decay = math.exp(-lam * h)
-    phi = h if lam == 0.0 else -math.expm1(-lam * h) / lam
+    decay = exactmath.exp(-lam * h)
+    phi = h if lam == 0.0 else -exactmath.expm1(-lam * h) / lam
     return decay, phi
 
 
@@ -207,7 +210,7 @@ def ladder_constants(parts: ExportParts, precision: str) -> dict | None:
     try:
         return dict(c0=lit(c[0]), inv_delta=lit(1.0 / delta), A=lit(delta / s2), B=lit(delta**2 / (2 * s2)),
                     mid_hi=lit(K - 1.5), half=lit(0.5), centres=[lit(x) for x in c],
-                    gpow=[lit(math.exp(-j * delta**2 / s2)) for j in range(K - 1)],
+                    gpow=[lit(exactmath.exp(-j * delta**2 / s2)) for j in range(K - 1)],
                     # u, d, two exp arguments and calls, 3 per further label, 1/sum, K scalings
                     flops=9 + 3 * (K - 1) + 1 + K)
     except ValueError:  # a constant outside the float range: keep the general form

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from armgen.derive import exactmath
 from armgen.derive.study import field_error, table_field
 
 DESIGN_AXES = ("Q", "Q_scale", "R", "epsilon", "epsilon_tanh", "lambda", "L", "Kp", "Kv", "smoothing", "max_steps")
@@ -114,7 +115,7 @@ def parse_grid_axis(d, i, n, file) -> Axis:
         if kind == "log":
             if lo <= 0 or hi <= 0:
                 raise field_error(f"a log grid needs from > 0 and to > 0 (got {lo:g}, {hi:g})", file, f"{fld}.from")
-            vals = list(np.geomspace(lo, hi, count))
+            vals = exactmath.geometric(lo, hi, count)  # correctly rounded: the same points on every CPU
         else:
             vals = list(np.linspace(lo, hi, count))
     vals = [_check_value(name, float(v), file, f"{fld}.values") for v in vals]
@@ -172,7 +173,7 @@ def sample_points(axes: tuple[Axis, ...], method: str, count: int, seed: int) ->
     for row in u:
         pt = {}
         for a, x in zip(axes, row):
-            pt[a.name] = float(math.exp(math.log(a.low) + x * (math.log(a.high) - math.log(a.low)))) if a.log \
+            pt[a.name] = exactmath.exp(exactmath.log(a.low) + x * (exactmath.log(a.high) - exactmath.log(a.low))) if a.log \
                 else float(a.low + x * (a.high - a.low))
         out.append(pt)
     return out
