@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
+from typing import Mapping
 
 import numpy as np
 
@@ -257,15 +258,22 @@ def load_study(ref: str | Path = "paper", *, strict: bool = False) -> Study:
 
 
 def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = False,
-                    base: Path | None = None) -> Study:
-    """Validate a parsed study file (see ``studies/paper.toml`` for the schema)."""
+                    base: Path | None = None, robots: Mapping[str, Robot] | None = None) -> Study:
+    """Validate a parsed study file (see ``studies/paper.toml`` for the schema).
+
+    ``robots`` may give the validated ``plant`` and/or ``model`` robot instead of loading the file the study
+    names (a what-if on a changed robot, :meth:`armgen.Study.replace`)."""
     f = source
     table_field(data, "", TOP, f, required=("name", "plant", "model", "trajectory", "gains"))
     name = data["name"]
     if not valid_name(name):
         raise field_error(f"must be a name of {NAME_RULE} (got {name!r})", f, "name")
+    given = dict(robots or {})
     robots = {}
     for key in ("plant", "model"):
+        if key in given:
+            robots[key] = given[key]
+            continue
         if not isinstance(data[key], str) or not data[key]:
             raise field_error(f"must be a robot file path or a shipped robot's name (got {data[key]!r})", f, key)
         try:  # a robot that is not there is the study's error; a bad robot file is the robot file's

@@ -1,51 +1,91 @@
-"""Figures like the paper's figures 3–6: desired and actual positions, errors and torques per joint."""
+"""Figures like the paper's figures 3–6: desired and actual positions, errors and torques per joint.
+
+Figures are plain ``matplotlib.figure.Figure`` objects drawn with the Agg canvas (no pyplot, no GUI backend, no
+global figure registry): they render in a notebook, and scripts and the CLI save them as PNG.
+
+Long runs are drawn decimated (:func:`decimate`): above ``DRAWN_POINTS`` samples a line keeps, per bucket of
+consecutive samples, its first, smallest, largest and last sample in time order, so every peak and the envelope of
+a fast oscillation stay visible at the figure's resolution. The CSV and the metrics always use every sample.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-
-from .results import atomic_path  # noqa: E402
-from .simulate import Trajectory  # noqa: E402
+from .results import atomic_path
+from .simulate import Trajectory
 
 TITLES = {"nominal": "Case 1: computed torque, exact model", "uncompensated": "Case 2: computed torque, uncertain robot",
           "fuzzy": "Case 3: computed torque + adaptive fuzzy", "fbc": "Case 4: FBC (fuzzy on q, dq + H-infinity)",
           "ffc": "Case 4: FFC (fuzzy on q_d, dq_d + H-infinity)"}
+#: samples per line beyond which a line is drawn decimated (a 6-inch axis at 110 dpi is about 600 pixels wide)
+DRAWN_POINTS = 2400
 
 
-def plot_trajectory(tr: Trajectory, path: Path, title: str | None = None) -> Path:
-    """Write a PNG with one column per joint: q_d and q (rad), e = q_d − q (rad), τ (N m) against t (s)."""
+def decimate(t: np.ndarray, y: np.ndarray, points: int = DRAWN_POINTS) -> tuple[np.ndarray, np.ndarray]:
+    """``(t, y)`` with at most about ``points`` samples, keeping each bucket's first, min, max and last sample.
+
+    Buckets hold ⌈4 len(t) / points⌉ consecutive samples; the kept samples stay in time order, so the line is the
+    data's envelope at the drawing's resolution. Arrays of at most ``points`` samples are returned unchanged.
+    """
+    t, y = np.asarray(t), np.asarray(y)
+    if len(t) <= points:
+        return t, y
+    size = int(np.ceil(4 * len(t) / points))
+    m = (len(t) // size) * size
+    idx = np.arange(m).reshape(-1, size)
+    rows = y[:m].reshape(-1, size)
+    picks = np.stack([idx[:, 0], idx[np.arange(len(idx)), rows.argmin(axis=1)],
+                      idx[np.arange(len(idx)), rows.argmax(axis=1)], idx[:, -1]], axis=1)
+    keep = np.unique(np.concatenate([np.sort(picks, axis=1).ravel(), np.arange(m, len(t))]))
+    return t[keep], y[keep]
+
+
+def new_figure(width: float, height: float):
+    """An empty Agg-backed ``matplotlib.figure.Figure`` of ``width`` x ``height`` inches."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=(width, height))
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def trajectory_figure(tr: Trajectory, title: str | None = None):
+    """One column per joint: q_d and q (rad), e = q_d − q (rad), τ (N m) against t (s), decimated for drawing."""
     n = tr.q.shape[1]
-    fig, axes = plt.subplots(3, n, figsize=(5.5 * n, 8), sharex=True, squeeze=False)
+    w = 5.5 * n  # figure width, inches: 0.9 in on the left for tick and axis labels, 0.15 in on the right
+    fig = new_figure(w, 8)
+    axes = fig.subplots(3, n, sharex=True, squeeze=False)
     for j in range(n):
         ax = axes[0, j]
-        ax.plot(tr.t, tr.q_d[:, j], "k--", lw=1.2, label="desired $q_d$")
-        ax.plot(tr.t, tr.q[:, j], "C0", lw=1.0, label="actual $q$")
+        ax.plot(*decimate(tr.t, tr.q_d[:, j]), "k--", lw=1.2, label="desired $q_d$")
+        ax.plot(*decimate(tr.t, tr.q[:, j]), "C0", lw=1.0, label="actual $q$")
         ax.set_ylabel(f"joint {j + 1} position (rad)")
         ax.legend(loc="upper right", fontsize=8)
-        axes[1, j].plot(tr.t, tr.q_d[:, j] - tr.q[:, j], "C3", lw=1.0)
+        axes[1, j].plot(*decimate(tr.t, tr.q_d[:, j] - tr.q[:, j]), "C3", lw=1.0)
         axes[1, j].set_ylabel(f"error $e_{j + 1}$ (rad)")
-        axes[2, j].plot(tr.t, tr.tau[:, j], "C2", lw=1.0)
+        axes[2, j].plot(*decimate(tr.t, tr.tau[:, j]), "C2", lw=1.0)
         axes[2, j].set_ylabel(f"torque $\\tau_{j + 1}$ (N m)")
         axes[2, j].set_xlabel("time (s)")
         for ax in axes[:, j]:
             ax.grid(alpha=0.3)
     fig.suptitle(title or TITLES.get(tr.scheme, tr.scheme))
-    # fixed margins: tight_layout would draw the 3 x n axes of ~10^4 samples once more only to measure them
-    w = 5.5 * n  # figure width, inches: 0.9 in on the left for tick and axis labels, 0.15 in on the right
+    # fixed margins: tight_layout would draw the 3 x n axes once more only to measure them
     fig.subplots_adjust(left=0.9 / w, right=1 - 0.15 / w, bottom=0.07, top=0.93, wspace=0.28, hspace=0.12)
-    return save_png(fig, path, tight=False)
+    return fig
 
 
-def save_png(fig, path: Path, tight: bool = True) -> Path:
-    """Lay out ``fig`` (``tight_layout`` unless ``tight`` is false), write it as a 110 dpi PNG atomically, close it."""
+def plot_trajectory(tr: Trajectory, path: Path, title: str | None = None) -> Path:
+    """Write :func:`trajectory_figure` as a PNG (atomically) and return the path."""
+    return save_png(trajectory_figure(tr, title), path, tight=False)
+
+
+def save_png(fig, path: Path, tight: bool = False) -> Path:
+    """Write ``fig`` as a 110 dpi PNG atomically (``tight_layout`` first when ``tight``) and return the path."""
     if tight:
         fig.tight_layout()
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
     return path

@@ -93,15 +93,12 @@ def pareto_mask(x: np.ndarray, y: np.ndarray) -> np.ndarray:
 def plot_tradeoff(sw: Sweep, rows: dict[str, dict], evals: list[dict], path: Path) -> Path:
     """PNG: worst-joint E_p (rad²) against worst-joint peak |τ| (N m) of every successful run, per scheme;
     Pareto front per scheme as a line, feasible points filled, the best point starred, the reference as x."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from .figures import save_png
+    from .figures import new_figure, save_png
     n = sw.study.n
     feas = {e["point"]: e["feasible"] for e in evals}
     best = best_point(evals)
-    fig, ax = plt.subplots(figsize=(7.5, 5.5))
+    fig = new_figure(7.5, 5.5)
+    ax = fig.subplots()
     nfail = 0
     for k, s in enumerate(sw.schemes):
         pts = [(i, rows.get(mp[s])) for i, mp in enumerate(sw.point_runs)]
@@ -137,7 +134,7 @@ def plot_tradeoff(sw: Sweep, rows: dict[str, dict], evals: list[dict], path: Pat
     ax.set_title(f"sweep of {sw.study.name}: accuracy vs torque ({len(sw.points)} points, {nfail} failed runs)")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7, loc="best")
-    return save_png(fig, path)
+    return save_png(fig, path, tight=True)
 
 
 def write_tables(sw: Sweep, rows: dict[str, dict], evals: list[dict], out_dir: Path) -> None:

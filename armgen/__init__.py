@@ -1,0 +1,77 @@
+"""armgen — symbolic derivation and code generation for robust control of robot manipulators: the Python API.
+
+Reproduce the paper's Table 1 and one figure::
+
+    import armgen
+    study = armgen.load_study("paper")
+    table = armgen.table1(study)
+    print(table.format())
+    table.simulations["ffc"].plot("ffc.png")
+
+Everything the command line does is here (the CLI is a thin layer over these functions):
+
+- :func:`load_robot` → :class:`Robot`: a robot's dynamics D(q), C(q, dq), G(q), F(dq), inverse and forward dynamics
+  as functions on NumPy arrays (compiled or interpreted), and its CasADi Functions.
+- :func:`load_study` → :class:`Study`: ``study.simulate(scheme)`` → :class:`Simulation` (NumPy arrays, metrics,
+  ``to_pandas()``, ``plot()``); ``study.replace({...})`` for a what-if without a TOML file.
+- :func:`table1` → :class:`Table1`: every scheme, the paper's values and the reductions, ``to_json()``, ``to_pandas()``.
+
+Conventions (SPEC §3): q, dq, ddq joint positions (rad), velocities (rad/s), accelerations (rad/s²); q_d, dq_d,
+ddq_d the desired trajectory; e = q_d − q; x = [e; de]; torques in N m; time in s. Bad input raises
+:class:`InputError` naming the argument or the file's field; notices ("cached", "rebuilt") go to
+``logging.getLogger("armgen")``.
+
+Importing armgen is cheap: CasADi, SymPy, SciPy, matplotlib and Dask are imported when first used.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING
+
+from armgen.derive import __version__
+from armgen.derive.errors import ArmgenError, BuildError, InputError, IntegrationError
+
+__all__ = [
+    "__version__",
+    # loading
+    "load_robot", "load_study", "Robot", "Study",
+    # running
+    "Simulation", "Metrics", "table1", "Table1",
+    # names
+    "SCHEMES", "CONTROLLERS",
+    # errors
+    "ArmgenError", "InputError", "IntegrationError", "BuildError",
+]
+
+# public name -> module that defines it (imported on first use, PEP 562)
+_LAZY = {
+    "load_robot": "armgen.runtime.robot_model", "Robot": "armgen.runtime.robot_model",
+    "load_study": "armgen.runtime.study_model", "Study": "armgen.runtime.study_model",
+    "Simulation": "armgen.runtime.simulation", "Metrics": "armgen.runtime.metrics",
+    "table1": "armgen.runtime.table1", "Table1": "armgen.runtime.table1",
+    "SCHEMES": "armgen.derive.study", "CONTROLLERS": "armgen.derive.controllers",
+}
+
+
+def __getattr__(name: str):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'armgen' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(__all__) | set(globals()))
+
+
+if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
+    from armgen.derive.controllers import CONTROLLERS
+    from armgen.derive.study import SCHEMES
+    from armgen.runtime.metrics import Metrics
+    from armgen.runtime.robot_model import Robot, load_robot
+    from armgen.runtime.simulation import Simulation
+    from armgen.runtime.study_model import Study, load_study
+    from armgen.runtime.table1 import Table1, table1

@@ -1,0 +1,200 @@
+"""The Python API (``import armgen``): its public surface, results equal to the CLI's, what-ifs, bad input."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import armgen
+from armgen.runtime.cli import main
+
+# the public surface: a name may be added, none may disappear
+SURFACE = {"__version__", "load_robot", "load_study", "Robot", "Study", "Simulation", "Metrics", "table1", "Table1",
+           "SCHEMES", "CONTROLLERS", "ArmgenError", "InputError", "IntegrationError", "BuildError"}
+
+
+def test_public_surface_keeps_every_name():
+    assert SURFACE <= set(armgen.__all__), SURFACE - set(armgen.__all__)
+    for name in armgen.__all__:
+        assert getattr(armgen, name) is not None, name
+    with pytest.raises(AttributeError):
+        armgen.not_a_name  # noqa: B018
+
+
+def test_import_loads_no_heavy_package():
+    code = ("import sys, armgen; print([m for m in ('casadi', 'sympy', 'scipy', 'matplotlib', 'distributed', "
+            "'pandas') if m in sys.modules])")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert r.stdout.strip() == "[]"
+
+
+# ------------------------------------------------------------------------------------------------ robots
+def eq31(q, dq, m1=1.0, r1=1.0, m2=1.5, r2=0.8, g=9.81):
+    """Paper eq. 31 (gravity erratum applied), written out here independently."""
+    c2, s2 = np.cos(q[1]), np.sin(q[1])
+    D = np.array([[(m1 + m2) * r1**2 + m2 * r2**2 + 2 * m2 * r1 * r2 * c2, m2 * r2**2 + m2 * r1 * r2 * c2],
+                  [m2 * r2**2 + m2 * r1 * r2 * c2, m2 * r2**2]])
+    h = m2 * r1 * r2 * s2
+    C = np.array([[-h * dq[1], -h * (dq[0] + dq[1])], [h * dq[0], 0.0]])
+    G = np.array([((m1 + m2) * r1 * np.cos(q[0]) + m2 * r2 * np.cos(q[0] + q[1])) * g, m2 * r2 * np.cos(q[0] + q[1]) * g])
+    return D, C, G
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+def test_robot_dynamics_on_numpy_arrays_equal_eq31(compiled, rng, tmp_path, monkeypatch):
+    monkeypatch.setenv("ARMGEN_CACHE", str(tmp_path))
+    robot = armgen.load_robot("two_link_paper", compiled=compiled)
+    assert (robot.name, robot.n, robot.compiled) == ("two_link_paper", 2, compiled)
+    for _ in range(20):
+        q, dq, ddq = rng.uniform(-3, 3, 2), rng.uniform(-2, 2, 2), rng.uniform(-5, 5, 2)
+        D, C, G = eq31(q, dq)
+        F = 10 * dq + 80 * np.tanh(dq / 0.01)
+        assert np.allclose(robot.mass(q), D, rtol=1e-12, atol=1e-12)
+        assert np.allclose(robot.coriolis(q, dq), C, rtol=1e-12, atol=1e-12)
+        assert np.allclose(robot.gravity(q), G, rtol=1e-12, atol=1e-12)
+        assert np.allclose(robot.friction(dq), F, rtol=1e-12, atol=1e-12)
+        tau = D @ ddq + C @ dq + G + F
+        assert np.allclose(robot.idyn(q, dq, ddq), tau, rtol=1e-12, atol=1e-9)
+        assert np.allclose(robot.fdyn(q, dq, tau), ddq, rtol=1e-9, atol=1e-9)
+    Q = rng.uniform(-3, 3, (5, 2))
+    assert robot.mass(Q).shape == (5, 2, 2) and np.allclose(robot.mass(Q)[3], eq31(Q[3], Q[3])[0])
+    assert set(robot.functions) >= {"two_link_paper_mass", "two_link_paper_fdyn_p"}
+    assert robot.parameters["link2.mass"] == 1.5
+
+
+def test_robot_rejects_bad_input_by_name():
+    robot = armgen.load_robot("two_link_paper")
+    with pytest.raises(armgen.InputError, match="field 'q'.*shape"):
+        robot.mass([0.0, 0.0, 0.0])
+    with pytest.raises(armgen.InputError, match="field 'dq'"):
+        robot.coriolis([0.0, 0.0], np.zeros((2, 3)))
+    with pytest.raises(armgen.InputError, match="same number N"):
+        robot.coriolis(np.zeros((3, 2)), np.zeros((4, 2)))
+    with pytest.raises(armgen.InputError, match="not found"):
+        armgen.load_robot("no_such_robot")
+    with pytest.raises(armgen.InputError, match="field 'name_or_path'"):
+        armgen.load_robot(42)
+
+
+# ------------------------------------------------------------------------------------------------ studies
+def test_replace_makes_a_changed_copy_and_leaves_the_original():
+    study = armgen.load_study("paper")
+    other = study.replace({"design.L": 1e6, "plant.link2.mass": 2.0, "gains.Kp": [90.0, 80.0],
+                           "simulation.horizon": 20.0, "model.link1.mass": np.float64(0.6)})
+    assert other.spec.L[0] == 1e6 and other.spec.plant.links[1].mass == 2.0
+    assert list(other.spec.Kp) == [90.0, 80.0] and other.horizon == 20.0 and other.spec.model.links[0].mass == 0.6
+    assert other.window == (20.0 - study.period, 20.0)
+    # the changed plant really is another arm: D22 = m2 r2^2
+    assert other.plant.mass([0.1, 0.2])[1, 1] == pytest.approx(2.0 * 0.8**2)
+    assert study.spec.L[0] == 1e7 and study.spec.plant.links[1].mass == 1.5 and study.horizon == pytest.approx(40 * np.pi)
+    assert list(study.spec.Kp) == [100.0, 100.0]
+    # a second replace keeps the first one's robot change
+    assert other.replace({"design.lambda": 0.5}).spec.plant.links[1].mass == 2.0
+
+
+@pytest.mark.parametrize("changes, words", [
+    ({"design.LL": 1.0}, "field 'design.LL': unknown field"),
+    ({"design.L": -1.0}, "field 'design.L': must be ≥ 0"),
+    ({"design.epsilon": float("nan")}, "field 'design.epsilon': must be finite"),
+    ({"gains.Kp": [1.0]}, "field 'gains.Kp': must be a number or a list of 2"),
+    ({"plant.link3.mass": 1.0}, "field 'plant.link3.mass'.*numbered 1..2"),
+    ({"plant.link1.colour": 1.0}, "field 'plant.link1.colour': unknown robot parameter"),
+    ({"plant.link2.mass": -2.0}, "field 'plant.link2.mass': must be ≥ 0"),
+    ({"schemes": ["ffc", "best"]}, "field 'schemes': unknown scheme 'best'"),
+    ({"design.L.x": 1.0}, "field 'design.L.x'"),
+    ({"": 1.0}, "field 'changes'"),
+])
+def test_replace_rejects_unknown_keys_and_bad_values_by_name(changes, words):
+    study = armgen.load_study("paper")
+    with pytest.raises(armgen.InputError, match=words):
+        study.replace(changes)
+    assert study.spec.L[0] == 1e7
+
+
+def test_simulate_rejects_bad_arguments_by_name():
+    study = armgen.load_study("paper")
+    with pytest.raises(armgen.InputError, match="field 'scheme'"):
+        study.simulate("best")
+    with pytest.raises(armgen.InputError, match="field 'scheme'.*not one of the study's schemes"):
+        study.replace({"schemes": ["ffc"]}).simulate("fbc")
+    for bad in (float("nan"), 1.0, float("inf"), "40"):
+        with pytest.raises(armgen.InputError, match="field 'horizon'"):
+            study.simulate("ffc", horizon=bad)
+    with pytest.raises(armgen.InputError, match="field 'jobs'"):
+        armgen.table1(study, jobs=0)
+    with pytest.raises(armgen.InputError, match="field 'study'"):
+        armgen.table1(3.0)
+
+
+# ------------------------------------------------------------------------------------------------ equal to the CLI
+@pytest.fixture(scope="module")
+def one_period(tmp_path_factory):
+    """The CLI's table1 over one period, and the API's, sharing one build cache."""
+    cache, out = tmp_path_factory.mktemp("cache"), tmp_path_factory.mktemp("cli")
+    mp = pytest.MonkeyPatch()
+    mp.setenv("ARMGEN_CACHE", str(cache))
+    try:
+        T = 2 * np.pi
+        assert main(["table1", "--horizon", repr(T), "--out", str(out), "--quiet"]) == 0
+        table = armgen.table1("paper", horizon=T)
+        sim = armgen.load_study("paper").simulate("ffc", horizon=T)
+    finally:
+        mp.undo()
+    return out, table, sim
+
+
+def test_api_results_equal_the_clis(one_period):
+    out, table, sim = one_period
+    cli = json.loads((out / "table1.json").read_text())
+    assert json.loads(table.to_json()) == cli
+    for s in table.simulations:
+        assert table.simulations[s].csv_text() == (out / f"{s}.csv").read_text(), s
+    assert sim.csv_text() == (out / "ffc.csv").read_text()
+    assert sim.metrics.as_dict() == cli["schemes"]["ffc"]
+
+
+def test_table1_object_holds_arrays_ratios_and_the_papers_values(one_period):
+    _, table, sim = one_period
+    assert table.failed == {} and list(table.simulations) == list(armgen.SCHEMES)
+    ep = table.Ep["ffc"]
+    assert isinstance(ep, np.ndarray) and ep.shape == (2,)
+    assert np.allclose(table.reductions["ffc"], table.Ep["uncompensated"] / ep)
+    assert table.paper_reductions["ffc"] == pytest.approx([0.024389 / 0.00099324, 0.30657 / 0.0029166])
+    assert "Table 1 (paper)" in table.format() and "E_p per period" in table.format()
+    e = sim.q_d - sim.q
+    assert np.array_equal(sim.e, e) and sim.t[1] - sim.t[0] == pytest.approx(0.01)
+    w = (sim.t >= sim.window[0] - 0.005) & (sim.t <= sim.window[1] + 0.005)
+    assert np.allclose(sim.metrics.Ep, np.mean(e[w] ** 2, axis=0), rtol=1e-14)
+
+
+def test_to_pandas_has_the_csvs_columns(one_period):
+    pd = pytest.importorskip("pandas")
+    out, table, sim = one_period
+    df = sim.to_pandas()
+    csv = pd.read_csv(out / "ffc.csv")
+    assert list(df.columns) == list(csv.columns)
+    assert np.allclose(df.to_numpy(), csv.to_numpy(), rtol=1e-9, atol=1e-12)
+    t1 = table.to_pandas()
+    assert t1.loc["ffc", "Ep2"] == table.Ep["ffc"][1] and t1.loc["ffc", "reduction1"] == table.reductions["ffc"][0]
+
+
+def test_plot_returns_the_figure_and_writes_it(one_period, tmp_path):
+    _, _, sim = one_period
+    fig = sim.plot(tmp_path / "ffc.png")
+    assert len(fig.axes) == 6 and (tmp_path / "ffc.png").read_bytes()[:4] == b"\x89PNG"
+    assert np.array_equal(fig.axes[0].get_lines()[1].get_xdata(), sim.t)  # one period: every sample drawn
+
+
+def test_long_runs_are_drawn_decimated_keeping_every_extreme(rng):
+    from armgen.runtime.figures import DRAWN_POINTS, decimate
+    t = np.arange(12567) * 0.01
+    y = np.sin(37.0 * t) + 1e-3 * rng.standard_normal(t.size)
+    y[5003] = 4.0  # a one-sample spike
+    td, yd = decimate(t, y)
+    assert len(td) <= DRAWN_POINTS + 8 and np.all(np.diff(td) > 0)
+    assert td[0] == t[0] and td[-1] == t[-1] and yd.max() == 4.0 and yd.min() == y.min()
+    assert set(td) <= set(t)  # samples of the data, none invented
+    short_t, short_y = decimate(t[:100], y[:100])
+    assert np.array_equal(short_t, t[:100]) and np.array_equal(short_y, y[:100])
