@@ -169,7 +169,8 @@ def verify() -> dict:
 
 
 _MANIFEST = verify()
-# layout of each parameter vector ``p``: {"names": [...], "values": [...]} (values to 15 significant digits)
+# layout of each parameter vector ``p``: {"names": [...], "values": [...], "computed": [...]}; the values are the
+# generator's doubles, "computed" names those solved numerically (P of eq. 21, correctly rounded)
 P_LAYOUTS = _MANIFEST["p_layouts"]
 # further data from the generator (closed loops: state layout, initial state x0, p layout)
 METADATA = _MANIFEST["metadata"]
