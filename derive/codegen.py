@@ -132,6 +132,7 @@ class GeneratedFolder:
     files: dict[str, str]
     manifest: dict = field(repr=False)
     overwritten: list[str] = field(default_factory=list)  # the user's files replaced (force)
+    removed: list[str] = field(default_factory=list)      # armgen's files of the old set, dropped by the new one
 
     @property
     def c_sources(self) -> list[Path]:
@@ -318,7 +319,8 @@ def generate(out: str | os.PathLike, functions: Sequence[ca.Function], *, name: 
     rendered = render_folder(functions, name=name, inputs=inputs, p_layouts=p_layouts, description=description,
                              command=command, options=options, metadata=metadata)
     report = outfolder.write_owned(out, rendered.files, rendered.manifest_bytes, force=force)
-    return GeneratedFolder(Path(out), name, dict(rendered.manifest["files"]), rendered.manifest, report.overwritten)
+    return GeneratedFolder(Path(out), name, dict(rendered.manifest["files"]), rendered.manifest, report.overwritten,
+                           report.removed)
 
 
 def folder_file_names(name: str) -> list[str]:

@@ -47,6 +47,7 @@ from .codegen import MANIFEST_FORMAT, manifest_bytes, versions
 from .closed_loop import robot_functions
 from .controllers import CONTROLLERS, controller_layout, controller_values, fuzzy_input_index
 from .errors import InputError
+from .function_sets import study_inputs
 from .outfolder import MANIFEST, check_writable, sha256_bytes, sha256_file, write_owned
 from .study import SinusoidSum, Study
 
@@ -227,6 +228,7 @@ class ExportResult:
     library_bytes: int
     flops: dict[str, int]
     overwritten: list[str] = field(default_factory=list)  # the user's files replaced (force)
+    removed: list[str] = field(default_factory=list)      # armgen's files of the old set, dropped by the new one
 
 
 def render_export(study: Study, controller: str, precision: str = "double",
@@ -344,15 +346,9 @@ def export_manifest(files: dict[str, bytes], study: Study, controller: str, prec
     """The bytes of an export's ``manifest.json``: like a generated folder's (sha256 of every file and
     input, versions, its own checksum), plus the export's options and ``verification`` (``status``
     "verified", "failed" or "unknown", and a ``reason``; default :data:`UNVERIFIED`)."""
-    inputs = {}
-    for label, src in ((f"study:{Path(study.source).name}", study.source),
-                       (f"plant:{Path(study.plant.source).name}", study.plant.source),
-                       (f"model:{Path(study.model.source).name}", study.model.source)):
-        if Path(src).is_file():
-            inputs[label] = sha256_file(src)
     manifest = {
         "format": MANIFEST_FORMAT, "name": f"{study.name}_{controller}", "generator": "armgen.derive.export",
-        "versions": versions(), "inputs": inputs,
+        "versions": versions(), "inputs": {label: sha256_file(path) for label, path in study_inputs(study).items()},
         "options": {"controller": controller, "precision": precision, "sample_time": float(sample_time),
                     "example_seconds": None if example_seconds is None else float(example_seconds)},
         "files": {rel: sha256_bytes(data) for rel, data in sorted(files.items())},
@@ -373,4 +369,4 @@ def export_controller(study: Study, controller: str, out: str | Path, precision:
     manifest = export_manifest(files, study, controller, precision, sample_time, example_seconds, verification)
     report = write_owned(out, files, manifest, force=force)
     return ExportResult(Path(out), info["prefix"], sorted(files) + [MANIFEST], info["library_bytes"], info["flops"],
-                        report.overwritten)
+                        report.overwritten, report.removed)

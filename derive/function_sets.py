@@ -84,17 +84,24 @@ def study_function_set(study, schemes: Sequence[str] | None = None) -> FunctionS
         functions.append(f)
         meta["controllers"][f.name()] = {"controller": controller, "p_layout": f"{study.name}_ctrl"}
     layouts[f"{study.name}_ctrl"] = {"names": clay.names(), "values": cvals, "computed": clay.computed_names()}
+    inputs = study_inputs(study)
+    desc = (f"Study `{study.name}`: plant `{study.plant.name}`, model `{study.model.name}`, schemes "
+            f"{', '.join(schemes)}. Closed loops `{study.name}_<scheme>_rhs(t, x, p)` (x = [theta; q; dq], "
+            "t in s) with their Jacobians for CVODES, Newton matrices `_jac`, outputs `_out` (tau in N m, "
+            "q_d, dq_d, u) and the controllers `_ctrl`; the robots' dynamics functions.")
+    return FunctionSet(study.name, functions, layouts, meta, inputs, desc)
+
+
+def study_inputs(study) -> dict[str, Path]:
+    """The input files of a study, labelled for a manifest (``study:paper.toml``, ``plant:…``, ``model:…``;
+    relative labels, no absolute paths): the ones that are files (a study built in memory has none)."""
     inputs = {}
     for label, src in ((f"study:{Path(study.source).name}", study.source),
                        (f"plant:{Path(study.plant.source).name}", study.plant.source),
                        (f"model:{Path(study.model.source).name}", study.model.source)):
         if Path(src).is_file():
             inputs[label] = Path(src)
-    desc = (f"Study `{study.name}`: plant `{study.plant.name}`, model `{study.model.name}`, schemes "
-            f"{', '.join(schemes)}. Closed loops `{study.name}_<scheme>_rhs(t, x, p)` (x = [theta; q; dq], "
-            "t in s) with their Jacobians for CVODES, Newton matrices `_jac`, outputs `_out` (tau in N m, "
-            "q_d, dq_d, u) and the controllers `_ctrl`; the robots' dynamics functions.")
-    return FunctionSet(study.name, functions, layouts, meta, inputs, desc)
+    return inputs
 
 
 def generate_set(out: str | os.PathLike, fs: FunctionSet, *, command: str = "",

@@ -7,9 +7,9 @@ Ownership. A file in the folder is armgen's when the folder's manifest (intact: 
 lists it with the file's current sha256, or when the journal of an interrupted update does. Every other
 file is the user's. Writing a set of files (:func:`write_owned`):
 
-- a file about to be written that exists and is not armgen's is refused by name (:class:`InputError`,
-  nothing written) unless ``force``, which overwrites exactly those files; a folder, or anything but a
-  regular file or a symbolic link, in the place of a file to write is always refused;
+- a file about to be written that exists and is not armgen's (a symbolic link or a special file is never
+  armgen's) is refused by name (:class:`InputError`, nothing written) unless ``force``, which overwrites
+  exactly those; a folder in the place of a file to write is always refused;
 - every file not in the new set is left alone, except armgen's own files of the old manifest that the
   new set drops and that nobody changed since (they are removed once the new set is in place);
 - nothing else is ever deleted.
@@ -186,7 +186,9 @@ def check_out_file(path: str | os.PathLike, *, option: str) -> Path | None:
     if os.fspath(path) == "-":
         return None
     p = Path(path)
-    absolute, existing = _check_lengths(p, option, NAME_OVERHEAD + 8)
+    # results.atomic_path writes ".<name>.<8 random>.tmp" beside it first
+    folder, existing = _check_lengths(p.parent, option, len(os.fsencode(p.name)) + 14)
+    absolute = folder / p.name
     if os.path.lexists(absolute):
         mode = os.lstat(absolute).st_mode
         if stat.S_ISLNK(mode):
@@ -248,10 +250,9 @@ def _fsync_dir(folder: Path) -> None:
 
 @dataclass
 class WriteReport:
-    """What :func:`write_owned` did: files written, the user's files it overwrote (``force``), armgen's
-    stale files it removed, and the files it left untouched because they were already identical."""
+    """What :func:`write_owned` did besides writing its files: the user's files it overwrote (``force``) and
+    armgen's own files of the old set that the new one drops, which it removed."""
 
-    written: list[str] = field(default_factory=list)
     overwritten: list[str] = field(default_factory=list)
     removed: list[str] = field(default_factory=list)
 
@@ -291,9 +292,11 @@ def _folder_lock(folder: Path, option: str):
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
+        except BlockingIOError:
             raise InputError(f"another armgen command is writing into {folder} now; wait for it to finish",
                              field=option) from None
+        except OSError:  # a file system without locks (some network mounts): write unlocked
+            pass
         yield
     finally:
         os.close(fd)
@@ -441,7 +444,7 @@ def write_owned(folder: str | os.PathLike, files: Mapping[str, bytes], manifest:
                 option: str = "--out") -> WriteReport:
     """Write ``files`` (name → bytes; plain names, no sub-folders) and then ``manifest`` (the bytes of
     ``manifest.json``) into ``folder``, creating it if needed, by the rules and the protocol of the module
-    docstring. Returns what was written, overwritten and removed.
+    docstring. Returns what was overwritten and removed.
 
     Raises :class:`InputError` naming the user's files in the way (nothing written) unless ``force``;
     any other failure leaves the folder as it was (its old set of files) and re-raises.
@@ -492,11 +495,4 @@ def write_owned(folder: str | os.PathLike, files: Mapping[str, bytes], manifest:
             raise
         _fsync_dir(folder)
         report.removed = _finish(folder, journal)
-    report.written = sorted(all_files)
     return report
-
-
-def read_owned_manifest(folder: str | os.PathLike) -> dict | None:
-    """The intact manifest of ``folder`` (None when there is none, or it is not intact)."""
-    m = _read_json(Path(folder) / MANIFEST)
-    return m if manifest_intact(m) else None

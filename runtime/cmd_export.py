@@ -57,6 +57,8 @@ def run(args) -> int:
     print(f"wrote {res.out}/: {', '.join(res.files)}")
     if res.overwritten:
         print(f"overwrote your files (--force): {', '.join(res.overwritten)}")
+    if res.removed:
+        print(f"removed armgen's files of the previous set (unchanged since): {', '.join(res.removed)}")
     print(f"library {res.prefix}.c + {res.prefix}.h: {res.library_bytes / 1024:.1f} KB of C, "
           f"{res.flops['total']} floating-point operations per step ({args.precision}, h = {h:g} s)")
     return 0

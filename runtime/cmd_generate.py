@@ -98,4 +98,6 @@ def run(args) -> int:
         print(f"  {rel}")
     if gen.overwritten:
         print(f"overwrote your files (--force): {', '.join(gen.overwritten)}")
+    if gen.removed:
+        print(f"removed armgen's files of the previous set (unchanged since): {', '.join(gen.removed)}")
     return 0

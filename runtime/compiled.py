@@ -274,6 +274,7 @@ def _cached_build(entry: Path, tag: str, sources: dict[str, str], copies: dict[s
     t0 = time.perf_counter()
     try:
         entry.mkdir(parents=True, exist_ok=True)
+        (entry / BUILD_RECORD).unlink(missing_ok=True)  # meanwhile the entry reads as "not built", not as corrupt
         for name, data in (copies or {}).items():
             if not (entry / name).is_file() or sha256_file(entry / name) != sources[name]:
                 _write_atomic(entry / name, data)

@@ -263,8 +263,9 @@ def local_cluster(workers: int):
 @contextlib.contextmanager
 def _workers_ignore_ctrl_c():
     """Start worker processes with SIGINT ignored (an ignored signal stays ignored across exec, and Python
-    keeps it so): Ctrl-C in a terminal reaches the whole process group, and every worker would print a
-    KeyboardInterrupt traceback; this process alone handles it and closes the cluster."""
+    keeps it so; a blocked one does not stay blocked): Ctrl-C in a terminal reaches the whole process
+    group, and every worker would print a KeyboardInterrupt traceback; this process alone handles it and
+    closes the cluster. The price: a Ctrl-C during the cluster's start (a second or two) is ignored."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return

@@ -11,6 +11,7 @@ import pytest
 from armgen.derive import codegen
 from armgen.derive.errors import BuildError, InputError
 from armgen.runtime import compiled
+from hostile import running
 from test_two_link_eq31 import eq31, rel
 
 NAME = "two_link_paper"
@@ -172,17 +173,8 @@ def test_compiler_timeout_kills_it_and_loads_nothing(paper_functions, tmp_path, 
                                verbose=False)
     child = int((tmp_path / "child.pid").read_text())
     for _ in range(100):  # SIGKILL is delivered asynchronously: give it up to 5 s to land
-        if not _running(child):
+        if not running(child):
             break
         time.sleep(0.05)
-    assert not _running(child)  # the compiler's child was killed with it
+    assert not running(child)  # the compiler's child was killed with it
     assert list((tmp_path / "cache").rglob("*.so")) == []  # nothing half-built
-
-
-def _running(pid: int) -> bool:
-    """True if ``pid`` is alive and not a zombie (a killed orphan stays a zombie until init reaps it)."""
-    try:
-        with open(f"/proc/{pid}/stat") as fh:
-            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
-    except FileNotFoundError:
-        return False

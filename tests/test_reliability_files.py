@@ -41,14 +41,16 @@ def test_export_keeps_the_users_files_and_folders(tmp_path, capsys):
     assert m["options"] == {"controller": "ctc", "precision": "double", "sample_time": 0.001, "example_seconds": None}
 
 
-def test_generate_keeps_a_file_the_user_added(tmp_path):
+def test_generate_keeps_a_file_the_user_added(tmp_path, capsys):
     out = tmp_path / "g"
     assert main(["generate", ROBOT, "--out", str(out)]) == 0
     (out / "wrapper.py").write_text("# mine\n")
+    capsys.readouterr()
     assert main(["generate", "two_link_paper_nominal", "--out", str(out)]) == 0
     assert (out / "wrapper.py").read_text() == "# mine\n"
     assert codegen.verify_generated(out)["name"] == "two_link_paper_nominal"
-    assert not (out / f"{ROBOT}.c").exists()  # armgen's own file of the old set, unchanged: removed
+    assert not (out / f"{ROBOT}.c").exists()  # armgen's own file of the old set, unchanged: removed, and said so
+    assert f"removed armgen's files of the previous set (unchanged since): {ROBOT}.c" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("command", [["generate", ROBOT], ["export", "--controller", "ctc"]])
