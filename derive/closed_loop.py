@@ -189,8 +189,7 @@ def parameter_layout(study: Study, scheme: str) -> tuple[Layout, np.ndarray]:
     layout = Layout()
     for nm in plant.params.names:
         layout.add(f"plant.{nm}", 1)
-    for b, k in clay.blocks:
-        layout.add(b, k)
+    layout.extend(clay)
     layout.add("disturbance_scale", 1)
     vals = {f"plant.{nm}": v for nm, v in zip(plant.params.names, plant.params.values)}
     cvals = controller_values(study, model, clay)

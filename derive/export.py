@@ -8,7 +8,9 @@ The exported library computes, once per sample of period h (the ``--sample-time`
 
 The last line is the exact zero-order-hold discretisation of the adaptation law
 dΘ̂/dt = −λΘ̂ + L ξ ‖s‖ with its forcing L ξ ‖s‖ held over the sample (ξ and s from the sample's
-inputs). φ is computed at generation time as −expm1(−λh)/λ (no cancellation for small λh).
+inputs). φ is computed at generation time as −expm1(−λh)/λ (no cancellation for small λh); like every
+transcendental constant of the export it is correctly rounded (:mod:`armgen.derive.exactmath`), so the exported C
+is byte-identical on every CPU.
 
 Design of the generated code (speed and size, SPEC §7): the model dynamics, s, ‖s‖ and the
 per-input normalised memberships (log-sum-exp shifted, as :mod:`armgen.derive.fuzzy`) are emitted
@@ -23,16 +25,14 @@ that guarantee (more memory traffic than the second pass it saves). Loops over a
 SIMD width plus a tail loop, which gcc -O2 (very-cheap vectoriser cost model) vectorises.
 
 Every file is rendered from a Jinja2 template in ``templates/`` (``export_*.j2``); the export is
-deterministic (byte-identical for the same inputs) and written atomically (temporary folder in
-the same parent, then rename).
+deterministic (byte-identical for the same inputs) and written like a generated folder
+(:mod:`armgen.derive.outfolder`): only its own files, atomically, with a ``manifest.json`` (sha256 of every
+file, the options, and ``verification``) written last.
 """
 
 from __future__ import annotations
 
 import math
-import os
-import shutil
-import tempfile
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -41,10 +41,14 @@ import casadi as ca
 import jinja2
 import numpy as np
 
-from .cemit import PRECISIONS, Emitted, c_literal, count_flops, emit_function
+from . import exactmath
+from .cemit import FLT_MIN, PRECISIONS, c_literal, emit_function
+from .codegen import MANIFEST_FORMAT, manifest_bytes, versions
 from .closed_loop import plant_acceleration, robot_functions
 from .controllers import CONTROLLERS, controller_layout, controller_values, fuzzy_input_index
 from .errors import InputError
+from .function_sets import study_inputs
+from .outfolder import MANIFEST, check_writable, sha256_bytes, sha256_file, write_owned
 from .study import SinusoidSum, Study
 
 DEFAULT_SAMPLE_TIME = 1e-3
@@ -56,8 +60,8 @@ PLANT_MAX_STEP = 1e-5
 
 def adaptation_coefficients(lam: float, h: float) -> tuple[float, float]:
     """(e^{−λh}, φ) of the zero-order-hold discretisation; φ = (1 − e^{−λh})/λ, or h when λ = 0."""
-    decay = math.exp(-lam * h)
-    phi = h if lam == 0.0 else -math.expm1(-lam * h) / lam
+    decay = exactmath.exp(-lam * h)
+    phi = h if lam == 0.0 else -exactmath.expm1(-lam * h) / lam
     return decay, phi
 
 
@@ -202,7 +206,7 @@ def ladder_constants(parts: ExportParts, precision: str) -> dict | None:
     try:
         return dict(c0=lit(c[0]), inv_delta=lit(1.0 / delta), A=lit(delta / s2), B=lit(delta**2 / (2 * s2)),
                     mid_hi=lit(K - 1.5), half=lit(0.5), centres=[lit(x) for x in c],
-                    gpow=[lit(math.exp(-j * delta**2 / s2)) for j in range(K - 1)],
+                    gpow=[lit(exactmath.exp(-j * delta**2 / s2)) for j in range(K - 1)],
                     # u, d, two exp arguments and calls, 3 per further label, 1/sum, K scalings
                     flops=9 + 3 * (K - 1) + 1 + K)
     except ValueError:  # a constant outside the float range: keep the general form
@@ -218,11 +222,8 @@ class ExportResult:
     files: list[str]
     library_bytes: int
     flops: dict[str, int]
-
-
-#: what an export's README says when nobody ran its sampled loop (``export_controller``, ``--no-verify``)
-UNVERIFIED = {"status": "unknown", "reason": "the sampled closed loop was not run (armgen export verifies it unless "
-                                             "--no-verify)", "lines": []}
+    overwritten: list[str] = field(default_factory=list)  # the user's files replaced (force)
+    removed: list[str] = field(default_factory=list)      # armgen's files of the old set, dropped by the new one
 
 
 def render_export(study: Study, controller: str, precision: str = "double",
@@ -230,10 +231,10 @@ def render_export(study: Study, controller: str, precision: str = "double",
                   verification: dict | None = None) -> tuple[dict[str, str], dict]:
     """The exported folder as {file name: text}, and facts about it (prefix, flop counts).
 
-    ``verification`` is what the README states about the export's sampled closed loop (made by the runtime,
-    :mod:`armgen.runtime.verify_export`): ``status`` ("true", "false" or "unknown"), ``reason`` (text or None)
-    and ``lines`` (a table, one string per line); default :data:`UNVERIFIED`. :func:`render_readme` renders
-    the README again for another verification from ``info["readme_context"]``."""
+    ``verification`` is what the README (and :func:`export_manifest`) state about the export's sampled closed
+    loop, made by the runtime (:mod:`armgen.runtime.verify_export`): ``status`` ("verified", "failed" or
+    "unknown"; the README says ``verified: true``, ``false`` or ``unknown``), ``reason`` (text or None) and
+    optionally ``lines`` (a table, one string per line for the README); default :data:`UNVERIFIED`."""
     if precision not in PRECISIONS:
         raise InputError(f"--precision must be one of {', '.join(PRECISIONS)} (got {precision!r})")
     if not (isinstance(sample_time, (int, float)) and math.isfinite(sample_time) and sample_time > 0):
@@ -241,6 +242,24 @@ def render_export(study: Study, controller: str, precision: str = "double",
     if sample_time > study.period / 10:
         raise InputError(f"--sample-time must be at most a tenth of the trajectory period "
                          f"({study.period / 10:g} s; got {sample_time:g})")
+    if precision == "float" and controller != "ctc":
+        _, phi = adaptation_coefficients(study.lam, sample_time)
+        if phi < FLT_MIN:
+            raise InputError(f"{sample_time:g} s is too short for --precision float: the compiled constant "
+                             f"phi = (1 - exp(-lambda h))/lambda = {phi:g} s would not be a normal float (at least "
+                             f"{FLT_MIN:.4g}; a smaller one rounds towards 0 and turns the adaptation off); use a "
+                             "longer sample time or --precision double", field="--sample-time")
+    try:
+        return _render(study, controller, precision, sample_time, example_seconds, verification)
+    except InputError:
+        raise
+    except ValueError as exc:  # c_literal: a constant the precision cannot represent
+        raise InputError(f"a compiled constant cannot be written in {precision} ({exc}); use --precision double "
+                         "or change the study", field="--precision") from None
+
+
+def _render(study: Study, controller: str, precision: str, sample_time: float, example_seconds: float | None,
+            verification: dict | None = None) -> tuple[dict[str, str], dict]:
     parts = build_parts(study, controller)
     prefix = f"{study.name}_{controller}"
     P = prefix.upper()
@@ -307,15 +326,20 @@ def render_export(study: Study, controller: str, precision: str = "double",
     flops["total"] = flops["post"] + flops["pre"] + flops["kernel"]
     lib_bytes = len(files[f"{prefix}.h"].encode()) + len(files[f"{prefix}.c"].encode())
     ctx.update(library_bytes=lib_bytes, flops=flops)
-    files["README.md"] = render_readme(ctx, verification)
+    files["README.md"] = _render_readme(ctx, verification)
     return files, {"prefix": prefix, "flops": flops, "library_bytes": lib_bytes, "n_sub": n_sub,
                    "decay": decay, "phi": phi, "readme_context": ctx}
 
 
-def render_readme(readme_context: dict, verification: dict | None = None) -> str:
+#: the README's word for each verification status
+README_VERIFIED = {"verified": "true", "failed": "false", "unknown": "unknown"}
+
+
+def _render_readme(readme_context: dict, verification: dict | None = None) -> str:
     """The export's README.md for ``verification`` (see :func:`render_export`)."""
-    return _env().get_template("export_README.md.j2").render(**readme_context,
-                                                              verification=verification or UNVERIFIED)
+    v = {"lines": [], **(verification or UNVERIFIED)}
+    return _env().get_template("export_README.md.j2").render(**readme_context, verification=v,
+                                                              verified=README_VERIFIED[v["status"]])
 
 
 def render_sampled_adapter(prefix: str, n: int, n_theta: int, precision: str, name: str) -> str:
@@ -325,48 +349,52 @@ def render_sampled_adapter(prefix: str, n: int, n_theta: int, precision: str, na
         prefix=prefix, P=prefix.upper(), real=f"{prefix}_real", n=n, n_theta=n_theta, precision=precision, name=name)
 
 
-def check_out(out: Path) -> None:
-    """InputError naming ``--out`` unless ``out`` is absent, empty or a previous export (README marker)."""
-    if out.exists():
-        if not out.is_dir():
-            raise InputError(f"--out {out} exists and is not a folder")
-        readme = out / "README.md"
-        if any(out.iterdir()) and not (readme.is_file() and README_MARKER in readme.read_text(errors="replace")):
-            raise InputError(f"--out {out} exists and is not an armgen export folder: remove it or choose "
-                             "another --out")
+#: what the manifest and the README say of an export that nobody checked in closed loop (``verification.status``:
+#: "verified", "failed" or "unknown"; :mod:`armgen.runtime.verify_export` fills it)
+UNVERIFIED = {"status": "unknown", "reason": "not verified: the exported law was not run in closed loop"}
 
 
-def write_atomically(files: dict[str, str], out: Path) -> None:
-    """Write ``files`` into the folder ``out``: into a temporary folder next to it, then rename.
+def export_file_names(prefix: str) -> list[str]:
+    """The files an export of ``<study>_<controller>`` = ``prefix`` writes (the manifest included)."""
+    return [f"{prefix}.h", f"{prefix}.c", "main.c", "Makefile", "CMakeLists.txt", "README.md", MANIFEST]
 
-    An existing ``out`` is replaced only when it is empty or a previous export (its README carries
-    the export marker); anything else is refused, naming ``--out``.
-    """
-    out = Path(out)
-    check_out(out)
-    parent = out.resolve().parent
-    parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=parent))
-    try:
-        for name in sorted(files):
-            (tmp / name).write_text(files[name], encoding="utf-8", newline="\n")
-            os.chmod(tmp / name, 0o644)
-        os.chmod(tmp, 0o755)
-        if out.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=parent))
-            os.rename(out, old / "x")
-            os.rename(tmp, out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.rename(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+
+def export_manifest(files: dict[str, bytes], study: Study, controller: str, precision: str, sample_time: float,
+                    example_seconds: float | None, verification: dict | None = None) -> bytes:
+    """The bytes of an export's ``manifest.json``: like a generated folder's (sha256 of every file and
+    input, versions, its own checksum), plus the export's options and ``verification`` (``status``
+    "verified", "failed" or "unknown", and a ``reason``; default :data:`UNVERIFIED`)."""
+    manifest = {
+        "format": MANIFEST_FORMAT, "name": f"{study.name}_{controller}", "generator": "armgen.derive.export",
+        "versions": versions(), "inputs": {label: sha256_file(path) for label, path in study_inputs(study).items()},
+        "options": {"controller": controller, "precision": precision, "sample_time": float(sample_time),
+                    "example_seconds": None if example_seconds is None else float(example_seconds)},
+        "files": {rel: sha256_bytes(data) for rel, data in sorted(files.items())},
+        "verification": {k: v for k, v in (verification or UNVERIFIED).items() if k != "lines"},
+    }
+    return manifest_bytes(manifest)
 
 
 def export_controller(study: Study, controller: str, out: str | Path, precision: str = "double",
-                      sample_time: float = DEFAULT_SAMPLE_TIME, example_seconds: float | None = None) -> ExportResult:
-    """Render and atomically write the export folder of ``controller`` for ``study`` into ``out``."""
-    files, info = render_export(study, controller, precision, sample_time, example_seconds)
-    write_atomically(files, Path(out))
-    return ExportResult(Path(out), info["prefix"], sorted(files), info["library_bytes"], info["flops"])
+                      sample_time: float = DEFAULT_SAMPLE_TIME, example_seconds: float | None = None, *,
+                      force: bool = False, verification: dict | None = None) -> ExportResult:
+    """Render the export folder of ``controller`` for ``study`` and write it into ``out``: only its own files
+    (:func:`armgen.derive.outfolder.write_owned`; the user's files that are in the way are refused by name
+    unless ``force``), atomically, ``manifest.json`` last. ``out`` is checked before anything is computed."""
+    check_writable(out, export_file_names(f"{study.name}_{controller}"), force=force)
+    texts, info = render_export(study, controller, precision, sample_time, example_seconds, verification)
+    return write_export(out, texts, info, study, controller, precision, sample_time, example_seconds, force=force,
+                        verification=verification)
+
+
+def write_export(out: str | Path, texts: dict[str, str], info: dict, study: Study, controller: str, precision: str,
+                 sample_time: float, example_seconds: float | None = None, *, force: bool = False,
+                 verification: dict | None = None) -> ExportResult:
+    """Write the rendered export ``texts`` (:func:`render_export`; its README rendered again for
+    ``verification``) and its manifest into ``out`` (:func:`armgen.derive.outfolder.write_owned`)."""
+    texts = dict(texts, **{"README.md": _render_readme(info["readme_context"], verification)})
+    files = {rel: text.encode("utf-8") for rel, text in texts.items()}
+    manifest = export_manifest(files, study, controller, precision, sample_time, example_seconds, verification)
+    report = write_owned(out, files, manifest, force=force)
+    return ExportResult(Path(out), info["prefix"], sorted(files) + [MANIFEST], info["library_bytes"], info["flops"],
+                        report.overwritten, report.removed)

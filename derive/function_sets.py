@@ -61,14 +61,16 @@ def study_function_set(study, schemes: Sequence[str] | None = None) -> FunctionS
     layouts: dict[str, dict] = {}
     meta: dict = {"study": study.name, "schemes": schemes, "closed_loops": {}, "controllers": {},
                   "robots": {"plant": study.plant.name, "model": study.model.name}}
-    for rf in (plant, model):
+    # a study may use one robot as plant and model (study.py refuses two different robots of one name)
+    for rf in (plant,) if study.plant.name == study.model.name else (plant, model):
         functions += list(rf.functions.values())
         layouts[rf.robot.name] = {"names": rf.params.names, "values": rf.params.values}
     for scheme in schemes:
         cl = build_closed_loop(study, scheme)
         rhs_and_jac = cl.functions()[:2]
         functions += cl.functions()
-        layouts[cl.name] = {"names": cl.p_names, "values": [float(v) for v in cl.p_value]}
+        layouts[cl.name] = {"names": cl.p_names, "values": [float(v) for v in cl.p_value],
+                            "computed": cl.layout.computed_names()}
         meta["closed_loops"][cl.name] = {
             "scheme": scheme, "controller": cl.controller, "formulation": cl.formulation,
             "joints": cl.n, "rules": cl.n_theta, "state": ["theta"] * bool(cl.n_theta) + ["q", "dq"],
@@ -81,13 +83,8 @@ def study_function_set(study, schemes: Sequence[str] | None = None) -> FunctionS
         f = controller_function(study, model, controller)
         functions.append(f)
         meta["controllers"][f.name()] = {"controller": controller, "p_layout": f"{study.name}_ctrl"}
-    layouts[f"{study.name}_ctrl"] = {"names": clay.names(), "values": cvals}
-    inputs = {}
-    for label, src in ((f"study:{Path(study.source).name}", study.source),
-                       (f"plant:{Path(study.plant.source).name}", study.plant.source),
-                       (f"model:{Path(study.model.source).name}", study.model.source)):
-        if Path(src).is_file():
-            inputs[label] = Path(src)
+    layouts[f"{study.name}_ctrl"] = {"names": clay.names(), "values": cvals, "computed": clay.computed_names()}
+    inputs = study_inputs(study)
     desc = (f"Study `{study.name}`: plant `{study.plant.name}`, model `{study.model.name}`, schemes "
             f"{', '.join(schemes)}. Closed loops `{study.name}_<scheme>_rhs(t, x, p)` (x = [theta; q; dq], "
             "t in s) with their Jacobians for CVODES, Newton matrices `_jac`, outputs `_out` (tau in N m, "
@@ -95,8 +92,21 @@ def study_function_set(study, schemes: Sequence[str] | None = None) -> FunctionS
     return FunctionSet(study.name, functions, layouts, meta, inputs, desc)
 
 
+def study_inputs(study) -> dict[str, Path]:
+    """The input files of a study, labelled for a manifest (``study:paper.toml``, ``plant:…``, ``model:…``;
+    relative labels, no absolute paths): the ones that are files (a study built in memory has none)."""
+    inputs = {}
+    for label, src in ((f"study:{Path(study.source).name}", study.source),
+                       (f"plant:{Path(study.plant.source).name}", study.plant.source),
+                       (f"model:{Path(study.model.source).name}", study.model.source)):
+        if Path(src).is_file():
+            inputs[label] = Path(src)
+    return inputs
+
+
 def generate_set(out: str | os.PathLike, fs: FunctionSet, *, command: str = "",
-                 options: Mapping | None = None) -> GeneratedFolder:
+                 options: Mapping | None = None, force: bool = False) -> GeneratedFolder:
     """:func:`generate` for a :class:`FunctionSet`."""
     return generate(out, fs.functions, name=fs.name, inputs=fs.inputs, p_layouts=fs.p_layouts,
-                    description=fs.description, command=command, options=options, metadata=fs.metadata)
+                    description=fs.description, command=command, options=options, metadata=fs.metadata,
+                    force=force)

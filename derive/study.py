@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
+from typing import Mapping
 
 import numpy as np
 
@@ -31,6 +32,9 @@ DEFAULT_TORQUE_BOUND_RATIO = 3.0
 DEFAULT_MAX_RULES = 1000
 MAX_RULES_LIMIT = 1_000_000   # fuzzy.max_rules may not exceed this (Θ̂ and L hold one number per rule)
 MAX_VALUES = 200_000_000      # output samples × closed-loop states kept in memory (1.6 GB of float64)
+# CVODES tolerances: below 1e-14 (a hundred ulps of 1) its error test cannot pass in double; above 1e-2 the
+# results are not worth the name
+MIN_TOL, MAX_TOL = 1e-14, 1e-2
 
 
 @dataclass(frozen=True)
@@ -279,15 +283,22 @@ def load_study(ref: str | Path = "paper", *, strict: bool = False) -> Study:
 
 
 def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = False,
-                    base: Path | None = None) -> Study:
-    """Validate a parsed study file (see ``studies/paper.toml`` for the schema)."""
+                    base: Path | None = None, robots: Mapping[str, Robot] | None = None) -> Study:
+    """Validate a parsed study file (see ``studies/paper.toml`` for the schema).
+
+    ``robots`` may give the validated ``plant`` and/or ``model`` robot instead of loading the file the study
+    names (a what-if on a changed robot, :meth:`armgen.Study.replace`)."""
     f = source
     table_field(data, "", TOP, f, required=("name", "plant", "model", "trajectory", "gains"))
     name = data["name"]
     if not valid_name(name):
         raise field_error(f"must be a name of {NAME_RULE} (got {name!r})", f, "name")
+    given = dict(robots or {})
     robots = {}
     for key in ("plant", "model"):
+        if key in given:
+            robots[key] = given[key]
+            continue
         if not isinstance(data[key], str) or not data[key]:
             raise field_error(f"must be a robot file path or a shipped robot's name (got {data[key]!r})", f, key)
         try:  # a robot that is not there is the study's error; a bad robot file is the robot file's
@@ -296,6 +307,10 @@ def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
             raise field_error(f"{data[key]!r}: {exc.reason}", f, key) from None
         robots[key] = load_robot(path, strict=strict)
     plant, model = robots["plant"], robots["model"]
+    if plant.name == model.name and replace(model, source=plant.source) != plant:
+        raise field_error(f"{data['model']!r} and the plant {data['plant']!r} are different robots with the same "
+                          f"name {plant.name!r} (robot names prefix the generated functions): rename one",
+                          f, "model")
     n = plant.n
     if model.n != n:
         raise field_error(f"has {model.n} joints but the plant has {n}", f, "model")
@@ -363,8 +378,8 @@ def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
         horizon = _num(sim.get("horizon", 20 * period), f, "simulation.horizon", 0.0, strict_low=True)
     dt = _num(sim.get("dt", 0.01), f, "simulation.dt", 0.0, strict_low=True)
     window = sim.get("window", [horizon - period, horizon])
-    rtol = _num(sim.get("rtol", 1e-8), f, "simulation.rtol", 0.0, strict_low=True, high=0.1)
-    atol = _num(sim.get("atol", 1e-8), f, "simulation.atol", 0.0, strict_low=True, high=0.1)
+    rtol = _num(sim.get("rtol", 1e-8), f, "simulation.rtol", MIN_TOL, high=MAX_TOL)
+    atol = _num(sim.get("atol", 1e-8), f, "simulation.atol", MIN_TOL, high=MAX_TOL)
     sampling = _sampling(data.get("sampling", {}), f)
     study = Study(name, plant, model, tuple(schemes), trajectory, period, disturbance, Kp, Kv, Q, R, epsilon,
                   epsilon_tanh, lam, L, theta0, fuzzy, q0, dq0, horizon, dt, (0.0, 0.0), rtol, atol,

@@ -2,7 +2,8 @@
 
 What a run writes into its output folder, each file atomically as soon as its scheme finishes:
 ``<scheme>.csv`` (trajectory), ``<scheme>.png`` (figure), and for Table 1 the JSON summary.
-A scheme whose integration fails keeps its partial CSV and figure; the others still run.
+A scheme whose integration fails keeps its partial CSV and figure under their own names
+(``<scheme>.partial.csv``, ``.partial.png``: a good earlier result is never replaced); the others still run.
 """
 
 from __future__ import annotations
@@ -44,17 +45,6 @@ class SchemeResult:
     t_fail: float | None = None
     samples: Trajectory | None = None
     sample_time: float | None = None
-
-    @property
-    def stem(self) -> str:
-        """File name stem of its CSV and figure: the scheme, or ``<scheme>.partial`` for a sampled run that failed
-        (a good earlier result is never overwritten by a partial one)."""
-        return partial_name(self.scheme) if self.error is not None and self.sample_time is not None else self.scheme
-
-
-def partial_name(scheme: str) -> str:
-    """The file stem of a failed run's partial results (``ffc.partial``: ``ffc.partial.csv``, ``.png``)."""
-    return f"{scheme}.partial"
 
 
 def loop_functions(study: Study, scheme: str, *, compiled: bool = True, quiet: bool = False,
@@ -109,14 +99,22 @@ def integrate_sampled(study: Study, loop: SampledLoop, *, horizon: float | None 
                         samples, H)
 
 
-def write_scheme_files(res: SchemeResult, out_dir: Path) -> None:
-    """Write ``<stem>.csv`` and ``<stem>.png`` (atomically; a failed run's partial trajectory too; the stem is
-    :attr:`SchemeResult.stem`)."""
-    out_dir = Path(out_dir)
-    write_trajectory_csv(res.trajectory, out_dir / f"{res.stem}.csv")
+def result_files(scheme: str, out_dir: Path, failed: bool) -> tuple[Path, Path]:
+    """The CSV and figure of a run: ``<scheme>.csv``/``.png``, or for a failed run ``<scheme>.partial.csv``/
+    ``.partial.png``, so that a failure never replaces a good earlier result."""
+    stem = f"{scheme}.partial" if failed else scheme
+    return Path(out_dir) / f"{stem}.csv", Path(out_dir) / f"{stem}.png"
+
+
+def write_scheme_files(res: SchemeResult, out_dir: Path) -> tuple[Path, Path]:
+    """Write the run's CSV and figure atomically (:func:`result_files`: a failed run's partial trajectory
+    goes to ``<scheme>.partial.csv``/``.png``); returns their paths. A sampled run's figure draws every τ_k."""
+    csv, png = result_files(res.scheme, out_dir, res.error is not None)
+    write_trajectory_csv(res.trajectory, csv)
     title = None if res.error is None else f"{res.scheme}: FAILED at t = {res.t_fail:.3f} s"
     from .figures import plot_trajectory  # matplotlib takes ~1 s to import: not for sweep workers, which never plot
-    plot_trajectory(res.trajectory, out_dir / f"{res.stem}.png", title, samples=res.samples)
+    plot_trajectory(res.trajectory, png, title, samples=res.samples)
+    return csv, png
 
 
 def run_scheme(study: Study, scheme: str, *, horizon: float | None = None, compiled: bool = True,
@@ -211,10 +209,10 @@ def format_table1(results: dict[str, SchemeResult]) -> str:
     first = next(iter(results.values()))
     n = first.trajectory.q.shape[1]
     head = "scheme         " + "".join(f"  Ep{j + 1}(rad^2)   Ev{j + 1}(rad/s)^2" for j in range(n))
-    how = "continuous" if first.sample_time is None else \
-        f"sampled at H = {first.sample_time:g} s, {first.samples.stats.get('law', '')}, plant " \
+    how = "" if first.sample_time is None else \
+        f": sampled at H = {first.sample_time:g} s, {first.samples.stats.get('law', '')}, plant " \
         f"{first.samples.stats.get('integrator', '')}; metrics over every controller sample"
-    lines += [f"Table 1 (this run: {how})", head]
+    lines += [f"Table 1 (this run{how})", head]
     unc = results.get("uncompensated")
     for s, r in results.items():
         if r.metrics is None:

@@ -8,11 +8,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from armgen.derive import exactmath
 from armgen.derive.study import field_error, table_field
 
 DESIGN_AXES = ("Q", "Q_scale", "R", "epsilon", "epsilon_tanh", "lambda", "L", "Kp", "Kv", "smoothing", "max_steps",
                "sample_time")
 GRID_ONLY = ("max_steps", "sample_time")   # axes without a meaningful continuous range
+#: the most points a sweep may have (grid product × random samples); checked before anything is allocated.
+#: 1e5 runs of the paper's one-period points take about 7 hours on two cores.
+MAX_POINTS = 100_000
 PLANT_FIELDS = {"mass": ("mass",), "length": ("a",), "a": ("a",), "viscous": ("viscous",),
                 "coulomb": ("coulomb",), "friction": ("viscous", "coulomb")}
 
@@ -44,11 +48,14 @@ def number_field(v, file, fld, *, positive=False, nonneg=False):
     return v
 
 
-def count_field(v, file, fld):
+def count_field(v, file, fld, *, limit: int | None = None):
+    """A positive integer (at most ``limit``) from a sweep file, else an InputError naming ``fld``."""
     if isinstance(v, bool) or not isinstance(v, int):
         raise field_error(f"must be a positive integer (got {v!r})", file, fld)
     if v < 1:
         raise field_error(f"must be a positive integer (got {v})", file, fld)
+    if limit is not None and v > limit:
+        raise field_error(f"must be at most {limit} (got {v})", file, fld)
     return v
 
 
@@ -99,6 +106,9 @@ def parse_grid_axis(d, i, n, file) -> Axis:
         vals = d["values"]
         if not isinstance(vals, list) or not vals:
             raise field_error("empty range: must be a non-empty list of numbers", file, f"{fld}.values")
+        if len(vals) > MAX_POINTS:
+            raise field_error(f"lists {len(vals)} values, above the limit of {MAX_POINTS} points", file,
+                              f"{fld}.values")
         vals = [number_field(v, file, f"{fld}.values[{k}]") for k, v in enumerate(vals)]
     else:
         for r in ("from", "to", "count"):
@@ -108,7 +118,7 @@ def parse_grid_axis(d, i, n, file) -> Axis:
         if kind not in ("linear", "log"):
             raise field_error(f"must be 'linear' or 'log' (got {kind!r})", file, f"{fld}.grid")
         lo, hi = number_field(d["from"], file, f"{fld}.from"), number_field(d["to"], file, f"{fld}.to")
-        count = count_field(d["count"], file, f"{fld}.count")
+        count = count_field(d["count"], file, f"{fld}.count", limit=MAX_POINTS)
         if count > 1 and lo == hi:
             raise field_error(f"empty range: from = to = {lo:g} with count = {count}", file, f"{fld}.to")
         if count == 1 and lo != hi:
@@ -116,7 +126,7 @@ def parse_grid_axis(d, i, n, file) -> Axis:
         if kind == "log":
             if lo <= 0 or hi <= 0:
                 raise field_error(f"a log grid needs from > 0 and to > 0 (got {lo:g}, {hi:g})", file, f"{fld}.from")
-            vals = list(np.geomspace(lo, hi, count))
+            vals = exactmath.geometric(lo, hi, count)  # correctly rounded: the same points on every CPU
         else:
             vals = list(np.linspace(lo, hi, count))
     vals = [_check_value(name, float(v), file, f"{fld}.values") for v in vals]
@@ -174,7 +184,7 @@ def sample_points(axes: tuple[Axis, ...], method: str, count: int, seed: int) ->
     for row in u:
         pt = {}
         for a, x in zip(axes, row):
-            pt[a.name] = float(math.exp(math.log(a.low) + x * (math.log(a.high) - math.log(a.low)))) if a.log \
+            pt[a.name] = exactmath.exp(exactmath.log(a.low) + x * (exactmath.log(a.high) - exactmath.log(a.low))) if a.log \
                 else float(a.low + x * (a.high - a.low))
         out.append(pt)
     return out

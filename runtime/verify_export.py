@@ -5,43 +5,46 @@ seconds on the study's continuous plant (:mod:`armgen.runtime.sampled`: friction
 integrated from sample to sample), beside the uncompensated loop (computed torque alone, the CasADi law) at the
 same sample time. The export is
 
-- ``verified: true`` when its loop runs the whole horizon and stays within the torque bounds: peak |τ_j| over
-  every sample and the total variation of τ_j over the window at most ``torque_bound_ratio`` (the study's
-  ``[sampling]``, default 3) times the uncompensated loop's, every joint;
-- ``verified: false`` when the loop diverges (a state or torque not finite, the exported step returning an
-  error, the plant not integrable under the held torque) or breaks a torque bound: the reason names the time;
-- ``verified: unknown`` when the check was skipped (``--no-verify``).
+- "verified" (README: ``verified: true``) when its loop runs the whole horizon and stays within the torque
+  bounds: peak |τ_j| over every sample and the total variation of τ_j over the window at most
+  ``torque_bound_ratio`` (the study's ``[sampling]``, default 3) times the uncompensated loop's, every joint;
+- "failed" (``verified: false``) when the loop diverges (a state or torque not finite, the exported step
+  returning an error, the plant not integrable under the held torque) or breaks a torque bound: the reason names
+  the time;
+- "unknown" (``verified: unknown``) when the check was skipped (``--no-verify``).
 
 The window is the last period of the verification horizon (default the study's horizon), the window the
 folder's ``./example T`` reports its rms error over. :func:`export_verified` writes the folder with the outcome
-in its README.md; an export that is not verified never replaces a verified folder without ``force``
-(:func:`export_status` reads a folder's status).
+in its README.md and manifest.json; an export that is not verified never replaces a verified folder without
+``force`` (:func:`export_status` reads a folder's status from its manifest).
 """
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from armgen.derive.errors import InputError
-from armgen.derive.export import (DEFAULT_SAMPLE_TIME, README_MARKER, UNVERIFIED, ExportResult, check_out,
-                                  render_export, render_readme, write_atomically)
+from armgen.derive.export import (DEFAULT_SAMPLE_TIME, UNVERIFIED, ExportResult, export_file_names, render_export,
+                                  write_export)
+from armgen.derive.outfolder import MANIFEST, check_writable, manifest_intact
 from armgen.derive.study import Study
 
 from .sampled import SampledLoop
 from .sampled_law import exported_law
 from .study_run import SchemeResult, horizon_window, integrate_sampled
 
-STATUS_LINE = "verified: "
 
 
 @dataclass
 class Verification:
-    """The outcome of :func:`verify_export`. ``status``: "true", "false" or "unknown"; ``reason`` says why it
-    is not "true"; ``t`` (s) the time the reason names; ``result`` and ``reference`` are the exported
-    controller's and the uncompensated sampled runs."""
+    """The outcome of :func:`verify_export`. ``status``: "verified", "failed" or "unknown" (the manifest's
+    words; :data:`armgen.derive.export.README_VERIFIED` the README's); ``reason`` says why it is not "verified";
+    ``t`` (s) the time the reason names; ``result`` and ``reference`` are the exported controller's and the
+    uncompensated sampled runs."""
 
     status: str
     reason: str | None = None
@@ -55,11 +58,14 @@ class Verification:
     reference: SchemeResult | None = None
     lines: list[str] = field(default_factory=list)
 
-    def readme(self) -> dict:
-        """What the export's README states (:func:`armgen.derive.export.render_readme`)."""
+    def as_dict(self) -> dict:
+        """What the export's README and manifest state (``verification`` of
+        :func:`armgen.derive.export.render_export`): status, reason, the time named, the settings, the table."""
         if self.status == "unknown":
             return {**UNVERIFIED, "reason": self.reason or UNVERIFIED["reason"]}
-        return {"status": self.status, "reason": self.reason, "lines": self.lines}
+        return {"status": self.status, "reason": self.reason, "t": self.t, "sample_time": self.sample_time,
+                "precision": self.precision, "horizon": self.horizon, "torque_bound_ratio": self.ratio,
+                "lines": self.lines}
 
 
 def verify_export(study: Study, controller: str, files: dict[str, str], precision: str, sample_time: float, *,
@@ -79,19 +85,19 @@ def verify_export(study: Study, controller: str, files: dict[str, str], precisio
         loop = SampledLoop(study, "uncompensated" if name == "uncompensated" else scheme, sample_time,
                            integrator=study.sampling.integrator, law=lw, quiet=quiet)
         runs[name] = integrate_sampled(study, loop, horizon=T, progress=progress)
-    v = Verification("true", None, None, sample_time, precision, T, window, study.sampling.torque_bound_ratio,
+    v = Verification("verified", None, None, sample_time, precision, T, window, study.sampling.torque_bound_ratio,
                      runs[scheme], runs["uncompensated"])
     res, ref = v.result, v.reference
     if res.error is not None:
-        v.status, v.t = "false", res.t_fail
+        v.status, v.t = "failed", res.t_fail
         v.reason = res.error
     elif ref.error is not None:
-        v.status, v.t = "false", ref.t_fail
+        v.status, v.t = "failed", ref.t_fail
         v.reason = f"the uncompensated reference loop failed at t = {ref.t_fail:.6g} s ({ref.error}): no torque bound"
     else:
         broken = torque_bound_violation(res, ref, v.ratio, window)
         if broken is not None:
-            v.status, (v.reason, v.t) = "false", broken
+            v.status, (v.reason, v.t) = "failed", broken
     v.lines = comparison_lines(v, controller)
     return v
 
@@ -152,19 +158,16 @@ def export_sampling(study: Study, sample_time: float | None = None, precision: s
 
 
 def export_status(folder: str | Path) -> str | None:
-    """The verification status ("true", "false", "unknown") of the armgen export in ``folder``, or None when it
-    holds none (or an export from before verification). The one place that reads it: a folder's README.md."""
-    readme = Path(folder) / "README.md"
+    """The verification status ("verified", "failed", "unknown") of the armgen export in ``folder``, from its
+    manifest.json (None when the folder holds none, or one that is not intact). The one place that reads it."""
     try:
-        text = readme.read_text(encoding="utf-8", errors="replace")
-    except OSError:
+        manifest = json.loads((Path(folder) / MANIFEST).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
         return None
-    if README_MARKER not in text:
+    if not manifest_intact(manifest) or manifest.get("generator") != "armgen.derive.export":
         return None
-    for line in text.splitlines():
-        if line.startswith(STATUS_LINE):
-            return line[len(STATUS_LINE):].strip()
-    return None
+    status = (manifest.get("verification") or {}).get("status")
+    return status if isinstance(status, str) else None
 
 
 @dataclass
@@ -181,16 +184,16 @@ def export_verified(study: Study, controller: str, out: str | Path, *, precision
                     verify: bool = True, horizon: float | None = None, force: bool = False,
                     progress: bool = False, quiet: bool = True) -> ExportOutcome:
     """Render the export of ``controller``, verify it (unless ``verify`` is false) and write it into ``out``
-    atomically with the outcome in its README.md — unless ``out`` holds a verified export and this one is not
-    verified and ``force`` is false (then nothing is written and ``refused`` says why)."""
-    out = Path(out)
-    check_out(out)   # before minutes of verification, not after
-    files, info = render_export(study, controller, precision, sample_time)
-    v = verify_export(study, controller, files, precision, sample_time, horizon=horizon, progress=progress,
+    (:func:`armgen.derive.export.write_export`: only its own files, atomically) with the outcome in README.md and
+    manifest.json — unless ``out`` holds a verified export and this one is not verified and ``force`` is false
+    (then nothing is written and ``refused`` says why). ``out`` is checked before anything is computed."""
+    out = check_writable(out, export_file_names(f"{study.name}_{controller}"), force=force)
+    texts, info = render_export(study, controller, precision, sample_time)
+    v = verify_export(study, controller, texts, precision, sample_time, horizon=horizon, progress=progress,
                       quiet=quiet) if verify else Verification("unknown", "skipped (--no-verify)")
-    files["README.md"] = render_readme(info["readme_context"], v.readme())
-    if not force and v.status != "true" and export_status(out) == "true":
-        return ExportOutcome(None, v, f"{out} holds a verified export and this one is {'not verified' if v.status == 'false' else 'unverified'}"
-                                      f" ({v.status}): it was not replaced (use --force to replace it)")
-    write_atomically(files, out)
-    return ExportOutcome(ExportResult(out, info["prefix"], sorted(files), info["library_bytes"], info["flops"]), v)
+    if not force and v.status != "verified" and export_status(out) == "verified":
+        return ExportOutcome(None, v, f"{out} holds a verified export and this one is {v.status}: it was not "
+                                      "replaced (use --force to replace it)")
+    res = write_export(out, texts, info, study, controller, precision, sample_time, force=force,
+                       verification=v.as_dict())
+    return ExportOutcome(res, v)

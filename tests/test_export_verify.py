@@ -33,8 +33,8 @@ def test_paper_ffc_at_1khz_exits_1_naming_the_divergence_and_its_time(tmp_path, 
     t = float(re.search(r"diverged at t = (\S+) s", err).group(1))
     assert 0.01 < t < 0.05, err
     assert sorted(p.name for p in out.iterdir()) == ["CMakeLists.txt", "Makefile", "README.md", "main.c",
-                                                     "paper_ffc.c", "paper_ffc.h"]
-    assert readme_status(out) == "false" == export_status(out)
+                                                     "manifest.json", "paper_ffc.c", "paper_ffc.h"]
+    assert readme_status(out) == "false" and export_status(out) == "failed"
     assert f"diverged at t = {t:g} s" in (out / "README.md").read_text()
     assert main(["export", "--controller", "ffc", "--out", str(tmp_path / "nv"), "--no-verify", "--quiet"]) == 0
     assert readme_status(tmp_path / "nv") == "unknown"
@@ -46,13 +46,13 @@ def test_a_stable_design_exits_0_and_says_verified(tmp_path, capsys):
                  "--quiet"]) == 0
     text = capsys.readouterr().out
     assert "verified: true" in text and "uncompensated" in text and "ffc (exported C)" in text
-    assert readme_status(out) == "true"
+    assert readme_status(out) == "true" and export_status(out) == "verified"
 
 
 def test_torque_bounds_broken_exit_1_and_the_ratio_comes_from_the_study(tmp_path, capsys):
-    """The convergence design chatters at 1 kHz (peak |tau| ~2 kN m against ~52 uncompensated): not verified,
-    unless the study's torque_bound_ratio allows it."""
-    study = (DATA / "sampled_convergence.toml").read_text().replace(
+    """A design that chatters at 1 kHz (peak |tau| ~2 kN m against ~52 uncompensated): not verified, unless
+    the study's torque_bound_ratio allows it."""
+    study = (DATA / "sampled_chattering.toml").read_text().replace(
         'plant = "two_link_paper_viscous"', f'plant = "{DATA / "two_link_paper_viscous.toml"}"')
     path = tmp_path / "study.toml"
     path.write_text(study)
@@ -89,7 +89,7 @@ def test_the_example_reports_the_runtimes_rms_error(tmp_path, precision):
     T = 2 * study.period
     outcome = export_verified(study, "ffc", tmp_path / "ex", precision=precision, sample_time=1e-3, horizon=T)
     v = outcome.verification
-    assert v.status == "true" and v.window == pytest.approx((study.period, T))
+    assert v.status == "verified" and v.window == pytest.approx((study.period, T))
     run([tool("make"), "-C", tmp_path / "ex", "-s", "example"])
     text = run([tmp_path / "ex" / "example", repr(T)]).stdout
     rms = np.array([float(x) for x in re.findall(r"rms e = (\S+) rad", text)])

@@ -36,8 +36,14 @@ def nominal_plant():
 
 @pytest.fixture(scope="module")
 def convergence():
-    """The paper's arm without Coulomb friction, q(0) = q_d(0), L = 5e4, epsilon = 0.5, one period."""
+    """A plant a little off the model, q(0) = q_d(0), a design smooth at 1 kHz, one period."""
     return load_study(DATA / "sampled_convergence.toml")
+
+
+@pytest.fixture(scope="module")
+def chattering():
+    """The paper's arm without Coulomb friction, q(0) = q_d(0), L = 5e4, epsilon = 0.5: chatters at 1 kHz."""
+    return load_study(DATA / "sampled_chattering.toml")
 
 
 def controller_parameters(study, scheme):
@@ -146,7 +152,7 @@ def test_sampled_loop_converges_to_the_continuous_one(convergence):
     print("gaps (H = 1, 0.5, 0.25, 0.1 ms; joints 1, 2):", gaps.tolist())
     assert np.all(np.diff(gaps, axis=0) < 0), gaps
     assert np.all(gaps[-1] < 0.05), gaps
-    assert np.all(gaps[0] > 0.05), gaps   # at 1 kHz sampling matters on this design (joint 1 chatters)
+    assert np.all(gaps[-1] < 0.2 * gaps[0]), gaps   # like H: the gap is the sampling's, not a floor
 
 
 def test_a_diverging_loop_keeps_every_sample_reached_and_names_the_time(paper):
@@ -165,10 +171,10 @@ def test_a_diverging_loop_keeps_every_sample_reached_and_names_the_time(paper):
     assert np.array_equal(short.q, run.q[:k + 1]) and np.array_equal(short.tau, run.tau[:k + 1])
 
 
-def test_a_bad_chunk_is_recomputed_with_cvodes(convergence):
+def test_a_bad_chunk_is_recomputed_with_cvodes(chattering):
     """A Radau chunk with a sample whose Newton residual is above the tolerance (injected at t = 7 ms) is
     recomputed sample by sample with CVODES: its samples are the CVODES run's, the next chunks Radau's again."""
-    loop = SampledLoop(convergence, "uncompensated", 1e-3)
+    loop = SampledLoop(chattering, "uncompensated", 1e-3)
     radau = loop.step("radau")
 
     def failing_at_7ms(q, dq, tau, tk, h, pp, sd, tol):
@@ -177,8 +183,8 @@ def test_a_bad_chunk_is_recomputed_with_cvodes(convergence):
 
     loop._steps["radau"] = failing_at_7ms
     a = run_sampled(loop, 0.05)
-    b = run_sampled(SampledLoop(convergence, "uncompensated", 1e-3, integrator="cvodes"), 0.05)
-    c = run_sampled(SampledLoop(convergence, "uncompensated", 1e-3), 0.05)
+    b = run_sampled(SampledLoop(chattering, "uncompensated", 1e-3, integrator="cvodes"), 0.05)
+    c = run_sampled(SampledLoop(chattering, "uncompensated", 1e-3), 0.05)
     assert a.complete and a.stats["fallback_chunks"] == 1 and c.stats["fallback_chunks"] == 0
     assert np.array_equal(a.q[:11], b.q[:11])   # samples 0-9 by CVODES (and the state at 10 ms they reach)
     assert not np.array_equal(a.q[11:], b.q[11:])   # then Radau again

@@ -4,6 +4,7 @@ results under their own names, and a sweep over the sample time."""
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -21,10 +22,18 @@ DATA = Path(__file__).parent / "data"
 PERIOD = "6.283185307179586"
 
 
+def study_copy(base: Path, extra: str = "") -> str:
+    """A test study's text with its plant robot file as an absolute path (so the copy loads anywhere)."""
+    text = base.read_text(encoding="utf-8")
+    plant = re.search(r'^plant = "(\w+)"', text, re.M).group(1)
+    if (DATA / f"{plant}.toml").is_file():
+        text = text.replace(f'plant = "{plant}"', f'plant = "{DATA / (plant + ".toml")}"')
+    return text + extra
+
+
 def with_sampling(tmp_path: Path, sampling: dict, base: Path = DATA / "sampled_convergence.toml") -> Path:
     """A copy of a study file with a [sampling] table appended (robots resolved as shipped names or by path)."""
-    text = base.read_text(encoding="utf-8").replace('plant = "two_link_paper_viscous"',
-                                                    f'plant = "{DATA / "two_link_paper_viscous.toml"}"')
+    text = study_copy(base)
     lines = ["", "[sampling]"] + [f"{k} = {json.dumps(v) if isinstance(v, str) else repr(v)}" for k, v in sampling.items()]
     path = tmp_path / "study.toml"
     path.write_text(text + "\n".join(lines) + "\n", encoding="utf-8")
@@ -100,7 +109,8 @@ def test_table1_sampled_records_settings_and_keeps_good_results(tmp_path, capsys
     captured = capsys.readouterr()
     assert code == 1
     assert "sampled at H = 0.001 s" in captured.out
-    res = json.loads((out / "table1.json").read_text())
+    assert not (out / "table1.json").exists()   # a failed run's summary has its own name too
+    res = json.loads((out / "table1.partial.json").read_text())
     st = res["settings"]
     assert st["sample_time"] == 0.001 and st["precision"] == "double" and st["plant_integrator"] == "radau"
     for s in ("fuzzy", "fbc", "ffc"):
@@ -124,7 +134,7 @@ def test_simulate_uses_the_studys_sampling_unless_continuous(tmp_path, capsys):
     assert "sampled at H = 0.001 s" in capsys.readouterr().out
     assert main(["simulate", "--scheme", "uncompensated", "--study", str(path), "--continuous", "--out",
                  str(tmp_path / "c"), "--quiet", "--interpreted"]) == 0
-    assert "continuous" in capsys.readouterr().out
+    assert "Table 1 (this run)" in capsys.readouterr().out   # continuous
     a = np.loadtxt(tmp_path / "s" / "uncompensated.csv", delimiter=",", skiprows=1)
     b = np.loadtxt(tmp_path / "c" / "uncompensated.csv", delimiter=",", skiprows=1)
     assert a.shape == b.shape   # same output grid
