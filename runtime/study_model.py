@@ -126,8 +126,11 @@ class Study:
 
     # ------------------------------------------------------------------------------------------ running
     def simulate(self, scheme: str, horizon: float | None = None, *, compiled: bool = True,
-                 progress: bool = False) -> "Simulation":
-        """Simulate one scheme with CVODES and compute its metrics.
+                 progress: bool = False, sample_time: float | None = None, continuous: bool = False,
+                 precision: str | None = None, plant_integrator: str | None = None) -> "Simulation":
+        """Simulate one scheme with CVODES and compute its metrics — continuous, or sampled: the exported
+        discrete law every ``sample_time`` s on the continuous plant (each sampling setting from the argument,
+        else the study's ``[sampling]`` table, else continuous; :mod:`armgen.runtime.sampled`).
 
         Parameters
         ----------
@@ -140,6 +143,10 @@ class Study:
             interpreter (same numbers to the integrator's tolerance, about 3x slower).
         progress : bool
             Print a progress line on stderr.
+        sample_time, continuous, precision, plant_integrator
+            The sampling, as the command line's ``--sample-time`` (s), ``--continuous``, ``--precision``
+            ("double" or "float": the exported C's float build) and ``--plant-integrator`` ("radau" or "cvodes").
+            A sampled run's metrics are over every controller sample; its arrays keep the output step dt.
 
         Returns
         -------
@@ -155,17 +162,20 @@ class Study:
         """
         from armgen.derive.errors import IntegrationError
 
+        from .sampled import sampling_choice
         from .simulation import Simulation
         from .study_run import horizon_window, run_scheme
         self._check_scheme(scheme)
+        sampling = sampling_choice(self.spec, sample_time=sample_time, continuous=continuous, precision=precision,
+                                   integrator=plant_integrator)
         horizon = self.check_horizon(horizon)
         window = horizon_window(self.spec, horizon)[1]
         res = run_scheme(self.spec, scheme, horizon=horizon, compiled=compiled, progress=progress,
-                         quiet=not progress)
+                         quiet=not progress, sampling=sampling)
         sim = Simulation(res, window, self.period)
         if res.error is not None:
-            raise IntegrationError(f"CVODES failed in scheme {scheme}: {res.error}", t_fail=res.t_fail or 0.0,
-                                   partial=sim)
+            what = "CVODES failed in scheme" if sampling.continuous else "scheme"   # a sampled error says what failed
+            raise IntegrationError(f"{what} {scheme}: {res.error}", t_fail=res.t_fail or 0.0, partial=sim)
         return sim
 
     def _check_scheme(self, scheme) -> None:

@@ -100,7 +100,8 @@ class Table1:
 
 def table1(study: "Study | str | Path" = "paper", *, horizon: float | None = None, compiled: bool = True,
            jobs: int | None = None, out: str | Path | None = None, progress: bool = False,
-           strict: bool = False) -> Table1:
+           strict: bool = False, sample_time: float | None = None, continuous: bool = False,
+           precision: str | None = None, plant_integrator: str | None = None) -> Table1:
     """Run every scheme of ``study`` and return its :class:`Table1`.
 
     Parameters
@@ -119,12 +120,15 @@ def table1(study: "Study | str | Path" = "paper", *, horizon: float | None = Non
         Progress lines on stderr.
     strict : bool
         With a file or name: robot warnings are errors.
+    sample_time, continuous, precision, plant_integrator
+        Sampled runs, as :meth:`Study.simulate` (default: the study's ``[sampling]``, else continuous).
 
     A scheme whose integration fails does not stop the others: it is listed in ``Table1.failed`` with the time it
     reached, and its partial samples are kept (and written). Raises :class:`InputError` for bad arguments.
     """
     import os
 
+    from .sampled import sampling_choice
     from .simulation import Simulation
     from .study_model import Study, load_study
     from .study_run import horizon_window, run_schemes, settings_of
@@ -133,6 +137,8 @@ def table1(study: "Study | str | Path" = "paper", *, horizon: float | None = Non
     elif not isinstance(study, Study):
         raise InputError(f"must be an armgen.Study, a study file or a shipped study's name (got {study!r})",
                          field="study")
+    sampling = sampling_choice(study.spec, sample_time=sample_time, continuous=continuous, precision=precision,
+                               integrator=plant_integrator)
     horizon = study.check_horizon(horizon)
     if jobs is None:
         jobs = min(os.cpu_count() or 1, len(study.schemes))
@@ -140,10 +146,10 @@ def table1(study: "Study | str | Path" = "paper", *, horizon: float | None = Non
         raise InputError(f"must be a whole number of at least 1 (got {jobs!r})", field="jobs")
     out_dir = None if out is None else Path(out)
     results = run_schemes(study.spec, list(study.schemes), horizon=horizon, compiled=compiled, out_dir=out_dir,
-                          quiet=not progress, jobs=int(jobs))
+                          quiet=not progress, jobs=int(jobs), sampling=sampling)
     T, window = horizon_window(study.spec, horizon)
     sims = {s: Simulation(r, window, study.period) for s, r in results.items()}
-    table = Table1(study, sims, settings_of(study.spec, T, window))
+    table = Table1(study, sims, settings_of(study.spec, T, window, sampling))
     if out_dir is not None:
         table.to_json(out_dir / "table1.json")
     return table

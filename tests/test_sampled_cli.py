@@ -164,3 +164,22 @@ def test_sweep_over_the_sample_time(tmp_path):
                                         'to = 1e-3 } ]\n', "rnd.toml")
     with pytest.raises(InputError, match="grid axis"):
         load_sweep(random_path)
+
+
+def test_the_python_api_samples_like_the_command_line(tmp_path):
+    """armgen.Study.simulate and armgen.table1 take the sampling options with the CLI's precedence; a diverging
+    sampled run raises IntegrationError with the samples reached."""
+    import armgen
+    study = armgen.load_study(with_sampling(tmp_path, {"sample_time": 0.001}))
+    sampled, continuous = study.simulate("uncompensated"), study.simulate("uncompensated", continuous=True)
+    assert sampled.t.shape == continuous.t.shape   # the output step is kept
+    assert sampled.metrics.Ep != continuous.metrics.Ep
+    assert sampled.metrics.Ep == study.simulate("uncompensated", sample_time=0.001, continuous=False).metrics.Ep
+    with pytest.raises(InputError, match="--sample-time"):
+        study.simulate("uncompensated", sample_time=0.003)
+    with pytest.raises(armgen.IntegrationError) as err:
+        armgen.load_study("paper").simulate("ffc", sample_time=0.001, horizon=float(PERIOD))
+    assert "diverged at t = " in str(err.value) and 0.01 < err.value.t_fail < 0.05
+    assert err.value.partial.t[-1] <= err.value.t_fail
+    table = armgen.table1(study, sample_time=0.0005, jobs=1)
+    assert table.settings["sample_time"] == 0.0005 and not table.failed
