@@ -4,21 +4,22 @@
 
 With S = R⁻¹ − ε⁻¹ I this is Aᵀ P + P A − P B S Bᵀ P + Q = 0. We take the stabilizing solution:
 the one spanned by the stable invariant subspace of the Hamiltonian [[A, −B S Bᵀ], [−Q, −Aᵀ]]
-(SPEC §5). S ≻ 0: a standard CARE with R̃ = S⁻¹ (scipy); S = 0 (R = εI): a Lyapunov equation;
-otherwise an H∞-type equation solved through the ordered real Schur form of the Hamiltonian.
+(SPEC §5), whatever the sign of S (S ≻ 0: a standard CARE; S = 0, R = εI: a Lyapunov equation; otherwise an
+H∞-type equation).
 
-Determinism: LAPACK picks its kernels by CPU, so the solvers above agree between machines only to some ulps, and P
-reaches generated files (manifests, exported C). :func:`solve_riccati` therefore polishes the LAPACK solution by
-Newton's method with the residual of eq. 21 evaluated exactly enough (mpmath, 186 bits, from the exact double
-inputs) and the correction from a double Lyapunov solve: each step gains about 13 digits, and the result, rounded
-once to doubles, is the correctly rounded stabilizing solution — the same bits on every CPU.
+How: NumPy's eigenvectors of the Hamiltonian's stable eigenvalues give P to a few digits (P = U₂U₁⁻¹), and
+Newton's method polishes it (:func:`polish`): the residual of eq. 21 is evaluated in mpmath (186 bits, from the
+exact double inputs), each correction solves the linearised (Lyapunov) equation in double, each step gains about
+13 digits, and the result is rounded once: the correctly rounded stabilizing solution, the same bits on every CPU
+(LAPACK alone differs between CPUs in the last bits, and P reaches generated files). Should the steps not converge
+(an ill-conditioned equation), SciPy's dedicated solvers (CARE, Lyapunov, ordered Schur form) give the start
+instead. No SciPy import on the usual path (it costs 0.25 s of every command's start).
 """
 
 from __future__ import annotations
 
 import mpmath
 import numpy as np
-import scipy.linalg as sla
 
 from .errors import InputError
 from .exactmath import to_double
@@ -65,13 +66,9 @@ def _solve(A, B, Q, R, eps, m, what, tol) -> np.ndarray:
         S = np.linalg.inv(R) - np.eye(m) / eps
         if not np.all(np.isfinite(S)):
             raise InputError(f"eq. 21: R⁻¹ − ε⁻¹ I overflows for {what}", field="design")
-        s_eig = np.linalg.eigvalsh(0.5 * (S + S.T))
-        if np.max(np.abs(s_eig)) <= 1e-14 * max(1.0, np.max(np.abs(np.linalg.inv(R)))):
-            P = sla.solve_continuous_lyapunov(A.T, -Q)  # AᵀP + PA = −Q
-        elif s_eig[0] > 0:
-            P = sla.solve_continuous_are(A, B, Q, np.linalg.inv(S))
-        else:
-            P = _hamiltonian_solution(A, B @ S @ B.T, Q, what)
+        P, converged = _newton(A, B, Q, R, eps, _stable_subspace_solution(A, B @ S @ B.T, Q, what))
+        if not converged:  # an ill-conditioned equation: the dedicated solvers, then the polish again
+            P = polish(A, B, Q, R, eps, _scipy_solution(A, B, Q, R, S, what))
     except InputError:
         raise
     except (np.linalg.LinAlgError, ValueError) as exc:
@@ -101,23 +98,33 @@ def polish(A, B, Q, R, eps, P0) -> np.ndarray:
     1e-30 of ‖P‖ (beyond the accuracy reached) are exactly zero. Returns ``P0``
     unchanged when the steps do not converge (an ill-conditioned equation: the residual check still applies).
     """
+    return _newton(A, B, Q, R, eps, P0)[0]
+
+
+def _newton(A, B, Q, R, eps, P0) -> tuple[np.ndarray, bool]:
+    """:func:`polish` and whether its steps converged."""
+    P0 = 0.5 * (P0 + P0.T)
+    if not np.all(np.isfinite(P0)):
+        return P0, False
     m2 = P0.shape[0]
+    eye = np.eye(m2)
     with mpmath.workprec(_MP_BITS):
         mat = lambda M: mpmath.matrix([[mpmath.mpf(float(x)) for x in row] for row in M])  # noqa: E731
         Am, Bm, Qm = mat(A), mat(B), mat(Q)
         Sm = mpmath.inverse(mat(R)) - mpmath.eye(R.shape[0]) / mpmath.mpf(float(eps))
         Wm = Bm * Sm * Bm.T
+        Wd = np.array(Wm.tolist(), dtype=float)
         Pm = mat(P0)
         tiny = mpmath.mpf(2) ** (-_MP_BITS + 40) * max(1.0, float(np.max(np.abs(P0))))
         for _ in range(_NEWTON_STEPS):
             F = Am.T * Pm + Pm * Am + Qm - Pm * Wm * Pm
             F = (F + F.T) / 2
-            Pd = np.array(Pm.tolist(), dtype=float)
-            Wd = np.array(Wm.tolist(), dtype=float)
-            Acl = A - Wd @ Pd
-            delta = sla.solve_continuous_lyapunov(Acl.T, -np.array(F.tolist(), dtype=float))
+            Acl = A - Wd @ np.array(Pm.tolist(), dtype=float)
+            # (A − W P)ᵀ Δ + Δ (A − W P) = −F as one linear system on the row-major entries of Δ
+            K = np.kron(Acl.T, eye) + np.kron(eye, Acl.T)
+            delta = np.linalg.solve(K, -np.array(F.tolist(), dtype=float).ravel()).reshape(m2, m2)
             if not np.all(np.isfinite(delta)):
-                return P0
+                return P0, False
             delta = 0.5 * (delta + delta.T)
             Pm = Pm + mat(delta)
             if float(np.max(np.abs(delta))) <= tiny:
@@ -125,8 +132,37 @@ def polish(A, B, Q, R, eps, P0) -> np.ndarray:
                 # 1e-67 by the steps: their bits would depend on where the steps started)
                 floor = mpmath.mpf(10) ** -30 * mpmath.mnorm(Pm, 1)
                 return np.array([[0.0 if abs(Pm[i, j]) <= floor else to_double(Pm[i, j]) for j in range(m2)]
-                                 for i in range(m2)])
-    return P0
+                                 for i in range(m2)]), True
+    return P0, False
+
+
+def _stable_subspace_solution(A, W, Q, what) -> np.ndarray:
+    """P = U₂ U₁⁻¹ from eigenvectors of H = [[A, −W], [−Q, −Aᵀ]] of its eigenvalues with negative real part:
+    the stabilizing solution to a few digits, a starting point for :func:`polish` (NumPy only, no SciPy)."""
+    n = A.shape[0]
+    H = np.block([[A, -W], [-Q, -A.T]])
+    ev, V = np.linalg.eig(H)
+    if np.min(np.abs(ev.real)) <= 1e-9 * max(1.0, np.max(np.abs(ev))):
+        raise InputError(f"the Hamiltonian of eq. 21 has eigenvalues on the imaginary axis for {what}: "
+                         "no stabilizing solution; choose a larger epsilon or a smaller R", field="design")
+    stable = ev.real < 0
+    if int(stable.sum()) != n:
+        raise InputError(f"eq. 21: the Hamiltonian has {int(stable.sum())} stable eigenvalues, expected {n}, for "
+                         f"{what}", field="design")
+    U = V[:, stable]
+    return np.real(np.linalg.solve(U[:n].T, U[n:].T).T)
+
+
+def _scipy_solution(A, B, Q, R, S, what) -> np.ndarray:
+    """The stabilizing solution by SciPy's dedicated solvers (SPEC §5): a CARE when S = R⁻¹ − ε⁻¹ I ≻ 0, a
+    Lyapunov equation when S = 0, else the ordered Schur form of the Hamiltonian."""
+    import scipy.linalg as sla
+    s_eig = np.linalg.eigvalsh(0.5 * (S + S.T))
+    if np.max(np.abs(s_eig)) <= 1e-14 * max(1.0, float(np.max(np.abs(np.linalg.inv(R))))):
+        return sla.solve_continuous_lyapunov(A.T, -Q)  # AᵀP + PA = −Q
+    if s_eig[0] > 0:
+        return sla.solve_continuous_are(A, B, Q, np.linalg.inv(S))
+    return _hamiltonian_solution(A, B @ S @ B.T, Q, what)
 
 
 def _hamiltonian_solution(A, W, Q, what) -> np.ndarray:
@@ -137,6 +173,7 @@ def _hamiltonian_solution(A, W, Q, what) -> np.ndarray:
     if np.min(np.abs(ev.real)) <= 1e-9 * max(1.0, np.max(np.abs(ev))):
         raise InputError(f"the Hamiltonian of eq. 21 has eigenvalues on the imaginary axis for {what}: "
                          "no stabilizing solution; choose a larger epsilon or a smaller R", field="design")
+    import scipy.linalg as sla
     T, U, sdim = sla.schur(H, output="real", sort="lhp")
     if sdim != n:
         raise InputError(f"eq. 21: the Hamiltonian has {sdim} stable eigenvalues, expected {n}, for {what}",

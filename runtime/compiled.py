@@ -126,17 +126,31 @@ def compile_timeout(timeout: float | None = None) -> float:
 
 
 class _Status:
-    """One status line on stderr: 'armgen: generating X… building… done (1.2 s)'."""
+    """One notice per load on the ``armgen`` logger ("generating X… (cached)", or "generating X… building…"
+    then "X: done (1.2 s)"), at INFO when ``enabled`` (the CLI shows INFO on stderr), else at DEBUG."""
 
-    def __init__(self, enabled: bool):
-        self.enabled, self.t0 = enabled, time.perf_counter()
+    def __init__(self, enabled: bool, tag: str):
+        self.level = logging.INFO if enabled else logging.DEBUG
+        self.tag, self.text, self.said = tag, "", False
 
     def say(self, text: str) -> None:
-        if self.enabled:
-            print(text, end="", file=sys.stderr, flush=True)
+        self.text += text
+        if text.endswith("building…"):  # a build may take seconds: say so now
+            self._flush()
 
     def end(self, text: str) -> None:
-        self.say(f"{text}\n")
+        self.text += text
+        self._flush()
+
+    def _flush(self) -> None:
+        text, self.text = self.text.strip(), ""
+        if text.startswith("armgen: "):
+            text = text[len("armgen: "):]
+        if text and self.said and not text.startswith(f"{self.tag}:"):
+            text = f"{self.tag}: {text}"  # the rest of a line already logged: name what it is about
+        if text:
+            _log.log(self.level, "%s", text)
+            self.said = True
 
 
 def build_library(sources: Sequence[Path], target: Path, *, cc: str | None = None,
@@ -263,7 +277,7 @@ def _cached_build(entry: Path, tag: str, sources: dict[str, str], copies: dict[s
         status.end("")
         _log.warning("build cache entry %s does not match its record (%s): not loaded; rebuilding it from "
                      "freshly generated sources", entry, problem)
-        status.say(f"armgen: {tag}:")
+        status.say(f"{tag}:")
     root = entry.parent
     if not _writable(entry):
         status.end(" failed")
@@ -317,12 +331,23 @@ def load_compiled(functions: Sequence[ca.Function], tag: str, *, jacobians: Iter
         jacobians: names of functions whose ``jacobian()`` (``jac_<name>``) is added to the library, so that
             ``casadi.external`` and integrators (CVODES) use a compiled exact Jacobian.
         cc, flags, timeout: compiler command, flags and time limit in s (defaults: module docstring).
-        verbose: print one status line on stderr ("generating…", "building…", "(cached)").
+        verbose: one notice per load on the ``armgen`` logger at INFO ("generating…", "building…", "(cached)");
+            at DEBUG when False.
 
     Returns a dict name → external Function (including the ``jac_<name>`` entries).
     Raises :class:`BuildError` when no compiler is found, it fails or the library cannot be loaded (nothing
     half-built is loaded), :class:`InputError` for bad names.
     """
+    lib, names = build_in_cache(functions, tag, jacobians=jacobians, cc=cc, flags=flags, timeout=timeout,
+                                verbose=verbose)
+    return _external(names, lib)
+
+
+def build_in_cache(functions: Sequence[ca.Function], tag: str, *, jacobians: Iterable[str] = (),
+                   cc: str | None = None, flags: Sequence[str] | None = None, timeout: float | None = None,
+                   verbose: bool = True) -> tuple[Path, list[str]]:
+    """:func:`load_compiled` without the loading: the path of the verified library in its cache entry and the
+    names of the functions it holds."""
     jacobians = set(jacobians)
     fns = []
     for f in functions:
@@ -331,10 +356,10 @@ def load_compiled(functions: Sequence[ca.Function], tag: str, *, jacobians: Iter
     if unknown:
         raise InputError(f"jacobians requested for unknown functions: {', '.join(sorted(unknown))}")
     limit = compile_timeout(timeout)
-    status = _Status(verbose)
+    status = _Status(verbose, tag)
     cmd = compiler_command(cc)
     fl = compile_flags(flags)
-    status.say(f"armgen: generating {tag}…")
+    status.say(f"generating {tag}…")
     try:
         rendered = codegen.render_folder(fns, name=tag, options={"cache": True})
     except BaseException:
@@ -344,7 +369,24 @@ def load_compiled(functions: Sequence[ca.Function], tag: str, *, jacobians: Iter
     entry = cache_dir() / f"{tag}-{_key(sources, cmd, fl)}"
     lib = _cached_build(entry, tag, {n: sha256_bytes(d) for n, d in sources.items()}, sources,
                         [entry / f"{tag}.c"], [entry], status, cc=cc, flags=fl, timeout=limit)
-    return _external([f["name"] for f in rendered.manifest["functions"]], lib)
+    return lib, [f["name"] for f in rendered.manifest["functions"]]
+
+
+def load_verified(lib: Path, names: Iterable[str]) -> dict[str, ca.Function] | None:
+    """The functions ``names`` of a library already in the cache, or None (never a library that does not match
+    its entry's build record: a truncated, emptied or edited file)."""
+    entry = lib.parent
+    try:
+        record = json.loads((entry / BUILD_RECORD).read_text(encoding="utf-8"))
+        sources = {str(k): str(v) for k, v in dict(record["sources"]).items()}
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return None
+    if _entry_problem(entry, lib, sources, True) is not None:
+        return None
+    try:
+        return _external(names, lib)
+    except BuildError:
+        return None
 
 
 def load_folder(folder: str | os.PathLike, *, cc: str | None = None, flags: Sequence[str] | None = None,
@@ -364,8 +406,8 @@ def load_folder(folder: str | os.PathLike, *, cc: str | None = None, flags: Sequ
     files = lib_info["sources"] + lib_info["headers"]
     sources = {f: (folder / f).read_bytes() for f in files}
     entry = cache_dir() / f"{name}-{_key(sources, cmd, fl)}"
-    status = _Status(verbose)
-    status.say(f"armgen: loading {folder.name}…")
+    status = _Status(verbose, name)
+    status.say(f"loading {folder.name}…")
     lib = _cached_build(entry, name, {f: sha256_bytes(d) for f, d in sources.items()}, None,
                         [(folder / s).resolve() for s in lib_info["sources"]], [folder.resolve()], status,
                         cc=cc, flags=fl, timeout=limit)
@@ -379,5 +421,11 @@ def load_closed_loop(cl, **kwargs) -> dict[str, ca.Function]:
     library also holds ``jac_<rhs>`` (``ClosedLoop.cvodes_jacobian``), which ``casadi.external`` hands to CVODES, e.g.
     ``simulate(cl, T, dt, rhs=c["rhs"], out=c["out"])``. ``kwargs`` go to :func:`load_compiled`.
     """
-    fns = load_compiled(cl.functions(), cl.name, **kwargs)
-    return {"rhs": fns[cl.rhs.name()], "jac": fns[cl.jac.name()], "out": fns[cl.out.name()]}
+    return compile_closed_loop(cl, **kwargs)[0]
+
+
+def compile_closed_loop(cl, **kwargs) -> tuple[dict[str, ca.Function], Path]:
+    """:func:`load_closed_loop` and the path of the library in the cache."""
+    lib, names = build_in_cache(cl.functions(), cl.name, **kwargs)
+    fns = _external(names, lib)
+    return {"rhs": fns[cl.rhs.name()], "jac": fns[cl.jac.name()], "out": fns[cl.out.name()]}, lib

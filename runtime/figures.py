@@ -10,6 +10,7 @@ a fast oscillation stay visible at the figure's resolution. The CSV and the metr
 
 from __future__ import annotations
 
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -43,13 +44,46 @@ def decimate(t: np.ndarray, y: np.ndarray, points: int = DRAWN_POINTS) -> tuple[
     return t[keep], y[keep]
 
 
-def new_figure(width: float, height: float):
-    """An empty Agg-backed ``matplotlib.figure.Figure`` of ``width`` x ``height`` inches."""
+_warm_up: threading.Thread | None = None
+
+
+def prepare() -> None:
+    """Start importing matplotlib and loading its fonts in a background thread, once per process.
+
+    The first figure of a process costs about 0.5 s of imports and font loading before anything is drawn; a run
+    that will draw calls this before it integrates, so that the cost overlaps the integration (CasADi releases
+    the GIL while CVODES runs). :func:`new_figure` waits for it."""
+    global _warm_up
+    if _warm_up is None:
+        _warm_up = threading.Thread(target=_load_matplotlib, name="armgen-figures", daemon=True)
+        _warm_up.start()
+
+
+def _load_matplotlib() -> None:
+    try:
+        fig = _agg_figure(1.0, 1.0)
+        ax = fig.subplots()
+        ax.plot([0.0, 1.0], [0.0, 1.0], label="$q_d$")
+        ax.set_ylabel("torque $\\tau_1$ (N m)")
+        ax.legend()
+        fig.canvas.draw()  # loads the font and the mathtext parser
+    except Exception:  # noqa: BLE001 - the real figure reports any problem itself
+        pass
+
+
+def _agg_figure(width: float, height: float):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     fig = Figure(figsize=(width, height))
     FigureCanvasAgg(fig)
     return fig
+
+
+def new_figure(width: float, height: float):
+    """An empty Agg-backed ``matplotlib.figure.Figure`` of ``width`` x ``height`` inches."""
+    if _warm_up is not None:
+        _warm_up.join()  # matplotlib is not thread-safe: never draw while the warm-up draws
+    return _agg_figure(width, height)
 
 
 def trajectory_figure(tr: Trajectory, title: str | None = None):

@@ -17,14 +17,17 @@ import sys
 import threading
 import time
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
 
-from armgen.derive.closed_loop import ClosedLoop
 from armgen.derive.errors import InputError, IntegrationError
 
 from .interrupts import TERMINATING
+
+if TYPE_CHECKING:  # pragma: no cover
+    from armgen.derive.closed_loop import ClosedLoop
 
 
 @dataclass

@@ -11,17 +11,22 @@ from __future__ import annotations
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
 
-from armgen.derive.closed_loop import ClosedLoop, build_closed_loop
 from armgen.derive.errors import IntegrationError
 from armgen.derive.study import Study
 
 from .metrics import Metrics, compute_metrics, ep_per_period
 from .results import write_trajectory_csv
 from .simulate import Trajectory, reached_line, simulate
+
+if TYPE_CHECKING:  # pragma: no cover
+    from armgen.derive.closed_loop import ClosedLoop
+
+    from .loop_cache import CachedLoop
 
 # The paper's Table 1: (E_p joint 1, E_v joint 1, E_p joint 2, E_v joint 2)
 PAPER_TABLE1 = {
@@ -44,14 +49,23 @@ class SchemeResult:
 
 
 def loop_functions(study: Study, scheme: str, *, compiled: bool = True, quiet: bool = False
-                   ) -> tuple[ClosedLoop, ca.Function, ca.Function]:
+                   ) -> tuple["ClosedLoop | CachedLoop", ca.Function, ca.Function]:
     """The closed loop of ``scheme`` with the right-hand side and output Functions to integrate:
-    compiled from generated C (cached build) when ``compiled``, else the in-memory MX Functions."""
+    compiled from generated C (cached build; on a warm cache found by the loop's inputs without deriving it,
+    :mod:`armgen.runtime.loop_cache`) when ``compiled``, else the in-memory MX Functions."""
+    if compiled:
+        from . import loop_cache
+        hit = loop_cache.lookup(study, scheme, verbose=not quiet)
+        if hit is not None:
+            return hit
+    from armgen.derive.closed_loop import build_closed_loop  # SymPy and CasADi graphs: only when needed
     cl = build_closed_loop(study, scheme)
     if not compiled:
         return cl, cl.cvodes_rhs, cl.out
-    from .compiled import load_closed_loop  # generated C, built once per content hash
-    fns = load_closed_loop(cl, verbose=not quiet)
+    from . import loop_cache
+    from .compiled import compile_closed_loop  # generated C, built once per content hash
+    fns, lib = compile_closed_loop(cl, verbose=not quiet)
+    loop_cache.store(study, scheme, cl, lib)
     return cl, fns["rhs"], fns["out"]
 
 
@@ -98,6 +112,9 @@ def run_scheme(study: Study, scheme: str, *, horizon: float | None = None, compi
                quiet: bool = False) -> SchemeResult:
     """Simulate one scheme over the study's horizon (or ``horizon`` s), compute metrics over the
     window (the last period of the horizon when ``horizon`` is given), and write its CSV and figure."""
+    if out_dir is not None:
+        from .figures import prepare
+        prepare()  # matplotlib loads while CVODES integrates
     loop = loop_functions(study, scheme, compiled=compiled, quiet=quiet)
     res = integrate_scheme(study, scheme, loop, horizon=horizon, progress=progress, p=p)
     if out_dir is not None:
@@ -116,6 +133,9 @@ def run_schemes(study: Study, schemes: list[str], *, horizon: float | None = Non
     this thread (matplotlib is not thread-safe), as soon as its run ends. Returns the results in
     ``schemes`` order."""
     from concurrent.futures import ThreadPoolExecutor, as_completed
+    if out_dir is not None:
+        from .figures import prepare
+        prepare()  # matplotlib loads while the loops are built and CVODES integrates
     loops = {}
     for i, scheme in enumerate(schemes, 1):
         if not quiet:

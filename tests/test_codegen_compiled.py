@@ -80,14 +80,17 @@ def test_compiled_jacobian_is_used_and_exact(paper_functions, compiled_paper, rn
     assert np.max(np.abs(res[0][:, -1] - [0.3, 0.1, 0, 0])) > 1e-3  # it moved: the test is not vacuous
 
 
-def test_second_load_is_cached_and_reports_one_line(paper_functions, use_cache, capfd):
+def test_second_load_is_cached_and_says_so_through_logging(paper_functions, use_cache, capfd, caplog):
     fs = [paper_functions.functions[f"{NAME}_gravity"]]
-    compiled.load_compiled(fs, "gravity_only")
-    err1 = capfd.readouterr().err
-    compiled.load_compiled(fs, "gravity_only")
-    err2 = capfd.readouterr().err
-    assert err1.count("\n") == 1 and "generating gravity_only" in err1 and "building" in err1
-    assert err2.count("\n") == 1 and "(cached)" in err2 and "building" not in err2
+    with caplog.at_level("INFO", logger="armgen"):
+        compiled.load_compiled(fs, "gravity_only")
+        first = [r.getMessage() for r in caplog.records]
+        caplog.clear()
+        compiled.load_compiled(fs, "gravity_only")
+        second = [r.getMessage() for r in caplog.records]
+    assert first[0] == "generating gravity_only… building…" and first[1].startswith("gravity_only: done (")
+    assert second == ["generating gravity_only… (cached)"]
+    assert capfd.readouterr().err == ""  # notices are log records, never printed by the library
     entries = [p for p in use_cache.iterdir() if p.name.startswith("gravity_only-")]
     assert len(entries) == 1 and (entries[0] / "libgravity_only.so").is_file()
     assert not [p for p in use_cache.iterdir() if ".tmp-" in p.name]
@@ -110,7 +113,7 @@ def test_missing_compiler_is_a_clear_build_error(paper_functions, tmp_path, monk
     assert libs == []
 
 
-def test_failing_compiler_quotes_its_stderr_and_loads_nothing(paper_functions, tmp_path, monkeypatch, capfd):
+def test_failing_compiler_quotes_its_stderr_and_loads_nothing(paper_functions, tmp_path, monkeypatch, caplog):
     fake = tmp_path / "badcc"
     fake.write_text("#!/bin/sh\nif [ \"$1\" = --version ]; then echo badcc 1.0; exit 0; fi\n"
                     "echo 'badcc: fatal error: out of cheese' >&2\nexit 3\n")
@@ -118,8 +121,9 @@ def test_failing_compiler_quotes_its_stderr_and_loads_nothing(paper_functions, t
     monkeypatch.setenv("ARMGEN_CACHE", str(tmp_path / "cache"))
     monkeypatch.setenv("CC", str(fake))
     with pytest.raises(BuildError, match=r"failed \(exit 3\)[\s\S]*out of cheese"):
-        compiled.load_compiled([paper_functions.functions[f"{NAME}_mass"]], "mass_only")
-    assert "failed" in capfd.readouterr().err
+        with caplog.at_level("INFO", logger="armgen"):
+            compiled.load_compiled([paper_functions.functions[f"{NAME}_mass"]], "mass_only")
+    assert caplog.records[-1].getMessage() == "mass_only: failed"
     assert list((tmp_path / "cache").rglob("*.so")) == [] and not list((tmp_path / "cache").rglob("*.tmp-*"))
 
 

@@ -127,15 +127,17 @@ def test_closed_loops_stay_mx_and_small(loops, tmp_path):
     assert size < 80_000, size
 
 
-def test_load_closed_loop_compiles_through_the_cache(loops, tmp_path, monkeypatch, capfd):
+def test_load_closed_loop_compiles_through_the_cache(loops, tmp_path, monkeypatch, caplog):
     monkeypatch.setenv("ARMGEN_CACHE", str(tmp_path / "cache"))
     monkeypatch.delenv("CC", raising=False)
+    caplog.set_level("INFO", logger="armgen")
     cl = loops["uncompensated"]
     c = compiled.load_closed_loop(cl)
-    assert "building" in capfd.readouterr().err
+    assert "building" in caplog.text
     assert set(c) == {"rhs", "jac", "out"} and all(f.is_a("External") for f in c.values())
     a = simulate(cl, 1.0, 0.01)
     b = simulate(cl, 1.0, 0.01, rhs=c["rhs"], out=c["out"])
     assert np.max(np.abs(a.q - b.q)) <= 1e-6
+    caplog.clear()
     compiled.load_closed_loop(cl)
-    assert "(cached)" in capfd.readouterr().err
+    assert "(cached)" in caplog.text and "building" not in caplog.text

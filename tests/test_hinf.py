@@ -98,3 +98,13 @@ def test_polish_removes_solver_noise():
         start = P * (1 + rel * (noise + noise.T) / 2)
         assert not np.array_equal(start, P)
         assert np.array_equal(polish(A, B, Q, R, eps, start), P)
+
+
+@pytest.mark.parametrize("eps, r, q", [(20.0, 0.05, 1000.0), (0.05, 0.05, 1000.0), (0.5, 1.0, 1000.0),
+                                       (80.0, 0.5, 100.0), (2.0, 0.2, 10000.0), (320.0, 5.0, 10.0)])
+def test_eigenvector_route_reaches_scipys_solution_bit_for_bit(eps, r, q):
+    """The NumPy eigenvector start and SciPy's dedicated solver (SPEC §5) polish to the same stabilizing P."""
+    from armgen.derive.hinf import _scipy_solution, polish
+    Q, R = q * np.eye(4), r * np.eye(2)
+    S = np.linalg.inv(R) - np.eye(2) / eps
+    assert np.array_equal(solve_riccati(A, B, Q, R, eps), polish(A, B, Q, R, eps, _scipy_solution(A, B, Q, R, S, "t")))

@@ -124,7 +124,8 @@ def test_a_bad_compiler_timeout_is_an_input_error(value, monkeypatch):
 
 
 SCRIPT = textwrap.dedent("""
-    import sys
+    import logging, sys
+    logging.basicConfig(level=logging.INFO)  # a library user shows armgen's notices (the CLI does it itself)
     from armgen.derive.dynamics import build_functions
     from armgen.derive.errors import ArmgenError
     from armgen.derive.robot import load_robot

@@ -1,0 +1,171 @@
+"""Compiled closed loops found by their inputs: a warm run skips the derivation and the code generation.
+
+Building a scheme's closed loop costs the SymPy derivation of both robots, the CasADi graph, the C generation
+that gives the build cache its key, and the imports of SymPy (about 0.3 s), before the integration can start.
+The library itself is in the build cache (:mod:`armgen.runtime.compiled`) after the first run, so a record
+``<cache>/loops/<study>_<scheme>-<key>.json`` maps the loop's *inputs* to it, with what an integration needs:
+the parameter vector ``p`` (P of eq. 21 included) and its layout, the initial state, the state sizes and the function
+names (sweep workers set a point's ``p`` through the layout, :mod:`armgen.runtime.sweep_params`).
+
+The key hashes the inputs, never a computed number: a canonical text of the validated study (every field and
+every number of both robots as its shortest round-trip repr; not the files' paths or comments), the scheme, the
+closed-loop formulation, the versions of armgen, CasADi and SymPy, the C compiler's identity and the flags. A
+record is used only when its own checksum matches and its library matches the entry's build record (the same
+check as every cached build); otherwise the loop is built as usual and the record written again. A read-only cache
+simply gets no new record.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import logging
+import os
+import secrets
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:  # pragma: no cover
+    import casadi
+
+    from armgen.derive.layout import Layout
+    from armgen.derive.study import Study
+
+RECORD_FORMAT = 1
+FORMULATION = "newton"
+_SKIPPED_FIELDS = {"source", "description", "warnings"}  # where a study came from, not what it is
+_log = logging.getLogger("armgen")
+
+
+@dataclass
+class CachedLoop:
+    """What :func:`armgen.runtime.simulate.simulate` needs of a closed loop, from a record (no CasADi graph)."""
+
+    name: str
+    scheme: str
+    controller: str
+    n: int
+    n_theta: int
+    p_value: np.ndarray
+    x0: np.ndarray
+    layout: "Layout"
+
+    @property
+    def p_names(self) -> list[str]:
+        """Name of every entry of ``p``."""
+        return self.layout.names()
+
+
+def canonical(obj) -> object:
+    """Plain JSON data that identifies ``obj`` (dataclasses field by field, floats as repr): two validated studies
+    with equal canonical forms give the same closed loop. Raises TypeError for a value it cannot represent."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {"type": type(obj).__name__,
+                **{f.name: canonical(getattr(obj, f.name)) for f in dataclasses.fields(obj)
+                   if f.name not in _SKIPPED_FIELDS}}
+    if isinstance(obj, np.ndarray):
+        return {"shape": list(obj.shape), "values": [canonical(v) for v in obj.ravel().tolist()]}
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        return repr(float(obj))
+    if obj is None or isinstance(obj, str):
+        return obj
+    if isinstance(obj, (list, tuple)):
+        return [canonical(v) for v in obj]
+    if isinstance(obj, dict):
+        return {str(k): canonical(v) for k, v in sorted(obj.items(), key=lambda kv: str(kv[0]))}
+    raise TypeError(f"cannot identify a {type(obj).__name__} in a study")
+
+
+def input_key(study: "Study", scheme: str, toolchain: str) -> str:
+    """sha256 (20 hex digits) of the closed loop's inputs (module docstring); ``toolchain`` names the compiler
+    and flags."""
+    import casadi
+    from armgen.derive import __version__
+
+    try:
+        import importlib.metadata as md
+        sympy_version = md.version("sympy")  # without importing SymPy
+    except Exception:  # noqa: BLE001 - an unusual installation: the key then only misses the version
+        sympy_version = "?"
+    text = json.dumps({"study": canonical(study), "scheme": scheme, "formulation": FORMULATION,
+                       "armgen": __version__, "casadi": casadi.__version__, "sympy": sympy_version,
+                       "toolchain": toolchain}, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:20]
+
+
+def _record_path(study: "Study", scheme: str) -> Path | None:
+    from .compiled import _compiler_identity, cache_dir, compile_flags, compiler_command
+    try:
+        toolchain = _compiler_identity(tuple(compiler_command())) + " | " + " ".join(compile_flags())
+        key = input_key(study, scheme, toolchain)
+    except TypeError:
+        return None
+    return cache_dir() / "loops" / f"{study.name}_{scheme}-{key}.json"
+
+
+def _checksum(body: dict) -> str:
+    return hashlib.sha256(json.dumps(body, sort_keys=True, separators=(",", ":")).encode("utf-8")).hexdigest()
+
+
+def lookup(study: "Study", scheme: str, *, verbose: bool = True
+           ) -> tuple[CachedLoop, "casadi.Function", "casadi.Function"] | None:
+    """(loop, rhs, out) of ``scheme`` from its record and the verified library, or None (build it instead)."""
+    from .compiled import LIB_SUFFIX, load_verified
+    path = _record_path(study, scheme)
+    if path is None or not path.is_file():
+        return None
+    try:
+        record = json.loads(path.read_text(encoding="utf-8"))
+        body = {k: v for k, v in record.items() if k != "checksum"}
+        if record.get("format") != RECORD_FORMAT or record.get("checksum") != _checksum(body):
+            raise ValueError("checksum")
+        lib = path.parent.parent / record["entry"] / f"lib{record['tag']}{LIB_SUFFIX}"
+        fns = record["functions"]
+        from armgen.derive.layout import Layout
+        layout = Layout([(str(b), int(k)) for b, k in record["layout"]["blocks"]],
+                        {str(b) for b in record["layout"]["computed"]})
+        loop = CachedLoop(record["name"], record["scheme"], record["controller"], int(record["n"]),
+                          int(record["n_theta"]), np.array(record["p"], dtype=float),
+                          np.array(record["x0"], dtype=float), layout)
+        if layout.size != loop.p_value.size:
+            raise ValueError("layout")
+    except (OSError, ValueError, KeyError, TypeError):
+        _log.warning("closed-loop record %s is unreadable or was edited: not used; rebuilding", path)
+        return None
+    loaded = load_verified(lib, [fns["rhs"], fns["out"]])
+    if loaded is None:
+        return None  # the entry does not match its build record: the usual path rebuilds it, with its warning
+    _log.log(logging.INFO if verbose else logging.DEBUG, "%s: compiled closed loop (cached)", loop.name)
+    return loop, loaded[fns["rhs"]], loaded[fns["out"]]
+
+
+def store(study: "Study", scheme: str, cl, lib: Path) -> None:
+    """Write the record of the closed loop ``cl`` (:class:`armgen.derive.closed_loop.ClosedLoop`) built into
+    ``lib`` (``lib<cl.name>.so``, by :func:`armgen.runtime.compiled.load_closed_loop`); nothing when the cache is
+    read-only."""
+    path = _record_path(study, scheme)
+    if path is None:
+        return
+    body = {"format": RECORD_FORMAT, "name": cl.name, "scheme": cl.scheme, "controller": cl.controller,
+            "n": int(cl.n), "n_theta": int(cl.n_theta), "p": [float(v) for v in cl.p_value],
+            "x0": [float(v) for v in cl.x0], "entry": lib.parent.name, "tag": cl.name,
+            "functions": {"rhs": cl.rhs.name(), "out": cl.out.name()},
+            "layout": {"blocks": [[b, int(k)] for b, k in cl.layout.blocks], "computed": sorted(cl.layout.computed)}}
+    text = json.dumps({**body, "checksum": _checksum(body)}, indent=1, sort_keys=True) + "\n"
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}-{secrets.token_hex(3)}")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, path)
+    except OSError:
+        pass  # a read-only cache: the next run derives the loop again
+    finally:
+        tmp.unlink(missing_ok=True)
