@@ -48,8 +48,27 @@ MAX_MAGNITUDE = 1e12
 
 
 @dataclass(frozen=True)
+class JointFrame:
+    """Where a URDF joint sits (:mod:`armgen.derive.urdf`): the fixed transform from the parent body's frame to the
+    joint frame (``translation`` in m, ``rotation`` 3x3), the unit ``axis`` in the joint frame, and what it came from:
+    the URDF joint's ``name``, the URDF ``links`` lumped into the body it moves (its child first) and the joint's
+    ``<limit>`` (rad or m, N m or N, rad/s or m/s; None where the file gives none)."""
+
+    translation: tuple[float, float, float]
+    rotation: tuple[tuple[float, float, float], ...]
+    axis: tuple[float, float, float]
+    name: str = ""
+    links: tuple[str, ...] = ()
+    lower: float | None = None
+    upper: float | None = None
+    effort: float | None = None
+    velocity: float | None = None
+
+
+@dataclass(frozen=True)
 class Link:
-    """One link of a serial chain (units: m, rad, kg, kg m^2, N m s/rad, N m, rad/s)."""
+    """One link of a serial chain (units: m, rad, kg, kg m^2, N m s/rad, N m, rad/s). A DH link holds its row
+    (``a``, ``alpha``, ``d``, ``theta``); a URDF body holds its joint's ``frame`` instead (DH fields zero)."""
 
     joint: str
     a: float
@@ -63,6 +82,7 @@ class Link:
     coulomb: float = 0.0
     smoothing: float = DEFAULT_SMOOTHING
     motor_inertia: float = 0.0
+    frame: JointFrame | None = None
 
     def inertia_tensor(self) -> np.ndarray:
         """The 3x3 inertia tensor about the COM in the link frame (kg m^2)."""
