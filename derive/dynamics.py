@@ -9,6 +9,13 @@ For a robot named ``<name>`` (units: rad or m, rad/s or m/s, N m or N):
 
 with the robot file's parameters substituted, and the same six with the parameter vector ``p`` as a
 last input, named with a ``_p`` suffix (layout: :mod:`armgen.derive.lagrange`).
+
+D and C are the Euler–Lagrange matrices (:mod:`armgen.derive.lagrange`). ``idyn`` and the C dq + G in ``fdyn``
+come from the recursive Newton–Euler pass (:mod:`armgen.derive.rnea`, the same joint model) for URDF robots, where
+it is 5–15× smaller than forming C(q, dq) dq (Panda: 943 instead of 13,838 instructions for C dq + G + F); DH
+robots keep C dq + G from the Lagrangian matrices, so that their generated code (``generated/paper``) stays as it
+is — RNEA would be smaller there too (paper arm 59 instead of 80, PUMA 560 541 instead of 3,881): :func:`uses_rnea`
+is the one switch.
 """
 
 from __future__ import annotations
@@ -18,7 +25,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .lagrange import Parameters, SymbolicDynamics, derive
+from .lagrange import Parameters, SymbolicDynamics, derive, robot_parameters
+from .rnea import rnea
 from .robot import Robot
 from .to_casadi import SympyToCasadi
 
@@ -36,6 +44,13 @@ class DynamicsExpressions:
     C: ca.SX
     G: ca.SX
     F: ca.SX
+    fields: list | None = None   # per link, parameter name → SX entry of p or number (for the RNEA)
+
+
+def uses_rnea(robot: Robot) -> bool:
+    """Whether ``idyn`` and fdyn's C dq + G come from the Newton–Euler pass (URDF robots) or from the Lagrangian
+    matrices (DH robots; see the module docstring)."""
+    return robot.is_urdf
 
 
 def to_sx(sym: SymbolicDynamics) -> DynamicsExpressions:
@@ -56,7 +71,10 @@ def to_sx(sym: SymbolicDynamics) -> DynamicsExpressions:
         D, C, G = sym.D, sym.C, sym.G
     # CasADi's common subexpression elimination finds repeats the SymPy names do not (~25% fewer operations)
     D, C, G, F = ca.cse([tr.matrix(D), tr.matrix(C), tr.matrix(G), tr.matrix(sym.F)])
-    return DynamicsExpressions(q, dq, p, D, C, G, F)
+    _, per_link = robot_parameters(sym.robot)
+    index = {s: k for k, s in enumerate(sym.params.symbols)}
+    fields = [{f: (p[index[v]] if v in index else float(v)) for f, v in fl.items()} for fl in per_link]
+    return DynamicsExpressions(q, dq, p, D, C, G, F, fields)
 
 
 @dataclass
@@ -77,12 +95,17 @@ class RobotFunctions:
         return np.array(self.params.values, dtype=float)
 
 
-def _p_functions(name: str, ex: DynamicsExpressions) -> list[ca.Function]:
+def _p_functions(name: str, ex: DynamicsExpressions, robot: Robot) -> list[ca.Function]:
     q, dq, p = ex.q, ex.dq, ex.p
     n = q.numel()
     ddq, tau = ca.SX.sym("ddq", n), ca.SX.sym("tau", n)
-    h = ca.mtimes(ex.C, dq) + ex.G + ex.F
-    idyn = ca.mtimes(ex.D, ddq) + h
+    if uses_rnea(robot):
+        qs, dqs, ddqs = ([v[i] for i in range(n)] for v in (q, dq, ddq))
+        h = ca.vertcat(*rnea(robot, qs, dqs, None, ex.fields)) + ex.F
+        idyn = ca.vertcat(*rnea(robot, qs, dqs, ddqs, ex.fields)) + ex.F
+    else:
+        h = ca.mtimes(ex.C, dq) + ex.G + ex.F
+        idyn = ca.mtimes(ex.D, ddq) + h
     fs = [
         ca.Function(f"{name}_mass_p", [q, p], [ex.D], ["q", "p"], ["D"]),
         ca.Function(f"{name}_coriolis_p", [q, dq, p], [ex.C], ["q", "dq", "p"], ["C"]),
@@ -103,7 +126,7 @@ def build_functions(robot: Robot, sym: SymbolicDynamics | None = None) -> RobotF
     ex = to_sx(sym)
     pval = ca.DM(sym.params.values) if sym.params.values else ca.DM(0, 1)
     functions = {}
-    for fp in _p_functions(robot.name, ex):
+    for fp in _p_functions(robot.name, ex, robot):
         functions[fp.name()] = fp
         base = fp.name()[:-2]
         ins = [ca.SX.sym(nm, fp.size1_in(k)) for k, nm in enumerate(fp.name_in()[:-1])]

@@ -86,8 +86,7 @@ class Link:
 
     def inertia_tensor(self) -> np.ndarray:
         """The 3x3 inertia tensor about the COM in the link frame (kg m^2)."""
-        ixx, iyy, izz, ixy, ixz, iyz = self.inertia
-        return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]], dtype=float)
+        return inertia_tensor(self.inertia)
 
 
 @dataclass(frozen=True)
@@ -100,11 +99,30 @@ class Robot:
     links: tuple[Link, ...]
     source: str = "<memory>"
     warnings: tuple[str, ...] = field(default=(), compare=False)
+    urdf: str = ""   # the URDF file read (convention "urdf"), else ""
 
     @property
     def n(self) -> int:
         """Number of joints."""
         return len(self.links)
+
+    @property
+    def is_urdf(self) -> bool:
+        """Whether the robot was read from a URDF (its joints sit at numeric origins: no DH lengths)."""
+        return self.convention == "urdf"
+
+    def label(self, i: int) -> str:
+        """How messages name joint/link ``i`` (0-based): ``link 2`` for DH robots, ``joint 'elbow' (link
+        'forearm')`` for URDF robots."""
+        f = self.links[i].frame
+        if f is None:
+            return f"link {i + 1}"
+        return f"joint '{f.name}' (link '{f.links[0]}')" if f.links else f"joint '{f.name}'"
+
+    @property
+    def files(self) -> tuple[str, ...]:
+        """The files the robot was read from (robot TOML and/or URDF) that exist."""
+        return tuple(dict.fromkeys(f for f in (self.source, self.urdf) if f and is_file(Path(f))))
 
     def without_friction(self) -> "Robot":
         """The same robot with viscous and Coulomb friction set to zero."""
@@ -118,15 +136,16 @@ def shipped_robot_path(name: str) -> Path:
 
 
 def resolve_robot(ref: str | Path, base: Path | None = None) -> Path:
-    """Find a robot file: a path (absolute, or relative to ``base``/cwd) or a shipped robot's name."""
+    """Find a robot file (TOML, or URDF by its suffix ``.urdf``): a path (absolute, or relative to ``base``/cwd) or
+    a shipped robot's name."""
     p = Path(ref)
     candidates = []
     if base is not None and not p.is_absolute():
         candidates.append(base / p)
-        if p.suffix != ".toml":
+        if p.suffix not in (".toml", ".urdf"):
             candidates.append(base / f"{ref}.toml")
     candidates.append(p)
-    if p.suffix != ".toml" and "/" not in str(ref):
+    if p.suffix not in (".toml", ".urdf") and "/" not in str(ref):
         candidates.append(shipped_robot_path(str(ref)))
     for c in candidates:
         if is_file(c):
@@ -156,8 +175,16 @@ def load_robot(ref: str | Path, *, strict: bool = False, base: Path | None = Non
     warnings in ``Robot.warnings``; with ``strict=True`` they are errors.
     """
     path = resolve_robot(ref, base)
+    if is_urdf_path(path):
+        from .urdf import load_urdf  # local: urdf builds on this module
+        return load_urdf(path, strict=strict)
     data = read_toml(path)
     return robot_from_dict(data, source=str(path), strict=strict)
+
+
+def is_urdf_path(path: str | Path) -> bool:
+    """Whether ``path`` names a URDF file (by its suffix ``.urdf``)."""
+    return Path(path).suffix.lower() == ".urdf"
 
 
 def _number(value, *, file, where, name, low=-math.inf, low_inclusive=True) -> float:
@@ -220,31 +247,46 @@ def _link_from_dict(raw, i: int, *, file: str) -> Link:
                         name="friction.smoothing", low=0.0, low_inclusive=False)
     motor = _number(raw.get("motor_inertia", 0.0), file=file, where=where, name="motor_inertia", low=0.0)
     link = Link(joint, a, alpha, d, theta, mass, com, inertia, viscous, coulomb, smoothing, motor)
-    eig = np.linalg.eigvalsh(link.inertia_tensor())
+    check_inertia(link.inertia, file=file, where=where, name="inertia")
+    return link
+
+
+def inertia_tensor(inertia) -> np.ndarray:
+    """The symmetric 3x3 tensor of the six entries [ixx, iyy, izz, ixy, ixz, iyz] (kg m^2)."""
+    ixx, iyy, izz, ixy, ixz, iyz = inertia
+    return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]], dtype=float)
+
+
+def check_inertia(inertia, *, file, where, name) -> None:
+    """InputError unless the tensor [ixx, iyy, izz, ixy, ixz, iyz] is positive semidefinite."""
+    eig = np.linalg.eigvalsh(inertia_tensor(inertia))
     scale = max(1.0, float(np.max(np.abs(eig))))
     if eig[0] < -1e-12 * scale:
         raise InputError(
             f"inertia tensor [ixx, iyy, izz, ixy, ixz, iyz] = {list(inertia)} is not positive semidefinite "
-            f"(smallest eigenvalue {eig[0]:.3g} kg m^2)", file=file, where=where, field="inertia")
-    return link
+            f"(smallest eigenvalue {eig[0]:.3g} kg m^2)", file=file, where=where, field=name)
 
 
-def _doubts(link: Link, i: int) -> list[tuple[str, str, str]]:
+def _doubts(link: Link, where: str) -> list[tuple[str, str, str]]:
     """Physically doubtful but published-model-compatible facts about a link: (where, field, message)."""
     out = []
     eig = np.linalg.eigvalsh(link.inertia_tensor())
     tol = 1e-9 * max(1.0, float(eig[-1]))
     if eig[0] + eig[1] < eig[2] - tol:
-        out.append((f"link {i}", "inertia", f"principal moments {', '.join(f'{e:.4g}' for e in eig)} "
+        out.append((where, "inertia", f"principal moments {', '.join(f'{e:.4g}' for e in eig)} "
                     "violate the triangle inequality (no rigid body has them)"))
     if link.mass == 0.0 and eig[-1] > 0.0:
-        out.append((f"link {i}", "mass", "massless link with rotational inertia"))
+        out.append((where, "mass", "massless link with rotational inertia"))
     return out
 
 
 def robot_from_dict(data: dict, *, source: str = "<memory>", strict: bool = False) -> Robot:
-    """Validate a parsed robot file (see the module docstring for the schema)."""
+    """Validate a parsed robot file (see the module docstring for the schema; a table with ``urdf`` wraps a URDF,
+    :mod:`armgen.derive.urdf`)."""
     file = source
+    if isinstance(data, dict) and "urdf" in data:
+        from .urdf import wrapper_robot
+        return wrapper_robot(data, source=source, strict=strict)
     data = _table(data, sorted(TOP_FIELDS), file=file, where=None, name="")
     for r in ("name", "convention", "links"):
         if r not in data:
@@ -261,12 +303,19 @@ def robot_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
     if not isinstance(links_raw, list) or not links_raw:
         raise InputError("must hold at least one [[links]] table", file=file, field="links")
     links = tuple(_link_from_dict(raw, i + 1, file=file) for i, raw in enumerate(links_raw))
-    doubts = [w for i, l in enumerate(links) for w in _doubts(l, i + 1)]
+    return assemble_robot(Robot(name, conv, gravity, links, source=file), strict=strict)
+
+
+def assemble_robot(robot: Robot, *, strict: bool = False, warnings: tuple[str, ...] = ()) -> Robot:
+    """``robot`` with the doubts about its links (and ``warnings``) as warnings — errors under ``strict`` — after
+    checking that its mass matrix is regular. Shared by DH robot files and URDF robots."""
+    doubts = [w for i, l in enumerate(robot.links) for w in _doubts(l, robot.label(i))]
     if strict and doubts:
         where, fld, msg = doubts[0]
-        raise InputError(f"{msg} (a warning, an error under strict checking)", file=file, where=where, field=fld)
-    warnings = tuple(f"{where}: field '{fld}': {msg}" for where, fld, msg in doubts)
-    robot = Robot(name, conv, gravity, links, source=file, warnings=warnings)
+        raise InputError(f"{msg} (a warning, an error under strict checking)", file=robot.source, where=where,
+                         field=fld)
+    robot = replace(robot, warnings=tuple(warnings) + tuple(f"{where}: field '{fld}': {msg}"
+                                                            for where, fld, msg in doubts))
     _check_nonsingular(robot)
     return robot
 
@@ -288,11 +337,11 @@ def _check_nonsingular(robot: Robot, samples: int = 8) -> None:
                 raise InputError(
                     f"the chain's mass matrix is singular (smallest eigenvalue {eig[0]:.3g}); joint {j + 1} moves "
                     "no mass or inertia: give the links from it on mass, inertia or motor_inertia",
-                    file=robot.source, where=f"link {j + 1}", field="mass")
+                    file=robot.source, where=robot.label(j), field="mass")
             # every joint moves something, but some combination of joint motions moves nothing
             v = np.linalg.eigh(0.5 * (D + D.T))[1][:, 0]
             joints = [k + 1 for k in np.flatnonzero(np.abs(v) > 1e-6)]
             raise InputError(
                 f"the chain's mass matrix is singular (smallest eigenvalue {eig[0]:.3g}); joints "
                 f"{', '.join(map(str, joints))} move the chain the same way (redundant axes)",
-                file=robot.source, where=f"link {joints[-1]}", field="dh")
+                file=robot.source, where=robot.label(joints[-1] - 1), field="axis" if robot.is_urdf else "dh")
