@@ -27,16 +27,34 @@ class FunctionSet:
 def robot_function_set(robot_functions) -> FunctionSet:
     """The twelve dynamics functions of a robot (:class:`armgen.derive.dynamics.RobotFunctions`)."""
     rob = robot_functions.robot
-    src = Path(rob.source)
+    kind = "from URDF" if rob.is_urdf else f"{rob.convention} DH"
     return FunctionSet(
         rob.name, list(robot_functions.functions.values()),
         {rob.name: {"names": robot_functions.params.names, "values": robot_functions.params.values}},
-        {"robots": {rob.name: {"joints": rob.n, "convention": rob.convention}}},
-        {f"robot:{src.name}": src} if src.is_file() else {},
-        f"Dynamics of the robot `{rob.name}` ({rob.n} joints, {rob.convention} DH): D(q), C(q, dq), G(q), "
+        {"robots": {rob.name: robot_metadata(rob)}},
+        input_files(rob, "robot"),
+        f"Dynamics of the robot `{rob.name}` ({rob.n} joints, {kind}): D(q), C(q, dq), G(q), "
         "F(dq), inverse dynamics tau = D ddq + C dq + G + F and forward dynamics ddq = D^-1 (tau - C dq - G - F); "
         "the `_p` variants take the parameter vector p as last input. Units: rad, rad/s, rad/s^2, N m "
         "(m, m/s, N for prismatic joints).")
+
+
+def robot_metadata(robot) -> dict:
+    """What the manifest says about a robot: joints and convention; for a URDF robot also, per joint (``link<i>`` of
+    the ``p`` layout), the URDF joint and the links lumped into the body it moves."""
+    meta = {"joints": robot.n, "convention": robot.convention}
+    if robot.is_urdf:
+        meta["bodies"] = [{"joint": l.frame.name, "links": list(l.frame.links)} for l in robot.links]
+    return meta
+
+
+def input_files(robot, label: str) -> dict[str, Path]:
+    """The files a robot was read from, keyed ``<label>:<file name>`` (a URDF's as ``<label>-urdf:<file name>``)."""
+    out = {}
+    for f in robot.files:
+        key = f"{label}-urdf" if f == robot.urdf and f != robot.source else label
+        out[f"{key}:{Path(f).name}"] = Path(f)
+    return out
 
 
 def study_function_set(study, schemes: Sequence[str] | None = None) -> FunctionSet:
@@ -61,6 +79,9 @@ def study_function_set(study, schemes: Sequence[str] | None = None) -> FunctionS
     layouts: dict[str, dict] = {}
     meta: dict = {"study": study.name, "schemes": schemes, "closed_loops": {}, "controllers": {},
                   "robots": {"plant": study.plant.name, "model": study.model.name}}
+    for role, rob in (("plant", study.plant), ("model", study.model)):
+        if rob.is_urdf:
+            meta.setdefault("urdf_bodies", {})[role] = robot_metadata(rob)["bodies"]
     for rf in (plant, model):
         functions += list(rf.functions.values())
         layouts[rf.robot.name] = {"names": rf.params.names, "values": rf.params.values}
@@ -82,12 +103,9 @@ def study_function_set(study, schemes: Sequence[str] | None = None) -> FunctionS
         functions.append(f)
         meta["controllers"][f.name()] = {"controller": controller, "p_layout": f"{study.name}_ctrl"}
     layouts[f"{study.name}_ctrl"] = {"names": clay.names(), "values": cvals}
-    inputs = {}
-    for label, src in ((f"study:{Path(study.source).name}", study.source),
-                       (f"plant:{Path(study.plant.source).name}", study.plant.source),
-                       (f"model:{Path(study.model.source).name}", study.model.source)):
-        if Path(src).is_file():
-            inputs[label] = Path(src)
+    inputs = {f"study:{Path(study.source).name}": Path(study.source)} if Path(study.source).is_file() else {}
+    inputs.update(input_files(study.plant, "plant"))
+    inputs.update(input_files(study.model, "model"))
     desc = (f"Study `{study.name}`: plant `{study.plant.name}`, model `{study.model.name}`, schemes "
             f"{', '.join(schemes)}. Closed loops `{study.name}_<scheme>_rhs(t, x, p)` (x = [theta; q; dq], "
             "t in s) with their Jacobians for CVODES, Newton matrices `_jac`, outputs `_out` (tau in N m, "

@@ -6,7 +6,7 @@ import tomllib
 from pathlib import Path
 
 from armgen.derive.errors import InputError
-from armgen.derive.robot import load_robot
+from armgen.derive.robot import is_urdf_path, load_robot
 
 
 def add_parser(sub):
@@ -14,7 +14,7 @@ def add_parser(sub):
     p = sub.add_parser("check", help="validate a robot or study file and print what it found",
                        description="Validate a robot or study TOML file: print its joints, masses and "
                                    "warnings, or one clear error naming the file, link and field.")
-    p.add_argument("file", help="robot or study TOML file (or the name of a shipped robot/study)")
+    p.add_argument("file", help="robot or study TOML file, a URDF file (.urdf), or the name of a shipped robot/study")
     p.add_argument("--strict", action="store_true",
                    help="treat doubts about physical plausibility (warnings) as errors")
     return p
@@ -22,6 +22,8 @@ def add_parser(sub):
 
 def _is_study(path: str) -> bool:
     p = Path(path)
+    if is_urdf_path(p):
+        return False
     try:
         return p.is_file() and "plant" in tomllib.loads(p.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, OSError, UnicodeDecodeError, ValueError, RecursionError):
@@ -30,10 +32,16 @@ def _is_study(path: str) -> bool:
 
 def describe_robot(robot) -> str:
     """A human-readable summary of a robot: joints, masses, friction, warnings."""
-    lines = [f"robot {robot.name} ({robot.source}): {robot.n} joints, {robot.convention} DH, "
-             f"gravity {list(robot.gravity)} m/s^2"]
+    kind = f"URDF {robot.urdf}" if robot.is_urdf else f"{robot.convention} DH"
+    lines = [f"robot {robot.name} ({robot.source}): {robot.n} joints, {kind}, gravity {list(robot.gravity)} m/s^2"]
     for i, l in enumerate(robot.links, 1):
         fr = f", friction {l.viscous:g} dq + {l.coulomb:g} tanh(dq/{l.smoothing:g})" if l.viscous or l.coulomb else ""
+        if l.frame is not None:
+            f = l.frame
+            lumped = f" (+ {', '.join(f.links[1:])} lumped)" if len(f.links) > 1 else ""
+            lines.append(f"  link {i}: joint {f.name}, {l.joint} about {list(f.axis)}, moves {f.links[0]}{lumped}, "
+                         f"mass={l.mass:g} kg{fr}")
+            continue
         lines.append(f"  link {i}: {l.joint}, a={l.a:g} m, alpha={l.alpha:g} rad, d={l.d:g} m, "
                      f"theta={l.theta:g} rad, mass={l.mass:g} kg{fr}")
     lines += [f"  warning: {w}" for w in robot.warnings]

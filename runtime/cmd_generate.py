@@ -33,7 +33,8 @@ def add_parser(sub):
                     "atomic: an existing generated folder is replaced only once the new one is complete.",
         epilog="Examples: armgen generate two_link_paper && make -C generated/two_link_paper;  "
                "armgen generate --study paper --out generated/paper")
-    p.add_argument("robot", nargs="?", help="robot TOML file (or the name of a shipped robot, e.g. two_link_paper)")
+    p.add_argument("robot", nargs="?", help="robot TOML file, URDF file (.urdf), or the name of a shipped robot "
+                                            "(e.g. two_link_paper)")
     p.add_argument("--study", metavar="STUDY", default=None,
                    help="generate a study's closed loops instead (a study TOML file or a shipped study's name, "
                         "e.g. paper)")

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from armgen.derive.errors import InputError
 from armgen.derive.study import load_study
 
 from .sweep_axes import plant_blocks
@@ -62,6 +63,10 @@ def _scaled_plant(sw: Sweep, values: dict) -> dict | None:
     keys = [k for k in values if k.startswith("plant.") or k == "smoothing"]
     if not keys:
         return None
+    if sw.study.plant.is_urdf:
+        raise InputError(f"the plant {sw.study.plant.name} is a URDF robot: the point's plant factors "
+                         f"({', '.join(keys)}) scale its lumped bodies' parameters, which no robot file states; "
+                         "apply them to p (plant.link<i>.<field>)", file=sw.study.plant.source)
     data = tomllib.loads(Path(sw.study.plant.source).read_text(encoding="utf-8"))
     links = data["links"]
     for k in keys:

@@ -13,6 +13,7 @@ from armgen.derive.study import field_error, table_field
 DESIGN_AXES = ("Q", "Q_scale", "R", "epsilon", "epsilon_tanh", "lambda", "L", "Kp", "Kv", "smoothing", "max_steps")
 PLANT_FIELDS = {"mass": ("mass",), "length": ("a",), "a": ("a",), "viscous": ("viscous",),
                 "coulomb": ("coulomb",), "friction": ("viscous", "coulomb")}
+LENGTH_FIELDS = ("length", "a")   # plant axes that scale DH lengths (none on a URDF plant)
 
 
 @dataclass(frozen=True)

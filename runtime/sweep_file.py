@@ -44,7 +44,7 @@ Axes (``name``). Design constants, absolute values: ``Q`` (Q = value·I), ``Q_sc
 or the study sets them apart), ``epsilon_tanh``, ``lambda`` (1/s), ``L`` (value·I), ``Kp``, ``Kv``
 (value on every joint), ``smoothing`` (the plant's Coulomb smoothing, rad/s, every link), ``max_steps``
 (CVODES step limit, integer). Plant uncertainty, factors on the study's plant: ``plant.mass``,
-``plant.length`` (DH ``a``), ``plant.viscous``, ``plant.coulomb``, ``plant.friction`` (viscous and
+``plant.length`` (DH ``a``; refused on a URDF plant, whose origins are numbers), ``plant.viscous``, ``plant.coulomb``, ``plant.friction`` (viscous and
 coulomb together), or one link's ``plant.link<i>.<field>``; ``disturbance`` (factor on d(t)). A grid
 axis ``plant.<field>`` scales every link by the same factor; a random one samples each link
 independently (columns ``plant.link<i>.<field>``). Random axes take ``spread = s`` (factor in
@@ -65,8 +65,8 @@ from armgen.derive.errors import InputError
 from armgen.derive.files import read_toml
 from armgen.derive.study import ADAPTIVE, SCHEMES, Study, field_error, load_study, schemes_field
 
-from .sweep_axes import (Axis, _check_table, count_field, number_field, parse_grid_axis, parse_random_axis,
-                         plant_blocks, sample_points)
+from .sweep_axes import (LENGTH_FIELDS, Axis, _check_table, count_field, number_field, parse_grid_axis,
+                         parse_random_axis, plant_blocks, sample_points)
 
 TOP = {"study", "schemes", "reference", "horizon", "max_steps", "batch", "grid", "random", "constraints",
        "objective", "description", "name"}
@@ -119,7 +119,8 @@ class Sweep:
 
 def _fingerprint(study: Study, horizon: float, window, extra: dict) -> str:
     h = hashlib.sha256()
-    for src in (study.source, study.plant.source, study.model.source):
+    urdfs = tuple(f for f in (study.plant.urdf, study.model.urdf) if f)
+    for src in (study.source, study.plant.source, study.model.source) + urdfs:
         try:
             h.update(Path(src).read_bytes())
         except OSError:
@@ -279,8 +280,15 @@ def _objective(o, schemes, reference, file) -> dict:
 
 
 def _validate_plant_axes(sw: Sweep, file: str) -> None:
-    """Plant axes must name parameters the plant's closed loop has (e.g. no friction axis on a frictionless plant)."""
+    """Plant axes must name parameters the plant's closed loop has (e.g. no friction axis on a frictionless plant);
+    a URDF plant has no DH lengths to scale."""
     from armgen.derive.closed_loop import plant_robot, robot_functions
+    if sw.study.plant.is_urdf:
+        for a in sw.grid + sw.random_axes:
+            if a.name.split(".")[-1] in LENGTH_FIELDS:
+                raise field_error(f"axis {a.name!r} scales DH lengths, but the plant {sw.study.plant.name} is a URDF "
+                                  "robot: its joint origins are numbers, not parameters (vary mass or friction)", file,
+                                  "grid" if a in sw.grid else "random.axes")
     for s in set(sw.schemes) | ({sw.reference} if sw.reference else set()):
         names = set(robot_functions(plant_robot(sw.study, s)).params.names)
         for a in sw.grid + sw.random_axes:

@@ -96,3 +96,56 @@ class Reference:
     def fdyn(self, q, dq, tau):
         tau = np.asarray(tau, float) - friction(self.robot, dq)
         return pin.aba(self.model, self.data, np.asarray(q, float), np.asarray(dq, float), tau).copy()
+
+
+class UrdfReference:
+    """D, C dq, G and forward dynamics of a URDF by Pinocchio's own parser (``buildModelFromUrdf``), joints in
+    ``locked`` fixed at their values (``buildReducedModel``); with ``friction``, F(dq) = damping dq + friction
+    tanh(dq / smoothing) from the ``<dynamics>`` Pinocchio read. Continuous joints take (cos q, sin q) in
+    Pinocchio's configuration; this class takes the angle."""
+
+    def __init__(self, path, locked: dict | None = None, friction: bool = False, smoothing: float = 0.01):
+        model = pin.buildModelFromUrdf(str(path))
+        if locked:
+            q_lock = pin.neutral(model)
+            for name, value in locked.items():
+                self._set(model, q_lock, model.getJointId(name), value)
+            model = pin.buildReducedModel(model, [model.getJointId(nm) for nm in locked], q_lock)
+        self.model, self.data = model, model.createData()
+        self.friction, self.smoothing = friction, smoothing
+
+    @staticmethod
+    def _set(model, qp, jid, value):
+        j = model.joints[jid]
+        if j.nq == 2:
+            qp[j.idx_q:j.idx_q + 2] = np.cos(value), np.sin(value)
+        else:
+            qp[j.idx_q] = value
+
+    def config(self, q):
+        """Pinocchio's configuration vector of joint angles/positions ``q``."""
+        qp = pin.neutral(self.model)
+        for k, jid in enumerate(range(1, self.model.njoints)):
+            self._set(self.model, qp, jid, q[k])
+        return qp
+
+    def D(self, q):
+        M = pin.crba(self.model, self.data, self.config(q)).copy()
+        return np.triu(M) + np.triu(M, 1).T
+
+    def G(self, q):
+        return pin.computeGeneralizedGravity(self.model, self.data, self.config(q)).copy()
+
+    def Cdq(self, q, dq):
+        return pin.rnea(self.model, self.data, self.config(q), np.asarray(dq, float), np.zeros(self.model.nv)) \
+            - self.G(q)
+
+    def F(self, dq):
+        dq = np.asarray(dq, float)
+        if not self.friction:
+            return np.zeros_like(dq)
+        return self.model.damping * dq + self.model.friction * np.tanh(dq / self.smoothing)
+
+    def fdyn(self, q, dq, tau):
+        return pin.aba(self.model, self.data, self.config(q), np.asarray(dq, float),
+                       np.asarray(tau, float) - self.F(dq)).copy()

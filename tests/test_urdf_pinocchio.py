@@ -1,0 +1,180 @@
+"""URDF robots against Pinocchio's own URDF parser (``pin.buildModelFromUrdf``, ``buildReducedModel`` for locked
+joints): the UR5 and the Panda of ``example-robot-data`` and random URDF chains written here; D, C dq, G and fdyn
+(friction imported: fdyn(q, dq, τ) = aba(q, dq, τ − F(dq))) at random states, relative error ≤ 1e-9, interpreted
+and compiled; the Newton–Euler idyn against the Lagrangian matrices."""
+
+from importlib import metadata
+
+import numpy as np
+import pytest
+
+from armgen.derive.dynamics import uses_rnea
+from armgen.derive.robot import load_robot
+from armgen.derive.urdf import DEFAULT_GRAVITY
+
+from pin_reference import UrdfReference
+from test_pinocchio import TOL, rel
+from urdf_chains import random_urdf, write
+
+FINGERS = {"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0}
+ARMS = {"ur5": ("ur_description/urdf/ur5_robot.urdf", {}), "panda": ("panda_description/urdf/panda.urdf", FINGERS)}
+
+
+def erd_file(rel_path: str):
+    """A file of the installed example-robot-data (a test dependency: the [test] extra)."""
+    try:
+        dist = metadata.distribution("example-robot-data")
+    except metadata.PackageNotFoundError:
+        pytest.fail("example-robot-data is not installed: pip install -e '.[test]' (or -r requirements.lock)")
+    hits = [f for f in dist.files if str(f).endswith("/" + rel_path)]
+    assert len(hits) == 1, hits
+    return dist.locate_file(hits[0])
+
+
+def wrapper(tmp_path, name, lock, robot_name=None, extra=""):
+    """A robot TOML wrapping an example-robot-data URDF by package and path (robot name ``<name>_arm``)."""
+    robot_name = robot_name or f"{name}_arm"
+    locks = ", ".join(f"{k} = {v}" for k, v in lock.items())
+    text = (f'urdf = {{ package = "example-robot-data", path = "{ARMS[name][0]}" }}\nname = "{robot_name}"\n'
+            + (f"lock = {{ {locks} }}\n" if lock else "") + extra)
+    return write(tmp_path, f"{robot_name}.toml", text)
+
+
+@pytest.fixture(scope="module")
+def arms(tmp_path_factory):
+    d = tmp_path_factory.mktemp("arms")
+    return {name: load_robot(wrapper(d, name, lock)) for name, (_, lock) in ARMS.items()}
+
+
+def compare(f, ref, rng, states=50, qscale=np.pi, kinds=("mass", "coriolis", "gravity", "fdyn")):
+    """Largest relative errors of D, C dq, G, fdyn against ``ref`` over ``states`` random states."""
+    n = ref.model.nv
+    worst = dict.fromkeys(kinds, 0.0)
+    for _ in range(states):
+        q, dq, tau = rng.uniform(-qscale, qscale, n), rng.uniform(-2, 2, n), rng.uniform(-30, 30, n)
+        got = {"mass": lambda: (f["mass"](q), ref.D(q)),
+               "coriolis": lambda: (np.array(f["coriolis"](q, dq)) @ dq, ref.Cdq(q, dq)),
+               "gravity": lambda: (f["gravity"](q), ref.G(q)),
+               "fdyn": lambda: (f["fdyn"](q, dq, tau), ref.fdyn(q, dq, tau))}
+        for k in kinds:
+            worst[k] = max(worst[k], rel(*got[k]()))
+    return worst
+
+
+@pytest.mark.parametrize("name", sorted(ARMS))
+def test_example_robot_data_arms_match_pinocchio(name, arms, functions_of, rng):
+    robot = arms[name]
+    rel_path, lock = ARMS[name]
+    assert robot.is_urdf and robot.gravity == DEFAULT_GRAVITY
+    assert robot.n == (6 if name == "ur5" else 7)
+    ref = UrdfReference(erd_file(rel_path), lock)
+    assert ref.model.nv == robot.n
+    worst = compare(functions_of(robot), ref, rng)
+    assert max(worst.values()) <= TOL, worst
+
+
+def test_panda_hand_and_fingers_are_lumped_as_pinocchio_does(arms):
+    """Body 7 of the Panda is link 7 with link 8, the hand and the locked fingers: the same inertia as the one
+    Pinocchio's reduced model puts on joint 7."""
+    link = arms["panda"].links[6]
+    assert link.frame.links[:3] == ("panda_link7", "panda_link8", "panda_hand")
+    assert {"panda_leftfinger", "panda_rightfinger"} <= set(link.frame.links)
+    pin_inertia = UrdfReference(erd_file(ARMS["panda"][0]), FINGERS).model.inertias[7]
+    assert abs(link.mass - pin_inertia.mass) <= 1e-12
+    assert np.allclose(link.com, pin_inertia.lever, rtol=0, atol=1e-14)
+    assert np.allclose(link.inertia_tensor(), pin_inertia.inertia, rtol=0, atol=1e-14)
+
+
+@pytest.mark.parametrize("name", sorted(ARMS))
+def test_compiled_arms_match_pinocchio(name, arms, functions_of, rng, tmp_path, monkeypatch):
+    from armgen.runtime import compiled
+
+    monkeypatch.setenv("ARMGEN_CACHE", str(tmp_path / "cache"))
+    f = functions_of(arms[name])
+    kinds = ("mass", "coriolis", "gravity", "fdyn")
+    lib = compiled.load_compiled([f[k] for k in kinds], f"{name}_test", flags=["-O1"], verbose=False)
+    c = {k: lib[f"{arms[name].name}_{k}"] for k in kinds}
+    assert all(fn.is_a("External") for fn in c.values())
+    worst = compare(c, UrdfReference(erd_file(ARMS[name][0]), ARMS[name][1]), rng)
+    assert max(worst.values()) <= TOL, worst
+
+
+def test_panda_friction_from_urdf_enters_fdyn(tmp_path, functions_of, rng):
+    """friction = "urdf": viscous = <dynamics damping> (0.003 on the Panda's joints); fdyn(q, dq, τ) = aba(q, dq,
+    τ − F(dq)) with F from the dynamics Pinocchio read."""
+    robot = load_robot(wrapper(tmp_path, "panda", FINGERS, "panda_friction", 'friction = "urdf"\n'))
+    assert [l.viscous for l in robot.links] == [0.003] * 7
+    ref = UrdfReference(erd_file(ARMS["panda"][0]), FINGERS, friction=True)
+    f = functions_of(robot)
+    worst = compare(f, ref, rng, states=50, kinds=("fdyn",))
+    assert worst["fdyn"] <= TOL
+    q, dq = rng.uniform(-1, 1, 7), rng.uniform(-2, 2, 7)
+    assert rel(f["friction"](dq), ref.F(dq)) <= 1e-14 and np.max(np.abs(ref.F(dq))) > 1e-3
+
+
+CHAINS = [(11, 3), (12, 4), (13, 5), (14, 6), (15, 7), (16, 5)]
+
+
+@pytest.mark.parametrize("seed,n", CHAINS)
+def test_random_urdf_chains_match_pinocchio(seed, n, tmp_path, functions_of, rng):
+    path = write(tmp_path, f"chain{seed}.urdf", random_urdf(seed, n))
+    robot = load_robot(path)
+    assert robot.n == n and robot.name == f"urdf_chain_{seed}"
+    worst = compare(functions_of(robot), UrdfReference(path), rng, states=15)
+    assert max(worst.values()) <= TOL, worst
+
+
+def test_random_urdf_chains_cover_the_features():
+    """The random chains hold what the issue lists: prismatic and continuous joints, negative and general axes,
+    fixed joints between movable ones with inertia, inertial origins with rpy."""
+    import xml.etree.ElementTree as ET
+
+    types, axes, spacers, rpys = set(), [], 0, 0
+    for seed, n in CHAINS:
+        root = ET.fromstring(random_urdf(seed, n))
+        for j in root.findall("joint"):
+            types.add(j.get("type"))
+            if j.find("axis") is not None and j.get("type") != "fixed":
+                axes.append([float(x) for x in j.find("axis").get("xyz").split()])
+            spacers += j.get("name").startswith("fix")
+        rpys += sum(any(float(x) != 0 for x in o.get("rpy").split()) for o in root.iter("origin"))
+    assert {"revolute", "continuous", "prismatic", "fixed"} <= types
+    assert any(min(a) < 0 and sorted(np.abs(a))[1] == 0 for a in axes)        # a negative coordinate axis
+    assert any(np.count_nonzero(a) == 3 and abs(np.linalg.norm(a) - 1) > 0.1 for a in axes)  # general, unnormalised
+    assert spacers >= 3 and rpys > 20
+
+
+def test_random_chain_friction_from_urdf(tmp_path, functions_of, rng):
+    path = write(tmp_path, "chain21.urdf", random_urdf(21, 4))
+    toml = write(tmp_path, "chain21.toml", 'urdf = "chain21.urdf"\nname = "chain21_friction"\nfriction = "urdf"\n')
+    robot = load_robot(toml)
+    assert all(l.viscous > 0 and l.coulomb > 0 for l in robot.links)
+    worst = compare(functions_of(robot), UrdfReference(path, friction=True), rng, states=15, kinds=("fdyn",))
+    assert worst["fdyn"] <= TOL
+
+
+def test_locked_joint_matches_pinocchio_reduced_model(tmp_path, functions_of, rng):
+    """A movable joint locked at a value: the chain loses it and carries its child rigidly at that angle."""
+    path = write(tmp_path, "chain22.urdf", random_urdf(22, 5))
+    toml = write(tmp_path, "chain22.toml", 'urdf = "chain22.urdf"\nname = "chain22_locked"\nlock = { joint3 = 0.7 }\n')
+    robot = load_robot(toml)
+    assert robot.n == 4 and "joint3" not in [l.frame.name for l in robot.links]
+    worst = compare(functions_of(robot), UrdfReference(path, {"joint3": 0.7}), rng, states=15)
+    assert max(worst.values()) <= TOL, worst
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda"])
+def test_newton_euler_idyn_equals_the_lagrangian_matrices(name, arms, functions_of, rng):
+    """idyn (recursive Newton–Euler) = D ddq + C dq + G + F of the Euler–Lagrange functions, also through p."""
+    robot = arms[name]
+    assert uses_rnea(robot)
+    f = functions_of(robot)
+    p = f.p_value * rng.uniform(0.5, 1.5, f.p_value.size)
+    for _ in range(20):
+        q, dq, ddq = rng.uniform(-3, 3, robot.n), rng.uniform(-2, 2, robot.n), rng.uniform(-5, 5, robot.n)
+        v = lambda x: np.array(x).ravel()  # noqa: E731
+        lagrange = (np.array(f["mass_p"](q, p)) @ ddq + np.array(f["coriolis_p"](q, dq, p)) @ dq
+                    + v(f["gravity_p"](q, p)) + v(f["friction_p"](dq, p)))
+        assert rel(f["idyn_p"](q, dq, ddq, p), lagrange) <= 1e-12
+        assert rel(f["idyn"](q, dq, ddq), np.array(f["mass"](q)) @ ddq + np.array(f["coriolis"](q, dq)) @ dq
+                   + v(f["gravity"](q)) + v(f["friction"](dq))) <= 1e-12
