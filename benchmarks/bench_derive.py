@@ -2,11 +2,12 @@
 
 Run:  python benchmarks/bench_derive.py [--max-links N] [--no-reference]
 
-For n = 2 … 6 planar links (generated here: a vertical-plane chain of uniform cylinders, COM at mid-link)
-and the PUMA 560, it measures
+For n = 2 … 6 planar links (generated here: a vertical-plane chain of uniform cylinders, COM at mid-link),
+the PUMA 560 and, when ``example-robot-data`` is installed, its UR5 and Panda URDFs (fingers locked), it measures
 
 - armgen: ``derive`` (s), ``build_functions`` (s), and the operation count of the CasADi Functions —
-  ``n_instructions()`` of D, of C, of G, and of one Function returning [D, C dq + G];
+  ``n_instructions()`` of D, of C, of G, of one Function returning [D, C dq + G], of idyn(q, dq, 0) and of
+  fdyn (every one of the twelve functions' counts goes to the JSON);
 - on the same planar chains, in the same run, ``sympy.physics.mechanics.LagrangesMethod`` (masses, lengths,
   COMs and izz symbolic as in armgen): the time to form the equations and its mass matrix and forcing,
   and ``sympy.count_ops`` of [mass matrix, forcing] after ``sympy.cse``;
@@ -31,6 +32,26 @@ from armgen.derive.dynamics import build_functions
 from armgen.derive.lagrange import derive
 from armgen.derive.robot import load_robot, robot_from_dict
 from _results import RESULTS, write_json
+
+# Issue #15's goals for the Panda (cmeel-casadi-kin-dyn's crba and rnea instruction counts, measured elsewhere)
+PANDA_GOALS = {"total_s": 5.0, "ops_D": 1.5 * 1246, "ops_idyn0": 1.5 * 1329}
+UR5_GOALS = {"total_s": 3.0}
+ARMS = {"ur5": ("ur_description/urdf/ur5_robot.urdf", {}),
+        "panda": ("panda_description/urdf/panda.urdf", {"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0})}
+
+
+def example_arm(name: str):
+    """The UR5 or Panda of example-robot-data as a URDF robot (None when the package is not installed)."""
+    from importlib import metadata
+
+    from armgen.derive.urdf import Options, read_urdf, urdf_robot
+    try:
+        dist = metadata.distribution("example-robot-data")
+    except metadata.PackageNotFoundError:
+        return None
+    rel, lock = ARMS[name]
+    path = dist.locate_file(next(f for f in dist.files if str(f).endswith("/" + rel)))
+    return urdf_robot(read_urdf(path), Options(file=str(path), lock=dict(lock)), source=str(path))
 
 G0 = 9.81
 RADIUS = 0.03  # m, link cylinders
@@ -66,9 +87,12 @@ def measure_armgen(robot) -> dict:
     q, dq = ca.SX.sym("q", n), ca.SX.sym("dq", n)
     h = ca.mtimes(f["coriolis"](q, dq), dq) + f["gravity"](q)
     both = ca.Function("both", [q, dq], [f["mass"](q), h])
+    idyn0 = ca.Function("idyn0", [q, dq], [f["idyn"](q, dq, ca.DM.zeros(n))])
     return {"derive_s": t1 - t0, "build_s": t2 - t1, "total_s": t2 - t0,
             "ops_D": f["mass"].n_instructions(), "ops_C": f["coriolis"].n_instructions(),
             "ops_G": f["gravity"].n_instructions(), "ops_D_Cdq_G": both.n_instructions(),
+            "ops_idyn0": idyn0.n_instructions(), "ops_fdyn": f["fdyn"].n_instructions(),
+            "ops_all": {k: fn.n_instructions() for k, fn in f.functions.items()},
             "functions": f}
 
 
@@ -133,6 +157,12 @@ def main(argv=None) -> int:
     rows = []
     cases = [(f"planar{n}", planar_chain(n), n) for n in range(2, args.max_links + 1)]
     cases.append(("puma560", load_robot("puma560"), None))
+    for name in ARMS:
+        arm = example_arm(name)
+        if arm is None:
+            print(f"skipped {name}: example-robot-data is not installed", file=sys.stderr)
+        else:
+            cases.append((name, arm, None))
     for label, robot, n in cases:
         row = {"robot": label, "n": robot.n}
         res = measure_armgen(robot)
@@ -145,18 +175,28 @@ def main(argv=None) -> int:
         print(f"done {label}", file=sys.stderr, flush=True)
 
     head = (f"{'robot':<9} {'n':>2} {'derive s':>9} {'build s':>8} {'total s':>8} {'ops D':>6} {'ops C':>7} "
-            f"{'ops G':>6} {'ops D,Cdq+G':>11} | {'LM s':>7} {'LM ops(cse)':>11} {'speedup':>8} {'agree':>8}")
+            f"{'ops G':>6} {'ops D,Cdq+G':>11} {'idyn(0)':>7} {'fdyn':>6} | {'LM s':>7} {'LM ops(cse)':>11} "
+            f"{'speedup':>8} {'agree':>8}")
     print(head)
     print("-" * len(head))
     for r in rows:
         g = r["armgen"]
         line = (f"{r['robot']:<9} {r['n']:>2} {g['derive_s']:>9.3f} {g['build_s']:>8.3f} {g['total_s']:>8.3f} "
-                f"{g['ops_D']:>6} {g['ops_C']:>7} {g['ops_G']:>6} {g['ops_D_Cdq_G']:>11}")
+                f"{g['ops_D']:>6} {g['ops_C']:>7} {g['ops_G']:>6} {g['ops_D_Cdq_G']:>11} {g['ops_idyn0']:>7} "
+                f"{g['ops_fdyn']:>6}")
         if "lagranges_method" in r:
             lm = r["lagranges_method"]
             line += (f" | {lm['derive_s']:>7.3f} {lm['ops_M_forcing_cse']:>11} "
                      f"{r['speedup_derive_build']:>7.1f}x {lm['mass_matrix_rel_diff']:>8.1e}")
         print(line)
+    for r in rows:
+        goals = {"panda": PANDA_GOALS, "ur5": UR5_GOALS}.get(r["robot"])
+        if goals:
+            r["goals_15"] = {k: {"goal": v, "measured": r["armgen"][k], "met": r["armgen"][k] <= v}
+                             for k, v in goals.items()}
+            print(f"{r['robot']} against issue #15's goals: " + ", ".join(
+                f"{k} {g['measured']:.4g} <= {g['goal']:.4g} {'yes' if g['met'] else 'NO'}"
+                for k, g in r["goals_15"].items()))
     out = {"benchmark": "derive", "command": "python benchmarks/bench_derive.py",
            "machine": {"cpus": os.cpu_count(), "python": platform.python_version(), "sympy": sp.__version__,
                        "casadi": ca.__version__, "platform": platform.platform()},
