@@ -55,15 +55,10 @@ class Robot:
         return self.spec.warnings
 
     def describe(self) -> str:
-        """A readable summary: joints, DH parameters, masses, friction, warnings (what ``armgen check`` prints)."""
-        r = self.spec
-        lines = [f"robot {r.name} ({r.source}): {r.n} joints, {r.convention} DH, gravity {list(r.gravity)} m/s^2"]
-        for i, l in enumerate(r.links, 1):
-            fr = f", friction {l.viscous:g} dq + {l.coulomb:g} tanh(dq/{l.smoothing:g})" if l.viscous or l.coulomb else ""
-            lines.append(f"  link {i}: {l.joint}, a={l.a:g} m, alpha={l.alpha:g} rad, d={l.d:g} m, "
-                         f"theta={l.theta:g} rad, mass={l.mass:g} kg{fr}")
-        lines += [f"  warning: {w}" for w in r.warnings]
-        return "\n".join(lines)
+        """A readable summary: joints (DH rows or URDF joints), masses, friction, warnings (what ``armgen check``
+        prints)."""
+        from .cmd_check import describe_robot
+        return describe_robot(self.spec)
 
     def __repr__(self) -> str:
         return f"<armgen.Robot {self.name}: {self.n} joints, {'compiled' if self.compiled else 'interpreted'}>"
@@ -147,7 +142,7 @@ def load_robot(name_or_path: str | Path, *, strict: bool = False, compiled: bool
     Parameters
     ----------
     name_or_path : str or Path
-        A robot TOML file, or a shipped robot's name.
+        A robot TOML file (DH, or a wrapper of a URDF), a URDF file (``.urdf``), or a shipped robot's name.
     strict : bool
         Treat doubts about physical plausibility (triangle inequality, massless link with inertia) as errors.
     compiled : bool
