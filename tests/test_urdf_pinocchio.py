@@ -178,3 +178,32 @@ def test_newton_euler_idyn_equals_the_lagrangian_matrices(name, arms, functions_
         assert rel(f["idyn_p"](q, dq, ddq, p), lagrange) <= 1e-12
         assert rel(f["idyn"](q, dq, ddq), np.array(f["mass"](q)) @ ddq + np.array(f["coriolis"](q, dq)) @ dq
                    + v(f["gravity"](q)) + v(f["friction"](dq))) <= 1e-12
+
+
+def test_parameters_are_the_lumped_bodies_and_move_the_model_like_pinocchio(arms, functions_of, rng):
+    """p holds each lumped body's mass, COM and inertia (zeros structural) plus friction and motor inertia, and
+    no lengths; changing body 7's mass (the hand with it) and body 3's ixx matches Pinocchio's model changed alike."""
+    import pinocchio as pin
+
+    robot, f = arms["panda"], functions_of(arms["panda"])
+    names = f.params.names
+    assert not [nm for nm in names if nm.endswith((".a", ".d"))]
+    assert {f"link7.{k}" for k in ("mass", "com.x", "com.y", "com.z", "inertia.ixx", "inertia.ixy")} <= set(names)
+    assert f.p_value[f.params.index("link7.mass")] == robot.links[6].mass
+    ref = UrdfReference(erd_file(ARMS["panda"][0]), FINGERS)
+    p = f.p_value.copy()
+    p[f.params.index("link7.mass")] = 3.0
+    p[f.params.index("link3.inertia.ixx")] += 0.05
+    m = ref.model
+    for jid, mass, dixx in ((7, 3.0, 0.0), (3, None, 0.05)):
+        old = m.inertias[jid]
+        I = old.inertia.copy()
+        I[0, 0] += dixx
+        m.inertias[jid] = pin.Inertia(old.mass if mass is None else mass, old.lever, I)
+    ref.data = m.createData()
+    for _ in range(10):
+        q, dq = rng.uniform(-3, 3, 7), rng.uniform(-2, 2, 7)
+        assert rel(f["mass_p"](q, p), ref.D(q)) <= TOL
+        assert rel(f["gravity_p"](q, p), ref.G(q)) <= TOL
+        assert rel(np.array(f["coriolis_p"](q, dq, p)) @ dq, ref.Cdq(q, dq)) <= TOL
+        assert rel(f["idyn_p"](q, dq, np.zeros(7), p), ref.Cdq(q, dq) + ref.G(q)) <= TOL
