@@ -101,8 +101,8 @@ def _p_functions(name: str, ex: DynamicsExpressions, robot: Robot) -> list[ca.Fu
     ddq, tau = ca.SX.sym("ddq", n), ca.SX.sym("tau", n)
     if uses_rnea(robot):
         qs, dqs, ddqs = ([v[i] for i in range(n)] for v in (q, dq, ddq))
-        h = ca.vertcat(*rnea(robot, qs, dqs, None, ex.fields)) + ex.F
         idyn = ca.vertcat(*rnea(robot, qs, dqs, ddqs, ex.fields)) + ex.F
+        h = ca.substitute(idyn, ddq, ca.SX.zeros(n))   # the same pass at ddq = 0 (CasADi drops the zero terms)
     else:
         h = ca.mtimes(ex.C, dq) + ex.G + ex.F
         idyn = ca.mtimes(ex.D, ddq) + h

@@ -37,9 +37,9 @@ def _inertia_times(I, w):
     return matvec(M, w)
 
 
-def rnea(robot: Robot, q: Sequence, dq: Sequence, ddq: Sequence | None, fields: Sequence[dict],
+def rnea(robot: Robot, q: Sequence, dq: Sequence, ddq: Sequence, fields: Sequence[dict],
          gravity: Sequence[float] | None = None) -> list:
-    """Joint forces τ (N m or N, one SX scalar per joint) at (q, dq, ddq) (``ddq`` None: zero), friction excluded.
+    """Joint forces τ (N m or N, one SX scalar per joint) at (q, dq, ddq), friction excluded.
 
     ``fields[i]`` maps link i's parameter names (:data:`armgen.derive.lagrange.PARAM_FIELDS`) to SX expressions or
     numbers (0 for structural zeros); ``gravity`` defaults to the robot's (base frame, m/s^2).
@@ -48,7 +48,6 @@ def rnea(robot: Robot, q: Sequence, dq: Sequence, ddq: Sequence | None, fields: 
     g = robot.gravity if gravity is None else gravity
     lengths = [(f["a"], f["d"]) for f in fields]
     joints = joint_models(robot, lengths)
-    acc = ddq is not None
     w = [0, 0, 0]                       # angular velocity of the parent frame (in it)
     dw = [0, 0, 0]                      # its angular acceleration
     a = [mul(-1, x) for x in g]         # linear acceleration of its origin, gravity included
@@ -58,26 +57,25 @@ def rnea(robot: Robot, q: Sequence, dq: Sequence, ddq: Sequence | None, fields: 
         Rl, pl = local_transform(jm, q[i], ca.sin, ca.cos)
         Rt = transpose(Rl)
         z = matvec(transpose(jm.after_rotation), jm.axis)          # joint axis in the link frame (numbers)
+        r = matvec(transpose(jm.after_rotation), jm.after_translation)   # link origin from the axis point
         wp, dwp = matvec(Rt, w), matvec(Rt, dw)
         if jm.kind == "revolute":
             axis_point = jm.translation                           # the joint frame's origin in the parent frame
             a_j = _axpy(a, cross(dw, axis_point), cross(w, cross(w, axis_point)))
             w_new = _axpy(wp, _scale(dq[i], z))
-            dw_new = _axpy(dwp, cross(wp, _scale(dq[i], z)), _scale(ddq[i], z) if acc else [0, 0, 0])
-            r = matvec(transpose(jm.after_rotation), jm.after_translation)   # link origin from the axis point
+            dw_new = _axpy(dwp, cross(wp, _scale(dq[i], z)), _scale(ddq[i], z))
             a_new = _axpy(matvec(Rt, a_j), cross(dw_new, r), cross(w_new, cross(w_new, r)))
         else:
             w_new, dw_new = wp, dwp
             rel = _axpy(a, cross(dw, pl), cross(w, cross(w, pl)))
-            a_new = _axpy(matvec(Rt, rel), _scale(mul(2, dq[i]), cross(wp, z)), _scale(ddq[i], z) if acc
-                          else [0, 0, 0])
+            a_new = _axpy(matvec(Rt, rel), _scale(mul(2, dq[i]), cross(wp, z)), _scale(ddq[i], z))
         c = [f["com.x"], f["com.y"], f["com.z"]]
         I = [f["inertia.ixx"], f["inertia.iyy"], f["inertia.izz"], f["inertia.ixy"], f["inertia.ixz"],
              f["inertia.iyz"]]
         a_c = _axpy(a_new, cross(dw_new, c), cross(w_new, cross(w_new, c)))
         forces.append(_scale(f["mass"], a_c))
         moments.append(_axpy(_inertia_times(I, dw_new), cross(w_new, _inertia_times(I, w_new)), cross(c, forces[-1])))
-        frames.append((Rl, pl, z))
+        frames.append((Rl, pl, z, r))
         w, dw, a = w_new, dw_new, a_new
     tau = [0] * n
     f_next, n_next = [0, 0, 0], [0, 0, 0]
@@ -85,19 +83,16 @@ def rnea(robot: Robot, q: Sequence, dq: Sequence, ddq: Sequence | None, fields: 
         jm = joints[i]
         fi, ni = forces[i], moments[i]
         if i + 1 < n:
-            R1, p1, _ = frames[i + 1]
+            R1, p1 = frames[i + 1][:2]
             f_c = matvec(R1, f_next)
             fi = _axpy(fi, f_c)
             ni = _axpy(ni, matvec(R1, n_next), cross(p1, f_c))
-        z = frames[i][2]
+        z, r = frames[i][2:]
         if jm.kind == "revolute":
-            r = matvec(transpose(jm.after_rotation), jm.after_translation)
             about_axis = _axpy(ni, cross(r, fi))
             t = add(mul(z[k], about_axis[k]) for k in range(3))
         else:
             t = add(mul(z[k], fi[k]) for k in range(3))
-        if acc:
-            t = add([t, mul(fields[i]["motor_inertia"], ddq[i])])
-        tau[i] = t
+        tau[i] = add([t, mul(fields[i]["motor_inertia"], ddq[i])])
         f_next, n_next = fi, ni
     return tau

@@ -207,3 +207,27 @@ def test_parameters_are_the_lumped_bodies_and_move_the_model_like_pinocchio(arms
         assert rel(f["gravity_p"](q, p), ref.G(q)) <= TOL
         assert rel(np.array(f["coriolis_p"](q, dq, p)) @ dq, ref.Cdq(q, dq)) <= TOL
         assert rel(f["idyn_p"](q, dq, np.zeros(7), p), ref.Cdq(q, dq) + ref.G(q)) <= TOL
+
+
+@pytest.mark.parametrize("ref", ["two_link_paper", "puma560", ("standard", 7, 6), ("modified", 8, 6)])
+def test_newton_euler_pass_equals_the_lagrangian_idyn_on_dh_robots(ref, functions_of, rng):
+    """On DH rows (standard, modified; prismatic joints in the random chains) the Newton–Euler pass over the joint
+    model gives the Lagrangian idyn these robots keep."""
+    import casadi as ca
+
+    from armgen.derive.lagrange import link_values
+    from armgen.derive.rnea import rnea
+    from chains import random_chain
+
+    robot = load_robot(ref) if isinstance(ref, str) else random_chain(ref[1], ref[2], ref[0])
+    assert not uses_rnea(robot)
+    n = robot.n
+    q, dq, ddq = (ca.SX.sym(nm, n) for nm in ("q", "dq", "ddq"))
+    fields = [link_values(robot, i) for i in range(n)]
+    tau = rnea(robot, [q[i] for i in range(n)], [dq[i] for i in range(n)], [ddq[i] for i in range(n)], fields)
+    ne = ca.Function("ne", [q, dq, ddq], [ca.vertcat(*tau)])
+    f = functions_of(robot)
+    for _ in range(10):
+        x, v, a = rng.uniform(-3, 3, n), rng.uniform(-2, 2, n), rng.uniform(-5, 5, n)
+        lagrange = np.array(f["idyn"](x, v, a)).ravel()
+        assert rel(np.array(ne(x, v, a)).ravel() + np.array(f["friction"](v)).ravel(), lagrange) <= 1e-12
