@@ -16,6 +16,10 @@ A robot file describes a serial chain by Denavit–Hartenberg parameters::
     motor_inertia = 0.0              # reflected motor inertia, kg m^2 (optional, added to D's diagonal)
 
 Friction is F = viscous·dq + coulomb·tanh(dq/smoothing) (SPEC §4). Link indices in messages count from 1.
+
+A robot may also be a URDF file (``.urdf``), or a robot TOML holding ``urdf = ...`` that wraps one (gravity, base and
+tip, locked joints, friction, motor inertia, overrides, payload): :mod:`armgen.derive.urdf`. Both become the same
+:class:`Robot`, convention ``"urdf"``, whose links carry their joint's :class:`JointFrame` instead of a DH row.
 """
 
 from __future__ import annotations

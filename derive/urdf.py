@@ -337,7 +337,7 @@ class Options:
     payload: tuple | None = None     # (link, Inertial)
 
 
-def _tree(uf: UrdfFile, opts: Options):
+def _tree(uf: UrdfFile):
     """Parent joint of each link, children joints of each link (file order), the root; refuses forests and loops."""
     src = uf.source
     parent: dict = {}
@@ -380,7 +380,7 @@ def _is_movable(j: UrdfJoint, opts: Options) -> bool:
     return j.type != "fixed" and j.name not in opts.lock
 
 
-def _find_tip(uf, children, base, opts) -> str:
+def _find_tip(children: dict, base: str, opts: Options) -> str:
     """Follow the only branch that holds movable joints from ``base``; the tip is where none is left."""
     memo: dict = {}
 
@@ -423,10 +423,9 @@ def _check_chain_joint(j: UrdfJoint, opts: Options, src: str) -> None:
                          f"(lock = {{ {j.name} = 0.0 }})", file=src, where=where, field="mimic")
 
 
-def urdf_robot(uf: UrdfFile, opts: Options, *, source: str, strict: bool = False) -> Robot:
-    """The serial chain of ``uf`` from base to tip as a validated :class:`Robot` (convention ``urdf``)."""
+def _chain(uf: UrdfFile, parent: dict, children: dict, root: str, opts: Options) -> list:
+    """The joints from the base link to the tip link (fixed ones included), checked."""
     src = uf.source
-    parent, children, root = _tree(uf, opts)
     for jn in opts.lock:
         js = [j for j in uf.joints if j.name == jn]
         if not js:
@@ -440,9 +439,8 @@ def urdf_robot(uf: UrdfFile, opts: Options, *, source: str, strict: bool = False
                              f"{', '.join(list(uf.links)[:12])}{', …' if len(uf.links) > 12 else ''})",
                              file=opts.file, field=key)
     base = opts.base if opts.base is not None else root
-    tip = opts.tip if opts.tip is not None else _find_tip(uf, children, base, opts)
-    path = []
-    cur = tip
+    tip = opts.tip if opts.tip is not None else _find_tip(children, base, opts)
+    path, cur = [], tip
     while cur != base:
         if cur not in parent:
             raise InputError(f"link '{tip}' is not below the base link '{base}'", file=opts.file, field="tip")
@@ -454,105 +452,121 @@ def urdf_robot(uf: UrdfFile, opts: Options, *, source: str, strict: bool = False
     if not any(_is_movable(j, opts) for j in path):
         raise InputError(f"no movable joint between the base '{base}' and the tip '{tip}'", file=opts.file,
                          field="tip")
+    return path
 
-    on_path = {j.name for j in path}
-    # bodies: 0 = the base (the world), k = the body moved by the k-th movable joint of the chain
-    body_of = {base: 0}
-    frame_in_body = {base: ([list(r) for r in IDENTITY], [0.0, 0.0, 0.0])}
-    chain_joints, befores = [], []
-    k = 0
+
+@dataclass
+class _Bodies:
+    """Which body each URDF link belongs to (0: the base, the world; k: the body moved by the k-th movable joint),
+    where it sits in that body's frame (the child link of the movable joint), the movable joints and their fixed
+    transforms from the previous body's frame, and the links dropped: (link, mass, the movable joint they hang
+    from)."""
+
+    body_of: dict
+    frame_in_body: dict
+    joints: list
+    befores: list
+    dropped: list
+
+
+def _bodies(uf: UrdfFile, children: dict, path: list, base: str, opts: Options) -> _Bodies:
+    identity = ([list(r) for r in IDENTITY], [0.0, 0.0, 0.0])
+    out = _Bodies({base: 0}, {base: identity}, [], [], [])
     for j in path:
-        T_parent = frame_in_body[j.parent]
+        T_parent = out.frame_in_body[j.parent]
         if _is_movable(j, opts):
-            k += 1
-            chain_joints.append(j)
-            befores.append(compose(T_parent, (j.rotation, j.translation)))
-            body_of[j.child], frame_in_body[j.child] = k, ([list(r) for r in IDENTITY], [0.0, 0.0, 0.0])
+            out.joints.append(j)
+            out.befores.append(compose(T_parent, (j.rotation, j.translation)))
+            out.body_of[j.child], out.frame_in_body[j.child] = len(out.joints), identity
         else:
-            body_of[j.child], frame_in_body[j.child] = k, compose(T_parent, _fixed_transform(j, opts))
-    dropped = []   # (link, mass, movable joint it hangs from)
-    chain_links = list(body_of)
-    for ln in chain_links:
+            out.body_of[j.child] = len(out.joints)
+            out.frame_in_body[j.child] = compose(T_parent, _fixed_transform(j, opts))
+    on_path = {j.name for j in path}
+    for ln in list(out.body_of):     # off-chain subtrees: rigid parts lumped, the rest below a movable joint dropped
         stack = [j for j in children[ln] if j.name not in on_path]
         while stack:
             j = stack.pop(0)
             if _is_movable(j, opts):
                 sub = [j.child]
-                i = 0
-                while i < len(sub):
-                    sub += [c.child for c in children[sub[i]]]
-                    i += 1
-                dropped += [(l, uf.links[l].mass if uf.links[l] else 0.0, j.name) for l in sub
-                            if body_of[j.parent] > 0]
+                for link in sub:          # grows while read: breadth-first over the subtree
+                    sub += [c.child for c in children[link]]
+                if out.body_of[j.parent] > 0:
+                    out.dropped += [(l, uf.links[l].mass if uf.links[l] else 0.0, j.name) for l in sub]
                 continue
-            body_of[j.child] = body_of[j.parent]
-            frame_in_body[j.child] = compose(frame_in_body[j.parent], _fixed_transform(j, opts))
-            stack[:0] = [c for c in children[j.child]]
+            out.body_of[j.child] = out.body_of[j.parent]
+            out.frame_in_body[j.child] = compose(out.frame_in_body[j.parent], _fixed_transform(j, opts))
+            stack[:0] = children[j.child]
+    return out
 
-    for what, ln in [("links", l) for l in opts.overrides] + ([("payload.link", opts.payload[0])]
-                                                               if opts.payload else []):
+
+def _check_targets(uf: UrdfFile, bodies: _Bodies, opts: Options) -> None:
+    """Overrides and the payload must name links the chain carries."""
+    targets = [("links", l) for l in opts.overrides] + ([("payload.link", opts.payload[0])] if opts.payload else [])
+    for what, ln in targets:
         if ln not in uf.links:
-            raise InputError(f"names link '{ln}', which is not a <link> of {src}", file=opts.file, field=what)
-        if body_of.get(ln, 0) == 0:
-            why = "fixed to the base (part of the world)" if ln in body_of else "not carried by the chain"
+            raise InputError(f"names link '{ln}', which is not a <link> of {uf.source}", file=opts.file, field=what)
+        if bodies.body_of.get(ln, 0) == 0:
+            why = "fixed to the base (part of the world)" if ln in bodies.body_of else "not carried by the chain"
             raise InputError(f"link '{ln}' is {why}: its mass changes nothing", file=opts.file,
                              field=f"links.{ln}" if what == "links" else what)
+    movable = [j.name for j in bodies.joints]
+    for fld, table in (("motor_inertia", opts.motor_inertia),
+                       ("friction", opts.friction if isinstance(opts.friction, dict) else {})):
+        for jn in table:
+            if jn not in movable:
+                raise InputError(f"names joint '{jn}', which is not a movable joint of the chain (movable joints: "
+                                 f"{', '.join(movable)})", file=opts.file, field=f"{fld}.{jn}")
 
-    parts = {b: [] for b in range(1, k + 1)}
-    members = {b: [] for b in range(1, k + 1)}
-    has_inertial = {b: False for b in range(1, k + 1)}
-    for ln, b in body_of.items():
-        if b == 0:
-            continue
-        members[b].append(ln)
+
+def _body_link(uf: UrdfFile, bodies: _Bodies, i: int, opts: Options) -> Link:
+    """Link i (0-based) of the robot: joint i's frame and the lumped body it moves."""
+    src, j, b = uf.source, bodies.joints[i], i + 1
+    members = [ln for ln, body in bodies.body_of.items() if body == b]
+    parts = []
+    for ln in members:
         ine = _overridden(uf.links[ln], opts.overrides.get(ln))
         if ine is not None:
-            has_inertial[b] = True
-            parts[b].append(moved(ine, frame_in_body[ln]))
+            parts.append(moved(ine, bodies.frame_in_body[ln]))
         if opts.payload and opts.payload[0] == ln:
-            has_inertial[b] = True
-            parts[b].append(moved(opts.payload[1], frame_in_body[ln]))
+            parts.append(moved(opts.payload[1], bodies.frame_in_body[ln]))
+    if not parts:
+        raise InputError(f"link '{j.child}' (moved by joint '{j.name}') has no <inertial>, nor any link fixed to it: "
+                         "the URDF looks kinematics-only (visual and collision shapes only); give the mass data in a "
+                         f"wrapper ([links.{j.child}] mass, com, inertia)", file=src, where=f"link '{j.child}'",
+                         field="inertial")
+    body = lump(parts)
+    check_inertia(body.inertia, file=src, where=f"link '{j.child}'", name="inertial inertia (lumped)")
+    R, p = bodies.befores[i]
+    frame = JointFrame(tuple(float(x) for x in p), tuple(tuple(snap(float(x), SNAP_TOL) for x in row) for row in R),
+                       _unit_axis(j.axis, source=src, where=f"joint '{j.name}'"), j.name, tuple(members),
+                       j.limit.get("lower"), j.limit.get("upper"), j.limit.get("effort"), j.limit.get("velocity"))
+    viscous, coulomb, smoothing = _friction_of(j, opts, src)
+    return Link("prismatic" if j.type == "prismatic" else "revolute", 0.0, 0.0, 0.0, 0.0, body.mass,
+                tuple(body.com), tuple(body.inertia), viscous, coulomb, smoothing,
+                opts.motor_inertia.get(j.name, 0.0), frame)
 
-    links = []
-    for i, j in enumerate(chain_joints):
-        b = i + 1
-        where = f"joint '{j.name}'"
-        if not has_inertial[b]:
-            raise InputError(f"link '{j.child}' (moved by joint '{j.name}') has no <inertial>, nor any link fixed to "
-                             "it: the URDF looks kinematics-only (visual and collision shapes only); give the mass "
-                             f"data in a wrapper ([links.{j.child}] mass, com, inertia)", file=src,
-                             where=f"link '{j.child}'", field="inertial")
-        body = lump(parts[b])
-        check_inertia(body.inertia, file=src, where=f"link '{j.child}'", name="inertial inertia (lumped)")
-        axis = _unit_axis(j.axis, source=src, where=where)
-        viscous, coulomb, smoothing = _friction_of(j, opts, src)
-        R, p = befores[i]
-        R = tuple(tuple(snap(float(x), SNAP_TOL) for x in row) for row in R)
-        frame = JointFrame(tuple(float(x) for x in p), R, axis, j.name, tuple(members[b]),
-                           j.limit.get("lower"), j.limit.get("upper"), j.limit.get("effort"), j.limit.get("velocity"))
-        links.append(Link("prismatic" if j.type == "prismatic" else "revolute", 0.0, 0.0, 0.0, 0.0, body.mass,
-                          tuple(body.com), tuple(body.inertia), viscous, coulomb, smoothing,
-                          opts.motor_inertia.get(j.name, 0.0), frame))
-    for jn in list(opts.motor_inertia) + (list(opts.friction) if isinstance(opts.friction, dict) else []):
-        if jn not in {j.name for j in chain_joints}:
-            fld = "motor_inertia" if jn in opts.motor_inertia else "friction"
-            raise InputError(f"names joint '{jn}', which is not a movable joint of the chain (movable joints: "
-                             f"{', '.join(j.name for j in chain_joints)})", file=opts.file, field=f"{fld}.{jn}")
 
+def _dropped_warnings(dropped) -> list[str]:
+    by_joint: dict = {}
+    for link, mass, jn in dropped:
+        by_joint.setdefault(jn, []).append(f"{link} ({mass:g} kg)")
+    return [f"joint '{jn}' is movable and off the base–tip chain: links {', '.join(ls)} hanging from it are dropped "
+            "(lock it to keep their mass)" for jn, ls in by_joint.items()]
+
+
+def urdf_robot(uf: UrdfFile, opts: Options, *, source: str, strict: bool = False) -> Robot:
+    """The serial chain of ``uf`` from base to tip as a validated :class:`Robot` (convention ``urdf``)."""
+    parent, children, root = _tree(uf)
+    path = _chain(uf, parent, children, root, opts)
+    bodies = _bodies(uf, children, path, opts.base if opts.base is not None else root, opts)
+    _check_targets(uf, bodies, opts)
+    links = tuple(_body_link(uf, bodies, i, opts) for i in range(len(bodies.joints)))
     name = opts.name if opts.name is not None else uf.name
     if not valid_name(name):
         raise InputError(f"the robot name {name!r} (<robot name>) is not a name of {NAME_RULE}: wrap the URDF in a "
-                         "robot TOML (urdf = \"...\") with name = \"...\"", file=src, field="robot name")
-    warnings = []
-    if dropped:
-        by_joint: dict = {}
-        for l, m, jn in dropped:
-            by_joint.setdefault(jn, []).append(f"{l} ({m:g} kg)")
-        for jn, ls in by_joint.items():
-            warnings.append(f"joint '{jn}' is movable and off the base–tip chain: links {', '.join(ls)} hanging from it "
-                            "are dropped (lock it to keep their mass)")
-    robot = Robot(name, "urdf", tuple(opts.gravity), tuple(links), source=source, urdf=src)
-    return assemble_robot(robot, strict=strict, warnings=tuple(warnings))
+                         "robot TOML (urdf = \"...\") with name = \"...\"", file=uf.source, field="robot name")
+    robot = Robot(name, "urdf", tuple(opts.gravity), links, source=source, urdf=uf.source)
+    return assemble_robot(robot, strict=strict, warnings=tuple(_dropped_warnings(bodies.dropped)))
 
 
 def _overridden(ine: Inertial | None, ov: dict | None) -> Inertial | None:
