@@ -12,10 +12,10 @@ last input, named with a ``_p`` suffix (layout: :mod:`armgen.derive.lagrange`).
 
 D and C are the Euler–Lagrange matrices (:mod:`armgen.derive.lagrange`). ``idyn`` and the C dq + G in ``fdyn``
 come from the recursive Newton–Euler pass (:mod:`armgen.derive.rnea`, the same joint model) for URDF robots, where
-it is 5–15× smaller than forming C(q, dq) dq (Panda: 943 instead of 13,838 instructions for C dq + G + F); DH
-robots keep C dq + G from the Lagrangian matrices, so that their generated code (``generated/paper``) stays as it
-is — RNEA would be smaller there too (paper arm 59 instead of 80, PUMA 560 541 instead of 3,881): :func:`uses_rnea`
-is the one switch.
+it is 3–10× smaller than forming C(q, dq) dq (C dq + G + F: UR5 440 instead of 1,416 instructions, Panda 943
+instead of 9,773); DH robots keep C dq + G from the Lagrangian matrices, so that their generated code
+(``generated/paper``) stays as it is — the pass would be smaller there too (paper arm 59 instead of 80, PUMA 560 541
+instead of 2,987): :func:`uses_rnea` is the one switch.
 """
 
 from __future__ import annotations

@@ -188,6 +188,10 @@ class JointModel:
     after_translation: tuple = ZERO
     has_after: bool = False   # the link frame is A from the moved joint frame (standard DH rows), else that frame
 
+    def link_axis(self) -> list:
+        """The joint's unit axis in the link frame, Eᵀ u (numbers: M leaves u alone)."""
+        return matvec(transpose(self.after_rotation), self.axis)
+
     def coordinate_axis(self) -> tuple[int, float] | None:
         """(k, ±1) when the axis is ±e_k exactly, else None."""
         for k in range(3):
@@ -256,6 +260,7 @@ class ChainKinematics:
     axes: list       # axis of joint j+1 in the base frame
     origins: list    # a point on the axis of joint j+1 in the base frame
     origin_frames: list | None = None  # origin of frame i+1 in the base frame
+    local_R: list | None = None        # rotation of frame i+1 in frame i (depends on q_{i+1} only)
 
 
 def chain_kinematics(robot: Robot, q: Sequence[Any], sin: Callable, cos: Callable,
@@ -273,9 +278,10 @@ def chain_kinematics(robot: Robot, q: Sequence[Any], sin: Callable, cos: Callabl
     keep = intern if intern is not None else (lambda x: x)
     R = [[1, 0, 0], [0, 1, 0], [0, 0, 1]]
     o = [0, 0, 0]
-    out = ChainKinematics([], [], [], [], [])
+    out = ChainKinematics([], [], [], [], [], [])
     for i, jm in enumerate(joint_models(robot, lengths)):
         Rl, pl = local_transform(jm, q[i], sin, cos)
+        out.local_R.append(Rl)
         o_new = [add([o[k], add(mul(R[k][m], pl[m]) for m in range(3))]) for k in range(3)]
         R_new = matmul(R, Rl)
         axis_k = jm.coordinate_axis()

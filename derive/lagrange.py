@@ -2,7 +2,10 @@
 
 The plant is D(q) ddq + C(q, dq) dq + G(q) + F(dq) = τ (SPEC §4) with
 
-- D = Σ_i (m_i Jv_iᵀ Jv_i + Jω_iᵀ R_i I_i R_iᵀ Jω_i) + diag(motor inertia),
+- D = Σ_i (m_i Jv_iᵀ Jv_i + Jω_iᵀ R_i I_i R_iᵀ Jω_i) + diag(motor inertia), the rotational term as Jl_iᵀ I_i Jl_i
+  with Jl_i = R_iᵀ Jω_i the angular velocity Jacobian in link i's frame, carried link to link (column j of Jl_i is
+  link i−1's column turned by link i's local rotation, a function of q_i alone; column i is the joint's constant
+  axis): cheaper than R_iᵀ z_j from base-frame quantities (Panda D 1,939 → 1,624, C 13,486 → 9,421 instructions),
 - C from the Christoffel symbols of D, C_kj = Σ_i ½(∂D_kj/∂q_i + ∂D_ki/∂q_j − ∂D_ij/∂q_k) dq_i,
   so that Ḋ − 2C is skew-symmetric,
 - G = ∂V/∂q = −Σ_i m_i Jv_iᵀ g, V the potential energy, g the base-frame gravity vector,
@@ -31,9 +34,10 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from .kinematics import chain_kinematics, link_jacobians
+from .kinematics import chain_kinematics, joint_models, link_jacobians, matvec, transpose
 from .robot import Robot
 
+INERTIA_FIELDS = ("inertia.ixx", "inertia.iyy", "inertia.izz", "inertia.ixy", "inertia.ixz", "inertia.iyz")
 PARAM_FIELDS = ("a", "d", "mass", "com.x", "com.y", "com.z", "inertia.ixx", "inertia.iyy", "inertia.izz",
                 "inertia.ixy", "inertia.ixz", "inertia.iyz", "motor_inertia", "viscous", "coulomb", "smoothing")
 
@@ -241,9 +245,18 @@ def derive(robot: Robot) -> SymbolicDynamics:
     kin = chain_kinematics(robot, qd, _dsin, _dcos, lengths=lengths, coms=coms,
                            intern=lambda x: _named(tape, x))
     terms = [[[] for _ in range(n)] for _ in range(n)]  # terms[a][b], a <= b, of D_ab
+    rotating = [any(f[k] != 0 for k in INERTIA_FIELDS) for f in fields]
+    joints = joint_models(robot)
+    Jl_cols = []  # link i's angular velocity Jacobian in its own frame, by columns, carried link to link
     for i in range(n):
         f = fields[i]
-        Jv, Jw = link_jacobians(robot, kin, i)
+        Jv, _ = link_jacobians(robot, kin, i)
+        if any(rotating[i:]):
+            # column j < i is link i−1's turned into frame i (the local rotation depends on q_i alone); column i is
+            # the joint's axis in the link frame, a constant (zero for a prismatic joint)
+            Rt = transpose(kin.local_R[i])
+            own = joints[i].link_axis() if robot.links[i].joint == "revolute" else [0, 0, 0]
+            Jl_cols = [[_named(tape, x) for x in matvec(Rt, col)] for col in Jl_cols] + [own]
         cols = i + 1  # columns beyond link i are zero
         if f["mass"] != 0:
             Jv = [[_named(tape, Jv[r][j]) for j in range(cols)] for r in range(3)]
@@ -254,10 +267,7 @@ def derive(robot: Robot) -> SymbolicDynamics:
              [f["inertia.ixy"], f["inertia.iyy"], f["inertia.iyz"]],
              [f["inertia.ixz"], f["inertia.iyz"], f["inertia.izz"]]]
         if any(x != 0 for row in I for x in row):
-            R = kin.R[i]
-            # angular velocity Jacobian in the link frame, and the inertia tensor times it
-            Jl = [[_named(tape, _dsum(R[s][r] * Jw[s][j] for s in range(3))) for j in range(cols)]
-                  for r in range(3)]
+            Jl = [[Jl_cols[j][r] for j in range(cols)] for r in range(3)]
             IJ = [[_named(tape, _dsum(I[r][s] * Jl[s][j] for s in range(3))) for j in range(cols)]
                   for r in range(3)]
             for a in range(cols):

@@ -56,7 +56,7 @@ def rnea(robot: Robot, q: Sequence, dq: Sequence, ddq: Sequence, fields: Sequenc
         f = fields[i]
         Rl, pl = local_transform(jm, q[i], ca.sin, ca.cos)
         Rt = transpose(Rl)
-        z = matvec(transpose(jm.after_rotation), jm.axis)          # joint axis in the link frame (numbers)
+        z = jm.link_axis()                                         # joint axis in the link frame (numbers)
         r = matvec(transpose(jm.after_rotation), jm.after_translation)   # link origin from the axis point
         wp, dwp = matvec(Rt, w), matvec(Rt, dw)
         if jm.kind == "revolute":
