@@ -112,11 +112,6 @@ def is_identity(R) -> bool:
     return all(float(R[i][j]) == (1.0 if i == j else 0.0) for i in range(3) for j in range(3))
 
 
-def is_zero(v) -> bool:
-    """Whether a translation is exactly zero (entries that are expressions are not)."""
-    return all(_const(x) == 0.0 for x in v)
-
-
 # --- numeric rotations (plain floats, deterministic) ---------------------------------------------------------------
 
 def cos_sin(angle: float, tol: float = 1e-12) -> tuple[float, float]:
@@ -174,10 +169,10 @@ def numeric_axis_motion(kind: str, u: Sequence[float], value: float) -> tuple[Ma
 
 @dataclass(frozen=True)
 class JointModel:
-    """One joint: fixed transform B (``rotation``, ``translation``), motion about/along the unit ``axis``, fixed
-    transform A to the link frame (``after_rotation``, ``after_translation``); a revolute joint turns by q + ``offset``.
-    Rotations, the axis and the offset are numbers;
-    translations may hold symbols (the DH lengths a, d of the derivation)."""
+    """One joint, T(q) = B · M(q + offset) · E: fixed transform B (``rotation``, ``translation``), motion about/along
+    the unit ``axis``, fixed transform E to the link frame (``after_rotation``, ``after_translation``; standard DH rows
+    only, ``has_after``). Rotations, the axis and the offset are numbers; translations may hold symbols (the DH
+    lengths a, d of the derivation)."""
 
     kind: str
     rotation: tuple = IDENTITY
@@ -186,7 +181,7 @@ class JointModel:
     offset: float = 0.0       # added to a revolute joint's variable (rad): M(q + offset); DH's θ
     after_rotation: tuple = IDENTITY
     after_translation: tuple = ZERO
-    has_after: bool = False   # the link frame is A from the moved joint frame (standard DH rows), else that frame
+    has_after: bool = False   # the link frame is E from the moved joint frame (standard DH rows), else that frame
 
     def link_axis(self) -> list:
         """The joint's unit axis in the link frame, Eᵀ u (numbers: M leaves u alone)."""
@@ -232,7 +227,7 @@ def joint_models(robot: Robot, lengths: Sequence[tuple[Any, Any]] | None = None)
 
 
 def local_transform(jm: JointModel, q_i, sin: Callable, cos: Callable) -> tuple[Mat, Vec]:
-    """(R, p) of the link frame in the parent frame, B · M(q_i) · A, multiplied out."""
+    """(R, p) of the link frame in the parent frame, B · M(q_i + offset) · E, multiplied out."""
     if jm.kind == "revolute":
         c, s = cos(q_i), sin(q_i)
         if jm.offset != 0.0:
