@@ -8,7 +8,7 @@ import tomllib
 from pathlib import Path
 
 from armgen.derive.errors import InputError
-from armgen.derive.robot import load_robot
+from armgen.derive.robot import is_urdf_path, load_robot
 
 
 def add_parser(sub):
@@ -18,8 +18,8 @@ def add_parser(sub):
                                    "warnings, or one clear error naming the file, link and field. Given a folder "
                                    "written by armgen generate or armgen export, check every file against its "
                                    "manifest.json (exit 2 naming the first file that differs).")
-    p.add_argument("file", help="robot or study TOML file (or the name of a shipped robot/study), or a generated "
-                                "or exported folder")
+    p.add_argument("file", help="robot or study TOML file, a URDF file (.urdf), or the name of a shipped robot/study, "
+                                "or a generated or exported folder")
     p.add_argument("--strict", action="store_true",
                    help="treat doubts about physical plausibility (warnings) as errors")
     return p
@@ -27,6 +27,8 @@ def add_parser(sub):
 
 def _is_study(path: str) -> bool:
     p = Path(path)
+    if is_urdf_path(p):
+        return False
     try:
         return p.is_file() and "plant" in tomllib.loads(p.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, OSError, UnicodeDecodeError, ValueError, RecursionError):
@@ -35,10 +37,16 @@ def _is_study(path: str) -> bool:
 
 def describe_robot(robot) -> str:
     """A human-readable summary of a robot: joints, masses, friction, warnings."""
-    lines = [f"robot {robot.name} ({robot.source}): {robot.n} joints, {robot.convention} DH, "
-             f"gravity {list(robot.gravity)} m/s^2"]
+    kind = f"URDF {robot.urdf}" if robot.is_urdf else f"{robot.convention} DH"
+    lines = [f"robot {robot.name} ({robot.source}): {robot.n} joints, {kind}, gravity {list(robot.gravity)} m/s^2"]
     for i, l in enumerate(robot.links, 1):
         fr = f", friction {l.viscous:g} dq + {l.coulomb:g} tanh(dq/{l.smoothing:g})" if l.viscous or l.coulomb else ""
+        if l.frame is not None:
+            f = l.frame
+            lumped = f" (+ {', '.join(f.links[1:])} lumped)" if len(f.links) > 1 else ""
+            lines.append(f"  link {i}: joint {f.name}, {l.joint} about {list(f.axis)}, moves {f.links[0]}{lumped}, "
+                         f"mass={l.mass:g} kg{fr}")
+            continue
         lines.append(f"  link {i}: {l.joint}, a={l.a:g} m, alpha={l.alpha:g} rad, d={l.d:g} m, "
                      f"theta={l.theta:g} rad, mass={l.mass:g} kg{fr}")
     lines += [f"  warning: {w}" for w in robot.warnings]

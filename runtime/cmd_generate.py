@@ -35,7 +35,8 @@ def add_parser(sub):
                     "atomic; armgen writes only its own files into the folder and leaves every other file there.",
         epilog="Examples: armgen generate two_link_paper && make -C generated/two_link_paper;  "
                "armgen generate --study paper --out generated/paper")
-    p.add_argument("robot", nargs="?", help="robot TOML file (or the name of a shipped robot, e.g. two_link_paper)")
+    p.add_argument("robot", nargs="?", help="robot TOML file, URDF file (.urdf), or the name of a shipped robot "
+                                            "(e.g. two_link_paper)")
     p.add_argument("--study", metavar="STUDY", default=None,
                    help="generate a study's closed loops instead (a study TOML file or a shipped study's name, "
                         "e.g. paper)")

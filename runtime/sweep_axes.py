@@ -17,6 +17,7 @@ DESIGN_AXES = ("Q", "Q_scale", "R", "epsilon", "epsilon_tanh", "lambda", "L", "K
 MAX_POINTS = 100_000
 PLANT_FIELDS = {"mass": ("mass",), "length": ("a",), "a": ("a",), "viscous": ("viscous",),
                 "coulomb": ("coulomb",), "friction": ("viscous", "coulomb")}
+LENGTH_FIELDS = ("length", "a")   # plant axes that scale DH lengths (none on a URDF plant)
 
 
 @dataclass(frozen=True)
