@@ -236,7 +236,7 @@ def test_a_study_names_urdf_robots_and_a_sweep_cannot_scale_their_lengths(tmp_pa
     with pytest.raises(InputError) as exc:
         load_sweep(write(tmp_path, "sweep.toml", sweep))
     assert ("axis 'plant.length' scales DH lengths, but the plant arm2_plant is a URDF robot" in str(exc.value)
-            and "field 'grid'" in str(exc.value))
+            and "field 'grid[0].name'" in str(exc.value))
     ok = load_sweep(write(tmp_path, "sweep2.toml", 'study = "study.toml"\n'
                                                    'grid = [{ name = "plant.mass", values = [0.9, 1.1] }]\n'))
     assert len(ok.points) == 2
