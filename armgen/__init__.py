@@ -15,6 +15,8 @@ Everything the command line does is here (the CLI is a thin layer over these fun
 - :func:`load_study` → :class:`Study`: ``study.simulate(scheme)`` → :class:`Simulation` (NumPy arrays, metrics,
   ``to_pandas()``, ``plot()``); ``study.replace({...})`` for a what-if without a TOML file.
 - :func:`table1` → :class:`Table1`: every scheme, the paper's values and the reductions, ``to_json()``, ``to_pandas()``.
+- :func:`generate` (C of a robot's dynamics or a study's closed loops), :func:`check` (a robot, study or generated
+  folder), :func:`sweep` → :class:`SweepReport` (a design or Monte Carlo sweep on Dask).
 
 Conventions (SPEC §3): q, dq, ddq joint positions (rad), velocities (rad/s), accelerations (rad/s²); q_d, dq_d,
 ddq_d the desired trajectory; e = q_d − q; x = [e; de]; torques in N m; time in s. Bad input raises
@@ -38,6 +40,8 @@ __all__ = [
     "load_robot", "load_study", "Robot", "Study",
     # running
     "Simulation", "Metrics", "table1", "Table1",
+    # generating, checking, sweeping
+    "generate", "check", "sweep", "SweepReport",
     # names
     "SCHEMES", "CONTROLLERS",
     # errors
@@ -50,6 +54,8 @@ _LAZY = {
     "load_study": "armgen.runtime.study_model", "Study": "armgen.runtime.study_model",
     "Simulation": "armgen.runtime.simulation", "Metrics": "armgen.runtime.metrics",
     "table1": "armgen.runtime.table1", "Table1": "armgen.runtime.table1",
+    "generate": "armgen.runtime.generation", "check": "armgen.runtime.checking",
+    "sweep": "armgen.runtime.sweeping", "SweepReport": "armgen.runtime.sweeping",
     "SCHEMES": "armgen.derive.study", "CONTROLLERS": "armgen.derive.controllers",
 }
 
@@ -74,4 +80,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
     from armgen.runtime.robot_model import Robot, load_robot
     from armgen.runtime.simulation import Simulation
     from armgen.runtime.study_model import Study, load_study
+    from armgen.runtime.checking import check
+    from armgen.runtime.generation import generate
+    from armgen.runtime.sweeping import SweepReport, sweep
     from armgen.runtime.table1 import Table1, table1

@@ -139,6 +139,17 @@ class GeneratedFolder:
         """The C files to compile into the folder's shared library."""
         return [self.path / f for f in self.manifest["library"]["sources"]]
 
+    def summary(self) -> str:
+        """What was written: the folder, its files, bytes of C, functions (what ``armgen generate`` prints)."""
+        lines = [f"generated {self.path}/ ({len(self.files) + 1} files, {c_size(self.path)} bytes of C, "
+                 f"{len(self.manifest['functions'])} functions):"]
+        lines += [f"  {rel}" for rel in sorted(list(self.files) + [MANIFEST])]
+        if self.overwritten:
+            lines.append(f"overwrote your files (--force): {', '.join(self.overwritten)}")
+        if self.removed:
+            lines.append(f"removed armgen's files of the previous set (unchanged since): {', '.join(self.removed)}")
+        return "\n".join(lines)
+
 
 @dataclass
 class RenderedFolder:

@@ -354,3 +354,21 @@ def _check_nonsingular(robot: Robot, samples: int = 8) -> None:
                 f"the chain's mass matrix is singular (smallest eigenvalue {eig[0]:.3g}); joints "
                 f"{', '.join(map(str, joints))} move the chain the same way (redundant axes)",
                 file=robot.source, where=robot.label(joints[-1] - 1), field="axis" if robot.is_urdf else "dh")
+
+
+def describe_robot(robot) -> str:
+    """A human-readable summary of a robot: joints, masses, friction, warnings."""
+    kind = f"URDF {robot.urdf}" if robot.is_urdf else f"{robot.convention} DH"
+    lines = [f"robot {robot.name} ({robot.source}): {robot.n} joints, {kind}, gravity {list(robot.gravity)} m/s^2"]
+    for i, l in enumerate(robot.links, 1):
+        fr = f", friction {l.viscous:g} dq + {l.coulomb:g} tanh(dq/{l.smoothing:g})" if l.viscous or l.coulomb else ""
+        if l.frame is not None:
+            f = l.frame
+            lumped = f" (+ {', '.join(f.links[1:])} lumped)" if len(f.links) > 1 else ""
+            lines.append(f"  link {i}: joint {f.name}, {l.joint} about {list(f.axis)}, moves {f.links[0]}{lumped}, "
+                         f"mass={l.mass:g} kg{fr}")
+            continue
+        lines.append(f"  link {i}: {l.joint}, a={l.a:g} m, alpha={l.alpha:g} rad, d={l.d:g} m, "
+                     f"theta={l.theta:g} rad, mass={l.mass:g} kg{fr}")
+    lines += [f"  warning: {w}" for w in robot.warnings]
+    return "\n".join(lines)

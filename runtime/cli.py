@@ -28,6 +28,20 @@ COMMANDS = {
 }
 
 
+# the Python API's argument names, as the command line spells them (an API InputError names the argument)
+_OPTIONS = {"horizon": "--horizon", "out": "--out", "json": "--json", "jobs": "--jobs", "scheme": "--scheme",
+            "study": "--study", "timeout": "--timeout", "workers": "--workers", "scheduler": "--scheduler",
+            "controller": "--controller", "precision": "--precision", "sample_time": "--sample-time",
+            "verify_horizon": "--verify-horizon", "robot": "ROBOT", "name_or_path": "FILE"}
+
+
+def _as_option(exc: InputError) -> InputError:
+    """``exc`` naming the command-line option where it names an API argument (``horizon`` → ``--horizon``)."""
+    if exc.field in _OPTIONS and exc.file is None:
+        return InputError(exc.reason, file=exc.file, where=exc.where, field=_OPTIONS[exc.field])
+    return exc
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``armgen`` with every subcommand."""
     parser = argparse.ArgumentParser(
@@ -86,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
             args = build_parser().parse_args(argv)
             return int(args._run(args) or 0)
     except InputError as exc:
-        print(f"armgen: error: {exc}", file=sys.stderr)
+        print(f"armgen: error: {_as_option(exc)}", file=sys.stderr)
         return 2
     except ArmgenError as exc:
         print(f"armgen: failed: {exc}", file=sys.stderr)

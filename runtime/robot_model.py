@@ -57,7 +57,7 @@ class Robot:
     def describe(self) -> str:
         """A readable summary: joints (DH rows or URDF joints), masses, friction, warnings (what ``armgen check``
         prints)."""
-        from .cmd_check import describe_robot
+        from armgen.derive.robot import describe_robot
         return describe_robot(self.spec)
 
     def __repr__(self) -> str:

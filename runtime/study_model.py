@@ -50,10 +50,11 @@ class Study:
     """
 
     def __init__(self, spec: "StudySpec", data: dict, base: Path | None, strict: bool,
-                 robots: Mapping[str, Any] | None = None):
+                 robots: Mapping[str, Any] | None = None, changes: Mapping[str, Any] | None = None):
         self.spec = spec
         self._data, self._base, self._strict = data, base, strict
         self._robots = dict(robots or {})
+        self.changes: dict[str, Any] = dict(changes or {})  # what replace() changed, relative to the file
 
     # ------------------------------------------------------------------------------------------ describing
     name = property(lambda self: self.spec.name, doc="The study's name.")
@@ -122,7 +123,8 @@ class Study:
                 if values:
                     robots[which] = robot_with_values(getattr(spec, which), values, prefix=f"{which}.")
             spec = _validate(data, self.spec.source, self._strict, self._base, robots)
-        return Study(spec, data, self._base, self._strict, robots)
+        return Study(spec, data, self._base, self._strict, robots,
+                     {**self.changes, **{str(k): _plain(v) for k, v in changes.items()}})
 
     # ------------------------------------------------------------------------------------------ running
     def simulate(self, scheme: str, horizon: float | None = None, *, compiled: bool = True,

@@ -35,5 +35,5 @@ def functions_of():
 @pytest.fixture(scope="session")
 def paper_generated(tmp_path_factory):
     """The paper's study generated once per session into a temporary folder (derive/codegen.py)."""
-    from armgen.runtime.cmd_generate import study_folder
+    from armgen.runtime.generation import study_folder
     return study_folder("paper", tmp_path_factory.mktemp("generated") / "paper")

@@ -12,6 +12,7 @@ from armgen.runtime.cli import main
 
 # the public surface: a name may be added, none may disappear
 SURFACE = {"__version__", "load_robot", "load_study", "Robot", "Study", "Simulation", "Metrics", "table1", "Table1",
+           "generate", "check", "sweep", "SweepReport",
            "SCHEMES", "CONTROLLERS", "ArmgenError", "InputError", "IntegrationError", "BuildError"}
 
 
@@ -198,3 +199,38 @@ def test_long_runs_are_drawn_decimated_keeping_every_extreme(rng):
     assert set(td) <= set(t)  # samples of the data, none invented
     short_t, short_y = decimate(t[:100], y[:100])
     assert np.array_equal(short_t, t[:100]) and np.array_equal(short_y, y[:100])
+
+
+# ------------------------------------------------------------------------------------------------ generate, check, sweep
+def test_check_loads_robots_studies_and_verifies_folders(tmp_path):
+    assert isinstance(armgen.check("two_link_paper"), armgen.Robot)
+    study = armgen.check("paper")  # a shipped study by name
+    assert isinstance(study, armgen.Study) and study.name == "paper"
+    assert "study paper" in study.describe() and "link 2" in armgen.check("two_link_paper").describe()
+    gen = armgen.generate("two_link_paper", out=tmp_path / "g")
+    assert "functions" in gen.summary() and str(tmp_path / "g") in gen.summary()
+    assert "files match manifest.json" in armgen.check(tmp_path / "g").describe()
+    (tmp_path / "g" / "two_link_paper.c").write_text("edited")
+    with pytest.raises(armgen.InputError, match="two_link_paper.c"):
+        armgen.check(tmp_path / "g")
+
+
+def test_generate_a_replaced_study_records_its_changes(tmp_path):
+    study = armgen.load_study("paper").replace({"design.L": 1e6})
+    gen = armgen.generate(study=study, out=tmp_path / "p")
+    assert gen.manifest["options"]["replaced"] == {"design.L": 1e6}
+    values = dict(zip(gen.manifest["p_layouts"]["paper_ctrl"]["names"], gen.manifest["p_layouts"]["paper_ctrl"]["values"]))
+    assert values["L[0]"] == 1e6
+
+
+@pytest.mark.parametrize("call, words", [
+    (lambda: armgen.generate(), "field 'robot'"),
+    (lambda: armgen.generate("two_link_paper", study="paper"), "field 'robot'"),
+    (lambda: armgen.check(3), "field 'name_or_path'"),
+    (lambda: armgen.sweep("paper_design", workers=0), "field 'workers'"),
+    (lambda: armgen.sweep("paper_design", timeout=float("nan")), "field 'timeout'"),
+    (lambda: armgen.sweep("paper_design", scheduler="ucx://h:1"), "field 'scheduler'"),
+])
+def test_task_functions_reject_bad_arguments_by_name(call, words):
+    with pytest.raises(armgen.InputError, match=words):
+        call()

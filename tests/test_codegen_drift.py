@@ -63,7 +63,7 @@ def test_the_computed_entries_are_exactly_eq21s_solution():
 
 
 def _generate_with_perturbed_riccati(monkeypatch, tmp_path, rel, seed):
-    from armgen.runtime.cmd_generate import study_folder
+    from armgen.runtime.generation import study_folder
     solve = controllers.solve_riccati
     rng = np.random.default_rng(seed)
 

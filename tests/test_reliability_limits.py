@@ -18,7 +18,7 @@ from armgen.derive.cemit import c_literal
 from armgen.derive.robot import shipped_robot_path
 from armgen.runtime import cli
 from armgen.runtime.cli import main
-from armgen.runtime.cmd_sweep import max_workers
+from armgen.runtime.sweeping import max_workers
 from armgen.runtime.sweep_axes import MAX_POINTS
 
 
