@@ -170,7 +170,7 @@ def measure(label: str, fns: list[ca.Function], flags: list[str], workdir: Path,
 
 
 def folder_row(flags: list[str], workdir: Path) -> dict:
-    from armgen.runtime.cmd_generate import study_folder
+    from armgen.runtime.generation import study_folder
     t0 = time.perf_counter()
     gen = study_folder("paper", workdir / "paper")
     t_gen = time.perf_counter() - t0
