@@ -37,7 +37,8 @@ from armgen.derive.export import render_export
 from armgen.derive.study import load_study
 from armgen.runtime.metrics import compute_metrics
 from armgen.runtime.plant_step import CvodesStep
-from armgen.runtime.sampled import SampledLoop, SamplingChoice
+from armgen.runtime.sampled import SampledLoop
+from armgen.runtime.sampling import SamplingChoice
 from armgen.runtime.study_run import horizon_window, run_scheme
 from _results import RESULTS, write_json
 

@@ -8,7 +8,7 @@ from armgen.derive.errors import InputError
 from armgen.derive.outfolder import check_out_folder
 from armgen.derive.study import PLANT_INTEGRATORS, PRECISIONS, SCHEMES, load_study, memory_problem
 
-from .sampled import sampling_choice
+from .sampling import sampling_choice
 from .study_run import format_ep_periods, format_table1, log, result_files, run_scheme
 
 
@@ -44,7 +44,7 @@ def add_sampling(p):
 
 
 def sampling_of(args, study, default_sample_time=None):
-    """The run's :class:`~armgen.runtime.sampled.SamplingChoice` from the options and the study."""
+    """The run's :class:`~armgen.runtime.sampling.SamplingChoice` from the options and the study."""
     return sampling_choice(study, sample_time=args.sample_time, continuous=args.continuous, precision=args.precision,
                            integrator=args.plant_integrator, default_sample_time=default_sample_time)
 

@@ -11,18 +11,24 @@ from __future__ import annotations
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
 
-from armgen.derive.closed_loop import ClosedLoop, build_closed_loop
 from armgen.derive.errors import IntegrationError
 from armgen.derive.study import Study
 
 from .metrics import Metrics, compute_metrics, ep_per_period
 from .results import write_trajectory_csv
-from .sampled import SampledLoop, SamplingChoice, run_sampled, sampled_trajectories
+from .sampling import SamplingChoice
 from .simulate import Trajectory, reached_line, simulate
+
+if TYPE_CHECKING:  # pragma: no cover
+    from armgen.derive.closed_loop import ClosedLoop
+
+    from .loop_cache import CachedLoop
+    from .sampled import SampledLoop
 
 # The paper's Table 1: (E_p joint 1, E_v joint 1, E_p joint 2, E_v joint 2)
 PAPER_TABLE1 = {
@@ -50,16 +56,26 @@ class SchemeResult:
 def loop_functions(study: Study, scheme: str, *, compiled: bool = True, quiet: bool = False,
                    sampling: SamplingChoice | None = None):
     """The loop of ``scheme`` to run. Continuous (``sampling`` None or continuous): the closed loop with the
-    right-hand side and output Functions to integrate, compiled from generated C (cached build) when
-    ``compiled``, else the in-memory MX Functions. Sampled: a :class:`armgen.runtime.sampled.SampledLoop`."""
+    right-hand side and output Functions to integrate, compiled from generated C (cached build; on a warm cache
+    found by the loop's inputs without deriving it, :mod:`armgen.runtime.loop_cache`) when ``compiled``, else
+    the in-memory MX Functions. Sampled: a :class:`armgen.runtime.sampled.SampledLoop`."""
     if sampling is not None and not sampling.continuous:
+        from .sampled import SampledLoop
         return SampledLoop(study, scheme, sampling.sample_time, precision=sampling.precision,
                            integrator=sampling.integrator, exported=sampling.exported, compiled=compiled, quiet=quiet)
+    if compiled:
+        from . import loop_cache
+        hit = loop_cache.lookup(study, scheme, verbose=not quiet)
+        if hit is not None:
+            return hit
+    from armgen.derive.closed_loop import build_closed_loop  # SymPy and CasADi graphs: only when needed
     cl = build_closed_loop(study, scheme)
     if not compiled:
         return cl, cl.cvodes_rhs, cl.out
-    from .compiled import load_closed_loop  # generated C, built once per content hash
-    fns = load_closed_loop(cl, verbose=not quiet)
+    from . import loop_cache
+    from .compiled import compile_closed_loop  # generated C, built once per content hash
+    fns, lib = compile_closed_loop(cl, verbose=not quiet)
+    loop_cache.store(study, scheme, cl, lib)
     return cl, fns["rhs"], fns["out"]
 
 
@@ -72,7 +88,7 @@ def horizon_window(study: Study, horizon: float | None) -> tuple[float, tuple[fl
 def integrate_scheme(study: Study, scheme: str, loop, *, horizon: float | None = None,
                      progress: bool = False, p: np.ndarray | None = None) -> SchemeResult:
     """Simulate ``loop`` (from :func:`loop_functions`) of ``scheme`` and compute its metrics; writes no file."""
-    if isinstance(loop, SampledLoop):
+    if not isinstance(loop, tuple):   # a SampledLoop (continuous loops are (closed loop, rhs, out))
         return integrate_sampled(study, loop, horizon=horizon, progress=progress, p=p)
     cl, rhs, out = loop
     T, window = horizon_window(study, horizon)
@@ -85,9 +101,10 @@ def integrate_scheme(study: Study, scheme: str, loop, *, horizon: float | None =
         return SchemeResult(scheme, tr, None, ep_per_period(tr, study.period), str(exc), exc.t_fail)
 
 
-def integrate_sampled(study: Study, loop: SampledLoop, *, horizon: float | None = None, progress: bool = False,
+def integrate_sampled(study: Study, loop: "SampledLoop", *, horizon: float | None = None, progress: bool = False,
                       p: np.ndarray | None = None) -> SchemeResult:
     """Run a sampled loop and compute its metrics over every controller sample (:mod:`armgen.runtime.sampled`)."""
+    from .sampled import run_sampled, sampled_trajectories
     T, window = horizon_window(study, horizon)
     run = run_sampled(loop, T, p=p, progress=progress)
     samples, grid = sampled_trajectories(loop, run, p)
@@ -121,8 +138,11 @@ def run_scheme(study: Study, scheme: str, *, horizon: float | None = None, compi
                progress: bool = False, out_dir: Path | None = None, p: np.ndarray | None = None,
                quiet: bool = False, sampling: SamplingChoice | None = None) -> SchemeResult:
     """Simulate one scheme over the study's horizon (or ``horizon`` s), continuous or sampled (``sampling``,
-    from :func:`armgen.runtime.sampled.sampling_choice`), compute metrics over the window (the last period of
+    from :func:`armgen.runtime.sampling.sampling_choice`), compute metrics over the window (the last period of
     the horizon when ``horizon`` is given), and write its CSV and figure."""
+    if out_dir is not None:
+        from .figures import prepare
+        prepare()  # matplotlib loads while CVODES integrates
     loop = loop_functions(study, scheme, compiled=compiled, quiet=quiet, sampling=sampling)
     res = integrate_scheme(study, scheme, loop, horizon=horizon, progress=progress, p=p)
     if out_dir is not None:
@@ -142,6 +162,9 @@ def run_schemes(study: Study, schemes: list[str], *, horizon: float | None = Non
     this thread (matplotlib is not thread-safe), as soon as its run ends. Returns the results in
     ``schemes`` order."""
     from concurrent.futures import ThreadPoolExecutor, as_completed
+    if out_dir is not None:
+        from .figures import prepare
+        prepare()  # matplotlib loads while the loops are built and CVODES integrates
     loops = {}
     for i, scheme in enumerate(schemes, 1):
         if not quiet:

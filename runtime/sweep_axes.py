@@ -19,6 +19,7 @@ GRID_ONLY = ("max_steps", "sample_time")   # axes without a meaningful continuou
 MAX_POINTS = 100_000
 PLANT_FIELDS = {"mass": ("mass",), "length": ("a",), "a": ("a",), "viscous": ("viscous",),
                 "coulomb": ("coulomb",), "friction": ("viscous", "coulomb")}
+LENGTH_FIELDS = ("length", "a")   # plant axes that scale DH lengths (none on a URDF plant)
 
 
 @dataclass(frozen=True)

@@ -128,7 +128,7 @@ def table1(study: "Study | str | Path" = "paper", *, horizon: float | None = Non
     """
     import os
 
-    from .sampled import sampling_choice
+    from .sampling import sampling_choice
     from .simulation import Simulation
     from .study_model import Study, load_study
     from .study_run import horizon_window, run_schemes, settings_of

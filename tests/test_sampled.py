@@ -14,7 +14,8 @@ from armgen.derive.closed_loop import parameter_layout
 from armgen.derive.export import adaptation_coefficients
 from armgen.derive.study import load_study
 from armgen.runtime.metrics import compute_metrics
-from armgen.runtime.sampled import SampledLoop, SamplingChoice, run_sampled
+from armgen.runtime.sampled import SampledLoop, run_sampled
+from armgen.runtime.sampling import SamplingChoice
 from armgen.runtime.sampled_law import casadi_law, exported_law
 from armgen.runtime.study_run import horizon_window, run_scheme
 

@@ -13,7 +13,7 @@ import pytest
 from armgen.derive.errors import InputError
 from armgen.derive.study import load_study
 from armgen.runtime.cli import main
-from armgen.runtime.sampled import sampling_choice
+from armgen.runtime.sampling import sampling_choice
 from armgen.runtime.study_run import settings_of
 
 from sweep_helpers import write_small
