@@ -12,7 +12,7 @@ cross a sample, with one signature
 
 so that a sampled loop (:mod:`armgen.runtime.sampled`) can use either:
 
-- :func:`cvodes_step` — the reference: CVODES (BDF, the study's rtol and atol, order ≤ 4 as the continuous
+- :class:`CvodesStep` — the reference: CVODES (BDF, the study's rtol and atol, order ≤ 4 as the continuous
   runs) started afresh at every sample, i.e. restarted at each torque jump; ``residual`` is 0.
 - :func:`radau_step` — the fast path: the 3-stage Radau IIA collocation method (order 5, L-stable and
   stiffly accurate: the smoothed Coulomb friction makes the plant stiff, D⁻¹∂F/∂dq ≈ 5.5e4 1/s on the paper's

@@ -38,7 +38,6 @@ from .sampled_law import exported_law
 from .study_run import SchemeResult, horizon_window, integrate_sampled
 
 
-
 @dataclass
 class Verification:
     """The outcome of :func:`verify_export`. ``status``: "verified", "failed" or "unknown" (the manifest's
