@@ -15,8 +15,9 @@ Everything the command line does is here (the CLI is a thin layer over these fun
 - :func:`load_study` → :class:`Study`: ``study.simulate(scheme)`` → :class:`Simulation` (NumPy arrays, metrics,
   ``to_pandas()``, ``plot()``); ``study.replace({...})`` for a what-if without a TOML file.
 - :func:`table1` → :class:`Table1`: every scheme, the paper's values and the reductions, ``to_json()``, ``to_pandas()``.
-- :func:`generate` (C of a robot's dynamics or a study's closed loops), :func:`check` (a robot, study or generated
-  folder), :func:`sweep` → :class:`SweepReport` (a design or Monte Carlo sweep on Dask).
+- :func:`generate` (C of a robot's dynamics or a study's closed loops), :func:`export` → :class:`ExportOutcome`
+  (C99 of one controller for a board, verified in the sampled loop first), :func:`check` (a robot, study or
+  generated folder), :func:`sweep` → :class:`SweepReport` (a design or Monte Carlo sweep on Dask).
 
 Conventions (SPEC §3): q, dq, ddq joint positions (rad), velocities (rad/s), accelerations (rad/s²); q_d, dq_d,
 ddq_d the desired trajectory; e = q_d − q; x = [e; de]; torques in N m; time in s. Bad input raises
@@ -40,10 +41,10 @@ __all__ = [
     "load_robot", "load_study", "Robot", "Study",
     # running
     "Simulation", "Metrics", "table1", "Table1",
-    # generating, checking, sweeping
-    "generate", "check", "sweep", "SweepReport",
-    # names
-    "SCHEMES", "CONTROLLERS",
+    # generating, exporting, checking, sweeping
+    "generate", "export", "ExportOutcome", "check", "sweep", "SweepReport",
+    # names and defaults
+    "SCHEMES", "CONTROLLERS", "PRECISIONS", "PLANT_INTEGRATORS", "DEFAULT_SAMPLE_TIME",
     # errors
     "ArmgenError", "InputError", "IntegrationError", "BuildError",
 ]
@@ -57,6 +58,9 @@ _LAZY = {
     "generate": "armgen.runtime.generation", "check": "armgen.runtime.checking",
     "sweep": "armgen.runtime.sweeping", "SweepReport": "armgen.runtime.sweeping",
     "SCHEMES": "armgen.derive.study", "CONTROLLERS": "armgen.derive.controllers",
+    "PRECISIONS": "armgen.derive.study", "PLANT_INTEGRATORS": "armgen.derive.study",
+    "DEFAULT_SAMPLE_TIME": "armgen.derive.export",
+    "export": "armgen.runtime.exporting", "ExportOutcome": "armgen.runtime.verify_export",
 }
 
 
@@ -80,7 +84,11 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
     from armgen.runtime.robot_model import Robot, load_robot
     from armgen.runtime.simulation import Simulation
     from armgen.runtime.study_model import Study, load_study
+    from armgen.derive.export import DEFAULT_SAMPLE_TIME
+    from armgen.derive.study import PLANT_INTEGRATORS, PRECISIONS
     from armgen.runtime.checking import check
+    from armgen.runtime.exporting import export
+    from armgen.runtime.verify_export import ExportOutcome
     from armgen.runtime.generation import generate
     from armgen.runtime.sweeping import SweepReport, sweep
     from armgen.runtime.table1 import Table1, table1

@@ -236,26 +236,27 @@ def render_export(study: Study, controller: str, precision: str = "double",
     "unknown"; the README says ``verified: true``, ``false`` or ``unknown``), ``reason`` (text or None) and
     optionally ``lines`` (a table, one string per line for the README); default :data:`UNVERIFIED`."""
     if precision not in PRECISIONS:
-        raise InputError(f"--precision must be one of {', '.join(PRECISIONS)} (got {precision!r})")
-    if not (isinstance(sample_time, (int, float)) and math.isfinite(sample_time) and sample_time > 0):
-        raise InputError(f"--sample-time must be > 0 and finite (got {sample_time!r})")
+        raise InputError(f"must be one of {', '.join(PRECISIONS)} (got {precision!r})", field="precision")
+    if isinstance(sample_time, bool) or not (isinstance(sample_time, (int, float)) and math.isfinite(sample_time)
+                                             and sample_time > 0):
+        raise InputError(f"must be a finite number of seconds > 0 (got {sample_time!r})", field="sample_time")
     if sample_time > study.period / 10:
-        raise InputError(f"--sample-time must be at most a tenth of the trajectory period "
-                         f"({study.period / 10:g} s; got {sample_time:g})")
+        raise InputError(f"must be at most a tenth of the trajectory period ({study.period / 10:g} s; got "
+                         f"{sample_time:g})", field="sample_time")
     if precision == "float" and controller != "ctc":
         _, phi = adaptation_coefficients(study.lam, sample_time)
         if phi < FLT_MIN:
             raise InputError(f"{sample_time:g} s is too short for --precision float: the compiled constant "
                              f"phi = (1 - exp(-lambda h))/lambda = {phi:g} s would not be a normal float (at least "
                              f"{FLT_MIN:.4g}; a smaller one rounds towards 0 and turns the adaptation off); use a "
-                             "longer sample time or --precision double", field="--sample-time")
+                             "longer sample time or --precision double", field="sample_time")
     try:
         return _render(study, controller, precision, sample_time, example_seconds, verification)
     except InputError:
         raise
     except ValueError as exc:  # c_literal: a constant the precision cannot represent
         raise InputError(f"a compiled constant cannot be written in {precision} ({exc}); use --precision double "
-                         "or change the study", field="--precision") from None
+                         "or change the study", field="precision") from None
 
 
 def _render(study: Study, controller: str, precision: str, sample_time: float, example_seconds: float | None,

@@ -32,7 +32,8 @@ COMMANDS = {
 _OPTIONS = {"horizon": "--horizon", "out": "--out", "json": "--json", "jobs": "--jobs", "scheme": "--scheme",
             "study": "--study", "timeout": "--timeout", "workers": "--workers", "scheduler": "--scheduler",
             "controller": "--controller", "precision": "--precision", "sample_time": "--sample-time",
-            "verify_horizon": "--verify-horizon", "robot": "ROBOT", "name_or_path": "FILE"}
+            "verify_horizon": "--verify-horizon", "plant_integrator": "--plant-integrator", "robot": "ROBOT",
+            "name_or_path": "FILE"}
 
 
 def _as_option(exc: InputError) -> InputError:
@@ -40,6 +41,41 @@ def _as_option(exc: InputError) -> InputError:
     if exc.field in _OPTIONS and exc.file is None:
         return InputError(exc.reason, file=exc.file, where=exc.where, field=_OPTIONS[exc.field])
     return exc
+
+
+def add_run_options(p) -> None:
+    """Options of the commands that run a study's schemes (simulate, table1)."""
+    p.add_argument("--study", default="paper",
+                   help="study TOML file, or the name of a shipped study (default: paper, the paper's study)")
+    p.add_argument("--horizon", type=float, metavar="SECONDS",
+                   help="simulated time in s (default: the study's, 20 periods = 40 pi s for the paper); "
+                        "the evaluation window is then the last period")
+    p.add_argument("--out", default="armgen-out", metavar="DIR",
+                   help="folder for CSV and PNG files (default: armgen-out); a run that fails writes "
+                        "<scheme>.partial.csv/.png there and never replaces a good <scheme>.csv")
+    p.add_argument("--interpreted", action="store_true",
+                   help="integrate the in-memory CasADi functions instead of the compiled generated C")
+    p.add_argument("--strict", action="store_true", help="treat robot-file warnings as errors")
+    p.add_argument("--quiet", action="store_true", help="no progress or notices on stderr (warnings still)")
+
+
+def add_sampling_options(p) -> None:
+    """The sampled-run options (each overrides the study's [sampling] table; without either, continuous)."""
+    import armgen
+    g = p.add_argument_group("sampled-data runs (default: the study's [sampling] table, else continuous)")
+    g.add_argument("--sample-time", type=float, metavar="H",
+                   help="run the exported discrete law every H seconds (zero-order hold) on the continuous plant; "
+                        "H must divide the output step dt and be at most a tenth of the trajectory period")
+    g.add_argument("--continuous", action="store_true", help="continuous-time controller, even if the study samples")
+    g.add_argument("--precision", choices=armgen.PRECISIONS,
+                   help="scalar type of the sampled controller; float runs the exported C's float build")
+    g.add_argument("--plant-integrator", choices=armgen.PLANT_INTEGRATORS,
+                   help="how the plant crosses a sample: radau (compiled fixed-step Radau IIA, default) or cvodes "
+                        "(CVODES at the study's tolerances restarted every sample, the reference)")
+
+
+#: option groups a command module asks for with ``OPTIONS = (...)``
+SHARED_OPTIONS = {"run": add_run_options, "sampling": add_sampling_options}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -54,6 +90,8 @@ def build_parser() -> argparse.ArgumentParser:
     for name, module in COMMANDS.items():
         mod = importlib.import_module(f"armgen.runtime.{module}")
         p = mod.add_parser(sub)
+        for group in getattr(mod, "OPTIONS", ()):
+            SHARED_OPTIONS[group](p)
         p.set_defaults(_run=mod.run)
     return parser
 

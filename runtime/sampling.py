@@ -40,25 +40,26 @@ def sampling_choice(study: Study, *, sample_time: float | None = None, continuou
     """Resolve a run's sampling: each setting from the command line (the arguments), else the study's
     ``[sampling]``, else continuous (``default_sample_time`` for export, 0.001 s) and double.
 
-    Raises :class:`InputError` naming ``--sample-time`` / ``--precision`` / ``--plant-integrator`` for a bad value
-    (H ≤ 0, NaN, inf, H > period/10, H not dividing the output step) or for ``--sample-time`` together with
-    ``--continuous``."""
+    Raises :class:`InputError` naming ``sample_time`` / ``precision`` / ``plant_integrator`` (the command line
+    shows ``--sample-time`` …) for a bad value (H ≤ 0, NaN, inf, H > period/10, H not dividing the output step) or
+    for a sample time together with ``continuous``."""
     if continuous and sample_time is not None:
-        raise InputError("give either --sample-time or --continuous, not both", field="--sample-time")
+        raise InputError("give either a sample time or continuous, not both", field="sample_time")
     if precision is not None and precision not in PRECISIONS:
-        raise InputError(f"must be one of {', '.join(PRECISIONS)} (got {precision!r})", field="--precision")
+        raise InputError(f"must be one of {', '.join(PRECISIONS)} (got {precision!r})", field="precision")
     if integrator is not None and integrator not in PLANT_INTEGRATORS:
         raise InputError(f"must be one of {', '.join(PLANT_INTEGRATORS)} (got {integrator!r})",
-                         field="--plant-integrator")
+                         field="plant_integrator")
     sm = study.sampling
     prec = precision or sm.precision
     if continuous:
         h = None
     elif sample_time is not None:
-        h = check_sample_time(study, sample_time, "--sample-time")
+        h = check_sample_time(study, sample_time, "sample_time")
     else:
         h = sm.sample_time if sm.sample_time is not None else default_sample_time
     if h is None and precision == "float":
-        raise InputError("float precision runs the exported C, which is sampled: give --sample-time", field="--precision")
+        raise InputError("float precision runs the exported C, which is sampled: give a sample time",
+                         field="precision")
     return SamplingChoice(h, prec if h is not None else "double", integrator or sm.integrator,
                           h is not None and prec == "float")

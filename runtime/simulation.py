@@ -32,6 +32,7 @@ class Simulation:
         complete: False when the integration failed; then ``error`` says why and ``t_fail`` when (s).
         stats: CVODES counters (steps, rhs_evals, newton_matrix_setups, error_test_failures, newton_failures).
         wall_time: wall-clock time of the integration, s.
+        files: the CSV and figure written when the run was given an output folder.
     """
 
     def __init__(self, result: "SchemeResult", window: tuple[float, float], period: float):
@@ -48,6 +49,7 @@ class Simulation:
         self.complete = result.error is None
         self.error, self.t_fail = result.error, result.t_fail
         self.stats, self.wall_time = dict(tr.stats), tr.wall_time
+        self.files: list[Path] = []  # the CSV and PNG written (``out`` of simulate/table1), partial names if failed
 
     def __repr__(self) -> str:
         state = "complete" if self.complete else f"FAILED at t = {self.t_fail:.3f} s"

@@ -129,7 +129,8 @@ class Study:
     # ------------------------------------------------------------------------------------------ running
     def simulate(self, scheme: str, horizon: float | None = None, *, compiled: bool = True,
                  progress: bool = False, sample_time: float | None = None, continuous: bool = False,
-                 precision: str | None = None, plant_integrator: str | None = None) -> "Simulation":
+                 precision: str | None = None, plant_integrator: str | None = None,
+                 out: str | Path | None = None) -> "Simulation":
         """Simulate one scheme with CVODES and compute its metrics — continuous, or sampled: the exported
         discrete law every ``sample_time`` s on the continuous plant (each sampling setting from the argument,
         else the study's ``[sampling]`` table, else continuous; :mod:`armgen.runtime.sampled`).
@@ -149,6 +150,10 @@ class Study:
             The sampling, as the command line's ``--sample-time`` (s), ``--continuous``, ``--precision``
             ("double" or "float": the exported C's float build) and ``--plant-integrator`` ("radau" or "cvodes").
             A sampled run's metrics are over every controller sample; its arrays keep the output step dt.
+        out : str or Path, optional
+            Also write ``<scheme>.csv`` and ``<scheme>.png`` into this folder (checked before anything is
+            computed; a failed run writes ``<scheme>.partial.csv``/``.png`` and never replaces a good result).
+            ``Simulation.files`` lists what was written.
 
         Returns
         -------
@@ -166,15 +171,18 @@ class Study:
 
         from .sampling import sampling_choice
         from .simulation import Simulation
-        from .study_run import horizon_window, run_scheme
+        from .study_run import horizon_window, result_files, results_folder, run_scheme
         self._check_scheme(scheme)
         sampling = sampling_choice(self.spec, sample_time=sample_time, continuous=continuous, precision=precision,
                                    integrator=plant_integrator)
         horizon = self.check_horizon(horizon)
         window = horizon_window(self.spec, horizon)[1]
+        out_dir = None if out is None else results_folder(out, [scheme])
         res = run_scheme(self.spec, scheme, horizon=horizon, compiled=compiled, progress=progress,
-                         quiet=not progress, sampling=sampling)
+                         quiet=not progress, sampling=sampling, out_dir=out_dir)
         sim = Simulation(res, window, self.period)
+        if out_dir is not None:
+            sim.files = list(result_files(scheme, out_dir, res.error is not None))
         if res.error is not None:
             what = "CVODES failed in scheme" if sampling.continuous else "scheme"   # a sampled error says what failed
             raise IntegrationError(f"{what} {scheme}: {res.error}", t_fail=res.t_fail or 0.0, partial=sim)

@@ -123,6 +123,14 @@ def result_files(scheme: str, out_dir: Path, failed: bool) -> tuple[Path, Path]:
     return Path(out_dir) / f"{stem}.csv", Path(out_dir) / f"{stem}.png"
 
 
+def results_folder(out: str | Path, schemes) -> Path:
+    """The results folder of ``schemes``, checked before anything is computed (an existing file, a read-only
+    folder, an uncreatable path or a name too long: :class:`InputError` naming ``out``)."""
+    from armgen.derive.outfolder import check_out_folder
+    names = [p.name for s in schemes for failed in (False, True) for p in result_files(s, Path("."), failed)]
+    return check_out_folder(out, option="out", names=names + ["table1.json", "table1.partial.json"])
+
+
 def write_scheme_files(res: SchemeResult, out_dir: Path) -> tuple[Path, Path]:
     """Write the run's CSV and figure atomically (:func:`result_files`: a failed run's partial trajectory
     goes to ``<scheme>.partial.csv``/``.png``); returns their paths. A sampled run's figure draws every τ_k."""

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import logging
 import math
 import os
 import signal
@@ -199,7 +200,7 @@ def read_parts(out_dir: Path, schema=None):
         try:
             t = pq.read_table(f)
         except (OSError, pa.ArrowInvalid) as exc:  # written atomically, so only foreign files land here
-            print(f"armgen: warning: ignoring unreadable part file {f}: {exc}", file=sys.stderr)
+            logging.getLogger("armgen").warning("ignoring unreadable part file %s: %s", f, exc)
             continue
         if schema is not None:
             t = t.select([c for c in schema.names if c in t.column_names])
@@ -269,7 +270,7 @@ def _client(scheduler: str | None, workers: int | None, timeout: float):
             client = Client(scheduler, timeout=timeout)
         except (OSError, TimeoutError, ValueError, TypeError, ImportError) as exc:
             raise InputError(f"cannot reach the Dask scheduler at {scheduler!r} within {timeout:g} s ({exc})",
-                             field="--scheduler") from None
+                             field="scheduler") from None
         try:
             client.wait_for_workers(1, timeout=timeout)
         except (TimeoutError, OSError) as exc:
@@ -370,8 +371,8 @@ def run_sweep(sw: Sweep, out_dir: Path, *, scheduler: str | None = None, workers
                     rows = fut.result()
                 except Exception as exc:  # noqa: BLE001 - e.g. a worker died: report, rerun retries
                     lost += 1
-                    print(f"\narmgen sweep: a batch was lost ({type(exc).__name__}: {exc}); rerun to retry it",
-                          file=sys.stderr)
+                    logging.getLogger("armgen").warning("sweep: a batch was lost (%s: %s); rerun to retry it",
+                                                        type(exc).__name__, exc)
                     continue
                 write_part(out_dir, rows, schema)
                 computed += len(rows)

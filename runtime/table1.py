@@ -41,6 +41,7 @@ class Table1:
         Ep, Ev, peak_tau, rms_tau, tv_tau: scheme → array of one value per joint (finished schemes only).
         reductions: scheme → E_p(uncompensated) / E_p(scheme) per joint (when uncompensated finished).
         paper, paper_reductions: the paper's values (two-joint studies; :data:`PAPER`, :data:`PAPER_REDUCTIONS`).
+        files: the CSVs, figures and JSON files written (``out``, ``json``).
     """
 
     def __init__(self, study: "Study", simulations: dict[str, "Simulation"], settings: dict):
@@ -55,6 +56,7 @@ class Table1:
         two = study.n == 2
         self.paper = dict(PAPER) if two else {}
         self.paper_reductions = dict(PAPER_REDUCTIONS) if two else {}
+        self.files: list[Path] = []  # what table1(out=..., json=...) wrote
 
     def __repr__(self) -> str:
         bad = f", failed: {', '.join(self.failed)}" if self.failed else ""
@@ -101,7 +103,8 @@ class Table1:
 def table1(study: "Study | str | Path" = "paper", *, horizon: float | None = None, compiled: bool = True,
            jobs: int | None = None, out: str | Path | None = None, progress: bool = False,
            strict: bool = False, sample_time: float | None = None, continuous: bool = False,
-           precision: str | None = None, plant_integrator: str | None = None) -> Table1:
+           precision: str | None = None, plant_integrator: str | None = None,
+           json: str | Path | None = None) -> Table1:
     """Run every scheme of ``study`` and return its :class:`Table1`.
 
     Parameters
@@ -115,7 +118,11 @@ def table1(study: "Study | str | Path" = "paper", *, horizon: float | None = Non
     jobs : int, optional
         Schemes integrated at a time, in threads (default: the CPU count, at most the number of schemes).
     out : str or Path, optional
-        Folder for every scheme's CSV and PNG and ``table1.json``, each written as soon as it is known.
+        Folder for every scheme's CSV and PNG and ``table1.json``, each written as soon as it is known (checked
+        before anything is computed). When a scheme fails, its files are ``<scheme>.partial.csv``/``.png`` and the
+        summary ``table1.partial.json``: a failed run never replaces a good result.
+    json : str or Path, optional
+        Also write ``table1.json``'s content to this file; ``"-"`` writes it to standard output.
     progress : bool
         Progress lines on stderr.
     strict : bool
@@ -131,7 +138,10 @@ def table1(study: "Study | str | Path" = "paper", *, horizon: float | None = Non
     from .sampling import sampling_choice
     from .simulation import Simulation
     from .study_model import Study, load_study
-    from .study_run import horizon_window, run_schemes, settings_of
+    from armgen.derive.outfolder import check_out_file
+
+    from .results import write_json
+    from .study_run import horizon_window, result_files, results_folder, run_schemes, settings_of
     if isinstance(study, (str, Path)):
         study = load_study(study, strict=strict)
     elif not isinstance(study, Study):
@@ -143,13 +153,25 @@ def table1(study: "Study | str | Path" = "paper", *, horizon: float | None = Non
     if jobs is None:
         jobs = min(os.cpu_count() or 1, len(study.schemes))
     if isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or jobs < 1:
-        raise InputError(f"must be a whole number of at least 1 (got {jobs!r})", field="jobs")
-    out_dir = None if out is None else Path(out)
+        raise InputError(f"must be at least 1, a whole number of threads (got {jobs!r})", field="jobs")
+    out_dir = None if out is None else results_folder(out, study.schemes)
+    json_path = None if json is None else check_out_file(json, option="json")
     results = run_schemes(study.spec, list(study.schemes), horizon=horizon, compiled=compiled, out_dir=out_dir,
                           quiet=not progress, jobs=int(jobs), sampling=sampling)
     T, window = horizon_window(study.spec, horizon)
     sims = {s: Simulation(r, window, study.period) for s, r in results.items()}
     table = Table1(study, sims, settings_of(study.spec, T, window, sampling))
+    if json is not None:
+        if json_path is None:  # "-": standard output
+            write_json(None, table.as_dict())
+        else:
+            table.to_json(json_path)
+            table.files.append(json_path)
     if out_dir is not None:
-        table.to_json(out_dir / "table1.json")
+        for s, r in results.items():
+            sims[s].files = list(result_files(s, out_dir, r.error is not None))
+            table.files += sims[s].files
+        summary = out_dir / ("table1.partial.json" if table.failed else "table1.json")  # never over a good one
+        table.to_json(summary)
+        table.files.append(summary)
     return table

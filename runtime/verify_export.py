@@ -71,11 +71,11 @@ def verify_export(study: Study, controller: str, files: dict[str, str], precisio
                   horizon: float | None = None, progress: bool = False, quiet: bool = True) -> Verification:
     """Run the export ``files`` (name → text; its C is what runs) of ``controller`` as a sampled loop on the
     study's plant for ``horizon`` s (default the study's), and the uncompensated loop beside it; judge it
-    (module docstring). Raises :class:`InputError` for a horizon shorter than one period (``--verify-horizon``)."""
+    (module docstring). Raises :class:`InputError` for a horizon shorter than one period (``verify_horizon``)."""
     T = study.horizon if horizon is None else float(horizon)
     if not (np.isfinite(T) and study.period <= T):
         raise InputError(f"must be a finite number of seconds, at least one period of the trajectory "
-                         f"({study.period:g} s; got {T:g})", field="--verify-horizon")
+                         f"({study.period:g} s; got {T:g})", field="verify_horizon")
     _, window = horizon_window(study, T)   # the last period: the window of the folder's ./example T
     scheme = "uncompensated" if controller == "ctc" else controller
     law = exported_law(study, scheme, precision, sample_time, files=files, quiet=quiet)
@@ -177,6 +177,32 @@ class ExportOutcome:
     result: ExportResult | None
     verification: Verification
     refused: str | None = None
+    precision: str = "double"
+    sample_time: float = DEFAULT_SAMPLE_TIME
+
+    @property
+    def status(self) -> str:
+        """"verified", "failed" (the loop diverged or broke a torque bound) or "unknown" (not checked)."""
+        return self.verification.status
+
+    def summary(self) -> str:
+        """What ``armgen export`` prints: the verification table, the folder and its files, the library's size
+        and operation count, the verification's outcome (or why nothing was written)."""
+        from armgen.derive.export import README_VERIFIED
+        v, res = self.verification, self.result
+        lines = list(v.lines)
+        if res is None:  # refused: the caller says why (``refused``)
+            return "\n".join(lines)
+        lines.append(f"wrote {res.out}/: {', '.join(res.files)}")
+        if res.overwritten:
+            lines.append(f"overwrote your files (--force): {', '.join(res.overwritten)}")
+        if res.removed:
+            lines.append(f"removed armgen's files of the previous set (unchanged since): {', '.join(res.removed)}")
+        lines.append(f"library {res.prefix}.c + {res.prefix}.h: {res.library_bytes / 1024:.1f} KB of C, "
+                     f"{res.flops['total']} floating-point operations per step ({self.precision}, "
+                     f"h = {self.sample_time:g} s)")
+        lines.append(f"verified: {README_VERIFIED[v.status]}" + (f" ({v.reason})" if v.reason else ""))
+        return "\n".join(lines)
 
 
 def export_verified(study: Study, controller: str, out: str | Path, *, precision: str, sample_time: float,
@@ -192,7 +218,7 @@ def export_verified(study: Study, controller: str, out: str | Path, *, precision
                       quiet=quiet) if verify else Verification("unknown", "skipped (--no-verify)")
     if not force and v.status != "verified" and export_status(out) == "verified":
         return ExportOutcome(None, v, f"{out} holds a verified export and this one is {v.status}: it was not "
-                                      "replaced (use --force to replace it)")
+                                      "replaced (use --force to replace it)", precision, sample_time)
     res = write_export(out, texts, info, study, controller, precision, sample_time, force=force,
                        verification=v.as_dict())
-    return ExportOutcome(res, v)
+    return ExportOutcome(res, v, None, precision, sample_time)

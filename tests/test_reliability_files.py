@@ -16,7 +16,7 @@ from sweep_helpers import SMALL_STUDY
 
 from armgen.derive import codegen, outfolder
 from armgen.derive.errors import InputError
-from armgen.runtime import cmd_simulate, cmd_table1, study_run
+from armgen.runtime import study_run
 from armgen.runtime.cli import main
 
 ROBOT = "two_link_paper"
@@ -241,8 +241,8 @@ def nothing_computed(monkeypatch):
     monkeypatch.setattr(function_sets, "robot_function_set", never)
     monkeypatch.setattr(function_sets, "study_function_set", never)
     monkeypatch.setattr(export, "render_export", never)
-    monkeypatch.setattr(cmd_simulate, "run_scheme", never)
-    monkeypatch.setattr(cmd_table1, "run_schemes", never)
+    monkeypatch.setattr(study_run, "run_scheme", never)
+    monkeypatch.setattr(study_run, "run_schemes", never)
 
 
 def bad_paths(tmp_path):

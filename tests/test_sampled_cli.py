@@ -95,7 +95,7 @@ def test_precedence_flag_then_study_then_continuous(tmp_path):
     assert sampling_choice(study, continuous=True).continuous
     plain = load_study(DATA / "sampled_convergence.toml")
     assert sampling_choice(plain).continuous and sampling_choice(plain, sample_time=1e-3).sample_time == 1e-3
-    with pytest.raises(InputError, match="--precision"):
+    with pytest.raises(InputError, match="field 'precision'"):
         sampling_choice(plain, precision="float")   # the float build is a sampled controller
 
 
@@ -175,7 +175,7 @@ def test_the_python_api_samples_like_the_command_line(tmp_path):
     assert sampled.t.shape == continuous.t.shape   # the output step is kept
     assert sampled.metrics.Ep != continuous.metrics.Ep
     assert sampled.metrics.Ep == study.simulate("uncompensated", sample_time=0.001, continuous=False).metrics.Ep
-    with pytest.raises(InputError, match="--sample-time"):
+    with pytest.raises(InputError, match="field 'sample_time'"):   # the API names its argument
         study.simulate("uncompensated", sample_time=0.003)
     with pytest.raises(armgen.IntegrationError) as err:
         armgen.load_study("paper").simulate("ffc", sample_time=0.001, horizon=float(PERIOD))
