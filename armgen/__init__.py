@@ -57,9 +57,9 @@ _LAZY = {
     "table1": "armgen.runtime.table1", "Table1": "armgen.runtime.table1",
     "generate": "armgen.runtime.generation", "check": "armgen.runtime.checking",
     "sweep": "armgen.runtime.sweeping", "SweepReport": "armgen.runtime.sweeping",
-    "SCHEMES": "armgen.derive.study", "CONTROLLERS": "armgen.derive.controllers",
+    "SCHEMES": "armgen.derive.study", "CONTROLLERS": "armgen.derive.study",
     "PRECISIONS": "armgen.derive.study", "PLANT_INTEGRATORS": "armgen.derive.study",
-    "DEFAULT_SAMPLE_TIME": "armgen.derive.export",
+    "DEFAULT_SAMPLE_TIME": "armgen.derive.study",
     "export": "armgen.runtime.exporting", "ExportOutcome": "armgen.runtime.verify_export",
 }
 
@@ -78,17 +78,14 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
-    from armgen.derive.controllers import CONTROLLERS
-    from armgen.derive.study import SCHEMES
+    from armgen.derive.study import CONTROLLERS, DEFAULT_SAMPLE_TIME, PLANT_INTEGRATORS, PRECISIONS, SCHEMES
+    from armgen.runtime.checking import check
+    from armgen.runtime.exporting import export
+    from armgen.runtime.generation import generate
     from armgen.runtime.metrics import Metrics
     from armgen.runtime.robot_model import Robot, load_robot
     from armgen.runtime.simulation import Simulation
     from armgen.runtime.study_model import Study, load_study
-    from armgen.derive.export import DEFAULT_SAMPLE_TIME
-    from armgen.derive.study import PLANT_INTEGRATORS, PRECISIONS
-    from armgen.runtime.checking import check
-    from armgen.runtime.exporting import export
-    from armgen.runtime.verify_export import ExportOutcome
-    from armgen.runtime.generation import generate
     from armgen.runtime.sweeping import SweepReport, sweep
     from armgen.runtime.table1 import Table1, table1
+    from armgen.runtime.verify_export import ExportOutcome

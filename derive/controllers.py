@@ -31,9 +31,8 @@ from .dynamics import RobotFunctions
 from .fuzzy import basis
 from .hinf import solve_riccati
 from .layout import Layout
-from .study import Study
+from .study import CONTROLLERS, Study  # noqa: F401 - CONTROLLERS: defined with the schemes
 
-CONTROLLERS = ("ctc", "fuzzy", "fbc", "ffc")
 
 
 def controller_of(scheme: str) -> str:

@@ -49,9 +49,8 @@ from .controllers import CONTROLLERS, controller_layout, controller_values, fuzz
 from .errors import InputError
 from .function_sets import study_inputs
 from .outfolder import MANIFEST, check_writable, sha256_bytes, sha256_file, write_owned
-from .study import SinusoidSum, Study
+from .study import DEFAULT_SAMPLE_TIME, SinusoidSum, Study  # noqa: F401 - DEFAULT_SAMPLE_TIME: re-exported
 
-DEFAULT_SAMPLE_TIME = 1e-3
 README_MARKER = "<!-- armgen export: generated folder, safe to overwrite with armgen export -->"
 #: the example integrates the plant with RK4 at sub-steps no longer than this (s): the smoothed
 #: Coulomb friction (80 tanh(dq/0.01)) makes the plant stiff (D⁻¹ ∂F/∂dq reaches about 5.5e4 1/s for the paper's arm; RK4 is stable for |λ h| < 2.78).

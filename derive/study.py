@@ -23,6 +23,8 @@ from .files import read_toml
 from .robot import MAX_MAGNITUDE, NAME_RULE, Robot, is_file, load_robot, resolve_robot, valid_name
 
 SCHEMES = ("nominal", "uncompensated", "fuzzy", "fbc", "ffc")
+CONTROLLERS = ("ctc", "fuzzy", "fbc", "ffc")       # the laws a scheme uses and export writes (derive/controllers.py)
+DEFAULT_SAMPLE_TIME = 1e-3                         # s: export's sample time unless a flag or [sampling] gives one
 ADAPTIVE = ("fuzzy", "fbc", "ffc")
 TOP = {"name", "description", "plant", "model", "schemes", "trajectory", "disturbance", "gains", "design",
        "fuzzy", "initial", "simulation", "sampling"}

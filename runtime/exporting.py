@@ -61,7 +61,7 @@ def export(controller: str, out: str | Path, *, study: "Study | str | Path" = "p
     None when not written), ``refused``, ``summary()``. A failed verification still writes the folder, with
     ``verified: false`` and the reason in its README.md and manifest.json.
     """
-    from armgen.derive.controllers import CONTROLLERS
+    from armgen.derive.study import CONTROLLERS
 
     from .study_model import Study, load_study
     from .verify_export import export_sampling, export_verified
