@@ -144,9 +144,10 @@ def shipped_robot_path(name: str) -> Path:
     return Path(str(resources.files("armgen.robots") / f"{name}.toml"))
 
 
-def resolve_robot(ref: str | Path, base: Path | None = None) -> Path:
+def resolve_robot(ref: str | Path, base: Path | None = None, exclude: Path | None = None) -> Path:
     """Find a robot file (TOML, or URDF by its suffix ``.urdf``): a path (absolute, or relative to ``base``/cwd) or
-    a shipped robot's name."""
+    a shipped robot's name. ``exclude`` is never the answer: a study resolving its robots passes itself, so that
+    ``studies/ur5.toml`` naming the robot ``ur5`` finds ``robots/ur5.toml``, not the study."""
     p = Path(ref)
     candidates = []
     if base is not None and not p.is_absolute():
@@ -157,10 +158,17 @@ def resolve_robot(ref: str | Path, base: Path | None = None) -> Path:
     if p.suffix not in (".toml", ".urdf") and "/" not in str(ref):
         candidates.append(shipped_robot_path(str(ref)))
     for c in candidates:
-        if is_file(c):
+        if is_file(c) and not (exclude is not None and _same_file(c, exclude)):
             return c
     raise InputError(f"robot file not found (looked for {', '.join(str(c) for c in candidates)})",
                      file=str(ref))
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        return a.samefile(b)
+    except (OSError, ValueError):
+        return False
 
 
 def is_file(path: Path) -> bool:

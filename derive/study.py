@@ -280,7 +280,7 @@ def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
         if not isinstance(data[key], str) or not data[key]:
             raise field_error(f"must be a robot file path or a shipped robot's name (got {data[key]!r})", f, key)
         try:  # a robot that is not there is the study's error; a bad robot file is the robot file's
-            path = resolve_robot(data[key], base)
+            path = resolve_robot(data[key], base, exclude=Path(source))
         except InputError as exc:
             raise field_error(f"{data[key]!r}: {exc.reason}", f, key) from None
         robots[key] = load_robot(path, strict=strict)

@@ -73,6 +73,7 @@ REFUSED = ("floating", "planar")
 WRAPPER_FIELDS = ("urdf", "name", "description", "gravity", "base", "tip", "lock", "friction", "motor_inertia",
                   "links", "payload")
 BODY_FIELDS = ("mass", "com", "inertia")
+EXTRAS = {"example-robot-data": "robots"}   # distributions of URDFs that armgen's shipped wrappers read: its extra
 
 
 # --- the file -------------------------------------------------------------------------------------------------------
@@ -613,8 +614,10 @@ def urdf_location(spec, *, file: str, base: Path) -> Path:
     try:
         dist = metadata.distribution(pkg)
     except metadata.PackageNotFoundError:
-        raise InputError(f"the distribution '{pkg}' is not installed (pip install {pkg})", file=file,
-                         field="urdf.package") from None
+        extra = (f" (armgen's [{EXTRAS[pkg]}] extra: pip install '.[{EXTRAS[pkg]}]' in armgen's checkout)"
+                 if pkg in EXTRAS else "")
+        raise InputError(f"the URDF is read from the distribution '{pkg}', which is not installed: pip install "
+                         f"{pkg}{extra}", file=file, field="urdf.package") from None
     rel = rel.strip("/")
     hits = [f for f in (dist.files or []) if str(f) == rel or str(f).endswith("/" + rel)]
     if not hits:

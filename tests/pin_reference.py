@@ -140,6 +140,10 @@ class UrdfReference:
         return pin.rnea(self.model, self.data, self.config(q), np.asarray(dq, float), np.zeros(self.model.nv)) \
             - self.G(q)
 
+    def C(self, q, dq):
+        """Pinocchio's Coriolis matrix (``computeCoriolisMatrix``: the Christoffel one, Ḋ − 2C skew-symmetric)."""
+        return pin.computeCoriolisMatrix(self.model, self.data, self.config(q), np.asarray(dq, float)).copy()
+
     def F(self, dq):
         dq = np.asarray(dq, float)
         if not self.friction:

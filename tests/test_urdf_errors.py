@@ -176,7 +176,7 @@ def test_an_unknown_joint_type_is_refused(tmp_path):
     ("[links.base]\nmass = 1.0", "field 'links.base': link 'base' is fixed to the base (part of the world)"),
     ('[payload]\nlink = "l2"\nmass = -1.0', "field 'payload.mass': must be ≥ 0"),
     ('urdf = { package = "no-such-armgen-distribution", path = "x.urdf" }',
-     "distribution 'no-such-armgen-distribution' is not installed (pip install no-such-armgen-distribution)"),
+     "distribution 'no-such-armgen-distribution', which is not installed: pip install no-such-armgen-distribution"),
     ('urdf = { package = "pytest", path = "none/such.urdf" }', "no file of the installed 'pytest'"),
 ])
 def test_wrapper_errors_name_the_field(tmp_path, wrapper, words):

@@ -31,29 +31,27 @@ def erd_file(rel_path: str):
     return dist.locate_file(hits[0])
 
 
-def wrapper(tmp_path, name, lock, robot_name=None, extra=""):
-    """A robot TOML wrapping an example-robot-data URDF by package and path (robot name ``<name>_arm``)."""
-    robot_name = robot_name or f"{name}_arm"
-    locks = ", ".join(f"{k} = {v}" for k, v in lock.items())
-    text = (f'urdf = {{ package = "example-robot-data", path = "{ARMS[name][0]}" }}\nname = "{robot_name}"\n'
-            + (f"lock = {{ {locks} }}\n" if lock else "") + extra)
-    return write(tmp_path, f"{robot_name}.toml", text)
-
-
 @pytest.fixture(scope="module")
-def arms(tmp_path_factory):
-    d = tmp_path_factory.mktemp("arms")
-    return {name: load_robot(wrapper(d, name, lock)) for name, (_, lock) in ARMS.items()}
+def arms():
+    """The shipped wrappers robots/ur5.toml and robots/panda.toml, by name (friction = "urdf": zero on the UR5,
+    viscous 0.003 on the Panda; the references below read the same <dynamics>)."""
+    return {name: load_robot(name) for name in ARMS}
 
 
-def compare(f, ref, rng, states=50, qscale=np.pi, kinds=("mass", "coriolis", "gravity", "fdyn")):
-    """Largest relative errors of D, C dq, G, fdyn against ``ref`` over ``states`` random states."""
+def reference(name):
+    """Pinocchio's model of the shipped arm ``name`` from its own URDF parser, with the file's friction."""
+    return UrdfReference(erd_file(ARMS[name][0]), ARMS[name][1], friction=True)
+
+
+def compare(f, ref, rng, states=50, qscale=np.pi, kinds=("mass", "coriolis", "coriolis_matrix", "gravity", "fdyn")):
+    """Largest relative errors of D, C dq, C, G, fdyn against ``ref`` over ``states`` random states."""
     n = ref.model.nv
     worst = dict.fromkeys(kinds, 0.0)
     for _ in range(states):
         q, dq, tau = rng.uniform(-qscale, qscale, n), rng.uniform(-2, 2, n), rng.uniform(-30, 30, n)
         got = {"mass": lambda: (f["mass"](q), ref.D(q)),
                "coriolis": lambda: (np.array(f["coriolis"](q, dq)) @ dq, ref.Cdq(q, dq)),
+               "coriolis_matrix": lambda: (f["coriolis"](q, dq), ref.C(q, dq)),
                "gravity": lambda: (f["gravity"](q), ref.G(q)),
                "fdyn": lambda: (f["fdyn"](q, dq, tau), ref.fdyn(q, dq, tau))}
         for k in kinds:
@@ -64,10 +62,9 @@ def compare(f, ref, rng, states=50, qscale=np.pi, kinds=("mass", "coriolis", "gr
 @pytest.mark.parametrize("name", sorted(ARMS))
 def test_example_robot_data_arms_match_pinocchio(name, arms, functions_of, rng):
     robot = arms[name]
-    rel_path, lock = ARMS[name]
-    assert robot.is_urdf and robot.gravity == DEFAULT_GRAVITY
+    assert robot.is_urdf and robot.gravity == DEFAULT_GRAVITY and robot.name == name
     assert robot.n == (6 if name == "ur5" else 7)
-    ref = UrdfReference(erd_file(rel_path), lock)
+    ref = reference(name)
     assert ref.model.nv == robot.n
     worst = compare(functions_of(robot), ref, rng)
     assert max(worst.values()) <= TOL, worst
@@ -79,7 +76,7 @@ def test_panda_hand_and_fingers_are_lumped_as_pinocchio_does(arms):
     link = arms["panda"].links[6]
     assert link.frame.links[:3] == ("panda_link7", "panda_link8", "panda_hand")
     assert {"panda_leftfinger", "panda_rightfinger"} <= set(link.frame.links)
-    pin_inertia = UrdfReference(erd_file(ARMS["panda"][0]), FINGERS).model.inertias[7]
+    pin_inertia = reference("panda").model.inertias[7]
     assert abs(link.mass - pin_inertia.mass) <= 1e-12
     assert np.allclose(link.com, pin_inertia.lever, rtol=0, atol=1e-14)
     assert np.allclose(link.inertia_tensor(), pin_inertia.inertia, rtol=0, atol=1e-14)
@@ -95,19 +92,17 @@ def test_compiled_arms_match_pinocchio(name, arms, functions_of, rng, tmp_path, 
     lib = compiled.load_compiled([f[k] for k in kinds], f"{name}_test", flags=["-O1"], verbose=False)
     c = {k: lib[f"{arms[name].name}_{k}"] for k in kinds}
     assert all(fn.is_a("External") for fn in c.values())
-    worst = compare(c, UrdfReference(erd_file(ARMS[name][0]), ARMS[name][1]), rng)
+    worst = compare(c, reference(name), rng)
     assert max(worst.values()) <= TOL, worst
 
 
-def test_panda_friction_from_urdf_enters_fdyn(tmp_path, functions_of, rng):
-    """friction = "urdf": viscous = <dynamics damping> (0.003 on the Panda's joints); fdyn(q, dq, τ) = aba(q, dq,
-    τ − F(dq)) with F from the dynamics Pinocchio read."""
-    robot = load_robot(wrapper(tmp_path, "panda", FINGERS, "panda_friction", 'friction = "urdf"\n'))
-    assert [l.viscous for l in robot.links] == [0.003] * 7
-    ref = UrdfReference(erd_file(ARMS["panda"][0]), FINGERS, friction=True)
+def test_panda_friction_from_urdf_enters_fdyn(arms, functions_of, rng):
+    """robots/panda.toml has friction = "urdf": viscous = <dynamics damping> (0.003 on the Panda's joints), and
+    fdyn(q, dq, τ) = aba(q, dq, τ − F(dq)) with F from the dynamics Pinocchio read (in the test above)."""
+    robot = arms["panda"]
+    assert [l.viscous for l in robot.links] == [0.003] * 7 and [l.coulomb for l in robot.links] == [0.0] * 7
+    ref = reference("panda")
     f = functions_of(robot)
-    worst = compare(f, ref, rng, states=50, kinds=("fdyn",))
-    assert worst["fdyn"] <= TOL
     q, dq = rng.uniform(-1, 1, 7), rng.uniform(-2, 2, 7)
     assert rel(f["friction"](dq), ref.F(dq)) <= 1e-14 and np.max(np.abs(ref.F(dq))) > 1e-3
 
@@ -190,7 +185,7 @@ def test_parameters_are_the_lumped_bodies_and_move_the_model_like_pinocchio(arms
     assert not [nm for nm in names if nm.endswith((".a", ".d"))]
     assert {f"link7.{k}" for k in ("mass", "com.x", "com.y", "com.z", "inertia.ixx", "inertia.ixy")} <= set(names)
     assert f.p_value[f.params.index("link7.mass")] == robot.links[6].mass
-    ref = UrdfReference(erd_file(ARMS["panda"][0]), FINGERS)
+    ref = reference("panda")
     p = f.p_value.copy()
     p[f.params.index("link7.mass")] = 3.0
     p[f.params.index("link3.inertia.ixx")] += 0.05
@@ -206,7 +201,7 @@ def test_parameters_are_the_lumped_bodies_and_move_the_model_like_pinocchio(arms
         assert rel(f["mass_p"](q, p), ref.D(q)) <= TOL
         assert rel(f["gravity_p"](q, p), ref.G(q)) <= TOL
         assert rel(np.array(f["coriolis_p"](q, dq, p)) @ dq, ref.Cdq(q, dq)) <= TOL
-        assert rel(f["idyn_p"](q, dq, np.zeros(7), p), ref.Cdq(q, dq) + ref.G(q)) <= TOL
+        assert rel(f["idyn_p"](q, dq, np.zeros(7), p), ref.Cdq(q, dq) + ref.G(q) + ref.F(dq)) <= TOL
 
 
 @pytest.mark.parametrize("ref", ["two_link_paper", "puma560", ("standard", 7, 6), ("modified", 8, 6)])
