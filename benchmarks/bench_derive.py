@@ -13,6 +13,12 @@ the PUMA 560 and, when ``example-robot-data`` is installed, its UR5 and Panda UR
   and ``sympy.count_ops`` of [mass matrix, forcing] after ``sympy.cse``;
 - a cross-check that both mass matrices agree numerically at a random configuration.
 
+For the URDF arms it also compiles the generated C of the twelve functions as ``armgen generate`` emits it (one
+``casadi.CodeGenerator``, :func:`armgen.derive.codegen.render_folder`) with armgen's build command (``cc -O2 -fPIC
+-shared``, wall time), and each function alone (``cc -O2 -c``), twice: with the C(q, dq) they have (½ ∂(C dq)/∂dq of
+the Newton–Euler pass) and, as the peer in the same run, with the SymPy Christoffel C they had before
+(``--no-compile`` skips this).
+
 Prints a table and writes ``benchmarks/results/derive.json``. Times are wall-clock seconds of one run.
 """
 
@@ -21,8 +27,11 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -34,7 +43,7 @@ from armgen.derive.robot import load_robot, robot_from_dict
 from _results import RESULTS, write_json
 
 # Issue #15's goals for the Panda (cmeel-casadi-kin-dyn's crba and rnea instruction counts, measured elsewhere)
-PANDA_GOALS = {"total_s": 5.0, "ops_D": 1.5 * 1246, "ops_idyn0": 1.5 * 1329}
+PANDA_GOALS = {"total_s": 5.0, "ops_D": 1.5 * 1246, "ops_idyn0": 1.5 * 1329, "compile_s": 5.0}
 UR5_GOALS = {"total_s": 3.0}
 ARMS = {"ur5": ("ur_description/urdf/ur5_robot.urdf", {}),
         "panda": ("panda_description/urdf/panda.urdf", {"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0})}
@@ -96,6 +105,46 @@ def measure_armgen(robot) -> dict:
             "functions": f}
 
 
+def _gcc(argv, cwd) -> float:
+    t0 = time.perf_counter()
+    subprocess.run(argv, cwd=cwd, check=True)
+    return time.perf_counter() - t0
+
+
+def measure_compile(robot, f) -> dict:
+    """gcc -O2 wall time (s) of the twelve functions' generated C, in one file as generated and one by one; the same
+    with the SymPy Christoffel C (what URDF robots had before) in place of the Newton–Euler one."""
+    from armgen.derive.codegen import render_folder
+    from armgen.derive.dynamics import to_sx
+    from armgen.runtime.compiled import compiler_command
+
+    cc = compiler_command(None)
+    ex = to_sx(derive(robot))
+    name = robot.name
+    sympy_c = {f"{name}_coriolis_p": ca.Function(f"{name}_coriolis_p", [ex.q, ex.dq, ex.p], [ex.C],
+                                                 ["q", "dq", "p"], ["C"])}
+    qs, dqs = ca.SX.sym("q", robot.n), ca.SX.sym("dq", robot.n)
+    sympy_c[f"{name}_coriolis"] = ca.Function(f"{name}_coriolis", [qs, dqs], [sympy_c[f"{name}_coriolis_p"](
+        qs, dqs, ca.DM(f.params.values))], ["q", "dq"], ["C"])
+    out = {}
+    for label, fns in (("newton_euler_C", dict(f.functions)), ("sympy_C", {**f.functions, **sympy_c})):
+        with tempfile.TemporaryDirectory(prefix="bench-derive-") as tmp:
+            files = render_folder(list(fns.values()), name=name).files
+            for fn, data in files.items():
+                Path(tmp, fn).write_bytes(data)
+            whole = _gcc([*cc, "-O2", "-fPIC", "-shared", f"{name}.c", "-o", f"lib{name}.so", "-lm"], tmp)
+            per = {}
+            for k, fn in fns.items():
+                cg = ca.CodeGenerator(f"{k}.c", {"with_header": False})
+                cg.add(fn)
+                cg.generate(tmp + os.sep)
+                per[k] = {"s": _gcc([*cc, "-O2", "-fPIC", "-c", f"{k}.c", "-o", f"{k}.o"], tmp),
+                          "kb": Path(tmp, f"{k}.c").stat().st_size / 1e3, "ops": fn.n_instructions()}
+            out[label] = {"compile_s": whole, "c_kb": len(files[f"{name}.c"]) / 1e3, "per_function": per,
+                          "ops_C": fns[f"{name}_coriolis"].n_instructions()}
+    return out
+
+
 def lagranges_method(n: int):
     """The same planar chain by sympy.physics.mechanics.LagrangesMethod: (q symbols, M, forcing, params)."""
     import sympy.physics.mechanics as me
@@ -151,6 +200,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--max-links", type=int, default=6)
     ap.add_argument("--no-reference", action="store_true", help="skip sympy.physics.mechanics.LagrangesMethod")
+    ap.add_argument("--no-compile", action="store_true", help="skip compiling the URDF arms' generated C")
     ap.add_argument("--out", default=str(RESULTS / "derive.json"))
     args = ap.parse_args(argv)
     rng = np.random.default_rng(0)
@@ -171,6 +221,9 @@ def main(argv=None) -> int:
         if n is not None and not args.no_reference:
             row["lagranges_method"] = ref = measure_reference(n, f, rng)
             row["speedup_derive_build"] = ref["derive_s"] / res["total_s"]
+        if label in ARMS and not args.no_compile:
+            row["compile"] = measure_compile(robot, f)
+            res["compile_s"] = row["compile"]["newton_euler_C"]["compile_s"]
         rows.append(row)
         print(f"done {label}", file=sys.stderr, flush=True)
 
@@ -190,10 +243,22 @@ def main(argv=None) -> int:
                      f"{r['speedup_derive_build']:>7.1f}x {lm['mass_matrix_rel_diff']:>8.1e}")
         print(line)
     for r in rows:
+        if "compile" in r:
+            ne, sc = r["compile"]["newton_euler_C"], r["compile"]["sympy_C"]
+            print(f"{r['robot']}: the twelve functions' C, gcc -O2 (one file, wall): {ne['compile_s']:.2f} s, "
+                  f"{ne['c_kb']:.0f} KB, C {ne['ops_C']} ops | with the SymPy Christoffel C (before): "
+                  f"{sc['compile_s']:.2f} s, {sc['c_kb']:.0f} KB, C {sc['ops_C']} ops | "
+                  f"{sc['compile_s'] / ne['compile_s']:.2f}x faster")
+            print("  per function, gcc -O2 -c (s): " + ", ".join(
+                f"{k[len(r['robot']) + 1:]} {v['s']:.2f}" + (f" (before {sc['per_function'][k]['s']:.2f})"
+                                                            if k.split("_")[-1] == "coriolis"
+                                                            or k.endswith("coriolis_p") else "")
+                for k, v in ne["per_function"].items()))
+    for r in rows:
         goals = {"panda": PANDA_GOALS, "ur5": UR5_GOALS}.get(r["robot"])
         if goals:
             r["goals_15"] = {k: {"goal": v, "measured": r["armgen"][k], "met": r["armgen"][k] <= v}
-                             for k, v in goals.items()}
+                             for k, v in goals.items() if k in r["armgen"]}
             print(f"{r['robot']} against issue #15's goals: " + ", ".join(
                 f"{k} {g['measured']:.4g} <= {g['goal']:.4g} {'yes' if g['met'] else 'NO'}"
                 for k, g in r["goals_15"].items()))

@@ -13,9 +13,11 @@ last input, named with a ``_p`` suffix (layout: :mod:`armgen.derive.lagrange`).
 D and C are the Euler–Lagrange matrices (:mod:`armgen.derive.lagrange`). ``idyn`` and the C dq + G in ``fdyn``
 come from the recursive Newton–Euler pass (:mod:`armgen.derive.rnea`, the same joint model) for URDF robots, where
 it is 3–10× smaller than forming C(q, dq) dq (C dq + G + F: UR5 440 instead of 1,416 instructions, Panda 943
-instead of 9,773); DH robots keep C dq + G from the Lagrangian matrices, so that their generated code
-(``generated/paper``) stays as it is — the pass would be smaller there too (paper arm 59 instead of 80, PUMA 560 541
-instead of 2,987): :func:`uses_rnea` is the one switch.
+instead of 9,773), and so does their C(q, dq): the same Christoffel matrix as ½ ∂(C dq)/∂dq of the pass
+(:func:`armgen.derive.rnea.coriolis_matrix`; Panda 4,273 instead of 9,436 instructions). DH robots keep C dq + G
+and C from the Lagrangian derivation, so that their generated code (``generated/paper``) stays as it is — the pass
+would be smaller there too (paper arm 59 instead of 80, PUMA 560 541 instead of 2,987; PUMA's C 1,668 instead of
+2,688): :func:`uses_rnea` is the one switch.
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ import casadi as ca
 import numpy as np
 
 from .lagrange import Parameters, SymbolicDynamics, derive, robot_parameters
-from .rnea import rnea
+from .rnea import coriolis_matrix, rnea
 from .robot import Robot
 from .to_casadi import SympyToCasadi
 
@@ -103,12 +105,14 @@ def _p_functions(name: str, ex: DynamicsExpressions, robot: Robot) -> list[ca.Fu
         qs, dqs, ddqs = ([v[i] for i in range(n)] for v in (q, dq, ddq))
         idyn = ca.vertcat(*rnea(robot, qs, dqs, ddqs, ex.fields)) + ex.F
         h = ca.substitute(idyn, ddq, ca.SX.zeros(n))   # the same pass at ddq = 0 (CasADi drops the zero terms)
+        C = coriolis_matrix(robot, q, dq, ex.fields)
     else:
         h = ca.mtimes(ex.C, dq) + ex.G + ex.F
         idyn = ca.mtimes(ex.D, ddq) + h
+        C = ex.C
     fs = [
         ca.Function(f"{name}_mass_p", [q, p], [ex.D], ["q", "p"], ["D"]),
-        ca.Function(f"{name}_coriolis_p", [q, dq, p], [ex.C], ["q", "dq", "p"], ["C"]),
+        ca.Function(f"{name}_coriolis_p", [q, dq, p], [C], ["q", "dq", "p"], ["C"]),
         ca.Function(f"{name}_gravity_p", [q, p], [ex.G], ["q", "p"], ["G"]),
         ca.Function(f"{name}_friction_p", [dq, p], [ex.F], ["dq", "p"], ["F"]),
         ca.Function(f"{name}_idyn_p", [q, dq, ddq, p], [idyn], ["q", "dq", "ddq", "p"], ["tau"]),

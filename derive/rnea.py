@@ -10,6 +10,13 @@ E_iᵀ u_i in the link frame, and the link frame's origin sits at r_i = E_iᵀ E
 
 It costs O(n) operations where C(q, dq) dq costs O(n³): :mod:`armgen.derive.dynamics` takes it for ``idyn`` and for
 the C dq + G of ``fdyn`` when it is the smaller (tests check that both agree).
+
+:func:`coriolis_matrix` gives the Christoffel matrix C(q, dq) itself from the same pass: the velocity terms of the
+pass are c(v) = C(q, v) v = Σ_ij Γ_kij v_i v_j with Christoffel symbols Γ_kij = Γ_kji (symmetric in i, j), so
+∂c_k/∂v_j = 2 Σ_i Γ_kij v_i = 2 C_kj, i.e. C(q, dq) = ½ ∂c/∂v at v = dq. It is the matrix of the Euler–Lagrange
+derivation (:mod:`armgen.derive.lagrange`, C_kj = Σ_i ½(∂D_kj/∂q_i + ∂D_ki/∂q_j − ∂D_ij/∂q_k) dq_i, Ḋ − 2C
+skew-symmetric), computed without the n³ partial derivatives of D: CasADi's forward AD of the O(n) pass costs
+O(n²) operations (Panda 9,436 → 4,273 instructions, equal to 5e-16).
 """
 
 from __future__ import annotations
@@ -96,3 +103,12 @@ def rnea(robot: Robot, q: Sequence, dq: Sequence, ddq: Sequence, fields: Sequenc
         tau[i] = add([t, mul(fields[i]["motor_inertia"], ddq[i])])
         f_next, n_next = fi, ni
     return tau
+
+
+def coriolis_matrix(robot: Robot, q: ca.SX, dq: ca.SX, fields: Sequence[dict]) -> ca.SX:
+    """The Christoffel matrix C(q, dq) (n x n SX, N m s/rad) as ½ ∂(C(q, v) v)/∂v at v = dq, C(q, v) v the velocity
+    terms of the Newton–Euler pass (no gravity, ddq = 0; see the module docstring). ``q``, ``dq``: SX columns."""
+    n = robot.n
+    velocity_terms = rnea(robot, [q[i] for i in range(n)], [dq[i] for i in range(n)], [0] * n, fields,
+                          gravity=(0.0, 0.0, 0.0))
+    return ca.cse(0.5 * ca.jacobian(ca.vertcat(*velocity_terms), dq))

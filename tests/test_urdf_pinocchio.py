@@ -207,11 +207,12 @@ def test_parameters_are_the_lumped_bodies_and_move_the_model_like_pinocchio(arms
 @pytest.mark.parametrize("ref", ["two_link_paper", "puma560", ("standard", 7, 6), ("modified", 8, 6)])
 def test_newton_euler_pass_equals_the_lagrangian_idyn_on_dh_robots(ref, functions_of, rng):
     """On DH rows (standard, modified; prismatic joints in the random chains) the Newton–Euler pass over the joint
-    model gives the Lagrangian idyn these robots keep."""
+    model gives the Lagrangian idyn these robots keep, and ½ ∂(C dq)/∂dq of its velocity terms their Christoffel
+    C(q, dq) of the SymPy derivation (the C that URDF robots take from the pass)."""
     import casadi as ca
 
     from armgen.derive.lagrange import link_values
-    from armgen.derive.rnea import rnea
+    from armgen.derive.rnea import coriolis_matrix, rnea
     from chains import random_chain
 
     robot = load_robot(ref) if isinstance(ref, str) else random_chain(ref[1], ref[2], ref[0])
@@ -221,8 +222,33 @@ def test_newton_euler_pass_equals_the_lagrangian_idyn_on_dh_robots(ref, function
     fields = [link_values(robot, i) for i in range(n)]
     tau = rnea(robot, [q[i] for i in range(n)], [dq[i] for i in range(n)], [ddq[i] for i in range(n)], fields)
     ne = ca.Function("ne", [q, dq, ddq], [ca.vertcat(*tau)])
+    christoffel = ca.Function("C", [q, dq], [coriolis_matrix(robot, q, dq, fields)])
     f = functions_of(robot)
     for _ in range(10):
         x, v, a = rng.uniform(-3, 3, n), rng.uniform(-2, 2, n), rng.uniform(-5, 5, n)
         lagrange = np.array(f["idyn"](x, v, a)).ravel()
         assert rel(np.array(ne(x, v, a)).ravel() + np.array(f["friction"](v)).ravel(), lagrange) <= 1e-12
+        assert rel(christoffel(x, v), f["coriolis"](x, v)) <= 1e-12
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda"])
+def test_coriolis_of_urdf_robots_is_the_christoffel_matrix_of_their_d(name, arms, functions_of, rng):
+    """A URDF robot's C(q, dq) (from the Newton–Euler pass) equals the SymPy Christoffel matrix of its D, through p
+    too, and Ḋ − 2C is skew-symmetric (Ḋ by central differences of D along dq)."""
+    import casadi as ca
+
+    from armgen.derive.dynamics import to_sx
+    from armgen.derive.lagrange import derive
+
+    robot, f = arms[name], functions_of(arms[name])
+    ex = to_sx(derive(robot))
+    sympy_c = ca.Function("C", [ex.q, ex.dq, ex.p], [ex.C])
+    p = f.p_value * rng.uniform(0.5, 1.5, f.p_value.size)
+    for _ in range(10):
+        q, dq = rng.uniform(-3, 3, robot.n), rng.uniform(-2, 2, robot.n)
+        C = np.array(f["coriolis_p"](q, dq, p))
+        assert rel(C, sympy_c(q, dq, p)) <= 1e-12
+        h = 1e-6
+        Ddot = (np.array(f["mass_p"](q + h * dq, p)) - np.array(f["mass_p"](q - h * dq, p))) / (2 * h)
+        N = Ddot - 2 * C
+        assert np.max(np.abs(N + N.T)) <= 1e-7 * np.max(np.abs(Ddot))
