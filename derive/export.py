@@ -44,7 +44,7 @@ import numpy as np
 from . import exactmath
 from .cemit import FLT_MIN, PRECISIONS, c_literal, emit_function
 from .codegen import MANIFEST_FORMAT, manifest_bytes, versions
-from .closed_loop import robot_functions
+from .closed_loop import plant_acceleration, robot_functions
 from .controllers import CONTROLLERS, controller_layout, controller_values, fuzzy_input_index
 from .errors import InputError
 from .function_sets import study_inputs
@@ -145,18 +145,13 @@ def build_parts(study: Study, controller: str) -> ExportParts:
 
 
 def _plant_function(study: Study) -> ca.Function:
-    """ddq = D⁻¹(τ − C dq − G − F(dq)) of the study's plant as SX.
-
-    Built from ``robot_functions(study.plant)``: its ``fdyn`` is an MX linear solve (CasADi's QR
-    linsol) that does not expand to SX, so the same solve is written on the SX mass, Coriolis,
-    gravity and friction functions (symbolic QR of the small D); tests check it against ``fdyn``.
-    """
+    """ddq = D⁻¹(τ − C dq − G − F(dq)) of the study's plant as SX, its parameters substituted
+    (:func:`armgen.derive.closed_loop.plant_acceleration`)."""
     rf = robot_functions(study.plant)
     n = study.n
     p = ca.DM(rf.p_value) if rf.params.names else ca.DM(0, 1)
     q, dq, tau = ca.SX.sym("q", n), ca.SX.sym("dq", n), ca.SX.sym("tau", n)
-    h = ca.mtimes(rf["coriolis_p"](q, dq, p), dq) + rf["gravity_p"](q, p) + rf["friction_p"](dq, p)
-    ddq = ca.solve(rf["mass_p"](q, p), tau - h)
+    ddq = plant_acceleration(study.plant)(q, dq, tau, p)
     return ca.Function("plant_fdyn", [q, dq, tau], [ca.densify(ddq)], ["q", "dq", "tau"], ["ddq"])
 
 
@@ -232,9 +227,14 @@ class ExportResult:
 
 
 def render_export(study: Study, controller: str, precision: str = "double",
-                  sample_time: float = DEFAULT_SAMPLE_TIME, example_seconds: float | None = None
-                  ) -> tuple[dict[str, str], dict]:
-    """The exported folder as {file name: text}, and facts about it (prefix, flop counts)."""
+                  sample_time: float = DEFAULT_SAMPLE_TIME, example_seconds: float | None = None,
+                  verification: dict | None = None) -> tuple[dict[str, str], dict]:
+    """The exported folder as {file name: text}, and facts about it (prefix, flop counts).
+
+    ``verification`` is what the README (and :func:`export_manifest`) state about the export's sampled closed
+    loop, made by the runtime (:mod:`armgen.runtime.verify_export`): ``status`` ("verified", "failed" or
+    "unknown"; the README says ``verified: true``, ``false`` or ``unknown``), ``reason`` (text or None) and
+    optionally ``lines`` (a table, one string per line for the README); default :data:`UNVERIFIED`."""
     if precision not in PRECISIONS:
         raise InputError(f"--precision must be one of {', '.join(PRECISIONS)} (got {precision!r})")
     if not (isinstance(sample_time, (int, float)) and math.isfinite(sample_time) and sample_time > 0):
@@ -250,7 +250,7 @@ def render_export(study: Study, controller: str, precision: str = "double",
                              f"{FLT_MIN:.4g}; a smaller one rounds towards 0 and turns the adaptation off); use a "
                              "longer sample time or --precision double", field="--sample-time")
     try:
-        return _render(study, controller, precision, sample_time, example_seconds)
+        return _render(study, controller, precision, sample_time, example_seconds, verification)
     except InputError:
         raise
     except ValueError as exc:  # c_literal: a constant the precision cannot represent
@@ -258,8 +258,8 @@ def render_export(study: Study, controller: str, precision: str = "double",
                          "or change the study", field="--precision") from None
 
 
-def _render(study: Study, controller: str, precision: str, sample_time: float, example_seconds: float | None
-            ) -> tuple[dict[str, str], dict]:
+def _render(study: Study, controller: str, precision: str, sample_time: float, example_seconds: float | None,
+            verification: dict | None = None) -> tuple[dict[str, str], dict]:
     parts = build_parts(study, controller)
     prefix = f"{study.name}_{controller}"
     P = prefix.upper()
@@ -326,13 +326,31 @@ def _render(study: Study, controller: str, precision: str, sample_time: float, e
     flops["total"] = flops["post"] + flops["pre"] + flops["kernel"]
     lib_bytes = len(files[f"{prefix}.h"].encode()) + len(files[f"{prefix}.c"].encode())
     ctx.update(library_bytes=lib_bytes, flops=flops)
-    files["README.md"] = env.get_template("export_README.md.j2").render(**ctx)
+    files["README.md"] = _render_readme(ctx, verification)
     return files, {"prefix": prefix, "flops": flops, "library_bytes": lib_bytes, "n_sub": n_sub,
-                   "decay": decay, "phi": phi}
+                   "decay": decay, "phi": phi, "readme_context": ctx}
 
 
-#: what the manifest says of an export that nobody checked in closed loop (``verification.status``:
-#: "verified", "failed" or "unknown"; the verification of issue #12 fills it)
+#: the README's word for each verification status
+README_VERIFIED = {"verified": "true", "failed": "false", "unknown": "unknown"}
+
+
+def _render_readme(readme_context: dict, verification: dict | None = None) -> str:
+    """The export's README.md for ``verification`` (see :func:`render_export`)."""
+    v = {"lines": [], **(verification or UNVERIFIED)}
+    return _env().get_template("export_README.md.j2").render(**readme_context, verification=v,
+                                                              verified=README_VERIFIED[v["status"]])
+
+
+def render_sampled_adapter(prefix: str, n: int, n_theta: int, precision: str, name: str) -> str:
+    """C source of a CasADi external function ``name`` wrapping the exported ``<prefix>_step`` (the
+    runtime's sampled loop runs the exported C through it; ``templates/sampled_adapter.c.j2``)."""
+    return _env().get_template("sampled_adapter.c.j2").render(
+        prefix=prefix, P=prefix.upper(), real=f"{prefix}_real", n=n, n_theta=n_theta, precision=precision, name=name)
+
+
+#: what the manifest and the README say of an export that nobody checked in closed loop (``verification.status``:
+#: "verified", "failed" or "unknown"; :mod:`armgen.runtime.verify_export` fills it)
 UNVERIFIED = {"status": "unknown", "reason": "not verified: the exported law was not run in closed loop"}
 
 
@@ -352,7 +370,7 @@ def export_manifest(files: dict[str, bytes], study: Study, controller: str, prec
         "options": {"controller": controller, "precision": precision, "sample_time": float(sample_time),
                     "example_seconds": None if example_seconds is None else float(example_seconds)},
         "files": {rel: sha256_bytes(data) for rel, data in sorted(files.items())},
-        "verification": dict(verification or UNVERIFIED),
+        "verification": {k: v for k, v in (verification or UNVERIFIED).items() if k != "lines"},
     }
     return manifest_bytes(manifest)
 
@@ -364,7 +382,17 @@ def export_controller(study: Study, controller: str, out: str | Path, precision:
     (:func:`armgen.derive.outfolder.write_owned`; the user's files that are in the way are refused by name
     unless ``force``), atomically, ``manifest.json`` last. ``out`` is checked before anything is computed."""
     check_writable(out, export_file_names(f"{study.name}_{controller}"), force=force)
-    texts, info = render_export(study, controller, precision, sample_time, example_seconds)
+    texts, info = render_export(study, controller, precision, sample_time, example_seconds, verification)
+    return write_export(out, texts, info, study, controller, precision, sample_time, example_seconds, force=force,
+                        verification=verification)
+
+
+def write_export(out: str | Path, texts: dict[str, str], info: dict, study: Study, controller: str, precision: str,
+                 sample_time: float, example_seconds: float | None = None, *, force: bool = False,
+                 verification: dict | None = None) -> ExportResult:
+    """Write the rendered export ``texts`` (:func:`render_export`; its README rendered again for
+    ``verification``) and its manifest into ``out`` (:func:`armgen.derive.outfolder.write_owned`)."""
+    texts = dict(texts, **{"README.md": _render_readme(info["readme_context"], verification)})
     files = {rel: text.encode("utf-8") for rel, text in texts.items()}
     manifest = export_manifest(files, study, controller, precision, sample_time, example_seconds, verification)
     report = write_owned(out, files, manifest, force=force)

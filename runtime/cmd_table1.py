@@ -9,7 +9,7 @@ from armgen.derive.errors import InputError
 from armgen.derive.outfolder import check_out_file
 from armgen.derive.study import load_study
 
-from .cmd_simulate import add_common, check_horizon, check_results_folder
+from .cmd_simulate import add_common, check_horizon, check_results_folder, sampling_of
 from .results import write_json
 from .study_run import (format_ep_periods, format_table1, horizon_window, log, result_files, run_schemes,
                         settings_of)
@@ -35,6 +35,7 @@ def add_parser(sub):
 def run(args) -> int:
     """Run all schemes; exit 1 if any failed (the others' results are still written)."""
     study = load_study(args.study, strict=args.strict)
+    sampling = sampling_of(args, study)
     check_horizon(study, args.horizon)
     jobs = min(os.cpu_count() or 1, len(study.schemes)) if args.jobs is None else args.jobs
     if jobs < 1:
@@ -42,13 +43,13 @@ def run(args) -> int:
     out = check_results_folder(args.out, study.schemes)
     json_path = check_out_file(args.json, option="--json") if args.json else None
     results = run_schemes(study, list(study.schemes), horizon=args.horizon, compiled=not args.interpreted,
-                          out_dir=out, quiet=args.quiet, jobs=jobs)
+                          out_dir=out, quiet=args.quiet, jobs=jobs, sampling=sampling)
     horizon, window = horizon_window(study, args.horizon)
     text = sys.stderr if args.json == "-" else sys.stdout  # standard output holds only the JSON then
     print(format_table1(results), file=text)
     print(file=text)
     print(format_ep_periods(results, study.period), file=text)
-    summary = {"settings": settings_of(study, horizon, window),
+    summary = {"settings": settings_of(study, horizon, window, sampling),
                "schemes": {s: (r.metrics.as_dict() if r.metrics else {"error": r.error, "t_fail": r.t_fail})
                            for s, r in results.items()}}
     failed = [s for s, r in results.items() if r.error]

@@ -389,6 +389,26 @@ def load_verified(lib: Path, names: Iterable[str]) -> dict[str, ca.Function] | N
         return None
 
 
+def load_c_sources(files: dict[str, str], tag: str, names: Sequence[str], *, cc: str | None = None,
+                   flags: Sequence[str] | None = None, timeout: float | None = None,
+                   verbose: bool = True) -> dict[str, ca.Function]:
+    """Build hand-written or exported C (``files``: name → text; every ``.c`` is compiled) into a shared
+    library through the build cache, and load the functions ``names`` with ``casadi.external``: the C must
+    implement CasADi's external-function API for each of them (e.g. ``templates/sampled_adapter.c.j2``).
+    Same cache, key, build record and errors as :func:`load_compiled`."""
+    limit = compile_timeout(timeout)
+    status = _Status(verbose, tag)
+    cmd = compiler_command(cc)
+    fl = compile_flags(flags)
+    status.say(f"armgen: preparing {tag}…")
+    sources = {n: files[n].encode("utf-8") for n in sorted(files)}
+    entry = cache_dir() / f"{tag}-{_key(sources, cmd, fl)}"
+    lib = _cached_build(entry, tag, {n: sha256_bytes(d) for n, d in sources.items()}, sources,
+                        [entry / n for n in sources if n.endswith(".c")], [entry], status, cc=cc, flags=fl,
+                        timeout=limit)
+    return _external(names, lib)
+
+
 def load_folder(folder: str | os.PathLike, *, cc: str | None = None, flags: Sequence[str] | None = None,
                 timeout: float | None = None, verbose: bool = True) -> dict[str, ca.Function]:
     """Build a generated folder's library in the cache (never in the folder) and load all its functions.

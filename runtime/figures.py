@@ -86,8 +86,11 @@ def new_figure(width: float, height: float):
     return _agg_figure(width, height)
 
 
-def trajectory_figure(tr: Trajectory, title: str | None = None):
-    """One column per joint: q_d and q (rad), e = q_d − q (rad), τ (N m) against t (s), decimated for drawing."""
+def trajectory_figure(tr: Trajectory, title: str | None = None, samples: Trajectory | None = None):
+    """One column per joint: q_d and q (rad), e = q_d − q (rad), τ (N m) against t (s), decimated for drawing.
+
+    For a sampled run, ``samples`` (every controller sample) gives the torque panel: every τ_k is drawn (decimated
+    to its envelope), so a torque that flips every sample shows; the output grid would hide it."""
     n = tr.q.shape[1]
     w = 5.5 * n  # figure width, inches: 0.9 in on the left for tick and axis labels, 0.15 in on the right
     fig = new_figure(w, 8)
@@ -100,8 +103,9 @@ def trajectory_figure(tr: Trajectory, title: str | None = None):
         ax.legend(loc="upper right", fontsize=8)
         axes[1, j].plot(*decimate(tr.t, tr.q_d[:, j] - tr.q[:, j]), "C3", lw=1.0)
         axes[1, j].set_ylabel(f"error $e_{j + 1}$ (rad)")
-        axes[2, j].plot(*decimate(tr.t, tr.tau[:, j]), "C2", lw=1.0)
-        axes[2, j].set_ylabel(f"torque $\\tau_{j + 1}$ (N m)")
+        src = tr if samples is None else samples
+        axes[2, j].plot(*decimate(src.t, src.tau[:, j]), "C2", lw=1.0)
+        axes[2, j].set_ylabel(f"torque $\\tau_{j + 1}$ (N m)" + ("" if samples is None else ", every sample"))
         axes[2, j].set_xlabel("time (s)")
         for ax in axes[:, j]:
             ax.grid(alpha=0.3)
@@ -111,9 +115,9 @@ def trajectory_figure(tr: Trajectory, title: str | None = None):
     return fig
 
 
-def plot_trajectory(tr: Trajectory, path: Path, title: str | None = None) -> Path:
+def plot_trajectory(tr: Trajectory, path: Path, title: str | None = None, samples: Trajectory | None = None) -> Path:
     """Write :func:`trajectory_figure` as a PNG (atomically) and return the path."""
-    return save_png(trajectory_figure(tr, title), path, tight=False)
+    return save_png(trajectory_figure(tr, title, samples), path, tight=False)
 
 
 def save_png(fig, path: Path, tight: bool = False) -> Path:

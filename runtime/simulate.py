@@ -11,6 +11,7 @@ CVODES retried up to ``max_steps`` times per sample: minutes for the 629-state l
 
 from __future__ import annotations
 
+import contextlib
 import re
 import signal
 import sys
@@ -93,6 +94,21 @@ def integrate_into(integrator: ca.Function, x0: np.ndarray, p: np.ndarray, X: np
     buf.set_arg(integrator.index_in("x0"), memoryview(x0))
     buf.set_arg(integrator.index_in("p"), memoryview(p))
     buf.set_res(integrator.index_out("xf"), memoryview(X))
+    with interrupts_noticed():
+        try:
+            trigger()
+            error = None
+        except RuntimeError as exc:
+            error = str(exc)
+    return error, buf.stats()
+
+
+@contextlib.contextmanager
+def interrupts_noticed():
+    """Ctrl-C during the block raises ``KeyboardInterrupt`` when it ends, and SIGTERM or SIGHUP the exception
+    their Python handler raises (the CLI's: :class:`armgen.runtime.interrupts.Terminated`), even when CasADi
+    turned the signal into a failure of the call it was in (in the main thread CasADi's signal check makes
+    CVODES fail with CV_RHSFUNC_FAIL, which would otherwise read as a numerical failure)."""
     raised: list[BaseException] = []
 
     def recording(handler):
@@ -113,16 +129,12 @@ def integrate_into(integrator: ca.Function, x0: np.ndarray, p: np.ndarray, X: np
             if callable(handler):
                 previous[sig] = signal.signal(sig, recording(handler))
     try:
-        trigger()
-        error = None
-    except RuntimeError as exc:
-        error = str(exc)
+        yield
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     if raised:
         raise raised[0]
-    return error, buf.stats()
 
 
 def cvodes_stats(st: dict) -> dict:

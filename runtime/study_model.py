@@ -50,10 +50,11 @@ class Study:
     """
 
     def __init__(self, spec: "StudySpec", data: dict, base: Path | None, strict: bool,
-                 robots: Mapping[str, Any] | None = None):
+                 robots: Mapping[str, Any] | None = None, changes: Mapping[str, Any] | None = None):
         self.spec = spec
         self._data, self._base, self._strict = data, base, strict
         self._robots = dict(robots or {})
+        self.changes: dict[str, Any] = dict(changes or {})  # what replace() changed, relative to the file
 
     # ------------------------------------------------------------------------------------------ describing
     name = property(lambda self: self.spec.name, doc="The study's name.")
@@ -122,12 +123,16 @@ class Study:
                 if values:
                     robots[which] = robot_with_values(getattr(spec, which), values, prefix=f"{which}.")
             spec = _validate(data, self.spec.source, self._strict, self._base, robots)
-        return Study(spec, data, self._base, self._strict, robots)
+        return Study(spec, data, self._base, self._strict, robots,
+                     {**self.changes, **{str(k): _plain(v) for k, v in changes.items()}})
 
     # ------------------------------------------------------------------------------------------ running
     def simulate(self, scheme: str, horizon: float | None = None, *, compiled: bool = True,
-                 progress: bool = False) -> "Simulation":
-        """Simulate one scheme with CVODES and compute its metrics.
+                 progress: bool = False, sample_time: float | None = None, continuous: bool = False,
+                 precision: str | None = None, plant_integrator: str | None = None) -> "Simulation":
+        """Simulate one scheme with CVODES and compute its metrics — continuous, or sampled: the exported
+        discrete law every ``sample_time`` s on the continuous plant (each sampling setting from the argument,
+        else the study's ``[sampling]`` table, else continuous; :mod:`armgen.runtime.sampled`).
 
         Parameters
         ----------
@@ -140,6 +145,10 @@ class Study:
             interpreter (same numbers to the integrator's tolerance, about 3x slower).
         progress : bool
             Print a progress line on stderr.
+        sample_time, continuous, precision, plant_integrator
+            The sampling, as the command line's ``--sample-time`` (s), ``--continuous``, ``--precision``
+            ("double" or "float": the exported C's float build) and ``--plant-integrator`` ("radau" or "cvodes").
+            A sampled run's metrics are over every controller sample; its arrays keep the output step dt.
 
         Returns
         -------
@@ -155,17 +164,20 @@ class Study:
         """
         from armgen.derive.errors import IntegrationError
 
+        from .sampling import sampling_choice
         from .simulation import Simulation
         from .study_run import horizon_window, run_scheme
         self._check_scheme(scheme)
+        sampling = sampling_choice(self.spec, sample_time=sample_time, continuous=continuous, precision=precision,
+                                   integrator=plant_integrator)
         horizon = self.check_horizon(horizon)
         window = horizon_window(self.spec, horizon)[1]
         res = run_scheme(self.spec, scheme, horizon=horizon, compiled=compiled, progress=progress,
-                         quiet=not progress)
+                         quiet=not progress, sampling=sampling)
         sim = Simulation(res, window, self.period)
         if res.error is not None:
-            raise IntegrationError(f"CVODES failed in scheme {scheme}: {res.error}", t_fail=res.t_fail or 0.0,
-                                   partial=sim)
+            what = "CVODES failed in scheme" if sampling.continuous else "scheme"   # a sampled error says what failed
+            raise IntegrationError(f"{what} {scheme}: {res.error}", t_fail=res.t_fail or 0.0, partial=sim)
         return sim
 
     def _check_scheme(self, scheme) -> None:

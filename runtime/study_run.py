@@ -21,12 +21,14 @@ from armgen.derive.study import Study
 
 from .metrics import Metrics, compute_metrics, ep_per_period
 from .results import write_trajectory_csv
+from .sampling import SamplingChoice
 from .simulate import Trajectory, reached_line, simulate
 
 if TYPE_CHECKING:  # pragma: no cover
     from armgen.derive.closed_loop import ClosedLoop
 
     from .loop_cache import CachedLoop
+    from .sampled import SampledLoop
 
 # The paper's Table 1: (E_p joint 1, E_v joint 1, E_p joint 2, E_v joint 2)
 PAPER_TABLE1 = {
@@ -38,7 +40,8 @@ PAPER_TABLE1 = {
 
 @dataclass
 class SchemeResult:
-    """One scheme's run: trajectory (possibly partial), metrics (None when it failed), error."""
+    """One scheme's run: trajectory on the output grid (possibly partial), metrics (None when it failed),
+    error; for a sampled run also every controller sample (``samples``) and the sample time H (s)."""
 
     scheme: str
     trajectory: Trajectory
@@ -46,13 +49,20 @@ class SchemeResult:
     ep_periods: np.ndarray
     error: str | None = None
     t_fail: float | None = None
+    samples: Trajectory | None = None
+    sample_time: float | None = None
 
 
-def loop_functions(study: Study, scheme: str, *, compiled: bool = True, quiet: bool = False
-                   ) -> tuple["ClosedLoop | CachedLoop", ca.Function, ca.Function]:
-    """The closed loop of ``scheme`` with the right-hand side and output Functions to integrate:
-    compiled from generated C (cached build; on a warm cache found by the loop's inputs without deriving it,
-    :mod:`armgen.runtime.loop_cache`) when ``compiled``, else the in-memory MX Functions."""
+def loop_functions(study: Study, scheme: str, *, compiled: bool = True, quiet: bool = False,
+                   sampling: SamplingChoice | None = None):
+    """The loop of ``scheme`` to run. Continuous (``sampling`` None or continuous): the closed loop with the
+    right-hand side and output Functions to integrate, compiled from generated C (cached build; on a warm cache
+    found by the loop's inputs without deriving it, :mod:`armgen.runtime.loop_cache`) when ``compiled``, else
+    the in-memory MX Functions. Sampled: a :class:`armgen.runtime.sampled.SampledLoop`."""
+    if sampling is not None and not sampling.continuous:
+        from .sampled import SampledLoop
+        return SampledLoop(study, scheme, sampling.sample_time, precision=sampling.precision,
+                           integrator=sampling.integrator, exported=sampling.exported, compiled=compiled, quiet=quiet)
     if compiled:
         from . import loop_cache
         hit = loop_cache.lookup(study, scheme, verbose=not quiet)
@@ -75,9 +85,11 @@ def horizon_window(study: Study, horizon: float | None) -> tuple[float, tuple[fl
     return T, (study.window if horizon is None else (max(0.0, T - study.period), T))
 
 
-def integrate_scheme(study: Study, scheme: str, loop: tuple, *, horizon: float | None = None,
+def integrate_scheme(study: Study, scheme: str, loop, *, horizon: float | None = None,
                      progress: bool = False, p: np.ndarray | None = None) -> SchemeResult:
-    """Simulate ``loop`` = (closed loop, rhs, out) of ``scheme`` and compute its metrics; writes no file."""
+    """Simulate ``loop`` (from :func:`loop_functions`) of ``scheme`` and compute its metrics; writes no file."""
+    if not isinstance(loop, tuple):   # a SampledLoop (continuous loops are (closed loop, rhs, out))
+        return integrate_sampled(study, loop, horizon=horizon, progress=progress, p=p)
     cl, rhs, out = loop
     T, window = horizon_window(study, horizon)
     try:
@@ -89,6 +101,21 @@ def integrate_scheme(study: Study, scheme: str, loop: tuple, *, horizon: float |
         return SchemeResult(scheme, tr, None, ep_per_period(tr, study.period), str(exc), exc.t_fail)
 
 
+def integrate_sampled(study: Study, loop: "SampledLoop", *, horizon: float | None = None, progress: bool = False,
+                      p: np.ndarray | None = None) -> SchemeResult:
+    """Run a sampled loop and compute its metrics over every controller sample (:mod:`armgen.runtime.sampled`)."""
+    from .sampled import run_sampled, sampled_trajectories
+    T, window = horizon_window(study, horizon)
+    run = run_sampled(loop, T, p=p, progress=progress)
+    samples, grid = sampled_trajectories(loop, run, p)
+    H = loop.sample_time
+    metrics = None
+    if run.error is None:
+        metrics = compute_metrics(samples, window, H)
+    return SchemeResult(loop.scheme, grid, metrics, ep_per_period(samples, study.period), run.error, run.t_fail,
+                        samples, H)
+
+
 def result_files(scheme: str, out_dir: Path, failed: bool) -> tuple[Path, Path]:
     """The CSV and figure of a run: ``<scheme>.csv``/``.png``, or for a failed run ``<scheme>.partial.csv``/
     ``.partial.png``, so that a failure never replaces a good earlier result."""
@@ -98,24 +125,25 @@ def result_files(scheme: str, out_dir: Path, failed: bool) -> tuple[Path, Path]:
 
 def write_scheme_files(res: SchemeResult, out_dir: Path) -> tuple[Path, Path]:
     """Write the run's CSV and figure atomically (:func:`result_files`: a failed run's partial trajectory
-    goes to ``<scheme>.partial.csv``/``.png``); returns their paths."""
+    goes to ``<scheme>.partial.csv``/``.png``); returns their paths. A sampled run's figure draws every τ_k."""
     csv, png = result_files(res.scheme, out_dir, res.error is not None)
     write_trajectory_csv(res.trajectory, csv)
     title = None if res.error is None else f"{res.scheme}: FAILED at t = {res.t_fail:.3f} s"
     from .figures import plot_trajectory  # matplotlib takes ~1 s to import: not for sweep workers, which never plot
-    plot_trajectory(res.trajectory, png, title)
+    plot_trajectory(res.trajectory, png, title, samples=res.samples)
     return csv, png
 
 
 def run_scheme(study: Study, scheme: str, *, horizon: float | None = None, compiled: bool = True,
                progress: bool = False, out_dir: Path | None = None, p: np.ndarray | None = None,
-               quiet: bool = False) -> SchemeResult:
-    """Simulate one scheme over the study's horizon (or ``horizon`` s), compute metrics over the
-    window (the last period of the horizon when ``horizon`` is given), and write its CSV and figure."""
+               quiet: bool = False, sampling: SamplingChoice | None = None) -> SchemeResult:
+    """Simulate one scheme over the study's horizon (or ``horizon`` s), continuous or sampled (``sampling``,
+    from :func:`armgen.runtime.sampling.sampling_choice`), compute metrics over the window (the last period of
+    the horizon when ``horizon`` is given), and write its CSV and figure."""
     if out_dir is not None:
         from .figures import prepare
         prepare()  # matplotlib loads while CVODES integrates
-    loop = loop_functions(study, scheme, compiled=compiled, quiet=quiet)
+    loop = loop_functions(study, scheme, compiled=compiled, quiet=quiet, sampling=sampling)
     res = integrate_scheme(study, scheme, loop, horizon=horizon, progress=progress, p=p)
     if out_dir is not None:
         write_scheme_files(res, out_dir)
@@ -123,7 +151,8 @@ def run_scheme(study: Study, scheme: str, *, horizon: float | None = None, compi
 
 
 def run_schemes(study: Study, schemes: list[str], *, horizon: float | None = None, compiled: bool = True,
-                out_dir: Path | None = None, quiet: bool = False, jobs: int = 1) -> dict[str, SchemeResult]:
+                out_dir: Path | None = None, quiet: bool = False, jobs: int = 1,
+                sampling: SamplingChoice | None = None) -> dict[str, SchemeResult]:
     """Run ``schemes`` like :func:`run_scheme`, ``jobs`` integrations at a time.
 
     The closed loops are built (and compiled) one after the other in this thread; with ``jobs`` > 1 the
@@ -140,13 +169,13 @@ def run_schemes(study: Study, schemes: list[str], *, horizon: float | None = Non
     for i, scheme in enumerate(schemes, 1):
         if not quiet:
             log(f"[{i}/{len(schemes)}] {scheme}: closed loop")
-        loops[scheme] = loop_functions(study, scheme, compiled=compiled, quiet=quiet)
+        loops[scheme] = loop_functions(study, scheme, compiled=compiled, quiet=quiet, sampling=sampling)
     done: dict[str, SchemeResult] = {}
 
     def finished(res: SchemeResult) -> None:
         done[res.scheme] = res
         if not quiet:
-            tr = res.trajectory
+            tr = res.samples if res.samples is not None else res.trajectory
             log(reached_line(res.scheme, tr.t[-1] if len(tr.t) else 0.0, horizon_window(study, horizon)[0],
                              tr.wall_time) + (f"  FAILED: {res.error}" if res.error else ""))
         if out_dir is not None:
@@ -176,9 +205,11 @@ def run_schemes(study: Study, schemes: list[str], *, horizon: float | None = Non
     return {s: done[s] for s in schemes}
 
 
-def settings_of(study: Study, horizon: float, window: tuple[float, float]) -> dict:
-    """Every value a run used, for the JSON summary."""
-    return {
+def settings_of(study: Study, horizon: float, window: tuple[float, float],
+                sampling: SamplingChoice | None = None) -> dict:
+    """Every value a run used, for the JSON summary (``sample_time`` null and precision double when continuous)."""
+    sampling = sampling or SamplingChoice(None)
+    return {**sampling.as_settings(),
         "study": study.name, "plant": study.plant.name, "model": study.model.name,
         "q0": list(map(float, study.q0)), "dq0": list(map(float, study.dq0)),
         "horizon": horizon, "dt": study.dt, "window": list(window), "period": study.period,
@@ -198,9 +229,13 @@ def format_table1(results: dict[str, SchemeResult]) -> str:
     """Table 1 of this run beside the paper's, with E_p reduction ratios against uncompensated and
     the torque metrics (peak over the run, RMS and total variation over the window)."""
     lines = []
-    n = next(iter(results.values())).trajectory.q.shape[1]
+    first = next(iter(results.values()))
+    n = first.trajectory.q.shape[1]
     head = "scheme         " + "".join(f"  Ep{j + 1}(rad^2)   Ev{j + 1}(rad/s)^2" for j in range(n))
-    lines += ["Table 1 (this run)", head]
+    how = "" if first.sample_time is None else \
+        f": sampled at H = {first.sample_time:g} s, {first.samples.stats.get('law', '')}, plant " \
+        f"{first.samples.stats.get('integrator', '')}; metrics over every controller sample"
+    lines += [f"Table 1 (this run{how})", head]
     unc = results.get("uncompensated")
     for s, r in results.items():
         if r.metrics is None:

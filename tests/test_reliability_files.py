@@ -29,11 +29,11 @@ def err_line(capsys) -> str:
 # ---------------------------------------------------------------------------------------------- the user's files
 def test_export_keeps_the_users_files_and_folders(tmp_path, capsys):
     out = tmp_path / "E"
-    assert main(["export", "--controller", "ctc", "--out", str(out)]) == 0
+    assert main(["export", "--controller", "ctc", "--no-verify", "--out", str(out)]) == 0
     (out / "my_app.c").write_text("int app;\n")
     (out / "build").mkdir()
     (out / "build" / "main.o").write_bytes(b"\x7fELF object")
-    assert main(["export", "--controller", "ctc", "--out", str(out)]) == 0
+    assert main(["export", "--controller", "ctc", "--no-verify", "--out", str(out)]) == 0
     assert (out / "my_app.c").read_text() == "int app;\n" and (out / "build" / "main.o").read_bytes() == b"\x7fELF object"
     m = codegen.verify_generated(out)  # the export's own manifest.json lists its files and only those
     assert set(m["files"]) == {"paper_ctc.c", "paper_ctc.h", "main.c", "Makefile", "CMakeLists.txt", "README.md"}
@@ -53,7 +53,7 @@ def test_generate_keeps_a_file_the_user_added(tmp_path, capsys):
     assert f"removed armgen's files of the previous set (unchanged since): {ROBOT}.c" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("command", [["generate", ROBOT], ["export", "--controller", "ctc"]])
+@pytest.mark.parametrize("command", [["generate", ROBOT], ["export", "--controller", "ctc", "--no-verify"]])
 def test_a_users_file_in_the_way_is_refused_by_name_unless_force(command, tmp_path, capsys):
     out = tmp_path / "o"
     out.mkdir()
@@ -87,8 +87,8 @@ def test_out_dot_follows_the_same_rules(tmp_path, monkeypatch, capsys):
     work.mkdir()
     (work / "notes.txt").write_text("mine")
     monkeypatch.chdir(work)
-    assert main(["export", "--controller", "ctc", "--out", "."]) == 0
-    assert main(["export", "--controller", "ctc", "--out", "."]) == 0  # again: its own files are replaced
+    assert main(["export", "--controller", "ctc", "--no-verify", "--out", "."]) == 0
+    assert main(["export", "--controller", "ctc", "--no-verify", "--out", "."]) == 0  # again: its own files replaced
     assert main(["generate", ROBOT, "--out", "."]) == 0
     assert (work / "notes.txt").read_text() == "mine"
     codegen.verify_generated(work)
