@@ -43,7 +43,7 @@ class DynamicsExpressions:
     dq: ca.SX
     p: ca.SX
     D: ca.SX
-    C: ca.SX
+    C: ca.SX | None    # None when not translated (see to_sx)
     G: ca.SX
     F: ca.SX
     fields: list | None = None   # per link, parameter name → SX entry of p or number (for the RNEA)
@@ -55,8 +55,9 @@ def uses_rnea(robot: Robot) -> bool:
     return robot.is_urdf
 
 
-def to_sx(sym: SymbolicDynamics) -> DynamicsExpressions:
-    """Translate a symbolic derivation into SX over fresh symbols ``q``, ``dq``, ``p``."""
+def to_sx(sym: SymbolicDynamics, coriolis: bool = True) -> DynamicsExpressions:
+    """Translate a symbolic derivation into SX over fresh symbols ``q``, ``dq``, ``p``; with ``coriolis=False`` the
+    Christoffel C is not translated (``C`` is then None: URDF robots take it from the Newton–Euler pass)."""
     n = sym.robot.n
     q, dq = ca.SX.sym("q", n), ca.SX.sym("dq", n)
     p = ca.SX.sym("p", len(sym.params.symbols))
@@ -72,7 +73,10 @@ def to_sx(sym: SymbolicDynamics) -> DynamicsExpressions:
     else:
         D, C, G = sym.D, sym.C, sym.G
     # CasADi's common subexpression elimination finds repeats the SymPy names do not (~25% fewer operations)
-    D, C, G, F = ca.cse([tr.matrix(D), tr.matrix(C), tr.matrix(G), tr.matrix(sym.F)])
+    if coriolis:
+        D, C, G, F = ca.cse([tr.matrix(D), tr.matrix(C), tr.matrix(G), tr.matrix(sym.F)])
+    else:
+        (D, G, F), C = ca.cse([tr.matrix(D), tr.matrix(G), tr.matrix(sym.F)]), None
     _, per_link = robot_parameters(sym.robot)
     index = {s: k for k, s in enumerate(sym.params.symbols)}
     fields = [{f: (p[index[v]] if v in index else float(v)) for f, v in fl.items()} for fl in per_link]
@@ -127,7 +131,7 @@ def _p_functions(name: str, ex: DynamicsExpressions, robot: Robot) -> list[ca.Fu
 def build_functions(robot: Robot, sym: SymbolicDynamics | None = None) -> RobotFunctions:
     """Derive (unless ``sym`` is given) and build the robot's twelve CasADi Functions."""
     sym = sym if sym is not None else derive(robot)
-    ex = to_sx(sym)
+    ex = to_sx(sym, coriolis=not uses_rnea(robot))
     pval = ca.DM(sym.params.values) if sym.params.values else ca.DM(0, 1)
     functions = {}
     for fp in _p_functions(robot.name, ex, robot):
