@@ -13,9 +13,11 @@ last input, named with a ``_p`` suffix (layout: :mod:`armgen.derive.lagrange`).
 D and C are the Euler–Lagrange matrices (:mod:`armgen.derive.lagrange`). ``idyn`` and the C dq + G in ``fdyn``
 come from the recursive Newton–Euler pass (:mod:`armgen.derive.rnea`, the same joint model) for URDF robots, where
 it is 3–10× smaller than forming C(q, dq) dq (C dq + G + F: UR5 440 instead of 1,416 instructions, Panda 943
-instead of 9,773); DH robots keep C dq + G from the Lagrangian matrices, so that their generated code
-(``generated/paper``) stays as it is — the pass would be smaller there too (paper arm 59 instead of 80, PUMA 560 541
-instead of 2,987): :func:`uses_rnea` is the one switch.
+instead of 9,773), and so does their C(q, dq): the same Christoffel matrix as ½ ∂(C dq)/∂dq of the pass
+(:func:`armgen.derive.rnea.coriolis_matrix`; Panda 4,273 instead of 9,436 instructions). DH robots keep C dq + G
+and C from the Lagrangian derivation, so that their generated code (``generated/paper``) stays as it is — the pass
+would be smaller there too (paper arm 59 instead of 80, PUMA 560 541 instead of 2,987; PUMA's C 1,668 instead of
+2,688): :func:`uses_rnea` is the one switch.
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ import casadi as ca
 import numpy as np
 
 from .lagrange import Parameters, SymbolicDynamics, derive, robot_parameters
-from .rnea import rnea
+from .rnea import coriolis_matrix, rnea
 from .robot import Robot
 from .to_casadi import SympyToCasadi
 
@@ -41,7 +43,7 @@ class DynamicsExpressions:
     dq: ca.SX
     p: ca.SX
     D: ca.SX
-    C: ca.SX
+    C: ca.SX | None    # None when not translated (see to_sx)
     G: ca.SX
     F: ca.SX
     fields: list | None = None   # per link, parameter name → SX entry of p or number (for the RNEA)
@@ -53,8 +55,9 @@ def uses_rnea(robot: Robot) -> bool:
     return robot.is_urdf
 
 
-def to_sx(sym: SymbolicDynamics) -> DynamicsExpressions:
-    """Translate a symbolic derivation into SX over fresh symbols ``q``, ``dq``, ``p``."""
+def to_sx(sym: SymbolicDynamics, coriolis: bool = True) -> DynamicsExpressions:
+    """Translate a symbolic derivation into SX over fresh symbols ``q``, ``dq``, ``p``; with ``coriolis=False`` the
+    Christoffel C is not translated (``C`` is then None: URDF robots take it from the Newton–Euler pass)."""
     n = sym.robot.n
     q, dq = ca.SX.sym("q", n), ca.SX.sym("dq", n)
     p = ca.SX.sym("p", len(sym.params.symbols))
@@ -70,7 +73,10 @@ def to_sx(sym: SymbolicDynamics) -> DynamicsExpressions:
     else:
         D, C, G = sym.D, sym.C, sym.G
     # CasADi's common subexpression elimination finds repeats the SymPy names do not (~25% fewer operations)
-    D, C, G, F = ca.cse([tr.matrix(D), tr.matrix(C), tr.matrix(G), tr.matrix(sym.F)])
+    if coriolis:
+        D, C, G, F = ca.cse([tr.matrix(D), tr.matrix(C), tr.matrix(G), tr.matrix(sym.F)])
+    else:
+        (D, G, F), C = ca.cse([tr.matrix(D), tr.matrix(G), tr.matrix(sym.F)]), None
     _, per_link = robot_parameters(sym.robot)
     index = {s: k for k, s in enumerate(sym.params.symbols)}
     fields = [{f: (p[index[v]] if v in index else float(v)) for f, v in fl.items()} for fl in per_link]
@@ -103,12 +109,14 @@ def _p_functions(name: str, ex: DynamicsExpressions, robot: Robot) -> list[ca.Fu
         qs, dqs, ddqs = ([v[i] for i in range(n)] for v in (q, dq, ddq))
         idyn = ca.vertcat(*rnea(robot, qs, dqs, ddqs, ex.fields)) + ex.F
         h = ca.substitute(idyn, ddq, ca.SX.zeros(n))   # the same pass at ddq = 0 (CasADi drops the zero terms)
+        C = coriolis_matrix(robot, q, dq, ex.fields)
     else:
         h = ca.mtimes(ex.C, dq) + ex.G + ex.F
         idyn = ca.mtimes(ex.D, ddq) + h
+        C = ex.C
     fs = [
         ca.Function(f"{name}_mass_p", [q, p], [ex.D], ["q", "p"], ["D"]),
-        ca.Function(f"{name}_coriolis_p", [q, dq, p], [ex.C], ["q", "dq", "p"], ["C"]),
+        ca.Function(f"{name}_coriolis_p", [q, dq, p], [C], ["q", "dq", "p"], ["C"]),
         ca.Function(f"{name}_gravity_p", [q, p], [ex.G], ["q", "p"], ["G"]),
         ca.Function(f"{name}_friction_p", [dq, p], [ex.F], ["dq", "p"], ["F"]),
         ca.Function(f"{name}_idyn_p", [q, dq, ddq, p], [idyn], ["q", "dq", "ddq", "p"], ["tau"]),
@@ -123,7 +131,7 @@ def _p_functions(name: str, ex: DynamicsExpressions, robot: Robot) -> list[ca.Fu
 def build_functions(robot: Robot, sym: SymbolicDynamics | None = None) -> RobotFunctions:
     """Derive (unless ``sym`` is given) and build the robot's twelve CasADi Functions."""
     sym = sym if sym is not None else derive(robot)
-    ex = to_sx(sym)
+    ex = to_sx(sym, coriolis=not uses_rnea(robot))
     pval = ca.DM(sym.params.values) if sym.params.values else ca.DM(0, 1)
     functions = {}
     for fp in _p_functions(robot.name, ex, robot):
