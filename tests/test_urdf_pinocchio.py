@@ -228,7 +228,7 @@ def test_newton_euler_pass_equals_the_lagrangian_idyn_on_dh_robots(ref, function
         x, v, a = rng.uniform(-3, 3, n), rng.uniform(-2, 2, n), rng.uniform(-5, 5, n)
         lagrange = np.array(f["idyn"](x, v, a)).ravel()
         assert rel(np.array(ne(x, v, a)).ravel() + np.array(f["friction"](v)).ravel(), lagrange) <= 1e-12
-        assert rel(christoffel(x, v), f["coriolis"](x, v)) <= 1e-12
+        assert rel(np.array(christoffel(x, v)), np.array(f["coriolis"](x, v))) <= 1e-12
 
 
 @pytest.mark.parametrize("name", ["ur5", "panda"])
@@ -247,7 +247,7 @@ def test_coriolis_of_urdf_robots_is_the_christoffel_matrix_of_their_d(name, arms
     for _ in range(10):
         q, dq = rng.uniform(-3, 3, robot.n), rng.uniform(-2, 2, robot.n)
         C = np.array(f["coriolis_p"](q, dq, p))
-        assert rel(C, sympy_c(q, dq, p)) <= 1e-12
+        assert rel(C, np.array(sympy_c(q, dq, p))) <= 1e-12
         h = 1e-6
         Ddot = (np.array(f["mass_p"](q + h * dq, p)) - np.array(f["mass_p"](q - h * dq, p))) / (2 * h)
         N = Ddot - 2 * C
