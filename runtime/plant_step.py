@@ -68,35 +68,49 @@ def plant_dynamics(study: Study, scheme: str) -> ca.Function:
 
 def radau_step(study: Study, scheme: str, n_sub: int) -> ca.Function:
     """``<robot>_radau<n_sub>(q, dq, tau, t_k, h, p_plant, s_d, tol)`` → (x_next, residual): ``n_sub``
-    Radau IIA sub-steps of h/n_sub over one sample (module docstring), as an SX Function to compile."""
+    Radau IIA sub-steps of h/n_sub over one sample (module docstring), as a Function to compile.
+
+    Each sub-step solves the stage equations R_i(V) = V_i − v0 − hs Σ_j a_ij f(Q_j, V_j) = 0 (Q_i = q0 + hs Σ_j
+    a_ij V_j) by ``NEWTON_ITERATIONS`` Newton iterations from V_i = v0. The Newton matrix is assembled by blocks
+    from the plant's Jacobians F_q = ∂ddq/∂q and F_v = ∂ddq/∂dq at the three stages (one SX function, expanded,
+    called three times) and factorised numerically (CasADi's ``qr`` linear solver, code-generated) — not solved
+    symbolically, whose C grows with the cube of the 3n stage unknowns (14 MB and minutes of gcc for a 6-joint
+    arm; 0.6 MB this way)."""
     f = plant_dynamics(study, scheme)
     n = study.n
     A, c = RADAU_A, RADAU_C
-    q, dq, tau, tk, h = (ca.SX.sym(nm, k) for nm, k in (("q", n), ("dq", n), ("tau", n), ("t_k", 1), ("h", 1)))
-    pp, sd, tol = ca.SX.sym("p_plant", f.numel_in(4)), ca.SX.sym("s_d"), ca.SX.sym("tol", 2)
+    sym = [ca.SX.sym(nm, f.size1_in(k)) for k, nm in enumerate(f.name_in())]   # t, q, dq, tau, p_plant, s_d
+    acc = f(*sym)
+    jacobians = ca.Function("plant_jacobians", sym, [ca.jacobian(acc, sym[1]), ca.jacobian(acc, sym[2])])
 
-    # one sub-step from (q0, v0) at t0 of length hs, as its own SX Function (called n_sub times)
-    q0, v0, t0, hs = ca.SX.sym("q0", n), ca.SX.sym("v0", n), ca.SX.sym("t0"), ca.SX.sym("hs")
-    V = ca.SX.sym("V", n, 3)   # stage velocities
+    q0, v0, t0, hs = ca.MX.sym("q0", n), ca.MX.sym("v0", n), ca.MX.sym("t0"), ca.MX.sym("hs")
+    tau, pp, sd, tol = ca.MX.sym("tau", n), ca.MX.sym("p_plant", f.numel_in(4)), ca.MX.sym("s_d"), ca.MX.sym("tol", 2)
 
     def residual(V):
-        Q = [q0 + hs * sum(A[i, j] * V[:, j] for j in range(3)) for i in range(3)]   # stage positions
-        acc = [f(t0 + c[i] * hs, Q[i], V[:, i], tau, pp, sd) for i in range(3)]
-        R = ca.vertcat(*[V[:, i] - v0 - hs * sum(A[i, j] * acc[j] for j in range(3)) for i in range(3)])
-        return R, Q
+        Q = [q0 + hs * sum(A[i, j] * V[j] for j in range(3)) for i in range(3)]   # stage positions
+        a = [f(t0 + c[i] * hs, Q[i], V[i], tau, pp, sd) for i in range(3)]
+        return ca.vertcat(*[V[i] - v0 - hs * sum(A[i, j] * a[j] for j in range(3)) for i in range(3)]), Q
 
-    R, _ = residual(V)
-    newton = ca.Function("newton", [ca.vec(V), q0, v0, t0, hs, tau, pp, sd],
-                         [ca.vec(V) - ca.solve(ca.jacobian(R, ca.vec(V)), R)])
-    Vk = ca.repmat(v0, 3, 1)
+    eye = ca.MX.eye(n)
+
+    def newton_matrix(V, Q):
+        # ∂R_i/∂V_k = δ_ik I − hs a_ik F_v(stage k) − hs² Σ_j a_ij a_jk F_q(stage j)
+        J = [jacobians(t0 + c[j] * hs, Q[j], V[j], tau, pp, sd) for j in range(3)]
+        return ca.vertcat(*[ca.horzcat(*[(eye if i == k else ca.MX(n, n)) - hs * A[i, k] * J[k][1]
+                                         - hs * hs * sum(A[i, j] * A[j, k] * J[j][0] for j in range(3))
+                                         for k in range(3)]) for i in range(3)])
+
+    V = [v0, v0, v0]
     for _ in range(NEWTON_ITERATIONS):
-        Vk = newton(Vk, q0, v0, t0, hs, tau, pp, sd)
-    Vm = ca.reshape(Vk, n, 3)
-    Rf, Qf = residual(Vm)
+        R, Q = residual(V)
+        d = ca.solve(newton_matrix(V, Q), R, "qr")
+        V = [V[i] - d[i * n:(i + 1) * n] for i in range(3)]
+    Rf, Qf = residual(V)
     scale = tol[1] + tol[0] * ca.norm_inf(v0)
-    sub = ca.Function("radau_sub", [q0, v0, t0, hs, tau, pp, sd, tol], [Qf[2], Vm[:, 2], ca.norm_inf(Rf) / scale])
+    sub = ca.Function("radau_sub", [q0, v0, t0, hs, tau, pp, sd, tol], [Qf[2], V[2], ca.norm_inf(Rf) / scale])
 
-    qk, vk, worst = q, dq, ca.SX(0)
+    q, dq, tk, h = ca.MX.sym("q", n), ca.MX.sym("dq", n), ca.MX.sym("t_k"), ca.MX.sym("h")
+    qk, vk, worst = q, dq, ca.MX(0)
     for i in range(n_sub):
         qk, vk, r = sub(qk, vk, tk + i * (h / n_sub), h / n_sub, tau, pp, sd, tol)
         worst = ca.fmax(worst, r)
