@@ -230,6 +230,16 @@ def test_generate_a_replaced_study_records_its_changes(tmp_path):
     (lambda: armgen.sweep("paper_design", workers=0), "field 'workers'"),
     (lambda: armgen.sweep("paper_design", timeout=float("nan")), "field 'timeout'"),
     (lambda: armgen.sweep("paper_design", scheduler="ucx://h:1"), "field 'scheduler'"),
+    (lambda: armgen.export("pid", "x"), "field 'controller'"),
+    (lambda: armgen.export("ffc", "x", sample_time="soon"), "field 'sample_time'"),
+    (lambda: armgen.export("ffc", "x", sample_time=0.0, verify=False), "field 'sample_time'"),
+    (lambda: armgen.export("ffc", "x", verify_horizon=-1.0), "field 'verify_horizon'"),
+    (lambda: armgen.export("ffc", "x", study=3), "field 'study'"),
+    (lambda: armgen.export("ffc", "x", precision="half", verify=False), "field 'precision'"),
+    (lambda: armgen.table1("paper", sample_time=-1.0), "field 'sample_time'"),
+    (lambda: armgen.table1("paper", sample_time=1e-3, continuous=True), "field 'sample_time'"),
+    (lambda: armgen.table1("paper", plant_integrator="euler"), "field 'plant_integrator'"),
+    (lambda: armgen.load_study("paper").simulate("ffc", precision="half"), "field 'precision'"),
 ])
 def test_task_functions_reject_bad_arguments_by_name(call, words):
     with pytest.raises(armgen.InputError, match=words):
