@@ -359,6 +359,10 @@ def read_manifest(folder: str | os.PathLike) -> dict:
         raise InputError(f"corrupt manifest ({exc}); regenerate the folder", file=str(path)) from None
     if not isinstance(manifest, dict) or not isinstance(manifest.get("files"), dict):
         raise InputError("corrupt manifest (no 'files' table); regenerate the folder", file=str(path))
+    bad = [rel for rel in manifest["files"] if not outfolder.plain_name(rel)]
+    if bad:
+        raise InputError(f"the manifest names files outside its folder ({bad[0]!r}): not armgen's; regenerate the "
+                         "folder", file=str(path))
     return manifest
 
 

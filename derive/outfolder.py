@@ -302,9 +302,29 @@ def _folder_lock(folder: Path, option: str):
         os.close(fd)
 
 
+def plain_name(rel) -> bool:
+    """Whether ``rel`` names a file directly in a folder: a non-empty string with no path separator, not ``.`` or
+    ``..``, no NUL. Every name a manifest or journal gives is checked with this before it is joined to the folder
+    (a crafted ``"../x"`` or ``"/etc/x"`` would otherwise reach outside it)."""
+    return (isinstance(rel, str) and rel not in ("", ".", "..") and "/" not in rel and os.sep not in rel
+            and "\0" not in rel and not os.path.isabs(rel))
+
+
 def _journal_entries(journal) -> dict | None:
+    """The journal if it is one armgen wrote (format, plain names, temporaries and backups named as armgen names
+    them), else None (the folder is then refused, never acted on)."""
     if not (isinstance(journal, dict) and journal.get("armgen_journal") == JOURNAL_FORMAT
-            and isinstance(journal.get("files"), dict) and isinstance(journal.get("stale", {}), dict)):
+            and isinstance(journal.get("files"), dict) and isinstance(journal.get("stale", {}), dict)
+            and isinstance(journal.get("token"), str) and journal["token"].isalnum()):
+        return None
+    token = journal["token"]
+    for rel, entry in journal["files"].items():
+        if not (plain_name(rel) and isinstance(entry, dict)):
+            return None
+        for key, suffix in (("temporary", "tmp"), ("backup", "bak")):
+            if entry.get(key) not in (None, f".{rel}.armgen-{token}.{suffix}"):
+                return None
+    if not all(plain_name(rel) for rel in journal.get("stale", {})):
         return None
     return journal
 
@@ -382,7 +402,7 @@ def _owned(folder: Path) -> tuple[dict[str, set[str]], dict[str, str]]:
     mpath = folder / MANIFEST
     if mpath.is_file() and not mpath.is_symlink():
         manifest = _read_json(mpath)
-        if manifest_intact(manifest):
+        if manifest_intact(manifest) and all(plain_name(k) for k in manifest["files"]):  # else: not armgen's
             old_files = {str(k): str(v) for k, v in manifest["files"].items()}
             for rel, sha in old_files.items():
                 owned.setdefault(rel, set()).add(sha)

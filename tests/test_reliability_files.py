@@ -53,6 +53,45 @@ def test_generate_keeps_a_file_the_user_added(tmp_path, capsys):
     assert f"removed armgen's files of the previous set (unchanged since): {ROBOT}.c" in capsys.readouterr().out
 
 
+def _crafted_manifest(folder, files):
+    """A manifest.json whose own checksum matches (anyone can compute it) listing ``files`` (name → sha256)."""
+    m = {"format": 1, "name": "x", "generator": "armgen.derive.codegen", "files": files}
+    m["manifest_sha256"] = outfolder.manifest_checksum(m)
+    (folder / codegen.MANIFEST).write_text(json.dumps(m))
+
+
+def test_a_crafted_manifest_naming_files_outside_the_folder_touches_none_of_them(tmp_path, capsys):
+    out, victim = tmp_path / "g", tmp_path / "victim.txt"
+    out.mkdir()
+    victim.write_text("the user's")
+    sha = outfolder.sha256_file(victim)
+    _crafted_manifest(out, {"../victim.txt": sha, str(victim): sha})
+    assert main(["generate", ROBOT, "--out", str(out)]) == 2   # its manifest is not armgen's: refused by name
+    assert "manifest.json" in err_line(capsys)
+    assert main(["generate", ROBOT, "--out", str(out), "--force"]) == 0
+    assert victim.read_text() == "the user's" and "victim" not in capsys.readouterr().out
+    with pytest.raises(InputError, match="names files outside its folder"):
+        _crafted_manifest(out, {"../victim.txt": sha})
+        codegen.verify_generated(out)
+
+
+@pytest.mark.parametrize("names", [{"rel": "../victim.txt", "backup": "evil.bak"},
+                                   {"rel": "ok.c", "backup": "../victim.txt"},
+                                   {"rel": "ok.c", "backup": ".ok.c.armgen-x.bak", "stale": "/abs/victim"}])
+def test_a_crafted_journal_is_refused_not_acted_on(names, tmp_path):
+    out, victim = tmp_path / "g", tmp_path / "victim.txt"
+    out.mkdir()
+    victim.write_text("the user's")
+    (out / "evil.bak").write_text("attacker's")
+    journal = {"armgen_journal": outfolder.JOURNAL_FORMAT, "token": "x",
+               "files": {names["rel"]: {"new": "0" * 64, "old": None, "temporary": None, "backup": names["backup"]}},
+               "stale": {names["stale"]: "0" * 64} if "stale" in names else {}}
+    (out / outfolder.JOURNAL).write_text(json.dumps(journal))
+    r = armgen(["generate", ROBOT, "--out", str(out)], cwd=tmp_path)
+    assert r.returncode == 2 and "not a journal armgen can read" in one_line(r.stderr)
+    assert victim.read_text() == "the user's" and (out / "evil.bak").read_text() == "attacker's"
+
+
 @pytest.mark.parametrize("command", [["generate", ROBOT], ["export", "--controller", "ctc", "--no-verify"]])
 def test_a_users_file_in_the_way_is_refused_by_name_unless_force(command, tmp_path, capsys):
     out = tmp_path / "o"

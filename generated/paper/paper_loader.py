@@ -157,6 +157,9 @@ def verify() -> dict:
         raise FolderMismatch(f"{_HERE / 'manifest.json'} was edited (its own checksum does not match); "
                              "regenerate the folder")
     for rel, expected in sorted(files.items()):
+        if not isinstance(rel, str) or rel in ("", ".", "..") or "/" in rel or "\\" in rel:
+            raise FolderMismatch(f"{_HERE / 'manifest.json'} names a file outside its folder ({rel!r}): not "
+                                 "armgen's; regenerate the folder")
         path = _HERE / rel
         try:
             actual = _sha256(path)
