@@ -9,7 +9,9 @@ names (sweep workers set a point's ``p`` through the layout, :mod:`armgen.runtim
 
 The key hashes the inputs, never a computed number: a canonical text of the validated study (every field and
 every number of both robots as its shortest round-trip repr; not the files' paths or comments), the scheme, the
-closed-loop formulation, the versions of armgen, CasADi and SymPy, the C compiler's identity and the flags. A
+closed-loop formulation, the versions of armgen, CasADi and SymPy, the source of armgen's generation code
+(:func:`code_fingerprint`: a changed derivation or controller never finds an old record), the C compiler's
+identity and the flags. A
 record is used only when its own checksum matches and its library matches the entry's build record (the same
 check as every cached build); otherwise the loop is built as usual and the record written again. A read-only cache
 simply gets no new record.
@@ -18,6 +20,7 @@ simply gets no new record.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import logging
@@ -84,6 +87,19 @@ def canonical(obj) -> object:
     raise TypeError(f"cannot identify a {type(obj).__name__} in a study")
 
 
+@functools.lru_cache(maxsize=1)
+def code_fingerprint() -> str:
+    """sha256 of the source of armgen's generation code (every module of ``armgen.derive`` and the templates):
+    a record written by other code (another checkout, an edited install) is never found. About 1 ms, once."""
+    from importlib import resources
+    h = hashlib.sha256()
+    for package, suffix in (("armgen.derive", ".py"), ("armgen.templates", ".j2")):
+        for res in sorted(resources.files(package).iterdir(), key=lambda r: r.name):
+            if res.name.endswith(suffix) and res.is_file():
+                h.update(res.name.encode() + b"\0" + res.read_bytes() + b"\0")
+    return h.hexdigest()[:20]
+
+
 def input_key(study: "Study", scheme: str, toolchain: str) -> str:
     """sha256 (20 hex digits) of the closed loop's inputs (module docstring); ``toolchain`` names the compiler
     and flags."""
@@ -96,7 +112,8 @@ def input_key(study: "Study", scheme: str, toolchain: str) -> str:
     except Exception:  # noqa: BLE001 - an unusual installation: the key then only misses the version
         sympy_version = "?"
     text = json.dumps({"study": canonical(study), "scheme": scheme, "formulation": FORMULATION,
-                       "armgen": __version__, "casadi": casadi.__version__, "sympy": sympy_version,
+                       "armgen": __version__, "code": code_fingerprint(), "casadi": casadi.__version__,
+                       "sympy": sympy_version,
                        "toolchain": toolchain}, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode("utf-8")).hexdigest()[:20]
 

@@ -94,3 +94,13 @@ def test_canonical_form_identifies_values_not_files():
     assert loop_cache.canonical(a) != loop_cache.canonical(armgen.load_study("paper").replace({"design.L": 2e7}).spec)
     with pytest.raises(TypeError):
         loop_cache.canonical(object())
+
+
+def test_changed_generation_code_finds_no_old_record(cache, monkeypatch):
+    """A record written by other derivation or controller code is never used (the key hashes armgen.derive's source)."""
+    study = armgen.load_study("paper").spec
+    loop_functions(study, "uncompensated")
+    assert isinstance(loop_functions(study, "uncompensated")[0], loop_cache.CachedLoop)
+    monkeypatch.setattr(loop_cache, "code_fingerprint", lambda: "another checkout")
+    assert not isinstance(loop_functions(study, "uncompensated")[0], loop_cache.CachedLoop)
+
