@@ -129,6 +129,16 @@ class SampledLoop:
                 raise ValueError(f"chunk sizes are powers of 10 (got {K})")
         return self._chunks[key]
 
+    def prepare(self, chunk: int = CHUNK) -> "SampledLoop":
+        """Build (and compile) everything a run may use, now: the chunks of its plant step up to ``chunk`` samples
+        and the CVODES reference step the fallback recomputes a bad chunk with. Call it in the main thread before
+        handing the loop to worker threads (``armgen table1 --jobs``): a build in a worker thread could neither
+        be interrupted cleanly (its compiler's process group is killed on a signal only in the main thread) nor
+        share its cache entry with another thread building the same one. Returns the loop."""
+        self.chunk(self.integrator, chunk)
+        self.chunk("cvodes", 1)
+        return self
+
     def hk(self, p: np.ndarray) -> np.ndarray:
         """[H, e^{−λH}, φ, rtol, atol] for the parameter vector ``p`` (λ read from it)."""
         lam = float(p[self.layout.slice("lambda")][0])

@@ -62,7 +62,8 @@ def loop_functions(study: Study, scheme: str, *, compiled: bool = True, quiet: b
     if sampling is not None and not sampling.continuous:
         from .sampled import SampledLoop
         return SampledLoop(study, scheme, sampling.sample_time, precision=sampling.precision,
-                           integrator=sampling.integrator, exported=sampling.exported, compiled=compiled, quiet=quiet)
+                           integrator=sampling.integrator, exported=sampling.exported, compiled=compiled,
+                           quiet=quiet).prepare()  # every build in this thread, before any run starts
     if compiled:
         from . import loop_cache
         hit = loop_cache.lookup(study, scheme, verbose=not quiet)

@@ -183,3 +183,25 @@ def test_the_python_api_samples_like_the_command_line(tmp_path):
     assert err.value.partial.t[-1] <= err.value.t_fail
     table = armgen.table1(study, sample_time=0.0005, jobs=1)
     assert table.settings["sample_time"] == 0.0005 and not table.failed
+
+
+def test_table1_builds_every_sampled_loop_in_the_main_thread(tmp_path, monkeypatch, capsys):
+    """With --jobs 2 the runs go to worker threads, but every library (law, Radau step, CVODES fallback) is
+    built before, in the main thread: a signal there kills a running compiler, and no two threads build one entry."""
+    import threading
+
+    from armgen.runtime import compiled
+    monkeypatch.setenv("ARMGEN_CACHE", str(tmp_path / "cache"))  # cold: everything is built in this run
+    real, threads = compiled._cached_build, []
+
+    def recording(*args, **kwargs):
+        threads.append((args[1], threading.current_thread() is threading.main_thread()))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(compiled, "_cached_build", recording)
+    write_small(tmp_path, "")  # small.toml: uncompensated, fbc, ffc over one period, 25 rules
+    code = main(["table1", "--study", str(tmp_path / "small.toml"), "--sample-time", "0.001", "--out",
+                 str(tmp_path / "out"), "--quiet", "--jobs", "2"])
+    assert code in (0, 1) and threads, capsys.readouterr().err
+    assert any("radau" in tag for tag, _ in threads) and any("ode" in tag for tag, _ in threads)
+    assert all(main_thread for _, main_thread in threads), threads
