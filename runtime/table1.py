@@ -57,6 +57,7 @@ class Table1:
         self.paper = dict(PAPER) if two else {}
         self.paper_reductions = dict(PAPER_REDUCTIONS) if two else {}
         self.files: list[Path] = []  # what table1(out=..., json=...) wrote
+        self.json_file: Path | None = None  # the json= file written (a .partial one when a scheme failed)
 
     def __repr__(self) -> str:
         bad = f", failed: {', '.join(self.failed)}" if self.failed else ""
@@ -122,7 +123,8 @@ def table1(study: "Study | str | Path" = "paper", *, horizon: float | None = Non
         before anything is computed). When a scheme fails, its files are ``<scheme>.partial.csv``/``.png`` and the
         summary ``table1.partial.json``: a failed run never replaces a good result.
     json : str or Path, optional
-        Also write ``table1.json``'s content to this file; ``"-"`` writes it to standard output.
+        Also write ``table1.json``'s content to this file (when a scheme failed, to ``<stem>.partial<suffix>``
+        beside it, so that a good earlier file stays); ``"-"`` writes it to standard output.
     progress : bool
         Progress lines on stderr.
     strict : bool
@@ -164,9 +166,11 @@ def table1(study: "Study | str | Path" = "paper", *, horizon: float | None = Non
     if json is not None:
         if json_path is None:  # "-": standard output
             write_json(None, table.as_dict())
-        else:
-            table.to_json(json_path)
-            table.files.append(json_path)
+        else:  # a failed run never replaces a good result: <stem>.partial<suffix> beside it
+            target = json_path.with_name(f"{json_path.stem}.partial{json_path.suffix}") if table.failed else json_path
+            table.to_json(target)
+            table.files.append(target)
+            table.json_file = target
     if out_dir is not None:
         for s, r in results.items():
             sims[s].files = list(result_files(s, out_dir, r.error is not None))

@@ -359,6 +359,24 @@ def test_a_failed_run_never_replaces_a_good_result(tmp_path, monkeypatch, capsys
     assert str(out / "uncompensated.partial.csv") in one_line(captured.err)
 
 
+def test_a_failed_table1_never_replaces_a_good_json(tmp_path, monkeypatch, capsys):
+    study = tmp_path / "small.toml"
+    study.write_text(SMALL_STUDY)
+    good = tmp_path / "good.json"
+    good.write_text('{"a good": "earlier result"}\n')
+    real = study_run.loop_functions
+    monkeypatch.setattr(study_run, "loop_functions",  # fbc's right-hand side turns NaN: that scheme fails
+                        lambda s, scheme, **kw: (lambda cl, rhs, o: (cl, poisoned(cl) if scheme == "fbc" else rhs, o))(
+                            *real(s, scheme, compiled=False)))
+    args = ["table1", "--study", str(study), "--interpreted", "--quiet", "--out", str(tmp_path / "o"), "--json", str(good)]
+    assert main(args) == 1
+    out = capsys.readouterr().out
+    assert good.read_text() == '{"a good": "earlier result"}\n'
+    partial = json.loads((tmp_path / "good.partial.json").read_text())
+    assert "error" in partial["schemes"]["fbc"] and "Ep" in partial["schemes"]["ffc"]
+    assert f"JSON to {tmp_path / 'good.partial.json'}" in out
+
+
 # ---------------------------------------------------------------------------------------------- signals
 @pytest.mark.parametrize("sig, word", [(signal.SIGINT, "interrupted"), (signal.SIGTERM, "terminated")])
 def test_a_signal_while_files_are_renamed_in_is_held_until_the_set_is_complete(sig, word, tmp_path, monkeypatch,
