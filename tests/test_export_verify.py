@@ -124,3 +124,19 @@ def test_a_bad_verify_horizon_exits_2_naming_it(tmp_path, capsys, value, words):
     err = capsys.readouterr().err
     assert "--verify-horizon" in err and words in err, err
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize("controller, precision", [("ctc", "double"), ("ffc", "float")])
+def test_the_sampled_loop_adapter_builds_warning_free(tmp_path, controller, precision):
+    """The CasADi adapter that runs the exported C in the sampled loop: -Wall -Wextra -Werror (its sparsity arrays
+    hold exactly 4 + nnz entries: an array one entry short is an out-of-bounds read for CasADi)."""
+    from armgen.derive.export import render_export, render_sampled_adapter
+    study = load_study("paper")
+    files, info = render_export(study, controller, precision, 1e-3)
+    prefix = info["prefix"]
+    for name in (f"{prefix}.h", f"{prefix}.c"):
+        (tmp_path / name).write_text(files[name])
+    n_theta = 0 if controller == "ctc" else study.fuzzy.rules
+    (tmp_path / "adapter.c").write_text(render_sampled_adapter(prefix, study.n, n_theta, precision, "adapter"))
+    run([tool("gcc"), "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-c", tmp_path / "adapter.c",
+         "-I", tmp_path, "-o", tmp_path / "adapter.o"])
