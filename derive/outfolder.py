@@ -157,7 +157,13 @@ def _check_creatable(absolute: Path, existing: Path, option: str, what: str) -> 
         raise InputError(f"cannot create {what} {absolute}: {existing} is not writable (read-only)", field=option)
 
 
-def check_out_folder(path: str | os.PathLike, *, option: str = "--out", names: Sequence[str] = ()) -> Path:
+def _check_type(path, option: str) -> None:
+    """A path must be a string or an os.PathLike (an API caller may pass anything)."""
+    if not isinstance(path, (str, os.PathLike)) or isinstance(path, bytes):
+        raise InputError(f"must be a path (a str or a pathlib.Path; got {path!r})", field=option)
+
+
+def check_out_folder(path: str | os.PathLike, *, option: str = "out", names: Sequence[str] = ()) -> Path:
     """Check, before anything is computed, that ``path`` can be the output folder; return it as a Path.
 
     ``path`` must be an existing folder armgen may write into (a symbolic link to one is fine) or a
@@ -165,6 +171,7 @@ def check_out_folder(path: str | os.PathLike, *, option: str = "--out", names: S
     their temporary suffix) may exceed the file system's limits. Raises :class:`InputError` naming
     ``option`` otherwise (an existing file, a read-only folder, an uncreatable path, a name too long).
     """
+    _check_type(path, option)
     longest = max((len(os.fsencode(n)) + NAME_OVERHEAD for n in names), default=0)
     absolute, existing = _check_lengths(Path(path), option, longest)
     if os.path.lexists(absolute):
@@ -183,6 +190,7 @@ def check_out_file(path: str | os.PathLike, *, option: str) -> Path | None:
     FIFO or a socket is refused: armgen replaces files atomically, which would replace the link or the
     device itself) and its folder writable; a new one must be creatable. :class:`InputError` naming
     ``option`` otherwise."""
+    _check_type(path, option)
     if os.fspath(path) == "-":
         return None
     p = Path(path)
@@ -414,7 +422,7 @@ def _conflict_message(folder: Path, conflicts: list[str], option: str) -> InputE
     names = ", ".join(conflicts[:8]) + (f" and {len(conflicts) - 8} more" if len(conflicts) > 8 else "")
     return InputError(f"{folder} holds files that armgen did not write or that changed since it wrote them "
                       f"(not in its {MANIFEST}, or their sha256 differs): {names}. Nothing was written: move "
-                      f"them away, choose another {option}, or rerun with --force to overwrite exactly these "
+                      f"them away, choose another folder, or rerun with force (--force) to overwrite exactly these "
                       "files", field=option)
 
 
@@ -446,7 +454,7 @@ def conflicts(folder: str | os.PathLike, names: Sequence[str]) -> list[str]:
 
 
 def check_writable(folder: str | os.PathLike, names: Sequence[str], *, force: bool = False,
-                   option: str = "--out") -> Path:
+                   option: str = "out") -> Path:
     """Before anything is computed: :func:`check_out_folder`, then (unless ``force``) the user's files among
     ``names`` (:func:`conflicts`) refused by name with :class:`InputError`. Returns the folder."""
     folder = check_out_folder(folder, option=option, names=names)
@@ -454,14 +462,14 @@ def check_writable(folder: str | os.PathLike, names: Sequence[str], *, force: bo
     dirs = [c for c in found if c.endswith("/")]
     if dirs:
         raise InputError(f"{folder}: a folder is in the place of a file armgen writes: {', '.join(dirs)}; "
-                         f"nothing was written (move it away or choose another {option})", field=option)
+                         f"nothing was written (move it away or choose another folder)", field=option)
     if found and not force:
         raise _conflict_message(folder, found, option)
     return folder
 
 
 def write_owned(folder: str | os.PathLike, files: Mapping[str, bytes], manifest: bytes, *, force: bool = False,
-                option: str = "--out") -> WriteReport:
+                option: str = "out") -> WriteReport:
     """Write ``files`` (name → bytes; plain names, no sub-folders) and then ``manifest`` (the bytes of
     ``manifest.json``) into ``folder``, creating it if needed, by the rules and the protocol of the module
     docstring. Returns what was overwritten and removed.

@@ -48,13 +48,23 @@ def add_parser(sub):
     return p
 
 
+def seconds(text, name: str):
+    """A command-line number of seconds (None stays None); its range is the API's to check."""
+    if text is None:
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        raise armgen.InputError(f"must be a number of seconds (got {text!r})", field=name) from None
+
+
 def run(args) -> int:
     """Export and verify; print the verification table, the folder, the files and the library size.
     Exit 1 when the verification failed, 2 when a verified folder was not replaced, 0 otherwise."""
     outcome = armgen.export(args.controller, args.out, study=args.study, precision=args.precision,
-                            sample_time=args.sample_time, verify=not args.no_verify,
-                            verify_horizon=args.verify_horizon, force=args.force, strict=args.strict,
-                            progress=not args.quiet)
+                            sample_time=seconds(args.sample_time, "sample_time"), verify=not args.no_verify,
+                            verify_horizon=seconds(args.verify_horizon, "verify_horizon"), force=args.force,
+                            strict=args.strict, progress=not args.quiet)
     text = outcome.summary()
     if text:
         print(text)

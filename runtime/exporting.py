@@ -4,8 +4,9 @@ verification: :mod:`armgen.runtime.verify_export`)."""
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
+
+import numpy as np
 from typing import TYPE_CHECKING
 
 from armgen.derive.errors import InputError
@@ -16,15 +17,12 @@ if TYPE_CHECKING:  # pragma: no cover
 
 
 def _seconds(value, name: str) -> float | None:
+    """A number of seconds (None stays None), else an InputError naming ``name``; its range is checked later."""
     if value is None:
         return None
-    try:
-        v = float(value) if not isinstance(value, bool) else math.nan
-    except (TypeError, ValueError):
-        raise InputError(f"must be a number of seconds (got {value!r})", field=name) from None
-    if name == "verify_horizon" and not (math.isfinite(v) and v > 0):  # the sample time: render_export checks it
-        raise InputError(f"must be a finite number of seconds > 0 (got {value!r})", field=name)
-    return v
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise InputError(f"must be a number of seconds (got {value!r})", field=name)
+    return float(value)
 
 
 def export(controller: str, out: str | Path, *, study: "Study | str | Path" = "paper", precision: str | None = None,
@@ -74,5 +72,7 @@ def export(controller: str, out: str | Path, *, study: "Study | str | Path" = "p
         raise InputError(f"must be an armgen.Study, a study file or a shipped study's name (got {study!r})",
                          field="study")
     h, precision = export_sampling(study.spec, h, precision)  # render_export checks h against the study
+    if verify and h > 0:  # the verification's horizon, before anything is rendered or built
+        horizon = study.check_horizon(horizon, field="verify_horizon", sample_time=h)
     return export_verified(study.spec, controller, out, precision=precision, sample_time=h, verify=verify,
                            horizon=horizon, force=force, progress=progress, quiet=not progress)

@@ -84,7 +84,13 @@ def generate(robot: "str | Path | Robot | None" = None, *, study: "str | Path | 
     Returns the :class:`armgen.derive.codegen.GeneratedFolder` (path, files, manifest; ``.summary()``).
     Raises :class:`InputError` for bad arguments or files, before anything is derived when the folder is unusable.
     """
+    from .robot_model import Robot
+    from .study_model import Study
     if (robot is None) == (study is None):
         raise InputError("give either a robot or a study, not both and not neither", field="robot")
+    for name, value, kind in (("robot", robot, Robot), ("study", study, Study)):
+        if value is not None and not isinstance(value, (str, Path, kind)):
+            raise InputError(f"must be a file, a shipped {name}'s name or an armgen.{kind.__name__} (got {value!r})",
+                             field=name)
     return study_folder(study, out, strict=strict, force=force) if study is not None \
         else robot_folder(robot, out, strict=strict, force=force)

@@ -97,7 +97,11 @@ class Robot:
         f = self._evaluator(kind)
         arrays = []
         for k, a in enumerate(args):
-            x = np.asarray(a, dtype=float)
+            try:
+                x = np.asarray(a, dtype=float)
+            except (TypeError, ValueError):
+                raise InputError(f"must be numbers, an array of shape ({self.n},) or (N, {self.n}) (got {a!r:.60})",
+                                 field=f.name_in(k)) from None
             if x.ndim not in (1, 2) or x.shape[-1] != self.n:
                 raise InputError(f"must have shape ({self.n},) or (N, {self.n}) for the robot's {self.n} joints "
                                  f"(got {x.shape})", field=f.name_in(k))

@@ -196,6 +196,16 @@ def _diverged(t: float, detail: str) -> str:
     return f"the sampled loop diverged at t = {t:.6g} s: {detail}"
 
 
+def memory_problem(n: int, horizon: float, H: float) -> str | None:
+    """Why a sampled run of ``n`` joints over ``horizon`` s at ``H`` s would keep too many numbers in memory (its
+    per-sample rows and the samples' q, dq, q_d, dq_d, ddq_d, τ), or None."""
+    S = int(round(horizon / H)) + 1
+    if S * (9 * n + Y_FIELDS) <= MAX_VALUES:
+        return None
+    return (f"{S:.3g} samples of H = {H:g} s over {horizon:g} s would keep {S * (9 * n + Y_FIELDS):.3g} numbers in "
+            f"memory, above {MAX_VALUES:g}: choose a shorter horizon or a longer H")
+
+
 def run_sampled(loop: SampledLoop, horizon: float, *, p: np.ndarray | None = None, progress: bool = False,
                 chunk: int = CHUNK) -> SampledRun:
     """Run ``loop`` from t = 0 to ``horizon`` (s): samples k = 0 … N, N = round(horizon/H) (τ_N is computed,
@@ -210,10 +220,9 @@ def run_sampled(loop: SampledLoop, horizon: float, *, p: np.ndarray | None = Non
         raise InputError("must be finite", field="p")
     hk = loop.hk(p)
     S = N + 1
-    if S * (9 * n + Y_FIELDS) > MAX_VALUES:   # Y, and the samples' q, dq, q_d, dq_d, ddq_d, tau
-        raise InputError(f"{S:.3g} samples of H = {H:g} s over {horizon:g} s would keep {S * (9 * n + Y_FIELDS):.3g} "
-                         f"numbers in memory, above {MAX_VALUES:g}: choose a shorter horizon or a longer H",
-                         field="horizon")
+    problem = memory_problem(n, horizon, H)
+    if problem:
+        raise InputError(problem, field="horizon")
     Y = np.full((S, 3 * n + Y_FIELDS), np.nan)
     x = np.asarray(loop.x0, dtype=float)
     pd, hkd = ca.DM(p), ca.DM(hk)

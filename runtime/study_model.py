@@ -196,20 +196,25 @@ class Study:
             raise InputError(f"{scheme!r} is not one of the study's schemes ({', '.join(self.schemes)})",
                              field="scheme")
 
-    def check_horizon(self, horizon: float | None) -> float | None:
-        """``horizon`` (s) if it is usable (finite, at least one period, within the memory limit), else InputError."""
+    def check_horizon(self, horizon: float | None, *, field: str = "horizon",
+                      sample_time: float | None = None) -> float | None:
+        """``horizon`` (s) if it is usable, else an InputError naming ``field``: finite, at least one period,
+        within the memory limit of a continuous run and (given ``sample_time``, s) of a run sampled that often."""
         from armgen.derive.study import memory_problem
         if horizon is None:
             return None
         if isinstance(horizon, bool) or not isinstance(horizon, (int, float, np.integer, np.floating)):
-            raise InputError(f"must be a number of seconds (got {horizon!r})", field="horizon")
+            raise InputError(f"must be a number of seconds (got {horizon!r})", field=field)
         horizon = float(horizon)
         if not self.period <= horizon < float("inf"):
             raise InputError(f"must be a finite number of seconds, at least one period of the trajectory "
-                             f"({self.period:g} s; got {horizon:g})", field="horizon")
+                             f"({self.period:g} s; got {horizon:g})", field=field)
         problem = memory_problem(self.spec, horizon)
+        if not problem and sample_time is not None:
+            from .sampled import memory_problem as sampled_memory_problem
+            problem = sampled_memory_problem(self.n, horizon, sample_time)
         if problem:
-            raise InputError(f"{problem}: choose a shorter horizon", field="horizon")
+            raise InputError(f"{problem}: choose a shorter horizon", field=field)
         return horizon
 
 

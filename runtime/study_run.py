@@ -127,9 +127,14 @@ def result_files(scheme: str, out_dir: Path, failed: bool) -> tuple[Path, Path]:
 def results_folder(out: str | Path, schemes) -> Path:
     """The results folder of ``schemes``, checked before anything is computed (an existing file, a read-only
     folder, an uncreatable path or a name too long: :class:`InputError` naming ``out``)."""
-    from armgen.derive.outfolder import check_out_folder
+    from armgen.derive.outfolder import check_out_file, check_out_folder
     names = [p.name for s in schemes for failed in (False, True) for p in result_files(s, Path("."), failed)]
-    return check_out_folder(out, option="out", names=names + ["table1.json", "table1.partial.json"])
+    names += ["table1.json", "table1.partial.json"]
+    folder = check_out_folder(out, option="out", names=names)
+    if folder.is_dir():  # a symbolic link, a device or a folder in a result's place: refused now, not after the run
+        for name in names:
+            check_out_file(folder / name, option="out")
+    return folder
 
 
 def write_scheme_files(res: SchemeResult, out_dir: Path) -> tuple[Path, Path]:

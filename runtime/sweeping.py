@@ -109,6 +109,8 @@ def sweep(sweep: str | Path, out: str | Path = "armgen-sweep", *, scheduler: str
     from .sweep import rows_by_id, run_sweep
     from .sweep_file import load_sweep
     from .sweep_report import best_point, evaluate, format_point, plot_tradeoff, summary, write_tables
+    if not isinstance(sweep, (str, Path)):
+        raise InputError(f"must be a sweep file or a shipped sweep's name (got {sweep!r})", field="sweep")
     check_options(scheduler, workers, timeout)
     out = check_out_folder(out, option="out", names=list(OUTPUT_FILES))
     sw = load_sweep(sweep)

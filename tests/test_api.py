@@ -240,6 +240,15 @@ def test_generate_a_replaced_study_records_its_changes(tmp_path):
     (lambda: armgen.table1("paper", sample_time=1e-3, continuous=True), "field 'sample_time'"),
     (lambda: armgen.table1("paper", plant_integrator="euler"), "field 'plant_integrator'"),
     (lambda: armgen.load_study("paper").simulate("ffc", precision="half"), "field 'precision'"),
+    (lambda: armgen.load_study("paper").simulate("ffc", out=3), "field 'out'"),
+    (lambda: armgen.table1("paper", out=3), "field 'out'"),
+    (lambda: armgen.table1("paper", json=3), "field 'json'"),
+    (lambda: armgen.export("ffc", None, verify=False), "field '--out'|field 'out'"),
+    (lambda: armgen.export("ffc", "x", sample_time="0.001"), "field 'sample_time'"),
+    (lambda: armgen.generate(3), "field 'robot'"),
+    (lambda: armgen.generate(study=3.5), "field 'study'"),
+    (lambda: armgen.sweep(3), "field 'sweep'"),
+    (lambda: armgen.load_robot("two_link_paper").mass("abc"), "field 'q'"),
 ])
 def test_task_functions_reject_bad_arguments_by_name(call, words):
     with pytest.raises(armgen.InputError, match=words):

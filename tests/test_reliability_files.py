@@ -330,6 +330,19 @@ def test_json_refuses_special_files_and_links_before_computing(kind, tmp_path, c
     assert target.read_text() == "the user's" and not (tmp_path / "o").exists()
 
 
+@pytest.mark.parametrize("command", [["table1"], ["simulate", "--scheme", "uncompensated"]])
+def test_a_link_in_a_results_place_is_refused_before_computing(command, tmp_path, capsys, nothing_computed):
+    target = tmp_path / "target.csv"
+    target.write_text("the user's")
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "uncompensated.csv").symlink_to(target)
+    assert main([*command, "--out", str(out)]) == 2
+    line = err_line(capsys)
+    assert "field '--out'" in line and "symbolic link" in line and "uncompensated.csv" in line
+    assert target.read_text() == "the user's"
+
+
 def test_json_dash_writes_the_json_to_standard_output(tmp_path, capsys):
     (tmp_path / "small.toml").write_text(SMALL_STUDY.replace('["uncompensated", "fbc", "ffc"]', '["uncompensated"]'))
     assert main(["table1", "--study", str(tmp_path / "small.toml"), "--interpreted", "--quiet", "--out",
