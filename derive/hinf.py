@@ -18,6 +18,8 @@ instead. No SciPy import on the usual path (it costs 0.25 s of every command's s
 
 from __future__ import annotations
 
+import logging
+
 import mpmath
 import numpy as np
 
@@ -41,13 +43,34 @@ def riccati_residual(A, B, Q, R, eps, P) -> float:
     return float(np.linalg.norm(res) / (np.linalg.norm(Q) + 2 * np.linalg.norm(A.T @ P) + np.linalg.norm(quad)))
 
 
-def solve_riccati(A, B, Q, R, eps, *, tol: float = 1e-8) -> np.ndarray:
+_SOLVED: dict[tuple, np.ndarray] = {}   # (inputs' bytes, exact) -> P: a study's P is asked for several times
+_SOLVED_MAX = 64
+
+
+def solve_riccati(A, B, Q, R, eps, *, tol: float = 1e-8, exact: bool = True) -> np.ndarray:
     """The symmetric positive definite stabilizing solution P of eq. 21.
+
+    ``exact`` (default): correctly rounded, the same bits on every CPU (:func:`polish`; what reaches generated
+    files). ``exact=False``: Newton's steps in double only (a sweep point's P, which no file records): equal to
+    the correctly rounded P to a few ulps, and 10–100x cheaper for six joints. Results are remembered per inputs
+    (validation, layout and values of one study ask for the same P).
 
     Raises :class:`InputError` naming ε, R and Q when the Hamiltonian has eigenvalues on the imaginary
     axis, the stabilizing solution is not positive definite, or the residual exceeds ``tol``.
     """
     A, B, Q, R = (np.asarray(M, dtype=float) for M in (A, B, Q, R))
+    key = (A.tobytes(), A.shape, B.tobytes(), B.shape, Q.tobytes(), R.tobytes(), R.shape, float(eps), tol, exact)
+    hit = _SOLVED.get(key)
+    if hit is not None:
+        return hit.copy()
+    P = _checked_solve(A, B, Q, R, eps, tol, exact)
+    if len(_SOLVED) >= _SOLVED_MAX:
+        _SOLVED.clear()
+    _SOLVED[key] = P.copy()
+    return P
+
+
+def _checked_solve(A, B, Q, R, eps, tol, exact) -> np.ndarray:
     n2, m = B.shape
     eps = float(eps)
     what = _describe(eps, R, Q)
@@ -58,17 +81,22 @@ def solve_riccati(A, B, Q, R, eps, *, tol: float = 1e-8) -> np.ndarray:
     if eps <= 0:
         raise InputError(f"eq. 21 needs epsilon > 0 ({what})", field="design")
     with np.errstate(all="ignore"):  # overflow is detected below, not reported as a warning
-        return _solve(A, B, Q, R, eps, m, what, tol)
+        return _solve(A, B, Q, R, eps, m, what, tol, exact)
 
 
-def _solve(A, B, Q, R, eps, m, what, tol) -> np.ndarray:
+def _solve(A, B, Q, R, eps, m, what, tol, exact) -> np.ndarray:
+    newton = _newton if exact else _newton_double
     try:
         S = np.linalg.inv(R) - np.eye(m) / eps
         if not np.all(np.isfinite(S)):
             raise InputError(f"eq. 21: R⁻¹ − ε⁻¹ I overflows for {what}", field="design")
-        P, converged = _newton(A, B, Q, R, eps, _stable_subspace_solution(A, B @ S @ B.T, Q, what))
-        if not converged:  # an ill-conditioned equation: the dedicated solvers, then the polish again
-            P = polish(A, B, Q, R, eps, _scipy_solution(A, B, Q, R, S, what))
+        P, converged = newton(A, B, Q, R, eps, _stable_subspace_solution(A, B @ S @ B.T, Q, what))
+        if not converged:  # an ill-conditioned equation: the dedicated solvers' start, then the steps again
+            P, converged = newton(A, B, Q, R, eps, _scipy_solution(A, B, Q, R, S, what))
+        if not converged and exact:
+            logging.getLogger("armgen").warning(
+                "eq. 21: Newton's steps did not converge for %s; P is LAPACK's solution (its last bits may differ "
+                "between CPUs)", what)
     except InputError:
         raise
     except (np.linalg.LinAlgError, ValueError) as exc:
@@ -77,7 +105,6 @@ def _solve(A, B, Q, R, eps, m, what, tol) -> np.ndarray:
     if not np.all(np.isfinite(P)):
         raise InputError(f"the solution of eq. 21 is not finite for {what}: the numbers are out of range",
                          field="design")
-    P = polish(A, B, Q, R, eps, P)
     eig = np.linalg.eigvalsh(P)
     if eig[0] <= 0:
         raise InputError(f"the stabilizing solution of eq. 21 is not positive definite for {what} "
@@ -134,6 +161,27 @@ def _newton(A, B, Q, R, eps, P0) -> tuple[np.ndarray, bool]:
                 return np.array([[0.0 if abs(Pm[i, j]) <= floor else to_double(Pm[i, j]) for j in range(m2)]
                                  for i in range(m2)]), True
     return P0, False
+
+
+def _newton_double(A, B, Q, R, eps, P0, steps: int = 12) -> tuple[np.ndarray, bool]:
+    """Newton's steps on eq. 21 in double precision from ``P0`` (the residual in double too): P to a few ulps,
+    and whether the steps converged."""
+    P = 0.5 * (P0 + P0.T)
+    if not np.all(np.isfinite(P)):
+        return P, False
+    m2 = P.shape[0]
+    eye = np.eye(m2)
+    W = B @ (np.linalg.inv(R) - np.eye(R.shape[0]) / eps) @ B.T
+    for _ in range(steps):
+        F = A.T @ P + P @ A + Q - P @ W @ P
+        Acl = A - W @ P
+        delta = np.linalg.solve(np.kron(Acl.T, eye) + np.kron(eye, Acl.T), -(0.5 * (F + F.T)).ravel()).reshape(m2, m2)
+        if not np.all(np.isfinite(delta)):
+            return P0, False
+        P = P + 0.5 * (delta + delta.T)
+        if np.max(np.abs(delta)) <= 4 * np.finfo(float).eps * max(1.0, np.max(np.abs(P))):
+            return P, True
+    return P, bool(riccati_residual(A, B, Q, R, eps, P) <= 1e-12)
 
 
 def _stable_subspace_solution(A, W, Q, what) -> np.ndarray:

@@ -63,7 +63,7 @@ def point_parameters(study: Study, cl, values: dict) -> np.ndarray:
     p[lay.slice("Kp")], p[lay.slice("Kv")] = d["Kp"], d["Kv"]
     if cl.controller != "ctc":
         A, B = error_dynamics(d["Kp"], d["Kv"])
-        P = solve_riccati(A, B, d["Q"], d["R"], d["epsilon"])
+        P = solve_riccati(A, B, d["Q"], d["R"], d["epsilon"], exact=False)  # a point's P reaches no file
         p[lay.slice("Rinv")] = 1.0 / np.diag(d["R"])
         p[lay.slice("P")] = P.ravel()
         p[lay.slice("epsilon_tanh")] = d["epsilon_tanh"]

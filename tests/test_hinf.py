@@ -108,3 +108,18 @@ def test_eigenvector_route_reaches_scipys_solution_bit_for_bit(eps, r, q):
     Q, R = q * np.eye(4), r * np.eye(2)
     S = np.linalg.inv(R) - np.eye(2) / eps
     assert np.array_equal(solve_riccati(A, B, Q, R, eps), polish(A, B, Q, R, eps, _scipy_solution(A, B, Q, R, S, "t")))
+
+
+def test_double_precision_steps_agree_with_the_correctly_rounded_solution():
+    """exact=False (sweep points) is the same stabilizing P to a few ulps of its largest entry."""
+    for eps, r, q in ((80.0, 0.5, 100.0), (0.5, 1.0, 1000.0), (20.0, 0.05, 1000.0)):
+        Q, R = q * np.eye(4), r * np.eye(2)
+        exact, fast = solve_riccati(A, B, Q, R, eps), solve_riccati(A, B, Q, R, eps, exact=False)
+        assert np.max(np.abs(exact - fast)) <= 8 * np.spacing(np.max(np.abs(exact)))
+
+
+def test_a_remembered_solution_is_a_copy():
+    Q, R = 100.0 * np.eye(4), 0.5 * np.eye(2)
+    P = solve_riccati(A, B, Q, R, 80.0)
+    P[0, 0] = -1.0  # the caller's array: the next caller still gets the solution
+    assert solve_riccati(A, B, Q, R, 80.0)[0, 0] > 0
