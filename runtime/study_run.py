@@ -103,10 +103,12 @@ def integrate_scheme(study: Study, scheme: str, loop, *, horizon: float | None =
 
 
 def integrate_sampled(study: Study, loop: "SampledLoop", *, horizon: float | None = None, progress: bool = False,
-                      p: np.ndarray | None = None) -> SchemeResult:
-    """Run a sampled loop and compute its metrics over every controller sample (:mod:`armgen.runtime.sampled`)."""
+                      p: np.ndarray | None = None, window: tuple[float, float] | None = None) -> SchemeResult:
+    """Run a sampled loop and compute its metrics over every controller sample (:mod:`armgen.runtime.sampled`),
+    over ``window`` (s; default the last period of the horizon)."""
     from .sampled import run_sampled, sampled_trajectories
-    T, window = horizon_window(study, horizon)
+    T, last_period = horizon_window(study, horizon)
+    window = last_period if window is None else window
     run = run_sampled(loop, T, p=p, progress=progress)
     samples, grid = sampled_trajectories(loop, run, p)
     H = loop.sample_time

@@ -77,8 +77,8 @@ def _sampled_metrics(study: Study, settings: dict, loop, values: dict, p) -> tup
     """A sampled run's metrics (every controller sample over the sweep's window) and its sample count; raises
     IntegrationError when the loop diverges. With the study's precision float the point runs its own exported
     C (its design compiled in; built through the cache)."""
-    from .metrics import compute_metrics
-    from .sampled import SampledLoop, run_sampled, sampled_trajectories
+    from .sampled import SampledLoop
+    from .study_run import integrate_sampled
     if study.sampling.precision == "float":
         from .sampled_law import exported_law
         from .sweep_params import design_of
@@ -87,11 +87,10 @@ def _sampled_metrics(study: Study, settings: dict, loop, values: dict, p) -> tup
                                   lam=d["lam"], L=d["L"], Kp=d["Kp"], Kv=d["Kv"])
         loop = SampledLoop(study, loop.scheme, loop.sample_time, integrator=loop.integrator, max_steps=loop.max_steps,
                            law=exported_law(point, loop.scheme, "float", loop.sample_time))
-    res = run_sampled(loop, settings["horizon"], p=p)
+    res = integrate_sampled(study, loop, horizon=settings["horizon"], p=p, window=tuple(settings["window"]))
     if res.error is not None:
         raise IntegrationError(res.error, t_fail=res.t_fail)
-    samples, _ = sampled_trajectories(loop, res, p)
-    return compute_metrics(samples, tuple(settings["window"]), loop.sample_time).as_dict(), int(res.stats["samples"])
+    return res.metrics.as_dict(), len(res.samples.t)
 
 
 def _worker_name() -> str:
