@@ -133,6 +133,8 @@ def main(argv: list[str] | None = None) -> int:
     global _interrupted
     from . import interrupts
     _interrupted = False
+    from . import figure_process
+    use, figure_process.USE = figure_process.USE, True  # the runs' figures drawn by a child process
     try:
         with interrupts.converting(), _armgen_logs_on_stderr():
             args = build_parser().parse_args(argv)
@@ -154,6 +156,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"armgen: {'terminated' if isinstance(exc, interrupts.Terminated) else 'interrupted'}",
               file=sys.stderr)
         return 1
+    finally:
+        figure_process.USE = use
 
 
 def entry() -> None:

@@ -10,7 +10,6 @@ a fast oscillation stay visible at the figure's resolution. The CSV and the metr
 
 from __future__ import annotations
 
-import threading
 from pathlib import Path
 
 import numpy as np
@@ -44,31 +43,16 @@ def decimate(t: np.ndarray, y: np.ndarray, points: int = DRAWN_POINTS) -> tuple[
     return t[keep], y[keep]
 
 
-_warm_up: threading.Thread | None = None
-
-
-def prepare() -> None:
-    """Start importing matplotlib and loading its fonts in a background thread, once per process.
-
-    The first figure of a process costs about 0.5 s of imports and font loading before anything is drawn; a run
-    that will draw calls this before it integrates, so that the cost overlaps the integration (CasADi releases
-    the GIL while CVODES runs). :func:`new_figure` waits for it."""
-    global _warm_up
-    if _warm_up is None:
-        _warm_up = threading.Thread(target=_load_matplotlib, name="armgen-figures", daemon=True)
-        _warm_up.start()
-
-
-def _load_matplotlib() -> None:
-    try:
-        fig = _agg_figure(1.0, 1.0)
-        ax = fig.subplots()
-        ax.plot([0.0, 1.0], [0.0, 1.0], label="$q_d$")
-        ax.set_ylabel("torque $\\tau_1$ (N m)")
-        ax.legend()
-        fig.canvas.draw()  # loads the font and the mathtext parser
-    except Exception:  # noqa: BLE001 - the real figure reports any problem itself
-        pass
+def load_matplotlib() -> None:
+    """Import matplotlib's Agg canvas and load its font and mathtext parser (a tiny figure drawn once): the first
+    figure of a process then costs only its drawing (the figure child does this while its parent integrates,
+    :mod:`armgen.runtime.figure_process`)."""
+    fig = _agg_figure(1.0, 1.0)
+    ax = fig.subplots()
+    ax.plot([0.0, 1.0], [0.0, 1.0], label="$q_d$")
+    ax.set_ylabel("torque $\\tau_1$ (N m)")
+    ax.legend()
+    fig.canvas.draw()
 
 
 def _agg_figure(width: float, height: float):
@@ -81,8 +65,6 @@ def _agg_figure(width: float, height: float):
 
 def new_figure(width: float, height: float):
     """An empty Agg-backed ``matplotlib.figure.Figure`` of ``width`` x ``height`` inches."""
-    if _warm_up is not None:
-        _warm_up.join()  # matplotlib is not thread-safe: never draw while the warm-up draws
     return _agg_figure(width, height)
 
 
@@ -91,6 +73,7 @@ def trajectory_figure(tr: Trajectory, title: str | None = None, samples: Traject
 
     For a sampled run, ``samples`` (every controller sample) gives the torque panel: every τ_k is drawn (decimated
     to its envelope), so a torque that flips every sample shows; the output grid would hide it."""
+    from matplotlib.ticker import MaxNLocator
     n = tr.q.shape[1]
     w = 5.5 * n  # figure width, inches: 0.9 in on the left for tick and axis labels, 0.15 in on the right
     fig = new_figure(w, 8)
@@ -109,6 +92,9 @@ def trajectory_figure(tr: Trajectory, title: str | None = None, samples: Traject
         axes[2, j].set_xlabel("time (s)")
         for ax in axes[:, j]:
             ax.grid(alpha=0.3)
+            # 4-6 ticks per axis: readable, and tick labels are most of the drawing time (0.37 -> 0.25 s)
+            ax.yaxis.set_major_locator(MaxNLocator(5))
+        axes[2, j].xaxis.set_major_locator(MaxNLocator(6))
     fig.suptitle(title or TITLES.get(tr.scheme, tr.scheme))
     # fixed margins: tight_layout would draw the 3 x n axes once more only to measure them
     fig.subplots_adjust(left=0.9 / w, right=1 - 0.15 / w, bottom=0.07, top=0.93, wspace=0.28, hspace=0.12)

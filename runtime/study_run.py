@@ -139,15 +139,26 @@ def results_folder(out: str | Path, schemes) -> Path:
     return folder
 
 
-def write_scheme_files(res: SchemeResult, out_dir: Path) -> tuple[Path, Path]:
+def write_scheme_files(res: SchemeResult, out_dir: Path, painter=None) -> tuple[Path, Path]:
     """Write the run's CSV and figure atomically (:func:`result_files`: a failed run's partial trajectory
-    goes to ``<scheme>.partial.csv``/``.png``); returns their paths. A sampled run's figure draws every τ_k."""
+    goes to ``<scheme>.partial.csv``/``.png``); returns their paths. A sampled run's figure draws every τ_k.
+    With a ``painter`` (:class:`armgen.runtime.figure_process.Painter`) the figure is drawn by its child process
+    and is written once the painter is closed."""
     csv, png = result_files(res.scheme, out_dir, res.error is not None)
     write_trajectory_csv(res.trajectory, csv)
     title = None if res.error is None else f"{res.scheme}: FAILED at t = {res.t_fail:.3f} s"
-    from .figures import plot_trajectory  # matplotlib takes ~1 s to import: not for sweep workers, which never plot
-    plot_trajectory(res.trajectory, png, title, samples=res.samples)
+    if painter is not None:
+        painter.draw(res.trajectory, png, title, samples=res.samples)
+    else:
+        from .figures import plot_trajectory  # matplotlib: ~0.5 s to import; not for sweep workers, which never plot
+        plot_trajectory(res.trajectory, png, title, samples=res.samples)
     return csv, png
+
+
+def _painter(out_dir):
+    """A figure child process for a run that writes figures, when the CLI asked for one (figure_process.USE)."""
+    from . import figure_process
+    return figure_process.Painter() if out_dir is not None and figure_process.USE else None
 
 
 def run_scheme(study: Study, scheme: str, *, horizon: float | None = None, compiled: bool = True,
@@ -156,13 +167,15 @@ def run_scheme(study: Study, scheme: str, *, horizon: float | None = None, compi
     """Simulate one scheme over the study's horizon (or ``horizon`` s), continuous or sampled (``sampling``,
     from :func:`armgen.runtime.sampling.sampling_choice`), compute metrics over the window (the last period of
     the horizon when ``horizon`` is given), and write its CSV and figure."""
-    if out_dir is not None:
-        from .figures import prepare
-        prepare()  # matplotlib loads while CVODES integrates
-    loop = loop_functions(study, scheme, compiled=compiled, quiet=quiet, sampling=sampling)
-    res = integrate_scheme(study, scheme, loop, horizon=horizon, progress=progress, p=p)
-    if out_dir is not None:
-        write_scheme_files(res, out_dir)
+    painter = _painter(out_dir)  # started now: it imports matplotlib while this process integrates
+    try:
+        loop = loop_functions(study, scheme, compiled=compiled, quiet=quiet, sampling=sampling)
+        res = integrate_scheme(study, scheme, loop, horizon=horizon, progress=progress, p=p)
+        if out_dir is not None:
+            write_scheme_files(res, out_dir, painter)
+    finally:
+        if painter is not None:
+            painter.close()
     return res
 
 
@@ -177,10 +190,16 @@ def run_schemes(study: Study, schemes: list[str], *, horizon: float | None = Non
     dynamics, which CasADi evaluates thread-safely); each scheme's CSV and figure are written here, in
     this thread (matplotlib is not thread-safe), as soon as its run ends. Returns the results in
     ``schemes`` order."""
+    painter = _painter(out_dir)  # started now: it imports matplotlib while the loops are built and integrated
+    try:
+        return _run_schemes(study, schemes, horizon, compiled, out_dir, quiet, jobs, sampling, painter)
+    finally:
+        if painter is not None:
+            painter.close()
+
+
+def _run_schemes(study, schemes, horizon, compiled, out_dir, quiet, jobs, sampling, painter):
     from concurrent.futures import ThreadPoolExecutor, as_completed
-    if out_dir is not None:
-        from .figures import prepare
-        prepare()  # matplotlib loads while the loops are built and CVODES integrates
     loops = {}
     for i, scheme in enumerate(schemes, 1):
         if not quiet:
@@ -195,7 +214,7 @@ def run_schemes(study: Study, schemes: list[str], *, horizon: float | None = Non
             log(reached_line(res.scheme, tr.t[-1] if len(tr.t) else 0.0, horizon_window(study, horizon)[0],
                              tr.wall_time) + (f"  FAILED: {res.error}" if res.error else ""))
         if out_dir is not None:
-            write_scheme_files(res, out_dir)
+            write_scheme_files(res, out_dir, painter)
 
     if jobs <= 1:  # in this thread: Ctrl-C stops CVODES at once
         for s in schemes:

@@ -282,6 +282,13 @@ def _client(scheduler: str | None, workers: int | None, timeout: float):
     return Client(cluster), cluster
 
 
+def _quiet_dask() -> None:
+    """Silence Dask's own loggers (its scheduler logs closed connections as CRITICAL with tracebacks while an
+    interrupted sweep closes its cluster: the user already knows, from one line)."""
+    for name in ("distributed", "tornado", "asyncio"):
+        logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+
+
 def local_cluster(workers: int):
     """An embedded Dask LocalCluster of ``workers`` single-threaded worker processes.
 
@@ -377,6 +384,9 @@ def run_sweep(sw: Sweep, out_dir: Path, *, scheduler: str | None = None, workers
                 computed += len(rows)
                 bar.update(len(rows), sum(r["status"] != "ok" for r in rows))
                 fut.release()
+        except BaseException:  # Ctrl-C: the cluster shuts down under running tasks; its complaints are noise
+            _quiet_dask()
+            raise
         finally:
             bar.close()
             client.close()

@@ -1,0 +1,103 @@
+"""Figures drawn by a child process while this one integrates (the command line's runs).
+
+A fresh process pays about 0.4 s of matplotlib imports and font loading before its first figure, and then about
+0.25 s to draw it. Inside the process that integrates, the imports cannot overlap the integration: CasADi takes
+the GIL back while CVODES runs (to notice Ctrl-C), so a Python thread importing matplotlib beside it slowed the
+40 s ffc run from 0.41 to 0.8 s (measured). A child process does not share the GIL: :class:`Painter` starts
+``python -m armgen.runtime.figure_process`` when a run that will draw begins; the child imports matplotlib on the
+other core, then draws each trajectory it receives (pickled over its stdin, as each run ends) into its PNG,
+atomically, and answers one line per figure on its stdout. :meth:`Painter.close` waits for it; a figure the child
+could not draw (or every figure, when no child could be started) is drawn in this process, so a figure is never
+lost to the child.
+"""
+
+from __future__ import annotations
+
+import pickle
+import subprocess
+import sys
+from pathlib import Path
+
+#: the child gets this long (s) to finish its figures once the runs are done
+WAIT = 120.0
+#: whether runs that write figures use a child (the command line turns it on; a library caller draws in-process,
+#: where a notebook may want the figures anyway)
+USE = False
+
+
+class Painter:
+    """Draw trajectory figures in a child process (module docstring); ``draw`` then ``close``."""
+
+    def __init__(self):
+        self._jobs: list[tuple] = []
+        try:
+            self._child = subprocess.Popen([sys.executable, "-m", __name__], stdin=subprocess.PIPE,
+                                           stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
+        except OSError:
+            self._child = None
+
+    def draw(self, tr, path: Path, title: str | None = None, samples=None) -> None:
+        """Ask for the figure of ``tr`` (:func:`armgen.runtime.figures.plot_trajectory`) at ``path``."""
+        job = (tr, Path(path), title, samples)
+        self._jobs.append(job)
+        if self._child is not None:
+            try:
+                pickle.dump(job, self._child.stdin, protocol=pickle.HIGHEST_PROTOCOL)
+                self._child.stdin.flush()
+            except (OSError, pickle.PicklingError):
+                self._stop()
+
+    def close(self) -> None:
+        """Wait for the child's figures; draw here every one it did not confirm."""
+        done: set[str] = set()
+        if self._child is not None:
+            try:
+                out, _ = self._child.communicate(timeout=WAIT)  # closes its stdin: the child ends after its jobs
+                done = {line[3:] for line in out.decode("utf-8", "replace").splitlines() if line.startswith("ok ")}
+            except (OSError, subprocess.TimeoutExpired):
+                self._stop()
+            except BaseException:  # Ctrl-C while waiting: the child is in the same process group; end it
+                self._stop()
+                raise
+        from .figures import plot_trajectory
+        for tr, path, title, samples in self._jobs:
+            if str(path) not in done:
+                plot_trajectory(tr, path, title, samples=samples)
+        self._jobs = []
+
+    def _stop(self) -> None:
+        """End the child: SIGTERM first (it removes the temporary file of a figure it is writing), then SIGKILL."""
+        if self._child is not None:
+            self._child.terminate()
+            try:
+                self._child.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self._child.kill()
+                self._child.wait()
+            self._child = None
+
+
+def _serve() -> None:
+    """The child: draw every job read from stdin, one ``ok PATH`` or ``error PATH`` line each."""
+    from .figures import load_matplotlib, plot_trajectory
+    load_matplotlib()  # the imports and the fonts, while the parent integrates
+    stdin = sys.stdin.buffer
+    while True:
+        try:
+            tr, path, title, samples = pickle.load(stdin)
+        except EOFError:
+            return
+        try:
+            plot_trajectory(tr, path, title, samples=samples)
+            print(f"ok {path}", flush=True)
+        except Exception:  # noqa: BLE001 - the parent draws it instead
+            print(f"error {path}", flush=True)
+
+
+if __name__ == "__main__":  # pragma: no cover - run as the child of a Painter
+    from armgen.runtime import interrupts
+    try:
+        with interrupts.converting():  # SIGTERM from the parent: the figure's temporary file is removed
+            _serve()
+    except KeyboardInterrupt:  # Ctrl-C reaches the whole process group: the parent reports it
+        pass
