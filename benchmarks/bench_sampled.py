@@ -37,7 +37,7 @@ from armgen.derive.export import render_export
 from armgen.derive.study import load_study
 from armgen.runtime.metrics import compute_metrics
 from armgen.runtime.plant_step import CvodesStep
-from armgen.runtime.sampled import SampledLoop
+from armgen.runtime.sampled import HK_TOL, SampledLoop
 from armgen.runtime.sampling import SamplingChoice
 from armgen.runtime.study_run import horizon_window, run_scheme
 from _results import RESULTS, write_json
@@ -62,7 +62,7 @@ def replay(loop: SampledLoop, kind: str, res, repeats: int) -> float:
     x, k, tau = ca.MX.sym("x", 2 * n), ca.MX.sym("k"), ca.MX.sym("tau", n)
     hk = loop.hk(loop.p_value)
     p = ca.DM(loop.p_value)
-    xn, _ = step(x[:n], x[n:], tau, k * hk[0], hk[0], p[loop._pp], p[-1], ca.DM(hk[3:5]))
+    xn, _ = step(x[:n], x[n:], tau, k * hk[0], hk[0], p[loop._pp], p[-1], ca.DM(hk[HK_TOL]))
     one = f = ca.Function("replay_step", [x, k, tau], [xn])
     size = 1
     while size < 1000:

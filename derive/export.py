@@ -6,6 +6,10 @@ The exported library computes, once per sample of period h (the ``--sample-time`
     u     = R⁻¹ s + ρ tanh(ρ s / ε),  ρ = Θ̂_kᵀ ξ(z),  s = Bᵀ P x          (fbc, ffc; fuzzy: no R⁻¹ s; ctc: u = 0)
     Θ̂_{k+1} = e^{−λh} Θ̂_k + φ(λ, h) · L ξ(z_k) ‖s_k‖₂,  φ = (1 − e^{−λh})/λ  (φ = h for λ = 0)
 
+with the study's optional discrete-time safeguards ([design] ``rate_limit`` r, ``theta_max`` θ_max; absent: no
+code for them): the forcing L_i‖s_k‖ of each rule limited to r, and every entry of Θ̂_{k+1} projected onto
+[−θ_max, θ_max] (so |ρ| ≤ θ_max, the memberships summing to 1).
+
 The last line is the exact zero-order-hold discretisation of the adaptation law
 dΘ̂/dt = −λΘ̂ + L ξ ‖s‖ with its forcing L ξ ‖s‖ held over the sample (ξ and s from the sample's
 inputs). φ is computed at generation time as −expm1(−λh)/λ (no cancellation for small λh); like every
@@ -292,6 +296,8 @@ def _render(study: Study, controller: str, precision: str, sample_time: float, e
         th0_table=[lit(x) for x in parts.theta0] if adaptive and not th0_uniform else [],
         pre_code=pre.code if pre else "", post_code=post.code, plant_code=plant.code,
         ladder=ladder, z_names=parts.z_names,
+        theta_max=lit(study.theta_max) if adaptive and study.theta_max is not None else None,
+        rate_limit=lit(study.rate_limit) if adaptive and study.rate_limit is not None else None,
         one=lit(1.0), zero=lit(0.0), fn=lambda nm: nm + ("f" if precision == "float" else ""),
         trajectory_d=_sinusoid_terms(study.trajectory, "double"),
         disturbance_d=_sinusoid_terms(study.disturbance, "double"),

@@ -23,11 +23,16 @@ from .files import read_toml
 from .robot import MAX_MAGNITUDE, NAME_RULE, Robot, is_file, load_robot, resolve_robot, valid_name
 
 SCHEMES = ("nominal", "uncompensated", "fuzzy", "fbc", "ffc")
+#: the discrete-time safeguards of the sampled law ([design], off when absent; :mod:`armgen.derive.export`):
+#: theta_max (projection bound on every Θ̂ entry, hence |ρ| ≤ theta_max, rad/s²) and rate_limit (the adaptation's
+#: forcing L_i ξ_i ‖s‖ limited to ξ_i·rate_limit, rad/s³)
+SAFEGUARDS = ("theta_max", "rate_limit")
 ADAPTIVE = ("fuzzy", "fbc", "ffc")
 TOP = {"name", "description", "plant", "model", "schemes", "trajectory", "disturbance", "gains", "design",
        "fuzzy", "initial", "simulation", "sampling"}
 PRECISIONS = ("double", "float")             # scalar type of the sampled controller (the exported C's)
 PLANT_INTEGRATORS = ("radau", "cvodes")      # how a sampled run crosses a sample (runtime/plant_step.py)
+VELOCITY_SOURCES = ("measured", "difference")  # what the sampled controller reads as dq (measurement model)
 DEFAULT_TORQUE_BOUND_RATIO = 3.0
 DEFAULT_MAX_RULES = 1000
 MAX_RULES_LIMIT = 1_000_000   # fuzzy.max_rules may not exceed this (Θ̂ and L hold one number per rule)
@@ -94,12 +99,30 @@ class Sampling:
     τ exceed this multiple of the uncompensated loop's at the same sample time; ``integrator``: how the
     continuous plant is integrated from sample to sample (``radau``: compiled fixed-step Radau IIA;
     ``cvodes``: CVODES at the study's tolerances restarted every sample, the reference).
+
+    The measurement model (off by default; :mod:`armgen.runtime.measurement`): ``encoder_counts`` per
+    revolution quantise q (to the nearest count, 2π/counts rad); ``velocity`` = "measured" (dq itself, plus
+    Gaussian noise of standard deviation ``velocity_noise`` rad/s drawn from ``noise_seed``) or "difference"
+    (the backward difference of the measured q over one sample); ``computation_delay``: τ_k is applied from
+    t_{k+1} (one sample late; zero torque over the first sample).
     """
 
     sample_time: float | None = None
     precision: str = "double"
     torque_bound_ratio: float = DEFAULT_TORQUE_BOUND_RATIO
     integrator: str = "radau"
+    encoder_counts: float | None = None
+    velocity: str = "measured"
+    velocity_noise: float | None = None
+    noise_seed: int = 0
+    computation_delay: bool = False
+
+    @property
+    def measurement(self) -> bool:
+        """Whether the measurement model is on (any of its fields given): the controller then reads q_meas,
+        dq_meas, and the CSV gains their columns."""
+        return (self.encoder_counts is not None or self.velocity != "measured" or self.velocity_noise is not None
+                or self.computation_delay)
 
 
 @dataclass(frozen=True)
@@ -132,6 +155,8 @@ class Study:
     atol: float
     source: str = "<memory>"
     sampling: Sampling = Sampling()
+    theta_max: float | None = None     # projection bound of the sampled law: every Θ̂ entry in [−theta_max, theta_max]
+    rate_limit: float | None = None    # rate limit of the sampled law's adaptation: ξ_i·min(L_i‖s‖, rate_limit)
     description: str = ""
     warnings: tuple[str, ...] = field(default=(), compare=False)
 
@@ -326,12 +351,14 @@ def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
     Kp = _vec(g["Kp"], n, f, "gains.Kp", 0.0, strict_low=True)
     Kv = _vec(g["Kv"], n, f, "gains.Kv", 0.0, strict_low=True)
 
-    d = table_field(data.get("design", {}), "design", {"Q", "R", "epsilon", "epsilon_tanh", "lambda", "L", "theta0"}, f)
+    d = table_field(data.get("design", {}), "design", {"Q", "R", "epsilon", "epsilon_tanh", "lambda", "L", "theta0",
+                                                       *SAFEGUARDS}, f)
     Q = np.diag(_vec(d.get("Q", 1000.0), 2 * n, f, "design.Q", 0.0, strict_low=True))
     R = np.diag(_vec(d.get("R", 0.05), n, f, "design.R", 0.0, strict_low=True))
     epsilon = _num(d.get("epsilon", 20.0), f, "design.epsilon", 0.0, strict_low=True)
     epsilon_tanh = _num(d.get("epsilon_tanh", epsilon), f, "design.epsilon_tanh", 0.0, strict_low=True)
     lam = _num(d.get("lambda", 1.0), f, "design.lambda", 0.0)
+    safeguards = {k: _num(d[k], f, f"design.{k}", 0.0, strict_low=True) for k in SAFEGUARDS if k in d}
 
     fz = table_field(data.get("fuzzy", {}), "fuzzy", {"inputs", "centres", "sigma", "max_rules"}, f)
     default_inputs = [v for j in range(1, n + 1) for v in (f"q{j}", f"dq{j}")]
@@ -384,7 +411,7 @@ def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
     study = Study(name, plant, model, tuple(schemes), trajectory, period, disturbance, Kp, Kv, Q, R, epsilon,
                   epsilon_tanh, lam, L, theta0, fuzzy, q0, dq0, horizon, dt, (0.0, 0.0), rtol, atol,
                   source=f, description=str(data.get("description", "")),
-                  warnings=plant.warnings + model.warnings, sampling=sampling)
+                  warnings=plant.warnings + model.warnings, sampling=sampling, **safeguards)
     study = check_timing(study, window)
     if sampling.sample_time is not None:
         check_sample_time(study, sampling.sample_time, "sampling.sample_time", file=f)
@@ -393,7 +420,8 @@ def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
 
 def _sampling(d, f) -> Sampling:
     """The ``[sampling]`` table (see :class:`Sampling`); H is checked against the timing later."""
-    d = table_field(d, "sampling", {"sample_time", "precision", "torque_bound_ratio", "integrator"}, f)
+    d = table_field(d, "sampling", {"sample_time", "precision", "torque_bound_ratio", "integrator", "encoder_counts",
+                                    "velocity", "velocity_noise", "noise_seed", "computation_delay"}, f)
     precision = d.get("precision", "double")
     if precision not in PRECISIONS:
         raise field_error(f"must be one of {', '.join(PRECISIONS)} (got {precision!r})", f, "sampling.precision")
@@ -401,10 +429,28 @@ def _sampling(d, f) -> Sampling:
     if integrator not in PLANT_INTEGRATORS:
         raise field_error(f"must be one of {', '.join(PLANT_INTEGRATORS)} (got {integrator!r})", f,
                           "sampling.integrator")
+    velocity = d.get("velocity", "measured")
+    if velocity not in VELOCITY_SOURCES:
+        raise field_error(f"must be one of {', '.join(VELOCITY_SOURCES)} (got {velocity!r})", f, "sampling.velocity")
+    counts = d.get("encoder_counts")
+    if counts is not None:
+        counts = _num(counts, f, "sampling.encoder_counts", 0.0, strict_low=True)
+    noise = d.get("velocity_noise")
+    if noise is not None:
+        noise = _num(noise, f, "sampling.velocity_noise", 0.0)
+        if velocity == "difference":
+            raise field_error("applies to a measured velocity (velocity = \"measured\"); a differenced velocity "
+                              "carries the encoder's quantisation instead", f, "sampling.velocity_noise")
+    seed = d.get("noise_seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
+        raise field_error(f"must be a non-negative integer (got {seed!r})", f, "sampling.noise_seed")
+    delay = d.get("computation_delay", False)
+    if not isinstance(delay, bool):
+        raise field_error(f"must be true or false (got {delay!r})", f, "sampling.computation_delay")
     h = d.get("sample_time")
     return Sampling(None if h is None else _num(h, f, "sampling.sample_time", 0.0, strict_low=True), precision,
                     _num(d.get("torque_bound_ratio", DEFAULT_TORQUE_BOUND_RATIO), f, "sampling.torque_bound_ratio",
-                         0.0, strict_low=True), integrator)
+                         0.0, strict_low=True), integrator, counts, velocity, noise, seed, delay)
 
 
 def check_sample_time(study: Study, h, field_: str, file: str | None = None) -> float:
@@ -471,6 +517,18 @@ def _fmt(v) -> str:
     return "[" + ", ".join(f"{float(x):g}" for x in v) + "]"
 
 
+def measurement_text(sm: Sampling) -> str:
+    """The measurement model of ``sm`` in words (for summaries and table headings)."""
+    parts = [f"encoder {sm.encoder_counts:g} counts/rev" if sm.encoder_counts is not None else "q exact"]
+    if sm.velocity == "difference":
+        parts.append("dq by backward difference")
+    else:
+        parts.append(f"dq measured with noise {sm.velocity_noise or 0.0:g} rad/s (seed {sm.noise_seed})")
+    if sm.computation_delay:
+        parts.append("one-sample computation delay")
+    return ", ".join(parts)
+
+
 def describe_study(study: Study) -> str:
     """A human-readable summary of a study."""
     lines = [
@@ -489,5 +547,10 @@ def describe_study(study: Study) -> str:
     lines.append(f"  sampling: {'continuous' if sm.sample_time is None else f'H = {sm.sample_time:g} s'}, "
                  f"precision {sm.precision}, plant integrator {sm.integrator}, torque bound ratio "
                  f"{sm.torque_bound_ratio:g}")
+    if sm.measurement:
+        lines.append(f"  measurement model: {measurement_text(sm)}")
+    guards = [f"{k} {getattr(study, k):g}" for k in SAFEGUARDS if getattr(study, k) is not None]
+    if guards:
+        lines.append(f"  safeguards of the sampled law: {', '.join(guards)}")
     lines += [f"  warning: {w}" for w in study.warnings]
     return "\n".join(lines)

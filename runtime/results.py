@@ -60,7 +60,9 @@ def write_json(path: Path | None, obj) -> Path | None:
 
 
 def trajectory_csv(tr: Trajectory) -> str:
-    """CSV text: t (s), then per joint q_d, q (rad), dq_d, dq (rad/s), e (rad), tau, u, then ‖Θ̂‖."""
+    """CSV text: t (s), then per joint q_d, q (rad), dq_d, dq (rad/s), e (rad), tau, u, then ‖Θ̂‖; with a
+    measurement model (a sampled run) then per joint q_meas (rad) and dq_meas (rad/s), what the controller read
+    (e is q_d − q of the plant all the same)."""
     n = tr.q.shape[1]
     cols, names = [tr.t], ["t"]
     for j in range(n):
@@ -69,6 +71,10 @@ def trajectory_csv(tr: Trajectory) -> str:
         names += [f"q_d{k}", f"q{k}", f"dq_d{k}", f"dq{k}", f"e{k}", f"tau{k}", f"u{k}"]
     cols.append(tr.theta_norm)
     names.append("theta_norm")
+    if tr.q_meas is not None:
+        for j in range(n):
+            cols += [tr.q_meas[:, j], tr.dq_meas[:, j]]
+            names += [f"q_meas{j + 1}", f"dq_meas{j + 1}"]
     data = np.column_stack(cols)
     lines = [",".join(names)] + [",".join(f"{v:.10g}" for v in row) for row in data]
     return "\n".join(lines) + "\n"

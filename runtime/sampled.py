@@ -2,10 +2,12 @@
 
 At every sample t_k = k·H (k = 0 … N, N = horizon/H):
 
-1. the controller reads the plant's q(t_k), dq(t_k) (the measurement; ideal here),
+1. the controller reads the plant's q(t_k), dq(t_k) — exactly, or through the study's measurement model
+   (:mod:`armgen.runtime.measurement`: encoder quantisation, a differenced or noisy velocity),
 2. computes τ_k and advances Θ̂ by the exact zero-order-hold update (:mod:`armgen.runtime.sampled_law`: the
-   CasADi law, or the exported C itself, double or float),
-3. τ_k is held over [t_k, t_{k+1}) while the plant — friction and disturbance as in the continuous run — is
+   CasADi law, or the exported C itself, double or float; with the study's safeguards),
+3. τ_k is held over [t_k, t_{k+1}) (with the measurement model's computation delay: τ_{k−1}, and zero torque over
+   the first sample) while the plant — friction and disturbance as in the continuous run — is
    integrated to t_{k+1} (:mod:`armgen.runtime.plant_step`: Radau IIA compiled, or CVODES restarted at each
    torque jump, the reference).
 
@@ -18,9 +20,8 @@ and names the time (:class:`SampledRun`).
 
 Metrics (:func:`armgen.runtime.study_run.integrate_sampled`): peak, RMS and total variation of τ over every controller sample τ_k (the
 output grid would hide a torque flipping every sample), E_p and E_v from the true plant state at every t_k in
-the window. The CSV and figure keep the study's output step dt (every dt/H-th sample).
-
-Hooks for a measurement model and a computation delay (issue 13) are marked in :func:`loop_body`.
+the window. The CSV and figure keep the study's output step dt (every dt/H-th sample); with the measurement
+model on they also hold what the controller read (``q_meas<j>``, ``dq_meas<j>``); e stays q_d − q of the plant.
 """
 
 from __future__ import annotations
@@ -36,21 +37,26 @@ import numpy as np
 from armgen.derive.closed_loop import parameter_layout, plant_robot, robot_functions, sinusoid_expressions
 from armgen.derive.controllers import controller_layout, controller_of
 from armgen.derive.errors import InputError
-from armgen.derive.study import MAX_VALUES, Study
+from armgen.derive.study import MAX_VALUES, SAFEGUARDS, Study
 
+from . import measurement
 from .plant_step import CvodesStep, compiled_radau_step, substeps
 from .quiet import held_output
-from .sampled_law import Law, casadi_law, exported_law, law_coefficients
+from .sampled_law import COEFFICIENTS, Law, casadi_law, exported_law, law_coefficients
 from .simulate import Trajectory, interrupts_noticed, reached_line
 
 CHUNK = 1000            # samples per CasADi call, a power of 10 (a bad chunk is recomputed sample by sample)
 Y_FIELDS = 3            # per sample after q, dq, tau: ‖Θ̂_k‖, the law's return code, the Radau residual
+# the per-run vector hk: [H, the law's coef (e^{−λH}, φ, θ_max, rate limit), rtol, atol]
+HK_LAW = slice(1, 1 + COEFFICIENTS)
+HK_TOL = slice(1 + COEFFICIENTS, 3 + COEFFICIENTS)
 
 
 @dataclass
 class SampledRun:
     """Samples of a sampled run, one row per t_k reached (arrays (samples, joints)); ``complete`` is false
-    when it failed at ``t_fail`` (the last sample kept, s) for ``error``."""
+    when it failed at ``t_fail`` (the last sample kept, s) for ``error``. ``q_meas`` and ``dq_meas`` are what the
+    controller read (None without a measurement model)."""
 
     scheme: str
     t: np.ndarray
@@ -63,11 +69,14 @@ class SampledRun:
     complete: bool = True
     error: str | None = None
     t_fail: float | None = None
+    q_meas: np.ndarray | None = None
+    dq_meas: np.ndarray | None = None
 
 
 class SampledLoop:
     """One scheme's sampled loop: the law, the plant steps, the parameter vector ``p`` (the continuous
-    closed loop's layout: plant parameters, controller parameters, ``disturbance_scale``), Θ̂(0), q(0), dq(0)."""
+    closed loop's layout: plant parameters, controller parameters, ``disturbance_scale``), the initial state
+    x0 = [q(0); dq(0); Θ̂(0); the measurement model's memory (:func:`armgen.runtime.measurement.initial_memory`)]."""
 
     def __init__(self, study: Study, scheme: str, sample_time: float, *, precision: str = "double",
                  integrator: str = "radau", exported: bool = False, law: Law | None = None, compiled: bool = True,
@@ -82,7 +91,8 @@ class SampledLoop:
         self.law = law
         self.n, self.n_theta = study.n, law.n_theta
         theta0 = study.theta0 if self.n_theta else np.zeros(0)
-        self.x0 = np.concatenate([study.q0, study.dq0, theta0])
+        self.sensor = study.sampling if study.sampling.measurement else None
+        self.x0 = np.concatenate([study.q0, study.dq0, theta0, measurement.initial_memory(self.sensor, study.q0)])
         n_plant = len(robot_functions(plant_robot(study, scheme)).params.names)
         n_ctrl = controller_layout(study, robot_functions(study.model)).size
         self._pp, self._pc = slice(0, n_plant), slice(n_plant, n_plant + n_ctrl)
@@ -107,8 +117,9 @@ class SampledLoop:
         return self._steps[kind]
 
     def chunk(self, kind: str, K: int) -> ca.Function:
-        """``chunk(x_k0, k0, p, hk)`` → (x_{k0+K}, Y): K = 10^j samples from k0 with the plant step ``kind``; Y has
-        one column per sample (:func:`loop_body`); ``hk`` = [H, e^{−λH}, φ, rtol, atol].
+        """``chunk(x_k0, k0, p, hk, W)`` → (x_{k0+K}, Y): K = 10^j samples from k0 with the plant step ``kind``; Y
+        has one column per sample (:func:`loop_body`); ``hk`` = [H, the law's coef, rtol, atol] (:meth:`hk`), W the
+        velocity noise of the K samples (n × K, rad/s; zero without a measurement model).
 
         Built as nested ``mapaccum`` s of 10 (CasADi's ``mapaccum(1000)`` takes ~1 s to construct; ten of ten of
         ten, 10 ms), every level kept."""
@@ -120,42 +131,54 @@ class SampledLoop:
                 acc = f.mapaccum(f"{self.name}_{kind}_acc{size * 10}", 10, [0], [0])
                 x, k0 = ca.MX.sym("x", f.numel_in(0)), ca.MX.sym("k0")
                 p, hk = ca.MX.sym("p", f.numel_in(2)), ca.MX.sym("hk", f.numel_in(3))
-                X, Y = acc(x, k0 + ca.DM(np.arange(10) * size).T, p, hk)
+                W = ca.MX.sym("W", self.n, 10 * size)
+                X, Y = acc(x, k0 + ca.DM(np.arange(10) * size).T, p, hk, W)
                 size *= 10
-                f = ca.Function(f"{self.name}_{kind}_chunk{size}", [x, k0, p, hk], [X[:, -1], Y],
-                                ["x", "k0", "p", "hk"], ["x_end", "Y"])
+                f = ca.Function(f"{self.name}_{kind}_chunk{size}", [x, k0, p, hk, W], [X[:, -1], Y],
+                                ["x", "k0", "p", "hk", "W"], ["x_end", "Y"])
                 self._chunks[(kind, size)] = f
             if key not in self._chunks:
                 raise ValueError(f"chunk sizes are powers of 10 (got {K})")
         return self._chunks[key]
 
-    def hk(self, p: np.ndarray) -> np.ndarray:
-        """[H, e^{−λH}, φ, rtol, atol] for the parameter vector ``p`` (λ read from it)."""
+    def hk(self, p: np.ndarray, safeguards: dict | None = None) -> np.ndarray:
+        """[H, e^{−λH}, φ, θ_max, rate limit, rtol, atol] for the parameter vector ``p`` (λ read from it) and
+        ``safeguards`` ({"theta_max": …, "rate_limit": …}; default the study's; absent or None: off, ∞). The
+        exported C ignores the coefficients: it has its own compiled in."""
         lam = float(p[self.layout.slice("lambda")][0])
-        return np.array([self.sample_time, *law_coefficients(lam, self.sample_time), self.study.rtol, self.study.atol])
+        sg = study_safeguards(self.study) if safeguards is None else safeguards
+        return np.array([self.sample_time, *law_coefficients(lam, self.sample_time, sg.get("theta_max"),
+                                                             sg.get("rate_limit")), self.study.rtol, self.study.atol])
+
+
+def study_safeguards(study: Study) -> dict:
+    """The study's discrete-time safeguards ({name: value}, None when off; :data:`armgen.derive.study.SAFEGUARDS`)."""
+    return {k: getattr(study, k) for k in SAFEGUARDS}
 
 
 def loop_body(loop: SampledLoop, plant_step) -> ca.Function:
-    """``body(x_k, k, p, hk)`` → (x_{k+1}, y_k) of one sample (also the chunk of one sample); x = [q; dq; Θ̂],
-    y_k = [q(t_k); dq(t_k); τ_k; ‖Θ̂_k‖; rc; Radau residual]."""
+    """``body(x_k, k, p, hk, w_k)`` → (x_{k+1}, y_k) of one sample (also the chunk of one sample); x = [q; dq; Θ̂;
+    the measurement model's memory], w_k the sample's velocity noise (rad/s), y_k = [q(t_k); dq(t_k); τ_k; ‖Θ̂_k‖;
+    rc; Radau residual] and, with a measurement model, [q_meas; dq_meas] (what the controller read)."""
     study, n, M = loop.study, loop.n, loop.n_theta
-    x, k = ca.MX.sym("x", 2 * n + M), ca.MX.sym("k")
-    p, hk = ca.MX.sym("p", loop.p_value.size), ca.MX.sym("hk", 5)
+    mem = loop.x0.size - 2 * n - M
+    x, k = ca.MX.sym("x", loop.x0.size), ca.MX.sym("k")
+    p, hk, w = ca.MX.sym("p", loop.p_value.size), ca.MX.sym("hk", HK_TOL.stop), ca.MX.sym("w", n)
     h = hk[0]
     t = k * h
-    q, dq, theta = x[:n], x[n:2 * n], x[2 * n:]
+    q, dq, theta, memory = x[:n], x[n:2 * n], x[2 * n:2 * n + M], x[2 * n + M:]
     q_d, dq_d, ddq_d = sinusoid_expressions(study.trajectory, t)
-    # What the controller reads at t_k. A measurement model (encoder quantisation, noise, differenced
-    # velocity; issue 13) replaces these two lines: q_meas, dq_meas from the true q, dq (and k for a seed).
-    q_meas, dq_meas = q, dq
-    tau, theta_next, rc = loop.law(t, q_meas, dq_meas, q_d, dq_d, ddq_d, theta, p[loop._pc], hk[1:3])
-    # The torque held over [t_k, t_{k+1}): τ_k. A one-sample computation delay applies τ_{k-1} here instead
-    # (τ_k then joins the state x, applied from t_{k+1}).
-    tau_applied = tau
-    x_next, residual = plant_step(q, dq, tau_applied, t, h, p[loop._pp], p[-1], hk[3:5])
-    y = ca.vertcat(q, dq, tau, ca.norm_2(theta) if M else ca.MX(0), rc, residual)
-    return ca.Function(f"{loop.name}_body", [x, k, p, hk], [ca.vertcat(x_next, theta_next), y],
-                       ["x", "k", "p", "hk"], ["x_next", "y"])
+    q_meas, dq_meas = measurement.read(loop.sensor, q, dq, memory, w, h)   # what the controller reads at t_k
+    tau, theta_next, rc = loop.law(t, q_meas, dq_meas, q_d, dq_d, ddq_d, theta, p[loop._pc], hk[HK_LAW])
+    tau_applied = measurement.applied_torque(loop.sensor, tau, memory)     # held over [t_k, t_{k+1})
+    x_next, residual = plant_step(q, dq, tau_applied, t, h, p[loop._pp], p[-1], hk[HK_TOL])
+    y = [q, dq, tau, ca.norm_2(theta) if M else ca.MX(0), rc, residual]
+    state_next = [x_next, theta_next]
+    if mem:
+        y += [q_meas, dq_meas]
+        state_next.append(measurement.next_memory(loop.sensor, q_meas, tau))
+    return ca.Function(f"{loop.name}_body", [x, k, p, hk, w], [ca.vertcat(*state_next), ca.vertcat(*y)],
+                       ["x", "k", "p", "hk", "w"], ["x_next", "y"])
 
 
 def _first_bad(Y: np.ndarray, n: int, tol_residual: bool) -> int | None:
@@ -187,9 +210,11 @@ def _diverged(t: float, detail: str) -> str:
 
 
 def run_sampled(loop: SampledLoop, horizon: float, *, p: np.ndarray | None = None, progress: bool = False,
-                chunk: int = CHUNK) -> SampledRun:
+                chunk: int = CHUNK, safeguards: dict | None = None, x0: np.ndarray | None = None) -> SampledRun:
     """Run ``loop`` from t = 0 to ``horizon`` (s): samples k = 0 … N, N = round(horizon/H) (τ_N is computed,
-    the plant is not advanced past the horizon). ``p`` replaces the study's parameter vector (a sweep point).
+    the plant is not advanced past the horizon). ``p`` replaces the study's parameter vector and ``safeguards``
+    the study's safeguards of the CasADi law (a sweep point; :meth:`SampledLoop.hk`), ``x0`` the loop's initial
+    state.
     Never raises for a failing loop: the :class:`SampledRun` keeps the samples reached and names the time."""
     H, n = loop.sample_time, loop.n
     N = int(round(horizon / H))
@@ -198,14 +223,17 @@ def run_sampled(loop: SampledLoop, horizon: float, *, p: np.ndarray | None = Non
     p = np.asarray(loop.p_value if p is None else p, dtype=float)
     if not np.all(np.isfinite(p)):
         raise InputError("must be finite", field="p")
-    hk = loop.hk(p)
+    hk = loop.hk(p, safeguards)
     S = N + 1
-    if S * (9 * n + Y_FIELDS) > MAX_VALUES:   # Y, and the samples' q, dq, q_d, dq_d, ddq_d, tau
-        raise InputError(f"{S:.3g} samples of H = {H:g} s over {horizon:g} s would keep {S * (9 * n + Y_FIELDS):.3g} "
+    width = 3 * n + Y_FIELDS + (2 * n if loop.sensor else 0)
+    kept_numbers = S * (width + 6 * n + (n if loop.sensor else 0))   # Y, the samples' q, dq, q_d, …, the noise
+    if kept_numbers > MAX_VALUES:
+        raise InputError(f"{S:.3g} samples of H = {H:g} s over {horizon:g} s would keep {kept_numbers:.3g} "
                          f"numbers in memory, above {MAX_VALUES:g}: choose a shorter horizon or a longer H",
                          field="horizon")
-    Y = np.full((S, 3 * n + Y_FIELDS), np.nan)
-    x = np.asarray(loop.x0, dtype=float)
+    Y = np.full((S, width), np.nan)
+    W = measurement.velocity_noise(loop.sensor, S, n)   # (n, S): every sample's velocity noise, seeded
+    x = np.array(loop.x0 if x0 is None else x0, dtype=float)
     pd, hkd = ca.DM(p), ca.DM(hk)
     fast = loop.integrator == "radau"
     stats = {"samples": 0, "fallback_chunks": 0, "integrator": loop.integrator, "law": loop.law.label}
@@ -223,7 +251,7 @@ def run_sampled(loop: SampledLoop, horizon: float, *, p: np.ndarray | None = Non
                 K //= 10
             try:
                 with held_output():
-                    xe, Yc = loop.chunk(loop.integrator, K)(x, k, pd, hkd)
+                    xe, Yc = loop.chunk(loop.integrator, K)(x, k, pd, hkd, W[:, k:k + K])
                 Yc = np.asarray(Yc).T
                 clean = _first_bad(Yc, n, fast) is None
             except RuntimeError:   # CVODES failed inside the chunk: found sample by sample below
@@ -234,7 +262,7 @@ def run_sampled(loop: SampledLoop, horizon: float, *, p: np.ndarray | None = Non
                 k += K
             else:
                 stats["fallback_chunks"] += 1
-                x, k, error = _one_by_one(loop, x, k, K, pd, hkd, Y)
+                x, k, error = _one_by_one(loop, x, k, K, pd, hkd, W, Y)
     kept = k
     wall = time.perf_counter() - start
     t = np.arange(S) * H
@@ -245,11 +273,13 @@ def run_sampled(loop: SampledLoop, horizon: float, *, p: np.ndarray | None = Non
         print(("\r" if tty else "") + reached_line(loop.scheme, (kept - 1) * H if kept else 0.0, N * H, wall)
               + (f"  FAILED: {error}" if error else ""), file=sys.stderr)
     Y = Y[:kept]
+    m0 = 3 * n + Y_FIELDS   # the measurement model's columns
     return SampledRun(loop.scheme, t[:kept], Y[:, :n], Y[:, n:2 * n], Y[:, 2 * n:3 * n], Y[:, 3 * n], wall, stats,
-                      error is None, error, t_fail)
+                      error is None, error, t_fail, *((Y[:, m0:m0 + n], Y[:, m0 + n:m0 + 2 * n]) if loop.sensor
+                                                      else (None, None)))
 
 
-def _one_by_one(loop: SampledLoop, x, k, K, pd, hkd, Y) -> tuple[np.ndarray, int, str | None]:
+def _one_by_one(loop: SampledLoop, x, k, K, pd, hkd, W, Y) -> tuple[np.ndarray, int, str | None]:
     """Recompute samples k … k+K−1 one at a time with CVODES (the reference), writing rows of ``Y``; stop at the
     first failure. Returns (state, next sample, error or None)."""
     n, H = loop.n, loop.sample_time
@@ -257,10 +287,10 @@ def _one_by_one(loop: SampledLoop, x, k, K, pd, hkd, Y) -> tuple[np.ndarray, int
     for j in range(k, k + K):
         try:
             with held_output():
-                xe, yj = one(x, j, pd, hkd)
+                xe, yj = one(x, j, pd, hkd, W[:, j])
         except RuntimeError as exc:
             code = re.search(r"CV_[A-Z_]+", str(exc))
-            _, yj = loop.chunk("hold", 1)(x, j, pd, hkd)   # sample j was reached: keep q_j, dq_j and τ_j
+            _, yj = loop.chunk("hold", 1)(x, j, pd, hkd, W[:, j])   # sample j was reached: keep q_j, dq_j and τ_j
             yj = np.asarray(yj).ravel()
             if _first_bad(yj[None, :], n, False) is not None:
                 return x, j, _why(yj, n, j * H)
@@ -296,20 +326,25 @@ def compensation_function(study: Study, pc: np.ndarray) -> ca.Function:
 def sampled_trajectories(loop: SampledLoop, run: SampledRun, p: np.ndarray | None = None
                          ) -> tuple[Trajectory, Trajectory]:
     """(every sample, the output grid) of a run as :class:`Trajectory` s. The grid keeps the study's output step
-    dt (every dt/H-th sample; H divides dt) with the compensation u of :func:`compensation_function`; the
-    per-sample one has u = 0 (not computed) and is what the metrics read."""
+    dt (every dt/H-th sample; H divides dt) with the compensation u of :func:`compensation_function` (from what
+    the controller read); the per-sample one has u = 0 (not computed) and is what the metrics read. Both carry
+    ``q_meas``, ``dq_meas`` when the study has a measurement model."""
     study = loop.study
     p = np.asarray(loop.p_value if p is None else p, dtype=float)
     des = study.trajectory.values(run.t)
+    meas = run.q_meas is not None
     samples = Trajectory(run.scheme, run.t, run.q, run.dq, des[0].T, des[1].T, run.tau, np.zeros_like(run.tau),
-                         run.theta_norm, run.wall_time, dict(run.stats), run.complete, run.error)
+                         run.theta_norm, run.wall_time, dict(run.stats), run.complete, run.error, run.q_meas,
+                         run.dq_meas)
     every = int(round(study.dt / loop.sample_time))
     idx = np.arange(0, len(run.t), every)
+    q_read, dq_read = (run.q_meas, run.dq_meas) if meas else (run.q, run.dq)
     u = np.zeros((idx.size, loop.n))
     if idx.size and loop.controller != "ctc":
         comp = compensation_function(study, p[loop._pc]).map(idx.size)
-        u = np.asarray(comp(run.q[idx].T, run.dq[idx].T, des[0][:, idx], des[1][:, idx], des[2][:, idx],
+        u = np.asarray(comp(q_read[idx].T, dq_read[idx].T, des[0][:, idx], des[1][:, idx], des[2][:, idx],
                             run.tau[idx].T)).T
     grid = Trajectory(run.scheme, run.t[idx], run.q[idx], run.dq[idx], des[0][:, idx].T, des[1][:, idx].T,
-                      run.tau[idx], u, run.theta_norm[idx], run.wall_time, dict(run.stats), run.complete, run.error)
+                      run.tau[idx], u, run.theta_norm[idx], run.wall_time, dict(run.stats), run.complete, run.error,
+                      run.q_meas[idx] if meas else None, run.dq_meas[idx] if meas else None)
     return samples, grid

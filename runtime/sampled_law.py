@@ -4,13 +4,17 @@ At t_k the law reads q(t_k), dq(t_k) and the desired trajectory, and returns τ_
 (:mod:`armgen.derive.export`, SPEC §5):
 
     τ_k = D̂(q)(ddq_d + Kv de + Kp e + u) + Ĉ(q, dq) dq + Ĝ(q),   u = R⁻¹s + ρ tanh(ρ s/ε),  ρ = Θ̂_kᵀ ξ(z_k)
-    Θ̂_{k+1} = e^{−λh} Θ̂_k + φ · L ξ(z_k) ‖s_k‖,   φ = (1 − e^{−λh})/λ     (the exact zero-order-hold update)
+    Θ̂_{k+1} = e^{−λh} Θ̂_k + φ · ξ(z_k) min(L ‖s_k‖, r),   φ = (1 − e^{−λh})/λ  (the exact zero-order-hold update),
+    then every entry of Θ̂_{k+1} projected onto [−θ_max, θ_max]
+
+(r = ``rate_limit`` and θ_max = ``theta_max``, the study's discrete-time safeguards; infinite when absent: the plain
+law).
 
 Two implementations with one calling convention, :class:`Law`:
 
 - :func:`casadi_law` — MX on the controller expressions of :mod:`armgen.derive.controllers` (the same τ as the
-  continuous loop), parameters (gains, P, ε, λ, L) as the input ``pc`` and (e^{−λh}, φ) as ``coef``, so one
-  compiled Function serves every design point of a sweep; double precision.
+  continuous loop), parameters (gains, P, ε, λ, L) as the input ``pc`` and (e^{−λh}, φ, θ_max, r) as ``coef``,
+  so one compiled Function serves every design point of a sweep; double precision.
 - :func:`exported_law` — the export's C (``render_export``, or the files of a written folder) built for the host
   with a CasADi external-function adapter (``templates/sampled_adapter.c.j2``); its constants are compiled in,
   and ``precision = "float"`` runs the single-precision build.
@@ -21,6 +25,7 @@ Two implementations with one calling convention, :class:`Law`:
 from __future__ import annotations
 
 import hashlib
+import math
 from dataclasses import dataclass
 
 import casadi as ca
@@ -39,7 +44,8 @@ class Law:
 
     ``rc`` is the exported step's return code (0: OK; 1: a non-finite input; 2: a non-finite output — τ is
     then 0 and Θ̂ unchanged), 0 for the CasADi law (the loop checks its outputs for finiteness).
-    ``pc`` and ``coef`` = (e^{−λh}, φ) are read by the CasADi law only; the exported C has them compiled in.
+    ``pc`` and ``coef`` = (e^{−λh}, φ, θ_max, rate limit) are read by the CasADi law only; the exported C has
+    them compiled in.
     """
 
     kind: str            # "casadi" or "exported"
@@ -63,18 +69,20 @@ class Law:
 def discrete_law(study: Study, scheme: str) -> ca.Function:
     """``<study>_<controller>_discrete(q, dq, q_d, dq_d, ddq_d, theta, pc, coef)`` → (tau, theta_next): the
     exported discrete law as an MX Function (module docstring); ``pc`` has the layout of
-    :func:`armgen.derive.controllers.controller_layout`, ``coef`` = (e^{−λh}, φ) from
-    :func:`armgen.derive.export.adaptation_coefficients`. Θ̂ is empty for ctc (nominal, uncompensated)."""
+    :func:`armgen.derive.controllers.controller_layout`, ``coef`` = (e^{−λh}, φ, θ_max, r) from
+    :func:`law_coefficients` (θ_max, r infinite: no safeguard). Θ̂ is empty for ctc (nominal, uncompensated)."""
     controller = controller_of(scheme)
     model = robot_functions(study.model)
     lay = controller_layout(study, model)
     sy = controller_symbols(study, lay, controller)
     ex = controller_expressions(study, model, controller, sy, lay)
-    coef = ca.MX.sym("coef", 2)
+    coef = ca.MX.sym("coef", COEFFICIENTS)
     if controller == "ctc":
         theta_next = ca.MX(0, 1)
     else:  # the forcing L ξ ‖s‖ held over the sample, the exact ZOH solution of dΘ̂/dt = −λΘ̂ + L ξ ‖s‖
-        theta_next = coef[0] * sy.theta + coef[1] * (sy.pc[lay.slice("L")] * ex["xi"] * ex["snorm"])
+        forcing = ca.fmin(sy.pc[lay.slice("L")] * ex["snorm"], coef[3])     # the rate limit (inf: none)
+        theta_next = coef[0] * sy.theta + coef[1] * (ex["xi"] * forcing)
+        theta_next = ca.fmax(ca.fmin(theta_next, coef[2]), -coef[2])      # the projection (inf: none)
     return ca.Function(f"{study.name}_{controller}_discrete", [sy.q, sy.dq, sy.q_d, sy.dq_d, sy.ddq_d, sy.theta, sy.pc,
                                                                coef],
                        [ca.densify(ex["tau"]), theta_next],
@@ -119,6 +127,12 @@ def exported_law(study: Study, scheme: str, precision: str, sample_time: float, 
     return Law("exported", precision, fns[name], n_theta, h)
 
 
-def law_coefficients(study_lambda: float, sample_time: float) -> list[float]:
-    """``coef`` = (e^{−λh}, φ) of the CasADi law (:func:`armgen.derive.export.adaptation_coefficients`)."""
-    return list(adaptation_coefficients(float(study_lambda), float(sample_time)))
+COEFFICIENTS = 4   # length of the CasADi law's coef: e^{−λh}, φ, θ_max, rate limit
+
+
+def law_coefficients(study_lambda: float, sample_time: float, theta_max: float | None = None,
+                     rate_limit: float | None = None) -> list[float]:
+    """``coef`` = (e^{−λh}, φ, θ_max, r) of the CasADi law (:func:`armgen.derive.export.adaptation_coefficients`;
+    a safeguard that is None is infinite: off)."""
+    return [*adaptation_coefficients(float(study_lambda), float(sample_time)),
+            math.inf if theta_max is None else float(theta_max), math.inf if rate_limit is None else float(rate_limit)]

@@ -33,7 +33,8 @@ if TYPE_CHECKING:  # pragma: no cover
 
 @dataclass
 class Trajectory:
-    """Samples of a closed-loop run. Arrays are (samples, joints); ``theta_norm`` is ‖Θ̂‖₂."""
+    """Samples of a closed-loop run. Arrays are (samples, joints); ``theta_norm`` is ‖Θ̂‖₂; ``q_meas``, ``dq_meas``:
+    what a sampled controller read through the study's measurement model (None without one)."""
 
     scheme: str
     t: np.ndarray
@@ -48,6 +49,8 @@ class Trajectory:
     stats: dict = field(default_factory=dict)
     complete: bool = True
     error: str | None = None
+    q_meas: np.ndarray | None = None
+    dq_meas: np.ndarray | None = None
 
 
 MAX_ORDER = 4  # BDF order cap (CVODES default 5)

@@ -25,6 +25,8 @@ class Simulation:
     Attributes:
         scheme: nominal, uncompensated, fuzzy, fbc or ffc.
         t, q, dq, q_d, dq_d, e, tau, u, theta_norm: the samples (see the module docstring for units).
+        q_meas, dq_meas: what a sampled controller read through the study's measurement model (rad, rad/s;
+            None without one); e is q_d − q of the plant all the same.
         metrics: E_p, E_v (over the evaluation window), peak |τ| (whole run), RMS and total variation of τ (window);
             None when the run failed.
         ep_per_period: E_p per full period of the trajectory, array (periods, joints), so convergence is visible.
@@ -41,6 +43,7 @@ class Simulation:
         self.t, self.q, self.dq, self.q_d, self.dq_d = tr.t, tr.q, tr.dq, tr.q_d, tr.dq_d
         self.e = tr.q_d - tr.q
         self.tau, self.u, self.theta_norm = tr.tau, tr.u, tr.theta_norm
+        self.q_meas, self.dq_meas = tr.q_meas, tr.dq_meas
         self.metrics: Metrics | None = result.metrics
         self.ep_per_period = result.ep_periods
         self.window = tuple(window)
@@ -71,7 +74,8 @@ class Simulation:
 
     def to_pandas(self) -> "pandas.DataFrame":
         """The samples as a DataFrame with the CSV's columns: t, then per joint j q_d<j>, q<j>, dq_d<j>, dq<j>,
-        e<j>, tau<j>, u<j>, then theta_norm. Needs pandas (``pip install pandas``)."""
+        e<j>, tau<j>, u<j>, then theta_norm (and q_meas<j>, dq_meas<j> with a measurement model). Needs pandas
+        (``pip install pandas``)."""
         try:
             import pandas as pd
         except ImportError:
@@ -84,6 +88,9 @@ class Simulation:
                          f"dq{k}": self.dq[:, j], f"e{k}": self.e[:, j], f"tau{k}": self.tau[:, j],
                          f"u{k}": self.u[:, j]})
         cols["theta_norm"] = self.theta_norm
+        if self.q_meas is not None:
+            for j in range(self.q.shape[1]):
+                cols.update({f"q_meas{j + 1}": self.q_meas[:, j], f"dq_meas{j + 1}": self.dq_meas[:, j]})
         return pd.DataFrame(cols)
 
     def plot(self, path: str | Path | None = None, *, title: str | None = None) -> "matplotlib.figure.Figure":

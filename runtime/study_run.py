@@ -8,6 +8,7 @@ A scheme whose integration fails keeps its partial CSV and figure under their ow
 
 from __future__ import annotations
 
+import logging
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,7 +18,7 @@ import casadi as ca
 import numpy as np
 
 from armgen.derive.errors import IntegrationError
-from armgen.derive.study import Study
+from armgen.derive.study import ADAPTIVE, SAFEGUARDS, Study
 
 from .metrics import Metrics, compute_metrics, ep_per_period
 from .results import write_trajectory_csv
@@ -63,6 +64,10 @@ def loop_functions(study: Study, scheme: str, *, compiled: bool = True, quiet: b
         from .sampled import SampledLoop
         return SampledLoop(study, scheme, sampling.sample_time, precision=sampling.precision,
                            integrator=sampling.integrator, exported=sampling.exported, compiled=compiled, quiet=quiet)
+    guards = [k for k in SAFEGUARDS if getattr(study, k) is not None]
+    if guards and scheme in ADAPTIVE:
+        logging.getLogger("armgen").warning("%s: the study's safeguards (%s) act on the sampled law only; this "
+                                            "continuous run is the plain law", scheme, ", ".join(guards))
     if compiled:
         from . import loop_cache
         hit = loop_cache.lookup(study, scheme, verbose=not quiet)
@@ -222,7 +227,18 @@ def settings_of(study: Study, horizon: float, window: tuple[float, float],
                   "sigma": study.fuzzy.sigma, "rules": study.fuzzy.rules},
         "smoothing": [l.smoothing for l in study.plant.links],
         "rtol": study.rtol, "atol": study.atol,
+        **{k: getattr(study, k) for k in SAFEGUARDS},
+        "measurement": measurement_settings(study) if not sampling.continuous else None,
     }
+
+
+def measurement_settings(study: Study) -> dict | None:
+    """The study's measurement model as the ``settings`` of table1.json (None when off)."""
+    sm = study.sampling
+    if not sm.measurement:
+        return None
+    return {"encoder_counts": sm.encoder_counts, "velocity": sm.velocity, "velocity_noise": sm.velocity_noise,
+            "noise_seed": sm.noise_seed, "computation_delay": sm.computation_delay}
 
 
 def format_table1(results: dict[str, SchemeResult]) -> str:

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from armgen.derive.errors import InputError
-from armgen.derive.study import load_study
+from armgen.derive.study import SAFEGUARDS, load_study
 
 from .sweep_axes import plant_blocks
 from .sweep_file import Sweep
@@ -111,6 +111,14 @@ def write_best_study(sw: Sweep, best: dict, path: Path) -> Path:
     design.update(Q=[float(x) for x in np.diag(d["Q"])], R=[float(x) for x in np.diag(d["R"])],
                   epsilon=d["epsilon"], epsilon_tanh=d["epsilon_tanh"], **{"lambda": d["lam"]},
                   L=float(L[0]) if np.all(L == L[0]) else [float(x) for x in L])
+    if "theta0" in values:
+        design["theta0"] = float(values["theta0"])
+    for k in SAFEGUARDS:
+        design.pop(k, None)
+        if d[k] is not None:
+            design[k] = float(d[k])
+    if "sample_time" in values:
+        data.setdefault("sampling", {})["sample_time"] = float(values["sample_time"])
     if "disturbance" in values and "disturbance" in data:
         for terms in data["disturbance"]["joints"]:
             for t in terms:

@@ -36,7 +36,7 @@ from armgen.derive.errors import ArmgenError, InputError, IntegrationError
 from armgen.derive.study import Study
 
 from .sweep_file import Run, Sweep
-from .sweep_params import point_parameters
+from .sweep_params import point_initial_state, point_parameters
 
 # ----------------------------------------------------------------------------------------------
 # worker side
@@ -74,19 +74,24 @@ def sampled_loop(study: Study, fingerprint: str, scheme: str, sample_time: float
 
 def _sampled_metrics(study: Study, settings: dict, loop, values: dict, p) -> tuple[dict, int]:
     """A sampled run's metrics (every controller sample over the sweep's window) and its sample count; raises
-    IntegrationError when the loop diverges. With the study's precision float the point runs its own exported
-    C (its design compiled in; built through the cache)."""
+    IntegrationError when the loop diverges. The point's safeguards go to the CasADi law's coefficients; with the
+    study's precision float the point runs its own exported C (its design and safeguards compiled in; built
+    through the cache)."""
+    from armgen.derive.study import SAFEGUARDS
+
     from .metrics import compute_metrics
     from .sampled import SampledLoop, run_sampled, sampled_trajectories
+    from .sweep_params import design_of
+    d = design_of(study, values)
     if study.sampling.precision == "float":
         from .sampled_law import exported_law
-        from .sweep_params import design_of
-        d = design_of(study, values)
         point = study.with_design(Q=d["Q"], R=d["R"], epsilon=d["epsilon"], epsilon_tanh=d["epsilon_tanh"],
-                                  lam=d["lam"], L=d["L"], Kp=d["Kp"], Kv=d["Kv"])
+                                  lam=d["lam"], L=d["L"], Kp=d["Kp"], Kv=d["Kv"],
+                                  **{k: d[k] for k in SAFEGUARDS})
         loop = SampledLoop(study, loop.scheme, loop.sample_time, integrator=loop.integrator, max_steps=loop.max_steps,
                            law=exported_law(point, loop.scheme, "float", loop.sample_time))
-    res = run_sampled(loop, settings["horizon"], p=p)
+    res = run_sampled(loop, settings["horizon"], p=p, safeguards={k: d[k] for k in SAFEGUARDS},
+                      x0=point_initial_state(study, loop, values))
     if res.error is not None:
         raise IntegrationError(res.error, t_fail=res.t_fail)
     samples, _ = sampled_trajectories(loop, res, p)
@@ -126,7 +131,7 @@ def run_one(study: Study, settings: dict, run: Run) -> dict:
             from .metrics import compute_metrics
             from .simulate import simulate
             tr = simulate(loop, settings["horizon"], study.dt, rhs=rhs, out=out, p=p, rtol=study.rtol,
-                          atol=study.atol, max_steps=max_steps)
+                          atol=study.atol, max_steps=max_steps, x0=point_initial_state(study, loop, values))
             metrics = compute_metrics(tr, tuple(settings["window"]), study.dt).as_dict()
             row["steps"] = int(tr.stats.get("steps", 0))
     except InputError as exc:

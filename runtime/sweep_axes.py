@@ -9,10 +9,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from armgen.derive import exactmath
-from armgen.derive.study import field_error, table_field
+from armgen.derive.study import SAFEGUARDS, field_error, table_field
 
-DESIGN_AXES = ("Q", "Q_scale", "R", "epsilon", "epsilon_tanh", "lambda", "L", "Kp", "Kv", "smoothing", "max_steps",
-               "sample_time")
+DESIGN_AXES = ("Q", "Q_scale", "Q_e", "Q_de", "R", "epsilon", "epsilon_tanh", "lambda", "L", "theta0", "Kp", "Kv",
+               "smoothing", "max_steps", "sample_time", "theta_max", "rate_limit")
 GRID_ONLY = ("max_steps", "sample_time")   # axes without a meaningful continuous range
 #: the most points a sweep may have (grid product × random samples); checked before anything is allocated.
 #: 1e5 runs of the paper's one-period points take about 7 hours on two cores.
@@ -89,6 +89,10 @@ def _check_value(name: str, v: float, file: str, fld: str) -> float:
     """Domain of an axis value."""
     if name in ("lambda", "L"):
         return number_field(v, file, fld, nonneg=True)
+    if name == "theta0":
+        return number_field(v, file, fld)
+    if name in SAFEGUARDS and v == math.inf:   # inf (TOML ``inf``): the safeguard off, the plain law
+        return v
     if name == "max_steps":
         if float(v) != int(v) or v < 1:
             raise field_error(f"max_steps values must be positive integers (got {v!r})", file, fld)
@@ -110,7 +114,8 @@ def parse_grid_axis(d, i, n, file) -> Axis:
         if len(vals) > MAX_POINTS:
             raise field_error(f"lists {len(vals)} values, above the limit of {MAX_POINTS} points", file,
                               f"{fld}.values")
-        vals = [number_field(v, file, f"{fld}.values[{k}]") for k, v in enumerate(vals)]
+        vals = [math.inf if name in SAFEGUARDS and isinstance(v, float) and v == math.inf  # a safeguard off
+                else number_field(v, file, f"{fld}.values[{k}]") for k, v in enumerate(vals)]
     else:
         for r in ("from", "to", "count"):
             if r not in d:

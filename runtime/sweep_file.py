@@ -39,12 +39,14 @@ Sweep file schema (TOML; see ``sweeps/paper_design.toml`` for a commented exampl
     metric = "Ep"                       # Ep or Ev
     normalise = true                    # default true when there is a reference
 
-Axes (``name``). Design constants, absolute values: ``Q`` (Q = value·I), ``Q_scale`` (the study's Q
-× value), ``R`` (value·I), ``epsilon`` (eq. 21 ε; also the tanh's ε unless ``epsilon_tanh`` is an axis
+Axes (``name``). Design constants, absolute values: ``Q`` (Q = value·I), ``Q_e`` and ``Q_de`` (the diagonal
+entries of Q weighting e and de, every joint), ``Q_scale`` (the study's Q × value), ``R`` (value·I), ``epsilon`` (eq. 21 ε; also the tanh's ε unless ``epsilon_tanh`` is an axis
 or the study sets them apart), ``epsilon_tanh``, ``lambda`` (1/s), ``L`` (value·I), ``Kp``, ``Kv``
 (value on every joint), ``smoothing`` (the plant's Coulomb smoothing, rad/s, every link), ``max_steps``
 (CVODES step limit, integer), ``sample_time`` (s: sampled-data runs at each value, grid only; without it a
-sweep runs sampled when its study's ``[sampling]`` sets a sample time, :mod:`armgen.runtime.sampled`).
+sweep runs sampled when its study's ``[sampling]`` sets a sample time, :mod:`armgen.runtime.sampled`),
+``theta0`` (Θ̂(0), every rule), ``theta_max`` and ``rate_limit`` (the sampled law's safeguards,
+:data:`armgen.derive.study.SAFEGUARDS`; sampled sweeps only; a value ``inf`` is the safeguard off, the plain law).
 Plant uncertainty, factors on the study's plant: ``plant.mass``, ``plant.length`` (DH ``a``; refused on a URDF
 plant, whose origins are numbers), ``plant.viscous``, ``plant.coulomb``, ``plant.friction`` (viscous and
 coulomb together), or one link's ``plant.link<i>.<field>``; ``disturbance`` (factor on d(t)). A grid
@@ -66,7 +68,8 @@ from pathlib import Path
 
 from armgen.derive.errors import InputError
 from armgen.derive.files import read_toml
-from armgen.derive.study import ADAPTIVE, SCHEMES, Study, check_sample_time, field_error, load_study, schemes_field
+from armgen.derive.study import (ADAPTIVE, SAFEGUARDS, SCHEMES, Study, check_sample_time, field_error, load_study,
+                                 schemes_field)
 
 from .sweep_axes import (LENGTH_FIELDS, MAX_POINTS, Axis, _check_table, count_field, number_field, parse_grid_axis,
                          parse_random_axis, plant_blocks, sample_points)
@@ -74,7 +77,8 @@ from .sweep_axes import (LENGTH_FIELDS, MAX_POINTS, Axis, _check_table, count_fi
 TOP = {"study", "schemes", "reference", "horizon", "max_steps", "batch", "grid", "random", "constraints",
        "objective", "description", "name"}
 # axes that change a ctc closed loop (nominal, uncompensated): everything but the compensator's constants
-CTC_AXES_EXCLUDED = {"Q", "Q_scale", "R", "epsilon", "epsilon_tanh", "lambda", "L"}
+CTC_AXES_EXCLUDED = {"Q", "Q_scale", "Q_e", "Q_de", "R", "epsilon", "epsilon_tanh", "lambda", "L", "theta0",
+                     *SAFEGUARDS}
 DEFAULT_MAX_STEPS = 100000
 
 
@@ -195,6 +199,16 @@ def load_sweep(path: str | Path) -> Sweep:
         if a.name == "sample_time":   # sampled runs at each value (s): checked against the study's timing
             for v in a.values:
                 check_sample_time(study, v, f"grid[{i}].values", file)
+    sampled = study.sampling.sample_time is not None or any(a.name == "sample_time" for a in grid)
+    names_given = [a.name for a in grid]
+    for i, a in enumerate(grid):
+        if a.name in SAFEGUARDS and not sampled:
+            raise field_error(f"axis {a.name!r} is a safeguard of the sampled law, and this sweep runs continuous "
+                              "loops: add a sample_time axis, or sweep a study with a [sampling] sample_time",
+                              file, f"grid[{i}].name")
+        if a.name in ("Q_e", "Q_de") and "Q" in names_given:
+            raise field_error(f"axis {a.name!r} sets entries of Q, and axis 'Q' sets all of them: give one or the "
+                              "other", file, f"grid[{i}].name")
 
     rnd = data.get("random")
     random_axes: list[Axis] = []

@@ -11,18 +11,24 @@ from __future__ import annotations
 
 import numpy as np
 
-from armgen.derive.study import Study, error_dynamics
+from armgen.derive.study import SAFEGUARDS, Study, error_dynamics
 
 from .sweep_axes import plant_blocks
 
 
 def design_of(study: Study, values: dict) -> dict:
     """The design constants at a point: Q (2n x 2n), R (n x n), epsilon, epsilon_tanh, lam, L (per rule),
-    Kp, Kv (per joint); unswept ones are the study's."""
+    Kp, Kv (per joint), theta0 (Θ̂(0), per rule), and the sampled law's safeguards theta_max, rate_limit (None: off;
+    an axis value inf is off too); unswept ones are the study's. Q: ``Q`` (value·I), then ``Q_e`` / ``Q_de`` (the diagonal entries weighting e / de, every joint),
+    then ``Q_scale`` (a factor)."""
     n = study.n
     Q = study.Q.copy()
     if "Q" in values:
         Q = np.eye(2 * n) * values["Q"]
+    if "Q_e" in values:
+        Q[range(n), range(n)] = values["Q_e"]
+    if "Q_de" in values:
+        Q[range(n, 2 * n), range(n, 2 * n)] = values["Q_de"]
     if "Q_scale" in values:
         Q = Q * values["Q_scale"]
     R = np.eye(n) * values["R"] if "R" in values else study.R.copy()
@@ -37,7 +43,21 @@ def design_of(study: Study, values: dict) -> dict:
             "lam": float(values.get("lambda", study.lam)),
             "L": np.full(study.fuzzy.rules, values["L"]) if "L" in values else study.L.copy(),
             "Kp": np.full(n, values["Kp"]) if "Kp" in values else study.Kp.copy(),
-            "Kv": np.full(n, values["Kv"]) if "Kv" in values else study.Kv.copy()}
+            "Kv": np.full(n, values["Kv"]) if "Kv" in values else study.Kv.copy(),
+            "theta0": np.full(study.fuzzy.rules, values["theta0"]) if "theta0" in values else study.theta0.copy(),
+            **{k: (None if values[k] == np.inf else float(values[k])) if k in values else getattr(study, k)
+               for k in SAFEGUARDS}}
+
+
+def point_initial_state(study: Study, loop, values: dict) -> np.ndarray | None:
+    """The loop's initial state at a point with a ``theta0`` axis (Θ̂(0) = value, every rule), else None (the
+    loop's own). Θ̂ is first in a continuous closed loop's state, after q and dq in a sampled loop's."""
+    if "theta0" not in values or not loop.n_theta:
+        return None
+    x0 = np.array(loop.x0, dtype=float)
+    start = 2 * study.n if hasattr(loop, "sample_time") else 0
+    x0[start:start + loop.n_theta] = values["theta0"]
+    return x0
 
 
 def point_parameters(study: Study, cl, values: dict) -> np.ndarray:

@@ -4,6 +4,7 @@ diverging loop that keeps its samples."""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import casadi as ca
@@ -11,12 +12,11 @@ import numpy as np
 import pytest
 
 from armgen.derive.closed_loop import parameter_layout
-from armgen.derive.export import adaptation_coefficients
 from armgen.derive.study import load_study
 from armgen.runtime.metrics import compute_metrics
 from armgen.runtime.sampled import SampledLoop, run_sampled
 from armgen.runtime.sampling import SamplingChoice
-from armgen.runtime.sampled_law import casadi_law, exported_law
+from armgen.runtime.sampled_law import casadi_law, exported_law, law_coefficients
 from armgen.runtime.study_run import horizon_window, run_scheme
 
 from export_support import random_states, rel_err
@@ -56,26 +56,56 @@ def controller_parameters(study, scheme):
     return p[start:-1]
 
 
+def law_against_exported_c(study, scheme, count, coef):
+    """(CasADi law, exported C) on ``count`` random states and Θ̂ (a tenth with fuzzy inputs far outside the
+    centres): τ, Θ̂⁺ of each; the exported C returned OK at every step."""
+    rows = random_states(study, count, seed=31)
+    rows[: count // 10, 1:11] *= 20.0
+    n = study.n
+    cols = [rows[:, 1 + k * n:1 + (k + 1) * n].T for k in range(5)]
+    theta = rows[:, 1 + 5 * n:].T if scheme != "uncompensated" else np.zeros((0, count))
+    a = casadi_law(study, scheme).fn.map(count)(*cols, theta, controller_parameters(study, scheme), coef)
+    b = exported_law(study, scheme, "double", 1e-3).fn.map(count)(rows[:, :1].T, *cols, theta)
+    assert np.all(np.asarray(b[2]) == 0)   # every step returned OK
+    return theta, [np.asarray(v) for v in a[:2]], [np.asarray(v) for v in b[:2]]
+
+
 @pytest.mark.parametrize("scheme, count", [("ffc", 1000), ("fbc", 300), ("fuzzy", 300), ("uncompensated", 300)])
 def test_casadi_law_equals_the_exported_c_per_step(paper, scheme, count):
     """The runtime's CasADi law (the continuous controller's expressions + the ZOH update) and the exported C
-    built for the host, on random states and Θ̂ (a tenth of them with fuzzy inputs far outside the centres)."""
-    rows = random_states(paper, count, seed=31)
-    rows[: count // 10, 1:11] *= 20.0
-    n, M = paper.n, paper.fuzzy.rules
-    cols = [rows[:, 1 + k * n:1 + (k + 1) * n].T for k in range(5)]
-    theta = rows[:, 1 + 5 * n:].T if scheme != "uncompensated" else np.zeros((0, count))
-    coef = np.array(adaptation_coefficients(paper.lam, 1e-3))
-    a = casadi_law(paper, scheme).fn.map(count)(*cols, theta, controller_parameters(paper, scheme), coef)
-    b = exported_law(paper, scheme, "double", 1e-3).fn.map(count)(rows[:, :1].T, *cols, theta)
-    assert np.all(np.asarray(b[2]) == 0)   # every step returned OK
-    tau_a, tau_b = np.asarray(a[0]), np.asarray(b[0])
+    built for the host, on random states and Θ̂."""
+    coef = np.array(law_coefficients(paper.lam, 1e-3))
+    theta, (tau_a, th_a), (tau_b, th_b) = law_against_exported_c(paper, scheme, count, coef)
     assert rel_err(tau_b, tau_a) <= 1e-12
     if scheme != "uncompensated":
-        th_a, th_b = np.asarray(a[1]), np.asarray(b[1])
         forcing = th_a - coef[0] * theta
         assert np.max(np.abs(forcing)) > 1e-3   # the update is exercised, not only the decay
         assert rel_err(th_b, th_a, np.abs(coef[0] * theta) + np.abs(forcing)) <= 1e-12
+
+
+@pytest.mark.parametrize("per_rule_L", [False, True])
+def test_safeguarded_law_equals_the_exported_c_and_keeps_its_bounds(paper, per_rule_L):
+    """With the safeguards on (theta_max = 40, rate_limit = 2e5; the paper's L = 1e7 or a per-rule L table), the
+    CasADi law and the exported C agree per step to 1e-12, every Θ̂⁺ entry is within ±theta_max (random Θ̂ in
+    ±50: some clipped), and the rate limit is active: Θ̂⁺ − e^{−λh}Θ̂ ≤ φ ξ rate_limit, which the plain law
+    exceeds."""
+    L = np.geomspace(1e6, 1e7, paper.fuzzy.rules) if per_rule_L else paper.L
+    study = dataclasses.replace(paper, theta_max=40.0, rate_limit=2e5, L=L)
+    coef = np.array(law_coefficients(study.lam, 1e-3, study.theta_max, study.rate_limit))
+    theta, (tau_a, th_a), (tau_b, th_b) = law_against_exported_c(study, "ffc", 400, coef)
+    assert rel_err(tau_b, tau_a) <= 1e-12
+    assert rel_err(th_b, th_a, np.abs(coef[0] * theta) + 1.0) <= 1e-12
+    assert np.max(np.abs(th_a)) <= 40.0 and np.mean(np.abs(th_a) == 40.0) > 0.1
+    free = np.abs(th_a) < 40.0                  # entries the projection left alone
+    forcing = (th_a - coef[0] * theta)[free]
+    plain = casadi_law(study, "ffc").fn.map(400)
+    rows = random_states(study, 400, seed=31)
+    rows[:40, 1:11] *= 20.0
+    cols = [rows[:, 1 + k * 2:1 + (k + 1) * 2].T for k in range(5)]
+    unlimited = np.asarray(plain(*cols, theta, controller_parameters(study, "ffc"),
+                                 law_coefficients(study.lam, 1e-3))[1]) - coef[0] * theta
+    assert np.all(forcing <= coef[1] * 2e5 * (1 + 1e-12))   # ξ ≤ 1
+    assert np.max(unlimited) > 10 * coef[1] * 2e5             # the plain law's increments are larger
 
 
 def test_exported_c_in_the_loop_equals_the_casadi_path(nominal_plant):

@@ -34,7 +34,8 @@ def study_copy(base: Path, extra: str = "") -> str:
 def with_sampling(tmp_path: Path, sampling: dict, base: Path = DATA / "sampled_convergence.toml") -> Path:
     """A copy of a study file with a [sampling] table appended (robots resolved as shipped names or by path)."""
     text = study_copy(base)
-    lines = ["", "[sampling]"] + [f"{k} = {json.dumps(v) if isinstance(v, str) else repr(v)}" for k, v in sampling.items()]
+    lines = ["", "[sampling]"] + [f"{k} = {json.dumps(v) if isinstance(v, (str, bool)) else repr(v)}"
+                                  for k, v in sampling.items()]
     path = tmp_path / "study.toml"
     path.write_text(text + "\n".join(lines) + "\n", encoding="utf-8")
     return path
