@@ -1,0 +1,165 @@
+"""The price of sampling: the best E_p reduction the paper's law reaches at 0.5, 1, 2, 5 and 10 kHz (issue 13).
+
+    python examples/price_of_sampling.py --workers 1 --out sweep-price
+
+1. runs the sweep ``paper_sampling_price`` (a coarse grid of 18 designs per sample time over 40 s; resumable:
+   a rerun with the same ``--out`` computes only what is missing),
+2. takes, per sample time and scheme (fbc, ffc), the design with the smallest worst-joint E_p / E_p(uncompensated)
+   among those whose peak |tau| and total variation of tau stay within 3x the uncompensated loop's at that sample
+   time,
+3. reruns each of them over the paper study's whole horizon (20 periods), beside the uncompensated loop, and the
+   continuous shipped design (``studies/paper.toml``) as the limit,
+4. prints the README's table, writes ``price_of_sampling.json`` into ``--out`` and the figure
+   (``--figure``, default ``docs/price_of_sampling.png``).
+
+E_p reductions are against the uncompensated loop at the same sample time (continuous for the limit), both
+joints; torque ratios likewise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+import armgen
+
+PAPER = {"ffc": (24.6, 105.0), "fbc": (8.3, 11.9)}
+SCHEMES = ("ffc", "fbc")
+
+
+def best_per_rate(out: Path) -> dict:
+    """{(H, scheme): (the sweep row of the best design within the torque bounds, its 40 s E_p reductions)} from
+    ``out/results.parquet``."""
+    import pyarrow.parquet as pq
+    rows = pq.read_table(out / "results.parquet").to_pylist()
+    refs = {r["run_id"]: r for r in rows if r["role"] == "reference" and r["status"] == "ok"}
+    best: dict = {}
+    for r in rows:
+        ref = refs.get(r["reference_id"])
+        if r["role"] != "run" or r["status"] != "ok" or ref is None:
+            continue
+        ratio = lambda key: max(r[f"{key}{j}"] / ref[f"{key}{j}"] for j in (1, 2))  # noqa: E731
+        if ratio("peak_tau") > 3.0 or ratio("tv_tau") > 3.0:
+            continue
+        objective = ratio("Ep")
+        key = (r["sample_time"], r["scheme"])
+        if key not in best or objective < best[key][0]:
+            best[key] = (objective, r, [ref[f"Ep{j}"] / r[f"Ep{j}"] for j in (1, 2)])
+    return {k: v[1:] for k, v in best.items()}
+
+
+def design_changes(row: dict) -> dict:
+    """The study changes (dotted keys) of a sweep row of ``paper_sampling_price``."""
+    return {"design.Q": [row["Q_e"]] * 2 + [row["Q_de"]] * 2, "design.R": row["R"], "design.L": row["L"],
+            "design.epsilon": row["epsilon"], "design.lambda": row["lambda"], "design.theta0": row["theta0"],
+            "design.theta_max": row["theta_max"], "design.rate_limit": row["rate_limit"],
+            "sampling.sample_time": row["sample_time"]}
+
+
+def metrics(sim, ref) -> dict:
+    """E_p reductions and torque ratios of ``sim`` against ``ref`` (per joint)."""
+    m, u = sim.metrics, ref.metrics
+    return {"Ep": list(m.Ep), "reduction": [u.Ep[j] / m.Ep[j] for j in range(2)],
+            "peak_ratio": [m.peak_tau[j] / u.peak_tau[j] for j in range(2)],
+            "tv_ratio": [m.tv_tau[j] / u.tv_tau[j] for j in range(2)]}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="sweep-price", help="sweep output folder (default sweep-price)")
+    ap.add_argument("--workers", type=int, default=1, help="sweep worker processes (default 1)")
+    ap.add_argument("--figure", default=str(Path(__file__).resolve().parents[1] / "docs" / "price_of_sampling.png"))
+    args = ap.parse_args()
+    out = Path(args.out)
+    report = armgen.sweep("paper_sampling_price", out, workers=args.workers, progress=True)
+    print(f"sweep: {report.total} runs ({report.computed} computed now)")
+    best = best_per_rate(out)
+    paper = armgen.load_study("paper")
+    result = {"continuous": {}, "rates": []}
+    cont_ref = paper.simulate("uncompensated", continuous=True)
+    for s in SCHEMES:
+        result["continuous"][s] = metrics(paper.simulate(s, continuous=True), cont_ref)
+    for H in sorted({k[0] for k in best}, reverse=True):
+        entry = {"sample_time": H, "rate_khz": 1e-3 / H}
+        ref = None
+        for s in SCHEMES:
+            if (H, s) not in best:
+                entry[s] = None
+                continue
+            row, reduction_40s = best[(H, s)]
+            study = paper.replace(design_changes(row))
+            ref = ref or study.simulate("uncompensated")
+            sim = study.simulate(s)
+            design = {k: row[k] for k in ("epsilon", "theta_max", "lambda")}
+            entry[s] = {**(metrics(sim, ref) if sim.complete else {"failed": sim.error}), "design": design,
+                        "reduction_40s": reduction_40s}
+        result["rates"].append(entry)
+        print(json.dumps(entry))
+    (out / "price_of_sampling.json").write_text(json.dumps(result, indent=2) + "\n")
+    print_table(result)
+    draw(result, Path(args.figure))
+
+
+def fmt(x: float) -> str:
+    return f"{x:,.0f}" if x >= 10 else f"{x:.2g}"
+
+
+def print_table(result: dict) -> None:
+    """The README's table (markdown)."""
+    print("| rate | H | FFC E_p reduction (j1, j2) | FBC E_p reduction (j1, j2) | FFC design (epsilon, theta_max, "
+          "lambda) | FBC design | peak / TV of tau vs unc. (FFC; FBC) |")
+    print("|---|---|---|---|---|---|---|")
+    for e in result["rates"]:
+        cells = []
+        for s in SCHEMES:
+            x = e[s]
+            cells.append("—" if x is None or "failed" in x else f"{fmt(x['reduction'][0])}×, {fmt(x['reduction'][1])}×")
+        des = [("—" if e[s] is None else
+                f"{e[s]['design']['epsilon']:g}, {e[s]['design']['theta_max']:g}, {e[s]['design']['lambda']:g}")
+               for s in SCHEMES]
+        tq = "; ".join("—" if e[s] is None or "failed" in e[s] else
+                       f"{max(e[s]['peak_ratio']):.2f}, {max(e[s]['tv_ratio']):.2f}" for s in SCHEMES)
+        print(f"| {e['rate_khz']:g} kHz | {e['sample_time'] * 1e3:g} ms | {cells[0]} | {cells[1]} | {des[0]} | "
+              f"{des[1]} | {tq} |")
+    c = result["continuous"]
+    print(f"| continuous (paper.toml) | — | {fmt(c['ffc']['reduction'][0])}×, {fmt(c['ffc']['reduction'][1])}× | "
+          f"{fmt(c['fbc']['reduction'][0])}×, {fmt(c['fbc']['reduction'][1])}× | 80, —, 1 (L = 1e7) | same | "
+          f"{max(c['ffc']['peak_ratio']):.2f}, {max(c['ffc']['tv_ratio']):.2f}; "
+          f"{max(c['fbc']['peak_ratio']):.2f}, {max(c['fbc']['tv_ratio']):.2f} |")
+
+
+def draw(result: dict, path: Path) -> None:
+    """E_p reduction against the sample rate, per scheme and joint; the continuous design and the paper's
+    reductions as horizontal lines."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    for j, ax in enumerate(axes):
+        for s, col in (("ffc", "tab:blue"), ("fbc", "tab:orange")):
+            pts = [(e["rate_khz"], e[s]["reduction"][j]) for e in result["rates"] if e[s] and "reduction" in e[s]]
+            if pts:
+                x, y = zip(*pts)
+                ax.plot(x, y, "o-", color=col, label=f"{s.upper()} sampled (best within the torque bounds)")
+            ax.axhline(result["continuous"][s]["reduction"][j], color=col, ls="--", lw=1,
+                       label=f"{s.upper()} continuous (paper.toml)")
+            ax.axhline(PAPER[s][j], color=col, ls=":", lw=1, label=f"{s.upper()} paper")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("sample rate (kHz)")
+        ax.set_title(f"joint {j + 1}")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].set_ylabel("E_p reduction against uncompensated (x)")
+    axes[1].legend(fontsize=7, loc="lower right")
+    fig.suptitle("The price of sampling: the paper's law, full horizon (20 periods)")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()
