@@ -212,7 +212,9 @@ class Study:
         problem = memory_problem(self.spec, horizon)
         if not problem and sample_time is not None:
             from .sampled import memory_problem as sampled_memory_problem
-            problem = sampled_memory_problem(self.n, horizon, sample_time)
+            sampling = self.spec.sampling
+            problem = sampled_memory_problem(self.n, horizon, sample_time,
+                                             sensor=sampling is not None and sampling.measurement)
         if problem:
             raise InputError(f"{problem}: choose a shorter horizon", field=field)
         return horizon
