@@ -108,13 +108,15 @@ def integrate_scheme(study: Study, scheme: str, loop, *, horizon: float | None =
 
 
 def integrate_sampled(study: Study, loop: "SampledLoop", *, horizon: float | None = None, progress: bool = False,
-                      p: np.ndarray | None = None, window: tuple[float, float] | None = None) -> SchemeResult:
+                      p: np.ndarray | None = None, window: tuple[float, float] | None = None,
+                      safeguards: dict | None = None, x0: np.ndarray | None = None) -> SchemeResult:
     """Run a sampled loop and compute its metrics over every controller sample (:mod:`armgen.runtime.sampled`),
-    over ``window`` (s; default the last period of the horizon)."""
+    over ``window`` (s; default the last period of the horizon). ``p``, ``safeguards`` and ``x0`` replace the
+    study's (a sweep point; :func:`armgen.runtime.sampled.run_sampled`)."""
     from .sampled import run_sampled, sampled_trajectories
     T, last_period = horizon_window(study, horizon)
     window = last_period if window is None else window
-    run = run_sampled(loop, T, p=p, progress=progress)
+    run = run_sampled(loop, T, p=p, progress=progress, safeguards=safeguards, x0=x0)
     samples, grid = sampled_trajectories(loop, run, p)
     H = loop.sample_time
     metrics = None
