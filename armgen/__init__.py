@@ -51,16 +51,16 @@ __all__ = [
 
 # public name -> module that defines it (imported on first use, PEP 562)
 _LAZY = {
-    "load_robot": "armgen.runtime.robot_model", "Robot": "armgen.runtime.robot_model",
-    "load_study": "armgen.runtime.study_model", "Study": "armgen.runtime.study_model",
-    "Simulation": "armgen.runtime.simulation", "Metrics": "armgen.runtime.metrics",
-    "table1": "armgen.runtime.table1", "Table1": "armgen.runtime.table1",
-    "generate": "armgen.runtime.generation", "check": "armgen.runtime.checking",
-    "sweep": "armgen.runtime.sweeping", "SweepReport": "armgen.runtime.sweeping",
+    "load_robot": "armgen.runtime.api.robot_model", "Robot": "armgen.runtime.api.robot_model",
+    "load_study": "armgen.runtime.api.study_model", "Study": "armgen.runtime.api.study_model",
+    "Simulation": "armgen.runtime.api.simulation", "Metrics": "armgen.runtime.metrics",
+    "table1": "armgen.runtime.api.table1", "Table1": "armgen.runtime.api.table1",
+    "generate": "armgen.runtime.api.generation", "check": "armgen.runtime.api.checking",
+    "sweep": "armgen.runtime.api.sweeping", "SweepReport": "armgen.runtime.api.sweeping",
     "SCHEMES": "armgen.derive.study", "CONTROLLERS": "armgen.derive.study",
     "PRECISIONS": "armgen.derive.study", "PLANT_INTEGRATORS": "armgen.derive.study",
     "DEFAULT_SAMPLE_TIME": "armgen.derive.study",
-    "export": "armgen.runtime.exporting", "ExportOutcome": "armgen.runtime.verify_export",
+    "export": "armgen.runtime.api.exporting", "ExportOutcome": "armgen.runtime.sampled.verify_export",
 }
 
 
@@ -79,13 +79,13 @@ def __dir__() -> list[str]:
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
     from armgen.derive.study import CONTROLLERS, DEFAULT_SAMPLE_TIME, PLANT_INTEGRATORS, PRECISIONS, SCHEMES
-    from armgen.runtime.checking import check
-    from armgen.runtime.exporting import export
-    from armgen.runtime.generation import generate
+    from armgen.runtime.api.checking import check
+    from armgen.runtime.api.exporting import export
+    from armgen.runtime.api.generation import generate
     from armgen.runtime.metrics import Metrics
-    from armgen.runtime.robot_model import Robot, load_robot
-    from armgen.runtime.simulation import Simulation
-    from armgen.runtime.study_model import Study, load_study
-    from armgen.runtime.sweeping import SweepReport, sweep
-    from armgen.runtime.table1 import Table1, table1
-    from armgen.runtime.verify_export import ExportOutcome
+    from armgen.runtime.api.robot_model import Robot, load_robot
+    from armgen.runtime.api.simulation import Simulation
+    from armgen.runtime.api.study_model import Study, load_study
+    from armgen.runtime.api.sweeping import SweepReport, sweep
+    from armgen.runtime.api.table1 import Table1, table1
+    from armgen.runtime.sampled.verify_export import ExportOutcome

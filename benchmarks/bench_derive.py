@@ -37,9 +37,9 @@ import casadi as ca
 import numpy as np
 import sympy as sp
 
-from armgen.derive.dynamics import build_functions
-from armgen.derive.lagrange import derive
-from armgen.derive.robot import load_robot, robot_from_dict
+from armgen.derive.mechanics.dynamics import build_functions
+from armgen.derive.mechanics.lagrange import derive
+from armgen.derive.mechanics.robot import load_robot, robot_from_dict
 from _results import RESULTS, write_json
 
 # Issue #15's goals for the Panda (cmeel-casadi-kin-dyn's crba and rnea instruction counts, measured elsewhere)
@@ -53,7 +53,7 @@ def example_arm(name: str):
     """The UR5 or Panda of example-robot-data as a URDF robot (None when the package is not installed)."""
     from importlib import metadata
 
-    from armgen.derive.urdf import Options, read_urdf, urdf_robot
+    from armgen.derive.mechanics.urdf import Options, read_urdf, urdf_robot
     try:
         dist = metadata.distribution("example-robot-data")
     except metadata.PackageNotFoundError:
@@ -114,8 +114,8 @@ def _gcc(argv, cwd) -> float:
 def measure_compile(robot, f) -> dict:
     """gcc -O2 wall time (s) of the twelve functions' generated C, in one file as generated and one by one; the same
     with the SymPy Christoffel C (what URDF robots had before) in place of the Newton–Euler one."""
-    from armgen.derive.codegen import render_folder
-    from armgen.derive.dynamics import to_sx
+    from armgen.derive.codegen.folder import render_folder
+    from armgen.derive.mechanics.dynamics import to_sx
     from armgen.runtime.compiled import compiler_command
 
     cc = compiler_command(None)

@@ -4,7 +4,7 @@ The design: the paper's study with L = 1e3 (the paper's L = 1e7 diverges within 
 no 40 s loop to time). Warm cache: every library is built before the timed runs.
 
 - armgen, Radau: ``run_scheme(..., sampling=SamplingChoice(1e-3))`` — the CasADi law and compiled Radau IIA
-  steps, 10^j samples per CasADi call (:mod:`armgen.runtime.sampled`).
+  steps, 10^j samples per CasADi call (:mod:`armgen.runtime.sampled.loop`).
 - armgen, CVODES: the same with the reference plant step (CVODES restarted every sample).
 - (a) naive: a Python loop calling the exported C step through ctypes and CasADi's CVODES integrator once per
   sample (the same compiled plant ODE and options as armgen's CVODES step); the desired trajectory is
@@ -33,12 +33,12 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from armgen.derive.export import render_export
+from armgen.derive.codegen.export import render_export
 from armgen.derive.study import load_study
 from armgen.runtime.metrics import compute_metrics
-from armgen.runtime.plant_step import CvodesStep
-from armgen.runtime.sampled import HK_TOL, SampledLoop
-from armgen.runtime.sampling import SamplingChoice
+from armgen.runtime.sampled.plant_step import CvodesStep
+from armgen.runtime.sampled.loop import HK_TOL, SampledLoop
+from armgen.runtime.sampled.sampling import SamplingChoice
 from armgen.runtime.study_run import horizon_window, run_scheme
 from _results import RESULTS, write_json
 
@@ -100,7 +100,7 @@ def naive(study, T: float, prefix: str, lib: Path) -> dict:
     st = State()
     getattr(c, f"{prefix}_init")(ctypes.byref(st))
     integ = CvodesStep(study, "ffc").integrator
-    from armgen.derive.closed_loop import parameter_layout, plant_robot, robot_functions
+    from armgen.derive.control.closed_loop import parameter_layout, plant_robot, robot_functions
     pp = robot_functions(plant_robot(study, "ffc")).p_value
     N = int(round(T / H))
     t = np.arange(N + 1) * H

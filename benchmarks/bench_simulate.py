@@ -22,7 +22,7 @@ import time
 import casadi as ca
 import numpy as np
 
-from armgen.derive.closed_loop import build_closed_loop
+from armgen.derive.control.closed_loop import build_closed_loop
 from armgen.derive.study import load_study
 from armgen.runtime.compiled import load_closed_loop
 from armgen.runtime.simulate import cvodes_integrator, cvodes_stats, integrate_into, simulate

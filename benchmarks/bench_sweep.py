@@ -39,8 +39,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from armgen.runtime import sweep as S
-from armgen.runtime.sweep_file import load_sweep
+from armgen.runtime.sweep import run as S
+from armgen.runtime.sweep.file import load_sweep
 from _results import RESULTS, write_json
 
 

@@ -20,8 +20,8 @@ import time
 import casadi as ca
 import numpy as np
 
-from armgen.derive.closed_loop import build_closed_loop, sinusoid_expressions
-from armgen.derive.fuzzy import basis
+from armgen.derive.control.closed_loop import build_closed_loop, sinusoid_expressions
+from armgen.derive.control.fuzzy import basis
 from armgen.derive.study import load_study
 from armgen.runtime import simulate as sim
 from armgen.runtime.compiled import load_closed_loop

@@ -5,7 +5,7 @@ from __future__ import annotations
 import tomllib
 from pathlib import Path
 
-from .errors import InputError
+from armgen.derive.errors import InputError
 
 
 def read_toml(path: Path) -> dict:

@@ -18,14 +18,14 @@ from typing import Mapping
 
 import numpy as np
 
-from .errors import InputError
-from .files import read_toml
-from .robot import MAX_MAGNITUDE, NAME_RULE, Robot, is_file, load_robot, resolve_robot, valid_name
+from armgen.derive.errors import InputError
+from armgen.derive.files import read_toml
+from armgen.derive.mechanics.robot import MAX_MAGNITUDE, NAME_RULE, Robot, is_file, load_robot, resolve_robot, valid_name
 
 SCHEMES = ("nominal", "uncompensated", "fuzzy", "fbc", "ffc")
-CONTROLLERS = ("ctc", "fuzzy", "fbc", "ffc")       # the laws a scheme uses and export writes (derive/controllers.py)
+CONTROLLERS = ("ctc", "fuzzy", "fbc", "ffc")       # the laws a scheme uses and export writes (derive/control/controllers.py)
 DEFAULT_SAMPLE_TIME = 1e-3                         # s: export's sample time unless a flag or [sampling] gives one
-#: the discrete-time safeguards of the sampled law ([design], off when absent; :mod:`armgen.derive.export`):
+#: the discrete-time safeguards of the sampled law ([design], off when absent; :mod:`armgen.derive.codegen.export`):
 #: theta_max (projection bound on every Θ̂ entry, hence |ρ| ≤ theta_max, rad/s²) and rate_limit (the adaptation's
 #: forcing L_i ξ_i ‖s‖ limited to ξ_i·rate_limit, rad/s³)
 SAFEGUARDS = ("theta_max", "rate_limit")
@@ -33,7 +33,7 @@ ADAPTIVE = ("fuzzy", "fbc", "ffc")
 TOP = {"name", "description", "plant", "model", "schemes", "trajectory", "disturbance", "gains", "design",
        "fuzzy", "initial", "simulation", "sampling"}
 PRECISIONS = ("double", "float")             # scalar type of the sampled controller (the exported C's)
-PLANT_INTEGRATORS = ("radau", "cvodes")      # how a sampled run crosses a sample (runtime/plant_step.py)
+PLANT_INTEGRATORS = ("radau", "cvodes")      # how a sampled run crosses a sample (runtime/sampled/plant_step.py)
 VELOCITY_SOURCES = ("measured", "difference")  # what the sampled controller reads as dq (measurement model)
 DEFAULT_TORQUE_BOUND_RATIO = 3.0
 DEFAULT_MAX_RULES = 1000
@@ -102,7 +102,7 @@ class Sampling:
     continuous plant is integrated from sample to sample (``radau``: compiled fixed-step Radau IIA;
     ``cvodes``: CVODES at the study's tolerances restarted every sample, the reference).
 
-    The measurement model (off by default; :mod:`armgen.runtime.measurement`): ``encoder_counts`` per
+    The measurement model (off by default; :mod:`armgen.runtime.sampled.measurement`): ``encoder_counts`` per
     revolution quantise q (to the nearest count, 2π/counts rad); ``velocity`` = "measured" (dq itself, plus
     Gaussian noise of standard deviation ``velocity_noise`` rad/s drawn from ``noise_seed``) or "difference"
     (the backward difference of the measured q over one sample); ``computation_delay``: τ_k is applied from
@@ -170,7 +170,7 @@ class Study:
     def with_design(self, **changes) -> "Study":
         """A copy with some fields replaced (re-validated where it matters: P of eq. 21)."""
         s = replace(self, **changes)
-        from .hinf import solve_riccati
+        from armgen.derive.control.hinf import solve_riccati
         solve_riccati(s.A, s.B, s.Q, s.R, s.epsilon)
         return s
 
@@ -497,7 +497,7 @@ def check_timing(study: Study, window=None) -> Study:
         raise field_error(f"must span at least two output steps ({2 * dt:g} s)", f, "simulation.window")
     study = replace(study, window=(t0, min(t1, horizon)))
     if any(s in ("fbc", "ffc", "fuzzy") for s in study.schemes):
-        from .hinf import solve_riccati  # raises InputError naming ε, R and Q
+        from armgen.derive.control.hinf import solve_riccati  # raises InputError naming ε, R and Q
         try:
             solve_riccati(study.A, study.B, study.Q, study.R, study.epsilon)
         except InputError as exc:

@@ -1,7 +1,7 @@
 """Compiled CasADi functions: a content-addressed build cache and ``casadi.external``.
 
 :func:`load_compiled` turns in-memory CasADi Functions into compiled ones: it generates their C (one
-``casadi.CodeGenerator``, :mod:`armgen.derive.codegen`, in memory), builds a shared library with the system
+``casadi.CodeGenerator``, :mod:`armgen.derive.codegen.folder`, in memory), builds a shared library with the system
 C compiler in the cache and loads every function with ``casadi.external``. :func:`load_folder` does the
 same for an already generated folder (e.g. the committed ``generated/paper/``), after checking it against its
 manifest.
@@ -48,11 +48,11 @@ from typing import Iterable, Sequence
 
 import casadi as ca
 
-from armgen.derive import codegen
+from armgen.derive.codegen import folder as codegen
 from armgen.derive.errors import BuildError, InputError
-from armgen.derive.outfolder import sha256_bytes, sha256_file
+from armgen.derive.codegen.outfolder import sha256_bytes, sha256_file
 
-from . import interrupts
+from armgen.runtime import interrupts
 
 DEFAULT_FLAGS = ("-O2",)
 DEFAULT_TIMEOUT = 900.0  # s
@@ -435,7 +435,7 @@ def load_folder(folder: str | os.PathLike, *, cc: str | None = None, flags: Sequ
 
 
 def load_closed_loop(cl, **kwargs) -> dict[str, ca.Function]:
-    """Compile a closed loop (:class:`armgen.derive.closed_loop.ClosedLoop`) through the cache.
+    """Compile a closed loop (:class:`armgen.derive.control.closed_loop.ClosedLoop`) through the cache.
 
     Returns ``{"rhs", "jac", "out"}`` → external Functions with the in-memory signatures ``(t, x, p)``; the
     library also holds ``jac_<rhs>`` (``ClosedLoop.cvodes_jacobian``), which ``casadi.external`` hands to CVODES, e.g.

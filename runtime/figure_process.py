@@ -59,7 +59,7 @@ class Painter:
             except BaseException:  # Ctrl-C while waiting: the child is in the same process group; end it
                 self._stop()
                 raise
-        from .figures import plot_trajectory
+        from armgen.runtime.figures import plot_trajectory
         for tr, path, title, samples in self._jobs:
             if str(path) not in done:
                 plot_trajectory(tr, path, title, samples=samples)
@@ -79,7 +79,7 @@ class Painter:
 
 def _serve() -> None:
     """The child: draw every job read from stdin, one ``ok PATH`` or ``error PATH`` line each."""
-    from .figures import load_matplotlib, plot_trajectory
+    from armgen.runtime.figures import load_matplotlib, plot_trajectory
     load_matplotlib()  # the imports and the fonts, while the parent integrates
     stdin = sys.stdin.buffer
     while True:

@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .results import atomic_path
-from .simulate import Trajectory
+from armgen.runtime.results import atomic_path
+from armgen.runtime.simulate import Trajectory
 
 TITLES = {"nominal": "Case 1: computed torque, exact model", "uncompensated": "Case 2: computed torque, uncertain robot",
           "fuzzy": "Case 3: computed torque + adaptive fuzzy", "fbc": "Case 4: FBC (fuzzy on q, dq + H-infinity)",

@@ -5,7 +5,7 @@ that gives the build cache its key, and the imports of SymPy (about 0.3 s), befo
 The library itself is in the build cache (:mod:`armgen.runtime.compiled`) after the first run, so a record
 ``<cache>/loops/<study>_<scheme>-<key>.json`` maps the loop's *inputs* to it, with what an integration needs:
 the parameter vector ``p`` (P of eq. 21 included) and its layout, the initial state, the state sizes and the function
-names (sweep workers set a point's ``p`` through the layout, :mod:`armgen.runtime.sweep_params`).
+names (sweep workers set a point's ``p`` through the layout, :mod:`armgen.runtime.sweep.params`).
 
 The key hashes the inputs, never a computed number: a canonical text of the validated study (every field and
 every number of both robots as its shortest round-trip repr; not the files' paths or comments), the scheme, the
@@ -35,7 +35,7 @@ import numpy as np
 if TYPE_CHECKING:  # pragma: no cover
     import casadi
 
-    from armgen.derive.layout import Layout
+    from armgen.derive.codegen.layout import Layout
     from armgen.derive.study import Study
 
 RECORD_FORMAT = 1
@@ -89,14 +89,21 @@ def canonical(obj) -> object:
 
 @functools.lru_cache(maxsize=1)
 def code_fingerprint() -> str:
-    """sha256 of the source of armgen's generation code (every module of ``armgen.derive`` and the templates):
+    """sha256 of the source of armgen's generation code (every module of ``armgen.derive``, its subpackages included, and the templates):
     a record written by other code (another checkout, an edited install) is never found. About 1 ms, once."""
     from importlib import resources
     h = hashlib.sha256()
+    def walk(folder, prefix: str):
+        for res in sorted(folder.iterdir(), key=lambda r: r.name):
+            if res.is_dir() and res.name != "__pycache__":
+                yield from walk(res, f"{prefix}{res.name}/")
+            elif res.is_file():
+                yield f"{prefix}{res.name}", res
+
     for package, suffix in (("armgen.derive", ".py"), ("armgen.templates", ".j2")):
-        for res in sorted(resources.files(package).iterdir(), key=lambda r: r.name):
-            if res.name.endswith(suffix) and res.is_file():
-                h.update(res.name.encode() + b"\0" + res.read_bytes() + b"\0")
+        for name, res in walk(resources.files(package), ""):
+            if name.endswith(suffix):
+                h.update(name.encode() + b"\0" + res.read_bytes() + b"\0")
     return h.hexdigest()[:20]
 
 
@@ -119,7 +126,7 @@ def input_key(study: "Study", scheme: str, toolchain: str) -> str:
 
 
 def _record_path(study: "Study", scheme: str) -> Path | None:
-    from .compiled import _compiler_identity, cache_dir, compile_flags, compiler_command
+    from armgen.runtime.compiled import _compiler_identity, cache_dir, compile_flags, compiler_command
     try:
         toolchain = _compiler_identity(tuple(compiler_command())) + " | " + " ".join(compile_flags())
         key = input_key(study, scheme, toolchain)
@@ -135,7 +142,7 @@ def _checksum(body: dict) -> str:
 def lookup(study: "Study", scheme: str, *, verbose: bool = True
            ) -> tuple[CachedLoop, "casadi.Function", "casadi.Function"] | None:
     """(loop, rhs, out) of ``scheme`` from its record and the verified library, or None (build it instead)."""
-    from .compiled import LIB_SUFFIX, load_verified
+    from armgen.runtime.compiled import LIB_SUFFIX, load_verified
     path = _record_path(study, scheme)
     if path is None or not path.is_file():
         return None
@@ -146,7 +153,7 @@ def lookup(study: "Study", scheme: str, *, verbose: bool = True
             raise ValueError("checksum")
         lib = path.parent.parent / record["entry"] / f"lib{record['tag']}{LIB_SUFFIX}"
         fns = record["functions"]
-        from armgen.derive.layout import Layout
+        from armgen.derive.codegen.layout import Layout
         layout = Layout([(str(b), int(k)) for b, k in record["layout"]["blocks"]],
                         {str(b) for b in record["layout"]["computed"]})
         loop = CachedLoop(record["name"], record["scheme"], record["controller"], int(record["n"]),
@@ -165,7 +172,7 @@ def lookup(study: "Study", scheme: str, *, verbose: bool = True
 
 
 def store(study: "Study", scheme: str, cl, lib: Path) -> None:
-    """Write the record of the closed loop ``cl`` (:class:`armgen.derive.closed_loop.ClosedLoop`) built into
+    """Write the record of the closed loop ``cl`` (:class:`armgen.derive.control.closed_loop.ClosedLoop`) built into
     ``lib`` (``lib<cl.name>.so``, by :func:`armgen.runtime.compiled.load_closed_loop`); nothing when the cache is
     read-only."""
     path = _record_path(study, scheme)

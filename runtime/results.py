@@ -14,7 +14,7 @@ import numpy as np
 
 from armgen.derive.errors import InputError
 
-from .simulate import Trajectory
+from armgen.runtime.simulate import Trajectory
 
 
 @contextlib.contextmanager

@@ -25,10 +25,10 @@ import numpy as np
 
 from armgen.derive.errors import InputError, IntegrationError
 
-from .interrupts import TERMINATING
+from armgen.runtime.interrupts import TERMINATING
 
 if TYPE_CHECKING:  # pragma: no cover
-    from armgen.derive.closed_loop import ClosedLoop
+    from armgen.derive.control.closed_loop import ClosedLoop
 
 
 @dataclass

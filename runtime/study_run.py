@@ -20,16 +20,16 @@ import numpy as np
 from armgen.derive.errors import IntegrationError
 from armgen.derive.study import ADAPTIVE, SAFEGUARDS, Study
 
-from .metrics import Metrics, compute_metrics, ep_per_period
-from .results import write_trajectory_csv
-from .sampling import SamplingChoice
-from .simulate import Trajectory, reached_line, simulate
+from armgen.runtime.metrics import Metrics, compute_metrics, ep_per_period
+from armgen.runtime.results import write_trajectory_csv
+from armgen.runtime.sampled.sampling import SamplingChoice
+from armgen.runtime.simulate import Trajectory, reached_line, simulate
 
 if TYPE_CHECKING:  # pragma: no cover
-    from armgen.derive.closed_loop import ClosedLoop
+    from armgen.derive.control.closed_loop import ClosedLoop
 
-    from .loop_cache import CachedLoop
-    from .sampled import SampledLoop
+    from armgen.runtime.loop_cache import CachedLoop
+    from armgen.runtime.sampled.loop import SampledLoop
 
 # The paper's Table 1: (E_p joint 1, E_v joint 1, E_p joint 2, E_v joint 2)
 PAPER_TABLE1 = {
@@ -59,9 +59,9 @@ def loop_functions(study: Study, scheme: str, *, compiled: bool = True, quiet: b
     """The loop of ``scheme`` to run. Continuous (``sampling`` None or continuous): the closed loop with the
     right-hand side and output Functions to integrate, compiled from generated C (cached build; on a warm cache
     found by the loop's inputs without deriving it, :mod:`armgen.runtime.loop_cache`) when ``compiled``, else
-    the in-memory MX Functions. Sampled: a :class:`armgen.runtime.sampled.SampledLoop`."""
+    the in-memory MX Functions. Sampled: a :class:`armgen.runtime.sampled.loop.SampledLoop`."""
     if sampling is not None and not sampling.continuous:
-        from .sampled import SampledLoop
+        from armgen.runtime.sampled.loop import SampledLoop
         return SampledLoop(study, scheme, sampling.sample_time, precision=sampling.precision,
                            integrator=sampling.integrator, exported=sampling.exported, compiled=compiled,
                            quiet=quiet).prepare()  # every build in this thread, before any run starts
@@ -70,16 +70,16 @@ def loop_functions(study: Study, scheme: str, *, compiled: bool = True, quiet: b
         logging.getLogger("armgen").warning("%s: the study's safeguards (%s) act on the sampled law only; this "
                                             "continuous run is the plain law", scheme, ", ".join(guards))
     if compiled:
-        from . import loop_cache
+        from armgen.runtime import loop_cache
         hit = loop_cache.lookup(study, scheme, verbose=not quiet)
         if hit is not None:
             return hit
-    from armgen.derive.closed_loop import build_closed_loop  # SymPy and CasADi graphs: only when needed
+    from armgen.derive.control.closed_loop import build_closed_loop  # SymPy and CasADi graphs: only when needed
     cl = build_closed_loop(study, scheme)
     if not compiled:
         return cl, cl.cvodes_rhs, cl.out
-    from . import loop_cache
-    from .compiled import compile_closed_loop  # generated C, built once per content hash
+    from armgen.runtime import loop_cache
+    from armgen.runtime.compiled import compile_closed_loop  # generated C, built once per content hash
     fns, lib = compile_closed_loop(cl, verbose=not quiet)
     loop_cache.store(study, scheme, cl, lib)
     return cl, fns["rhs"], fns["out"]
@@ -110,10 +110,10 @@ def integrate_scheme(study: Study, scheme: str, loop, *, horizon: float | None =
 def integrate_sampled(study: Study, loop: "SampledLoop", *, horizon: float | None = None, progress: bool = False,
                       p: np.ndarray | None = None, window: tuple[float, float] | None = None,
                       safeguards: dict | None = None, x0: np.ndarray | None = None) -> SchemeResult:
-    """Run a sampled loop and compute its metrics over every controller sample (:mod:`armgen.runtime.sampled`),
+    """Run a sampled loop and compute its metrics over every controller sample (:mod:`armgen.runtime.sampled.loop`),
     over ``window`` (s; default the last period of the horizon). ``p``, ``safeguards`` and ``x0`` replace the
-    study's (a sweep point; :func:`armgen.runtime.sampled.run_sampled`)."""
-    from .sampled import run_sampled, sampled_trajectories
+    study's (a sweep point; :func:`armgen.runtime.sampled.loop.run_sampled`)."""
+    from armgen.runtime.sampled.loop import run_sampled, sampled_trajectories
     T, last_period = horizon_window(study, horizon)
     window = last_period if window is None else window
     run = run_sampled(loop, T, p=p, progress=progress, safeguards=safeguards, x0=x0)
@@ -136,7 +136,7 @@ def result_files(scheme: str, out_dir: Path, failed: bool) -> tuple[Path, Path]:
 def results_folder(out: str | Path, schemes) -> Path:
     """The results folder of ``schemes``, checked before anything is computed (an existing file, a read-only
     folder, an uncreatable path or a name too long: :class:`InputError` naming ``out``)."""
-    from armgen.derive.outfolder import check_out_file, check_out_folder
+    from armgen.derive.codegen.outfolder import check_out_file, check_out_folder
     names = [p.name for s in schemes for failed in (False, True) for p in result_files(s, Path("."), failed)]
     names += ["table1.json", "table1.partial.json"]
     folder = check_out_folder(out, option="out", names=names)
@@ -157,14 +157,14 @@ def write_scheme_files(res: SchemeResult, out_dir: Path, painter=None) -> tuple[
     if painter is not None:
         painter.draw(res.trajectory, png, title, samples=res.samples)
     else:
-        from .figures import plot_trajectory  # matplotlib: ~0.5 s to import; not for sweep workers, which never plot
+        from armgen.runtime.figures import plot_trajectory  # matplotlib: ~0.5 s to import; not for sweep workers, which never plot
         plot_trajectory(res.trajectory, png, title, samples=res.samples)
     return csv, png
 
 
 def _painter(out_dir):
     """A figure child process for a run that writes figures, when the CLI asked for one (figure_process.USE)."""
-    from . import figure_process
+    from armgen.runtime import figure_process
     return figure_process.Painter() if out_dir is not None and figure_process.USE else None
 
 
@@ -172,7 +172,7 @@ def run_scheme(study: Study, scheme: str, *, horizon: float | None = None, compi
                progress: bool = False, out_dir: Path | None = None, p: np.ndarray | None = None,
                quiet: bool = False, sampling: SamplingChoice | None = None) -> SchemeResult:
     """Simulate one scheme over the study's horizon (or ``horizon`` s), continuous or sampled (``sampling``,
-    from :func:`armgen.runtime.sampling.sampling_choice`), compute metrics over the window (the last period of
+    from :func:`armgen.runtime.sampled.sampling.sampling_choice`), compute metrics over the window (the last period of
     the horizon when ``horizon`` is given), and write its CSV and figure."""
     painter = _painter(out_dir)  # started now: it imports matplotlib while this process integrates
     try:

@@ -13,9 +13,9 @@ import numpy as np
 from armgen.derive.errors import InputError
 from armgen.derive.study import SAFEGUARDS, load_study
 
-from .sweep_axes import plant_blocks
-from .sweep_file import Sweep
-from .sweep_params import design_of
+from armgen.runtime.sweep.axes import plant_blocks
+from armgen.runtime.sweep.file import Sweep
+from armgen.runtime.sweep.params import design_of
 
 
 def _toml_value(v) -> str:
@@ -89,7 +89,7 @@ def _scaled_plant(sw: Sweep, values: dict) -> dict | None:
 
 def write_best_study(sw: Sweep, best: dict, path: Path) -> Path:
     """Write the best point as a study file (robot references as absolute paths) and check that it loads."""
-    from .results import write_text
+    from armgen.runtime.results import write_text
     path = Path(path).resolve()
     src = Path(sw.study.source)
     data = tomllib.loads(src.read_text(encoding="utf-8"))

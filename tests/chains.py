@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from armgen.derive.robot import robot_from_dict
+from armgen.derive.mechanics.robot import robot_from_dict
 
 
 def random_inertia(rng, mass):

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from armgen.derive.dynamics import build_functions
-from armgen.derive.robot import load_robot
+from armgen.derive.mechanics.dynamics import build_functions
+from armgen.derive.mechanics.robot import load_robot
 
 
 @pytest.fixture(scope="session")
@@ -34,6 +34,6 @@ def functions_of():
 
 @pytest.fixture(scope="session")
 def paper_generated(tmp_path_factory):
-    """The paper's study generated once per session into a temporary folder (derive/codegen.py)."""
-    from armgen.runtime.generation import study_folder
+    """The paper's study generated once per session into a temporary folder (derive/codegen/folder.py)."""
+    from armgen.runtime.api.generation import study_folder
     return study_folder("paper", tmp_path_factory.mktemp("generated") / "paper")

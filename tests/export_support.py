@@ -11,9 +11,9 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from armgen.derive.closed_loop import robot_functions
-from armgen.derive.controllers import controller_function, controller_layout, controller_values
-from armgen.derive.export import adaptation_coefficients, export_controller
+from armgen.derive.control.closed_loop import robot_functions
+from armgen.derive.control.controllers import controller_function, controller_layout, controller_values
+from armgen.derive.codegen.export import adaptation_coefficients, export_controller
 
 HARNESS = Path(__file__).parent / "data" / "export_harness.c"
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]

@@ -43,7 +43,7 @@ def _tensor(inertia):
 
 
 def pinocchio_model(robot) -> pin.Model:
-    """A Pinocchio model of ``robot`` (an ``armgen.derive.robot.Robot``)."""
+    """A Pinocchio model of ``robot`` (an ``armgen.derive.mechanics.robot.Robot``)."""
     model = pin.Model()
     parent = 0
     placement = pin.SE3.Identity()

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import armgen
-from armgen.derive import codegen
+from armgen.derive.codegen import folder as codegen
 from armgen.derive.errors import InputError
-from armgen.derive.robot import load_robot
+from armgen.derive.mechanics.robot import load_robot
 from armgen.derive.study import load_study
 from armgen.runtime.cli import main
 

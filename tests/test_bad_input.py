@@ -4,7 +4,7 @@ SymPy or CasADi); doubts are warnings, errors under strict checking; ``armgen ch
 import pytest
 
 from armgen.derive.errors import InputError
-from armgen.derive.robot import load_robot
+from armgen.derive.mechanics.robot import load_robot
 from armgen.runtime.cli import main
 
 HEAD = """name = "bad"

@@ -1,4 +1,4 @@
-"""The command line is a thin layer over the public API: every ``runtime/cmd_*.py`` imports nothing of armgen's but
+"""The command line is a thin layer over the public API: every ``runtime/cli/cmd_*.py`` imports nothing of armgen's but
 ``armgen`` itself (and of the standard library only argparse and sys), and uses only names in ``armgen.__all__``."""
 
 import ast
@@ -8,11 +8,12 @@ import armgen
 from armgen.runtime.cli import COMMANDS
 
 RUNTIME = Path(__file__).resolve().parents[1] / "runtime"
+CLI = RUNTIME / "cli"
 ALLOWED_MODULES = {"__future__", "argparse", "sys", "armgen"}
 
 
 def command_modules():
-    files = sorted(RUNTIME.glob("cmd_*.py"))
+    files = sorted(CLI.glob("cmd_*.py"))
     assert {f.stem for f in files} == set(COMMANDS.values())  # every command is checked, and only commands
     return files
 
@@ -42,8 +43,10 @@ def test_the_library_prints_no_notices():
     """Outside the CLI, the progress lines a caller asks for (progress=True) are the only prints to stderr;
     notices go through logging: no module of derive/ or runtime/ but cli and cmd_* prints 'armgen: ...'."""
     root = RUNTIME.parent
-    for path in sorted((root / "derive").glob("*.py")) + sorted(RUNTIME.glob("*.py")):
-        if path.stem == "cli" or path.stem.startswith("cmd_"):
+    modules = sorted((root / "derive").rglob("*.py")) + sorted(RUNTIME.rglob("*.py"))
+    assert len(modules) > 40   # the subpackages are searched too
+    for path in modules:
+        if path.parent == CLI:
             continue
         text = path.read_text(encoding="utf-8")
         assert 'print(f"armgen: ' not in text and "print('armgen: " not in text and 'print("armgen: ' not in text, path

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from armgen.derive.closed_loop import build_closed_loop, stop_diff_rhs
-from armgen.derive.fuzzy import basis_direct
+from armgen.derive.control.closed_loop import build_closed_loop, stop_diff_rhs
+from armgen.derive.control.fuzzy import basis_direct
 from armgen.derive.study import load_study, shipped_study_path
 from armgen.runtime.simulate import simulate
 

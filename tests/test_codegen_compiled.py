@@ -8,7 +8,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from armgen.derive import codegen
+from armgen.derive.codegen import folder as codegen
 from armgen.derive.errors import BuildError, InputError
 from armgen.runtime import compiled
 from hostile import running

@@ -21,7 +21,9 @@ import numpy as np
 import sympy
 import pytest
 
-from armgen.derive import codegen, controllers
+from armgen.derive.codegen import folder as codegen
+
+from armgen.derive.control import controllers
 
 ROOT = Path(__file__).resolve().parents[1]
 COMMITTED = ROOT / "generated" / "paper"
@@ -63,7 +65,7 @@ def test_the_computed_entries_are_exactly_eq21s_solution():
 
 
 def _generate_with_perturbed_riccati(monkeypatch, tmp_path, rel, seed):
-    from armgen.runtime.generation import study_folder
+    from armgen.runtime.api.generation import study_folder
     solve = controllers.solve_riccati
     rng = np.random.default_rng(seed)
 

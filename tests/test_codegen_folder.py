@@ -1,4 +1,4 @@
-"""derive/codegen.py: generated folders are complete, deterministic, atomic and self-checking."""
+"""derive/codegen/folder.py: generated folders are complete, deterministic, atomic and self-checking."""
 
 import hashlib
 import json
@@ -9,10 +9,10 @@ import importlib.util
 import numpy as np
 import pytest
 
-from armgen.derive import codegen
-from armgen.derive.dynamics import build_functions
+from armgen.derive.codegen import folder as codegen
+from armgen.derive.mechanics.dynamics import build_functions
 from armgen.derive.errors import InputError
-from armgen.derive.robot import load_robot
+from armgen.derive.mechanics.robot import load_robot
 
 NAME = "two_link_paper"
 EXPECTED = {f"{NAME}.c", f"{NAME}.h", f"{NAME}_loader.py", "Makefile", "CMakeLists.txt", "README.md"}
@@ -86,7 +86,7 @@ def test_regenerating_replaces_armgen_files_only(paper_functions, nominal_functi
 
 def test_interrupted_generation_leaves_previous_folder_intact(paper_functions, nominal_functions, tmp_path,
                                                               monkeypatch):
-    from armgen.derive import outfolder
+    from armgen.derive.codegen import outfolder
     out = tmp_path / "out"
     gen(out, paper_functions)
     before = snapshot(out)
@@ -108,7 +108,7 @@ def test_interrupted_generation_leaves_previous_folder_intact(paper_functions, n
 
 
 def test_failed_rename_of_a_new_file_restores_old(paper_functions, nominal_functions, tmp_path, monkeypatch):
-    from armgen.derive import outfolder
+    from armgen.derive.codegen import outfolder
     out = tmp_path / "out"
     gen(out, paper_functions)
     before = snapshot(out)

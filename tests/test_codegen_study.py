@@ -4,9 +4,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from armgen.derive import codegen
-from armgen.derive.closed_loop import build_closed_loop
-from armgen.derive.controllers import controller_of
+from armgen.derive.codegen import folder as codegen
+from armgen.derive.control.closed_loop import build_closed_loop
+from armgen.derive.control.controllers import controller_of
 from armgen.derive.study import load_study
 from armgen.runtime import compiled
 from armgen.runtime.simulate import simulate
@@ -106,8 +106,8 @@ def test_compiled_simulation_matches_interpreted(loops, lib):
 
 
 def test_controllers_compiled_equal_in_memory(study, lib, paper_generated, rng):
-    from armgen.derive.closed_loop import robot_functions
-    from armgen.derive.controllers import controller_function
+    from armgen.derive.control.closed_loop import robot_functions
+    from armgen.derive.control.controllers import controller_function
     pc = np.array(paper_generated.manifest["p_layouts"]["paper_ctrl"]["values"])
     model = robot_functions(study.model)
     for c in dict.fromkeys(controller_of(s) for s in study.schemes):

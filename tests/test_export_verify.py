@@ -13,7 +13,7 @@ import pytest
 
 from armgen.derive.study import load_study
 from armgen.runtime.cli import main
-from armgen.runtime.verify_export import export_status, export_verified
+from armgen.runtime.sampled.verify_export import export_status, export_verified
 
 from export_support import run, tool
 
@@ -130,7 +130,7 @@ def test_a_bad_verify_horizon_exits_2_naming_it(tmp_path, capsys, value, words):
 def test_the_sampled_loop_adapter_builds_warning_free(tmp_path, controller, precision):
     """The CasADi adapter that runs the exported C in the sampled loop: -Wall -Wextra -Werror (its sparsity arrays
     hold exactly 4 + nnz entries: an array one entry short is an out-of-bounds read for CasADi)."""
-    from armgen.derive.export import render_export, render_sampled_adapter
+    from armgen.derive.codegen.export import render_export, render_sampled_adapter
     study = load_study("paper")
     files, info = render_export(study, controller, precision, 1e-3)
     prefix = info["prefix"]

@@ -3,7 +3,7 @@
 import casadi as ca
 import numpy as np
 
-from armgen.derive.fuzzy import basis, basis_direct
+from armgen.derive.control.fuzzy import basis, basis_direct
 
 C = (-1.0, -0.5, 0.0, 0.5, 1.0)
 SIGMA = 0.2124

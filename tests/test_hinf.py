@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from armgen.derive.errors import InputError
-from armgen.derive.hinf import _hamiltonian_solution, solve_riccati
+from armgen.derive.control.hinf import _hamiltonian_solution, solve_riccati
 
 KP, KV = np.diag([100.0, 100.0]), np.diag([50.0, 50.0])
 A = np.block([[np.zeros((2, 2)), np.eye(2)], [-KP, -KV]])
@@ -89,7 +89,7 @@ def test_solution_is_correctly_rounded(eps, r, q):
 
 def test_polish_removes_solver_noise():
     """Whatever the last digits of the start (LAPACK's kernels differ by CPU), the result has the same bits."""
-    from armgen.derive.hinf import polish
+    from armgen.derive.control.hinf import polish
     Q, R, eps = 100.0 * np.eye(4), 0.5 * np.eye(2), 80.0
     P = solve_riccati(A, B, Q, R, eps)
     rng = np.random.default_rng(7)
@@ -104,7 +104,7 @@ def test_polish_removes_solver_noise():
                                        (80.0, 0.5, 100.0), (2.0, 0.2, 10000.0), (320.0, 5.0, 10.0)])
 def test_eigenvector_route_reaches_scipys_solution_bit_for_bit(eps, r, q):
     """The NumPy eigenvector start and SciPy's dedicated solver (SPEC §5) polish to the same stabilizing P."""
-    from armgen.derive.hinf import _scipy_solution, polish
+    from armgen.derive.control.hinf import _scipy_solution, polish
     Q, R = q * np.eye(4), r * np.eye(2)
     S = np.linalg.inv(R) - np.eye(2) / eps
     assert np.array_equal(solve_riccati(A, B, Q, R, eps), polish(A, B, Q, R, eps, _scipy_solution(A, B, Q, R, S, "t")))

@@ -1,4 +1,4 @@
-"""The one joint model (derive/kinematics.py): DH rows translated into it give the DH frames, URDF's rpy and Rodrigues'
+"""The one joint model (derive/mechanics/kinematics.py): DH rows translated into it give the DH frames, URDF's rpy and Rodrigues'
 axis rotation are the rotations they name, written out here with NumPy (an independent reference)."""
 
 import math
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from armgen.derive.kinematics import axis_rotation, chain_kinematics, rpy_matrix
+from armgen.derive.mechanics.kinematics import axis_rotation, chain_kinematics, rpy_matrix
 
 from chains import random_chain
 

@@ -1,4 +1,4 @@
-"""The sampled loop's measurement model (runtime/measurement.py, [sampling] fields): seeded noise, the encoder grid,
+"""The sampled loop's measurement model (runtime/sampled/measurement.py, [sampling] fields): seeded noise, the encoder grid,
 the differenced velocity, the computation delay, the model at zero noise and infinite resolution, bad fields."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import pytest
 
 from armgen.derive.study import load_study
 from armgen.runtime.cli import main
-from armgen.runtime.sampled import HK_TOL, SampledLoop, run_sampled
+from armgen.runtime.sampled.loop import HK_TOL, SampledLoop, run_sampled
 
 from test_sampled_cli import with_sampling
 

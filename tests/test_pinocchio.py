@@ -4,9 +4,9 @@ parameters (tests/pin_reference.py), at random states, relative error <= 1e-9.""
 import numpy as np
 import pytest
 
-from armgen.derive.dynamics import build_functions
-from armgen.derive.lagrange import derive
-from armgen.derive.robot import load_robot
+from armgen.derive.mechanics.dynamics import build_functions
+from armgen.derive.mechanics.lagrange import derive
+from armgen.derive.mechanics.robot import load_robot
 
 from chains import random_chain
 from pin_reference import Reference

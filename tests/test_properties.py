@@ -7,8 +7,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from armgen.derive.dynamics import build_functions
-from armgen.derive.robot import load_robot
+from armgen.derive.mechanics.dynamics import build_functions
+from armgen.derive.mechanics.robot import load_robot
 
 from chains import random_chain
 from pin_reference import Reference

@@ -10,7 +10,7 @@ import pytest
 from hostile import one_line, unprivileged_prefix
 from sweep_helpers import SMALL_STUDY
 
-from armgen.derive import codegen
+from armgen.derive.codegen import folder as codegen
 from armgen.derive.errors import InputError
 from armgen.runtime import compiled
 from armgen.runtime.cli import main
@@ -126,9 +126,9 @@ def test_a_bad_compiler_timeout_is_an_input_error(value, monkeypatch):
 SCRIPT = textwrap.dedent("""
     import logging, sys
     logging.basicConfig(level=logging.INFO)  # a library user shows armgen's notices (the CLI does it itself)
-    from armgen.derive.dynamics import build_functions
+    from armgen.derive.mechanics.dynamics import build_functions
     from armgen.derive.errors import ArmgenError
-    from armgen.derive.robot import load_robot
+    from armgen.derive.mechanics.robot import load_robot
     from armgen.runtime.compiled import load_compiled
     fns = build_functions(load_robot("two_link_paper")).functions
     m = load_compiled([fns["two_link_paper_mass"]], "ro_mass")["two_link_paper_mass"]

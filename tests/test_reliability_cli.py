@@ -1,4 +1,4 @@
-"""Reliability matrix, part 4: ``--help`` everywhere. Iterates ``runtime/cli.py``'s COMMANDS, so a new
+"""Reliability matrix, part 4: ``--help`` everywhere. Iterates ``runtime/cli/__init__.py``'s COMMANDS, so a new
 subcommand is covered without editing this file; usage errors exit 2."""
 
 import subprocess

@@ -14,7 +14,9 @@ from hostile import armgen, hanging_compiler, one_line, running, snapshot
 from poison import poisoned
 from sweep_helpers import SMALL_STUDY
 
-from armgen.derive import codegen, outfolder
+from armgen.derive.codegen import folder as codegen
+
+from armgen.derive.codegen import outfolder
 from armgen.derive.errors import InputError
 from armgen.runtime import study_run
 from armgen.runtime.cli import main
@@ -37,7 +39,7 @@ def test_export_keeps_the_users_files_and_folders(tmp_path, capsys):
     assert (out / "my_app.c").read_text() == "int app;\n" and (out / "build" / "main.o").read_bytes() == b"\x7fELF object"
     m = codegen.verify_generated(out)  # the export's own manifest.json lists its files and only those
     assert set(m["files"]) == {"paper_ctc.c", "paper_ctc.h", "main.c", "Makefile", "CMakeLists.txt", "README.md"}
-    assert m["generator"] == "armgen.derive.export" and m["verification"]["status"] == "unknown"
+    assert m["generator"] == "armgen.derive.codegen.export" and m["verification"]["status"] == "unknown"
     assert m["options"] == {"controller": "ctc", "precision": "double", "sample_time": 0.001, "example_seconds": None}
 
 
@@ -276,7 +278,8 @@ def nothing_computed(monkeypatch):
     """Fail the test if a command gets as far as deriving, exporting or simulating."""
     def never(*a, **k):
         raise AssertionError("the command computed before checking its output path")
-    from armgen.derive import export, function_sets
+    from armgen.derive.codegen import export
+    from armgen.derive.codegen import function_sets
     monkeypatch.setattr(function_sets, "robot_function_set", never)
     monkeypatch.setattr(function_sets, "study_function_set", never)
     monkeypatch.setattr(export, "render_export", never)

@@ -13,13 +13,13 @@ import pytest
 from hostile import one_line
 from sweep_helpers import SMALL_STUDY, write_small
 
-from armgen.derive import codegen
-from armgen.derive.cemit import c_literal
-from armgen.derive.robot import shipped_robot_path
+from armgen.derive.codegen import folder as codegen
+from armgen.derive.codegen.cemit import c_literal
+from armgen.derive.mechanics.robot import shipped_robot_path
 from armgen.runtime import cli
 from armgen.runtime.cli import main
-from armgen.runtime.sweeping import max_workers
-from armgen.runtime.sweep_axes import MAX_POINTS
+from armgen.runtime.api.sweeping import max_workers
+from armgen.runtime.sweep.axes import MAX_POINTS
 
 
 def err_line(capsys) -> str:
@@ -165,7 +165,8 @@ def test_after_an_interrupt_the_console_script_exits_at_once(tmp_path):
     no traceback from interpreter shutdown."""
     script = textwrap.dedent("""
         import sys, threading, time
-        from armgen.runtime import cli, cmd_check
+        from armgen.runtime import cli
+        from armgen.runtime.cli import cmd_check
         def run(args):
             threading.Thread(target=time.sleep, args=(120,)).start()  # non-daemon, like a CVODES run
             raise KeyboardInterrupt

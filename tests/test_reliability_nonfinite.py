@@ -15,9 +15,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from armgen.derive.dynamics import KINDS
+from armgen.derive.mechanics.dynamics import KINDS
 from armgen.derive.errors import InputError
-from armgen.derive.hinf import solve_riccati
+from armgen.derive.control.hinf import solve_riccati
 from armgen.runtime.cli import main
 from armgen.runtime.metrics import compute_metrics
 from armgen.runtime.simulate import Trajectory

@@ -1,4 +1,4 @@
-"""Sampled-data runs (runtime/sampled.py): the discrete law against the exported C, the exported C in the loop,
+"""Sampled-data runs (runtime/sampled/loop.py): the discrete law against the exported C, the exported C in the loop,
 the Radau plant step against CVODES, float against double, convergence to the continuous loop as H -> 0, and a
 diverging loop that keeps its samples."""
 
@@ -11,12 +11,12 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from armgen.derive.closed_loop import parameter_layout
+from armgen.derive.control.closed_loop import parameter_layout
 from armgen.derive.study import load_study
 from armgen.runtime.metrics import compute_metrics
-from armgen.runtime.sampled import SampledLoop, run_sampled
-from armgen.runtime.sampling import SamplingChoice
-from armgen.runtime.sampled_law import casadi_law, exported_law, law_coefficients
+from armgen.runtime.sampled.loop import SampledLoop, run_sampled
+from armgen.runtime.sampled.sampling import SamplingChoice
+from armgen.runtime.sampled.law import casadi_law, exported_law, law_coefficients
 from armgen.runtime.study_run import horizon_window, run_scheme
 
 from export_support import random_states, rel_err

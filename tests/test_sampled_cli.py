@@ -13,7 +13,7 @@ import pytest
 from armgen.derive.errors import InputError
 from armgen.derive.study import load_study
 from armgen.runtime.cli import main
-from armgen.runtime.sampling import sampling_choice
+from armgen.runtime.sampled.sampling import sampling_choice
 from armgen.runtime.study_run import settings_of
 
 from sweep_helpers import write_small
@@ -144,8 +144,8 @@ def test_simulate_uses_the_studys_sampling_unless_continuous(tmp_path, capsys):
 
 def test_sweep_over_the_sample_time(tmp_path):
     """A sample_time grid axis: sampled runs at each value; bad values are refused by name."""
-    from armgen.runtime import sweep
-    from armgen.runtime.sweep_file import load_sweep
+    from armgen.runtime.sweep import run as sweep
+    from armgen.runtime.sweep.file import load_sweep
     path = write_small(tmp_path, 'schemes = ["ffc"]\nreference = "uncompensated"\n'
                                  'grid = [ { name = "sample_time", values = [0.001, 0.0005] }, '
                                  '{ name = "L", values = [1e3] } ]\n')

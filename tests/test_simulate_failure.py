@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from poison import T_POISON, poisoned
 
-from armgen.derive.closed_loop import build_closed_loop
+from armgen.derive.control.closed_loop import build_closed_loop
 from armgen.derive.errors import IntegrationError
 from armgen.derive.study import load_study
 from armgen.runtime import study_run

@@ -16,10 +16,10 @@ import pyarrow.parquet as pq
 import pytest
 from sweep_helpers import write_small
 
-from armgen.runtime import sweep as S
+from armgen.runtime.sweep import run as S
 from armgen.runtime.study_writer import write_best_study
-from armgen.runtime.sweep_file import load_sweep
-from armgen.runtime.sweep_report import best_point, evaluate, plot_tradeoff, write_tables
+from armgen.runtime.sweep.file import load_sweep
+from armgen.runtime.sweep.report import best_point, evaluate, plot_tradeoff, write_tables
 
 PERIOD = 2 * math.pi
 

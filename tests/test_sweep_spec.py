@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 from sweep_helpers import write_small
 
-from armgen.derive.closed_loop import build_closed_loop
+from armgen.derive.control.closed_loop import build_closed_loop
 from armgen.derive.errors import InputError
 from armgen.derive.study import load_study
 from armgen.runtime.cli import main
 from armgen.runtime.study_writer import to_toml
-from armgen.runtime.sweep_file import load_sweep
-from armgen.runtime.sweep_params import point_parameters
+from armgen.runtime.sweep.file import load_sweep
+from armgen.runtime.sweep.params import point_parameters
 
 GOOD = """
 schemes = ["fbc"]

@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 
 from armgen.derive.study import load_study
-from armgen.runtime.sampling import sampling_choice
+from armgen.runtime.sampled.sampling import sampling_choice
 from armgen.runtime.study_run import run_schemes
-from armgen.runtime.verify_export import export_status, export_verified
+from armgen.runtime.sampled.verify_export import export_status, export_verified
 
 from test_table1_paper import PAPER_RATIO
 

@@ -6,9 +6,9 @@ import sys
 
 import pytest
 
-from armgen.derive import codegen
+from armgen.derive.codegen import folder as codegen
 from armgen.derive.errors import InputError
-from armgen.derive.robot import load_robot
+from armgen.derive.mechanics.robot import load_robot
 from armgen.runtime.cli import main
 
 from urdf_chains import joint_xml, link_xml, robot_xml, write
@@ -147,7 +147,7 @@ def test_a_doctype_in_utf16_is_refused(tmp_path):
 
 
 def test_a_file_over_10_mb_is_refused_by_size_before_reading(tmp_path, monkeypatch):
-    import armgen.derive.urdf as urdf
+    import armgen.derive.mechanics.urdf as urdf
 
     path = tmp_path / "big.urdf"
     with open(path, "wb") as fh:
@@ -226,7 +226,7 @@ Kv = 20.0
 
 def test_a_study_names_urdf_robots_and_a_sweep_cannot_scale_their_lengths(tmp_path):
     from armgen.derive.study import load_study
-    from armgen.runtime.sweep_file import load_sweep
+    from armgen.runtime.sweep.file import load_sweep
 
     write(tmp_path, "arm.urdf", two_joint_urdf())
     write(tmp_path, "plant.toml", 'urdf = "arm.urdf"\nname = "arm2_plant"\nfriction = { j1 = { viscous = 0.5 } }\n')

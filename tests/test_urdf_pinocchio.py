@@ -8,9 +8,9 @@ from importlib import metadata
 import numpy as np
 import pytest
 
-from armgen.derive.dynamics import uses_rnea
-from armgen.derive.robot import load_robot
-from armgen.derive.urdf import DEFAULT_GRAVITY
+from armgen.derive.mechanics.dynamics import uses_rnea
+from armgen.derive.mechanics.robot import load_robot
+from armgen.derive.mechanics.urdf import DEFAULT_GRAVITY
 
 from pin_reference import UrdfReference
 from test_pinocchio import TOL, rel
@@ -211,8 +211,8 @@ def test_newton_euler_pass_equals_the_lagrangian_idyn_on_dh_robots(ref, function
     C(q, dq) of the SymPy derivation (the C that URDF robots take from the pass)."""
     import casadi as ca
 
-    from armgen.derive.lagrange import link_values
-    from armgen.derive.rnea import coriolis_matrix, rnea
+    from armgen.derive.mechanics.lagrange import link_values
+    from armgen.derive.mechanics.rnea import coriolis_matrix, rnea
     from chains import random_chain
 
     robot = load_robot(ref) if isinstance(ref, str) else random_chain(ref[1], ref[2], ref[0])
@@ -237,8 +237,8 @@ def test_coriolis_of_urdf_robots_is_the_christoffel_matrix_of_their_d(name, arms
     too, and Ḋ − 2C is skew-symmetric (Ḋ by central differences of D along dq)."""
     import casadi as ca
 
-    from armgen.derive.dynamics import to_sx
-    from armgen.derive.lagrange import derive
+    from armgen.derive.mechanics.dynamics import to_sx
+    from armgen.derive.mechanics.lagrange import derive
 
     robot, f = arms[name], functions_of(arms[name])
     ex = to_sx(derive(robot))

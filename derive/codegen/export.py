@@ -1,0 +1,406 @@
+"""Embedded export: a self-contained C99 folder with one controller of a study (``armgen export``).
+
+The exported library computes, once per sample of period h (the ``--sample-time``, compiled in):
+
+    τ_k   = D̂(q) (ddq_d + Kv de + Kp e + u) + Ĉ(q, dq) dq + Ĝ(q)        (controllers.py, SPEC §5)
+    u     = R⁻¹ s + ρ tanh(ρ s / ε),  ρ = Θ̂_kᵀ ξ(z),  s = Bᵀ P x          (fbc, ffc; fuzzy: no R⁻¹ s; ctc: u = 0)
+    Θ̂_{k+1} = e^{−λh} Θ̂_k + φ(λ, h) · L ξ(z_k) ‖s_k‖₂,  φ = (1 − e^{−λh})/λ  (φ = h for λ = 0)
+
+with the study's optional discrete-time safeguards ([design] ``rate_limit`` r, ``theta_max`` θ_max; absent: no
+code for them): the forcing L_i‖s_k‖ of each rule limited to r, and every entry of Θ̂_{k+1} projected onto
+[−θ_max, θ_max] (so |ρ| ≤ θ_max, the memberships summing to 1).
+
+The last line is the exact zero-order-hold discretisation of the adaptation law
+dΘ̂/dt = −λΘ̂ + L ξ ‖s‖ with its forcing L ξ ‖s‖ held over the sample (ξ and s from the sample's
+inputs). φ is computed at generation time as −expm1(−λh)/λ (no cancellation for small λh); like every
+transcendental constant of the export it is correctly rounded (:mod:`armgen.derive.exactmath`), so the exported C
+is byte-identical on every CPU.
+
+Design of the generated code (speed and size, SPEC §7): the model dynamics, s, ‖s‖ and the
+per-input normalised memberships (log-sum-exp shifted, as :mod:`armgen.derive.control.fuzzy`) are emitted
+from SX expressions by :mod:`armgen.derive.codegen.cemit` (a few hundred scalar lines); for equally spaced
+labels the memberships are instead the "ladder" of :func:`ladder_constants` (2 exp per input). The 625-rule part
+is a hand-structured kernel from ``templates/export_source.c.j2``: the Kronecker basis is split as
+ξ = ξ_outer ⊗ ξ_inner (first half of the inputs, second half), so ρ = Σ_a ξ_outer[a] Σ_b Θ̂[a,b] ξ_inner[b]
+and the update are two short loop nests over the rule table, with no 625-line unrolling and no
+M-sized work array: ρ reads Θ̂_k, the update writes Θ̂_{k+1} in place only after every output check has
+passed (state unchanged on an error return). A single fused pass would need an M-sized scratch copy to keep
+that guarantee (more memory traffic than the second pass it saves). Loops over a row run to a multiple of the
+SIMD width plus a tail loop, which gcc -O2 (very-cheap vectoriser cost model) vectorises.
+
+Every file is rendered from a Jinja2 template in ``templates/`` (``export_*.j2``); the export is
+deterministic (byte-identical for the same inputs) and written like a generated folder
+(:mod:`armgen.derive.codegen.outfolder`): only its own files, atomically, with a ``manifest.json`` (sha256 of every
+file, the options, and ``verification``) written last.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import casadi as ca
+import jinja2
+import numpy as np
+
+from armgen.derive import exactmath
+from armgen.derive.codegen.cemit import FLT_MIN, PRECISIONS, c_literal, emit_function
+from armgen.derive.codegen.folder import MANIFEST_FORMAT, manifest_bytes, versions
+from armgen.derive.control.closed_loop import plant_acceleration, robot_functions
+from armgen.derive.control.controllers import CONTROLLERS, controller_layout, controller_values, fuzzy_input_index
+from armgen.derive.errors import InputError
+from armgen.derive.codegen.function_sets import study_inputs
+from armgen.derive.codegen.outfolder import MANIFEST, check_writable, sha256_bytes, sha256_file, write_owned
+from armgen.derive.study import DEFAULT_SAMPLE_TIME, SinusoidSum, Study  # noqa: F401 - DEFAULT_SAMPLE_TIME: re-exported
+
+README_MARKER = "<!-- armgen export: generated folder, safe to overwrite with armgen export -->"
+#: the example integrates the plant with RK4 at sub-steps no longer than this (s): the smoothed
+#: Coulomb friction (80 tanh(dq/0.01)) makes the plant stiff (D⁻¹ ∂F/∂dq reaches about 5.5e4 1/s for the paper's arm; RK4 is stable for |λ h| < 2.78).
+PLANT_MAX_STEP = 1e-5
+
+
+def adaptation_coefficients(lam: float, h: float) -> tuple[float, float]:
+    """(e^{−λh}, φ) of the zero-order-hold discretisation; φ = (1 − e^{−λh})/λ, or h when λ = 0."""
+    decay = exactmath.exp(-lam * h)
+    phi = h if lam == 0.0 else -exactmath.expm1(-lam * h) / lam
+    return decay, phi
+
+
+def sx_memberships(z_i, centres, sigma):
+    """Normalised memberships of one SX input (the formula of :func:`armgen.derive.control.fuzzy.input_memberships`:
+    Gaussian labels, largest exponent subtracted before exp, divided by the sum)."""
+    c = ca.DM(list(centres))
+    a = -((z_i - c) ** 2) / (2.0 * sigma**2)
+    w = ca.exp(a - ca.mmax(a))
+    return w / ca.sum1(w)
+
+
+@dataclass
+class ExportParts:
+    """SX Functions of one controller (numbers baked in) and the constants of the fuzzy kernel."""
+
+    study: Study
+    controller: str
+    pre: ca.Function | None          # (q, dq, q_d, dq_d, ddq_d) -> (snorm, mu): ‖s‖ and memberships
+    post: ca.Function                # (q, dq, q_d, dq_d, ddq_d[, rho]) -> tau
+    plant: ca.Function               # (q, dq, tau) -> ddq, the plant's forward dynamics (friction, no d(t))
+    n: int
+    snorm: ca.Function | None = None  # (q, dq, q_d, dq_d, ddq_d) -> snorm only (for the ladder memberships)
+    z_names: list[str] = field(default_factory=list)  # fuzzy inputs as C array entries, e.g. "q_d[0]"
+    n_inputs: int = 0
+    n_labels: int = 0
+    n_outer: int = 1
+    n_inner: int = 1
+    L: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    theta0: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    lam: float = 0.0
+
+    @property
+    def n_theta(self) -> int:
+        """Number of rules (length of Θ̂); 0 for ctc."""
+        return self.n_outer * self.n_inner if self.pre is not None else 0
+
+
+def build_parts(study: Study, controller: str) -> ExportParts:
+    """SX expressions of the controller's non-fuzzy parts with the study's numbers substituted."""
+    if controller not in CONTROLLERS:
+        raise InputError(f"--controller must be one of {', '.join(CONTROLLERS)} (got {controller!r})")
+    n = study.n
+    model = robot_functions(study.model)
+    lay = controller_layout(study, model)
+    pc = controller_values(study, model, lay)  # solves eq. 21 for P (raises InputError naming ε, R, Q)
+    get = lambda b: np.asarray(pc[lay.slice(b)], dtype=float)  # noqa: E731
+    pm = ca.DM(model.p_value) if model.params.names else ca.DM(0, 1)
+    q, dq, q_d, dq_d, ddq_d = (ca.SX.sym(nm, n) for nm in ("q", "dq", "q_d", "dq_d", "ddq_d"))
+    e, de = q_d - q, dq_d - dq
+    D = model["mass_p"](q, pm)
+    H = ca.mtimes(model["coriolis_p"](q, dq, pm), dq) + model["gravity_p"](q, pm)
+    v = ddq_d + ca.DM(get("Kv")) * de + ca.DM(get("Kp")) * e
+    names = ["q", "dq", "q_d", "dq_d", "ddq_d"]
+    args = [q, dq, q_d, dq_d, ddq_d]
+    plant = _plant_function(study)
+    if controller == "ctc":
+        tau = ca.densify(ca.mtimes(D, v) + H)
+        post = ca.Function("post", args, [tau], names, ["tau"])
+        return ExportParts(study, controller, None, post, plant, n)
+    P = get("P").reshape(2 * n, 2 * n)
+    s = ca.mtimes(ca.DM(P[n:, :]), ca.vertcat(e, de))
+    src = {"q": q_d, "dq": dq_d} if controller == "ffc" else {"q": q, "dq": dq}
+    zs = [src[k][j] for k, j in fuzzy_input_index(study)]
+    fz = study.fuzzy
+    mu = ca.vertcat(*[sx_memberships(z, fz.centres, fz.sigma) for z in zs])
+    pre = ca.Function("pre", args, [ca.densify(ca.norm_2(s)), ca.densify(mu)], names, ["snorm", "mu"])
+    snorm = ca.Function("pre", args, [ca.densify(ca.norm_2(s))], names, ["snorm"])
+    z_names = [f"{'q' if k == 'q' else 'dq'}{'_d' if controller == 'ffc' else ''}[{j}]"
+               for k, j in fuzzy_input_index(study)]
+    rho = ca.SX.sym("rho")
+    u = rho * ca.tanh(rho * s / float(get("epsilon_tanh")[0]))
+    if controller in ("fbc", "ffc"):
+        u = u + ca.DM(get("Rinv")) * s
+    tau = ca.densify(ca.mtimes(D, v + u) + H)
+    post = ca.Function("post", args + [rho], [tau], names + ["rho"], ["tau"])
+    d, K = len(zs), len(fz.centres)
+    d_outer = d // 2
+    return ExportParts(study, controller, pre, post, plant, n, snorm, z_names, d, K, K**d_outer,
+                       K ** (d - d_outer), get("L"), np.asarray(study.theta0, dtype=float), float(get("lambda")[0]))
+
+
+def _plant_function(study: Study) -> ca.Function:
+    """ddq = D⁻¹(τ − C dq − G − F(dq)) of the study's plant as SX, its parameters substituted
+    (:func:`armgen.derive.control.closed_loop.plant_acceleration`)."""
+    rf = robot_functions(study.plant)
+    n = study.n
+    p = ca.DM(rf.p_value) if rf.params.names else ca.DM(0, 1)
+    q, dq, tau = ca.SX.sym("q", n), ca.SX.sym("dq", n), ca.SX.sym("tau", n)
+    ddq = plant_acceleration(study.plant)(q, dq, tau, p)
+    return ca.Function("plant_fdyn", [q, dq, tau], [ca.densify(ddq)], ["q", "dq", "tau"], ["ddq"])
+
+
+def _env() -> jinja2.Environment:
+    return jinja2.Environment(loader=jinja2.FunctionLoader(_load_template), undefined=jinja2.StrictUndefined,
+                              keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True,
+                              autoescape=False)
+
+
+def _load_template(name: str) -> str:
+    return (resources.files("armgen.templates") / name).read_text(encoding="utf-8")
+
+
+def _sinusoid_terms(ss: SinusoidSum, precision: str) -> list[dict]:
+    """Per joint: offset and terms as C literals (for the example's trajectory and disturbance)."""
+    lit = lambda x: c_literal(x, precision)  # noqa: E731
+    out = []
+    for j, terms in enumerate(ss.joints):
+        out.append({"offset": lit(ss.offsets[j]),
+                    "terms": [{"a": lit(t.amplitude), "w": lit(t.omega), "phase": lit(t.phase),
+                               "aw": lit(t.amplitude * t.omega), "aww": lit(t.amplitude * t.omega**2),
+                               "kind": t.kind} for t in terms]})
+    return out
+
+
+def ladder_constants(parts: ExportParts, precision: str) -> dict | None:
+    """Constants of the exported memberships of one input when the labels are equally spaced (else None).
+
+    With centres c_k = c_0 + kΔ, the nearest centre c_m of z has the largest exponent, so (log-sum-exp
+    shift by it) w_m = 1, and neighbouring weights have the ratio
+        w_{m+j} / w_{m+j−1} = exp(Δ(z − (c_{m+j−1} + c_{m+j})/2)/σ²) = up · G^{j−1},
+        up = exp(A d − B), d = z − c_m, A = Δ/σ², B = Δ²/(2σ²), G = exp(−Δ²/σ²),
+    and the same downwards with dn = exp(−A d − B). Every factor is ≤ 1 (c_m is the nearest centre),
+    so the products only underflow (to 0, as the log-sum-exp form), never overflow: 2 exp per input
+    instead of one per label, and no max search. mu = w / Σ w as before.
+    """
+    if parts.pre is None:
+        return None
+    c = np.asarray(parts.study.fuzzy.centres, dtype=float)
+    K = len(c)
+    if K < 2:
+        return None
+    delta = (c[-1] - c[0]) / (K - 1)
+    if not (delta > 0 and np.all(np.abs(c - (c[0] + delta * np.arange(K))) <= 1e-12 * delta)):
+        return None
+    s2 = float(parts.study.fuzzy.sigma) ** 2
+    tiny = 1.2e-38 if precision == "float" else 0.0  # a float literal below FLT_MIN is written as 0
+
+    def lit(x: float) -> str:
+        return c_literal(0.0 if abs(x) < tiny else x, precision)
+
+    try:
+        return dict(c0=lit(c[0]), inv_delta=lit(1.0 / delta), A=lit(delta / s2), B=lit(delta**2 / (2 * s2)),
+                    mid_hi=lit(K - 1.5), half=lit(0.5), centres=[lit(x) for x in c],
+                    gpow=[lit(exactmath.exp(-j * delta**2 / s2)) for j in range(K - 1)],
+                    # u, d, two exp arguments and calls, 3 per further label, 1/sum, K scalings
+                    flops=9 + 3 * (K - 1) + 1 + K)
+    except ValueError:  # a constant outside the float range: keep the general form
+        return None
+
+
+@dataclass
+class ExportResult:
+    """What an export wrote: the folder, its files, the library's size and operation counts."""
+
+    out: Path
+    prefix: str
+    files: list[str]
+    library_bytes: int
+    flops: dict[str, int]
+    overwritten: list[str] = field(default_factory=list)  # the user's files replaced (force)
+    removed: list[str] = field(default_factory=list)      # armgen's files of the old set, dropped by the new one
+
+
+def render_export(study: Study, controller: str, precision: str = "double",
+                  sample_time: float = DEFAULT_SAMPLE_TIME, example_seconds: float | None = None,
+                  verification: dict | None = None) -> tuple[dict[str, str], dict]:
+    """The exported folder as {file name: text}, and facts about it (prefix, flop counts).
+
+    ``verification`` is what the README (and :func:`export_manifest`) state about the export's sampled closed
+    loop, made by the runtime (:mod:`armgen.runtime.sampled.verify_export`): ``status`` ("verified", "failed" or
+    "unknown"; the README says ``verified: true``, ``false`` or ``unknown``), ``reason`` (text or None) and
+    optionally ``lines`` (a table, one string per line for the README); default :data:`UNVERIFIED`."""
+    if precision not in PRECISIONS:
+        raise InputError(f"must be one of {', '.join(PRECISIONS)} (got {precision!r})", field="precision")
+    if isinstance(sample_time, bool) or not (isinstance(sample_time, (int, float)) and math.isfinite(sample_time)
+                                             and sample_time > 0):
+        raise InputError(f"must be a finite number of seconds > 0 (got {sample_time!r})", field="sample_time")
+    if sample_time > study.period / 10:
+        raise InputError(f"must be at most a tenth of the trajectory period ({study.period / 10:g} s; got "
+                         f"{sample_time:g})", field="sample_time")
+    if precision == "float" and controller != "ctc":
+        _, phi = adaptation_coefficients(study.lam, sample_time)
+        if phi < FLT_MIN:
+            raise InputError(f"{sample_time:g} s is too short for --precision float: the compiled constant "
+                             f"phi = (1 - exp(-lambda h))/lambda = {phi:g} s would not be a normal float (at least "
+                             f"{FLT_MIN:.4g}; a smaller one rounds towards 0 and turns the adaptation off); use a "
+                             "longer sample time or --precision double", field="sample_time")
+    try:
+        return _render(study, controller, precision, sample_time, example_seconds, verification)
+    except InputError:
+        raise
+    except ValueError as exc:  # c_literal: a constant the precision cannot represent
+        raise InputError(f"a compiled constant cannot be written in {precision} ({exc}); use --precision double "
+                         "or change the study", field="precision") from None
+
+
+def _render(study: Study, controller: str, precision: str, sample_time: float, example_seconds: float | None,
+            verification: dict | None = None) -> tuple[dict[str, str], dict]:
+    parts = build_parts(study, controller)
+    prefix = f"{study.name}_{controller}"
+    P = prefix.upper()
+    real = f"{prefix}_real"
+    lit = lambda x: c_literal(x, precision)  # noqa: E731
+    post = emit_function(parts.post, f"{prefix}_post", precision, real)
+    ladder = ladder_constants(parts, precision)
+    pre_fn = parts.snorm if ladder else parts.pre
+    pre = emit_function(pre_fn, f"{prefix}_pre", precision, real) if parts.pre is not None else None
+    plant = emit_function(parts.plant, "plant_fdyn", "double", "double")  # the example's plant: always double
+    decay, phi = adaptation_coefficients(parts.lam, sample_time)
+    adaptive = parts.pre is not None
+    L_uniform = bool(adaptive and np.all(parts.L == parts.L[0]))
+    th0_uniform = bool(adaptive and np.all(parts.theta0 == parts.theta0[0]))
+    n_sub = max(1, math.ceil(sample_time / PLANT_MAX_STEP - 1e-9))
+    ctx = dict(
+        prefix=prefix, P=P, real=real, precision=precision, study=study, controller=controller,
+        n=parts.n, adaptive=adaptive, n_theta=parts.n_theta, n_inputs=parts.n_inputs, n_labels=parts.n_labels,
+        n_outer=parts.n_outer, n_inner=parts.n_inner, d_outer=parts.n_inputs // 2,
+        # rule-table loops run to a multiple of the SSE width (2 doubles, 4 floats), then a tail loop
+        n_vec=parts.n_inner - parts.n_inner % (4 if precision == "float" else 2),
+        # rows of the rule table taken together by the kernels (a divisor of n_outer, at most 5)
+        row_group=max(r for r in (5, 4, 3, 2, 1) if parts.n_outer % r == 0),
+        fuzzy_inputs=list(study.fuzzy.inputs), fuzzy_source="desired" if controller == "ffc" else "measured",
+        sample_time=lit(sample_time), sample_time_repr=repr(float(sample_time)),
+        decay=lit(decay), phi=lit(phi), lam=repr(parts.lam),
+        L_uniform=L_uniform, L_value=lit(parts.L[0]) if adaptive else None,
+        L_table=[lit(x) for x in parts.L] if adaptive and not L_uniform else [],
+        th0_uniform=th0_uniform, th0_value=lit(parts.theta0[0]) if adaptive else None,
+        th0_table=[lit(x) for x in parts.theta0] if adaptive and not th0_uniform else [],
+        pre_code=pre.code if pre else "", post_code=post.code, plant_code=plant.code,
+        ladder=ladder, z_names=parts.z_names,
+        theta_max=lit(study.theta_max) if adaptive and study.theta_max is not None else None,
+        rate_limit=lit(study.rate_limit) if adaptive and study.rate_limit is not None else None,
+        one=lit(1.0), zero=lit(0.0), fn=lambda nm: nm + ("f" if precision == "float" else ""),
+        trajectory_d=_sinusoid_terms(study.trajectory, "double"),
+        disturbance_d=_sinusoid_terms(study.disturbance, "double"),
+        q0_d=[c_literal(x, "double") for x in study.q0], dq0_d=[c_literal(x, "double") for x in study.dq0],
+        example_seconds=c_literal(example_seconds if example_seconds is not None else 2 * study.period, "double"),
+        n_sub=n_sub, period=c_literal(study.period, "double"), marker=README_MARKER, flt=precision == "float",
+        design=dict(epsilon=repr(study.epsilon), epsilon_tanh=repr(study.epsilon_tanh),
+                    Kp=[repr(float(x)) for x in study.Kp], Kv=[repr(float(x)) for x in study.Kv],
+                    R=[repr(float(x)) for x in np.diag(study.R)], L=repr(float(parts.L[0])) if adaptive else "",
+                    sigma=repr(study.fuzzy.sigma), centres=[repr(float(c)) for c in study.fuzzy.centres]),
+    )
+    env = _env()
+    files = {
+        f"{prefix}.h": env.get_template("export_header.h.j2").render(**ctx),
+        f"{prefix}.c": env.get_template("export_source.c.j2").render(**ctx),
+        "main.c": env.get_template("export_main.c.j2").render(**ctx),
+        "Makefile": env.get_template("export_Makefile.j2").render(**ctx),
+        "CMakeLists.txt": env.get_template("export_CMakeLists.txt.j2").render(**ctx),
+        "README.md": "",  # rendered last: it states the library size
+    }
+    kernel_flops = 0
+    if adaptive:
+        M = parts.n_theta
+        # Kronecker products of the groups; ρ: first row n_inner mult, other rows 2 per rule, the final
+        # dot 2 n_inner − 1; g (2 or 1), g·outer[a] (n_outer) and 3 (L uniform) or 4 per rule of the update
+        kron = sum(parts.n_labels ** k for k in range(2, parts.n_inputs // 2 + 1)) + \
+            sum(parts.n_labels ** k for k in range(2, parts.n_inputs - parts.n_inputs // 2 + 1))
+        rho = parts.n_inner + 2 * (M - parts.n_inner) + 2 * parts.n_inner - 1
+        kernel_flops = kron + rho + (2 if L_uniform else 1) + parts.n_outer + (3 if L_uniform else 4) * M
+    pre_flops = (pre.flops if pre else 0) + (ladder["flops"] * parts.n_inputs if ladder else 0)
+    flops = {"post": post.flops, "pre": pre_flops, "kernel": kernel_flops}
+    flops["total"] = flops["post"] + flops["pre"] + flops["kernel"]
+    lib_bytes = len(files[f"{prefix}.h"].encode()) + len(files[f"{prefix}.c"].encode())
+    ctx.update(library_bytes=lib_bytes, flops=flops)
+    files["README.md"] = _render_readme(ctx, verification)
+    return files, {"prefix": prefix, "flops": flops, "library_bytes": lib_bytes, "n_sub": n_sub,
+                   "decay": decay, "phi": phi, "readme_context": ctx}
+
+
+#: the README's word for each verification status
+README_VERIFIED = {"verified": "true", "failed": "false", "unknown": "unknown"}
+
+
+def _render_readme(readme_context: dict, verification: dict | None = None) -> str:
+    """The export's README.md for ``verification`` (see :func:`render_export`)."""
+    v = {"lines": [], **(verification or UNVERIFIED)}
+    return _env().get_template("export_README.md.j2").render(**readme_context, verification=v,
+                                                              verified=README_VERIFIED[v["status"]])
+
+
+def render_sampled_adapter(prefix: str, n: int, n_theta: int, precision: str, name: str) -> str:
+    """C source of a CasADi external function ``name`` wrapping the exported ``<prefix>_step`` (the
+    runtime's sampled loop runs the exported C through it; ``templates/sampled_adapter.c.j2``)."""
+    return _env().get_template("sampled_adapter.c.j2").render(
+        prefix=prefix, P=prefix.upper(), real=f"{prefix}_real", n=n, n_theta=n_theta, precision=precision, name=name)
+
+
+#: what the manifest and the README say of an export that nobody checked in closed loop (``verification.status``:
+#: "verified", "failed" or "unknown"; :mod:`armgen.runtime.sampled.verify_export` fills it)
+UNVERIFIED = {"status": "unknown", "reason": "not verified: the exported law was not run in closed loop"}
+
+
+def export_file_names(prefix: str) -> list[str]:
+    """The files an export of ``<study>_<controller>`` = ``prefix`` writes (the manifest included)."""
+    return [f"{prefix}.h", f"{prefix}.c", "main.c", "Makefile", "CMakeLists.txt", "README.md", MANIFEST]
+
+
+def export_manifest(files: dict[str, bytes], study: Study, controller: str, precision: str, sample_time: float,
+                    example_seconds: float | None, verification: dict | None = None) -> bytes:
+    """The bytes of an export's ``manifest.json``: like a generated folder's (sha256 of every file and
+    input, versions, its own checksum), plus the export's options and ``verification`` (``status``
+    "verified", "failed" or "unknown", and a ``reason``; default :data:`UNVERIFIED`)."""
+    manifest = {
+        "format": MANIFEST_FORMAT, "name": f"{study.name}_{controller}", "generator": "armgen.derive.codegen.export",
+        "versions": versions(), "inputs": {label: sha256_file(path) for label, path in study_inputs(study).items()},
+        "options": {"controller": controller, "precision": precision, "sample_time": float(sample_time),
+                    "example_seconds": None if example_seconds is None else float(example_seconds)},
+        "files": {rel: sha256_bytes(data) for rel, data in sorted(files.items())},
+        "verification": {k: v for k, v in (verification or UNVERIFIED).items() if k != "lines"},
+    }
+    return manifest_bytes(manifest)
+
+
+def export_controller(study: Study, controller: str, out: str | Path, precision: str = "double",
+                      sample_time: float = DEFAULT_SAMPLE_TIME, example_seconds: float | None = None, *,
+                      force: bool = False, verification: dict | None = None) -> ExportResult:
+    """Render the export folder of ``controller`` for ``study`` and write it into ``out``: only its own files
+    (:func:`armgen.derive.codegen.outfolder.write_owned`; the user's files that are in the way are refused by name
+    unless ``force``), atomically, ``manifest.json`` last. ``out`` is checked before anything is computed."""
+    check_writable(out, export_file_names(f"{study.name}_{controller}"), force=force)
+    texts, info = render_export(study, controller, precision, sample_time, example_seconds, verification)
+    return write_export(out, texts, info, study, controller, precision, sample_time, example_seconds, force=force,
+                        verification=verification)
+
+
+def write_export(out: str | Path, texts: dict[str, str], info: dict, study: Study, controller: str, precision: str,
+                 sample_time: float, example_seconds: float | None = None, *, force: bool = False,
+                 verification: dict | None = None) -> ExportResult:
+    """Write the rendered export ``texts`` (:func:`render_export`; its README rendered again for
+    ``verification``) and its manifest into ``out`` (:func:`armgen.derive.codegen.outfolder.write_owned`)."""
+    texts = dict(texts, **{"README.md": _render_readme(info["readme_context"], verification)})
+    files = {rel: text.encode("utf-8") for rel, text in texts.items()}
+    manifest = export_manifest(files, study, controller, precision, sample_time, example_seconds, verification)
+    report = write_owned(out, files, manifest, force=force)
+    return ExportResult(Path(out), info["prefix"], sorted(files) + [MANIFEST], info["library_bytes"], info["flops"],
+                        report.overwritten, report.removed)

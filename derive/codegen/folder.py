@@ -1,0 +1,501 @@
+"""Code generation: CasADi Functions → a folder of C, build files, a Python loader and a manifest.
+
+A generated folder named ``<name>`` holds:
+
+- ``<name>.c``, ``<name>.h`` — emitted by ONE ``casadi.CodeGenerator`` for every function of the folder, so
+  the C compiles into one shared library ``lib<name>.so`` with no clashing symbols (CasADi prefixes its
+  internal helpers with ``<name>_``; the exported symbols are the function names, which must be unique);
+- ``<name>_loader.py``, ``Makefile``, ``CMakeLists.txt``, ``README.md`` — rendered from the Jinja2 templates
+  of :mod:`armgen.templates` (``*.j2``, read through ``importlib.resources`` so an installed wheel works);
+- ``manifest.json`` — sha256 of every input file and every generated file, the armgen/CasADi/SymPy/Jinja2
+  versions, the code generator's options, the functions' signatures and the ``p`` layouts.
+
+Generation is deterministic (same inputs and versions → byte-identical files on every CPU: no timestamps, no
+absolute paths, sorted keys, full-precision values that are correctly rounded where they are computed, README
+"Determinism"). :func:`render_folder` makes the files in memory; :func:`generate` writes them with
+:func:`armgen.derive.codegen.outfolder.write_owned`: only armgen's own files, the user's other files in the folder
+left alone, atomically (a journal, the manifest last), so a failure midway leaves the previous files.
+:func:`verify_generated` detects corrupt, hand-edited or half-updated folders; the generated loader
+refuses them too.
+
+Units follow the functions being generated (armgen: rad, rad/s, rad/s², N m, s); code generation does
+not change them.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import tempfile
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import casadi as ca
+
+from armgen.derive import __version__ as ARMGEN_VERSION
+from armgen.derive.codegen import outfolder
+from armgen.derive.errors import ArmgenError, InputError
+from armgen.derive.codegen.outfolder import MANIFEST, sha256_bytes, sha256_file
+
+MANIFEST_FORMAT = 1
+#: Relative tolerance of :func:`compare_folders` for p-layout values marked ``computed`` (P of eq. 21). armgen
+#: rounds them correctly (:func:`armgen.derive.control.hinf.polish`), so they are the same bits on every CPU; the tolerance
+#: keeps a drift check meaningful should a solver ever differ in the last bits (LAPACK's kernels depend on the CPU:
+#: tens of ulps, about 1e-14 relative, were seen before the polish).
+COMPUTED_RTOL = 1e-10
+#: Options given to ``casadi.CodeGenerator`` (recorded in the manifest).
+CODEGEN_OPTIONS: dict = {"with_header": True, "verbose": False, "casadi_real": "double", "casadi_int": "long long int"}
+_C_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+def versions() -> dict[str, str]:
+    """Versions of the packages whose output ends up in generated files."""
+    import jinja2
+    import sympy
+    return {"armgen": ARMGEN_VERSION, "casadi": ca.__version__, "jinja2": jinja2.__version__,
+            "sympy": sympy.__version__}
+
+
+# ---------------------------------------------------------------------------------------------- templates
+def _template_env():
+    import jinja2
+
+    root = resources.files("armgen.templates")
+
+    def load(name: str):
+        res = root / name
+        if not res.is_file():
+            return None
+        return res.read_text(encoding="utf-8"), None, lambda: True
+
+    env = jinja2.Environment(loader=jinja2.FunctionLoader(load), undefined=jinja2.StrictUndefined,
+                             keep_trailing_newline=True, autoescape=False)
+    env.filters["pyrepr"] = _pyrepr
+    return env
+
+
+def _pyrepr(value) -> str:
+    """A deterministic Python literal (floats: shortest round-trip repr)."""
+    if isinstance(value, float):
+        return repr(float(value))
+    return repr(value)
+
+
+def render_template(template: str, /, **context) -> str:
+    """Render the Jinja2 template ``armgen.templates/<template>`` with ``context`` (undefined names are errors)."""
+    import jinja2
+    try:
+        return _template_env().get_template(template).render(**context)
+    except jinja2.TemplateNotFound:
+        raise ArmgenError(f"template {template!r} not found in armgen.templates (broken installation?)") from None
+
+
+# ---------------------------------------------------------------------------------------------- signatures
+def _shape_label(name: str, rows: int, cols: int) -> str:
+    return f"{name}[{rows}x{cols}]"
+
+
+def function_signature(f: ca.Function) -> dict:
+    """Name, inputs and outputs (name, rows, cols, nonzeros) of a CasADi Function, as plain data."""
+    def io(names, size, nnz):
+        return [{"name": n, "rows": size(k)[0], "cols": size(k)[1], "nnz": nnz(k),
+                 "label": _shape_label(n, *size(k))} for k, n in enumerate(names)]
+    return {"name": f.name(),
+            "inputs": io(f.name_in(), f.size_in, f.nnz_in),
+            "outputs": io(f.name_out(), f.size_out, f.nnz_out)}
+
+
+def with_jacobian(f: ca.Function) -> list[ca.Function]:
+    """``[f, f.jacobian()]``: CasADi names the Jacobian ``jac_<name>``; ``casadi.external`` finds it in the
+    same library, so integrators (CVODES) get exact Jacobians of the compiled function."""
+    try:
+        return [f, f.jacobian()]
+    except RuntimeError as exc:
+        raise ArmgenError(f"cannot form the Jacobian of {f.name()}: {_first_line(exc)}") from None
+
+
+def _first_line(exc: BaseException) -> str:
+    lines = [l.strip() for l in str(exc).splitlines() if l.strip()]
+    return lines[-1] if lines else type(exc).__name__
+
+
+# ---------------------------------------------------------------------------------------------- writing
+@dataclass
+class GeneratedFolder:
+    """A generated folder: its path, name, files (relative name → sha256) and manifest."""
+
+    path: Path
+    name: str
+    files: dict[str, str]
+    manifest: dict = field(repr=False)
+    overwritten: list[str] = field(default_factory=list)  # the user's files replaced (force)
+    removed: list[str] = field(default_factory=list)      # armgen's files of the old set, dropped by the new one
+
+    @property
+    def c_sources(self) -> list[Path]:
+        """The C files to compile into the folder's shared library."""
+        return [self.path / f for f in self.manifest["library"]["sources"]]
+
+    def summary(self) -> str:
+        """What was written: the folder, its files, bytes of C, functions (what ``armgen generate`` prints)."""
+        lines = [f"generated {self.path}/ ({len(self.files) + 1} files, {c_size(self.path)} bytes of C, "
+                 f"{len(self.manifest['functions'])} functions):"]
+        lines += [f"  {rel}" for rel in sorted(list(self.files) + [MANIFEST])]
+        if self.overwritten:
+            lines.append(f"overwrote your files (--force): {', '.join(self.overwritten)}")
+        if self.removed:
+            lines.append(f"removed armgen's files of the previous set (unchanged since): {', '.join(self.removed)}")
+        return "\n".join(lines)
+
+
+@dataclass
+class RenderedFolder:
+    """A generated folder in memory: name, files (relative name → bytes), manifest bytes and data."""
+
+    name: str
+    files: dict[str, bytes]
+    manifest_bytes: bytes
+    manifest: dict = field(repr=False)
+
+
+def _valid_name(name: str) -> bool:
+    """A C identifier CasADi accepts: a letter first, then letters, digits and single underscores."""
+    return bool(_C_NAME.match(name)) and bool(ca.Function.check_name(name))
+
+
+def _check_functions(functions: Sequence[ca.Function], name: str) -> None:
+    if not _valid_name(name):
+        raise InputError(f"generated folder name {name!r} is not a valid name (a letter, then letters, digits "
+                         "and single underscores)")
+    if not functions:
+        raise InputError(f"nothing to generate for {name!r}: no functions")
+    seen = set()
+    for f in functions:
+        if not isinstance(f, ca.Function):
+            raise InputError(f"not a casadi.Function: {f!r}")
+        n = f.name()
+        if not _valid_name(n):
+            raise InputError(f"function name {n!r} is not a valid C name (a letter, then letters, digits and "
+                             "single underscores)")
+        if n in seen:
+            raise InputError(f"two functions named {n!r} in one generated folder: names must be unique")
+        seen.add(n)
+
+
+def _normalise_layouts(p_layouts: Mapping | None) -> dict:
+    """Plain JSON data of the p layouts: names, values (full double precision: JSON keeps every bit) and the
+    names of the ``computed`` entries (values from floating-point linear algebra, see :data:`COMPUTED_RTOL`)."""
+    out = {}
+    for key, lay in sorted((p_layouts or {}).items()):
+        names = [str(n) for n in lay.get("names", [])]
+        values = [float(v) for v in lay.get("values", [])]
+        if values and len(values) != len(names):
+            raise InputError(f"p layout {key!r}: {len(names)} names but {len(values)} values")
+        computed = [str(n) for n in lay.get("computed", [])]
+        unknown = sorted(set(computed) - set(names))
+        if unknown:
+            raise InputError(f"p layout {key!r}: computed entries {unknown[:3]} are not among its names")
+        out[str(key)] = {"names": names, "values": values, "computed": computed}
+    return out
+
+
+def _dump_json(obj, indent: int = 0, width: int = 100) -> str:
+    """Deterministic JSON: sorted keys, 2-space indent, lists of scalars packed into lines of ``width``."""
+    pad, inner = " " * indent, " " * (indent + 2)
+    if isinstance(obj, dict):
+        if not obj:
+            return "{}"
+        items = [f"{inner}{json.dumps(str(k), ensure_ascii=False)}: {_dump_json(v, indent + 2, width)}"
+                 for k, v in sorted(obj.items(), key=lambda kv: str(kv[0]))]
+        return "{\n" + ",\n".join(items) + f"\n{pad}}}"
+    if isinstance(obj, (list, tuple)):
+        if not obj:
+            return "[]"
+        if all(not isinstance(v, (dict, list, tuple)) for v in obj):
+            parts = [json.dumps(v, ensure_ascii=False, allow_nan=False) for v in obj]
+            one = "[" + ", ".join(parts) + "]"
+            if len(one) + indent <= width:
+                return one
+            lines, cur = [], ""
+            for part in parts:
+                if cur and len(inner) + len(cur) + len(part) + 2 > width:
+                    lines.append(cur + ",")
+                    cur = part
+                else:
+                    cur = f"{cur}, {part}" if cur else part
+            lines.append(cur)
+            return "[\n" + "\n".join(inner + l for l in lines) + f"\n{pad}]"
+        return "[\n" + ",\n".join(inner + _dump_json(v, indent + 2, width) for v in obj) + f"\n{pad}]"
+    return json.dumps(obj, ensure_ascii=False, allow_nan=False)
+
+
+def render_folder(functions: Sequence[ca.Function], *, name: str,
+                  inputs: Mapping[str, str | os.PathLike | bytes] | None = None,
+                  p_layouts: Mapping[str, Mapping] | None = None, description: str = "",
+                  command: str = "", options: Mapping | None = None,
+                  metadata: Mapping | None = None) -> RenderedFolder:
+    """The files of a generated folder, in memory (nothing is written; see :func:`generate` for the
+    arguments): CasADi's C and header, the rendered loader, build files and README, and the manifest."""
+    _check_functions(functions, name)
+    layouts = _normalise_layouts(p_layouts)
+    cg_opts = dict(CODEGEN_OPTIONS)
+    cg = ca.CodeGenerator(f"{name}.c", cg_opts)
+    c_name, h_name = f"{name}.c", f"{name}.h"
+    with tempfile.TemporaryDirectory(prefix="armgen-codegen-") as scratch:  # CasADi writes files only
+        try:
+            for f in functions:
+                cg.add(f)
+            cg.generate(scratch + os.sep)
+        except RuntimeError as exc:
+            raise ArmgenError(f"CasADi cannot generate C for {name}: {_first_line(exc)}") from None
+        files: dict[str, bytes] = {c_name: (Path(scratch) / c_name).read_bytes(),
+                                   h_name: (Path(scratch) / h_name).read_bytes()}
+
+    module = f"{name}_loader"
+    meta = json.loads(_dump_json(dict(metadata or {})))  # plain JSON data, keys sorted
+    sigs = [function_signature(f) for f in functions]
+    context = dict(name=name, module=module, metadata=meta, armgen_version=ARMGEN_VERSION, functions=sigs,
+                   p_layouts=list(layouts.items()), sources=[c_name], headers=[h_name],
+                   description=description or f"CasADi functions {', '.join(s['name'] for s in sigs)}.",
+                   command=command or "(see armgen generate --help)", versions=versions())
+    for rel, template in ((f"{module}.py", "loader.py.j2"), ("Makefile", "Makefile.j2"),
+                          ("CMakeLists.txt", "CMakeLists.txt.j2"), ("README.md", "README.md.j2")):
+        files[rel] = render_template(template, **context).encode("utf-8")
+
+    input_hashes = {}
+    for label, src in sorted((inputs or {}).items()):
+        if isinstance(src, (bytes, bytearray)):
+            input_hashes[label] = sha256_bytes(bytes(src))
+        else:
+            try:
+                input_hashes[label] = sha256_file(src)
+            except OSError as exc:
+                raise InputError(f"cannot read input file: {exc.strerror}", file=str(src)) from None
+    manifest = {
+        "format": MANIFEST_FORMAT,
+        "name": name,
+        "generator": "armgen.derive.codegen",
+        "versions": versions(),
+        "options": {"codegen": cg_opts, **dict(options or {})},
+        "inputs": input_hashes,
+        "functions": [{"name": s["name"], "inputs": [i["label"] for i in s["inputs"]],
+                       "outputs": [o["label"] for o in s["outputs"]]} for s in sigs],
+        "p_layouts": layouts,
+        "metadata": meta,
+        "library": {"name": f"lib{name}", "sources": [c_name], "headers": [h_name],
+                    "loader": f"{module}.py"},
+        "files": {rel: sha256_bytes(data) for rel, data in sorted(files.items())},
+    }
+    return RenderedFolder(name, files, manifest_bytes(manifest), manifest)
+
+
+def manifest_bytes(manifest: dict) -> bytes:
+    """``manifest`` with its own checksum (``manifest_sha256``), as the deterministic bytes of
+    ``manifest.json``; ``manifest`` gains the checksum."""
+    manifest["manifest_sha256"] = outfolder.manifest_checksum(manifest)
+    return render_template("manifest.json.j2", manifest_json=_dump_json(manifest)).encode("utf-8")
+
+
+def generate(out: str | os.PathLike, functions: Sequence[ca.Function], *, name: str,
+             inputs: Mapping[str, str | os.PathLike | bytes] | None = None,
+             p_layouts: Mapping[str, Mapping] | None = None, description: str = "",
+             command: str = "", options: Mapping | None = None,
+             metadata: Mapping | None = None, force: bool = False) -> GeneratedFolder:
+    """Generate the folder ``out`` and return it.
+
+    Arguments:
+        out: the folder to write (created if needed; ``.`` works). armgen writes only its own files
+            there and leaves every other file alone (:mod:`armgen.derive.codegen.outfolder`): an existing file of
+            the new set that armgen did not write, or that changed since (its sha256 differs from the old
+            manifest's), is the user's and is refused with :class:`InputError` naming it, unless ``force``.
+        functions: the CasADi Functions, all into one ``casadi.CodeGenerator`` (names must be unique C
+            identifiers). Add ``f.jacobian()`` (see :func:`with_jacobian`) for functions an integrator needs.
+        name: the folder's C name: ``<name>.c``, ``<name>.h``, ``lib<name>.so``, ``<name>_loader.py``.
+        inputs: label → path (or bytes) of every input file (robot and study files); the manifest records
+            their sha256 under the label (use relative labels: no absolute paths in generated files).
+        p_layouts: key → ``{"names": [...], "values": [...]}``: the layout of each parameter vector ``p``.
+        description, command: text for the README (what this is, the command that regenerates it).
+        options: further generation options recorded in the manifest (plain JSON data).
+        metadata: further plain JSON data for users of the folder (manifest ``metadata`` and the loader's
+            ``METADATA``), e.g. the closed loops' state layout and initial state.
+        force: overwrite the user's files that are in the way (exactly those; nothing is deleted).
+
+    Raises :class:`InputError` for bad arguments or a bad ``out`` (checked before CasADi runs),
+    :class:`ArmgenError` when CasADi fails; on any failure ``out`` keeps its previous files.
+    """
+    outfolder.check_writable(out, folder_file_names(name) if _valid_name(name) else (), force=force)
+    rendered = render_folder(functions, name=name, inputs=inputs, p_layouts=p_layouts, description=description,
+                             command=command, options=options, metadata=metadata)
+    report = outfolder.write_owned(out, rendered.files, rendered.manifest_bytes, force=force)
+    return GeneratedFolder(Path(out), name, dict(rendered.manifest["files"]), rendered.manifest, report.overwritten,
+                           report.removed)
+
+
+def folder_file_names(name: str) -> list[str]:
+    """The files :func:`generate` writes for a folder named ``name`` (the manifest included)."""
+    return [f"{name}.c", f"{name}.h", f"{name}_loader.py", "Makefile", "CMakeLists.txt", "README.md", MANIFEST]
+
+
+# ---------------------------------------------------------------------------------------------- verifying
+def read_manifest(folder: str | os.PathLike) -> dict:
+    """The manifest of a generated folder (:class:`InputError` when it is missing or malformed, or while an
+    update of the folder is running or was interrupted)."""
+    folder = Path(folder)
+    path = folder / MANIFEST
+    if not folder.is_dir():
+        raise InputError("generated folder not found", file=str(folder))
+    pending = outfolder.pending_update(folder)
+    if pending:
+        raise InputError(pending, file=str(folder))
+    try:
+        manifest = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(f"no {MANIFEST}: not an armgen-generated folder (regenerate it with armgen generate)",
+                         file=str(folder)) from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(f"corrupt manifest ({exc}); regenerate the folder", file=str(path)) from None
+    if not isinstance(manifest, dict) or not isinstance(manifest.get("files"), dict):
+        raise InputError("corrupt manifest (no 'files' table); regenerate the folder", file=str(path))
+    bad = [rel for rel in manifest["files"] if not outfolder.plain_name(rel)]
+    if bad:
+        raise InputError(f"the manifest names files outside its folder ({bad[0]!r}): not armgen's; regenerate the "
+                         "folder", file=str(path))
+    return manifest
+
+
+def verify_generated(folder: str | os.PathLike) -> dict:
+    """Check every file of a generated (or exported) folder against its manifest; return the manifest.
+
+    Raises :class:`InputError` naming the first file that is missing, corrupt or hand-edited (its sha256
+    differs from the manifest's), the manifest itself when it was edited, or the journal of an update
+    that is running or was interrupted. Files not in the manifest (the user's, build products such as
+    ``lib<name>.so`` or ``build/``) are ignored.
+    """
+    folder = Path(folder)
+    manifest = read_manifest(folder)
+    if not outfolder.manifest_intact(manifest):
+        raise InputError(f"{MANIFEST} was edited or is corrupt (its own checksum does not match); "
+                         "regenerate the folder", file=str(folder / MANIFEST))
+    for rel, expected in sorted(manifest["files"].items()):
+        path = folder / rel
+        if not path.is_file():
+            raise InputError(f"generated file {rel!r} is missing; regenerate the folder", file=str(path))
+        actual = sha256_file(path)
+        if actual != expected:
+            raise InputError(f"generated file {rel!r} was edited or is corrupt (sha256 {actual[:12]}… differs "
+                             f"from the manifest's {expected[:12]}…); regenerate the folder instead of "
+                             "editing it", file=str(path))
+    return manifest
+
+
+def compare_folders(a: str | os.PathLike, b: str | os.PathLike, *, rtol: float = COMPUTED_RTOL) -> list[str]:
+    """Differences between two generated folders, as readable lines; [] if they are equivalent.
+
+    Every file the manifests list (C, headers, loader, build files, README) is compared byte for byte. The
+    manifests are parsed and compared field by field (:func:`compare_manifests`): exactly, except the p-layout
+    values marked ``computed`` (relative tolerance ``rtol``) and ``manifest_sha256``, which each manifest must
+    match for itself (it hashes the computed values too). Build products are ignored.
+    """
+    a, b = Path(a), Path(b)
+    names, manifests = set(), []
+    for f in (a, b):
+        try:
+            manifests.append(read_manifest(f))
+        except InputError as exc:
+            return [str(exc)]
+        names |= set(manifests[-1]["files"])
+    diffs = [f"{MANIFEST} of {f}: its own checksum does not match (edited or corrupt)"
+             for f, m in zip((a, b), manifests) if not outfolder.manifest_intact(m)]
+    diffs += [f"{MANIFEST}: {d}" for d in compare_manifests(*manifests, rtol=rtol)]
+    for rel in sorted(names):
+        pa, pb = a / rel, b / rel
+        if not pa.is_file() or not pb.is_file():
+            diffs.append(f"{rel}: only in {pb if pb.is_file() else pa}")
+            continue
+        da, db = pa.read_bytes(), pb.read_bytes()
+        if da != db:
+            diffs.append(f"{rel}: differs ({_first_diff(da, db)})")
+    return diffs
+
+
+def compare_manifests(ma: dict, mb: dict, *, rtol: float = COMPUTED_RTOL) -> list[str]:
+    """Field-by-field differences of two manifests (paths like ``p_layouts.paper_ctrl.values[P[3]]``).
+
+    Exact everywhere except: ``manifest_sha256`` is skipped (see :func:`compare_folders`), and a p-layout value
+    whose name the layout lists as ``computed`` (in both manifests) may differ by ``rtol`` times the largest
+    computed magnitude of that layout (norm-wise relative, the accuracy measure of a matrix solution: an entry
+    that is zero on one machine and 1e-17 on another is not a difference).
+    """
+    diffs: list[str] = []
+    la, lb = ma.get("p_layouts"), mb.get("p_layouts")
+    rest_a = {k: v for k, v in ma.items() if k not in ("manifest_sha256", "p_layouts")}
+    rest_b = {k: v for k, v in mb.items() if k not in ("manifest_sha256", "p_layouts")}
+    _compare_json(rest_a, rest_b, "", diffs)
+    if not (isinstance(la, dict) and isinstance(lb, dict)):
+        _compare_json(la, lb, "p_layouts", diffs)
+        return diffs
+    for key in sorted(set(la) | set(lb)):
+        path = f"p_layouts.{key}"
+        ya, yb = la.get(key), lb.get(key)
+        if not (isinstance(ya, dict) and isinstance(yb, dict)):
+            _compare_json(ya, yb, path, diffs)
+            continue
+        _compare_json({k: v for k, v in ya.items() if k != "values"}, {k: v for k, v in yb.items() if k != "values"},
+                      path, diffs)
+        va, vb, names = ya.get("values"), yb.get("values"), ya.get("names")
+        if not (isinstance(va, list) and isinstance(vb, list) and isinstance(names, list)
+                and len(va) == len(vb) == len(names)):
+            _compare_json(va, vb, f"{path}.values", diffs)
+            continue
+        computed = set(ya.get("computed") or []) & set(yb.get("computed") or [])
+        scale = max([abs(float(v)) for v, nm in zip(va + vb, names + names) if nm in computed], default=0.0)
+        for nm, x, y in zip(names, va, vb):
+            where = f"{path}.values[{nm}]"
+            if nm in computed and isinstance(x, (int, float)) and isinstance(y, (int, float)):
+                gap = abs(float(x) - float(y))
+                if not gap <= rtol * max(abs(float(x)), abs(float(y)), scale):
+                    rel = gap / max(abs(float(x)), abs(float(y)), 1e-300)
+                    diffs.append(f"{where} (computed by eq. 21): {x!r} vs {y!r}, relative difference {rel:.2g} "
+                                 f"> {rtol:g}")
+            elif x != y or type(x) is not type(y):
+                diffs.append(f"{where}: {x!r} vs {y!r}")
+    return diffs
+
+
+def _compare_json(x, y, path: str, diffs: list[str]) -> None:
+    """Exact comparison of two JSON values, one line per differing leaf (``path`` names it)."""
+    if isinstance(x, dict) and isinstance(y, dict):
+        for k in sorted(set(x) | set(y), key=str):
+            sub = f"{path}.{k}" if path else str(k)
+            if k not in x or k not in y:
+                diffs.append(f"{sub}: only in the {'second' if k not in x else 'first'}")
+            else:
+                _compare_json(x[k], y[k], sub, diffs)
+    elif isinstance(x, list) and isinstance(y, list) and len(x) == len(y):
+        for i, (u, v) in enumerate(zip(x, y)):
+            _compare_json(u, v, f"{path}[{i}]", diffs)
+    elif x != y or type(x) is not type(y):
+        diffs.append(f"{path or '(top)'}: {_short(x)} vs {_short(y)}")
+
+
+def _short(v) -> str:
+    text = json.dumps(v, ensure_ascii=False, sort_keys=True)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _first_diff(da: bytes, db: bytes) -> str:
+    la, lb = da.decode("utf-8", "replace").splitlines(), db.decode("utf-8", "replace").splitlines()
+    for i, (x, y) in enumerate(zip(la, lb), 1):
+        if x != y:
+            return f"line {i}: {x.strip()[:80]!r} vs {y.strip()[:80]!r}"
+    return f"{len(la)} vs {len(lb)} lines"
+
+
+def c_size(folder: str | os.PathLike) -> int:
+    """Total bytes of the C sources and headers of a generated folder."""
+    m = read_manifest(folder)
+    lib = m.get("library", {})
+    return sum((Path(folder) / f).stat().st_size for f in lib.get("sources", []) + lib.get("headers", []))

@@ -1,0 +1,258 @@
+"""Closed-loop ODE of a scheme: plant + controller + adaptation law, with explicit time (SPEC §4–5).
+
+State ``x = [Θ̂; q; dq]`` (Θ̂ first: with it last the sparse LU fills in, SPEC §7); the ``ctc``
+schemes (nominal, uncompensated) have no Θ̂. Plant: D ddq + C dq + G + F(dq) + d(t) = τ, i.e.
+ddq = fdyn(q, dq, τ − d(t)).
+
+Functions (all MX; ``p`` layout in ``ClosedLoop.layout``):
+
+- ``<study>_<scheme>_rhs(t, x, p)`` → dx/dt,
+- ``<study>_<scheme>_jac(t, x, p)`` → the Newton matrix ∂(dx/dt)/∂x of the ``newton`` formulation
+  (ρ and ‖s‖ held constant: the right-hand side is exact, only the Jacobian drops the dense
+  Θ̂ ↔ (q, dq) coupling; assembled by blocks, :func:`stop_diff_rhs` is its AD reference), or the
+  exact Jacobian for ``formulation="exact"``,
+- ``<study>_<scheme>_out(t, x, p)`` → (tau, q_d, dq_d, u): torque (N m), desired trajectory, compensation.
+
+``p`` = [plant link parameters (``plant.<name>``), controller parameters (see
+:mod:`armgen.derive.control.controllers`), ``disturbance_scale``].
+
+``ClosedLoop.rhs`` is the plain right-hand side (every derivative of it exact). ``ClosedLoop.cvodes_rhs``
+is the one an interpreted CVODES run integrates: the same values, with ``jac`` as its CasADi
+``custom_jacobian`` — so *any* derivative taken through it (Jacobian, jtimes, sensitivities) sees the
+Newton matrix, zero in t and p. Use it for integration only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+from armgen.derive.control.controllers import (ControllerSymbols, controller_expressions, controller_layout, controller_of,
+                          controller_values, fuzzy_input_index)
+from armgen.derive.control.fuzzy import basis_derivatives
+from armgen.derive.mechanics.dynamics import RobotFunctions, build_functions
+from armgen.derive.codegen.layout import Layout
+from armgen.derive.mechanics.robot import Robot
+from armgen.derive.study import SinusoidSum, Study
+
+FORMULATIONS = ("newton", "exact")
+
+
+@lru_cache(maxsize=32)
+def robot_functions(robot: Robot) -> RobotFunctions:
+    """The robot's CasADi functions, derived once per robot per process."""
+    return build_functions(robot)
+
+
+def sinusoid_expressions(ss: SinusoidSum, t):
+    """Value and first two time derivatives of a sinusoid sum at symbolic time ``t`` (MX or SX)."""
+    vals, d1, d2 = [], [], []
+    sym = type(t)
+    for j, terms in enumerate(ss.joints):
+        v, a, b = sym(ss.offsets[j]), sym(0), sym(0)
+        for s in terms:
+            arg = s.omega * t + s.phase
+            f, df = (ca.sin(arg), ca.cos(arg)) if s.kind == "sin" else (ca.cos(arg), -ca.sin(arg))
+            v, a, b = v + s.amplitude * f, a + s.amplitude * s.omega * df, b - s.amplitude * s.omega**2 * f
+        vals.append(v), d1.append(a), d2.append(b)
+    return ca.vertcat(*vals), ca.vertcat(*d1), ca.vertcat(*d2)
+
+
+def plant_acceleration(robot: Robot) -> ca.Function:
+    """``<robot>_fdyn_sx(q, dq, tau, p)`` → ddq = D⁻¹(τ − C dq − G − F(dq)) as one SX Function (friction
+    included, no disturbance; ``p``: the robot's parameter vector, :mod:`armgen.derive.mechanics.lagrange`).
+
+    ``robot_functions(robot)["fdyn_p"]`` is an MX linear solve (CasADi's QR linsol) that does not expand
+    to SX; this writes the same solve on the SX mass, Coriolis, gravity and friction functions (symbolic
+    QR of the small D), for code that needs the plant as scalar operations (the export's example plant, the
+    sampled loop's Radau steps); tests check it against ``fdyn``."""
+    rf = robot_functions(robot)
+    n = robot.n
+    q, dq, tau = ca.SX.sym("q", n), ca.SX.sym("dq", n), ca.SX.sym("tau", n)
+    p = ca.SX.sym("p", len(rf.params.names))
+    h = ca.mtimes(rf["coriolis_p"](q, dq, p), dq) + rf["gravity_p"](q, p) + rf["friction_p"](dq, p)
+    ddq = ca.solve(rf["mass_p"](q, p), tau - h)
+    return ca.Function(f"{robot.name}_fdyn_sx", [q, dq, tau, p], [ca.densify(ddq)], ["q", "dq", "tau", "p"],
+                       ["ddq"])
+
+
+def plant_robot(study: Study, scheme: str) -> Robot:
+    """The plant of a scheme: the nominal model without friction for ``nominal``, else the actual robot."""
+    return study.model.without_friction() if scheme == "nominal" else study.plant
+
+
+def _newton_matrix(study: Study, o: _Ode) -> ca.MX:
+    """∂(dx/dt)/∂x with ρ and ‖s‖ held constant, assembled by blocks (equal to AD of the ``stop_diff``
+    form, tested), so that no 625-rule operation is differentiated by AD:
+
+        [[ −λ I,  L∘(∂ξ/∂z)‖s‖ ],      Θ̂ rows (the ∂ξ/∂z columns only for inputs read from (q, dq))
+         [  0,    ∂(dq, ddq)/∂(q, dq) at fixed ρ ]]
+    """
+    model, controller, sy, clay, plant, pp, p, layout, t, d, ex = (
+        o.model, o.controller, o.sy, o.clay, o.plant, o.pp, o.p, o.layout, o.t, o.d, o.ex)
+    n, M = study.n, sy.theta.numel()
+    q, dq = sy.q, sy.dq
+    z = ca.vertcat(q, dq)
+    if M == 0:  # SX-expanded: the 2n x 2n block of small dynamics, compact C
+        small = ca.Function("zjac", [t, q, dq, p], [ca.jacobian(ca.vertcat(dq, ex["ddq"]), z)]).expand()
+        return small(t, q, dq, p)
+    rho = ca.MX.sym("rho")
+    at_rho = controller_expressions(study, model, controller, sy, clay, rho=rho)
+    ddq = plant["fdyn_p"](q, dq, at_rho["tau"] - p[layout.slice("disturbance_scale")] * d, pp)
+    small = ca.Function("zjac", [t, q, dq, rho, p], [ca.jacobian(ca.vertcat(dq, ddq), z)]).expand()
+    Jzz = small(t, q, dq, ex["rho"], p)
+    cols = [ca.MX(M, 1) for _ in range(2 * n)]
+    if controller != "ffc":  # ξ reads (q, dq); for ffc it reads the desired trajectory only
+        dxi = basis_derivatives(ex["z"], study.fuzzy.centres, study.fuzzy.sigma)
+        gain = sy.pc[clay.slice("L")] * ex["snorm"]
+        for (kind, j), col in zip(fuzzy_input_index(study), dxi):
+            cols[j if kind == "q" else n + j] = gain * col
+    lam = sy.pc[clay.slice("lambda")]
+    top = ca.horzcat(-lam * ca.MX.eye(M), *cols)
+    return ca.vertcat(top, ca.horzcat(ca.MX(2 * n, M), Jzz))
+
+
+@dataclass
+class ClosedLoop:
+    """A scheme's closed loop: Functions, parameter layout and values, initial state."""
+
+    name: str
+    scheme: str
+    controller: str
+    rhs: ca.Function
+    jac: ca.Function
+    out: ca.Function
+    cvodes_rhs: ca.Function
+    layout: Layout
+    p_value: np.ndarray
+    x0: np.ndarray
+    n: int
+    n_theta: int
+    formulation: str
+
+    @property
+    def p_names(self) -> list[str]:
+        """Name of every entry of ``p``."""
+        return self.layout.names()
+
+    def functions(self) -> list[ca.Function]:
+        """The Functions to generate: rhs, its CVODES Jacobian ``jac_<rhs>``, jac, out."""
+        return [self.rhs, self.cvodes_jacobian(), self.jac, self.out]
+
+    def cvodes_jacobian(self) -> ca.Function:
+        """``jac_<rhs>``: the Newton matrix in the signature CVODES asks for (:func:`cvodes_jacobian`)."""
+        return cvodes_jacobian(self.rhs, self.jac)
+
+
+def cvodes_jacobian(rhs: ca.Function, jac: ca.Function) -> ca.Function:
+    """``jac_<rhs>(t, x, p, out_ode)`` → (∂/∂t, ∂/∂x, ∂/∂p), the signature of ``rhs.jacobian()`` that
+    ``casadi.external`` looks up for CVODES and ``custom_jacobian`` takes. Only the x block is filled,
+    with ``jac(t, x, p)``; the t and p blocks are structurally zero — it serves Newton iterations, not
+    sensitivities."""
+    t, x, p = (ca.MX.sym(nm, rhs.sparsity_in(k)) for k, nm in enumerate(("t", "x", "p")))
+    out = ca.MX.sym("out_ode", rhs.sparsity_out(0))
+    nx, npar = x.numel(), p.numel()
+    return ca.Function(f"jac_{rhs.name()}", [t, x, p, out], [ca.MX(nx, 1), jac(t, x, p), ca.MX(nx, npar)],
+                       ["t", "x", "p", "out_ode"], ["jac_ode_t", "jac_ode_x", "jac_ode_p"])
+
+
+@dataclass
+class _Ode:
+    """Symbols and expressions of one scheme's closed-loop ODE."""
+
+    t: ca.MX
+    x: ca.MX
+    p: ca.MX
+    ode: ca.MX
+    layout: Layout
+    clay: Layout
+    sy: ControllerSymbols
+    ex: dict
+    plant: RobotFunctions
+    model: RobotFunctions
+    pp: ca.MX
+    d: ca.MX
+    controller: str
+    M: int
+
+
+def parameter_layout(study: Study, scheme: str) -> tuple[Layout, np.ndarray]:
+    """Layout and study values of a scheme's parameter vector ``p`` = [plant link parameters
+    (``plant.<name>``), controller parameters (:func:`controller_layout`), ``disturbance_scale``] —
+    the ``p`` of the continuous closed loop and of the sampled loop (:mod:`armgen.runtime.sampled.loop`)."""
+    plant = robot_functions(plant_robot(study, scheme))
+    model = robot_functions(study.model)
+    clay = controller_layout(study, model)
+    layout = Layout()
+    for nm in plant.params.names:
+        layout.add(f"plant.{nm}", 1)
+    layout.extend(clay)
+    layout.add("disturbance_scale", 1)
+    vals = {f"plant.{nm}": v for nm, v in zip(plant.params.names, plant.params.values)}
+    cvals = controller_values(study, model, clay)
+    for b, _ in clay.blocks:
+        vals[b] = cvals[clay.slice(b)]
+    vals["disturbance_scale"] = 0.0 if scheme == "nominal" else 1.0
+    return layout, layout.pack(vals)
+
+
+def _closed_loop_ode(study: Study, scheme: str, stop_diff: bool = False) -> _Ode:
+    n = study.n
+    controller = controller_of(scheme)
+    plant = robot_functions(plant_robot(study, scheme))
+    model = robot_functions(study.model)
+    clay = controller_layout(study, model)
+    layout, _ = parameter_layout(study, scheme)
+
+    M = 0 if controller == "ctc" else study.fuzzy.rules
+    t, p = ca.MX.sym("t"), ca.MX.sym("p", layout.size)
+    theta, q, dq = ca.MX.sym("theta", M), ca.MX.sym("q", n), ca.MX.sym("dq", n)
+    x = ca.vertcat(theta, q, dq)
+    n_plant = len(plant.params.names)
+    pp = p[:n_plant] if n_plant else ca.MX(0, 1)
+    pc = p[n_plant:n_plant + clay.size]
+    q_d, dq_d, ddq_d = sinusoid_expressions(study.trajectory, t)
+    d, _, _ = sinusoid_expressions(study.disturbance, t)
+    sy = ControllerSymbols(q, dq, q_d, dq_d, ddq_d, theta, pc)
+    ex = controller_expressions(study, model, controller, sy, clay, newton=stop_diff)
+    ddq = plant["fdyn_p"](q, dq, ex["tau"] - p[layout.slice("disturbance_scale")] * d, pp)
+    ex.update(ddq=ddq, q_d=q_d, dq_d=dq_d)
+    return _Ode(t, x, p, ca.vertcat(ex["dtheta"], dq, ddq), layout, clay, sy, ex, plant, model, pp, d, controller, M)
+
+
+def stop_diff_rhs(study: Study, scheme: str) -> ca.Function:
+    """The right-hand side with ρ and ‖s‖ under ``casadi.stop_diff``: same values as the closed loop's
+    ``rhs``; CasADi's AD of it is what the ``newton`` Jacobian assembles by blocks (the reference of the tests)."""
+    o = _closed_loop_ode(study, scheme, stop_diff=True)
+    return ca.Function(f"{study.name}_{scheme}_rhs_stop_diff", [o.t, o.x, o.p], [o.ode], ["t", "x", "p"], ["ode"])
+
+
+def build_closed_loop(study: Study, scheme: str, formulation: str = "newton") -> ClosedLoop:
+    """Assemble the closed loop of ``scheme`` (one of the study's schemes) as MX Functions.
+
+    The right-hand side is the same in both formulations; they differ in the Jacobian only."""
+    if formulation not in FORMULATIONS:
+        raise ValueError(f"formulation must be one of {FORMULATIONS}")
+    o = _closed_loop_ode(study, scheme)
+    t, x, p, ex, layout = o.t, o.x, o.p, o.ex, o.layout
+    name = f"{study.name}_{scheme}"
+    rhs = ca.Function(f"{name}_rhs", [t, x, p], [o.ode], ["t", "x", "p"], ["ode"])
+    if formulation == "newton":
+        J = _newton_matrix(study, o)
+        jac = ca.Function(f"{name}_jac", [t, x, p], [J], ["t", "x", "p"], ["jac_ode_x"])
+        # for integration only: CVODES (and any other derivative through it) sees the Newton matrix
+        cvodes_rhs = ca.Function(f"{name}_rhs", [t, x, p], [o.ode], ["t", "x", "p"], ["ode"],
+                                 {"custom_jacobian": cvodes_jacobian(rhs, jac), "jac_penalty": 0})
+    else:
+        jac = ca.Function(f"{name}_jac", [t, x, p], [ca.jacobian(o.ode, x)], ["t", "x", "p"], ["jac_ode_x"])
+        cvodes_rhs = rhs
+    out = ca.Function(f"{name}_out", [t, x, p], [ex["tau"], ex["q_d"], ex["dq_d"], ex["u"]], ["t", "x", "p"],
+                      ["tau", "q_d", "dq_d", "u"])
+
+    _, p_value = parameter_layout(study, scheme)
+    x0 = np.concatenate([study.theta0 if o.M else np.zeros(0), study.q0, study.dq0])
+    return ClosedLoop(name, scheme, o.controller, rhs, jac, out, cvodes_rhs, layout, p_value, x0, study.n, o.M,
+                      formulation)

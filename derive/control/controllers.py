@@ -1,0 +1,149 @@
+"""The controllers as CasADi expressions on the derived dynamics of the controller's model (SPEC §5).
+
+    τ = D̂(q) (ddq_d + Kv de + Kp e + u) + Ĉ(q, dq) dq + Ĝ(q),   e = q_d − q,  x = [e; de]
+    s = Bᵀ P x,   u = u_h + u_f
+    u_h = R⁻¹ s                                   (nonlinear H∞ term, P from eq. 21)
+    u_f = ρ tanh(ρ s / ε),  ρ = Θ̂ᵀ ξ(z)           (adaptive fuzzy term)
+    dΘ̂/dt = −λ Θ̂ + L ξ(z) ‖s‖₂                   (adaptation law, eq. 20)
+
+Sign erratum (stated once, here): the closed loop is dx/dt = A x + B(ψ + δ − u). The paper prints
+τh = −R⁻¹BᵀPx and τf = −ρ tanh(·), but its own proof (eqs. 24 and 28) needs +R⁻¹BᵀPx and +ρ tanh(·);
+with the printed signs both terms push the error up. We use the signs of the proof.
+
+Schemes: ``ctc`` (u = 0: nominal and uncompensated), ``fuzzy`` (u = u_f, z = (q, dq)),
+``fbc`` (u = u_h + u_f, z = (q, dq)), ``ffc`` (u = u_h + u_f, z = (q_d, dq_d)).
+The fuzzy inputs z are the study's ``fuzzy.inputs`` (names q<j>, dq<j>), read from the actual
+state (fuzzy, fbc) or from the desired trajectory (ffc).
+
+Controller parameter vector ``pc`` (layout :func:`controller_layout`): the model robot's link
+parameters (``model.<name>``), ``Kp``, ``Kv``, ``Rinv`` (diagonal of R⁻¹), ``P`` (2n x 2n, row-major),
+``epsilon_tanh``, ``lambda``, ``L`` (one gain per rule).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from armgen.derive.mechanics.dynamics import RobotFunctions
+from armgen.derive.control.fuzzy import basis
+from armgen.derive.control.hinf import solve_riccati
+from armgen.derive.codegen.layout import Layout
+from armgen.derive.study import CONTROLLERS, Study  # noqa: F401 - CONTROLLERS: defined with the schemes
+
+
+
+def controller_of(scheme: str) -> str:
+    """The controller a scheme uses: nominal and uncompensated use ``ctc``."""
+    return "ctc" if scheme in ("nominal", "uncompensated") else scheme
+
+
+def controller_layout(study: Study, model: RobotFunctions) -> Layout:
+    """Layout of the controller parameter vector ``pc``."""
+    n, M = study.n, study.fuzzy.rules
+    lay = Layout()
+    for name in model.params.names:
+        lay.add(f"model.{name}", 1)
+    for b, k in (("Kp", n), ("Kv", n), ("Rinv", n), ("P", 4 * n * n), ("epsilon_tanh", 1), ("lambda", 1), ("L", M)):
+        lay.add(b, k, computed=b == "P")  # P: eq. 21, solved numerically
+    return lay
+
+
+def controller_values(study: Study, model: RobotFunctions, layout: Layout) -> np.ndarray:
+    """The study's numeric ``pc`` (P solved from eq. 21)."""
+    P = solve_riccati(study.A, study.B, study.Q, study.R, study.epsilon)
+    vals = {f"model.{nm}": v for nm, v in zip(model.params.names, model.params.values)}
+    vals.update(Kp=study.Kp, Kv=study.Kv, Rinv=1.0 / np.diag(study.R), P=P.ravel(), epsilon_tanh=study.epsilon_tanh,
+                L=study.L, **{"lambda": study.lam})
+    return layout.pack(vals)
+
+
+def fuzzy_input_index(study: Study) -> list[tuple[str, int]]:
+    """For each fuzzy input: ('q' or 'dq', joint index 0-based)."""
+    out = []
+    for name in study.fuzzy.inputs:
+        kind = "dq" if name.startswith("dq") else "q"
+        out.append((kind, int(name[len(kind):]) - 1))
+    return out
+
+
+@dataclass
+class ControllerSymbols:
+    """MX inputs of a controller function."""
+
+    q: ca.MX
+    dq: ca.MX
+    q_d: ca.MX
+    dq_d: ca.MX
+    ddq_d: ca.MX
+    theta: ca.MX
+    pc: ca.MX
+
+
+def controller_expressions(study: Study, model: RobotFunctions, controller: str, sy: ControllerSymbols,
+                           layout: Layout, newton: bool = False, rho: ca.MX | None = None) -> dict[str, ca.MX]:
+    """τ, dΘ̂/dt, u, s, ρ (and ξ, ‖s‖, the fuzzy inputs z) of ``controller`` as MX expressions of ``sy``.
+
+    ``newton=True`` wraps ρ and ‖s‖ in ``stop_diff`` (values unchanged): the Jacobian then drops the
+    dense Θ̂ ↔ (q, dq) coupling that fills in the sparse LU (SPEC §7). A given ``rho`` replaces Θ̂ᵀξ
+    (the torque as a function of ρ; dΘ̂/dt is then not formed).
+    """
+    if controller not in CONTROLLERS:
+        raise ValueError(f"unknown controller {controller!r}")
+    n = study.n
+    pc = sy.pc
+    pm = ca.vertcat(*[pc[layout.slice(f"model.{nm}")] for nm in model.params.names]) if model.params.names \
+        else ca.MX(0, 1)
+    Kp, Kv = pc[layout.slice("Kp")], pc[layout.slice("Kv")]
+    e, de = sy.q_d - sy.q, sy.dq_d - sy.dq
+    D = model["mass_p"](sy.q, pm)
+    H = ca.mtimes(model["coriolis_p"](sy.q, sy.dq, pm), sy.dq) + model["gravity_p"](sy.q, pm)
+    out = {"e": e, "de": de}
+    if controller == "ctc":
+        u = ca.MX.zeros(n, 1)
+        dtheta = ca.MX(0, 1)
+        s = ca.MX.zeros(n, 1)
+        rho = ca.MX(0)
+    else:
+        x = ca.vertcat(e, de)
+        P = ca.reshape(pc[layout.slice("P")], 2 * n, 2 * n).T  # stored row-major
+        s = ca.mtimes(P[n:, :], x)  # Bᵀ P x, B = [0; I]
+        eps_t, lam = pc[layout.slice("epsilon_tanh")], pc[layout.slice("lambda")]
+        dtheta = None
+        if rho is None:
+            src = {"q": sy.q_d, "dq": sy.dq_d} if controller == "ffc" else {"q": sy.q, "dq": sy.dq}
+            z = ca.vertcat(*[src[k][j] for k, j in fuzzy_input_index(study)])
+            xi = basis(z, study.fuzzy.centres, study.fuzzy.sigma)
+            rho = ca.dot(sy.theta, xi)
+            snorm = ca.norm_2(s)
+            if newton:
+                rho, snorm = ca.stop_diff(rho, 1), ca.stop_diff(snorm, 1)
+            dtheta = -lam * sy.theta + pc[layout.slice("L")] * xi * snorm
+            out.update(z=z, xi=xi, snorm=snorm)
+        u = rho * ca.tanh(rho * s / eps_t)
+        if controller in ("fbc", "ffc"):
+            u = u + pc[layout.slice("Rinv")] * s
+    tau = ca.mtimes(D, sy.ddq_d + Kv * de + Kp * e + u) + H
+    out.update(tau=tau, dtheta=dtheta, u=u, s=s, rho=rho)
+    return out
+
+
+def controller_symbols(study: Study, layout: Layout, controller: str) -> ControllerSymbols:
+    """Fresh MX symbols for a controller's inputs (Θ̂ is empty for ``ctc``)."""
+    n = study.n
+    M = 0 if controller == "ctc" else study.fuzzy.rules
+    return ControllerSymbols(*(ca.MX.sym(nm, n) for nm in ("q", "dq", "q_d", "dq_d", "ddq_d")),
+                             ca.MX.sym("theta", M), ca.MX.sym("pc", layout.size))
+
+
+def controller_function(study: Study, model: RobotFunctions, controller: str, name: str | None = None) -> ca.Function:
+    """``<study>_<controller>_ctrl(q, dq, q_d, dq_d, ddq_d, theta, pc) → (tau, dtheta)``: the torque
+    (N m) and the adaptation law dΘ̂/dt at one instant."""
+    lay = controller_layout(study, model)
+    sy = controller_symbols(study, lay, controller)
+    ex = controller_expressions(study, model, controller, sy, lay)
+    return ca.Function(name or f"{study.name}_{controller}_ctrl",
+                       [sy.q, sy.dq, sy.q_d, sy.dq_d, sy.ddq_d, sy.theta, sy.pc], [ex["tau"], ex["dtheta"]],
+                       ["q", "dq", "q_d", "dq_d", "ddq_d", "theta", "pc"], ["tau", "dtheta"])

@@ -1,0 +1,71 @@
+"""Checking what a user gives armgen (``armgen.check`` and ``armgen check``): a robot or study file, or a folder
+written by ``armgen generate`` or ``armgen export`` (checked file by file against its manifest)."""
+
+from __future__ import annotations
+
+import os
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from armgen.derive.errors import InputError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from armgen.runtime.api.robot_model import Robot
+    from armgen.runtime.api.study_model import Study
+
+
+@dataclass
+class CheckedFolder:
+    """A generated or exported folder whose every listed file matches its ``manifest.json``."""
+
+    path: Path
+    manifest: dict = field(repr=False)
+
+    def describe(self) -> str:
+        """One line: how many files match, what generated them."""
+        from armgen.derive.codegen.folder import MANIFEST
+        m = self.manifest
+        return (f"{self.path}: {len(m['files'])} files match {MANIFEST} ({m.get('generator', 'armgen')}, "
+                f"{m.get('name', '?')}); other files in the folder are not armgen's and were not checked")
+
+
+def _is_study(path: Path) -> bool:
+    from armgen.derive.mechanics.robot import is_urdf_path
+    if is_urdf_path(path):
+        return False
+    try:
+        return path.is_file() and "plant" in tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, OSError, UnicodeDecodeError, ValueError, RecursionError):
+        return False  # the robot loader then reports the problem
+
+
+def check(name_or_path: str | Path, *, strict: bool = False) -> "Robot | Study | CheckedFolder":
+    """Validate a robot file (TOML or URDF), a study file or a shipped one's name, or verify a generated folder.
+
+    Returns the loaded :class:`armgen.Robot` or :class:`armgen.Study`, or a :class:`CheckedFolder`; each has
+    ``describe()``. Raises :class:`InputError` naming the file, the place and the field (for a folder: the first
+    file that does not match its manifest). ``strict`` makes doubts about physical plausibility errors.
+    """
+    if not isinstance(name_or_path, (str, Path)):
+        raise InputError(f"must be a file, folder or shipped name (got {name_or_path!r})", field="name_or_path")
+    path = Path(name_or_path)
+    if os.path.isdir(path):  # False, not an OSError, for a name too long
+        from armgen.derive.codegen.folder import verify_generated
+        return CheckedFolder(path, verify_generated(path))
+    if _is_study(path) or _is_shipped_study(name_or_path):
+        from armgen.runtime.api.study_model import load_study
+        return load_study(path, strict=strict)
+    from armgen.runtime.api.robot_model import load_robot
+    return load_robot(name_or_path, strict=strict)
+
+
+def _is_shipped_study(name) -> bool:
+    """A name (not a file) of a shipped study that is not also a shipped robot's."""
+    from armgen.derive.mechanics.robot import is_file, shipped_robot_path
+    from armgen.derive.study import shipped_study_path
+    text = str(name)
+    if "/" in text or text.endswith(".toml") or is_file(Path(text)):
+        return False
+    return is_file(shipped_study_path(text)) and not is_file(shipped_robot_path(text))

@@ -1,0 +1,108 @@
+"""One scheme's run of a study as NumPy arrays: the object ``armgen.Study.simulate`` returns.
+
+Units: t in s, q and e = q_d − q in rad, dq in rad/s, τ in N m, u (the compensation, acceleration units) in
+rad/s², ‖Θ̂‖ dimensionless. Arrays are (samples, joints) on the output grid t_k = k·dt of the study.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:  # pragma: no cover
+    import matplotlib.figure
+    import pandas
+
+    from armgen.runtime.metrics import Metrics
+    from armgen.runtime.study_run import SchemeResult
+
+
+class Simulation:
+    """The samples, metrics and CVODES statistics of one closed-loop run.
+
+    Attributes:
+        scheme: nominal, uncompensated, fuzzy, fbc or ffc.
+        t, q, dq, q_d, dq_d, e, tau, u, theta_norm: the samples (see the module docstring for units).
+        q_meas, dq_meas: what a sampled controller read through the study's measurement model (rad, rad/s;
+            None without one); e is q_d − q of the plant all the same.
+        metrics: E_p, E_v (over the evaluation window), peak |τ| (whole run), RMS and total variation of τ (window);
+            None when the run failed.
+        ep_per_period: E_p per full period of the trajectory, array (periods, joints), so convergence is visible.
+        window: the evaluation window (t0, t1) in s.
+        complete: False when the integration failed; then ``error`` says why and ``t_fail`` when (s).
+        stats: CVODES counters (steps, rhs_evals, newton_matrix_setups, error_test_failures, newton_failures).
+        wall_time: wall-clock time of the integration, s.
+        files: the CSV and figure written when the run was given an output folder.
+    """
+
+    def __init__(self, result: "SchemeResult", window: tuple[float, float], period: float):
+        tr = result.trajectory
+        self._result = result
+        self.scheme = result.scheme
+        self.t, self.q, self.dq, self.q_d, self.dq_d = tr.t, tr.q, tr.dq, tr.q_d, tr.dq_d
+        self.e = tr.q_d - tr.q
+        self.tau, self.u, self.theta_norm = tr.tau, tr.u, tr.theta_norm
+        self.q_meas, self.dq_meas = tr.q_meas, tr.dq_meas
+        self.metrics: Metrics | None = result.metrics
+        self.ep_per_period = result.ep_periods
+        self.window = tuple(window)
+        self.period = period
+        self.complete = result.error is None
+        self.error, self.t_fail = result.error, result.t_fail
+        self.stats, self.wall_time = dict(tr.stats), tr.wall_time
+        self.files: list[Path] = []  # the CSV and PNG written (``out`` of simulate/table1), partial names if failed
+
+    def __repr__(self) -> str:
+        state = "complete" if self.complete else f"FAILED at t = {self.t_fail:.3f} s"
+        return f"<armgen.Simulation {self.scheme}: {len(self.t)} samples to t = {self.t[-1]:.2f} s, {state}>"
+
+    def summary(self) -> str:
+        """The run's line of Table 1, its torque metrics and E_p per period (what ``armgen simulate`` prints)."""
+        from armgen.runtime.study_run import format_ep_periods, format_table1
+        return f"{format_table1({self.scheme: self._result})}\n" \
+               f"{format_ep_periods({self.scheme: self._result}, self.period)}"
+
+    def csv_text(self) -> str:
+        """The trajectory as CSV (the columns of :meth:`to_pandas`, 10 significant digits)."""
+        from armgen.runtime.results import trajectory_csv
+        return trajectory_csv(self._result.trajectory)
+
+    def to_csv(self, path: str | Path) -> Path:
+        """Write the trajectory as CSV (atomically) and return the path."""
+        from armgen.runtime.results import write_trajectory_csv
+        return write_trajectory_csv(self._result.trajectory, Path(path))
+
+    def to_pandas(self) -> "pandas.DataFrame":
+        """The samples as a DataFrame with the CSV's columns: t, then per joint j q_d<j>, q<j>, dq_d<j>, dq<j>,
+        e<j>, tau<j>, u<j>, then theta_norm (and q_meas<j>, dq_meas<j> with a measurement model). Needs pandas
+        (``pip install pandas``)."""
+        try:
+            import pandas as pd
+        except ImportError:
+            from armgen.derive.errors import ArmgenError
+            raise ArmgenError("to_pandas() needs pandas: pip install pandas") from None
+        cols = {"t": self.t}
+        for j in range(self.q.shape[1]):
+            k = j + 1
+            cols.update({f"q_d{k}": self.q_d[:, j], f"q{k}": self.q[:, j], f"dq_d{k}": self.dq_d[:, j],
+                         f"dq{k}": self.dq[:, j], f"e{k}": self.e[:, j], f"tau{k}": self.tau[:, j],
+                         f"u{k}": self.u[:, j]})
+        cols["theta_norm"] = self.theta_norm
+        if self.q_meas is not None:
+            for j in range(self.q.shape[1]):
+                cols.update({f"q_meas{j + 1}": self.q_meas[:, j], f"dq_meas{j + 1}": self.dq_meas[:, j]})
+        return pd.DataFrame(cols)
+
+    def plot(self, path: str | Path | None = None, *, title: str | None = None) -> "matplotlib.figure.Figure":
+        """The figure of ``armgen simulate`` (per joint: q_d and q, e, τ against t) as a matplotlib Figure;
+        written as a PNG to ``path`` too when given. Long runs are drawn decimated (every sample's extremes kept,
+        :func:`armgen.runtime.figures.decimate`); the data are not changed."""
+        from armgen.runtime.figures import save_png, trajectory_figure
+        if title is None and not self.complete:
+            title = f"{self.scheme}: FAILED at t = {self.t_fail:.3f} s"
+        fig = trajectory_figure(self._result.trajectory, title)
+        if path is not None:
+            save_png(fig, Path(path))
+        return fig

@@ -1,0 +1,262 @@
+"""A study as an object to simulate and vary: what ``armgen.load_study`` returns.
+
+A study names the plant (the actual robot) and the controller's model, the desired trajectory, the disturbance,
+gains, design constants, fuzzy rule base, initial state, horizon and tolerances (schema: ``studies/paper.toml``,
+:mod:`armgen.derive.study`). Units: s, rad, rad/s, N m.
+"""
+
+from __future__ import annotations
+
+import copy
+import re
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Mapping
+
+import numpy as np
+
+from armgen.derive.errors import InputError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from armgen.derive.study import Study as StudySpec
+
+    from armgen.runtime.api.robot_model import Robot
+    from armgen.runtime.api.simulation import Simulation
+
+_ROBOT_PARAM = re.compile(r"(plant|model)\.(link\d+\..+)")
+
+
+def _plain(value: Any) -> Any:
+    """TOML-like plain data from NumPy scalars and arrays (the study validator takes int, float, str, list)."""
+    if isinstance(value, np.ndarray):
+        return [_plain(v) for v in value.tolist()]
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.floating):
+        return float(value)
+    if isinstance(value, np.bool_):
+        return bool(value)
+    return value
+
+
+class Study:
+    """A validated study (``armgen.load_study``): simulate its schemes, or make a changed copy with :meth:`replace`.
+
+    Attributes:
+        name, schemes, n (joints), horizon (s), dt (output step, s), period (of the trajectory, s),
+        window ((t0, t1), s): as the study file gives them (defaults filled in).
+        spec: the validated study (:class:`armgen.derive.study.Study`): matrices, trajectory, fuzzy rule base.
+    """
+
+    def __init__(self, spec: "StudySpec", data: dict, base: Path | None, strict: bool,
+                 robots: Mapping[str, Any] | None = None, changes: Mapping[str, Any] | None = None):
+        self.spec = spec
+        self._data, self._base, self._strict = data, base, strict
+        self._robots = dict(robots or {})
+        self.changes: dict[str, Any] = dict(changes or {})  # what replace() changed, relative to the file
+
+    # ------------------------------------------------------------------------------------------ describing
+    name = property(lambda self: self.spec.name, doc="The study's name.")
+    schemes = property(lambda self: tuple(self.spec.schemes), doc="The study's schemes, in order.")
+    n = property(lambda self: self.spec.n, doc="Number of joints.")
+    horizon = property(lambda self: self.spec.horizon, doc="Simulated time, s.")
+    dt = property(lambda self: self.spec.dt, doc="Output step, s.")
+    period = property(lambda self: self.spec.period, doc="Period of the desired trajectory, s.")
+    window = property(lambda self: tuple(self.spec.window), doc="Evaluation window (t0, t1) of E_p and E_v, s.")
+    source = property(lambda self: self.spec.source, doc="The study file (or a note of what replaced it).")
+
+    @property
+    def plant(self) -> "Robot":
+        """The actual robot (with friction) as an :class:`armgen.Robot`."""
+        from armgen.runtime.api.robot_model import Robot
+        return Robot(self.spec.plant)
+
+    @property
+    def model(self) -> "Robot":
+        """The controller's model robot as an :class:`armgen.Robot`."""
+        from armgen.runtime.api.robot_model import Robot
+        return Robot(self.spec.model)
+
+    def describe(self) -> str:
+        """A readable summary (what ``armgen check STUDY`` prints)."""
+        from armgen.derive.study import describe_study
+        return describe_study(self.spec)
+
+    def __repr__(self) -> str:
+        return (f"<armgen.Study {self.name}: plant {self.spec.plant.name}, model {self.spec.model.name}, "
+                f"{self.n} joints, schemes {', '.join(self.schemes)}>")
+
+    # ------------------------------------------------------------------------------------------ what-ifs
+    def replace(self, changes: Mapping[str, Any]) -> "Study":
+        """A copy of the study with ``changes`` applied, validated like a study file; this study is unchanged.
+
+        Keys are the study file's dotted paths with absolute values (``"design.L": 1e6``, ``"gains.Kp": [90, 80]``,
+        ``"simulation.horizon": 40.0``, ``"plant": "three_link_planar"``) or the parameter names of the plant's and
+        the model's ``_p`` functions, which sweeps use too (``"plant.link2.mass": 2.0`` in kg, ``"model.link1.a"``
+        in m). Setting ``simulation.horizon`` drops a ``simulation.periods`` of the file and the other way round.
+
+        Raises :class:`InputError` naming the key for an unknown key or a bad value (the same error a file with
+        that value would give).
+        """
+        if not isinstance(changes, Mapping):
+            raise InputError(f"must be a mapping of dotted keys to values (got {type(changes).__name__})",
+                             field="changes")
+        data = copy.deepcopy(self._data)
+        robots = dict(self._robots)
+        params: dict[str, dict[str, Any]] = {"plant": {}, "model": {}}
+        for key, value in changes.items():
+            if not isinstance(key, str) or not key:
+                raise InputError(f"keys must be non-empty strings (got {key!r})", field="changes")
+            value = _plain(value)
+            m = _ROBOT_PARAM.fullmatch(key)
+            if m:
+                params[m.group(1)][m.group(2)] = value
+                continue
+            if key in ("plant", "model"):
+                robots.pop(key, None)  # a different robot file: earlier parameter changes do not carry over
+            _set_path(data, key, value)
+        spec = _validate(data, self.spec.source, self._strict, self._base, robots)
+        if params["plant"] or params["model"]:
+            from armgen.derive.mechanics.robot_edit import robot_with_values
+            for which, values in params.items():
+                if values:
+                    robots[which] = robot_with_values(getattr(spec, which), values, prefix=f"{which}.")
+            spec = _validate(data, self.spec.source, self._strict, self._base, robots)
+        return Study(spec, data, self._base, self._strict, robots,
+                     {**self.changes, **{str(k): _plain(v) for k, v in changes.items()}})
+
+    # ------------------------------------------------------------------------------------------ running
+    def simulate(self, scheme: str, horizon: float | None = None, *, compiled: bool = True,
+                 progress: bool = False, sample_time: float | None = None, continuous: bool = False,
+                 precision: str | None = None, plant_integrator: str | None = None,
+                 out: str | Path | None = None) -> "Simulation":
+        """Simulate one scheme with CVODES and compute its metrics — continuous, or sampled: the exported
+        discrete law every ``sample_time`` s on the continuous plant (each sampling setting from the argument,
+        else the study's ``[sampling]`` table, else continuous; :mod:`armgen.runtime.sampled.loop`).
+
+        Parameters
+        ----------
+        scheme : str
+            One of the study's schemes: nominal, uncompensated, fuzzy, fbc or ffc.
+        horizon : float, optional
+            Simulated time in s (default: the study's); the evaluation window is then the last period.
+        compiled : bool
+            Integrate the compiled generated C (built once in armgen's cache; needs a C compiler), else CasADi's
+            interpreter (same numbers to the integrator's tolerance, about 3x slower).
+        progress : bool
+            Print a progress line on stderr.
+        sample_time, continuous, precision, plant_integrator
+            The sampling, as the command line's ``--sample-time`` (s), ``--continuous``, ``--precision``
+            ("double" or "float": the exported C's float build) and ``--plant-integrator`` ("radau" or "cvodes").
+            A sampled run's metrics are over every controller sample; its arrays keep the output step dt.
+        out : str or Path, optional
+            Also write ``<scheme>.csv`` and ``<scheme>.png`` into this folder (checked before anything is
+            computed; a failed run writes ``<scheme>.partial.csv``/``.png`` and never replaces a good result).
+            ``Simulation.files`` lists what was written.
+
+        Returns
+        -------
+        Simulation
+            Samples, metrics and CVODES statistics.
+
+        Raises
+        ------
+        InputError
+            Unknown scheme or bad horizon.
+        IntegrationError
+            CVODES failed; ``exc.t_fail`` is the time reached (s) and ``exc.partial`` the :class:`Simulation` so far.
+        """
+        from armgen.derive.errors import IntegrationError
+
+        from armgen.runtime.sampled.sampling import sampling_choice
+        from armgen.runtime.api.simulation import Simulation
+        from armgen.runtime.study_run import horizon_window, result_files, results_folder, run_scheme
+        self._check_scheme(scheme)
+        sampling = sampling_choice(self.spec, sample_time=sample_time, continuous=continuous, precision=precision,
+                                   integrator=plant_integrator)
+        horizon = self.check_horizon(horizon)
+        window = horizon_window(self.spec, horizon)[1]
+        out_dir = None if out is None else results_folder(out, [scheme])
+        res = run_scheme(self.spec, scheme, horizon=horizon, compiled=compiled, progress=progress,
+                         quiet=not progress, sampling=sampling, out_dir=out_dir)
+        sim = Simulation(res, window, self.period)
+        if out_dir is not None:
+            sim.files = list(result_files(scheme, out_dir, res.error is not None))
+        if res.error is not None:
+            what = "CVODES failed in scheme" if sampling.continuous else "scheme"   # a sampled error says what failed
+            raise IntegrationError(f"{what} {scheme}: {res.error}", t_fail=res.t_fail or 0.0, partial=sim)
+        return sim
+
+    def _check_scheme(self, scheme) -> None:
+        from armgen.derive.study import SCHEMES
+        if scheme not in SCHEMES:
+            raise InputError(f"must be one of {', '.join(SCHEMES)} (got {scheme!r})", field="scheme")
+        if scheme not in self.spec.schemes:
+            raise InputError(f"{scheme!r} is not one of the study's schemes ({', '.join(self.schemes)})",
+                             field="scheme")
+
+    def check_horizon(self, horizon: float | None, *, field: str = "horizon",
+                      sample_time: float | None = None) -> float | None:
+        """``horizon`` (s) if it is usable, else an InputError naming ``field``: finite, at least one period,
+        within the memory limit of a continuous run and (given ``sample_time``, s) of a run sampled that often."""
+        from armgen.derive.study import memory_problem
+        if horizon is None:
+            return None
+        if isinstance(horizon, bool) or not isinstance(horizon, (int, float, np.integer, np.floating)):
+            raise InputError(f"must be a number of seconds (got {horizon!r})", field=field)
+        horizon = float(horizon)
+        if not self.period <= horizon < float("inf"):
+            raise InputError(f"must be a finite number of seconds, at least one period of the trajectory "
+                             f"({self.period:g} s; got {horizon:g})", field=field)
+        problem = memory_problem(self.spec, horizon)
+        if not problem and sample_time is not None:
+            from armgen.runtime.sampled.loop import memory_problem as sampled_memory_problem
+            sampling = self.spec.sampling
+            problem = sampled_memory_problem(self.n, horizon, sample_time,
+                                             sensor=sampling is not None and sampling.measurement)
+        if problem:
+            raise InputError(f"{problem}: choose a shorter horizon", field=field)
+        return horizon
+
+
+def _set_path(data: dict, key: str, value: Any) -> None:
+    """Set the dotted ``key`` of the parsed study ``data`` (tables created as needed)."""
+    parts = key.split(".")
+    node = data
+    for i, part in enumerate(parts[:-1]):
+        nxt = node.get(part) if isinstance(node, dict) else None
+        if nxt is None:
+            nxt = node[part] = {}
+        if not isinstance(nxt, dict):
+            raise InputError(f"{'.'.join(parts[:i + 1])!r} is not a table of the study, so {key!r} cannot be set",
+                             field=key)
+        node = nxt
+    leaf = parts[-1]
+    node[leaf] = value
+    if key == "simulation.horizon":
+        node.pop("periods", None)
+    elif key == "simulation.periods":
+        node.pop("horizon", None)
+
+
+def _validate(data, source, strict, base, robots) -> "StudySpec":
+    from armgen.derive.study import study_from_dict
+    return study_from_dict(data, source=source, strict=strict, base=base, robots=robots)
+
+
+def load_study(name_or_path: str | Path = "paper", *, strict: bool = False) -> Study:
+    """Load and validate a study file (a path, or a shipped study's name; default the paper's study).
+
+    Robot files are resolved relative to the study file, then as shipped robots. ``strict`` treats doubts about
+    physical plausibility in its robots as errors. Raises :class:`InputError` naming the file and the field.
+    """
+    from armgen.derive.files import read_toml
+    from armgen.derive.study import resolve_study, study_from_dict
+    if not isinstance(name_or_path, (str, Path)):
+        raise InputError(f"must be a study file path or a shipped study's name (got {name_or_path!r})",
+                         field="name_or_path")
+    path = resolve_study(name_or_path)
+    data = read_toml(path)
+    spec = study_from_dict(data, source=str(path), strict=strict, base=path.parent)
+    return Study(spec, data, path.parent, strict)

@@ -1,0 +1,140 @@
+"""Running a sweep and reporting it (``armgen.sweep`` and ``armgen sweep``): the runs on Dask
+(:mod:`armgen.runtime.sweep.run`), then per point the constraints met and the objective, the tables, the trade-off
+figure and the best point as a study file (:mod:`armgen.runtime.sweep.report`, :mod:`armgen.runtime.study_writer`).
+
+The sweep file's schema is documented in :mod:`armgen.runtime.sweep.file`. An interrupted sweep resumes where it
+stopped: results are appended to ``OUT/parts/`` as each batch finishes.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from armgen.derive.errors import ArmgenError, InputError
+
+#: the embedded LocalCluster starts at most this many worker processes per CPU (each runs one
+#: single-threaded simulation: more than one per core only adds memory and start-up time)
+MAX_WORKERS_PER_CPU = 4
+MAX_TIMEOUT = 3600.0  # s
+#: a Dask scheduler address armgen can reach: tcp:// or tls:// HOST:PORT (or HOST:PORT, meaning tcp)
+_ADDRESS = re.compile(r"^(?:(tcp|tls)://)?(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(\d{1,5})$")
+OUTPUT_FILES = ("results.parquet", "results.csv", "points.csv", "tradeoff.png", "best_study.toml", "sweep.json",
+                "parts")
+_log = logging.getLogger("armgen")
+
+
+def max_workers() -> int:
+    """The largest ``workers`` the embedded LocalCluster accepts: 4 per CPU of this machine."""
+    return MAX_WORKERS_PER_CPU * (os.cpu_count() or 1)
+
+
+def check_options(scheduler: str | None, workers: int | None, timeout: float) -> None:
+    """``workers``, ``scheduler`` and ``timeout`` (s), before anything starts (:class:`InputError` naming them)."""
+    try:
+        finite = not isinstance(timeout, bool) and math.isfinite(float(timeout))
+    except (TypeError, ValueError):
+        finite = False
+    if not (finite and 0 < float(timeout) <= MAX_TIMEOUT):
+        raise InputError(f"must be a number of seconds in (0, {MAX_TIMEOUT:g}] (got {timeout})", field="timeout")
+    if workers is not None and scheduler:
+        raise InputError("workers applies to the embedded cluster only; omit it with a scheduler", field="workers")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                or not 1 <= workers <= max_workers()):
+        raise InputError(f"must be an integer from 1 to {max_workers()} ({MAX_WORKERS_PER_CPU} per CPU of this "
+                         f"machine; got {workers})", field="workers")
+    if scheduler is not None:
+        m = _ADDRESS.match(str(scheduler))
+        if not m or not 0 < int(m.group(3)) < 65536:
+            raise InputError(f"must be a Dask scheduler address tcp://HOST:PORT or tls://HOST:PORT (got "
+                             f"{scheduler!r})", field="scheduler")
+
+
+@dataclass
+class SweepReport:
+    """What a sweep computed and concluded.
+
+    Attributes:
+        out: the output folder (results.parquet/.csv, points.csv, tradeoff.png, best_study.toml).
+        total, skipped, computed, lost: runs in the sweep, already done before, computed now, batches lost (a
+            rerun retries them).
+        best: the best point meeting the constraints (its evaluation: point index, objective, metrics), or None.
+        best_study: the study file of the best point, when it could be written.
+        evaluations: every point's evaluation (constraints met or violated, objective).
+    """
+
+    out: Path
+    total: int
+    skipped: int
+    computed: int
+    lost: int
+    best: dict | None
+    best_study: Path | None
+    evaluations: list[dict] = field(repr=False)
+    text: str = field(repr=False, default="")
+
+    def summary(self) -> str:
+        """What ``armgen sweep`` prints: counts, per-scheme summary, the best (or closest) point, files."""
+        return self.text
+
+
+def sweep(sweep: str | Path, out: str | Path = "armgen-sweep", *, scheduler: str | None = None,
+          workers: int | None = None, timeout: float = 10.0, progress: bool = False) -> SweepReport:
+    """Run a sweep file (a path or a shipped sweep's name, e.g. ``"paper_design"``) on Dask and report it.
+
+    Parameters
+    ----------
+    sweep : str or Path
+        The sweep file (schema: :mod:`armgen.runtime.sweep.file`) or a shipped sweep's name.
+    out : str or Path
+        Output folder; an interrupted sweep rerun with the same folder resumes where it stopped.
+    scheduler : str, optional
+        Address of a running Dask scheduler (``tcp://HOST:PORT``); default an embedded LocalCluster.
+    workers : int, optional
+        Worker processes of the embedded LocalCluster (default one per core; at most 4 per core).
+    timeout : float
+        Seconds to wait for the scheduler, then for its first worker (in (0, 3600]).
+    progress : bool
+        A progress bar on stderr.
+
+    Raises :class:`InputError` for bad arguments or a bad sweep file (before anything starts).
+    """
+    from armgen.derive.codegen.outfolder import check_out_folder
+
+    from armgen.runtime.study_writer import write_best_study
+    from armgen.runtime.sweep.run import rows_by_id, run_sweep
+    from armgen.runtime.sweep.file import load_sweep
+    from armgen.runtime.sweep.report import best_point, evaluate, format_point, plot_tradeoff, summary, write_tables
+    if not isinstance(sweep, (str, Path)):
+        raise InputError(f"must be a sweep file or a shipped sweep's name (got {sweep!r})", field="sweep")
+    check_options(scheduler, workers, timeout)
+    out = check_out_folder(out, option="out", names=list(OUTPUT_FILES))
+    sw = load_sweep(sweep)
+    res = run_sweep(sw, out, scheduler=scheduler, workers=workers, progress=progress, timeout=float(timeout))
+    rows = rows_by_id(sw, res.table)
+    evals = evaluate(sw, rows)
+    write_tables(sw, rows, evals, out)
+    plot_tradeoff(sw, rows, evals, out / "tradeoff.png")
+    lines = [f"{res.total} runs: {res.skipped} already done, {res.computed} computed now"
+             + (f", {res.lost} batches lost" if res.lost else ""), summary(sw, rows, evals)]
+    best, path = best_point(evals), None
+    if best is None:
+        lines.append("no point meets the constraints; see points.csv for what each violates")
+        near = [e for e in evals if e["complete"] and e["violations"] and not e["violations"].startswith("not ok")]
+        if near:
+            e = min(near, key=lambda e: (e["violations"].count(";"), e["objective"]))
+            lines += ["closest (fewest violations):", format_point(sw, rows, evals, e["point"]),
+                      f"  violates: {e['violations']}"]
+    else:
+        lines += ["best point meeting the constraints:", format_point(sw, rows, evals, best["point"])]
+        try:
+            path = write_best_study(sw, best, out / "best_study.toml")
+            lines.append(f"wrote {path} (armgen table1 --study {path})")
+        except (InputError, ArmgenError) as exc:
+            _log.warning("could not write the best study: %s", exc)
+    lines.append(f"wrote {out}/results.parquet, results.csv, points.csv, tradeoff.png")
+    return SweepReport(out, res.total, res.skipped, res.computed, res.lost, best, path, evals, "\n".join(lines))
