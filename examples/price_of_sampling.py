@@ -4,11 +4,12 @@
 
 1. runs the sweep ``paper_sampling_price`` (a coarse grid of 18 designs per sample time over 40 s; resumable:
    a rerun with the same ``--out`` computes only what is missing),
-2. takes, per sample time and scheme (fbc, ffc), the design with the smallest worst-joint E_p / E_p(uncompensated)
-   among those whose peak |tau| and total variation of tau stay within 3x the uncompensated loop's at that sample
-   time,
-3. reruns each of them over the paper study's whole horizon (20 periods), beside the uncompensated loop, and the
-   continuous shipped design (``studies/paper.toml``) as the limit,
+2. ranks, per sample time and scheme (fbc, ffc), the designs whose peak |tau| and total variation of tau stay within
+   3x the uncompensated loop's at that sample time over 40 s, by their worst-joint E_p / E_p(uncompensated),
+3. reruns them best first over the paper study's whole horizon (20 periods), beside the uncompensated loop, until
+   one stays within the torque bounds there too (a design that learns for 40 s may chatter later; at most RERUNS
+   per rate and scheme, the rejected ones are kept in the JSON), and the continuous shipped design
+   (``studies/paper.toml``) as the limit,
 4. prints the README's table, writes ``price_of_sampling.json`` into ``--out`` and the figure
    (``--figure``, default ``docs/price_of_sampling.png``).
 
@@ -28,27 +29,32 @@ import armgen
 
 PAPER = {"ffc": (24.6, 105.0), "fbc": (8.3, 11.9)}
 SCHEMES = ("ffc", "fbc")
+TORQUE_RATIO = 3.0   # peak |tau| and TV within this x the uncompensated loop's at the same sample time
+RERUNS = 4           # designs per rate and scheme rerun over the whole horizon, best first, until one stays in bounds
 
 
-def best_per_rate(out: Path) -> dict:
-    """{(H, scheme): (the sweep row of the best design within the torque bounds, its 40 s E_p reductions)} from
-    ``out/results.parquet``."""
+def candidates_per_rate(out: Path) -> dict:
+    """{(H, scheme): [(the sweep row of a design within the torque bounds over 40 s, its 40 s E_p reductions), …]}
+    from ``out/results.parquet``, best first (the smallest worst-joint E_p / E_p(uncompensated))."""
     import pyarrow.parquet as pq
     rows = pq.read_table(out / "results.parquet").to_pylist()
     refs = {r["run_id"]: r for r in rows if r["role"] == "reference" and r["status"] == "ok"}
-    best: dict = {}
+    found: dict = {}
     for r in rows:
         ref = refs.get(r["reference_id"])
         if r["role"] != "run" or r["status"] != "ok" or ref is None:
             continue
         ratio = lambda key: max(r[f"{key}{j}"] / ref[f"{key}{j}"] for j in (1, 2))  # noqa: E731
-        if ratio("peak_tau") > 3.0 or ratio("tv_tau") > 3.0:
+        if ratio("peak_tau") > TORQUE_RATIO or ratio("tv_tau") > TORQUE_RATIO:
             continue
-        objective = ratio("Ep")
-        key = (r["sample_time"], r["scheme"])
-        if key not in best or objective < best[key][0]:
-            best[key] = (objective, r, [ref[f"Ep{j}"] / r[f"Ep{j}"] for j in (1, 2)])
-    return {k: v[1:] for k, v in best.items()}
+        found.setdefault((r["sample_time"], r["scheme"]), []).append(
+            (ratio("Ep"), r["point"], r, [ref[f"Ep{j}"] / r[f"Ep{j}"] for j in (1, 2)]))
+    return {k: [c[2:] for c in sorted(v, key=lambda c: c[:2])] for k, v in found.items()}
+
+
+def within_bounds(m: dict) -> bool:
+    """Whether a full-horizon run's peak |tau| and total variation stay within TORQUE_RATIO x uncompensated's."""
+    return max(m["peak_ratio"]) <= TORQUE_RATIO and max(m["tv_ratio"]) <= TORQUE_RATIO
 
 
 def design_changes(row: dict) -> dict:
@@ -76,26 +82,36 @@ def main() -> None:
     out = Path(args.out)
     report = armgen.sweep("paper_sampling_price", out, workers=args.workers, progress=True)
     print(f"sweep: {report.total} runs ({report.computed} computed now)")
-    best = best_per_rate(out)
+    candidates = candidates_per_rate(out)
+    if not candidates:
+        raise SystemExit(f"no run of the sweep's {report.total} ran within the torque bounds (see "
+                         f"{out / 'results.csv'}, column error): nothing to rerun")
     paper = armgen.load_study("paper")
     result = {"continuous": {}, "rates": []}
     cont_ref = paper.simulate("uncompensated", continuous=True)
     for s in SCHEMES:
         result["continuous"][s] = metrics(paper.simulate(s, continuous=True), cont_ref)
-    for H in sorted({k[0] for k in best}, reverse=True):
+    for H in sorted({k[0] for k in candidates}, reverse=True):
         entry = {"sample_time": H, "rate_khz": 1e-3 / H}
         ref = None
         for s in SCHEMES:
-            if (H, s) not in best:
-                entry[s] = None
-                continue
-            row, reduction_40s = best[(H, s)]
-            study = paper.replace(design_changes(row))
-            ref = ref or study.simulate("uncompensated")
-            sim = study.simulate(s)
-            design = {k: row[k] for k in ("epsilon", "theta_max", "lambda")}
-            entry[s] = {**(metrics(sim, ref) if sim.complete else {"failed": sim.error}), "design": design,
-                        "reduction_40s": reduction_40s}
+            entry[s] = None
+            rejected = []
+            for row, reduction_40s in candidates.get((H, s), [])[:RERUNS]:
+                study = paper.replace(design_changes(row))
+                ref = ref or study.simulate("uncompensated")
+                sim = study.simulate(s)
+                design = {k: row[k] for k in ("epsilon", "theta_max", "lambda")}
+                m = metrics(sim, ref) if sim.complete else None
+                if m is not None and within_bounds(m):
+                    entry[s] = {**m, "design": design, "reduction_40s": reduction_40s,
+                                "rejected_over_the_whole_horizon": rejected}
+                    break
+                rejected.append({"design": design, **({"failed": sim.error} if m is None else
+                                                       {"peak_ratio": m["peak_ratio"], "tv_ratio": m["tv_ratio"],
+                                                        "reduction": m["reduction"]})})
+            if entry[s] is None and rejected:
+                entry[s] = {"rejected_over_the_whole_horizon": rejected}
         result["rates"].append(entry)
         print(json.dumps(entry))
     (out / "price_of_sampling.json").write_text(json.dumps(result, indent=2) + "\n")
@@ -116,11 +132,11 @@ def print_table(result: dict) -> None:
         cells = []
         for s in SCHEMES:
             x = e[s]
-            cells.append("—" if x is None or "failed" in x else f"{fmt(x['reduction'][0])}×, {fmt(x['reduction'][1])}×")
-        des = [("—" if e[s] is None else
+            cells.append("—" if x is None or "reduction" not in x else f"{fmt(x['reduction'][0])}×, {fmt(x['reduction'][1])}×")
+        des = [("—" if e[s] is None or "design" not in e[s] else
                 f"{e[s]['design']['epsilon']:g}, {e[s]['design']['theta_max']:g}, {e[s]['design']['lambda']:g}")
                for s in SCHEMES]
-        tq = "; ".join("—" if e[s] is None or "failed" in e[s] else
+        tq = "; ".join("—" if e[s] is None or "reduction" not in e[s] else
                        f"{max(e[s]['peak_ratio']):.2f}, {max(e[s]['tv_ratio']):.2f}" for s in SCHEMES)
         print(f"| {e['rate_khz']:g} kHz | {e['sample_time'] * 1e3:g} ms | {cells[0]} | {cells[1]} | {des[0]} | "
               f"{des[1]} | {tq} |")
