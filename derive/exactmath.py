@@ -4,9 +4,10 @@ Generated files must be byte-identical on every CPU. IEEE 754 makes + − × ÷ 
 everywhere, but not the transcendental functions: libm, NumPy's SIMD kernels and BLAS/LAPACK choose code paths by
 CPU (FMA, AVX2, AVX-512) and may differ in the last bit. Every constant that armgen computes at generation time
 through a transcendental function (cos and sin of DH angles and roll–pitch–yaw, the exponentials of the exported
-adaptation law and fuzzy memberships, the values of log-spaced sweep axes) goes through this module instead: mpmath evaluates it with 40 guard digits and
-rounds once to the nearest double, so the result is the correctly rounded value on every machine (a true value
-within 1e-40 of a rounding boundary is the only way to get a different bit, and it does not occur in practice).
+adaptation law and fuzzy memberships, the values of log-spaced sweep axes) goes through this module instead: mpmath
+evaluates it with 40 guard digits and rounds once to the nearest double, so the result is the correctly rounded value on
+every machine (a true value within 1e-40 of a rounding boundary is the only way to get a different bit, and it does not
+occur in practice).
 """
 
 from __future__ import annotations

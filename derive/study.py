@@ -20,7 +20,8 @@ import numpy as np
 
 from armgen.derive.errors import InputError
 from armgen.derive.files import read_toml
-from armgen.derive.mechanics.robot import MAX_MAGNITUDE, NAME_RULE, Robot, is_file, load_robot, resolve_robot, valid_name
+from armgen.derive.mechanics.robot import (MAX_MAGNITUDE, NAME_RULE, Robot, is_file, load_robot, resolve_robot,
+                                           valid_name)
 
 SCHEMES = ("nominal", "uncompensated", "fuzzy", "fbc", "ffc")
 CONTROLLERS = ("ctc", "fuzzy", "fbc", "ffc")       # the laws a scheme uses and export writes (derive/control/controllers.py)

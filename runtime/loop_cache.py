@@ -89,8 +89,9 @@ def canonical(obj) -> object:
 
 @functools.lru_cache(maxsize=1)
 def code_fingerprint() -> str:
-    """sha256 of the source of armgen's generation code (every module of ``armgen.derive``, its subpackages included, and the templates):
-    a record written by other code (another checkout, an edited install) is never found. About 1 ms, once."""
+    """sha256 of the source of armgen's generation code (every module of ``armgen.derive``, its subpackages included,
+    and the templates): a record written by other code (another checkout, an edited install) is never found. About 1 ms,
+    once."""
     from importlib import resources
     h = hashlib.sha256()
     def walk(folder, prefix: str):

@@ -1,5 +1,5 @@
-"""The one joint model (derive/mechanics/kinematics.py): DH rows translated into it give the DH frames, URDF's rpy and Rodrigues'
-axis rotation are the rotations they name, written out here with NumPy (an independent reference)."""
+"""The one joint model (derive/mechanics/kinematics.py): DH rows translated into it give the DH frames, URDF's rpy and
+Rodrigues' axis rotation are the rotations they name, written out here with NumPy (an independent reference)."""
 
 import math
 

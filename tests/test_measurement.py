@@ -1,5 +1,5 @@
-"""The sampled loop's measurement model (runtime/sampled/measurement.py, [sampling] fields): seeded noise, the encoder grid,
-the differenced velocity, the computation delay, the model at zero noise and infinite resolution, bad fields."""
+"""The sampled loop's measurement model (runtime/sampled/measurement.py, [sampling] fields): seeded noise, the encoder
+grid, the differenced velocity, the computation delay, the model at zero noise and infinite resolution, bad fields."""
 
 from __future__ import annotations
 

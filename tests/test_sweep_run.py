@@ -97,7 +97,8 @@ def test_local_cluster_two_workers_failures_recorded(tmp_path):
 
 @pytest.fixture
 def dask_cluster(tmp_path):
-    """A ``dask scheduler`` and two ``dask worker`` processes (``python -m distributed.cli.dask_*``) on 127.0.0.1 (random ports), stopped afterwards."""
+    """A ``dask scheduler`` and two ``dask worker`` processes (``python -m distributed.cli.dask_*``) on 127.0.0.1
+    (random ports), stopped afterwards."""
     sched_file = tmp_path / "scheduler.json"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     logs = open(tmp_path / "cluster.log", "w")

@@ -71,7 +71,8 @@ def study_function_set(study, schemes: Sequence[str] | None = None) -> FunctionS
     Everything stays MX (the 625-rule fuzzy basis is a few matrix operations, not SX-expanded).
     """
     from armgen.derive.control.closed_loop import build_closed_loop, robot_functions
-    from armgen.derive.control.controllers import controller_function, controller_layout, controller_of, controller_values
+    from armgen.derive.control.controllers import (controller_function, controller_layout, controller_of,
+                                                   controller_values)
 
     schemes = list(study.schemes if schemes is None else schemes)
     plant, model = robot_functions(study.plant), robot_functions(study.model)

@@ -30,8 +30,8 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from armgen.derive.control.controllers import (ControllerSymbols, controller_expressions, controller_layout, controller_of,
-                          controller_values, fuzzy_input_index)
+from armgen.derive.control.controllers import (ControllerSymbols, controller_expressions, controller_layout,
+                                               controller_of, controller_values, fuzzy_input_index)
 from armgen.derive.control.fuzzy import basis_derivatives
 from armgen.derive.mechanics.dynamics import RobotFunctions, build_functions
 from armgen.derive.codegen.layout import Layout

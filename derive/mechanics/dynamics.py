@@ -11,13 +11,13 @@ with the robot file's parameters substituted, and the same six with the paramete
 last input, named with a ``_p`` suffix (layout: :mod:`armgen.derive.mechanics.lagrange`).
 
 D and C are the Euler–Lagrange matrices (:mod:`armgen.derive.mechanics.lagrange`). ``idyn`` and the C dq + G in ``fdyn``
-come from the recursive Newton–Euler pass (:mod:`armgen.derive.mechanics.rnea`, the same joint model) for URDF robots, where
-it is 3–10× smaller than forming C(q, dq) dq (C dq + G + F: UR5 440 instead of 1,416 instructions, Panda 943
+come from the recursive Newton–Euler pass (:mod:`armgen.derive.mechanics.rnea`, the same joint model) for URDF robots,
+where it is 3–10× smaller than forming C(q, dq) dq (C dq + G + F: UR5 440 instead of 1,416 instructions, Panda 943
 instead of 9,773), and so does their C(q, dq): the same Christoffel matrix as ½ ∂(C dq)/∂dq of the pass
-(:func:`armgen.derive.mechanics.rnea.coriolis_matrix`; Panda 4,273 instead of 9,436 instructions). DH robots keep C dq + G
-and C from the Lagrangian derivation, so that their generated code (``generated/paper``) stays as it is — the pass
-would be smaller there too (paper arm 59 instead of 80, PUMA 560 541 instead of 2,987; PUMA's C 1,668 instead of
-2,688): :func:`uses_rnea` is the one switch.
+(:func:`armgen.derive.mechanics.rnea.coriolis_matrix`; Panda 4,273 instead of 9,436 instructions). DH robots keep C dq +
+G and C from the Lagrangian derivation, so that their generated code (``generated/paper``) stays as it is — the pass
+would be smaller there too (paper arm 59 instead of 80, PUMA 560 541 instead of 2,987; PUMA's C 1,668 instead of 2,688):
+:func:`uses_rnea` is the one switch.
 """
 
 from __future__ import annotations

@@ -144,7 +144,8 @@ def rpy_matrix(roll: float, pitch: float, yaw: float, tol: float = 1e-12) -> Mat
 
 def axis_rotation(u: Sequence[float], c, s) -> Mat:
     """Rotation by the angle whose cosine and sine are ``c``, ``s`` about the unit axis ``u`` (numbers):
-    R = u uᵀ + (I − u uᵀ) c + [u]× s (Rodrigues). Exact for a coordinate axis: Rz is [[c, −s, 0], [s, c, 0], [0, 0, 1]]."""
+    R = u uᵀ + (I − u uᵀ) c + [u]× s (Rodrigues). Exact for a coordinate axis: Rz is
+    [[c, −s, 0], [s, c, 0], [0, 0, 1]]."""
     ux, uy, uz = (float(x) for x in u)
     skew = [[0.0, -uz, uy], [uz, 0.0, -ux], [-uy, ux, 0.0]]
     out = []

@@ -8,8 +8,8 @@ axis, plus the reflected motor inertia times ddq_i. Every quantity is expressed 
 is T_i(q_i) = B_i · M_i(q_i + offset_i) · E_i of its parent's; the axis through the joint frame's origin is u_i there,
 E_iᵀ u_i in the link frame, and the link frame's origin sits at r_i = E_iᵀ E_i's translation from the axis point.
 
-It costs O(n) operations where C(q, dq) dq costs O(n³): :mod:`armgen.derive.mechanics.dynamics` takes it for ``idyn`` and for
-the C dq + G of ``fdyn`` when it is the smaller (tests check that both agree).
+It costs O(n) operations where C(q, dq) dq costs O(n³): :mod:`armgen.derive.mechanics.dynamics` takes it for ``idyn``
+and for the C dq + G of ``fdyn`` when it is the smaller (tests check that both agree).
 
 :func:`coriolis_matrix` gives the Christoffel matrix C(q, dq) itself from the same pass: the velocity terms of the
 pass are c(v) = C(q, v) v = Σ_ij Γ_kij v_i v_j with Christoffel symbols Γ_kij = Γ_kji (symmetric in i, j), so
@@ -48,8 +48,8 @@ def rnea(robot: Robot, q: Sequence, dq: Sequence, ddq: Sequence, fields: Sequenc
          gravity: Sequence[float] | None = None) -> list:
     """Joint forces τ (N m or N, one SX scalar per joint) at (q, dq, ddq), friction excluded.
 
-    ``fields[i]`` maps link i's parameter names (:data:`armgen.derive.mechanics.lagrange.PARAM_FIELDS`) to SX expressions or
-    numbers (0 for structural zeros); ``gravity`` defaults to the robot's (base frame, m/s^2).
+    ``fields[i]`` maps link i's parameter names (:data:`armgen.derive.mechanics.lagrange.PARAM_FIELDS`) to SX
+    expressions or numbers (0 for structural zeros); ``gravity`` defaults to the robot's (base frame, m/s^2).
     """
     n = robot.n
     g = robot.gravity if gravity is None else gravity

@@ -18,8 +18,8 @@ A robot file describes a serial chain by Denavit–Hartenberg parameters::
 Friction is F = viscous·dq + coulomb·tanh(dq/smoothing) (SPEC §4). Link indices in messages count from 1.
 
 A robot may also be a URDF file (``.urdf``), or a robot TOML holding ``urdf = ...`` that wraps one (gravity, base and
-tip, locked joints, friction, motor inertia, overrides, payload): :mod:`armgen.derive.mechanics.urdf`. Both become the same
-:class:`Robot`, convention ``"urdf"``, whose links carry their joint's :class:`JointFrame` instead of a DH row.
+tip, locked joints, friction, motor inertia, overrides, payload): :mod:`armgen.derive.mechanics.urdf`. Both become the
+same :class:`Robot`, convention ``"urdf"``, whose links carry their joint's :class:`JointFrame` instead of a DH row.
 """
 
 from __future__ import annotations
@@ -58,9 +58,9 @@ MAX_MAGNITUDE = 1e12
 
 @dataclass(frozen=True)
 class JointFrame:
-    """Where a URDF joint sits (:mod:`armgen.derive.mechanics.urdf`): the fixed transform from the parent body's frame to the
-    joint frame (``translation`` in m, ``rotation`` 3x3), the unit ``axis`` in the joint frame, and what it came from:
-    the URDF joint's ``name``, the URDF ``links`` lumped into the body it moves (its child first) and the joint's
+    """Where a URDF joint sits (:mod:`armgen.derive.mechanics.urdf`): the fixed transform from the parent body's frame
+    to the joint frame (``translation`` in m, ``rotation`` 3x3), the unit ``axis`` in the joint frame, and what it came
+    from: the URDF joint's ``name``, the URDF ``links`` lumped into the body it moves (its child first) and the joint's
     ``<limit>`` (rad or m, N m or N, rad/s or m/s; None where the file gives none)."""
 
     translation: tuple[float, float, float]

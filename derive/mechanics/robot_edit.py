@@ -4,8 +4,8 @@ The names are those of the parameter vector ``p`` of the ``_p`` functions and of
 (:data:`armgen.derive.mechanics.lagrange.PARAM_FIELDS`): ``link<i>.<field>`` with i counted from 1 and field one of
 ``a, d, mass, com.x, com.y, com.z, inertia.ixx, inertia.iyy, inertia.izz, inertia.ixy, inertia.ixz, inertia.iyz,
 motor_inertia, viscous, coulomb, smoothing``; values are absolute, in the robot file's units (m, kg, kg m^2,
-N m s/rad, N m, rad/s). The changed robot goes through :func:`armgen.derive.mechanics.robot.robot_from_dict`, so a bad value
-gets the same :class:`InputError` (file, link, field) as in a file.
+N m s/rad, N m, rad/s). The changed robot goes through :func:`armgen.derive.mechanics.robot.robot_from_dict`, so a bad
+value gets the same :class:`InputError` (file, link, field) as in a file.
 """
 
 from __future__ import annotations

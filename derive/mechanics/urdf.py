@@ -3,8 +3,8 @@
 A URDF (ROS' Unified Robot Description Format) is a tree of ``<link>`` elements (mass data in ``<inertial>``)
 joined by ``<joint>`` elements (``<origin xyz rpy>``, ``<axis xyz>``, ``<limit>``, ``<dynamics damping friction>``).
 armgen models the serial chain from a ``base`` link to a ``tip`` link in its one joint model
-(:mod:`armgen.derive.mechanics.kinematics`): each movable joint of the chain is a fixed transform (its origin, composed with
-the fixed joints before it) followed by a rotation about (revolute, continuous) or a translation along (prismatic)
+(:mod:`armgen.derive.mechanics.kinematics`): each movable joint of the chain is a fixed transform (its origin, composed
+with the fixed joints before it) followed by a rotation about (revolute, continuous) or a translation along (prismatic)
 its unit axis; the body it moves is its child link with everything rigidly attached to it lumped in.
 
 Handled exactly (numbers in plain float arithmetic, cos/sin correctly rounded, rotation entries within 1e-9 of 0 or ±1
@@ -37,15 +37,11 @@ A robot TOML wraps a URDF to add what URDF lacks or to override it::
     friction = "urdf"                 # <dynamics damping friction> as viscous and Coulomb (smoothing 0.01 rad/s), or
     # [friction] panda_joint1 = { viscous = 0.5, coulomb = 1.0, smoothing = 0.01 }   (per joint; others none)
     motor_inertia = { panda_joint1 = 0.1 }               # reflected motor inertia per joint, kg m^2
-    [links.panda_link7]               # per-link override of the file's <inertial> (link frame; fields omitted: the file's)
-    mass = 0.8
-    com = [0.0, 0.0, 0.06]
-    inertia = [0.01, 0.01, 0.005, 0.0, 0.0, 0.0]         # ixx, iyy, izz, ixy, ixz, iyz about the COM, link axes
-    [payload]                         # a rigid payload (mass kg, com m and inertia kg m^2 in the link's frame)
-    link = "panda_hand"
-    mass = 1.0
-    com = [0.0, 0.0, 0.1]
-    inertia = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]             # optional (a point mass)
+    [links.panda_link7]               # per-link override of the file's <inertial> (link frame; fields omitted: the
+    file's) mass = 0.8 com = [0.0, 0.0, 0.06] inertia = [0.01, 0.01, 0.005, 0.0, 0.0, 0.0]         # ixx, iyy, izz, ixy,
+    ixz, iyz about the COM, link axes [payload]                         # a rigid payload (mass kg, com m and inertia kg
+    m^2 in the link's frame) link = "panda_hand" mass = 1.0 com = [0.0, 0.0, 0.1] inertia = [0.0, 0.0, 0.0, 0.0, 0.0,
+    0.0]             # optional (a point mass)
 
 The ``_p`` parameters of a URDF robot are, per body (joint) i, ``link<i>.mass``, ``link<i>.com.*``,
 ``link<i>.inertia.*`` of the lumped body and ``link<i>.motor_inertia``/``viscous``/``coulomb``/``smoothing``;
@@ -61,9 +57,11 @@ from importlib import metadata
 from pathlib import Path
 
 from armgen.derive.errors import InputError
-from armgen.derive.mechanics.kinematics import IDENTITY, matmul, matvec, numeric_axis_motion, rpy_matrix, snap, transpose
-from armgen.derive.mechanics.robot import (DEFAULT_SMOOTHING, FRICTION_FIELDS, MAX_MAGNITUDE, NAME_RULE, JointFrame, Link, Robot,
-                    _number, _table, _vector, assemble_robot, check_inertia, valid_name)
+from armgen.derive.mechanics.kinematics import (IDENTITY, matmul, matvec, numeric_axis_motion, rpy_matrix, snap,
+                                                transpose)
+from armgen.derive.mechanics.robot import (DEFAULT_SMOOTHING, FRICTION_FIELDS, MAX_MAGNITUDE, NAME_RULE, JointFrame,
+                                           Link, Robot, _number, _table, _vector, assemble_robot, check_inertia,
+                                           valid_name)
 
 MAX_BYTES = 10 * 1024 * 1024     # largest URDF read (the largest in example-robot-data is 211 KB)
 SNAP_TOL = 1e-9                  # rotation entries this close to 0, ±1 are those values

@@ -8,7 +8,8 @@ For a study (default ``generated/<study>/``): both robots' dynamics, each scheme
 ``_jac``, the outputs ``_out`` and the controllers ``<study>_<controller>_ctrl``. Each folder also holds a
 Makefile, a CMakeLists.txt, a Python loader, a README and ``manifest.json`` (:mod:`armgen.derive.codegen.folder`). Only
 these files are written, atomically; the user's other files in the folder stay, and a user's file in the way is
-refused by name unless ``force`` (:mod:`armgen.derive.codegen.outfolder`). The folder is checked before anything is derived.
+refused by name unless ``force`` (:mod:`armgen.derive.codegen.outfolder`). The folder is checked before anything is
+derived.
 """
 
 from __future__ import annotations

@@ -18,10 +18,10 @@ step returned an error, is recomputed sample by sample with CVODES; CVODES then 
 (CVODES fails, a state or torque is not finite, the exported step returns an error) keeps every sample reached
 and names the time (:class:`SampledRun`).
 
-Metrics (:func:`armgen.runtime.study_run.integrate_sampled`): peak, RMS and total variation of τ over every controller sample τ_k (the
-output grid would hide a torque flipping every sample), E_p and E_v from the true plant state at every t_k in
-the window. The CSV and figure keep the study's output step dt (every dt/H-th sample); with the measurement
-model on they also hold what the controller read (``q_meas<j>``, ``dq_meas<j>``); e stays q_d − q of the plant.
+Metrics (:func:`armgen.runtime.study_run.integrate_sampled`): peak, RMS and total variation of τ over every controller
+sample τ_k (the output grid would hide a torque flipping every sample), E_p and E_v from the true plant state at every
+t_k in the window. The CSV and figure keep the study's output step dt (every dt/H-th sample); with the measurement model
+on they also hold what the controller read (``q_meas<j>``, ``dq_meas<j>``); e stays q_d − q of the plant.
 """
 
 from __future__ import annotations
@@ -76,7 +76,8 @@ class SampledRun:
 class SampledLoop:
     """One scheme's sampled loop: the law, the plant steps, the parameter vector ``p`` (the continuous
     closed loop's layout: plant parameters, controller parameters, ``disturbance_scale``), the initial state
-    x0 = [q(0); dq(0); Θ̂(0); the measurement model's memory (:func:`armgen.runtime.sampled.measurement.initial_memory`)]."""
+    x0 = [q(0); dq(0); Θ̂(0); the measurement model's memory
+    (:func:`armgen.runtime.sampled.measurement.initial_memory`)]."""
 
     def __init__(self, study: Study, scheme: str, sample_time: float, *, precision: str = "double",
                  integrator: str = "radau", exported: bool = False, law: Law | None = None, compiled: bool = True,

@@ -28,8 +28,8 @@ from pathlib import Path
 import numpy as np
 
 from armgen.derive.errors import InputError
-from armgen.derive.codegen.export import (DEFAULT_SAMPLE_TIME, UNVERIFIED, ExportResult, export_file_names, render_export,
-                                  write_export)
+from armgen.derive.codegen.export import (DEFAULT_SAMPLE_TIME, UNVERIFIED, ExportResult, export_file_names,
+                                          render_export, write_export)
 from armgen.derive.codegen.outfolder import MANIFEST, check_writable, manifest_intact
 from armgen.derive.study import Study
 
@@ -209,9 +209,9 @@ def export_verified(study: Study, controller: str, out: str | Path, *, precision
                     verify: bool = True, horizon: float | None = None, force: bool = False,
                     progress: bool = False, quiet: bool = True) -> ExportOutcome:
     """Render the export of ``controller``, verify it (unless ``verify`` is false) and write it into ``out``
-    (:func:`armgen.derive.codegen.export.write_export`: only its own files, atomically) with the outcome in README.md and
-    manifest.json — unless ``out`` holds a verified export and this one is not verified and ``force`` is false
-    (then nothing is written and ``refused`` says why). ``out`` is checked before anything is computed."""
+    (:func:`armgen.derive.codegen.export.write_export`: only its own files, atomically) with the outcome in README.md
+    and manifest.json — unless ``out`` holds a verified export and this one is not verified and ``force`` is false (then
+    nothing is written and ``refused`` says why). ``out`` is checked before anything is computed."""
     out = check_writable(out, export_file_names(f"{study.name}_{controller}"), force=force)
     texts, info = render_export(study, controller, precision, sample_time)
     v = verify_export(study, controller, texts, precision, sample_time, horizon=horizon, progress=progress,

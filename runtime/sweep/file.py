@@ -40,11 +40,11 @@ Sweep file schema (TOML; see ``sweeps/paper_design.toml`` for a commented exampl
     normalise = true                    # default true when there is a reference
 
 Axes (``name``). Design constants, absolute values: ``Q`` (Q = value·I), ``Q_e`` and ``Q_de`` (the diagonal
-entries of Q weighting e and de, every joint), ``Q_scale`` (the study's Q × value), ``R`` (value·I), ``epsilon`` (eq. 21 ε; also the tanh's ε unless ``epsilon_tanh`` is an axis
-or the study sets them apart), ``epsilon_tanh``, ``lambda`` (1/s), ``L`` (value·I), ``Kp``, ``Kv``
-(value on every joint), ``smoothing`` (the plant's Coulomb smoothing, rad/s, every link), ``max_steps``
-(CVODES step limit, integer), ``sample_time`` (s: sampled-data runs at each value, grid only; without it a
-sweep runs sampled when its study's ``[sampling]`` sets a sample time, :mod:`armgen.runtime.sampled.loop`),
+entries of Q weighting e and de, every joint), ``Q_scale`` (the study's Q × value), ``R`` (value·I), ``epsilon`` (eq. 21
+ε; also the tanh's ε unless ``epsilon_tanh`` is an axis or the study sets them apart), ``epsilon_tanh``, ``lambda``
+(1/s), ``L`` (value·I), ``Kp``, ``Kv`` (value on every joint), ``smoothing`` (the plant's Coulomb smoothing, rad/s,
+every link), ``max_steps`` (CVODES step limit, integer), ``sample_time`` (s: sampled-data runs at each value, grid only;
+without it a sweep runs sampled when its study's ``[sampling]`` sets a sample time, :mod:`armgen.runtime.sampled.loop`),
 ``theta0`` (Θ̂(0), every rule), ``theta_max`` and ``rate_limit`` (the sampled law's safeguards,
 :data:`armgen.derive.study.SAFEGUARDS`; sampled sweeps only; a value ``inf`` is the safeguard off, the plain law).
 Plant uncertainty, factors on the study's plant: ``plant.mass``, ``plant.length`` (DH ``a``; refused on a URDF
@@ -71,8 +71,8 @@ from armgen.derive.files import read_toml
 from armgen.derive.study import (ADAPTIVE, SAFEGUARDS, SCHEMES, Study, check_sample_time, field_error, load_study,
                                  schemes_field)
 
-from armgen.runtime.sweep.axes import (LENGTH_FIELDS, MAX_POINTS, Axis, _check_table, count_field, number_field, parse_grid_axis,
-                         parse_random_axis, plant_blocks, sample_points)
+from armgen.runtime.sweep.axes import (LENGTH_FIELDS, MAX_POINTS, Axis, _check_table, count_field, number_field,
+                                       parse_grid_axis, parse_random_axis, plant_blocks, sample_points)
 
 TOP = {"study", "schemes", "reference", "horizon", "max_steps", "batch", "grid", "random", "constraints",
        "objective", "description", "name"}

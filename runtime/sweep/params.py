@@ -19,8 +19,8 @@ from armgen.runtime.sweep.axes import plant_blocks
 def design_of(study: Study, values: dict) -> dict:
     """The design constants at a point: Q (2n x 2n), R (n x n), epsilon, epsilon_tanh, lam, L (per rule),
     Kp, Kv (per joint), theta0 (Θ̂(0), per rule), and the sampled law's safeguards theta_max, rate_limit (None: off;
-    an axis value inf is off too); unswept ones are the study's. Q: ``Q`` (value·I), then ``Q_e`` / ``Q_de`` (the diagonal entries weighting e / de, every joint),
-    then ``Q_scale`` (a factor)."""
+    an axis value inf is off too); unswept ones are the study's. Q: ``Q`` (value·I), then ``Q_e`` / ``Q_de`` (the
+    diagonal entries weighting e / de, every joint), then ``Q_scale`` (a factor)."""
     n = study.n
     Q = study.Q.copy()
     if "Q" in values:

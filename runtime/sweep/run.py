@@ -13,8 +13,8 @@ Output folder (``--out``): ``parts/part-*.parquet`` (one per finished batch, wri
 a rerun skips every run id found there), ``sweep.json`` (the resolved sweep, seed included),
 ``results.parquet`` and ``results.csv`` (one row per run: axis values, status, error and t_fail
 (s) of failed runs, E_p (rad²), E_v ((rad/s)²), peak/RMS/total variation of τ (N m) per joint, wall
-time and CPU time (s) of the simulation), ``points.csv`` (per point: feasible, violated constraints, objective), ``tradeoff.png``
-(worst-joint E_p against worst-joint peak |τ|, Pareto front marked) and ``best_study.toml`` (the best
+time and CPU time (s) of the simulation), ``points.csv`` (per point: feasible, violated constraints, objective),
+``tradeoff.png`` (worst-joint E_p against worst-joint peak |τ|, Pareto front marked) and ``best_study.toml`` (the best
 feasible point as a study file for ``armgen table1 --study``).
 """
 
