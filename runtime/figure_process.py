@@ -4,8 +4,9 @@ A fresh process pays about 0.4 s of matplotlib imports and font loading before i
 0.25 s to draw it. Inside the process that integrates, the imports cannot overlap the integration: CasADi takes
 the GIL back while CVODES runs (to notice Ctrl-C), so a Python thread importing matplotlib beside it slowed the
 40 s ffc run from 0.41 to 0.8 s (measured). A child process does not share the GIL: :class:`Painter` starts
-``python -m armgen.runtime.figure_process`` when a run that will draw begins; the child imports matplotlib on the
-other core, then draws each trajectory it receives (pickled over its stdin, as each run ends) into its PNG,
+``python -m armgen.runtime.figure_process`` when a run that will draw begins — the command line starts one before it
+even parses its arguments (:func:`prestart`), so that the imports overlap its own as well; the child imports
+matplotlib on the other core, then draws each trajectory it receives (pickled over its stdin, as each run ends) into its PNG,
 atomically, and answers one line per figure on its stdout. :meth:`Painter.close` waits for it; a figure the child
 could not draw (or every figure, when no child could be started) is drawn in this process, so a figure is never
 lost to the child.
@@ -23,6 +24,8 @@ WAIT = 120.0
 #: whether runs that write figures use a child (the command line turns it on; a library caller draws in-process,
 #: where a notebook may want the figures anyway)
 USE = False
+#: a Painter started ahead of the runs (:func:`prestart`), handed to the first run that draws (:func:`painter`)
+_SPARE: "Painter | None" = None
 
 
 class Painter:
@@ -75,6 +78,29 @@ class Painter:
                 self._child.kill()
                 self._child.wait()
             self._child = None
+
+
+def prestart() -> None:
+    """Start a painter's child now, for the first run that will draw (:func:`painter`); :func:`discard` ends it
+    if none did. The command line calls it first thing for the commands that draw."""
+    global _SPARE
+    if _SPARE is None:
+        _SPARE = Painter()
+
+
+def painter() -> Painter:
+    """The pre-started painter (:func:`prestart`), else a new one."""
+    global _SPARE
+    spare, _SPARE = _SPARE, None
+    return spare if spare is not None else Painter()
+
+
+def discard() -> None:
+    """End a pre-started child that no run took (nothing to draw: bad input, a failure before the runs)."""
+    global _SPARE
+    spare, _SPARE = _SPARE, None
+    if spare is not None:
+        spare._stop()
 
 
 def _serve() -> None:

@@ -165,7 +165,7 @@ def write_scheme_files(res: SchemeResult, out_dir: Path, painter=None) -> tuple[
 def _painter(out_dir):
     """A figure child process for a run that writes figures, when the CLI asked for one (figure_process.USE)."""
     from armgen.runtime import figure_process
-    return figure_process.Painter() if out_dir is not None and figure_process.USE else None
+    return figure_process.painter() if out_dir is not None and figure_process.USE else None
 
 
 def run_scheme(study: Study, scheme: str, *, horizon: float | None = None, compiled: bool = True,

@@ -47,3 +47,36 @@ def test_a_child_stopped_while_drawing_leaves_no_temporary_file(tmp_path):
     painter._stop()  # what a signal to the parent does (SIGTERM, then SIGKILL after 5 s)
     leftovers = [p.name for p in tmp_path.iterdir() if p.name.startswith(".")]
     assert leftovers == []
+
+
+def test_a_prestarted_child_goes_to_the_first_run_and_an_unused_one_is_ended():
+    figure_process.prestart()
+    spare = figure_process._SPARE
+    assert spare is not None and spare._child.poll() is None      # running, importing matplotlib
+    figure_process.prestart()                                     # idempotent: still one child
+    assert figure_process._SPARE is spare
+    assert figure_process.painter() is spare                      # the first run takes it
+    assert figure_process.painter() is not spare                  # later runs start their own
+    figure_process.prestart()
+    child = figure_process._SPARE._child
+    figure_process.discard()                                      # no run took it: ended
+    assert figure_process._SPARE is None and child.wait(timeout=10) is not None
+    spare._stop()
+
+
+def test_the_command_line_ends_its_prestarted_child_when_no_run_draws(monkeypatch, capsys, tmp_path):
+    from armgen.runtime import cli
+    started = []
+    real = figure_process.Painter
+
+    class Recording(real):
+        def __init__(self):
+            super().__init__()
+            started.append(self)
+
+    monkeypatch.setattr(figure_process, "Painter", Recording)
+    assert cli.main(["simulate", "--scheme", "ffc", "--horizon", "1e9", "--out", str(tmp_path)]) == 2   # bad input
+    assert len(started) == 1 and started[0]._child is None         # started before parsing, then ended
+    assert figure_process._SPARE is None
+    assert cli.main(["check", "paper"]) == 0                       # a command that draws nothing starts none
+    assert len(started) == 1

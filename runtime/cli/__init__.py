@@ -19,6 +19,8 @@ import sys
 from armgen.derive.errors import ArmgenError, InputError
 
 # subcommand name -> module (relative to armgen.runtime) holding add_parser() and run()
+#: the commands that write figures (their painter's child is started before the arguments are parsed)
+DRAWING_COMMANDS = ("simulate", "table1")
 COMMANDS = {
     "check": "cmd_check",
     "generate": "cmd_generate",
@@ -136,6 +138,9 @@ def main(argv: list[str] | None = None) -> int:
     _interrupted = False
     from armgen.runtime import figure_process
     use, figure_process.USE = figure_process.USE, True  # the runs' figures drawn by a child process
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] and argv[0] in DRAWING_COMMANDS and not {"-h", "--help"} & set(argv):
+        figure_process.prestart()  # its matplotlib imports overlap this process's imports, loading and integration
     try:
         with interrupts.converting(), _armgen_logs_on_stderr():
             args = build_parser().parse_args(argv)
@@ -158,6 +163,7 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return 1
     finally:
+        figure_process.discard()
         figure_process.USE = use
 
 
