@@ -79,3 +79,18 @@ def test_cli_exit_code_2_on_bad_study(tmp_path, capsys):
     bad.write_text(shipped_study_path("paper").read_text().replace('schemes = ["nominal"', 'schemes = ["bogus"'))
     assert main(["table1", "--study", str(bad), "--interpreted"]) == 2
     assert "'bogus'" in capsys.readouterr().err
+
+
+def test_a_bare_robot_name_never_resolves_to_a_study_beside_it(tmp_path):
+    """A study naming its robots by bare name skips study files of that name next to it (here a study called
+    two_link_paper.toml): the shipped robots are found; a robot file of that name next to it still wins."""
+    text = shipped_study_path("paper").read_text()
+    (tmp_path / "two_link_paper.toml").write_text(text)            # a study with the robot's name
+    (tmp_path / "mine.toml").write_text(text)
+    s = load_study(tmp_path / "mine.toml")
+    assert s.plant.name == "two_link_paper" and s.model.name == "two_link_paper_nominal"
+    robot = (shipped_study_path("paper").parents[1] / "robots" / "two_link_paper.toml").read_text()
+    (tmp_path / "two_link_paper.toml").write_text(robot.replace("coulomb = 80.0", "coulomb = 40.0", 1))
+    assert "coulomb = 40.0" in (tmp_path / "two_link_paper.toml").read_text()
+    beside = load_study(tmp_path / "mine.toml")
+    assert beside.plant.links[0].coulomb == 40.0 != s.plant.links[0].coulomb

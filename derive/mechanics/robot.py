@@ -146,8 +146,9 @@ def shipped_robot_path(name: str) -> Path:
 
 def resolve_robot(ref: str | Path, base: Path | None = None, exclude: Path | None = None) -> Path:
     """Find a robot file (TOML, or URDF by its suffix ``.urdf``): a path (absolute, or relative to ``base``/cwd) or
-    a shipped robot's name. ``exclude`` is never the answer: a study resolving its robots passes itself, so that
-    ``studies/ur5.toml`` naming the robot ``ur5`` finds ``robots/ur5.toml``, not the study."""
+    a shipped robot's name. ``exclude`` is never the answer (a study resolving its robots passes itself), nor is a
+    study file found for a bare name: ``studies/ur5_1khz.toml`` naming the robot ``ur5`` finds ``robots/ur5.toml``,
+    not the study ``studies/ur5.toml`` beside it."""
     p = Path(ref)
     candidates = []
     if base is not None and not p.is_absolute():
@@ -157,11 +158,23 @@ def resolve_robot(ref: str | Path, base: Path | None = None, exclude: Path | Non
     candidates.append(p)
     if p.suffix not in (".toml", ".urdf") and "/" not in str(ref):
         candidates.append(shipped_robot_path(str(ref)))
+    bare = p.suffix not in (".toml", ".urdf")
     for c in candidates:
-        if is_file(c) and not (exclude is not None and _same_file(c, exclude)):
+        if is_file(c) and not (exclude is not None and _same_file(c, exclude)) and not (bare and _is_study(c)):
             return c
     raise InputError(f"robot file not found (looked for {', '.join(str(c) for c in candidates)})",
                      file=str(ref))
+
+
+def _is_study(path: Path) -> bool:
+    """Whether ``path`` is a study file (a TOML table naming a ``plant`` and a ``model``), not a robot; a file
+    that cannot be read or parsed is not (the robot loader then says why)."""
+    import tomllib
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return False
+    return "plant" in data and "model" in data
 
 
 def _same_file(a: Path, b: Path) -> bool:
