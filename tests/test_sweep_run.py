@@ -16,10 +16,10 @@ import pyarrow.parquet as pq
 import pytest
 from sweep_helpers import write_small
 
-from armgen.runtime import sweep as S
+from armgen.runtime.sweep import run as S
 from armgen.runtime.study_writer import write_best_study
-from armgen.runtime.sweep_file import load_sweep
-from armgen.runtime.sweep_report import best_point, evaluate, plot_tradeoff, write_tables
+from armgen.runtime.sweep.file import load_sweep
+from armgen.runtime.sweep.report import best_point, evaluate, plot_tradeoff, write_tables
 
 PERIOD = 2 * math.pi
 
@@ -97,7 +97,8 @@ def test_local_cluster_two_workers_failures_recorded(tmp_path):
 
 @pytest.fixture
 def dask_cluster(tmp_path):
-    """A ``dask scheduler`` and two ``dask worker`` processes (``python -m distributed.cli.dask_*``) on 127.0.0.1 (random ports), stopped afterwards."""
+    """A ``dask scheduler`` and two ``dask worker`` processes (``python -m distributed.cli.dask_*``) on 127.0.0.1
+    (random ports), stopped afterwards."""
     sched_file = tmp_path / "scheduler.json"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     logs = open(tmp_path / "cluster.log", "w")

@@ -19,10 +19,9 @@ import pytest
 
 from armgen.derive.study import load_study
 from armgen.runtime.cli import main
-from armgen.runtime.sampling import sampling_choice
-from armgen.runtime.study_run import run_schemes
-from armgen.runtime.verify_export import export_status
+from armgen.runtime.sampled.verify_export import export_status
 
+from test_table1_1khz import sampled_metrics
 from test_table1_ur5 import EFFORT
 
 
@@ -33,13 +32,7 @@ def study():
 
 @pytest.fixture(scope="module")
 def sampled(study):
-    sampling = sampling_choice(study)
-    assert sampling.sample_time == 1e-3 and sampling.precision == "double" and not sampling.exported
-    res = run_schemes(study, ["uncompensated", "fbc", "ffc"], quiet=True, sampling=sampling)
-    for r in res.values():
-        assert r.error is None and r.sample_time == 1e-3
-        assert len(r.samples.t) == int(round(study.horizon / 1e-3)) + 1   # metrics over every controller sample
-    return {s: r.metrics for s, r in res.items()}
+    return sampled_metrics(study)
 
 
 def test_same_arm_trajectory_and_gains_as_the_continuous_study_and_the_bound_is_on(study):
