@@ -30,8 +30,9 @@ def study():
     return load_study("paper_1khz")
 
 
-@pytest.fixture(scope="module")
-def sampled(study):
+def sampled_metrics(study) -> dict:
+    """Metrics of uncompensated, fbc and ffc run as the study's [sampling] says (1 kHz, double, the CasADi law), over
+    the whole horizon and every controller sample: scheme -> Metrics."""
     sampling = sampling_choice(study)
     assert sampling.sample_time == 1e-3 and sampling.precision == "double" and not sampling.exported
     res = run_schemes(study, ["uncompensated", "fbc", "ffc"], quiet=True, sampling=sampling)
@@ -39,6 +40,11 @@ def sampled(study):
         assert r.error is None and r.sample_time == 1e-3
         assert len(r.samples.t) == int(round(study.horizon / 1e-3)) + 1   # metrics over every controller sample
     return {s: r.metrics for s, r in res.items()}
+
+
+@pytest.fixture(scope="module")
+def sampled(study):
+    return sampled_metrics(study)
 
 
 @pytest.mark.slow
