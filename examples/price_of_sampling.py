@@ -10,7 +10,8 @@
    one stays within the torque bounds there too (a design that learns for 40 s may chatter later; at most RERUNS
    per rate and scheme, the rejected ones are kept in the JSON), and the continuous shipped design
    (``studies/paper.toml``) as the limit,
-4. prints the README's table, writes ``price_of_sampling.json`` into ``--out`` and the figure
+4. runs the shipped 1 kHz design (``studies/paper_1khz.toml``, from the finer sweep ``paper_sampled_design``),
+5. prints the README's table, writes ``price_of_sampling.json`` into ``--out`` and the figure
    (``--figure``, default ``docs/price_of_sampling.png``).
 
 E_p reductions are against the uncompensated loop at the same sample time (continuous for the limit), both
@@ -78,8 +79,15 @@ def main() -> None:
     ap.add_argument("--out", default="sweep-price", help="sweep output folder (default sweep-price)")
     ap.add_argument("--workers", type=int, default=1, help="sweep worker processes (default 1)")
     ap.add_argument("--figure", default=str(Path(__file__).resolve().parents[1] / "docs" / "price_of_sampling.png"))
+    ap.add_argument("--redraw", action="store_true",
+                    help="only print the table and draw the figure from OUT/price_of_sampling.json (no runs)")
     args = ap.parse_args()
     out = Path(args.out)
+    if args.redraw:
+        result = json.loads((out / "price_of_sampling.json").read_text())
+        print_table(result)
+        draw(result, Path(args.figure))
+        return
     report = armgen.sweep("paper_sampling_price", out, workers=args.workers, progress=True)
     print(f"sweep: {report.total} runs ({report.computed} computed now)")
     candidates = candidates_per_rate(out)
@@ -114,6 +122,11 @@ def main() -> None:
                 entry[s] = {"rejected_over_the_whole_horizon": rejected}
         result["rates"].append(entry)
         print(json.dumps(entry))
+    shipped = armgen.load_study("paper_1khz")   # the finer sweep's design for 1 kHz (sweeps/paper_sampled_design.toml)
+    ref = shipped.simulate("uncompensated")
+    result["paper_1khz"] = {s: metrics(shipped.simulate(s), ref) for s in SCHEMES}
+    result["paper_1khz"]["design"] = {"epsilon": shipped.spec.epsilon, "theta_max": shipped.spec.theta_max,
+                                      "lambda": shipped.spec.lam}
     (out / "price_of_sampling.json").write_text(json.dumps(result, indent=2) + "\n")
     print_table(result)
     draw(result, Path(args.figure))
@@ -140,6 +153,12 @@ def print_table(result: dict) -> None:
                        f"{max(e[s]['peak_ratio']):.2f}, {max(e[s]['tv_ratio']):.2f}" for s in SCHEMES)
         print(f"| {e['rate_khz']:g} kHz | {e['sample_time'] * 1e3:g} ms | {cells[0]} | {cells[1]} | {des[0]} | "
               f"{des[1]} | {tq} |")
+    c = result["paper_1khz"]
+    print(f"| 1 kHz, studies/paper_1khz.toml | 1 ms | {fmt(c['ffc']['reduction'][0])}×, {fmt(c['ffc']['reduction'][1])}× | "
+          f"{fmt(c['fbc']['reduction'][0])}×, {fmt(c['fbc']['reduction'][1])}× | "
+          f"{c['design']['epsilon']:g}, {c['design']['theta_max']:g}, {c['design']['lambda']:g} | same | "
+          f"{max(c['ffc']['peak_ratio']):.2f}, {max(c['ffc']['tv_ratio']):.2f}; "
+          f"{max(c['fbc']['peak_ratio']):.2f}, {max(c['fbc']['tv_ratio']):.2f} |")
     c = result["continuous"]
     print(f"| continuous (paper.toml) | — | {fmt(c['ffc']['reduction'][0])}×, {fmt(c['ffc']['reduction'][1])}× | "
           f"{fmt(c['fbc']['reduction'][0])}×, {fmt(c['fbc']['reduction'][1])}× | 80, —, 1 (L = 1e7) | same | "
@@ -151,27 +170,34 @@ def draw(result: dict, path: Path) -> None:
     """E_p reduction against the sample rate, per scheme and joint; the continuous design and the paper's
     reductions as horizontal lines."""
     import matplotlib
+    import matplotlib.ticker
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.6), sharey=True)
     for j, ax in enumerate(axes):
         for s, col in (("ffc", "tab:blue"), ("fbc", "tab:orange")):
             pts = [(e["rate_khz"], e[s]["reduction"][j]) for e in result["rates"] if e[s] and "reduction" in e[s]]
             if pts:
                 x, y = zip(*pts)
                 ax.plot(x, y, "o-", color=col, label=f"{s.upper()} sampled (best within the torque bounds)")
+            ax.plot([1.0], [result["paper_1khz"][s]["reduction"][j]], "*", ms=12, color=col,
+                    label=f"{s.upper()} studies/paper_1khz.toml (the finer 1 kHz sweep)")
             ax.axhline(result["continuous"][s]["reduction"][j], color=col, ls="--", lw=1,
                        label=f"{s.upper()} continuous (paper.toml)")
             ax.axhline(PAPER[s][j], color=col, ls=":", lw=1, label=f"{s.upper()} paper")
         ax.set_xscale("log")
+        rates = [e["rate_khz"] for e in result["rates"]]
+        ax.set_xticks(rates, [f"{r:g}" for r in rates])
+        ax.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
         ax.set_yscale("log")
         ax.set_xlabel("sample rate (kHz)")
         ax.set_title(f"joint {j + 1}")
         ax.grid(True, which="both", alpha=0.3)
     axes[0].set_ylabel("E_p reduction against uncompensated (x)")
-    axes[1].legend(fontsize=7, loc="lower right")
+    handles, labels = axes[1].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=7, frameon=False)
     fig.suptitle("The price of sampling: the paper's law, full horizon (20 periods)")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.1, 1, 1))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=100)
     print(f"wrote {path}")
