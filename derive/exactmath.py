@@ -12,45 +12,59 @@ occur in practice).
 
 from __future__ import annotations
 
-import mpmath
-from mpmath.libmp import round_nearest, to_float
-
 _PRECISION = 186  # bits: 53 + 133 guard bits (40 decimal digits)
 
 
-def to_double(x: mpmath.mpf) -> float:
+
+def _mp():
+    import mpmath   # imported on first use
+    return mpmath
+
+
+def to_double(x) -> float:
     """The double nearest to the mpmath number ``x`` (ties to even; ``float(x)`` would truncate)."""
-    return to_float(mpmath.mpf(x)._mpf_, rnd=round_nearest)
+    from mpmath.libmp import round_nearest, to_float
+    return to_float(_mp().mpf(x)._mpf_, rnd=round_nearest)
 
 
-def _rounded(fn, x: float) -> float:
+def _rounded(name: str, x: float) -> float:
+    # exact without mpmath (so a warm run on an arm whose DH angles are all 0, the paper's, never imports it:
+    # about 50 ms): cos, exp of ±0 are 1; sin, expm1 of ±0 are that zero; log 1 is 0
+    x = float(x)
+    if x == 0.0 and name in ("cos", "exp"):
+        return 1.0
+    if x == 0.0 and name in ("sin", "expm1"):
+        return x
+    if x == 1.0 and name == "log":
+        return 0.0
+    mpmath = _mp()
     with mpmath.workprec(_PRECISION):
-        return to_double(fn(mpmath.mpf(float(x))))
+        return to_double(getattr(mpmath, name)(mpmath.mpf(x)))
 
 
 def cos(x: float) -> float:
     """cos(x) of a double x (rad), correctly rounded to a double."""
-    return _rounded(mpmath.cos, x)
+    return _rounded("cos", x)
 
 
 def sin(x: float) -> float:
     """sin(x) of a double x (rad), correctly rounded to a double."""
-    return _rounded(mpmath.sin, x)
+    return _rounded("sin", x)
 
 
 def exp(x: float) -> float:
     """e^x of a double x, correctly rounded to a double (0.0 on underflow, inf above the double range)."""
-    return _rounded(mpmath.exp, x)
+    return _rounded("exp", x)
 
 
 def expm1(x: float) -> float:
     """e^x − 1 of a double x without cancellation for small |x|, correctly rounded to a double."""
-    return _rounded(mpmath.expm1, x)
+    return _rounded("expm1", x)
 
 
 def log(x: float) -> float:
     """Natural logarithm of a double x > 0, correctly rounded to a double."""
-    return _rounded(mpmath.log, x)
+    return _rounded("log", x)
 
 
 def geometric(low: float, high: float, count: int) -> list[float]:
@@ -59,6 +73,7 @@ def geometric(low: float, high: float, count: int) -> list[float]:
     on every CPU."""
     if count == 1:
         return [float(low)]
+    mpmath = _mp()
     with mpmath.workprec(_PRECISION):
         lo, ratio = mpmath.mpf(float(low)), mpmath.mpf(float(high)) / mpmath.mpf(float(low))
         inner = [to_double(lo * ratio ** (mpmath.mpf(k) / (count - 1))) for k in range(1, count - 1)]

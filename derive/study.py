@@ -499,8 +499,8 @@ def check_timing(study: Study, window=None) -> Study:
     study = replace(study, window=(t0, min(t1, horizon)))
     if any(s in ("fbc", "ffc", "fuzzy") for s in study.schemes):
         from armgen.derive.control.hinf import solve_riccati  # raises InputError naming ε, R and Q
-        try:
-            solve_riccati(study.A, study.B, study.Q, study.R, study.epsilon)
+        try:  # solvable? (double precision suffices to tell; generation solves it correctly rounded)
+            solve_riccati(study.A, study.B, study.Q, study.R, study.epsilon, exact=False)
         except InputError as exc:
             raise InputError(exc.reason, file=f, field="design") from None
     return study

@@ -108,20 +108,28 @@ def code_fingerprint() -> str:
     return h.hexdigest()[:20]
 
 
+@functools.lru_cache(maxsize=1)
+def sympy_release() -> str:
+    """SymPy's ``release.py`` (its ``__version__ = "…"`` line), read without importing SymPy or
+    ``importlib.metadata`` (which costs 20–40 ms of imports on a warm run); "?" for an unusual installation."""
+    import importlib.util
+    try:
+        spec = importlib.util.find_spec("sympy")
+        folder = Path(next(iter(spec.submodule_search_locations)))
+        return (folder / "release.py").read_text(encoding="utf-8").strip()
+    except Exception:  # noqa: BLE001 - the key then only misses the version
+        return "?"
+
+
 def input_key(study: "Study", scheme: str, toolchain: str) -> str:
     """sha256 (20 hex digits) of the closed loop's inputs (module docstring); ``toolchain`` names the compiler
     and flags."""
     import casadi
     from armgen.derive import __version__
 
-    try:
-        import importlib.metadata as md
-        sympy_version = md.version("sympy")  # without importing SymPy
-    except Exception:  # noqa: BLE001 - an unusual installation: the key then only misses the version
-        sympy_version = "?"
     text = json.dumps({"study": canonical(study), "scheme": scheme, "formulation": FORMULATION,
                        "armgen": __version__, "code": code_fingerprint(), "casadi": casadi.__version__,
-                       "sympy": sympy_version,
+                       "sympy": sympy_release(),
                        "toolchain": toolchain}, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode("utf-8")).hexdigest()[:20]
 

@@ -221,4 +221,10 @@ def _trajectory(cl: ClosedLoop, out: ca.Function, X: np.ndarray, t: np.ndarray, 
             c[k] = r
     tau, q_d, dq_d, u = cols
     return Trajectory(cl.scheme, t, X[:, M:M + n], X[:, M + n:], q_d, dq_d, tau, u,
-                      np.linalg.norm(X[:, :M], axis=1) if M else np.zeros(len(t)), wall)
+                      _row_norms(X[:, :M]) if M else np.zeros(len(t)), wall)
+
+
+def _row_norms(A: np.ndarray) -> np.ndarray:
+    """‖row‖₂ of every row of ``A``, without the temporary ``A * A`` that ``np.linalg.norm(A, axis=1)`` makes
+    (20 MB for the 625 Θ̂ of 4,001 samples)."""
+    return np.sqrt(np.einsum("ij,ij->i", A, A))

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import logging
 
-import mpmath
 import numpy as np
 
 from armgen.derive.errors import InputError
@@ -135,6 +134,7 @@ def _newton(A, B, Q, R, eps, P0) -> tuple[np.ndarray, bool]:
         return P0, False
     m2 = P0.shape[0]
     eye = np.eye(m2)
+    import mpmath   # imported when eq. 21 is solved, not when this module is (a warm run never solves it)
     with mpmath.workprec(_MP_BITS):
         mat = lambda M: mpmath.matrix([[mpmath.mpf(float(x)) for x in row] for row in M])  # noqa: E731
         Am, Bm, Qm = mat(A), mat(B), mat(Q)
