@@ -24,6 +24,7 @@ not change them.
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import re
@@ -60,7 +61,10 @@ def versions() -> dict[str, str]:
 
 
 # ---------------------------------------------------------------------------------------------- templates
+@functools.lru_cache(maxsize=1)
 def _template_env():
+    """One Jinja2 environment per process: it keeps every template compiled (about 4 ms each; a warm sampled run
+    renders 15 to find its libraries in the build cache)."""
     import jinja2
 
     root = resources.files("armgen.templates")
