@@ -6,7 +6,8 @@ the GIL back while CVODES runs (to notice Ctrl-C), so a Python thread importing 
 40 s ffc run from 0.41 to 0.8 s (measured). A child process does not share the GIL: :class:`Painter` starts
 ``python -m armgen.runtime.figure_process`` when a run that will draw begins — the command line starts one before it
 even parses its arguments (:func:`prestart`), so that the imports overlap its own as well; the child imports
-matplotlib on the other core, then draws each trajectory it receives (pickled over its stdin, as each run ends) into its PNG,
+matplotlib on the other core, builds the empty axes of each figure announced (:meth:`Painter.prepare`, as a run begins), then draws
+each trajectory it receives (pickled over its stdin, as each run ends) into them and writes its PNG,
 atomically, and answers one line per figure on its stdout. :meth:`Painter.close` waits for it; a figure the child
 could not draw (or every figure, when no child could be started) is drawn in this process, so a figure is never
 lost to the child.
@@ -39,13 +40,21 @@ class Painter:
         except OSError:
             self._child = None
 
+    def prepare(self, n: int, sampled: bool = False) -> None:
+        """Say that a figure of ``n`` joints (``sampled``: a sampled run's) will follow: the child builds its empty
+        axes (:func:`armgen.runtime.figures.trajectory_axes`) while this process integrates."""
+        self._send(("prepare", int(n), bool(sampled)))
+
     def draw(self, tr, path: Path, title: str | None = None, samples=None) -> None:
         """Ask for the figure of ``tr`` (:func:`armgen.runtime.figures.plot_trajectory`) at ``path``."""
         job = (tr, Path(path), title, samples)
         self._jobs.append(job)
+        self._send(("draw", *job))
+
+    def _send(self, message: tuple) -> None:
         if self._child is not None:
             try:
-                pickle.dump(job, self._child.stdin, protocol=pickle.HIGHEST_PROTOCOL)
+                pickle.dump(message, self._child.stdin, protocol=pickle.HIGHEST_PROTOCOL)
                 self._child.stdin.flush()
             except (OSError, pickle.PicklingError):
                 self._stop()
@@ -104,17 +113,27 @@ def discard() -> None:
 
 
 def _serve() -> None:
-    """The child: draw every job read from stdin, one ``ok PATH`` or ``error PATH`` line each."""
-    from armgen.runtime.figures import load_matplotlib, plot_trajectory
+    """The child: build the axes of every figure announced (``prepare``) and draw every job (``draw``) read from
+    stdin, one ``ok PATH`` or ``error PATH`` line each."""
+    from armgen.runtime.figures import load_matplotlib, plot_trajectory, trajectory_axes
     load_matplotlib()  # the imports and the fonts, while the parent integrates
     stdin = sys.stdin.buffer
+    ready: dict[tuple, list] = {}   # (n, sampled) -> empty figures built ahead
     while True:
         try:
-            tr, path, title, samples = pickle.load(stdin)
+            kind, *message = pickle.load(stdin)
         except EOFError:
             return
+        if kind == "prepare":
+            try:
+                ready.setdefault(tuple(message), []).append(trajectory_axes(*message))
+            except Exception:  # noqa: BLE001 - the draw then builds its own
+                pass
+            continue
+        tr, path, title, samples = message
+        pool = ready.get((tr.q.shape[1], samples is not None))
         try:
-            plot_trajectory(tr, path, title, samples=samples)
+            plot_trajectory(tr, path, title, samples=samples, axes=pool.pop(0) if pool else None)
             print(f"ok {path}", flush=True)
         except Exception:  # noqa: BLE001 - the parent draws it instead
             print(f"error {path}", flush=True)

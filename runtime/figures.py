@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from armgen.runtime.results import atomic_path
-from armgen.runtime.simulate import Trajectory
+from armgen.runtime.trajectory import Trajectory
 
 TITLES = {"nominal": "Case 1: computed torque, exact model", "uncompensated": "Case 2: computed torque, uncertain robot",
           "fuzzy": "Case 3: computed torque + adaptive fuzzy", "fbc": "Case 4: FBC (fuzzy on q, dq + H-infinity)",
@@ -68,42 +68,58 @@ def new_figure(width: float, height: float):
     return _agg_figure(width, height)
 
 
-def trajectory_figure(tr: Trajectory, title: str | None = None, samples: Trajectory | None = None):
-    """One column per joint: q_d and q (rad), e = q_d − q (rad), τ (N m) against t (s), decimated for drawing.
-
-    For a sampled run, ``samples`` (every controller sample) gives the torque panel: every τ_k is drawn (decimated
-    to its envelope), so a torque that flips every sample shows; the output grid would hide it."""
+def trajectory_axes(n: int, sampled: bool = False):
+    """The empty figure of a run of ``n`` joints (:func:`trajectory_figure` draws into it): one column per joint,
+    rows q (rad), e = q_d − q (rad), τ (N m) against t (s), labelled; ``sampled``: the torque row shows every
+    controller sample. Built before the run's data exists (the figure child builds it while its parent
+    integrates: most of a figure's cost besides its rendering is its axes' ticks)."""
     from matplotlib.ticker import MaxNLocator
-    n = tr.q.shape[1]
     w = 5.5 * n  # figure width, inches: 0.9 in on the left for tick and axis labels, 0.15 in on the right
     fig = new_figure(w, 8)
     axes = fig.subplots(3, n, sharex=True, squeeze=False)
     for j in range(n):
-        ax = axes[0, j]
-        ax.plot(*decimate(tr.t, tr.q_d[:, j]), "k--", lw=1.2, label="desired $q_d$")
-        ax.plot(*decimate(tr.t, tr.q[:, j]), "C0", lw=1.0, label="actual $q$")
-        ax.set_ylabel(f"joint {j + 1} position (rad)")
-        ax.legend(loc="upper right", fontsize=8)
-        axes[1, j].plot(*decimate(tr.t, tr.q_d[:, j] - tr.q[:, j]), "C3", lw=1.0)
+        axes[0, j].set_ylabel(f"joint {j + 1} position (rad)")
         axes[1, j].set_ylabel(f"error $e_{j + 1}$ (rad)")
-        src = tr if samples is None else samples
-        axes[2, j].plot(*decimate(src.t, src.tau[:, j]), "C2", lw=1.0)
-        axes[2, j].set_ylabel(f"torque $\\tau_{j + 1}$ (N m)" + ("" if samples is None else ", every sample"))
+        axes[2, j].set_ylabel(f"torque $\\tau_{j + 1}$ (N m)" + (", every sample" if sampled else ""))
         axes[2, j].set_xlabel("time (s)")
         for ax in axes[:, j]:
             ax.grid(alpha=0.3)
             # 4-6 ticks per axis: readable, and tick labels are most of the drawing time (0.37 -> 0.25 s)
             ax.yaxis.set_major_locator(MaxNLocator(5))
         axes[2, j].xaxis.set_major_locator(MaxNLocator(6))
-    fig.suptitle(title or TITLES.get(tr.scheme, tr.scheme))
     # fixed margins: tight_layout would draw the 3 x n axes once more only to measure them
     fig.subplots_adjust(left=0.9 / w, right=1 - 0.15 / w, bottom=0.07, top=0.93, wspace=0.28, hspace=0.12)
+    fig.armgen_layout = (n, bool(sampled))
     return fig
 
 
-def plot_trajectory(tr: Trajectory, path: Path, title: str | None = None, samples: Trajectory | None = None) -> Path:
-    """Write :func:`trajectory_figure` as a PNG (atomically) and return the path."""
-    return save_png(trajectory_figure(tr, title, samples), path, tight=False)
+def trajectory_figure(tr: Trajectory, title: str | None = None, samples: Trajectory | None = None, *, axes=None):
+    """One column per joint: q_d and q (rad), e = q_d − q (rad), τ (N m) against t (s), decimated for drawing,
+    into ``axes`` (a figure of :func:`trajectory_axes` for this run's layout) or a new one.
+
+    For a sampled run, ``samples`` (every controller sample) gives the torque panel: every τ_k is drawn (decimated
+    to its envelope), so a torque that flips every sample shows; the output grid would hide it."""
+    n = tr.q.shape[1]
+    fig = trajectory_axes(n, samples is not None) if axes is None else axes
+    if getattr(fig, "armgen_layout", None) != (n, samples is not None):
+        raise ValueError(f"the figure is laid out for {getattr(fig, 'armgen_layout', None)}, not this run")
+    grid = np.array(fig.axes, dtype=object).reshape(3, n)
+    for j in range(n):
+        ax = grid[0, j]
+        ax.plot(*decimate(tr.t, tr.q_d[:, j]), "k--", lw=1.2, label="desired $q_d$")
+        ax.plot(*decimate(tr.t, tr.q[:, j]), "C0", lw=1.0, label="actual $q$")
+        ax.legend(loc="upper right", fontsize=8)
+        grid[1, j].plot(*decimate(tr.t, tr.q_d[:, j] - tr.q[:, j]), "C3", lw=1.0)
+        src = tr if samples is None else samples
+        grid[2, j].plot(*decimate(src.t, src.tau[:, j]), "C2", lw=1.0)
+    fig.suptitle(title or TITLES.get(tr.scheme, tr.scheme))
+    return fig
+
+
+def plot_trajectory(tr: Trajectory, path: Path, title: str | None = None, samples: Trajectory | None = None, *,
+                    axes=None) -> Path:
+    """Write :func:`trajectory_figure` (into ``axes`` when given) as a PNG (atomically) and return the path."""
+    return save_png(trajectory_figure(tr, title, samples, axes=axes), path, tight=False)
 
 
 def save_png(fig, path: Path, tight: bool = False) -> Path:

@@ -12,7 +12,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from armgen.runtime.simulate import Trajectory
+from armgen.runtime.trajectory import Trajectory
 
 
 @dataclass

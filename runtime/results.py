@@ -14,7 +14,7 @@ import numpy as np
 
 from armgen.derive.errors import InputError
 
-from armgen.runtime.simulate import Trajectory
+from armgen.runtime.trajectory import Trajectory
 
 
 @contextlib.contextmanager

@@ -17,7 +17,6 @@ import signal
 import sys
 import threading
 import time
-from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import casadi as ca
@@ -26,31 +25,10 @@ import numpy as np
 from armgen.derive.errors import InputError, IntegrationError
 
 from armgen.runtime.interrupts import TERMINATING
+from armgen.runtime.trajectory import Trajectory  # noqa: F401 - re-exported: where runs' samples are defined
 
 if TYPE_CHECKING:  # pragma: no cover
     from armgen.derive.control.closed_loop import ClosedLoop
-
-
-@dataclass
-class Trajectory:
-    """Samples of a closed-loop run. Arrays are (samples, joints); ``theta_norm`` is ‖Θ̂‖₂; ``q_meas``, ``dq_meas``:
-    what a sampled controller read through the study's measurement model (None without one)."""
-
-    scheme: str
-    t: np.ndarray
-    q: np.ndarray
-    dq: np.ndarray
-    q_d: np.ndarray
-    dq_d: np.ndarray
-    tau: np.ndarray
-    u: np.ndarray
-    theta_norm: np.ndarray
-    wall_time: float = 0.0
-    stats: dict = field(default_factory=dict)
-    complete: bool = True
-    error: str | None = None
-    q_meas: np.ndarray | None = None
-    dq_meas: np.ndarray | None = None
 
 
 MAX_ORDER = 4  # BDF order cap (CVODES default 5)

@@ -152,12 +152,12 @@ def write_scheme_files(res: SchemeResult, out_dir: Path, painter=None) -> tuple[
     With a ``painter`` (:class:`armgen.runtime.figure_process.Painter`) the figure is drawn by its child process
     and is written once the painter is closed."""
     csv, png = result_files(res.scheme, out_dir, res.error is not None)
-    write_trajectory_csv(res.trajectory, csv)
     title = None if res.error is None else f"{res.scheme}: FAILED at t = {res.t_fail:.3f} s"
-    if painter is not None:
+    if painter is not None:  # first: the child draws while this process writes the CSV
         painter.draw(res.trajectory, png, title, samples=res.samples)
-    else:
-        from armgen.runtime.figures import plot_trajectory  # matplotlib: ~0.5 s to import; not for sweep workers, which never plot
+    write_trajectory_csv(res.trajectory, csv)
+    if painter is None:
+        from armgen.runtime.figures import plot_trajectory  # matplotlib: ~0.5 s to import; not for sweep workers
         plot_trajectory(res.trajectory, png, title, samples=res.samples)
     return csv, png
 
@@ -176,6 +176,8 @@ def run_scheme(study: Study, scheme: str, *, horizon: float | None = None, compi
     the horizon when ``horizon`` is given), and write its CSV and figure."""
     painter = _painter(out_dir)  # started now: it imports matplotlib while this process integrates
     try:
+        if painter is not None:   # the child builds the figure's axes meanwhile
+            painter.prepare(study.n, sampling is not None and not sampling.continuous)
         loop = loop_functions(study, scheme, compiled=compiled, quiet=quiet, sampling=sampling)
         res = integrate_scheme(study, scheme, loop, horizon=horizon, progress=progress, p=p)
         if out_dir is not None:
@@ -199,6 +201,8 @@ def run_schemes(study: Study, schemes: list[str], *, horizon: float | None = Non
     ``schemes`` order."""
     painter = _painter(out_dir)  # started now: it imports matplotlib while the loops are built and integrated
     try:
+        for _ in schemes if painter is not None else ():   # the child builds the figures' axes meanwhile
+            painter.prepare(study.n, sampling is not None and not sampling.continuous)
         return _run_schemes(study, schemes, horizon, compiled, out_dir, quiet, jobs, sampling, painter)
     finally:
         if painter is not None:

@@ -7,7 +7,7 @@ import numpy as np
 
 from armgen.runtime import figure_process
 from armgen.runtime.figures import plot_trajectory
-from armgen.runtime.simulate import Trajectory
+from armgen.runtime.trajectory import Trajectory
 
 
 def trajectory(n=2, samples=3000):
@@ -26,6 +26,33 @@ def test_the_childs_figure_is_the_in_process_figure(tmp_path):
     plot_trajectory(tr, tmp_path / "here.png", "a title")
     assert (tmp_path / "child.png").read_bytes() == (tmp_path / "here.png").read_bytes()
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+
+def test_axes_built_ahead_give_the_same_figure(tmp_path):
+    """Announced figures (prepare: the child builds their empty axes during the run) are the in-process figure,
+    byte for byte, for a continuous and a sampled run; an announcement that does not match a run's layout is
+    ignored (the figure is built then)."""
+    tr, samples = trajectory(n=2), trajectory(n=2, samples=6000)
+    painter = figure_process.Painter()
+    painter.prepare(2)
+    painter.prepare(2, sampled=True)
+    painter.prepare(3)                                            # never drawn: unused
+    painter.draw(tr, tmp_path / "child.png")
+    painter.draw(tr, tmp_path / "child_sampled.png", samples=samples)
+    painter.draw(tr, tmp_path / "child_again.png")                # nothing left ahead for it: built now
+    painter.close()
+    plot_trajectory(tr, tmp_path / "here.png")
+    plot_trajectory(tr, tmp_path / "here_sampled.png", samples=samples)
+    here = (tmp_path / "here.png").read_bytes()
+    assert (tmp_path / "child.png").read_bytes() == here == (tmp_path / "child_again.png").read_bytes()
+    assert (tmp_path / "child_sampled.png").read_bytes() == (tmp_path / "here_sampled.png").read_bytes() != here
+
+
+def test_a_figure_refuses_axes_of_another_layout():
+    import pytest
+    from armgen.runtime.figures import trajectory_axes, trajectory_figure
+    with pytest.raises(ValueError):
+        trajectory_figure(trajectory(n=2), axes=trajectory_axes(3))
 
 
 def test_without_a_child_the_figure_is_drawn_in_process(tmp_path, monkeypatch):

@@ -20,7 +20,7 @@ from armgen.derive.errors import InputError
 from armgen.derive.control.hinf import solve_riccati
 from armgen.runtime.cli import main
 from armgen.runtime.metrics import compute_metrics
-from armgen.runtime.simulate import Trajectory
+from armgen.runtime.trajectory import Trajectory
 from robot_texts import BAD_ROBOT
 
 FUNCTION_NAMES = list(KINDS) + [f"{k}_p" for k in KINDS]
