@@ -15,6 +15,7 @@ lost to the child.
 
 from __future__ import annotations
 
+import os
 import pickle
 import subprocess
 import sys
@@ -146,3 +147,5 @@ if __name__ == "__main__":  # pragma: no cover - run as the child of a Painter
             _serve()
     except KeyboardInterrupt:  # Ctrl-C reaches the whole process group: the parent reports it
         pass
+    sys.stdout.flush()
+    os._exit(0)  # every figure is written and closed: skip the interpreter's teardown (0.1-0.2 s the parent waits)
