@@ -36,7 +36,8 @@ class Painter:
     def __init__(self):
         self._jobs: list[tuple] = []
         try:
-            self._child = subprocess.Popen([sys.executable, "-m", __name__], stdin=subprocess.PIPE,
+            # -P: the current folder is not put on sys.path (-m would): a user's matplotlib.py there is never run
+            self._child = subprocess.Popen([sys.executable, "-P", "-m", __name__], stdin=subprocess.PIPE,
                                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
         except OSError:
             self._child = None
@@ -59,6 +60,12 @@ class Painter:
                 self._child.stdin.flush()
             except (OSError, pickle.PicklingError):
                 self._stop()
+
+    def abandon(self) -> None:
+        """End the child now and forget its figures (a run interrupted by Ctrl-C or a signal: exit at once, without
+        drawing here what it did not finish; a figure it was writing leaves no file)."""
+        self._stop()
+        self._jobs = []
 
     def close(self) -> None:
         """Wait for the child's figures; draw here every one it did not confirm."""

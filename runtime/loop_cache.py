@@ -87,13 +87,13 @@ def canonical(obj) -> object:
     raise TypeError(f"cannot identify a {type(obj).__name__} in a study")
 
 
-@functools.lru_cache(maxsize=1)
-def code_fingerprint() -> str:
-    """sha256 of the source of armgen's generation code (every module of ``armgen.derive``, its subpackages included,
-    and the templates): a record written by other code (another checkout, an edited install) is never found. About 1 ms,
-    once."""
+@functools.lru_cache(maxsize=None)
+def source_fingerprint(packages: tuple[tuple[str, str], ...]) -> str:
+    """sha256 (20 hex digits) of the files ending in each suffix under each package (``(("armgen.derive", ".py"),
+    …)``), subpackages included, by their paths inside the package and their bytes (``__pycache__`` skipped)."""
     from importlib import resources
     h = hashlib.sha256()
+
     def walk(folder, prefix: str):
         for res in sorted(folder.iterdir(), key=lambda r: r.name):
             if res.is_dir() and res.name != "__pycache__":
@@ -101,11 +101,25 @@ def code_fingerprint() -> str:
             elif res.is_file():
                 yield f"{prefix}{res.name}", res
 
-    for package, suffix in (("armgen.derive", ".py"), ("armgen.templates", ".j2")):
+    for package, suffix in packages:
+        h.update(package.encode() + b"\0")
         for name, res in walk(resources.files(package), ""):
             if name.endswith(suffix):
                 h.update(name.encode() + b"\0" + res.read_bytes() + b"\0")
     return h.hexdigest()[:20]
+
+
+def code_fingerprint() -> str:
+    """The fingerprint of armgen's generation code (every module of ``armgen.derive``, its subpackages included, and
+    the templates): a record written by other code (another checkout, an edited install) is never found. About 1 ms,
+    once."""
+    return source_fingerprint((("armgen.derive", ".py"), ("armgen.templates", ".j2")))
+
+
+def runtime_fingerprint() -> str:
+    """The fingerprint of everything that computes a sweep's rows: the generation code and ``armgen.runtime`` (the
+    sampled loop, the metrics, the sweep's own code): results of other code are never resumed."""
+    return source_fingerprint((("armgen.derive", ".py"), ("armgen.templates", ".j2"), ("armgen.runtime", ".py")))
 
 
 @functools.lru_cache(maxsize=1)

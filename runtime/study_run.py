@@ -153,13 +153,24 @@ def write_scheme_files(res: SchemeResult, out_dir: Path, painter=None) -> tuple[
     and is written once the painter is closed."""
     csv, png = result_files(res.scheme, out_dir, res.error is not None)
     title = None if res.error is None else f"{res.scheme}: FAILED at t = {res.t_fail:.3f} s"
-    if painter is not None:  # first: the child draws while this process writes the CSV
+    write_trajectory_csv(res.trajectory, csv)  # first: a figure never exists without its data
+    if painter is not None:
         painter.draw(res.trajectory, png, title, samples=res.samples)
-    write_trajectory_csv(res.trajectory, csv)
-    if painter is None:
+    else:
         from armgen.runtime.figures import plot_trajectory  # matplotlib: ~0.5 s to import; not for sweep workers
         plot_trajectory(res.trajectory, png, title, samples=res.samples)
     return csv, png
+
+
+def _finish(painter, exc: BaseException | None) -> None:
+    """Close ``painter`` (its figures written, here if the child could not) — or, when the runs were interrupted
+    (Ctrl-C, a signal), abandon it: exit at once; every CSV written stays, figures not yet drawn are not."""
+    if painter is None:
+        return
+    if isinstance(exc, KeyboardInterrupt):  # Ctrl-C, and SIGTERM/SIGHUP (interrupts.Terminated)
+        painter.abandon()
+    else:
+        painter.close()
 
 
 def _painter(out_dir):
@@ -182,9 +193,10 @@ def run_scheme(study: Study, scheme: str, *, horizon: float | None = None, compi
         res = integrate_scheme(study, scheme, loop, horizon=horizon, progress=progress, p=p)
         if out_dir is not None:
             write_scheme_files(res, out_dir, painter)
-    finally:
-        if painter is not None:
-            painter.close()
+    except BaseException as exc:
+        _finish(painter, exc)
+        raise
+    _finish(painter, None)
     return res
 
 
@@ -203,10 +215,12 @@ def run_schemes(study: Study, schemes: list[str], *, horizon: float | None = Non
     try:
         for _ in schemes if painter is not None else ():   # the child builds the figures' axes meanwhile
             painter.prepare(study.n, sampling is not None and not sampling.continuous)
-        return _run_schemes(study, schemes, horizon, compiled, out_dir, quiet, jobs, sampling, painter)
-    finally:
-        if painter is not None:
-            painter.close()
+        done = _run_schemes(study, schemes, horizon, compiled, out_dir, quiet, jobs, sampling, painter)
+    except BaseException as exc:
+        _finish(painter, exc)
+        raise
+    _finish(painter, None)
+    return done
 
 
 def _run_schemes(study, schemes, horizon, compiled, out_dir, quiet, jobs, sampling, painter):

@@ -89,6 +89,7 @@ def test_a_prestarted_child_goes_to_the_first_run_and_an_unused_one_is_ended():
     figure_process.discard()                                      # no run took it: ended
     assert figure_process._SPARE is None and child.wait(timeout=10) is not None
     spare._stop()
+    figure_process.painter()._stop()                              # the one started for a later run, too
 
 
 def test_the_command_line_ends_its_prestarted_child_when_no_run_draws(monkeypatch, capsys, tmp_path):
@@ -107,3 +108,41 @@ def test_the_command_line_ends_its_prestarted_child_when_no_run_draws(monkeypatc
     assert figure_process._SPARE is None
     assert cli.main(["check", "paper"]) == 0                       # a command that draws nothing starts none
     assert len(started) == 1
+
+
+def test_the_csv_is_written_before_the_figure_is_asked_for(tmp_path):
+    """A figure never exists without its data: the child is sent the run only once its CSV is on disk."""
+    from armgen.runtime.study_run import SchemeResult, write_scheme_files
+    seen = []
+
+    class Spy:
+        def draw(self, tr, path, title, samples=None):
+            seen.append((path.name, (tmp_path / "ffc.csv").exists()))
+
+    res = SchemeResult("ffc", trajectory(), None, [], None, None, None, None)
+    write_scheme_files(res, tmp_path, Spy())
+    assert seen == [("ffc.png", True)]
+
+
+def test_an_interrupt_abandons_the_figures_and_other_failures_still_draw_them(tmp_path):
+    from armgen.runtime.study_run import _finish
+    interrupted = figure_process.Painter()
+    interrupted.draw(trajectory(), tmp_path / "interrupted.png")
+    child = interrupted._child
+    _finish(interrupted, KeyboardInterrupt())       # Ctrl-C: the child ended at once, nothing drawn here
+    assert child.wait(timeout=10) is not None and not (tmp_path / "interrupted.png").exists()
+    failed = figure_process.Painter()
+    failed.draw(trajectory(), tmp_path / "kept.png")
+    _finish(failed, ValueError("a later scheme failed"))   # the runs that ended keep their figures
+    assert (tmp_path / "kept.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_the_child_does_not_run_the_users_modules(tmp_path, monkeypatch):
+    """The child starts with -P: a matplotlib.py in the current folder is not imported (-m alone would put the
+    folder first on sys.path)."""
+    (tmp_path / "matplotlib.py").write_text("open('ran', 'w').write('user code ran')\nraise ImportError\n")
+    monkeypatch.chdir(tmp_path)
+    painter = figure_process.Painter()
+    painter.draw(trajectory(), tmp_path / "f.png")
+    painter.close()
+    assert not (tmp_path / "ran").exists() and (tmp_path / "f.png").read_bytes()[:4] == b"\x89PNG"

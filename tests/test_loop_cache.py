@@ -104,3 +104,31 @@ def test_changed_generation_code_finds_no_old_record(cache, monkeypatch):
     monkeypatch.setattr(loop_cache, "code_fingerprint", lambda: "another checkout")
     assert not isinstance(loop_functions(study, "uncompensated")[0], loop_cache.CachedLoop)
 
+
+
+def test_source_fingerprints_cover_subpackages_and_skip_bytecode(tmp_path, monkeypatch):
+    """The code fingerprints hash every module of a package, its subpackages' too (derive/ and runtime/ are
+    grouped in subpackages), and nothing under __pycache__."""
+    root = tmp_path / "fp_probe"
+    (root / "sub").mkdir(parents=True)
+    (root / "__init__.py").write_text("")
+    (root / "sub" / "__init__.py").write_text("")
+    (root / "sub" / "mod.py").write_text("x = 1\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    packages = (("fp_probe", ".py"),)
+
+    def fingerprint():
+        loop_cache.source_fingerprint.cache_clear()
+        return loop_cache.source_fingerprint(packages)
+
+    first = fingerprint()
+    (root / "sub" / "__pycache__").mkdir()
+    (root / "sub" / "__pycache__" / "mod.cpython-311.pyc").write_bytes(b"bytecode")
+    assert fingerprint() == first
+    (root / "sub" / "mod.py").write_text("x = 2\n")
+    edited = fingerprint()
+    assert edited != first
+    (root / "sub" / "new.py").write_text("")
+    assert fingerprint() != edited
+    loop_cache.source_fingerprint.cache_clear()
+    assert loop_cache.runtime_fingerprint() != loop_cache.code_fingerprint()   # the runtime's sources count too

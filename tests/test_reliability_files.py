@@ -39,7 +39,7 @@ def test_export_keeps_the_users_files_and_folders(tmp_path, capsys):
     assert (out / "my_app.c").read_text() == "int app;\n" and (out / "build" / "main.o").read_bytes() == b"\x7fELF object"
     m = codegen.verify_generated(out)  # the export's own manifest.json lists its files and only those
     assert set(m["files"]) == {"paper_ctc.c", "paper_ctc.h", "main.c", "Makefile", "CMakeLists.txt", "README.md"}
-    assert m["generator"] == "armgen.derive.codegen.export" and m["verification"]["status"] == "unknown"
+    assert m["generator"] == "armgen.derive.export" and m["verification"]["status"] == "unknown"
     assert m["options"] == {"controller": "ctc", "precision": "double", "sample_time": 0.001, "example_seconds": None}
 
 

@@ -49,17 +49,22 @@ import numpy as np
 from armgen.derive import exactmath
 from armgen.derive.codegen.cemit import FLT_MIN, PRECISIONS, c_literal, emit_function
 from armgen.derive.codegen.folder import MANIFEST_FORMAT, manifest_bytes, versions
+from armgen.derive.codegen.function_sets import study_inputs
+from armgen.derive.codegen.outfolder import MANIFEST, check_writable, sha256_bytes, sha256_file, write_owned
 from armgen.derive.control.closed_loop import plant_acceleration, robot_functions
 from armgen.derive.control.controllers import CONTROLLERS, controller_layout, controller_values, fuzzy_input_index
 from armgen.derive.errors import InputError
-from armgen.derive.codegen.function_sets import study_inputs
-from armgen.derive.codegen.outfolder import MANIFEST, check_writable, sha256_bytes, sha256_file, write_owned
 from armgen.derive.study import DEFAULT_SAMPLE_TIME, SinusoidSum, Study  # noqa: F401 - DEFAULT_SAMPLE_TIME: re-exported
 
 README_MARKER = "<!-- armgen export: generated folder, safe to overwrite with armgen export -->"
 #: the example integrates the plant with RK4 at sub-steps no longer than this (s): the smoothed
 #: Coulomb friction (80 tanh(dq/0.01)) makes the plant stiff (D⁻¹ ∂F/∂dq reaches about 5.5e4 1/s for the paper's arm; RK4 is stable for |λ h| < 2.78).
 PLANT_MAX_STEP = 1e-5
+
+
+#: the ``generator`` of an export's manifest.json: a format marker in users' folders, not a module path (it stays
+#: "armgen.derive.export", as exports have always said, whatever the module is called)
+EXPORT_GENERATOR = "armgen.derive.export"
 
 
 def adaptation_coefficients(lam: float, h: float) -> tuple[float, float]:
@@ -374,7 +379,7 @@ def export_manifest(files: dict[str, bytes], study: Study, controller: str, prec
     input, versions, its own checksum), plus the export's options and ``verification`` (``status``
     "verified", "failed" or "unknown", and a ``reason``; default :data:`UNVERIFIED`)."""
     manifest = {
-        "format": MANIFEST_FORMAT, "name": f"{study.name}_{controller}", "generator": "armgen.derive.codegen.export",
+        "format": MANIFEST_FORMAT, "name": f"{study.name}_{controller}", "generator": EXPORT_GENERATOR,
         "versions": versions(), "inputs": {label: sha256_file(path) for label, path in study_inputs(study).items()},
         "options": {"controller": controller, "precision": precision, "sample_time": float(sample_time),
                     "example_seconds": None if example_seconds is None else float(example_seconds)},

@@ -28,8 +28,8 @@ from pathlib import Path
 import numpy as np
 
 from armgen.derive.errors import InputError
-from armgen.derive.codegen.export import (DEFAULT_SAMPLE_TIME, UNVERIFIED, ExportResult, export_file_names,
-                                          render_export, write_export)
+from armgen.derive.codegen.export import (DEFAULT_SAMPLE_TIME, EXPORT_GENERATOR, UNVERIFIED, ExportResult,
+                                          export_file_names, render_export, write_export)
 from armgen.derive.codegen.outfolder import MANIFEST, check_writable, manifest_intact
 from armgen.derive.study import Study
 
@@ -163,7 +163,7 @@ def export_status(folder: str | Path) -> str | None:
         manifest = json.loads((Path(folder) / MANIFEST).read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
-    if not manifest_intact(manifest) or manifest.get("generator") != "armgen.derive.codegen.export":
+    if not manifest_intact(manifest) or manifest.get("generator") != EXPORT_GENERATOR:
         return None
     status = (manifest.get("verification") or {}).get("status")
     return status if isinstance(status, str) else None

@@ -132,8 +132,8 @@ def _fingerprint(study: Study, horizon: float, window, extra: dict) -> str:
             h.update(Path(src).read_bytes())
         except OSError:
             h.update(src.encode())
-    from armgen.runtime.loop_cache import code_fingerprint  # results of other generation code are not resumed
-    h.update(json.dumps({"horizon": horizon, "window": list(window), "dt": study.dt, "code": code_fingerprint(),
+    from armgen.runtime.loop_cache import runtime_fingerprint  # results of other code are not resumed
+    h.update(json.dumps({"horizon": horizon, "window": list(window), "dt": study.dt, "code": runtime_fingerprint(),
                          **extra}, sort_keys=True).encode())
     return h.hexdigest()[:16]
 
