@@ -14,7 +14,7 @@ the PUMA 560 and, when ``example-robot-data`` is installed, its UR5 and Panda UR
 - a cross-check that both mass matrices agree numerically at a random configuration.
 
 For the URDF arms it also compiles the generated C of the twelve functions as ``armgen generate`` emits it (one
-``casadi.CodeGenerator``, :func:`armgen.derive.codegen.render_folder`) with armgen's build command (``cc -O2 -fPIC
+``casadi.CodeGenerator``, :func:`armgen.derive.codegen.folder.render_folder`) with armgen's build command (``cc -O2 -fPIC
 -shared``, wall time), and each function alone (``cc -O2 -c``), twice: with the C(q, dq) they have (½ ∂(C dq)/∂dq of
 the Newton–Euler pass) and, as the peer in the same run, with the SymPy Christoffel C they had before
 (``--no-compile`` skips this).

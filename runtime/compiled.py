@@ -413,7 +413,7 @@ def load_folder(folder: str | os.PathLike, *, cc: str | None = None, flags: Sequ
                 timeout: float | None = None, verbose: bool = True) -> dict[str, ca.Function]:
     """Build a generated folder's library in the cache (never in the folder) and load all its functions.
 
-    The folder is first checked against its manifest (:func:`armgen.derive.codegen.verify_generated`:
+    The folder is first checked against its manifest (:func:`armgen.derive.codegen.folder.verify_generated`:
     :class:`InputError` on an edited or corrupt file). Returns a dict name → external Function.
     """
     folder = Path(folder)

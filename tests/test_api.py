@@ -188,6 +188,16 @@ def test_plot_returns_the_figure_and_writes_it(one_period, tmp_path):
     assert np.array_equal(fig.axes[0].get_lines()[1].get_xdata(), sim.t)  # one period: every sample drawn
 
 
+def test_a_sampled_runs_plot_draws_every_controller_sample(tmp_path):
+    """As the command line's figure: the torque row of a sampled run holds the controller's samples (1 kHz), not
+    the 0.01 s output grid, which would hide a torque flipping every sample."""
+    sim = armgen.load_study("paper").simulate("uncompensated", horizon=2 * np.pi, sample_time=1e-3)
+    fig = sim.plot()
+    torque = fig.axes[4].get_lines()[0].get_xdata()
+    off_grid = np.abs(torque / 0.01 - np.round(torque / 0.01)) > 1e-6   # t_k between two output samples
+    assert off_grid.sum() > len(sim.t) and "every sample" in fig.axes[4].get_ylabel()
+
+
 def test_long_runs_are_drawn_decimated_keeping_every_extreme(rng):
     from armgen.runtime.figures import DRAWN_POINTS, decimate
     t = np.arange(12567) * 0.01

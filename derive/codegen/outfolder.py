@@ -27,7 +27,7 @@ A Python exception (disk full, permission, Ctrl-C in a thread) at any step befor
 backups renamed back, new files that had no old version removed, temporaries removed, journal removed —
 the old set, byte for byte. SIGINT/SIGTERM/SIGHUP in the main thread are held back while the update runs
 (it takes milliseconds) and delivered after it. A hard crash (SIGKILL, power loss) leaves the journal:
-every reader of the folder (:func:`pending_update`, :func:`armgen.derive.codegen.verify_generated`,
+every reader of the folder (:func:`pending_update`, :func:`armgen.derive.codegen.folder.verify_generated`,
 the generated loader) refuses the folder while it exists, and the next write finishes the interrupted
 update first (rolled back before the commit, rolled forward after it). Writers hold an exclusive
 ``flock`` on the folder, so two armgen commands never update one folder at once.

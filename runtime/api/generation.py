@@ -83,7 +83,7 @@ def generate(robot: "str | Path | Robot | None" = None, *, study: "str | Path | 
     force : bool
         Overwrite files of yours that have the names of generated files (refused and named otherwise).
 
-    Returns the :class:`armgen.derive.codegen.GeneratedFolder` (path, files, manifest; ``.summary()``).
+    Returns the :class:`armgen.derive.codegen.folder.GeneratedFolder` (path, files, manifest; ``.summary()``).
     Raises :class:`InputError` for bad arguments or files, before anything is derived when the folder is unusable.
     """
     from armgen.runtime.api.robot_model import Robot

@@ -97,12 +97,13 @@ class Simulation:
 
     def plot(self, path: str | Path | None = None, *, title: str | None = None) -> "matplotlib.figure.Figure":
         """The figure of ``armgen simulate`` (per joint: q_d and q, e, τ against t) as a matplotlib Figure;
-        written as a PNG to ``path`` too when given. Long runs are drawn decimated (every sample's extremes kept,
+        written as a PNG to ``path`` too when given; a sampled run's torque row draws every controller sample, as
+        the command line's does. Long runs are drawn decimated (every sample's extremes kept,
         :func:`armgen.runtime.figures.decimate`); the data are not changed."""
         from armgen.runtime.figures import save_png, trajectory_figure
         if title is None and not self.complete:
             title = f"{self.scheme}: FAILED at t = {self.t_fail:.3f} s"
-        fig = trajectory_figure(self._result.trajectory, title)
+        fig = trajectory_figure(self._result.trajectory, title, samples=self._result.samples)
         if path is not None:
             save_png(fig, Path(path))
         return fig

@@ -18,9 +18,9 @@ import sys
 
 from armgen.derive.errors import ArmgenError, InputError
 
-# subcommand name -> module (relative to armgen.runtime) holding add_parser() and run()
 #: the commands that write figures (their painter's child is started before the arguments are parsed)
 DRAWING_COMMANDS = ("simulate", "table1")
+# subcommand name -> module (in armgen.runtime.cli) holding add_parser() and run()
 COMMANDS = {
     "check": "cmd_check",
     "generate": "cmd_generate",

@@ -15,7 +15,8 @@ def add_parser(sub):
                     "as each batch finishes, so an interrupted sweep resumes where it stopped. Writes "
                     "results.parquet/.csv, points.csv, tradeoff.png and best_study.toml (the best point meeting "
                     "the constraints) into OUT and prints the best point.")
-    p.add_argument("sweep", help="sweep TOML file, or the name of a shipped sweep (paper_design, paper_montecarlo)")
+    p.add_argument("sweep", help="sweep TOML file, or the name of a shipped sweep (e.g. paper_design, paper_montecarlo, "
+                                 "paper_sampled_design, paper_sampling_price, ur5_sampled_design; all in the README)")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="address of a running Dask scheduler (e.g. tcp://127.0.0.1:8786); default: an embedded "
                         "LocalCluster")
