@@ -18,3 +18,15 @@ def read_toml(path: Path) -> dict:
         raise InputError("not valid TOML: arrays or tables nested too deeply", file=str(path)) from None
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"cannot read: {exc}", file=str(path)) from None
+
+
+def is_study_file(path: Path) -> bool:
+    """Whether ``path`` is a study file rather than a robot: a TOML table naming a ``plant``. A URDF, or a file
+    that cannot be read or parsed, is not (its loader then says why)."""
+    path = Path(path)
+    if path.suffix.lower() == ".urdf":
+        return False
+    try:
+        return path.is_file() and "plant" in tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, OSError, UnicodeDecodeError, ValueError, RecursionError):
+        return False

@@ -11,8 +11,9 @@
    per rate and scheme, the rejected ones are kept in the JSON), and the continuous shipped design
    (``studies/paper.toml``) as the limit,
 4. runs the shipped 1 kHz design (``studies/paper_1khz.toml``, from the finer sweep ``paper_sampled_design``),
-5. prints the README's table, writes ``price_of_sampling.json`` into ``--out`` and the figure
-   (``--figure``, default ``docs/price_of_sampling.png``).
+5. prints the README's table, writes ``price_of_sampling.json`` into ``--out`` and beside the figure
+   (``--figure``, default ``docs/price_of_sampling.png``; ``--redraw`` reprints the table and redraws the figure
+   from ``--out``'s JSON without running anything).
 
 E_p reductions are against the uncompensated loop at the same sample time (continuous for the limit), both
 joints; torque ratios likewise.
@@ -127,7 +128,9 @@ def main() -> None:
     result["paper_1khz"] = {s: metrics(shipped.simulate(s), ref) for s in SCHEMES}
     result["paper_1khz"]["design"] = {"epsilon": shipped.spec.epsilon, "theta_max": shipped.spec.theta_max,
                                       "lambda": shipped.spec.lam}
-    (out / "price_of_sampling.json").write_text(json.dumps(result, indent=2) + "\n")
+    text = json.dumps(result, indent=2) + "\n"
+    (out / "price_of_sampling.json").write_text(text)
+    Path(args.figure).with_suffix(".json").write_text(text)   # the numbers beside the figure (docs/ by default)
     print_table(result)
     draw(result, Path(args.figure))
 
@@ -138,9 +141,9 @@ def fmt(x: float) -> str:
 
 def print_table(result: dict) -> None:
     """The README's table (markdown)."""
-    print("| rate | H | FFC E_p reduction (j1, j2) | FBC E_p reduction (j1, j2) | FFC design (epsilon, theta_max, "
-          "lambda) | FBC design | peak / TV of tau vs unc. (FFC; FBC) |")
-    print("|---|---|---|---|---|---|---|")
+    print("| rate | FFC E_p reduction (j1, j2) | FBC E_p reduction (j1, j2) | FFC design (ε, θ_max, λ) | FBC design "
+          "| peak / TV of τ vs unc. (FFC; FBC) |")
+    print("|---|---|---|---|---|---|")
     for e in result["rates"]:
         cells = []
         for s in SCHEMES:
@@ -151,16 +154,16 @@ def print_table(result: dict) -> None:
                for s in SCHEMES]
         tq = "; ".join("—" if e[s] is None or "reduction" not in e[s] else
                        f"{max(e[s]['peak_ratio']):.2f}, {max(e[s]['tv_ratio']):.2f}" for s in SCHEMES)
-        print(f"| {e['rate_khz']:g} kHz | {e['sample_time'] * 1e3:g} ms | {cells[0]} | {cells[1]} | {des[0]} | "
+        print(f"| {e['rate_khz']:g} kHz | {cells[0]} | {cells[1]} | {des[0]} | "
               f"{des[1]} | {tq} |")
     c = result["paper_1khz"]
-    print(f"| 1 kHz, studies/paper_1khz.toml | 1 ms | {fmt(c['ffc']['reduction'][0])}×, {fmt(c['ffc']['reduction'][1])}× | "
+    print(f"| 1 kHz (`studies/paper_1khz.toml`, the finer sweep) | {fmt(c['ffc']['reduction'][0])}×, {fmt(c['ffc']['reduction'][1])}× | "
           f"{fmt(c['fbc']['reduction'][0])}×, {fmt(c['fbc']['reduction'][1])}× | "
           f"{c['design']['epsilon']:g}, {c['design']['theta_max']:g}, {c['design']['lambda']:g} | same | "
           f"{max(c['ffc']['peak_ratio']):.2f}, {max(c['ffc']['tv_ratio']):.2f}; "
           f"{max(c['fbc']['peak_ratio']):.2f}, {max(c['fbc']['tv_ratio']):.2f} |")
     c = result["continuous"]
-    print(f"| continuous (paper.toml) | — | {fmt(c['ffc']['reduction'][0])}×, {fmt(c['ffc']['reduction'][1])}× | "
+    print(f"| continuous (`paper.toml`) | {fmt(c['ffc']['reduction'][0])}×, {fmt(c['ffc']['reduction'][1])}× | "
           f"{fmt(c['fbc']['reduction'][0])}×, {fmt(c['fbc']['reduction'][1])}× | 80, —, 1 (L = 1e7) | same | "
           f"{max(c['ffc']['peak_ratio']):.2f}, {max(c['ffc']['tv_ratio']):.2f}; "
           f"{max(c['fbc']['peak_ratio']):.2f}, {max(c['fbc']['tv_ratio']):.2f} |")

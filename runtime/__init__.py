@@ -9,5 +9,5 @@
 - :mod:`armgen.runtime.sweep` — parameter sweeps on Dask: sweep files, axes, points, runs and reports;
 - here: compiled functions and the build cache (:mod:`~armgen.runtime.compiled`, :mod:`~armgen.runtime.loop_cache`),
   CVODES integration (:mod:`~armgen.runtime.simulate`), running a study's schemes (:mod:`~armgen.runtime.study_run`),
-  metrics, result files, figures, signals and the best point of a sweep as a study file.
+  metrics, result files, figures and signals.
 """

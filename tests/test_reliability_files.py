@@ -282,9 +282,22 @@ def nothing_computed(monkeypatch):
     from armgen.derive.codegen import function_sets
     monkeypatch.setattr(function_sets, "robot_function_set", never)
     monkeypatch.setattr(function_sets, "study_function_set", never)
-    monkeypatch.setattr(export, "render_export", never)
+    from armgen.runtime.sampled import law, verify_export
+    for module in (export, verify_export, law):  # where the name is used: they import it
+        monkeypatch.setattr(module, "render_export", never)
     monkeypatch.setattr(study_run, "run_scheme", never)
     monkeypatch.setattr(study_run, "run_schemes", never)
+
+
+def test_the_guard_fires_when_a_command_computes(nothing_computed, tmp_path):
+    """The guard below is real: on a usable --out, each computing path trips it."""
+    import armgen
+    with pytest.raises(AssertionError, match="computed before"):
+        armgen.export("ffc", tmp_path / "ok", verify=False)
+    with pytest.raises(AssertionError, match="computed before"):
+        armgen.generate("two_link_paper", out=tmp_path / "gen")
+    with pytest.raises(AssertionError, match="computed before"):
+        armgen.load_study("paper").simulate("ffc", out=tmp_path / "sim")
 
 
 def bad_paths(tmp_path):

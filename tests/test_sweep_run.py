@@ -17,7 +17,7 @@ import pytest
 from sweep_helpers import write_small
 
 from armgen.runtime.sweep import run as S
-from armgen.runtime.study_writer import write_best_study
+from armgen.runtime.sweep.study_writer import write_best_study
 from armgen.runtime.sweep.file import load_sweep
 from armgen.runtime.sweep.report import best_point, evaluate, plot_tradeoff, write_tables
 

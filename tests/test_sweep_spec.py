@@ -14,7 +14,7 @@ from armgen.derive.control.closed_loop import build_closed_loop
 from armgen.derive.errors import InputError
 from armgen.derive.study import load_study
 from armgen.runtime.cli import main
-from armgen.runtime.study_writer import to_toml
+from armgen.runtime.sweep.study_writer import to_toml
 from armgen.runtime.sweep.file import load_sweep
 from armgen.runtime.sweep.params import point_parameters
 

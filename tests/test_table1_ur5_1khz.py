@@ -61,6 +61,7 @@ def test_torque_within_the_effort_limits_and_three_times_uncompensated(sampled):
         assert np.all(np.asarray(sampled[s].tv_tau) <= 3.0 * np.asarray(unc.tv_tau)), s
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("precision", ["double", "float"])
 def test_exported_ffc_verifies_exit_0(study, tmp_path, capsys, precision):
     out = tmp_path / precision

@@ -241,7 +241,7 @@ def test_a_study_names_urdf_robots_and_a_sweep_cannot_scale_their_lengths(tmp_pa
                                                    'grid = [{ name = "plant.mass", values = [0.9, 1.1] }]\n'))
     assert len(ok.points) == 2
     # the best point's plant factors scale lumped bodies, which no robot file states: refused, not written wrong
-    from armgen.runtime.study_writer import write_best_study
+    from armgen.runtime.sweep.study_writer import write_best_study
     with pytest.raises(InputError, match="the plant arm2_plant is a URDF robot: the point's plant factors"):
         write_best_study(ok, {"plant.mass": 1.1, "point": 1, "objective": 0.5}, tmp_path / "best.toml")
     assert not (tmp_path / "best.toml").exists()

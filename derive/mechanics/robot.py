@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from armgen.derive.errors import InputError
-from armgen.derive.files import read_toml
+from armgen.derive.files import is_study_file, read_toml
 
 CONVENTIONS = ("standard", "modified")
 JOINTS = ("revolute", "prismatic")
@@ -160,21 +160,10 @@ def resolve_robot(ref: str | Path, base: Path | None = None, exclude: Path | Non
         candidates.append(shipped_robot_path(str(ref)))
     bare = p.suffix not in (".toml", ".urdf")
     for c in candidates:
-        if is_file(c) and not (exclude is not None and _same_file(c, exclude)) and not (bare and _is_study(c)):
+        if is_file(c) and not (exclude is not None and _same_file(c, exclude)) and not (bare and is_study_file(c)):
             return c
     raise InputError(f"robot file not found (looked for {', '.join(str(c) for c in candidates)})",
                      file=str(ref))
-
-
-def _is_study(path: Path) -> bool:
-    """Whether ``path`` is a study file (a TOML table naming a ``plant`` and a ``model``), not a robot; a file
-    that cannot be read or parsed is not (the robot loader then says why)."""
-    import tomllib
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
-        return False
-    return "plant" in data and "model" in data
 
 
 def _same_file(a: Path, b: Path) -> bool:

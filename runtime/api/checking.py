@@ -4,12 +4,12 @@ written by ``armgen generate`` or ``armgen export`` (checked file by file agains
 from __future__ import annotations
 
 import os
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from armgen.derive.errors import InputError
+from armgen.derive.files import is_study_file
 
 if TYPE_CHECKING:  # pragma: no cover
     from armgen.runtime.api.robot_model import Robot
@@ -31,16 +31,6 @@ class CheckedFolder:
                 f"{m.get('name', '?')}); other files in the folder are not armgen's and were not checked")
 
 
-def _is_study(path: Path) -> bool:
-    from armgen.derive.mechanics.robot import is_urdf_path
-    if is_urdf_path(path):
-        return False
-    try:
-        return path.is_file() and "plant" in tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, OSError, UnicodeDecodeError, ValueError, RecursionError):
-        return False  # the robot loader then reports the problem
-
-
 def check(name_or_path: str | Path, *, strict: bool = False) -> "Robot | Study | CheckedFolder":
     """Validate a robot file (TOML or URDF), a study file or a shipped one's name, or verify a generated folder.
 
@@ -54,7 +44,7 @@ def check(name_or_path: str | Path, *, strict: bool = False) -> "Robot | Study |
     if os.path.isdir(path):  # False, not an OSError, for a name too long
         from armgen.derive.codegen.folder import verify_generated
         return CheckedFolder(path, verify_generated(path))
-    if _is_study(path) or _is_shipped_study(name_or_path):
+    if is_study_file(path) or _is_shipped_study(name_or_path):
         from armgen.runtime.api.study_model import load_study
         return load_study(path, strict=strict)
     from armgen.runtime.api.robot_model import load_robot

@@ -1,6 +1,6 @@
 """Running a sweep and reporting it (``armgen.sweep`` and ``armgen sweep``): the runs on Dask
 (:mod:`armgen.runtime.sweep.run`), then per point the constraints met and the objective, the tables, the trade-off
-figure and the best point as a study file (:mod:`armgen.runtime.sweep.report`, :mod:`armgen.runtime.study_writer`).
+figure and the best point as a study file (:mod:`armgen.runtime.sweep.report`, :mod:`armgen.runtime.sweep.study_writer`).
 
 The sweep file's schema is documented in :mod:`armgen.runtime.sweep.file`. An interrupted sweep resumes where it
 stopped: results are appended to ``OUT/parts/`` as each batch finishes.
@@ -105,7 +105,7 @@ def sweep(sweep: str | Path, out: str | Path = "armgen-sweep", *, scheduler: str
     """
     from armgen.derive.codegen.outfolder import check_out_folder
 
-    from armgen.runtime.study_writer import write_best_study
+    from armgen.runtime.sweep.study_writer import write_best_study
     from armgen.runtime.sweep.run import rows_by_id, run_sweep
     from armgen.runtime.sweep.file import load_sweep
     from armgen.runtime.sweep.report import best_point, evaluate, format_point, plot_tradeoff, summary, write_tables

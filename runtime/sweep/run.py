@@ -4,7 +4,7 @@ What runs a sweep: the worker side (:func:`run_one`, :func:`run_batch`), the res
 driver (:func:`run_sweep`). The sweep file schema and the enumeration of points and runs are in
 :mod:`armgen.runtime.sweep.file`; a point's parameter vector in :mod:`armgen.runtime.sweep.params`;
 evaluation and reports in :mod:`armgen.runtime.sweep.report`; the best point as a study file in
-:mod:`armgen.runtime.study_writer`.
+:mod:`armgen.runtime.sweep.study_writer`.
 
 One closed loop serves a whole sweep: each worker process builds a scheme's closed loop once
 (:func:`loop_functions`, cached per process) and then only changes ``p``.
