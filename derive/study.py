@@ -185,6 +185,11 @@ class Study:
         """B = [0; I]."""
         return error_dynamics(self.Kp, self.Kv)[1]
 
+    @property
+    def safeguards(self) -> dict:
+        """The sampled law's discrete-time safeguards, {name: value} for each of :data:`SAFEGUARDS` (None: off)."""
+        return {k: getattr(self, k) for k in SAFEGUARDS}
+
 
 def error_dynamics(Kp, Kv) -> tuple[np.ndarray, np.ndarray]:
     """A = [[0, I], [−diag(Kp), −diag(Kv)]] and B = [0; I] of the error dynamics (SPEC §5), per-joint gains."""
@@ -552,7 +557,7 @@ def describe_study(study: Study) -> str:
                  f"{sm.torque_bound_ratio:g}")
     if sm.measurement:
         lines.append(f"  measurement model: {measurement_text(sm)}")
-    guards = [f"{k} {getattr(study, k):g}" for k in SAFEGUARDS if getattr(study, k) is not None]
+    guards = [f"{k} {v:g}" for k, v in study.safeguards.items() if v is not None]
     if guards:
         lines.append(f"  safeguards of the sampled law: {', '.join(guards)}")
     lines += [f"  warning: {w}" for w in study.warnings]

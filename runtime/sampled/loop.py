@@ -37,7 +37,7 @@ import numpy as np
 from armgen.derive.control.closed_loop import parameter_layout, plant_robot, robot_functions, sinusoid_expressions
 from armgen.derive.control.controllers import controller_layout, controller_of
 from armgen.derive.errors import InputError
-from armgen.derive.study import MAX_VALUES, SAFEGUARDS, Study
+from armgen.derive.study import MAX_VALUES, Study
 
 from armgen.runtime.sampled import measurement
 from armgen.runtime.sampled.plant_step import CvodesStep, compiled_radau_step, substeps
@@ -157,14 +157,9 @@ class SampledLoop:
         ``safeguards`` ({"theta_max": …, "rate_limit": …}; default the study's; absent or None: off, ∞). The
         exported C ignores the coefficients: it has its own compiled in."""
         lam = float(p[self.layout.slice("lambda")][0])
-        sg = study_safeguards(self.study) if safeguards is None else safeguards
+        sg = self.study.safeguards if safeguards is None else safeguards
         return np.array([self.sample_time, *law_coefficients(lam, self.sample_time, sg.get("theta_max"),
                                                              sg.get("rate_limit")), self.study.rtol, self.study.atol])
-
-
-def study_safeguards(study: Study) -> dict:
-    """The study's discrete-time safeguards ({name: value}, None when off; :data:`armgen.derive.study.SAFEGUARDS`)."""
-    return {k: getattr(study, k) for k in SAFEGUARDS}
 
 
 def loop_body(loop: SampledLoop, plant_step) -> ca.Function:

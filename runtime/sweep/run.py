@@ -84,15 +84,16 @@ def _sampled_metrics(study: Study, settings: dict, loop, values: dict, p) -> tup
     from armgen.runtime.study_run import integrate_sampled
     from armgen.runtime.sweep.params import design_of
     d = design_of(study, values)
+    safeguards = {k: d[k] for k in SAFEGUARDS}
     if study.sampling.precision == "float":
         from armgen.runtime.sampled.law import exported_law
         point = study.with_design(Q=d["Q"], R=d["R"], epsilon=d["epsilon"], epsilon_tanh=d["epsilon_tanh"],
                                   lam=d["lam"], L=d["L"], Kp=d["Kp"], Kv=d["Kv"],
-                                  **{k: d[k] for k in SAFEGUARDS})
+                                  **safeguards)
         loop = SampledLoop(study, loop.scheme, loop.sample_time, integrator=loop.integrator, max_steps=loop.max_steps,
                            law=exported_law(point, loop.scheme, "float", loop.sample_time))
     res = integrate_sampled(study, loop, horizon=settings["horizon"], p=p, window=tuple(settings["window"]),
-                            safeguards={k: d[k] for k in SAFEGUARDS}, x0=point_initial_state(study, loop, values))
+                            safeguards=safeguards, x0=point_initial_state(study, loop, values))
     if res.error is not None:
         raise IntegrationError(res.error, t_fail=res.t_fail)
     return res.metrics.as_dict(), len(res.samples.t)
