@@ -15,7 +15,6 @@ from __future__ import annotations
 _PRECISION = 186  # bits: 53 + 133 guard bits (40 decimal digits)
 
 
-
 def _mp():
     import mpmath   # imported on first use
     return mpmath

@@ -117,9 +117,10 @@ def code_fingerprint() -> str:
 
 
 def runtime_fingerprint() -> str:
-    """The fingerprint of everything that computes a sweep's rows: the generation code and ``armgen.runtime`` (the
-    sampled loop, the metrics, the sweep's own code): results of other code are never resumed."""
-    return source_fingerprint((("armgen.derive", ".py"), ("armgen.templates", ".j2"), ("armgen.runtime", ".py")))
+    """The fingerprint of everything that computes a sweep's rows: the generation code (:func:`code_fingerprint`)
+    and ``armgen.runtime`` (the sampled loop, the metrics, the sweep's own code): results of other code are never
+    resumed."""
+    return code_fingerprint() + source_fingerprint((("armgen.runtime", ".py"),))
 
 
 @functools.lru_cache(maxsize=1)

@@ -8,6 +8,7 @@ A scheme whose integration fails keeps its partial CSV and figure under their ow
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import sys
 from dataclasses import dataclass
@@ -18,7 +19,7 @@ import casadi as ca
 import numpy as np
 
 from armgen.derive.errors import IntegrationError
-from armgen.derive.study import ADAPTIVE, SAFEGUARDS, Study
+from armgen.derive.study import ADAPTIVE, Study
 
 from armgen.runtime.metrics import Metrics, compute_metrics, ep_per_period
 from armgen.runtime.results import write_trajectory_csv
@@ -65,7 +66,7 @@ def loop_functions(study: Study, scheme: str, *, compiled: bool = True, quiet: b
         return SampledLoop(study, scheme, sampling.sample_time, precision=sampling.precision,
                            integrator=sampling.integrator, exported=sampling.exported, compiled=compiled,
                            quiet=quiet).prepare()  # every build in this thread, before any run starts
-    guards = [k for k in SAFEGUARDS if getattr(study, k) is not None]
+    guards = [k for k, v in study.safeguards.items() if v is not None]
     if guards and scheme in ADAPTIVE:
         logging.getLogger("armgen").warning("%s: the study's safeguards (%s) act on the sampled law only; this "
                                             "continuous run is the plain law", scheme, ", ".join(guards))
@@ -162,21 +163,29 @@ def write_scheme_files(res: SchemeResult, out_dir: Path, painter=None) -> tuple[
     return csv, png
 
 
-def _finish(painter, exc: BaseException | None) -> None:
-    """Close ``painter`` (its figures written, here if the child could not) — or, when the runs were interrupted
-    (Ctrl-C, a signal), abandon it: exit at once; every CSV written stays, figures not yet drawn are not."""
-    if painter is None:
-        return
-    if isinstance(exc, KeyboardInterrupt):  # Ctrl-C, and SIGTERM/SIGHUP (interrupts.Terminated)
-        painter.abandon()
-    else:
-        painter.close()
-
-
-def _painter(out_dir):
-    """A figure child process for a run that writes figures, when the CLI asked for one (figure_process.USE)."""
+@contextlib.contextmanager
+def _figures(out_dir, study: Study, sampling: SamplingChoice | None, runs: int):
+    """The figure child of ``runs`` runs that write figures, when the CLI asked for one (figure_process.USE), else
+    None (figures drawn in this process). Started now, so it imports matplotlib and builds the figures' axes while
+    this process integrates; closed at the end (its figures written, here if the child could not) — or, when the
+    runs were interrupted (Ctrl-C, SIGTERM/SIGHUP: interrupts.Terminated), abandoned: exit at once; every CSV
+    written stays, figures not yet drawn are not."""
     from armgen.runtime import figure_process
-    return figure_process.painter() if out_dir is not None and figure_process.USE else None
+    painter = figure_process.painter() if out_dir is not None and figure_process.USE else None
+    if painter is None:
+        yield None
+        return
+    try:
+        for _ in range(runs):
+            painter.prepare(study.n, sampling is not None and not sampling.continuous)
+        yield painter
+    except KeyboardInterrupt:
+        painter.abandon()
+        raise
+    except BaseException:
+        painter.close()
+        raise
+    painter.close()
 
 
 def run_scheme(study: Study, scheme: str, *, horizon: float | None = None, compiled: bool = True,
@@ -185,18 +194,11 @@ def run_scheme(study: Study, scheme: str, *, horizon: float | None = None, compi
     """Simulate one scheme over the study's horizon (or ``horizon`` s), continuous or sampled (``sampling``,
     from :func:`armgen.runtime.sampled.sampling.sampling_choice`), compute metrics over the window (the last period of
     the horizon when ``horizon`` is given), and write its CSV and figure."""
-    painter = _painter(out_dir)  # started now: it imports matplotlib while this process integrates
-    try:
-        if painter is not None:   # the child builds the figure's axes meanwhile
-            painter.prepare(study.n, sampling is not None and not sampling.continuous)
+    with _figures(out_dir, study, sampling, 1) as painter:
         loop = loop_functions(study, scheme, compiled=compiled, quiet=quiet, sampling=sampling)
         res = integrate_scheme(study, scheme, loop, horizon=horizon, progress=progress, p=p)
         if out_dir is not None:
             write_scheme_files(res, out_dir, painter)
-    except BaseException as exc:
-        _finish(painter, exc)
-        raise
-    _finish(painter, None)
     return res
 
 
@@ -211,16 +213,8 @@ def run_schemes(study: Study, schemes: list[str], *, horizon: float | None = Non
     dynamics, which CasADi evaluates thread-safely); each scheme's CSV and figure are written here, in
     this thread (matplotlib is not thread-safe), as soon as its run ends. Returns the results in
     ``schemes`` order."""
-    painter = _painter(out_dir)  # started now: it imports matplotlib while the loops are built and integrated
-    try:
-        for _ in schemes if painter is not None else ():   # the child builds the figures' axes meanwhile
-            painter.prepare(study.n, sampling is not None and not sampling.continuous)
-        done = _run_schemes(study, schemes, horizon, compiled, out_dir, quiet, jobs, sampling, painter)
-    except BaseException as exc:
-        _finish(painter, exc)
-        raise
-    _finish(painter, None)
-    return done
+    with _figures(out_dir, study, sampling, len(schemes)) as painter:
+        return _run_schemes(study, schemes, horizon, compiled, out_dir, quiet, jobs, sampling, painter)
 
 
 def _run_schemes(study, schemes, horizon, compiled, out_dir, quiet, jobs, sampling, painter):
@@ -282,7 +276,7 @@ def settings_of(study: Study, horizon: float, window: tuple[float, float],
                   "sigma": study.fuzzy.sigma, "rules": study.fuzzy.rules},
         "smoothing": [l.smoothing for l in study.plant.links],
         "rtol": study.rtol, "atol": study.atol,
-        **{k: getattr(study, k) for k in SAFEGUARDS},
+        **study.safeguards,
         "measurement": measurement_settings(study) if not sampling.continuous else None,
     }
 

@@ -124,16 +124,22 @@ def test_the_csv_is_written_before_the_figure_is_asked_for(tmp_path):
     assert seen == [("ffc.png", True)]
 
 
-def test_an_interrupt_abandons_the_figures_and_other_failures_still_draw_them(tmp_path):
-    from armgen.runtime.study_run import _finish
-    interrupted = figure_process.Painter()
-    interrupted.draw(trajectory(), tmp_path / "interrupted.png")
-    child = interrupted._child
-    _finish(interrupted, KeyboardInterrupt())       # Ctrl-C: the child ended at once, nothing drawn here
+def test_an_interrupt_abandons_the_figures_and_other_failures_still_draw_them(tmp_path, monkeypatch):
+    import pytest
+    from armgen.derive.study import load_study
+    from armgen.runtime.study_run import _figures
+    monkeypatch.setattr(figure_process, "USE", True)
+    study = load_study("paper")
+    with pytest.raises(KeyboardInterrupt):    # Ctrl-C: the child ended at once, nothing drawn here
+        with _figures(tmp_path, study, None, 1) as painter:
+            painter.draw(trajectory(), tmp_path / "interrupted.png")
+            child = painter._child
+            raise KeyboardInterrupt
     assert child.wait(timeout=10) is not None and not (tmp_path / "interrupted.png").exists()
-    failed = figure_process.Painter()
-    failed.draw(trajectory(), tmp_path / "kept.png")
-    _finish(failed, ValueError("a later scheme failed"))   # the runs that ended keep their figures
+    with pytest.raises(ValueError):           # the runs that ended keep their figures
+        with _figures(tmp_path, study, None, 1) as painter:
+            painter.draw(trajectory(), tmp_path / "kept.png")
+            raise ValueError("a later scheme failed")
     assert (tmp_path / "kept.png").read_bytes()[:4] == b"\x89PNG"
 
 

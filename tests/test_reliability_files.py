@@ -432,7 +432,9 @@ def test_sigterm_while_a_figure_is_written_leaves_no_temporary_file(tmp_path, mo
     study = tmp_path / "small.toml"
     study.write_text(SMALL_STUDY)
     monkeypatch.setattr(Figure, "savefig", lambda self, *a, **k: (os.kill(os.getpid(), signal.SIGTERM), time.sleep(5)))
-    monkeypatch.setattr(study_run, "_painter", lambda out_dir: None)  # the figure drawn in this process
+    from armgen.runtime import figure_process
+    monkeypatch.setattr(figure_process, "prestart", lambda: None)   # the figure drawn in this process
+    monkeypatch.setattr(figure_process, "painter", lambda: None)
     assert main(["simulate", "--study", str(study), "--scheme", "uncompensated", "--interpreted", "--quiet",
                  "--out", str(tmp_path / "o")]) == 1
     assert err_line(capsys) == "armgen: terminated"
