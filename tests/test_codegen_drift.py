@@ -3,7 +3,7 @@
 Byte for byte: every file the manifest lists (C sources, headers, loader, Makefile, CMakeLists.txt, README).
 manifest.json is parsed and compared field by field: exactly, except the values that eq. 21's numerical solution
 gives (P and every p entry copied from it, marked ``computed`` in the manifest), which may differ by
-``codegen.COMPUTED_RTOL`` = 1e-10 norm-wise relative (armgen rounds them correctly, so they agree to the bit on every
+``drift.COMPUTED_RTOL`` = 1e-10 norm-wise relative (armgen rounds them correctly, so they agree to the bit on every
 CPU; the tolerance is the drift check's own margin), and ``manifest_sha256``, which each manifest must match for
 itself.
 
@@ -21,6 +21,7 @@ import numpy as np
 import sympy
 import pytest
 
+from armgen.derive.codegen import drift
 from armgen.derive.codegen import folder as codegen
 
 from armgen.derive.control import controllers
@@ -45,7 +46,7 @@ def test_committed_folder_verifies():
 
 
 def test_regenerating_paper_gives_the_committed_folder(paper_generated):
-    diffs = codegen.compare_folders(COMMITTED, paper_generated.path)
+    diffs = drift.compare_folders(COMMITTED, paper_generated.path)
     lock = locked_versions()
     installed = {"casadi": casadi.__version__, "sympy": sympy.__version__}
     mismatched = {k: (v, lock.get(k)) for k, v in installed.items() if lock.get(k) != v}
@@ -84,12 +85,12 @@ def test_last_bit_noise_in_eq21_is_no_drift(monkeypatch, tmp_path, seed):
     m_new = json.loads((out / codegen.MANIFEST).read_text())
     m_old = json.loads((COMMITTED / codegen.MANIFEST).read_text())
     assert m_new["p_layouts"]["paper_ctrl"]["values"] != m_old["p_layouts"]["paper_ctrl"]["values"]  # really perturbed
-    assert codegen.compare_folders(COMMITTED, out) == []
+    assert drift.compare_folders(COMMITTED, out) == []
 
 
 def test_a_real_change_of_eq21s_solution_is_drift_and_named(monkeypatch, tmp_path):
     out = _generate_with_perturbed_riccati(monkeypatch, tmp_path, 1e-6, 4)
-    diffs = codegen.compare_folders(COMMITTED, out)
+    diffs = drift.compare_folders(COMMITTED, out)
     assert diffs and all(d.startswith("manifest.json: p_layouts.") for d in diffs), diffs
     assert any(re.search(r"paper_ffc\.values\[P\[\d+\]\] \(computed by eq\. 21\).*relative difference .* > 1e-10", d)
                for d in diffs), diffs
@@ -102,6 +103,6 @@ def test_an_edited_manifest_fails_its_own_checksum(tmp_path):
     m = json.loads(path.read_text())
     m["p_layouts"]["paper_ctrl"]["values"][0] += 1.0
     path.write_text(json.dumps(m))
-    diffs = codegen.compare_folders(COMMITTED, copy)
+    diffs = drift.compare_folders(COMMITTED, copy)
     assert any("its own checksum does not match" in d for d in diffs)
     assert any("p_layouts.paper_ctrl.values[model.link1.a]" in d for d in diffs)  # not computed: exact

@@ -9,6 +9,7 @@ import importlib.util
 import numpy as np
 import pytest
 
+from armgen.derive.codegen import drift
 from armgen.derive.codegen import folder as codegen
 from armgen.derive.mechanics.dynamics import build_functions
 from armgen.derive.errors import InputError
@@ -60,14 +61,14 @@ def test_generation_is_deterministic(paper_functions, tmp_path):
     a = gen(tmp_path / "a" / "x", paper_functions)
     b = gen(tmp_path / "b" / "other_name", build_functions(load_robot("two_link_paper")))
     assert snapshot(a.path) == snapshot(b.path)
-    assert codegen.compare_folders(a.path, b.path) == []
+    assert drift.compare_folders(a.path, b.path) == []
 
 
 def test_different_robot_gives_different_files(paper_functions, nominal_functions, tmp_path):
     a = gen(tmp_path / "a", paper_functions)
     b = gen(tmp_path / "b", nominal_functions)
     assert snapshot(a.path) != snapshot(b.path)
-    assert codegen.compare_folders(a.path, b.path)  # reported, not silently equal
+    assert drift.compare_folders(a.path, b.path)  # reported, not silently equal
 
 
 def test_regenerating_replaces_armgen_files_only(paper_functions, nominal_functions, tmp_path):

@@ -3,7 +3,7 @@
 A layout is an ordered list of blocks, each a name and a length; the entries are named
 ``<block>`` (length 1) or ``<block>[i]``. The manifest and the sweep use these names. A block may be marked
 ``computed``: its values come from floating-point linear algebra (P of eq. 21), not from an input file, and
-comparisons of generated folders allow them a relative tolerance (:func:`armgen.derive.codegen.folder.compare_folders`).
+comparisons of generated folders allow them a relative tolerance (:func:`armgen.derive.codegen.drift.compare_folders`).
 """
 
 from __future__ import annotations
