@@ -189,27 +189,83 @@ def build_library(sources: Sequence[Path], target: Path, *, cc: str | None = Non
     return target
 
 
+def compile_objects(sources: Sequence[Path], *, cc: str | None = None, flags: Sequence[str] | None = None,
+                    timeout: float | None = None) -> list[Path]:
+    """Compile each C source into a position-independent object beside it (``x.c`` → ``x.o``, atomic), several at
+    once (:func:`_run_compilers`); errors as :func:`build_library`. Returns the objects' paths."""
+    cmd = compiler_command(cc)
+    limit = compile_timeout(timeout)
+    targets = [Path(src).with_suffix(".o") for src in sources]
+    tmps = [t.with_name(f".{t.name}.tmp-{os.getpid()}-{secrets.token_hex(3)}") for t in targets]
+    argvs = [[*cmd, *compile_flags(flags), "-fPIC", "-c", str(src), "-o", str(tmp)] for src, tmp in zip(sources, tmps)]
+    try:
+        results = _run_compilers(argvs, limit, Path(targets[0]).parent if targets else Path.cwd())
+        for (returncode, stdout, stderr), tmp, target in zip(results, tmps, targets):
+            if returncode != 0 or not tmp.is_file():
+                lines = [l for l in (stderr or stdout).splitlines() if l.strip()][:8]
+                detail = "\n  ".join(lines) if lines else "(no output)"
+                raise BuildError(f"C compiler {cmd[0]!r} failed (exit {returncode}) building {target.name}:\n  "
+                                 f"{detail}")
+        for tmp, target in zip(tmps, targets):
+            os.replace(tmp, target)
+    except subprocess.TimeoutExpired:
+        raise BuildError(f"C compiler {cmd[0]!r} did not finish within {limit:g} s building "
+                         f"{', '.join(t.name for t in targets)} (set ARMGEN_CC_TIMEOUT to allow longer)") from None
+    except OSError as exc:
+        raise BuildError(f"C compiler {cmd[0]!r} cannot be run: {exc.strerror or exc}") from None
+    finally:
+        for tmp in tmps:
+            tmp.unlink(missing_ok=True)
+    return targets
+
+
 def _run_compiler(argv: list[str], limit: float, cwd: Path) -> tuple[int, str, str]:
     """Run the compiler in its own process group; on a timeout or a signal (SIGINT, and SIGTERM or SIGHUP,
     which are made exceptions meanwhile) kill the whole group (the driver and its cc1/as/ld children), so
     no orphaned compiler keeps running."""
+    return _run_compilers([argv], limit, cwd)[0]
+
+
+def _run_compilers(argvs: list[list[str]], limit: float, cwd: Path, jobs: int | None = None
+                   ) -> list[tuple[int, str, str]]:
+    """:func:`_run_compiler` for several commands, at most ``jobs`` at once (default: the CPUs this process may
+    use), each within ``limit`` s of its start; on any failure to finish every running group is killed."""
     group = hasattr(os, "killpg")
-    with interrupts.converting(redeliver=True):
-        proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=cwd,
-                                start_new_session=group)
+    if jobs is None:
+        jobs = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    jobs = max(1, jobs)
+    results: list[tuple[int, str, str] | None] = [None] * len(argvs)
+    running: dict[int, tuple[subprocess.Popen, float]] = {}
+
+    def kill(proc: subprocess.Popen) -> None:
         try:
-            out, err = proc.communicate(timeout=limit)
+            if group:
+                os.killpg(proc.pid, signal.SIGKILL)
+            else:  # pragma: no cover - Windows
+                proc.kill()
+        except ProcessLookupError:
+            pass
+        proc.communicate()
+
+    with interrupts.converting(redeliver=True):
+        try:
+            pending = list(range(len(argvs)))
+            while pending or running:
+                while pending and len(running) < jobs:
+                    k = pending.pop(0)
+                    running[k] = (subprocess.Popen(argvs[k], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                                   text=True, cwd=cwd, start_new_session=group),
+                                  time.monotonic())
+                k = next(iter(running))   # the oldest: wait for it (the others run meanwhile)
+                proc, started = running[k]
+                out, err = proc.communicate(timeout=max(0.0, limit - (time.monotonic() - started)))
+                results[k] = (proc.returncode, out, err)
+                del running[k]
         except BaseException:
-            try:
-                if group:
-                    os.killpg(proc.pid, signal.SIGKILL)
-                else:  # pragma: no cover - Windows
-                    proc.kill()
-            except ProcessLookupError:
-                pass
-            proc.communicate()
+            for proc, _ in running.values():
+                kill(proc)
             raise
-    return proc.returncode, out, err
+    return results  # type: ignore[return-value]
 
 
 def _key(sources: dict[str, bytes], cmd: list[str], flags: list[str]) -> str:
@@ -250,6 +306,9 @@ def _entry_problem(entry: Path, lib: Path, sources: dict[str, str], copies: bool
             path = entry / name
             if not path.is_file() or sha256_file(path) != sha:
                 return f"{name} is missing, was edited or is corrupt"
+    for name, sha in dict(record.get("objects", {})).items():
+        if not (entry / name).is_file() or sha256_file(entry / name) != sha:
+            return f"{name} is missing, was edited or is corrupt"
     if not lib.is_file():
         return f"{lib.name} is missing"
     if sha256_file(lib) != recorded_lib:
@@ -264,10 +323,25 @@ def _writable(path: Path) -> bool:
     return p.is_dir() and os.access(p, os.W_OK | os.X_OK)
 
 
+#: a build of more C than this (bytes) is announced before it starts (it may take seconds of the compiler)
+ANNOUNCE_BYTES = 100_000
+
+
+def announce_build(tag: str, c_bytes: int) -> None:
+    """One INFO record of the ``armgen`` logger before a build of more than :data:`ANNOUNCE_BYTES` of C, whether
+    or not progress is shown otherwise (``logging.basicConfig(level=logging.INFO)`` shows it in a notebook; the CLI
+    unless ``--quiet``): what is built and how much C."""
+    if c_bytes > ANNOUNCE_BYTES:
+        _log.info("compiling %s: %d KB of C (ARMGEN_CFLAGS=-O0 builds faster, runs slower)", tag,
+                  round(c_bytes / 1000))
+
+
 def _cached_build(entry: Path, tag: str, sources: dict[str, str], copies: dict[str, bytes] | None,
                   compile_sources: list[Path], include: list[Path], status: "_Status", *, cc, flags,
-                  timeout: float) -> Path:
-    """The entry's library, built (or rebuilt) only when the entry does not match its record."""
+                  timeout: float, objects: bool = False) -> Path:
+    """The entry's library, built (or rebuilt) only when the entry does not match its record. With ``objects``
+    each source is compiled to an object of its own (kept in the entry and in its record, for other libraries to
+    link), several at once, and the library linked from them."""
     lib = entry / f"lib{tag}{LIB_SUFFIX}"
     problem = _entry_problem(entry, lib, sources, copies is not None)
     if problem is None:
@@ -284,6 +358,8 @@ def _cached_build(entry: Path, tag: str, sources: dict[str, str], copies: dict[s
         raise BuildError(f"the build cache {root} is read-only and holds no usable build of {tag}"
                          f"{f' ({problem})' if problem else ''}: run with --interpreted, or set ARMGEN_CACHE to "
                          "a writable folder")
+    announce_build(tag, sum(len(d) for n, d in copies.items() if n.endswith(".c")) if copies is not None
+                   else sum(Path(c).stat().st_size for c in compile_sources if str(c).endswith(".c")))
     status.say(" building…")
     t0 = time.perf_counter()
     try:
@@ -292,8 +368,14 @@ def _cached_build(entry: Path, tag: str, sources: dict[str, str], copies: dict[s
         for name, data in (copies or {}).items():
             if not (entry / name).is_file() or sha256_file(entry / name) != sources[name]:
                 _write_atomic(entry / name, data)
-        build_library(compile_sources, lib, cc=cc, flags=flags, include=include, timeout=timeout)
-        record = {"sources": sources, "library": lib.name, "library_sha256": sha256_file(lib)}
+        record: dict = {"sources": sources, "library": lib.name}
+        if objects:
+            built = compile_objects(compile_sources, cc=cc, flags=flags, timeout=timeout)
+            build_library(built, lib, cc=cc, flags=flags, include=include, timeout=timeout)
+            record["objects"] = {o.name: sha256_file(o) for o in built}
+        else:
+            build_library(compile_sources, lib, cc=cc, flags=flags, include=include, timeout=timeout)
+        record["library_sha256"] = sha256_file(lib)
         _write_atomic(entry / BUILD_RECORD, (json.dumps(record, indent=1, sort_keys=True) + "\n").encode())
     except BuildError:
         status.end(" failed")
@@ -321,7 +403,7 @@ def _external(names: Iterable[str], lib: Path) -> dict[str, ca.Function]:
 
 def load_compiled(functions: Sequence[ca.Function], tag: str, *, jacobians: Iterable[str] = (),
                   cc: str | None = None, flags: Sequence[str] | None = None, timeout: float | None = None,
-                  verbose: bool = True) -> dict[str, ca.Function]:
+                  verbose: bool = True, link: Sequence[Path] = ()) -> dict[str, ca.Function]:
     """Compile CasADi Functions (through the build cache) and return them as ``casadi.external`` Functions.
 
     Arguments:
@@ -333,21 +415,24 @@ def load_compiled(functions: Sequence[ca.Function], tag: str, *, jacobians: Iter
         cc, flags, timeout: compiler command, flags and time limit in s (defaults: module docstring).
         verbose: one notice per load on the ``armgen`` logger at INFO ("generating…", "building…", "(cached)");
             at DEBUG when False.
+        link: objects to link in (:func:`build_in_cache`).
 
     Returns a dict name → external Function (including the ``jac_<name>`` entries).
     Raises :class:`BuildError` when no compiler is found, it fails or the library cannot be loaded (nothing
     half-built is loaded), :class:`InputError` for bad names.
     """
     lib, names = build_in_cache(functions, tag, jacobians=jacobians, cc=cc, flags=flags, timeout=timeout,
-                                verbose=verbose)
+                                verbose=verbose, link=link)
     return _external(names, lib)
 
 
 def build_in_cache(functions: Sequence[ca.Function], tag: str, *, jacobians: Iterable[str] = (),
                    cc: str | None = None, flags: Sequence[str] | None = None, timeout: float | None = None,
-                   verbose: bool = True) -> tuple[Path, list[str]]:
+                   verbose: bool = True, link: Sequence[Path] = ()) -> tuple[Path, list[str]]:
     """:func:`load_compiled` without the loading: the path of the verified library in its cache entry and the
-    names of the functions it holds."""
+    names of the functions it holds. ``link``: verified objects (:func:`armgen.runtime.kernel_library.compiled_kernels`)
+    that define the ``casadi.external`` functions the ``functions`` call; they are linked in (the library is
+    self-contained) and their sha256 is part of the entry's key."""
     jacobians = set(jacobians)
     fns = []
     for f in functions:
@@ -366,9 +451,10 @@ def build_in_cache(functions: Sequence[ca.Function], tag: str, *, jacobians: Ite
         status.end(" failed")
         raise
     sources = {n: rendered.files[n] for n in (f"{tag}.c", f"{tag}.h")}
-    entry = cache_dir() / f"{tag}-{_key(sources, cmd, fl)}"
+    linked = {f"link:{Path(o).name}": sha256_file(o).encode() for o in link}
+    entry = cache_dir() / f"{tag}-{_key({**sources, **linked}, cmd, fl)}"
     lib = _cached_build(entry, tag, {n: sha256_bytes(d) for n, d in sources.items()}, sources,
-                        [entry / f"{tag}.c"], [entry], status, cc=cc, flags=fl, timeout=limit)
+                        [entry / f"{tag}.c", *map(Path, link)], [entry], status, cc=cc, flags=fl, timeout=limit)
     return lib, [f["name"] for f in rendered.manifest["functions"]]
 
 

@@ -76,12 +76,15 @@ def loop_functions(study: Study, scheme: str, *, compiled: bool = True, quiet: b
         if hit is not None:
             return hit
     from armgen.derive.control.closed_loop import build_closed_loop  # SymPy and CasADi graphs: only when needed
-    cl = build_closed_loop(study, scheme)
     if not compiled:
+        cl = build_closed_loop(study, scheme)
         return cl, cl.cvodes_rhs, cl.out
     from armgen.runtime import loop_cache
     from armgen.runtime.compiled import compile_closed_loop  # generated C, built once per content hash
-    fns, lib = compile_closed_loop(cl, verbose=not quiet)
+    from armgen.runtime.kernel_library import KernelProvider
+    kernels = KernelProvider(verbose=not quiet)   # the robots' dynamics: compiled once per robot, linked in
+    cl = build_closed_loop(study, scheme, kernels=kernels)
+    fns, lib = compile_closed_loop(cl, verbose=not quiet, link=kernels.objects)
     loop_cache.store(study, scheme, cl, lib)
     return cl, fns["rhs"], fns["out"]
 

@@ -25,7 +25,6 @@ Newton matrix, zero in t and p. Use it for integration only.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
 import casadi as ca
 import numpy as np
@@ -33,18 +32,13 @@ import numpy as np
 from armgen.derive.control.controllers import (ControllerSymbols, controller_expressions, controller_layout,
                                                controller_of, controller_values, fuzzy_input_index)
 from armgen.derive.control.fuzzy import basis_derivatives
-from armgen.derive.mechanics.dynamics import RobotFunctions, build_functions
+from armgen.derive.mechanics.kernels import Kernels, robot_kernels
+from armgen.derive.mechanics.dynamics import RobotFunctions, robot_functions  # noqa: F401 - re-exported
 from armgen.derive.codegen.layout import Layout
 from armgen.derive.mechanics.robot import Robot
 from armgen.derive.study import SinusoidSum, Study
 
 FORMULATIONS = ("newton", "exact")
-
-
-@lru_cache(maxsize=32)
-def robot_functions(robot: Robot) -> RobotFunctions:
-    """The robot's CasADi functions, derived once per robot per process."""
-    return build_functions(robot)
 
 
 def sinusoid_expressions(ss: SinusoidSum, t):
@@ -86,26 +80,29 @@ def plant_robot(study: Study, scheme: str) -> Robot:
 
 def _newton_matrix(study: Study, o: _Ode) -> ca.MX:
     """∂(dx/dt)/∂x with ρ and ‖s‖ held constant, assembled by blocks (equal to AD of the ``stop_diff``
-    form, tested), so that no 625-rule operation is differentiated by AD:
+    form, tested), so that no 625-rule operation is differentiated by AD and no robot function is expanded:
 
         [[ −λ I,  L∘(∂ξ/∂z)‖s‖ ],      Θ̂ rows (the ∂ξ/∂z columns only for inputs read from (q, dq))
          [  0,    ∂(dq, ddq)/∂(q, dq) at fixed ρ ]]
+
+    with ∂ddq/∂(q, dq) = D⁻¹(∂τ/∂(q, dq) − ∂ID/∂(q, dq)) on the plant's kernels and ∂τ/∂(q, dq) from the model's
+    (:mod:`armgen.derive.mechanics.kernels`); only the commanded acceleration a(q, dq) is differentiated by AD.
     """
-    model, controller, sy, clay, plant, pp, p, layout, t, d, ex = (
-        o.model, o.controller, o.sy, o.clay, o.plant, o.pp, o.p, o.layout, o.t, o.d, o.ex)
+    sy, clay, p, t, ex = o.sy, o.clay, o.p, o.t, o.ex
     n, M = study.n, sy.theta.numel()
     q, dq = sy.q, sy.dq
     z = ca.vertcat(q, dq)
-    if M == 0:  # SX-expanded: the 2n x 2n block of small dynamics, compact C
-        small = ca.Function("zjac", [t, q, dq, p], [ca.jacobian(ca.vertcat(dq, ex["ddq"]), z)]).expand()
-        return small(t, q, dq, p)
     rho = ca.MX.sym("rho")
-    at_rho = controller_expressions(study, model, controller, sy, clay, rho=rho)
-    ddq = plant["fdyn_p"](q, dq, at_rho["tau"] - p[layout.slice("disturbance_scale")] * d, pp)
-    small = ca.Function("zjac", [t, q, dq, rho, p], [ca.jacobian(ca.vertcat(dq, ddq), z)]).expand()
-    Jzz = small(t, q, dq, ex["rho"], p)
+    at_rho = controller_expressions(study, o.model, o.controller, sy, clay, rho=rho)
+    da = ca.Function("da_dz", [t, q, dq, rho, p], [ca.jacobian(at_rho["a"], z)])
+    da_dz = da(t, q, dq, ex["rho"], p)
+    dtau_dz = o.model.computed_torque_jacobian(q, dq, ex["a"], ex["pm"], da_dz)
+    Jzz = ca.vertcat(ca.horzcat(ca.MX(n, n), ca.MX.eye(n)),
+                     o.plant.forward_jacobian(q, dq, ex["ddq"], o.pp, dtau_dz))
+    if M == 0:
+        return Jzz
     cols = [ca.MX(M, 1) for _ in range(2 * n)]
-    if controller != "ffc":  # ξ reads (q, dq); for ffc it reads the desired trajectory only
+    if o.controller != "ffc":  # ξ reads (q, dq); for ffc it reads the desired trajectory only
         dxi = basis_derivatives(ex["z"], study.fuzzy.centres, study.fuzzy.sigma)
         gain = sy.pc[clay.slice("L")] * ex["snorm"]
         for (kind, j), col in zip(fuzzy_input_index(study), dxi):
@@ -171,8 +168,8 @@ class _Ode:
     clay: Layout
     sy: ControllerSymbols
     ex: dict
-    plant: RobotFunctions
-    model: RobotFunctions
+    plant: Kernels
+    model: Kernels
     pp: ca.MX
     d: ca.MX
     controller: str
@@ -199,26 +196,25 @@ def parameter_layout(study: Study, scheme: str) -> tuple[Layout, np.ndarray]:
     return layout, layout.pack(vals)
 
 
-def _closed_loop_ode(study: Study, scheme: str, stop_diff: bool = False) -> _Ode:
+def _closed_loop_ode(study: Study, scheme: str, stop_diff: bool = False, kernels=robot_kernels) -> _Ode:
     n = study.n
     controller = controller_of(scheme)
-    plant = robot_functions(plant_robot(study, scheme))
-    model = robot_functions(study.model)
-    clay = controller_layout(study, model)
+    plant, model = kernels(plant_robot(study, scheme)), kernels(study.model)
+    clay = controller_layout(study, robot_functions(study.model))
     layout, _ = parameter_layout(study, scheme)
 
     M = 0 if controller == "ctc" else study.fuzzy.rules
     t, p = ca.MX.sym("t"), ca.MX.sym("p", layout.size)
     theta, q, dq = ca.MX.sym("theta", M), ca.MX.sym("q", n), ca.MX.sym("dq", n)
     x = ca.vertcat(theta, q, dq)
-    n_plant = len(plant.params.names)
+    n_plant = plant.n_params
     pp = p[:n_plant] if n_plant else ca.MX(0, 1)
     pc = p[n_plant:n_plant + clay.size]
     q_d, dq_d, ddq_d = sinusoid_expressions(study.trajectory, t)
     d, _, _ = sinusoid_expressions(study.disturbance, t)
     sy = ControllerSymbols(q, dq, q_d, dq_d, ddq_d, theta, pc)
     ex = controller_expressions(study, model, controller, sy, clay, newton=stop_diff)
-    ddq = plant["fdyn_p"](q, dq, ex["tau"] - p[layout.slice("disturbance_scale")] * d, pp)
+    ddq = plant.forward(q, dq, ex["tau"] - p[layout.slice("disturbance_scale")] * d, pp)
     ex.update(ddq=ddq, q_d=q_d, dq_d=dq_d)
     return _Ode(t, x, p, ca.vertcat(ex["dtheta"], dq, ddq), layout, clay, sy, ex, plant, model, pp, d, controller, M)
 
@@ -230,13 +226,16 @@ def stop_diff_rhs(study: Study, scheme: str) -> ca.Function:
     return ca.Function(f"{study.name}_{scheme}_rhs_stop_diff", [o.t, o.x, o.p], [o.ode], ["t", "x", "p"], ["ode"])
 
 
-def build_closed_loop(study: Study, scheme: str, formulation: str = "newton") -> ClosedLoop:
+def build_closed_loop(study: Study, scheme: str, formulation: str = "newton", kernels=robot_kernels) -> ClosedLoop:
     """Assemble the closed loop of ``scheme`` (one of the study's schemes) as MX Functions.
 
-    The right-hand side is the same in both formulations; they differ in the Jacobian only."""
+    ``kernels`` maps a robot to its :class:`~armgen.derive.mechanics.kernels.Kernels`: in memory by default; the
+    build cache's compiled ones (:func:`armgen.runtime.kernel_library.compiled_kernels`) make the loop's C call
+    the robots' libraries instead of holding their dynamics. The right-hand side is the same in both
+    formulations; they differ in the Jacobian only."""
     if formulation not in FORMULATIONS:
         raise ValueError(f"formulation must be one of {FORMULATIONS}")
-    o = _closed_loop_ode(study, scheme)
+    o = _closed_loop_ode(study, scheme, kernels=kernels)
     t, x, p, ex, layout = o.t, o.x, o.p, o.ex, o.layout
     name = f"{study.name}_{scheme}"
     rhs = ca.Function(f"{name}_rhs", [t, x, p], [o.ode], ["t", "x", "p"], ["ode"])

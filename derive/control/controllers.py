@@ -28,6 +28,7 @@ import casadi as ca
 import numpy as np
 
 from armgen.derive.mechanics.dynamics import RobotFunctions
+from armgen.derive.mechanics.kernels import Kernels, robot_kernels
 from armgen.derive.control.fuzzy import basis
 from armgen.derive.control.hinf import solve_riccati
 from armgen.derive.codegen.layout import Layout
@@ -82,9 +83,17 @@ class ControllerSymbols:
     pc: ca.MX
 
 
-def controller_expressions(study: Study, model: RobotFunctions, controller: str, sy: ControllerSymbols,
+def model_parameters(layout: Layout, pc: ca.MX) -> ca.MX:
+    """The model robot's parameter vector (its ``model.<name>`` blocks of ``pc``, in order)."""
+    names = [b for b, _ in layout.blocks if b.startswith("model.")]
+    return ca.vertcat(*[pc[layout.slice(b)] for b in names]) if names else ca.MX(0, 1)
+
+
+def controller_expressions(study: Study, model: Kernels, controller: str, sy: ControllerSymbols,
                            layout: Layout, newton: bool = False, rho: ca.MX | None = None) -> dict[str, ca.MX]:
-    """τ, dΘ̂/dt, u, s, ρ (and ξ, ‖s‖, the fuzzy inputs z) of ``controller`` as MX expressions of ``sy``.
+    """τ, dΘ̂/dt, u, s, ρ, the commanded acceleration a = ddq_d + Kv de + Kp e + u (and ξ, ‖s‖, the fuzzy inputs z)
+    of ``controller`` as MX expressions of ``sy``; ``model``: the controller's model robot's kernels
+    (:mod:`armgen.derive.mechanics.kernels`, in memory or compiled), τ = D̂(q) a + Ĉ(q, dq) dq + Ĝ(q) on them.
 
     ``newton=True`` wraps ρ and ‖s‖ in ``stop_diff`` (values unchanged): the Jacobian then drops the
     dense Θ̂ ↔ (q, dq) coupling that fills in the sparse LU (SPEC §7). A given ``rho`` replaces Θ̂ᵀξ
@@ -94,13 +103,10 @@ def controller_expressions(study: Study, model: RobotFunctions, controller: str,
         raise ValueError(f"unknown controller {controller!r}")
     n = study.n
     pc = sy.pc
-    pm = ca.vertcat(*[pc[layout.slice(f"model.{nm}")] for nm in model.params.names]) if model.params.names \
-        else ca.MX(0, 1)
+    pm = model_parameters(layout, pc)
     Kp, Kv = pc[layout.slice("Kp")], pc[layout.slice("Kv")]
     e, de = sy.q_d - sy.q, sy.dq_d - sy.dq
-    D = model["mass_p"](sy.q, pm)
-    H = ca.mtimes(model["coriolis_p"](sy.q, sy.dq, pm), sy.dq) + model["gravity_p"](sy.q, pm)
-    out = {"e": e, "de": de}
+    out = {"e": e, "de": de, "pm": pm}
     if controller == "ctc":
         u = ca.MX.zeros(n, 1)
         dtheta = ca.MX(0, 1)
@@ -125,8 +131,9 @@ def controller_expressions(study: Study, model: RobotFunctions, controller: str,
         u = rho * ca.tanh(rho * s / eps_t)
         if controller in ("fbc", "ffc"):
             u = u + pc[layout.slice("Rinv")] * s
-    tau = ca.mtimes(D, sy.ddq_d + Kv * de + Kp * e + u) + H
-    out.update(tau=tau, dtheta=dtheta, u=u, s=s, rho=rho)
+    a = sy.ddq_d + Kv * de + Kp * e + u
+    tau = model.computed_torque(sy.q, sy.dq, a, pm)
+    out.update(tau=tau, dtheta=dtheta, u=u, s=s, rho=rho, a=a)
     return out
 
 
@@ -138,12 +145,13 @@ def controller_symbols(study: Study, layout: Layout, controller: str) -> Control
                              ca.MX.sym("theta", M), ca.MX.sym("pc", layout.size))
 
 
-def controller_function(study: Study, model: RobotFunctions, controller: str, name: str | None = None) -> ca.Function:
+def controller_function(study: Study, model: RobotFunctions, controller: str, name: str | None = None,
+                        kernels: Kernels | None = None) -> ca.Function:
     """``<study>_<controller>_ctrl(q, dq, q_d, dq_d, ddq_d, theta, pc) → (tau, dtheta)``: the torque
-    (N m) and the adaptation law dΘ̂/dt at one instant."""
+    (N m) and the adaptation law dΘ̂/dt at one instant (on the model's in-memory kernels unless ``kernels``)."""
     lay = controller_layout(study, model)
     sy = controller_symbols(study, lay, controller)
-    ex = controller_expressions(study, model, controller, sy, lay)
+    ex = controller_expressions(study, kernels or robot_kernels(model.robot), controller, sy, lay)
     return ca.Function(name or f"{study.name}_{controller}_ctrl",
                        [sy.q, sy.dq, sy.q_d, sy.dq_d, sy.ddq_d, sy.theta, sy.pc], [ex["tau"], ex["dtheta"]],
                        ["q", "dq", "q_d", "dq_d", "ddq_d", "theta", "pc"], ["tau", "dtheta"])

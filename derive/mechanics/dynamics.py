@@ -23,6 +23,7 @@ would be smaller there too (paper arm 59 instead of 80, PUMA 560 541 instead of 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import casadi as ca
 import numpy as np
@@ -141,3 +142,9 @@ def build_functions(robot: Robot, sym: SymbolicDynamics | None = None) -> RobotF
         functions[base] = ca.Function(base, ins, [fp(*ins, pval)], fp.name_in()[:-1], fp.name_out())
     order = [f"{robot.name}_{k}" for k in KINDS] + [f"{robot.name}_{k}_p" for k in KINDS]
     return RobotFunctions(robot, sym.params, {k: functions[k] for k in order})
+
+
+@lru_cache(maxsize=32)
+def robot_functions(robot: Robot) -> RobotFunctions:
+    """The robot's CasADi functions, derived once per robot per process."""
+    return build_functions(robot)

@@ -34,6 +34,7 @@ from armgen.derive.control.closed_loop import robot_functions
 from armgen.derive.control.controllers import (controller_expressions, controller_layout, controller_of,
                                                controller_symbols)
 from armgen.derive.errors import InputError
+from armgen.derive.mechanics.kernels import robot_kernels
 from armgen.derive.codegen.export import adaptation_coefficients, render_export, render_sampled_adapter
 from armgen.derive.study import Study
 
@@ -66,16 +67,16 @@ class Law:
         return f"{'CasADi law' if self.kind == 'casadi' else 'exported C'} ({self.precision})"
 
 
-def discrete_law(study: Study, scheme: str) -> ca.Function:
+def discrete_law(study: Study, scheme: str, kernels=robot_kernels) -> ca.Function:
     """``<study>_<controller>_discrete(q, dq, q_d, dq_d, ddq_d, theta, pc, coef)`` → (tau, theta_next): the
     exported discrete law as an MX Function (module docstring); ``pc`` has the layout of
     :func:`armgen.derive.control.controllers.controller_layout`, ``coef`` = (e^{−λh}, φ, θ_max, r) from
-    :func:`law_coefficients` (θ_max, r infinite: no safeguard). Θ̂ is empty for ctc (nominal, uncompensated)."""
+    :func:`law_coefficients` (θ_max, r infinite: no safeguard). Θ̂ is empty for ctc (nominal, uncompensated).
+    ``kernels`` maps the model robot to its kernels (in memory, or compiled)."""
     controller = controller_of(scheme)
-    model = robot_functions(study.model)
-    lay = controller_layout(study, model)
+    lay = controller_layout(study, robot_functions(study.model))
     sy = controller_symbols(study, lay, controller)
-    ex = controller_expressions(study, model, controller, sy, lay)
+    ex = controller_expressions(study, kernels(study.model), controller, sy, lay)
     coef = ca.MX.sym("coef", COEFFICIENTS)
     if controller == "ctc":
         theta_next = ca.MX(0, 1)
@@ -91,10 +92,14 @@ def discrete_law(study: Study, scheme: str) -> ca.Function:
 
 def casadi_law(study: Study, scheme: str, *, compiled: bool = True, quiet: bool = True) -> Law:
     """The CasADi law of ``scheme`` (compiled through the build cache unless ``compiled`` is false)."""
-    fn = discrete_law(study, scheme)
     if compiled:
         from armgen.runtime.compiled import load_compiled
-        fn = load_compiled([fn], fn.name(), verbose=not quiet)[fn.name()]
+        from armgen.runtime.kernel_library import KernelProvider
+        kernels = KernelProvider(verbose=not quiet)
+        fn = discrete_law(study, scheme, kernels)
+        fn = load_compiled([fn], fn.name(), verbose=not quiet, link=kernels.objects)[fn.name()]
+    else:
+        fn = discrete_law(study, scheme)
     return Law("casadi", "double", fn, fn.numel_in(5))
 
 

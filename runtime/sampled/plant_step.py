@@ -18,7 +18,7 @@ so that a sampled loop (:mod:`armgen.runtime.sampled.loop`) can use either:
   stiffly accurate: the smoothed Coulomb friction makes the plant stiff, D⁻¹∂F/∂dq ≈ 5.5e4 1/s on the paper's
   arm, far outside an explicit method's stability region at h = 1 ms), ``n_sub`` equal sub-steps per sample,
   each solved by ``NEWTON_ITERATIONS`` full Newton iterations on the stage velocities (the stage positions
-  follow from them linearly) from the constant guess V_i = dq. Written as SX and compiled: no Python and no
+  follow from them linearly) from the constant guess V_i = dq. Written as MX on the robot's kernels and compiled: no Python and no
   CVODES between samples. ``residual`` is the largest stage-equation residual after the last iteration in
   units of the tolerance ``tol`` = [rtol, atol]: ‖R‖∞ / (atol + rtol·‖dq‖∞) (≤ 1: converged); the loop falls
   back to CVODES where it is not.
@@ -33,8 +33,10 @@ import math
 import casadi as ca
 import numpy as np
 
-from armgen.derive.control.closed_loop import plant_acceleration, plant_robot, robot_functions, sinusoid_expressions
+from armgen.derive.control.closed_loop import cvodes_jacobian, plant_robot, sinusoid_expressions
+from armgen.derive.mechanics.kernels import robot_kernels
 from armgen.derive.study import Study
+from armgen.runtime.kernel_library import KernelProvider
 
 NEWTON_ITERATIONS = 4   # measured on the paper's arm at h = 1 ms: ‖R‖∞ ≤ 5e-8 after 3, ≤ 5e-15 after 4
 MAX_SUBSTEP = 1e-3      # s: longest Radau sub-step; a sample of h > MAX_SUBSTEP takes ceil(h / MAX_SUBSTEP)
@@ -53,36 +55,36 @@ def substeps(h: float) -> int:
     return max(1, math.ceil(h / MAX_SUBSTEP - 1e-9))
 
 
-def plant_dynamics(study: Study, scheme: str) -> ca.Function:
-    """``fplant(t, q, dq, tau, p_plant, s_d)`` → ddq of the scheme's plant (SX): friction included, the
-    disturbance s_d·d(t) subtracted from τ."""
+def plant_dynamics(study: Study, scheme: str, kernels=robot_kernels) -> tuple[ca.Function, ca.Function]:
+    """``fplant(t, q, dq, tau, p_plant, s_d)`` → ddq of the scheme's plant (friction included, the disturbance
+    s_d·d(t) subtracted from τ) and ``fplant_jac(t, q, dq, tau, p_plant, s_d)`` → (∂ddq/∂q, ∂ddq/∂dq) at a held τ:
+    MX on the plant's kernels (:mod:`armgen.derive.mechanics.kernels`; ``kernels`` maps a robot to them: in memory,
+    or compiled, :class:`armgen.runtime.kernel_library.KernelProvider`)."""
     robot = plant_robot(study, scheme)
+    k = kernels(robot)
     n = study.n
-    fdyn = plant_acceleration(robot)
-    t, q, dq, tau, sd = ca.SX.sym("t"), ca.SX.sym("q", n), ca.SX.sym("dq", n), ca.SX.sym("tau", n), ca.SX.sym("s_d")
-    pp = ca.SX.sym("p_plant", len(robot_functions(robot).params.names))
-    ddq = fdyn(q, dq, tau - sd * sinusoid_expressions(study.disturbance, t)[0], pp)
-    return ca.Function(f"{robot.name}_plant", [t, q, dq, tau, pp, sd], [ddq], ["t", "q", "dq", "tau", "p_plant", "s_d"],
-                       ["ddq"])
+    t, q, dq, tau, sd = ca.MX.sym("t"), ca.MX.sym("q", n), ca.MX.sym("dq", n), ca.MX.sym("tau", n), ca.MX.sym("s_d")
+    pp = ca.MX.sym("p_plant", k.n_params)
+    ddq = k.forward(q, dq, tau - sd * sinusoid_expressions(study.disturbance, t)[0], pp)
+    args, names = [t, q, dq, tau, pp, sd], ["t", "q", "dq", "tau", "p_plant", "s_d"]
+    f = ca.Function(f"{robot.name}_plant", args, [ddq], names, ["ddq"])
+    J = k.forward_jacobian(q, dq, ddq, pp)
+    jac = ca.Function(f"{robot.name}_plant_jac", args, [J[:, :n], J[:, n:]], names, ["ddq_q", "ddq_dq"])
+    return f, jac
 
 
-def radau_step(study: Study, scheme: str, n_sub: int) -> ca.Function:
+def radau_step(study: Study, scheme: str, n_sub: int, kernels=robot_kernels) -> ca.Function:
     """``<robot>_radau<n_sub>(q, dq, tau, t_k, h, p_plant, s_d, tol)`` → (x_next, residual): ``n_sub``
     Radau IIA sub-steps of h/n_sub over one sample (module docstring), as a Function to compile.
 
     Each sub-step solves the stage equations R_i(V) = V_i − v0 − hs Σ_j a_ij f(Q_j, V_j) = 0 (Q_i = q0 + hs Σ_j
     a_ij V_j) by ``NEWTON_ITERATIONS`` Newton iterations from V_i = v0. The Newton matrix is assembled by blocks
-    from the plant's Jacobians F_q = ∂ddq/∂q and F_v = ∂ddq/∂dq at the three stages (one SX function, expanded,
-    called three times) and factorised numerically (CasADi's ``qr`` linear solver, code-generated) — not solved
-    symbolically, whose C grows with the cube of the 3n stage unknowns (14 MB and minutes of gcc for a 6-joint
-    arm; 0.6 MB this way)."""
-    f = plant_dynamics(study, scheme)
+    from the plant's Jacobians F_q = ∂ddq/∂q and F_v = ∂ddq/∂dq at the three stages (:func:`plant_dynamics`, on the
+    robot's kernels) and factorised numerically (CasADi's ``qr`` linear solver, code-generated) — not solved
+    symbolically, whose C grows with the cube of the 3n stage unknowns."""
+    f, jacobians = plant_dynamics(study, scheme, kernels)
     n = study.n
     A, c = RADAU_A, RADAU_C
-    sym = [ca.SX.sym(nm, f.size1_in(k)) for k, nm in enumerate(f.name_in())]   # t, q, dq, tau, p_plant, s_d
-    acc = f(*sym)
-    jacobians = ca.Function("plant_jacobians", sym, [ca.jacobian(acc, sym[1]), ca.jacobian(acc, sym[2])])
-
     q0, v0, t0, hs = ca.MX.sym("q0", n), ca.MX.sym("v0", n), ca.MX.sym("t0"), ca.MX.sym("hs")
     tau, pp, sd, tol = ca.MX.sym("tau", n), ca.MX.sym("p_plant", f.numel_in(4)), ca.MX.sym("s_d"), ca.MX.sym("tol", 2)
 
@@ -123,11 +125,12 @@ def compiled_radau_step(study: Study, scheme: str, n_sub: int, *, compiled: bool
                         ) -> ca.Function:
     """:func:`radau_step` compiled through the build cache (:func:`armgen.runtime.compiled.load_compiled`), or the
     SX Function itself when ``compiled`` is false."""
-    fn = radau_step(study, scheme, n_sub)
     if not compiled:
-        return fn
+        return radau_step(study, scheme, n_sub)
     from armgen.runtime.compiled import load_compiled
-    return load_compiled([fn], fn.name(), verbose=not quiet)[fn.name()]
+    kernels = KernelProvider(verbose=not quiet)
+    fn = radau_step(study, scheme, n_sub, kernels)
+    return load_compiled([fn], fn.name(), verbose=not quiet, link=kernels.objects)[fn.name()]
 
 
 class CvodesStep:
@@ -141,16 +144,25 @@ class CvodesStep:
     def __init__(self, study: Study, scheme: str, *, compiled: bool = True, max_steps: int = 100000,
                  quiet: bool = True):
         n = study.n
-        f = plant_dynamics(study, scheme)
-        s, x = ca.SX.sym("s"), ca.SX.sym("x", 2 * n)
+        kernels = KernelProvider(verbose=not quiet) if compiled else robot_kernels
+        f, fjac = plant_dynamics(study, scheme, kernels)
+        s, x = ca.MX.sym("s"), ca.MX.sym("x", 2 * n)
         npp = f.numel_in(4)
-        p = ca.SX.sym("p", n + 2 + npp + 1)        # [tau, t_k, h, p_plant, s_d]
+        p = ca.MX.sym("p", n + 2 + npp + 1)        # [tau, t_k, h, p_plant, s_d]
         tau, tk, h, pp, sd = p[:n], p[n], p[n + 1], p[n + 2:n + 2 + npp], p[n + 2 + npp]
-        ode = ca.Function(f"{f.name()}_ode", [s, x, p], [h * ca.vertcat(x[n:], f(tk + s * h, x[:n], x[n:], tau, pp, sd))],
-                          ["t", "x", "p"], ["ode"])
+        args = (tk + s * h, x[:n], x[n:], tau, pp, sd)
+        ode = ca.Function(f"{f.name()}_ode", [s, x, p], [h * ca.vertcat(x[n:], f(*args))], ["t", "x", "p"], ["ode"])
+        Fq, Fv = fjac(*args)   # the exact ∂/∂x: [[0, h I], [h F_q, h F_v]]
+        jac = ca.Function(f"{f.name()}_ode_jac", [s, x, p],
+                          [h * ca.vertcat(ca.horzcat(ca.MX(n, n), ca.MX.eye(n)), ca.horzcat(Fq, Fv))],
+                          ["t", "x", "p"], ["jac_ode_x"])
         if compiled:
             from armgen.runtime.compiled import load_compiled
-            ode = load_compiled([ode], ode.name(), jacobians=[ode.name()], verbose=not quiet)[ode.name()]
+            ode = load_compiled([ode, cvodes_jacobian(ode, jac)], ode.name(), verbose=not quiet,
+                                link=kernels.objects)[ode.name()]
+        else:
+            ode = ca.Function(ode.name(), [s, x, p], [ode(s, x, p)], ["t", "x", "p"], ["ode"],
+                              {"custom_jacobian": cvodes_jacobian(ode, jac), "jac_penalty": 0})
         xs, ps, ts = ca.MX.sym("x", 2 * n), ca.MX.sym("p", p.numel()), ca.MX.sym("t")
         opts = {"abstol": study.atol, "reltol": study.rtol, "max_num_steps": max_steps, "max_order": MAX_ORDER,
                 "linear_solver": "csparse", "newton_scheme": "direct", "disable_internal_warnings": True,

@@ -1,0 +1,158 @@
+"""The generated C of 7-joint arms stays small: every translation unit of a closed loop (continuous: rhs, CVODES
+Jacobian, Newton matrix, outputs; sampled: the Radau plant step, the CVODES plant fallback, the law) and of the
+robots' kernels is at most 300 KB, no C function in it over 150 KB (derive/mechanics/kernels.py).
+
+The loops are built on compiled kernels (externals: their C calls the robots' libraries), as armgen runs them; the
+kernels are compiled at -O0 here (only their sizes are under test). Times are benchmarks/bench_scaling.py's.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import tempfile
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from urdf_chains import random_urdf
+
+UNIT_LIMIT = 300_000      # bytes of C per translation unit
+FUNCTION_LIMIT = 150_000  # bytes of C per C function
+_START = re.compile(r"^(?:static |CASADI_SYMBOL_EXPORT )?(?:int|void|casadi_real|const casadi_int\*) \*?\w+\(",
+                    re.M)
+
+
+def unit_c(functions) -> str:
+    """The C of one translation unit holding ``functions`` (the project's code generator options)."""
+    from armgen.derive.codegen.folder import CODEGEN_OPTIONS
+    with tempfile.TemporaryDirectory() as d:
+        cg = ca.CodeGenerator("unit.c", {**CODEGEN_OPTIONS, "with_header": False})
+        for f in functions:
+            cg.add(f)
+        cg.generate(d + os.sep)
+        return (Path(d) / "unit.c").read_text()
+
+
+def largest_function(c: str) -> int:
+    """Bytes of the longest stretch of C from one function definition to the next."""
+    starts = [m.start() for m in _START.finditer(c)] + [len(c)]
+    return max(b - a for a, b in zip(starts, starts[1:]))
+
+
+def assert_small(label: str, c: str) -> None:
+    assert len(c) <= UNIT_LIMIT, f"{label}: {len(c)} bytes of C in one translation unit"
+    assert largest_function(c) <= FUNCTION_LIMIT, f"{label}: a C function of {largest_function(c)} bytes"
+
+
+STUDY = """
+name = "{name}"
+plant = "{plant}"
+model = "{model}"
+schemes = ["nominal", "uncompensated", "fbc", "ffc"]
+[trajectory]
+period = 6.283185307179586
+offset = {offset}
+joints = [{joints}]
+[gains]
+Kp = 100.0
+Kv = 20.0
+[design]
+Q = 100.0
+R = 0.5
+epsilon = 80.0
+lambda = 1.0
+L = 1e7
+[fuzzy]
+inputs = [{inputs}]
+centres = [-0.5, 0.0, 0.5]
+sigma = 0.2124
+[simulation]
+periods = 1
+dt = 0.01
+"""
+
+
+def write_study(folder: Path, name: str, plant: str, model: str, offset, rules_inputs: int) -> Path:
+    n = len(offset)
+    joints = ", ".join('[ { amplitude = 0.3, omega = 1.0, kind = "sin" } ]' for _ in range(n))
+    inputs = ", ".join(f'"dq{j + 1}"' for j in range(rules_inputs))
+    path = folder / f"{name}.toml"
+    path.write_text(STUDY.format(name=name, plant=plant, model=model, offset=list(map(float, offset)), joints=joints,
+                                 inputs=inputs), encoding="utf-8")
+    return path
+
+
+@pytest.fixture
+def fast_kernels(monkeypatch, tmp_path):
+    monkeypatch.setenv("ARMGEN_CFLAGS", "-O0")
+    monkeypatch.setenv("ARMGEN_CACHE", str(tmp_path / "cache"))
+    from armgen.runtime import kernel_library
+    kernel_library._compiled.cache_clear()
+    yield
+    kernel_library._compiled.cache_clear()
+
+
+def check_study(study, schemes=("uncompensated", "ffc"), sampled=True) -> dict:
+    from armgen.derive.control.closed_loop import build_closed_loop
+    from armgen.runtime.kernel_library import KernelProvider, kernel_sources
+    from armgen.runtime.sampled.law import discrete_law
+    from armgen.runtime.sampled.plant_step import plant_dynamics, radau_step
+    from armgen.derive.mechanics.kernels import robot_kernels
+    sizes = {}
+    for robot in (study.plant, study.model):
+        for name, data in kernel_sources(robot_kernels(robot)).items():
+            assert_small(name, data.decode())
+            sizes[name] = len(data)
+    kernels = KernelProvider(verbose=False)
+    for scheme in schemes:
+        cl = build_closed_loop(study, scheme, kernels=kernels)
+        c = unit_c(cl.functions())
+        assert_small(cl.name, c)
+        sizes[cl.name] = len(c)
+        if sampled:
+            law = discrete_law(study, scheme, kernels)
+            assert_small(law.name(), unit_c([law]))
+            sizes[law.name()] = len(unit_c([law]))
+    if sampled:
+        step = radau_step(study, "uncompensated", 1, kernels)
+        sizes[step.name()] = len(unit_c([step]))
+        assert_small(step.name(), unit_c([step]))
+        f, jac = plant_dynamics(study, "uncompensated", kernels)
+        assert_small(f.name(), unit_c([f, jac]))
+    return sizes
+
+
+def test_the_panda_loops_are_small(fast_kernels):
+    from armgen.derive.study import load_study
+    sizes = check_study(load_study("panda"))
+    # the loops call the kernels instead of holding them: far below the 2.3 MB of the expanded plant
+    assert max(v for k, v in sizes.items() if k.startswith("panda_") and "kernel" not in k and "_p.c" not in k) < 150_000
+
+
+def test_a_7_joint_urdf_chain_with_729_rules_is_small(fast_kernels, tmp_path):
+    from armgen.derive.study import load_study
+    urdf = tmp_path / "chain7.urdf"
+    urdf.write_text(random_urdf(7, 7), encoding="utf-8")
+    from armgen.derive.mechanics.robot import load_robot
+    robot = load_robot(str(urdf))
+    assert robot.n == 7
+    study = load_study(str(write_study(tmp_path, "chain", str(urdf), str(urdf), np.zeros(7), 6)))
+    assert study.fuzzy.rules == 729
+    check_study(study, schemes=("fbc",), sampled=False)
+
+
+def test_the_xarm7_kernels_are_small(fast_kernels):
+    from armgen.derive.mechanics.kernels import robot_kernels
+    from armgen.derive.mechanics.robot import load_robot
+    from armgen.runtime.kernel_library import kernel_sources
+    robot = load_robot(str(Path(__file__).resolve().parent.parent / "benchmarks" / "robots" / "xarm7.toml"))
+    for name, data in kernel_sources(robot_kernels(robot)).items():
+        assert_small(name, data.decode())
+
+
+def test_largest_function_finds_the_longest_definition():
+    c = "int a(void) {\n" + "x;\n" * 10 + "}\nstatic int casadi_f0(int y) {\n" + "y;\n" * 100 + "}\n"
+    assert largest_function(c) == len("static int casadi_f0(int y) {\n") + 300 + len("}\n")

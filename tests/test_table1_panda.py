@@ -1,0 +1,57 @@
+"""The Panda study (studies/panda.toml: the 7-joint arm of example-robot-data with an unmodelled 1 kg payload and joint
+friction) with its shipped design, at the study's own horizon (3 periods, window the last one).
+
+Claims (README, "A study on a 7-joint arm"): fbc and ffc reduce E_p against uncompensated at least 10,000× on every
+joint (the goal: 10×); their peak |τ| over the whole run stays within the URDF's <limit effort> (87 N m on joints 1-4,
+12 N m on 5-7) and within 2× uncompensated's (the goal: 3×); the trajectory keeps a margin of at least 0.3 rad to
+every joint limit. The nominal and fuzzy schemes are left out to keep the build time down.
+"""
+
+import numpy as np
+import pytest
+
+import armgen
+from armgen.derive.study import load_study
+
+EFFORT = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])
+
+
+@pytest.fixture(scope="module")
+def table(tmp_path_factory):
+    mp = pytest.MonkeyPatch()
+    mp.setenv("ARMGEN_CACHE", str(tmp_path_factory.mktemp("armgen-cache")))
+    try:
+        study = armgen.load_study("panda").replace({"schemes": ["uncompensated", "fbc", "ffc"]})
+        return armgen.table1(study)
+    finally:
+        mp.undo()
+
+
+def test_the_urdf_limits_are_the_ones_claimed():
+    plant = load_study("panda").plant
+    assert [l.frame.effort for l in plant.links] == list(EFFORT)
+
+
+def test_trajectory_keeps_a_margin_of_0_3_rad_to_the_joint_limits():
+    study = load_study("panda")
+    t = np.linspace(0.0, study.period, 2001)
+    q_d, dq_d, _ = study.trajectory.values(t)
+    for j, link in enumerate(study.plant.links):
+        f = link.frame
+        assert q_d[j].min() >= f.lower + 0.3 and q_d[j].max() <= f.upper - 0.3, j
+        assert np.abs(dq_d[j]).max() <= f.velocity, j
+    assert np.allclose(study.q0, q_d[:, 0], rtol=0, atol=1e-4) and np.allclose(study.dq0, dq_d[:, 0], rtol=0, atol=1e-12)
+
+
+def test_fbc_and_ffc_reduce_ep_10000_times_on_every_joint(table):
+    assert not table.failed
+    for s in ("fbc", "ffc"):
+        ratio = table.Ep["uncompensated"] / table.Ep[s]
+        assert np.all(ratio >= 10000.0), (s, ratio)
+
+
+def test_torque_peaks_within_the_effort_limits_and_twice_uncompensated(table):
+    for s in ("uncompensated", "fbc", "ffc"):
+        assert np.all(table.peak_tau[s] <= EFFORT), (s, table.peak_tau[s])
+    for s in ("fbc", "ffc"):
+        assert np.all(table.peak_tau[s] <= 2.0 * table.peak_tau["uncompensated"]), s
