@@ -287,6 +287,8 @@ def nothing_computed(monkeypatch):
         monkeypatch.setattr(module, "render_export", never)
     monkeypatch.setattr(study_run, "run_scheme", never)
     monkeypatch.setattr(study_run, "run_schemes", never)
+    from armgen.runtime.sweep import run as sweep_run
+    monkeypatch.setattr(sweep_run, "run_sweep", never)
 
 
 def test_the_guard_fires_when_a_command_computes(nothing_computed, tmp_path):
@@ -298,6 +300,8 @@ def test_the_guard_fires_when_a_command_computes(nothing_computed, tmp_path):
         armgen.generate("two_link_paper", out=tmp_path / "gen")
     with pytest.raises(AssertionError, match="computed before"):
         armgen.load_study("paper").simulate("ffc", out=tmp_path / "sim")
+    with pytest.raises(AssertionError, match="computed before"):
+        armgen.sweep("paper_design_coarse", tmp_path / "sweep")
 
 
 def bad_paths(tmp_path):
@@ -319,6 +323,15 @@ def test_a_bad_out_is_one_line_exit_2_before_anything_is_computed(command, tmp_p
         line = err_line(capsys)
         assert line.startswith("armgen: error: field '--out'") and words in line, (why, line)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]
+
+
+@pytest.mark.parametrize("command", sorted(COMMANDS))
+def test_an_empty_out_is_refused_not_the_current_folder(command, tmp_path, monkeypatch, capsys, nothing_computed):
+    monkeypatch.chdir(tmp_path)
+    assert main([*COMMANDS[command], "--out", ""]) == 2
+    line = err_line(capsys)
+    assert line.startswith("armgen: error: field '--out'") and "is empty" in line, line
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_a_read_only_or_uncreatable_out_is_refused_also_for_root(tmp_path):

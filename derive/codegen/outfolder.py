@@ -158,9 +158,12 @@ def _check_creatable(absolute: Path, existing: Path, option: str, what: str) -> 
 
 
 def _check_type(path, option: str) -> None:
-    """A path must be a string or an os.PathLike (an API caller may pass anything)."""
+    """A path must be a non-empty string or an os.PathLike (an API caller may pass anything; an empty path would
+    otherwise mean the current folder)."""
     if not isinstance(path, (str, os.PathLike)) or isinstance(path, bytes):
         raise InputError(f"must be a path (a str or a pathlib.Path; got {path!r})", field=option)
+    if os.fspath(path) == "":
+        raise InputError("is empty: give a path (. for the current folder)", field=option)
 
 
 def check_out_folder(path: str | os.PathLike, *, option: str = "out", names: Sequence[str] = ()) -> Path:

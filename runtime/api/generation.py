@@ -30,7 +30,7 @@ def _out_folder(out: str | Path | None, name: str, force: bool) -> Path:
     """The output folder, checked before anything is derived (outfolder.check_writable)."""
     from armgen.derive.codegen import folder as codegen
     from armgen.derive.codegen import outfolder
-    out = Path(out) if out is not None else Path("generated") / name
+    out = out if out is not None else Path("generated") / name  # not Path(out) first: Path("") would be "."
     return outfolder.check_writable(out, codegen.folder_file_names(name), force=force)
 
 
