@@ -191,6 +191,101 @@ class Study:
         return {k: getattr(self, k) for k in SAFEGUARDS}
 
 
+# ---------------------------------------------------------------------------------------------- changes
+#: Keys that select what kind of table they are in (a table whose other keys then mean something else, or
+#: nothing): a change that sets one replaces its whole table instead of merging into it. Table (dotted path) →
+#: its kind keys; a new kind of table (e.g. a trajectory given by a file instead of sinusoids) declares its key
+#: here. No table of today's schema has one.
+KIND_KEYS: dict[str, frozenset[str]] = {}
+#: Keys that state one quantity two ways: a change that sets one drops the other from its table.
+EXCLUSIVE_KEYS = {"simulation.horizon": "simulation.periods", "simulation.periods": "simulation.horizon"}
+
+
+@dataclass(frozen=True)
+class Merged:
+    """What :func:`merge_changes` made: the new study data, the dotted keys it set (in order) with their values,
+    and the dotted keys whose old values it dropped (a table replaced by a kind key, an exclusive partner)."""
+
+    data: dict
+    set: dict
+    dropped: tuple[str, ...]
+
+
+def _leaves(changes: Mapping, prefix: str = "") -> list[tuple[str, object]]:
+    """(dotted key, value) of every leaf of ``changes``: a table value (a Mapping) is a set of changes to the
+    keys under it; anything else, a list included, is a value."""
+    out = []
+    for key, value in changes.items():
+        if not isinstance(key, str) or not key:
+            raise InputError(f"keys must be non-empty strings (got {key!r})", field=prefix.rstrip(".") or "changes")
+        dotted = prefix + key
+        if isinstance(value, Mapping):
+            out += _leaves(value, dotted + ".")
+        else:
+            out.append((dotted, value))
+    return out
+
+
+def dotted_changes(changes: Mapping) -> dict:
+    """``changes`` as {dotted key: value}, tables flattened (:func:`merge_changes`); InputError for a key given
+    twice or a key that is not a non-empty string."""
+    given: dict[str, object] = {}
+    for key, value in _leaves(changes):
+        if key in given:
+            raise InputError("is given twice (as a dotted key and inside a table)", field=key)
+        given[key] = value
+    return given
+
+
+def merge_changes(data: Mapping, changes: Mapping) -> Merged:
+    """Apply ``changes`` to parsed study ``data`` (left unchanged) by the one rule of every change to a study
+    (:meth:`armgen.Study.replace`, a sweep's best point):
+
+    - a key is a dotted path of the file (``"design.L"``); a table value merges key by key into the table it
+      names, nested tables likewise (``{"design": {"L": 1.0}}`` is ``{"design.L": 1.0}``: Q, R, ε stay);
+    - any other value, a list included, replaces the value at its path (tables on the way are created);
+    - a key of :data:`KIND_KEYS` replaces its whole table (its other old keys dropped), and a key of
+      :data:`EXCLUSIVE_KEYS` drops its partner (``simulation.horizon`` drops ``simulation.periods``);
+    - nothing else changes. A key given twice (``"design.L"`` and ``{"design": {"L": …}}``) is refused.
+
+    Raises :class:`InputError` naming the key for a key through a value that is not a table."""
+    import copy
+    given = dotted_changes(changes)
+    new = copy.deepcopy(dict(data))
+    dropped: list[str] = []
+    for key in given:
+        table, _, leaf = key.rpartition(".")
+        if leaf in KIND_KEYS.get(table, ()):
+            node = _table_at(new, table, key)
+            dropped += [f"{table}.{k}" for k in node]
+            node.clear()
+    for key, value in given.items():
+        table, _, leaf = key.rpartition(".")
+        node = _table_at(new, table, key) if table else new
+        node[leaf] = value
+        partner = EXCLUSIVE_KEYS.get(key)
+        if partner is not None and partner not in given:
+            if node.pop(partner.rpartition(".")[2], None) is not None:
+                dropped.append(partner)
+    return Merged(new, given, tuple(dict.fromkeys(dropped)))
+
+
+def _table_at(data: dict, table: str, key: str) -> dict:
+    """The table at dotted path ``table`` of ``data`` (created as needed); InputError naming ``key`` when a value
+    that is not a table is in the way."""
+    node = data
+    parts = table.split(".")
+    for i, part in enumerate(parts):
+        nxt = node.get(part)
+        if nxt is None:
+            nxt = node[part] = {}
+        if not isinstance(nxt, dict):
+            raise InputError(f"{'.'.join(parts[:i + 1])!r} is not a table of the study, so {key!r} cannot be set",
+                             field=key)
+        node = nxt
+    return node
+
+
 def error_dynamics(Kp, Kv) -> tuple[np.ndarray, np.ndarray]:
     """A = [[0, I], [−diag(Kp), −diag(Kv)]] and B = [0; I] of the error dynamics (SPEC §5), per-joint gains."""
     n = len(Kp)

@@ -95,6 +95,45 @@ def test_replace_makes_a_changed_copy_and_leaves_the_original():
     assert other.replace({"design.lambda": 0.5}).spec.plant.links[1].mass == 2.0
 
 
+def test_replace_merges_a_table_key_by_key_and_records_every_dotted_key():
+    study = armgen.load_study("paper")
+    other = study.replace({"design": {"L": 1.0}, "gains": {"Kp": [90.0, 80.0]}})
+    assert other.spec.L[0] == 1.0
+    # the keys not given keep the file's values (Q 100, R 0.5, ε 80, Kv 50), not the schema's defaults
+    assert other.spec.Q[0, 0] == 100.0 and other.spec.R[0, 0] == 0.5 and other.spec.epsilon == 80.0
+    assert list(other.spec.Kp) == [90.0, 80.0] and list(other.spec.Kv) == [50.0, 50.0]
+    assert other.changes == {"design.L": 1.0, "gains.Kp": [90.0, 80.0]}
+    # nested tables flatten the same way, and later changes add to (or override) the recorded ones
+    third = other.replace({"simulation": {"horizon": 20.0}, "design.L": 2.0})
+    assert third.changes == {"gains.Kp": [90.0, 80.0], "simulation.horizon": 20.0, "design.L": 2.0}
+    assert third.horizon == 20.0 and third.spec.dt == study.spec.dt and third.spec.rtol == study.spec.rtol
+    # a list replaces the whole list
+    assert list(study.replace({"fuzzy": {"centres": [-1.0, 1.0]}}).spec.fuzzy.centres) == [-1.0, 1.0]
+    with pytest.raises(armgen.InputError, match="field 'design.L': is given twice"):
+        study.replace({"design.L": 1.0, "design": {"L": 2.0}})
+    with pytest.raises(armgen.InputError, match="field 'design.Q.x'.*not a table"):
+        study.replace({"design": {"Q": {"x": 1.0}}})
+    # robot parameters inside a table are robot parameters, and a new robot file drops them
+    heavier = study.replace({"plant": {"link2": {"mass": 2.0}}})
+    assert heavier.spec.plant.links[1].mass == 2.0 and heavier.changes == {"plant.link2.mass": 2.0}
+    assert heavier.replace({"plant": "two_link_paper"}).changes == {"plant": "two_link_paper"}
+
+
+def test_a_kind_key_replaces_its_whole_table(monkeypatch):
+    from armgen.derive import study as schema
+    data = {"trajectory": {"period": 2.0, "joints": [[]]}, "design": {"Q": 1.0, "R": 2.0}}
+    merged = schema.merge_changes(data, {"trajectory": {"period": 3.0}, "design.R": 5.0})
+    assert merged.data["trajectory"] == {"period": 3.0, "joints": [[]]} and merged.data["design"] == {"Q": 1.0, "R": 5.0}
+    assert merged.dropped == () and data["trajectory"]["period"] == 2.0   # the input is left alone
+    monkeypatch.setitem(schema.KIND_KEYS, "trajectory", frozenset({"file"}))  # e.g. a trajectory read from a file
+    merged = schema.merge_changes(data, {"trajectory": {"file": "q.csv", "period": 3.0}})
+    assert merged.data["trajectory"] == {"file": "q.csv", "period": 3.0}
+    assert merged.dropped == ("trajectory.period", "trajectory.joints") and merged.data["design"] == data["design"]
+    # exclusive keys: one quantity stated two ways
+    merged = schema.merge_changes({"simulation": {"periods": 20, "dt": 0.01}}, {"simulation.horizon": 5.0})
+    assert merged.data == {"simulation": {"horizon": 5.0, "dt": 0.01}} and merged.dropped == ("simulation.periods",)
+
+
 @pytest.mark.parametrize("changes, words", [
     ({"design.LL": 1.0}, "field 'design.LL': unknown field"),
     ({"design.L": -1.0}, "field 'design.L': must be ≥ 0"),

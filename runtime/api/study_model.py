@@ -7,7 +7,6 @@ gains, design constants, fuzzy rule base, initial state, horizon and tolerances 
 
 from __future__ import annotations
 
-import copy
 import re
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Mapping
@@ -26,7 +25,10 @@ _ROBOT_PARAM = re.compile(r"(plant|model)\.(link\d+\..+)")
 
 
 def _plain(value: Any) -> Any:
-    """TOML-like plain data from NumPy scalars and arrays (the study validator takes int, float, str, list)."""
+    """TOML-like plain data from NumPy scalars and arrays (the study validator takes int, float, str, list);
+    a mapping's values likewise."""
+    if isinstance(value, Mapping):
+        return {k: _plain(v) for k, v in value.items()}
     if isinstance(value, np.ndarray):
         return [_plain(v) for v in value.tolist()]
     if isinstance(value, (list, tuple)):
@@ -54,7 +56,8 @@ class Study:
         self.spec = spec
         self._data, self._base, self._strict = data, base, strict
         self._robots = dict(robots or {})
-        self.changes: dict[str, Any] = dict(changes or {})  # what replace() changed, relative to the file
+        #: every dotted key that replace() set, relative to the file, with its value (``{"design.L": 1e6}``)
+        self.changes: dict[str, Any] = dict(changes or {})
 
     # ------------------------------------------------------------------------------------------ describing
     name = property(lambda self: self.spec.name, doc="The study's name.")
@@ -94,37 +97,46 @@ class Study:
         Keys are the study file's dotted paths with absolute values (``"design.L": 1e6``, ``"gains.Kp": [90, 80]``,
         ``"simulation.horizon": 40.0``, ``"plant": "three_link_planar"``) or the parameter names of the plant's and
         the model's ``_p`` functions, which sweeps use too (``"plant.link2.mass": 2.0`` in kg, ``"model.link1.a"``
-        in m). Setting ``simulation.horizon`` drops a ``simulation.periods`` of the file and the other way round.
+        in m). The rule of :func:`armgen.derive.study.merge_changes`: a table value merges key by key
+        (``{"design": {"L": 1e6}}`` changes L only; Q, R and ε stay), a list replaces the list, a key that selects
+        a kind of table replaces its table, and nothing not given changes — except that setting
+        ``simulation.horizon`` drops a ``simulation.periods`` of the file and the other way round. A new
+        ``plant`` or ``model`` drops the earlier parameter changes of that robot. :attr:`changes` lists every dotted
+        key set (this call's and the earlier ones' still in effect).
 
         Raises :class:`InputError` naming the key for an unknown key or a bad value (the same error a file with
         that value would give).
         """
+        from armgen.derive.study import dotted_changes, merge_changes
         if not isinstance(changes, Mapping):
             raise InputError(f"must be a mapping of dotted keys to values (got {type(changes).__name__})",
                              field="changes")
-        data = copy.deepcopy(self._data)
+        if not all(isinstance(k, str) and k for k in changes):
+            bad = next(k for k in changes if not (isinstance(k, str) and k))
+            raise InputError(f"keys must be non-empty strings (got {bad!r})", field="changes")
+        leaves = dotted_changes(_plain(changes))
+        file_keys = {k: v for k, v in leaves.items() if not _ROBOT_PARAM.fullmatch(k)}
+        merged = merge_changes(self._data, file_keys)
         robots = dict(self._robots)
+        for which in ("plant", "model"):
+            if which in file_keys:
+                robots.pop(which, None)  # a different robot file: earlier parameter changes do not carry over
         params: dict[str, dict[str, Any]] = {"plant": {}, "model": {}}
-        for key, value in changes.items():
-            if not isinstance(key, str) or not key:
-                raise InputError(f"keys must be non-empty strings (got {key!r})", field="changes")
-            value = _plain(value)
+        for key, value in leaves.items():
             m = _ROBOT_PARAM.fullmatch(key)
             if m:
                 params[m.group(1)][m.group(2)] = value
-                continue
-            if key in ("plant", "model"):
-                robots.pop(key, None)  # a different robot file: earlier parameter changes do not carry over
-            _set_path(data, key, value)
-        spec = _validate(data, self.spec.source, self._strict, self._base, robots)
+        spec = _validate(merged.data, self.spec.source, self._strict, self._base, robots)
         if params["plant"] or params["model"]:
             from armgen.derive.mechanics.robot_edit import robot_with_values
             for which, values in params.items():
                 if values:
                     robots[which] = robot_with_values(getattr(spec, which), values, prefix=f"{which}.")
-            spec = _validate(data, self.spec.source, self._strict, self._base, robots)
-        return Study(spec, data, self._base, self._strict, robots,
-                     {**self.changes, **{str(k): _plain(v) for k, v in changes.items()}})
+            spec = _validate(merged.data, self.spec.source, self._strict, self._base, robots)
+        gone = (*merged.dropped, *leaves)
+        kept = {k: v for k, v in self.changes.items()
+                if not any(k == g or k.startswith(g + ".") for g in gone) and not _under_new_robot(k, file_keys)}
+        return Study(spec, merged.data, self._base, self._strict, robots, {**kept, **leaves})
 
     # ------------------------------------------------------------------------------------------ running
     def simulate(self, scheme: str, horizon: float | None = None, *, compiled: bool = True,
@@ -220,24 +232,11 @@ class Study:
         return horizon
 
 
-def _set_path(data: dict, key: str, value: Any) -> None:
-    """Set the dotted ``key`` of the parsed study ``data`` (tables created as needed)."""
-    parts = key.split(".")
-    node = data
-    for i, part in enumerate(parts[:-1]):
-        nxt = node.get(part) if isinstance(node, dict) else None
-        if nxt is None:
-            nxt = node[part] = {}
-        if not isinstance(nxt, dict):
-            raise InputError(f"{'.'.join(parts[:i + 1])!r} is not a table of the study, so {key!r} cannot be set",
-                             field=key)
-        node = nxt
-    leaf = parts[-1]
-    node[leaf] = value
-    if key == "simulation.horizon":
-        node.pop("periods", None)
-    elif key == "simulation.periods":
-        node.pop("horizon", None)
+def _under_new_robot(key: str, file_keys: Mapping[str, Any]) -> bool:
+    """Whether an earlier change ``key`` (``plant.link2.mass``) is dropped because ``file_keys`` name a new robot
+    file for it."""
+    m = _ROBOT_PARAM.fullmatch(key)
+    return bool(m) and m.group(1) in file_keys
 
 
 def _validate(data, source, strict, base, robots) -> "StudySpec":

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from armgen.derive.errors import InputError
-from armgen.derive.study import SAFEGUARDS, load_study
+from armgen.derive.study import SAFEGUARDS, load_study, merge_changes
 
 from armgen.runtime.sweep.axes import plant_blocks
 from armgen.runtime.sweep.file import Sweep
@@ -87,46 +87,65 @@ def _scaled_plant(sw: Sweep, values: dict) -> dict | None:
     return data
 
 
+def best_study_texts(sw: Sweep, best: dict, path: Path) -> dict[str, str]:
+    """The best point as a study file to be written at ``path`` (robot references as absolute paths) and, when the
+    point scales the plant, its plant robot file beside it (``<stem>_plant.toml``): {file name: text}, checked to
+    load (written into a private temporary folder first; :class:`InputError` otherwise)."""
+    import tempfile
+    texts = _texts(sw, best, Path(path).resolve())
+    with tempfile.TemporaryDirectory(prefix="armgen-best-") as tmp:
+        trial = _texts(sw, best, Path(tmp) / Path(path).name)
+        for name, text in trial.items():
+            (Path(tmp) / name).write_text(text, encoding="utf-8")
+        load_study(Path(tmp) / Path(path).name)   # it must load
+    return texts
+
+
 def write_best_study(sw: Sweep, best: dict, path: Path) -> Path:
-    """Write the best point as a study file (robot references as absolute paths) and check that it loads."""
+    """Write :func:`best_study_texts` at ``path`` (each file atomically) and return the study file's path."""
     from armgen.runtime.results import write_text
     path = Path(path).resolve()
+    for name, text in best_study_texts(sw, best, path).items():
+        write_text(path.with_name(name), text)
+    return path
+
+
+def _texts(sw: Sweep, best: dict, path: Path) -> dict[str, str]:
     src = Path(sw.study.source)
     data = tomllib.loads(src.read_text(encoding="utf-8"))
     values = {k: best[k] for k in sw.columns}
     d = design_of(sw.study, values)
-    data["name"] = f"{sw.study.name}_sweep_best"
-    data["description"] = (f"{sw.study.name} with the best point of sweep {sw.source} "
-                           f"(point {best['point']}, objective {best['objective']:.4g})")
-    data["plant"] = str(Path(sw.study.plant.source).resolve())
-    data["model"] = str(Path(sw.study.model.source).resolve())
+    out: dict[str, str] = {}
+    changes = {"name": f"{sw.study.name}_sweep_best",
+               "description": (f"{sw.study.name} with the best point of sweep {sw.source} "
+                               f"(point {best['point']}, objective {best['objective']:.4g})"),
+               "plant": str(Path(sw.study.plant.source).resolve()),
+               "model": str(Path(sw.study.model.source).resolve())}
     plant = _scaled_plant(sw, values)
     if plant is not None:
         ppath = path.with_name(path.stem + "_plant.toml")
-        write_text(ppath, to_toml(plant, f"plant of {path.name}: {sw.study.plant.source} with the sweep's factors"))
-        data["plant"] = str(ppath)
+        out[ppath.name] = to_toml(plant, f"plant of {path.name}: {sw.study.plant.source} with the sweep's factors")
+        changes["plant"] = str(ppath)
     L = d["L"]
-    data.setdefault("gains", {}).update(Kp=[float(x) for x in d["Kp"]], Kv=[float(x) for x in d["Kv"]])
-    design = data.setdefault("design", {})
-    design.update(Q=[float(x) for x in np.diag(d["Q"])], R=[float(x) for x in np.diag(d["R"])],
-                  epsilon=d["epsilon"], epsilon_tanh=d["epsilon_tanh"], **{"lambda": d["lam"]},
-                  L=float(L[0]) if np.all(L == L[0]) else [float(x) for x in L])
+    design = {"Q": [float(x) for x in np.diag(d["Q"])], "R": [float(x) for x in np.diag(d["R"])],
+              "epsilon": d["epsilon"], "epsilon_tanh": d["epsilon_tanh"], "lambda": d["lam"],
+              "L": float(L[0]) if np.all(L == L[0]) else [float(x) for x in L],
+              **{k: float(d[k]) for k in SAFEGUARDS if d[k] is not None}}
     if "theta0" in values:
         design["theta0"] = float(values["theta0"])
-    for k in SAFEGUARDS:
-        design.pop(k, None)
-        if d[k] is not None:
-            design[k] = float(d[k])
+    changes.update(gains={"Kp": [float(x) for x in d["Kp"]], "Kv": [float(x) for x in d["Kv"]]}, design=design)
     if "sample_time" in values:
-        data.setdefault("sampling", {})["sample_time"] = float(values["sample_time"])
+        changes["sampling.sample_time"] = float(values["sample_time"])
     if "disturbance" in values and "disturbance" in data:
-        for terms in data["disturbance"]["joints"]:
-            for t in terms:
-                t["amplitude"] = float(t["amplitude"]) * values["disturbance"]
+        changes["disturbance.joints"] = [[{**t, "amplitude": float(t["amplitude"]) * values["disturbance"]}
+                                          for t in terms] for terms in data["disturbance"]["joints"]]
+    data = merge_changes(data, changes).data  # the one rule of a change to a study: tables merge key by key
+    for k in SAFEGUARDS:
+        if d[k] is None:  # off at this point (an axis value inf): the file's own value goes
+            data["design"].pop(k, None)
     head = (f"Written by armgen sweep {sw.source}: the best point meeting the constraints.\n"
             f"Axis values: {json.dumps(values)}\n"
             f"The sweep ran a horizon of {sw.horizon:g} s (window {sw.window[0]:g}-{sw.window[1]:g} s); "
             "[simulation] below is the study's own.")
-    write_text(path, to_toml(data, head))
-    load_study(path)   # it must load (InputError otherwise)
-    return path
+    out[path.name] = to_toml(data, head)
+    return out
