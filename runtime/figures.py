@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from armgen.runtime.results import atomic_path
+from armgen.runtime.results import write_bytes
 from armgen.runtime.trajectory import Trajectory
 
 TITLES = {"nominal": "Case 1: computed torque, exact model", "uncompensated": "Case 2: computed torque, uncertain robot",
@@ -122,12 +122,19 @@ def plot_trajectory(tr: Trajectory, path: Path, title: str | None = None, sample
     return save_png(trajectory_figure(tr, title, samples, axes=axes), path, tight=False)
 
 
-def save_png(fig, path: Path, tight: bool = False) -> Path:
-    """Write ``fig`` as a 110 dpi PNG atomically (``tight_layout`` first when ``tight``) and return the path.
-    zlib level 1: a 12-panel figure's PNG is ~15 % larger than at the default level 6, and encoded in 0.02 s
-    instead of 0.2 s (measured; most of the figure's cost after drawing)."""
+def png_bytes(fig, tight: bool = False) -> bytes:
+    """``fig`` as a 110 dpi PNG (``tight_layout`` first when ``tight``). zlib level 1: a 12-panel figure's PNG is
+    ~15 % larger than at the default level 6, and encoded in 0.02 s instead of 0.2 s (measured; most of the
+    figure's cost after drawing)."""
+    import io
     if tight:
         fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png", pil_kwargs={"compress_level": 1})
+    buf = io.BytesIO()
+    fig.savefig(buf, dpi=110, format="png", pil_kwargs={"compress_level": 1})
+    return buf.getvalue()
+
+
+def save_png(fig, path: Path, tight: bool = False) -> Path:
+    """Write ``fig`` as :func:`png_bytes` atomically and return the path."""
+    write_bytes(path, png_bytes(fig, tight))
     return path

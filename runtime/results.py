@@ -42,6 +42,13 @@ def atomic_path(path: Path):
             os.unlink(tmp)
 
 
+def write_bytes(path: Path, data: bytes) -> Path:
+    """Write a file atomically."""
+    with atomic_path(path) as tmp:
+        Path(tmp).write_bytes(data)
+    return Path(path)
+
+
 def write_text(path: Path, text: str) -> Path:
     """Write a text file atomically."""
     with atomic_path(path) as tmp:

@@ -476,3 +476,102 @@ def test_sigterm_during_a_build_kills_the_compiler_and_leaves_no_temporary_file(
         time.sleep(0.05)
     assert not any(running(p) for p in compiler)  # the compiler and its child: the whole group is gone
     assert not [p for p in tmp_path.rglob("*") if "tmp" in p.name]
+
+
+# ---------------------------------------------------------------------------------------------- sweep folders
+ONE_POINT = 'schemes = ["fbc"]\ngrid = [ { name = "epsilon", values = [20.0] } ]\n'
+
+
+def _sweep_files(out):
+    return {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+
+
+def test_a_sweep_refuses_the_users_files_by_name_before_any_run(tmp_path, capsys, nothing_computed):
+    from sweep_helpers import write_small
+    path, out = write_small(tmp_path, ONE_POINT), tmp_path / "out"
+    out.mkdir()
+    for name in ("results.csv", "points.csv", "best_study.toml", "notes.txt"):
+        (out / name).write_text(f"the user's {name}")
+    assert main(["sweep", str(path), "--out", str(out), "--quiet"]) == 2
+    line = err_line(capsys)
+    assert "results.csv, points.csv, best_study.toml" in line and "--force" in line and "notes.txt" not in line
+    assert _sweep_files(out) == {n: f"the user's {n}".encode() for n in
+                                 ("results.csv", "points.csv", "best_study.toml", "notes.txt")}
+
+
+@pytest.mark.parametrize("kind", ["symlink", "device-link", "fifo", "folder", "parts-file", "parts-link",
+                                  "out-device", "out-link-to-device"])
+def test_a_sweep_refuses_links_devices_and_folders_in_its_files_places_even_with_force(kind, tmp_path, capsys,
+                                                                                       nothing_computed):
+    from sweep_helpers import write_small
+    path, out = write_small(tmp_path, ONE_POINT), tmp_path / "out"
+    out.mkdir()
+    target = tmp_path / "elsewhere.csv"
+    target.write_text("the user's")
+    place, words = out / "results.csv", "results.csv is "
+    if kind == "symlink":
+        place.symlink_to(target)
+    elif kind == "device-link":
+        place.symlink_to("/dev/null")
+    elif kind == "fifo":
+        os.mkfifo(place)
+    elif kind == "folder":
+        place.mkdir()
+    elif kind == "parts-file":
+        (out / "parts").write_text("the user's")
+        words = "parts is a file"
+    elif kind == "parts-link":
+        (out / "parts").symlink_to(tmp_path)
+        words = "parts is a symbolic link"
+    elif kind == "out-device":
+        out, words = "/dev/null", "exists and is not a folder"
+    else:
+        (tmp_path / "o").symlink_to("/dev/null")
+        out, words = tmp_path / "o", "exists and is not a folder"
+    before = sorted(os.listdir(tmp_path / "out"))
+    assert main(["sweep", str(path), "--out", str(out), "--quiet", "--force"]) == 2
+    line = err_line(capsys)
+    assert line.startswith("armgen: error: field '--out'") and words in line, line
+    assert sorted(os.listdir(tmp_path / "out")) == before and target.read_text() == "the user's"
+
+
+def test_a_sweep_folder_is_owned_resumed_adopted_and_another_sweeps_refused(tmp_path, capsys):
+    from sweep_helpers import write_small
+    path, out = write_small(tmp_path, ONE_POINT), tmp_path / "out"
+    out.mkdir()
+    (out / "results.csv").write_text("the user's")
+    (out / "notes.txt").write_text("keep")
+    assert main(["sweep", str(path), "--out", str(out), "--quiet", "--workers", "1", "--force"]) == 0
+    text = capsys.readouterr().out
+    assert "2 runs: 0 already done, 2 computed now" in text and "overwrote your files (--force): results.csv" in text
+    assert (out / "notes.txt").read_text() == "keep" and (out / "results.csv").read_text().startswith("run_id,")
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert outfolder.manifest_intact(manifest) and manifest["generator"] == "armgen.runtime.sweep"
+    assert set(manifest["files"]) == {"sweep.json", "results.parquet", "results.csv", "points.csv", "tradeoff.png",
+                                      "best_study.toml"}
+    assert all(outfolder.sha256_file(out / n) == sha for n, sha in manifest["files"].items())
+    parts = sorted(p.name for p in (out / "parts").iterdir())
+    # rerun: its own folder, resumed (nothing computed, so no cluster)
+    assert main(["sweep", str(path), "--out", str(out), "--quiet"]) == 0
+    assert "2 runs: 2 already done, 0 computed now" in capsys.readouterr().out
+    # another sweep (another grid) is refused by name (and at the end, with --force, keeps the parts)
+    other = write_small(tmp_path, ONE_POINT.replace("20.0", "30.0"), name="other.toml")
+    assert main(["sweep", str(other), "--out", str(out), "--quiet"]) == 2
+    line = err_line(capsys)
+    assert "holds the results of another sweep" in line and str(path) in line and "results.csv" in line
+    # a folder written before sweeps kept a manifest: adopted when its sweep.json is this sweep's
+    (out / "manifest.json").unlink()
+    report = dict(_sweep_files(out))
+    assert main(["sweep", str(path), "--out", str(out), "--quiet"]) == 0
+    assert "2 already done" in capsys.readouterr().out and (out / "manifest.json").is_file()
+    assert {n: b for n, b in _sweep_files(out).items() if n != "manifest.json"} == report  # same sweep, same files
+    (out / "manifest.json").unlink()
+    sweep_json = json.loads((out / "sweep.json").read_text())
+    (out / "sweep.json").write_text(json.dumps({**sweep_json, "fingerprint": "0" * 16}))
+    assert main(["sweep", str(path), "--out", str(out), "--quiet"]) == 2
+    assert "holds the results of another sweep" in err_line(capsys)
+    assert sorted(p.name for p in (out / "parts").iterdir()) == parts and (out / "notes.txt").read_text() == "keep"
+    assert main(["sweep", str(other), "--out", str(out), "--quiet", "--workers", "1", "--force"]) == 0
+    assert "2 runs: 1 already done, 1 computed now" in capsys.readouterr().out  # the reference run is shared
+    assert set(parts) < {p.name for p in (out / "parts").iterdir()} and (out / "notes.txt").read_text() == "keep"
+    assert json.loads((out / "sweep.json").read_text())["source"] == str(other)

@@ -472,10 +472,11 @@ def check_writable(folder: str | os.PathLike, names: Sequence[str], *, force: bo
 
 
 def write_owned(folder: str | os.PathLike, files: Mapping[str, bytes], manifest: bytes, *, force: bool = False,
-                option: str = "out") -> WriteReport:
+                option: str = "out", keep: Sequence[str] = ()) -> WriteReport:
     """Write ``files`` (name → bytes; plain names, no sub-folders) and then ``manifest`` (the bytes of
     ``manifest.json``) into ``folder``, creating it if needed, by the rules and the protocol of the module
-    docstring. Returns what was overwritten and removed.
+    docstring. ``keep`` names files of the old manifest that the new manifest lists unchanged (neither written
+    nor removed). Returns what was overwritten and removed.
 
     Raises :class:`InputError` naming the user's files in the way (nothing written) unless ``force``;
     any other failure leaves the folder as it was (its old set of files) and re-raises.
@@ -506,7 +507,7 @@ def write_owned(folder: str | os.PathLike, files: Mapping[str, bytes], manifest:
                                      "backup": f".{rel}.armgen-{token}.bak" if exists else None}
         for rel, sha in old_files.items():
             p = folder / rel
-            if rel not in all_files and p.is_file() and not p.is_symlink() and sha256_file(p) == sha:
+            if rel not in all_files and rel not in keep and p.is_file() and not p.is_symlink() and sha256_file(p) == sha:
                 journal["stale"][rel] = sha
         _write_bytes(folder / JOURNAL, json.dumps(journal, indent=1, sort_keys=True).encode("utf-8"))
         order = [rel for rel in all_files if rel != MANIFEST] + [MANIFEST]  # the manifest last: the commit

@@ -23,8 +23,6 @@ MAX_WORKERS_PER_CPU = 4
 MAX_TIMEOUT = 3600.0  # s
 #: a Dask scheduler address armgen can reach: tcp:// or tls:// HOST:PORT (or HOST:PORT, meaning tcp)
 _ADDRESS = re.compile(r"^(?:(tcp|tls)://)?(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(\d{1,5})$")
-OUTPUT_FILES = ("results.parquet", "results.csv", "points.csv", "tradeoff.png", "best_study.toml", "sweep.json",
-                "parts")
 _log = logging.getLogger("armgen")
 
 
@@ -83,7 +81,7 @@ class SweepReport:
 
 
 def sweep(sweep: str | Path, out: str | Path = "armgen-sweep", *, scheduler: str | None = None,
-          workers: int | None = None, timeout: float = 10.0, progress: bool = False) -> SweepReport:
+          workers: int | None = None, timeout: float = 10.0, progress: bool = False, force: bool = False) -> SweepReport:
     """Run a sweep file (a path or a shipped sweep's name, e.g. ``"paper_design"``) on Dask and report it.
 
     Parameters
@@ -91,7 +89,9 @@ def sweep(sweep: str | Path, out: str | Path = "armgen-sweep", *, scheduler: str
     sweep : str or Path
         The sweep file (schema: :mod:`armgen.runtime.sweep.file`) or a shipped sweep's name.
     out : str or Path
-        Output folder; an interrupted sweep rerun with the same folder resumes where it stopped.
+        Output folder, the sweep's own (:mod:`armgen.runtime.sweep.folder`: a manifest of its files; the user's
+        files in the way and another sweep's folder are refused by name before any run starts); rerun with the
+        same folder, an interrupted sweep resumes where it stopped.
     scheduler : str, optional
         Address of a running Dask scheduler (``tcp://HOST:PORT``); default an embedded LocalCluster.
     workers : int, optional
@@ -100,25 +100,31 @@ def sweep(sweep: str | Path, out: str | Path = "armgen-sweep", *, scheduler: str
         Seconds to wait for the scheduler, then for its first worker (in (0, 3600]).
     progress : bool
         A progress bar on stderr.
+    force : bool
+        Overwrite the user's files (or another sweep's report) among the sweep's files; never deletes ``parts/``.
 
-    Raises :class:`InputError` for bad arguments or a bad sweep file (before anything starts).
+    Raises :class:`InputError` for bad arguments, a bad sweep file or a folder that is not this sweep's (before
+    anything starts).
     """
     from armgen.derive.codegen.outfolder import check_out_folder
 
-    from armgen.runtime.sweep.study_writer import write_best_study
+    from armgen.runtime.sweep import folder as sweep_folder
+    from armgen.runtime.sweep.study_writer import best_study_texts
     from armgen.runtime.sweep.run import rows_by_id, run_sweep
     from armgen.runtime.sweep.file import load_sweep
-    from armgen.runtime.sweep.report import best_point, evaluate, format_point, plot_tradeoff, summary, write_tables
+    from armgen.runtime.sweep.report import best_point, evaluate, format_point, summary, table_files, tradeoff_png
     if not isinstance(sweep, (str, Path)):
         raise InputError(f"must be a sweep file or a shipped sweep's name (got {sweep!r})", field="sweep")
     check_options(scheduler, workers, timeout)
-    out = check_out_folder(out, option="out", names=list(OUTPUT_FILES))
+    check_out_folder(out, option="out", names=[*sweep_folder.FILES, "manifest.json"])  # before loading the sweep
     sw = load_sweep(sweep)
+    claim = sweep_folder.claim(out, sw, force=bool(force))
+    out = claim.folder
     res = run_sweep(sw, out, scheduler=scheduler, workers=workers, progress=progress, timeout=float(timeout))
     rows = rows_by_id(sw, res.table)
     evals = evaluate(sw, rows)
-    write_tables(sw, rows, evals, out)
-    plot_tradeoff(sw, rows, evals, out / "tradeoff.png")
+    files = table_files(sw, rows, evals)
+    files["tradeoff.png"] = tradeoff_png(sw, rows, evals)
     lines = [f"{res.total} runs: {res.skipped} already done, {res.computed} computed now"
              + (f", {res.lost} batches lost" if res.lost else ""), summary(sw, rows, evals)]
     best, path = best_point(evals), None
@@ -132,9 +138,17 @@ def sweep(sweep: str | Path, out: str | Path = "armgen-sweep", *, scheduler: str
     else:
         lines += ["best point meeting the constraints:", format_point(sw, rows, evals, best["point"])]
         try:
-            path = write_best_study(sw, best, out / "best_study.toml")
-            lines.append(f"wrote {path} (armgen table1 --study {path})")
+            texts = best_study_texts(sw, best, out / "best_study.toml")
+            files.update({name: text.encode("utf-8") for name, text in texts.items()})
+            path = out / "best_study.toml"
         except (InputError, ArmgenError) as exc:
             _log.warning("could not write the best study: %s", exc)
+    written = sweep_folder.write_report(claim, sw, files)
+    if path is not None:
+        lines.append(f"wrote {path} (armgen table1 --study {path})")
     lines.append(f"wrote {out}/results.parquet, results.csv, points.csv, tradeoff.png")
+    if written.overwritten:
+        lines.append(f"overwrote your files (--force): {', '.join(written.overwritten)}")
+    if written.removed:
+        lines.append(f"removed armgen's files of the previous report (unchanged since): {', '.join(written.removed)}")
     return SweepReport(out, res.total, res.skipped, res.computed, res.lost, best, path, evals, "\n".join(lines))

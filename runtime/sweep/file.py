@@ -117,6 +117,9 @@ class Sweep:
     points: list[dict] = field(default_factory=list)
     runs: list[Run] = field(default_factory=list)
     point_runs: list[dict] = field(default_factory=list)   # per point: scheme -> run_id, plus "reference"
+    #: the sweep's identity without the code's fingerprint: the same sweep file, study and robots give the same
+    #: one on every armgen version (its folder is this sweep's; its parts' run ids hold the code's)
+    definition: str = ""
 
     @property
     def columns(self) -> list[str]:
@@ -124,7 +127,9 @@ class Sweep:
         return list(self.points[0].keys()) if self.points else []
 
 
-def _fingerprint(study: Study, horizon: float, window, extra: dict) -> str:
+def _fingerprint(study: Study, horizon: float, window, extra: dict, *, code: bool = True) -> str:
+    """sha256 (16 hex digits) of the study's and its robots' files and the run settings, and (``code``) of the code
+    that computes the rows: with it, the ids of the runs; without it, the identity of the sweep (its folder)."""
     h = hashlib.sha256()
     urdfs = tuple(f for f in (study.plant.urdf, study.model.urdf) if f)
     for src in (study.source, study.plant.source, study.model.source) + urdfs:
@@ -133,8 +138,10 @@ def _fingerprint(study: Study, horizon: float, window, extra: dict) -> str:
         except OSError:
             h.update(src.encode())
     from armgen.runtime.loop_cache import runtime_fingerprint  # results of other code are not resumed
-    h.update(json.dumps({"horizon": horizon, "window": list(window), "dt": study.dt, "code": runtime_fingerprint(),
-                         **extra}, sort_keys=True).encode())
+    settings = {"horizon": horizon, "window": list(window), "dt": study.dt, **extra}
+    if code:
+        settings["code"] = runtime_fingerprint()
+    h.update(json.dumps(settings, sort_keys=True).encode())
     return h.hexdigest()[:16]
 
 
@@ -244,6 +251,10 @@ def load_sweep(path: str | Path) -> Sweep:
     fp = _fingerprint(study, horizon, window, {"max_steps": max_steps})
     sw = Sweep(file, study, tuple(schemes), reference, horizon, window, max_steps, batch, grid,
                tuple(random_axes), method, count, int(seed), constraints, objective, fp)
+    # the sweep file's content (comments and layout aside), the study's and robots' files and the run settings
+    sw.definition = _fingerprint(study, horizon, window, {"max_steps": max_steps,
+                                                          "sweep": json.dumps(data, sort_keys=True, default=str)},
+                                 code=False)
     _validate_plant_axes(sw, file)
     _enumerate(sw)
     return sw

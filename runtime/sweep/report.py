@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from armgen.runtime.sweep.run import row_schema, write_parquet
+from armgen.runtime.sweep.run import row_schema, rows_table
 from armgen.runtime.sweep.file import Sweep
 
 
@@ -91,9 +91,15 @@ def pareto_mask(x: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 
 def plot_tradeoff(sw: Sweep, rows: dict[str, dict], evals: list[dict], path: Path) -> Path:
+    """Write :func:`tradeoff_png` at ``path`` atomically."""
+    from armgen.runtime.results import write_bytes
+    return write_bytes(path, tradeoff_png(sw, rows, evals))
+
+
+def tradeoff_png(sw: Sweep, rows: dict[str, dict], evals: list[dict]) -> bytes:
     """PNG: worst-joint E_p (rad²) against worst-joint peak |τ| (N m) of every successful run, per scheme;
     Pareto front per scheme as a line, feasible points filled, the best point starred, the reference as x."""
-    from armgen.runtime.figures import new_figure, save_png
+    from armgen.runtime.figures import new_figure, png_bytes
     n = sw.study.n
     feas = {e["point"]: e["feasible"] for e in evals}
     best = best_point(evals)
@@ -134,24 +140,36 @@ def plot_tradeoff(sw: Sweep, rows: dict[str, dict], evals: list[dict], path: Pat
     ax.set_title(f"sweep of {sw.study.name}: accuracy vs torque ({len(sw.points)} points, {nfail} failed runs)")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7, loc="best")
-    return save_png(fig, path, tight=True)
+    return png_bytes(fig, tight=True)
 
 
 def write_tables(sw: Sweep, rows: dict[str, dict], evals: list[dict], out_dir: Path) -> None:
-    """results.parquet / results.csv (one row per run) and points.csv (one row per point)."""
+    """Write :func:`table_files` into ``out_dir``, each file atomically."""
+    from armgen.runtime.results import write_bytes
+    for name, data in table_files(sw, rows, evals).items():
+        write_bytes(Path(out_dir) / name, data)
+
+
+def table_files(sw: Sweep, rows: dict[str, dict], evals: list[dict]) -> dict[str, bytes]:
+    """results.parquet / results.csv (one row per run) and points.csv (one row per point): {name: bytes}."""
     import csv
     import io
 
-    from armgen.runtime.results import write_text
+    import pyarrow as pa
+    import pyarrow.parquet as pq
     ordered = [rows[r.run_id] for r in sw.runs if r.run_id in rows]
-    table = write_parquet(out_dir / "results.parquet", ordered, row_schema(sw))
+    table = rows_table(ordered, row_schema(sw))
+    sink = pa.BufferOutputStream()
+    pq.write_table(table, sink)
+    out = {"results.parquet": sink.getvalue().to_pybytes()}
     for name, recs in (("results.csv", table.to_pylist()), ("points.csv", evals)):
         buf = io.StringIO()
         if recs:
             w = csv.DictWriter(buf, fieldnames=list(recs[0].keys()))
             w.writeheader()
             w.writerows(recs)
-        write_text(out_dir / name, buf.getvalue())
+        out[name] = buf.getvalue().encode("utf-8")
+    return out
 
 
 def format_point(sw: Sweep, rows: dict[str, dict], evals: list[dict], i: int) -> str:

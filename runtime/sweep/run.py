@@ -15,7 +15,8 @@ a rerun skips every run id found there), ``sweep.json`` (the resolved sweep, see
 (s) of failed runs, E_p (rad²), E_v ((rad/s)²), peak/RMS/total variation of τ (N m) per joint, wall
 time and CPU time (s) of the simulation), ``points.csv`` (per point: feasible, violated constraints, objective),
 ``tradeoff.png`` (worst-joint E_p against worst-joint peak |τ|, Pareto front marked) and ``best_study.toml`` (the best
-feasible point as a study file for ``armgen table1 --study``).
+feasible point as a study file for ``armgen table1 --study``), ``manifest.json`` (the sha256 of each of these files:
+the folder is the sweep's own, :mod:`armgen.runtime.sweep.folder`).
 """
 
 from __future__ import annotations
@@ -177,14 +178,19 @@ def row_schema(sw: Sweep):
 def write_parquet(path: Path, rows: list[dict], schema):
     """Write ``rows`` (the schema's columns, missing ones null) as a parquet file atomically (temp file +
     os.replace); returns the pyarrow Table."""
-    import pyarrow as pa
     import pyarrow.parquet as pq
 
     from armgen.runtime.results import atomic_path
-    table = pa.Table.from_pylist([{f.name: r.get(f.name) for f in schema} for r in rows], schema=schema)
+    table = rows_table(rows, schema)
     with atomic_path(path) as tmp:
         pq.write_table(table, tmp)
     return table
+
+
+def rows_table(rows: list[dict], schema):
+    """``rows`` as a pyarrow Table of ``schema`` (missing columns null)."""
+    import pyarrow as pa
+    return pa.Table.from_pylist([{f.name: r.get(f.name) for f in schema} for r in rows], schema=schema)
 
 
 def write_part(out_dir: Path, rows: list[dict], schema) -> Path:
@@ -356,11 +362,10 @@ def pending_runs(sw: Sweep, out_dir: Path) -> tuple[list[Run], set[str]]:
 
 def run_sweep(sw: Sweep, out_dir: Path, *, scheduler: str | None = None, workers: int | None = None,
               progress: bool = True, timeout: float = 10.0) -> SweepOutcome:
-    """Run every pending run of the sweep on Dask, writing one part file per finished batch."""
+    """Run every pending run of the sweep on Dask, writing one part file per finished batch into
+    ``out_dir/parts/`` (``armgen.sweep`` claims the folder first: :mod:`armgen.runtime.sweep.folder`)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    from armgen.runtime.results import write_json
-    write_json(out_dir / "sweep.json", manifest(sw))
     todo, done = pending_runs(sw, out_dir)
     schema = row_schema(sw)
     bar = Progress(len(sw.runs), len(sw.runs) - len(todo), enabled=progress)
