@@ -5,6 +5,10 @@ default, before any ``finally`` runs (a compiler left running, temporary files l
 converts them for its whole run (:func:`converting`); a build converts them while the compiler runs
 (:func:`converting` with ``redeliver=True``: once the compiler's process group is killed, the signal is
 delivered again with its default action, so a library caller dies as it would have).
+
+Inside a CasADi call (CVODES, a sampled loop's chunk) CasADi runs the Python signal handlers itself and turns
+any exception one raises into a failure of the call (CV_RHSFUNC_FAIL, printed as ``rhs failed:
+KeyboardInterrupt``): :func:`noticing` keeps the exception so that it surfaces as itself.
 """
 
 from __future__ import annotations
@@ -55,3 +59,51 @@ def converting(*, redeliver: bool = False):
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+
+
+class Noticed:
+    """What :func:`noticing` recorded: the first exception a signal handler raised during the block."""
+
+    def __init__(self):
+        self.raised: BaseException | None = None
+
+    def check(self) -> None:
+        """Raise the recorded exception, if any (call it after each CasADi call that a signal may have failed)."""
+        if self.raised is not None:
+            raise self.raised
+
+
+@contextlib.contextmanager
+def noticing():
+    """Within the block, an exception raised by a Python signal handler — ``KeyboardInterrupt`` for Ctrl-C,
+    :class:`Terminated` for SIGTERM/SIGHUP under :func:`converting`, a user's SIGALRM handler raising
+    ``TimeoutError``, any signal — is recorded even when CasADi swallowed it into a failed call, and raised
+    when the block ends (or at :meth:`Noticed.check`). Yields the :class:`Noticed`. Main thread only (only it
+    runs Python signal handlers); handlers not set from Python and default actions are left as they are."""
+    noticed = Noticed()
+
+    def recording(handler):
+        def on_signal(signum, frame):
+            try:
+                handler(signum, frame)
+            except BaseException as exc:
+                if noticed.raised is None:
+                    noticed.raised = exc
+                raise
+        return on_signal
+
+    previous = {}
+    if threading.current_thread() is threading.main_thread():
+        for sig in signal.valid_signals():
+            try:
+                handler = signal.getsignal(sig)
+            except (OSError, ValueError):  # pragma: no cover - a signal number the platform lists but refuses
+                continue
+            if callable(handler):
+                previous[sig] = signal.signal(sig, recording(handler))
+    try:
+        yield noticed
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    noticed.check()

@@ -11,11 +11,8 @@ CVODES retried up to ``max_steps`` times per sample: minutes for the 629-state l
 
 from __future__ import annotations
 
-import contextlib
 import re
-import signal
 import sys
-import threading
 import time
 from typing import TYPE_CHECKING
 
@@ -24,7 +21,8 @@ import numpy as np
 
 from armgen.derive.errors import InputError, IntegrationError
 
-from armgen.runtime.interrupts import TERMINATING
+from armgen.runtime.interrupts import noticing
+from armgen.runtime.quiet import held_output
 from armgen.runtime.trajectory import Trajectory  # noqa: F401 - re-exported: where runs' samples are defined
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -67,55 +65,25 @@ def integrate_into(integrator: ca.Function, x0: np.ndarray, p: np.ndarray, X: np
     into row k of ``X`` (N x nx, C order) as it reaches it, so after a failure the rows reached are
     filled and the rest keep what they held. Returns (CVODES error text or None, CVODES statistics).
 
-    Ctrl-C raises ``KeyboardInterrupt``, and SIGTERM or SIGHUP the exception their Python handler raises
-    (the CLI's: :class:`armgen.runtime.interrupts.Terminated`): in the main thread CasADi turns a signal
-    into a right-hand-side failure, CV_RHSFUNC_FAIL, which would otherwise read as a numerical failure."""
+    A signal whose Python handler raises (Ctrl-C: ``KeyboardInterrupt``; the CLI's SIGTERM/SIGHUP:
+    :class:`armgen.runtime.interrupts.Terminated`; a SIGALRM handler's ``TimeoutError``) raises that exception:
+    in the main thread CasADi turns it into a right-hand-side failure, CV_RHSFUNC_FAIL, which would otherwise
+    read as a numerical failure (:func:`armgen.runtime.interrupts.noticing`). What CasADi prints while the call
+    fails (``rhs failed: KeyboardInterrupt``) is dropped: the caller reports the failure
+    (:func:`armgen.runtime.quiet.held_output`)."""
     buf, trigger = integrator.buffer()
     x0, p = np.ascontiguousarray(x0, dtype=float), np.ascontiguousarray(p, dtype=float)
     buf.set_arg(integrator.index_in("x0"), memoryview(x0))
     buf.set_arg(integrator.index_in("p"), memoryview(p))
     buf.set_res(integrator.index_out("xf"), memoryview(X))
-    with interrupts_noticed():
+    with noticing():
         try:
-            trigger()
+            with held_output():
+                trigger()
             error = None
         except RuntimeError as exc:
             error = str(exc)
     return error, buf.stats()
-
-
-@contextlib.contextmanager
-def interrupts_noticed():
-    """Ctrl-C during the block raises ``KeyboardInterrupt`` when it ends, and SIGTERM or SIGHUP the exception
-    their Python handler raises (the CLI's: :class:`armgen.runtime.interrupts.Terminated`), even when CasADi
-    turned the signal into a failure of the call it was in (in the main thread CasADi's signal check makes
-    CVODES fail with CV_RHSFUNC_FAIL, which would otherwise read as a numerical failure)."""
-    raised: list[BaseException] = []
-
-    def recording(handler):
-        def on_signal(signum, frame):
-            try:
-                handler(signum, frame)
-            except BaseException as exc:  # the interrupt: remember it, CasADi swallows it
-                raised.append(exc)
-                raise
-        return on_signal
-
-    # only the main thread may set handlers; wrap the ones set from Python (SIGINT's raises
-    # KeyboardInterrupt; the default action of SIGTERM and SIGHUP, and handlers not set from Python, stay)
-    previous = {}
-    if threading.current_thread() is threading.main_thread():
-        for sig in (signal.SIGINT, *TERMINATING):
-            handler = signal.getsignal(sig)
-            if callable(handler):
-                previous[sig] = signal.signal(sig, recording(handler))
-    try:
-        yield
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-    if raised:
-        raise raised[0]
 
 
 def cvodes_stats(st: dict) -> dict:
@@ -159,11 +127,12 @@ def simulate(cl: ClosedLoop, horizon: float, dt: float, *, rhs: ca.Function | No
     X = np.full((N + 1, nx), np.nan)
     X[0] = x
     start = time.perf_counter()
+    integrator = cvodes_integrator(rhs, nx, p.size, N, dt, rtol, atol, max_steps)
     tty = progress and sys.stderr.isatty()
-    if progress:  # a line that the final one overwrites on a terminal, a line of its own in a log
+    if progress:  # CVODES starts now; a line that the final one overwrites on a terminal, a line of its own in a log
         print(("\r" if tty else "") + f"  {cl.scheme}: integrating {N * dt:.2f} s ...", end="" if tty else "\n",
               file=sys.stderr, flush=True)
-    error, st = integrate_into(cvodes_integrator(rhs, nx, p.size, N, dt, rtol, atol, max_steps), x, p, X[1:])
+    error, st = integrate_into(integrator, x, p, X[1:])
     finite = np.all(np.isfinite(X), axis=1)
     k = N if finite.all() else int(np.argmin(finite)) - 1  # the last sample before the first non-finite row (x0 is finite)
     if error is None and k < N:

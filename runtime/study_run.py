@@ -105,7 +105,8 @@ def integrate_scheme(study: Study, scheme: str, loop, *, horizon: float | None =
         return SchemeResult(scheme, tr, compute_metrics(tr, window, study.dt), ep_per_period(tr, study.period))
     except IntegrationError as exc:
         tr = exc.partial
-        return SchemeResult(scheme, tr, None, ep_per_period(tr, study.period), str(exc), exc.t_fail)
+        return SchemeResult(scheme, tr, None, ep_per_period(tr, study.period), f"CVODES failed: {tr.error}",
+                            exc.t_fail)
 
 
 def integrate_sampled(study: Study, loop: "SampledLoop", *, horizon: float | None = None, progress: bool = False,

@@ -54,26 +54,97 @@ def test_simulate_reports_the_cvodes_counters(study):
     assert tight["steps"] > 2 * loose["steps"]
 
 
-def test_ctrl_c_during_integration_reads_as_an_interrupt(tmp_path):
-    """SIGINT while CVODES runs: 'interrupted', not a right-hand-side failure (CasADi's signal check
-    makes CVODES fail with CV_RHSFUNC_FAIL)."""
+@pytest.mark.parametrize("sig, word", [("SIGINT", "interrupted"), ("SIGTERM", "terminated")])
+def test_a_signal_during_integration_prints_one_line(tmp_path, sig, word):
+    """SIGINT or SIGTERM while CVODES runs: the progress line, then 'armgen: interrupted' (or 'terminated') and
+    nothing else — not a right-hand-side failure (CasADi's signal check makes CVODES fail with CV_RHSFUNC_FAIL)
+    nor CasADi's own 'rhs failed: KeyboardInterrupt'."""
     import signal
     import subprocess
     import sys
     import time
-    proc = subprocess.Popen([sys.executable, "-m", "armgen.runtime.cli", "simulate", "--scheme", "fbc", "--horizon",
-                             "2000", "--interpreted", "--out", str(tmp_path)], stderr=subprocess.PIPE, text=True)
-    # wait until it integrates: the progress line appears once the loop is built
+    proc = subprocess.Popen([sys.executable, "-m", "armgen.runtime.cli", "simulate", "--scheme", "uncompensated",
+                             "--horizon", "2000", "--interpreted", "--out", str(tmp_path)], stderr=subprocess.PIPE,
+                            bufsize=0)
+    # wait until CVODES runs: the progress line is printed once the integrator is built
     deadline = time.monotonic() + 120
-    seen = ""
-    while "integrating" not in seen and time.monotonic() < deadline:
+    seen = b""
+    while b"integrating" not in seen and time.monotonic() < deadline and proc.poll() is None:
         seen += proc.stderr.read(1)
-    time.sleep(0.5)
-    proc.send_signal(signal.SIGINT)
+    time.sleep(1.0)
+    proc.send_signal(getattr(signal, sig))
     _, err = proc.communicate(timeout=120)
-    err = seen + err
-    assert proc.returncode == 1, err
-    assert "armgen: interrupted" in err and "CV_RHSFUNC" not in err and "NaN" not in err
+    lines = (seen + err).decode().splitlines()
+    assert proc.returncode == 1, lines
+    assert lines == ["  uncompensated: integrating 2000.00 s ...", f"armgen: {word}"]
+
+
+@pytest.fixture
+def alarm_raising():
+    """A SIGALRM handler raising TimeoutError (a user's time limit); ``arm(s)`` starts the timer."""
+    import signal
+
+    def on_alarm(signum, frame):
+        raise TimeoutError("the time limit")
+
+    previous = signal.signal(signal.SIGALRM, on_alarm)
+    yield lambda seconds: signal.setitimer(signal.ITIMER_REAL, seconds)
+    signal.setitimer(signal.ITIMER_REAL, 0)
+    signal.signal(signal.SIGALRM, previous)
+
+
+def test_an_exception_from_a_signal_handler_surfaces_from_cvodes(study, alarm_raising, monkeypatch, capsys):
+    """A SIGALRM handler's TimeoutError during CVODES is raised as itself, once, at once: not an
+    IntegrationError naming CV_RHSFUNC_FAIL, and CasADi's 'rhs failed' is not printed."""
+    import time
+
+    from armgen.runtime import simulate as sim_module
+    cl = build_closed_loop(study, "uncompensated")
+    real = sim_module.integrate_into
+
+    def armed(*args):
+        alarm_raising(0.3)   # fires while CVODES integrates (2000 s: about 10 s)
+        return real(*args)
+
+    monkeypatch.setattr(sim_module, "integrate_into", armed)
+    start = time.perf_counter()
+    with pytest.raises(TimeoutError, match="the time limit"):
+        simulate(cl, 2000.0, 0.01)
+    assert time.perf_counter() - start < 5.0
+    assert "rhs failed" not in capsys.readouterr().err
+
+
+def test_an_exception_from_a_signal_handler_ends_a_sampled_run(alarm_raising):
+    """The same in a sampled run with the CVODES plant step: the TimeoutError ends the run at once (the chunk
+    it failed is not recomputed sample by sample, the run does not go on to the horizon)."""
+    import time
+
+    from armgen.runtime.sampled.loop import SampledLoop, run_sampled
+    loop = SampledLoop(load_study("paper_1khz"), "uncompensated", 1e-3, integrator="cvodes", compiled=False).prepare()
+    start = time.perf_counter()
+    alarm_raising(0.5)
+    with pytest.raises(TimeoutError, match="the time limit"):
+        run_sampled(loop, 40.0)   # about 10 s
+    assert time.perf_counter() - start < 3.0
+
+
+def test_a_failure_names_the_scheme_and_time_once(study, tmp_path, monkeypatch):
+    """Study.simulate's IntegrationError: 'scheme <s>: CVODES failed: <reason> (integration failed at t = …)',
+    each part once."""
+    import armgen
+    real = study_run.loop_functions
+
+    def fake(study_, scheme, **kw):
+        cl, rhs, out = real(study_, scheme, compiled=False)
+        return cl, poisoned(cl), out
+
+    monkeypatch.setattr(study_run, "loop_functions", fake)
+    with pytest.raises(IntegrationError) as err:
+        armgen.load_study("paper").simulate("uncompensated", 7.0, compiled=False)
+    text = str(err.value)
+    assert text.startswith("scheme uncompensated: CVODES failed: CV_RHSFUNC_FAIL: ")
+    assert text.count("CVODES failed") == 1 and text.count("integration failed at t =") == 1
+    assert text.count("uncompensated") == 1
 
 
 @pytest.mark.parametrize("kw, field", [({"horizon": 0.001}, "horizon"), ({"horizon": float("nan")}, "horizon"),

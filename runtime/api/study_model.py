@@ -184,8 +184,7 @@ class Study:
         if out_dir is not None:
             sim.files = list(result_files(scheme, out_dir, res.error is not None))
         if res.error is not None:
-            what = "CVODES failed in scheme" if sampling.continuous else "scheme"   # a sampled error says what failed
-            raise IntegrationError(f"{what} {scheme}: {res.error}", t_fail=res.t_fail or 0.0, partial=sim)
+            raise IntegrationError(f"scheme {scheme}: {res.error}", t_fail=res.t_fail or 0.0, partial=sim)
         return sim
 
     def _check_scheme(self, scheme) -> None:

@@ -29,12 +29,12 @@ def run(args) -> int:
                              out=args.out, sample_time=args.sample_time, continuous=args.continuous,
                              precision=args.precision, plant_integrator=args.plant_integrator)
     except armgen.IntegrationError as exc:
-        sim = exc.partial
+        sim, failure = exc.partial, exc
     print(sim.summary())
     csv, png = sim.files
     print(f"wrote {csv} and {png}" + ("" if sim.complete else " (the partial run; a good earlier result keeps its "
                                                                 "name)"))
     if not sim.complete:
-        print(f"armgen: failed: {sim.error}; the partial trajectory is in {csv}", file=sys.stderr)
+        print(f"armgen: failed: {failure}; the partial trajectory is in {csv}", file=sys.stderr)
         return 1
     return 0

@@ -43,7 +43,8 @@ from armgen.runtime.sampled import measurement
 from armgen.runtime.sampled.plant_step import CvodesStep, compiled_radau_step, substeps
 from armgen.runtime.quiet import held_output
 from armgen.runtime.sampled.law import COEFFICIENTS, Law, casadi_law, exported_law, law_coefficients
-from armgen.runtime.simulate import Trajectory, interrupts_noticed, reached_line
+from armgen.runtime.interrupts import noticing
+from armgen.runtime.simulate import Trajectory, reached_line
 
 CHUNK = 1000            # samples per CasADi call, a power of 10 (a bad chunk is recomputed sample by sample)
 Y_FIELDS = 3            # per sample after q, dq, tau: ‖Θ̂_k‖, the law's return code, the Radau residual
@@ -260,7 +261,7 @@ def run_sampled(loop: SampledLoop, horizon: float, *, p: np.ndarray | None = Non
         print(("\r" if tty else "") + f"  {loop.scheme}: sampling {N * H:.2f} s at H = {H:g} s "
               f"({loop.law.label}, {loop.integrator}) ...", end="" if tty else "\n", file=sys.stderr, flush=True)
     k = 0   # samples [0, k) are done
-    with interrupts_noticed():
+    with noticing() as noticed:   # a signal's exception (Ctrl-C, SIGTERM, a SIGALRM timeout) ends the run as itself
         while k < S and error is None:
             K = chunk
             while K > S - k:   # the largest power of 10 that fits (1000s, then 100s, 10s, 1s)
@@ -272,6 +273,7 @@ def run_sampled(loop: SampledLoop, horizon: float, *, p: np.ndarray | None = Non
                 clean = _first_bad(Yc, n, fast) is None
             except RuntimeError:   # CVODES failed inside the chunk: found sample by sample below
                 clean = False
+            noticed.check()        # not a failure of the loop: no recomputation
             if clean:
                 Y[k:k + K] = Yc
                 x = np.asarray(xe).ravel()
@@ -279,6 +281,7 @@ def run_sampled(loop: SampledLoop, horizon: float, *, p: np.ndarray | None = Non
             else:
                 stats["fallback_chunks"] += 1
                 x, k, error = _one_by_one(loop, x, k, K, pd, hkd, W, Y)
+                noticed.check()
     kept = k
     wall = time.perf_counter() - start
     t = np.arange(S) * H
