@@ -43,6 +43,9 @@ MAX_VALUES = 200_000_000      # output samples × closed-loop states kept in mem
 # CVODES tolerances: below 1e-14 (a hundred ulps of 1) its error test cannot pass in double; above 1e-2 the
 # results are not worth the name
 MIN_TOL, MAX_TOL = 1e-14, 1e-2
+# fuzzy.sigma: below this the law's exponents (z − c)²/(2σ²) and derivatives (z − c)/σ² overflow to ±inf for an
+# input within MAX_MAGNITUDE = 1e12 of a centre (below ~1e-154, 1/σ² itself), and the memberships become NaN
+MIN_SIGMA = 1e-140
 
 
 @dataclass(frozen=True)
@@ -384,6 +387,9 @@ def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
         raise field_error("must be a non-empty list of numbers", f, "fuzzy.centres")
     centres = tuple(_num(c, f, f"fuzzy.centres[{i}]") for i, c in enumerate(centres))
     sigma = _num(fz.get("sigma", 0.2124), f, "fuzzy.sigma", 0.0, strict_low=True)
+    if sigma < MIN_SIGMA:
+        raise field_error(f"must be in [{MIN_SIGMA:g}, {MAX_MAGNITUDE:g}] (got {sigma:g}): a smaller σ makes the "
+                          "memberships' exponents (z − c)²/(2σ²) overflow, and the fuzzy law NaN", f, "fuzzy.sigma")
     max_rules = fz.get("max_rules", DEFAULT_MAX_RULES)
     if isinstance(max_rules, bool) or not isinstance(max_rules, int) or not 1 <= max_rules <= MAX_RULES_LIMIT:
         raise field_error(f"must be an integer in [1, {MAX_RULES_LIMIT}] (got {max_rules!r})", f, "fuzzy.max_rules")

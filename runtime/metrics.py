@@ -52,7 +52,10 @@ def compute_metrics(tr: Trajectory, window: tuple[float, float], dt: float) -> M
 
 
 def ep_per_period(tr: Trajectory, period: float) -> np.ndarray:
-    """E_p per joint for each full period [kT, (k+1)T) of the run: array (periods, joints)."""
+    """E_p per joint for each full period [kT, (k+1)T) of the run: array (periods, joints); no rows for a run
+    shorter than one period, including a failed run that kept no sample."""
+    if tr.t.size == 0:
+        return np.zeros((0, tr.q.shape[1] if tr.q.ndim == 2 else 0))
     k = np.floor(tr.t / period + 1e-9).astype(int)
     full = int(np.floor(tr.t[-1] / period + 1e-9))
     e2 = (tr.q_d - tr.q) ** 2

@@ -37,3 +37,19 @@ def test_far_inputs_stay_finite_where_formula_8_gives_nan():
     assert np.all(np.isfinite(xi)) and abs(xi.sum() - 1.0) <= 1e-12
     # far out, every input's weight sits on its nearest label
     assert int(np.argmax(xi)) == 4 * 125 + 0 * 25 + 2 * 5 + 4
+
+
+def test_the_smallest_sigma_keeps_the_law_finite_and_a_smaller_one_does_not():
+    """fuzzy.sigma's lower limit (derive/study.py: MIN_SIGMA): at it the basis and its derivatives stay finite for
+    inputs up to 1e12 from a centre; at 1e-160 (refused) the derivatives are NaN already at the centres."""
+    from armgen.derive.control.fuzzy import basis_derivatives
+    from armgen.derive.study import MIN_SIGMA
+    zs = ca.MX.sym("z", 2)
+
+    def values(sigma, z):
+        f = ca.Function("f", [zs], [basis(zs, C, sigma), *basis_derivatives(zs, C, sigma)])
+        return np.concatenate([np.asarray(v).ravel() for v in f(z)])
+
+    for z in ([0.0, 0.0], [0.3, -0.7], [1e12, -1e12], [0.25, 1.0 + 1e-9]):
+        assert np.all(np.isfinite(values(MIN_SIGMA, np.array(z)))), z
+    assert not np.all(np.isfinite(values(1e-160, np.array([0.0, 0.0]))))

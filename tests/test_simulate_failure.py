@@ -162,3 +162,24 @@ def test_simulate_rejects_bad_arguments_by_name(study, kw, field):
     with pytest.raises(InputError) as err:
         simulate(cl, horizon, dt, **args)
     assert f"field '{field}'" in str(err.value)
+
+
+def test_a_sampled_run_that_keeps_no_sample_writes_its_partial_csv(tmp_path):
+    """A sampled run whose first torque is NaN (σ = 1e-160, below what validation admits, set directly): no
+    IndexError from the per-period metrics; the (empty) partial CSV and figure are written, the failure named."""
+    import dataclasses
+
+    from armgen.runtime.api.simulation import Simulation
+    from armgen.runtime.metrics import ep_per_period
+    from armgen.runtime.sampled.sampling import sampling_choice
+    st = load_study("paper_1khz")
+    st = dataclasses.replace(st, fuzzy=dataclasses.replace(st.fuzzy, sigma=1e-160), horizon=st.period,
+                             window=(0.0, st.period))
+    res = study_run.run_scheme(st, "ffc", compiled=False, out_dir=tmp_path, sampling=sampling_choice(st), quiet=True)
+    assert res.t_fail == 0.0 and "torque is not finite at t = 0 s" in res.error
+    assert res.ep_periods.shape == (0, 2) and len(res.trajectory.t) == 0
+    rows = (tmp_path / "ffc.partial.csv").read_text().splitlines()
+    assert rows[0].startswith("t,q_d1,q1") and len(rows) == 1
+    assert (tmp_path / "ffc.partial.png").stat().st_size > 1000
+    assert "0 samples" in repr(Simulation(res, st.window, st.period))
+    assert ep_per_period(res.trajectory, st.period).shape == (0, 2)

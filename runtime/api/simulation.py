@@ -56,7 +56,8 @@ class Simulation:
 
     def __repr__(self) -> str:
         state = "complete" if self.complete else f"FAILED at t = {self.t_fail:.3f} s"
-        return f"<armgen.Simulation {self.scheme}: {len(self.t)} samples to t = {self.t[-1]:.2f} s, {state}>"
+        reached = f" to t = {self.t[-1]:.2f} s" if len(self.t) else ""
+        return f"<armgen.Simulation {self.scheme}: {len(self.t)} samples{reached}, {state}>"
 
     def summary(self) -> str:
         """The run's line of Table 1, its torque metrics and E_p per period (what ``armgen simulate`` prints)."""
