@@ -68,12 +68,18 @@ class Painter:
         self._jobs = []
 
     def close(self) -> None:
-        """Wait for the child's figures; draw here every one it did not confirm."""
+        """Wait for the child's figures (and log the warning it sent, if any); draw here every one it did not
+        confirm."""
+        from armgen.runtime.figures import warn_once
         done: set[str] = set()
         if self._child is not None:
             try:
                 out, _ = self._child.communicate(timeout=WAIT)  # closes its stdin: the child ends after its jobs
-                done = {line[3:] for line in out.decode("utf-8", "replace").splitlines() if line.startswith("ok ")}
+                lines = out.decode("utf-8", "replace").splitlines()
+                done = {line[3:] for line in lines if line.startswith("ok ")}
+                for line in lines:
+                    if line.startswith("warning "):
+                        warn_once(line[8:])
             except (OSError, subprocess.TimeoutExpired):
                 self._stop()
             except BaseException:  # Ctrl-C while waiting: the child is in the same process group; end it
@@ -122,8 +128,12 @@ def discard() -> None:
 
 def _serve() -> None:
     """The child: build the axes of every figure announced (``prepare``) and draw every job (``draw``) read from
-    stdin, one ``ok PATH`` or ``error PATH`` line each."""
-    from armgen.runtime.figures import load_matplotlib, plot_trajectory, trajectory_axes
+    stdin, one ``ok PATH`` or ``error PATH`` line each (first a ``warning TEXT`` line when matplotlib ignored
+    ``MPLBACKEND``: :func:`armgen.runtime.figures.import_matplotlib`)."""
+    from armgen.runtime.figures import import_matplotlib, load_matplotlib, plot_trajectory, trajectory_axes
+    ignored = import_matplotlib()   # a bad MPLBACKEND: the parent shows the warning
+    if ignored:
+        print(f"warning {ignored}", flush=True)
     load_matplotlib()  # the imports and the fonts, while the parent integrates
     stdin = sys.stdin.buffer
     ready: dict[tuple, list] = {}   # (n, sampled) -> empty figures built ahead

@@ -1,7 +1,9 @@
 """Figures like the paper's figures 3–6: desired and actual positions, errors and torques per joint.
 
 Figures are plain ``matplotlib.figure.Figure`` objects drawn with the Agg canvas (no pyplot, no GUI backend, no
-global figure registry): they render in a notebook, and scripts and the CLI save them as PNG.
+global figure registry): they render in a notebook, and scripts and the CLI save them as PNG. The backend setting
+therefore does not matter to them: an ``MPLBACKEND`` that matplotlib refuses (its import raises) is ignored with one
+warning (:func:`import_matplotlib`), and the figures are drawn as usual.
 
 Long runs are drawn decimated (:func:`decimate`): above ``DRAWN_POINTS`` samples a line keeps, per bucket of
 consecutive samples, its first, smallest, largest and last sample in time order, so every peak and the envelope of
@@ -10,6 +12,9 @@ a fast oscillation stay visible at the figure's resolution. The CSV and the metr
 
 from __future__ import annotations
 
+import logging
+import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -43,6 +48,52 @@ def decimate(t: np.ndarray, y: np.ndarray, points: int = DRAWN_POINTS) -> tuple[
     return t[keep], y[keep]
 
 
+_warned = False   # this process has warned about MPLBACKEND
+
+
+def import_matplotlib() -> str | None:
+    """Import matplotlib whatever the environment's ``MPLBACKEND`` holds, and return why it was ignored, or None.
+
+    matplotlib's import sets its backend from ``MPLBACKEND`` and raises ``ValueError`` for a name it does not know
+    (a typo, a backend of another environment). armgen's figures use the Agg canvas directly, so it imports
+    matplotlib with the variable hidden, then gives matplotlib the value as its import would have; a value
+    matplotlib refuses is left out (matplotlib keeps its default backend) and the returned line says so. Nothing
+    happens when matplotlib is imported already."""
+    if "matplotlib" in sys.modules:
+        return None
+    value = os.environ.get("MPLBACKEND")
+    if not value:
+        import matplotlib  # noqa: F401
+        return None
+    del os.environ["MPLBACKEND"]
+    try:
+        import matplotlib
+    finally:
+        os.environ["MPLBACKEND"] = value
+    try:
+        matplotlib.rcParams["backend"] = value
+    except ValueError:
+        from matplotlib.backends import backend_registry
+        return (f"MPLBACKEND={value!r} is not a matplotlib backend (one of {', '.join(backend_registry.list_builtin())},"
+                f" or module://<module>): ignored, armgen draws its PNGs with Agg; unset it or fix it for other plots")
+    return None
+
+
+def warn_once(message: str | None) -> None:
+    """Log ``message`` (from :func:`import_matplotlib`, here or in the figure child) as a warning of the ``armgen``
+    logger, the first time this process has one."""
+    global _warned
+    if message and not _warned:
+        _warned = True
+        logging.getLogger("armgen").warning("%s", message)
+
+
+def _matplotlib() -> None:
+    """Import matplotlib for a figure drawn in this process (:func:`import_matplotlib`; its warning logged once)."""
+    if "matplotlib" not in sys.modules:
+        warn_once(import_matplotlib())
+
+
 def load_matplotlib() -> None:
     """Import matplotlib's Agg canvas and load its font and mathtext parser (a tiny figure drawn once): the first
     figure of a process then costs only its drawing (the figure child does this while its parent integrates,
@@ -56,6 +107,7 @@ def load_matplotlib() -> None:
 
 
 def _agg_figure(width: float, height: float):
+    _matplotlib()
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     fig = Figure(figsize=(width, height))
@@ -73,6 +125,7 @@ def trajectory_axes(n: int, sampled: bool = False):
     rows q (rad), e = q_d − q (rad), τ (N m) against t (s), labelled; ``sampled``: the torque row shows every
     controller sample. Built before the run's data exists (the figure child builds it while its parent
     integrates: most of a figure's cost besides its rendering is its axes' ticks)."""
+    _matplotlib()
     from matplotlib.ticker import MaxNLocator
     w = 5.5 * n  # figure width, inches: 0.9 in on the left for tick and axis labels, 0.15 in on the right
     fig = new_figure(w, 8)

@@ -152,3 +152,45 @@ def test_the_child_does_not_run_the_users_modules(tmp_path, monkeypatch):
     painter.draw(trajectory(), tmp_path / "f.png")
     painter.close()
     assert not (tmp_path / "ran").exists() and (tmp_path / "f.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_a_bad_mplbackend_is_ignored_with_one_warning(tmp_path):
+    """MPLBACKEND naming no backend (matplotlib's import raises): the command line writes its CSV and figure,
+    exit 0, and says once on stderr that MPLBACKEND is ignored, naming the allowed values and the fix."""
+    import os
+    import subprocess
+    import sys
+    env = dict(os.environ, MPLBACKEND="nonsense")
+    proc = subprocess.run([sys.executable, "-m", "armgen.runtime.cli", "simulate", "--scheme", "uncompensated",
+                           "--horizon", "7", "--interpreted", "--quiet", "--out", str(tmp_path)], env=env,
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "Traceback" not in proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if "MPLBACKEND" in line]
+    assert len(lines) == 1, proc.stderr
+    assert lines[0].startswith("armgen: warning: MPLBACKEND='nonsense' is not a matplotlib backend")
+    assert "agg, cairo" in lines[0] and "unset it" in lines[0]
+    assert (tmp_path / "uncompensated.csv").stat().st_size > 1000
+    assert (tmp_path / "uncompensated.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_a_figure_drawn_in_process_ignores_a_bad_mplbackend_and_keeps_a_good_one(tmp_path):
+    """In a process of its own (matplotlib not yet imported): with MPLBACKEND=nonsense the figure is the one
+    drawn here, byte for byte, and one warning is logged; a valid MPLBACKEND stays matplotlib's backend."""
+    import os
+    import subprocess
+    import sys
+    script = ("import sys; from pathlib import Path; from test_figure_process import trajectory; "
+              "from armgen.runtime.figures import plot_trajectory; "
+              "plot_trajectory(trajectory(), Path(sys.argv[1])); import matplotlib; print(matplotlib.get_backend())")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(os.path.dirname(__file__)),
+                                                       os.environ.get("PYTHONPATH", "")]))
+    runs = {}
+    for value in ("nonsense", "svg"):
+        runs[value] = subprocess.run([sys.executable, "-c", script, str(tmp_path / f"{value}.png")],
+                                     env=dict(env, MPLBACKEND=value), capture_output=True, text=True, timeout=120)
+        assert runs[value].returncode == 0, runs[value].stderr
+    plot_trajectory(trajectory(), tmp_path / "here.png")   # this process's matplotlib, as it was imported
+    assert (tmp_path / "nonsense.png").read_bytes() == (tmp_path / "here.png").read_bytes()
+    assert runs["nonsense"].stderr.count("MPLBACKEND='nonsense' is not a matplotlib backend") == 1
+    assert runs["svg"].stdout.strip() == "svg" and runs["svg"].stderr == ""
