@@ -92,7 +92,7 @@ def noticing():
                 raise
         return on_signal
 
-    previous = {}
+    installed = {}   # signal -> (the handler before, its recording wrapper)
     if threading.current_thread() is threading.main_thread():
         for sig in signal.valid_signals():
             try:
@@ -100,10 +100,13 @@ def noticing():
             except (OSError, ValueError):  # pragma: no cover - a signal number the platform lists but refuses
                 continue
             if callable(handler):
-                previous[sig] = signal.signal(sig, recording(handler))
+                wrapper = recording(handler)
+                signal.signal(sig, wrapper)
+                installed[sig] = (handler, wrapper)
     try:
         yield noticed
     finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        for sig, (handler, wrapper) in installed.items():
+            if signal.getsignal(sig) is wrapper:   # a handler that the block set itself stays
+                signal.signal(sig, handler)
     noticed.check()

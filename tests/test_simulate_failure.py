@@ -183,3 +183,31 @@ def test_a_sampled_run_that_keeps_no_sample_writes_its_partial_csv(tmp_path):
     assert (tmp_path / "ffc.partial.png").stat().st_size > 1000
     assert "0 samples" in repr(Simulation(res, st.window, st.period))
     assert ep_per_period(res.trajectory, st.period).shape == (0, 2)
+
+
+def test_noticing_restores_the_handlers_and_keeps_one_the_block_set():
+    import signal
+
+    from armgen.runtime.interrupts import noticing
+
+    def mine(signum, frame):
+        raise TimeoutError("mine")
+
+    def later(signum, frame):
+        pass
+
+    before_alarm = signal.signal(signal.SIGALRM, mine)
+    before_usr1 = signal.signal(signal.SIGUSR1, mine)
+    try:
+        with noticing():
+            assert signal.getsignal(signal.SIGALRM) is not mine     # wrapped, to record what it raises
+            signal.signal(signal.SIGUSR1, later)
+        assert signal.getsignal(signal.SIGALRM) is mine and signal.getsignal(signal.SIGUSR1) is later
+        with pytest.raises(TimeoutError, match="mine"):
+            with noticing() as noticed:
+                with pytest.raises(TimeoutError):
+                    signal.raise_signal(signal.SIGALRM)              # raised here, and recorded
+                assert isinstance(noticed.raised, TimeoutError)
+    finally:
+        signal.signal(signal.SIGALRM, before_alarm)
+        signal.signal(signal.SIGUSR1, before_usr1)
