@@ -19,7 +19,7 @@ from typing import Mapping
 import numpy as np
 
 from armgen.derive.errors import InputError
-from armgen.derive.files import read_toml
+from armgen.derive.files import check_not_special, read_toml
 from armgen.derive.mechanics.robot import (MAX_MAGNITUDE, NAME_RULE, Robot, is_file, load_robot, resolve_robot,
                                            valid_name)
 
@@ -294,6 +294,7 @@ def _sinusoids(d, n, file, name) -> SinusoidSum:
 def resolve_study(ref: str | Path) -> Path:
     """Find a study file: a path, or the name of a shipped study."""
     p = Path(ref)
+    check_not_special(p, "study file")
     if is_file(p):
         return p
     if p.suffix != ".toml" and "/" not in str(ref):

@@ -19,7 +19,16 @@ record; an entry that does not (a truncated, emptied or edited file) is never lo
 freshly generated sources, and the user is told once, by one warning of the ``armgen`` logger (the CLI
 shows it on stderr). Libraries and records are written under temporary names and renamed into place, so a failed or
 interrupted build is never loaded. A read-only cache that holds a matching build is used as it is; one that
-lacks it is a :class:`BuildError` that suggests ``--interpreted`` or a writable ``ARMGEN_CACHE``.
+lacks it is a :class:`BuildError` that suggests ``--interpreted`` or a writable ``ARMGEN_CACHE``. Records and
+sources are read as regular files of bounded size (:mod:`armgen.derive.files`).
+
+A cache that trusts only its owner (:func:`check_trusted`): the cache folder, an entry and every file of it that a
+load reads must be owned by the current user or root and not be writable by group or others, else the load is a
+:class:`BuildError` naming the path and the fix (as ssh does with keys): someone else could have put a library
+and a matching record there. The cache creates its folders 0755 and its files 0644 at most, whatever the umask.
+``ARMGEN_CACHE`` naming something that is not a folder (a regular file, ``/dev/null``) is an :class:`InputError`
+saying what it is. :func:`load_folder` also calls the built library's ``<name>_build_id()`` and refuses one whose
+id is not the manifest's ``library.build_id``.
 
 Compiler: ``$CC`` (may hold a command with arguments, e.g. ``ccache gcc``), else ``cc``, else ``gcc``;
 flags ``$ARMGEN_CFLAGS`` (default ``-O2``) plus ``-fPIC -shared``; time limit ``$ARMGEN_CC_TIMEOUT`` seconds
@@ -30,6 +39,7 @@ group, killed on a timeout and on any signal (SIGINT, SIGTERM, SIGHUP) during th
 
 from __future__ import annotations
 
+import ctypes
 import functools
 import hashlib
 import json
@@ -40,6 +50,7 @@ import secrets
 import shlex
 import shutil
 import signal
+import stat
 import subprocess
 import sys
 import time
@@ -50,7 +61,8 @@ import casadi as ca
 
 from armgen.derive.codegen import folder as codegen
 from armgen.derive.errors import BuildError, InputError
-from armgen.derive.codegen.outfolder import sha256_bytes, sha256_file
+from armgen.derive.files import SOURCE_LIMIT, TEXT_LIMIT, file_kind, read_bounded
+from armgen.derive.codegen.outfolder import plain_name, sha256_bytes, sha256_file
 
 from armgen.runtime import interrupts
 
@@ -64,14 +76,77 @@ _log = logging.getLogger("armgen")
 
 def cache_dir() -> Path:
     """The build cache folder (created on demand), absolute: ``$ARMGEN_CACHE``, ``$XDG_CACHE_HOME/armgen``
-    or ``~/.cache/armgen`` (a relative path is taken from the current folder)."""
+    or ``~/.cache/armgen`` (a relative path is taken from the current folder).
+
+    Raises :class:`InputError` naming the variable when the path is not a folder (a regular file, ``/dev/null``)
+    or lies under something that is not one, and :class:`BuildError` when the folder is not trusted
+    (:func:`check_trusted`)."""
     if os.environ.get("ARMGEN_CACHE"):
-        root = Path(os.environ["ARMGEN_CACHE"]).expanduser()
+        root, origin = Path(os.environ["ARMGEN_CACHE"]).expanduser(), "ARMGEN_CACHE"
     elif os.environ.get("XDG_CACHE_HOME"):
-        root = Path(os.environ["XDG_CACHE_HOME"]).expanduser() / "armgen"
+        root, origin = Path(os.environ["XDG_CACHE_HOME"]).expanduser() / "armgen", "XDG_CACHE_HOME"
     else:
-        root = Path.home() / ".cache" / "armgen"
-    return Path(os.path.abspath(root))
+        root, origin = Path.home() / ".cache" / "armgen", "HOME"
+    root = Path(os.path.abspath(root))
+    existing = root
+    while not os.path.lexists(existing) and existing != existing.parent:
+        existing = existing.parent
+    try:
+        mode = os.stat(existing).st_mode
+    except OSError as exc:  # a dangling link, a loop of links
+        raise InputError(f"the build cache {root} cannot be used: {existing}: {exc.strerror or exc}",
+                         field=origin) from None
+    if not stat.S_ISDIR(mode):
+        where = "is" if existing == root else f"cannot be created: {existing} is"
+        raise InputError(f"the build cache {root} {where} {file_kind(mode)}, not a folder: set ARMGEN_CACHE to a "
+                         "folder", field=origin)
+    if existing == root:
+        check_trusted(root, "folder")
+    return root
+
+
+def check_trusted(path: Path, what: str) -> None:
+    """Refuse (:class:`BuildError`, one line naming ``path`` and the fix) a build cache folder or file that is
+    owned by neither the current user nor root, or that group or others may write: its contents could have been
+    put there by someone else (a library with a matching record would be loaded). A missing path is fine."""
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        return
+    except OSError as exc:
+        raise BuildError(f"the build cache's {what} {path} cannot be checked: {exc.strerror or exc}") from None
+    me = os.geteuid() if hasattr(os, "geteuid") else st.st_uid
+    if st.st_uid not in (me, 0):
+        raise BuildError(f"the build cache's {what} {path} is owned by uid {st.st_uid}, neither you (uid {me}) nor "
+                         f"root: not trusted, not loaded; remove it (rm -r {path}) or set ARMGEN_CACHE to a folder "
+                         "of your own")
+    if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+        who = "group and others" if st.st_mode & stat.S_IWGRP and st.st_mode & stat.S_IWOTH else (
+            "its group" if st.st_mode & stat.S_IWGRP else "others")
+        raise BuildError(f"the build cache's {what} {path} is writable by {who} (mode "
+                         f"{stat.S_IMODE(st.st_mode):04o}): not trusted, not loaded; run chmod go-w {path}")
+
+
+def _check_entry_trusted(entry: Path, names: Iterable[str]) -> None:
+    """:func:`check_trusted` for a cache entry and the files of it that a load reads (``names``)."""
+    check_trusted(entry, "entry")
+    for name in names:
+        check_trusted(entry / name, "file")
+
+
+def make_cache_dirs(path: Path) -> None:
+    """Create ``path`` and its missing parents with mode 0755 minus the umask (never writable by group or others,
+    whatever the umask: the cache would refuse them, :func:`check_trusted`)."""
+    missing = []
+    p = path
+    while not os.path.lexists(p) and p != p.parent:
+        missing.append(p)
+        p = p.parent
+    for p in reversed(missing):
+        try:
+            os.mkdir(p, 0o755)
+        except FileExistsError:
+            pass
 
 
 def compiler_command(cc: str | None = None) -> list[str]:
@@ -185,6 +260,7 @@ def build_library(sources: Sequence[Path], target: Path, *, cc: str | None = Non
         lines = [l for l in (stderr or stdout).splitlines() if l.strip()][:8]
         detail = "\n  ".join(lines) if lines else "(no output)"
         raise BuildError(f"C compiler {cmd[0]!r} failed (exit {returncode}) building {target.name}:\n  {detail}")
+    os.chmod(tmp, stat.S_IMODE(os.stat(tmp).st_mode) & ~(stat.S_IWGRP | stat.S_IWOTH))  # the cache trusts no other
     os.replace(tmp, target)
     return target
 
@@ -222,10 +298,13 @@ def _key(sources: dict[str, bytes], cmd: list[str], flags: list[str]) -> str:
     return h.hexdigest()[:20]
 
 
-def _write_atomic(path: Path, data: bytes) -> None:
+def write_cache_file(path: Path, data: bytes) -> None:
+    """Write a file of the build cache atomically (a temporary name, then a rename), mode 0644 at most."""
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}-{secrets.token_hex(3)}")
     try:
-        tmp.write_bytes(data)
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
@@ -236,25 +315,33 @@ def _entry_problem(entry: Path, lib: Path, sources: dict[str, str], copies: bool
     not match its record (``sources``: name → sha256 it must have been built from; ``copies``: the entry
     holds copies of them), None when it matches."""
     record_path = entry / BUILD_RECORD
-    if not record_path.is_file():
+    if not os.path.lexists(record_path):
         return ""  # never built, or built by an armgen that kept no record: build it (again)
     try:
-        record = json.loads(record_path.read_text(encoding="utf-8"))
+        record = json.loads(read_bounded(record_path, TEXT_LIMIT, "build record").decode("utf-8"))
         recorded_sources, recorded_lib = dict(record["sources"]), str(record["library_sha256"])
-    except (OSError, ValueError, KeyError, TypeError):
+    except (OSError, ValueError, KeyError, TypeError, RecursionError):  # InputError: a special or huge file
         return f"its {BUILD_RECORD} is unreadable"
     if recorded_sources != sources:
         return f"its {BUILD_RECORD} records other sources"
     if copies:
         for name, sha in sources.items():
-            path = entry / name
-            if not path.is_file() or sha256_file(path) != sha:
+            if _sha256_or_none(entry / name) != sha:
                 return f"{name} is missing, was edited or is corrupt"
-    if not lib.is_file():
-        return f"{lib.name} is missing"
-    if sha256_file(lib) != recorded_lib:
+    actual = _sha256_or_none(lib)
+    if actual is None:
+        return f"{lib.name} is missing or not a regular file"
+    if actual != recorded_lib:
         return f"{lib.name} was truncated, emptied or changed (its sha256 differs from {BUILD_RECORD})"
     return None
+
+
+def _sha256_or_none(path: Path) -> str | None:
+    """The sha256 of a regular file, None when it is missing, not a regular file or unreadable."""
+    try:
+        return sha256_file(path)
+    except (OSError, InputError):
+        return None
 
 
 def _writable(path: Path) -> bool:
@@ -269,6 +356,7 @@ def _cached_build(entry: Path, tag: str, sources: dict[str, str], copies: dict[s
                   timeout: float) -> Path:
     """The entry's library, built (or rebuilt) only when the entry does not match its record."""
     lib = entry / f"lib{tag}{LIB_SUFFIX}"
+    _check_entry_trusted(entry, [BUILD_RECORD, lib.name, *(copies or {})])
     problem = _entry_problem(entry, lib, sources, copies is not None)
     if problem is None:
         status.end(" (cached)")
@@ -287,14 +375,14 @@ def _cached_build(entry: Path, tag: str, sources: dict[str, str], copies: dict[s
     status.say(" building…")
     t0 = time.perf_counter()
     try:
-        entry.mkdir(parents=True, exist_ok=True)
+        make_cache_dirs(entry)
         (entry / BUILD_RECORD).unlink(missing_ok=True)  # meanwhile the entry reads as "not built", not as corrupt
         for name, data in (copies or {}).items():
             if not (entry / name).is_file() or sha256_file(entry / name) != sources[name]:
-                _write_atomic(entry / name, data)
+                write_cache_file(entry / name, data)
         build_library(compile_sources, lib, cc=cc, flags=flags, include=include, timeout=timeout)
         record = {"sources": sources, "library": lib.name, "library_sha256": sha256_file(lib)}
-        _write_atomic(entry / BUILD_RECORD, (json.dumps(record, indent=1, sort_keys=True) + "\n").encode())
+        write_cache_file(entry / BUILD_RECORD, (json.dumps(record, indent=1, sort_keys=True) + "\n").encode())
     except BuildError:
         status.end(" failed")
         raise
@@ -374,13 +462,18 @@ def build_in_cache(functions: Sequence[ca.Function], tag: str, *, jacobians: Ite
 
 def load_verified(lib: Path, names: Iterable[str]) -> dict[str, ca.Function] | None:
     """The functions ``names`` of a library already in the cache, or None (never a library that does not match
-    its entry's build record: a truncated, emptied or edited file)."""
+    its entry's build record: a truncated, emptied or edited file). :class:`BuildError` for an entry that is not
+    trusted (:func:`check_trusted`)."""
     entry = lib.parent
+    _check_entry_trusted(entry, [BUILD_RECORD, lib.name])
     try:
-        record = json.loads((entry / BUILD_RECORD).read_text(encoding="utf-8"))
+        record = json.loads(read_bounded(entry / BUILD_RECORD, TEXT_LIMIT, "build record").decode("utf-8"))
         sources = {str(k): str(v) for k, v in dict(record["sources"]).items()}
-    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+    except (OSError, ValueError, KeyError, TypeError, AttributeError, RecursionError):
         return None
+    if not all(plain_name(name) for name in sources):
+        return None
+    _check_entry_trusted(entry, sources)
     if _entry_problem(entry, lib, sources, True) is not None:
         return None
     try:
@@ -414,7 +507,9 @@ def load_folder(folder: str | os.PathLike, *, cc: str | None = None, flags: Sequ
     """Build a generated folder's library in the cache (never in the folder) and load all its functions.
 
     The folder is first checked against its manifest (:func:`armgen.derive.codegen.folder.verify_generated`:
-    :class:`InputError` on an edited or corrupt file). Returns a dict name → external Function.
+    :class:`InputError` on an edited or corrupt file, or a manifest naming a path outside the folder). The built
+    library's ``<name>_build_id()`` must return the manifest's ``library.build_id`` (:class:`BuildError`
+    otherwise: the cache entry holds a library of other sources). Returns a dict name → external Function.
     """
     folder = Path(folder)
     manifest = codegen.verify_generated(folder)
@@ -424,14 +519,29 @@ def load_folder(folder: str | os.PathLike, *, cc: str | None = None, flags: Sequ
     cmd = compiler_command(cc)
     fl = compile_flags(flags)
     files = lib_info["sources"] + lib_info["headers"]
-    sources = {f: (folder / f).read_bytes() for f in files}
+    sources = {f: read_bounded(folder / f, SOURCE_LIMIT, "generated source") for f in files}
     entry = cache_dir() / f"{name}-{_key(sources, cmd, fl)}"
     status = _Status(verbose, name)
     status.say(f"loading {folder.name}…")
     lib = _cached_build(entry, name, {f: sha256_bytes(d) for f, d in sources.items()}, None,
                         [(folder / s).resolve() for s in lib_info["sources"]], [folder.resolve()], status,
                         cc=cc, flags=fl, timeout=limit)
+    expected = lib_info.get("build_id")
+    if expected is not None and library_build_id(lib, name) != expected:
+        raise BuildError(f"{lib} was built from other sources than {folder}'s (its build id is not the manifest's "
+                         f"library.build_id): not loaded; remove the cache entry {entry}")
     return _external([f["name"] for f in manifest["functions"]], lib)
+
+
+def library_build_id(lib: Path, name: str) -> str | None:
+    """What the library's ``<name>_build_id()`` returns (the build id of the sources it was built from; see
+    :mod:`armgen.derive.codegen.folder`), or None when it has no such function or cannot be loaded."""
+    try:
+        fn = getattr(ctypes.CDLL(str(lib)), codegen.build_id_symbol(name))
+    except (OSError, AttributeError):
+        return None
+    fn.argtypes, fn.restype = [], ctypes.c_char_p
+    return (fn() or b"").decode("ascii", "replace")
 
 
 def load_closed_loop(cl, **kwargs) -> dict[str, ca.Function]:

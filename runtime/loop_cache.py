@@ -14,7 +14,8 @@ closed-loop formulation, the versions of armgen, CasADi and SymPy, the source of
 identity and the flags. A
 record is used only when its own checksum matches and its library matches the entry's build record (the same
 check as every cached build); otherwise the loop is built as usual and the record written again. A read-only cache
-simply gets no new record.
+simply gets no new record. A record, or its folder, that another user owns or that group or others may write is
+refused (:func:`armgen.runtime.compiled.check_trusted`); the entry and library a record names must be plain names.
 """
 
 from __future__ import annotations
@@ -25,7 +26,6 @@ import hashlib
 import json
 import logging
 import os
-import secrets
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -166,16 +166,23 @@ def _checksum(body: dict) -> str:
 def lookup(study: "Study", scheme: str, *, verbose: bool = True
            ) -> tuple[CachedLoop, "casadi.Function", "casadi.Function"] | None:
     """(loop, rhs, out) of ``scheme`` from its record and the verified library, or None (build it instead)."""
-    from armgen.runtime.compiled import LIB_SUFFIX, load_verified
+    from armgen.derive.codegen.outfolder import plain_name
+    from armgen.derive.files import TEXT_LIMIT, read_bounded
+    from armgen.runtime.compiled import LIB_SUFFIX, check_trusted, load_verified
     path = _record_path(study, scheme)
-    if path is None or not path.is_file():
+    if path is None or not os.path.lexists(path):
         return None
+    check_trusted(path.parent, "folder")
+    check_trusted(path, "file")
     try:
-        record = json.loads(path.read_text(encoding="utf-8"))
+        record = json.loads(read_bounded(path, TEXT_LIMIT, "closed-loop record").decode("utf-8"))
         body = {k: v for k, v in record.items() if k != "checksum"}
         if record.get("format") != RECORD_FORMAT or record.get("checksum") != _checksum(body):
             raise ValueError("checksum")
-        lib = path.parent.parent / record["entry"] / f"lib{record['tag']}{LIB_SUFFIX}"
+        lib_name = f"lib{record['tag']}{LIB_SUFFIX}"
+        if not (plain_name(record["entry"]) and plain_name(lib_name)):
+            raise ValueError("entry")
+        lib = path.parent.parent / record["entry"] / lib_name
         fns = record["functions"]
         from armgen.derive.codegen.layout import Layout
         layout = Layout([(str(b), int(k)) for b, k in record["layout"]["blocks"]],
@@ -185,7 +192,7 @@ def lookup(study: "Study", scheme: str, *, verbose: bool = True
                           np.array(record["x0"], dtype=float), layout)
         if layout.size != loop.p_value.size:
             raise ValueError("layout")
-    except (OSError, ValueError, KeyError, TypeError):
+    except (OSError, ValueError, KeyError, TypeError, RecursionError):  # InputError: a special or huge file
         _log.warning("closed-loop record %s is unreadable or was edited: not used; rebuilding", path)
         return None
     loaded = load_verified(lib, [fns["rhs"], fns["out"]])
@@ -207,13 +214,10 @@ def store(study: "Study", scheme: str, cl, lib: Path) -> None:
             "x0": [float(v) for v in cl.x0], "entry": lib.parent.name, "tag": cl.name,
             "functions": {"rhs": cl.rhs.name(), "out": cl.out.name()},
             "layout": {"blocks": [[b, int(k)] for b, k in cl.layout.blocks], "computed": sorted(cl.layout.computed)}}
+    from armgen.runtime.compiled import make_cache_dirs, write_cache_file
     text = json.dumps({**body, "checksum": _checksum(body)}, indent=1, sort_keys=True) + "\n"
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}-{secrets.token_hex(3)}")
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, path)
+        make_cache_dirs(path.parent)
+        write_cache_file(path, text.encode("utf-8"))
     except OSError:
         pass  # a read-only cache: the next run derives the loop again
-    finally:
-        tmp.unlink(missing_ok=True)

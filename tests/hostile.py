@@ -38,12 +38,21 @@ def unprivileged_prefix() -> list[str]:
     return DROP_DAC
 
 
-def armgen(args, *, cwd, env=None, unprivileged=False, timeout=300) -> subprocess.CompletedProcess:
-    """``armgen ARGS`` through its console entry point in a subprocess."""
+def armgen(args, *, cwd, env=None, unprivileged=False, timeout=300, memory_mb=None,
+           stdin=None) -> subprocess.CompletedProcess:
+    """``armgen ARGS`` through its console entry point in a subprocess (``memory_mb``: its address space limit,
+    so that a runaway read fails fast instead of filling the machine's memory; ``stdin``: its standard input)."""
     cmd = [*(unprivileged_prefix() if unprivileged else []), sys.executable, "-c",
            "import sys; from armgen.runtime.cli import entry; sys.argv[0] = 'armgen'; entry()", *args]
+
+    def limit():
+        import resource
+        size = memory_mb * 1024 * 1024
+        resource.setrlimit(resource.RLIMIT_AS, (size, size))
+
     return subprocess.run(cmd, cwd=cwd, env={**os.environ, **(env or {})}, capture_output=True, text=True,
-                          timeout=timeout)
+                          timeout=timeout, preexec_fn=limit if memory_mb else None,
+                          stdin=stdin if stdin is not None else subprocess.DEVNULL)
 
 
 def one_line(stderr: str) -> str:

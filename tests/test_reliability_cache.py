@@ -11,7 +11,7 @@ from hostile import one_line, unprivileged_prefix
 from sweep_helpers import SMALL_STUDY
 
 from armgen.derive.codegen import folder as codegen
-from armgen.derive.errors import InputError
+from armgen.derive.errors import BuildError, InputError
 from armgen.runtime import compiled
 from armgen.runtime.cli import main
 
@@ -178,3 +178,117 @@ def test_a_read_only_cache_without_the_build_is_one_line_from_the_cli(tmp_path):
     line = one_line(r.stderr)
     assert line.startswith("armgen: failed: the build cache") and "--interpreted" in line
     assert list(ro.iterdir()) == []
+
+
+# ---------------------------------------------------------------------------------------------- whose cache it is
+FOREIGN_UID = 65534  # nobody
+
+
+def _place(cache, tag, where):
+    entry = entry_of(cache, tag)
+    return {"cache": cache, "entry": entry, "library": entry / f"lib{tag}.so", "record": entry / "build.json",
+            "source": entry / f"{tag}.c"}[where]
+
+
+@pytest.mark.parametrize("where", ["cache", "entry", "library", "record", "source"])
+def test_a_cache_path_owned_by_another_user_is_refused_by_name(where, paper_functions, cache):
+    import os
+    tag = f"foreign_{where}"
+    compiled.load_compiled([mass_function(paper_functions)], tag, verbose=False)
+    path = _place(cache, tag, where)
+    os.chown(path, FOREIGN_UID, -1)
+    try:
+        with pytest.raises(BuildError) as exc:
+            compiled.load_compiled([mass_function(paper_functions)], tag, verbose=False)
+    finally:
+        os.chown(path, os.geteuid(), -1)
+    message = str(exc.value)
+    assert "\n" not in message and f" {path} is owned by uid {FOREIGN_UID}, neither you" in message
+    assert f"rm -r {path}" in message and "ARMGEN_CACHE" in message
+    compiled.load_compiled([mass_function(paper_functions)], tag, verbose=False)  # owned by me again: loaded
+
+
+@pytest.mark.parametrize("where, mode, who", [("cache", 0o777, "group and others"), ("entry", 0o775, "its group"),
+                                              ("library", 0o757, "others"), ("record", 0o666, "group and others")])
+def test_a_cache_path_that_others_may_write_is_refused_with_the_fix(where, mode, who, paper_functions, cache):
+    tag = f"writable_{where}"
+    compiled.load_compiled([mass_function(paper_functions)], tag, verbose=False)
+    path = _place(cache, tag, where)
+    before = path.stat().st_mode & 0o777
+    path.chmod(mode)
+    try:
+        with pytest.raises(BuildError) as exc:
+            compiled.load_compiled([mass_function(paper_functions)], tag, verbose=False)
+        assert str(exc.value).endswith(f" {path} is writable by {who} (mode {mode:04o}): not trusted, not loaded; "
+                                       f"run chmod go-w {path}")
+    finally:
+        path.chmod(before)
+
+
+def test_a_poisoned_library_of_another_user_with_a_matching_record_is_never_loaded(paper_functions, cache, tmp_path):
+    """The attack: another user swaps in their own library and a record that matches it."""
+    import os
+    import shutil
+    tag = "poison_mass"
+    compiled.load_compiled([mass_function(paper_functions)], tag, verbose=False)
+    compiled.load_compiled([paper_functions.functions[f"{ROBOT}_gravity"]], "other_gravity", verbose=False)
+    entry = entry_of(cache, tag)
+    lib = entry / f"lib{tag}.so"
+    lib.unlink()
+    shutil.copy(entry_of(cache, "other_gravity") / "libother_gravity.so", lib)
+    record = json.loads((entry / "build.json").read_text())
+    record["library_sha256"] = codegen.sha256_file(lib)
+    (entry / "build.json").write_text(json.dumps(record))
+    for p in (entry, lib, entry / "build.json"):
+        os.chown(p, FOREIGN_UID, -1)
+    with pytest.raises(BuildError, match=f"entry {entry} is owned by uid {FOREIGN_UID}"):
+        compiled.load_compiled([mass_function(paper_functions)], tag, verbose=False)
+
+
+def test_the_cache_creates_nothing_others_may_write_whatever_the_umask(paper_functions, tmp_path, monkeypatch):
+    import os
+    root = tmp_path / "new" / "cache"
+    monkeypatch.setenv("ARMGEN_CACHE", str(root))
+    old = os.umask(0o002)
+    try:
+        compiled.load_compiled([mass_function(paper_functions)], "umask_mass", verbose=False)
+    finally:
+        os.umask(old)
+    entry = entry_of(root, "umask_mass")
+    for p in (root.parent, root, entry, entry / "libumask_mass.so", entry / "build.json", entry / "umask_mass.c"):
+        assert p.stat().st_mode & 0o022 == 0, (p, oct(p.stat().st_mode))
+    compiled.load_compiled([mass_function(paper_functions)], "umask_mass", verbose=False)  # and trusts it
+
+
+def test_a_closed_loop_record_of_another_user_is_refused(tmp_path, cache, capsys):
+    import os
+    study = tmp_path / "small.toml"
+    study.write_text(SMALL_STUDY)
+    args = ["simulate", "--study", str(study), "--scheme", "uncompensated", "--out", str(tmp_path / "o"), "--quiet"]
+    assert main(args) == 0
+    (record,) = (cache / "loops").iterdir()
+    os.chown(record, FOREIGN_UID, -1)
+    capsys.readouterr()
+    assert main(args) == 1
+    line = one_line(capsys.readouterr().err)
+    assert line.startswith(f"armgen: failed: the build cache's file {record} is owned by uid {FOREIGN_UID}"), line
+
+
+@pytest.mark.parametrize("kind, words", [("file", "is a regular file, not a folder"),
+                                         ("devnull", "is a character device, not a folder"),
+                                         ("under-a-file", "cannot be created: {file} is a regular file, not a folder")])
+def test_armgen_cache_naming_a_file_says_what_it_is_not_read_only(kind, words, tmp_path, monkeypatch, capsys):
+    file = tmp_path / "a_file"
+    file.write_text("the user's")
+    value = {"file": str(file), "devnull": "/dev/null", "under-a-file": str(file / "cache")}[kind]
+    monkeypatch.setenv("ARMGEN_CACHE", value)
+    with pytest.raises(InputError) as exc:
+        compiled.cache_dir()
+    message = str(exc.value)
+    assert message.startswith("field 'ARMGEN_CACHE': the build cache") and words.format(file=file) in message
+    assert "read-only" not in message
+    (tmp_path / "small.toml").write_text(SMALL_STUDY)
+    assert main(["simulate", "--study", str(tmp_path / "small.toml"), "--scheme", "uncompensated", "--out",
+                 str(tmp_path / "o"), "--quiet"]) == 2
+    assert words.format(file=file) in one_line(capsys.readouterr().err)
+    assert file.read_text() == "the user's"

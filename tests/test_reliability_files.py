@@ -7,6 +7,7 @@ import json
 import os
 import shutil
 import signal
+import subprocess
 import time
 
 import pytest
@@ -463,3 +464,199 @@ def test_sigterm_during_a_build_kills_the_compiler_and_leaves_no_temporary_file(
         time.sleep(0.05)
     assert not any(running(p) for p in compiler)  # the compiler and its child: the whole group is gone
     assert not [p for p in tmp_path.rglob("*") if "tmp" in p.name]
+
+
+# ---------------------------------------------------------------------------------------------- files armgen reads
+def _generated(tmp_path, name="g"):
+    out = tmp_path / name
+    codegen.generate(out, [_small_function()], name="small")
+    return out
+
+
+def _small_function():
+    import casadi as ca
+    x = ca.SX.sym("x", 2)
+    return ca.Function("small_f", [x], [2 * x])
+
+
+@pytest.mark.parametrize("kind", ["zero-link", "fifo"])
+def test_check_refuses_a_manifest_that_is_a_device_or_a_fifo_at_once(kind, tmp_path):
+    out = _generated(tmp_path)
+    (out / "manifest.json").unlink()
+    if kind == "fifo":
+        os.mkfifo(out / "manifest.json")
+    else:
+        (out / "manifest.json").symlink_to("/dev/zero")
+    t0 = time.monotonic()
+    r = armgen(["check", str(out)], cwd=tmp_path, timeout=60, memory_mb=1500)
+    assert r.returncode == 2, r.stderr
+    words = "a FIFO" if kind == "fifo" else "a character device"
+    assert f"is {words}, not a regular file" in one_line(r.stderr) and "manifest.json" in r.stderr
+    assert time.monotonic() - t0 < 30
+
+
+def test_a_listed_file_that_is_a_fifo_is_named_as_such_not_missing(tmp_path):
+    out = _generated(tmp_path)
+    (out / "Makefile").unlink()
+    os.mkfifo(out / "Makefile")
+    with pytest.raises(InputError, match=r"Makefile: is a FIFO, not a regular file"):
+        codegen.verify_generated(out)
+
+
+@pytest.mark.parametrize("what", ["robot", "study", "sweep"])
+def test_a_fifo_input_file_is_not_a_regular_file_not_not_found(what, tmp_path, capsys):
+    fifo = tmp_path / f"{what}.toml"
+    os.mkfifo(fifo)
+    args = {"robot": ["check", str(fifo)], "study": ["simulate", "--scheme", "ffc", "--study", str(fifo), "--out", str(tmp_path / "o")],
+            "sweep": ["sweep", str(fifo), "--out", str(tmp_path / "o")]}[what]
+    assert main(args) == 2
+    line = err_line(capsys)
+    assert f"{fifo}: is a FIFO, not a regular file" in line and "not found" not in line, line
+
+
+def test_dev_stdin_is_refused_by_name(tmp_path):
+    r = armgen(["check", "/dev/stdin"], cwd=tmp_path, stdin=subprocess.PIPE, timeout=60)
+    assert r.returncode == 2 and "/dev/stdin: is a FIFO, not a regular file" in one_line(r.stderr), r.stderr
+
+
+def test_a_fifo_urdf_named_by_a_wrapper_is_named_as_such(tmp_path, capsys):
+    os.mkfifo(tmp_path / "arm.urdf")
+    (tmp_path / "arm.toml").write_text('urdf = "arm.urdf"\n')
+    assert main(["check", str(tmp_path / "arm.toml")]) == 2
+    assert "arm.urdf: is a FIFO, not a regular file" in err_line(capsys)
+
+
+@pytest.mark.parametrize("what", ["robot", "manifest"])
+def test_a_file_above_10_mb_is_refused_by_its_size(what, tmp_path, capsys):
+    if what == "robot":
+        path = tmp_path / "huge.toml"
+    else:
+        out = _generated(tmp_path)
+        path = out / "manifest.json"
+        path.unlink()
+    with open(path, "wb") as fh:  # sparse: nothing is written but the size
+        fh.truncate(10 * 1024 * 1024 + 1)
+    assert main(["check", str(path if what == "robot" else path.parent)]) == 2
+    assert "is 10485761 bytes, above the 10 MB a" in err_line(capsys)
+
+
+def test_read_bounded_reads_no_more_than_its_limit_plus_one(tmp_path):
+    from armgen.derive.files import read_bounded
+    path = tmp_path / "f"
+    path.write_bytes(b"x" * 100)
+    assert read_bounded(path, 100) == b"x" * 100
+    with pytest.raises(InputError, match="is 100 bytes, above the"):
+        read_bounded(path, 99)
+    with pytest.raises(InputError, match="is above the"):  # a file whose size says 0 (procfs): read, bounded
+        read_bounded("/proc/self/status", 10)
+
+
+# ---------------------------------------------------------------------------------------------- paths a manifest names
+@pytest.mark.parametrize("source", ["/etc/passwd", "../evil.c", "unlisted.c"])
+def test_library_sources_outside_the_folder_or_unlisted_are_refused(source, tmp_path, monkeypatch):
+    from armgen.runtime import compiled
+    monkeypatch.setenv("ARMGEN_CACHE", str(tmp_path / "cache"))
+    out = _generated(tmp_path)
+    (tmp_path / "evil.c").write_text("int small_f = 1;\n")
+    (out / "unlisted.c").write_text("int small_f = 1;\n")
+    m = json.loads((out / "manifest.json").read_text())
+    m["library"]["sources"] = [source]
+    m["manifest_sha256"] = outfolder.manifest_checksum(m)
+    (out / "manifest.json").write_text(json.dumps(m))
+    words = "which its 'files' table does not list" if source == "unlisted.c" else "names files outside its folder"
+    with pytest.raises(InputError, match=words):
+        compiled.load_folder(out, verbose=False)
+    assert not (tmp_path / "cache").exists()  # nothing compiled
+
+
+# ---------------------------------------------------------------------------------------------- stale libraries
+LOAD_SCRIPT = """
+import importlib.util, sys
+spec = importlib.util.spec_from_file_location("loader", sys.argv[1])
+mod = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(mod)
+try:
+    print(float(mod.load()["two_link_paper_mass"]([0.0, 0.0])[0, 0]))
+except mod.FolderMismatch as exc:
+    print("refused:", exc)
+"""
+
+
+# D(0)[0, 0] = (m1 + m2) r1² + m2 r2² + 2 m2 r1 r2 with r1 = 1 m, r2 = 0.8 m, m1 = 1 kg and m2 = 1.5 kg or 9 kg
+D11_LIGHT = (1.0 + 1.5) * 1.0 + 1.5 * 0.64 + 2 * 1.5 * 0.8
+D11_HEAVY = (1.0 + 9.0) * 1.0 + 9.0 * 0.64 + 2 * 9.0 * 0.8
+
+
+def _heavy_robot(tmp_path):
+    from armgen.derive.mechanics.robot import shipped_robot_path
+    text = shipped_robot_path(ROBOT).read_text()
+    assert text.count("mass = 1.5 ") == 1
+    (tmp_path / "heavy.toml").write_text(text.replace("mass = 1.5 ", "mass = 9.0 "))
+    return tmp_path / "heavy.toml"
+
+
+def _run_loader(out):
+    import sys
+    r = subprocess.run([sys.executable, "-c", LOAD_SCRIPT, str(out / f"{ROBOT}_loader.py")], capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    return r.stdout.strip()
+
+
+@pytest.mark.skipif(shutil.which("make") is None, reason="needs make")
+def test_a_folder_regenerated_with_other_parameters_refuses_its_old_library(tmp_path, capsys):
+    out = tmp_path / "G"
+    assert main(["generate", ROBOT, "--out", str(out)]) == 0
+    subprocess.run(["make", "-C", str(out)], check=True, capture_output=True, timeout=300)
+    assert float(_run_loader(out)) == pytest.approx(D11_LIGHT)
+    assert main(["generate", str(_heavy_robot(tmp_path)), "--out", str(out)]) == 0
+    assert _run_loader(out) == f"refused: lib{ROBOT}.so was built from other sources: run make in {out}"
+    capsys.readouterr()
+    assert main(["check", str(out)]) == 2
+    assert f"lib{ROBOT}.so was built from other sources: run make" in err_line(capsys)
+    subprocess.run(["make", "-C", str(out)], check=True, capture_output=True, timeout=300)
+    assert float(_run_loader(out)) == pytest.approx(D11_HEAVY)
+    assert main(["check", str(out)]) == 0
+
+
+def test_the_build_id_is_the_sources_hash_without_its_own_line(tmp_path):
+    out = _generated(tmp_path)
+    m = codegen.verify_generated(out)
+    c, h = (out / "small.c").read_bytes(), (out / "small.h").read_bytes()
+    line = f'const char* small_build_id(void) {{ return "{m["library"]["build_id"]}"; }}\n'.encode()
+    assert c.count(line) == 1 and b"const char* small_build_id(void);" in h
+    expected = outfolder.sha256_bytes(b"small.c\0" + c.replace(line, b"") + b"\0small.h\0" + h + b"\0")
+    assert m["library"]["build_id"] == expected
+    assert outfolder.sha256_file(out / "small.c") == outfolder.sha256_file(_generated(tmp_path, "again") / "small.c")
+
+
+def test_load_folder_refuses_a_cached_library_of_other_sources_with_a_matching_record(paper_functions, tmp_path):
+    import sys
+    cache = tmp_path / "cache"
+    light, heavy = tmp_path / "light", tmp_path / "heavy"
+    from armgen.derive.mechanics.dynamics import build_functions
+    from armgen.derive.mechanics.robot import load_robot
+    codegen.generate(light, list(paper_functions.functions.values()), name=ROBOT)
+    codegen.generate(heavy, list(build_functions(load_robot(_heavy_robot(tmp_path))).functions.values()), name=ROBOT)
+    env = {**os.environ, "ARMGEN_CACHE": str(cache)}
+    script = ("import sys; from armgen.runtime.compiled import load_folder\n"
+              "from armgen.derive.errors import BuildError\n"
+              "try:\n    print(float(load_folder(sys.argv[1], verbose=False)['two_link_paper_mass']([0, 0])[0, 0]))\n"
+              "except BuildError as exc:\n    print('refused:', exc)\n")
+    run = lambda folder: subprocess.run([sys.executable, "-c", script, str(folder)], env=env, capture_output=True,
+                                        text=True, timeout=300).stdout.strip()
+    assert float(run(light)) == pytest.approx(D11_LIGHT) and float(run(heavy)) == pytest.approx(D11_HEAVY)
+    lib_of = {}
+    for p in cache.iterdir():
+        record = json.loads((p / "build.json").read_text())
+        lib_of[record["sources"][f"{ROBOT}.c"]] = p
+    heavy_entry = lib_of[outfolder.sha256_file(heavy / f"{ROBOT}.c")]
+    light_entry = lib_of[outfolder.sha256_file(light / f"{ROBOT}.c")]
+    poisoned = heavy_entry / f"lib{ROBOT}.so"
+    poisoned.unlink()
+    shutil.copy(light_entry / f"lib{ROBOT}.so", poisoned)  # the light library, under a record that matches it
+    record = json.loads((heavy_entry / "build.json").read_text())
+    record["library_sha256"] = outfolder.sha256_file(poisoned)
+    (heavy_entry / "build.json").write_text(json.dumps(record))
+    line = run(heavy)
+    assert line.startswith(f"refused: {poisoned} was built from other sources than {heavy}'s"), line

@@ -11,6 +11,7 @@ from armgen.derive.codegen import outfolder
 from armgen.derive.codegen.folder import read_manifest
 from armgen.derive.codegen.outfolder import MANIFEST
 from armgen.derive.errors import InputError
+from armgen.derive.files import SOURCE_LIMIT, read_bounded
 
 #: Relative tolerance of :func:`compare_folders` for p-layout values marked ``computed`` (P of eq. 21). armgen
 #: rounds them correctly (:func:`armgen.derive.control.hinf.polish`), so they are the same bits on every CPU; the
@@ -43,7 +44,7 @@ def compare_folders(a: str | os.PathLike, b: str | os.PathLike, *, rtol: float =
         if not pa.is_file() or not pb.is_file():
             diffs.append(f"{rel}: only in {pb if pb.is_file() else pa}")
             continue
-        da, db = pa.read_bytes(), pb.read_bytes()
+        da, db = read_bounded(pa, SOURCE_LIMIT, "generated file"), read_bounded(pb, SOURCE_LIMIT, "generated file")
         if da != db:
             diffs.append(f"{rel}: differs ({_first_diff(da, db)})")
     return diffs

@@ -8,7 +8,12 @@ A generated folder named ``<name>`` holds:
 - ``<name>_loader.py``, ``Makefile``, ``CMakeLists.txt``, ``README.md`` — rendered from the Jinja2 templates
   of :mod:`armgen.templates` (``*.j2``, read through ``importlib.resources`` so an installed wheel works);
 - ``manifest.json`` — sha256 of every input file and every generated file, the armgen/CasADi/SymPy/Jinja2
-  versions, the code generator's options, the functions' signatures and the ``p`` layouts.
+  versions, the code generator's options, the functions' signatures, the ``p`` layouts and the library's build id.
+
+The build id (``library.build_id``) is the sha256 of the generated C and header (:func:`_with_build_id`); the C
+defines ``<name>_build_id()`` returning it, so a built library says which sources it came from. The generated
+loader and :func:`armgen.runtime.compiled.load_folder` call it, ``armgen check`` looks for it in the library's bytes
+(:func:`library_build_problem`), and each refuses a library built from other sources.
 
 Generation is deterministic (same inputs and versions → byte-identical files on every CPU: no timestamps, no
 absolute paths, sorted keys, full-precision values that are correctly rounded where they are computed, README
@@ -28,6 +33,7 @@ import functools
 import json
 import os
 import re
+import sys
 import tempfile
 from dataclasses import dataclass, field
 from importlib import resources
@@ -39,12 +45,14 @@ import casadi as ca
 from armgen.derive import __version__ as ARMGEN_VERSION
 from armgen.derive.codegen import outfolder
 from armgen.derive.errors import ArmgenError, InputError
+from armgen.derive.files import TEXT_LIMIT, open_regular, read_bounded
 from armgen.derive.codegen.outfolder import MANIFEST, sha256_bytes, sha256_file
 
 MANIFEST_FORMAT = 1
 #: Options given to ``casadi.CodeGenerator`` (recorded in the manifest).
 CODEGEN_OPTIONS: dict = {"with_header": True, "verbose": False, "casadi_real": "double", "casadi_int": "long long int"}
 _C_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+_CLOSING = '#ifdef __cplusplus\n} /* extern "C" */\n#endif\n'  # how CasADi ends a C file and its header
 
 
 def versions() -> dict[str, str]:
@@ -121,6 +129,69 @@ def _first_line(exc: BaseException) -> str:
     return lines[-1] if lines else type(exc).__name__
 
 
+# ---------------------------------------------------------------------------------------------- build id
+def build_id_symbol(name: str) -> str:
+    """The C function of a folder's library that returns its build id: ``<name>_build_id``."""
+    return f"{name}_build_id"
+
+
+def _build_id_line(name: str, build_id: str) -> str:
+    return f'const char* {build_id_symbol(name)}(void) {{ return "{build_id}"; }}\n'
+
+
+def _before_closing(text: str, block: str) -> str:
+    """``text`` (CasADi's C or header) with ``block`` inserted before its closing ``extern "C"`` brace, or appended
+    when there is none."""
+    at = text.rfind(_CLOSING)
+    return text[:at] + block + text[at:] if at >= 0 and text.endswith(_CLOSING) else text + block
+
+
+def _with_build_id(name: str, c: bytes, h: bytes) -> tuple[bytes, bytes, str]:
+    """(C, header, build id): CasADi's C and header with the function ``<name>_build_id()`` defined and declared.
+
+    The build id is the sha256 of the final C without the one line that defines the function (that line returns
+    the id) and of the final header, by name (``<name>.c`` NUL bytes NUL ``<name>.h`` NUL bytes NUL): a function
+    of the generated sources alone, so byte-identical wherever the sources are."""
+    symbol = build_id_symbol(name)
+    header = _before_closing(h.decode("utf-8"), f"/* armgen: the build id (sha256) of the sources of lib{name} */\n"
+                                                f"const char* {symbol}(void);\n").encode("utf-8")
+    comment = (f"/* armgen: the build id of this library: sha256 of {name}.c without the next line and of {name}.h "
+               "(manifest.json: library.build_id) */\n")
+    text = c.decode("utf-8")
+    hashed = _before_closing(text, comment).encode("utf-8")
+    digest = sha256_bytes(b"".join(part + b"\0" for part in (f"{name}.c".encode(), hashed, f"{name}.h".encode(),
+                                                                 header)))
+    return _before_closing(text, comment + _build_id_line(name, digest)).encode("utf-8"), header, digest
+
+
+def library_build_problem(folder: str | os.PathLike, manifest: dict) -> Path | None:
+    """The folder's built library (``lib<name>.so`` beside its sources, as ``make`` builds it) when it exists and was
+    built from other sources than the manifest's (its bytes do not hold the manifest's build id), else None.
+
+    The library is read, never loaded (checking a folder runs none of its code): the build id is a string
+    constant of the C, so a library built from these sources holds it, and one built from others (an older
+    generation, other parameters) does not."""
+    lib = manifest.get("library", {})
+    build_id, name = lib.get("build_id"), manifest.get("name")
+    if not (isinstance(build_id, str) and isinstance(name, str) and _valid_name(name)):
+        return None  # written before build ids: nothing to compare
+    suffix = ".dylib" if sys.platform == "darwin" else ".so"
+    path = Path(folder) / f"lib{name}{suffix}"
+    if not os.path.lexists(path):
+        return None  # not built: nothing that could be stale
+    needle = build_id.encode("ascii")
+    try:
+        with open_regular(path, "library") as (fd, _):
+            tail = b""
+            for block in iter(lambda: os.read(fd, 1 << 20), b""):
+                if needle in tail + block:
+                    return None
+                tail = block[-len(needle):]
+    except OSError:
+        pass
+    return path
+
+
 # ---------------------------------------------------------------------------------------------- writing
 @dataclass
 class GeneratedFolder:
@@ -181,6 +252,8 @@ def _check_functions(functions: Sequence[ca.Function], name: str) -> None:
                              "single underscores)")
         if n in seen:
             raise InputError(f"two functions named {n!r} in one generated folder: names must be unique")
+        if n == build_id_symbol(name):
+            raise InputError(f"function name {n!r} is the name of the folder's build id function; choose another")
         seen.add(n)
 
 
@@ -250,8 +323,9 @@ def render_folder(functions: Sequence[ca.Function], *, name: str,
             cg.generate(scratch + os.sep)
         except RuntimeError as exc:
             raise ArmgenError(f"CasADi cannot generate C for {name}: {_first_line(exc)}") from None
-        files: dict[str, bytes] = {c_name: (Path(scratch) / c_name).read_bytes(),
-                                   h_name: (Path(scratch) / h_name).read_bytes()}
+        c_bytes, h_bytes, build_id = _with_build_id(name, (Path(scratch) / c_name).read_bytes(),
+                                                    (Path(scratch) / h_name).read_bytes())
+        files: dict[str, bytes] = {c_name: c_bytes, h_name: h_bytes}
 
     module = f"{name}_loader"
     meta = json.loads(_dump_json(dict(metadata or {})))  # plain JSON data, keys sorted
@@ -285,7 +359,7 @@ def render_folder(functions: Sequence[ca.Function], *, name: str,
         "p_layouts": layouts,
         "metadata": meta,
         "library": {"name": f"lib{name}", "sources": [c_name], "headers": [h_name],
-                    "loader": f"{module}.py"},
+                    "loader": f"{module}.py", "build_id": build_id},
         "files": {rel: sha256_bytes(data) for rel, data in sorted(files.items())},
     }
     return RenderedFolder(name, files, manifest_bytes(manifest), manifest)
@@ -340,8 +414,9 @@ def folder_file_names(name: str) -> list[str]:
 
 # ---------------------------------------------------------------------------------------------- verifying
 def read_manifest(folder: str | os.PathLike) -> dict:
-    """The manifest of a generated folder (:class:`InputError` when it is missing or malformed, or while an
-    update of the folder is running or was interrupted)."""
+    """The manifest of a generated folder (:class:`InputError` when it is missing, not a regular file, above
+    :data:`armgen.derive.files.TEXT_LIMIT`, malformed or names a path outside its folder, or while an update of the
+    folder is running or was interrupted)."""
     folder = Path(folder)
     path = folder / MANIFEST
     if not folder.is_dir():
@@ -350,28 +425,46 @@ def read_manifest(folder: str | os.PathLike) -> dict:
     if pending:
         raise InputError(pending, file=str(folder))
     try:
-        manifest = json.loads(path.read_text(encoding="utf-8"))
+        manifest = json.loads(read_bounded(path, TEXT_LIMIT, "manifest").decode("utf-8"))
     except FileNotFoundError:
         raise InputError(f"no {MANIFEST}: not an armgen-generated folder (regenerate it with armgen generate)",
                          file=str(folder)) from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
         raise InputError(f"corrupt manifest ({exc}); regenerate the folder", file=str(path)) from None
     if not isinstance(manifest, dict) or not isinstance(manifest.get("files"), dict):
         raise InputError("corrupt manifest (no 'files' table); regenerate the folder", file=str(path))
-    bad = [rel for rel in manifest["files"] if not outfolder.plain_name(rel)]
+    bad = [rel for rel in [*manifest["files"], *_library_paths(manifest, path)] if not outfolder.plain_name(rel)]
     if bad:
         raise InputError(f"the manifest names files outside its folder ({bad[0]!r}): not armgen's; regenerate the "
                          "folder", file=str(path))
+    unlisted = [rel for rel in _library_paths(manifest, path) if rel not in manifest["files"]]
+    if unlisted:
+        raise InputError(f"the manifest's library names {unlisted[0]!r}, which its 'files' table does not list (and "
+                         "so does not check): not armgen's; regenerate the folder", file=str(path))
     return manifest
+
+
+def _library_paths(manifest: dict, path: Path) -> list:
+    """Every file name the manifest's ``library`` table gives (its sources, headers and loader), unchecked."""
+    lib = manifest.get("library", {})
+    if not isinstance(lib, dict):
+        raise InputError("corrupt manifest ('library' is not a table); regenerate the folder", file=str(path))
+    names = []
+    for key in ("sources", "headers"):
+        value = lib.get(key, [])
+        if not isinstance(value, list):
+            raise InputError(f"corrupt manifest (library.{key} is not a list); regenerate the folder", file=str(path))
+        names += value
+    return names + ([lib["loader"]] if "loader" in lib else [])
 
 
 def verify_generated(folder: str | os.PathLike) -> dict:
     """Check every file of a generated (or exported) folder against its manifest; return the manifest.
 
-    Raises :class:`InputError` naming the first file that is missing, corrupt or hand-edited (its sha256
-    differs from the manifest's), the manifest itself when it was edited, or the journal of an update
-    that is running or was interrupted. Files not in the manifest (the user's, build products such as
-    ``lib<name>.so`` or ``build/``) are ignored.
+    Raises :class:`InputError` naming the first file that is missing, not a regular file, corrupt or hand-edited
+    (its sha256 differs from the manifest's), the manifest itself when it was edited or names a path outside the
+    folder (:func:`read_manifest`), or the journal of an update that is running or was interrupted. Files not in
+    the manifest (the user's, build products such as ``lib<name>.so`` or ``build/``) are ignored.
     """
     folder = Path(folder)
     manifest = read_manifest(folder)
@@ -380,9 +473,12 @@ def verify_generated(folder: str | os.PathLike) -> dict:
                          "regenerate the folder", file=str(folder / MANIFEST))
     for rel, expected in sorted(manifest["files"].items()):
         path = folder / rel
-        if not path.is_file():
-            raise InputError(f"generated file {rel!r} is missing; regenerate the folder", file=str(path))
-        actual = sha256_file(path)
+        try:
+            actual = sha256_file(path)
+        except FileNotFoundError:
+            raise InputError(f"generated file {rel!r} is missing; regenerate the folder", file=str(path)) from None
+        except OSError as exc:
+            raise InputError(f"generated file {rel!r} cannot be read ({exc.strerror or exc})", file=str(path)) from None
         if actual != expected:
             raise InputError(f"generated file {rel!r} was edited or is corrupt (sha256 {actual[:12]}… differs "
                              f"from the manifest's {expected[:12]}…); regenerate the folder instead of "

@@ -50,6 +50,7 @@ from pathlib import Path
 from typing import Mapping, Sequence
 
 from armgen.derive.errors import InputError
+from armgen.derive.files import TEXT_LIMIT, open_regular, read_bounded
 
 MANIFEST = "manifest.json"
 JOURNAL = "manifest.pending.json"
@@ -65,10 +66,11 @@ def sha256_bytes(data: bytes) -> str:
 
 
 def sha256_file(path: str | os.PathLike) -> str:
-    """Hex sha256 of a file's bytes."""
+    """Hex sha256 of a regular file's bytes (:func:`armgen.derive.files.open_regular`: a FIFO or a device is an
+    :class:`InputError`, never read)."""
     h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
+    with open_regular(path) as (fd, _):
+        for block in iter(lambda: os.read(fd, 1 << 20), b""):
             h.update(block)
     return h.hexdigest()
 
@@ -98,8 +100,8 @@ def manifest_intact(manifest) -> bool:
 
 def _read_json(path: Path):
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError):
+        return json.loads(read_bounded(path, TEXT_LIMIT, "manifest").decode("utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
         return None
 
 

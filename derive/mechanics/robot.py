@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from armgen.derive.errors import InputError
-from armgen.derive.files import is_study_file, read_toml
+from armgen.derive.files import check_not_special, is_study_file, read_toml
 
 CONVENTIONS = ("standard", "modified")
 JOINTS = ("revolute", "prismatic")
@@ -160,6 +160,7 @@ def resolve_robot(ref: str | Path, base: Path | None = None, exclude: Path | Non
         candidates.append(shipped_robot_path(str(ref)))
     bare = p.suffix not in (".toml", ".urdf")
     for c in candidates:
+        check_not_special(c, "robot file")
         if is_file(c) and not (exclude is not None and _same_file(c, exclude)) and not (bare and is_study_file(c)):
             return c
     raise InputError(f"robot file not found (looked for {', '.join(str(c) for c in candidates)})",

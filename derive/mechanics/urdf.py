@@ -56,6 +56,7 @@ from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
 
+from armgen.derive.files import TEXT_LIMIT, check_not_special, read_bounded
 from armgen.derive.errors import InputError
 from armgen.derive.mechanics.kinematics import (IDENTITY, matmul, matvec, numeric_axis_motion, rpy_matrix, snap,
                                                 transpose)
@@ -63,7 +64,7 @@ from armgen.derive.mechanics.robot import (DEFAULT_SMOOTHING, FRICTION_FIELDS, M
                                            Link, Robot, _number, _table, _vector, assemble_robot, check_inertia,
                                            valid_name)
 
-MAX_BYTES = 10 * 1024 * 1024     # largest URDF read (the largest in example-robot-data is 211 KB)
+MAX_BYTES = TEXT_LIMIT             # largest URDF read (the largest in example-robot-data is 211 KB)
 SNAP_TOL = 1e-9                  # rotation entries this close to 0, ±1 are those values
 DEFAULT_GRAVITY = (0.0, 0.0, -9.81)
 MOVABLE = ("revolute", "continuous", "prismatic")
@@ -114,19 +115,10 @@ class UrdfFile:
 
 
 def _read_bytes(path: Path) -> bytes:
-    file = str(path)
     try:
-        size = path.stat().st_size
-        if size > MAX_BYTES:
-            raise InputError(f"is {size} bytes, above the {MAX_BYTES // (1024 * 1024)} MB a URDF may have (refused "
-                             "before reading)", file=file)
-        with open(path, "rb") as fh:
-            raw = fh.read(MAX_BYTES + 1)
+        return read_bounded(path, MAX_BYTES, "URDF")
     except OSError as exc:
-        raise InputError(f"cannot read: {exc}", file=file) from None
-    if len(raw) > MAX_BYTES:
-        raise InputError(f"is above the {MAX_BYTES // (1024 * 1024)} MB a URDF may have", file=file)
-    return raw
+        raise InputError(f"cannot read: {exc}", file=str(path)) from None
 
 
 def parse_urdf(raw: bytes, source: str) -> UrdfFile:
@@ -651,6 +643,7 @@ def wrapper_robot(data: dict, *, source: str, strict: bool = False) -> Robot:
     file = source
     data = _table(data, WRAPPER_FIELDS, file=file, where=None, name="")
     path = urdf_location(data["urdf"], file=file, base=Path(source).parent)
+    check_not_special(path, "URDF")
     if not path.is_file():
         raise InputError(f"URDF file not found: {path}", file=file, field="urdf")
     opts = Options(file=file)

@@ -14849,6 +14849,8 @@ CASADI_SYMBOL_EXPORT int paper_ffc_ctrl_work_bytes(casadi_int *sz_arg, casadi_in
 }
 
 
+/* armgen: the build id of this library: sha256 of paper.c without the next line and of paper.h (manifest.json: library.build_id) */
+const char* paper_build_id(void) { return "e88b07885148cb31855cf4aeb047c76e380ac1c7dc4280a0e0c622dad1d944fd"; }
 #ifdef __cplusplus
 } /* extern "C" */
 #endif

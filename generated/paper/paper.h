@@ -884,6 +884,8 @@ int paper_ffc_ctrl_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int
 void paper_casadi_version(int* major, int* minor, int* patch);
 int paper_casadi_int_size(void);
 int paper_casadi_real_size(void);
+/* armgen: the build id (sha256) of the sources of libpaper */
+const char* paper_build_id(void);
 #ifdef __cplusplus
 } /* extern "C" */
 #endif

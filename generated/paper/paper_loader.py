@@ -2,7 +2,8 @@
 
 Generated file: do not edit. Importing this module checks every file of the folder against
 ``manifest.json`` (sha256) and raises :class:`FolderMismatch` naming the first one that differs, as
-``armgen`` does: an edited or half-updated folder is never loaded.
+``armgen`` does: an edited or half-updated folder is never loaded. :func:`load` also refuses a library built
+from other sources (after the folder was regenerated: run ``make`` again).
 Build the shared library first, in this folder::
 
     make                       # or: cmake -S . -B build && cmake --build build
@@ -67,9 +68,12 @@ rad, rad/s, rad/s^2, N m, s):
 - ``paper_ffc_ctrl(q[2x1], dq[2x1], q_d[2x1], dq_d[2x1], ddq_d[2x1], theta[625x1], pc[653x1]) -> tau[2x1], dtheta[625x1]``
 """
 
+import ctypes
 import hashlib
 import json
+import os
 from pathlib import Path
+import stat
 import sys
 
 import casadi
@@ -132,8 +136,32 @@ class FolderMismatch(RuntimeError):
     """A file of this folder does not match manifest.json (edited, corrupt, missing or half-updated)."""
 
 
+def _read(path: Path, limit: int = 1 << 30) -> bytes:
+    """The bytes of a regular file of at most ``limit`` bytes, opened without blocking (a FIFO or a device is
+    refused, never read)."""
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise FolderMismatch(f"{path} is not a regular file; regenerate the folder")
+        if st.st_size > limit:
+            raise FolderMismatch(f"{path} is {st.st_size} bytes, above {limit}; regenerate the folder")
+        chunks = []
+        while sum(map(len, chunks)) <= limit:
+            block = os.read(fd, 1 << 20)
+            if not block:
+                break
+            chunks.append(block)
+    finally:
+        os.close(fd)
+    data = b"".join(chunks)
+    if len(data) > limit:
+        raise FolderMismatch(f"{path} is above {limit} bytes; regenerate the folder")
+    return data
+
+
 def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+    return hashlib.sha256(_read(path)).hexdigest()
 
 
 def verify() -> dict:
@@ -146,7 +174,7 @@ def verify() -> dict:
         raise FolderMismatch(f"{_HERE}: an armgen update of this folder is running or was interrupted "
                              "(manifest.pending.json); rerun armgen generate to finish it")
     try:
-        manifest = json.loads((_HERE / "manifest.json").read_text(encoding="utf-8"))
+        manifest = json.loads(_read(_HERE / "manifest.json", 10 * 1024 * 1024).decode("utf-8"))
         body = {k: v for k, v in manifest.items() if k != "manifest_sha256"}
         canonical = json.dumps(body, sort_keys=True, ensure_ascii=False, separators=(",", ":"))
         intact = hashlib.sha256(canonical.encode("utf-8")).hexdigest() == manifest["manifest_sha256"]
@@ -184,12 +212,32 @@ def library_path() -> Path:
     return _HERE / f"lib{NAME}{suffix}"
 
 
+def build_id(library=None):
+    """The build id that the library's ``paper_build_id()`` returns (the sha256 of the sources it was built
+    from, see manifest.json's ``library.build_id``), or None when it has no such function or cannot be loaded."""
+    path = Path(library) if library is not None else library_path()
+    try:
+        fn = getattr(ctypes.CDLL(str(path)), NAME + "_build_id")
+    except (OSError, AttributeError):
+        return None
+    fn.argtypes, fn.restype = [], ctypes.c_char_p
+    return (fn() or b"").decode("ascii", "replace")
+
+
 def load(library=None) -> dict:
     """Load every function of the library with ``casadi.external``: a dict name -> casadi.Function.
 
-    The folder is checked against its manifest first (:func:`verify`)."""
-    verify()
+    The folder is checked against its manifest first (:func:`verify`), then the library: one built from other
+    sources (an earlier generation of this folder: its build id differs from the manifest's) raises
+    :class:`FolderMismatch`, never loaded; run ``make`` again."""
+    manifest = verify()
     path = Path(library) if library is not None else library_path()
     if not path.is_file():
         raise FileNotFoundError(f"{path} is not built: run 'make' in {path.parent}")
+    expected = manifest["library"]["build_id"]
+    if build_id(path) != expected:
+        if expected.encode("ascii") in _read(path):  # the file is right: this process loaded it before make
+            raise FolderMismatch(f"{path.name} was rebuilt, but this Python process still has its earlier build "
+                                 "loaded (a library cannot be loaded twice): restart Python")
+        raise FolderMismatch(f"{path.name} was built from other sources: run make in {_HERE}")
     return {name: casadi.external(name, str(path)) for name in FUNCTIONS}

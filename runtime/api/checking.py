@@ -32,7 +32,9 @@ class CheckedFolder:
 
 
 def check(name_or_path: str | Path, *, strict: bool = False) -> "Robot | Study | CheckedFolder":
-    """Validate a robot file (TOML or URDF), a study file or a shipped one's name, or verify a generated folder.
+    """Validate a robot file (TOML or URDF), a study file or a shipped one's name, or verify a generated folder
+    (every file against its manifest, and a built ``lib<name>.so`` against the manifest's build id: one built from
+    other sources is refused; the library is read, never loaded).
 
     Returns the loaded :class:`armgen.Robot` or :class:`armgen.Study`, or a :class:`CheckedFolder`; each has
     ``describe()``. Raises :class:`InputError` naming the file, the place and the field (for a folder: the first
@@ -42,8 +44,13 @@ def check(name_or_path: str | Path, *, strict: bool = False) -> "Robot | Study |
         raise InputError(f"must be a file, folder or shipped name (got {name_or_path!r})", field="name_or_path")
     path = Path(name_or_path)
     if os.path.isdir(path):  # False, not an OSError, for a name too long
-        from armgen.derive.codegen.folder import verify_generated
-        return CheckedFolder(path, verify_generated(path))
+        from armgen.derive.codegen.folder import library_build_problem, verify_generated
+        manifest = verify_generated(path)
+        stale = library_build_problem(path, manifest)
+        if stale is not None:
+            raise InputError(f"{stale.name} was built from other sources: run make (its build id is not the "
+                             "manifest's library.build_id)", file=str(path))
+        return CheckedFolder(path, manifest)
     if is_study_file(path) or _is_shipped_study(name_or_path):
         from armgen.runtime.api.study_model import load_study
         return load_study(path, strict=strict)

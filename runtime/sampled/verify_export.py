@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from armgen.derive.errors import InputError
+from armgen.derive.files import TEXT_LIMIT, read_bounded
 from armgen.derive.codegen.export import (DEFAULT_SAMPLE_TIME, EXPORT_GENERATOR, UNVERIFIED, ExportResult,
                                           export_file_names, render_export, write_export)
 from armgen.derive.codegen.outfolder import MANIFEST, check_writable, manifest_intact
@@ -160,8 +161,8 @@ def export_status(folder: str | Path) -> str | None:
     """The verification status ("verified", "failed", "unknown") of the armgen export in ``folder``, from its
     manifest.json (None when the folder holds none, or one that is not intact). The one place that reads it."""
     try:
-        manifest = json.loads((Path(folder) / MANIFEST).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+        manifest = json.loads(read_bounded(Path(folder) / MANIFEST, TEXT_LIMIT, "manifest").decode("utf-8"))
+    except (OSError, ValueError, RecursionError):  # InputError: a special or huge file
         return None
     if not manifest_intact(manifest) or manifest.get("generator") != EXPORT_GENERATOR:
         return None

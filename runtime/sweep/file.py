@@ -67,7 +67,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from armgen.derive.errors import InputError
-from armgen.derive.files import read_toml
+from armgen.derive.files import TEXT_LIMIT, check_not_special, read_bounded, read_toml
 from armgen.derive.study import (ADAPTIVE, SAFEGUARDS, SCHEMES, Study, check_sample_time, field_error, load_study,
                                  schemes_field)
 
@@ -129,8 +129,8 @@ def _fingerprint(study: Study, horizon: float, window, extra: dict) -> str:
     urdfs = tuple(f for f in (study.plant.urdf, study.model.urdf) if f)
     for src in (study.source, study.plant.source, study.model.source) + urdfs:
         try:
-            h.update(Path(src).read_bytes())
-        except OSError:
+            h.update(read_bounded(src, TEXT_LIMIT, "robot or study file"))
+        except (OSError, InputError):
             h.update(src.encode())
     from armgen.runtime.loop_cache import runtime_fingerprint  # results of other code are not resumed
     h.update(json.dumps({"horizon": horizon, "window": list(window), "dt": study.dt, "code": runtime_fingerprint(),
@@ -153,6 +153,7 @@ def load_sweep(path: str | Path) -> Sweep:
     """Load and validate a sweep file; raises :class:`InputError` naming the file and the field."""
     path = Path(path)
     file = str(path)
+    check_not_special(path, "sweep file")
     if not path.is_file():
         shipped = sweep_path(str(path)) if path.suffix != ".toml" and "/" not in str(path) else None
         if shipped is None or not shipped.is_file():

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from armgen.derive.errors import ArmgenError, InputError, IntegrationError
+from armgen.derive.files import DATA_LIMIT, read_bounded
 from armgen.derive.study import Study
 
 from armgen.runtime.sweep.file import Run, Sweep
@@ -203,8 +204,8 @@ def read_parts(out_dir: Path, schema=None):
     tables = []
     for f in files:
         try:
-            t = pq.read_table(f)
-        except (OSError, pa.ArrowInvalid) as exc:  # written atomically, so only foreign files land here
+            t = pq.read_table(pa.BufferReader(read_bounded(f, DATA_LIMIT, "sweep part file")))
+        except (OSError, InputError, pa.ArrowInvalid) as exc:  # written atomically: only foreign files land here
             logging.getLogger("armgen").warning("ignoring unreadable part file %s: %s", f, exc)
             continue
         if schema is not None:

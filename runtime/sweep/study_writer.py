@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import json
 import math
-import tomllib
 from pathlib import Path
 
 import numpy as np
 
 from armgen.derive.errors import InputError
+from armgen.derive.files import read_toml
 from armgen.derive.study import SAFEGUARDS, load_study
 
 from armgen.runtime.sweep.axes import plant_blocks
@@ -67,7 +67,7 @@ def _scaled_plant(sw: Sweep, values: dict) -> dict | None:
         raise InputError(f"the plant {sw.study.plant.name} is a URDF robot: the point's plant factors "
                          f"({', '.join(keys)}) scale its lumped bodies' parameters, which no robot file states; "
                          "apply them to p (plant.link<i>.<field>)", file=sw.study.plant.source)
-    data = tomllib.loads(Path(sw.study.plant.source).read_text(encoding="utf-8"))
+    data = read_toml(Path(sw.study.plant.source))
     links = data["links"]
     for k in keys:
         if k == "smoothing":
@@ -92,7 +92,7 @@ def write_best_study(sw: Sweep, best: dict, path: Path) -> Path:
     from armgen.runtime.results import write_text
     path = Path(path).resolve()
     src = Path(sw.study.source)
-    data = tomllib.loads(src.read_text(encoding="utf-8"))
+    data = read_toml(src)
     values = {k: best[k] for k in sw.columns}
     d = design_of(sw.study, values)
     data["name"] = f"{sw.study.name}_sweep_best"
