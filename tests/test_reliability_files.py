@@ -660,3 +660,37 @@ def test_load_folder_refuses_a_cached_library_of_other_sources_with_a_matching_r
     (heavy_entry / "build.json").write_text(json.dumps(record))
     line = run(heavy)
     assert line.startswith(f"refused: {poisoned} was built from other sources than {heavy}'s"), line
+
+
+RELOAD_SCRIPT = """
+import importlib.util, subprocess, sys
+def loader():
+    spec = importlib.util.spec_from_file_location("loader", sys.argv[1] + "/two_link_paper_loader.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+print(float(loader().load()["two_link_paper_mass"]([0.0, 0.0])[0, 0]))
+from armgen.runtime.cli import main
+assert main(["generate", sys.argv[2], "--out", sys.argv[1]]) == 0
+subprocess.run(["make", "-C", sys.argv[1]], check=True, capture_output=True)
+mod = loader()
+try:
+    mod.load()
+except mod.FolderMismatch as exc:
+    print("refused:", exc)
+"""
+
+
+@pytest.mark.skipif(shutil.which("make") is None, reason="needs make")
+def test_the_loader_says_restart_when_this_process_holds_the_old_build(tmp_path, capsys):
+    import sys
+    out = tmp_path / "G"
+    assert main(["generate", ROBOT, "--out", str(out)]) == 0
+    subprocess.run(["make", "-C", str(out)], check=True, capture_output=True, timeout=300)
+    r = subprocess.run([sys.executable, "-c", RELOAD_SCRIPT, str(out), str(_heavy_robot(tmp_path))],
+                       capture_output=True, text=True, timeout=300)
+    lines = r.stdout.strip().splitlines()
+    assert r.returncode == 0 and float(lines[0]) == pytest.approx(D11_LIGHT), r.stderr
+    assert lines[-1] == (f"refused: lib{ROBOT}.so was rebuilt, but this Python process still has its earlier build "
+                         "loaded (a library cannot be loaded twice): restart Python")
+    assert float(_run_loader(out)) == pytest.approx(D11_HEAVY)  # a new process loads the new build

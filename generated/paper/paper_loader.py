@@ -214,11 +214,12 @@ def library_path() -> Path:
 
 def build_id(library=None):
     """The build id that the library's ``paper_build_id()`` returns (the sha256 of the sources it was built
-    from, see manifest.json's ``library.build_id``), or None when it has no such function or cannot be loaded."""
+    from, see manifest.json's ``library.build_id``), or None when it has no such function (OSError when it cannot
+    be loaded)."""
     path = Path(library) if library is not None else library_path()
     try:
         fn = getattr(ctypes.CDLL(str(path)), NAME + "_build_id")
-    except (OSError, AttributeError):
+    except AttributeError:
         return None
     fn.argtypes, fn.restype = [], ctypes.c_char_p
     return (fn() or b"").decode("ascii", "replace")
@@ -235,7 +236,11 @@ def load(library=None) -> dict:
     if not path.is_file():
         raise FileNotFoundError(f"{path} is not built: run 'make' in {path.parent}")
     expected = manifest["library"]["build_id"]
-    if build_id(path) != expected:
+    try:
+        actual = build_id(path)
+    except OSError as exc:
+        raise FolderMismatch(f"{path.name} cannot be loaded ({exc}): run make in {_HERE}") from None
+    if actual != expected:
         if expected.encode("ascii") in _read(path):  # the file is right: this process loaded it before make
             raise FolderMismatch(f"{path.name} was rebuilt, but this Python process still has its earlier build "
                                  "loaded (a library cannot be loaded twice): restart Python")
