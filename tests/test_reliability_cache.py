@@ -260,6 +260,7 @@ def test_the_cache_creates_nothing_others_may_write_whatever_the_umask(paper_fun
     compiled.load_compiled([mass_function(paper_functions)], "umask_mass", verbose=False)  # and trusts it
 
 
+@pytest.mark.slow  # two compiled simulate runs, 5 s
 def test_a_closed_loop_record_of_another_user_is_refused(tmp_path, cache, capsys):
     import os
     study = tmp_path / "small.toml"
@@ -287,6 +288,8 @@ def test_armgen_cache_naming_a_file_says_what_it_is_not_read_only(kind, words, t
     message = str(exc.value)
     assert message.startswith("field 'ARMGEN_CACHE': the build cache") and words.format(file=file) in message
     assert "read-only" not in message
+    if kind != "devnull":
+        return  # the CLI once: exit 2, one line
     (tmp_path / "small.toml").write_text(SMALL_STUDY)
     assert main(["simulate", "--study", str(tmp_path / "small.toml"), "--scheme", "uncompensated", "--out",
                  str(tmp_path / "o"), "--quiet"]) == 2
