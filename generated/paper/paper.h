@@ -466,7 +466,7 @@ int paper_nominal_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_
 #define paper_nominal_rhs_SZ_ARG 7
 #define paper_nominal_rhs_SZ_RES 2
 #define paper_nominal_rhs_SZ_IW 0
-#define paper_nominal_rhs_SZ_W 44
+#define paper_nominal_rhs_SZ_W 42
 int jac_paper_nominal_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int jac_paper_nominal_rhs_checkout(void);
 void jac_paper_nominal_rhs_release(int mem);
@@ -481,10 +481,10 @@ const casadi_int* jac_paper_nominal_rhs_sparsity_in(casadi_int i);
 const casadi_int* jac_paper_nominal_rhs_sparsity_out(casadi_int i);
 int jac_paper_nominal_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int jac_paper_nominal_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define jac_paper_nominal_rhs_SZ_ARG 11
-#define jac_paper_nominal_rhs_SZ_RES 5
-#define jac_paper_nominal_rhs_SZ_IW 0
-#define jac_paper_nominal_rhs_SZ_W 768
+#define jac_paper_nominal_rhs_SZ_ARG 14
+#define jac_paper_nominal_rhs_SZ_RES 7
+#define jac_paper_nominal_rhs_SZ_IW 5
+#define jac_paper_nominal_rhs_SZ_W 1414
 int paper_nominal_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_nominal_jac_checkout(void);
 void paper_nominal_jac_release(int mem);
@@ -499,10 +499,10 @@ const casadi_int* paper_nominal_jac_sparsity_in(casadi_int i);
 const casadi_int* paper_nominal_jac_sparsity_out(casadi_int i);
 int paper_nominal_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_nominal_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_nominal_jac_SZ_ARG 7
-#define paper_nominal_jac_SZ_RES 2
-#define paper_nominal_jac_SZ_IW 0
-#define paper_nominal_jac_SZ_W 95
+#define paper_nominal_jac_SZ_ARG 10
+#define paper_nominal_jac_SZ_RES 4
+#define paper_nominal_jac_SZ_IW 5
+#define paper_nominal_jac_SZ_W 732
 int paper_nominal_out(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_nominal_out_checkout(void);
 void paper_nominal_out_release(int mem);
@@ -520,7 +520,7 @@ int paper_nominal_out_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_
 #define paper_nominal_out_SZ_ARG 7
 #define paper_nominal_out_SZ_RES 5
 #define paper_nominal_out_SZ_IW 0
-#define paper_nominal_out_SZ_W 31
+#define paper_nominal_out_SZ_W 38
 int paper_uncompensated_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_uncompensated_rhs_checkout(void);
 void paper_uncompensated_rhs_release(int mem);
@@ -538,7 +538,7 @@ int paper_uncompensated_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, c
 #define paper_uncompensated_rhs_SZ_ARG 7
 #define paper_uncompensated_rhs_SZ_RES 2
 #define paper_uncompensated_rhs_SZ_IW 0
-#define paper_uncompensated_rhs_SZ_W 44
+#define paper_uncompensated_rhs_SZ_W 38
 int jac_paper_uncompensated_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int jac_paper_uncompensated_rhs_checkout(void);
 void jac_paper_uncompensated_rhs_release(int mem);
@@ -553,10 +553,10 @@ const casadi_int* jac_paper_uncompensated_rhs_sparsity_in(casadi_int i);
 const casadi_int* jac_paper_uncompensated_rhs_sparsity_out(casadi_int i);
 int jac_paper_uncompensated_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int jac_paper_uncompensated_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define jac_paper_uncompensated_rhs_SZ_ARG 11
-#define jac_paper_uncompensated_rhs_SZ_RES 5
-#define jac_paper_uncompensated_rhs_SZ_IW 0
-#define jac_paper_uncompensated_rhs_SZ_W 778
+#define jac_paper_uncompensated_rhs_SZ_ARG 14
+#define jac_paper_uncompensated_rhs_SZ_RES 7
+#define jac_paper_uncompensated_rhs_SZ_IW 5
+#define jac_paper_uncompensated_rhs_SZ_W 1426
 int paper_uncompensated_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_uncompensated_jac_checkout(void);
 void paper_uncompensated_jac_release(int mem);
@@ -571,10 +571,10 @@ const casadi_int* paper_uncompensated_jac_sparsity_in(casadi_int i);
 const casadi_int* paper_uncompensated_jac_sparsity_out(casadi_int i);
 int paper_uncompensated_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_uncompensated_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_uncompensated_jac_SZ_ARG 7
-#define paper_uncompensated_jac_SZ_RES 2
-#define paper_uncompensated_jac_SZ_IW 0
-#define paper_uncompensated_jac_SZ_W 99
+#define paper_uncompensated_jac_SZ_ARG 10
+#define paper_uncompensated_jac_SZ_RES 4
+#define paper_uncompensated_jac_SZ_IW 5
+#define paper_uncompensated_jac_SZ_W 738
 int paper_uncompensated_out(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_uncompensated_out_checkout(void);
 void paper_uncompensated_out_release(int mem);
@@ -592,7 +592,7 @@ int paper_uncompensated_out_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, c
 #define paper_uncompensated_out_SZ_ARG 7
 #define paper_uncompensated_out_SZ_RES 5
 #define paper_uncompensated_out_SZ_IW 0
-#define paper_uncompensated_out_SZ_W 31
+#define paper_uncompensated_out_SZ_W 38
 int paper_fuzzy_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_fuzzy_rhs_checkout(void);
 void paper_fuzzy_rhs_release(int mem);
@@ -610,7 +610,7 @@ int paper_fuzzy_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_in
 #define paper_fuzzy_rhs_SZ_ARG 7
 #define paper_fuzzy_rhs_SZ_RES 2
 #define paper_fuzzy_rhs_SZ_IW 0
-#define paper_fuzzy_rhs_SZ_W 2112
+#define paper_fuzzy_rhs_SZ_W 2106
 int jac_paper_fuzzy_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int jac_paper_fuzzy_rhs_checkout(void);
 void jac_paper_fuzzy_rhs_release(int mem);
@@ -625,10 +625,10 @@ const casadi_int* jac_paper_fuzzy_rhs_sparsity_in(casadi_int i);
 const casadi_int* jac_paper_fuzzy_rhs_sparsity_out(casadi_int i);
 int jac_paper_fuzzy_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int jac_paper_fuzzy_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define jac_paper_fuzzy_rhs_SZ_ARG 12
-#define jac_paper_fuzzy_rhs_SZ_RES 5
+#define jac_paper_fuzzy_rhs_SZ_ARG 15
+#define jac_paper_fuzzy_rhs_SZ_RES 7
 #define jac_paper_fuzzy_rhs_SZ_IW 630
-#define jac_paper_fuzzy_rhs_SZ_W 20419
+#define jac_paper_fuzzy_rhs_SZ_W 21095
 int paper_fuzzy_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_fuzzy_jac_checkout(void);
 void paper_fuzzy_jac_release(int mem);
@@ -643,10 +643,10 @@ const casadi_int* paper_fuzzy_jac_sparsity_in(casadi_int i);
 const casadi_int* paper_fuzzy_jac_sparsity_out(casadi_int i);
 int paper_fuzzy_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_fuzzy_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_fuzzy_jac_SZ_ARG 8
-#define paper_fuzzy_jac_SZ_RES 2
+#define paper_fuzzy_jac_SZ_ARG 11
+#define paper_fuzzy_jac_SZ_RES 4
 #define paper_fuzzy_jac_SZ_IW 630
-#define paper_fuzzy_jac_SZ_W 16597
+#define paper_fuzzy_jac_SZ_W 17270
 int paper_fuzzy_out(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_fuzzy_out_checkout(void);
 void paper_fuzzy_out_release(int mem);
@@ -664,7 +664,7 @@ int paper_fuzzy_out_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_in
 #define paper_fuzzy_out_SZ_ARG 7
 #define paper_fuzzy_out_SZ_RES 5
 #define paper_fuzzy_out_SZ_IW 0
-#define paper_fuzzy_out_SZ_W 851
+#define paper_fuzzy_out_SZ_W 854
 int paper_fbc_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_fbc_rhs_checkout(void);
 void paper_fbc_rhs_release(int mem);
@@ -682,7 +682,7 @@ int paper_fbc_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int 
 #define paper_fbc_rhs_SZ_ARG 7
 #define paper_fbc_rhs_SZ_RES 2
 #define paper_fbc_rhs_SZ_IW 0
-#define paper_fbc_rhs_SZ_W 2112
+#define paper_fbc_rhs_SZ_W 2106
 int jac_paper_fbc_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int jac_paper_fbc_rhs_checkout(void);
 void jac_paper_fbc_rhs_release(int mem);
@@ -697,10 +697,10 @@ const casadi_int* jac_paper_fbc_rhs_sparsity_in(casadi_int i);
 const casadi_int* jac_paper_fbc_rhs_sparsity_out(casadi_int i);
 int jac_paper_fbc_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int jac_paper_fbc_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define jac_paper_fbc_rhs_SZ_ARG 12
-#define jac_paper_fbc_rhs_SZ_RES 5
+#define jac_paper_fbc_rhs_SZ_ARG 15
+#define jac_paper_fbc_rhs_SZ_RES 7
 #define jac_paper_fbc_rhs_SZ_IW 630
-#define jac_paper_fbc_rhs_SZ_W 20421
+#define jac_paper_fbc_rhs_SZ_W 21095
 int paper_fbc_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_fbc_jac_checkout(void);
 void paper_fbc_jac_release(int mem);
@@ -715,10 +715,10 @@ const casadi_int* paper_fbc_jac_sparsity_in(casadi_int i);
 const casadi_int* paper_fbc_jac_sparsity_out(casadi_int i);
 int paper_fbc_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_fbc_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_fbc_jac_SZ_ARG 8
-#define paper_fbc_jac_SZ_RES 2
+#define paper_fbc_jac_SZ_ARG 11
+#define paper_fbc_jac_SZ_RES 4
 #define paper_fbc_jac_SZ_IW 630
-#define paper_fbc_jac_SZ_W 16599
+#define paper_fbc_jac_SZ_W 17270
 int paper_fbc_out(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_fbc_out_checkout(void);
 void paper_fbc_out_release(int mem);
@@ -736,7 +736,7 @@ int paper_fbc_out_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int 
 #define paper_fbc_out_SZ_ARG 7
 #define paper_fbc_out_SZ_RES 5
 #define paper_fbc_out_SZ_IW 0
-#define paper_fbc_out_SZ_W 851
+#define paper_fbc_out_SZ_W 854
 int paper_ffc_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_ffc_rhs_checkout(void);
 void paper_ffc_rhs_release(int mem);
@@ -754,7 +754,7 @@ int paper_ffc_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int 
 #define paper_ffc_rhs_SZ_ARG 7
 #define paper_ffc_rhs_SZ_RES 2
 #define paper_ffc_rhs_SZ_IW 0
-#define paper_ffc_rhs_SZ_W 2112
+#define paper_ffc_rhs_SZ_W 2106
 int jac_paper_ffc_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int jac_paper_ffc_rhs_checkout(void);
 void jac_paper_ffc_rhs_release(int mem);
@@ -769,10 +769,10 @@ const casadi_int* jac_paper_ffc_rhs_sparsity_in(casadi_int i);
 const casadi_int* jac_paper_ffc_rhs_sparsity_out(casadi_int i);
 int jac_paper_ffc_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int jac_paper_ffc_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define jac_paper_ffc_rhs_SZ_ARG 12
-#define jac_paper_ffc_rhs_SZ_RES 5
+#define jac_paper_ffc_rhs_SZ_ARG 15
+#define jac_paper_ffc_rhs_SZ_RES 7
 #define jac_paper_ffc_rhs_SZ_IW 630
-#define jac_paper_ffc_rhs_SZ_W 4734
+#define jac_paper_ffc_rhs_SZ_W 5458
 int paper_ffc_jac(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_ffc_jac_checkout(void);
 void paper_ffc_jac_release(int mem);
@@ -787,10 +787,10 @@ const casadi_int* paper_ffc_jac_sparsity_in(casadi_int i);
 const casadi_int* paper_ffc_jac_sparsity_out(casadi_int i);
 int paper_ffc_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_ffc_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_ffc_jac_SZ_ARG 8
-#define paper_ffc_jac_SZ_RES 2
+#define paper_ffc_jac_SZ_ARG 11
+#define paper_ffc_jac_SZ_RES 4
 #define paper_ffc_jac_SZ_IW 630
-#define paper_ffc_jac_SZ_W 3430
+#define paper_ffc_jac_SZ_W 4133
 int paper_ffc_out(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_ffc_out_checkout(void);
 void paper_ffc_out_release(int mem);
@@ -808,7 +808,7 @@ int paper_ffc_out_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int 
 #define paper_ffc_out_SZ_ARG 7
 #define paper_ffc_out_SZ_RES 5
 #define paper_ffc_out_SZ_IW 0
-#define paper_ffc_out_SZ_W 851
+#define paper_ffc_out_SZ_W 854
 int paper_ctc_ctrl(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_ctc_ctrl_checkout(void);
 void paper_ctc_ctrl_release(int mem);
@@ -826,7 +826,7 @@ int paper_ctc_ctrl_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int
 #define paper_ctc_ctrl_SZ_ARG 11
 #define paper_ctc_ctrl_SZ_RES 3
 #define paper_ctc_ctrl_SZ_IW 0
-#define paper_ctc_ctrl_SZ_W 31
+#define paper_ctc_ctrl_SZ_W 38
 int paper_fuzzy_ctrl(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_fuzzy_ctrl_checkout(void);
 void paper_fuzzy_ctrl_release(int mem);
@@ -844,7 +844,7 @@ int paper_fuzzy_ctrl_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define paper_fuzzy_ctrl_SZ_ARG 11
 #define paper_fuzzy_ctrl_SZ_RES 3
 #define paper_fuzzy_ctrl_SZ_IW 0
-#define paper_fuzzy_ctrl_SZ_W 2101
+#define paper_fuzzy_ctrl_SZ_W 2104
 int paper_fbc_ctrl(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_fbc_ctrl_checkout(void);
 void paper_fbc_ctrl_release(int mem);
@@ -862,7 +862,7 @@ int paper_fbc_ctrl_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int
 #define paper_fbc_ctrl_SZ_ARG 11
 #define paper_fbc_ctrl_SZ_RES 3
 #define paper_fbc_ctrl_SZ_IW 0
-#define paper_fbc_ctrl_SZ_W 2101
+#define paper_fbc_ctrl_SZ_W 2104
 int paper_ffc_ctrl(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_ffc_ctrl_checkout(void);
 void paper_ffc_ctrl_release(int mem);
@@ -880,7 +880,7 @@ int paper_ffc_ctrl_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int
 #define paper_ffc_ctrl_SZ_ARG 11
 #define paper_ffc_ctrl_SZ_RES 3
 #define paper_ffc_ctrl_SZ_IW 0
-#define paper_ffc_ctrl_SZ_W 2105
+#define paper_ffc_ctrl_SZ_W 2108
 void paper_casadi_version(int* major, int* minor, int* patch);
 int paper_casadi_int_size(void);
 int paper_casadi_real_size(void);
