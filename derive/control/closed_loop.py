@@ -73,9 +73,15 @@ def plant_acceleration(robot: Robot) -> ca.Function:
                        ["ddq"])
 
 
+#: the parameters that :func:`parameter_layout` sets to zero for the nominal scheme's plant (F = 0)
+FRICTION_PARAMETERS = ("viscous", "coulomb")
+
+
 def plant_robot(study: Study, scheme: str) -> Robot:
-    """The plant of a scheme: the nominal model without friction for ``nominal``, else the actual robot."""
-    return study.model.without_friction() if scheme == "nominal" else study.plant
+    """The robot whose dynamics are a scheme's plant: the actual robot, or for ``nominal`` the controller's model
+    without friction — the model itself, whose friction parameters :func:`parameter_layout` sets to zero, so that
+    one compiled copy of the model's kernels serves the controller and the nominal plant."""
+    return study.model if scheme == "nominal" else study.plant
 
 
 def _newton_matrix(study: Study, o: _Ode) -> ca.MX:
@@ -188,7 +194,9 @@ def parameter_layout(study: Study, scheme: str) -> tuple[Layout, np.ndarray]:
         layout.add(f"plant.{nm}", 1)
     layout.extend(clay)
     layout.add("disturbance_scale", 1)
-    vals = {f"plant.{nm}": v for nm, v in zip(plant.params.names, plant.params.values)}
+    nominal = scheme == "nominal"
+    vals = {f"plant.{nm}": 0.0 if nominal and nm.rsplit(".", 1)[-1] in FRICTION_PARAMETERS else v
+            for nm, v in zip(plant.params.names, plant.params.values)}
     cvals = controller_values(study, model, clay)
     for b, _ in clay.blocks:
         vals[b] = cvals[clay.slice(b)]
