@@ -156,3 +156,55 @@ def test_the_xarm7_kernels_are_small(fast_kernels):
 def test_largest_function_finds_the_longest_definition():
     c = "int a(void) {\n" + "x;\n" * 10 + "}\nstatic int casadi_f0(int y) {\n" + "y;\n" * 100 + "}\n"
     assert largest_function(c) == len("static int casadi_f0(int y) {\n") + 300 + len("}\n")
+
+
+def test_a_build_of_over_100_kb_of_c_is_announced_at_info_even_when_quiet(caplog, tmp_path, monkeypatch):
+    import logging
+    from armgen.runtime.compiled import load_compiled
+    monkeypatch.setenv("ARMGEN_CFLAGS", "-O0")
+    monkeypatch.setenv("ARMGEN_CACHE", str(tmp_path / "cache"))
+    x = ca.SX.sym("x")
+    big = ca.Function("big_sum", [x], [sum(ca.sin(k * x + 1.0 / k) for k in range(1, 4001))])
+    small = ca.Function("small_sum", [x], [ca.sin(x)])
+    caplog.set_level(logging.INFO, logger="armgen")
+    f = load_compiled([big], "big_sum", verbose=False)["big_sum"]
+    load_compiled([small], "small_sum", verbose=False)
+    said = [r for r in caplog.records if r.levelno == logging.INFO and r.name == "armgen"]
+    assert len(said) == 1 and re.match(r"compiling big_sum: \d+ KB of C", said[0].getMessage()), said
+    assert int(re.search(r"(\d+) KB", said[0].getMessage()).group(1)) > 100
+    assert float(f(0.5)) == pytest.approx(float(big(0.5)))
+    caplog.clear()
+    load_compiled([big], "big_sum", verbose=False)      # cached: nothing to announce
+    assert not [r for r in caplog.records if r.levelno == logging.INFO]
+
+
+def test_one_kernel_library_per_robot_and_the_nominal_plant_is_the_model_without_friction(tmp_path, monkeypatch):
+    """A study whose model has friction: nominal, uncompensated and ffc loops compile the robot's kernels once (the
+    nominal plant is the model with viscous and Coulomb friction zeroed in p), and the nominal plant's dynamics are
+    those of the friction-free robot (its own twelve functions, derived separately)."""
+    import armgen
+    from armgen.derive.control.closed_loop import build_closed_loop, parameter_layout
+    from armgen.derive.mechanics.dynamics import build_functions
+    from armgen.runtime import kernel_library
+    from armgen.runtime.study_run import loop_functions
+    monkeypatch.setenv("ARMGEN_CFLAGS", "-O0")
+    monkeypatch.setenv("ARMGEN_CACHE", str(tmp_path / "cache"))
+    kernel_library._compiled.cache_clear()
+    study = armgen.load_study("paper").replace({"model": "two_link_paper"}).spec
+    assert any(l.viscous for l in study.model.links)
+    for scheme in ("nominal", "uncompensated", "ffc"):
+        loop_functions(study, scheme, quiet=True)
+    kernel_library._compiled.cache_clear()
+    entries = sorted(p.name.split("-")[0] for p in (tmp_path / "cache").iterdir() if "_kernels-" in p.name)
+    assert len(entries) == 1 and entries[0].startswith("two_link_paper_"), entries
+
+    cl = build_closed_loop(study, "nominal")
+    layout, p = parameter_layout(study, "nominal")
+    free = build_functions(study.model.without_friction())["fdyn"]
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        q, dq = rng.uniform(-2, 2, 2), rng.uniform(-3, 3, 2)
+        x = np.concatenate([q, dq])
+        tau = np.array(cl.out(0.7, x, p)[0]).ravel()
+        ddq = np.array(cl.rhs(0.7, x, p)).ravel()[2:]
+        assert np.allclose(ddq, np.array(free(q, dq, tau)).ravel(), rtol=1e-10, atol=1e-10)
