@@ -153,3 +153,24 @@ class UrdfReference:
     def fdyn(self, q, dq, tau):
         return pin.aba(self.model, self.data, self.config(q), np.asarray(dq, float),
                        np.asarray(tau, float) - self.F(dq)).copy()
+
+    def dF(self, dq):
+        """∂F/∂dq (diagonal) of :meth:`F`."""
+        dq = np.asarray(dq, float)
+        if not self.friction:
+            return np.zeros((dq.size, dq.size))
+        return np.diag(self.model.damping + self.model.friction / self.smoothing / np.cosh(dq / self.smoothing) ** 2)
+
+    def idyn_derivatives(self, q, dq, ddq):
+        """(∂τ/∂q, ∂τ/∂dq) of τ = RNEA(q, dq, ddq) + F(dq) (``computeRNEADerivatives``; tangent space = joint angles)."""
+        dq_, dv, _ = pin.computeRNEADerivatives(self.model, self.data, self.config(q), np.asarray(dq, float),
+                                                np.asarray(ddq, float))
+        return dq_.copy(), dv.copy() + self.dF(dq)
+
+    def fdyn_derivatives(self, q, dq, tau):
+        """(∂ddq/∂q, ∂ddq/∂dq) of :meth:`fdyn` at a held τ (``computeABADerivatives``, F's share by the chain rule)."""
+        v = np.asarray(dq, float)
+        da_dq, da_dv, Minv = pin.computeABADerivatives(self.model, self.data, self.config(q), v,
+                                                       np.asarray(tau, float) - self.F(v))
+        Minv = np.triu(Minv) + np.triu(Minv, 1).T
+        return da_dq.copy(), da_dv.copy() - Minv @ self.dF(v)
