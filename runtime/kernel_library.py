@@ -60,36 +60,47 @@ def kernel_sources(kernels: Kernels) -> dict[str, bytes]:
 
 
 @lru_cache(maxsize=32)
-def _compiled(robot: Robot, cc, flags, verbose: bool) -> KernelLibrary:
-    from armgen.runtime import compiled
+def _generated(robot: Robot) -> tuple[Kernels, dict[str, bytes]]:
+    """The kernels of ``robot`` under their library's name, and their C (once per robot and process)."""
     from armgen.runtime.loop_cache import canonical
     digest = hashlib.sha256(json.dumps(canonical(robot), sort_keys=True).encode()).hexdigest()[:8]
-    name = f"{robot.name}_{digest}"
-    kernels = kernel_functions(robot_functions(robot), name)
-    tag = f"{name}_kernels"
+    kernels = kernel_functions(robot_functions(robot), f"{robot.name}_{digest}")
+    return kernels, kernel_sources(kernels)
+
+
+#: libraries loaded in this process, by cache entry: loaded again only when the entry no longer matches its record
+_loaded: dict[Path, KernelLibrary] = {}
+
+
+def _compiled(robot: Robot, cc, flags, verbose: bool) -> KernelLibrary:
+    from armgen.runtime import compiled
     cmd = compiled.compiler_command(cc)
     fl = compiled.compile_flags(None if flags is None else list(flags))
     limit = compiled.compile_timeout(None)
+    kernels, sources = _generated(robot)
+    tag = f"{kernels.robot_name}_kernels"
     status = compiled._Status(verbose, tag)
     status.say(f"generating {tag}…")
-    try:
-        sources = kernel_sources(kernels)
-    except BaseException:
-        status.end(" failed")
-        raise
     entry = compiled.cache_dir() / f"{tag}-{compiled._key(sources, cmd, fl)}"
+    # every use checks the entry against its record (the objects a loop links included), as every cached build does
     lib = compiled._cached_build(entry, tag, {n: sha256_bytes(d) for n, d in sources.items()}, sources,
                                  [entry / n for n in sources], [entry], status, cc=cc, flags=fl, timeout=limit,
                                  objects=True)
+    known = _loaded.get(entry)
+    if known is not None:
+        return known
     fns = compiled._external([f.name() for f in kernels.functions()], lib)
-    ext = Kernels(name, *(fns[f.name()] for f in (kernels.mass, kernels.idyn, kernels.friction, kernels.friction_ddq)),
+    ext = Kernels(kernels.robot_name,
+                  *(fns[f.name()] for f in (kernels.mass, kernels.idyn, kernels.friction, kernels.friction_ddq)),
                   tuple(fns[f.name()] for f in kernels.idyn_blocks))
-    return KernelLibrary(ext, tuple(entry / (Path(n).stem + ".o") for n in sources), lib)
+    _loaded[entry] = KernelLibrary(ext, tuple(entry / (Path(n).stem + ".o") for n in sources), lib)
+    return _loaded[entry]
 
 
 def compiled_kernels(robot: Robot, *, cc: str | None = None, flags=None, verbose: bool = True) -> KernelLibrary:
-    """``robot``'s kernels built in the build cache (once per robot and process; module docstring). Raises
-    :class:`armgen.derive.errors.BuildError` as every build does."""
+    """``robot``'s kernels built in the build cache (module docstring): generated once per robot and process, the
+    cache entry (in the cache, compiler and flags of the moment) checked against its record at every call, built
+    when it does not match. Raises :class:`armgen.derive.errors.BuildError` as every build does."""
     return _compiled(robot, cc, None if flags is None else tuple(flags), verbose)
 
 

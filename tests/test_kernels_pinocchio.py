@@ -66,10 +66,8 @@ def test_compiled_panda_kernels_match_pinocchios_derivatives(rng, tmp_path, monk
     monkeypatch.setenv("ARMGEN_CACHE", str(tmp_path / "cache"))
     from armgen.derive.mechanics.dynamics import robot_functions
     from armgen.runtime import kernel_library
-    kernel_library._compiled.cache_clear()
     robot = load_robot("panda")
     lib = kernel_library.compiled_kernels(robot, verbose=False)
-    kernel_library._compiled.cache_clear()
     assert lib.library.is_file() and all(o.is_file() for o in lib.objects)
     worst = worst_errors(lib.kernels, robot_functions(robot).p_value, reference("panda"), rng, states=5)
     assert max(worst.values()) <= TOL, worst

@@ -89,10 +89,7 @@ def write_study(folder: Path, name: str, plant: str, model: str, offset, rules_i
 def fast_kernels(monkeypatch, tmp_path):
     monkeypatch.setenv("ARMGEN_CFLAGS", "-O0")
     monkeypatch.setenv("ARMGEN_CACHE", str(tmp_path / "cache"))
-    from armgen.runtime import kernel_library
-    kernel_library._compiled.cache_clear()
     yield
-    kernel_library._compiled.cache_clear()
 
 
 def check_study(study, schemes=("uncompensated", "ffc"), sampled=True) -> dict:
@@ -189,12 +186,10 @@ def test_one_kernel_library_per_robot_and_the_nominal_plant_is_the_model_without
     from armgen.runtime.study_run import loop_functions
     monkeypatch.setenv("ARMGEN_CFLAGS", "-O0")
     monkeypatch.setenv("ARMGEN_CACHE", str(tmp_path / "cache"))
-    kernel_library._compiled.cache_clear()
     study = armgen.load_study("paper").replace({"model": "two_link_paper"}).spec
     assert any(l.viscous for l in study.model.links)
     for scheme in ("nominal", "uncompensated", "ffc"):
         loop_functions(study, scheme, quiet=True)
-    kernel_library._compiled.cache_clear()
     entries = sorted(p.name.split("-")[0] for p in (tmp_path / "cache").iterdir() if "_kernels-" in p.name)
     assert len(entries) == 1 and entries[0].startswith("two_link_paper_"), entries
 
@@ -208,3 +203,19 @@ def test_one_kernel_library_per_robot_and_the_nominal_plant_is_the_model_without
         tau = np.array(cl.out(0.7, x, p)[0]).ravel()
         ddq = np.array(cl.rhs(0.7, x, p)).ravel()[2:]
         assert np.allclose(ddq, np.array(free(q, dq, tau)).ravel(), rtol=1e-10, atol=1e-10)
+
+
+def test_an_edited_kernel_object_is_rebuilt_before_a_loop_links_it(tmp_path, monkeypatch, caplog):
+    import logging
+    from armgen.derive.mechanics.robot import load_robot
+    from armgen.runtime.kernel_library import compiled_kernels
+    monkeypatch.setenv("ARMGEN_CFLAGS", "-O0")
+    monkeypatch.setenv("ARMGEN_CACHE", str(tmp_path / "cache"))
+    robot = load_robot("two_link_paper")
+    first = compiled_kernels(robot, verbose=False)
+    good = first.objects[0].read_bytes()
+    first.objects[0].write_bytes(good[:-16] + b"\0" * 16)      # a corrupted object in the cache
+    caplog.set_level(logging.WARNING, logger="armgen")
+    again = compiled_kernels(robot, verbose=False)
+    assert again.objects[0].read_bytes() == good
+    assert any("does not match its record" in r.getMessage() for r in caplog.records)
