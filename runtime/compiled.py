@@ -77,15 +77,21 @@ def cache_dir() -> Path:
 def compiler_command(cc: str | None = None) -> list[str]:
     """The C compiler command: ``cc`` if given, else ``$CC``, else ``cc`` or ``gcc`` found on PATH.
 
-    Raises :class:`BuildError` when no compiler can be found.
+    Raises :class:`InputError` naming ``CC`` (or ``cc``) when it is not a command line (an unbalanced quote),
+    :class:`BuildError` when no compiler can be found.
     """
+    from armgen.derive.errors import shown
     spec = cc if cc is not None else os.environ.get("CC", "")
     if spec.strip():
-        cmd = shlex.split(spec)
-        if shutil.which(cmd[0]) is None:
+        try:
+            cmd = shlex.split(spec)
+        except ValueError as exc:   # "No closing quotation", "No escaped character"
+            raise InputError(f"{'cc' if cc is not None else 'CC'} must be a command line as a shell splits it "
+                             f"({exc}; got {shown(spec)})") from None
+        if not cmd or shutil.which(cmd[0]) is None:
             origin = "given" if cc is not None else "from $CC"
-            raise BuildError(f"C compiler {cmd[0]!r} ({origin}) not found or not executable; install a C "
-                             "compiler (gcc) or set CC to one")
+            raise BuildError(f"C compiler {shown(cmd[0] if cmd else spec)} ({origin}) not found or not executable; "
+                             "install a C compiler (gcc) or set CC to one")
         return cmd
     for cand in ("cc", "gcc"):
         if shutil.which(cand):
@@ -104,11 +110,19 @@ def _compiler_identity(cmd: tuple[str, ...]) -> str:
 
 
 def compile_flags(flags: Sequence[str] | None = None) -> list[str]:
-    """Optimisation and other flags: ``flags`` if given, else ``$ARMGEN_CFLAGS``, else ``-O2``."""
+    """Optimisation and other flags: ``flags`` if given, else ``$ARMGEN_CFLAGS`` as a shell splits it (an
+    :class:`InputError` naming it for an unbalanced quote), else ``-O2``."""
+    from armgen.derive.errors import shown
     if flags is not None:
         return list(flags)
     env = os.environ.get("ARMGEN_CFLAGS")
-    return shlex.split(env) if env is not None else list(DEFAULT_FLAGS)
+    if env is None:
+        return list(DEFAULT_FLAGS)
+    try:
+        return shlex.split(env)
+    except ValueError as exc:   # "No closing quotation", "No escaped character"
+        raise InputError(f"ARMGEN_CFLAGS must be compiler flags as a shell splits them ({exc}; got "
+                         f"{shown(env)})") from None
 
 
 def compile_timeout(timeout: float | None = None) -> float:
