@@ -13,13 +13,42 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from armgen.derive.errors import InputError
+from armgen.derive.errors import InputError, shown
 
 if TYPE_CHECKING:  # pragma: no cover
     import casadi
 
     from armgen.derive.mechanics.dynamics import RobotFunctions
     from armgen.derive.mechanics.robot import Robot as RobotSpec
+
+
+def joint_array(value, n: int, name: str) -> np.ndarray:
+    """``value`` as a float array of shape (n,) or (N, n) with N ≥ 1, else an :class:`InputError` naming ``name``:
+    real numbers only (ints, floats, NumPy integer and float arrays; no bools, complex numbers or strings), each
+    finite once a float (an int such as 10**400 is not)."""
+    try:
+        raw = np.asarray(value)
+    except (TypeError, ValueError):    # ragged nested lists
+        raw = None
+    what = f"real numbers, an array of shape ({n},) or (N, {n})"
+    if raw is None or raw.dtype.kind not in "iufO" or (raw.dtype.kind == "O" and not all(
+            isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
+            for v in raw.flat)):
+        kind = "complex numbers" if raw is not None and (raw.dtype.kind == "c" or any(
+            isinstance(v, complex) for v in raw.flat)) else shown(value)
+        raise InputError(f"must be {what} (got {kind})", field=name)
+    try:
+        x = raw.astype(float)
+    except (OverflowError, TypeError, ValueError):   # an int beyond the float range
+        x = None
+    if x is None:
+        raise InputError(f"must be numbers within the float range (got {shown(value)})", field=name)
+    if not np.all(np.isfinite(x)):
+        raise InputError(f"must be finite numbers (got {shown(value)})", field=name)
+    if x.ndim not in (1, 2) or x.shape[-1] != n or x.size == 0:
+        raise InputError(f"must have shape ({n},) or (N, {n}) with N ≥ 1, for the robot's {n} joints (got "
+                         f"{x.shape})", field=name)
+    return x
 
 
 class Robot:
@@ -95,17 +124,7 @@ class Robot:
     # ------------------------------------------------------------------------------------------ dynamics
     def _call(self, kind: str, *args) -> np.ndarray:
         f = self._evaluator(kind)
-        arrays = []
-        for k, a in enumerate(args):
-            try:
-                x = np.asarray(a, dtype=float)
-            except (TypeError, ValueError):
-                raise InputError(f"must be numbers, an array of shape ({self.n},) or (N, {self.n}) (got {a!r:.60})",
-                                 field=f.name_in(k)) from None
-            if x.ndim not in (1, 2) or x.shape[-1] != self.n:
-                raise InputError(f"must have shape ({self.n},) or (N, {self.n}) for the robot's {self.n} joints "
-                                 f"(got {x.shape})", field=f.name_in(k))
-            arrays.append(x)
+        arrays = [joint_array(a, self.n, f.name_in(k)) for k, a in enumerate(args)]
         batch = {x.shape[0] for x in arrays if x.ndim == 2}
         if len(batch) > 1 or (batch and any(x.ndim == 1 for x in arrays)):
             raise InputError("arguments must all be one state (n,) or all the same number N of states (N, n) "
@@ -160,6 +179,6 @@ def load_robot(name_or_path: str | Path, *, strict: bool = False, compiled: bool
     """
     from armgen.derive.mechanics.robot import load_robot as load_spec
     if not isinstance(name_or_path, (str, Path)):
-        raise InputError(f"must be a robot file path or a shipped robot's name (got {name_or_path!r})",
+        raise InputError(f"must be a robot file path or a shipped robot's name (got {shown(name_or_path)})",
                          field="name_or_path")
     return Robot(load_spec(name_or_path, strict=strict), compiled=compiled)
