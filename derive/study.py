@@ -18,7 +18,7 @@ from typing import Mapping
 
 import numpy as np
 
-from armgen.derive.errors import InputError
+from armgen.derive.errors import InputError, shown
 from armgen.derive.files import read_toml
 from armgen.derive.mechanics.robot import (MAX_MAGNITUDE, NAME_RULE, Robot, is_file, load_robot, resolve_robot,
                                            valid_name)
@@ -38,7 +38,9 @@ PLANT_INTEGRATORS = ("radau", "cvodes")      # how a sampled run crosses a sampl
 VELOCITY_SOURCES = ("measured", "difference")  # what the sampled controller reads as dq (measurement model)
 DEFAULT_TORQUE_BOUND_RATIO = 3.0
 DEFAULT_MAX_RULES = 1000
-MAX_RULES_LIMIT = 1_000_000   # fuzzy.max_rules may not exceed this (Θ̂ and L hold one number per rule)
+# fuzzy.max_rules may not exceed this: Θ̂ and L hold one number per rule, and an adaptive closed loop has 2n + rules
+# states (at most 2·12 + 20,000 = 20,024). It admits 5 labels over 6 inputs (15,625 rules); the UR5 study has 729.
+MAX_RULES_LIMIT = 20_000
 MAX_VALUES = 200_000_000      # output samples × closed-loop states kept in memory (1.6 GB of float64)
 # CVODES tolerances: below 1e-14 (a hundred ulps of 1) its error test cannot pass in double; above 1e-2 the
 # results are not worth the name
@@ -211,13 +213,13 @@ def field_error(msg, file, field_, where=None):
 
 def _num(v, file, name, low=-math.inf, strict_low=False, high=math.inf):
     if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise field_error(f"must be a number (got {v!r})", file, name)
+        raise field_error(f"must be a number (got {shown(v)})", file, name)
     try:
         v = float(v)
     except OverflowError:  # an int beyond the float range
         v = math.inf if v > 0 else -math.inf
     if not math.isfinite(v):
-        raise field_error(f"must be finite (got {v!r})", file, name)
+        raise field_error(f"must be finite (got {shown(v)})", file, name)
     if abs(v) > MAX_MAGNITUDE:
         raise field_error(f"must be at most {MAX_MAGNITUDE:g} in magnitude (got {v:g})", file, name)
     if v < low or (strict_low and v == low) or v > high:
@@ -231,12 +233,12 @@ def table_field(d, name, allowed, file, required=(), *, unknown_msg="unknown fie
     """``d`` if it is a table of keys from ``allowed`` holding every key of ``required``, else InputError.
 
     The first unknown key (sorted) is named as the field; ``unknown_msg`` begins the message and may
-    name it too as ``{key!r}`` (the sweep file's wording)."""
+    name it too as ``{key}`` (the sweep file's wording; the key as :func:`shown` echoes it)."""
     if not isinstance(d, dict):
-        raise field_error(f"must be a table (got {d!r})", file, name)
+        raise field_error(f"must be a table (got {shown(d)})", file, name)
     unknown = sorted(str(k) for k in d if k not in allowed)
     if unknown:
-        raise field_error(f"{unknown_msg.format(key=unknown[0])}; allowed: {', '.join(sorted(allowed))}", file,
+        raise field_error(f"{unknown_msg.format(key=shown(unknown[0]))}; allowed: {', '.join(sorted(allowed))}", file,
                           f"{name}.{unknown[0]}" if name else unknown[0])
     for r in required:
         if r not in d:
@@ -250,7 +252,7 @@ def schemes_field(schemes, file, name="schemes") -> list:
         raise field_error(f"must be a non-empty list of schemes from {', '.join(SCHEMES)}", file, name)
     for s in schemes:
         if s not in SCHEMES:
-            raise field_error(f"unknown scheme {s!r}; allowed: {', '.join(SCHEMES)}", file, name)
+            raise field_error(f"unknown scheme {shown(s)}; allowed: {', '.join(SCHEMES)}", file, name)
     if len(set(schemes)) != len(schemes):
         raise field_error("lists a scheme twice", file, name)
     return schemes
@@ -282,7 +284,7 @@ def _sinusoids(d, n, file, name) -> SinusoidSum:
             t = table_field(t, tn, {"amplitude", "omega", "phase", "kind"}, file, required=("amplitude", "omega"))
             kind = t.get("kind", "sin")
             if kind not in ("sin", "cos"):
-                raise field_error(f"must be sin or cos (got {kind!r})", file, f"{tn}.kind")
+                raise field_error(f"must be sin or cos (got {shown(kind)})", file, f"{tn}.kind")
             ts.append(Sinusoid(_num(t["amplitude"], file, f"{tn}.amplitude"),
                                _num(t["omega"], file, f"{tn}.omega", 0.0),
                                _num(t.get("phase", 0.0), file, f"{tn}.phase"), kind))
@@ -325,7 +327,7 @@ def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
     table_field(data, "", TOP, f, required=("name", "plant", "model", "trajectory", "gains"))
     name = data["name"]
     if not valid_name(name):
-        raise field_error(f"must be a name of {NAME_RULE} (got {name!r})", f, "name")
+        raise field_error(f"must be a name of {NAME_RULE} (got {shown(name)})", f, "name")
     given = dict(robots or {})
     robots = {}
     for key in ("plant", "model"):
@@ -333,16 +335,16 @@ def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
             robots[key] = given[key]
             continue
         if not isinstance(data[key], str) or not data[key]:
-            raise field_error(f"must be a robot file path or a shipped robot's name (got {data[key]!r})", f, key)
+            raise field_error(f"must be a robot file path or a shipped robot's name (got {shown(data[key])})", f, key)
         try:  # a robot that is not there is the study's error; a bad robot file is the robot file's
             path = resolve_robot(data[key], base, exclude=Path(source))
         except InputError as exc:
-            raise field_error(f"{data[key]!r}: {exc.reason}", f, key) from None
+            raise field_error(f"{shown(data[key])}: {exc.reason}", f, key) from None
         robots[key] = load_robot(path, strict=strict)
     plant, model = robots["plant"], robots["model"]
     if plant.name == model.name and replace(model, source=plant.source) != plant:
-        raise field_error(f"{data['model']!r} and the plant {data['plant']!r} are different robots with the same "
-                          f"name {plant.name!r} (robot names prefix the generated functions): rename one",
+        raise field_error(f"{shown(data['model'])} and the plant {shown(data['plant'])} are different robots with the same "
+                          f"name {shown(plant.name)} (robot names prefix the generated functions): rename one",
                           f, "model")
     n = plant.n
     if model.n != n:
@@ -376,7 +378,7 @@ def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
         raise field_error(f"must be a non-empty list of names from {', '.join(default_inputs)}", f, "fuzzy.inputs")
     for x in inputs:
         if not isinstance(x, str) or x not in allowed_inputs:
-            raise field_error(f"unknown input {x!r}; allowed: {', '.join(default_inputs)}", f, "fuzzy.inputs")
+            raise field_error(f"unknown input {shown(x)}; allowed: {', '.join(default_inputs)}", f, "fuzzy.inputs")
     if len(set(inputs)) != len(inputs):
         raise field_error("lists an input twice", f, "fuzzy.inputs")
     centres = fz.get("centres", [-1.0, -0.5, 0.0, 0.5, 1.0])
@@ -386,14 +388,15 @@ def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
     sigma = _num(fz.get("sigma", 0.2124), f, "fuzzy.sigma", 0.0, strict_low=True)
     max_rules = fz.get("max_rules", DEFAULT_MAX_RULES)
     if isinstance(max_rules, bool) or not isinstance(max_rules, int) or not 1 <= max_rules <= MAX_RULES_LIMIT:
-        raise field_error(f"must be an integer in [1, {MAX_RULES_LIMIT}] (got {max_rules!r})", f, "fuzzy.max_rules")
+        raise field_error(f"must be an integer in [1, {MAX_RULES_LIMIT}] (got {shown(max_rules)}; Θ̂ and L hold one "
+                          "number per rule, each a state of the closed loop)", f, "fuzzy.max_rules")
     fuzzy = FuzzySpec(tuple(inputs), centres, sigma, max_rules)
     M = fuzzy.rules
     # checked for every study, adaptive schemes or not: design.L and design.theta0 hold one number per rule
     if M > max_rules:
         raise field_error(f"the full grid of {len(centres)} labels over {len(inputs)} inputs has {M} rules, above "
                           f"fuzzy.max_rules = {max_rules}: use fewer fuzzy.inputs (e.g. only the dq's) or fewer "
-                          "fuzzy.centres, or raise fuzzy.max_rules", f, "fuzzy.inputs")
+                          f"fuzzy.centres, or raise fuzzy.max_rules (at most {MAX_RULES_LIMIT})", f, "fuzzy.inputs")
     L = _vec(d.get("L", 1e6), M, f, "design.L", 0.0)
     theta0 = _vec(d.get("theta0", 0.0), M, f, "design.theta0")
 
@@ -423,7 +426,35 @@ def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
     study = check_timing(study, window)
     if sampling.sample_time is not None:
         check_sample_time(study, sampling.sample_time, "sampling.sample_time", file=f)
-    return study
+    problems = frequency_problems(study, sampling.sample_time)
+    if strict and problems:
+        fld, msg = problems[0]
+        raise field_error(f"{msg} (a warning, an error under strict checking)", f, fld)
+    return replace(study, warnings=study.warnings + tuple(f"field '{fld}': {msg}" for fld, msg in problems))
+
+
+def frequency_problems(study: Study, sample_time: float | None = None, *, grid: bool = True) -> list[tuple[str, str]]:
+    """(field, message) for the highest-frequency term of the trajectory and of the disturbance when its frequency
+    ω/2π is above 1/(2 dt), the highest the output grid shows (the CSV and metrics alias it), or, for a run sampled
+    every ``sample_time`` = H s, above 1/(10 H) (fewer than 10 samples per cycle: the zero-order hold distorts it).
+    ``grid=False`` leaves out the output grid's. Warnings, errors under strict checking."""
+    out = []
+    for name, sums in (("trajectory", study.trajectory), ("disturbance", study.disturbance)):
+        terms = [(t.omega, f"{name}.joints[{j}][{k}].omega") for j, ts in enumerate(sums.joints)
+                 for k, t in enumerate(ts) if t.amplitude != 0.0]
+        if not terms:
+            continue
+        omega, fld = max(terms)
+        hz = omega / (2 * math.pi)
+        if grid and hz > 1 / (2 * study.dt):
+            out.append((fld, f"{hz:.4g} Hz (omega {omega:g} rad/s) is above 1/(2 dt) = {1 / (2 * study.dt):.4g} Hz, "
+                             f"the highest frequency the output grid of simulation.dt = {study.dt:g} s shows (the CSV "
+                             "and the metrics alias it): choose a smaller simulation.dt"))
+        if sample_time is not None and hz > 1 / (10 * sample_time):
+            out.append((fld, f"{hz:.4g} Hz (omega {omega:g} rad/s) is above 1/(10 H) = {1 / (10 * sample_time):.4g} "
+                             f"Hz for the sample time H = {sample_time:g} s (fewer than 10 samples per cycle: the "
+                             "zero-order hold distorts it): choose a smaller sample time"))
+    return out
 
 
 def _sampling(d, f) -> Sampling:
@@ -432,14 +463,14 @@ def _sampling(d, f) -> Sampling:
                                     "velocity", "velocity_noise", "noise_seed", "computation_delay"}, f)
     precision = d.get("precision", "double")
     if precision not in PRECISIONS:
-        raise field_error(f"must be one of {', '.join(PRECISIONS)} (got {precision!r})", f, "sampling.precision")
+        raise field_error(f"must be one of {', '.join(PRECISIONS)} (got {shown(precision)})", f, "sampling.precision")
     integrator = d.get("integrator", "radau")
     if integrator not in PLANT_INTEGRATORS:
-        raise field_error(f"must be one of {', '.join(PLANT_INTEGRATORS)} (got {integrator!r})", f,
+        raise field_error(f"must be one of {', '.join(PLANT_INTEGRATORS)} (got {shown(integrator)})", f,
                           "sampling.integrator")
     velocity = d.get("velocity", "measured")
     if velocity not in VELOCITY_SOURCES:
-        raise field_error(f"must be one of {', '.join(VELOCITY_SOURCES)} (got {velocity!r})", f, "sampling.velocity")
+        raise field_error(f"must be one of {', '.join(VELOCITY_SOURCES)} (got {shown(velocity)})", f, "sampling.velocity")
     counts = d.get("encoder_counts")
     if counts is not None:
         counts = _num(counts, f, "sampling.encoder_counts", 0.0, strict_low=True)
@@ -451,10 +482,10 @@ def _sampling(d, f) -> Sampling:
                               "carries the encoder's quantisation instead", f, "sampling.velocity_noise")
     seed = d.get("noise_seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
-        raise field_error(f"must be a non-negative integer (got {seed!r})", f, "sampling.noise_seed")
+        raise field_error(f"must be a non-negative integer (got {shown(seed)})", f, "sampling.noise_seed")
     delay = d.get("computation_delay", False)
     if not isinstance(delay, bool):
-        raise field_error(f"must be true or false (got {delay!r})", f, "sampling.computation_delay")
+        raise field_error(f"must be true or false (got {shown(delay)})", f, "sampling.computation_delay")
     h = d.get("sample_time")
     return Sampling(None if h is None else _num(h, f, "sampling.sample_time", 0.0, strict_low=True), precision,
                     _num(d.get("torque_bound_ratio", DEFAULT_TORQUE_BOUND_RATIO), f, "sampling.torque_bound_ratio",
@@ -466,7 +497,7 @@ def check_sample_time(study: Study, h, field_: str, file: str | None = None) -> 
     H must be a finite number > 0, at most a tenth of the trajectory period, and divide the output step dt
     (the CSV keeps dt; every dt/H-th sample is written)."""
     if isinstance(h, bool) or not isinstance(h, (int, float)) or not math.isfinite(h) or not h > 0:
-        raise field_error(f"must be a finite number of seconds > 0 (got {h!r})", file, field_)
+        raise field_error(f"must be a finite number of seconds > 0 (got {shown(h)})", file, field_)
     h = float(h)
     if h > study.period / 10:
         raise field_error(f"must be at most a tenth of the trajectory period ({study.period / 10:g} s; got {h:g})",

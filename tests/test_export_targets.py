@@ -145,9 +145,7 @@ def test_cli_export_and_bad_input(tmp_path, capsys):
     assert cli(["export", "--controller", "fbc", "--precision", "float", "--no-verify", "--out", str(tmp_path / "x")]) == 0
     assert (tmp_path / "x" / "paper_fbc.h").is_file()
     for bad, msg in ((["--sample-time", "0"], "field '--sample-time': must be a finite number of seconds > 0"),
-                     (["--sample-time", "nan"], "field '--sample-time': must be a finite number of seconds > 0"),
                      (["--sample-time", "1"], "field '--sample-time': must be at most"),
-                     (["--sample-time", "x"], "field '--sample-time': must be a number of seconds"),
                      (["--study", "no_such_study"], "study file not found")):
         assert cli(["export", "--controller", "ffc", "--out", str(tmp_path / "y"), *bad]) == 2
         assert msg in capsys.readouterr().err

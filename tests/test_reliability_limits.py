@@ -69,13 +69,11 @@ SWEEP = 'schemes = ["fbc"]\ngrid = [ { name = "R", values = [0.05, 0.1] } ]\n'
 
 
 @pytest.mark.parametrize("option, words", [
-    (["--timeout", "nan"], "field '--timeout': must be a number of seconds in (0, 3600]"),
-    (["--timeout", "inf"], "field '--timeout'"),
-    (["--timeout", "0"], "field '--timeout'"),
+    (["--timeout", "0"], "field '--timeout': must be a number of seconds in (0, 3600]"),
     (["--scheduler", "ucx://127.0.0.1:8786"], "field '--scheduler': must be a Dask scheduler address tcp://"),
     (["--scheduler", "not an address"], "field '--scheduler'"),
     (["--workers", "1000"], "field '--workers': must be an integer from 1 to"),
-], ids=["timeout-nan", "timeout-inf", "timeout-zero", "scheduler-ucx", "scheduler-garbage", "workers-1000"])
+], ids=["timeout-zero", "scheduler-ucx", "scheduler-garbage", "workers-1000"])
 def test_bad_sweep_options_exit_2_before_anything_starts(option, words, tmp_path, capsys):
     path = write_small(tmp_path, SWEEP)
     assert main(["sweep", str(path), "--out", str(tmp_path / "o"), "--quiet", *option]) == 2

@@ -138,9 +138,7 @@ def test_compute_metrics_with_an_all_nan_trajectory():
 
 @pytest.mark.parametrize("command", ["simulate", "table1"])
 @pytest.mark.parametrize("value,words", [
-    ("nan", ["finite", "got nan"]),
     ("-1", ["at least one period", "got -1"]),
-    ("inf", ["finite", "got inf"]),
     ("3", ["at least one period", "6.28319 s"]),
     ("1e12", ["numbers, above 2e+08", "shorter horizon"]),
 ])
@@ -156,11 +154,12 @@ def test_cli_bad_horizon_exits_2_naming_the_option(command, value, words, capsys
     assert list(tmp_path.iterdir()) == []  # nothing simulated, nothing written
 
 
-def test_cli_horizon_not_a_number_is_a_usage_error(capsys):
-    with pytest.raises(SystemExit) as info:
-        main(["simulate", "--scheme", "ffc", "--horizon", "forever"])
+@pytest.mark.parametrize("value", ["forever", "nan", "inf", "1_0", "\u0661\u0660"])
+def test_cli_horizon_not_a_number_is_a_usage_error(value, capsys):
+    with pytest.raises(SystemExit) as info:   # nan, inf, 1_0 and Arabic-Indic digits are no plain decimal numbers
+        main(["simulate", "--scheme", "ffc", "--horizon", value])
     assert info.value.code == 2
-    assert "--horizon" in capsys.readouterr().err
+    assert "argument --horizon: must be a plain decimal number" in capsys.readouterr().err
 
 @pytest.mark.parametrize("content,words", [
     (BAD_ROBOT, ["link 1: field 'mass'", "finite"]),

@@ -44,8 +44,6 @@ def with_sampling(tmp_path: Path, sampling: dict, base: Path = DATA / "sampled_c
 @pytest.mark.parametrize("args, field, words", [
     (["--sample-time", "0"], "--sample-time", "> 0"),
     (["--sample-time", "-0.001"], "--sample-time", "> 0"),
-    (["--sample-time", "nan"], "--sample-time", "finite"),
-    (["--sample-time", "inf"], "--sample-time", "finite"),
     (["--sample-time", "0.7"], "--sample-time", "a tenth of the trajectory period"),
     (["--sample-time", "0.003"], "--sample-time", "must divide the output step"),
     (["--sample-time", "0.001", "--continuous"], "--sample-time", "not both"),

@@ -89,7 +89,7 @@ def test_a_wrapper_supplies_the_missing_inertial(tmp_path, rng):
 
 
 @pytest.mark.parametrize("axis,what", [((0, 0, 0), "non-zero finite direction"),
-                                       ((float("nan"), 0, 1), "finite numbers")])
+                                       ((float("nan"), 0, 1), "no _, inf or nan")])
 def test_a_zero_or_non_finite_axis_is_refused(tmp_path, axis, what):
     msg = refused(tmp_path, two_joint_urdf(axis2=axis))
     assert "joint 'j2': field 'axis xyz'" in msg and what in msg

@@ -53,7 +53,7 @@ from armgen.derive.codegen.function_sets import study_inputs
 from armgen.derive.codegen.outfolder import MANIFEST, check_writable, sha256_bytes, sha256_file, write_owned
 from armgen.derive.control.closed_loop import plant_acceleration, robot_functions
 from armgen.derive.control.controllers import CONTROLLERS, controller_layout, controller_values, fuzzy_input_index
-from armgen.derive.errors import InputError
+from armgen.derive.errors import InputError, shown
 from armgen.derive.study import DEFAULT_SAMPLE_TIME, SinusoidSum, Study  # noqa: F401 - DEFAULT_SAMPLE_TIME: re-exported
 
 README_MARKER = "<!-- armgen export: generated folder, safe to overwrite with armgen export -->"
@@ -112,7 +112,7 @@ class ExportParts:
 def build_parts(study: Study, controller: str) -> ExportParts:
     """SX expressions of the controller's non-fuzzy parts with the study's numbers substituted."""
     if controller not in CONTROLLERS:
-        raise InputError(f"--controller must be one of {', '.join(CONTROLLERS)} (got {controller!r})")
+        raise InputError(f"--controller must be one of {', '.join(CONTROLLERS)} (got {shown(controller)})")
     n = study.n
     model = robot_functions(study.model)
     lay = controller_layout(study, model)
@@ -247,10 +247,10 @@ def render_export(study: Study, controller: str, precision: str = "double",
     "unknown"; the README says ``verified: true``, ``false`` or ``unknown``), ``reason`` (text or None) and
     optionally ``lines`` (a table, one string per line for the README); default :data:`UNVERIFIED`."""
     if precision not in PRECISIONS:
-        raise InputError(f"must be one of {', '.join(PRECISIONS)} (got {precision!r})", field="precision")
+        raise InputError(f"must be one of {', '.join(PRECISIONS)} (got {shown(precision)})", field="precision")
     if isinstance(sample_time, bool) or not (isinstance(sample_time, (int, float)) and math.isfinite(sample_time)
                                              and sample_time > 0):
-        raise InputError(f"must be a finite number of seconds > 0 (got {sample_time!r})", field="sample_time")
+        raise InputError(f"must be a finite number of seconds > 0 (got {shown(sample_time)})", field="sample_time")
     if sample_time > study.period / 10:
         raise InputError(f"must be at most a tenth of the trajectory period ({study.period / 10:g} s; got "
                          f"{sample_time:g})", field="sample_time")

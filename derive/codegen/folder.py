@@ -38,7 +38,7 @@ import casadi as ca
 
 from armgen.derive import __version__ as ARMGEN_VERSION
 from armgen.derive.codegen import outfolder
-from armgen.derive.errors import ArmgenError, InputError
+from armgen.derive.errors import ArmgenError, InputError, shown
 from armgen.derive.codegen.outfolder import MANIFEST, sha256_bytes, sha256_file
 
 MANIFEST_FORMAT = 1
@@ -167,20 +167,20 @@ def _valid_name(name: str) -> bool:
 
 def _check_functions(functions: Sequence[ca.Function], name: str) -> None:
     if not _valid_name(name):
-        raise InputError(f"generated folder name {name!r} is not a valid name (a letter, then letters, digits "
+        raise InputError(f"generated folder name {shown(name)} is not a valid name (a letter, then letters, digits "
                          "and single underscores)")
     if not functions:
-        raise InputError(f"nothing to generate for {name!r}: no functions")
+        raise InputError(f"nothing to generate for {shown(name)}: no functions")
     seen = set()
     for f in functions:
         if not isinstance(f, ca.Function):
-            raise InputError(f"not a casadi.Function: {f!r}")
+            raise InputError(f"not a casadi.Function: {shown(f)}")
         n = f.name()
         if not _valid_name(n):
-            raise InputError(f"function name {n!r} is not a valid C name (a letter, then letters, digits and "
+            raise InputError(f"function name {shown(n)} is not a valid C name (a letter, then letters, digits and "
                              "single underscores)")
         if n in seen:
-            raise InputError(f"two functions named {n!r} in one generated folder: names must be unique")
+            raise InputError(f"two functions named {shown(n)} in one generated folder: names must be unique")
         seen.add(n)
 
 
@@ -192,11 +192,11 @@ def _normalise_layouts(p_layouts: Mapping | None) -> dict:
         names = [str(n) for n in lay.get("names", [])]
         values = [float(v) for v in lay.get("values", [])]
         if values and len(values) != len(names):
-            raise InputError(f"p layout {key!r}: {len(names)} names but {len(values)} values")
+            raise InputError(f"p layout {shown(key)}: {len(names)} names but {len(values)} values")
         computed = [str(n) for n in lay.get("computed", [])]
         unknown = sorted(set(computed) - set(names))
         if unknown:
-            raise InputError(f"p layout {key!r}: computed entries {unknown[:3]} are not among its names")
+            raise InputError(f"p layout {shown(key)}: computed entries {unknown[:3]} are not among its names")
         out[str(key)] = {"names": names, "values": values, "computed": computed}
     return out
 
@@ -360,7 +360,7 @@ def read_manifest(folder: str | os.PathLike) -> dict:
         raise InputError("corrupt manifest (no 'files' table); regenerate the folder", file=str(path))
     bad = [rel for rel in manifest["files"] if not outfolder.plain_name(rel)]
     if bad:
-        raise InputError(f"the manifest names files outside its folder ({bad[0]!r}): not armgen's; regenerate the "
+        raise InputError(f"the manifest names files outside its folder ({shown(bad[0])}): not armgen's; regenerate the "
                          "folder", file=str(path))
     return manifest
 
@@ -381,10 +381,10 @@ def verify_generated(folder: str | os.PathLike) -> dict:
     for rel, expected in sorted(manifest["files"].items()):
         path = folder / rel
         if not path.is_file():
-            raise InputError(f"generated file {rel!r} is missing; regenerate the folder", file=str(path))
+            raise InputError(f"generated file {shown(rel)} is missing; regenerate the folder", file=str(path))
         actual = sha256_file(path)
         if actual != expected:
-            raise InputError(f"generated file {rel!r} was edited or is corrupt (sha256 {actual[:12]}… differs "
+            raise InputError(f"generated file {shown(rel)} was edited or is corrupt (sha256 {actual[:12]}… differs "
                              f"from the manifest's {expected[:12]}…); regenerate the folder instead of "
                              "editing it", file=str(path))
     return manifest

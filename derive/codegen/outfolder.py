@@ -49,7 +49,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping, Sequence
 
-from armgen.derive.errors import InputError
+from armgen.derive.errors import InputError, shown
 
 MANIFEST = "manifest.json"
 JOURNAL = "manifest.pending.json"
@@ -160,7 +160,7 @@ def _check_creatable(absolute: Path, existing: Path, option: str, what: str) -> 
 def _check_type(path, option: str) -> None:
     """A path must be a string or an os.PathLike (an API caller may pass anything)."""
     if not isinstance(path, (str, os.PathLike)) or isinstance(path, bytes):
-        raise InputError(f"must be a path (a str or a pathlib.Path; got {path!r})", field=option)
+        raise InputError(f"must be a path (a str or a pathlib.Path; got {shown(path)})", field=option)
 
 
 def check_out_folder(path: str | os.PathLike, *, option: str = "out", names: Sequence[str] = ()) -> Path:

@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from armgen.derive.errors import InputError
+from armgen.derive.errors import InputError, shown, shown_path
 from armgen.derive.files import is_study_file, read_toml
 
 CONVENTIONS = ("standard", "modified")
@@ -54,6 +54,9 @@ NAME_RULE = (f"at most {MAX_NAME} letters, digits and single underscores, starti
              "with _")
 # No number of a robot file is this large in SI units; beyond it the mass-matrix check would overflow.
 MAX_MAGNITUDE = 1e12
+# The most joints a robot may have: the symbolic derivation's time grows steeply with the joints (a 7-joint arm
+# takes seconds; 50 joints would run for hours without a word).
+MAX_JOINTS = 12
 
 
 @dataclass(frozen=True)
@@ -162,7 +165,7 @@ def resolve_robot(ref: str | Path, base: Path | None = None, exclude: Path | Non
     for c in candidates:
         if is_file(c) and not (exclude is not None and _same_file(c, exclude)) and not (bare and is_study_file(c)):
             return c
-    raise InputError(f"robot file not found (looked for {', '.join(str(c) for c in candidates)})",
+    raise InputError(f"robot file not found (looked for {', '.join(shown_path(c) for c in candidates)})",
                      file=str(ref))
 
 
@@ -208,13 +211,13 @@ def is_urdf_path(path: str | Path) -> bool:
 
 def _number(value, *, file, where, name, low=-math.inf, low_inclusive=True) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise InputError(f"must be a number (got {value!r})", file=file, where=where, field=name)
+        raise InputError(f"must be a number (got {shown(value)})", file=file, where=where, field=name)
     try:
         v = float(value)
     except OverflowError:  # an int beyond the float range
         v = math.inf if value > 0 else -math.inf
     if not math.isfinite(v):
-        raise InputError(f"must be finite (got {v!r})", file=file, where=where, field=name)
+        raise InputError(f"must be finite (got {shown(v)})", file=file, where=where, field=name)
     if abs(v) > MAX_MAGNITUDE:
         raise InputError(f"must be at most {MAX_MAGNITUDE:g} in magnitude (got {v:g})", file=file, where=where,
                          field=name)
@@ -234,7 +237,7 @@ def _vector(value, length, *, file, where, name) -> tuple[float, ...]:
 
 def _table(value, allowed, *, file, where, name, required=()) -> dict:
     if not isinstance(value, dict):
-        raise InputError(f"must be a table with fields {', '.join(allowed)} (got {value!r})",
+        raise InputError(f"must be a table with fields {', '.join(allowed)} (got {shown(value)})",
                          file=file, where=where, field=name or None)
     unknown = sorted((str(k) for k in value if k not in allowed))
     if unknown:
@@ -252,7 +255,7 @@ def _link_from_dict(raw, i: int, *, file: str) -> Link:
     raw = _table(raw, sorted(LINK_FIELDS), file=file, where=where, name="", required=LINK_REQUIRED)
     joint = raw["joint"]
     if joint not in JOINTS:
-        raise InputError(f"must be one of {', '.join(JOINTS)} (got {joint!r})", file=file, where=where,
+        raise InputError(f"must be one of {', '.join(JOINTS)} (got {shown(joint)})", file=file, where=where,
                          field="joint")
     dh = _table(raw["dh"], DH_FIELDS, file=file, where=where, name="dh", required=DH_FIELDS)
     a, alpha, d, theta = (_number(dh[k], file=file, where=where, name=f"dh.{k}") for k in DH_FIELDS)
@@ -312,10 +315,10 @@ def robot_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
             raise InputError("missing (required)", file=file, field=r)
     name = data["name"]
     if not valid_name(name):
-        raise InputError(f"must be a name of {NAME_RULE} (got {name!r})", file=file, field="name")
+        raise InputError(f"must be a name of {NAME_RULE} (got {shown(name)})", file=file, field="name")
     conv = data["convention"]
     if conv not in CONVENTIONS:
-        raise InputError(f"must be one of {', '.join(CONVENTIONS)} (got {conv!r})", file=file,
+        raise InputError(f"must be one of {', '.join(CONVENTIONS)} (got {shown(conv)})", file=file,
                          field="convention")
     gravity = _vector(data.get("gravity", [0.0, -9.81, 0.0]), 3, file=file, where=None, name="gravity")
     links_raw = data["links"]
@@ -327,7 +330,14 @@ def robot_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
 
 def assemble_robot(robot: Robot, *, strict: bool = False, warnings: tuple[str, ...] = ()) -> Robot:
     """``robot`` with the doubts about its links (and ``warnings``) as warnings — errors under ``strict`` — after
-    checking that its mass matrix is regular. Shared by DH robot files and URDF robots."""
+    checking that it has at most :data:`MAX_JOINTS` joints and that its mass matrix is regular. Shared by DH robot
+    files and URDF robots."""
+    if robot.n > MAX_JOINTS:
+        hint = ("; a wrapper's tip = \"<link>\" or lock = { joint = value } keeps fewer" if robot.is_urdf
+                else "")
+        raise InputError(f"has {robot.n} movable joints, above the {MAX_JOINTS} armgen derives (the symbolic "
+                         f"derivation's time grows steeply with the joints){hint}", file=robot.source,
+                         field="tip" if robot.is_urdf else "links")
     doubts = [w for i, l in enumerate(robot.links) for w in _doubts(l, robot.label(i))]
     if strict and doubts:
         where, fld, msg = doubts[0]

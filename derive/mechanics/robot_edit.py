@@ -13,7 +13,7 @@ from __future__ import annotations
 import re
 from typing import Mapping
 
-from armgen.derive.errors import InputError
+from armgen.derive.errors import InputError, shown
 from armgen.derive.mechanics.lagrange import PARAM_FIELDS
 from armgen.derive.mechanics.robot import Robot, robot_from_dict
 
@@ -36,12 +36,12 @@ def _place(data: dict, name: str, value, what: str) -> None:
     """Write ``value`` at the link parameter ``name`` of the parsed robot file ``data``."""
     m = _NAME.fullmatch(name)
     if not m or m.group(2) not in PARAM_FIELDS:
-        raise InputError(f"unknown robot parameter {name!r}: use link<i>.<field> with field one of "
+        raise InputError(f"unknown robot parameter {shown(name)}: use link<i>.<field> with field one of "
                          f"{', '.join(PARAM_FIELDS)}", field=what)
     i, fld = int(m.group(1)), m.group(2)
     links = data["links"]
     if not 1 <= i <= len(links):
-        raise InputError(f"unknown robot parameter {name!r}: links are numbered 1..{len(links)}", field=what)
+        raise InputError(f"unknown robot parameter {shown(name)}: links are numbered 1..{len(links)}", field=what)
     link = links[i - 1]
     if fld in ("a", "d"):
         link["dh"][fld] = value

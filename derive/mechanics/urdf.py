@@ -51,12 +51,14 @@ origins and axes stay numbers.
 from __future__ import annotations
 
 import math
+import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
 
-from armgen.derive.errors import InputError
+from armgen.derive.errors import InputError, cut, shown, shown_path
+from armgen.derive.files import parse_number
 from armgen.derive.mechanics.kinematics import (IDENTITY, matmul, matvec, numeric_axis_motion, rpy_matrix, snap,
                                                 transpose)
 from armgen.derive.mechanics.robot import (DEFAULT_SMOOTHING, FRICTION_FIELDS, MAX_MAGNITUDE, NAME_RULE, JointFrame,
@@ -147,13 +149,13 @@ def parse_urdf(raw: bytes, source: str) -> UrdfFile:
     for el in root.findall("link"):
         lname = _name(el, "link", source)
         if lname in links:
-            raise InputError("is defined twice", file=source, where=f"link '{lname}'")
+            raise InputError("is defined twice", file=source, where=f"link {shown(lname)}")
         links[lname] = _inertial(el, lname, source)
     joints, seen = [], set()
     for el in root.findall("joint"):
         joints.append(_joint(el, source))
         if joints[-1].name in seen:
-            raise InputError("is defined twice", file=source, where=f"joint '{joints[-1].name}'")
+            raise InputError("is defined twice", file=source, where=f"joint {shown(joints[-1].name)}")
         seen.add(joints[-1].name)
     return UrdfFile(name, links, joints, source)
 
@@ -172,17 +174,22 @@ def _name(el, kind, source) -> str:
 
 
 def _floats(text, count, *, source, where, fld) -> list:
-    parts = (text or "").split()
+    """``count`` numbers separated by ASCII blanks, each spelt as :func:`armgen.derive.files.parse_number` reads
+    (ASCII digits; no ``_``, ``inf`` or ``nan``), finite and at most MAX_MAGNITUDE in magnitude."""
+    parts = [p for p in re.split(r"[ \t\r\n]+", text or "") if p]
+    rule = (f"plain decimal number{'s' if count > 1 else ''} (ASCII digits, e.g. 0.25 or -1.5e-3; no _, inf or "
+            "nan)")
     if len(parts) != count:
-        raise InputError(f"must hold {count} numbers (got {text!r})", file=source, where=where, field=fld)
+        raise InputError(f"must hold {count} {rule} (got {shown(text)})", file=source, where=where, field=fld)
     try:
-        vals = [float(x) for x in parts]
+        vals = [parse_number(x) for x in parts]
     except ValueError:
-        raise InputError(f"must hold {count} numbers (got {text!r})", file=source, where=where, field=fld) from None
+        raise InputError(f"must hold {count} {rule} (got {shown(text)})", file=source, where=where,
+                         field=fld) from None
     for v in vals:
         if not math.isfinite(v) or abs(v) > MAX_MAGNITUDE:
-            raise InputError(f"must hold finite numbers of at most {MAX_MAGNITUDE:g} in magnitude (got {text!r})",
-                             file=source, where=where, field=fld)
+            raise InputError(f"must hold finite numbers of at most {MAX_MAGNITUDE:g} in magnitude (got "
+                             f"{shown(text)})", file=source, where=where, field=fld)
     return vals
 
 
@@ -200,7 +207,7 @@ def _inertial(el, lname, source) -> Inertial | None:
     iel = el.find("inertial")
     if iel is None:
         return None
-    where = f"link '{lname}'"
+    where = f"link {shown(lname)}"
     m = iel.find("mass")
     if m is None:
         raise InputError("has no <mass value>", file=source, where=where, field="inertial")
@@ -223,11 +230,11 @@ def _inertial(el, lname, source) -> Inertial | None:
 
 def _joint(el, source) -> UrdfJoint:
     name = _name(el, "joint", source)
-    where = f"joint '{name}'"
+    where = f"joint {shown(name)}"
     jtype = el.get("type", "")
     if jtype not in MOVABLE + REFUSED + ("fixed",):
-        raise InputError(f"has type {jtype!r}; URDF joint types are revolute, continuous, prismatic, fixed, floating, "
-                         "planar", file=source, where=where, field="type")
+        raise InputError(f"has type {shown(jtype)}; URDF joint types are revolute, continuous, prismatic, fixed, "
+                         "floating, planar", file=source, where=where, field="type")
     ends = {}
     for end in ("parent", "child"):
         e = el.find(end)
@@ -339,18 +346,21 @@ class Options:
 def _tree(uf: UrdfFile):
     """Parent joint of each link, children joints of each link (file order), the root; refuses forests and loops."""
     src = uf.source
+    if not uf.links:
+        raise InputError("has no <link> elements: a URDF robot is a tree of links (at least a base and the links its "
+                         "movable joints move)", file=src)
     parent: dict = {}
     children: dict = {l: [] for l in uf.links}
     for j in uf.joints:
         for end in ("parent", "child"):
             ln = getattr(j, end)
             if ln not in uf.links:
-                raise InputError(f"names {end} link '{ln}', which is not a <link> of the file", file=src,
-                                 where=f"joint '{j.name}'", field=end)
+                raise InputError(f"names {end} link {shown(ln)}, which is not a <link> of the file", file=src,
+                                 where=f"joint {shown(j.name)}", field=end)
         if j.child in parent:
-            raise InputError(f"link '{j.child}' is the child of joints '{parent[j.child].name}' and '{j.name}': a "
-                             "closed chain (armgen models trees of serial chains)", file=src, where=f"joint '{j.name}'",
-                             field="child")
+            raise InputError(f"link {shown(j.child)} is the child of joints {shown(parent[j.child].name)} and "
+                             f"{shown(j.name)}: a closed chain (armgen models trees of serial chains)", file=src,
+                             where=f"joint {shown(j.name)}", field="child")
         parent[j.child] = j
         children[j.parent].append(j)
     roots = [l for l in uf.links if l not in parent]
@@ -358,20 +368,20 @@ def _tree(uf: UrdfFile):
         raise InputError("every link is some joint's child: a closed chain (armgen models trees of serial chains)",
                          file=src)
     if len(roots) > 1:
-        raise InputError(f"has several roots (links that are no joint's child): {', '.join(roots)}; a URDF robot is "
-                         "one tree", file=src)
+        raise InputError(f"has several roots (links that are no joint's child): {cut(', '.join(roots))}; a URDF robot "
+                         "is one tree", file=src)
     reached, stack = {roots[0]}, [roots[0]]
     while stack:
         for j in children[stack.pop()]:
             if j.child in reached:
-                raise InputError(f"link '{j.child}' is reached twice: a closed chain", file=src,
-                                 where=f"joint '{j.name}'")
+                raise InputError(f"link {shown(j.child)} is reached twice: a closed chain", file=src,
+                                 where=f"joint {shown(j.name)}")
             reached.add(j.child)
             stack.append(j.child)
     loose = [l for l in uf.links if l not in reached]
     if loose:
-        raise InputError(f"links {', '.join(loose)} form a closed chain (no path from the root '{roots[0]}' reaches "
-                         "them)", file=src)
+        raise InputError(f"links {cut(', '.join(loose))} form a closed chain (no path from the root {shown(roots[0])} "
+                         "reaches them)", file=src)
     return parent, children, roots[0]
 
 
@@ -380,24 +390,27 @@ def _is_movable(j: UrdfJoint, opts: Options) -> bool:
 
 
 def _find_tip(children: dict, base: str, opts: Options) -> str:
-    """Follow the only branch that holds movable joints from ``base``; the tip is where none is left."""
-    memo: dict = {}
+    """Follow the only branch that holds movable joints from ``base``; the tip is where none is left.
 
-    def holds_movable(link):
-        if link not in memo:
-            memo[link] = any(_is_movable(j, opts) or holds_movable(j.child) for j in children[link])
-        return memo[link]
-
+    Whether each link's subtree holds a movable joint is found by one walk without recursion (a chain of thousands
+    of fixed joints is no deeper for it than one joint)."""
+    order, stack = [], [base]
+    while stack:                       # links below base, each before its children
+        order.append(stack.pop())
+        stack += [j.child for j in children[order[-1]]]
+    below: dict = {}
+    for link in reversed(order):       # children before their parent
+        below[link] = any(_is_movable(j, opts) or below[j.child] for j in children[link])
     cur = base
     while True:
-        ways = [j for j in children[cur] if _is_movable(j, opts) or holds_movable(j.child)]
+        ways = [j for j in children[cur] if _is_movable(j, opts) or below[j.child]]
         if not ways:
             return cur
         if len(ways) > 1:
-            names = ", ".join(f"'{j.name}'" for j in ways)
-            raise InputError(f"the movable joints branch at link '{cur}' (joints {names}): armgen models one serial "
-                             "chain; wrap the URDF in a robot TOML with tip = \"<link>\" (and lock = { joint = value } "
-                             "for joints to hold fixed)", file=opts.file)
+            names = cut(", ".join(shown(j.name) for j in ways))
+            raise InputError(f"the movable joints branch at link {shown(cur)} (joints {names}): armgen models one "
+                             "serial chain; wrap the URDF in a robot TOML with tip = \"<link>\" (and lock = { joint = "
+                             "value } for joints to hold fixed)", file=opts.file)
         cur = ways[0].child
 
 
@@ -405,21 +418,21 @@ def _fixed_transform(j: UrdfJoint, opts: Options):
     """(R, p) from parent to child of a fixed or locked joint."""
     T = (j.rotation, j.translation)
     if j.name in opts.lock:
-        u = _unit_axis(j.axis, source=opts.file, where=f"joint '{j.name}'")
+        u = _unit_axis(j.axis, source=opts.file, where=f"joint {shown(j.name)}")
         R, p = numeric_axis_motion("prismatic" if j.type == "prismatic" else "revolute", u, opts.lock[j.name])
         T = compose(T, (R, p))
     return T
 
 
 def _check_chain_joint(j: UrdfJoint, opts: Options, src: str) -> None:
-    where = f"joint '{j.name}'"
+    where = f"joint {shown(j.name)}"
     if j.type in REFUSED:
         raise InputError(f"is a {j.type} joint on the base–tip chain: armgen models revolute, continuous, prismatic "
                          "and fixed joints (for a robot on a floating base, wrap the URDF with base = \"<the arm's "
                          "first link>\")", file=src, where=where, field="type")
     if j.mimic is not None and j.name not in opts.lock:
-        raise InputError(f"is a <mimic> of joint '{j.mimic}': armgen models independent joints; lock it in a wrapper "
-                         f"(lock = {{ {j.name} = 0.0 }})", file=src, where=where, field="mimic")
+        raise InputError(f"is a <mimic> of joint {shown(j.mimic)}: armgen models independent joints; lock it in a "
+                         f"wrapper (lock = {{ {cut(j.name)} = 0.0 }})", file=src, where=where, field="mimic")
 
 
 def _chain(uf: UrdfFile, parent: dict, children: dict, root: str, opts: Options) -> list:
@@ -428,28 +441,29 @@ def _chain(uf: UrdfFile, parent: dict, children: dict, root: str, opts: Options)
     for jn in opts.lock:
         js = [j for j in uf.joints if j.name == jn]
         if not js:
-            raise InputError(f"names joint '{jn}', which is not a <joint> of {src}", file=opts.file, field="lock")
+            raise InputError(f"names joint {shown(jn)}, which is not a <joint> of {shown_path(src)}", file=opts.file,
+                             field="lock")
         if js[0].type not in MOVABLE:
-            raise InputError(f"joint '{jn}' is {js[0].type}: only revolute, continuous and prismatic joints lock",
+            raise InputError(f"joint {shown(jn)} is {js[0].type}: only revolute, continuous and prismatic joints lock",
                              file=opts.file, field=f"lock.{jn}")
     for key, ln in (("base", opts.base), ("tip", opts.tip)):
         if ln is not None and ln not in uf.links:
-            raise InputError(f"names link '{ln}', which is not a <link> of {src} (links: "
-                             f"{', '.join(list(uf.links)[:12])}{', …' if len(uf.links) > 12 else ''})",
+            raise InputError(f"names link {shown(ln)}, which is not a <link> of {shown_path(src)} (links: "
+                             f"{cut(', '.join(list(uf.links)[:12]))}{', …' if len(uf.links) > 12 else ''})",
                              file=opts.file, field=key)
     base = opts.base if opts.base is not None else root
     tip = opts.tip if opts.tip is not None else _find_tip(children, base, opts)
     path, cur = [], tip
     while cur != base:
         if cur not in parent:
-            raise InputError(f"link '{tip}' is not below the base link '{base}'", file=opts.file, field="tip")
+            raise InputError(f"link {shown(tip)} is not below the base link {shown(base)}", file=opts.file, field="tip")
         path.append(parent[cur])
         cur = parent[cur].parent
     path.reverse()
     for j in path:
         _check_chain_joint(j, opts, src)
     if not any(_is_movable(j, opts) for j in path):
-        raise InputError(f"no movable joint between the base '{base}' and the tip '{tip}'", file=opts.file,
+        raise InputError(f"no movable joint between the base {shown(base)} and the tip {shown(tip)}", file=opts.file,
                          field="tip")
     return path
 
@@ -482,9 +496,9 @@ def _bodies(uf: UrdfFile, children: dict, path: list, base: str, opts: Options) 
             out.frame_in_body[j.child] = compose(T_parent, _fixed_transform(j, opts))
     on_path = {j.name for j in path}
     for ln in list(out.body_of):     # off-chain subtrees: rigid parts lumped, the rest below a movable joint dropped
-        stack = [j for j in children[ln] if j.name not in on_path]
+        stack = [j for j in reversed(children[ln]) if j.name not in on_path]   # the next joint last
         while stack:
-            j = stack.pop(0)
+            j = stack.pop()
             if _is_movable(j, opts):
                 sub = [j.child]
                 for link in sub:          # grows while read: breadth-first over the subtree
@@ -494,7 +508,7 @@ def _bodies(uf: UrdfFile, children: dict, path: list, base: str, opts: Options) 
                 continue
             out.body_of[j.child] = out.body_of[j.parent]
             out.frame_in_body[j.child] = compose(out.frame_in_body[j.parent], _fixed_transform(j, opts))
-            stack[:0] = children[j.child]
+            stack += reversed(children[j.child])
     return out
 
 
@@ -503,18 +517,19 @@ def _check_targets(uf: UrdfFile, bodies: _Bodies, opts: Options) -> None:
     targets = [("links", l) for l in opts.overrides] + ([("payload.link", opts.payload[0])] if opts.payload else [])
     for what, ln in targets:
         if ln not in uf.links:
-            raise InputError(f"names link '{ln}', which is not a <link> of {uf.source}", file=opts.file, field=what)
+            raise InputError(f"names link {shown(ln)}, which is not a <link> of {shown_path(uf.source)}",
+                             file=opts.file, field=what)
         if bodies.body_of.get(ln, 0) == 0:
             why = "fixed to the base (part of the world)" if ln in bodies.body_of else "not carried by the chain"
-            raise InputError(f"link '{ln}' is {why}: its mass changes nothing", file=opts.file,
+            raise InputError(f"link {shown(ln)} is {why}: its mass changes nothing", file=opts.file,
                              field=f"links.{ln}" if what == "links" else what)
     movable = [j.name for j in bodies.joints]
     for fld, table in (("motor_inertia", opts.motor_inertia),
                        ("friction", opts.friction if isinstance(opts.friction, dict) else {})):
         for jn in table:
             if jn not in movable:
-                raise InputError(f"names joint '{jn}', which is not a movable joint of the chain (movable joints: "
-                                 f"{', '.join(movable)})", file=opts.file, field=f"{fld}.{jn}")
+                raise InputError(f"names joint {shown(jn)}, which is not a movable joint of the chain (movable "
+                                 f"joints: {cut(', '.join(movable))})", file=opts.file, field=f"{fld}.{jn}")
 
 
 def _body_link(uf: UrdfFile, bodies: _Bodies, i: int, opts: Options) -> Link:
@@ -529,15 +544,15 @@ def _body_link(uf: UrdfFile, bodies: _Bodies, i: int, opts: Options) -> Link:
         if opts.payload and opts.payload[0] == ln:
             parts.append(moved(opts.payload[1], bodies.frame_in_body[ln]))
     if not parts:
-        raise InputError(f"link '{j.child}' (moved by joint '{j.name}') has no <inertial>, nor any link fixed to it: "
-                         "the URDF looks kinematics-only (visual and collision shapes only); give the mass data in a "
-                         f"wrapper ([links.{j.child}] mass, com, inertia)", file=src, where=f"link '{j.child}'",
-                         field="inertial")
+        raise InputError(f"link {shown(j.child)} (moved by joint {shown(j.name)}) has no <inertial>, nor any link "
+                         "fixed to it: the URDF looks kinematics-only (visual and collision shapes only); give the "
+                         f"mass data in a wrapper ([links.{cut(j.child)}] mass, com, inertia)", file=src,
+                         where=f"link {shown(j.child)}", field="inertial")
     body = lump(parts)
-    check_inertia(body.inertia, file=src, where=f"link '{j.child}'", name="inertial inertia (lumped)")
+    check_inertia(body.inertia, file=src, where=f"link {shown(j.child)}", name="inertial inertia (lumped)")
     R, p = bodies.befores[i]
     frame = JointFrame(tuple(float(x) for x in p), tuple(tuple(snap(float(x), SNAP_TOL) for x in row) for row in R),
-                       _unit_axis(j.axis, source=src, where=f"joint '{j.name}'"), j.name, tuple(members),
+                       _unit_axis(j.axis, source=src, where=f"joint {shown(j.name)}"), j.name, tuple(members),
                        j.limit.get("lower"), j.limit.get("upper"), j.limit.get("effort"), j.limit.get("velocity"))
     viscous, coulomb, smoothing = _friction_of(j, opts, src)
     return Link("prismatic" if j.type == "prismatic" else "revolute", 0.0, 0.0, 0.0, 0.0, body.mass,
@@ -548,9 +563,9 @@ def _body_link(uf: UrdfFile, bodies: _Bodies, i: int, opts: Options) -> Link:
 def _dropped_warnings(dropped) -> list[str]:
     by_joint: dict = {}
     for link, mass, jn in dropped:
-        by_joint.setdefault(jn, []).append(f"{link} ({mass:g} kg)")
-    return [f"joint '{jn}' is movable and off the base–tip chain: links {', '.join(ls)} hanging from it are dropped "
-            "(lock it to keep their mass)" for jn, ls in by_joint.items()]
+        by_joint.setdefault(jn, []).append(f"{cut(link)} ({mass:g} kg)")
+    return [f"joint {shown(jn)} is movable and off the base–tip chain: links {cut(', '.join(ls))} hanging from it "
+            "are dropped (lock it to keep their mass)" for jn, ls in by_joint.items()]
 
 
 def urdf_robot(uf: UrdfFile, opts: Options, *, source: str, strict: bool = False) -> Robot:
@@ -562,8 +577,8 @@ def urdf_robot(uf: UrdfFile, opts: Options, *, source: str, strict: bool = False
     links = tuple(_body_link(uf, bodies, i, opts) for i in range(len(bodies.joints)))
     name = opts.name if opts.name is not None else uf.name
     if not valid_name(name):
-        raise InputError(f"the robot name {name!r} (<robot name>) is not a name of {NAME_RULE}: wrap the URDF in a "
-                         "robot TOML (urdf = \"...\") with name = \"...\"", file=uf.source, field="robot name")
+        raise InputError(f"the robot name {shown(name)} (<robot name>) is not a name of {NAME_RULE}: wrap the URDF "
+                         "in a robot TOML (urdf = \"...\") with name = \"...\"", file=uf.source, field="robot name")
     robot = Robot(name, "urdf", tuple(opts.gravity), links, source=source, urdf=uf.source)
     return assemble_robot(robot, strict=strict, warnings=tuple(_dropped_warnings(bodies.dropped)))
 
@@ -579,8 +594,8 @@ def _friction_of(j: UrdfJoint, opts: Options, src: str):
     if opts.friction == "urdf":
         for v, fld in ((j.damping, "dynamics damping"), (j.friction, "dynamics friction")):
             if v < 0:
-                raise InputError(f"must be ≥ 0 to serve as friction (got {v:g})", file=src, where=f"joint '{j.name}'",
-                                 field=fld)
+                raise InputError(f"must be ≥ 0 to serve as friction (got {v:g})", file=src,
+                                 where=f"joint {shown(j.name)}", field=fld)
         return j.damping, j.friction, DEFAULT_SMOOTHING
     if isinstance(opts.friction, dict) and j.name in opts.friction:
         return opts.friction[j.name]
@@ -603,7 +618,7 @@ def urdf_location(spec, *, file: str, base: Path) -> Path:
         p = Path(spec)
         return p if p.is_absolute() else base / p
     if not isinstance(spec, dict):
-        raise InputError(f"must be a path (string) or a table {{ package, path }} (got {spec!r})", file=file,
+        raise InputError(f"must be a path (string) or a table {{ package, path }} (got {shown(spec)})", file=file,
                          field="urdf")
     spec = _table(spec, ("package", "path"), file=file, where=None, name="urdf", required=("package", "path"))
     pkg, rel = spec["package"], spec["path"]
@@ -614,22 +629,23 @@ def urdf_location(spec, *, file: str, base: Path) -> Path:
     except metadata.PackageNotFoundError:
         extra = (f" (armgen's [{EXTRAS[pkg]}] extra: pip install '.[{EXTRAS[pkg]}]' in armgen's checkout)"
                  if pkg in EXTRAS else "")
-        raise InputError(f"the URDF is read from the distribution '{pkg}', which is not installed: pip install "
+        raise InputError(f"the URDF is read from the distribution {shown(pkg)}, which is not installed: pip install "
                          f"{pkg}{extra}", file=file, field="urdf.package") from None
     rel = rel.strip("/")
     hits = [f for f in (dist.files or []) if str(f) == rel or str(f).endswith("/" + rel)]
     if not hits:
-        raise InputError(f"no file of the installed '{pkg}' {dist.version} ends with '{rel}'", file=file,
+        raise InputError(f"no file of the installed {shown(pkg)} {dist.version} ends with {shown(rel)}", file=file,
                          field="urdf.path")
     if len(hits) > 1:
-        raise InputError(f"{len(hits)} files of '{pkg}' end with '{rel}' ({', '.join(str(h) for h in hits[:4])}): give "
-                         "more of the path", file=file, field="urdf.path")
+        raise InputError(f"{len(hits)} files of {shown(pkg)} end with {shown(rel)} "
+                         f"({cut(', '.join(str(h) for h in hits[:4]))}): give more of the path", file=file,
+                         field="urdf.path")
     return Path(str(dist.locate_file(hits[0])))
 
 
 def _joint_table(value, *, file, name, convert) -> dict:
     if not isinstance(value, dict):
-        raise InputError(f"must be a table keyed by joint name (got {value!r})", file=file, field=name)
+        raise InputError(f"must be a table keyed by joint name (got {shown(value)})", file=file, field=name)
     return {str(k): convert(v, f"{name}.{k}") for k, v in value.items()}
 
 
@@ -652,17 +668,17 @@ def wrapper_robot(data: dict, *, source: str, strict: bool = False) -> Robot:
     data = _table(data, WRAPPER_FIELDS, file=file, where=None, name="")
     path = urdf_location(data["urdf"], file=file, base=Path(source).parent)
     if not path.is_file():
-        raise InputError(f"URDF file not found: {path}", file=file, field="urdf")
+        raise InputError(f"URDF file not found: {shown_path(path)}", file=file, field="urdf")
     opts = Options(file=file)
     if "name" in data:
         if not valid_name(data["name"]):
-            raise InputError(f"must be a name of {NAME_RULE} (got {data['name']!r})", file=file, field="name")
+            raise InputError(f"must be a name of {NAME_RULE} (got {shown(data['name'])})", file=file, field="name")
         opts.name = data["name"]
     opts.gravity = _vector(data.get("gravity", list(DEFAULT_GRAVITY)), 3, file=file, where=None, name="gravity")
     for key in ("base", "tip"):
         if key in data:
             if not isinstance(data[key], str) or not data[key]:
-                raise InputError(f"must be a link name (got {data[key]!r})", file=file, field=key)
+                raise InputError(f"must be a link name (got {shown(data[key])})", file=file, field=key)
             setattr(opts, key, data[key])
     opts.lock = _joint_table(data.get("lock", {}), file=file, name="lock",
                              convert=lambda v, f: _number(v, file=file, where=None, name=f))
@@ -679,7 +695,7 @@ def wrapper_robot(data: dict, *, source: str, strict: bool = False) -> Robot:
         opts.friction = _joint_table(fr, file=file, name="friction", convert=one)
     else:
         raise InputError(f"must be \"urdf\" (import <dynamics damping friction>) or a table of joints "
-                         f"{{ viscous, coulomb, smoothing }} (got {fr!r})", file=file, field="friction")
+                         f"{{ viscous, coulomb, smoothing }} (got {shown(fr)})", file=file, field="friction")
     opts.motor_inertia = _joint_table(data.get("motor_inertia", {}), file=file, name="motor_inertia",
                                       convert=lambda v, f: _number(v, file=file, where=None, name=f, low=0.0))
     links = data.get("links", {})
@@ -691,7 +707,7 @@ def wrapper_robot(data: dict, *, source: str, strict: bool = False) -> Robot:
         pl = _table(data["payload"], ("link",) + BODY_FIELDS, file=file, where=None, name="payload",
                     required=("link", "mass"))
         if not isinstance(pl["link"], str):
-            raise InputError(f"must be a link name (got {pl['link']!r})", file=file, field="payload.link")
+            raise InputError(f"must be a link name (got {shown(pl['link'])})", file=file, field="payload.link")
         ov = _inertial_override({k: v for k, v in pl.items() if k != "link"}, file=file, fld="payload")
         opts.payload = (pl["link"], Inertial(ov["mass"], ov.get("com", [0.0, 0.0, 0.0]), ov.get("inertia", [0.0] * 6)))
     uf = read_urdf(path)

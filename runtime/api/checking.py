@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from armgen.derive.errors import InputError
+from armgen.derive.errors import InputError, shown
 from armgen.derive.files import is_study_file
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -39,7 +39,7 @@ def check(name_or_path: str | Path, *, strict: bool = False) -> "Robot | Study |
     file that does not match its manifest). ``strict`` makes doubts about physical plausibility errors.
     """
     if not isinstance(name_or_path, (str, Path)):
-        raise InputError(f"must be a file, folder or shipped name (got {name_or_path!r})", field="name_or_path")
+        raise InputError(f"must be a file, folder or shipped name (got {shown(name_or_path)})", field="name_or_path")
     path = Path(name_or_path)
     if os.path.isdir(path):  # False, not an OSError, for a name too long
         from armgen.derive.codegen.folder import verify_generated

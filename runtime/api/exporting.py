@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 from typing import TYPE_CHECKING
 
-from armgen.derive.errors import InputError
+from armgen.derive.errors import InputError, shown
 
 if TYPE_CHECKING:  # pragma: no cover
     from armgen.runtime.api.study_model import Study
@@ -21,7 +21,7 @@ def _seconds(value, name: str) -> float | None:
     if value is None:
         return None
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise InputError(f"must be a number of seconds (got {value!r})", field=name)
+        raise InputError(f"must be a number of seconds (got {shown(value)})", field=name)
     return float(value)
 
 
@@ -64,12 +64,12 @@ def export(controller: str, out: str | Path, *, study: "Study | str | Path" = "p
     from armgen.runtime.api.study_model import Study, load_study
     from armgen.runtime.sampled.verify_export import export_sampling, export_verified
     if controller not in CONTROLLERS:
-        raise InputError(f"must be one of {', '.join(CONTROLLERS)} (got {controller!r})", field="controller")
+        raise InputError(f"must be one of {', '.join(CONTROLLERS)} (got {shown(controller)})", field="controller")
     h, horizon = _seconds(sample_time, "sample_time"), _seconds(verify_horizon, "verify_horizon")
     if isinstance(study, (str, Path)):
         study = load_study(study, strict=strict)
     elif not isinstance(study, Study):
-        raise InputError(f"must be an armgen.Study, a study file or a shipped study's name (got {study!r})",
+        raise InputError(f"must be an armgen.Study, a study file or a shipped study's name (got {shown(study)})",
                          field="study")
     h, precision = export_sampling(study.spec, h, precision)  # render_export checks h against the study
     if verify and h > 0:  # the verification's horizon, before anything is rendered or built

@@ -17,7 +17,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from armgen.derive.errors import InputError
+from armgen.derive.errors import InputError, shown
 
 if TYPE_CHECKING:  # pragma: no cover
     from armgen.derive.codegen.folder import GeneratedFolder
@@ -92,7 +92,7 @@ def generate(robot: "str | Path | Robot | None" = None, *, study: "str | Path | 
         raise InputError("give either a robot or a study, not both and not neither", field="robot")
     for name, value, kind in (("robot", robot, Robot), ("study", study, Study)):
         if value is not None and not isinstance(value, (str, Path, kind)):
-            raise InputError(f"must be a file, a shipped {name}'s name or an armgen.{kind.__name__} (got {value!r})",
+            raise InputError(f"must be a file, a shipped {name}'s name or an armgen.{kind.__name__} (got {shown(value)})",
                              field=name)
     return study_folder(study, out, strict=strict, force=force) if study is not None \
         else robot_folder(robot, out, strict=strict, force=force)

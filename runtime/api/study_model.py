@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
-from armgen.derive.errors import InputError
+from armgen.derive.errors import InputError, shown
 
 if TYPE_CHECKING:  # pragma: no cover
     from armgen.derive.study import Study as StudySpec
@@ -107,7 +107,7 @@ class Study:
         params: dict[str, dict[str, Any]] = {"plant": {}, "model": {}}
         for key, value in changes.items():
             if not isinstance(key, str) or not key:
-                raise InputError(f"keys must be non-empty strings (got {key!r})", field="changes")
+                raise InputError(f"keys must be non-empty strings (got {shown(key)})", field="changes")
             value = _plain(value)
             m = _ROBOT_PARAM.fullmatch(key)
             if m:
@@ -174,7 +174,7 @@ class Study:
         from armgen.runtime.study_run import horizon_window, result_files, results_folder, run_scheme
         self._check_scheme(scheme)
         sampling = sampling_choice(self.spec, sample_time=sample_time, continuous=continuous, precision=precision,
-                                   integrator=plant_integrator)
+                                   integrator=plant_integrator, strict=self._strict)
         horizon = self.check_horizon(horizon)
         window = horizon_window(self.spec, horizon)[1]
         out_dir = None if out is None else results_folder(out, [scheme])
@@ -191,9 +191,9 @@ class Study:
     def _check_scheme(self, scheme) -> None:
         from armgen.derive.study import SCHEMES
         if scheme not in SCHEMES:
-            raise InputError(f"must be one of {', '.join(SCHEMES)} (got {scheme!r})", field="scheme")
+            raise InputError(f"must be one of {', '.join(SCHEMES)} (got {shown(scheme)})", field="scheme")
         if scheme not in self.spec.schemes:
-            raise InputError(f"{scheme!r} is not one of the study's schemes ({', '.join(self.schemes)})",
+            raise InputError(f"{shown(scheme)} is not one of the study's schemes ({', '.join(self.schemes)})",
                              field="scheme")
 
     def check_horizon(self, horizon: float | None, *, field: str = "horizon",
@@ -204,7 +204,7 @@ class Study:
         if horizon is None:
             return None
         if isinstance(horizon, bool) or not isinstance(horizon, (int, float, np.integer, np.floating)):
-            raise InputError(f"must be a number of seconds (got {horizon!r})", field=field)
+            raise InputError(f"must be a number of seconds (got {shown(horizon)})", field=field)
         horizon = float(horizon)
         if not self.period <= horizon < float("inf"):
             raise InputError(f"must be a finite number of seconds, at least one period of the trajectory "
@@ -229,7 +229,7 @@ def _set_path(data: dict, key: str, value: Any) -> None:
         if nxt is None:
             nxt = node[part] = {}
         if not isinstance(nxt, dict):
-            raise InputError(f"{'.'.join(parts[:i + 1])!r} is not a table of the study, so {key!r} cannot be set",
+            raise InputError(f"{shown('.'.join(parts[:i + 1]))} is not a table of the study, so {shown(key)} cannot be set",
                              field=key)
         node = nxt
     leaf = parts[-1]
@@ -254,7 +254,7 @@ def load_study(name_or_path: str | Path = "paper", *, strict: bool = False) -> S
     from armgen.derive.files import read_toml
     from armgen.derive.study import resolve_study, study_from_dict
     if not isinstance(name_or_path, (str, Path)):
-        raise InputError(f"must be a study file path or a shipped study's name (got {name_or_path!r})",
+        raise InputError(f"must be a study file path or a shipped study's name (got {shown(name_or_path)})",
                          field="name_or_path")
     path = resolve_study(name_or_path)
     data = read_toml(path)

@@ -15,7 +15,7 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from armgen.derive.errors import ArmgenError, InputError
+from armgen.derive.errors import ArmgenError, InputError, shown
 
 #: the embedded LocalCluster starts at most this many worker processes per CPU (each runs one
 #: single-threaded simulation: more than one per core only adds memory and start-up time)
@@ -51,7 +51,7 @@ def check_options(scheduler: str | None, workers: int | None, timeout: float) ->
         m = _ADDRESS.match(str(scheduler))
         if not m or not 0 < int(m.group(3)) < 65536:
             raise InputError(f"must be a Dask scheduler address tcp://HOST:PORT or tls://HOST:PORT (got "
-                             f"{scheduler!r})", field="scheduler")
+                             f"{shown(scheduler)})", field="scheduler")
 
 
 @dataclass
@@ -110,7 +110,7 @@ def sweep(sweep: str | Path, out: str | Path = "armgen-sweep", *, scheduler: str
     from armgen.runtime.sweep.file import load_sweep
     from armgen.runtime.sweep.report import best_point, evaluate, format_point, plot_tradeoff, summary, write_tables
     if not isinstance(sweep, (str, Path)):
-        raise InputError(f"must be a sweep file or a shipped sweep's name (got {sweep!r})", field="sweep")
+        raise InputError(f"must be a sweep file or a shipped sweep's name (got {shown(sweep)})", field="sweep")
     check_options(scheduler, workers, timeout)
     out = check_out_folder(out, option="out", names=list(OUTPUT_FILES))
     sw = load_sweep(sweep)

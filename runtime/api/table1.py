@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from armgen.derive.errors import InputError
+from armgen.derive.errors import InputError, shown
 
 from armgen.runtime.study_run import PAPER_TABLE1
 
@@ -147,15 +147,15 @@ def table1(study: "Study | str | Path" = "paper", *, horizon: float | None = Non
     if isinstance(study, (str, Path)):
         study = load_study(study, strict=strict)
     elif not isinstance(study, Study):
-        raise InputError(f"must be an armgen.Study, a study file or a shipped study's name (got {study!r})",
+        raise InputError(f"must be an armgen.Study, a study file or a shipped study's name (got {shown(study)})",
                          field="study")
     sampling = sampling_choice(study.spec, sample_time=sample_time, continuous=continuous, precision=precision,
-                               integrator=plant_integrator)
+                               integrator=plant_integrator, strict=strict or study._strict)
     horizon = study.check_horizon(horizon)
     if jobs is None:
         jobs = min(os.cpu_count() or 1, len(study.schemes))
     if isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or jobs < 1:
-        raise InputError(f"must be at least 1, a whole number of threads (got {jobs!r})", field="jobs")
+        raise InputError(f"must be at least 1, a whole number of threads (got {shown(jobs)})", field="jobs")
     out_dir = None if out is None else results_folder(out, study.schemes)
     json_path = None if json is None else check_out_file(json, option="json")
     results = run_schemes(study.spec, list(study.schemes), horizon=horizon, compiled=compiled, out_dir=out_dir,

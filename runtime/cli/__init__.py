@@ -16,7 +16,8 @@ import os
 import signal
 import sys
 
-from armgen.derive.errors import ArmgenError, InputError
+from armgen.derive.errors import ArmgenError, InputError, shown
+from armgen.derive.files import parse_integer, parse_number
 
 #: the commands that write figures (their painter's child is started before the arguments are parsed)
 DRAWING_COMMANDS = ("simulate", "table1")
@@ -81,6 +82,34 @@ def add_sampling_options(p) -> None:
 SHARED_OPTIONS = {"run": add_run_options, "sampling": add_sampling_options}
 
 
+def number(text: str) -> float:
+    """An option's number (declared ``type=float``), read by :func:`armgen.derive.files.parse_number`: ASCII
+    digits, no ``_``, ``inf`` or ``nan`` (its range is the API's to check)."""
+    try:
+        return parse_number(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a plain decimal number (ASCII digits, e.g. 0.25 or 1e-3; got "
+                                         f"{shown(text)})") from None
+
+
+def integer(text: str) -> int:
+    """An option's whole number (declared ``type=int``): ASCII digits and an optional sign."""
+    try:
+        return parse_integer(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number in ASCII digits (got {shown(text)})") from None
+
+
+def _plain_numbers(parser: argparse.ArgumentParser) -> None:
+    """Options declared ``type=float`` / ``type=int`` read by :func:`number` / :func:`integer` (Python's float()
+    and int() take ``1_0``, other scripts' digits, ``inf`` and ``nan``)."""
+    for action in parser._actions:
+        if action.type is float:
+            action.type = number
+        elif action.type is int:
+            action.type = integer
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``armgen`` with every subcommand."""
     parser = argparse.ArgumentParser(
@@ -95,6 +124,7 @@ def build_parser() -> argparse.ArgumentParser:
         p = mod.add_parser(sub)
         for group in getattr(mod, "OPTIONS", ()):
             SHARED_OPTIONS[group](p)
+        _plain_numbers(p)
         p.set_defaults(_run=mod.run)
     return parser
 

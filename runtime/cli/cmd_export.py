@@ -29,13 +29,13 @@ def add_parser(sub):
     p.add_argument("--precision", choices=armgen.PRECISIONS,
                    help="scalar type of the generated code (float: single-precision literals and math functions; "
                         "default: the study's [sampling] precision, else double)")
-    p.add_argument("--sample-time", metavar="SECONDS",
+    p.add_argument("--sample-time", type=float, metavar="SECONDS",
                    help=f"controller sample time h in s, compiled in (default: the study's [sampling] sample_time, "
                         f"else {armgen.DEFAULT_SAMPLE_TIME:g})")
     p.add_argument("--out", required=True, metavar="DIR",
                    help="folder to write ('.' works): armgen writes only its own files there (atomically, "
                         "manifest.json last) and leaves yours alone")
-    p.add_argument("--verify-horizon", metavar="SECONDS",
+    p.add_argument("--verify-horizon", type=float, metavar="SECONDS",
                    help="simulated time of the verification (default: the study's horizon); its last period is the "
                         "window of the metrics and of the folder's './example SECONDS'")
     p.add_argument("--no-verify", action="store_true", help="skip the verification (README: verified: unknown)")
@@ -48,22 +48,12 @@ def add_parser(sub):
     return p
 
 
-def seconds(text, name: str):
-    """A command-line number of seconds (None stays None); its range is the API's to check."""
-    if text is None:
-        return None
-    try:
-        return float(text)
-    except ValueError:
-        raise armgen.InputError(f"must be a number of seconds (got {text!r})", field=name) from None
-
-
 def run(args) -> int:
     """Export and verify; print the verification table, the folder, the files and the library size.
     Exit 1 when the verification failed, 2 when a verified folder was not replaced, 0 otherwise."""
     outcome = armgen.export(args.controller, args.out, study=args.study, precision=args.precision,
-                            sample_time=seconds(args.sample_time, "sample_time"), verify=not args.no_verify,
-                            verify_horizon=seconds(args.verify_horizon, "verify_horizon"), force=args.force,
+                            sample_time=args.sample_time, verify=not args.no_verify,
+                            verify_horizon=args.verify_horizon, force=args.force,
                             strict=args.strict, progress=not args.quiet)
     text = outcome.summary()
     if text:

@@ -7,10 +7,11 @@ CasADi graphs and the derivation behind them).
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 
-from armgen.derive.errors import InputError
-from armgen.derive.study import PLANT_INTEGRATORS, PRECISIONS, Study, check_sample_time
+from armgen.derive.errors import InputError, shown
+from armgen.derive.study import PLANT_INTEGRATORS, PRECISIONS, Study, check_sample_time, frequency_problems
 
 
 @dataclass(frozen=True)
@@ -36,19 +37,23 @@ class SamplingChoice:
 
 def sampling_choice(study: Study, *, sample_time: float | None = None, continuous: bool = False,
                     precision: str | None = None, integrator: str | None = None,
-                    default_sample_time: float | None = None) -> SamplingChoice:
+                    default_sample_time: float | None = None, strict: bool = False) -> SamplingChoice:
     """Resolve a run's sampling: each setting from the command line (the arguments), else the study's
     ``[sampling]``, else continuous (``default_sample_time`` for export, 0.001 s) and double.
 
     Raises :class:`InputError` naming ``sample_time`` / ``precision`` / ``plant_integrator`` (the command line
     shows ``--sample-time`` …) for a bad value (H ≤ 0, NaN, inf, H > period/10, H not dividing the output step) or
-    for a sample time together with ``continuous``."""
+    for a sample time together with ``continuous``.
+
+    A trajectory or disturbance frequency above 1/(10 H) for the run's sample time H, or above 1/(2 dt) of the output
+    grid (:func:`armgen.derive.study.frequency_problems`), is a warning on the ``armgen`` logger; under ``strict``
+    an InputError (naming ``sample_time`` when it is the argument's H)."""
     if continuous and sample_time is not None:
         raise InputError("give either a sample time or continuous, not both", field="sample_time")
     if precision is not None and precision not in PRECISIONS:
-        raise InputError(f"must be one of {', '.join(PRECISIONS)} (got {precision!r})", field="precision")
+        raise InputError(f"must be one of {', '.join(PRECISIONS)} (got {shown(precision)})", field="precision")
     if integrator is not None and integrator not in PLANT_INTEGRATORS:
-        raise InputError(f"must be one of {', '.join(PLANT_INTEGRATORS)} (got {integrator!r})",
+        raise InputError(f"must be one of {', '.join(PLANT_INTEGRATORS)} (got {shown(integrator)})",
                          field="plant_integrator")
     sm = study.sampling
     prec = precision or sm.precision
@@ -61,5 +66,12 @@ def sampling_choice(study: Study, *, sample_time: float | None = None, continuou
     if h is None and precision == "float":
         raise InputError("float precision runs the exported C, which is sampled: give a sample time",
                          field="precision")
+    problems = frequency_problems(study, h)
+    if strict and problems:   # the study's own dt and [sampling] H were refused when it was loaded strictly
+        fld, msg = problems[0]
+        raise InputError(f"{msg} (a warning, an error under strict checking)",
+                         field="sample_time" if sample_time is not None else fld)
+    for fld, msg in problems:
+        logging.getLogger("armgen").warning("field '%s': %s", fld, msg)
     return SamplingChoice(h, prec if h is not None else "double", integrator or sm.integrator,
                           h is not None and prec == "float")

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from armgen.derive import exactmath
+from armgen.derive.errors import shown
 from armgen.derive.study import SAFEGUARDS, field_error, table_field
 
 DESIGN_AXES = ("Q", "Q_scale", "Q_e", "Q_de", "R", "epsilon", "epsilon_tanh", "lambda", "L", "theta0", "Kp", "Kv",
@@ -52,7 +53,7 @@ def number_field(v, file, fld, *, positive=False, nonneg=False):
 def count_field(v, file, fld, *, limit: int | None = None):
     """A positive integer (at most ``limit``) from a sweep file, else an InputError naming ``fld``."""
     if isinstance(v, bool) or not isinstance(v, int):
-        raise field_error(f"must be a positive integer (got {v!r})", file, fld)
+        raise field_error(f"must be a positive integer (got {shown(v)})", file, fld)
     if v < 1:
         raise field_error(f"must be a positive integer (got {v})", file, fld)
     if limit is not None and v > limit:
@@ -62,13 +63,13 @@ def count_field(v, file, fld, *, limit: int | None = None):
 
 def _check_table(d, fld, allowed, file, required=()):
     """:func:`armgen.derive.study.table_field` with the sweep file's wording for an unknown key."""
-    return table_field(d, fld, allowed, file, required, unknown_msg="unknown key {key!r}")
+    return table_field(d, fld, allowed, file, required, unknown_msg="unknown key {key}")
 
 
 def _axis_kind(name: str, n: int, file: str, fld: str) -> str:
     """'design', 'plant' (all links), 'link' (one link) or 'disturbance'; InputError for unknown names."""
     if not isinstance(name, str):
-        raise field_error(f"must be a string (got {name!r})", file, fld)
+        raise field_error(f"must be a string (got {shown(name)})", file, fld)
     if name in DESIGN_AXES:
         return "design"
     if name == "disturbance":
@@ -79,10 +80,10 @@ def _axis_kind(name: str, n: int, file: str, fld: str) -> str:
     if len(parts) == 3 and parts[0] == "plant" and parts[1].startswith("link") and parts[2] in PLANT_FIELDS:
         idx = parts[1][4:]
         if not idx.isdigit() or not 1 <= int(idx) <= n:
-            raise field_error(f"unknown axis {name!r}: links are numbered 1..{n}", file, fld)
+            raise field_error(f"unknown axis {shown(name)}: links are numbered 1..{n}", file, fld)
         return "link"
     allowed = list(DESIGN_AXES) + ["disturbance"] + [f"plant.{f}" for f in PLANT_FIELDS] + ["plant.link<i>.<field>"]
-    raise field_error(f"unknown axis {name!r}; allowed: {', '.join(allowed)}", file, fld)
+    raise field_error(f"unknown axis {shown(name)}; allowed: {', '.join(allowed)}", file, fld)
 
 
 def _check_value(name: str, v: float, file: str, fld: str) -> float:
@@ -95,7 +96,7 @@ def _check_value(name: str, v: float, file: str, fld: str) -> float:
         return v
     if name == "max_steps":
         if float(v) != int(v) or v < 1:
-            raise field_error(f"max_steps values must be positive integers (got {v!r})", file, fld)
+            raise field_error(f"max_steps values must be positive integers (got {shown(v)})", file, fld)
         return float(int(v))
     return number_field(v, file, fld, positive=True)
 
@@ -122,7 +123,7 @@ def parse_grid_axis(d, i, n, file) -> Axis:
                 raise field_error("missing (required unless values is given)", file, f"{fld}.{r}")
         kind = d.get("grid", "linear")
         if kind not in ("linear", "log"):
-            raise field_error(f"must be 'linear' or 'log' (got {kind!r})", file, f"{fld}.grid")
+            raise field_error(f"must be 'linear' or 'log' (got {shown(kind)})", file, f"{fld}.grid")
         lo, hi = number_field(d["from"], file, f"{fld}.from"), number_field(d["to"], file, f"{fld}.to")
         count = count_field(d["count"], file, f"{fld}.count", limit=MAX_POINTS)
         if count > 1 and lo == hi:
@@ -150,7 +151,7 @@ def parse_random_axis(d, i, n, file) -> list[Axis]:
         raise field_error(f"{name} can only be a grid axis", file, f"{fld}.name")
     scale = d.get("scale", "linear")
     if scale not in ("linear", "log"):
-        raise field_error(f"must be 'linear' or 'log' (got {scale!r})", file, f"{fld}.scale")
+        raise field_error(f"must be 'linear' or 'log' (got {shown(scale)})", file, f"{fld}.scale")
     if "spread" in d:
         if "from" in d or "to" in d:
             raise field_error("give either spread or from/to, not both", file, f"{fld}.spread")

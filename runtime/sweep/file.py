@@ -66,7 +66,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from armgen.derive.errors import InputError
+from armgen.derive.errors import InputError, shown
 from armgen.derive.files import read_toml
 from armgen.derive.study import (ADAPTIVE, SAFEGUARDS, SCHEMES, Study, check_sample_time, field_error, load_study,
                                  schemes_field)
@@ -175,10 +175,10 @@ def load_sweep(path: str | Path) -> Sweep:
     schemes = schemes_field(data.get("schemes", default_schemes), file)
     reference = data.get("reference", "uncompensated")
     if not isinstance(reference, str) or (reference and reference not in SCHEMES):
-        raise field_error(f"must be a scheme ({', '.join(SCHEMES)}) or \"\" for none (got {reference!r})", file,
+        raise field_error(f"must be a scheme ({', '.join(SCHEMES)}) or \"\" for none (got {shown(reference)})", file,
                           "reference")
     if reference in schemes:
-        raise field_error(f"{reference!r} is already among the schemes", file, "reference")
+        raise field_error(f"{shown(reference)} is already among the schemes", file, "reference")
 
     horizon = study.horizon
     window = study.window
@@ -204,11 +204,11 @@ def load_sweep(path: str | Path) -> Sweep:
     names_given = [a.name for a in grid]
     for i, a in enumerate(grid):
         if a.name in SAFEGUARDS and not sampled:
-            raise field_error(f"axis {a.name!r} is a safeguard of the sampled law, and this sweep runs continuous "
+            raise field_error(f"axis {shown(a.name)} is a safeguard of the sampled law, and this sweep runs continuous "
                               "loops: add a sample_time axis, or sweep a study with a [sampling] sample_time",
                               file, f"grid[{i}].name")
         if a.name in ("Q_e", "Q_de") and "Q" in names_given:
-            raise field_error(f"axis {a.name!r} sets entries of Q, and axis 'Q' sets all of them: give one or the "
+            raise field_error(f"axis {shown(a.name)} sets entries of Q, and axis 'Q' sets all of them: give one or the "
                               "other", file, f"grid[{i}].name")
 
     rnd = data.get("random")
@@ -218,11 +218,11 @@ def load_sweep(path: str | Path) -> Sweep:
         _check_table(rnd, "random", {"method", "count", "seed", "axes"}, file, required=("count", "axes"))
         method = rnd.get("method", "lhs")
         if method not in ("lhs", "uniform"):
-            raise field_error(f"must be 'lhs' or 'uniform' (got {method!r})", file, "random.method")
+            raise field_error(f"must be 'lhs' or 'uniform' (got {shown(method)})", file, "random.method")
         count = count_field(rnd["count"], file, "random.count", limit=MAX_POINTS)
         seed = rnd.get("seed", 0)
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise field_error(f"must be a non-negative integer (got {seed!r})", file, "random.seed")
+            raise field_error(f"must be a non-negative integer (got {shown(seed)})", file, "random.seed")
         if not isinstance(rnd["axes"], list) or not rnd["axes"]:
             raise field_error("must be a non-empty list of axes { name, spread } or { name, from, to }", file,
                               "random.axes")
@@ -237,7 +237,7 @@ def load_sweep(path: str | Path) -> Sweep:
     names = [a.name for a in grid] + [a.name for a in random_axes]
     for nm in names:
         if names.count(nm) > 1:
-            raise field_error(f"axis {nm!r} is given twice", file, "grid")
+            raise field_error(f"axis {shown(nm)} is given twice", file, "grid")
 
     constraints = _constraints(data.get("constraints", {}), schemes, reference, n, file)
     objective = _objective(data.get("objective", {}), schemes, reference, file)
@@ -292,11 +292,11 @@ def _objective(o, schemes, reference, file) -> dict:
     _check_table(o, "objective", {"scheme", "metric", "normalise"}, file)
     s = o.get("scheme", schemes[-1])
     if s not in schemes:
-        raise field_error(f"must be one of the swept schemes ({', '.join(schemes)}; got {s!r})", file,
+        raise field_error(f"must be one of the swept schemes ({', '.join(schemes)}; got {shown(s)})", file,
                           "objective.scheme")
     m = o.get("metric", "Ep")
     if m not in ("Ep", "Ev"):
-        raise field_error(f"must be 'Ep' or 'Ev' (got {m!r})", file, "objective.metric")
+        raise field_error(f"must be 'Ep' or 'Ev' (got {shown(m)})", file, "objective.metric")
     norm = o.get("normalise", bool(reference))
     if not isinstance(norm, bool):
         raise field_error("must be true or false", file, "objective.normalise")
@@ -318,7 +318,7 @@ def _validate_plant_axes(sw: Sweep, file: str) -> None:
     if sw.study.plant.is_urdf:
         for a in sw.grid + sw.random_axes:
             if a.name.split(".")[-1] in LENGTH_FIELDS:
-                raise field_error(f"axis {a.name!r} scales DH lengths, but the plant {sw.study.plant.name} is a URDF "
+                raise field_error(f"axis {shown(a.name)} scales DH lengths, but the plant {sw.study.plant.name} is a URDF "
                                   "robot: its joint origins are numbers, not parameters (vary mass or friction)", file,
                                   fields[a.name])
     params = {s: set(robot_functions(plant_robot(sw.study, s)).params.names) for s in schemes if s != "nominal"}
@@ -327,12 +327,12 @@ def _validate_plant_axes(sw: Sweep, file: str) -> None:
         for s, names in params.items():
             for blk in plant_blocks(a.name, sw.study.n):
                 if blk[len("plant."):] not in names:
-                    raise field_error(f"axis {a.name!r}: the plant of scheme {s} has no parameter {blk!r}", file, fld)
+                    raise field_error(f"axis {shown(a.name)}: the plant of scheme {s} has no parameter {shown(blk)}", file, fld)
             if a.name == "smoothing" and not any(n.endswith(".smoothing") for n in names):
                 raise field_error(f"axis 'smoothing': the plant of scheme {s} ({sw.study.plant.name}) has no Coulomb "
                                   "friction, so no friction smoothing to vary", file, fld)
         if not any(affects(s, a.name) for s in schemes):
-            raise field_error(f"axis {a.name!r} changes no swept closed loop: none of {', '.join(schemes)} has "
+            raise field_error(f"axis {shown(a.name)} changes no swept closed loop: none of {', '.join(schemes)} has "
                               "the adaptive compensator it belongs to", file, fld)
         dist = sw.study.disturbance
         if a.name == "disturbance" and (not params or not (any(dist.joints) or any(dist.offsets))):

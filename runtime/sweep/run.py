@@ -33,7 +33,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from armgen.derive.errors import ArmgenError, InputError, IntegrationError
+from armgen.derive.errors import ArmgenError, InputError, IntegrationError, shown
 from armgen.derive.study import Study
 
 from armgen.runtime.sweep.file import Run, Sweep
@@ -274,7 +274,7 @@ def _client(scheduler: str | None, workers: int | None, timeout: float):
         try:
             client = Client(scheduler, timeout=timeout)
         except (OSError, TimeoutError, ValueError, TypeError, ImportError) as exc:
-            raise InputError(f"cannot reach the Dask scheduler at {scheduler!r} within {timeout:g} s ({exc})",
+            raise InputError(f"cannot reach the Dask scheduler at {shown(scheduler)} within {timeout:g} s ({exc})",
                              field="scheduler") from None
         try:
             client.wait_for_workers(1, timeout=timeout)
