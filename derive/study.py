@@ -343,8 +343,8 @@ def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
         robots[key] = load_robot(path, strict=strict)
     plant, model = robots["plant"], robots["model"]
     if plant.name == model.name and replace(model, source=plant.source) != plant:
-        raise field_error(f"{shown(data['model'])} and the plant {shown(data['plant'])} are different robots with the same "
-                          f"name {shown(plant.name)} (robot names prefix the generated functions): rename one",
+        raise field_error(f"{shown(data['model'])} and the plant {shown(data['plant'])} are different robots with "
+                          f"the same name {shown(plant.name)} (robot names prefix the generated functions): rename one",
                           f, "model")
     n = plant.n
     if model.n != n:
@@ -470,7 +470,8 @@ def _sampling(d, f) -> Sampling:
                           "sampling.integrator")
     velocity = d.get("velocity", "measured")
     if velocity not in VELOCITY_SOURCES:
-        raise field_error(f"must be one of {', '.join(VELOCITY_SOURCES)} (got {shown(velocity)})", f, "sampling.velocity")
+        raise field_error(f"must be one of {', '.join(VELOCITY_SOURCES)} (got {shown(velocity)})", f,
+                          "sampling.velocity")
     counts = d.get("encoder_counts")
     if counts is not None:
         counts = _num(counts, f, "sampling.encoder_counts", 0.0, strict_low=True)

@@ -318,3 +318,10 @@ def test_a_long_path_keeps_its_end(tmp_path):
 def test_a_urdf_without_links_says_so(tmp_path):
     msg = refused(write(tmp_path, "empty.urdf", '<?xml version="1.0"?>\n<robot name="empty">\n</robot>\n'))
     assert "has no <link> elements" in msg and "closed chain" not in msg
+
+
+def test_the_api_takes_no_string_for_a_number_of_seconds(tmp_path):
+    with pytest.raises(InputError) as info:   # float("1_0") is 10
+        armgen.sweep("paper_design", tmp_path / "o", timeout="1_0")
+    assert info.value.field == "timeout" and "'1_0'" in str(info.value)
+    assert not (tmp_path / "o").exists()

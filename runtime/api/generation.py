@@ -92,7 +92,8 @@ def generate(robot: "str | Path | Robot | None" = None, *, study: "str | Path | 
         raise InputError("give either a robot or a study, not both and not neither", field="robot")
     for name, value, kind in (("robot", robot, Robot), ("study", study, Study)):
         if value is not None and not isinstance(value, (str, Path, kind)):
-            raise InputError(f"must be a file, a shipped {name}'s name or an armgen.{kind.__name__} (got {shown(value)})",
+            raise InputError(f"must be a file, a shipped {name}'s name or an armgen.{kind.__name__} (got "
+                             f"{shown(value)})",
                              field=name)
     return study_folder(study, out, strict=strict, force=force) if study is not None \
         else robot_folder(robot, out, strict=strict, force=force)

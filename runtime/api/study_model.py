@@ -229,7 +229,8 @@ def _set_path(data: dict, key: str, value: Any) -> None:
         if nxt is None:
             nxt = node[part] = {}
         if not isinstance(nxt, dict):
-            raise InputError(f"{shown('.'.join(parts[:i + 1]))} is not a table of the study, so {shown(key)} cannot be set",
+            raise InputError(f"{shown('.'.join(parts[:i + 1]))} is not a table of the study, so {shown(key)} cannot "
+                             "be set",
                              field=key)
         node = nxt
     leaf = parts[-1]

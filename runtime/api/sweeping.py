@@ -36,11 +36,13 @@ def max_workers() -> int:
 def check_options(scheduler: str | None, workers: int | None, timeout: float) -> None:
     """``workers``, ``scheduler`` and ``timeout`` (s), before anything starts (:class:`InputError` naming them)."""
     try:
-        finite = not isinstance(timeout, bool) and math.isfinite(float(timeout))
-    except (TypeError, ValueError):
+        finite = (isinstance(timeout, (int, float)) and not isinstance(timeout, bool)
+                  and math.isfinite(float(timeout)))   # a string is no number of seconds (float() reads "1_0")
+    except (TypeError, ValueError, OverflowError):
         finite = False
     if not (finite and 0 < float(timeout) <= MAX_TIMEOUT):
-        raise InputError(f"must be a number of seconds in (0, {MAX_TIMEOUT:g}] (got {timeout})", field="timeout")
+        raise InputError(f"must be a number of seconds in (0, {MAX_TIMEOUT:g}] (got {shown(timeout)})",
+                         field="timeout")
     if workers is not None and scheduler:
         raise InputError("workers applies to the embedded cluster only; omit it with a scheduler", field="workers")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)

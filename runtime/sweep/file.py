@@ -318,16 +318,17 @@ def _validate_plant_axes(sw: Sweep, file: str) -> None:
     if sw.study.plant.is_urdf:
         for a in sw.grid + sw.random_axes:
             if a.name.split(".")[-1] in LENGTH_FIELDS:
-                raise field_error(f"axis {shown(a.name)} scales DH lengths, but the plant {sw.study.plant.name} is a URDF "
-                                  "robot: its joint origins are numbers, not parameters (vary mass or friction)", file,
-                                  fields[a.name])
+                raise field_error(f"axis {shown(a.name)} scales DH lengths, but the plant {sw.study.plant.name} is a "
+                                  "URDF robot: its joint origins are numbers, not parameters (vary mass or friction)",
+                                  file, fields[a.name])
     params = {s: set(robot_functions(plant_robot(sw.study, s)).params.names) for s in schemes if s != "nominal"}
     for a in sw.grid + sw.random_axes:
         fld = fields[a.name]
         for s, names in params.items():
             for blk in plant_blocks(a.name, sw.study.n):
                 if blk[len("plant."):] not in names:
-                    raise field_error(f"axis {shown(a.name)}: the plant of scheme {s} has no parameter {shown(blk)}", file, fld)
+                    raise field_error(f"axis {shown(a.name)}: the plant of scheme {s} has no parameter {shown(blk)}",
+                                      file, fld)
             if a.name == "smoothing" and not any(n.endswith(".smoothing") for n in names):
                 raise field_error(f"axis 'smoothing': the plant of scheme {s} ({sw.study.plant.name}) has no Coulomb "
                                   "friction, so no friction smoothing to vary", file, fld)
