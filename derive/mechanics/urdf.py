@@ -20,8 +20,9 @@ snapped to them — URDF files print π/2 with about 11 digits, e.g. 1.570796326
 Refused with an :class:`InputError` naming the element: floating and planar joints on the chain, ``<mimic>`` joints
 on it that are not locked, several roots or a closed chain, a moving body without any ``<inertial>``, a zero or
 non-finite axis of a movable joint, a number not in plain ASCII decimal (``1_0``, other scripts' digits, ``inf``,
-``nan``: :func:`armgen.derive.files.parse_number`), a file without links, a base or tip that is not a link, a DOCTYPE or ENTITY declaration (refused before
-parsing: nothing is expanded), a file over 10 MB (refused by its size, before reading).
+``nan``: :func:`armgen.derive.files.parse_number`), a file without links, a base or tip that is not a link, a DOCTYPE
+or ENTITY declaration (refused before parsing: nothing is expanded), a file over 10 MB (refused by its size, before
+reading), more than 12 movable joints on the chain. Chains of thousands of fixed joints load (no recursion).
 
 Gravity is not part of URDF: the default is (0, 0, −9.81) m/s² in the base link's frame, as in Pinocchio. A bare URDF
 has no joint friction (as in Pinocchio); its robot name is ``<robot name>``.
