@@ -49,7 +49,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping, Sequence
 
-from armgen.derive.errors import InputError
+from armgen.derive.errors import InputError, shown
 from armgen.derive.files import TEXT_LIMIT, open_regular, read_bounded
 
 MANIFEST = "manifest.json"
@@ -163,7 +163,7 @@ def _check_type(path, option: str) -> None:
     """A path must be a non-empty string or an os.PathLike (an API caller may pass anything; an empty path would
     otherwise mean the current folder)."""
     if not isinstance(path, (str, os.PathLike)) or isinstance(path, bytes):
-        raise InputError(f"must be a path (a str or a pathlib.Path; got {path!r})", field=option)
+        raise InputError(f"must be a path (a str or a pathlib.Path; got {shown(path)})", field=option)
     if os.fspath(path) == "":
         raise InputError("is empty: give a path (. for the current folder)", field=option)
 

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
-from armgen.derive.errors import InputError
+from armgen.derive.errors import InputError, shown
 
 if TYPE_CHECKING:  # pragma: no cover
     from armgen.derive.study import Study as StudySpec
@@ -113,7 +113,7 @@ class Study:
                              field="changes")
         if not all(isinstance(k, str) and k for k in changes):
             bad = next(k for k in changes if not (isinstance(k, str) and k))
-            raise InputError(f"keys must be non-empty strings (got {bad!r})", field="changes")
+            raise InputError(f"keys must be non-empty strings (got {shown(bad)})", field="changes")
         leaves = dotted_changes(_plain(changes))
         file_keys = {k: v for k, v in leaves.items() if not _ROBOT_PARAM.fullmatch(k)}
         merged = merge_changes(self._data, file_keys)
@@ -186,7 +186,7 @@ class Study:
         from armgen.runtime.study_run import horizon_window, result_files, results_folder, run_scheme
         self._check_scheme(scheme)
         sampling = sampling_choice(self.spec, sample_time=sample_time, continuous=continuous, precision=precision,
-                                   integrator=plant_integrator)
+                                   integrator=plant_integrator, strict=self._strict)
         horizon = self.check_horizon(horizon)
         window = horizon_window(self.spec, horizon)[1]
         out_dir = None if out is None else results_folder(out, [scheme])
@@ -202,9 +202,9 @@ class Study:
     def _check_scheme(self, scheme) -> None:
         from armgen.derive.study import SCHEMES
         if scheme not in SCHEMES:
-            raise InputError(f"must be one of {', '.join(SCHEMES)} (got {scheme!r})", field="scheme")
+            raise InputError(f"must be one of {', '.join(SCHEMES)} (got {shown(scheme)})", field="scheme")
         if scheme not in self.spec.schemes:
-            raise InputError(f"{scheme!r} is not one of the study's schemes ({', '.join(self.schemes)})",
+            raise InputError(f"{shown(scheme)} is not one of the study's schemes ({', '.join(self.schemes)})",
                              field="scheme")
 
     def check_horizon(self, horizon: float | None, *, field: str = "horizon",
@@ -215,7 +215,7 @@ class Study:
         if horizon is None:
             return None
         if isinstance(horizon, bool) or not isinstance(horizon, (int, float, np.integer, np.floating)):
-            raise InputError(f"must be a number of seconds (got {horizon!r})", field=field)
+            raise InputError(f"must be a number of seconds (got {shown(horizon)})", field=field)
         horizon = float(horizon)
         if not self.period <= horizon < float("inf"):
             raise InputError(f"must be a finite number of seconds, at least one period of the trajectory "
@@ -252,7 +252,7 @@ def load_study(name_or_path: str | Path = "paper", *, strict: bool = False) -> S
     from armgen.derive.files import read_toml
     from armgen.derive.study import resolve_study, study_from_dict
     if not isinstance(name_or_path, (str, Path)):
-        raise InputError(f"must be a study file path or a shipped study's name (got {name_or_path!r})",
+        raise InputError(f"must be a study file path or a shipped study's name (got {shown(name_or_path)})",
                          field="name_or_path")
     path = resolve_study(name_or_path)
     data = read_toml(path)

@@ -15,7 +15,7 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from armgen.derive.errors import ArmgenError, InputError
+from armgen.derive.errors import ArmgenError, InputError, shown
 
 #: the embedded LocalCluster starts at most this many worker processes per CPU (each runs one
 #: single-threaded simulation: more than one per core only adds memory and start-up time)
@@ -34,11 +34,13 @@ def max_workers() -> int:
 def check_options(scheduler: str | None, workers: int | None, timeout: float) -> None:
     """``workers``, ``scheduler`` and ``timeout`` (s), before anything starts (:class:`InputError` naming them)."""
     try:
-        finite = not isinstance(timeout, bool) and math.isfinite(float(timeout))
-    except (TypeError, ValueError):
+        finite = (isinstance(timeout, (int, float)) and not isinstance(timeout, bool)
+                  and math.isfinite(float(timeout)))   # a string is no number of seconds (float() reads "1_0")
+    except (TypeError, ValueError, OverflowError):
         finite = False
     if not (finite and 0 < float(timeout) <= MAX_TIMEOUT):
-        raise InputError(f"must be a number of seconds in (0, {MAX_TIMEOUT:g}] (got {timeout})", field="timeout")
+        raise InputError(f"must be a number of seconds in (0, {MAX_TIMEOUT:g}] (got {shown(timeout)})",
+                         field="timeout")
     if workers is not None and scheduler:
         raise InputError("workers applies to the embedded cluster only; omit it with a scheduler", field="workers")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
@@ -49,7 +51,7 @@ def check_options(scheduler: str | None, workers: int | None, timeout: float) ->
         m = _ADDRESS.match(str(scheduler))
         if not m or not 0 < int(m.group(3)) < 65536:
             raise InputError(f"must be a Dask scheduler address tcp://HOST:PORT or tls://HOST:PORT (got "
-                             f"{scheduler!r})", field="scheduler")
+                             f"{shown(scheduler)})", field="scheduler")
 
 
 @dataclass
@@ -114,7 +116,7 @@ def sweep(sweep: str | Path, out: str | Path = "armgen-sweep", *, scheduler: str
     from armgen.runtime.sweep.file import load_sweep
     from armgen.runtime.sweep.report import best_point, evaluate, format_point, summary, table_files, tradeoff_png
     if not isinstance(sweep, (str, Path)):
-        raise InputError(f"must be a sweep file or a shipped sweep's name (got {sweep!r})", field="sweep")
+        raise InputError(f"must be a sweep file or a shipped sweep's name (got {shown(sweep)})", field="sweep")
     check_options(scheduler, workers, timeout)
     check_out_folder(out, option="out", names=[*sweep_folder.FILES, "manifest.json"])  # before loading the sweep
     sw = load_sweep(sweep)
