@@ -61,7 +61,7 @@ import casadi as ca
 
 from armgen.derive.codegen import folder as codegen
 from armgen.derive.errors import BuildError, InputError
-from armgen.derive.files import SOURCE_LIMIT, TEXT_LIMIT, file_kind, read_bounded
+from armgen.derive.files import SOURCE_LIMIT, TEXT_LIMIT, file_kind, parse_number, read_bounded
 from armgen.derive.codegen.outfolder import plain_name, sha256_bytes, sha256_file
 
 from armgen.runtime import interrupts
@@ -205,9 +205,9 @@ def compile_timeout(timeout: float | None = None) -> float:
     be a finite number in (0, 86400] (:class:`InputError` naming where it came from otherwise)."""
     origin = "timeout" if timeout is not None else "ARMGEN_CC_TIMEOUT"
     raw = timeout if timeout is not None else os.environ.get("ARMGEN_CC_TIMEOUT", DEFAULT_TIMEOUT)
-    try:
-        value = float(raw)
-    except (TypeError, ValueError):
+    try:   # text (the variable) is a plain decimal number (derive/files.py), not whatever float() takes
+        value = parse_number(raw) if isinstance(raw, str) else float(raw)
+    except (TypeError, ValueError, OverflowError):
         value = math.nan
     if not (math.isfinite(value) and 0 < value <= MAX_TIMEOUT):
         raise InputError(f"{origin} must be a number of seconds in (0, {MAX_TIMEOUT:g}] (got {raw!r})")

@@ -81,6 +81,20 @@ def test_paper_ffc_at_1khz_reports_divergence(paper, tmp_path):
     assert r.returncode == 1 and "diverged" in r.stderr
 
 
+def test_the_examples_command_line_takes_plain_decimal_seconds_only(nominal_plant, tmp_path):
+    """The exported example checks its own input: SECONDS as strtod would take it (inf, nan, hex, blanks, a trailing
+    unit) or beyond its bounds (1e999, 1e7 s) is refused with one line and exit 2; a plain number runs."""
+    ex = export(nominal_plant, "ffc", tmp_path / "ffc")
+    run([tool("make"), "-C", ex.dir, "-s", "example"])
+    sp = __import__("subprocess")
+    for bad in ("inf", "nan", "0x10", " 1", "1s", "1e999", "1e7", "0", "-1", "", ".", "1e", "1_0"):
+        r = sp.run([ex.dir / "example", bad], capture_output=True, text=True, timeout=60)
+        assert r.returncode == 2 and r.stdout == "", (bad, r.returncode, r.stdout[:200])
+        assert r.stderr.count("\n") == 1 and "plain decimal number in (0, 1e+06]" in r.stderr, (bad, r.stderr)
+    r = sp.run([ex.dir / "example", "0.05"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+
+
 @pytest.mark.parametrize("precision", ["double", "float"])
 def test_cortex_m4f_cross_compile(paper, tmp_path, precision):
     ex = export(paper, "ffc", tmp_path / precision, precision=precision)

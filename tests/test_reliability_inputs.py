@@ -269,6 +269,31 @@ def test_a_frequency_above_a_tenth_of_the_sample_rate_is_warned_and_refused_unde
         load(d, tmp_path, strict=True)
 
 
+def test_an_exports_sample_time_is_checked_against_the_frequencies_too(tmp_path, caplog):
+    from armgen.runtime.sampled.verify_export import export_sampling
+    d = fast_disturbance(study_dict(), 2 * np.pi * 60)   # 60 Hz
+    d["simulation"]["dt"] = 0.004
+    s = load(d, tmp_path)
+    with caplog.at_level(logging.WARNING, logger="armgen"):
+        assert export_sampling(s, 0.001) == (0.001, "double")          # 1/(10 H) = 100 Hz: fine
+        assert not caplog.records
+        assert export_sampling(s, 0.002)[0] == 0.002                   # 1/(10 H) = 50 Hz: warned
+    assert any("above 1/(10 H) = 50 Hz" in r.getMessage() for r in caplog.records)
+    with pytest.raises(InputError) as info:
+        export_sampling(s, 0.002, strict=True)
+    assert info.value.field == "sample_time"
+
+
+@pytest.mark.parametrize("value", ["1_0", "\u0661\u0660", "0x10", "inf", " nan"])
+def test_armgen_cc_timeout_is_a_plain_decimal_number(value, monkeypatch):
+    from armgen.runtime.compiled import compile_timeout
+    monkeypatch.setenv("ARMGEN_CC_TIMEOUT", value)
+    with pytest.raises(InputError, match="^ARMGEN_CC_TIMEOUT must be a number of seconds"):
+        compile_timeout()
+    monkeypatch.setenv("ARMGEN_CC_TIMEOUT", "12.5")
+    assert compile_timeout() == 12.5
+
+
 # ---------------------------------------------------------------------------------------------- 16: echoed values
 def test_shown_values_and_paths_are_cut():
     assert shown("abc") == "'abc'" and shown(1.5) == "1.5"

@@ -71,7 +71,7 @@ def export(controller: str, out: str | Path, *, study: "Study | str | Path" = "p
     elif not isinstance(study, Study):
         raise InputError(f"must be an armgen.Study, a study file or a shipped study's name (got {shown(study)})",
                          field="study")
-    h, precision = export_sampling(study.spec, h, precision)  # render_export checks h against the study
+    h, precision = export_sampling(study.spec, h, precision, strict=strict)  # render_export checks h
     if verify and h > 0:  # the verification's horizon, before anything is rendered or built
         horizon = study.check_horizon(horizon, field="verify_horizon", sample_time=h)
     return export_verified(study.spec, controller, out, precision=precision, sample_time=h, verify=verify,

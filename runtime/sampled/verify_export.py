@@ -22,6 +22,8 @@ in its README.md and manifest.json; an export that is not verified never replace
 from __future__ import annotations
 
 import json
+import logging
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -149,12 +151,21 @@ def comparison_lines(v: Verification, controller: str) -> list[str]:
     return lines
 
 
-def export_sampling(study: Study, sample_time: float | None = None, precision: str | None = None
-                    ) -> tuple[float, str]:
+def export_sampling(study: Study, sample_time: float | None = None, precision: str | None = None, *,
+                    strict: bool = False) -> tuple[float, str]:
     """(h, precision) of an export: each from the argument (the command line), else the study's ``[sampling]``,
-    else 0.001 s and double."""
+    else 0.001 s and double. A trajectory or disturbance frequency above 1/(10 h) is a warning on the ``armgen``
+    logger, under ``strict`` an :class:`InputError` (:func:`armgen.derive.study.frequency_problems`)."""
+    from armgen.derive.study import frequency_problems
     h = sample_time if sample_time is not None else study.sampling.sample_time
-    return (DEFAULT_SAMPLE_TIME if h is None else float(h)), (precision or study.sampling.precision)
+    h = DEFAULT_SAMPLE_TIME if h is None else float(h)
+    if math.isfinite(h) and h > 0:   # a bad h is render_export's to refuse, by name
+        for fld, msg in frequency_problems(study, h, grid=False):
+            if strict:
+                raise InputError(f"{msg} (a warning, an error under strict checking)",
+                                 field="sample_time" if sample_time is not None else fld)
+            logging.getLogger("armgen").warning("field '%s': %s", fld, msg)
+    return h, (precision or study.sampling.precision)
 
 
 def export_status(folder: str | Path) -> str | None:
