@@ -339,6 +339,18 @@ def test_a_long_path_keeps_its_end(tmp_path):
     assert len(str(info.value)) < 600 and "robot file not found" in str(info.value)
 
 
+def test_a_long_output_path_keeps_its_end(tmp_path, capsys):
+    deep = tmp_path
+    for k in range(6):
+        deep = deep / (f"{k}" * 100)
+    deep.mkdir(parents=True)
+    (deep / "taken").write_text("mine")
+    assert main(["generate", "two_link_paper", "--out", str(deep / "taken" / "out")]) == 2
+    line = one_line(capsys.readouterr().err)
+    assert len(line) < 400 and line.count("…") == 2 and "characters)" in line and "exists and is not a folder" in line
+    assert (deep / "taken").read_text() == "mine"
+
+
 # ---------------------------------------------------------------------------------------------- 17: no links
 def test_a_urdf_without_links_says_so(tmp_path):
     msg = refused(write(tmp_path, "empty.urdf", '<?xml version="1.0"?>\n<robot name="empty">\n</robot>\n'))

@@ -49,7 +49,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping, Sequence
 
-from armgen.derive.errors import InputError, shown
+from armgen.derive.errors import InputError, shown, shown_path
 from armgen.derive.files import TEXT_LIMIT, open_regular, read_bounded
 
 MANIFEST = "manifest.json"
@@ -154,9 +154,11 @@ def _check_lengths(path: Path, option: str, longest: int) -> tuple[Path, Path]:
 def _check_creatable(absolute: Path, existing: Path, option: str, what: str) -> None:
     """The nearest existing ancestor of a path to create must be a folder armgen may write into."""
     if not existing.is_dir():
-        raise InputError(f"cannot create {what} {absolute}: {existing} exists and is not a folder", field=option)
+        raise InputError(f"cannot create {what} {shown_path(absolute)}: {shown_path(existing)} exists and is not a "
+                         "folder", field=option)
     if not os.access(existing, os.W_OK | os.X_OK):
-        raise InputError(f"cannot create {what} {absolute}: {existing} is not writable (read-only)", field=option)
+        raise InputError(f"cannot create {what} {shown_path(absolute)}: {shown_path(existing)} is not writable "
+                         "(read-only)", field=option)
 
 
 def _check_type(path, option: str) -> None:
@@ -181,9 +183,9 @@ def check_out_folder(path: str | os.PathLike, *, option: str = "out", names: Seq
     absolute, existing = _check_lengths(Path(path), option, longest)
     if os.path.lexists(absolute):
         if not absolute.is_dir():
-            raise InputError(f"{path} exists and is not a folder", field=option)
+            raise InputError(f"{shown_path(path)} exists and is not a folder", field=option)
         if not os.access(absolute, os.W_OK | os.X_OK):
-            raise InputError(f"{path} is not writable (read-only folder)", field=option)
+            raise InputError(f"{shown_path(path)} is not writable (read-only folder)", field=option)
     else:
         _check_creatable(absolute, existing, option, "the folder")
     return Path(path)
@@ -205,16 +207,16 @@ def check_out_file(path: str | os.PathLike, *, option: str) -> Path | None:
     if os.path.lexists(absolute):
         mode = os.lstat(absolute).st_mode
         if stat.S_ISLNK(mode):
-            raise InputError(f"{path} is a symbolic link; armgen writes regular files only (give the real "
+            raise InputError(f"{shown_path(path)} is a symbolic link; armgen writes regular files only (give the real "
                              "path, or - for standard output)", field=option)
         if stat.S_ISDIR(mode):
-            raise InputError(f"{path} is a folder; give a file name", field=option)
+            raise InputError(f"{shown_path(path)} is a folder; give a file name", field=option)
         if not stat.S_ISREG(mode):
-            raise InputError(f"{path} is a special file (device, FIFO or socket); armgen writes regular files "
-                             "only (use - for standard output)", field=option)
+            raise InputError(f"{shown_path(path)} is a special file (device, FIFO or socket); armgen writes regular "
+                             "files only (use - for standard output)", field=option)
         if not os.access(absolute.parent, os.W_OK | os.X_OK):
-            raise InputError(f"cannot replace {path}: its folder {absolute.parent} is not writable (read-only)",
-                             field=option)
+            raise InputError(f"cannot replace {shown_path(path)}: its folder {shown_path(absolute.parent)} is not "
+                             "writable (read-only)", field=option)
     else:
         _check_creatable(absolute, existing, option, "the file")
     return p
@@ -306,7 +308,7 @@ def _folder_lock(folder: Path, option: str):
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            raise InputError(f"another armgen command is writing into {folder} now; wait for it to finish",
+            raise InputError(f"another armgen command is writing into {shown_path(folder)} now; wait for it to finish",
                              field=option) from None
         except OSError:  # a file system without locks (some network mounts): write unlocked
             pass
@@ -399,7 +401,7 @@ def _recover(folder: Path, option: str) -> None:
         return
     journal = _journal_entries(_read_json(path)) if path.is_file() and not path.is_symlink() else None
     if journal is None:
-        raise InputError(f"{path} is not a journal armgen can read (an update was interrupted while it was "
+        raise InputError(f"{shown_path(path)} is not a journal armgen can read (an update was interrupted while it was "
                          "being written, or it is not armgen's): if no armgen command is running, remove it and "
                          "rerun", field=option)
     if _committed(folder, journal):
@@ -425,7 +427,7 @@ def _owned(folder: Path) -> tuple[dict[str, set[str]], dict[str, str]]:
 
 def _conflict_message(folder: Path, conflicts: list[str], option: str) -> InputError:
     names = ", ".join(conflicts[:8]) + (f" and {len(conflicts) - 8} more" if len(conflicts) > 8 else "")
-    return InputError(f"{folder} holds files that armgen did not write or that changed since it wrote them "
+    return InputError(f"{shown_path(folder)} holds files that armgen did not write or that changed since it wrote them "
                       f"(not in its {MANIFEST}, or their sha256 differs): {names}. Nothing was written: move "
                       f"them away, choose another folder, or rerun with force (--force) to overwrite exactly these "
                       "files", field=option)
@@ -466,7 +468,7 @@ def check_writable(folder: str | os.PathLike, names: Sequence[str], *, force: bo
     found = conflicts(folder, names)
     dirs = [c for c in found if c.endswith("/")]
     if dirs:
-        raise InputError(f"{folder}: a folder is in the place of a file armgen writes: {', '.join(dirs)}; "
+        raise InputError(f"{shown_path(folder)}: a folder is in the place of a file armgen writes: {', '.join(dirs)}; "
                          f"nothing was written (move it away or choose another folder)", field=option)
     if found and not force:
         raise _conflict_message(folder, found, option)
@@ -491,7 +493,7 @@ def write_owned(folder: str | os.PathLike, files: Mapping[str, bytes], manifest:
     try:  # the parents of a new folder too (check_out_folder made sure they can be created)
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise InputError(f"cannot create {folder}: {exc.strerror}", field=option) from None
+        raise InputError(f"cannot create {shown_path(folder)}: {exc.strerror}", field=option) from None
     new = {rel: sha256_bytes(data) for rel, data in all_files.items()}
     report = WriteReport()
     with _signals_held(), _folder_lock(folder, option):

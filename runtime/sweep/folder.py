@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from armgen.derive.codegen import outfolder
-from armgen.derive.errors import InputError
+from armgen.derive.errors import InputError, shown_path
 
 from armgen.runtime.sweep.file import Sweep
 
@@ -119,19 +119,19 @@ def claim(out, sw: Sweep, *, force: bool = False, option: str = "out") -> Claim:
             p = folder / name
             kind = _kind(os.lstat(p).st_mode) if os.path.lexists(p) else None
             if kind:
-                raise InputError(f"{folder}: {name} is {kind}, where the sweep writes its {name}; nothing was run "
-                                 "(move it away or choose another folder)", field=option)
+                raise InputError(f"{shown_path(folder)}: {name} is {kind}, where the sweep writes its {name}; nothing "
+                                 "was run (move it away or choose another folder)", field=option)
         parts = folder / PARTS
         if os.path.lexists(parts) and _kind(os.lstat(parts).st_mode) != "a folder":
-            raise InputError(f"{folder}: {PARTS} is {_kind(os.lstat(parts).st_mode) or 'a file'}, where the sweep "
-                             "keeps its part files (a folder); nothing was run (move it away or choose another "
-                             "folder)", field=option)
+            kind = _kind(os.lstat(parts).st_mode) or "a file"
+            raise InputError(f"{shown_path(folder)}: {PARTS} is {kind}, where the sweep keeps its part files (a "
+                             "folder); nothing was run (move it away or choose another folder)", field=option)
         owned, other, result.adopted = _ownership(folder, sw)
         if other is not None and not force:
             present = [n for n in names if os.path.lexists(folder / n)] + [PARTS + "/"] * os.path.isdir(parts)
-            raise InputError(f"{folder} holds the results of another sweep ({other}): {', '.join(present)}. Nothing "
-                             "was run: choose another folder, or rerun with force (--force) to overwrite its report "
-                             f"files (its {PARTS}/ is kept)", field=option)
+            raise InputError(f"{shown_path(folder)} holds the results of another sweep ({shown_path(other)}): "
+                             f"{', '.join(present)}. Nothing was run: choose another folder, or rerun with force "
+                             f"(--force) to overwrite its report files (its {PARTS}/ is kept)", field=option)
         mine = [n for n in names if os.path.lexists(folder / n)
                 and outfolder.sha256_file(folder / n) not in owned.get(n, ())]
         if os.path.isdir(parts) and not owned and other is None and any(parts.iterdir()):
