@@ -116,13 +116,22 @@ def test_arm_linux_float_example_under_qemu_gives_the_host_torques(tmp_path):
     assert np.max(np.abs(tau_a - tau_h)) <= 1e-5 * np.max(np.abs(tau_h))
 
 
-@pytest.mark.parametrize("value, words", [("3", "at least one period"), ("nan", "finite"), ("inf", "finite"),
-                                          ("x", "must be a number")])
+@pytest.mark.parametrize("value, words", [("3", "at least one period"), ("1e999", "finite")])
 def test_a_bad_verify_horizon_exits_2_naming_it(tmp_path, capsys, value, words):
     assert main(["export", "--controller", "ffc", "--study", NOMINAL, "--out", str(tmp_path / "x"), "--verify-horizon",
                  value, "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "--verify-horizon" in err and words in err, err
+    assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize("value", ["nan", "inf", "x"])
+def test_a_verify_horizon_that_is_no_plain_number_is_a_usage_error(tmp_path, capsys, value):
+    with pytest.raises(SystemExit) as info:
+        main(["export", "--controller", "ffc", "--study", NOMINAL, "--out", str(tmp_path / "x"), "--verify-horizon",
+              value, "--quiet"])
+    assert info.value.code == 2
+    assert "argument --verify-horizon: must be a plain decimal number" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
 
 
