@@ -2,7 +2,9 @@
 
 State ``x = [Θ̂; q; dq]`` (Θ̂ first: with it last the sparse LU fills in, SPEC §7); the ``ctc``
 schemes (nominal, uncompensated) have no Θ̂. Plant: D ddq + C dq + G + F(dq) + d(t) = τ, i.e.
-ddq = fdyn(q, dq, τ − d(t)).
+ddq = D⁻¹(τ − d(t) − ID(q, dq, 0)), a numeric LDLᵀ solve on the plant's kernels
+(:mod:`armgen.derive.mechanics.kernels`: the loops call the robots' functions, in memory or compiled, and never
+expand them into their own graph); the nominal scheme's plant is the model with its friction zeroed in ``p``.
 
 Functions (all MX; ``p`` layout in ``ClosedLoop.layout``):
 
