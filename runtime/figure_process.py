@@ -10,15 +10,17 @@ matplotlib on the other core, builds the empty axes of each figure announced (:m
 each trajectory it receives (pickled over its stdin, as each run ends) into them and writes its PNG,
 atomically, and answers one line per figure on its stdout. :meth:`Painter.close` waits for it; a figure the child
 could not draw (or every figure, when no child could be started) is drawn in this process, so a figure is never
-lost to the child.
+lost to the child. A table's runs share their figures among one child per CPU (:class:`Painters`).
 """
 
 from __future__ import annotations
 
 import os
 import pickle
+import queue
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 #: the child gets this long (s) to finish its figures once the runs are done
@@ -26,6 +28,8 @@ WAIT = 120.0
 #: whether runs that write figures use a child (the command line turns it on; a library caller draws in-process,
 #: where a notebook may want the figures anyway)
 USE = False
+#: the most figure children one command starts (:func:`painters`)
+MAX_CHILDREN = 4
 #: a Painter started ahead of the runs (:func:`prestart`), handed to the first run that draws (:func:`painter`)
 _SPARE: "Painter | None" = None
 
@@ -41,6 +45,25 @@ class Painter:
                                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
         except OSError:
             self._child = None
+        # the messages go through a thread: a trajectory is larger than a pipe holds, and writing it here would wait
+        # for the child to finish the figure it is drawing before this process could integrate the next run
+        self._outbox: queue.SimpleQueue = queue.SimpleQueue()
+        self._sender = threading.Thread(target=self._pump, name="armgen-figures", daemon=True)
+        if self._child is not None:
+            self._sender.start()
+
+    def _pump(self) -> None:
+        """The sender thread: write each pickled message to the child's stdin, until ``None``; a child that went
+        away (a broken pipe) ends it: the figures it did not confirm are drawn here at :meth:`close`."""
+        while True:
+            data = self._outbox.get()
+            if data is None:
+                return
+            try:
+                self._child.stdin.write(data)
+                self._child.stdin.flush()
+            except (OSError, ValueError, AttributeError):   # the child ended, or _stop closed the pipe
+                return
 
     def prepare(self, n: int, sampled: bool = False) -> None:
         """Say that a figure of ``n`` joints (``sampled``: a sampled run's) will follow: the child builds its empty
@@ -56,9 +79,8 @@ class Painter:
     def _send(self, message: tuple) -> None:
         if self._child is not None:
             try:
-                pickle.dump(message, self._child.stdin, protocol=pickle.HIGHEST_PROTOCOL)
-                self._child.stdin.flush()
-            except (OSError, pickle.PicklingError):
+                self._outbox.put(pickle.dumps(message, protocol=pickle.HIGHEST_PROTOCOL))
+            except (pickle.PicklingError, TypeError, AttributeError):
                 self._stop()
 
     def abandon(self) -> None:
@@ -74,6 +96,8 @@ class Painter:
         done: set[str] = set()
         if self._child is not None:
             try:
+                self._outbox.put(None)
+                self._sender.join(WAIT)   # every message written (or the child gone)
                 out, _ = self._child.communicate(timeout=WAIT)  # closes its stdin: the child ends after its jobs
                 lines = out.decode("utf-8", "replace").splitlines()
                 done = {line[3:] for line in lines if line.startswith("ok ")}
@@ -93,6 +117,7 @@ class Painter:
 
     def _stop(self) -> None:
         """End the child: SIGTERM first (it removes the temporary file of a figure it is writing), then SIGKILL."""
+        self._outbox.put(None)   # the sender thread ends (a write it is blocked in fails with the child)
         if self._child is not None:
             self._child.terminate()
             try:
@@ -101,6 +126,44 @@ class Painter:
                 self._child.kill()
                 self._child.wait()
             self._child = None
+
+
+class Painters:
+    """Several :class:`Painter` s with one painter's interface: figure k (its ``prepare`` and its ``draw``, both in
+    the runs' order) goes to child k mod the count, so the children draw a table's figures side by side on the
+    machine's cores once the runs are done (a 7-joint figure takes about a second to draw)."""
+
+    def __init__(self, painters: list[Painter]):
+        self._all = painters
+        self._prepared = self._drawn = 0
+
+    def prepare(self, n: int, sampled: bool = False) -> None:
+        self._all[self._prepared % len(self._all)].prepare(n, sampled)
+        self._prepared += 1
+
+    def draw(self, tr, path: Path, title: str | None = None, samples=None) -> None:
+        self._all[self._drawn % len(self._all)].draw(tr, path, title, samples)
+        self._drawn += 1
+
+    def abandon(self) -> None:
+        for p in self._all:
+            p.abandon()
+
+    def close(self) -> None:
+        for p in self._all:   # each waits for its own child; they draw at the same time
+            p.close()
+
+
+def painters(figures: int) -> "Painter | Painters":
+    """A painter for ``figures`` figures: the pre-started one (:func:`painter`), joined by more children when there
+    are more figures and more CPUs than one (at most :data:`MAX_CHILDREN` in all)."""
+    first = painter()
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # pragma: no cover - not Linux
+        cpus = os.cpu_count() or 1
+    count = max(1, min(figures, cpus, MAX_CHILDREN))
+    return first if count == 1 else Painters([first, *(Painter() for _ in range(count - 1))])
 
 
 def prestart() -> None:

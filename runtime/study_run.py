@@ -175,7 +175,7 @@ def _figures(out_dir, study: Study, sampling: SamplingChoice | None, runs: int):
     runs were interrupted (Ctrl-C, SIGTERM/SIGHUP: interrupts.Terminated), abandoned: exit at once; every CSV
     written stays, figures not yet drawn are not."""
     from armgen.runtime import figure_process
-    painter = figure_process.painter() if out_dir is not None and figure_process.USE else None
+    painter = figure_process.painters(runs) if out_dir is not None and figure_process.USE else None
     if painter is None:
         yield None
         return

@@ -194,3 +194,25 @@ def test_a_figure_drawn_in_process_ignores_a_bad_mplbackend_and_keeps_a_good_one
     assert (tmp_path / "nonsense.png").read_bytes() == (tmp_path / "here.png").read_bytes()
     assert runs["nonsense"].stderr.count("MPLBACKEND='nonsense' is not a matplotlib backend") == 1
     assert runs["svg"].stdout.strip() == "svg" and runs["svg"].stderr == ""
+
+
+def test_a_tables_figures_are_shared_among_children_and_drawn_as_in_process(tmp_path, monkeypatch):
+    """Several figures go to one child per CPU (at most MAX_CHILDREN), figure k to child k mod their number, each
+    the in-process figure byte for byte (trajectories larger than a pipe holds, written by the sender thread)."""
+    monkeypatch.setattr(figure_process.os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
+    pool = figure_process.painters(3)
+    assert isinstance(pool, figure_process.Painters) and len(pool._all) == 2
+    trs = [trajectory(n=2, samples=20000 + 1000 * k) for k in range(3)]   # ~1.5 MB pickled each
+    for k, tr in enumerate(trs):
+        pool.prepare(2)
+        pool.draw(tr, tmp_path / f"child{k}.png", f"run {k}")
+    assert [len(p._jobs) for p in pool._all] == [2, 1]
+    pool.close()
+    for k, tr in enumerate(trs):
+        plot_trajectory(tr, tmp_path / f"here{k}.png", f"run {k}")
+        assert (tmp_path / f"child{k}.png").read_bytes() == (tmp_path / f"here{k}.png").read_bytes()
+    for figures, cpus in ((1, {0, 1}), (5, {0})):
+        monkeypatch.setattr(figure_process.os, "sched_getaffinity", lambda pid, c=cpus: c, raising=False)
+        one = figure_process.painters(figures)
+        assert isinstance(one, figure_process.Painter)
+        one.abandon()
