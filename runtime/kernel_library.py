@@ -79,9 +79,9 @@ def _compiled(robot: Robot, cc, flags, verbose: bool) -> KernelLibrary:
     limit = compiled.compile_timeout(None)
     kernels, sources = _generated(robot)
     tag = f"{kernels.robot_name}_kernels"
-    status = compiled._Status(verbose, tag)
-    status.say(f"generating {tag}…")
     entry = compiled.cache_dir() / f"{tag}-{compiled._key(sources, cmd, fl)}"
+    status = compiled._Status(verbose and entry not in _loaded, tag)   # "(cached)" said once per process
+    status.say(f"generating {tag}…")
     # every use checks the entry against its record (the objects a loop links included), as every cached build does
     lib = compiled._cached_build(entry, tag, {n: sha256_bytes(d) for n, d in sources.items()}, sources,
                                  [entry / n for n in sources], [entry], status, cc=cc, flags=fl, timeout=limit,
