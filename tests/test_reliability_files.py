@@ -465,7 +465,8 @@ def test_sigterm_during_a_build_kills_the_compiler_and_leaves_no_temporary_file(
                             cwd=tmp_path, env={**os.environ, "CC": str(cc), "ARMGEN_CACHE": str(tmp_path / "cache")},
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
-    while not (pids.exists() and len(pids.read_text().split()) == 2) and time.time() < deadline:
+    # the robots' kernels compile several units at once: each running compiler writes two pids
+    while not (pids.exists() and len(pids.read_text().split()) >= 2) and time.time() < deadline:
         time.sleep(0.05)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
