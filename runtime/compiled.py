@@ -445,7 +445,8 @@ def _cached_build(entry: Path, tag: str, sources: dict[str, str], copies: dict[s
     each source is compiled to an object of its own (kept in the entry and in its record, for other libraries to
     link), several at once, and the library linked from them."""
     lib = entry / f"lib{tag}{LIB_SUFFIX}"
-    _check_entry_trusted(entry, [BUILD_RECORD, lib.name, *(copies or {})])
+    _check_entry_trusted(entry, [BUILD_RECORD, lib.name, *(copies or {}),
+                                 *(Path(c).with_suffix(".o").name for c in compile_sources if objects)])
     problem = _entry_problem(entry, lib, sources, copies is not None)
     if problem is None:
         status.end(" (cached)")

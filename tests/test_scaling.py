@@ -219,3 +219,16 @@ def test_an_edited_kernel_object_is_rebuilt_before_a_loop_links_it(tmp_path, mon
     again = compiled_kernels(robot, verbose=False)
     assert again.objects[0].read_bytes() == good
     assert any("does not match its record" in r.getMessage() for r in caplog.records)
+
+
+def test_a_kernel_object_others_may_write_is_refused_by_name(tmp_path, monkeypatch):
+    from armgen.derive.errors import BuildError
+    from armgen.derive.mechanics.robot import load_robot
+    from armgen.runtime.kernel_library import compiled_kernels
+    monkeypatch.setenv("ARMGEN_CFLAGS", "-O0")
+    monkeypatch.setenv("ARMGEN_CACHE", str(tmp_path / "cache"))
+    robot = load_robot("two_link_paper")
+    obj = compiled_kernels(robot, verbose=False).objects[0]
+    obj.chmod(0o666)
+    with pytest.raises(BuildError, match=f"{obj.name} is writable by group and others .*chmod go-w"):
+        compiled_kernels(robot, verbose=False)
