@@ -182,7 +182,6 @@ def test_one_kernel_library_per_robot_and_the_nominal_plant_is_the_model_without
     import armgen
     from armgen.derive.control.closed_loop import build_closed_loop, parameter_layout
     from armgen.derive.mechanics.dynamics import build_functions
-    from armgen.runtime import kernel_library
     from armgen.runtime.study_run import loop_functions
     monkeypatch.setenv("ARMGEN_CFLAGS", "-O0")
     monkeypatch.setenv("ARMGEN_CACHE", str(tmp_path / "cache"))

@@ -10,21 +10,16 @@ every joint limit. The nominal and fuzzy schemes are left out to keep the build 
 import numpy as np
 import pytest
 
-import armgen
 from armgen.derive.study import load_study
+
+from arm_study_checks import assert_trajectory_margins, cold_table1
 
 EFFORT = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])
 
 
 @pytest.fixture(scope="module")
 def table(tmp_path_factory):
-    mp = pytest.MonkeyPatch()
-    mp.setenv("ARMGEN_CACHE", str(tmp_path_factory.mktemp("armgen-cache")))
-    try:
-        study = armgen.load_study("panda").replace({"schemes": ["uncompensated", "fbc", "ffc"]})
-        return armgen.table1(study)
-    finally:
-        mp.undo()
+    return cold_table1(tmp_path_factory, "panda", ["uncompensated", "fbc", "ffc"])
 
 
 def test_the_urdf_limits_are_the_ones_claimed():
@@ -33,14 +28,7 @@ def test_the_urdf_limits_are_the_ones_claimed():
 
 
 def test_trajectory_keeps_a_margin_of_0_3_rad_to_the_joint_limits():
-    study = load_study("panda")
-    t = np.linspace(0.0, study.period, 2001)
-    q_d, dq_d, _ = study.trajectory.values(t)
-    for j, link in enumerate(study.plant.links):
-        f = link.frame
-        assert q_d[j].min() >= f.lower + 0.3 and q_d[j].max() <= f.upper - 0.3, j
-        assert np.abs(dq_d[j]).max() <= f.velocity, j
-    assert np.allclose(study.q0, q_d[:, 0], rtol=0, atol=1e-4) and np.allclose(study.dq0, dq_d[:, 0], rtol=0, atol=1e-12)
+    assert_trajectory_margins("panda", 0.3, 1.0)
 
 
 def test_fbc_and_ffc_reduce_ep_10000_times_on_every_joint(table):

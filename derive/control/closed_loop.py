@@ -35,7 +35,7 @@ from armgen.derive.control.controllers import (ControllerSymbols, controller_exp
                                                controller_of, controller_values, fuzzy_input_index)
 from armgen.derive.control.fuzzy import basis_derivatives
 from armgen.derive.mechanics.kernels import Kernels, robot_kernels
-from armgen.derive.mechanics.dynamics import RobotFunctions, robot_functions  # noqa: F401 - re-exported
+from armgen.derive.mechanics.dynamics import robot_functions  # noqa: F401 - re-exported
 from armgen.derive.codegen.layout import Layout
 from armgen.derive.mechanics.robot import Robot
 from armgen.derive.study import SinusoidSum, Study
