@@ -138,16 +138,20 @@ def test_a_7_joint_urdf_chain_with_729_rules_is_small(fast_kernels, tmp_path):
     assert robot.n == 7
     study = load_study(str(write_study(tmp_path, "chain", str(urdf), str(urdf), np.zeros(7), 6)))
     assert study.fuzzy.rules == 729
-    check_study(study, schemes=("fbc",), sampled=False)
+    sizes = check_study(study, schemes=("fbc",))
+    assert {"chain_fbc", "chain_fbc_discrete", "urdf_chain_7_radau1"} <= set(sizes)
 
 
-def test_the_xarm7_kernels_are_small(fast_kernels):
-    from armgen.derive.mechanics.kernels import robot_kernels
-    from armgen.derive.mechanics.robot import load_robot
-    from armgen.runtime.kernel_library import kernel_sources
-    robot = load_robot(str(Path(__file__).resolve().parent.parent / "benchmarks" / "robots" / "xarm7.toml"))
-    for name, data in kernel_sources(robot_kernels(robot)).items():
-        assert_small(name, data.decode())
+def test_the_xarm7_loops_are_small(fast_kernels, tmp_path):
+    """The xArm7 of example-robot-data (a URDF armgen ships no wrapper for; benchmarks/robots/xarm7.toml), 81 rules:
+    its kernels and every continuous and sampled unit."""
+    from armgen.derive.study import load_study
+    xarm7 = Path(__file__).resolve().parent.parent / "benchmarks" / "robots" / "xarm7.toml"
+    offset = [0.0, 0.3, 0.0, 1.0, 0.0, 0.7, 0.0]   # inside the xArm7's joint limits by more than the 0.3 rad swing
+    study = load_study(str(write_study(tmp_path, "xarm", str(xarm7), str(xarm7), offset, 4)))
+    assert study.n == 7 and study.fuzzy.rules == 81
+    sizes = check_study(study)
+    assert {"xarm7_mass_p.c", "xarm7_idyn_p.c", "xarm7_idyn_d0_p.c", "xarm7_idyn_d1_p.c"} <= set(sizes)  # one file each
 
 
 def test_largest_function_finds_the_longest_definition():
