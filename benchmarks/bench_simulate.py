@@ -1,7 +1,7 @@
 """Benchmark: the ffc closed loop's 40 s simulation, three formulations in one run (issue: code generation).
 
 (a) naive: the closed loop as CasADi SX in memory, exact Newton matrix, state [Θ̂, q, dq];
-(b) armgen's formulation interpreted: MX, Newton matrix without the Θ̂ ↔ (q, dq) coupling (SPEC §7);
+(b) armgen's formulation interpreted: MX, Newton matrix without the Θ̂ ↔ (q, dq) coupling (docs/conventions.md §6);
 (c) armgen's formulation compiled: generated C, built once (cached), loaded with casadi.external;
 (d) the floor: CasADi's CVODES, same options, on a trivial ODE of the same size (dx/dt = −x, 629
     states), forced to the step count of (c) by max_step_size — what no right-hand side or Jacobian can beat.

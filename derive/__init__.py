@@ -9,7 +9,7 @@
 - here: study files (:mod:`~armgen.derive.study`), TOML reading (:mod:`~armgen.derive.files`), errors and
   correctly rounded elementary functions (:mod:`~armgen.derive.exactmath`).
 
-Conventions (SPEC §3): joint positions/velocities/accelerations ``q``, ``dq``, ``ddq``; desired
+Conventions (docs/conventions.md §2): joint positions/velocities/accelerations ``q``, ``dq``, ``ddq``; desired
 trajectory ``q_d``, ``dq_d``, ``ddq_d``; tracking error ``e = q_d − q``; state ``x = [e; de]``.
 """
 

@@ -1,4 +1,4 @@
-"""Tracking metrics of paper eq. 32 and torque metrics (SPEC §6).
+"""Tracking metrics of paper eq. 32 and torque metrics (docs/conventions.md §5).
 
 E_p,j = mean over the window's samples of (q_d,j − q_j)² (rad²); E_v,j likewise with velocities
 ((rad/s)²). Beside them: the peak |τ_j| over the whole run (transient included, N m), and the RMS

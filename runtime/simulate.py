@@ -1,4 +1,4 @@
-"""CVODES integration of a closed loop on the output grid t_k = k·dt (SPEC §6).
+"""CVODES integration of a closed loop on the output grid t_k = k·dt (docs/conventions.md §5).
 
 The whole horizon is one call of a CasADi ``cvodes`` integrator through ``Function.buffer()``:
 CVODES writes each output sample straight into a NumPy array as it reaches it, so a failure keeps

@@ -1,4 +1,4 @@
-"""The closed loop against the laws of SPEC §5 written out here in NumPy, on eq. 31 by hand."""
+"""The closed loop against the laws of docs/conventions.md §4 written out here in NumPy, on eq. 31 by hand."""
 
 import tomllib
 
@@ -35,7 +35,7 @@ DESIGN = tomllib.loads(shipped_study_path("paper").read_text())["design"]  # the
 
 
 def reference_rhs(scheme, t, theta, q, dq):
-    """dx/dt of SPEC §5 for the paper's study (gains of the paper, design constants of studies/paper.toml)."""
+    """dx/dt of docs/conventions.md §4 for the paper's study (gains of the paper, design constants of studies/paper.toml)."""
     Kp, Kv = 100.0, 50.0
     Q, R, eps = DESIGN["Q"] * np.eye(4), DESIGN["R"] * np.eye(2), DESIGN["epsilon"]
     lam, L = DESIGN["lambda"], DESIGN["L"]
@@ -50,7 +50,7 @@ def reference_rhs(scheme, t, theta, q, dq):
         z = np.array([q_d[0], dq_d[0], q_d[1], dq_d[1]]) if scheme == "ffc" else np.array([q[0], dq[0], q[1], dq[1]])
         xi = basis_direct(z, (-1, -0.5, 0, 0.5, 1), 0.2124)
         rho = theta @ xi
-        u = rho * np.tanh(rho * s / eps)          # the proof's sign (SPEC §5 erratum)
+        u = rho * np.tanh(rho * s / eps)          # the proof's sign (docs/conventions.md §4 erratum)
         if scheme != "fuzzy":
             u = u + np.linalg.inv(R) @ s
         dtheta = -lam * theta + L * xi * np.linalg.norm(s)

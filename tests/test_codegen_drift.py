@@ -1,4 +1,4 @@
-"""The committed generated/paper/ is what the generator makes today (SPEC §2): any difference fails.
+"""The committed generated/paper/ is what the generator makes today (docs/conventions.md §1): any difference fails.
 
 Byte for byte: every file the manifest lists (C sources, headers, loader, Makefile, CMakeLists.txt, README).
 manifest.json is parsed and compared field by field: exactly, except the values that eq. 21's numerical solution

@@ -123,7 +123,7 @@ def test_closed_loops_stay_mx_and_small(loops, tmp_path):
         assert cl.rhs.is_a("MXFunction") and cl.jac.is_a("MXFunction")
     g = codegen.generate(tmp_path / "ffc_rhs", [loops["ffc"].rhs], name="ffc_rhs")
     size = codegen.c_size(g.path)
-    # SPEC §7: ~14 KB as MX, ~800 KB with the 625-rule Kronecker product SX-expanded
+    # docs/conventions.md §6: ~14 KB as MX, ~800 KB with the 625-rule Kronecker product SX-expanded
     assert size < 80_000, size
 
 

@@ -1,4 +1,4 @@
-"""The derived two-link dynamics equal the paper's eq. 31, written by hand here (SPEC §4, with the
+"""The derived two-link dynamics equal the paper's eq. 31, written by hand here (docs/conventions.md §3, with the
 G1 erratum: cos q1, not cos q2)."""
 
 import numpy as np

@@ -2,7 +2,7 @@
 
 The exported library computes, once per sample of period h (the ``--sample-time``, compiled in):
 
-    τ_k   = D̂(q) (ddq_d + Kv de + Kp e + u) + Ĉ(q, dq) dq + Ĝ(q)        (controllers.py, SPEC §5)
+    τ_k   = D̂(q) (ddq_d + Kv de + Kp e + u) + Ĉ(q, dq) dq + Ĝ(q)        (controllers.py, docs/conventions.md §4)
     u     = R⁻¹ s + ρ tanh(ρ s / ε),  ρ = Θ̂_kᵀ ξ(z),  s = Bᵀ P x          (fbc, ffc; fuzzy: no R⁻¹ s; ctc: u = 0)
     Θ̂_{k+1} = e^{−λh} Θ̂_k + φ(λ, h) · L ξ(z_k) ‖s_k‖₂,  φ = (1 − e^{−λh})/λ  (φ = h for λ = 0)
 
@@ -16,7 +16,7 @@ inputs). φ is computed at generation time as −expm1(−λh)/λ (no cancellati
 transcendental constant of the export it is correctly rounded (:mod:`armgen.derive.exactmath`), so the exported C
 is byte-identical on every CPU.
 
-Design of the generated code (speed and size, SPEC §7): the model dynamics, s, ‖s‖ and the
+Design of the generated code (speed and size, docs/conventions.md §6): the model dynamics, s, ‖s‖ and the
 per-input normalised memberships (log-sum-exp shifted, as :mod:`armgen.derive.control.fuzzy`) are emitted
 from SX expressions by :mod:`armgen.derive.codegen.cemit` (a few hundred scalar lines); for equally spaced
 labels the memberships are instead the "ladder" of :func:`ladder_constants` (2 exp per input). The 625-rule part

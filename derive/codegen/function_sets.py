@@ -64,7 +64,7 @@ def study_function_set(study, schemes: Sequence[str] | None = None) -> FunctionS
     - per scheme, the closed loop (state ``x = [Θ̂; q; dq]``, time t in s):
       ``<study>_<scheme>_rhs(t, x, p)`` → dx/dt, its ``jacobian()`` ``jac_<study>_<scheme>_rhs`` (which
       ``casadi.external`` hands to CVODES; with the Newton formulation it drops the dense Θ̂ ↔ (q, dq)
-      coupling, SPEC §7), ``<study>_<scheme>_jac(t, x, p)`` → the Newton matrix ∂(dx/dt)/∂x and
+      coupling, docs/conventions.md §6), ``<study>_<scheme>_jac(t, x, p)`` → the Newton matrix ∂(dx/dt)/∂x and
       ``<study>_<scheme>_out(t, x, p)`` → (tau, q_d, dq_d, u);
     - per controller, ``<study>_<controller>_ctrl(q, dq, q_d, dq_d, ddq_d, theta, pc)`` → (tau, dtheta).
 

@@ -1,6 +1,6 @@
-"""Closed-loop ODE of a scheme: plant + controller + adaptation law, with explicit time (SPEC §4–5).
+"""Closed-loop ODE of a scheme: plant + controller + adaptation law, with explicit time (docs/conventions.md §3–4).
 
-State ``x = [Θ̂; q; dq]`` (Θ̂ first: with it last the sparse LU fills in, SPEC §7); the ``ctc``
+State ``x = [Θ̂; q; dq]`` (Θ̂ first: with it last the sparse LU fills in, docs/conventions.md §6); the ``ctc``
 schemes (nominal, uncompensated) have no Θ̂. Plant: D ddq + C dq + G + F(dq) + d(t) = τ, i.e.
 ddq = D⁻¹(τ − d(t) − ID(q, dq, 0)), a numeric LDLᵀ solve on the plant's kernels
 (:mod:`armgen.derive.mechanics.kernels`: the loops call the robots' functions, in memory or compiled, and never

@@ -1,4 +1,4 @@
-"""The controllers as CasADi expressions on the derived dynamics of the controller's model (SPEC §5).
+"""The controllers as CasADi expressions on the derived dynamics of the controller's model (docs/conventions.md §4).
 
     τ = D̂(q) (ddq_d + Kv de + Kp e + u) + Ĉ(q, dq) dq + Ĝ(q),   e = q_d − q,  x = [e; de]
     s = Bᵀ P x,   u = u_h + u_f
@@ -96,7 +96,7 @@ def controller_expressions(study: Study, model: Kernels, controller: str, sy: Co
     (:mod:`armgen.derive.mechanics.kernels`, in memory or compiled), τ = D̂(q) a + Ĉ(q, dq) dq + Ĝ(q) on them.
 
     ``newton=True`` wraps ρ and ‖s‖ in ``stop_diff`` (values unchanged): the Jacobian then drops the
-    dense Θ̂ ↔ (q, dq) coupling that fills in the sparse LU (SPEC §7). A given ``rho`` replaces Θ̂ᵀξ
+    dense Θ̂ ↔ (q, dq) coupling that fills in the sparse LU (docs/conventions.md §6). A given ``rho`` replaces Θ̂ᵀξ
     (the torque as a function of ρ; dΘ̂/dt is then not formed).
     """
     if controller not in CONTROLLERS:

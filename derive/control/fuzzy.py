@@ -1,4 +1,4 @@
-"""The fuzzy basis ξ(z) of paper eq. 7–8 on a full rule grid (SPEC §5).
+"""The fuzzy basis ξ(z) of paper eq. 7–8 on a full rule grid (docs/conventions.md §4).
 
 Gaussian labels μ_k(z_i) = exp(−(z_i − c_k)² / (2σ²)), product inference, centre-average defuzzifier.
 On a full grid ξ is the Kronecker product of the per-input normalised memberships,

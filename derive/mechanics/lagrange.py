@@ -1,6 +1,6 @@
 """Symbolic Euler–Lagrange dynamics (SymPy): D(q), C(q, dq), G(q), F(dq) with symbolic link parameters.
 
-The plant is D(q) ddq + C(q, dq) dq + G(q) + F(dq) = τ (SPEC §4) with
+The plant is D(q) ddq + C(q, dq) dq + G(q) + F(dq) = τ (docs/conventions.md §3) with
 
 - D = Σ_i (m_i Jv_iᵀ Jv_i + Jω_iᵀ R_i I_i R_iᵀ Jω_i) + diag(motor inertia), the rotational term as Jl_iᵀ I_i Jl_i
   with Jl_i = R_iᵀ Jω_i the angular velocity Jacobian in link i's frame, carried link to link (column j of Jl_i is
@@ -185,7 +185,7 @@ def _named(tape: _Tape, x):
 
 
 class SymbolicDynamics:
-    """D, C, G, F of a robot as SymPy matrices in q, dq and the parameter symbols (units of SPEC §4:
+    """D, C, G, F of a robot as SymPy matrices in q, dq and the parameter symbols (units of docs/conventions.md §3:
     D in kg m^2, C dq, G and F in N m; q in rad or m).
 
     ``D``, ``C``, ``G`` are written in q, dq, p only (built on first access from the compact form).

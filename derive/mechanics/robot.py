@@ -15,7 +15,7 @@ A robot file describes a serial chain by Denavit–Hartenberg parameters::
     friction = { viscous = 10.0, coulomb = 80.0, smoothing = 0.01 }   # N m s/rad, N m, rad/s (optional)
     motor_inertia = 0.0              # reflected motor inertia, kg m^2 (optional, added to D's diagonal)
 
-Friction is F = viscous·dq + coulomb·tanh(dq/smoothing) (SPEC §4). Link indices in messages count from 1.
+Friction is F = viscous·dq + coulomb·tanh(dq/smoothing) (docs/conventions.md §3). Link indices in messages count from 1.
 
 A robot may also be a URDF file (``.urdf``), or a robot TOML holding ``urdf = ...`` that wraps one (gravity, base and
 tip, locked joints, friction, motor inertia, overrides, payload): :mod:`armgen.derive.mechanics.urdf`. Both become the

@@ -1,7 +1,7 @@
 """A robot's dynamics as functions on NumPy arrays: the object ``armgen.load_robot`` returns.
 
 Units: q in rad (m for prismatic joints), dq in rad/s, ddq in rad/s², τ in N m (N); D in kg m², C dq, G, F in N m.
-The plant model is D(q) ddq + C(q, dq) dq + G(q) + F(dq) = τ (SPEC §4); ``fdyn`` includes friction and no
+The plant model is D(q) ddq + C(q, dq) dq + G(q) + F(dq) = τ (docs/conventions.md §3); ``fdyn`` includes friction and no
 disturbance. The functions are the twelve CasADi Functions of :mod:`armgen.derive.mechanics.dynamics`, evaluated either
 interpreted (CasADi's virtual machine) or compiled (generated C built once in armgen's cache).
 """

@@ -2,7 +2,7 @@
 torque metrics, beside the paper's values (``armgen.table1`` and ``armgen table1``).
 
 Units: E_p in rad², E_v in (rad/s)², torques in N m, times in s. Reductions are E_p(uncompensated) / E_p(scheme)
-in the same run; the paper's are computed from its printed Table 1 (SPEC §6).
+in the same run; the paper's are computed from its printed Table 1 (docs/conventions.md §5).
 """
 
 from __future__ import annotations

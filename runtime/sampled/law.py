@@ -1,7 +1,7 @@
 """The discrete controller of a sampled loop: the exported law, as a CasADi Function or as the exported C itself.
 
 At t_k the law reads q(t_k), dq(t_k) and the desired trajectory, and returns τ_k and Θ̂_{k+1}
-(:mod:`armgen.derive.codegen.export`, SPEC §5):
+(:mod:`armgen.derive.codegen.export`, docs/conventions.md §4):
 
     τ_k = D̂(q)(ddq_d + Kv de + Kp e + u) + Ĉ(q, dq) dq + Ĝ(q),   u = R⁻¹s + ρ tanh(ρ s/ε),  ρ = Θ̂_kᵀ ξ(z_k)
     Θ̂_{k+1} = e^{−λh} Θ̂_k + φ · ξ(z_k) min(L ‖s_k‖, r),   φ = (1 − e^{−λh})/λ  (the exact zero-order-hold update),

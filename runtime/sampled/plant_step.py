@@ -1,6 +1,6 @@
 """One controller sample of the continuous plant: x = [q; dq] from t_k to t_k + h under a held torque τ_k.
 
-The plant of a sampled run is the continuous one of the study (SPEC §4):
+The plant of a sampled run is the continuous one of the study (docs/conventions.md §3):
 
     D(q) ddq + C(q, dq) dq + G(q) + F(dq) + s_d·d(t) = τ_k      for t in [t_k, t_k + h),
 

@@ -1,4 +1,4 @@
-"""Parameter sweeps on Dask distributed: ``armgen sweep SWEEP.toml`` (SPEC §7: "explore it with a sweep").
+"""Parameter sweeps on Dask distributed: ``armgen sweep SWEEP.toml`` (docs/conventions.md §6: "explore it with a sweep").
 
 What runs a sweep: the worker side (:func:`run_one`, :func:`run_batch`), the result part files and the
 driver (:func:`run_sweep`). The sweep file schema and the enumeration of points and runs are in
