@@ -55,7 +55,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Iterable, Sequence
+from typing import Iterable, Mapping, Sequence
 
 import casadi as ca
 
@@ -245,51 +245,42 @@ class _Status:
 def build_library(sources: Sequence[Path], target: Path, *, cc: str | None = None,
                   flags: Sequence[str] | None = None, include: Iterable[Path] = (),
                   timeout: float | None = None) -> Path:
-    """Compile C ``sources`` into the shared library ``target`` (atomic: temp name, then rename).
+    """Compile C ``sources`` (and objects) into the shared library ``target`` (atomic: temp name, then rename).
 
     Runs ``<cc> <flags> -fPIC -shared <sources> -o <tmp> -lm``; raises :class:`BuildError` with the
     compiler's name and the first lines of its stderr when it is missing, fails or exceeds ``timeout``
     seconds. No file named ``target`` exists unless the build succeeded.
     """
-    cmd = compiler_command(cc)
-    target = Path(target)
-    tmp = target.with_name(f".{target.name}.tmp-{os.getpid()}-{secrets.token_hex(3)}")
-    argv = [*cmd, *compile_flags(flags), "-fPIC", "-shared", *[f"-I{p}" for p in include],
-            *[str(s) for s in sources], "-o", str(tmp), "-lm"]
-    limit = compile_timeout(timeout)
-    try:
-        returncode, stdout, stderr = _run_compiler(argv, limit, target.parent)
-    except subprocess.TimeoutExpired:
-        tmp.unlink(missing_ok=True)
-        raise BuildError(f"C compiler {cmd[0]!r} did not finish within {limit:g} s building {target.name} "
-                         "(set ARMGEN_CC_TIMEOUT to allow longer)") from None
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        raise BuildError(f"C compiler {cmd[0]!r} cannot be run: {exc.strerror or exc}") from None
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    if returncode != 0 or not tmp.is_file():
-        tmp.unlink(missing_ok=True)
-        lines = [l for l in (stderr or stdout).splitlines() if l.strip()][:8]
-        detail = "\n  ".join(lines) if lines else "(no output)"
-        raise BuildError(f"C compiler {cmd[0]!r} failed (exit {returncode}) building {target.name}:\n  {detail}")
-    os.chmod(tmp, stat.S_IMODE(os.stat(tmp).st_mode) & ~(stat.S_IWGRP | stat.S_IWOTH))  # the cache trusts no other
-    os.replace(tmp, target)
-    return target
+    args = [*compile_flags(flags), "-fPIC", "-shared", *[f"-I{p}" for p in include], *[str(s) for s in sources]]
+    return _compile([(args, Path(target), ["-lm"])], cc, timeout)[0]
 
 
 def compile_objects(sources: Sequence[Path], *, cc: str | None = None, flags: Sequence[str] | None = None,
                     timeout: float | None = None) -> list[Path]:
     """Compile each C source into a position-independent object beside it (``x.c`` → ``x.o``, atomic), several at
     once (:func:`_run_compilers`); errors as :func:`build_library`. Returns the objects' paths."""
+    fl = compile_flags(flags)
+    return _compile([([*fl, "-fPIC", "-c", str(src)], Path(src).with_suffix(".o"), []) for src in sources], cc, timeout)
+
+
+def _compile(jobs: list[tuple[list[str], Path, list[str]]], cc: str | None, timeout: float | None) -> list[Path]:
+    """Run ``<cc> <before> -o <tmp> <after>`` for each job (``before``, its target, ``after``), at once
+    (:func:`_run_compilers`), then move every output into place, not writable by group or others (the cache trusts
+    no other writer). A compiler that is missing, fails or exceeds the time limit is a :class:`BuildError` naming
+    it, quoting the first lines of its output; no target exists unless its build succeeded."""
     cmd = compiler_command(cc)
     limit = compile_timeout(timeout)
-    targets = [Path(src).with_suffix(".o") for src in sources]
+    targets = [target for _, target, _ in jobs]
     tmps = [t.with_name(f".{t.name}.tmp-{os.getpid()}-{secrets.token_hex(3)}") for t in targets]
-    argvs = [[*cmd, *compile_flags(flags), "-fPIC", "-c", str(src), "-o", str(tmp)] for src, tmp in zip(sources, tmps)]
+    argvs = [[*cmd, *before, "-o", str(tmp), *after] for (before, _, after), tmp in zip(jobs, tmps)]
     try:
-        results = _run_compilers(argvs, limit, Path(targets[0]).parent if targets else Path.cwd())
+        try:
+            results = _run_compilers(argvs, limit, targets[0].parent if targets else Path.cwd())
+        except subprocess.TimeoutExpired:
+            raise BuildError(f"C compiler {cmd[0]!r} did not finish within {limit:g} s building "
+                             f"{', '.join(t.name for t in targets)} (set ARMGEN_CC_TIMEOUT to allow longer)") from None
+        except OSError as exc:
+            raise BuildError(f"C compiler {cmd[0]!r} cannot be run: {exc.strerror or exc}") from None
         for (returncode, stdout, stderr), tmp, target in zip(results, tmps, targets):
             if returncode != 0 or not tmp.is_file():
                 lines = [l for l in (stderr or stdout).splitlines() if l.strip()][:8]
@@ -299,11 +290,6 @@ def compile_objects(sources: Sequence[Path], *, cc: str | None = None, flags: Se
         for tmp, target in zip(tmps, targets):
             os.chmod(tmp, stat.S_IMODE(os.stat(tmp).st_mode) & ~(stat.S_IWGRP | stat.S_IWOTH))
             os.replace(tmp, target)
-    except subprocess.TimeoutExpired:
-        raise BuildError(f"C compiler {cmd[0]!r} did not finish within {limit:g} s building "
-                         f"{', '.join(t.name for t in targets)} (set ARMGEN_CC_TIMEOUT to allow longer)") from None
-    except OSError as exc:
-        raise BuildError(f"C compiler {cmd[0]!r} cannot be run: {exc.strerror or exc}") from None
     finally:
         for tmp in tmps:
             tmp.unlink(missing_ok=True)
@@ -495,7 +481,9 @@ def _cached_build(entry: Path, tag: str, sources: dict[str, str], copies: dict[s
     return lib
 
 
-def _external(names: Iterable[str], lib: Path) -> dict[str, ca.Function]:
+def load_functions(names: Iterable[str], lib: Path) -> dict[str, ca.Function]:
+    """The functions ``names`` of the library ``lib`` as ``casadi.external`` Functions (:class:`BuildError` when one
+    cannot be loaded)."""
     out = {}
     for n in names:
         try:
@@ -527,7 +515,7 @@ def load_compiled(functions: Sequence[ca.Function], tag: str, *, jacobians: Iter
     """
     lib, names = build_in_cache(functions, tag, jacobians=jacobians, cc=cc, flags=flags, timeout=timeout,
                                 verbose=verbose, link=link)
-    return _external(names, lib)
+    return load_functions(names, lib)
 
 
 def build_in_cache(functions: Sequence[ca.Function], tag: str, *, jacobians: Iterable[str] = (),
@@ -579,29 +567,43 @@ def load_verified(lib: Path, names: Iterable[str]) -> dict[str, ca.Function] | N
     if _entry_problem(entry, lib, sources, True) is not None:
         return None
     try:
-        return _external(names, lib)
+        return load_functions(names, lib)
     except BuildError:
         return None
+
+
+def build_c_sources(sources: Mapping[str, bytes], tag: str, *, objects: bool = False, doing: str = "preparing",
+                    cc: str | None = None, flags: Sequence[str] | None = None, timeout: float | None = None,
+                    verbose: bool = True, said: set | None = None) -> Path:
+    """Build C ``sources`` (name → bytes, in the order given: the key hashes them so; every ``.c`` is compiled) into
+    the library ``lib<tag>.so`` of their cache entry, and return its path; with ``objects`` each ``.c`` is compiled
+    to an object kept in the entry (:func:`_cached_build`). ``said``: the entries this process has named already —
+    one found there is checked and used silently (its "(cached)" notice at DEBUG); the entry is added to it. Same
+    cache, key, build record and errors as :func:`load_compiled`."""
+    limit = compile_timeout(timeout)
+    cmd = compiler_command(cc)
+    fl = compile_flags(flags)
+    entry = cache_dir() / f"{tag}-{_key(dict(sources), cmd, fl)}"
+    status = _Status(verbose and (said is None or entry not in said), tag)
+    status.say(f"armgen: {doing} {tag}…")
+    lib = _cached_build(entry, tag, {n: sha256_bytes(d) for n, d in sources.items()}, dict(sources),
+                        [entry / n for n in sources if n.endswith(".c")], [entry], status, cc=cc, flags=fl,
+                        timeout=limit, objects=objects)
+    if said is not None:
+        said.add(entry)
+    return lib
 
 
 def load_c_sources(files: dict[str, str], tag: str, names: Sequence[str], *, cc: str | None = None,
                    flags: Sequence[str] | None = None, timeout: float | None = None,
                    verbose: bool = True) -> dict[str, ca.Function]:
     """Build hand-written or exported C (``files``: name → text; every ``.c`` is compiled) into a shared
-    library through the build cache, and load the functions ``names`` with ``casadi.external``: the C must
-    implement CasADi's external-function API for each of them (e.g. ``templates/sampled_adapter.c.j2``).
-    Same cache, key, build record and errors as :func:`load_compiled`."""
-    limit = compile_timeout(timeout)
-    status = _Status(verbose, tag)
-    cmd = compiler_command(cc)
-    fl = compile_flags(flags)
-    status.say(f"armgen: preparing {tag}…")
-    sources = {n: files[n].encode("utf-8") for n in sorted(files)}
-    entry = cache_dir() / f"{tag}-{_key(sources, cmd, fl)}"
-    lib = _cached_build(entry, tag, {n: sha256_bytes(d) for n, d in sources.items()}, sources,
-                        [entry / n for n in sources if n.endswith(".c")], [entry], status, cc=cc, flags=fl,
-                        timeout=limit)
-    return _external(names, lib)
+    library through the build cache (:func:`build_c_sources`), and load the functions ``names`` with
+    ``casadi.external``: the C must implement CasADi's external-function API for each of them (e.g.
+    ``templates/sampled_adapter.c.j2``). Same cache, key, build record and errors as :func:`load_compiled`."""
+    lib = build_c_sources({n: files[n].encode("utf-8") for n in sorted(files)}, tag, cc=cc, flags=flags,
+                          timeout=timeout, verbose=verbose)
+    return load_functions(names, lib)
 
 
 def load_folder(folder: str | os.PathLike, *, cc: str | None = None, flags: Sequence[str] | None = None,
@@ -632,7 +634,7 @@ def load_folder(folder: str | os.PathLike, *, cc: str | None = None, flags: Sequ
     if expected is not None and library_build_id(lib, name) != expected:
         raise BuildError(f"{lib} was built from other sources than {folder}'s (its build id is not the manifest's "
                          f"library.build_id): not loaded; remove the cache entry {entry}")
-    return _external([f["name"] for f in manifest["functions"]], lib)
+    return load_functions([f["name"] for f in manifest["functions"]], lib)
 
 
 def library_build_id(lib: Path, name: str) -> str | None:
@@ -659,5 +661,5 @@ def load_closed_loop(cl, **kwargs) -> dict[str, ca.Function]:
 def compile_closed_loop(cl, **kwargs) -> tuple[dict[str, ca.Function], Path]:
     """:func:`load_closed_loop` and the path of the library in the cache."""
     lib, names = build_in_cache(cl.functions(), cl.name, **kwargs)
-    fns = _external(names, lib)
+    fns = load_functions(names, lib)
     return {"rhs": fns[cl.rhs.name()], "jac": fns[cl.jac.name()], "out": fns[cl.out.name()]}, lib

@@ -1,10 +1,11 @@
 """A robot's kernels compiled once, shared by every loop that calls them (:mod:`armgen.derive.mechanics.kernels`).
 
-The build cache entry ``<robot>_<digest>_kernels-<key>`` (digest: of the robot's canonical data) holds one C file per kernel function (each its own translation
-unit, so the compiler runs on them in parallel and no unit holds more than one function), their objects, the shared
-library ``lib<robot>_kernels.so`` linked from them and the build record with the sha256 of all three. The key hashes
-the generated C, the compiler and the flags (:mod:`armgen.runtime.compiled`): the same robot gives the same entry for
-every scheme and every study, continuous or sampled, and a robot whose dynamics changed gets a new one.
+The build cache entry ``<robot>_<digest>_kernels-<key>`` (digest: of the robot's canonical data) holds one C file
+per kernel function (each its own translation unit, so the compiler runs on them in parallel and no unit holds more
+than one function), their objects, the shared library ``lib<robot>_<digest>_kernels.so`` linked from them and the
+build record with the sha256 of all three. The key hashes the generated C, the compiler and the flags
+(:mod:`armgen.runtime.compiled`): the same robot gives the same entry for every scheme and every study, continuous or
+sampled, and a robot whose dynamics changed gets a new one.
 
 A loop built on :func:`compiled_kernels` calls the kernels as ``casadi.external`` functions: its own C declares them
 ``extern`` and its library links the verified objects (``link=`` of
@@ -25,7 +26,6 @@ from pathlib import Path
 import casadi as ca
 
 from armgen.derive.codegen import folder as codegen
-from armgen.derive.codegen.outfolder import sha256_bytes
 from armgen.derive.errors import ArmgenError
 from armgen.derive.mechanics.dynamics import robot_functions
 from armgen.derive.mechanics.kernels import Kernels, kernel_functions
@@ -74,26 +74,18 @@ _loaded: dict[Path, KernelLibrary] = {}
 
 def _compiled(robot: Robot, cc, flags, verbose: bool) -> KernelLibrary:
     from armgen.runtime import compiled
-    cmd = compiled.compiler_command(cc)
-    fl = compiled.compile_flags(None if flags is None else list(flags))
-    limit = compiled.compile_timeout(None)
     kernels, sources = _generated(robot)
-    tag = f"{kernels.robot_name}_kernels"
-    entry = compiled.cache_dir() / f"{tag}-{compiled._key(sources, cmd, fl)}"
-    status = compiled._Status(verbose and entry not in _loaded, tag)   # "(cached)" said once per process
-    status.say(f"generating {tag}…")
-    # every use checks the entry against its record (the objects a loop links included), as every cached build does
-    lib = compiled._cached_build(entry, tag, {n: sha256_bytes(d) for n, d in sources.items()}, sources,
-                                 [entry / n for n in sources], [entry], status, cc=cc, flags=fl, timeout=limit,
-                                 objects=True)
-    known = _loaded.get(entry)
-    if known is not None:
-        return known
-    fns = compiled._external([f.name() for f in kernels.functions()], lib)
-    ext = Kernels(kernels.robot_name,
-                  *(fns[f.name()] for f in (kernels.mass, kernels.idyn, kernels.friction, kernels.friction_ddq)),
-                  tuple(fns[f.name()] for f in kernels.idyn_blocks))
-    _loaded[entry] = KernelLibrary(ext, tuple(entry / (Path(n).stem + ".o") for n in sources), lib)
+    # every use checks the entry against its record (the objects a loop links included), as every cached build does;
+    # "(cached)" is said once per process
+    lib = compiled.build_c_sources(sources, f"{kernels.robot_name}_kernels", objects=True, doing="generating", cc=cc,
+                                   flags=None if flags is None else list(flags), verbose=verbose, said=set(_loaded))
+    entry = lib.parent
+    if entry not in _loaded:
+        fns = compiled.load_functions([f.name() for f in kernels.functions()], lib)
+        ext = Kernels(kernels.robot_name,
+                      *(fns[f.name()] for f in (kernels.mass, kernels.idyn, kernels.friction, kernels.friction_ddq)),
+                      tuple(fns[f.name()] for f in kernels.idyn_blocks))
+        _loaded[entry] = KernelLibrary(ext, tuple(entry / (Path(n).stem + ".o") for n in sources), lib)
     return _loaded[entry]
 
 
