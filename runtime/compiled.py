@@ -65,6 +65,7 @@ from armgen.derive.files import SOURCE_LIMIT, TEXT_LIMIT, file_kind, parse_numbe
 from armgen.derive.codegen.outfolder import plain_name, sha256_bytes, sha256_file
 
 from armgen.runtime import interrupts
+from armgen.runtime.cpus import usable_cpus
 
 DEFAULT_FLAGS = ("-O2",)
 DEFAULT_TIMEOUT = 900.0  # s
@@ -309,7 +310,7 @@ def _run_compilers(argvs: list[list[str]], limit: float, cwd: Path, jobs: int | 
     use), each within ``limit`` s of its start; on any failure to finish every running group is killed."""
     group = hasattr(os, "killpg")
     if jobs is None:
-        jobs = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+        jobs = usable_cpus()
     jobs = max(1, jobs)
     results: list[tuple[int, str, str] | None] = [None] * len(argvs)
     running: dict[int, tuple[subprocess.Popen, float]] = {}

@@ -23,6 +23,8 @@ import sys
 import threading
 from pathlib import Path
 
+from armgen.runtime.cpus import usable_cpus
+
 #: the child gets this long (s) to finish its figures once the runs are done
 WAIT = 120.0
 #: whether runs that write figures use a child (the command line turns it on; a library caller draws in-process,
@@ -158,11 +160,7 @@ def painters(figures: int) -> "Painter | Painters":
     """A painter for ``figures`` figures: the pre-started one (:func:`painter`), joined by more children when there
     are more figures and more CPUs than one (at most :data:`MAX_CHILDREN` in all)."""
     first = painter()
-    try:
-        cpus = len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):  # pragma: no cover - not Linux
-        cpus = os.cpu_count() or 1
-    count = max(1, min(figures, cpus, MAX_CHILDREN))
+    count = max(1, min(figures, usable_cpus(), MAX_CHILDREN))
     return first if count == 1 else Painters([first, *(Painter() for _ in range(count - 1))])
 
 
