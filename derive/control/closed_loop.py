@@ -182,6 +182,7 @@ class _Ode:
     d: ca.MX
     controller: str
     M: int
+    p_value: np.ndarray   # the study's values of p (parameter_layout)
 
 
 def parameter_layout(study: Study, scheme: str) -> tuple[Layout, np.ndarray]:
@@ -202,7 +203,7 @@ def parameter_layout(study: Study, scheme: str) -> tuple[Layout, np.ndarray]:
     cvals = controller_values(study, model, clay)
     for b, _ in clay.blocks:
         vals[b] = cvals[clay.slice(b)]
-    vals["disturbance_scale"] = 0.0 if scheme == "nominal" else 1.0
+    vals["disturbance_scale"] = 0.0 if nominal else 1.0
     return layout, layout.pack(vals)
 
 
@@ -211,7 +212,7 @@ def _closed_loop_ode(study: Study, scheme: str, stop_diff: bool = False, kernels
     controller = controller_of(scheme)
     plant, model = kernels(plant_robot(study, scheme)), kernels(study.model)
     clay = controller_layout(study, robot_functions(study.model))
-    layout, _ = parameter_layout(study, scheme)
+    layout, p_value = parameter_layout(study, scheme)
 
     M = 0 if controller == "ctc" else study.fuzzy.rules
     t, p = ca.MX.sym("t"), ca.MX.sym("p", layout.size)
@@ -226,7 +227,8 @@ def _closed_loop_ode(study: Study, scheme: str, stop_diff: bool = False, kernels
     ex = controller_expressions(study, model, controller, sy, clay, newton=stop_diff)
     ddq = plant.forward(q, dq, ex["tau"] - p[layout.slice("disturbance_scale")] * d, pp)
     ex.update(ddq=ddq, q_d=q_d, dq_d=dq_d)
-    return _Ode(t, x, p, ca.vertcat(ex["dtheta"], dq, ddq), layout, clay, sy, ex, plant, model, pp, d, controller, M)
+    return _Ode(t, x, p, ca.vertcat(ex["dtheta"], dq, ddq), layout, clay, sy, ex, plant, model, pp, d, controller, M,
+                p_value)
 
 
 def stop_diff_rhs(study: Study, scheme: str) -> ca.Function:
@@ -261,7 +263,6 @@ def build_closed_loop(study: Study, scheme: str, formulation: str = "newton", ke
     out = ca.Function(f"{name}_out", [t, x, p], [ex["tau"], ex["q_d"], ex["dq_d"], ex["u"]], ["t", "x", "p"],
                       ["tau", "q_d", "dq_d", "u"])
 
-    _, p_value = parameter_layout(study, scheme)
     x0 = np.concatenate([study.theta0 if o.M else np.zeros(0), study.q0, study.dq0])
-    return ClosedLoop(name, scheme, o.controller, rhs, jac, out, cvodes_rhs, layout, p_value, x0, study.n, o.M,
+    return ClosedLoop(name, scheme, o.controller, rhs, jac, out, cvodes_rhs, layout, o.p_value, x0, study.n, o.M,
                       formulation)
