@@ -141,7 +141,7 @@ def result_files(scheme: str, out_dir: Path, failed: bool) -> tuple[Path, Path]:
 def results_folder(out: str | Path, schemes) -> Path:
     """The results folder of ``schemes``, checked before anything is computed (an existing file, a read-only
     folder, an uncreatable path or a name too long: :class:`InputError` naming ``out``)."""
-    from armgen.derive.codegen.outfolder import check_out_file, check_out_folder
+    from armgen.derive.codegen.outpaths import check_out_file, check_out_folder
     names = [p.name for s in schemes for failed in (False, True) for p in result_files(s, Path("."), failed)]
     names += ["table1.json", "table1.partial.json"]
     folder = check_out_folder(out, option="out", names=names)

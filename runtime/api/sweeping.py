@@ -108,7 +108,7 @@ def sweep(sweep: str | Path, out: str | Path = "armgen-sweep", *, scheduler: str
     Raises :class:`InputError` for bad arguments, a bad sweep file or a folder that is not this sweep's (before
     anything starts).
     """
-    from armgen.derive.codegen.outfolder import check_out_folder
+    from armgen.derive.codegen.outpaths import check_out_folder
 
     from armgen.runtime.sweep import folder as sweep_folder
     from armgen.runtime.sweep.study_writer import best_study_texts

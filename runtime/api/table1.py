@@ -140,7 +140,7 @@ def table1(study: "Study | str | Path" = "paper", *, horizon: float | None = Non
     from armgen.runtime.sampled.sampling import sampling_choice
     from armgen.runtime.api.simulation import Simulation
     from armgen.runtime.api.study_model import Study, load_study
-    from armgen.derive.codegen.outfolder import check_out_file
+    from armgen.derive.codegen.outpaths import check_out_file
 
     from armgen.runtime.results import write_json
     from armgen.runtime.study_run import horizon_window, result_files, results_folder, run_schemes, settings_of

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from armgen.derive.codegen import outfolder
+from armgen.derive.codegen.outpaths import check_out_folder
 from armgen.derive.errors import InputError, shown_path
 
 from armgen.runtime.sweep.file import Sweep
@@ -112,7 +113,7 @@ def claim(out, sw: Sweep, *, force: bool = False, option: str = "out") -> Claim:
     """Check ``out`` for ``sw`` before any run starts (module docstring) and write its ``sweep.json`` and manifest;
     :class:`InputError` naming ``option`` and the files in the way otherwise (nothing written)."""
     names = [*FILES, outfolder.MANIFEST]
-    folder = outfolder.check_out_folder(out, option=option, names=names)
+    folder = check_out_folder(out, option=option, names=names)
     result = Claim(folder, force)
     if folder.is_dir():
         for name in names:
