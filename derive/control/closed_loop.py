@@ -152,6 +152,15 @@ class ClosedLoop:
         return cvodes_jacobian(self.rhs, self.jac)
 
 
+def with_newton_matrix(rhs: ca.Function, jac: ca.Function) -> ca.Function:
+    """``rhs(t, x, p)`` with ``jac(t, x, p)`` as its CasADi ``custom_jacobian`` (:func:`cvodes_jacobian`): the same
+    values, and every derivative taken through it (CVODES's Newton iterations included) sees ``jac``, zero in t and
+    p. For integration only."""
+    t, x, p = (ca.MX.sym(nm, rhs.sparsity_in(k)) for k, nm in enumerate(("t", "x", "p")))
+    return ca.Function(rhs.name(), [t, x, p], [rhs(t, x, p)], ["t", "x", "p"], rhs.name_out(),
+                       {"custom_jacobian": cvodes_jacobian(rhs, jac), "jac_penalty": 0})
+
+
 def cvodes_jacobian(rhs: ca.Function, jac: ca.Function) -> ca.Function:
     """``jac_<rhs>(t, x, p, out_ode)`` → (∂/∂t, ∂/∂x, ∂/∂p), the signature of ``rhs.jacobian()`` that
     ``casadi.external`` looks up for CVODES and ``custom_jacobian`` takes. Only the x block is filled,
@@ -254,9 +263,7 @@ def build_closed_loop(study: Study, scheme: str, formulation: str = "newton", ke
     if formulation == "newton":
         J = _newton_matrix(study, o)
         jac = ca.Function(f"{name}_jac", [t, x, p], [J], ["t", "x", "p"], ["jac_ode_x"])
-        # for integration only: CVODES (and any other derivative through it) sees the Newton matrix
-        cvodes_rhs = ca.Function(f"{name}_rhs", [t, x, p], [o.ode], ["t", "x", "p"], ["ode"],
-                                 {"custom_jacobian": cvodes_jacobian(rhs, jac), "jac_penalty": 0})
+        cvodes_rhs = with_newton_matrix(rhs, jac)   # for integration only
     else:
         jac = ca.Function(f"{name}_jac", [t, x, p], [ca.jacobian(o.ode, x)], ["t", "x", "p"], ["jac_ode_x"])
         cvodes_rhs = rhs

@@ -33,7 +33,7 @@ import math
 import casadi as ca
 import numpy as np
 
-from armgen.derive.control.closed_loop import cvodes_jacobian, plant_robot, sinusoid_expressions
+from armgen.derive.control.closed_loop import cvodes_jacobian, plant_robot, sinusoid_expressions, with_newton_matrix
 from armgen.derive.mechanics.kernels import robot_kernels
 from armgen.derive.study import Study
 from armgen.runtime.kernel_library import KernelProvider
@@ -161,8 +161,7 @@ class CvodesStep:
             ode = load_compiled([ode, cvodes_jacobian(ode, jac)], ode.name(), verbose=not quiet,
                                 link=kernels.objects)[ode.name()]
         else:
-            ode = ca.Function(ode.name(), [s, x, p], [ode(s, x, p)], ["t", "x", "p"], ["ode"],
-                              {"custom_jacobian": cvodes_jacobian(ode, jac), "jac_penalty": 0})
+            ode = with_newton_matrix(ode, jac)
         xs, ps, ts = ca.MX.sym("x", 2 * n), ca.MX.sym("p", p.numel()), ca.MX.sym("t")
         opts = {"abstol": study.atol, "reltol": study.rtol, "max_num_steps": max_steps, "max_order": MAX_ORDER,
                 "linear_solver": "csparse", "newton_scheme": "direct", "disable_internal_warnings": True,
