@@ -6,7 +6,8 @@ Prints two tables and writes benchmarks/results/scaling.json.
 Per shipped chain (two_link_paper, three_link_planar, puma560, ur5, panda, and the xArm7 of example-robot-data through
 ``benchmarks/robots/xarm7.toml``):
 
-- ``derive_s``: the SymPy derivation and the twelve CasADi functions (:func:`armgen.derive.mechanics.dynamics.build_functions`);
+- ``derive_s``: the SymPy derivation and the twelve CasADi functions
+  (:func:`armgen.derive.mechanics.dynamics.build_functions`);
 - before — the forward dynamics expanded into scalar operations, as the loops had it: ``fdyn_sx`` (D⁻¹(τ − h) through
   CasADi's symbolic QR, :func:`armgen.derive.control.closed_loop.plant_acceleration`) and its (q, dq) Jacobian, in
   CasADi instructions and bytes of C;
@@ -178,7 +179,8 @@ def main(argv=None) -> int:
     e = grow["exponent"]
     print(f"\ngrowth exponent over random chains n = {lo}…{hi}: before {e['before']:.2f} (Jacobian of the expanded "
           f"fdyn), after {e['after']:.2f} (the kernels; goal <= 3)")
-    write_json(args.out, {"chains": chains, "loops": loops, "growth": grow, "cflags": os.environ.get("ARMGEN_CFLAGS", "-O2"),
+    write_json(args.out, {"chains": chains, "loops": loops, "growth": grow,
+                          "cflags": os.environ.get("ARMGEN_CFLAGS", "-O2"),
                           "load_average": os.getloadavg()[0]})
     return 0
 

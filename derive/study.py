@@ -292,7 +292,8 @@ def _table_at(data: dict, table: str, key: str) -> dict:
 
 
 def error_dynamics(Kp, Kv) -> tuple[np.ndarray, np.ndarray]:
-    """A = [[0, I], [−diag(Kp), −diag(Kv)]] and B = [0; I] of the error dynamics (docs/conventions.md §4), per-joint gains."""
+    """A = [[0, I], [−diag(Kp), −diag(Kv)]] and B = [0; I] of the error dynamics (docs/conventions.md §4), per-joint
+    gains."""
     n = len(Kp)
     A = np.block([[np.zeros((n, n)), np.eye(n)], [-np.diag(Kp), -np.diag(Kv)]])
     B = np.vstack([np.zeros((n, n)), np.eye(n)])

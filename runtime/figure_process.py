@@ -6,8 +6,8 @@ the GIL back while CVODES runs (to notice Ctrl-C), so a Python thread importing 
 40 s ffc run from 0.41 to 0.8 s (measured). A child process does not share the GIL: :class:`Painter` starts
 ``python -m armgen.runtime.figure_process`` when a run that will draw begins — the command line starts one before it
 even parses its arguments (:func:`prestart`), so that the imports overlap its own as well; the child imports
-matplotlib on the other core, builds the empty axes of each figure announced (:meth:`Painter.prepare`, as a run begins), then draws
-each trajectory it receives (pickled over its stdin, as each run ends) into them and writes its PNG,
+matplotlib on the other core, builds the empty axes of each figure announced (:meth:`Painter.prepare`, as a run
+begins), then draws each trajectory it receives (pickled over its stdin, as each run ends) into them and writes its PNG,
 atomically, and answers one line per figure on its stdout. :meth:`Painter.close` waits for it; a figure the child
 could not draw (or every figure, when no child could be started) is drawn in this process, so a figure is never
 lost to the child. A table's runs share their figures among one child per CPU (:class:`Painters`).

@@ -35,7 +35,8 @@ DESIGN = tomllib.loads(shipped_study_path("paper").read_text())["design"]  # the
 
 
 def reference_rhs(scheme, t, theta, q, dq):
-    """dx/dt of docs/conventions.md §4 for the paper's study (gains of the paper, design constants of studies/paper.toml)."""
+    """dx/dt of docs/conventions.md §4 for the paper's study (gains of the paper, design constants of
+    studies/paper.toml)."""
     Kp, Kv = 100.0, 50.0
     Q, R, eps = DESIGN["Q"] * np.eye(4), DESIGN["R"] * np.eye(2), DESIGN["epsilon"]
     lam, L = DESIGN["lambda"], DESIGN["L"]

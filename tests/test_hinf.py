@@ -103,7 +103,8 @@ def test_polish_removes_solver_noise():
 @pytest.mark.parametrize("eps, r, q", [(20.0, 0.05, 1000.0), (0.05, 0.05, 1000.0), (0.5, 1.0, 1000.0),
                                        (80.0, 0.5, 100.0), (2.0, 0.2, 10000.0), (320.0, 5.0, 10.0)])
 def test_eigenvector_route_reaches_scipys_solution_bit_for_bit(eps, r, q):
-    """The NumPy eigenvector start and SciPy's dedicated solver (docs/conventions.md §4) polish to the same stabilizing P."""
+    """The NumPy eigenvector start and SciPy's dedicated solver (docs/conventions.md §4) polish to the same
+    stabilizing P."""
     from armgen.derive.control.hinf import _scipy_solution, polish
     Q, R = q * np.eye(4), r * np.eye(2)
     S = np.linalg.inv(R) - np.eye(2) / eps

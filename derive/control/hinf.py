@@ -4,8 +4,8 @@
 
 With S = R⁻¹ − ε⁻¹ I this is Aᵀ P + P A − P B S Bᵀ P + Q = 0. We take the stabilizing solution:
 the one spanned by the stable invariant subspace of the Hamiltonian [[A, −B S Bᵀ], [−Q, −Aᵀ]]
-(docs/conventions.md §4), whatever the sign of S (S ≻ 0: a standard CARE; S = 0, R = εI: a Lyapunov equation; otherwise an
-H∞-type equation).
+(docs/conventions.md §4), whatever the sign of S (S ≻ 0: a standard CARE; S = 0, R = εI: a Lyapunov equation;
+otherwise an H∞-type equation).
 
 How: NumPy's eigenvectors of the Hamiltonian's stable eigenvalues give P to a few digits (P = U₂U₁⁻¹), and
 Newton's method polishes it (:func:`polish`): the residual of eq. 21 is evaluated in mpmath (186 bits, from the
@@ -202,8 +202,8 @@ def _stable_subspace_solution(A, W, Q, what) -> np.ndarray:
 
 
 def _scipy_solution(A, B, Q, R, S, what) -> np.ndarray:
-    """The stabilizing solution by SciPy's dedicated solvers (docs/conventions.md §4): a CARE when S = R⁻¹ − ε⁻¹ I ≻ 0, a
-    Lyapunov equation when S = 0, else the ordered Schur form of the Hamiltonian."""
+    """The stabilizing solution by SciPy's dedicated solvers (docs/conventions.md §4): a CARE when
+    S = R⁻¹ − ε⁻¹ I ≻ 0, a Lyapunov equation when S = 0, else the ordered Schur form of the Hamiltonian."""
     import scipy.linalg as sla
     s_eig = np.linalg.eigvalsh(0.5 * (S + S.T))
     if np.max(np.abs(s_eig)) <= 1e-14 * max(1.0, float(np.max(np.abs(np.linalg.inv(R))))):

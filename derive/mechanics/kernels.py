@@ -81,7 +81,8 @@ class Kernels:
         return ca.solve(self.mass(q, p), rhs, SOLVER)
 
     def computed_torque(self, q, dq, a, p):
-        """τ = D(q) a + C(q, dq) dq + G(q): the computed-torque law's model term (no friction: docs/conventions.md §4), N m."""
+        """τ = D(q) a + C(q, dq) dq + G(q): the computed-torque law's model term (no friction: docs/conventions.md
+        §4), N m."""
         return self.idyn(q, dq, a, p) - self.friction(dq, p)
 
     def computed_torque_jacobian(self, q, dq, a, p, da_dz):
