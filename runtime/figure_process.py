@@ -191,31 +191,37 @@ def _serve() -> None:
     """The child: build the axes of every figure announced (``prepare``) and draw every job (``draw``) read from
     stdin, one ``ok PATH`` or ``error PATH`` line each (first a ``warning TEXT`` line when matplotlib ignored
     ``MPLBACKEND``: :func:`armgen.runtime.figures.import_matplotlib`)."""
-    from armgen.runtime.figures import import_matplotlib, load_matplotlib, plot_trajectory, trajectory_axes
+    from armgen.runtime.figures import (clear_trajectory_figure, import_matplotlib, load_matplotlib, plot_trajectory,
+                                        trajectory_axes)
     ignored = import_matplotlib()   # a bad MPLBACKEND: the parent shows the warning
     if ignored:
         print(f"warning {ignored}", flush=True)
     load_matplotlib()  # the imports and the fonts, while the parent integrates
     stdin = sys.stdin.buffer
-    ready: dict[tuple, list] = {}   # (n, sampled) -> empty figures built ahead
+    ready: dict[tuple, object] = {}   # (n, sampled) -> the empty figure of that layout
     while True:
         try:
             kind, *message = pickle.load(stdin)
         except EOFError:
             return
         if kind == "prepare":
-            try:
-                ready.setdefault(tuple(message), []).append(trajectory_axes(*message))
-            except Exception:  # noqa: BLE001 - the draw then builds its own
-                pass
+            if tuple(message) not in ready:   # one figure per layout: each draw clears it for the next
+                try:
+                    ready[tuple(message)] = trajectory_axes(*message)
+                except Exception:  # noqa: BLE001 - the draw then builds its own
+                    pass
             continue
         tr, path, title, samples = message
-        pool = ready.get((tr.q.shape[1], samples is not None))
+        fig = ready.pop((tr.q.shape[1], samples is not None), None)
         try:
-            plot_trajectory(tr, path, title, samples=samples, axes=pool.pop(0) if pool else None)
+            plot_trajectory(tr, path, title, samples=samples, axes=fig)
             print(f"ok {path}", flush=True)
         except Exception:  # noqa: BLE001 - the parent draws it instead
             print(f"error {path}", flush=True)
+            continue
+        if fig is not None:
+            clear_trajectory_figure(fig)
+            ready[(tr.q.shape[1], samples is not None)] = fig
 
 
 if __name__ == "__main__":  # pragma: no cover - run as the child of a Painter

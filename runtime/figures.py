@@ -27,6 +27,8 @@ TITLES = {"nominal": "Case 1: computed torque, exact model", "uncompensated": "C
           "ffc": "Case 4: FFC (fuzzy on q_d, dq_d + H-infinity)"}
 #: samples per line beyond which a line is drawn decimated (a 6-inch axis at 110 dpi is about 600 pixels wide)
 DRAWN_POINTS = 2400
+#: tick artists made per axis when a figure's axes are built (:func:`trajectory_axes`)
+TICKS = 7
 
 
 def decimate(t: np.ndarray, y: np.ndarray, points: int = DRAWN_POINTS) -> tuple[np.ndarray, np.ndarray]:
@@ -95,13 +97,13 @@ def _matplotlib() -> None:
 
 
 def load_matplotlib() -> None:
-    """Import matplotlib's Agg canvas and load its font and mathtext parser (a tiny figure drawn once): the first
-    figure of a process then costs only its drawing (the figure child does this while its parent integrates,
+    """Import matplotlib's Agg canvas and load its fonts (a tiny figure drawn once): the first figure of a process
+    then costs only its drawing (the figure child does this while its parent integrates,
     :mod:`armgen.runtime.figure_process`)."""
     fig = _agg_figure(1.0, 1.0)
     ax = fig.subplots()
-    ax.plot([0.0, 1.0], [0.0, 1.0], label="$q_d$")
-    ax.set_ylabel("torque $\\tau_1$ (N m)")
+    ax.plot([0.0, 1.0], [0.0, 1.0], label="desired")
+    ax.set_ylabel(f"torque τ{_subscript(1)} (N m)")
     ax.legend()
     fig.canvas.draw()
 
@@ -120,6 +122,11 @@ def new_figure(width: float, height: float):
     return _agg_figure(width, height)
 
 
+def _subscript(k: int) -> str:
+    """``k`` in Unicode subscript digits (plain text draws several times faster than mathtext)."""
+    return str(k).translate(str.maketrans("0123456789", "₀₁₂₃₄₅₆₇₈₉"))
+
+
 def trajectory_axes(n: int, sampled: bool = False):
     """The empty figure of a run of ``n`` joints (:func:`trajectory_figure` draws into it): one column per joint,
     rows q (rad), e = q_d − q (rad), τ (N m) against t (s), labelled; ``sampled``: the torque row shows every
@@ -132,14 +139,19 @@ def trajectory_axes(n: int, sampled: bool = False):
     axes = fig.subplots(3, n, sharex=True, squeeze=False)
     for j in range(n):
         axes[0, j].set_ylabel(f"joint {j + 1} position (rad)")
-        axes[1, j].set_ylabel(f"error $e_{j + 1}$ (rad)")
-        axes[2, j].set_ylabel(f"torque $\\tau_{j + 1}$ (N m)" + (", every sample" if sampled else ""))
+        axes[1, j].set_ylabel(f"error e{_subscript(j + 1)} (rad)")
+        axes[2, j].set_ylabel(f"torque τ{_subscript(j + 1)} (N m)" + (", every sample" if sampled else ""))
         axes[2, j].set_xlabel("time (s)")
         for ax in axes[:, j]:
             ax.grid(alpha=0.3)
             # 4-6 ticks per axis: readable, and tick labels are most of the drawing time (0.37 -> 0.25 s)
             ax.yaxis.set_major_locator(MaxNLocator(5))
         axes[2, j].xaxis.set_major_locator(MaxNLocator(6))
+    for ax in axes.flat:
+        # the tick artists a draw would create (MaxNLocator(k) places at most k + 1 ticks), made now: the figure
+        # child builds the axes while its parent integrates, and making ticks is a third of a figure's drawing
+        ax.xaxis.get_major_ticks(TICKS)
+        ax.yaxis.get_major_ticks(TICKS)
     # fixed margins: tight_layout would draw the 3 x n axes once more only to measure them
     fig.subplots_adjust(left=0.9 / w, right=1 - 0.15 / w, bottom=0.07, top=0.93, wspace=0.28, hspace=0.12)
     fig.armgen_layout = (n, bool(sampled))
@@ -159,14 +171,28 @@ def trajectory_figure(tr: Trajectory, title: str | None = None, samples: Traject
     grid = np.array(fig.axes, dtype=object).reshape(3, n)
     for j in range(n):
         ax = grid[0, j]
-        ax.plot(*decimate(tr.t, tr.q_d[:, j]), "k--", lw=1.2, label="desired $q_d$")
-        ax.plot(*decimate(tr.t, tr.q[:, j]), "C0", lw=1.0, label="actual $q$")
-        ax.legend(loc="upper right", fontsize=8)
+        ax.plot(*decimate(tr.t, tr.q_d[:, j]), "k--", lw=1.2, label="desired")
+        ax.plot(*decimate(tr.t, tr.q[:, j]), "C0", lw=1.0, label="actual")
+        if j == 0:   # one legend: every column draws the same two lines
+            ax.legend(loc="upper right", fontsize=8)
         grid[1, j].plot(*decimate(tr.t, tr.q_d[:, j] - tr.q[:, j]), "C3", lw=1.0)
         src = tr if samples is None else samples
         grid[2, j].plot(*decimate(src.t, src.tau[:, j]), "C2", lw=1.0)
     fig.suptitle(title or TITLES.get(tr.scheme, tr.scheme))
     return fig
+
+
+def clear_trajectory_figure(fig) -> None:
+    """Remove what :func:`trajectory_figure` drew into ``fig`` (its lines and legend), keeping the axes, labels and
+    tick artists: drawing the next run into it gives the same PNG as drawing into a new :func:`trajectory_axes`
+    figure, without building the axes again (the figure child reuses one figure per layout)."""
+    for ax in fig.axes:
+        for line in list(ax.lines):
+            line.remove()
+        if ax.get_legend() is not None:
+            ax.get_legend().remove()
+        ax.relim()
+        ax.ignore_existing_data_limits = True
 
 
 def plot_trajectory(tr: Trajectory, path: Path, title: str | None = None, samples: Trajectory | None = None, *,

@@ -83,7 +83,8 @@ def trajectory_csv(tr: Trajectory) -> str:
             cols += [tr.q_meas[:, j], tr.dq_meas[:, j]]
             names += [f"q_meas{j + 1}", f"dq_meas{j + 1}"]
     data = np.column_stack(cols)
-    lines = [",".join(names)] + [",".join(f"{v:.10g}" for v in row) for row in data]
+    row_format = ",".join(["%.10g"] * data.shape[1])   # one format per row: the same text as f"{v:.10g}" per value
+    lines = [",".join(names)] + [row_format % tuple(row) for row in data.tolist()]
     return "\n".join(lines) + "\n"
 
 

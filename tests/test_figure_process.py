@@ -216,3 +216,18 @@ def test_a_tables_figures_are_shared_among_children_and_drawn_as_in_process(tmp_
         one = figure_process.painters(figures)
         assert isinstance(one, figure_process.Painter)
         one.abandon()
+
+
+def test_a_cleared_figure_draws_the_next_run_as_a_new_figure_would(tmp_path):
+    """The child reuses one figure per layout (clear_trajectory_figure): a run drawn into a figure that held
+    another run of other magnitudes and length is the PNG of a new figure, byte for byte (limits, ticks, legend)."""
+    from armgen.runtime.figures import clear_trajectory_figure, png_bytes, trajectory_axes, trajectory_figure
+    first, second = trajectory(n=3, samples=5000), trajectory(n=3, samples=1200)
+    second.q[:] *= 40.0
+    second.tau[:] *= 1e-3
+    fig = trajectory_figure(first, "first", axes=trajectory_axes(3))
+    first_png = png_bytes(fig)
+    clear_trajectory_figure(fig)
+    reused = png_bytes(trajectory_figure(second, "second", axes=fig))
+    fresh = png_bytes(trajectory_figure(second, "second", axes=trajectory_axes(3)))
+    assert reused == fresh != first_png
