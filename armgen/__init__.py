@@ -19,10 +19,13 @@ Everything the command line does is here (the CLI is a thin layer over these fun
   (C99 of one controller for a board, verified in the sampled loop first), :func:`check` (a robot, study or
   generated folder), :func:`sweep` → :class:`SweepReport` (a design or Monte Carlo sweep on Dask).
 
-Conventions (SPEC §3): q, dq, ddq joint positions (rad), velocities (rad/s), accelerations (rad/s²); q_d, dq_d,
+Conventions (docs/conventions.md §2): q, dq, ddq joint positions (rad), velocities (rad/s), accelerations (rad/s²); q_d, dq_d,
 ddq_d the desired trajectory; e = q_d − q; x = [e; de]; torques in N m; time in s. Bad input raises
 :class:`InputError` naming the argument or the file's field; notices ("cached", "rebuilt") go to
 ``logging.getLogger("armgen")``.
+
+``SCHEMES`` and ``CONTROLLERS`` map each scheme and controller name to its record (a scheme's controller, plant
+and title; a controller's parts: ``hinf``, ``fuzzy``, ``adaptive``, ``summary``).
 
 Importing armgen is cheap: CasADi, SymPy, SciPy, matplotlib and Dask are imported when first used.
 """
@@ -57,7 +60,7 @@ _LAZY = {
     "table1": "armgen.runtime.api.table1", "Table1": "armgen.runtime.api.table1",
     "generate": "armgen.runtime.api.generation", "check": "armgen.runtime.api.checking",
     "sweep": "armgen.runtime.api.sweeping", "SweepReport": "armgen.runtime.api.sweeping",
-    "SCHEMES": "armgen.derive.study", "CONTROLLERS": "armgen.derive.study",
+    "SCHEMES": "armgen.derive.control.registry", "CONTROLLERS": "armgen.derive.control.registry",
     "PRECISIONS": "armgen.derive.study", "PLANT_INTEGRATORS": "armgen.derive.study",
     "DEFAULT_SAMPLE_TIME": "armgen.derive.study",
     "export": "armgen.runtime.api.exporting", "ExportOutcome": "armgen.runtime.sampled.verify_export",

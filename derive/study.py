@@ -18,19 +18,20 @@ from typing import Mapping
 
 import numpy as np
 
+from armgen.derive.control import registry
 from armgen.derive.errors import InputError, shown
 from armgen.derive.files import check_not_special, read_toml
 from armgen.derive.mechanics.robot import (MAX_MAGNITUDE, NAME_RULE, Robot, is_file, load_robot, resolve_robot,
                                            valid_name)
 
-SCHEMES = ("nominal", "uncompensated", "fuzzy", "fbc", "ffc")
-CONTROLLERS = ("ctc", "fuzzy", "fbc", "ffc")       # the laws a scheme uses and export writes (derive/control/controllers.py)
+SCHEMES = tuple(registry.SCHEMES)           # every scheme a study may list (derive/control/registry.py)
+CONTROLLERS = tuple(registry.CONTROLLERS)   # the laws the schemes use and export writes
 DEFAULT_SAMPLE_TIME = 1e-3                         # s: export's sample time unless a flag or [sampling] gives one
 #: the discrete-time safeguards of the sampled law ([design], off when absent; :mod:`armgen.derive.codegen.export`):
 #: theta_max (projection bound on every Θ̂ entry, hence |ρ| ≤ theta_max, rad/s²) and rate_limit (the adaptation's
 #: forcing L_i ξ_i ‖s‖ limited to ξ_i·rate_limit, rad/s³)
 SAFEGUARDS = ("theta_max", "rate_limit")
-ADAPTIVE = ("fuzzy", "fbc", "ffc")
+ADAPTIVE = registry.adaptive_schemes()
 TOP = {"name", "description", "plant", "model", "schemes", "trajectory", "disturbance", "gains", "design",
        "fuzzy", "initial", "simulation", "sampling"}
 PRECISIONS = ("double", "float")             # scalar type of the sampled controller (the exported C's)
@@ -449,7 +450,7 @@ def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
     n = plant.n
     if model.n != n:
         raise field_error(f"has {model.n} joints but the plant has {n}", f, "model")
-    schemes = schemes_field(data.get("schemes", list(SCHEMES)), f)
+    schemes = schemes_field(data.get("schemes", list(registry.DEFAULT_SCHEMES)), f)
 
     tr = table_field(data["trajectory"], "trajectory", {"period", "offset", "joints"}, f, required=("period", "joints"))
     period = _num(tr["period"], f, "trajectory.period", 0.0, strict_low=True)
@@ -637,7 +638,7 @@ def check_timing(study: Study, window=None) -> Study:
     if t1 - t0 < 2 * dt:
         raise field_error(f"must span at least two output steps ({2 * dt:g} s)", f, "simulation.window")
     study = replace(study, window=(t0, min(t1, horizon)))
-    if any(s in ("fbc", "ffc", "fuzzy") for s in study.schemes):
+    if any(registry.controller_of(s).compensated for s in study.schemes):
         from armgen.derive.control.hinf import solve_riccati  # raises InputError naming ε, R and Q
         try:  # solvable? (double precision suffices to tell; generation solves it correctly rounded)
             solve_riccati(study.A, study.B, study.Q, study.R, study.epsilon, exact=False)

@@ -22,9 +22,6 @@ import numpy as np
 from armgen.runtime.results import write_bytes
 from armgen.runtime.trajectory import Trajectory
 
-TITLES = {"nominal": "Case 1: computed torque, exact model", "uncompensated": "Case 2: computed torque, uncertain robot",
-          "fuzzy": "Case 3: computed torque + adaptive fuzzy", "fbc": "Case 4: FBC (fuzzy on q, dq + H-infinity)",
-          "ffc": "Case 4: FFC (fuzzy on q_d, dq_d + H-infinity)"}
 #: samples per line beyond which a line is drawn decimated (a 6-inch axis at 110 dpi is about 600 pixels wide)
 DRAWN_POINTS = 2400
 #: tick artists made per axis when a figure's axes are built (:func:`trajectory_axes`)
@@ -178,8 +175,14 @@ def trajectory_figure(tr: Trajectory, title: str | None = None, samples: Traject
         grid[1, j].plot(*decimate(tr.t, tr.q_d[:, j] - tr.q[:, j]), "C3", lw=1.0)
         src = tr if samples is None else samples
         grid[2, j].plot(*decimate(src.t, src.tau[:, j]), "C2", lw=1.0)
-    fig.suptitle(title or TITLES.get(tr.scheme, tr.scheme))
+    fig.suptitle(title or _title(tr.scheme))
     return fig
+
+
+def _title(scheme: str) -> str:
+    """A scheme's figure title (:mod:`armgen.derive.control.registry`), its name for another run."""
+    from armgen.derive.control import registry
+    return registry.SCHEMES[scheme].title if scheme in registry.SCHEMES else scheme
 
 
 def clear_trajectory_figure(fig) -> None:

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 import casadi as ca
 import numpy as np
 
+from armgen.derive.control import registry
 from armgen.derive.errors import IntegrationError
 from armgen.derive.study import ADAPTIVE, Study
 
@@ -305,7 +306,7 @@ def format_table1(results: dict[str, SchemeResult]) -> str:
         f": sampled at H = {first.sample_time:g} s, {first.samples.stats.get('law', '')}, plant " \
         f"{first.samples.stats.get('integrator', '')}; metrics over every controller sample"
     lines += [f"Table 1 (this run{how})", head]
-    unc = results.get("uncompensated")
+    unc = results.get(registry.REFERENCE_SCHEME)
     for s, r in results.items():
         if r.metrics is None:
             lines.append(f"{s:<15} FAILED at t = {r.t_fail:.3f} s")
@@ -318,7 +319,7 @@ def format_table1(results: dict[str, SchemeResult]) -> str:
     if unc is not None and unc.metrics is not None:
         lines += ["", "E_p reduction against uncompensated (this run | paper)"]
         for s, r in results.items():
-            if s == "uncompensated" or r.metrics is None:
+            if s == registry.REFERENCE_SCHEME or r.metrics is None:
                 continue
             ratios = [unc.metrics.Ep[j] / max(r.metrics.Ep[j], 1e-300) for j in range(n)]
             paper = ""

@@ -197,7 +197,7 @@ def test_api_results_equal_the_clis(one_period):
 
 def test_table1_object_holds_arrays_ratios_and_the_papers_values(one_period):
     _, table, sim = one_period
-    assert table.failed == {} and list(table.simulations) == list(armgen.SCHEMES)
+    assert table.failed == {} and list(table.simulations) == ["nominal", "uncompensated", "fuzzy", "fbc", "ffc"]
     ep = table.Ep["ffc"]
     assert isinstance(ep, np.ndarray) and ep.shape == (2,)
     assert np.allclose(table.reductions["ffc"], table.Ep["uncompensated"] / ep)

@@ -55,6 +55,8 @@ def reference_rhs(scheme, t, theta, q, dq):
         if scheme != "fuzzy":
             u = u + np.linalg.inv(R) @ s
         dtheta = -lam * theta + L * xi * np.linalg.norm(s)
+    if scheme == "hinf":                          # the ablation: the H-infinity term alone, nothing adapts
+        u = np.linalg.inv(R) @ s
     Dh, Hh = eq31(q, dq, 0.5, 1.0, 0.8, 0.8)
     tau = Dh @ (ddq_d + Kv * de + Kp * e + u) + Hh
     if scheme == "nominal":
@@ -71,7 +73,7 @@ def study():
     return load_study("paper")
 
 
-@pytest.mark.parametrize("scheme", ["nominal", "uncompensated", "fuzzy", "fbc", "ffc"])
+@pytest.mark.parametrize("scheme", ["nominal", "uncompensated", "fuzzy", "fbc", "ffc", "hinf"])
 def test_rhs_and_torque_equal_the_laws_written_by_hand(study, scheme, rng):
     cl = build_closed_loop(study, scheme)
     for _ in range(20):
@@ -132,3 +134,17 @@ def test_block_newton_matrix_equals_ad_of_the_stop_diff_form(study, scheme, rng)
         assert np.max(np.abs(A - B)) <= 1e-12 * max(1.0, np.max(np.abs(A)))
         if scheme in ("fuzzy", "fbc"):  # ξ reads (q, dq): the Θ̂ rows have dense (q, dq) columns
             assert np.count_nonzero(B[:cl.n_theta, cl.n_theta:]) > cl.n_theta
+
+
+def test_the_hinf_schemes_newton_matrix_is_its_exact_jacobian(study, rng):
+    """Nothing adapts in hinf (no ρ, no ‖s‖ held constant): its Newton matrix, assembled by blocks on the kernels,
+    is the Jacobian of its right-hand side, which the state holds without Θ̂."""
+    import casadi as ca
+    cl = build_closed_loop(study, "hinf")
+    assert cl.n_theta == 0 and cl.x0.size == 4
+    t, x = ca.MX.sym("t"), ca.MX.sym("x", 4)
+    exact = ca.Function("J", [t, x], [ca.jacobian(cl.rhs(t, x, cl.p_value), x)])
+    for _ in range(5):
+        ti, xi = rng.uniform(0, 20), rng.uniform(-1, 1, 4)
+        ref = np.asarray(exact(ti, xi))
+        assert np.max(np.abs(np.asarray(cl.jac(ti, xi, cl.p_value)) - ref)) <= 1e-9 * np.max(np.abs(ref))

@@ -63,21 +63,22 @@ def law_against_exported_c(study, scheme, count, coef):
     rows[: count // 10, 1:11] *= 20.0
     n = study.n
     cols = [rows[:, 1 + k * n:1 + (k + 1) * n].T for k in range(5)]
-    theta = rows[:, 1 + 5 * n:].T if scheme != "uncompensated" else np.zeros((0, count))
+    theta = rows[:, 1 + 5 * n:].T if scheme not in ("uncompensated", "hinf") else np.zeros((0, count))
     a = casadi_law(study, scheme).fn.map(count)(*cols, theta, controller_parameters(study, scheme), coef)
     b = exported_law(study, scheme, "double", 1e-3).fn.map(count)(rows[:, :1].T, *cols, theta)
     assert np.all(np.asarray(b[2]) == 0)   # every step returned OK
     return theta, [np.asarray(v) for v in a[:2]], [np.asarray(v) for v in b[:2]]
 
 
-@pytest.mark.parametrize("scheme, count", [("ffc", 1000), ("fbc", 300), ("fuzzy", 300), ("uncompensated", 300)])
+@pytest.mark.parametrize("scheme, count", [("ffc", 1000), ("fbc", 300), ("fuzzy", 300), ("uncompensated", 300),
+                                           ("hinf", 300)])
 def test_casadi_law_equals_the_exported_c_per_step(paper, scheme, count):
     """The runtime's CasADi law (the continuous controller's expressions + the ZOH update) and the exported C
     built for the host, on random states and Θ̂."""
     coef = np.array(law_coefficients(paper.lam, 1e-3))
     theta, (tau_a, th_a), (tau_b, th_b) = law_against_exported_c(paper, scheme, count, coef)
     assert rel_err(tau_b, tau_a) <= 1e-12
-    if scheme != "uncompensated":
+    if scheme not in ("uncompensated", "hinf"):
         forcing = th_a - coef[0] * theta
         assert np.max(np.abs(forcing)) > 1e-3   # the update is exercised, not only the decay
         assert rel_err(th_b, th_a, np.abs(coef[0] * theta) + np.abs(forcing)) <= 1e-12

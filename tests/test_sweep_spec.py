@@ -108,7 +108,7 @@ def test_rejected_design_raises_input_error(tmp_path):
     ('[random]\ncount = 4\naxes = [ { name = "plant.mass", spread = 1.5 } ]', "random.axes[0].spread", "< 1"),
     ('[random]\ncount = 4\nmethod = "sobol"\naxes = [ { name = "plant.mass", spread = 0.2 } ]', "random.method",
      "lhs"),
-    ('schemes = ["fbc", "hinf"]\ngrid = [ { name = "R", values = [0.1] } ]', "schemes", "unknown scheme 'hinf'"),
+    ('schemes = ["fbc", "pid"]\ngrid = [ { name = "R", values = [0.1] } ]', "schemes", "unknown scheme 'pid'"),
     ('horizon = 1.0\ngrid = [ { name = "R", values = [0.1] } ]', "horizon", "at least one period"),
     ('grid = [ { name = "R", values = [0.1] } ]\n[constraints]\npeak = 3', "constraints.peak", "unknown key"),
     ('schemes = ["fbc"]', "grid", "no axes"),

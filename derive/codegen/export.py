@@ -3,7 +3,8 @@
 The exported library computes, once per sample of period h (the ``--sample-time``, compiled in):
 
     τ_k   = D̂(q) (ddq_d + Kv de + Kp e + u) + Ĉ(q, dq) dq + Ĝ(q)        (controllers.py, docs/conventions.md §4)
-    u     = R⁻¹ s + ρ tanh(ρ s / ε),  ρ = Θ̂_kᵀ ξ(z),  s = Bᵀ P x          (fbc, ffc; fuzzy: no R⁻¹ s; ctc: u = 0)
+    u     = R⁻¹ s + ρ tanh(ρ s / ε),  ρ = Θ̂_kᵀ ξ(z),  s = Bᵀ P x          (the parts the controller has:
+                                                                        derive/control/registry.py)
     Θ̂_{k+1} = e^{−λh} Θ̂_k + φ(λ, h) · L ξ(z_k) ‖s_k‖₂,  φ = (1 − e^{−λh})/λ  (φ = h for λ = 0)
 
 with the study's optional discrete-time safeguards ([design] ``rate_limit`` r, ``theta_max`` θ_max; absent: no
@@ -51,6 +52,7 @@ from armgen.derive.codegen.cemit import FLT_MIN, PRECISIONS, c_literal, emit_fun
 from armgen.derive.codegen.folder import MANIFEST_FORMAT, manifest_bytes, versions
 from armgen.derive.codegen.function_sets import study_inputs
 from armgen.derive.codegen.outfolder import MANIFEST, check_writable, sha256_bytes, sha256_file, write_owned
+from armgen.derive.control import registry
 from armgen.derive.control.closed_loop import plant_acceleration, robot_functions
 from armgen.derive.control.controllers import CONTROLLERS, controller_layout, controller_values, fuzzy_input_index
 from armgen.derive.errors import InputError, shown
@@ -127,24 +129,28 @@ def build_parts(study: Study, controller: str) -> ExportParts:
     names = ["q", "dq", "q_d", "dq_d", "ddq_d"]
     args = [q, dq, q_d, dq_d, ddq_d]
     plant = _plant_function(study)
-    if controller == "ctc":
+    law = registry.controller(controller)
+    if not law.compensated:
         tau = ca.densify(ca.mtimes(D, v) + H)
         post = ca.Function("post", args, [tau], names, ["tau"])
         return ExportParts(study, controller, None, post, plant, n)
     P = get("P").reshape(2 * n, 2 * n)
     s = ca.mtimes(ca.DM(P[n:, :]), ca.vertcat(e, de))
-    src = {"q": q_d, "dq": dq_d} if controller == "ffc" else {"q": q, "dq": dq}
+    if not law.adaptive:
+        u = law.compensation(s, None, ca.DM(get("Rinv")), None)
+        tau = ca.densify(ca.mtimes(D, v + u) + H)
+        post = ca.Function("post", args, [tau], names, ["tau"])
+        return ExportParts(study, controller, None, post, plant, n)
+    src = law.fuzzy_source(q, dq, q_d, dq_d)
     zs = [src[k][j] for k, j in fuzzy_input_index(study)]
     fz = study.fuzzy
     mu = ca.vertcat(*[sx_memberships(z, fz.centres, fz.sigma) for z in zs])
     pre = ca.Function("pre", args, [ca.densify(ca.norm_2(s)), ca.densify(mu)], names, ["snorm", "mu"])
     snorm = ca.Function("pre", args, [ca.densify(ca.norm_2(s))], names, ["snorm"])
-    z_names = [f"{'q' if k == 'q' else 'dq'}{'_d' if controller == 'ffc' else ''}[{j}]"
+    z_names = [f"{'q' if k == 'q' else 'dq'}{'_d' if law.fuzzy == 'desired' else ''}[{j}]"
                for k, j in fuzzy_input_index(study)]
     rho = ca.SX.sym("rho")
-    u = rho * ca.tanh(rho * s / float(get("epsilon_tanh")[0]))
-    if controller in ("fbc", "ffc"):
-        u = u + ca.DM(get("Rinv")) * s
+    u = law.compensation(s, rho, ca.DM(get("Rinv")), float(get("epsilon_tanh")[0]))
     tau = ca.densify(ca.mtimes(D, v + u) + H)
     post = ca.Function("post", args + [rho], [tau], names + ["rho"], ["tau"])
     d, K = len(zs), len(fz.centres)
@@ -254,7 +260,7 @@ def render_export(study: Study, controller: str, precision: str = "double",
     if sample_time > study.period / 10:
         raise InputError(f"must be at most a tenth of the trajectory period ({study.period / 10:g} s; got "
                          f"{sample_time:g})", field="sample_time")
-    if precision == "float" and controller != "ctc":
+    if precision == "float" and registry.controller(controller).adaptive:
         _, phi = adaptation_coefficients(study.lam, sample_time)
         if phi < FLT_MIN:
             raise InputError(f"{sample_time:g} s is too short for --precision float: the compiled constant "
@@ -295,7 +301,8 @@ def _render(study: Study, controller: str, precision: str, sample_time: float, e
         n_vec=parts.n_inner - parts.n_inner % (4 if precision == "float" else 2),
         # rows of the rule table taken together by the kernels (a divisor of n_outer, at most 5)
         row_group=max(r for r in (5, 4, 3, 2, 1) if parts.n_outer % r == 0),
-        fuzzy_inputs=list(study.fuzzy.inputs), fuzzy_source="desired" if controller == "ffc" else "measured",
+        fuzzy_inputs=list(study.fuzzy.inputs), fuzzy_source=registry.controller(controller).fuzzy or "",
+        compensated=registry.controller(controller).compensated, hinf=registry.controller(controller).hinf,
         sample_time=lit(sample_time), sample_time_repr=repr(float(sample_time)),
         decay=lit(decay), phi=lit(phi), lam=repr(parts.lam),
         L_uniform=L_uniform, L_value=lit(parts.L[0]) if adaptive else None,

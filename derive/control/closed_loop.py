@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from armgen.derive.control import registry
 from armgen.derive.control.controllers import (ControllerSymbols, controller_expressions, controller_layout,
                                                controller_of, controller_values, fuzzy_input_index)
 from armgen.derive.control.fuzzy import basis_derivatives
@@ -83,7 +84,7 @@ def plant_robot(study: Study, scheme: str) -> Robot:
     """The robot whose dynamics are a scheme's plant: the actual robot, or for ``nominal`` the controller's model
     without friction — the model itself, whose friction parameters :func:`parameter_layout` sets to zero, so that
     one compiled copy of the model's kernels serves the controller and the nominal plant."""
-    return study.model if scheme == "nominal" else study.plant
+    return study.model if registry.scheme(scheme).plant == "model" else study.plant
 
 
 def _newton_matrix(study: Study, o: _Ode) -> ca.MX:
@@ -110,7 +111,7 @@ def _newton_matrix(study: Study, o: _Ode) -> ca.MX:
     if M == 0:
         return Jzz
     cols = [ca.MX(M, 1) for _ in range(2 * n)]
-    if o.controller != "ffc":  # ξ reads (q, dq); for ffc it reads the desired trajectory only
+    if registry.controller(o.controller).fuzzy == "measured":  # ξ reads (q, dq), not only the desired trajectory
         dxi = basis_derivatives(ex["z"], study.fuzzy.centres, study.fuzzy.sigma)
         gain = sy.pc[clay.slice("L")] * ex["snorm"]
         for (kind, j), col in zip(fuzzy_input_index(study), dxi):
@@ -206,7 +207,7 @@ def parameter_layout(study: Study, scheme: str) -> tuple[Layout, np.ndarray]:
         layout.add(f"plant.{nm}", 1)
     layout.extend(clay)
     layout.add("disturbance_scale", 1)
-    nominal = scheme == "nominal"
+    nominal = registry.scheme(scheme).plant == "model"
     vals = {f"plant.{nm}": 0.0 if nominal and nm.rsplit(".", 1)[-1] in FRICTION_PARAMETERS else v
             for nm, v in zip(plant.params.names, plant.params.values)}
     cvals = controller_values(study, model, clay)
@@ -223,7 +224,7 @@ def _closed_loop_ode(study: Study, scheme: str, stop_diff: bool = False, kernels
     clay = controller_layout(study, robot_functions(study.model))
     layout, p_value = parameter_layout(study, scheme)
 
-    M = 0 if controller == "ctc" else study.fuzzy.rules
+    M = study.fuzzy.rules if registry.controller(controller).adaptive else 0
     t, p = ca.MX.sym("t"), ca.MX.sym("p", layout.size)
     theta, q, dq = ca.MX.sym("theta", M), ca.MX.sym("q", n), ca.MX.sym("dq", n)
     x = ca.vertcat(theta, q, dq)

@@ -10,10 +10,10 @@ Sign erratum (stated once, here): the closed loop is dx/dt = A x + B(ψ + δ −
 τh = −R⁻¹BᵀPx and τf = −ρ tanh(·), but its own proof (eqs. 24 and 28) needs +R⁻¹BᵀPx and +ρ tanh(·);
 with the printed signs both terms push the error up. We use the signs of the proof.
 
-Schemes: ``ctc`` (u = 0: nominal and uncompensated), ``fuzzy`` (u = u_f, z = (q, dq)),
-``fbc`` (u = u_h + u_f, z = (q, dq)), ``ffc`` (u = u_h + u_f, z = (q_d, dq_d)).
-The fuzzy inputs z are the study's ``fuzzy.inputs`` (names q<j>, dq<j>), read from the actual
-state (fuzzy, fbc) or from the desired trajectory (ffc).
+Controllers (:mod:`armgen.derive.control.registry`, which holds each one's parts): ``ctc`` (u = 0: nominal and
+uncompensated), ``hinf`` (u = u_h), ``fuzzy`` (u = u_f, z = (q, dq)), ``fbc`` (u = u_h + u_f, z = (q, dq)),
+``ffc`` (u = u_h + u_f, z = (q_d, dq_d)). The fuzzy inputs z are the study's ``fuzzy.inputs`` (names q<j>, dq<j>),
+read from the actual state (fuzzy, fbc) or from the desired trajectory (ffc).
 
 Controller parameter vector ``pc`` (layout :func:`controller_layout`): the model robot's link
 parameters (``model.<name>``), ``Kp``, ``Kv``, ``Rinv`` (diagonal of R⁻¹), ``P`` (2n x 2n, row-major),
@@ -29,6 +29,7 @@ import numpy as np
 
 from armgen.derive.mechanics.dynamics import RobotFunctions
 from armgen.derive.mechanics.kernels import Kernels, robot_kernels
+from armgen.derive.control import registry
 from armgen.derive.control.fuzzy import basis
 from armgen.derive.control.hinf import solve_riccati
 from armgen.derive.codegen.layout import Layout
@@ -37,8 +38,8 @@ from armgen.derive.study import CONTROLLERS, Study  # noqa: F401 - CONTROLLERS: 
 
 
 def controller_of(scheme: str) -> str:
-    """The controller a scheme uses: nominal and uncompensated use ``ctc``."""
-    return "ctc" if scheme in ("nominal", "uncompensated") else scheme
+    """The name of the controller a scheme uses (:mod:`armgen.derive.control.registry`)."""
+    return registry.scheme(scheme).controller
 
 
 def controller_layout(study: Study, model: RobotFunctions) -> Layout:
@@ -101,25 +102,27 @@ def controller_expressions(study: Study, model: Kernels, controller: str, sy: Co
     """
     if controller not in CONTROLLERS:
         raise ValueError(f"unknown controller {controller!r}")
+    law = registry.controller(controller)
     n = study.n
     pc = sy.pc
     pm = model_parameters(layout, pc)
     Kp, Kv = pc[layout.slice("Kp")], pc[layout.slice("Kv")]
     e, de = sy.q_d - sy.q, sy.dq_d - sy.dq
     out = {"e": e, "de": de, "pm": pm}
-    if controller == "ctc":
+    dtheta = ca.MX(0, 1)
+    if not law.compensated:
         u = ca.MX.zeros(n, 1)
-        dtheta = ca.MX(0, 1)
         s = ca.MX.zeros(n, 1)
         rho = ca.MX(0)
     else:
         x = ca.vertcat(e, de)
         P = ca.reshape(pc[layout.slice("P")], 2 * n, 2 * n).T  # stored row-major
         s = ca.mtimes(P[n:, :], x)  # Bᵀ P x, B = [0; I]
-        eps_t, lam = pc[layout.slice("epsilon_tanh")], pc[layout.slice("lambda")]
-        dtheta = None
-        if rho is None:
-            src = {"q": sy.q_d, "dq": sy.dq_d} if controller == "ffc" else {"q": sy.q, "dq": sy.dq}
+        if not law.adaptive:
+            rho = ca.MX(0)
+        elif rho is None:
+            lam = pc[layout.slice("lambda")]
+            src = law.fuzzy_source(sy.q, sy.dq, sy.q_d, sy.dq_d)
             z = ca.vertcat(*[src[k][j] for k, j in fuzzy_input_index(study)])
             xi = basis(z, study.fuzzy.centres, study.fuzzy.sigma)
             rho = ca.dot(sy.theta, xi)
@@ -128,9 +131,9 @@ def controller_expressions(study: Study, model: Kernels, controller: str, sy: Co
                 rho, snorm = ca.stop_diff(rho, 1), ca.stop_diff(snorm, 1)
             dtheta = -lam * sy.theta + pc[layout.slice("L")] * xi * snorm
             out.update(z=z, xi=xi, snorm=snorm)
-        u = rho * ca.tanh(rho * s / eps_t)
-        if controller in ("fbc", "ffc"):
-            u = u + pc[layout.slice("Rinv")] * s
+        else:
+            dtheta = None
+        u = law.compensation(s, rho, pc[layout.slice("Rinv")], pc[layout.slice("epsilon_tanh")])
     a = sy.ddq_d + Kv * de + Kp * e + u
     tau = model.computed_torque(sy.q, sy.dq, a, pm)
     out.update(tau=tau, dtheta=dtheta, u=u, s=s, rho=rho, a=a)
@@ -138,9 +141,9 @@ def controller_expressions(study: Study, model: Kernels, controller: str, sy: Co
 
 
 def controller_symbols(study: Study, layout: Layout, controller: str) -> ControllerSymbols:
-    """Fresh MX symbols for a controller's inputs (Θ̂ is empty for ``ctc``)."""
+    """Fresh MX symbols for a controller's inputs (Θ̂ is empty for a law that does not adapt)."""
     n = study.n
-    M = 0 if controller == "ctc" else study.fuzzy.rules
+    M = study.fuzzy.rules if registry.controller(controller).adaptive else 0
     return ControllerSymbols(*(ca.MX.sym(nm, n) for nm in ("q", "dq", "q_d", "dq_d", "ddq_d")),
                              ca.MX.sym("theta", M), ca.MX.sym("pc", layout.size))
 

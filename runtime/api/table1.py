@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from armgen.derive.control import registry
 from armgen.derive.errors import InputError, shown
 
 from armgen.runtime.study_run import PAPER_TABLE1
@@ -26,7 +27,8 @@ if TYPE_CHECKING:  # pragma: no cover
 #: The paper's Table 1 per scheme: E_p and E_v of joints 1 and 2.
 PAPER = {s: {"Ep": np.array([v[0], v[2]]), "Ev": np.array([v[1], v[3]])} for s, v in PAPER_TABLE1.items()}
 #: The paper's E_p reductions against its uncompensated run, per joint.
-PAPER_REDUCTIONS = {s: PAPER["uncompensated"]["Ep"] / PAPER[s]["Ep"] for s in ("fbc", "ffc")}
+PAPER_REDUCTIONS = {s: PAPER[registry.REFERENCE_SCHEME]["Ep"] / v["Ep"] for s, v in PAPER.items()
+                    if s != registry.REFERENCE_SCHEME}
 _METRICS = ("Ep", "Ev", "peak_tau", "rms_tau", "tv_tau")
 
 
@@ -50,9 +52,9 @@ class Table1:
         done = {s: r.metrics for s, r in self.simulations.items() if r.complete}
         for m in _METRICS:
             setattr(self, m, {s: np.array(getattr(x, m)) for s, x in done.items()})
-        unc = self.Ep.get("uncompensated")
+        unc = self.Ep.get(registry.REFERENCE_SCHEME)
         self.reductions = {} if unc is None else {s: unc / np.maximum(ep, 1e-300) for s, ep in self.Ep.items()
-                                                  if s != "uncompensated"}
+                                                  if s != registry.REFERENCE_SCHEME}
         two = study.n == 2
         self.paper = dict(PAPER) if two else {}
         self.paper_reductions = dict(PAPER_REDUCTIONS) if two else {}

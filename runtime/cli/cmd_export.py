@@ -22,8 +22,7 @@ def add_parser(sub):
                                    "Exit 1 when the loop diverges or breaks the torque bounds (the folder is still "
                                    "written).")
     p.add_argument("--controller", required=True, choices=armgen.CONTROLLERS,
-                   help="ctc (computed torque), fuzzy (CTC + adaptive fuzzy), fbc or ffc (CTC + fuzzy + H-infinity; "
-                        "fuzzy inputs from the state or from the desired trajectory)")
+                   help="; ".join(f"{c.name}: {c.summary}" for c in armgen.CONTROLLERS.values()))
     p.add_argument("--study", default="paper",
                    help="study TOML file, or the name of a shipped study (default: paper)")
     p.add_argument("--precision", choices=armgen.PRECISIONS,

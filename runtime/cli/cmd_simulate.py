@@ -17,7 +17,7 @@ def add_parser(sub):
                        description="Simulate one scheme of a study with CVODES and write <scheme>.csv (t in s, "
                                    "q in rad, dq in rad/s, tau in N m) and <scheme>.png (positions, errors, torques).")
     p.add_argument("--scheme", required=True, choices=armgen.SCHEMES,
-                   help="nominal (Case 1), uncompensated (Case 2), fuzzy (Case 3), fbc or ffc (Case 4)")
+                   help="; ".join(f"{s.name}: {s.title}" for s in armgen.SCHEMES.values()))
     return p
 
 

@@ -30,6 +30,8 @@ from dataclasses import dataclass
 
 import casadi as ca
 
+from armgen.derive.control import registry
+
 from armgen.derive.control.closed_loop import robot_functions
 from armgen.derive.control.controllers import (controller_expressions, controller_layout, controller_of,
                                                controller_symbols)
@@ -71,14 +73,14 @@ def discrete_law(study: Study, scheme: str, kernels=robot_kernels) -> ca.Functio
     """``<study>_<controller>_discrete(q, dq, q_d, dq_d, ddq_d, theta, pc, coef)`` → (tau, theta_next): the
     exported discrete law as an MX Function (module docstring); ``pc`` has the layout of
     :func:`armgen.derive.control.controllers.controller_layout`, ``coef`` = (e^{−λh}, φ, θ_max, r) from
-    :func:`law_coefficients` (θ_max, r infinite: no safeguard). Θ̂ is empty for ctc (nominal, uncompensated).
+    :func:`law_coefficients` (θ_max, r infinite: no safeguard). Θ̂ is empty for a law that does not adapt.
     ``kernels`` maps the model robot to its kernels (in memory, or compiled)."""
     controller = controller_of(scheme)
     lay = controller_layout(study, robot_functions(study.model))
     sy = controller_symbols(study, lay, controller)
     ex = controller_expressions(study, kernels(study.model), controller, sy, lay)
     coef = ca.MX.sym("coef", COEFFICIENTS)
-    if controller == "ctc":
+    if not registry.controller(controller).adaptive:
         theta_next = ca.MX(0, 1)
     else:  # the forcing L ξ ‖s‖ held over the sample, the exact ZOH solution of dΘ̂/dt = −λΘ̂ + L ξ ‖s‖
         forcing = ca.fmin(sy.pc[lay.slice("L")] * ex["snorm"], coef[3])     # the rate limit (inf: none)
@@ -114,7 +116,7 @@ def exported_law(study: Study, scheme: str, precision: str, sample_time: float, 
     prefix = f"{study.name}_{controller}"
     if files is None:
         files, _ = render_export(study, controller, precision, sample_time)
-    n_theta = 0 if controller == "ctc" else study.fuzzy.rules
+    n_theta = study.fuzzy.rules if registry.controller(controller).adaptive else 0
     digest = hashlib.sha256((files[f"{prefix}.c"] + files[f"{prefix}.h"]).encode()).hexdigest()[:10]
     name = f"{prefix}_adapter_{digest}"   # the function name is the library's symbol: one per export
     sources = {f"{prefix}.h": files[f"{prefix}.h"], f"{prefix}.c": files[f"{prefix}.c"],

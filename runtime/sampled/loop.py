@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from armgen.derive.control import registry
 from armgen.derive.control.closed_loop import parameter_layout, plant_robot, robot_functions, sinusoid_expressions
 from armgen.derive.control.controllers import controller_layout, controller_of
 from armgen.derive.errors import InputError
@@ -359,7 +360,7 @@ def sampled_trajectories(loop: SampledLoop, run: SampledRun, p: np.ndarray | Non
     idx = np.arange(0, len(run.t), every)
     q_read, dq_read = (run.q_meas, run.dq_meas) if meas else (run.q, run.dq)
     u = np.zeros((idx.size, loop.n))
-    if idx.size and loop.controller != "ctc":
+    if idx.size and registry.controller(loop.controller).compensated:
         comp = compensation_function(study, p[loop._pc]).map(idx.size)
         u = np.asarray(comp(q_read[idx].T, dq_read[idx].T, des[0][:, idx], des[1][:, idx], des[2][:, idx],
                             run.tau[idx].T)).T

@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from armgen.derive.control import registry
 from armgen.derive.errors import InputError
 from armgen.derive.files import TEXT_LIMIT, read_bounded
 from armgen.derive.codegen.export import (DEFAULT_SAMPLE_TIME, EXPORT_GENERATOR, UNVERIFIED, ExportResult,
@@ -80,15 +81,14 @@ def verify_export(study: Study, controller: str, files: dict[str, str], precisio
         raise InputError(f"must be a finite number of seconds, at least one period of the trajectory "
                          f"({study.period:g} s; got {T:g})", field="verify_horizon")
     _, window = horizon_window(study, T)   # the last period: the window of the folder's ./example T
-    scheme = "uncompensated" if controller == "ctc" else controller
+    scheme, reference = registry.scheme_of(controller), registry.REFERENCE_SCHEME
     law = exported_law(study, scheme, precision, sample_time, files=files, quiet=quiet)
     runs = {}
-    for name, lw in ((scheme, law), ("uncompensated", None)):
-        loop = SampledLoop(study, "uncompensated" if name == "uncompensated" else scheme, sample_time,
-                           integrator=study.sampling.integrator, law=lw, quiet=quiet)
+    for name, lw in ((scheme, law), (reference, None)):
+        loop = SampledLoop(study, name, sample_time, integrator=study.sampling.integrator, law=lw, quiet=quiet)
         runs[name] = integrate_sampled(study, loop, horizon=T, progress=progress)
     v = Verification("verified", None, None, sample_time, precision, T, window, study.sampling.torque_bound_ratio,
-                     runs[scheme], runs["uncompensated"])
+                     runs[scheme], runs[reference])
     res, ref = v.result, v.reference
     if res.error is not None:
         v.status, v.t = "failed", res.t_fail

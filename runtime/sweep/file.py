@@ -66,6 +66,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from armgen.derive.control import registry
 from armgen.derive.errors import InputError, shown
 from armgen.derive.files import TEXT_LIMIT, check_not_special, read_bounded, read_toml
 from armgen.derive.study import (ADAPTIVE, SAFEGUARDS, SCHEMES, Study, check_sample_time, field_error, load_study,
@@ -76,9 +77,10 @@ from armgen.runtime.sweep.axes import (LENGTH_FIELDS, MAX_POINTS, Axis, _check_t
 
 TOP = {"study", "schemes", "reference", "horizon", "max_steps", "batch", "grid", "random", "constraints",
        "objective", "description", "name"}
-# axes that change a ctc closed loop (nominal, uncompensated): everything but the compensator's constants
-CTC_AXES_EXCLUDED = {"Q", "Q_scale", "Q_e", "Q_de", "R", "epsilon", "epsilon_tanh", "lambda", "L", "theta0",
-                     *SAFEGUARDS}
+#: the axes of each group of study settings a controller may read (registry.Controller.uses); every other axis
+#: (gains, plant, disturbance, trajectory) changes every closed loop
+AXES_OF_GROUP = {"design": {"Q", "Q_scale", "Q_e", "Q_de", "R", "epsilon"},
+                 "adaptation": {"epsilon_tanh", "lambda", "L", "theta0", *SAFEGUARDS}}
 DEFAULT_MAX_STEPS = 100000
 
 
@@ -152,8 +154,10 @@ def run_id(fingerprint: str, scheme: str, values: dict) -> str:
 
 
 def affects(scheme: str, axis: str) -> bool:
-    """Whether ``axis`` changes the closed loop of ``scheme`` (ctc schemes ignore compensator constants)."""
-    return scheme in ADAPTIVE or axis not in CTC_AXES_EXCLUDED
+    """Whether ``axis`` changes the closed loop of ``scheme``: not when it sets a group of settings the scheme's
+    controller does not read (computed torque ignores the design and the adaptation; the H∞ term the adaptation)."""
+    uses = registry.controller_of(scheme).uses
+    return all(axis not in axes or group in uses for group, axes in AXES_OF_GROUP.items())
 
 
 def load_sweep(path: str | Path) -> Sweep:
@@ -181,7 +185,7 @@ def load_sweep(path: str | Path) -> Sweep:
 
     default_schemes = [s for s in study.schemes if s in ADAPTIVE] or list(study.schemes)
     schemes = schemes_field(data.get("schemes", default_schemes), file)
-    reference = data.get("reference", "uncompensated")
+    reference = data.get("reference", registry.REFERENCE_SCHEME)
     if not isinstance(reference, str) or (reference and reference not in SCHEMES):
         raise field_error(f"must be a scheme ({', '.join(SCHEMES)}) or \"\" for none (got {shown(reference)})", file,
                           "reference")
@@ -333,7 +337,8 @@ def _validate_plant_axes(sw: Sweep, file: str) -> None:
                 raise field_error(f"axis {shown(a.name)} scales DH lengths, but the plant {sw.study.plant.name} is a "
                                   "URDF robot: its joint origins are numbers, not parameters (vary mass or friction)",
                                   file, fields[a.name])
-    params = {s: set(robot_functions(plant_robot(sw.study, s)).params.names) for s in schemes if s != "nominal"}
+    params = {s: set(robot_functions(plant_robot(sw.study, s)).params.names) for s in schemes
+              if registry.scheme(s).plant == "plant"}
     for a in sw.grid + sw.random_axes:
         fld = fields[a.name]
         for s, names in params.items():
@@ -346,7 +351,8 @@ def _validate_plant_axes(sw: Sweep, file: str) -> None:
                                   "friction, so no friction smoothing to vary", file, fld)
         if not any(affects(s, a.name) for s in schemes):
             raise field_error(f"axis {shown(a.name)} changes no swept closed loop: none of {', '.join(schemes)} has "
-                              "the adaptive compensator it belongs to", file, fld)
+                              "a controller that reads it (the design's Q, R, epsilon: a compensated law; the "
+                              "adaptation's: an adaptive one)", file, fld)
         dist = sw.study.disturbance
         if a.name == "disturbance" and (not params or not (any(dist.joints) or any(dist.offsets))):
             raise field_error("axis 'disturbance' changes no swept closed loop: the study has no disturbance, or "

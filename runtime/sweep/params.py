@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from armgen.derive.control import registry
 from armgen.derive.study import SAFEGUARDS, Study, error_dynamics
 
 from armgen.runtime.sweep.axes import plant_blocks
@@ -81,7 +82,7 @@ def point_parameters(study: Study, cl, values: dict) -> np.ndarray:
             p[lay.slice("disturbance_scale")] *= v
     d = design_of(study, values)
     p[lay.slice("Kp")], p[lay.slice("Kv")] = d["Kp"], d["Kv"]
-    if cl.controller != "ctc":
+    if registry.controller(cl.controller).compensated:
         A, B = error_dynamics(d["Kp"], d["Kv"])
         P = solve_riccati(A, B, d["Q"], d["R"], d["epsilon"], exact=False)  # a point's P reaches no file
         p[lay.slice("Rinv")] = 1.0 / np.diag(d["R"])
