@@ -62,7 +62,8 @@ def replay(loop: SampledLoop, kind: str, res, repeats: int) -> float:
     x, k, tau = ca.MX.sym("x", 2 * n), ca.MX.sym("k"), ca.MX.sym("tau", n)
     hk = loop.hk(loop.p_value)
     p = ca.DM(loop.p_value)
-    xn, _ = step(x[:n], x[n:], tau, k * hk[0], hk[0], p[loop._pp], p[-1], ca.DM(hk[HK_TOL]))
+    xn, _ = step(x[:n], x[n:], tau, k * hk[0], hk[0], p[loop.parts["plant"]], p[loop.parts["disturbance_scale"]],
+              ca.DM(hk[HK_TOL]))
     one = f = ca.Function("replay_step", [x, k, tau], [xn])
     size = 1
     while size < 1000:

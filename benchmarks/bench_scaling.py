@@ -9,7 +9,7 @@ Per shipped chain (two_link_paper, three_link_planar, puma560, ur5, panda, and t
 - ``derive_s``: the SymPy derivation and the twelve CasADi functions
   (:func:`armgen.derive.mechanics.dynamics.build_functions`);
 - before — the forward dynamics expanded into scalar operations, as the loops had it: ``fdyn_sx`` (D⁻¹(τ − h) through
-  CasADi's symbolic QR, :func:`armgen.derive.control.closed_loop.plant_acceleration`) and its (q, dq) Jacobian, in
+  CasADi's symbolic QR, :func:`armgen.derive.mechanics.dynamics.plant_acceleration`) and its (q, dq) Jacobian, in
   CasADi instructions and bytes of C;
 - after — the kernels the loops call (:mod:`armgen.derive.mechanics.kernels`): instructions and bytes of C of each of
   the functions (one translation unit each), the largest unit, and ``kernels_cc_s``, the wall time of building the
@@ -59,7 +59,7 @@ def c_bytes(functions: list[ca.Function]) -> int:
 
 def before(robot) -> dict:
     """The expanded forward dynamics and its (q, dq) Jacobian (the loops' old plant)."""
-    from armgen.derive.control.closed_loop import plant_acceleration
+    from armgen.derive.mechanics.dynamics import plant_acceleration
     f = plant_acceleration(robot)
     q, dq, tau, p = (ca.SX.sym(nm, f.size1_in(k)) for k, nm in enumerate(f.name_in()))
     ddq = f(q, dq, tau, p)

@@ -20,7 +20,7 @@ import time
 import casadi as ca
 import numpy as np
 
-from armgen.derive.control.closed_loop import build_closed_loop, sinusoid_expressions
+from armgen.derive.control.closed_loop import build_closed_loop
 from armgen.derive.control.fuzzy import basis
 from armgen.derive.study import load_study
 from armgen.runtime import simulate as sim
@@ -52,7 +52,7 @@ def run(rhs, cl, horizon, dt, rtol, atol, order, scale=1.0):
 def basis_along_trajectory(study, samples: int = 8000) -> np.ndarray:
     """ξ(z_d(t)) (rules x samples) over one period of the desired trajectory (the ffc inputs)."""
     t = ca.MX.sym("t")
-    q_d, dq_d, _ = sinusoid_expressions(study.trajectory, t)
+    q_d, dq_d, _ = study.trajectory.expressions(t)
     src = {"q": q_d, "dq": dq_d}
     z = ca.vertcat(*[src["dq" if nm.startswith("dq") else "q"][int(nm.lstrip("dq")) - 1] for nm in study.fuzzy.inputs])
     f = ca.Function("xi_t", [t], [basis(z, study.fuzzy.centres, study.fuzzy.sigma)])

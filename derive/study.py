@@ -68,19 +68,32 @@ class SinusoidSum:
     offsets: tuple[float, ...]
     joints: tuple[tuple[Sinusoid, ...], ...]
 
-    def values(self, t) -> np.ndarray:
-        """Value, first and second time derivative at time(s) t: array (3, n, len(t))."""
-        t = np.atleast_1d(np.asarray(t, dtype=float))
-        out = np.zeros((3, len(self.joints), t.size))
+    def series(self, t, sin, cos, constant) -> tuple[list, list, list]:
+        """The one formula of a sinusoid sum: per joint, its value, first and second time derivative at ``t``, with
+        the ``sin`` and ``cos`` given (NumPy's on arrays, CasADi's on symbols) and ``constant`` making a number of
+        ``t``'s kind. :meth:`values` and :meth:`expressions` are its NumPy and CasADi forms; the export's example
+        writes the same sums term by term in C (``templates/export_main.c.j2``)."""
+        vals, d1, d2 = [], [], []
         for j, terms in enumerate(self.joints):
-            out[0, j] += self.offsets[j]
+            v, a, b = constant(self.offsets[j]), constant(0), constant(0)
             for s in terms:
                 arg = s.omega * t + s.phase
-                f, df = (np.sin(arg), np.cos(arg)) if s.kind == "sin" else (np.cos(arg), -np.sin(arg))
-                out[0, j] += s.amplitude * f
-                out[1, j] += s.amplitude * s.omega * df
-                out[2, j] -= s.amplitude * s.omega**2 * f
-        return out
+                f, df = (sin(arg), cos(arg)) if s.kind == "sin" else (cos(arg), -sin(arg))
+                v, a, b = v + s.amplitude * f, a + s.amplitude * s.omega * df, b - s.amplitude * s.omega**2 * f
+            vals.append(v)
+            d1.append(a)
+            d2.append(b)
+        return vals, d1, d2
+
+    def values(self, t) -> np.ndarray:
+        """Value, first and second time derivative at time(s) t (s): array (3, n, len(t))."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        return np.array(self.series(t, np.sin, np.cos, lambda c: np.full(t.shape, float(c))))
+
+    def expressions(self, t) -> tuple:
+        """Value, first and second time derivative at symbolic time ``t`` (CasADi MX or SX), each an n-vector."""
+        import casadi as ca
+        return tuple(ca.vertcat(*part) for part in self.series(t, ca.sin, ca.cos, type(t)))
 
 
 @dataclass(frozen=True)

@@ -1,20 +1,22 @@
 """Figures drawn by a child process while this one integrates (the command line's runs).
 
-A fresh process pays about 0.4 s of matplotlib imports and font loading before its first figure, and then about
-0.25 s to draw it. Inside the process that integrates, the imports cannot overlap the integration: CasADi takes
-the GIL back while CVODES runs (to notice Ctrl-C), so a Python thread importing matplotlib beside it slowed the
-40 s ffc run from 0.41 to 0.8 s (measured). A child process does not share the GIL: :class:`Painter` starts
+A fresh process pays matplotlib's imports and font loading (a large part of a second) before its first figure.
+Inside the process that integrates, the imports cannot overlap the integration: CasADi takes the GIL back while
+CVODES runs (to notice Ctrl-C), so a Python thread importing matplotlib beside it would about double a short run's
+integration time. A child process does not share the GIL: :class:`Painter` starts
 ``python -m armgen.runtime.figure_process`` when a run that will draw begins — the command line starts one before it
 even parses its arguments (:func:`prestart`), so that the imports overlap its own as well; the child imports
 matplotlib on the other core, builds the empty axes of each figure announced (:meth:`Painter.prepare`, as a run
-begins), then draws each trajectory it receives (pickled over its stdin, as each run ends) into them and writes its PNG,
-atomically, and answers one line per figure on its stdout. :meth:`Painter.close` waits for it; a figure the child
+begins; one figure per layout, cleared and reused for the next run), then draws each trajectory it receives
+(pickled over its stdin, as each run ends) into it, writes its PNG atomically, and answers one line per figure on its
+stdout. :meth:`Painter.close` waits for it; a figure the child
 could not draw (or every figure, when no child could be started) is drawn in this process, so a figure is never
 lost to the child. A table's runs share their figures among one child per CPU (:class:`Painters`).
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import pickle
 import queue
@@ -185,6 +187,31 @@ def discard() -> None:
     spare, _SPARE = _SPARE, None
     if spare is not None:
         spare._stop()
+
+
+@contextlib.contextmanager
+def run_figures(out_dir, n: int, sampled: bool, runs: int):
+    """The figure children of ``runs`` runs of ``n`` joints (``sampled``: sampled runs' figures) that write into
+    ``out_dir``, when the CLI asked for them (:data:`USE`), else None (figures drawn in the runs' process).
+    Started now, so they import matplotlib and build the figures' axes while this process integrates; closed at
+    the end (their figures written, here if a child could not) — or, when the runs were interrupted (Ctrl-C,
+    SIGTERM/SIGHUP: interrupts.Terminated), abandoned: exit at once; every CSV written stays, figures not yet
+    drawn are not."""
+    painter = painters(runs) if out_dir is not None and USE else None
+    if painter is None:
+        yield None
+        return
+    try:
+        for _ in range(runs):
+            painter.prepare(n, sampled)
+        yield painter
+    except KeyboardInterrupt:
+        painter.abandon()
+        raise
+    except BaseException:
+        painter.close()
+        raise
+    painter.close()
 
 
 def _serve() -> None:

@@ -141,7 +141,7 @@ def trajectory_axes(n: int, sampled: bool = False):
         axes[2, j].set_xlabel("time (s)")
         for ax in axes[:, j]:
             ax.grid(alpha=0.3)
-            # 4-6 ticks per axis: readable, and tick labels are most of the drawing time (0.37 -> 0.25 s)
+            # 4-6 ticks per axis: readable, and tick labels are most of the drawing time
             ax.yaxis.set_major_locator(MaxNLocator(5))
         axes[2, j].xaxis.set_major_locator(MaxNLocator(6))
     for ax in axes.flat:
@@ -205,9 +205,9 @@ def plot_trajectory(tr: Trajectory, path: Path, title: str | None = None, sample
 
 
 def png_bytes(fig, tight: bool = False) -> bytes:
-    """``fig`` as a 110 dpi PNG (``tight_layout`` first when ``tight``). zlib level 1: a 12-panel figure's PNG is
-    ~15 % larger than at the default level 6, and encoded in 0.02 s instead of 0.2 s (measured; most of the
-    figure's cost after drawing)."""
+    """``fig`` as a 110 dpi PNG (``tight_layout`` first when ``tight``). zlib level 1: the PNG is about 15 % larger
+    than at the default level 6 and encodes about ten times faster (at level 6, encoding would be most of a figure's
+    cost after drawing)."""
     import io
     if tight:
         fig.tight_layout()

@@ -62,6 +62,12 @@ class CachedLoop:
         """Name of every entry of ``p``."""
         return self.layout.names()
 
+    @property
+    def state(self) -> "Layout":
+        """The state's layout, x = [Θ̂; q; dq] (:func:`armgen.derive.control.closed_loop.state_layout`)."""
+        from armgen.derive.control.layouts import state_layout
+        return state_layout(self.n, self.n_theta)
+
 
 def canonical(obj) -> object:
     """Plain JSON data that identifies ``obj`` (dataclasses field by field, floats as repr): two validated studies
@@ -199,7 +205,8 @@ def lookup(study: "Study", scheme: str, *, verbose: bool = True
     if loaded is None:
         return None  # the entry does not match its build record: the usual path rebuilds it, with its warning
     _log.log(logging.INFO if verbose else logging.DEBUG, "%s: compiled closed loop (cached)", loop.name)
-    return loop, loaded[fns["rhs"]], loaded[fns["out"]]
+    from armgen.runtime.loops import ContinuousLoop
+    return ContinuousLoop(loop, loaded[fns["rhs"]], loaded[fns["out"]])
 
 
 def store(study: "Study", scheme: str, cl, lib: Path) -> None:

@@ -9,12 +9,16 @@ import stat
 import sys
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from armgen.derive.errors import InputError
 
 from armgen.runtime.trajectory import Trajectory
+
+if TYPE_CHECKING:  # pragma: no cover
+    from armgen.runtime.loops import SchemeResult
 
 
 @contextlib.contextmanager
@@ -91,3 +95,39 @@ def trajectory_csv(tr: Trajectory) -> str:
 def write_trajectory_csv(tr: Trajectory, path: Path) -> Path:
     """Write a trajectory's CSV atomically."""
     return write_text(path, trajectory_csv(tr))
+
+
+def result_files(scheme: str, out_dir: Path, failed: bool) -> tuple[Path, Path]:
+    """The CSV and figure of a run: ``<scheme>.csv``/``.png``, or for a failed run ``<scheme>.partial.csv``/
+    ``.partial.png``, so that a failure never replaces a good earlier result."""
+    stem = f"{scheme}.partial" if failed else scheme
+    return Path(out_dir) / f"{stem}.csv", Path(out_dir) / f"{stem}.png"
+
+
+def results_folder(out: str | Path, schemes) -> Path:
+    """The results folder of ``schemes``, checked before anything is computed (an existing file, a read-only
+    folder, an uncreatable path or a name too long: :class:`InputError` naming ``out``)."""
+    from armgen.derive.codegen.outpaths import check_out_file, check_out_folder
+    names = [p.name for s in schemes for failed in (False, True) for p in result_files(s, Path("."), failed)]
+    names += ["table1.json", "table1.partial.json"]
+    folder = check_out_folder(out, option="out", names=names)
+    if folder.is_dir():  # a symbolic link, a device or a folder in a result's place: refused now, not after the run
+        for name in names:
+            check_out_file(folder / name, option="out")
+    return folder
+
+
+def write_scheme_files(res: "SchemeResult", out_dir: Path, painter=None) -> tuple[Path, Path]:
+    """Write the run's CSV and figure atomically (:func:`result_files`: a failed run's partial trajectory
+    goes to ``<scheme>.partial.csv``/``.png``); returns their paths. A sampled run's figure draws every τ_k.
+    With a ``painter`` (:class:`armgen.runtime.figure_process.Painter`) the figure is drawn by its child process
+    and is written once the painter is closed."""
+    csv, png = result_files(res.scheme, out_dir, res.error is not None)
+    title = None if res.error is None else f"{res.scheme}: FAILED at t = {res.t_fail:.3f} s"
+    write_trajectory_csv(res.trajectory, csv)  # first: a figure never exists without its data
+    if painter is not None:
+        painter.draw(res.trajectory, png, title, samples=res.samples)
+    else:
+        from armgen.runtime.figures import plot_trajectory  # matplotlib: ~0.5 s to import; not for sweep workers
+        plot_trajectory(res.trajectory, png, title, samples=res.samples)
+    return csv, png

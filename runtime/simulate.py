@@ -167,8 +167,9 @@ def _trajectory(cl: ClosedLoop, out: ca.Function, X: np.ndarray, t: np.ndarray, 
         for c, r in zip(cols, row):
             c[k] = r
     tau, q_d, dq_d, u = cols
-    return Trajectory(cl.scheme, t, X[:, M:M + n], X[:, M + n:], q_d, dq_d, tau, u,
-                      _row_norms(X[:, :M]) if M else np.zeros(len(t)), wall)
+    state = cl.state
+    return Trajectory(cl.scheme, t, X[:, state.slice("q")], X[:, state.slice("dq")], q_d, dq_d, tau, u,
+                      _row_norms(X[:, state.slice("theta")]) if M else np.zeros(len(t)), wall)
 
 
 def _row_norms(A: np.ndarray) -> np.ndarray:

@@ -112,7 +112,8 @@ def test_the_command_line_ends_its_prestarted_child_when_no_run_draws(monkeypatc
 
 def test_the_csv_is_written_before_the_figure_is_asked_for(tmp_path):
     """A figure never exists without its data: the child is sent the run only once its CSV is on disk."""
-    from armgen.runtime.study_run import SchemeResult, write_scheme_files
+    from armgen.runtime.loops import SchemeResult
+    from armgen.runtime.results import write_scheme_files
     seen = []
 
     class Spy:
@@ -127,17 +128,17 @@ def test_the_csv_is_written_before_the_figure_is_asked_for(tmp_path):
 def test_an_interrupt_abandons_the_figures_and_other_failures_still_draw_them(tmp_path, monkeypatch):
     import pytest
     from armgen.derive.study import load_study
-    from armgen.runtime.study_run import _figures
+    from armgen.runtime.figure_process import run_figures
     monkeypatch.setattr(figure_process, "USE", True)
     study = load_study("paper")
     with pytest.raises(KeyboardInterrupt):    # Ctrl-C: the child ended at once, nothing drawn here
-        with _figures(tmp_path, study, None, 1) as painter:
+        with run_figures(tmp_path, study.n, False, 1) as painter:
             painter.draw(trajectory(), tmp_path / "interrupted.png")
             child = painter._child
             raise KeyboardInterrupt
     assert child.wait(timeout=10) is not None and not (tmp_path / "interrupted.png").exists()
     with pytest.raises(ValueError):           # the runs that ended keep their figures
-        with _figures(tmp_path, study, None, 1) as painter:
+        with run_figures(tmp_path, study.n, False, 1) as painter:
             painter.draw(trajectory(), tmp_path / "kept.png")
             raise ValueError("a later scheme failed")
     assert (tmp_path / "kept.png").read_bytes()[:4] == b"\x89PNG"

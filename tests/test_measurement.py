@@ -88,7 +88,8 @@ def test_computation_delay_applies_the_previous_torque(tmp_path):
     hk = loop.hk(p)
     applied = np.vstack([np.zeros(n), r.tau[:-1]])
     for k in (0, 1, 17, 40):
-        x, _ = step(r.q[k], r.dq[k], applied[k], k * H, H, p[loop._pp], p[-1], hk[HK_TOL])
+        x, _ = step(r.q[k], r.dq[k], applied[k], k * H, H, p[loop.parts["plant"]], p[loop.parts["disturbance_scale"]],
+                    hk[HK_TOL])
         assert np.max(np.abs(np.asarray(x).ravel() - np.r_[r.q[k + 1], r.dq[k + 1]])) < 1e-12
 
 

@@ -393,7 +393,8 @@ def test_a_failed_run_never_replaces_a_good_result(tmp_path, monkeypatch, capsys
     good = (out / "uncompensated.csv").read_bytes()
     real = study_run.loop_functions
     monkeypatch.setattr(study_run, "loop_functions",
-                        lambda s, scheme, **kw: (lambda cl, rhs, o: (cl, poisoned(cl), o))(*real(s, scheme, compiled=False)))
+                        lambda s, scheme, **kw: (lambda loop: loop._replace(rhs=poisoned(loop.closed_loop)))(
+                            real(s, scheme, compiled=False)))
     assert main(args) == 1
     captured = capsys.readouterr()
     assert (out / "uncompensated.csv").read_bytes() == good  # the good result keeps its name and bytes
@@ -409,8 +410,9 @@ def test_a_failed_table1_never_replaces_a_good_json(tmp_path, monkeypatch, capsy
     good.write_text('{"a good": "earlier result"}\n')
     real = study_run.loop_functions
     monkeypatch.setattr(study_run, "loop_functions",  # fbc's right-hand side turns NaN: that scheme fails
-                        lambda s, scheme, **kw: (lambda cl, rhs, o: (cl, poisoned(cl) if scheme == "fbc" else rhs, o))(
-                            *real(s, scheme, compiled=False)))
+                        lambda s, scheme, **kw: (lambda loop: loop._replace(
+                            rhs=poisoned(loop.closed_loop) if scheme == "fbc" else loop.rhs))(
+                            real(s, scheme, compiled=False)))
     args = ["table1", "--study", str(study), "--interpreted", "--quiet", "--out", str(tmp_path / "o"), "--json", str(good)]
     assert main(args) == 1
     out = capsys.readouterr().out

@@ -14,7 +14,7 @@ from armgen.derive.errors import InputError
 from armgen.derive.study import load_study
 from armgen.runtime.cli import main
 from armgen.runtime.sampled.sampling import sampling_choice
-from armgen.runtime.study_run import settings_of
+from armgen.runtime.api.table1 import settings_of
 
 from sweep_helpers import write_small
 

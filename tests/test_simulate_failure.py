@@ -34,8 +34,8 @@ def test_run_scheme_writes_partial_results(study, tmp_path, monkeypatch):
     real = study_run.loop_functions
 
     def fake(study_, scheme, **kw):
-        cl, rhs, out = real(study_, scheme, compiled=False)
-        return cl, poisoned(cl), out
+        loop = real(study_, scheme, compiled=False)
+        return loop._replace(rhs=poisoned(loop.closed_loop))
 
     monkeypatch.setattr(study_run, "loop_functions", fake)
     res = study_run.run_scheme(study, "uncompensated", horizon=7.0, out_dir=tmp_path)
@@ -135,8 +135,8 @@ def test_a_failure_names_the_scheme_and_time_once(study, tmp_path, monkeypatch):
     real = study_run.loop_functions
 
     def fake(study_, scheme, **kw):
-        cl, rhs, out = real(study_, scheme, compiled=False)
-        return cl, poisoned(cl), out
+        loop = real(study_, scheme, compiled=False)
+        return loop._replace(rhs=poisoned(loop.closed_loop))
 
     monkeypatch.setattr(study_run, "loop_functions", fake)
     with pytest.raises(IntegrationError) as err:

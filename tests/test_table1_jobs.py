@@ -35,8 +35,8 @@ def test_a_failing_scheme_leaves_the_others_written(tmp_path, monkeypatch):
     real = study_run.loop_functions
 
     def fake(study, scheme, **kw):
-        cl, rhs, out = real(study, scheme, **kw)
-        return (cl, poisoned(cl), out) if scheme == "fbc" else (cl, rhs, out)
+        loop = real(study, scheme, **kw)
+        return loop._replace(rhs=poisoned(loop.closed_loop)) if scheme == "fbc" else loop
 
     monkeypatch.setattr(study_run, "loop_functions", fake)
     code, res = table1(tmp_path, "--jobs", "2")

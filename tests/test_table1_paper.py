@@ -12,7 +12,8 @@ import pytest
 
 from armgen.derive.study import load_study
 from armgen.runtime.cli import main
-from armgen.runtime.study_run import PAPER_TABLE1, run_scheme
+from armgen.runtime.api.table1 import PAPER_TABLE1
+from armgen.runtime.study_run import run_scheme
 
 PAPER_RATIO = {s: (PAPER_TABLE1["uncompensated"][0] / v[0], PAPER_TABLE1["uncompensated"][2] / v[2])
                for s, v in PAPER_TABLE1.items() if s != "uncompensated"}

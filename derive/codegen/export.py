@@ -53,7 +53,7 @@ from armgen.derive.codegen.folder import MANIFEST_FORMAT, manifest_bytes, versio
 from armgen.derive.codegen.function_sets import study_inputs
 from armgen.derive.codegen.outfolder import MANIFEST, check_writable, sha256_bytes, sha256_file, write_owned
 from armgen.derive.control import registry
-from armgen.derive.control.closed_loop import plant_acceleration, robot_functions
+from armgen.derive.mechanics.dynamics import plant_acceleration, robot_functions
 from armgen.derive.control.controllers import CONTROLLERS, controller_layout, controller_values, fuzzy_input_index
 from armgen.derive.errors import InputError, shown
 from armgen.derive.study import DEFAULT_SAMPLE_TIME, SinusoidSum, Study  # noqa: F401 - DEFAULT_SAMPLE_TIME: re-exported
@@ -161,7 +161,7 @@ def build_parts(study: Study, controller: str) -> ExportParts:
 
 def _plant_function(study: Study) -> ca.Function:
     """ddq = D⁻¹(τ − C dq − G − F(dq)) of the study's plant as SX, its parameters substituted
-    (:func:`armgen.derive.control.closed_loop.plant_acceleration`)."""
+    (:func:`armgen.derive.mechanics.dynamics.plant_acceleration`)."""
     rf = robot_functions(study.plant)
     n = study.n
     p = ca.DM(rf.p_value) if rf.params.names else ca.DM(0, 1)

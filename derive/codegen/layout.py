@@ -47,6 +47,17 @@ class Layout:
             start += n
         raise KeyError(name)
 
+    def span(self, names) -> slice:
+        """The slice covering the blocks ``names`` (consecutive blocks of the layout; none: an empty slice)."""
+        names = list(names)
+        if not names:
+            return slice(0, 0)
+        first, last = self.slice(names[0]), self.slice(names[-1])
+        covered = [b for b, _ in self.blocks][[b for b, _ in self.blocks].index(names[0]):][:len(names)]
+        if covered != names:
+            raise ValueError(f"blocks {names} are not consecutive in the layout")
+        return slice(first.start, last.stop)
+
     def names(self, blocks=None) -> list[str]:
         """Name of every entry, in order (of the blocks named in ``blocks`` only, when given)."""
         out = []

@@ -32,6 +32,7 @@ import casadi as ca
 import numpy as np
 
 from armgen.derive.control import registry
+from armgen.derive.control.layouts import parameter_parts, state_layout  # noqa: F401 - re-exported
 from armgen.derive.control.controllers import (ControllerSymbols, controller_expressions, controller_layout,
                                                controller_of, controller_values, fuzzy_input_index)
 from armgen.derive.control.fuzzy import basis_derivatives
@@ -39,41 +40,9 @@ from armgen.derive.mechanics.kernels import Kernels, robot_kernels
 from armgen.derive.mechanics.dynamics import robot_functions  # noqa: F401 - re-exported
 from armgen.derive.codegen.layout import Layout
 from armgen.derive.mechanics.robot import Robot
-from armgen.derive.study import SinusoidSum, Study
+from armgen.derive.study import Study
 
 FORMULATIONS = ("newton", "exact")
-
-
-def sinusoid_expressions(ss: SinusoidSum, t):
-    """Value and first two time derivatives of a sinusoid sum at symbolic time ``t`` (MX or SX)."""
-    vals, d1, d2 = [], [], []
-    sym = type(t)
-    for j, terms in enumerate(ss.joints):
-        v, a, b = sym(ss.offsets[j]), sym(0), sym(0)
-        for s in terms:
-            arg = s.omega * t + s.phase
-            f, df = (ca.sin(arg), ca.cos(arg)) if s.kind == "sin" else (ca.cos(arg), -ca.sin(arg))
-            v, a, b = v + s.amplitude * f, a + s.amplitude * s.omega * df, b - s.amplitude * s.omega**2 * f
-        vals.append(v), d1.append(a), d2.append(b)
-    return ca.vertcat(*vals), ca.vertcat(*d1), ca.vertcat(*d2)
-
-
-def plant_acceleration(robot: Robot) -> ca.Function:
-    """``<robot>_fdyn_sx(q, dq, tau, p)`` → ddq = D⁻¹(τ − C dq − G − F(dq)) as one SX Function (friction
-    included, no disturbance; ``p``: the robot's parameter vector, :mod:`armgen.derive.mechanics.lagrange`).
-
-    ``robot_functions(robot)["fdyn_p"]`` is an MX linear solve (CasADi's QR linsol) that does not expand
-    to SX; this writes the same solve on the SX mass, Coriolis, gravity and friction functions (symbolic
-    QR of the small D), for code that needs the plant as scalar operations (the export's example plant, the
-    sampled loop's Radau steps); tests check it against ``fdyn``."""
-    rf = robot_functions(robot)
-    n = robot.n
-    q, dq, tau = ca.SX.sym("q", n), ca.SX.sym("dq", n), ca.SX.sym("tau", n)
-    p = ca.SX.sym("p", len(rf.params.names))
-    h = ca.mtimes(rf["coriolis_p"](q, dq, p), dq) + rf["gravity_p"](q, p) + rf["friction_p"](dq, p)
-    ddq = ca.solve(rf["mass_p"](q, p), tau - h)
-    return ca.Function(f"{robot.name}_fdyn_sx", [q, dq, tau, p], [ca.densify(ddq)], ["q", "dq", "tau", "p"],
-                       ["ddq"])
 
 
 #: the parameters that :func:`parameter_layout` sets to zero for the nominal scheme's plant (F = 0)
@@ -143,6 +112,16 @@ class ClosedLoop:
     def p_names(self) -> list[str]:
         """Name of every entry of ``p``."""
         return self.layout.names()
+
+    @property
+    def state(self) -> Layout:
+        """The state's layout (:func:`state_layout`)."""
+        return state_layout(self.n, self.n_theta)
+
+    @property
+    def sample_time(self) -> None:
+        """None: the controller is continuous (a sampled loop has its sample time, s)."""
+        return None
 
     def functions(self) -> list[ca.Function]:
         """The Functions to generate: rhs, its CVODES Jacobian ``jac_<rhs>``, jac, out."""
@@ -226,13 +205,14 @@ def _closed_loop_ode(study: Study, scheme: str, stop_diff: bool = False, kernels
 
     M = study.fuzzy.rules if registry.controller(controller).adaptive else 0
     t, p = ca.MX.sym("t"), ca.MX.sym("p", layout.size)
-    theta, q, dq = ca.MX.sym("theta", M), ca.MX.sym("q", n), ca.MX.sym("dq", n)
+    state = state_layout(n, M)
+    theta, q, dq = (ca.MX.sym(name, size) for name, size in state.blocks)
     x = ca.vertcat(theta, q, dq)
-    n_plant = plant.n_params
-    pp = p[:n_plant] if n_plant else ca.MX(0, 1)
-    pc = p[n_plant:n_plant + clay.size]
-    q_d, dq_d, ddq_d = sinusoid_expressions(study.trajectory, t)
-    d, _, _ = sinusoid_expressions(study.disturbance, t)
+    parts = parameter_parts(layout)
+    pp = p[parts["plant"]] if plant.n_params else ca.MX(0, 1)
+    pc = p[parts["controller"]]
+    q_d, dq_d, ddq_d = study.trajectory.expressions(t)
+    d, _, _ = study.disturbance.expressions(t)
     sy = ControllerSymbols(q, dq, q_d, dq_d, ddq_d, theta, pc)
     ex = controller_expressions(study, model, controller, sy, clay, newton=stop_diff)
     ddq = plant.forward(q, dq, ex["tau"] - p[layout.slice("disturbance_scale")] * d, pp)

@@ -148,3 +148,21 @@ def build_functions(robot: Robot, sym: SymbolicDynamics | None = None) -> RobotF
 def robot_functions(robot: Robot) -> RobotFunctions:
     """The robot's CasADi functions, derived once per robot per process."""
     return build_functions(robot)
+
+
+def plant_acceleration(robot: Robot) -> ca.Function:
+    """``<robot>_fdyn_sx(q, dq, tau, p)`` → ddq = D⁻¹(τ − C dq − G − F(dq)) as one SX Function (friction
+    included, no disturbance; ``p``: the robot's parameter vector, :mod:`armgen.derive.mechanics.lagrange`).
+
+    ``robot_functions(robot)["fdyn_p"]`` is an MX linear solve (CasADi's QR linsol) that does not expand
+    to SX; this writes the same solve on the SX mass, Coriolis, gravity and friction functions (symbolic
+    QR of the small D), for code that needs the plant as scalar operations (the export's example plant); tests
+    check it against ``fdyn``."""
+    rf = robot_functions(robot)
+    n = robot.n
+    q, dq, tau = ca.SX.sym("q", n), ca.SX.sym("dq", n), ca.SX.sym("tau", n)
+    p = ca.SX.sym("p", len(rf.params.names))
+    h = ca.mtimes(rf["coriolis_p"](q, dq, p), dq) + rf["gravity_p"](q, p) + rf["friction_p"](dq, p)
+    ddq = ca.solve(rf["mass_p"](q, p), tau - h)
+    return ca.Function(f"{robot.name}_fdyn_sx", [q, dq, tau, p], [ca.densify(ddq)], ["q", "dq", "tau", "p"],
+                       ["ddq"])

@@ -16,7 +16,7 @@ if TYPE_CHECKING:  # pragma: no cover
     import pandas
 
     from armgen.runtime.metrics import Metrics
-    from armgen.runtime.study_run import SchemeResult
+    from armgen.runtime.loops import SchemeResult
 
 
 class Simulation:
@@ -61,7 +61,7 @@ class Simulation:
 
     def summary(self) -> str:
         """The run's line of Table 1, its torque metrics and E_p per period (what ``armgen simulate`` prints)."""
-        from armgen.runtime.study_run import format_ep_periods, format_table1
+        from armgen.runtime.api.table1 import format_ep_periods, format_table1
         return f"{format_table1({self.scheme: self._result})}\n" \
                f"{format_ep_periods({self.scheme: self._result}, self.period)}"
 

@@ -183,7 +183,9 @@ class Study:
 
         from armgen.runtime.sampled.sampling import sampling_choice
         from armgen.runtime.api.simulation import Simulation
-        from armgen.runtime.study_run import horizon_window, result_files, results_folder, run_scheme
+        from armgen.runtime.loops import horizon_window
+        from armgen.runtime.results import result_files, results_folder
+        from armgen.runtime.study_run import run_scheme
         self._check_scheme(scheme)
         sampling = sampling_choice(self.spec, sample_time=sample_time, continuous=continuous, precision=precision,
                                    integrator=plant_integrator, strict=self._strict)

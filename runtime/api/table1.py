@@ -15,14 +15,105 @@ import numpy as np
 
 from armgen.derive.control import registry
 from armgen.derive.errors import InputError, shown
-
-from armgen.runtime.study_run import PAPER_TABLE1
+from armgen.runtime.sampled.sampling import SamplingChoice
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas
 
+    from armgen.derive.study import Study as StudySpec
     from armgen.runtime.api.simulation import Simulation
     from armgen.runtime.api.study_model import Study
+    from armgen.runtime.loops import SchemeResult
+
+#: The paper's Table 1: (E_p joint 1, E_v joint 1, E_p joint 2, E_v joint 2)
+PAPER_TABLE1 = {
+    "ffc": (0.00099324, 0.00034113, 0.0029166, 0.0008082),
+    "fbc": (0.0029552, 0.0015551, 0.025762, 0.007903),
+    "uncompensated": (0.024389, 0.009591, 0.30657, 0.11172),
+}
+
+
+def settings_of(study: "StudySpec", horizon: float, window: tuple[float, float],
+                sampling: SamplingChoice | None = None) -> dict:
+    """Every value a run used, for the JSON summary (``sample_time`` null and precision double when continuous)."""
+    sampling = sampling or SamplingChoice(None)
+    return {**sampling.as_settings(),
+        "study": study.name, "plant": study.plant.name, "model": study.model.name,
+        "q0": list(map(float, study.q0)), "dq0": list(map(float, study.dq0)),
+        "horizon": horizon, "dt": study.dt, "window": list(window), "period": study.period,
+        "Kp": list(map(float, study.Kp)), "Kv": list(map(float, study.Kv)),
+        "Q": list(map(float, np.diag(study.Q))), "R": list(map(float, np.diag(study.R))),
+        "epsilon": study.epsilon, "epsilon_tanh": study.epsilon_tanh, "lambda": study.lam,
+        "L": float(study.L[0]) if np.all(study.L == study.L[0]) else list(map(float, study.L)),
+        "theta0": float(study.theta0[0]) if np.all(study.theta0 == study.theta0[0]) else list(map(float, study.theta0)),
+        "fuzzy": {"inputs": list(study.fuzzy.inputs), "centres": list(study.fuzzy.centres),
+                  "sigma": study.fuzzy.sigma, "rules": study.fuzzy.rules},
+        "smoothing": [l.smoothing for l in study.plant.links],
+        "rtol": study.rtol, "atol": study.atol,
+        **study.safeguards,
+        "measurement": measurement_settings(study) if not sampling.continuous else None,
+    }
+
+
+def measurement_settings(study: "StudySpec") -> dict | None:
+    """The study's measurement model as the ``settings`` of table1.json (None when off)."""
+    sm = study.sampling
+    if not sm.measurement:
+        return None
+    return {"encoder_counts": sm.encoder_counts, "velocity": sm.velocity, "velocity_noise": sm.velocity_noise,
+            "noise_seed": sm.noise_seed, "computation_delay": sm.computation_delay}
+
+
+def format_table1(results: dict[str, "SchemeResult"]) -> str:
+    """Table 1 of this run beside the paper's, with E_p reduction ratios against uncompensated and
+    the torque metrics (peak over the run, RMS and total variation over the window)."""
+    lines = []
+    first = next(iter(results.values()))
+    n = first.trajectory.q.shape[1]
+    head = "scheme         " + "".join(f"  Ep{j + 1}(rad^2)   Ev{j + 1}(rad/s)^2" for j in range(n))
+    how = "" if first.sample_time is None else \
+        f": sampled at H = {first.sample_time:g} s, {first.samples.stats.get('law', '')}, plant " \
+        f"{first.samples.stats.get('integrator', '')}; metrics over every controller sample"
+    lines += [f"Table 1 (this run{how})", head]
+    unc = results.get(registry.REFERENCE_SCHEME)
+    for s, r in results.items():
+        if r.metrics is None:
+            lines.append(f"{s:<15} FAILED at t = {r.t_fail:.3f} s")
+            continue
+        lines.append(f"{s:<15}" + "".join(f"  {r.metrics.Ep[j]:12.5g}  {r.metrics.Ev[j]:12.5g}   " for j in range(n)))
+    if n == 2:
+        lines += ["", "Table 1 (paper)", head]
+        for s, v in PAPER_TABLE1.items():
+            lines.append(f"{s:<15}  {v[0]:12.5g}  {v[1]:12.5g}     {v[2]:12.5g}  {v[3]:12.5g}")
+    if unc is not None and unc.metrics is not None:
+        lines += ["", "E_p reduction against uncompensated (this run | paper)"]
+        for s, r in results.items():
+            if s == registry.REFERENCE_SCHEME or r.metrics is None:
+                continue
+            ratios = [unc.metrics.Ep[j] / max(r.metrics.Ep[j], 1e-300) for j in range(n)]
+            paper = ""
+            if n == 2 and s in PAPER_TABLE1:
+                pu, ps = PAPER_TABLE1["uncompensated"], PAPER_TABLE1[s]
+                paper = f"   | paper {pu[0] / ps[0]:.3g}x, {pu[2] / ps[2]:.3g}x"
+            lines.append(f"{s:<15}" + ", ".join(f"joint {j + 1}: {x:.4g}x" for j, x in enumerate(ratios)) + paper)
+    lines += ["", "Torque (N m): peak |tau| over the run; RMS and total variation over the window"]
+    for s, r in results.items():
+        if r.metrics is None:
+            continue
+        m = r.metrics
+        lines.append(f"{s:<15}" + "  ".join(f"joint {j + 1}: peak {m.peak_tau[j]:8.4g} rms {m.rms_tau[j]:8.4g} "
+                                            f"tv {m.tv_tau[j]:9.4g}" for j in range(n)))
+    return "\n".join(lines)
+
+
+def format_ep_periods(results: dict[str, "SchemeResult"], period: float) -> str:
+    """E_p per period for every scheme, so that convergence is visible."""
+    lines = ["E_p per period (rad^2), joints separated by '/'"]
+    for s, r in results.items():
+        cells = " ".join("/".join(f"{v:.2g}" for v in row) for row in r.ep_periods)
+        lines.append(f"{s:<15}{cells}")
+    return "\n".join(lines)
+
 
 #: The paper's Table 1 per scheme: E_p and E_v of joints 1 and 2.
 PAPER = {s: {"Ep": np.array([v[0], v[2]]), "Ev": np.array([v[1], v[3]])} for s, v in PAPER_TABLE1.items()}
@@ -98,7 +189,6 @@ class Table1:
 
     def format(self) -> str:
         """The text ``armgen table1`` prints: Table 1 beside the paper's, reductions, torques, E_p per period."""
-        from armgen.runtime.study_run import format_ep_periods, format_table1
         results = {s: r._result for s, r in self.simulations.items()}
         return f"{format_table1(results)}\n\n{format_ep_periods(results, self.study.period)}"
 
@@ -145,7 +235,9 @@ def table1(study: "Study | str | Path" = "paper", *, horizon: float | None = Non
     from armgen.derive.codegen.outpaths import check_out_file
 
     from armgen.runtime.results import write_json
-    from armgen.runtime.study_run import horizon_window, result_files, results_folder, run_schemes, settings_of
+    from armgen.runtime.loops import horizon_window
+    from armgen.runtime.results import result_files, results_folder
+    from armgen.runtime.study_run import run_schemes
     if isinstance(study, (str, Path)):
         study = load_study(study, strict=strict)
     elif not isinstance(study, Study):

@@ -18,7 +18,7 @@ step returned an error, is recomputed sample by sample with CVODES; CVODES then 
 (CVODES fails, a state or torque is not finite, the exported step returns an error) keeps every sample reached
 and names the time (:class:`SampledRun`).
 
-Metrics (:func:`armgen.runtime.study_run.integrate_sampled`): peak, RMS and total variation of τ over every controller
+Metrics (:func:`integrate_sampled`): peak, RMS and total variation of τ over every controller
 sample τ_k (the output grid would hide a torque flipping every sample), E_p and E_v from the true plant state at every
 t_k in the window. The CSV and figure keep the study's output step dt (every dt/H-th sample); with the measurement model
 on they also hold what the controller read (``q_meas<j>``, ``dq_meas<j>``); e stays q_d − q of the plant.
@@ -35,7 +35,9 @@ import casadi as ca
 import numpy as np
 
 from armgen.derive.control import registry
-from armgen.derive.control.closed_loop import parameter_layout, plant_robot, robot_functions, sinusoid_expressions
+from armgen.derive.codegen.layout import Layout
+from armgen.derive.control.closed_loop import parameter_layout, robot_functions
+from armgen.derive.control.layouts import parameter_parts
 from armgen.derive.control.controllers import controller_layout, controller_of
 from armgen.derive.errors import InputError
 from armgen.derive.study import MAX_VALUES, Study
@@ -45,13 +47,13 @@ from armgen.runtime.sampled.plant_step import CvodesStep, compiled_radau_step, s
 from armgen.runtime.quiet import held_output
 from armgen.runtime.sampled.law import COEFFICIENTS, Law, casadi_law, exported_law, law_coefficients
 from armgen.runtime.interrupts import noticing
+from armgen.runtime.loops import SchemeResult, horizon_window
+from armgen.runtime.metrics import compute_metrics, ep_per_period
 from armgen.runtime.simulate import Trajectory, reached_line
 
 CHUNK = 1000            # samples per CasADi call, a power of 10 (a bad chunk is recomputed sample by sample)
 Y_FIELDS = 3            # per sample after q, dq, tau: ‖Θ̂_k‖, the law's return code, the Radau residual
 # the per-run vector hk: [H, the law's coef (e^{−λH}, φ, θ_max, rate limit), rtol, atol]
-HK_LAW = slice(1, 1 + COEFFICIENTS)
-HK_TOL = slice(1 + COEFFICIENTS, 3 + COEFFICIENTS)
 
 
 @dataclass
@@ -75,6 +77,22 @@ class SampledRun:
     dq_meas: np.ndarray | None = None
 
 
+def sampled_state_layout(n: int, n_theta: int, memory: int) -> Layout:
+    """The sampled loop's state by name: ``q`` (rad), ``dq`` (rad/s), ``theta`` (the law's rule weights Θ̂_k) and
+    ``memory`` (the measurement model's, :func:`armgen.runtime.sampled.measurement.initial_memory`)."""
+    lay = Layout()
+    for name, size in (("q", n), ("dq", n), ("theta", n_theta), ("memory", memory)):
+        lay.add(name, size)
+    return lay
+
+
+#: the per-run constants ``hk`` of a sample (:meth:`SampledLoop.hk`): the sample time H (s), the law's coefficients
+#: (:func:`armgen.runtime.sampled.law.law_coefficients`) and the plant step's rtol, atol
+HK = Layout([("H", 1), ("law", COEFFICIENTS), ("tol", 2)])
+HK_LAW = HK.slice("law")
+HK_TOL = HK.slice("tol")
+
+
 class SampledLoop:
     """One scheme's sampled loop: the law, the plant steps, the parameter vector ``p`` (the continuous
     closed loop's layout: plant parameters, controller parameters, ``disturbance_scale``), the initial state
@@ -95,16 +113,21 @@ class SampledLoop:
         self.n, self.n_theta = study.n, law.n_theta
         theta0 = study.theta0 if self.n_theta else np.zeros(0)
         self.sensor = study.sampling if study.sampling.measurement else None
-        self.x0 = np.concatenate([study.q0, study.dq0, theta0, measurement.initial_memory(self.sensor, study.q0)])
-        n_plant = len(robot_functions(plant_robot(study, scheme)).params.names)
-        n_ctrl = controller_layout(study, robot_functions(study.model)).size
-        self._pp, self._pc = slice(0, n_plant), slice(n_plant, n_plant + n_ctrl)
+        memory = measurement.initial_memory(self.sensor, study.q0)
+        self.state = sampled_state_layout(self.n, self.n_theta, memory.size)
+        self.x0 = self.state.pack({"q": study.q0, "dq": study.dq0, "theta": theta0, "memory": memory})
+        self.parts = parameter_parts(self.layout)   # p's plant, controller and disturbance_scale parts
         self._steps: dict[str, object] = {}
         self._chunks: dict[tuple[str, int], ca.Function] = {}
 
     @property
     def name(self) -> str:
         return f"{self.study.name}_{self.scheme}_sampled"
+
+    def run(self, study: Study, *, horizon: float | None = None, progress: bool = False,
+            p: np.ndarray | None = None) -> SchemeResult:
+        """:func:`integrate_sampled` of this loop (the :class:`armgen.runtime.loops.Loop` interface)."""
+        return integrate_sampled(study, self, horizon=horizon, progress=progress, p=p)
 
     def step(self, kind: str):
         """The plant step ``kind`` (``radau``, ``cvodes``, or ``hold``: the state unchanged), built on first use."""
@@ -168,18 +191,19 @@ def loop_body(loop: SampledLoop, plant_step) -> ca.Function:
     """``body(x_k, k, p, hk, w_k)`` → (x_{k+1}, y_k) of one sample (also the chunk of one sample); x = [q; dq; Θ̂;
     the measurement model's memory], w_k the sample's velocity noise (rad/s), y_k = [q(t_k); dq(t_k); τ_k; ‖Θ̂_k‖;
     rc; Radau residual] and, with a measurement model, [q_meas; dq_meas] (what the controller read)."""
-    study, n, M = loop.study, loop.n, loop.n_theta
-    mem = loop.x0.size - 2 * n - M
-    x, k = ca.MX.sym("x", loop.x0.size), ca.MX.sym("k")
-    p, hk, w = ca.MX.sym("p", loop.p_value.size), ca.MX.sym("hk", HK_TOL.stop), ca.MX.sym("w", n)
-    h = hk[0]
+    study, n, M, state, parts = loop.study, loop.n, loop.n_theta, loop.state, loop.parts
+    mem = state.slice("memory").stop - state.slice("memory").start
+    x, k = ca.MX.sym("x", state.size), ca.MX.sym("k")
+    p, hk, w = ca.MX.sym("p", loop.p_value.size), ca.MX.sym("hk", HK.size), ca.MX.sym("w", n)
+    h = hk[HK.slice("H")][0]
     t = k * h
-    q, dq, theta, memory = x[:n], x[n:2 * n], x[2 * n:2 * n + M], x[2 * n + M:]
-    q_d, dq_d, ddq_d = sinusoid_expressions(study.trajectory, t)
+    q, dq, theta, memory = (x[state.slice(name)] for name in ("q", "dq", "theta", "memory"))
+    q_d, dq_d, ddq_d = study.trajectory.expressions(t)
     q_meas, dq_meas = measurement.read(loop.sensor, q, dq, memory, w, h)   # what the controller reads at t_k
-    tau, theta_next, rc = loop.law(t, q_meas, dq_meas, q_d, dq_d, ddq_d, theta, p[loop._pc], hk[HK_LAW])
+    tau, theta_next, rc = loop.law(t, q_meas, dq_meas, q_d, dq_d, ddq_d, theta, p[parts["controller"]], hk[HK_LAW])
     tau_applied = measurement.applied_torque(loop.sensor, tau, memory)     # held over [t_k, t_{k+1})
-    x_next, residual = plant_step(q, dq, tau_applied, t, h, p[loop._pp], p[-1], hk[HK_TOL])
+    x_next, residual = plant_step(q, dq, tau_applied, t, h, p[parts["plant"]], p[parts["disturbance_scale"]],
+                                  hk[HK_TOL])
     y = [q, dq, tau, ca.norm_2(theta) if M else ca.MX(0), rc, residual]
     state_next = [x_next, theta_next]
     if mem:
@@ -361,10 +385,28 @@ def sampled_trajectories(loop: SampledLoop, run: SampledRun, p: np.ndarray | Non
     q_read, dq_read = (run.q_meas, run.dq_meas) if meas else (run.q, run.dq)
     u = np.zeros((idx.size, loop.n))
     if idx.size and registry.controller(loop.controller).compensated:
-        comp = compensation_function(study, p[loop._pc]).map(idx.size)
+        comp = compensation_function(study, p[loop.parts["controller"]]).map(idx.size)
         u = np.asarray(comp(q_read[idx].T, dq_read[idx].T, des[0][:, idx], des[1][:, idx], des[2][:, idx],
                             run.tau[idx].T)).T
     grid = Trajectory(run.scheme, run.t[idx], run.q[idx], run.dq[idx], des[0][:, idx].T, des[1][:, idx].T,
                       run.tau[idx], u, run.theta_norm[idx], run.wall_time, dict(run.stats), run.complete, run.error,
                       run.q_meas[idx] if meas else None, run.dq_meas[idx] if meas else None)
     return samples, grid
+
+
+def integrate_sampled(study: Study, loop: "SampledLoop", *, horizon: float | None = None, progress: bool = False,
+                      p: np.ndarray | None = None, window: tuple[float, float] | None = None,
+                      safeguards: dict | None = None, x0: np.ndarray | None = None) -> SchemeResult:
+    """Run a sampled loop and compute its metrics over every controller sample (:mod:`armgen.runtime.sampled.loop`),
+    over ``window`` (s; default the last period of the horizon). ``p``, ``safeguards`` and ``x0`` replace the
+    study's (a sweep point; :func:`armgen.runtime.sampled.loop.run_sampled`)."""
+    T, last_period = horizon_window(study, horizon)
+    window = last_period if window is None else window
+    run = run_sampled(loop, T, p=p, progress=progress, safeguards=safeguards, x0=x0)
+    samples, grid = sampled_trajectories(loop, run, p)
+    H = loop.sample_time
+    metrics = None
+    if run.error is None:
+        metrics = compute_metrics(samples, window, H)
+    return SchemeResult(loop.scheme, grid, metrics, ep_per_period(samples, study.period), run.error, run.t_fail,
+                        samples, H)

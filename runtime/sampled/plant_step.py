@@ -33,7 +33,7 @@ import math
 import casadi as ca
 import numpy as np
 
-from armgen.derive.control.closed_loop import cvodes_jacobian, plant_robot, sinusoid_expressions, with_newton_matrix
+from armgen.derive.control.closed_loop import cvodes_jacobian, plant_robot, with_newton_matrix
 from armgen.derive.mechanics.kernels import robot_kernels
 from armgen.derive.study import Study
 from armgen.runtime.kernel_library import KernelProvider
@@ -65,7 +65,7 @@ def plant_dynamics(study: Study, scheme: str, kernels=robot_kernels) -> tuple[ca
     n = study.n
     t, q, dq, tau, sd = ca.MX.sym("t"), ca.MX.sym("q", n), ca.MX.sym("dq", n), ca.MX.sym("tau", n), ca.MX.sym("s_d")
     pp = ca.MX.sym("p_plant", k.n_params)
-    ddq = k.forward(q, dq, tau - sd * sinusoid_expressions(study.disturbance, t)[0], pp)
+    ddq = k.forward(q, dq, tau - sd * study.disturbance.expressions(t)[0], pp)
     args, names = [t, q, dq, tau, pp, sd], ["t", "q", "dq", "tau", "p_plant", "s_d"]
     f = ca.Function(f"{robot.name}_plant", args, [ddq], names, ["ddq"])
     J = k.forward_jacobian(q, dq, ddq, pp)

@@ -37,9 +37,9 @@ from armgen.derive.codegen.export import (DEFAULT_SAMPLE_TIME, EXPORT_GENERATOR,
 from armgen.derive.codegen.outfolder import MANIFEST, check_writable, manifest_intact
 from armgen.derive.study import Study
 
-from armgen.runtime.sampled.loop import SampledLoop
+from armgen.runtime.sampled.loop import SampledLoop, integrate_sampled
 from armgen.runtime.sampled.law import exported_law
-from armgen.runtime.study_run import SchemeResult, horizon_window, integrate_sampled
+from armgen.runtime.loops import SchemeResult, horizon_window
 
 
 @dataclass

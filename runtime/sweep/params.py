@@ -52,12 +52,11 @@ def design_of(study: Study, values: dict) -> dict:
 
 def point_initial_state(study: Study, loop, values: dict) -> np.ndarray | None:
     """The loop's initial state at a point with a ``theta0`` axis (Θ̂(0) = value, every rule), else None (the
-    loop's own). Θ̂ is first in a continuous closed loop's state, after q and dq in a sampled loop's."""
+    loop's own): the ``theta`` block of the loop's state layout (continuous or sampled)."""
     if "theta0" not in values or not loop.n_theta:
         return None
     x0 = np.array(loop.x0, dtype=float)
-    start = 2 * study.n if hasattr(loop, "sample_time") else 0
-    x0[start:start + loop.n_theta] = values["theta0"]
+    x0[loop.state.slice("theta")] = values["theta0"]
     return x0
 
 

@@ -82,8 +82,7 @@ def _sampled_metrics(study: Study, settings: dict, loop, values: dict, p) -> tup
     through the cache)."""
     from armgen.derive.study import SAFEGUARDS
 
-    from armgen.runtime.sampled.loop import SampledLoop
-    from armgen.runtime.study_run import integrate_sampled
+    from armgen.runtime.sampled.loop import SampledLoop, integrate_sampled
     from armgen.runtime.sweep.params import design_of
     d = design_of(study, values)
     safeguards = {k: d[k] for k in SAFEGUARDS}
@@ -306,8 +305,8 @@ def local_cluster(workers: int):
     """An embedded Dask LocalCluster of ``workers`` single-threaded worker processes.
 
     The workers start without the ``MALLOC_TRIM_THRESHOLD_=65536`` that Dask's nanny puts in their
-    environment (with it glibc gives up its dynamic mmap threshold: fbc runs of 40 s took 10 % longer
-    in a plain process) and without Dask's statistical profiler (3 % of a worker's runs, measured).
+    environment (with it glibc gives up its dynamic mmap threshold, and the long fbc runs slow down by about a
+    tenth) and without Dask's statistical profiler (a few per cent of a worker's time).
     Workers you start yourself keep Dask's settings."""
     import logging
 

@@ -1,0 +1,25 @@
+"""The closed loops' state and parameter vectors by name (no CasADi, no SymPy: a cached loop reads them without
+deriving anything)."""
+
+from __future__ import annotations
+
+from armgen.derive.codegen.layout import Layout
+
+
+def state_layout(n: int, n_theta: int) -> Layout:
+    """The continuous closed loop's state x = [Θ̂; q; dq] by name: ``theta`` (one weight per rule, none for a law
+    that does not adapt), ``q`` (rad), ``dq`` (rad/s)."""
+    lay = Layout()
+    for name, size in (("theta", n_theta), ("q", n), ("dq", n)):
+        lay.add(name, size)
+    return lay
+
+
+def parameter_parts(layout: Layout) -> dict[str, slice]:
+    """The parts of a loop's ``p`` (:func:`armgen.derive.control.closed_loop.parameter_layout`) by name: ``plant``
+    (the plant's link parameters), ``controller`` (the controller's ``pc``,
+    :func:`armgen.derive.control.controllers.controller_layout`) and ``disturbance_scale``."""
+    plant = [b for b, _ in layout.blocks if b.startswith("plant.")]
+    controller = [b for b, _ in layout.blocks if not b.startswith("plant.") and b != "disturbance_scale"]
+    return {"plant": layout.span(plant), "controller": layout.span(controller),
+            "disturbance_scale": layout.slice("disturbance_scale")}
