@@ -39,7 +39,8 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
+from typing import Callable
 from importlib import resources
 from pathlib import Path
 
@@ -230,6 +231,96 @@ def ladder_constants(parts: ExportParts, precision: str) -> dict | None:
         return None
 
 
+@dataclass(frozen=True)
+class ExportContext:
+    """Everything the export's templates read (:data:`EXPORT_TARGETS`): numbers as C literals of the export's
+    precision (``*_d``: always double, for the example's plant), code emitted by :mod:`armgen.derive.codegen.cemit`,
+    and the controller's parts (:mod:`armgen.derive.control.registry`)."""
+
+    prefix: str                 # <study>_<controller>, the C prefix of every symbol
+    P: str                      # the prefix in capitals, for macros
+    real: str                   # the scalar type's name, <prefix>_real
+    precision: str              # "double" or "float"
+    study: Study
+    controller: str
+    n: int                      # joints
+    adaptive: bool              # the law adapts (rule weights Θ̂ and their update)
+    n_theta: int                # rules (0 without the fuzzy term)
+    n_inputs: int               # fuzzy inputs
+    n_labels: int               # labels per input
+    n_outer: int                # rules of the first half of the inputs (the Kronecker split)
+    n_inner: int                # rules of the second half
+    d_outer: int                # inputs in the first half
+    n_vec: int                  # rule-table loops run to this multiple of the SIMD width, then a tail loop
+    row_group: int              # rows of the rule table taken together (a divisor of n_outer, at most 5)
+    fuzzy_inputs: list[str]
+    fuzzy_source: str           # "measured", "desired" or "" (no fuzzy term)
+    compensated: bool           # u ≠ 0
+    hinf: bool                  # u holds R⁻¹s
+    sample_time: str
+    sample_time_repr: str
+    decay: str                  # e^{−λh}
+    phi: str                    # (1 − e^{−λh})/λ
+    lam: str
+    L_uniform: bool
+    L_value: str | None
+    L_table: list[str]
+    th0_uniform: bool
+    th0_value: str | None
+    th0_table: list[str]
+    pre_code: str               # ‖s‖ and memberships (C)
+    post_code: str              # τ from the inputs (and ρ) (C)
+    plant_code: str             # the example's plant ddq (C, double)
+    ladder: dict | None         # constants of equally spaced labels' memberships (ladder_constants)
+    z_names: list[str]          # the fuzzy inputs as C array entries
+    theta_max: str | None
+    rate_limit: str | None
+    one: str
+    zero: str
+    fn: Callable[[str], str]    # a math function's name in the precision (sin → sinf)
+    trajectory_d: list[dict]
+    disturbance_d: list[dict]
+    q0_d: list[str]
+    dq0_d: list[str]
+    example_seconds: str
+    n_sub: int                  # the example's RK4 sub-steps per sample
+    period: str
+    marker: str                 # the README's ownership marker
+    flt: bool
+    design: dict                # the design as the README states it (text)
+    library_bytes: int | None = None   # known once the library is rendered (README)
+    flops: dict | None = None          # floating-point operations per step (README)
+
+    def variables(self) -> dict:
+        """The context as the templates' variables."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+@dataclass(frozen=True)
+class ExportTarget:
+    """One file of an export: the template that renders it and its name (``{prefix}`` = ``<study>_<controller>``)."""
+
+    template: str
+    name: str
+
+    def file(self, prefix: str) -> str:
+        """The file's name in the export of ``prefix``."""
+        return self.name.format(prefix=prefix)
+
+
+#: the export's files, each rendered from the typed context of :func:`render_export`; a new target (another build
+#: system, another example) is one template in ``templates/`` and one entry here
+EXPORT_TARGETS = (
+    ExportTarget("export_header.h.j2", "{prefix}.h"),
+    ExportTarget("export_source.c.j2", "{prefix}.c"),
+    ExportTarget("export_main.c.j2", "main.c"),
+    ExportTarget("export_Makefile.j2", "Makefile"),
+    ExportTarget("export_CMakeLists.txt.j2", "CMakeLists.txt"),
+)
+#: rendered last, with the library's size and the verification's outcome
+README_TARGET = ExportTarget("export_README.md.j2", "README.md")
+
+
 @dataclass
 class ExportResult:
     """What an export wrote: the folder, its files, the library's size and operation counts."""
@@ -293,7 +384,7 @@ def _render(study: Study, controller: str, precision: str, sample_time: float, e
     L_uniform = bool(adaptive and np.all(parts.L == parts.L[0]))
     th0_uniform = bool(adaptive and np.all(parts.theta0 == parts.theta0[0]))
     n_sub = max(1, math.ceil(sample_time / PLANT_MAX_STEP - 1e-9))
-    ctx = dict(
+    ctx = ExportContext(
         prefix=prefix, P=P, real=real, precision=precision, study=study, controller=controller,
         n=parts.n, adaptive=adaptive, n_theta=parts.n_theta, n_inputs=parts.n_inputs, n_labels=parts.n_labels,
         n_outer=parts.n_outer, n_inner=parts.n_inner, d_outer=parts.n_inputs // 2,
@@ -325,14 +416,9 @@ def _render(study: Study, controller: str, precision: str, sample_time: float, e
                     sigma=repr(study.fuzzy.sigma), centres=[repr(float(c)) for c in study.fuzzy.centres]),
     )
     env = _env()
-    files = {
-        f"{prefix}.h": env.get_template("export_header.h.j2").render(**ctx),
-        f"{prefix}.c": env.get_template("export_source.c.j2").render(**ctx),
-        "main.c": env.get_template("export_main.c.j2").render(**ctx),
-        "Makefile": env.get_template("export_Makefile.j2").render(**ctx),
-        "CMakeLists.txt": env.get_template("export_CMakeLists.txt.j2").render(**ctx),
-        "README.md": "",  # rendered last: it states the library size
-    }
+    files = {target.file(prefix): env.get_template(target.template).render(**ctx.variables())
+             for target in EXPORT_TARGETS}
+    files["README.md"] = ""  # rendered last (README_TARGET): it states the library size
     kernel_flops = 0
     if adaptive:
         M = parts.n_theta
@@ -346,7 +432,7 @@ def _render(study: Study, controller: str, precision: str, sample_time: float, e
     flops = {"post": post.flops, "pre": pre_flops, "kernel": kernel_flops}
     flops["total"] = flops["post"] + flops["pre"] + flops["kernel"]
     lib_bytes = len(files[f"{prefix}.h"].encode()) + len(files[f"{prefix}.c"].encode())
-    ctx.update(library_bytes=lib_bytes, flops=flops)
+    ctx = replace(ctx, library_bytes=lib_bytes, flops=flops)
     files["README.md"] = _render_readme(ctx, verification)
     return files, {"prefix": prefix, "flops": flops, "library_bytes": lib_bytes, "n_sub": n_sub,
                    "decay": decay, "phi": phi, "readme_context": ctx}
@@ -356,10 +442,10 @@ def _render(study: Study, controller: str, precision: str, sample_time: float, e
 README_VERIFIED = {"verified": "true", "failed": "false", "unknown": "unknown"}
 
 
-def _render_readme(readme_context: dict, verification: dict | None = None) -> str:
+def _render_readme(readme_context: "ExportContext", verification: dict | None = None) -> str:
     """The export's README.md for ``verification`` (see :func:`render_export`)."""
     v = {"lines": [], **(verification or UNVERIFIED)}
-    return _env().get_template("export_README.md.j2").render(**readme_context, verification=v,
+    return _env().get_template(README_TARGET.template).render(**readme_context.variables(), verification=v,
                                                               verified=README_VERIFIED[v["status"]])
 
 
@@ -377,7 +463,7 @@ UNVERIFIED = {"status": "unknown", "reason": "not verified: the exported law was
 
 def export_file_names(prefix: str) -> list[str]:
     """The files an export of ``<study>_<controller>`` = ``prefix`` writes (the manifest included)."""
-    return [f"{prefix}.h", f"{prefix}.c", "main.c", "Makefile", "CMakeLists.txt", "README.md", MANIFEST]
+    return [target.file(prefix) for target in (*EXPORT_TARGETS, README_TARGET)] + [MANIFEST]
 
 
 def export_manifest(files: dict[str, bytes], study: Study, controller: str, precision: str, sample_time: float,
