@@ -10,7 +10,8 @@ In a fresh ``ARMGEN_CACHE`` (a temporary folder), one after the other:
 3. ``armgen table1 --study S --sample-time H``: the first sampled run (the kernels cached by 1.);
 4. ``armgen simulate --study S --scheme ffc --sample-time H --horizon <period>`` in another empty cache.
 
-Each is timed end to end (the process, from start to exit). The integrations' own times are the ``(x s)`` of the
+Each is timed end to end (the process, from start to exit) and to its first line on standard output (the table,
+printed before the command waits for its figures). The integrations' own times are the ``(x s)`` of the
 progress lines; the warm row's goal is end to end ≤ 2× their sum + 1 s. And the library's warm ``armgen.table1``
 (no figures), timed in this process. Single runs: read them as the machine of the moment allows.
 """
@@ -31,15 +32,24 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _results import RESULTS, write_json  # noqa: E402
 
 
-def run(argv: list[str], cache: Path, out: Path) -> tuple[float, float, int]:
-    """(wall s, integrations s, exit code) of ``armgen <argv> --out out`` in the cache ``cache``."""
+def run(argv: list[str], cache: Path, out: Path) -> tuple[float, float, float, int]:
+    """(wall s, results printed at s, integrations s, exit code) of ``armgen <argv> --out out`` in the cache
+    ``cache``: "results printed" is when the first line reached standard output (the command prints its table or
+    summary, then waits for its figures)."""
     env = {**os.environ, "ARMGEN_CACHE": str(cache)}
     t0 = time.perf_counter()
-    r = subprocess.run([sys.executable, "-m", "armgen.runtime.cli", *argv, "--out", str(out)], env=env,
-                       capture_output=True, text=True)
-    wall = time.perf_counter() - t0
-    integrations = sum(float(x) for x in re.findall(r"t = [0-9.]+ / [0-9.]+ s \(([0-9.]+) s\)", r.stderr + r.stdout))
-    return wall, integrations, r.returncode
+    with tempfile.TemporaryFile("w+") as err:
+        proc = subprocess.Popen([sys.executable, "-m", "armgen.runtime.cli", *argv, "--out", str(out)], env=env,
+                                stdout=subprocess.PIPE, stderr=err, text=True)
+        first = proc.stdout.readline()
+        printed = time.perf_counter() - t0
+        rest = first + proc.stdout.read()
+        proc.wait()
+        wall = time.perf_counter() - t0
+        err.seek(0)
+        text = err.read() + rest
+    integrations = sum(float(x) for x in re.findall(r"t = [0-9.]+ / [0-9.]+ s \(([0-9.]+) s\)", text))
+    return wall, printed, integrations, proc.returncode
 
 
 def main(argv=None) -> int:
@@ -60,21 +70,22 @@ def main(argv=None) -> int:
                 (f"simulate ffc --sample-time {args.sample_time}, empty cache",
                  ["simulate", "--study", args.study, "--scheme", "ffc", "--sample-time", args.sample_time,
                   "--horizon", repr(period)], other)):
-            wall, integ, rc = run(cmd, c, Path(d) / f"out{len(rows)}")
-            rows.append({"run": label, "wall_s": wall, "integrations_s": integ, "exit": rc})
+            wall, printed, integ, rc = run(cmd, c, Path(d) / f"out{len(rows)}")
+            rows.append({"run": label, "wall_s": wall, "printed_s": printed, "integrations_s": integ, "exit": rc})
             print(f"  {label}: {wall:.1f} s", flush=True)
         os.environ["ARMGEN_CACHE"] = str(cache)
         t0 = time.perf_counter()
         armgen.table1(armgen.load_study(args.study))
         api = time.perf_counter() - t0
     warm = rows[1]
-    print(f"\n{'run':48} {'wall s':>7} {'integr. s':>9} {'exit':>4}")
+    print(f"\n{'run':48} {'wall s':>7} {'printed s':>9} {'integr. s':>9} {'exit':>4}")
     for r in rows:
-        print(f"{r['run']:48} {r['wall_s']:7.2f} {r['integrations_s']:9.2f} {r['exit']:4d}")
+        print(f"{r['run']:48} {r['wall_s']:7.2f} {r['printed_s']:9.2f} {r['integrations_s']:9.2f} {r['exit']:4d}")
     print(f"{'armgen.table1 (API, warm, no figures)':48} {api:7.2f}")
     goal = 2 * warm["integrations_s"] + 1.0
-    print(f"\nwarm CLI {warm['wall_s']:.2f} s against 2 x integrations + 1 s = {goal:.2f} s: "
-          f"{'met' if warm['wall_s'] <= goal else 'not met'}")
+    print(f"\nwarm CLI {warm['wall_s']:.2f} s (table printed at {warm['printed_s']:.2f} s) against 2 x integrations "
+          f"+ 1 s = {goal:.2f} s: {'met' if warm['wall_s'] <= goal else 'not met'} end to end, "
+          f"{'met' if warm['printed_s'] <= goal else 'not met'} for the table")
     write_json(RESULTS / f"study_cli_{Path(args.study).stem}.json",
                {"study": args.study, "rows": rows, "api_warm_s": api, "warm_goal_s": goal,
                 "load_average": os.getloadavg()[0]})

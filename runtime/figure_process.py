@@ -36,6 +36,11 @@ USE = False
 MAX_CHILDREN = 4
 #: a Painter started ahead of the runs (:func:`prestart`), handed to the first run that draws (:func:`painter`)
 _SPARE: "Painter | None" = None
+#: whether runs that ended normally leave their painters for :func:`finish` instead of waiting for their figures
+#: (the command line: it prints its results first, then waits for the figures)
+DEFER = False
+#: painters whose runs have ended and whose figures are still being drawn (:data:`DEFER`)
+_PENDING: list = []
 
 
 class Painter:
@@ -194,9 +199,9 @@ def run_figures(out_dir, n: int, sampled: bool, runs: int):
     """The figure children of ``runs`` runs of ``n`` joints (``sampled``: sampled runs' figures) that write into
     ``out_dir``, when the CLI asked for them (:data:`USE`), else None (figures drawn in the runs' process).
     Started now, so they import matplotlib and build the figures' axes while this process integrates; closed at
-    the end (their figures written, here if a child could not) — or, when the runs were interrupted (Ctrl-C,
-    SIGTERM/SIGHUP: interrupts.Terminated), abandoned: exit at once; every CSV written stays, figures not yet
-    drawn are not."""
+    the end (their figures written, here if a child could not; under :data:`DEFER` by :func:`finish`, once the
+    results are printed) — or, when the runs were interrupted (Ctrl-C, SIGTERM/SIGHUP: interrupts.Terminated),
+    abandoned: exit at once; every CSV written stays, figures not yet drawn are not."""
     painter = painters(runs) if out_dir is not None and USE else None
     if painter is None:
         yield None
@@ -211,7 +216,23 @@ def run_figures(out_dir, n: int, sampled: bool, runs: int):
     except BaseException:
         painter.close()
         raise
-    painter.close()
+    if DEFER:
+        _PENDING.append(painter)
+    else:
+        painter.close()
+
+
+def finish() -> None:
+    """Wait for the figures of the runs that ended (:data:`DEFER`), drawing here any a child did not."""
+    while _PENDING:
+        _PENDING[0].close()
+        _PENDING.pop(0)
+
+
+def abandon_pending() -> None:
+    """End the children of the runs that ended without waiting for their figures (Ctrl-C, a signal)."""
+    while _PENDING:
+        _PENDING.pop(0).abandon()
 
 
 def _serve() -> None:

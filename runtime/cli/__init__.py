@@ -168,13 +168,23 @@ def main(argv: list[str] | None = None) -> int:
     _interrupted = False
     from armgen.runtime import figure_process
     use, figure_process.USE = figure_process.USE, True  # the runs' figures drawn by a child process
+    defer, figure_process.DEFER = figure_process.DEFER, True  # ... and waited for once the results are printed
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] and argv[0] in DRAWING_COMMANDS and not {"-h", "--help"} & set(argv):
         figure_process.prestart()  # its matplotlib imports overlap this process's imports, loading and integration
     try:
         with interrupts.converting(), _armgen_logs_on_stderr():
             args = build_parser().parse_args(argv)
-            return int(args._run(args) or 0)
+            try:
+                code = int(args._run(args) or 0)
+            except KeyboardInterrupt:
+                figure_process.abandon_pending()
+                raise
+            except BaseException:
+                figure_process.finish()  # the figures of the runs that ended: a failure loses no result
+                raise
+            figure_process.finish()  # the results are printed: now wait for the figures
+            return code
     except InputError as exc:
         print(f"armgen: error: {_as_option(exc)}", file=sys.stderr)
         return 2
@@ -193,8 +203,9 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return 1
     finally:
+        figure_process.abandon_pending()  # only when waiting for the figures was interrupted
         figure_process.discard()
-        figure_process.USE = use
+        figure_process.USE, figure_process.DEFER = use, defer
 
 
 def entry() -> None:

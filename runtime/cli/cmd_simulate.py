@@ -33,7 +33,7 @@ def run(args) -> int:
     print(sim.summary())
     csv, png = sim.files
     print(f"wrote {csv} and {png}" + ("" if sim.complete else " (the partial run; a good earlier result keeps its "
-                                                                "name)"))
+                                                                "name)"), flush=True)
     if not sim.complete:
         print(f"armgen: failed: {failure}; the partial trajectory is in {csv}", file=sys.stderr)
         return 1

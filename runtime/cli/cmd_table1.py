@@ -35,7 +35,7 @@ def run(args) -> int:
     text = sys.stderr if args.json == "-" else sys.stdout  # standard output holds only the JSON then
     print(table.format(), file=text)
     print(f"\nwrote {len(table.simulations)} CSV files and figures into {args.out}/"
-          + (f", JSON to {table.json_file}" if table.json_file else ""), file=text)
+          + (f", JSON to {table.json_file}" if table.json_file else ""), file=text, flush=True)
     if table.failed:
         partial = ", ".join(str(table.simulations[s].files[0]) for s in table.failed)
         print(f"armgen: failed: {', '.join(table.failed)} (partial trajectories in {partial})", file=sys.stderr)
