@@ -1,7 +1,7 @@
 """Compiled CasADi functions: a content-addressed build cache and ``casadi.external``.
 
-:func:`load_compiled` turns in-memory CasADi Functions into compiled ones: it generates their C (one
-``casadi.CodeGenerator``, :mod:`armgen.derive.codegen.folder`, in memory), builds a shared library with the system
+:func:`load_compiled` turns in-memory CasADi Functions into compiled ones: it generates their C (the translation
+units of a generated folder, :mod:`armgen.derive.codegen.folder`, in memory), builds a shared library with the system
 C compiler in the cache and loads every function with ``casadi.external``. :func:`load_folder` does the
 same for an already generated folder (e.g. the committed ``generated/paper/``), after checking it against its
 manifest.
@@ -543,11 +543,13 @@ def build_in_cache(functions: Sequence[ca.Function], tag: str, *, jacobians: Ite
     except BaseException:
         status.end(" failed")
         raise
-    sources = {n: rendered.files[n] for n in (f"{tag}.c", f"{tag}.h")}
+    library = rendered.manifest["library"]
+    sources = {n: rendered.files[n] for n in library["sources"] + library["headers"]}
     linked = {f"link:{Path(o).name}": sha256_file(o).encode() for o in link}
     entry = cache_dir() / f"{tag}-{_key({**sources, **linked}, cmd, fl)}"
     lib = _cached_build(entry, tag, {n: sha256_bytes(d) for n, d in sources.items()}, sources,
-                        [entry / f"{tag}.c", *map(Path, link)], [entry], status, cc=cc, flags=fl, timeout=limit)
+                        [*(entry / n for n in library["sources"]), *map(Path, link)], [entry], status, cc=cc,
+                        flags=fl, timeout=limit)
     return lib, [f["name"] for f in rendered.manifest["functions"]]
 
 

@@ -34,11 +34,13 @@ from armgen.derive.mechanics.robot import Robot
 
 @dataclass(frozen=True)
 class KernelLibrary:
-    """A robot's compiled kernels: the ``casadi.external`` functions and the objects a loop links."""
+    """A robot's compiled kernels: the ``casadi.external`` functions, the in-memory ones they were compiled from
+    (``definitions``: the same names and numbers) and the objects a loop links."""
 
     kernels: Kernels
     objects: tuple[Path, ...]
     library: Path
+    definitions: Kernels
 
 
 def kernel_sources(kernels: Kernels) -> dict[str, bytes]:
@@ -85,7 +87,7 @@ def _compiled(robot: Robot, cc, flags, verbose: bool) -> KernelLibrary:
         ext = Kernels(kernels.robot_name,
                       *(fns[f.name()] for f in (kernels.mass, kernels.idyn, kernels.friction, kernels.friction_ddq)),
                       tuple(fns[f.name()] for f in kernels.idyn_blocks))
-        _loaded[entry] = KernelLibrary(ext, tuple(entry / (Path(n).stem + ".o") for n in sources), lib)
+        _loaded[entry] = KernelLibrary(ext, tuple(entry / (Path(n).stem + ".o") for n in sources), lib, kernels)
     return _loaded[entry]
 
 
@@ -98,8 +100,9 @@ def compiled_kernels(robot: Robot, *, cc: str | None = None, flags=None, verbose
 
 class KernelProvider:
     """A ``kernels=`` argument for the loop builders (:func:`armgen.derive.control.closed_loop.build_closed_loop`,
-    the sampled plant steps and law) that compiles each robot's kernels through the cache and remembers which
-    objects the loop must link (:attr:`objects`)."""
+    the sampled plant steps and law, :func:`armgen.derive.codegen.function_sets.study_function_set`) that compiles
+    each robot's kernels through the cache and remembers which objects the loop must link (:attr:`objects`) and
+    which functions a generated folder must define (:meth:`definitions`)."""
 
     def __init__(self, *, verbose: bool = True):
         self.verbose = verbose
@@ -114,3 +117,8 @@ class KernelProvider:
     def objects(self) -> list[Path]:
         """The objects of every library handed out so far (each once, in the order first used)."""
         return [o for lib in self.libraries.values() for o in lib.objects]
+
+    def definitions(self) -> list:
+        """The in-memory kernel functions of every library handed out so far (in the order first used): compiled
+        into a folder of their own, they define the symbols that the loops built on this provider call."""
+        return [f for lib in self.libraries.values() for f in lib.definitions.functions()]

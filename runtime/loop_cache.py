@@ -40,7 +40,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 RECORD_FORMAT = 1
 FORMULATION = "newton"
-_SKIPPED_FIELDS = {"source", "description", "warnings"}  # where a study came from, not what it is
+_SKIPPED_FIELDS = {"source", "description", "warnings", "urdf"}  # where a study came from, not what it is
 _log = logging.getLogger("armgen")
 
 

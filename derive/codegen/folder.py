@@ -2,17 +2,21 @@
 
 A generated folder named ``<name>`` holds:
 
-- ``<name>.c``, ``<name>.h`` — emitted by ONE ``casadi.CodeGenerator`` for every function of the folder, so
-  the C compiles into one shared library ``lib<name>.so`` with no clashing symbols (CasADi prefixes its
-  internal helpers with ``<name>_``; the exported symbols are the function names, which must be unique);
+- ``<name>.c`` (and ``<name>_2.c``, ``<name>_3.c``, … when the C is large), ``<name>.h`` — the functions packed
+  into translation units in their order (:func:`pack_units`: each unit at most :data:`UNIT_BYTES` of C; a larger
+  function alone), each unit emitted by its own ``casadi.CodeGenerator`` named after its file, so that CasADi's
+  internal symbols get the unit's prefix and never clash; ``<name>.h`` declares every function of every unit. The
+  units compile separately (``make -j``) into one shared library ``lib<name>.so``; the exported symbols are the
+  function names, which must be unique;
 - ``<name>_loader.py``, ``Makefile``, ``CMakeLists.txt``, ``README.md`` — rendered from the Jinja2 templates
   of :mod:`armgen.templates` (``*.j2``, read through ``importlib.resources`` so an installed wheel works);
 - ``manifest.json`` — sha256 of every input file and every generated file, the armgen/CasADi/SymPy/Jinja2
-  versions, the code generator's options, the functions' signatures, the ``p`` layouts and the library's build id.
+  versions, the code generator's options, the functions' signatures, the ``p`` layouts, the library's sources,
+  build id and the functions of each C file (``library.units``).
 
-The build id (``library.build_id``) is the sha256 of the generated C and header (:func:`_with_build_id`); the C
-defines ``<name>_build_id()`` returning it, so a built library says which sources it came from. The generated
-loader and :func:`armgen.runtime.compiled.load_folder` call it, ``armgen check`` looks for it in the library's bytes
+The build id (``library.build_id``) is the sha256 of every generated C file and the header
+(:func:`_with_build_id`); ``<name>.c`` defines ``<name>_build_id()`` returning it, so a built library says which
+sources it came from. The generated loader and :func:`armgen.runtime.compiled.load_folder` call it, ``armgen check`` looks for it in the library's bytes
 (:func:`library_build_problem`), and each refuses a library built from other sources.
 
 Generation is deterministic (same inputs and versions → byte-identical files on every CPU: no timestamps, no
@@ -53,6 +57,8 @@ MANIFEST_FORMAT = 1
 CODEGEN_OPTIONS: dict = {"with_header": True, "verbose": False, "casadi_real": "double", "casadi_int": "long long int"}
 _C_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _CLOSING = '#ifdef __cplusplus\n} /* extern "C" */\n#endif\n'  # how CasADi ends a C file and its header
+#: the most C (bytes) :func:`pack_units` puts into one translation unit
+UNIT_BYTES = 250_000
 
 
 def versions() -> dict[str, str]:
@@ -146,22 +152,26 @@ def _before_closing(text: str, block: str) -> str:
     return text[:at] + block + text[at:] if at >= 0 and text.endswith(_CLOSING) else text + block
 
 
-def _with_build_id(name: str, c: bytes, h: bytes) -> tuple[bytes, bytes, str]:
-    """(C, header, build id): CasADi's C and header with the function ``<name>_build_id()`` defined and declared.
+def _with_build_id(name: str, units: Sequence[tuple[str, bytes]], h: bytes
+                   ) -> tuple[list[tuple[str, bytes]], bytes, str]:
+    """(C files, header, build id): CasADi's C files (file name → bytes, ``<name>.c`` first) and header with the
+    function ``<name>_build_id()`` defined in ``<name>.c`` and declared in the header.
 
-    The build id is the sha256 of the final C without the one line that defines the function (that line returns
-    the id) and of the final header, by name (``<name>.c`` NUL bytes NUL ``<name>.h`` NUL bytes NUL): a function
+    The build id is the sha256 of every C file, ``<name>.c`` without the one line that defines the function (that
+    line returns the id), and of the final header, by name (for each file in order: name NUL bytes NUL): a function
     of the generated sources alone, so byte-identical wherever the sources are."""
     symbol = build_id_symbol(name)
     header = _before_closing(h.decode("utf-8"), f"/* armgen: the build id (sha256) of the sources of lib{name} */\n"
                                                 f"const char* {symbol}(void);\n").encode("utf-8")
-    comment = (f"/* armgen: the build id of this library: sha256 of {name}.c without the next line and of {name}.h "
-               "(manifest.json: library.build_id) */\n")
+    others = [rel for rel, _ in units[1:]]
+    comment = (f"/* armgen: the build id of this library: sha256 of {name}.c without the next line"
+               f"{''.join(f', of {rel}' for rel in others)} and of {name}.h (manifest.json: library.build_id) */\n")
+    (main, c), rest = units[0], list(units[1:])
     text = c.decode("utf-8")
-    hashed = _before_closing(text, comment).encode("utf-8")
-    digest = sha256_bytes(b"".join(part + b"\0" for part in (f"{name}.c".encode(), hashed, f"{name}.h".encode(),
-                                                                 header)))
-    return _before_closing(text, comment + _build_id_line(name, digest)).encode("utf-8"), header, digest
+    hashed = [(main, _before_closing(text, comment).encode("utf-8")), *rest, (f"{name}.h", header)]
+    digest = sha256_bytes(b"".join(rel.encode() + b"\0" + data + b"\0" for rel, data in hashed))
+    return ([(main, _before_closing(text, comment + _build_id_line(name, digest)).encode("utf-8")), *rest], header,
+            digest)
 
 
 def library_build_problem(folder: str | os.PathLike, manifest: dict) -> Path | None:
@@ -304,34 +314,103 @@ def _dump_json(obj, indent: int = 0, width: int = 100) -> str:
     return json.dumps(obj, ensure_ascii=False, allow_nan=False)
 
 
+def c_size_of(functions: Sequence[ca.Function]) -> int:
+    """Bytes of the C that CasADi's code generator makes of ``functions`` together (the options of every folder)."""
+    cg = ca.CodeGenerator("unit.c", {**CODEGEN_OPTIONS, "with_header": False})
+    try:
+        for f in functions:
+            cg.add(f)
+        return len(cg.dump().encode("utf-8"))
+    except RuntimeError as exc:
+        raise ArmgenError(f"CasADi cannot generate C for {functions[-1].name()}: {_first_line(exc)}") from None
+
+
+def external_calls(f: ca.Function) -> set[str]:
+    """Names of the ``casadi.external`` functions that ``f`` calls (at any depth)."""
+    return {g.name() for g in f.find_functions() if g.class_name() == "External"}
+
+
+def pack_units(functions: Sequence[ca.Function], limit: int = UNIT_BYTES) -> list[list[ca.Function]]:
+    """The functions in their order, packed greedily into translation units of at most ``limit`` bytes of C; a
+    function above ``limit`` is a unit alone. A function joins the current unit when the unit's C and the
+    function's own C (:func:`c_size_of`) fit together, else when the C of both generated together does (CasADi
+    writes a function called by several of a unit's functions, and its helpers, once), and never a unit that holds
+    a function it calls as ``casadi.external`` or that calls it so (CasADi refuses to generate a function and an
+    external of the same name together: the definition goes into another unit of the library). Deterministic: the
+    sizes are those of CasADi's deterministic C."""
+    if len(functions) <= 1:
+        return [list(functions)]
+    units: list[list[ca.Function]] = []
+    size, names, calls = 0, set(), set()
+    for f in functions:
+        own, called = c_size_of([f]), external_calls(f)
+        fits = bool(units) and f.name() not in calls and not called & names
+        if fits and size + own > limit:
+            together = c_size_of([*units[-1], f]) if own <= limit else limit + 1
+            fits, own = together <= limit, together - size
+        if fits:
+            units[-1].append(f)
+            size, names, calls = size + own, names | {f.name()}, calls | called
+        else:
+            units.append([f])
+            size, names, calls = own, {f.name()}, called
+    return units
+
+
+def unit_file(name: str, k: int) -> str:
+    """The C file of a folder's ``k``-th translation unit (0-based): ``<name>.c``, then ``<name>_2.c``, …"""
+    return f"{name}.c" if k == 0 else f"{name}_{k + 1}.c"
+
+
+def _generate_units(name: str, units: Sequence[Sequence[ca.Function]]) -> tuple[list[tuple[str, bytes]], bytes]:
+    """(C files in unit order, header): each unit by its own ``casadi.CodeGenerator`` named after its file (so its
+    internal symbols carry its own prefix); the header is ``<name>.h`` of the first unit followed by the other
+    units' headers (each a complete ``extern "C"`` block, without CasADi's leading comment)."""
+    files, headers = [], []
+    with tempfile.TemporaryDirectory(prefix="armgen-codegen-") as scratch:  # CasADi writes files only
+        for k, fns in enumerate(units):
+            c_name = unit_file(name, k)
+            cg = ca.CodeGenerator(c_name, dict(CODEGEN_OPTIONS))
+            try:
+                for f in fns:
+                    cg.add(f)
+                cg.generate(scratch + os.sep)
+            except RuntimeError as exc:
+                raise ArmgenError(f"CasADi cannot generate C for {name}: {_first_line(exc)}") from None
+            files.append((c_name, (Path(scratch) / c_name).read_bytes()))
+            h = (Path(scratch) / (c_name[:-2] + ".h")).read_bytes()
+            if k:
+                at = h.find(b"*/\n")
+                body = h[at + 3:] if h.startswith(b"/*") and at >= 0 else h
+                h = f"\n/* declarations of {c_name} */\n".encode() + body
+            headers.append(h)
+    return files, b"".join(headers)
+
+
 def render_folder(functions: Sequence[ca.Function], *, name: str,
                   inputs: Mapping[str, str | os.PathLike | bytes] | None = None,
                   p_layouts: Mapping[str, Mapping] | None = None, description: str = "",
                   command: str = "", options: Mapping | None = None,
                   metadata: Mapping | None = None) -> RenderedFolder:
     """The files of a generated folder, in memory (nothing is written; see :func:`generate` for the
-    arguments): CasADi's C and header, the rendered loader, build files and README, and the manifest."""
+    arguments): CasADi's C files (:func:`pack_units`) and header, the rendered loader, build files and README, and
+    the manifest."""
     _check_functions(functions, name)
     layouts = _normalise_layouts(p_layouts)
     cg_opts = dict(CODEGEN_OPTIONS)
-    cg = ca.CodeGenerator(f"{name}.c", cg_opts)
-    c_name, h_name = f"{name}.c", f"{name}.h"
-    with tempfile.TemporaryDirectory(prefix="armgen-codegen-") as scratch:  # CasADi writes files only
-        try:
-            for f in functions:
-                cg.add(f)
-            cg.generate(scratch + os.sep)
-        except RuntimeError as exc:
-            raise ArmgenError(f"CasADi cannot generate C for {name}: {_first_line(exc)}") from None
-        c_bytes, h_bytes, build_id = _with_build_id(name, (Path(scratch) / c_name).read_bytes(),
-                                                    (Path(scratch) / h_name).read_bytes())
-        files: dict[str, bytes] = {c_name: c_bytes, h_name: h_bytes}
+    h_name = f"{name}.h"
+    packed = pack_units(functions)
+    units, h_bytes = _generate_units(name, packed)
+    units, h_bytes, build_id = _with_build_id(name, units, h_bytes)
+    c_names = [rel for rel, _ in units]
+    unit_functions = {rel: [f.name() for f in fns] for (rel, _), fns in zip(units, packed)}
+    files: dict[str, bytes] = {**dict(units), h_name: h_bytes}
 
     module = f"{name}_loader"
     meta = json.loads(_dump_json(dict(metadata or {})))  # plain JSON data, keys sorted
     sigs = [function_signature(f) for f in functions]
     context = dict(name=name, module=module, metadata=meta, armgen_version=ARMGEN_VERSION, functions=sigs,
-                   p_layouts=list(layouts.items()), sources=[c_name], headers=[h_name],
+                   p_layouts=list(layouts.items()), sources=c_names, headers=[h_name],
                    description=description or f"CasADi functions {', '.join(s['name'] for s in sigs)}.",
                    command=command or "(see armgen generate --help)", versions=versions())
     for rel, template in ((f"{module}.py", "loader.py.j2"), ("Makefile", "Makefile.j2"),
@@ -358,8 +437,8 @@ def render_folder(functions: Sequence[ca.Function], *, name: str,
                        "outputs": [o["label"] for o in s["outputs"]]} for s in sigs],
         "p_layouts": layouts,
         "metadata": meta,
-        "library": {"name": f"lib{name}", "sources": [c_name], "headers": [h_name],
-                    "loader": f"{module}.py", "build_id": build_id},
+        "library": {"name": f"lib{name}", "sources": c_names, "headers": [h_name],
+                    "loader": f"{module}.py", "build_id": build_id, "units": unit_functions},
         "files": {rel: sha256_bytes(data) for rel, data in sorted(files.items())},
     }
     return RenderedFolder(name, files, manifest_bytes(manifest), manifest)
@@ -384,8 +463,9 @@ def generate(out: str | os.PathLike, functions: Sequence[ca.Function], *, name: 
             there and leaves every other file alone (:mod:`armgen.derive.codegen.outfolder`): an existing file of
             the new set that armgen did not write, or that changed since (its sha256 differs from the old
             manifest's), is the user's and is refused with :class:`InputError` naming it, unless ``force``.
-        functions: the CasADi Functions, all into one ``casadi.CodeGenerator`` (names must be unique C
-            identifiers). Add ``f.jacobian()`` (see :func:`with_jacobian`) for functions an integrator needs.
+        functions: the CasADi Functions, packed in their order into translation units (:func:`pack_units`),
+            one ``casadi.CodeGenerator`` each, compiled into one library (names must be unique C identifiers).
+            Add ``f.jacobian()`` (see :func:`with_jacobian`) for functions an integrator needs.
         name: the folder's C name: ``<name>.c``, ``<name>.h``, ``lib<name>.so``, ``<name>_loader.py``.
         inputs: label → path (or bytes) of every input file (robot and study files); the manifest records
             their sha256 under the label (use relative labels: no absolute paths in generated files).
@@ -408,7 +488,9 @@ def generate(out: str | os.PathLike, functions: Sequence[ca.Function], *, name: 
 
 
 def folder_file_names(name: str) -> list[str]:
-    """The files :func:`generate` writes for a folder named ``name`` (the manifest included)."""
+    """The files :func:`generate` writes for every folder named ``name`` (the manifest included); the further C
+    files of a large folder (``<name>_2.c``, …, :func:`unit_file`) are known once it is rendered, and
+    :func:`armgen.derive.codegen.outfolder.write_owned` checks them as it writes."""
     return [f"{name}.c", f"{name}.h", f"{name}_loader.py", "Makefile", "CMakeLists.txt", "README.md", MANIFEST]
 
 

@@ -57,10 +57,12 @@ def input_files(robot, label: str) -> dict[str, Path]:
     return out
 
 
-def study_function_set(study, schemes: Sequence[str] | None = None) -> FunctionSet:
+def study_function_set(study, schemes: Sequence[str] | None = None, kernels=None) -> FunctionSet:
     """Everything generated for a study (:class:`armgen.derive.study.Study`), in one library:
 
     - the plant's and the model's twelve dynamics functions (``<robot>_mass`` … ``<robot>_fdyn_p``);
+    - with ``kernels``, the robots' kernels that the loops and controllers call
+      (:mod:`armgen.derive.mechanics.kernels`, named ``<robot>_<digest>_mass_p`` … by the compiled library);
     - per scheme, the closed loop (state ``x = [Θ̂; q; dq]``, time t in s):
       ``<study>_<scheme>_rhs(t, x, p)`` → dx/dt, its ``jacobian()`` ``jac_<study>_<scheme>_rhs`` (which
       ``casadi.external`` hands to CVODES; with the Newton formulation it drops the dense Θ̂ ↔ (q, dq)
@@ -69,8 +71,16 @@ def study_function_set(study, schemes: Sequence[str] | None = None) -> FunctionS
     - per controller, ``<study>_<controller>_ctrl(q, dq, q_d, dq_d, ddq_d, theta, pc)`` → (tau, dtheta).
 
     Everything stays MX (the 625-rule fuzzy basis is a few matrix operations, not SX-expanded).
+
+    ``kernels``: None builds the loops on the robots' in-memory kernels, so that CasADi writes the robots'
+    dynamics into each loop's C again; else a provider of compiled kernels
+    (:class:`armgen.runtime.kernel_library.KernelProvider`: called with a robot it returns its
+    :class:`~armgen.derive.mechanics.kernels.Kernels` of ``casadi.external`` functions, and ``definitions()`` lists
+    the in-memory Functions that define them): the loops' C then only declares the kernels ``extern`` and the
+    folder defines them once, each a function of its own.
     """
     from armgen.derive.control.closed_loop import build_closed_loop, robot_functions
+    from armgen.derive.mechanics.kernels import robot_kernels
     from armgen.derive.control.controllers import (controller_function, controller_layout, controller_of,
                                                    controller_values)
 
@@ -87,8 +97,14 @@ def study_function_set(study, schemes: Sequence[str] | None = None) -> FunctionS
     for rf in (plant,) if study.plant.name == study.model.name else (plant, model):
         functions += list(rf.functions.values())
         layouts[rf.robot.name] = {"names": rf.params.names, "values": rf.params.values}
-    for scheme in schemes:
-        cl = build_closed_loop(study, scheme)
+    provider = robot_kernels if kernels is None else kernels
+    loops = [build_closed_loop(study, scheme, kernels=provider) for scheme in schemes]
+    model_kernels = provider(study.model)
+    if kernels is not None:
+        defined = kernels.definitions()
+        functions += defined
+        meta["kernels"] = [f.name() for f in defined]
+    for scheme, cl in zip(schemes, loops):
         rhs_and_jac = cl.functions()[:2]
         functions += cl.functions()
         layouts[cl.name] = {"names": cl.p_names, "values": [float(v) for v in cl.p_value],
@@ -102,7 +118,7 @@ def study_function_set(study, schemes: Sequence[str] | None = None) -> FunctionS
     clay = controller_layout(study, model)
     cvals = [float(v) for v in controller_values(study, model, clay)]
     for controller in dict.fromkeys(controller_of(s) for s in schemes):
-        f = controller_function(study, model, controller)
+        f = controller_function(study, model, controller, kernels=model_kernels)
         functions.append(f)
         meta["controllers"][f.name()] = {"controller": controller, "p_layout": f"{study.name}_ctrl"}
     layouts[f"{study.name}_ctrl"] = {"names": clay.names(), "values": cvals, "computed": clay.computed_names()}

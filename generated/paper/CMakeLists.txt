@@ -8,7 +8,7 @@ if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
 
-add_library(paper SHARED paper.c)
+add_library(paper SHARED paper.c paper_2.c paper_3.c)
 set_target_properties(paper PROPERTIES PREFIX "lib" POSITION_INDEPENDENT_CODE ON C_VISIBILITY_PRESET default)
 target_include_directories(paper PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 if(NOT MSVC)

@@ -449,6 +449,206 @@ int two_link_paper_nominal_fdyn_p_work_bytes(casadi_int *sz_arg, casadi_int* sz_
 #define two_link_paper_nominal_fdyn_p_SZ_RES 1
 #define two_link_paper_nominal_fdyn_p_SZ_IW 0
 #define two_link_paper_nominal_fdyn_p_SZ_W 0
+int two_link_paper_nominal_c5def883_mass_p(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int two_link_paper_nominal_c5def883_mass_p_checkout(void);
+void two_link_paper_nominal_c5def883_mass_p_release(int mem);
+void two_link_paper_nominal_c5def883_mass_p_incref(void);
+void two_link_paper_nominal_c5def883_mass_p_decref(void);
+casadi_int two_link_paper_nominal_c5def883_mass_p_n_in(void);
+casadi_int two_link_paper_nominal_c5def883_mass_p_n_out(void);
+casadi_real two_link_paper_nominal_c5def883_mass_p_default_in(casadi_int i);
+const char* two_link_paper_nominal_c5def883_mass_p_name_in(casadi_int i);
+const char* two_link_paper_nominal_c5def883_mass_p_name_out(casadi_int i);
+const casadi_int* two_link_paper_nominal_c5def883_mass_p_sparsity_in(casadi_int i);
+const casadi_int* two_link_paper_nominal_c5def883_mass_p_sparsity_out(casadi_int i);
+int two_link_paper_nominal_c5def883_mass_p_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int two_link_paper_nominal_c5def883_mass_p_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define two_link_paper_nominal_c5def883_mass_p_SZ_ARG 2
+#define two_link_paper_nominal_c5def883_mass_p_SZ_RES 1
+#define two_link_paper_nominal_c5def883_mass_p_SZ_IW 0
+#define two_link_paper_nominal_c5def883_mass_p_SZ_W 0
+int two_link_paper_nominal_c5def883_idyn_p(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int two_link_paper_nominal_c5def883_idyn_p_checkout(void);
+void two_link_paper_nominal_c5def883_idyn_p_release(int mem);
+void two_link_paper_nominal_c5def883_idyn_p_incref(void);
+void two_link_paper_nominal_c5def883_idyn_p_decref(void);
+casadi_int two_link_paper_nominal_c5def883_idyn_p_n_in(void);
+casadi_int two_link_paper_nominal_c5def883_idyn_p_n_out(void);
+casadi_real two_link_paper_nominal_c5def883_idyn_p_default_in(casadi_int i);
+const char* two_link_paper_nominal_c5def883_idyn_p_name_in(casadi_int i);
+const char* two_link_paper_nominal_c5def883_idyn_p_name_out(casadi_int i);
+const casadi_int* two_link_paper_nominal_c5def883_idyn_p_sparsity_in(casadi_int i);
+const casadi_int* two_link_paper_nominal_c5def883_idyn_p_sparsity_out(casadi_int i);
+int two_link_paper_nominal_c5def883_idyn_p_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int two_link_paper_nominal_c5def883_idyn_p_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define two_link_paper_nominal_c5def883_idyn_p_SZ_ARG 4
+#define two_link_paper_nominal_c5def883_idyn_p_SZ_RES 1
+#define two_link_paper_nominal_c5def883_idyn_p_SZ_IW 0
+#define two_link_paper_nominal_c5def883_idyn_p_SZ_W 0
+int two_link_paper_nominal_c5def883_friction_p(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int two_link_paper_nominal_c5def883_friction_p_checkout(void);
+void two_link_paper_nominal_c5def883_friction_p_release(int mem);
+void two_link_paper_nominal_c5def883_friction_p_incref(void);
+void two_link_paper_nominal_c5def883_friction_p_decref(void);
+casadi_int two_link_paper_nominal_c5def883_friction_p_n_in(void);
+casadi_int two_link_paper_nominal_c5def883_friction_p_n_out(void);
+casadi_real two_link_paper_nominal_c5def883_friction_p_default_in(casadi_int i);
+const char* two_link_paper_nominal_c5def883_friction_p_name_in(casadi_int i);
+const char* two_link_paper_nominal_c5def883_friction_p_name_out(casadi_int i);
+const casadi_int* two_link_paper_nominal_c5def883_friction_p_sparsity_in(casadi_int i);
+const casadi_int* two_link_paper_nominal_c5def883_friction_p_sparsity_out(casadi_int i);
+int two_link_paper_nominal_c5def883_friction_p_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int two_link_paper_nominal_c5def883_friction_p_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define two_link_paper_nominal_c5def883_friction_p_SZ_ARG 2
+#define two_link_paper_nominal_c5def883_friction_p_SZ_RES 1
+#define two_link_paper_nominal_c5def883_friction_p_SZ_IW 0
+#define two_link_paper_nominal_c5def883_friction_p_SZ_W 0
+int two_link_paper_nominal_c5def883_friction_ddq_p(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int two_link_paper_nominal_c5def883_friction_ddq_p_checkout(void);
+void two_link_paper_nominal_c5def883_friction_ddq_p_release(int mem);
+void two_link_paper_nominal_c5def883_friction_ddq_p_incref(void);
+void two_link_paper_nominal_c5def883_friction_ddq_p_decref(void);
+casadi_int two_link_paper_nominal_c5def883_friction_ddq_p_n_in(void);
+casadi_int two_link_paper_nominal_c5def883_friction_ddq_p_n_out(void);
+casadi_real two_link_paper_nominal_c5def883_friction_ddq_p_default_in(casadi_int i);
+const char* two_link_paper_nominal_c5def883_friction_ddq_p_name_in(casadi_int i);
+const char* two_link_paper_nominal_c5def883_friction_ddq_p_name_out(casadi_int i);
+const casadi_int* two_link_paper_nominal_c5def883_friction_ddq_p_sparsity_in(casadi_int i);
+const casadi_int* two_link_paper_nominal_c5def883_friction_ddq_p_sparsity_out(casadi_int i);
+int two_link_paper_nominal_c5def883_friction_ddq_p_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int two_link_paper_nominal_c5def883_friction_ddq_p_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define two_link_paper_nominal_c5def883_friction_ddq_p_SZ_ARG 2
+#define two_link_paper_nominal_c5def883_friction_ddq_p_SZ_RES 1
+#define two_link_paper_nominal_c5def883_friction_ddq_p_SZ_IW 0
+#define two_link_paper_nominal_c5def883_friction_ddq_p_SZ_W 0
+int two_link_paper_nominal_c5def883_idyn_d0_p(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int two_link_paper_nominal_c5def883_idyn_d0_p_checkout(void);
+void two_link_paper_nominal_c5def883_idyn_d0_p_release(int mem);
+void two_link_paper_nominal_c5def883_idyn_d0_p_incref(void);
+void two_link_paper_nominal_c5def883_idyn_d0_p_decref(void);
+casadi_int two_link_paper_nominal_c5def883_idyn_d0_p_n_in(void);
+casadi_int two_link_paper_nominal_c5def883_idyn_d0_p_n_out(void);
+casadi_real two_link_paper_nominal_c5def883_idyn_d0_p_default_in(casadi_int i);
+const char* two_link_paper_nominal_c5def883_idyn_d0_p_name_in(casadi_int i);
+const char* two_link_paper_nominal_c5def883_idyn_d0_p_name_out(casadi_int i);
+const casadi_int* two_link_paper_nominal_c5def883_idyn_d0_p_sparsity_in(casadi_int i);
+const casadi_int* two_link_paper_nominal_c5def883_idyn_d0_p_sparsity_out(casadi_int i);
+int two_link_paper_nominal_c5def883_idyn_d0_p_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int two_link_paper_nominal_c5def883_idyn_d0_p_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define two_link_paper_nominal_c5def883_idyn_d0_p_SZ_ARG 4
+#define two_link_paper_nominal_c5def883_idyn_d0_p_SZ_RES 1
+#define two_link_paper_nominal_c5def883_idyn_d0_p_SZ_IW 0
+#define two_link_paper_nominal_c5def883_idyn_d0_p_SZ_W 0
+int two_link_paper_64d65b7e_mass_p(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int two_link_paper_64d65b7e_mass_p_checkout(void);
+void two_link_paper_64d65b7e_mass_p_release(int mem);
+void two_link_paper_64d65b7e_mass_p_incref(void);
+void two_link_paper_64d65b7e_mass_p_decref(void);
+casadi_int two_link_paper_64d65b7e_mass_p_n_in(void);
+casadi_int two_link_paper_64d65b7e_mass_p_n_out(void);
+casadi_real two_link_paper_64d65b7e_mass_p_default_in(casadi_int i);
+const char* two_link_paper_64d65b7e_mass_p_name_in(casadi_int i);
+const char* two_link_paper_64d65b7e_mass_p_name_out(casadi_int i);
+const casadi_int* two_link_paper_64d65b7e_mass_p_sparsity_in(casadi_int i);
+const casadi_int* two_link_paper_64d65b7e_mass_p_sparsity_out(casadi_int i);
+int two_link_paper_64d65b7e_mass_p_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int two_link_paper_64d65b7e_mass_p_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define two_link_paper_64d65b7e_mass_p_SZ_ARG 2
+#define two_link_paper_64d65b7e_mass_p_SZ_RES 1
+#define two_link_paper_64d65b7e_mass_p_SZ_IW 0
+#define two_link_paper_64d65b7e_mass_p_SZ_W 0
+int two_link_paper_64d65b7e_idyn_p(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int two_link_paper_64d65b7e_idyn_p_checkout(void);
+void two_link_paper_64d65b7e_idyn_p_release(int mem);
+void two_link_paper_64d65b7e_idyn_p_incref(void);
+void two_link_paper_64d65b7e_idyn_p_decref(void);
+casadi_int two_link_paper_64d65b7e_idyn_p_n_in(void);
+casadi_int two_link_paper_64d65b7e_idyn_p_n_out(void);
+casadi_real two_link_paper_64d65b7e_idyn_p_default_in(casadi_int i);
+const char* two_link_paper_64d65b7e_idyn_p_name_in(casadi_int i);
+const char* two_link_paper_64d65b7e_idyn_p_name_out(casadi_int i);
+const casadi_int* two_link_paper_64d65b7e_idyn_p_sparsity_in(casadi_int i);
+const casadi_int* two_link_paper_64d65b7e_idyn_p_sparsity_out(casadi_int i);
+int two_link_paper_64d65b7e_idyn_p_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int two_link_paper_64d65b7e_idyn_p_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define two_link_paper_64d65b7e_idyn_p_SZ_ARG 4
+#define two_link_paper_64d65b7e_idyn_p_SZ_RES 1
+#define two_link_paper_64d65b7e_idyn_p_SZ_IW 0
+#define two_link_paper_64d65b7e_idyn_p_SZ_W 0
+int two_link_paper_64d65b7e_friction_p(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int two_link_paper_64d65b7e_friction_p_checkout(void);
+void two_link_paper_64d65b7e_friction_p_release(int mem);
+void two_link_paper_64d65b7e_friction_p_incref(void);
+void two_link_paper_64d65b7e_friction_p_decref(void);
+casadi_int two_link_paper_64d65b7e_friction_p_n_in(void);
+casadi_int two_link_paper_64d65b7e_friction_p_n_out(void);
+casadi_real two_link_paper_64d65b7e_friction_p_default_in(casadi_int i);
+const char* two_link_paper_64d65b7e_friction_p_name_in(casadi_int i);
+const char* two_link_paper_64d65b7e_friction_p_name_out(casadi_int i);
+const casadi_int* two_link_paper_64d65b7e_friction_p_sparsity_in(casadi_int i);
+const casadi_int* two_link_paper_64d65b7e_friction_p_sparsity_out(casadi_int i);
+int two_link_paper_64d65b7e_friction_p_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int two_link_paper_64d65b7e_friction_p_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define two_link_paper_64d65b7e_friction_p_SZ_ARG 2
+#define two_link_paper_64d65b7e_friction_p_SZ_RES 1
+#define two_link_paper_64d65b7e_friction_p_SZ_IW 0
+#define two_link_paper_64d65b7e_friction_p_SZ_W 0
+int two_link_paper_64d65b7e_friction_ddq_p(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int two_link_paper_64d65b7e_friction_ddq_p_checkout(void);
+void two_link_paper_64d65b7e_friction_ddq_p_release(int mem);
+void two_link_paper_64d65b7e_friction_ddq_p_incref(void);
+void two_link_paper_64d65b7e_friction_ddq_p_decref(void);
+casadi_int two_link_paper_64d65b7e_friction_ddq_p_n_in(void);
+casadi_int two_link_paper_64d65b7e_friction_ddq_p_n_out(void);
+casadi_real two_link_paper_64d65b7e_friction_ddq_p_default_in(casadi_int i);
+const char* two_link_paper_64d65b7e_friction_ddq_p_name_in(casadi_int i);
+const char* two_link_paper_64d65b7e_friction_ddq_p_name_out(casadi_int i);
+const casadi_int* two_link_paper_64d65b7e_friction_ddq_p_sparsity_in(casadi_int i);
+const casadi_int* two_link_paper_64d65b7e_friction_ddq_p_sparsity_out(casadi_int i);
+int two_link_paper_64d65b7e_friction_ddq_p_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int two_link_paper_64d65b7e_friction_ddq_p_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define two_link_paper_64d65b7e_friction_ddq_p_SZ_ARG 2
+#define two_link_paper_64d65b7e_friction_ddq_p_SZ_RES 1
+#define two_link_paper_64d65b7e_friction_ddq_p_SZ_IW 0
+#define two_link_paper_64d65b7e_friction_ddq_p_SZ_W 0
+int two_link_paper_64d65b7e_idyn_d0_p(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int two_link_paper_64d65b7e_idyn_d0_p_checkout(void);
+void two_link_paper_64d65b7e_idyn_d0_p_release(int mem);
+void two_link_paper_64d65b7e_idyn_d0_p_incref(void);
+void two_link_paper_64d65b7e_idyn_d0_p_decref(void);
+casadi_int two_link_paper_64d65b7e_idyn_d0_p_n_in(void);
+casadi_int two_link_paper_64d65b7e_idyn_d0_p_n_out(void);
+casadi_real two_link_paper_64d65b7e_idyn_d0_p_default_in(casadi_int i);
+const char* two_link_paper_64d65b7e_idyn_d0_p_name_in(casadi_int i);
+const char* two_link_paper_64d65b7e_idyn_d0_p_name_out(casadi_int i);
+const casadi_int* two_link_paper_64d65b7e_idyn_d0_p_sparsity_in(casadi_int i);
+const casadi_int* two_link_paper_64d65b7e_idyn_d0_p_sparsity_out(casadi_int i);
+int two_link_paper_64d65b7e_idyn_d0_p_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int two_link_paper_64d65b7e_idyn_d0_p_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define two_link_paper_64d65b7e_idyn_d0_p_SZ_ARG 4
+#define two_link_paper_64d65b7e_idyn_d0_p_SZ_RES 1
+#define two_link_paper_64d65b7e_idyn_d0_p_SZ_IW 0
+#define two_link_paper_64d65b7e_idyn_d0_p_SZ_W 0
+void paper_casadi_version(int* major, int* minor, int* patch);
+int paper_casadi_int_size(void);
+int paper_casadi_real_size(void);
+#ifdef __cplusplus
+} /* extern "C" */
+#endif
+
+/* declarations of paper_2.c */
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#ifndef casadi_real
+#define casadi_real double
+#endif
+
+#ifndef casadi_int
+#define casadi_int long long int
+#endif
+
 int paper_nominal_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_nominal_rhs_checkout(void);
 void paper_nominal_rhs_release(int mem);
@@ -463,10 +663,10 @@ const casadi_int* paper_nominal_rhs_sparsity_in(casadi_int i);
 const casadi_int* paper_nominal_rhs_sparsity_out(casadi_int i);
 int paper_nominal_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_nominal_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_nominal_rhs_SZ_ARG 7
-#define paper_nominal_rhs_SZ_RES 2
+#define paper_nominal_rhs_SZ_ARG 11
+#define paper_nominal_rhs_SZ_RES 3
 #define paper_nominal_rhs_SZ_IW 0
-#define paper_nominal_rhs_SZ_W 42
+#define paper_nominal_rhs_SZ_W 20
 int jac_paper_nominal_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int jac_paper_nominal_rhs_checkout(void);
 void jac_paper_nominal_rhs_release(int mem);
@@ -481,7 +681,7 @@ const casadi_int* jac_paper_nominal_rhs_sparsity_in(casadi_int i);
 const casadi_int* jac_paper_nominal_rhs_sparsity_out(casadi_int i);
 int jac_paper_nominal_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int jac_paper_nominal_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define jac_paper_nominal_rhs_SZ_ARG 14
+#define jac_paper_nominal_rhs_SZ_ARG 15
 #define jac_paper_nominal_rhs_SZ_RES 7
 #define jac_paper_nominal_rhs_SZ_IW 5
 #define jac_paper_nominal_rhs_SZ_W 1414
@@ -499,7 +699,7 @@ const casadi_int* paper_nominal_jac_sparsity_in(casadi_int i);
 const casadi_int* paper_nominal_jac_sparsity_out(casadi_int i);
 int paper_nominal_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_nominal_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_nominal_jac_SZ_ARG 10
+#define paper_nominal_jac_SZ_ARG 11
 #define paper_nominal_jac_SZ_RES 4
 #define paper_nominal_jac_SZ_IW 5
 #define paper_nominal_jac_SZ_W 732
@@ -517,10 +717,10 @@ const casadi_int* paper_nominal_out_sparsity_in(casadi_int i);
 const casadi_int* paper_nominal_out_sparsity_out(casadi_int i);
 int paper_nominal_out_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_nominal_out_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_nominal_out_SZ_ARG 7
-#define paper_nominal_out_SZ_RES 5
+#define paper_nominal_out_SZ_ARG 11
+#define paper_nominal_out_SZ_RES 6
 #define paper_nominal_out_SZ_IW 0
-#define paper_nominal_out_SZ_W 38
+#define paper_nominal_out_SZ_W 14
 int paper_uncompensated_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_uncompensated_rhs_checkout(void);
 void paper_uncompensated_rhs_release(int mem);
@@ -535,10 +735,10 @@ const casadi_int* paper_uncompensated_rhs_sparsity_in(casadi_int i);
 const casadi_int* paper_uncompensated_rhs_sparsity_out(casadi_int i);
 int paper_uncompensated_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_uncompensated_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_uncompensated_rhs_SZ_ARG 7
-#define paper_uncompensated_rhs_SZ_RES 2
+#define paper_uncompensated_rhs_SZ_ARG 11
+#define paper_uncompensated_rhs_SZ_RES 3
 #define paper_uncompensated_rhs_SZ_IW 0
-#define paper_uncompensated_rhs_SZ_W 38
+#define paper_uncompensated_rhs_SZ_W 16
 int jac_paper_uncompensated_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int jac_paper_uncompensated_rhs_checkout(void);
 void jac_paper_uncompensated_rhs_release(int mem);
@@ -553,7 +753,7 @@ const casadi_int* jac_paper_uncompensated_rhs_sparsity_in(casadi_int i);
 const casadi_int* jac_paper_uncompensated_rhs_sparsity_out(casadi_int i);
 int jac_paper_uncompensated_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int jac_paper_uncompensated_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define jac_paper_uncompensated_rhs_SZ_ARG 14
+#define jac_paper_uncompensated_rhs_SZ_ARG 15
 #define jac_paper_uncompensated_rhs_SZ_RES 7
 #define jac_paper_uncompensated_rhs_SZ_IW 5
 #define jac_paper_uncompensated_rhs_SZ_W 1426
@@ -571,7 +771,7 @@ const casadi_int* paper_uncompensated_jac_sparsity_in(casadi_int i);
 const casadi_int* paper_uncompensated_jac_sparsity_out(casadi_int i);
 int paper_uncompensated_jac_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_uncompensated_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_uncompensated_jac_SZ_ARG 10
+#define paper_uncompensated_jac_SZ_ARG 11
 #define paper_uncompensated_jac_SZ_RES 4
 #define paper_uncompensated_jac_SZ_IW 5
 #define paper_uncompensated_jac_SZ_W 738
@@ -589,10 +789,10 @@ const casadi_int* paper_uncompensated_out_sparsity_in(casadi_int i);
 const casadi_int* paper_uncompensated_out_sparsity_out(casadi_int i);
 int paper_uncompensated_out_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_uncompensated_out_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_uncompensated_out_SZ_ARG 7
-#define paper_uncompensated_out_SZ_RES 5
+#define paper_uncompensated_out_SZ_ARG 11
+#define paper_uncompensated_out_SZ_RES 6
 #define paper_uncompensated_out_SZ_IW 0
-#define paper_uncompensated_out_SZ_W 38
+#define paper_uncompensated_out_SZ_W 14
 int paper_fuzzy_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_fuzzy_rhs_checkout(void);
 void paper_fuzzy_rhs_release(int mem);
@@ -607,10 +807,10 @@ const casadi_int* paper_fuzzy_rhs_sparsity_in(casadi_int i);
 const casadi_int* paper_fuzzy_rhs_sparsity_out(casadi_int i);
 int paper_fuzzy_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_fuzzy_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_fuzzy_rhs_SZ_ARG 7
-#define paper_fuzzy_rhs_SZ_RES 2
+#define paper_fuzzy_rhs_SZ_ARG 11
+#define paper_fuzzy_rhs_SZ_RES 3
 #define paper_fuzzy_rhs_SZ_IW 0
-#define paper_fuzzy_rhs_SZ_W 2106
+#define paper_fuzzy_rhs_SZ_W 2084
 int jac_paper_fuzzy_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int jac_paper_fuzzy_rhs_checkout(void);
 void jac_paper_fuzzy_rhs_release(int mem);
@@ -661,10 +861,10 @@ const casadi_int* paper_fuzzy_out_sparsity_in(casadi_int i);
 const casadi_int* paper_fuzzy_out_sparsity_out(casadi_int i);
 int paper_fuzzy_out_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_fuzzy_out_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_fuzzy_out_SZ_ARG 7
-#define paper_fuzzy_out_SZ_RES 5
+#define paper_fuzzy_out_SZ_ARG 11
+#define paper_fuzzy_out_SZ_RES 6
 #define paper_fuzzy_out_SZ_IW 0
-#define paper_fuzzy_out_SZ_W 854
+#define paper_fuzzy_out_SZ_W 832
 int paper_fbc_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_fbc_rhs_checkout(void);
 void paper_fbc_rhs_release(int mem);
@@ -679,10 +879,10 @@ const casadi_int* paper_fbc_rhs_sparsity_in(casadi_int i);
 const casadi_int* paper_fbc_rhs_sparsity_out(casadi_int i);
 int paper_fbc_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_fbc_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_fbc_rhs_SZ_ARG 7
-#define paper_fbc_rhs_SZ_RES 2
+#define paper_fbc_rhs_SZ_ARG 11
+#define paper_fbc_rhs_SZ_RES 3
 #define paper_fbc_rhs_SZ_IW 0
-#define paper_fbc_rhs_SZ_W 2106
+#define paper_fbc_rhs_SZ_W 2084
 int jac_paper_fbc_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int jac_paper_fbc_rhs_checkout(void);
 void jac_paper_fbc_rhs_release(int mem);
@@ -719,6 +919,27 @@ int paper_fbc_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int 
 #define paper_fbc_jac_SZ_RES 4
 #define paper_fbc_jac_SZ_IW 630
 #define paper_fbc_jac_SZ_W 17270
+void paper_2_casadi_version(int* major, int* minor, int* patch);
+int paper_2_casadi_int_size(void);
+int paper_2_casadi_real_size(void);
+int paper_2_max_num_threads(void);
+#ifdef __cplusplus
+} /* extern "C" */
+#endif
+
+/* declarations of paper_3.c */
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#ifndef casadi_real
+#define casadi_real double
+#endif
+
+#ifndef casadi_int
+#define casadi_int long long int
+#endif
+
 int paper_fbc_out(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_fbc_out_checkout(void);
 void paper_fbc_out_release(int mem);
@@ -733,10 +954,10 @@ const casadi_int* paper_fbc_out_sparsity_in(casadi_int i);
 const casadi_int* paper_fbc_out_sparsity_out(casadi_int i);
 int paper_fbc_out_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_fbc_out_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_fbc_out_SZ_ARG 7
-#define paper_fbc_out_SZ_RES 5
+#define paper_fbc_out_SZ_ARG 11
+#define paper_fbc_out_SZ_RES 6
 #define paper_fbc_out_SZ_IW 0
-#define paper_fbc_out_SZ_W 854
+#define paper_fbc_out_SZ_W 832
 int paper_ffc_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_ffc_rhs_checkout(void);
 void paper_ffc_rhs_release(int mem);
@@ -751,10 +972,10 @@ const casadi_int* paper_ffc_rhs_sparsity_in(casadi_int i);
 const casadi_int* paper_ffc_rhs_sparsity_out(casadi_int i);
 int paper_ffc_rhs_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_ffc_rhs_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_ffc_rhs_SZ_ARG 7
-#define paper_ffc_rhs_SZ_RES 2
+#define paper_ffc_rhs_SZ_ARG 11
+#define paper_ffc_rhs_SZ_RES 3
 #define paper_ffc_rhs_SZ_IW 0
-#define paper_ffc_rhs_SZ_W 2106
+#define paper_ffc_rhs_SZ_W 2084
 int jac_paper_ffc_rhs(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int jac_paper_ffc_rhs_checkout(void);
 void jac_paper_ffc_rhs_release(int mem);
@@ -805,10 +1026,10 @@ const casadi_int* paper_ffc_out_sparsity_in(casadi_int i);
 const casadi_int* paper_ffc_out_sparsity_out(casadi_int i);
 int paper_ffc_out_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_ffc_out_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_ffc_out_SZ_ARG 7
-#define paper_ffc_out_SZ_RES 5
+#define paper_ffc_out_SZ_ARG 11
+#define paper_ffc_out_SZ_RES 6
 #define paper_ffc_out_SZ_IW 0
-#define paper_ffc_out_SZ_W 854
+#define paper_ffc_out_SZ_W 832
 int paper_ctc_ctrl(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_ctc_ctrl_checkout(void);
 void paper_ctc_ctrl_release(int mem);
@@ -823,10 +1044,10 @@ const casadi_int* paper_ctc_ctrl_sparsity_in(casadi_int i);
 const casadi_int* paper_ctc_ctrl_sparsity_out(casadi_int i);
 int paper_ctc_ctrl_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_ctc_ctrl_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_ctc_ctrl_SZ_ARG 11
-#define paper_ctc_ctrl_SZ_RES 3
+#define paper_ctc_ctrl_SZ_ARG 15
+#define paper_ctc_ctrl_SZ_RES 4
 #define paper_ctc_ctrl_SZ_IW 0
-#define paper_ctc_ctrl_SZ_W 38
+#define paper_ctc_ctrl_SZ_W 14
 int paper_fuzzy_ctrl(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_fuzzy_ctrl_checkout(void);
 void paper_fuzzy_ctrl_release(int mem);
@@ -841,10 +1062,10 @@ const casadi_int* paper_fuzzy_ctrl_sparsity_in(casadi_int i);
 const casadi_int* paper_fuzzy_ctrl_sparsity_out(casadi_int i);
 int paper_fuzzy_ctrl_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_fuzzy_ctrl_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_fuzzy_ctrl_SZ_ARG 11
-#define paper_fuzzy_ctrl_SZ_RES 3
+#define paper_fuzzy_ctrl_SZ_ARG 15
+#define paper_fuzzy_ctrl_SZ_RES 4
 #define paper_fuzzy_ctrl_SZ_IW 0
-#define paper_fuzzy_ctrl_SZ_W 2104
+#define paper_fuzzy_ctrl_SZ_W 2082
 int paper_fbc_ctrl(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_fbc_ctrl_checkout(void);
 void paper_fbc_ctrl_release(int mem);
@@ -859,10 +1080,10 @@ const casadi_int* paper_fbc_ctrl_sparsity_in(casadi_int i);
 const casadi_int* paper_fbc_ctrl_sparsity_out(casadi_int i);
 int paper_fbc_ctrl_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_fbc_ctrl_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_fbc_ctrl_SZ_ARG 11
-#define paper_fbc_ctrl_SZ_RES 3
+#define paper_fbc_ctrl_SZ_ARG 15
+#define paper_fbc_ctrl_SZ_RES 4
 #define paper_fbc_ctrl_SZ_IW 0
-#define paper_fbc_ctrl_SZ_W 2104
+#define paper_fbc_ctrl_SZ_W 2082
 int paper_ffc_ctrl(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_ffc_ctrl_checkout(void);
 void paper_ffc_ctrl_release(int mem);
@@ -877,13 +1098,14 @@ const casadi_int* paper_ffc_ctrl_sparsity_in(casadi_int i);
 const casadi_int* paper_ffc_ctrl_sparsity_out(casadi_int i);
 int paper_ffc_ctrl_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_ffc_ctrl_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define paper_ffc_ctrl_SZ_ARG 11
-#define paper_ffc_ctrl_SZ_RES 3
+#define paper_ffc_ctrl_SZ_ARG 15
+#define paper_ffc_ctrl_SZ_RES 4
 #define paper_ffc_ctrl_SZ_IW 0
-#define paper_ffc_ctrl_SZ_W 2108
-void paper_casadi_version(int* major, int* minor, int* patch);
-int paper_casadi_int_size(void);
-int paper_casadi_real_size(void);
+#define paper_ffc_ctrl_SZ_W 2086
+void paper_3_casadi_version(int* major, int* minor, int* patch);
+int paper_3_casadi_int_size(void);
+int paper_3_casadi_real_size(void);
+int paper_3_max_num_threads(void);
 /* armgen: the build id (sha256) of the sources of libpaper */
 const char* paper_build_id(void);
 #ifdef __cplusplus

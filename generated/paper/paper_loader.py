@@ -42,6 +42,16 @@ rad, rad/s, rad/s^2, N m, s):
 - ``two_link_paper_nominal_friction_p(dq[2x1], p[4x1]) -> F[2x1]``
 - ``two_link_paper_nominal_idyn_p(q[2x1], dq[2x1], ddq[2x1], p[4x1]) -> tau[2x1]``
 - ``two_link_paper_nominal_fdyn_p(q[2x1], dq[2x1], tau[2x1], p[4x1]) -> ddq[2x1]``
+- ``two_link_paper_nominal_c5def883_mass_p(q[2x1], p[4x1]) -> D[2x2]``
+- ``two_link_paper_nominal_c5def883_idyn_p(q[2x1], dq[2x1], ddq[2x1], p[4x1]) -> tau[2x1]``
+- ``two_link_paper_nominal_c5def883_friction_p(dq[2x1], p[4x1]) -> F[2x1]``
+- ``two_link_paper_nominal_c5def883_friction_ddq_p(dq[2x1], p[4x1]) -> dF_ddq[2x2]``
+- ``two_link_paper_nominal_c5def883_idyn_d0_p(q[2x1], dq[2x1], ddq[2x1], p[4x1]) -> dtau_dz0_4[2x4]``
+- ``two_link_paper_64d65b7e_mass_p(q[2x1], p[10x1]) -> D[2x2]``
+- ``two_link_paper_64d65b7e_idyn_p(q[2x1], dq[2x1], ddq[2x1], p[10x1]) -> tau[2x1]``
+- ``two_link_paper_64d65b7e_friction_p(dq[2x1], p[10x1]) -> F[2x1]``
+- ``two_link_paper_64d65b7e_friction_ddq_p(dq[2x1], p[10x1]) -> dF_ddq[2x2]``
+- ``two_link_paper_64d65b7e_idyn_d0_p(q[2x1], dq[2x1], ddq[2x1], p[10x1]) -> dtau_dz0_4[2x4]``
 - ``paper_nominal_rhs(t[1x1], x[4x1], p[658x1]) -> ode[4x1]``
 - ``jac_paper_nominal_rhs(t[1x1], x[4x1], p[658x1], out_ode[4x1]) -> jac_ode_t[4x1], jac_ode_x[4x4], jac_ode_p[4x658]``
 - ``paper_nominal_jac(t[1x1], x[4x1], p[658x1]) -> jac_ode_x[4x4]``
@@ -104,6 +114,16 @@ FUNCTIONS = (
     'two_link_paper_nominal_friction_p',
     'two_link_paper_nominal_idyn_p',
     'two_link_paper_nominal_fdyn_p',
+    'two_link_paper_nominal_c5def883_mass_p',
+    'two_link_paper_nominal_c5def883_idyn_p',
+    'two_link_paper_nominal_c5def883_friction_p',
+    'two_link_paper_nominal_c5def883_friction_ddq_p',
+    'two_link_paper_nominal_c5def883_idyn_d0_p',
+    'two_link_paper_64d65b7e_mass_p',
+    'two_link_paper_64d65b7e_idyn_p',
+    'two_link_paper_64d65b7e_friction_p',
+    'two_link_paper_64d65b7e_friction_ddq_p',
+    'two_link_paper_64d65b7e_idyn_d0_p',
     'paper_nominal_rhs',
     'jac_paper_nominal_rhs',
     'paper_nominal_jac',

@@ -5,7 +5,11 @@ For a robot: the CasADi C of its twelve functions (``<name>_mass``, ``_coriolis`
 ``_idyn``, ``_fdyn`` and the ``_p`` variants taking the parameter vector), default folder ``generated/<robot>/``.
 For a study (default ``generated/<study>/``): both robots' dynamics, each scheme's closed loop
 ``<study>_<scheme>_rhs(t, x, p)`` with its CVODES Jacobian ``jac_<study>_<scheme>_rhs``, the Newton matrix
-``_jac``, the outputs ``_out`` and the controllers ``<study>_<controller>_ctrl``. Each folder also holds a
+``_jac``, the outputs ``_out`` and the controllers ``<study>_<controller>_ctrl``, built on the robots' kernels compiled
+in the build cache (:mod:`armgen.runtime.kernel_library`), which the folder also defines: the loops' C calls them
+instead of holding the robots' dynamics again, so a study folder needs a C compiler at generate time (the kernels
+are built once per robot and cached). The C is split into translation units of at most about 250 KB
+(:func:`armgen.derive.codegen.folder.pack_units`). Each folder also holds a
 Makefile, a CMakeLists.txt, a Python loader, a README and ``manifest.json`` (:mod:`armgen.derive.codegen.folder`). Only
 these files are written, atomically; the user's other files in the folder stay, and a user's file in the way is
 refused by name unless ``force`` (:mod:`armgen.derive.codegen.outfolder`). The folder is checked before anything is
@@ -34,6 +38,20 @@ def _out_folder(out: str | Path | None, name: str, force: bool) -> Path:
     return outfolder.check_writable(out, codegen.folder_file_names(name), force=force)
 
 
+def _compiled_kernels():
+    """The provider of compiled kernels for a study folder's loops, once the C compiler is known to exist (a
+    :class:`armgen.derive.errors.BuildError` of one line saying why a compiler is needed, before anything is
+    derived)."""
+    from armgen.derive.errors import BuildError
+    from armgen.runtime.compiled import compiler_command
+    from armgen.runtime.kernel_library import KernelProvider
+    try:
+        compiler_command()
+    except BuildError as exc:
+        raise BuildError(f"generating a study folder compiles the robots' kernels into the build cache: {exc}") from None
+    return KernelProvider()
+
+
 def robot_folder(robot_ref: "str | Path | Robot", out: str | Path | None = None, *, strict: bool = False,
                  force: bool = False) -> "GeneratedFolder":
     """Generate the dynamics folder of a robot (a file, a shipped robot's name or an :class:`armgen.Robot`)."""
@@ -58,7 +76,7 @@ def study_folder(study_ref: "str | Path | Study", out: str | Path | None = None,
     from armgen.runtime.api.study_model import Study, load_study
     study = study_ref if isinstance(study_ref, Study) else load_study(study_ref, strict=strict)
     out = _out_folder(out, study.name, force)
-    fs = function_sets.study_function_set(study.spec)
+    fs = function_sets.study_function_set(study.spec, kernels=_compiled_kernels())
     options = {"kind": "study", "strict": bool(strict)}
     if study.changes:
         options["replaced"] = study.changes
