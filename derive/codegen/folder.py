@@ -345,12 +345,13 @@ def pack_units(functions: Sequence[ca.Function], limit: int = UNIT_BYTES) -> lis
     for f in functions:
         own, called = c_size_of([f]), external_calls(f)
         fits = bool(units) and f.name() not in calls and not called & names
-        if fits and size + own > limit:
+        together = size + own
+        if fits and together > limit:
             together = c_size_of([*units[-1], f]) if own <= limit else limit + 1
-            fits, own = together <= limit, together - size
+            fits = together <= limit
         if fits:
             units[-1].append(f)
-            size, names, calls = size + own, names | {f.name()}, calls | called
+            size, names, calls = together, names | {f.name()}, calls | called
         else:
             units.append([f])
             size, names, calls = own, {f.name()}, called
