@@ -256,3 +256,44 @@ def test_the_panda_study_folder_stays_small_builds_and_loads_the_same_numbers(tm
     fns = mod.load()
     assert len(fns) == len(mod.FUNCTIONS)
     assert_same_numbers(load_study("panda"), fns, rng, points=1)
+
+
+# ---------------------------------------------------------------------------------------------- ownership, drift
+def _robot_folder(out, rf):
+    return codegen.generate(out, list(rf.functions.values()), name=rf.robot.name)
+
+
+def test_unit_files_are_owned_like_every_generated_file(paper_functions, tmp_path, monkeypatch):
+    """A user's file named like a unit is refused by name (nothing written); a unit file armgen wrote and a later
+    generation no longer needs is removed (unchanged since), and the summary says so."""
+    from armgen.derive.errors import InputError
+    name = paper_functions.robot.name
+    monkeypatch.setattr(codegen, "UNIT_BYTES", 20_000)
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / f"{name}_2.c").write_text("int my_code;\n")
+    with pytest.raises(InputError, match=rf"{name}_2\.c"):
+        _robot_folder(mine, paper_functions)
+    assert sorted(p.name for p in mine.iterdir()) == [f"{name}_2.c"]
+    out = tmp_path / "out"
+    g = _robot_folder(out, paper_functions)
+    split = g.manifest["library"]["sources"]
+    assert len(split) >= 3 and all((out / rel).is_file() for rel in split)
+    monkeypatch.setattr(codegen, "UNIT_BYTES", 10 ** 9)
+    g = _robot_folder(out, paper_functions)
+    assert g.manifest["library"]["sources"] == [f"{name}.c"] and sorted(g.removed) == sorted(split[1:])
+    assert not any((out / rel).exists() for rel in split[1:])
+    codegen.verify_generated(out)
+
+
+def test_verify_and_drift_name_an_edited_unit(paper_generated, tmp_path):
+    copy = tmp_path / "paper"
+    shutil.copytree(paper_generated.path, copy)
+    last = paper_generated.manifest["library"]["sources"][-1]
+    assert last != "paper.c"
+    with open(copy / last, "a") as fh:
+        fh.write("/* edited */\n")
+    from armgen.derive.errors import InputError
+    with pytest.raises(InputError, match=rf"{last}.*edited or is corrupt"):
+        codegen.verify_generated(copy)
+    assert [d.split(":")[0] for d in drift.compare_folders(paper_generated.path, copy)] == [last]

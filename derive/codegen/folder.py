@@ -330,14 +330,15 @@ def external_calls(f: ca.Function) -> set[str]:
     return {g.name() for g in f.find_functions() if g.class_name() == "External"}
 
 
-def pack_units(functions: Sequence[ca.Function], limit: int = UNIT_BYTES) -> list[list[ca.Function]]:
-    """The functions in their order, packed greedily into translation units of at most ``limit`` bytes of C; a
-    function above ``limit`` is a unit alone. A function joins the current unit when the unit's C and the
-    function's own C (:func:`c_size_of`) fit together, else when the C of both generated together does (CasADi
-    writes a function called by several of a unit's functions, and its helpers, once), and never a unit that holds
-    a function it calls as ``casadi.external`` or that calls it so (CasADi refuses to generate a function and an
-    external of the same name together: the definition goes into another unit of the library). Deterministic: the
-    sizes are those of CasADi's deterministic C."""
+def pack_units(functions: Sequence[ca.Function], limit: int | None = None) -> list[list[ca.Function]]:
+    """The functions in their order, packed greedily into translation units of at most ``limit`` (default
+    :data:`UNIT_BYTES`) bytes of C; a function above ``limit`` is a unit alone. A function joins the current unit
+    when the unit's C and the function's own C (:func:`c_size_of`) fit together, else when the C of both generated
+    together does (CasADi writes a function called by several of a unit's functions, and its helpers, once), and
+    never a unit that holds a function it calls as ``casadi.external`` or that calls it so (CasADi refuses to
+    generate a function and an external of the same name together: the definition goes into another unit of the
+    library). Deterministic: the sizes are those of CasADi's deterministic C."""
+    limit = UNIT_BYTES if limit is None else limit
     if len(functions) <= 1:
         return [list(functions)]
     units: list[list[ca.Function]] = []

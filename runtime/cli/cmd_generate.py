@@ -14,15 +14,20 @@ def add_parser(sub):
                     "dynamics, each also with the parameter vector p as last input), or with --study of a "
                     "study's closed loops (right-hand side, its Jacobian, Newton matrix, outputs), controllers "
                     "and both robots' dynamics, into one folder with a Makefile, a CMakeLists.txt, a Python "
-                    "loader and manifest.json (sha256 of inputs and outputs, versions). Deterministic and "
-                    "atomic; armgen writes only its own files into the folder and leaves every other file there.",
+                    "loader and manifest.json (sha256 of inputs and outputs, versions). The C is split into files "
+                    "of at most about 250 KB (<name>.c, <name>_2.c, ...; one header <name>.h; make -j2 compiles "
+                    "two at once). A study's loops call the robots' kernels (D, ID, F and their derivatives) "
+                    "instead of repeating their dynamics, so --study needs a C compiler ($CC, else cc or gcc): "
+                    "the kernels are compiled once into the build cache ($ARMGEN_CACHE) and defined once in the "
+                    "folder. Deterministic and atomic; armgen writes only its own files into the folder and leaves "
+                    "every other file there.",
         epilog="Examples: armgen generate two_link_paper && make -C generated/two_link_paper;  "
                "armgen generate --study paper --out generated/paper")
     p.add_argument("robot", nargs="?", help="robot TOML file, URDF file (.urdf), or the name of a shipped robot "
                                             "(e.g. two_link_paper)")
     p.add_argument("--study", metavar="STUDY", default=None,
                    help="generate a study's closed loops instead (a study TOML file or a shipped study's name, "
-                        "e.g. paper)")
+                        "e.g. paper; needs a C compiler for the robots' kernels)")
     p.add_argument("--out", metavar="DIR", default=None,
                    help="output folder (default: generated/<robot or study name>/ under the current folder; "
                         "'.' works); your own files there are left alone")
