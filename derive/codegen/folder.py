@@ -16,8 +16,9 @@ A generated folder named ``<name>`` holds:
 
 The build id (``library.build_id``) is the sha256 of every generated C file and the header
 (:func:`_with_build_id`); ``<name>.c`` defines ``<name>_build_id()`` returning it, so a built library says which
-sources it came from. The generated loader and :func:`armgen.runtime.compiled.load_folder` call it, ``armgen check`` looks for it in the library's bytes
-(:func:`library_build_problem`), and each refuses a library built from other sources.
+sources it came from. The generated loader and :func:`armgen.runtime.compiled.load_folder` call it, ``armgen check``
+looks for it in the library's bytes (:func:`library_build_problem`), and each refuses a library built from other
+sources.
 
 Generation is deterministic (same inputs and versions → byte-identical files on every CPU: no timestamps, no
 absolute paths, sorted keys, full-precision values that are correctly rounded where they are computed, README

@@ -48,7 +48,8 @@ def _compiled_kernels():
     try:
         compiler_command()
     except BuildError as exc:
-        raise BuildError(f"generating a study folder compiles the robots' kernels into the build cache: {exc}") from None
+        raise BuildError(f"generating a study folder compiles the robots' kernels into the build cache: "
+                         f"{exc}") from None
     return KernelProvider()
 
 
@@ -102,7 +103,9 @@ def generate(robot: "str | Path | Robot | None" = None, *, study: "str | Path | 
         Overwrite files of yours that have the names of generated files (refused and named otherwise).
 
     Returns the :class:`armgen.derive.codegen.folder.GeneratedFolder` (path, files, manifest; ``.summary()``).
-    Raises :class:`InputError` for bad arguments or files, before anything is derived when the folder is unusable.
+    Raises :class:`InputError` for bad arguments or files, before anything is derived when the folder is unusable;
+    for a study, :class:`armgen.derive.errors.BuildError` when no C compiler is found (before anything is derived)
+    or the robots' kernels fail to compile.
     """
     from armgen.runtime.api.robot_model import Robot
     from armgen.runtime.api.study_model import Study
