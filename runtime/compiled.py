@@ -39,6 +39,7 @@ group, killed on a timeout and on any signal (SIGINT, SIGTERM, SIGHUP) during th
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import functools
 import hashlib
@@ -46,7 +47,6 @@ import json
 import logging
 import math
 import os
-import secrets
 import shlex
 import shutil
 import signal
@@ -59,6 +59,7 @@ from typing import Iterable, Mapping, Sequence
 
 import casadi as ca
 
+from armgen.derive import atomic
 from armgen.derive.codegen import folder as codegen
 from armgen.derive.errors import BuildError, InputError
 from armgen.derive.files import SOURCE_LIMIT, TEXT_LIMIT, file_kind, parse_number, read_bounded
@@ -272,9 +273,10 @@ def _compile(jobs: list[tuple[list[str], Path, list[str]]], cc: str | None, time
     cmd = compiler_command(cc)
     limit = compile_timeout(timeout)
     targets = [target for _, target, _ in jobs]
-    tmps = [t.with_name(f".{t.name}.tmp-{os.getpid()}-{secrets.token_hex(3)}") for t in targets]
-    argvs = [[*cmd, *before, "-o", str(tmp), *after] for (before, _, after), tmp in zip(jobs, tmps)]
-    try:
+    with contextlib.ExitStack() as stack:
+        # each output under a free temporary name (the compiler creates it), renamed into place at the end
+        tmps = [stack.enter_context(atomic.atomic_path(t, reserve=False)) for t in targets]
+        argvs = [[*cmd, *before, "-o", str(tmp), *after] for (before, _, after), tmp in zip(jobs, tmps)]
         try:
             results = _run_compilers(argvs, limit, targets[0].parent if targets else Path.cwd())
         except subprocess.TimeoutExpired:
@@ -288,12 +290,8 @@ def _compile(jobs: list[tuple[list[str], Path, list[str]]], cc: str | None, time
                 detail = "\n  ".join(lines) if lines else "(no output)"
                 raise BuildError(f"C compiler {cmd[0]!r} failed (exit {returncode}) building {target.name}:\n  "
                                  f"{detail}")
-        for tmp, target in zip(tmps, targets):
-            os.chmod(tmp, stat.S_IMODE(os.stat(tmp).st_mode) & ~(stat.S_IWGRP | stat.S_IWOTH))
-            os.replace(tmp, target)
-    finally:
         for tmp in tmps:
-            tmp.unlink(missing_ok=True)
+            os.chmod(tmp, stat.S_IMODE(os.stat(tmp).st_mode) & ~(stat.S_IWGRP | stat.S_IWOTH))
     return targets
 
 
@@ -358,14 +356,7 @@ def _key(sources: dict[str, bytes], cmd: list[str], flags: list[str]) -> str:
 
 def write_cache_file(path: Path, data: bytes) -> None:
     """Write a file of the build cache atomically (a temporary name, then a rename), mode 0644 at most."""
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}-{secrets.token_hex(3)}")
-    try:
-        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    atomic.write_bytes(path, data, mode=0o644)
 
 
 def _entry_problem(entry: Path, lib: Path, sources: dict[str, str], copies: bool) -> str | None:

@@ -7,53 +7,47 @@ import json
 import os
 import stat
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from armgen.derive import atomic
 from armgen.derive.errors import InputError
 
 from armgen.runtime.trajectory import Trajectory
 
 
-@contextlib.contextmanager
-def atomic_path(path: Path):
-    """Yield a temporary path beside ``path``; rename it onto ``path`` when the block succeeds.
-
-    ``path`` must be a regular file or not exist: a symbolic link, a folder or a special file (a device,
-    a FIFO) in its place is refused with :class:`InputError` (the rename would replace it). The
-    temporary file is removed whatever happens (an exception, Ctrl-C, SIGTERM through the CLI)."""
-    path = Path(path)
+def _check_replaceable(path: Path) -> None:
+    """``path`` must be a regular file or not exist: a symbolic link, a folder or a special file (a device, a
+    FIFO) in its place is refused with :class:`InputError` (the rename would replace it)."""
     if os.path.lexists(path) and not stat.S_ISREG(os.lstat(path).st_mode):
         raise InputError(f"{path} exists and is not a regular file (a symbolic link, folder, device or FIFO); "
                          "armgen does not replace it")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; results are ordinary files
-    try:
-        yield Path(tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+
+
+@contextlib.contextmanager
+def atomic_path(path: Path):
+    """Yield a temporary path beside ``path``; rename it onto ``path`` when the block succeeds
+    (:func:`armgen.derive.atomic.atomic_path`: fsynced, the temporary file removed whatever happens).
+
+    ``path`` must be a regular file or not exist: a symbolic link, a folder or a special file (a device,
+    a FIFO) in its place is refused with :class:`InputError` (the rename would replace it)."""
+    path = Path(path)
+    _check_replaceable(path)
+    with atomic.atomic_path(path) as tmp:
+        yield tmp
 
 
 def write_bytes(path: Path, data: bytes) -> Path:
-    """Write a file atomically."""
-    with atomic_path(path) as tmp:
-        Path(tmp).write_bytes(data)
-    return Path(path)
+    """Write a file atomically (:func:`armgen.derive.atomic.write_bytes`); a symbolic link, folder or special
+    file in its place is refused (:func:`atomic_path`)."""
+    _check_replaceable(Path(path))
+    return atomic.write_bytes(path, data)
 
 
 def write_text(path: Path, text: str) -> Path:
-    """Write a text file atomically."""
-    with atomic_path(path) as tmp:
-        Path(tmp).write_text(text, encoding="utf-8")
-    return Path(path)
+    """Write a UTF-8 text file atomically, as :func:`write_bytes`."""
+    return write_bytes(path, text.encode("utf-8"))
 
 
 def write_json(path: Path | None, obj) -> Path | None:

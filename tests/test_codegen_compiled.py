@@ -93,7 +93,7 @@ def test_second_load_is_cached_and_says_so_through_logging(paper_functions, use_
     assert capfd.readouterr().err == ""  # notices are log records, never printed by the library
     entries = [p for p in use_cache.iterdir() if p.name.startswith("gravity_only-")]
     assert len(entries) == 1 and (entries[0] / "libgravity_only.so").is_file()
-    assert not [p for p in use_cache.iterdir() if ".tmp-" in p.name]
+    assert not [p for p in use_cache.rglob("*") if p.name.endswith(".tmp")]
 
 
 def test_flags_are_part_of_the_cache_key(paper_functions, use_cache):
@@ -124,7 +124,7 @@ def test_failing_compiler_quotes_its_stderr_and_loads_nothing(paper_functions, t
         with caplog.at_level("INFO", logger="armgen"):
             compiled.load_compiled([paper_functions.functions[f"{NAME}_mass"]], "mass_only")
     assert caplog.records[-1].getMessage() == "mass_only: failed"
-    assert list((tmp_path / "cache").rglob("*.so")) == [] and not list((tmp_path / "cache").rglob("*.tmp-*"))
+    assert list((tmp_path / "cache").rglob("*.so")) == [] and not list((tmp_path / "cache").rglob(".*.tmp"))
 
 
 def test_never_writes_into_the_current_folder(paper_functions, use_cache, tmp_path, monkeypatch):

@@ -49,6 +49,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping, Sequence
 
+from armgen.derive import atomic
 from armgen.derive.errors import InputError, shown_path
 from armgen.derive.codegen.outpaths import check_out_folder
 from armgen.derive.files import TEXT_LIMIT, open_regular, read_bounded
@@ -115,18 +116,11 @@ def pending_update(folder: str | os.PathLike) -> str | None:
 # Every change to the folder goes through one of these (seams for the tests that interrupt an update).
 def _write_bytes(path: Path, data: bytes) -> None:
     """Create ``path`` (it must not exist) with ``data``, mode 0666 minus the umask, and fsync it."""
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-    try:
-        with os.fdopen(fd, "wb", closefd=False) as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fd)
-    finally:
-        os.close(fd)
+    atomic.create_synced(path, data)
 
 
 def _replace(src: Path, dst: Path) -> None:
-    os.replace(src, dst)
+    atomic.replace(src, dst)
 
 
 def _link(src: Path, dst: Path) -> None:
@@ -144,12 +138,7 @@ def _unlink(path: Path) -> None:
 
 
 def _fsync_dir(folder: Path) -> None:
-    with contextlib.suppress(OSError):
-        fd = os.open(folder, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
+    atomic.fsync_dir(folder)
 
 
 @dataclass

@@ -14,6 +14,7 @@ import stat
 from pathlib import Path
 from typing import Sequence
 
+from armgen.derive.atomic import TEMPORARY_OVERHEAD
 from armgen.derive.errors import InputError, shown, shown_path
 
 #: characters a temporary or backup name adds to a file's name: ``.<name>.armgen-<8 hex>.tmp``
@@ -108,8 +109,8 @@ def check_out_file(path: str | os.PathLike, *, option: str) -> Path | None:
     if os.fspath(path) == "-":
         return None
     p = Path(path)
-    # results.atomic_path writes ".<name>.<8 random>.tmp" beside it first
-    folder, existing = _check_lengths(p.parent, option, len(os.fsencode(p.name)) + 14)
+    # armgen.derive.atomic writes ".<name>.<8 hex>.tmp" beside it first
+    folder, existing = _check_lengths(p.parent, option, len(os.fsencode(p.name)) + TEMPORARY_OVERHEAD)
     absolute = folder / p.name
     if os.path.lexists(absolute):
         mode = os.lstat(absolute).st_mode

@@ -46,7 +46,7 @@ DEFAULT_SMOOTHING = 0.01  # rad/s
 # Robot and study names prefix CasADi Function and C symbol names (``<name>_mass``): CasADi wants a letter
 # first, then letters, digits and single underscores (no "__", and none at the end, where "_mass" follows).
 # At most MAX_NAME characters, so that the longest file name derived from one (a cache entry
-# "<study>_uncompensated-<20 hex>", a temporary ".lib<study>_uncompensated.so.tmp-<pid>-<6 hex>") stays far
+# "<study>_uncompensated-<20 hex>", a temporary ".lib<study>_uncompensated.so.<8 hex>.tmp") stays far
 # below the 255 bytes a file name may have.
 NAME_RE = re.compile(r"[A-Za-z][A-Za-z0-9]*(_[A-Za-z0-9]+)*")
 MAX_NAME = 64

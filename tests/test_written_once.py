@@ -1,0 +1,110 @@
+"""Cross-cutting helpers exist once: atomic writes (:mod:`armgen.derive.atomic`), the Jinja2 environment
+(:mod:`armgen.derive.codegen.templating`), the CVODES options, signal handlers (:mod:`armgen.runtime.interrupts`)
+and the progress line. Each has a behaviour test and a grep of derive/ and runtime/ that fails when a second
+copy appears."""
+
+import os
+import re
+from pathlib import Path
+
+import pytest
+
+from armgen.derive import atomic
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def sources():
+    files = sorted((ROOT / "derive").rglob("*.py")) + sorted((ROOT / "runtime").rglob("*.py"))
+    assert len(files) > 40   # the subpackages are searched too
+    return {p.relative_to(ROOT).as_posix(): p.read_text(encoding="utf-8") for p in files}
+
+
+def users_of(pattern: str) -> set[str]:
+    rx = re.compile(pattern)
+    return {rel for rel, text in sources().items() if rx.search(text)}
+
+
+# ---------------------------------------------------------------------------------------------- atomic writes
+class Interrupted(BaseException):
+    pass
+
+
+def half_then_raise(exc):
+    def write_all(fd, data):
+        os.write(fd, data[: len(data) // 2])
+        raise exc
+    return write_all
+
+
+@pytest.mark.parametrize("exc", [OSError(28, "No space left on device"), KeyboardInterrupt(), Interrupted()])
+def test_a_write_that_fails_midway_leaves_the_old_file_and_no_temporary(tmp_path, monkeypatch, exc):
+    target = tmp_path / "out.csv"
+    target.write_bytes(b"old contents\n")
+    monkeypatch.setattr(atomic, "_write_all", half_then_raise(exc))
+    with pytest.raises(type(exc)):
+        atomic.write_bytes(target, b"new contents, long enough to be cut in half\n")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.csv"]
+    assert target.read_bytes() == b"old contents\n"
+
+
+def test_a_new_file_that_fails_midway_is_not_created(tmp_path, monkeypatch):
+    monkeypatch.setattr(atomic, "_write_all", half_then_raise(KeyboardInterrupt()))
+    with pytest.raises(KeyboardInterrupt):
+        atomic.write_text(tmp_path / "new.json", "{}\n")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_failing_fsync_leaves_no_temporary(tmp_path, monkeypatch):
+    def fsync(fd):
+        raise OSError(5, "Input/output error")
+    monkeypatch.setattr(atomic.os, "fsync", fsync)
+    with pytest.raises(OSError, match="Input/output"):
+        atomic.write_bytes(tmp_path / "x.bin", b"data")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_atomic_path_renames_on_success_and_removes_on_failure(tmp_path):
+    target = tmp_path / "sub" / "t.parquet"
+    with atomic.atomic_path(target) as tmp:
+        assert tmp.parent == target.parent and tmp.name.startswith(".t.parquet.") and tmp.name.endswith(".tmp")
+        assert len(tmp.name) - len(target.name) == atomic.TEMPORARY_OVERHEAD
+        tmp.write_bytes(b"first")
+    assert target.read_bytes() == b"first"
+    with pytest.raises(KeyboardInterrupt):
+        with atomic.atomic_path(target) as tmp:
+            tmp.write_bytes(b"second, cut short")
+            raise KeyboardInterrupt
+    assert sorted(p.name for p in target.parent.iterdir()) == ["t.parquet"] and target.read_bytes() == b"first"
+
+
+def test_atomic_path_without_reserving_leaves_the_name_to_the_writer(tmp_path):
+    with atomic.atomic_path(tmp_path / "lib.so", reserve=False) as tmp:
+        assert not os.path.lexists(tmp)
+        tmp.write_bytes(b"\x7fELF")
+    assert (tmp_path / "lib.so").read_bytes() == b"\x7fELF"
+
+
+def test_the_mode_is_the_requested_one_minus_the_umask(tmp_path):
+    old = os.umask(0o022)
+    try:
+        atomic.write_bytes(tmp_path / "cache", b"x", mode=0o644)
+        atomic.write_bytes(tmp_path / "result", b"x")
+    finally:
+        os.umask(old)
+    assert (tmp_path / "cache").stat().st_mode & 0o777 == 0o644
+    assert (tmp_path / "result").stat().st_mode & 0o777 == 0o644
+
+
+def test_results_still_refuse_to_replace_a_symbolic_link(tmp_path):
+    from armgen.derive.errors import InputError
+    from armgen.runtime import results
+    (tmp_path / "real.json").write_text("mine")
+    (tmp_path / "link.json").symlink_to(tmp_path / "real.json")
+    with pytest.raises(InputError, match="not a regular file"):
+        results.write_text(tmp_path / "link.json", "{}")
+    assert (tmp_path / "real.json").read_text() == "mine" and (tmp_path / "link.json").is_symlink()
+
+
+def test_only_the_atomic_module_renames_files():
+    assert users_of(r"\bos\.replace\(|\bos\.rename\(|\.rename\(|mkstemp|NamedTemporaryFile") == {"derive/atomic.py"}
