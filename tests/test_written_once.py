@@ -108,3 +108,28 @@ def test_results_still_refuse_to_replace_a_symbolic_link(tmp_path):
 
 def test_only_the_atomic_module_renames_files():
     assert users_of(r"\bos\.replace\(|\bos\.rename\(|\.rename\(|mkstemp|NamedTemporaryFile") == {"derive/atomic.py"}
+
+
+# ---------------------------------------------------------------------------------------------- Jinja2
+def test_one_jinja2_environment_renders_every_template():
+    from armgen.derive.codegen import templating
+    assert users_of(r"jinja2\.Environment\(|\bEnvironment\(") == {"derive/codegen/templating.py"}
+    env = templating.environment()
+    assert env is templating.environment()
+    names = sorted(p.name for p in (ROOT / "templates").glob("*.j2"))
+    assert len(names) >= 12
+    for name in names:   # every shipped template compiles in it
+        env.get_template(name)
+
+
+def test_the_environment_is_strict_and_trims_block_lines():
+    import jinja2
+    from armgen.derive.codegen import templating
+    from armgen.derive.errors import ArmgenError
+    env = templating.environment()
+    with pytest.raises(jinja2.UndefinedError):
+        env.from_string("{{ missing }}").render()
+    assert env.from_string("a\n{% for x in [1, 2] %}\n  {{ x }}<\n{% endfor %}\nb\n").render() == "a\n  1<\n  2<\nb\n"
+    assert env.from_string("{{ 0.1 | pyrepr }}").render() == "0.1"
+    with pytest.raises(ArmgenError, match="'nope.j2' not found in armgen.templates"):
+        templating.render("nope.j2")

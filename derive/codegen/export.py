@@ -37,20 +37,18 @@ file, the options, and ``verification``) written last.
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 
 import casadi as ca
-import jinja2
 import numpy as np
 
 from armgen.derive import exactmath
 from armgen.derive.codegen.cemit import FLT_MIN, PRECISIONS, c_literal, emit_function
 from armgen.derive.codegen.folder import MANIFEST_FORMAT, manifest_bytes, versions
 from armgen.derive.codegen.function_sets import study_inputs
+from armgen.derive.codegen import templating
 from armgen.derive.codegen.outfolder import MANIFEST, check_writable, sha256_bytes, sha256_file, write_owned
 from armgen.derive.control import registry
 from armgen.derive.control.closed_loop import plant_acceleration, robot_functions
@@ -168,18 +166,6 @@ def _plant_function(study: Study) -> ca.Function:
     q, dq, tau = ca.SX.sym("q", n), ca.SX.sym("dq", n), ca.SX.sym("tau", n)
     ddq = plant_acceleration(study.plant)(q, dq, tau, p)
     return ca.Function("plant_fdyn", [q, dq, tau], [ca.densify(ddq)], ["q", "dq", "tau"], ["ddq"])
-
-
-@functools.lru_cache(maxsize=1)
-def _env() -> jinja2.Environment:
-    """One Jinja2 environment per process (its templates compiled once)."""
-    return jinja2.Environment(loader=jinja2.FunctionLoader(_load_template), undefined=jinja2.StrictUndefined,
-                              keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True,
-                              autoescape=False)
-
-
-def _load_template(name: str) -> str:
-    return (resources.files("armgen.templates") / name).read_text(encoding="utf-8")
 
 
 def _sinusoid_terms(ss: SinusoidSum, precision: str) -> list[dict]:
@@ -324,7 +310,7 @@ def _render(study: Study, controller: str, precision: str, sample_time: float, e
                     R=[repr(float(x)) for x in np.diag(study.R)], L=repr(float(parts.L[0])) if adaptive else "",
                     sigma=repr(study.fuzzy.sigma), centres=[repr(float(c)) for c in study.fuzzy.centres]),
     )
-    env = _env()
+    env = templating.environment()
     files = {
         f"{prefix}.h": env.get_template("export_header.h.j2").render(**ctx),
         f"{prefix}.c": env.get_template("export_source.c.j2").render(**ctx),
@@ -359,14 +345,14 @@ README_VERIFIED = {"verified": "true", "failed": "false", "unknown": "unknown"}
 def _render_readme(readme_context: dict, verification: dict | None = None) -> str:
     """The export's README.md for ``verification`` (see :func:`render_export`)."""
     v = {"lines": [], **(verification or UNVERIFIED)}
-    return _env().get_template("export_README.md.j2").render(**readme_context, verification=v,
+    return templating.environment().get_template("export_README.md.j2").render(**readme_context, verification=v,
                                                               verified=README_VERIFIED[v["status"]])
 
 
 def render_sampled_adapter(prefix: str, n: int, n_theta: int, precision: str, name: str) -> str:
     """C source of a CasADi external function ``name`` wrapping the exported ``<prefix>_step`` (the
     runtime's sampled loop runs the exported C through it; ``templates/sampled_adapter.c.j2``)."""
-    return _env().get_template("sampled_adapter.c.j2").render(
+    return templating.environment().get_template("sampled_adapter.c.j2").render(
         prefix=prefix, P=prefix.upper(), real=f"{prefix}_real", n=n, n_theta=n_theta, precision=precision, name=name)
 
 

@@ -29,14 +29,12 @@ not change them.
 
 from __future__ import annotations
 
-import functools
 import json
 import os
 import re
 import sys
 import tempfile
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Mapping, Sequence
 
@@ -44,6 +42,7 @@ import casadi as ca
 
 from armgen.derive import __version__ as ARMGEN_VERSION
 from armgen.derive.codegen import outfolder
+from armgen.derive.codegen import templating
 from armgen.derive.errors import ArmgenError, InputError, shown
 from armgen.derive.files import TEXT_LIMIT, open_regular, read_bounded
 from armgen.derive.codegen.outfolder import MANIFEST, sha256_bytes, sha256_file
@@ -64,40 +63,8 @@ def versions() -> dict[str, str]:
 
 
 # ---------------------------------------------------------------------------------------------- templates
-@functools.lru_cache(maxsize=1)
-def _template_env():
-    """One Jinja2 environment per process: it keeps every template compiled (about 4 ms each; a warm sampled run
-    renders 15 to find its libraries in the build cache)."""
-    import jinja2
-
-    root = resources.files("armgen.templates")
-
-    def load(name: str):
-        res = root / name
-        if not res.is_file():
-            return None
-        return res.read_text(encoding="utf-8"), None, lambda: True
-
-    env = jinja2.Environment(loader=jinja2.FunctionLoader(load), undefined=jinja2.StrictUndefined,
-                             keep_trailing_newline=True, autoescape=False)
-    env.filters["pyrepr"] = _pyrepr
-    return env
-
-
-def _pyrepr(value) -> str:
-    """A deterministic Python literal (floats: shortest round-trip repr)."""
-    if isinstance(value, float):
-        return repr(float(value))
-    return repr(value)
-
-
-def render_template(template: str, /, **context) -> str:
-    """Render the Jinja2 template ``armgen.templates/<template>`` with ``context`` (undefined names are errors)."""
-    import jinja2
-    try:
-        return _template_env().get_template(template).render(**context)
-    except jinja2.TemplateNotFound:
-        raise ArmgenError(f"template {template!r} not found in armgen.templates (broken installation?)") from None
+#: render ``armgen.templates/<template>`` (the one environment: :mod:`armgen.derive.codegen.templating`)
+render_template = templating.render
 
 
 # ---------------------------------------------------------------------------------------------- signatures
