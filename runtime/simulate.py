@@ -32,6 +32,17 @@ if TYPE_CHECKING:  # pragma: no cover
 MAX_ORDER = 4  # BDF order cap (CVODES default 5)
 
 
+def cvodes_options(rtol: float, atol: float, max_steps: int, **extra) -> dict:
+    """The options of every CVODES integrator armgen makes (continuous runs, the sampled loop's plant across a
+    sample): relative and absolute tolerances (a study's ``rtol``, ``atol``), at most ``max_steps`` internal
+    steps per output, BDF order at most :data:`MAX_ORDER`, a direct sparse Newton solve (csparse), CasADi's
+    regularity check on (the first NaN or inf stops CVODES), its warnings and statistics not printed.
+    ``extra`` adds to or overrides them (``max_step_size``, ``max_order``)."""
+    return {"abstol": atol, "reltol": rtol, "max_num_steps": max_steps, "max_order": MAX_ORDER,
+            "linear_solver": "csparse", "newton_scheme": "direct", "disable_internal_warnings": True,
+            "print_stats": False, "show_eval_warnings": False, "regularity_check": True, **extra}
+
+
 def cvodes_integrator(ode_fn: ca.Function, nx: int, npar: int, N: int, dt: float, rtol: float, atol: float,
                       max_steps: int, **options) -> ca.Function:
     """armgen's CVODES integrator of dx/dt = ode_fn(t, x, p) (``nx`` states, ``npar`` parameters) from
@@ -39,10 +50,8 @@ def cvodes_integrator(ode_fn: ca.Function, nx: int, npar: int, N: int, dt: float
     ``options`` add to or override the CVODES options."""
     x, p, t = ca.MX.sym("x", nx), ca.MX.sym("p", npar), ca.MX.sym("t")
     dae = {"x": x, "p": p, "t": t, "ode": ode_fn(t, x, p)}
-    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": max_steps, "max_order": MAX_ORDER,
-            "linear_solver": "csparse", "newton_scheme": "direct", "disable_internal_warnings": True,
-            "print_stats": False, "show_eval_warnings": False, "regularity_check": True, **options}
-    return ca.integrator("closed_loop", "cvodes", dae, 0.0, list(np.arange(1, N + 1) * dt), opts)
+    return ca.integrator("closed_loop", "cvodes", dae, 0.0, list(np.arange(1, N + 1) * dt),
+                         cvodes_options(rtol, atol, max_steps, **options))
 
 
 def describe_cvodes_error(exc: Exception | str, max_steps: int) -> str:

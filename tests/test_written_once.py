@@ -133,3 +133,38 @@ def test_the_environment_is_strict_and_trims_block_lines():
     assert env.from_string("{{ 0.1 | pyrepr }}").render() == "0.1"
     with pytest.raises(ArmgenError, match="'nope.j2' not found in armgen.templates"):
         templating.render("nope.j2")
+
+
+# ---------------------------------------------------------------------------------------------- CVODES options
+def captured_integrator_options(monkeypatch):
+    import casadi as ca
+    real, seen = ca.integrator, []
+
+    def integrator(name, plugin, *args):
+        seen.append((plugin, args[-1]))
+        return real(name, plugin, *args)
+    monkeypatch.setattr(ca, "integrator", integrator)
+    return seen
+
+
+def test_every_cvodes_integrator_takes_the_one_options(monkeypatch):
+    import casadi as ca
+    from dataclasses import replace
+    from armgen.derive.study import load_study
+    from armgen.runtime import simulate
+    from armgen.runtime.sampled.plant_step import CvodesStep
+    study = replace(load_study("paper"), rtol=2e-7, atol=3e-9)
+    seen = captured_integrator_options(monkeypatch)
+    CvodesStep(study, "uncompensated", compiled=False, max_steps=1234)
+    x, t, p = ca.MX.sym("x"), ca.MX.sym("t"), ca.MX.sym("p")
+    simulate.cvodes_integrator(ca.Function("f", [t, x, p], [-x]), 1, 1, 3, 0.1, 2e-7, 3e-9, 1234)
+    assert [plugin for plugin, _ in seen] == ["cvodes", "cvodes"]
+    one = simulate.cvodes_options(2e-7, 3e-9, 1234)
+    assert one["reltol"] == 2e-7 and one["abstol"] == 3e-9 and one["max_num_steps"] == 1234
+    assert one["max_order"] == simulate.MAX_ORDER == 4 and one["regularity_check"] is True
+    assert seen[0][1] == one and seen[1][1] == one
+    assert simulate.cvodes_options(1e-6, 1e-8, 10, max_order=5)["max_order"] == 5   # a caller's extra wins
+
+
+def test_the_cvodes_options_are_written_once():
+    assert users_of(r'"max_num_steps"|"abstol"|"reltol"') == {"runtime/simulate.py"}

@@ -37,10 +37,10 @@ from armgen.derive.control.closed_loop import cvodes_jacobian, plant_robot, sinu
 from armgen.derive.mechanics.kernels import robot_kernels
 from armgen.derive.study import Study
 from armgen.runtime.kernel_library import KernelProvider
+from armgen.runtime.simulate import cvodes_options
 
 NEWTON_ITERATIONS = 4   # measured on the paper's arm at h = 1 ms: ‖R‖∞ ≤ 5e-8 after 3, ≤ 5e-15 after 4
 MAX_SUBSTEP = 1e-3      # s: longest Radau sub-step; a sample of h > MAX_SUBSTEP takes ceil(h / MAX_SUBSTEP)
-MAX_ORDER = 4           # BDF order cap, as the continuous runs (runtime/simulate.py)
 
 _S6 = math.sqrt(6.0)
 #: Butcher tableau of Radau IIA, 3 stages (Hairer & Wanner, Solving ODEs II, table IV.5.6)
@@ -163,9 +163,7 @@ class CvodesStep:
         else:
             ode = with_newton_matrix(ode, jac)
         xs, ps, ts = ca.MX.sym("x", 2 * n), ca.MX.sym("p", p.numel()), ca.MX.sym("t")
-        opts = {"abstol": study.atol, "reltol": study.rtol, "max_num_steps": max_steps, "max_order": MAX_ORDER,
-                "linear_solver": "csparse", "newton_scheme": "direct", "disable_internal_warnings": True,
-                "print_stats": False, "show_eval_warnings": False, "regularity_check": True}
+        opts = cvodes_options(study.rtol, study.atol, max_steps)
         self.n, self.max_steps = n, max_steps
         self.integrator = ca.integrator(f"{f.name()}_cvodes", "cvodes", {"x": xs, "p": ps, "t": ts,
                                                                          "ode": ode(ts, xs, ps)}, 0.0, 1.0, opts)
