@@ -9,13 +9,17 @@ delivered again with its default action, so a library caller dies as it would ha
 Inside a CasADi call (CVODES, a sampled loop's chunk) CasADi runs the Python signal handlers itself and turns
 any exception one raises into a failure of the call (CV_RHSFUNC_FAIL, printed as ``rhs failed:
 KeyboardInterrupt``): :func:`noticing` keeps the exception so that it surfaces as itself.
+
+Every handler is set and put back by :func:`armgen.derive.signals.handlers` (re-exported here with
+:func:`~armgen.derive.signals.held` and :func:`~armgen.derive.signals.ignore`; :func:`ignoring` for a block).
 """
 
 from __future__ import annotations
 
 import contextlib
 import signal
-import threading
+
+from armgen.derive.signals import handlers, held, ignore  # noqa: F401 - held, ignore: re-exported
 
 #: the signals turned into :class:`Terminated` (SIGHUP: the terminal went away)
 TERMINATING = tuple(s for s in (getattr(signal, "SIGTERM", None), getattr(signal, "SIGHUP", None)) if s is not None)
@@ -39,26 +43,25 @@ def converting(*, redeliver: bool = False):
     (main thread only; elsewhere nothing changes). With ``redeliver``, a :class:`Terminated` that leaves the
     block is delivered again as the signal once the default action is back (the process then ends as it
     would have without the block); without it, it propagates as an exception."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = {}
-    for sig in TERMINATING:
-        if signal.getsignal(sig) is signal.SIG_DFL:
-            previous[sig] = signal.signal(sig, _raise_terminated)
-    try:
-        yield
-    except Terminated as exc:
-        if not (redeliver and exc.signum in previous):
+    def choose(sig, current):
+        return _raise_terminated if current is signal.SIG_DFL else None
+
+    with handlers(TERMINATING, choose) as installed:
+        try:
+            yield
+        except Terminated as exc:
+            if not (redeliver and exc.signum in installed):
+                raise
+            installed.restore()
+            signal.raise_signal(exc.signum)
             raise
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        previous = {}
-        signal.raise_signal(exc.signum)
-        raise
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+
+
+@contextlib.contextmanager
+def ignoring(sig: int):
+    """Within the block, ``sig`` is ignored (main thread only); its handler is back after it."""
+    with handlers((sig,), lambda _sig, _current: signal.SIG_IGN):
+        yield
 
 
 class Noticed:
@@ -92,21 +95,9 @@ def noticing():
                 raise
         return on_signal
 
-    installed = {}   # signal -> (the handler before, its recording wrapper)
-    if threading.current_thread() is threading.main_thread():
-        for sig in signal.valid_signals():
-            try:
-                handler = signal.getsignal(sig)
-            except (OSError, ValueError):  # pragma: no cover - a signal number the platform lists but refuses
-                continue
-            if callable(handler):
-                wrapper = recording(handler)
-                signal.signal(sig, wrapper)
-                installed[sig] = (handler, wrapper)
-    try:
+    def choose(sig, handler):
+        return recording(handler) if callable(handler) else None
+
+    with handlers(signal.valid_signals(), choose, keep_own=True):   # a handler that the block set itself stays
         yield noticed
-    finally:
-        for sig, (handler, wrapper) in installed.items():
-            if signal.getsignal(sig) is wrapper:   # a handler that the block set itself stays
-                signal.signal(sig, handler)
     noticed.check()

@@ -168,3 +168,46 @@ def test_every_cvodes_integrator_takes_the_one_options(monkeypatch):
 
 def test_the_cvodes_options_are_written_once():
     assert users_of(r'"max_num_steps"|"abstol"|"reltol"') == {"runtime/simulate.py"}
+
+
+# ---------------------------------------------------------------------------------------------- signal handlers
+def test_handlers_are_set_for_the_block_and_put_back(monkeypatch):
+    import signal
+    from armgen.derive import signals
+    seen = []
+    mine = lambda signum, frame: seen.append(signum)  # noqa: E731
+    before = signal.signal(signal.SIGUSR1, mine)
+    try:
+        with signals.handlers([signal.SIGUSR1, signal.SIGUSR2], lambda sig, h: signal.SIG_IGN if h is mine else None):
+            assert signal.getsignal(signal.SIGUSR1) is signal.SIG_IGN
+            assert signal.getsignal(signal.SIGUSR2) is signal.SIG_DFL   # None: left as it was
+            signal.raise_signal(signal.SIGUSR1)
+        assert signal.getsignal(signal.SIGUSR1) is mine and seen == []
+        with pytest.raises(RuntimeError):
+            with signals.handlers([signal.SIGUSR1], lambda sig, h: signal.SIG_IGN):
+                raise RuntimeError
+        assert signal.getsignal(signal.SIGUSR1) is mine
+        with signals.handlers([signal.SIGUSR1], lambda sig, h: signal.SIG_IGN, keep_own=True):
+            signal.signal(signal.SIGUSR1, signal.SIG_DFL)   # the block's own handler stays
+        assert signal.getsignal(signal.SIGUSR1) is signal.SIG_DFL
+    finally:
+        signal.signal(signal.SIGUSR1, before)
+
+
+def test_held_signals_are_delivered_once_after_the_block():
+    import signal
+    from armgen.derive import signals
+    seen = []
+    before = signal.signal(signal.SIGTERM, lambda signum, frame: seen.append(signum))
+    try:
+        with signals.held():
+            signal.raise_signal(signal.SIGTERM)
+            signal.raise_signal(signal.SIGTERM)
+            assert seen == []
+        assert seen == [signal.SIGTERM]
+    finally:
+        signal.signal(signal.SIGTERM, before)
+
+
+def test_only_the_signals_module_sets_handlers():
+    assert users_of(r"\bsignal\.signal\(") == {"derive/signals.py"}

@@ -42,14 +42,12 @@ import json
 import os
 import secrets
 import shutil
-import signal
 import stat
-import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping, Sequence
 
-from armgen.derive import atomic
+from armgen.derive import atomic, signals
 from armgen.derive.errors import InputError, shown_path
 from armgen.derive.codegen.outpaths import check_out_folder
 from armgen.derive.files import TEXT_LIMIT, open_regular, read_bounded
@@ -148,30 +146,6 @@ class WriteReport:
 
     overwritten: list[str] = field(default_factory=list)
     removed: list[str] = field(default_factory=list)
-
-
-@contextlib.contextmanager
-def _signals_held():
-    """Hold SIGINT, SIGTERM and SIGHUP back (main thread only) and deliver them when the block ends."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    caught: list[int] = []
-    previous = {}
-    for sig in (signal.SIGINT, signal.SIGTERM, getattr(signal, "SIGHUP", None)):
-        if sig is None:
-            continue
-        handler = signal.getsignal(sig)
-        if handler in (signal.SIG_IGN, None):
-            continue
-        previous[sig] = signal.signal(sig, lambda signum, frame: caught.append(signum))
-    try:
-        yield
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        for sig in dict.fromkeys(caught):
-            signal.raise_signal(sig)
 
 
 @contextlib.contextmanager
@@ -374,7 +348,7 @@ def write_owned(folder: str | os.PathLike, files: Mapping[str, bytes], manifest:
         raise InputError(f"cannot create {shown_path(folder)}: {exc.strerror}", field=option) from None
     new = {rel: sha256_bytes(data) for rel, data in all_files.items()}
     report = WriteReport()
-    with _signals_held(), _folder_lock(folder, option):
+    with signals.held(), _folder_lock(folder, option):
         _recover(folder, option)
         check_writable(folder, list(all_files), force=force, option=option)
         report.overwritten = conflicts(folder, list(all_files))

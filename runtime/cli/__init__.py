@@ -207,7 +207,8 @@ def entry() -> None:
     except KeyboardInterrupt:  # a Ctrl-C that arrived between main's handler and here
         print("armgen: interrupted", file=sys.stderr)
         code, _interrupted = 1, True
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    from armgen.runtime import interrupts
+    interrupts.ignore(signal.SIGINT)
     if _interrupted:
         for stream in (sys.stdout, sys.stderr):
             with contextlib.suppress(Exception):

@@ -29,7 +29,6 @@ import os
 import signal
 import socket
 import sys
-import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,6 +37,7 @@ from armgen.derive.errors import ArmgenError, InputError, IntegrationError, show
 from armgen.derive.files import DATA_LIMIT, read_bounded
 from armgen.derive.study import Study
 
+from armgen.runtime.interrupts import ignoring
 from armgen.runtime.sweep.file import Run, Sweep
 from armgen.runtime.sweep.params import point_initial_state, point_parameters
 
@@ -327,14 +327,8 @@ def _workers_ignore_ctrl_c():
     keeps it so; a blocked one does not stay blocked): Ctrl-C in a terminal reaches the whole process
     group, and every worker would print a KeyboardInterrupt traceback; this process alone handles it and
     closes the cluster. The price: a Ctrl-C during the cluster's start (a second or two) is ignored."""
-    if threading.current_thread() is not threading.main_thread():
+    with ignoring(signal.SIGINT):
         yield
-        return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
 
 
 @dataclass
