@@ -12,7 +12,6 @@ CVODES retried up to ``max_steps`` times per sample: minutes for the 629-state l
 from __future__ import annotations
 
 import re
-import sys
 import time
 from typing import TYPE_CHECKING
 
@@ -22,6 +21,7 @@ import numpy as np
 from armgen.derive.errors import InputError, IntegrationError
 
 from armgen.runtime.interrupts import noticing
+from armgen.runtime.progress import ProgressLine, reached_line  # noqa: F401 - reached_line: re-exported
 from armgen.runtime.quiet import held_output
 from armgen.runtime.trajectory import Trajectory  # noqa: F401 - re-exported: where runs' samples are defined
 
@@ -103,11 +103,6 @@ def cvodes_stats(st: dict) -> dict:
     return {k: int(st.get(v, 0)) for k, v in keys.items()}
 
 
-def reached_line(scheme: str, t: float, horizon: float, wall: float) -> str:
-    """The progress line of a finished run: time reached and horizon (s), wall time (s)."""
-    return f"  {scheme}: t = {t:.2f} / {horizon:.2f} s ({wall:.1f} s)"
-
-
 def simulate(cl: ClosedLoop, horizon: float, dt: float, *, rhs: ca.Function | None = None,
              p: np.ndarray | None = None, x0: np.ndarray | None = None, rtol: float = 1e-8,
              atol: float = 1e-8, max_steps: int = 100000, progress: bool = False,
@@ -137,10 +132,8 @@ def simulate(cl: ClosedLoop, horizon: float, dt: float, *, rhs: ca.Function | No
     X[0] = x
     start = time.perf_counter()
     integrator = cvodes_integrator(rhs, nx, p.size, N, dt, rtol, atol, max_steps)
-    tty = progress and sys.stderr.isatty()
-    if progress:  # CVODES starts now; a line that the final one overwrites on a terminal, a line of its own in a log
-        print(("\r" if tty else "") + f"  {cl.scheme}: integrating {N * dt:.2f} s ...", end="" if tty else "\n",
-              file=sys.stderr, flush=True)
+    line = ProgressLine(progress)   # CVODES starts now; the final line overwrites this one on a terminal
+    line.show(f"  {cl.scheme}: integrating {N * dt:.2f} s ...")
     error, st = integrate_into(integrator, x, p, X[1:])
     finite = np.all(np.isfinite(X), axis=1)
     k = N if finite.all() else int(np.argmin(finite)) - 1  # the last sample before the first non-finite row (x0 is finite)
@@ -149,8 +142,7 @@ def simulate(cl: ClosedLoop, horizon: float, dt: float, *, rhs: ca.Function | No
     if error is not None:
         error = describe_cvodes_error(error, max_steps)
     wall = time.perf_counter() - start
-    if progress:
-        print(("\r" if tty else "") + reached_line(cl.scheme, k * dt, N * dt, wall), file=sys.stderr)
+    line.show(reached_line(cl.scheme, k * dt, N * dt, wall), always=True, end=True)
     traj = _trajectory(cl, out, X[:k + 1], np.arange(k + 1) * dt, p, wall)
     traj.stats = cvodes_stats(st)
     if error is not None:

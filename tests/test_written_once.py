@@ -211,3 +211,61 @@ def test_held_signals_are_delivered_once_after_the_block():
 
 def test_only_the_signals_module_sets_handlers():
     assert users_of(r"\bsignal\.signal\(") == {"derive/signals.py"}
+
+
+# ---------------------------------------------------------------------------------------------- progress lines
+class Stream:
+    def __init__(self, tty):
+        self.tty, self.text = tty, ""
+
+    def isatty(self):
+        return self.tty
+
+    def write(self, s):
+        self.text += s
+
+    def flush(self):
+        pass
+
+
+def test_a_progress_line_is_rewritten_on_a_terminal():
+    from armgen.runtime.progress import ProgressLine, reached_line
+    s = Stream(tty=True)
+    line = ProgressLine(True, s, every=3600)
+    line.show("  a: integrating 2.00 s ...")
+    line.show("half")                      # a terminal is never throttled
+    line.show(reached_line("a", 2, 2, 0.25), always=True, end=True)
+    assert s.text == "\r  a: integrating 2.00 s ...\rhalf\r  a: t = 2.00 / 2.00 s (0.2 s)\n"
+    line.close()
+    assert s.text.endswith("s)\n\n")
+
+
+def test_a_progress_line_in_a_log_is_throttled_except_the_last():
+    from armgen.runtime.progress import ProgressLine
+    s = Stream(tty=False)
+    line = ProgressLine(True, s, every=3600)
+    line.show("1/3")
+    line.show("2/3")                       # within the hour: skipped
+    line.show("3/3", always=True)
+    line.close()                           # nothing to end in a log
+    assert s.text == "1/3\n3/3\n"
+    off = Stream(tty=True)
+    ProgressLine(False, off).show("x", always=True)
+    assert off.text == ""
+
+
+def test_the_sweep_bar_uses_the_one_progress_line():
+    from armgen.runtime.sweep.run import Progress
+    s = Stream(tty=False)
+    bar = Progress(3, enabled=True, stream=s)
+    bar.update(1, 0)
+    bar.update(1, 1)                       # within 2 s of the last line: skipped in a log
+    bar.update(1, 0)                       # the last: always shown
+    lines = s.text.splitlines()
+    assert len(lines) == 2 and lines[0].startswith("sweep [##########--------------------] 1/3 runs, 0 failed")
+    assert lines[1].startswith("sweep [##############################] 3/3 runs, 1 failed")
+
+
+def test_progress_lines_are_written_once():
+    assert users_of(r"\.isatty\(\)") == {"runtime/progress.py"}
+    assert users_of(r"t = \{[^}]*\} / \{") == {"runtime/progress.py"}   # the "t = reached / horizon s" line

@@ -27,7 +27,6 @@ on they also hold what the controller read (``q_meas<j>``, ``dq_meas<j>``); e st
 from __future__ import annotations
 
 import re
-import sys
 import time
 from dataclasses import dataclass, field
 
@@ -45,7 +44,8 @@ from armgen.runtime.sampled.plant_step import CvodesStep, compiled_radau_step, s
 from armgen.runtime.quiet import held_output
 from armgen.runtime.sampled.law import COEFFICIENTS, Law, casadi_law, exported_law, law_coefficients
 from armgen.runtime.interrupts import noticing
-from armgen.runtime.simulate import Trajectory, reached_line
+from armgen.runtime.progress import ProgressLine, reached_line
+from armgen.runtime.simulate import Trajectory
 
 CHUNK = 1000            # samples per CasADi call, a power of 10 (a bad chunk is recomputed sample by sample)
 Y_FIELDS = 3            # per sample after q, dq, tau: ‖Θ̂_k‖, the law's return code, the Radau residual
@@ -257,10 +257,8 @@ def run_sampled(loop: SampledLoop, horizon: float, *, p: np.ndarray | None = Non
     stats = {"samples": 0, "fallback_chunks": 0, "integrator": loop.integrator, "law": loop.law.label}
     error, t_fail = None, None
     start = time.perf_counter()
-    tty = progress and sys.stderr.isatty()
-    if progress:
-        print(("\r" if tty else "") + f"  {loop.scheme}: sampling {N * H:.2f} s at H = {H:g} s "
-              f"({loop.law.label}, {loop.integrator}) ...", end="" if tty else "\n", file=sys.stderr, flush=True)
+    line = ProgressLine(progress)
+    line.show(f"  {loop.scheme}: sampling {N * H:.2f} s at H = {H:g} s ({loop.law.label}, {loop.integrator}) ...")
     k = 0   # samples [0, k) are done
     with noticing() as noticed:   # a signal's exception (Ctrl-C, SIGTERM, a SIGALRM timeout) ends the run as itself
         while k < S and error is None:
@@ -289,9 +287,8 @@ def run_sampled(loop: SampledLoop, horizon: float, *, p: np.ndarray | None = Non
     if error is not None:
         t_fail = float(t[kept - 1]) if kept else 0.0
     stats["samples"] = kept
-    if progress:
-        print(("\r" if tty else "") + reached_line(loop.scheme, (kept - 1) * H if kept else 0.0, N * H, wall)
-              + (f"  FAILED: {error}" if error else ""), file=sys.stderr)
+    line.show(reached_line(loop.scheme, (kept - 1) * H if kept else 0.0, N * H, wall)
+              + (f"  FAILED: {error}" if error else ""), always=True, end=True)
     Y = Y[:kept]
     m0 = 3 * n + Y_FIELDS   # the measurement model's columns
     return SampledRun(loop.scheme, t[:kept], Y[:, :n], Y[:, n:2 * n], Y[:, 2 * n:3 * n], Y[:, 3 * n], wall, stats,

@@ -38,6 +38,7 @@ from armgen.derive.files import DATA_LIMIT, read_bounded
 from armgen.derive.study import Study
 
 from armgen.runtime.interrupts import ignoring
+from armgen.runtime.progress import ProgressLine
 from armgen.runtime.sweep.file import Run, Sweep
 from armgen.runtime.sweep.params import point_initial_state, point_parameters
 
@@ -244,10 +245,9 @@ class Progress:
 
     def __init__(self, total: int, done: int = 0, enabled: bool = True, stream=None):
         self.total, self.done, self.failed, self.new = total, done, 0, 0
-        self.enabled, self.stream = enabled, stream or sys.stderr
+        self.enabled = enabled
         self.start = time.perf_counter()
-        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
-        self._last = -1.0
+        self.line = ProgressLine(enabled, stream, every=2.0)   # in a log: a line every 2 s at most, and the last
 
     def update(self, finished: int, failed: int) -> None:
         self.done += finished
@@ -256,21 +256,16 @@ class Progress:
         if not self.enabled:
             return
         el = time.perf_counter() - self.start
-        now = time.perf_counter()
-        if not self.tty and self.done < self.total and now - self._last < 2.0:
-            return
-        self._last = now
         frac = self.done / self.total if self.total else 1.0
         width = 30
         bar = "#" * int(round(frac * width)) + "-" * (width - int(round(frac * width)))
         left = self.total - self.done
         eta = f", ~{el / self.new * left:.0f} s left" if self.new and left else ""
         line = f"sweep [{bar}] {self.done}/{self.total} runs, {self.failed} failed, {el:.0f} s{eta}"
-        print(("\r" + line) if self.tty else line, end="" if self.tty else "\n", file=self.stream, flush=True)
+        self.line.show(line, always=self.done >= self.total)
 
     def close(self) -> None:
-        if self.enabled and self.tty:
-            print(file=self.stream, flush=True)
+        self.line.close()
 
 
 def _client(scheduler: str | None, workers: int | None, timeout: float):
