@@ -12,7 +12,6 @@ CVODES retried up to ``max_steps`` times per sample: minutes for the 629-state l
 from __future__ import annotations
 
 import re
-import sys
 import time
 from typing import TYPE_CHECKING
 
@@ -22,6 +21,7 @@ import numpy as np
 from armgen.derive.errors import InputError, IntegrationError
 
 from armgen.runtime.interrupts import noticing
+from armgen.runtime.progress import ProgressLine, reached_line  # noqa: F401 - reached_line: re-exported
 from armgen.runtime.quiet import held_output
 from armgen.runtime.trajectory import Trajectory  # noqa: F401 - re-exported: where runs' samples are defined
 
@@ -32,6 +32,17 @@ if TYPE_CHECKING:  # pragma: no cover
 MAX_ORDER = 4  # BDF order cap (CVODES default 5)
 
 
+def cvodes_options(rtol: float, atol: float, max_steps: int, **extra) -> dict:
+    """The options of every CVODES integrator armgen makes (continuous runs, the sampled loop's plant across a
+    sample): relative and absolute tolerances (a study's ``rtol``, ``atol``), at most ``max_steps`` internal
+    steps per output, BDF order at most :data:`MAX_ORDER`, a direct sparse Newton solve (csparse), CasADi's
+    regularity check on (the first NaN or inf stops CVODES), its warnings and statistics not printed.
+    ``extra`` adds to or overrides them (``max_step_size``, ``max_order``)."""
+    return {"abstol": atol, "reltol": rtol, "max_num_steps": max_steps, "max_order": MAX_ORDER,
+            "linear_solver": "csparse", "newton_scheme": "direct", "disable_internal_warnings": True,
+            "print_stats": False, "show_eval_warnings": False, "regularity_check": True, **extra}
+
+
 def cvodes_integrator(ode_fn: ca.Function, nx: int, npar: int, N: int, dt: float, rtol: float, atol: float,
                       max_steps: int, **options) -> ca.Function:
     """armgen's CVODES integrator of dx/dt = ode_fn(t, x, p) (``nx`` states, ``npar`` parameters) from
@@ -39,10 +50,8 @@ def cvodes_integrator(ode_fn: ca.Function, nx: int, npar: int, N: int, dt: float
     ``options`` add to or override the CVODES options."""
     x, p, t = ca.MX.sym("x", nx), ca.MX.sym("p", npar), ca.MX.sym("t")
     dae = {"x": x, "p": p, "t": t, "ode": ode_fn(t, x, p)}
-    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": max_steps, "max_order": MAX_ORDER,
-            "linear_solver": "csparse", "newton_scheme": "direct", "disable_internal_warnings": True,
-            "print_stats": False, "show_eval_warnings": False, "regularity_check": True, **options}
-    return ca.integrator("closed_loop", "cvodes", dae, 0.0, list(np.arange(1, N + 1) * dt), opts)
+    return ca.integrator("closed_loop", "cvodes", dae, 0.0, list(np.arange(1, N + 1) * dt),
+                         cvodes_options(rtol, atol, max_steps, **options))
 
 
 def describe_cvodes_error(exc: Exception | str, max_steps: int) -> str:
@@ -94,11 +103,6 @@ def cvodes_stats(st: dict) -> dict:
     return {k: int(st.get(v, 0)) for k, v in keys.items()}
 
 
-def reached_line(scheme: str, t: float, horizon: float, wall: float) -> str:
-    """The progress line of a finished run: time reached and horizon (s), wall time (s)."""
-    return f"  {scheme}: t = {t:.2f} / {horizon:.2f} s ({wall:.1f} s)"
-
-
 def simulate(cl: ClosedLoop, horizon: float, dt: float, *, rhs: ca.Function | None = None,
              p: np.ndarray | None = None, x0: np.ndarray | None = None, rtol: float = 1e-8,
              atol: float = 1e-8, max_steps: int = 100000, progress: bool = False,
@@ -128,10 +132,8 @@ def simulate(cl: ClosedLoop, horizon: float, dt: float, *, rhs: ca.Function | No
     X[0] = x
     start = time.perf_counter()
     integrator = cvodes_integrator(rhs, nx, p.size, N, dt, rtol, atol, max_steps)
-    tty = progress and sys.stderr.isatty()
-    if progress:  # CVODES starts now; a line that the final one overwrites on a terminal, a line of its own in a log
-        print(("\r" if tty else "") + f"  {cl.scheme}: integrating {N * dt:.2f} s ...", end="" if tty else "\n",
-              file=sys.stderr, flush=True)
+    line = ProgressLine(progress)   # CVODES starts now; the final line overwrites this one on a terminal
+    line.show(f"  {cl.scheme}: integrating {N * dt:.2f} s ...")
     error, st = integrate_into(integrator, x, p, X[1:])
     finite = np.all(np.isfinite(X), axis=1)
     k = N if finite.all() else int(np.argmin(finite)) - 1  # the last sample before the first non-finite row (x0 is finite)
@@ -140,8 +142,7 @@ def simulate(cl: ClosedLoop, horizon: float, dt: float, *, rhs: ca.Function | No
     if error is not None:
         error = describe_cvodes_error(error, max_steps)
     wall = time.perf_counter() - start
-    if progress:
-        print(("\r" if tty else "") + reached_line(cl.scheme, k * dt, N * dt, wall), file=sys.stderr)
+    line.show(reached_line(cl.scheme, k * dt, N * dt, wall), always=True, end=True)
     traj = _trajectory(cl, out, X[:k + 1], np.arange(k + 1) * dt, p, wall)
     traj.stats = cvodes_stats(st)
     if error is not None:

@@ -29,7 +29,6 @@ import os
 import signal
 import socket
 import sys
-import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,6 +37,8 @@ from armgen.derive.errors import ArmgenError, InputError, IntegrationError, show
 from armgen.derive.files import DATA_LIMIT, read_bounded
 from armgen.derive.study import Study
 
+from armgen.runtime.interrupts import ignoring
+from armgen.runtime.progress import ProgressLine
 from armgen.runtime.sweep.file import Run, Sweep
 from armgen.runtime.sweep.params import point_initial_state, point_parameters
 
@@ -243,10 +244,9 @@ class Progress:
 
     def __init__(self, total: int, done: int = 0, enabled: bool = True, stream=None):
         self.total, self.done, self.failed, self.new = total, done, 0, 0
-        self.enabled, self.stream = enabled, stream or sys.stderr
+        self.enabled = enabled
         self.start = time.perf_counter()
-        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
-        self._last = -1.0
+        self.line = ProgressLine(enabled, stream, every=2.0)   # in a log: a line every 2 s at most, and the last
 
     def update(self, finished: int, failed: int) -> None:
         self.done += finished
@@ -255,21 +255,16 @@ class Progress:
         if not self.enabled:
             return
         el = time.perf_counter() - self.start
-        now = time.perf_counter()
-        if not self.tty and self.done < self.total and now - self._last < 2.0:
-            return
-        self._last = now
         frac = self.done / self.total if self.total else 1.0
         width = 30
         bar = "#" * int(round(frac * width)) + "-" * (width - int(round(frac * width)))
         left = self.total - self.done
         eta = f", ~{el / self.new * left:.0f} s left" if self.new and left else ""
         line = f"sweep [{bar}] {self.done}/{self.total} runs, {self.failed} failed, {el:.0f} s{eta}"
-        print(("\r" + line) if self.tty else line, end="" if self.tty else "\n", file=self.stream, flush=True)
+        self.line.show(line, always=self.done >= self.total)
 
     def close(self) -> None:
-        if self.enabled and self.tty:
-            print(file=self.stream, flush=True)
+        self.line.close()
 
 
 def _client(scheduler: str | None, workers: int | None, timeout: float):
@@ -326,14 +321,8 @@ def _workers_ignore_ctrl_c():
     keeps it so; a blocked one does not stay blocked): Ctrl-C in a terminal reaches the whole process
     group, and every worker would print a KeyboardInterrupt traceback; this process alone handles it and
     closes the cluster. The price: a Ctrl-C during the cluster's start (a second or two) is ignored."""
-    if threading.current_thread() is not threading.main_thread():
+    with ignoring(signal.SIGINT):
         yield
-        return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
 
 
 @dataclass
