@@ -20,6 +20,7 @@ import numpy as np
 
 from armgen.derive.control import registry
 from armgen.derive.errors import InputError, shown
+from armgen.derive.fields import REQUIRED, Field, FieldTable, check_number, check_numbers, check_table, field_error  # noqa: F401
 from armgen.derive.files import check_not_special, read_toml
 from armgen.derive.mechanics.robot import (MAX_MAGNITUDE, NAME_RULE, Robot, is_file, load_robot, resolve_robot,
                                            valid_name)
@@ -32,8 +33,6 @@ DEFAULT_SAMPLE_TIME = 1e-3                         # s: export's sample time unl
 #: forcing L_i ξ_i ‖s‖ limited to ξ_i·rate_limit, rad/s³)
 SAFEGUARDS = ("theta_max", "rate_limit")
 ADAPTIVE = registry.adaptive_schemes()
-TOP = {"name", "description", "plant", "model", "schemes", "trajectory", "disturbance", "gains", "design",
-       "fuzzy", "initial", "simulation", "sampling"}
 PRECISIONS = ("double", "float")             # scalar type of the sampled controller (the exported C's)
 PLANT_INTEGRATORS = ("radau", "cvodes")      # how a sampled run crosses a sample (runtime/sampled/plant_step.py)
 VELOCITY_SOURCES = ("measured", "difference")  # what the sampled controller reads as dq (measurement model)
@@ -46,6 +45,90 @@ MAX_VALUES = 200_000_000      # output samples × closed-loop states kept in mem
 # CVODES tolerances: below 1e-14 (a hundred ulps of 1) its error test cannot pass in double; above 1e-2 the
 # results are not worth the name
 MIN_TOL, MAX_TOL = 1e-14, 1e-2
+
+#: every field of a study file (:mod:`armgen.derive.fields`): the validator below reads its keys, ranges and
+#: defaults from here, and documents list it
+STUDY_FIELDS = FieldTable("study", (
+    Field("name", "text", f"the study's name, a C identifier prefix ({NAME_RULE})"),
+    Field("description", "text", "free text", default=""),
+    Field("plant", "file", "the actual robot: a robot file beside the study, or a shipped robot's name"),
+    Field("model", "file", "the controller's model of the robot (same joints as the plant)"),
+    Field("schemes", "list", "the schemes to run (derive/control/registry.py)", default=list(registry.DEFAULT_SCHEMES)),
+    Field("trajectory", "table", "the desired trajectory q_d(t): a sum of sinusoids per joint"),
+    Field("trajectory.period", "number", "the trajectory's period; the evaluation window is its last one", "s",
+          low=0.0, strict_low=True),
+    Field("trajectory.offset", "numbers", "constant part per joint", "rad", size="n", default=0.0),
+    Field("trajectory.joints", "list", "per joint, a list of terms {amplitude, omega, phase, kind}"),
+    Field("disturbance", "table", "external torque d(t) on the plant: a sum of sinusoids per joint (none by default)",
+          default=None),
+    Field("disturbance.offset", "numbers", "constant part per joint", "N m", size="n", default=0.0),
+    Field("disturbance.joints", "list", "per joint, a list of terms {amplitude, omega, phase, kind}"),
+    Field("gains", "table", "the computed-torque gains"),
+    Field("gains.Kp", "numbers", "position gain per joint", "1/s²", low=0.0, strict_low=True, size="n"),
+    Field("gains.Kv", "numbers", "velocity gain per joint", "1/s", low=0.0, strict_low=True, size="n"),
+    Field("design", "table", "the compensators' design constants", default={}),
+    Field("design.Q", "numbers", "the diagonal of Q in eq. 21 (4 x 4 for two joints)", low=0.0, strict_low=True,
+          size="2n", default=1000.0),
+    Field("design.R", "numbers", "the diagonal of R in eq. 21 and of the H∞ term R⁻¹s", low=0.0, strict_low=True,
+          size="n", default=0.05),
+    Field("design.epsilon", "number", "ε of eq. 21", low=0.0, strict_low=True, default=20.0),
+    Field("design.epsilon_tanh", "number", "ε of the fuzzy term's tanh (default: design.epsilon)", low=0.0,
+          strict_low=True, default=None),
+    Field("design.lambda", "number", "the adaptation's leakage λ", "1/s", low=0.0, default=1.0),
+    Field("design.L", "numbers", "the adaptation gain, one per rule", low=0.0, size="rules", default=1e6),
+    Field("design.theta0", "numbers", "Θ̂(0), one per rule", size="rules", default=0.0),
+    Field("design.theta_max", "number", "sampled law: every Θ̂ entry projected onto [−theta_max, theta_max] (off "
+          "when absent)", "rad/s²", low=0.0, strict_low=True, default=None),
+    Field("design.rate_limit", "number", "sampled law: each rule's adaptation forcing limited to rate_limit (off when "
+          "absent)", "rad/s³", low=0.0, strict_low=True, default=None),
+    Field("fuzzy", "table", "the fuzzy system: Gaussian labels on a full rule grid", default={}),
+    Field("fuzzy.inputs", "list", "the fuzzy inputs, names q<j> and dq<j> (default: every q and dq)", default=None),
+    Field("fuzzy.centres", "list", "the labels' centres, the same for every input", "rad or rad/s",
+          default=[-1.0, -0.5, 0.0, 0.5, 1.0]),
+    Field("fuzzy.sigma", "number", "the labels' width σ", "rad or rad/s", low=0.0, strict_low=True, default=0.2124),
+    Field("fuzzy.max_rules", "integer", "the most rules the grid may have", low=1, high=MAX_RULES_LIMIT,
+          default=DEFAULT_MAX_RULES),
+    Field("initial", "table", "the initial state", default={}),
+    Field("initial.q0", "numbers", "q(0) per joint", "rad", size="n", default=0.0),
+    Field("initial.dq0", "numbers", "dq(0) per joint", "rad/s", size="n", default=0.0),
+    Field("simulation", "table", "the horizon, output step and integrator tolerances", default={}),
+    Field("simulation.horizon", "number", "simulated time (default 20 periods; not with periods)", "s", low=0.0,
+          strict_low=True, default=None),
+    Field("simulation.periods", "number", "simulated time in trajectory periods (not with horizon)", low=1.0,
+          default=None),
+    Field("simulation.dt", "number", "the output step of CSVs and figures", "s", low=0.0, strict_low=True,
+          default=0.01),
+    Field("simulation.window", "list", "[t0, t1], the window of the metrics (default: the last period)", "s",
+          default=None),
+    Field("simulation.rtol", "number", "CVODES's relative tolerance", low=MIN_TOL, high=MAX_TOL, default=1e-8),
+    Field("simulation.atol", "number", "CVODES's absolute tolerance", low=MIN_TOL, high=MAX_TOL, default=1e-8),
+    Field("sampling", "table", "sampled-data runs and the export's verification (continuous when absent)",
+          default={}),
+    Field("sampling.sample_time", "number", "the controller's sample time H (continuous when absent)", "s", low=0.0,
+          strict_low=True, default=None),
+    Field("sampling.precision", "choice", "the controller's scalar type", choices=PRECISIONS, default="double"),
+    Field("sampling.torque_bound_ratio", "number", "the export's verification fails when peak |τ| or its total "
+          "variation exceed this many times the uncompensated loop's", low=0.0, strict_low=True,
+          default=DEFAULT_TORQUE_BOUND_RATIO),
+    Field("sampling.integrator", "choice", "how the plant crosses a sample", choices=PLANT_INTEGRATORS,
+          default="radau"),
+    Field("sampling.encoder_counts", "number", "encoder counts per revolution quantising q (off when absent)",
+          low=0.0, strict_low=True, default=None),
+    Field("sampling.velocity", "choice", "what the controller reads as dq", choices=VELOCITY_SOURCES,
+          default="measured"),
+    Field("sampling.velocity_noise", "number", "standard deviation of the measured velocity's noise", "rad/s",
+          low=0.0, default=None),
+    Field("sampling.noise_seed", "integer", "the noise's seed", low=0, default=0),
+    Field("sampling.computation_delay", "flag", "τ_k applied one sample late", default=False),
+))
+#: the fields of one sinusoid term of trajectory.joints and disturbance.joints
+TERM_FIELDS = FieldTable("sinusoid term", (
+    Field("amplitude", "number", "the term's amplitude (rad for the trajectory, N m for the disturbance)"),
+    Field("omega", "number", "its angular frequency", "rad/s", low=0.0),
+    Field("phase", "number", "its phase", "rad", default=0.0),
+    Field("kind", "choice", "sin or cos", choices=("sin", "cos"), default="sin"),
+))
+TOP = STUDY_FIELDS.keys("")
 # fuzzy.sigma: below this the law's exponents (z − c)²/(2σ²) and derivatives (z − c)/σ² overflow to ±inf for an
 # input within MAX_MAGNITUDE = 1e12 of a centre (below ~1e-154, 1/σ² itself), and the memberships become NaN
 MIN_SIGMA = 1e-140
@@ -319,44 +402,9 @@ def shipped_study_path(name: str) -> Path:
     return Path(str(resources.files("armgen.studies") / f"{name}.toml"))
 
 
-def field_error(msg, file, field_, where=None):
-    """The :class:`InputError` of a bad field ``field_`` of ``file`` (shared by the study and sweep parsers)."""
-    return InputError(msg, file=file, where=where, field=field_)
-
-
-def _num(v, file, name, low=-math.inf, strict_low=False, high=math.inf):
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise field_error(f"must be a number (got {shown(v)})", file, name)
-    try:
-        v = float(v)
-    except OverflowError:  # an int beyond the float range
-        v = math.inf if v > 0 else -math.inf
-    if not math.isfinite(v):
-        raise field_error(f"must be finite (got {shown(v)})", file, name)
-    if abs(v) > MAX_MAGNITUDE:
-        raise field_error(f"must be at most {MAX_MAGNITUDE:g} in magnitude (got {v:g})", file, name)
-    if v < low or (strict_low and v == low) or v > high:
-        lo = f"> {low:g}" if strict_low else f"≥ {low:g}"
-        rng = lo if high == math.inf else f"in {'(' if strict_low else '['}{low:g}, {high:g}]"
-        raise field_error(f"must be {rng} (got {v:g})", file, name)
-    return v
-
-
-def table_field(d, name, allowed, file, required=(), *, unknown_msg="unknown field"):
-    """``d`` if it is a table of keys from ``allowed`` holding every key of ``required``, else InputError.
-
-    The first unknown key (sorted) is named as the field; ``unknown_msg`` begins the message and may
-    name it too as ``{key}`` (the sweep file's wording; the key as :func:`shown` echoes it)."""
-    if not isinstance(d, dict):
-        raise field_error(f"must be a table (got {shown(d)})", file, name)
-    unknown = sorted(str(k) for k in d if k not in allowed)
-    if unknown:
-        raise field_error(f"{unknown_msg.format(key=shown(unknown[0]))}; allowed: {', '.join(sorted(allowed))}", file,
-                          f"{name}.{unknown[0]}" if name else unknown[0])
-    for r in required:
-        if r not in d:
-            raise field_error("missing (required)", file, f"{name}.{r}" if name else r)
-    return d
+#: the checks of :mod:`armgen.derive.fields`, under the names the study's and the sweep's parsers use
+_num = check_number
+table_field = check_table
 
 
 def schemes_field(schemes, file, name="schemes") -> list:
@@ -371,19 +419,9 @@ def schemes_field(schemes, file, name="schemes") -> list:
     return schemes
 
 
-def _vec(v, n, file, name, low=-math.inf, strict_low=False, scalar_ok=True):
-    """A scalar (broadcast, if allowed) or a list of n numbers."""
-    if scalar_ok and isinstance(v, (int, float)) and not isinstance(v, bool):
-        return np.full(n, _num(v, file, name, low, strict_low))
-    if not isinstance(v, list) or len(v) != n:
-        got = f"{len(v)} entries" if isinstance(v, list) else repr(v)
-        what = f"a number or a list of {n} numbers" if scalar_ok else f"a list of {n} numbers"
-        raise field_error(f"must be {what} (got {got})", file, name)
-    return np.array([_num(x, file, f"{name}[{i}]", low, strict_low) for i, x in enumerate(v)])
-
-
 def _sinusoids(d, n, file, name) -> SinusoidSum:
-    d = table_field(d, name, {"offset", "joints"}, file, required=("joints",))
+    """The sinusoid sum of the table ``name`` (trajectory or disturbance; its fields: :data:`STUDY_FIELDS`, each
+    term's: :data:`TERM_FIELDS`)."""
     joints = d["joints"]
     if not isinstance(joints, list) or len(joints) != n:
         raise field_error(f"must be a list of {n} lists of terms, one per joint", file, f"{name}.joints")
@@ -394,15 +432,14 @@ def _sinusoids(d, n, file, name) -> SinusoidSum:
         ts = []
         for k, t in enumerate(terms):
             tn = f"{name}.joints[{j}][{k}]"
-            t = table_field(t, tn, {"amplitude", "omega", "phase", "kind"}, file, required=("amplitude", "omega"))
-            kind = t.get("kind", "sin")
-            if kind not in ("sin", "cos"):
+            t = check_table(t, tn, TERM_FIELDS.keys(""), file, TERM_FIELDS.required(""))
+            kind = TERM_FIELDS.value("kind", t)
+            if kind not in TERM_FIELDS["kind"].choices:
                 raise field_error(f"must be sin or cos (got {shown(kind)})", file, f"{tn}.kind")
-            ts.append(Sinusoid(_num(t["amplitude"], file, f"{tn}.amplitude"),
-                               _num(t["omega"], file, f"{tn}.omega", 0.0),
-                               _num(t.get("phase", 0.0), file, f"{tn}.phase"), kind))
+            ts.append(Sinusoid(*(check_number(TERM_FIELDS.value(key, t), file, f"{tn}.{key}", TERM_FIELDS[key].low)
+                                 for key in ("amplitude", "omega", "phase")), kind))
         out.append(tuple(ts))
-    offsets = _vec(d.get("offset", 0.0), n, file, f"{name}.offset")
+    offsets = STUDY_FIELDS.numbers(f"{name}.offset", d, n, file)
     return SinusoidSum(tuple(float(o) for o in offsets), tuple(out))
 
 
@@ -438,7 +475,8 @@ def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
     ``robots`` may give the validated ``plant`` and/or ``model`` robot instead of loading the file the study
     names (a what-if on a changed robot, :meth:`armgen.Study.replace`)."""
     f = source
-    table_field(data, "", TOP, f, required=("name", "plant", "model", "trajectory", "gains"))
+    S = STUDY_FIELDS
+    S.table("", data, f)
     name = data["name"]
     if not valid_name(name):
         raise field_error(f"must be a name of {NAME_RULE} (got {shown(name)})", f, "name")
@@ -463,30 +501,28 @@ def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
     n = plant.n
     if model.n != n:
         raise field_error(f"has {model.n} joints but the plant has {n}", f, "model")
-    schemes = schemes_field(data.get("schemes", list(registry.DEFAULT_SCHEMES)), f)
+    schemes = schemes_field(S.value("schemes", data), f)
 
-    tr = table_field(data["trajectory"], "trajectory", {"period", "offset", "joints"}, f, required=("period", "joints"))
-    period = _num(tr["period"], f, "trajectory.period", 0.0, strict_low=True)
-    trajectory = _sinusoids({k: v for k, v in tr.items() if k != "period"}, n, f, "trajectory")
-    dist = data.get("disturbance", {"joints": [[] for _ in range(n)]})
+    tr = S.table("trajectory", data["trajectory"], f)
+    period = S.number("trajectory.period", tr, f)
+    trajectory = _sinusoids(tr, n, f, "trajectory")
+    dist = S.table("disturbance", S.value("disturbance", data, default={"joints": [[] for _ in range(n)]}), f)
     disturbance = _sinusoids(dist, n, f, "disturbance")
 
-    g = table_field(data["gains"], "gains", {"Kp", "Kv"}, f, required=("Kp", "Kv"))
-    Kp = _vec(g["Kp"], n, f, "gains.Kp", 0.0, strict_low=True)
-    Kv = _vec(g["Kv"], n, f, "gains.Kv", 0.0, strict_low=True)
+    g = S.table("gains", data["gains"], f)
+    Kp, Kv = (S.numbers(name, g, n, f) for name in ("gains.Kp", "gains.Kv"))
 
-    d = table_field(data.get("design", {}), "design", {"Q", "R", "epsilon", "epsilon_tanh", "lambda", "L", "theta0",
-                                                       *SAFEGUARDS}, f)
-    Q = np.diag(_vec(d.get("Q", 1000.0), 2 * n, f, "design.Q", 0.0, strict_low=True))
-    R = np.diag(_vec(d.get("R", 0.05), n, f, "design.R", 0.0, strict_low=True))
-    epsilon = _num(d.get("epsilon", 20.0), f, "design.epsilon", 0.0, strict_low=True)
-    epsilon_tanh = _num(d.get("epsilon_tanh", epsilon), f, "design.epsilon_tanh", 0.0, strict_low=True)
-    lam = _num(d.get("lambda", 1.0), f, "design.lambda", 0.0)
-    safeguards = {k: _num(d[k], f, f"design.{k}", 0.0, strict_low=True) for k in SAFEGUARDS if k in d}
+    d = S.table("design", S.value("design", data), f)
+    Q = np.diag(S.numbers("design.Q", d, 2 * n, f))
+    R = np.diag(S.numbers("design.R", d, n, f))
+    epsilon = S.number("design.epsilon", d, f)
+    epsilon_tanh = S.number("design.epsilon_tanh", d, f, default=epsilon)
+    lam = S.number("design.lambda", d, f)
+    safeguards = {k: S.number(f"design.{k}", d, f) for k in SAFEGUARDS if k in d}
 
-    fz = table_field(data.get("fuzzy", {}), "fuzzy", {"inputs", "centres", "sigma", "max_rules"}, f)
+    fz = S.table("fuzzy", S.value("fuzzy", data), f)
     default_inputs = [v for j in range(1, n + 1) for v in (f"q{j}", f"dq{j}")]
-    inputs = fz.get("inputs", default_inputs)
+    inputs = S.value("fuzzy.inputs", fz, default=default_inputs)
     allowed_inputs = set(default_inputs)
     if not isinstance(inputs, list) or not inputs:
         raise field_error(f"must be a non-empty list of names from {', '.join(default_inputs)}", f, "fuzzy.inputs")
@@ -495,15 +531,15 @@ def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
             raise field_error(f"unknown input {shown(x)}; allowed: {', '.join(default_inputs)}", f, "fuzzy.inputs")
     if len(set(inputs)) != len(inputs):
         raise field_error("lists an input twice", f, "fuzzy.inputs")
-    centres = fz.get("centres", [-1.0, -0.5, 0.0, 0.5, 1.0])
+    centres = S.value("fuzzy.centres", fz)
     if not isinstance(centres, list) or not centres:
         raise field_error("must be a non-empty list of numbers", f, "fuzzy.centres")
     centres = tuple(_num(c, f, f"fuzzy.centres[{i}]") for i, c in enumerate(centres))
-    sigma = _num(fz.get("sigma", 0.2124), f, "fuzzy.sigma", 0.0, strict_low=True)
+    sigma = S.number("fuzzy.sigma", fz, f)
     if sigma < MIN_SIGMA:
         raise field_error(f"must be in [{MIN_SIGMA:g}, {MAX_MAGNITUDE:g}] (got {sigma:g}): a smaller σ makes the "
                           "memberships' exponents (z − c)²/(2σ²) overflow, and the fuzzy law NaN", f, "fuzzy.sigma")
-    max_rules = fz.get("max_rules", DEFAULT_MAX_RULES)
+    max_rules = S.value("fuzzy.max_rules", fz)
     if isinstance(max_rules, bool) or not isinstance(max_rules, int) or not 1 <= max_rules <= MAX_RULES_LIMIT:
         raise field_error(f"must be an integer in [1, {MAX_RULES_LIMIT}] (got {shown(max_rules)}; Θ̂ and L hold one "
                           "number per rule, each a state of the closed loop)", f, "fuzzy.max_rules")
@@ -514,31 +550,28 @@ def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
         raise field_error(f"the full grid of {len(centres)} labels over {len(inputs)} inputs has {M} rules, above "
                           f"fuzzy.max_rules = {max_rules}: use fewer fuzzy.inputs (e.g. only the dq's) or fewer "
                           f"fuzzy.centres, or raise fuzzy.max_rules (at most {MAX_RULES_LIMIT})", f, "fuzzy.inputs")
-    L = _vec(d.get("L", 1e6), M, f, "design.L", 0.0)
-    theta0 = _vec(d.get("theta0", 0.0), M, f, "design.theta0")
+    L = S.numbers("design.L", d, M, f)
+    theta0 = S.numbers("design.theta0", d, M, f)
 
-    ini = table_field(data.get("initial", {}), "initial", {"q0", "dq0"}, f)
-    q0 = _vec(ini.get("q0", 0.0), n, f, "initial.q0")
-    dq0 = _vec(ini.get("dq0", 0.0), n, f, "initial.dq0")
+    ini = S.table("initial", S.value("initial", data), f)
+    q0, dq0 = (S.numbers(name, ini, n, f) for name in ("initial.q0", "initial.dq0"))
 
-    sim = table_field(data.get("simulation", {}), "simulation", {"horizon", "periods", "dt", "window", "rtol", "atol"},
-                      f)
+    sim = S.table("simulation", S.value("simulation", data), f)
     if "horizon" in sim and "periods" in sim:
         raise field_error("give either simulation.horizon (s) or simulation.periods, not both", f, "simulation.horizon")
     if "periods" in sim:
-        horizon = _num(sim["periods"], f, "simulation.periods", 1.0) * period
+        horizon = S.number("simulation.periods", sim, f) * period
         if horizon > MAX_MAGNITUDE:
             raise field_error(f"gives a horizon of {horizon:g} s, beyond {MAX_MAGNITUDE:g} s", f, "simulation.periods")
     else:
-        horizon = _num(sim.get("horizon", 20 * period), f, "simulation.horizon", 0.0, strict_low=True)
-    dt = _num(sim.get("dt", 0.01), f, "simulation.dt", 0.0, strict_low=True)
-    window = sim.get("window", [horizon - period, horizon])
-    rtol = _num(sim.get("rtol", 1e-8), f, "simulation.rtol", MIN_TOL, high=MAX_TOL)
-    atol = _num(sim.get("atol", 1e-8), f, "simulation.atol", MIN_TOL, high=MAX_TOL)
-    sampling = _sampling(data.get("sampling", {}), f)
+        horizon = S.number("simulation.horizon", sim, f, default=20 * period)
+    dt = S.number("simulation.dt", sim, f)
+    window = S.value("simulation.window", sim, default=[horizon - period, horizon])
+    rtol, atol = (S.number(name, sim, f) for name in ("simulation.rtol", "simulation.atol"))
+    sampling = _sampling(S.value("sampling", data), f)
     study = Study(name, plant, model, tuple(schemes), trajectory, period, disturbance, Kp, Kv, Q, R, epsilon,
                   epsilon_tanh, lam, L, theta0, fuzzy, q0, dq0, horizon, dt, (0.0, 0.0), rtol, atol,
-                  source=f, description=str(data.get("description", "")),
+                  source=f, description=str(S.value("description", data)),
                   warnings=plant.warnings + model.warnings, sampling=sampling, **safeguards)
     study = check_timing(study, window)
     if sampling.sample_time is not None:
@@ -575,39 +608,39 @@ def frequency_problems(study: Study, sample_time: float | None = None, *, grid: 
 
 
 def _sampling(d, f) -> Sampling:
-    """The ``[sampling]`` table (see :class:`Sampling`); H is checked against the timing later."""
-    d = table_field(d, "sampling", {"sample_time", "precision", "torque_bound_ratio", "integrator", "encoder_counts",
-                                    "velocity", "velocity_noise", "noise_seed", "computation_delay"}, f)
-    precision = d.get("precision", "double")
-    if precision not in PRECISIONS:
-        raise field_error(f"must be one of {', '.join(PRECISIONS)} (got {shown(precision)})", f, "sampling.precision")
-    integrator = d.get("integrator", "radau")
-    if integrator not in PLANT_INTEGRATORS:
-        raise field_error(f"must be one of {', '.join(PLANT_INTEGRATORS)} (got {shown(integrator)})", f,
-                          "sampling.integrator")
-    velocity = d.get("velocity", "measured")
-    if velocity not in VELOCITY_SOURCES:
-        raise field_error(f"must be one of {', '.join(VELOCITY_SOURCES)} (got {shown(velocity)})", f,
-                          "sampling.velocity")
+    """The ``[sampling]`` table (see :class:`Sampling`; its fields: :data:`STUDY_FIELDS`); H is checked against the
+    timing later."""
+    S = STUDY_FIELDS
+    d = S.table("sampling", d, f)
+    precision, integrator, velocity = (_choice(S, f"sampling.{key}", d, f) for key in ("precision", "integrator",
+                                                                                       "velocity"))
     counts = d.get("encoder_counts")
     if counts is not None:
-        counts = _num(counts, f, "sampling.encoder_counts", 0.0, strict_low=True)
+        counts = S.number("sampling.encoder_counts", d, f)
     noise = d.get("velocity_noise")
     if noise is not None:
-        noise = _num(noise, f, "sampling.velocity_noise", 0.0)
+        noise = S.number("sampling.velocity_noise", d, f)
         if velocity == "difference":
             raise field_error("applies to a measured velocity (velocity = \"measured\"); a differenced velocity "
                               "carries the encoder's quantisation instead", f, "sampling.velocity_noise")
-    seed = d.get("noise_seed", 0)
+    seed = S.value("sampling.noise_seed", d)
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
         raise field_error(f"must be a non-negative integer (got {shown(seed)})", f, "sampling.noise_seed")
-    delay = d.get("computation_delay", False)
+    delay = S.value("sampling.computation_delay", d)
     if not isinstance(delay, bool):
         raise field_error(f"must be true or false (got {shown(delay)})", f, "sampling.computation_delay")
     h = d.get("sample_time")
-    return Sampling(None if h is None else _num(h, f, "sampling.sample_time", 0.0, strict_low=True), precision,
-                    _num(d.get("torque_bound_ratio", DEFAULT_TORQUE_BOUND_RATIO), f, "sampling.torque_bound_ratio",
-                         0.0, strict_low=True), integrator, counts, velocity, noise, seed, delay)
+    return Sampling(None if h is None else S.number("sampling.sample_time", d, f), precision,
+                    S.number("sampling.torque_bound_ratio", d, f), integrator, counts, velocity, noise, seed, delay)
+
+
+def _choice(table: FieldTable, name: str, d: dict, f):
+    """The value of the choice field ``name`` of ``d`` (or its default), one of the field's choices."""
+    value = table.value(name, d)
+    choices = table[name].choices
+    if value not in choices:
+        raise field_error(f"must be one of {', '.join(choices)} (got {shown(value)})", f, name)
+    return value
 
 
 def check_sample_time(study: Study, h, field_: str, file: str | None = None) -> float:

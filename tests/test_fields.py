@@ -1,0 +1,93 @@
+"""The study file's field table (derive/study.py STUDY_FIELDS, derive/fields.py) is what the validator enforces:
+every key it lists is accepted and no other, every number field's range and default are the ones the loader
+applies, field by field."""
+
+import copy
+import math
+import tomllib
+
+import pytest
+
+from armgen.derive.errors import InputError
+from armgen.derive.study import STUDY_FIELDS, TERM_FIELDS, shipped_study_path, study_from_dict
+
+PAPER = tomllib.loads(shipped_study_path("paper").read_text())
+NUMBERS = [f for f in STUDY_FIELDS.fields.values() if f.kind in ("number", "numbers")
+           and f.name.count(".") == 1 and not f.name.startswith("disturbance.")]
+
+
+def load(data):
+    return study_from_dict(data, source="t.toml", base=shipped_study_path("paper").parent)
+
+
+def with_value(name, value):
+    data = copy.deepcopy(PAPER)
+    table, key = name.split(".")
+    data.setdefault(table, {})[key] = value
+    if name == "simulation.periods":
+        data["simulation"].pop("horizon", None)
+    if name == "simulation.horizon":
+        data["simulation"].pop("periods", None)
+    return data
+
+
+def test_every_table_allows_exactly_its_fields():
+    for table in ("", "trajectory", "gains", "design", "fuzzy", "initial", "simulation", "sampling"):
+        data = copy.deepcopy(PAPER)
+        target = data if not table else data.setdefault(table, {})
+        target["not_a_field"] = 1
+        with pytest.raises(InputError) as err:
+            load(data)
+        assert err.value.field == (f"{table}.not_a_field" if table else "not_a_field")
+        assert sorted(STUDY_FIELDS.keys(table)) == sorted(str(err.value).split("allowed: ")[1].split(", "))
+
+
+@pytest.mark.parametrize("field", [f for f in NUMBERS if f.low > -math.inf], ids=lambda f: f.name)
+def test_a_number_at_or_below_its_lower_bound_is_refused_naming_it(field):
+    bad = field.low if field.strict_low else field.low - abs(field.low) - 1.0
+    with pytest.raises(InputError) as err:
+        load(with_value(field.name, bad))
+    assert err.value.field in (field.name, f"{field.name}[0]") and (">" in str(err.value) or "≥" in str(err.value)
+                                                                     or "in [" in str(err.value))
+
+
+@pytest.mark.parametrize("field", [f for f in NUMBERS if f.high < math.inf], ids=lambda f: f.name)
+def test_a_number_above_its_upper_bound_is_refused_naming_it(field):
+    with pytest.raises(InputError) as err:
+        load(with_value(field.name, field.high * 10))
+    assert err.value.field == field.name and f"{field.high:g}" in str(err.value)
+
+
+@pytest.mark.parametrize("field", [f for f in NUMBERS if isinstance(f.default, float) and f.name.split(".")[0]
+                                   in ("design", "simulation", "fuzzy", "sampling")], ids=lambda f: f.name)
+def test_an_absent_number_takes_the_tables_default(field):
+    data = copy.deepcopy(PAPER)
+    table, key = field.name.split(".")
+    data.get(table, {}).pop(key, None)
+    study = load(data)
+    attr = {"design.Q": None, "design.R": None, "design.L": "L", "design.theta0": "theta0", "design.lambda": "lam",
+            "design.epsilon": "epsilon", "simulation.dt": "dt", "simulation.rtol": "rtol", "simulation.atol": "atol",
+            "fuzzy.sigma": None, "sampling.torque_bound_ratio": None}[field.name]
+    if attr is None:
+        value = {"design.Q": lambda s: s.Q[0, 0], "design.R": lambda s: s.R[0, 0], "fuzzy.sigma": lambda s: s.fuzzy.sigma,
+                 "sampling.torque_bound_ratio": lambda s: s.sampling.torque_bound_ratio}[field.name](study)
+    else:
+        value = getattr(study, attr)
+        value = float(value[0]) if hasattr(value, "__len__") else float(value)
+    assert value == field.default
+
+
+def test_a_sinusoid_term_allows_its_fields_and_requires_amplitude_and_omega():
+    assert TERM_FIELDS.keys("") == {"amplitude", "omega", "phase", "kind"}
+    data = copy.deepcopy(PAPER)
+    del data["trajectory"]["joints"][0][0]["omega"]
+    with pytest.raises(InputError) as err:
+        load(data)
+    assert err.value.field == "trajectory.joints[0][0].omega" and "missing" in str(err.value)
+
+
+def test_the_table_lists_every_field_for_documents():
+    rows = STUDY_FIELDS.rows()
+    assert {r["name"] for r in rows} >= {"gains.Kp", "design.epsilon", "sampling.velocity"}
+    kp = next(r for r in rows if r["name"] == "gains.Kp")
+    assert kp["required"] and kp["unit"] == "1/s²" and kp["range"] == "> 0" and kp["size"] == "n"
