@@ -20,7 +20,7 @@ import numpy as np
 
 from armgen.derive.control import registry
 from armgen.derive.errors import InputError, shown
-from armgen.derive.fields import REQUIRED, Field, FieldTable, check_number, check_numbers, check_table, field_error  # noqa: F401
+from armgen.derive.fields import Field, FieldTable, check_number, check_table, field_error
 from armgen.derive.files import check_not_special, read_toml
 from armgen.derive.mechanics.robot import (MAX_MAGNITUDE, NAME_RULE, Robot, is_file, load_robot, resolve_robot,
                                            valid_name)
