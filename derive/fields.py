@@ -17,8 +17,10 @@ from typing import Iterable
 import numpy as np
 
 from armgen.derive.errors import InputError, shown
-from armgen.derive.mechanics.robot import MAX_MAGNITUDE
 
+#: the largest magnitude of a number in any of armgen's files: no robot or study quantity is this large in SI units,
+#: and beyond it the mass-matrix check would overflow
+MAX_MAGNITUDE = 1e12
 #: the default of a field that has none: it must be given (or another field stands in, as the doc says)
 REQUIRED = object()
 

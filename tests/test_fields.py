@@ -1,6 +1,6 @@
-"""The study file's field table (derive/study.py STUDY_FIELDS, derive/fields.py) is what the validator enforces:
-every key it lists is accepted and no other, every number field's range and default are the ones the loader
-applies, field by field."""
+"""The field tables of the study and robot files (derive/study.py STUDY_FIELDS, derive/mechanics/robot.py
+ROBOT_FIELDS; derive/fields.py) are what the validators enforce: every key a table lists is accepted and no other,
+every number field's range and default are the ones the loader applies, field by field."""
 
 import copy
 import math
@@ -91,3 +91,38 @@ def test_the_table_lists_every_field_for_documents():
     assert {r["name"] for r in rows} >= {"gains.Kp", "design.epsilon", "sampling.velocity"}
     kp = next(r for r in rows if r["name"] == "gains.Kp")
     assert kp["required"] and kp["unit"] == "1/s²" and kp["range"] == "> 0" and kp["size"] == "n"
+
+
+def robot_data():
+    from armgen.derive.mechanics.robot import resolve_robot
+    return tomllib.loads(resolve_robot("two_link_paper", None).read_text())
+
+
+def test_a_robot_links_fields_are_the_tables():
+    from armgen.derive.mechanics.robot import ROBOT_FIELDS, robot_from_dict
+    data = robot_data()
+    data["links"][0]["not_a_field"] = 1
+    with pytest.raises(InputError) as err:
+        robot_from_dict(data, source="r.toml")
+    assert err.value.field == "not_a_field" and "link 1" in str(err.value)
+    assert sorted(ROBOT_FIELDS.keys("links[]")) == sorted(str(err.value).split("allowed: ")[1].split(", "))
+
+
+@pytest.mark.parametrize("key", ["mass", "motor_inertia", "friction.viscous", "friction.coulomb", "friction.smoothing"])
+def test_a_robot_number_below_its_bound_is_refused_and_an_absent_one_takes_its_default(key):
+    from armgen.derive.mechanics.robot import ROBOT_FIELDS, robot_from_dict
+    fld = ROBOT_FIELDS[f"links[].{key}"]
+    data = robot_data()
+    link = data["links"][0]
+    table = link.setdefault("friction", {}) if key.startswith("friction.") else link
+    table[key.split(".")[-1]] = fld.low if fld.strict_low else fld.low - 1.0
+    with pytest.raises(InputError) as err:
+        robot_from_dict(data, source="r.toml")
+    assert err.value.field == key and "link 1" in str(err.value)
+    if fld.default is not None and key != "mass":
+        data = robot_data()
+        link = data["links"][0]
+        (link.get("friction", {}) if key.startswith("friction.") else link).pop(key.split(".")[-1], None)
+        robot = robot_from_dict(data, source="r.toml")
+        attr = key.split(".")[-1]
+        assert getattr(robot.links[0], attr) == fld.default

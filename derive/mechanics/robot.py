@@ -33,16 +33,45 @@ from pathlib import Path
 import numpy as np
 
 from armgen.derive.errors import InputError, shown, shown_path
+from armgen.derive.fields import MAX_MAGNITUDE, Field, FieldTable
 from armgen.derive.files import check_not_special, is_study_file, read_toml
 
 CONVENTIONS = ("standard", "modified")
 JOINTS = ("revolute", "prismatic")
-TOP_FIELDS = {"name", "convention", "gravity", "links", "description"}
-LINK_FIELDS = {"joint", "dh", "mass", "com", "inertia", "friction", "motor_inertia", "note"}
-LINK_REQUIRED = ("joint", "dh", "mass", "com", "inertia")
+DEFAULT_SMOOTHING = 0.01  # rad/s
+#: every field of a DH robot file (:mod:`armgen.derive.fields`; a link's fields under ``links[]``): the validator
+#: below reads its keys, ranges and defaults from here (a URDF wrapper's are :data:`armgen.derive.mechanics.urdf.
+#: WRAPPER_FIELDS`)
+ROBOT_FIELDS = FieldTable("robot", (
+    Field("name", "text", "the robot's name, a C identifier prefix of its generated functions"),
+    Field("convention", "choice", "the DH convention of the links' rows", choices=CONVENTIONS),
+    Field("gravity", "numbers", "the gravity vector in the base frame", "m/s²", size="3", default=[0.0, -9.81, 0.0]),
+    Field("links", "list", "the links, base to tip, one [[links]] table each"),
+    Field("description", "text", "free text", default=""),
+    Field("links[].joint", "choice", "the joint that moves the link", choices=JOINTS),
+    Field("links[].dh", "table", "the link's DH row"),
+    Field("links[].dh.a", "number", "link length a", "m"),
+    Field("links[].dh.alpha", "number", "link twist α", "rad"),
+    Field("links[].dh.d", "number", "link offset d (the joint variable's offset for a prismatic joint)", "m"),
+    Field("links[].dh.theta", "number", "joint angle offset θ", "rad"),
+    Field("links[].mass", "number", "the link's mass", "kg", low=0.0),
+    Field("links[].com", "numbers", "its centre of mass in the link frame", "m", size="3"),
+    Field("links[].inertia", "numbers", "its inertia about the centre of mass [ixx, iyy, izz, ixy, ixz, iyz]",
+          "kg m²", size="6"),
+    Field("links[].friction", "table", "the joint's friction F = viscous·dq + coulomb·tanh(dq/smoothing)", default={}),
+    Field("links[].friction.viscous", "number", "viscous coefficient", "N m s/rad", low=0.0, default=0.0),
+    Field("links[].friction.coulomb", "number", "Coulomb level", "N m", low=0.0, default=0.0),
+    Field("links[].friction.smoothing", "number", "the tanh's velocity scale", "rad/s", low=0.0, strict_low=True,
+          default=DEFAULT_SMOOTHING),
+    Field("links[].motor_inertia", "number", "reflected motor inertia added to the joint's diagonal", "kg m²",
+          low=0.0, default=0.0),
+    Field("links[].note", "text", "free text", default=""),
+))
+TOP_FIELDS = ROBOT_FIELDS.keys("")
+LINK_FIELDS = ROBOT_FIELDS.keys("links[]")
+LINK_REQUIRED = ROBOT_FIELDS.required("links[]")
 DH_FIELDS = ("a", "alpha", "d", "theta")
 FRICTION_FIELDS = ("viscous", "coulomb", "smoothing")
-DEFAULT_SMOOTHING = 0.01  # rad/s
 # Robot and study names prefix CasADi Function and C symbol names (``<name>_mass``): CasADi wants a letter
 # first, then letters, digits and single underscores (no "__", and none at the end, where "_mass" follows).
 # At most MAX_NAME characters, so that the longest file name derived from one (a cache entry
@@ -52,8 +81,6 @@ NAME_RE = re.compile(r"[A-Za-z][A-Za-z0-9]*(_[A-Za-z0-9]+)*")
 MAX_NAME = 64
 NAME_RULE = (f"at most {MAX_NAME} letters, digits and single underscores, starting with a letter, not ending "
              "with _")
-# No number of a robot file is this large in SI units; beyond it the mass-matrix check would overflow.
-MAX_MAGNITUDE = 1e12
 # The most joints a robot may have: the symbolic derivation's time grows steeply with the joints (a 7-joint arm
 # takes seconds; 50 joints would run for hours without a word).
 MAX_JOINTS = 12
@@ -253,22 +280,26 @@ def _table(value, allowed, *, file, where, name, required=()) -> dict:
 
 def _link_from_dict(raw, i: int, *, file: str) -> Link:
     where = f"link {i}"
+    R = ROBOT_FIELDS
     raw = _table(raw, sorted(LINK_FIELDS), file=file, where=where, name="", required=LINK_REQUIRED)
     joint = raw["joint"]
     if joint not in JOINTS:
         raise InputError(f"must be one of {', '.join(JOINTS)} (got {shown(joint)})", file=file, where=where,
                          field="joint")
     dh = _table(raw["dh"], DH_FIELDS, file=file, where=where, name="dh", required=DH_FIELDS)
-    a, alpha, d, theta = (_number(dh[k], file=file, where=where, name=f"dh.{k}") for k in DH_FIELDS)
-    mass = _number(raw["mass"], file=file, where=where, name="mass", low=0.0)
+
+    def number(table: dict, key: str) -> float:   # a link's field, its range and default from ROBOT_FIELDS
+        fld = R[f"links[].{key}"]
+        return _number(R.value(fld.name, table), file=file, where=where, name=key, low=fld.low,
+                       low_inclusive=not fld.strict_low)
+
+    a, alpha, d, theta = (number(dh, f"dh.{k}") for k in DH_FIELDS)
+    mass = number(raw, "mass")
     com = _vector(raw["com"], 3, file=file, where=where, name="com")
     inertia = _vector(raw["inertia"], 6, file=file, where=where, name="inertia")
-    fr = _table(raw.get("friction", {}), FRICTION_FIELDS, file=file, where=where, name="friction")
-    viscous = _number(fr.get("viscous", 0.0), file=file, where=where, name="friction.viscous", low=0.0)
-    coulomb = _number(fr.get("coulomb", 0.0), file=file, where=where, name="friction.coulomb", low=0.0)
-    smoothing = _number(fr.get("smoothing", DEFAULT_SMOOTHING), file=file, where=where,
-                        name="friction.smoothing", low=0.0, low_inclusive=False)
-    motor = _number(raw.get("motor_inertia", 0.0), file=file, where=where, name="motor_inertia", low=0.0)
+    fr = _table(R.value("links[].friction", raw), FRICTION_FIELDS, file=file, where=where, name="friction")
+    viscous, coulomb, smoothing = (number(fr, f"friction.{k}") for k in FRICTION_FIELDS)
+    motor = number(raw, "motor_inertia")
     link = Link(joint, a, alpha, d, theta, mass, com, inertia, viscous, coulomb, smoothing, motor)
     check_inertia(link.inertia, file=file, where=where, name="inertia")
     return link
@@ -311,7 +342,7 @@ def robot_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
         from armgen.derive.mechanics.urdf import wrapper_robot
         return wrapper_robot(data, source=source, strict=strict)
     data = _table(data, sorted(TOP_FIELDS), file=file, where=None, name="")
-    for r in ("name", "convention", "links"):
+    for r in ROBOT_FIELDS.required(""):
         if r not in data:
             raise InputError("missing (required)", file=file, field=r)
     name = data["name"]
@@ -321,7 +352,7 @@ def robot_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
     if conv not in CONVENTIONS:
         raise InputError(f"must be one of {', '.join(CONVENTIONS)} (got {shown(conv)})", file=file,
                          field="convention")
-    gravity = _vector(data.get("gravity", [0.0, -9.81, 0.0]), 3, file=file, where=None, name="gravity")
+    gravity = _vector(ROBOT_FIELDS.value("gravity", data), 3, file=file, where=None, name="gravity")
     links_raw = data["links"]
     if not isinstance(links_raw, list) or not links_raw:
         raise InputError("must hold at least one [[links]] table", file=file, field="links")
