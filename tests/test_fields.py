@@ -1,5 +1,5 @@
-"""The field tables of the study and robot files (derive/study.py STUDY_FIELDS, derive/mechanics/robot.py
-ROBOT_FIELDS; derive/fields.py) are what the validators enforce: every key a table lists is accepted and no other,
+"""The field tables of the study, robot and sweep files (derive/study.py STUDY_FIELDS, derive/mechanics/robot.py
+ROBOT_FIELDS, runtime/sweep/schema.py SWEEP_FIELDS; derive/fields.py) are what the validators enforce: every key a table lists is accepted and no other,
 every number field's range and default are the ones the loader applies, field by field."""
 
 import copy
@@ -126,3 +126,60 @@ def test_a_robot_number_below_its_bound_is_refused_and_an_absent_one_takes_its_d
         robot = robot_from_dict(data, source="r.toml")
         attr = key.split(".")[-1]
         assert getattr(robot.links[0], attr) == fld.default
+
+
+SWEEP_BASE = """
+study = "paper"
+schemes = ["fbc"]
+grid = [ { name = "R", values = [0.5] } ]
+[random]
+count = 2
+axes = [ { name = "plant.mass", spread = 0.1 } ]
+[constraints]
+peak_tau = { ratio = 3.0 }
+[objective]
+metric = "Ep"
+"""
+
+
+@pytest.mark.parametrize("table", [
+    "", "random", "constraints", "constraints.peak_tau", "objective", "grid[]", "random.axes[]"])
+def test_every_sweep_table_allows_exactly_its_fields(tmp_path, table):
+    from armgen.runtime.sweep.file import load_sweep
+    from armgen.runtime.sweep.schema import SWEEP_FIELDS
+    text = SWEEP_BASE
+    if table == "":
+        text = "extra = 1\n" + text
+        where = "extra"
+    elif table == "grid[]":
+        text = text.replace('{ name = "R", values = [0.5] }', '{ name = "R", values = [0.5], extra = 1 }')
+        where = "grid[0].extra"
+    elif table == "random.axes[]":
+        text = text.replace('spread = 0.1 }', 'spread = 0.1, extra = 1 }')
+        where = "random.axes[0].extra"
+    elif table == "constraints.peak_tau":
+        text = text.replace("peak_tau = { ratio = 3.0 }", "peak_tau = { ratio = 3.0, extra = 1 }")
+        where = "constraints.peak_tau.extra"
+    else:
+        text = text.replace(f"[{table}]\n", f"[{table}]\nextra = 1\n")
+        where = f"{table}.extra"
+    path = tmp_path / "s.toml"
+    path.write_text(text)
+    with pytest.raises(InputError) as err:
+        load_sweep(path)
+    assert err.value.field == where
+    assert sorted(SWEEP_FIELDS.keys(table)) == sorted(str(err.value).split("allowed: ")[1].split(", "))
+
+
+@pytest.mark.parametrize("old, new, where", [
+    ('study = "paper"', 'study = "paper"\nhorizon = 0.0', "horizon"),
+    ("spread = 0.1", "spread = 0.0", "random.axes[0].spread"),
+    ("peak_tau = { ratio = 3.0 }", "peak_tau = { ratio = -1.0 }", "constraints.peak_tau.ratio"),
+])
+def test_a_sweep_number_outside_its_fields_range_is_refused_naming_it(tmp_path, old, new, where):
+    from armgen.runtime.sweep.file import load_sweep
+    path = tmp_path / "s.toml"
+    path.write_text(SWEEP_BASE.replace(old, new))
+    with pytest.raises(InputError) as err:
+        load_sweep(path)
+    assert err.value.field == where and "> 0" in str(err.value)

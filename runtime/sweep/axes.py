@@ -11,6 +11,7 @@ import numpy as np
 from armgen.derive import exactmath
 from armgen.derive.errors import shown
 from armgen.derive.study import SAFEGUARDS, field_error, table_field
+from armgen.runtime.sweep.schema import SWEEP_FIELDS
 
 DESIGN_AXES = ("Q", "Q_scale", "Q_e", "Q_de", "R", "epsilon", "epsilon_tanh", "lambda", "L", "theta0", "Kp", "Kv",
                "smoothing", "max_steps", "sample_time", "theta_max", "rate_limit")
@@ -48,6 +49,12 @@ def number_field(v, file, fld, *, positive=False, nonneg=False):
     if nonneg and v < 0:
         raise field_error(f"must be >= 0 (got {v:g})", file, fld)
     return v
+
+
+def schema_number(name: str, v, file, fld):
+    """:func:`number_field` with the range of the sweep file's field ``name`` (:data:`SWEEP_FIELDS`)."""
+    f = SWEEP_FIELDS[name]
+    return number_field(v, file, fld, positive=f.low == 0 and f.strict_low, nonneg=f.low == 0 and not f.strict_low)
 
 
 def count_field(v, file, fld, *, limit: int | None = None):
@@ -103,7 +110,7 @@ def _check_value(name: str, v: float, file: str, fld: str) -> float:
 
 def parse_grid_axis(d, i, n, file) -> Axis:
     fld = f"grid[{i}]"
-    d = _check_table(d, fld, {"name", "grid", "from", "to", "count", "values"}, file, required=("name",))
+    d = _check_table(d, fld, SWEEP_FIELDS.keys("grid[]"), file, required=SWEEP_FIELDS.required("grid[]"))
     name = d["name"]
     _axis_kind(name, n, file, f"{fld}.name")
     if "values" in d:
@@ -144,7 +151,8 @@ def parse_grid_axis(d, i, n, file) -> Axis:
 
 def parse_random_axis(d, i, n, file) -> list[Axis]:
     fld = f"random.axes[{i}]"
-    d = _check_table(d, fld, {"name", "spread", "from", "to", "scale"}, file, required=("name",))
+    d = _check_table(d, fld, SWEEP_FIELDS.keys("random.axes[]"), file,
+                     required=SWEEP_FIELDS.required("random.axes[]"))
     name = d["name"]
     kind = _axis_kind(name, n, file, f"{fld}.name")
     if name in GRID_ONLY:
@@ -155,7 +163,7 @@ def parse_random_axis(d, i, n, file) -> list[Axis]:
     if "spread" in d:
         if "from" in d or "to" in d:
             raise field_error("give either spread or from/to, not both", file, f"{fld}.spread")
-        s = number_field(d["spread"], file, f"{fld}.spread", positive=True)
+        s = schema_number("random.axes[].spread", d["spread"], file, f"{fld}.spread")
         if s >= 1:
             raise field_error(f"must be < 1 (a factor 1 ± spread must stay positive; got {s:g})", file,
                               f"{fld}.spread")

@@ -72,16 +72,16 @@ from armgen.derive.files import TEXT_LIMIT, check_not_special, read_bounded, rea
 from armgen.derive.study import (ADAPTIVE, SAFEGUARDS, SCHEMES, Study, check_sample_time, field_error, load_study,
                                  schemes_field)
 
+from armgen.runtime.sweep.schema import SWEEP_FIELDS
 from armgen.runtime.sweep.axes import (LENGTH_FIELDS, MAX_POINTS, Axis, _check_table, count_field, number_field,
-                                       parse_grid_axis, parse_random_axis, plant_blocks, sample_points)
+                                       parse_grid_axis, parse_random_axis, plant_blocks, sample_points, schema_number)
 
-TOP = {"study", "schemes", "reference", "horizon", "max_steps", "batch", "grid", "random", "constraints",
-       "objective", "description", "name"}
+TOP = SWEEP_FIELDS.keys("")
 #: the axes of each group of study settings a controller may read (registry.Controller.uses); every other axis
 #: (gains, plant, disturbance, trajectory) changes every closed loop
 AXES_OF_GROUP = {"design": {"Q", "Q_scale", "Q_e", "Q_de", "R", "epsilon"},
                  "adaptation": {"epsilon_tanh", "lambda", "L", "theta0", *SAFEGUARDS}}
-DEFAULT_MAX_STEPS = 100000
+DEFAULT_MAX_STEPS = SWEEP_FIELDS["max_steps"].default
 
 
 @dataclass(frozen=True)
@@ -172,7 +172,7 @@ def load_sweep(path: str | Path) -> Sweep:
                              file=file)
         path, file = shipped, str(shipped)
     data = read_toml(path)
-    _check_table(data, "", TOP, file, required=("study",))
+    _check_table(data, "", TOP, file, required=SWEEP_FIELDS.required(""))
     ref = data["study"]
     if not isinstance(ref, str):
         raise field_error("must be a study file path or a shipped study's name", file, "study")
@@ -185,7 +185,7 @@ def load_sweep(path: str | Path) -> Sweep:
 
     default_schemes = [s for s in study.schemes if s in ADAPTIVE] or list(study.schemes)
     schemes = schemes_field(data.get("schemes", default_schemes), file)
-    reference = data.get("reference", registry.REFERENCE_SCHEME)
+    reference = SWEEP_FIELDS.value("reference", data)
     if not isinstance(reference, str) or (reference and reference not in SCHEMES):
         raise field_error(f"must be a scheme ({', '.join(SCHEMES)}) or \"\" for none (got {shown(reference)})", file,
                           "reference")
@@ -195,14 +195,14 @@ def load_sweep(path: str | Path) -> Sweep:
     horizon = study.horizon
     window = study.window
     if "horizon" in data:
-        horizon = number_field(data["horizon"], file, "horizon", positive=True)
+        horizon = schema_number("horizon", data["horizon"], file, "horizon")
         if horizon < study.period - 1e-12:
             raise field_error(f"must be at least one period of the trajectory ({study.period:g} s; got {horizon:g})",
                               file, "horizon")
         window = (max(0.0, horizon - study.period), horizon)
-    max_steps = data.get("max_steps", DEFAULT_MAX_STEPS)
+    max_steps = SWEEP_FIELDS.value("max_steps", data)
     max_steps = count_field(max_steps, file, "max_steps")
-    batch = count_field(data.get("batch", 1), file, "batch")
+    batch = count_field(SWEEP_FIELDS.value("batch", data), file, "batch")
 
     grid_raw = data.get("grid", [])
     if not isinstance(grid_raw, list):
@@ -227,7 +227,7 @@ def load_sweep(path: str | Path) -> Sweep:
     random_axes: list[Axis] = []
     method, count, seed = "lhs", 0, 0
     if rnd is not None:
-        _check_table(rnd, "random", {"method", "count", "seed", "axes"}, file, required=("count", "axes"))
+        _check_table(rnd, "random", SWEEP_FIELDS.keys("random"), file, required=SWEEP_FIELDS.required("random"))
         method = rnd.get("method", "lhs")
         if method not in ("lhs", "uniform"):
             raise field_error(f"must be 'lhs' or 'uniform' (got {shown(method)})", file, "random.method")
@@ -266,16 +266,17 @@ def load_sweep(path: str | Path) -> Sweep:
 
 
 def _constraints(c, schemes, reference, n, file) -> dict:
-    _check_table(c, "constraints", {"peak_tau", "tv_tau", "order", "order_margin", "min_reduction", "schemes"}, file)
+    _check_table(c, "constraints", SWEEP_FIELDS.keys("constraints"), file)
     out: dict = {}
     for key in ("peak_tau", "tv_tau"):
         if key in c:
-            d = _check_table(c[key], f"constraints.{key}", {"ratio", "max"}, file)
+            d = _check_table(c[key], f"constraints.{key}", SWEEP_FIELDS.keys(f"constraints.{key}"), file)
             if not d:
                 raise field_error("give ratio (× the reference's) and/or max (N m)", file, f"constraints.{key}")
             if "ratio" in d and not reference:
                 raise field_error("a ratio needs a reference scheme", file, f"constraints.{key}.ratio")
-            out[key] = {k: number_field(v, file, f"constraints.{key}.{k}", positive=True) for k, v in d.items()}
+            out[key] = {k: schema_number(f"constraints.{key}.{k}", v, file, f"constraints.{key}.{k}")
+                        for k, v in d.items()}
     allowed = set(schemes) | ({reference} if reference else set())
     if "order" in c:
         order = c["order"]
@@ -283,7 +284,9 @@ def _constraints(c, schemes, reference, n, file) -> dict:
             raise field_error(f"must be a list of at least two of {', '.join(sorted(allowed))}", file,
                               "constraints.order")
         out["order"] = list(order)
-        out["order_margin"] = number_field(c.get("order_margin", 0.0), file, "constraints.order_margin", nonneg=True)
+        out["order_margin"] = schema_number("constraints.order_margin",
+                                            SWEEP_FIELDS.value("constraints.order_margin", c), file,
+                                            "constraints.order_margin")
     elif "order_margin" in c:
         raise field_error("needs constraints.order", file, "constraints.order_margin")
     if "min_reduction" in c:
@@ -305,7 +308,7 @@ def _constraints(c, schemes, reference, n, file) -> dict:
 
 
 def _objective(o, schemes, reference, file) -> dict:
-    _check_table(o, "objective", {"scheme", "metric", "normalise"}, file)
+    _check_table(o, "objective", SWEEP_FIELDS.keys("objective"), file)
     s = o.get("scheme", schemes[-1])
     if s not in schemes:
         raise field_error(f"must be one of the swept schemes ({', '.join(schemes)}; got {shown(s)})", file,
