@@ -152,7 +152,7 @@ def main() -> None:
                                     "Ep": res.metrics.Ep, "_res": res}
         print(f"  armgen {integ:<7} {wall:8.3f} s end to end", flush=True)
     ref = rows["armgen, cvodes"]["_res"]
-    loop = SampledLoop(study, "ffc", H)
+    loop = SampledLoop(study, "ffc", SamplingChoice(H))
     rows["armgen, radau"]["integration_s"] = replay(loop, "radau", rows["armgen, radau"]["_res"], args.repeats)
     floor = replay(loop, "cvodes", ref, 1)
     rows["armgen, cvodes"]["integration_s"] = floor   # armgen's CVODES plant work is exactly the replay

@@ -10,6 +10,7 @@ import pytest
 
 from armgen.derive.study import load_study
 from armgen.runtime.cli import main
+from armgen.runtime.sampled.sampling import SamplingChoice
 from armgen.runtime.sampled.loop import HK_TOL, SampledLoop, run_sampled
 
 from test_sampled_cli import with_sampling
@@ -20,7 +21,7 @@ T = 1.0   # s: a thousand samples
 
 def run(tmp_path, sampling: dict, scheme="ffc", horizon=T):
     study = load_study(with_sampling(tmp_path, {"sample_time": H, **sampling}))
-    loop = SampledLoop(study, scheme, H)
+    loop = SampledLoop(study, scheme, SamplingChoice(H))
     return loop, run_sampled(loop, horizon)
 
 

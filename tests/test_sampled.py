@@ -112,7 +112,8 @@ def test_safeguarded_law_equals_the_exported_c_and_keeps_its_bounds(paper, per_r
 def test_exported_c_in_the_loop_equals_the_casadi_path(nominal_plant):
     """One period at 1 kHz: the exported C (double) and the CasADi law give the same samples."""
     T = nominal_plant.period
-    runs = {exp: run_sampled(SampledLoop(nominal_plant, "ffc", 1e-3, exported=exp), T) for exp in (False, True)}
+    runs = {exp: run_sampled(SampledLoop(nominal_plant, "ffc", SamplingChoice(1e-3, exported=exp)), T)
+            for exp in (False, True)}
     a, b = runs[False], runs[True]
     assert a.complete and b.complete and len(a.t) == len(b.t) == 6284
     assert b.stats["law"] == "exported C (double)" and a.stats["law"] == "CasADi law (double)"
@@ -190,7 +191,7 @@ def test_sampled_loop_converges_to_the_continuous_one(convergence):
 def test_a_diverging_loop_keeps_every_sample_reached_and_names_the_time(paper):
     """The paper's design sampled at 1 kHz: the torque grows every sample until the plant cannot be integrated;
     the samples kept are the run's (a shorter run that completes has the same), the time is named."""
-    loop = SampledLoop(paper, "ffc", 1e-3)
+    loop = SampledLoop(paper, "ffc", SamplingChoice(1e-3))
     run = run_sampled(loop, paper.period)
     assert not run.complete and "diverged at t = " in run.error and f"t = {run.t_fail:.6g} s" in run.error
     assert 0.01 < run.t_fail < 0.05 and run.t[-1] == pytest.approx(run.t_fail)
@@ -198,7 +199,7 @@ def test_a_diverging_loop_keeps_every_sample_reached_and_names_the_time(paper):
     assert np.max(np.abs(run.tau)) > 1e5   # it did diverge
     assert run.stats["fallback_chunks"] >= 1   # decided by the CVODES reference: the failing chunk is CVODES's
     k = len(run.t) - 2
-    short = run_sampled(SampledLoop(paper, "ffc", 1e-3, integrator="cvodes"), k * 1e-3)
+    short = run_sampled(SampledLoop(paper, "ffc", SamplingChoice(1e-3, integrator="cvodes")), k * 1e-3)
     assert short.complete and len(short.t) == k + 1
     assert np.array_equal(short.q, run.q[:k + 1]) and np.array_equal(short.tau, run.tau[:k + 1])
 
@@ -206,7 +207,7 @@ def test_a_diverging_loop_keeps_every_sample_reached_and_names_the_time(paper):
 def test_a_bad_chunk_is_recomputed_with_cvodes(chattering):
     """A Radau chunk with a sample whose Newton residual is above the tolerance (injected at t = 7 ms) is
     recomputed sample by sample with CVODES: its samples are the CVODES run's, the next chunks Radau's again."""
-    loop = SampledLoop(chattering, "uncompensated", 1e-3)
+    loop = SampledLoop(chattering, "uncompensated", SamplingChoice(1e-3))
     radau = loop.step("radau")
 
     def failing_at_7ms(q, dq, tau, tk, h, pp, sd, tol):
@@ -215,8 +216,8 @@ def test_a_bad_chunk_is_recomputed_with_cvodes(chattering):
 
     loop._steps["radau"] = failing_at_7ms
     a = run_sampled(loop, 0.05)
-    b = run_sampled(SampledLoop(chattering, "uncompensated", 1e-3, integrator="cvodes"), 0.05)
-    c = run_sampled(SampledLoop(chattering, "uncompensated", 1e-3), 0.05)
+    b = run_sampled(SampledLoop(chattering, "uncompensated", SamplingChoice(1e-3, integrator="cvodes")), 0.05)
+    c = run_sampled(SampledLoop(chattering, "uncompensated", SamplingChoice(1e-3)), 0.05)
     assert a.complete and a.stats["fallback_chunks"] == 1 and c.stats["fallback_chunks"] == 0
     assert np.array_equal(a.q[:11], b.q[:11])   # samples 0-9 by CVODES (and the state at 10 ms they reach)
     assert not np.array_equal(a.q[11:], b.q[11:])   # then Radau again

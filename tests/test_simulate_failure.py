@@ -120,7 +120,9 @@ def test_an_exception_from_a_signal_handler_ends_a_sampled_run(alarm_raising):
     import time
 
     from armgen.runtime.sampled.loop import SampledLoop, run_sampled
-    loop = SampledLoop(load_study("paper_1khz"), "uncompensated", 1e-3, integrator="cvodes", compiled=False).prepare()
+    from armgen.runtime.sampled.sampling import SamplingChoice
+    loop = SampledLoop(load_study("paper_1khz"), "uncompensated", SamplingChoice(1e-3, integrator="cvodes"),
+                       compiled=False).prepare()
     start = time.perf_counter()
     alarm_raising(0.5)
     with pytest.raises(TimeoutError, match="the time limit"):

@@ -45,6 +45,7 @@ from armgen.runtime.sampled import measurement
 from armgen.runtime.sampled.plant_step import CvodesStep, compiled_radau_step, substeps
 from armgen.runtime.quiet import held_output
 from armgen.runtime.sampled.law import COEFFICIENTS, Law, casadi_law, exported_law, law_coefficients
+from armgen.runtime.sampled.sampling import SamplingChoice
 from armgen.runtime.interrupts import noticing
 from armgen.runtime.loops import SchemeResult, horizon_window
 from armgen.runtime.metrics import compute_metrics, ep_per_period
@@ -97,17 +98,24 @@ class SampledLoop:
     """One scheme's sampled loop: the law, the plant steps, the parameter vector ``p`` (the continuous
     closed loop's layout: plant parameters, controller parameters, ``disturbance_scale``), the initial state
     x0 = [q(0); dq(0); Θ̂(0); the measurement model's memory
-    (:func:`armgen.runtime.sampled.measurement.initial_memory`)]."""
+    (:func:`armgen.runtime.sampled.measurement.initial_memory`)].
 
-    def __init__(self, study: Study, scheme: str, sample_time: float, *, precision: str = "double",
-                 integrator: str = "radau", exported: bool = False, law: Law | None = None, compiled: bool = True,
-                 max_steps: int = 100000, quiet: bool = True):
-        self.study, self.scheme, self.sample_time = study, scheme, float(sample_time)
+    ``sampling`` (:class:`armgen.runtime.sampled.sampling.SamplingChoice`, a sampled one) says how: the sample time,
+    the controller's precision, the plant integrator and whether the exported C runs; a given ``law`` replaces the
+    law it would pick."""
+
+    def __init__(self, study: Study, scheme: str, sampling: SamplingChoice, *, law: Law | None = None,
+                 compiled: bool = True, max_steps: int = 100000, quiet: bool = True):
+        if not isinstance(sampling, SamplingChoice) or sampling.continuous:
+            raise ValueError(f"a sampled loop needs a sampled SamplingChoice (got {sampling!r})")
+        self.study, self.scheme, self.sampling = study, scheme, sampling
+        self.sample_time = float(sampling.sample_time)
         self.controller = controller_of(scheme)
-        self.integrator, self.max_steps, self.quiet, self.compiled = integrator, max_steps, quiet, compiled
+        self.integrator, self.max_steps, self.quiet, self.compiled = sampling.integrator, max_steps, quiet, compiled
         self.layout, self.p_value = parameter_layout(study, scheme)
         if law is None:
-            law = exported_law(study, scheme, precision, sample_time, quiet=quiet) if exported or precision == "float" \
+            law = exported_law(study, scheme, sampling.precision, self.sample_time, quiet=quiet) \
+                if sampling.exported or sampling.precision == "float" \
                 else casadi_law(study, scheme, compiled=compiled, quiet=quiet)
         self.law = law
         self.n, self.n_theta = study.n, law.n_theta

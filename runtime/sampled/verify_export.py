@@ -38,6 +38,7 @@ from armgen.derive.codegen.outfolder import MANIFEST, check_writable, manifest_i
 from armgen.derive.study import Study
 
 from armgen.runtime.sampled.loop import SampledLoop, integrate_sampled
+from armgen.runtime.sampled.sampling import SamplingChoice
 from armgen.runtime.sampled.law import exported_law
 from armgen.runtime.loops import SchemeResult, horizon_window
 
@@ -85,7 +86,9 @@ def verify_export(study: Study, controller: str, files: dict[str, str], precisio
     law = exported_law(study, scheme, precision, sample_time, files=files, quiet=quiet)
     runs = {}
     for name, lw in ((scheme, law), (reference, None)):
-        loop = SampledLoop(study, name, sample_time, integrator=study.sampling.integrator, law=lw, quiet=quiet)
+        # the export's law where given; the reference's the CasADi law in double
+        loop = SampledLoop(study, name, SamplingChoice(sample_time, integrator=study.sampling.integrator), law=lw,
+                           quiet=quiet)
         runs[name] = integrate_sampled(study, loop, horizon=T, progress=progress)
     v = Verification("verified", None, None, sample_time, precision, T, window, study.sampling.torque_bound_ratio,
                      runs[scheme], runs[reference])

@@ -71,8 +71,9 @@ def sampled_loop(study: Study, fingerprint: str, scheme: str, sample_time: float
     if key in _LOOPS:
         return _LOOPS[key], False
     from armgen.runtime.sampled.loop import SampledLoop
-    _LOOPS[key] = SampledLoop(study, scheme, sample_time, integrator=study.sampling.integrator, max_steps=max_steps,
-                              quiet=True)
+    from armgen.runtime.sampled.sampling import SamplingChoice
+    _LOOPS[key] = SampledLoop(study, scheme, SamplingChoice(float(sample_time), integrator=study.sampling.integrator),
+                              max_steps=max_steps, quiet=True)
     return _LOOPS[key], True
 
 
@@ -92,7 +93,7 @@ def _sampled_metrics(study: Study, settings: dict, loop, values: dict, p) -> tup
         point = study.with_design(Q=d["Q"], R=d["R"], epsilon=d["epsilon"], epsilon_tanh=d["epsilon_tanh"],
                                   lam=d["lam"], L=d["L"], Kp=d["Kp"], Kv=d["Kv"],
                                   **safeguards)
-        loop = SampledLoop(study, loop.scheme, loop.sample_time, integrator=loop.integrator, max_steps=loop.max_steps,
+        loop = SampledLoop(study, loop.scheme, loop.sampling, max_steps=loop.max_steps,
                            law=exported_law(point, loop.scheme, "float", loop.sample_time))
     res = integrate_sampled(study, loop, horizon=settings["horizon"], p=p, window=tuple(settings["window"]),
                             safeguards=safeguards, x0=point_initial_state(study, loop, values))
