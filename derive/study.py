@@ -576,7 +576,7 @@ def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
     study = check_timing(study, window)
     if sampling.sample_time is not None:
         check_sample_time(study, sampling.sample_time, "sampling.sample_time", file=f)
-    problems = frequency_problems(study, sampling.sample_time)
+    problems = frequency_problems(study, sampling.sample_time) + limit_problems(study)
     if strict and problems:
         fld, msg = problems[0]
         raise field_error(f"{msg} (a warning, an error under strict checking)", f, fld)
@@ -605,6 +605,67 @@ def frequency_problems(study: Study, sample_time: float | None = None, *, grid: 
                              f"Hz for the sample time H = {sample_time:g} s (fewer than 10 samples per cycle: the "
                              "zero-order hold distorts it): choose a smaller sample time"))
     return out
+
+
+@dataclass(frozen=True)
+class LimitApproach:
+    """How close joint ``joint`` (1-based) of the desired motion comes to its plant's limits over one period:
+    ``lowest`` and ``highest`` q_d (rad or m) and when (s), the largest |dq_d| and when, and the limits."""
+
+    joint: int
+    lowest: float
+    t_lowest: float
+    highest: float
+    t_highest: float
+    fastest: float
+    t_fastest: float
+    limits: object   # armgen.derive.mechanics.robot.JointLimits
+
+    def problems(self) -> list[str]:
+        """What crosses a limit (one line each; empty when nothing does)."""
+        lim, out = self.limits, []
+        if lim.lower is not None and self.lowest < lim.lower:
+            out.append(f"joint {self.joint}: q_d reaches {self.lowest:.6g} at t = {self.t_lowest:.4g} s, below its "
+                       f"lower limit {lim.lower:g}")
+        if lim.upper is not None and self.highest > lim.upper:
+            out.append(f"joint {self.joint}: q_d reaches {self.highest:.6g} at t = {self.t_highest:.4g} s, above its "
+                       f"upper limit {lim.upper:g}")
+        if lim.velocity is not None and self.fastest > lim.velocity:
+            out.append(f"joint {self.joint}: |dq_d| reaches {self.fastest:.6g} at t = {self.t_fastest:.4g} s, above "
+                       f"its velocity limit {lim.velocity:g}")
+        return out
+
+    def text(self) -> str:
+        """The closest approach to each limit given, for descriptions."""
+        lim, parts = self.limits, []
+        if lim.lower is not None:
+            parts.append(f"{self.lowest - lim.lower:+.4g} above the lower limit")
+        if lim.upper is not None:
+            parts.append(f"{lim.upper - self.highest:+.4g} below the upper limit")
+        if lim.velocity is not None:
+            parts.append(f"peak |dq_d| {100 * self.fastest / lim.velocity:.3g} % of the velocity limit")
+        return f"joint {self.joint}: " + ("; ".join(parts) if parts else "no limits given")
+
+
+def limit_approaches(study: Study, samples_per_cycle: int = 200) -> list[LimitApproach]:
+    """Per joint, the desired motion's closest approach to the plant's position and velocity limits over one period
+    (sampled at least ``samples_per_cycle`` times per cycle of its fastest term, and 4001 times per period)."""
+    fastest = max([t.omega for ts in study.trajectory.joints for t in ts] + [0.0])
+    count = max(4001, int(math.ceil(study.period * fastest / (2 * math.pi) * samples_per_cycle)) + 1)
+    t = np.linspace(0.0, study.period, count)
+    q_d, dq_d, _ = study.trajectory.values(t)
+    out = []
+    for j, link in enumerate(study.plant.links):
+        lo, hi, fast = int(np.argmin(q_d[j])), int(np.argmax(q_d[j])), int(np.argmax(np.abs(dq_d[j])))
+        out.append(LimitApproach(j + 1, float(q_d[j, lo]), float(t[lo]), float(q_d[j, hi]), float(t[hi]),
+                                 float(abs(dq_d[j, fast])), float(t[fast]), link.limits))
+    return out
+
+
+def limit_problems(study: Study) -> list[tuple[str, str]]:
+    """(field, message) for every position or velocity limit of the plant the desired motion crosses
+    (:func:`limit_approaches`). Warnings, errors under strict checking."""
+    return [("trajectory", line) for a in limit_approaches(study) for line in a.problems()]
 
 
 def _sampling(d, f) -> Sampling:
@@ -742,5 +803,10 @@ def describe_study(study: Study) -> str:
     guards = [f"{k} {v:g}" for k, v in study.safeguards.items() if v is not None]
     if guards:
         lines.append(f"  safeguards of the sampled law: {', '.join(guards)}")
+    approaches = limit_approaches(study)
+    if any(a.limits.lower is not None or a.limits.upper is not None or a.limits.velocity is not None
+           for a in approaches):
+        lines.append("  the desired motion against the plant's limits (closest approach over a period):")
+        lines += [f"    {a.text()}" for a in approaches]
     lines += [f"  warning: {w}" for w in study.warnings]
     return "\n".join(lines)

@@ -40,7 +40,8 @@ if TYPE_CHECKING:  # pragma: no cover
 
 RECORD_FORMAT = 1
 FORMULATION = "newton"
-_SKIPPED_FIELDS = {"source", "description", "warnings", "urdf"}  # where a study came from, not what it is
+#: where a study came from, not what it is; and the joints' limits, which change no dynamics (checks read them)
+_SKIPPED_FIELDS = {"source", "description", "warnings", "urdf", "limits"}
 _log = logging.getLogger("armgen")
 
 

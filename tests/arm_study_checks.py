@@ -25,7 +25,7 @@ def assert_trajectory_margins(name: str, margin: float, velocity_fraction: float
     t = np.linspace(0.0, study.period, 2001)
     q_d, dq_d, _ = study.trajectory.values(t)
     for j, link in enumerate(study.plant.links):
-        f = link.frame
+        f = link.limits
         assert q_d[j].min() >= f.lower + margin and q_d[j].max() <= f.upper - margin, j
         assert np.abs(dq_d[j]).max() <= velocity_fraction * f.velocity, j
     assert np.allclose(study.q0, q_d[:, 0], rtol=0, atol=1e-4) and np.allclose(study.dq0, dq_d[:, 0], rtol=0, atol=1e-12)

@@ -33,7 +33,7 @@ def test_the_wrappers_hold_what_their_comments_say():
     ur5, loaded, panda = load_robot("ur5"), load_robot("ur5_payload"), load_robot("panda")
     for robot in (ur5, loaded, panda):
         assert robot.is_urdf and robot.gravity == (0.0, 0.0, -9.81)
-        assert [l.frame.effort for l in robot.links] == EFFORT["panda" if robot.name == "panda" else "ur5"]
+        assert [l.limits.effort for l in robot.links] == EFFORT["panda" if robot.name == "panda" else "ur5"]
     assert [l.frame.name for l in panda.links] == [f"panda_joint{i}" for i in range(1, 8)]   # fingers locked
     assert {"panda_leftfinger", "panda_rightfinger"} <= set(panda.links[6].frame.links)
     assert all(l.viscous == l.coulomb == 0.0 for l in ur5.links)      # the UR5's <dynamics> are zero

@@ -24,7 +24,7 @@ def table(tmp_path_factory):
 
 def test_the_urdf_limits_are_the_ones_claimed():
     plant = load_study("panda").plant
-    assert [l.frame.effort for l in plant.links] == list(EFFORT)
+    assert [l.limits.effort for l in plant.links] == list(EFFORT)
 
 
 def test_trajectory_keeps_a_margin_of_0_3_rad_to_the_joint_limits():

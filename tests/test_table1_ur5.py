@@ -25,7 +25,7 @@ def table(tmp_path_factory):
 
 def test_the_urdf_limits_are_the_ones_claimed():
     plant = load_study("ur5").plant
-    assert [l.frame.effort for l in plant.links] == list(EFFORT)
+    assert [l.limits.effort for l in plant.links] == list(EFFORT)
 
 
 def test_trajectory_keeps_a_margin_to_the_joint_and_velocity_limits():

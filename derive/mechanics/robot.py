@@ -66,7 +66,16 @@ ROBOT_FIELDS = FieldTable("robot", (
     Field("links[].motor_inertia", "number", "reflected motor inertia added to the joint's diagonal", "kg m²",
           low=0.0, default=0.0),
     Field("links[].note", "text", "free text", default=""),
+    Field("links[].limits", "table", "the joint's limits (each absent: none)", default={}),
+    Field("links[].limits.lower", "number", "the lowest position", "rad or m", default=None),
+    Field("links[].limits.upper", "number", "the highest position", "rad or m", default=None),
+    Field("links[].limits.velocity", "number", "the highest |dq|", "rad/s or m/s", low=0.0, strict_low=True,
+          default=None),
+    Field("links[].limits.effort", "number", "the highest |τ|", "N m or N", low=0.0, strict_low=True, default=None),
+    Field("links[].limits.acceleration", "number", "the highest |ddq|", "rad/s² or m/s²", low=0.0, strict_low=True,
+          default=None),
 ))
+LIMIT_FIELDS = ("lower", "upper", "velocity", "effort", "acceleration")
 TOP_FIELDS = ROBOT_FIELDS.keys("")
 LINK_FIELDS = ROBOT_FIELDS.keys("links[]")
 LINK_REQUIRED = ROBOT_FIELDS.required("links[]")
@@ -87,21 +96,45 @@ MAX_JOINTS = 12
 
 
 @dataclass(frozen=True)
+class JointLimits:
+    """A joint's limits: position ``lower`` and ``upper`` (rad, or m for a prismatic joint), ``velocity`` (rad/s or
+    m/s), ``effort`` (N m or N) and ``acceleration`` (rad/s² or m/s²). None: the file gives none (never 0; a URDF
+    effort ≤ 0 means unknown, a continuous joint has no position limit). They change no dynamics: checks read them
+    (the desired motion against them, the torques of a run)."""
+
+    lower: float | None = None
+    upper: float | None = None
+    velocity: float | None = None
+    effort: float | None = None
+    acceleration: float | None = None
+
+    def text(self, unit: str = "rad") -> str:
+        """The limits given, for descriptions ("" when none)."""
+        rate = "m" if unit == "m" else "rad"
+        force = "N" if unit == "m" else "N m"
+        parts = []
+        if self.lower is not None or self.upper is not None:
+            lo = "-inf" if self.lower is None else f"{self.lower:g}"
+            hi = "inf" if self.upper is None else f"{self.upper:g}"
+            parts.append(f"q in [{lo}, {hi}] {unit}")
+        for value, what in ((self.velocity, f"|dq| <= {{:g}} {rate}/s"), (self.effort, f"|tau| <= {{:g}} {force}"),
+                            (self.acceleration, f"|ddq| <= {{:g}} {rate}/s^2")):
+            if value is not None:
+                parts.append(what.format(value))
+        return ", ".join(parts)
+
+
+@dataclass(frozen=True)
 class JointFrame:
     """Where a URDF joint sits (:mod:`armgen.derive.mechanics.urdf`): the fixed transform from the parent body's frame
     to the joint frame (``translation`` in m, ``rotation`` 3x3), the unit ``axis`` in the joint frame, and what it came
-    from: the URDF joint's ``name``, the URDF ``links`` lumped into the body it moves (its child first) and the joint's
-    ``<limit>`` (rad or m, N m or N, rad/s or m/s; None where the file gives none)."""
+    from: the URDF joint's ``name`` and the URDF ``links`` lumped into the body it moves (its child first)."""
 
     translation: tuple[float, float, float]
     rotation: tuple[tuple[float, float, float], ...]
     axis: tuple[float, float, float]
     name: str = ""
     links: tuple[str, ...] = ()
-    lower: float | None = None
-    upper: float | None = None
-    effort: float | None = None
-    velocity: float | None = None
 
 
 @dataclass(frozen=True)
@@ -122,6 +155,7 @@ class Link:
     smoothing: float = DEFAULT_SMOOTHING
     motor_inertia: float = 0.0
     frame: JointFrame | None = None
+    limits: JointLimits = JointLimits()
 
     def inertia_tensor(self) -> np.ndarray:
         """The 3x3 inertia tensor about the COM in the link frame (kg m^2)."""
@@ -300,7 +334,12 @@ def _link_from_dict(raw, i: int, *, file: str) -> Link:
     fr = _table(R.value("links[].friction", raw), FRICTION_FIELDS, file=file, where=where, name="friction")
     viscous, coulomb, smoothing = (number(fr, f"friction.{k}") for k in FRICTION_FIELDS)
     motor = number(raw, "motor_inertia")
-    link = Link(joint, a, alpha, d, theta, mass, com, inertia, viscous, coulomb, smoothing, motor)
+    lim = _table(R.value("links[].limits", raw), LIMIT_FIELDS, file=file, where=where, name="limits")
+    limits = JointLimits(*(None if lim.get(k) is None else number(lim, f"limits.{k}") for k in LIMIT_FIELDS))
+    if limits.lower is not None and limits.upper is not None and not limits.lower < limits.upper:
+        raise InputError(f"must be above limits.lower = {limits.lower:g} (got {limits.upper:g})", file=file,
+                         where=where, field="limits.upper")
+    link = Link(joint, a, alpha, d, theta, mass, com, inertia, viscous, coulomb, smoothing, motor, limits=limits)
     check_inertia(link.inertia, file=file, where=where, name="inertia")
     return link
 
@@ -419,8 +458,10 @@ def describe_robot(robot) -> str:
             lumped = f" (+ {', '.join(f.links[1:])} lumped)" if len(f.links) > 1 else ""
             lines.append(f"  link {i}: joint {f.name}, {l.joint} about {list(f.axis)}, moves {f.links[0]}{lumped}, "
                          f"mass={l.mass:g} kg{fr}")
-            continue
-        lines.append(f"  link {i}: {l.joint}, a={l.a:g} m, alpha={l.alpha:g} rad, d={l.d:g} m, "
-                     f"theta={l.theta:g} rad, mass={l.mass:g} kg{fr}")
+        else:
+            lines.append(f"  link {i}: {l.joint}, a={l.a:g} m, alpha={l.alpha:g} rad, d={l.d:g} m, "
+                         f"theta={l.theta:g} rad, mass={l.mass:g} kg{fr}")
+        limits = l.limits.text("m" if l.joint == "prismatic" else "rad")
+        lines.append(f"    limits: {limits or 'none given'}")
     lines += [f"  warning: {w}" for w in robot.warnings]
     return "\n".join(lines)

@@ -64,8 +64,8 @@ from armgen.derive.files import TEXT_LIMIT, check_not_special, parse_number, rea
 from armgen.derive.mechanics.kinematics import (IDENTITY, matmul, matvec, numeric_axis_motion, rpy_matrix, snap,
                                                 transpose)
 from armgen.derive.mechanics.robot import (DEFAULT_SMOOTHING, FRICTION_FIELDS, MAX_MAGNITUDE, NAME_RULE, JointFrame,
-                                           Link, Robot, _number, _table, _vector, assemble_robot, check_inertia,
-                                           valid_name)
+                                           JointLimits, Link, Robot, _number, _table, _vector, assemble_robot,
+                                           check_inertia, valid_name)
 
 MAX_BYTES = TEXT_LIMIT             # largest URDF read (the largest in example-robot-data is 211 KB)
 SNAP_TOL = 1e-9                  # rotation entries this close to 0, ±1 are those values
@@ -545,12 +545,21 @@ def _body_link(uf: UrdfFile, bodies: _Bodies, i: int, opts: Options) -> Link:
     check_inertia(body.inertia, file=src, where=f"link {shown(j.child)}", name="inertial inertia (lumped)")
     R, p = bodies.befores[i]
     frame = JointFrame(tuple(float(x) for x in p), tuple(tuple(snap(float(x), SNAP_TOL) for x in row) for row in R),
-                       _unit_axis(j.axis, source=src, where=f"joint {shown(j.name)}"), j.name, tuple(members),
-                       j.limit.get("lower"), j.limit.get("upper"), j.limit.get("effort"), j.limit.get("velocity"))
+                       _unit_axis(j.axis, source=src, where=f"joint {shown(j.name)}"), j.name, tuple(members))
     viscous, coulomb, smoothing = _friction_of(j, opts, src)
     return Link("prismatic" if j.type == "prismatic" else "revolute", 0.0, 0.0, 0.0, 0.0, body.mass,
                 tuple(body.com), tuple(body.inertia), viscous, coulomb, smoothing,
-                opts.motor_inertia.get(j.name, 0.0), frame)
+                opts.motor_inertia.get(j.name, 0.0), frame, urdf_limits(j))
+
+
+def urdf_limits(j) -> JointLimits:
+    """The :class:`JointLimits` of a URDF joint's ``<limit>``: a continuous joint has no position limit, an effort or
+    velocity ≤ 0 is unknown (None), and so is every attribute the file leaves out."""
+    lim = j.limit
+    positive = {k: (lim[k] if lim.get(k) is not None and lim[k] > 0 else None) for k in ("velocity", "effort")}
+    if j.type == "continuous":
+        return JointLimits(None, None, **positive)
+    return JointLimits(lim.get("lower"), lim.get("upper"), **positive)
 
 
 def _dropped_warnings(dropped) -> list[str]:

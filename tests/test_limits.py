@@ -1,0 +1,92 @@
+"""Joint limits: read from URDF <limit> and from a DH robot file's [links.limits], printed by check, and the desired
+motion checked against them (a crossing is a warning naming the joint, the time and the value; an error under
+--strict). They change no dynamics: a robot's cache identity ignores them."""
+
+import tomllib
+
+import numpy as np
+import pytest
+
+import armgen
+from armgen.derive.errors import InputError
+from armgen.derive.mechanics.robot import JointLimits, resolve_robot, robot_from_dict
+from armgen.derive.mechanics.urdf import load_urdf
+from armgen.runtime.cli import main
+from armgen.runtime.loop_cache import canonical
+from urdf_chains import joint_xml, link_xml, robot_xml, write
+
+
+def two_link():
+    return tomllib.loads(resolve_robot("two_link_paper", None).read_text())
+
+
+def test_a_dh_robot_files_limits_are_read_and_printed():
+    data = two_link()
+    data["links"][0]["limits"] = {"lower": -1.5, "upper": 2.0, "velocity": 3.0, "effort": 150.0}
+    robot = robot_from_dict(data, source="r.toml")
+    assert robot.links[0].limits == JointLimits(-1.5, 2.0, 3.0, 150.0, None)
+    assert robot.links[1].limits == JointLimits()
+    text = armgen.check(resolve_robot("two_link_paper", None)).describe()
+    assert "limits: none given" in text
+    assert "q in [-1.5, 2] rad, |dq| <= 3 rad/s, |tau| <= 150 N m" in robot_text(robot)
+
+
+def robot_text(robot):
+    from armgen.derive.mechanics.robot import describe_robot
+    return describe_robot(robot)
+
+
+@pytest.mark.parametrize("limits, field", [({"lower": 1.0, "upper": 1.0}, "limits.upper"),
+                                           ({"velocity": 0.0}, "limits.velocity"), ({"effort": -5.0}, "limits.effort"),
+                                           ({"speed": 1.0}, "limits.speed")])
+def test_bad_limits_are_refused_naming_the_field_and_link(limits, field):
+    data = two_link()
+    data["links"][1]["limits"] = limits
+    with pytest.raises(InputError) as err:
+        robot_from_dict(data, source="r.toml")
+    assert err.value.field == field and "link 2" in str(err.value)
+
+
+def test_urdf_limits_continuous_joints_and_unknown_efforts(tmp_path):
+    rng = np.random.default_rng(3)
+    body = (link_xml("base", 1.0, rng) + link_xml("a", 1.0, rng) + link_xml("b", 1.0, rng)
+            + joint_xml("j1", "revolute", "base", "a", axis=(0, 0, 1),
+                        extra='    <limit lower="-1" upper="1.5" effort="0" velocity="2"/>\n')
+            + joint_xml("j2", "continuous", "a", "b", xyz=(0.3, 0, 0), axis=(0, 0, 1),
+                        extra='    <limit effort="12" velocity="4"/>\n'))
+    robot = load_urdf(write(tmp_path, "arm.urdf", robot_xml("arm", body)))
+    assert robot.links[0].limits == JointLimits(-1.0, 1.5, 2.0, None, None)   # effort 0: unknown
+    assert robot.links[1].limits == JointLimits(None, None, 4.0, 12.0, None)  # continuous: no position limit
+
+
+def test_limits_do_not_change_a_robots_cache_identity():
+    plain = robot_from_dict(two_link(), source="r.toml")
+    data = two_link()
+    data["links"][0]["limits"] = {"lower": -1.0, "upper": 1.0}
+    limited = robot_from_dict(data, source="r.toml")
+    assert limited != plain and canonical(limited) == canonical(plain)
+
+
+def test_a_motion_past_a_limit_is_a_warning_naming_joint_time_and_value_and_an_error_under_strict(tmp_path, capsys):
+    ur5 = armgen.load_study("ur5")
+    assert not any("limit" in w for w in ur5.spec.warnings)    # the shipped study stays inside its limits
+    offset = list(ur5.spec.trajectory.offsets)
+    offset[2] = 3.5                                             # joint 3 (elbow) is limited to ±π
+    moved = ur5.replace({"trajectory.offset": offset})
+    warning = [w for w in moved.spec.warnings if "upper limit" in w]
+    assert len(warning) == 1 and "joint 3" in warning[0] and "at t = " in warning[0] and "3.14159" in warning[0]
+    text = moved.describe()
+    assert "joint 3: " in text and "below the upper limit" in text
+    from pathlib import Path
+    from armgen.runtime.sweep.study_writer import to_toml
+    source = Path(ur5.spec.source)
+    raw = tomllib.loads(source.read_text())
+    raw["trajectory"]["offset"] = offset
+    raw["plant"] = str(resolve_robot(raw["plant"], source.parent))
+    raw["model"] = str(resolve_robot(raw["model"], source.parent))
+    study_file = tmp_path / "past.toml"
+    study_file.write_text(to_toml(raw))
+    assert main(["check", str(study_file)]) == 0
+    assert main(["check", "--strict", str(study_file)]) == 2
+    err = capsys.readouterr().err
+    assert "trajectory" in err and "joint 3" in err and "upper limit" in err
