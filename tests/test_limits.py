@@ -90,3 +90,34 @@ def test_a_motion_past_a_limit_is_a_warning_naming_joint_time_and_value_and_an_e
     assert main(["check", "--strict", str(study_file)]) == 2
     err = capsys.readouterr().err
     assert "trajectory" in err and "joint 3" in err and "upper limit" in err
+
+
+def test_runs_state_the_peak_torques_share_of_the_effort_limits_and_warn_past_them(tmp_path):
+    """The paper's arm with effort limits 100 N m (joint 1) and 1000 N m (joint 2): the uncompensated run's peak
+    |tau1| (about 185 N m) is past its limit, |tau2|'s within; the summary and table1.json say so."""
+    from pathlib import Path
+    data = two_link()
+    data["name"] = "two_link_limited"
+    data["links"][0]["limits"] = {"effort": 100.0}
+    data["links"][1]["limits"] = {"effort": 1000.0}
+    from armgen.runtime.sweep.study_writer import to_toml
+    (tmp_path / "two_link_limited.toml").write_text(to_toml(data))
+    paper = Path(armgen.load_study("paper").spec.source)
+    text = paper.read_text().replace('plant = "two_link_paper"', 'plant = "two_link_limited"')
+    text = text.replace('schemes = ["nominal", "uncompensated", "fuzzy", "fbc", "ffc"]', 'schemes = ["uncompensated"]')
+    text = text.replace('name = "paper"', 'name = "limited"').replace("periods = 20", "periods = 1")
+    (tmp_path / "limited.toml").write_text(text)
+    table = armgen.table1(tmp_path / "limited.toml")
+    peak = table.simulations["uncompensated"].metrics.peak_tau
+    assert peak[0] > 100.0 and peak[1] < 1000.0
+    summary = table.format()
+    assert f"({100 * peak[0] / 100.0:.3g} % of effort)" in summary and f"({100 * peak[1] / 1000.0:.3g} % of effort)" \
+        in summary
+    warnings = [line for line in summary.splitlines() if line.startswith("warning:")]
+    assert len(warnings) == 1 and "tau1" in warnings[0] and "100 N m" in warnings[0]
+    shares = table.as_dict()["schemes"]["uncompensated"]["effort_share"]
+    assert shares == pytest.approx([peak[0] / 100.0, peak[1] / 1000.0], rel=1e-12)
+    plain = armgen.table1(armgen.load_study("paper").replace({"schemes": ["uncompensated"],
+                                                               "simulation.periods": 1}))
+    assert "% of effort" not in plain.format() and plain.as_dict()["schemes"]["uncompensated"]["effort_share"] == \
+        [None, None]

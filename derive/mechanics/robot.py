@@ -180,6 +180,11 @@ class Robot:
         return len(self.links)
 
     @property
+    def efforts(self) -> tuple[float | None, ...]:
+        """Each joint's effort limit (N m or N; None where unknown)."""
+        return tuple(link.limits.effort for link in self.links)
+
+    @property
     def is_urdf(self) -> bool:
         """Whether the robot was read from a URDF (its joints sit at numeric origins: no DH lengths)."""
         return self.convention == "urdf"

@@ -35,9 +35,12 @@ class Simulation:
         stats: CVODES counters (steps, rhs_evals, newton_matrix_setups, error_test_failures, newton_failures).
         wall_time: wall-clock time of the integration, s.
         files: the CSV and figure written when the run was given an output folder.
+        efforts: the plant's effort limit per joint (N m; None where unknown); the summary states each peak |τ|'s
+            share of it.
     """
 
-    def __init__(self, result: "SchemeResult", window: tuple[float, float], period: float):
+    def __init__(self, result: "SchemeResult", window: tuple[float, float], period: float,
+                 efforts: tuple[float | None, ...] | None = None):
         tr = result.trajectory
         self._result = result
         self.scheme = result.scheme
@@ -53,6 +56,7 @@ class Simulation:
         self.error, self.t_fail = result.error, result.t_fail
         self.stats, self.wall_time = dict(tr.stats), tr.wall_time
         self.files: list[Path] = []  # the CSV and PNG written (``out`` of simulate/table1), partial names if failed
+        self.efforts = tuple(efforts) if efforts is not None else (None,) * tr.q.shape[1]
 
     def __repr__(self) -> str:
         state = "complete" if self.complete else f"FAILED at t = {self.t_fail:.3f} s"
@@ -62,7 +66,7 @@ class Simulation:
     def summary(self) -> str:
         """The run's line of Table 1, its torque metrics and E_p per period (what ``armgen simulate`` prints)."""
         from armgen.runtime.api.table1 import format_ep_periods, format_table1
-        return f"{format_table1({self.scheme: self._result})}\n" \
+        return f"{format_table1({self.scheme: self._result}, self.efforts)}\n" \
                f"{format_ep_periods({self.scheme: self._result}, self.period)}"
 
     def csv_text(self) -> str:

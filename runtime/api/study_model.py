@@ -194,7 +194,7 @@ class Study:
         out_dir = None if out is None else results_folder(out, [scheme])
         res = run_scheme(self.spec, scheme, horizon=horizon, compiled=compiled, progress=progress,
                          quiet=not progress, sampling=sampling, out_dir=out_dir)
-        sim = Simulation(res, window, self.period)
+        sim = Simulation(res, window, self.period, self.spec.plant.efforts)
         if out_dir is not None:
             sim.files = list(result_files(scheme, out_dir, res.error is not None))
         if res.error is not None:

@@ -64,9 +64,29 @@ def measurement_settings(study: "StudySpec") -> dict | None:
             "noise_seed": sm.noise_seed, "computation_delay": sm.computation_delay}
 
 
-def format_table1(results: dict[str, "SchemeResult"]) -> str:
+def effort_shares(peak_tau, efforts) -> list[float | None]:
+    """Each joint's peak |τ| as a fraction of its effort limit (None where the limit is unknown)."""
+    return [None if e is None else float(p) / e for p, e in zip(peak_tau, efforts)]
+
+
+def effort_problems(results: dict[str, "SchemeResult"], efforts) -> list[str]:
+    """One line per scheme and joint whose peak |τ| exceeds the joint's effort limit."""
+    out = []
+    for s, r in results.items():
+        if r.metrics is None:
+            continue
+        for j, share in enumerate(effort_shares(r.metrics.peak_tau, efforts)):
+            if share is not None and share > 1.0:
+                out.append(f"{s}: peak |tau{j + 1}| = {r.metrics.peak_tau[j]:.4g} N m exceeds joint {j + 1}'s effort "
+                           f"limit {efforts[j]:g} N m ({100 * share:.0f} %)")
+    return out
+
+
+def format_table1(results: dict[str, "SchemeResult"], efforts=None) -> str:
     """Table 1 of this run beside the paper's, with E_p reduction ratios against uncompensated and
-    the torque metrics (peak over the run, RMS and total variation over the window)."""
+    the torque metrics (peak over the run, RMS and total variation over the window); with the plant's ``efforts``
+    (:attr:`armgen.derive.mechanics.robot.Robot.efforts`) each known one's share of the peak, and a line for each
+    peak above its limit."""
     lines = []
     first = next(iter(results.values()))
     n = first.trajectory.q.shape[1]
@@ -97,12 +117,16 @@ def format_table1(results: dict[str, "SchemeResult"]) -> str:
                 paper = f"   | paper {pu[0] / ps[0]:.3g}x, {pu[2] / ps[2]:.3g}x"
             lines.append(f"{s:<15}" + ", ".join(f"joint {j + 1}: {x:.4g}x" for j, x in enumerate(ratios)) + paper)
     lines += ["", "Torque (N m): peak |tau| over the run; RMS and total variation over the window"]
+    efforts = list(efforts) if efforts is not None else [None] * n
     for s, r in results.items():
         if r.metrics is None:
             continue
         m = r.metrics
-        lines.append(f"{s:<15}" + "  ".join(f"joint {j + 1}: peak {m.peak_tau[j]:8.4g} rms {m.rms_tau[j]:8.4g} "
-                                            f"tv {m.tv_tau[j]:9.4g}" for j in range(n)))
+        shares = effort_shares(m.peak_tau, efforts)
+        lines.append(f"{s:<15}" + "  ".join(f"joint {j + 1}: peak {m.peak_tau[j]:8.4g}"
+                                            + ("" if shares[j] is None else f" ({100 * shares[j]:.3g} % of effort)")
+                                            + f" rms {m.rms_tau[j]:8.4g} tv {m.tv_tau[j]:9.4g}" for j in range(n)))
+    lines += [f"warning: {line}" for line in effort_problems(results, efforts)]
     return "\n".join(lines)
 
 
@@ -158,8 +182,10 @@ class Table1:
 
     def as_dict(self) -> dict:
         """``table1.json``'s content: the settings and, per scheme, its metrics or its error and failure time."""
+        efforts = self.study.spec.plant.efforts
         return {"settings": self.settings,
-                "schemes": {s: (r.metrics.as_dict() if r.complete else {"error": r.error, "t_fail": r.t_fail})
+                "schemes": {s: ({**r.metrics.as_dict(), "effort_share": effort_shares(r.metrics.peak_tau, efforts)}
+                                if r.complete else {"error": r.error, "t_fail": r.t_fail})
                             for s, r in self.simulations.items()}}
 
     def to_json(self, path: str | Path | None = None) -> str:
@@ -190,7 +216,7 @@ class Table1:
     def format(self) -> str:
         """The text ``armgen table1`` prints: Table 1 beside the paper's, reductions, torques, E_p per period."""
         results = {s: r._result for s, r in self.simulations.items()}
-        return f"{format_table1(results)}\n\n{format_ep_periods(results, self.study.period)}"
+        return f"{format_table1(results, self.study.spec.plant.efforts)}\n\n{format_ep_periods(results, self.study.period)}"
 
 
 def table1(study: "Study | str | Path" = "paper", *, horizon: float | None = None, compiled: bool = True,
@@ -255,7 +281,7 @@ def table1(study: "Study | str | Path" = "paper", *, horizon: float | None = Non
     results = run_schemes(study.spec, list(study.schemes), horizon=horizon, compiled=compiled, out_dir=out_dir,
                           quiet=not progress, jobs=int(jobs), sampling=sampling)
     T, window = horizon_window(study.spec, horizon)
-    sims = {s: Simulation(r, window, study.period) for s, r in results.items()}
+    sims = {s: Simulation(r, window, study.period, study.spec.plant.efforts) for s, r in results.items()}
     table = Table1(study, sims, settings_of(study.spec, T, window, sampling))
     if json is not None:
         if json_path is None:  # "-": standard output
