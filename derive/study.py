@@ -37,6 +37,7 @@ PRECISIONS = ("double", "float")             # scalar type of the sampled contro
 PLANT_INTEGRATORS = ("radau", "cvodes")      # how a sampled run crosses a sample (runtime/sampled/plant_step.py)
 VELOCITY_SOURCES = ("measured", "difference")  # what the sampled controller reads as dq (measurement model)
 DEFAULT_TORQUE_BOUND_RATIO = 3.0
+DEFAULT_TORQUE_FLOOR = 0.01
 DEFAULT_MAX_RULES = 1000
 # fuzzy.max_rules may not exceed this: Θ̂ and L hold one number per rule, and an adaptive closed loop has 2n + rules
 # states (at most 2·12 + 20,000 = 20,024). It admits 5 labels over 6 inputs (15,625 rules); the UR5 study has 729.
@@ -110,6 +111,9 @@ STUDY_FIELDS = FieldTable("study", (
     Field("sampling.torque_bound_ratio", "number", "the export's verification fails when peak |τ| or its total "
           "variation exceed this many times the uncompensated loop's", low=0.0, strict_low=True,
           default=DEFAULT_TORQUE_BOUND_RATIO),
+    Field("sampling.torque_floor", "number", "the ratio bounds apply to a joint with an effort limit only when the "
+          "uncompensated loop's peak |τ| is at least this fraction of it", low=0.0, high=1.0,
+          default=DEFAULT_TORQUE_FLOOR),
     Field("sampling.integrator", "choice", "how the plant crosses a sample", choices=PLANT_INTEGRATORS,
           default="radau"),
     Field("sampling.encoder_counts", "number", "encoder counts per revolution quantising q (off when absent)",
@@ -210,6 +214,10 @@ class Sampling:
     Gaussian noise of standard deviation ``velocity_noise`` rad/s drawn from ``noise_seed``) or "difference"
     (the backward difference of the measured q over one sample); ``computation_delay``: τ_k is applied from
     t_{k+1} (one sample late; zero torque over the first sample).
+
+    ``torque_floor``: for a joint with an effort limit, the verification bounds its peak |τ| by the limit and
+    applies the ratio bounds only when the uncompensated loop's peak |τ_j| is at least this fraction of the limit
+    (a wrist torque of a fraction of a per cent of its limit is no sign of chattering, whatever its ratio).
     """
 
     sample_time: float | None = None
@@ -221,6 +229,7 @@ class Sampling:
     velocity_noise: float | None = None
     noise_seed: int = 0
     computation_delay: bool = False
+    torque_floor: float = DEFAULT_TORQUE_FLOOR
 
     @property
     def measurement(self) -> bool:
@@ -692,7 +701,8 @@ def _sampling(d, f) -> Sampling:
         raise field_error(f"must be true or false (got {shown(delay)})", f, "sampling.computation_delay")
     h = d.get("sample_time")
     return Sampling(None if h is None else S.number("sampling.sample_time", d, f), precision,
-                    S.number("sampling.torque_bound_ratio", d, f), integrator, counts, velocity, noise, seed, delay)
+                    S.number("sampling.torque_bound_ratio", d, f), integrator, counts, velocity, noise, seed, delay,
+                    S.number("sampling.torque_floor", d, f))
 
 
 def _choice(table: FieldTable, name: str, d: dict, f):

@@ -40,8 +40,8 @@ if TYPE_CHECKING:  # pragma: no cover
 
 RECORD_FORMAT = 1
 FORMULATION = "newton"
-#: where a study came from, not what it is; and the joints' limits, which change no dynamics (checks read them)
-_SKIPPED_FIELDS = {"source", "description", "warnings", "urdf", "limits"}
+#: where a study came from, not what it is; and what only checks read (the joints' limits, the verification's floor)
+_SKIPPED_FIELDS = {"source", "description", "warnings", "urdf", "limits", "torque_floor"}
 _log = logging.getLogger("armgen")
 
 

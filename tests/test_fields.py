@@ -67,10 +67,11 @@ def test_an_absent_number_takes_the_tables_default(field):
     study = load(data)
     attr = {"design.Q": None, "design.R": None, "design.L": "L", "design.theta0": "theta0", "design.lambda": "lam",
             "design.epsilon": "epsilon", "simulation.dt": "dt", "simulation.rtol": "rtol", "simulation.atol": "atol",
-            "fuzzy.sigma": None, "sampling.torque_bound_ratio": None}[field.name]
+            "fuzzy.sigma": None, "sampling.torque_bound_ratio": None, "sampling.torque_floor": None}[field.name]
     if attr is None:
         value = {"design.Q": lambda s: s.Q[0, 0], "design.R": lambda s: s.R[0, 0], "fuzzy.sigma": lambda s: s.fuzzy.sigma,
-                 "sampling.torque_bound_ratio": lambda s: s.sampling.torque_bound_ratio}[field.name](study)
+                 "sampling.torque_bound_ratio": lambda s: s.sampling.torque_bound_ratio,
+                 "sampling.torque_floor": lambda s: s.sampling.torque_floor}[field.name](study)
     else:
         value = getattr(study, attr)
         value = float(value[0]) if hasattr(value, "__len__") else float(value)

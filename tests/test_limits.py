@@ -121,3 +121,40 @@ def test_runs_state_the_peak_torques_share_of_the_effort_limits_and_warn_past_th
                                                                "simulation.periods": 1}))
     assert "% of effort" not in plain.format() and plain.as_dict()["schemes"]["uncompensated"]["effort_share"] == \
         [None, None]
+
+
+def sampled_result(tau):
+    """A sampled run's SchemeResult whose every controller sample has the torques ``tau`` (rows: samples)."""
+    from armgen.runtime.loops import SchemeResult
+    from armgen.runtime.metrics import Metrics
+    from armgen.runtime.trajectory import Trajectory
+    tau = np.asarray(tau, dtype=float)
+    t = np.arange(len(tau)) * 1e-3
+    zeros = np.zeros_like(tau)
+    samples = Trajectory("ffc", t, zeros, zeros, zeros, zeros, tau, zeros, np.zeros(len(t)))
+    tv = np.abs(np.diff(tau, axis=0)).sum(axis=0)
+    metrics = Metrics([0.0] * tau.shape[1], [0.0] * tau.shape[1], list(np.abs(tau).max(axis=0)),
+                      list(np.sqrt((tau ** 2).mean(axis=0))), list(tv))
+    return SchemeResult("ffc", samples, metrics, np.zeros((1, tau.shape[1])), samples=samples, sample_time=1e-3)
+
+
+def test_the_export_verification_bounds_torques_by_the_effort_limits_and_ignores_tiny_ratios():
+    """An xArm7-like wrist: the uncompensated loop's |tau2| is 0.0036 N m (0.02 % of a 20 N m limit), the
+    controller's 0.063 N m: 17.5x the ratio bound, no sign of chattering. With the limit the joint passes (the
+    floor drops its ratio); without one, today's ratio rule fails it; a torque past the limit fails either way."""
+    from armgen.runtime.sampled.verify_export import torque_bound_violation
+    n = 200
+    ramp = np.linspace(0.0, 1.0, n)
+    ref = sampled_result(np.column_stack([10.0 * ramp, 0.0036 * ramp]))
+    res = sampled_result(np.column_stack([12.0 * ramp, 0.063 * ramp]))
+    window = (0.0, (n - 1) * 1e-3)
+    assert torque_bound_violation(res, ref, 3.0, window, (50.0, 20.0), 0.01) is None
+    reason, t = torque_bound_violation(res, ref, 3.0, window)                # no limits: the ratio rule
+    assert "tau2" in reason and "3 x the uncompensated" in reason
+    reason, t = torque_bound_violation(res, ref, 3.0, window, (11.0, 20.0), 0.01)
+    assert "peak |tau1|" in reason and "effort limit 11 N m" in reason and t == pytest.approx(1e-3 * np.argmax(
+        12.0 * ramp > 11.0))
+    # above the floor the ratio still applies: a 0.5 N m reference on the 20 N m wrist is 2.5 % of it
+    ref2 = sampled_result(np.column_stack([10.0 * ramp, 0.5 * ramp]))
+    res2 = sampled_result(np.column_stack([12.0 * ramp, 2.0 * ramp]))
+    assert "tau2" in torque_bound_violation(res2, ref2, 3.0, window, (50.0, 20.0), 0.01)[0]

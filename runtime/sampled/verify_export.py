@@ -7,7 +7,9 @@ same sample time. The export is
 
 - "verified" (README: ``verified: true``) when its loop runs the whole horizon and stays within the torque
   bounds: peak |τ_j| over every sample and the total variation of τ_j over the window at most
-  ``torque_bound_ratio`` (the study's ``[sampling]``, default 3) times the uncompensated loop's, every joint;
+  ``torque_bound_ratio`` (the study's ``[sampling]``, default 3) times the uncompensated loop's, every joint; for a
+  joint with an effort limit, peak |τ_j| within it, and the ratio bounds only where the uncompensated loop's peak is
+  at least ``torque_floor`` (default 0.01) of it;
 - "failed" (``verified: false``) when the loop diverges (a state or torque not finite, the exported step
   returning an error, the plant not integrable under the held torque) or breaks a torque bound: the reason names
   the time;
@@ -100,22 +102,33 @@ def verify_export(study: Study, controller: str, files: dict[str, str], precisio
         v.status, v.t = "failed", ref.t_fail
         v.reason = f"the uncompensated reference loop failed at t = {ref.t_fail:.6g} s ({ref.error}): no torque bound"
     else:
-        broken = torque_bound_violation(res, ref, v.ratio, window)
+        broken = torque_bound_violation(res, ref, v.ratio, window, study.plant.efforts, study.sampling.torque_floor)
         if broken is not None:
             v.status, (v.reason, v.t) = "failed", broken
     v.lines = comparison_lines(v, controller)
     return v
 
 
-def torque_bound_violation(res: SchemeResult, ref: SchemeResult, ratio: float, window: tuple[float, float]
-                           ) -> tuple[str, float] | None:
+def torque_bound_violation(res: SchemeResult, ref: SchemeResult, ratio: float, window: tuple[float, float],
+                           efforts=None, floor: float = 0.0) -> tuple[str, float] | None:
     """(reason, time) of the first torque bound ``res`` breaks, or None: peak |τ_j| over every sample above
     ``ratio`` × the reference's (time: the first sample above), or the total variation of τ_j over ``window``
-    above ``ratio`` × the reference's (time: where the running variation passes it)."""
+    above ``ratio`` × the reference's (time: where the running variation passes it). For a joint with an effort
+    limit (``efforts``, N m; None where unknown): |τ_j| above the limit, and the two ratio bounds only when the
+    reference's peak |τ_j| is at least ``floor`` × the limit."""
     s = res.samples
     H = res.sample_time
     found = []
+    efforts = list(efforts) if efforts is not None else [None] * s.tau.shape[1]
     for j in range(s.tau.shape[1]):
+        effort = efforts[j]
+        if effort is not None:
+            over = np.flatnonzero(np.abs(s.tau[:, j]) > effort)
+            if over.size:
+                found.append((float(s.t[over[0]]), f"peak |tau{j + 1}| = {res.metrics.peak_tau[j]:.4g} N m exceeds "
+                                                    f"joint {j + 1}'s effort limit {effort:g} N m"))
+            if ref.metrics.peak_tau[j] < floor * effort:
+                continue   # a torque this small against the limit says nothing of chattering, whatever its ratio
         bound = ratio * ref.metrics.peak_tau[j]
         over = np.flatnonzero(np.abs(s.tau[:, j]) > bound)
         if over.size:
