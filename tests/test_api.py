@@ -192,7 +192,7 @@ def test_api_results_equal_the_clis(one_period):
     for s in table.simulations:
         assert table.simulations[s].csv_text() == (out / f"{s}.csv").read_text(), s
     assert sim.csv_text() == (out / "ffc.csv").read_text()
-    assert sim.metrics.as_dict() == cli["schemes"]["ffc"]
+    assert {**sim.metrics.as_dict(), "effort_share": [None, None]} == cli["schemes"]["ffc"]   # no effort limits
 
 
 def test_table1_object_holds_arrays_ratios_and_the_papers_values(one_period):
