@@ -11,7 +11,8 @@ begins; one figure per layout, cleared and reused for the next run), then draws 
 (pickled over its stdin, as each run ends) into it, writes its PNG atomically, and answers one line per figure on its
 stdout. :meth:`Painter.close` waits for it; a figure the child
 could not draw (or every figure, when no child could be started) is drawn in this process, so a figure is never
-lost to the child. A table's runs share their figures among one child per CPU (:class:`Painters`).
+lost to the child. A table's runs share their figures among one drawer per CPU: the child forks copies of itself
+once matplotlib is loaded and the first figure's axes are built (:func:`painters`, :func:`_serve`).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import contextlib
 import os
 import pickle
 import queue
+import signal
 import subprocess
 import sys
 import threading
@@ -32,7 +34,7 @@ WAIT = 120.0
 #: whether runs that write figures use a child (the command line turns it on; a library caller draws in-process,
 #: where a notebook may want the figures anyway)
 USE = False
-#: the most figure children one command starts (:func:`painters`)
+#: the most drawing processes one command's figure child runs (itself and its forked copies: :func:`painters`)
 MAX_CHILDREN = 4
 #: a Painter started ahead of the runs (:func:`prestart`), handed to the first run that draws (:func:`painter`)
 _SPARE: "Painter | None" = None
@@ -73,6 +75,10 @@ class Painter:
                 self._child.stdin.flush()
             except (OSError, ValueError, AttributeError):   # the child ended, or _stop closed the pipe
                 return
+
+    def workers(self, count: int) -> None:
+        """Ask the child for ``count`` drawers (it forks ``count`` − 1 copies of itself before the first figure)."""
+        self._send(("workers", int(count)))
 
     def prepare(self, n: int, sampled: bool = False) -> None:
         """Say that a figure of ``n`` joints (``sampled``: a sampled run's) will follow: the child builds its empty
@@ -137,38 +143,12 @@ class Painter:
             self._child = None
 
 
-class Painters:
-    """Several :class:`Painter` s with one painter's interface: figure k (its ``prepare`` and its ``draw``, both in
-    the runs' order) goes to child k mod the count, so the children draw a table's figures side by side on the
-    machine's cores once the runs are done (a 7-joint figure takes about a second to draw)."""
-
-    def __init__(self, painters: list[Painter]):
-        self._all = painters
-        self._prepared = self._drawn = 0
-
-    def prepare(self, n: int, sampled: bool = False) -> None:
-        self._all[self._prepared % len(self._all)].prepare(n, sampled)
-        self._prepared += 1
-
-    def draw(self, tr, path: Path, title: str | None = None, samples=None) -> None:
-        self._all[self._drawn % len(self._all)].draw(tr, path, title, samples)
-        self._drawn += 1
-
-    def abandon(self) -> None:
-        for p in self._all:
-            p.abandon()
-
-    def close(self) -> None:
-        for p in self._all:   # each waits for its own child; they draw at the same time
-            p.close()
-
-
-def painters(figures: int) -> "Painter | Painters":
-    """A painter for ``figures`` figures: the pre-started one (:func:`painter`), joined by more children when there
-    are more figures and more CPUs than one (at most :data:`MAX_CHILDREN` in all)."""
+def painters(figures: int) -> "Painter":
+    """A painter for ``figures`` figures: the pre-started one (:func:`painter`), asked for one drawer per figure, CPU
+    and at most :data:`MAX_CHILDREN` (its child forks the others once matplotlib is loaded: :func:`_serve`)."""
     first = painter()
-    count = max(1, min(figures, usable_cpus(), MAX_CHILDREN))
-    return first if count == 1 else Painters([first, *(Painter() for _ in range(count - 1))])
+    first.workers(max(1, min(figures, usable_cpus(), MAX_CHILDREN)))
+    return first
 
 
 def prestart() -> None:
@@ -238,38 +218,160 @@ def abandon_pending() -> None:
 def _serve() -> None:
     """The child: build the axes of every figure announced (``prepare``) and draw every job (``draw``) read from
     stdin, one ``ok PATH`` or ``error PATH`` line each (first a ``warning TEXT`` line when matplotlib ignored
-    ``MPLBACKEND``: :func:`armgen.runtime.figures.import_matplotlib`)."""
-    from armgen.runtime.figures import (clear_trajectory_figure, import_matplotlib, load_matplotlib, plot_trajectory,
-                                        trajectory_axes)
+    ``MPLBACKEND``: :func:`armgen.runtime.figures.import_matplotlib`).
+
+    ``("workers", k)`` asks for k drawers: once the first figure's axes are built, this process forks k − 1 copies
+    of itself (matplotlib imported, fonts loaded, the empty figure built: nothing of that is paid again) and deals
+    the jobs round-robin to itself and to them; each copy writes its own lines to the same stdout, and this process
+    ends after them. This process draws in its main thread (a signal stops a drawing there, its temporary file
+    removed) while a thread reads and deals the jobs that follow."""
+    from armgen.runtime.figures import import_matplotlib, load_matplotlib
     ignored = import_matplotlib()   # a bad MPLBACKEND: the parent shows the warning
     if ignored:
         print(f"warning {ignored}", flush=True)
     load_matplotlib()  # the imports and the fonts, while the parent integrates
-    stdin = sys.stdin.buffer
-    ready: dict[tuple, object] = {}   # (n, sampled) -> the empty figure of that layout
-    while True:
-        try:
-            kind, *message = pickle.load(stdin)
-        except EOFError:
-            return
-        if kind == "prepare":
-            if tuple(message) not in ready:   # one figure per layout: each draw clears it for the next
-                try:
-                    ready[tuple(message)] = trajectory_axes(*message)
-                except Exception:  # noqa: BLE001 - the draw then builds its own
-                    pass
-            continue
+    drawer, stdin = _Drawer(), sys.stdin.buffer
+    workers, peers = 1, []            # peers: (pid, pipe) of the forked drawers
+    local: queue.SimpleQueue = queue.SimpleQueue()
+    try:
+        first = None
+        while first is None:   # until the first job: no thread yet, so that forking is safe
+            try:
+                kind, *message = pickle.load(stdin)
+            except EOFError:
+                return
+            if kind == "workers":
+                workers = max(1, int(message[0]))
+            elif kind == "prepare":
+                drawer.prepare(tuple(message))
+                while len(peers) + 1 < workers:   # the copies inherit the axes just built
+                    sys.stdout.flush()
+                    peer = _fork_drawer(drawer)
+                    if peer is None:
+                        break
+                    peers.append(peer)
+            else:
+                first = message
+        dealer = threading.Thread(target=_deal, args=(stdin, first, local, peers), daemon=True)
+        dealer.start()
+        drawer.loop_queue(local)
+    finally:
+        for pid, _ in peers:
+            _reap(pid)
+
+
+def _deal(stdin, first, local: queue.SimpleQueue, peers: list) -> None:
+    """The child's dealer thread: job k to this process (``local``) or to forked drawer k mod (copies + 1), the
+    first job and then every one read from ``stdin``; at its end every drawer is told there is no more."""
+    jobs = 0
+    message = ("draw", *first)
+    try:
+        while True:
+            kind, *rest = message
+            if kind == "prepare":
+                local.put(("prepare", tuple(rest)))
+            elif kind == "draw":
+                target = jobs % (len(peers) + 1)
+                jobs += 1
+                if target == 0:
+                    local.put(("draw", rest))
+                else:
+                    pickle.dump(rest, peers[target - 1][1], protocol=pickle.HIGHEST_PROTOCOL)
+                    peers[target - 1][1].flush()
+            try:
+                message = pickle.load(stdin)
+            except EOFError:
+                return
+    except (OSError, ValueError, pickle.UnpicklingError):   # the parent or a copy went away
+        return
+    finally:
+        local.put(None)
+        for _, pipe in peers:
+            try:
+                pipe.close()   # the copy ends after its jobs
+            except OSError:
+                pass
+
+
+class _Drawer:
+    """The figures of one drawing process: one empty figure per layout, built ahead and reused."""
+
+    def __init__(self):
+        self.ready: dict[tuple, object] = {}   # (n, sampled) -> the empty figure of that layout
+
+    def prepare(self, layout: tuple) -> None:
+        from armgen.runtime.figures import trajectory_axes
+        if layout not in self.ready:   # one figure per layout: each draw clears it for the next
+            try:
+                self.ready[layout] = trajectory_axes(*layout)
+            except Exception:  # noqa: BLE001 - the draw then builds its own
+                pass
+
+    def draw(self, message) -> None:
+        """Draw one job and answer its line on stdout."""
+        from armgen.runtime.figures import clear_trajectory_figure, plot_trajectory
         tr, path, title, samples = message
-        fig = ready.pop((tr.q.shape[1], samples is not None), None)
+        layout = (tr.q.shape[1], samples is not None)
+        fig = self.ready.pop(layout, None)
         try:
             plot_trajectory(tr, path, title, samples=samples, axes=fig)
             print(f"ok {path}", flush=True)
         except Exception:  # noqa: BLE001 - the parent draws it instead
             print(f"error {path}", flush=True)
-            continue
+            return
         if fig is not None:
             clear_trajectory_figure(fig)
-            ready[(tr.q.shape[1], samples is not None)] = fig
+            self.ready[layout] = fig
+
+    def loop_queue(self, jobs: queue.SimpleQueue) -> None:
+        """Handle ("prepare", layout) and ("draw", job) items until None."""
+        while (item := jobs.get()) is not None:
+            kind, message = item
+            if kind == "prepare":
+                self.prepare(message)
+            else:
+                self.draw(message)
+
+    def loop_pipe(self, pipe) -> None:
+        while True:
+            try:
+                message = pickle.load(pipe)
+            except EOFError:
+                return
+            self.draw(message)
+
+
+def _fork_drawer(drawer: _Drawer):
+    """Fork a copy of this drawing process that draws the jobs written to the returned pipe: (pid, pipe), or None
+    when the system cannot fork (the jobs are then drawn here)."""
+    try:
+        r, w = os.pipe()
+        pid = os.fork()
+    except OSError:
+        return None
+    if pid == 0:   # the copy: draw what the first process deals it, then leave at once
+        os.close(w)
+        try:
+            drawer.loop_pipe(os.fdopen(r, "rb"))
+        except BaseException:  # noqa: BLE001 - SIGTERM/Ctrl-C: the figure's temporary file is already removed
+            pass
+        sys.stdout.flush()
+        os._exit(0)
+    os.close(r)
+    return pid, os.fdopen(w, "wb")
+
+
+def _reap(pid: int) -> None:
+    """Wait for a forked drawer; end it when this process is being stopped."""
+    try:
+        os.waitpid(pid, 0)
+    except BaseException:  # noqa: BLE001 - interrupted while waiting: take the copy down with this process
+        try:
+            os.kill(pid, signal.SIGTERM)
+            os.waitpid(pid, 0)
+        except OSError:
+            pass
+        raise
 
 
 if __name__ == "__main__":  # pragma: no cover - run as the child of a Painter

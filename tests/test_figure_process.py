@@ -1,6 +1,7 @@
 """The command line's figures are drawn by a child process (runtime/figure_process.py) while it integrates: the
 same PNG as drawn in-process, a figure the child cannot draw is drawn in-process, and SIGTERM leaves no file."""
 
+import os
 import time
 
 import numpy as np
@@ -197,26 +198,49 @@ def test_a_figure_drawn_in_process_ignores_a_bad_mplbackend_and_keeps_a_good_one
     assert runs["svg"].stdout.strip() == "svg" and runs["svg"].stderr == ""
 
 
-def test_a_tables_figures_are_shared_among_children_and_drawn_as_in_process(tmp_path, monkeypatch):
-    """Several figures go to one child per CPU (at most MAX_CHILDREN), figure k to child k mod their number, each
-    the in-process figure byte for byte (trajectories larger than a pipe holds, written by the sender thread)."""
+def forked_drawers(pid: int) -> list[int]:
+    """The child processes of process ``pid`` (Linux /proc)."""
+    from pathlib import Path
+    out = []
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        try:
+            out += [int(x) for x in (task / "children").read_text().split()]
+        except OSError:
+            pass
+    return out
+
+
+def test_a_tables_figures_are_shared_among_forked_drawers_and_drawn_as_in_process(tmp_path, monkeypatch):
+    """Several figures go to one child that forks a copy of itself per further CPU (at most MAX_CHILDREN) once its
+    first axes are built; each figure is the in-process figure byte for byte (trajectories larger than a pipe holds,
+    written by the sender thread), and the copies are gone once the painter is closed."""
     monkeypatch.setattr(figure_process.os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
     pool = figure_process.painters(3)
-    assert isinstance(pool, figure_process.Painters) and len(pool._all) == 2
+    assert isinstance(pool, figure_process.Painter)
     trs = [trajectory(n=2, samples=20000 + 1000 * k) for k in range(3)]   # ~1.5 MB pickled each
     for k, tr in enumerate(trs):
         pool.prepare(2)
         pool.draw(tr, tmp_path / f"child{k}.png", f"run {k}")
-    assert [len(p._jobs) for p in pool._all] == [2, 1]
+    deadline, copies = time.monotonic() + 20, []
+    while not copies and time.monotonic() < deadline:
+        copies = forked_drawers(pool._child.pid)
+        time.sleep(0.05)
+    assert len(copies) == 1                        # two CPUs: the child and one copy draw
     pool.close()
+    assert not any(os.path.exists(f"/proc/{pid}/status") and "zombie" not in open(f"/proc/{pid}/status").read()
+                   for pid in copies)
     for k, tr in enumerate(trs):
         plot_trajectory(tr, tmp_path / f"here{k}.png", f"run {k}")
         assert (tmp_path / f"child{k}.png").read_bytes() == (tmp_path / f"here{k}.png").read_bytes()
-    for figures, cpus in ((1, {0, 1}), (5, {0})):
+    for figures, cpus in ((1, {0, 1}), (5, {0})):   # one figure, or one CPU: one drawer
         monkeypatch.setattr(figure_process.os, "sched_getaffinity", lambda pid, c=cpus: c, raising=False)
         one = figure_process.painters(figures)
-        assert isinstance(one, figure_process.Painter)
-        one.abandon()
+        one.prepare(2)
+        one.draw(trs[0], tmp_path / f"one{figures}.png", "run 0")
+        time.sleep(1.0)
+        assert forked_drawers(one._child.pid) == []
+        one.close()
+        assert (tmp_path / f"one{figures}.png").read_bytes() == (tmp_path / "here0.png").read_bytes()
 
 
 def test_a_cleared_figure_draws_the_next_run_as_a_new_figure_would(tmp_path):
