@@ -147,7 +147,8 @@ def painters(figures: int) -> "Painter":
     """A painter for ``figures`` figures: the pre-started one (:func:`painter`), asked for one drawer per figure, CPU
     and at most :data:`MAX_CHILDREN` (its child forks the others once matplotlib is loaded: :func:`_serve`)."""
     first = painter()
-    first.workers(max(1, min(figures, usable_cpus(), MAX_CHILDREN)))
+    if first is not None:   # None: the figures are drawn in this process
+        first.workers(max(1, min(figures, usable_cpus(), MAX_CHILDREN)))
     return first
 
 
