@@ -619,7 +619,8 @@ def frequency_problems(study: Study, sample_time: float | None = None, *, grid: 
 @dataclass(frozen=True)
 class LimitApproach:
     """How close joint ``joint`` (1-based) of the desired motion comes to its plant's limits over one period:
-    ``lowest`` and ``highest`` q_d (rad or m) and when (s), the largest |dq_d| and when, and the limits."""
+    ``lowest`` and ``highest`` q_d (rad or m) and when (s), the largest |dq_d| and |ddq_d| and when, and the
+    limits."""
 
     joint: int
     lowest: float
@@ -628,6 +629,8 @@ class LimitApproach:
     t_highest: float
     fastest: float
     t_fastest: float
+    quickest: float
+    t_quickest: float
     limits: object   # armgen.derive.mechanics.robot.JointLimits
 
     def problems(self) -> list[str]:
@@ -642,6 +645,9 @@ class LimitApproach:
         if lim.velocity is not None and self.fastest > lim.velocity:
             out.append(f"joint {self.joint}: |dq_d| reaches {self.fastest:.6g} at t = {self.t_fastest:.4g} s, above "
                        f"its velocity limit {lim.velocity:g}")
+        if lim.acceleration is not None and self.quickest > lim.acceleration:
+            out.append(f"joint {self.joint}: |ddq_d| reaches {self.quickest:.6g} at t = {self.t_quickest:.4g} s, "
+                       f"above its acceleration limit {lim.acceleration:g}")
         return out
 
     def text(self) -> str:
@@ -653,6 +659,8 @@ class LimitApproach:
             parts.append(f"{lim.upper - self.highest:+.4g} below the upper limit")
         if lim.velocity is not None:
             parts.append(f"peak |dq_d| {100 * self.fastest / lim.velocity:.3g} % of the velocity limit")
+        if lim.acceleration is not None:
+            parts.append(f"peak |ddq_d| {100 * self.quickest / lim.acceleration:.3g} % of the acceleration limit")
         return f"joint {self.joint}: " + ("; ".join(parts) if parts else "no limits given")
 
 
@@ -662,17 +670,19 @@ def limit_approaches(study: Study, samples_per_cycle: int = 200) -> list[LimitAp
     fastest = max([t.omega for ts in study.trajectory.joints for t in ts] + [0.0])
     count = max(4001, int(math.ceil(study.period * fastest / (2 * math.pi) * samples_per_cycle)) + 1)
     t = np.linspace(0.0, study.period, count)
-    q_d, dq_d, _ = study.trajectory.values(t)
+    q_d, dq_d, ddq_d = study.trajectory.values(t)
     out = []
     for j, link in enumerate(study.plant.links):
         lo, hi, fast = int(np.argmin(q_d[j])), int(np.argmax(q_d[j])), int(np.argmax(np.abs(dq_d[j])))
+        quick = int(np.argmax(np.abs(ddq_d[j])))
         out.append(LimitApproach(j + 1, float(q_d[j, lo]), float(t[lo]), float(q_d[j, hi]), float(t[hi]),
-                                 float(abs(dq_d[j, fast])), float(t[fast]), link.limits))
+                                 float(abs(dq_d[j, fast])), float(t[fast]), float(abs(ddq_d[j, quick])),
+                                 float(t[quick]), link.limits))
     return out
 
 
 def limit_problems(study: Study) -> list[tuple[str, str]]:
-    """(field, message) for every position or velocity limit of the plant the desired motion crosses
+    """(field, message) for every position, velocity or acceleration limit of the plant the desired motion crosses
     (:func:`limit_approaches`). Warnings, errors under strict checking."""
     return [("trajectory", line) for a in limit_approaches(study) for line in a.problems()]
 
@@ -815,7 +825,7 @@ def describe_study(study: Study) -> str:
         lines.append(f"  safeguards of the sampled law: {', '.join(guards)}")
     approaches = limit_approaches(study)
     if any(a.limits.lower is not None or a.limits.upper is not None or a.limits.velocity is not None
-           for a in approaches):
+           or a.limits.acceleration is not None for a in approaches):
         lines.append("  the desired motion against the plant's limits (closest approach over a period):")
         lines += [f"    {a.text()}" for a in approaches]
     lines += [f"  warning: {w}" for w in study.warnings]

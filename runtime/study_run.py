@@ -33,7 +33,8 @@ def loop_functions(study: Study, scheme: str, *, compiled: bool = True, quiet: b
     the in-memory MX Functions. Sampled: a :class:`armgen.runtime.sampled.loop.SampledLoop`."""
     if sampling is not None and not sampling.continuous:
         from armgen.runtime.sampled.loop import SampledLoop
-        return SampledLoop(study, scheme, sampling, compiled=compiled, quiet=quiet).prepare()  # every build in this thread, before any run starts
+        # every build in this thread, before any run starts
+        return SampledLoop(study, scheme, sampling, compiled=compiled, quiet=quiet).prepare()
     guards = [k for k, v in study.safeguards.items() if v is not None]
     if guards and scheme in ADAPTIVE:
         logging.getLogger("armgen").warning("%s: the study's safeguards (%s) act on the sampled law only; this "

@@ -1,6 +1,6 @@
 """The field tables of the study, robot and sweep files (derive/study.py STUDY_FIELDS, derive/mechanics/robot.py
-ROBOT_FIELDS, runtime/sweep/schema.py SWEEP_FIELDS; derive/fields.py) are what the validators enforce: every key a table lists is accepted and no other,
-every number field's range and default are the ones the loader applies, field by field."""
+ROBOT_FIELDS, runtime/sweep/schema.py SWEEP_FIELDS; derive/fields.py) are what the validators enforce: every key a
+table lists is accepted and no other, every number field's range and default are the ones the loader applies."""
 
 import copy
 import math
@@ -69,7 +69,8 @@ def test_an_absent_number_takes_the_tables_default(field):
             "design.epsilon": "epsilon", "simulation.dt": "dt", "simulation.rtol": "rtol", "simulation.atol": "atol",
             "fuzzy.sigma": None, "sampling.torque_bound_ratio": None, "sampling.torque_floor": None}[field.name]
     if attr is None:
-        value = {"design.Q": lambda s: s.Q[0, 0], "design.R": lambda s: s.R[0, 0], "fuzzy.sigma": lambda s: s.fuzzy.sigma,
+        value = {"design.Q": lambda s: s.Q[0, 0], "design.R": lambda s: s.R[0, 0],
+                 "fuzzy.sigma": lambda s: s.fuzzy.sigma,
                  "sampling.torque_bound_ratio": lambda s: s.sampling.torque_bound_ratio,
                  "sampling.torque_floor": lambda s: s.sampling.torque_floor}[field.name](study)
     else:

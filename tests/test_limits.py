@@ -158,3 +158,41 @@ def test_the_export_verification_bounds_torques_by_the_effort_limits_and_ignores
     ref2 = sampled_result(np.column_stack([10.0 * ramp, 0.5 * ramp]))
     res2 = sampled_result(np.column_stack([12.0 * ramp, 2.0 * ramp]))
     assert "tau2" in torque_bound_violation(res2, ref2, 3.0, window, (50.0, 20.0), 0.01)[0]
+
+
+def test_a_wrapper_tightens_the_urdfs_limits_and_never_loosens_them(tmp_path):
+    from armgen.derive.mechanics.robot import load_robot
+    panda = resolve_robot("panda", None)
+    text = panda.read_text()
+    tight = tmp_path / "panda_tight.toml"
+    tight.write_text(text.replace('name = "panda"', 'name = "panda_tight"') + "\n[limits]\n"
+                     "panda_joint4 = { upper = -0.2, velocity = 1.5, acceleration = 10.0 }\n")
+    robot = load_robot(tight)           # the wrapper names the URDF by package, so it loads from anywhere
+    base = load_robot(panda)
+    j4, b4 = robot.links[3].limits, base.links[3].limits
+    assert (j4.lower, j4.upper, j4.velocity, j4.effort, j4.acceleration) == (b4.lower, -0.2, 1.5, b4.effort, 10.0)
+    assert robot.links[0].limits == base.links[0].limits
+    loose = tmp_path / "panda_loose.toml"
+    loose.write_text(text.replace('name = "panda"', 'name = "panda_loose"') + "\n[limits]\n"
+                     "panda_joint4 = { velocity = 5.0 }\n")
+    with pytest.raises(InputError) as err:
+        load_robot(loose)
+    assert err.value.field == "limits.panda_joint4.velocity" and "never loosens" in str(err.value)
+    unknown = tmp_path / "panda_unknown.toml"
+    unknown.write_text(text.replace('name = "panda"', 'name = "panda_unknown"') + "\n[limits]\n"
+                       "no_such_joint = { velocity = 1.0 }\n")
+    with pytest.raises(InputError) as err:
+        load_robot(unknown)
+    assert err.value.field == "limits.no_such_joint"
+
+
+def test_an_acceleration_limit_crossed_by_the_desired_motion_is_a_warning():
+    from armgen.derive.study import limit_approaches
+    ur5 = armgen.load_study("ur5").spec
+    a = limit_approaches(ur5)[2]
+    assert a.quickest > 0 and not a.problems()
+    from dataclasses import replace
+    tighter = replace(a, limits=JointLimits(acceleration=a.quickest / 2))
+    problems = tighter.problems()
+    assert len(problems) == 1 and "joint 3" in problems[0] and "acceleration limit" in problems[0]
+    assert "% of the acceleration limit" in tighter.text()

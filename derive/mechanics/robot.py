@@ -339,14 +339,27 @@ def _link_from_dict(raw, i: int, *, file: str) -> Link:
     fr = _table(R.value("links[].friction", raw), FRICTION_FIELDS, file=file, where=where, name="friction")
     viscous, coulomb, smoothing = (number(fr, f"friction.{k}") for k in FRICTION_FIELDS)
     motor = number(raw, "motor_inertia")
-    lim = _table(R.value("links[].limits", raw), LIMIT_FIELDS, file=file, where=where, name="limits")
-    limits = JointLimits(*(None if lim.get(k) is None else number(lim, f"limits.{k}") for k in LIMIT_FIELDS))
-    if limits.lower is not None and limits.upper is not None and not limits.lower < limits.upper:
-        raise InputError(f"must be above limits.lower = {limits.lower:g} (got {limits.upper:g})", file=file,
-                         where=where, field="limits.upper")
+    limits = limits_table(R.value("links[].limits", raw), file=file, where=where, name="limits")
     link = Link(joint, a, alpha, d, theta, mass, com, inertia, viscous, coulomb, smoothing, motor, limits=limits)
     check_inertia(link.inertia, file=file, where=where, name="inertia")
     return link
+
+
+def limits_table(value, *, file, where, name) -> JointLimits:
+    """A table of joint limits (``links[].limits`` of :data:`ROBOT_FIELDS`, also a URDF wrapper's ``limits.<joint>``)
+    as :class:`JointLimits`, each number in its field's range and upper above lower."""
+    lim = _table(value, LIMIT_FIELDS, file=file, where=where, name=name)
+    values = []
+    for key in LIMIT_FIELDS:
+        fld = ROBOT_FIELDS[f"links[].limits.{key}"]
+        values.append(None if lim.get(key) is None else
+                      _number(lim[key], file=file, where=where, name=f"{name}.{key}", low=fld.low,
+                              low_inclusive=not fld.strict_low))
+    limits = JointLimits(*values)
+    if limits.lower is not None and limits.upper is not None and not limits.lower < limits.upper:
+        raise InputError(f"must be above {name}.lower = {limits.lower:g} (got {limits.upper:g})", file=file,
+                         where=where, field=f"{name}.upper")
+    return limits
 
 
 def inertia_tensor(inertia) -> np.ndarray:

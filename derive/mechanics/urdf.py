@@ -39,6 +39,7 @@ A robot TOML wraps a URDF to add what URDF lacks or to override it::
     friction = "urdf"                 # <dynamics damping friction> as viscous and Coulomb (smoothing 0.01 rad/s), or
     # [friction] panda_joint1 = { viscous = 0.5, coulomb = 1.0, smoothing = 0.01 }   (per joint; others none)
     motor_inertia = { panda_joint1 = 0.1 }               # reflected motor inertia per joint, kg m^2
+    # [limits] panda_joint4 = { upper = -0.2, velocity = 1.5 }   # tighter limits than the URDF's (never looser)
     [links.panda_link7]               # per-link override of the file's <inertial> (link frame; fields omitted: the
     file's) mass = 0.8 com = [0.0, 0.0, 0.06] inertia = [0.01, 0.01, 0.005, 0.0, 0.0, 0.0]         # ixx, iyy, izz, ixy,
     ixz, iyz about the COM, link axes [payload]                         # a rigid payload (mass kg, com m and inertia kg
@@ -65,7 +66,7 @@ from armgen.derive.mechanics.kinematics import (IDENTITY, matmul, matvec, numeri
                                                 transpose)
 from armgen.derive.mechanics.robot import (DEFAULT_SMOOTHING, FRICTION_FIELDS, MAX_MAGNITUDE, NAME_RULE, JointFrame,
                                            JointLimits, Link, Robot, _number, _table, _vector, assemble_robot,
-                                           check_inertia, valid_name)
+                                           check_inertia, limits_table, valid_name)
 
 MAX_BYTES = TEXT_LIMIT             # largest URDF read (the largest in example-robot-data is 211 KB)
 SNAP_TOL = 1e-9                  # rotation entries this close to 0, ±1 are those values
@@ -73,7 +74,7 @@ DEFAULT_GRAVITY = (0.0, 0.0, -9.81)
 MOVABLE = ("revolute", "continuous", "prismatic")
 REFUSED = ("floating", "planar")
 WRAPPER_FIELDS = ("urdf", "name", "description", "gravity", "base", "tip", "lock", "friction", "motor_inertia",
-                  "links", "payload")
+                  "links", "payload", "limits")
 BODY_FIELDS = ("mass", "com", "inertia")
 EXTRAS = {"example-robot-data": "robots"}   # distributions of URDFs that armgen's shipped wrappers read: its extra
 
@@ -334,6 +335,7 @@ class Options:
     motor_inertia: dict = field(default_factory=dict)
     overrides: dict = field(default_factory=dict)   # link → {mass, com, inertia}
     payload: tuple | None = None     # (link, Inertial)
+    limits: dict = field(default_factory=dict)      # joint → JointLimits the wrapper tightens the URDF's to
 
 
 def _tree(uf: UrdfFile):
@@ -517,7 +519,7 @@ def _check_targets(uf: UrdfFile, bodies: _Bodies, opts: Options) -> None:
             raise InputError(f"link {shown(ln)} is {why}: its mass changes nothing", file=opts.file,
                              field=f"links.{ln}" if what == "links" else what)
     movable = [j.name for j in bodies.joints]
-    for fld, table in (("motor_inertia", opts.motor_inertia),
+    for fld, table in (("motor_inertia", opts.motor_inertia), ("limits", opts.limits),
                        ("friction", opts.friction if isinstance(opts.friction, dict) else {})):
         for jn in table:
             if jn not in movable:
@@ -549,7 +551,8 @@ def _body_link(uf: UrdfFile, bodies: _Bodies, i: int, opts: Options) -> Link:
     viscous, coulomb, smoothing = _friction_of(j, opts, src)
     return Link("prismatic" if j.type == "prismatic" else "revolute", 0.0, 0.0, 0.0, 0.0, body.mass,
                 tuple(body.com), tuple(body.inertia), viscous, coulomb, smoothing,
-                opts.motor_inertia.get(j.name, 0.0), frame, urdf_limits(j))
+                opts.motor_inertia.get(j.name, 0.0), frame,
+                tightened(urdf_limits(j), opts.limits.get(j.name), file=opts.file, name=f"limits.{j.name}"))
 
 
 def urdf_limits(j) -> JointLimits:
@@ -560,6 +563,25 @@ def urdf_limits(j) -> JointLimits:
     if j.type == "continuous":
         return JointLimits(None, None, **positive)
     return JointLimits(lim.get("lower"), lim.get("upper"), **positive)
+
+
+def tightened(urdf: JointLimits, wrapper: JointLimits | None, *, file: str, name: str) -> JointLimits:
+    """``urdf``'s limits with the wrapper's where it gives one: a wrapper tightens a limit (a higher lower, a lower
+    upper or bound), or sets one the URDF lacks; a looser value is an :class:`InputError` naming the field."""
+    if wrapper is None:
+        return urdf
+    out = {}
+    for key in ("lower", "upper", "velocity", "effort", "acceleration"):
+        mine, theirs = getattr(wrapper, key), getattr(urdf, key)
+        if mine is not None and theirs is not None and (mine < theirs if key == "lower" else mine > theirs):
+            raise InputError(f"must be {'at least' if key == 'lower' else 'at most'} the URDF's {key} limit "
+                             f"{theirs:g} (got {mine:g}): a wrapper tightens limits, never loosens them", file=file,
+                             field=f"{name}.{key}")
+        out[key] = theirs if mine is None else mine
+    if out["lower"] is not None and out["upper"] is not None and not out["lower"] < out["upper"]:
+        raise InputError(f"leaves no range: lower {out['lower']:g} is not below upper {out['upper']:g}", file=file,
+                         field=name)
+    return JointLimits(**out)
 
 
 def _dropped_warnings(dropped) -> list[str]:
@@ -701,6 +723,8 @@ def wrapper_robot(data: dict, *, source: str, strict: bool = False) -> Robot:
                          f"{{ viscous, coulomb, smoothing }} (got {shown(fr)})", file=file, field="friction")
     opts.motor_inertia = _joint_table(data.get("motor_inertia", {}), file=file, name="motor_inertia",
                                       convert=lambda v, f: _number(v, file=file, where=None, name=f, low=0.0))
+    opts.limits = _joint_table(data.get("limits", {}), file=file, name="limits",
+                               convert=lambda v, f: limits_table(v, file=file, where=None, name=f))
     links = data.get("links", {})
     if not isinstance(links, dict):
         raise InputError("must be a table of links ([links.<URDF link name>] mass, com, inertia)", file=file,

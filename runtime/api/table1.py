@@ -216,7 +216,8 @@ class Table1:
     def format(self) -> str:
         """The text ``armgen table1`` prints: Table 1 beside the paper's, reductions, torques, E_p per period."""
         results = {s: r._result for s, r in self.simulations.items()}
-        return f"{format_table1(results, self.study.spec.plant.efforts)}\n\n{format_ep_periods(results, self.study.period)}"
+        efforts = self.study.spec.plant.efforts
+        return f"{format_table1(results, efforts)}\n\n{format_ep_periods(results, self.study.period)}"
 
 
 def table1(study: "Study | str | Path" = "paper", *, horizon: float | None = None, compiled: bool = True,
