@@ -196,3 +196,14 @@ def test_an_acceleration_limit_crossed_by_the_desired_motion_is_a_warning():
     problems = tighter.problems()
     assert len(problems) == 1 and "joint 3" in problems[0] and "acceleration limit" in problems[0]
     assert "% of the acceleration limit" in tighter.text()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("study", ["ur5", "panda"])
+def test_the_shipped_continuous_designs_still_fail_their_1khz_export_by_divergence(study, tmp_path):
+    """The effort limits and the torque floor change no shipped export's outcome: the UR5's and the Panda's
+    continuous-time designs diverge at 1 kHz (within 0.02 s) whatever the torque rules (ur5_1khz and paper_1khz
+    verify: tests/test_table1_ur5_1khz.py, tests/test_table1_1khz.py)."""
+    outcome = armgen.export("ffc", tmp_path / "out", study=study)
+    assert outcome.status == "failed"
+    assert "diverged" in outcome.verification.reason and outcome.verification.t < 0.02
