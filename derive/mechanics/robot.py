@@ -328,9 +328,7 @@ def _link_from_dict(raw, i: int, *, file: str) -> Link:
     dh = _table(raw["dh"], DH_FIELDS, file=file, where=where, name="dh", required=DH_FIELDS)
 
     def number(table: dict, key: str) -> float:   # a link's field, its range and default from ROBOT_FIELDS
-        fld = R[f"links[].{key}"]
-        return _number(R.value(fld.name, table), file=file, where=where, name=key, low=fld.low,
-                       low_inclusive=not fld.strict_low)
+        return field_number(f"links[].{key}", R.value(f"links[].{key}", table), file=file, where=where, name=key)
 
     a, alpha, d, theta = (number(dh, f"dh.{k}") for k in DH_FIELDS)
     mass = number(raw, "mass")
@@ -345,17 +343,19 @@ def _link_from_dict(raw, i: int, *, file: str) -> Link:
     return link
 
 
+def field_number(field: str, value, *, file, where, name) -> float:
+    """``value`` checked as the number field ``field`` of :data:`ROBOT_FIELDS` (its range), errors naming ``name``."""
+    fld = ROBOT_FIELDS[field]
+    return _number(value, file=file, where=where, name=name, low=fld.low, low_inclusive=not fld.strict_low)
+
+
 def limits_table(value, *, file, where, name) -> JointLimits:
     """A table of joint limits (``links[].limits`` of :data:`ROBOT_FIELDS`, also a URDF wrapper's ``limits.<joint>``)
     as :class:`JointLimits`, each number in its field's range and upper above lower."""
     lim = _table(value, LIMIT_FIELDS, file=file, where=where, name=name)
-    values = []
-    for key in LIMIT_FIELDS:
-        fld = ROBOT_FIELDS[f"links[].limits.{key}"]
-        values.append(None if lim.get(key) is None else
-                      _number(lim[key], file=file, where=where, name=f"{name}.{key}", low=fld.low,
-                              low_inclusive=not fld.strict_low))
-    limits = JointLimits(*values)
+    limits = JointLimits(*(None if lim.get(key) is None else
+                           field_number(f"links[].limits.{key}", lim[key], file=file, where=where,
+                                        name=f"{name}.{key}") for key in LIMIT_FIELDS))
     if limits.lower is not None and limits.upper is not None and not limits.lower < limits.upper:
         raise InputError(f"must be above {name}.lower = {limits.lower:g} (got {limits.upper:g})", file=file,
                          where=where, field=f"{name}.upper")

@@ -64,9 +64,9 @@ from armgen.derive.errors import InputError, cut, shown, shown_path
 from armgen.derive.files import TEXT_LIMIT, check_not_special, parse_number, read_bounded
 from armgen.derive.mechanics.kinematics import (IDENTITY, matmul, matvec, numeric_axis_motion, rpy_matrix, snap,
                                                 transpose)
-from armgen.derive.mechanics.robot import (DEFAULT_SMOOTHING, FRICTION_FIELDS, MAX_MAGNITUDE, NAME_RULE, JointFrame,
-                                           JointLimits, Link, Robot, _number, _table, _vector, assemble_robot,
-                                           check_inertia, limits_table, valid_name)
+from armgen.derive.mechanics.robot import (DEFAULT_SMOOTHING, FRICTION_FIELDS, MAX_MAGNITUDE, NAME_RULE, ROBOT_FIELDS,
+                                           JointFrame, JointLimits, Link, Robot, _number, _table, _vector,
+                                           assemble_robot, check_inertia, field_number, limits_table, valid_name)
 
 MAX_BYTES = TEXT_LIMIT             # largest URDF read (the largest in example-robot-data is 211 KB)
 SNAP_TOL = 1e-9                  # rotation entries this close to 0, ±1 are those values
@@ -711,12 +711,10 @@ def wrapper_robot(data: dict, *, source: str, strict: bool = False) -> Robot:
     if fr == "urdf" or fr is None:
         opts.friction = fr
     elif isinstance(fr, dict):
-        def one(v, f):
+        def one(v, f):   # a joint's friction: the fields, ranges and defaults of a DH link's (ROBOT_FIELDS)
             v = _table(v, FRICTION_FIELDS, file=file, where=None, name=f)
-            return (_number(v.get("viscous", 0.0), file=file, where=None, name=f"{f}.viscous", low=0.0),
-                    _number(v.get("coulomb", 0.0), file=file, where=None, name=f"{f}.coulomb", low=0.0),
-                    _number(v.get("smoothing", DEFAULT_SMOOTHING), file=file, where=None, name=f"{f}.smoothing",
-                            low=0.0, low_inclusive=False))
+            return tuple(field_number(f"links[].friction.{k}", ROBOT_FIELDS.value(f"links[].friction.{k}", v),
+                                      file=file, where=None, name=f"{f}.{k}") for k in FRICTION_FIELDS)
         opts.friction = _joint_table(fr, file=file, name="friction", convert=one)
     else:
         raise InputError(f"must be \"urdf\" (import <dynamics damping friction>) or a table of joints "
