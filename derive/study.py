@@ -765,7 +765,7 @@ def check_timing(study: Study, window=None) -> Study:
     if t1 - t0 < 2 * dt:
         raise field_error(f"must span at least two output steps ({2 * dt:g} s)", f, "simulation.window")
     study = replace(study, window=(t0, min(t1, horizon)))
-    if any(registry.controller_of(s).compensated for s in study.schemes):
+    if any(registry.law_of(s).compensated for s in study.schemes):
         from armgen.derive.control.hinf import solve_riccati  # raises InputError naming ε, R and Q
         try:  # solvable? (double precision suffices to tell; generation solves it correctly rounded)
             solve_riccati(study.A, study.B, study.Q, study.R, study.epsilon, exact=False)

@@ -122,8 +122,9 @@ def controller(name: str) -> Controller:
     return CONTROLLERS[name]
 
 
-def controller_of(scheme_name: str) -> Controller:
-    """The controller a scheme runs."""
+def law_of(scheme_name: str) -> Controller:
+    """The :class:`Controller` record a scheme runs (its name alone:
+    :func:`armgen.derive.control.controllers.controller_of`)."""
     return CONTROLLERS[SCHEMES[scheme_name].controller]
 
 
@@ -134,4 +135,4 @@ def scheme_of(controller_name: str) -> str:
 
 def adaptive_schemes() -> tuple[str, ...]:
     """The schemes whose controller adapts (in registry order)."""
-    return tuple(s for s in SCHEMES if controller_of(s).adaptive)
+    return tuple(s for s in SCHEMES if law_of(s).adaptive)

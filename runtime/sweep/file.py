@@ -156,7 +156,7 @@ def run_id(fingerprint: str, scheme: str, values: dict) -> str:
 def affects(scheme: str, axis: str) -> bool:
     """Whether ``axis`` changes the closed loop of ``scheme``: not when it sets a group of settings the scheme's
     controller does not read (computed torque ignores the design and the adaptation; the H∞ term the adaptation)."""
-    uses = registry.controller_of(scheme).uses
+    uses = registry.law_of(scheme).uses
     return all(axis not in axes or group in uses for group, axes in AXES_OF_GROUP.items())
 
 
