@@ -30,7 +30,8 @@ import casadi as ca
 from armgen.derive.codegen.cemit import count_flops
 from armgen.derive.control.closed_loop import robot_functions
 from armgen.derive.control.controllers import controller_function, controller_layout, controller_values
-from armgen.derive.codegen.export import adaptation_coefficients, export_controller
+from armgen.derive.codegen.export import export_controller
+from armgen.derive.codegen.export_parts import adaptation_coefficients
 from armgen.derive.study import load_study
 from _results import RESULTS, write_json
 

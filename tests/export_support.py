@@ -13,7 +13,8 @@ import numpy as np
 
 from armgen.derive.control.closed_loop import robot_functions
 from armgen.derive.control.controllers import controller_function, controller_layout, controller_values
-from armgen.derive.codegen.export import adaptation_coefficients, export_controller
+from armgen.derive.codegen.export import export_controller
+from armgen.derive.codegen.export_parts import adaptation_coefficients
 
 HARNESS = Path(__file__).parent / "data" / "export_harness.c"
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from armgen.derive.control.closed_loop import robot_functions
-from armgen.derive.codegen.export import build_parts
+from armgen.derive.codegen.export_parts import build_parts
 from armgen.derive.study import load_study
 
 from export_support import export, feed, reference, rel_err, run, tool

@@ -37,7 +37,8 @@ from armgen.derive.control.controllers import (controller_expressions, controlle
                                                controller_symbols)
 from armgen.derive.errors import InputError
 from armgen.derive.mechanics.kernels import robot_kernels
-from armgen.derive.codegen.export import adaptation_coefficients, render_export, render_sampled_adapter
+from armgen.derive.codegen.export import render_export, render_sampled_adapter
+from armgen.derive.codegen.export_parts import adaptation_coefficients
 from armgen.derive.study import Study
 
 
@@ -140,6 +141,6 @@ COEFFICIENTS = 4   # length of the CasADi law's coef: e^{−λh}, φ, θ_max, ra
 def law_coefficients(study_lambda: float, sample_time: float, theta_max: float | None = None,
                      rate_limit: float | None = None) -> list[float]:
     """``coef`` = (e^{−λh}, φ, θ_max, r) of the CasADi law
-    (:func:`armgen.derive.codegen.export.adaptation_coefficients`; a safeguard that is None is infinite: off)."""
+    (:func:`armgen.derive.codegen.export_parts.adaptation_coefficients`; a safeguard that is None is infinite: off)."""
     return [*adaptation_coefficients(float(study_lambda), float(sample_time)),
             math.inf if theta_max is None else float(theta_max), math.inf if rate_limit is None else float(rate_limit)]
