@@ -4,8 +4,9 @@ A study names the plant (actual robot) and the controller's model, the desired t
 disturbance d(t), gains, design constants, fuzzy rule base, initial state, horizon and integrator
 tolerances. Units: s, rad, rad/s, N m. See ``studies/paper.toml`` for a commented example.
 
-Sinusoid sums (trajectory and disturbance): per joint, ``offset + Σ amplitude·f(omega·t + phase)``
-with ``f`` = sin or cos (``kind``).
+The trajectory and the disturbance are motions (:mod:`armgen.derive.motions`): sums of sinusoids, tables of
+samples, waypoints, torque steps and noise; how each table of the file becomes one is in
+:mod:`armgen.derive.motion_fields` and docs/motions.md.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from armgen.derive.fields import Field, FieldTable, check_number, check_table, f
 from armgen.derive.files import check_not_special, read_toml
 from armgen.derive.mechanics.robot import (MAX_MAGNITUDE, NAME_RULE, Robot, is_file, load_robot, resolve_robot,
                                            valid_name)
+from armgen.derive.motions import Motion, Sinusoid, SinusoidSum  # noqa: F401 - re-exported: a study's motion kinds
 
 SCHEMES = tuple(registry.SCHEMES)           # every scheme a study may list (derive/control/registry.py)
 CONTROLLERS = tuple(registry.CONTROLLERS)   # the laws the schemes use and export writes
@@ -55,15 +57,43 @@ STUDY_FIELDS = FieldTable("study", (
     Field("plant", "file", "the actual robot: a robot file beside the study, or a shipped robot's name"),
     Field("model", "file", "the controller's model of the robot (same joints as the plant)"),
     Field("schemes", "list", "the schemes to run (derive/control/registry.py)", default=list(registry.DEFAULT_SCHEMES)),
-    Field("trajectory", "table", "the desired trajectory q_d(t): a sum of sinusoids per joint"),
-    Field("trajectory.period", "number", "the trajectory's period; the evaluation window is its last one", "s",
-          low=0.0, strict_low=True),
-    Field("trajectory.offset", "numbers", "constant part per joint", "rad", size="n", default=0.0),
-    Field("trajectory.joints", "list", "per joint, a list of terms {amplitude, omega, phase, kind}"),
-    Field("disturbance", "table", "external torque d(t) on the plant: a sum of sinusoids per joint (none by default)",
+    Field("trajectory", "table", "the desired trajectory q_d(t): sinusoids (joints), a table of samples (file) or "
+          "waypoints; docs/motions.md"),
+    Field("trajectory.period", "number", "the motion's period (required with joints; with a file: the data are "
+          "periodic with it); the default window is the last period", "s", low=0.0, strict_low=True, default=None),
+    Field("trajectory.offset", "numbers", "sinusoids: constant part per joint", "rad", size="n", default=0.0),
+    Field("trajectory.joints", "list", "sinusoids: per joint, a list of terms {amplitude, omega, phase, kind}",
           default=None),
+    Field("trajectory.file", "file", "samples: a CSV (beside the study) with columns t, q_d<j> and optional dq_d<j>, "
+          "ddq_d<j> (t from 0, increasing); through the API also an array or a DataFrame", default=None),
+    Field("trajectory.cutoff", "number", "samples without dq_d, ddq_d: the smoothing spline's cut-off", "Hz",
+          low=0.0, strict_low=True, default=10.0),
+    Field("trajectory.waypoints", "list", "point to point: the waypoints, one list of n positions each", "rad",
+          default=None),
+    Field("trajectory.times", "list", "point to point: the time of each waypoint, from 0 (else from velocity and "
+          "acceleration)", "s", default=None),
+    Field("trajectory.velocity", "numbers", "point to point without times: the velocity limit per joint (default the "
+          "plant's)", "rad/s", low=0.0, strict_low=True, size="n", default=None),
+    Field("trajectory.acceleration", "numbers", "point to point without times: the acceleration limit per joint "
+          "(default the plant's)", "rad/s²", low=0.0, strict_low=True, size="n", default=None),
+    Field("trajectory.profile", "choice", "point to point: quintic segments (zero velocity and acceleration at each "
+          "waypoint) or trapezoidal velocity", choices=("quintic", "trapezoidal"), default="quintic"),
+    Field("disturbance", "table", "external torque d(t) on the plant: sinusoids, steps, noise and a torque table, "
+          "summed (none by default)", default=None),
     Field("disturbance.offset", "numbers", "constant part per joint", "N m", size="n", default=0.0),
-    Field("disturbance.joints", "list", "per joint, a list of terms {amplitude, omega, phase, kind}"),
+    Field("disturbance.joints", "list", "per joint, a list of sinusoid terms {amplitude, omega, phase, kind}",
+          default=None),
+    Field("disturbance.steps", "list", "torque steps: a list of {time (s), size (N m per joint)}", default=None),
+    Field("disturbance.noise", "table", "seeded band-limited noise: {std (N m per joint), cutoff (Hz), seed, "
+          "components}", default=None),
+    Field("disturbance.noise.std", "numbers", "the noise's standard deviation per joint", "N m", low=0.0, size="n"),
+    Field("disturbance.noise.cutoff", "number", "the highest frequency of the noise", "Hz", low=0.0,
+          strict_low=True),
+    Field("disturbance.noise.seed", "integer", "the noise's seed (NumPy PCG64)", low=0, default=0),
+    Field("disturbance.noise.components", "integer", "sinusoids making the noise (equally spaced up to the cut-off)",
+          low=1, high=10000, default=64),
+    Field("disturbance.file", "file", "a torque table: CSV with columns t, d<j> (N m; linear between samples)",
+          default=None),
     Field("gains", "table", "the computed-torque gains"),
     Field("gains.Kp", "numbers", "position gain per joint", "1/s²", low=0.0, strict_low=True, size="n"),
     Field("gains.Kv", "numbers", "velocity gain per joint", "1/s", low=0.0, strict_low=True, size="n"),
@@ -90,16 +120,20 @@ STUDY_FIELDS = FieldTable("study", (
     Field("fuzzy.max_rules", "integer", "the most rules the grid may have", low=1, high=MAX_RULES_LIMIT,
           default=DEFAULT_MAX_RULES),
     Field("initial", "table", "the initial state", default={}),
-    Field("initial.q0", "numbers", "q(0) per joint", "rad", size="n", default=0.0),
-    Field("initial.dq0", "numbers", "dq(0) per joint", "rad/s", size="n", default=0.0),
+    Field("initial.q0", "numbers", "q(0) per joint (default 0; q_d(0) for a file or waypoints)", "rad", size="n",
+          default=0.0),
+    Field("initial.dq0", "numbers", "dq(0) per joint (default 0; dq_d(0) for a file or waypoints)", "rad/s",
+          size="n", default=0.0),
     Field("simulation", "table", "the horizon, output step and integrator tolerances", default={}),
-    Field("simulation.horizon", "number", "simulated time (default 20 periods; not with periods)", "s", low=0.0,
+    Field("simulation.horizon", "number", "simulated time (default 20 periods, or the whole motion of a file or "
+          "waypoints; not with periods)", "s", low=0.0,
           strict_low=True, default=None),
     Field("simulation.periods", "number", "simulated time in trajectory periods (not with horizon)", low=1.0,
           default=None),
     Field("simulation.dt", "number", "the output step of CSVs and figures", "s", low=0.0, strict_low=True,
           default=0.01),
-    Field("simulation.window", "list", "[t0, t1], the window of the metrics (default: the last period)", "s",
+    Field("simulation.window", "list", "[t0, t1], the window of the metrics (default: the last period of a periodic "
+          "motion, else the whole run)", "s",
           default=None),
     Field("simulation.rtol", "number", "CVODES's relative tolerance", low=MIN_TOL, high=MAX_TOL, default=1e-8),
     Field("simulation.atol", "number", "CVODES's absolute tolerance", low=MIN_TOL, high=MAX_TOL, default=1e-8),
@@ -136,51 +170,6 @@ TOP = STUDY_FIELDS.keys("")
 # fuzzy.sigma: below this the law's exponents (z − c)²/(2σ²) and derivatives (z − c)/σ² overflow to ±inf for an
 # input within MAX_MAGNITUDE = 1e12 of a centre (below ~1e-154, 1/σ² itself), and the memberships become NaN
 MIN_SIGMA = 1e-140
-
-
-@dataclass(frozen=True)
-class Sinusoid:
-    """amplitude·f(omega·t + phase), f = sin or cos; omega in rad/s."""
-
-    amplitude: float
-    omega: float
-    phase: float = 0.0
-    kind: str = "sin"
-
-
-@dataclass(frozen=True)
-class SinusoidSum:
-    """Per joint: offset + Σ terms; ``joints[j]`` is the tuple of terms of joint j."""
-
-    offsets: tuple[float, ...]
-    joints: tuple[tuple[Sinusoid, ...], ...]
-
-    def series(self, t, sin, cos, constant) -> tuple[list, list, list]:
-        """The one formula of a sinusoid sum: per joint, its value, first and second time derivative at ``t``, with
-        the ``sin`` and ``cos`` given (NumPy's on arrays, CasADi's on symbols) and ``constant`` making a number of
-        ``t``'s kind. :meth:`values` and :meth:`expressions` are its NumPy and CasADi forms; the export's example
-        writes the same sums term by term in C (``templates/export_main.c.j2``)."""
-        vals, d1, d2 = [], [], []
-        for j, terms in enumerate(self.joints):
-            v, a, b = constant(self.offsets[j]), constant(0), constant(0)
-            for s in terms:
-                arg = s.omega * t + s.phase
-                f, df = (sin(arg), cos(arg)) if s.kind == "sin" else (cos(arg), -sin(arg))
-                v, a, b = v + s.amplitude * f, a + s.amplitude * s.omega * df, b - s.amplitude * s.omega**2 * f
-            vals.append(v)
-            d1.append(a)
-            d2.append(b)
-        return vals, d1, d2
-
-    def values(self, t) -> np.ndarray:
-        """Value, first and second time derivative at time(s) t (s): array (3, n, len(t))."""
-        t = np.atleast_1d(np.asarray(t, dtype=float))
-        return np.array(self.series(t, np.sin, np.cos, lambda c: np.full(t.shape, float(c))))
-
-    def expressions(self, t) -> tuple:
-        """Value, first and second time derivative at symbolic time ``t`` (CasADi MX or SX), each an n-vector."""
-        import casadi as ca
-        return tuple(ca.vertcat(*part) for part in self.series(t, ca.sin, ca.cos, type(t)))
 
 
 @dataclass(frozen=True)
@@ -247,9 +236,9 @@ class Study:
     plant: Robot
     model: Robot
     schemes: tuple[str, ...]
-    trajectory: SinusoidSum
-    period: float
-    disturbance: SinusoidSum
+    trajectory: Motion
+    period: float            # s: the motion's period; for a motion that does not repeat, its duration
+    disturbance: Motion
     Kp: np.ndarray
     Kv: np.ndarray
     Q: np.ndarray
@@ -273,6 +262,14 @@ class Study:
     rate_limit: float | None = None    # rate limit of the sampled law's adaptation: ξ_i·min(L_i‖s‖, rate_limit)
     description: str = ""
     warnings: tuple[str, ...] = field(default=(), compare=False)
+    periodic: bool = True    # whether the desired motion repeats with ``period``
+    shortest_segment: float | None = None   # s: a waypoint motion's shortest segment (the sample time's bound)
+
+    @property
+    def cycle(self) -> float:
+        """The length (s) over which E_p is reported in turn: the period of a periodic motion, else the window's
+        length."""
+        return self.period if self.periodic else self.window[1] - self.window[0]
 
     @property
     def n(self) -> int:
@@ -306,8 +303,8 @@ class Study:
 #: Keys that select what kind of table they are in (a table whose other keys then mean something else, or
 #: nothing): a change that sets one replaces its whole table instead of merging into it. Table (dotted path) →
 #: its kind keys; a new kind of table (e.g. a trajectory given by a file instead of sinusoids) declares its key
-#: here. No table of today's schema has one.
-KIND_KEYS: dict[str, frozenset[str]] = {}
+#: here: the trajectory's ``file`` and ``waypoints``.
+KIND_KEYS: dict[str, frozenset[str]] = {"trajectory": frozenset({"file", "waypoints"})}
 #: Keys that state one quantity two ways: a change that sets one drops the other from its table.
 EXCLUSIVE_KEYS = {"simulation.horizon": "simulation.periods", "simulation.periods": "simulation.horizon"}
 
@@ -428,30 +425,6 @@ def schemes_field(schemes, file, name="schemes") -> list:
     return schemes
 
 
-def _sinusoids(d, n, file, name) -> SinusoidSum:
-    """The sinusoid sum of the table ``name`` (trajectory or disturbance; its fields: :data:`STUDY_FIELDS`, each
-    term's: :data:`TERM_FIELDS`)."""
-    joints = d["joints"]
-    if not isinstance(joints, list) or len(joints) != n:
-        raise field_error(f"must be a list of {n} lists of terms, one per joint", file, f"{name}.joints")
-    out = []
-    for j, terms in enumerate(joints):
-        if not isinstance(terms, list):
-            raise field_error("must be a list of terms {amplitude, omega, phase, kind}", file, f"{name}.joints[{j}]")
-        ts = []
-        for k, t in enumerate(terms):
-            tn = f"{name}.joints[{j}][{k}]"
-            t = check_table(t, tn, TERM_FIELDS.keys(""), file, TERM_FIELDS.required(""))
-            kind = TERM_FIELDS.value("kind", t)
-            if kind not in TERM_FIELDS["kind"].choices:
-                raise field_error(f"must be sin or cos (got {shown(kind)})", file, f"{tn}.kind")
-            ts.append(Sinusoid(*(check_number(TERM_FIELDS.value(key, t), file, f"{tn}.{key}", TERM_FIELDS[key].low)
-                                 for key in ("amplitude", "omega", "phase")), kind))
-        out.append(tuple(ts))
-    offsets = STUDY_FIELDS.numbers(f"{name}.offset", d, n, file)
-    return SinusoidSum(tuple(float(o) for o in offsets), tuple(out))
-
-
 def resolve_study(ref: str | Path) -> Path:
     """Find a study file: a path, or the name of a shipped study."""
     p = Path(ref)
@@ -512,11 +485,12 @@ def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
         raise field_error(f"has {model.n} joints but the plant has {n}", f, "model")
     schemes = schemes_field(S.value("schemes", data), f)
 
+    from armgen.derive import motion_fields
     tr = S.table("trajectory", data["trajectory"], f)
-    period = S.number("trajectory.period", tr, f)
-    trajectory = _sinusoids(tr, n, f, "trajectory")
-    dist = S.table("disturbance", S.value("disturbance", data, default={"joints": [[] for _ in range(n)]}), f)
-    disturbance = _sinusoids(dist, n, f, "disturbance")
+    motion = motion_fields.trajectory(tr, n, f, base, plant, S, TERM_FIELDS)
+    period, trajectory = motion.period, motion.motion
+    dist = S.table("disturbance", S.value("disturbance", data, default={}), f)
+    disturbance = motion_fields.disturbance(dist, n, f, base, S, TERM_FIELDS)
 
     g = S.table("gains", data["gains"], f)
     Kp, Kv = (S.numbers(name, g, n, f) for name in ("gains.Kp", "gains.Kv"))
@@ -563,29 +537,39 @@ def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
     theta0 = S.numbers("design.theta0", d, M, f)
 
     ini = S.table("initial", S.value("initial", data), f)
-    q0, dq0 = (S.numbers(name, ini, n, f) for name in ("initial.q0", "initial.dq0"))
+    start = [0.0, 0.0] if motion.periodic and isinstance(trajectory, SinusoidSum) else \
+        [[float(v) for v in row] for row in trajectory.values(0.0)[:2, :, 0]]   # q_d(0), dq_d(0) of data, waypoints
+    q0, dq0 = (S.numbers(name, ini, n, f, default=d) for name, d in zip(("initial.q0", "initial.dq0"), start))
 
     sim = S.table("simulation", S.value("simulation", data), f)
     if "horizon" in sim and "periods" in sim:
         raise field_error("give either simulation.horizon (s) or simulation.periods, not both", f, "simulation.horizon")
+    end = trajectory.end
     if "periods" in sim:
         horizon = S.number("simulation.periods", sim, f) * period
         if horizon > MAX_MAGNITUDE:
             raise field_error(f"gives a horizon of {horizon:g} s, beyond {MAX_MAGNITUDE:g} s", f, "simulation.periods")
     else:
-        horizon = S.number("simulation.horizon", sim, f, default=20 * period)
+        horizon = S.number("simulation.horizon", sim, f, default=20 * period if end is None else end)
+    for what, m, fld in (("desired motion's data", trajectory, "simulation.periods" if "periods" in sim else
+                          "simulation.horizon"), ("disturbance's torque table", disturbance, "simulation.horizon")):
+        problem = motion_fields.horizon_problem(m, horizon, what)
+        if problem:
+            raise field_error(f"{problem}: choose a shorter horizon or longer data", f, fld)
     dt = S.number("simulation.dt", sim, f)
-    window = S.value("simulation.window", sim, default=[horizon - period, horizon])
+    window = S.value("simulation.window", sim,
+                     default=[horizon - period, horizon] if motion.periodic else [0.0, horizon])
     rtol, atol = (S.number(name, sim, f) for name in ("simulation.rtol", "simulation.atol"))
     sampling = _sampling(S.value("sampling", data), f)
     study = Study(name, plant, model, tuple(schemes), trajectory, period, disturbance, Kp, Kv, Q, R, epsilon,
                   epsilon_tanh, lam, L, theta0, fuzzy, q0, dq0, horizon, dt, (0.0, 0.0), rtol, atol,
                   source=f, description=str(S.value("description", data)),
-                  warnings=plant.warnings + model.warnings, sampling=sampling, **safeguards)
+                  warnings=plant.warnings + model.warnings, sampling=sampling, periodic=motion.periodic,
+                  shortest_segment=motion.shortest_segment, **safeguards)
     study = check_timing(study, window)
     if sampling.sample_time is not None:
         check_sample_time(study, sampling.sample_time, "sampling.sample_time", file=f)
-    problems = frequency_problems(study, sampling.sample_time) + limit_problems(study)
+    problems = (list(motion.warnings) + frequency_problems(study, sampling.sample_time) + limit_problems(study))
     if strict and problems:
         fld, msg = problems[0]
         raise field_error(f"{msg} (a warning, an error under strict checking)", f, fld)
@@ -598,8 +582,9 @@ def frequency_problems(study: Study, sample_time: float | None = None, *, grid: 
     every ``sample_time`` = H s, above 1/(10 H) (fewer than 10 samples per cycle: the zero-order hold distorts it).
     ``grid=False`` leaves out the output grid's. Warnings, errors under strict checking."""
     out = []
-    for name, sums in (("trajectory", study.trajectory), ("disturbance", study.disturbance)):
-        terms = [(t.omega, f"{name}.joints[{j}][{k}].omega") for j, ts in enumerate(sums.joints)
+    for name, motion in (("trajectory", study.trajectory), ("disturbance", study.disturbance)):
+        terms = [(t.omega, f"{sums.field or name + '.joints'}" + ("" if sums.field else f"[{j}][{k}].omega"))
+                 for sums in motion.sinusoid_sums for j, ts in enumerate(sums.joints)
                  for k, t in enumerate(ts) if t.amplitude != 0.0]
         if not terms:
             continue
@@ -667,9 +652,15 @@ class LimitApproach:
 def limit_approaches(study: Study, samples_per_cycle: int = 200) -> list[LimitApproach]:
     """Per joint, the desired motion's closest approach to the plant's position and velocity limits over one period
     (sampled at least ``samples_per_cycle`` times per cycle of its fastest term, and 4001 times per period)."""
-    fastest = max([t.omega for ts in study.trajectory.joints for t in ts] + [0.0])
+    fastest = max([t.omega for ss in study.trajectory.sinusoid_sums for ts in ss.joints for t in ts] + [0.0])
     count = max(4001, int(math.ceil(study.period * fastest / (2 * math.pi) * samples_per_cycle)) + 1)
     t = np.linspace(0.0, study.period, count)
+    breaks = getattr(study.trajectory, "breaks", None)
+    if breaks is not None:   # a table's samples and a profile's phases: the extremes of a spline are near them
+        mids = (breaks[:-1] + breaks[1:]) / 2
+        t = np.unique(np.concatenate([t, breaks, mids, breaks[:-1] + np.diff(breaks) / 4,
+                                      breaks[:-1] + 3 * np.diff(breaks) / 4]))
+        t = t[(t >= 0.0) & (t <= study.period)]
     q_d, dq_d, ddq_d = study.trajectory.values(t)
     out = []
     for j, link in enumerate(study.plant.links):
@@ -731,9 +722,12 @@ def check_sample_time(study: Study, h, field_: str, file: str | None = None) -> 
     if isinstance(h, bool) or not isinstance(h, (int, float)) or not math.isfinite(h) or not h > 0:
         raise field_error(f"must be a finite number of seconds > 0 (got {shown(h)})", file, field_)
     h = float(h)
+    if study.shortest_segment is not None and h > study.shortest_segment / 10:
+        raise field_error(f"must be at most a tenth of the shortest waypoint segment ({study.shortest_segment / 10:g} "
+                          f"s; got {h:g})", file, field_)
     if h > study.period / 10:
-        raise field_error(f"must be at most a tenth of the trajectory period ({study.period / 10:g} s; got {h:g})",
-                          file, field_)
+        what = "trajectory period" if study.periodic else "desired motion's duration"
+        raise field_error(f"must be at most a tenth of the {what} ({study.period / 10:g} s; got {h:g})", file, field_)
     ratio = study.dt / h
     if abs(ratio - round(ratio)) > 1e-9 * ratio:
         raise field_error(f"must divide the output step simulation.dt = {study.dt:g} s (got {h:g}: dt/H = "
@@ -747,11 +741,13 @@ def check_timing(study: Study, window=None) -> Study:
     horizon, period, dt = study.horizon, study.period, study.dt
     if not math.isfinite(horizon) or horizon > MAX_MAGNITUDE:
         raise field_error(f"must be at most {MAX_MAGNITUDE:g} s (got {horizon:g})", f, "simulation.horizon")
-    if horizon < period - 1e-12:
+    if study.periodic and horizon < period - 1e-12:
         raise field_error(f"horizon {horizon:g} s is shorter than one period of the trajectory ({period:g} s)", f,
                           "simulation.horizon")
     if dt > period / 10:
-        raise field_error(f"must be at most a tenth of the period ({period / 10:g} s; got {dt:g})", f, "simulation.dt")
+        what = "period" if study.periodic else "desired motion's duration"
+        raise field_error(f"must be at most a tenth of the {what} ({period / 10:g} s; got {dt:g})", f,
+                          "simulation.dt")
     too_many = memory_problem(study, horizon)
     if too_many:
         raise field_error(f"{too_many}: choose a larger dt or a shorter horizon", f, "simulation.dt")
@@ -800,20 +796,40 @@ def measurement_text(sm: Sampling) -> str:
     return ", ".join(parts)
 
 
+def motion_text(motion: Motion, period: float | None = None, periodic: bool = True) -> str:
+    """What a motion is, in words (for descriptions)."""
+    from armgen.derive.motions import MotionSum, Piecewise
+    if isinstance(motion, MotionSum):
+        return " + ".join(motion_text(p) for p in motion.parts)
+    if isinstance(motion, Piecewise):
+        text = f"{motion.source} ({motion.segments} segments"
+        if motion.end is not None:
+            text += f" to {motion.end:g} s"
+        text += f"{f', periodic with {period:g} s' if periodic and period else ''}; data sha256 {motion.fingerprint[:12]})"
+        return text
+    terms = sum(len(ts) for ts in motion.joints)
+    what = "seeded band-limited noise" if motion.field == "disturbance.noise.cutoff" else "sinusoids"
+    return f"{what} ({terms} terms{f', period {period:g} s' if period else ''})"
+
+
 def describe_study(study: Study) -> str:
     """A human-readable summary of a study."""
     lines = [
         f"study {study.name} ({study.source}): plant {study.plant.name}, model {study.model.name}, "
         f"{study.n} joints",
         f"  schemes: {', '.join(study.schemes)}",
-        f"  horizon {study.horizon:g} s ({study.horizon / study.period:g} periods of {study.period:g} s), "
-        f"output step {study.dt:g} s, window [{study.window[0]:g}, {study.window[1]:g}] s",
+        f"  desired motion: {motion_text(study.trajectory, study.period, study.periodic)}",
+        f"  horizon {study.horizon:g} s" + (f" ({study.horizon / study.period:g} periods of {study.period:g} s)"
+                                            if study.periodic else "") +
+        f", output step {study.dt:g} s, window [{study.window[0]:g}, {study.window[1]:g}] s",
         f"  Kp {_fmt(study.Kp)}, Kv {_fmt(study.Kv)}; Q diag {_fmt(np.diag(study.Q))}, R diag "
         f"{_fmt(np.diag(study.R))}, epsilon {study.epsilon:g} (tanh {study.epsilon_tanh:g}), lambda {study.lam:g}, "
         f"L {_fmt(np.unique(study.L))}",
         f"  fuzzy: inputs {', '.join(study.fuzzy.inputs)}, {len(study.fuzzy.centres)} labels, sigma "
         f"{study.fuzzy.sigma:g}, {study.fuzzy.rules} rules",
     ]
+    if not (isinstance(study.disturbance, SinusoidSum) and not study.disturbance.field):
+        lines.append(f"  disturbance: {motion_text(study.disturbance)}")
     sm = study.sampling
     lines.append(f"  sampling: {'continuous' if sm.sample_time is None else f'H = {sm.sample_time:g} s'}, "
                  f"precision {sm.precision}, plant integrator {sm.integrator}, torque bound ratio "

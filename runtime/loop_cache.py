@@ -38,7 +38,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from armgen.derive.codegen.layout import Layout
     from armgen.derive.study import Study
 
-RECORD_FORMAT = 1
+RECORD_FORMAT = 2
 FORMULATION = "newton"
 #: where a study came from, not what it is; and what only checks read (the joints' limits, the verification's floor)
 _SKIPPED_FIELDS = {"source", "description", "warnings", "urdf", "limits", "torque_floor"}
@@ -73,6 +73,9 @@ class CachedLoop:
 def canonical(obj) -> object:
     """Plain JSON data that identifies ``obj`` (dataclasses field by field, floats as repr): two validated studies
     with equal canonical forms give the same closed loop. Raises TypeError for a value it cannot represent."""
+    fingerprint = getattr(obj, "fingerprint", None)
+    if isinstance(fingerprint, str) and hasattr(obj, "expressions"):   # a motion: its data by their sha256
+        return {"type": type(obj).__name__, "sha256": fingerprint, "data": int(obj.data.size)}
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         return {"type": type(obj).__name__,
                 **{f.name: canonical(getattr(obj, f.name)) for f in dataclasses.fields(obj)
@@ -149,7 +152,7 @@ def input_key(study: "Study", scheme: str, toolchain: str) -> str:
     import casadi
     from armgen.derive import __version__
 
-    text = json.dumps({"study": canonical(study), "scheme": scheme, "formulation": FORMULATION,
+    text = json.dumps({"study": canonical(study), "scheme": scheme, "formulation": FORMULATION, "record": RECORD_FORMAT,
                        "armgen": __version__, "code": code_fingerprint(), "casadi": casadi.__version__,
                        "sympy": sympy_release(),
                        "toolchain": toolchain}, sort_keys=True, separators=(",", ":"))
@@ -195,7 +198,7 @@ def lookup(study: "Study", scheme: str, *, verbose: bool = True
         layout = Layout([(str(b), int(k)) for b, k in record["layout"]["blocks"]],
                         {str(b) for b in record["layout"]["computed"]})
         loop = CachedLoop(record["name"], record["scheme"], record["controller"], int(record["n"]),
-                          int(record["n_theta"]), np.array(record["p"], dtype=float),
+                          int(record["n_theta"]), _with_motion_data(study, layout, record["p"]),
                           np.array(record["x0"], dtype=float), layout)
         if layout.size != loop.p_value.size:
             raise ValueError("layout")
@@ -210,6 +213,36 @@ def lookup(study: "Study", scheme: str, *, verbose: bool = True
     return ContinuousLoop(loop, loaded[fns["rhs"]], loaded[fns["out"]])
 
 
+def _without_motion_data(layout: "Layout", p: np.ndarray) -> np.ndarray:
+    """``p`` without the motions' data blocks (:data:`armgen.derive.control.layouts.MOTION_BLOCKS`): the key holds
+    their sha256, the study their values; a record stays small whatever the length of a motion's table."""
+    from armgen.derive.control.layouts import MOTION_BLOCKS
+    keep = np.ones(p.size, dtype=bool)
+    for b, _ in layout.blocks:
+        if b in MOTION_BLOCKS:
+            keep[layout.slice(b)] = False
+    return p[keep]
+
+
+def _with_motion_data(study: "Study", layout: "Layout", p_rest) -> np.ndarray:
+    """The full ``p`` of a record: its values, and the motions' data blocks from ``study`` (the key matched them)."""
+    from armgen.derive.control.layouts import MOTION_BLOCKS
+    rest = np.asarray(p_rest, dtype=float)
+    out = np.empty(layout.size)
+    keep = np.ones(layout.size, dtype=bool)
+    for b, k in layout.blocks:
+        if b in MOTION_BLOCKS:
+            motion = study.trajectory if b == MOTION_BLOCKS[0] else study.disturbance
+            if motion.data.size != k:
+                raise ValueError("layout")
+            out[layout.slice(b)] = motion.data
+            keep[layout.slice(b)] = False
+    if rest.size != int(keep.sum()):
+        raise ValueError("layout")
+    out[keep] = rest
+    return out
+
+
 def store(study: "Study", scheme: str, cl, lib: Path) -> None:
     """Write the record of the closed loop ``cl`` (:class:`armgen.derive.control.closed_loop.ClosedLoop`) built into
     ``lib`` (``lib<cl.name>.so``, by :func:`armgen.runtime.compiled.load_closed_loop`); nothing when the cache is
@@ -218,7 +251,8 @@ def store(study: "Study", scheme: str, cl, lib: Path) -> None:
     if path is None:
         return
     body = {"format": RECORD_FORMAT, "name": cl.name, "scheme": cl.scheme, "controller": cl.controller,
-            "n": int(cl.n), "n_theta": int(cl.n_theta), "p": [float(v) for v in cl.p_value],
+            "n": int(cl.n), "n_theta": int(cl.n_theta), "p": [float(v) for v in _without_motion_data(cl.layout,
+                                                                                                   cl.p_value)],
             "x0": [float(v) for v in cl.x0], "entry": lib.parent.name, "tag": cl.name,
             "functions": {"rhs": cl.rhs.name(), "out": cl.out.name()},
             "layout": {"blocks": [[b, int(k)] for b, k in cl.layout.blocks], "computed": sorted(cl.layout.computed)}}

@@ -11,6 +11,8 @@ never tell the kinds apart.
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, NamedTuple, Protocol
 
@@ -43,9 +45,46 @@ class SchemeResult:
 
 
 def horizon_window(study: "Study", horizon: float | None) -> tuple[float, tuple[float, float]]:
-    """The horizon (s) and evaluation window (s): the study's, or ``horizon`` with its last period."""
+    """The horizon (s) and evaluation window (s): the study's, or ``horizon`` with its last period (the whole run
+    for a motion that does not repeat)."""
     T = study.horizon if horizon is None else float(horizon)
-    return T, (study.window if horizon is None else (max(0.0, T - study.period), T))
+    if horizon is None:
+        return T, study.window
+    return T, ((max(0.0, T - study.period), T) if study.periodic else (0.0, T))
+
+
+def breakpoints(study: "Study", horizon: float) -> tuple[float, ...]:
+    """Where CVODES is restarted (s): the jumps of the desired acceleration and of the disturbance
+    (:attr:`armgen.derive.motions.Motion.breakpoints`), and where a long table's data block changes
+    (:meth:`~armgen.derive.motions.Motion.window_edges`)."""
+    out = set(study.trajectory.breakpoints) | set(study.disturbance.breakpoints)
+    for m in (study.trajectory, study.disturbance):
+        out |= set(m.window_edges(horizon))
+    return tuple(sorted(out))
+
+
+def windowed(study: "Study") -> bool:
+    """Whether a motion of the study enters p a window at a time (a table longer than a data block)."""
+    return bool(study.trajectory.window_edges(math.inf) or study.disturbance.window_edges(math.inf))
+
+
+def p_for_window(study: "Study", layout: "Layout", p: np.ndarray):
+    """``p_for(t0, t1)``: ``p`` with its motions' data blocks (:data:`~armgen.derive.control.layouts.MOTION_BLOCKS`)
+    for the window [t0, t1] (s); None when the study has no windowed motion."""
+    if not windowed(study):
+        return None
+    from armgen.derive.control.layouts import MOTION_BLOCKS, parameter_parts
+    parts = parameter_parts(layout)
+    names = [b for b, _ in layout.blocks]
+
+    def p_for(t0: float, t1: float) -> np.ndarray:
+        out = np.array(p, dtype=float)
+        for key, block, motion in zip(("trajectory", "disturbance"), MOTION_BLOCKS,
+                                      (study.trajectory, study.disturbance)):
+            if block in names:
+                out[parts[key]] = motion.window(t0, t1)
+        return out
+    return p_for
 
 
 class Loop(Protocol):
@@ -95,10 +134,12 @@ class ContinuousLoop(NamedTuple):
         compute the metrics over the window; a failed integration gives its partial trajectory and the error."""
         T, window = horizon_window(study, horizon)
         try:
+            p_run = self.p_value if p is None else p
             tr = simulate(self.closed_loop, T, study.dt, rhs=self.rhs, out=self.out, p=p, rtol=study.rtol,
-                          atol=study.atol, progress=progress)
-            return SchemeResult(self.scheme, tr, compute_metrics(tr, window, study.dt), ep_per_period(tr, study.period))
+                          atol=study.atol, progress=progress, breakpoints=breakpoints(study, T),
+                          p_for=p_for_window(study, self.layout, p_run))
+            return SchemeResult(self.scheme, tr, compute_metrics(tr, window, study.dt), ep_per_period(tr, study.cycle))
         except IntegrationError as exc:
             tr = exc.partial
-            return SchemeResult(self.scheme, tr, None, ep_per_period(tr, study.period), f"CVODES failed: {tr.error}",
+            return SchemeResult(self.scheme, tr, None, ep_per_period(tr, study.cycle), f"CVODES failed: {tr.error}",
                                 exc.t_fail)

@@ -44,14 +44,32 @@ def cvodes_options(rtol: float, atol: float, max_steps: int, **extra) -> dict:
 
 
 def cvodes_integrator(ode_fn: ca.Function, nx: int, npar: int, N: int, dt: float, rtol: float, atol: float,
-                      max_steps: int, **options) -> ca.Function:
+                      max_steps: int, *, t0: float = 0.0, grid: list[float] | None = None,
+                      **options) -> ca.Function:
     """armgen's CVODES integrator of dx/dt = ode_fn(t, x, p) (``nx`` states, ``npar`` parameters) from
-    t = 0, with outputs at t_k = k·dt (s), k = 1..N; ``max_steps`` internal steps between two outputs.
-    ``options`` add to or override the CVODES options."""
+    t = ``t0``, with outputs at t_k = k·dt (s), k = 1..N (or at the times ``grid``); ``max_steps`` internal steps
+    between two outputs. ``options`` add to or override the CVODES options."""
+    grid = list(np.arange(1, N + 1) * dt) if grid is None else grid
+    opts = cvodes_options(rtol, atol, max_steps, **options)
     x, p, t = ca.MX.sym("x", nx), ca.MX.sym("p", npar), ca.MX.sym("t")
     dae = {"x": x, "p": p, "t": t, "ode": ode_fn(t, x, p)}
-    return ca.integrator("closed_loop", "cvodes", dae, 0.0, list(np.arange(1, N + 1) * dt),
-                         cvodes_options(rtol, atol, max_steps, **options))
+    return ca.integrator("closed_loop", "cvodes", dae, t0, grid, opts)
+
+
+def integration_segments(N: int, dt: float, breakpoints) -> list[tuple[float, float, int, int]]:
+    """The pieces CVODES integrates in turn on the output grid t_k = k·dt, k = 0…N, stopped and restarted at every
+    breakpoint inside (0, N·dt) (a jump of the desired acceleration or of the disturbance): per piece (its start
+    time and end time (s), the first and last output index it writes)."""
+    T = N * dt
+    stops = sorted({float(b) for b in breakpoints if 1e-12 * T < b < T * (1 - 1e-12)}) + [T]
+    out, t_a, k_done = [], 0.0, 0
+    for b in stops:
+        k_hi = min(N, int(np.floor(b / dt + 1e-9)))
+        between = abs(k_hi * dt - b) > 1e-9 * max(1.0, b)
+        if k_hi > k_done or between:
+            out.append((t_a, b, k_done + 1, k_hi))
+        t_a, k_done = b, k_hi
+    return out
 
 
 def describe_cvodes_error(exc: Exception | str, max_steps: int) -> str:
@@ -106,8 +124,11 @@ def cvodes_stats(st: dict) -> dict:
 def simulate(cl: ClosedLoop, horizon: float, dt: float, *, rhs: ca.Function | None = None,
              p: np.ndarray | None = None, x0: np.ndarray | None = None, rtol: float = 1e-8,
              atol: float = 1e-8, max_steps: int = 100000, progress: bool = False,
-             out: ca.Function | None = None) -> Trajectory:
-    """Integrate ``cl`` from t = 0 to ``horizon`` (s), sampling every ``dt`` (s).
+             out: ca.Function | None = None, breakpoints=(), p_for=None) -> Trajectory:
+    """Integrate ``cl`` from t = 0 to ``horizon`` (s), sampling every ``dt`` (s); CVODES is stopped and restarted
+    at each of ``breakpoints`` (s: where the desired acceleration or the disturbance jumps, and where a long table's
+    data block changes). ``p_for(t0, t1)``, when given, is the parameter vector of the piece [t0, t1] (its motions'
+    data blocks for that window, :meth:`armgen.derive.motions.Motion.window`).
 
     ``rhs``/``out`` replace the in-memory Functions (default ``cl.cvodes_rhs`` and ``cl.out``; e.g.
     compiled ones with the same signature);
@@ -131,10 +152,13 @@ def simulate(cl: ClosedLoop, horizon: float, dt: float, *, rhs: ca.Function | No
     X = np.full((N + 1, nx), np.nan)
     X[0] = x
     start = time.perf_counter()
-    integrator = cvodes_integrator(rhs, nx, p.size, N, dt, rtol, atol, max_steps)
+    segments = integration_segments(N, dt, breakpoints)
     line = ProgressLine(progress)   # CVODES starts now; the final line overwrites this one on a terminal
     line.show(f"  {cl.scheme}: integrating {N * dt:.2f} s ...")
-    error, st = integrate_into(integrator, x, p, X[1:])
+    if len(segments) == 1 and p_for is None:
+        error, st = integrate_into(cvodes_integrator(rhs, nx, p.size, N, dt, rtol, atol, max_steps), x, p, X[1:])
+    else:
+        error, st = _integrate_segments(rhs, segments, dt, x, p, X, rtol, atol, max_steps, p_for)
     finite = np.all(np.isfinite(X), axis=1)
     k = N if finite.all() else int(np.argmin(finite)) - 1  # the last sample before the first non-finite row (x0 is finite)
     if error is None and k < N:
@@ -143,7 +167,7 @@ def simulate(cl: ClosedLoop, horizon: float, dt: float, *, rhs: ca.Function | No
         error = describe_cvodes_error(error, max_steps)
     wall = time.perf_counter() - start
     line.show(reached_line(cl.scheme, k * dt, N * dt, wall), always=True, end=True)
-    traj = _trajectory(cl, out, X[:k + 1], np.arange(k + 1) * dt, p, wall)
+    traj = _trajectory(cl, out, X[:k + 1], np.arange(k + 1) * dt, p, wall, p_for, segments)
     traj.stats = cvodes_stats(st)
     if error is not None:
         traj.complete, traj.error = False, error
@@ -151,18 +175,48 @@ def simulate(cl: ClosedLoop, horizon: float, dt: float, *, rhs: ca.Function | No
     return traj
 
 
+def _integrate_segments(rhs, segments, dt, x, p, X, rtol, atol, max_steps, p_for=None) -> tuple[str | None, dict]:
+    """:func:`integrate_into` piece by piece (:func:`integration_segments`), each piece started afresh from where
+    the one before ended (with ``p_for(t0, t1)`` as its p when given); the statistics summed. Stops at the first
+    failure."""
+    totals: dict = {}
+    for t_a, t_b, k_lo, k_hi in segments:
+        if p_for is not None:
+            p = np.ascontiguousarray(p_for(t_a, t_b), dtype=float)
+        grid = [k * dt for k in range(k_lo, k_hi + 1)]
+        if not grid or abs(grid[-1] - t_b) > 1e-9 * max(1.0, t_b):
+            grid.append(t_b)
+        Y = np.full((len(grid), x.size), np.nan)
+        integ = cvodes_integrator(rhs, x.size, p.size, 0, dt, rtol, atol, max_steps, t0=t_a, grid=grid)
+        error, st = integrate_into(integ, x, p, Y)
+        X[k_lo:k_hi + 1] = Y[:k_hi - k_lo + 1]
+        for key, v in st.items():
+            if isinstance(v, (int, float)) and not isinstance(v, bool):
+                totals[key] = totals.get(key, 0) + v
+        if error is not None or not np.all(np.isfinite(Y[-1])):
+            return error, totals
+        x = np.ascontiguousarray(Y[-1])
+    return None, totals
+
+
 def _trajectory(cl: ClosedLoop, out: ca.Function, X: np.ndarray, t: np.ndarray, p: np.ndarray,
-                wall: float) -> Trajectory:
+                wall: float, p_for=None, segments=()) -> Trajectory:
     M, n = cl.n_theta, cl.n
     cols = [np.empty((len(t), n)) for _ in range(4)]  # tau, q_d, dq_d, u
     buf, trigger = out.buffer()
     tk, xk, row = np.zeros(1), np.zeros(X.shape[1]), [np.zeros(n) for _ in range(4)]
-    p = np.ascontiguousarray(p, dtype=float)
+    p = np.array(p, dtype=float)
     for i, a in enumerate((tk, xk, p)):
         buf.set_arg(i, memoryview(a))
     for i, r in enumerate(row):
         buf.set_res(i, memoryview(r))
+    # with windowed motions: each sample evaluated with its integration piece's p (k = 0 with the first's)
+    piece = {k: (t_a, t_b) for t_a, t_b, k_lo, k_hi in segments for k in (k_lo,)} if p_for is not None else {}
+    if p_for is not None and segments:
+        piece[0] = segments[0][:2]
     for k in range(len(t)):  # one call per sample: out.map(N) of a compiled Function takes ~0.4 s to build
+        if k in piece:
+            p[:] = p_for(*piece[k])
         tk[0], xk[:] = t[k], X[k]
         trigger()
         for c, r in zip(cols, row):

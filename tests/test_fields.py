@@ -12,8 +12,10 @@ from armgen.derive.errors import InputError
 from armgen.derive.study import STUDY_FIELDS, TERM_FIELDS, shipped_study_path, study_from_dict
 
 PAPER = tomllib.loads(shipped_study_path("paper").read_text())
+#: fields of the trajectory kinds the paper's study (sinusoids) is not: tests/test_motions.py checks them on theirs
+OTHER_KINDS = {"trajectory.cutoff", "trajectory.velocity", "trajectory.acceleration"}
 NUMBERS = [f for f in STUDY_FIELDS.fields.values() if f.kind in ("number", "numbers")
-           and f.name.count(".") == 1 and not f.name.startswith("disturbance.")]
+           and f.name.count(".") == 1 and not f.name.startswith("disturbance.") and f.name not in OTHER_KINDS]
 
 
 def load(data):

@@ -16,7 +16,8 @@ Functions (all MX; ``p`` layout in ``ClosedLoop.layout``):
 - ``<study>_<scheme>_out(t, x, p)`` → (tau, q_d, dq_d, u): torque (N m), desired trajectory, compensation.
 
 ``p`` = [plant link parameters (``plant.<name>``), controller parameters (see
-:mod:`armgen.derive.control.controllers`), ``disturbance_scale``].
+:mod:`armgen.derive.control.controllers`), ``disturbance_scale``, and for motions with data
+(:mod:`armgen.derive.motions`) ``trajectory.data``, ``disturbance.data``].
 
 ``ClosedLoop.rhs`` is the plain right-hand side (every derivative of it exact). ``ClosedLoop.cvodes_rhs``
 is the one an interpreted CVODES run integrates: the same values, with ``jac`` as its CasADi
@@ -32,7 +33,7 @@ import casadi as ca
 import numpy as np
 
 from armgen.derive.control import registry
-from armgen.derive.control.layouts import parameter_parts, state_layout  # noqa: F401 - re-exported
+from armgen.derive.control.layouts import MOTION_BLOCKS, parameter_parts, state_layout  # noqa: F401 - re-exported
 from armgen.derive.control.controllers import (ControllerSymbols, controller_expressions, controller_layout,
                                                controller_of, controller_values, fuzzy_input_index)
 from armgen.derive.control.fuzzy import basis_derivatives
@@ -193,6 +194,10 @@ def parameter_layout(study: Study, scheme: str) -> tuple[Layout, np.ndarray]:
     for b, _ in clay.blocks:
         vals[b] = cvals[clay.slice(b)]
     vals["disturbance_scale"] = 0.0 if nominal else 1.0
+    for block, motion in zip(MOTION_BLOCKS, (study.trajectory, study.disturbance)):
+        if motion.data.size:
+            layout.add(block, motion.data.size)
+            vals[block] = motion.data
     return layout, layout.pack(vals)
 
 
@@ -211,8 +216,8 @@ def _closed_loop_ode(study: Study, scheme: str, stop_diff: bool = False, kernels
     parts = parameter_parts(layout)
     pp = p[parts["plant"]] if plant.n_params else ca.MX(0, 1)
     pc = p[parts["controller"]]
-    q_d, dq_d, ddq_d = study.trajectory.expressions(t)
-    d, _, _ = study.disturbance.expressions(t)
+    q_d, dq_d, ddq_d = study.trajectory.expressions(t, p[parts["trajectory"]])
+    d, _, _ = study.disturbance.expressions(t, p[parts["disturbance"]])
     sy = ControllerSymbols(q, dq, q_d, dq_d, ddq_d, theta, pc)
     ex = controller_expressions(study, model, controller, sy, clay, newton=stop_diff)
     ddq = plant.forward(q, dq, ex["tau"] - p[layout.slice("disturbance_scale")] * d, pp)

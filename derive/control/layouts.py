@@ -15,11 +15,22 @@ def state_layout(n: int, n_theta: int) -> Layout:
     return lay
 
 
+#: the blocks of a loop's ``p`` that hold the data of the desired motion and of the disturbance
+#: (:attr:`armgen.derive.motions.Motion.data`), last in the layout and only for motions that have data
+MOTION_BLOCKS = ("trajectory.data", "disturbance.data")
+
+
 def parameter_parts(layout: Layout) -> dict[str, slice]:
     """The parts of a loop's ``p`` (:func:`armgen.derive.control.closed_loop.parameter_layout`) by name: ``plant``
     (the plant's link parameters), ``controller`` (the controller's ``pc``,
-    :func:`armgen.derive.control.controllers.controller_layout`) and ``disturbance_scale``."""
-    plant = [b for b, _ in layout.blocks if b.startswith("plant.")]
-    controller = [b for b, _ in layout.blocks if not b.startswith("plant.") and b != "disturbance_scale"]
+    :func:`armgen.derive.control.controllers.controller_layout`), ``disturbance_scale``, and ``trajectory`` and
+    ``disturbance``: the motions' data (:data:`MOTION_BLOCKS`; empty slices for motions without)."""
+    names = [b for b, _ in layout.blocks]
+    plant = [b for b in names if b.startswith("plant.")]
+    controller = [b for b in names if not b.startswith("plant.") and b != "disturbance_scale"
+                  and b not in MOTION_BLOCKS]
+    end = layout.size
+    motion = {key: layout.slice(block) if block in names else slice(end, end)
+              for key, block in zip(("trajectory", "disturbance"), MOTION_BLOCKS)}
     return {"plant": layout.span(plant), "controller": layout.span(controller),
-            "disturbance_scale": layout.slice("disturbance_scale")}
+            "disturbance_scale": layout.slice("disturbance_scale"), **motion}

@@ -40,7 +40,7 @@ class Simulation:
     """
 
     def __init__(self, result: "SchemeResult", window: tuple[float, float], period: float,
-                 efforts: tuple[float | None, ...] | None = None):
+                 efforts: tuple[float | None, ...] | None = None, *, periodic: bool = True):
         tr = result.trajectory
         self._result = result
         self.scheme = result.scheme
@@ -52,6 +52,7 @@ class Simulation:
         self.ep_per_period = result.ep_periods
         self.window = tuple(window)
         self.period = period
+        self.periodic = periodic
         self.complete = result.error is None
         self.error, self.t_fail = result.error, result.t_fail
         self.stats, self.wall_time = dict(tr.stats), tr.wall_time
@@ -67,7 +68,7 @@ class Simulation:
         """The run's line of Table 1, its torque metrics and E_p per period (what ``armgen simulate`` prints)."""
         from armgen.runtime.api.table1 import format_ep_periods, format_table1
         return f"{format_table1({self.scheme: self._result}, self.efforts)}\n" \
-               f"{format_ep_periods({self.scheme: self._result}, self.period)}"
+               f"{format_ep_periods({self.scheme: self._result}, self.period, self.periodic)}"
 
     def csv_text(self) -> str:
         """The trajectory as CSV (the columns of :meth:`to_pandas`, 10 significant digits)."""

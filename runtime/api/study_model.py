@@ -194,7 +194,7 @@ class Study:
         out_dir = None if out is None else results_folder(out, [scheme])
         res = run_scheme(self.spec, scheme, horizon=horizon, compiled=compiled, progress=progress,
                          quiet=not progress, sampling=sampling, out_dir=out_dir)
-        sim = Simulation(res, window, self.period, self.spec.plant.efforts)
+        sim = Simulation(res, window, self.spec.cycle, self.spec.plant.efforts, periodic=self.spec.periodic)
         if out_dir is not None:
             sim.files = list(result_files(scheme, out_dir, res.error is not None))
         if res.error is not None:
@@ -219,9 +219,17 @@ class Study:
         if isinstance(horizon, bool) or not isinstance(horizon, (int, float, np.integer, np.floating)):
             raise InputError(f"must be a number of seconds (got {shown(horizon)})", field=field)
         horizon = float(horizon)
-        if not self.period <= horizon < float("inf"):
+        if self.spec.periodic and not self.period <= horizon < float("inf"):
             raise InputError(f"must be a finite number of seconds, at least one period of the trajectory "
                              f"({self.period:g} s; got {horizon:g})", field=field)
+        if not 0 < horizon < float("inf"):
+            raise InputError(f"must be a finite number of seconds > 0 (got {horizon:g})", field=field)
+        from armgen.derive.motion_fields import horizon_problem
+        for what, motion in (("desired motion's data", self.spec.trajectory),
+                             ("disturbance's torque table", self.spec.disturbance)):
+            past = horizon_problem(motion, horizon, what)
+            if past:
+                raise InputError(past, field=field)
         problem = memory_problem(self.spec, horizon)
         if not problem and sample_time is not None:
             from armgen.runtime.sampled.loop import memory_problem as sampled_memory_problem

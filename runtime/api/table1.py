@@ -130,9 +130,11 @@ def format_table1(results: dict[str, "SchemeResult"], efforts=None) -> str:
     return "\n".join(lines)
 
 
-def format_ep_periods(results: dict[str, "SchemeResult"], period: float) -> str:
-    """E_p per period for every scheme, so that convergence is visible."""
-    lines = ["E_p per period (rad^2), joints separated by '/'"]
+def format_ep_periods(results: dict[str, "SchemeResult"], period: float, periodic: bool = True) -> str:
+    """E_p per period (per ``period`` s for a motion that does not repeat: the window's length) for every scheme,
+    so that convergence is visible."""
+    what = "per period" if periodic else f"per {period:g} s (the window's length)"
+    lines = [f"E_p {what} (rad^2), joints separated by '/'"]
     for s, r in results.items():
         cells = " ".join("/".join(f"{v:.2g}" for v in row) for row in r.ep_periods)
         lines.append(f"{s:<15}{cells}")
@@ -217,7 +219,8 @@ class Table1:
         """The text ``armgen table1`` prints: Table 1 beside the paper's, reductions, torques, E_p per period."""
         results = {s: r._result for s, r in self.simulations.items()}
         efforts = self.study.spec.plant.efforts
-        return f"{format_table1(results, efforts)}\n\n{format_ep_periods(results, self.study.period)}"
+        spec = self.study.spec
+        return f"{format_table1(results, efforts)}\n\n{format_ep_periods(results, spec.cycle, spec.periodic)}"
 
 
 def table1(study: "Study | str | Path" = "paper", *, horizon: float | None = None, compiled: bool = True,
@@ -282,7 +285,7 @@ def table1(study: "Study | str | Path" = "paper", *, horizon: float | None = Non
     results = run_schemes(study.spec, list(study.schemes), horizon=horizon, compiled=compiled, out_dir=out_dir,
                           quiet=not progress, jobs=int(jobs), sampling=sampling)
     T, window = horizon_window(study.spec, horizon)
-    sims = {s: Simulation(r, window, study.period, study.spec.plant.efforts) for s, r in results.items()}
+    sims = {s: Simulation(r, window, study.spec.cycle, study.spec.plant.efforts, periodic=study.spec.periodic) for s, r in results.items()}
     table = Table1(study, sims, settings_of(study.spec, T, window, sampling))
     if json is not None:
         if json_path is None:  # "-": standard output

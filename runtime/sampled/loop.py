@@ -206,11 +206,12 @@ def loop_body(loop: SampledLoop, plant_step) -> ca.Function:
     h = hk[HK.slice("H")][0]
     t = k * h
     q, dq, theta, memory = (x[state.slice(name)] for name in ("q", "dq", "theta", "memory"))
-    q_d, dq_d, ddq_d = study.trajectory.expressions(t)
+    q_d, dq_d, ddq_d = study.trajectory.expressions(t, p[parts["trajectory"]])
     q_meas, dq_meas = measurement.read(loop.sensor, q, dq, memory, w, h)   # what the controller reads at t_k
     tau, theta_next, rc = loop.law(t, q_meas, dq_meas, q_d, dq_d, ddq_d, theta, p[parts["controller"]], hk[HK_LAW])
     tau_applied = measurement.applied_torque(loop.sensor, tau, memory)     # held over [t_k, t_{k+1})
-    x_next, residual = plant_step(q, dq, tau_applied, t, h, p[parts["plant"]], p[parts["disturbance_scale"]],
+    x_next, residual = plant_step(q, dq, tau_applied, t, h, p[parts["plant"]],
+                                  ca.vertcat(p[parts["disturbance_scale"]], p[parts["disturbance"]]),
                                   hk[HK_TOL])
     y = [q, dq, tau, ca.norm_2(theta) if M else ca.MX(0), rc, residual]
     state_next = [x_next, theta_next]
@@ -285,6 +286,8 @@ def run_sampled(loop: SampledLoop, horizon: float, *, p: np.ndarray | None = Non
     W = measurement.velocity_noise(loop.sensor, S, n)   # (n, S): every sample's velocity noise, seeded
     x = np.array(loop.x0 if x0 is None else x0, dtype=float)
     pd, hkd = ca.DM(p), ca.DM(hk)
+    from armgen.runtime.loops import p_for_window
+    p_for = p_for_window(loop.study, loop.layout, p)
     fast = loop.integrator == "radau"
     stats = {"samples": 0, "fallback_chunks": 0, "integrator": loop.integrator, "law": loop.law.label}
     error, t_fail = None, None
@@ -295,8 +298,13 @@ def run_sampled(loop: SampledLoop, horizon: float, *, p: np.ndarray | None = Non
     with noticing() as noticed:   # a signal's exception (Ctrl-C, SIGTERM, a SIGALRM timeout) ends the run as itself
         while k < S and error is None:
             K = chunk
-            while K > S - k:   # the largest power of 10 that fits (1000s, then 100s, 10s, 1s)
+            span = loop.study.trajectory.span(k * H), loop.study.disturbance.span(k * H)
+            # the largest power of 10 that fits (1000s, then 100s, 10s, 1s), and whose time one data block of each
+            # windowed motion holds (:meth:`armgen.derive.motions.Motion.window`)
+            while K > S - k or (K > 1 and (k + K) * H > min(span)):
                 K //= 10
+            if p_for is not None:
+                pd = ca.DM(p_for(k * H, (k + K) * H))
             try:
                 with held_output():
                     xe, Yc = loop.chunk(loop.integrator, K)(x, k, pd, hkd, W[:, k:k + K])
@@ -311,7 +319,7 @@ def run_sampled(loop: SampledLoop, horizon: float, *, p: np.ndarray | None = Non
                 k += K
             else:
                 stats["fallback_chunks"] += 1
-                x, k, error = _one_by_one(loop, x, k, K, pd, hkd, W, Y)
+                x, k, error = _one_by_one(loop, x, k, K, pd, hkd, W, Y)   # pd: the chunk's window holds each
                 noticed.check()
     kept = k
     wall = time.perf_counter() - start
@@ -413,5 +421,5 @@ def integrate_sampled(study: Study, loop: "SampledLoop", *, horizon: float | Non
     metrics = None
     if run.error is None:
         metrics = compute_metrics(samples, window, H)
-    return SchemeResult(loop.scheme, grid, metrics, ep_per_period(samples, study.period), run.error, run.t_fail,
+    return SchemeResult(loop.scheme, grid, metrics, ep_per_period(samples, study.cycle), run.error, run.t_fail,
                         samples, H)

@@ -5,7 +5,8 @@ The plant of a sampled run is the continuous one of the study (docs/conventions.
     D(q) ddq + C(q, dq) dq + G(q) + F(dq) + s_d·d(t) = τ_k      for t in [t_k, t_k + h),
 
 F the robot file's friction (Coulomb smoothed as coulomb·tanh(dq/smoothing)), d(t) the study's disturbance,
-s_d the ``disturbance_scale`` entry of the loop's parameter vector (0 for the nominal scheme). Two ways to
+s_d the ``disturbance_scale`` entry of the loop's parameter vector (0 for the nominal scheme; the steps' ``s_d``
+input is [s_d; the disturbance's data], :func:`disturbance_inputs`). Two ways to
 cross a sample, with one signature
 
     step(q, dq, tau, t_k, h, p_plant, s_d, tol) → (x_next = [q; dq](t_k + h), residual)
@@ -55,6 +56,12 @@ def substeps(h: float) -> int:
     return max(1, math.ceil(h / MAX_SUBSTEP - 1e-9))
 
 
+def disturbance_inputs(study: Study) -> int:
+    """The length of the steps' ``s_d`` input: the disturbance scale, then the disturbance's data (its block of the
+    loop's p, :data:`armgen.derive.control.layouts.MOTION_BLOCKS`; none for a disturbance of sinusoids)."""
+    return 1 + study.disturbance.data.size
+
+
 def plant_dynamics(study: Study, scheme: str, kernels=robot_kernels) -> tuple[ca.Function, ca.Function]:
     """``fplant(t, q, dq, tau, p_plant, s_d)`` → ddq of the scheme's plant (friction included, the disturbance
     s_d·d(t) subtracted from τ) and ``fplant_jac(t, q, dq, tau, p_plant, s_d)`` → (∂ddq/∂q, ∂ddq/∂dq) at a held τ:
@@ -63,9 +70,10 @@ def plant_dynamics(study: Study, scheme: str, kernels=robot_kernels) -> tuple[ca
     robot = plant_robot(study, scheme)
     k = kernels(robot)
     n = study.n
-    t, q, dq, tau, sd = ca.MX.sym("t"), ca.MX.sym("q", n), ca.MX.sym("dq", n), ca.MX.sym("tau", n), ca.MX.sym("s_d")
+    t, q, dq, tau = ca.MX.sym("t"), ca.MX.sym("q", n), ca.MX.sym("dq", n), ca.MX.sym("tau", n)
+    sd = ca.MX.sym("s_d", disturbance_inputs(study))
     pp = ca.MX.sym("p_plant", k.n_params)
-    ddq = k.forward(q, dq, tau - sd * study.disturbance.expressions(t)[0], pp)
+    ddq = k.forward(q, dq, tau - sd[0] * study.disturbance.expressions(t, sd[1:])[0], pp)
     args, names = [t, q, dq, tau, pp, sd], ["t", "q", "dq", "tau", "p_plant", "s_d"]
     f = ca.Function(f"{robot.name}_plant", args, [ddq], names, ["ddq"])
     J = k.forward_jacobian(q, dq, ddq, pp)
@@ -86,7 +94,8 @@ def radau_step(study: Study, scheme: str, n_sub: int, kernels=robot_kernels) -> 
     n = study.n
     A, c = RADAU_A, RADAU_C
     q0, v0, t0, hs = ca.MX.sym("q0", n), ca.MX.sym("v0", n), ca.MX.sym("t0"), ca.MX.sym("hs")
-    tau, pp, sd, tol = ca.MX.sym("tau", n), ca.MX.sym("p_plant", f.numel_in(4)), ca.MX.sym("s_d"), ca.MX.sym("tol", 2)
+    tau, pp, tol = ca.MX.sym("tau", n), ca.MX.sym("p_plant", f.numel_in(4)), ca.MX.sym("tol", 2)
+    sd = ca.MX.sym("s_d", f.numel_in(5))
 
     def residual(V):
         Q = [q0 + hs * sum(A[i, j] * V[j] for j in range(3)) for i in range(3)]   # stage positions
@@ -148,8 +157,8 @@ class CvodesStep:
         f, fjac = plant_dynamics(study, scheme, kernels)
         s, x = ca.MX.sym("s"), ca.MX.sym("x", 2 * n)
         npp = f.numel_in(4)
-        p = ca.MX.sym("p", n + 2 + npp + 1)        # [tau, t_k, h, p_plant, s_d]
-        tau, tk, h, pp, sd = p[:n], p[n], p[n + 1], p[n + 2:n + 2 + npp], p[n + 2 + npp]
+        p = ca.MX.sym("p", n + 2 + npp + f.numel_in(5))        # [tau, t_k, h, p_plant, s_d]
+        tau, tk, h, pp, sd = p[:n], p[n], p[n + 1], p[n + 2:n + 2 + npp], p[n + 2 + npp:]
         args = (tk + s * h, x[:n], x[n:], tau, pp, sd)
         ode = ca.Function(f"{f.name()}_ode", [s, x, p], [h * ca.vertcat(x[n:], f(*args))], ["t", "x", "p"], ["ode"])
         Fq, Fv = fjac(*args)   # the exact ∂/∂x: [[0, h I], [h F_q, h F_v]]
