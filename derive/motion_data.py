@@ -30,6 +30,7 @@ class Samples:
     t: np.ndarray
     columns: dict
     origin: str
+    path: str = ""       # the file it was read from ("" for an array or a DataFrame)
 
     def has(self, name: str) -> bool:
         return name in self.columns
@@ -61,7 +62,8 @@ def read_samples(source, required: list[str], optional: list[str], *, base: Path
         if not path.exists():
             raise InputError(f"file not found ({field})", file=str(path))
         text = read_bounded(path, DATA_LIMIT, f"{field} file").decode("utf-8", errors="replace")
-        return _parse_csv(text, str(path), required, optional)
+        from dataclasses import replace
+        return replace(_parse_csv(text, str(path), required, optional), path=str(path))
     if hasattr(source, "columns") and hasattr(source, "to_numpy"):     # a pandas DataFrame
         names = [str(c) for c in source.columns]
         try:

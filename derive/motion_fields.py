@@ -106,7 +106,8 @@ def _from_samples(tr, n, file, base, period, S) -> TrajectorySpec:
     warnings = []
     if all(given):
         motion = mo.hermite_quintic(data.t, data.stack(q_names), data.stack(dq_names), data.stack(ddq_names),
-                                    source=f"{data.origin}: quintic Hermite spline through q_d, dq_d, ddq_d")
+                                    source=f"{data.origin}: quintic Hermite spline through q_d, dq_d, ddq_d",
+                                    path=data.path)
     else:
         cutoff = S.number("trajectory.cutoff", tr, file)
         h = float(np.min(np.diff(data.t)))
@@ -114,7 +115,8 @@ def _from_samples(tr, n, file, base, period, S) -> TrajectorySpec:
             raise field_error(f"must be below the data's Nyquist frequency 1/(2 h) = {1 / (2 * h):.4g} Hz (h = "
                               f"{h:g} s, the shortest sample spacing; got {cutoff:g})", file, "trajectory.cutoff")
         motion = mo.smoothing_cubic(data.t, data.stack(q_names), cutoff,
-                                    source=f"{data.origin}: cubic smoothing spline of q_d, cut-off {cutoff:g} Hz")
+                                    source=f"{data.origin}: cubic smoothing spline of q_d, cut-off {cutoff:g} Hz",
+                                    path=data.path)
         if partial:
             warnings.append(("trajectory.file", f"{data.origin} has {', '.join(partial[:3])}… but not every dq_d<j> "
                              "and ddq_d<j>: they are not used (the motion is the smoothing spline of q_d)"))
@@ -225,7 +227,8 @@ def disturbance(dist: dict, n: int, file, base: Path | None, S: FieldTable,
         names = [f"d{j}" for j in range(1, n + 1)]
         data = read_samples(dist["file"], names, [], base=base, field="disturbance.file",
                             positional=[["t"] + names])
-        parts.append(mo.linear(data.t, data.stack(names), source=f"{data.origin}: torque, linear between samples"))
+        parts.append(mo.linear(data.t, data.stack(names), source=f"{data.origin}: torque, linear between samples",
+                               path=data.path))
     return parts[0] if len(parts) == 1 else mo.MotionSum(tuple(parts))
 
 

@@ -173,6 +173,7 @@ class Piecewise(Motion):
     jumps: tuple[float, ...] = ()
     source: str = ""
     bounded: bool = True     # whether the motion ends at its last break (data, waypoints) or holds on (steps)
+    path: str = ""           # the file it was read from ("" for none)
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
@@ -365,7 +366,8 @@ def _shift(c: np.ndarray, h: float) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------------------------- constructors
-def hermite_quintic(t: np.ndarray, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray, source: str = "") -> Piecewise:
+def hermite_quintic(t: np.ndarray, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray, source: str = "",
+                    path: str = "") -> Piecewise:
     """The quintic Hermite spline through samples (t (N+1,), q, dq, ddq (N+1, n)): on each segment the quintic
     with the given value, slope and curvature at both ends (C² everywhere, exact for a quintic)."""
     t = np.asarray(t, dtype=float)
@@ -380,10 +382,10 @@ def hermite_quintic(t: np.ndarray, q: np.ndarray, dq: np.ndarray, ddq: np.ndarra
     c[..., 3] = (20 * r0 - 8 * r1 * h + r2 * h**2) / (2 * h**3)
     c[..., 4] = (-15 * r0 + 7 * r1 * h - r2 * h**2) / h**4
     c[..., 5] = (12 * r0 - 6 * r1 * h + r2 * h**2) / (2 * h**5)
-    return Piecewise(t, c, (), source)
+    return Piecewise(t, c, (), source, path=path)
 
 
-def smoothing_cubic(t: np.ndarray, q: np.ndarray, cutoff: float, source: str = "") -> Piecewise:
+def smoothing_cubic(t: np.ndarray, q: np.ndarray, cutoff: float, source: str = "", path: str = "") -> Piecewise:
     """A cubic smoothing spline per joint (C²) whose frequency response is 1/(1 + (f/cutoff)⁴): the penalty
     λ ∫ q''² with λ = 1/(h (2π cutoff)⁴), h the mean sample spacing (s), cutoff in Hz. Differencing data twice
     would amplify its rounding by 1/h²; the spline passes frequencies below the cut-off and damps those above as
@@ -400,16 +402,16 @@ def smoothing_cubic(t: np.ndarray, q: np.ndarray, cutoff: float, source: str = "
         if x.size != len(t) - 1 or not np.allclose(x, t[:-1], rtol=0, atol=1e-12 * max(1.0, abs(t[-1]))):
             raise ValueError("the smoothing spline's knots are not the samples")  # pragma: no cover
         c[:, j, :4] = cc[::-1].T
-    return Piecewise(t, c, (), source)
+    return Piecewise(t, c, (), source, path=path)
 
 
-def linear(t: np.ndarray, y: np.ndarray, source: str = "") -> Piecewise:
+def linear(t: np.ndarray, y: np.ndarray, source: str = "", path: str = "") -> Piecewise:
     """Linear interpolation of samples (t (N+1,), y (N+1, n)): continuous, its slope jumps at the samples."""
     t = np.asarray(t, dtype=float)
     c = np.zeros((len(t) - 1, y.shape[1], ORDER))
     c[..., 0] = y[:-1]
     c[..., 1] = np.diff(y, axis=0) / np.diff(t)[:, None]
-    return Piecewise(t, c, (), source)
+    return Piecewise(t, c, (), source, path=path)
 
 
 def steps(times, sizes, n: int, source: str = "steps") -> Piecewise:

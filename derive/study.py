@@ -842,7 +842,7 @@ def describe_study(study: Study) -> str:
     approaches = limit_approaches(study)
     if any(a.limits.lower is not None or a.limits.upper is not None or a.limits.velocity is not None
            or a.limits.acceleration is not None for a in approaches):
-        lines.append("  the desired motion against the plant's limits (closest approach over a period):")
+        lines.append(f"  the desired motion against the plant's limits (closest approach over {'a period' if study.periodic else 'the motion'}):")
         lines += [f"    {a.text()}" for a in approaches]
     lines += [f"  warning: {w}" for w in study.warnings]
     return "\n".join(lines)

@@ -52,6 +52,7 @@ from armgen.derive.codegen.outfolder import MANIFEST, check_writable, sha256_byt
 from armgen.derive.codegen.export_parts import adaptation_coefficients, build_parts, ladder_constants
 from armgen.derive.control import registry
 from armgen.derive.errors import InputError, shown
+from armgen.derive.motions import closed_form_sum
 from armgen.derive.study import DEFAULT_SAMPLE_TIME, SinusoidSum, Study  # noqa: F401 - DEFAULT_SAMPLE_TIME: re-exported
 
 README_MARKER = "<!-- armgen export: generated folder, safe to overwrite with armgen export -->"
@@ -65,8 +66,40 @@ PLANT_MAX_STEP = 1e-5
 EXPORT_GENERATOR = "armgen.derive.export"
 
 
-def _sinusoid_terms(ss: SinusoidSum, precision: str) -> list[dict]:
-    """Per joint: offset and terms as C literals (for the example's trajectory and disturbance)."""
+#: the file of an export whose study's motion has data: q_d, dq_d, ddq_d and d at every sample, read by main.c
+TABLE_FILE = "trajectory.csv"
+
+
+def motion_table(study: Study) -> bool:
+    """Whether the example reads its motion from :data:`TABLE_FILE`: the trajectory or the disturbance is not a
+    sum of sinusoids (:func:`armgen.derive.motions.closed_form_sum`)."""
+    return closed_form_sum(study.trajectory) is None or closed_form_sum(study.disturbance) is None
+
+
+def table_samples(study: Study, sample_time: float) -> int:
+    """The rows of the example's motion table: every t_k = k h up to the study's horizon (and the data's end)."""
+    end = min(x for x in (study.horizon, study.trajectory.end, study.disturbance.end) if x is not None)
+    return int(math.floor(end / sample_time + 1e-9)) + 1
+
+
+def table_text(study: Study, sample_time: float) -> tuple[str, str]:
+    """(header, CSV text) of :data:`TABLE_FILE`: t, q_d<j>, dq_d<j>, ddq_d<j>, d<j> at t_k = k h (17 significant
+    digits: the doubles armgen's sampled loop evaluates)."""
+    n = study.n
+    t = np.arange(table_samples(study, sample_time)) * sample_time
+    des, d = study.trajectory.values(t), study.disturbance.values(t)[0]
+    header = ",".join(["t"] + [f"{c}{j}" for c in ("q_d", "dq_d", "ddq_d", "d") for j in range(1, n + 1)])
+    rows = np.column_stack([t, des[0].T, des[1].T, des[2].T, d.T])
+    body = "\n".join(",".join(repr(float(v)) for v in r) for r in rows)
+    return header, f"{header}\n{body}\n"
+
+
+def _sinusoid_terms(motion, precision: str) -> list[dict]:
+    """Per joint: offset and terms as C literals (for the example's trajectory and disturbance; none for a motion
+    the example reads from its table)."""
+    ss = closed_form_sum(motion)
+    if ss is None:
+        return []
     lit = lambda x: c_literal(x, precision)  # noqa: E731
     out = []
     for j, terms in enumerate(ss.joints):
@@ -133,6 +166,11 @@ class ExportContext:
     period: str
     marker: str                 # the README's ownership marker
     flt: bool
+    motion_table: bool          # the example reads the motion from TABLE_FILE (a motion with data)
+    table_rows: int             # its rows (samples t_k = k h from 0)
+    table_end: str              # its last time, s
+    table_header: str           # its first line
+    table_file: str             # TABLE_FILE
     design: dict                # the design as the README states it (text)
     library_bytes: int | None = None   # known once the library is rendered (README)
     flops: dict | None = None          # floating-point operations per step (README)
@@ -197,6 +235,9 @@ def render_export(study: Study, controller: str, precision: str = "double",
     if sample_time > study.period / 10:
         raise InputError(f"must be at most a tenth of the trajectory period ({study.period / 10:g} s; got "
                          f"{sample_time:g})", field="sample_time")
+    if study.shortest_segment is not None and sample_time > study.shortest_segment / 10:
+        raise InputError(f"must be at most a tenth of the shortest waypoint segment ({study.shortest_segment / 10:g} "
+                         f"s; got {sample_time:g})", field="sample_time")
     if precision == "float" and registry.controller(controller).adaptive:
         _, phi = adaptation_coefficients(study.lam, sample_time)
         if phi < FLT_MIN:
@@ -230,6 +271,12 @@ def _render(study: Study, controller: str, precision: str, sample_time: float, e
     L_uniform = bool(adaptive and np.all(parts.L == parts.L[0]))
     th0_uniform = bool(adaptive and np.all(parts.theta0 == parts.theta0[0]))
     n_sub = max(1, math.ceil(sample_time / PLANT_MAX_STEP - 1e-9))
+    table = motion_table(study)
+    header, table_csv = table_text(study, sample_time) if table else ("", "")
+    rows = table_samples(study, sample_time) if table else 0
+    seconds = example_seconds if example_seconds is not None else 2 * study.period
+    if table and example_seconds is None:
+        seconds = min(seconds, (rows - 1) * sample_time)
     ctx = ExportContext(
         prefix=prefix, P=P, real=real, precision=precision, study=study, controller=controller,
         n=parts.n, adaptive=adaptive, n_theta=parts.n_theta, n_inputs=parts.n_inputs, n_labels=parts.n_labels,
@@ -254,8 +301,10 @@ def _render(study: Study, controller: str, precision: str, sample_time: float, e
         trajectory_d=_sinusoid_terms(study.trajectory, "double"),
         disturbance_d=_sinusoid_terms(study.disturbance, "double"),
         q0_d=[c_literal(x, "double") for x in study.q0], dq0_d=[c_literal(x, "double") for x in study.dq0],
-        example_seconds=c_literal(example_seconds if example_seconds is not None else 2 * study.period, "double"),
-        n_sub=n_sub, period=c_literal(study.period, "double"), marker=README_MARKER, flt=precision == "float",
+        example_seconds=c_literal(seconds, "double"),
+        n_sub=n_sub, period=c_literal(study.cycle, "double"), marker=README_MARKER, flt=precision == "float",
+        motion_table=table, table_rows=rows, table_end=f"{(rows - 1) * sample_time:g}" if table else "",
+        table_header=header, table_file=TABLE_FILE,
         design=dict(epsilon=repr(study.epsilon), epsilon_tanh=repr(study.epsilon_tanh),
                     Kp=[repr(float(x)) for x in study.Kp], Kv=[repr(float(x)) for x in study.Kv],
                     R=[repr(float(x)) for x in np.diag(study.R)], L=repr(float(parts.L[0])) if adaptive else "",
@@ -264,6 +313,8 @@ def _render(study: Study, controller: str, precision: str, sample_time: float, e
     env = templating.environment()
     files = {target.file(prefix): env.get_template(target.template).render(**ctx.variables())
              for target in EXPORT_TARGETS}
+    if table:
+        files[TABLE_FILE] = table_csv
     files["README.md"] = ""  # rendered last (README_TARGET): it states the library size
     kernel_flops = 0
     if adaptive:
@@ -307,9 +358,11 @@ def render_sampled_adapter(prefix: str, n: int, n_theta: int, precision: str, na
 UNVERIFIED = {"status": "unknown", "reason": "not verified: the exported law was not run in closed loop"}
 
 
-def export_file_names(prefix: str) -> list[str]:
-    """The files an export of ``<study>_<controller>`` = ``prefix`` writes (the manifest included)."""
-    return [target.file(prefix) for target in (*EXPORT_TARGETS, README_TARGET)] + [MANIFEST]
+def export_file_names(prefix: str, table: bool = False) -> list[str]:
+    """The files an export of ``<study>_<controller>`` = ``prefix`` writes (the manifest included; ``table``: the
+    motion table :data:`TABLE_FILE` too)."""
+    return ([target.file(prefix) for target in (*EXPORT_TARGETS, README_TARGET)] + ([TABLE_FILE] if table else [])
+            + [MANIFEST])
 
 
 def export_manifest(files: dict[str, bytes], study: Study, controller: str, precision: str, sample_time: float,
@@ -334,7 +387,7 @@ def export_controller(study: Study, controller: str, out: str | Path, precision:
     """Render the export folder of ``controller`` for ``study`` and write it into ``out``: only its own files
     (:func:`armgen.derive.codegen.outfolder.write_owned`; the user's files that are in the way are refused by name
     unless ``force``), atomically, ``manifest.json`` last. ``out`` is checked before anything is computed."""
-    check_writable(out, export_file_names(f"{study.name}_{controller}"), force=force)
+    check_writable(out, export_file_names(f"{study.name}_{controller}", motion_table(study)), force=force)
     texts, info = render_export(study, controller, precision, sample_time, example_seconds, verification)
     return write_export(out, texts, info, study, controller, precision, sample_time, example_seconds, force=force,
                         verification=verification)

@@ -122,12 +122,25 @@ def study_function_set(study, schemes: Sequence[str] | None = None, kernels=None
         functions.append(f)
         meta["controllers"][f.name()] = {"controller": controller, "p_layout": f"{study.name}_ctrl"}
     layouts[f"{study.name}_ctrl"] = {"names": clay.names(), "values": cvals, "computed": clay.computed_names()}
+    meta["motions"] = {role: motion_metadata(m) for role, m in (("trajectory", study.trajectory),
+                                                                 ("disturbance", study.disturbance))}
     inputs = study_inputs(study)
     desc = (f"Study `{study.name}`: plant `{study.plant.name}`, model `{study.model.name}`, schemes "
             f"{', '.join(schemes)}. Closed loops `{study.name}_<scheme>_rhs(t, x, p)` (x = [theta; q; dq], "
             "t in s) with their Jacobians for CVODES, Newton matrices `_jac`, outputs `_out` (tau in N m, "
             "q_d, dq_d, u) and the controllers `_ctrl`; the robots' dynamics functions.")
     return FunctionSet(study.name, functions, layouts, meta, inputs, desc)
+
+
+def motion_metadata(motion) -> dict:
+    """What a generated folder states of a motion: its kind, the sha256 of its data, and for a table its segments
+    and the block p holds (``windowed``: p holds its first window; the block of a later time is
+    :meth:`armgen.derive.motions.Motion.window`)."""
+    out = {"kind": type(motion).__name__, "sha256": motion.fingerprint, "data": int(motion.data.size)}
+    if hasattr(motion, "segments"):
+        out.update(segments=motion.segments, capacity=motion.capacity, windowed=motion.windowed,
+                   end=motion.end, source=motion.source)
+    return out
 
 
 def study_inputs(study) -> dict[str, Path]:
@@ -137,6 +150,11 @@ def study_inputs(study) -> dict[str, Path]:
     inputs = {f"study:{Path(study.source).name}": Path(study.source)} if Path(study.source).is_file() else {}
     inputs.update(input_files(study.plant, "plant"))
     inputs.update(input_files(study.model, "model"))
+    for role, motion in (("trajectory", study.trajectory), ("disturbance", study.disturbance)):
+        for part in getattr(motion, "parts", (motion,)):
+            path = getattr(part, "path", "")
+            if path and Path(path).is_file():
+                inputs[f"{role}:{Path(path).name}"] = Path(path)
     return inputs
 
 

@@ -35,7 +35,8 @@ from armgen.derive.control import registry
 from armgen.derive.errors import InputError
 from armgen.derive.files import TEXT_LIMIT, read_bounded
 from armgen.derive.codegen.export import (DEFAULT_SAMPLE_TIME, EXPORT_GENERATOR, UNVERIFIED, ExportResult,
-                                          export_file_names, render_export, write_export)
+                                          export_file_names, motion_table, render_export,
+                                          write_export)
 from armgen.derive.codegen.outfolder import MANIFEST, check_writable, manifest_intact
 from armgen.derive.study import Study
 
@@ -80,9 +81,13 @@ def verify_export(study: Study, controller: str, files: dict[str, str], precisio
     study's plant for ``horizon`` s (default the study's), and the uncompensated loop beside it; judge it
     (module docstring). Raises :class:`InputError` for a horizon shorter than one period (``verify_horizon``)."""
     T = study.horizon if horizon is None else float(horizon)
-    if not (np.isfinite(T) and study.period <= T):
+    if not (np.isfinite(T) and (study.period <= T or not study.periodic) and T > 0):
         raise InputError(f"must be a finite number of seconds, at least one period of the trajectory "
                          f"({study.period:g} s; got {T:g})", field="verify_horizon")
+    from armgen.derive.motion_fields import horizon_problem
+    past = horizon_problem(study.trajectory, T, "desired motion's data")
+    if past:
+        raise InputError(past, field="verify_horizon")
     _, window = horizon_window(study, T)   # the last period: the window of the folder's ./example T
     scheme, reference = registry.scheme_of(controller), registry.REFERENCE_SCHEME
     law = exported_law(study, scheme, precision, sample_time, files=files, quiet=quiet)
@@ -240,7 +245,7 @@ def export_verified(study: Study, controller: str, out: str | Path, *, precision
     (:func:`armgen.derive.codegen.export.write_export`: only its own files, atomically) with the outcome in README.md
     and manifest.json — unless ``out`` holds a verified export and this one is not verified and ``force`` is false (then
     nothing is written and ``refused`` says why). ``out`` is checked before anything is computed."""
-    out = check_writable(out, export_file_names(f"{study.name}_{controller}"), force=force)
+    out = check_writable(out, export_file_names(f"{study.name}_{controller}", motion_table(study)), force=force)
     texts, info = render_export(study, controller, precision, sample_time)
     v = verify_export(study, controller, texts, precision, sample_time, horizon=horizon, progress=progress,
                       quiet=quiet) if verify else Verification("unknown", "skipped (--no-verify)")

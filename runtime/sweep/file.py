@@ -140,7 +140,9 @@ def _fingerprint(study: Study, horizon: float, window, extra: dict, *, code: boo
         except (OSError, InputError):
             h.update(src.encode())
     from armgen.runtime.loop_cache import runtime_fingerprint  # results of other code are not resumed
-    settings = {"horizon": horizon, "window": list(window), "dt": study.dt, **extra}
+    # the motions' data (a table beside the study, a DataFrame through the API) by their own sha256
+    settings = {"horizon": horizon, "window": list(window), "dt": study.dt,
+                "motions": [study.trajectory.fingerprint, study.disturbance.fingerprint], **extra}
     if code:
         settings["code"] = runtime_fingerprint()
     h.update(json.dumps(settings, sort_keys=True).encode())
