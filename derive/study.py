@@ -19,6 +19,7 @@ from typing import Mapping
 import numpy as np
 
 from armgen.derive.control import registry
+from armgen.derive.control.estimators import ESTIMATORS, estimator_problem
 from armgen.derive.errors import InputError, shown
 from armgen.derive.fields import Field, FieldTable, check_number, check_table, field_error
 from armgen.derive.files import check_not_special, read_toml
@@ -124,6 +125,15 @@ STUDY_FIELDS = FieldTable("study", (
           low=0.0, default=None),
     Field("sampling.noise_seed", "integer", "the noise's seed", low=0, default=0),
     Field("sampling.computation_delay", "flag", "τ_k applied one sample late", default=False),
+    Field("sampling.velocity_estimator", "choice", "the controller's velocity estimated from the encoder's q "
+          "(none: the law uses the measured dq; needs velocity = \"difference\")", choices=ESTIMATORS,
+          default="none"),
+    Field("sampling.velocity_cutoff", "number", "butterworth: the low-pass's cut-off, below the Nyquist frequency "
+          "1/(2H)", "Hz", low=0.0, strict_low=True, default=None),
+    Field("sampling.estimator_alpha", "number", "alpha_beta: the position gain α (0 < α < 2)", low=0.0,
+          strict_low=True, default=None),
+    Field("sampling.estimator_beta", "number", "alpha_beta: the velocity gain β (0 < β < 4 − 2α)", low=0.0,
+          strict_low=True, default=None),
 ))
 #: the fields of one sinusoid term of trajectory.joints and disturbance.joints
 TERM_FIELDS = FieldTable("sinusoid term", (
@@ -213,7 +223,10 @@ class Sampling:
     revolution quantise q (to the nearest count, 2π/counts rad); ``velocity`` = "measured" (dq itself, plus
     Gaussian noise of standard deviation ``velocity_noise`` rad/s drawn from ``noise_seed``) or "difference"
     (the backward difference of the measured q over one sample); ``computation_delay``: τ_k is applied from
-    t_{k+1} (one sample late; zero torque over the first sample).
+    t_{k+1} (one sample late; zero torque over the first sample). ``velocity_estimator`` ("butterworth" with
+    ``velocity_cutoff`` Hz, "alpha_beta" with ``estimator_alpha``, ``estimator_beta``; "none": off) makes the
+    controller estimate its dq from the encoder's q (:mod:`armgen.derive.control.estimators`; needs
+    velocity = "difference").
 
     ``torque_floor``: for a joint with an effort limit, the verification bounds its peak |τ| by the limit and
     applies the ratio bounds only when the uncompensated loop's peak |τ_j| is at least this fraction of the limit
@@ -230,6 +243,10 @@ class Sampling:
     noise_seed: int = 0
     computation_delay: bool = False
     torque_floor: float = DEFAULT_TORQUE_FLOOR
+    velocity_estimator: str = "none"
+    velocity_cutoff: float | None = None
+    estimator_alpha: float | None = None
+    estimator_beta: float | None = None
 
     @property
     def measurement(self) -> bool:
@@ -710,9 +727,51 @@ def _sampling(d, f) -> Sampling:
     if not isinstance(delay, bool):
         raise field_error(f"must be true or false (got {shown(delay)})", f, "sampling.computation_delay")
     h = d.get("sample_time")
-    return Sampling(None if h is None else S.number("sampling.sample_time", d, f), precision,
-                    S.number("sampling.torque_bound_ratio", d, f), integrator, counts, velocity, noise, seed, delay,
-                    S.number("sampling.torque_floor", d, f))
+    estimator = _choice(S, "sampling.velocity_estimator", d, f)
+    gains = {key: (S.number(f"sampling.{key}", d, f) if d.get(key) is not None else None)
+             for key in ("velocity_cutoff", "estimator_alpha", "estimator_beta")}
+    _check_estimator(estimator, velocity, gains, f)
+    sampling = Sampling(None if h is None else S.number("sampling.sample_time", d, f), precision,
+                        S.number("sampling.torque_bound_ratio", d, f), integrator, counts, velocity, noise, seed,
+                        delay, S.number("sampling.torque_floor", d, f), estimator, **gains)
+    if sampling.sample_time is not None:
+        problem = estimator_problem(sampling, sampling.sample_time)
+        if problem is not None:
+            raise field_error(problem[1], f, problem[0])
+    return sampling
+
+
+#: the fields each velocity estimator needs
+ESTIMATOR_FIELDS = {"none": (), "butterworth": ("velocity_cutoff",), "alpha_beta": ("estimator_alpha",
+                                                                                   "estimator_beta")}
+
+
+def _check_estimator(estimator: str, velocity: str, gains: dict, f) -> None:
+    """The velocity estimator's fields: it reads a differenced encoder (velocity = "difference"), has the fields
+    it needs and no other's, and α–β gains in the filter's stable range."""
+    if estimator == "none":
+        for key, value in gains.items():
+            if value is not None:
+                raise field_error("applies to a velocity estimator (velocity_estimator = \"butterworth\" or "
+                                  "\"alpha_beta\")", f, f"sampling.{key}")
+        return
+    if velocity != "difference":
+        raise field_error(f"{estimator} estimates the velocity from the encoder's q: it needs velocity = "
+                          f"\"difference\" (got \"{velocity}\")", f, "sampling.velocity_estimator")
+    for key, value in gains.items():
+        needed = key in ESTIMATOR_FIELDS[estimator]
+        if needed and value is None:
+            raise field_error(f"is required by velocity_estimator = \"{estimator}\"", f, f"sampling.{key}")
+        if not needed and value is not None:
+            raise field_error(f"does not apply to velocity_estimator = \"{estimator}\"", f, f"sampling.{key}")
+    if estimator == "alpha_beta":
+        alpha, beta = gains["estimator_alpha"], gains["estimator_beta"]
+        if not alpha < 2.0:
+            raise field_error(f"must be in (0, 2), the α–β filter's stable range (got {alpha:g})", f,
+                              "sampling.estimator_alpha")
+        if not beta < 4.0 - 2.0 * alpha:
+            raise field_error(f"must be in (0, 4 − 2α) = (0, {4.0 - 2.0 * alpha:g}), the α–β filter's stable range "
+                              f"(got {beta:g})", f, "sampling.estimator_beta")
 
 
 def _choice(table: FieldTable, name: str, d: dict, f):

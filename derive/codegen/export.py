@@ -50,7 +50,7 @@ from armgen.derive.codegen.function_sets import study_inputs
 from armgen.derive.codegen import templating
 from armgen.derive.codegen.outfolder import MANIFEST, check_writable, sha256_bytes, sha256_file, write_owned
 from armgen.derive.codegen.export_parts import adaptation_coefficients, build_parts, ladder_constants
-from armgen.derive.control import registry
+from armgen.derive.control import estimators, registry
 from armgen.derive.errors import InputError, shown
 from armgen.derive.study import DEFAULT_SAMPLE_TIME, SinusoidSum, Study  # noqa: F401 - DEFAULT_SAMPLE_TIME: re-exported
 
@@ -136,6 +136,12 @@ class ExportContext:
     design: dict                # the design as the README states it (text)
     library_bytes: int | None = None   # known once the library is rendered (README)
     flops: dict | None = None          # floating-point operations per step (README)
+    estimator: str = ""                # the velocity estimator of the q-only step ("": none)
+    estimator_text: str = ""           # what it is, for the header and README
+    n_est: int = 0                     # entries of its memory (all joints)
+    est_code: str = ""                 # its update (q, z) -> (dq_hat, z_next) (C, from the SX definition)
+    est_init_code: str = ""            # its memory at the first reading q -> z (C)
+    encoder_step_d: str | None = None  # the example's encoder step 2 pi / counts (rad, double), None: q exact
 
     def variables(self) -> dict:
         """The context as the templates' variables."""
@@ -225,6 +231,7 @@ def _render(study: Study, controller: str, precision: str, sample_time: float, e
     pre_fn = parts.snorm if ladder else parts.pre
     pre = emit_function(pre_fn, f"{prefix}_pre", precision, real) if parts.pre is not None else None
     plant = emit_function(parts.plant, "plant_fdyn", "double", "double")  # the example's plant: always double
+    est_fields = _estimator_fields(study, prefix, precision, real, sample_time)
     decay, phi = adaptation_coefficients(parts.lam, sample_time)
     adaptive = parts.pre is not None
     L_uniform = bool(adaptive and np.all(parts.L == parts.L[0]))
@@ -260,6 +267,7 @@ def _render(study: Study, controller: str, precision: str, sample_time: float, e
                     Kp=[repr(float(x)) for x in study.Kp], Kv=[repr(float(x)) for x in study.Kv],
                     R=[repr(float(x)) for x in np.diag(study.R)], L=repr(float(parts.L[0])) if adaptive else "",
                     sigma=repr(study.fuzzy.sigma), centres=[repr(float(c)) for c in study.fuzzy.centres]),
+        **est_fields,
     )
     env = templating.environment()
     files = {target.file(prefix): env.get_template(target.template).render(**ctx.variables())
@@ -284,6 +292,25 @@ def _render(study: Study, controller: str, precision: str, sample_time: float, e
                    "decay": decay, "phi": phi, "readme_context": ctx}
 
 
+def _estimator_fields(study: Study, prefix: str, precision: str, real: str, sample_time: float) -> dict:
+    """The context's velocity-estimator fields: its C emitted from the SX definition
+    (:func:`armgen.derive.control.estimators.estimator_functions`) at ``sample_time``; empty without one."""
+    sm = study.sampling
+    if not estimators.active(sm):
+        return {}
+    init, est = estimators.estimator_functions(sm, sample_time, study.n)
+    if sm.velocity_estimator == "butterworth":
+        text = (f"2nd-order Butterworth low-pass (bilinear, cut-off {sm.velocity_cutoff:g} Hz) on the backward "
+                "difference of q")
+    else:
+        text = f"alpha-beta tracking filter (alpha = {sm.estimator_alpha:g}, beta = {sm.estimator_beta:g})"
+    return dict(estimator=sm.velocity_estimator, estimator_text=text, n_est=est.numel_in(1),
+                est_code=emit_function(est, f"{prefix}_est", precision, real).code,
+                est_init_code=emit_function(init, f"{prefix}_est_init", precision, real).code,
+                encoder_step_d=None if sm.encoder_counts is None else c_literal(2.0 * math.pi / sm.encoder_counts,
+                                                                                "double"))
+
+
 #: the README's word for each verification status
 README_VERIFIED = {"verified": "true", "failed": "false", "unknown": "unknown"}
 
@@ -295,11 +322,13 @@ def _render_readme(readme_context: "ExportContext", verification: dict | None = 
         **readme_context.variables(), verification=v, verified=README_VERIFIED[v["status"]])
 
 
-def render_sampled_adapter(prefix: str, n: int, n_theta: int, precision: str, name: str) -> str:
-    """C source of a CasADi external function ``name`` wrapping the exported ``<prefix>_step`` (the
-    runtime's sampled loop runs the exported C through it; ``templates/sampled_adapter.c.j2``)."""
+def render_sampled_adapter(prefix: str, n: int, n_theta: int, precision: str, name: str, n_est: int = 0) -> str:
+    """C source of a CasADi external function ``name`` wrapping the exported ``<prefix>_step`` (with a velocity
+    estimator of ``n_est`` memory entries: ``<prefix>_step_q``, the q-only step) (the runtime's sampled loop runs
+    the exported C through it; ``templates/sampled_adapter.c.j2``)."""
     return templating.environment().get_template("sampled_adapter.c.j2").render(
-        prefix=prefix, P=prefix.upper(), real=f"{prefix}_real", n=n, n_theta=n_theta, precision=precision, name=name)
+        prefix=prefix, P=prefix.upper(), real=f"{prefix}_real", n=n, n_theta=n_theta, precision=precision, name=name,
+        n_est=n_est)
 
 
 #: what the manifest and the README say of an export that nobody checked in closed loop (``verification.status``:

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from armgen.derive.control import registry
+from armgen.derive.control import estimators, registry
 
 from armgen.derive.control.closed_loop import robot_functions
 from armgen.derive.control.controllers import (controller_expressions, controller_layout, controller_of,
@@ -39,17 +39,20 @@ from armgen.derive.errors import InputError
 from armgen.derive.mechanics.kernels import robot_kernels
 from armgen.derive.codegen.export import render_export, render_sampled_adapter
 from armgen.derive.codegen.export_parts import adaptation_coefficients
-from armgen.derive.study import Study
+from armgen.derive.study import DEFAULT_SAMPLE_TIME, Study
 
 
 @dataclass
 class Law:
-    """A discrete controller: ``law(t, q, dq, q_d, dq_d, ddq_d, theta, pc, coef)`` → (τ_k, Θ̂_{k+1}, rc) on MX.
+    """A discrete controller: ``law(t, q, dq, q_d, dq_d, ddq_d, theta, pc, coef, z)`` → (τ_k, Θ̂_{k+1}, rc,
+    z_{k+1}, dq̂_k) on MX.
 
     ``rc`` is the exported step's return code (0: OK; 1: a non-finite input; 2: a non-finite output — τ is
     then 0 and Θ̂ unchanged), 0 for the CasADi law (the loop checks its outputs for finiteness).
     ``pc`` and ``coef`` = (e^{−λh}, φ, θ_max, rate limit) are read by the CasADi law only; the exported C has
-    them compiled in.
+    them compiled in. With a velocity estimator (``n_est`` > 0; :mod:`armgen.derive.control.estimators`) the law
+    reads q alone: dq̂_k and the estimator's memory z_{k+1} come from q and z_k (the exported C's q-only step),
+    and ``dq`` is not read; without one z is empty and dq̂_k = dq.
     """
 
     kind: str            # "casadi" or "exported"
@@ -57,12 +60,19 @@ class Law:
     fn: ca.Function
     n_theta: int
     sample_time: float | None = None   # the exported C's compiled-in h (s); None for the CasADi law
+    n_est: int = 0                     # entries of the velocity estimator's memory z (0: none)
+    est: ca.Function | None = None     # the CasADi law's estimator (q, z) → (dq_hat, z_next)
 
-    def __call__(self, t, q, dq, q_d, dq_d, ddq_d, theta, pc, coef):
+    def __call__(self, t, q, dq, q_d, dq_d, ddq_d, theta, pc, coef, z=None):
         if self.kind == "casadi":
+            z_next = ca.MX(0, 1)
+            if self.est is not None:
+                dq, z_next = self.est(q, z)
             tau, theta_next = self.fn(q, dq, q_d, dq_d, ddq_d, theta, pc, coef)
-            return tau, theta_next, ca.MX(0)
-        return tuple(self.fn(t, q, dq, q_d, dq_d, ddq_d, theta))
+            return tau, theta_next, ca.MX(0), z_next, dq
+        if self.n_est:
+            return tuple(self.fn(t, q, dq, q_d, dq_d, ddq_d, theta, z))
+        return (*self.fn(t, q, dq, q_d, dq_d, ddq_d, theta), ca.MX(0, 1), dq)
 
     @property
     def label(self) -> str:
@@ -93,8 +103,12 @@ def discrete_law(study: Study, scheme: str, kernels=robot_kernels) -> ca.Functio
                        ["q", "dq", "q_d", "dq_d", "ddq_d", "theta", "pc", "coef"], ["tau", "theta_next"])
 
 
-def casadi_law(study: Study, scheme: str, *, compiled: bool = True, quiet: bool = True) -> Law:
-    """The CasADi law of ``scheme`` (compiled through the build cache unless ``compiled`` is false)."""
+def casadi_law(study: Study, scheme: str, *, compiled: bool = True, quiet: bool = True,
+               sample_time: float | None = None) -> Law:
+    """The CasADi law of ``scheme`` (compiled through the build cache unless ``compiled`` is false); with the
+    study's velocity estimator (its constants for ``sample_time``, s, default the study's) in front of it."""
+    if sample_time is None:
+        sample_time = DEFAULT_SAMPLE_TIME if study.sampling.sample_time is None else study.sampling.sample_time
     if compiled:
         from armgen.runtime.compiled import load_compiled
         from armgen.runtime.kernel_library import KernelProvider
@@ -103,7 +117,16 @@ def casadi_law(study: Study, scheme: str, *, compiled: bool = True, quiet: bool 
         fn = load_compiled([fn], fn.name(), verbose=not quiet, link=kernels.objects)[fn.name()]
     else:
         fn = discrete_law(study, scheme)
-    return Law("casadi", "double", fn, fn.numel_in(5))
+    est = estimator_function(study, sample_time)
+    return Law("casadi", "double", fn, fn.numel_in(5), n_est=0 if est is None else est.numel_in(1), est=est)
+
+
+def estimator_function(study: Study, sample_time: float | None) -> ca.Function | None:
+    """The study's velocity estimator (q, z) → (dq_hat, z_next) at ``sample_time`` (s) as SX (the definition the
+    export emits its C from), None without one; raises :class:`InputError` for a cut-off at or above Nyquist."""
+    if not estimators.active(study.sampling):
+        return None
+    return estimators.estimator_functions(study.sampling, float(sample_time), study.n)[1]
 
 
 def exported_law(study: Study, scheme: str, precision: str, sample_time: float, *,
@@ -118,10 +141,12 @@ def exported_law(study: Study, scheme: str, precision: str, sample_time: float, 
     if files is None:
         files, _ = render_export(study, controller, precision, sample_time)
     n_theta = study.fuzzy.rules if registry.controller(controller).adaptive else 0
+    n_est = study.n * estimators.state_size(study.sampling)
     digest = hashlib.sha256((files[f"{prefix}.c"] + files[f"{prefix}.h"]).encode()).hexdigest()[:10]
     name = f"{prefix}_adapter_{digest}"   # the function name is the library's symbol: one per export
     sources = {f"{prefix}.h": files[f"{prefix}.h"], f"{prefix}.c": files[f"{prefix}.c"],
-               f"{name}.c": render_sampled_adapter(prefix, study.n, n_theta, precision, name)}
+               f"{name}.c": render_sampled_adapter(prefix, study.n, n_theta, precision, name,
+                                                                 n_est)}
     from armgen.runtime.compiled import load_c_sources
     fns = load_c_sources(sources, name, [name, f"{name}_info"], verbose=not quiet)
     h, n, m, is_float = (float(v) for v in fns[f"{name}_info"]()["o0"].full().ravel())
@@ -132,7 +157,7 @@ def exported_law(study: Study, scheme: str, precision: str, sample_time: float, 
     if abs(h - sample_time) > 1e-6 * sample_time:
         raise InputError(f"the exported {prefix} was compiled for h = {h:g} s, the run samples at {sample_time:g} s",
                          field="sample_time")
-    return Law("exported", precision, fns[name], n_theta, h)
+    return Law("exported", precision, fns[name], n_theta, h, n_est)
 
 
 COEFFICIENTS = 4   # length of the CasADi law's coef: e^{−λh}, φ, θ_max, rate limit

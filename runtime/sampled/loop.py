@@ -41,6 +41,7 @@ from armgen.derive.control.controllers import controller_layout, controller_of
 from armgen.derive.errors import InputError
 from armgen.derive.study import MAX_VALUES, Study
 
+from armgen.derive.control import estimators
 from armgen.runtime.sampled import measurement
 from armgen.runtime.sampled.plant_step import CvodesStep, compiled_radau_step, substeps
 from armgen.runtime.quiet import held_output
@@ -78,13 +79,23 @@ class SampledRun:
     dq_meas: np.ndarray | None = None
 
 
-def sampled_state_layout(n: int, n_theta: int, memory: int) -> Layout:
-    """The sampled loop's state by name: ``q`` (rad), ``dq`` (rad/s), ``theta`` (the law's rule weights Θ̂_k) and
-    ``memory`` (the measurement model's, :func:`armgen.runtime.sampled.measurement.initial_memory`)."""
+def sampled_state_layout(n: int, n_theta: int, memory: int, estimator: int = 0) -> Layout:
+    """The sampled loop's state by name: ``q`` (rad), ``dq`` (rad/s), ``theta`` (the law's rule weights Θ̂_k),
+    ``memory`` (the measurement model's, :func:`armgen.runtime.sampled.measurement.initial_memory`) and
+    ``estimator`` (the law's velocity estimator's memory z_k, :mod:`armgen.derive.control.estimators`)."""
     lay = Layout()
-    for name, size in (("q", n), ("dq", n), ("theta", n_theta), ("memory", memory)):
+    for name, size in (("q", n), ("dq", n), ("theta", n_theta), ("memory", memory), ("estimator", estimator)):
         lay.add(name, size)
     return lay
+
+
+def initial_estimator_state(study: Study, law: Law, h: float) -> np.ndarray:
+    """The law's velocity estimator's memory z_0 at the first encoder reading of q(0) at the sample time ``h``
+    (s; empty without an estimator)."""
+    if not law.n_est:
+        return np.zeros(0)
+    init, _ = estimators.estimator_functions(study.sampling, h, study.n)
+    return np.asarray(init(measurement.quantise(study.sampling, np.asarray(study.q0, dtype=float)))).ravel()
 
 
 #: the per-run constants ``hk`` of a sample (:meth:`SampledLoop.hk`): the sample time H (s), the law's coefficients
@@ -116,14 +127,16 @@ class SampledLoop:
         if law is None:
             law = exported_law(study, scheme, sampling.precision, self.sample_time, quiet=quiet) \
                 if sampling.exported or sampling.precision == "float" \
-                else casadi_law(study, scheme, compiled=compiled, quiet=quiet)
+                else casadi_law(study, scheme, compiled=compiled, quiet=quiet, sample_time=self.sample_time)
         self.law = law
         self.n, self.n_theta = study.n, law.n_theta
         theta0 = study.theta0 if self.n_theta else np.zeros(0)
         self.sensor = study.sampling if study.sampling.measurement else None
         memory = measurement.initial_memory(self.sensor, study.q0)
-        self.state = sampled_state_layout(self.n, self.n_theta, memory.size)
-        self.x0 = self.state.pack({"q": study.q0, "dq": study.dq0, "theta": theta0, "memory": memory})
+        z0 = initial_estimator_state(study, law, self.sample_time)
+        self.state = sampled_state_layout(self.n, self.n_theta, memory.size, z0.size)
+        self.x0 = self.state.pack({"q": study.q0, "dq": study.dq0, "theta": theta0, "memory": memory,
+                                   "estimator": z0})
         self.parts = parameter_parts(self.layout)   # p's plant, controller and disturbance_scale parts
         self._steps: dict[str, object] = {}
         self._chunks: dict[tuple[str, int], ca.Function] = {}
@@ -205,10 +218,11 @@ def loop_body(loop: SampledLoop, plant_step) -> ca.Function:
     p, hk, w = ca.MX.sym("p", loop.p_value.size), ca.MX.sym("hk", HK.size), ca.MX.sym("w", n)
     h = hk[HK.slice("H")][0]
     t = k * h
-    q, dq, theta, memory = (x[state.slice(name)] for name in ("q", "dq", "theta", "memory"))
+    q, dq, theta, memory, z = (x[state.slice(name)] for name in ("q", "dq", "theta", "memory", "estimator"))
     q_d, dq_d, ddq_d = study.trajectory.expressions(t)
     q_meas, dq_meas = measurement.read(loop.sensor, q, dq, memory, w, h)   # what the controller reads at t_k
-    tau, theta_next, rc = loop.law(t, q_meas, dq_meas, q_d, dq_d, ddq_d, theta, p[parts["controller"]], hk[HK_LAW])
+    tau, theta_next, rc, z_next, dq_meas = loop.law(t, q_meas, dq_meas, q_d, dq_d, ddq_d, theta,
+                                                    p[parts["controller"]], hk[HK_LAW], z)   # dq_meas: the law's
     tau_applied = measurement.applied_torque(loop.sensor, tau, memory)     # held over [t_k, t_{k+1})
     x_next, residual = plant_step(q, dq, tau_applied, t, h, p[parts["plant"]], p[parts["disturbance_scale"]],
                                   hk[HK_TOL])
@@ -217,6 +231,7 @@ def loop_body(loop: SampledLoop, plant_step) -> ca.Function:
     if mem:
         y += [q_meas, dq_meas]
         state_next.append(measurement.next_memory(loop.sensor, q_meas, tau))
+    state_next.append(z_next)
     return ca.Function(f"{loop.name}_body", [x, k, p, hk, w], [ca.vertcat(*state_next), ca.vertcat(*y)],
                        ["x", "k", "p", "hk", "w"], ["x_next", "y"])
 
