@@ -852,6 +852,11 @@ def measurement_text(sm: Sampling) -> str:
     parts = [f"encoder {sm.encoder_counts:g} counts/rev" if sm.encoder_counts is not None else "q exact"]
     if sm.velocity == "difference":
         parts.append("dq by backward difference")
+        if sm.velocity_estimator == "butterworth":
+            parts.append(f"then the law's Butterworth low-pass at {sm.velocity_cutoff:g} Hz")
+        elif sm.velocity_estimator == "alpha_beta":
+            parts.append(f"dq estimated by the law's alpha-beta filter (alpha {sm.estimator_alpha:g}, "
+                         f"beta {sm.estimator_beta:g})")
     else:
         parts.append(f"dq measured with noise {sm.velocity_noise or 0.0:g} rad/s (seed {sm.noise_seed})")
     if sm.computation_delay:
