@@ -313,17 +313,20 @@ def export_file_names(prefix: str) -> list[str]:
 
 
 def export_manifest(files: dict[str, bytes], study: Study, controller: str, precision: str, sample_time: float,
-                    example_seconds: float | None, verification: dict | None = None) -> bytes:
+                    example_seconds: float | None, verification: dict | None = None, *, options: dict | None = None,
+                    extra: dict | None = None) -> bytes:
     """The bytes of an export's ``manifest.json``: like a generated folder's (sha256 of every file and
-    input, versions, its own checksum), plus the export's options and ``verification`` (``status``
-    "verified", "failed" or "unknown", and a ``reason``; default :data:`UNVERIFIED`)."""
+    input, versions, its own checksum), plus the export's options (and ``options``: an FMU's target and FMI
+    version), ``verification`` (``status`` "verified", "failed" or "unknown", and a ``reason``; default
+    :data:`UNVERIFIED`) and the tables of ``extra`` (an FMU's entries: :mod:`armgen.derive.codegen.fmu`)."""
     manifest = {
         "format": MANIFEST_FORMAT, "name": f"{study.name}_{controller}", "generator": EXPORT_GENERATOR,
         "versions": versions(), "inputs": {label: sha256_file(path) for label, path in study_inputs(study).items()},
         "options": {"controller": controller, "precision": precision, "sample_time": float(sample_time),
-                    "example_seconds": None if example_seconds is None else float(example_seconds)},
+                    "example_seconds": None if example_seconds is None else float(example_seconds), **(options or {})},
         "files": {rel: sha256_bytes(data) for rel, data in sorted(files.items())},
         "verification": {k: v for k, v in (verification or UNVERIFIED).items() if k != "lines"},
+        **(extra or {}),
     }
     return manifest_bytes(manifest)
 

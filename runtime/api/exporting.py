@@ -27,7 +27,8 @@ def _seconds(value, name: str) -> float | None:
 
 def export(controller: str, out: str | Path, *, study: "Study | str | Path" = "paper", precision: str | None = None,
            sample_time: float | None = None, verify: bool = True, verify_horizon: float | None = None,
-           force: bool = False, strict: bool = False, progress: bool = False) -> "ExportOutcome":
+           force: bool = False, strict: bool = False, progress: bool = False, target: str = "c",
+           fmi: int | None = None) -> "ExportOutcome":
     """Write a self-contained C99 folder with one controller of a study, after running that C as a sampled loop.
 
     Parameters
@@ -53,6 +54,11 @@ def export(controller: str, out: str | Path, *, study: "Study | str | Path" = "p
         With a file or name: robot warnings are errors.
     progress : bool
         Progress lines on stderr.
+    target : str
+        "c" (the C99 folder, default) or "fmu": ``<study>_<controller>.fmu`` (an FMI co-simulation FMU wrapping the
+        same C step, with the host's binary), README.md and manifest.json.
+    fmi : int, optional
+        With target "fmu": the FMI version, 2 or 3 (default 3).
 
     Returns the :class:`armgen.runtime.sampled.verify_export.ExportOutcome`: ``status`` ("verified", "failed",
     "unknown"), ``verification`` (reason, time, the comparison table), ``result`` (folder, files, library size;
@@ -63,8 +69,11 @@ def export(controller: str, out: str | Path, *, study: "Study | str | Path" = "p
 
     from armgen.runtime.api.study_model import Study, load_study
     from armgen.runtime.sampled.verify_export import export_sampling, export_verified
+    from armgen.derive.codegen.fmu import export_kind, fmi_version
     if controller not in CONTROLLERS:
         raise InputError(f"must be one of {', '.join(CONTROLLERS)} (got {shown(controller)})", field="controller")
+    target = export_kind(target)
+    fmi = fmi_version(fmi, target)
     h, horizon = _seconds(sample_time, "sample_time"), _seconds(verify_horizon, "verify_horizon")
     if isinstance(study, (str, Path)):
         study = load_study(study, strict=strict)
@@ -75,4 +84,5 @@ def export(controller: str, out: str | Path, *, study: "Study | str | Path" = "p
     if verify and h > 0:  # the verification's horizon, before anything is rendered or built
         horizon = study.check_horizon(horizon, field="verify_horizon", sample_time=h)
     return export_verified(study.spec, controller, out, precision=precision, sample_time=h, verify=verify,
-                           horizon=horizon, force=force, progress=progress, quiet=not progress)
+                           horizon=horizon, force=force, progress=progress, quiet=not progress, target=target,
+                           fmi=fmi)

@@ -36,7 +36,8 @@ COMMANDS = {
 _OPTIONS = {"horizon": "--horizon", "out": "--out", "json": "--json", "jobs": "--jobs", "scheme": "--scheme",
             "study": "--study", "timeout": "--timeout", "workers": "--workers", "scheduler": "--scheduler",
             "controller": "--controller", "precision": "--precision", "sample_time": "--sample-time",
-            "verify_horizon": "--verify-horizon", "plant_integrator": "--plant-integrator", "robot": "ROBOT",
+            "verify_horizon": "--verify-horizon", "plant_integrator": "--plant-integrator",
+            "target": "--target", "fmi": "--fmi", "robot": "ROBOT",
             "name_or_path": "FILE"}
 
 

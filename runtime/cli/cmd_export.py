@@ -34,6 +34,11 @@ def add_parser(sub):
     p.add_argument("--out", required=True, metavar="DIR",
                    help="folder to write ('.' works): armgen writes only its own files there (atomically, "
                         "manifest.json last) and leaves yours alone")
+    p.add_argument("--target", default="c", metavar="{c,fmu}",
+                   help="c: the C99 folder (default); fmu: <study>_<controller>.fmu, an FMI co-simulation FMU of the "
+                        "same C step (inputs q, dq, q_d, dq_d, ddq_d, outputs tau, stepped at the sample time) with "
+                        "a binary for this host, README.md and manifest.json")
+    p.add_argument("--fmi", metavar="{2,3}", help="with --target fmu: the FMI version (default 3)")
     p.add_argument("--verify-horizon", type=float, metavar="SECONDS",
                    help="simulated time of the verification (default: the study's horizon); its last period is the "
                         "window of the metrics and of the folder's './example SECONDS'")
@@ -53,7 +58,7 @@ def run(args) -> int:
     outcome = armgen.export(args.controller, args.out, study=args.study, precision=args.precision,
                             sample_time=args.sample_time, verify=not args.no_verify,
                             verify_horizon=args.verify_horizon, force=args.force,
-                            strict=args.strict, progress=not args.quiet)
+                            strict=args.strict, progress=not args.quiet, target=args.target, fmi=args.fmi)
     text = outcome.summary()
     if text:
         print(text)

@@ -36,6 +36,7 @@ from armgen.derive.errors import InputError
 from armgen.derive.files import TEXT_LIMIT, read_bounded
 from armgen.derive.codegen.export import (DEFAULT_SAMPLE_TIME, EXPORT_GENERATOR, UNVERIFIED, ExportResult,
                                           export_file_names, render_export, write_export)
+from armgen.derive.codegen.fmu import FmuSources, fmu_file_names, render_fmu, write_fmu_export
 from armgen.derive.codegen.outfolder import MANIFEST, check_writable, manifest_intact
 from armgen.derive.study import Study
 
@@ -233,20 +234,46 @@ class ExportOutcome:
         return "\n".join(lines)
 
 
+def build_fmu_binary(fmu: FmuSources) -> bytes:
+    """The host's shared library of an FMU's sources (:func:`armgen.runtime.compiled.build_library`, C99, the
+    compiler flags of the build cache), built in a temporary folder; :class:`BuildError` naming the compiler when
+    it fails."""
+    import tempfile
+    from armgen.runtime.compiled import build_library, compile_flags
+    with tempfile.TemporaryDirectory(prefix="armgen-fmu-") as tmp:
+        folder = Path(tmp)
+        for name, text in fmu.sources.items():
+            (folder / name).write_text(text, encoding="utf-8")
+        target = folder / Path(fmu.binary).name
+        build_library([folder / n for n in sorted(fmu.sources) if n.endswith(".c")], target,
+                      flags=[*compile_flags(), "-std=c99"], include=[folder, fmu.include])
+        return target.read_bytes()
+
+
 def export_verified(study: Study, controller: str, out: str | Path, *, precision: str, sample_time: float,
                     verify: bool = True, horizon: float | None = None, force: bool = False,
-                    progress: bool = False, quiet: bool = True) -> ExportOutcome:
+                    progress: bool = False, quiet: bool = True, target: str = "c",
+                    fmi: int | None = None) -> ExportOutcome:
     """Render the export of ``controller``, verify it (unless ``verify`` is false) and write it into ``out``
-    (:func:`armgen.derive.codegen.export.write_export`: only its own files, atomically) with the outcome in README.md
-    and manifest.json — unless ``out`` holds a verified export and this one is not verified and ``force`` is false (then
+    (:func:`armgen.derive.codegen.export.write_export`: only its own files, atomically; for ``target`` "fmu" the
+    FMI ``fmi`` FMU of the same C, :mod:`armgen.derive.codegen.fmu`) with the outcome in README.md and
+    manifest.json — unless ``out`` holds a verified export and this one is not verified and ``force`` is false (then
     nothing is written and ``refused`` says why). ``out`` is checked before anything is computed."""
-    out = check_writable(out, export_file_names(f"{study.name}_{controller}"), force=force)
+    prefix = f"{study.name}_{controller}"
+    names = fmu_file_names(prefix) if target == "fmu" else export_file_names(prefix)
+    out = check_writable(out, names, force=force)
     texts, info = render_export(study, controller, precision, sample_time)
+    fmu = render_fmu(texts, info, fmi) if target == "fmu" else None   # the host's platform name, before the run
     v = verify_export(study, controller, texts, precision, sample_time, horizon=horizon, progress=progress,
                       quiet=quiet) if verify else Verification("unknown", "skipped (--no-verify)")
     if not force and v.status != "verified" and export_status(out) == "verified":
         return ExportOutcome(None, v, f"{out} holds a verified export and this one is {v.status}: it was not "
                                       "replaced (use --force to replace it)", precision, sample_time)
-    res = write_export(out, texts, info, study, controller, precision, sample_time, force=force,
-                       verification=v.as_dict())
+    if fmu is not None:
+        fmu = render_fmu(texts, info, fmi, v.as_dict())   # its description states the verification
+        res = write_fmu_export(out, fmu, build_fmu_binary(fmu), info, study, controller, precision, sample_time,
+                               force=force, verification=v.as_dict())
+    else:
+        res = write_export(out, texts, info, study, controller, precision, sample_time, force=force,
+                           verification=v.as_dict())
     return ExportOutcome(res, v, None, precision, sample_time)

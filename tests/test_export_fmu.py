@@ -1,0 +1,260 @@
+"""armgen export --target fmu: the exported controller as an FMI 2.0 / 3.0 co-simulation FMU, checked by an FMI
+tool armgen did not write (fmpy): its validation, a master on fmpy's FMU2Slave / FMU3Slave fed every sample of
+armgen's sampled run of the exported C, fmpy's own build of ``sources/``; the FMU's semantics (step size,
+Discard, reset, independent instances, θ(0)); a deterministic archive; ``armgen check``; bad options."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+import shutil
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import fmpy  # a test dependency (pyproject's test extra): an FMI tool armgen did not write
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave  # noqa: E402
+from fmpy.fmi3 import FMU3Slave  # noqa: E402
+from fmpy.validation import validate_fmu  # noqa: E402
+from fmpy.fmi1 import FMICallException  # noqa: E402
+
+import armgen  # noqa: E402
+from armgen.derive.codegen.export import render_export  # noqa: E402
+from armgen.derive.codegen.fmu import FMI_HEADERS, ZIP_MODE, ZIP_TIME  # noqa: E402
+from armgen.derive.codegen.outfolder import manifest_checksum, sha256_bytes  # noqa: E402
+from armgen.derive.errors import InputError  # noqa: E402
+from armgen.derive.study import load_study  # noqa: E402
+from armgen.runtime.cli import main  # noqa: E402
+
+from export_support import STRICT, run, tool  # noqa: E402
+
+STUDY = "paper_1khz"
+PREFIX = "paper_1khz_ffc"
+H = 1e-3
+FMU_HEADERS = Path(fmpy.__file__).parent / "c-code"   # fmpy's copy of the FMI standard headers
+
+
+def export_fmu(out: Path, fmi: int, **kw):
+    return armgen.export("ffc", out, study=STUDY, target="fmu", fmi=fmi, **kw)
+
+
+class Master:
+    """A co-simulation master on fmpy: per communication point set q, dq, q_d, dq_d, ddq_d, read tau, doStep."""
+
+    def __init__(self, fmu: Path, unzipdir: Path | None = None, name: str = "instance", logs: list | None = None):
+        self.unzipdir = str(unzipdir or extract(str(fmu)))
+        self.md = read_model_description(self.unzipdir)
+        self.fmi = int(self.md.fmiVersion[0])
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.n = sum(1 for v in self.md.modelVariables if v.causality == "output")
+        cls = FMU2Slave if self.fmi == 2 else FMU3Slave
+        self.slave = cls(unzipDirectory=self.unzipdir, modelIdentifier=self.md.coSimulation.modelIdentifier,
+                         instanceName=name, guid=self.md.guid)
+        self.logs = logs if logs is not None else []
+        if self.fmi == 3:   # FMI 2.0: fmpy's default logger prints the messages on stdout
+            self.slave.instantiate(logMessage=self._log)
+        else:
+            self.slave.instantiate()
+        self.t = 0.0
+        self.inputs = [self.vr[f"{k}[{j + 1}]"] for k in ("q", "dq", "q_d", "dq_d", "ddq_d") for j in range(self.n)]
+        self.outputs = [self.vr[f"tau[{j + 1}]"] for j in range(self.n)]
+
+    def _log(self, env, status, category, message):
+        self.logs.append(f"[{status}] {category.decode()}: {message.decode()}")
+
+    def set(self, vrs, values):
+        return (self.slave.setReal if self.fmi == 2 else self.slave.setFloat64)(vrs, list(values))
+
+    def get(self, vrs):
+        return np.array((self.slave.getReal if self.fmi == 2 else self.slave.getFloat64)(vrs))
+
+    def initialize(self, theta0=None):
+        if self.fmi == 2:
+            self.slave.setupExperiment(startTime=0.0)
+        self.slave.enterInitializationMode() if self.fmi == 2 else self.slave.enterInitializationMode(startTime=0.0)
+        if theta0 is not None:
+            self.set([self.vr[f"theta0[{i + 1}]"] for i in range(len(theta0))], theta0)
+        self.slave.exitInitializationMode()
+        self.t = 0.0
+
+    def sample(self, row) -> np.ndarray:
+        """One communication point: set the inputs, read tau_k, doStep(t_k, H)."""
+        self.set(self.inputs, row)
+        tau = self.get(self.outputs)
+        self.slave.doStep(currentCommunicationPoint=self.t, communicationStepSize=H)
+        self.t += H
+        return tau
+
+    def run(self, rows) -> np.ndarray:
+        return np.array([self.sample(r) for r in rows])
+
+    def close(self):
+        self.slave.terminate()
+        self.slave.freeInstance()
+
+
+def sample_rows(samples, study) -> np.ndarray:
+    """Per controller sample: what the controller read (q, dq; measured ones if the study has a sensor model) and
+    the desired q_d, dq_d, ddq_d."""
+    q = samples.q_meas if samples.q_meas is not None else samples.q
+    dq = samples.dq_meas if samples.dq_meas is not None else samples.dq
+    ddq_d = study.trajectory.values(samples.t)[2].T
+    return np.hstack([q, dq, samples.q_d, samples.dq_d, ddq_d])
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory):
+    """The FMI 3.0 FMU of paper_1khz's ffc, its verification run over one period (armgen's sampled run of the
+    exported C, kept; one period's window holds the start-up transient, so the torque bounds may fail it), and
+    the FMI 2.0 one."""
+    root = tmp_path_factory.mktemp("fmu")
+    study = load_study(STUDY)
+    outcome = export_fmu(root / "fmi3", 3, verify_horizon=study.period)
+    assert outcome.verification.result.error is None and outcome.result is not None
+    export_fmu(root / "fmi2", 2, verify=False)
+    return {"root": root, "study": study, "run": outcome.verification.result.samples,
+            3: root / "fmi3" / f"{PREFIX}.fmu", 2: root / "fmi2" / f"{PREFIX}.fmu"}
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_fmpy_validates_the_fmu_and_it_holds_the_exported_c(fmus, fmi):
+    assert validate_fmu(str(fmus[fmi])) == []
+    md = read_model_description(str(fmus[fmi]))
+    assert md.fmiVersion == f"{fmi}.0" and md.coSimulation.modelIdentifier == PREFIX
+    assert md.coSimulation.canHandleVariableCommunicationStepSize is False
+    assert float(md.defaultExperiment.stepSize) == H
+    if fmi == 3:
+        assert float(md.coSimulation.fixedInternalStepSize) == H
+    names = {v.name: v for v in md.modelVariables}
+    n, M = 2, load_study(STUDY).fuzzy.rules
+    for k, unit in (("q", "rad"), ("dq", "rad/s"), ("q_d", "rad"), ("dq_d", "rad/s"), ("ddq_d", "rad/s2")):
+        assert all(names[f"{k}[{j}]"].causality == "input" and names[f"{k}[{j}]"].unit == unit for j in (1, 2))
+    assert [u.variable.name for u in md.outputs] == ["tau[1]", "tau[2]"]
+    inputs = {names[f"{k}[{j}]"] for k in ("q", "dq", "q_d", "dq_d", "ddq_d") for j in (1, 2)}
+    assert all(set(u.dependencies) == inputs for u in md.outputs)     # direct feedthrough, declared
+    assert sum(v.name.startswith("theta0[") and v.causality == "parameter" for v in md.modelVariables) == M
+    texts, _ = render_export(load_study(STUDY), "ffc", "double", H)
+    with zipfile.ZipFile(fmus[fmi]) as zf:
+        for name in (f"{PREFIX}.c", f"{PREFIX}.h"):   # the same verified C step, not a re-implementation
+            assert zf.read(f"sources/{name}").decode() == texts[name]
+        assert ("sources/buildDescription.xml" in zf.namelist()) == (fmi == 3)
+    assert n == 2
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_an_fmpy_master_fed_armgens_sampled_run_gives_its_torques(fmus, fmi):
+    """Every controller sample of armgen's sampled run of the exported C (the export's verification, one period
+    of paper_1khz): the FMU's tau_k equal the run's to 1e-12."""
+    samples = fmus["run"]
+    rows = sample_rows(samples, fmus["study"])
+    m = Master(fmus[fmi])
+    m.initialize()
+    tau = m.run(rows)
+    m.close()
+    assert rows.shape[0] > 6000
+    err = np.abs(tau - samples.tau) / np.maximum(1.0, np.abs(samples.tau))
+    assert err.max() <= 1e-12, err.max()
+    assert np.abs(samples.tau).max() > 1.0   # a run that computes torques, not zeros
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_the_sources_build_with_fmpys_source_build_and_strict_gcc_to_the_same_torques(fmus, fmi, tmp_path):
+    unzipped = tmp_path / "fmu"
+    with zipfile.ZipFile(fmus[fmi]) as zf:
+        zf.extractall(unzipped)
+    srcs = sorted((unzipped / "sources").glob("*.c"))
+    run([tool("gcc"), *STRICT, "-O2", "-fPIC", "-shared", f"-I{FMU_HEADERS}", f"-I{unzipped / 'sources'}", *srcs,
+         "-o", tmp_path / "strict.so", "-lm"])
+    shutil.rmtree(unzipped / "binaries")
+    from fmpy.build import build_platform_binary
+    build_platform_binary(unzipped)
+    assert list((unzipped / "binaries").rglob(f"{PREFIX}.*"))
+    rows = sample_rows(fmus["run"], fmus["study"])[:500]
+    ours = Master(fmus[fmi])
+    ours.initialize()
+    built = Master(fmus[fmi], unzipdir=unzipped)
+    built.initialize()
+    a, b = ours.run(rows), built.run(rows)
+    assert np.abs(a - b).max() <= 1e-12 * max(1.0, np.abs(a).max())
+    assert np.abs(a - fmus["run"].tau[:500]).max() <= 1e-12 * max(1.0, np.abs(a).max())
+
+
+def _rows(fmus, count=200):
+    return sample_rows(fmus["run"], fmus["study"])[:count]
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_reset_restarts_and_two_instances_are_independent(fmus, fmi):
+    rows = _rows(fmus)
+    a = Master(fmus[fmi], name="a")
+    a.initialize()
+    first = a.run(rows)
+    a.slave.reset()
+    a.initialize()
+    again = a.run(rows)
+    np.testing.assert_array_equal(first, again)
+    b = Master(fmus[fmi], unzipdir=Path(a.unzipdir), name="b")   # same library, one process
+    a.slave.reset()
+    a.initialize()
+    b.initialize()
+    other = rows[::-1].copy()                 # b sees other inputs: its adaptation must not leak into a
+    got_a, got_b = [], []
+    for ra, rb in zip(rows, other):
+        got_a.append(a.sample(ra))
+        got_b.append(b.sample(rb))
+    np.testing.assert_array_equal(np.array(got_a), first)
+    c = Master(fmus[fmi], unzipdir=Path(a.unzipdir), name="c")
+    c.initialize()
+    np.testing.assert_array_equal(np.array(got_b), c.run(other))
+    fresh = Master(fmus[fmi], unzipdir=Path(a.unzipdir), name="fresh")
+    fresh.initialize()
+    assert np.abs(first[-1] - fresh.run(rows[-1:])[0]).max() > 1e-9   # Θ̂ adapted: the same inputs, another tau
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_theta0_is_a_parameter_tunable_before_initialisation_only(fmus, fmi):
+    rows = _rows(fmus, 3)
+    M = fmus["study"].fuzzy.rules
+    default = Master(fmus[fmi])
+    default.initialize()
+    tau0 = default.run(rows)
+    tuned = Master(fmus[fmi], unzipdir=Path(default.unzipdir))
+    tuned.initialize(theta0=[5.0] * M)
+    tau5 = tuned.run(rows)
+    assert np.abs(tau5 - tau0).max() > 1e-6
+    with pytest.raises(FMICallException, match="status 3"):   # variability fixed: not tunable once initialised
+        tuned.set([tuned.vr["theta0[1]"]], [1.0])
+
+
+def step_status(m: Master, t: float, h: float) -> int:
+    """The status of doStep(t, h) (fmpy raises for Discard and Error)."""
+    try:
+        m.slave.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+    except FMICallException as exc:
+        return int(re.search(r"status (\d)", str(exc)).group(1))
+    return 0
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_another_step_size_is_an_error_and_a_step_error_is_discard_with_a_log(fmus, fmi, capfd):
+    m = Master(fmus[fmi])
+    m.initialize()
+    row = _rows(fmus, 1)[0]
+    m.set(m.inputs, row)
+    assert step_status(m, 0.0, 2 * H) == 3               # Error: not the sample time
+    assert step_status(m, 0.0, H) == 0
+    m.set([m.vr["q[1]"]], [float("nan")])
+    assert step_status(m, H, H) == 2                     # Discard: the C step refused a NaN input
+    m.set([m.vr["q[1]"]], [row[0]])
+    assert step_status(m, H, H) == 0                     # the state was left as it was: stepping goes on
+    logs = "\n".join(m.logs) + capfd.readouterr().out
+    assert re.search(r"step size 0.002\d* s: this FMU steps only at the controller's sample time 0.001", logs), logs
+    assert re.search(r"the controller step at t = 0.001\d* s failed: an input is NaN or infinite \(state unchanged\)",
+                     logs), logs
+    m.close()
