@@ -156,7 +156,7 @@ def test_an_fmpy_master_fed_armgens_sampled_run_gives_its_torques(fmus, fmi):
     m.initialize()
     tau = m.run(rows)
     m.close()
-    assert rows.shape[0] > 6000
+    assert rows.shape[0] == round(fmus["study"].period / H) + 1 == 6284   # every sample, t = 0 to one period
     err = np.abs(tau - samples.tau) / np.maximum(1.0, np.abs(samples.tau))
     assert err.max() <= 1e-12, err.max()
     assert np.abs(samples.tau).max() > 1.0   # a run that computes torques, not zeros
@@ -258,3 +258,119 @@ def test_another_step_size_is_an_error_and_a_step_error_is_discard_with_a_log(fm
     assert re.search(r"the controller step at t = 0.001\d* s failed: an input is NaN or infinite \(state unchanged\)",
                      logs), logs
     m.close()
+
+
+def _entries(fmu: Path) -> dict[str, tuple]:
+    with zipfile.ZipFile(fmu) as zf:
+        return {i.filename: (zf.read(i), i.date_time, i.external_attr, i.compress_type) for i in zf.infolist()}
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_the_archive_is_deterministic_sorted_with_fixed_times_and_modes(fmi, tmp_path):
+    first, again = (export_fmu(tmp_path / d, fmi, verify=False).result.out / f"{PREFIX}.fmu" for d in "ab")
+    with zipfile.ZipFile(first) as zf:
+        names = zf.namelist()
+    assert names == sorted(names) and any(n.startswith("binaries/") for n in names)
+    a, b = _entries(first), _entries(again)
+    assert sorted(a) == sorted(b)
+    for name in a:
+        assert a[name][1:] == (ZIP_TIME, (0o100000 | ZIP_MODE) << 16, zipfile.ZIP_DEFLATED), name
+        if not name.startswith("binaries/"):
+            assert a[name] == b[name], name   # byte-identical
+    md = a["modelDescription.xml"][0].decode()
+    assert "generationDateAndTime" not in md
+
+
+def _rewrite(folder: Path, entries: dict[str, bytes] | bytes, *, list_entries: bool) -> None:
+    """Replace the folder's FMU by one of ``entries``, its manifest updated (checksums too) as armgen would write
+    it; ``list_entries``: the manifest's table of entries too (else it keeps the old one)."""
+    from armgen.derive.codegen.fmu import fmu_archive
+    fmu = folder / f"{PREFIX}.fmu"
+    data = entries if isinstance(entries, bytes) else fmu_archive(entries)
+    fmu.write_bytes(data)
+    manifest = json.loads((folder / "manifest.json").read_text())
+    manifest["files"][fmu.name] = sha256_bytes(data)
+    if list_entries:
+        manifest["fmu"]["entries"] = {k: hashlib.sha256(v).hexdigest() for k, v in entries.items()}
+    manifest["manifest_sha256"] = manifest_checksum(manifest)
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+
+
+def test_armgen_check_verifies_the_fmu_entry_by_entry_and_its_model_description(fmus, tmp_path, capsys):
+    folder = tmp_path / "f"
+    shutil.copytree(fmus[3].parent, folder)
+    assert main(["check", str(folder)]) == 0
+    assert "2 files match manifest.json" in capsys.readouterr().out
+    entries = {k: v[0] for k, v in _entries(folder / f"{PREFIX}.fmu").items()}
+    good = dict(entries)
+    entries["modelDescription.xml"] = entries["modelDescription.xml"].replace(b"</fmiModelDescription>", b"")
+    _rewrite(folder, entries, list_entries=False)
+    with pytest.raises(InputError, match="entry modelDescription.xml differs from the manifest's sha256"):
+        armgen.check(folder)
+    _rewrite(folder, entries, list_entries=True)
+    with pytest.raises(InputError, match="modelDescription.xml does not parse"):
+        armgen.check(folder)
+    _rewrite(folder, good, list_entries=True)
+    assert main(["check", str(folder)]) == 0
+    _rewrite(folder, dict(good, **{"extra.txt": b"x"}), list_entries=False)
+    assert main(["check", str(folder)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "not listed: extra.txt" in err, err
+    _rewrite(folder, b"PK\x03\x04 not a zip", list_entries=False)
+    with pytest.raises(InputError, match="is not a readable FMU archive"):
+        armgen.check(folder)
+
+
+def test_a_failed_verification_still_writes_the_fmu_saying_so_and_exits_1(tmp_path, capsys):
+    """The paper's ffc design diverges when sampled at 1 kHz (tests/test_export_verify.py)."""
+    out = tmp_path / "ffc"
+    assert main(["export", "--controller", "ffc", "--out", str(out), "--target", "fmu", "--fmi", "2",
+                 "--quiet"]) == 1
+    assert "diverged at t = " in capsys.readouterr().err
+    assert sorted(p.name for p in out.iterdir()) == ["README.md", "manifest.json", "paper_ffc.fmu"]
+    md = read_model_description(str(out / "paper_ffc.fmu"))
+    assert md.fmiVersion == "2.0" and re.search(r"verified: false \(.*diverged at t = ", md.description)
+    readme = (out / "README.md").read_text()
+    assert "verified: false" in readme and "Do not deploy" in readme
+    assert json.loads((out / "manifest.json").read_text())["verification"]["status"] == "failed"
+    assert main(["check", str(out)]) == 0
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--target", "fmu", "--fmi", "4"], "field '--fmi': must be one of 2, 3"),
+    (["--fmi", "3"], "field '--fmi': is an option of --target fmu only"),
+    (["--target", "fmi"], "field '--target': must be one of c, fmu"),
+])
+def test_bad_fmu_options_are_one_line_exit_2_and_write_nothing(tmp_path, capsys, args, words):
+    out = tmp_path / "x"
+    assert main(["export", "--controller", "ffc", "--study", STUDY, "--out", str(out), *args, "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and words in err, err
+    assert not out.exists()
+    with pytest.raises(InputError, match="fmi"):
+        armgen.export("ffc", out, study=STUDY, target="fmu", fmi=True)
+
+
+@pytest.mark.parametrize("controller, precision", [("ctc", "double"), ("ffc", "float")])
+def test_a_law_without_rules_and_a_float_law_give_valid_strict_c_fmus(tmp_path, controller, precision):
+    res = armgen.export(controller, tmp_path / "o", study=STUDY, target="fmu", precision=precision,
+                        verify=False).result
+    fmu = res.out / f"{res.prefix}.fmu"
+    assert validate_fmu(str(fmu)) == []
+    md = read_model_description(str(fmu))
+    thetas = [v for v in md.modelVariables if v.name.startswith("theta0[")]
+    assert len(thetas) == (0 if controller == "ctc" else load_study(STUDY).fuzzy.rules)
+    unzipped = tmp_path / "u"
+    with zipfile.ZipFile(fmu) as zf:
+        zf.extractall(unzipped)
+    run([tool("gcc"), *STRICT, "-fPIC", "-shared", f"-I{FMU_HEADERS}", f"-I{unzipped / 'sources'}",
+         *sorted((unzipped / "sources").glob("*.c")), "-o", tmp_path / "x.so", "-lm"])
+    m = Master(fmu)
+    m.initialize()
+    rows = np.tile([0.1, -0.2, 0.0, 0.0, 0.5, -0.5, 0.0, 0.0, 0.0, 0.0], (3, 1))
+    tau = m.run(rows)
+    texts, _ = render_export(load_study(STUDY), controller, precision, H)
+    assert np.all(np.isfinite(tau)) and np.abs(tau).max() > 1.0
+    assert FMI_HEADERS.is_dir() and (FMI_HEADERS / "fmi3Functions.h").is_file()
+    with zipfile.ZipFile(fmu) as zf:
+        assert zf.read(f"sources/{res.prefix}.c").decode() == texts[f"{res.prefix}.c"]

@@ -34,7 +34,8 @@ class CheckedFolder:
 def check(name_or_path: str | Path, *, strict: bool = False) -> "Robot | Study | CheckedFolder":
     """Validate a robot file (TOML or URDF), a study file or a shipped one's name, or verify a generated folder
     (every file against its manifest, and a built ``lib<name>.so`` against the manifest's build id: one built from
-    other sources is refused; the library is read, never loaded).
+    other sources is refused; the library is read, never loaded; an FMU export's archive entry by entry against the
+    manifest's sha256, and its modelDescription.xml parsed).
 
     Returns the loaded :class:`armgen.Robot` or :class:`armgen.Study`, or a :class:`CheckedFolder`; each has
     ``describe()``. Raises :class:`InputError` naming the file, the place and the field (for a folder: the first
@@ -44,8 +45,10 @@ def check(name_or_path: str | Path, *, strict: bool = False) -> "Robot | Study |
         raise InputError(f"must be a file, folder or shipped name (got {shown(name_or_path)})", field="name_or_path")
     path = Path(name_or_path)
     if os.path.isdir(path):  # False, not an OSError, for a name too long
+        from armgen.derive.codegen.fmu import verify_fmu
         from armgen.derive.codegen.folder import library_build_problem, verify_generated
         manifest = verify_generated(path)
+        verify_fmu(path, manifest)   # an FMU export: its archive's entries, and its modelDescription.xml
         stale = library_build_problem(path, manifest)
         if stale is not None:
             raise InputError(f"{stale.name} was built from other sources: run make (its build id is not the "
