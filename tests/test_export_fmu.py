@@ -316,6 +316,13 @@ def test_armgen_check_verifies_the_fmu_entry_by_entry_and_its_model_description(
     assert main(["check", str(folder)]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "not listed: extra.txt" in err, err
+    manifest = json.loads((folder / "manifest.json").read_text())
+    crafted = dict(manifest, fmu=dict(manifest["fmu"], file="../elsewhere.fmu"))
+    crafted["manifest_sha256"] = manifest_checksum(crafted)
+    (folder / "manifest.json").write_text(json.dumps(crafted))
+    with pytest.raises(InputError, match="does not name a listed .fmu file"):   # never a path outside the folder
+        armgen.check(folder)
+    (folder / "manifest.json").write_text(json.dumps(manifest))
     _rewrite(folder, b"PK\x03\x04 not a zip", list_entries=False)
     with pytest.raises(InputError, match="is not a readable FMU archive"):
         armgen.check(folder)

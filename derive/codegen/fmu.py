@@ -237,10 +237,11 @@ def verify_fmu(folder: str | Path, manifest: dict) -> None:
     spec = manifest.get("fmu")
     if spec is None:
         return
-    path = Path(folder) / str(spec.get("file", ""))
-    expected = spec.get("entries")
-    if not isinstance(expected, dict):
-        raise InputError("its fmu table lists no entries; export the FMU again", file=str(Path(folder) / MANIFEST))
+    expected = spec.get("entries") if isinstance(spec, dict) else None
+    if not isinstance(expected, dict) or spec.get("file") not in manifest["files"]:
+        raise InputError("its fmu table does not name a listed .fmu file and its entries; export the FMU again",
+                         file=str(Path(folder) / MANIFEST))
+    path = Path(folder) / spec["file"]   # a plain name: every file of the manifest is (read_manifest)
     try:
         with zipfile.ZipFile(path) as zf:
             names = zf.namelist()
@@ -250,8 +251,11 @@ def verify_fmu(folder: str | Path, manifest: dict) -> None:
                 raise InputError(f"its entries differ from the manifest's (missing: {', '.join(missing) or 'none'};"
                                  f" not listed: {', '.join(extra) or 'none'}); export the FMU again", file=str(path))
             for name in sorted(names):
+                digest = hashlib.sha256()
                 with zf.open(name) as f:
-                    digest = hashlib.sha256(f.read()).hexdigest()
+                    for block in iter(lambda: f.read(1 << 20), b""):
+                        digest.update(block)
+                digest = digest.hexdigest()
                 if digest != expected[name]:
                     raise InputError(f"entry {name} differs from the manifest's sha256; export the FMU again",
                                      file=str(path))
