@@ -133,57 +133,102 @@ def _description(study_name: str, controller: str, sample_time: float, verificat
     return text + (f" ({v['reason']})" if v.get("reason") else "")
 
 
-def render_fmu(texts: dict[str, str], info: dict, fmi: int, verification: dict | None = None, *,
-               system: str | None = None, machine: str | None = None) -> FmuSources:
-    """The FMU of the rendered export ``texts`` (:func:`armgen.derive.codegen.export.render_export` and its
-    ``info``) for FMI ``fmi``, its description stating ``verification`` (module docstring)."""
-    from armgen.derive.codegen.folder import ARMGEN_VERSION
-    ctx = info["readme_context"]
-    prefix, precision = ctx.prefix, ctx.precision
-    h = float(ctx.sample_time_repr)
-    lib = {f"{prefix}.h": texts[f"{prefix}.h"], f"{prefix}.c": texts[f"{prefix}.c"]}
-    token_src = "\0".join([f"fmi{fmi}", repr(h), *[f"{k}\0{v}" for k, v in sorted(lib.items())]])
+def _token(fmi: int, h: float, sources: dict[str, str]) -> str:
+    """The GUID / instantiation token: a UUID-shaped digest of the FMI version, the step and the C sources."""
+    token_src = "\0".join([f"fmi{fmi}", repr(h), *[f"{k}\0{v}" for k, v in sorted(sources.items())]])
     d = hashlib.sha256(token_src.encode("utf-8")).hexdigest()
-    token = "{" + f"{d[:8]}-{d[8:12]}-{d[12:16]}-{d[16:20]}-{d[20:32]}" + "}"
+    return "{" + f"{d[:8]}-{d[8:12]}-{d[12:16]}-{d[16:20]}-{d[20:32]}" + "}"
+
+
+def _variable(variables: list, name: str, description: str, causality: str, variability: str = "continuous",
+              initial: str | None = None, unit: str | None = None, start: str | None = None) -> dict:
+    """Append a scalar variable (value reference = its position, index = position + 1) and return it."""
+    v = dict(name=name, vr=len(variables), index=len(variables) + 1, description=description, causality=causality,
+             variability=variability, initial=initial, unit=unit, start=start)
+    variables.append(v)
+    return v
+
+
+def _pack(prefix: str, fmi: int, h: float, lib: dict[str, str], core: str, what: str, context: dict,
+          variables: list, outputs: list, description: str, system: str | None,
+          machine: str | None) -> FmuSources:
+    """The FMU of C sources ``lib`` (name → text) with the FMI ``fmi`` interface around ``core`` (a template of
+    ``fmu_core.c.j2``'s functions, rendered with ``context``), its ``variables`` and ``outputs`` (each with its
+    ``deps``: the variables it depends on directly)."""
+    from armgen.derive.codegen.folder import ARMGEN_VERSION
+    token = _token(fmi, h, lib)
     env = templating.environment()
     wrapper = f"fmi{fmi}_{prefix}.c"
-    common = dict(ctx.variables(), fmi=fmi, token=token, step_size=repr(h))
-    sources = dict(lib, **{wrapper: env.get_template(f"fmu_fmi{fmi}.c.j2").render(**common)})
-    n = ctx.n
-    variables = [dict(name="time", vr=0, description="simulation time", causality="independent",
-                      variability="continuous", initial=None, unit=None, start=None)]
-    for name, unit, what in INPUTS:
-        for j in range(n):
-            variables.append(dict(name=f"{name}[{j + 1}]", vr=len(variables), description=f"joint {j + 1} {what}",
-                                  causality="input", variability="continuous", initial=None, unit=unit,
-                                  start="0.0"))
-    outputs = []
-    for j in range(n):
-        v = dict(name=f"tau[{j + 1}]", vr=len(variables), description=f"joint {j + 1} torque tau_k at this "
-                 "communication point (direct feedthrough)", causality="output", variability="continuous",
-                 initial="calculated", unit="N.m", start=None)
-        variables.append(v)
-        outputs.append(v)
-    th0 = ([ctx.th0_value] * ctx.n_theta if ctx.th0_uniform else list(ctx.th0_table)) if ctx.adaptive else []
-    for i, lit in enumerate(th0):
-        variables.append(dict(name=f"theta0[{i + 1}]", vr=len(variables), description=f"rule {i + 1}'s weight "
-                              "at initialisation (Theta(0))", causality="parameter", variability="fixed",
-                              initial="exact", unit=None, start=_c_number(lit, precision)))
-    for index, v in enumerate(variables, start=1):
-        v["index"] = index
-    inputs = [v for v in variables if v["causality"] == "input"]
+    c_files = [*sorted(n for n in lib if n.endswith(".c")), wrapper]
+    context = dict(context, fmi=fmi, token=token, step_size=repr(h), core=core, what=what, prefix=prefix,
+                   build_with=c_files[:-1])
+    sources = dict(lib, **{wrapper: env.get_template(f"fmu_fmi{fmi}.c.j2").render(**context)})
+    for v in outputs:
+        v["deps_index"] = [d["index"] for d in v["deps"]]
+        v["deps_vr"] = [d["vr"] for d in v["deps"]]
     md = env.get_template(f"fmu_modelDescription{fmi}.xml.j2").render(
         prefix=prefix, token=token, version=ARMGEN_VERSION, step_size=repr(h), variables=variables, outputs=outputs,
-        input_indices=[v["index"] for v in inputs], input_vrs=[v["vr"] for v in inputs],
-        source_files=[f"{prefix}.c", wrapper],
-        description=_description(ctx.study.name, ctx.controller, h, verification))
+        source_files=c_files, description=description)
     entries = {"modelDescription.xml": md.encode("utf-8")}
     entries.update({f"sources/{k}": v.encode("utf-8") for k, v in sources.items()})
     if fmi == 3:
         entries["sources/buildDescription.xml"] = env.get_template("fmu_buildDescription.xml.j2").render(
-            prefix=prefix, source_files=[f"{prefix}.c", wrapper]).encode("utf-8")
+            prefix=prefix, source_files=c_files).encode("utf-8")
     binary = f"binaries/{binary_folder(fmi, system, machine)}/{prefix}{library_suffix(system)}"
     return FmuSources(prefix, fmi, entries, sources, FMI_HEADERS, binary, token)
+
+
+def render_fmu(texts: dict[str, str], info: dict, fmi: int, verification: dict | None = None, *,
+               system: str | None = None, machine: str | None = None) -> FmuSources:
+    """The FMU of the rendered export ``texts`` (:func:`armgen.derive.codegen.export.render_export` and its
+    ``info``) for FMI ``fmi``, its description stating ``verification`` (module docstring)."""
+    ctx = info["readme_context"]
+    prefix, precision, n = ctx.prefix, ctx.precision, ctx.n
+    h = float(ctx.sample_time_repr)
+    lib = {f"{prefix}.h": texts[f"{prefix}.h"], f"{prefix}.c": texts[f"{prefix}.c"]}
+    variables: list = []
+    _variable(variables, "time", "simulation time", "independent")
+    inputs = [_variable(variables, f"{name}[{j + 1}]", f"joint {j + 1} {what}", "input", unit=unit, start="0.0")
+              for name, unit, what in INPUTS for j in range(n)]
+    outputs = [_variable(variables, f"tau[{j + 1}]", f"joint {j + 1} torque tau_k at this communication point "
+                         "(direct feedthrough)", "output", initial="calculated", unit="N.m") for j in range(n)]
+    for v in outputs:   # every torque depends on every input
+        v["deps"] = inputs
+    th0 = ([ctx.th0_value] * ctx.n_theta if ctx.th0_uniform else list(ctx.th0_table)) if ctx.adaptive else []
+    for i, lit in enumerate(th0):
+        _variable(variables, f"theta0[{i + 1}]", f"rule {i + 1}'s weight at initialisation (Theta(0))",
+                  "parameter", variability="fixed", initial="exact", start=_c_number(lit, precision))
+    return _pack(prefix, fmi, h, lib, "fmu_core.c.j2",
+                 f'the exported controller {prefix} (study "{ctx.study.name}", {ctx.controller})', ctx.variables(),
+                 variables, outputs, _description(ctx.study.name, ctx.controller, h, verification), system, machine)
+
+
+def render_plant_fmu(study, step_code: str, step_name: str, work: dict, sample_time: float, n_sub: int,
+                     newton: int, fmi: int, *, system: str | None = None, machine: str | None = None) -> FmuSources:
+    """The plant FMU ``<study>_plant`` (``--target fmu --plant``): inputs ``tau[j]`` (N m), outputs ``q[j]``
+    (rad) and ``dq[j]`` (rad/s), the state from the study's q(0), dq(0), stepped by the runtime's Radau IIA step
+    ``step_name`` (``step_code``: CasADi's C of ``(q, dq, tau, t_k) → ([q; dq](t_k + h), residual)``, ``work``:
+    its work sizes ``sz_arg``, ``sz_res``, ``sz_iw``, ``sz_w``; ``templates/fmu_plant_core.c.j2``)."""
+    from armgen.derive.codegen.cemit import c_literal
+    prefix, n, h = f"{study.name}_plant", study.n, float(sample_time)
+    variables: list = []
+    _variable(variables, "time", "simulation time", "independent")
+    for j in range(n):
+        _variable(variables, f"tau[{j + 1}]", f"joint {j + 1} torque, held over the step", "input", unit="N.m",
+                  start="0.0")
+    outputs = []
+    for name, unit, x0 in (("q", "rad", study.q0), ("dq", "rad/s", study.dq0)):
+        for j in range(n):
+            v = _variable(variables, f"{name}[{j + 1}]", f"joint {j + 1} {'position' if name == 'q' else 'velocity'}"
+                          " at this communication point", "output", initial="calculated", unit=unit)
+            v["deps"] = []
+            outputs.append(v)
+    context = dict(n=n, step_name=step_name, study_name=study.name, n_sub=n_sub, newton=newton,
+                   x0=[c_literal(float(x), "double") for x in [*study.q0, *study.dq0]], **work)
+    description = (f"the plant of study {study.name} (friction and disturbance), Radau IIA over each step of "
+                   f"{h:g} s, exported by armgen")
+    return _pack(prefix, fmi, h, {f"{step_name}.c": step_code}, "fmu_plant_core.c.j2",
+                 f'the plant of study "{study.name}"', context, variables, outputs, description, system, machine)
 
 
 def fmu_archive(entries: dict[str, bytes]) -> bytes:
