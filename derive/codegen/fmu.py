@@ -203,34 +203,6 @@ def render_fmu(texts: dict[str, str], info: dict, fmi: int, verification: dict |
                  variables, outputs, _description(ctx.study.name, ctx.controller, h, verification), system, machine)
 
 
-def render_plant_fmu(study, step_code: str, step_name: str, work: dict, sample_time: float, n_sub: int,
-                     newton: int, fmi: int, *, system: str | None = None, machine: str | None = None) -> FmuSources:
-    """The plant FMU ``<study>_plant`` (``--target fmu --plant``): inputs ``tau[j]`` (N m), outputs ``q[j]``
-    (rad) and ``dq[j]`` (rad/s), the state from the study's q(0), dq(0), stepped by the runtime's Radau IIA step
-    ``step_name`` (``step_code``: CasADi's C of ``(q, dq, tau, t_k) → ([q; dq](t_k + h), residual)``, ``work``:
-    its work sizes ``sz_arg``, ``sz_res``, ``sz_iw``, ``sz_w``; ``templates/fmu_plant_core.c.j2``)."""
-    from armgen.derive.codegen.cemit import c_literal
-    prefix, n, h = f"{study.name}_plant", study.n, float(sample_time)
-    variables: list = []
-    _variable(variables, "time", "simulation time", "independent")
-    for j in range(n):
-        _variable(variables, f"tau[{j + 1}]", f"joint {j + 1} torque, held over the step", "input", unit="N.m",
-                  start="0.0")
-    outputs = []
-    for name, unit, x0 in (("q", "rad", study.q0), ("dq", "rad/s", study.dq0)):
-        for j in range(n):
-            v = _variable(variables, f"{name}[{j + 1}]", f"joint {j + 1} {'position' if name == 'q' else 'velocity'}"
-                          " at this communication point", "output", initial="calculated", unit=unit)
-            v["deps"] = []
-            outputs.append(v)
-    context = dict(n=n, step_name=step_name, study_name=study.name, n_sub=n_sub, newton=newton,
-                   x0=[c_literal(float(x), "double") for x in [*study.q0, *study.dq0]], **work)
-    description = (f"the plant of study {study.name} (friction and disturbance), Radau IIA over each step of "
-                   f"{h:g} s, exported by armgen")
-    return _pack(prefix, fmi, h, {f"{step_name}.c": step_code}, "fmu_plant_core.c.j2",
-                 f'the plant of study "{study.name}"', context, variables, outputs, description, system, machine)
-
-
 def fmu_archive(entries: dict[str, bytes]) -> bytes:
     """The bytes of a zip of ``entries`` (path → bytes): sorted, deflated, every entry with the time stamp
     :data:`ZIP_TIME` and mode :data:`ZIP_MODE`, so equal entries give an equal archive."""
