@@ -17,20 +17,20 @@ import pytest
 
 import fmpy  # a test dependency (pyproject's test extra): an FMI tool armgen did not write
 from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave  # noqa: E402
-from fmpy.fmi3 import FMU3Slave  # noqa: E402
-from fmpy.validation import validate_fmu  # noqa: E402
-from fmpy.fmi1 import FMICallException  # noqa: E402
+from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi3 import FMU3Slave
+from fmpy.validation import validate_fmu
+from fmpy.fmi1 import FMICallException
 
-import armgen  # noqa: E402
-from armgen.derive.codegen.export import render_export  # noqa: E402
-from armgen.derive.codegen.fmu import FMI_HEADERS, ZIP_MODE, ZIP_TIME  # noqa: E402
-from armgen.derive.codegen.outfolder import manifest_checksum, sha256_bytes  # noqa: E402
-from armgen.derive.errors import InputError  # noqa: E402
-from armgen.derive.study import load_study  # noqa: E402
-from armgen.runtime.cli import main  # noqa: E402
+import armgen
+from armgen.derive.codegen.export import render_export
+from armgen.derive.codegen.fmu import ZIP_MODE, ZIP_TIME, fmi_headers
+from armgen.derive.codegen.outfolder import manifest_checksum, sha256_bytes
+from armgen.derive.errors import InputError
+from armgen.derive.study import load_study
+from armgen.runtime.cli import main
 
-from export_support import STRICT, run, tool  # noqa: E402
+from export_support import STRICT, run, tool
 
 STUDY = "paper_1khz"
 PREFIX = "paper_1khz_ffc"
@@ -130,7 +130,7 @@ def test_fmpy_validates_the_fmu_and_it_holds_the_exported_c(fmus, fmi):
     if fmi == 3:
         assert float(md.coSimulation.fixedInternalStepSize) == H
     names = {v.name: v for v in md.modelVariables}
-    n, M = 2, load_study(STUDY).fuzzy.rules
+    M = load_study(STUDY).fuzzy.rules
     for k, unit in (("q", "rad"), ("dq", "rad/s"), ("q_d", "rad"), ("dq_d", "rad/s"), ("ddq_d", "rad/s2")):
         assert all(names[f"{k}[{j}]"].causality == "input" and names[f"{k}[{j}]"].unit == unit for j in (1, 2))
     assert [u.variable.name for u in md.outputs] == ["tau[1]", "tau[2]"]
@@ -142,7 +142,6 @@ def test_fmpy_validates_the_fmu_and_it_holds_the_exported_c(fmus, fmi):
         for name in (f"{PREFIX}.c", f"{PREFIX}.h"):   # the same verified C step, not a re-implementation
             assert zf.read(f"sources/{name}").decode() == texts[name]
         assert ("sources/buildDescription.xml" in zf.namelist()) == (fmi == 3)
-    assert n == 2
 
 
 @pytest.mark.slow
@@ -194,6 +193,8 @@ def test_reset_restarts_and_two_instances_are_independent(fmus, fmi):
     rows = _rows(fmus)
     a = Master(fmus[fmi], name="a")
     a.initialize()
+    a.set(a.inputs, rows[0])
+    np.testing.assert_array_equal(a.get(a.outputs), a.get(a.outputs))   # reading tau advances nothing
     first = a.run(rows)
     a.slave.reset()
     a.initialize()
@@ -378,6 +379,7 @@ def test_a_law_without_rules_and_a_float_law_give_valid_strict_c_fmus(tmp_path, 
     tau = m.run(rows)
     texts, _ = render_export(load_study(STUDY), controller, precision, H)
     assert np.all(np.isfinite(tau)) and np.abs(tau).max() > 1.0
-    assert FMI_HEADERS.is_dir() and (FMI_HEADERS / "fmi3Functions.h").is_file()
+    for version in (2, 3):   # armgen's copies of the standard headers are fmpy's (the Modelica Association's)
+        assert fmi_headers(version) == {k: (FMU_HEADERS / k).read_text() for k in fmi_headers(version)}
     with zipfile.ZipFile(fmu) as zf:
         assert zf.read(f"sources/{res.prefix}.c").decode() == texts[f"{res.prefix}.c"]

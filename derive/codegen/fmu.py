@@ -45,8 +45,10 @@ DEFAULT_FMI = 3
 #: every entry of an FMU archive carries this time stamp (the earliest a zip can hold) and these permissions
 ZIP_TIME = (1980, 1, 1, 0, 0, 0)
 ZIP_MODE = 0o644
-#: the FMI standard headers an FMU's sources compile against (the Modelica Association's, 2-Clause BSD)
-FMI_HEADERS = Path(__file__).resolve().parents[2] / "templates" / "fmi"
+#: the FMI standard headers an FMU's sources compile against (the Modelica Association's, 2-Clause BSD), in
+#: ``armgen.templates/fmi/``: the FMI version → their file names
+FMI_HEADERS = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
+               3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}
 #: the inputs of the FMU per joint: name, unit, description
 INPUTS = (("q", "rad", "measured position"), ("dq", "rad/s", "measured velocity"),
           ("q_d", "rad", "desired position"), ("dq_d", "rad/s", "desired velocity"),
@@ -105,16 +107,22 @@ def library_suffix(system: str | None = None) -> str:
     return {"darwin": ".dylib", "windows": ".dll"}.get((system or platform.system()).lower(), ".so")
 
 
+def fmi_headers(fmi: int) -> dict[str, str]:
+    """The FMI ``fmi``.0 standard headers (file name → text), read through ``importlib.resources``."""
+    from importlib import resources
+    folder = resources.files("armgen.templates") / "fmi"
+    return {name: (folder / name).read_text(encoding="utf-8") for name in FMI_HEADERS[fmi]}
+
+
 @dataclass
 class FmuSources:
     """An FMU before its binary is built: the archive's other entries (path → bytes), the C the runtime compiles
-    (file name → text, ``include`` the headers' folder), and where the binary goes."""
+    (file name → text; with the FMI headers of :func:`fmi_headers`), and where the binary goes."""
 
     prefix: str
     fmi: int
     entries: dict[str, bytes]
     sources: dict[str, str]
-    include: Path
     binary: str
     token: str
 
@@ -175,7 +183,7 @@ def _pack(prefix: str, fmi: int, h: float, lib: dict[str, str], core: str, what:
         entries["sources/buildDescription.xml"] = env.get_template("fmu_buildDescription.xml.j2").render(
             prefix=prefix, source_files=c_files).encode("utf-8")
     binary = f"binaries/{binary_folder(fmi, system, machine)}/{prefix}{library_suffix(system)}"
-    return FmuSources(prefix, fmi, entries, sources, FMI_HEADERS, binary, token)
+    return FmuSources(prefix, fmi, entries, sources, binary, token)
 
 
 def render_fmu(texts: dict[str, str], info: dict, fmi: int, verification: dict | None = None, *,

@@ -236,17 +236,18 @@ class ExportOutcome:
 
 def build_fmu_binary(fmu: FmuSources) -> bytes:
     """The host's shared library of an FMU's sources (:func:`armgen.runtime.compiled.build_library`, C99, the
-    compiler flags of the build cache), built in a temporary folder; :class:`BuildError` naming the compiler when
-    it fails."""
+    compiler flags of the build cache, the FMI headers of :func:`armgen.derive.codegen.fmu.fmi_headers`), built in
+    a temporary folder; :class:`BuildError` naming the compiler when it fails."""
     import tempfile
+    from armgen.derive.codegen.fmu import fmi_headers
     from armgen.runtime.compiled import build_library, compile_flags
     with tempfile.TemporaryDirectory(prefix="armgen-fmu-") as tmp:
         folder = Path(tmp)
-        for name, text in fmu.sources.items():
+        for name, text in {**fmi_headers(fmu.fmi), **fmu.sources}.items():
             (folder / name).write_text(text, encoding="utf-8")
         target = folder / Path(fmu.binary).name
         build_library([folder / n for n in sorted(fmu.sources) if n.endswith(".c")], target,
-                      flags=[*compile_flags(), "-std=c99"], include=[folder, fmu.include])
+                      flags=[*compile_flags(), "-std=c99"], include=[folder])
         return target.read_bytes()
 
 
