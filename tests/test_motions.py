@@ -326,3 +326,27 @@ def test_the_exported_example_reads_its_motion_table_and_reproduces_armgens_run(
     (out / "trajectory.csv").write_text("\n".join(lines) + "\n")
     bad = subprocess.run([out / "example"], cwd=out, capture_output=True, text=True)
     assert bad.returncode == 2 and "line 12" in bad.stderr and "column 2" in bad.stderr
+
+
+@pytest.mark.slow
+def test_a_long_table_on_seven_joints_keeps_the_generated_units_small_and_unchanged(tmp_path):
+    """10⁵ samples × 7 joints (the Panda): the generated folder's C units stay within 300 KB each, and a table of
+    10³ samples gives byte-identical units (the manifests differ: they hash the data)."""
+    panda = armgen.load_study("panda")
+    folders = []
+    for k, count in enumerate((100_000, 1_000)):
+        t = np.linspace(0.0, 10.0, count)
+        q = panda.spec.trajectory.values(t)[0].T
+        st = panda.replace({"trajectory": {"file": np.column_stack([t, q]), "cutoff": 2.0},
+                            "schemes": ["uncompensated", "ffc"], "simulation.horizon": 10.0})
+        out = tmp_path / f"g{k}"
+        armgen.generate(study=st, out=out)
+        folders.append(out)
+    units = sorted(p.name for p in folders[0].glob("*.c"))
+    assert units and units == sorted(p.name for p in folders[1].glob("*.c"))
+    for name in units:
+        a, b = ((f / name).read_bytes() for f in folders)
+        assert len(a) <= 300_000 and a == b, name
+    import json
+    motions = [json.loads((f / "manifest.json").read_text())["metadata"]["motions"]["trajectory"] for f in folders]
+    assert motions[0]["sha256"] != motions[1]["sha256"] and motions[0]["segments"] == 99_999
