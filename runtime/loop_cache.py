@@ -38,7 +38,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from armgen.derive.codegen.layout import Layout
     from armgen.derive.study import Study
 
-RECORD_FORMAT = 2
+RECORD_FORMAT = 1
 FORMULATION = "newton"
 #: where a study came from, not what it is; and what only checks read (the joints' limits, the verification's floor)
 _SKIPPED_FIELDS = {"source", "description", "warnings", "urdf", "limits", "torque_floor"}
@@ -152,7 +152,7 @@ def input_key(study: "Study", scheme: str, toolchain: str) -> str:
     import casadi
     from armgen.derive import __version__
 
-    text = json.dumps({"study": canonical(study), "scheme": scheme, "formulation": FORMULATION, "record": RECORD_FORMAT,
+    text = json.dumps({"study": canonical(study), "scheme": scheme, "formulation": FORMULATION,
                        "armgen": __version__, "code": code_fingerprint(), "casadi": casadi.__version__,
                        "sympy": sympy_release(),
                        "toolchain": toolchain}, sort_keys=True, separators=(",", ":"))

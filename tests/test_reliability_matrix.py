@@ -201,7 +201,7 @@ STUDY_CASES = [
      ["a number or a list of 2 numbers", "1 entries"]),
     # disturbance
     ("disturbance-number", setv(("disturbance",), 10.0), None, "disturbance", ["must be a table"]),
-    ("disturbance-joints-missing", setv(("disturbance", "joints"), DELETE), None, "disturbance.joints", ["missing"]),
+    ("disturbance-joints-number", setv(("disturbance", "joints"), 5), None, "disturbance.joints", ["list of 2"]),
     ("disturbance-one-joint", setv(("disturbance", "joints"), [[]]), None, "disturbance.joints", ["list of 2"]),
     ("disturbance-amplitude-string", setv(("disturbance", "joints", 0, 0, "amplitude"), "10"), None,
      "disturbance.joints[0][0].amplitude", ["number", "'10'"]),
