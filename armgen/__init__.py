@@ -11,7 +11,8 @@ Reproduce the paper's Table 1 and one figure::
 Everything the command line does is here (the CLI is a thin layer over these functions):
 
 - :func:`load_robot` → :class:`Robot`: a robot's dynamics D(q), C(q, dq), G(q), F(dq), inverse and forward dynamics
-  as functions on NumPy arrays (compiled or interpreted), and its CasADi Functions.
+  as functions on NumPy arrays (compiled or interpreted), and its CasADi Functions; :func:`robots` lists the
+  names it takes (shipped robots and the model zoo).
 - :func:`load_study` → :class:`Study`: ``study.simulate(scheme)`` → :class:`Simulation` (NumPy arrays, metrics,
   ``to_pandas()``, ``plot()``); ``study.replace({...})`` for a what-if without a TOML file.
 - :func:`table1` → :class:`Table1`: every scheme, the paper's values and the reductions, ``to_json()``, ``to_pandas()``.
@@ -41,7 +42,7 @@ from armgen.derive.errors import ArmgenError, BuildError, InputError, Integratio
 __all__ = [
     "__version__",
     # loading
-    "load_robot", "load_study", "Robot", "Study",
+    "load_robot", "load_study", "Robot", "Study", "robots",
     # running
     "Simulation", "Metrics", "table1", "Table1",
     # generating, exporting, checking, sweeping
@@ -55,6 +56,7 @@ __all__ = [
 # public name -> module that defines it (imported on first use, PEP 562)
 _LAZY = {
     "load_robot": "armgen.runtime.api.robot_model", "Robot": "armgen.runtime.api.robot_model",
+    "robots": "armgen.runtime.api.robot_model",
     "load_study": "armgen.runtime.api.study_model", "Study": "armgen.runtime.api.study_model",
     "Simulation": "armgen.runtime.api.simulation", "Metrics": "armgen.runtime.metrics",
     "table1": "armgen.runtime.api.table1", "Table1": "armgen.runtime.api.table1",
@@ -65,6 +67,12 @@ _LAZY = {
     "DEFAULT_SAMPLE_TIME": "armgen.derive.study",
     "export": "armgen.runtime.api.exporting", "ExportOutcome": "armgen.runtime.sampled.verify_export",
 }
+
+# The shipped robot files are the data package ``armgen.robots``; the first import of a subpackage sets it as an
+# attribute of its parent, which would hide the function ``robots``. Imported here (its __init__ is empty), it is
+# in sys.modules and later imports (importlib.resources) leave ``armgen.robots`` the function.
+importlib.import_module("armgen.robots")
+globals().pop("robots", None)
 
 
 def __getattr__(name: str):
@@ -86,7 +94,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
     from armgen.runtime.api.exporting import export
     from armgen.runtime.api.generation import generate
     from armgen.runtime.metrics import Metrics
-    from armgen.runtime.api.robot_model import Robot, load_robot
+    from armgen.runtime.api.robot_model import Robot, load_robot, robots
     from armgen.runtime.api.simulation import Simulation
     from armgen.runtime.api.study_model import Study, load_study
     from armgen.runtime.api.sweeping import SweepReport, sweep

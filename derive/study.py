@@ -24,7 +24,7 @@ from armgen.derive.control.estimators import ESTIMATORS, estimator_problem
 from armgen.derive.errors import InputError, shown
 from armgen.derive.fields import Field, FieldTable, check_number, check_table, field_error
 from armgen.derive.files import check_not_special, read_toml
-from armgen.derive.mechanics.robot import (MAX_MAGNITUDE, NAME_RULE, Robot, is_file, load_robot, resolve_robot,
+from armgen.derive.mechanics.robot import (MAX_MAGNITUDE, NAME_RULE, Robot, is_file, load_located, locate_robot,
                                            valid_name)
 from armgen.derive.motions import Motion, Sinusoid, SinusoidSum  # noqa: F401 - re-exported: a study's motion kinds
 
@@ -488,10 +488,10 @@ def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
         if not isinstance(data[key], str) or not data[key]:
             raise field_error(f"must be a robot file path or a shipped robot's name (got {shown(data[key])})", f, key)
         try:  # a robot that is not there is the study's error; a bad robot file is the robot file's
-            path = resolve_robot(data[key], base, exclude=Path(source))
+            found = locate_robot(data[key], base, exclude=Path(source))
         except InputError as exc:
             raise field_error(f"{shown(data[key])}: {exc.reason}", f, key) from None
-        robots[key] = load_robot(path, strict=strict)
+        robots[key] = replace(load_located(found, strict=strict), found=found.text(data[key]))
     plant, model = robots["plant"], robots["model"]
     if plant.name == model.name and replace(model, source=plant.source) != plant:
         raise field_error(f"{shown(data['model'])} and the plant {shown(data['plant'])} are different robots with "
@@ -881,6 +881,8 @@ def describe_study(study: Study) -> str:
     lines = [
         f"study {study.name} ({study.source}): plant {study.plant.name}, model {study.model.name}, "
         f"{study.n} joints",
+        *(f"  {key} {robot.name}: {robot.found}" for key, robot in (("plant", study.plant), ("model", study.model))
+          if robot.found),
         f"  schemes: {', '.join(study.schemes)}",
         f"  desired motion: {motion_text(study.trajectory, study.period, study.periodic)}",
         f"  horizon {study.horizon:g} s" + (f" ({study.horizon / study.period:g} periods of {study.period:g} s)"

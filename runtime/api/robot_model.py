@@ -182,3 +182,19 @@ def load_robot(name_or_path: str | Path, *, strict: bool = False, compiled: bool
         raise InputError(f"must be a robot file path or a shipped robot's name (got {shown(name_or_path)})",
                          field="name_or_path")
     return Robot(load_spec(name_or_path, strict=strict), compiled=compiled)
+
+
+def robots() -> list:
+    """Every robot that loads by name: the shipped robot files (``robots/*.toml``) and the model zoo's arms of
+    example-robot-data (:mod:`armgen.derive.mechanics.zoo`).
+
+    Returns
+    -------
+    list of Listed
+        One record per robot, shipped ones first: ``.name``, ``.joints`` (None for a shipped wrapper whose URDF
+        package is not installed), ``.source`` (the shipped file, or ``example-robot-data <version>: <path>``),
+        ``.installed`` (whether it loads here), ``.kind`` (``"shipped"`` or ``"zoo"``) and ``.shadowed`` (a zoo
+        arm whose name a shipped robot also has: the name loads the shipped file, ``"zoo:<name>"`` the zoo's).
+    """
+    from armgen.derive.mechanics.zoo import listing
+    return listing()

@@ -16,6 +16,7 @@ import os
 import signal
 import sys
 
+from armgen.derive import __version__
 from armgen.derive.errors import ArmgenError, InputError, shown
 from armgen.derive.files import parse_integer, parse_number
 
@@ -29,6 +30,7 @@ COMMANDS = {
     "table1": "cmd_table1",
     "export": "cmd_export",
     "sweep": "cmd_sweep",
+    "robots": "cmd_robots",
 }
 
 
@@ -118,6 +120,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Symbolic derivation and code generation for robust control of robot manipulators "
                     "(Chen et al.: computed torque + adaptive fuzzy + nonlinear H-infinity compensation).",
         epilog="Exit codes: 0 success, 2 bad input, 1 failure. 'armgen COMMAND --help' explains each command.")
+    parser.add_argument("--version", action="version", version=f"armgen {__version__}",
+                        help="print armgen's version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name, module in COMMANDS.items():

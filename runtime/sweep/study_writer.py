@@ -11,6 +11,7 @@ import numpy as np
 
 from armgen.derive.errors import InputError
 from armgen.derive.files import read_toml
+from armgen.derive.mechanics.robot import robot_reference
 from armgen.derive.study import SAFEGUARDS, load_study, merge_changes
 
 from armgen.runtime.sweep.axes import plant_blocks
@@ -119,8 +120,7 @@ def _texts(sw: Sweep, best: dict, path: Path) -> dict[str, str]:
     changes = {"name": f"{sw.study.name}_sweep_best",
                "description": (f"{sw.study.name} with the best point of sweep {sw.source} "
                                f"(point {best['point']}, objective {best['objective']:.4g})"),
-               "plant": str(Path(sw.study.plant.source).resolve()),
-               "model": str(Path(sw.study.model.source).resolve())}
+               "plant": robot_reference(sw.study.plant), "model": robot_reference(sw.study.model)}
     plant = _scaled_plant(sw, values)
     if plant is not None:
         ppath = path.with_name(path.stem + "_plant.toml")
