@@ -85,7 +85,8 @@ def __getattr__(name: str):
 
 
 def __dir__() -> list[str]:
-    return sorted(set(__all__) | set(globals()))
+    """The public names only (``__all__``): not the helpers of this module (``importlib``, ``TYPE_CHECKING``)."""
+    return sorted(__all__)
 
 
 if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs

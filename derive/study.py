@@ -21,7 +21,7 @@ import numpy as np
 
 from armgen.derive.control import registry
 from armgen.derive.control.estimators import ESTIMATORS, estimator_problem
-from armgen.derive.errors import InputError, shown
+from armgen.derive.errors import InputError, cut, shown
 from armgen.derive.fields import Field, FieldTable, check_number, check_table, field_error
 from armgen.derive.files import check_not_special, read_toml
 from armgen.derive.mechanics.robot import (MAX_MAGNITUDE, NAME_RULE, Robot, is_file, load_located, locate_robot,
@@ -349,6 +349,33 @@ def _leaves(changes: Mapping, prefix: str = "") -> list[tuple[str, object]]:
         else:
             out.append((dotted, value))
     return out
+
+
+def value_text(value) -> str:
+    """A changed value as a study label shows it: numbers in at most 6 significant digits, exponents without ``+``
+    or leading zeros (``1e6``, ``2.5e-3``), lists and tables element by element, strings quoted."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        text = f"{value:.6g}"
+        if "e" in text:
+            mantissa, exp = text.split("e")
+            text = f"{mantissa}e{int(exp)}"
+        return text
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(value_text(v) for v in value) + "]"
+    if isinstance(value, Mapping):
+        return "{" + ", ".join(f"{k} = {value_text(v)}" for k, v in value.items()) + "}"
+    return shown(value)
+
+
+def study_label(name: str, changes: Mapping | None = None) -> str:
+    """The study's name and what :meth:`armgen.Study.replace` changed, one ``key = value`` per dotted key
+    (``paper + design.L = 1e6, gains.Kp = [90, 80]``; each value cut to 100 characters); ``name`` alone when
+    nothing changed."""
+    if not changes:
+        return name
+    return f"{name} + " + ", ".join(f"{k} = {cut(value_text(v))}" for k, v in changes.items())
 
 
 def dotted_changes(changes: Mapping) -> dict:
@@ -876,10 +903,11 @@ def motion_text(motion: Motion, period: float | None = None, periodic: bool = Tr
     return f"{what} ({terms} terms{f', period {period:g} s' if period else ''})"
 
 
-def describe_study(study: Study) -> str:
-    """A human-readable summary of a study."""
+def describe_study(study: Study, changes: Mapping | None = None) -> str:
+    """A human-readable summary of a study (``changes``: what :meth:`armgen.Study.replace` set, named in the first
+    line as :func:`study_label` shows them)."""
     lines = [
-        f"study {study.name} ({study.source}): plant {study.plant.name}, model {study.model.name}, "
+        f"study {study_label(study.name, changes)} ({study.source}): plant {study.plant.name}, model {study.model.name}, "
         f"{study.n} joints",
         *(f"  {key} {robot.name}: {robot.found}" for key, robot in (("plant", study.plant), ("model", study.model))
           if robot.found),

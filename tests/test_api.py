@@ -209,10 +209,26 @@ def test_table1_object_holds_arrays_ratios_and_the_papers_values(one_period):
     assert np.allclose(sim.metrics.Ep, np.mean(e[w] ** 2, axis=0), rtol=1e-14)
 
 
-def test_to_pandas_has_the_csvs_columns(one_period):
+def test_to_pandas_is_indexed_by_time_with_quantity_joint_columns_and_units(one_period):
+    pd = pytest.importorskip("pandas")
+    out, _, sim = one_period
+    df = sim.to_pandas()
+    assert df.index.name == "t" and np.array_equal(df.index.to_numpy(), sim.t)
+    assert df.columns.names == ["quantity", "joint"]
+    assert list(df.columns.get_level_values(0).unique()) == ["q_d", "q", "dq_d", "dq", "e", "tau", "u", "theta_norm"]
+    assert np.array_equal(df["q"][2].to_numpy(), sim.q[:, 1]) and np.array_equal(df[("tau", 1)].to_numpy(), sim.tau[:, 0])
+    assert np.array_equal(df[("theta_norm", "")].to_numpy(), sim.theta_norm)
+    csv = pd.read_csv(out / "ffc.csv")
+    assert np.allclose(df["e"][2].to_numpy(), csv["e2"].to_numpy(), rtol=1e-9, atol=1e-12)
+    units = df.attrs["units"]
+    assert (units["t"], units["q"], units["dq"], units["tau"], units["u"]) == ("s", "rad", "rad/s", "N m", "rad/s^2")
+    assert set(units) == {"t"} | set(df.columns.get_level_values(0)) and df.attrs["scheme"] == "ffc"
+
+
+def test_to_pandas_flat_has_the_csvs_columns(one_period):
     pd = pytest.importorskip("pandas")
     out, table, sim = one_period
-    df = sim.to_pandas()
+    df = sim.to_pandas(flat=True)
     csv = pd.read_csv(out / "ffc.csv")
     assert list(df.columns) == list(csv.columns)
     assert np.allclose(df.to_numpy(), csv.to_numpy(), rtol=1e-9, atol=1e-12)

@@ -40,7 +40,7 @@ class Simulation:
     """
 
     def __init__(self, result: "SchemeResult", window: tuple[float, float], period: float,
-                 efforts: tuple[float | None, ...] | None = None, *, periodic: bool = True):
+                 efforts: tuple[float | None, ...] | None = None, *, periodic: bool = True, paper: bool = False):
         tr = result.trajectory
         self._result = result
         self.scheme = result.scheme
@@ -58,6 +58,7 @@ class Simulation:
         self.stats, self.wall_time = dict(tr.stats), tr.wall_time
         self.files: list[Path] = []  # the CSV and PNG written (``out`` of simulate/table1), partial names if failed
         self.efforts = tuple(efforts) if efforts is not None else (None,) * tr.q.shape[1]
+        self._paper = paper   # the paper's study: its summary shows the paper's printed values
 
     def __repr__(self) -> str:
         state = "complete" if self.complete else f"FAILED at t = {self.t_fail:.3f} s"
@@ -67,11 +68,11 @@ class Simulation:
     def summary(self) -> str:
         """The run's line of Table 1, its torque metrics and E_p per period (what ``armgen simulate`` prints)."""
         from armgen.runtime.api.table1 import format_ep_periods, format_table1
-        return f"{format_table1({self.scheme: self._result}, self.efforts)}\n" \
+        return f"{format_table1({self.scheme: self._result}, self.efforts, self._paper)}\n" \
                f"{format_ep_periods({self.scheme: self._result}, self.period, self.periodic)}"
 
     def csv_text(self) -> str:
-        """The trajectory as CSV (the columns of :meth:`to_pandas`, 10 significant digits)."""
+        """The trajectory as CSV (the columns of :meth:`to_pandas` with ``flat=True``, 10 significant digits)."""
         from armgen.runtime.results import trajectory_csv
         return trajectory_csv(self._result.trajectory)
 
@@ -80,26 +81,48 @@ class Simulation:
         from armgen.runtime.results import write_trajectory_csv
         return write_trajectory_csv(self._result.trajectory, Path(path))
 
-    def to_pandas(self) -> "pandas.DataFrame":
-        """The samples as a DataFrame with the CSV's columns: t, then per joint j q_d<j>, q<j>, dq_d<j>, dq<j>,
-        e<j>, tau<j>, u<j>, then theta_norm (and q_meas<j>, dq_meas<j> with a measurement model). Needs pandas
-        (``pip install pandas``)."""
+    #: the unit of each quantity of :meth:`to_pandas` (rad and rad/s read m and m/s on a prismatic joint)
+    UNITS = {"t": "s", "q_d": "rad", "q": "rad", "dq_d": "rad/s", "dq": "rad/s", "e": "rad", "tau": "N m",
+             "u": "rad/s^2", "theta_norm": "1", "q_meas": "rad", "dq_meas": "rad/s"}
+
+    def to_pandas(self, *, flat: bool = False) -> "pandas.DataFrame":
+        """The samples as a DataFrame indexed by time ``t`` (s), its columns a MultiIndex (quantity, joint):
+        quantities q_d, q, dq_d, dq, e, tau, u for joints 1…n, then theta_norm (one for the run: joint ``""``), and
+        q_meas, dq_meas with a measurement model; ``df["q"][2]`` is joint 2's position. ``df.attrs["units"]`` maps
+        each quantity (and ``t``) to its unit (:data:`UNITS`), ``df.attrs["scheme"]`` names the scheme.
+
+        ``flat=True``: the CSV's columns instead, on a RangeIndex: t, then per joint j q_d<j>, q<j>, dq_d<j>,
+        dq<j>, e<j>, tau<j>, u<j>, then theta_norm (and q_meas<j>, dq_meas<j> with a measurement model).
+        Needs pandas (``pip install pandas``)."""
         try:
             import pandas as pd
         except ImportError:
             from armgen.derive.errors import ArmgenError
             raise ArmgenError("to_pandas() needs pandas: pip install pandas") from None
-        cols = {"t": self.t}
-        for j in range(self.q.shape[1]):
-            k = j + 1
-            cols.update({f"q_d{k}": self.q_d[:, j], f"q{k}": self.q[:, j], f"dq_d{k}": self.dq_d[:, j],
-                         f"dq{k}": self.dq[:, j], f"e{k}": self.e[:, j], f"tau{k}": self.tau[:, j],
-                         f"u{k}": self.u[:, j]})
-        cols["theta_norm"] = self.theta_norm
-        if self.q_meas is not None:
-            for j in range(self.q.shape[1]):
-                cols.update({f"q_meas{j + 1}": self.q_meas[:, j], f"dq_meas{j + 1}": self.dq_meas[:, j]})
-        return pd.DataFrame(cols)
+        n = self.q.shape[1]
+        if flat:
+            cols = {"t": self.t}
+            for j in range(n):
+                k = j + 1
+                cols.update({f"q_d{k}": self.q_d[:, j], f"q{k}": self.q[:, j], f"dq_d{k}": self.dq_d[:, j],
+                             f"dq{k}": self.dq[:, j], f"e{k}": self.e[:, j], f"tau{k}": self.tau[:, j],
+                             f"u{k}": self.u[:, j]})
+            cols["theta_norm"] = self.theta_norm
+            if self.q_meas is not None:
+                for j in range(n):
+                    cols.update({f"q_meas{j + 1}": self.q_meas[:, j], f"dq_meas{j + 1}": self.dq_meas[:, j]})
+            return pd.DataFrame(cols)
+        per_joint = [("q_d", self.q_d), ("q", self.q), ("dq_d", self.dq_d), ("dq", self.dq), ("e", self.e),
+                     ("tau", self.tau), ("u", self.u)]
+        after = [] if self.q_meas is None else [("q_meas", self.q_meas), ("dq_meas", self.dq_meas)]
+        cols = {(name, j + 1): arr[:, j] for name, arr in per_joint for j in range(n)}
+        cols[("theta_norm", "")] = np.asarray(self.theta_norm)
+        cols.update({(name, j + 1): arr[:, j] for name, arr in after for j in range(n)})
+        df = pd.DataFrame(cols, index=pd.Index(self.t, name="t"))
+        df.columns = pd.MultiIndex.from_tuples(list(cols), names=["quantity", "joint"])
+        quantities = ["t"] + [name for name, _ in per_joint] + ["theta_norm"] + [name for name, _ in after]
+        df.attrs = {"units": {q: self.UNITS[q] for q in quantities}, "scheme": self.scheme}
+        return df
 
     def plot(self, path: str | Path | None = None, *, title: str | None = None) -> "matplotlib.figure.Figure":
         """The figure of ``armgen simulate`` (per joint: q_d and q, e, τ against t) as a matplotlib Figure;

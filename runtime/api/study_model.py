@@ -84,10 +84,16 @@ class Study:
     def describe(self) -> str:
         """A readable summary (what ``armgen check STUDY`` prints)."""
         from armgen.derive.study import describe_study
-        return describe_study(self.spec)
+        return describe_study(self.spec, self.changes)
+
+    @property
+    def label(self) -> str:
+        """The name and what :meth:`replace` changed: ``paper + design.L = 1e6`` (the name alone when nothing did)."""
+        from armgen.derive.study import study_label
+        return study_label(self.name, self.changes)
 
     def __repr__(self) -> str:
-        return (f"<armgen.Study {self.name}: plant {self.spec.plant.name}, model {self.spec.model.name}, "
+        return (f"<armgen.Study {self.label}: plant {self.spec.plant.name}, model {self.spec.model.name}, "
                 f"{self.n} joints, schemes {', '.join(self.schemes)}>")
 
     # ------------------------------------------------------------------------------------------ what-ifs
@@ -194,7 +200,9 @@ class Study:
         out_dir = None if out is None else results_folder(out, [scheme])
         res = run_scheme(self.spec, scheme, horizon=horizon, compiled=compiled, progress=progress,
                          quiet=not progress, sampling=sampling, out_dir=out_dir)
-        sim = Simulation(res, window, self.spec.cycle, self.spec.plant.efforts, periodic=self.spec.periodic)
+        from armgen.runtime.api.table1 import is_paper_study
+        sim = Simulation(res, window, self.spec.cycle, self.spec.plant.efforts, periodic=self.spec.periodic,
+                         paper=is_paper_study(self.spec))
         if out_dir is not None:
             sim.files = list(result_files(scheme, out_dir, res.error is not None))
         if res.error is not None:

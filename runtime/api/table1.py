@@ -34,11 +34,15 @@ PAPER_TABLE1 = {
 
 
 def settings_of(study: "StudySpec", horizon: float, window: tuple[float, float],
-                sampling: SamplingChoice | None = None) -> dict:
-    """Every value a run used, for the JSON summary (``sample_time`` null and precision double when continuous)."""
+                sampling: SamplingChoice | None = None, changes: dict | None = None) -> dict:
+    """Every value a run used, for the JSON summary (``sample_time`` null and precision double when continuous).
+    For a study :meth:`armgen.Study.replace` changed (``changes``), ``study`` is its label (``paper + design.L =
+    1e6``) and ``replaced`` the dotted keys set, with their values."""
+    from armgen.derive.study import study_label
     sampling = sampling or SamplingChoice(None)
     return {**sampling.as_settings(),
-        "study": study.name, "plant": study.plant.name, "model": study.model.name,
+        **({"replaced": dict(changes)} if changes else {}),
+        "study": study_label(study.name, changes), "plant": study.plant.name, "model": study.model.name,
         "q0": list(map(float, study.q0)), "dq0": list(map(float, study.dq0)),
         "horizon": horizon, "dt": study.dt, "window": list(window), "period": study.period,
         "Kp": list(map(float, study.Kp)), "Kv": list(map(float, study.Kv)),
@@ -82,49 +86,104 @@ def effort_problems(results: dict[str, "SchemeResult"], efforts) -> list[str]:
     return out
 
 
-def format_table1(results: dict[str, "SchemeResult"], efforts=None) -> str:
-    """Table 1 of this run beside the paper's, with E_p reduction ratios against uncompensated and
-    the torque metrics (peak over the run, RMS and total variation over the window); with the plant's ``efforts``
-    (:attr:`armgen.derive.mechanics.robot.Robot.efforts`) each known one's share of the peak, and a line for each
-    peak above its limit."""
+#: the most joints a table shows side by side (a scheme's row holding every joint); more: one block per metric, a
+#: row per scheme and a column per joint, and E_p per period one line per joint, wrapped
+WIDE_JOINTS = 4
+#: the width wrapped lines of E_p per period keep to, characters
+LINE_WIDTH = 100
+#: the shipped robots of the paper's study: its printed values are shown only for a study of these plant and model
+PAPER_ROBOTS = ("two_link_paper", "two_link_paper_nominal")
+
+
+def is_paper_study(study: "StudySpec") -> bool:
+    """Whether the study runs the paper's two-link arm (plant and model the shipped :data:`PAPER_ROBOTS` files), so
+    that the paper's printed Table 1 and reductions are comparable with its numbers."""
+    from armgen.derive.mechanics.robot import shipped_robot_path
+
+    def same(robot, name):
+        try:
+            return Path(robot.source).samefile(shipped_robot_path(name))
+        except (OSError, ValueError):
+            return False
+    return same(study.plant, PAPER_ROBOTS[0]) and same(study.model, PAPER_ROBOTS[1])
+
+
+def _blocks(title: str, rows: dict[str, list[str]], n: int) -> list[str]:
+    """A block of cells: ``title`` over a header of joints, then one row per scheme (cells right-aligned); as many
+    joints side by side as fit in :data:`LINE_WIDTH` characters, the rest in further blocks below."""
+    width = max([11] + [len(c) for cells in rows.values() for c in cells])
+    per = max(1, (LINE_WIDTH - 15) // (width + 1))
     lines = []
+    for lo in range(0, n, per):
+        js = range(lo, min(n, lo + per))
+        lines.append(f"{title if lo == 0 else '':<15}" + "".join(f" {f'joint {j + 1}':>{width}}" for j in js))
+        lines += [f"{s:<15}" + "".join(f" {cells[j]:>{width}}" for j in js) for s, cells in rows.items()]
+    return lines
+
+
+def format_table1(results: dict[str, "SchemeResult"], efforts=None, paper: bool = False) -> str:
+    """Table 1 of this run, with E_p reduction ratios against uncompensated and the torque metrics (peak over the
+    run, RMS and total variation over the window); with ``paper`` (the paper's study: :func:`is_paper_study`) beside
+    the paper's printed values. With the plant's ``efforts`` (:attr:`armgen.derive.mechanics.robot.Robot.efforts`)
+    each known one's share of the peak, and a line for each peak above its limit. Up to :data:`WIDE_JOINTS` joints a
+    scheme's row holds every joint; past them each metric is a block of a row per scheme and a column per joint."""
     first = next(iter(results.values()))
     n = first.trajectory.q.shape[1]
-    head = "scheme         " + "".join(f"  Ep{j + 1}(rad^2)   Ev{j + 1}(rad/s)^2" for j in range(n))
+    paper = paper and n == 2
     how = "" if first.sample_time is None else \
         f": sampled at H = {first.sample_time:g} s, {first.samples.stats.get('law', '')}, plant " \
         f"{first.samples.stats.get('integrator', '')}; metrics over every controller sample"
-    lines += [f"Table 1 (this run{how})", head]
-    unc = results.get(registry.REFERENCE_SCHEME)
+    done = {s: r.metrics for s, r in results.items() if r.metrics is not None}
+    failed = [f"{s:<15} FAILED at t = {r.t_fail:.3f} s" for s, r in results.items() if r.metrics is None]
+    unc = done.get(registry.REFERENCE_SCHEME)
+    reduced = {} if unc is None else {s: [unc.Ep[j] / max(m.Ep[j], 1e-300) for j in range(n)]
+                                      for s, m in done.items() if s != registry.REFERENCE_SCHEME}
+    efforts = list(efforts) if efforts is not None else [None] * n
+    shares = {s: effort_shares(m.peak_tau, efforts) for s, m in done.items()}
+    reduction_title = "E_p reduction against uncompensated" + (" (this run | paper)" if paper else "")
+    torque_title = "Torque (N m): peak |tau| over the run; RMS and total variation over the window"
+    lines = [f"Table 1 (this run{how})"]
+    if n > WIDE_JOINTS:
+        if done:
+            lines += _blocks("E_p (rad^2)", {s: [f"{m.Ep[j]:.5g}" for j in range(n)] for s, m in done.items()}, n)
+            lines += [""] + _blocks("E_v (rad/s)^2", {s: [f"{m.Ev[j]:.5g}" for j in range(n)] for s, m in done.items()}, n)
+        lines += failed
+        if reduced:
+            lines += ["", reduction_title]
+            lines += _blocks("", {s: [f"{x:.4g}x" for x in r] for s, r in reduced.items()}, n)
+        if done:
+            lines += ["", torque_title]
+            lines += _blocks("peak", {s: [f"{m.peak_tau[j]:.4g}" for j in range(n)] for s, m in done.items()}, n)
+            if any(e is not None for e in efforts):
+                lines += _blocks("% of effort", {s: ["-" if x is None else f"{100 * x:.3g} %" for x in sh]
+                                                 for s, sh in shares.items()}, n)
+            lines += _blocks("rms", {s: [f"{m.rms_tau[j]:.4g}" for j in range(n)] for s, m in done.items()}, n)
+            lines += _blocks("tv", {s: [f"{m.tv_tau[j]:.4g}" for j in range(n)] for s, m in done.items()}, n)
+        lines += [f"warning: {line}" for line in effort_problems(results, efforts)]
+        return "\n".join(lines)
+    head = "scheme         " + "".join(f"  Ep{j + 1}(rad^2)   Ev{j + 1}(rad/s)^2" for j in range(n))
+    lines.append(head)
     for s, r in results.items():
         if r.metrics is None:
             lines.append(f"{s:<15} FAILED at t = {r.t_fail:.3f} s")
             continue
         lines.append(f"{s:<15}" + "".join(f"  {r.metrics.Ep[j]:12.5g}  {r.metrics.Ev[j]:12.5g}   " for j in range(n)))
-    if n == 2:
+    if paper:
         lines += ["", "Table 1 (paper)", head]
         for s, v in PAPER_TABLE1.items():
             lines.append(f"{s:<15}  {v[0]:12.5g}  {v[1]:12.5g}     {v[2]:12.5g}  {v[3]:12.5g}")
-    if unc is not None and unc.metrics is not None:
-        lines += ["", "E_p reduction against uncompensated (this run | paper)"]
-        for s, r in results.items():
-            if s == registry.REFERENCE_SCHEME or r.metrics is None:
-                continue
-            ratios = [unc.metrics.Ep[j] / max(r.metrics.Ep[j], 1e-300) for j in range(n)]
-            paper = ""
-            if n == 2 and s in PAPER_TABLE1:
+    if unc is not None:
+        lines += ["", reduction_title]
+        for s, ratios in reduced.items():
+            mark = ""
+            if paper and s in PAPER_TABLE1:
                 pu, ps = PAPER_TABLE1["uncompensated"], PAPER_TABLE1[s]
-                paper = f"   | paper {pu[0] / ps[0]:.3g}x, {pu[2] / ps[2]:.3g}x"
-            lines.append(f"{s:<15}" + ", ".join(f"joint {j + 1}: {x:.4g}x" for j, x in enumerate(ratios)) + paper)
-    lines += ["", "Torque (N m): peak |tau| over the run; RMS and total variation over the window"]
-    efforts = list(efforts) if efforts is not None else [None] * n
-    for s, r in results.items():
-        if r.metrics is None:
-            continue
-        m = r.metrics
-        shares = effort_shares(m.peak_tau, efforts)
+                mark = f"   | paper {pu[0] / ps[0]:.3g}x, {pu[2] / ps[2]:.3g}x"
+            lines.append(f"{s:<15}" + ", ".join(f"joint {j + 1}: {x:.4g}x" for j, x in enumerate(ratios)) + mark)
+    lines += ["", torque_title]
+    for s, m in done.items():
         lines.append(f"{s:<15}" + "  ".join(f"joint {j + 1}: peak {m.peak_tau[j]:8.4g}"
-                                            + ("" if shares[j] is None else f" ({100 * shares[j]:.3g} % of effort)")
+                                            + ("" if shares[s][j] is None else f" ({100 * shares[s][j]:.3g} % of effort)")
                                             + f" rms {m.rms_tau[j]:8.4g} tv {m.tv_tau[j]:9.4g}" for j in range(n)))
     lines += [f"warning: {line}" for line in effort_problems(results, efforts)]
     return "\n".join(lines)
@@ -132,12 +191,26 @@ def format_table1(results: dict[str, "SchemeResult"], efforts=None) -> str:
 
 def format_ep_periods(results: dict[str, "SchemeResult"], period: float, periodic: bool = True) -> str:
     """E_p per period (per ``period`` s for a motion that does not repeat: the window's length) for every scheme,
-    so that convergence is visible."""
+    so that convergence is visible. Up to :data:`WIDE_JOINTS` joints a period's joints are one cell separated by
+    '/'; past them each joint has its own line of periods, wrapped at :data:`LINE_WIDTH` characters."""
+    import textwrap
     what = "per period" if periodic else f"per {period:g} s (the window's length)"
-    lines = [f"E_p {what} (rad^2), joints separated by '/'"]
+    first = next(iter(results.values()))
+    n = first.trajectory.q.shape[1]
+    if n <= WIDE_JOINTS:
+        lines = [f"E_p {what} (rad^2), joints separated by '/'"]
+        for s, r in results.items():
+            cells = " ".join("/".join(f"{v:.2g}" for v in row) for row in r.ep_periods)
+            lines.append(f"{s:<15}{cells}")
+        return "\n".join(lines)
+    lines = [f"E_p {what} (rad^2), one line per joint"]
     for s, r in results.items():
-        cells = " ".join("/".join(f"{v:.2g}" for v in row) for row in r.ep_periods)
-        lines.append(f"{s:<15}{cells}")
+        rows = np.asarray(r.ep_periods).reshape(-1, n)
+        for j in range(n):
+            label = f"{s if j == 0 else '':<15}joint {j + 1}: "
+            text = " ".join(f"{v:.2g}" for v in rows[:, j]) or "-"
+            lines += textwrap.wrap(text, LINE_WIDTH, initial_indent=label, subsequent_indent=" " * len(label),
+                                   break_on_hyphens=False)
     return "\n".join(lines)
 
 
@@ -159,7 +232,8 @@ class Table1:
         settings: every value the run used (horizon, window, tolerances, design constants), as in ``table1.json``.
         Ep, Ev, peak_tau, rms_tau, tv_tau: scheme → array of one value per joint (finished schemes only).
         reductions: scheme → E_p(uncompensated) / E_p(scheme) per joint (when uncompensated finished).
-        paper, paper_reductions: the paper's values (two-joint studies; :data:`PAPER`, :data:`PAPER_REDUCTIONS`).
+        paper, paper_reductions: the paper's values for the paper's study (:func:`is_paper_study`; else empty;
+            :data:`PAPER`, :data:`PAPER_REDUCTIONS`).
         files: the CSVs, figures and JSON files written (``out``, ``json``).
     """
 
@@ -172,15 +246,15 @@ class Table1:
         unc = self.Ep.get(registry.REFERENCE_SCHEME)
         self.reductions = {} if unc is None else {s: unc / np.maximum(ep, 1e-300) for s, ep in self.Ep.items()
                                                   if s != registry.REFERENCE_SCHEME}
-        two = study.n == 2
-        self.paper = dict(PAPER) if two else {}
-        self.paper_reductions = dict(PAPER_REDUCTIONS) if two else {}
+        ours = is_paper_study(study.spec)
+        self.paper = dict(PAPER) if ours else {}
+        self.paper_reductions = dict(PAPER_REDUCTIONS) if ours else {}
         self.files: list[Path] = []  # what table1(out=..., json=...) wrote
         self.json_file: Path | None = None  # the json= file written (a .partial one when a scheme failed)
 
     def __repr__(self) -> str:
         bad = f", failed: {', '.join(self.failed)}" if self.failed else ""
-        return f"<armgen.Table1 {self.study.name}: {', '.join(self.simulations)}{bad}>"
+        return f"<armgen.Table1 {self.study.label}: {', '.join(self.simulations)}{bad}>"
 
     def as_dict(self) -> dict:
         """``table1.json``'s content: the settings and, per scheme, its metrics or its error and failure time."""
@@ -220,7 +294,8 @@ class Table1:
         results = {s: r._result for s, r in self.simulations.items()}
         efforts = self.study.spec.plant.efforts
         spec = self.study.spec
-        return f"{format_table1(results, efforts)}\n\n{format_ep_periods(results, spec.cycle, spec.periodic)}"
+        return f"{format_table1(results, efforts, bool(self.paper))}\n\n" \
+               f"{format_ep_periods(results, spec.cycle, spec.periodic)}"
 
 
 def table1(study: "Study | str | Path" = "paper", *, horizon: float | None = None, compiled: bool = True,
@@ -285,8 +360,10 @@ def table1(study: "Study | str | Path" = "paper", *, horizon: float | None = Non
     results = run_schemes(study.spec, list(study.schemes), horizon=horizon, compiled=compiled, out_dir=out_dir,
                           quiet=not progress, jobs=int(jobs), sampling=sampling)
     T, window = horizon_window(study.spec, horizon)
-    sims = {s: Simulation(r, window, study.spec.cycle, study.spec.plant.efforts, periodic=study.spec.periodic) for s, r in results.items()}
-    table = Table1(study, sims, settings_of(study.spec, T, window, sampling))
+    paper = is_paper_study(study.spec)
+    sims = {s: Simulation(r, window, study.spec.cycle, study.spec.plant.efforts, periodic=study.spec.periodic,
+                          paper=paper) for s, r in results.items()}
+    table = Table1(study, sims, settings_of(study.spec, T, window, sampling, study.changes))
     if json is not None:
         if json_path is None:  # "-": standard output
             write_json(None, table.as_dict())
