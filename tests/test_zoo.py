@@ -191,3 +191,49 @@ def test_a_study_written_elsewhere_names_a_zoo_robot_by_its_reference(tmp_path):
     assert robot_reference(zoo) == "zoo:so101"
     assert robot_reference(shipped).startswith("/") and robot_reference(shipped).endswith("two_link_paper.toml")
     assert load_robot(robot_reference(zoo), base=tmp_path).links == zoo.links
+
+
+Z1_STUDY = """name = "z1_study"
+plant = "z1"
+model = "zoo:z1"
+schemes = ["nominal", "fbc"]
+[trajectory]
+period = 6.283185307179586
+joints = [[{ amplitude = 0.3, omega = 1.0, kind = "sin" }], [{ amplitude = 0.2, omega = 1.0, kind = "cos" }],
+          [{ amplitude = -0.3, omega = 1.0, kind = "cos" }], [{ amplitude = 0.3, omega = 1.0, kind = "sin" }],
+          [{ amplitude = 0.3, omega = 1.0, kind = "cos" }], [{ amplitude = 0.3, omega = 2.0, kind = "sin" }]]
+offset = [0.0, 1.0, -1.0, 0.0, 0.0, 0.0]
+[gains]
+Kp = 100.0
+Kv = 20.0
+[design]
+Q = 100.0
+R = 0.5
+epsilon = 80.0
+lambda = 1.0
+L = 1e7
+[fuzzy]
+inputs = ["dq1", "dq2"]
+centres = [-0.4, 0.0, 0.4]
+sigma = 0.17
+[initial]
+q0 = [0.0, 1.2, -1.3, 0.0, 0.3, 0.0]
+dq0 = [0.3, 0.0, 0.0, 0.3, 0.0, 0.6]
+[simulation]
+periods = 3
+dt = 0.01
+"""
+
+
+def test_a_study_file_names_zoo_arms_and_check_says_which_it_took(tmp_path, capsys):
+    (tmp_path / "z1_study.toml").write_text(Z1_STUDY)
+    assert main(["check", str(tmp_path / "z1_study.toml")]) == 0
+    out = capsys.readouterr().out
+    assert "plant z1, model z1, 6 joints" in out.splitlines()[0]
+    assert "  plant z1: 'z1': the zoo's entry z1 (example-robot-data 6" in out
+    assert "  model z1: 'zoo:z1': the zoo's entry z1 (" in out
+    # a robot file z1.toml beside the study comes first
+    (tmp_path / "z1.toml").write_text('urdf = { package = "example-robot-data", path = "z1_description/urdf/z1.urdf" }\n'
+                                      'name = "z1"\nlock = { jointGripper = 0.5 }\n')
+    assert main(["check", str(tmp_path / "z1_study.toml")]) == 2    # plant and model: same name, other robots
+    assert "different robots with the same name 'z1'" in capsys.readouterr().err
