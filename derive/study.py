@@ -55,7 +55,8 @@ MIN_TOL, MAX_TOL = 1e-14, 1e-2
 STUDY_FIELDS = FieldTable("study", (
     Field("name", "text", f"the study's name, a C identifier prefix ({NAME_RULE})"),
     Field("description", "text", "free text", default=""),
-    Field("plant", "file", "the actual robot: a robot file beside the study, or a shipped robot's name"),
+    Field("plant", "file", "the actual robot: a robot file beside the study, or a shipped or zoo robot's name "
+          "(armgen robots)"),
     Field("model", "file", "the controller's model of the robot (same joints as the plant)"),
     Field("schemes", "list", "the schemes to run (derive/control/registry.py)", default=list(registry.DEFAULT_SCHEMES)),
     Field("trajectory", "table", "the desired trajectory q_d(t): sinusoids (joints), a table of samples (file) or "
@@ -486,7 +487,8 @@ def resolve_study(ref: str | Path) -> Path:
 def load_study(ref: str | Path = "paper", *, strict: bool = False) -> Study:
     """Load and validate a study file (a path or a shipped study's name; default: the paper's study).
 
-    Robot files are resolved relative to the study file, then as shipped robot names.
+    Robot names are resolved beside the study file, then in the current folder, then as shipped robots, then in
+    the model zoo (:func:`armgen.derive.mechanics.robot.locate_robot`).
     Raises :class:`InputError` naming the file and the field.
     """
     path = resolve_study(ref)
@@ -513,7 +515,8 @@ def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
             robots[key] = given[key]
             continue
         if not isinstance(data[key], str) or not data[key]:
-            raise field_error(f"must be a robot file path or a shipped robot's name (got {shown(data[key])})", f, key)
+            raise field_error(f"must be a robot file path or a shipped robot's name, or a zoo robot's (got "
+                              f"{shown(data[key])})", f, key)
         try:  # a robot that is not there is the study's error; a bad robot file is the robot file's
             found = locate_robot(data[key], base, exclude=Path(source))
         except InputError as exc:

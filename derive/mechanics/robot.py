@@ -20,6 +20,7 @@ Friction is F = viscous·dq + coulomb·tanh(dq/smoothing) (docs/conventions.md �
 A robot may also be a URDF file (``.urdf``), or a robot TOML holding ``urdf = ...`` that wraps one (gravity, base and
 tip, locked joints, friction, motor inertia, overrides, payload): :mod:`armgen.derive.mechanics.urdf`. Both become the
 same :class:`Robot`, convention ``"urdf"``, whose links carry their joint's :class:`JointFrame` instead of a DH row.
+A bare name may also be an arm of the model zoo (:mod:`armgen.derive.mechanics.zoo`): :func:`locate_robot`.
 """
 
 from __future__ import annotations

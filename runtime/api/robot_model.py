@@ -160,12 +160,15 @@ class Robot:
 
 
 def load_robot(name_or_path: str | Path, *, strict: bool = False, compiled: bool = False) -> Robot:
-    """Load and validate a robot file (a path, or the name of a shipped robot such as ``"two_link_paper"``).
+    """Load and validate a robot: a file, or a name (a shipped robot such as ``"two_link_paper"``, or an arm of the
+    model zoo such as ``"xarm7"``: :func:`robots` lists them; ``Robot.spec.found`` says which it took).
 
     Parameters
     ----------
     name_or_path : str or Path
-        A robot TOML file (DH, or a wrapper of a URDF), a URDF file (``.urdf``), or a shipped robot's name.
+        A robot TOML file (DH, or a wrapper of a URDF), a URDF file (``.urdf``), or a robot's name: looked for
+        in the current folder (``<name>``, ``<name>.toml``), then among the shipped robots, then in the zoo
+        (``"zoo:<name>"`` names a zoo arm).
     strict : bool
         Treat doubts about physical plausibility (triangle inequality, massless link with inertia) as errors.
     compiled : bool
