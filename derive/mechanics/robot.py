@@ -226,11 +226,13 @@ class Located:
     entry: object = None   # a ZooEntry when how == "zoo"
 
     def text(self, ref) -> str:
-        """Which it took, in words (for ``armgen check``)."""
+        """Which it took, in words (for ``armgen check``); "" for a path, which names its file itself."""
+        if self.how == "path":
+            return ""
         if self.how == "zoo":
             from armgen.derive.mechanics.zoo import where
             return f"{shown(str(ref))}: the zoo's entry {self.entry.name} ({where(self.entry)})"
-        what = {"path": "the file", "beside the study": "the robot file beside the study",
+        what = {"beside the study": "the robot file beside the study",
                 "current folder": "the robot file in the current folder", "shipped": "the shipped robot"}[self.how]
         return f"{shown(str(ref))}: {what} {shown_path(self.path)}"
 
