@@ -21,10 +21,10 @@ import numpy as np
 
 from armgen.derive.control import registry
 from armgen.derive.control.estimators import ESTIMATORS, estimator_problem
-from armgen.derive.errors import InputError, shown
+from armgen.derive.errors import InputError, cut, shown
 from armgen.derive.fields import Field, FieldTable, check_number, check_table, field_error
 from armgen.derive.files import check_not_special, read_toml
-from armgen.derive.mechanics.robot import (MAX_MAGNITUDE, NAME_RULE, Robot, is_file, load_robot, resolve_robot,
+from armgen.derive.mechanics.robot import (MAX_MAGNITUDE, NAME_RULE, Robot, is_file, load_located, locate_robot,
                                            valid_name)
 from armgen.derive.motions import Motion, Sinusoid, SinusoidSum  # noqa: F401 - re-exported: a study's motion kinds
 
@@ -55,7 +55,8 @@ MIN_TOL, MAX_TOL = 1e-14, 1e-2
 STUDY_FIELDS = FieldTable("study", (
     Field("name", "text", f"the study's name, a C identifier prefix ({NAME_RULE})"),
     Field("description", "text", "free text", default=""),
-    Field("plant", "file", "the actual robot: a robot file beside the study, or a shipped robot's name"),
+    Field("plant", "file", "the actual robot: a robot file beside the study, or a shipped or zoo robot's name "
+          "(armgen robots)"),
     Field("model", "file", "the controller's model of the robot (same joints as the plant)"),
     Field("schemes", "list", "the schemes to run (derive/control/registry.py)", default=list(registry.DEFAULT_SCHEMES)),
     Field("trajectory", "table", "the desired trajectory q_d(t): sinusoids (joints), a table of samples (file) or "
@@ -351,6 +352,33 @@ def _leaves(changes: Mapping, prefix: str = "") -> list[tuple[str, object]]:
     return out
 
 
+def value_text(value) -> str:
+    """A changed value as a study label shows it: numbers in at most 6 significant digits, exponents without ``+``
+    or leading zeros (``1e6``, ``2.5e-3``), lists and tables element by element, strings quoted."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        text = f"{value:.6g}"
+        if "e" in text:
+            mantissa, exp = text.split("e")
+            text = f"{mantissa}e{int(exp)}"
+        return text
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(value_text(v) for v in value) + "]"
+    if isinstance(value, Mapping):
+        return "{" + ", ".join(f"{k} = {value_text(v)}" for k, v in value.items()) + "}"
+    return shown(value)
+
+
+def study_label(name: str, changes: Mapping | None = None) -> str:
+    """The study's name and what :meth:`armgen.Study.replace` changed, one ``key = value`` per dotted key
+    (``paper + design.L = 1e6, gains.Kp = [90, 80]``; each value cut to 100 characters); ``name`` alone when
+    nothing changed."""
+    if not changes:
+        return name
+    return f"{name} + " + ", ".join(f"{k} = {cut(value_text(v))}" for k, v in changes.items())
+
+
 def dotted_changes(changes: Mapping) -> dict:
     """``changes`` as {dotted key: value}, tables flattened (:func:`merge_changes`); InputError for a key given
     twice or a key that is not a non-empty string."""
@@ -459,7 +487,8 @@ def resolve_study(ref: str | Path) -> Path:
 def load_study(ref: str | Path = "paper", *, strict: bool = False) -> Study:
     """Load and validate a study file (a path or a shipped study's name; default: the paper's study).
 
-    Robot files are resolved relative to the study file, then as shipped robot names.
+    Robot names are resolved beside the study file, then in the current folder, then as shipped robots, then in
+    the model zoo (:func:`armgen.derive.mechanics.robot.locate_robot`).
     Raises :class:`InputError` naming the file and the field.
     """
     path = resolve_study(ref)
@@ -486,12 +515,13 @@ def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
             robots[key] = given[key]
             continue
         if not isinstance(data[key], str) or not data[key]:
-            raise field_error(f"must be a robot file path or a shipped robot's name (got {shown(data[key])})", f, key)
+            raise field_error(f"must be a robot file path or a shipped robot's name, or a zoo robot's (got "
+                              f"{shown(data[key])})", f, key)
         try:  # a robot that is not there is the study's error; a bad robot file is the robot file's
-            path = resolve_robot(data[key], base, exclude=Path(source))
+            found = locate_robot(data[key], base, exclude=Path(source))
         except InputError as exc:
             raise field_error(f"{shown(data[key])}: {exc.reason}", f, key) from None
-        robots[key] = load_robot(path, strict=strict)
+        robots[key] = replace(load_located(found, strict=strict), found=found.text(data[key]))
     plant, model = robots["plant"], robots["model"]
     if plant.name == model.name and replace(model, source=plant.source) != plant:
         raise field_error(f"{shown(data['model'])} and the plant {shown(data['plant'])} are different robots with "
@@ -876,11 +906,14 @@ def motion_text(motion: Motion, period: float | None = None, periodic: bool = Tr
     return f"{what} ({terms} terms{f', period {period:g} s' if period else ''})"
 
 
-def describe_study(study: Study) -> str:
-    """A human-readable summary of a study."""
+def describe_study(study: Study, changes: Mapping | None = None) -> str:
+    """A human-readable summary of a study (``changes``: what :meth:`armgen.Study.replace` set, named in the first
+    line as :func:`study_label` shows them)."""
     lines = [
-        f"study {study.name} ({study.source}): plant {study.plant.name}, model {study.model.name}, "
+        f"study {study_label(study.name, changes)} ({study.source}): plant {study.plant.name}, model {study.model.name}, "
         f"{study.n} joints",
+        *(f"  {key} {robot.name}: {robot.found}" for key, robot in (("plant", study.plant), ("model", study.model))
+          if robot.found),
         f"  schemes: {', '.join(study.schemes)}",
         f"  desired motion: {motion_text(study.trajectory, study.period, study.periodic)}",
         f"  horizon {study.horizon:g} s" + (f" ({study.horizon / study.period:g} periods of {study.period:g} s)"
