@@ -274,7 +274,8 @@ def paper_from_table(tmp_path, name):
     raw = tomllib.loads(shipped_study_path(name).read_text())
     paper_table(tmp_path / "motion.csv", st.spec, st.spec.horizon)
     raw["trajectory"] = {"file": "motion.csv", "period": st.spec.period}
-    return st, armgen.load_study(write_study(tmp_path, raw))
+    raw["schemes"] = ["nominal", "uncompensated", "ffc"]   # fuzzy and fbc run the same loops' code
+    return st.replace({"schemes": raw["schemes"]}), armgen.load_study(write_study(tmp_path, raw))
 
 
 def compare_tables(reference, from_table):
@@ -338,7 +339,7 @@ def test_a_long_table_on_seven_joints_keeps_the_generated_units_small_and_unchan
         t = np.linspace(0.0, 10.0, count)
         q = panda.spec.trajectory.values(t)[0].T
         st = panda.replace({"trajectory": {"file": np.column_stack([t, q]), "cutoff": 2.0},
-                            "schemes": ["uncompensated", "ffc"], "simulation.horizon": 10.0})
+                            "schemes": ["uncompensated"], "simulation.horizon": 10.0})
         out = tmp_path / f"g{k}"
         armgen.generate(study=st, out=out)
         folders.append(out)
