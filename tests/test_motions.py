@@ -274,8 +274,7 @@ def paper_from_table(tmp_path, name):
     raw = tomllib.loads(shipped_study_path(name).read_text())
     paper_table(tmp_path / "motion.csv", st.spec, st.spec.horizon)
     raw["trajectory"] = {"file": "motion.csv", "period": st.spec.period}
-    raw["schemes"] = ["nominal", "uncompensated", "ffc"]   # fuzzy and fbc run the same loops' code
-    return st.replace({"schemes": raw["schemes"]}), armgen.load_study(write_study(tmp_path, raw))
+    return st, armgen.load_study(write_study(tmp_path, raw))
 
 
 def compare_tables(reference, from_table):
