@@ -168,6 +168,9 @@ STUDY_FIELDS = FieldTable("study", (
           strict_low=True, default=None),
     Field("sampling.estimator_beta", "number", "alpha_beta: the velocity gain β (0 < β < 4 − 2α)", low=0.0,
           strict_low=True, default=None),
+    Field("sampling.observer_bandwidth", "number", "observer: the bandwidth of the model-based observer's error "
+          "(its three poles at exp(−2π f H)), below the Nyquist frequency 1/(2H)", "Hz", low=0.0, strict_low=True,
+          default=None),
 ))
 #: the fields of one sinusoid term of trajectory.joints and disturbance.joints
 TERM_FIELDS = FieldTable("sinusoid term", (
@@ -213,7 +216,8 @@ class Sampling:
     Gaussian noise of standard deviation ``velocity_noise`` rad/s drawn from ``noise_seed``) or "difference"
     (the backward difference of the measured q over one sample); ``computation_delay``: τ_k is applied from
     t_{k+1} (one sample late; zero torque over the first sample). ``velocity_estimator`` ("butterworth" with
-    ``velocity_cutoff`` Hz, "alpha_beta" with ``estimator_alpha``, ``estimator_beta``; "none": off) makes the
+    ``velocity_cutoff`` Hz, "alpha_beta" with ``estimator_alpha``, ``estimator_beta``, "observer" with
+    ``observer_bandwidth`` Hz: the nominal model driven by the law's torque; "none": off) makes the
     controller estimate its dq from the encoder's q (:mod:`armgen.derive.control.estimators`; needs
     velocity = "difference").
 
@@ -236,6 +240,7 @@ class Sampling:
     velocity_cutoff: float | None = None
     estimator_alpha: float | None = None
     estimator_beta: float | None = None
+    observer_bandwidth: float | None = None
 
     @property
     def measurement(self) -> bool:
@@ -720,7 +725,7 @@ def _sampling(d, f) -> Sampling:
     h = d.get("sample_time")
     estimator = _choice(S, "sampling.velocity_estimator", d, f)
     gains = {key: (S.number(f"sampling.{key}", d, f) if d.get(key) is not None else None)
-             for key in ("velocity_cutoff", "estimator_alpha", "estimator_beta")}
+             for key in ("velocity_cutoff", "estimator_alpha", "estimator_beta", "observer_bandwidth")}
     _check_estimator(estimator, velocity, gains, f)
     sampling = Sampling(None if h is None else S.number("sampling.sample_time", d, f), precision,
                         S.number("sampling.torque_bound_ratio", d, f), integrator, counts, velocity, noise, seed,
@@ -734,7 +739,8 @@ def _sampling(d, f) -> Sampling:
 
 #: the fields each velocity estimator needs
 ESTIMATOR_FIELDS = {"none": (), "butterworth": ("velocity_cutoff",), "alpha_beta": ("estimator_alpha",
-                                                                                   "estimator_beta")}
+                                                                                   "estimator_beta"),
+                    "observer": ("observer_bandwidth",)}
 
 
 def _check_estimator(estimator: str, velocity: str, gains: dict, f) -> None:
@@ -743,8 +749,8 @@ def _check_estimator(estimator: str, velocity: str, gains: dict, f) -> None:
     if estimator == "none":
         for key, value in gains.items():
             if value is not None:
-                raise field_error("applies to a velocity estimator (velocity_estimator = \"butterworth\" or "
-                                  "\"alpha_beta\")", f, f"sampling.{key}")
+                raise field_error("applies to a velocity estimator (velocity_estimator = \"butterworth\", "
+                                  "\"alpha_beta\" or \"observer\")", f, f"sampling.{key}")
         return
     if velocity != "difference":
         raise field_error(f"{estimator} estimates the velocity from the encoder's q: it needs velocity = "
@@ -853,6 +859,8 @@ def measurement_text(sm: Sampling) -> str:
         elif sm.velocity_estimator == "alpha_beta":
             parts.append(f"dq estimated by the law's alpha-beta filter (alpha {sm.estimator_alpha:g}, "
                          f"beta {sm.estimator_beta:g})")
+        elif sm.velocity_estimator == "observer":
+            parts.append(f"dq estimated by the law's model-based observer ({sm.observer_bandwidth:g} Hz)")
     else:
         parts.append(f"dq measured with noise {sm.velocity_noise or 0.0:g} rad/s (seed {sm.noise_seed})")
     if sm.computation_delay:

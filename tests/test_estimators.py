@@ -27,7 +27,10 @@ from test_sampled_cli import DATA, with_sampling
 H = 1e-3
 ENCODER = {"sample_time": H, "encoder_counts": 65536, "velocity": "difference"}
 SETTINGS = {"butterworth": {"velocity_estimator": "butterworth", "velocity_cutoff": 100.0},
-            "alpha_beta": {"velocity_estimator": "alpha_beta", "estimator_alpha": 0.6, "estimator_beta": 0.25}}
+            "alpha_beta": {"velocity_estimator": "alpha_beta", "estimator_alpha": 0.6, "estimator_beta": 0.25},
+            "observer": {"velocity_estimator": "observer", "observer_bandwidth": 40.0},
+            "observer_delay": {"velocity_estimator": "observer", "observer_bandwidth": 40.0,
+                               "computation_delay": True}}
 
 
 @pytest.fixture(scope="module", params=sorted(SETTINGS))
@@ -53,12 +56,15 @@ def random_inputs(study, count, seed=5):
 
 
 def casadi_reference(study, scheme, cols, theta, z):
-    """τ, Θ̂⁺, z⁺, dq̂ of the CasADi law with the study's estimator in front (the sampled loop's law)."""
+    """τ, Θ̂⁺, z⁺, dq̂ of the CasADi law with the study's estimator in front (the sampled loop's law; the observer's
+    prediction from τ after it)."""
     law = casadi_law(study, scheme, sample_time=H)
     count = theta.shape[1]
     dq_hat, z_next = law.est.map(count)(cols[1], z)
     coef = law_coefficients(study.lam, H, study.theta_max, study.rate_limit)
     tau, th = law.fn.map(count)(cols[1], dq_hat, *cols[3:], theta, controller_parameters(study, scheme), coef)
+    if law.record is not None:
+        z_next = law.record.map(count)(z_next, tau)
     return [np.asarray(v) for v in (tau, th, z_next, dq_hat)]
 
 
@@ -116,6 +122,8 @@ def estimate(study, q: np.ndarray) -> np.ndarray:
 def test_a_constant_velocity_is_estimated_exactly_after_the_transient(study):
     """q = q0 + v t (no quantisation): both estimators' steady-state estimate is v (unit DC gain, a tracking filter
     of a constant-velocity model); the first estimate is 0 (the memory starts at the first reading)."""
+    if estimators.uses_torque(study.sampling):
+        pytest.skip("the observer predicts from the torque: test_the_observer_* below")
     v = np.array([0.7, -1.3])
     t = np.arange(3000) * H
     q = np.array([0.2, -0.1])[:, None] + v[:, None] * t
@@ -187,6 +195,14 @@ def test_the_example_reads_q_alone_and_runs(study, tmp_path):
      "sampling.estimator_beta", "(0, 1)"),
     ({"sample_time": H, "encoder_counts": 65536, "velocity_estimator": "butterworth", "velocity_cutoff": 40.0},
      "sampling.velocity_estimator", "velocity = \"difference\""),
+    ({**ENCODER, "velocity_estimator": "observer", "observer_bandwidth": 500.0}, "sampling.observer_bandwidth",
+     "Nyquist frequency 1/(2H) = 500 Hz"),
+    ({**ENCODER, "velocity_estimator": "observer", "observer_bandwidth": -3.0}, "sampling.observer_bandwidth", "> 0"),
+    ({**ENCODER, "velocity_estimator": "observer"}, "sampling.observer_bandwidth", "required"),
+    ({"sample_time": H, "velocity": "measured", "velocity_estimator": "observer", "observer_bandwidth": 40.0},
+     "sampling.velocity_estimator", "velocity = \"difference\""),
+    ({**ENCODER, "velocity_estimator": "observer", "observer_bandwidth": 40.0, "velocity_cutoff": 40.0},
+     "sampling.velocity_cutoff", "does not apply"),
     ({**ENCODER, "velocity_estimator": "kalman"}, "sampling.velocity_estimator", "none, butterworth, alpha_beta"),
     ({**ENCODER, "velocity_cutoff": 40.0}, "sampling.velocity_cutoff", "applies to a velocity estimator"),
     ({**ENCODER, "velocity_estimator": "butterworth", "velocity_cutoff": 40.0, "estimator_alpha": 0.5},
@@ -211,3 +227,78 @@ def test_a_cut_off_above_the_exports_nyquist_frequency_exits_2(tmp_path, capsys)
     assert code == 2, err
     assert "sampling.velocity_cutoff" in err and "250 Hz" in err and "Traceback" not in err
     assert not (tmp_path / "out").exists()
+
+
+OBSERVER = {**ENCODER, "velocity_estimator": "observer", "observer_bandwidth": 25.0}
+
+
+def test_the_observer_gains_put_all_three_poles_at_the_bandwidth():
+    """(M − pI)³ = 0 for M = F(I − l c), p = exp(−2π f H): (z − p)³ is M's characteristic polynomial (Cayley–
+    Hamilton), for several bandwidths and sample times; M scaled to the states (q, H v, H² d) to be of order 1."""
+    for f, h in ((25.0, 1e-3), (120.0, 1e-3), (5.0, 2e-4), (300.0, 1e-3)):
+        g = estimators.observer_gains(f, h)
+        F = np.array([[1.0, h, 0.5 * h * h], [0.0, 1.0, h], [0.0, 0.0, 1.0]])
+        M = F @ (np.eye(3) - np.outer([g["l1"], g["l2"], g["l3"]], [1.0, 0.0, 0.0]))
+        T = np.diag([1.0, h, h * h])
+        A = T @ M @ np.linalg.inv(T) - math.exp(-2 * math.pi * f * h) * np.eye(3)
+        assert np.max(np.abs(A @ A @ A)) <= 1e-12, (f, h)
+        assert np.max(np.abs(A)) > 1e-3   # M itself is not p I
+
+
+def observer_run(study, q, dq, model):
+    """dq̂ and d̂ of the observer over exact readings q (n × K), fed the model's torque of the true motion at zero
+    acceleration, τ_k = Ĉ(q_k, dq_k) dq_k + Ĝ(q_k): the whole true acceleration is unmodelled."""
+    from armgen.derive.mechanics.dynamics import robot_functions
+    rf = robot_functions(model)
+    pm = rf.p_value
+    init, est = estimators.estimator_functions(study.sampling, H, study.n)
+    record = estimators.record_function(study.sampling, H, model)
+    Z = estimators.state_size(study.sampling)
+    z = init(q[:, 0])
+    v_out, d_out = [], []
+    for k in range(q.shape[1]):
+        v, z = est(q[:, k], z)
+        tau = rf["coriolis_p"](q[:, k], dq[:, k], pm) @ dq[:, k] + rf["gravity_p"](q[:, k], pm)
+        v_out.append(np.asarray(v).ravel())
+        d_out.append(np.asarray(z).ravel()[2::Z])
+        z = record(z, tau)
+    return np.array(v_out).T, np.array(d_out).T
+
+
+def test_the_observer_tracks_an_accelerating_joint_without_the_filters_lag(tmp_path):
+    """q = q0 + v t + b t²/2 read exactly, the torque the model's of zero acceleration: the observer's d̂ settles at
+    b and its dq̂ at the true velocity (no lag: the prediction carries the acceleration), where the Butterworth
+    low-pass of the same readings lags by its group delay (an error of about b × 1/(√2 π f_c) per joint)."""
+    study = load_study(with_sampling(tmp_path, {k: v for k, v in OBSERVER.items() if k != "encoder_counts"}))
+    t = np.arange(2000) * H
+    v, b = np.array([0.4, -0.3]), np.array([2.0, -1.5])
+    q = np.array([0.1, -0.2])[:, None] + v[:, None] * t + 0.5 * b[:, None] * t * t
+    dq = v[:, None] + b[:, None] * t
+    dq_hat, d_hat = observer_run(study, q, dq, study.model)
+    assert np.allclose(d_hat[:, -1], b, rtol=1e-6, atol=0)
+    observer_error = np.abs(dq_hat[:, -1] - dq[:, -1])
+    assert np.all(observer_error <= 1e-6 * np.abs(dq[:, -1]))
+    (tmp_path / "bw").mkdir()
+    bw = load_study(with_sampling(tmp_path / "bw", {"sample_time": H, "velocity": "difference",
+                                                    "velocity_estimator": "butterworth", "velocity_cutoff": 25.0}))
+    filter_error = np.abs(estimate(bw, q)[:, -1] - dq[:, -1])
+    assert np.all(filter_error >= 0.5 * np.abs(b) / (math.sqrt(2) * math.pi * 25.0))
+    assert np.all(observer_error <= 1e-4 * filter_error)
+
+
+def test_the_observer_predicts_with_the_torque_the_board_applies(tmp_path):
+    """With the computation delay the prediction over [t_k, t_{k+1}) uses τ_{k−1} (kept in the memory), and τ_k is
+    kept for the next sample; without it, τ_k at once."""
+    delayed = load_study(with_sampling(tmp_path, {**OBSERVER, "computation_delay": True}))
+    (tmp_path / "now").mkdir()
+    now = load_study(with_sampling(tmp_path / "now", OBSERVER))
+    assert estimators.state_size(delayed.sampling) == 4 and estimators.state_size(now.sampling) == 3
+    rec_d = estimators.record_function(delayed.sampling, H, delayed.model)
+    rec_n = estimators.record_function(now.sampling, H, now.model)
+    rng = np.random.default_rng(3)
+    x = rng.uniform(-1, 1, (2, 3))
+    tau_prev, tau_k = rng.uniform(-50, 50, 2), rng.uniform(-50, 50, 2)
+    z_d = np.asarray(rec_d(np.hstack([x, tau_prev[:, None]]).ravel(), tau_k)).reshape(2, 4)
+    z_n = np.asarray(rec_n(x.ravel(), tau_prev)).reshape(2, 3)
+    assert np.array_equal(z_d[:, :3], z_n) and np.array_equal(z_d[:, 3], tau_k)
+    assert not np.allclose(np.asarray(rec_n(x.ravel(), tau_k)).reshape(2, 3), z_n)

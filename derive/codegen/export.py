@@ -179,6 +179,7 @@ class ExportContext:
     n_est: int = 0                     # entries of its memory (all joints)
     est_code: str = ""                 # its update (q, z) -> (dq_hat, z_next) (C, from the SX definition)
     est_init_code: str = ""            # its memory at the first reading q -> z (C)
+    est_record_code: str = ""          # its torque step (z, tau) -> z_next (C; "": it reads no torque)
     encoder_step_d: str | None = None  # the example's encoder step 2 pi / counts (rad, double), None: q exact
 
     def variables(self) -> dict:
@@ -353,11 +354,17 @@ def _estimator_fields(study: Study, prefix: str, precision: str, real: str, samp
     if sm.velocity_estimator == "butterworth":
         text = (f"2nd-order Butterworth low-pass (bilinear, cut-off {sm.velocity_cutoff:g} Hz) on the backward "
                 "difference of q")
-    else:
+    elif sm.velocity_estimator == "alpha_beta":
         text = f"alpha-beta tracking filter (alpha = {sm.estimator_alpha:g}, beta = {sm.estimator_beta:g})"
+    else:
+        text = (f"extended-state observer on the nominal model driven by the applied torque (bandwidth "
+                f"{sm.observer_bandwidth:g} Hz)")
+    record = estimators.record_function(sm, sample_time, study.model)
     return dict(estimator=sm.velocity_estimator, estimator_text=text, n_est=est.numel_in(1),
                 est_code=emit_function(est, f"{prefix}_est", precision, real).code,
                 est_init_code=emit_function(init, f"{prefix}_est_init", precision, real).code,
+                est_record_code="" if record is None else emit_function(record, f"{prefix}_est_record", precision,
+                                                                        real).code,
                 encoder_step_d=None if sm.encoder_counts is None else c_literal(2.0 * math.pi / sm.encoder_counts,
                                                                                 "double"))
 

@@ -52,7 +52,8 @@ class Law:
     ``pc`` and ``coef`` = (e^{−λh}, φ, θ_max, rate limit) are read by the CasADi law only; the exported C has
     them compiled in. With a velocity estimator (``n_est`` > 0; :mod:`armgen.derive.control.estimators`) the law
     reads q alone: dq̂_k and the estimator's memory z_{k+1} come from q and z_k (the exported C's q-only step),
-    and ``dq`` is not read; without one z is empty and dq̂_k = dq.
+    and ``dq`` is not read (an estimator that reads the torque, the observer, then takes z_{k+1} from τ_k:
+    ``record``); without one z is empty and dq̂_k = dq.
     """
 
     kind: str            # "casadi" or "exported"
@@ -62,6 +63,7 @@ class Law:
     sample_time: float | None = None   # the exported C's compiled-in h (s); None for the CasADi law
     n_est: int = 0                     # entries of the velocity estimator's memory z (0: none)
     est: ca.Function | None = None     # the CasADi law's estimator (q, z) → (dq_hat, z_next)
+    record: ca.Function | None = None  # the CasADi law's estimator's torque step (z, tau) → z_next, or None
 
     def __call__(self, t, q, dq, q_d, dq_d, ddq_d, theta, pc, coef, z=None):
         if self.kind == "casadi":
@@ -69,6 +71,8 @@ class Law:
             if self.est is not None:
                 dq, z_next = self.est(q, z)
             tau, theta_next = self.fn(q, dq, q_d, dq_d, ddq_d, theta, pc, coef)
+            if self.record is not None:
+                z_next = self.record(z_next, tau)
             return tau, theta_next, ca.MX(0), z_next, dq
         if self.n_est:
             return tuple(self.fn(t, q, dq, q_d, dq_d, ddq_d, theta, z))
@@ -118,7 +122,9 @@ def casadi_law(study: Study, scheme: str, *, compiled: bool = True, quiet: bool 
     else:
         fn = discrete_law(study, scheme)
     est = estimator_function(study, sample_time)
-    return Law("casadi", "double", fn, fn.numel_in(5), n_est=0 if est is None else est.numel_in(1), est=est)
+    record = estimators.record_function(study.sampling, float(sample_time), study.model) if est is not None else None
+    return Law("casadi", "double", fn, fn.numel_in(5), n_est=0 if est is None else est.numel_in(1), est=est,
+               record=record)
 
 
 def estimator_function(study: Study, sample_time: float | None) -> ca.Function | None:
