@@ -150,7 +150,8 @@ def test_butterworth_passes_its_cut_off_at_minus_3_db_and_attenuates_an_octave_a
 @pytest.mark.slow
 def test_the_exported_estimator_runs_the_closed_loop_as_the_casadi_law(study):
     """One second of the sampled loop (encoder, estimator) with the exported C (step_q) and with the CasADi law:
-    the same torques to 1e-9 of their peak, and the velocity the law used is the estimate, not the difference."""
+    the same torques to 1e-9 of their peak, the same estimates (bit for bit from the filters, to 1e-9 from the
+    observer, which reads the torque), and the velocity the law used is the estimate, not the difference."""
     runs = []
     for law in (None, exported_law(study, "ffc", "double", H)):
         loop = SampledLoop(study, "ffc", SamplingChoice(H), law=law)
@@ -158,7 +159,10 @@ def test_the_exported_estimator_runs_the_closed_loop_as_the_casadi_law(study):
     a, b = runs
     assert a.complete and b.complete
     assert np.max(np.abs(a.tau - b.tau)) <= 1e-9 * np.max(np.abs(a.tau))
-    assert np.array_equal(a.dq_meas, b.dq_meas)
+    if estimators.uses_torque(study.sampling):   # the observer reads τ, equal to rounding: its estimate too
+        assert np.max(np.abs(a.dq_meas - b.dq_meas)) <= 1e-9 * np.max(np.abs(a.dq_meas))
+    else:                                        # the filters read the (bit-equal) encoder counts alone
+        assert np.array_equal(a.dq_meas, b.dq_meas)
     differenced = np.diff(a.q_meas, axis=0) / H
     assert not np.allclose(a.dq_meas[1:], differenced)
 
