@@ -7,7 +7,8 @@ and E_v on both joints by 0.1 %, the paper's E_p reductions (FFC 24.6x / 105x, F
 the total variation within 3x uncompensated, and the export verified in double and float. The shipped design meets
 the torque bounds and the export verifies; the accuracy criteria are NOT met (measured: FFC 6.1x / 1.6x, FBC 6.2x /
 1.6x, FFC a little behind FBC): those tests are strict xfails that state the gap and fail the day a design meets
-them.
+them. The model-based observer (velocity_estimator = "observer") removes the filter's lag but not the gap: the
+encoder's count reaches the torque through the error e itself (README, "With the model-based observer instead").
 """
 
 from __future__ import annotations
