@@ -44,7 +44,7 @@ def test_a_row_states_the_validators_range_unit_and_default():
 def test_check_mode_reports_a_stale_page(tmp_path, monkeypatch, capsys):
     module = make_files_md()
     stale = tmp_path / "files.md"
-    stale.write_text(module.render().replace("69 fields", "68 fields"), encoding="utf-8")
+    stale.write_text(module.render() + "a line the fields do not give\n", encoding="utf-8")
     monkeypatch.setattr(module, "PAGE", stale)
     assert module.main(["--check"]) == 1 and "differs" in capsys.readouterr().out
     stale.write_text(module.render(), encoding="utf-8")
