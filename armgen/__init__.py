@@ -14,7 +14,8 @@ Everything the command line does is here (the CLI is a thin layer over these fun
   as functions on NumPy arrays (compiled or interpreted), and its CasADi Functions.
 - :func:`load_study` → :class:`Study`: ``study.simulate(scheme)`` → :class:`Simulation` (NumPy arrays, metrics,
   ``to_pandas()``, ``plot()``); ``study.replace({...})`` for a what-if without a TOML file.
-- :func:`table1` → :class:`Table1`: every scheme, the paper's values and the reductions, ``to_json()``, ``to_pandas()``.
+- :func:`table1` → :class:`Table1`: every scheme, the paper's values and the reductions, ``to_json()``, ``to_pandas()``;
+  :func:`compare` the figure of several runs side by side (E_p per period, |e| overlaid).
 - :func:`generate` (C of a robot's dynamics or a study's closed loops), :func:`export` → :class:`ExportOutcome`
   (C99 of one controller for a board, verified in the sampled loop first), :func:`check` (a robot, study or
   generated folder), :func:`sweep` → :class:`SweepReport` (a design or Monte Carlo sweep on Dask).
@@ -43,7 +44,7 @@ __all__ = [
     # loading
     "load_robot", "load_study", "Robot", "Study",
     # running
-    "Simulation", "Metrics", "table1", "Table1",
+    "Simulation", "Metrics", "table1", "Table1", "compare",
     # generating, exporting, checking, sweeping
     "generate", "export", "ExportOutcome", "check", "sweep", "SweepReport",
     # names and defaults
@@ -57,6 +58,7 @@ _LAZY = {
     "load_robot": "armgen.runtime.api.robot_model", "Robot": "armgen.runtime.api.robot_model",
     "load_study": "armgen.runtime.api.study_model", "Study": "armgen.runtime.api.study_model",
     "Simulation": "armgen.runtime.api.simulation", "Metrics": "armgen.runtime.metrics",
+    "compare": "armgen.runtime.api.simulation",
     "table1": "armgen.runtime.api.table1", "Table1": "armgen.runtime.api.table1",
     "generate": "armgen.runtime.api.generation", "check": "armgen.runtime.api.checking",
     "sweep": "armgen.runtime.api.sweeping", "SweepReport": "armgen.runtime.api.sweeping",
@@ -87,7 +89,7 @@ if TYPE_CHECKING:  # pragma: no cover - for type checkers and IDEs
     from armgen.runtime.api.generation import generate
     from armgen.runtime.metrics import Metrics
     from armgen.runtime.api.robot_model import Robot, load_robot
-    from armgen.runtime.api.simulation import Simulation
+    from armgen.runtime.api.simulation import Simulation, compare
     from armgen.runtime.api.study_model import Study, load_study
     from armgen.runtime.api.sweeping import SweepReport, sweep
     from armgen.runtime.api.table1 import Table1, table1

@@ -80,16 +80,29 @@ class Painter:
         """Ask the child for ``count`` drawers (it forks ``count`` − 1 copies of itself before the first figure)."""
         self._send(("workers", int(count)))
 
-    def prepare(self, n: int, sampled: bool = False) -> None:
-        """Say that a figure of ``n`` joints (``sampled``: a sampled run's) will follow: the child builds its empty
-        axes (:func:`armgen.runtime.figures.trajectory_axes`) while this process integrates."""
-        self._send(("prepare", int(n), bool(sampled)))
+    def prepare(self, n: int, sampled: bool = False, scheme: str | None = None) -> None:
+        """Say that a figure of ``n`` joints (``sampled``: a sampled run's; of ``scheme``, whose law decides the
+        u and ‖Θ̂‖ panels: :func:`armgen.runtime.figures.trajectory_layout`) will follow: the child builds its
+        empty axes (:func:`armgen.runtime.figures.trajectory_axes`) while this process integrates."""
+        from armgen.runtime.figures import trajectory_layout
+        self._send(("prepare", trajectory_layout(scheme, n, sampled)))
 
-    def draw(self, tr, path: Path, title: str | None = None, samples=None) -> None:
-        """Ask for the figure of ``tr`` (:func:`armgen.runtime.figures.plot_trajectory`) at ``path``."""
-        job = (tr, Path(path), title, samples)
+    def draw(self, tr, path: Path, title: str | None = None, samples=None, *, window=None,
+             last_period: bool = True) -> None:
+        """Ask for the figure of ``tr`` (:func:`armgen.runtime.figures.plot_trajectory`, its evaluation ``window``
+        and ``last_period`` as there) at ``path``."""
+        self._job(("trajectory", Path(path), {"tr": tr, "title": title, "samples": samples, "window": window,
+                                              "last_period": last_period}))
+
+    def compare(self, runs, path: Path, title: str | None = None, *, periodic: bool = True,
+                cycle: float | None = None) -> None:
+        """Ask for the comparison figure of ``runs`` (:func:`armgen.runtime.figures.plot_compare`) at ``path``."""
+        self._job(("compare", Path(path), {"runs": list(runs), "title": title, "periodic": periodic,
+                                           "cycle": cycle}))
+
+    def _job(self, job: tuple) -> None:
         self._jobs.append(job)
-        self._send(("draw", *job))
+        self._send(("draw", job))
 
     def _send(self, message: tuple) -> None:
         if self._child is not None:
@@ -124,10 +137,10 @@ class Painter:
             except BaseException:  # Ctrl-C while waiting: the child is in the same process group; end it
                 self._stop()
                 raise
-        from armgen.runtime.figures import plot_trajectory
-        for tr, path, title, samples in self._jobs:
-            if str(path) not in done:
-                plot_trajectory(tr, path, title, samples=samples)
+        from armgen.runtime.figures import draw_job
+        for job in self._jobs:
+            if str(job[1]) not in done:
+                draw_job(job)
         self._jobs = []
 
     def _stop(self) -> None:
@@ -176,20 +189,24 @@ def discard() -> None:
 
 
 @contextlib.contextmanager
-def run_figures(out_dir, n: int, sampled: bool, runs: int):
-    """The figure children of ``runs`` runs of ``n`` joints (``sampled``: sampled runs' figures) that write into
-    ``out_dir``, when the CLI asked for them (:data:`USE`), else None (figures drawn in the runs' process).
+def run_figures(out_dir, n: int, sampled: bool, runs):
+    """The figure children of ``runs`` (the schemes, or a number of runs of schemes not named) of ``n`` joints
+    (``sampled``: sampled runs' figures) that write into ``out_dir``, when the CLI asked for them (:data:`USE`),
+    else None (figures drawn in the runs' process).
     Started now, so they import matplotlib and build the figures' axes while this process integrates; closed at
     the end (their figures written, here if a child could not; under :data:`DEFER` by :func:`finish`, once the
     results are printed) — or, when the runs were interrupted (Ctrl-C, SIGTERM/SIGHUP: interrupts.Terminated),
     abandoned: exit at once; every CSV written stays, figures not yet drawn are not."""
-    painter = painters(runs) if out_dir is not None and USE else None
+    schemes = [None] * runs if isinstance(runs, int) else list(runs)
+    painter = painters(len(schemes)) if out_dir is not None and USE else None
     if painter is None:
         yield None
         return
     try:
-        for _ in range(runs):
-            painter.prepare(n, sampled)
+        from armgen.runtime.figures import trajectory_layout
+        layouts = {trajectory_layout(s, n, sampled): s for s in schemes}   # one figure per layout is reused
+        for s in layouts.values():
+            painter.prepare(n, sampled, s)
         yield painter
     except KeyboardInterrupt:
         painter.abandon()
@@ -201,6 +218,18 @@ def run_figures(out_dir, n: int, sampled: bool, runs: int):
         _PENDING.append(painter)
     else:
         painter.close()
+
+
+def draw_compare(runs, path: Path, title: str | None = None, *, periodic: bool = True,
+                 cycle: float | None = None) -> None:
+    """The comparison figure of a table's runs (:func:`armgen.runtime.figures.plot_compare`) at ``path``: drawn
+    by the figure child of the runs that have just ended when they left it for :func:`finish` (:data:`DEFER`, the
+    command line), else here."""
+    if _PENDING:
+        _PENDING[-1].compare(runs, path, title, periodic=periodic, cycle=cycle)
+        return
+    from armgen.runtime.figures import plot_compare
+    plot_compare(runs, path, title, periodic=periodic, cycle=cycle)
 
 
 def finish() -> None:
@@ -221,9 +250,9 @@ def _serve() -> None:
     stdin, one ``ok PATH`` or ``error PATH`` line each (first a ``warning TEXT`` line when matplotlib ignored
     ``MPLBACKEND``: :func:`armgen.runtime.figures.import_matplotlib`).
 
-    ``("workers", k)`` asks for k drawers: once the first figure's axes are built, this process forks k − 1 copies
-    of itself (matplotlib imported, fonts loaded, the empty figure built: nothing of that is paid again) and deals
-    the jobs round-robin to itself and to them; each copy writes its own lines to the same stdout, and this process
+    ``("workers", k)`` asks for k drawers: when the first job arrives, this process forks k − 1 copies of itself
+    (matplotlib imported, fonts loaded, the empty figures announced so far built: nothing of that is paid again)
+    and deals the jobs round-robin to itself and to them; each copy writes its own lines to the same stdout, and this process
     ends after them. This process draws in its main thread (a signal stops a drawing there, its temporary file
     removed) while a thread reads and deals the jobs that follow."""
     from armgen.runtime.figures import import_matplotlib, load_matplotlib
@@ -244,15 +273,15 @@ def _serve() -> None:
             if kind == "workers":
                 workers = max(1, int(message[0]))
             elif kind == "prepare":
-                drawer.prepare(tuple(message))
-                while len(peers) + 1 < workers:   # the copies inherit the axes just built
-                    sys.stdout.flush()
-                    peer = _fork_drawer(drawer)
-                    if peer is None:
-                        break
-                    peers.append(peer)
+                drawer.prepare(tuple(message[0]))
             else:
-                first = message
+                first = message[0]
+        while len(peers) + 1 < workers:   # the copies inherit every figure built so far
+            sys.stdout.flush()
+            peer = _fork_drawer(drawer)
+            if peer is None:
+                break
+            peers.append(peer)
         dealer = threading.Thread(target=_deal, args=(stdin, first, local, peers), daemon=True)
         dealer.start()
         drawer.loop_queue(local)
@@ -265,10 +294,10 @@ def _deal(stdin, first, local: queue.SimpleQueue, peers: list) -> None:
     """The child's dealer thread: job k to this process (``local``) or to forked drawer k mod (copies + 1), the
     first job and then every one read from ``stdin``; at its end every drawer is told there is no more."""
     jobs = 0
-    message = ("draw", *first)
+    message = ("draw", first)
     try:
         while True:
-            kind, *rest = message
+            kind, rest = message[0], message[1]
             if kind == "prepare":
                 local.put(("prepare", tuple(rest)))
             elif kind == "draw":
@@ -298,7 +327,7 @@ class _Drawer:
     """The figures of one drawing process: one empty figure per layout, built ahead and reused."""
 
     def __init__(self):
-        self.ready: dict[tuple, object] = {}   # (n, sampled) -> the empty figure of that layout
+        self.ready: dict[tuple, object] = {}   # a trajectory_layout -> the empty figure of that layout
 
     def prepare(self, layout: tuple) -> None:
         from armgen.runtime.figures import trajectory_axes
@@ -308,14 +337,18 @@ class _Drawer:
             except Exception:  # noqa: BLE001 - the draw then builds its own
                 pass
 
-    def draw(self, message) -> None:
-        """Draw one job and answer its line on stdout."""
-        from armgen.runtime.figures import clear_trajectory_figure, plot_trajectory
-        tr, path, title, samples = message
-        layout = (tr.q.shape[1], samples is not None)
-        fig = self.ready.pop(layout, None)
+    def draw(self, job) -> None:
+        """Draw one job (a trajectory figure into its layout's figure, built ahead, when there is one) and answer
+        its line on stdout."""
+        from armgen.runtime.figures import clear_trajectory_figure, draw_job, trajectory_layout
+        kind, path, payload = job
+        layout = fig = None
+        if kind == "trajectory":
+            tr = payload["tr"]
+            layout = trajectory_layout(tr.scheme, tr.q.shape[1], payload["samples"] is not None)
+            fig = self.ready.pop(layout, None)
         try:
-            plot_trajectory(tr, path, title, samples=samples, axes=fig)
+            draw_job(job, axes=fig)
             print(f"ok {path}", flush=True)
         except Exception:  # noqa: BLE001 - the parent draws it instead
             print(f"error {path}", flush=True)

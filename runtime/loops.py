@@ -53,6 +53,13 @@ def horizon_window(study: "Study", horizon: float | None) -> tuple[float, tuple[
     return T, ((max(0.0, T - study.period), T) if study.periodic else (0.0, T))
 
 
+def last_period(study: "Study", window: tuple[float, float], horizon: float) -> bool:
+    """Whether ``window`` (s) is the last period of a run of ``horizon`` s of a periodic motion (how the figures
+    name it; else it is "the evaluation window")."""
+    return bool(study.periodic and abs((window[1] - window[0]) - study.period) <= 1e-9 * max(1.0, study.period)
+                and abs(window[1] - horizon) <= 1e-9 * max(1.0, horizon))
+
+
 def breakpoints(study: "Study", horizon: float) -> tuple[float, ...]:
     """Where CVODES is restarted (s): the jumps of the desired acceleration and of the disturbance
     (:attr:`armgen.derive.motions.Motion.breakpoints`), and where a long table's data block changes

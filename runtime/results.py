@@ -103,7 +103,7 @@ def results_folder(out: str | Path, schemes) -> Path:
     folder, an uncreatable path or a name too long: :class:`InputError` naming ``out``)."""
     from armgen.derive.codegen.outpaths import check_out_file, check_out_folder
     names = [p.name for s in schemes for failed in (False, True) for p in result_files(s, Path("."), failed)]
-    names += ["table1.json", "table1.partial.json"]
+    names += ["table1.json", "table1.partial.json", "compare.png", "compare.partial.png"]
     folder = check_out_folder(out, option="out", names=names)
     if folder.is_dir():  # a symbolic link, a device or a folder in a result's place: refused now, not after the run
         for name in names:
@@ -111,17 +111,19 @@ def results_folder(out: str | Path, schemes) -> Path:
     return folder
 
 
-def write_scheme_files(res: "SchemeResult", out_dir: Path, painter=None) -> tuple[Path, Path]:
+def write_scheme_files(res: "SchemeResult", out_dir: Path, painter=None, *, window: tuple | None = None,
+                       last_period: bool = True) -> tuple[Path, Path]:
     """Write the run's CSV and figure atomically (:func:`result_files`: a failed run's partial trajectory
-    goes to ``<scheme>.partial.csv``/``.png``); returns their paths. A sampled run's figure draws every τ_k.
+    goes to ``<scheme>.partial.csv``/``.png``); returns their paths. A sampled run's figure draws every τ_k; the
+    figure zooms on the evaluation ``window`` (s; ``last_period``: the motion's last period).
     With a ``painter`` (:class:`armgen.runtime.figure_process.Painter`) the figure is drawn by its child process
     and is written once the painter is closed."""
     csv, png = result_files(res.scheme, out_dir, res.error is not None)
     title = None if res.error is None else f"{res.scheme}: FAILED at t = {res.t_fail:.3f} s"
     write_trajectory_csv(res.trajectory, csv)  # first: a figure never exists without its data
     if painter is not None:
-        painter.draw(res.trajectory, png, title, samples=res.samples)
+        painter.draw(res.trajectory, png, title, samples=res.samples, window=window, last_period=last_period)
     else:
         from armgen.runtime.figures import plot_trajectory  # matplotlib: ~0.5 s to import; not for sweep workers
-        plot_trajectory(res.trajectory, png, title, samples=res.samples)
+        plot_trajectory(res.trajectory, png, title, samples=res.samples, window=window, last_period=last_period)
     return csv, png

@@ -19,7 +19,7 @@ import numpy as np
 from armgen.derive.study import ADAPTIVE, Study
 
 from armgen.runtime.figure_process import run_figures
-from armgen.runtime.loops import ContinuousLoop, SchemeResult, horizon_window  # noqa: F401 - re-exported
+from armgen.runtime.loops import ContinuousLoop, SchemeResult, horizon_window, last_period  # noqa: F401
 from armgen.runtime.results import write_scheme_files
 from armgen.runtime.sampled.sampling import SamplingChoice
 from armgen.runtime.simulate import reached_line
@@ -71,11 +71,11 @@ def run_scheme(study: Study, scheme: str, *, horizon: float | None = None, compi
     """Simulate one scheme over the study's horizon (or ``horizon`` s), continuous or sampled (``sampling``,
     from :func:`armgen.runtime.sampled.sampling.sampling_choice`), compute metrics over the window (the last period of
     the horizon when ``horizon`` is given), and write its CSV and figure."""
-    with run_figures(out_dir, study.n, sampling is not None and not sampling.continuous, 1) as painter:
+    with run_figures(out_dir, study.n, sampling is not None and not sampling.continuous, [scheme]) as painter:
         loop = loop_functions(study, scheme, compiled=compiled, quiet=quiet, sampling=sampling)
         res = integrate_scheme(study, scheme, loop, horizon=horizon, progress=progress, p=p)
         if out_dir is not None:
-            write_scheme_files(res, out_dir, painter)
+            write_scheme_files(res, out_dir, painter, **figure_window(study, horizon))
     return res
 
 
@@ -90,7 +90,7 @@ def run_schemes(study: Study, schemes: list[str], *, horizon: float | None = Non
     dynamics, which CasADi evaluates thread-safely); each scheme's CSV and figure are written here, in
     this thread (matplotlib is not thread-safe), as soon as its run ends. Returns the results in
     ``schemes`` order."""
-    with run_figures(out_dir, study.n, sampling is not None and not sampling.continuous, len(schemes)) as painter:
+    with run_figures(out_dir, study.n, sampling is not None and not sampling.continuous, schemes) as painter:
         return _run_schemes(study, schemes, horizon, compiled, out_dir, quiet, jobs, sampling, painter)
 
 
@@ -110,7 +110,7 @@ def _run_schemes(study, schemes, horizon, compiled, out_dir, quiet, jobs, sampli
             log(reached_line(res.scheme, tr.t[-1] if len(tr.t) else 0.0, horizon_window(study, horizon)[0],
                              tr.wall_time) + (f"  FAILED: {res.error}" if res.error else ""))
         if out_dir is not None:
-            write_scheme_files(res, out_dir, painter)
+            write_scheme_files(res, out_dir, painter, **figure_window(study, horizon))
 
     if jobs <= 1:  # in this thread: Ctrl-C stops CVODES at once
         for s in schemes:
@@ -134,6 +134,13 @@ def _run_schemes(study, schemes, horizon, compiled, out_dir, quiet, jobs, sampli
     if errors:
         raise errors[0]
     return {s: done[s] for s in schemes}
+
+
+def figure_window(study: Study, horizon: float | None) -> dict:
+    """The evaluation window a run's figure zooms on and whether it is the last period (keywords of
+    :func:`armgen.runtime.results.write_scheme_files`)."""
+    T, window = horizon_window(study, horizon)
+    return {"window": window, "last_period": last_period(study, window, T)}
 
 
 def log(msg: str) -> None:

@@ -223,8 +223,10 @@ def test_to_pandas_has_the_csvs_columns(one_period):
 def test_plot_returns_the_figure_and_writes_it(one_period, tmp_path):
     _, _, sim = one_period
     fig = sim.plot(tmp_path / "ffc.png")
-    assert len(fig.axes) == 6 and (tmp_path / "ffc.png").read_bytes()[:4] == b"\x89PNG"
-    assert np.array_equal(fig.axes[0].get_lines()[1].get_xdata(), sim.t)  # one period: every sample drawn
+    panels = {ax.get_label(): ax for ax in fig.axes}   # per joint q, e, tau, u; theta: ffc adapts
+    assert sorted(panels) == sorted([f"{x}{j}" for x in ("q", "e", "tau", "u") for j in (1, 2)] + ["theta"])
+    assert (tmp_path / "ffc.png").read_bytes()[:4] == b"\x89PNG"
+    assert np.array_equal(panels["q1"].get_lines()[1].get_xdata(), sim.t)  # one period: every sample drawn
 
 
 def test_a_sampled_runs_plot_draws_every_controller_sample(tmp_path):
@@ -232,9 +234,10 @@ def test_a_sampled_runs_plot_draws_every_controller_sample(tmp_path):
     the 0.01 s output grid, which would hide a torque flipping every sample."""
     sim = armgen.load_study("paper").simulate("uncompensated", horizon=2 * np.pi, sample_time=1e-3)
     fig = sim.plot()
-    torque = fig.axes[4].get_lines()[0].get_xdata()
+    panels = {ax.get_label(): ax for ax in fig.axes}
+    torque = panels["tau1"].get_lines()[0].get_xdata()
     off_grid = np.abs(torque / 0.01 - np.round(torque / 0.01)) > 1e-6   # t_k between two output samples
-    assert off_grid.sum() > len(sim.t) and "every sample" in fig.axes[4].get_ylabel()
+    assert off_grid.sum() > len(sim.t) and "every controller sample" in panels["tau1"].get_title(loc="left")
 
 
 def test_long_runs_are_drawn_decimated_keeping_every_extreme(rng):

@@ -19,7 +19,9 @@ def test_the_table_is_printed_before_the_command_waits_for_its_figures(tmp_path,
     assert main(["table1", "--quiet", "--horizon", "6.3", "--out", str(out)]) == 0
     assert waits and waits[0].startswith("Table 1") and "wrote 5 CSV files and figures" in waits[0]
     assert sorted(p.name for p in out.glob("*.png")) == sorted(f"{s}.png" for s in
-                                                              ("nominal", "uncompensated", "fuzzy", "fbc", "ffc"))
+                                                              ("nominal", "uncompensated", "fuzzy", "fbc", "ffc",
+                                                               "compare"))
+    assert "and compare.png into" in waits[0]
 
 
 def test_runs_that_ended_leave_their_figures_to_finish_and_an_interrupt_abandons_them(tmp_path, monkeypatch):

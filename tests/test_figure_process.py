@@ -118,7 +118,7 @@ def test_the_csv_is_written_before_the_figure_is_asked_for(tmp_path):
     seen = []
 
     class Spy:
-        def draw(self, tr, path, title, samples=None):
+        def draw(self, tr, path, title, samples=None, **figure):
             seen.append((path.name, (tmp_path / "ffc.csv").exists()))
 
     res = SchemeResult("ffc", trajectory(), None, [], None, None, None, None)

@@ -101,15 +101,120 @@ class Simulation:
                 cols.update({f"q_meas{j + 1}": self.q_meas[:, j], f"dq_meas{j + 1}": self.dq_meas[:, j]})
         return pd.DataFrame(cols)
 
-    def plot(self, path: str | Path | None = None, *, title: str | None = None) -> "matplotlib.figure.Figure":
-        """The figure of ``armgen simulate`` (per joint: q_d and q, e, τ against t) as a matplotlib Figure;
-        written as a PNG to ``path`` too when given; a sampled run's torque row draws every controller sample, as
-        the command line's does. Long runs are drawn decimated (every sample's extremes kept,
-        :func:`armgen.runtime.figures.decimate`); the data are not changed."""
+    def plot(self, path: str | Path | None = None, *, title: str | None = None, ax=None, quantity: str = "|e|",
+             joints=None):
+        """The figure of ``armgen simulate`` as a matplotlib Figure, one row per joint: q_d and q over the
+        evaluation window, |e| over the whole run on a log scale, τ and (compensated schemes) u over the whole
+        run, and ‖Θ̂‖ for adaptive schemes; written as a PNG to ``path`` too when given. A sampled run's τ and u
+        show every controller sample, as the command line's do. Long runs are drawn decimated (every sample's
+        extremes kept, :func:`armgen.runtime.figures.decimate`); the data are not changed.
+
+        With ``ax`` (a matplotlib Axes of yours) one ``quantity`` of the run is drawn into it instead, one line per
+        joint of ``joints`` (1-based; default all), labelled ``"<scheme> joint j"`` (``"<scheme>"`` for one
+        joint): ``"q"`` (rad), ``"e"`` (q_d − q, rad), ``"|e|"`` (its envelope on a log scale, rad), ``"tau"``
+        (N m), ``"u"`` (rad/s²) or ``"theta_norm"`` (‖Θ̂‖, one line); runs drawn into the same Axes overlay.
+        Returns that Axes (its figure written to ``path`` when given)."""
         from armgen.runtime.figures import save_png, trajectory_figure
+        if ax is not None:
+            ax = self._plot_into(ax, quantity, joints)
+            if path is not None:
+                save_png(ax.figure, Path(path))
+            return ax
         if title is None and not self.complete:
             title = f"{self.scheme}: FAILED at t = {self.t_fail:.3f} s"
-        fig = trajectory_figure(self._result.trajectory, title, samples=self._result.samples)
+        fig = trajectory_figure(self._result.trajectory, title, samples=self._result.samples, window=self.window,
+                                last_period=self.periodic and abs((self.window[1] - self.window[0]) - self.period)
+                                <= 1e-9 * max(1.0, self.period))
         if path is not None:
             save_png(fig, Path(path))
         return fig
+
+    def _plot_into(self, ax, quantity: str, joints):
+        """Draw ``quantity`` of ``joints`` into the user's ``ax`` (:meth:`plot`)."""
+        from armgen.derive.errors import InputError, shown
+        from armgen.runtime.figures import decimate, envelope
+        if not (hasattr(ax, "plot") and hasattr(ax, "set_yscale") and hasattr(ax, "figure")):
+            raise InputError(f"must be a matplotlib Axes (got {shown(ax)})", field="ax")
+        if quantity not in PLOT_QUANTITIES:
+            raise InputError(f"must be one of {', '.join(PLOT_QUANTITIES)} (got {shown(quantity)})", field="quantity")
+        n = self.q.shape[1]
+        if joints is None:
+            joints = list(range(1, n + 1))
+        elif isinstance(joints, (int, np.integer)) and not isinstance(joints, bool):
+            joints = [int(joints)]
+        try:
+            given = list(joints)
+            ok = bool(given) and all(not isinstance(j, bool) and int(j) == j and 1 <= int(j) <= n for j in given)
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise InputError(f"must be joint numbers from 1 to {n} (got {shown(joints)})", field="joints")
+        joints = [int(j) for j in given]
+        unit = {"q": "rad", "e": "rad", "|e|": "rad", "tau": "N m", "u": "rad/s²", "theta_norm": ""}[quantity]
+        src = self._result.samples if quantity in ("tau", "u") and self._result.samples is not None else None
+        t = self.t if src is None else src.t
+        if quantity == "theta_norm":
+            ax.plot(*decimate(self.t, self.theta_norm), label=self.scheme)
+        for j in joints if quantity != "theta_norm" else ():
+            label = self.scheme if len(joints) == 1 else f"{self.scheme} joint {j}"
+            if quantity == "|e|":
+                te, ee = envelope(self.t, self.e[:, j - 1])
+                ax.plot(te, np.where(ee > 0, ee, np.nan), label=label)
+            else:
+                y = {"q": self.q, "e": self.e, "tau": self.tau if src is None else src.tau,
+                     "u": self.u if src is None else src.u}[quantity][:, j - 1]
+                ax.plot(*decimate(t, y), label=label)
+        if quantity == "|e|":
+            ax.set_yscale("log")
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel(f"{'‖Θ‖' if quantity == 'theta_norm' else quantity}" + (f" ({unit})" if unit else ""))
+        return ax
+
+
+#: what :meth:`Simulation.plot` draws into a given Axes
+PLOT_QUANTITIES = ("q", "e", "|e|", "tau", "u", "theta_norm")
+
+
+def compare(simulations, path: str | Path | None = None, *, labels=None, title: str | None = None):
+    """The comparison figure of several runs (``armgen table1`` writes its schemes' as ``compare.png``): one row
+    per joint, E_p per period (rad², log scale; per window of a motion that does not repeat) and the |e|
+    envelope over the whole run (rad, log scale) of every run overlaid, one legend above the axes.
+
+    ``simulations``: a list of :class:`Simulation` (of the same number of joints), a dict label → Simulation,
+    or a :class:`armgen.Table1` (its schemes). ``labels``: the legend's names, one per run (default: each run's
+    scheme, numbered when a scheme appears twice). Returns the matplotlib Figure (written as a PNG to ``path``
+    too when given). Raises :class:`armgen.InputError` for anything else."""
+    from armgen.derive.errors import InputError, shown
+    from armgen.runtime.figures import CompareRun, compare_figure, save_png
+    if hasattr(simulations, "simulations") and isinstance(getattr(simulations, "simulations"), dict):
+        simulations = simulations.simulations
+    if isinstance(simulations, dict):
+        if labels is None:
+            labels = [str(k) for k in simulations]
+        simulations = list(simulations.values())
+    if isinstance(simulations, (str, bytes)) or not hasattr(simulations, "__iter__"):
+        raise InputError(f"must be a list of armgen.Simulation, a dict of them or an armgen.Table1 "
+                         f"(got {shown(simulations)})", field="simulations")
+    sims = list(simulations)
+    if not sims or not all(isinstance(s, Simulation) for s in sims):
+        bad = next((s for s in sims if not isinstance(s, Simulation)), sims)
+        raise InputError(f"must be one or more armgen.Simulation (got {shown(bad)})", field="simulations")
+    joints = {s.q.shape[1] for s in sims}
+    if len(joints) > 1:
+        raise InputError(f"every run must have the same number of joints (got {', '.join(map(str, sorted(joints)))})",
+                         field="simulations")
+    if labels is None:
+        names = [s.scheme for s in sims]
+        labels = [f"{x} ({names[:k + 1].count(x)})" if names.count(x) > 1 else x for k, x in enumerate(names)]
+    else:
+        labels = [str(x) for x in labels] if not isinstance(labels, (str, bytes)) and hasattr(labels, "__iter__") \
+            else None
+        if labels is None or len(labels) != len(sims):
+            raise InputError(f"must be one label per run ({len(sims)})", field="labels")
+    runs = [CompareRun(label, s.scheme, s.t, s.e, s.ep_per_period) for label, s in zip(labels, sims)]
+    periodic = all(s.periodic for s in sims)
+    cycles = {float(s.period) for s in sims}
+    fig = compare_figure(runs, title, periodic=periodic, cycle=cycles.pop() if len(cycles) == 1 else None)
+    if path is not None:
+        save_png(fig, Path(path))
+    return fig

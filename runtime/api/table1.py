@@ -161,6 +161,7 @@ class Table1:
         reductions: scheme → E_p(uncompensated) / E_p(scheme) per joint (when uncompensated finished).
         paper, paper_reductions: the paper's values (two-joint studies; :data:`PAPER`, :data:`PAPER_REDUCTIONS`).
         files: the CSVs, figures and JSON files written (``out``, ``json``).
+        compare_file: the comparison figure written into ``out`` (``compare.png``; None without ``out``).
     """
 
     def __init__(self, study: "Study", simulations: dict[str, "Simulation"], settings: dict):
@@ -177,6 +178,7 @@ class Table1:
         self.paper_reductions = dict(PAPER_REDUCTIONS) if two else {}
         self.files: list[Path] = []  # what table1(out=..., json=...) wrote
         self.json_file: Path | None = None  # the json= file written (a .partial one when a scheme failed)
+        self.compare_file: Path | None = None  # compare.png (or compare.partial.png) written into out=
 
     def __repr__(self) -> str:
         bad = f", failed: {', '.join(self.failed)}" if self.failed else ""
@@ -241,9 +243,10 @@ def table1(study: "Study | str | Path" = "paper", *, horizon: float | None = Non
     jobs : int, optional
         Schemes integrated at a time, in threads (default: the CPU count, at most the number of schemes).
     out : str or Path, optional
-        Folder for every scheme's CSV and PNG and ``table1.json``, each written as soon as it is known (checked
-        before anything is computed). When a scheme fails, its files are ``<scheme>.partial.csv``/``.png`` and the
-        summary ``table1.partial.json``: a failed run never replaces a good result.
+        Folder for every scheme's CSV and PNG, ``table1.json`` and ``compare.png`` (the schemes' E_p per period
+        and errors overlaid), each written as soon as it is known (checked before anything is computed). When a
+        scheme fails, its files are ``<scheme>.partial.csv``/``.png``, the summary ``table1.partial.json`` and
+        ``compare.partial.png``: a failed run never replaces a good result.
     json : str or Path, optional
         Also write ``table1.json``'s content to this file (when a scheme failed, to ``<stem>.partial<suffix>``
         beside it, so that a good earlier file stays); ``"-"`` writes it to standard output.
@@ -302,4 +305,20 @@ def table1(study: "Study | str | Path" = "paper", *, horizon: float | None = Non
         summary = out_dir / ("table1.partial.json" if table.failed else "table1.json")  # never over a good one
         table.to_json(summary)
         table.files.append(summary)
+        table.compare_file = write_compare(results, out_dir, study.spec, failed=bool(table.failed))
+        table.files.append(table.compare_file)
     return table
+
+
+def write_compare(results: dict[str, "SchemeResult"], out_dir: Path, spec: "StudySpec", *, failed: bool) -> Path:
+    """The comparison figure of a table's schemes, ``compare.png`` in ``out_dir`` (``compare.partial.png`` when
+    a scheme failed: a good one is never replaced): E_p per period (or per window of a motion that does not
+    repeat) and |e| of every scheme overlaid, per joint (:func:`armgen.runtime.figures.compare_figure`); drawn
+    by the runs' figure child when the command line left it running, else here. Returns its path."""
+    from armgen.runtime import figure_process
+    from armgen.runtime.figures import CompareRun
+    path = out_dir / ("compare.partial.png" if failed else "compare.png")
+    runs = [CompareRun.of(r.trajectory, r.ep_periods) for r in results.values()]
+    figure_process.draw_compare(runs, path, f"{spec.name}: schemes compared", periodic=spec.periodic,
+                                cycle=spec.cycle)
+    return path

@@ -34,7 +34,7 @@ def run(args) -> int:
                           plant_integrator=args.plant_integrator)
     text = sys.stderr if args.json == "-" else sys.stdout  # standard output holds only the JSON then
     print(table.format(), file=text)
-    print(f"\nwrote {len(table.simulations)} CSV files and figures into {args.out}/"
+    print(f"\nwrote {len(table.simulations)} CSV files and figures and {table.compare_file.name} into {args.out}/"
           + (f", JSON to {table.json_file}" if table.json_file else ""), file=text, flush=True)
     if table.failed:
         partial = ", ".join(str(table.simulations[s].files[0]) for s in table.failed)
