@@ -25,8 +25,8 @@ from armgen.runtime.trajectory import Trajectory
 
 #: samples per line beyond which a line is drawn decimated (a 6-inch axis at 110 dpi is about 600 pixels wide)
 DRAWN_POINTS = 2400
-#: tick artists made per axis when a figure's axes are built (:func:`trajectory_axes`)
-TICKS = 7
+#: tick artists made per axis when a figure's axes are built (:func:`trajectory_axes`: 5 or 6 are drawn)
+TICKS = 6
 #: PNG resolution (dots per inch)
 DPI = 110
 #: width (in) of a run's figure whatever its joints: 1540 px at DPI; the comparison figure's
@@ -284,17 +284,20 @@ def _shade(ax, window: tuple | None) -> None:
     span.set_visible(True)
 
 
-def _prepare_axis(ax, y_ticks: int = 4) -> None:
-    """Grid, at most ``y_ticks`` + 1 y ticks (tick labels are most of a figure's drawing time) and the tick
-    artists a draw would create, made now (the figure child builds the axes while its parent integrates)."""
-    from matplotlib.ticker import MaxNLocator
+def _prepare_axis(ax, y_ticks: int = 4, time_axis: bool = True) -> None:
+    """Grid, at most ``y_ticks`` + 1 y ticks (tick labels are most of a figure's drawing time), x ticks only on
+    a ``time_axis`` (the bottom row of a column: the rows above it have neither ticks nor vertical grid lines,
+    a third of the ticks a figure would draw), and the tick artists a draw would create, made now (the figure
+    child builds the axes while its parent integrates)."""
+    from matplotlib.ticker import MaxNLocator, NullLocator
     ax.set_autoscale_on(False)   # limits set by each draw (_limits): no autoscaling pass over the data
     ax.grid(alpha=0.3)
     if ax.get_yscale() == "linear":
         ax.yaxis.set_major_locator(MaxNLocator(y_ticks))
-    ax.xaxis.set_major_locator(MaxNLocator(5))
+    ax.xaxis.set_major_locator(MaxNLocator(5) if time_axis else NullLocator())
     ax.tick_params(labelsize=8)
-    ax.xaxis.get_major_ticks(TICKS)
+    if time_axis:
+        ax.xaxis.get_major_ticks(TICKS)
     ax.yaxis.get_major_ticks(TICKS)
 
 
@@ -319,12 +322,10 @@ def trajectory_axes(n: int, sampled: bool = False, compensated: bool = True, ada
             ax = fig.add_axes(rects[j][c], label=f"{name}{j + 1}")
             if name == "e":
                 _log_axis(ax)
-            _prepare_axis(ax, 3 if n > 4 else 4)
+            _prepare_axis(ax, 3 if n > 4 else 4, time_axis=j == n - 1)
             if name != "q":
                 _window_span(ax)
-            if j < n - 1:
-                ax.tick_params(labelbottom=False)
-            else:
+            if j == n - 1:
                 ax.set_xlabel("time (s)", fontsize=9)
             _place_labels(ax, col, row)
         fig.axes[-len(cols)].set_ylabel(f"joint {j + 1}", fontsize=10)
@@ -513,7 +514,7 @@ def compare_figure(runs: list[CompareRun], title: str | None = None, *, periodic
         for c, name in enumerate(("ep", "e")):
             ax = fig.add_axes(rects[j][c], label=f"{name}{j + 1}")
             _log_axis(ax)
-            _prepare_axis(ax)
+            _prepare_axis(ax, time_axis=j == n - 1)
             values = []
             for k, (r, colour) in enumerate(zip(runs, colours)):
                 # runs that coincide stay visible: earlier runs drawn wider, in larger open markers, under later
@@ -530,14 +531,10 @@ def compare_figure(runs: list[CompareRun], title: str | None = None, *, periodic
                 values.append(y)
             _log_limits(ax, np.concatenate(values), decades=2 * LOG_DECADES if name == "e" else 3 * LOG_DECADES,
                         low_quantile=0.0)
-            if name == "ep":
+            if name == "ep" and j == n - 1:
                 ax.xaxis.set_major_locator(MaxNLocator(6, integer=True))
-                ax.set_xlim(0.5, periods + 0.5)
-            else:
-                ax.set_xlim(*span)
-            if j < n - 1:
-                ax.tick_params(labelbottom=False)
-            else:
+            ax.set_xlim(*((0.5, periods + 0.5) if name == "ep" else span))
+            if j == n - 1:
                 ax.set_xlabel(per if name == "ep" else "time (s)", fontsize=9)
             if c == 0:
                 ax.set_ylabel(f"joint {j + 1}", fontsize=10)

@@ -195,6 +195,18 @@ def test_api_results_equal_the_clis(one_period):
     assert {**sim.metrics.as_dict(), "effort_share": [None, None]} == cli["schemes"]["ffc"]   # no effort limits
 
 
+def test_table1_writes_the_comparison_of_its_schemes(one_period, tmp_path):
+    """compare.png beside the CSVs (the CLI's: drawn by its figure child), and the API's into out= as well,
+    the same bytes from the same runs; an API table without out= writes nothing."""
+    out, table, _ = one_period
+    assert table.compare_file is None
+    again = armgen.table1("paper", horizon=2 * np.pi, out=tmp_path)
+    assert again.compare_file == tmp_path / "compare.png" and again.compare_file in again.files
+    assert (tmp_path / "compare.png").read_bytes() == (out / "compare.png").read_bytes()
+    fig = armgen.compare(again)
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == list(again.simulations)
+
+
 def test_table1_object_holds_arrays_ratios_and_the_papers_values(one_period):
     _, table, sim = one_period
     assert table.failed == {} and list(table.simulations) == ["nominal", "uncompensated", "fuzzy", "fbc", "ffc"]
