@@ -2,7 +2,8 @@
 
 Run it from any folder: ``python examples/adaptation_gain.py``. It prints E_p per joint and the peak torque at
 each gain beside the uncompensated loop, over four periods of the trajectory (the window is the last one), and
-writes ``adaptation_gain.png`` (joint 2's tracking error at each gain) into the current folder.
+writes ``adaptation_gain.png`` (``armgen.compare``: E_p per period and |e| of each joint at each gain) into the
+current folder.
 """
 
 import numpy as np
@@ -23,10 +24,7 @@ for L in (1e5, 1e6, 1e7):
     print(f"ffc, L = {L:.0e}: E_p = {m.Ep[0]:.3g}, {m.Ep[1]:.3g} rad^2 ({ratio[0]:.0f}x, {ratio[1]:.0f}x below "
           f"uncompensated), peak |tau| = {max(m.peak_tau):.1f} N m")
 
-fig = runs[1e7].plot()  # the CLI's figure of one run, as a matplotlib Figure
-ax = fig.axes[3]         # joint 2's error axis (axes row by row: positions, errors, torques; a column per joint)
-for L, sim in runs.items():
-    ax.plot(sim.t, sim.e[:, 1], lw=0.8, label=f"L = {L:.0e}")
-ax.legend(fontsize=8)
-fig.savefig("adaptation_gain.png", dpi=100)
+# the runs side by side: E_p per period and the |e| envelope of each joint, one line per gain (log scales)
+armgen.compare({f"L = {L:.0e}": sim for L, sim in runs.items()}, "adaptation_gain.png",
+               title="FFC at three adaptation gains")
 print("wrote adaptation_gain.png")

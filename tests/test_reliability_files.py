@@ -444,10 +444,11 @@ def test_a_signal_while_files_are_renamed_in_is_held_until_the_set_is_complete(s
 
 
 def test_sigterm_while_a_figure_is_written_leaves_no_temporary_file(tmp_path, monkeypatch, capsys):
-    from matplotlib.figure import Figure
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
     study = tmp_path / "small.toml"
     study.write_text(SMALL_STUDY)
-    monkeypatch.setattr(Figure, "savefig", lambda self, *a, **k: (os.kill(os.getpid(), signal.SIGTERM), time.sleep(5)))
+    monkeypatch.setattr(FigureCanvasAgg, "draw", lambda self, *a, **k: (os.kill(os.getpid(), signal.SIGTERM),
+                                                                         time.sleep(5)))
     from armgen.runtime import figure_process
     monkeypatch.setattr(figure_process, "prestart", lambda: None)   # the figure drawn in this process
     monkeypatch.setattr(figure_process, "painter", lambda: None)
