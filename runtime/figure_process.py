@@ -12,7 +12,7 @@ begins; one figure per layout, cleared and reused for the next run), then draws 
 stdout. :meth:`Painter.close` waits for it; a figure the child
 could not draw (or every figure, when no child could be started) is drawn in this process, so a figure is never
 lost to the child. A table's runs share their figures among one drawer per CPU: the child forks copies of itself
-once matplotlib is loaded and the first figure's axes are built (:func:`painters`, :func:`_serve`).
+when the first figure is asked for, matplotlib loaded and the announced figures' axes built (:func:`painters`, :func:`_serve`).
 """
 
 from __future__ import annotations
@@ -158,7 +158,7 @@ class Painter:
 
 def painters(figures: int) -> "Painter":
     """A painter for ``figures`` figures: the pre-started one (:func:`painter`), asked for one drawer per figure, CPU
-    and at most :data:`MAX_CHILDREN` (its child forks the others once matplotlib is loaded: :func:`_serve`)."""
+    and at most :data:`MAX_CHILDREN` (its child forks the others at the first figure, matplotlib loaded: :func:`_serve`)."""
     first = painter()
     if first is not None:   # None: the figures are drawn in this process
         first.workers(max(1, min(figures, usable_cpus(), MAX_CHILDREN)))
