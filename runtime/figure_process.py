@@ -94,6 +94,12 @@ class Painter:
         self._job(("trajectory", Path(path), {"tr": tr, "title": title, "samples": samples, "window": window,
                                               "last_period": last_period}))
 
+    def prepare_compare(self, n: int, runs: int) -> None:
+        """Say that a comparison figure of ``runs`` runs of ``n`` joints will follow (the child builds its axes,
+        :func:`armgen.runtime.figures.compare_axes`, while this process integrates)."""
+        from armgen.runtime.figures import compare_layout
+        self._send(("prepare", compare_layout(n, runs)))
+
     def compare(self, runs, path: Path, title: str | None = None, *, periodic: bool = True,
                 cycle: float | None = None) -> None:
         """Ask for the comparison figure of ``runs`` (:func:`armgen.runtime.figures.plot_compare`) at ``path``."""
@@ -189,16 +195,16 @@ def discard() -> None:
 
 
 @contextlib.contextmanager
-def run_figures(out_dir, n: int, sampled: bool, runs):
+def run_figures(out_dir, n: int, sampled: bool, runs, compare: bool = False):
     """The figure children of ``runs`` (the schemes, or a number of runs of schemes not named) of ``n`` joints
-    (``sampled``: sampled runs' figures) that write into ``out_dir``, when the CLI asked for them (:data:`USE`),
-    else None (figures drawn in the runs' process).
+    (``sampled``: sampled runs' figures; ``compare``: and their comparison, :func:`draw_compare`) that write into
+    ``out_dir``, when the CLI asked for them (:data:`USE`), else None (figures drawn in the runs' process).
     Started now, so they import matplotlib and build the figures' axes while this process integrates; closed at
     the end (their figures written, here if a child could not; under :data:`DEFER` by :func:`finish`, once the
     results are printed) — or, when the runs were interrupted (Ctrl-C, SIGTERM/SIGHUP: interrupts.Terminated),
     abandoned: exit at once; every CSV written stays, figures not yet drawn are not."""
     schemes = [None] * runs if isinstance(runs, int) else list(runs)
-    painter = painters(len(schemes)) if out_dir is not None and USE else None
+    painter = painters(len(schemes) + bool(compare)) if out_dir is not None and USE else None
     if painter is None:
         yield None
         return
@@ -207,6 +213,8 @@ def run_figures(out_dir, n: int, sampled: bool, runs):
         layouts = {trajectory_layout(s, n, sampled): s for s in schemes}   # one figure per layout is reused
         for s in layouts.values():
             painter.prepare(n, sampled, s)
+        if compare:
+            painter.prepare_compare(n, len(schemes))
         yield painter
     except KeyboardInterrupt:
         painter.abandon()
@@ -330,23 +338,20 @@ class _Drawer:
         self.ready: dict[tuple, object] = {}   # a trajectory_layout -> the empty figure of that layout
 
     def prepare(self, layout: tuple) -> None:
-        from armgen.runtime.figures import trajectory_axes
+        from armgen.runtime.figures import layout_axes
         if layout not in self.ready:   # one figure per layout: each draw clears it for the next
             try:
-                self.ready[layout] = trajectory_axes(*layout)
+                self.ready[layout] = layout_axes(layout)
             except Exception:  # noqa: BLE001 - the draw then builds its own
                 pass
 
     def draw(self, job) -> None:
-        """Draw one job (a trajectory figure into its layout's figure, built ahead, when there is one) and answer
-        its line on stdout."""
-        from armgen.runtime.figures import clear_trajectory_figure, draw_job, trajectory_layout
-        kind, path, payload = job
-        layout = fig = None
-        if kind == "trajectory":
-            tr = payload["tr"]
-            layout = trajectory_layout(tr.scheme, tr.q.shape[1], payload["samples"] is not None)
-            fig = self.ready.pop(layout, None)
+        """Draw one job (into its layout's figure, built ahead, when there is one) and answer its line on
+        stdout."""
+        from armgen.runtime.figures import clear_trajectory_figure, draw_job, job_layout
+        path = job[1]
+        layout = job_layout(job)
+        fig = self.ready.pop(layout, None) if layout is not None else None
         try:
             draw_job(job, axes=fig)
             print(f"ok {path}", flush=True)

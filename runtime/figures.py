@@ -295,7 +295,7 @@ def _prepare_axis(ax, y_ticks: int = 4, time_axis: bool = True) -> None:
     if ax.get_yscale() == "linear":
         ax.yaxis.set_major_locator(MaxNLocator(y_ticks))
     ax.xaxis.set_major_locator(MaxNLocator(5) if time_axis else NullLocator())
-    ax.tick_params(labelsize=8)
+    ax.tick_params(labelsize=8, left=False, bottom=False)   # grid lines, no tick marks: fewer artists to draw
     if time_axis:
         ax.xaxis.get_major_ticks(TICKS)
     ax.yaxis.get_major_ticks(TICKS)
@@ -433,10 +433,10 @@ def _title(scheme: str) -> str:
 
 
 def clear_trajectory_figure(fig) -> None:
-    """Remove what :func:`trajectory_figure` drew into ``fig`` (its lines, shading, notes and legend), keeping the
-    axes, labels and tick artists: drawing the next run into it gives the same PNG as drawing into a new
-    :func:`trajectory_axes` figure, without building the axes again (the figure child reuses one figure per
-    layout)."""
+    """Remove what :func:`trajectory_figure` (or :func:`compare_figure`) drew into ``fig`` (its lines, shading,
+    notes and legend), keeping the axes, labels and tick artists: drawing the next run into it gives the same PNG
+    as drawing into a new :func:`trajectory_axes` figure, without building the axes again (the figure child reuses
+    one figure per layout)."""
     for ax in fig.axes:
         for artist in [*ax.lines, *ax.texts]:
             artist.remove()
@@ -488,33 +488,61 @@ def _colours(runs: list) -> list[str]:
     return out
 
 
-def compare_figure(runs: list[CompareRun], title: str | None = None, *, periodic: bool = True,
-                   cycle: float | None = None):
-    """Runs side by side, one row per joint: E_p per period (rad², log scale; per ``cycle`` s of a motion that
-    does not repeat) of every run, and every run's |e| envelope (rad, log scale, :func:`envelope`) over its whole
-    run, overlaid; one legend above the axes; :data:`COMPARE_WIDTH` inches wide whatever the joints."""
+def compare_layout(n: int, runs: int) -> tuple:
+    """The layout of a comparison figure of ``runs`` runs of ``n`` joints (:func:`compare_axes`)."""
+    return "compare", int(n), -(-int(runs) // LEGEND_COLUMNS)
+
+
+def compare_axes(kind: str, n: int, legend_rows: int):
+    """The empty comparison figure of a :func:`compare_layout`: per joint an E_p axes and an |e| axes, both
+    logarithmic, under a top band with room for ``legend_rows`` rows of legend; :data:`COMPARE_WIDTH` inches wide
+    whatever the joints. Built before the runs' data exists, as :func:`trajectory_axes`."""
     _matplotlib()
-    from matplotlib.lines import Line2D
     from matplotlib.ticker import MaxNLocator
-    n = runs[0].e.shape[1]
     width = COMPARE_WIDTH
-    legend_rows = -(-len(runs) // LEGEND_COLUMNS)
     top = TOP_BAND + LEGEND_ROW * (legend_rows - 1)
     height = top - TOP_BAND + _figure_height(n, 0.0)
     fig = new_figure(width, height)
     rects = _grid(width, height, n, 2, 0.0, top)
-    colours = _colours(runs)
-    per = "period" if periodic else (f"window of {cycle:g} s" if cycle else "window")
-    periods = max([len(r.ep_periods) for r in runs] + [1])
-    starts = [r.t[0] for r in runs if len(r.t)]
-    ends = [r.t[-1] for r in runs if len(r.t)]
-    span = (min(starts), max(ends)) if starts and max(ends) > min(starts) else (0.0, 1.0)
     row = _rows_height(n)
     for j in range(n):
         for c, name in enumerate(("ep", "e")):
             ax = fig.add_axes(rects[j][c], label=f"{name}{j + 1}")
             _log_axis(ax)
             _prepare_axis(ax, time_axis=j == n - 1)
+            if name == "ep" and j == n - 1:
+                ax.xaxis.set_major_locator(MaxNLocator(6, integer=True))
+            if c == 0:
+                ax.set_ylabel(f"joint {j + 1}", fontsize=10)
+            _place_labels(ax, rects[j][c][2] * width, row)
+    fig.armgen_layout = (kind, int(n), int(legend_rows))
+    return fig
+
+
+def compare_figure(runs: list[CompareRun], title: str | None = None, *, periodic: bool = True,
+                   cycle: float | None = None, axes=None):
+    """Runs side by side, one row per joint: E_p per period (rad², log scale; per ``cycle`` s of a motion that
+    does not repeat) of every run, and every run's |e| envelope (rad, log scale, :func:`envelope`) over its whole
+    run, overlaid; one legend above the axes; into ``axes`` (a figure of :func:`compare_axes` for this layout) or a
+    new one."""
+    _matplotlib()
+    from matplotlib.lines import Line2D
+    n = runs[0].e.shape[1]
+    layout = compare_layout(n, len(runs))
+    fig = compare_axes(*layout) if axes is None else axes
+    if getattr(fig, "armgen_layout", None) != layout:
+        raise ValueError(f"the figure is laid out for {getattr(fig, 'armgen_layout', None)}, not {layout}")
+    panels = {ax.get_label(): ax for ax in fig.axes}
+    width, height = fig.get_figwidth(), fig.get_figheight()
+    colours = _colours(runs)
+    per = "period" if periodic else (f"window of {cycle:g} s" if cycle else "window")
+    periods = max([len(r.ep_periods) for r in runs] + [1])
+    starts = [r.t[0] for r in runs if len(r.t)]
+    ends = [r.t[-1] for r in runs if len(r.t)]
+    span = (min(starts), max(ends)) if starts and max(ends) > min(starts) else (0.0, 1.0)
+    for j in range(n):
+        for name in ("ep", "e"):
+            ax = panels[f"{name}{j + 1}"]
             values = []
             for k, (r, colour) in enumerate(zip(runs, colours)):
                 # runs that coincide stay visible: earlier runs drawn wider, in larger open markers, under later
@@ -531,17 +559,11 @@ def compare_figure(runs: list[CompareRun], title: str | None = None, *, periodic
                 values.append(y)
             _log_limits(ax, np.concatenate(values), decades=2 * LOG_DECADES if name == "e" else 3 * LOG_DECADES,
                         low_quantile=0.0)
-            if name == "ep" and j == n - 1:
-                ax.xaxis.set_major_locator(MaxNLocator(6, integer=True))
             ax.set_xlim(*((0.5, periods + 0.5) if name == "ep" else span))
             if j == n - 1:
                 ax.set_xlabel(per if name == "ep" else "time (s)", fontsize=9)
-            if c == 0:
-                ax.set_ylabel(f"joint {j + 1}", fontsize=10)
-            _place_labels(ax, rects[j][c][2] * width, row)
-            if j == 0:
-                ax.set_title(f"E_p per {per} (rad²)" if name == "ep" else
-                             "|e| = |q_d − q| (rad), envelope, whole run", fontsize=9, loc="left", y=1.0, pad=4)
+    panels["ep1"].set_title(f"E_p per {per} (rad²)", fontsize=9, loc="left", y=1.0, pad=4)
+    panels["e1"].set_title("|e| = |q_d − q| (rad), envelope, whole run", fontsize=9, loc="left", y=1.0, pad=4)
     handles = [Line2D([], [], color=c, lw=1.5, ls=DASHES[k % len(DASHES)], marker="o", mfc="none", label=r.label)
                for k, (r, c) in enumerate(zip(runs, colours))]
     fig.legend(handles=handles, loc="upper right", ncol=min(len(runs), LEGEND_COLUMNS), fontsize=9, frameon=False,
@@ -552,9 +574,9 @@ def compare_figure(runs: list[CompareRun], title: str | None = None, *, periodic
 
 
 def plot_compare(runs: list[CompareRun], path: Path, title: str | None = None, *, periodic: bool = True,
-                 cycle: float | None = None) -> Path:
-    """Write :func:`compare_figure` as a PNG (atomically) and return the path."""
-    return save_png(compare_figure(runs, title, periodic=periodic, cycle=cycle), path)
+                 cycle: float | None = None, axes=None) -> Path:
+    """Write :func:`compare_figure` (into ``axes`` when given) as a PNG (atomically) and return the path."""
+    return save_png(compare_figure(runs, title, periodic=periodic, cycle=cycle, axes=axes), path)
 
 
 def png_bytes(fig, tight: bool = False) -> bytes:
@@ -586,6 +608,23 @@ def save_png(fig, path: Path, tight: bool = False) -> Path:
     return path
 
 
+def job_layout(job: tuple) -> tuple | None:
+    """The layout of a :class:`armgen.runtime.figure_process.Painter` job's figure (:func:`trajectory_layout`,
+    :func:`compare_layout`), None for another job."""
+    kind, _, payload = job
+    if kind == "trajectory":
+        tr = payload["tr"]
+        return trajectory_layout(tr.scheme, tr.q.shape[1], payload["samples"] is not None)
+    if kind == "compare" and payload["runs"]:
+        return compare_layout(payload["runs"][0].e.shape[1], len(payload["runs"]))
+    return None
+
+
+def layout_axes(layout: tuple):
+    """The empty figure of ``layout`` (:func:`trajectory_axes` or :func:`compare_axes`)."""
+    return compare_axes(*layout) if layout[0] == "compare" else trajectory_axes(*layout)
+
+
 def draw_job(job: tuple, axes=None) -> Path:
     """Draw one job of :class:`armgen.runtime.figure_process.Painter` and return its path: ``("trajectory", path,
     keywords of plot_trajectory)`` (into ``axes`` when given) or ``("compare", path, keywords of plot_compare)``."""
@@ -595,5 +634,5 @@ def draw_job(job: tuple, axes=None) -> Path:
         return plot_trajectory(payload.pop("tr"), path, axes=axes, **payload)
     if kind == "compare":
         payload = dict(payload)
-        return plot_compare(payload.pop("runs"), path, **payload)
+        return plot_compare(payload.pop("runs"), path, axes=axes, **payload)
     raise ValueError(f"unknown figure job {kind!r}")

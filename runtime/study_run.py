@@ -81,16 +81,18 @@ def run_scheme(study: Study, scheme: str, *, horizon: float | None = None, compi
 
 def run_schemes(study: Study, schemes: list[str], *, horizon: float | None = None, compiled: bool = True,
                 out_dir: Path | None = None, quiet: bool = False, jobs: int = 1,
-                sampling: SamplingChoice | None = None) -> dict[str, SchemeResult]:
+                sampling: SamplingChoice | None = None, compare: bool = False) -> dict[str, SchemeResult]:
     """Run ``schemes`` like :func:`run_scheme`, ``jobs`` integrations at a time.
 
     The closed loops are built (and compiled) one after the other in this thread; with ``jobs`` > 1 the
     CVODES runs go to a pool of ``jobs`` threads (CasADi releases the GIL while it integrates; each run
     has its own integrator and memory, the schemes share only read-only Functions such as the robots'
     dynamics, which CasADi evaluates thread-safely); each scheme's CSV and figure are written here, in
-    this thread (matplotlib is not thread-safe), as soon as its run ends. Returns the results in
-    ``schemes`` order."""
-    with run_figures(out_dir, study.n, sampling is not None and not sampling.continuous, schemes) as painter:
+    this thread (matplotlib is not thread-safe), as soon as its run ends; ``compare``: the caller draws their
+    comparison next (the figure child builds its axes ahead, :func:`armgen.runtime.figure_process.draw_compare`).
+    Returns the results in ``schemes`` order."""
+    with run_figures(out_dir, study.n, sampling is not None and not sampling.continuous, schemes,
+                     compare) as painter:
         return _run_schemes(study, schemes, horizon, compiled, out_dir, quiet, jobs, sampling, painter)
 
 

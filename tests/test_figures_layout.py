@@ -9,8 +9,8 @@ import pytest
 
 import armgen
 from armgen.runtime import figure_process
-from armgen.runtime.figures import (CompareRun, compare_figure, png_bytes, plot_compare, trajectory_axes,
-                                    trajectory_figure, trajectory_layout)
+from armgen.runtime.figures import (CompareRun, compare_axes, compare_figure, compare_layout, png_bytes,
+                                    trajectory_axes, trajectory_figure, trajectory_layout)
 from armgen.runtime.trajectory import Trajectory
 
 
@@ -133,7 +133,14 @@ def test_figures_are_the_same_bytes_drawn_again_and_into_a_reused_figure():
     clear_trajectory_figure(fig)
     assert png_bytes(trajectory_figure(a, window=window, axes=fig)) == first
     runs = [CompareRun.of(trajectory(2, scheme=s), np.full((3, 2), 1e-5)) for s in ("fbc", "ffc")]
-    assert png_bytes(compare_figure(runs)) == png_bytes(compare_figure(runs))
+    fresh = png_bytes(compare_figure(runs))
+    assert png_bytes(compare_figure(runs)) == fresh
+    other = [CompareRun.of(trajectory(2, 700, s), np.full((5, 2), 1e-9)) for s in ("nominal", "uncompensated")]
+    fig = compare_figure(other, "other", periodic=False, cycle=2.0, axes=compare_axes(*compare_layout(2, 2)))
+    clear_trajectory_figure(fig)
+    assert png_bytes(compare_figure(runs, axes=fig)) == fresh
+    with pytest.raises(ValueError):
+        compare_figure(runs + runs + runs, axes=fig)          # 6 runs: two legend rows, another layout
 
 
 def test_a_motion_that_does_not_repeat_is_compared_per_window():
@@ -147,11 +154,11 @@ def test_a_motion_that_does_not_repeat_is_compared_per_window():
 def test_the_comparison_is_drawn_by_the_figure_child_of_the_runs_and_is_its_in_process_figure(tmp_path,
                                                                                                monkeypatch):
     """Under the command line (USE, DEFER) the table's comparison goes to the runs' figure child, which is still
-    running; without it, it is drawn here; the two PNGs are the same bytes."""
+    running and has built its axes ahead; without it, it is drawn here; the two PNGs are the same bytes."""
     runs = [CompareRun.of(trajectory(2, scheme=s), np.full((3, 2), 1e-5)) for s in ("uncompensated", "ffc")]
     monkeypatch.setattr(figure_process, "USE", True)
     monkeypatch.setattr(figure_process, "DEFER", True)
-    with figure_process.run_figures(tmp_path, 2, False, ["uncompensated", "ffc"]) as painter:
+    with figure_process.run_figures(tmp_path, 2, False, ["uncompensated", "ffc"], compare=True) as painter:
         painter.draw(trajectory(2), tmp_path / "ffc.png")
     figure_process.draw_compare(runs, tmp_path / "compare.png", "t")
     assert [job[0] for job in painter._jobs] == ["trajectory", "compare"]

@@ -286,7 +286,7 @@ def table1(study: "Study | str | Path" = "paper", *, horizon: float | None = Non
     out_dir = None if out is None else results_folder(out, study.schemes)
     json_path = None if json is None else check_out_file(json, option="json")
     results = run_schemes(study.spec, list(study.schemes), horizon=horizon, compiled=compiled, out_dir=out_dir,
-                          quiet=not progress, jobs=int(jobs), sampling=sampling)
+                          quiet=not progress, jobs=int(jobs), sampling=sampling, compare=out_dir is not None)
     T, window = horizon_window(study.spec, horizon)
     sims = {s: Simulation(r, window, study.spec.cycle, study.spec.plant.efforts, periodic=study.spec.periodic) for s, r in results.items()}
     table = Table1(study, sims, settings_of(study.spec, T, window, sampling))
