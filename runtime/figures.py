@@ -1,4 +1,8 @@
-"""Figures like the paper's figures 3–6: desired and actual positions, errors and torques per joint.
+"""Figures of runs, one row per joint whatever the number of joints (at most 1600 px wide at :data:`DPI`):
+a run's (:func:`trajectory_figure`: q_d and q over the evaluation window, |e| on a log scale, τ and u over the
+whole run, ‖Θ̂‖ for adaptive laws) and a comparison of runs (:func:`compare_figure`: E_p per period and |e| of
+each run overlaid, the ``compare.png`` of ``armgen table1``). Each figure's legend sits in its top band, off the
+data; axes are labelled by panel (``ax.get_label()``: ``q1``, ``e1``, ``tau1``, ``u1``, ``theta``, ``ep1``).
 
 Figures are plain ``matplotlib.figure.Figure`` objects drawn with the Agg canvas (no pyplot, no GUI backend, no
 global figure registry): they render in a notebook, and scripts and the CLI save them as PNG. The backend setting
@@ -23,7 +27,7 @@ import numpy as np
 from armgen.runtime.results import write_bytes
 from armgen.runtime.trajectory import Trajectory
 
-#: samples per line beyond which a line is drawn decimated (a 6-inch axis at 110 dpi is about 600 pixels wide)
+#: samples per line beyond which a line is drawn decimated (a 3-inch panel at 110 dpi is about 330 pixels wide)
 DRAWN_POINTS = 2400
 #: tick artists made per axis when a figure's axes are built (:func:`trajectory_axes`: 5 or 6 are drawn)
 TICKS = 6
@@ -391,7 +395,7 @@ def trajectory_figure(tr: Trajectory, title: str | None = None, samples: Traject
         ax = panels[f"e{k}"]
         te, ee = envelope(tr.t, tr.q_d[:, j] - tr.q[:, j])
         ax.plot(te, np.where(ee > 0, ee, np.nan), "C3", lw=1.0)
-        ax.set_xlim(*run) if run[1] > run[0] else ax.set_xlim(run[0], run[0] + 1.0)
+        ax.set_xlim(run[0], run[1] if run[1] > run[0] else run[0] + 1.0)
         _log_limits(ax, ee)
         if not np.any(ee > 0):
             ax.text(0.5, 0.5, "no samples" if not len(ee) else "e = 0 throughout", transform=ax.transAxes,

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:  # pragma: no cover
+    import matplotlib.axes
     import matplotlib.figure
     import pandas
 
@@ -102,7 +103,7 @@ class Simulation:
         return pd.DataFrame(cols)
 
     def plot(self, path: str | Path | None = None, *, title: str | None = None, ax=None, quantity: str = "|e|",
-             joints=None):
+             joints=None) -> "matplotlib.figure.Figure | matplotlib.axes.Axes":
         """The figure of ``armgen simulate`` as a matplotlib Figure, one row per joint: q_d and q over the
         evaluation window, |e| over the whole run on a log scale, τ and (compensated schemes) u over the whole
         run, and ‖Θ̂‖ for adaptive schemes; written as a PNG to ``path`` too when given. A sampled run's τ and u
@@ -175,7 +176,8 @@ class Simulation:
 PLOT_QUANTITIES = ("q", "e", "|e|", "tau", "u", "theta_norm")
 
 
-def compare(simulations, path: str | Path | None = None, *, labels=None, title: str | None = None):
+def compare(simulations, path: str | Path | None = None, *, labels=None,
+            title: str | None = None) -> "matplotlib.figure.Figure":
     """The comparison figure of several runs (``armgen table1`` writes its schemes' as ``compare.png``): one row
     per joint, E_p per period (rad², log scale; per window of a motion that does not repeat) and the |e|
     envelope over the whole run (rad, log scale) of every run overlaid, one legend above the axes.
