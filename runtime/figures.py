@@ -247,9 +247,9 @@ def _figure_height(n: int, extra_row: float) -> float:
 
 
 def _limits(ax, x: tuple, *ys) -> None:
-    """Set ``ax``'s x limits to ``x`` and its linear y limits to the range of ``ys`` widened by 5 % (a constant
-    line by ±1e-9 or ±5 % of its value): the limits autoscaling would give, without its passes over shared
-    artists."""
+    """Set ``ax``'s x limits to ``x`` and its linear y limits to the range of ``ys`` (at least 0.2 % of their
+    magnitude; ±1e-9 for a line at 0) widened by 5 %: about the limits autoscaling would give, without its passes
+    over the artists."""
     lo, hi = float(x[0]), float(x[1])
     ax.set_xlim(lo, hi if hi > lo else lo + 1.0)
     values = [np.asarray(y, dtype=float) for y in ys if len(y)]
@@ -259,7 +259,13 @@ def _limits(ax, x: tuple, *ys) -> None:
         ax.set_ylim(-1.0, 1.0)
         return
     ymin, ymax = min(v.min() for v in values), max(v.max() for v in values)
-    pad = 0.05 * (ymax - ymin) if ymax > ymin else max(0.05 * abs(ymax), 1e-9)
+    # a (nearly) constant line, e.g. a joint held still: a span of at least 0.2 % of its value, so the tick labels
+    # need no offset ("1e-6 - 1.5708" above the axes)
+    least = 2e-3 * max(abs(ymin), abs(ymax))
+    if ymax - ymin < least:
+        mid = 0.5 * (ymin + ymax)
+        ymin, ymax = mid - 0.5 * least, mid + 0.5 * least
+    pad = 0.05 * (ymax - ymin) if ymax > ymin else 1e-9
     ax.set_ylim(ymin - pad, ymax + pad)
 
 
@@ -298,6 +304,7 @@ def _prepare_axis(ax, y_ticks: int = 4, time_axis: bool = True) -> None:
     ax.grid(alpha=0.3)
     if ax.get_yscale() == "linear":
         ax.yaxis.set_major_locator(MaxNLocator(y_ticks))
+        ax.ticklabel_format(axis="y", useOffset=False)
     ax.xaxis.set_major_locator(MaxNLocator(5) if time_axis else NullLocator())
     ax.tick_params(labelsize=8, left=False, bottom=False)   # grid lines, no tick marks: fewer artists to draw
     if time_axis:
@@ -344,9 +351,11 @@ def trajectory_axes(n: int, sampled: bool = False, compensated: bool = True, ada
     return fig
 
 
-def _column_titles(sampled: bool, window: tuple | None, last_period: bool) -> dict[str, str]:
+def _column_titles(sampled: bool, window: tuple | None, last_period: bool, shaded: bool) -> dict[str, str]:
     every = "every controller sample" if sampled else "whole run"
     where = ("last period" if last_period else "evaluation window") if window is not None else "whole run"
+    if window is not None and not shaded:
+        where = "whole run (= window)"
     return {"q": f"q_d (dashed) and q (rad), {where}", "e": "|e| = |q_d − q| (rad), envelope, whole run",
             "tau": f"τ (N m), {every}", "u": f"u (rad/s²), {every}"}
 
@@ -383,7 +392,9 @@ def trajectory_figure(tr: Trajectory, title: str | None = None, samples: Traject
     cols = _columns(layout[2])
     src = tr if samples is None else samples
     zoom = _zoom(tr.t, window)
-    shade = window is not None and len(tr.t) > 0
+    # the window shaded where it is part of the run (a window of the whole run, e.g. of a motion that does not
+    # repeat, would only grey every panel)
+    shade = window is not None and len(tr.t) > 0 and (window[0] > tr.t[0] + 1e-9 or window[1] < tr.t[-1] - 1e-9)
     run = (tr.t[0], tr.t[-1]) if len(tr.t) else (0.0, 1.0)
     zt = tr.t[zoom]
     for j in range(n):
@@ -412,7 +423,7 @@ def trajectory_figure(tr: Trajectory, title: str | None = None, samples: Traject
         ax.plot(*decimate(tr.t, tr.theta_norm), "C4", lw=1.0)
         _limits(ax, run, tr.theta_norm)
         _shade(ax, window if shade else None)
-    for name, text in _column_titles(samples is not None, window, last_period).items():
+    for name, text in _column_titles(samples is not None, window, last_period, shade).items():
         if name in cols:
             panels[f"{name}1"].set_title(text, fontsize=9, loc="left", y=1.0, pad=4)
     if layout[3]:

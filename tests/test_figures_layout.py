@@ -54,9 +54,15 @@ def test_a_runs_figure_is_at_most_1600_px_wide_with_its_legend_off_the_data(n, s
     width, height = png_size(png_bytes(fig))
     assert width <= 1600 and height <= 1600, (width, height)
     assert overlapping(fig) == []
-    # no two axes overlap either (rows of 7 joints stay apart)
+    # no two axes overlap either (rows of 7 joints stay apart), nor two column titles
     areas = data_areas(fig)
     assert not [(a, b) for i, a in enumerate(areas) for b in areas[i + 1:] if a.overlaps(b)]
+    for window in (None, (tr.t[0], tr.t[-1]), (tr.t[-1] - 2 * np.pi, tr.t[-1])):
+        for last in (True, False):
+            titled = trajectory_figure(tr, window=window, last_period=last)
+            titled.canvas.draw()
+            boxes = [ax._left_title.get_window_extent() for ax in titled.axes if ax.get_title(loc="left")]
+            assert not [(a, b) for i, a in enumerate(boxes) for b in boxes[i + 1:] if a.overlaps(b)]
 
 
 @pytest.mark.parametrize("n", [2, 6, 7])
@@ -108,6 +114,10 @@ def test_the_position_panel_zooms_on_the_window_and_names_it():
         legend = [t.get_text() for t in fig.legends[0].get_texts()]
         assert legend[-1] == ("last period (E_p, E_v)" if last else "evaluation window (E_p, E_v)")
     assert "last period" in titles[True] and "evaluation window" in titles[False]
+    everything = trajectory_figure(tr, window=(0.0, tr.t[-1]), last_period=False)   # a motion that does not repeat
+    assert not [ax for ax in everything.axes if hasattr(ax, "armgen_span") and ax.armgen_span.get_visible()]
+    assert "whole run (= window)" in {ax.get_label(): ax for ax in everything.axes}["q1"].get_title(loc="left")
+    assert len(everything.legends[0].get_texts()) == 2       # no shading to name
     whole = {ax.get_label(): ax for ax in trajectory_figure(tr).axes}["q1"]
     assert "whole run" in whole.get_title(loc="left") and whole.get_xlim() == pytest.approx((0, tr.t[-1]))
 
