@@ -40,8 +40,9 @@ if TYPE_CHECKING:  # pragma: no cover
 
 RECORD_FORMAT = 1
 FORMULATION = "newton"
-#: where a study came from, not what it is; and what only checks read (the joints' limits, the verification's floor)
-_SKIPPED_FIELDS = {"source", "description", "warnings", "urdf", "limits", "torque_floor"}
+#: where a study or robot came from (its file, how its name was found), not what it is; and what only checks read (the
+#: joints' limits, the verification's floor)
+_SKIPPED_FIELDS = {"source", "description", "warnings", "urdf", "limits", "torque_floor", "found"}
 _log = logging.getLogger("armgen")
 
 

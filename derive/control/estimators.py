@@ -37,7 +37,6 @@ import casadi as ca
 import numpy as np
 
 from armgen.derive.errors import InputError
-from armgen.derive.mechanics.dynamics import plant_acceleration, robot_functions
 
 #: the estimators of ``[sampling] velocity_estimator`` ("none": the law uses the measured dq)
 ESTIMATORS = ("none", "butterworth", "alpha_beta", "observer")
@@ -181,6 +180,7 @@ def record_function(sampling, h: float, model, kind=ca.SX) -> ca.Function | None
     ``model`` (its parameters substituted), None for an estimator that reads no torque."""
     if not uses_torque(sampling):
         return None
+    from armgen.derive.mechanics.dynamics import plant_acceleration, robot_functions  # SymPy: only when used
     rf = robot_functions(model)
     pm = ca.DM(rf.p_value) if rf.params.names else ca.DM(0, 1)
     fd = plant_acceleration(model)
