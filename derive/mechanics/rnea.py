@@ -44,12 +44,35 @@ def _inertia_times(I, w):
     return matvec(M, w)
 
 
+def com_wrench(f: dict, w, dw, a) -> tuple[list, list]:
+    """The force a link needs and its moment about the link frame's origin (link frame), from its mass, COM c and
+    inertia I_c about the COM (``f``: :data:`armgen.derive.mechanics.lagrange.PARAM_FIELDS` names), at angular
+    velocity ``w``, angular acceleration ``dw`` and origin acceleration ``a``: f = m (a + dw × c + w × (w × c)),
+    n = I_c dw + w × I_c w + c × f."""
+    c = [f["com.x"], f["com.y"], f["com.z"]]
+    I = [f["inertia.ixx"], f["inertia.iyy"], f["inertia.izz"], f["inertia.ixy"], f["inertia.ixz"], f["inertia.iyz"]]
+    a_c = _axpy(a, cross(dw, c), cross(w, cross(w, c)))
+    force = _scale(f["mass"], a_c)
+    return force, _axpy(_inertia_times(I, dw), cross(w, _inertia_times(I, w)), cross(c, force))
+
+
+def barycentric_wrench(f: dict, w, dw, a) -> tuple[list, list]:
+    """:func:`com_wrench` in the barycentric parameters, linear in them: ``f["mass"]`` m, ``f["first"]`` the first
+    moment h = m c, ``f["inertia"]`` the inertia about the link frame's origin (ixx, iyy, izz, ixy, ixz, iyz):
+    f = m a + dw × h + w × (w × h), n = I_o dw + w × I_o w + h × a."""
+    h, I = f["first"], f["inertia"]
+    force = _axpy(_scale(f["mass"], a), cross(dw, h), cross(w, cross(w, h)))
+    return force, _axpy(_inertia_times(I, dw), cross(w, _inertia_times(I, w)), cross(h, a))
+
+
 def rnea(robot: Robot, q: Sequence, dq: Sequence, ddq: Sequence, fields: Sequence[dict],
-         gravity: Sequence[float] | None = None) -> list:
+         gravity: Sequence[float] | None = None, wrench=com_wrench) -> list:
     """Joint forces τ (N m or N, one SX scalar per joint) at (q, dq, ddq), friction excluded.
 
     ``fields[i]`` maps link i's parameter names (:data:`armgen.derive.mechanics.lagrange.PARAM_FIELDS`) to SX
     expressions or numbers (0 for structural zeros); ``gravity`` defaults to the robot's (base frame, m/s^2).
+    ``wrench`` computes a link's force and moment from its fields (:func:`com_wrench`, or
+    :func:`barycentric_wrench` with fields ``mass``, ``first``, ``inertia``, ``a``, ``d``, ``motor_inertia``).
     """
     n = robot.n
     g = robot.gravity if gravity is None else gravity
@@ -76,12 +99,9 @@ def rnea(robot: Robot, q: Sequence, dq: Sequence, ddq: Sequence, fields: Sequenc
             w_new, dw_new = wp, dwp
             rel = _axpy(a, cross(dw, pl), cross(w, cross(w, pl)))
             a_new = _axpy(matvec(Rt, rel), _scale(mul(2, dq[i]), cross(wp, z)), _scale(ddq[i], z))
-        c = [f["com.x"], f["com.y"], f["com.z"]]
-        I = [f["inertia.ixx"], f["inertia.iyy"], f["inertia.izz"], f["inertia.ixy"], f["inertia.ixz"],
-             f["inertia.iyz"]]
-        a_c = _axpy(a_new, cross(dw_new, c), cross(w_new, cross(w_new, c)))
-        forces.append(_scale(f["mass"], a_c))
-        moments.append(_axpy(_inertia_times(I, dw_new), cross(w_new, _inertia_times(I, w_new)), cross(c, forces[-1])))
+        force, moment = wrench(f, w_new, dw_new, a_new)
+        forces.append(force)
+        moments.append(moment)
         frames.append((Rl, pl, z, r))
         w, dw, a = w_new, dw_new, a_new
     tau = [0] * n
