@@ -18,6 +18,8 @@ Everything the command line does is here (the CLI is a thin layer over these fun
 - :func:`generate` (C of a robot's dynamics or a study's closed loops), :func:`export` → :class:`ExportOutcome`
   (C99 of one controller for a board, verified in the sampled loop first), :func:`check` (a robot, study or
   generated folder), :func:`sweep` → :class:`SweepReport` (a design or Monte Carlo sweep on Dask).
+- :func:`identify` → :class:`Identification`: a robot's base and physically consistent parameters from a log of
+  joint positions and torques, written as a robot file armgen takes.
 
 Conventions (docs/conventions.md §2): q, dq, ddq joint positions (rad), velocities (rad/s), accelerations (rad/s²); q_d, dq_d,
 ddq_d the desired trajectory; e = q_d − q; x = [e; de]; torques in N m; time in s. Bad input raises
@@ -46,6 +48,8 @@ __all__ = [
     "Simulation", "Metrics", "table1", "Table1",
     # generating, exporting, checking, sweeping
     "generate", "export", "ExportOutcome", "check", "sweep", "SweepReport",
+    # identifying
+    "identify", "Identification",
     # names and defaults
     "SCHEMES", "CONTROLLERS", "PRECISIONS", "PLANT_INTEGRATORS", "DEFAULT_SAMPLE_TIME",
     # errors
@@ -63,6 +67,7 @@ _LAZY = {
     "SCHEMES": "armgen.derive.control.registry", "CONTROLLERS": "armgen.derive.control.registry",
     "PRECISIONS": "armgen.derive.study", "PLANT_INTEGRATORS": "armgen.derive.study",
     "DEFAULT_SAMPLE_TIME": "armgen.derive.study",
+    "identify": "armgen.runtime.api.identifying", "Identification": "armgen.runtime.api.identifying",
     "export": "armgen.runtime.api.exporting", "ExportOutcome": "armgen.runtime.sampled.verify_export",
 }
 

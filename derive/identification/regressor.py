@@ -94,11 +94,29 @@ class Regressor:
 
     def stacked(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """Y of N samples (``q``, ``dq``, ``ddq``: N x n) stacked sample by sample: (N·n) x P, rows of sample k at
-        k·n … k·n + n − 1."""
+        k·n … k·n + n − 1. Evaluated CHUNK samples at a time by a mapped Function writing straight into NumPy
+        memory (CasADi's column-major buffers; no DM conversion)."""
         q, dq, ddq = (np.atleast_2d(np.asarray(v, float)) for v in (q, dq, ddq))
         N, n = q.shape
-        out = np.array(self.function.map(N)(q.T, dq.T, ddq.T))     # n x (N·P), sample blocks side by side
-        return out.reshape(n, N, self.n_params).transpose(1, 0, 2).reshape(N * n, self.n_params)
+        P = self.n_params
+        out = np.empty((N * P, n))        # column-major n x (N·P): sample k's Y at rows k·P … k·P + P − 1
+        for k in range(0, N, CHUNK):
+            m = min(CHUNK, N - k)
+            buf, run = _mapped(self.function, m).buffer()
+            args = [np.ascontiguousarray(x[k:k + m]) for x in (q, dq, ddq)]
+            for i, a in enumerate(args):
+                buf.set_arg(i, memoryview(a))
+            buf.set_res(0, memoryview(out[k * P:(k + m) * P]))
+            run()
+        return out.reshape(N, P, n).transpose(0, 2, 1).reshape(N * n, P)
+
+
+CHUNK = 1000
+
+
+@lru_cache(maxsize=64)
+def _mapped(f: ca.Function, m: int) -> ca.Function:
+    return f.map(m)
 
 
 def build_regressor(robot: Robot, friction: bool = True) -> Regressor:

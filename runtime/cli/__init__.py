@@ -29,6 +29,7 @@ COMMANDS = {
     "table1": "cmd_table1",
     "export": "cmd_export",
     "sweep": "cmd_sweep",
+    "identify": "cmd_identify",
 }
 
 
@@ -38,7 +39,7 @@ _OPTIONS = {"horizon": "--horizon", "out": "--out", "json": "--json", "jobs": "-
             "controller": "--controller", "precision": "--precision", "sample_time": "--sample-time",
             "verify_horizon": "--verify-horizon", "plant_integrator": "--plant-integrator",
             "target": "--target", "fmi": "--fmi", "robot": "ROBOT",
-            "name_or_path": "FILE"}
+            "name_or_path": "FILE", "data": "--data", "validate": "--validate", "cutoff": "--cutoff"}
 
 
 def _as_option(exc: InputError) -> InputError:

@@ -1,0 +1,338 @@
+"""Estimating a robot's parameters from a log of joint positions and torques.
+
+The log (:func:`read_log`, through :func:`armgen.derive.motion_data.read_samples`): columns ``t`` (s, from 0),
+``q<j>`` (rad or m) and ``tau<j>`` (N m or N), optional ``dq<j>``, ``ddq<j>``; where ``q_meas<j>`` columns are
+present (armgen's sampled simulate CSV: what the encoders read) they replace ``q<j>``, and the velocities and
+accelerations are then estimated. With ``dq<j>`` and ``ddq<j>`` given (and no ``q_meas``), the samples are used as they
+are. Otherwise (:func:`condition`) the samples must be uniform in time (to 1 %), q and τ pass through the same
+zero-phase filter — a 4th-order Butterworth low-pass run forwards and backwards (SciPy's ``filtfilt``: no delay,
+gain |H|², −6 dB at the cut-off, by default 20 Hz) — dq and ddq are the central differences of the filtered q,
+3/cut-off seconds are cut off each end (where the filter and the differences see the edge), and the samples are
+decimated to about 10× the cut-off.
+
+The fit (:func:`least_squares`): the base regressor Y_b (:mod:`.base`) stacked over the samples, β by least squares
+weighted per joint by 1/σ_j (σ_j the joint's residual RMS of an unweighted first pass), standard errors from
+s² (W_wᵀ W_w)⁻¹ with s² the weighted residual variance (M rows, r parameters: ‖r_w‖²/(M − r)). The filtered samples
+are correlated in time, which the standard errors do not model; decimation to ~10× the cut-off keeps that small.
+
+The physically consistent full set (:func:`consistent`): every body's pseudo-inertia J = [[Σ, h], [hᵀ, m]]
+(Σ = ½ tr(I) 1 − I; Wensing, Kim & Slotine 2017) positive semidefinite, friction and motor inertia ≥ 0, nearest the
+data: minimise ‖R A π − Qᵀ y_w‖²/‖y_w‖² (the weighted base fit in its triangular form, β = A π) plus
+1e-9 ‖π − π₀‖²/‖π₀‖² (π₀ the input robot's), which picks the parameters the data cannot see (the null space of Y)
+nearest the input robot without moving the identifiable ones measurably. J ⪰ 0 is written J(π) = U Uᵀ with U upper
+triangular, diagonal ≥ 0 (the Cholesky factor of Rucker & Wensing 2022's log-Cholesky parameterisation, its
+logarithms left out), as equality constraints in (π, U), solved by CasADi's own IPOPT (no new dependency, exact
+Hessians). The bodies are then taken from U Uᵀ, so J ⪰ 0 holds exactly. IPOPT on the unconstrained log-Cholesky
+form (θ ↦ π) crawled on the UR5 (437 iterations for 5e-4 relative error in β on noiseless data: the exponentials make
+the problem badly scaled); with π among the variables the objective is a convex quadratic and IPOPT converges in
+tens of iterations. It starts from π₀ moved by the least change that fits β exactly, when that is consistent.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from armgen.derive.errors import InputError
+from armgen.derive.identification.base import BaseParameters
+from armgen.derive.identification.regressor import Regressor
+
+DEFAULT_CUTOFF = 20.0      # Hz
+FILTER_ORDER = 4
+EDGE_PERIODS = 3.0         # cut-off periods cut from each end
+DECIMATE_TO = 2.5          # x the cut-off: filtered noise ~1/(2 cut-off) apart is nearly uncorrelated
+REVERSAL_PERIODS = 1.5     # cut-off periods around a velocity reversal
+UNIFORM_TOL = 0.01
+REGULARISATION = 1e-9
+
+
+@dataclass
+class Log:
+    """Samples ready for the regressor: ``t`` (N,), ``q``, ``dq``, ``ddq``, ``tau`` (N x n) and how they were
+    obtained (``how``: one line)."""
+
+    t: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    ddq: np.ndarray
+    tau: np.ndarray
+    how: str
+    origin: str = ""
+    use: np.ndarray | None = None     # N x n: which joint equations the fit uses (None: all)
+
+    def part(self, mask) -> "Log":
+        use = None if self.use is None else self.use[mask]
+        return Log(self.t[mask], self.q[mask], self.dq[mask], self.ddq[mask], self.tau[mask], self.how, self.origin,
+                   use)
+
+
+def read_log(source, n: int, *, field_name: str = "data"):
+    """The table ``source`` (a CSV path, a DataFrame or rows) of a robot with ``n`` joints, validated:
+    :class:`armgen.derive.motion_data.Samples`."""
+    from armgen.derive.motion_data import read_samples
+    required = [f"q{j}" for j in range(1, n + 1)] + [f"tau{j}" for j in range(1, n + 1)]
+    optional = [f"{c}{j}" for c in ("dq", "ddq", "q_meas") for j in range(1, n + 1)]
+    positional = [["t"] + required, ["t"] + required + [f"{c}{j}" for c in ("dq", "ddq") for j in range(1, n + 1)]]
+    return read_samples(source, required, optional, base=None, field=field_name, positional=positional)
+
+
+def condition(samples, n: int, cutoff: float = DEFAULT_CUTOFF, smoothing=None) -> Log:
+    """The samples as a :class:`Log` (filtered, differentiated and decimated unless dq and ddq are given; see the
+    module docstring). Raises :class:`InputError` for a constant joint, non-uniform sampling where filtering is
+    needed, a cut-off at or above the Nyquist frequency, or too few samples left."""
+    origin = samples.origin
+    t = samples.t
+    meas = all(samples.has(f"q_meas{j}") for j in range(1, n + 1))
+    qname = "q_meas" if meas else "q"
+    q = samples.stack([f"{qname}{j}" for j in range(1, n + 1)])
+    tau = samples.stack([f"tau{j}" for j in range(1, n + 1)])
+    for j in range(n):
+        if np.ptp(q[:, j]) == 0.0:
+            raise InputError(f"column '{qname}{j + 1}': joint {j + 1} does not move (constant {q[0, j]:g}): its "
+                             "parameters cannot be identified", file=origin)
+    given = all(samples.has(f"{c}{j}") for c in ("dq", "ddq") for j in range(1, n + 1))
+    if given and not meas:
+        dq = samples.stack([f"dq{j}" for j in range(1, n + 1)])
+        ddq = samples.stack([f"ddq{j}" for j in range(1, n + 1)])
+        return Log(t, q, dq, ddq, tau, "dq, ddq as given in the table (not filtered)", origin)
+    if not (isinstance(cutoff, (int, float)) and math.isfinite(cutoff) and cutoff > 0):
+        raise InputError(f"must be a positive frequency in Hz (got {cutoff!r})", field="cutoff")
+    steps = np.diff(t)
+    dt = float(np.median(steps))
+    if np.max(np.abs(steps - dt)) > UNIFORM_TOL * dt:
+        k = int(np.argmax(np.abs(steps - dt))) + 1
+        raise InputError(f"column 't': the samples must be uniform in time to filter them (step {steps[k - 1]:g} s "
+                         f"at t = {t[k]:g} s, the median step is {dt:g} s); give dq<j> and ddq<j>, or resample",
+                         file=origin)
+    fs = 1.0 / dt
+    if cutoff >= 0.5 * fs:
+        raise InputError(f"must be below the Nyquist frequency {0.5 * fs:g} Hz of the {dt:g} s samples (got "
+                         f"{cutoff:g} Hz)", field="cutoff")
+    from scipy.signal import butter, filtfilt
+    b, a = butter(FILTER_ORDER, cutoff / (0.5 * fs))
+    edge = int(math.ceil(EDGE_PERIODS * fs / cutoff))
+    step = max(1, int(fs // (DECIMATE_TO * cutoff)))
+    need = 3 * max(2 * edge, 3 * (3 * max(len(a), len(b))))
+    if len(t) < need:
+        raise InputError(f"too short: {len(t)} samples, filtering at {cutoff:g} Hz needs at least {need} "
+                         f"({need * dt:g} s at {dt:g} s)", file=origin)
+    qf = filtfilt(b, a, q, axis=0)
+    tauf = filtfilt(b, a, tau, axis=0)
+    dq = np.gradient(qf, t, axis=0)
+    ddq = np.gradient(dq, t, axis=0)
+    keep = np.arange(edge, len(t) - edge, step)
+    # near a velocity reversal the filter smears the Coulomb friction's step in τ over its impulse response while
+    # tanh(dq/smoothing) stays sharp: those joint equations are left out
+    smooth = np.full(n, 0.01) if smoothing is None else np.asarray(smoothing, float)
+    use = np.abs(dq) >= np.abs(ddq) * (REVERSAL_PERIODS / cutoff) + 5 * smooth
+    how = (f"{qname} and tau through a zero-phase Butterworth low-pass (order {FILTER_ORDER}, forwards and "
+           f"backwards, cut-off {cutoff:g} Hz); dq, ddq central differences; {edge} samples cut at each end; "
+           f"every {step}. sample kept; joint equations within {REVERSAL_PERIODS:g}/cut-off of a velocity "
+           "reversal left out")
+    return Log(t[keep], qf[keep], dq[keep], ddq[keep], tauf[keep], how, origin, use[keep])
+
+
+def stacked_base(reg: Regressor, base: BaseParameters, log: Log, *, every: bool = False):
+    """(Y_b stacked over the log's samples, τ stacked alike, each row's joint index), the rows the fit uses (all
+    with ``every``)."""
+    n = log.q.shape[1]
+    W = base.columns(reg.stacked(log.q, log.dq, log.ddq))
+    y = log.tau.reshape(-1)
+    joint = np.tile(np.arange(n), len(log.t))
+    if log.use is None or every:
+        return W, y, joint
+    rows = log.use.reshape(-1)
+    return W[rows], y[rows], joint[rows]
+
+
+def not_excited(R: np.ndarray, tol: float = 1e-8) -> list[int]:
+    """The base parameters (indices) that a stacked base regressor W = QR leaves undetermined, from its triangular
+    factor ``R`` (the columns of R have W's norms and inner products): the zero columns, and the last pivots of a
+    QR with column pivoting of the column-scaled R beyond its numerical rank (relative tolerance ``tol``)."""
+    import scipy.linalg
+    norms = np.linalg.norm(R, axis=0)
+    zero = [int(k) for k in np.flatnonzero(norms <= 1e-300)]
+    live = [k for k in range(R.shape[1]) if k not in zero]
+    if not live:
+        return zero
+    Rp, piv = scipy.linalg.qr(R[:, live] / norms[live], mode="r", pivoting=True)
+    d = np.abs(np.diag(Rp))
+    rank = int(np.sum(d > tol * d[0]))
+    return zero + sorted(live[int(p)] for p in piv[rank:])
+
+
+@dataclass
+class LeastSquares:
+    """The weighted least-squares fit of the base parameters: ``beta``, standard errors ``se``, covariance ``cov``,
+    per-joint residual RMS ``sigma`` (the weights' 1/σ), the number of rows ``rows``, and the weighted problem's
+    triangular factor ``R`` with ``target`` = Qᵀ y_w and ``scale`` = ‖y_w‖² (‖W_w β − y_w‖² = ‖R β − target‖² +
+    const, for :func:`consistent`)."""
+
+    beta: np.ndarray
+    se: np.ndarray
+    cov: np.ndarray
+    sigma: np.ndarray
+    rows: int
+    R: np.ndarray
+    target: np.ndarray
+    scale: float
+
+
+def _qr_solve(W: np.ndarray, y: np.ndarray):
+    """(β, R, Qᵀy, ‖y − Wβ‖²) of min ‖W β − y‖ by one Householder QR of [W | y] (R only: no Q is formed)."""
+    import scipy.linalg
+    r = W.shape[1]
+    Ra = scipy.linalg.qr(np.column_stack([W, y]), mode="r", overwrite_a=True, check_finite=False)[0]
+    R, target = Ra[:r, :r], Ra[:r, r]
+    beta = scipy.linalg.solve_triangular(R, target, check_finite=False)
+    return beta, R, target, float(Ra[r, r] ** 2) if Ra.shape[0] > r else 0.0
+
+
+def unweighted(W: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(β, R) of the unweighted least squares (the first pass of :func:`least_squares`; R for :func:`not_excited`).
+    β is meaningless where R is rank deficient."""
+    import scipy.linalg
+    r = W.shape[1]
+    Ra = scipy.linalg.qr(np.column_stack([W, y]), mode="r", check_finite=False)[0]
+    R = Ra[:r, :r]
+    try:
+        beta = scipy.linalg.solve_triangular(R, Ra[:r, r], check_finite=False)
+    except np.linalg.LinAlgError:   # rank deficient: :func:`not_excited` names the columns
+        beta = np.full(r, np.nan)
+    return beta, R
+
+
+def joint_rms(x: np.ndarray, joint: np.ndarray, n: int) -> np.ndarray:
+    """The RMS of ``x`` per joint (rows' joint indices ``joint``)."""
+    return np.array([np.sqrt(np.mean(x[joint == j] ** 2)) if np.any(joint == j) else 0.0 for j in range(n)])
+
+
+def least_squares(W: np.ndarray, y: np.ndarray, joint: np.ndarray, n: int,
+                  first: np.ndarray | None = None) -> LeastSquares:
+    """β of y ≈ W β by two-pass weighted least squares (``joint``: each row's joint, ``n`` joints; module
+    docstring); ``first``: the first pass's β when computed already (:func:`unweighted`)."""
+    import scipy.linalg
+    M, r = W.shape
+    beta = first if first is not None else _qr_solve(W, y)[0]
+    sigma = joint_rms(y - W @ beta, joint, n)
+    sigma = np.where(sigma > 0, sigma, max(float(np.max(sigma)), 1e-300))
+    w = 1.0 / sigma[joint]
+    beta, R, target, rss = _qr_solve(W * w[:, None], y * w)
+    s2 = rss / max(M - r, 1)
+    Rinv = scipy.linalg.solve_triangular(R, np.eye(r), check_finite=False)
+    cov = s2 * Rinv @ Rinv.T
+    sigma = joint_rms(y - W @ beta, joint, n)
+    scale = float(target @ target) + rss
+    return LeastSquares(beta, np.sqrt(np.maximum(np.diag(cov), 0.0)), cov, sigma, M, R, target, scale)
+
+
+# --- the physically consistent full set -----------------------------------------------------------------------------
+
+def pseudo_inertia(pi10) -> np.ndarray:
+    """The 4x4 pseudo-inertia [[Σ, h], [hᵀ, m]] (Σ = ½ tr(I) 1 − I, I about the frame's origin) of ten barycentric
+    parameters; positive semidefinite exactly when the parameters are those of a physical mass distribution."""
+    m, hx, hy, hz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz = (float(x) for x in pi10)
+    I = np.array([[Ixx, Ixy, Ixz], [Ixy, Iyy, Iyz], [Ixz, Iyz, Izz]])
+    J = np.zeros((4, 4))
+    J[:3, :3] = 0.5 * np.trace(I) * np.eye(3) - I
+    J[:3, 3] = J[3, :3] = (hx, hy, hz)
+    J[3, 3] = m
+    return J
+
+
+def barycentric_of_pseudo(J: np.ndarray) -> np.ndarray:
+    """The ten barycentric parameters of a 4x4 pseudo-inertia (inverse of :func:`pseudo_inertia`)."""
+    S = J[:3, :3]
+    I = np.trace(S) * np.eye(3) - S
+    return np.array([J[3, 3], J[0, 3], J[1, 3], J[2, 3], I[0, 0], I[0, 1], I[1, 1], I[0, 2], I[1, 2], I[2, 2]])
+
+
+@dataclass
+class Consistent:
+    """The physically consistent full set: ``pi`` and IPOPT's ``status``."""
+
+    pi: np.ndarray
+    status: str
+    success: bool = field(default=True)
+
+
+def consistent(base: BaseParameters, n: int, friction: bool, ls: LeastSquares, prior: np.ndarray) -> Consistent:
+    """The physically consistent π nearest the data (module docstring): ``ls`` the weighted least-squares fit (its
+    R, Qᵀ y_w and ‖y_w‖²), ``prior`` the input robot's π."""
+    import casadi as ca
+    R, target, scale = ls.R, ls.target, max(ls.scale, 1e-300)
+    P = len(base.names)
+    A = np.zeros((base.rank, P))
+    A[np.arange(base.rank), list(base.independent)] = 1.0
+    if base.dependent:
+        A[:, list(base.dependent)] = base.K
+    # the start: the prior moved by the least change that fits the unconstrained optimum exactly, where that is
+    # physically consistent (then it is the answer up to the regularisation), else the prior itself
+    start = prior + np.linalg.pinv(A) @ (ls.beta - A @ prior)
+    if friction:
+        start[10 * n:] = np.maximum(start[10 * n:], 0.0)
+    if not all(np.linalg.eigvalsh(pseudo_inertia(start[10 * i:10 * i + 10]))[0] > 0 for i in range(n)):
+        start = prior.copy()
+    # variables: π itself and, per body, an upper triangular U (diagonal ≥ 0) with J(π) = U Uᵀ (so J ⪰ 0)
+    pi = ca.SX.sym("pi", P)
+    u = ca.SX.sym("u", 10 * n)
+    g, x0u, lbu = [], [], []
+    for i in range(n):
+        ui = u[10 * i:10 * i + 10]
+        U = ca.SX.zeros(4, 4)
+        for k, (r, c) in enumerate(_UPPER):
+            U[r, c] = ui[k]
+        D = _pseudo_sx(pi[10 * i:10 * i + 10]) - ca.mtimes(U, U.T)
+        g += [D[r, c] for r, c in _UPPER]
+        x0u.append(_cholesky_upper(start[10 * i:10 * i + 10]))
+        lbu += [0.0 if r == c else -np.inf for r, c in _UPPER]
+    g = ca.vertcat(*g)
+    beta = ca.mtimes(ca.DM(A), pi)
+    e = ca.mtimes(ca.DM(R), beta) - ca.DM(target)
+    d = pi - ca.DM(prior)
+    f = ca.dot(e, e) / scale + REGULARISATION * ca.dot(d, d) / max(float(prior @ prior), 1e-300)
+    lbp = [-np.inf] * P
+    if friction:
+        lbp[10 * n:] = [0.0] * (3 * n)
+    x = ca.vertcat(pi, u)
+    solver = ca.nlpsol("consistent", "ipopt", {"x": x, "f": f, "g": g},
+                       {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.max_iter": 500,
+                        "ipopt.tol": 1e-14, "ipopt.bound_relax_factor": 0.0})
+    sol = solver(x0=np.concatenate([start] + x0u), lbx=lbp + lbu, ubx=[np.inf] * (P + 10 * n), lbg=0, ubg=0)
+    stats = solver.stats()
+    x_opt = np.ravel(np.array(sol["x"]))
+    value = x_opt[:P].copy()
+    for i in range(n):     # each body from its U: J = U Uᵀ exactly, positive semidefinite whatever the tolerance
+        U = np.zeros((4, 4))
+        for k, (r, c) in enumerate(_UPPER):
+            U[r, c] = x_opt[P + 10 * i + k]
+        value[10 * i:10 * i + 10] = barycentric_of_pseudo(U @ U.T)
+    if friction:
+        value[10 * n:] = np.maximum(value[10 * n:], 0.0)
+    return Consistent(value, str(stats.get("return_status", "")), bool(stats.get("success", False)))
+
+
+_UPPER = [(r, c) for r in range(4) for c in range(r, 4)]
+
+
+def _pseudo_sx(b):
+    import casadi as ca
+    m, hx, hy, hz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz = (b[k] for k in range(10))
+    tr = 0.5 * (Ixx + Iyy + Izz)
+    return ca.vertcat(ca.horzcat(tr - Ixx, -Ixy, -Ixz, hx), ca.horzcat(-Ixy, tr - Iyy, -Iyz, hy),
+                      ca.horzcat(-Ixz, -Iyz, tr - Izz, hz), ca.horzcat(hx, hy, hz, m))
+
+
+def _cholesky_upper(pi10) -> list:
+    """The upper triangular U (entries in ``_UPPER`` order) with U Uᵀ the pseudo-inertia of ``pi10`` (shifted to be
+    positive definite where it is not)."""
+    J = pseudo_inertia(pi10)
+    w = np.linalg.eigvalsh(J)
+    eps = 1e-9 * max(1.0, float(np.max(np.abs(w))))
+    if w[0] < eps:
+        J = J + (eps - w[0]) * np.eye(4)
+    E = np.eye(4)[::-1]
+    U = E @ np.linalg.cholesky(E @ J @ E) @ E
+    return [float(U[r, c]) for r, c in _UPPER]

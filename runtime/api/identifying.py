@@ -1,0 +1,256 @@
+"""Identifying a robot's parameters from a log (``armgen.identify`` and ``armgen identify``).
+
+The pieces are :mod:`armgen.derive.identification`; this module reads the log, holds out data for validation, runs
+the fits and writes what they found: a robot file armgen takes as it is (a DH robot TOML with the new values, or a
+URDF wrapper with ``[links.X]`` overrides, ``[friction]`` and ``motor_inertia``), a report and a figure of measured
+against predicted torque on the held-out samples.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from armgen.derive.errors import InputError, shown
+from armgen.derive.identification import estimate as est
+from armgen.derive.identification.base import BaseParameters, base_parameters
+from armgen.derive.identification.regressor import (body_name, body_physical, joint_name, regressor,
+                                                    robot_pi)
+
+HOLD_OUT = 0.2
+HEADER = "Written by armgen identify"
+
+
+def _as_robot(robot):
+    """A derive-level Robot from a name, path, :class:`armgen.Robot` or derive Robot."""
+    from armgen.derive.mechanics.robot import Robot as Core, load_robot
+    if isinstance(robot, Core):
+        return robot
+    inner = getattr(robot, "spec", None)
+    if isinstance(inner, Core):
+        return inner
+    if isinstance(robot, (str, Path)):
+        return load_robot(robot)
+    raise InputError(f"must be a robot name, file or armgen.Robot (got {shown(robot)})", field="robot")
+
+
+@dataclass
+class Identification:
+    """What ``armgen.identify`` found.
+
+    ``names`` the full parameter names (π, :mod:`armgen.derive.identification.regressor`), ``base`` the base
+    parameters, ``beta``/``se`` their weighted least-squares estimates and standard errors, ``beta_prior`` the input
+    robot's values; ``pi`` the physically consistent full set (None with ``consistent=False``), ``pi_prior`` the
+    input robot's; ``validation``: held-out ``t``, measured ``tau`` and predicted ``tau_pred`` (N x n) and the
+    per-joint RMS error ``rms``; ``how`` says how the samples were conditioned; ``files`` what was written."""
+
+    robot: object
+    names: tuple
+    base: BaseParameters
+    beta: np.ndarray
+    se: np.ndarray
+    beta_prior: np.ndarray
+    pi: np.ndarray | None
+    pi_prior: np.ndarray
+    validation: dict
+    how: str
+    status: str = ""
+    files: list = field(default_factory=list)
+
+    @property
+    def relative_se(self) -> np.ndarray:
+        return self.se / np.maximum(np.abs(self.beta), 1e-300)
+
+    def report(self) -> str:
+        """The report: base parameters (estimate, standard error, input robot's value, ratio), then the consistent
+        full set against the input robot, then the held-out RMS torque error per joint."""
+        r = self.robot
+        lines = [f"armgen identify: {r.name} ({self.base.rank} base parameters of {len(self.names)})",
+                 f"samples: {self.how}", "",
+                 "base parameters (weighted least squares)",
+                 f"{'#':>3}  {'estimate':>13}  {'std error':>11}  {'rel se':>8}  {'input robot':>13}  combination"]
+        for k in range(self.base.rank):
+            lines.append(f"{k + 1:>3}  {self.beta[k]:>13.6g}  {self.se[k]:>11.4g}  {self.relative_se[k]:>8.2%}  "
+                         f"{self.beta_prior[k]:>13.6g}  {self.base.combination(k)}")
+        if self.pi is not None:
+            lines += ["", f"physically consistent full set ({self.status})",
+                      f"{'parameter':<28}  {'estimate':>13}  {'input robot':>13}"]
+            for name, v, p in zip(self.names, self.pi, self.pi_prior):
+                lines.append(f"{name:<28}  {v:>13.6g}  {p:>13.6g}")
+        v = self.validation
+        lines += ["", f"held-out torque ({v['source']}, {len(v['t'])} samples): RMS error / RMS torque per joint"]
+        for j in range(r.n):
+            lines.append(f"  joint {j + 1}: {v['rms'][j]:.4g} / {v['rms_tau'][j]:.4g} N m")
+        return "\n".join(lines) + "\n"
+
+    def robot_data(self) -> dict:
+        """The identified robot as the parsed TOML of a robot file (a DH robot file, or a URDF wrapper)."""
+        if self.pi is None:
+            raise InputError("the robot file needs the physically consistent fit (consistent=True)", field="out")
+        return _robot_data(self.robot, self.pi, self.names, self.base)
+
+    def figure(self):
+        """Measured against predicted torque per joint on the held-out samples."""
+        from armgen.runtime.figures import new_figure
+        v, n = self.validation, self.robot.n
+        fig = new_figure(8.0, 1.6 * n + 0.6)
+        axes = fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0]
+        for j, ax in enumerate(axes):
+            ax.plot(v["t"], v["tau"][:, j], lw=0.8, label="measured")
+            ax.plot(v["t"], v["tau_pred"][:, j], lw=0.8, ls="--", label="predicted")
+            ax.set_ylabel(f"τ{j + 1} (N m)")
+        axes[0].legend(loc="upper right", fontsize=7)
+        axes[0].set_title(f"{self.robot.name}: held-out torque, measured and predicted by the identified model")
+        axes[-1].set_xlabel("t (s)")
+        fig.tight_layout()
+        return fig
+
+
+def _robot_data(robot, pi, names, base) -> dict:
+    from armgen.derive.mechanics.robot_edit import robot_to_dict
+    n = robot.n
+    bodies = [body_physical(pi[10 * i:10 * i + 10]) for i in range(n)]
+    joints = [pi[10 * n + 3 * i:10 * n + 3 * i + 3] if len(pi) > 10 * n else np.zeros(3) for i in range(n)]
+    if not robot.is_urdf:
+        data = robot_to_dict(robot)
+        data["name"] = f"{robot.name}_identified"
+        for l, link, (m, c, I), (fv, fc, ia) in zip(data["links"], robot.links, bodies, joints):
+            l["mass"], l["com"], l["inertia"] = m, list(c), list(I)
+            l["friction"] = {"viscous": float(fv), "coulomb": float(fc), "smoothing": link.smoothing}
+            l["motor_inertia"] = float(ia)
+            lim = {k: getattr(link.limits, k) for k in ("lower", "upper", "velocity", "effort", "acceleration")
+                   if getattr(link.limits, k) is not None}
+            if lim:
+                l["limits"] = lim
+        return data
+    from armgen.derive.files import read_toml
+    from armgen.derive.identification.regressor import body_barycentric
+    from armgen.derive.mechanics.urdf import read_urdf
+    wrapper = Path(robot.source).suffix.lower() == ".toml"
+    data = dict(read_toml(Path(robot.source))) if wrapper else {}
+    if not wrapper or isinstance(data.get("urdf"), str):
+        data["urdf"] = str(Path(robot.urdf).resolve())
+    data["name"] = f"{robot.name}_identified"
+    overrides = {str(k): dict(v) for k, v in (data.get("links") or {}).items()}
+    uf = read_urdf(robot.urdf)
+    for i, link in enumerate(robot.links):
+        first = link.frame.links[0]
+        own = uf.links.get(first)
+        ov = overrides.get(first, {})
+        mass = ov.get("mass", own.mass if own else 0.0)
+        com = ov.get("com", own.com if own else [0.0] * 3)
+        inertia = ov.get("inertia", own.inertia if own else [0.0] * 6)
+        rest = body_barycentric(link.mass, link.com, link.inertia) - body_barycentric(mass, com, inertia)
+        m, c, I = body_physical(pi[10 * i:10 * i + 10] - rest)
+        if not m > 0:
+            raise InputError(f"the identified body {body_name(robot, i)} ({pi[10 * i]:.4g} kg) is lighter than the "
+                             f"URDF links lumped into it besides {first}: no [links.{first}] override gives it",
+                             field="out")
+        overrides[first] = {"mass": m, "com": list(c), "inertia": list(I)}
+    data["links"] = overrides
+    data["friction"] = {joint_name(robot, i): {"viscous": float(fv), "coulomb": float(fc),
+                                               "smoothing": robot.links[i].smoothing}
+                        for i, (fv, fc, _) in enumerate(joints)}
+    data["motor_inertia"] = {joint_name(robot, i): float(ia) for i, (_, _, ia) in enumerate(joints)}
+    return data
+
+
+def identify(robot, data, *, validate=None, out: str | Path | None = None, cutoff: float = est.DEFAULT_CUTOFF,
+             friction: bool = True, consistent: bool = True) -> Identification:
+    """Identify ``robot``'s parameters from the log ``data`` (a CSV path, a DataFrame or rows: columns ``t``,
+    ``q<j>``, ``tau<j>``, optional ``dq<j>``, ``ddq<j>``, ``q_meas<j>``; :mod:`armgen.derive.identification.estimate`
+    says how they are used and filtered, by a zero-phase Butterworth low-pass at ``cutoff`` Hz where velocities or
+    accelerations are missing).
+
+    The base parameters are fitted by weighted least squares with standard errors and, with ``consistent`` (the
+    default), a physically consistent full set nearest the data; ``friction=False`` leaves the friction and motor
+    columns out. The fit uses all of ``data`` when ``validate`` (another log) is given, else its first 80 %, and the
+    held-out samples give the validation. With ``out`` (a ``.toml`` path), writes the identified robot file there,
+    the report beside it (``<stem>.report.txt``) and the figure (``<stem>.validation.png``); a file at ``out`` that
+    armgen identify did not write is never replaced.
+
+    Raises :class:`InputError` for bad data: missing columns, NaN, non-monotonic time, too few samples, a joint that
+    does not move, or an excitation that leaves base parameters undetermined (named)."""
+    core = _as_robot(robot)
+    n = core.n
+    if out is not None:
+        out = _check_out(out)
+    reg = regressor(core, bool(friction))
+    base = base_parameters(reg)
+    smoothing = [l.smoothing for l in core.links]
+    fit_log = est.condition(est.read_log(data, n), n, cutoff, smoothing)
+    if validate is not None:
+        val_log = est.condition(est.read_log(validate, n, field_name="validate"), n, cutoff, smoothing)
+        source = f"validate {val_log.origin}"
+    else:
+        split = fit_log.t[0] + (1 - HOLD_OUT) * (fit_log.t[-1] - fit_log.t[0])
+        val_log, fit_log = fit_log.part(fit_log.t > split), fit_log.part(fit_log.t <= split)
+        source = f"the last {HOLD_OUT:.0%} of {fit_log.origin}"
+    W, y, joint = est.stacked_base(reg, base, fit_log)
+    if W.shape[0] < 2 * base.rank:
+        raise InputError(f"too short: {len(fit_log.t)} samples after filtering and decimation; the fit of "
+                         f"{base.rank} base parameters needs at least {math.ceil(2 * base.rank / n)}",
+                         file=fit_log.origin)
+    first, R0 = est.unweighted(W, y)
+    missing = est.not_excited(R0)
+    if missing:
+        shown_names = ", ".join(base.combination(k) if len(base.combination(k)) < 60 else base.names[base.independent[k]]
+                                for k in missing[:6])
+        raise InputError(f"the motion does not excite {len(missing)} of the {base.rank} base parameters "
+                         f"({shown_names}{', …' if len(missing) > 6 else ''}): use an excitation motion "
+                         "(armgen excite)", file=fit_log.origin)
+    ls = est.least_squares(W, y, joint, n, first)
+    pi_prior = robot_pi(core, bool(friction))
+    pi = status = None
+    if consistent:
+        pc = est.consistent(base, n, bool(friction), ls, pi_prior)
+        pi, status = pc.pi, pc.status
+    Wv, yv, jv = est.stacked_base(reg, base, val_log, every=True)
+    pred = Wv @ ls.beta
+    rows = np.ones(len(yv), bool) if val_log.use is None else val_log.use.reshape(-1)
+    validation = {"t": val_log.t, "tau": yv.reshape(-1, n), "tau_pred": pred.reshape(-1, n),
+                  "rms": est.joint_rms((pred - yv)[rows], jv[rows], n), "rms_tau": est.joint_rms(yv[rows], jv[rows], n),
+                  "source": source, "origin": fit_log.origin}
+    result = Identification(core, reg.names, base, ls.beta, ls.se, base.beta(pi_prior), pi, pi_prior, validation,
+                            fit_log.how, status or "")
+    if out is not None:
+        _write(result, out)
+    return result
+
+
+def _check_out(out) -> Path:
+    if not isinstance(out, (str, Path)) or not str(out):
+        raise InputError(f"must be a .toml path (got {shown(out)})", field="out")
+    out = Path(out)
+    if out.suffix != ".toml":
+        raise InputError(f"must end in .toml (got {shown(str(out))})", field="out")
+    for p in (out, out.with_suffix(".report.txt"), out.with_suffix(".validation.png")):
+        if p.is_symlink() or (p.exists() and not p.is_file()):
+            raise InputError("is not a regular file: armgen identify does not replace it", file=str(p))
+    if out.exists():
+        try:
+            head = out.read_text(encoding="utf-8", errors="replace")[:200]
+        except OSError as exc:
+            raise InputError(f"cannot be read ({exc.strerror})", file=str(out)) from None
+        if not head.startswith(f"# {HEADER}"):
+            raise InputError("exists and was not written by armgen identify: it is not replaced (choose another "
+                             "--out)", file=str(out))
+    return out
+
+
+def _write(result: Identification, out: Path) -> None:
+    from armgen.runtime.figures import save_png
+    from armgen.runtime.results import write_text
+    from armgen.runtime.sweep.study_writer import to_toml
+    out.parent.mkdir(parents=True, exist_ok=True)
+    data = result.robot_data()
+    header = (f"{HEADER}: robot {result.robot.name} identified from {result.validation['origin']} "
+              f"({result.base.rank} base parameters; report: {out.with_suffix('.report.txt').name})")
+    report = out.with_suffix(".report.txt")
+    write_text(report, result.report())
+    fig_path = save_png(result.figure(), out.with_suffix(".validation.png"))
+    write_text(out, to_toml(data, header))
+    result.files = [out, report, fig_path]

@@ -1,0 +1,50 @@
+"""``armgen identify ROBOT --data LOG.csv [--out identified.toml]``: the robot's parameters from a log of joint positions
+and torques (:func:`armgen.identify`)."""
+
+from __future__ import annotations
+
+import armgen
+
+
+def add_parser(sub):
+    """Register ``identify``."""
+    p = sub.add_parser(
+        "identify", help="identify a robot's parameters from logged joint positions and torques",
+        description="Fit the robot's base parameters (the combinations of masses, first moments, inertias, "
+                    "friction and motor inertia that the joint torques determine) to a log by weighted least "
+                    "squares with standard errors, and a physically consistent full parameter set (every body's "
+                    "pseudo-inertia positive semidefinite); print the report and, with --out, write the "
+                    "identified robot file (a DH robot TOML, or a URDF wrapper with [links.X] overrides and "
+                    "[friction]), the report (<stem>.report.txt) and measured against predicted torque on "
+                    "held-out data (<stem>.validation.png). The log: columns t, q<j>, tau<j>, optional dq<j>, "
+                    "ddq<j>; q_meas<j> columns (armgen simulate's sampled CSV) replace q<j>. Missing velocities "
+                    "and accelerations are estimated through a zero-phase Butterworth filter (order 4) that "
+                    "filters tau alike.",
+        epilog="Example: armgen identify ur5 --data ur5_excite.csv --out ur5_identified.toml")
+    p.add_argument("robot", help="robot TOML file, URDF file, or the name of a shipped robot (the structure and the "
+                                 "prior of the fit)")
+    p.add_argument("--data", required=True, metavar="CSV", help="the log: t, q<j>, tau<j> (dq<j>, ddq<j>, q_meas<j>)")
+    p.add_argument("--out", metavar="TOML", default=None,
+                   help="write the identified robot file here, and the report and figure beside it")
+    p.add_argument("--validate", metavar="CSV", default=None,
+                   help="held-out log for the validation (default: the last 20 %% of --data, not fitted)")
+    p.add_argument("--cutoff", type=float, default=20.0, metavar="HZ",
+                   help="the zero-phase low-pass's cut-off, Hz (default 20)")
+    p.add_argument("--no-friction", action="store_true",
+                   help="fit inertial parameters only (no viscous, Coulomb and motor-inertia columns)")
+    p.add_argument("--no-consistent", action="store_true",
+                   help="least squares only: no physically consistent full set (and so no robot file)")
+    return p
+
+
+def run(args) -> int:
+    """Identify, print the report."""
+    if args.no_consistent and args.out:
+        raise armgen.InputError("--out writes a robot file, which needs the physically consistent fit: drop "
+                                "--no-consistent")
+    res = armgen.identify(args.robot, args.data, validate=args.validate, out=args.out, cutoff=args.cutoff,
+                          friction=not args.no_friction, consistent=not args.no_consistent)
+    print(res.report(), end="")
+    for f in res.files:
+        print(f"wrote {f}")
+    return 0

@@ -1,0 +1,166 @@
+"""Identification (derive/identification/estimate.py, runtime/api/identifying.py, ``armgen identify``): noiseless
+torques of ur5_payload (computed by its own ``idyn``, not the regressor) along a Fourier motion give the base
+parameters back to 1e-8 of ‖β‖ from the nominal UR5's structure; the physically consistent set has positive
+semidefinite pseudo-inertias, keeps the base parameters and is written as a URDF wrapper (or a DH robot file) that
+loads to the same parameters; noisy torques through the filter predict held-out torque within the noise; bad data
+is one line naming the problem."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import armgen
+from armgen.derive.identification.estimate import pseudo_inertia
+from armgen.derive.identification.regressor import robot_pi
+from armgen.derive.mechanics.dynamics import robot_functions
+from armgen.derive.mechanics.robot import load_robot
+
+
+def fourier_motion(n, seed, horizon=10.0, dt=0.005, harmonics=5, f0=0.1, amp=0.3):
+    """q, dq, ddq of a random Fourier series per joint (velocity amplitudes in ±amp rad/s)."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.0, horizon, dt)
+    w = 2 * np.pi * f0 * np.arange(1, harmonics + 1)
+    A, B = rng.uniform(-amp, amp, (n, harmonics)), rng.uniform(-amp, amp, (n, harmonics))
+    S, C = np.sin(np.outer(t, w)), np.cos(np.outer(t, w))
+    q = np.stack([S @ (A[j] / w) - C @ (B[j] / w) for j in range(n)], 1)
+    dq = np.stack([C @ A[j] + S @ B[j] for j in range(n)], 1)
+    ddq = np.stack([-S @ (A[j] * w) + C @ (B[j] * w) for j in range(n)], 1)
+    return t, q, dq, ddq
+
+
+def torques(robot, q, dq, ddq):
+    f = robot_functions(robot)["idyn"].map(len(q))
+    return np.array(f(q.T, dq.T, ddq.T)).T
+
+
+def table(t, q, tau, dq=None, ddq=None):
+    cols = {"t": t}
+    for j in range(q.shape[1]):
+        cols[f"q{j + 1}"], cols[f"tau{j + 1}"] = q[:, j], tau[:, j]
+        if dq is not None:
+            cols[f"dq{j + 1}"], cols[f"ddq{j + 1}"] = dq[:, j], ddq[:, j]
+    return pd.DataFrame(cols)
+
+
+@pytest.fixture(scope="module")
+def ur5_noiseless(tmp_path_factory):
+    plant = load_robot("ur5_payload")
+    t, q, dq, ddq = fourier_motion(6, seed=3)
+    out = tmp_path_factory.mktemp("ident") / "ur5_identified.toml"
+    res = armgen.identify("ur5", table(t, q, torques(plant, q, dq, ddq), dq, ddq), out=out)
+    return plant, res, out
+
+
+def test_noiseless_base_parameters_come_back_to_1e_8(ur5_noiseless):
+    plant, res, _ = ur5_noiseless
+    truth = res.base.beta(robot_pi(plant))
+    assert res.base.rank == 52
+    assert np.linalg.norm(res.beta - truth) <= 1e-8 * np.linalg.norm(truth)
+    # the nominal robot is not the plant: the fit moved (payload 3 kg on the last body, friction)
+    assert np.linalg.norm(res.beta_prior - truth) > 0.1 * np.linalg.norm(truth)
+    assert np.max(res.validation["rms"] / res.validation["rms_tau"]) < 1e-9
+
+
+def test_consistent_set_is_physical_and_keeps_the_base_parameters(ur5_noiseless):
+    plant, res, _ = ur5_noiseless
+    for i in range(6):
+        body = res.pi[10 * i:10 * i + 10]
+        assert body[0] > 0 and np.linalg.eigvalsh(pseudo_inertia(body))[0] >= 0
+    assert np.all(res.pi[60:] >= 0)
+    truth = res.base.beta(robot_pi(plant))
+    assert np.linalg.norm(res.base.beta(res.pi) - truth) <= 1e-4 * np.linalg.norm(truth)
+    # the payload shows up in the last body's mass (the 0.19 kg wrist 3 link carries 3 kg): well identified
+    # combinations carry it, the mass itself is only seen through them; the friction is found
+    names = list(res.names)
+    assert abs(res.pi[names.index("shoulder_pan_joint.fv")] - 2.0) < 1e-3
+    assert abs(res.pi[names.index("wrist_3_joint.fc")] - 1.0) < 1e-3
+
+
+def test_written_wrapper_loads_to_the_identified_parameters(ur5_noiseless):
+    _, res, out = ur5_noiseless
+    assert out.read_text().startswith("# Written by armgen identify")
+    robot = load_robot(out)
+    assert robot.is_urdf and robot.name == "ur5_identified"
+    assert np.allclose(robot_pi(robot), res.pi, rtol=1e-9, atol=1e-12)
+    assert "held-out torque" in out.with_suffix(".report.txt").read_text()
+    assert out.with_suffix(".validation.png").read_bytes()[:4] == b"\x89PNG"
+    # written again over its own file: fine; over a file armgen did not write: refused
+    foreign = out.with_name("mine.toml")
+    foreign.write_text("name = 'mine'\n")
+    with pytest.raises(armgen.InputError, match="not written by armgen identify"):
+        armgen.identify("ur5", "unused.csv", out=foreign)
+    assert foreign.read_text() == "name = 'mine'\n"
+
+
+def test_dh_robot_is_written_as_a_dh_file(tmp_path):
+    plant = load_robot("two_link_paper")
+    t, q, dq, ddq = fourier_motion(2, seed=5, amp=1.0)
+    out = tmp_path / "two.toml"
+    res = armgen.identify("two_link_paper_nominal", table(t, q, torques(plant, q, dq, ddq), dq, ddq), out=out)
+    truth = res.base.beta(robot_pi(plant))
+    assert np.linalg.norm(res.beta - truth) <= 1e-8 * np.linalg.norm(truth)
+    robot = load_robot(out)
+    assert robot.convention == load_robot("two_link_paper_nominal").convention
+    assert np.allclose(robot_pi(robot), res.pi, rtol=1e-9, atol=1e-12)
+
+
+def test_noisy_torques_through_the_filter_predict_held_out_torque_within_the_noise():
+    """q only (velocities and accelerations estimated by the zero-phase filter), torque noise 1 % of each joint's
+    RMS: the held-out RMS error stays below 1.5x the noise, and the estimates fall within 3 standard errors of the
+    plant's values for at least 90 % of the base parameters."""
+    plant = load_robot("ur5_payload")
+    t, q, dq, ddq = fourier_motion(6, seed=4, horizon=30.0, dt=0.002)
+    tau = torques(plant, q, dq, ddq)
+    noise = 0.01 * np.sqrt(np.mean(tau ** 2, axis=0))
+    measured = tau + np.random.default_rng(0).normal(size=tau.shape) * noise
+    res = armgen.identify("ur5", table(t, q, measured), consistent=False)
+    assert "Butterworth" in res.how and "20 Hz" in res.how
+    assert np.all(res.validation["rms"] < 1.5 * noise)
+    truth = res.base.beta(robot_pi(plant))
+    assert np.mean(np.abs(res.beta - truth) <= 3 * res.se) >= 0.9
+    assert res.pi is None
+
+
+def base_table(n=6, **change):
+    t, q, dq, ddq = fourier_motion(n, seed=6, horizon=5.0, dt=0.01)
+    df = table(t, q, torques(load_robot("ur5"), q, dq, ddq), dq, ddq)
+    for k, v in change.items():
+        df[k] = v
+    return df
+
+
+@pytest.mark.parametrize("make,words", [
+    (lambda: base_table().drop(columns="tau3"), "'tau3': is missing"),
+    (lambda: base_table().assign(q2=lambda d: d.q2.where(d.index != 7, np.nan)), "'q2': is not finite"),
+    (lambda: base_table().assign(t=lambda d: d.t.where(d.index != 9, 0.0)), "must increase strictly"),
+    (lambda: base_table(q4=0.25), "joint 4 does not move"),
+    (lambda: base_table().iloc[:3], "at least 4 are needed"),
+    (lambda: base_table().assign(**{f"{c}{j}": 0.0 for c in ("dq", "ddq") for j in range(1, 7)}),
+     "does not excite"),
+])
+def test_bad_data_is_one_line_naming_the_problem(make, words):
+    with pytest.raises(armgen.InputError) as e:
+        armgen.identify("ur5", make(), consistent=False)
+    assert words in str(e.value) and "\n" not in str(e.value)
+
+
+def test_filtering_needs_enough_uniform_samples():
+    t, q, dq, ddq = fourier_motion(6, seed=6, horizon=0.5, dt=0.001)
+    with pytest.raises(armgen.InputError, match="too short: 500 samples"):
+        armgen.identify("ur5", table(t, q, torques(load_robot("ur5"), q, dq, ddq)), consistent=False)
+    t2 = t.copy()
+    t2[100:] += 0.01
+    with pytest.raises(armgen.InputError, match="uniform in time"):
+        armgen.identify("ur5", table(t2, q, torques(load_robot("ur5"), q, dq, ddq)), consistent=False)
+
+
+def test_cli_identify_exits_2_with_one_line(tmp_path):
+    path = tmp_path / "log.csv"
+    base_table(q4=0.25).to_csv(path, index=False)
+    r = subprocess.run([sys.executable, "-m", "armgen.runtime.cli", "identify", "ur5", "--data", str(path)],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2 and "joint 4 does not move" in r.stderr and len(r.stderr.strip().splitlines()) == 1
