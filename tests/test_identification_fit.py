@@ -125,6 +125,21 @@ def test_noisy_torques_through_the_filter_predict_held_out_torque_within_the_noi
     assert res.pi is None
 
 
+def test_payload_on_the_known_arm(tmp_path):
+    """ur5 + 3 kg on tool0 + friction is ur5_payload: with the arm known, the payload's ten parameters (in tool0's
+    frame) and the friction come back from noiseless data, and the written wrapper is ur5_payload's parameters."""
+    plant = load_robot("ur5_payload")
+    t, q, dq, ddq = fourier_motion(6, seed=8)
+    out = tmp_path / "payload.toml"
+    res = armgen.identify("ur5", table(t, q, torques(plant, q, dq, ddq), dq, ddq), payload="tool0", out=out)
+    assert res.names[:2] == ("payload.m", "payload.mx") and len(res.names) == 22
+    assert abs(res.beta[0] - 3.0) < 1e-8 and abs(res.beta[3] - 3.0 * 0.05) < 1e-8
+    robot = load_robot(out)
+    assert np.allclose(robot_pi(robot), robot_pi(plant), rtol=1e-8, atol=1e-10)
+    with pytest.raises(armgen.InputError, match="not a link the chain moves"):
+        armgen.identify("ur5", "x.csv", payload="base_link")
+
+
 def base_table(n=6, **change):
     t, q, dq, ddq = fourier_motion(n, seed=6, horizon=5.0, dt=0.01)
     df = table(t, q, torques(load_robot("ur5"), q, dq, ddq), dq, ddq)

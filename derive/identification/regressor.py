@@ -148,3 +148,37 @@ def build_regressor(robot: Robot, friction: bool = True) -> Regressor:
 def regressor(robot: Robot, friction: bool = True) -> Regressor:
     """:func:`build_regressor`, once per robot per process."""
     return build_regressor(robot, friction)
+
+
+def _moved(R: np.ndarray, p: np.ndarray, pi10: np.ndarray) -> np.ndarray:
+    m, h = pi10[0], pi10[1:4]
+    Ixx, Ixy, Iyy, Ixz, Iyz, Izz = pi10[4:]
+    I = np.array([[Ixx, Ixy, Ixz], [Ixy, Iyy, Iyz], [Ixz, Iyz, Izz]])
+    S = 0.5 * np.trace(I) * np.eye(3) - I                  # ∫ x xᵀ dm in the link's frame
+    Rh = R @ h
+    S2 = R @ S @ R.T + np.outer(Rh, p) + np.outer(p, Rh) + m * np.outer(p, p)
+    I2 = np.trace(S2) * np.eye(3) - S2
+    return np.array([m, *(Rh + m * p), I2[0, 0], I2[0, 1], I2[1, 1], I2[0, 2], I2[1, 2], I2[2, 2]])
+
+
+def moved_matrix(R, p) -> np.ndarray:
+    """The 10x10 matrix M with π_body = M π_link: ten barycentric parameters in a link's frame expressed in a frame
+    where the link's frame sits at rotation ``R``, translation ``p`` (x_body = R x_link + p; the map is linear)."""
+    R, p = np.asarray(R, float), np.asarray(p, float)
+    return np.column_stack([_moved(R, p, e) for e in np.eye(10)])
+
+
+def link_placement(robot: Robot, link: str) -> tuple[int, np.ndarray, np.ndarray]:
+    """(body index, R, p) of the URDF link ``link`` (or ``link<i>`` of a DH robot: its own frame) in its body's frame.
+    Raises :class:`~armgen.derive.errors.InputError` naming the links a payload may sit on."""
+    from armgen.derive.errors import InputError, shown
+    for i, l in enumerate(robot.links):
+        f = l.frame
+        if f is not None and link in f.links:
+            R, p = f.placements[f.links.index(link)]
+            return i, np.array(R, float), np.array(p, float)
+        if f is None and link == f"link{i + 1}":
+            return i, np.eye(3), np.zeros(3)
+    names = [x for l in robot.links for x in l.frame.links] if robot.is_urdf else [f"link{i + 1}"
+                                                                                  for i in range(robot.n)]
+    raise InputError(f"names {shown(link)}, not a link the chain moves (one of {', '.join(names)})", field="payload")

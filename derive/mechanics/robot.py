@@ -128,13 +128,16 @@ class JointLimits:
 class JointFrame:
     """Where a URDF joint sits (:mod:`armgen.derive.mechanics.urdf`): the fixed transform from the parent body's frame
     to the joint frame (``translation`` in m, ``rotation`` 3x3), the unit ``axis`` in the joint frame, and what it came
-    from: the URDF joint's ``name`` and the URDF ``links`` lumped into the body it moves (its child first)."""
+    from: the URDF joint's ``name`` and the URDF ``links`` lumped into the body it moves (its child first), with their
+    ``placements`` in the body's frame."""
 
     translation: tuple[float, float, float]
     rotation: tuple[tuple[float, float, float], ...]
     axis: tuple[float, float, float]
     name: str = ""
     links: tuple[str, ...] = ()
+    #: where each of ``links`` sits in the body's frame, (rotation 3x3, translation) — how its inertia was lumped
+    placements: tuple = field(default=(), compare=False, repr=False)
 
 
 @dataclass(frozen=True)

@@ -547,7 +547,9 @@ def _body_link(uf: UrdfFile, bodies: _Bodies, i: int, opts: Options) -> Link:
     check_inertia(body.inertia, file=src, where=f"link {shown(j.child)}", name="inertial inertia (lumped)")
     R, p = bodies.befores[i]
     frame = JointFrame(tuple(float(x) for x in p), tuple(tuple(snap(float(x), SNAP_TOL) for x in row) for row in R),
-                       _unit_axis(j.axis, source=src, where=f"joint {shown(j.name)}"), j.name, tuple(members))
+                       _unit_axis(j.axis, source=src, where=f"joint {shown(j.name)}"), j.name, tuple(members),
+                       tuple((tuple(tuple(float(x) for x in row) for row in bodies.frame_in_body[ln][0]),
+                              tuple(float(x) for x in bodies.frame_in_body[ln][1])) for ln in members))
     viscous, coulomb, smoothing = _friction_of(j, opts, src)
     return Link("prismatic" if j.type == "prismatic" else "revolute", 0.0, 0.0, 0.0, 0.0, body.mass,
                 tuple(body.com), tuple(body.inertia), viscous, coulomb, smoothing,

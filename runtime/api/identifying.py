@@ -59,6 +59,8 @@ class Identification:
     how: str
     status: str = ""
     files: list = field(default_factory=list)
+    payload: str | None = None      # the link a payload was identified on (``beta``: its ten parameters, then
+    #                                 viscous and Coulomb friction per joint)
 
     @property
     def relative_se(self) -> np.ndarray:
@@ -88,6 +90,8 @@ class Identification:
 
     def robot_data(self) -> dict:
         """The identified robot as the parsed TOML of a robot file (a DH robot file, or a URDF wrapper)."""
+        if self.payload is not None:
+            return _payload_data(self.robot, self.payload, self.beta)
         if self.pi is None:
             raise InputError("the robot file needs the physically consistent fit (consistent=True)", field="out")
         return _robot_data(self.robot, self.pi, self.names, self.base)
@@ -109,6 +113,42 @@ class Identification:
         return fig
 
 
+def _payload_data(robot, link: str, beta) -> dict:
+    """The input robot with the identified payload on ``link`` and the identified friction."""
+    from armgen.derive.identification.estimate import pseudo_inertia
+    from armgen.derive.identification.regressor import body_barycentric, link_placement, moved_matrix
+    pl = np.asarray(beta[:10], float)
+    if not (pl[0] > 0 and np.linalg.eigvalsh(pseudo_inertia(pl))[0] >= 0):
+        raise InputError(f"the identified payload on {link} is not physical (mass {pl[0]:.4g} kg, pseudo-inertia not "
+                         "positive semidefinite): no robot file written; excite the wrist more", field="out")
+    m, c, I = body_physical(pl)
+    n = robot.n
+    fr = np.asarray(beta[10:], float).reshape(n, 2)
+    if robot.is_urdf:
+        data = _wrapper_base(robot)
+        data["payload"] = {"link": link, "mass": m, "com": list(c), "inertia": list(I)}
+        data["friction"] = {joint_name(robot, i): {"viscous": max(float(fv), 0.0), "coulomb": max(float(fc), 0.0),
+                                                   "smoothing": robot.links[i].smoothing}
+                            for i, (fv, fc) in enumerate(fr)}
+        return data
+    pi = robot_pi(robot)
+    b, R, p = link_placement(robot, link)
+    pi[10 * b:10 * b + 10] += moved_matrix(R, p) @ pl
+    pi[10 * n:].reshape(n, 3)[:, :2] = np.maximum(fr, 0.0)
+    return _robot_data(robot, pi, None, None)
+
+
+def _wrapper_base(robot) -> dict:
+    """The parsed wrapper TOML of a URDF robot (a bare URDF: a wrapper naming it), its URDF path made absolute."""
+    from armgen.derive.files import read_toml
+    wrapper = Path(robot.source).suffix.lower() == ".toml"
+    data = dict(read_toml(Path(robot.source))) if wrapper else {}
+    if not wrapper or isinstance(data.get("urdf"), str):
+        data["urdf"] = str(Path(robot.urdf).resolve())
+    data["name"] = f"{robot.name}_identified"
+    return data
+
+
 def _robot_data(robot, pi, names, base) -> dict:
     from armgen.derive.mechanics.robot_edit import robot_to_dict
     n = robot.n
@@ -126,14 +166,9 @@ def _robot_data(robot, pi, names, base) -> dict:
             if lim:
                 l["limits"] = lim
         return data
-    from armgen.derive.files import read_toml
     from armgen.derive.identification.regressor import body_barycentric
     from armgen.derive.mechanics.urdf import read_urdf
-    wrapper = Path(robot.source).suffix.lower() == ".toml"
-    data = dict(read_toml(Path(robot.source))) if wrapper else {}
-    if not wrapper or isinstance(data.get("urdf"), str):
-        data["urdf"] = str(Path(robot.urdf).resolve())
-    data["name"] = f"{robot.name}_identified"
+    data = _wrapper_base(robot)
     overrides = {str(k): dict(v) for k, v in (data.get("links") or {}).items()}
     uf = read_urdf(robot.urdf)
     for i, link in enumerate(robot.links):
@@ -159,7 +194,7 @@ def _robot_data(robot, pi, names, base) -> dict:
 
 
 def identify(robot, data, *, validate=None, out: str | Path | None = None, cutoff: float = est.DEFAULT_CUTOFF,
-             friction: bool = True, consistent: bool = True) -> Identification:
+             friction: bool = True, consistent: bool = True, payload: str | None = None) -> Identification:
     """Identify ``robot``'s parameters from the log ``data`` (a CSV path, a DataFrame or rows: columns ``t``,
     ``q<j>``, ``tau<j>``, optional ``dq<j>``, ``ddq<j>``, ``q_meas<j>``; :mod:`armgen.derive.identification.estimate`
     says how they are used and filtered, by a zero-phase Butterworth low-pass at ``cutoff`` Hz where velocities or
@@ -172,13 +207,23 @@ def identify(robot, data, *, validate=None, out: str | Path | None = None, cutof
     the report beside it (``<stem>.report.txt``) and the figure (``<stem>.validation.png``); a file at ``out`` that
     armgen identify did not write is never replaced.
 
+    With ``payload`` (a link the chain moves, e.g. ``"tool0"``), the arm is taken as known (the input robot's
+    bodies and motor inertia) and only a rigid payload's ten parameters on that link (in its frame) and each joint's
+    viscous and Coulomb friction are fitted (least squares with standard errors); the robot file is then the input
+    robot with that ``[payload]`` and ``[friction]``.
+
     Raises :class:`InputError` for bad data: missing columns, NaN, non-monotonic time, too few samples, a joint that
     does not move, or an excitation that leaves base parameters undetermined (named)."""
     core = _as_robot(robot)
     n = core.n
     if out is not None:
         out = _check_out(out)
-    reg = regressor(core, bool(friction))
+    if payload is not None:
+        from armgen.derive.identification.regressor import link_placement
+        if not isinstance(payload, str):
+            raise InputError(f"must be a link's name (got {shown(payload)})", field="payload")
+        placement = link_placement(core, payload)
+    reg = regressor(core, bool(friction) or payload is not None)
     base = base_parameters(reg)
     smoothing = [l.smoothing for l in core.links]
     fit_log = est.condition(est.read_log(data, n), n, cutoff, smoothing)
@@ -189,7 +234,13 @@ def identify(robot, data, *, validate=None, out: str | Path | None = None, cutof
         split = fit_log.t[0] + (1 - HOLD_OUT) * (fit_log.t[-1] - fit_log.t[0])
         val_log, fit_log = fit_log.part(fit_log.t > split), fit_log.part(fit_log.t <= split)
         source = f"the last {HOLD_OUT:.0%} of {fit_log.origin}"
-    W, y, joint = est.stacked_base(reg, base, fit_log)
+    pi_prior = robot_pi(core, reg.friction)
+    if payload is not None:
+        base, pi_prior, stack = _payload_problem(core, reg, placement, pi_prior)
+    else:
+        def stack(log, every=False):
+            return est.stacked_base(reg, base, log, every=every)
+    W, y, joint = stack(fit_log)
     if W.shape[0] < 2 * base.rank:
         raise InputError(f"too short: {len(fit_log.t)} samples after filtering and decimation; the fit of "
                          f"{base.rank} base parameters needs at least {math.ceil(2 * base.rank / n)}",
@@ -203,22 +254,51 @@ def identify(robot, data, *, validate=None, out: str | Path | None = None, cutof
                          f"({shown_names}{', …' if len(missing) > 6 else ''}): use an excitation motion "
                          "(armgen excite)", file=fit_log.origin)
     ls = est.least_squares(W, y, joint, n, first)
-    pi_prior = robot_pi(core, bool(friction))
     pi = status = None
-    if consistent:
+    if consistent and payload is None:
         pc = est.consistent(base, n, bool(friction), ls, pi_prior)
         pi, status = pc.pi, pc.status
-    Wv, yv, jv = est.stacked_base(reg, base, val_log, every=True)
+    Wv, yv, jv = stack(val_log, every=True)
     pred = Wv @ ls.beta
+    offset = yv - (val_log.tau.reshape(-1))        # the known arm's share (payload mode), else 0
     rows = np.ones(len(yv), bool) if val_log.use is None else val_log.use.reshape(-1)
-    validation = {"t": val_log.t, "tau": yv.reshape(-1, n), "tau_pred": pred.reshape(-1, n),
-                  "rms": est.joint_rms((pred - yv)[rows], jv[rows], n), "rms_tau": est.joint_rms(yv[rows], jv[rows], n),
-                  "source": source, "origin": fit_log.origin}
-    result = Identification(core, reg.names, base, ls.beta, ls.se, base.beta(pi_prior), pi, pi_prior, validation,
-                            fit_log.how, status or "")
+    tau_v, pred_v = yv - offset, pred - offset
+    validation = {"t": val_log.t, "tau": tau_v.reshape(-1, n), "tau_pred": pred_v.reshape(-1, n),
+                  "rms": est.joint_rms((pred - yv)[rows], jv[rows], n),
+                  "rms_tau": est.joint_rms(tau_v[rows], jv[rows], n), "source": source, "origin": fit_log.origin}
+    result = Identification(core, base.names, base, ls.beta, ls.se, base.beta(pi_prior), pi, pi_prior, validation,
+                            fit_log.how, status or "", payload=payload)
     if out is not None:
         _write(result, out)
     return result
+
+
+def _payload_problem(core, reg, placement, pi_prior):
+    """(base parameters of the payload problem, its prior, the stacking function): unknowns the payload's ten
+    parameters in its link's frame and each joint's viscous and Coulomb friction; the known arm's torques are
+    taken off τ."""
+    from armgen.derive.identification.base import BaseParameters
+    from armgen.derive.identification.regressor import BODY_PARAMETERS, moved_matrix
+    n = core.n
+    b, R, p = placement
+    M = moved_matrix(R, p)
+    fric = [10 * n + 3 * i + k for i in range(n) for k in (0, 1)]
+    known = np.array(pi_prior, float)
+    known[fric] = 0.0
+    names = tuple(f"payload.{x}" for x in BODY_PARAMETERS) + tuple(reg.names[k] for k in fric)
+    base = BaseParameters(names, tuple(range(len(names))), (), np.zeros((len(names), 0)))
+    prior = np.concatenate([np.zeros(10), np.asarray(pi_prior)[fric]])
+
+    def stack(log, every=False):
+        Y = reg.stacked(log.q, log.dq, log.ddq)
+        X = np.column_stack([Y[:, 10 * b:10 * b + 10] @ M, Y[:, fric]])
+        y = log.tau.reshape(-1) - Y @ known
+        joint = np.tile(np.arange(n), len(log.t))
+        if log.use is None or every:
+            return X, y, joint
+        rows = log.use.reshape(-1)
+        return X[rows], y[rows], joint[rows]
+    return base, prior, stack
 
 
 def _check_out(out) -> Path:

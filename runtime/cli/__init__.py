@@ -39,7 +39,7 @@ _OPTIONS = {"horizon": "--horizon", "out": "--out", "json": "--json", "jobs": "-
             "controller": "--controller", "precision": "--precision", "sample_time": "--sample-time",
             "verify_horizon": "--verify-horizon", "plant_integrator": "--plant-integrator",
             "target": "--target", "fmi": "--fmi", "robot": "ROBOT",
-            "name_or_path": "FILE", "data": "--data", "validate": "--validate", "cutoff": "--cutoff"}
+            "name_or_path": "FILE", "data": "--data", "validate": "--validate", "cutoff": "--cutoff", "payload": "--payload"}
 
 
 def _as_option(exc: InputError) -> InputError:

@@ -32,6 +32,9 @@ def add_parser(sub):
                    help="the zero-phase low-pass's cut-off, Hz (default 20)")
     p.add_argument("--no-friction", action="store_true",
                    help="fit inertial parameters only (no viscous, Coulomb and motor-inertia columns)")
+    p.add_argument("--payload", metavar="LINK", default=None,
+                   help="the arm is known (ROBOT): identify only a payload's ten parameters on LINK (e.g. tool0) "
+                        "and the joints' friction; the robot file is ROBOT with that [payload] and [friction]")
     p.add_argument("--no-consistent", action="store_true",
                    help="least squares only: no physically consistent full set (and so no robot file)")
     return p
@@ -43,7 +46,7 @@ def run(args) -> int:
         raise armgen.InputError("--out writes a robot file, which needs the physically consistent fit: drop "
                                 "--no-consistent")
     res = armgen.identify(args.robot, args.data, validate=args.validate, out=args.out, cutoff=args.cutoff,
-                          friction=not args.no_friction, consistent=not args.no_consistent)
+                          friction=not args.no_friction, consistent=not args.no_consistent, payload=args.payload)
     print(res.report(), end="")
     for f in res.files:
         print(f"wrote {f}")
