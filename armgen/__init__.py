@@ -19,7 +19,8 @@ Everything the command line does is here (the CLI is a thin layer over these fun
   (C99 of one controller for a board, verified in the sampled loop first), :func:`check` (a robot, study or
   generated folder), :func:`sweep` → :class:`SweepReport` (a design or Monte Carlo sweep on Dask).
 - :func:`identify` → :class:`Identification`: a robot's base and physically consistent parameters from a log of
-  joint positions and torques, written as a robot file armgen takes.
+  joint positions and torques, written as a robot file armgen takes; :func:`excite` → :class:`ExcitationResult`: the
+  excitation motion for it, written as a study file.
 
 Conventions (docs/conventions.md §2): q, dq, ddq joint positions (rad), velocities (rad/s), accelerations (rad/s²); q_d, dq_d,
 ddq_d the desired trajectory; e = q_d − q; x = [e; de]; torques in N m; time in s. Bad input raises
@@ -49,7 +50,7 @@ __all__ = [
     # generating, exporting, checking, sweeping
     "generate", "export", "ExportOutcome", "check", "sweep", "SweepReport",
     # identifying
-    "identify", "Identification",
+    "identify", "Identification", "excite", "ExcitationResult",
     # names and defaults
     "SCHEMES", "CONTROLLERS", "PRECISIONS", "PLANT_INTEGRATORS", "DEFAULT_SAMPLE_TIME",
     # errors
@@ -67,6 +68,7 @@ _LAZY = {
     "SCHEMES": "armgen.derive.control.registry", "CONTROLLERS": "armgen.derive.control.registry",
     "PRECISIONS": "armgen.derive.study", "PLANT_INTEGRATORS": "armgen.derive.study",
     "DEFAULT_SAMPLE_TIME": "armgen.derive.study",
+    "excite": "armgen.runtime.api.exciting", "ExcitationResult": "armgen.runtime.api.exciting",
     "identify": "armgen.runtime.api.identifying", "Identification": "armgen.runtime.api.identifying",
     "export": "armgen.runtime.api.exporting", "ExportOutcome": "armgen.runtime.sampled.verify_export",
 }

@@ -301,23 +301,26 @@ def _payload_problem(core, reg, placement, pi_prior):
     return base, prior, stack
 
 
-def _check_out(out) -> Path:
+def _check_out(out, header: str = HEADER, suffixes=(".report.txt", ".validation.png")) -> Path:
+    """``out`` as a Path to write: a ``.toml`` path whose file (and the files beside it with ``suffixes``) is absent,
+    or a regular file starting with ``# <header>``; anything else is refused, naming it."""
     if not isinstance(out, (str, Path)) or not str(out):
         raise InputError(f"must be a .toml path (got {shown(out)})", field="out")
     out = Path(out)
     if out.suffix != ".toml":
         raise InputError(f"must end in .toml (got {shown(str(out))})", field="out")
-    for p in (out, out.with_suffix(".report.txt"), out.with_suffix(".validation.png")):
+    command = header.removeprefix("Written by ")
+    for p in (out, *(out.with_suffix(s) for s in suffixes)):
         if p.is_symlink() or (p.exists() and not p.is_file()):
-            raise InputError("is not a regular file: armgen identify does not replace it", file=str(p))
+            raise InputError(f"is not a regular file: {command} does not replace it", file=str(p))
     if out.exists():
         try:
             head = out.read_text(encoding="utf-8", errors="replace")[:200]
         except OSError as exc:
             raise InputError(f"cannot be read ({exc.strerror})", file=str(out)) from None
-        if not head.startswith(f"# {HEADER}"):
-            raise InputError("exists and was not written by armgen identify: it is not replaced (choose another "
-                             "--out)", file=str(out))
+        if not head.startswith(f"# {header}"):
+            raise InputError(f"exists and was not written by {command}: it is not replaced (choose another --out)",
+                             file=str(out))
     return out
 
 

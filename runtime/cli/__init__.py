@@ -30,6 +30,7 @@ COMMANDS = {
     "export": "cmd_export",
     "sweep": "cmd_sweep",
     "identify": "cmd_identify",
+    "excite": "cmd_excite",
 }
 
 
@@ -39,7 +40,9 @@ _OPTIONS = {"horizon": "--horizon", "out": "--out", "json": "--json", "jobs": "-
             "controller": "--controller", "precision": "--precision", "sample_time": "--sample-time",
             "verify_horizon": "--verify-horizon", "plant_integrator": "--plant-integrator",
             "target": "--target", "fmi": "--fmi", "robot": "ROBOT",
-            "name_or_path": "FILE", "data": "--data", "validate": "--validate", "cutoff": "--cutoff", "payload": "--payload"}
+            "name_or_path": "FILE", "data": "--data", "validate": "--validate", "cutoff": "--cutoff", "payload": "--payload",
+            "period": "--period", "harmonics": "--harmonics", "max_acceleration": "--max-acceleration",
+            "max_velocity": "--max-velocity", "margin": "--margin", "seed": "--seed"}
 
 
 def _as_option(exc: InputError) -> InputError:

@@ -1,0 +1,81 @@
+"""Excitation (derive/identification/excitation.py, runtime/api/exciting.py, ``armgen excite``): the written study
+loads, its motion (read back through the study's own sinusoid sum) stays inside the robot's limits, its condition
+number recomputed from that motion is the one reported and well below random-phase motions', and it identifies."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import armgen
+from armgen.derive.identification.base import base_parameters
+from armgen.derive.identification.regressor import regressor, robot_pi
+from armgen.derive.mechanics.robot import load_robot
+from armgen.derive.study import load_study
+
+from test_identification_fit import table, torques
+
+
+def scaled_condition(robot, q, dq, ddq):
+    reg = regressor(robot)
+    W = base_parameters(reg).columns(reg.stacked(q, dq, ddq))
+    s = np.linalg.svd(W / np.linalg.norm(W, axis=0), compute_uv=False)
+    return s[0] / s[-1]
+
+
+@pytest.fixture(scope="module")
+def two_link(tmp_path_factory):
+    out = tmp_path_factory.mktemp("excite") / "two_excitation.toml"
+    res = armgen.excite("two_link_paper", out=out, max_acceleration=10.0, max_velocity=2.0)
+    return res, out
+
+
+def test_written_study_is_the_motion_inside_the_limits(two_link):
+    res, out = two_link
+    study = load_study(out)
+    assert out.read_text().startswith("# Written by armgen excite")
+    assert study.plant.name == study.model.name == "two_link_paper"
+    t = np.linspace(0.0, res.motion.period, 5001)
+    q, dq, ddq = study.trajectory.values(t)          # (3, n, len(t)): the study's own sinusoid sum
+    assert np.all(np.abs(q) <= np.pi) and np.all(np.abs(dq) <= 2.0) and np.all(np.abs(ddq) <= 10.0)
+    # the limits are used (the margin is 10 %: every joint reaches one of them within 12 %)
+    reach = np.max([np.abs(dq).max(1) / 2.0, np.abs(ddq).max(1) / 10.0, np.ptp(q, axis=1) / (2 * np.pi)], axis=0)
+    assert np.all(reach >= 0.88)
+    # initial state on the motion
+    assert np.allclose(study.q0, q[:, 0], atol=1e-12) and np.allclose(study.dq0, dq[:, 0], atol=1e-12)
+
+
+def test_condition_number_is_the_motions_and_below_random_phase(two_link):
+    res, out = two_link
+    study = load_study(out)
+    t = np.arange(100) * (res.motion.period / 100)
+    q, dq, ddq = study.trajectory.values(t)
+    cond = scaled_condition(load_robot("two_link_paper"), q.T, dq.T, ddq.T)
+    assert cond == pytest.approx(res.motion.condition, rel=1e-9)
+    assert res.motion.condition * 3 <= res.motion.random
+
+
+def test_excitation_identifies_the_robot(two_link):
+    res, _ = two_link
+    plant = load_robot("two_link_paper")
+    t = np.arange(0.0, 2 * res.motion.period, 0.005)
+    q, dq, ddq = res.motion.values(t)
+    out = armgen.identify("two_link_paper_nominal", table(t, q, torques(plant, q, dq, ddq), dq, ddq),
+                          consistent=False)
+    truth = out.base.beta(robot_pi(plant))
+    assert np.linalg.norm(out.beta - truth) <= 1e-8 * np.linalg.norm(truth)
+
+
+def test_a_robot_without_acceleration_limits_needs_one():
+    with pytest.raises(armgen.InputError, match="no acceleration limit: give max_acceleration"):
+        armgen.excite("ur5")
+    r = subprocess.run([sys.executable, "-m", "armgen.runtime.cli", "excite", "ur5", "--margin", "1.5"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2 and "--margin" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.slow
+def test_ur5_excitation_is_5x_better_conditioned_than_random_phase():
+    res = armgen.excite("ur5", max_acceleration=5.0)
+    assert res.motion.condition * 5 <= res.motion.random, res.summary()
