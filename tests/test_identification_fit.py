@@ -179,3 +179,21 @@ def test_cli_identify_exits_2_with_one_line(tmp_path):
     r = subprocess.run([sys.executable, "-m", "armgen.runtime.cli", "identify", "ur5", "--data", str(path)],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 2 and "joint 4 does not move" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_q_meas_columns_replace_q_and_validate_holds_out_another_log(tmp_path):
+    """Where q_meas<j> is present it is what the fit reads (q<j> here is off by 0.3 rad: fitting it would fail the
+    noiseless accuracy by orders of magnitude); ``validate`` gives the held-out samples from another file."""
+    plant = load_robot("ur5_payload")
+    t, q, dq, ddq = fourier_motion(6, seed=9, horizon=20.0, dt=0.002)
+    tau = torques(plant, q, dq, ddq)
+    df = table(t, q + 0.3, tau)
+    for j in range(6):
+        df[f"q_meas{j + 1}"] = q[:, j]
+    other = tmp_path / "other.csv"
+    t2, q2, dq2, ddq2 = fourier_motion(6, seed=10, horizon=6.0, dt=0.002)
+    table(t2, q2, torques(plant, q2, dq2, ddq2)).to_csv(other, index=False)
+    res = armgen.identify("ur5", df, validate=other, consistent=False)
+    assert res.how.startswith("q_meas and tau through")
+    assert res.validation["source"] == f"validate {other}"
+    assert np.all(res.validation["rms"] < 1e-2 * res.validation["rms_tau"])
