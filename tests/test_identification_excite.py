@@ -75,6 +75,21 @@ def test_a_robot_without_acceleration_limits_needs_one():
     assert r.returncode == 2 and "--margin" in r.stderr and len(r.stderr.strip().splitlines()) == 1
 
 
+def test_a_six_joint_study_is_written_valid(tmp_path):
+    """The study of a 6-joint robot loads (a default fuzzy system over its 12 states would have 5^12 rules)."""
+    from armgen.derive.identification.excitation import Excitation
+    from armgen.runtime.api.exciting import study_data
+    from armgen.runtime.sweep.study_writer import to_toml
+    robot = load_robot("ur5")
+    a = np.full((6, 2), 0.1)
+    motion = Excitation(10.0, np.zeros(6), a, -a, 5.0, 20.0)
+    path = tmp_path / "s.toml"
+    path.write_text(to_toml(study_data(robot, motion, "ur5")))
+    study = load_study(path)
+    q, dq, _ = study.trajectory.values(np.array([0.0]))
+    assert np.allclose(q[:, 0], motion.values([0.0])[0][0]) and np.allclose(study.dq0, dq[:, 0])
+
+
 @pytest.mark.slow
 def test_ur5_excitation_is_5x_better_conditioned_than_random_phase():
     res = armgen.excite("ur5", max_acceleration=5.0)

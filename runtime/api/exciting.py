@@ -101,5 +101,7 @@ def study_data(robot, motion: Excitation, ref: str) -> dict:
             "plant": ref, "model": ref, "schemes": ["uncompensated"],
             "trajectory": {"period": motion.period, "offset": [float(x) for x in motion.centre], "joints": joints},
             "gains": {"Kp": 100.0, "Kv": 20.0},
+            # no scheme here adapts: the smallest fuzzy system (3 rules) keeps the study valid for any joint count
+            "fuzzy": {"inputs": ["dq1"], "centres": [-0.5, 0.0, 0.5], "sigma": 0.2124},
             "initial": {"q0": [float(x) for x in q0[0]], "dq0": [float(x) for x in dq0[0]]},
             "simulation": {"periods": 1, "dt": 0.001}}
