@@ -35,7 +35,7 @@ import numpy as np
 from armgen.derive.control import registry
 from armgen.derive.control.layouts import MOTION_BLOCKS, parameter_parts, state_layout  # noqa: F401 - re-exported
 from armgen.derive.control.controllers import (ControllerSymbols, controller_expressions, controller_layout,
-                                               controller_of, controller_values, fuzzy_input_index)
+                                               controller_of, controller_values, fuzzy_input_index, model_friction)
 from armgen.derive.control.fuzzy import basis_derivatives
 from armgen.derive.mechanics.kernels import Kernels, robot_kernels
 from armgen.derive.mechanics.dynamics import robot_functions  # noqa: F401 - re-exported
@@ -46,7 +46,8 @@ from armgen.derive.study import Study
 FORMULATIONS = ("newton", "exact")
 
 
-#: the parameters that :func:`parameter_layout` sets to zero for the nominal scheme's plant (F = 0)
+#: the parameters that :func:`parameter_layout` sets to zero for the nominal scheme's plant (F = 0) and its
+#: controller's model (F̂ = 0)
 FRICTION_PARAMETERS = ("viscous", "coulomb")
 
 
@@ -75,7 +76,8 @@ def _newton_matrix(study: Study, o: _Ode) -> ca.MX:
     at_rho = controller_expressions(study, o.model, o.controller, sy, clay, rho=rho)
     da = ca.Function("da_dz", [t, q, dq, rho, p], [ca.jacobian(at_rho["a"], z)])
     da_dz = da(t, q, dq, ex["rho"], p)
-    dtau_dz = o.model.computed_torque_jacobian(q, dq, ex["a"], ex["pm"], da_dz)
+    dtau_dz = o.model.computed_torque_jacobian(q, dq, ex["a"], ex["pm"], da_dz,
+                                               friction=model_friction(clay, o.controller))
     Jzz = ca.vertcat(ca.horzcat(ca.MX(n, n), ca.MX.eye(n)),
                      o.plant.forward_jacobian(q, dq, ex["ddq"], o.pp, dtau_dz))
     if M == 0:
@@ -192,7 +194,9 @@ def parameter_layout(study: Study, scheme: str) -> tuple[Layout, np.ndarray]:
             for nm, v in zip(plant.params.names, plant.params.values)}
     cvals = controller_values(study, model, clay)
     for b, _ in clay.blocks:
-        vals[b] = cvals[clay.slice(b)]
+        # the nominal plant is the model without friction: its computed torque's F̂ is zeroed with it (exact model)
+        zero = nominal and b.startswith("model.") and b.rsplit(".", 1)[-1] in FRICTION_PARAMETERS
+        vals[b] = 0.0 * cvals[clay.slice(b)] if zero else cvals[clay.slice(b)]
     vals["disturbance_scale"] = 0.0 if nominal else 1.0
     for block, motion in zip(MOTION_BLOCKS, (study.trajectory, study.disturbance)):
         if motion.data.size:

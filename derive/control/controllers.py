@@ -1,6 +1,6 @@
 """The controllers as CasADi expressions on the derived dynamics of the controller's model (docs/conventions.md §4).
 
-    τ = D̂(q) (ddq_d + Kv de + Kp e + u) + Ĉ(q, dq) dq + Ĝ(q),   e = q_d − q,  x = [e; de]
+    τ = D̂(q) (ddq_d + Kv de + Kp e + u) + Ĉ(q, dq) dq + Ĝ(q) + F̂(dq),   e = q_d − q,  x = [e; de]
     s = Bᵀ P x,   u = u_h + u_f
     u_h = R⁻¹ s                                   (nonlinear H∞ term, P from eq. 21)
     u_f = ρ tanh(ρ s / ε),  ρ = Θ̂ᵀ ξ(z)           (adaptive fuzzy term)
@@ -84,6 +84,15 @@ class ControllerSymbols:
     pc: ca.MX
 
 
+def model_friction(layout: Layout, controller: str) -> bool:
+    """Whether ``controller``'s computed-torque term adds the model's friction F̂(dq): its registry record says so
+    and the model has friction parameters (``model.link<i>.viscous``/``coulomb`` blocks: only non-zero ones are
+    parameters)."""
+    from armgen.derive.control.closed_loop import FRICTION_PARAMETERS
+    return registry.controller(controller).model_friction and any(
+        b.startswith("model.") and b.rsplit(".", 1)[-1] in FRICTION_PARAMETERS for b, _ in layout.blocks)
+
+
 def model_parameters(layout: Layout, pc: ca.MX) -> ca.MX:
     """The model robot's parameter vector (its ``model.<name>`` blocks of ``pc``, in order)."""
     names = [b for b, _ in layout.blocks if b.startswith("model.")]
@@ -94,7 +103,8 @@ def controller_expressions(study: Study, model: Kernels, controller: str, sy: Co
                            layout: Layout, newton: bool = False, rho: ca.MX | None = None) -> dict[str, ca.MX]:
     """τ, dΘ̂/dt, u, s, ρ, the commanded acceleration a = ddq_d + Kv de + Kp e + u (and ξ, ‖s‖, the fuzzy inputs z)
     of ``controller`` as MX expressions of ``sy``; ``model``: the controller's model robot's kernels
-    (:mod:`armgen.derive.mechanics.kernels`, in memory or compiled), τ = D̂(q) a + Ĉ(q, dq) dq + Ĝ(q) on them.
+    (:mod:`armgen.derive.mechanics.kernels`, in memory or compiled), τ = D̂(q) a + Ĉ(q, dq) dq + Ĝ(q) + F̂(dq) on
+    them (F̂ where :func:`model_friction`).
 
     ``newton=True`` wraps ρ and ‖s‖ in ``stop_diff`` (values unchanged): the Jacobian then drops the
     dense Θ̂ ↔ (q, dq) coupling that fills in the sparse LU (docs/conventions.md §6). A given ``rho`` replaces Θ̂ᵀξ
@@ -135,7 +145,7 @@ def controller_expressions(study: Study, model: Kernels, controller: str, sy: Co
             dtheta = None
         u = law.compensation(s, rho, pc[layout.slice("Rinv")], pc[layout.slice("epsilon_tanh")])
     a = sy.ddq_d + Kv * de + Kp * e + u
-    tau = model.computed_torque(sy.q, sy.dq, a, pm)
+    tau = model.computed_torque(sy.q, sy.dq, a, pm, friction=model_friction(layout, controller))
     out.update(tau=tau, dtheta=dtheta, u=u, s=s, rho=rho, a=a)
     return out
 

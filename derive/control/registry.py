@@ -36,6 +36,9 @@ class Controller:
     fuzzy: str | None
     #: one line for help texts and documents
     summary: str
+    #: the computed-torque term adds the model's friction F̂(dq) (where the model has any: a model without friction
+    #: keeps the term D̂ a + Ĉ dq + Ĝ exactly as it was, graph for graph)
+    model_friction: bool = True
 
     @property
     def adaptive(self) -> bool:

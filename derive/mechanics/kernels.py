@@ -80,15 +80,20 @@ class Kernels:
         rhs = -dID if dtau_dz is None else dtau_dz - dID
         return ca.solve(self.mass(q, p), rhs, SOLVER)
 
-    def computed_torque(self, q, dq, a, p):
-        """τ = D(q) a + C(q, dq) dq + G(q): the computed-torque law's model term (no friction: docs/conventions.md
-        §4), N m."""
+    def computed_torque(self, q, dq, a, p, friction: bool = False):
+        """τ = D(q) a + C(q, dq) dq + G(q), with ``friction`` + F(dq): the computed-torque law's model term
+        (docs/conventions.md §4), N m."""
+        if friction:
+            return self.idyn(q, dq, a, p)
         return self.idyn(q, dq, a, p) - self.friction(dq, p)
 
-    def computed_torque_jacobian(self, q, dq, a, p, da_dz):
+    def computed_torque_jacobian(self, q, dq, a, p, da_dz, friction: bool = False):
         """∂τ/∂(q, dq) (n × 2n) of :meth:`computed_torque` with the commanded acceleration a(q, dq) whose own
-        derivative is ``da_dz`` (n × 2n): ∂ID/∂(q, dq) at ddq = a, minus ∂F/∂dq, plus D(q) ∂a/∂(q, dq)."""
+        derivative is ``da_dz`` (n × 2n): ∂ID/∂(q, dq) at ddq = a (minus ∂F/∂dq without ``friction``), plus
+        D(q) ∂a/∂(q, dq)."""
         n = q.numel()
+        if friction:
+            return self.idyn_jacobian(q, dq, a, p) + ca.mtimes(self.mass(q, p), da_dz)
         dF = ca.horzcat(type(q)(n, n), self.friction_ddq(dq, p))
         return self.idyn_jacobian(q, dq, a, p) - dF + ca.mtimes(self.mass(q, p), da_dz)
 
