@@ -94,3 +94,20 @@ def test_a_six_joint_study_is_written_valid(tmp_path):
 def test_ur5_excitation_is_5x_better_conditioned_than_random_phase():
     res = armgen.excite("ur5", max_acceleration=5.0)
     assert res.motion.condition * 5 <= res.motion.random, res.summary()
+
+
+@pytest.mark.slow
+def test_example_identify_ur5_closes_the_loop(tmp_path):
+    """examples/identify_ur5.py (2 seeds): the goals of issue 26 item 6 as it prints them."""
+    import re
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1]
+    r = subprocess.run([sys.executable, str(root / "examples" / "identify_ur5.py"), "--seeds", "2"], cwd=tmp_path,
+                       capture_output=True, text=True, timeout=3000, env={**__import__("os").environ,
+                                                                           "MPLBACKEND": "Agg"})
+    assert r.returncode == 0, r.stderr[-2000:]
+    share = float(re.search(r"standard errors of the plant's: ([\d.]+)%", r.stdout).group(1))
+    ratio = float(re.search(r"worst joint and seed: ([\d.]+)", r.stdout).group(1))
+    lo, hi = map(float, re.search(r"tool0: ([\d.]+) \.\. ([\d.]+) kg", r.stdout).groups())
+    ep = [float(x) for x in re.findall(r"([\d.]+)x", r.stdout.split("per joint:")[-1])]
+    assert share >= 95 and ratio <= 1.5 and 2.94 <= lo <= hi <= 3.06 and len(ep) == 6 and min(ep) >= 10
