@@ -109,5 +109,6 @@ def test_example_identify_ur5_closes_the_loop(tmp_path):
     share = float(re.search(r"standard errors of the plant's: ([\d.]+)%", r.stdout).group(1))
     ratio = float(re.search(r"worst joint and seed: ([\d.]+)", r.stdout).group(1))
     lo, hi = map(float, re.search(r"tool0: ([\d.]+) \.\. ([\d.]+) kg", r.stdout).groups())
-    ep = [float(x) for x in re.findall(r"([\d.]+)x", r.stdout.split("per joint:")[-1])]
+    line = next(l for l in r.stdout.splitlines() if "nominal model / identified model, per joint:" in l)
+    ep = [float(x) for x in re.findall(r"([\d.]+)x", line.split("per joint:")[1])]
     assert share >= 95 and ratio <= 1.5 and 2.94 <= lo <= hi <= 3.06 and len(ep) == 6 and min(ep) >= 10

@@ -94,6 +94,8 @@ def test_written_wrapper_loads_to_the_identified_parameters(ur5_noiseless):
     with pytest.raises(armgen.InputError, match="not written by armgen identify"):
         armgen.identify("ur5", "unused.csv", out=foreign)
     assert foreign.read_text() == "name = 'mine'\n"
+    with pytest.raises(armgen.InputError, match="needs the physically consistent fit"):
+        armgen.identify("ur5", "unused.csv", out=out.with_name("new.toml"), consistent=False)
 
 
 def test_dh_robot_is_written_as_a_dh_file(tmp_path):

@@ -218,6 +218,9 @@ def identify(robot, data, *, validate=None, out: str | Path | None = None, cutof
     n = core.n
     if out is not None:
         out = _check_out(out)
+        if not consistent and payload is None:
+            raise InputError("a robot file needs the physically consistent fit: consistent=True, or no out",
+                             field="out")
     if payload is not None:
         from armgen.derive.identification.regressor import link_placement
         if not isinstance(payload, str):

@@ -42,9 +42,6 @@ def add_parser(sub):
 
 def run(args) -> int:
     """Identify, print the report."""
-    if args.no_consistent and args.out:
-        raise armgen.InputError("--out writes a robot file, which needs the physically consistent fit: drop "
-                                "--no-consistent")
     res = armgen.identify(args.robot, args.data, validate=args.validate, out=args.out, cutoff=args.cutoff,
                           friction=not args.no_friction, consistent=not args.no_consistent, payload=args.payload)
     print(res.report(), end="")
