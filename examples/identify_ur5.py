@@ -35,7 +35,7 @@ study = armgen.load_study(work / "excitation.toml").replace({
     "plant": "ur5_payload", "model": "ur5", "schemes": ["uncompensated"],
     "sampling": {"sample_time": 0.001, "encoder_counts": 65536, "velocity": "difference"}})
 run = study.simulate("uncompensated", sample_time=0.001)
-log = run.to_pandas()
+log = run.to_pandas(flat=True)
 print(f"logged {len(log)} samples ({log['t'].iloc[-1]:.1f} s) with q_meas from the 16-bit encoder")
 
 plant = load_robot("ur5_payload")

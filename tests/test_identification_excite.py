@@ -91,14 +91,10 @@ def test_a_six_joint_study_is_written_valid(tmp_path):
 
 
 @pytest.mark.slow
-def test_ur5_excitation_is_5x_better_conditioned_than_random_phase():
-    res = armgen.excite("ur5", max_acceleration=5.0)
-    assert res.motion.condition * 5 <= res.motion.random, res.summary()
-
-
-@pytest.mark.slow
 def test_example_identify_ur5_closes_the_loop(tmp_path):
-    """examples/identify_ur5.py (2 seeds): the goals of issue 26 item 6 as it prints them."""
+    """examples/identify_ur5.py (2 seeds): the goals of issue 26 item 6 as it prints them, and its UR5 excitation
+    (``armgen.excite("ur5", max_acceleration=5.0)``) at least 5× better conditioned than the median random-phase
+    motion under the same limits (item 3)."""
     import re
     from pathlib import Path
     root = Path(__file__).resolve().parents[1]
@@ -111,4 +107,7 @@ def test_example_identify_ur5_closes_the_loop(tmp_path):
     lo, hi = map(float, re.search(r"tool0: ([\d.]+) \.\. ([\d.]+) kg", r.stdout).groups())
     line = next(l for l in r.stdout.splitlines() if "nominal model / identified model, per joint:" in l)
     ep = [float(x) for x in re.findall(r"([\d.]+)x", line.split("per joint:")[1])]
+    cond, random = map(float, re.search(r"base regressor ([\d.]+) \(median of 10 random-phase Fourier motions with "
+                                        r"the same limits: ([\d.]+)", r.stdout).groups())
+    assert cond * 5 <= random
     assert share >= 95 and ratio <= 1.5 and 2.94 <= lo <= hi <= 3.06 and len(ep) == 6 and min(ep) >= 10
