@@ -75,3 +75,22 @@ def test_newton_matrix_is_the_exact_jacobian_with_model_friction(with_friction, 
         ti, xi = rng.uniform(0, 20), rng.uniform(-1, 1, cl.x0.size)
         ref = np.asarray(exact(ti, xi))
         assert np.max(np.abs(np.asarray(cl.jac(ti, xi, cl.p_value)) - ref)) <= 1e-9 * np.max(np.abs(ref))
+
+
+@pytest.mark.parametrize("controller", ["ctc", "hinf"])
+def test_the_exported_law_adds_the_same_friction_as_the_casadi_law(with_friction, rng, controller):
+    """The export's SX (derive/codegen/export_parts.py, emitted into the exported C as it is) and the CasADi law
+    give the same τ for a model with friction: F̂(dq) is in both, written once (controllers.model_friction)."""
+    from armgen.derive.codegen.export_parts import build_parts
+    study = with_friction
+    model = robot_functions(study.model)
+    lay = controller_layout(study, model)
+    f = controller_function(study, model, controller)
+    pc = controller_values(study, model, lay)
+    post = build_parts(study, controller).post
+    for _ in range(5):
+        q, dq, q_d, dq_d, ddq_d = (rng.uniform(-1, 1, 2) for _ in range(5))
+        want = np.asarray(f(q, dq, q_d, dq_d, ddq_d, np.zeros(0), pc)[0]).ravel()
+        got = np.asarray(post(q, dq, q_d, dq_d, ddq_d)).ravel()
+        assert np.allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+        assert np.abs(want).max() > 0

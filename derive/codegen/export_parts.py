@@ -15,7 +15,8 @@ import numpy as np
 from armgen.derive import exactmath
 from armgen.derive.codegen.cemit import c_literal
 from armgen.derive.control import registry
-from armgen.derive.control.controllers import CONTROLLERS, controller_layout, controller_values, fuzzy_input_index
+from armgen.derive.control.controllers import (CONTROLLERS, controller_layout, controller_values, fuzzy_input_index,
+                                               model_friction)
 from armgen.derive.errors import InputError, shown
 from armgen.derive.mechanics.dynamics import plant_acceleration, robot_functions
 from armgen.derive.study import Study
@@ -77,6 +78,8 @@ def build_parts(study: Study, controller: str) -> ExportParts:
     e, de = q_d - q, dq_d - dq
     D = model["mass_p"](q, pm)
     H = ca.mtimes(model["coriolis_p"](q, dq, pm), dq) + model["gravity_p"](q, pm)
+    if model_friction(lay, controller):   # the computed-torque term's F̂(dq), as the CasADi law's (controllers.py)
+        H = H + model["friction_p"](dq, pm)
     v = ddq_d + ca.DM(get("Kv")) * de + ca.DM(get("Kp")) * e
     names = ["q", "dq", "q_d", "dq_d", "ddq_d"]
     args = [q, dq, q_d, dq_d, ddq_d]
