@@ -42,6 +42,7 @@ plant = load_robot("ur5_payload")
 tau = log[[f"tau{j}" for j in range(1, 7)]].to_numpy()
 noise = 0.01 * np.sqrt(np.mean(tau ** 2, axis=0))
 inside, rms_ratio, masses = [], [], []
+precise_total = precise_within = 0
 for seed in range(args.seeds):
     noisy = log.copy()
     noisy[[f"tau{j}" for j in range(1, 7)]] = tau + np.random.default_rng(seed).normal(size=tau.shape) * noise
@@ -49,10 +50,15 @@ for seed in range(args.seeds):
                           out=work / "ur5_identified.toml" if seed == 0 else None)
     truth = res.base.beta(robot_pi(plant))
     inside.append(np.abs(res.beta - truth) <= 3 * res.se)
+    precise = res.se < 0.05 * np.abs(res.beta)             # a relative standard error below 5 %
+    precise_total += int(precise.sum())
+    precise_within += int((np.abs(res.beta - truth) <= 0.05 * np.abs(truth))[precise].sum())
     rms_ratio.append(res.validation["rms"] / noise)
     masses.append(armgen.identify("ur5", noisy, payload="tool0").beta[0])
 inside = np.array(inside)
 print(f"(base parameter, seed) pairs within 3 standard errors of the plant's: {inside.mean():.1%} of {inside.size}")
+print(f"base parameters with a relative standard error below 5 %: {precise_total}, within 5 % of the plant's: "
+      f"{precise_within}")
 print(f"held-out RMS torque error / noise, worst joint and seed: {np.max(rms_ratio):.2f}")
 print(f"payload mass on tool0: {np.min(masses):.3f} .. {np.max(masses):.3f} kg (plant: 3 kg)")
 
