@@ -149,6 +149,23 @@ class FieldTable:
         f = self.fields[name]
         return check_number(self.value(name, d, default), file, name, f.low, f.strict_low, f.high)
 
+    def integer(self, name: str, d: dict, file) -> int:
+        """The integer ``name`` of its table ``d`` (or its default), within the field's range (not a bool)."""
+        f = self.fields[name]
+        v = self.value(name, d)
+        if isinstance(v, bool) or not isinstance(v, int) or not f.low <= v <= f.high:
+            hi = "" if f.high == math.inf else f", at most {f.high:g}"
+            raise field_error(f"must be an integer ≥ {f.low:g}{hi} (got {shown(v)})", file, name)
+        return int(v)
+
+    def choice(self, name: str, d: dict, file):
+        """The value of the choice field ``name`` of ``d`` (or its default), one of the field's choices."""
+        value = self.value(name, d)
+        choices = self.fields[name].choices
+        if value not in choices:
+            raise field_error(f"must be one of {', '.join(choices)} (got {shown(value)})", file, name)
+        return value
+
     def numbers(self, name: str, d: dict, count: int, file, *, default=REQUIRED) -> np.ndarray:
         """The field ``name`` of ``d`` as ``count`` numbers (:func:`check_numbers` with the field's range)."""
         f = self.fields[name]

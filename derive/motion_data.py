@@ -70,7 +70,7 @@ def read_samples(source, required: list[str], optional: list[str], *, base: Path
             values = np.asarray(source.to_numpy(dtype=float))
         except (TypeError, ValueError):
             raise InputError("must hold numbers only (a DataFrame with columns t, …)", field=field) from None
-        return _check(names, values, f"<{field}: DataFrame>", required, optional, first_row=0)
+        return _check(names, values, f"<{field}: DataFrame>", required, optional)
     try:
         values = np.asarray(source, dtype=float)
     except (TypeError, ValueError):
@@ -80,7 +80,7 @@ def read_samples(source, required: list[str], optional: list[str], *, base: Path
         raise InputError(f"must be a 2-D table of rows (got an array of shape {values.shape})", field=field)
     for names in positional or []:
         if values.shape[1] == len(names):
-            return _check(names, values, f"<{field}: array>", required, optional, first_row=0)
+            return _check(names, values, f"<{field}: array>", required, optional)
     widths = " or ".join(str(len(p)) for p in positional or [])
     raise InputError(f"must have {widths} columns ({'; '.join(', '.join(p) for p in positional or [])}); got "
                      f"{values.shape[1]}", field=field)
@@ -110,9 +110,9 @@ def _parse_csv(text: str, origin: str, required: list[str], optional: list[str])
     return _check(names, values, origin, required, optional, row_numbers=rows)
 
 
-def _check(names, values, origin, required, optional, *, first_row: int = 0,
-           row_numbers: list[int] | None = None) -> Samples:
-    row = (lambda k: row_numbers[k]) if row_numbers is not None else (lambda k: first_row + k)
+def _check(names, values, origin, required, optional, *, row_numbers: list[int] | None = None) -> Samples:
+    """The checked table; ``row_numbers``: each row's line in its file (None: rows are numbered from 0)."""
+    row = (lambda k: row_numbers[k]) if row_numbers is not None else (lambda k: k)
     if len(set(names)) != len(names):
         dup = next(c for c in names if names.count(c) > 1)
         raise _error("is named twice in the header", origin, 1 if row_numbers is not None else None, dup)

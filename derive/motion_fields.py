@@ -18,15 +18,14 @@ The table schema is the study's (:data:`armgen.derive.study.STUDY_FIELDS`), pass
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from armgen.derive import motions as mo
-from armgen.derive.errors import InputError, shown
-from armgen.derive.fields import FieldTable, check_number, check_table, field_error
+from armgen.derive.errors import shown
+from armgen.derive.fields import FieldTable, check_number, check_numbers, check_table, field_error
 from armgen.derive.motion_data import read_samples
 
 #: a desired acceleration above this (rad/s²) is no arm's: data whose spline reaches it carry noise in their
@@ -144,12 +143,11 @@ def _from_waypoints(tr, n, file, plant, S) -> TrajectorySpec:
     if not isinstance(pts, list) or len(pts) < 2:
         raise field_error("must be a list of at least 2 waypoints, each a list of n positions", file,
                           "trajectory.waypoints")
-    points = np.array([S.numbers("trajectory.waypoints", {"waypoints": p}, n, file) if isinstance(p, list) else
-                       _bad_point(p, i, n, file) for i, p in enumerate(pts)])
-    profile = tr.get("profile", "quintic")
-    if profile not in S["trajectory.profile"].choices:
-        raise field_error(f"must be one of {', '.join(S['trajectory.profile'].choices)} (got {shown(profile)})", file,
-                          "trajectory.profile")
+    for i, p in enumerate(pts):
+        if not isinstance(p, list):
+            raise field_error(f"must be a list of {n} positions (got {shown(p)})", file, f"trajectory.waypoints[{i}]")
+    points = np.array([S.numbers("trajectory.waypoints", {"waypoints": p}, n, file) for p in pts])
+    profile = S.choice("trajectory.profile", tr, file)
     times = tr.get("times")
     if times is not None:
         if tr.get("velocity") is not None or tr.get("acceleration") is not None:
@@ -191,24 +189,16 @@ def _from_waypoints(tr, n, file, plant, S) -> TrajectorySpec:
     return TrajectorySpec(motion, end, False, float(np.min(np.diff(times))))
 
 
-def _bad_point(p, i, n, file):
-    raise field_error(f"must be a list of {n} positions (got {shown(p)})", file, f"trajectory.waypoints[{i}]")
-
-
 def disturbance(dist: dict, n: int, file, base: Path | None, S: FieldTable,
                 terms: FieldTable) -> mo.Motion:
     """The ``[disturbance]`` table (already checked for its keys): the sum of its parts (module docstring); a
     sinusoid sum alone when it has nothing else (as every study without steps, noise or a file)."""
-    parts: list[mo.Motion] = []
-    sines = sinusoids(dist, n, file, "disturbance", S, terms)
-    noise = dist.get("noise")
-    if noise is not None:
-        nz = S.table("disturbance.noise", noise, file)
+    parts: list[mo.Motion] = [sinusoids(dist, n, file, "disturbance", S, terms)]
+    if dist.get("noise") is not None:
+        nz = S.table("disturbance.noise", dist["noise"], file)
         std = S.numbers("disturbance.noise.std", nz, n, file)
         cutoff = S.number("disturbance.noise.cutoff", nz, file)
-        seed, comps = (_integer(S, f"disturbance.noise.{k}", nz, file) for k in ("seed", "components"))
-    parts.append(sines)
-    if noise is not None:
+        seed, comps = (S.integer(f"disturbance.noise.{k}", nz, file) for k in ("seed", "components"))
         parts.append(mo.band_limited_noise(std, cutoff, seed, n, comps))
     st = dist.get("steps")
     if st is not None:
@@ -220,7 +210,6 @@ def disturbance(dist: dict, n: int, file, base: Path | None, S: FieldTable,
             name = f"disturbance.steps[{i}]"
             step = check_table(step, name, {"time", "size"}, file, ("time", "size"))
             times.append(check_number(step["time"], file, f"{name}.time", 0.0))
-            from armgen.derive.fields import check_numbers
             sizes.append(check_numbers(step["size"], n, file, f"{name}.size"))
         parts.append(mo.steps(times, sizes, n, source=f"{len(times)} torque steps"))
     if dist.get("file") is not None:
@@ -232,15 +221,6 @@ def disturbance(dist: dict, n: int, file, base: Path | None, S: FieldTable,
     return parts[0] if len(parts) == 1 else mo.MotionSum(tuple(parts))
 
 
-def _integer(S: FieldTable, name: str, d: dict, file) -> int:
-    f = S[name]
-    v = S.value(name, d)
-    if isinstance(v, bool) or not isinstance(v, int) or not f.low <= v <= f.high:
-        hi = "" if f.high == math.inf else f", at most {f.high:g}"
-        raise field_error(f"must be an integer ≥ {f.low:g}{hi} (got {shown(v)})", file, name)
-    return int(v)
-
-
 def horizon_problem(motion: mo.Motion, horizon: float, what: str) -> str | None:
     """Why ``horizon`` (s) runs past the data of ``motion`` (a table's or the waypoints' end), or None."""
     end = motion.end
@@ -249,4 +229,4 @@ def horizon_problem(motion: mo.Motion, horizon: float, what: str) -> str | None:
     return None
 
 
-__all__ = ["TrajectorySpec", "trajectory", "disturbance", "sinusoids", "horizon_problem", "InputError"]
+__all__ = ["TrajectorySpec", "trajectory", "disturbance", "sinusoids", "horizon_problem"]

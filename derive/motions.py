@@ -269,16 +269,7 @@ class Piecewise(Motion):
         k = np.clip(np.searchsorted(self.breaks, t, side="right") - 1, 0, self.segments - 1)
         s = (t - self.breaks[k])[:, None]
         c = self.coefficients[k]                      # (T, n, ORDER)
-        v = c[..., ORDER - 1].copy()
-        d1 = (ORDER - 1) * c[..., ORDER - 1]
-        d2 = (ORDER - 1) * (ORDER - 2) * c[..., ORDER - 1]
-        for i in range(ORDER - 2, -1, -1):
-            v = v * s + c[..., i]
-            if i >= 1:
-                d1 = d1 * s + i * c[..., i]
-            if i >= 2:
-                d2 = d2 * s + i * (i - 1) * c[..., i]
-        return np.array([v.T, d1.T, d2.T])
+        return np.array([x.T for x in horner(lambda i: c[..., i], s)])
 
     def expressions(self, t, data) -> tuple:
         """Value, first and second derivative at MX time ``t`` from the MX ``data`` block (:attr:`data`'s layout):
@@ -289,14 +280,7 @@ class Piecewise(Motion):
         k = ca.low(breaks, t, {"lookup_mode": "binary"})
         s = t - breaks[k]
         c = ca.reshape(data[cap + 1:][k * (n * ORDER) + ca.DM(range(n * ORDER))], ORDER, n).T   # n x ORDER
-        v, d1, d2 = c[:, ORDER - 1], (ORDER - 1) * c[:, ORDER - 1], (ORDER - 1) * (ORDER - 2) * c[:, ORDER - 1]
-        for i in range(ORDER - 2, -1, -1):
-            v = v * s + c[:, i]
-            if i >= 1:
-                d1 = d1 * s + i * c[:, i]
-            if i >= 2:
-                d2 = d2 * s + i * (i - 1) * c[:, i]
-        return v, d1, d2
+        return horner(lambda i: c[:, i], s)
 
 
 @dataclass(frozen=True)
@@ -351,6 +335,22 @@ class MotionSum(Motion):
             out = e if out is None else tuple(a + b for a, b in zip(out, e))
             at += size
         return out
+
+
+def horner(coefficient, s) -> tuple:
+    """The one formula of a piecewise polynomial: value, first and second derivative of Σ_i c_i s^i (i < ORDER) by
+    Horner's rule, ``coefficient(i)`` giving c_i — NumPy arrays in :meth:`Piecewise.values`, CasADi columns in
+    :meth:`Piecewise.expressions`."""
+    top = coefficient(ORDER - 1)
+    v, d1, d2 = top, (ORDER - 1) * top, (ORDER - 1) * (ORDER - 2) * top
+    for i in range(ORDER - 2, -1, -1):
+        c = coefficient(i)
+        v = v * s + c
+        if i >= 1:
+            d1 = d1 * s + i * c
+        if i >= 2:
+            d2 = d2 * s + i * (i - 1) * c
+    return v, d1, d2
 
 
 def _sha256(b: bytes) -> str:
@@ -416,33 +416,12 @@ def linear(t: np.ndarray, y: np.ndarray, source: str = "", path: str = "") -> Pi
 
 def steps(times, sizes, n: int, source: str = "steps") -> Piecewise:
     """Torque steps: from ``times[i]`` (s) on, ``sizes[i]`` (N m per joint) is added; zero before the first."""
-    order = np.argsort(times, kind="stable")
-    t = [0.0] + [float(times[i]) for i in order if 0.0 < times[i]]
-    level = np.zeros(n)
-    for i in order:
-        if times[i] <= 0.0:
-            level = level + np.asarray(sizes[i], dtype=float)
-    levels = [level.copy()]
-    for i in order:
-        if times[i] > 0.0:
-            level = level + np.asarray(sizes[i], dtype=float)
-            levels.append(level.copy())
-    t, levels = _merge_equal_times(t, levels)
-    breaks = np.array(t + [t[-1] + 1.0])
+    times = np.asarray(times, dtype=float)
+    sizes = np.asarray(sizes, dtype=float).reshape(len(times), n)
+    t = np.concatenate([[0.0], np.unique(times[times > 0.0])])      # the breaks: 0 and every step time after it
     c = np.zeros((len(t), n, ORDER))
-    c[..., 0] = np.array(levels)
-    return Piecewise(breaks, c, tuple(t[1:]), source, bounded=False)
-
-
-def _merge_equal_times(t: list, levels: list) -> tuple[list, list]:
-    out_t, out_l = [], []
-    for ti, li in zip(t, levels):
-        if out_t and ti == out_t[-1]:
-            out_l[-1] = li
-        else:
-            out_t.append(ti)
-            out_l.append(li)
-    return out_t, out_l
+    c[..., 0] = [sizes[times <= tk].sum(axis=0) for tk in t]       # the level from each break on
+    return Piecewise(np.append(t, t[-1] + 1.0), c, tuple(float(x) for x in t[1:]), source, bounded=False)
 
 
 #: peak velocity and acceleration of the quintic 10τ³ − 15τ⁴ + 6τ⁵ over a move Δ of duration T: 15/8 Δ/T and

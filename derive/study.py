@@ -589,7 +589,7 @@ def study_from_dict(data: dict, *, source: str = "<memory>", strict: bool = Fals
     theta0 = S.numbers("design.theta0", d, M, f)
 
     ini = S.table("initial", S.value("initial", data), f)
-    start = [0.0, 0.0] if motion.periodic and isinstance(trajectory, SinusoidSum) else \
+    start = [0.0, 0.0] if isinstance(trajectory, SinusoidSum) else \
         [[float(v) for v in row] for row in trajectory.values(0.0)[:2, :, 0]]   # q_d(0), dq_d(0) of data, waypoints
     q0, dq0 = (S.numbers(name, ini, n, f, default=d) for name, d in zip(("initial.q0", "initial.dq0"), start))
 
@@ -635,7 +635,7 @@ def frequency_problems(study: Study, sample_time: float | None = None, *, grid: 
     ``grid=False`` leaves out the output grid's. Warnings, errors under strict checking."""
     out = []
     for name, motion in (("trajectory", study.trajectory), ("disturbance", study.disturbance)):
-        terms = [(t.omega, f"{sums.field or name + '.joints'}" + ("" if sums.field else f"[{j}][{k}].omega"))
+        terms = [(t.omega, sums.field or f"{name}.joints[{j}][{k}].omega")
                  for sums in motion.sinusoid_sums for j, ts in enumerate(sums.joints)
                  for k, t in enumerate(ts) if t.amplitude != 0.0]
         if not terms:
@@ -735,7 +735,7 @@ def _sampling(d, f) -> Sampling:
     timing later."""
     S = STUDY_FIELDS
     d = S.table("sampling", d, f)
-    precision, integrator, velocity = (_choice(S, f"sampling.{key}", d, f) for key in ("precision", "integrator",
+    precision, integrator, velocity = (S.choice(f"sampling.{key}", d, f) for key in ("precision", "integrator",
                                                                                        "velocity"))
     counts = d.get("encoder_counts")
     if counts is not None:
@@ -753,7 +753,7 @@ def _sampling(d, f) -> Sampling:
     if not isinstance(delay, bool):
         raise field_error(f"must be true or false (got {shown(delay)})", f, "sampling.computation_delay")
     h = d.get("sample_time")
-    estimator = _choice(S, "sampling.velocity_estimator", d, f)
+    estimator = S.choice("sampling.velocity_estimator", d, f)
     gains = {key: (S.number(f"sampling.{key}", d, f) if d.get(key) is not None else None)
              for key in ("velocity_cutoff", "estimator_alpha", "estimator_beta", "observer_bandwidth")}
     _check_estimator(estimator, velocity, gains, f)
@@ -799,15 +799,6 @@ def _check_estimator(estimator: str, velocity: str, gains: dict, f) -> None:
         if not beta < 4.0 - 2.0 * alpha:
             raise field_error(f"must be in (0, 4 − 2α) = (0, {4.0 - 2.0 * alpha:g}), the α–β filter's stable range "
                               f"(got {beta:g})", f, "sampling.estimator_beta")
-
-
-def _choice(table: FieldTable, name: str, d: dict, f):
-    """The value of the choice field ``name`` of ``d`` (or its default), one of the field's choices."""
-    value = table.value(name, d)
-    choices = table[name].choices
-    if value not in choices:
-        raise field_error(f"must be one of {', '.join(choices)} (got {shown(value)})", f, name)
-    return value
 
 
 def check_sample_time(study: Study, h, field_: str, file: str | None = None) -> float:

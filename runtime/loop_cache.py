@@ -217,30 +217,25 @@ def lookup(study: "Study", scheme: str, *, verbose: bool = True
 def _without_motion_data(layout: "Layout", p: np.ndarray) -> np.ndarray:
     """``p`` without the motions' data blocks (:data:`armgen.derive.control.layouts.MOTION_BLOCKS`): the key holds
     their sha256, the study their values; a record stays small whatever the length of a motion's table."""
-    from armgen.derive.control.layouts import MOTION_BLOCKS
-    keep = np.ones(p.size, dtype=bool)
-    for b, _ in layout.blocks:
-        if b in MOTION_BLOCKS:
-            keep[layout.slice(b)] = False
-    return p[keep]
+    from armgen.derive.control.layouts import motion_mask
+    return p[~motion_mask(layout)]
 
 
 def _with_motion_data(study: "Study", layout: "Layout", p_rest) -> np.ndarray:
     """The full ``p`` of a record: its values, and the motions' data blocks from ``study`` (the key matched them)."""
-    from armgen.derive.control.layouts import MOTION_BLOCKS
+    from armgen.derive.control.layouts import motion_mask, study_motions
     rest = np.asarray(p_rest, dtype=float)
-    out = np.empty(layout.size)
-    keep = np.ones(layout.size, dtype=bool)
-    for b, k in layout.blocks:
-        if b in MOTION_BLOCKS:
-            motion = study.trajectory if b == MOTION_BLOCKS[0] else study.disturbance
-            if motion.data.size != k:
-                raise ValueError("layout")
-            out[layout.slice(b)] = motion.data
-            keep[layout.slice(b)] = False
-    if rest.size != int(keep.sum()):
+    mask = motion_mask(layout)
+    if rest.size != int((~mask).sum()):
         raise ValueError("layout")
-    out[keep] = rest
+    out = np.empty(layout.size)
+    out[~mask] = rest
+    names = dict(layout.blocks)
+    for block, motion in study_motions(study).items():
+        if block in names:
+            if motion.data.size != names[block]:
+                raise ValueError("layout")
+            out[layout.slice(block)] = motion.data
     return out
 
 

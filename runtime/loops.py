@@ -80,16 +80,14 @@ def p_for_window(study: "Study", layout: "Layout", p: np.ndarray):
     for the window [t0, t1] (s); None when the study has no windowed motion."""
     if not windowed(study):
         return None
-    from armgen.derive.control.layouts import MOTION_BLOCKS, parameter_parts
-    parts = parameter_parts(layout)
+    from armgen.derive.control.layouts import study_motions
     names = [b for b, _ in layout.blocks]
+    motions = {block: m for block, m in study_motions(study).items() if block in names}
 
     def p_for(t0: float, t1: float) -> np.ndarray:
         out = np.array(p, dtype=float)
-        for key, block, motion in zip(("trajectory", "disturbance"), MOTION_BLOCKS,
-                                      (study.trajectory, study.disturbance)):
-            if block in names:
-                out[parts[key]] = motion.window(t0, t1)
+        for block, motion in motions.items():
+            out[layout.slice(block)] = motion.window(t0, t1)
         return out
     return p_for
 

@@ -211,12 +211,12 @@ def _trajectory(cl: ClosedLoop, out: ca.Function, X: np.ndarray, t: np.ndarray, 
     for i, r in enumerate(row):
         buf.set_res(i, memoryview(r))
     # with windowed motions: each sample evaluated with its integration piece's p (k = 0 with the first's)
-    piece = {k: (t_a, t_b) for t_a, t_b, k_lo, k_hi in segments for k in (k_lo,)} if p_for is not None else {}
-    if p_for is not None and segments:
-        piece[0] = segments[0][:2]
+    starts = {k_lo: (t_a, t_b) for t_a, t_b, k_lo, _ in segments} if p_for is not None and segments else {}
+    if starts:
+        starts[0] = segments[0][:2]
     for k in range(len(t)):  # one call per sample: out.map(N) of a compiled Function takes ~0.4 s to build
-        if k in piece:
-            p[:] = p_for(*piece[k])
+        if k in starts:
+            p[:] = p_for(*starts[k])
         tk[0], xk[:] = t[k], X[k]
         trigger()
         for c, r in zip(cols, row):

@@ -33,7 +33,7 @@ import casadi as ca
 import numpy as np
 
 from armgen.derive.control import registry
-from armgen.derive.control.layouts import MOTION_BLOCKS, parameter_parts, state_layout  # noqa: F401 - re-exported
+from armgen.derive.control.layouts import parameter_parts, state_layout, study_motions  # noqa: F401 - re-exported
 from armgen.derive.control.controllers import (ControllerSymbols, controller_expressions, controller_layout,
                                                controller_of, controller_values, fuzzy_input_index, model_friction)
 from armgen.derive.control.fuzzy import basis_derivatives
@@ -198,7 +198,7 @@ def parameter_layout(study: Study, scheme: str) -> tuple[Layout, np.ndarray]:
         zero = nominal and b.startswith("model.") and b.rsplit(".", 1)[-1] in FRICTION_PARAMETERS
         vals[b] = 0.0 * cvals[clay.slice(b)] if zero else cvals[clay.slice(b)]
     vals["disturbance_scale"] = 0.0 if nominal else 1.0
-    for block, motion in zip(MOTION_BLOCKS, (study.trajectory, study.disturbance)):
+    for block, motion in study_motions(study).items():
         if motion.data.size:
             layout.add(block, motion.data.size)
             vals[block] = motion.data

@@ -3,6 +3,8 @@ deriving anything)."""
 
 from __future__ import annotations
 
+import numpy as np
+
 from armgen.derive.codegen.layout import Layout
 
 
@@ -18,6 +20,20 @@ def state_layout(n: int, n_theta: int) -> Layout:
 #: the blocks of a loop's ``p`` that hold the data of the desired motion and of the disturbance
 #: (:attr:`armgen.derive.motions.Motion.data`), last in the layout and only for motions that have data
 MOTION_BLOCKS = ("trajectory.data", "disturbance.data")
+
+
+def study_motions(study) -> dict[str, object]:
+    """The motion whose data each of :data:`MOTION_BLOCKS` holds: the study's trajectory, its disturbance."""
+    return dict(zip(MOTION_BLOCKS, (study.trajectory, study.disturbance)))
+
+
+def motion_mask(layout: Layout) -> np.ndarray:
+    """Which entries of a loop's ``p`` are motion data (:data:`MOTION_BLOCKS`)."""
+    mask = np.zeros(layout.size, dtype=bool)
+    for b, _ in layout.blocks:
+        if b in MOTION_BLOCKS:
+            mask[layout.slice(b)] = True
+    return mask
 
 
 def parameter_parts(layout: Layout) -> dict[str, slice]:
