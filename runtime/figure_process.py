@@ -6,13 +6,13 @@ CVODES runs (to notice Ctrl-C), so a Python thread importing matplotlib beside i
 integration time. A child process does not share the GIL: :class:`Painter` starts
 ``python -m armgen.runtime.figure_process`` when a run that will draw begins — the command line starts one before it
 even parses its arguments (:func:`prestart`), so that the imports overlap its own as well; the child imports
-matplotlib on the other core, builds the empty axes of each figure announced (:meth:`Painter.prepare`, as a run
-begins; one figure per layout, cleared and reused for the next run), then draws each trajectory it receives
-(pickled over its stdin, as each run ends) into it, writes its PNG atomically, and answers one line per figure on its
-stdout. :meth:`Painter.close` waits for it; a figure the child
-could not draw (or every figure, when no child could be started) is drawn in this process, so a figure is never
-lost to the child. A table's runs share their figures among one drawer per CPU: the child forks copies of itself
-when the first figure is asked for, matplotlib loaded and the announced figures' axes built (:func:`painters`, :func:`_serve`).
+matplotlib on the other core, draws each trajectory it receives (pickled over its stdin, as each run ends), writes
+its PNG atomically, and answers one line per figure on its stdout; while no trajectory waits it builds the empty axes
+of each figure announced (:meth:`Painter.prepare`, as the runs begin; one figure per layout, cleared and reused for
+the next run). :meth:`Painter.close` waits for it; a figure the child could not draw (or every figure, when no child
+could be started) is drawn in this process, so a figure is never lost to the child. A table's runs share their
+figures among one drawer per CPU: the child forks copies of itself as soon as matplotlib is loaded, and each builds
+the axes of the figures dealt to it (:func:`painters`, :func:`_serve`).
 """
 
 from __future__ import annotations
@@ -77,13 +77,16 @@ class Painter:
                 return
 
     def workers(self, count: int) -> None:
-        """Ask the child for ``count`` drawers (it forks ``count`` − 1 copies of itself before the first figure)."""
+        """Ask the child for ``count`` drawers (it forks ``count`` − 1 copies of itself at once); the first message
+        to the child, or it is ignored."""
         self._send(("workers", int(count)))
 
     def prepare(self, n: int, sampled: bool = False, scheme: str | None = None) -> None:
         """Say that a figure of ``n`` joints (``sampled``: a sampled run's; of ``scheme``, whose law decides the
         u and ‖Θ̂‖ panels: :func:`armgen.runtime.figures.trajectory_layout`) will follow: the child builds its
-        empty axes (:func:`armgen.runtime.figures.trajectory_axes`) while this process integrates."""
+        empty axes (:func:`armgen.runtime.figures.trajectory_axes`) while this process integrates. With several
+        drawers, announce one figure per job in the order of the jobs: the i-th announcement goes to the drawer
+        that will draw the i-th job."""
         from armgen.runtime.figures import trajectory_layout
         self._send(("prepare", trajectory_layout(scheme, n, sampled)))
 
@@ -93,6 +96,12 @@ class Painter:
         and ``last_period`` as there) at ``path``."""
         self._job(("trajectory", Path(path), {"tr": tr, "title": title, "samples": samples, "window": window,
                                               "last_period": last_period}))
+
+    def plan(self, layouts: list) -> None:
+        """Announce the layouts of the jobs to come, in their order (:func:`armgen.runtime.figures.job_layout`):
+        the child deals the jobs among its drawers so that each builds few layouts (:func:`deal_plan`) and has them
+        built before its jobs come."""
+        self._send(("plan", [tuple(layout) for layout in layouts]))
 
     def prepare_compare(self, n: int, runs: int) -> None:
         """Say that a comparison figure of ``runs`` runs of ``n`` joints will follow (the child builds its axes,
@@ -164,7 +173,7 @@ class Painter:
 
 def painters(figures: int) -> "Painter":
     """A painter for ``figures`` figures: the pre-started one (:func:`painter`), asked for one drawer per figure, CPU
-    and at most :data:`MAX_CHILDREN` (its child forks the others at the first figure, matplotlib loaded: :func:`_serve`)."""
+    and at most :data:`MAX_CHILDREN` (its child forks the others as soon as matplotlib is loaded: :func:`_serve`)."""
     first = painter()
     if first is not None:   # None: the figures are drawn in this process
         first.workers(max(1, min(figures, usable_cpus(), MAX_CHILDREN)))
@@ -209,12 +218,9 @@ def run_figures(out_dir, n: int, sampled: bool, runs, compare: bool = False):
         yield None
         return
     try:
-        from armgen.runtime.figures import trajectory_layout
-        layouts = {trajectory_layout(s, n, sampled): s for s in schemes}   # one figure per layout is reused
-        for s in layouts.values():
-            painter.prepare(n, sampled, s)
-        if compare:
-            painter.prepare_compare(n, len(schemes))
+        from armgen.runtime.figures import compare_layout, trajectory_layout
+        painter.plan([trajectory_layout(s, n, sampled) for s in schemes]
+                     + ([compare_layout(n, len(schemes))] if compare else []))
         yield painter
     except KeyboardInterrupt:
         painter.abandon()
@@ -253,74 +259,132 @@ def abandon_pending() -> None:
         _PENDING.pop(0).abandon()
 
 
-def _serve() -> None:
-    """The child: build the axes of every figure announced (``prepare``) and draw every job (``draw``) read from
-    stdin, one ``ok PATH`` or ``error PATH`` line each (first a ``warning TEXT`` line when matplotlib ignored
-    ``MPLBACKEND``: :func:`armgen.runtime.figures.import_matplotlib`).
+def _skip_setter_docs() -> None:
+    """In this child only: create matplotlib's artist classes without the signature and docstring of their
+    ``set()`` method. matplotlib writes them from every class's properties as the class is created, about 0.3 s
+    of the 0.7 s its figure and axes modules take to import; they serve ``help()`` and introspection, which a
+    process that only writes PNGs never uses, and the figures are byte-identical (tested against figures drawn
+    in-process). The flag the hierarchy of generated ``set()`` methods relies on is kept. Does nothing on a
+    matplotlib without that method, or once the classes exist."""
+    import matplotlib.artist
+    artist = matplotlib.artist.Artist
+    if "matplotlib.lines" in sys.modules or not hasattr(artist, "_update_set_signature_and_docstring"):
+        return
 
-    ``("workers", k)`` asks for k drawers: when the first job arrives, this process forks k − 1 copies of itself
-    (matplotlib imported, fonts loaded, the empty figures announced so far built: nothing of that is paid again)
-    and deals the jobs round-robin to itself and to them; each copy writes its own lines to the same stdout, and this process
-    ends after them. This process draws in its main thread (a signal stops a drawing there, its temporary file
-    removed) while a thread reads and deals the jobs that follow."""
+    def flag_only(cls) -> None:
+        cls.set._autogenerated_signature = True
+
+    artist._update_set_signature_and_docstring = classmethod(flag_only)
+
+
+def _serve() -> None:
+    """The child: draw every job (``draw``) read from stdin, building the empty axes of the figures announced
+    (``prepare``) while it has nothing to draw, one ``ok PATH`` or ``error PATH`` line each (first a ``warning
+    TEXT`` line when matplotlib ignored ``MPLBACKEND``: :func:`armgen.runtime.figures.import_matplotlib`).
+
+    A first message ``("workers", k)`` asks for k drawers: this process forks k − 1 copies of itself at once
+    (matplotlib imported and its fonts loaded: nothing of that is paid again), so that every drawer builds the
+    axes of its own figures at the same time as the others. A table announces its jobs' layouts (``plan``), and
+    its jobs are dealt so that each drawer builds few layouts, ahead (:func:`_deal`). Each copy writes its own lines to the same stdout,
+    and this process ends after them. This process draws in its main thread (a signal stops a drawing there, its
+    temporary file removed) while a thread reads and deals the messages."""
     from armgen.runtime.figures import import_matplotlib, load_matplotlib
     ignored = import_matplotlib()   # a bad MPLBACKEND: the parent shows the warning
     if ignored:
         print(f"warning {ignored}", flush=True)
+    _skip_setter_docs()
     load_matplotlib()  # the imports and the fonts, while the parent integrates
     drawer, stdin = _Drawer(), sys.stdin.buffer
-    workers, peers = 1, []            # peers: (pid, pipe) of the forked drawers
-    local: queue.SimpleQueue = queue.SimpleQueue()
+    peers: list = []            # (pid, pipe) of the forked drawers
     try:
-        first = None
-        while first is None:   # until the first job: no thread yet, so that forking is safe
-            try:
-                kind, *message = pickle.load(stdin)
-            except EOFError:
-                return
-            if kind == "workers":
-                workers = max(1, int(message[0]))
-            elif kind == "prepare":
-                drawer.prepare(tuple(message[0]))
-            else:
-                first = message[0]
-        while len(peers) + 1 < workers:   # the copies inherit every figure built so far
-            sys.stdout.flush()
-            peer = _fork_drawer(drawer)
-            if peer is None:
-                break
-            peers.append(peer)
-        dealer = threading.Thread(target=_deal, args=(stdin, first, local, peers), daemon=True)
+        try:
+            first = pickle.load(stdin)
+        except EOFError:
+            return
+        if first[0] == "workers":   # no thread yet, so that forking is safe
+            for _ in range(max(1, int(first[1])) - 1):
+                sys.stdout.flush()
+                peer = _fork_drawer()
+                if peer is None:
+                    break
+                peers.append(peer)
+            first = None
+        dealer = threading.Thread(target=_deal, args=(stdin, first, drawer.inbox, peers), daemon=True)
         dealer.start()
-        drawer.loop_queue(local)
+        drawer.serve()
     finally:
         for pid, _ in peers:
             _reap(pid)
 
 
+#: the cost of building a figure's axes, in figures drawn (:func:`deal_plan`): about 0.5 s for a 7-joint figure
+#: against 0.35 s for its drawing
+BUILD_COST = 1.3
+
+
+def deal_plan(layouts: list, drawers: int) -> dict[tuple, list[int]]:
+    """The drawers (0 … ``drawers`` − 1) of each layout of a plan (its jobs' layouts, in order), in the order its
+    jobs take them: the jobs of one layout go to one drawer, which builds that layout once, the layouts dealt
+    largest first to the least loaded drawer (a layout's load: :data:`BUILD_COST` plus one per job); with fewer
+    layouts than drawers, job i goes to drawer i mod ``drawers`` (each drawer builds what its jobs need)."""
+    groups: dict[tuple, list[int]] = {}
+    for i, layout in enumerate(layouts):
+        groups.setdefault(layout, []).append(i)
+    if len(groups) < drawers:
+        return {layout: [i % drawers for i in jobs] for layout, jobs in groups.items()}
+    load = [0.0] * drawers
+    owners: dict[tuple, list[int]] = {}
+    for layout, jobs in sorted(groups.items(), key=lambda item: (-len(item[1]), item[1][0])):
+        d = min(range(drawers), key=lambda k: (load[k], k))
+        load[d] += BUILD_COST + len(jobs)
+        owners[layout] = [d]
+    return owners
+
+
 def _deal(stdin, first, local: queue.SimpleQueue, peers: list) -> None:
-    """The child's dealer thread: job k to this process (``local``) or to forked drawer k mod (copies + 1), the
-    first job and then every one read from ``stdin``; at its end every drawer is told there is no more."""
-    jobs = 0
-    message = ("draw", first)
+    """The child's dealer thread: ``first`` (a message already read, or None) and then every message read from
+    ``stdin`` to this process's drawer (``local``) or a forked copy's pipe. A ``plan`` deals its layouts
+    (:func:`deal_plan`) and sends each drawer the layouts it will draw, to build ahead; a job goes to a drawer of
+    its layout, and a job of a layout not planned, like the i-th announcement (``prepare``) outside a plan, to
+    drawer i mod (copies + 1). At its end every drawer is
+    told there is no more."""
+    from armgen.runtime.figures import job_layout
+    drawers = len(peers) + 1
+    owners: dict[tuple, list[int]] = {}   # a planned layout -> its drawers, taken in turn by its jobs
+    dealt = {"prepare": 0, "draw": 0}
+    taken: dict[tuple, int] = {}
+
+    def send(target: int, item: tuple) -> None:
+        if target == 0:
+            local.put(item)
+        else:
+            pickle.dump(item, peers[target - 1][1], protocol=pickle.HIGHEST_PROTOCOL)
+            peers[target - 1][1].flush()
+
+    message = first
     try:
         while True:
-            kind, rest = message[0], message[1]
-            if kind == "prepare":
-                local.put(("prepare", tuple(rest)))
-            elif kind == "draw":
-                target = jobs % (len(peers) + 1)
-                jobs += 1
-                if target == 0:
-                    local.put(("draw", rest))
+            kind = message[0] if message is not None else None
+            if kind == "plan":
+                owners = deal_plan([tuple(layout) for layout in message[1]], drawers)
+                for layout, ds in owners.items():
+                    for d in dict.fromkeys(ds):
+                        send(d, ("prepare", layout))
+            elif kind == "prepare":
+                send(dealt["prepare"] % drawers, ("prepare", tuple(message[1])))
+                dealt["prepare"] += 1
+            elif kind == "draw":   # by its layout (runs may end in any order), else in turn
+                layout = job_layout(message[1])
+                if layout in owners:
+                    k = taken.get(layout, 0)
+                    taken[layout] = k + 1
+                    target = owners[layout][k % len(owners[layout])]
                 else:
-                    pickle.dump(rest, peers[target - 1][1], protocol=pickle.HIGHEST_PROTOCOL)
-                    peers[target - 1][1].flush()
-            try:
-                message = pickle.load(stdin)
-            except EOFError:
-                return
-    except (OSError, ValueError, pickle.UnpicklingError):   # the parent or a copy went away
+                    target = dealt["draw"] % drawers
+                dealt["draw"] += 1
+                send(target, ("draw", message[1]))
+            message = pickle.load(stdin)
+    except (EOFError, OSError, ValueError, pickle.UnpicklingError):   # the end, or the parent or a copy went away
         return
     finally:
         local.put(None)
@@ -332,10 +396,12 @@ def _deal(stdin, first, local: queue.SimpleQueue, peers: list) -> None:
 
 
 class _Drawer:
-    """The figures of one drawing process: one empty figure per layout, built ahead and reused."""
+    """The figures of one drawing process: one empty figure per layout, built ahead and reused; its messages
+    (``("prepare", layout)``, ``("draw", job)``, then None) arrive in :attr:`inbox`."""
 
     def __init__(self):
         self.ready: dict[tuple, object] = {}   # a trajectory_layout -> the empty figure of that layout
+        self.inbox: queue.SimpleQueue = queue.SimpleQueue()
 
     def prepare(self, layout: tuple) -> None:
         from armgen.runtime.figures import layout_axes
@@ -346,11 +412,12 @@ class _Drawer:
                 pass
 
     def draw(self, job) -> None:
-        """Draw one job (into its layout's figure, built ahead, when there is one) and answer its line on
-        stdout."""
+        """Draw one job (into its layout's figure, built now if it was not ahead) and answer its line on stdout."""
         from armgen.runtime.figures import clear_trajectory_figure, draw_job, job_layout
         path = job[1]
         layout = job_layout(job)
+        if layout is not None:
+            self.prepare(layout)
         fig = self.ready.pop(layout, None) if layout is not None else None
         try:
             draw_job(job, axes=fig)
@@ -362,27 +429,47 @@ class _Drawer:
             clear_trajectory_figure(fig)
             self.ready[layout] = fig
 
-    def loop_queue(self, jobs: queue.SimpleQueue) -> None:
-        """Handle ("prepare", layout) and ("draw", job) items until None."""
-        while (item := jobs.get()) is not None:
-            kind, message = item
-            if kind == "prepare":
-                self.prepare(message)
-            else:
-                self.draw(message)
-
-    def loop_pipe(self, pipe) -> None:
+    def serve(self) -> None:
+        """Handle the inbox until None: a job waiting is drawn first; an announced figure's axes are built when no
+        job waits (they are ready when its job comes, and never delay one that has come); announcements left at
+        the end are dropped."""
+        import collections
+        draws: collections.deque = collections.deque()
+        prepares: collections.deque = collections.deque()
+        ended = False
         while True:
-            try:
-                message = pickle.load(pipe)
-            except EOFError:
+            if not ended:
+                try:
+                    item = self.inbox.get(block=not (draws or prepares))
+                except queue.Empty:
+                    item = ()
+                if item is None:
+                    ended = True
+                elif item:
+                    (prepares if item[0] == "prepare" else draws).append(item[1])
+                    continue   # take in everything that has come before choosing
+            if draws:
+                self.draw(draws.popleft())
+            elif prepares and not ended:
+                self.prepare(prepares.popleft())
+            elif ended:
                 return
-            self.draw(message)
+
+    def read(self, pipe) -> None:
+        """A forked copy's reader thread: every message of ``pipe`` into :attr:`inbox`, then None (read as it
+        comes, so the dealer never waits for this copy to finish a figure)."""
+        try:
+            while True:
+                self.inbox.put(pickle.load(pipe))
+        except (EOFError, OSError, ValueError, pickle.UnpicklingError):
+            pass
+        finally:
+            self.inbox.put(None)
 
 
-def _fork_drawer(drawer: _Drawer):
-    """Fork a copy of this drawing process that draws the jobs written to the returned pipe: (pid, pipe), or None
-    when the system cannot fork (the jobs are then drawn here)."""
+def _fork_drawer():
+    """Fork a copy of this drawing process that draws what is dealt to it through the returned pipe: (pid, pipe),
+    or None when the system cannot fork (its share is then drawn here)."""
     try:
         r, w = os.pipe()
         pid = os.fork()
@@ -391,7 +478,9 @@ def _fork_drawer(drawer: _Drawer):
     if pid == 0:   # the copy: draw what the first process deals it, then leave at once
         os.close(w)
         try:
-            drawer.loop_pipe(os.fdopen(r, "rb"))
+            drawer = _Drawer()
+            threading.Thread(target=drawer.read, args=(os.fdopen(r, "rb"),), daemon=True).start()
+            drawer.serve()
         except BaseException:  # noqa: BLE001 - SIGTERM/Ctrl-C: the figure's temporary file is already removed
             pass
         sys.stdout.flush()

@@ -211,8 +211,8 @@ def forked_drawers(pid: int) -> list[int]:
 
 
 def test_a_tables_figures_are_shared_among_forked_drawers_and_drawn_as_in_process(tmp_path, monkeypatch):
-    """Several figures go to one child that forks a copy of itself per further CPU (at most MAX_CHILDREN) once its
-    first axes are built; each figure is the in-process figure byte for byte (trajectories larger than a pipe holds,
+    """Several figures go to one child that forks a copy of itself per further CPU (at most MAX_CHILDREN) as soon as
+    matplotlib is loaded; each figure is the in-process figure byte for byte (trajectories larger than a pipe holds,
     written by the sender thread), and the copies are gone once the painter is closed."""
     monkeypatch.setattr(figure_process.os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
     pool = figure_process.painters(3)
@@ -256,3 +256,50 @@ def test_a_cleared_figure_draws_the_next_run_as_a_new_figure_would(tmp_path):
     reused = png_bytes(trajectory_figure(second, "second", axes=fig))
     fresh = png_bytes(trajectory_figure(second, "second", axes=trajectory_axes(3)))
     assert reused == fresh != first_png
+
+
+def test_a_plan_gives_each_layout_to_one_drawer_balanced():
+    """A table's plan (its jobs' layouts in order): each layout is built by one drawer, the largest group first
+    to the least loaded; with fewer layouts than drawers the jobs alternate."""
+    from armgen.runtime.figure_process import deal_plan
+    plain, adaptive, compare = (7, False, False, False), (7, False, True, True), ("compare", 7, 5)
+    owners = deal_plan([plain, plain, adaptive, adaptive, adaptive, compare], 2)
+    assert owners[adaptive] == [0] and owners[plain] == [1] and owners[compare] == [1]
+    assert deal_plan([adaptive, adaptive, adaptive], 2) == {adaptive: [0, 1, 0]}
+    assert deal_plan([plain, adaptive], 1) == {plain: [0], adaptive: [0]}
+
+
+def test_a_planned_table_drawn_out_of_order_gives_the_in_process_figures(tmp_path, monkeypatch):
+    """Runs end in any order (--jobs): each job goes to a drawer of its layout, whatever its place, and every
+    figure is the in-process one byte for byte, a sampled run's and an unplanned layout's included."""
+    monkeypatch.setattr(figure_process.os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
+    from armgen.runtime.figures import trajectory_layout
+    pool = figure_process.painters(4)
+    runs = [("uncompensated", 2, None), ("ffc", 2, None), ("fbc", 2, trajectory(n=2, samples=6000)),
+            ("ffc", 3, None)]
+    pool.plan([trajectory_layout("uncompensated", 2), trajectory_layout("ffc", 2),
+               trajectory_layout("fbc", 2, sampled=True)])      # the 3-joint run is not in the plan
+    trs = {}
+    for k in (3, 2, 0, 1):   # not the plan's order
+        scheme, n, samples = runs[k]
+        tr = trajectory(n=n, samples=3000 + 100 * k)
+        tr.scheme = scheme
+        trs[k] = tr
+        pool.draw(tr, tmp_path / f"child{k}.png", f"run {k}", samples=samples)
+    pool.close()
+    for k, tr in trs.items():
+        plot_trajectory(tr, tmp_path / f"here{k}.png", f"run {k}", samples=runs[k][2])
+        assert (tmp_path / f"child{k}.png").read_bytes() == (tmp_path / f"here{k}.png").read_bytes(), k
+
+
+def test_the_child_skips_matplotlibs_setter_docs_and_only_there():
+    """The child creates matplotlib's artist classes without their generated set() docstrings (a third of their
+    import time); a process that did not ask for it keeps them."""
+    import subprocess
+    import sys
+    code = ("import sys; from armgen.runtime import figure_process as fp\n"
+            "if sys.argv[1] == 'skip': fp._skip_setter_docs()\n"
+            "import matplotlib.lines\nprint(matplotlib.lines.Line2D.set.__doc__ is None)")
+    out = {how: subprocess.run([sys.executable, "-c", code, how], capture_output=True, text=True, check=True
+                               ).stdout.strip() for how in ("skip", "keep")}
+    assert out == {"skip": "True", "keep": "False"}
