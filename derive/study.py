@@ -20,7 +20,7 @@ from typing import Mapping
 import numpy as np
 
 from armgen.derive.control import registry
-from armgen.derive.control.estimators import ESTIMATORS, estimator_problem
+from armgen.derive.control.estimators import ESTIMATORS, POSITION_ESTIMATORS, estimator_problem
 from armgen.derive.errors import InputError, cut, shown
 from armgen.derive.fields import Field, FieldTable, check_number, check_table, field_error
 from armgen.derive.files import check_not_special, read_toml
@@ -172,6 +172,8 @@ STUDY_FIELDS = FieldTable("study", (
     Field("sampling.observer_bandwidth", "number", "observer: the bandwidth of the model-based observer's error "
           "(its three poles at exp(−2π f H)), below the Nyquist frequency 1/(2H)", "Hz", low=0.0, strict_low=True,
           default=None),
+    Field("sampling.position_estimate", "flag", "the law reads the estimator's position q̂ instead of the encoder's "
+          "q (an estimator with a position state: observer or alpha_beta)", default=False),
 ))
 #: the fields of one sinusoid term of trajectory.joints and disturbance.joints
 TERM_FIELDS = FieldTable("sinusoid term", (
@@ -220,7 +222,8 @@ class Sampling:
     ``velocity_cutoff`` Hz, "alpha_beta" with ``estimator_alpha``, ``estimator_beta``, "observer" with
     ``observer_bandwidth`` Hz: the nominal model driven by the law's torque; "none": off) makes the
     controller estimate its dq from the encoder's q (:mod:`armgen.derive.control.estimators`; needs
-    velocity = "difference").
+    velocity = "difference"); ``position_estimate`` makes it read the estimator's q̂ in place of the encoder's q
+    wherever the law reads q (an estimator with a position state: "observer" or "alpha_beta").
 
     ``torque_floor``: for a joint with an effort limit, the verification bounds its peak |τ| by the limit and
     applies the ratio bounds only when the uncompensated loop's peak |τ_j| is at least this fraction of the limit
@@ -242,6 +245,7 @@ class Sampling:
     estimator_alpha: float | None = None
     estimator_beta: float | None = None
     observer_bandwidth: float | None = None
+    position_estimate: bool = False
 
     @property
     def measurement(self) -> bool:
@@ -757,9 +761,17 @@ def _sampling(d, f) -> Sampling:
     gains = {key: (S.number(f"sampling.{key}", d, f) if d.get(key) is not None else None)
              for key in ("velocity_cutoff", "estimator_alpha", "estimator_beta", "observer_bandwidth")}
     _check_estimator(estimator, velocity, gains, f)
+    position = S.value("sampling.position_estimate", d)
+    if not isinstance(position, bool):
+        raise field_error(f"must be true or false (got {shown(position)})", f, "sampling.position_estimate")
+    if position and estimator not in POSITION_ESTIMATORS:
+        allowed = " or ".join(f'"{e}"' for e in POSITION_ESTIMATORS)
+        raise field_error(f"needs an estimator with a position state (velocity_estimator = {allowed}; got "
+                          f'"{estimator}")', f, "sampling.position_estimate")
     sampling = Sampling(None if h is None else S.number("sampling.sample_time", d, f), precision,
                         S.number("sampling.torque_bound_ratio", d, f), integrator, counts, velocity, noise, seed,
-                        delay, S.number("sampling.torque_floor", d, f), estimator, **gains)
+                        delay, S.number("sampling.torque_floor", d, f), estimator, **gains,
+                        position_estimate=position)
     if sampling.sample_time is not None:
         problem = estimator_problem(sampling, sampling.sample_time)
         if problem is not None:
@@ -882,6 +894,8 @@ def measurement_text(sm: Sampling) -> str:
                          f"beta {sm.estimator_beta:g})")
         elif sm.velocity_estimator == "observer":
             parts.append(f"dq estimated by the law's model-based observer ({sm.observer_bandwidth:g} Hz)")
+        if sm.position_estimate:
+            parts.append("the law reads the estimated q")
     else:
         parts.append(f"dq measured with noise {sm.velocity_noise or 0.0:g} rad/s (seed {sm.noise_seed})")
     if sm.computation_delay:

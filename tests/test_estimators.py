@@ -30,7 +30,11 @@ SETTINGS = {"butterworth": {"velocity_estimator": "butterworth", "velocity_cutof
             "alpha_beta": {"velocity_estimator": "alpha_beta", "estimator_alpha": 0.6, "estimator_beta": 0.25},
             "observer": {"velocity_estimator": "observer", "observer_bandwidth": 40.0},
             "observer_delay": {"velocity_estimator": "observer", "observer_bandwidth": 40.0,
-                               "computation_delay": True}}
+                               "computation_delay": True},
+            "observer_qhat": {"velocity_estimator": "observer", "observer_bandwidth": 40.0,
+                              "computation_delay": True, "position_estimate": True},
+            "alpha_beta_qhat": {"velocity_estimator": "alpha_beta", "estimator_alpha": 0.6, "estimator_beta": 0.25,
+                                "position_estimate": True}}
 
 
 @pytest.fixture(scope="module", params=sorted(SETTINGS))
@@ -56,16 +60,16 @@ def random_inputs(study, count, seed=5):
 
 
 def casadi_reference(study, scheme, cols, theta, z):
-    """τ, Θ̂⁺, z⁺, dq̂ of the CasADi law with the study's estimator in front (the sampled loop's law; the observer's
-    prediction from τ after it)."""
+    """τ, Θ̂⁺, z⁺, dq̂ and the position the law read (q, or q̂ with position_estimate) of the CasADi law with the
+    study's estimator in front (the sampled loop's law; the observer's prediction from τ after it)."""
     law = casadi_law(study, scheme, sample_time=H)
     count = theta.shape[1]
-    dq_hat, z_next = law.est.map(count)(cols[1], z)
+    dq_hat, z_next, q_law = law.est.map(count)(cols[1], z)
     coef = law_coefficients(study.lam, H, study.theta_max, study.rate_limit)
-    tau, th = law.fn.map(count)(cols[1], dq_hat, *cols[3:], theta, controller_parameters(study, scheme), coef)
+    tau, th = law.fn.map(count)(q_law, dq_hat, *cols[3:], theta, controller_parameters(study, scheme), coef)
     if law.record is not None:
         z_next = law.record.map(count)(z_next, tau)
-    return [np.asarray(v) for v in (tau, th, z_next, dq_hat)]
+    return [np.asarray(v) for v in (tau, th, z_next, dq_hat, q_law)]
 
 
 @pytest.mark.parametrize("precision, tol", [("double", 1e-12), ("float", 2e-5)])
@@ -74,7 +78,7 @@ def test_q_only_step_equals_the_casadi_law_per_step(study, precision, tol):
     readings, Θ̂ and memories: τ, Θ̂⁺, the estimator's memory and its estimate (double to 1e-12; float to its
     precision, relative to the largest |τ|)."""
     cols, theta, z = random_inputs(study, 300)
-    tau_a, th_a, z_a, dq_a = casadi_reference(study, "ffc", cols, theta, z)
+    tau_a, th_a, z_a, dq_a, _ = casadi_reference(study, "ffc", cols, theta, z)
     law = exported_law(study, "ffc", precision, H)
     assert law.n_est == z.shape[0]
     tau_b, th_b, rc, z_b, dq_b = (np.asarray(v) for v in law.fn.map(300)(*cols, theta, z))
@@ -102,10 +106,31 @@ def test_todays_q_and_dq_step_stays_beside_the_q_only_step(study):
                           f"{name}.c": render_sampled_adapter(prefix, study.n, study.fuzzy.rules, "double", name)},
                          name, [name])
     cols, theta, z = random_inputs(study, 200)
-    tau_a, th_a, _, dq_a = casadi_reference(study, "ffc", cols, theta, z)
-    tau_b, th_b, rc = (np.asarray(v) for v in fns[name].map(200)(cols[0], cols[1], dq_a, *cols[3:], theta))
+    tau_a, th_a, _, dq_a, q_law = casadi_reference(study, "ffc", cols, theta, z)
+    tau_b, th_b, rc = (np.asarray(v) for v in fns[name].map(200)(cols[0], q_law, dq_a, *cols[3:], theta))
     assert np.all(rc == 0)
     assert rel_err(tau_b, tau_a) <= 1e-12 and rel_err(th_b, th_a, np.abs(th_a) + 1.0) <= 1e-12
+
+
+def test_the_law_reads_the_estimated_position_only_with_position_estimate(study):
+    """The estimator's position output: the corrected q̂ of its memory (the observer's q⁻ + l1 r, the α–β filter's
+    q⁻ + α r) with position_estimate, the reading itself without; and the law's τ then differs from τ(q_meas)."""
+    cols, theta, z = random_inputs(study, 50)
+    init, est = estimators.estimator_functions(study.sampling, H, study.n)
+    _, z_next, q_law = (np.asarray(v) for v in est.map(50)(cols[1], z))
+    Z = estimators.state_size(study.sampling)
+    if not study.sampling.position_estimate:
+        assert np.array_equal(q_law, cols[1])
+        return
+    assert np.array_equal(q_law, z_next[0::Z])     # before the observer's torque step: q̂_k itself
+    assert np.min(np.abs(q_law - cols[1])) > 0.0   # not the reading
+    tau_hat = casadi_reference(study, "ffc", cols, theta, z)[0]
+    law = casadi_law(study, "ffc", sample_time=H)
+    coef = law_coefficients(study.lam, H, study.theta_max, study.rate_limit)
+    dq_hat = np.asarray(est.map(50)(cols[1], z)[0])
+    tau_meas = np.asarray(law.fn.map(50)(cols[1], dq_hat, *cols[3:], theta, controller_parameters(study, "ffc"),
+                                         coef)[0])
+    assert np.max(np.abs(tau_hat - tau_meas)) > 1e-6 * np.max(np.abs(tau_meas))   # beyond rounding
 
 
 def estimate(study, q: np.ndarray) -> np.ndarray:
@@ -114,7 +139,7 @@ def estimate(study, q: np.ndarray) -> np.ndarray:
     z = init(q[:, 0])
     out = []
     for k in range(q.shape[1]):
-        dq, z = est(q[:, k], z)
+        dq, z, _ = est(q[:, k], z)
         out.append(np.asarray(dq).ravel())
     return np.array(out).T
 
@@ -211,6 +236,11 @@ def test_the_example_reads_q_alone_and_runs(study, tmp_path):
     ({**ENCODER, "velocity_cutoff": 40.0}, "sampling.velocity_cutoff", "applies to a velocity estimator"),
     ({**ENCODER, "velocity_estimator": "butterworth", "velocity_cutoff": 40.0, "estimator_alpha": 0.5},
      "sampling.estimator_alpha", "does not apply"),
+    ({**ENCODER, "velocity_estimator": "butterworth", "velocity_cutoff": 40.0, "position_estimate": True},
+     "sampling.position_estimate", "needs an estimator with a position state"),
+    ({**ENCODER, "position_estimate": True}, "sampling.position_estimate", "\"observer\" or \"alpha_beta\""),
+    ({**ENCODER, "velocity_estimator": "observer", "observer_bandwidth": 40.0, "position_estimate": 1},
+     "sampling.position_estimate", "true or false"),
 ])
 def test_bad_estimator_settings_exit_2_naming_the_field(tmp_path, capsys, sampling, field, words):
     path = with_sampling(tmp_path, sampling)
@@ -261,7 +291,7 @@ def observer_run(study, q, dq, model):
     z = init(q[:, 0])
     v_out, d_out = [], []
     for k in range(q.shape[1]):
-        v, z = est(q[:, k], z)
+        v, z, _ = est(q[:, k], z)
         tau = rf["coriolis_p"](q[:, k], dq[:, k], pm) @ dq[:, k] + rf["gravity_p"](q[:, k], pm)
         v_out.append(np.asarray(v).ravel())
         d_out.append(np.asarray(z).ravel()[2::Z])

@@ -177,7 +177,8 @@ class ExportContext:
     estimator: str = ""                # the velocity estimator of the q-only step ("": none)
     estimator_text: str = ""           # what it is, for the header and README
     n_est: int = 0                     # entries of its memory (all joints)
-    est_code: str = ""                 # its update (q, z) -> (dq_hat, z_next) (C, from the SX definition)
+    position_estimate: bool = False    # step_q passes the estimator's q_hat to step in place of q
+    est_code: str = ""                 # its update (q, z) -> (dq_hat, z_next, q_hat) (C, from the SX definition)
     est_init_code: str = ""            # its memory at the first reading q -> z (C)
     est_record_code: str = ""          # its torque step (z, tau) -> z_next (C; "": it reads no torque)
     encoder_step_d: str | None = None  # the example's encoder step 2 pi / counts (rad, double), None: q exact
@@ -361,6 +362,7 @@ def _estimator_fields(study: Study, prefix: str, precision: str, real: str, samp
                 f"{sm.observer_bandwidth:g} Hz)")
     record = estimators.record_function(sm, sample_time, study.model)
     return dict(estimator=sm.velocity_estimator, estimator_text=text, n_est=est.numel_in(1),
+                position_estimate=estimators.reads_position_estimate(sm),
                 est_code=emit_function(est, f"{prefix}_est", precision, real).code,
                 est_init_code=emit_function(init, f"{prefix}_est_init", precision, real).code,
                 est_record_code="" if record is None else emit_function(record, f"{prefix}_est_record", precision,

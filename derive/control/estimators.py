@@ -23,6 +23,11 @@ sampled loop's ``estimator`` block, the exported C's ``est`` array). Per joint:
   error's dynamics e⁻_{k+1} = F(I − l c) e⁻_k at z = exp(−2π f_o H), f_o = ``observer_bandwidth`` Hz (below the
   Nyquist frequency). Memory z = [q⁻, v⁻, d⁻] per joint, and τ_{k−1} with the delay.
 
+The position the law reads, q_k, is the encoder's q_meas,k; with ``[sampling] position_estimate`` (an estimator
+with a position state, :data:`POSITION_ESTIMATORS`) it is the corrected estimate q̂_k instead (the α–β filter's
+q̂, the observer's q̂ = q⁻ + l1 r), wherever the law reads q: the error e = q_d − q̂, FBC's fuzzy inputs, the
+computed torque D̂(q̂), Ĉ(q̂, dq̂), Ĝ(q̂). :func:`update` returns it beside dq̂_k.
+
 The memory starts at :func:`initial_state` of the first reading (q_{−1} = q_meas,0 and s1 = s2 = 0: dq̂_0 = 0;
 q̂ = q_meas,0, v̂ = 0; the observer's q⁻ = q_meas,0, v⁻ = d⁻ = 0 and τ_{−1} = 0). :func:`update`, :func:`record`
 and :func:`initial_state` are the only definition of each estimator: the sampled loop's CasADi law calls them on
@@ -40,6 +45,8 @@ from armgen.derive.errors import InputError
 
 #: the estimators of ``[sampling] velocity_estimator`` ("none": the law uses the measured dq)
 ESTIMATORS = ("none", "butterworth", "alpha_beta", "observer")
+#: the estimators with a position state q̂, which ``[sampling] position_estimate`` lets the law read
+POSITION_ESTIMATORS = ("observer", "alpha_beta")
 _STATE = {"butterworth": 3, "alpha_beta": 2, "observer": 3}
 
 
@@ -126,11 +133,17 @@ def initial_state(sampling, q_meas):
     return ca.vertcat(*rows)
 
 
+def reads_position_estimate(sampling) -> bool:
+    """Whether the law reads the estimator's q̂ in place of the encoder's q (``[sampling] position_estimate``)."""
+    return active(sampling) and bool(getattr(sampling, "position_estimate", False))
+
+
 def update(sampling, c: dict[str, float], q_meas, z):
-    """(dq̂_k, z_{k+1}) from the reading q_meas,k and the memory z_k (CasADi SX/MX; ``c``: :func:`coefficients`)."""
+    """(dq̂_k, z_{k+1}, q_k) from the reading q_meas,k and the memory z_k (CasADi SX/MX; ``c``:
+    :func:`coefficients`): q_k the position the law reads, q_meas,k or, with ``position_estimate``, q̂_k."""
     n = q_meas.numel()
     Z = state_size(sampling)
-    dq, nxt = [], []
+    dq, nxt, pos = [], [], []
     for j in range(n):
         zj = z[j * Z:(j + 1) * Z]
         if sampling.velocity_estimator == "butterworth":
@@ -139,19 +152,26 @@ def update(sampling, c: dict[str, float], q_meas, z):
             s1 = c["b1"] * v - c["a1"] * y + zj[2]
             s2 = c["b2"] * v - c["a2"] * y
             dq.append(y)
+            pos.append(q_meas[j])
             nxt += [q_meas[j], s1, s2]
         elif sampling.velocity_estimator == "observer":
             r = q_meas[j] - zj[0]
             v = zj[1] + c["l2"] * r
+            q_hat = zj[0] + c["l1"] * r
             dq.append(v)
-            nxt += [zj[0] + c["l1"] * r, v, zj[2] + c["l3"] * r, *[zj[k] for k in range(3, Z)]]
+            pos.append(q_hat)
+            nxt += [q_hat, v, zj[2] + c["l3"] * r, *[zj[k] for k in range(3, Z)]]
         else:
             q_pred = zj[0] + c["h"] * zj[1]
             r = q_meas[j] - q_pred
             v = zj[1] + c["beta_h"] * r
+            q_hat = q_pred + c["alpha"] * r
             dq.append(v)
-            nxt += [q_pred + c["alpha"] * r, v]
-    return ca.vertcat(*dq), ca.vertcat(*nxt)
+            pos.append(q_hat)
+            nxt += [q_hat, v]
+    if not reads_position_estimate(sampling):
+        pos = [q_meas[j] for j in range(n)]
+    return ca.vertcat(*dq), ca.vertcat(*nxt), ca.vertcat(*pos)
 
 
 def record(sampling, c: dict[str, float], fdyn, z, tau):
@@ -191,11 +211,13 @@ def record_function(sampling, h: float, model, kind=ca.SX) -> ca.Function | None
 
 
 def estimator_functions(sampling, h: float, n: int, kind=ca.SX) -> tuple[ca.Function, ca.Function]:
-    """(``est_init(q) → z``, ``est(q, z) → (dq_hat, z_next)``) of the study's estimator at ``h`` (s), constants
-    substituted: the C the export emits and the function the CasADi law calls."""
+    """(``est_init(q) → z``, ``est(q, z) → (dq_hat, z_next, q_hat)``) of the study's estimator at ``h`` (s),
+    constants substituted: the C the export emits and the function the CasADi law calls; ``q_hat`` is the position
+    the law reads (:func:`update`: q itself unless ``position_estimate``)."""
     c = coefficients(sampling, h)
     q, z = kind.sym("q", n), kind.sym("z", n * state_size(sampling))
     init = ca.Function("est_init", [q], [ca.densify(initial_state(sampling, q))], ["q"], ["z"])
-    dq, z_next = update(sampling, c, q, z)
-    est = ca.Function("est", [q, z], [ca.densify(dq), ca.densify(z_next)], ["q", "z"], ["dq_hat", "z_next"])
+    dq, z_next, q_law = update(sampling, c, q, z)
+    est = ca.Function("est", [q, z], [ca.densify(dq), ca.densify(z_next), ca.densify(q_law)], ["q", "z"],
+                      ["dq_hat", "z_next", "q_hat"])
     return init, est

@@ -51,8 +51,9 @@ class Law:
     then 0 and Θ̂ unchanged), 0 for the CasADi law (the loop checks its outputs for finiteness).
     ``pc`` and ``coef`` = (e^{−λh}, φ, θ_max, rate limit) are read by the CasADi law only; the exported C has
     them compiled in. With a velocity estimator (``n_est`` > 0; :mod:`armgen.derive.control.estimators`) the law
-    reads q alone: dq̂_k and the estimator's memory z_{k+1} come from q and z_k (the exported C's q-only step),
-    and ``dq`` is not read (an estimator that reads the torque, the observer, then takes z_{k+1} from τ_k:
+    reads q alone: dq̂_k, the estimator's memory z_{k+1} and the position the law reads (q, or with
+    ``position_estimate`` the estimate q̂_k) come from q and z_k (the exported C's q-only step), and ``dq`` is not
+    read (an estimator that reads the torque, the observer, then takes z_{k+1} from τ_k:
     ``record``); without one z is empty and dq̂_k = dq.
     """
 
@@ -69,7 +70,7 @@ class Law:
         if self.kind == "casadi":
             z_next = ca.MX(0, 1)
             if self.est is not None:
-                dq, z_next = self.est(q, z)
+                dq, z_next, q = self.est(q, z)
             tau, theta_next = self.fn(q, dq, q_d, dq_d, ddq_d, theta, pc, coef)
             if self.record is not None:
                 z_next = self.record(z_next, tau)
@@ -128,7 +129,7 @@ def casadi_law(study: Study, scheme: str, *, compiled: bool = True, quiet: bool 
 
 
 def estimator_function(study: Study, sample_time: float | None) -> ca.Function | None:
-    """The study's velocity estimator (q, z) → (dq_hat, z_next) at ``sample_time`` (s) as SX (the definition the
+    """The study's velocity estimator (q, z) → (dq_hat, z_next, q_hat) at ``sample_time`` (s) as SX (the definition the
     export emits its C from), None without one; raises :class:`InputError` for a cut-off at or above Nyquist."""
     if not estimators.active(study.sampling):
         return None
