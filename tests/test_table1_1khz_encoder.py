@@ -8,7 +8,10 @@ the total variation within 3x uncompensated, and the export verified in double a
 the torque bounds and the export verifies; the accuracy criteria are NOT met (measured: FFC 6.1x / 1.6x, FBC 6.2x /
 1.6x, FFC a little behind FBC): those tests are strict xfails that state the gap and fail the day a design meets
 them. The model-based observer (velocity_estimator = "observer") removes the filter's lag but not the gap: the
-encoder's count reaches the torque through the error e itself (README, "With the model-based observer instead").
+encoder's count reaches the torque through the error e itself (docs/paper_reproduction.md, "With the model-based
+observer instead"); with the law reading the observer's q̂ too (position_estimate) FFC's reductions are met from 15 Hz
+but at 20x the uncompensated loop's total variation, and the in-bounds designs make FBC chatter ("With the law
+reading the observer's position too").
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from test_table1_paper import PAPER_RATIO
 
 NOT_MET = ("issue 28's accuracy criteria are not met under the encoder, the estimate's lag and the delay: the tanh's "
            "slope that keeps the torque's total variation within 3x uncompensated leaves FFC's E_p reduction at "
-           "6.1x / 1.6x (needed 24.6x / 105x)")
+           "6.1x / 1.6x (needed 24.6x / 105x); reading the observer's q-hat meets it only at 20x the TV")
 
 
 @pytest.fixture(scope="module")
