@@ -126,6 +126,24 @@ def test_table1_sampled_records_settings_and_keeps_good_results(tmp_path, capsys
     assert st["sample_time"] is None and st["precision"] == "double" and st["plant_integrator"] is None
 
 
+def test_table1_json_records_the_measurement_model_and_its_estimator():
+    """settings.measurement names the encoder, the delay, the estimator with its own settings and whether the law
+    reads its position estimate: enough to tell two encoder designs apart from their table1.json alone."""
+    from armgen.runtime.api.table1 import measurement_settings
+    study = load_study("paper_1khz_encoder")
+    m = measurement_settings(study)
+    assert (m["encoder_counts"], m["velocity"], m["computation_delay"]) == (65536, "difference", True)
+    assert (m["velocity_estimator"], m["velocity_cutoff"], m["position_estimate"]) == ("butterworth", 80.0, False)
+    import dataclasses
+    observer = dataclasses.replace(study, sampling=dataclasses.replace(
+        study.sampling, velocity_estimator="observer", velocity_cutoff=None, observer_bandwidth=15.0,
+        position_estimate=True))
+    m = measurement_settings(observer)
+    assert (m["velocity_estimator"], m["observer_bandwidth"], m["position_estimate"]) == ("observer", 15.0, True)
+    assert "velocity_cutoff" not in m
+    assert measurement_settings(load_study("paper_1khz")) is None
+
+
 def test_simulate_uses_the_studys_sampling_unless_continuous(tmp_path, capsys):
     path = with_sampling(tmp_path, {"sample_time": 0.001})
     assert main(["simulate", "--scheme", "uncompensated", "--study", str(path), "--out", str(tmp_path / "s"),

@@ -60,12 +60,18 @@ def settings_of(study: "StudySpec", horizon: float, window: tuple[float, float],
 
 
 def measurement_settings(study: "StudySpec") -> dict | None:
-    """The study's measurement model as the ``settings`` of table1.json (None when off)."""
+    """The study's measurement model as the ``settings`` of table1.json (None when off): the encoder, the velocity
+    and the delay, and the law's velocity estimator with its own settings (:data:`ESTIMATOR_FIELDS`) and whether
+    the law reads its position estimate."""
+    from armgen.derive.study import ESTIMATOR_FIELDS
     sm = study.sampling
     if not sm.measurement:
         return None
     return {"encoder_counts": sm.encoder_counts, "velocity": sm.velocity, "velocity_noise": sm.velocity_noise,
-            "noise_seed": sm.noise_seed, "computation_delay": sm.computation_delay}
+            "noise_seed": sm.noise_seed, "computation_delay": sm.computation_delay,
+            "velocity_estimator": sm.velocity_estimator,
+            **{key: getattr(sm, key) for key in ESTIMATOR_FIELDS[sm.velocity_estimator]},
+            "position_estimate": sm.position_estimate}
 
 
 def effort_shares(peak_tau, efforts) -> list[float | None]:
