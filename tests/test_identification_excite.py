@@ -92,7 +92,8 @@ def test_a_six_joint_study_is_written_valid(tmp_path):
 
 @pytest.mark.slow
 def test_example_identify_ur5_closes_the_loop(tmp_path):
-    """examples/identify_ur5.py (2 seeds): the goals of issue 26 item 6 as it prints them, and its UR5 excitation
+    """examples/identify_ur5.py (2 seeds): the goals of issue 26 item 6 as it prints them (every base parameter
+    with a relative standard error below 5 % within 5 % of the plant's, on each seed), and its UR5 excitation
     (``armgen.excite("ur5", max_acceleration=5.0)``) at least 5× better conditioned than the median random-phase
     motion under the same limits (item 3)."""
     import re
@@ -103,6 +104,8 @@ def test_example_identify_ur5_closes_the_loop(tmp_path):
                                                                            "MPLBACKEND": "Agg"})
     assert r.returncode == 0, r.stderr[-2000:]
     share = float(re.search(r"standard errors of the plant's: ([\d.]+)%", r.stdout).group(1))
+    precise, within = map(int, re.search(r"relative standard error below 5 %: (\d+), within 5 % of the plant's: "
+                                         r"(\d+)", r.stdout).groups())
     ratio = float(re.search(r"worst joint and seed: ([\d.]+)", r.stdout).group(1))
     lo, hi = map(float, re.search(r"tool0: ([\d.]+) \.\. ([\d.]+) kg", r.stdout).groups())
     line = next(l for l in r.stdout.splitlines() if "nominal model / identified model, per joint:" in l)
@@ -111,3 +114,4 @@ def test_example_identify_ur5_closes_the_loop(tmp_path):
                                         r"the same limits: ([\d.]+)", r.stdout).groups())
     assert cond * 5 <= random
     assert share >= 95 and ratio <= 1.5 and 2.94 <= lo <= hi <= 3.06 and len(ep) == 6 and min(ep) >= 10
+    assert precise >= 40 and within == precise

@@ -120,7 +120,7 @@ def test_noisy_torques_through_the_filter_predict_held_out_torque_within_the_noi
     noise = 0.01 * np.sqrt(np.mean(tau ** 2, axis=0))
     measured = tau + np.random.default_rng(0).normal(size=tau.shape) * noise
     res = armgen.identify("ur5", table(t, q, measured), consistent=False)
-    assert "Butterworth" in res.how and "20 Hz" in res.how
+    assert "Butterworth" in res.how and "15 Hz" in res.how
     assert np.all(res.validation["rms"] < 1.5 * noise)
     truth = res.base.beta(robot_pi(plant))
     assert np.mean(np.abs(res.beta - truth) <= 3 * res.se) >= 0.9
@@ -199,3 +199,107 @@ def test_q_meas_columns_replace_q_and_validate_holds_out_another_log(tmp_path):
     assert res.how.startswith("q_meas and tau through")
     assert res.validation["source"] == f"validate {other}"
     assert np.all(res.validation["rms"] < 1e-2 * res.validation["rms_tau"])
+
+
+def jittered_motion(t, seed=12):
+    """q, dq, ddq at times ``t`` of a slow Fourier motion (0.1–0.5 Hz) plus a small 6 Hz component per joint (as a
+    controller's torque jitter moves an arm)."""
+    rng = np.random.default_rng(seed)
+    w = 2 * np.pi * np.array([0.1, 0.2, 0.3, 0.4, 0.5, 6.0])
+    A = rng.uniform(-0.3, 0.3, (6, 6))
+    A[:, -1] *= 0.05
+    ph = rng.uniform(0, 2 * np.pi, (6, 6))
+    S = [np.sin(np.outer(w, t) + ph[j][:, None]) for j in range(6)]
+    C = [np.cos(np.outer(w, t) + ph[j][:, None]) for j in range(6)]
+    return (np.stack([(A[j] / w) @ S[j] for j in range(6)], 1), np.stack([A[j] @ C[j] for j in range(6)], 1),
+            np.stack([-(A[j] * w) @ S[j] for j in range(6)], 1))
+
+
+def test_held_torque_is_taken_half_a_sample_later():
+    """A torque held over [t_k, t_k+1) (armgen's sampled CSV: the commanded τ_k) acts, on average, at t_k + dt/2:
+    taken as held, the filtered fit is 30x closer to the plant than taken as measured at t_k (the 6 Hz jitter makes
+    the half-sample matter); a log with q_meas columns (the sampled CSV's) is taken as held by default."""
+    plant = load_robot("ur5_payload")
+    dt = 0.001
+    t = np.arange(0.0, 10.0, dt)
+    q = jittered_motion(t)[0]
+    tau = torques(plant, *jittered_motion(t + dt / 2))        # the hold's mean, to second order
+    err = {}
+    for mode in ("held", "sampled"):
+        res = armgen.identify("ur5", table(t, q, tau), consistent=False, torque=mode)
+        truth = res.base.beta(robot_pi(plant))
+        err[mode] = np.linalg.norm(res.beta - truth) / np.linalg.norm(truth)
+    assert err["held"] < 2e-3 and err["sampled"] > 10 * err["held"]
+    df = table(t, q + 0.3, tau)
+    for j in range(6):
+        df[f"q_meas{j + 1}"] = q[:, j]
+    res = armgen.identify("ur5", df, consistent=False)
+    assert "tau held over each sample" in res.how
+    assert np.linalg.norm(res.beta - truth) / np.linalg.norm(truth) == pytest.approx(err["held"], rel=1e-9)
+    with pytest.raises(armgen.InputError, match="'torque': must be one of auto, held, sampled"):
+        armgen.identify("ur5", df, torque="zoh")
+
+
+def test_standard_errors_hold_for_correlated_residuals():
+    """Residuals correlated over samples (AR(1), ρ = 0.8, as filtered noise is) make the white-noise formula's
+    standard errors 3x too small; the per-sample Newey–West sandwich (``sample`` given) is within 25 % of the
+    spread of the estimates over 400 draws."""
+    from armgen.derive.identification import estimate as est
+    rng = np.random.default_rng(0)
+    N = 1000
+    t = np.arange(N) * 0.02
+    W = np.column_stack([np.ones(N), np.sin(2 * np.pi * 0.3 * t), np.cos(2 * np.pi * 0.7 * t)])
+    joint, sample = np.zeros(N, int), np.arange(N)
+    beta, se_hac, se_white = [], [], []
+    for _ in range(400):
+        u = rng.normal(size=N)
+        e = np.zeros(N)
+        for k in range(N):
+            e[k] = 0.8 * e[k - 1] + u[k] if k else u[k]
+        y = W @ np.array([1.0, 2.0, 3.0]) + e
+        ls = est.least_squares(W, y, joint, 1, sample=sample)
+        beta.append(ls.beta)
+        se_hac.append(ls.se)
+        se_white.append(est.least_squares(W, y, joint, 1).se)
+    spread = np.std(beta, axis=0)
+    assert np.all(np.abs(np.mean(se_hac, axis=0) / spread - 1) < 0.25)
+    assert np.all(np.mean(se_white, axis=0) / spread < 0.5)
+
+
+def test_payload_fit_is_physically_consistent_where_least_squares_is_not(tmp_path):
+    """The arm carries no payload and the data are short and noisy (5 s, 5 % torque noise): the payload's
+    least-squares estimate is not physical (its pseudo-inertia has a negative eigenvalue); the consistent estimate
+    (the full fit's IPOPT problem) has a positive semidefinite pseudo-inertia and a positive mass, friction ≥ 0, and
+    the robot file written from it loads to those parameters. Least squares alone writes no robot file."""
+    from armgen.derive.identification.regressor import link_placement, moved_matrix
+    plant = load_robot("ur5")
+    t, q, dq, ddq = fourier_motion(6, seed=11, horizon=5.0, dt=0.002)
+    tau = torques(plant, q, dq, ddq)
+    noisy = tau + np.random.default_rng(1).normal(size=tau.shape) * 0.05 * np.sqrt(np.mean(tau ** 2, axis=0))
+    out = tmp_path / "payload.toml"
+    res = armgen.identify("ur5", table(t, q, noisy), payload="tool0", out=out)
+    assert np.linalg.eigvalsh(pseudo_inertia(res.beta[:10]))[0] < -1e-4          # least squares: not physical
+    assert np.linalg.eigvalsh(pseudo_inertia(res.pi[:10]))[0] >= 0 and res.pi[0] > 0
+    assert np.all(res.pi[10:] >= 0) and res.status == "Solve_Succeeded"
+    assert "beside the least squares" in out.with_suffix(".report.txt").read_text()
+    robot = load_robot(out)
+    b, R, p = link_placement(plant, "tool0")
+    expect = robot_pi(plant)
+    expect[10 * b:10 * b + 10] += moved_matrix(R, p) @ res.pi[:10]
+    expect[60:].reshape(6, 3)[:, :2] = res.pi[10:].reshape(6, 2)
+    assert np.allclose(robot_pi(robot), expect, rtol=1e-9, atol=1e-12)
+    with pytest.raises(armgen.InputError, match="is not physical"):
+        armgen.identify("ur5", table(t, q, noisy), payload="tool0", consistent=False, out=tmp_path / "ls.toml")
+    assert not (tmp_path / "ls.toml").exists()
+
+
+def test_payload_fit_on_good_data_keeps_the_mass_within_2_percent():
+    """30 s of q only (filtered) with 1 % torque noise from ur5_payload: the consistent payload mass is within
+    2 % of 3 kg, as the least-squares one."""
+    plant = load_robot("ur5_payload")
+    t, q, dq, ddq = fourier_motion(6, seed=4, horizon=30.0, dt=0.002)
+    tau = torques(plant, q, dq, ddq)
+    noisy = tau + np.random.default_rng(2).normal(size=tau.shape) * 0.01 * np.sqrt(np.mean(tau ** 2, axis=0))
+    res = armgen.identify("ur5", table(t, q, noisy), payload="tool0")
+    assert abs(res.pi[0] - 3.0) <= 0.06 and abs(res.beta[0] - 3.0) <= 0.06
+    assert np.linalg.eigvalsh(pseudo_inertia(res.pi[:10]))[0] >= 0

@@ -4,28 +4,35 @@ The log (:func:`read_log`, through :func:`armgen.derive.motion_data.read_samples
 ``q<j>`` (rad or m) and ``tau<j>`` (N m or N), optional ``dq<j>``, ``ddq<j>``; where ``q_meas<j>`` columns are
 present (armgen's sampled simulate CSV: what the encoders read) they replace ``q<j>``, and the velocities and
 accelerations are then estimated. With ``dq<j>`` and ``ddq<j>`` given (and no ``q_meas``), the samples are used as they
-are. Otherwise (:func:`condition`) the samples must be uniform in time (to 1 %), q and τ pass through the same
-zero-phase filter — a 4th-order Butterworth low-pass run forwards and backwards (SciPy's ``filtfilt``: no delay,
-gain |H|², −6 dB at the cut-off, by default 20 Hz) — dq and ddq are the central differences of the filtered q,
-3/cut-off seconds are cut off each end (where the filter and the differences see the edge), and the samples are
-decimated to about 10× the cut-off.
+are. A torque held over each sample (``torque="held"``; by default where ``q_meas`` columns are present: the sampled
+CSV's commanded τ_k, held over [t_k, t_{k+1})) acts on average half a sample after t_k, so τ at t_k is taken as
+(τ_{k−1} + τ_k)/2. Otherwise (:func:`condition`) the samples must be uniform in time (to 1 %), q and τ pass through
+the same zero-phase filter — a 4th-order Butterworth low-pass run forwards and backwards (SciPy's ``filtfilt``: no
+delay, gain |H|², −6 dB at the cut-off, by default 15 Hz) — dq and ddq are the central differences of the filtered
+q, 3/cut-off seconds are cut off each end (where the filter and the differences see the edge), and the samples are
+decimated to about 2.5× the cut-off.
 
 The fit (:func:`least_squares`): the base regressor Y_b (:mod:`.base`) stacked over the samples, β by least squares
-weighted per joint by 1/σ_j (σ_j the joint's residual RMS of an unweighted first pass), standard errors from
-s² (W_wᵀ W_w)⁻¹ with s² the weighted residual variance (M rows, r parameters: ‖r_w‖²/(M − r)). The filtered samples
-are correlated in time, which the standard errors do not model; decimation to ~10× the cut-off keeps that small.
+weighted per joint by 1/σ_j (σ_j the joint's residual RMS of an unweighted first pass), standard errors from the
+Newey–West sandwich (:func:`sandwich`): the filtered residuals are correlated in time and across joints (the torque
+noise low-passed; the encoder's quantisation differentiated twice, a residual whose power lies near the cut-off),
+which the white-noise formula s² (W_wᵀ W_w)⁻¹ does not model (on the UR5 example it gave standard errors 2.5x the
+spread of the estimates over torque-noise and encoder realisations; the sandwich over 10 samples, 4 cut-off periods,
+1.0x).
 
 The physically consistent full set (:func:`consistent`): every body's pseudo-inertia J = [[Σ, h], [hᵀ, m]]
 (Σ = ½ tr(I) 1 − I; Wensing, Kim & Slotine 2017) positive semidefinite, friction and motor inertia ≥ 0, nearest the
 data: minimise ‖R A π − Qᵀ y_w‖²/‖y_w‖² (the weighted base fit in its triangular form, β = A π) plus
-1e-9 ‖π − π₀‖²/‖π₀‖² (π₀ the input robot's), which picks the parameters the data cannot see (the null space of Y)
-nearest the input robot without moving the identifiable ones measurably. J ⪰ 0 is written J(π) = U Uᵀ with U upper
-triangular, diagonal ≥ 0 (the Cholesky factor of Rucker & Wensing 2022's log-Cholesky parameterisation, its
-logarithms left out), as equality constraints in (π, U), solved by CasADi's own IPOPT (no new dependency, exact
-Hessians). The bodies are then taken from U Uᵀ, so J ⪰ 0 holds exactly. IPOPT on the unconstrained log-Cholesky
-form (θ ↦ π) crawled on the UR5 (437 iterations for 5e-4 relative error in β on noiseless data: the exponentials make
-the problem badly scaled); with π among the variables the objective is a convex quadratic and IPOPT converges in
-tens of iterations. It starts from π₀ moved by the least change that fits β exactly, when that is consistent.
+1e-9 ‖N Nᵀ(π − π₀)‖²/‖π₀‖² (π₀ the input robot's, N an orthonormal basis of A's null space), which picks the
+parameters the data cannot see nearest the input robot without moving the identifiable ones. J ⪰ 0 is written
+J(π) = U Uᵀ with U upper triangular, diagonal ≥ 0 (the Cholesky factor of Rucker & Wensing 2022's log-Cholesky
+parameterisation, its logarithms left out), as equality constraints in (π, U), solved by CasADi's own IPOPT (no
+new dependency, exact Hessians). The bodies are then taken from U Uᵀ, so J ⪰ 0 holds exactly. IPOPT on the
+unconstrained log-Cholesky form (θ ↦ π) crawled on the UR5 (437 iterations for 5e-4 relative error in β on noiseless
+data: the exponentials make the problem badly scaled); with π among the variables the objective is a convex
+quadratic and IPOPT converges in tens of iterations. It starts from π₀ moved by the least change that fits β
+exactly, each body made positive definite where it is not. The same problem (:func:`consistent_fit`) gives a payload
+on a known arm its consistent estimate: one body (mass ≥ 1e-6 kg), the friction ≥ 0, A = 1.
 """
 
 from __future__ import annotations
@@ -39,13 +46,14 @@ from armgen.derive.errors import InputError
 from armgen.derive.identification.base import BaseParameters
 from armgen.derive.identification.regressor import Regressor
 
-DEFAULT_CUTOFF = 20.0      # Hz
+DEFAULT_CUTOFF = 15.0      # Hz
 FILTER_ORDER = 4
 EDGE_PERIODS = 3.0         # cut-off periods cut from each end
 DECIMATE_TO = 2.5          # x the cut-off: filtered noise ~1/(2 cut-off) apart is nearly uncorrelated
 REVERSAL_PERIODS = 1.5     # cut-off periods around a velocity reversal
 UNIFORM_TOL = 0.01
 REGULARISATION = 1e-9
+HAC_LAGS = 10              # samples (4 cut-off periods at 2.5x the cut-off): the sandwich's Bartlett window
 
 
 @dataclass
@@ -78,16 +86,31 @@ def read_log(source, n: int, *, field_name: str = "data"):
     return read_samples(source, required, optional, base=None, field=field_name, positional=positional)
 
 
-def condition(samples, n: int, cutoff: float = DEFAULT_CUTOFF, smoothing=None) -> Log:
+TORQUE = ("auto", "held", "sampled")
+
+
+def condition(samples, n: int, cutoff: float = DEFAULT_CUTOFF, smoothing=None, torque: str = "auto") -> Log:
     """The samples as a :class:`Log` (filtered, differentiated and decimated unless dq and ddq are given; see the
-    module docstring). Raises :class:`InputError` for a constant joint, non-uniform sampling where filtering is
-    needed, a cut-off at or above the Nyquist frequency, or too few samples left."""
+    module docstring). ``torque``: ``"sampled"`` (τ_k acts at t_k: a measured torque), ``"held"`` (τ_k is held
+    over [t_k, t_{k+1}), as the commanded torque of armgen's sampled simulate CSV: its hold is centred half a sample
+    later, so τ at t_k is taken as (τ_{k−1} + τ_k)/2) or ``"auto"`` (held where the log has ``q_meas`` columns,
+    the sampled CSV's, else sampled). Raises :class:`InputError` for a constant joint, non-uniform sampling where
+    filtering is needed, a cut-off at or above the Nyquist frequency, or too few samples left."""
+    if torque not in TORQUE:
+        raise InputError(f"must be one of {', '.join(TORQUE)} (got {torque!r})", field="torque")
     origin = samples.origin
     t = samples.t
     meas = all(samples.has(f"q_meas{j}") for j in range(1, n + 1))
     qname = "q_meas" if meas else "q"
     q = samples.stack([f"{qname}{j}" for j in range(1, n + 1)])
     tau = samples.stack([f"tau{j}" for j in range(1, n + 1)])
+    held = torque == "held" or (torque == "auto" and meas)
+    if held:
+        # the mean of the held torques either side of t_k: the hold's half-sample delay undone (a sinc gain of
+        # cos(π f dt), 1 − 5e-3 at 20 Hz and 1 kHz); without it a controller's torque jitter, filtered, is half a
+        # sample late against q and biases the fit (UR5 example: 2.7e-3 of ‖β‖, 5 % on a base parameter)
+        tau = np.concatenate([tau[:1], 0.5 * (tau[:-1] + tau[1:])])
+    hold = "; tau held over each sample: the mean of the two torques either side of each sample" if held else ""
     for j in range(n):
         if np.ptp(q[:, j]) == 0.0:
             raise InputError(f"column '{qname}{j + 1}': joint {j + 1} does not move (constant {q[0, j]:g}): its "
@@ -96,7 +119,7 @@ def condition(samples, n: int, cutoff: float = DEFAULT_CUTOFF, smoothing=None) -
     if given and not meas:
         dq = samples.stack([f"dq{j}" for j in range(1, n + 1)])
         ddq = samples.stack([f"ddq{j}" for j in range(1, n + 1)])
-        return Log(t, q, dq, ddq, tau, "dq, ddq as given in the table (not filtered)", origin)
+        return Log(t, q, dq, ddq, tau, "dq, ddq as given in the table (not filtered)" + hold, origin)
     if not (isinstance(cutoff, (int, float)) and math.isfinite(cutoff) and cutoff > 0):
         raise InputError(f"must be a positive frequency in Hz (got {cutoff!r})", field="cutoff")
     steps = np.diff(t)
@@ -130,21 +153,22 @@ def condition(samples, n: int, cutoff: float = DEFAULT_CUTOFF, smoothing=None) -
     how = (f"{qname} and tau through a zero-phase Butterworth low-pass (order {FILTER_ORDER}, forwards and "
            f"backwards, cut-off {cutoff:g} Hz); dq, ddq central differences; {edge} samples cut at each end; "
            f"every {step}. sample kept; joint equations within {REVERSAL_PERIODS:g}/cut-off of a velocity "
-           "reversal left out")
+           "reversal left out" + hold)
     return Log(t[keep], qf[keep], dq[keep], ddq[keep], tauf[keep], how, origin, use[keep])
 
 
 def stacked_base(reg: Regressor, base: BaseParameters, log: Log, *, every: bool = False):
-    """(Y_b stacked over the log's samples, τ stacked alike, each row's joint index), the rows the fit uses (all
-    with ``every``)."""
+    """(Y_b stacked over the log's samples, τ stacked alike, each row's joint index, each row's sample index), the
+    rows the fit uses (all with ``every``)."""
     n = log.q.shape[1]
     W = base.columns(reg.stacked(log.q, log.dq, log.ddq))
     y = log.tau.reshape(-1)
     joint = np.tile(np.arange(n), len(log.t))
+    sample = np.repeat(np.arange(len(log.t)), n)
     if log.use is None or every:
-        return W, y, joint
+        return W, y, joint, sample
     rows = log.use.reshape(-1)
-    return W[rows], y[rows], joint[rows]
+    return W[rows], y[rows], joint[rows], sample[rows]
 
 
 def not_excited(R: np.ndarray, tol: float = 1e-8) -> list[int]:
@@ -210,9 +234,11 @@ def joint_rms(x: np.ndarray, joint: np.ndarray, n: int) -> np.ndarray:
 
 
 def least_squares(W: np.ndarray, y: np.ndarray, joint: np.ndarray, n: int,
-                  first: np.ndarray | None = None) -> LeastSquares:
+                  first: np.ndarray | None = None, sample: np.ndarray | None = None) -> LeastSquares:
     """β of y ≈ W β by two-pass weighted least squares (``joint``: each row's joint, ``n`` joints; module
-    docstring); ``first``: the first pass's β when computed already (:func:`unweighted`)."""
+    docstring); ``first``: the first pass's β when computed already (:func:`unweighted`); ``sample``: each row's
+    sample index (consecutive samples equally spaced in time) for the standard errors (:func:`sandwich`), else
+    rows are taken as uncorrelated."""
     import scipy.linalg
     M, r = W.shape
     beta = first if first is not None else _qr_solve(W, y)[0]
@@ -220,12 +246,31 @@ def least_squares(W: np.ndarray, y: np.ndarray, joint: np.ndarray, n: int,
     sigma = np.where(sigma > 0, sigma, max(float(np.max(sigma)), 1e-300))
     w = 1.0 / sigma[joint]
     beta, R, target, rss = _qr_solve(W * w[:, None], y * w)
-    s2 = rss / max(M - r, 1)
     Rinv = scipy.linalg.solve_triangular(R, np.eye(r), check_finite=False)
-    cov = s2 * Rinv @ Rinv.T
+    if sample is None:
+        cov = rss / max(M - r, 1) * Rinv @ Rinv.T
+    else:
+        Ww = W * w[:, None]
+        cov = sandwich(Ww, y * w - Ww @ beta, sample, Rinv, HAC_LAGS)
     sigma = joint_rms(y - W @ beta, joint, n)
     scale = float(target @ target) + rss
     return LeastSquares(beta, np.sqrt(np.maximum(np.diag(cov), 0.0)), cov, sigma, M, R, target, scale)
+
+
+def sandwich(Ww: np.ndarray, e: np.ndarray, sample: np.ndarray, Rinv: np.ndarray, lags: int) -> np.ndarray:
+    """The covariance of least squares β = (WᵀW)⁻¹ Wᵀ y with residuals ``e`` correlated within a sample (across
+    joints) and over ``lags`` samples (Newey–West: the per-sample scores g_t = Σ_rows W_rowᵀ e_row, their
+    autocovariances Bartlett-weighted, 1 − l/(lags + 1)); (WᵀW)⁻¹ = ``Rinv`` Rinvᵀ; scaled by M/(M − r)."""
+    M, r = Ww.shape
+    idx = sample - sample.min()
+    G = np.zeros((int(idx.max()) + 1, r))
+    np.add.at(G, idx, Ww * e[:, None])
+    S = G.T @ G
+    for lag in range(1, min(lags, len(G) - 1) + 1):
+        C = G[lag:].T @ G[:-lag]
+        S += (1.0 - lag / (lags + 1.0)) * (C + C.T)
+    B = Rinv @ Rinv.T
+    return M / max(M - r, 1) * B @ S @ B
 
 
 # --- the physically consistent full set -----------------------------------------------------------------------------
@@ -259,58 +304,80 @@ class Consistent:
 
 
 def consistent(base: BaseParameters, n: int, friction: bool, ls: LeastSquares, prior: np.ndarray) -> Consistent:
-    """The physically consistent π nearest the data (module docstring): ``ls`` the weighted least-squares fit (its
-    R, Qᵀ y_w and ‖y_w‖²), ``prior`` the input robot's π."""
-    import casadi as ca
-    R, target, scale = ls.R, ls.target, max(ls.scale, 1e-300)
+    """The physically consistent full π of a robot nearest the data (module docstring): ``ls`` the weighted
+    least-squares fit of the base parameters (its R, Qᵀ y_w and ‖y_w‖²), ``prior`` the input robot's π; bodies
+    first (ten parameters each), then (with ``friction``) viscous, Coulomb and motor inertia per joint, ≥ 0."""
     P = len(base.names)
     A = np.zeros((base.rank, P))
     A[np.arange(base.rank), list(base.independent)] = 1.0
     if base.dependent:
         A[:, list(base.dependent)] = base.K
-    # the start: the prior moved by the least change that fits the unconstrained optimum exactly, where that is
-    # physically consistent (then it is the answer up to the regularisation), else the prior itself
+    return consistent_fit(A, ls, prior, bodies=[10 * i for i in range(n)],
+                          nonnegative=range(10 * n, P) if friction else ())
+
+
+def consistent_fit(A: np.ndarray, ls: LeastSquares, prior: np.ndarray, bodies, nonnegative=(),
+                   min_mass: float = 0.0) -> Consistent:
+    """The π nearest the data with β = A π (``ls`` the weighted least-squares fit of β: its R, Qᵀ y_w and ‖y_w‖²)
+    whose bodies (the ten barycentric parameters at each offset in ``bodies``) have positive semidefinite
+    pseudo-inertias and mass ≥ ``min_mass`` (kg), the entries ``nonnegative`` ≥ 0, and where the data say nothing,
+    nearest ``prior`` (module docstring). The one definition of the consistent fit: the full robot
+    (:func:`consistent`) and a payload on a known arm use it."""
+    import casadi as ca
+    R, target, scale = ls.R, ls.target, max(ls.scale, 1e-300)
+    P = A.shape[1]
+    bodies, nonnegative = [int(b) for b in bodies], [int(k) for k in nonnegative]
+    nb = len(bodies)
+    prior = np.asarray(prior, float)
+    # the start: the prior moved by the least change that fits the unconstrained optimum exactly (then, where that
+    # is physically consistent, it is the answer up to the regularisation), each body's pseudo-inertia that is not
+    # positive definite replaced by its nearest positive definite one (eigenvalues raised to 1e-6 of the largest)
     start = prior + np.linalg.pinv(A) @ (ls.beta - A @ prior)
-    if friction:
-        start[10 * n:] = np.maximum(start[10 * n:], 0.0)
-    if not all(np.linalg.eigvalsh(pseudo_inertia(start[10 * i:10 * i + 10]))[0] > 0 for i in range(n)):
-        start = prior.copy()
-    # variables: π itself and, per body, an upper triangular U (diagonal ≥ 0) with J(π) = U Uᵀ (so J ⪰ 0)
+    start[nonnegative] = np.maximum(start[nonnegative], 0.0)
+    for b in bodies:
+        start[b:b + 10] = _positive_body(start[b:b + 10], min_mass)
+    # the regularisation acts on the null space of A only (what the data cannot see; none for a payload, whose
+    # ten parameters and friction are all identifiable), scaled by the prior's norm, or (a zero prior) the start's
+    ref = float(prior @ prior) if float(prior @ prior) > 0 else max(float(start @ start), 1e-300)
+    sv, V = np.linalg.svd(A, full_matrices=True)[1:]
+    N = V[int(np.sum(sv > 1e-10 * max(float(sv[0]), 1e-300))):].T if len(sv) else np.eye(P)
+    # variables: π itself and, per body, an upper triangular U (diagonal ≥ 0) with J(π) = U Uᵀ (so J ⪰ 0;
+    # U's last diagonal entry is √m, bounded below by √min_mass)
     pi = ca.SX.sym("pi", P)
-    u = ca.SX.sym("u", 10 * n)
+    u = ca.SX.sym("u", 10 * nb)
     g, x0u, lbu = [], [], []
-    for i in range(n):
+    for i, b in enumerate(bodies):
         ui = u[10 * i:10 * i + 10]
         U = ca.SX.zeros(4, 4)
         for k, (r, c) in enumerate(_UPPER):
             U[r, c] = ui[k]
-        D = _pseudo_sx(pi[10 * i:10 * i + 10]) - ca.mtimes(U, U.T)
+        D = _pseudo_sx(pi[b:b + 10]) - ca.mtimes(U, U.T)
         g += [D[r, c] for r, c in _UPPER]
-        x0u.append(_cholesky_upper(start[10 * i:10 * i + 10]))
-        lbu += [0.0 if r == c else -np.inf for r, c in _UPPER]
+        x0u.append(_cholesky_upper(start[b:b + 10], min_mass))
+        lbu += [(math.sqrt(min_mass) if r == 3 else 0.0) if r == c else -np.inf for r, c in _UPPER]
     g = ca.vertcat(*g)
     beta = ca.mtimes(ca.DM(A), pi)
     e = ca.mtimes(ca.DM(R), beta) - ca.DM(target)
-    d = pi - ca.DM(prior)
-    f = ca.dot(e, e) / scale + REGULARISATION * ca.dot(d, d) / max(float(prior @ prior), 1e-300)
+    d = ca.mtimes(ca.DM(N.T), pi - ca.DM(prior))
+    f = ca.dot(e, e) / scale + REGULARISATION * ca.dot(d, d) / ref
     lbp = [-np.inf] * P
-    if friction:
-        lbp[10 * n:] = [0.0] * (3 * n)
+    for k in nonnegative:
+        lbp[k] = 0.0
     x = ca.vertcat(pi, u)
     solver = ca.nlpsol("consistent", "ipopt", {"x": x, "f": f, "g": g},
                        {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.max_iter": 500,
                         "ipopt.tol": 1e-14, "ipopt.bound_relax_factor": 0.0})
-    sol = solver(x0=np.concatenate([start] + x0u), lbx=lbp + lbu, ubx=[np.inf] * (P + 10 * n), lbg=0, ubg=0)
+    sol = solver(x0=np.concatenate([start] + x0u), lbx=lbp + lbu, ubx=[np.inf] * (P + 10 * nb), lbg=0, ubg=0)
     stats = solver.stats()
     x_opt = np.ravel(np.array(sol["x"]))
     value = x_opt[:P].copy()
-    for i in range(n):     # each body from its U: J = U Uᵀ exactly, positive semidefinite whatever the tolerance
+    for i, b in enumerate(bodies):   # each body from its U: J = U Uᵀ exactly, PSD whatever the tolerance
         U = np.zeros((4, 4))
         for k, (r, c) in enumerate(_UPPER):
             U[r, c] = x_opt[P + 10 * i + k]
-        value[10 * i:10 * i + 10] = barycentric_of_pseudo(U @ U.T)
-    if friction:
-        value[10 * n:] = np.maximum(value[10 * n:], 0.0)
+        U[3, 3] = max(U[3, 3], math.sqrt(min_mass))
+        value[b:b + 10] = barycentric_of_pseudo(U @ U.T)
+    value[nonnegative] = np.maximum(value[nonnegative], 0.0)
     return Consistent(value, str(stats.get("return_status", "")), bool(stats.get("success", False)))
 
 
@@ -325,14 +392,29 @@ def _pseudo_sx(b):
                       ca.horzcat(-Ixz, -Iyz, tr - Izz, hz), ca.horzcat(hx, hy, hz, m))
 
 
-def _cholesky_upper(pi10) -> list:
+def _positive_body(pi10, min_mass: float = 0.0) -> np.ndarray:
+    """``pi10`` if its pseudo-inertia is positive definite with mass ≥ ``min_mass``, else the body of the nearest
+    such pseudo-inertia (eigenvalues below 1e-6 of the largest raised to it; the mass to ``min_mass``)."""
+    J = pseudo_inertia(pi10)
+    w, V = np.linalg.eigh(J)
+    floor = 1e-6 * max(float(np.max(np.abs(w))), 1e-300)
+    if w[0] >= floor and J[3, 3] >= min_mass:
+        return np.asarray(pi10, float)
+    J = (V * np.maximum(w, floor)) @ V.T
+    J[3, 3] = max(J[3, 3], min_mass + floor)
+    return barycentric_of_pseudo(J)
+
+
+def _cholesky_upper(pi10, min_mass: float = 0.0) -> list:
     """The upper triangular U (entries in ``_UPPER`` order) with U Uᵀ the pseudo-inertia of ``pi10`` (shifted to be
-    positive definite where it is not)."""
+    positive definite, and its mass to at least ``min_mass``, where it is not)."""
     J = pseudo_inertia(pi10)
     w = np.linalg.eigvalsh(J)
     eps = 1e-9 * max(1.0, float(np.max(np.abs(w))))
     if w[0] < eps:
         J = J + (eps - w[0]) * np.eye(4)
+    if J[3, 3] < min_mass:
+        J[3, 3] = min_mass + eps
     E = np.eye(4)[::-1]
     U = E @ np.linalg.cholesky(E @ J @ E) @ E
     return [float(U[r, c]) for r, c in _UPPER]

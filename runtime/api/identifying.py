@@ -21,6 +21,7 @@ from armgen.derive.identification.regressor import (body_name, body_physical, jo
                                                     robot_pi)
 
 HOLD_OUT = 0.2
+MIN_PAYLOAD_MASS = 1e-6     # kg: the consistent payload's mass bound (a body needs a mass for its centre of mass)
 HEADER = "Written by armgen identify"
 
 
@@ -59,8 +60,8 @@ class Identification:
     how: str
     status: str = ""
     files: list = field(default_factory=list)
-    payload: str | None = None      # the link a payload was identified on (``beta``: its ten parameters, then
-    #                                 viscous and Coulomb friction per joint)
+    payload: str | None = None      # the link a payload was identified on (``beta`` and ``pi``: its ten
+    #                                 parameters, then viscous and Coulomb friction per joint)
 
     @property
     def relative_se(self) -> np.ndarray:
@@ -77,7 +78,13 @@ class Identification:
         for k in range(self.base.rank):
             lines.append(f"{k + 1:>3}  {self.beta[k]:>13.6g}  {self.se[k]:>11.4g}  {self.relative_se[k]:>8.2%}  "
                          f"{self.beta_prior[k]:>13.6g}  {self.base.combination(k)}")
-        if self.pi is not None:
+        if self.pi is not None and self.payload is not None:
+            lines += ["", f"physically consistent payload and friction ({self.status}; the robot file's), beside the "
+                      "least squares", f"{'parameter':<28}  {'estimate':>13}  {'least squares':>13}  "
+                      f"{'input robot':>13}"]
+            for name, v, b, p in zip(self.names, self.pi, self.beta, self.pi_prior):
+                lines.append(f"{name:<28}  {v:>13.6g}  {b:>13.6g}  {p:>13.6g}")
+        elif self.pi is not None:
             lines += ["", f"physically consistent full set ({self.status})",
                       f"{'parameter':<28}  {'estimate':>13}  {'input robot':>13}"]
             for name, v, p in zip(self.names, self.pi, self.pi_prior):
@@ -91,7 +98,7 @@ class Identification:
     def robot_data(self) -> dict:
         """The identified robot as the parsed TOML of a robot file (a DH robot file, or a URDF wrapper)."""
         if self.payload is not None:
-            return _payload_data(self.robot, self.payload, self.beta)
+            return _payload_data(self.robot, self.payload, self.beta if self.pi is None else self.pi)
         if self.pi is None:
             raise InputError("the robot file needs the physically consistent fit (consistent=True)", field="out")
         return _robot_data(self.robot, self.pi, self.names, self.base)
@@ -194,11 +201,14 @@ def _robot_data(robot, pi, names, base) -> dict:
 
 
 def identify(robot, data, *, validate=None, out: str | Path | None = None, cutoff: float = est.DEFAULT_CUTOFF,
-             friction: bool = True, consistent: bool = True, payload: str | None = None) -> Identification:
+             friction: bool = True, consistent: bool = True, payload: str | None = None,
+             torque: str = "auto") -> Identification:
     """Identify ``robot``'s parameters from the log ``data`` (a CSV path, a DataFrame or rows: columns ``t``,
     ``q<j>``, ``tau<j>``, optional ``dq<j>``, ``ddq<j>``, ``q_meas<j>``; :mod:`armgen.derive.identification.estimate`
     says how they are used and filtered, by a zero-phase Butterworth low-pass at ``cutoff`` Hz where velocities or
-    accelerations are missing).
+    accelerations are missing). ``torque``: ``"held"`` where τ_k is held over [t_k, t_{k+1}) (a commanded torque,
+    as in armgen's sampled simulate CSV), ``"sampled"`` where it is measured at t_k, ``"auto"`` (the default): held
+    where the log has ``q_meas`` columns (the sampled CSV's), else sampled.
 
     The base parameters are fitted by weighted least squares with standard errors and, with ``consistent`` (the
     default), a physically consistent full set nearest the data; ``friction=False`` leaves the friction and motor
@@ -209,8 +219,11 @@ def identify(robot, data, *, validate=None, out: str | Path | None = None, cutof
 
     With ``payload`` (a link the chain moves, e.g. ``"tool0"``), the arm is taken as known (the input robot's
     bodies and motor inertia) and only a rigid payload's ten parameters on that link (in its frame) and each joint's
-    viscous and Coulomb friction are fitted (least squares with standard errors); the robot file is then the input
-    robot with that ``[payload]`` and ``[friction]``.
+    viscous and Coulomb friction are fitted: least squares with standard errors and, with ``consistent``, the
+    physically consistent estimate (the payload's pseudo-inertia positive semidefinite, its mass ≥ 1e-6 kg, friction
+    ≥ 0; the full fit's :func:`~armgen.derive.identification.estimate.consistent_fit`); the robot file is then the
+    input robot with that ``[payload]`` and ``[friction]`` (from the consistent estimate, or with
+    ``consistent=False`` from the least squares when that is physical).
 
     Raises :class:`InputError` for bad data: missing columns, NaN, non-monotonic time, too few samples, a joint that
     does not move, or an excitation that leaves base parameters undetermined (named)."""
@@ -229,9 +242,9 @@ def identify(robot, data, *, validate=None, out: str | Path | None = None, cutof
     reg = regressor(core, bool(friction) or payload is not None)
     base = base_parameters(reg)
     smoothing = [l.smoothing for l in core.links]
-    fit_log = est.condition(est.read_log(data, n), n, cutoff, smoothing)
+    fit_log = est.condition(est.read_log(data, n), n, cutoff, smoothing, torque)
     if validate is not None:
-        val_log = est.condition(est.read_log(validate, n, field_name="validate"), n, cutoff, smoothing)
+        val_log = est.condition(est.read_log(validate, n, field_name="validate"), n, cutoff, smoothing, torque)
         source = f"validate {val_log.origin}"
     else:
         split = fit_log.t[0] + (1 - HOLD_OUT) * (fit_log.t[-1] - fit_log.t[0])
@@ -243,7 +256,7 @@ def identify(robot, data, *, validate=None, out: str | Path | None = None, cutof
     else:
         def stack(log, every=False):
             return est.stacked_base(reg, base, log, every=every)
-    W, y, joint = stack(fit_log)
+    W, y, joint, sample = stack(fit_log)
     if W.shape[0] < 2 * base.rank:
         raise InputError(f"too short: {len(fit_log.t)} samples after filtering and decimation; the fit of "
                          f"{base.rank} base parameters needs at least {math.ceil(2 * base.rank / n)}",
@@ -256,12 +269,17 @@ def identify(robot, data, *, validate=None, out: str | Path | None = None, cutof
         raise InputError(f"the motion does not excite {len(missing)} of the {base.rank} base parameters "
                          f"({shown_names}{', …' if len(missing) > 6 else ''}): use an excitation motion "
                          "(armgen excite)", file=fit_log.origin)
-    ls = est.least_squares(W, y, joint, n, first)
+    ls = est.least_squares(W, y, joint, n, first, sample)
     pi = status = None
     if consistent and payload is None:
         pc = est.consistent(base, n, bool(friction), ls, pi_prior)
         pi, status = pc.pi, pc.status
-    Wv, yv, jv = stack(val_log, every=True)
+    elif consistent:
+        P = len(base.names)
+        pc = est.consistent_fit(np.eye(P), ls, pi_prior, bodies=[0], nonnegative=range(10, P),
+                                min_mass=MIN_PAYLOAD_MASS)
+        pi, status = pc.pi, pc.status
+    Wv, yv, jv, _ = stack(val_log, every=True)
     pred = Wv @ ls.beta
     offset = yv - (val_log.tau.reshape(-1))        # the known arm's share (payload mode), else 0
     rows = np.ones(len(yv), bool) if val_log.use is None else val_log.use.reshape(-1)
@@ -297,10 +315,11 @@ def _payload_problem(core, reg, placement, pi_prior):
         X = np.column_stack([Y[:, 10 * b:10 * b + 10] @ M, Y[:, fric]])
         y = log.tau.reshape(-1) - Y @ known
         joint = np.tile(np.arange(n), len(log.t))
+        sample = np.repeat(np.arange(len(log.t)), n)
         if log.use is None or every:
-            return X, y, joint
+            return X, y, joint, sample
         rows = log.use.reshape(-1)
-        return X[rows], y[rows], joint[rows]
+        return X[rows], y[rows], joint[rows], sample[rows]
     return base, prior, stack
 
 

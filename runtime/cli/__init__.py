@@ -43,6 +43,7 @@ _OPTIONS = {"horizon": "--horizon", "out": "--out", "json": "--json", "jobs": "-
             "verify_horizon": "--verify-horizon", "plant_integrator": "--plant-integrator",
             "target": "--target", "fmi": "--fmi", "robot": "ROBOT",
             "name_or_path": "FILE", "data": "--data", "validate": "--validate", "cutoff": "--cutoff", "payload": "--payload",
+            "torque": "--torque",
             "period": "--period", "harmonics": "--harmonics", "max_acceleration": "--max-acceleration",
             "max_velocity": "--max-velocity", "margin": "--margin", "seed": "--seed"}
 

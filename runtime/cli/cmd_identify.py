@@ -4,6 +4,7 @@ and torques (:func:`armgen.identify`)."""
 from __future__ import annotations
 
 import armgen
+from armgen.derive.identification.estimate import DEFAULT_CUTOFF, TORQUE
 
 
 def add_parser(sub):
@@ -28,8 +29,12 @@ def add_parser(sub):
                    help="write the identified robot file here, and the report and figure beside it")
     p.add_argument("--validate", metavar="CSV", default=None,
                    help="held-out log for the validation (default: the last 20 %% of --data, not fitted)")
-    p.add_argument("--cutoff", type=float, default=20.0, metavar="HZ",
-                   help="the zero-phase low-pass's cut-off, Hz (default 20)")
+    p.add_argument("--cutoff", type=float, default=DEFAULT_CUTOFF, metavar="HZ",
+                   help=f"the zero-phase low-pass's cut-off, Hz (default {DEFAULT_CUTOFF:g})")
+    p.add_argument("--torque", choices=TORQUE, default="auto",
+                   help="held: each tau sample is held until the next (a commanded torque, as in armgen simulate's "
+                        "sampled CSV); sampled: measured at its time; auto (default): held where the log has "
+                        "q_meas<j> columns")
     p.add_argument("--no-friction", action="store_true",
                    help="fit inertial parameters only (no viscous, Coulomb and motor-inertia columns)")
     p.add_argument("--payload", metavar="LINK", default=None,
@@ -43,7 +48,8 @@ def add_parser(sub):
 def run(args) -> int:
     """Identify, print the report."""
     res = armgen.identify(args.robot, args.data, validate=args.validate, out=args.out, cutoff=args.cutoff,
-                          friction=not args.no_friction, consistent=not args.no_consistent, payload=args.payload)
+                          friction=not args.no_friction, consistent=not args.no_consistent, payload=args.payload,
+                          torque=args.torque)
     print(res.report(), end="")
     for f in res.files:
         print(f"wrote {f}")
