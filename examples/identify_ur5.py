@@ -7,9 +7,11 @@ sampled run and two continuous ones compile). Steps:
 2. The study it writes, with the plant ``ur5_payload`` (3 kg on tool0, friction) and the nominal ``ur5`` as model,
    sampled at 1 ms through a 2^16-count encoder with a differenced velocity (the measurement model), run once
    (``uncompensated``: computed torque on the nominal model); its CSV has q_meas<j> and tau<j>.
-3. Per seed, noise of 1 % of each joint's RMS torque added to tau, ``armgen.identify("ur5", log)``: the share of
-   (base parameter, seed) pairs within 3 standard errors of the plant's value, the held-out RMS error against the
-   noise, and with ``payload="tool0"`` the payload's mass.
+3. Per seed, noise of 1 % of each joint's RMS torque added to tau, ``armgen.identify("ur5", log)`` (tau taken as
+   held over each sample, as the sampled CSV's commanded torque is): the share of (base parameter, seed) pairs
+   within 3 standard errors of the plant's value, how many of the base parameters with a relative standard error
+   below 5 % are within 5 % of the plant's (and which are not), the held-out RMS error against the noise, and with
+   ``payload="tool0"`` the physically consistent payload's mass.
 4. The identified robot as the model of the UR5 study (``studies/ur5.toml``): E_p of the uncompensated loop against
    that with the nominal model, per joint.
 """
@@ -52,9 +54,14 @@ for seed in range(args.seeds):
     inside.append(np.abs(res.beta - truth) <= 3 * res.se)
     precise = res.se < 0.05 * np.abs(res.beta)             # a relative standard error below 5 %
     precise_total += int(precise.sum())
-    precise_within += int((np.abs(res.beta - truth) <= 0.05 * np.abs(truth))[precise].sum())
+    close = np.abs(res.beta - truth) <= 0.05 * np.abs(truth)
+    precise_within += int(close[precise].sum())
+    for k in np.flatnonzero(precise & ~close):
+        print(f"seed {seed}: base parameter {k + 1} ({res.base.combination(k)}) is off by "
+              f"{(res.beta[k] - truth[k]) / truth[k]:.2%} at a relative standard error of {res.relative_se[k]:.2%} "
+              f"({(res.beta[k] - truth[k]) / res.se[k]:.2f} standard errors)")
     rms_ratio.append(res.validation["rms"] / noise)
-    masses.append(armgen.identify("ur5", noisy, payload="tool0").beta[0])
+    masses.append(armgen.identify("ur5", noisy, payload="tool0").pi[0])
 inside = np.array(inside)
 print(f"(base parameter, seed) pairs within 3 standard errors of the plant's: {inside.mean():.1%} of {inside.size}")
 print(f"base parameters with a relative standard error below 5 %: {precise_total}, within 5 % of the plant's: "
