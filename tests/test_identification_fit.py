@@ -181,6 +181,10 @@ def test_cli_identify_exits_2_with_one_line(tmp_path):
     r = subprocess.run([sys.executable, "-m", "armgen.runtime.cli", "identify", "ur5", "--data", str(path)],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 2 and "joint 4 does not move" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    r = subprocess.run([sys.executable, "-m", "armgen.runtime.cli", "identify", "ur5", "--data", str(path),
+                        "--torque", "zoh"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2 and "'--torque': must be one of auto, held, sampled" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
 
 
 def test_q_meas_columns_replace_q_and_validate_holds_out_another_log(tmp_path):

@@ -89,6 +89,13 @@ def read_log(source, n: int, *, field_name: str = "data"):
 TORQUE = ("auto", "held", "sampled")
 
 
+def check_torque(torque) -> str:
+    """``torque`` if it is one of :data:`TORQUE`, else :class:`InputError` naming them."""
+    if not (isinstance(torque, str) and torque in TORQUE):
+        raise InputError(f"must be one of {', '.join(TORQUE)} (got {torque!r})", field="torque")
+    return torque
+
+
 def condition(samples, n: int, cutoff: float = DEFAULT_CUTOFF, smoothing=None, torque: str = "auto") -> Log:
     """The samples as a :class:`Log` (filtered, differentiated and decimated unless dq and ddq are given; see the
     module docstring). ``torque``: ``"sampled"`` (τ_k acts at t_k: a measured torque), ``"held"`` (τ_k is held
@@ -96,8 +103,7 @@ def condition(samples, n: int, cutoff: float = DEFAULT_CUTOFF, smoothing=None, t
     later, so τ at t_k is taken as (τ_{k−1} + τ_k)/2) or ``"auto"`` (held where the log has ``q_meas`` columns,
     the sampled CSV's, else sampled). Raises :class:`InputError` for a constant joint, non-uniform sampling where
     filtering is needed, a cut-off at or above the Nyquist frequency, or too few samples left."""
-    if torque not in TORQUE:
-        raise InputError(f"must be one of {', '.join(TORQUE)} (got {torque!r})", field="torque")
+    check_torque(torque)
     origin = samples.origin
     t = samples.t
     meas = all(samples.has(f"q_meas{j}") for j in range(1, n + 1))

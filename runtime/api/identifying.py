@@ -229,6 +229,7 @@ def identify(robot, data, *, validate=None, out: str | Path | None = None, cutof
     does not move, or an excitation that leaves base parameters undetermined (named)."""
     core = _as_robot(robot)
     n = core.n
+    est.check_torque(torque)
     if out is not None:
         out = _check_out(out)
         if not consistent and payload is None:

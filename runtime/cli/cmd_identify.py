@@ -4,7 +4,6 @@ and torques (:func:`armgen.identify`)."""
 from __future__ import annotations
 
 import armgen
-from armgen.derive.identification.estimate import DEFAULT_CUTOFF, TORQUE
 
 
 def add_parser(sub):
@@ -29,9 +28,10 @@ def add_parser(sub):
                    help="write the identified robot file here, and the report and figure beside it")
     p.add_argument("--validate", metavar="CSV", default=None,
                    help="held-out log for the validation (default: the last 20 %% of --data, not fitted)")
-    p.add_argument("--cutoff", type=float, default=DEFAULT_CUTOFF, metavar="HZ",
-                   help=f"the zero-phase low-pass's cut-off, Hz (default {DEFAULT_CUTOFF:g})")
-    p.add_argument("--torque", choices=TORQUE, default="auto",
+    cutoff = armgen.identify.__kwdefaults__["cutoff"]
+    p.add_argument("--cutoff", type=float, default=cutoff, metavar="HZ",
+                   help=f"the zero-phase low-pass's cut-off, Hz (default {cutoff:g})")
+    p.add_argument("--torque", default="auto", metavar="{auto,held,sampled}",
                    help="held: each tau sample is held until the next (a commanded torque, as in armgen simulate's "
                         "sampled CSV); sampled: measured at its time; auto (default): held where the log has "
                         "q_meas<j> columns")
@@ -39,9 +39,11 @@ def add_parser(sub):
                    help="fit inertial parameters only (no viscous, Coulomb and motor-inertia columns)")
     p.add_argument("--payload", metavar="LINK", default=None,
                    help="the arm is known (ROBOT): identify only a payload's ten parameters on LINK (e.g. tool0) "
-                        "and the joints' friction; the robot file is ROBOT with that [payload] and [friction]")
+                        "and the joints' friction, physically consistent; the robot file is ROBOT with that "
+                        "[payload] and [friction]")
     p.add_argument("--no-consistent", action="store_true",
-                   help="least squares only: no physically consistent full set (and so no robot file)")
+                   help="least squares only: no physically consistent estimate (and so no robot file; with "
+                        "--payload, one from the least squares where they are physical)")
     return p
 
 
