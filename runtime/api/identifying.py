@@ -44,9 +44,10 @@ class Identification:
 
     ``names`` the full parameter names (π, :mod:`armgen.derive.identification.regressor`), ``base`` the base
     parameters, ``beta``/``se`` their weighted least-squares estimates and standard errors, ``beta_prior`` the input
-    robot's values; ``pi`` the physically consistent full set (None with ``consistent=False``), ``pi_prior`` the
-    input robot's; ``validation``: held-out ``t``, measured ``tau`` and predicted ``tau_pred`` (N x n) and the
-    per-joint RMS error ``rms``; ``how`` says how the samples were conditioned; ``files`` what was written."""
+    robot's values; ``pi`` the physically consistent full set (with ``payload``: the payload's ten and the
+    friction; None with ``consistent=False``), ``pi_prior`` the input robot's; ``validation``: held-out ``t``,
+    measured ``tau`` and predicted ``tau_pred`` (N x n) and the per-joint RMS error ``rms``; ``how`` says how the
+    samples were conditioned; ``files`` what was written."""
 
     robot: object
     names: tuple
