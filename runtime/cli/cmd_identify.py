@@ -28,22 +28,30 @@ def add_parser(sub):
                    help="write the identified robot file here, and the report and figure beside it")
     p.add_argument("--validate", metavar="CSV", default=None,
                    help="held-out log for the validation (default: the last 20 %% of --data, not fitted)")
-    p.add_argument("--cutoff", type=float, default=20.0, metavar="HZ",
-                   help="the zero-phase low-pass's cut-off, Hz (default 20)")
+    cutoff = armgen.identify.__kwdefaults__["cutoff"]
+    p.add_argument("--cutoff", type=float, default=cutoff, metavar="HZ",
+                   help=f"the zero-phase low-pass's cut-off, Hz (default {cutoff:g})")
+    p.add_argument("--torque", default="auto", metavar="{auto,held,sampled}",
+                   help="held: each tau sample is held until the next (a commanded torque, as in armgen simulate's "
+                        "sampled CSV); sampled: measured at its time; auto (default): held where the log has "
+                        "q_meas<j> columns")
     p.add_argument("--no-friction", action="store_true",
                    help="fit inertial parameters only (no viscous, Coulomb and motor-inertia columns)")
     p.add_argument("--payload", metavar="LINK", default=None,
                    help="the arm is known (ROBOT): identify only a payload's ten parameters on LINK (e.g. tool0) "
-                        "and the joints' friction; the robot file is ROBOT with that [payload] and [friction]")
+                        "and the joints' friction, physically consistent; the robot file is ROBOT with that "
+                        "[payload] and [friction]")
     p.add_argument("--no-consistent", action="store_true",
-                   help="least squares only: no physically consistent full set (and so no robot file)")
+                   help="least squares only: no physically consistent estimate (and so no robot file; with "
+                        "--payload, one from the least squares where they are physical)")
     return p
 
 
 def run(args) -> int:
     """Identify, print the report."""
     res = armgen.identify(args.robot, args.data, validate=args.validate, out=args.out, cutoff=args.cutoff,
-                          friction=not args.no_friction, consistent=not args.no_consistent, payload=args.payload)
+                          friction=not args.no_friction, consistent=not args.no_consistent, payload=args.payload,
+                          torque=args.torque)
     print(res.report(), end="")
     for f in res.files:
         print(f"wrote {f}")
