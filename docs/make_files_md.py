@@ -20,7 +20,7 @@ from pathlib import Path
 from armgen.derive.fields import REQUIRED
 from armgen.derive.mechanics.robot import ROBOT_FIELDS
 from armgen.derive.study import STUDY_FIELDS, TERM_FIELDS
-from armgen.runtime.sweep.schema import SWEEP_FIELDS
+from armgen.runtime.sweep.schema import MEASUREMENT_AXES, SWEEP_FIELDS
 
 PAGE = Path(__file__).resolve().parent / "files.md"
 SCHEMAS = Path(__file__).resolve().parent / "schemas"
@@ -64,6 +64,11 @@ SECTIONS = (
      "`robots/*.toml` with DH links. A robot file wrapping a URDF takes the keys of `derive/mechanics/urdf.py` "
      "instead (README, \"URDF robots\")."),
     (SWEEP_FIELDS, "Sweep files", "`sweeps/*.toml`, or a sweep file of your own (`armgen sweep`)."),
+    (MEASUREMENT_AXES, "Sweep axes of the measurement model",
+     "the `name` of a `grid` entry of a sweep file whose runs are sampled (a `sample_time` axis, or a study with a "
+     "`[sampling]` sample time), and the range of its `values`: each sets the study's `[sampling]` field of that "
+     "name at a point, for every scheme and the reference alike (grid axes only; the other axes: "
+     "`runtime/sweep/file.py`'s docstring)."),
 )
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from armgen.derive.mechanics.robot import ROBOT_FIELDS
 from armgen.derive.study import STUDY_FIELDS, TERM_FIELDS
-from armgen.runtime.sweep.schema import SWEEP_FIELDS
+from armgen.runtime.sweep.schema import MEASUREMENT_AXES, SWEEP_FIELDS
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -28,8 +28,8 @@ def test_committed_page_is_the_rendering_of_the_field_tables():
 def test_every_field_of_every_table_is_one_row_of_its_section():
     page = (ROOT / "docs" / "files.md").read_text(encoding="utf-8")
     sections = re.split(r"^## ", page, flags=re.M)[1:]
-    assert len(sections) == 4
-    for table, section in zip((STUDY_FIELDS, TERM_FIELDS, ROBOT_FIELDS, SWEEP_FIELDS), sections):
+    assert len(sections) == 5
+    for table, section in zip((STUDY_FIELDS, TERM_FIELDS, ROBOT_FIELDS, SWEEP_FIELDS, MEASUREMENT_AXES), sections):
         names = re.findall(r"^\| `([^`]+)` \|", section, re.M)
         assert names == [f.name for f in table.fields.values()], section.splitlines()[0]
         assert len(set(names)) == len(names)

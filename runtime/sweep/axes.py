@@ -9,13 +9,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from armgen.derive import exactmath
-from armgen.derive.errors import shown
+from armgen.derive.errors import InputError, shown
+from armgen.derive.fields import MAX_MAGNITUDE, check_number
 from armgen.derive.study import SAFEGUARDS, field_error, table_field
-from armgen.runtime.sweep.schema import SWEEP_FIELDS
+from armgen.runtime.sweep.schema import MEASUREMENT_AXES, SWEEP_FIELDS
 
 DESIGN_AXES = ("Q", "Q_scale", "Q_e", "Q_de", "R", "epsilon", "epsilon_tanh", "lambda", "L", "theta0", "Kp", "Kv",
                "smoothing", "max_steps", "sample_time", "theta_max", "rate_limit")
-GRID_ONLY = ("max_steps", "sample_time")   # axes without a meaningful continuous range
+#: the measurement model's axes (:data:`armgen.runtime.sweep.schema.MEASUREMENT_AXES`): each sets the study's
+#: ``[sampling]`` field of its name at a point
+SENSING_AXES = tuple(MEASUREMENT_AXES.fields)
+#: axes without a meaningful continuous range (each sensing value also builds its own sampled loop)
+GRID_ONLY = ("max_steps", "sample_time", *SENSING_AXES)
 #: the most points a sweep may have (grid product × random samples); checked before anything is allocated.
 #: 1e5 runs of the paper's one-period points take about 7 hours on two cores.
 MAX_POINTS = 100_000
@@ -79,6 +84,8 @@ def _axis_kind(name: str, n: int, file: str, fld: str) -> str:
         raise field_error(f"must be a string (got {shown(name)})", file, fld)
     if name in DESIGN_AXES:
         return "design"
+    if name in SENSING_AXES:
+        return "measurement"
     if name == "disturbance":
         return "disturbance"
     parts = name.split(".")
@@ -89,12 +96,35 @@ def _axis_kind(name: str, n: int, file: str, fld: str) -> str:
         if not idx.isdigit() or not 1 <= int(idx) <= n:
             raise field_error(f"unknown axis {shown(name)}: links are numbered 1..{n}", file, fld)
         return "link"
-    allowed = list(DESIGN_AXES) + ["disturbance"] + [f"plant.{f}" for f in PLANT_FIELDS] + ["plant.link<i>.<field>"]
+    allowed = list(DESIGN_AXES) + list(SENSING_AXES) + ["disturbance"] + [f"plant.{f}" for f in PLANT_FIELDS] + ["plant.link<i>.<field>"]
     raise field_error(f"unknown axis {shown(name)}; allowed: {', '.join(allowed)}", file, fld)
+
+
+def _sensing_value(name: str, v, file: str, fld: str) -> float:
+    """A measurement axis's value as the float of its column (computation_delay: 1.0 true, 0.0 false; encoder_counts
+    0: exact q), within :data:`MEASUREMENT_AXES`'s range, else an InputError naming ``fld`` and the range."""
+    f = MEASUREMENT_AXES[name]
+    if f.kind == "flag":
+        if not isinstance(v, bool):
+            raise field_error(f"{name} values must be true or false (got {shown(v)})", file, fld)
+        return 1.0 if v else 0.0
+    if f.kind == "integer":
+        ok = not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v) and float(v) == int(v) \
+            and (v == 0 or f.low <= v <= MAX_MAGNITUDE)
+        if not ok:
+            raise field_error(f"{name} values must be integers in [{f.low:g}, {MAX_MAGNITUDE:g}], or 0 for exact q "
+                              f"(got {shown(v)})", file, fld)
+        return float(int(v))
+    try:
+        return check_number(v, file, fld, f.low, f.strict_low, f.high)
+    except InputError as exc:
+        raise field_error(f"{name} values {exc.reason}", file, fld) from None
 
 
 def _check_value(name: str, v: float, file: str, fld: str) -> float:
     """Domain of an axis value."""
+    if name in SENSING_AXES:   # a flag's true/false are 1.0/0.0 by now (:func:`_sensing_value`)
+        return v if MEASUREMENT_AXES[name].kind == "flag" else _sensing_value(name, v, file, fld)
     if name in ("lambda", "L"):
         return number_field(v, file, fld, nonneg=True)
     if name == "theta0":
@@ -122,9 +152,13 @@ def parse_grid_axis(d, i, n, file) -> Axis:
         if len(vals) > MAX_POINTS:
             raise field_error(f"lists {len(vals)} values, above the limit of {MAX_POINTS} points", file,
                               f"{fld}.values")
-        vals = [math.inf if name in SAFEGUARDS and isinstance(v, float) and v == math.inf  # a safeguard off
+        vals = [_sensing_value(name, v, file, f"{fld}.values") if name in SENSING_AXES
+                else math.inf if name in SAFEGUARDS and isinstance(v, float) and v == math.inf  # a safeguard off
                 else number_field(v, file, f"{fld}.values[{k}]") for k, v in enumerate(vals)]
     else:
+        if MEASUREMENT_AXES.fields.get(name) is not None and MEASUREMENT_AXES[name].kind == "flag":
+            raise field_error(f"{name} takes values = [true, false] (or one of them), not a range", file,
+                              f"{fld}.values")
         for r in ("from", "to", "count"):
             if r not in d:
                 raise field_error("missing (required unless values is given)", file, f"{fld}.{r}")

@@ -47,6 +47,10 @@ every link), ``max_steps`` (CVODES step limit, integer), ``sample_time`` (s: sam
 without it a sweep runs sampled when its study's ``[sampling]`` sets a sample time, :mod:`armgen.runtime.sampled.loop`),
 ``theta0`` (Θ̂(0), every rule), ``theta_max`` and ``rate_limit`` (the sampled law's safeguards,
 :data:`armgen.derive.study.SAFEGUARDS`; sampled sweeps only; a value ``inf`` is the safeguard off, the plain law).
+The measurement model (:data:`armgen.runtime.sweep.schema.MEASUREMENT_AXES`; grid only, sampled sweeps only; every
+scheme, the reference too, is measured the same way at a point): ``encoder_counts`` (an integer ≥ 2, or 0 for exact
+q), ``computation_delay`` (``values = [true, false]``; column 1.0 / 0.0), ``velocity_cutoff`` (Hz, a study with the
+Butterworth estimator; below the Nyquist frequency at every sample time).
 Plant uncertainty, factors on the study's plant: ``plant.mass``, ``plant.length`` (DH ``a``; refused on a URDF
 plant, whose origins are numbers), ``plant.viscous``, ``plant.coulomb``, ``plant.friction`` (viscous and
 coulomb together), or one link's ``plant.link<i>.<field>``; ``disturbance`` (factor on d(t)). A grid
@@ -73,8 +77,9 @@ from armgen.derive.study import (ADAPTIVE, SAFEGUARDS, SCHEMES, Study, check_sam
                                  schemes_field)
 
 from armgen.runtime.sweep.schema import SWEEP_FIELDS
-from armgen.runtime.sweep.axes import (LENGTH_FIELDS, MAX_POINTS, Axis, _check_table, count_field, number_field,
-                                       parse_grid_axis, parse_random_axis, plant_blocks, sample_points, schema_number)
+from armgen.runtime.sweep.axes import (LENGTH_FIELDS, MAX_POINTS, SENSING_AXES, Axis, _check_table, count_field,
+                                       number_field, parse_grid_axis, parse_random_axis, plant_blocks, sample_points,
+                                       schema_number)
 
 TOP = SWEEP_FIELDS.keys("")
 #: the axes of each group of study settings a controller may read (registry.Controller.uses); every other axis
@@ -217,6 +222,12 @@ def load_sweep(path: str | Path) -> Sweep:
     sampled = study.sampling.sample_time is not None or any(a.name == "sample_time" for a in grid)
     names_given = [a.name for a in grid]
     for i, a in enumerate(grid):
+        if a.name in SENSING_AXES and not sampled:
+            raise field_error(f"axis {shown(a.name)} sets the measurement model of a sampled controller, and this "
+                              "sweep runs continuous loops: add a sample_time axis, or sweep a study with a "
+                              "[sampling] sample_time", file, f"grid[{i}].name")
+        if a.name == "velocity_cutoff":
+            _check_cutoffs(study, a, grid, file, i)
         if a.name in SAFEGUARDS and not sampled:
             raise field_error(f"axis {shown(a.name)} is a safeguard of the sampled law, and this sweep runs continuous "
                               "loops: add a sample_time axis, or sweep a study with a [sampling] sample_time",
@@ -265,6 +276,24 @@ def load_sweep(path: str | Path) -> Sweep:
     _validate_plant_axes(sw, file)
     _enumerate(sw)
     return sw
+
+
+def _check_cutoffs(study: Study, axis: Axis, grid, file: str, i: int) -> None:
+    """A ``velocity_cutoff`` axis needs the study's Butterworth low-pass, and every value below the Nyquist frequency
+    at every sample time the sweep runs (InputError naming ``grid[i].name`` / ``grid[i].values``)."""
+    from dataclasses import replace
+
+    from armgen.derive.control.estimators import estimator_problem
+    if study.sampling.velocity_estimator != "butterworth":
+        raise field_error(f"axis 'velocity_cutoff' sets the cut-off of the Butterworth velocity estimator, and the "
+                          f"study's velocity_estimator is \"{study.sampling.velocity_estimator}\": sweep a study with "
+                          "velocity_estimator = \"butterworth\"", file, f"grid[{i}].name")
+    times = next((a.values for a in grid if a.name == "sample_time"), (study.sampling.sample_time,))
+    for h in times:
+        for v in axis.values:
+            problem = estimator_problem(replace(study.sampling, velocity_cutoff=v), h)
+            if problem is not None:
+                raise field_error(f"velocity_cutoff values {problem[1]}", file, f"grid[{i}].values")
 
 
 def _constraints(c, schemes, reference, n, file) -> dict:

@@ -14,7 +14,27 @@ import numpy as np
 from armgen.derive.control import registry
 from armgen.derive.study import SAFEGUARDS, Study, error_dynamics
 
-from armgen.runtime.sweep.axes import plant_blocks
+from armgen.runtime.sweep.axes import SENSING_AXES, plant_blocks
+
+
+def point_study(study: Study, values: dict) -> Study:
+    """The study with the point's measurement axes (:data:`armgen.runtime.sweep.axes.SENSING_AXES`) set in its
+    ``[sampling]``: ``encoder_counts`` (0: exact q, no encoder), ``computation_delay`` (1.0: true), ``velocity_cutoff``
+    (Hz); the study itself when the point has none."""
+    from dataclasses import replace
+    changes = {k: values[k] for k in SENSING_AXES if k in values}
+    if not changes:
+        return study
+    if "encoder_counts" in changes:
+        changes["encoder_counts"] = float(changes["encoder_counts"]) or None
+    if "computation_delay" in changes:
+        changes["computation_delay"] = bool(changes["computation_delay"])
+    return replace(study, sampling=replace(study.sampling, **changes))
+
+
+def sensing_key(values: dict) -> tuple:
+    """The point's measurement axes as a hashable key (one sampled loop per distinct key)."""
+    return tuple((k, float(values[k])) for k in SENSING_AXES if k in values)
 
 
 def design_of(study: Study, values: dict) -> dict:

@@ -40,7 +40,7 @@ from armgen.derive.study import Study
 from armgen.runtime.interrupts import ignoring
 from armgen.runtime.progress import ProgressLine
 from armgen.runtime.sweep.file import Run, Sweep
-from armgen.runtime.sweep.params import point_initial_state, point_parameters
+from armgen.runtime.sweep.params import point_initial_state, point_parameters, point_study, sensing_key
 
 # ----------------------------------------------------------------------------------------------
 # worker side
@@ -64,10 +64,13 @@ def loop_functions(study: Study, fingerprint: str, scheme: str) -> tuple:
     return cl, rhs, out, True
 
 
-def sampled_loop(study: Study, fingerprint: str, scheme: str, sample_time: float, max_steps: int) -> tuple:
+def sampled_loop(study: Study, fingerprint: str, scheme: str, sample_time: float, max_steps: int,
+                 sensing: tuple = ()) -> tuple:
     """The sampled loop (:class:`armgen.runtime.sampled.loop.SampledLoop`, the CasADi law) of ``scheme`` at
-    ``sample_time`` s with the study's plant integrator, built once per worker process; returns ``(loop, built)``."""
-    key = (fingerprint, scheme, float(sample_time), max_steps)
+    ``sample_time`` s with the study's plant integrator, built once per worker process; returns ``(loop, built)``.
+    ``study`` is the point's (:func:`armgen.runtime.sweep.params.point_study`) and ``sensing`` its measurement axes
+    (:func:`armgen.runtime.sweep.params.sensing_key`): one loop per measurement model."""
+    key = (fingerprint, scheme, float(sample_time), max_steps, sensing)
     if key in _LOOPS:
         return _LOOPS[key], False
     from armgen.runtime.sampled.loop import SampledLoop
@@ -113,11 +116,12 @@ def run_one(study: Study, settings: dict, run: Run) -> dict:
     values = dict(run.values)
     H = values.get("sample_time", settings.get("sample_time"))
     max_steps = int(values.get("max_steps", settings["max_steps"]))
+    study = point_study(study, values)   # the point's measurement model (sampled sweeps only)
     t0 = time.perf_counter()
     if H is None:
         loop, rhs, out, built = loop_functions(study, settings["fingerprint"], run.scheme)
     else:
-        loop, built = sampled_loop(study, settings["fingerprint"], run.scheme, H, max_steps)
+        loop, built = sampled_loop(study, settings["fingerprint"], run.scheme, H, max_steps, sensing_key(values))
     t_build = time.perf_counter() - t0
     row = {"run_id": run.run_id, "point": run.point, "scheme": run.scheme, "role": run.role,
            "reference_id": run.reference_id, "status": "ok", "error": None, "t_fail": math.nan,

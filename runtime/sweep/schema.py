@@ -20,12 +20,14 @@ SWEEP_FIELDS = FieldTable("sweep", (
     Field("max_steps", "integer", "CVODES's step limit per run", low=1, default=100000),
     Field("batch", "integer", "runs per task and per result part file", low=1, default=1),
     Field("grid", "list", "the Cartesian axes, the sweep is their product", default=[]),
-    Field("grid[].name", "text", "the axis: a design constant, a plant factor or disturbance (see the axes)"),
+    Field("grid[].name", "text", "the axis: a design constant, a plant factor, disturbance or a measurement-model "
+          "field (see the axes)"),
     Field("grid[].grid", "choice", "the spacing of from … to", choices=("linear", "log"), default="linear"),
     Field("grid[].from", "number", "the first value (with to and count, unless values)", default=None),
     Field("grid[].to", "number", "the last value", default=None),
     Field("grid[].count", "integer", "how many values", low=1, default=None),
-    Field("grid[].values", "list", "the values, listed (instead of from/to/count)", default=None),
+    Field("grid[].values", "list", "the values, listed (instead of from/to/count; "
+          "computation_delay: true, false)", default=None),
     Field("random", "table", "random samples, combined with every grid point", default=None),
     Field("random.method", "choice", "Latin hypercube or plain uniform sampling", choices=("lhs", "uniform"),
           default="lhs"),
@@ -60,4 +62,17 @@ SWEEP_FIELDS = FieldTable("sweep", (
     Field("objective.metric", "choice", "the metric: the max over joints", choices=("Ep", "Ev"), default="Ep"),
     Field("objective.normalise", "flag", "divided by the reference's (default: true when there is a reference)",
           default=None),
+))
+
+#: The measurement-model axes of a sweep (grid axes only, sampled sweeps only): each value sets the study's
+#: ``[sampling]`` field of the same name at the point (:class:`armgen.derive.study.Sampling`); every scheme's loop,
+#: the reference's too, reads the same measurement. The grid axis's values are checked against these ranges.
+MEASUREMENT_AXES = FieldTable("sweep measurement axis", (
+    Field("encoder_counts", "integer", "sampling.encoder_counts at the point: q read to the nearest of this many "
+          "counts per revolution; 0 is exact q (no encoder)", low=2, default=None),
+    Field("computation_delay", "flag", "sampling.computation_delay at the point: τ_k applied one sample late",
+          default=None),
+    Field("velocity_cutoff", "number", "sampling.velocity_cutoff at the point (a study with velocity_estimator = "
+          "\"butterworth\"), below the Nyquist frequency 1/(2H) at every sample time", "Hz", low=0.0,
+          strict_low=True, default=None),
 ))
