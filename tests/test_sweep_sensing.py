@@ -98,3 +98,14 @@ def test_the_best_points_study_keeps_its_measurement_model(tmp_path):
         sm = load_study(out).sampling
         assert (sm.sample_time, sm.encoder_counts, sm.computation_delay) == (0.001, counts, True)
         assert (sm.velocity, sm.velocity_estimator, sm.velocity_cutoff) == ("difference", "butterworth", 40.0)
+
+
+def test_the_shipped_price_of_sensing_sweep():
+    """sweeps/paper_sensing_price.toml: 4 encoders x 2 delays at 1 kHz, every sensing point with its own reference."""
+    sw = load_sweep("paper_sensing_price")
+    values = {a.name: a.values for a in sw.grid}
+    assert values["encoder_counts"] == (4096.0, 16384.0, 65536.0, 1048576.0)
+    assert values["computation_delay"] == (0.0, 1.0) and values["sample_time"] == (0.001,)
+    assert sw.study.sampling.velocity == "difference" and sw.study.sampling.velocity_estimator != "none"
+    refs = [r for r in sw.runs if r.role == "reference"]
+    assert len(refs) == 8 and len(sw.runs) == 8 + 2 * len(sw.points)
