@@ -6,12 +6,12 @@
    sample of computation delay, the velocity differenced from the read q through ``studies/paper_1khz_encoder.toml``'s
    estimator; 9 designs per sensing point over 20 s; resumable: a rerun with the same ``--out`` computes only what
    is missing),
-2. takes, per sensing point and scheme (fbc, ffc), the design with the smallest worst-joint E_p / E_p(uncompensated)
-   among those whose peak |tau| and total variation of tau stay within 3x the uncompensated loop's measured the same
-   way over the sweep's 20 s, or, when none does, the one with the smallest worst-joint torque ratio (marked: not within the
-   bounds),
-3. reruns each over the study's whole horizon (20 periods) beside the uncompensated loop measured the same way
-   (``--no-rerun``: skip; a design that learns for 20 s may chatter later, the JSON says whether it stayed within),
+2. ranks, per sensing point and scheme (fbc, ffc), the designs whose peak |tau| and total variation of tau stay
+   within 3x the uncompensated loop's measured the same way over the sweep's 20 s by their worst-joint
+   E_p / E_p(uncompensated) (when none does: the one with the smallest torque ratio, marked not within the bounds),
+3. reruns them best first over the study's whole horizon (20 periods) beside the uncompensated loop measured the same
+   way, until one stays within the bounds there too (a design that learns for 20 s may chatter later; at most RERUNS
+   per point and scheme, the rejected ones kept in the JSON; ``--no-rerun``: the sweep's best, not rerun),
 4. prints the docs' table, writes ``price_of_sensing.json`` into ``--out`` and beside the figure (``--figure``,
    default ``docs/price_of_sensing.png``; ``--redraw`` reprints the table and redraws the figure from ``--out``'s
    JSON without running anything).
@@ -31,6 +31,7 @@ import armgen
 PAPER = {"ffc": (24.6, 105.0), "fbc": (8.3, 11.9)}
 SCHEMES = ("ffc", "fbc")
 TORQUE_RATIO = 3.0   # peak |tau| and TV within this x the uncompensated loop's at the same sensing point
+RERUNS = 3           # designs per point and scheme rerun over the whole horizon, best first, until one stays in bounds
 STUDY = "paper_1khz_encoder"
 DESIGN = ("epsilon", "epsilon_tanh", "theta_max", "lambda")
 
@@ -46,9 +47,10 @@ def within(m: dict) -> bool:
     return max(m["peak_ratio"]) <= TORQUE_RATIO and max(m["tv_ratio"]) <= TORQUE_RATIO
 
 
-def best_per_point(out: Path) -> dict:
-    """{(encoder_counts, computation_delay): {scheme: (the sweep row of its best design, its ratios over the sweep,
-    whether within the torque bounds), "runs": how many designs ran, "failed": how many failed}}."""
+def candidates_per_point(out: Path) -> dict:
+    """{(encoder_counts, computation_delay): {scheme: [(a sweep row, its ratios over the sweep, whether within the
+    torque bounds), …] best first, "runs": designs run per scheme, "failed": failed per scheme}}: the designs within
+    the bounds by their worst-joint E_p / E_p(uncompensated), then the others by their worst torque ratio."""
     import pyarrow.parquet as pq
     rows = pq.read_table(out / "results.parquet").to_pylist()
     refs = {r["run_id"]: r for r in rows if r["role"] == "reference" and r["status"] == "ok"}
@@ -57,19 +59,22 @@ def best_per_point(out: Path) -> dict:
         if r["role"] != "run":
             continue
         key = (int(r["encoder_counts"]), bool(r["computation_delay"]))
-        entry = found.setdefault(key, {"runs": {s: 0 for s in SCHEMES}, "failed": {s: 0 for s in SCHEMES}})
+        entry = found.setdefault(key, {"runs": {s: 0 for s in SCHEMES}, "failed": {s: 0 for s in SCHEMES},
+                                       **{s: [] for s in SCHEMES}})
         entry["runs"][r["scheme"]] += 1
         ref = refs.get(r["reference_id"])
         if r["status"] != "ok" or ref is None:
             entry["failed"][r["scheme"]] += 1
             continue
         m = ratios(r, ref)
-        rank = (not within(m), max(m["peak_ratio"] + m["tv_ratio"]) if not within(m) else 0.0,
-                max(1.0 / x for x in m["reduction"]), r["point"])
-        if r["scheme"] not in entry or rank < entry[r["scheme"]][0]:
-            entry[r["scheme"]] = (rank, r, m)
-    return {k: {**{s: v[s][1:] + (within(v[s][2]),) for s in SCHEMES if s in v},
-                "runs": v["runs"], "failed": v["failed"]} for k, v in found.items()}
+        ok = within(m)
+        rank = (not ok, 0.0 if ok else max(m["peak_ratio"] + m["tv_ratio"]), max(1.0 / x for x in m["reduction"]),
+                r["point"])
+        entry[r["scheme"]].append((rank, r, m, ok))
+    for entry in found.values():
+        for s in SCHEMES:
+            entry[s] = [c[1:] for c in sorted(entry[s], key=lambda c: c[0])]
+    return found
 
 
 def design_changes(row: dict) -> dict:
@@ -107,23 +112,24 @@ def main() -> None:
         return
     report = armgen.sweep("paper_sensing_price", out, workers=args.workers, progress=True)
     print(f"sweep: {report.total} runs ({report.computed} computed now)")
-    best = best_per_point(out)
+    candidates = candidates_per_point(out)
     study = armgen.load_study(STUDY)
     sweep_horizon = json.loads((out / "sweep.json").read_text())["horizon"]
     result = {"study": STUDY, "sweep_horizon": sweep_horizon, "horizon": study.spec.horizon,
               "torque_ratio": TORQUE_RATIO, "points": []}
-    for (counts, delay) in sorted(best):
-        b = best[counts, delay]
+    for (counts, delay) in sorted(candidates):
+        c = candidates[counts, delay]
         entry = {"encoder_counts": counts, "bits": math.log2(counts), "computation_delay": delay,
-                 "designs": b["runs"], "failed_in_sweep": b["failed"]}
+                 "designs": c["runs"], "failed_in_sweep": c["failed"]}
         ref = None
         for s in SCHEMES:
-            if s not in b:
-                entry[s] = None
-                continue
-            row, m_sweep, ok_sweep = b[s]
-            x = {"design": {k: row[k] for k in DESIGN}, "within_bounds_sweep": ok_sweep, "sweep": m_sweep}
-            if not args.no_rerun:
+            tried = []
+            for row, m_sweep, ok_sweep in (c[s][:1] if args.no_rerun else
+                                           [x for x in c[s] if x[2]][:RERUNS] or c[s][:1]):
+                x = {"design": {k: row[k] for k in DESIGN}, "within_bounds_sweep": ok_sweep, "sweep": m_sweep}
+                tried.append(x)
+                if args.no_rerun:
+                    break
                 point = study.replace(design_changes(row))
                 ref = ref or point.simulate("uncompensated")
                 sim = point.simulate(s)
@@ -132,7 +138,15 @@ def main() -> None:
                     x.update(full=m, within_bounds_full=within(m))
                 else:
                     x.update(full=None, failed_full=sim.error, within_bounds_full=False)
-            entry[s] = x
+                if x["within_bounds_full"]:
+                    break
+            # the first that stayed within the bounds over the whole horizon, else the sweep's best (marked)
+            chosen = next((x for x in tried if x.get("within_bounds_full")), tried[0] if tried else None)
+            if chosen is not None and not args.no_rerun:
+                chosen["rejected_over_the_whole_horizon"] = [
+                    {k: x[k] for k in ("design", "full", "within_bounds_full") if k in x} for x in tried
+                    if x is not chosen]
+            entry[s] = chosen
         result["points"].append(entry)
         print(json.dumps(entry))
     text = json.dumps(result, indent=2) + "\n"
