@@ -225,9 +225,9 @@ def draw(result: dict, path: Path) -> None:
     handles, labels = axes[1].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=7, frameon=False)
     full = any("within_bounds_full" in (e[s] or {}) for e in result["points"] for s in SCHEMES)
-    fig.suptitle("The price of sensing at 1 kHz: differenced encoder, the study's estimator "
-                 f"({'whole horizon' if full else str(result['sweep_horizon']) + ' s'}; hollow: beyond {result['torque_ratio']:g}x the "
-                 "uncompensated torque)", fontsize=10)
+    over = "whole horizon" if full else f"{result['sweep_horizon']:g} s"
+    fig.suptitle(f"The price of sensing at 1 kHz: differenced encoder, the study's estimator ({over}; hollow: "
+                 f"beyond {result['torque_ratio']:g}x the uncompensated torque)", fontsize=10)
     fig.tight_layout(rect=(0, 0.1, 1, 1))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=100)

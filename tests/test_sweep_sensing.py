@@ -54,6 +54,7 @@ def test_a_sweep_over_the_encoder_and_the_delay_measures_every_run_through_them(
     (SAMPLED + '{ name = "encoder_counts", values = [4096.5] } ]', "grid[1].values", "integers in [2"),
     (SAMPLED + '{ name = "encoder_counts", values = [-4096] } ]', "grid[1].values", "got -4096"),
     (SAMPLED + '{ name = "encoder_counts", values = ["16 bit"] } ]', "grid[1].values", "integers in [2"),
+    (SAMPLED + '{ name = "encoder_counts", values = [nan, 1' + '0' * 400 + '] } ]', "grid[1].values", "got nan"),
     (SAMPLED + '{ name = "computation_delay", values = [1] } ]', "grid[1].values", "true or false (got 1)"),
     (SAMPLED + '{ name = "computation_delay", from = 0, to = 1, count = 2 } ]', "grid[1].values", "not a range"),
     ('grid = [ { name = "encoder_counts", values = [4096] } ]', "grid[0].name", "runs continuous loops"),

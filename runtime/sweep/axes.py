@@ -96,7 +96,8 @@ def _axis_kind(name: str, n: int, file: str, fld: str) -> str:
         if not idx.isdigit() or not 1 <= int(idx) <= n:
             raise field_error(f"unknown axis {shown(name)}: links are numbered 1..{n}", file, fld)
         return "link"
-    allowed = list(DESIGN_AXES) + list(SENSING_AXES) + ["disturbance"] + [f"plant.{f}" for f in PLANT_FIELDS] + ["plant.link<i>.<field>"]
+    allowed = (list(DESIGN_AXES) + list(SENSING_AXES) + ["disturbance"] + [f"plant.{f}" for f in PLANT_FIELDS]
+               + ["plant.link<i>.<field>"])
     raise field_error(f"unknown axis {shown(name)}; allowed: {', '.join(allowed)}", file, fld)
 
 
@@ -109,8 +110,8 @@ def _sensing_value(name: str, v, file: str, fld: str) -> float:
             raise field_error(f"{name} values must be true or false (got {shown(v)})", file, fld)
         return 1.0 if v else 0.0
     if f.kind == "integer":
-        ok = not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v) and float(v) == int(v) \
-            and (v == 0 or f.low <= v <= MAX_MAGNITUDE)
+        ok = not isinstance(v, bool) and isinstance(v, (int, float)) and (v == 0 or f.low <= v <= MAX_MAGNITUDE) \
+            and float(v) == int(v)   # the range first: NaN, inf and a huge int fail it before int() or float()
         if not ok:
             raise field_error(f"{name} values must be integers in [{f.low:g}, {MAX_MAGNITUDE:g}], or 0 for exact q "
                               f"(got {shown(v)})", file, fld)
@@ -156,7 +157,7 @@ def parse_grid_axis(d, i, n, file) -> Axis:
                 else math.inf if name in SAFEGUARDS and isinstance(v, float) and v == math.inf  # a safeguard off
                 else number_field(v, file, f"{fld}.values[{k}]") for k, v in enumerate(vals)]
     else:
-        if MEASUREMENT_AXES.fields.get(name) is not None and MEASUREMENT_AXES[name].kind == "flag":
+        if name in SENSING_AXES and MEASUREMENT_AXES[name].kind == "flag":
             raise field_error(f"{name} takes values = [true, false] (or one of them), not a range", file,
                               f"{fld}.values")
         for r in ("from", "to", "count"):
