@@ -29,6 +29,9 @@ from pathlib import Path
 
 from armgen.runtime.cpus import usable_cpus
 
+#: the figure child's scheduling niceness: it yields a CPU to the runs it draws (the table comes first), and takes
+#: every idle CPU once they are done
+NICENESS = 5
 #: the child gets this long (s) to finish its figures once the runs are done
 WAIT = 120.0
 #: whether runs that write figures use a child (the command line turns it on; a library caller draws in-process,
@@ -288,6 +291,8 @@ def _serve() -> None:
     its jobs are dealt so that each drawer builds few layouts, ahead (:func:`_deal`). Each copy writes its own lines to the same stdout,
     and this process ends after them. This process draws in its main thread (a signal stops a drawing there, its
     temporary file removed) while a thread reads and deals the messages."""
+    with contextlib.suppress(OSError):
+        os.nice(NICENESS)
     from armgen.runtime.figures import import_matplotlib, load_matplotlib
     ignored = import_matplotlib()   # a bad MPLBACKEND: the parent shows the warning
     if ignored:

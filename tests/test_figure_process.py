@@ -303,3 +303,18 @@ def test_the_child_skips_matplotlibs_setter_docs_and_only_there():
     out = {how: subprocess.run([sys.executable, "-c", code, how], capture_output=True, text=True, check=True
                                ).stdout.strip() for how in ("skip", "keep")}
     assert out == {"skip": "True", "keep": "False"}
+
+
+def test_the_child_yields_the_cpu_to_the_runs():
+    """The figure child runs at a lower priority than the process that integrates (the table comes first)."""
+    painter = figure_process.Painter()
+    try:
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline:
+            if os.getpriority(os.PRIO_PROCESS, painter._child.pid) > os.getpriority(os.PRIO_PROCESS, 0):
+                break
+            time.sleep(0.05)
+        assert os.getpriority(os.PRIO_PROCESS, painter._child.pid) - os.getpriority(os.PRIO_PROCESS, 0) == \
+            min(figure_process.NICENESS, 19 - os.getpriority(os.PRIO_PROCESS, 0))
+    finally:
+        painter.close()
