@@ -11,6 +11,7 @@ Usage: python benchmarks/bench_identify.py   (writes benchmarks/results/identify
 
 from __future__ import annotations
 
+import argparse
 import os
 import sys
 import time
@@ -48,4 +49,6 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    argparse.ArgumentParser(description="armgen.identify on 60 s of 1 kHz UR5 data (goal <= 10 s) and armgen.excite "
+                            "on the UR5 (goal <= 60 s); writes benchmarks/results/identify.json").parse_args()
     main()
