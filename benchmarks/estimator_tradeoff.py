@@ -20,6 +20,7 @@ Usage: python benchmarks/estimator_tradeoff.py
 
 from __future__ import annotations
 
+import argparse
 import math
 
 import numpy as np
@@ -85,4 +86,6 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    argparse.ArgumentParser(description="The noise and lag of the velocity estimators' s-hat through a 16-bit "
+                            "encoder at 1 kHz (issue 28): prints one row per estimator gain").parse_args()
     main()
