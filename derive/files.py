@@ -56,6 +56,14 @@ def check_not_special(path: str | os.PathLike, what: str = "file") -> None:
         raise not_regular(path, mode, what)
 
 
+def is_file(path: Path) -> bool:
+    """``path.is_file()``, False (not an exception) for a name too long or holding a NUL byte."""
+    try:
+        return path.is_file()
+    except (OSError, ValueError):
+        return False
+
+
 @contextlib.contextmanager
 def open_regular(path: str | os.PathLike, what: str = "file") -> Iterator[tuple[int, os.stat_result]]:
     """A read-only file descriptor of ``path`` and its ``fstat``, opened without blocking and checked to be a

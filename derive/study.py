@@ -23,9 +23,9 @@ from armgen.derive.control import registry
 from armgen.derive.control.estimators import ESTIMATORS, POSITION_ESTIMATORS, estimator_problem
 from armgen.derive.errors import InputError, cut, shown
 from armgen.derive.fields import Field, FieldTable, check_number, check_table, field_error
-from armgen.derive.files import check_not_special, read_toml
-from armgen.derive.mechanics.robot import (MAX_MAGNITUDE, NAME_RULE, Robot, is_file, load_located, locate_robot,
-                                           valid_name)
+from armgen.derive.files import check_not_special, is_file, read_toml
+from armgen.derive.mechanics.locate import locate_robot
+from armgen.derive.mechanics.robot import MAX_MAGNITUDE, NAME_RULE, Robot, load_located, valid_name
 from armgen.derive.motions import Motion, Sinusoid, SinusoidSum  # noqa: F401 - re-exported: a study's motion kinds
 
 SCHEMES = tuple(registry.SCHEMES)           # every scheme a study may list (derive/control/registry.py)
@@ -497,7 +497,7 @@ def load_study(ref: str | Path = "paper", *, strict: bool = False) -> Study:
     """Load and validate a study file (a path or a shipped study's name; default: the paper's study).
 
     Robot names are resolved beside the study file, then in the current folder, then as shipped robots, then in
-    the model zoo (:func:`armgen.derive.mechanics.robot.locate_robot`).
+    the model zoo (:func:`armgen.derive.mechanics.locate.locate_robot`).
     Raises :class:`InputError` naming the file and the field.
     """
     path = resolve_study(ref)

@@ -26,7 +26,7 @@ def test_default_out_is_generated_name_under_cwd(tmp_path, monkeypatch):
 
 
 def test_generate_from_a_robot_file_path(tmp_path):
-    from armgen.derive.mechanics.robot import shipped_robot_path
+    from armgen.derive.mechanics.locate import shipped_robot_path
     src = tmp_path / "arm.toml"
     src.write_text(shipped_robot_path("two_link_paper_nominal").read_text())
     assert main(["generate", str(src), "--out", str(tmp_path / "o")]) == 0

@@ -98,7 +98,7 @@ def test_the_table_lists_every_field_for_documents():
 
 
 def robot_data():
-    from armgen.derive.mechanics.robot import resolve_robot
+    from armgen.derive.mechanics.locate import resolve_robot
     return tomllib.loads(resolve_robot("two_link_paper", None).read_text())
 
 

@@ -9,7 +9,8 @@ import pytest
 
 import armgen
 from armgen.derive.errors import InputError
-from armgen.derive.mechanics.robot import JointLimits, resolve_robot, robot_from_dict
+from armgen.derive.mechanics.locate import resolve_robot
+from armgen.derive.mechanics.robot import JointLimits, robot_from_dict
 from armgen.derive.mechanics.urdf import load_urdf
 from armgen.runtime.cli import main
 from armgen.runtime.loop_cache import canonical

@@ -169,7 +169,7 @@ def test_a_waypoint_past_a_limit_warns_and_strict_refuses(tmp_path, capsys):
 
 def write_study(tmp_path, raw, name="study.toml"):
     """``raw`` as a study file in ``tmp_path``, its robots by absolute path (they are shipped beside the study)."""
-    from armgen.derive.mechanics.robot import resolve_robot
+    from armgen.derive.mechanics.locate import resolve_robot
     from armgen.runtime.sweep.study_writer import to_toml
     base = shipped_study_path("paper").parent
     raw = dict(raw, plant=str(resolve_robot(raw["plant"], base)), model=str(resolve_robot(raw["model"], base)))

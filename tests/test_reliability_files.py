@@ -704,7 +704,7 @@ D11_HEAVY = (1.0 + 9.0) * 1.0 + 9.0 * 0.64 + 2 * 9.0 * 0.8
 
 
 def _heavy_robot(tmp_path):
-    from armgen.derive.mechanics.robot import shipped_robot_path
+    from armgen.derive.mechanics.locate import shipped_robot_path
     text = shipped_robot_path(ROBOT).read_text()
     assert text.count("mass = 1.5 ") == 1
     (tmp_path / "heavy.toml").write_text(text.replace("mass = 1.5 ", "mass = 9.0 "))

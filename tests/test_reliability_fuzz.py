@@ -19,7 +19,8 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from armgen.derive.errors import InputError
-from armgen.derive.mechanics.robot import Robot, load_robot, robot_from_dict, shipped_robot_path
+from armgen.derive.mechanics.locate import shipped_robot_path
+from armgen.derive.mechanics.robot import Robot, load_robot, robot_from_dict
 from armgen.derive.study import Study, load_study, shipped_study_path, study_from_dict
 
 ROBOTS = ("two_link_paper", "two_link_paper_nominal", "three_link_planar", "puma560")

@@ -15,7 +15,7 @@ from sweep_helpers import SMALL_STUDY, write_small
 
 from armgen.derive.codegen import folder as codegen
 from armgen.derive.codegen.cemit import c_literal
-from armgen.derive.mechanics.robot import shipped_robot_path
+from armgen.derive.mechanics.locate import shipped_robot_path
 from armgen.runtime import cli
 from armgen.runtime.cli import main
 from armgen.runtime.api.sweeping import max_workers

@@ -11,7 +11,8 @@ import tomllib
 import pytest
 
 from armgen.derive.errors import InputError
-from armgen.derive.mechanics.robot import robot_from_dict, shipped_robot_path
+from armgen.derive.mechanics.locate import shipped_robot_path
+from armgen.derive.mechanics.robot import robot_from_dict
 from armgen.derive.study import shipped_study_path, study_from_dict
 from robot_texts import BAD_ROBOT
 

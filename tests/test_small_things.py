@@ -103,7 +103,7 @@ def test_paper_columns_only_for_the_paper_study(tmp_path):
     assert is_paper_study(armgen.load_study("paper").spec) and is_paper_study(armgen.load_study("paper_1khz").spec)
     assert not is_paper_study(armgen.load_study("panda").spec)
     # a two-joint study of another arm (the paper's robots copied under other names) is not the paper's
-    from armgen.derive.mechanics.robot import shipped_robot_path
+    from armgen.derive.mechanics.locate import shipped_robot_path
     for name in ("two_link_paper", "two_link_paper_nominal"):
         text = shipped_robot_path(name).read_text().replace(f'name = "{name}"', f'name = "my_{name}"')
         (tmp_path / f"my_{name}.toml").write_text(text)

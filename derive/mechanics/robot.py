@@ -20,7 +20,7 @@ Friction is F = viscous·dq + coulomb·tanh(dq/smoothing) (docs/conventions.md �
 A robot may also be a URDF file (``.urdf``), or a robot TOML holding ``urdf = ...`` that wraps one (gravity, base and
 tip, locked joints, friction, motor inertia, overrides, payload): :mod:`armgen.derive.mechanics.urdf`. Both become the
 same :class:`Robot`, convention ``"urdf"``, whose links carry their joint's :class:`JointFrame` instead of a DH row.
-A bare name may also be an arm of the model zoo (:mod:`armgen.derive.mechanics.zoo`): :func:`locate_robot`.
+Which file (or arm of the model zoo) a name or path means: :mod:`armgen.derive.mechanics.locate`.
 """
 
 from __future__ import annotations
@@ -28,14 +28,14 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass, field, replace
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
-from armgen.derive.errors import InputError, shown, shown_path
+from armgen.derive.errors import InputError, shown
 from armgen.derive.fields import MAX_MAGNITUDE, Field, FieldTable
-from armgen.derive.files import check_not_special, is_study_file, read_toml
+from armgen.derive.files import is_file, read_toml
+from armgen.derive.mechanics.locate import Located, locate_robot
 
 CONVENTIONS = ("standard", "modified")
 JOINTS = ("revolute", "prismatic")
@@ -213,95 +213,11 @@ class Robot:
         return replace(self, links=links, name=self.name)
 
 
-def shipped_robot_path(name: str) -> Path:
-    """Path of a robot file shipped with armgen (``robots/<name>.toml``)."""
-    return Path(str(resources.files("armgen.robots") / f"{name}.toml"))
-
-
-@dataclass(frozen=True)
-class Located:
-    """Where a robot reference led (:func:`locate_robot`): a robot file ``path`` (TOML or URDF) or a zoo ``entry``
-    (:mod:`armgen.derive.mechanics.zoo`), and ``how``: ``"path"``, ``"beside the study"``, ``"current folder"``,
-    ``"shipped"`` or ``"zoo"``."""
-
-    path: Path | None
-    how: str
-    entry: object = None   # a ZooEntry when how == "zoo"
-
-    def text(self, ref) -> str:
-        """Which it took, in words (for ``armgen check``); "" for a path, which names its file itself."""
-        if self.how == "path":
-            return ""
-        if self.how == "zoo":
-            from armgen.derive.mechanics.zoo import where
-            return f"{shown(str(ref))}: the zoo's entry {self.entry.name} ({where(self.entry)})"
-        what = {"beside the study": "the robot file beside the study",
-                "current folder": "the robot file in the current folder", "shipped": "the shipped robot"}[self.how]
-        return f"{shown(str(ref))}: {what} {shown_path(self.path)}"
-
-
-def locate_robot(ref: str | Path, base: Path | None = None, exclude: Path | None = None) -> Located:
-    """Find a robot: a path (absolute, or relative to ``base``/cwd; a TOML, or a URDF by its suffix ``.urdf``), or a
-    bare name, looked for beside the study (``base``: ``<name>``, ``<name>.toml``), then in the current folder
-    (``<name>``, ``<name>.toml``), then among the shipped robots, then in the zoo; ``zoo:<name>`` names a zoo entry.
-    ``exclude`` is never the answer (a study resolving its robots passes itself), nor is a study file found for a
-    bare name: ``studies/ur5_1khz.toml`` naming the robot ``ur5`` finds ``robots/ur5.toml``, not the study
-    ``studies/ur5.toml`` beside it."""
-    from armgen.derive.mechanics.zoo import PREFIX, zoo_entry
-    text = str(ref)
-    if text.startswith(PREFIX):
-        return Located(None, "zoo", zoo_entry(text))
-    p = Path(ref)
-    bare = p.suffix not in (".toml", ".urdf")
-    name = bare and "/" not in text
-    candidates = []
-    if base is not None and not p.is_absolute():
-        candidates.append((base / p, "beside the study"))
-        if bare:
-            candidates.append((base / f"{ref}.toml", "beside the study"))
-    candidates.append((p, "current folder" if name else "path"))
-    if name:
-        candidates.append((Path(f"{ref}.toml"), "current folder"))
-        candidates.append((shipped_robot_path(text), "shipped"))
-    for c, how in candidates:
-        check_not_special(c, "robot file")
-        if is_file(c) and not (exclude is not None and _same_file(c, exclude)) and not (bare and is_study_file(c)):
-            return Located(c, how)
-    entry = zoo_entry(text) if name else None
-    if entry is not None:
-        return Located(None, "zoo", entry)
-    zoo = " or the zoo's names (armgen robots)" if name else ""
-    raise InputError(f"robot file not found (looked for {', '.join(shown_path(c) for c, _ in candidates)}{zoo})",
-                     file=str(ref))
-
-
-def resolve_robot(ref: str | Path, base: Path | None = None, exclude: Path | None = None) -> Path | str:
-    """The robot file :func:`locate_robot` finds (a :class:`Path`), or ``zoo:<name>`` for a zoo robot: either loads
-    with :func:`load_robot`."""
-    found = locate_robot(ref, base, exclude)
-    return found.entry.source if found.how == "zoo" else found.path
-
-
 def robot_reference(robot: Robot) -> str:
     """What a study file written elsewhere names ``robot`` by: its file's absolute path, or ``zoo:<name>`` for a zoo
     robot (which has no file)."""
     from armgen.derive.mechanics.zoo import PREFIX
     return robot.source if robot.source.startswith(PREFIX) else str(Path(robot.source).resolve())
-
-
-def _same_file(a: Path, b: Path) -> bool:
-    try:
-        return a.samefile(b)
-    except (OSError, ValueError):
-        return False
-
-
-def is_file(path: Path) -> bool:
-    """``path.is_file()``, False (not an exception) for a name too long or holding a NUL byte."""
-    try:
-        return path.is_file()
-    except (OSError, ValueError):
-        return False
 
 
 def valid_name(name) -> bool:
@@ -311,7 +227,7 @@ def valid_name(name) -> bool:
 
 def load_robot(ref: str | Path, *, strict: bool = False, base: Path | None = None) -> Robot:
     """Load and validate a robot: a file's path, or a name (beside ``base``, in the current folder, shipped, or in the
-    zoo: :func:`locate_robot`); ``Robot.found`` says which it took.
+    zoo: :func:`armgen.derive.mechanics.locate.locate_robot`); ``Robot.found`` says which it took.
 
     Raises :class:`InputError` naming the file, the link (1-based) and the field. Doubts that
     published models raise (triangle inequality, massless link with rotational inertia) are
@@ -322,7 +238,7 @@ def load_robot(ref: str | Path, *, strict: bool = False, base: Path | None = Non
 
 
 def load_located(found: Located, *, strict: bool = False) -> Robot:
-    """The robot at a :func:`locate_robot` answer: its file read, or its zoo entry's wrapper table."""
+    """The robot at a :func:`armgen.derive.mechanics.locate.locate_robot` answer: its file read, or its zoo entry's wrapper table."""
     if found.how == "zoo":
         from armgen.derive.mechanics.urdf import wrapper_robot  # local: urdf builds on this module
         return wrapper_robot(found.entry.wrapper(), source=found.entry.source, strict=strict)

@@ -8,7 +8,7 @@ the number of movable joints left, stated here so that ``armgen robots`` can lis
 installed (a test checks it against the installed package).
 
 A bare robot name resolves beside the study, then in the current folder, then among the shipped robots
-(``robots/*.toml``), and only then here (:func:`armgen.derive.mechanics.robot.locate_robot`): ``ur5`` and ``panda``
+(``robots/*.toml``), and only then here (:func:`armgen.derive.mechanics.locate.locate_robot`): ``ur5`` and ``panda``
 load their shipped wrappers, which the zoo's entries of the same name equal. ``zoo:<name>`` names an entry
 explicitly; it is also the :attr:`Robot.source` of a zoo robot.
 """

@@ -63,7 +63,8 @@ def check(name_or_path: str | Path, *, strict: bool = False) -> "Robot | Study |
 
 def _is_shipped_study(name) -> bool:
     """A name (not a file) of a shipped study that is not also a shipped robot's."""
-    from armgen.derive.mechanics.robot import is_file, shipped_robot_path
+    from armgen.derive.files import is_file
+    from armgen.derive.mechanics.locate import shipped_robot_path
     from armgen.derive.study import shipped_study_path
     text = str(name)
     if "/" in text or text.endswith(".toml") or is_file(Path(text)):

@@ -39,7 +39,7 @@ class ExcitationResult:
 
 
 def _robot_ref(robot, out: Path | None) -> str:
-    from armgen.derive.mechanics.robot import shipped_robot_path
+    from armgen.derive.mechanics.locate import shipped_robot_path
     src = Path(robot.source)
     try:
         if src.resolve() == shipped_robot_path(robot.name).resolve():

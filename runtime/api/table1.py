@@ -98,7 +98,7 @@ PAPER_ROBOTS = ("two_link_paper", "two_link_paper_nominal")
 def is_paper_study(study: "StudySpec") -> bool:
     """Whether the study runs the paper's two-link arm (plant and model the shipped :data:`PAPER_ROBOTS` files), so
     that the paper's printed Table 1 and reductions are comparable with its numbers."""
-    from armgen.derive.mechanics.robot import shipped_robot_path
+    from armgen.derive.mechanics.locate import shipped_robot_path
 
     def same(robot, name):
         try:
