@@ -32,7 +32,8 @@ SIMD width plus a tail loop, which gcc -O2 (very-cheap vectoriser cost model) ve
 Every file is rendered from a Jinja2 template in ``templates/`` (``export_*.j2``); the export is
 deterministic (byte-identical for the same inputs) and written like a generated folder
 (:mod:`armgen.derive.codegen.outfolder`): only its own files, atomically, with a ``manifest.json`` (sha256 of every
-file, the options, and ``verification``) written last.
+file, the options, and ``verification``) written last. The example's motion (sinusoid terms compiled in, or a motion
+table): :mod:`armgen.derive.codegen.export_motion`.
 """
 
 from __future__ import annotations
@@ -49,10 +50,10 @@ from armgen.derive.codegen.folder import MANIFEST_FORMAT, manifest_bytes, versio
 from armgen.derive.codegen.function_sets import study_inputs
 from armgen.derive.codegen import templating
 from armgen.derive.codegen.outfolder import MANIFEST, check_writable, sha256_bytes, sha256_file, write_owned
+from armgen.derive.codegen.export_motion import TABLE_FILE, motion_table, sinusoid_terms, table_samples, table_text
 from armgen.derive.codegen.export_parts import adaptation_coefficients, build_parts, ladder_constants
 from armgen.derive.control import estimators, registry
 from armgen.derive.errors import InputError, shown
-from armgen.derive.motions import closed_form_sum
 from armgen.derive.study import DEFAULT_SAMPLE_TIME, SinusoidSum, Study  # noqa: F401 - DEFAULT_SAMPLE_TIME: re-exported
 
 README_MARKER = "<!-- armgen export: generated folder, safe to overwrite with armgen export -->"
@@ -64,50 +65,6 @@ PLANT_MAX_STEP = 1e-5
 #: the ``generator`` of an export's manifest.json: a format marker in users' folders, not a module path (it stays
 #: "armgen.derive.export", as exports have always said, whatever the module is called)
 EXPORT_GENERATOR = "armgen.derive.export"
-
-
-#: the file of an export whose study's motion has data: q_d, dq_d, ddq_d and d at every sample, read by main.c
-TABLE_FILE = "trajectory.csv"
-
-
-def motion_table(study: Study) -> bool:
-    """Whether the example reads its motion from :data:`TABLE_FILE`: the trajectory or the disturbance is not a
-    sum of sinusoids (:func:`armgen.derive.motions.closed_form_sum`)."""
-    return closed_form_sum(study.trajectory) is None or closed_form_sum(study.disturbance) is None
-
-
-def table_samples(study: Study, sample_time: float) -> int:
-    """The rows of the example's motion table: every t_k = k h up to the study's horizon (and the data's end)."""
-    end = min(x for x in (study.horizon, study.trajectory.end, study.disturbance.end) if x is not None)
-    return int(math.floor(end / sample_time + 1e-9)) + 1
-
-
-def table_text(study: Study, sample_time: float) -> tuple[str, str]:
-    """(header, CSV text) of :data:`TABLE_FILE`: t, q_d<j>, dq_d<j>, ddq_d<j>, d<j> at t_k = k h (17 significant
-    digits: the doubles armgen's sampled loop evaluates)."""
-    n = study.n
-    t = np.arange(table_samples(study, sample_time)) * sample_time
-    des, d = study.trajectory.values(t), study.disturbance.values(t)[0]
-    header = ",".join(["t"] + [f"{c}{j}" for c in ("q_d", "dq_d", "ddq_d", "d") for j in range(1, n + 1)])
-    rows = np.column_stack([t, des[0].T, des[1].T, des[2].T, d.T])
-    body = "\n".join(",".join(repr(float(v)) for v in r) for r in rows)
-    return header, f"{header}\n{body}\n"
-
-
-def _sinusoid_terms(motion, precision: str) -> list[dict]:
-    """Per joint: offset and terms as C literals (for the example's trajectory and disturbance; none for a motion
-    the example reads from its table)."""
-    ss = closed_form_sum(motion)
-    if ss is None:
-        return []
-    lit = lambda x: c_literal(x, precision)  # noqa: E731
-    out = []
-    for j, terms in enumerate(ss.joints):
-        out.append({"offset": lit(ss.offsets[j]),
-                    "terms": [{"a": lit(t.amplitude), "w": lit(t.omega), "phase": lit(t.phase),
-                               "aw": lit(t.amplitude * t.omega), "aww": lit(t.amplitude * t.omega**2),
-                               "kind": t.kind} for t in terms]})
-    return out
 
 
 @dataclass(frozen=True)
@@ -307,8 +264,8 @@ def _render(study: Study, controller: str, precision: str, sample_time: float, e
         theta_max=lit(study.theta_max) if adaptive and study.theta_max is not None else None,
         rate_limit=lit(study.rate_limit) if adaptive and study.rate_limit is not None else None,
         one=lit(1.0), zero=lit(0.0), fn=lambda nm: nm + ("f" if precision == "float" else ""),
-        trajectory_d=_sinusoid_terms(study.trajectory, "double"),
-        disturbance_d=_sinusoid_terms(study.disturbance, "double"),
+        trajectory_d=sinusoid_terms(study.trajectory, "double"),
+        disturbance_d=sinusoid_terms(study.disturbance, "double"),
         q0_d=[c_literal(x, "double") for x in study.q0], dq0_d=[c_literal(x, "double") for x in study.dq0],
         example_seconds=c_literal(seconds, "double"),
         n_sub=n_sub, period=c_literal(study.cycle, "double"), marker=README_MARKER, flt=precision == "float",

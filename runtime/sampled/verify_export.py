@@ -35,8 +35,8 @@ from armgen.derive.control import registry
 from armgen.derive.errors import InputError
 from armgen.derive.files import TEXT_LIMIT, read_bounded
 from armgen.derive.codegen.export import (DEFAULT_SAMPLE_TIME, EXPORT_GENERATOR, UNVERIFIED, ExportResult,
-                                          export_file_names, motion_table, render_export,
-                                          write_export)
+                                          export_file_names, render_export, write_export)
+from armgen.derive.codegen.export_motion import motion_table
 from armgen.derive.codegen.fmu import FmuSources, fmu_file_names, render_fmu, write_fmu_export
 from armgen.derive.codegen.outfolder import MANIFEST, check_writable, manifest_intact
 from armgen.derive.study import Study
