@@ -37,6 +37,7 @@ import casadi as ca
 import numpy as np
 
 from armgen.derive.codegen import folder as codegen
+from armgen.derive.codegen.manifest import c_size
 from armgen.derive.errors import BuildError
 from armgen.runtime import compiled
 from _results import RESULTS, write_json
@@ -154,7 +155,7 @@ def measure(label: str, fns: list[ca.Function], flags: list[str], workdir: Path,
     t_cc = time.perf_counter() - t0
     kinds = sorted({"MX" if f.is_a("MXFunction") else "SX" if f.is_a("SXFunction") else f.class_name()
                     for f in fns})
-    row = {"set": label, "functions": len(fns), "types": "/".join(kinds), "c_bytes": codegen.c_size(folder),
+    row = {"set": label, "functions": len(fns), "types": "/".join(kinds), "c_bytes": c_size(folder),
            "generate_s": round(t_gen, 3), "cc_s": round(t_cc, 3)}
     if error:
         row.update(cc_s=None, error=error, call_us_compiled=None, call_us_interpreted=None)
@@ -177,7 +178,7 @@ def folder_row(flags: list[str], workdir: Path) -> dict:
     t0 = time.perf_counter()
     compiled.build_library(gen.c_sources, gen.path / "libpaper.so", flags=flags, include=[gen.path])
     return {"set": "paper:folder", "functions": len(gen.manifest["functions"]), "types": "MX/SX",
-            "c_bytes": codegen.c_size(gen.path), "generate_s": round(t_gen, 3),
+            "c_bytes": c_size(gen.path), "generate_s": round(t_gen, 3),
             "cc_s": round(time.perf_counter() - t0, 3), "call_us_compiled": None, "call_us_interpreted": None}
 
 

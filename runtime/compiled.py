@@ -61,6 +61,7 @@ import casadi as ca
 
 from armgen.derive import atomic
 from armgen.derive.codegen import folder as codegen
+from armgen.derive.codegen.manifest import verify_generated
 from armgen.derive.errors import BuildError, InputError
 from armgen.derive.files import SOURCE_LIMIT, TEXT_LIMIT, file_kind, parse_number, read_bounded
 from armgen.derive.codegen.outfolder import plain_name, sha256_bytes, sha256_file
@@ -604,13 +605,13 @@ def load_folder(folder: str | os.PathLike, *, cc: str | None = None, flags: Sequ
                 timeout: float | None = None, verbose: bool = True) -> dict[str, ca.Function]:
     """Build a generated folder's library in the cache (never in the folder) and load all its functions.
 
-    The folder is first checked against its manifest (:func:`armgen.derive.codegen.folder.verify_generated`:
+    The folder is first checked against its manifest (:func:`armgen.derive.codegen.manifest.verify_generated`:
     :class:`InputError` on an edited or corrupt file, or a manifest naming a path outside the folder). The built
     library's ``<name>_build_id()`` must return the manifest's ``library.build_id`` (:class:`BuildError`
     otherwise: the cache entry holds a library of other sources). Returns a dict name → external Function.
     """
     folder = Path(folder)
-    manifest = codegen.verify_generated(folder)
+    manifest = verify_generated(folder)
     limit = compile_timeout(timeout)
     lib_info = manifest["library"]
     name = manifest["name"]

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import armgen
-from armgen.derive.codegen import folder as codegen
+from armgen.derive.codegen.manifest import verify_generated
 from armgen.derive.errors import InputError
 from armgen.derive.mechanics.robot import load_robot
 from armgen.derive.study import load_study
@@ -46,7 +46,7 @@ def test_the_wrappers_hold_what_their_comments_say():
 def test_generate_by_name_writes_a_verified_folder(tmp_path):
     out = tmp_path / "ur5"
     assert main(["generate", "ur5", "--out", str(out)]) == 0
-    m = codegen.verify_generated(out)
+    m = verify_generated(out)
     assert m["name"] == "ur5" and len(m["functions"]) == 12
     assert main(["check", str(out)]) == 0
 

@@ -2,7 +2,7 @@
 
 import pytest
 
-from armgen.derive.codegen import folder as codegen
+from armgen.derive.codegen.manifest import verify_generated
 from armgen.runtime.cli import main
 
 NAME = "two_link_paper"
@@ -11,7 +11,7 @@ NAME = "two_link_paper"
 def test_generate_writes_a_verified_folder(tmp_path, capsys):
     out = tmp_path / "g"
     assert main(["generate", NAME, "--out", str(out)]) == 0
-    m = codegen.verify_generated(out)
+    m = verify_generated(out)
     assert m["name"] == NAME and len(m["functions"]) == 12
     assert {f"{NAME}.c", f"{NAME}.h", "Makefile", "CMakeLists.txt", f"{NAME}_loader.py"} <= set(m["files"])
     printed = capsys.readouterr().out
@@ -30,7 +30,7 @@ def test_generate_from_a_robot_file_path(tmp_path):
     src = tmp_path / "arm.toml"
     src.write_text(shipped_robot_path("two_link_paper_nominal").read_text())
     assert main(["generate", str(src), "--out", str(tmp_path / "o")]) == 0
-    m = codegen.verify_generated(tmp_path / "o")
+    m = verify_generated(tmp_path / "o")
     assert m["name"] == "two_link_paper_nominal" and "robot:arm.toml" in m["inputs"]
 
 
@@ -59,4 +59,4 @@ def test_a_folder_of_the_users_gains_armgen_files_and_keeps_its_own(tmp_path, ca
     (tmp_path / "README.md").unlink()
     assert main(["generate", NAME, "--out", str(tmp_path)]) == 0
     assert (tmp_path / "keep.txt").read_text() == "x"
-    codegen.verify_generated(tmp_path)
+    verify_generated(tmp_path)

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from armgen.derive.codegen import folder as codegen
+from armgen.derive.codegen.manifest import read_manifest
 from armgen.derive.errors import BuildError, InputError
 from armgen.runtime import compiled
 from hostile import running
@@ -157,7 +158,7 @@ def test_load_folder_builds_in_cache_and_refuses_edited_folders(paper_functions,
     fns = compiled.load_folder(out, verbose=False)
     q = rng.uniform(-1, 1, 2)
     assert rel(np.array(fns[f"{NAME}_mass"](q)), np.array(paper_functions["mass"](q))) <= 1e-12
-    assert sorted(p.name for p in out.iterdir()) == sorted(["manifest.json", *codegen.read_manifest(out)["files"]])
+    assert sorted(p.name for p in out.iterdir()) == sorted(["manifest.json", *read_manifest(out)["files"]])
     h = out / f"{NAME}.h"
     h.write_text(h.read_text() + "\n/* tweak */\n")
     with pytest.raises(InputError, match=rf"{NAME}\.h"):

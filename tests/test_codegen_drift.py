@@ -23,6 +23,7 @@ import pytest
 
 from armgen.derive.codegen import drift
 from armgen.derive.codegen import folder as codegen
+from armgen.derive.codegen.manifest import verify_generated
 
 from armgen.derive.control import controllers
 
@@ -40,7 +41,7 @@ def locked_versions() -> dict[str, str]:
 
 
 def test_committed_folder_verifies():
-    manifest = codegen.verify_generated(COMMITTED)
+    manifest = verify_generated(COMMITTED)
     assert manifest["name"] == "paper"
     assert not [p for p in COMMITTED.iterdir() if p.suffix in (".so", ".o", ".dylib")]
 

@@ -11,6 +11,7 @@ import pytest
 
 from armgen.derive.codegen import drift
 from armgen.derive.codegen import folder as codegen
+from armgen.derive.codegen.manifest import verify_generated
 from armgen.derive.mechanics.dynamics import build_functions
 from armgen.derive.errors import InputError
 from armgen.derive.mechanics.robot import load_robot
@@ -82,7 +83,7 @@ def test_regenerating_replaces_armgen_files_only(paper_functions, nominal_functi
     assert (out / f"lib{NAME}.so").read_bytes() == b"the user's build product"  # not armgen's: left alone
     assert not [n for n in names if ".armgen-" in n or "pending" in n]  # no temporary, backup or journal left
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
-    codegen.verify_generated(out)
+    verify_generated(out)
 
 
 def test_interrupted_generation_leaves_previous_folder_intact(paper_functions, nominal_functions, tmp_path,
@@ -104,7 +105,7 @@ def test_interrupted_generation_leaves_previous_folder_intact(paper_functions, n
         gen(out, nominal_functions)
     assert len(calls) == 4 and calls[0].name == outfolder.JOURNAL and ".armgen-" in calls[3].name
     assert snapshot(out) == before
-    codegen.verify_generated(out)
+    verify_generated(out)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
 
 
@@ -139,37 +140,37 @@ def test_refuses_to_overwrite_a_file_it_did_not_write(paper_functions, tmp_path)
     assert sorted(p.name for p in out.iterdir()) == ["Makefile", "notes.txt"]  # nothing written
     g = gen(out, paper_functions, force=True)
     assert g.overwritten == ["Makefile"] and (out / "notes.txt").read_text() == "precious"
-    codegen.verify_generated(out)
+    verify_generated(out)
     gen(tmp_path / "empty_ok", paper_functions)  # an empty or new folder is fine
 
 
 def test_hand_edited_file_is_detected_with_its_name(paper_functions, tmp_path):
     g = gen(tmp_path / "out", paper_functions)
-    codegen.verify_generated(g.path)
+    verify_generated(g.path)
     c = g.path / f"{NAME}.c"
     c.write_text(c.read_text().replace("1.5000000000000000e+00", "1.6000000000000000e+00", 1))
     with pytest.raises(InputError, match=rf"{NAME}\.c.*edited or is corrupt"):
-        codegen.verify_generated(g.path)
+        verify_generated(g.path)
 
 
 def test_missing_file_and_edited_manifest_are_detected(paper_functions, tmp_path):
     g = gen(tmp_path / "out", paper_functions)
     (g.path / "Makefile").unlink()
     with pytest.raises(InputError, match="'Makefile' is missing"):
-        codegen.verify_generated(g.path)
+        verify_generated(g.path)
     g = gen(tmp_path / "out2", paper_functions)
     m = g.path / "manifest.json"
     m.write_text(m.read_text().replace('"format": 1', '"format": 2'))
     with pytest.raises(InputError, match="manifest.json was edited"):
-        codegen.verify_generated(g.path)
+        verify_generated(g.path)
     with pytest.raises(InputError, match="no manifest.json"):
-        codegen.verify_generated(tmp_path)
+        verify_generated(tmp_path)
 
 
 def test_build_products_do_not_fail_verification(paper_functions, tmp_path):
     g = gen(tmp_path / "out", paper_functions)
     (g.path / f"lib{NAME}.so").write_bytes(b"\x7fELF")
-    assert codegen.verify_generated(g.path)["name"] == NAME
+    assert verify_generated(g.path)["name"] == NAME
 
 
 def test_bad_names_are_input_errors(paper_functions, tmp_path):
@@ -202,7 +203,7 @@ def test_makefile_builds_and_loader_loads_equal_functions(paper_functions, tmp_p
     a = np.array(fns[f"{NAME}_fdyn"](q, dq, tau)).ravel()
     b = np.array(paper_functions["fdyn"](q, dq, tau)).ravel()
     assert np.max(np.abs(a - b)) <= 1e-12 * max(1, np.max(np.abs(b)))
-    codegen.verify_generated(g.path)  # building in the folder leaves the generated files untouched
+    verify_generated(g.path)  # building in the folder leaves the generated files untouched
 
 
 def test_cmakelists_builds_the_library(paper_functions, tmp_path):

@@ -11,11 +11,12 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 SCRIPT = r"""
-import sys, armgen.templates, armgen.derive.codegen.folder as cg
+import sys, armgen.templates
+from armgen.derive.codegen.manifest import verify_generated
 assert armgen.templates.__file__.startswith(sys.argv[1]), armgen.templates.__file__
 from armgen.runtime.cli import main
 assert main(["generate", "two_link_paper", "--out", sys.argv[2]]) == 0
-cg.verify_generated(sys.argv[2])
+verify_generated(sys.argv[2])
 from armgen.derive.mechanics.dynamics import build_functions
 from armgen.derive.mechanics.robot import load_robot
 from armgen.runtime.compiled import load_compiled

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from armgen.derive.codegen import folder as codegen
+from armgen.derive.codegen.manifest import c_size
 from armgen.derive.control.closed_loop import build_closed_loop
 from armgen.derive.control.controllers import controller_of
 from armgen.derive.study import load_study
@@ -122,7 +123,7 @@ def test_closed_loops_stay_mx_and_small(loops, tmp_path):
     for cl in loops.values():
         assert cl.rhs.is_a("MXFunction") and cl.jac.is_a("MXFunction")
     g = codegen.generate(tmp_path / "ffc_rhs", [loops["ffc"].rhs], name="ffc_rhs")
-    size = codegen.c_size(g.path)
+    size = c_size(g.path)
     # docs/conventions.md §6: ~14 KB as MX, ~800 KB with the 625-rule Kronecker product SX-expanded
     assert size < 80_000, size
 

@@ -5,7 +5,8 @@ import json
 from pathlib import Path
 
 import armgen
-from armgen.derive.codegen import export, folder, outfolder
+from armgen.derive.codegen import export, outfolder
+from armgen.derive.codegen.manifest import MANIFEST_FORMAT
 from armgen.runtime import loop_cache
 from armgen.runtime.sweep import folder as sweep_folder
 
@@ -13,7 +14,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_the_markers_keep_their_values():
-    assert folder.MANIFEST_FORMAT == 1 and outfolder.JOURNAL_FORMAT == 1 and loop_cache.RECORD_FORMAT == 1
+    assert MANIFEST_FORMAT == 1 and outfolder.JOURNAL_FORMAT == 1 and loop_cache.RECORD_FORMAT == 1
     assert export.EXPORT_GENERATOR == "armgen.derive.export"
     assert sweep_folder.GENERATOR == "armgen.runtime.sweep"
 

@@ -18,6 +18,7 @@ import pytest
 
 from armgen.derive.codegen import drift
 from armgen.derive.codegen import folder as codegen
+from armgen.derive.codegen.manifest import read_manifest, verify_generated
 from armgen.derive.control.closed_loop import build_closed_loop
 from armgen.derive.control.controllers import controller_function, controller_of
 from armgen.derive.mechanics.dynamics import robot_functions
@@ -43,7 +44,7 @@ def c_functions(data: bytes) -> list[tuple[int, str]]:
 def check_sizes(folder):
     """Every C file of the folder within FILE_LIMIT and every function within FUNCTION_LIMIT; the manifest's
     sources are exactly the folder's C files, <name>.c first. Returns (files, largest file, largest function)."""
-    m = codegen.verify_generated(folder)
+    m = verify_generated(folder)
     sources = m["library"]["sources"]
     assert sources[0] == f"{m['name']}.c" and sorted(sources) == sorted(p.name for p in folder.glob("*.c"))
     largest_function = (0, "")
@@ -173,7 +174,7 @@ def test_the_built_paper_folder_loads_the_same_numbers(paper_built, rng):
     fns = mod.load()
     assert sorted(fns) == sorted(mod.FUNCTIONS) and len(fns) == len(mod.FUNCTIONS)
     assert_same_numbers(load_study("paper"), fns, rng)
-    codegen.verify_generated(paper_built)  # building leaves the generated files as they were
+    verify_generated(paper_built)  # building leaves the generated files as they were
 
 
 def test_the_build_id_covers_every_unit(paper_built, tmp_path, capsys):
@@ -186,7 +187,7 @@ def test_the_build_id_covers_every_unit(paper_built, tmp_path, capsys):
     armgen.generate(study=armgen.load_study("paper").replace({"disturbance.joints": d}), out=other)
     line = re.compile(rb'^const char\* paper_build_id\(void\).*\n', re.M)
     assert line.sub(b"", (other / "paper.c").read_bytes()) == line.sub(b"", (paper_built / "paper.c").read_bytes())
-    changed = [rel for rel in codegen.read_manifest(other)["library"]["sources"][1:]
+    changed = [rel for rel in read_manifest(other)["library"]["sources"][1:]
                if (other / rel).read_bytes() != (paper_built / rel).read_bytes()]
     assert changed
     shutil.copy(paper_built / "libpaper.so", other / "libpaper.so")
@@ -283,7 +284,7 @@ def test_unit_files_are_owned_like_every_generated_file(paper_functions, tmp_pat
     g = _robot_folder(out, paper_functions)
     assert g.manifest["library"]["sources"] == [f"{name}.c"] and sorted(g.removed) == sorted(split[1:])
     assert not any((out / rel).exists() for rel in split[1:])
-    codegen.verify_generated(out)
+    verify_generated(out)
 
 
 def test_verify_and_drift_name_an_edited_unit(paper_generated, tmp_path):
@@ -295,5 +296,5 @@ def test_verify_and_drift_name_an_edited_unit(paper_generated, tmp_path):
         fh.write("/* edited */\n")
     from armgen.derive.errors import InputError
     with pytest.raises(InputError, match=rf"{last}.*edited or is corrupt"):
-        codegen.verify_generated(copy)
+        verify_generated(copy)
     assert [d.split(":")[0] for d in drift.compare_folders(paper_generated.path, copy)] == [last]

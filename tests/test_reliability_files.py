@@ -16,6 +16,7 @@ from poison import poisoned
 from sweep_helpers import SMALL_STUDY
 
 from armgen.derive.codegen import folder as codegen
+from armgen.derive.codegen.manifest import manifest_bytes, verify_generated
 
 from armgen.derive.codegen import outfolder
 from armgen.derive.errors import InputError
@@ -38,7 +39,7 @@ def test_export_keeps_the_users_files_and_folders(tmp_path, capsys):
     (out / "build" / "main.o").write_bytes(b"\x7fELF object")
     assert main(["export", "--controller", "ctc", "--no-verify", "--out", str(out)]) == 0
     assert (out / "my_app.c").read_text() == "int app;\n" and (out / "build" / "main.o").read_bytes() == b"\x7fELF object"
-    m = codegen.verify_generated(out)  # the export's own manifest.json lists its files and only those
+    m = verify_generated(out)  # the export's own manifest.json lists its files and only those
     assert set(m["files"]) == {"paper_ctc.c", "paper_ctc.h", "main.c", "Makefile", "CMakeLists.txt", "README.md"}
     assert m["generator"] == "armgen.derive.export" and m["verification"]["status"] == "unknown"
     assert m["options"] == {"controller": "ctc", "precision": "double", "sample_time": 0.001, "example_seconds": None}
@@ -51,7 +52,7 @@ def test_generate_keeps_a_file_the_user_added(tmp_path, capsys):
     capsys.readouterr()
     assert main(["generate", "two_link_paper_nominal", "--out", str(out)]) == 0
     assert (out / "wrapper.py").read_text() == "# mine\n"
-    assert codegen.verify_generated(out)["name"] == "two_link_paper_nominal"
+    assert verify_generated(out)["name"] == "two_link_paper_nominal"
     assert not (out / f"{ROBOT}.c").exists()  # armgen's own file of the old set, unchanged: removed, and said so
     assert f"removed armgen's files of the previous set (unchanged since): {ROBOT}.c" in capsys.readouterr().out
 
@@ -75,7 +76,7 @@ def test_a_crafted_manifest_naming_files_outside_the_folder_touches_none_of_them
     assert victim.read_text() == "the user's" and "victim" not in capsys.readouterr().out
     with pytest.raises(InputError, match="names files outside its folder"):
         _crafted_manifest(out, {"../victim.txt": sha})
-        codegen.verify_generated(out)
+        verify_generated(out)
 
 
 @pytest.mark.parametrize("names", [{"rel": "../victim.txt", "backup": "evil.bak"},
@@ -108,7 +109,7 @@ def test_a_users_file_in_the_way_is_refused_by_name_unless_force(command, tmp_pa
     assert main([*command, "--out", str(out), "--force"]) == 0
     assert "overwrote your files (--force): Makefile" in capsys.readouterr().out
     assert (out / "notes.txt").read_text() == "keep"  # --force overwrites exactly those files, deletes nothing
-    codegen.verify_generated(out)
+    verify_generated(out)
 
 
 def test_an_edited_generated_file_is_the_users(tmp_path, capsys):
@@ -133,7 +134,7 @@ def test_out_dot_follows_the_same_rules(tmp_path, monkeypatch, capsys):
     assert main(["export", "--controller", "ctc", "--no-verify", "--out", "."]) == 0  # again: its own files replaced
     assert main(["generate", ROBOT, "--out", "."]) == 0
     assert (work / "notes.txt").read_text() == "mine"
-    codegen.verify_generated(work)
+    verify_generated(work)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["work"]  # nothing beside it (no ..old-*)
     assert not [p for p in work.iterdir() if p.name.startswith(".")]
 
@@ -152,7 +153,7 @@ NEW = {"b.c": b"new b\n", "c.c": b"new c\n", "Makefile": b"new make\n"}
 
 
 def manifest(files):
-    return codegen.manifest_bytes({"format": 1, "name": "t", "files": {k: outfolder.sha256_bytes(v)
+    return manifest_bytes({"format": 1, "name": "t", "files": {k: outfolder.sha256_bytes(v)
                                                                        for k, v in files.items()}})
 
 
@@ -229,7 +230,7 @@ def test_a_hard_crash_at_every_change_leaves_a_described_mix_that_the_next_write
             sha = outfolder.sha256_file(p) if p.exists() else None
             assert sha in (entry["old"], entry["new"]), (k, rel)
         with pytest.raises(InputError, match="interrupted"):
-            codegen.verify_generated(folder)
+            verify_generated(folder)
         assert (folder / "notes.txt").read_text() == "the user's"
         outfolder.write_owned(folder, NEW, manifest(NEW))
         assert snapshot(folder) == new_set(folder), k
@@ -439,7 +440,7 @@ def test_a_signal_while_files_are_renamed_in_is_held_until_the_set_is_complete(s
     monkeypatch.setattr(outfolder, "_replace", replace)
     assert main(["generate", "two_link_paper_nominal", "--out", str(out)]) == 1
     assert err_line(capsys) == f"armgen: {word}"
-    assert codegen.verify_generated(out)["name"] == "two_link_paper_nominal"  # the whole new set, then the signal
+    assert verify_generated(out)["name"] == "two_link_paper_nominal"  # the whole new set, then the signal
     assert not [p.name for p in out.iterdir() if p.name.startswith(".")]
 
 
@@ -616,7 +617,7 @@ def test_a_listed_file_that_is_a_fifo_is_named_as_such_not_missing(tmp_path):
     (out / "Makefile").unlink()
     os.mkfifo(out / "Makefile")
     with pytest.raises(InputError, match=r"Makefile: is a FIFO, not a regular file"):
-        codegen.verify_generated(out)
+        verify_generated(out)
 
 
 @pytest.mark.parametrize("what", ["robot", "study", "sweep"])
@@ -737,7 +738,7 @@ def test_a_folder_regenerated_with_other_parameters_refuses_its_old_library(tmp_
 
 def test_the_build_id_is_the_sources_hash_without_its_own_line(tmp_path):
     out = _generated(tmp_path)
-    m = codegen.verify_generated(out)
+    m = verify_generated(out)
     c, h = (out / "small.c").read_bytes(), (out / "small.h").read_bytes()
     line = f'const char* small_build_id(void) {{ return "{m["library"]["build_id"]}"; }}\n'.encode()
     assert c.count(line) == 1 and b"const char* small_build_id(void);" in h

@@ -13,8 +13,8 @@ import pytest
 from hostile import one_line
 from sweep_helpers import SMALL_STUDY, write_small
 
-from armgen.derive.codegen import folder as codegen
 from armgen.derive.codegen.cemit import c_literal
+from armgen.derive.codegen.manifest import verify_generated
 from armgen.derive.mechanics.locate import shipped_robot_path
 from armgen.runtime import cli
 from armgen.runtime.cli import main
@@ -34,7 +34,7 @@ def test_a_64_character_name_runs_through_generate_and_a_compiled_simulate(tmp_p
     (tmp_path / "arm.toml").write_text(robot)
     assert main(["check", str(tmp_path / "arm.toml")]) == 0
     assert main(["generate", str(tmp_path / "arm.toml"), "--out", str(tmp_path / "g")]) == 0
-    assert codegen.verify_generated(tmp_path / "g")["name"] == name
+    assert verify_generated(tmp_path / "g")["name"] == name
     study = SMALL_STUDY.replace('name = "small"', f'name = "{name}"').replace('["uncompensated", "fbc", "ffc"]',
                                                                             '["uncompensated"]')
     (tmp_path / "s.toml").write_text(study)
@@ -48,7 +48,7 @@ def test_generate_study_with_one_robot_as_plant_and_model(tmp_path, capsys):
     (tmp_path / "same.toml").write_text(study)
     assert main(["check", str(tmp_path / "same.toml")]) == 0
     assert main(["generate", "--study", str(tmp_path / "same.toml"), "--out", str(tmp_path / "g")]) == 0
-    m = codegen.verify_generated(tmp_path / "g")
+    m = verify_generated(tmp_path / "g")
     names = [f["name"] for f in m["functions"]]
     assert len(names) == len(set(names)) and "two_link_paper_mass" in names and "small_fbc_rhs" in names
 

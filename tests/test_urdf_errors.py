@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from armgen.derive.codegen import folder as codegen
+from armgen.derive.codegen.manifest import verify_generated
 from armgen.derive.errors import InputError
 from armgen.derive.mechanics.robot import load_robot
 from armgen.runtime.cli import main
@@ -204,7 +204,7 @@ def test_check_and_generate_take_a_urdf(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "robot arm2" in out and "joint j2, revolute about [0.0, 0.0, 1.0], moves l2" in out
     assert main(["generate", str(path), "--out", str(tmp_path / "g")]) == 0
-    m = codegen.verify_generated(tmp_path / "g")
+    m = verify_generated(tmp_path / "g")
     assert m["name"] == "arm2" and "robot:arm.urdf" in m["inputs"] and len(m["functions"]) == 12
     assert m["metadata"]["robots"]["arm2"]["bodies"] == [{"joint": "j1", "links": ["l1"]},
                                                           {"joint": "j2", "links": ["l2"]}]

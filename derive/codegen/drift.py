@@ -8,7 +8,7 @@ import os
 from pathlib import Path
 
 from armgen.derive.codegen import outfolder
-from armgen.derive.codegen.folder import read_manifest
+from armgen.derive.codegen.manifest import read_manifest
 from armgen.derive.codegen.outfolder import MANIFEST
 from armgen.derive.errors import InputError
 from armgen.derive.files import SOURCE_LIMIT, read_bounded

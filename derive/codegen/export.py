@@ -46,7 +46,7 @@ from pathlib import Path
 import numpy as np
 
 from armgen.derive.codegen.cemit import FLT_MIN, PRECISIONS, c_literal, emit_function
-from armgen.derive.codegen.folder import MANIFEST_FORMAT, manifest_bytes, versions
+from armgen.derive.codegen.manifest import MANIFEST_FORMAT, manifest_bytes, versions
 from armgen.derive.codegen.function_sets import study_inputs
 from armgen.derive.codegen import templating
 from armgen.derive.codegen.outfolder import MANIFEST, check_writable, sha256_bytes, sha256_file, write_owned

@@ -25,8 +25,9 @@ absolute paths, sorted keys, full-precision values that are correctly rounded wh
 "Determinism"). :func:`render_folder` makes the files in memory; :func:`generate` writes them with
 :func:`armgen.derive.codegen.outfolder.write_owned`: only armgen's own files, the user's other files in the folder
 left alone, atomically (a journal, the manifest last), so a failure midway leaves the previous files.
-:func:`verify_generated` detects corrupt, hand-edited or half-updated folders; the generated loader
-refuses them too. Two folders are compared by :mod:`armgen.derive.codegen.drift`.
+:func:`armgen.derive.codegen.manifest.verify_generated` detects corrupt, hand-edited or half-updated folders (the
+manifest's bytes and checks: :mod:`armgen.derive.codegen.manifest`); the generated loader refuses them too. Two
+folders are compared by :mod:`armgen.derive.codegen.drift`.
 
 Units follow the functions being generated (armgen: rad, rad/s, rad/s², N m, s); code generation does
 not change them.
@@ -49,24 +50,16 @@ from armgen.derive import __version__ as ARMGEN_VERSION
 from armgen.derive.codegen import outfolder
 from armgen.derive.codegen import templating
 from armgen.derive.errors import ArmgenError, InputError, shown
-from armgen.derive.files import TEXT_LIMIT, open_regular, read_bounded
+from armgen.derive.files import open_regular
+from armgen.derive.codegen.manifest import MANIFEST_FORMAT, c_size, dump_json, manifest_bytes, versions
 from armgen.derive.codegen.outfolder import MANIFEST, sha256_bytes, sha256_file
 
-MANIFEST_FORMAT = 1
 #: Options given to ``casadi.CodeGenerator`` (recorded in the manifest).
 CODEGEN_OPTIONS: dict = {"with_header": True, "verbose": False, "casadi_real": "double", "casadi_int": "long long int"}
 _C_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _CLOSING = '#ifdef __cplusplus\n} /* extern "C" */\n#endif\n'  # how CasADi ends a C file and its header
 #: the most C (bytes) :func:`pack_units` puts into one translation unit
 UNIT_BYTES = 250_000
-
-
-def versions() -> dict[str, str]:
-    """Versions of the packages whose output ends up in generated files."""
-    import jinja2
-    import sympy
-    return {"armgen": ARMGEN_VERSION, "casadi": ca.__version__, "jinja2": jinja2.__version__,
-            "sympy": sympy.__version__}
 
 
 # ---------------------------------------------------------------------------------------------- templates
@@ -252,36 +245,6 @@ def _normalise_layouts(p_layouts: Mapping | None) -> dict:
     return out
 
 
-def _dump_json(obj, indent: int = 0, width: int = 100) -> str:
-    """Deterministic JSON: sorted keys, 2-space indent, lists of scalars packed into lines of ``width``."""
-    pad, inner = " " * indent, " " * (indent + 2)
-    if isinstance(obj, dict):
-        if not obj:
-            return "{}"
-        items = [f"{inner}{json.dumps(str(k), ensure_ascii=False)}: {_dump_json(v, indent + 2, width)}"
-                 for k, v in sorted(obj.items(), key=lambda kv: str(kv[0]))]
-        return "{\n" + ",\n".join(items) + f"\n{pad}}}"
-    if isinstance(obj, (list, tuple)):
-        if not obj:
-            return "[]"
-        if all(not isinstance(v, (dict, list, tuple)) for v in obj):
-            parts = [json.dumps(v, ensure_ascii=False, allow_nan=False) for v in obj]
-            one = "[" + ", ".join(parts) + "]"
-            if len(one) + indent <= width:
-                return one
-            lines, cur = [], ""
-            for part in parts:
-                if cur and len(inner) + len(cur) + len(part) + 2 > width:
-                    lines.append(cur + ",")
-                    cur = part
-                else:
-                    cur = f"{cur}, {part}" if cur else part
-            lines.append(cur)
-            return "[\n" + "\n".join(inner + l for l in lines) + f"\n{pad}]"
-        return "[\n" + ",\n".join(inner + _dump_json(v, indent + 2, width) for v in obj) + f"\n{pad}]"
-    return json.dumps(obj, ensure_ascii=False, allow_nan=False)
-
-
 def c_size_of(functions: Sequence[ca.Function]) -> int:
     """Bytes of the C that CasADi's code generator makes of ``functions`` together (the options of every folder)."""
     cg = ca.CodeGenerator("unit.c", {**CODEGEN_OPTIONS, "with_header": False})
@@ -377,7 +340,7 @@ def render_folder(functions: Sequence[ca.Function], *, name: str,
     files: dict[str, bytes] = {**dict(units), h_name: h_bytes}
 
     module = f"{name}_loader"
-    meta = json.loads(_dump_json(dict(metadata or {})))  # plain JSON data, keys sorted
+    meta = json.loads(dump_json(dict(metadata or {})))  # plain JSON data, keys sorted
     sigs = [function_signature(f) for f in functions]
     context = dict(name=name, module=module, metadata=meta, armgen_version=ARMGEN_VERSION, functions=sigs,
                    p_layouts=list(layouts.items()), sources=c_names, headers=[h_name],
@@ -412,13 +375,6 @@ def render_folder(functions: Sequence[ca.Function], *, name: str,
         "files": {rel: sha256_bytes(data) for rel, data in sorted(files.items())},
     }
     return RenderedFolder(name, files, manifest_bytes(manifest), manifest)
-
-
-def manifest_bytes(manifest: dict) -> bytes:
-    """``manifest`` with its own checksum (``manifest_sha256``), as the deterministic bytes of
-    ``manifest.json``; ``manifest`` gains the checksum."""
-    manifest["manifest_sha256"] = outfolder.manifest_checksum(manifest)
-    return render_template("manifest.json.j2", manifest_json=_dump_json(manifest)).encode("utf-8")
 
 
 def generate(out: str | os.PathLike, functions: Sequence[ca.Function], *, name: str,
@@ -462,84 +418,3 @@ def folder_file_names(name: str) -> list[str]:
     files of a large folder (``<name>_2.c``, …, :func:`unit_file`) are known once it is rendered, and
     :func:`armgen.derive.codegen.outfolder.write_owned` checks them as it writes."""
     return [f"{name}.c", f"{name}.h", f"{name}_loader.py", "Makefile", "CMakeLists.txt", "README.md", MANIFEST]
-
-
-# ---------------------------------------------------------------------------------------------- verifying
-def read_manifest(folder: str | os.PathLike) -> dict:
-    """The manifest of a generated folder (:class:`InputError` when it is missing, not a regular file, above
-    :data:`armgen.derive.files.TEXT_LIMIT`, malformed or names a path outside its folder, or while an update of the
-    folder is running or was interrupted)."""
-    folder = Path(folder)
-    path = folder / MANIFEST
-    if not folder.is_dir():
-        raise InputError("generated folder not found", file=str(folder))
-    pending = outfolder.pending_update(folder)
-    if pending:
-        raise InputError(pending, file=str(folder))
-    try:
-        manifest = json.loads(read_bounded(path, TEXT_LIMIT, "manifest").decode("utf-8"))
-    except FileNotFoundError:
-        raise InputError(f"no {MANIFEST}: not an armgen-generated folder (regenerate it with armgen generate)",
-                         file=str(folder)) from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
-        raise InputError(f"corrupt manifest ({exc}); regenerate the folder", file=str(path)) from None
-    if not isinstance(manifest, dict) or not isinstance(manifest.get("files"), dict):
-        raise InputError("corrupt manifest (no 'files' table); regenerate the folder", file=str(path))
-    bad = [rel for rel in [*manifest["files"], *_library_paths(manifest, path)] if not outfolder.plain_name(rel)]
-    if bad:
-        raise InputError(f"the manifest names files outside its folder ({shown(bad[0])}): not armgen's; regenerate the "
-                         "folder", file=str(path))
-    unlisted = [rel for rel in _library_paths(manifest, path) if rel not in manifest["files"]]
-    if unlisted:
-        raise InputError(f"the manifest's library names {unlisted[0]!r}, which its 'files' table does not list (and "
-                         "so does not check): not armgen's; regenerate the folder", file=str(path))
-    return manifest
-
-
-def _library_paths(manifest: dict, path: Path) -> list:
-    """Every file name the manifest's ``library`` table gives (its sources, headers and loader), unchecked."""
-    lib = manifest.get("library", {})
-    if not isinstance(lib, dict):
-        raise InputError("corrupt manifest ('library' is not a table); regenerate the folder", file=str(path))
-    names = []
-    for key in ("sources", "headers"):
-        value = lib.get(key, [])
-        if not isinstance(value, list):
-            raise InputError(f"corrupt manifest (library.{key} is not a list); regenerate the folder", file=str(path))
-        names += value
-    return names + ([lib["loader"]] if "loader" in lib else [])
-
-
-def verify_generated(folder: str | os.PathLike) -> dict:
-    """Check every file of a generated (or exported) folder against its manifest; return the manifest.
-
-    Raises :class:`InputError` naming the first file that is missing, not a regular file, corrupt or hand-edited
-    (its sha256 differs from the manifest's), the manifest itself when it was edited or names a path outside the
-    folder (:func:`read_manifest`), or the journal of an update that is running or was interrupted. Files not in
-    the manifest (the user's, build products such as ``lib<name>.so`` or ``build/``) are ignored.
-    """
-    folder = Path(folder)
-    manifest = read_manifest(folder)
-    if not outfolder.manifest_intact(manifest):
-        raise InputError(f"{MANIFEST} was edited or is corrupt (its own checksum does not match); "
-                         "regenerate the folder", file=str(folder / MANIFEST))
-    for rel, expected in sorted(manifest["files"].items()):
-        path = folder / rel
-        try:
-            actual = sha256_file(path)
-        except FileNotFoundError:
-            raise InputError(f"generated file {shown(rel)} is missing; regenerate the folder", file=str(path)) from None
-        except OSError as exc:
-            raise InputError(f"generated file {shown(rel)} cannot be read ({exc.strerror or exc})", file=str(path)) from None
-        if actual != expected:
-            raise InputError(f"generated file {shown(rel)} was edited or is corrupt (sha256 {actual[:12]}… differs "
-                             f"from the manifest's {expected[:12]}…); regenerate the folder instead of "
-                             "editing it", file=str(path))
-    return manifest
-
-
-def c_size(folder: str | os.PathLike) -> int:
-    """Total bytes of the C sources and headers of a generated folder."""
-    m = read_manifest(folder)
-    lib = m.get("library", {})
-    return sum((Path(folder) / f).stat().st_size for f in lib.get("sources", []) + lib.get("headers", []))

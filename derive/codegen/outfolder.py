@@ -27,7 +27,7 @@ A Python exception (disk full, permission, Ctrl-C in a thread) at any step befor
 backups renamed back, new files that had no old version removed, temporaries removed, journal removed —
 the old set, byte for byte. SIGINT/SIGTERM/SIGHUP in the main thread are held back while the update runs
 (it takes milliseconds) and delivered after it. A hard crash (SIGKILL, power loss) leaves the journal:
-every reader of the folder (:func:`pending_update`, :func:`armgen.derive.codegen.folder.verify_generated`,
+every reader of the folder (:func:`pending_update`, :func:`armgen.derive.codegen.manifest.verify_generated`,
 the generated loader) refuses the folder while it exists, and the next write finishes the interrupted
 update first (rolled back before the commit, rolled forward after it). Writers hold an exclusive
 ``flock`` on the folder, so two armgen commands never update one folder at once.
@@ -90,8 +90,8 @@ def manifest_intact(manifest) -> bool:
     stored = manifest.get("manifest_sha256")
     if stored == manifest_checksum(manifest):
         return True
-    from armgen.derive.codegen.folder import _dump_json  # the formatter of the first manifests
-    return stored == sha256_bytes(_dump_json({k: v for k, v in manifest.items()
+    from armgen.derive.codegen.manifest import dump_json  # the formatter of the first manifests
+    return stored == sha256_bytes(dump_json({k: v for k, v in manifest.items()
                                               if k != "manifest_sha256"}).encode("utf-8"))
 
 

@@ -1,6 +1,6 @@
 """The one Jinja2 environment that renders every template of :mod:`armgen.templates` (``*.j2``): the generated
-folder's loader, Makefile, CMakeLists.txt, README and manifest (:mod:`armgen.derive.codegen.folder`) and the
-exported C folder (:mod:`armgen.derive.codegen.export`).
+folder's loader, Makefile, CMakeLists.txt and README (:mod:`armgen.derive.codegen.folder`), every manifest
+(:mod:`armgen.derive.codegen.manifest`) and the exported C folder (:mod:`armgen.derive.codegen.export`).
 
 Templates are read through ``importlib.resources`` (an installed wheel works). Options: an undefined name is an
 error (``StrictUndefined``), no HTML escaping, a template's final newline kept, and a block tag's line

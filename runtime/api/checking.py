@@ -46,7 +46,8 @@ def check(name_or_path: str | Path, *, strict: bool = False) -> "Robot | Study |
     path = Path(name_or_path)
     if os.path.isdir(path):  # False, not an OSError, for a name too long
         from armgen.derive.codegen.fmu import verify_fmu
-        from armgen.derive.codegen.folder import library_build_problem, verify_generated
+        from armgen.derive.codegen.folder import library_build_problem
+        from armgen.derive.codegen.manifest import verify_generated
         manifest = verify_generated(path)
         verify_fmu(path, manifest)   # an FMU export: its archive's entries, and its modelDescription.xml
         stale = library_build_problem(path, manifest)
