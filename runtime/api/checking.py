@@ -46,7 +46,8 @@ def check(name_or_path: str | Path, *, strict: bool = False) -> "Robot | Study |
     path = Path(name_or_path)
     if os.path.isdir(path):  # False, not an OSError, for a name too long
         from armgen.derive.codegen.fmu import verify_fmu
-        from armgen.derive.codegen.folder import library_build_problem, verify_generated
+        from armgen.derive.codegen.folder import library_build_problem
+        from armgen.derive.codegen.manifest import verify_generated
         manifest = verify_generated(path)
         verify_fmu(path, manifest)   # an FMU export: its archive's entries, and its modelDescription.xml
         stale = library_build_problem(path, manifest)
@@ -63,7 +64,8 @@ def check(name_or_path: str | Path, *, strict: bool = False) -> "Robot | Study |
 
 def _is_shipped_study(name) -> bool:
     """A name (not a file) of a shipped study that is not also a shipped robot's."""
-    from armgen.derive.mechanics.robot import is_file, shipped_robot_path
+    from armgen.derive.files import is_file
+    from armgen.derive.mechanics.locate import shipped_robot_path
     from armgen.derive.study import shipped_study_path
     text = str(name)
     if "/" in text or text.endswith(".toml") or is_file(Path(text)):
