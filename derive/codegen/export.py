@@ -54,7 +54,7 @@ from armgen.derive.codegen.export_motion import TABLE_FILE, motion_table, sinuso
 from armgen.derive.codegen.export_parts import adaptation_coefficients, build_parts, ladder_constants
 from armgen.derive.control import estimators, registry
 from armgen.derive.errors import InputError, shown
-from armgen.derive.study import DEFAULT_SAMPLE_TIME, SinusoidSum, Study  # noqa: F401 - DEFAULT_SAMPLE_TIME: re-exported
+from armgen.derive.study import DEFAULT_SAMPLE_TIME, Study  # noqa: F401 - DEFAULT_SAMPLE_TIME: re-exported
 
 README_MARKER = "<!-- armgen export: generated folder, safe to overwrite with armgen export -->"
 #: the example integrates the plant with RK4 at sub-steps no longer than this (s): the smoothed

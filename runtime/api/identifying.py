@@ -124,7 +124,7 @@ class Identification:
 def _payload_data(robot, link: str, beta) -> dict:
     """The input robot with the identified payload on ``link`` and the identified friction."""
     from armgen.derive.identification.estimate import pseudo_inertia
-    from armgen.derive.identification.regressor import body_barycentric, link_placement, moved_matrix
+    from armgen.derive.identification.regressor import link_placement, moved_matrix
     pl = np.asarray(beta[:10], float)
     if not (pl[0] > 0 and np.linalg.eigvalsh(pseudo_inertia(pl))[0] >= 0):
         raise InputError(f"the identified payload on {link} is not physical (mass {pl[0]:.4g} kg, pseudo-inertia not "
