@@ -33,9 +33,10 @@ def data_areas(fig):
     return [ax.get_window_extent() for ax in fig.axes]
 
 
-def overlapping(fig) -> list[str]:
-    """Every legend of ``fig`` (figure legends and axes legends) that overlaps an axes' data area."""
-    areas = data_areas(fig)
+def overlapping(fig, areas=None) -> list[str]:
+    """Every legend of ``fig`` (figure legends and axes legends) that overlaps an axes' data area (``areas``: the
+    figure's :func:`data_areas`, drawn here when not given)."""
+    areas = data_areas(fig) if areas is None else areas
     legends = list(fig.legends) + [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None]
     assert legends, "the figure has a legend"
     bad = []
@@ -48,18 +49,26 @@ def overlapping(fig) -> list[str]:
 @pytest.mark.parametrize("n", [2, 6, 7])
 @pytest.mark.parametrize("scheme, sampled", [("ffc", False), ("uncompensated", False), ("hinf", True)])
 def test_a_runs_figure_is_at_most_1600_px_wide_with_its_legend_off_the_data(n, scheme, sampled):
+    """The figure within 1600 px, its legend off every data area, no two axes overlapping; and for every window
+    and last_period, no two column titles overlapping (those figures drawn into one figure of the run's layout,
+    cleared in between: the same PNG as a new figure, as
+    test_figures_are_the_same_bytes_drawn_again_and_into_a_reused_figure asserts)."""
+    from armgen.runtime.figures import clear_trajectory_figure
     tr = trajectory(n, scheme=scheme)
     fig = trajectory_figure(tr, samples=trajectory(n, 3 * len(tr.t), scheme, 0.01 / 3) if sampled else None,
                             window=(tr.t[-1] - 2 * np.pi, tr.t[-1]))
     width, height = png_size(png_bytes(fig))
     assert width <= 1600 and height <= 1600, (width, height)
-    assert overlapping(fig) == []
-    # no two axes overlap either (rows of 7 joints stay apart), nor two column titles
     areas = data_areas(fig)
+    assert overlapping(fig, areas) == []
+    # no two axes overlap either (rows of 7 joints stay apart), nor two column titles
     assert not [(a, b) for i, a in enumerate(areas) for b in areas[i + 1:] if a.overlaps(b)]
+    titled = None
     for window in (None, (tr.t[0], tr.t[-1]), (tr.t[-1] - 2 * np.pi, tr.t[-1])):
         for last in (True, False):
-            titled = trajectory_figure(tr, window=window, last_period=last)
+            if titled is not None:
+                clear_trajectory_figure(titled)
+            titled = trajectory_figure(tr, window=window, last_period=last, axes=titled)
             titled.canvas.draw()
             boxes = [ax._left_title.get_window_extent() for ax in titled.axes if ax.get_title(loc="left")]
             assert not [(a, b) for i, a in enumerate(boxes) for b in boxes[i + 1:] if a.overlaps(b)]
