@@ -170,9 +170,10 @@ def test_simulate_rejects_bad_arguments_by_name():
 
 # ------------------------------------------------------------------------------------------------ equal to the CLI
 @pytest.fixture(scope="module")
-def one_period(tmp_path_factory):
-    """The CLI's table1 over one period, and the API's, sharing one build cache."""
-    cache, out = tmp_path_factory.mktemp("cache"), tmp_path_factory.mktemp("cli")
+def one_period(tmp_path_factory, paper_cache):
+    """The CLI's table1 over one period, and the API's, sharing one build cache (the session's:
+    tests/conftest.py)."""
+    cache, out = paper_cache, tmp_path_factory.mktemp("cli")
     mp = pytest.MonkeyPatch()
     mp.setenv("ARMGEN_CACHE", str(cache))
     try:

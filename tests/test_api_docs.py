@@ -23,8 +23,9 @@ def run_script(path: Path, cwd: Path, cache: Path) -> subprocess.CompletedProces
 
 
 @pytest.fixture(scope="module")
-def cache(tmp_path_factory):
-    return tmp_path_factory.mktemp("cache")
+def cache(paper_cache):
+    """A build cache apart from the user's: the session's (tests/conftest.py), the paper's loops built once."""
+    return paper_cache
 
 
 def test_readme_block_is_plain_statements_of_at_most_ten_lines():

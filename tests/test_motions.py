@@ -127,11 +127,16 @@ def test_waypoint_study_on_the_ur5_is_at_each_waypoint_at_rest():
     assert np.allclose(s.q0, data["waypoints"][0]) and np.all(s.dq0 == 0.0)    # q(0), dq(0) on the motion
 
 
+@pytest.fixture(scope="module")
+def pick_place_ffc():
+    """``armgen.load_study("ur5_pick_place").simulate("ffc")``, run once for the tests of this module."""
+    return armgen.load_study("ur5_pick_place").simulate("ffc")
+
+
 @pytest.mark.slow
-def test_ffc_reaches_every_waypoint_of_the_pick_and_place_within_a_milliradian():
-    study = armgen.load_study("ur5_pick_place")
+def test_ffc_reaches_every_waypoint_of_the_pick_and_place_within_a_milliradian(pick_place_ffc):
     times = tomllib.loads(shipped_study_path("ur5_pick_place").read_text())["trajectory"]["times"]
-    sim = study.simulate("ffc")
+    sim = pick_place_ffc
     idx = [int(np.argmin(np.abs(sim.t - t))) for t in times]
     assert np.allclose(sim.t[idx], times, atol=1e-9)
     assert np.abs(sim.q[idx] - sim.q_d[idx]).max() <= 1e-3
@@ -277,11 +282,19 @@ def paper_from_table(tmp_path, name):
     return st, armgen.load_study(write_study(tmp_path, raw))
 
 
+def metrics_of(table):
+    """{scheme: {"Ep": [...], "Ev": [...]}} of an ``armgen.table1`` result."""
+    return {s: {m: list(getattr(sim.metrics, m)) for m in ("Ep", "Ev")} for s, sim in table.simulations.items()}
+
+
 def compare_tables(reference, from_table):
-    for s, ref in reference.simulations.items():
+    """``reference`` ({scheme: {"Ep", "Ev"}}, as :func:`metrics_of` or table1.json's "schemes") against the
+    table1 of the table: nominal to 1e-12 absolute, every other scheme to 1e-4 relative."""
+    assert reference
+    for s, ref in reference.items():
         got = from_table.simulations[s]
         for m in ("Ep", "Ev"):
-            a, b = np.asarray(getattr(ref.metrics, m)), np.asarray(getattr(got.metrics, m))
+            a, b = np.asarray(ref[m]), np.asarray(getattr(got.metrics, m))
             if s == "nominal":
                 assert np.abs(a - b).max() <= 1e-12, (s, m, a, b)
             else:
@@ -289,22 +302,26 @@ def compare_tables(reference, from_table):
 
 
 @pytest.mark.slow
-def test_a_table_of_the_papers_sinusoids_gives_the_papers_table1(tmp_path):
+def test_a_table_of_the_papers_sinusoids_gives_the_papers_table1(tmp_path, paper_table1):
+    """The paper's Table 1 (``armgen table1`` of the shipped study, run once a session: tests/conftest.py) and
+    the Table 1 of the same study whose sinusoids are a table of samples."""
     sines, table = paper_from_table(tmp_path, "paper")
     assert table.spec.trajectory.windowed and table.spec.window == sines.spec.window
-    compare_tables(armgen.table1(sines), armgen.table1(table))
+    reference = paper_table1[1]["schemes"]
+    assert sorted(reference) == sorted(sines.spec.schemes)
+    compare_tables(reference, armgen.table1(table))
 
 
 @pytest.mark.slow
 def test_a_table_of_the_papers_sinusoids_gives_the_papers_sampled_table1(tmp_path):
     sines, table = paper_from_table(tmp_path, "paper_1khz")
     horizon = 2 * sines.spec.period
-    compare_tables(armgen.table1(sines, horizon=horizon), armgen.table1(table, horizon=horizon))
+    compare_tables(metrics_of(armgen.table1(sines, horizon=horizon)), armgen.table1(table, horizon=horizon))
 
 
 # ----------------------------------------------------------------------------------------- the export's table
 @pytest.mark.slow
-def test_the_exported_example_reads_its_motion_table_and_reproduces_armgens_run(tmp_path):
+def test_the_exported_example_reads_its_motion_table_and_reproduces_armgens_run(tmp_path, pick_place_ffc):
     from export_support import run, tool
     out = tmp_path / "exp"
     outcome = armgen.export("ffc", out, study="ur5_pick_place")
@@ -317,7 +334,7 @@ def test_the_exported_example_reads_its_motion_table_and_reproduces_armgens_run(
     r = run([out / "example"], cwd=out)
     rms = np.array([float(line.split("rms e = ")[1].split(" ")[0]) for line in r.stdout.splitlines()
                     if "rms e" in line])
-    sim = armgen.load_study("ur5_pick_place").simulate("ffc")
+    sim = pick_place_ffc
     assert np.allclose(rms, np.sqrt(sim.metrics.Ep), rtol=0.02)
     past = subprocess.run([out / "example", "7.5"], cwd=out, capture_output=True, text=True)
     assert past.returncode == 2 and "past the end" in past.stderr

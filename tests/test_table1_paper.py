@@ -5,13 +5,10 @@ fails: the paper's ordering, E_p reductions of at least ten times the paper's ag
 and no torque blow-up or chattering (peak |τ| and total variation within 3× uncompensated's).
 """
 
-import json
-
 import numpy as np
 import pytest
 
 from armgen.derive.study import load_study
-from armgen.runtime.cli import main
 from armgen.runtime.api.table1 import PAPER_TABLE1
 from armgen.runtime.study_run import run_scheme
 
@@ -20,20 +17,14 @@ PAPER_RATIO = {s: (PAPER_TABLE1["uncompensated"][0] / v[0], PAPER_TABLE1["uncomp
 
 
 @pytest.fixture(scope="module")
-def cache(tmp_path_factory):
-    return tmp_path_factory.mktemp("armgen-cache")
+def cache(paper_cache):
+    return paper_cache
 
 
 @pytest.fixture(scope="module")
-def table1(tmp_path_factory, cache):
-    out = tmp_path_factory.mktemp("table1")
-    mp = pytest.MonkeyPatch()
-    mp.setenv("ARMGEN_CACHE", str(cache))
-    try:
-        assert main(["table1", "--out", str(out), "--json", str(out / "t1.json"), "--quiet"]) == 0
-    finally:
-        mp.undo()
-    return out, json.loads((out / "t1.json").read_text())
+def table1(paper_table1):
+    """``armgen table1`` of the paper's study, its CSVs, figures and JSON (tests/conftest.py: one run a session)."""
+    return paper_table1
 
 
 @pytest.mark.slow
