@@ -243,7 +243,10 @@ def test_the_panda_robot_folder_stays_small(tmp_path):
 @needs_make
 def test_the_panda_study_folder_stays_small_builds_and_loads_the_same_numbers(tmp_path, rng):
     """7 joints: every C file at most 300 KB, no function over 150 KB (one 1.67 MB file when the loops held the
-    robots' dynamics); generated twice, byte-identical; built with make -j2; the same numbers as in memory."""
+    robots' dynamics); generated twice, byte-identical; built with make -j2 CFLAGS=-O1 (the Makefile's documented
+    override, as test_compiled_panda_kernels_match_pinocchios_derivatives builds the Panda's kernels: half the
+    -O2 build's time; the default flags are built on the paper's folder by paper_built); the same numbers as in
+    memory."""
     import armgen
     a = armgen.generate(study="panda", out=tmp_path / "a").path
     b = armgen.generate(study="panda", out=tmp_path / "b").path
@@ -251,7 +254,7 @@ def test_the_panda_study_folder_stays_small_builds_and_loads_the_same_numbers(tm
     assert {p.name: p.read_bytes() for p in a.iterdir()} == {p.name: p.read_bytes() for p in b.iterdir()}
     n_files, largest, (function_bytes, function) = check_sizes(a)
     assert n_files > 1 and largest <= FILE_LIMIT and function_bytes <= FUNCTION_LIMIT
-    make(a, "-j2")
+    make(a, "-j2", "CFLAGS=-O1")
     mod = _load_module(a / "panda_loader.py")
     fns = mod.load()
     assert len(fns) == len(mod.FUNCTIONS)
