@@ -134,14 +134,11 @@ def test_the_law_reads_the_estimated_position_only_with_position_estimate(study)
 
 
 def estimate(study, q: np.ndarray) -> np.ndarray:
-    """The estimator's dq̂ over a sequence of readings q (n × K) from its initial memory."""
+    """The estimator's dq̂ over a sequence of readings q (n × K) from its initial memory: ``est`` applied sample
+    by sample, its memory z carried from one to the next (CasADi's mapaccum: one call, the same operations)."""
     init, est = estimators.estimator_functions(study.sampling, H, study.n)
-    z = init(q[:, 0])
-    out = []
-    for k in range(q.shape[1]):
-        dq, z, _ = est(q[:, k], z)
-        out.append(np.asarray(dq).ravel())
-    return np.array(out).T
+    run = est.mapaccum("est_run", q.shape[1], [1], [1])      # input z accumulated by output z_next
+    return np.asarray(run(q, init(q[:, 0]))[0])
 
 
 def test_a_constant_velocity_is_estimated_exactly_after_the_transient(study):
