@@ -17,19 +17,26 @@ from armgen.derive.study import SAFEGUARDS, Study, error_dynamics
 from armgen.runtime.sweep.axes import SENSING_AXES, plant_blocks
 
 
-def point_study(study: Study, values: dict) -> Study:
-    """The study with the point's measurement axes (:data:`armgen.runtime.sweep.axes.SENSING_AXES`) set in its
-    ``[sampling]``: ``encoder_counts`` (0: exact q, no encoder), ``computation_delay`` (1.0: true), ``velocity_cutoff``
-    (Hz); the study itself when the point has none."""
-    from dataclasses import replace
+def sensing_changes(values: dict) -> dict:
+    """The ``[sampling]`` fields a point's measurement axes (:data:`armgen.runtime.sweep.axes.SENSING_AXES`) set:
+    ``encoder_counts`` (counts per revolution; None for the axis value 0: exact q, no encoder),
+    ``computation_delay`` (bool; the axis holds 1.0 / 0.0), ``velocity_cutoff`` (Hz); empty when it has none."""
     changes = {k: values[k] for k in SENSING_AXES if k in values}
-    if not changes:
-        return study
     if "encoder_counts" in changes:
         changes["encoder_counts"] = float(changes["encoder_counts"]) or None
     if "computation_delay" in changes:
         changes["computation_delay"] = bool(changes["computation_delay"])
-    return replace(study, sampling=replace(study.sampling, **changes))
+    if "velocity_cutoff" in changes:
+        changes["velocity_cutoff"] = float(changes["velocity_cutoff"])
+    return changes
+
+
+def point_study(study: Study, values: dict) -> Study:
+    """The study with the point's measurement axes set in its ``[sampling]`` (:func:`sensing_changes`); the study
+    itself when the point has none."""
+    from dataclasses import replace
+    changes = sensing_changes(values)
+    return replace(study, sampling=replace(study.sampling, **changes)) if changes else study
 
 
 def sensing_key(values: dict) -> tuple:

@@ -16,7 +16,7 @@ from armgen.derive.study import SAFEGUARDS, load_study, merge_changes
 
 from armgen.runtime.sweep.axes import plant_blocks
 from armgen.runtime.sweep.file import Sweep
-from armgen.runtime.sweep.params import design_of
+from armgen.runtime.sweep.params import design_of, sensing_changes
 
 
 def _toml_value(v) -> str:
@@ -136,12 +136,10 @@ def _texts(sw: Sweep, best: dict, path: Path) -> dict[str, str]:
     changes.update(gains={"Kp": [float(x) for x in d["Kp"]], "Kv": [float(x) for x in d["Kv"]]}, design=design)
     if "sample_time" in values:
         changes["sampling.sample_time"] = float(values["sample_time"])
-    if values.get("encoder_counts"):   # 0: exact q, the field dropped below
-        changes["sampling.encoder_counts"] = int(values["encoder_counts"])
-    if "computation_delay" in values:
-        changes["sampling.computation_delay"] = bool(values["computation_delay"])
-    if "velocity_cutoff" in values:
-        changes["sampling.velocity_cutoff"] = float(values["velocity_cutoff"])
+    sensing = sensing_changes(values)
+    for k, v in sensing.items():
+        if v is not None:   # None: exact q, the study's encoder dropped below
+            changes[f"sampling.{k}"] = int(v) if k == "encoder_counts" else v
     if "disturbance" in values and "disturbance" in data:
         changes["disturbance.joints"] = [[{**t, "amplitude": float(t["amplitude"]) * values["disturbance"]}
                                           for t in terms] for terms in data["disturbance"]["joints"]]
@@ -149,7 +147,7 @@ def _texts(sw: Sweep, best: dict, path: Path) -> dict[str, str]:
     for k in SAFEGUARDS:
         if d[k] is None:  # off at this point (an axis value inf): the file's own value goes
             data["design"].pop(k, None)
-    if "encoder_counts" in values and not values["encoder_counts"]:   # exact q at this point: no encoder
+    if "encoder_counts" in sensing and sensing["encoder_counts"] is None:   # exact q at this point: no encoder
         data.get("sampling", {}).pop("encoder_counts", None)
     head = (f"Written by armgen sweep {sw.source}: the best point meeting the constraints.\n"
             f"Axis values: {json.dumps(values)}\n"
