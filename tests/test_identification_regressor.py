@@ -25,7 +25,7 @@ def test_regressor_times_own_parameters_is_idyn(name, rng):
     rf = robot_functions(robot)
     n, N = robot.n, 8
     q, dq, ddq = rng.uniform(-np.pi, np.pi, (N, n)), rng.uniform(-2, 2, (N, n)), rng.uniform(-5, 5, (N, n))
-    tau = np.concatenate([np.ravel(rf["idyn"](q[k], dq[k], ddq[k])) for k in range(N)])
+    tau = np.concatenate([rf["idyn"](q[k], dq[k], ddq[k]).full().ravel() for k in range(N)])
     assert rel(R.stacked(q, dq, ddq) @ robot_pi(robot), tau) <= 1e-12
 
 
@@ -36,7 +36,7 @@ def test_friction_columns_are_part_of_the_model(rng):
     full, bare = regressor(robot), regressor(robot, friction=False)
     assert bare.names == full.names[:10 * robot.n]
     q, dq, ddq = (rng.uniform(-1, 1, (1, robot.n)) for _ in range(3))
-    tau = np.ravel(robot_functions(robot)["idyn"](q[0], dq[0], ddq[0]))
+    tau = robot_functions(robot)["idyn"](q[0], dq[0], ddq[0]).full().ravel()
     assert rel(bare.stacked(q, dq, ddq) @ robot_pi(robot, friction=False), tau) > 1e-3
 
 

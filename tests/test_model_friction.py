@@ -41,10 +41,10 @@ def test_ctc_torque_is_the_models_inverse_dynamics_with_friction(with_friction, 
     for _ in range(5):
         q, dq, q_d, dq_d, ddq_d = (rng.uniform(-1, 1, 2) for _ in range(5))
         a = ddq_d + study.Kv * (dq_d - dq) + study.Kp * (q_d - q)
-        tau = np.ravel(f(q, dq, q_d, dq_d, ddq_d, np.zeros(0), pc)[0])
-        assert np.allclose(tau, np.ravel(model["idyn"](q, dq, a)), rtol=1e-12, atol=1e-12)
+        tau = f(q, dq, q_d, dq_d, ddq_d, np.zeros(0), pc)[0].full().ravel()
+        assert np.allclose(tau, model["idyn"](q, dq, a).full().ravel(), rtol=1e-12, atol=1e-12)
         # without F̂ it would be off by the model's friction (80 N m Coulomb: far from a rounding error)
-        assert np.max(np.abs(tau - (np.ravel(model["idyn"](q, dq, a)) - np.ravel(model["friction"](dq))))) > 1.0
+        assert np.max(np.abs(tau - (model["idyn"](q, dq, a).full().ravel() - model["friction"](dq).full().ravel()))) > 1.0
 
 
 def test_model_equal_to_plant_tracks_exactly_and_nominal_stays_exact(with_friction):
