@@ -163,18 +163,22 @@ def condition(samples, n: int, cutoff: float = DEFAULT_CUTOFF, smoothing=None, t
     return Log(t[keep], qf[keep], dq[keep], ddq[keep], tauf[keep], how, origin, use[keep])
 
 
-def stacked_base(reg: Regressor, base: BaseParameters, log: Log, *, every: bool = False):
-    """(Y_b stacked over the log's samples, τ stacked alike, each row's joint index, each row's sample index), the
-    rows the fit uses (all with ``every``)."""
+def fit_rows(log: Log, W: np.ndarray, y: np.ndarray, *, every: bool = False):
+    """(W, y, each row's joint index, each row's sample index) for rows stacked over the log's samples (sample by
+    sample, the joints within each), keeping the rows the fit uses (``log.use``; all with ``every``)."""
     n = log.q.shape[1]
-    W = base.columns(reg.stacked(log.q, log.dq, log.ddq))
-    y = log.tau.reshape(-1)
     joint = np.tile(np.arange(n), len(log.t))
     sample = np.repeat(np.arange(len(log.t)), n)
     if log.use is None or every:
         return W, y, joint, sample
     rows = log.use.reshape(-1)
     return W[rows], y[rows], joint[rows], sample[rows]
+
+
+def stacked_base(reg: Regressor, base: BaseParameters, log: Log, *, every: bool = False):
+    """(Y_b stacked over the log's samples, τ stacked alike, each row's joint index, each row's sample index), the
+    rows the fit uses (all with ``every``: :func:`fit_rows`)."""
+    return fit_rows(log, base.columns(reg.stacked(log.q, log.dq, log.ddq)), log.tau.reshape(-1), every=every)
 
 
 def not_excited(R: np.ndarray, tol: float = 1e-8) -> list[int]:

@@ -315,13 +315,7 @@ def _payload_problem(core, reg, placement, pi_prior):
     def stack(log, every=False):
         Y = reg.stacked(log.q, log.dq, log.ddq)
         X = np.column_stack([Y[:, 10 * b:10 * b + 10] @ M, Y[:, fric]])
-        y = log.tau.reshape(-1) - Y @ known
-        joint = np.tile(np.arange(n), len(log.t))
-        sample = np.repeat(np.arange(len(log.t)), n)
-        if log.use is None or every:
-            return X, y, joint, sample
-        rows = log.use.reshape(-1)
-        return X[rows], y[rows], joint[rows], sample[rows]
+        return est.fit_rows(log, X, log.tau.reshape(-1) - Y @ known, every=every)
     return base, prior, stack
 
 
