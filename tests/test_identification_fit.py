@@ -13,7 +13,7 @@ import pandas as pd
 import pytest
 
 import armgen
-from armgen.derive.identification.estimate import pseudo_inertia
+from armgen.derive.identification.consistent import pseudo_inertia
 from armgen.derive.identification.regressor import robot_pi
 from armgen.derive.mechanics.dynamics import robot_functions
 from armgen.derive.mechanics.robot import load_robot

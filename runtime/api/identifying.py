@@ -16,6 +16,8 @@ import numpy as np
 
 from armgen.derive.errors import InputError, shown
 from armgen.derive.identification import estimate as est
+from armgen.derive.identification.consistent import consistent as consistent_set
+from armgen.derive.identification.consistent import consistent_fit
 from armgen.derive.identification.base import BaseParameters, base_parameters
 from armgen.derive.identification.regressor import (body_name, body_physical, joint_name, regressor,
                                                     robot_pi)
@@ -123,7 +125,7 @@ class Identification:
 
 def _payload_data(robot, link: str, beta) -> dict:
     """The input robot with the identified payload on ``link`` and the identified friction."""
-    from armgen.derive.identification.estimate import pseudo_inertia
+    from armgen.derive.identification.consistent import pseudo_inertia
     from armgen.derive.identification.regressor import link_placement, moved_matrix
     pl = np.asarray(beta[:10], float)
     if not (pl[0] > 0 and np.linalg.eigvalsh(pseudo_inertia(pl))[0] >= 0):
@@ -222,7 +224,7 @@ def identify(robot, data, *, validate=None, out: str | Path | None = None, cutof
     bodies and motor inertia) and only a rigid payload's ten parameters on that link (in its frame) and each joint's
     viscous and Coulomb friction are fitted: least squares with standard errors and, with ``consistent``, the
     physically consistent estimate (the payload's pseudo-inertia positive semidefinite, its mass ≥ 1e-6 kg, friction
-    ≥ 0; the full fit's :func:`~armgen.derive.identification.estimate.consistent_fit`); the robot file is then the
+    ≥ 0; the full fit's :func:`~armgen.derive.identification.consistent.consistent_fit`); the robot file is then the
     input robot with that ``[payload]`` and ``[friction]`` (from the consistent estimate, or with
     ``consistent=False`` from the least squares when that is physical).
 
@@ -274,11 +276,11 @@ def identify(robot, data, *, validate=None, out: str | Path | None = None, cutof
     ls = est.least_squares(W, y, joint, n, first, sample)
     pi = status = None
     if consistent and payload is None:
-        pc = est.consistent(base, n, bool(friction), ls, pi_prior)
+        pc = consistent_set(base, n, bool(friction), ls, pi_prior)
         pi, status = pc.pi, pc.status
     elif consistent:
         P = len(base.names)
-        pc = est.consistent_fit(np.eye(P), ls, pi_prior, bodies=[0], nonnegative=range(10, P),
+        pc = consistent_fit(np.eye(P), ls, pi_prior, bodies=[0], nonnegative=range(10, P),
                                 min_mass=MIN_PAYLOAD_MASS)
         pi, status = pc.pi, pc.status
     Wv, yv, jv, _ = stack(val_log, every=True)
