@@ -25,13 +25,10 @@ import argparse
 import json
 from pathlib import Path
 
-import numpy as np
 
 import armgen
+from price_common import PAPER, SCHEMES, TORQUE_RATIO, metrics, within_bounds
 
-PAPER = {"ffc": (24.6, 105.0), "fbc": (8.3, 11.9)}
-SCHEMES = ("ffc", "fbc")
-TORQUE_RATIO = 3.0   # peak |tau| and TV within this x the uncompensated loop's at the same sample time
 RERUNS = 4           # designs per rate and scheme rerun over the whole horizon, best first, until one stays in bounds
 
 
@@ -54,25 +51,12 @@ def candidates_per_rate(out: Path) -> dict:
     return {k: [c[2:] for c in sorted(v, key=lambda c: c[:2])] for k, v in found.items()}
 
 
-def within_bounds(m: dict) -> bool:
-    """Whether a full-horizon run's peak |tau| and total variation stay within TORQUE_RATIO x uncompensated's."""
-    return max(m["peak_ratio"]) <= TORQUE_RATIO and max(m["tv_ratio"]) <= TORQUE_RATIO
-
-
 def design_changes(row: dict) -> dict:
     """The study changes (dotted keys) of a sweep row of ``paper_sampling_price``."""
     return {"design.Q": [row["Q_e"]] * 2 + [row["Q_de"]] * 2, "design.R": row["R"], "design.L": row["L"],
             "design.epsilon": row["epsilon"], "design.lambda": row["lambda"], "design.theta0": row["theta0"],
             "design.theta_max": row["theta_max"], "design.rate_limit": row["rate_limit"],
             "sampling.sample_time": row["sample_time"]}
-
-
-def metrics(sim, ref) -> dict:
-    """E_p reductions and torque ratios of ``sim`` against ``ref`` (per joint)."""
-    m, u = sim.metrics, ref.metrics
-    return {"Ep": list(m.Ep), "reduction": [u.Ep[j] / m.Ep[j] for j in range(2)],
-            "peak_ratio": [m.peak_tau[j] / u.peak_tau[j] for j in range(2)],
-            "tv_ratio": [m.tv_tau[j] / u.tv_tau[j] for j in range(2)]}
 
 
 def main() -> None:

@@ -27,10 +27,8 @@ import math
 from pathlib import Path
 
 import armgen
+from price_common import PAPER, SCHEMES, TORQUE_RATIO, metrics, within_bounds
 
-PAPER = {"ffc": (24.6, 105.0), "fbc": (8.3, 11.9)}
-SCHEMES = ("ffc", "fbc")
-TORQUE_RATIO = 3.0   # peak |tau| and TV within this x the uncompensated loop's at the same sensing point
 RERUNS = 3           # designs per point and scheme rerun over the whole horizon, best first, until one stays in bounds
 STUDY = "paper_1khz_encoder"
 DESIGN = ("epsilon", "epsilon_tanh", "theta_max", "lambda")
@@ -41,10 +39,6 @@ def ratios(row: dict, ref: dict) -> dict:
     return {"reduction": [ref[f"Ep{j}"] / row[f"Ep{j}"] for j in (1, 2)],
             "peak_ratio": [row[f"peak_tau{j}"] / ref[f"peak_tau{j}"] for j in (1, 2)],
             "tv_ratio": [row[f"tv_tau{j}"] / ref[f"tv_tau{j}"] for j in (1, 2)]}
-
-
-def within(m: dict) -> bool:
-    return max(m["peak_ratio"]) <= TORQUE_RATIO and max(m["tv_ratio"]) <= TORQUE_RATIO
 
 
 def candidates_per_point(out: Path) -> dict:
@@ -67,7 +61,7 @@ def candidates_per_point(out: Path) -> dict:
             entry["failed"][r["scheme"]] += 1
             continue
         m = ratios(r, ref)
-        ok = within(m)
+        ok = within_bounds(m)
         rank = (not ok, 0.0 if ok else max(m["peak_ratio"] + m["tv_ratio"]), max(1.0 / x for x in m["reduction"]),
                 r["point"])
         entry[r["scheme"]].append((rank, r, m, ok))
@@ -85,14 +79,6 @@ def design_changes(row: dict) -> dict:
             "design.rate_limit": row["rate_limit"], "sampling.sample_time": row["sample_time"],
             "sampling.encoder_counts": int(row["encoder_counts"]),
             "sampling.computation_delay": bool(row["computation_delay"])}
-
-
-def metrics(sim, ref) -> dict:
-    """E_p, its reductions and the torque ratios of ``sim`` against ``ref`` (per joint)."""
-    m, u = sim.metrics, ref.metrics
-    return {"Ep": list(m.Ep), "reduction": [u.Ep[j] / m.Ep[j] for j in range(2)],
-            "peak_ratio": [m.peak_tau[j] / u.peak_tau[j] for j in range(2)],
-            "tv_ratio": [m.tv_tau[j] / u.tv_tau[j] for j in range(2)]}
 
 
 def main() -> None:
@@ -135,7 +121,7 @@ def main() -> None:
                 sim = point.simulate(s)
                 if sim.complete:
                     m = metrics(sim, ref)
-                    x.update(full=m, within_bounds_full=within(m))
+                    x.update(full=m, within_bounds_full=within_bounds(m))
                 else:
                     x.update(full=None, failed_full=sim.error, within_bounds_full=False)
                 if x["within_bounds_full"]:
