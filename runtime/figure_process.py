@@ -8,7 +8,7 @@ integration time. A child process does not share the GIL: :class:`Painter` start
 even parses its arguments (:func:`prestart`), so that the imports overlap its own as well; the child imports
 matplotlib on the other core, draws each trajectory it receives (pickled over its stdin, as each run ends), writes
 its PNG atomically, and answers one line per figure on its stdout; while no trajectory waits it builds the empty axes
-of each figure announced (:meth:`Painter.prepare`, as the runs begin; one figure per layout, cleared and reused for
+of each figure announced (:meth:`Painter.plan`, as the runs begin; one figure per layout, cleared and reused for
 the next run). :meth:`Painter.close` waits for it; a figure the child could not draw (or every figure, when no child
 could be started) is drawn in this process, so a figure is never lost to the child. A table's runs share their
 figures among one drawer per CPU: the child forks copies of itself as soon as matplotlib is loaded, and each builds
@@ -84,15 +84,6 @@ class Painter:
         to the child, or it is ignored."""
         self._send(("workers", int(count)))
 
-    def prepare(self, n: int, sampled: bool = False, scheme: str | None = None) -> None:
-        """Say that a figure of ``n`` joints (``sampled``: a sampled run's; of ``scheme``, whose law decides the
-        u and ‖Θ̂‖ panels: :func:`armgen.runtime.figures.trajectory_layout`) will follow: the child builds its
-        empty axes (:func:`armgen.runtime.figures.trajectory_axes`) while this process integrates. With several
-        drawers, announce one figure per job in the order of the jobs: the i-th announcement goes to the drawer
-        that will draw the i-th job."""
-        from armgen.runtime.figures import trajectory_layout
-        self._send(("prepare", trajectory_layout(scheme, n, sampled)))
-
     def draw(self, tr, path: Path, title: str | None = None, samples=None, *, window=None,
              last_period: bool = True) -> None:
         """Ask for the figure of ``tr`` (:func:`armgen.runtime.figures.plot_trajectory`, its evaluation ``window``
@@ -101,16 +92,11 @@ class Painter:
                                               "last_period": last_period}))
 
     def plan(self, layouts: list) -> None:
-        """Announce the layouts of the jobs to come, in their order (:func:`armgen.runtime.figures.job_layout`):
-        the child deals the jobs among its drawers so that each builds few layouts (:func:`deal_plan`) and has them
-        built before its jobs come."""
+        """Announce the layouts of the jobs to come, in their order (:func:`armgen.runtime.figures.job_layout`,
+        :func:`~armgen.runtime.figures.trajectory_layout`, :func:`~armgen.runtime.figures.compare_layout`): the child
+        deals the jobs among its drawers so that each builds few layouts (:func:`deal_plan`) and builds their empty
+        axes while this process integrates."""
         self._send(("plan", [tuple(layout) for layout in layouts]))
-
-    def prepare_compare(self, n: int, runs: int) -> None:
-        """Say that a comparison figure of ``runs`` runs of ``n`` joints will follow (the child builds its axes,
-        :func:`armgen.runtime.figures.compare_axes`, while this process integrates)."""
-        from armgen.runtime.figures import compare_layout
-        self._send(("prepare", compare_layout(n, runs)))
 
     def compare(self, runs, path: Path, title: str | None = None, *, periodic: bool = True,
                 cycle: float | None = None) -> None:
@@ -282,7 +268,7 @@ def _skip_setter_docs() -> None:
 
 def _serve() -> None:
     """The child: draw every job (``draw``) read from stdin, building the empty axes of the figures announced
-    (``prepare``) while it has nothing to draw, one ``ok PATH`` or ``error PATH`` line each (first a ``warning
+    (``plan``) while it has nothing to draw, one ``ok PATH`` or ``error PATH`` line each (first a ``warning
     TEXT`` line when matplotlib ignored ``MPLBACKEND``: :func:`armgen.runtime.figures.import_matplotlib`).
 
     A first message ``("workers", k)`` asks for k drawers: this process forks k − 1 copies of itself at once
@@ -349,14 +335,13 @@ def deal_plan(layouts: list, drawers: int) -> dict[tuple, list[int]]:
 def _deal(stdin, first, local: queue.SimpleQueue, peers: list) -> None:
     """The child's dealer thread: ``first`` (a message already read, or None) and then every message read from
     ``stdin`` to this process's drawer (``local``) or a forked copy's pipe. A ``plan`` deals its layouts
-    (:func:`deal_plan`) and sends each drawer the layouts it will draw, to build ahead; a job goes to a drawer of
-    its layout, and a job of a layout not planned, like the i-th announcement (``prepare``) outside a plan, to
-    drawer i mod (copies + 1). At its end every drawer is
-    told there is no more."""
+    (:func:`deal_plan`) and sends each drawer the layouts it will draw, to build ahead (``prepare``); a job goes to
+    a drawer of its layout, the i-th job of a layout not planned to drawer i mod (copies + 1). At its end every
+    drawer is told there is no more."""
     from armgen.runtime.figures import job_layout
     drawers = len(peers) + 1
     owners: dict[tuple, list[int]] = {}   # a planned layout -> its drawers, taken in turn by its jobs
-    dealt = {"prepare": 0, "draw": 0}
+    dealt = 0   # jobs dealt
     taken: dict[tuple, int] = {}
 
     def send(target: int, item: tuple) -> None:
@@ -375,9 +360,6 @@ def _deal(stdin, first, local: queue.SimpleQueue, peers: list) -> None:
                 for layout, ds in owners.items():
                     for d in dict.fromkeys(ds):
                         send(d, ("prepare", layout))
-            elif kind == "prepare":
-                send(dealt["prepare"] % drawers, ("prepare", tuple(message[1])))
-                dealt["prepare"] += 1
             elif kind == "draw":   # by its layout (runs may end in any order), else in turn
                 layout = job_layout(message[1])
                 if layout in owners:
@@ -385,8 +367,8 @@ def _deal(stdin, first, local: queue.SimpleQueue, peers: list) -> None:
                     taken[layout] = k + 1
                     target = owners[layout][k % len(owners[layout])]
                 else:
-                    target = dealt["draw"] % drawers
-                dealt["draw"] += 1
+                    target = dealt % drawers
+                dealt += 1
                 send(target, ("draw", message[1]))
             message = pickle.load(stdin)
     except (EOFError, OSError, ValueError, pickle.UnpicklingError):   # the end, or the parent or a copy went away

@@ -7,7 +7,7 @@ import time
 import numpy as np
 
 from armgen.runtime import figure_process
-from armgen.runtime.figures import plot_trajectory
+from armgen.runtime.figures import plot_trajectory, trajectory_layout
 from armgen.runtime.trajectory import Trajectory
 
 
@@ -30,14 +30,13 @@ def test_the_childs_figure_is_the_in_process_figure(tmp_path):
 
 
 def test_axes_built_ahead_give_the_same_figure(tmp_path):
-    """Announced figures (prepare: the child builds their empty axes during the run) are the in-process figure,
+    """Announced figures (a plan: the child builds their empty axes during the run) are the in-process figure,
     byte for byte, for a continuous and a sampled run; an announcement that does not match a run's layout is
     ignored (the figure is built then)."""
     tr, samples = trajectory(n=2), trajectory(n=2, samples=6000)
     painter = figure_process.Painter()
-    painter.prepare(2)
-    painter.prepare(2, sampled=True)
-    painter.prepare(3)                                            # never drawn: unused
+    painter.plan([trajectory_layout("ffc", 2), trajectory_layout("ffc", 2, sampled=True),
+                  trajectory_layout("ffc", 3)])                   # the 3-joint figure is never drawn: unused
     painter.draw(tr, tmp_path / "child.png")
     painter.draw(tr, tmp_path / "child_sampled.png", samples=samples)
     painter.draw(tr, tmp_path / "child_again.png")                # nothing left ahead for it: built now
@@ -218,8 +217,8 @@ def test_a_tables_figures_are_shared_among_forked_drawers_and_drawn_as_in_proces
     pool = figure_process.painters(3)
     assert isinstance(pool, figure_process.Painter)
     trs = [trajectory(n=2, samples=20000 + 1000 * k) for k in range(3)]   # ~1.5 MB pickled each
+    pool.plan([trajectory_layout("ffc", 2)] * len(trs))
     for k, tr in enumerate(trs):
-        pool.prepare(2)
         pool.draw(tr, tmp_path / f"child{k}.png", f"run {k}")
     deadline, copies = time.monotonic() + 20, []
     while not copies and time.monotonic() < deadline:
@@ -235,7 +234,7 @@ def test_a_tables_figures_are_shared_among_forked_drawers_and_drawn_as_in_proces
     for figures, cpus in ((1, {0, 1}), (5, {0})):   # one figure, or one CPU: one drawer
         monkeypatch.setattr(figure_process.os, "sched_getaffinity", lambda pid, c=cpus: c, raising=False)
         one = figure_process.painters(figures)
-        one.prepare(2)
+        one.plan([trajectory_layout("ffc", 2)])
         one.draw(trs[0], tmp_path / f"one{figures}.png", "run 0")
         time.sleep(1.0)
         assert forked_drawers(one._child.pid) == []
@@ -273,7 +272,6 @@ def test_a_planned_table_drawn_out_of_order_gives_the_in_process_figures(tmp_pat
     """Runs end in any order (--jobs): each job goes to a drawer of its layout, whatever its place, and every
     figure is the in-process one byte for byte, a sampled run's and an unplanned layout's included."""
     monkeypatch.setattr(figure_process.os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
-    from armgen.runtime.figures import trajectory_layout
     pool = figure_process.painters(4)
     runs = [("uncompensated", 2, None), ("ffc", 2, None), ("fbc", 2, trajectory(n=2, samples=6000)),
             ("ffc", 3, None)]
