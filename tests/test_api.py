@@ -31,6 +31,15 @@ def test_import_loads_no_heavy_package():
     assert r.stdout.strip() == "[]"
 
 
+def test_command_line_parser_loads_no_heavy_package():
+    # every command builds the whole parser before it runs: a subcommand's options (identify's default cut-off)
+    # must not import its machinery (SciPy: half a second of every warm `armgen table1`)
+    code = ("import sys; from armgen.runtime import cli; cli.build_parser(); "
+            "print([m for m in ('sympy', 'scipy', 'matplotlib', 'distributed', 'pandas') if m in sys.modules])")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert r.stdout.strip() == "[]"
+
+
 # ------------------------------------------------------------------------------------------------ robots
 def eq31(q, dq, m1=1.0, r1=1.0, m2=1.5, r2=0.8, g=9.81):
     """Paper eq. 31 (gravity erratum applied), written out here independently."""

@@ -16,7 +16,6 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-import scipy.linalg
 
 from armgen.derive.identification.regressor import Regressor
 
@@ -83,6 +82,7 @@ def base_from_matrix(names, W: np.ndarray) -> BaseParameters:
     norms = np.linalg.norm(W, axis=0)
     scale = np.where(norms > 0, norms, 1.0)
     Ws = W / scale
+    import scipy.linalg   # here, not at the top: the command line builds identify's options on every command
     R = scipy.linalg.qr(Ws, mode="r")[0]
     diag = np.abs(np.diag(R)) if R.shape[0] >= R.shape[1] else np.abs(np.pad(np.diag(R), (0, R.shape[1] - R.shape[0])))
     independent = tuple(int(j) for j in np.flatnonzero((diag > RANK_TOL) & (norms > 0)))
