@@ -266,6 +266,44 @@ def _skip_setter_docs() -> None:
     artist._update_set_signature_and_docstring = classmethod(flag_only)
 
 
+#: the most text layouts the figure child keeps (:func:`_cache_text_layouts`; a table's figures need a few hundred)
+TEXT_LAYOUTS = 4096
+
+
+def _cache_text_layouts() -> None:
+    """In this child only: lay out each string once per font, size and resolution. matplotlib's Agg renderer
+    shapes every string again at every draw (a tenth of a 7-joint figure's drawing: tick labels and titles repeat
+    from figure to figure); the glyphs are still rendered as before, at the positions the first layout gave, so
+    the figures are byte-identical (tested against figures drawn in-process). Does nothing on a matplotlib whose
+    Agg renderer does not draw text that way."""
+    from matplotlib import ft2font
+    from matplotlib.backends import backend_agg
+    renderer = backend_agg.RendererAgg
+    if not (hasattr(renderer, "_draw_text_glyphs_and_boxes") and hasattr(backend_agg, "get_hinting_flag")
+            and hasattr(ft2font.FT2Font, "_layout")) or getattr(renderer.draw_text, "armgen_cached", False):
+        return
+    draw_text, layouts = renderer.draw_text, {}
+
+    def cached_draw_text(self, gc, x, y, s, prop, angle, ismath=False, mtext=None):
+        if ismath:
+            return draw_text(self, gc, x, y, s, prop, angle, ismath, mtext)
+        font = self._prepare_font(prop)
+        features = mtext.get_fontfeatures() if mtext is not None else None
+        language = mtext.get_language() if mtext is not None else None
+        size, flags = prop.get_size_in_points(), backend_agg.get_hinting_flag()
+        key = (id(font), size, self.dpi, flags, s, None if features is None else tuple(features), language)
+        entry = layouts.get(key)
+        if entry is None or entry[0] is not font:
+            if len(layouts) >= TEXT_LAYOUTS:
+                layouts.clear()
+            entry = layouts[key] = (font, font._layout(s, flags=flags, features=features, language=language))
+        self._draw_text_glyphs_and_boxes(
+            gc, x, y, angle, ((item.ft_object, size, item.glyph_index, 0, 1, item.x, item.y) for item in entry[1]), [])
+
+    cached_draw_text.armgen_cached = True
+    renderer.draw_text = cached_draw_text
+
+
 def _serve() -> None:
     """The child: draw every job (``draw``) read from stdin, building the empty axes of the figures announced
     (``plan``) while it has nothing to draw, one ``ok PATH`` or ``error PATH`` line each (first a ``warning
@@ -284,6 +322,7 @@ def _serve() -> None:
     if ignored:
         print(f"warning {ignored}", flush=True)
     _skip_setter_docs()
+    _cache_text_layouts()
     load_matplotlib()  # the imports and the fonts, while the parent integrates
     drawer, stdin = _Drawer(), sys.stdin.buffer
     peers: list = []            # (pid, pipe) of the forked drawers

@@ -312,6 +312,18 @@ def _prepare_axis(ax, y_ticks: int = 4, time_axis: bool = True) -> None:
     ax.yaxis.get_major_ticks(TICKS)
 
 
+#: the lines of each panel of a run's figure (:func:`trajectory_axes`), as (format, line width): q_d dashed and q,
+#: |e|, τ, u, ‖Θ̂‖
+PANEL_LINES = {"q": (("k--", 1.1), ("C0", 1.0)), "e": (("C3", 1.0),), "tau": (("C2", 1.0),), "u": (("C1", 1.0),),
+               "theta": (("C4", 1.0),)}
+
+
+def _panel_lines(ax, name: str) -> None:
+    """The lines of panel ``name`` (:data:`PANEL_LINES`), empty until a draw gives them their samples (one figure
+    serves run after run: :func:`clear_trajectory_figure` empties them again, and no draw builds a line)."""
+    ax.armgen_lines = [ax.plot([], [], fmt, lw=lw)[0] for fmt, lw in PANEL_LINES[name]]
+
+
 def trajectory_axes(n: int, sampled: bool = False, compensated: bool = True, adaptive: bool = True):
     """The empty figure of a run of ``n`` joints (:func:`trajectory_figure` draws into it), one row per joint:
     q_d and q over the evaluation window (rad), |e| over the whole run on a log scale (rad), τ (N m) and, when
@@ -336,6 +348,7 @@ def trajectory_axes(n: int, sampled: bool = False, compensated: bool = True, ada
             _prepare_axis(ax, 3 if n > 4 else 4, time_axis=j == n - 1)
             if name != "q":
                 _window_span(ax)
+            _panel_lines(ax, name)
             if j == n - 1:
                 ax.set_xlabel("time (s)", fontsize=9)
             _place_labels(ax, col, row)
@@ -344,6 +357,7 @@ def trajectory_axes(n: int, sampled: bool = False, compensated: bool = True, ada
         ax = fig.add_axes(rects[n][0], label="theta")
         _prepare_axis(ax, 4)
         _window_span(ax)
+        _panel_lines(ax, "theta")
         ax.set_ylabel("‖Θ‖", fontsize=10)
         ax.set_xlabel("time (s)", fontsize=9)
         _place_labels(ax, rects[n][0][2] * WIDTH, THETA_ROW)
@@ -400,27 +414,27 @@ def trajectory_figure(tr: Trajectory, title: str | None = None, samples: Traject
     for j in range(n):
         k = j + 1
         ax = panels[f"q{k}"]
-        ax.plot(*decimate(zt, tr.q_d[zoom, j]), "k--", lw=1.1)
-        ax.plot(*decimate(zt, tr.q[zoom, j]), "C0", lw=1.0)
+        ax.armgen_lines[0].set_data(*decimate(zt, tr.q_d[zoom, j]))
+        ax.armgen_lines[1].set_data(*decimate(zt, tr.q[zoom, j]))
         _limits(ax, (zt[0], zt[-1]) if len(zt) else run, tr.q_d[zoom, j], tr.q[zoom, j])
         ax = panels[f"e{k}"]
         te, ee = envelope(tr.t, tr.q_d[:, j] - tr.q[:, j])
-        ax.plot(te, np.where(ee > 0, ee, np.nan), "C3", lw=1.0)
+        ax.armgen_lines[0].set_data(te, np.where(ee > 0, ee, np.nan))
         ax.set_xlim(run[0], run[1] if run[1] > run[0] else run[0] + 1.0)
         _log_limits(ax, ee)
         if not np.any(ee > 0):
             ax.text(0.5, 0.5, "no samples" if not len(ee) else "e = 0 throughout", transform=ax.transAxes,
                     ha="center", va="center", fontsize=9)
-        for name, colour in (("tau", "C2"), ("u", "C1")):
+        for name in ("tau", "u"):
             if name in cols:
                 y = getattr(src, name)[:, j]
-                panels[f"{name}{k}"].plot(*decimate(src.t, y), colour, lw=1.0)
+                panels[f"{name}{k}"].armgen_lines[0].set_data(*decimate(src.t, y))
                 _limits(panels[f"{name}{k}"], run, y)
         for name in cols[1:]:
             _shade(panels[f"{name}{k}"], window if shade else None)
     if layout[3]:
         ax = panels["theta"]
-        ax.plot(*decimate(tr.t, tr.theta_norm), "C4", lw=1.0)
+        ax.armgen_lines[0].set_data(*decimate(tr.t, tr.theta_norm))
         _limits(ax, run, tr.theta_norm)
         _shade(ax, window if shade else None)
     for name, text in _column_titles(samples is not None, window, last_period, shade).items():
@@ -453,8 +467,12 @@ def clear_trajectory_figure(fig) -> None:
     as drawing into a new :func:`trajectory_axes` figure, without building the axes again (the figure child reuses
     one figure per layout)."""
     for ax in fig.axes:
+        kept = getattr(ax, "armgen_lines", [])
+        for line in kept:
+            line.set_data([], [])
         for artist in [*ax.lines, *ax.texts]:
-            artist.remove()
+            if not any(artist is line for line in kept):
+                artist.remove()
         if hasattr(ax, "armgen_span"):
             ax.armgen_span.set_visible(False)
     for legend in list(fig.legends):

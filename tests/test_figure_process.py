@@ -303,6 +303,28 @@ def test_the_child_skips_matplotlibs_setter_docs_and_only_there():
     assert out == {"skip": "True", "keep": "False"}
 
 
+def test_the_childs_text_layouts_are_cached_and_change_no_pixel():
+    """The child lays each string out once (_cache_text_layouts): installed, it serves the later draws of a
+    reused figure, and the PNGs are those of matplotlib's own text drawing, byte for byte."""
+    import subprocess
+    import sys
+    code = ("import hashlib, sys\nimport numpy as np\nfrom armgen.runtime import figure_process as fp\n"
+            "from armgen.runtime import figures as F\nfrom armgen.runtime.trajectory import Trajectory\n"
+            "if sys.argv[1] == 'cache': fp._cache_text_layouts()\n"
+            "from matplotlib.backends.backend_agg import RendererAgg\n"
+            "t = np.arange(900) * 0.01; w = np.stack([np.sin((j + 1) * t) for j in range(3)], axis=1)\n"
+            "tr = Trajectory('ffc', t, 0.9 * w, w, w, w, 50 * w, w, 1e3 * t)\n"
+            "fig = F.trajectory_axes(*F.trajectory_layout('ffc', 3)); out = []\n"
+            "for title in ('first', 'second τ ‖Θ‖ 10⁻³', 'first'):\n"
+            "    F.trajectory_figure(tr, title, axes=fig, window=(3.0, 9.0))\n"
+            "    out.append(hashlib.sha256(F.png_bytes(fig)).hexdigest()); F.clear_trajectory_figure(fig)\n"
+            "print(getattr(RendererAgg.draw_text, 'armgen_cached', False), *out)")
+    out = {how: subprocess.run([sys.executable, "-c", code, how], capture_output=True, text=True, check=True
+                               ).stdout.split() for how in ("cache", "plain")}
+    assert out["cache"][0] == "True" and out["plain"][0] == "False"
+    assert out["cache"][1:] == out["plain"][1:] and out["cache"][1] == out["cache"][3] != out["cache"][2]
+
+
 def test_the_child_yields_the_cpu_to_the_runs():
     """The figure child runs at a lower priority than the process that integrates (the table comes first)."""
     painter = figure_process.Painter()
