@@ -235,7 +235,7 @@ def test_a_progress_line_is_rewritten_on_a_terminal():
     line.show("  a: integrating 2.00 s ...")
     line.show("half")                      # a terminal is never throttled
     line.show(reached_line("a", 2, 2, 0.25), always=True, end=True)
-    assert s.text == "\r  a: integrating 2.00 s ...\rhalf\r  a: t = 2.00 / 2.00 s (0.2 s)\n"
+    assert s.text == "\r  a: integrating 2.00 s ...\rhalf\r  a: t = 2.00 / 2.00 s (0.25 s)\n"
     line.close()
     assert s.text.endswith("s)\n\n")
 
