@@ -266,23 +266,30 @@ def _skip_setter_docs() -> None:
     artist._update_set_signature_and_docstring = classmethod(flag_only)
 
 
-#: the most text layouts the figure child keeps (:func:`_cache_text_layouts`; a table's figures need a few hundred)
+#: the most text layouts the figure child keeps of each kind (:func:`_cache_text_layouts`; a table's figures need a
+#: few hundred)
 TEXT_LAYOUTS = 4096
 
 
 def _cache_text_layouts() -> None:
-    """In this child only: lay out each string once per font, size and resolution. matplotlib's Agg renderer
-    shapes every string again at every draw (a tenth of a 7-joint figure's drawing: tick labels and titles repeat
-    from figure to figure); the glyphs are still rendered as before, at the positions the first layout gave, so
-    the figures are byte-identical (tested against figures drawn in-process). Does nothing on a matplotlib whose
-    Agg renderer does not draw text that way."""
+    """In this child only: lay out each text once. matplotlib lays out every tick label and title again at every
+    draw, and twice where an axis measures its tick labels first: a quarter of a 7-joint figure's drawing, though
+    they repeat from figure to figure. Kept here, by everything the layout depends on:
+
+    - a text artist's box and line positions (``Text._get_layout``: its string, font, rotation, alignment and line
+      spacing, the renderer and its resolution; not a wrapped text, TeX, or a rotation that follows the transform);
+    - the glyphs the Agg renderer places for a string in a font, size and resolution (shaping).
+
+    The glyphs are still rendered as before, at the same positions, so the figures are byte-identical (tested
+    against figures drawn in-process). Does nothing on a matplotlib whose text is not drawn that way."""
     from matplotlib import ft2font
+    from matplotlib import text as mtext
     from matplotlib.backends import backend_agg
-    renderer = backend_agg.RendererAgg
+    renderer, text = backend_agg.RendererAgg, mtext.Text
     if not (hasattr(renderer, "_draw_text_glyphs_and_boxes") and hasattr(backend_agg, "get_hinting_flag")
-            and hasattr(ft2font.FT2Font, "_layout")) or getattr(renderer.draw_text, "armgen_cached", False):
+            and hasattr(ft2font.FT2Font, "_layout") and hasattr(text, "_get_layout")) or getattr(renderer.draw_text, "armgen_cached", False):
         return
-    draw_text, layouts = renderer.draw_text, {}
+    draw_text, get_layout, shaped, boxes = renderer.draw_text, text._get_layout, {}, {}
 
     def cached_draw_text(self, gc, x, y, s, prop, angle, ismath=False, mtext=None):
         if ismath:
@@ -292,16 +299,34 @@ def _cache_text_layouts() -> None:
         language = mtext.get_language() if mtext is not None else None
         size, flags = prop.get_size_in_points(), backend_agg.get_hinting_flag()
         key = (id(font), size, self.dpi, flags, s, None if features is None else tuple(features), language)
-        entry = layouts.get(key)
+        entry = shaped.get(key)
         if entry is None or entry[0] is not font:
-            if len(layouts) >= TEXT_LAYOUTS:
-                layouts.clear()
-            entry = layouts[key] = (font, font._layout(s, flags=flags, features=features, language=language))
+            if len(shaped) >= TEXT_LAYOUTS:
+                shaped.clear()
+            entry = shaped[key] = (font, font._layout(s, flags=flags, features=features, language=language))
         self._draw_text_glyphs_and_boxes(
             gc, x, y, angle, ((item.ft_object, size, item.glyph_index, 0, 1, item.x, item.y) for item in entry[1]), [])
 
+    def cached_get_layout(self, renderer):
+        if self.get_wrap() or self.get_usetex() or self.get_transform_rotates_text():
+            return get_layout(self, renderer)
+        key = (id(renderer), self.get_figure(root=True).dpi, self._text, self._fontproperties, self.get_parse_math(),
+               self._linespacing, self._multialignment, self._rotation, self._rotation_mode,
+               self._horizontalalignment, self._verticalalignment)
+        entry = boxes.get(key)
+        if entry is None or entry[0] is not renderer:
+            if len(boxes) >= TEXT_LAYOUTS:
+                boxes.clear()
+            layout = get_layout(self, renderer)
+            entry = (renderer, layout)
+            # the font as it is now: the key keeps a copy, which a later change of this text's font cannot alter
+            boxes[(*key[:3], self._fontproperties.copy(), *key[4:])] = entry
+        box, lines, corner = entry[1]
+        return box.frozen(), lines, corner   # a caller may change the box it gets
+
     cached_draw_text.armgen_cached = True
     renderer.draw_text = cached_draw_text
+    text._get_layout = cached_get_layout
 
 
 def _serve() -> None:

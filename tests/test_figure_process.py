@@ -304,8 +304,8 @@ def test_the_child_skips_matplotlibs_setter_docs_and_only_there():
 
 
 def test_the_childs_text_layouts_are_cached_and_change_no_pixel():
-    """The child lays each string out once (_cache_text_layouts): installed, it serves the later draws of a
-    reused figure, and the PNGs are those of matplotlib's own text drawing, byte for byte."""
+    """The child lays each text out once (_cache_text_layouts): installed, it serves the later draws of a reused
+    figure, and the PNGs are those of matplotlib's own text layout and drawing, byte for byte."""
     import subprocess
     import sys
     code = ("import hashlib, sys\nimport numpy as np\nfrom armgen.runtime import figure_process as fp\n"
@@ -318,11 +318,13 @@ def test_the_childs_text_layouts_are_cached_and_change_no_pixel():
             "for title in ('first', 'second τ ‖Θ‖ 10⁻³', 'first'):\n"
             "    F.trajectory_figure(tr, title, axes=fig, window=(3.0, 9.0))\n"
             "    out.append(hashlib.sha256(F.png_bytes(fig)).hexdigest()); F.clear_trajectory_figure(fig)\n"
-            "print(getattr(RendererAgg.draw_text, 'armgen_cached', False), *out)")
+            "from matplotlib.text import Text\n"
+            "print(getattr(RendererAgg.draw_text, 'armgen_cached', False), Text._get_layout.__module__, *out)")
     out = {how: subprocess.run([sys.executable, "-c", code, how], capture_output=True, text=True, check=True
                                ).stdout.split() for how in ("cache", "plain")}
-    assert out["cache"][0] == "True" and out["plain"][0] == "False"
-    assert out["cache"][1:] == out["plain"][1:] and out["cache"][1] == out["cache"][3] != out["cache"][2]
+    assert out["cache"][:2] == ["True", "armgen.runtime.figure_process"]
+    assert out["plain"][:2] == ["False", "matplotlib.text"]
+    assert out["cache"][2:] == out["plain"][2:] and out["cache"][2] == out["cache"][4] != out["cache"][3]
 
 
 def test_the_child_yields_the_cpu_to_the_runs():
