@@ -18,6 +18,7 @@ the axes of the figures dealt to it (:func:`painters`, :func:`_serve`).
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import pickle
 import queue
@@ -269,27 +270,37 @@ def _skip_setter_docs() -> None:
 #: the most text layouts the figure child keeps of each kind (:func:`_cache_text_layouts`; a table's figures need a
 #: few hundred)
 TEXT_LAYOUTS = 4096
+#: the most glyph bitmaps it keeps (a table's figures need about a thousand)
+GLYPH_BITMAPS = 20000
 
 
 def _cache_text_layouts() -> None:
-    """In this child only: lay out each text once. matplotlib lays out every tick label and title again at every
-    draw, and twice where an axis measures its tick labels first: a quarter of a 7-joint figure's drawing, though
-    they repeat from figure to figure. Kept here, by everything the layout depends on:
+    """In this child only: lay out and rasterise each text once. matplotlib lays out every tick label and title
+    again at every draw (twice where an axis measures its tick labels first) and renders every glyph again: half a
+    7-joint figure's drawing, though the texts repeat from figure to figure. Kept here, by everything each result
+    depends on:
 
     - a text artist's box and line positions (``Text._get_layout``: its string, font, rotation, alignment and line
       spacing, the renderer and its resolution; not a wrapped text, TeX, or a rotation that follows the transform);
-    - the glyphs the Agg renderer places for a string in a font, size and resolution (shaping).
+    - the glyphs the Agg renderer places for a string in a font, size and resolution (shaping);
+    - each glyph's bitmap, by font, size, resolution, rotation, hinting, antialiasing and the glyph's position within
+      its pixel (FreeType moves the hinted outline by the position, so a whole pixel more moves the bitmap by one);
+      each font is left in the state the renderer's own loop leaves it.
 
-    The glyphs are still rendered as before, at the same positions, so the figures are byte-identical (tested
-    against figures drawn in-process). Does nothing on a matplotlib whose text is not drawn that way."""
+    The figures are byte-identical (tested against figures drawn in-process). Does nothing on a matplotlib whose
+    text is not drawn that way."""
     from matplotlib import ft2font
     from matplotlib import text as mtext
     from matplotlib.backends import backend_agg
     renderer, text = backend_agg.RendererAgg, mtext.Text
-    if not (hasattr(renderer, "_draw_text_glyphs_and_boxes") and hasattr(backend_agg, "get_hinting_flag")
-            and hasattr(ft2font.FT2Font, "_layout") and hasattr(text, "_get_layout")) or getattr(renderer.draw_text, "armgen_cached", False):
+    needed = [(renderer, "_draw_text_glyphs_and_boxes"), (backend_agg, "get_hinting_flag"), (ft2font, "RenderMode"),
+              (ft2font.FT2Font, "_layout"), (ft2font.FT2Font, "_render_glyph"), (ft2font.FT2Font, "_set_transform"),
+              (text, "_get_layout")]
+    if not all(hasattr(owner, name) for owner, name in needed) or getattr(renderer.draw_text, "armgen_cached", False):
         return
-    draw_text, get_layout, shaped, boxes = renderer.draw_text, text._get_layout, {}, {}
+    import numpy as np
+    draw_text, get_layout, draw_glyphs = renderer.draw_text, text._get_layout, renderer._draw_text_glyphs_and_boxes
+    shaped, boxes, bitmaps = {}, {}, {}
 
     def cached_draw_text(self, gc, x, y, s, prop, angle, ismath=False, mtext=None):
         if ismath:
@@ -324,8 +335,40 @@ def _cache_text_layouts() -> None:
         box, lines, corner = entry[1]
         return box.frozen(), lines, corner   # a caller may change the box it gets
 
+    def cached_draw_glyphs(self, gc, x, y, angle, glyphs, rects):
+        if rects:   # mathtext's rules: the renderer's own loop
+            return draw_glyphs(self, gc, x, y, angle, glyphs, rects)
+        cos, sin = math.cos(math.radians(angle)), math.sin(math.radians(angle))
+        flags, antialiased = backend_agg.get_hinting_flag(), gc.get_antialiased()
+        mode = ft2font.RenderMode.NORMAL if antialiased else ft2font.RenderMode.MONO
+        height, last = self.height, {}
+        for font, size, index, slant, extend, dx, dy in glyphs:   # dy is upwards, as FreeType's y
+            matrix = (0x10000 * np.array([[cos, -sin], [sin, cos]]) @ [[extend, extend * slant], [0, 1]]
+                      ).round().astype(int)
+            ox, oy = round(0x40 * (x + dx * cos - dy * sin)), round(0x40 * (height - y + dx * sin + dy * cos))
+            key = (id(font), size, self.dpi, index, angle, slant, extend, flags, antialiased, ox & 63, oy & 63)
+            entry = bitmaps.get(key)
+            if entry is None or entry[0] is not font:
+                if len(bitmaps) >= GLYPH_BITMAPS:
+                    bitmaps.clear()
+                font.set_size(size, self.dpi)
+                font._set_transform(matrix, [ox & 63, oy & 63])
+                bitmap = font._render_glyph(index, flags, mode)
+                buffer = np.array(bitmap.buffer)
+                if not antialiased:
+                    buffer *= 0xff
+                entry = bitmaps[key] = (font, buffer, bitmap.left, bitmap.top)
+            last[id(font)] = (font, size, matrix, ox, oy)
+            buffer = entry[1]
+            self._renderer.draw_text_image(buffer, entry[2] + (ox >> 6), int(height) - entry[3] - (oy >> 6)
+                                           + buffer.shape[0], 0, gc)
+        for font, size, matrix, ox, oy in last.values():
+            font.set_size(size, self.dpi)
+            font._set_transform(matrix, [ox, oy])
+
     cached_draw_text.armgen_cached = True
     renderer.draw_text = cached_draw_text
+    renderer._draw_text_glyphs_and_boxes = cached_draw_glyphs
     text._get_layout = cached_get_layout
 
 
@@ -337,9 +380,9 @@ def _serve() -> None:
     A first message ``("workers", k)`` asks for k drawers: this process forks k − 1 copies of itself at once
     (matplotlib imported and its fonts loaded: nothing of that is paid again), so that every drawer builds the
     axes of its own figures at the same time as the others. A table announces its jobs' layouts (``plan``), and
-    its jobs are dealt so that each drawer builds few layouts, ahead (:func:`_deal`). Each copy writes its own lines to the same stdout,
-    and this process ends after them. This process draws in its main thread (a signal stops a drawing there, its
-    temporary file removed) while a thread reads and deals the messages."""
+    its jobs are dealt so that each drawer builds few layouts, ahead (:func:`_deal`). Each copy writes its own lines
+    to the same stdout, and this process ends after them. This process draws in its main thread (a signal stops a
+    drawing there, its temporary file removed) while a thread reads and deals the messages."""
     with contextlib.suppress(OSError):
         os.nice(NICENESS)
     from armgen.runtime.figures import import_matplotlib, load_matplotlib

@@ -304,8 +304,9 @@ def test_the_child_skips_matplotlibs_setter_docs_and_only_there():
 
 
 def test_the_childs_text_layouts_are_cached_and_change_no_pixel():
-    """The child lays each text out once (_cache_text_layouts): installed, it serves the later draws of a reused
-    figure, and the PNGs are those of matplotlib's own text layout and drawing, byte for byte."""
+    """The child lays out and rasterises each text once (_cache_text_layouts): installed, it serves the later draws
+    of a reused figure, and the PNGs are those of matplotlib's own text layout and glyph rendering (rotated labels and
+    mathtext included), byte for byte."""
     import subprocess
     import sys
     code = ("import hashlib, sys\nimport numpy as np\nfrom armgen.runtime import figure_process as fp\n"
@@ -315,16 +316,17 @@ def test_the_childs_text_layouts_are_cached_and_change_no_pixel():
             "t = np.arange(900) * 0.01; w = np.stack([np.sin((j + 1) * t) for j in range(3)], axis=1)\n"
             "tr = Trajectory('ffc', t, 0.9 * w, w, w, w, 50 * w, w, 1e3 * t)\n"
             "fig = F.trajectory_axes(*F.trajectory_layout('ffc', 3)); out = []\n"
-            "for title in ('first', 'second τ ‖Θ‖ 10⁻³', 'first'):\n"
+            "for title in ('first', r'second τ ‖Θ‖ 10⁻³ $x_1^2$ $\\sqrt{y}$', 'first'):\n"
             "    F.trajectory_figure(tr, title, axes=fig, window=(3.0, 9.0))\n"
             "    out.append(hashlib.sha256(F.png_bytes(fig)).hexdigest()); F.clear_trajectory_figure(fig)\n"
             "from matplotlib.text import Text\n"
-            "print(getattr(RendererAgg.draw_text, 'armgen_cached', False), Text._get_layout.__module__, *out)")
+            "print(getattr(RendererAgg.draw_text, 'armgen_cached', False), Text._get_layout.__module__,\n"
+            "      RendererAgg._draw_text_glyphs_and_boxes.__module__, *out)")
     out = {how: subprocess.run([sys.executable, "-c", code, how], capture_output=True, text=True, check=True
                                ).stdout.split() for how in ("cache", "plain")}
-    assert out["cache"][:2] == ["True", "armgen.runtime.figure_process"]
-    assert out["plain"][:2] == ["False", "matplotlib.text"]
-    assert out["cache"][2:] == out["plain"][2:] and out["cache"][2] == out["cache"][4] != out["cache"][3]
+    assert out["cache"][:3] == ["True", "armgen.runtime.figure_process", "armgen.runtime.figure_process"]
+    assert out["plain"][:3] == ["False", "matplotlib.text", "matplotlib.backends.backend_agg"]
+    assert out["cache"][3:] == out["plain"][3:] and out["cache"][3] == out["cache"][5] != out["cache"][4]
 
 
 def test_the_child_yields_the_cpu_to_the_runs():
