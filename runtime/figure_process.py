@@ -309,7 +309,8 @@ def _cache_text_layouts() -> None:
         features = mtext.get_fontfeatures() if mtext is not None else None
         language = mtext.get_language() if mtext is not None else None
         size, flags = prop.get_size_in_points(), backend_agg.get_hinting_flag()
-        key = (id(font), size, self.dpi, flags, s, None if features is None else tuple(features), language)
+        key = (id(font), size, self.dpi, flags, s, None if features is None else tuple(features),
+               language if language is None or isinstance(language, str) else tuple(map(tuple, language)))
         entry = shaped.get(key)
         if entry is None or entry[0] is not font:
             if len(shaped) >= TEXT_LAYOUTS:

@@ -306,7 +306,7 @@ def test_the_child_skips_matplotlibs_setter_docs_and_only_there():
 def test_the_childs_text_layouts_are_cached_and_change_no_pixel():
     """The child lays out and rasterises each text once (_cache_text_layouts): installed, it serves the later draws
     of a reused figure, and the PNGs are those of matplotlib's own text layout and glyph rendering (rotated labels and
-    mathtext included), byte for byte."""
+    mathtext, font features and language ranges included), byte for byte."""
     import subprocess
     import sys
     code = ("import hashlib, sys\nimport numpy as np\nfrom armgen.runtime import figure_process as fp\n"
@@ -319,6 +319,9 @@ def test_the_childs_text_layouts_are_cached_and_change_no_pixel():
             "for title in ('first', r'second τ ‖Θ‖ 10⁻³ $x_1^2$ $\\sqrt{y}$', 'first'):\n"
             "    F.trajectory_figure(tr, title, axes=fig, window=(3.0, 9.0))\n"
             "    out.append(hashlib.sha256(F.png_bytes(fig)).hexdigest()); F.clear_trajectory_figure(fig)\n"
+            "ranges = F.new_figure(3, 1); note = ranges.text(0.1, 0.5, 'fi ffl 10⁻³', fontsize=12)\n"
+            "note.set_fontfeatures(['-liga']); note.set_language([('en', 0, 3), ('fr', 3, 6)])\n"
+            "out.append(hashlib.sha256(F.png_bytes(ranges) + F.png_bytes(ranges)).hexdigest())\n"
             "from matplotlib.text import Text\n"
             "print(getattr(RendererAgg.draw_text, 'armgen_cached', False), Text._get_layout.__module__,\n"
             "      RendererAgg._draw_text_glyphs_and_boxes.__module__, *out)")
