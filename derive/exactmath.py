@@ -12,6 +12,8 @@ occur in practice).
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 _PRECISION = 186  # bits: 53 + 133 guard bits (40 decimal digits)
 
 
@@ -26,6 +28,7 @@ def to_double(x) -> float:
     return to_float(_mp().mpf(x)._mpf_, rnd=round_nearest)
 
 
+@lru_cache(maxsize=4096)   # of a double (the callers convert): a URDF repeats its angles, and a study loads it twice
 def _rounded(name: str, x: float) -> float:
     # exact without mpmath (so a warm run on an arm whose DH angles are all 0, the paper's, never imports it:
     # about 50 ms): cos, exp of ±0 are 1; sin, expm1 of ±0 are that zero; log 1 is 0
@@ -43,27 +46,27 @@ def _rounded(name: str, x: float) -> float:
 
 def cos(x: float) -> float:
     """cos(x) of a double x (rad), correctly rounded to a double."""
-    return _rounded("cos", x)
+    return _rounded("cos", float(x))
 
 
 def sin(x: float) -> float:
     """sin(x) of a double x (rad), correctly rounded to a double."""
-    return _rounded("sin", x)
+    return _rounded("sin", float(x))
 
 
 def exp(x: float) -> float:
     """e^x of a double x, correctly rounded to a double (0.0 on underflow, inf above the double range)."""
-    return _rounded("exp", x)
+    return _rounded("exp", float(x))
 
 
 def expm1(x: float) -> float:
     """e^x − 1 of a double x without cancellation for small |x|, correctly rounded to a double."""
-    return _rounded("expm1", x)
+    return _rounded("expm1", float(x))
 
 
 def log(x: float) -> float:
     """Natural logarithm of a double x > 0, correctly rounded to a double."""
-    return _rounded("log", x)
+    return _rounded("log", float(x))
 
 
 def geometric(low: float, high: float, count: int) -> list[float]:
