@@ -28,7 +28,6 @@ def to_double(x) -> float:
     return to_float(_mp().mpf(x)._mpf_, rnd=round_nearest)
 
 
-@lru_cache(maxsize=4096)   # of a double (the callers convert): a URDF repeats its angles, and a study loads it twice
 def _rounded(name: str, x: float) -> float:
     # exact without mpmath (so a warm run on an arm whose DH angles are all 0, the paper's, never imports it:
     # about 50 ms): cos, exp of ±0 are 1; sin, expm1 of ±0 are that zero; log 1 is 0
@@ -39,6 +38,11 @@ def _rounded(name: str, x: float) -> float:
         return x
     if x == 1.0 and name == "log":
         return 0.0
+    return _evaluated(name, x)
+
+
+@lru_cache(maxsize=4096)   # a URDF repeats its angles, a study loads it twice; ±0 differ only in sin, expm1 (above)
+def _evaluated(name: str, x: float) -> float:
     mpmath = _mp()
     with mpmath.workprec(_PRECISION):
         return to_double(getattr(mpmath, name)(mpmath.mpf(x)))
@@ -46,27 +50,27 @@ def _rounded(name: str, x: float) -> float:
 
 def cos(x: float) -> float:
     """cos(x) of a double x (rad), correctly rounded to a double."""
-    return _rounded("cos", float(x))
+    return _rounded("cos", x)
 
 
 def sin(x: float) -> float:
     """sin(x) of a double x (rad), correctly rounded to a double."""
-    return _rounded("sin", float(x))
+    return _rounded("sin", x)
 
 
 def exp(x: float) -> float:
     """e^x of a double x, correctly rounded to a double (0.0 on underflow, inf above the double range)."""
-    return _rounded("exp", float(x))
+    return _rounded("exp", x)
 
 
 def expm1(x: float) -> float:
     """e^x − 1 of a double x without cancellation for small |x|, correctly rounded to a double."""
-    return _rounded("expm1", float(x))
+    return _rounded("expm1", x)
 
 
 def log(x: float) -> float:
     """Natural logarithm of a double x > 0, correctly rounded to a double."""
-    return _rounded("log", float(x))
+    return _rounded("log", x)
 
 
 def geometric(low: float, high: float, count: int) -> list[float]:

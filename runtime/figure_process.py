@@ -272,6 +272,8 @@ def _skip_setter_docs() -> None:
 TEXT_LAYOUTS = 4096
 #: the most glyph bitmaps it keeps (a table's figures need about a thousand)
 GLYPH_BITMAPS = 20000
+#: the matplotlib releases (major, minor) whose text drawing the child's caches were checked against, line by line
+VERIFIED_MATPLOTLIB = {(3, 11)}
 
 
 def _cache_text_layouts() -> None:
@@ -287,8 +289,9 @@ def _cache_text_layouts() -> None:
       its pixel (FreeType moves the hinted outline by the position, so a whole pixel more moves the bitmap by one);
       each font is left in the state the renderer's own loop leaves it.
 
-    The figures are byte-identical (tested against figures drawn in-process). Does nothing on a matplotlib whose
-    text is not drawn that way."""
+    The figures are byte-identical (tested against figures drawn in-process). Does nothing on a matplotlib release
+    these keys were not checked against (:data:`VERIFIED_MATPLOTLIB`): its text may read more than they hold."""
+    import matplotlib
     from matplotlib import ft2font
     from matplotlib import text as mtext
     from matplotlib.backends import backend_agg
@@ -296,8 +299,12 @@ def _cache_text_layouts() -> None:
     needed = [(renderer, "_draw_text_glyphs_and_boxes"), (backend_agg, "get_hinting_flag"), (ft2font, "RenderMode"),
               (ft2font.FT2Font, "_layout"), (ft2font.FT2Font, "_render_glyph"), (ft2font.FT2Font, "_set_transform"),
               (text, "_get_layout")]
-    if not all(hasattr(owner, name) for owner, name in needed) or getattr(renderer.draw_text, "armgen_cached", False):
+    if (tuple(int(part) for part in matplotlib.__version__.split(".")[:2]) not in VERIFIED_MATPLOTLIB
+            or not all(hasattr(owner, name) for owner, name in needed)
+            or getattr(renderer.draw_text, "armgen_cached", False)):
         return
+    import weakref
+
     import numpy as np
     draw_text, get_layout, draw_glyphs = renderer.draw_text, text._get_layout, renderer._draw_text_glyphs_and_boxes
     shaped, boxes, bitmaps = {}, {}, {}
@@ -322,15 +329,15 @@ def _cache_text_layouts() -> None:
     def cached_get_layout(self, renderer):
         if self.get_wrap() or self.get_usetex() or self.get_transform_rotates_text():
             return get_layout(self, renderer)
-        key = (id(renderer), self.get_figure(root=True).dpi, self._text, self._fontproperties, self.get_parse_math(),
-               self._linespacing, self._multialignment, self._rotation, self._rotation_mode,
-               self._horizontalalignment, self._verticalalignment)
+        key = (id(renderer), self.get_figure(root=True).dpi, self.get_text(), self._fontproperties,
+               self.get_parse_math(), self._linespacing, self._multialignment, self.get_rotation(),
+               self.get_rotation_mode(), self._horizontalalignment, self._verticalalignment)
         entry = boxes.get(key)
-        if entry is None or entry[0] is not renderer:
+        if entry is None or entry[0]() is not renderer:   # a renderer gone: another may have its id
             if len(boxes) >= TEXT_LAYOUTS:
                 boxes.clear()
             layout = get_layout(self, renderer)
-            entry = (renderer, layout)
+            entry = (weakref.ref(renderer), layout)   # not kept alive by the cache (its pixels are megabytes)
             # the font as it is now: the key keeps a copy, which a later change of this text's font cannot alter
             boxes[(*key[:3], self._fontproperties.copy(), *key[4:])] = entry
         box, lines, corner = entry[1]
@@ -359,6 +366,7 @@ def _cache_text_layouts() -> None:
                 if not antialiased:
                     buffer *= 0xff
                 entry = bitmaps[key] = (font, buffer, bitmap.left, bitmap.top)
+            last.pop(id(font), None)   # in the order of their last glyphs, as the renderer's loop leaves them
             last[id(font)] = (font, size, matrix, ox, oy)
             buffer = entry[1]
             self._renderer.draw_text_image(buffer, entry[2] + (ox >> 6), int(height) - entry[3] - (oy >> 6)

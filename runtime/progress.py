@@ -14,7 +14,7 @@ import time
 
 def reached_line(scheme: str, t: float, horizon: float, wall: float) -> str:
     """The progress line of a finished run: time reached and horizon (s), wall time (s; to 10 ms under 10 s)."""
-    shown = f"{wall:.2f}" if wall < 10 else f"{wall:.1f}"
+    shown = f"{wall:.2f}" if round(wall, 2) < 10 else f"{wall:.1f}"
     return f"  {scheme}: t = {t:.2f} / {horizon:.2f} s ({shown} s)"
 
 

@@ -38,3 +38,10 @@ def test_geometric_grid_has_exact_ends_and_equal_ratios():
     ratios = np.array(g[1:]) / np.array(g[:-1])
     assert np.allclose(ratios, 10 ** (1 / 6), rtol=1e-15)
     assert exactmath.geometric(2.0, 2.0, 1) == [2.0]
+
+
+def test_a_signed_zero_keeps_its_sign_whatever_came_before():
+    for first, second in ((0.0, -0.0), (-0.0, 0.0)):
+        for f in (exactmath.sin, exactmath.expm1):
+            f(first)
+            assert math.copysign(1.0, f(second)) == math.copysign(1.0, second), (f.__name__, first, second)

@@ -332,6 +332,27 @@ def test_the_childs_text_layouts_are_cached_and_change_no_pixel():
     assert out["cache"][3:] == out["plain"][3:] and out["cache"][3] == out["cache"][5] != out["cache"][4]
 
 
+def test_the_childs_text_caches_keep_no_figure_alive_and_wait_for_a_checked_matplotlib():
+    """The layout cache holds its renderers weakly (each holds a figure's pixels): figures drawn and dropped leave
+    no renderer behind. On a matplotlib release the caches were not checked against, nothing is patched."""
+    import subprocess
+    import sys
+    code = ("import gc, sys\nimport numpy as np\nimport matplotlib\n"
+            "if sys.argv[1] == 'other': matplotlib.__version__ = '3.99.0'\n"
+            "from armgen.runtime import figure_process as fp\nfp._cache_text_layouts()\n"
+            "from armgen.runtime import figures as F\nfrom armgen.runtime.trajectory import Trajectory\n"
+            "from matplotlib.backends.backend_agg import RendererAgg\n"
+            "t = np.arange(300) * 0.01; w = np.stack([np.sin(t), np.cos(t)], axis=1)\n"
+            "for k in range(3):\n"
+            "    F.png_bytes(F.trajectory_figure(Trajectory('ffc', t, w, w, w, w, w, w, t), f'run {k}'))\n"
+            "gc.collect()\n"
+            "print(getattr(RendererAgg.draw_text, 'armgen_cached', False), "
+            "sum(isinstance(o, RendererAgg) for o in gc.get_objects()))")
+    out = {how: subprocess.run([sys.executable, "-c", code, how], capture_output=True, text=True, check=True
+                               ).stdout.split() for how in ("checked", "other")}
+    assert out == {"checked": ["True", "0"], "other": ["False", "0"]}
+
+
 def test_the_child_yields_the_cpu_to_the_runs():
     """The figure child runs at a lower priority than the process that integrates (the table comes first)."""
     painter = figure_process.Painter()
