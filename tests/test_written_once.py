@@ -239,7 +239,8 @@ def test_a_progress_line_is_rewritten_on_a_terminal():
     line.close()
     assert s.text.endswith("s)\n\n")
     # two decimals under 10 s, one from there: a time that rounds to 10 s reads as the times above it
-    assert [reached_line("a", 2, 2, w).split("s ")[-1] for w in (9.994, 9.996, 12.34)] == ["(9.99 s)", "(10.0 s)", "(12.3 s)"]
+    shown = [reached_line("a", 2, 2, w).split("s ")[-1] for w in (9.994, 9.996, 12.34)]
+    assert shown == ["(9.99 s)", "(10.0 s)", "(12.3 s)"]
 
 
 def test_a_progress_line_in_a_log_is_throttled_except_the_last():
