@@ -2,6 +2,8 @@
 same PNG as drawn in-process, a figure the child cannot draw is drawn in-process, and SIGTERM leaves no file."""
 
 import os
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -159,8 +161,6 @@ def test_a_bad_mplbackend_is_ignored_with_one_warning(tmp_path):
     """MPLBACKEND naming no backend (matplotlib's import raises): the command line writes its CSV and figure,
     exit 0, and says once on stderr that MPLBACKEND is ignored, naming the allowed values and the fix."""
     import os
-    import subprocess
-    import sys
     env = dict(os.environ, MPLBACKEND="nonsense")
     proc = subprocess.run([sys.executable, "-m", "armgen.runtime.cli", "simulate", "--scheme", "uncompensated",
                            "--horizon", "7", "--interpreted", "--quiet", "--out", str(tmp_path)], env=env,
@@ -179,8 +179,6 @@ def test_a_figure_drawn_in_process_ignores_a_bad_mplbackend_and_keeps_a_good_one
     """In a process of its own (matplotlib not yet imported): with MPLBACKEND=nonsense the figure is the one
     drawn here, byte for byte, and one warning is logged; a valid MPLBACKEND stays matplotlib's backend."""
     import os
-    import subprocess
-    import sys
     script = ("import sys; from pathlib import Path; from test_figure_process import trajectory; "
               "from armgen.runtime.figures import plot_trajectory; "
               "plot_trajectory(trajectory(), Path(sys.argv[1])); import matplotlib; print(matplotlib.get_backend())")
@@ -290,28 +288,29 @@ def test_a_planned_table_drawn_out_of_order_gives_the_in_process_figures(tmp_pat
         assert (tmp_path / f"child{k}.png").read_bytes() == (tmp_path / f"here{k}.png").read_bytes(), k
 
 
+def printed_by(code: str, *modes: str) -> dict[str, list[str]]:
+    """The words ``python -c code MODE`` prints, per mode (each in a fresh process: matplotlib's classes are
+    patched once per process)."""
+    return {mode: subprocess.run([sys.executable, "-c", code, mode], capture_output=True, text=True, check=True
+                                 ).stdout.split() for mode in modes}
+
+
 def test_the_child_skips_matplotlibs_setter_docs_and_only_there():
     """The child creates matplotlib's artist classes without their generated set() docstrings (a third of their
     import time); a process that did not ask for it keeps them."""
-    import subprocess
-    import sys
-    code = ("import sys; from armgen.runtime import figure_process as fp\n"
-            "if sys.argv[1] == 'skip': fp._skip_setter_docs()\n"
+    code = ("import sys; from armgen.runtime import figure_speedups\n"
+            "if sys.argv[1] == 'skip': figure_speedups.skip_setter_docs()\n"
             "import matplotlib.lines\nprint(matplotlib.lines.Line2D.set.__doc__ is None)")
-    out = {how: subprocess.run([sys.executable, "-c", code, how], capture_output=True, text=True, check=True
-                               ).stdout.strip() for how in ("skip", "keep")}
-    assert out == {"skip": "True", "keep": "False"}
+    assert printed_by(code, "skip", "keep") == {"skip": ["True"], "keep": ["False"]}
 
 
 def test_the_childs_text_layouts_are_cached_and_change_no_pixel():
-    """The child lays out and rasterises each text once (_cache_text_layouts): installed, it serves the later draws
-    of a reused figure, and the PNGs are those of matplotlib's own text layout and glyph rendering (rotated labels and
-    mathtext, font features and language ranges included), byte for byte."""
-    import subprocess
-    import sys
-    code = ("import hashlib, sys\nimport numpy as np\nfrom armgen.runtime import figure_process as fp\n"
+    """The child lays out and rasterises each text once (figure_speedups.cache_text_layouts): installed, it serves
+    the later draws of a reused figure, and the PNGs are those of matplotlib's own text layout and glyph rendering
+    (rotated labels and mathtext, font features and language ranges included), byte for byte."""
+    code = ("import hashlib, sys\nimport numpy as np\nfrom armgen.runtime import figure_speedups\n"
             "from armgen.runtime import figures as F\nfrom armgen.runtime.trajectory import Trajectory\n"
-            "if sys.argv[1] == 'cache': fp._cache_text_layouts()\n"
+            "if sys.argv[1] == 'cache': figure_speedups.cache_text_layouts()\n"
             "from matplotlib.backends.backend_agg import RendererAgg\n"
             "t = np.arange(900) * 0.01; w = np.stack([np.sin((j + 1) * t) for j in range(3)], axis=1)\n"
             "tr = Trajectory('ffc', t, 0.9 * w, w, w, w, 50 * w, w, 1e3 * t)\n"
@@ -325,9 +324,8 @@ def test_the_childs_text_layouts_are_cached_and_change_no_pixel():
             "from matplotlib.text import Text\n"
             "print(getattr(RendererAgg.draw_text, 'armgen_cached', False), Text._get_layout.__module__,\n"
             "      RendererAgg._draw_text_glyphs_and_boxes.__module__, *out)")
-    out = {how: subprocess.run([sys.executable, "-c", code, how], capture_output=True, text=True, check=True
-                               ).stdout.split() for how in ("cache", "plain")}
-    assert out["cache"][:3] == ["True", "armgen.runtime.figure_process", "armgen.runtime.figure_process"]
+    out = printed_by(code, "cache", "plain")
+    assert out["cache"][:3] == ["True", "armgen.runtime.figure_speedups", "armgen.runtime.figure_speedups"]
     assert out["plain"][:3] == ["False", "matplotlib.text", "matplotlib.backends.backend_agg"]
     assert out["cache"][3:] == out["plain"][3:] and out["cache"][3] == out["cache"][5] != out["cache"][4]
 
@@ -335,11 +333,9 @@ def test_the_childs_text_layouts_are_cached_and_change_no_pixel():
 def test_the_childs_text_caches_keep_no_figure_alive_and_wait_for_a_checked_matplotlib():
     """The layout cache holds its renderers weakly (each holds a figure's pixels): figures drawn and dropped leave
     no renderer behind. On a matplotlib release the caches were not checked against, nothing is patched."""
-    import subprocess
-    import sys
     code = ("import gc, sys\nimport numpy as np\nimport matplotlib\n"
             "if sys.argv[1] == 'other': matplotlib.__version__ = '3.99.0'\n"
-            "from armgen.runtime import figure_process as fp\nfp._cache_text_layouts()\n"
+            "from armgen.runtime import figure_speedups\nfigure_speedups.cache_text_layouts()\n"
             "from armgen.runtime import figures as F\nfrom armgen.runtime.trajectory import Trajectory\n"
             "from matplotlib.backends.backend_agg import RendererAgg\n"
             "t = np.arange(300) * 0.01; w = np.stack([np.sin(t), np.cos(t)], axis=1)\n"
@@ -348,9 +344,7 @@ def test_the_childs_text_caches_keep_no_figure_alive_and_wait_for_a_checked_matp
             "gc.collect()\n"
             "print(getattr(RendererAgg.draw_text, 'armgen_cached', False), "
             "sum(isinstance(o, RendererAgg) for o in gc.get_objects()))")
-    out = {how: subprocess.run([sys.executable, "-c", code, how], capture_output=True, text=True, check=True
-                               ).stdout.split() for how in ("checked", "other")}
-    assert out == {"checked": ["True", "0"], "other": ["False", "0"]}
+    assert printed_by(code, "checked", "other") == {"checked": ["True", "0"], "other": ["False", "0"]}
 
 
 def test_the_child_yields_the_cpu_to_the_runs():
